@@ -1,6 +1,7 @@
 """The double-granularity pipeline end to end on small simulated sets, persistence, bad input."""
 
 import json
+from pathlib import Path
 import zipfile
 
 import numpy as np
@@ -168,9 +169,9 @@ def test_unfitted_and_bad_options(train):
 def test_cli_fit_diagnose_reproduce(tmp_path):
     runner = CliRunner()
     h, d = tmp_path / "h.csv", tmp_path / "d.csv"
-    assert runner.invoke(main, ["simulate", "--healthy-runs", "6", "--runs", "0", "--samples", "120", "--seed", "1",
+    assert runner.invoke(main, ["simulate", "--healthy-runs", "6", "--runs", "0", "--samples", "1200", "--seed", "1",
                                 "--out", str(h)]).exit_code == 0
-    assert runner.invoke(main, ["simulate", "--healthy-runs", "0", "--fault", "B", "--runs", "1", "--samples", "120",
+    assert runner.invoke(main, ["simulate", "--healthy-runs", "0", "--fault", "B", "--runs", "1", "--samples", "1200",
                                 "--seed", "2", "--out", str(d)]).exit_code == 0
     r = runner.invoke(main, ["fit", str(h), "--out", str(tmp_path / "m.zip")])
     assert r.exit_code == 0, r.output
@@ -222,3 +223,44 @@ def test_rotor_residual_does_not_depend_on_row_order(fdd_residual, test_set):
     a = fdd_residual.secondary_.transform(sub)["r_omega1"]
     b = fdd_residual.secondary_.transform(shuffled)["r_omega1"].loc[sub.index]
     np.testing.assert_allclose(b.to_numpy(), a.to_numpy(), rtol=1e-12, atol=1e-9)
+
+
+README_CLI = """
+quadfdd simulate --healthy-runs 15 --runs 0 --seed 0 --out healthy.csv
+quadfdd simulate --healthy-runs 0 --fault A --fault rotor:3 --runs 3 --seed 1 --out test.csv
+quadfdd fit healthy.csv --out model.zip
+quadfdd diagnose model.zip test.csv --json
+"""
+
+
+def test_readme_cli_path_names_the_faulty_rotors(tmp_path, monkeypatch):
+    """The README's own commands, verbatim: Fault A names rotors 1 and 3, rotor:3 names rotor 3."""
+    import shlex
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    for line in README_CLI.strip().splitlines():
+        assert line in readme, f"the README no longer shows: {line}"
+    monkeypatch.chdir(tmp_path)
+    runner = CliRunner()
+    out = None
+    for line in README_CLI.strip().splitlines():
+        r = runner.invoke(main, shlex.split(line)[1:])
+        assert r.exit_code == 0, (line, r.output)
+        out = r.stdout
+    diags = json.loads(out.strip().splitlines()[-1])
+    by_label = {}
+    for d in diags:
+        by_label.setdefault(d["label"], []).append(sorted(d["components"]))
+    assert by_label["A"] == [[1, 3]] * 3
+    assert by_label["rotor:3"] == [[3]] * 3
+
+
+def test_fit_refuses_an_aliased_rotor_speed_residual(tmp_path):
+    runner = CliRunner()
+    h = tmp_path / "h.csv"
+    assert runner.invoke(main, ["simulate", "--healthy-runs", "3", "--runs", "0", "--samples", "100", "--log-rate", "50",
+                                "--out", str(h)]).exit_code == 0
+    r = runner.invoke(main, ["fit", str(h), "--out", str(tmp_path / "m.zip")])
+    assert r.exit_code != 0 and "aliases" in r.output and "--log-rate 500" in r.output
+    r = runner.invoke(main, ["fit", str(h), "--fine", "paper", "--out", str(tmp_path / "m.zip")])
+    assert r.exit_code == 0, r.output

@@ -44,13 +44,16 @@ def true_of(columns: list[str]) -> list[str]:
     return [f"{c}_true" for c in columns]
 
 
+#: simulated ground truth: the actuator faults' torque disturbance (N·m) on yaw, pitch, roll
+FAULT_TORQUE = ["fault_torque_yaw", "fault_torque_pitch", "fault_torque_roll"]
+
 #: the paper's 7 primary variables for the quadrotor stand
 PRIMARY = ANGLES + voltages()
 
 UNITS = {
     RUN: "", TIME: "s", FAULT: "", FAULT_KIND: "", FAULT_COMPONENTS: "", FAULT_SEVERITY: "",
     FAULT_ONSET: "s",
-    **{c: "rad" for c in ANGLES}, **{c: "rad/s" for c in RATES},
+    **{c: "rad" for c in ANGLES}, **{c: "rad/s" for c in RATES}, **{c: "N·m" for c in FAULT_TORQUE},
 }
 
 

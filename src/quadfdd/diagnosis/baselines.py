@@ -78,7 +78,8 @@ class SingleLevelPCA:
         from quadfdd.monitoring import PCAMonitor
 
         self.features_ = DoubleGranularityFDD(params=self.params, decimate=self.decimate, alpha=self.alpha,
-                                              persistence=self.persistence).fit(healthy)
+                                              persistence=self.persistence, centering="global",
+                                              false_alarm_rate=None).fit(healthy)
         feats = self.features_.features(healthy)
         n = self.features_.params_.n_motors
         candidates = schema.ANGLES + schema.voltages(n) + tau_names("a") + tau_names("b") + tau_names("r")

@@ -42,6 +42,72 @@ def reproduce_command(out, seed, settle, no_evaluation):
                f"({summary['elapsed_s']:.1f} s)")
 
 
+#: the form of each --limits choice (T², SPE)
+LIMIT_FORMS = {"empirical": {"t2_limit": "empirical", "spe_limit": "empirical"},
+               "paper": {"t2_limit": "f-paper", "spe_limit": "jackson-mudholkar"},
+               "f": {"t2_limit": "f", "spe_limit": "jackson-mudholkar"}}
+#: the rotor-speed residual follows the motor lag (tau ~ 0.05 s): below this data rate it aliases
+MIN_RESIDUAL_RATE_HZ = 200.0
+#: the logging rate the pipeline monitors at (155 samples = 3.1 s, the paper's group length)
+MONITOR_RATE_HZ = 50.0
+
+
+def data_rate(frame) -> float:
+    """Sampling rate (Hz) of a dataset: the median time step within runs."""
+    import numpy as np
+
+    dt = frame.groupby("run")["t"].diff() if "run" in frame else frame["t"].diff()
+    dt = dt.to_numpy(dtype=float)
+    dt = dt[np.isfinite(dt) & (dt > 0)]
+    return float(1.0 / np.median(dt)) if dt.size else float("nan")
+
+
+def auto_decimate(frame, fine: str, decimate) -> tuple[int, str]:
+    """The decimation for `fit` (``"auto"``: data rate / 50 Hz) and a sentence that says why.
+
+    Refuses the rotor-speed residual on data logged too slowly to carry the motor lag.
+    """
+    import math
+
+    from quadfdd.errors import QuadfddError
+
+    rate = data_rate(frame)
+    has_omega = any(c.startswith("Omega") and not c.endswith("_true") for c in frame.columns)
+    if fine == "residual" and has_omega and math.isfinite(rate) and rate < MIN_RESIDUAL_RATE_HZ:
+        raise QuadfddError(
+            f"the data are logged at {rate:.0f} Hz: the rotor-speed residual needs the control rate (it follows the "
+            f"motor lag and aliases below {MIN_RESIDUAL_RATE_HZ:.0f} Hz); simulate with --log-rate 500 (the default) "
+            "and let fit decimate, or fit with --fine paper")
+    if decimate != "auto":
+        try:
+            n = int(decimate)
+        except ValueError:
+            raise QuadfddError(f"--decimate must be 'auto' or a whole number >= 1, got {decimate!r}") from None
+        return n, f"every {n}-th sample kept ({rate / n:.0f} Hz)"
+    n = max(1, int(round(rate / MONITOR_RATE_HZ))) if math.isfinite(rate) else 1
+    return n, f"data at {rate:.0f} Hz, every {n}-th sample kept after the residuals ({rate / n:.0f} Hz)"
+
+
+def budget_option(f):
+    return click.option("--false-alarm-rate", "false_alarm_rate", default="0.01", show_default=True,
+                        help="Run-level false-alarm budget (share of healthy runs that may alarm), calibrated on the "
+                             "training runs; 'none' keeps the plain 99 % limits.")(f)
+
+
+def parse_budget(text):
+    from quadfdd.errors import QuadfddError
+
+    if str(text).lower() in ("none", "off"):
+        return None
+    try:
+        v = float(text)
+    except ValueError:
+        v = float("nan")
+    if not 0 < v < 1:
+        raise QuadfddError(f"--false-alarm-rate must be a number between 0 and 1 or 'none', got {text!r}")
+    return v
+
+
 @click.command("fit")
 @click.argument("healthy_data", type=click.Path(dir_okay=False))
 @click.option("--out", "out", default="model.zip", show_default=True, type=click.Path(dir_okay=False))
@@ -50,10 +116,15 @@ def reproduce_command(out, seed, settle, no_evaluation):
 @click.option("--contribution", default="rbc", show_default=True, type=click.Choice(["rbc", "paper", "complete"]),
               help="Contribution method: reconstruction-based, the paper's Eq. 12/13, or complete decomposition.")
 @click.option("--settle", default=0.0, show_default=True, type=float, help="Seconds skipped at each run's start.")
-@click.option("--decimate", default=1, show_default=True, type=int, help="Keep every N-th sample after computing residuals.")
-@click.option("--limits", default="empirical", show_default=True, type=click.Choice(["empirical", "paper"]),
-              help="Control limits: empirical quantiles of training statistics, or the paper's F / Jackson-Mudholkar.")
-def fit_command(healthy_data, out, fine, contribution, settle, decimate, limits):
+@click.option("--decimate", default="auto", show_default=True,
+              help="Keep every N-th sample after computing residuals; 'auto': down to 50 Hz.")
+@click.option("--limits", default="empirical", show_default=True, type=click.Choice(list(LIMIT_FORMS)),
+              help="Control limits: 'empirical' 99 % quantiles of the training statistics; 'paper' the paper's "
+                   "T² form A(n-1)/(n-A)·F with Jackson-Mudholkar SPE; 'f' the new-observation form A(n²-1)/(n(n-A))·F.")
+@click.option("--centering", default="trajectory", show_default=True, type=click.Choice(["trajectory", "global"]),
+              help="Monitor deviations from the healthy runs' time-indexed mean (runs that start alike), or from one mean.")
+@budget_option
+def fit_command(healthy_data, out, fine, contribution, settle, decimate, limits, centering, false_alarm_rate):
     """Fit the double-granularity monitors on healthy data and save them (zip of JSON + npz)."""
     from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
     from quadfdd.errors import QuadfddError
@@ -61,13 +132,23 @@ def fit_command(healthy_data, out, fine, contribution, settle, decimate, limits)
 
     if not Path(out).parent.exists():
         raise QuadfddError(f"the folder {Path(out).parent} does not exist; create it or choose another --out")
+    budget = parse_budget(false_alarm_rate)
     frame = read_frame(healthy_data)
-    lim = {"t2_limit": "f", "spe_limit": "jackson-mudholkar"} if limits == "paper" else {}
-    fdd = DoubleGranularityFDD(fine=fine, contribution=contribution, settle=settle, decimate=decimate, **lim).fit(frame)
+    n_dec, why = auto_decimate(frame, fine, decimate)
+    fdd = DoubleGranularityFDD(fine=fine, contribution=contribution, settle=settle, decimate=n_dec,
+                               centering=centering, false_alarm_rate=budget, **LIMIT_FORMS[limits]).fit(frame)
     fdd.save(out)
-    click.echo(f"fitted on {fdd.n_train_runs_} run(s); stages: "
-               + ", ".join(f"{k} ({len(v)} variables, {fdd.monitors_[k].n_components_} PCs)" for k, v in fdd.variables_.items())
-               + (f"; skipped: {fdd.skipped_}" if fdd.skipped_ else "") + f"\nsaved {out}")
+    cal = fdd.calibration_
+    click.echo(f"fitted on {fdd.n_train_runs_} run(s) ({why}); stages: "
+               + ", ".join(f"{k} ({len(v)} variables, {fdd.monitors_[k].n_components_} PCs)" for k, v in fdd.variables_.items()))
+    for note in fdd.notes():
+        click.echo(f"note: {note}")
+    if cal.get("scale") is not None:
+        click.echo(f"false-alarm budget {cal['budget']:g} per run: detection limits x {cal['scale']:.2f} "
+                   f"(calibrated on {cal['n_groups']} held-out runs)")
+    elif cal.get("status") == "inconclusive":
+        click.echo(f"note: the false-alarm budget is not calibrated: {cal['reason']}; verdicts will read 'inconclusive'")
+    click.echo(f"saved {out}")
 
 
 @click.command("diagnose")
@@ -101,7 +182,9 @@ def diagnose_command(model, data, report_dir, as_json):
 
 @click.command("evaluate")
 @click.option("--runs", default=4, show_default=True, type=int, help="Test runs per seed, fault class and severity.")
-@click.option("--seeds", default=2, show_default=True, type=int, help="Number of seeds (0..K-1).")
+@click.option("--seeds", default=2, show_default=True, type=int, help="Number of seeds.")
+@click.option("--first-seed", default=0, show_default=True, type=click.IntRange(min=0),
+              help="First seed: seeds N..N+K-1.")
 @click.option("--severities", default="0.5,1,1.5", show_default=True,
               help="Comma-separated multiples of each fault's default size.")
 @click.option("--faults", default=None, help="Comma-separated fault classes (default: A, B, rotor:1-4, motor:1-4, sensor:phi).")
@@ -113,7 +196,9 @@ def diagnose_command(model, data, report_dir, as_json):
 @click.option("--scheduler", default=None, help="Dask scheduler address (tcp://HOST:PORT), or 'local' for a LocalCluster.")
 @click.option("--serial", is_flag=True, help="Run in this process (no pool).")
 @click.option("--workers", default=2, show_default=True, type=int, help="Local worker processes.")
-def evaluate_command(runs, seeds, severities, faults, methods, healthy_runs, as_json, out, scheduler, serial, workers):
+@budget_option
+def evaluate_command(runs, seeds, first_seed, severities, faults, methods, healthy_runs, as_json, out, scheduler, serial,
+                     workers, false_alarm_rate):
     """Monte-Carlo evaluation: the pipeline's variants and two baselines over seeds, faults and severities."""
     from quadfdd.diagnosis.evaluate import FAULT_CLASSES, METHODS, evaluate
     from quadfdd.errors import QuadfddError
@@ -139,8 +224,10 @@ def evaluate_command(runs, seeds, severities, faults, methods, healthy_runs, as_
     n_units = max(seeds, 0) * (1 + len(faults_l) * len(sev))
     try:
         with click.progressbar(length=n_units, label="evaluating", file=sys.stderr) as bar:
-            result = evaluate(runs=runs, seeds=seeds, severities=sev, faults=faults_l, methods=methods_l,
-                              healthy_runs=healthy_runs, executor=executor, workers=workers, progress=bar.update)
+            result = evaluate(runs=runs, seeds=list(range(first_seed, first_seed + seeds)) if seeds > 0 else seeds,
+                              severities=sev, faults=faults_l, methods=methods_l, healthy_runs=healthy_runs,
+                              executor=executor, workers=workers, progress=bar.update,
+                              false_alarm_rate=parse_budget(false_alarm_rate))
     finally:
         if client is not None:
             client.close()

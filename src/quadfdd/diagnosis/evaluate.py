@@ -28,8 +28,10 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import pandas as pd
 
-from quadfdd.diagnosis.evaluation import group_rates, labels_of, run_record, sample_alarm_rate, truth_of
+from quadfdd.diagnosis.evaluation import (group_rates, labels_of, physical_channels, run_record, sample_alarm_rate,
+                                          truth_of)
 from quadfdd.errors import QuadfddError
+from quadfdd.io.dataset import runs_of
 
 FAULT_CLASSES = ("A", "B", "rotor:1", "rotor:2", "rotor:3", "rotor:4", "motor:1", "motor:2", "motor:3",
                  "motor:4", "sensor:phi")
@@ -57,8 +59,9 @@ METHOD_NOTES = {
 }
 #: the metrics each method can answer besides detection and false alarms
 ANSWERS = {"prior-residual": ("channel",)}
-METRICS = ("detection_rate", "mean_delay_samples", "channel_accuracy", "type_accuracy", "components_accuracy")
-HEALTHY_METRICS = ("false_alarm_rate", "sample_alarm_rate")
+METRICS = ("detection_rate", "mean_delay_samples", "channel_accuracy", "channel_chance", "channel_acting_accuracy",
+           "channel_acting_chance", "type_accuracy", "components_accuracy")
+HEALTHY_METRICS = ("false_alarm_rate", "false_alarm_ci95", "sample_alarm_rate")
 SIM = {"control_rate_hz": 500.0, "log_rate_hz": 50.0}
 #: fixed root of every derived seed: results do not depend on global random state
 ROOT_ENTROPY = 20160705
@@ -75,6 +78,7 @@ class Unit:
     samples: int = 155
     train_runs: int = 15
     methods: tuple = tuple(METHODS)
+    false_alarm_rate: float | None = 0.01
 
 
 def derived_seed(*key: int) -> int:
@@ -106,26 +110,31 @@ def fault_size(fault: str, severity: float) -> float:
     return DEFAULT_SIZE[kind] * severity
 
 
-def _make_method(name: str):
+def _make_method(name: str, false_alarm_rate=0.01):
     from quadfdd.diagnosis.baselines import PriorResidualDetector, SingleLevelPCA
     from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
 
     kind, opts = METHODS[name]
     if kind == "pipeline":
-        return DoubleGranularityFDD(decimate=_factor(), **opts)
+        return DoubleGranularityFDD(decimate=_factor(), false_alarm_rate=false_alarm_rate, **opts)
     if kind == "single-pca":
         return SingleLevelPCA(decimate=_factor())
     return PriorResidualDetector(decimate=_factor())
 
 
 @functools.lru_cache(maxsize=4)
-def fitted_methods(seed: int, train_runs: int, samples: int, methods: tuple) -> dict:
-    """Every method fitted on the healthy training runs of `seed` (cached per worker process)."""
+def fitted_methods(seed: int, train_runs: int, samples: int, methods: tuple,
+                   false_alarm_rate=0.01) -> tuple[dict, np.ndarray]:
+    """Every method fitted on the healthy training runs of `seed` (cached per worker process), and the
+    training runs' healthy torque spread per axis (the unit of the physical channel truth)."""
+    from quadfdd.diagnosis.evaluation import healthy_torque_spread
     from quadfdd.plant.experiment import make_dataset
+    from quadfdd.plant.params import HoverParams
 
     train = make_dataset(train_runs, [], 0, samples=_n_sim(samples), seed=training_seed(seed),
                          log_rate=SIM["control_rate_hz"])
-    return {name: _make_method(name).fit(train) for name in methods}
+    spread = healthy_torque_spread(train, HoverParams())
+    return {name: _make_method(name, false_alarm_rate).fit(train) for name in methods}, spread
 
 
 def run_unit(unit: Unit) -> dict:
@@ -133,7 +142,7 @@ def run_unit(unit: Unit) -> dict:
     from quadfdd.plant.experiment import make_dataset
     from quadfdd.plant.params import HoverParams
 
-    models = fitted_methods(unit.seed, unit.train_runs, unit.samples, unit.methods)
+    models, spread = fitted_methods(unit.seed, unit.train_runs, unit.samples, unit.methods, unit.false_alarm_rate)
     if unit.severity is None:
         test = make_dataset(unit.runs, [], 0, samples=_n_sim(unit.samples), seed=unit_seed(unit),
                             log_rate=SIM["control_rate_hz"])
@@ -142,11 +151,15 @@ def run_unit(unit: Unit) -> dict:
                             severity=fault_size(unit.fault, unit.severity), log_rate=SIM["control_rate_hz"])
     labels = labels_of(test)
     airframe = HoverParams().airframe
-    truth = truth_of(next(iter(labels.values())), airframe)
+    truths = {int(r): truth_of(labels[int(r)], airframe, physical_channels(run, spread)) for r, run in runs_of(test)}
     records = {}
     for name, model in models.items():
-        records[name] = [_answerable(name, run_record(d, truth, sample_alarm_rate(d)))
+        records[name] = [_answerable(name, run_record(d, truths[d.run], sample_alarm_rate(d)))
                          for d in model.diagnose(test)]
+    truth = dict(next(iter(truths.values())))
+    if truth.get("faulty"):  # the class's truth: its most frequent physical channel set
+        sets = [",".join(t["channels"]) for t in truths.values()]
+        truth["channels"] = max(sorted(set(sets)), key=sets.count).split(",")
     return {"unit": asdict(unit), "truth": truth, "records": records}
 
 
@@ -272,6 +285,7 @@ class EvaluationResult:
                 head[m] = float(np.mean(vals)) if vals else None
             healthy = next((r for r in rows if r["fault"] == "healthy"), {})
             head.update({m: healthy.get(m) for m in HEALTHY_METRICS})
+            head["healthy_runs"] = healthy.get("n_runs")
             out.append(head)
         return out
 
@@ -348,7 +362,7 @@ def _check(faults, severities, methods, runs, healthy_runs, samples):
 
 def evaluate(runs: int = 4, seeds=2, severities=SEVERITIES, faults=FAULT_CLASSES, methods=tuple(METHODS),
              healthy_runs: int | None = None, train_runs: int = 15, samples: int = 155, executor=None,
-             workers: int = 2, progress=None) -> EvaluationResult:
+             workers: int = 2, progress=None, false_alarm_rate: float | None = 0.01) -> EvaluationResult:
     """Monte-Carlo evaluation over seeds, fault classes and severities.
 
     Parameters
@@ -371,6 +385,8 @@ def evaluate(runs: int = 4, seeds=2, severities=SEVERITIES, faults=FAULT_CLASSES
         None: a local pool of `workers` processes.
     progress : callable(n), optional
         Called with 1 after each unit.
+    false_alarm_rate : float or None
+        The pipeline's run-level false-alarm budget (`DoubleGranularityFDD`), None for plain limits.
 
     Returns
     -------
@@ -383,8 +399,9 @@ def evaluate(runs: int = 4, seeds=2, severities=SEVERITIES, faults=FAULT_CLASSES
     _check(faults, severities, methods, runs, healthy_runs, samples)
     units = []
     for seed in seeds:
-        units.append(Unit(seed, "healthy", None, healthy_runs, samples, train_runs, methods))
-        units += [Unit(seed, f, s, runs, samples, train_runs, methods) for f in faults for s in severities]
+        units.append(Unit(seed, "healthy", None, healthy_runs, samples, train_runs, methods, false_alarm_rate))
+        units += [Unit(seed, f, s, runs, samples, train_runs, methods, false_alarm_rate)
+                  for f in faults for s in severities]
     results = _map(units, executor, workers, progress)
     records: dict = {}
     truths = {}
@@ -398,7 +415,8 @@ def evaluate(runs: int = 4, seeds=2, severities=SEVERITIES, faults=FAULT_CLASSES
     rows = [_row(m, f, s, records[(m, f, s)], truths[f]) for m, f, s in keys]
     settings = {"seeds": seeds, "n_seeds": len(seeds), "severities": severities, "faults": faults,
                 "methods": list(methods), "runs": runs, "healthy_runs": healthy_runs, "train_runs": train_runs,
-                "samples": samples, **SIM, "default_size": DEFAULT_SIZE, "truths": truths}
+                "samples": samples, **SIM, "default_size": DEFAULT_SIZE, "truths": truths,
+                "false_alarm_rate": false_alarm_rate}
     return EvaluationResult(settings=settings, rows=rows, records=records,
                             elapsed_s=round(time.perf_counter() - t0, 2))
 

@@ -224,7 +224,7 @@ class FlightFDD:
 
         return DoubleGranularityFDD(params=flight_params(airframe), n_components=self.n_components, alpha=self.alpha,
                                     fine="auto", contribution=self.contribution, persistence=self.persistence,
-                                    statistic_rule="isolating")
+                                    statistic_rule="isolating", centering="global", false_alarm_rate=None)
 
     def fit(self, logs, train_seconds=None) -> "FlightFDD":
         """Fit on the steady rows of each log's best segment (or of its first `train_seconds` s).

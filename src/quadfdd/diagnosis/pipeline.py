@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 
 from quadfdd import __version__, schema
+from quadfdd.diagnosis.calibration import MIN_GROUPS, UNITS, calibrate, persistent_peak
 from quadfdd.diagnosis.isolation import limit_ratios, name_components
 from quadfdd.diagnosis.result import Diagnosis, StageResult
 from quadfdd.diagnosis.variables import (CHANNEL_OF_ANGLE, TYPE_LABELS, channel_of, component_of,
@@ -18,11 +19,13 @@ from quadfdd.diagnosis.variables import (CHANNEL_OF_ANGLE, TYPE_LABELS, channel_
 from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.io.dataset import check_columns, runs_of
 from quadfdd.model.secondary import SecondaryVariables
+from quadfdd.monitoring.trajectory import TrajectoryCentering
 from quadfdd.plant.params import HoverParams, params_from_dict, params_to_dict
 
 STAGES = ("detection", "coarse", "motor", "rotor")
 CONTRIBUTION_METHODS = ("paper", "complete", "rbc")
 STATISTIC_RULES = ("larger", "isolating")
+CENTERINGS = ("trajectory", "global")
 FINE_STAGES = ("motor", "rotor")
 BUNDLE_KIND = "double-granularity-fdd"
 
@@ -119,6 +122,21 @@ class DoubleGranularityFDD:
     statistic_rule : {"larger", "isolating"}
         Which statistic's contributions explain a stage (see `score_stage`); ``"larger"`` is the
         procedure of the paper and of `quadfdd reproduce`.
+    centering : {"trajectory", "global"}
+        ``"trajectory"`` (default): every variable is monitored as its deviation from the healthy
+        runs' time-indexed mean, scaled by their time-indexed spread (`TrajectoryCentering`, multiway
+        PCA): the rig's runs start alike, so the start transient is modelled rather than alarmed.
+        ``"global"``: one mean per variable (the paper's PCA; flight logs, runs that do not start alike).
+    false_alarm_rate : float or None
+        The run-level false-alarm budget (default 0.01: 1 % of healthy runs, or 0.01 alarms per
+        flight-minute with ``false_alarm_unit="minute"``). The detection limits are scaled so that the
+        budget is met on held-out healthy training data (`quadfdd.diagnosis.calibration`); None keeps
+        the plain α-limits (no budget, no calibration).
+    false_alarm_unit : {"run", "minute"}
+        What the budget counts: runs (the held-out groups are the training runs) or flight-minutes
+        (blocks of `block_s` seconds of the training data).
+    block_s : float
+        Length of a held-out block (s) for ``false_alarm_unit="minute"``.
 
     Attributes
     ----------
@@ -129,11 +147,16 @@ class DoubleGranularityFDD:
         Why a stage was not fitted.
     fine_used_ : dict str -> str
         The variable set (``"paper"`` or ``"residual"``) each fitted fine stage uses.
+    centering_ : TrajectoryCentering or None
+    calibration_ : dict
+        The false-alarm calibration (`quadfdd.diagnosis.calibration.calibrate`): status, scale,
+        reason, held-out peaks. The detection limits are the α-limits times ``scale``.
     """
 
     def __init__(self, params: HoverParams | None = None, n_components=0.90, alpha=0.99, t2_limit="empirical",
                  spe_limit="empirical", fine="residual", contribution="rbc", settle=0.0,
-                 persistence=3, decimate=1, min_samples=10, statistic_rule="larger"):
+                 persistence=3, decimate=1, min_samples=10, statistic_rule="larger", centering="trajectory",
+                 false_alarm_rate=0.01, false_alarm_unit="run", block_s=10.0):
         self.params = params
         self.n_components = n_components
         self.alpha = alpha
@@ -146,6 +169,10 @@ class DoubleGranularityFDD:
         self.decimate = decimate
         self.min_samples = min_samples
         self.statistic_rule = statistic_rule
+        self.centering = centering
+        self.false_alarm_rate = false_alarm_rate
+        self.false_alarm_unit = false_alarm_unit
+        self.block_s = block_s
 
     # ------------------------------------------------------------------------------ fit
     def _check_params(self):
@@ -161,6 +188,15 @@ class DoubleGranularityFDD:
             raise QuadfddError(f"settle must be >= 0 s, got {self.settle}")
         if int(self.persistence) != self.persistence or self.persistence < 1:
             raise QuadfddError(f"persistence must be a whole number >= 1, got {self.persistence}")
+        if self.centering not in CENTERINGS:
+            raise QuadfddError(f"unknown centering {self.centering!r}; choose one of {CENTERINGS}")
+        far = self.false_alarm_rate
+        if far is not None and not (isinstance(far, (int, float)) and 0 < far < 1):
+            raise QuadfddError(f"false_alarm_rate must be a number between 0 and 1 (or None), got {far!r}")
+        if self.false_alarm_unit not in UNITS:
+            raise QuadfddError(f"unknown false-alarm unit {self.false_alarm_unit!r}; choose one of {UNITS}")
+        if not (isinstance(self.block_s, (int, float)) and self.block_s > 0):
+            raise QuadfddError(f"block_s must be a positive number of seconds, got {self.block_s!r}")
 
     @property
     def params_(self) -> HoverParams:
@@ -184,7 +220,8 @@ class DoubleGranularityFDD:
             # "auto" falls back to the paper's rotor variables when the motor model cannot be fitted
             self.secondary_ = SecondaryVariables(self.params_)
             self.secondary_.missing_reasons_["r_omega"] = str(exc)
-        feats = self.features(healthy)
+        self.centering_ = None
+        raw = feats = self._raw_features(healthy)
         self.variables_, self.monitors_, self.skipped_, self.fine_used_ = {}, {}, {}, {}
         sets = ("residual", "paper") if self.fine == "auto" else (self.fine,)
         options = [stage_variables(self.params_.n_motors, f) for f in sets]
@@ -204,11 +241,68 @@ class DoubleGranularityFDD:
             if stage in FINE_STAGES:
                 self.fine_used_[stage] = fine_set
             self.variables_[stage] = have
-            self.monitors_[stage] = self._monitor().fit(feats[have])
+            if stage == "detection" and self.centering == "trajectory" and raw[schema.RUN].nunique() >= 3:
+                self.centering_ = TrajectoryCentering().fit(raw, have)
+            x = self._center(feats) if stage == "detection" else feats
+            self.monitors_[stage] = self._monitor().fit(x[have])
         if "detection" not in self.monitors_:
             raise QuadfddError(f"cannot monitor: {self.skipped_['detection']}")
         self.n_train_runs_ = int(healthy[schema.RUN].nunique()) if schema.RUN in healthy.columns else 1
+        self.calibration_ = self._calibrate(raw)
+        if self.calibration_.get("scale") is not None:
+            det = self.monitors_["detection"]
+            det.t2_limit_ = float(det.t2_limit_ * self.calibration_["scale"])
+            det.spe_limit_ = float(det.spe_limit_ * self.calibration_["scale"])
         return self
+
+    @staticmethod
+    def _feature_columns(frame) -> list:
+        return [c for c in frame.columns if c not in (schema.RUN, schema.TIME, *schema.LABEL_COLUMNS)]
+
+    def _center(self, raw: pd.DataFrame) -> pd.DataFrame:
+        return raw if self.centering_ is None else self.centering_.transform(raw)
+
+    def _groups(self, raw: pd.DataFrame) -> tuple[np.ndarray, float | None]:
+        """Held-out group of every row (runs, or blocks of `block_s` s) and a block's length in minutes."""
+        runs = raw[schema.RUN].to_numpy()
+        if self.false_alarm_unit == "run":
+            return runs, None
+        t = raw[schema.TIME].to_numpy(dtype=float)
+        t0 = raw.groupby(schema.RUN)[schema.TIME].transform("min").to_numpy(dtype=float)
+        block = np.floor((t - t0) / self.block_s).astype(int)
+        _, groups = np.unique(np.stack([runs.astype(float), block.astype(float)]), axis=1, return_inverse=True)
+        return groups.ravel(), self.block_s / 60.0
+
+    def _calibrate(self, raw: pd.DataFrame) -> dict:
+        """Scale of the detection limits meeting the false-alarm budget (module `calibration`)."""
+        if self.false_alarm_rate is None:
+            return {"status": "off", "scale": None, "reason": "no false-alarm budget (false_alarm_rate=None)"}
+        groups, minutes = self._groups(raw)
+        names, sizes = np.unique(groups, return_counts=True)
+        need = max(self.min_samples, 2 * int(self.persistence))
+        if self.false_alarm_unit == "minute":  # a block shorter than half its length is not a block
+            rate = 1.0 / max(float(np.median(np.diff(raw[schema.TIME].to_numpy(dtype=float)))), 1e-9)
+            need = max(need, int(0.5 * self.block_s * rate))
+        names = names[sizes >= need]
+        det_vars = self.variables_["detection"]
+        cols = det_vars
+        peaks = []
+        if len(names) >= MIN_GROUPS:
+            for g in names:
+                held, rest = raw[groups == g], raw[groups != g]
+                if self.centering_ is not None:
+                    cen = TrajectoryCentering().fit(rest, cols)
+                    held, rest = cen.transform(held), cen.transform(rest)
+                mon = self._monitor().fit(rest[det_vars])
+                x = held[det_vars]
+                ratio = np.maximum(*limit_ratios(mon, mon.t2(x), mon.spe(x)))
+                peaks.append(persistent_peak(ratio, self.persistence))
+        out = calibrate(peaks, float(self.false_alarm_rate), self.false_alarm_unit, minutes)
+        if out["status"] == "inconclusive" and self.false_alarm_unit == "minute":
+            out["reason"] += f" blocks of {self.block_s:g} s (at least {MIN_GROUPS * self.block_s:g} s of steady healthy flight)"
+        elif out["status"] == "inconclusive":
+            out["reason"] += " healthy runs"
+        return out
 
     def _check_input(self, frame):
         if not isinstance(frame, pd.DataFrame):
@@ -216,7 +310,21 @@ class DoubleGranularityFDD:
         check_columns(frame, [schema.TIME] + schema.ANGLES + schema.voltages(self.params_.n_motors))
 
     def features(self, frame: pd.DataFrame) -> pd.DataFrame:
-        """Primary and secondary variables, settled and decimated, with run, t and label columns."""
+        """Primary and secondary variables, settled and decimated, with run, t and label columns.
+
+        The detection stage sees them as deviations from the healthy trajectory
+        (``centering="trajectory"``, `detection_features`); the other stages as they are.
+        """
+        if not hasattr(self, "secondary_"):
+            raise NotFittedError("DoubleGranularityFDD is not fitted: call fit(healthy) or load a model file first")
+        return self._raw_features(frame)
+
+    def detection_features(self, features: pd.DataFrame) -> pd.DataFrame:
+        """The frame the detection stage monitors: `features` centred on the healthy trajectory (if any)."""
+        return self._center(features)
+
+    def _raw_features(self, frame: pd.DataFrame) -> pd.DataFrame:
+        """Primary and secondary variables, settled and decimated."""
         self._check_input(frame)
         m = self.params_.n_motors
         used = [schema.TIME, *schema.ANGLES, *schema.RATES, *schema.voltages(m), *schema.commanded(m),
@@ -247,7 +355,11 @@ class DoubleGranularityFDD:
     def notes(self) -> list[str]:
         """Sentences on what this fitted model could not monitor and why (absent data)."""
         self._check_fitted()
-        return [f"stage '{stage}' is absent: it {why}" for stage, why in self.skipped_.items()]
+        out = [f"stage '{stage}' is absent: it {why}" for stage, why in self.skipped_.items()]
+        if self.centering == "trajectory" and self.centering_ is None:
+            out.append("the detection stage uses one global mean: trajectory centering needs at least 3 healthy "
+                       "training runs that start alike")
+        return out
 
     def _check_fitted(self):
         if not hasattr(self, "monitors_"):
@@ -266,6 +378,8 @@ class DoubleGranularityFDD:
         return out
 
     def _stage(self, stage: str, run: pd.DataFrame, start: int | None, explain=None) -> StageResult:
+        if stage == "detection":
+            run = self._center(run)
         return score_stage(self.monitors_[stage], run[self.variables_[stage]], start, self.persistence,
                            self.contribution, explain, self.statistic_rule)
 
@@ -280,6 +394,15 @@ class DoubleGranularityFDD:
         diag = Diagnosis(run=run_id, label=label, detected=det.alarmed, first_alarm=det.first_alarm,
                          delay=None if det.first_alarm is None else det.first_alarm - onset_idx,
                          stages=stages, t=run[schema.TIME].tolist())
+        cal = getattr(self, "calibration_", {}) or {}
+        if cal.get("status") == "inconclusive":
+            diag.status, diag.reason = "inconclusive", f"the false-alarm budget cannot be calibrated: {cal['reason']}"
+        else:
+            diag.status = "fault" if det.alarmed else "no fault"
+        if cal.get("scale") is not None:
+            diag.evidence.append(f"budget: detection limits scaled by {cal['scale']:.2f} to meet "
+                                 f"{cal['budget']:g} false alarms per {cal['unit']} on held-out healthy data "
+                                 f"({cal['n_groups']} groups)")
         if not det.alarmed:
             diag.evidence.append(f"detection: T² and SPE of {', '.join(det.variables)} never exceed their limits "
                                  f"for {self.persistence} consecutive samples")
@@ -288,7 +411,7 @@ class DoubleGranularityFDD:
                              f"sample {det.first_alarm} (t = {run[schema.TIME].iloc[det.first_alarm]:.2f} s)")
         det_mask = np.zeros(len(run), dtype=bool)
         det_mask[det.first_alarm:] = True
-        det_mask &= self.monitors_["detection"].alarms(run[det.variables])["any"].to_numpy()
+        det_mask &= self.monitors_["detection"].alarms(self._center(run)[det.variables])["any"].to_numpy()
         for stage in ("coarse", "motor", "rotor"):
             if stage in self.monitors_:
                 # the coarse diagnosis explains the detection alarms (paper Fig. 2); the fine monitors
@@ -299,7 +422,10 @@ class DoubleGranularityFDD:
         return diag
 
     def _coarse_verdict(self, diag: Diagnosis, run: pd.DataFrame) -> None:
-        mon = self.monitors_["detection"]
+        # offsets against the global healthy mean and spread (the coarse monitor's when it has the angles)
+        mon = self.monitors_.get("coarse")
+        if mon is None or not set(schema.ANGLES) <= set(mon.feature_names_in_):
+            mon, run = self.monitors_["detection"], self._center(run)
         names = list(mon.feature_names_in_)
         z = (run[schema.ANGLES].iloc[diag.first_alarm:].mean().to_numpy()
              - mon.mean_[[names.index(a) for a in schema.ANGLES]]) / mon.scale_[[names.index(a) for a in schema.ANGLES]]
@@ -386,8 +512,13 @@ class DoubleGranularityFDD:
         self._check_fitted()
         meta = {"params": params_to_dict(self.params_), "options": self._options(),
                 "variables": self.variables_, "skipped": self.skipped_, "n_train_runs": self.n_train_runs_,
-                "fine_used": getattr(self, "fine_used_", {}), "monitors": {}}
+                "fine_used": getattr(self, "fine_used_", {}), "monitors": {},
+                "calibration": self.calibration_}
         arrays = {}
+        if self.centering_ is not None:
+            cen = self.centering_.to_dict()
+            meta["centering_state"] = cen["meta"]
+            arrays.update({f"centering/{k}": v for k, v in cen["arrays"].items()})
         for stage, mon in self.monitors_.items():
             d = mon.to_dict()
             meta["monitors"][stage] = d["meta"]
@@ -411,7 +542,8 @@ class DoubleGranularityFDD:
         from quadfdd.monitoring import PCAMonitor
 
         try:
-            self = cls(params=params_from_dict(meta["params"]), **meta["options"])
+            options = {"centering": "global", "false_alarm_rate": None, **meta["options"]}  # models before 0.2
+            self = cls(params=params_from_dict(meta["params"]), **options)
             self.variables_ = {k: list(v) for k, v in meta["variables"].items()}
             self.skipped_ = meta["skipped"]
             self.fine_used_ = dict(meta.get("fine_used", {}))
@@ -422,6 +554,11 @@ class DoubleGranularityFDD:
                 sub = {k[len(prefix):]: v for k, v in arrays.items() if k.startswith(prefix)}
                 self.monitors_[stage] = PCAMonitor.from_dict({"meta": mmeta, "arrays": sub})
             self.secondary_ = SecondaryVariables(self.params_).restore(meta, arrays)
+            self.centering_ = None
+            if "centering_state" in meta:
+                sub = {k[len("centering/"):]: v for k, v in arrays.items() if k.startswith("centering/")}
+                self.centering_ = TrajectoryCentering.from_dict({"meta": meta["centering_state"], "arrays": sub})
+            self.calibration_ = dict(meta.get("calibration") or {"status": "off", "scale": None, "reason": ""})
         except (KeyError, TypeError, ValueError) as exc:
             raise QuadfddError(f"{path}: the model file is incomplete or damaged ({exc}); refit it with "
                                "'quadfdd fit'") from exc
@@ -430,4 +567,5 @@ class DoubleGranularityFDD:
     def _options(self) -> dict:
         return {k: getattr(self, k) for k in ("n_components", "alpha", "t2_limit", "spe_limit", "fine",
                                               "contribution", "settle", "persistence", "decimate", "min_samples",
-                                              "statistic_rule")}
+                                              "statistic_rule", "centering", "false_alarm_rate", "false_alarm_unit",
+                                              "block_s")}

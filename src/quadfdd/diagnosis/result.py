@@ -71,6 +71,10 @@ class Diagnosis:
         Whether reconstructing the named components brings the fine monitor back in control.
     evidence : list of str
         One sentence per step of the reasoning.
+    status : {"fault", "no fault", "inconclusive", ""}
+        The run's verdict at the model's false-alarm budget: ``inconclusive`` when the budget could
+        not be calibrated (too little healthy data) or no stage can say more; ``reason`` says why.
+    reason : str
     """
 
     run: int
@@ -89,6 +93,8 @@ class Diagnosis:
     explained: bool = False
     evidence: list = field(default_factory=list)
     t: list = field(default_factory=list)
+    status: str = ""
+    reason: str = ""
 
     def to_dict(self) -> dict:
         """A JSON-able dict."""
@@ -108,12 +114,14 @@ class Diagnosis:
         return cls.from_dict(json.loads(text))
 
     def verdict(self) -> str:
-        """One line: detected?, channels, component type, components."""
+        """One line: the status (fault / no fault / inconclusive), channels, component type, components."""
+        if self.status == "inconclusive":
+            return f"inconclusive: {self.reason}"
         if not self.detected:
-            return "no fault detected"
+            return "no fault"
         comps = ", ".join(self.component_names) or "none named"
-        return (f"fault in channel(s) {'/'.join(self.channels) or '?'}; {self.component_type} fault; "
-                f"components: {comps}")
+        kind = "no actuator fault isolated" if self.component_type == "none" else f"{self.component_type} fault"
+        return f"fault in channel(s) {'/'.join(self.channels) or '?'}; {kind}; components: {comps}"
 
     def plot(self, stages=("detection", "coarse", "motor", "rotor")):
         """T² and SPE of each stage with their limits, one row per stage; returns the figure."""

@@ -10,8 +10,12 @@ import click
 @click.option("--fault", "faults", multiple=True, default=("A",), show_default=True,
               help="Fault group(s): A, B, rotor:I, motor:I, stuck:I, sensor:psi|theta|phi, healthy. Repeatable.")
 @click.option("--runs", default=12, show_default=True, type=click.IntRange(min=0), help="Runs per fault group.")
-@click.option("--samples", default=155, show_default=True, type=click.IntRange(min=1), help="Samples per run.")
-@click.option("--log-rate", default=50.0, show_default=True, type=float, help="Logging rate (Hz).")
+@click.option("--samples", default=1541, show_default=True, type=click.IntRange(min=1),
+              help="Samples per run at the log rate (1541 at 500 Hz = 3.08 s: the paper's 155 samples once fit "
+                   "decimates to 50 Hz).")
+@click.option("--log-rate", default=500.0, show_default=True, type=float,
+              help="Logging rate (Hz); the default is the control rate, so the rotor-speed residual is not aliased "
+                   "(fit decimates to 50 Hz after computing it).")
 @click.option("--severity", default=None, type=float, help="Fault severity (default: the preset's).")
 @click.option("--onset", default=0.0, show_default=True, type=float, help="Fault onset (s).")
 @click.option("--params", "preset", default="paper", show_default=True, type=click.Choice(["paper", "quanser"]),

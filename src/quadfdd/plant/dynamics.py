@@ -64,6 +64,25 @@ def rotor_acceleration(params: HoverParams, omega, volts, rotors: RotorState):
     return torque / rotors.inertia
 
 
+def steady_rotor_speed(params: HoverParams, volts, rotors: RotorState):
+    """Rotor speeds at which each motor settles under `volts`: drive_gain·V / (emf_damping + c_Q)."""
+    return params.drive_gain * volts / (params.emf_damping + rotors.drag)
+
+
+def fault_torque(params: HoverParams, volts, volts_cmd, rotors: RotorState):
+    """Torque disturbance (yaw, pitch, roll) of actuator faults, (n_runs, 3), at steady rotor speeds.
+
+    What the vehicle's rotors produce for the voltages the drive applies (with their actual, possibly
+    damaged coefficients) minus what healthy rotors and drive produce for the commanded voltages:
+    a rotor fault's lost thrust and drag, a drive fault's voltage error, with the controller's response
+    in both voltages. Zero for a healthy vehicle and for sensor faults.
+    """
+    healthy = RotorState.healthy(params, np.shape(volts)[0])
+    actual = aerodynamic_torques(params, steady_rotor_speed(params, volts, rotors), rotors)
+    nominal = aerodynamic_torques(params, steady_rotor_speed(params, volts_cmd, healthy), healthy)
+    return actual - nominal
+
+
 def aerodynamic_torques(params: HoverParams, omega, rotors: RotorState):
     """Aerodynamic torques (yaw, pitch, roll) of shape (n_runs, 3) from rotor speeds."""
     af = params.airframe

@@ -15,7 +15,7 @@ import pandas as pd
 from quadfdd import schema
 from quadfdd.errors import QuadfddError
 from quadfdd.plant.controller import LQRController
-from quadfdd.plant.dynamics import N_BODY, RotorState, full_dynamics
+from quadfdd.plant.dynamics import N_BODY, RotorState, fault_torque, full_dynamics
 from quadfdd.plant.faults import Fault, effects_of
 from quadfdd.plant.params import HoverParams
 from quadfdd.plant.sensors import DerivativeFilter, SensorConfig, quantize
@@ -49,6 +49,9 @@ class SimResult:
     omega : ndarray of shape (n_runs, n_samples, n_motors)
         Measured rotor speeds.
     faults : list of Fault or None, one per run
+    fault_torque : ndarray of shape (n_runs, n_samples, 3)
+        The actuator faults' torque disturbance (yaw, pitch, roll), N·m (`dynamics.fault_torque`):
+        the ground truth of which channel a fault disturbs.
     """
 
     t: np.ndarray
@@ -62,6 +65,7 @@ class SimResult:
     faults: list
     dt: float
     meta: dict = field(default_factory=dict)
+    fault_torque: np.ndarray | None = None
 
     @property
     def n_runs(self) -> int:
@@ -89,6 +93,8 @@ class SimResult:
             (schema.true_of(schema.ANGLES + schema.RATES + schema.rotor_speeds(m)), self.state),
             (schema.true_of(schema.voltages(m)), self.volts_true),
         ]
+        if self.fault_torque is not None:
+            blocks.append((schema.FAULT_TORQUE, self.fault_torque))
         for names, arr in blocks:
             for name, col in zip(names, flat(arr).T):
                 cols[name] = col
@@ -197,7 +203,7 @@ def simulate(faults, *, samples: int = 155, params: HoverParams | None = None,
     n_steps = (samples - 1) * every + 1
     t_log = np.arange(samples) * every * dt
     logs = {k: np.empty((n, samples, w)) for k, w in
-            (("state", N_BODY + m), ("angles", 3), ("rates", 3), ("v", m), ("vc", m))}
+            (("state", N_BODY + m), ("angles", 3), ("rates", 3), ("v", m), ("vc", m), ("tau_f", 3))}
     for k in range(n_steps):
         t = k * dt
         active = t >= eff.onset - 1e-12
@@ -216,13 +222,14 @@ def simulate(faults, *, samples: int = 155, params: HoverParams | None = None,
         stuck_at[newly] = v[newly]
         v = np.where(eff.stuck & active[:, None], stuck_at, v)
         v = np.clip(v, params.v_min, params.v_max)
+        rotors = _select(active, damaged, healthy)
         if k % every == 0:
             j = k // every
             logs["state"][:, j], logs["angles"][:, j], logs["rates"][:, j] = x, ang, rates
             logs["v"][:, j], logs["vc"][:, j] = v, vc
+            logs["tau_f"][:, j] = fault_torque(params, v, vc, rotors)
         if k == n_steps - 1:
             break
-        rotors = _select(active, damaged, healthy)
         d_now = dist
         if vibrating:
             amp = np.where(active[:, None], vib_amp, 0.0)
@@ -239,6 +246,7 @@ def simulate(faults, *, samples: int = 155, params: HoverParams | None = None,
         volts=logs["v"] + noise_v, volts_true=logs["v"], volts_cmd=logs["vc"],
         omega=logs["state"][..., N_BODY:] + noise_w, faults=faults, dt=dt,
         meta={"control_rate_hz": 1 / dt, "log_rate_hz": log_rate, "disturbance": disturbance},
+        fault_torque=logs["tau_f"],
     )
 
 

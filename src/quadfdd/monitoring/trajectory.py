@@ -1,0 +1,128 @@
+"""Time-indexed healthy mean and spread: monitor deviations from the healthy trajectory.
+
+The rig's runs all start from the same state with the same reference, so their start transient is
+deterministic: at sample k of a run every healthy run passes near the same values. Batch process
+monitoring (Nomikos & MacGregor 1995, multiway PCA) centres and scales each variable at each time
+index by its mean and standard deviation across the training batches, so a known transient is not
+an alarm. `TrajectoryCentering` does that for runs of the dataset schema:
+
+    d[k, j] = (x[k, j] - mean_[k, j]) * global_spread_[j] / spread_[k, j]
+
+The deviation keeps the variable's units and overall size (the PCA monitor standardises it again);
+`spread_` is the across-run standard deviation at each index, smoothed over `smooth` samples
+(15 runs give a noisy per-sample estimate) and floored at `floor` × the global one. Samples past
+the trained length use the mean and spread of the trajectory's last `tail` share (the settled part).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from quadfdd import schema
+from quadfdd.errors import NotFittedError, QuadfddError
+
+
+class TrajectoryCentering:
+    """Per-sample-index healthy mean and spread of a set of aligned runs.
+
+    Parameters
+    ----------
+    smooth : int
+        Width (samples) of the centred moving average applied to the per-index variance.
+    floor : float
+        Smallest per-index spread, as a share of the variable's spread over the whole run.
+    tail : float
+        Share of the trajectory (its end) whose mean and spread serve samples past its length.
+
+    Attributes
+    ----------
+    columns_ : list of str
+    mean_, spread_ : ndarray of shape (n_index, n_columns)
+    global_spread_ : ndarray of shape (n_columns,)
+    tail_mean_, tail_spread_ : ndarray of shape (n_columns,)
+    n_runs_ : int
+    """
+
+    def __init__(self, smooth: int = 11, floor: float = 0.25, tail: float = 0.2):
+        self.smooth = smooth
+        self.floor = floor
+        self.tail = tail
+
+    def fit(self, frame: pd.DataFrame, columns) -> "TrajectoryCentering":
+        """Learn the trajectory of `columns` over the runs of `frame` (rows in time order per run)."""
+        columns = list(columns)
+        runs = [g[columns].to_numpy(dtype=float) for _, g in frame.groupby(schema.RUN, sort=True)]
+        if len(runs) < 3:
+            raise QuadfddError(f"trajectory centering needs at least 3 healthy runs that start alike, got "
+                               f"{len(runs)}; use centering='global' for a single run or flight logs")
+        n_index = max(len(r) for r in runs)
+        stack = np.full((len(runs), n_index, len(columns)), np.nan)
+        for i, r in enumerate(runs):
+            stack[i, : len(r)] = r
+        count = np.sum(np.isfinite(stack[..., 0]), axis=0)
+        n_index = int(np.flatnonzero(count >= 3)[-1]) + 1  # indices that at least 3 runs reach
+        stack = stack[:, :n_index]
+        mean = np.nanmean(stack, axis=0)
+        var = np.nanvar(stack, axis=0, ddof=1)
+        width = max(int(self.smooth), 1)
+        kernel = np.ones(width) / width
+        pad = width // 2
+        padded = np.pad(var, ((pad, width - 1 - pad), (0, 0)), mode="edge")
+        var_s = np.stack([np.convolve(padded[:, j], kernel, mode="valid") for j in range(var.shape[1])], axis=1)
+        dev = stack - mean
+        global_spread = np.sqrt(np.nanmean(dev**2, axis=(0, 1)))
+        global_spread = np.where(global_spread > 0, global_spread, 1.0)
+        spread = np.maximum(np.sqrt(var_s), self.floor * global_spread)
+        n_tail = max(1, int(round(self.tail * n_index)))
+        self.columns_ = columns
+        self.mean_, self.spread_, self.global_spread_ = mean, spread, global_spread
+        self.tail_mean_ = mean[-n_tail:].mean(axis=0)
+        self.tail_spread_ = np.sqrt((spread[-n_tail:] ** 2).mean(axis=0))
+        self.n_runs_ = len(runs)
+        return self
+
+    def _check_fitted(self):
+        if not hasattr(self, "mean_"):
+            raise NotFittedError("TrajectoryCentering is not fitted: call fit(frame, columns) first")
+
+    def transform(self, frame: pd.DataFrame) -> pd.DataFrame:
+        """`frame` with its `columns_` replaced by their deviations from the trajectory (index = position in run)."""
+        self._check_fitted()
+        out = frame.copy()
+        pos = frame.groupby(schema.RUN).cumcount().to_numpy() if schema.RUN in frame else np.arange(len(frame))
+        inside = pos < len(self.mean_)
+        idx = np.minimum(pos, len(self.mean_) - 1)
+        mean = np.where(inside[:, None], self.mean_[idx], self.tail_mean_)
+        spread = np.where(inside[:, None], self.spread_[idx], self.tail_spread_)
+        x = frame[self.columns_].to_numpy(dtype=float)
+        out[self.columns_] = (x - mean) * self.global_spread_ / spread
+        return out
+
+    # ------------------------------------------------------------------- persistence
+    def to_dict(self) -> dict:
+        self._check_fitted()
+        return {"meta": {"smooth": self.smooth, "floor": self.floor, "tail": self.tail, "columns": self.columns_,
+                         "n_runs": self.n_runs_},
+                "arrays": {"mean": self.mean_, "spread": self.spread_, "global_spread": self.global_spread_,
+                           "tail_mean": self.tail_mean_, "tail_spread": self.tail_spread_}}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "TrajectoryCentering":
+        """Restore from `to_dict`; every array is checked (shapes, finite, positive spreads)."""
+        meta, arr = d["meta"], d["arrays"]
+        self = cls(smooth=int(meta["smooth"]), floor=float(meta["floor"]), tail=float(meta["tail"]))
+        self.columns_ = [str(c) for c in meta["columns"]]
+        self.n_runs_ = int(meta["n_runs"])
+        k = len(self.columns_)
+        mean, spread = np.asarray(arr["mean"], float), np.asarray(arr["spread"], float)
+        vecs = [np.asarray(arr[n], float) for n in ("global_spread", "tail_mean", "tail_spread")]
+        if mean.ndim != 2 or mean.shape[1] != k or spread.shape != mean.shape or any(v.shape != (k,) for v in vecs):
+            raise ValueError("trajectory arrays have inconsistent shapes")
+        if not (np.isfinite(mean).all() and np.isfinite(spread).all() and all(np.isfinite(v).all() for v in vecs)):
+            raise ValueError("trajectory arrays hold NaN or infinite values")
+        if (spread <= 0).any() or (vecs[0] <= 0).any() or (vecs[2] <= 0).any():
+            raise ValueError("trajectory spreads must be positive")
+        self.mean_, self.spread_ = mean, spread
+        self.global_spread_, self.tail_mean_, self.tail_spread_ = vecs
+        return self
