@@ -45,6 +45,7 @@ METHODS = {
     "residual-rbc": ("pipeline", {"fine": "residual", "contribution": "rbc"}),
     "paper-rbc": ("pipeline", {"fine": "paper", "contribution": "rbc"}),
     "residual-settled": ("pipeline", {"fine": "residual", "contribution": "paper", "settle": 1.0}),
+    "effectiveness": ("pipeline", {"fine": "effectiveness", "contribution": "paper", "statistic_rule": "isolating"}),
     "single-pca": ("single-pca", {}),
     "prior-residual": ("prior-residual", {}),
 }
@@ -54,11 +55,14 @@ METHOD_NOTES = {
     "residual-rbc": "double granularity, residual fine set, reconstruction-based contributions",
     "paper-rbc": "double granularity, paper fine set, reconstruction-based contributions",
     "residual-settled": "as 'residual', first 1.0 s of every run skipped (settled window)",
+    "effectiveness": "double granularity, effectiveness fine set (rates and commands only, no Vc or Omega), "
+                     "Eq. 12/13 contributions, T² where one residual direction is left; names a component, cannot "
+                     "tell a rotor from a motor",
     "single-pca": "one PCA on the 7 primary variables and the torques, top contribution names the verdict",
     "prior-residual": "threshold on measured angular acceleration minus the prior model's B·V; channel only",
 }
 #: the metrics each method can answer besides detection and false alarms
-ANSWERS = {"prior-residual": ("channel",)}
+ANSWERS = {"prior-residual": ("channel",), "effectiveness": ("channel", "components")}
 METRICS = ("detection_rate", "mean_delay_samples", "channel_accuracy", "channel_chance", "channel_acting_accuracy",
            "channel_acting_chance", "type_accuracy", "components_accuracy")
 HEALTHY_METRICS = ("false_alarm_rate", "false_alarm_ci95", "sample_alarm_rate")

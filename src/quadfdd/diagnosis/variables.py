@@ -7,7 +7,10 @@ Stages (SPEC §3, §5):
   groups (angles, aerodynamic, body gyroscopic) each rank the channels;
 - ``motor`` and ``rotor``: the fine level, with two variable sets:
   ``paper``: motor voltages; rotor gyroscopic torques and per-rotor angular momenta h_i;
-  ``residual``: drive residuals r_drive_i; rotor-speed residuals r_omega_i.
+  ``residual``: drive residuals r_drive_i; rotor-speed residuals r_omega_i;
+  ``effectiveness``: effectiveness residuals r_eff_i (and trim residuals r_trim_i on free-flying
+  vehicles) in the motor stage, from body rates and commands alone; no rotor stage (effectiveness
+  cannot tell a damaged rotor from a weak motor: the component type reads "motor").
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ import re
 from quadfdd import schema
 from quadfdd.model.secondary import per_motor, tau_names
 
-FINE_SETS = ("paper", "residual")
+FINE_SETS = ("paper", "residual", "effectiveness")
 CHANNEL_OF_ANGLE = {"psi": "yaw", "theta": "pitch", "phi": "roll"}
 TYPE_LABELS = {"angles": "attitude angles", "tau_a": "aerodynamic torques", "tau_b": "body gyroscopic torques"}
 
@@ -30,6 +33,8 @@ def stage_variables(n_motors: int, fine: str) -> dict[str, list[str]]:
         motor, rotor = v, tau_names("r") + per_motor("h", n_motors)
     elif fine == "residual":
         motor, rotor = per_motor("r_drive", n_motors), per_motor("r_omega", n_motors)
+    elif fine == "effectiveness":
+        motor, rotor = per_motor("r_eff", n_motors) + per_motor("r_trim", n_motors), []
     else:
         from quadfdd.errors import QuadfddError
         raise QuadfddError(f"unknown fine-level variable set {fine!r}; choose one of {FINE_SETS}")
@@ -54,5 +59,5 @@ def type_of(variable: str) -> str | None:
 
 def component_of(variable: str) -> int | None:
     """The motor / rotor number a fine variable names (V2, h2, r_omega2, r_drive2 -> 2), or None."""
-    m = re.fullmatch(r"(?:V|h|r_omega|r_drive)(\d+)", variable)
+    m = re.fullmatch(r"(?:V|h|r_omega|r_drive|r_eff|r_trim)(\d+)", variable)
     return int(m.group(1)) if m else None

@@ -8,7 +8,10 @@ Columns (N·m for torques, N·m·s for momenta, rad/s and V for residuals):
 - ``tau_r_{yaw,pitch,roll}``: rotor gyroscopic and reaction torques from rotor speeds and rates;
 - ``h1..hn``: per-rotor angular momentum J_r·Omega_i, the per-rotor term that names one rotor;
 - ``r_omega1..n``: rotor-speed residual, measured Omega_i minus the healthy motor model driven by V_i;
-- ``r_drive1..n``: drive residual, terminal minus commanded voltage.
+- ``r_drive1..n``: drive residual, terminal minus commanded voltage;
+- ``r_eff1..n``: effectiveness residual 1 − ê_i of the healthy allocation model
+  (`quadfdd.model.effectiveness`), from body rates and motor commands alone;
+- ``r_trim1..n``: trim residual 1 − ê_trim,i (free-flying vehicles only: a stand holds the weight).
 
 A variable whose inputs are absent from the data (e.g. no commanded voltages in a flight log) is
 absent from the result, and `missing_reasons` says why.
@@ -160,6 +163,7 @@ class SecondaryVariables:
     params: HoverParams = field(default_factory=HoverParams)
     motor_model_: HealthyMotorModel | None = None
     missing_reasons_: dict = field(default_factory=dict)
+    effectiveness_: object = None
 
     def fit(self, healthy: pd.DataFrame) -> "SecondaryVariables":
         """Learn what needs learning from healthy data: the motor model of the rotor-speed residual."""
@@ -168,19 +172,42 @@ class SecondaryVariables:
             self.motor_model_ = HealthyMotorModel().fit(healthy, m)
         else:
             self.motor_model_ = None
+        self.effectiveness_ = None
+        if all(c in healthy.columns for c in schema.RATES + schema.voltages(m)):
+            from quadfdd.model.effectiveness import EffectivenessModel
+
+            try:
+                self.effectiveness_ = EffectivenessModel(self.params.airframe).fit(healthy)
+            except QuadfddError as exc:
+                self.missing_reasons_["r_eff"] = str(exc)
         return self
+
+    @property
+    def free_flight(self) -> bool:
+        """Whether the vehicle carries its weight (not a test stand): the trim residual applies."""
+        return not self.params.airframe.name.startswith("quanser")
 
     def to_bundle(self) -> tuple[dict, dict]:
         """(meta, arrays) of what `fit` learned, for the model bundles that hold this object."""
         mm = self.motor_model_
-        if mm is None:
-            return {"motor_model_dt": None}, {}
-        return {"motor_model_dt": mm.dt_}, {"motor_model/coef": mm.coef_}
+        meta, arrays = ({"motor_model_dt": None}, {}) if mm is None else (
+            {"motor_model_dt": mm.dt_}, {"motor_model/coef": mm.coef_})
+        if self.effectiveness_ is not None:
+            emeta, earr = self.effectiveness_.to_bundle()
+            meta["effectiveness"] = emeta
+            arrays.update({f"effectiveness/{k}": v for k, v in earr.items()})
+        return meta, arrays
 
     def restore(self, meta: dict, arrays: dict) -> "SecondaryVariables":
         """Set what `fit` learned from a bundle written with `to_bundle`."""
         self.motor_model_ = (HealthyMotorModel(arrays["motor_model/coef"], meta["motor_model_dt"])
                              if "motor_model/coef" in arrays else None)
+        self.effectiveness_ = None
+        if meta.get("effectiveness") is not None:
+            from quadfdd.model.effectiveness import EffectivenessModel
+
+            sub = {k[len("effectiveness/"):]: v for k, v in arrays.items() if k.startswith("effectiveness/")}
+            self.effectiveness_ = EffectivenessModel.from_bundle(self.params.airframe, meta["effectiveness"], sub)
         return self
 
     @property
@@ -232,4 +259,16 @@ class SecondaryVariables:
             out.update(zip(per_motor("r_drive", m), (frame[v_cols].to_numpy() - frame[c_cols].to_numpy()).T))
         else:
             self.missing_reasons_["r_drive"] = f"needs the commanded voltages {', '.join(c_cols)}"
+        eff = self.effectiveness_
+        if eff is not None and set(schema.RATES + eff.commands_) <= have:
+            est = eff.estimate(frame)
+            # loss only: under "motor i changed" a torque deficit is explained as well by one motor losing as
+            # by its opposite partner gaining, and a propeller or a motor does not gain effectiveness
+            out.update(zip(per_motor("r_eff", m), np.maximum(0.0, 1.0 - est[per_motor("e", m)].to_numpy()).T))
+            if self.free_flight:
+                out.update(zip(per_motor("r_trim", m),
+                               np.maximum(0.0, 1.0 - est[per_motor("e_trim", m)].to_numpy()).T))
+        else:
+            self.missing_reasons_.setdefault("r_eff", "needs the body rates and motor commands (and a fitted "
+                                                      "effectiveness model)")
         return pd.DataFrame(out, index=frame.index)

@@ -1,0 +1,267 @@
+"""Per-motor effectiveness from body rates and motor commands: the fine level for real vehicles.
+
+On a multirotor the prior model is the control-allocation map from motor commands to body torques,
+and what an actuator fault changes is one motor's *effectiveness* e_i (1 healthy, 0.7 after a 30 %
+loss). Flight logs carry body rates and motor commands, not terminal voltages or rotor speeds, so
+this is the model the fine level can identify on them.
+
+Model (identified from healthy data, `EffectivenessModel.fit`)::
+
+    alpha_k(t) = g_k * sum_i A[k, i] e_i u_i^f(t) + c_k        k in (yaw, pitch, roll)
+
+- ``alpha``: angular acceleration, the Savitzky–Golay derivative of the body rates (window
+  `accel_window_s`, quadratic);
+- ``u^f``: the commands through a first-order motor lag of time constant ``tau_`` (chosen from
+  `LAG_GRID_S` by the fit where the log rate resolves it, else 0);
+- ``A``: the airframe's allocation signs and arms (`Airframe.torque_matrix(1, 1)`: yaw −spin_i, pitch
+  and roll the lever arms), so geometry fixes the signs and only the per-axis gains ``g_k`` and offsets
+  ``c_k`` are identified, by least squares on healthy samples with no motor saturated.
+
+**Tracking e_i (recursive least squares).** With the healthy model the torque deficit
+y(t) = alpha − c − G u^f = G diag(u^f) (e − 1) is linear in e − 1. Three torque equations cannot
+identify four effectivenesses (the collective direction is unobservable from attitude alone), so
+the estimator is a bank of single-fault hypotheses (the structured-residual / GLR idea): for each
+motor i a scalar recursive least squares with exponential forgetting (window `window_s`) estimates
+delta_i under "only motor i changed", ê_i = 1 + delta_i, with standard deviation sqrt(1 / S_i) in units
+of the healthy residual noise; S_i is the hypothesis' accumulated information. Excitation (manoeuvres,
+disturbances, the start transient) makes S_i large; in a calm hover it stays small and ê_i uncertain.
+
+**Trim (steady hover).** A free-flying vehicle in hover balances its weight and torques: with one
+motor at effectiveness e_i the loop settles where e_i u_i ≈ u_i,healthy. The trim ratio
+ê_trim,i = (ū_i,0 / ū_i) / median_j (ū_j,0 / ū_j) compares the commands' moving mean ū (window
+`window_s`) with the healthy reference pattern ū_0 of the same vehicle; the median normalisation
+removes a change of load or battery. It needs no excitation but assumes free flight (the Quanser stand
+holds the weight, so trim says little there).
+
+Which one speaks: both are computed; the fine level's ``fine="effectiveness"`` monitors
+r_eff_i = 1 − ê_i (the RLS bank) and, on free-flying vehicles, r_trim_i = 1 − ê_trim,i.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from quadfdd import schema
+from quadfdd.errors import NotFittedError, QuadfddError
+
+AXES = ("yaw", "pitch", "roll")
+LAG_GRID_S = (0.0, 0.02, 0.035, 0.05, 0.08, 0.12)
+#: a command within this share of the commands' observed range from its extremes counts as saturated
+SATURATION_SHARE = 0.01
+#: prior information of each hypothesis, as a share of one window's typical information
+PRIOR_SHARE = 0.1
+
+
+def command_columns(frame, n_motors: int) -> list[str]:
+    """The motor commands: commanded voltages ``Vc*`` where the data have them, else ``V*``."""
+    vc = schema.commanded(n_motors)
+    return vc if all(c in frame for c in vc) else schema.voltages(n_motors)
+
+
+def angular_acceleration(rates: np.ndarray, dt: float, window_s: float) -> np.ndarray:
+    """Savitzky–Golay derivative (quadratic) of body rates (n, 3) sampled every `dt` s."""
+    from scipy.signal import savgol_filter
+
+    n = len(rates)
+    w = max(5, int(round(window_s / dt)) | 1)
+    if w > n:
+        w = n if n % 2 else n - 1
+    if w < 3:
+        return np.gradient(rates, dt, axis=0) if n >= 2 else np.zeros_like(rates)
+    return savgol_filter(rates, w, min(2, w - 1), deriv=1, delta=dt, axis=0)
+
+
+def motor_lag(u: np.ndarray, dt: float, tau: float) -> np.ndarray:
+    """First-order lag (exact discretisation, zero-order hold) of commands (n, m), started at u[0]."""
+    if tau <= 0:
+        return u.copy()
+    from scipy.signal import lfilter
+
+    a = np.exp(-dt / tau)
+    zi = (a * u[0])[None, :]
+    return lfilter([1 - a], [1.0, -a], u, axis=0, zi=zi)[0]
+
+
+def _runs(frame):
+    if schema.RUN in frame:
+        return [g for _, g in frame.groupby(schema.RUN, sort=False)]
+    return [frame]
+
+
+def _dt(run) -> float:
+    t = run[schema.TIME].to_numpy(dtype=float)
+    d = np.diff(t)
+    d = d[d > 0]
+    if not d.size:
+        raise QuadfddError("the effectiveness model needs runs of at least two time-stamped samples")
+    return float(np.median(d))
+
+
+class EffectivenessModel:
+    """Healthy allocation model of one vehicle and its per-motor effectiveness estimates.
+
+    Parameters
+    ----------
+    airframe : Airframe
+    window_s : float
+        Memory (s) of the recursive estimates and of the trim's moving mean.
+    accel_window_s : float
+        Savitzky–Golay window (s) of the rate derivative.
+    lag : float or "auto"
+        Motor time constant (s), or chosen from `LAG_GRID_S` by the healthy fit.
+
+    Attributes
+    ----------
+    gain_, offset_ : ndarray of shape (3,)
+        g_k and c_k (yaw, pitch, roll).
+    noise_ : ndarray of shape (3,)
+        Healthy residual standard deviation of each axis (rad/s²).
+    r2_ : ndarray of shape (3,)
+        Share of the healthy angular acceleration the model explains, per axis.
+    tau_ : float
+    trim_ : ndarray of shape (n_motors,)
+        Healthy mean command of each motor (the trim reference).
+    dt_ : float
+    commands_ : list of str
+    """
+
+    def __init__(self, airframe, window_s: float = 1.0, accel_window_s: float = 0.05, lag="auto"):
+        self.airframe = airframe
+        self.window_s = window_s
+        self.accel_window_s = accel_window_s
+        self.lag = lag
+
+    # ---------------------------------------------------------------------------- fit
+    def _signals(self, run, tau):
+        dt = _dt(run)
+        u = run[self.commands_].to_numpy(dtype=float)
+        alpha = angular_acceleration(run[schema.RATES].to_numpy(dtype=float), dt, self.accel_window_s)
+        return alpha, motor_lag(u, dt, tau), u
+
+    def _unsaturated(self, u):
+        lo, hi = self.u_range_
+        span = max(hi - lo, 1e-12)
+        return np.all((u > lo + SATURATION_SHARE * span) & (u < hi - SATURATION_SHARE * span), axis=1)
+
+    def fit(self, healthy: pd.DataFrame) -> "EffectivenessModel":
+        """Identify the per-axis gains, offsets, lag and trim reference on healthy runs."""
+        m = self.airframe.n_motors
+        missing = [c for c in [schema.TIME, *schema.RATES, *schema.voltages(m)] if c not in healthy]
+        if missing:
+            raise QuadfddError(f"the effectiveness model needs the columns {', '.join(missing)}")
+        self.commands_ = command_columns(healthy, m)
+        runs = _runs(healthy)
+        self.dt_ = _dt(runs[0])
+        u_all = healthy[self.commands_].to_numpy(dtype=float)
+        self.u_range_ = (float(np.min(u_all)), float(np.max(u_all)))
+        alloc = self.airframe.torque_matrix(1.0, 1.0)
+        grid = [float(self.lag)] if self.lag != "auto" else [t for t in LAG_GRID_S if t == 0 or t >= self.dt_]
+        best = None
+        for tau in grid:
+            xs, ys = [], []
+            for run in runs:
+                if len(run) < 5:
+                    continue
+                alpha, uf, u = self._signals(run, tau)
+                keep = self._unsaturated(u)
+                xs.append((uf @ alloc.T)[keep])
+                ys.append(alpha[keep])
+            if not xs or sum(len(x) for x in xs) < 10:
+                raise QuadfddError("the effectiveness model needs at least 10 healthy samples with no motor saturated")
+            x, y = np.vstack(xs), np.vstack(ys)
+            gain, offset, resid = np.zeros(3), np.zeros(3), np.zeros_like(y)
+            for k in range(3):
+                design = np.column_stack([x[:, k], np.ones(len(x))])
+                coef, *_ = np.linalg.lstsq(design, y[:, k], rcond=None)
+                gain[k], offset[k] = coef
+                resid[:, k] = y[:, k] - design @ coef
+            sse = float(np.sum((resid / np.maximum(y.std(axis=0), 1e-12)) ** 2))
+            if best is None or sse < best[0]:
+                best = (sse, tau, gain, offset, resid, y)
+        _, self.tau_, self.gain_, self.offset_, resid, y = best
+        self.noise_ = np.maximum(resid.std(axis=0), 1e-9)
+        var_y = np.maximum(y.var(axis=0), 1e-18)
+        self.r2_ = 1.0 - resid.var(axis=0) / var_y
+        self.trim_ = u_all.mean(axis=0)
+        return self
+
+    def _check_fitted(self):
+        if not hasattr(self, "gain_"):
+            raise NotFittedError("EffectivenessModel is not fitted: call fit(healthy) first")
+
+    # -------------------------------------------------------------------------- estimate
+    def estimate(self, frame: pd.DataFrame) -> pd.DataFrame:
+        """Per row of `frame`: ê_i (RLS bank), its standard deviation, the trim estimate, saturation.
+
+        Returns a frame with the same index and columns ``e1..en``, ``e_std1..n``, ``e_trim1..n``,
+        ``sat1..n`` (bool: command at the healthy extremes).
+        """
+        self._check_fitted()
+        m = self.airframe.n_motors
+        missing = [c for c in [schema.TIME, *schema.RATES, *self.commands_] if c not in frame]
+        if missing:
+            raise QuadfddError(f"the effectiveness model needs the columns {', '.join(missing)}")
+        out = np.full((len(frame), 4 * m), np.nan)
+        position = pd.Series(np.arange(len(frame)), index=frame.index)
+        g = self.gain_[:, None] * self.airframe.torque_matrix(1.0, 1.0)
+        w = 1.0 / self.noise_**2
+        for run in _runs(frame):
+            rows = position.loc[run.index].to_numpy()
+            if len(run) < 5:
+                out[rows, :m], out[rows, m:2 * m], out[rows, 2 * m:3 * m] = 1.0, np.inf, 1.0
+                out[rows, 3 * m:] = 0.0
+                continue
+            dt = _dt(run)
+            alpha, uf, u = self._signals(run, self.tau_)
+            y = alpha - self.offset_ - uf @ g.T                   # torque deficit (n, 3)
+            lam = float(np.exp(-dt / self.window_s))
+            # column i of G diag(u^f): the deficit a unit loss of motor i would make, (n, 3, m)
+            cols = g[None, :, :] * uf[:, None, :]
+            info_inc = np.einsum("nkm,k->nm", cols**2, w)           # Φ_iᵀ R⁻¹ Φ_i
+            score_inc = np.einsum("nkm,k,nk->nm", cols, w, y)       # Φ_iᵀ R⁻¹ y
+            from scipy.signal import lfilter
+
+            # prior delta = 0 worth a tenth of a window of typical information: the first samples of a run,
+            # before the estimate has seen any excitation, stay at "healthy" instead of dividing noise by ~0
+            prior = PRIOR_SHARE * np.median(info_inc, axis=0) / (1.0 - lam)
+            info = lfilter([1.0], [1.0, -lam], info_inc, axis=0) + np.maximum(prior, 1e-12)
+            score = lfilter([1.0], [1.0, -lam], score_inc, axis=0)
+            out[rows, :m] = 1.0 + score / info
+            out[rows, m:2 * m] = np.sqrt(1.0 / info)
+            ubar = lfilter([1 - lam], [1.0, -lam], u, axis=0, zi=((lam * u[0])[None, :]))[0]
+            ratio = self.trim_ / np.maximum(np.abs(ubar), 1e-12)
+            out[rows, 2 * m:3 * m] = ratio / np.median(ratio, axis=1, keepdims=True)
+            lo, hi = self.u_range_
+            span = max(hi - lo, 1e-12)
+            out[rows, 3 * m:] = (u >= hi - SATURATION_SHARE * span) | (u <= lo + SATURATION_SHARE * span)
+        names = [f"{p}{i}" for p in ("e", "e_std", "e_trim", "sat") for i in range(1, m + 1)]
+        res = pd.DataFrame(out, index=frame.index, columns=names)
+        res[[f"sat{i}" for i in range(1, m + 1)]] = res[[f"sat{i}" for i in range(1, m + 1)]].astype(bool)
+        return res
+
+    # ------------------------------------------------------------------- persistence
+    def to_bundle(self) -> tuple[dict, dict]:
+        self._check_fitted()
+        meta = {"window_s": self.window_s, "accel_window_s": self.accel_window_s, "lag": self.lag, "tau": self.tau_,
+                "dt": self.dt_, "commands": self.commands_, "u_range": list(self.u_range_)}
+        arrays = {"gain": self.gain_, "offset": self.offset_, "noise": self.noise_, "r2": self.r2_, "trim": self.trim_}
+        return meta, arrays
+
+    @classmethod
+    def from_bundle(cls, airframe, meta: dict, arrays: dict) -> "EffectivenessModel":
+        """Restore from `to_bundle`; values are checked (finite, positive noise, shapes)."""
+        self = cls(airframe, window_s=float(meta["window_s"]), accel_window_s=float(meta["accel_window_s"]),
+                   lag=meta["lag"])
+        self.tau_, self.dt_ = float(meta["tau"]), float(meta["dt"])
+        self.commands_ = [str(c) for c in meta["commands"]]
+        self.u_range_ = tuple(float(v) for v in meta["u_range"])
+        m = airframe.n_motors
+        for name, shape in (("gain", (3,)), ("offset", (3,)), ("noise", (3,)), ("r2", (3,)), ("trim", (m,))):
+            a = np.asarray(arrays[name], dtype=float)
+            if a.shape != shape or not np.isfinite(a).all():
+                raise ValueError(f"effectiveness array {name!r} must be {shape} and finite")
+            setattr(self, f"{name}_", a)
+        if (self.noise_ <= 0).any() or self.dt_ <= 0 or self.tau_ < 0 or len(self.commands_) != m:
+            raise ValueError("effectiveness model values out of range")
+        return self
