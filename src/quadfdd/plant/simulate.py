@@ -123,7 +123,7 @@ def _check_positive(name, value):
 def simulate(faults, *, samples: int = 155, params: HoverParams | None = None,
              controller: LQRController | None = None, sensors: SensorConfig | None = None,
              dt: float = 1 / CONTROL_RATE, log_rate: float = LOG_RATE, disturbance: float = 0.02,
-             disturbance_tau: float = 0.05, seed=None, x0=None) -> SimResult:
+             disturbance_tau: float = 0.05, seed=None, x0=None, reference=None) -> SimResult:
     """Simulate one closed-loop run per entry of `faults` (None = healthy), all at once.
 
     Parameters
@@ -142,6 +142,9 @@ def simulate(faults, *, samples: int = 155, params: HoverParams | None = None,
     seed : int or numpy.random.Generator
     x0 : ndarray of shape (6,), optional
         Initial body state; default at rest at zero angles, rotors at the base speed.
+    reference : callable, optional
+        ``reference(t) -> (psi, theta, phi)`` setpoint (rad) at time t (s), e.g. the measured rig's
+        square waves; default the controller's constant setpoint.
     """
     params = params or HoverParams()
     controller = controller or LQRController()
@@ -209,6 +212,8 @@ def simulate(faults, *, samples: int = 155, params: HoverParams | None = None,
         rates = rate_f if sensors.rates == "filter" else x[:, 3:N_BODY]
         # controller
         x_hat = np.concatenate([ang, rates], axis=1)
+        if reference is not None:
+            x_ref = np.concatenate([np.asarray(reference(t), dtype=float), np.zeros(3)])
         vc = np.clip(params.v_base + (x_ref - x_hat) @ k_gain.T, params.v_min, params.v_max)
         # drive and actuator faults
         v = np.where(active[:, None], eff.drive_gain * vc + eff.drive_bias, vc)

@@ -1,0 +1,274 @@
+"""Output-error identification of the prior model's input matrix and the motor time constant.
+
+The model is the prior model (paper Eq. 1-2) with the first-order motor the plant has: each
+channel's angular acceleration is its gain times the channel's voltage combination, lagged by
+the motor time constant τ_m,
+
+    ψ̈ = g_ψ·s_ψ·v̄,  θ̈ = g_θ·s_θ·v̄,  φ̈ = g_φ·s_φ·v̄,  τ_m dv̄/dt = v − v̄,
+
+with s the sign pattern of `prior_model` (rows of B divided by their magnitude), so that
+g_ψ = |Kt,c|/Jzz, g_θ = Kf·l/Jyy and g_φ = Kf·l/Jxx. Optionally (``restoring=True``) each
+channel gets a stiffness k (rad/s² per rad) and a constant c (rad/s²): a real stand's pendulum
+moment and imbalance, which the paper's models do not have.
+
+**Output error over windows (multiple shooting).** The closed-loop record is cut into consecutive
+windows; each starts from the measured angles and rates at its first sample and is integrated
+with the measured voltages alone; the residuals are predicted minus measured angles at every
+sample. A free run of a double integrator drifts, so the windows stay short (0.5 s by default).
+
+**Intervals.** Residuals within a window are strongly correlated (500 Hz samples of one smooth
+error), so the textbook s²(JᵀJ)⁻¹ would be far too narrow. The covariance is the cluster-robust
+sandwich (JᵀJ)⁻¹ (Σ_w J_wᵀ r_w r_wᵀ J_w) (JᵀJ)⁻¹ over windows, with Student-t quantiles on
+n_windows − 1 degrees of freedom.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+from scipy import optimize, stats
+
+from quadfdd import schema
+from quadfdd.errors import QuadfddError
+from quadfdd.io.dataset import check_columns, runs_of
+from quadfdd.plant.params import HoverParams
+from quadfdd.plant.prior import prior_model
+
+GAINS = ("g_psi", "g_theta", "g_phi")
+#: the paper's names of the gains (signed as in Table 5 / the B matrix)
+PAPER_NAMES = {"g_psi": "Kt,c/Jzz", "g_theta": "Kf*l/Jyy", "g_phi": "Kf*l/Jxx"}
+EXTRAS = ("k_psi", "k_theta", "k_phi", "c_psi", "c_theta", "c_phi")
+
+
+def sign_pattern(params: HoverParams | None = None) -> np.ndarray:
+    """Signs of the prior model's input matrix, rows (psi, theta, phi), shape (3, n_motors)."""
+    _, b, _ = prior_model(params)
+    rows = b[3:6]
+    return rows / np.abs(rows).max(axis=1, keepdims=True)
+
+
+def prior_gains(params: HoverParams | None = None) -> np.ndarray:
+    """The gains (g_psi, g_theta, g_phi) of `params` (rad/s² per V): magnitudes of the rows of B."""
+    _, b, _ = prior_model(params)
+    return np.abs(b[3:6]).max(axis=1)
+
+
+def lagged(volts: np.ndarray, tau: float, dt: float) -> np.ndarray:
+    """First-order lag of voltages held over each sample (exact ZOH), starting at the first sample.
+
+    ``tau <= 0`` returns the voltages unchanged (the prior model without a motor).
+    """
+    from scipy.signal import lfilter
+
+    volts = np.asarray(volts, dtype=float)
+    if tau <= 0:  # no motor: the prior model's torque follows the held voltage itself
+        return volts.copy()
+    a = np.exp(-dt / tau)
+    # y[k] = a y[k-1] + (1 - a) v[k-1], y[0] = v[0]
+    out, _ = lfilter([0.0, 1 - a], [1.0, -a], volts, axis=0, zi=volts[:1])
+    return out
+
+
+@dataclass
+class Windows:
+    """Free-run windows of one or more runs, arrays of shape (n_windows, n_steps + 1, ...)."""
+
+    angles: np.ndarray  # measured angles (n_w, n_s + 1, 3)
+    rates0: np.ndarray  # measured rates at each window start (n_w, 3)
+    volts: np.ndarray  # measured voltages (n_w, n_s + 1, m)
+    volts_lag_rows: list = field(default_factory=list)  # (run volts, row positions) per window
+    dt: float = 0.002
+
+    @property
+    def n_windows(self) -> int:
+        return self.angles.shape[0]
+
+
+def make_windows(frame: pd.DataFrame, horizon_s: float, n_motors: int = schema.N_MOTORS_QUAD,
+                 dt: float | None = None) -> tuple[Windows, list]:
+    """Consecutive windows of `horizon_s` in every run, and each run's (voltages, window starts)."""
+    check_columns(frame, [schema.TIME] + schema.ANGLES + schema.RATES + schema.voltages(n_motors),
+                  "the identification data")
+    cols = schema.ANGLES + schema.RATES + schema.voltages(n_motors)
+    if not np.all(np.isfinite(frame[cols].to_numpy(dtype=float))):
+        raise QuadfddError("the identification data hold NaN or infinite values; drop or fill them first")
+    if dt is None:
+        dt = float(np.median(np.diff(frame[schema.TIME].to_numpy())))
+    n_steps = int(round(horizon_s / dt))
+    if n_steps < 1:
+        raise QuadfddError(f"the horizon {horizon_s} s is shorter than one sample ({dt} s)")
+    ang, r0, vol, runs = [], [], [], []
+    for _, run in runs_of(frame):
+        a = run[schema.ANGLES].to_numpy()
+        r = run[schema.RATES].to_numpy()
+        v = run[schema.voltages(n_motors)].to_numpy()
+        starts = list(range(0, len(run) - n_steps, n_steps))
+        runs.append((v, starts, len(ang)))
+        for s in starts:
+            ang.append(a[s:s + n_steps + 1])
+            r0.append(r[s])
+            vol.append(v[s:s + n_steps + 1])
+    if not ang:
+        raise QuadfddError(f"no run is long enough for a window of {horizon_s} s; give longer runs or a shorter horizon")
+    return Windows(np.array(ang), np.array(r0), np.array(vol), dt=dt), runs
+
+
+def predict_windows(w: Windows, runs: list, gains, tau: float, signs: np.ndarray, stiffness=None,
+                    offset=None) -> np.ndarray:
+    """Free-run angles (n_windows, n_steps + 1, 3) of the lagged prior model over every window.
+
+    The lagged voltage is a function of the voltages alone, so it runs along each whole run; a
+    window takes its value at the window's start (no state of the body is needed for it).
+    """
+    n_w, n_s1, _ = w.angles.shape
+    drive = np.empty((n_w, n_s1, signs.shape[1]))
+    for v, starts, first in runs:
+        vl = lagged(v, tau, w.dt)
+        for j, s in enumerate(starts):
+            drive[first + j] = vl[s:s + n_s1]
+    torque = drive @ signs.T * np.asarray(gains)  # (n_w, n_s1, 3) accelerations from the motors
+    k = np.zeros(3) if stiffness is None else np.asarray(stiffness)
+    c = np.zeros(3) if offset is None else np.asarray(offset)
+    angles = np.empty_like(w.angles)
+    angles[:, 0] = w.angles[:, 0]
+    rates = w.rates0.copy()
+    dt = w.dt
+    for j in range(n_s1 - 1):
+        acc = torque[:, j] + k * angles[:, j] + c
+        angles[:, j + 1] = angles[:, j] + rates * dt + 0.5 * acc * dt**2
+        rates = rates + acc * dt
+    return angles
+
+
+@dataclass
+class Identification:
+    """Identified parameters with their cluster-robust 95 % intervals.
+
+    Attributes
+    ----------
+    names : list of str
+        ``g_psi, g_theta, g_phi`` (rad/s²/V, magnitudes), ``tau_m`` (s), then the restoring terms.
+    values, stderr : ndarray of shape (n_params,)
+    ci95 : ndarray of shape (n_params, 2)
+    horizon_s : float
+    n_windows : int
+    rms_deg : dict of str to float
+        RMS free-run angle error over the windows at the optimum (degrees), per angle.
+    signs : ndarray of shape (3, n_motors)
+    """
+
+    names: list
+    values: np.ndarray
+    stderr: np.ndarray
+    ci95: np.ndarray
+    horizon_s: float
+    n_windows: int
+    rms_deg: dict
+    signs: np.ndarray
+
+    def __getitem__(self, name: str) -> float:
+        return float(self.values[self.names.index(name)])
+
+    @property
+    def gains(self) -> np.ndarray:
+        return np.array([self[g] for g in GAINS])
+
+    @property
+    def restoring(self) -> bool:
+        return "k_psi" in self.names
+
+    def rows(self, reference: HoverParams | None = None) -> list[dict]:
+        """One row per parameter: value, 95 % interval, and the reference (Table 5) value."""
+        ref = dict(zip(GAINS, prior_gains(reference)))
+        ref["tau_m"] = (reference or HoverParams()).tau_m
+        out = []
+        for k, name in enumerate(self.names):
+            sign = -1.0 if name == "g_psi" else 1.0  # Kt,c/Jzz is negative in the paper's notation
+            lo, hi = sorted(sign * self.ci95[k])
+            row = {"parameter": PAPER_NAMES.get(name, name), "identified": sign * self.values[k],
+                   "ci95_low": lo, "ci95_high": hi}
+            if name in ref:
+                row["table5"] = sign * ref[name]
+                row["ratio"] = self.values[k] / ref[name]
+            out.append(row)
+        return out
+
+    def to_params(self, base: HoverParams | None = None) -> HoverParams:
+        """`base` (Table 5 by default) with Kf, Kt,c, tau_m and the inertias matching the gains.
+
+        Only the ratios Kf·l/J and Kt,c/Jzz are identifiable from attitude data; the lever arm
+        and Jzz stay `base`'s, kq follows g_psi, Kf follows the mean of g_theta·Jyy/l and
+        g_phi·Jxx/l, and Jxx, Jyy are set so that each of the two gains is met exactly.
+        """
+        base = base or HoverParams()
+        af = base.airframe
+        l_pitch, l_roll = np.abs(af.pitch_arm).max(), np.abs(af.roll_arm).max()
+        g_psi, g_theta, g_phi = self.gains
+        kf = 0.5 * (g_theta * af.jyy / l_pitch + g_phi * af.jxx / l_roll)
+        inertia = (kf * l_roll / g_phi, kf * l_pitch / g_theta, af.jzz)
+        from dataclasses import replace
+
+        return base.with_(kf=float(kf), kq=float(g_psi * af.jzz), tau_m=float(self["tau_m"]),
+                          airframe=replace(af, name=af.name, inertia=tuple(float(j) for j in inertia)))
+
+    def to_dict(self) -> dict:
+        return {"names": list(self.names), "values": self.values.tolist(), "stderr": self.stderr.tolist(),
+                "ci95": self.ci95.tolist(), "horizon_s": self.horizon_s, "n_windows": self.n_windows,
+                "rms_deg": self.rms_deg}
+
+
+def identify(frame: pd.DataFrame, horizon_s: float = 0.5, restoring: bool = False,
+             params: HoverParams | None = None, tau0: float = 0.05) -> Identification:
+    """Fit the gains and τ_m (and the restoring terms) by output error over free-run windows.
+
+    Parameters
+    ----------
+    frame : DataFrame
+        Measured angles, rates and voltages (one or more runs), evenly sampled.
+    horizon_s : float
+        Window length (s).
+    restoring : bool
+        Also fit a stiffness and a constant acceleration per channel.
+    params : HoverParams, optional
+        Start values and the sign pattern (Table 5 by default).
+    tau0 : float
+        Start value of τ_m (s).
+
+    Returns
+    -------
+    Identification
+    """
+    params = params or HoverParams()
+    signs = sign_pattern(params)
+    w, runs = make_windows(frame, horizon_s, params.n_motors)
+    names = list(GAINS) + ["tau_m"] + (list(EXTRAS) if restoring else [])
+    x0 = np.concatenate([prior_gains(params), [tau0], np.zeros(6 if restoring else 0)])
+    lower = np.concatenate([np.full(3, 1e-6), [1e-3], np.full(6 if restoring else 0, -np.inf)])
+    upper = np.concatenate([np.full(3, np.inf), [1.0], np.full(6 if restoring else 0, np.inf)])
+
+    def residuals(p):
+        pred = predict_windows(w, runs, p[:3], p[3], signs,
+                               p[4:7] if restoring else None, p[7:10] if restoring else None)
+        return (pred - w.angles)[:, 1:].ravel()
+
+    sol = optimize.least_squares(residuals, np.clip(x0, lower + 1e-9, upper - 1e-9), bounds=(lower, upper),
+                                 x_scale="jac", diff_step=1e-4)
+    if not sol.success:
+        raise QuadfddError(f"the identification did not converge ({sol.message}); try another horizon")
+    jac, r = sol.jac, sol.fun
+    n_w = w.n_windows
+    per = len(r) // n_w
+    bread = np.linalg.pinv(jac.T @ jac)
+    meat = np.zeros_like(bread)
+    for k in range(n_w):
+        s = jac[k * per:(k + 1) * per].T @ r[k * per:(k + 1) * per]
+        meat += np.outer(s, s)
+    cov = bread @ meat @ bread * n_w / max(n_w - 1, 1)
+    se = np.sqrt(np.clip(np.diag(cov), 0, None))
+    q = stats.t.ppf(0.975, max(n_w - 1, 1))
+    ci = np.column_stack([sol.x - q * se, sol.x + q * se])
+    err = r.reshape(n_w, -1, 3)
+    rms = {a: float(np.rad2deg(np.sqrt(np.mean(err[..., k] ** 2)))) for k, a in enumerate(schema.ANGLES)}
+    return Identification(names, sol.x, se, ci, float(horizon_s), n_w, rms, signs)
