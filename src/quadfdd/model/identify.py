@@ -71,6 +71,18 @@ def lagged(volts: np.ndarray, tau: float, dt: float) -> np.ndarray:
     return out
 
 
+def step_mean(lag: np.ndarray, volts: np.ndarray, tau: float, dt: float) -> np.ndarray:
+    """Mean of the lagged voltage over each sample period, from its value at the period's start.
+
+    Holding the start value over the step would make the motor half a step (1 ms at 500 Hz)
+    faster than it is, and the fitted τ_m that much shorter.
+    """
+    if tau <= 0:
+        return volts
+    share = tau / dt * (1 - np.exp(-dt / tau))
+    return volts + (lag - volts) * share
+
+
 @dataclass
 class Windows:
     """Free-run windows of one or more runs, arrays of shape (n_windows, n_steps + 1, ...)."""
@@ -86,9 +98,18 @@ class Windows:
         return self.angles.shape[0]
 
 
+#: windows starting earlier in a run are left out: the motors' state at the run start is unknown
+#: (the lag starts at the first voltage, the rig's rotors at whatever they were), ~5 motor time constants
+SKIP_S = 0.25
+
+
 def make_windows(frame: pd.DataFrame, horizon_s: float, n_motors: int = schema.N_MOTORS_QUAD,
-                 dt: float | None = None) -> tuple[Windows, list]:
-    """Consecutive windows of `horizon_s` in every run, and each run's (voltages, window starts)."""
+                 dt: float | None = None, skip_s: float = SKIP_S) -> tuple[Windows, list]:
+    """Consecutive windows of `horizon_s` in every run, and each run's (voltages, window starts).
+
+    Windows start at multiples of the horizon from each run's start (as `quadfdd.model.freerun`
+    cuts them); those that start before `skip_s` are left out.
+    """
     check_columns(frame, [schema.TIME] + schema.ANGLES + schema.RATES + schema.voltages(n_motors),
                   "the identification data")
     cols = schema.ANGLES + schema.RATES + schema.voltages(n_motors)
@@ -104,7 +125,7 @@ def make_windows(frame: pd.DataFrame, horizon_s: float, n_motors: int = schema.N
         a = run[schema.ANGLES].to_numpy()
         r = run[schema.RATES].to_numpy()
         v = run[schema.voltages(n_motors)].to_numpy()
-        starts = list(range(0, len(run) - n_steps, n_steps))
+        starts = [s for s in range(0, len(run) - n_steps, n_steps) if s * dt >= skip_s - 1e-9]
         runs.append((v, starts, len(ang)))
         for s in starts:
             ang.append(a[s:s + n_steps + 1])
@@ -116,30 +137,46 @@ def make_windows(frame: pd.DataFrame, horizon_s: float, n_motors: int = schema.N
 
 
 def predict_windows(w: Windows, runs: list, gains, tau: float, signs: np.ndarray, stiffness=None,
-                    offset=None) -> np.ndarray:
+                    offset=None, rates0=None) -> np.ndarray:
     """Free-run angles (n_windows, n_steps + 1, 3) of the lagged prior model over every window.
 
     The lagged voltage is a function of the voltages alone, so it runs along each whole run; a
     window takes its value at the window's start (no state of the body is needed for it).
+    `rates0` (n_windows, 3) replaces the measured initial rates.
     """
     n_w, n_s1, _ = w.angles.shape
     drive = np.empty((n_w, n_s1, signs.shape[1]))
     for v, starts, first in runs:
-        vl = lagged(v, tau, w.dt)
+        vl = step_mean(lagged(v, tau, w.dt), v, tau, w.dt)
         for j, s in enumerate(starts):
             drive[first + j] = vl[s:s + n_s1]
-    torque = drive @ signs.T * np.asarray(gains)  # (n_w, n_s1, 3) accelerations from the motors
+    accel = drive @ signs.T * np.asarray(gains)  # (n_w, n_s1, 3) accelerations from the motors
+    if offset is not None:
+        accel = accel + np.asarray(offset)
+    return _integrate(w.angles[:, 0], w.rates0 if rates0 is None else rates0, accel, stiffness, w.dt)
+
+
+def _integrate(angles0, rates0, accel, stiffness, dt) -> np.ndarray:
+    """x'' = accel + k x from (angles0, rates0), accelerations held over each step (free_run's scheme)."""
     k = np.zeros(3) if stiffness is None else np.asarray(stiffness)
-    c = np.zeros(3) if offset is None else np.asarray(offset)
-    angles = np.empty_like(w.angles)
-    angles[:, 0] = w.angles[:, 0]
-    rates = w.rates0.copy()
-    dt = w.dt
-    for j in range(n_s1 - 1):
-        acc = torque[:, j] + k * angles[:, j] + c
+    angles = np.empty(accel.shape)
+    angles[:, 0] = angles0
+    rates = np.array(rates0, dtype=float)
+    for j in range(accel.shape[1] - 1):
+        acc = accel[:, j] + k * angles[:, j]
         angles[:, j + 1] = angles[:, j] + rates * dt + 0.5 * acc * dt**2
         rates = rates + acc * dt
     return angles
+
+
+def fitted_initial_rates(w: Windows, pred: np.ndarray, stiffness=None) -> np.ndarray:
+    """The initial rates (n_windows, 3) that best fit each window, given a prediction made with
+    the measured ones: the free run is linear in its initial rate, so the least-squares rate is
+    closed-form (variable projection of the multiple-shooting initial states)."""
+    unit = _integrate(np.zeros((w.n_windows, 3)), np.ones((w.n_windows, 3)), np.zeros_like(pred), stiffness, w.dt)
+    err = w.angles - pred
+    delta = (unit * err).sum(axis=1) / (unit**2).sum(axis=1)
+    return w.rates0 + delta
 
 
 @dataclass
@@ -220,7 +257,8 @@ class Identification:
 
 
 def identify(frame: pd.DataFrame, horizon_s: float = 0.5, restoring: bool = False,
-             params: HoverParams | None = None, tau0: float = 0.05) -> Identification:
+             params: HoverParams | None = None, tau0: float = 0.05,
+             initial_rates: str = "fit") -> Identification:
     """Fit the gains and τ_m (and the restoring terms) by output error over free-run windows.
 
     Parameters
@@ -235,6 +273,11 @@ def identify(frame: pd.DataFrame, horizon_s: float = 0.5, restoring: bool = Fals
         Start values and the sign pattern (Table 5 by default).
     tau0 : float
         Start value of τ_m (s).
+    initial_rates : {"fit", "measured"}
+        ``"fit"``: each window's initial rates are fitted too (multiple shooting; closed form,
+        `fitted_initial_rates`), since the derivative filter's rates lag the angles by ~10 ms and
+        that error grows linearly over a window whatever the parameters. ``"measured"``: the
+        filter's rates.
 
     Returns
     -------
@@ -248,9 +291,14 @@ def identify(frame: pd.DataFrame, horizon_s: float = 0.5, restoring: bool = Fals
     lower = np.concatenate([np.full(3, 1e-6), [1e-3], np.full(6 if restoring else 0, -np.inf)])
     upper = np.concatenate([np.full(3, np.inf), [1.0], np.full(6 if restoring else 0, np.inf)])
 
+    if initial_rates not in ("fit", "measured"):
+        raise QuadfddError(f"initial_rates must be 'fit' or 'measured', got {initial_rates!r}")
+
     def residuals(p):
-        pred = predict_windows(w, runs, p[:3], p[3], signs,
-                               p[4:7] if restoring else None, p[7:10] if restoring else None)
+        k, c = (p[4:7], p[7:10]) if restoring else (None, None)
+        pred = predict_windows(w, runs, p[:3], p[3], signs, k, c)
+        if initial_rates == "fit":
+            pred = predict_windows(w, runs, p[:3], p[3], signs, k, c, rates0=fitted_initial_rates(w, pred, k))
         return (pred - w.angles)[:, 1:].ravel()
 
     sol = optimize.least_squares(residuals, np.clip(x0, lower + 1e-9, upper - 1e-9), bounds=(lower, upper),
