@@ -27,16 +27,20 @@ def _print_table(rows):
 @click.option("--settle", default=0.0, show_default=True, type=float,
               help="Seconds skipped at the start of each run (0: the paper's procedure).")
 @click.option("--no-evaluation", is_flag=True, help="Skip the small Monte-Carlo evaluation at the end.")
-def reproduce_command(out, seed, settle, no_evaluation):
+@click.option("--params", "preset", default="table5", show_default=True, type=click.Choice(["table5", "measured"]),
+              help="Vehicle parameters: the paper's Table 5, or those identified on the measured Quanser rig.")
+def reproduce_command(out, seed, settle, no_evaluation, preset):
     """Run the paper's whole experiment on built-in defaults and write a report."""
     from quadfdd.diagnosis.reproduce import reproduce, verdict_rows
+    from quadfdd.plant.params import PARAM_PRESETS
 
     steps = iter(range(1, 10))
 
     def progress(msg):
         click.echo(f"[{next(steps)}] {msg} ...", err=True)
 
-    summary = reproduce(out, seed=seed, progress=progress, settle=settle, evaluate_too=not no_evaluation)
+    summary = reproduce(out, seed=seed, progress=progress, settle=settle, evaluate_too=not no_evaluation,
+                        params=PARAM_PRESETS[preset]())
     _print_table(verdict_rows(summary))
     click.echo(f"\nreport: {Path(out) / 'index.html'}   summary: {Path(out) / 'summary.json'}   "
                f"({summary['elapsed_s']:.1f} s)")

@@ -28,18 +28,23 @@ VARIANTS = {"paper": {"fine": "paper", "contribution": "paper"},
             "residual": {"fine": "residual", "contribution": "paper"}}
 
 
-def simulate_experiment(seed: int, settings=PAPER):
+def simulate_experiment(seed: int, settings=PAPER, params: HoverParams | None = None):
     """(training frame, held-out frame) of the paper's experiment, at the control rate."""
     factor = int(settings["control_rate_hz"] / settings["log_rate_hz"])
     n = (settings["samples"] - 1) * factor + 1
-    train = make_dataset(settings["healthy_train"], [], 0, samples=n, seed=seed, log_rate=settings["control_rate_hz"])
+    train = make_dataset(settings["healthy_train"], [], 0, samples=n, seed=seed, log_rate=settings["control_rate_hz"],
+                         params=params)
     test = make_dataset(settings["healthy_test"], settings["faults"], settings["faulty_runs"], samples=n,
-                        seed=seed + 1, log_rate=settings["control_rate_hz"])
+                        seed=seed + 1, log_rate=settings["control_rate_hz"], params=params)
     return train, test, factor
 
 
-def reproduce(out_dir, seed: int = 0, progress=None, settle: float = 0.0, evaluate_too: bool = True) -> dict:
-    """Run the experiment, write the report into `out_dir`, return the summary dict."""
+def reproduce(out_dir, seed: int = 0, progress=None, settle: float = 0.0, evaluate_too: bool = True,
+              params: HoverParams | None = None) -> dict:
+    """Run the experiment, write the report into `out_dir`, return the summary dict.
+
+    `params` are the vehicle's (Table 5 by default; `quanser_hover_measured()` for the real rig's).
+    """
     from quadfdd.report.build import write_reproduce_report
 
     out = Path(out_dir)
@@ -47,8 +52,8 @@ def reproduce(out_dir, seed: int = 0, progress=None, settle: float = 0.0, evalua
     step = progress or (lambda msg: None)
     t0 = time.perf_counter()
     step("simulating 15 + 39 runs at 500 Hz")
-    train, test, factor = simulate_experiment(seed)
-    params = HoverParams()
+    params = params or HoverParams()
+    train, test, factor = simulate_experiment(seed, params=params)
     labels = labels_of(test)
     results, models = {}, {}
     for name, opts in VARIANTS.items():

@@ -14,8 +14,9 @@ import click
 @click.option("--log-rate", default=50.0, show_default=True, type=float, help="Logging rate (Hz).")
 @click.option("--severity", default=None, type=float, help="Fault severity (default: the preset's).")
 @click.option("--onset", default=0.0, show_default=True, type=float, help="Fault onset (s).")
-@click.option("--params", "preset", default="paper", show_default=True, type=click.Choice(["paper", "quanser"]),
-              help="Parameter preset: paper Table 5 or Quanser's exact constants.")
+@click.option("--params", "preset", default="paper", show_default=True, type=click.Choice(["paper", "table5", "quanser", "measured"]),
+              help="Parameter preset: paper Table 5 (= table5), Quanser's exact constants, or those identified "
+                   "on the measured Quanser rig (quadfdd rig).")
 @click.option("--rates", default="filter", show_default=True, type=click.Choice(["filter", "true"]),
               help="Measured rates from the derivative filter or the true state.")
 @click.option("--seed", default=0, show_default=True, type=int, help="Random seed.")

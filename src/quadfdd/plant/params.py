@@ -137,4 +137,20 @@ def quanser_params() -> HoverParams:
     return HoverParams(airframe=quanser_hover(l=0.19685, inertia=(0.055222, 0.055222, 0.110445)))
 
 
-PARAM_PRESETS = {"paper": paper_params, "quanser": quanser_params}
+def quanser_hover_measured() -> HoverParams:
+    """Table 5 with the input gains and motor time constant identified on the measured Quanser rig.
+
+    Numbers from ``benchmarks/rig.py`` (``quadfdd rig ../shared/data/quanser_hover``, output-error
+    identification with restoring terms over 0.5 s windows), run 2025-12-17. Only the ratios are
+    identifiable: Kf·l/Jxx = 0.1004 rad/s²/V, Kf·l/Jyy = 0.0761, |Kt,c|/Jzz = 0.0223, τ_m = 0.0547 s;
+    l and Jzz stay Table 5's, Kf is the mean implied by the two tilt gains, Jxx and Jyy meet each
+    gain. v_base is the record's mean voltage. Not representable here: the rig's restoring stiffness
+    (about −5.8 and −7.5 rad/s² per rad on pitch and roll, −0.85 on yaw), which no model of this
+    project has.
+    """
+    return HoverParams(kf=0.024735, kq=0.0024509, tau_m=0.054671, v_base=2.8432,
+                       airframe=quanser_hover(inertia=(0.048523, 0.064008, 0.110)))
+
+
+PARAM_PRESETS = {"paper": paper_params, "table5": paper_params, "quanser": quanser_params,
+                 "measured": quanser_hover_measured}

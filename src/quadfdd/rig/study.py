@@ -1,0 +1,169 @@
+"""The models against the measured Quanser rig: identification, free-run validation, closed loop.
+
+Models, each with Table 5's parameters and with the identified ones (`measured_params`):
+
+- ``prior``: the paper's prior model (double integrators driven by B·V, no motor);
+- ``hybrid``: `HybridModel` with the paper's methods (TSE, TSFI, SSI), fitted on simulated
+  square-wave runs of the simulator with the same parameters;
+- ``full``: the simulator's full nonlinear model (Eq. 3 + first-order motors) replayed open loop;
+- ``OE``: the identified output-error model itself (prior + motor lag, and with the stand's
+  restoring stiffness and offset: ``OE+restoring``), which only the identified column has.
+
+Free runs start at every window from the measured angles and filter rates (what an on-line
+predictor has) and run on the measured voltages; errors are RMS over the windows, degrees.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from quadfdd import schema
+from quadfdd.model.identify import (SKIP_S, Identification, identify, lagged, make_windows, predict_windows,
+                                    prior_gains, sign_pattern)
+from quadfdd.plant.dynamics import N_BODY, RotorState, full_dynamics
+from quadfdd.plant.params import HoverParams, paper_params
+from quadfdd.plant.simulate import rk4_step, simulate
+
+HORIZONS = (0.1, 0.5, 2.0)
+PAPER_METHODS = {"body_roll": "TSE", "body_pitch": "TSE", "body_yaw": "TSE", "rotor_roll": "TSFI",
+                 "rotor_pitch": "TSFI", "rotor_yaw": "SSI"}
+
+
+def square_reference(frame: pd.DataFrame):
+    """The measured reference as ``reference(t)`` for `simulate` (held between samples)."""
+    t = frame[schema.TIME].to_numpy()
+    ref = frame[schema.REFS].to_numpy()
+
+    def reference(time):
+        return ref[min(int(np.searchsorted(t, time + 1e-9, side="right")) - 1, len(t) - 1)]
+
+    return reference
+
+
+def measured_params(ide: Identification, frame: pd.DataFrame, base: HoverParams | None = None) -> HoverParams:
+    """Table 5 with the identified gains and τ_m, and the record's mean voltage as the base voltage."""
+    volts = frame[schema.voltages()].to_numpy()
+    return ide.to_params(base or paper_params()).with_(v_base=float(np.mean(volts)))
+
+
+# -- free runs over common windows ----------------------------------------------------------------
+
+
+def prior_free_run(frame, horizon_s, params: HoverParams):
+    """The prior model of `params`: no motor lag."""
+    w, runs = make_windows(frame, horizon_s)
+    return w, predict_windows(w, runs, prior_gains(params), 0.0, sign_pattern(params))
+
+
+def oe_free_run(frame, horizon_s, ide: Identification):
+    """The identified output-error model (with its restoring terms when it has them)."""
+    w, runs = make_windows(frame, horizon_s)
+    k = [ide[n] for n in ("k_psi", "k_theta", "k_phi")] if ide.restoring else None
+    c = [ide[n] for n in ("c_psi", "c_theta", "c_phi")] if ide.restoring else None
+    return w, predict_windows(w, runs, ide.gains, ide["tau_m"], ide.signs, k, c)
+
+
+def full_free_run(frame, horizon_s, params: HoverParams):
+    """The simulator's full model open loop from each window start; rotors at the motor-lag state."""
+    w, runs = make_windows(frame, horizon_s)
+    n_w, n_s1, _ = w.angles.shape
+    omega0 = np.empty((n_w, params.n_motors))
+    for v, starts, first in runs:
+        vl = lagged(v, params.tau_m, w.dt)
+        omega0[first:first + len(starts)] = params.k_omega * vl[starts]
+    x = np.concatenate([w.angles[:, 0], w.rates0, omega0], axis=1)
+    rotors = RotorState.healthy(params, n_w)
+    out = np.empty_like(w.angles)
+    out[:, 0] = w.angles[:, 0]
+    for j in range(n_s1 - 1):
+        v = np.clip(w.volts[:, j], params.v_min, params.v_max)
+        x = rk4_step(lambda z: full_dynamics(params, z, v, rotors), x, w.dt)
+        out[:, j + 1] = x[:, :3]
+    return w, out
+
+
+def fit_hybrid(params: HoverParams, frame: pd.DataFrame, seed: int = 0):
+    """A `HybridModel` with the paper's methods, trained on simulated runs of the measured references."""
+    from quadfdd.model.hybrid import HybridModel
+
+    sim = simulate(1, samples=min(len(frame), 5001), params=params, log_rate=1 / 0.002,
+                   reference=square_reference(frame), seed=seed)
+    return HybridModel(params=params, methods=PAPER_METHODS, sweep=None).fit(sim.to_frame())
+
+
+def hybrid_free_run(frame, horizon_s, model):
+    """`HybridModel.simulate_free` on the windows `make_windows` keeps."""
+    fr = model.simulate_free(frame, horizon_s)
+    w, _ = make_windows(frame, horizon_s)
+    keep = fr.rows[:, 0] * w.dt >= SKIP_S - 1e-9
+    return w, fr.angles[keep]
+
+
+def rms_deg(w, pred) -> dict:
+    """RMS (deg) of predicted minus measured angles over all windows and steps after the start."""
+    err = (pred - w.angles)[:, 1:]
+    return {a: float(np.rad2deg(np.sqrt(np.mean(err[..., k] ** 2)))) for k, a in enumerate(schema.ANGLES)}
+
+
+# -- the study ------------------------------------------------------------------------------------
+
+
+def run_study(frame: pd.DataFrame, horizons=HORIZONS, id_horizon_s: float = 0.5, seed: int = 0,
+              progress=None) -> dict:
+    """Identify, validate and simulate the closed loop on one measured record.
+
+    Returns
+    -------
+    dict
+        ``identification`` (prior structure), ``identification_restoring``, ``params`` (Table 5 and
+        measured, as dicts), ``free_run`` (rows: model, params, horizon_s, psi, theta, phi in deg),
+        ``closed_loop`` (rows), and the arrays the charts need under ``series``.
+    """
+    say = progress or (lambda msg: None)
+    say("identifying (prior structure + motor lag)")
+    ide = identify(frame, horizon_s=id_horizon_s)
+    say("identifying (with restoring stiffness and offset)")
+    ide_r = identify(frame, horizon_s=id_horizon_s, restoring=True)
+    sets = {"table5": paper_params(), "measured": measured_params(ide_r, frame)}
+    say("fitting the hybrid models on simulated runs")
+    hybrids = {k: fit_hybrid(p, frame, seed) for k, p in sets.items()}
+    rows, series = [], {}
+    for h in horizons:
+        say(f"free runs over {h} s")
+        runs = {}
+        for key, p in sets.items():
+            runs[("prior", key)] = prior_free_run(frame, h, p)
+            runs[("hybrid", key)] = hybrid_free_run(frame, h, hybrids[key])
+            runs[("full", key)] = full_free_run(frame, h, p)
+        runs[("OE", "measured")] = oe_free_run(frame, h, ide)
+        runs[("OE+restoring", "measured")] = oe_free_run(frame, h, ide_r)
+        for (model, key), (w, pred) in runs.items():
+            rows.append({"model": model, "params": key, "horizon_s": h, **rms_deg(w, pred)})
+        series[h] = {f"{m} ({k})": pred for (m, k), (_, pred) in runs.items()}
+        series[h]["_windows"] = runs[("prior", "table5")][0]
+    say("closed loop against the measurement")
+    closed, loops = [], {}
+    ref = square_reference(frame)
+    meas = frame[schema.ANGLES].to_numpy()
+    for key, p in sets.items():
+        sim = simulate(1, samples=len(frame), params=p, log_rate=1 / 0.002, reference=ref, seed=seed)
+        ang = sim.angles[0]
+        loops[key] = ang
+        err = np.rad2deg(ang - meas)
+        closed.append({"params": key, **{a: float(np.sqrt(np.mean(err[:, k] ** 2))) for k, a in enumerate(schema.ANGLES)}})
+    return {"identification": ide, "identification_restoring": ide_r, "params": sets, "free_run": rows,
+            "closed_loop": closed, "series": {"free_run": series, "closed_loop": loops}}
+
+
+def verdicts(study: dict) -> list[dict]:
+    """Per horizon and angle: is the identified model's free-run error below Table 5's (same model kind)?"""
+    rows = study["free_run"]
+    pick = {(r["model"], r["params"], r["horizon_s"]): r for r in rows}
+    out = []
+    for model in ("prior", "hybrid", "full"):
+        for h in sorted({r["horizon_s"] for r in rows}):
+            a, b = pick[(model, "table5", h)], pick[(model, "measured", h)]
+            out.append({"model": model, "horizon_s": h,
+                        **{ang: bool(b[ang] < a[ang]) for ang in schema.ANGLES}})
+    return out
