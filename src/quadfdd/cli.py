@@ -36,7 +36,8 @@ from quadfdd.io.logs_cli import logs_info  # noqa: E402
 from quadfdd.model.cli import model_command  # noqa: E402
 from quadfdd.monitoring.cli import tep as _tep  # noqa: E402
 from quadfdd.plant.cli import simulate_command  # noqa: E402
+from quadfdd.rig.cli import rig_command  # noqa: E402
 
 for _command in (reproduce_command, simulate_command, fit_command, diagnose_command, evaluate_command, _tep,
-                 logs_info, log_command, fleet_command, live_command, model_command):
+                 logs_info, log_command, fleet_command, live_command, model_command, rig_command):
     main.add_command(_command)

@@ -141,7 +141,7 @@ def quanser_hover_measured() -> HoverParams:
     """Table 5 with the input gains and motor time constant identified on the measured Quanser rig.
 
     Numbers from ``benchmarks/rig.py`` (``quadfdd rig ../shared/data/quanser_hover``, output-error
-    identification with restoring terms over 0.5 s windows), run 2025-12-17. Only the ratios are
+    identification with restoring terms over 0.5 s windows), run 2026-12-17. Only the ratios are
     identifiable: Kf·l/Jxx = 0.1004 rad/s²/V, Kf·l/Jyy = 0.0761, |Kt,c|/Jzz = 0.0223, τ_m = 0.0547 s;
     l and Jzz stay Table 5's, Kf is the mean implied by the two tilt gains, Jxx and Jyy meet each
     gain. v_base is the record's mean voltage. Not representable here: the rig's restoring stiffness

@@ -142,6 +142,8 @@ def run_study(frame: pd.DataFrame, horizons=HORIZONS, id_horizon_s: float = 0.5,
             rows.append({"model": model, "params": key, "horizon_s": h, **rms_deg(w, pred)})
         series[h] = {f"{m} ({k})": pred for (m, k), (_, pred) in runs.items()}
         series[h]["_windows"] = runs[("prior", "table5")][0]
+        _, run_windows = make_windows(frame, h)
+        series[h]["_t0"] = np.concatenate([np.asarray(st) * series[h]["_windows"].dt for _, st, _ in run_windows])
     say("closed loop against the measurement")
     closed, loops = [], {}
     ref = square_reference(frame)
@@ -167,3 +169,60 @@ def verdicts(study: dict) -> list[dict]:
             out.append({"model": model, "horizon_s": h,
                         **{ang: bool(b[ang] < a[ang]) for ang in schema.ANGLES}})
     return out
+
+
+def notes(study: dict) -> list[str]:
+    """Plain statements of where the identified parameters do not beat Table 5, and why that can be."""
+    out = []
+    for v in verdicts(study):
+        worse = [a for a in schema.ANGLES if not v[a]]
+        if worse:
+            pick = {(r["model"], r["params"], r["horizon_s"]): r for r in study["free_run"]}
+            a5, am = pick[(v["model"], "table5", v["horizon_s"])], pick[(v["model"], "measured", v["horizon_s"])]
+            out.append(f"{v['model']} model, {v['horizon_s']} s: the identified parameters are not better on "
+                       + ", ".join(f"{a} ({am[a]:.3f} vs Table 5 {a5[a]:.3f} deg)" for a in worse)
+                       + ". Over short horizons the error is dominated by the derivative filter's lagging "
+                         "initial rate, which no parameter changes.")
+    out.append("The prior, hybrid and full models have no restoring moment; the rig has one (the stand's "
+               "pendulum stiffness, k_psi, k_theta, k_phi), so every model without it drifts over 2 s; "
+               "only the output-error model with restoring terms follows the rig over 2 s.")
+    out.append("The closed loop uses this project's LQR, not the rig's controller (unknown), so its error "
+               "mixes the plant mismatch with the controller mismatch.")
+    return out
+
+
+def summarize(study: dict, extra: dict | None = None) -> dict:
+    """The study as JSON-able tables (rows of dicts) and the measured preset's numbers."""
+    from quadfdd.plant.params import params_to_dict
+
+    def clean(rows):
+        return [{k: (float(v) if isinstance(v, (np.floating, float)) else v) for k, v in r.items()} for r in rows]
+
+    table5 = paper_params()
+    return {
+        "identification": clean(study["identification"].rows(table5)),
+        "identification_restoring": clean(study["identification_restoring"].rows(table5)),
+        "identification_detail": {"prior": study["identification"].to_dict(),
+                                  "restoring": study["identification_restoring"].to_dict()},
+        "free_run": clean(study["free_run"]), "closed_loop": clean(study["closed_loop"]),
+        "verdicts": verdicts(study), "notes": notes(study),
+        "measured_params": params_to_dict(study["params"]["measured"]), **(extra or {}),
+    }
+
+
+def markdown(summary: dict) -> str:
+    """Markdown tables of the identification and the free-run errors, for the README."""
+    lines = ["| parameter | Table 5 | identified | 95 % interval | ratio |", "|---|---|---|---|---|"]
+    for r in summary["identification_restoring"]:
+        t5 = f"{r['table5']:.4g}" if "table5" in r else "(none)"
+        ratio = f"{r['ratio']:.3g}" if "ratio" in r else ""
+        lines.append(f"| {r['parameter']} | {t5} | {r['identified']:.4g} | [{r['ci95_low']:.4g}, {r['ci95_high']:.4g}] "
+                     f"| {ratio} |")
+    lines += ["", "| model | params | horizon (s) | ψ (deg) | θ (deg) | φ (deg) |", "|---|---|---|---|---|---|"]
+    for r in summary["free_run"]:
+        lines.append(f"| {r['model']} | {r['params']} | {r['horizon_s']:g} | {r['psi']:.3f} | {r['theta']:.3f} "
+                     f"| {r['phi']:.3f} |")
+    lines += ["", "| closed loop | ψ (deg) | θ (deg) | φ (deg) |", "|---|---|---|---|"]
+    for r in summary["closed_loop"]:
+        lines.append(f"| {r['params']} | {r['psi']:.3f} | {r['theta']:.3f} | {r['phi']:.3f} |")
+    return "\n".join(lines)

@@ -1,0 +1,121 @@
+"""Charts and the HTML page of the rig study (`quadfdd.rig.study`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from quadfdd import schema  # noqa: E402
+from quadfdd.report.charts import save  # noqa: E402
+from quadfdd.report.html import img, para, table, write_report  # noqa: E402
+
+LABELS = {"psi": "yaw ψ", "theta": "pitch θ (file: roll)", "phi": "roll φ (file: pitch)"}
+SHOWN = ("prior (table5)", "full (table5)", "prior (measured)", "OE+restoring (measured)")
+
+
+def free_run_chart(frame, study, horizon_s=2.0):
+    """Measured angles and each model's free runs of `horizon_s`, restarted at every window."""
+    series = study["series"]["free_run"][horizon_s]
+    w = series["_windows"]
+    t = frame[schema.TIME].to_numpy()
+    n_s1 = w.angles.shape[1]
+    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(11, 8))
+    for k, a in enumerate(schema.ANGLES):
+        ax = axes[k]
+        ax.plot(t, np.rad2deg(frame[a].to_numpy()), color="k", lw=1.2, label="measured")
+        for name, color in zip(SHOWN, ("tab:red", "tab:orange", "tab:blue", "tab:green")):
+            pred = series[name]
+            for j in range(w.n_windows):
+                tw = series["_t0"][j] + np.arange(n_s1) * w.dt
+                ax.plot(tw, np.rad2deg(pred[j, :, k]), color=color, lw=0.8, label=name if j == 0 else None)
+        lim = np.rad2deg(np.abs(frame[a].to_numpy()).max()) * 2
+        ax.set_ylim(-lim, lim)
+        ax.set_ylabel(f"{LABELS[a]} (deg)")
+    axes[0].legend(loc="upper left", fontsize=7, ncol=5)
+    axes[-1].set_xlabel("time (s)")
+    fig.suptitle(f"free runs of {horizon_s} s from the measured state, driven by the measured voltages")
+    return fig
+
+
+def horizon_chart(study):
+    """RMS free-run error against the horizon, per angle and model."""
+    rows = study["free_run"]
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.8))
+    keys = sorted({(r["model"], r["params"]) for r in rows})
+    for k, a in enumerate(schema.ANGLES):
+        for model, par in keys:
+            sel = sorted((r for r in rows if r["model"] == model and r["params"] == par), key=lambda r: r["horizon_s"])
+            axes[k].loglog([r["horizon_s"] for r in sel], [r[a] for r in sel], marker="o",
+                           ls="--" if par == "table5" else "-", label=f"{model} ({par})")
+        axes[k].set_title(LABELS[a])
+        axes[k].set_xlabel("horizon (s)")
+    axes[0].set_ylabel("RMS error (deg)")
+    axes[0].legend(fontsize=6)
+    fig.tight_layout()
+    return fig
+
+
+def closed_loop_chart(frame, study):
+    """Reference, measurement and the simulated closed loops (the project's LQR) on the same references."""
+    t = frame[schema.TIME].to_numpy()
+    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(11, 7.5))
+    for k, a in enumerate(schema.ANGLES):
+        ax = axes[k]
+        ax.plot(t, np.rad2deg(frame[schema.REFS[k]]), color="0.6", lw=1, label="reference")
+        ax.plot(t, np.rad2deg(frame[a]), color="k", lw=1.2, label="measured")
+        for key, ang in study["series"]["closed_loop"].items():
+            ax.plot(t, np.rad2deg(ang[:, k]), lw=0.9, label=f"simulated ({key})")
+        ax.set_ylabel(f"{LABELS[a]} (deg)")
+    axes[0].legend(loc="lower right", fontsize=7, ncol=4)
+    axes[-1].set_xlabel("time (s)")
+    fig.suptitle("closed loop on the measured square-wave references (simulator: this project's LQR)")
+    return fig
+
+
+def noise_chart(spectra, quant):
+    """Rate noise spectra in a hold, measured against the simulator's sensors; quantisation in the title."""
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.8), sharey=True)
+    f = spectra["freq_hz"]
+    for k, a in enumerate(schema.RATES):
+        axes[k].semilogy(f, spectra["measured"][:, k], color="k", label="measured")
+        axes[k].semilogy(f, spectra["simulated"][:, k], color="tab:blue", label="simulated")
+        axes[k].set_title(f"{a} (RMS {spectra['rms_measured'][k]:.3g} vs {spectra['rms_simulated'][k]:.3g} rad/s)",
+                          fontsize=9)
+        axes[k].set_xlabel("frequency (Hz)")
+    axes[0].set_ylabel("PSD (rad²/s²/Hz)")
+    axes[0].legend(fontsize=7)
+    fig.suptitle(f"rate noise in a hold {spectra['hold_s'][0]}-{spectra['hold_s'][1]} s; angles on the "
+                 f"encoder grid: {100 * quant['on_grid_share']:.1f} %, smallest change "
+                 f"{np.rad2deg(quant['smallest_change_rad']):.4f}° (step {np.rad2deg(quant['encoder_step_rad']):.4f}°)",
+                 fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def write_rig_report(out: Path, frame, study, summary: dict, spectra, quant) -> Path:
+    """Charts and index.html of the rig study in `out`."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    charts = {"free_run_2s.png": free_run_chart(frame, study, 2.0), "free_run_0.5s.png": free_run_chart(frame, study, 0.5),
+              "horizons.png": horizon_chart(study), "closed_loop.png": closed_loop_chart(frame, study),
+              "noise.png": noise_chart(spectra, quant)}
+    for name, fig in charts.items():
+        save(fig, out / name)
+    sections = [
+        ("Identification (output error, 0.5 s windows, 95 % cluster-robust intervals)",
+         para("With restoring stiffness and offset (the model behind the 'measured' preset):")
+         + table(summary["identification_restoring"])
+         + para("Prior structure only (gains and motor lag):") + table(summary["identification"])),
+        ("Free-run prediction error (RMS, degrees)", table(summary["free_run"]) + img("horizons.png")
+         + img("free_run_0.5s.png") + img("free_run_2s.png")),
+        ("Is the identified model better than Table 5?", table(summary["verdicts"])
+         + "".join(para(n) for n in summary["notes"])),
+        ("Closed loop (RMS, degrees, against the measurement)", table(summary["closed_loop"]) + img("closed_loop.png")),
+        ("Sensor noise", table([summary["quantisation"]]) + img("noise.png")),
+    ]
+    return write_report(out / "index.html", "quadfdd: the models against the measured Quanser rig", sections)

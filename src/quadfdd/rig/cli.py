@@ -1,0 +1,44 @@
+"""`quadfdd rig`: identify and validate the models on the measured Quanser hover rig."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+
+@click.command("rig")
+@click.argument("data_dir", type=click.Path(file_okay=False))
+@click.option("--report", "report_dir", default=None, type=click.Path(file_okay=False),
+              help="Write charts, index.html and rig.json here.")
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON instead of tables.")
+@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the simulated runs.")
+def rig_command(data_dir, report_dir, as_json, seed):
+    """Identify the prior model's gains on the measured rig in DATA_DIR and validate every model."""
+    import sys
+
+    from quadfdd.io.quanser import read_quanser_hover
+    from quadfdd.jsonutil import jsonable
+    from quadfdd.rig.noise import quantisation, rate_spectra
+    from quadfdd.rig.study import markdown, run_study, summarize
+
+    frame = read_quanser_hover(data_dir)
+    study = run_study(frame, seed=seed, progress=lambda m: click.echo(f"... {m}", err=True))
+    quant = quantisation(frame)
+    spectra = rate_spectra(frame, study["params"]["measured"], seed=seed)
+    summary = summarize(study, {"quantisation": quant, "rate_rms": {
+        "measured": spectra["rms_measured"].tolist(), "simulated": spectra["rms_simulated"].tolist()}})
+    if as_json:
+        click.echo(json.dumps(jsonable(summary)))
+    else:
+        click.echo(markdown(summary))
+        for note in summary["notes"]:
+            click.echo(f"note: {note}", err=True)
+    if report_dir:
+        from quadfdd.report.rig import write_rig_report
+
+        path = write_rig_report(Path(report_dir), frame, study, summary, spectra, quant)
+        (Path(report_dir) / "rig.json").write_text(json.dumps(jsonable(summary), indent=1))
+        click.echo(f"report: {path}", err=True)
+    sys.stdout.flush()
