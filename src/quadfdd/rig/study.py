@@ -21,7 +21,7 @@ import pandas as pd
 from quadfdd import schema
 from quadfdd.model.identify import (SKIP_S, Identification, identify, lagged, make_windows, predict_windows,
                                     prior_gains, sign_pattern)
-from quadfdd.plant.dynamics import N_BODY, RotorState, full_dynamics
+from quadfdd.plant.dynamics import RotorState, full_dynamics
 from quadfdd.plant.params import HoverParams, paper_params
 from quadfdd.plant.simulate import rk4_step, simulate
 
@@ -78,7 +78,7 @@ def full_free_run(frame, horizon_s, params: HoverParams):
     out[:, 0] = w.angles[:, 0]
     for j in range(n_s1 - 1):
         v = np.clip(w.volts[:, j], params.v_min, params.v_max)
-        x = rk4_step(lambda z: full_dynamics(params, z, v, rotors), x, w.dt)
+        x = rk4_step(lambda z, v=v: full_dynamics(params, z, v, rotors), x, w.dt)
         out[:, j + 1] = x[:, :3]
     return w, out
 
