@@ -2,23 +2,52 @@
 
 from __future__ import annotations
 
+import os
 import sys
 
 import click
 
 from quadfdd import __version__
-from quadfdd.errors import QuadfddError
+from quadfdd.errors import QuadfddError, UsageError
+
+
+#: exit statuses: 0 success, 1 a runtime failure (bad file, data or stream; nothing scored), 2 a usage
+#: error (a bad option value or combination: click's own and `UsageError`), 130 interrupted
+EXIT_RUNTIME, EXIT_USAGE, EXIT_INTERRUPTED = 1, 2, 130
 
 
 class _Group(click.Group):
-    """A click group that turns a QuadfddError into one clear message and exit code 2."""
+    """A click group that turns every error into one line on stderr and a documented exit status.
+
+    A `UsageError` exits 2 like click's own usage errors, any other `QuadfddError` 1. An unexpected
+    exception is a bug, but the user still gets one line naming it (set QUADFDD_DEBUG=1 for the
+    traceback) rather than a page of library internals.
+    """
 
     def invoke(self, ctx):
         try:
             return super().invoke(ctx)
+        except UsageError as exc:
+            click.echo(f"Error: {_one_line(exc)}", err=True)
+            sys.exit(EXIT_USAGE)
         except QuadfddError as exc:
-            click.echo(f"Error: {exc}", err=True)
-            sys.exit(2)
+            click.echo(f"Error: {_one_line(exc)}", err=True)
+            sys.exit(EXIT_RUNTIME)
+        except (click.exceptions.Exit, click.ClickException, click.exceptions.Abort, SystemExit):
+            raise
+        except KeyboardInterrupt:
+            click.echo("Error: interrupted", err=True)
+            sys.exit(EXIT_INTERRUPTED)
+        except Exception as exc:
+            if os.environ.get("QUADFDD_DEBUG"):
+                raise
+            click.echo(f"Error: unexpected {type(exc).__name__}: {_one_line(exc)} (a bug in quadfdd: please "
+                       "report it; set QUADFDD_DEBUG=1 for the traceback)", err=True)
+            sys.exit(EXIT_RUNTIME)
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
 
 
 @click.group(cls=_Group)

@@ -23,3 +23,7 @@ def require(module: str, extra: str):
         raise MissingDependencyError(
             f"{module} is needed for this; install it with: pip install 'quadfdd[{extra}]'"
         ) from exc
+
+
+class UsageError(QuadfddError):
+    """The command line itself is wrong (a bad option value or combination): exit status 2."""

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import io
 import json
-import os
 import zipfile
 import zlib
 from collections.abc import Mapping
@@ -26,6 +25,7 @@ import numpy as np
 
 from quadfdd import __version__
 from quadfdd.errors import QuadfddError
+from quadfdd.io.output import atomic_write
 from quadfdd.jsonutil import json_default
 
 FORMAT = "quadfdd-bundle"
@@ -35,6 +35,11 @@ RESERVED_KEYS = ("format", "format_version", "kind", "quadfdd_version")
 
 _META_NAME = "meta.json"
 _ARRAYS_NAME = "arrays.npz"
+#: bounds on what loading may decompress, checked from the zip directories before reading: the
+#: largest model of the project is well under 1 MB, so these only stop decompression bombs
+MAX_META_BYTES = 8 << 20
+MAX_ARRAYS_BYTES = 256 << 20
+_COMPRESSIONS = (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED)
 
 
 def save_bundle(path, kind: str, meta: Mapping, arrays: Mapping[str, np.ndarray]) -> Path:
@@ -74,17 +79,12 @@ def save_bundle(path, kind: str, meta: Mapping, arrays: Mapping[str, np.ndarray]
     buffer = io.BytesIO()
     np.savez(buffer, **{key: _storable(key, value) for key, value in arrays.items()})
 
-    if not path.parent.exists():
+    if not path.parent.is_dir():
         raise QuadfddError(f"cannot write {path}: folder {path.parent} does not exist")
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
+    with atomic_write(path) as tmp:
         with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as zf:
             zf.writestr(_META_NAME, text)
             zf.writestr(_ARRAYS_NAME, buffer.getvalue())
-        os.replace(tmp, path)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        raise QuadfddError(f"cannot write bundle {path}: {exc.strerror or exc}") from exc
     return path
 
 
@@ -124,16 +124,19 @@ def load_bundle(path, kind: str) -> tuple[dict, dict[str, np.ndarray]]:
             if missing:
                 raise QuadfddError(
                     f"{path} is not a quadfdd bundle (it lacks {', '.join(sorted(missing))})")
-            meta = json.loads(zf.read(_META_NAME).decode("utf-8"))
+            _check_sizes(path, zf, (_META_NAME, _ARRAYS_NAME), MAX_META_BYTES)
+            meta = json.loads(_read_member(zf, _META_NAME).decode("utf-8"))
             _check_header(path, meta, kind)
-            with np.load(io.BytesIO(zf.read(_ARRAYS_NAME)), allow_pickle=False) as npz:
-                arrays = {key: npz[key] for key in npz.files}
+            arrays = _read_npz(path, _read_member(zf, _ARRAYS_NAME))
     except QuadfddError:
         raise
-    except (zipfile.BadZipFile, zlib.error, EOFError, ValueError, KeyError, OSError) as exc:
-        # ValueError covers both bad JSON and an npz entry that would need pickle
-        raise QuadfddError(f"{path} is a corrupt or unreadable quadfdd bundle ({exc}); "
-                           "save the model again") from exc
+    except (zipfile.BadZipFile, zlib.error, EOFError, ValueError, KeyError, OSError, RecursionError,
+            NotImplementedError, RuntimeError, UnicodeDecodeError) as exc:
+        # ValueError covers both bad JSON and an npz entry that would need pickle; RecursionError a
+        # deeply nested JSON; NotImplementedError an unsupported compression method
+        reason = "nested too deeply" if isinstance(exc, RecursionError) else _one_line(exc)
+        raise QuadfddError(f"{path} is a corrupt or unreadable quadfdd bundle ({reason}); "
+                           "save the model again") from None
     return meta, arrays
 
 
@@ -178,3 +181,64 @@ def _storable(key, value) -> np.ndarray:
             raise QuadfddError(f"bundle array {key!r} has dtype object; store numbers or "
                                "strings only (objects would need pickle to load)")
     return array
+
+
+def _check_sizes(path: Path, zf: zipfile.ZipFile, names, max_first: int) -> None:
+    """Refuse members with an unsupported compression or a declared size over the bounds."""
+    total = 0
+    for k, name in enumerate(names):
+        info = zf.getinfo(name)
+        if info.compress_type not in _COMPRESSIONS:
+            raise QuadfddError(f"{path}: member {name} uses an unsupported compression method "
+                               f"({info.compress_type}); save the model again")
+        limit = max_first if k == 0 else MAX_ARRAYS_BYTES
+        if info.file_size > limit:
+            raise QuadfddError(f"{path}: member {name} declares {info.file_size} bytes uncompressed, over "
+                               f"the {limit} bytes a quadfdd model may hold; it is not a model saved by quadfdd")
+        total += info.file_size
+    if total > MAX_META_BYTES + MAX_ARRAYS_BYTES:
+        raise QuadfddError(f"{path} declares {total} bytes uncompressed; it is not a model saved by quadfdd")
+
+
+def _read_member(zf: zipfile.ZipFile, name: str) -> bytes:
+    """A member's bytes, never more than its declared size (a lying directory cannot inflate it)."""
+    info = zf.getinfo(name)
+    with zf.open(info) as member:
+        data = member.read(info.file_size + 1)
+    if len(data) != info.file_size:
+        raise zipfile.BadZipFile(f"member {name} holds {len(data)} bytes, its directory says {info.file_size}")
+    return data
+
+
+def _read_npz(path: Path, blob: bytes) -> dict[str, np.ndarray]:
+    """The arrays of an npz, each checked (compression, declared size, dtype) before it is read."""
+    from numpy.lib import format as npy
+
+    arrays = {}
+    with zipfile.ZipFile(io.BytesIO(blob)) as npz:
+        infos = npz.infolist()
+        _check_sizes(path, npz, [i.filename for i in infos], MAX_ARRAYS_BYTES)
+        for info in infos:
+            key = info.filename[:-4] if info.filename.endswith(".npy") else info.filename
+            with npz.open(info) as fp:
+                version = npy.read_magic(fp)
+                if version not in ((1, 0), (2, 0)):
+                    raise ValueError(f"array {key!r} has an unknown .npy version {version}")
+                reader = npy.read_array_header_1_0 if version == (1, 0) else npy.read_array_header_2_0
+                shape, fortran, dtype = reader(fp, max_header_size=10000)
+                if dtype.hasobject:
+                    raise ValueError(f"array {key!r} holds Python objects (would need pickle)")
+                nbytes = int(np.prod(shape, dtype=object)) * dtype.itemsize
+                if nbytes > info.file_size:
+                    raise ValueError(f"array {key!r} declares shape {shape} ({nbytes} bytes) but its entry "
+                                     f"holds {info.file_size} bytes")
+                data = fp.read(nbytes + 1)
+            if len(data) != nbytes:
+                raise ValueError(f"array {key!r} holds {len(data)} bytes, its header says {nbytes}")
+            array = np.frombuffer(data, dtype=dtype).copy()
+            arrays[key] = array.reshape(shape[::-1]).T if fortran else array.reshape(shape)
+    return arrays
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())[:200] or type(exc).__name__
