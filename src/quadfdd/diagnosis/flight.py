@@ -337,7 +337,9 @@ class FlightFDD:
             self.airframe_ = Airframe(**{k: tuple(v) if isinstance(v, list) else v for k, v in meta["airframe"].items()})
             self.trained_on_, self.notes_ = meta["trained_on"], meta["notes"]
             self.fdd_ = DoubleGranularityFDD.from_bundle(meta["pipeline"], select_arrays(arrays, "pipeline/"), path)
-        except (KeyError, TypeError, ValueError) as exc:
+            if not (np.isfinite(self.rate_hz_) and self.rate_hz_ > 0):
+                raise ValueError(f"rate_hz is {self.rate_hz_}, not a positive number")
+        except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as exc:
             raise QuadfddError(f"{path}: the model file is incomplete or damaged ({exc}); refit it with "
                                "'quadfdd log --train ... --save'") from None
         return self

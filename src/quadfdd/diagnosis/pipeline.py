@@ -155,12 +155,12 @@ class DoubleGranularityFDD:
             stage_variables(4, self.fine)  # validates `fine`
         if self.statistic_rule not in STATISTIC_RULES:
             raise QuadfddError(f"unknown statistic rule {self.statistic_rule!r}; choose one of {STATISTIC_RULES}")
-        if int(self.decimate) != self.decimate or self.decimate < 1:
-            raise QuadfddError(f"decimate must be a whole number >= 1, got {self.decimate}")
-        if self.settle < 0:
-            raise QuadfddError(f"settle must be >= 0 s, got {self.settle}")
-        if int(self.persistence) != self.persistence or self.persistence < 1:
-            raise QuadfddError(f"persistence must be a whole number >= 1, got {self.persistence}")
+        for name in ("decimate", "persistence", "min_samples"):
+            value = getattr(self, name)
+            if not (_is_whole(value) and value >= 1):
+                raise QuadfddError(f"{name} must be a whole number >= 1, got {value!r}")
+        if not (_is_real(self.settle) and np.isfinite(self.settle) and self.settle >= 0):
+            raise QuadfddError(f"settle must be a finite number >= 0 s, got {self.settle!r}")
 
     @property
     def params_(self) -> HoverParams:
@@ -176,6 +176,11 @@ class DoubleGranularityFDD:
         """Fit the secondary-variable models and the four stage monitors on healthy runs."""
         self._check_params()
         self._check_input(healthy)
+        sizes = healthy.groupby(schema.RUN).size() if schema.RUN in healthy.columns else pd.Series({0: len(healthy)})
+        short = sizes[sizes < max(2, self.min_samples)]
+        if len(short):
+            raise QuadfddError(f"training run(s) {', '.join(f'{r} ({n} samples)' for r, n in short.head(5).items())} "
+                               f"are too short: at least {max(2, self.min_samples)} samples are needed per run")
         try:
             self.secondary_ = SecondaryVariables(self.params_).fit(healthy)
         except QuadfddError as exc:
@@ -213,17 +218,26 @@ class DoubleGranularityFDD:
     def _check_input(self, frame):
         if not isinstance(frame, pd.DataFrame):
             raise QuadfddError("the data must be a pandas DataFrame with the dataset columns (see the README)")
+        if len(frame) == 0:
+            raise QuadfddError("the data have no rows; give at least one run of samples")
         check_columns(frame, [schema.TIME] + schema.ANGLES + schema.voltages(self.params_.n_motors))
-
-    def features(self, frame: pd.DataFrame) -> pd.DataFrame:
-        """Primary and secondary variables, settled and decimated, with run, t and label columns."""
-        self._check_input(frame)
         m = self.params_.n_motors
         used = [schema.TIME, *schema.ANGLES, *schema.RATES, *schema.voltages(m), *schema.commanded(m),
                 *schema.rotor_speeds(m)]
+        nonnumeric = [c for c in used if c in frame.columns and not pd.api.types.is_numeric_dtype(frame[c])]
+        if nonnumeric:
+            raise QuadfddError(f"the column(s) {', '.join(nonnumeric)} hold non-numeric values; fix or drop those rows")
+        # before any fit: NaN or inf reaching a least-squares solver fails deep in LAPACK
         bad = [c for c in used if c in frame.columns and not np.isfinite(frame[c].to_numpy(dtype=float)).all()]
         if bad:
             raise QuadfddError(f"the column(s) {', '.join(bad)} hold NaN or infinite values; clean or drop those rows")
+        if schema.RUN in frame.columns and frame[schema.RUN].isna().any():
+            raise QuadfddError(f"{int(frame[schema.RUN].isna().sum())} row(s) have no run id; fill or drop them")
+
+    def features(self, frame: pd.DataFrame) -> pd.DataFrame:
+        """Primary and secondary variables, settled and decimated, with run, t and label columns."""
+        self._check_fitted_secondary()
+        self._check_input(frame)
         sec = self.secondary_.transform(frame)
         keep = [c for c in [schema.RUN, schema.TIME, *schema.LABEL_COLUMNS] if c in frame.columns]
         base = frame[keep + schema.ANGLES + schema.voltages(self.params_.n_motors)]
@@ -235,7 +249,7 @@ class DoubleGranularityFDD:
         out = full[mask].reset_index(drop=True)
         counts = out.groupby(schema.RUN).size()
         all_runs = full[schema.RUN].unique()
-        short = {int(r): int(counts.get(r, 0)) for r in all_runs if counts.get(r, 0) < self.min_samples}
+        short = {r: int(counts.get(r, 0)) for r in all_runs if counts.get(r, 0) < self.min_samples}
         if short:
             raise QuadfddError(
                 f"run(s) {', '.join(f'{r} ({n} samples)' for r, n in list(short.items())[:5])} are too short: "
@@ -249,6 +263,10 @@ class DoubleGranularityFDD:
         self._check_fitted()
         return [f"stage '{stage}' is absent: it {why}" for stage, why in self.skipped_.items()]
 
+    def _check_fitted_secondary(self):
+        if not hasattr(self, "secondary_"):
+            raise NotFittedError("DoubleGranularityFDD is not fitted: call fit(healthy) or load a model file first")
+
     def _check_fitted(self):
         if not hasattr(self, "monitors_"):
             raise NotFittedError("DoubleGranularityFDD is not fitted: call fit(healthy) or load a model file first")
@@ -258,9 +276,15 @@ class DoubleGranularityFDD:
         """Diagnose every run of `data`; returns one `Diagnosis` per run, in run order."""
         self._check_fitted()
         feats = self.features(data)
+        wanted = [v for stage in self.monitors_ for v in self.variables_[stage]]
+        missing = [v for v in dict.fromkeys(wanted) if v not in feats.columns]
+        if missing:
+            why = "; ".join(f"{k} {v}" for k, v in self.secondary_.missing_reasons_.items())
+            raise QuadfddError(f"the data lack the variable(s) {', '.join(missing)} this model monitors"
+                               + (f" ({why})" if why else "") + "; give data with the columns the model was fitted on")
         out = []
         for run_id, run in runs_of(feats):
-            out.append(self._diagnose_run(int(run_id), run))
+            out.append(self._diagnose_run(_run_id(run_id), run))
             if progress is not None:
                 progress(1)
         return out
@@ -269,11 +293,12 @@ class DoubleGranularityFDD:
         return score_stage(self.monitors_[stage], run[self.variables_[stage]], start, self.persistence,
                            self.contribution, explain, self.statistic_rule)
 
-    def _diagnose_run(self, run_id: int, run: pd.DataFrame) -> Diagnosis:
+    def _diagnose_run(self, run_id, run: pd.DataFrame) -> Diagnosis:
         label = str(run[schema.FAULT].iloc[0]) if schema.FAULT in run.columns else None
         onset_idx = 0
-        if schema.FAULT_ONSET in run.columns and np.isfinite(run[schema.FAULT_ONSET].iloc[0]):
-            after = np.flatnonzero(run[schema.TIME].to_numpy() >= run[schema.FAULT_ONSET].iloc[0] - 1e-9)
+        onset = _onset_of(run)
+        if onset is not None:
+            after = np.flatnonzero(run[schema.TIME].to_numpy() >= onset - 1e-9)
             onset_idx = int(after[0]) if len(after) else len(run)
         det = self._stage("detection", run, None)
         stages = {"detection": det}
@@ -422,12 +447,67 @@ class DoubleGranularityFDD:
                 sub = {k[len(prefix):]: v for k, v in arrays.items() if k.startswith(prefix)}
                 self.monitors_[stage] = PCAMonitor.from_dict({"meta": mmeta, "arrays": sub})
             self.secondary_ = SecondaryVariables(self.params_).restore(meta, arrays)
-        except (KeyError, TypeError, ValueError) as exc:
+            self._check_loaded(path)
+        except QuadfddError as exc:
+            raise QuadfddError(f"{path}: the model file is damaged ({exc}); refit it with 'quadfdd fit'") from None
+        except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as exc:
             raise QuadfddError(f"{path}: the model file is incomplete or damaged ({exc}); refit it with "
                                "'quadfdd fit'") from exc
         return self
+
+    def _check_loaded(self, path) -> None:
+        """Refuse a loaded model whose parts `fit` could not have produced together."""
+        self._check_params()
+        if not _all_finite(params_to_dict(self.params_)):
+            raise QuadfddError("its vehicle parameters hold a value that is not a finite number")
+        if "detection" not in self.monitors_:
+            raise QuadfddError("it has no detection monitor")
+        if set(self.monitors_) != set(self.variables_) or not set(self.monitors_) <= set(STAGES):
+            raise QuadfddError(f"its monitors {sorted(self.monitors_)} do not match its stages {sorted(self.variables_)}")
+        for stage, mon in self.monitors_.items():
+            names = getattr(mon, "feature_names_in_", None)
+            if names is None or list(names) != self.variables_[stage]:
+                raise QuadfddError(f"the {stage} monitor's variables do not match the stage's")
+        if not (_is_whole(self.n_train_runs_) and self.n_train_runs_ >= 1):
+            raise QuadfddError(f"n_train_runs is {self.n_train_runs_!r}")
+        if not (isinstance(self.skipped_, dict) and all(isinstance(v, str) for v in self.skipped_.values())):
+            raise QuadfddError("its skipped stages are not text")
 
     def _options(self) -> dict:
         return {k: getattr(self, k) for k in ("n_components", "alpha", "t2_limit", "spe_limit", "fine",
                                               "contribution", "settle", "persistence", "decimate", "min_samples",
                                               "statistic_rule")}
+
+
+def _is_whole(value) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+
+def _is_real(value) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+
+
+def _run_id(run_id):
+    """A run id as data give it: a whole float becomes an int, a fractional one or a string stays."""
+    if isinstance(run_id, (float, np.floating)) and float(run_id).is_integer():
+        return int(run_id)
+    return run_id.item() if isinstance(run_id, np.generic) else run_id
+
+
+def _onset_of(run: pd.DataFrame):
+    """The labelled fault onset (s) of a run, or None when absent, not a number or not finite."""
+    if schema.FAULT_ONSET not in run.columns:
+        return None
+    value = pd.to_numeric(pd.Series([run[schema.FAULT_ONSET].iloc[0]]), errors="coerce").iloc[0]
+    return float(value) if np.isfinite(value) else None
+
+
+def _all_finite(value) -> bool:
+    """Whether every number in a nest of dicts and lists is finite."""
+    if isinstance(value, dict):
+        return all(_all_finite(v) for v in value.values())
+    if isinstance(value, (list, tuple)):
+        return all(_all_finite(v) for v in value)
+    if isinstance(value, (int, float, np.number)) and not isinstance(value, bool):
+        return bool(np.isfinite(value))
+    return True

@@ -179,8 +179,19 @@ class SecondaryVariables:
 
     def restore(self, meta: dict, arrays: dict) -> "SecondaryVariables":
         """Set what `fit` learned from a bundle written with `to_bundle`."""
-        self.motor_model_ = (HealthyMotorModel(arrays["motor_model/coef"], meta["motor_model_dt"])
-                             if "motor_model/coef" in arrays else None)
+        if "motor_model/coef" not in arrays:
+            self.motor_model_ = None
+            return self
+        coef, dt = np.asarray(arrays["motor_model/coef"], dtype=float), meta["motor_model_dt"]
+        # what `fit` guarantees: one stable first-order model per motor and a positive sampling period
+        if coef.shape != (self.params.n_motors, 3) or not np.all(np.isfinite(coef)):
+            raise QuadfddError(f"the healthy motor model has shape {coef.shape} or non-finite values, "
+                               f"expected ({self.params.n_motors}, 3) finite numbers")
+        if not np.all((coef[:, 0] >= 0) & (coef[:, 0] < 1)):
+            raise QuadfddError("the healthy motor model is not stable (a pole outside [0, 1))")
+        if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (np.isfinite(dt) and dt > 0):
+            raise QuadfddError(f"the healthy motor model's sampling period is {dt!r}, not a positive number")
+        self.motor_model_ = HealthyMotorModel(coef, float(dt))
         return self
 
     @property

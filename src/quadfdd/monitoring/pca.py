@@ -153,8 +153,14 @@ class PCAMonitor:
             raise QuadfddError(
                 f"training data need more samples than variables: got {n} samples of {m} "
                 "variables; collect more healthy data or monitor fewer variables")
-        mean = data.mean(axis=0)
-        scale = data.std(axis=0, ddof=1)
+        with np.errstate(over="ignore", invalid="ignore"):
+            mean = data.mean(axis=0)
+            scale = data.std(axis=0, ddof=1)
+        huge = np.flatnonzero(~(np.isfinite(mean) & np.isfinite(scale)))
+        if huge.size:
+            labels = [names[j] if names else str(j) for j in huge]
+            raise QuadfddError(f"training column(s) {labels} hold values too large to scale (their mean or "
+                               "standard deviation overflows); drop the corrupt samples or rescale the units")
         constant = np.flatnonzero(scale <= 1e-12 * np.abs(mean))
         if constant.size:
             labels = [names[j] if names else str(j) for j in constant]
@@ -368,26 +374,64 @@ class PCAMonitor:
                     f"(reads up to {_KIND_VERSION}); upgrade quadfdd")
             monitor = cls(**meta["params"])
             monitor._check_params()
-            m, a = int(meta["n_features_in"]), int(meta["n_components"])
+            m, a = _count(meta, "n_features_in"), _count(meta, "n_components")
             monitor.mean_ = _array(arrays, "mean", (m,))
             monitor.scale_ = _array(arrays, "scale", (m,))
             monitor.components_ = np.ascontiguousarray(_array(arrays, "components", (a, m)))
             monitor.eigenvalues_ = _array(arrays, "eigenvalues", (m,))
             monitor.n_components_, monitor.n_features_in_ = a, m
-            monitor.n_samples_fit_ = int(meta["n_samples_fit"])
+            monitor.n_samples_fit_ = _count(meta, "n_samples_fit")
             if meta.get("feature_names") is not None:
-                if len(meta["feature_names"]) != m:
-                    raise QuadfddError("feature names do not match the number of variables")
+                if len(meta["feature_names"]) != m or not all(isinstance(c, str) for c in meta["feature_names"]):
+                    raise QuadfddError("corrupt PCA monitor data: the feature names do not match the variables")
                 monitor.feature_names_in_ = np.asarray(meta["feature_names"], dtype=str)
             monitor.units_ = list(meta.get("units") or [""] * m)
-            monitor.t2_limit_, monitor.spe_limit_ = float(meta["t2_limit"]), float(meta["spe_limit"])
-        except (KeyError, TypeError, ValueError) as exc:
+            monitor.t2_limit_, monitor.spe_limit_ = _number(meta, "t2_limit"), _number(meta, "spe_limit")
+            monitor._check_invariants()
+        except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as exc:
             raise QuadfddError(f"incomplete or inconsistent PCA monitor data ({exc!r}); "
                                "save the monitor again") from exc
-        if not (np.all(np.isfinite(monitor.scale_)) and np.all(monitor.scale_ > 0)):
-            raise QuadfddError("corrupt PCA monitor data: scales must be positive and finite")
         monitor._prepare()
         return monitor
+
+    def _check_invariants(self) -> None:
+        """Refuse loaded values that `fit` could not have produced (a damaged or edited file)."""
+        m, a, n = self.n_features_in_, self.n_components_, self.n_samples_fit_
+        if not (m >= 1 and 1 <= a <= m and n > m):
+            raise QuadfddError(f"corrupt PCA monitor data: {a} components of {m} variables fitted on {n} "
+                               "samples (fit needs 1 <= components <= variables < samples)")
+
+        def bad(what):
+            raise QuadfddError(f"corrupt PCA monitor data: {what}; save the monitor again")
+
+        if not np.all(np.isfinite(self.mean_)):
+            bad("the means are not all finite")
+        if not (np.all(np.isfinite(self.scale_)) and np.all(self.scale_ > 0)):
+            bad("scales must be positive and finite")
+        lam = self.eigenvalues_
+        if not (np.all(np.isfinite(lam)) and np.all(lam >= 0) and np.all(np.diff(lam) <= 1e-9 * lam[0])):
+            bad("the eigenvalues are not finite, non-negative and decreasing")
+        # the eigenvalues of a correlation matrix sum to its trace, the number of variables
+        if not abs(lam.sum() - m) <= 1e-6 * m:
+            bad(f"the eigenvalues sum to {lam.sum():.6g}, not to the {m} variables")
+        if not lam[a - 1] > 1e-10 * lam[0]:
+            bad("a retained eigenvalue is zero")
+        p = self.components_
+        if not (np.all(np.isfinite(p)) and np.allclose(p @ p.T, np.eye(a), atol=1e-6)):
+            bad("the loadings are not orthonormal")
+        for name in ("t2_limit_", "spe_limit_"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0):
+                bad(f"{name[:-1]} is {value}, not a finite number >= 0")
+        if not self.t2_limit_ > 0:
+            bad("the T² limit is 0")
+        if a < m and lam[a:].sum() > 1e-12 * m and not self.spe_limit_ > 0:
+            bad("the SPE limit is 0 although there is a residual subspace")
+        if len(self.units_) != m or not all(isinstance(u, str) for u in self.units_):
+            bad("the units do not match the variables")
+        names = getattr(self, "feature_names_in_", None)
+        if names is not None and len(set(names.tolist())) != m:
+            bad("the variable names are not distinct")
 
     def save(self, path):
         """Save the fitted monitor to a bundle file (zip of JSON and npz); returns its Path."""
@@ -517,3 +561,17 @@ def _array(arrays, key: str, shape: tuple) -> np.ndarray:
     if value.shape != shape:
         raise QuadfddError(f"corrupt PCA monitor data: {key!r} has shape {value.shape}, expected {shape}")
     return value
+
+
+def _count(meta: dict, key: str) -> int:
+    value = meta[key]
+    if not isinstance(value, int) or isinstance(value, bool) or value < 0:
+        raise QuadfddError(f"corrupt PCA monitor data: {key} is {value!r}, not a whole number")
+    return value
+
+
+def _number(meta: dict, key: str) -> float:
+    value = meta[key]
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        raise QuadfddError(f"corrupt PCA monitor data: {key} is {value!r}, not a number")
+    return float(value)
