@@ -37,8 +37,9 @@ def run(*args):
     return CliRunner().invoke(main, [str(a) for a in args])
 
 
-def assert_one_line_error(out, *fragments):
-    assert out.exit_code == 2, out.output
+def assert_one_line_error(out, *fragments, code=1):
+    """One line on stderr; exit status 1 for a bad file or stream, 2 for a bad command line."""
+    assert out.exit_code == code, out.output
     assert out.output.startswith("Error: ") and out.output.count("\n") == 1, out.output
     assert "Traceback" not in out.output
     for f in fragments:
@@ -85,13 +86,13 @@ def test_log_bad_input_is_one_clear_line(tmp_path, logs, case):
         fragments = ["unarmed.ulg", "no analysable segment", "never armed"]
     else:
         fragments = ["log file not found", "missing.ulg"]
-    assert_one_line_error(run("log", path), *fragments)
+    assert_one_line_error(run("log", path), *fragments, code=2 if case == "missing" else 1)
 
 
 def test_log_option_errors(logs, model_path):
-    assert_one_line_error(run("log", logs["faulty"], "--save", "x.zip"), "--save needs --train")
+    assert_one_line_error(run("log", logs["faulty"], "--save", "x.zip"), "--save needs --train", code=2)
     assert_one_line_error(run("log", logs["faulty"], "--model", model_path, "--train", logs["healthy"]),
-                          "either --model or --train")
+                          "either --model or --train", code=2)
 
 
 def test_fleet_table_serial(logs, model_path):
@@ -116,12 +117,12 @@ def test_fleet_json_on_dask_equals_serial(logs, model_path):
 
 
 def test_fleet_glob_matching_nothing(tmp_path):
-    assert_one_line_error(run("fleet", tmp_path / "*.ulg", "--serial"), "no flight log matches")
+    assert_one_line_error(run("fleet", tmp_path / "*.ulg", "--serial"), "no flight log matches", code=2)
 
 
 def test_fleet_bad_scheduler(logs):
     assert_one_line_error(run("fleet", logs["faulty"], "--scheduler", "tcp://127.0.0.1:1", "--serial"),
-                          "either --scheduler or --serial")
+                          "either --scheduler or --serial", code=2)
 
 
 # ------------------------------------------------------------------------------------ live
@@ -189,7 +190,7 @@ def test_live_text_and_max_samples(model_path):
 def test_live_silence_and_bad_model(tmp_path, model_path):
     pytest.importorskip("pymavlink")
     out = run("live", f"udpin:127.0.0.1:{free_udp_port()}", "--model", model_path, "--timeout", "0.3")
-    assert out.exit_code == 2 and out.stdout == "" and "Traceback" not in out.output
+    assert out.exit_code == 1 and out.stdout == "" and "Traceback" not in out.output
     lines = out.stderr.splitlines()  # "listening on ..." then the error
     assert lines[0].startswith("listening on") and lines[-1].startswith("Error: no MAVLink message arrived")
     assert len(lines) == 2

@@ -39,7 +39,7 @@ def test_logs_info_bad_file_is_one_line_without_traceback(tmp_path, content):
     path = tmp_path / "bad.ulg"
     path.write_bytes(content)
     out = CliRunner().invoke(main, ["logs-info", str(path)])
-    assert out.exit_code == 2
+    assert out.exit_code == 1
     assert out.output.startswith("Error: bad.ulg") and out.output.count("\n") == 1
     assert "Traceback" not in out.output
 
@@ -60,6 +60,6 @@ def test_corrupt_dataflash_prints_one_line_in_a_real_process(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(src)}
     proc = subprocess.run([sys.executable, "-m", "quadfdd", "logs-info", str(path)], capture_output=True,
                           text=True, env=env, timeout=60)
-    assert proc.returncode == 2
+    assert proc.returncode == 1
     assert proc.stdout == ""
     assert proc.stderr.startswith("Error: garbage.bin") and proc.stderr.count("\n") == 1, proc.stderr[:300]

@@ -180,7 +180,7 @@ def test_cli_fit_diagnose_reproduce(tmp_path):
     assert out[0]["detected"] and out[0]["component_type"] == "motor"
     assert (tmp_path / "rep" / "index.html").exists()
     r = runner.invoke(main, ["diagnose", str(tmp_path / "nothere.zip"), str(d)])
-    assert r.exit_code == 1 and "Error" in r.output
+    assert r.exit_code == 2 and "Error" in r.output
     r = runner.invoke(main, ["reproduce", "--out", str(tmp_path / "repro")])
     assert r.exit_code == 0, r.output
     summary = json.loads((tmp_path / "repro" / "summary.json").read_text())

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import click
 
+from quadfdd.clitypes import FiniteFloat
+
 
 def _print_table(rows):
     if not rows:
@@ -23,14 +25,16 @@ def _print_table(rows):
 @click.command("reproduce")
 @click.option("--out", "out", default="report", show_default=True, type=click.Path(file_okay=False),
               help="Folder for index.html, the charts and summary.json.")
-@click.option("--seed", default=0, show_default=True, type=int, help="Random seed of the simulation.")
-@click.option("--settle", default=0.0, show_default=True, type=float,
+@click.option("--seed", default=0, show_default=True, type=click.IntRange(min=0), help="Random seed of the simulation.")
+@click.option("--settle", default=0.0, show_default=True, type=FiniteFloat(min=0),
               help="Seconds skipped at the start of each run (0: the paper's procedure).")
 @click.option("--no-evaluation", is_flag=True, help="Skip the small Monte-Carlo evaluation at the end.")
 def reproduce_command(out, seed, settle, no_evaluation):
     """Run the paper's whole experiment on built-in defaults and write a report."""
     from quadfdd.diagnosis.reproduce import reproduce, verdict_rows
+    from quadfdd.io.output import check_report_folder
 
+    check_report_folder(out, "--out")
     steps = iter(range(1, 10))
 
     def progress(msg):
@@ -49,18 +53,19 @@ def reproduce_command(out, seed, settle, no_evaluation):
               help="Fine-level variable set.")
 @click.option("--contribution", default="rbc", show_default=True, type=click.Choice(["rbc", "paper", "complete"]),
               help="Contribution method: reconstruction-based, the paper's Eq. 12/13, or complete decomposition.")
-@click.option("--settle", default=0.0, show_default=True, type=float, help="Seconds skipped at each run's start.")
-@click.option("--decimate", default=1, show_default=True, type=int, help="Keep every N-th sample after computing residuals.")
+@click.option("--settle", default=0.0, show_default=True, type=FiniteFloat(min=0), help="Seconds skipped at each run's start.")
+@click.option("--decimate", default=1, show_default=True, type=click.IntRange(min=1),
+              help="Keep every N-th sample after computing residuals.")
 @click.option("--limits", default="empirical", show_default=True, type=click.Choice(["empirical", "paper"]),
               help="Control limits: empirical quantiles of training statistics, or the paper's F / Jackson-Mudholkar.")
-def fit_command(healthy_data, out, fine, contribution, settle, decimate, limits):
+@click.option("--force", is_flag=True, help="Replace an existing --out file even if it is not a quadfdd model.")
+def fit_command(healthy_data, out, fine, contribution, settle, decimate, limits, force):
     """Fit the double-granularity monitors on healthy data and save them (zip of JSON + npz)."""
     from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
-    from quadfdd.errors import QuadfddError
     from quadfdd.io.dataset import read_frame
+    from quadfdd.io.output import check_output
 
-    if not Path(out).parent.exists():
-        raise QuadfddError(f"the folder {Path(out).parent} does not exist; create it or choose another --out")
+    check_output(out, inputs=[healthy_data], kind="model", force=force)
     frame = read_frame(healthy_data)
     lim = {"t2_limit": "f", "spe_limit": "jackson-mudholkar"} if limits == "paper" else {}
     fdd = DoubleGranularityFDD(fine=fine, contribution=contribution, settle=settle, decimate=decimate, **lim).fit(frame)
@@ -79,6 +84,11 @@ def diagnose_command(model, data, report_dir, as_json):
     """Diagnose every run of DATA with a fitted MODEL."""
     from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
     from quadfdd.io.dataset import read_frame
+
+    if report_dir is not None:
+        from quadfdd.io.output import check_report_folder
+
+        check_report_folder(report_dir)
 
     fdd = DoubleGranularityFDD.load(model)
     for note in fdd.notes():
@@ -116,7 +126,12 @@ def diagnose_command(model, data, report_dir, as_json):
 def evaluate_command(runs, seeds, severities, faults, methods, healthy_runs, as_json, out, scheduler, serial, workers):
     """Monte-Carlo evaluation: the pipeline's variants and two baselines over seeds, faults and severities."""
     from quadfdd.diagnosis.evaluate import FAULT_CLASSES, METHODS, evaluate
-    from quadfdd.errors import QuadfddError
+    from quadfdd.errors import UsageError
+
+    if out is not None:
+        from quadfdd.io.output import check_report_folder
+
+        check_report_folder(out, "--out")
 
     def split(text, default):
         return default if text is None else [p.strip() for p in text.split(",") if p.strip()]
@@ -124,11 +139,11 @@ def evaluate_command(runs, seeds, severities, faults, methods, healthy_runs, as_
     try:
         sev = [float(s) for s in split(severities, [])]
     except ValueError:
-        raise QuadfddError(f"--severities must be comma-separated numbers, got {severities!r}") from None
+        raise UsageError(f"--severities must be comma-separated numbers, got {severities!r}") from None
     if scheduler and serial:
-        raise QuadfddError("give either --scheduler or --serial, not both")
+        raise UsageError("give either --scheduler or --serial, not both")
     if workers < 1:
-        raise QuadfddError(f"--workers must be >= 1, got {workers}")
+        raise UsageError(f"--workers must be >= 1, got {workers}")
     client = None
     if scheduler:
         from quadfdd.diagnosis.evaluate import dask_client

@@ -29,7 +29,7 @@ import numpy as np
 import pandas as pd
 
 from quadfdd.diagnosis.evaluation import group_rates, labels_of, run_record, sample_alarm_rate, truth_of
-from quadfdd.errors import QuadfddError
+from quadfdd.errors import QuadfddError, UsageError
 
 FAULT_CLASSES = ("A", "B", "rotor:1", "rotor:2", "rotor:3", "rotor:4", "motor:1", "motor:2", "motor:3",
                  "motor:4", "sensor:phi")
@@ -309,11 +309,11 @@ def _row(method, fault, severity, recs, truth) -> dict:
 def _seeds(seeds) -> list[int]:
     if isinstance(seeds, (int, np.integer)):
         if seeds < 1:
-            raise QuadfddError(f"seeds must be >= 1, got {seeds}")
+            raise UsageError(f"seeds must be >= 1, got {seeds}")
         return list(range(int(seeds)))
     out = [int(s) for s in seeds]
     if not out or min(out) < 0:
-        raise QuadfddError(f"give at least one seed, all >= 0; got {list(seeds)}")
+        raise UsageError(f"give at least one seed, all >= 0; got {list(seeds)}")
     return out
 
 
@@ -321,29 +321,32 @@ def _check(faults, severities, methods, runs, healthy_runs, samples):
     from quadfdd.plant.faults import effects_of, fault_preset
 
     if int(runs) != runs or runs < 1:
-        raise QuadfddError(f"runs must be a whole number >= 1, got {runs}")
+        raise UsageError(f"runs must be a whole number >= 1, got {runs}")
     if int(healthy_runs) != healthy_runs or healthy_runs < 1:
-        raise QuadfddError(f"healthy runs must be a whole number >= 1, got {healthy_runs}")
+        raise UsageError(f"healthy runs must be a whole number >= 1, got {healthy_runs}")
     if samples < 20:
-        raise QuadfddError(f"samples must be >= 20 (the settled variant skips 1 s = 50 samples; 155 is the "
+        raise UsageError(f"samples must be >= 20 (the settled variant skips 1 s = 50 samples; 155 is the "
                            f"paper's), got {samples}")
     unknown = [m for m in methods if m not in METHODS]
     if unknown or not methods:
-        raise QuadfddError(f"unknown method(s) {', '.join(unknown) or '(none given)'}; choose from {', '.join(METHODS)}")
+        raise UsageError(f"unknown method(s) {', '.join(unknown) or '(none given)'}; choose from {', '.join(METHODS)}")
     if not severities or any(not s > 0 for s in severities):
-        raise QuadfddError(f"severities are multiples of each fault's default size and must be > 0, got {list(severities)}")
+        raise UsageError(f"severities are multiples of each fault's default size and must be > 0, got {list(severities)}")
     for f in faults:
         if f == "healthy":
-            raise QuadfddError("healthy runs are always evaluated (held out); list only fault classes")
+            raise UsageError("healthy runs are always evaluated (held out); list only fault classes")
         kind = f if f in DEFAULT_SIZE else f.partition(":")[0]
         if kind not in DEFAULT_SIZE:
-            fault_preset(f)  # raises the clear message for unknown names
-            raise QuadfddError(f"fault class {f!r} has no default size; use one of {', '.join(FAULT_CLASSES)}")
+            try:
+                fault_preset(f)  # raises the clear message for unknown names
+            except QuadfddError as exc:
+                raise UsageError(str(exc)) from None
+            raise UsageError(f"fault class {f!r} has no default size; use one of {', '.join(FAULT_CLASSES)}")
         for s in severities:
             try:
                 effects_of([fault_preset(f, severity=fault_size(f, s))], 4)
             except QuadfddError as exc:
-                raise QuadfddError(f"fault {f} at severity {s} (x default): {exc}") from None
+                raise UsageError(f"fault {f} at severity {s} (x default): {exc}") from None
 
 
 def evaluate(runs: int = 4, seeds=2, severities=SEVERITIES, faults=FAULT_CLASSES, methods=tuple(METHODS),

@@ -12,7 +12,7 @@ import glob as _glob
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from quadfdd.errors import QuadfddError
+from quadfdd.errors import QuadfddError, UsageError
 
 LOG_SUFFIXES = (".ulg", ".bin", ".tlog")
 
@@ -44,7 +44,7 @@ def expand_logs(pattern: str) -> list[str]:
     logs = [p for p in matches if Path(p).suffix.lower() in LOG_SUFFIXES]
     if not logs:
         extra = f" ({len(matches)} file(s), none .ulg, .bin or .tlog)" if matches else ""
-        raise QuadfddError(f"no flight log matches {pattern!r}{extra}; quote the pattern so the shell does not "
+        raise UsageError(f"no flight log matches {pattern!r}{extra}; quote the pattern so the shell does not "
                            "expand it, e.g. 'logs/**/*.ulg'")
     return logs
 

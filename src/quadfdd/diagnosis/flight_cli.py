@@ -8,6 +8,7 @@ from pathlib import Path
 
 import click
 
+from quadfdd.clitypes import FiniteFloat
 from quadfdd.io.logs_cli import read_options_decorator, segment_options, segment_thresholds
 
 DEFAULT_TRAIN_SECONDS = 10.0
@@ -46,11 +47,11 @@ def _settings(kw) -> tuple[dict, dict, dict]:
 def _fitted_model(train, model_path, read, options):
     """The model of --model or fitted on --train logs; None when each log trains on itself."""
     from quadfdd.diagnosis.flight import FlightFDD
-    from quadfdd.errors import QuadfddError
+    from quadfdd.errors import UsageError
     from quadfdd.io.logs import read_log
 
     if model_path and train:
-        raise QuadfddError("give either --model or --train, not both")
+        raise UsageError("give either --model or --train, not both")
     if model_path:
         return FlightFDD.load(model_path)
     if train:
@@ -73,20 +74,26 @@ def _print_rows(rows):
               help="Write index.html, one chart per log (statistics, onset, signals on one time axis), scores.json.")
 @click.option("--save", "save_path", type=click.Path(dir_okay=False), default=None,
               help="Save the model fitted on --train (for 'quadfdd live' and later runs).")
+@click.option("--force", is_flag=True, help="Let --save replace an existing file that is not a quadfdd model.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON document: a score per log.")
-def log_command(files, train, train_seconds, model_path, report_dir, save_path, as_json, **kw):
+def log_command(files, train, train_seconds, model_path, report_dir, save_path, force, as_json, **kw):
     """Score flight logs (.ulg, .bin, .tlog): detection, false alarms before a labelled onset, delay, verdict."""
     from quadfdd.diagnosis.flight import score_log
-    from quadfdd.errors import QuadfddError
+    from quadfdd.errors import UsageError
+    from quadfdd.io.output import check_output, check_report_folder
 
+    if save_path is not None:
+        if not train or model_path:
+            raise UsageError("--save needs --train HEALTHY (the model fitted on those logs is saved)")
+        check_output(save_path, inputs=[*files, *train], kind="model", force=force, option="--save")
+    if report_dir is not None:
+        check_report_folder(report_dir)
     read, options, _ = _settings(kw)
     model = _fitted_model(train, model_path, read, options)
+    scores = [score_log(p, model, train_seconds, read=read, **options) for p in files]
     if save_path:
-        if model is None or model_path:
-            raise QuadfddError("--save needs --train HEALTHY (the model fitted on those logs is saved)")
         model.save(save_path)
         click.echo(f"model saved: {save_path}", err=True)
-    scores = [score_log(p, model, train_seconds, read=read, **options) for p in files]
     if as_json:
         click.echo(json.dumps([s.to_dict() for s in scores], indent=1))
     else:
@@ -123,12 +130,12 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
 def fleet_command(pattern, train, train_seconds, model_path, scheduler, serial, workers, as_json, **kw):
     """Score every log a GLOB pattern matches (quote it), on Dask or serially; print a per-log table."""
     from quadfdd.diagnosis.fleet import expand_logs, score_fleet
-    from quadfdd.errors import QuadfddError
+    from quadfdd.errors import QuadfddError, UsageError
 
     if scheduler and serial:
-        raise QuadfddError("give either --scheduler or --serial, not both")
+        raise UsageError("give either --scheduler or --serial, not both")
     if workers < 1:
-        raise QuadfddError(f"--workers must be >= 1, got {workers}")
+        raise UsageError(f"--workers must be >= 1, got {workers}")
     paths = expand_logs(pattern)
     read, options, _ = _settings(kw)
     model = _fitted_model(train, model_path, read, options)
@@ -167,17 +174,18 @@ def fleet_command(pattern, train, train_seconds, model_path, scheduler, serial, 
               help="Stop when nothing has arrived for this long (s).")
 @click.option("--verdict-samples", type=int, default=10, show_default=True,
               help="Samples after a detection alarm before the verdict.")
-@click.option("--battery-voltage", type=float, default=None, help="Battery voltage (V) while the stream sends none.")
+@click.option("--battery-voltage", type=FiniteFloat(min=0, min_open=True), default=None,
+              help="Battery voltage (V) while the stream sends none.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object per event, then a summary.")
 def live_command(url, model_path, max_samples, timeout, verdict_samples, battery_voltage, as_json):
     """Score a live MAVLink stream (e.g. udpin:127.0.0.1:14550); print alarms and verdicts as they happen."""
     from quadfdd.diagnosis.flight import FlightFDD
     from quadfdd.diagnosis.live import LiveMonitor
-    from quadfdd.errors import QuadfddError
+    from quadfdd.errors import UsageError
     from quadfdd.io.mavlink_stream import mavlink_samples
 
     if max_samples is not None and max_samples < 1:
-        raise QuadfddError(f"--max-samples must be >= 1, got {max_samples}")
+        raise UsageError(f"--max-samples must be >= 1, got {max_samples}")
     model = FlightFDD.load(model_path)
     monitor = LiveMonitor(model, verdict_samples=verdict_samples)
     for note in monitor.notes:
@@ -194,8 +202,13 @@ def live_command(url, model_path, max_samples, timeout, verdict_samples, battery
     summary = {"samples": monitor.n_seen, "scored": monitor.n_scored,
                "alarms": sum(e.kind == "alarm" and e.stage == "detection" for e in monitor.events),
                "verdicts": [e.message for e in monitor.events if e.kind == "verdict"]}
+    if monitor.n_scored == 0:
+        summary["reason"] = (
+            "no complete sample arrived: a sample needs ATTITUDE, the motor outputs and a battery voltage "
+            "(SYS_STATUS or BATTERY_STATUS, or give --battery-voltage)" if monitor.n_seen == 0 else
+            "no sample was airborne (armed, not landed, mean throttle at or above the model's min_throttle)")
     if as_json:
         click.echo(json.dumps({"kind": "summary", **summary}))
     else:
         click.echo(f"{summary['samples']} samples, {summary['scored']} scored (airborne), "
-                   f"{summary['alarms']} detection alarm(s)")
+                   f"{summary['alarms']} detection alarm(s)" + (f": {summary['reason']}" if "reason" in summary else ""))

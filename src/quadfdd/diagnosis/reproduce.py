@@ -42,8 +42,9 @@ def reproduce(out_dir, seed: int = 0, progress=None, settle: float = 0.0, evalua
     """Run the experiment, write the report into `out_dir`, return the summary dict."""
     from quadfdd.report.build import write_reproduce_report
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    from quadfdd.io.output import report_folder, write_text
+
+    out = report_folder(Path(out_dir), "--out")
     step = progress or (lambda msg: None)
     t0 = time.perf_counter()
     step("simulating 15 + 39 runs at 500 Hz")
@@ -83,7 +84,7 @@ def reproduce(out_dir, seed: int = 0, progress=None, settle: float = 0.0, evalua
     step("writing charts and the report")
     write_reproduce_report(out, summary, results, evaluation)
     summary["elapsed_s"] = round(time.perf_counter() - t0, 2)
-    (out / "summary.json").write_text(json.dumps(jsonable(summary), indent=1))
+    write_text(out / "summary.json", json.dumps(jsonable(summary), indent=1))
     return summary
 
 

@@ -7,7 +7,8 @@ from pathlib import Path
 import pandas as pd
 
 from quadfdd import schema
-from quadfdd.errors import QuadfddError, require
+from quadfdd.errors import QuadfddError, UsageError, require
+from quadfdd.io.output import atomic_write
 
 SUFFIXES = (".parquet", ".pq", ".csv")
 
@@ -15,21 +16,24 @@ SUFFIXES = (".parquet", ".pq", ".csv")
 def _suffix(path: Path) -> str:
     suffix = path.suffix.lower()
     if suffix not in SUFFIXES:
-        raise QuadfddError(f"{path}: unknown dataset format {suffix!r}; use .parquet or .csv")
+        raise UsageError(f"{path}: unknown dataset format {suffix!r}; use .parquet or .csv")
     return suffix
 
 
 def write_frame(frame: pd.DataFrame, path) -> Path:
-    """Write a dataset; refuses a path in a folder that does not exist (nothing is written)."""
+    """Write a dataset atomically; refuses a path in a folder that does not exist (nothing is written)."""
     path = Path(path)
     suffix = _suffix(path)
     if not path.parent.exists():
         raise QuadfddError(f"the folder {path.parent} does not exist; create it or choose another output path")
-    if suffix == ".csv":
-        frame.to_csv(path, index=False)
-    else:
+    if suffix != ".csv":
         require("pyarrow", "parquet")
-        frame.to_parquet(path, index=False)
+    # a temporary file renamed into place: an interrupt never leaves a truncated dataset that reads back
+    with atomic_write(path) as tmp:
+        if suffix == ".csv":
+            frame.to_csv(tmp, index=False)
+        else:
+            frame.to_parquet(tmp, index=False)
     return path
 
 
@@ -38,7 +42,7 @@ def read_frame(path, required=()) -> pd.DataFrame:
     path = Path(path)
     suffix = _suffix(path)
     if not path.is_file():
-        raise QuadfddError(f"{path}: no such file")
+        raise UsageError(f"{path}: no such file")
     try:
         if suffix == ".csv":
             frame = pd.read_csv(path)

@@ -44,7 +44,7 @@ import numpy as np
 import pandas as pd
 
 from quadfdd import schema
-from quadfdd.errors import QuadfddError
+from quadfdd.errors import QuadfddError, UsageError
 from quadfdd.io.conversions import nearest_turn
 from quadfdd.io.motor_model import MotorModel
 from quadfdd.io.rawlog import REQUIRED_ROLES, RawLog, Stream
@@ -175,7 +175,7 @@ def read_log(path, *, rate_hz=None, airframe=None, pwm_range=None, motor_model=N
     """
     path = Path(path)
     if not path.is_file():
-        raise QuadfddError(f"log file not found: {path}")
+        raise UsageError(f"log file not found: {path}")
     airframe = _airframe(airframe)
     fmt = detect_format(path)
     if fmt == "ulog":

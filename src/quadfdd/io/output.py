@@ -4,6 +4,8 @@ Every command that writes goes through here: `check_output` before the work (a b
 a second, not after a long fit), `atomic_write` for each file (a temporary file in the same folder,
 synced and renamed over the final name, so an interrupt never leaves half a file under it), and
 `report_folder` for report folders (a fresh folder, or one that a previous quadfdd report made).
+
+A refused path is a `UsageError` (exit status 2): the command line names something it cannot write.
 """
 
 from __future__ import annotations
@@ -53,23 +55,23 @@ def check_output(path, inputs=(), kind: str = "file", force: bool = False, optio
     except FileNotFoundError:
         info = None
     except OSError as exc:
-        raise QuadfddError(f"{option} {path}: cannot inspect it ({exc.strerror or exc})") from None
+        raise UsageError(f"{option} {path}: cannot inspect it ({exc.strerror or exc})") from None
     if info is not None:
         if stat.S_ISLNK(info.st_mode):
-            raise QuadfddError(f"{option} {path} is a symbolic link; write to a regular file or a new path")
+            raise UsageError(f"{option} {path} is a symbolic link; write to a regular file or a new path")
         if not stat.S_ISREG(info.st_mode):
-            raise QuadfddError(f"{option} {path} is {_what(info.st_mode)}, not a regular file; "
+            raise UsageError(f"{option} {path} is {_what(info.st_mode)}, not a regular file; "
                                "write to a regular file or a new path")
         for source in inputs:
             if source is not None and _same_file(path, info, Path(source)):
-                raise QuadfddError(f"{option} {path} is the input {source}: writing it would destroy the "
+                raise UsageError(f"{option} {path} is the input {source}: writing it would destroy the "
                                    "input; choose another output path")
         if kind == "model" and not force and not is_quadfdd_bundle(path):
-            raise QuadfddError(f"{option} {path} exists and is not a quadfdd model; choose another path "
+            raise UsageError(f"{option} {path} exists and is not a quadfdd model; choose another path "
                                "or pass --force to replace it")
     parent = path.parent
     if not parent.is_dir():
-        raise QuadfddError(f"the folder {parent} does not exist; create it or choose another {option}")
+        raise UsageError(f"the folder {parent} does not exist; create it or choose another {option}")
     return path
 
 
@@ -79,15 +81,15 @@ def check_report_folder(path, option: str = "--report") -> Path:
         raise UsageError(f"{option} is empty; give a folder name")
     path = Path(path)
     if path.is_symlink():
-        raise QuadfddError(f"{option} {path} is a symbolic link; give a real folder or a new path")
+        raise UsageError(f"{option} {path} is a symbolic link; give a real folder or a new path")
     if path.exists():
         if not path.is_dir():
-            raise QuadfddError(f"{option} {path} exists and is not a folder; give a new folder name")
+            raise UsageError(f"{option} {path} exists and is not a folder; give a new folder name")
         if any(path.iterdir()) and not (path / REPORT_MARKER).is_file():
-            raise QuadfddError(f"{option} {path} is a folder holding other files, not a previous quadfdd "
+            raise UsageError(f"{option} {path} is a folder holding other files, not a previous quadfdd "
                                "report; give a new or empty folder")
     elif not path.parent.is_dir():
-        raise QuadfddError(f"the folder {path.parent} does not exist; create it or choose another {option}")
+        raise UsageError(f"the folder {path.parent} does not exist; create it or choose another {option}")
     return path
 
 
@@ -98,7 +100,7 @@ def report_folder(path, option: str = "--report") -> Path:
         path.mkdir(exist_ok=True)
         (path / REPORT_MARKER).write_text("written by quadfdd; a new report may replace this folder's files\n")
     except OSError as exc:
-        raise QuadfddError(f"cannot write the report folder {path}: {exc.strerror or exc}") from None
+        raise UsageError(f"cannot write the report folder {path}: {exc.strerror or exc}") from None
     return path
 
 

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from quadfdd import __version__
-from quadfdd.errors import QuadfddError
+from quadfdd.errors import QuadfddError, UsageError
 from quadfdd.io.output import atomic_write
 from quadfdd.jsonutil import json_default
 
@@ -114,7 +114,7 @@ def load_bundle(path, kind: str) -> tuple[dict, dict[str, np.ndarray]]:
     """
     path = Path(path)
     if not path.is_file():
-        raise QuadfddError(f"no bundle at {path}: the file does not exist")
+        raise UsageError(f"no bundle at {path}: the file does not exist")
     if not zipfile.is_zipfile(path):
         raise QuadfddError(f"{path} is not a quadfdd bundle (not a zip file)")
     try:

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from quadfdd.errors import QuadfddError
+from quadfdd.errors import QuadfddError, UsageError
 
 N_VARIABLES = 52
 #: test samples before the fault is introduced (the fault acts from sample 161 on, 1-based)
@@ -95,7 +95,7 @@ def load_tep(data_dir, faults=None) -> TEPData:
     """
     folder = Path(data_dir)
     if not folder.is_dir():
-        raise QuadfddError(f"TEP data folder {folder} does not exist")
+        raise UsageError(f"TEP data folder {folder} does not exist")
     if not (folder / "d00.dat").is_file():
         raise QuadfddError(f"{folder} holds no d00.dat: point to the folder of the Braatz TEP files")
     wanted = FAULTS if faults is None else tuple(int(f) for f in faults)

@@ -4,35 +4,52 @@ from __future__ import annotations
 
 import click
 
+from quadfdd.clitypes import FiniteFloat, non_empty
+
+#: refuse a dataset whose frame would need more than this (rows × columns × 8 bytes, twice while built)
+MAX_DATASET_BYTES = 4 << 30
+
 
 @click.command("simulate")
 @click.option("--healthy-runs", default=15, show_default=True, type=click.IntRange(min=0), help="Healthy runs.")
-@click.option("--fault", "faults", multiple=True, default=("A",), show_default=True,
+@click.option("--fault", "faults", multiple=True, default=("A",), show_default=True, callback=non_empty,
               help="Fault group(s): A, B, rotor:I, motor:I, stuck:I, sensor:psi|theta|phi, healthy. Repeatable.")
 @click.option("--runs", default=12, show_default=True, type=click.IntRange(min=0), help="Runs per fault group.")
 @click.option("--samples", default=155, show_default=True, type=click.IntRange(min=1), help="Samples per run.")
-@click.option("--log-rate", default=50.0, show_default=True, type=float, help="Logging rate (Hz).")
-@click.option("--severity", default=None, type=float, help="Fault severity (default: the preset's).")
-@click.option("--onset", default=0.0, show_default=True, type=float, help="Fault onset (s).")
+@click.option("--log-rate", default=50.0, show_default=True, type=FiniteFloat(min=0, min_open=True),
+              help="Logging rate (Hz).")
+@click.option("--severity", default=None, type=FiniteFloat(), help="Fault severity (default: the preset's).")
+@click.option("--onset", default=0.0, show_default=True, type=FiniteFloat(min=0), help="Fault onset (s).")
 @click.option("--params", "preset", default="paper", show_default=True, type=click.Choice(["paper", "quanser"]),
               help="Parameter preset: paper Table 5 or Quanser's exact constants.")
 @click.option("--rates", default="filter", show_default=True, type=click.Choice(["filter", "true"]),
               help="Measured rates from the derivative filter or the true state.")
-@click.option("--seed", default=0, show_default=True, type=int, help="Random seed.")
+@click.option("--seed", default=0, show_default=True, type=click.IntRange(min=0), help="Random seed.")
 @click.option("--out", "out", default="data.parquet", show_default=True, type=click.Path(dir_okay=False),
               help="Output file, .parquet (needs quadfdd[parquet]) or .csv.")
 def simulate_command(healthy_runs, faults, runs, samples, log_rate, severity, onset, preset, rates, seed, out):
     """Simulate the hover stand and write one row per sample."""
+    from quadfdd.errors import UsageError
     from quadfdd.io.dataset import _suffix, write_frame
+    from quadfdd.io.output import check_output
     from quadfdd.plant.experiment import make_dataset
     from quadfdd.plant.params import PARAM_PRESETS
     from quadfdd.plant.sensors import SensorConfig
-    from pathlib import Path
 
-    _suffix(Path(out))  # fail on a bad suffix before simulating
-    if not Path(out).parent.exists():
-        from quadfdd.errors import QuadfddError
-        raise QuadfddError(f"the folder {Path(out).parent} does not exist; create it or choose another --out")
+    _suffix(check_output(out, kind="dataset"))  # fail on a bad path or suffix before simulating
+    from quadfdd.errors import QuadfddError
+    from quadfdd.plant.faults import fault_preset
+
+    for name in faults:
+        try:
+            fault_preset(name, severity=severity, onset=onset)
+        except QuadfddError as exc:
+            raise UsageError(f"--fault {name}: {exc}") from None
+    rows = (healthy_runs + len(faults) * runs) * samples
+    estimate = rows * 40 * 8 * 2
+    if estimate > MAX_DATASET_BYTES:
+        raise UsageError(f"{rows} rows would need about {estimate / 2**30:.0f} GiB of memory (limit "
+                         f"{MAX_DATASET_BYTES / 2**30:.0f} GiB); ask for fewer runs or --samples, or simulate in parts")
     frame = make_dataset(healthy_runs, faults, runs, samples, seed, severity=severity, onset=onset,
                          params=PARAM_PRESETS[preset](), log_rate=log_rate, sensors=SensorConfig(rates=rates))
     write_frame(frame, out)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 from quadfdd.report import charts
@@ -15,6 +16,8 @@ def representative(diags, label):
 
 def run_charts(out: Path, prefix: str, diag) -> list[str]:
     """Control charts and contribution charts of one run; returns the file names."""
+    # a run id is data: keep only safe characters, so no id can name a file outside `out`
+    prefix = re.sub(r"[^A-Za-z0-9_.-]", "_", prefix).lstrip(".")
     names = []
     names.append(charts.save(charts.stage_charts(diag), out / f"{prefix}_statistics.png"))
     if diag.detected:
@@ -72,12 +75,14 @@ def write_diagnose_report(out: Path, diags, notes=()) -> Path:
     and the charts of every run (up to 50)."""
     import json
 
-    out.mkdir(parents=True, exist_ok=True)
+    from quadfdd.io.output import report_folder, write_text
+
+    out = report_folder(out)
     rows = [{"run": d.run, "label": d.label, "verdict": d.verdict(), "first alarm": d.first_alarm} for d in diags]
     sections = [("Verdicts", "".join(para(n, "note") for n in notes) + table(rows))]
     for d in diags[:50]:
         inner = "<ul>" + "".join(f"<li>{e}</li>" for e in d.evidence) + "</ul>"
         inner += "".join(img(n) for n in run_charts(out, f"run{d.run}", d))
         sections.append((f"run {d.run}", inner))
-    (out / "diagnoses.json").write_text(json.dumps([d.to_dict() for d in diags]))
+    write_text(out / "diagnoses.json", json.dumps([d.to_dict() for d in diags]))
     return write_report(out / "index.html", "quadfdd diagnose", sections)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import matplotlib
 
 matplotlib.use("Agg")  # files only: no display on servers / CI
@@ -98,6 +100,11 @@ def rate_bars(table: dict, metrics, title: str):
 
 def save(fig, path) -> str:
     """Save a figure and close it; returns the file name."""
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    from quadfdd.io.output import atomic_write
+
+    try:
+        with atomic_write(path) as tmp:
+            fig.savefig(tmp, dpi=90, format=Path(path).suffix[1:] or "png")
+    finally:
+        plt.close(fig)
     return str(path)

@@ -33,7 +33,8 @@ def evaluation_sections(out: Path, result, prefix: str = "evaluation") -> list[t
 
 def write_evaluation_report(out: Path, result) -> Path:
     """Write `out/evaluation.json`, the charts and `out/index.html`; returns the page's path."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "evaluation.json").write_text(json.dumps(result.to_dict(), indent=1))
+    from quadfdd.io.output import report_folder, write_text
+
+    out = report_folder(Path(out), "--out")
+    write_text(out / "evaluation.json", json.dumps(result.to_dict(), indent=1))
     return write_report(out / "index.html", "quadfdd evaluate", evaluation_sections(out, result))

@@ -62,8 +62,9 @@ def log_chart(score):
 
 def write_log_report(out: Path, scores, errors=None, title: str = "quadfdd log") -> Path:
     """index.html with a summary table, and per log its chart, verdict, evidence and notes; scores.json."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    from quadfdd.io.output import report_folder, write_text
+
+    out = report_folder(Path(out))
     sections = [("Summary", table([s.row() for s in scores]) + para(
         "false_alarm_rate: share of scored samples before the labelled onset over a detection limit; "
         "alarm_rate: the same over all scored samples; delay_s: onset to the first persistent alarm after it."))]
@@ -78,6 +79,6 @@ def write_log_report(out: Path, scores, errors=None, title: str = "quadfdd log")
         inner += "<ul>" + "".join(f"<li>{html.escape(e)}</li>" for e in s.evidence) + "</ul>"
         inner += "".join(para("note: " + n, "note") for n in s.notes)
         sections.append((s.source, inner))
-    (out / "scores.json").write_text(json.dumps({"scores": [s.to_dict() for s in scores],
-                                                 "errors": errors or {}}, indent=1))
+    write_text(out / "scores.json", json.dumps({"scores": [s.to_dict() for s in scores],
+                                                "errors": errors or {}}, indent=1))
     return write_report(out / "index.html", title, sections)

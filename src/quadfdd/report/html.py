@@ -5,6 +5,8 @@ from __future__ import annotations
 import html
 from pathlib import Path
 
+from quadfdd.io.output import write_text
+
 STYLE = """body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}
 table{border-collapse:collapse;margin:1em 0;font-size:0.9em}td,th{border:1px solid #bbb;padding:3px 8px}
 th{background:#eee}img{max-width:100%;border:1px solid #ddd;margin:0.5em 0}.note{color:#555}
@@ -39,8 +41,7 @@ def write_report(path, title: str, sections: list[tuple[str, str]]) -> Path:
     for heading, inner in sections:
         parts.append(f"<h2>{html.escape(heading)}</h2>{inner}")
     parts.append("</body></html>")
-    path.write_text("\n".join(parts), encoding="utf-8")
-    return path
+    return write_text(path, "\n".join(parts))
 
 
 def img(src: str, alt: str = "") -> str:
