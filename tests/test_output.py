@@ -1,0 +1,214 @@
+"""Safe output: what may be written, atomic writes, report folders, and the commands that use them."""
+
+from __future__ import annotations
+
+import os
+import zipfile
+
+import numpy as np
+import pandas as pd
+import pytest
+from click.testing import CliRunner
+
+from quadfdd.cli import main
+from quadfdd.errors import QuadfddError, UsageError
+from quadfdd.io.dataset import write_frame
+from quadfdd.io.output import (REPORT_MARKER, atomic_write, check_output, check_report_folder, is_quadfdd_bundle,
+                               report_folder)
+from quadfdd.io.persist import save_bundle
+
+
+def run(*args):
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+def one_line(out, code, *fragments):
+    assert out.exit_code == code, out.output
+    assert out.output.startswith("Error: ") and out.output.count("\n") == 1, out.output
+    for f in fragments:
+        assert f in out.output, out.output
+
+
+@pytest.fixture
+def model_file(tmp_path):
+    return save_bundle(tmp_path / "old_model.zip", "thing", {"a": 1}, {"x": np.arange(3.0)})
+
+
+# ----------------------------------------------------------------------------- check_output
+def test_new_path_and_existing_model_are_accepted(tmp_path, model_file):
+    assert check_output(tmp_path / "new.zip", kind="model") == tmp_path / "new.zip"
+    assert check_output(model_file, kind="model") == model_file
+
+
+def test_special_files_are_refused(tmp_path):
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    with pytest.raises(UsageError, match="FIFO"):
+        check_output(fifo)
+    with pytest.raises(UsageError, match="device node"):
+        check_output("/dev/null", kind="model", force=True)
+    with pytest.raises(UsageError, match="folder"):
+        check_output(tmp_path)
+    target = tmp_path / "target.zip"
+    target.write_bytes(b"x")
+    (tmp_path / "link.zip").symlink_to(target)
+    with pytest.raises(UsageError, match="symbolic link"):
+        check_output(tmp_path / "link.zip", force=True)
+    with pytest.raises(UsageError, match="empty"):
+        check_output("")
+    with pytest.raises(UsageError, match="does not exist"):
+        check_output(tmp_path / "nowhere" / "m.zip")
+
+
+def test_an_input_is_refused_by_any_name(tmp_path, monkeypatch):
+    data = tmp_path / "data.csv"
+    data.write_text("t\n0\n")
+    os.link(data, tmp_path / "hardlink.csv")
+    (tmp_path / "sub").mkdir()
+    monkeypatch.chdir(tmp_path / "sub")
+    for spelling in (data, "../data.csv", tmp_path / "sub" / ".." / "data.csv", tmp_path / "hardlink.csv"):
+        with pytest.raises(UsageError, match="is the input"):
+            check_output(spelling, inputs=[data], kind="dataset", force=True)
+
+
+def test_a_file_that_is_not_a_model_needs_force(tmp_path):
+    notes = tmp_path / "notes.txt"
+    notes.write_text("precious")
+    with pytest.raises(UsageError, match="not a quadfdd model.*--force"):
+        check_output(notes, kind="model")
+    assert check_output(notes, kind="model", force=True) == notes
+    assert not is_quadfdd_bundle(notes)
+    fake = tmp_path / "fake.zip"
+    with zipfile.ZipFile(fake, "w") as zf:
+        zf.writestr("meta.json", '{"format": "other"}')
+    assert not is_quadfdd_bundle(fake)
+
+
+# ----------------------------------------------------------------------------- atomic writes
+@pytest.mark.parametrize("exc", [KeyboardInterrupt, RuntimeError, OSError])
+def test_an_interrupted_write_leaves_the_old_file_and_no_temporary(tmp_path, exc):
+    path = tmp_path / "out.txt"
+    path.write_text("old")
+    with pytest.raises((exc, QuadfddError)):
+        with atomic_write(path) as tmp:
+            tmp.write_text("half")
+            raise exc("stop")
+    assert path.read_text() == "old"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.txt"]
+
+
+def test_atomic_write_replaces_on_success_with_ordinary_permissions(tmp_path):
+    path = tmp_path / "out.txt"
+    with atomic_write(path) as tmp:
+        tmp.write_text("new")
+    assert path.read_text() == "new"
+    umask = os.umask(0)
+    os.umask(umask)
+    assert path.stat().st_mode & 0o777 == 0o666 & ~umask
+
+
+def test_an_interrupt_inside_a_bundle_or_dataset_write_leaves_nothing(tmp_path, monkeypatch):
+    def interrupt(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(zipfile.ZipFile, "writestr", interrupt)
+    with pytest.raises(KeyboardInterrupt):
+        save_bundle(tmp_path / "m.zip", "thing", {}, {"x": np.zeros(2)})
+    monkeypatch.setattr(pd.DataFrame, "to_csv", interrupt)
+    with pytest.raises(KeyboardInterrupt):
+        write_frame(pd.DataFrame({"t": [0.0]}), tmp_path / "d.csv")
+    assert list(tmp_path.iterdir()) == []
+
+
+# ----------------------------------------------------------------------------- report folders
+def test_report_folders_are_new_empty_or_previous_reports(tmp_path):
+    fresh = report_folder(tmp_path / "rep")
+    assert (fresh / REPORT_MARKER).is_file()
+    (fresh / "index.html").write_text("old report")
+    assert report_folder(fresh) == fresh  # a previous report may be replaced
+    (tmp_path / "empty").mkdir()
+    assert report_folder(tmp_path / "empty").is_dir()
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "index.html").write_text("my own page")
+    with pytest.raises(UsageError, match="not a previous quadfdd report"):
+        check_report_folder(mine)
+    assert (mine / "index.html").read_text() == "my own page"
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(UsageError, match="not a folder"):
+        check_report_folder(tmp_path / "file")
+
+
+# ----------------------------------------------------------------------------- the commands
+@pytest.fixture(scope="module")
+def small_data(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("data")
+    out = run("simulate", "--healthy-runs", "3", "--runs", "0", "--samples", "60", "--out", folder / "h.csv")
+    assert out.exit_code == 0, out.output
+    return folder / "h.csv"
+
+
+def test_fit_refuses_to_write_over_its_input_or_a_foreign_file(small_data, tmp_path):
+    before = small_data.read_bytes()
+    one_line(run("fit", small_data, "--out", small_data), 2, "is the input")
+    one_line(run("fit", small_data, "--out", small_data.parent / "." / small_data.name), 2, "is the input")
+    assert small_data.read_bytes() == before
+    notes = tmp_path / "notes.zip"
+    notes.write_text("precious")
+    one_line(run("fit", small_data, "--out", notes), 2, "not a quadfdd model", "--force")
+    assert notes.read_text() == "precious"
+    one_line(run("fit", small_data, "--out", "/dev/null", "--force"), 2, "device node")
+    one_line(run("fit", small_data, "--out", ""), 2, "empty")
+    assert run("fit", small_data, "--out", notes, "--force").exit_code == 0
+    assert is_quadfdd_bundle(notes)
+
+
+def test_diagnose_refuses_a_foreign_report_folder_before_working(small_data, tmp_path):
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "index.html").write_text("my own page")
+    one_line(run("diagnose", tmp_path / "nothere.zip", small_data, "--report", mine), 2, "not a previous quadfdd report")
+    assert (mine / "index.html").read_text() == "my own page"
+
+
+def test_log_refuses_to_save_over_a_log(tmp_path):
+    # refused before any log is read: the files need not even be valid logs
+    for name in ("x.ulg", "t.ulg"):
+        (tmp_path / name).write_bytes(b"not read")
+    x, t = tmp_path / "x.ulg", tmp_path / "t.ulg"
+    one_line(run("log", x, "--train", t, "--save", t), 2, "is the input")
+    one_line(run("log", x, "--train", t, "--save", x), 2, "is the input")
+    one_line(run("log", x, "--train", t, "--save", tmp_path / "m.zip", "--report", tmp_path), 2,
+             "not a previous quadfdd report")
+    assert not (tmp_path / "m.zip").exists()
+    assert x.read_bytes() == t.read_bytes() == b"not read"
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["--seed", "-1"], "--seed"),
+    (["--severity", "nan"], "not a finite number"),
+    (["--onset", "nan"], "not a finite number"),
+    (["--onset", "inf"], "not a finite number"),
+    (["--log-rate", "0"], "must be > 0"),
+    (["--fault", ""], "must not be empty"),
+    (["--fault", "Z"], "unknown fault 'Z'"),
+    (["--samples", "100000000"], "GiB of memory"),
+    (["--out", "/dev/null"], "device node"),
+])
+def test_simulate_values_are_usage_errors(tmp_path, args, fragment):
+    out = run("simulate", *(["--out", tmp_path / "d.csv"] if "--out" not in args else []), *args)
+    assert out.exit_code == 2 and fragment in out.output and "Traceback" not in out.output, out.output
+    assert not (tmp_path / "d.csv").exists()
+
+
+def test_live_battery_voltage_must_be_positive(tmp_path):
+    for value in ("-12", "nan", "0"):
+        out = run("live", "udpin:127.0.0.1:1", "--model", tmp_path / "m.zip", "--battery-voltage", value)
+        assert out.exit_code == 2 and "--battery-voltage" in out.output, out.output
+
+
+def test_exit_statuses_usage_2_runtime_1(tmp_path, small_data):
+    one_line(run("diagnose", tmp_path / "nothere.zip", small_data), 2, "does not exist")
+    bad = tmp_path / "bad.zip"
+    bad.write_text("nope")
+    one_line(run("diagnose", bad, small_data), 1, "not a quadfdd bundle")
