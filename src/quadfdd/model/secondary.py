@@ -179,6 +179,9 @@ class SecondaryVariables:
 
     def restore(self, meta: dict, arrays: dict) -> "SecondaryVariables":
         """Set what `fit` learned from a bundle written with `to_bundle`."""
+        if ("motor_model/coef" in arrays) != (meta["motor_model_dt"] is not None):
+            raise QuadfddError("the healthy motor model is half there (its coefficients or its sampling period "
+                               "is missing)")
         if "motor_model/coef" not in arrays:
             self.motor_model_ = None
             return self
