@@ -50,7 +50,7 @@ def parts(path):
 
 
 def edited(meta, arrays, edit):
-    meta, arrays = json.loads(json.dumps(meta)), dict(arrays)
+    meta, arrays = json.loads(json.dumps(meta)), {k: v.copy() for k, v in arrays.items()}
     edit(meta, arrays)
     return meta, arrays
 

@@ -460,6 +460,11 @@ class PCAMonitor:
             raise QuadfddError(f"t2_limit must be one of {T2_LIMITS}, got {self.t2_limit!r}")
         if self.spe_limit not in SPE_LIMITS:
             raise QuadfddError(f"spe_limit must be one of {SPE_LIMITS}, got {self.spe_limit!r}")
+        if not (isinstance(self.pa_iter, numbers.Integral) and not isinstance(self.pa_iter, bool) and self.pa_iter >= 1):
+            raise QuadfddError(f"pa_iter must be a whole number >= 1, got {self.pa_iter!r}")
+        q = self.pa_quantile
+        if q is not None and not (isinstance(q, numbers.Real) and not isinstance(q, bool) and 0 < q < 1):
+            raise QuadfddError(f"pa_quantile must be None or a quantile in (0, 1), got {q!r}")
 
     def _choose_components(self, eigenvalues: np.ndarray, n: int) -> int:
         k, m = self.n_components, eigenvalues.size
