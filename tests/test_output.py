@@ -134,6 +134,11 @@ def test_report_folders_are_new_empty_or_previous_reports(tmp_path):
     with pytest.raises(UsageError, match="not a previous quadfdd report"):
         check_report_folder(mine)
     assert (mine / "index.html").read_text() == "my own page"
+    legacy = tmp_path / "legacy"  # a report written before the marker existed
+    legacy.mkdir()
+    (legacy / "index.html").write_text("<!doctype html><html><head><meta charset='utf-8'><title>quadfdd log</title>")
+    (legacy / "scores.json").write_text("{}")
+    assert check_report_folder(legacy) == legacy
     (tmp_path / "file").write_text("x")
     with pytest.raises(UsageError, match="not a folder"):
         check_report_folder(tmp_path / "file")

@@ -85,7 +85,7 @@ def check_report_folder(path, option: str = "--report") -> Path:
     if path.exists():
         if not path.is_dir():
             raise UsageError(f"{option} {path} exists and is not a folder; give a new folder name")
-        if any(path.iterdir()) and not (path / REPORT_MARKER).is_file():
+        if any(path.iterdir()) and not _is_report(path):
             raise UsageError(f"{option} {path} is a folder holding other files, not a previous quadfdd "
                                "report; give a new or empty folder")
     elif not path.parent.is_dir():
@@ -152,6 +152,19 @@ def is_quadfdd_bundle(path) -> bool:
     except (OSError, KeyError, zipfile.BadZipFile, NotImplementedError, RuntimeError, ValueError, EOFError):
         return False
     return f'"format": "{FORMAT}"'.encode() in head or f'"format":"{FORMAT}"'.encode() in head
+
+
+def _is_report(folder: Path) -> bool:
+    """A folder marked by `report_folder`, or written by a quadfdd from before the marker."""
+    if (folder / REPORT_MARKER).is_file():
+        return True
+    index = folder / "index.html"
+    try:
+        with open(index, "rb") as f:
+            head = f.read(4096) if index.is_file() and not index.is_symlink() else b""
+    except OSError:
+        return False
+    return head.startswith(b"<!doctype html>") and b"<title>quadfdd" in head
 
 
 def _create_temp(path: Path) -> Path:
