@@ -192,3 +192,38 @@ def test_pca_monitor_from_dict_checks_invariants(train):
             PCAMonitor.from_dict({"meta": good["meta"], "arrays": {**good["arrays"], key: value}})
     with pytest.raises(QuadfddError, match="spe_limit"):
         PCAMonitor.from_dict({"meta": {**good["meta"], "spe_limit": -1.0}, "arrays": good["arrays"]})
+
+
+FLIGHT_EDITS = {
+    "nan heading tau": entry("options.heading_tau", NAN),
+    "negative heading tau": entry("options.heading_tau", -1.0),
+    "zero rate": entry("rate_hz", 0.0),
+    "unknown angle input": entry("angles_used.psi", "sideways"),
+    "nan segment threshold": lambda meta, arrays: meta["options"].__setitem__(
+        "segment", {**(meta["options"]["segment"] or {}), "min_throttle": NAN}),
+    "nan pipeline mean": lambda meta, arrays: arrays["pipeline//detection/mean"].__setitem__(0, NAN),
+}
+
+
+@pytest.fixture(scope="module")
+def flight_model(tmp_path_factory):
+    pytest.importorskip("pyulog")
+    import flight_sim as fs
+
+    from quadfdd.diagnosis.flight import FlightFDD
+    from quadfdd.io.logs import read_log
+
+    folder = tmp_path_factory.mktemp("flight")
+    log = read_log(fs.write_hover_ulog(folder / "healthy.ulg", 12, duration=20))
+    return FlightFDD().fit([log]).save(folder / "flight.zip")
+
+
+@pytest.mark.parametrize("name", sorted(FLIGHT_EDITS))
+def test_edited_flight_models_are_refused(flight_model, tmp_path, name):
+    from quadfdd.diagnosis.flight import FlightFDD
+
+    assert FlightFDD.load(write(tmp_path / "same.zip", *parts(flight_model))).rate_hz_ > 0
+    meta, arrays = edited(*parts(flight_model), FLIGHT_EDITS[name])
+    with pytest.raises(QuadfddError) as info:
+        FlightFDD.load(write(tmp_path / "edited.zip", json.dumps(meta).encode(), arrays))
+    assert "\n" not in str(info.value)

@@ -27,3 +27,14 @@ def json_default(value):
     if isinstance(value, (np.generic, np.ndarray)):
         return jsonable(value)
     raise TypeError(f"{type(value).__name__} is not JSON-serialisable")
+
+
+def all_finite(obj) -> bool:
+    """Whether every number in a nest of dicts and lists (e.g. a loaded meta.json) is finite."""
+    if isinstance(obj, dict):
+        return all(all_finite(v) for v in obj.values())
+    if isinstance(obj, (list, tuple)):
+        return all(all_finite(v) for v in obj)
+    if isinstance(obj, (int, float, np.number)) and not isinstance(obj, bool):
+        return bool(np.isfinite(obj))
+    return True

@@ -327,6 +327,7 @@ class FlightFDD:
         """Load a model saved by `save`."""
         from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
         from quadfdd.io.persist import load_bundle, select_arrays
+        from quadfdd.jsonutil import all_finite
         from quadfdd.plant.airframe import Airframe
 
         meta, arrays = load_bundle(path, BUNDLE_KIND)
@@ -339,6 +340,10 @@ class FlightFDD:
             self.fdd_ = DoubleGranularityFDD.from_bundle(meta["pipeline"], select_arrays(arrays, "pipeline/"), path)
             if not (np.isfinite(self.rate_hz_) and self.rate_hz_ > 0):
                 raise ValueError(f"rate_hz is {self.rate_hz_}, not a positive number")
+            if not (isinstance(self.heading_tau, (int, float)) and np.isfinite(self.heading_tau) and self.heading_tau > 0):
+                raise ValueError(f"heading_tau is {self.heading_tau!r}, not a positive number")
+            if not all_finite(meta["options"]) or not set(self.angles_used_.values()) <= {"error", "raw", "highpass"}:
+                raise ValueError("its options hold a value fit never writes (not finite, or an unknown angle input)")
         except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as exc:
             raise QuadfddError(f"{path}: the model file is incomplete or damaged ({exc}); refit it with "
                                "'quadfdd log --train ... --save'") from None

@@ -17,6 +17,7 @@ from quadfdd.diagnosis.variables import (CHANNEL_OF_ANGLE, TYPE_LABELS, channel_
                                          stage_variables, type_of)
 from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.io.dataset import check_columns, runs_of
+from quadfdd.jsonutil import all_finite
 from quadfdd.model.secondary import SecondaryVariables
 from quadfdd.plant.params import HoverParams, params_from_dict, params_to_dict
 
@@ -458,7 +459,7 @@ class DoubleGranularityFDD:
     def _check_loaded(self, path) -> None:
         """Refuse a loaded model whose parts `fit` could not have produced together."""
         self._check_params()
-        if not _all_finite(params_to_dict(self.params_)):
+        if not all_finite(params_to_dict(self.params_)):
             raise QuadfddError("its vehicle parameters hold a value that is not a finite number")
         if "detection" not in self.monitors_:
             raise QuadfddError("it has no detection monitor")
@@ -500,14 +501,3 @@ def _onset_of(run: pd.DataFrame):
         return None
     value = pd.to_numeric(pd.Series([run[schema.FAULT_ONSET].iloc[0]]), errors="coerce").iloc[0]
     return float(value) if np.isfinite(value) else None
-
-
-def _all_finite(value) -> bool:
-    """Whether every number in a nest of dicts and lists is finite."""
-    if isinstance(value, dict):
-        return all(_all_finite(v) for v in value.values())
-    if isinstance(value, (list, tuple)):
-        return all(_all_finite(v) for v in value)
-    if isinstance(value, (int, float, np.number)) and not isinstance(value, bool):
-        return bool(np.isfinite(value))
-    return True
