@@ -10,7 +10,6 @@ import click
 from quadfdd import __version__
 from quadfdd.errors import QuadfddError, UsageError
 
-
 #: exit statuses: 0 success, 1 a runtime failure (bad file, data or stream; nothing scored), 2 a usage
 #: error (a bad option value or combination: click's own and `UsageError`), 130 interrupted
 EXIT_RUNTIME, EXIT_USAGE, EXIT_INTERRUPTED = 1, 2, 130

@@ -40,9 +40,8 @@ def simulate_experiment(seed: int, settings=PAPER):
 
 def reproduce(out_dir, seed: int = 0, progress=None, settle: float = 0.0, evaluate_too: bool = True) -> dict:
     """Run the experiment, write the report into `out_dir`, return the summary dict."""
-    from quadfdd.report.build import write_reproduce_report
-
     from quadfdd.io.output import report_folder, write_text
+    from quadfdd.report.build import write_reproduce_report
 
     out = report_folder(Path(out_dir), "--out")
     step = progress or (lambda msg: None)

@@ -81,10 +81,9 @@ def save_bundle(path, kind: str, meta: Mapping, arrays: Mapping[str, np.ndarray]
 
     if not path.parent.is_dir():
         raise QuadfddError(f"cannot write {path}: folder {path.parent} does not exist")
-    with atomic_write(path) as tmp:
-        with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as zf:
-            zf.writestr(_META_NAME, text)
-            zf.writestr(_ARRAYS_NAME, buffer.getvalue())
+    with atomic_write(path) as tmp, zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        zf.writestr(_META_NAME, text)
+        zf.writestr(_ARRAYS_NAME, buffer.getvalue())
     return path
 
 
@@ -219,7 +218,7 @@ def _read_npz(path: Path, blob: bytes) -> dict[str, np.ndarray]:
         infos = npz.infolist()
         _check_sizes(path, npz, [i.filename for i in infos], MAX_ARRAYS_BYTES)
         for info in infos:
-            key = info.filename[:-4] if info.filename.endswith(".npy") else info.filename
+            key = info.filename.removesuffix(".npy")
             with npz.open(info) as fp:
                 version = npy.read_magic(fp)
                 if version not in ((1, 0), (2, 0)):
