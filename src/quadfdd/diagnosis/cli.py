@@ -8,6 +8,8 @@ from pathlib import Path
 
 import click
 
+from quadfdd.clitypes import FiniteFloat
+
 
 def _print_table(rows):
     if not rows:
@@ -23,8 +25,8 @@ def _print_table(rows):
 @click.command("reproduce")
 @click.option("--out", "out", default="report", show_default=True, type=click.Path(file_okay=False),
               help="Folder for index.html, the charts and summary.json.")
-@click.option("--seed", default=0, show_default=True, type=int, help="Random seed of the simulation.")
-@click.option("--settle", default=0.0, show_default=True, type=float,
+@click.option("--seed", default=0, show_default=True, type=click.IntRange(min=0), help="Random seed of the simulation.")
+@click.option("--settle", default=0.0, show_default=True, type=FiniteFloat(min=0),
               help="Seconds skipped at the start of each run (0: the paper's procedure).")
 @click.option("--no-evaluation", is_flag=True, help="Skip the small Monte-Carlo evaluation at the end.")
 @click.option("--params", "preset", default="table5", show_default=True, type=click.Choice(["table5", "measured"]),
@@ -33,7 +35,9 @@ def reproduce_command(out, seed, settle, no_evaluation, preset):
     """Run the paper's whole experiment on built-in defaults and write a report."""
     from quadfdd.diagnosis.reproduce import reproduce, verdict_rows
     from quadfdd.plant.params import PARAM_PRESETS
+    from quadfdd.io.output import check_report_folder
 
+    check_report_folder(out, "--out")
     steps = iter(range(1, 10))
 
     def progress(msg):
@@ -73,7 +77,7 @@ def auto_decimate(frame, fine: str, decimate) -> tuple[int, str]:
     """
     import math
 
-    from quadfdd.errors import QuadfddError
+    from quadfdd.errors import QuadfddError, UsageError
 
     rate = data_rate(frame)
     has_omega = any(c.startswith("Omega") and not c.endswith("_true") for c in frame.columns)
@@ -86,7 +90,9 @@ def auto_decimate(frame, fine: str, decimate) -> tuple[int, str]:
         try:
             n = int(decimate)
         except ValueError:
-            raise QuadfddError(f"--decimate must be 'auto' or a whole number >= 1, got {decimate!r}") from None
+            raise UsageError(f"--decimate must be 'auto' or a whole number >= 1, got {decimate!r}") from None
+        if n < 1:
+            raise UsageError(f"--decimate must be 'auto' or a whole number >= 1, got {decimate!r}")
         return n, f"every {n}-th sample kept ({rate / n:.0f} Hz)"
     n = max(1, int(round(rate / MONITOR_RATE_HZ))) if math.isfinite(rate) else 1
     return n, f"data at {rate:.0f} Hz, every {n}-th sample kept after the residuals ({rate / n:.0f} Hz)"
@@ -99,7 +105,7 @@ def budget_option(f):
 
 
 def parse_budget(text):
-    from quadfdd.errors import QuadfddError
+    from quadfdd.errors import UsageError
 
     if str(text).lower() in ("none", "off"):
         return None
@@ -108,7 +114,7 @@ def parse_budget(text):
     except ValueError:
         v = float("nan")
     if not 0 < v < 1:
-        raise QuadfddError(f"--false-alarm-rate must be a number between 0 and 1 or 'none', got {text!r}")
+        raise UsageError(f"--false-alarm-rate must be a number between 0 and 1 or 'none', got {text!r}")
     return v
 
 
@@ -119,7 +125,7 @@ def parse_budget(text):
               help="Fine-level variable set.")
 @click.option("--contribution", default="rbc", show_default=True, type=click.Choice(["rbc", "paper", "complete"]),
               help="Contribution method: reconstruction-based, the paper's Eq. 12/13, or complete decomposition.")
-@click.option("--settle", default=0.0, show_default=True, type=float, help="Seconds skipped at each run's start.")
+@click.option("--settle", default=0.0, show_default=True, type=FiniteFloat(min=0), help="Seconds skipped at each run's start.")
 @click.option("--decimate", default="auto", show_default=True,
               help="Keep every N-th sample after computing residuals; 'auto': down to 50 Hz.")
 @click.option("--limits", default="empirical", show_default=True, type=click.Choice(list(LIMIT_FORMS)),
@@ -127,15 +133,15 @@ def parse_budget(text):
                    "T² form A(n-1)/(n-A)·F with Jackson-Mudholkar SPE; 'f' the new-observation form A(n²-1)/(n(n-A))·F.")
 @click.option("--centering", default="trajectory", show_default=True, type=click.Choice(["trajectory", "global"]),
               help="Monitor deviations from the healthy runs' time-indexed mean (runs that start alike), or from one mean.")
+@click.option("--force", is_flag=True, help="Replace an existing --out file even if it is not a quadfdd model.")
 @budget_option
-def fit_command(healthy_data, out, fine, contribution, settle, decimate, limits, centering, false_alarm_rate):
+def fit_command(healthy_data, out, fine, contribution, settle, decimate, limits, centering, force, false_alarm_rate):
     """Fit the double-granularity monitors on healthy data and save them (zip of JSON + npz)."""
     from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
-    from quadfdd.errors import QuadfddError
     from quadfdd.io.dataset import read_frame
+    from quadfdd.io.output import check_output
 
-    if not Path(out).parent.exists():
-        raise QuadfddError(f"the folder {Path(out).parent} does not exist; create it or choose another --out")
+    check_output(out, inputs=[healthy_data], kind="model", force=force)
     budget = parse_budget(false_alarm_rate)
     frame = read_frame(healthy_data)
     n_dec, why = auto_decimate(frame, fine, decimate)
@@ -164,6 +170,11 @@ def diagnose_command(model, data, report_dir, as_json):
     """Diagnose every run of DATA with a fitted MODEL."""
     from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
     from quadfdd.io.dataset import read_frame
+
+    if report_dir is not None:
+        from quadfdd.io.output import check_report_folder
+
+        check_report_folder(report_dir)
 
     fdd = DoubleGranularityFDD.load(model)
     for note in fdd.notes():
@@ -205,7 +216,12 @@ def evaluate_command(runs, seeds, first_seed, severities, faults, methods, healt
                      workers, false_alarm_rate):
     """Monte-Carlo evaluation: the pipeline's variants and two baselines over seeds, faults and severities."""
     from quadfdd.diagnosis.evaluate import FAULT_CLASSES, METHODS, evaluate
-    from quadfdd.errors import QuadfddError
+    from quadfdd.errors import UsageError
+
+    if out is not None:
+        from quadfdd.io.output import check_report_folder
+
+        check_report_folder(out, "--out")
 
     def split(text, default):
         return default if text is None else [p.strip() for p in text.split(",") if p.strip()]
@@ -213,11 +229,11 @@ def evaluate_command(runs, seeds, first_seed, severities, faults, methods, healt
     try:
         sev = [float(s) for s in split(severities, [])]
     except ValueError:
-        raise QuadfddError(f"--severities must be comma-separated numbers, got {severities!r}") from None
+        raise UsageError(f"--severities must be comma-separated numbers, got {severities!r}") from None
     if scheduler and serial:
-        raise QuadfddError("give either --scheduler or --serial, not both")
+        raise UsageError("give either --scheduler or --serial, not both")
     if workers < 1:
-        raise QuadfddError(f"--workers must be >= 1, got {workers}")
+        raise UsageError(f"--workers must be >= 1, got {workers}")
     client = None
     if scheduler:
         from quadfdd.diagnosis.evaluate import dask_client
