@@ -109,3 +109,14 @@ def test_cli_prints_every_fault(tmp_path):
     assert report["t2_limit"] == pytest.approx(25.69, abs=0.01)
     text = CliRunner().invoke(main, ["tep", str(TEP_DIR), "-k", "11"])
     assert "IDV(21)" in text.output and "41.69" in text.output
+
+
+def test_a_test_file_shorter_than_the_onset_is_refused(fake_tep):
+    folder, _ = fake_tep
+    full = np.loadtxt(folder / "d03_te.dat")
+    np.savetxt(folder / "d03_te.dat", full[:FAULT_ONSET])  # healthy part only: no sample after the onset
+    with pytest.raises(QuadfddError, match=r"d03_te \(160 samples\) end before the fault onset at sample 160"):
+        evaluate_tep(folder, n_components=5)
+    result = CliRunner().invoke(main, ["tep", str(folder), "-k", "5"])
+    assert result.exit_code == 2 and "Traceback" not in result.output
+    assert result.output.startswith("Error: ") and result.output.count("\n") == 1, result.output

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from quadfdd.errors import QuadfddError
 from quadfdd.io.tep import SAMPLE_PERIOD_MIN, TEPData, fault_name, load_tep
 from quadfdd.monitoring.pca import PCAMonitor
 
@@ -90,6 +91,7 @@ def evaluate_tep(data, n_components=11, alpha: float = 0.99, t2_limit: str = "f"
     """
     if not isinstance(data, TEPData):
         data = load_tep(data)
+    _check_test_lengths(data)
     monitor = PCAMonitor(n_components=n_components, alpha=alpha, t2_limit=t2_limit,
                          spe_limit=spe_limit).fit(data.train)
     faults = np.array(sorted(data.test))
@@ -103,3 +105,12 @@ def evaluate_tep(data, n_components=11, alpha: float = 0.99, t2_limit: str = "f"
         first[row] = hits[0] if hits.size else -1
     return TEPEvaluation(monitor=monitor, faults=faults, rates=rates, first_alarm=first,
                          onset=data.onset)
+
+
+def _check_test_lengths(data) -> None:
+    """Every test set must hold samples on both sides of the onset, or its rates are 0/0."""
+    short = {f: len(frame) for f, frame in sorted(data.test.items()) if len(frame) <= data.onset}
+    if short:
+        listed = ", ".join(f"d{f:02d}_te ({n} samples)" for f, n in short.items())
+        raise QuadfddError(f"TEP test set(s) {listed} end before the fault onset at sample {data.onset}: "
+                           f"a test set needs more than {data.onset} samples (the Braatz files hold 960)")
