@@ -168,9 +168,14 @@ def write_dataflash(path, *, rcou=True, armed=True):
     return path
 
 
-def write_tlog(path):
+def setpoint_of(t):
+    """(psi_ref, theta_ref, phi_ref) (rad) sent in ATTITUDE_TARGET: yaw passes +pi like psi_of."""
+    return psi_of(t) + 0.1, theta_of(t) - 0.01, phi_of(t) + 0.02
+
+
+def write_tlog(path, *, setpoint=False):
     """A MAVLink telemetry log: HEARTBEAT 2 Hz (armed from ARM_AT), SYS_STATUS 5 Hz, SERVO_OUTPUT_RAW and
-    ATTITUDE 20 Hz."""
+    ATTITUDE 20 Hz, and ATTITUDE_TARGET 20 Hz with `setpoint`."""
     w = TlogWriter()
     mav, ml = w.mav, w.mavlink
     for t in _times(20):
@@ -185,5 +190,8 @@ def write_tlog(path):
         w.add(t, mav.attitude_encode(int(round(t * 1000)), float(phi_of(t)), float(theta_of(t)),
                                      float(np.arctan2(np.sin(psi_of(t)), np.cos(psi_of(t)))),
                                      float(p), float(q), float(r)))
+        if setpoint:
+            q_ref = [float(v) for v in euler_to_quaternion(*setpoint_of(t))]
+            w.add(t, mav.attitude_target_encode(int(round(t * 1000)), 0, q_ref, 0.0, 0.0, 0.0, 0.5))
     w.write(path)
     return path

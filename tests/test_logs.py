@@ -343,6 +343,36 @@ def test_tlog_reads_like_the_stream(tmp_path):
     np.testing.assert_array_equal(f["armed"], t >= syn.ARM_AT - 1e-6)
 
 
+def test_tlog_attitude_target_gives_the_setpoints(tmp_path):
+    log = read_log(syn.write_tlog(tmp_path / "target.tlog", setpoint=True))
+    f, t = log.frame, log.frame[schema.TIME].to_numpy()
+    assert log.meta["topics_used"]["setpoint"] == "ATTITUDE_TARGET"
+    psi_ref, theta_ref, phi_ref = syn.setpoint_of(t)
+    np.testing.assert_allclose(f["psi_ref"], psi_ref, atol=1e-5)  # continuous through +pi, like psi
+    np.testing.assert_allclose(f["theta_ref"], theta_ref, atol=1e-6)
+    np.testing.assert_allclose(f["phi_ref"], phi_ref, atol=1e-6)
+
+
+def test_every_role_the_decoder_returns_has_a_tlog_source():
+    from pymavlink.dialects.v20 import ardupilotmega as ml
+
+    from quadfdd.io import tlog
+    from quadfdd.io.mavlink_stream import decode
+
+    mav = ml.MAVLink(None, srcSystem=1, srcComponent=1)
+    messages = [mav.attitude_encode(0, 0.1, 0.2, 0.3, 0, 0, 0),
+                mav.servo_output_raw_encode(0, 0, *[1500] * 8),
+                mav.sys_status_encode(0, 0, 0, 0, 12000, -1, -1, 0, 0, 0, 0, 0, 0),
+                mav.battery_status_encode(0, 0, 0, 0, [4000] * 3 + [65535] * 7, -1, -1, -1, -1),
+                mav.heartbeat_encode(ml.MAV_TYPE_QUADROTOR, ml.MAV_AUTOPILOT_PX4, 0, 0, 4),
+                mav.extended_sys_state_encode(0, ml.MAV_LANDED_STATE_IN_AIR),
+                mav.esc_telemetry_1_to_4_encode([0] * 4, [0] * 4, [0] * 4, [0] * 4, [1000] * 4, [0] * 4),
+                mav.attitude_target_encode(0, 0, [1.0, 0.0, 0.0, 0.0], 0, 0, 0, 0.5)]
+    assert sorted({m.get_type() for m in messages}) == sorted(tlog.MESSAGES)
+    roles = {role for m in messages for role in decode(m)}
+    assert roles == set(tlog._SOURCES)
+
+
 # ------------------------------------------------------------------------------ the shared logs
 @pytest.fixture(scope="module")
 def shared_logs():

@@ -27,7 +27,7 @@ EXPECTED = {
 }
 _SOURCES = {"attitude": "ATTITUDE", "rates": "ATTITUDE", "motors": "SERVO_OUTPUT_RAW",
             "battery": "SYS_STATUS/BATTERY_STATUS", "armed": "HEARTBEAT", "landed": "EXTENDED_SYS_STATE",
-            "esc": "ESC_TELEMETRY_1_TO_4"}
+            "esc": "ESC_TELEMETRY_1_TO_4", "setpoint": "ATTITUDE_TARGET"}
 
 
 def read_tlog(path: Path, *, n_motors: int, pwm_range=None) -> RawLog:
@@ -73,7 +73,7 @@ def _stream(role: str, rows: list) -> Stream:
                       initial={k: bool(v[0]) for k, v in values.items()})
     idx = increasing(t)
     values = {k: v[idx].astype(float) for k, v in values.items()}
-    for k in ("psi", "phi"):
+    for k in ("psi", "phi", "psi_ref", "phi_ref"):
         if k in values:
             values[k] = continuous_angle(values[k])
     return Stream(_SOURCES[role], t[idx], values)
