@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import struct
 import numpy as np
 import pytest
 
@@ -371,6 +372,101 @@ def test_every_role_the_decoder_returns_has_a_tlog_source():
     assert sorted({m.get_type() for m in messages}) == sorted(tlog.MESSAGES)
     roles = {role for m in messages for role in decode(m)}
     assert roles == set(tlog._SOURCES)
+
+
+# ------------------------------------------------------------------------- damaged time stamps
+def restamp(raw: bytes, old: bytes, new: bytes, count: int = -1) -> bytes:
+    """`raw` with (the first `count`) packed time stamps `old` replaced by `new`; asserts they are there."""
+    assert old in raw
+    return raw.replace(old, new, count)
+
+
+def test_dataflash_one_huge_timeus_does_not_grow_the_grid(tmp_path):
+    raw = syn.write_dataflash(tmp_path / "full.BIN").read_bytes()
+    us = struct.pack("<Q", 40_000_000 + 5_000_000)  # ATT, RATE and RCOU at t = 5 s
+    path = tmp_path / "spike.BIN"
+    path.write_bytes(restamp(raw, us, struct.pack("<Q", 10**14)))
+    log = read_log(path)
+    assert log.meta["rate_hz"] == 10.0 and log.meta["duration_s"] == pytest.approx(syn.DURATION)
+    t = log.frame[schema.TIME].to_numpy()
+    kept = np.delete(np.arange(101) / 10.0, 50)  # the 10 Hz samples without t = 5 s
+    np.testing.assert_allclose(log.frame["theta"], np.interp(t, kept, syn.theta_of(kept)), atol=1e-6)
+    assert {"ATT: 1 sample(s) with a damaged time stamp (far from both neighbours, or not finite) dropped",
+            "RCOU: 1 sample(s) with a damaged time stamp (far from both neighbours, or not finite) dropped"} \
+        <= set(log.meta["notes"])
+
+
+def test_dataflash_damaged_first_stamp_moves_the_origin_to_the_data(tmp_path):
+    raw = syn.write_dataflash(tmp_path / "full.BIN").read_bytes()
+    path = tmp_path / "origin.BIN"
+    path.write_bytes(restamp(raw, struct.pack("<Q", 40_000_000), struct.pack("<Q", 10**14), count=1))
+    log = read_log(path)
+    t = log.frame[schema.TIME].to_numpy()
+    assert t[0] == pytest.approx(0.0) and log.meta["duration_s"] == pytest.approx(syn.DURATION)
+    np.testing.assert_allclose(log.frame["theta"], syn.theta_of(t), atol=1e-6)
+    assert any("first time stamp" in n for n in log.meta["notes"])
+
+
+def test_ulog_one_forward_jump_does_not_freeze_the_attitude(tmp_path):
+    raw = syn.write_ulog(tmp_path / "full.ulg").read_bytes()
+    us = struct.pack("<Q", syn.START_US + 5_020_000)  # vehicle_attitude and the rates at t = 5.02 s
+    path = tmp_path / "jump.ulg"
+    path.write_bytes(restamp(raw, us, struct.pack("<Q", syn.START_US + 3_000_000_000)))
+    log = read_log(path)
+    t = log.frame[schema.TIME].to_numpy()
+    assert log.meta["rate_hz"] == 50.0 and t[-1] == pytest.approx(syn.DURATION)
+    np.testing.assert_allclose(log.frame["psi"], syn.psi_of(t), atol=1e-4)  # follows to the end
+    assert "vehicle_attitude: 1 sample(s) with a damaged time stamp (far from both neighbours, or not finite) " \
+           "dropped" in log.meta["notes"]
+
+
+def test_tlog_one_damaged_arrival_time(tmp_path):
+    raw = syn.write_tlog(tmp_path / "full.tlog").read_bytes()
+    stamp = struct.pack(">Q", int(round((1.7e9 + 5.0) * 1e6)))
+    path = tmp_path / "jump.tlog"
+    path.write_bytes(restamp(raw, stamp, struct.pack(">Q", int(round((1.7e9 + 5.0) * 1e6)) + 2**50)))
+    log = read_log(path)
+    t = log.frame[schema.TIME].to_numpy()
+    assert log.meta["rate_hz"] == 20.0 and t[-1] == pytest.approx(syn.DURATION)
+    np.testing.assert_allclose(log.frame["phi"], syn.phi_of(t), atol=1e-6)
+    assert any(n.startswith("ATTITUDE: 1 sample(s) with a damaged time stamp") for n in log.meta["notes"])
+
+
+def test_a_rate_that_asks_for_too_many_rows_is_refused(ulog_path):
+    with pytest.raises(QuadfddError, match=r"synthetic.ulg: a time base of 10 s at 1e\+06 Hz would hold"):
+        read_log(ulog_path, rate_hz=1e6)
+
+
+def damaged_field(raw: bytes, topic: str, field: bytes, new: bytes) -> bytes:
+    """A ULog with one field name of `topic`'s format definition changed (same length)."""
+    head = f"{topic}:".encode()
+    at = raw.index(head)
+    end = raw.index(b"\x00", at) if b"\x00" in raw[at:at + 400] else at + 400
+    definition = raw[at:end]
+    assert field in definition and len(field) == len(new)
+    return raw[:at] + definition.replace(field, new, 1) + raw[end:]
+
+
+def test_ulog_damaged_field_name_in_an_unused_topic(tmp_path):
+    raw = syn.write_ulog(tmp_path / "full.ulg").read_bytes()
+    path = tmp_path / "field.ulg"
+    path.write_bytes(damaged_field(raw, "vehicle_land_detected", b"uint64_t timestamp;", b"uint64_t timestamq;"))
+    from quadfdd.io.ulog import read_ulog
+
+    raw_log = read_ulog(path, n_motors=4)  # was KeyError: 'timestamp'
+    assert "topic(s) without a timestamp field skipped (damaged definitions): vehicle_land_detected" \
+        in raw_log.notes
+    # pyulog stops reading the data section at that topic's first message: what is left is too short
+    with pytest.raises(QuadfddError, match="field.ulg: attitude, rates and motor outputs do not overlap"):
+        read_log(path)
+
+
+def test_ulog_damaged_field_name_in_the_attitude_is_named(tmp_path):
+    raw = syn.write_ulog(tmp_path / "full.ulg").read_bytes()
+    path = tmp_path / "q.ulg"
+    path.write_bytes(damaged_field(raw, "vehicle_attitude", b"float[4] q;", b"float[4] r;"))
+    with pytest.raises(QuadfddError, match=r"q.ulg: this ulog log has no attitude .*attitude not read: KeyError"):
+        read_log(path)
 
 
 # ------------------------------------------------------------------------------ the shared logs

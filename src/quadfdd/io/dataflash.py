@@ -24,13 +24,15 @@ import numpy as np
 from quadfdd.errors import QuadfddError, require
 from quadfdd.io.quiet import silenced_output
 from quadfdd.io.conversions import RPM_TO_RAD_S, continuous_angle, pwm_to_unit
-from quadfdd.io.rawlog import RawLog, Stream, event_stream, seconds_since
-from quadfdd.io.timebase import increasing
+from quadfdd.io.rawlog import RawLog, Stream, built, event_stream, rebase, seconds_since
+from quadfdd.io.timebase import damaged_stamp_note, increasing, time_outliers
 
 DEFAULT_PWM_RANGE = (1000.0, 2000.0)
 MOTOR_FUNCTION_BASE = 32  # SERVOn_FUNCTION 33 is Motor 1
 EV_ARMED, EV_DISARMED, EV_LAND_COMPLETE, EV_NOT_LANDED = 10, 11, 18, 28
 WANTED = ("ATT", "RATE", "RCOU", "BAT", "ESC", "IMU", "EV", "ARM", "PARM")
+#: messages sampled periodically: their time stamps are checked for damage (events are not periodic)
+PERIODIC = ("ATT", "RATE", "RCOU", "BAT", "ESC", "IMU")
 
 EXPECTED = {
     "attitude": ["ATT"],
@@ -44,27 +46,32 @@ def read_dataflash(path: Path, *, n_motors: int, pwm_range=None) -> RawLog:
     """Parse an ArduPilot DataFlash log into canonical streams (see the module docstring)."""
     require("pymavlink", "logs")
     rows, counts, t0 = _collect(path)
-    params = {str(name): float(value) for name, value in rows.pop("PARM", [])}
+    params = _params(rows.pop("PARM", []))
     present = sorted(k for k, v in counts.items() if v)
     if t0 is None:
         raise QuadfddError(
             f"{path.name}: the DataFlash log holds no time-stamped messages; the file is truncated or corrupt"
         )
     notes = []
+    for kind in PERIODIC:
+        if rows.get(kind):
+            rows[kind] = _plausible_rows(kind, rows[kind], notes)
     lo, hi, range_source = _pwm_range(params, pwm_range)
-    streams = {
-        "attitude": _attitude(rows.get("ATT"), t0),
-        "setpoint": _setpoint(rows.get("ATT"), t0),
-        "rates": _rates(rows, t0, notes),
-        "motors": _motors(rows.get("RCOU"), t0, params, n_motors, lo, hi, notes),
-        "battery": _battery(rows.get("BAT"), t0),
-        "esc": _esc(rows.get("ESC"), t0, n_motors),
-        "armed": _armed(rows, t0),
-        "landed": _events(rows.get("EV"), t0, "landed", {EV_LAND_COMPLETE: True, EV_NOT_LANDED: False}),
+    builders = {
+        "attitude": lambda: _attitude(rows.get("ATT"), t0),
+        "setpoint": lambda: _setpoint(rows.get("ATT"), t0),
+        "rates": lambda: _rates(rows, t0, notes),
+        "motors": lambda: _motors(rows.get("RCOU"), t0, params, n_motors, lo, hi, notes),
+        "battery": lambda: _battery(rows.get("BAT"), t0),
+        "esc": lambda: _esc(rows.get("ESC"), t0, n_motors),
+        "armed": lambda: _armed(rows, t0),
+        "landed": lambda: _events(rows.get("EV"), t0, "landed", {EV_LAND_COMPLETE: True, EV_NOT_LANDED: False}),
     }
+    streams = {role: built(role, build, notes) for role, build in builders.items()}
+    shift = rebase(streams, notes)
     if streams["motors"] is not None:
         notes.append(f"motor commands from RCOU PWM normalised over {lo:g}..{hi:g} us ({range_source})")
-    info = {"pwm_range": [lo, hi], "pwm_range_source": range_source, "time_origin_us": int(t0),
+    info = {"pwm_range": [lo, hi], "pwm_range_source": range_source, "time_origin_us": int(t0 - shift * 1e6),
             **{key.lower(): params[key] for key in ("FRAME_CLASS", "FRAME_TYPE") if key in params}}
     return RawLog(path.name, "dataflash", {k: v for k, v in streams.items() if v is not None}, EXPECTED,
                   present, notes, info)
@@ -124,6 +131,32 @@ def _rows(reader, types):
         else:
             rows[kind].append(tuple(getattr(msg, f, np.nan) for f in FIELDS[kind]))
     return rows
+
+
+def _params(rows) -> dict:
+    """PARM name -> value, leaving out damaged entries (a non-finite value, a name that is not text)."""
+    params = {}
+    for name, value in rows:
+        try:
+            value = float(value)
+        except (TypeError, ValueError):
+            continue
+        if np.isfinite(value):
+            params[name.decode(errors="replace") if isinstance(name, bytes) else str(name)] = value
+    return params
+
+
+def _plausible_rows(kind, rows, notes):
+    """`rows` of one message type without those whose TimeUS is damaged (see `quadfdd.io.timebase`)."""
+    try:
+        stamps = np.array([r[0] for r in rows], dtype=float)
+    except (TypeError, ValueError):
+        stamps = np.array([r[0] if isinstance(r[0], (int, float)) else np.nan for r in rows], dtype=float)
+    damaged = time_outliers(stamps)  # in file order; `_table` sorts what is left
+    if not damaged.any():
+        return rows
+    notes.append(damaged_stamp_note(kind, int(damaged.sum())))
+    return [r for r, bad in zip(rows, damaged) if not bad]
 
 
 def _table(rows, t0):

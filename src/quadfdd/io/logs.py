@@ -48,7 +48,7 @@ from quadfdd.errors import QuadfddError
 from quadfdd.io.conversions import nearest_turn
 from quadfdd.io.motor_model import MotorModel
 from quadfdd.io.rawlog import REQUIRED_ROLES, RawLog, Stream
-from quadfdd.io.timebase import native_rate, resample_linear, resample_previous, uniform_grid
+from quadfdd.io.timebase import longest_gap, native_rate, resample_linear, resample_previous, uniform_grid
 from quadfdd.plant.airframe import Airframe, airframe_preset, quad_x
 
 MAX_DEFAULT_RATE_HZ = 250.0
@@ -227,6 +227,7 @@ def build_flight_log(raw: RawLog, *, rate_hz=None, airframe=None, motor_model=No
     rate = _rate(rate_hz, required["attitude"])
     t = _time_base(raw, required, rate)
     notes, estimated = list(raw.notes), []
+    notes += _gap_notes(required, t)
 
     cols = {schema.TIME: t, **_continuous(required["attitude"], t), **_continuous(required["rates"], t)}
     cols[schema.BATTERY_V], assumed = _battery(raw, t, battery_voltage)
@@ -290,7 +291,22 @@ def _time_base(raw: RawLog, required: dict, rate: float) -> np.ndarray:
     if stop - start < 2.0 / rate:
         spans = ", ".join(f"{s.source} {s.t[0]:.2f}..{s.t[-1]:.2f} s" for s in required.values())
         raise QuadfddError(f"{raw.path_name}: attitude, rates and motor outputs do not overlap in time ({spans})")
-    return uniform_grid(start, stop, rate)
+    try:
+        return uniform_grid(start, stop, rate)
+    except QuadfddError as exc:
+        raise QuadfddError(f"{raw.path_name}: {exc}") from None
+
+
+def _gap_notes(required: dict, t: np.ndarray) -> list[str]:
+    """A note per required stream with a long gap inside the time base: the grid interpolates across it."""
+    notes = []
+    for stream in {id(s): s for s in required.values()}.values():  # attitude and rates may share a topic
+        inside = stream.t[(stream.t >= t[0]) & (stream.t <= t[-1])]
+        gap = longest_gap(inside)
+        if gap is not None:
+            notes.append(f"{stream.source} has a gap of {gap[1]:.3g} s from t = {gap[0]:.2f} s; the time base "
+                         "interpolates across it")
+    return notes
 
 
 def _battery(raw: RawLog, t: np.ndarray, battery_voltage):

@@ -95,9 +95,10 @@ class RawLog:
             return stream
         wanted = " or ".join(self.expected.get(role, [role]))
         shown = ", ".join(sorted(self.present)) if self.present else "none"
+        why = "".join(f"; {n}" for n in self.notes if n.startswith(f"{role} not read"))
         raise QuadfddError(
             f"{self.path_name}: this {self.format} log has no {_ROLE_WORDS.get(role, role)} "
-            f"(needs {wanted}){hint}; topics present: {shown}"
+            f"(needs {wanted}){hint}; topics present: {shown}{why}"
         )
 
 
@@ -107,6 +108,41 @@ _ROLE_WORDS = {
     "motors": "motor outputs",
     "battery": "battery voltage",
 }
+
+
+def built(role: str, build, notes: list):
+    """``build()``, or None with a note when the log's damaged definitions make it fail.
+
+    A flipped byte in a format definition renames a field or changes its type; the role is then
+    absent (a required one is reported by `RawLog.require`, with this note), not a traceback.
+    """
+    try:
+        return build()
+    except (KeyError, ValueError, TypeError, IndexError, AttributeError) as exc:
+        notes.append(f"{role} not read: {type(exc).__name__} {exc} (damaged message definitions)")
+        return None
+
+
+#: a stream starting this long before t = 0 means the log's first time stamp was damaged
+REBASE_TOLERANCE_S = 1.0
+
+
+def rebase(streams: dict, notes: list) -> float:
+    """Shift every stream by the same amount so that no continuous one starts before t = 0.
+
+    The time origin is the log's first stamp; when that one is damaged (far later than the data),
+    t = 0 moves to the first data sample. Returns the shift (s), 0 when none was needed.
+    """
+    starts = [s.t[0] for s in streams.values() if s is not None and len(s) and not s.discrete]
+    if not starts or min(starts) >= -REBASE_TOLERANCE_S:
+        return 0.0
+    shift = -float(min(starts))
+    for s in streams.values():
+        if s is not None:
+            s.t = s.t + shift
+    notes.append(f"the log's first time stamp is {shift:.6g} s later than its data (damaged); t = 0 is the "
+                 "first data sample")
+    return shift
 
 
 def seconds_since(timestamps, start, scale: float) -> np.ndarray:

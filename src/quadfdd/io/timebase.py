@@ -3,23 +3,69 @@
 Continuous signals (angles, rates, commands, voltages, rotor speeds) are resampled by linear
 interpolation; discrete ones (armed, landed, fault mode) take the previous value, so a state never
 changes before the log says it did.
+
+Damaged time stamps
+-------------------
+A damaged stamp (a flipped byte in a µs counter) lands far from its neighbours: a *jump* is a step
+between consecutive stamps (in file order) longer than `JUMP_INTERVALS` median intervals. A run of
+at most `OUTLIER_RUN` samples between jumps whose neighbours join up without it is an outlier and
+is dropped (`plausible_order`); so is one at either end of the stream that is out of order or
+farther from the rest than the rest's own span. A jump the following samples confirm (a logger
+pause) is kept, and left out of the rate (`native_rate`). The grid is
+bounded (`MAX_GRID_ROWS`, `MAX_SPAN_S`) so that what is left can never ask for unbounded memory.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from quadfdd.errors import QuadfddError
+
+#: a step between consecutive stamps longer than this many median intervals is a jump (monotone
+#: data never loses a sample to it: only a run whose neighbours join up without it is dropped)
+JUMP_INTERVALS = 20.0
+#: a gap longer than this many median intervals, and than `MIN_GAP_S`, in a required stream is
+#: noted (the time base interpolates across it)
+GAP_INTERVALS = 10.0
+MIN_GAP_S = 1.0
+#: the longest run of samples between jumps that counts as damaged stamps rather than data
+OUTLIER_RUN = 3
+#: streams shorter than this are not checked for outliers (their median interval means little)
+MIN_CHECKED = 8
+#: the most rows a time base may have (2 h at 250 Hz is 1.8 million)
+MAX_GRID_ROWS = 2_000_000
+#: the longest span a time base may cover (s)
+MAX_SPAN_S = 48 * 3600.0
+
 
 def native_rate(t: np.ndarray) -> float:
-    """Mean sample rate (Hz) of increasing time stamps `t` (s): samples per second over their span.
+    """Mean sample rate (Hz) of increasing time stamps `t` (s): samples per second of logging.
 
     The mean, not the median interval, so that logger jitter (PX4 stamps at 44/52 ms for 20 Hz)
-    does not bias it; 0 when fewer than two samples.
+    does not bias it; jumps (steps longer than `JUMP_INTERVALS` median intervals: a logger pause)
+    are left out, so that a pause does not lower the rate. 0 when fewer than two samples.
     """
     t = np.asarray(t, dtype=float)
     if t.size < 2 or t[-1] <= t[0]:
         return 0.0
-    return float((t.size - 1) / (t[-1] - t[0]))
+    d = np.diff(t)
+    d = d[d > 0]
+    regular = d[d <= JUMP_INTERVALS * np.median(d)]
+    return float(regular.size / regular.sum())
+
+
+def longest_gap(t: np.ndarray) -> tuple[float, float] | None:
+    """(start, length) (s) of the longest interval of increasing stamps `t` when it is longer than
+    `GAP_INTERVALS` median intervals and `MIN_GAP_S`, else None."""
+    t = np.asarray(t, dtype=float)
+    if t.size < 3:
+        return None
+    d = np.diff(t)
+    k = int(np.argmax(d))
+    positive = d[d > 0]
+    if positive.size == 0 or d[k] <= max(GAP_INTERVALS * np.median(positive), MIN_GAP_S):
+        return None
+    return float(t[k]), float(d[k])
 
 
 def uniform_grid(start: float, stop: float, rate_hz: float) -> np.ndarray:
@@ -28,9 +74,95 @@ def uniform_grid(start: float, stop: float, rate_hz: float) -> np.ndarray:
     Returns
     -------
     t : ndarray of shape (n,)
+
+    Raises
+    ------
+    QuadfddError
+        The span is longer than `MAX_SPAN_S` or the grid would hold more than `MAX_GRID_ROWS` rows.
     """
-    n = int(np.floor((stop - start) * rate_hz + 1e-9)) + 1
-    return start + np.arange(max(n, 0)) / rate_hz
+    span = stop - start
+    if not np.isfinite(span) or span > MAX_SPAN_S:
+        raise QuadfddError(f"the signals span {span:.6g} s, more than {MAX_SPAN_S / 3600:g} h: the log's time "
+                           "stamps are corrupt")
+    rows = np.floor(span * rate_hz + 1e-9) + 1
+    if rows > MAX_GRID_ROWS:
+        raise QuadfddError(f"a time base of {span:.6g} s at {rate_hz:g} Hz would hold {rows:.3g} rows, more than "
+                           f"{MAX_GRID_ROWS:,}; give a lower rate (--rate / rate_hz)")
+    return start + np.arange(max(int(rows), 0)) / rate_hz
+
+
+def time_outliers(t: np.ndarray) -> np.ndarray:
+    """Mask of the damaged stamps of `t` (s, in file order): non-finite, or outliers (module docstring).
+
+    Returns
+    -------
+    mask : ndarray of shape (n,), bool
+    """
+    t = np.asarray(t, dtype=float)
+    bad = ~np.isfinite(t)
+    good = np.flatnonzero(~bad)
+    if good.size < MIN_CHECKED:
+        return bad
+    tg = t[good]
+    d = np.diff(tg)
+    positive = d[d > 0]
+    if positive.size == 0:
+        return bad
+    jump = JUMP_INTERVALS * float(np.median(positive))
+    breaks = np.flatnonzero(np.abs(d) > jump)
+    if breaks.size == 0:
+        return bad
+    starts = np.r_[0, breaks + 1]
+    stops = np.r_[breaks + 1, tg.size]
+    out = np.zeros(tg.size, dtype=bool)
+    last_kept = None  # the last piece kept so far: a dropped run is judged against the data around it
+    for p in range(starts.size):
+        short = stops[p] - starts[p] <= OUTLIER_RUN
+        before = None if last_kept is None else tg[stops[last_kept] - 1]
+        after = tg[starts[p + 1]] if p + 1 < starts.size else None
+        if short and before is not None and after is not None:
+            drop = abs(after - before) <= jump
+        elif short and before is None and after is not None:
+            drop = _cut_off(tg[starts[p]], tg[starts[p + 1]:stops[p + 1]])
+        elif short and after is None and before is not None:
+            drop = _cut_off(tg[stops[p] - 1], tg[starts[last_kept]:stops[last_kept]])
+        else:
+            drop = False
+        if drop:
+            out[starts[p]:stops[p]] = True
+        else:
+            last_kept = p
+    bad[good[out]] = True
+    return bad
+
+
+def _cut_off(end: float, body: np.ndarray) -> bool:
+    """Whether a short run at one end of a stream, at time `end`, is damaged rather than data: the
+    stream's `body` next to it is longer than the run, and the run lies inside the body's span (out
+    of order) or farther from it than the body's own span (a far-off stamp; an early sample before
+    a logger pause is kept)."""
+    if body.size <= OUTLIER_RUN:
+        return False
+    lo, hi = body.min(), body.max()
+    return lo <= end <= hi or min(abs(end - lo), abs(end - hi)) > hi - lo
+
+
+def plausible_order(t: np.ndarray) -> tuple[np.ndarray, int]:
+    """(indices of the samples kept, in time order, number of damaged stamps dropped).
+
+    Damaged stamps (`time_outliers`) go first; of the rest, `increasing` keeps the first of each
+    repeated stamp and drops samples that go back in time.
+    """
+    t = np.asarray(t, dtype=float)
+    damaged = time_outliers(t)
+    ok = np.flatnonzero(~damaged)
+    return ok[increasing(t[ok])], int(damaged.sum())
+
+
+def damaged_stamp_note(source: str, n: int) -> str:
+    """The note for `n` samples of `source` dropped by `plausible_order`."""
+    return (f"{source}: {n} sample(s) with a damaged time stamp (far from both neighbours, or not finite) "
+            "dropped")
 
 
 def increasing(t: np.ndarray) -> np.ndarray:

@@ -16,8 +16,8 @@ from quadfdd.errors import QuadfddError, require
 from quadfdd.io.quiet import silenced_output
 from quadfdd.io.conversions import continuous_angle
 from quadfdd.io.mavlink_stream import MESSAGES, check_motor_count, decode
-from quadfdd.io.rawlog import RawLog, Stream
-from quadfdd.io.timebase import increasing, last_state_per_time
+from quadfdd.io.rawlog import RawLog, Stream, rebase
+from quadfdd.io.timebase import damaged_stamp_note, last_state_per_time, plausible_order
 
 EXPECTED = {
     "attitude": ["ATTITUDE"],
@@ -55,14 +55,16 @@ def read_tlog(path: Path, *, n_motors: int, pwm_range=None) -> RawLog:
     bad = counts.pop("BAD_DATA", 0)
     if not counts:
         raise QuadfddError(f"{path.name}: no MAVLink message found; the file is not a .tlog or is corrupt")
-    streams = {role: _stream(role, rows) for role, rows in samples.items()}
     notes = [f"{bad} unreadable MAVLink packets skipped"] if bad else []
+    streams = {role: _stream(role, rows, notes) for role, rows in samples.items()}
+    streams = {role: s for role, s in streams.items() if len(s)}
+    rebase(streams, notes)
     lo, hi = pwm_range or (1000.0, 2000.0)
     notes.append(f"motor commands from SERVO_OUTPUT_RAW PWM normalised over {lo:g}..{hi:g} us")
     return RawLog(path.name, "tlog", streams, EXPECTED, sorted(counts), notes, {"pwm_range": [lo, hi]})
 
 
-def _stream(role: str, rows: list) -> Stream:
+def _stream(role: str, rows: list, notes: list) -> Stream:
     t = np.array([r[0] for r in rows], dtype=float)
     names = list(rows[0][1])
     values = {k: np.array([r[1][k] for r in rows]) for k in names}
@@ -71,7 +73,9 @@ def _stream(role: str, rows: list) -> Stream:
         values = {k: v[idx].astype(bool) for k, v in values.items()}
         return Stream(_SOURCES[role], t, values, discrete=True,
                       initial={k: bool(v[0]) for k, v in values.items()})
-    idx = increasing(t)
+    idx, damaged = plausible_order(t)
+    if damaged and role != "rates":  # rates come with the attitude, from the same stamps
+        notes.append(damaged_stamp_note(_SOURCES[role], damaged))
     values = {k: v[idx].astype(float) for k, v in values.items()}
     for k in ("psi", "phi", "psi_ref", "phi_ref"):
         if k in values:

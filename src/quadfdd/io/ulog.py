@@ -24,8 +24,8 @@ import numpy as np
 from quadfdd.errors import QuadfddError, require
 from quadfdd.io.quiet import silenced_output
 from quadfdd.io.conversions import RPM_TO_RAD_S, continuous_angle, pwm_to_unit, quaternion_to_euler
-from quadfdd.io.rawlog import RawLog, Stream, seconds_since
-from quadfdd.io.timebase import increasing, last_state_per_time
+from quadfdd.io.rawlog import RawLog, Stream, built, seconds_since
+from quadfdd.io.timebase import damaged_stamp_note, last_state_per_time, plausible_order
 
 DEFAULT_PWM_RANGE = (1000.0, 2000.0)
 MOTOR_FUNCTION_BASE = 100  # PX4 output function 101 is Motor 1
@@ -57,25 +57,31 @@ def read_ulog(path: Path, *, n_motors: int, pwm_range=None) -> RawLog:
     notes = []
     if ulog.file_corruption:
         notes.append("pyulog reported file corruption; damaged messages were skipped")
-    streams = {
-        "attitude": _attitude(topics),
-        "rates": _rates(topics, notes),
-        "motors": _motors(topics, ulog.initial_parameters, n_motors, pwm_range, notes),
-        "battery": _battery(topics),
-        "esc": _esc(topics, n_motors, notes),
-        "armed": _armed(topics),
-        "landed": _flag(topics, "vehicle_land_detected", "landed", "landed"),
-        "setpoint": _setpoint(topics),
-        "fault": _rfly_labels(topics, n_motors),
+    if topics.untimed:
+        notes.append("topic(s) without a timestamp field skipped (damaged definitions): "
+                     + ", ".join(sorted(topics.untimed)))
+    params = {k: v for k, v in ulog.initial_parameters.items()  # a damaged value is not a setting
+              if isinstance(v, (int, float)) and np.isfinite(v)}
+    builders = {
+        "attitude": lambda: _attitude(topics),
+        "rates": lambda: _rates(topics, notes),
+        "motors": lambda: _motors(topics, params, n_motors, pwm_range, notes),
+        "battery": lambda: _battery(topics),
+        "esc": lambda: _esc(topics, n_motors, notes),
+        "armed": lambda: _armed(topics),
+        "landed": lambda: _flag(topics, "vehicle_land_detected", "landed", "landed"),
+        "setpoint": lambda: _setpoint(topics),
+        "fault": lambda: _rfly_labels(topics, n_motors),
     }
+    streams = {role: built(role, build, notes) for role, build in builders.items()}
+    notes += [damaged_stamp_note(name, n) for name, n in sorted(topics.damaged.items()) if n]
     info = {
         "sys_name": str(ulog.msg_info_dict.get("sys_name", "")),
         "ver_hw": str(ulog.msg_info_dict.get("ver_hw", "")),
         "ver_sw": str(ulog.msg_info_dict.get("ver_sw", "")),
         "start_timestamp_us": int(ulog.start_timestamp),
         "file_corruption": bool(ulog.file_corruption),
-        **{key.lower(): ulog.initial_parameters[key] for key in ("MAV_TYPE", "CA_ROTOR_COUNT", "SYS_AUTOSTART")
-           if key in ulog.initial_parameters},
+        **{key.lower(): params[key] for key in ("MAV_TYPE", "CA_ROTOR_COUNT", "SYS_AUTOSTART") if key in params},
     }
     labels = topics.get("rfly_ctrl_lxl")
     if labels is not None and "id" in labels:
@@ -89,8 +95,11 @@ class _Topics:
 
     def __init__(self, ulog):
         self._start = ulog.start_timestamp
-        self._data = {(d.name, d.multi_id): d.data for d in ulog.data_list if len(d.data["timestamp"])}
+        timed = [d for d in ulog.data_list if "timestamp" in d.data]
+        self.untimed = {d.name for d in ulog.data_list if "timestamp" not in d.data}
+        self._data = {(d.name, d.multi_id): d.data for d in timed if len(d.data["timestamp"])}
         self.present = {name for name, _ in self._data}
+        self.damaged: dict[str, int] = {}  # topic -> samples dropped for a damaged time stamp
 
     def get(self, name: str, instance: int = 0):
         return self._data.get((name, instance))
@@ -105,8 +114,10 @@ class _Topics:
         if discrete:
             return last_state_per_time(np.maximum(t, 0.0))
         keep = np.flatnonzero(t >= 0.0)
-        order = keep[increasing(t[keep])]
-        return t[order], order
+        order, damaged = plausible_order(t[keep])
+        name = next((n for (n, _), d in self._data.items() if d is data), "?")
+        self.damaged[name] = self.damaged.get(name, 0) + damaged
+        return t[keep[order]], keep[order]
 
 
 def _attitude(topics: _Topics):
