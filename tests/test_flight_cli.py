@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import threading
 import time
+from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
@@ -113,6 +114,55 @@ def test_fleet_json_on_dask_equals_serial(logs, model_path):
     dask = json.loads(dask.stdout)
     assert dask["executor"] == "Client" and serial["executor"] == "serial"
     assert dask["scores"] == serial["scores"]
+
+
+@pytest.fixture
+def fleet_folder(tmp_path, logs):
+    """The two logs and a third one whose scoring fails with an exception that is not the project's."""
+    import shutil
+
+    for name in ("faulty", "healthy"):
+        shutil.copy(logs[name], tmp_path / logs[name].name)
+    (tmp_path / "broken.ulg").write_bytes(logs["healthy"].read_bytes())
+    return tmp_path
+
+
+def fail_on(monkeypatch, names, exc):
+    from quadfdd.diagnosis import flight
+
+    real = flight.score_log
+
+    def score_log(path, *args, **kwargs):
+        if Path(path).name in names:
+            raise exc
+        return real(path, *args, **kwargs)
+
+    monkeypatch.setattr(flight, "score_log", score_log)
+
+
+def test_fleet_goes_on_after_a_log_that_raises_anything(fleet_folder, model_path, monkeypatch):
+    fail_on(monkeypatch, {"broken.ulg"}, ValueError("cannot reshape array\nsecond line of numpy noise"))
+    out = run("fleet", fleet_folder / "*.ulg", "--model", model_path, "--serial")
+    assert out.exit_code == 1, out.output
+    assert "Traceback" not in out.output
+    lines = out.stdout.splitlines()
+    assert lines[1].startswith("faulty.ulg") and lines[2].startswith("healthy.ulg")
+    assert "not scored: broken.ulg: ValueError: cannot reshape array" in lines
+    assert "2 scored, 1 not scored (serial)" in out.stdout
+    assert out.stderr.strip().splitlines()[-1] == "Error: 1 of 3 log(s) not scored"
+    js = run("fleet", fleet_folder / "*.ulg", "--model", model_path, "--serial", "--json")
+    assert js.exit_code == 1
+    result = json.loads(js.stdout)
+    assert len(result["scores"]) == 2
+    assert list(result["errors"].values()) == ["broken.ulg: ValueError: cannot reshape array"]
+
+
+def test_fleet_with_nothing_scored_fails(fleet_folder, model_path, monkeypatch):
+    fail_on(monkeypatch, {"broken.ulg", "faulty.ulg", "healthy.ulg"}, KeyError("setpoint"))
+    out = run("fleet", fleet_folder / "*.ulg", "--model", model_path, "--serial")
+    assert out.exit_code == 1, out.output
+    assert "0 scored, 3 not scored (serial)" in out.stdout
+    assert "not scored: faulty.ulg: KeyError: 'setpoint'" in out.stdout
 
 
 def test_fleet_glob_matching_nothing(tmp_path):

@@ -2,8 +2,8 @@
 
 A job's result depends on the job alone (the log, the model or the training window, the options),
 so every executor gives the same results; `quadfdd.diagnosis.evaluate.map_units` runs the jobs.
-A log that cannot be scored (corrupt, no analysable segment...) becomes an error entry; the others
-are still scored.
+A log that cannot be scored (corrupt, no analysable segment, or any failure of its reader) becomes
+an error entry with a one-line reason; the others are still scored.
 """
 
 from __future__ import annotations
@@ -29,13 +29,25 @@ class LogJob:
 
 
 def run_log_job(job: LogJob) -> dict:
-    """`LogScore.to_dict()` of one job, or ``{"source", "error"}`` when the log cannot be scored."""
+    """`LogScore.to_dict()` of one job, or ``{"source", "path", "error"}`` when the log cannot be scored.
+
+    Every failure of one log is caught (a damaged file can make a reader fail in ways nobody listed),
+    so that one bad log never costs the results of the others; only an interrupt stops the run.
+    """
     from quadfdd.diagnosis.flight import score_log
 
     try:
         return score_log(job.path, job.model, job.train_seconds, read=job.read, **job.options).to_dict()
-    except QuadfddError as exc:
-        return {"source": Path(job.path).name, "path": job.path, "error": str(exc)}
+    except Exception as exc:  # noqa: BLE001 - reported per log, see above
+        return {"source": Path(job.path).name, "path": job.path, "error": failure_reason(job.path, exc)}
+
+
+def failure_reason(path: str, exc: Exception) -> str:
+    """One line: the project's own message as it is, anything else with the file name and exception type."""
+    text = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+    if isinstance(exc, QuadfddError):
+        return text
+    return f"{Path(path).name}: {type(exc).__name__}" + (f": {text}" if text else "")
 
 
 def expand_logs(pattern: str) -> list[str]:
@@ -71,6 +83,11 @@ class FleetResult:
         from quadfdd.diagnosis.flight import summary_row
 
         return [summary_row(s) for s in self.scores]
+
+    @property
+    def ok(self) -> bool:
+        """True when every log was scored (and there was at least one)."""
+        return bool(self.scores) and not self.errors
 
     def to_dict(self) -> dict:
         return {"executor": self.executor, "scores": self.scores, "errors": self.errors}

@@ -121,7 +121,10 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
 @click.option("--workers", default=2, show_default=True, type=int, help="Workers of a local cluster.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON document instead of the table.")
 def fleet_command(pattern, train, train_seconds, model_path, scheduler, serial, workers, as_json, **kw):
-    """Score every log a GLOB pattern matches (quote it), on Dask or serially; print a per-log table."""
+    """Score every log a GLOB pattern matches (quote it), on Dask or serially; print a per-log table.
+
+    Exits 1 when any log could not be scored (each is listed with its reason), after the results.
+    """
     from quadfdd.diagnosis.fleet import expand_logs, score_fleet
     from quadfdd.errors import QuadfddError
 
@@ -151,11 +154,14 @@ def fleet_command(pattern, train, train_seconds, model_path, scheduler, serial, 
             client.close()
     if as_json:
         click.echo(json.dumps(result.to_dict(), indent=1))
-        return
-    _print_rows(result.rows())
-    for path, err in result.errors.items():
-        click.echo(f"not scored: {err}")
-    click.echo(f"\n{len(result.scores)} scored, {len(result.errors)} not scored ({result.executor})")
+    else:
+        _print_rows(result.rows())
+        for path, err in result.errors.items():
+            click.echo(f"not scored: {err}")
+        click.echo(f"\n{len(result.scores)} scored, {len(result.errors)} not scored ({result.executor})")
+    if not result.ok:  # a run in which a log failed is a failed run (exit 1), its results printed first
+        click.echo(f"Error: {len(result.errors)} of {len(paths)} log(s) not scored", err=True)
+        sys.exit(1)
 
 
 @click.command("live")
