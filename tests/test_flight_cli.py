@@ -1,11 +1,9 @@
 """`quadfdd log`, `quadfdd fleet`, `quadfdd live` through the command line: output, report, JSON,
-one clear line on bad input, a live MAVLink stream over loopback from a sender that stops by itself."""
+one clear line on bad input, a live MAVLink stream fed from packed messages."""
 
 from __future__ import annotations
 
 import json
-import threading
-import time
 from pathlib import Path
 
 import pytest
@@ -175,27 +173,8 @@ def test_fleet_bad_scheduler(logs):
 
 
 # ------------------------------------------------------------------------------------ live
-class Sender(threading.Thread):
-    """Sends the MAVLink rounds of a hovering flight to 127.0.0.1:port, a bounded number, then stops."""
-
-    def __init__(self, port, rounds, delay=0.3, interval=0.005):
-        super().__init__(daemon=True)
-        self.port, self.rounds, self.delay, self.interval = port, rounds, delay, interval
-
-    def run(self):
-        from pymavlink import mavutil
-
-        time.sleep(self.delay)  # the receiver binds when the command starts
-        conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{self.port}", source_system=1, source_component=1)
-        try:
-            for msgs in self.rounds:
-                for m in msgs:
-                    conn.mav.send(m)
-                time.sleep(self.interval)  # paced so the receiver's socket buffer never overflows
-        finally:
-            conn.close()
-
-
+# The stream is fed from packed messages through pymavlink's parser (tests/mavlink_replay.py), so
+# that what is scored never depends on UDP delivery or the machine's load.
 def free_udp_port() -> int:
     import socket
 
@@ -204,19 +183,17 @@ def free_udp_port() -> int:
         return s.getsockname()[1]
 
 
-def test_live_prints_alarm_and_verdict_over_loopback(model_path):
+def test_live_prints_alarm_and_verdict(model_path, monkeypatch):
     pytest.importorskip("pymavlink")
+    from mavlink_replay import replay
+
     rounds = fs.mavlink_rounds(21, duration=8.0, fault_at=5.0)
-    port = free_udp_port()
-    sender = Sender(port, rounds)
-    sender.start()
-    out = run("live", f"udpin:127.0.0.1:{port}", "--model", model_path, "--timeout", "2", "--json")
-    sender.join(timeout=10)
-    assert not sender.is_alive()
+    replay(monkeypatch, [m for msgs in rounds for m in msgs])
+    out = run("live", "udpin:127.0.0.1:14550", "--model", model_path, "--timeout", "0.2", "--json")
     assert out.exit_code == 0, out.output
     events = [json.loads(line) for line in out.stdout.splitlines()]
     summary = events[-1]
-    assert summary["kind"] == "summary" and summary["samples"] >= 0.5 * len(rounds)  # loopback UDP may drop a few under load
+    assert summary["kind"] == "summary" and summary["samples"] == len(rounds) and summary["skipped"] == 0
     alarms = [e for e in events if e["kind"] == "alarm" and e["stage"] == "detection"]
     late = [e for e in alarms if e["t"] >= 4.9]  # stream time starts at the first ATTITUDE (t = 0 there)
     assert late and late[0]["t"] < 5.5, events
@@ -224,16 +201,37 @@ def test_live_prints_alarm_and_verdict_over_loopback(model_path):
     assert verdicts and verdicts[0]["components"][0] == 1
 
 
-def test_live_text_and_max_samples(model_path):
+def test_live_text_and_max_samples(model_path, monkeypatch):
     pytest.importorskip("pymavlink")
-    rounds = fs.mavlink_rounds(22, duration=3.0)
-    port = free_udp_port()
-    sender = Sender(port, rounds)
-    sender.start()
-    out = run("live", f"udpin:127.0.0.1:{port}", "--model", model_path, "--max-samples", 50, "--timeout", "2")
-    sender.join(timeout=10)
+    from mavlink_replay import replay
+
+    replay(monkeypatch, [m for msgs in fs.mavlink_rounds(22, duration=3.0) for m in msgs])
+    out = run("live", "udpin:127.0.0.1:14550", "--model", model_path, "--max-samples", 50, "--timeout", "0.2")
     assert out.exit_code == 0, out.output
     assert out.stdout.strip().splitlines()[-1].startswith("50 samples, 50 scored (airborne)")
+
+
+def test_live_skips_nan_and_inf_samples(model_path, monkeypatch):
+    pytest.importorskip("pymavlink")
+    from pymavlink.dialects.v20 import ardupilotmega as ml
+
+    from mavlink_replay import replay
+
+    rounds = fs.mavlink_rounds(23, duration=3.0)
+    bad = [m for m in rounds[20] if m.get_type() == "ATTITUDE"][0]
+    nan_yaw = ml.MAVLink_attitude_message(bad.time_boot_ms + 1, bad.roll, bad.pitch, float("nan"),
+                                          bad.rollspeed, bad.pitchspeed, bad.yawspeed)
+    inf_rate = ml.MAVLink_attitude_message(bad.time_boot_ms + 2, bad.roll, bad.pitch, bad.yaw,
+                                           float("inf"), bad.pitchspeed, bad.yawspeed)
+    messages = [m for msgs in rounds[:21] for m in msgs] + [nan_yaw, inf_rate] + [m for msgs in rounds[21:] for m in msgs]
+    replay(monkeypatch, messages)
+    out = run("live", "udpin:127.0.0.1:14550", "--model", model_path, "--timeout", "0.2", "--json")
+    assert out.exit_code == 0, out.output
+    summary = json.loads(out.stdout.splitlines()[-1])
+    assert summary["samples"] == len(rounds) and summary["scored"] == len(rounds) and summary["skipped"] == 2
+    text = run("live", "udpin:127.0.0.1:14550", "--model", model_path, "--timeout", "0.2")
+    assert "2 message(s) or sample(s) with NaN/inf values skipped" in text.stdout
+    assert "alarm" not in text.stdout.lower().replace("0 detection alarm(s)", "")  # healthy: no alarm after the NaN
 
 
 def test_live_silence_and_bad_model(tmp_path, model_path):

@@ -1,11 +1,11 @@
-"""The live MAVLink reader: message decoding, sample assembly, and a loopback UDP stream from a
-sender thread that sends a bounded number of messages and stops by itself."""
+"""The live MAVLink reader: message decoding, sample assembly, the stream fed directly from packed
+messages (deterministic), and one loopback UDP stream paced by acknowledgement (no share of
+datagrams or wall-clock bound asserted)."""
 
 from __future__ import annotations
 
 import socket
 import threading
-import time
 
 import numpy as np
 import pytest
@@ -16,6 +16,7 @@ from quadfdd.io.motor_model import MotorModel
 mavutil = pytest.importorskip("pymavlink.mavutil")
 from pymavlink.dialects.v20 import ardupilotmega as ml  # noqa: E402
 
+from mavlink_replay import replay  # noqa: E402
 from quadfdd.io.mavlink_stream import SampleAssembler, decode, mavlink_samples  # noqa: E402
 
 MAV = ml.MAVLink(None, srcSystem=1, srcComponent=1)
@@ -58,20 +59,26 @@ def free_udp_port() -> int:
         return s.getsockname()[1]
 
 
-class Sender(threading.Thread):
-    """Sends `rounds` rounds of messages to 127.0.0.1:port over UDP, then stops."""
+class AckedSender(threading.Thread):
+    """Sends rounds of messages to 127.0.0.1:port over UDP, one round at a time: the next only when the
+    receiver has acknowledged a sample (or after `patience` s), at most `rounds`, then stops."""
 
-    def __init__(self, port: int, rounds: int, esc: bool = False):
+    def __init__(self, port: int, rounds: int, patience: float = 1.0):
         super().__init__(daemon=True)
-        self.port, self.rounds, self.esc = port, rounds, esc
+        self.port, self.rounds, self.patience = port, rounds, patience
+        self.ack = threading.Event()
+        self.done = threading.Event()
 
     def run(self):
         conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{self.port}", source_system=1, source_component=1)
         try:
             for k in range(self.rounds):
-                for msg in messages_of(k, esc=self.esc):
+                if self.done.is_set():
+                    break
+                self.ack.clear()
+                for msg in messages_of(k):
                     conn.mav.send(msg)
-                time.sleep(0.002)
+                self.ack.wait(self.patience)
         finally:
             conn.close()
 
@@ -80,49 +87,81 @@ def round_of(sample) -> int:
     return int(round(sample["phi"] / 0.01))
 
 
-# ----------------------------------------------------------------------------------- loopback
-def test_loopback_stream_gives_canonical_samples():
-    port, rounds = free_udp_port(), 60
-    samples_iter = mavlink_samples(f"udpin:127.0.0.1:{port}", timeout=2.0, max_samples=rounds)
-    sender = Sender(port, rounds)
+def check_sample(s, k0):
+    """The values of a sample against those of the round it came from (known from its roll)."""
+    k = round_of(s)
+    assert s["t"] == pytest.approx((k - k0) * 0.02)
+    assert s["theta"] == pytest.approx(0.02) and s["phi_dot"] == pytest.approx(0.1)
+    assert s["psi_dot"] == pytest.approx(0.05) and s["theta_dot"] == pytest.approx(-0.1)
+    assert s["battery_v"] == pytest.approx(battery_mv_of(k) / 1000)
+    for m in range(1, 5):
+        u = (pwm_of(k, m) - 1000) / 1000
+        assert s[f"V{m}"] == pytest.approx(u * battery_mv_of(k) / 1000)
+    assert s["armed"] is (k >= 5)
+    assert s["landed"] is None
+
+
+# ------------------------------------------------------------------- the stream, fed directly
+def test_stream_gives_canonical_samples(monkeypatch):
+    rounds = 60
+    opened = replay(monkeypatch, [m for k in range(rounds) for m in messages_of(k)])
+    samples = list(mavlink_samples("udpin:127.0.0.1:14550", timeout=0.2))
+    assert len(samples) == rounds and [round_of(s) for s in samples] == list(range(rounds))
+    for s in samples:
+        check_sample(s, 0)
+    yaw = np.array([s["psi"] for s in samples])
+    np.testing.assert_allclose(yaw, 3.0 + 0.05 * np.arange(rounds), atol=1e-6)  # continuous through +pi
+    assert opened[0].closed
+
+
+def test_max_samples_stops_early(monkeypatch):
+    opened = replay(monkeypatch, [m for k in range(40) for m in messages_of(k)])
+    samples = list(mavlink_samples("udpin:127.0.0.1:14550", timeout=0.2, max_samples=5))
+    assert [round_of(s) for s in samples] == [0, 1, 2, 3, 4] and opened[0].closed
+
+
+def test_non_finite_attitude_is_skipped_and_counted(monkeypatch):
+    msgs = []
+    for k in range(12):
+        msgs += messages_of(k)
+        if k == 4:  # a NaN yaw, then an inf roll rate, between rounds 4 and 5
+            msgs.append(MAV.attitude_encode(1000 + 20 * k + 5, roll_of(k), 0.02, float("nan"), 0.1, -0.1, 0.05))
+            msgs.append(MAV.attitude_encode(1000 + 20 * k + 6, roll_of(k), 0.02, yaw_of(k), float("inf"), -0.1, 0.05))
+            msgs.append(b"\xfd\x09\x00\x00garbage")  # and a damaged datagram
+    replay(monkeypatch, msgs)
+    stream = mavlink_samples("udpin:127.0.0.1:14550", timeout=0.2)
+    samples = list(stream)
+    assert [round_of(s) for s in samples] == list(range(12)) and stream.n_skipped == 2
+    yaw = np.array([s["psi"] for s in samples])
+    np.testing.assert_allclose(yaw, 3.0 + 0.05 * np.arange(12), atol=1e-6)  # the unwrapping kept no NaN
+
+
+# ---------------------------------------------------------------------------- real loopback UDP
+def test_loopback_udp_paced_by_acknowledgement():
+    port = free_udp_port()
+    samples_iter = mavlink_samples(f"udpin:127.0.0.1:{port}", timeout=5.0, max_samples=5)
+    sender = AckedSender(port, rounds=200)
     sender.start()
-    samples = list(samples_iter)
-    sender.join(timeout=5)
+    samples = []
+    try:
+        for s in samples_iter:
+            samples.append(s)
+            sender.ack.set()
+    finally:
+        sender.done.set()
+        sender.ack.set()
+        sender.join(timeout=10)
     assert not sender.is_alive()
-    assert len(samples) >= 0.9 * rounds  # loopback UDP: losses are possible in principle, rare in practice
+    assert len(samples) == 5
     k0 = round_of(samples[0])
     for s in samples:
-        k = round_of(s)
-        assert s["t"] == pytest.approx((k - k0) * 0.02)
-        assert s["theta"] == pytest.approx(0.02) and s["phi_dot"] == pytest.approx(0.1)
-        assert s["psi_dot"] == pytest.approx(0.05) and s["theta_dot"] == pytest.approx(-0.1)
-        assert s["battery_v"] == pytest.approx(battery_mv_of(k) / 1000)
-        for m in range(1, 5):
-            u = (pwm_of(k, m) - 1000) / 1000
-            assert s[f"V{m}"] == pytest.approx(u * battery_mv_of(k) / 1000)
-        assert s["armed"] is (k >= 5)
-        assert s["landed"] is None
-    yaw = np.array([s["psi"] for s in samples])
-    ks = np.array([round_of(s) for s in samples])
-    np.testing.assert_allclose(yaw, 3.0 + 0.05 * ks, atol=1e-6)  # continuous through +pi
-
-
-def test_max_samples_stops_early():
-    port = free_udp_port()
-    samples_iter = mavlink_samples(f"udpin:127.0.0.1:{port}", timeout=2.0, max_samples=5)
-    sender = Sender(port, 40)
-    sender.start()
-    samples = list(samples_iter)
-    sender.join(timeout=5)
-    assert len(samples) == 5
+        check_sample(s, k0)
 
 
 def test_silence_is_a_clear_error():
     port = free_udp_port()
-    start = time.monotonic()
     with pytest.raises(QuadfddError, match=r"no MAVLink message arrived on udpin:127.0.0.1:\d+ within 0.3 s"):
         list(mavlink_samples(f"udpin:127.0.0.1:{port}", timeout=0.3))
-    assert time.monotonic() - start < 5.0
 
 
 @pytest.mark.parametrize("url, pattern", [("udpin:127.0.0.1:notaport", "cannot open the MAVLink connection"),

@@ -190,14 +190,16 @@ def live_command(url, model_path, max_samples, timeout, verdict_samples, battery
         click.echo(f"note: {note}", err=True)
     if not as_json:
         click.echo(f"listening on {url} (stages {', '.join(monitor.stages)})", err=True)
-    for sample in mavlink_samples(url, timeout=timeout, max_samples=max_samples, n_motors=monitor.n_motors,
-                                  battery_voltage=battery_voltage):
+    stream = mavlink_samples(url, timeout=timeout, max_samples=max_samples, n_motors=monitor.n_motors,
+                             battery_voltage=battery_voltage)
+    for sample in stream:
         for event in monitor.update(sample):
             if as_json:
                 click.echo(json.dumps(event.to_dict()))
             else:
                 click.echo(f"t={event.t:8.2f} s  {event.kind.upper():7s} {event.message}")
     summary = {"samples": monitor.n_seen, "scored": monitor.n_scored,
+               "skipped": stream.n_skipped + monitor.n_skipped,
                "alarms": sum(e.kind == "alarm" and e.stage == "detection" for e in monitor.events),
                "verdicts": [e.message for e in monitor.events if e.kind == "verdict"]}
     if as_json:
@@ -205,3 +207,5 @@ def live_command(url, model_path, max_samples, timeout, verdict_samples, battery
     else:
         click.echo(f"{summary['samples']} samples, {summary['scored']} scored (airborne), "
                    f"{summary['alarms']} detection alarm(s)")
+        if summary["skipped"]:
+            click.echo(f"{summary['skipped']} message(s) or sample(s) with NaN/inf values skipped")

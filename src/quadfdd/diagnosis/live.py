@@ -73,6 +73,8 @@ class LiveMonitor:
     ----------
     n_seen, n_scored : int
         Samples received, and scored (airborne).
+    n_skipped : int
+        Samples skipped because a value they need is missing or not finite (NaN, inf).
     events : list of LiveEvent
     """
 
@@ -93,7 +95,7 @@ class LiveMonitor:
         self._alarmed = dict.fromkeys(self.stages, False)
         self._since_alarm = None
         self._buffer: deque = deque()
-        self.n_seen = self.n_scored = 0
+        self.n_seen = self.n_scored = self.n_skipped = 0
         self.events: list[LiveEvent] = []
 
     @property
@@ -123,9 +125,22 @@ class LiveMonitor:
                 row[angle] = self._heading.step(row[schema.TIME], float(s[angle]))
         return row
 
+    def _usable(self, s: dict) -> bool:
+        """Every value the scoring reads is a finite number (a NaN would stick in the heading filter)."""
+        keys = [schema.TIME, *schema.ANGLES, *schema.RATES, *schema.voltages(self.n_motors), schema.BATTERY_V]
+        keys += [k for k in (*schema.commanded(self.n_motors), *schema.REFS) if s.get(k) is not None]
+        try:
+            return all(np.isfinite(float(s[k])) for k in keys)
+        except (KeyError, TypeError, ValueError):
+            return False
+
     def update(self, sample: dict) -> list[LiveEvent]:
-        """Score one sample; returns the events it caused (often none)."""
+        """Score one sample; returns the events it caused (often none). Unusable samples are counted
+        in `n_skipped` and otherwise ignored."""
         self.n_seen += 1
+        if not self._usable(sample):
+            self.n_skipped += 1
+            return []
         if not self._airborne(sample):
             return []
         row = self._row(sample)

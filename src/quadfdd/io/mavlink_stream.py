@@ -18,6 +18,10 @@ its time_boot_ms), ``psi theta phi psi_dot theta_dot phi_dot``, ``V1..Vn`` (comm
 ``battery_v``, ``armed`` and ``landed`` (None until a message has told), and the setpoints once an
 ATTITUDE_TARGET has arrived. A sample is emitted only once
 the motor outputs and the battery voltage are known.
+
+A message whose values are not finite (NaN or inf angles, rates, setpoint) is skipped and counted
+(`SampleAssembler.n_skipped`): it would otherwise poison the yaw and roll unwrapping of every later
+sample.
 """
 
 from __future__ import annotations
@@ -98,10 +102,14 @@ class SampleAssembler:
         self.latest: dict[str, dict] = {}
         self._t0_ms = None
         self._last = None  # (t, psi, phi, omegas, volts) of the previous sample
+        self.n_skipped = 0  # messages with non-finite values
 
     def add(self, msg) -> dict | None:
         """Take one message; return a sample when it is an ATTITUDE and the sample is complete."""
         decoded = decode(msg, n_motors=self.n_motors, pwm_range=self.pwm_range)
+        if not all(np.isfinite(v) for values in decoded.values() for v in values.values()):
+            self.n_skipped += 1
+            return None
         for role, values in decoded.items():
             if role not in ("attitude", "rates"):
                 self.latest[role] = values
@@ -177,7 +185,23 @@ def mavlink_samples(url: str = "udpin:127.0.0.1:14550", *, timeout: float = 5.0,
         conn = mavutil.mavlink_connection(url)
     except Exception as exc:  # pymavlink raises socket, serial and value errors alike
         raise QuadfddError(f"cannot open the MAVLink connection {url!r}: {exc}") from None
-    return _iterate(conn, url, assembler, timeout, max_samples)
+    return SampleStream(conn, url, assembler, timeout, max_samples)
+
+
+class SampleStream:
+    """The samples of an open MAVLink connection, as an iterable; `assembler` tells what was skipped."""
+
+    def __init__(self, conn, url, assembler, timeout, max_samples):
+        self.conn, self.url, self.assembler = conn, url, assembler
+        self.timeout, self.max_samples = timeout, max_samples
+
+    def __iter__(self):
+        return _iterate(self.conn, self.url, self.assembler, self.timeout, self.max_samples)
+
+    @property
+    def n_skipped(self) -> int:
+        """Messages skipped for non-finite values."""
+        return self.assembler.n_skipped
 
 
 def _iterate(conn, url, assembler, timeout, max_samples):
