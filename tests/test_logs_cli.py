@@ -63,3 +63,10 @@ def test_corrupt_dataflash_prints_one_line_in_a_real_process(tmp_path):
     assert proc.returncode == 2
     assert proc.stdout == ""
     assert proc.stderr.startswith("Error: garbage.bin") and proc.stderr.count("\n") == 1, proc.stderr[:300]
+
+
+def test_logs_info_on_a_tlog_with_attitude_target(tmp_path):
+    path = syn.write_tlog(tmp_path / "target.tlog", setpoint=True)
+    out = CliRunner().invoke(main, ["logs-info", "--json", str(path)])
+    assert out.exit_code == 0, out.output  # was KeyError: 'setpoint'
+    assert json.loads(out.output)[0]["meta"]["topics_used"]["setpoint"] == "ATTITUDE_TARGET"
