@@ -128,7 +128,10 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
 @click.option("--workers", default=2, show_default=True, type=int, help="Workers of a local cluster.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON document instead of the table.")
 def fleet_command(pattern, train, train_seconds, model_path, scheduler, serial, workers, as_json, **kw):
-    """Score every log a GLOB pattern matches (quote it), on Dask or serially; print a per-log table."""
+    """Score every log a GLOB pattern matches (quote it), on Dask or serially; print a per-log table.
+
+    Exits 1 when any log could not be scored (each is listed with its reason), after the results.
+    """
     from quadfdd.diagnosis.fleet import expand_logs, score_fleet
     from quadfdd.errors import QuadfddError, UsageError
 
@@ -158,11 +161,14 @@ def fleet_command(pattern, train, train_seconds, model_path, scheduler, serial, 
             client.close()
     if as_json:
         click.echo(json.dumps(result.to_dict(), indent=1))
-        return
-    _print_rows(result.rows())
-    for path, err in result.errors.items():
-        click.echo(f"not scored: {err}")
-    click.echo(f"\n{len(result.scores)} scored, {len(result.errors)} not scored ({result.executor})")
+    else:
+        _print_rows(result.rows())
+        for path, err in result.errors.items():
+            click.echo(f"not scored: {err}")
+        click.echo(f"\n{len(result.scores)} scored, {len(result.errors)} not scored ({result.executor})")
+    if not result.ok:  # a run in which a log failed is a failed run (exit 1), its results printed first
+        click.echo(f"Error: {len(result.errors)} of {len(paths)} log(s) not scored", err=True)
+        sys.exit(1)
 
 
 @click.command("live")
@@ -192,14 +198,16 @@ def live_command(url, model_path, max_samples, timeout, verdict_samples, battery
         click.echo(f"note: {note}", err=True)
     if not as_json:
         click.echo(f"listening on {url} (stages {', '.join(monitor.stages)})", err=True)
-    for sample in mavlink_samples(url, timeout=timeout, max_samples=max_samples, n_motors=monitor.n_motors,
-                                  battery_voltage=battery_voltage):
+    stream = mavlink_samples(url, timeout=timeout, max_samples=max_samples, n_motors=monitor.n_motors,
+                             battery_voltage=battery_voltage)
+    for sample in stream:
         for event in monitor.update(sample):
             if as_json:
                 click.echo(json.dumps(event.to_dict()))
             else:
                 click.echo(f"t={event.t:8.2f} s  {event.kind.upper():7s} {event.message}")
     summary = {"samples": monitor.n_seen, "scored": monitor.n_scored,
+               "skipped": stream.n_skipped + monitor.n_skipped,
                "alarms": sum(e.kind == "alarm" and e.stage == "detection" for e in monitor.events),
                "verdicts": [e.message for e in monitor.events if e.kind == "verdict"]}
     if monitor.n_scored == 0:
@@ -212,3 +220,5 @@ def live_command(url, model_path, max_samples, timeout, verdict_samples, battery
     else:
         click.echo(f"{summary['samples']} samples, {summary['scored']} scored (airborne), "
                    f"{summary['alarms']} detection alarm(s)" + (f": {summary['reason']}" if "reason" in summary else ""))
+        if summary["skipped"]:
+            click.echo(f"{summary['skipped']} message(s) or sample(s) with NaN/inf values skipped")
