@@ -146,6 +146,14 @@ def prepare_log(log, used: dict[str, str], heading_tau: float = HEADING_TAU_S, t
     seg = segs.best
     frame = segs.select(log.frame, seg)
     notes = []
+    frame, hover = trim_takeoff(frame)
+    if hover is not None:
+        notes.append(f"take-off: the climb before {hover:.1f} s (commands more than {LANDING_DROP:.0%} off the "
+                     "hover median) is not scored")
+    frame, landing = trim_landing(frame)
+    if landing is not None:
+        notes.append(f"landing: the final descent from {landing:.1f} s (commands below "
+                     f"{1 - LANDING_DROP:.0%} of the hover median to the end) is not scored")
     estimated = [c for c in log.meta.get("estimated", []) if c.startswith("Omega")]
     if estimated:
         frame = frame.drop(columns=estimated)
@@ -160,6 +168,82 @@ def prepare_log(log, used: dict[str, str], heading_tau: float = HEADING_TAU_S, t
 
 #: shortest run of consecutive steady samples kept for training (the pipeline's `min_samples`)
 MIN_STRETCH = 10
+#: the landing descent: commands below (1 - LANDING_DROP) x the hover median until the segment ends
+LANDING_DROP = 0.10
+#: loss of control: an attitude error beyond this (deg) ends what can be explained
+LOSS_OF_CONTROL_DEG = 30.0
+#: the named motors must explain this share of the fine statistic (`DoubleGranularityFDD.name_share`)
+NAME_SHARE = 0.95
+#: a first alarm this long (s) before a labelled onset is a false one (not label timing)
+EARLY_ALARM_S = 0.5
+#: a normalised motor command at or above this counts as saturated
+SATURATED_COMMAND = 0.98
+
+
+def trim_takeoff(frame: pd.DataFrame) -> tuple[pd.DataFrame, float | None]:
+    """`frame` from the end of its climb: the first stretch where the mean motor command differs from
+    its median over the steady rows by more than `LANDING_DROP` (climbing, or still spooling) is
+    dropped. Returns the frame and the time the hover starts (None when nothing was dropped)."""
+    volts = [c for c in frame.columns if c.startswith("V") and c[1:].isdigit()]
+    if not volts or len(frame) < 4 or "steady" not in frame or not frame["steady"].any():
+        return frame, None
+    thr = frame[volts].to_numpy(dtype=float).mean(axis=1)
+    med = np.median(thr[frame["steady"].to_numpy(dtype=bool)])
+    off = np.abs(thr / med - 1.0) > LANDING_DROP
+    if not off[0] or off.all():
+        return frame, None
+    start = int(np.argmin(off))
+    return frame.iloc[start:], float(frame[schema.TIME].iloc[start])
+
+
+def trim_landing(frame: pd.DataFrame) -> tuple[pd.DataFrame, float | None]:
+    """`frame` without its final descent, and the time it starts (None when there is none).
+
+    The descent is the final stretch, at least 1 s long, where the mean motor command stays below
+    (1 − `LANDING_DROP`) × its median over the steady rows; a crash (commands up) is not a descent.
+    """
+    volts = [c for c in frame.columns if c.startswith("V") and c[1:].isdigit()]
+    if not volts or len(frame) < 4 or "steady" not in frame:
+        return frame, None
+    thr = frame[volts].to_numpy(dtype=float).mean(axis=1)
+    steady = frame["steady"].to_numpy(dtype=bool)
+    if not steady.any():
+        return frame, None
+    low = thr < (1 - LANDING_DROP) * np.median(thr[steady])
+    if not low[-1]:
+        return frame, None
+    start = len(low) - int(np.argmin(low[::-1])) if not low.all() else 0
+    t = frame[schema.TIME].to_numpy(dtype=float)
+    if t[-1] - t[start] < 1.0 or start < 2:
+        return frame, None
+    return frame.iloc[:start], float(t[start])
+
+
+def loss_of_control(frame: pd.DataFrame, after: float) -> float | None:
+    """First time at or after `after` where an attitude error (or absolute tilt) exceeds
+    `LOSS_OF_CONTROL_DEG`; None if the vehicle stays in control."""
+    t = frame[schema.TIME].to_numpy(dtype=float)
+    err = np.abs(frame[["theta", "phi"]].to_numpy(dtype=float)).max(axis=1)
+    hit = np.flatnonzero((t >= after) & (err > np.deg2rad(LOSS_OF_CONTROL_DEG)))
+    return float(t[hit[0]]) if hit.size else None
+
+
+def saturated_motors(frame: pd.DataFrame, t0: float, t1: float) -> dict[int, float]:
+    """Motor -> seconds its normalised command is at or above `SATURATED_COMMAND` within [t0, t1)."""
+    if schema.BATTERY_V not in frame:
+        return {}
+    t = frame[schema.TIME].to_numpy(dtype=float)
+    sel = (t >= t0) & (t < t1)
+    if sel.sum() < 2:
+        return {}
+    dt = float(np.median(np.diff(t)))
+    bat = np.maximum(frame[schema.BATTERY_V].to_numpy(dtype=float)[sel], 1e-9)
+    out = {}
+    for c in [c for c in frame.columns if c.startswith("V") and c[1:].isdigit()]:
+        n = int(np.sum(frame[c].to_numpy(dtype=float)[sel] / bat >= SATURATED_COMMAND))
+        if n:
+            out[int(c[1:])] = n * dt
+    return out
 
 
 def steady_stretches(frame: pd.DataFrame, min_samples: int = MIN_STRETCH) -> list[pd.DataFrame]:
@@ -194,8 +278,21 @@ class FlightFDD:
         Time constant (s) of the moving mean of a heading without setpoint.
     segment : dict, optional
         Thresholds passed to `select_segment` (min_throttle, max_tilt, max_rate, min_duration, skip_start).
-    n_components, alpha, persistence, contribution
+    n_components, alpha, contribution
         Passed to `DoubleGranularityFDD`.
+    persistence : int
+        Consecutive samples over a limit that make an alarm, when `persistence_s` is None.
+    persistence_s : float or None
+        The same in seconds (default 0.1 s; at least 2 samples), turned into samples at the training
+        logs' rate: a rule in samples would mean 13 ms at 227 Hz and 150 ms at 20 Hz.
+    false_alarm_rate : float or None
+        False alarms per flight-minute the verdict may make (default 0.01), calibrated on blocks of
+        `block_s` seconds of the healthy training flight (`quadfdd.diagnosis.calibration`); with too
+        little healthy flight the verdict is ``inconclusive`` and says how much is needed.
+    block_s : float
+    explain_s : float
+        Seconds from the first alarm that the contributions explain (and never past a loss of
+        control, |pitch| or |roll| error over `LOSS_OF_CONTROL_DEG`).
 
     Attributes
     ----------
@@ -210,7 +307,8 @@ class FlightFDD:
     """
 
     def __init__(self, angles="auto", heading_tau=HEADING_TAU_S, segment=None, n_components=0.90, alpha=0.99,
-                 persistence=3, contribution="paper"):
+                 persistence=3, contribution="paper", persistence_s=0.1, false_alarm_rate=0.01, block_s=5.0,
+                 explain_s=1.0):
         self.angles = angles
         self.heading_tau = heading_tau
         self.segment = segment
@@ -218,13 +316,26 @@ class FlightFDD:
         self.alpha = alpha
         self.persistence = persistence
         self.contribution = contribution
+        self.persistence_s = persistence_s
+        self.false_alarm_rate = false_alarm_rate
+        self.block_s = block_s
+        self.explain_s = explain_s
 
-    def _pipeline(self, airframe):
+    def persistence_samples(self, rate_hz: float) -> int:
+        """The persistence rule in samples at `rate_hz`."""
+        if self.persistence_s is None:
+            return int(self.persistence)
+        return max(2, int(round(float(self.persistence_s) * rate_hz)))
+
+    def _pipeline(self, airframe, rate_hz):
         from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
 
         return DoubleGranularityFDD(params=flight_params(airframe), n_components=self.n_components, alpha=self.alpha,
-                                    fine="auto", contribution=self.contribution, persistence=self.persistence,
-                                    statistic_rule="isolating", centering="global", false_alarm_rate=None)
+                                    fine="auto", contribution=self.contribution,
+                                    persistence=self.persistence_samples(rate_hz), statistic_rule="isolating",
+                                    centering="global", false_alarm_rate=self.false_alarm_rate,
+                                    false_alarm_unit="minute", block_s=self.block_s, explain_s=self.explain_s,
+                                    name_share=NAME_SHARE)
 
     def fit(self, logs, train_seconds=None) -> "FlightFDD":
         """Fit on the steady rows of each log's best segment (or of its first `train_seconds` s).
@@ -270,7 +381,17 @@ class FlightFDD:
                                      "n_samples": int(sum(len(p) for p in stretches))})
             notes += [n for n in prep.notes if n not in notes]
         self.angles_used_, self.rate_hz_, self.airframe_ = used, rates.pop(), logs[0].airframe
-        self.fdd_ = self._pipeline(self.airframe_).fit(pd.concat(parts, ignore_index=True))
+        self.fdd_ = self._pipeline(self.airframe_, self.rate_hz_).fit(pd.concat(parts, ignore_index=True))
+        healthy_s = sum(p["n_samples"] for p in self.trained_on_) / self.rate_hz_
+        cal = self.fdd_.calibration_
+        self.healthy_s_ = healthy_s
+        if cal.get("scale") is not None:
+            notes.append(f"false-alarm budget {cal['budget']:g} per flight-minute, calibrated on {cal['n_groups']} "
+                         f"blocks of {self.block_s:g} s ({healthy_s:.0f} s of steady healthy flight in "
+                         f"{len(logs)} log(s)): detection limits x {cal['scale']:.2f}")
+        elif cal.get("status") == "inconclusive":
+            notes.append(f"false-alarm budget not calibrated ({healthy_s:.0f} s of steady healthy flight in "
+                         f"{len(logs)} log(s)): {cal['reason']}")
         for stage, why in self.fdd_.skipped_.items():
             notes.append(f"{stage} stage absent: {why}")
         notes += [f"{stage} stage uses the {how} variables ({', '.join(self.fdd_.variables_[stage])})"
@@ -303,9 +424,44 @@ class FlightFDD:
             rows = rows[rows[schema.TIME].to_numpy() >= start - 1e-9]
         if len(rows) < self.fdd_.min_samples:
             raise QuadfddError(f"{source}: only {len(rows)} samples to score after training; train on fewer seconds")
+        notes = list(self.notes_)
+        diag, rows = self._episode(rows, notes)
+        score = LogScore.from_diagnosis(log.meta, prep, diag, self.fdd_.persistence, train, notes,
+                                        rows.reset_index(drop=True))
+        onset = log.meta.get("fault_onset")
+        if onset is not None and score.detected_after_onset:
+            early = diag.first_alarm is not None and diag.t[diag.first_alarm] < onset - EARLY_ALARM_S
+            if not early:
+                score.components_after_onset = list(score.components)
+            else:
+                # evaluation only (the label never enters the procedure): what the alarm episode that starts
+                # at the onset names, when an earlier (false) alarm took the log's verdict
+                full = prep.frame if start is None else prep.frame[prep.frame[schema.TIME].to_numpy() >= start - 1e-9]
+                after = full[full[schema.TIME].to_numpy() >= onset - 1e-9]
+                if len(after) >= self.fdd_.min_samples:
+                    d2, _ = self._episode(after, [])
+                    score.components_after_onset = list(d2.components)
+        return score
+
+    def _episode(self, rows: pd.DataFrame, notes: list):
+        """Diagnose `rows`, explaining no further than a loss of control after the first alarm; the
+        diagnosis and the rows it used (saturation evidence added)."""
         diag = self.fdd_.diagnose(_monitor_frame(rows, 0))[0]
-        return LogScore.from_diagnosis(log.meta, prep, diag, self.persistence, train, self.notes_,
-                                       rows.reset_index(drop=True))
+        if diag.first_alarm is None:
+            return diag, rows
+        t_alarm = float(diag.t[diag.first_alarm])
+        lost = loss_of_control(rows, t_alarm)
+        if lost is not None and np.sum(rows[schema.TIME].to_numpy() < lost) >= self.fdd_.min_samples:
+            rows = rows[rows[schema.TIME].to_numpy() < lost]
+            diag = self.fdd_.diagnose(_monitor_frame(rows, 0))[0]
+            notes.append(f"loss of control at {lost:.2f} s (attitude error over {LOSS_OF_CONTROL_DEG:g} deg): "
+                         "the rows after it are not scored or explained")
+        sat = saturated_motors(rows, t_alarm, t_alarm + float(self.explain_s or 0.0))
+        if sat:
+            diag.evidence.append("saturation: " + ", ".join(
+                f"motor {i} at its maximum command for {s_:.2f} s" for i, s_ in sorted(sat.items()))
+                + f" within {self.explain_s:g} s of the first alarm")
+        return diag, rows
 
     # ---------------------------------------------------------------------- persistence
     def save(self, path):
@@ -317,7 +473,9 @@ class FlightFDD:
         self._check_fitted()
         fdd_meta, fdd_arrays = self.fdd_.to_bundle()
         meta = {"options": {k: getattr(self, k) for k in ("angles", "heading_tau", "segment", "n_components",
-                                                          "alpha", "persistence", "contribution")},
+                                                          "alpha", "persistence", "contribution", "persistence_s",
+                                                          "false_alarm_rate", "block_s", "explain_s")},
+                "healthy_s": getattr(self, "healthy_s_", None),
                 "angles_used": self.angles_used_, "rate_hz": self.rate_hz_, "airframe": _asdict(self.airframe_),
                 "trained_on": self.trained_on_, "notes": self.notes_, "pipeline": fdd_meta}
         return save_bundle(path, BUNDLE_KIND, meta, prefix_arrays(fdd_arrays, "pipeline/"))
@@ -393,6 +551,11 @@ class LogScore:
     component_type : str
     components : list of int
     component_names : list of str
+    status, reason : str
+        ``fault`` / ``no fault`` / ``inconclusive`` at the model's false-alarm budget, and why.
+    components_after_onset : list of int or None
+        Evaluation only, for a labelled log: the components named by the alarm episode that starts at
+        or after the onset (the log's own verdict explains its first alarm, which may be a false one).
     stages : list of str
         The stages the model has.
     notes : list of str
@@ -427,6 +590,9 @@ class LogScore:
     stages: list
     notes: list
     evidence: list
+    status: str = ""
+    reason: str = ""
+    components_after_onset: list | None = None
     diagnosis: object = field(repr=False, default=None)
     frame: object = field(repr=False, default=None)
 
@@ -455,7 +621,7 @@ class LogScore:
                    component_type=diag.component_type, components=list(diag.components),
                    component_names=list(diag.component_names), stages=list(diag.stages),
                    notes=list(prep.notes) + [n for n in notes if n not in prep.notes], evidence=list(diag.evidence),
-                   diagnosis=diag, frame=frame)
+                   status=diag.status, reason=diag.reason, diagnosis=diag, frame=frame)
 
     def to_dict(self, diagnosis: bool = False) -> dict:
         """A JSON-able dict (with the full diagnosis when `diagnosis`)."""
@@ -482,6 +648,7 @@ def summary_row(score: dict) -> dict:
     return {"log": score["source"], "scored_s": f"{score['scored_from_s']:.1f}-{score['scored_to_s']:.1f}",
             "onset_s": score["onset_s"], "first_alarm_s": score["first_alarm_s"], "delay_s": score["delay_s"],
             "false_alarm_rate": score["false_alarm_rate"], "alarm_rate": score["alarm_rate"],
+            "verdict": score.get("status") or ("fault" if score["detected"] else "no fault"),
             "type": score["component_type"] if score["detected"] else "-",
             "motors": ",".join(str(c) for c in score["components"]) or "-"}
 

@@ -16,9 +16,9 @@ DEFAULT_TRAIN_SECONDS = 10.0
 
 def _model_options(command):
     for option in reversed([
-        click.option("--train", "train", multiple=True, type=click.Path(dir_okay=False),
-                     help="A healthy log to train on (repeat for several); default: each log's own first "
-                          "--train-seconds."),
+        click.option("--train", "train", multiple=True,
+                     help="Healthy log(s) of the same vehicle to train on: a file or a glob ('good/*.BIN'), "
+                          "repeatable; default: each log's own first --train-seconds."),
         click.option("--train-seconds", type=float, default=DEFAULT_TRAIN_SECONDS, show_default=True,
                      help="Without --train: train on the steady rows of the first N s of each log's segment "
                           "and score the rest."),
@@ -26,8 +26,11 @@ def _model_options(command):
                      help="A model saved by 'quadfdd log --train ... --save'."),
         click.option("--angles", type=click.Choice(["auto", "error", "raw"]), default="auto", show_default=True,
                      help="auto: angle − setpoint where logged; raw: absolute angles (heading high-passed)."),
-        click.option("--persistence", type=int, default=3, show_default=True,
-                     help="Consecutive samples over a limit that make an alarm."),
+        click.option("--persistence-s", "persistence_s", type=FiniteFloat(min=0, min_open=True), default=0.1,
+                     show_default=True, help="Seconds (at least 2 samples) over a limit that make an alarm."),
+        click.option("--false-alarm-rate", "false_alarm_rate", default="0.01", show_default=True,
+                     help="False alarms per flight-minute the verdict may make, calibrated on the healthy "
+                          "training flight (at least 30 s of steady flight); 'none' keeps the plain limits."),
     ]):
         command = option(command)
     return command
@@ -40,7 +43,10 @@ def _settings(kw) -> tuple[dict, dict, dict]:
     seg = segment_thresholds(kw.pop("min_throttle"), kw.pop("max_tilt_deg"), kw.pop("max_rate"),
                              kw.pop("min_duration"), kw.pop("skip_start"))
     read = read_options(kw.pop("rate_hz"), kw.pop("airframe"), kw.pop("battery_voltage"))
-    options = {"angles": kw.pop("angles"), "persistence": kw.pop("persistence"), "segment": seg}
+    from quadfdd.diagnosis.cli import parse_budget
+
+    options = {"angles": kw.pop("angles"), "persistence_s": kw.pop("persistence_s"), "segment": seg,
+               "false_alarm_rate": parse_budget(kw.pop("false_alarm_rate"))}
     return read, options, seg
 
 
@@ -55,8 +61,23 @@ def _fitted_model(train, model_path, read, options):
     if model_path:
         return FlightFDD.load(model_path)
     if train:
-        return FlightFDD(**options).fit([read_log(p, **read) for p in train])
+        return FlightFDD(**options).fit([read_log(p, **read) for p in expand_train(train)])
     return None
+
+
+def expand_train(patterns) -> list[str]:
+    """The training logs: each --train is a file or a glob; every pattern must match."""
+    import glob
+
+    from quadfdd.errors import UsageError
+
+    out = []
+    for pat in patterns:
+        hits = sorted(glob.glob(pat, recursive=True)) if glob.has_magic(pat) else [pat]
+        if not hits:
+            raise UsageError(f"--train {pat!r} matches no file")
+        out += [h for h in hits if h not in out]
+    return out
 
 
 def _print_rows(rows):
@@ -85,7 +106,7 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
     if save_path is not None:
         if not train or model_path:
             raise UsageError("--save needs --train HEALTHY (the model fitted on those logs is saved)")
-        check_output(save_path, inputs=[*files, *train], kind="model", force=force, option="--save")
+        check_output(save_path, inputs=[*files, *expand_train(train)], kind="model", force=force, option="--save")
     if report_dir is not None:
         check_report_folder(report_dir)
     read, options, _ = _settings(kw)

@@ -43,8 +43,12 @@ def reconstructed_ratio(monitor, z, subset) -> np.ndarray:
     return np.maximum(*limit_ratios(monitor, t2, spe))
 
 
-def name_components(monitor, z, ranking, variables_of, max_components=None):
+def name_components(monitor, z, ranking, variables_of, max_components=None, share=None):
     """Smallest prefix of `ranking` whose reconstruction brings the alarmed samples back in control.
+
+    With `share` (in (0, 1)), a prefix also suffices when its reconstruction removes at least that
+    share of the median statistic: a fault thousands of times over the limit (a short healthy
+    training window, a vehicle losing a motor) leaves any subset "out of control" by the first rule.
 
     Parameters
     ----------
@@ -75,6 +79,6 @@ def name_components(monitor, z, ranking, variables_of, max_components=None):
         named.append(comp)
         subset += variables_of[comp]
         trace.append(float(np.median(reconstructed_ratio(monitor, z, subset))))
-        if trace[-1] <= 1.0:
+        if trace[-1] <= 1.0 or (share is not None and trace[-1] <= (1.0 - share) * trace[0]):
             return named, True, trace
     return named, False, trace

@@ -42,7 +42,7 @@ def first_stretch(mask: np.ndarray, k: int) -> int | None:
 
 
 def score_stage(mon, x: pd.DataFrame, start: int | None, persistence: int, contribution: str,
-                explain=None, statistic_rule: str = "larger") -> StageResult:
+                explain=None, statistic_rule: str = "larger", explain_window: int | None = None) -> StageResult:
     """Statistics, run-level alarm and mean contributions of one fitted monitor over one run.
 
     The alarm is the first stretch of `persistence` samples over a limit at or after `start`; the
@@ -55,6 +55,10 @@ def score_stage(mon, x: pd.DataFrame, start: int | None, persistence: int, contr
     the same except that it uses T² whenever the residual space has fewer than 2 dimensions: there
     every SPE share e_j²/SPE is the squared loading of the one residual direction, the same for
     every sample, so SPE contributions cannot tell variables apart.
+
+    `explain_window` (samples) bounds the explained samples to those within `window` of the first one
+    explained: the verdict is made on the fault's first effect, not on what follows (a landing, a
+    loss of control).
     """
     names = list(x.columns)
     al = mon.alarms(x)
@@ -74,6 +78,8 @@ def score_stage(mon, x: pd.DataFrame, start: int | None, persistence: int, contr
     if begin is not None:
         sel = np.flatnonzero(explain)
         sel = sel[sel >= begin]
+        if explain_window is not None:
+            sel = sel[sel < begin + explain_window]
         c = mon.contributions(x.iloc[sel], statistic=statistic, method=contribution)
         contrib = {k: float(v) for k, v in c.abs().mean().items()}
     return StageResult(variables=names, t2=al["T2"].tolist(), spe=al["SPE"].tolist(),
@@ -96,15 +102,16 @@ class DoubleGranularityFDD:
         Jackson–Mudholkar limits assume, and with those limits held-out healthy runs alarmed on
         5.8 % of samples (T²) instead of 1 %; ``t2_limit="f", spe_limit="jackson-mudholkar"`` gives
         the paper's limits.
-    fine : {"residual", "paper", "auto"}
+    fine : {"residual", "paper", "effectiveness", "auto"}
         Fine-level variable set: the per-actuator residuals (drive residual; rotor-speed residual),
-        the default, or the paper's (motor voltages; rotor gyroscopic torques and per-rotor momenta).
-        Over every fault class of `quadfdd evaluate` the residuals name the right component in 100 %
-        of runs, the paper's variables in 31 % (README). ``"auto"`` chooses per fine stage: the
-        residuals where the training data give them (commanded voltages ``Vc*`` for the drive
-        residual, measured rotor speeds for the rotor-speed residual), the paper's variables
-        otherwise; `fine_used_` records the choice and `skipped_` why a stage is absent (flight logs
-        have no ``Vc*``, and often no measured rotor speed).
+        the default; the paper's (motor voltages; rotor gyroscopic torques and per-rotor momenta); or
+        the effectiveness residuals of `quadfdd.model.effectiveness` (body rates and motor commands
+        only; a motor stage, no rotor stage). The numbers of each on every fault class are in the
+        README (`quadfdd evaluate`). ``"auto"`` chooses per fine stage: the residuals where the
+        training data give them (commanded voltages ``Vc*`` for the drive residual, measured rotor
+        speeds for the rotor-speed residual), else the effectiveness residuals (motor stage), else the
+        paper's variables; `fine_used_` records the choice and `skipped_` why a stage is absent (flight
+        logs have no ``Vc*``, and often no measured rotor speed).
     contribution : {"rbc", "paper", "complete"}
         Contribution method for the plots and the ranking: reconstruction-based (the default: channel
         accuracy 0.91 against 0.87 for Eq. 12/13 in `quadfdd evaluate`), the paper's Eq. 12/13, or the
@@ -138,6 +145,13 @@ class DoubleGranularityFDD:
         (blocks of `block_s` seconds of the training data).
     block_s : float
         Length of a held-out block (s) for ``false_alarm_unit="minute"``.
+    explain_s : float or None
+        Contributions explain at most this many seconds from a stage's first alarm (None: to the end
+        of the run): the verdict is made on the fault's first effect (flight logs: 1 s).
+    name_share : float or None
+        The fine level names the smallest ranked set of components whose reconstruction brings the
+        stage back in control or, with `name_share`, removes that share of its median statistic
+        (`isolation.name_components`; flight logs: 0.95).
 
     Attributes
     ----------
@@ -157,7 +171,7 @@ class DoubleGranularityFDD:
     def __init__(self, params: HoverParams | None = None, n_components=0.90, alpha=0.99, t2_limit="empirical",
                  spe_limit="empirical", fine="residual", contribution="rbc", settle=0.0,
                  persistence=3, decimate=1, min_samples=10, statistic_rule="larger", centering="trajectory",
-                 false_alarm_rate=0.01, false_alarm_unit="run", block_s=10.0):
+                 false_alarm_rate=0.01, false_alarm_unit="run", block_s=10.0, explain_s=None, name_share=None):
         self.params = params
         self.n_components = n_components
         self.alpha = alpha
@@ -174,6 +188,8 @@ class DoubleGranularityFDD:
         self.false_alarm_rate = false_alarm_rate
         self.false_alarm_unit = false_alarm_unit
         self.block_s = block_s
+        self.explain_s = explain_s
+        self.name_share = name_share
 
     # ------------------------------------------------------------------------------ fit
     def _check_params(self):
@@ -229,11 +245,13 @@ class DoubleGranularityFDD:
         self.centering_ = None
         raw = feats = self._raw_features(healthy)
         self.variables_, self.monitors_, self.skipped_, self.fine_used_ = {}, {}, {}, {}
-        sets = ("residual", "paper") if self.fine == "auto" else (self.fine,)
+        sets = ("residual", "effectiveness", "paper") if self.fine == "auto" else (self.fine,)
         options = [stage_variables(self.params_.n_motors, f) for f in sets]
         for stage in STAGES:
             tried = []
             for fine_set, candidates in zip(sets, options):
+                if not candidates[stage]:
+                    continue  # this set has no such stage (effectiveness: no rotor stage)
                 have = [v for v in candidates[stage] if v in feats.columns]
                 if len(have) >= 2:
                     break
@@ -304,6 +322,7 @@ class DoubleGranularityFDD:
                 ratio = np.maximum(*limit_ratios(mon, mon.t2(x), mon.spe(x)))
                 peaks.append(persistent_peak(ratio, self.persistence))
         out = calibrate(peaks, float(self.false_alarm_rate), self.false_alarm_unit, minutes)
+        out["n_groups"] = max(out["n_groups"], len(names))
         if out["status"] == "inconclusive" and self.false_alarm_unit == "minute":
             out["reason"] += f" blocks of {self.block_s:g} s (at least {MIN_GROUPS * self.block_s:g} s of steady healthy flight)"
         elif out["status"] == "inconclusive":
@@ -404,7 +423,14 @@ class DoubleGranularityFDD:
         if stage == "detection":
             run = self._center(run)
         return score_stage(self.monitors_[stage], run[self.variables_[stage]], start, self.persistence,
-                           self.contribution, explain, self.statistic_rule)
+                           self.contribution, explain, self.statistic_rule, self._window(run))
+
+    def _window(self, run: pd.DataFrame) -> int | None:
+        """`explain_s` in samples of `run` (None: to the end of the run)."""
+        if self.explain_s is None or len(run) < 2:
+            return None
+        dt = float(np.median(np.diff(run[schema.TIME].to_numpy(dtype=float))))
+        return max(1, int(round(self.explain_s / dt))) if dt > 0 else None
 
     def _diagnose_run(self, run_id, run: pd.DataFrame) -> Diagnosis:
         label = str(run[schema.FAULT].iloc[0]) if schema.FAULT in run.columns else None
@@ -512,15 +538,18 @@ class DoubleGranularityFDD:
         al = mon.alarms(run[stage.variables])["any"].to_numpy()
         sel = np.flatnonzero(al)
         sel = sel[sel >= stage.first_alarm]
+        window = self._window(run)
+        if window is not None:
+            sel = sel[sel < stage.first_alarm + window]
         z = (run[stage.variables].to_numpy()[sel] - mon.mean_) / mon.scale_
-        named, explained, trace = name_components(mon, z, ranking, comp_vars)
+        named, explained, trace = name_components(mon, z, ranking, comp_vars, share=self.name_share)
         names = self.params_.airframe.motor_names
         diag.components = named
         diag.component_names = [f"{names[c - 1]} {chosen} ({c})" for c in named]
         diag.explained = explained
         diag.evidence.append(
             f"fine: contributions rank {', '.join(str(c) for c in ranking)}; reconstructing "
-            f"{', '.join(str(c) for c in named)} brings the median statistic from {trace[0]:.1f} to {trace[-1]:.2f} x limit"
+            f"{', '.join(str(c) for c in named)} brings the median statistic from {trace[0]:.3g} to {trace[-1]:.3g} x limit"
             + ("" if explained else " (not back in control: the named set is the best found)"))
 
     # ---------------------------------------------------------------------- persistence
@@ -613,7 +642,7 @@ class DoubleGranularityFDD:
         return {k: getattr(self, k) for k in ("n_components", "alpha", "t2_limit", "spe_limit", "fine",
                                               "contribution", "settle", "persistence", "decimate", "min_samples",
                                               "statistic_rule", "centering", "false_alarm_rate", "false_alarm_unit",
-                                              "block_s")}
+                                              "block_s", "explain_s", "name_share")}
 
 
 def _is_whole(value) -> bool:

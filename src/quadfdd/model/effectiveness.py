@@ -33,8 +33,13 @@ motor at effectiveness e_i the loop settles where e_i u_i ≈ u_i,healthy. The t
 removes a change of load or battery. It needs no excitation but assumes free flight (the Quanser stand
 holds the weight, so trim says little there).
 
-Which one speaks: both are computed; the fine level's ``fine="effectiveness"`` monitors
-r_eff_i = 1 − ê_i (the RLS bank) and, on free-flying vehicles, r_trim_i = 1 − ê_trim,i.
+Which one speaks: both are computed. The fine level's ``fine="effectiveness"`` monitors the losses
+r_eff_i = max(0, 1 − ê_i) (the RLS bank) when the healthy model is `informative` (it explains at
+least `MIN_R2` of the angular acceleration with the airframe's signs: the simulated stand at
+500 Hz, 0.47; RflyMAD's hardware-in-the-loop logs at 222 Hz, 0.24-0.44; not the 10-20 Hz logs,
+0-0.25), and, on free-flying vehicles, r_trim_i = max(0, 1 − ê_trim,i). Only losses: under
+"motor i changed" a torque deficit is explained as well by one motor losing as by its opposite
+partner gaining, and a propeller or a motor does not gain effectiveness.
 """
 
 from __future__ import annotations
@@ -51,6 +56,9 @@ LAG_GRID_S = (0.0, 0.02, 0.035, 0.05, 0.08, 0.12)
 SATURATION_SHARE = 0.01
 #: prior information of each hypothesis, as a share of one window's typical information
 PRIOR_SHARE = 0.1
+#: the RLS estimate speaks only when the healthy model explains this share of the angular
+#: acceleration (mean over the axes) with the airframe's signs (every gain positive)
+MIN_R2 = 0.2
 
 
 def command_columns(frame, n_motors: int) -> list[str]:
@@ -185,6 +193,14 @@ class EffectivenessModel:
         self.r2_ = 1.0 - resid.var(axis=0) / var_y
         self.trim_ = u_all.mean(axis=0)
         return self
+
+    @property
+    def informative(self) -> bool:
+        """Whether the allocation model explains the healthy angular acceleration well enough
+        (`MIN_R2`, positive gains) for its recursive estimates to mean anything: low log rates
+        (10-20 Hz) differentiate the rates too coarsely, and then only the trim speaks."""
+        self._check_fitted()
+        return bool(np.all(self.gain_ > 0) and np.mean(self.r2_) >= MIN_R2)
 
     def _check_fitted(self):
         if not hasattr(self, "gain_"):

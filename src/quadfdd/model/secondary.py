@@ -203,6 +203,7 @@ class SecondaryVariables:
         if ("motor_model/coef" in arrays) != (meta["motor_model_dt"] is not None):
             raise QuadfddError("the healthy motor model is half there (its coefficients or its sampling period "
                                "is missing)")
+        self._restore_effectiveness(meta, arrays)
         if "motor_model/coef" not in arrays:
             self.motor_model_ = None
             return self
@@ -216,13 +217,15 @@ class SecondaryVariables:
         if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (np.isfinite(dt) and dt > 0):
             raise QuadfddError(f"the healthy motor model's sampling period is {dt!r}, not a positive number")
         self.motor_model_ = HealthyMotorModel(coef, float(dt))
+        return self
+
+    def _restore_effectiveness(self, meta: dict, arrays: dict) -> None:
         self.effectiveness_ = None
         if meta.get("effectiveness") is not None:
             from quadfdd.model.effectiveness import EffectivenessModel
 
             sub = {k[len("effectiveness/"):]: v for k, v in arrays.items() if k.startswith("effectiveness/")}
             self.effectiveness_ = EffectivenessModel.from_bundle(self.params.airframe, meta["effectiveness"], sub)
-        return self
 
     @property
     def drop_yaw_body(self) -> bool:
@@ -278,7 +281,12 @@ class SecondaryVariables:
             est = eff.estimate(frame)
             # loss only: under "motor i changed" a torque deficit is explained as well by one motor losing as
             # by its opposite partner gaining, and a propeller or a motor does not gain effectiveness
-            out.update(zip(per_motor("r_eff", m), np.maximum(0.0, 1.0 - est[per_motor("e", m)].to_numpy()).T))
+            if eff.informative:
+                out.update(zip(per_motor("r_eff", m), np.maximum(0.0, 1.0 - est[per_motor("e", m)].to_numpy()).T))
+            else:
+                self.missing_reasons_["r_eff"] = (
+                    f"the allocation model explains only {np.mean(eff.r2_):.2f} of the healthy angular acceleration "
+                    "at this rate (needs 0.2 with the airframe's signs): the trim residual speaks alone")
             if self.free_flight:
                 out.update(zip(per_motor("r_trim", m),
                                np.maximum(0.0, 1.0 - est[per_motor("e_trim", m)].to_numpy()).T))

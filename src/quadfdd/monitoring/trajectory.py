@@ -63,8 +63,14 @@ class TrajectoryCentering:
         count = np.sum(np.isfinite(stack[..., 0]), axis=0)
         n_index = int(np.flatnonzero(count >= 3)[-1]) + 1  # indices that at least 3 runs reach
         stack = stack[:, :n_index]
-        mean = np.nanmean(stack, axis=0)
-        var = np.nanvar(stack, axis=0, ddof=1)
+        with np.errstate(all="ignore"):
+            mean = np.nanmean(stack, axis=0)
+            var = np.nanvar(stack, axis=0, ddof=1)
+            sq = np.nanmean((stack - mean) ** 2, axis=(0, 1))
+        bad = [c for c, ok in zip(columns, np.isfinite(sq) & np.isfinite(mean).all(axis=0)) if not ok]
+        if bad:
+            raise QuadfddError(f"the column(s) {', '.join(bad)} hold values too large to scale (their spread "
+                               "overflows); fix or drop those rows")
         width = max(int(self.smooth), 1)
         kernel = np.ones(width) / width
         pad = width // 2
