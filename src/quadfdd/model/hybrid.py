@@ -2,8 +2,12 @@
 linearizer per minor-effect term.
 
 For each term of `quadfdd.model.terms.hover_terms`: its nonlinearity degree is measured on the
-closed loop (`quadfdd.model.sweep`), the Mamdani selector picks a method from the degree and the
-term's characteristics, and the method is fitted on healthy data. The fitted terms give
+closed loop (`quadfdd.model.sweep`), its two characteristics — whether it is dynamic with respect to
+its regressors, whether its closed form in measured signals is known — are measured on the training
+data (`quadfdd.model.characteristics`), the Mamdani selector picks a method from the three, and the
+method is fitted on healthy data. When no rule fires (a strongly nonlinear dynamic term, for which
+the rule base recommends no linear method) the selection says so and the `fallback` method is
+fitted. The fitted terms give
 
 - the angular accelerations ``prior + Σ term / J`` (`predict_accelerations`) and a free-run
   attitude prediction from measured voltages (`simulate_free`);
@@ -34,6 +38,7 @@ from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.io.dataset import check_columns
 from quadfdd.io.persist import load_bundle, prefix_arrays, save_bundle, select_arrays
 from quadfdd.jsonutil import jsonable
+from quadfdd.model.characteristics import measure_analytic, measure_dynamic
 from quadfdd.model.freerun import FreeRun, free_run, window_rows
 from quadfdd.model.linearizers import LINEARIZERS, LLSF, SSI, TSE, TSFI, linearizer_from_arrays
 from quadfdd.model.secondary import SecondaryVariables, sampling_period
@@ -70,13 +75,22 @@ class HybridModel:
     lag_terms : bool
         Not in the paper: also model the aerodynamic torques' lag behind the voltages (one dynamic
         term per channel, `quadfdd.model.terms.lag_terms`), the prior model's largest error.
+    fallback : str or None
+        Method fitted to a term for which no rule of the selector fires (recorded as such in
+        `selection_`). TSFI by default: local linear models are the most flexible of the four
+        static-in-form methods (they represent a product of two regressors exactly), and a
+        linear dynamic model (SSI) of a product of zero-mean signals explains nothing of it.
+        None raises instead.
 
     Attributes
     ----------
     terms_ : tuple of Term
     selection_ : dict of str to dict
-        Per term: ``nonlinearity`` (degree), ``argmax`` (A rad, ω rad/s), ``method``, ``forced``,
-        ``explanation`` (the fired rules).
+        Per term: ``nonlinearity`` (degree), ``argmax`` (A rad, ω rad/s), ``dynamic`` (the
+        measurement, `DynamicMeasurement.to_dict`), ``analytic`` (`AnalyticMeasurement.to_dict`),
+        ``selected`` (the selector's method, None when no rule fires or the method was forced),
+        ``method`` (the method fitted), ``paper_method``, ``forced``, ``explanation`` (the fired
+        rules, or why none did).
     linearizers_ : dict of str to Linearizer
     A_hybrid_ : ndarray of shape (6 + n_z, 6 + n_z)
     B_hybrid_ : ndarray of shape (6 + n_z, n_motors)
@@ -95,7 +109,7 @@ class HybridModel:
 
     def __init__(self, params: HoverParams | None = None, methods: dict | None = None, sweep=10,
                  controller: LQRController | None = None, tsfi_sets: int = 3, ssi_block_rows: int = 10,
-                 lag_terms: bool = False):
+                 lag_terms: bool = False, fallback: str | None = "TSFI"):
         self.params = params
         self.methods = methods
         self.sweep = sweep
@@ -103,6 +117,7 @@ class HybridModel:
         self.tsfi_sets = tsfi_sets
         self.ssi_block_rows = ssi_block_rows
         self.lag_terms = lag_terms
+        self.fallback = fallback
 
     # -- fitting ----------------------------------------------------------------------------------
 
@@ -136,13 +151,16 @@ class HybridModel:
         for term in terms:
             res = degrees.get(term.name)
             degree = float("nan") if res is None else res.sup
+            dyn, ana = _characteristics(frame, term, targets[term.name], params, source)
+            selected = None
             if term.name in methods:
                 method, explanation = methods[term.name], "forced by the caller"
             else:
-                sel = select_method(degree, dynamic=term.dynamic, analytic=term.analytic)
-                method, explanation = sel.method, sel.explain()
+                selected, method, explanation = self._select(term, degree, dyn.dynamic, ana.analytic)
             selection[term.name] = {"nonlinearity": degree, "argmax": None if res is None else list(res.argmax),
-                                    "method": method, "forced": term.name in methods, "explanation": explanation}
+                                    "dynamic": dyn.to_dict(), "analytic": ana.to_dict(), "selected": selected,
+                                    "method": method, "paper_method": term.paper_method,
+                                    "forced": term.name in methods, "explanation": explanation}
             lin = _make(method, term, params, u0, dt, self.tsfi_sets, self.ssi_block_rows)
             x = frame[list(term.regressors)].to_numpy()
             y = targets[term.name]
@@ -167,6 +185,18 @@ class HybridModel:
         self._assemble()
         self.secondary_ = SecondaryVariables(params).fit(frame)
         return self
+
+    def _select(self, term, degree, dynamic, analytic) -> tuple:
+        """(selected method or None, method to fit, explanation) from the measured characteristics."""
+        try:
+            sel = select_method(degree, dynamic=dynamic, analytic=analytic)
+        except QuadfddError as exc:
+            if self.fallback is None or "no rule" not in str(exc):
+                raise
+            if self.fallback not in LINEARIZERS:
+                raise QuadfddError(f"fallback must be one of {list(LINEARIZERS)} or None, got {self.fallback!r}") from None
+            return None, self.fallback, f"{exc}; fitted with the fallback {self.fallback}"
+        return sel.method, sel.method, sel.explain()
 
     def _terms(self, params) -> tuple:
         return hover_terms(params.n_motors) + (lag_terms(params.n_motors) if self.lag_terms else ())
@@ -362,15 +392,19 @@ class HybridModel:
     # -- reporting and persistence ----------------------------------------------------------------
 
     def to_table(self) -> list[dict]:
-        """Rows of the paper's Table 3 as found here: term, degree, chosen method, the paper's."""
+        """Rows of the paper's Table 3 as found here: term, degree, the measured characteristics, the
+        selector's method, the method fitted and the paper's (``agrees``: selected == paper's)."""
         self._check_fitted()
         rows = []
         for term in self.terms_:
             sel = self.selection_[term.name]
+            dyn, ana = sel["dynamic"], sel["analytic"]
             rows.append({"term": term.formula, "channel": term.channel, "effect": term.effect,
-                         "nonlinearity": _round(sel["nonlinearity"]), "dynamic": term.dynamic,
-                         "analytic": term.analytic, "method": sel["method"], "paper_method": term.paper_method,
-                         "agrees": sel["method"] == term.paper_method,
+                         "nonlinearity": _round(sel["nonlinearity"]), "static R2": _round(dyn["static_r2"]),
+                         "ARX R2": _round(dyn["arx_r2"]), "memory gap": _round(dyn["gap"]),
+                         "dynamic": dyn["dynamic"], "analytic": ana["analytic"], "analytic because": ana["reason"],
+                         "selected": sel["selected"], "method": sel["method"], "paper_method": term.paper_method,
+                         "agrees": sel["selected"] is not None and sel["selected"] == term.paper_method,
                          "entries changed": term.entry_names(self.params_.n_motors),
                          "paper entries": term.paper_entries, "fit error": _round(self.fit_error_[term.name])})
         return rows
@@ -388,7 +422,7 @@ class HybridModel:
         arrays.update(sec_arrays)
         meta = {"params": params_to_dict(self.params_), "options": {
             "methods": self.methods, "tsfi_sets": self.tsfi_sets, "ssi_block_rows": self.ssi_block_rows,
-            "lag_terms": self.lag_terms},
+            "lag_terms": self.lag_terms, "fallback": self.fallback},
             "linearizers": lins, "selection": self.selection_, "target_source": self.target_source_,
             "fit_error": self.fit_error_, "dt": self.dt_, "operating_point": self.operating_point_,
             "state_names": self.state_names_, **sec_meta}
@@ -406,7 +440,10 @@ class HybridModel:
             self.linearizers_ = {t.name: linearizer_from_arrays(meta["linearizers"][t.name],
                                                                 select_arrays(arrays, f"term/{t.name}"))
                                  for t in self.terms_}
-            self.selection_ = {k: {**v, "nonlinearity": _nan(v["nonlinearity"])} for k, v in meta["selection"].items()}
+            self.selection_ = {k: {**v, "nonlinearity": _nan(v["nonlinearity"]),
+                                   "dynamic": {**v["dynamic"], **{f: _nan(v["dynamic"][f])
+                                                                  for f in ("static_r2", "arx_r2", "gap")}}}
+                               for k, v in meta["selection"].items()}
             self.target_source_, self.fit_error_ = meta["target_source"], meta["fit_error"]
             self.dt_, self.operating_point_ = float(meta["dt"]), meta["operating_point"]
             self.state_names_ = list(meta["state_names"])
@@ -478,16 +515,20 @@ def table3(train_frame: pd.DataFrame, params: HoverParams | None = None, sweep=N
     """
     sweep = Sweep.grid(3, low_frequency=2.0) if sweep is None else sweep
     model = HybridModel(params=params, sweep=sweep).fit(train_frame)
-    agree = sum(r["agrees"] for r in model.to_table())
+    rows = model.to_table()
+    agree = sum(r["agrees"] for r in rows if r["paper_method"])
     sw = Sweep.grid(sweep) if not isinstance(sweep, Sweep) else sweep
     note = (f"Nonlinearity measured on the closed loop around hover ({len(sw.amplitudes)} x {len(sw.frequencies)} "
             f"sinusoids on the attitude reference, {np.rad2deg(min(sw.amplitudes)):.2g}-"
             f"{np.rad2deg(max(sw.amplitudes)):.2g} deg, {min(sw.frequencies):.2g}-{max(sw.frequencies):.2g} rad/s); "
-            f"methods chosen by the Mamdani selector from the degree and whether the term is dynamic and of "
-            f"known form; {agree} of {len(model.terms_)} agree with the paper. Term targets from the "
+            f"whether each term is dynamic (held-out static vs ARX fit) and of known closed form (in the "
+            f"measured columns, verified on the data) measured on the training runs; methods chosen by the "
+            f"Mamdani selector from the three; the selector's choice agrees with the paper's for {agree} of "
+            f"{sum(1 for r in rows if r['paper_method'])} terms (no rule fires for a strongly nonlinear dynamic "
+            f"term: it is fitted with the fallback {model.fallback}). Term targets from the "
             f"{model.target_source_}; 'fit error' is the relative RMS error of the term model on the training runs "
             "(a TSE of a product of rates at zero rates is identically zero: error 1).")
-    return {"terms": model.to_table(), "note": note, "A_hybrid": model.A_hybrid_.tolist(),
+    return {"terms": rows, "note": note, "A_hybrid": model.A_hybrid_.tolist(),
             "B_hybrid": model.B_hybrid_.tolist(), "state_names": model.state_names_,
             "sweep": {"amplitudes_rad": list(sw.amplitudes), "frequencies_rad_s": list(sw.frequencies)}}
 
@@ -503,13 +544,30 @@ def _make(method, term, params, u0, dt, tsfi_sets, ssi_block_rows):
     if method == "TSE":
         f = term.function(params)
         if f is None:
-            raise QuadfddError(f"TSE needs the closed form of {term.name} ({term.formula}) in its regressors, "
-                               "which is not known; choose LLSF, TSFI or SSI for it")
+            needs = ", ".join(term.derivatives and [f"d{d}/dt" for d in term.derivatives] or term.signals)
+            raise QuadfddError(f"TSE needs the closed form of {term.name} ({term.formula}) in its regressors "
+                               f"({', '.join(term.regressors)}), but it needs {needs}; choose LLSF, TSFI or SSI for it")
         x0 = np.array([0.0 if r in RATE_COL else u0[int(r[1:]) - 1] for r in term.regressors])
         return TSE(function=f, operating_point=x0)
     if method == "TSFI":
         return TSFI(n_mfs=tsfi_sets, partition=rates or None)
     return SSI(dt=dt, n_block_rows=ssi_block_rows)
+
+
+def _characteristics(frame, term, target, params, source):
+    """The measured `dynamic` and `analytic` characteristics of a term on the training data.
+
+    Memory is measured against the noise-free regressors when the data have them (the question is
+    the term's form, not the sensors'; `quadfdd.model.characteristics`). Only measured columns
+    (not the simulator's ``*_true`` ones) count as available to a closed form.
+    """
+    true_cols = schema.true_of(list(term.regressors))
+    cols = true_cols if set(true_cols) <= set(frame.columns) else list(term.regressors)
+    runs = frame[schema.RUN].to_numpy() if schema.RUN in frame.columns else None
+    dyn = measure_dynamic(target, frame[cols].to_numpy(dtype=float), runs=runs)
+    measured = [c for c in frame.columns if not str(c).endswith("_true")]
+    ana = measure_analytic(term, measured, frame, target, params, independent=source == "true state")
+    return dyn, ana
 
 
 def _checked(frame, n_motors, where):

@@ -2,24 +2,26 @@
 
 Each `Term` says which torque it is (effect and channel), which measured columns a linearizer
 may use as regressors, how to compute its true value from the plant's state (the plant's own
-torque functions, `quadfdd.plant.dynamics`, so that the signs are the simulator's), its closed
-form in the regressors when one is known (for TSE), its characteristics for the fuzzy selector
-and the paper's choice of method.
+torque functions, `quadfdd.plant.dynamics`, so that the signs are the simulator's), the signals
+its closed form needs, and the paper's choice of method.
 
 Regressors follow the entries of A, B the paper says each term changes: the body terms are
 functions of two rates (a-entries), the roll and pitch rotor terms of one rate and the four
 voltages (the rotor speeds enter through the voltages: b-entries and one a-entry), the yaw rotor
 term of the voltages alone (b41..b44).
 
-Characteristics (the selector's ``dynamic`` and ``analytic`` inputs), this project's reading:
+Characteristics (the selector's ``dynamic`` and ``analytic`` inputs) are *not* stored here: they
+are measured on the training data by `quadfdd.model.characteristics` (`HybridModel.fit` records
+them in ``selection_``). A term keeps only what its formula needs, as data: ``signals``, the
+columns its closed form reads at the same instant, and ``derivatives``, the columns whose time
+derivative it needs (none of which counts as a same-instant column, see
+`quadfdd.model.characteristics`):
 
-- body terms: static functions of measured rates with known inertias → analytic, not dynamic;
-- roll / pitch rotor terms Jr·rate·ΣΩ: the paper measures no rotor speeds and gives no motor
-  model, so their form in the measured variables is unknown (not analytic); their memory (the
-  motor lag) multiplies a rate that is itself small at hover, and is treated as static (the
-  measured static-fit error in ``HybridModel.selection_`` shows what that costs);
-- yaw rotor term Jr·ΣΩ̇: the derivative of an unmeasured state driven through the motor lag, it
-  has memory with respect to the voltages → dynamic (a static fit explains little of it).
+- body terms: two rates;
+- roll / pitch rotor terms Jr·rate·ΣΩ: a rate and the rotor speeds Omega1..4 (measured by the
+  simulated stand, absent from the paper's);
+- yaw rotor term Jr·ΣΩ̇: the derivative of the rotor speeds;
+- aerodynamic lag terms: the rotor speeds and the voltages.
 """
 
 from __future__ import annotations
@@ -55,8 +57,10 @@ class Term:
         The paper's notation (magnitude; the simulator's sign is in `value`).
     regressors : tuple of str
         Dataset columns the linearizer takes as inputs, in order.
-    dynamic, analytic : bool
-        Characteristics for the fuzzy selector (module docstring).
+    signals : tuple of str
+        Dataset columns the closed form (`closed_form`) reads at the same instant, in order.
+    derivatives : tuple of str
+        Dataset columns whose time derivative the closed form needs (module docstring).
     paper_method : str
         The method of the paper's Table 3 ("" for a term the paper does not have).
     paper_entries : str
@@ -68,8 +72,8 @@ class Term:
     channel: str
     formula: str
     regressors: tuple
-    dynamic: bool
-    analytic: bool
+    signals: tuple
+    derivatives: tuple
     paper_method: str
     paper_entries: str
 
@@ -99,38 +103,61 @@ class Term:
         omega_dot = rotor_acceleration(params, omega, volts, rotors)
         return rotor_gyroscopic_torques(params, rates, omega, omega_dot, rotors)[:, self.axis]
 
-    def function(self, params: HoverParams):
-        """The closed form in the regressors, ``f(inputs (n, k)) -> (n,)``, or None when not analytic."""
-        if not self.analytic:
+    def closed_form(self, params: HoverParams):
+        """The term as a function of its `signals`, ``f(values (n, len(signals))) -> (n,)``, or None.
+
+        None when the formula needs a derivative (`derivatives`): it is not a function of
+        same-instant values. The physics is the plant's own (`value`), fed from the signals.
+        """
+        if self.derivatives or not self.signals:
             return None
-        cols = [RATE_COL[r] - 3 for r in self.regressors]
-        axis = self.axis
+        names, m = list(self.signals), params.n_motors
 
         def f(x):
-            x = np.atleast_2d(x)
-            rates = np.zeros((x.shape[0], 3))
-            rates[:, cols] = x
-            return body_gyroscopic_torques(params, rates)[:, axis]
+            x = np.atleast_2d(np.asarray(x, dtype=float))
+            cols = dict(zip(names, x.T))
+            zeros = np.zeros(x.shape[0])
+            rates = np.column_stack([cols.get(r, zeros) for r in RATE_COL])
+            omega = np.column_stack([cols.get(w, zeros) for w in schema.rotor_speeds(m)])
+            volts = np.column_stack([cols.get(v, zeros) for v in schema.voltages(m)])
+            if self.effect == "rotor gyroscopic":
+                # the roll and pitch rows read the rotor speeds only, not their derivative
+                rotors = RotorState.healthy(params, x.shape[0])
+                return rotor_gyroscopic_torques(params, rates, omega, np.zeros_like(omega), rotors)[:, self.axis]
+            return self.value(params, rates, omega, volts)
 
         return f
+
+    def function(self, params: HoverParams):
+        """The closed form in the regressors, ``f(inputs (n, k)) -> (n,)`` (for TSE), or None.
+
+        None when the closed form needs a signal that is not a regressor (the rotor speeds of the
+        rotor terms) or a derivative.
+        """
+        closed = self.closed_form(params)
+        if closed is None or not set(self.signals) <= set(self.regressors):
+            return None
+        order = [self.regressors.index(s) for s in self.signals]
+        return lambda x: closed(np.atleast_2d(x)[:, order])
 
 
 def hover_terms(n_motors: int = schema.N_MOTORS_QUAD) -> tuple[Term, ...]:
     """The six minor-effect terms of the hover stand, in the order of the paper's Table 3."""
     v = tuple(schema.voltages(n_motors))
+    w = tuple(schema.rotor_speeds(n_motors))
     return (
         Term("body_roll", "body gyroscopic", "roll", "(Jyy-Jzz) psi_dot theta_dot", ("psi_dot", "theta_dot"),
-             False, True, "TSE", "a64, a65"),
+             ("psi_dot", "theta_dot"), (), "TSE", "a64, a65"),
         Term("body_pitch", "body gyroscopic", "pitch", "(Jzz-Jxx) psi_dot phi_dot", ("psi_dot", "phi_dot"),
-             False, True, "TSE", "a54, a56"),
+             ("psi_dot", "phi_dot"), (), "TSE", "a54, a56"),
         Term("body_yaw", "body gyroscopic", "yaw", "(Jxx-Jyy) theta_dot phi_dot", ("theta_dot", "phi_dot"),
-             False, True, "TSE", "a45, a46"),
+             ("theta_dot", "phi_dot"), (), "TSE", "a45, a46"),
         Term("rotor_roll", "rotor gyroscopic", "roll", "Jr theta_dot sum(Omega)", ("theta_dot",) + v,
-             False, False, "TSFI", "b61..b64, a65"),
+             ("theta_dot",) + w, (), "TSFI", "b61..b64, a65"),
         Term("rotor_pitch", "rotor gyroscopic", "pitch", "-Jr phi_dot sum(Omega)", ("phi_dot",) + v,
-             False, False, "TSFI", "b51..b54, a56"),
+             ("phi_dot",) + w, (), "TSFI", "b51..b54, a56"),
         Term("rotor_yaw", "rotor gyroscopic", "yaw", "Jr sum(dOmega/dt)", v,
-             True, False, "SSI", "b41..b44"),
+             (), w, "SSI", "b41..b44"),
     )
 
 
@@ -143,5 +170,6 @@ def lag_terms(n_motors: int = schema.N_MOTORS_QUAD) -> tuple[Term, ...]:
     state), the largest error of the prior model at the stand's voltage jitter.
     """
     v = tuple(schema.voltages(n_motors))
+    w = tuple(schema.rotor_speeds(n_motors))
     return tuple(Term(f"aero_lag_{ax}", "aerodynamic lag", ax, f"tau_a,{ax}(Omega) - tau_a,{ax}(k_omega V)", v,
-                      True, False, "", "(not in the paper)") for ax in ("roll", "pitch", "yaw"))
+                      w + v, (), "", "(not in the paper)") for ax in ("roll", "pitch", "yaw"))
