@@ -17,7 +17,9 @@ import click
 @click.option("--lag-terms", is_flag=True, help="Also model the aerodynamic torques' motor lag (not in the paper).")
 def model_command(as_json, sweep, runs, seed, lag_terms):
     """Fit the hybrid model on simulated healthy runs and print Table 3: each term, its nonlinearity
-    degree, the method the fuzzy selector chose and the paper's choice beside it."""
+    degree, its measured characteristics (dynamic, analytic), the method the fuzzy selector chose,
+    the method fitted and the paper's choice beside it."""
+    from quadfdd.model.characteristics import ANALYTIC_MIN_R2, DYNAMIC_THRESHOLD
     from quadfdd.model.hybrid import HybridModel
     from quadfdd.plant.experiment import make_dataset
 
@@ -29,16 +31,28 @@ def model_command(as_json, sweep, runs, seed, lag_terms):
                                "A_hybrid": model.A_hybrid_.tolist(), "B_hybrid": model.B_hybrid_.tolist(),
                                "selection": model.selection_, "target_source": model.target_source_}, indent=1))
         return
-    cols = ["term", "channel", "nonlinearity", "dynamic", "analytic", "method", "paper_method", "entries changed",
-            "fit error"]
-    text = [[_cell(r[c]) for c in cols] for r in rows]
+    cols = ["term", "channel", "nonlinearity", "static R2", "ARX R2", "memory gap", "dynamic", "analytic", "selected",
+            "method",
+            "paper_method", "entries changed", "fit error"]
+    text = [[_cell(r[c]) if r[c] is not None or c != "selected" else "none" for c in cols] for r in rows]
     widths = [max(len(c), *(len(t[k]) for t in text)) for k, c in enumerate(cols)]
     click.echo("  ".join(c.ljust(w) for c, w in zip(cols, widths)))
     for t in text:
         click.echo("  ".join(v.ljust(w) for v, w in zip(t, widths)))
-    agree = sum(r["agrees"] for r in rows if r["paper_method"])
-    click.echo(f"\n{agree} of {sum(1 for r in rows if r['paper_method'])} terms get the paper's method. "
-               f"Degrees over a {sweep} x {sweep} closed-loop sweep; fit error = relative RMS error of the term "
+    paper = [r for r in rows if r["paper_method"]]
+    agree = sum(r["agrees"] for r in paper)
+    click.echo(f"\nThe selector's method agrees with the paper's for {agree} of {len(paper)} terms.")
+    for r in rows:
+        if r["selected"] is None:
+            click.echo(f"  {r['term']}: no rule of the selector fires (dynamic, nonlinearity "
+                       f"{_cell(r['nonlinearity'])}); fitted with the fallback {r['method']}.")
+    click.echo(f"dynamic: the held-out relative RMS error sqrt(1 - R2) of a static quadratic of the regressors "
+               f"exceeds that of a first-order ARX of the same degree by more than {DYNAMIC_THRESHOLD:g} "
+               f"(memory gap). analytic: a closed form of same-instant measured columns that explains "
+               f"the term (R2 >= {ANALYTIC_MIN_R2:g}); derivatives do not count.")
+    for r in rows:
+        click.echo(f"  {r['term']}: {r['analytic because']}")
+    click.echo(f"Degrees over a {sweep} x {sweep} closed-loop sweep; fit error = relative RMS error of the term "
                f"model on the {runs} training runs (targets from the {model.target_source_}).")
 
 
