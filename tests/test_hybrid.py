@@ -1,4 +1,4 @@
-"""HybridModel: Table 3 selection, predictions against the simulator's true accelerations, A_hybrid,
+"""HybridModel: Table 3 selection from measured characteristics, predictions against the simulator's true accelerations, A_hybrid,
 persistence, bad input."""
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from quadfdd.cli import main
 from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.model.hybrid import HybridModel, table3
 from quadfdd.model.secondary import SecondaryVariables
+from quadfdd.model.selector import select_method
 from quadfdd.model.sweep import Sweep, closed_loop_terms
 from quadfdd.model.terms import hover_terms
 from quadfdd.plant.dynamics import RotorState, full_dynamics
@@ -67,10 +68,44 @@ def rms(a, axis=0):
 # -- Table 3 --------------------------------------------------------------------------------------
 
 
-def test_selection_reproduces_the_papers_table3(model):
+def test_characteristics_are_measured_on_the_training_data(model):
+    sel = model.selection_
+    # body terms: products of two rates, exactly a quadratic of the (noise-free) regressors
+    for name in ("body_roll", "body_pitch"):
+        assert sel[name]["dynamic"]["static_r2"] > 1 - 1e-9 and not sel[name]["dynamic"]["dynamic"]
+    assert "zero map" in sel["body_yaw"]["dynamic"]["note"]  # Jxx = Jyy
+    # rotor roll / pitch: rate times the rotor speeds, which lag the voltages (tau_m = 0.05 s): a static
+    # map of (rate, voltages) misses most of it, a first-order ARX almost nothing
+    for name in ("rotor_roll", "rotor_pitch"):
+        d = sel[name]["dynamic"]
+        assert d["static_r2"] < 0.6 and d["arx_r2"] > 0.99 and d["dynamic"]
+    # yaw rotor term: Jr * the derivative of the lagged rotor speeds: the ARX(1) equation is exact
+    assert sel["rotor_yaw"]["dynamic"]["arx_r2"] > 1 - 1e-6
+    # analytic: the simulated stand measures rates and rotor speeds; a derivative does not count
+    for name in ("body_roll", "body_pitch", "body_yaw", "rotor_roll", "rotor_pitch"):
+        a = sel[name]["analytic"]
+        assert a["analytic"] and a["r2"] > 1 - 1e-9 and a["independent"]
+    assert not sel["rotor_yaw"]["analytic"]["analytic"] and "derivative" in sel["rotor_yaw"]["analytic"]["reason"]
+
+
+def test_selection_follows_the_measurements(model):
+    for row, (name, s) in zip(model.to_table(), model.selection_.items()):
+        flags = {"dynamic": s["dynamic"]["dynamic"], "analytic": s["analytic"]["analytic"]}
+        try:
+            expected = select_method(s["nonlinearity"], **flags).method
+        except QuadfddError:
+            expected = None  # no rule fires: recorded, and the fallback is fitted
+        assert s["selected"] == expected and s["method"] == (expected or model.fallback)
+        assert row["agrees"] == (expected is not None and expected == s["paper_method"])
+
+
+def test_no_rule_firing_raises_without_a_fallback(train):
+    with pytest.raises(QuadfddError, match="no rule"):
+        HybridModel(sweep=SWEEP, fallback=None).fit(train)
+
+
+def test_degrees_of_the_terms(model):
     rows = {r["term"]: r for r in model.to_table()}
-    assert [r["method"] for r in model.to_table()] == ["TSE", "TSE", "TSE", "TSFI", "TSFI", "SSI"]
-    assert all(r["agrees"] for r in rows.values())
     deg = {name: s["nonlinearity"] for name, s in model.selection_.items()}
     # products of two zero-mean rates: all output at DC and 2ω
     for name in ("body_roll", "body_pitch", "rotor_roll", "rotor_pitch"):
@@ -91,7 +126,8 @@ def test_table3_for_the_reproduce_report(train):
     assert [r["paper_method"] for r in out["terms"]] == ["TSE", "TSE", "TSE", "TSFI", "TSFI", "SSI"]
     assert {"term", "channel", "effect", "nonlinearity", "dynamic", "analytic", "method", "paper_method",
             "entries changed"} <= set(out["terms"][0])
-    assert "6 of 6" in out["note"]
+    agree = sum(r["agrees"] for r in out["terms"])
+    assert f"agrees with the paper's for {agree} of 6 terms" in out["note"]
     json.dumps(out)
 
 
@@ -204,7 +240,9 @@ def test_fit_from_measurements_without_true_columns(train):
     measured = train[[c for c in train.columns if not c.endswith("_true")]]
     m = HybridModel(sweep=None, methods={t.name: t.paper_method for t in hover_terms()}).fit(measured)
     assert m.target_source_ == "measurements"
-    assert all(s["forced"] for s in m.selection_.values())
+    assert all(s["forced"] and s["selected"] is None for s in m.selection_.values())
+    # targets computed from the same measured columns: the closed form's check is not independent
+    assert not any(s["analytic"]["independent"] for s in m.selection_.values())
     assert m.fit_error_["rotor_yaw"] < 0.5
 
 
@@ -263,5 +301,7 @@ def test_cli_model_json():
     result = CliRunner().invoke(main, ["model", "--json", "--sweep", "1", "--runs", "3"])
     assert result.exit_code == 0, result.output
     out = json.loads(result.output)
-    assert [r["method"] for r in out["terms"]] == [r["paper_method"] for r in out["terms"]]
+    for r in out["terms"]:
+        assert r["agrees"] == (r["selected"] is not None and r["selected"] == r["paper_method"])
+        assert {"static R2", "ARX R2", "memory gap", "dynamic", "analytic", "analytic because"} <= set(r)
     assert np.asarray(out["A_hybrid"]).shape[0] == len(out["state_names"])

@@ -1,10 +1,12 @@
-"""Checks of the Mamdani method selector: hand-computed inference, the paper's Table 3, refusals."""
+"""Checks of the Mamdani method selector: hand-computed inference, selection from measured characteristics, refusals."""
 
 import numpy as np
 import pytest
+import scipy.signal
 
 from quadfdd.errors import QuadfddError
 from quadfdd.model import MamdaniSelector, nonlinearity_measure, select_method
+from quadfdd.model.characteristics import measure_dynamic
 from quadfdd.model.selector import DEFAULT_RULES, membership, trapezoid
 
 
@@ -25,30 +27,36 @@ def test_inference_matches_a_hand_computation():
     assert "rule 3" in sel.explain() and "rule 1:" not in sel.explain()
 
 
-def _product_term_degree():
-    """Degree of a product of two rates oscillating together (a gyroscopic product term)."""
-    return nonlinearity_measure(lambda u, t: u * np.cos(0.3) * u, [0.2, 1.0], [1.0, 5.0], dt=0.01).sup
+def _product_term():
+    """A static product of two inputs oscillating together (the shape of a gyroscopic product)."""
+    return lambda u, t: u * np.cos(0.3) * u
 
 
-def _linear_dynamic_degree():
-    """Degree of a first-order lag driven by a sinusoid (ΣΩ̇ of a linear motor model)."""
-    import scipy.signal
-
+def _lag_term():
+    """A first-order lag of its input: linear, with memory."""
     a = np.exp(-0.01 / 0.05)
-    return nonlinearity_measure(lambda u, t: np.diff(scipy.signal.lfilter([0, 1 - a], [1, -a], u, axis=1),
-                                                     axis=1, prepend=0.0) / 0.01,
-                                [1.0], [1.0, 10.0], dt=0.01).sup
+    return lambda u, t: scipy.signal.lfilter([1 - a], [1, -a], u, axis=-1)
 
 
-def test_reproduces_the_papers_table_3_from_measured_degrees():
-    product, lag = _product_term_degree(), _linear_dynamic_degree()
-    assert product == pytest.approx(1.0, abs=1e-6) and lag <= 1e-6
-    # body gyroscopic torques: products of measured rates, known inertias
-    assert select_method(product, dynamic=False, analytic=True).method == "TSE"
-    # rotor gyroscopic roll / pitch: rate times ΣΩ, rotor speeds not measured -> learned
-    assert select_method(product, dynamic=False, analytic=False).method == "TSFI"
-    # yaw rotor term Jr ΣΩ̇: a derivative of the rotor speeds, dynamic
-    assert select_method(lag, dynamic=True, analytic=False).method == "SSI"
+def _characteristics(system, rng):
+    """Degree, and the measured `dynamic` flag, of a single-input term driven by noise."""
+    degree = nonlinearity_measure(system, [0.2, 1.0], [1.0, 5.0], dt=0.01).sup
+    u = rng.standard_normal(6000)
+    return degree, measure_dynamic(system(u[None, :], None)[0], u[:, None]).dynamic
+
+
+def test_selection_from_measured_characteristics_of_known_terms():
+    rng = np.random.default_rng(3)
+    product, lag = _characteristics(_product_term(), rng), _characteristics(_lag_term(), rng)
+    # the measure: a product of zero-mean signals is all DC and 2nd harmonic; a lag is linear
+    assert product == (pytest.approx(1.0, abs=1e-6), False)
+    assert lag[0] <= 1e-6 and lag[1] is True
+    # known form, static -> TSE (rule 1); unknown form, static, degree 1 -> TSFI (rule 4)
+    assert select_method(product[0], dynamic=product[1], analytic=True).method == "TSE"
+    assert select_method(product[0], dynamic=product[1], analytic=False).method == "TSFI"
+    # dynamic, linear -> SSI (rule 5), whatever the form
+    assert select_method(lag[0], dynamic=lag[1], analytic=False).method == "SSI"
+    assert select_method(lag[0], dynamic=lag[1], analytic=True).method == "SSI"
     # a weakly nonlinear static term of unknown form
     assert select_method(0.05).method == "LLSF"
 

@@ -32,8 +32,7 @@ def model_command(as_json, sweep, runs, seed, lag_terms):
                                "selection": model.selection_, "target_source": model.target_source_}, indent=1))
         return
     cols = ["term", "channel", "nonlinearity", "static R2", "ARX R2", "memory gap", "dynamic", "analytic", "selected",
-            "method",
-            "paper_method", "entries changed", "fit error"]
+            "method", "paper_method", "entries changed", "fit error"]
     text = [[_cell(r[c]) if r[c] is not None or c != "selected" else "none" for c in cols] for r in rows]
     widths = [max(len(c), *(len(t[k]) for t in text)) for k, c in enumerate(cols)]
     click.echo("  ".join(c.ljust(w) for c, w in zip(cols, widths)))
