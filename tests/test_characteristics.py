@@ -106,7 +106,7 @@ def _rates_frame(rng, n=2000, noise=0.0):
 
 def test_closed_form_of_measured_columns_is_analytic(rng):
     frame, true = _rates_frame(rng)
-    jxx, jyy, jzz = 0.0552, 0.0552, 0.110  # paper Table 5
+    jyy, jzz = 0.0552, 0.110  # paper Table 5
     target = (jyy - jzz) * true[:, 0] * true[:, 1]  # SPEC §2.2, roll: (Jyy - Jzz) psi_dot theta_dot
     m = measure_analytic(TERMS["body_roll"], frame.columns, frame, target, PARAMS)
     assert m.analytic and m.r2 == pytest.approx(1.0, abs=1e-12) and m.independent

@@ -254,11 +254,11 @@ def _held_out(runs, keep, share) -> np.ndarray:
     """Rows held out: the last runs (two runs or more), else the last samples."""
     labels = list(dict.fromkeys(runs.tolist()))
     if len(labels) >= 2:
-        n_valid = min(len(labels) - 1, max(1, int(round(share * len(labels)))))
+        n_valid = min(len(labels) - 1, max(1, round(share * len(labels))))
         return np.isin(runs, labels[-n_valid:])
     idx = np.flatnonzero(keep)
     held = np.zeros(len(runs), dtype=bool)
-    held[idx[int(round((1 - share) * len(idx))):]] = True
+    held[idx[round((1 - share) * len(idx)):]] = True
     return held
 
 
