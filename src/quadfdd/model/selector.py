@@ -10,15 +10,16 @@ Inputs (each on the universe [0, 1]):
 ``nonlinearity``
     the degree from `quadfdd.model.nonlinearity_measure` (its ``.sup``).
 ``dynamic``
-    1 when the term has memory with respect to the measured variables (it depends on the
-    derivative of a state that is not measured, e.g. Jr·ΣΩ̇ with rotor speeds driven through the
-    motor lag), 0 for a static function of measured variables. A static fit of a dynamic term
-    misses its phase: that is what SSI is for.
+    1 when the term has memory with respect to its regressors (e.g. Jr·ΣΩ̇ with rotor speeds
+    driven through the motor lag), 0 for a static function of them. A static fit of a dynamic
+    term misses its phase: that is what SSI is for.
 ``analytic``
-    1 when the term's closed form in measured variables is known (the body gyroscopic torques
-    are products of measured rates with known inertias), 0 when part of it must be learned from
-    data (the rotor gyroscopic torques need the rotor speeds, which the paper does not measure and
-    whose relation to the voltages is not given). Only a known form can be Taylor-expanded.
+    1 when the term's closed form in measured variables is known and evaluable (the body
+    gyroscopic torques are products of measured rates with known inertias), 0 when part of it
+    must be learned from data. Only a known form can be Taylor-expanded.
+
+Both are measured on data by `quadfdd.model.characteristics` (`HybridModel.fit` does it on its
+training data); this module only maps numbers to a method.
 
 The degree alone cannot reproduce the paper's Table 3: a product of two zero-mean rates has
 degree 1 (a pure DC and 2nd harmonic) whether it is the body term (TSE in the paper) or the rotor
