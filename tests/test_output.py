@@ -148,7 +148,7 @@ def test_report_folders_are_new_empty_or_previous_reports(tmp_path):
 @pytest.fixture(scope="module")
 def small_data(tmp_path_factory):
     folder = tmp_path_factory.mktemp("data")
-    out = run("simulate", "--healthy-runs", "3", "--runs", "0", "--samples", "60", "--out", folder / "h.csv")
+    out = run("simulate", "--healthy-runs", "3", "--runs", "0", "--samples", "600", "--out", folder / "h.csv")
     assert out.exit_code == 0, out.output
     return folder / "h.csv"
 

@@ -118,5 +118,5 @@ def test_a_test_file_shorter_than_the_onset_is_refused(fake_tep):
     with pytest.raises(QuadfddError, match=r"d03_te \(160 samples\) end before the fault onset at sample 160"):
         evaluate_tep(folder, n_components=5)
     result = CliRunner().invoke(main, ["tep", str(folder), "-k", "5"])
-    assert result.exit_code == 2 and "Traceback" not in result.output
+    assert result.exit_code == 1 and "Traceback" not in result.output
     assert result.output.startswith("Error: ") and result.output.count("\n") == 1, result.output

@@ -205,6 +205,11 @@ class DoubleGranularityFDD:
                 raise QuadfddError(f"{name} must be a whole number >= 1, got {value!r}")
         if not (_is_real(self.settle) and np.isfinite(self.settle) and self.settle >= 0):
             raise QuadfddError(f"settle must be a finite number >= 0 s, got {self.settle!r}")
+        nc = self.n_components
+        if not (isinstance(nc, str) or (_is_real(nc) and np.isfinite(nc) and nc > 0)):
+            raise QuadfddError(f"n_components must be a share in (0, 1], a whole number or 'pa', got {nc!r}")
+        if not (_is_real(self.alpha) and 0 < self.alpha < 1):
+            raise QuadfddError(f"alpha must be a confidence level in (0, 1), got {self.alpha!r}")
         if self.centering not in CENTERINGS:
             raise QuadfddError(f"unknown centering {self.centering!r}; choose one of {CENTERINGS}")
         far = self.false_alarm_rate
@@ -212,8 +217,13 @@ class DoubleGranularityFDD:
             raise QuadfddError(f"false_alarm_rate must be a number between 0 and 1 (or None), got {far!r}")
         if self.false_alarm_unit not in UNITS:
             raise QuadfddError(f"unknown false-alarm unit {self.false_alarm_unit!r}; choose one of {UNITS}")
-        if not (isinstance(self.block_s, (int, float)) and self.block_s > 0):
+        if not (_is_real(self.block_s) and np.isfinite(self.block_s) and self.block_s > 0):
             raise QuadfddError(f"block_s must be a positive number of seconds, got {self.block_s!r}")
+        if self.explain_s is not None and not (_is_real(self.explain_s) and np.isfinite(self.explain_s)
+                                               and self.explain_s > 0):
+            raise QuadfddError(f"explain_s must be None or a positive number of seconds, got {self.explain_s!r}")
+        if self.name_share is not None and not (_is_real(self.name_share) and 0 < self.name_share < 1):
+            raise QuadfddError(f"name_share must be None or a share in (0, 1), got {self.name_share!r}")
 
     @property
     def params_(self) -> HoverParams:
@@ -637,6 +647,12 @@ class DoubleGranularityFDD:
             raise QuadfddError(f"n_train_runs is {self.n_train_runs_!r}")
         if not (isinstance(self.skipped_, dict) and all(isinstance(v, str) for v in self.skipped_.values())):
             raise QuadfddError("its skipped stages are not text")
+        cal = self.calibration_
+        if not (isinstance(cal, dict) and all_finite(cal)):
+            raise QuadfddError("its false-alarm calibration holds a value that is not a finite number")
+        scale = cal.get("scale")
+        if scale is not None and not (_is_real(scale) and scale > 0):
+            raise QuadfddError(f"its false-alarm calibration scale is {scale!r}, not a positive number")
 
     def _options(self) -> dict:
         return {k: getattr(self, k) for k in ("n_components", "alpha", "t2_limit", "spe_limit", "fine",

@@ -278,6 +278,10 @@ class EffectivenessModel:
             if a.shape != shape or not np.isfinite(a).all():
                 raise ValueError(f"effectiveness array {name!r} must be {shape} and finite")
             setattr(self, f"{name}_", a)
-        if (self.noise_ <= 0).any() or self.dt_ <= 0 or self.tau_ < 0 or len(self.commands_) != m:
+        lo, hi = self.u_range_
+        numbers = [self.window_s, self.accel_window_s, self.tau_, self.dt_, lo, hi]
+        if (not np.all(np.isfinite(numbers)) or (self.noise_ <= 0).any() or self.dt_ <= 0 or self.tau_ < 0
+                or self.window_s <= 0 or self.accel_window_s <= 0 or not lo < hi or len(self.commands_) != m
+                or not (self.lag == "auto" or (isinstance(self.lag, (int, float)) and np.isfinite(self.lag)))):
             raise ValueError("effectiveness model values out of range")
         return self

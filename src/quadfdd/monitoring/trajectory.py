@@ -120,6 +120,9 @@ class TrajectoryCentering:
         self = cls(smooth=int(meta["smooth"]), floor=float(meta["floor"]), tail=float(meta["tail"]))
         self.columns_ = [str(c) for c in meta["columns"]]
         self.n_runs_ = int(meta["n_runs"])
+        if not (self.smooth >= 1 and np.isfinite(self.floor) and self.floor >= 0 and 0 < self.tail <= 1
+                and self.n_runs_ >= 3):
+            raise ValueError("trajectory settings out of range")
         k = len(self.columns_)
         mean, spread = np.asarray(arr["mean"], float), np.asarray(arr["spread"], float)
         vecs = [np.asarray(arr[n], float) for n in ("global_spread", "tail_mean", "tail_spread")]
