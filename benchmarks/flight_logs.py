@@ -1,49 +1,71 @@
-"""The pipeline on the shared real logs (issue 6): the numbers of docs/flight_scoring.md.
+"""The pipeline on the shared real logs: the numbers of the README and docs/flight_scoring.md.
 
-Run from the repository root: ``PYTHONPATH=src python3 benchmarks/flight_logs.py`` (needs ../shared/data).
-Also times serial against Dask (local cluster of 2 processes) scoring of the whole set and checks
-that both give the same results.
+Run from the repository root (needs ../shared/data)::
+
+    PYTHONPATH=src python benchmarks/flight_logs.py                       # print the tables
+    PYTHONPATH=src python benchmarks/flight_logs.py --readme README.md --docs docs/flight_scoring.md
+
+Per log: verdict at the default false-alarm budget, motors named, delay, pre-onset alarm share and
+false alarms per flight-minute. Also times serial against Dask (local cluster of 2 processes)
+scoring of the whole set and checks that both give the same results.
 """
 
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 from pathlib import Path
 
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / ".." / "shared" / "data"
+sys.path.insert(0, str(ROOT / "src"))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
 
-def main():
-    from quadfdd.diagnosis.evaluate import dask_client
+def _motors(s, key="components"):
+    return ",".join(map(str, s.get(key) or [])) or "-"
+
+
+def rflymad_table(rfly) -> str:
+    from quadfdd.diagnosis.fleet import score_fleet
+
+    res = score_fleet(rfly, None, 10.0, executor="serial")
+    lines = ["| log | rate (Hz) | onset (s) | detected after onset | delay (s) | pre-onset alarm share | "
+             "pre-onset false alarm | motors named (first alarm) | motors named (episode at the onset) | verdict |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for s in res.scores:
+        lines.append(f"| {s['source']} | {s['rate_hz']:g} | {s['onset_s']:.3f} | {s['detected_after_onset']} | "
+                     f"{s['delay_s']:.3f} | {s['false_alarm_rate']:.3f} | {s['false_alarm_before_onset']} | "
+                     f"{_motors(s)} | {_motors(s, 'components_after_onset')} | {s['status']} |")
+    reason = res.scores[0]["reason"] if res.scores else ""
+    lines += ["", f"Each log trained on its own first 10 s of steady flight; verdict `inconclusive` because {reason}."]
+    return "\n".join(lines)
+
+
+def ardupilot_table(cut) -> str:
     from quadfdd.diagnosis.fleet import score_fleet
     from quadfdd.diagnosis.flight import FlightFDD
     from quadfdd.io.logs import read_log
 
-    if not DATA.is_dir():
-        sys.exit("../shared/data is absent")
-    rfly = sorted(str(p) for p in (DATA / "rflymad").glob("*.ulg"))
-    print("RflyMAD, each log trained on its own first 10 s of steady flight:")
-    print(f"{'log':28s} {'onset s':>8s} {'detected after':>14s} {'delay s':>8s} {'FAR before':>10s} motors named")
-    res = score_fleet(rfly, None, 10.0, executor="serial")
-    for s in res.scores:
-        print(f"{s['source']:28s} {s['onset_s']:8.3f} {str(s['detected_after_onset']):>14s} {s['delay_s']:8.3f} "
-              f"{s['false_alarm_rate']:10.3f} {','.join(map(str, s['components']))}")
-    cut = DATA / "ardupilot_cutprop"
     model = FlightFDD().fit([read_log(cut / "hover_good_prop_1.BIN")])
-    print("\nArduPilot, trained on hover_good_prop_1 (steady rows of its segment):")
-    res = score_fleet([str(cut / n) for n in ("hover_good_prop_1.BIN", "hover_good_prop_2.BIN",
-                                              "hover_10mm_cut_1.BIN", "hover_25mm_cut_1.BIN")], model,
-                      executor="serial")
+    names = ("hover_good_prop_1.BIN", "hover_good_prop_2.BIN", "hover_10mm_cut_1.BIN", "hover_25mm_cut_1.BIN")
+    res = score_fleet([str(cut / n) for n in names], model, executor="serial")
+    lines = ["| log | scored (s) | verdict | motors named | first alarm (s) | alarm share | alarms per flight-minute |",
+             "|---|---|---|---|---|---|---|"]
     for s in res.scores:
-        print(f"{s['source']:24s} alarm rate {s['alarm_rate']:.3f}  first alarm {s['first_alarm_s']}  "
-              f"motors named {','.join(map(str, s['components'])) or '-'}  ({s['verdict']})")
-    px4 = score_fleet([str(DATA / "px4" / "sample_px4_events.ulg")], None, 4.0, executor="serial")
-    s = px4.scores[0]
-    print(f"\nPX4 sample (first 4 s trained): {s['n_scored']} samples scored, alarm rate {s['alarm_rate']:.3f}, "
-          f"stages {', '.join(s['stages'])}")
+        first = "-" if s["first_alarm_s"] is None else f"{s['first_alarm_s']:.1f}"
+        lines.append(f"| {s['source']} | {s['scored_from_s']:.1f}-{s['scored_to_s']:.1f} | {s['status']} | "
+                     f"{_motors(s)} | {first} | {s['alarm_rate']:.3f} | {s['alarms_per_minute']:.3f} |")
+    cal = next((n for n in model.notes_ if n.startswith("false-alarm budget")), "")
+    lines += ["", f"Trained on hover_good_prop_1 (the steady rows of its hover); {cal}."]
+    return "\n".join(lines)
 
-    every = rfly + sorted(str(p) for p in cut.glob("*.BIN"))
+
+def fleet_line(every) -> str:
+    from quadfdd.diagnosis.evaluate import dask_client
+    from quadfdd.diagnosis.fleet import score_fleet
+
     t0 = time.perf_counter()
     serial = score_fleet(every, None, 10.0, executor="serial")
     t_serial = time.perf_counter() - t0
@@ -54,8 +76,32 @@ def main():
         t_dask = time.perf_counter() - t0
     finally:
         client.close()
-    print(f"\nfleet of {len(every)} logs: serial {t_serial:.2f} s, Dask (2 local processes) {t_dask:.2f} s, "
-          f"ratio {t_serial / t_dask:.2f}; identical results: {serial.scores == dask.scores}")
+    return (f"Fleet of {len(every)} logs (each trained on its own first 10 s): serial {t_serial:.2f} s, Dask local "
+            f"cluster of 2 processes {t_dask:.2f} s (ratio {t_serial / t_dask:.2f}); identical results: "
+            f"{serial.scores == dask.scores}.")
+
+
+def main(argv=None):
+    from readme_tables import replace_sections
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--readme", type=Path, default=None)
+    ap.add_argument("--docs", type=Path, default=None)
+    ap.add_argument("--no-fleet", action="store_true", help="Skip the serial-vs-Dask timing.")
+    args = ap.parse_args(argv)
+    if not DATA.is_dir():
+        sys.exit("../shared/data is absent")
+    rfly = sorted(str(p) for p in (DATA / "rflymad").glob("*.ulg"))
+    cut = DATA / "ardupilot_cutprop"
+    tables = {"rflymad": rflymad_table(rfly), "ardupilot": ardupilot_table(cut)}
+    if not args.no_fleet:
+        tables["fleet"] = fleet_line(rfly + sorted(str(p) for p in cut.glob("*.BIN")))
+    for path in (args.readme, args.docs):
+        if path is not None:
+            replace_sections(path, tables)
+    if args.readme is None and args.docs is None:
+        for name, body in tables.items():
+            print(f"<!-- tables:{name} -->\n{body}\n<!-- /tables:{name} -->\n")
 
 
 if __name__ == "__main__":

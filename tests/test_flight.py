@@ -274,3 +274,20 @@ def test_live_monitor_on_the_log_rows_alarms_where_the_offline_pipeline_does(log
     assert late and late[0].t - FAULT_AT < 0.5
     assert verdicts and verdicts[-1].data["components"][0] == 1
     assert detection_over_limit(offline.diagnosis).size == offline.n_scored
+
+
+def test_alarm_episodes_count_like_a_plain_loop():
+    from quadfdd.diagnosis.flight import alarm_episodes
+
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        over = rng.random(200) < 0.4
+        k = int(rng.integers(1, 5))
+        count, run, inside = 0, 0, False
+        for v in over:
+            run = run + 1 if v else 0
+            if run >= k and not inside:
+                count, inside = count + 1, True
+            if not v:
+                inside = False
+        assert alarm_episodes(over, k) == count

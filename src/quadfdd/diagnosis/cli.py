@@ -31,7 +31,9 @@ def _print_table(rows):
 @click.option("--no-evaluation", is_flag=True, help="Skip the small Monte-Carlo evaluation at the end.")
 @click.option("--params", "preset", default="table5", show_default=True, type=click.Choice(["table5", "measured"]),
               help="Vehicle parameters: the paper's Table 5, or those identified on the measured Quanser rig.")
-def reproduce_command(out, seed, settle, no_evaluation, preset):
+@click.option("--seeds", "n_seeds", default=0, show_default=True, type=click.IntRange(min=0),
+              help="Also print the rates over seeds 0..K-1 (pooled, 95 % interval, per-seed range).")
+def reproduce_command(out, seed, settle, no_evaluation, preset, n_seeds):
     """Run the paper's whole experiment on built-in defaults and write a report."""
     from quadfdd.diagnosis.reproduce import reproduce, verdict_rows
     from quadfdd.plant.params import PARAM_PRESETS
@@ -48,6 +50,13 @@ def reproduce_command(out, seed, settle, no_evaluation, preset):
     _print_table(verdict_rows(summary))
     click.echo(f"\nreport: {Path(out) / 'index.html'}   summary: {Path(out) / 'summary.json'}   "
                f"({summary['elapsed_s']:.1f} s)")
+    if n_seeds:
+        from quadfdd.diagnosis.reproduce import seed_spread
+
+        with click.progressbar(length=n_seeds, label=f"seeds 0..{n_seeds - 1}", file=sys.stderr) as bar:
+            rows = seed_spread(range(n_seeds), settle=settle, params=PARAM_PRESETS[preset](), progress=bar.update)
+        click.echo(f"\nover seeds 0..{n_seeds - 1} (every run of every seed pooled, 95 % interval, per-seed range):")
+        _print_table(rows)
 
 
 #: the form of each --limits choice (T², SPE)

@@ -320,6 +320,8 @@ def _row(method, fault, severity, recs, truth) -> dict:
     rates = group_rates(recs, truth)
     row = {"method": method, "fault": fault, "severity": severity, "n_runs": rates["n_runs"]}
     row.update({m: rates[m] for m in (METRICS if truth.get("faulty") else HEALTHY_METRICS)})
+    if truth.get("faulty"):
+        row["true_channel"] = rates.get("true_channel")  # the physical truth's channels, with run counts
     return row
 
 

@@ -546,6 +546,9 @@ class LogScore:
         Whether a persistent alarm starts before the onset.
     alarm_rate : float
         Share of all scored samples over a detection limit.
+    alarms_per_minute : float
+        Persistent alarm episodes (starts of `persistence` consecutive samples over a limit) per minute
+        of scored flight: on a healthy log, the false alarms per flight-minute the budget bounds.
     verdict : str
     channels : list of str
     component_type : str
@@ -582,6 +585,7 @@ class LogScore:
     false_alarm_rate: float | None
     false_alarm_before_onset: bool | None
     alarm_rate: float
+    alarms_per_minute: float
     verdict: str
     channels: list
     component_type: str
@@ -617,7 +621,9 @@ class LogScore:
                    train=train, onset_s=onset, detected=bool(diag.detected),
                    first_alarm_s=None if diag.first_alarm is None else float(t[diag.first_alarm]),
                    detected_after_onset=after, delay_s=delay, false_alarm_rate=far, false_alarm_before_onset=pre_alarm,
-                   alarm_rate=float(np.mean(over)), verdict=diag.verdict(), channels=list(diag.channels),
+                   alarm_rate=float(np.mean(over)), alarms_per_minute=alarm_episodes(over, persistence) / max(
+                       (t[-1] - t[0]) / 60.0, 1e-9) if t.size > 1 else 0.0,
+                   verdict=diag.verdict(), channels=list(diag.channels),
                    component_type=diag.component_type, components=list(diag.components),
                    component_names=list(diag.component_names), stages=list(diag.stages),
                    notes=list(prep.notes) + [n for n in notes if n not in prep.notes], evidence=list(diag.evidence),
@@ -651,6 +657,16 @@ def summary_row(score: dict) -> dict:
             "verdict": score.get("status") or ("fault" if score["detected"] else "no fault"),
             "type": score["component_type"] if score["detected"] else "-",
             "motors": ",".join(str(c) for c in score["components"]) or "-"}
+
+
+def alarm_episodes(over, k: int) -> int:
+    """How many times `k` consecutive True values start anew in `over` (an episode ends at a False)."""
+    over = np.asarray(over, dtype=bool)
+    k = max(int(k), 1)
+    if over.size < k:
+        return 0
+    run = np.convolve(over.astype(int), np.ones(k, dtype=int), mode="valid") == k
+    return int(np.sum(run[1:] & ~run[:-1]) + run[0]) if run.size else 0
 
 
 def detection_over_limit(diag) -> np.ndarray:

@@ -14,7 +14,8 @@ from pathlib import Path
 
 from quadfdd import __version__
 from quadfdd.jsonutil import jsonable
-from quadfdd.diagnosis.evaluation import labels_of, summarize
+from quadfdd.diagnosis.evaluation import healthy_torque_spread, labels_of, physical_channels, summarize
+from quadfdd.io.dataset import runs_of
 from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
 from quadfdd.plant.experiment import make_dataset
 from quadfdd.plant.params import HoverParams
@@ -54,14 +55,14 @@ def reproduce(out_dir, seed: int = 0, progress=None, settle: float = 0.0, evalua
     step("simulating 15 + 39 runs at 500 Hz")
     params = params or HoverParams()
     train, test, factor = simulate_experiment(seed, params=params)
-    labels = labels_of(test)
+    labels, physical = labels_of(test), physical_truth(train, test, params)
     results, models = {}, {}
     for name, opts in VARIANTS.items():
         step(f"fitting and diagnosing ({name} fine level)")
         fdd = DoubleGranularityFDD(params=params, decimate=factor, settle=settle, **opts).fit(train)
         diags = fdd.diagnose(test)
         results[name] = (fdd, diags)
-        models[name] = summarize(diags, labels, params.airframe)
+        models[name] = summarize(diags, labels, params.airframe, physical)
     hybrid = None
     try:
         from quadfdd.model.hybrid import HybridModel  # noqa: F401  (present once the hybrid model lands)
@@ -92,6 +93,52 @@ def reproduce(out_dir, seed: int = 0, progress=None, settle: float = 0.0, evalua
     return summary
 
 
+def physical_truth(train, test, params) -> dict:
+    """run -> the channel(s) each test run's fault disturbs most (`evaluation.physical_channels`)."""
+    spread = healthy_torque_spread(train, params)
+    return {int(r): physical_channels(run, spread) for r, run in runs_of(test)}
+
+
+def seed_spread(seeds, settle: float = 0.0, params: HoverParams | None = None, progress=None) -> list[dict]:
+    """The experiment's rates over several seeds: one row per (variant, group) with the rate pooled over
+    every run of every seed and its Clopper–Pearson 95 % interval, and the range of the per-seed rates.
+
+    The single-seed report shows one draw; this says how far another seed would move it.
+    """
+    import numpy as np
+
+    from quadfdd.diagnosis.calibration import binomial_interval
+
+    params = params or HoverParams()
+    per: dict = {}
+    for seed in seeds:
+        train, test, factor = simulate_experiment(seed, params=params)
+        labels, physical = labels_of(test), physical_truth(train, test, params)
+        for name, opts in VARIANTS.items():
+            fdd = DoubleGranularityFDD(params=params, decimate=factor, settle=settle, **opts).fit(train)
+            for group, s in summarize(fdd.diagnose(test), labels, params.airframe, physical).items():
+                per.setdefault((name, group), []).append(s)
+        if progress is not None:
+            progress(1)
+    rows = []
+    for (name, group), stats in per.items():
+        n = sum(s["n_runs"] for s in stats)
+        row = {"fine level": name, "group": group, "seeds": len(stats), "runs": n}
+        keys = ("false_alarm_rate",) if group == "healthy" else ("detection_rate", "channel_accuracy",
+                                                                  "components_accuracy")
+        for key in keys:
+            vals = [s[key] for s in stats]
+            k = int(round(sum(v * s["n_runs"] for v, s in zip(vals, stats))))
+            lo, hi = binomial_interval(k, n)
+            row[key.replace("_rate", "").replace("_accuracy", " acc")] = (
+                f"{k / n:.2f} [{lo:.2f}, {hi:.2f}] (seeds {min(vals):.2f}-{max(vals):.2f})")
+        if group != "healthy":
+            delays = [s["mean_delay_samples"] for s in stats if s["mean_delay_samples"] is not None]
+            row["delay (samples)"] = f"{np.mean(delays):.1f}" if delays else None
+        rows.append(row)
+    return rows
+
+
 def verdict_rows(summary: dict) -> list[dict]:
     """One row per (variant, fault group) for the printed table and the report."""
     rows = []
@@ -101,7 +148,8 @@ def verdict_rows(summary: dict) -> list[dict]:
                    "detected": s["detection_rate"], "sample alarms": s["sample_alarm_rate"]}
             if "expected" in s:
                 row.update({"delay (samples)": s["mean_delay_samples"], "top channel": _top(s["top_channel"]),
-                            "physics channel": _top(s["physics_channel"]), "channel acc": s["channel_accuracy"],
+                            "largest angle offset": _top(s["physics_channel"]), "true channel": _top(s.get("true_channel")),
+                            "channel acc": s["channel_accuracy"], "chance": s.get("channel_chance"),
                             "type acc": s["type_accuracy"], "component acc": s["components_accuracy"]})
             rows.append(row)
     return rows
