@@ -18,6 +18,9 @@ FAULT, FAULT_KIND, FAULT_COMPONENTS, FAULT_SEVERITY, FAULT_ONSET = (
 )
 LABEL_COLUMNS = [FAULT, FAULT_KIND, FAULT_COMPONENTS, FAULT_SEVERITY, FAULT_ONSET]
 
+#: the torque axes, in the order of every torque array (yaw, pitch, roll), as the angles below
+AXES = ("yaw", "pitch", "roll")
+
 #: measured attitude angles (rad): yaw, pitch, roll
 ANGLES = ["psi", "theta", "phi"]
 #: measured body rates (rad/s), from the derivative filter or a gyro

@@ -19,11 +19,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from quadfdd import schema
 from quadfdd.diagnosis.calibration import binomial_interval
 from quadfdd.diagnosis.variables import CHANNEL_OF_ANGLE
 
 TYPE_OF_KIND = {"rotor": "rotor", "motor": "motor", "stuck": "motor", "sensor": "none"}
-AXES = ("yaw", "pitch", "roll")
+AXES = schema.AXES
 #: two axes whose normalised fault torques differ by less than this share of the larger are both true
 TIE_SHARE = 0.10
 

@@ -50,7 +50,7 @@ import pandas as pd
 from quadfdd import schema
 from quadfdd.errors import NotFittedError, QuadfddError
 
-AXES = ("yaw", "pitch", "roll")
+AXES = schema.AXES
 LAG_GRID_S = (0.0, 0.02, 0.035, 0.05, 0.08, 0.12)
 #: a command within this share of the commands' observed range from its extremes counts as saturated
 SATURATION_SHARE = 0.01

@@ -27,11 +27,11 @@ import pandas as pd
 from quadfdd import schema
 from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.io.dataset import runs_of
-from quadfdd.plant.dynamics import body_gyroscopic_torques
+from quadfdd.plant.dynamics import RotorState, body_gyroscopic_torques, rotor_gyroscopic_torques
 from quadfdd.plant.params import HoverParams
 from quadfdd.plant.prior import aero_input_matrix
 
-AXES = ("yaw", "pitch", "roll")
+AXES = schema.AXES
 
 
 def tau_names(kind: str) -> list[str]:
@@ -259,9 +259,9 @@ class SecondaryVariables:
             spin = np.asarray(p.airframe.spin, dtype=float)
             runs = frame[schema.RUN].to_numpy() if schema.RUN in have else np.zeros(len(frame))
             w_dot = _per_run_gradient(w, runs, frame[schema.TIME].to_numpy())
-            h = p.jr * w @ spin
             rates = frame[schema.RATES].to_numpy()
-            tau_r = np.column_stack([-p.jr * w_dot @ spin, rates[:, 2] * h, -rates[:, 1] * h])
+            # the plant's own rotor torque (one implementation of the sign-sensitive erratum term)
+            tau_r = rotor_gyroscopic_torques(p, rates, w, w_dot, RotorState.healthy(p, len(w)))
             out.update(zip(tau_names("r"), tau_r.T))
             out.update(zip(per_motor("h", m), (p.jr * w).T))
         else:

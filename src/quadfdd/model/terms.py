@@ -37,7 +37,7 @@ from quadfdd.plant.params import HoverParams
 from quadfdd.plant.prior import aero_input_matrix
 
 #: torque rows of the plant's functions, and the state rows (0-based) of the angular accelerations
-AXES = ("yaw", "pitch", "roll")
+AXES = schema.AXES
 ACCEL_ROW = {"yaw": 3, "pitch": 4, "roll": 5}
 RATE_COL = {"psi_dot": 3, "theta_dot": 4, "phi_dot": 5}
 

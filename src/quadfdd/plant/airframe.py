@@ -14,9 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from quadfdd import schema
 from quadfdd.errors import QuadfddError
 
-AXES = ("yaw", "pitch", "roll")
+AXES = schema.AXES
 
 
 @dataclass(frozen=True)
