@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import html
 import re
 from pathlib import Path
 
 from quadfdd.report import charts
-from quadfdd.report.html import img, para, table, write_report
+from quadfdd.report.html import anchor, card, cards, figure, para, table, write_report
 
 
 def representative(diags, label):
@@ -14,16 +15,66 @@ def representative(diags, label):
     return next((d for d in diags if d.label == label), None)
 
 
+#: caption of each chart kind of one run
+CHART_CAPTIONS = {
+    "statistics": "T² and SPE of every stage (blue) against the 99 % limit (red dashed); orange: the stage's first "
+                  "persistent alarm; black dashed: the labelled fault onset",
+    "coarse": "coarse contributions per variable type and channel; red: the channel the type ranks first",
+    "fine": "fine-level contributions per variable; red: the level (motor or rotor) chosen, grey: the other",
+}
+
+
 def run_charts(out: Path, prefix: str, diag) -> list[str]:
     """Control charts and contribution charts of one run; returns the file names."""
+    return [name for name, _ in captioned_charts(out, prefix, diag)]
+
+
+def captioned_charts(out: Path, prefix: str, diag) -> list[tuple[str, str]]:
+    """(file name, caption) of the control and contribution charts of one run, written into `out`."""
     # a run id is data: keep only safe characters, so no id can name a file outside `out`
     prefix = re.sub(r"[^A-Za-z0-9_.-]", "_", prefix).lstrip(".")
-    names = []
-    names.append(charts.save(charts.stage_charts(diag), out / f"{prefix}_statistics.png"))
-    if diag.detected:
-        names.append(charts.save(charts.coarse_contribution_chart(diag), out / f"{prefix}_coarse.png"))
-        names.append(charts.save(charts.fine_contribution_chart(diag), out / f"{prefix}_fine.png"))
-    return [Path(n).name for n in names]
+    names = [(charts.save(charts.stage_charts(diag), out / f"{prefix}_statistics.png"), "statistics")]
+    if diag.detected and "coarse" in diag.stages:
+        names.append((charts.save(charts.coarse_contribution_chart(diag), out / f"{prefix}_coarse.png"), "coarse"))
+    if diag.detected and any(s in diag.stages for s in ("motor", "rotor")):
+        names.append((charts.save(charts.fine_contribution_chart(diag), out / f"{prefix}_fine.png"), "fine"))
+    return [(Path(n).name, CHART_CAPTIONS[kind]) for n, kind in names]
+
+
+def status_of(diag) -> str:
+    """The verdict status of a diagnosis ("fault", "no fault", "inconclusive")."""
+    return diag.status or ("fault" if diag.detected else "no fault")
+
+
+def delay_text(diag) -> str:
+    """The detection delay in samples (and seconds when the run has times)."""
+    if diag.delay is None:
+        return "not detected"
+    t = diag.t
+    if t and len(t) > 1 and diag.first_alarm is not None:
+        dt = (t[-1] - t[0]) / (len(t) - 1)
+        return f"{diag.delay} samples ({diag.delay * dt:.2f} s)"
+    return f"{diag.delay} samples"
+
+
+def diagnosis_card(diag, title: str, href: str = "") -> str:
+    """The verdict card of one run: verdict, label, channel, components, delay."""
+    status = status_of(diag)
+    fields = {"label": diag.label or "unlabelled",
+              "channel": "/".join(diag.channels) if diag.detected else "-",
+              "components": (", ".join(diag.component_names) or "none named") if diag.detected else "-",
+              "delay": delay_text(diag)}
+    if status == "inconclusive":
+        fields["why"] = diag.reason
+    return card(status, status, fields, title=title, href=href)
+
+
+def run_section(out: Path, prefix: str, diag, heading_note: str = "") -> str:
+    """The HTML of one run's section: verdict, evidence, charts with captions."""
+    inner = para(("" if not heading_note else heading_note + ": ") + diag.verdict())
+    inner += "<ul>" + "".join(f"<li>{html.escape(e)}</li>" for e in diag.evidence) + "</ul>"
+    inner += "".join(figure(n, f"run {diag.run}: {cap}") for n, cap in captioned_charts(out, prefix, diag))
+    return inner
 
 
 def write_reproduce_report(out: Path, summary: dict, results: dict, evaluation=None) -> Path:
@@ -53,26 +104,30 @@ def write_reproduce_report(out: Path, summary: dict, results: dict, evaluation=N
     if summary.get("hybrid_model"):
         sections.append(("Hybrid model (paper Table 3, as found here)", table(summary["hybrid_model"]["terms"])
                          + para(summary["hybrid_model"].get("note", ""))))
+    run_cards = []
     for variant, (fdd, diags) in results.items():
-        inner = ""
         for label in ("healthy", "A", "B"):
             d = representative(diags, label)
             if d is None:
                 continue
-            inner += f"<h3>{label}: run {d.run}</h3>" + para(d.verdict())
-            inner += "<ul>" + "".join(f"<li>{e}</li>" for e in d.evidence) + "</ul>"
-            inner += "".join(img(n, f"{variant} {label}") for n in run_charts(out, f"{variant}_{label}", d))
-        sections.append((f"Charts, {variant} fine level", inner))
+            heading = f"Run {d.run} ({label}), {variant} fine level"
+            run_cards.append(diagnosis_card(d, f"{variant} fine level, {label}: run {d.run}", anchor(heading)))
+            sections.append((heading, run_section(out, f"{variant}_{label}", d)))
+    head = "<h2>At a glance</h2>" + para(
+        "One card per charted run: the first run of each group (healthy, Fault A, Fault B) for each fine-level "
+        "variable set. Click a card for the run's evidence and charts.") + cards(run_cards)
     if evaluation is not None:
-        from quadfdd.report.evaluation import evaluation_sections
+        from quadfdd.report.evaluation import evaluation_cards, evaluation_sections
 
+        head += para("The small Monte-Carlo evaluation, per method (means over the fault classes):") + \
+            evaluation_cards(evaluation)
         sections += evaluation_sections(out, evaluation)
-    return write_report(out / "index.html", "quadfdd: reproducing Wang et al. (2016)", sections)
+    return write_report(out / "index.html", "quadfdd: reproducing Wang et al. (2016)", sections, summary=head)
 
 
 def write_diagnose_report(out: Path, diags, notes=()) -> Path:
-    """A report of `quadfdd diagnose`: notes (e.g. stages absent for want of data), a verdict table
-    and the charts of every run (up to 50)."""
+    """A report of `quadfdd diagnose`: verdict cards, notes (e.g. stages absent for want of data), a
+    verdict table and the charts of every run (up to 50)."""
     import json
 
     from quadfdd.io.output import report_folder, write_text
@@ -80,9 +135,13 @@ def write_diagnose_report(out: Path, diags, notes=()) -> Path:
     out = report_folder(out)
     rows = [{"run": d.run, "label": d.label, "verdict": d.verdict(), "first alarm": d.first_alarm} for d in diags]
     sections = [("Verdicts", "".join(para(n, "note") for n in notes) + table(rows))]
+    run_cards = []
     for d in diags[:50]:
-        inner = "<ul>" + "".join(f"<li>{e}</li>" for e in d.evidence) + "</ul>"
-        inner += "".join(img(n) for n in run_charts(out, f"run{d.run}", d))
-        sections.append((f"run {d.run}", inner))
+        heading = f"Run {d.run}" + (f" ({d.label})" if d.label else "")
+        run_cards.append(diagnosis_card(d, heading, anchor(heading)))
+        sections.append((heading, run_section(out, f"run{d.run}", d)))
+    more = para(f"The first 50 of {len(diags)} runs are charted; all are in the table and diagnoses.json.",
+                "note") if len(diags) > 50 else ""
     write_text(out / "diagnoses.json", json.dumps([d.to_dict() for d in diags]))
-    return write_report(out / "index.html", "quadfdd diagnose", sections)
+    return write_report(out / "index.html", "quadfdd diagnose", sections,
+                        summary="<h2>At a glance</h2>" + cards(run_cards) + more)

@@ -16,26 +16,43 @@ STAGE_TITLES = {"detection": "coarse detection (primary variables)", "coarse": "
                 "motor": "fine level: motors", "rotor": "fine level: rotors"}
 
 
+def onset_index(diag) -> int | None:
+    """Sample index of the labelled fault onset (first alarm minus the delay), None when not after the start."""
+    if diag.first_alarm is None or diag.delay is None:
+        return None
+    k = int(diag.first_alarm) - int(diag.delay)
+    return k if k > 0 else None
+
+
 def stage_charts(diag, stages=("detection", "coarse", "motor", "rotor")):
-    """T² and SPE against their limits for each stage of one run; returns the figure."""
+    """T² and SPE against their limits for each stage of one run; returns the figure.
+
+    Blue: the statistic; red dashed: its 99 % control limit; orange: the stage's first persistent
+    alarm; black dashed: the labelled fault onset (when it is after the run's start).
+    """
     stages = [s for s in stages if s in diag.stages]
-    fig, axes = plt.subplots(len(stages), 2, figsize=(10, 2.2 * len(stages) + 0.6), squeeze=False)
+    fig, axes = plt.subplots(len(stages), 2, figsize=(10, 2.2 * len(stages) + 0.9), squeeze=False)
     t = np.asarray(diag.t) if diag.t else None
+    onset = onset_index(diag)
     for row, stage in zip(axes, stages):
         st = diag.stages[stage]
         for ax, name, values, limit in ((row[0], "T²", st.t2, st.t2_limit), (row[1], "SPE", st.spe, st.spe_limit)):
             x = t if t is not None and len(t) == len(values) else np.arange(len(values))
-            ax.plot(x, values, lw=0.9, color="tab:blue")
+            ax.plot(x, values, lw=0.9, color="tab:blue", label=name)
             if limit > 0:
                 ax.axhline(limit, color="tab:red", ls="--", lw=1, label=f"99 % limit {limit:.3g}")
-                ax.legend(loc="upper right", fontsize=7)
             elif name == "SPE":
                 ax.text(0.5, 0.5, "all components kept: no residual space, no SPE", ha="center",
                         transform=ax.transAxes, fontsize=8, color="gray")
             if st.first_alarm is not None:
-                ax.axvline(x[st.first_alarm], color="tab:orange", lw=0.8)
+                ax.axvline(x[st.first_alarm], color="tab:orange", lw=0.8, label="first alarm")
+            if onset is not None and onset < len(x):
+                ax.axvline(x[onset], color="k", ls="--", lw=0.8, label="fault onset")
             ax.set_title(f"{name}: {STAGE_TITLES.get(stage, stage)}", fontsize=9)
-            ax.set_yscale("log" if np.nanmax(values) > 50 * max(limit, 1e-12) else "linear")
+            ax.set_ylabel(f"{name} (dimensionless)", fontsize=8)
+            if len(values):
+                ax.legend(loc="upper right", fontsize=7)
+                ax.set_yscale("log" if np.nanmax(values) > 50 * max(limit, 1e-12) else "linear")
     for ax in axes[-1]:
         ax.set_xlabel("time (s)" if t is not None else "sample")
     fig.suptitle(f"run {diag.run} ({diag.label or 'unlabelled'}): {diag.verdict()}", fontsize=10)
@@ -43,10 +60,20 @@ def stage_charts(diag, stages=("detection", "coarse", "motor", "rotor")):
     return fig
 
 
+def _highlight_legend(ax, chosen: str, other: str) -> None:
+    from matplotlib.patches import Patch
+
+    ax.legend(handles=[Patch(color="tab:red", label=chosen), Patch(color="tab:gray", label=other)],
+              loc="upper right", fontsize=7)
+
+
 def coarse_contribution_chart(diag):
-    """Contributions of the coarse diagnosis per variable type and channel (paper Figs. 12 style)."""
+    """Contributions of the coarse diagnosis per variable type and channel (paper Figs. 12 style).
+
+    Red: the channel each variable type ranks first; grey: the others.
+    """
     st = diag.stages.get("coarse")
-    fig, axes = plt.subplots(1, 3, figsize=(10, 2.8))
+    fig, axes = plt.subplots(1, 3, figsize=(10, 3.0))
     chans = ["roll", "pitch", "yaw"]
     for ax, typ in zip(axes, TYPE_LABELS):
         vals = [sum(v for k, v in (st.contributions if st else {}).items() if type_of(k) == typ and channel_of(k) == ch)
@@ -54,25 +81,44 @@ def coarse_contribution_chart(diag):
         colors = ["tab:red" if diag.channel_by_type.get(typ) == ch else "tab:gray" for ch in chans]
         ax.bar(chans, vals, color=colors)
         ax.set_title(TYPE_LABELS[typ], fontsize=9)
-    axes[0].set_ylabel(f"mean |contribution| ({st.statistic.upper() if st else '-'})")
+        ax.set_xlabel("channel", fontsize=8)
+        ax.set_ylabel(f"mean |contribution| to {st.statistic.upper() if st else '-'}", fontsize=8)
+    _highlight_legend(axes[-1], "ranked first", "other channels")
     fig.suptitle(f"run {diag.run} ({diag.label}): coarse contributions -> {'/'.join(diag.channels) or '-'}", fontsize=10)
     fig.tight_layout()
     return fig
 
 
+def fine_state(st) -> str:
+    """How a fine-level stage stands, in words that do not contradict its strength."""
+    if not st.alarmed:
+        return f"no persistent alarm; {st.strength:.1f} x limit"
+    return f"persistent alarm; mean {st.strength:.1f} x limit from its first alarm on"
+
+
 def fine_contribution_chart(diag):
-    """Contributions of the fine-level monitors per variable (paper Figs. 13 style)."""
+    """Contributions of the fine-level monitors per variable (paper Figs. 13 style).
+
+    Red: the level (motor or rotor) the diagnosis chose; grey: a level it did not choose.
+    """
     stages = [s for s in ("motor", "rotor") if s in diag.stages]
-    fig, axes = plt.subplots(1, max(len(stages), 1), figsize=(10, 2.8), squeeze=False)
+    fig, axes = plt.subplots(1, max(len(stages), 1), figsize=(10, 3.2), squeeze=False)
     for ax, stage in zip(axes[0], stages):
         st = diag.stages[stage]
         names = st.variables
         vals = [st.contributions.get(v, 0.0) for v in names]
         ax.bar(range(len(names)), vals, color="tab:red" if stage == diag.component_type else "tab:gray")
         ax.set_xticks(range(len(names)), names, rotation=45, fontsize=7)
-        state = "out of limits" if st.alarmed else "inside limits"
-        ax.set_title(f"{STAGE_TITLES[stage]} ({state}, {st.strength:.1f} x limit)", fontsize=9)
-    fig.suptitle(f"run {diag.run} ({diag.label}): {diag.component_type} -> {', '.join(diag.component_names) or '-'}",
+        ax.set_title(f"{STAGE_TITLES[stage]} ({fine_state(st)})", fontsize=8)
+        ax.set_ylabel(f"mean contribution to {st.statistic.upper()}", fontsize=8)
+        ax.set_xlabel(f"{stage}-level variable (per {stage})", fontsize=8)
+    if not stages:
+        axes[0][0].text(0.5, 0.5, "no fine-level monitor in this model", ha="center", transform=axes[0][0].transAxes)
+        axes[0][0].set_title("fine level", fontsize=9)
+    else:
+        _highlight_legend(axes[0][-1], "level chosen", "level not chosen")
+    kind = "no actuator fault isolated" if diag.component_type == "none" else f"{diag.component_type} level"
+    fig.suptitle(f"run {diag.run} ({diag.label}): {kind} -> {', '.join(diag.component_names) or 'no component named'}",
                  fontsize=10)
     fig.tight_layout()
     return fig
@@ -90,11 +136,69 @@ def rate_bars(table: dict, metrics, title: str):
             ax.bar(np.arange(len(faults)) + k * w, [np.nan if v is None else v for v in vals], w, label=m)
         ax.set_xticks(np.arange(len(faults)) + w * (len(methods) - 1) / 2, faults, rotation=45, fontsize=7)
         ax.set_ylim(0, 1.05)
+        ax.set_ylabel("share of runs", fontsize=8)
         ax.set_title(metric.replace("_", " "), fontsize=9)
     handles, names = axes[0][0].get_legend_handles_labels()
     fig.legend(handles, names, loc="center right", fontsize=7)
     fig.suptitle(title, fontsize=10)
     fig.tight_layout(rect=(0, 0, 0.9, 1))
+    return fig
+
+
+def rate_heatmaps(table: dict, metrics, title: str, chance: dict | None = None):
+    """One heat map per metric of rates by fault class (rows) and method (columns), values written in.
+
+    `table[method][fault][metric]` is a share in [0, 1] or None (the method cannot answer: hatched,
+    "N/A"). `chance[fault]`, when given, is written beside the class name of the channel metrics.
+    """
+    methods = list(table)
+    faults = list(dict.fromkeys(f for m in methods for f in table[m]))
+    fig, axes = plt.subplots(1, len(metrics), figsize=(0.9 * len(methods) * len(metrics) + 2.5,
+                                                       0.38 * len(faults) + 2.2), squeeze=False)
+    image = None
+    for k, (ax, metric) in enumerate(zip(axes[0], metrics)):
+        grid = np.array([[np.nan if table[m].get(f, {}).get(metric) is None else table[m][f][metric]
+                          for m in methods] for f in faults], dtype=float)
+        image = ax.imshow(grid, vmin=0, vmax=1, cmap="RdYlGn", aspect="auto")
+        for i in range(len(faults)):
+            for j in range(len(methods)):
+                v = grid[i, j]
+                ax.text(j, i, "N/A" if np.isnan(v) else f"{100 * v:.0f}", ha="center", va="center", fontsize=7,
+                        color="0.4" if np.isnan(v) else "k")
+        ax.set_xticks(range(len(methods)), methods, rotation=60, ha="right", fontsize=7)
+        rows = [f"{f} (chance {100 * chance[f]:.0f})" if chance and metric.startswith("channel") and
+                chance.get(f) is not None else f for f in faults]
+        labelled = k == 0 or metric.startswith("channel")
+        ax.set_yticks(range(len(faults)), rows if labelled else [""] * len(faults), fontsize=7)
+        if labelled:
+            ax.set_ylabel("fault class", fontsize=8)
+        ax.set_title(f"{metric.replace('_', ' ')} (%)", fontsize=9)
+        ax.set_xlabel("method", fontsize=8)
+    cbar = fig.colorbar(image, ax=list(axes[0]), shrink=0.8)
+    cbar.set_label("share of runs (N/A: the method cannot answer)", fontsize=8)
+    fig.suptitle(title, fontsize=10)
+    return fig
+
+
+def interval_bars(values: dict, intervals: dict, title: str, ylabel: str, budget: float | None = None):
+    """One bar per key with its interval as an error bar; a dashed line at `budget` when given."""
+    names = list(values)
+    v = np.array([np.nan if values[n] is None else values[n] for n in names], dtype=float)
+    lo = np.array([intervals.get(n, (x, x))[0] if intervals.get(n) else x for n, x in zip(names, v)], dtype=float)
+    hi = np.array([intervals.get(n, (x, x))[1] if intervals.get(n) else x for n, x in zip(names, v)], dtype=float)
+    fig, ax = plt.subplots(figsize=(max(4.0, 0.7 * len(names) + 2), 3.2))
+    ax.bar(range(len(names)), v, color="tab:blue", label="observed")
+    ax.errorbar(range(len(names)), v, yerr=[np.clip(v - lo, 0, None), np.clip(hi - v, 0, None)], fmt="none",
+                ecolor="k", capsize=3, lw=1, label="95 % interval")
+    if budget is not None:
+        ax.axhline(budget, color="tab:red", ls="--", lw=1, label=f"budget {budget:g}")
+    ax.set_xticks(range(len(names)), names, rotation=45, ha="right", fontsize=7)
+    ax.set_ylim(0, max(1.0, float(np.nanmax(hi)) if np.isfinite(hi).any() else 1.0) * 1.05)
+    ax.set_ylabel(ylabel, fontsize=8)
+    ax.set_xlabel("method", fontsize=8)
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
     return fig
 
 

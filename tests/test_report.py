@@ -1,0 +1,132 @@
+"""The report pages as a reader meets them: the HTML parses, every image exists and has a caption, the
+contents link to real sections, verdict cards lead the page, every chart has titles and axis labels."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+
+import pytest
+
+import flight_sim as fs
+from quadfdd.diagnosis import DoubleGranularityFDD
+from quadfdd.plant.experiment import make_dataset
+from quadfdd.report import charts
+from quadfdd.report.check import check_page
+
+N = 1201  # 2.4 s at 500 Hz -> 121 samples at 50 Hz
+
+
+@pytest.fixture(scope="module")
+def diagnosed():
+    train = make_dataset(6, [], 0, samples=N, seed=31, log_rate=500)
+    fdd = DoubleGranularityFDD(fine="residual", decimate=10).fit(train)
+    test = make_dataset(1, ["A", "B"], 1, samples=N, seed=32, log_rate=500)
+    return fdd, fdd.diagnose(test)
+
+
+def assert_readable(fig):
+    """Every panel of a chart has a title (or the figure one) and a y label, every column of panels an x label."""
+    suptitle = fig._suptitle.get_text() if fig._suptitle is not None else ""
+    panels = [ax for ax in fig.axes if ax.get_label() != "<colorbar>" and ax.has_data()]
+    assert panels
+    columns: dict = {}
+    for ax in panels:
+        assert ax.get_title() or suptitle, "a panel without a title"
+        # a panel needs its own y label unless it has no y tick labels (it shares its neighbour's rows)
+        assert ax.get_ylabel() or not any(t.get_text() for t in ax.get_yticklabels()), \
+            f"no y label on {ax.get_title()!r}"
+        columns.setdefault(round(ax.get_position().x0, 3), []).append(ax.get_xlabel())
+    assert all(any(labels) for labels in columns.values()), "a column of panels without an x label"
+    charts.plt.close(fig)
+
+
+def test_check_page_finds_what_a_reader_would_trip_on(tmp_path):
+    (tmp_path / "a.png").write_bytes(b"png")
+    (tmp_path / "index.html").write_text(
+        "<!doctype html><html><head><title>t</title></head><body><nav class='toc'><a href='#x'>x</a>"
+        "<a href='#gone'>gone</a></nav><h2 id='x'>x</h2><figure><img src='a.png' alt='a'><figcaption>a chart"
+        "</figcaption></figure><img src='missing.png'><img src='../escape.png' alt='e'><div><p>open</div>"
+        "</body></html>")
+    problems = "\n".join(check_page(tmp_path / "index.html"))
+    assert "#gone points to no section" in problems
+    assert "missing.png does not exist" in problems and "missing.png has no alt text" in problems
+    assert "../escape.png is not a file inside the report folder" in problems
+    assert "</div> closes <p>" in problems
+    assert "a.png" not in problems
+
+
+def test_diagnose_report_is_readable(tmp_path, diagnosed):
+    from quadfdd.report.build import write_diagnose_report
+
+    fdd, diags = diagnosed
+    page = write_diagnose_report(tmp_path / "rep", diags, fdd.notes())
+    assert check_page(page) == []
+    text = page.read_text()
+    # the cards come first, one per run, each links to its run's section, coloured by the verdict
+    assert text.index("class='cards'") < text.index("<nav class='toc'>") < text.index("<h2 id='verdicts'>")
+    assert text.count("class='card ") == len(diags)
+    assert "class='card fault'" in text
+    assert "none fault" not in text
+    for d in diags:
+        assert f"href='#run-{d.run}-{d.label.lower()}'" in text
+
+
+def test_run_charts_have_titles_labels_and_legends(diagnosed):
+    _, diags = diagnosed
+    d = next(d for d in diags if d.detected)
+    for fig in (charts.stage_charts(d), charts.coarse_contribution_chart(d), charts.fine_contribution_chart(d)):
+        assert any(ax.get_legend() is not None for ax in fig.axes), "a chart whose colours no legend explains"
+        assert_readable(fig)
+
+
+def test_fine_chart_titles_do_not_contradict_the_strength(diagnosed):
+    from types import SimpleNamespace
+
+    weak = SimpleNamespace(alarmed=True, strength=0.3)
+    assert "persistent alarm" in charts.fine_state(weak) and "leave" not in charts.fine_state(weak)
+    assert charts.fine_state(SimpleNamespace(alarmed=False, strength=0.3)).startswith("no persistent alarm")
+
+
+def test_evaluation_report_is_readable(tmp_path):
+    from quadfdd.diagnosis.evaluate import evaluate
+    from quadfdd.report.evaluation import write_evaluation_report
+
+    result = evaluate(runs=1, seeds=[0], severities=(1.0,), faults=["motor:3", "A"],
+                      methods=("residual", "prior-residual"), healthy_runs=2, executor="serial")
+    page = write_evaluation_report(tmp_path / "ev", result)
+    assert check_page(page) == []
+    text = page.read_text()
+    assert text.count("class='card ") == 2 and "chance" in text and "95 %" in text
+    table = {r["method"]: {} for r in result.pooled()}
+    for r in result.pooled():
+        table[r["method"]][r["fault"]] = r
+    assert_readable(charts.rate_heatmaps(table, ("detection_rate", "channel_accuracy"), "t"))
+
+
+def test_log_report_is_readable_and_has_contribution_charts(tmp_path):
+    pytest.importorskip("pyulog")
+    from quadfdd.diagnosis.flight import score_log
+    from quadfdd.report.flight import log_chart, write_log_report
+
+    path = fs.write_hover_ulog(tmp_path / "faulty.ulg", 11, fault_at=30.0)
+    score = score_log(path)
+    page = write_log_report(tmp_path / "rep", [score], errors={"short.ulg": "short.ulg: too short"})
+    assert check_page(page) == []
+    text = page.read_text()
+    assert "log0_faulty_coarse.png" in text and "log0_faulty_fine.png" in text
+    assert text.count("class='card ") == 2  # the scored log and the one that failed
+    assert_readable(log_chart(score))
+
+
+@pytest.mark.skipif(shutil.which("chromium") is None and shutil.which("chromium-browser") is None,
+                    reason="no headless Chromium on this machine")
+def test_page_loads_in_headless_chromium(tmp_path, diagnosed):
+    from quadfdd.report.build import write_diagnose_report
+
+    fdd, diags = diagnosed
+    page = write_diagnose_report(tmp_path / "rep", diags[:1], fdd.notes())
+    exe = shutil.which("chromium") or shutil.which("chromium-browser")
+    dom = subprocess.run([exe, "--headless", "--no-sandbox", "--disable-gpu", "--dump-dom", page.resolve().as_uri()],
+                         capture_output=True, text=True, timeout=120).stdout
+    assert "<nav class=\"toc\">" in dom and dom.count("<img") == page.read_text().count("<img")
