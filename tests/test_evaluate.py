@@ -17,6 +17,7 @@ SMALL = dict(runs=2, seeds=1, severities=(1.0,), faults=("B", "motor:2"), health
 def _numbers(result):
     d = result.to_dict(runs=True)
     d.pop("elapsed_s")
+    d.pop("executor")  # where the units ran, not what they found
     return json.dumps(d, sort_keys=True)
 
 
@@ -54,7 +55,17 @@ def test_prior_residual_cannot_name_components(serial):
 
 
 def test_process_pool_gives_identical_numbers(serial):
-    assert _numbers(evaluate(executor=None, workers=2, **SMALL)) == _numbers(serial)
+    assert _numbers(evaluate(executor="processes", workers=2, **SMALL)) == _numbers(serial)
+
+
+def test_small_work_runs_serially_and_says_so():
+    from quadfdd.diagnosis.evaluate import MIN_POOL_UNITS_PER_SEED, choose_executor
+
+    kind, why = choose_executor(3, 1, workers=2, cpus=2)
+    assert kind == "serial" and "3 work unit(s) per seed" in why
+    assert choose_executor(MIN_POOL_UNITS_PER_SEED * 2, 2, workers=2, cpus=2)[0] == "processes"
+    assert choose_executor(100, 1, workers=2, cpus=1)[0] == "serial"
+    assert choose_executor(100, 1, workers=1, cpus=8)[0] == "serial"
 
 
 def test_dask_gives_identical_numbers(serial):

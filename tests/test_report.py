@@ -6,9 +6,9 @@ from __future__ import annotations
 import shutil
 import subprocess
 
+import flight_sim as fs
 import pytest
 
-import flight_sim as fs
 from quadfdd.diagnosis import DoubleGranularityFDD
 from quadfdd.plant.experiment import make_dataset
 from quadfdd.report import charts
@@ -128,5 +128,5 @@ def test_page_loads_in_headless_chromium(tmp_path, diagnosed):
     page = write_diagnose_report(tmp_path / "rep", diags[:1], fdd.notes())
     exe = shutil.which("chromium") or shutil.which("chromium-browser")
     dom = subprocess.run([exe, "--headless", "--no-sandbox", "--disable-gpu", "--dump-dom", page.resolve().as_uri()],
-                         capture_output=True, text=True, timeout=120).stdout
+                         check=False, capture_output=True, text=True, timeout=120).stdout
     assert "<nav class=\"toc\">" in dom and dom.count("<img") == page.read_text().count("<img")

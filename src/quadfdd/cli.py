@@ -60,6 +60,7 @@ def main():
 from quadfdd.diagnosis.cli import (diagnose_command, evaluate_command, fit_command,  # noqa: E402
                                    reproduce_command)
 from quadfdd.diagnosis.flight_cli import fleet_command, live_command, log_command  # noqa: E402
+from quadfdd.io.export_cli import export_command  # noqa: E402
 from quadfdd.io.logs_cli import logs_info  # noqa: E402
 from quadfdd.model.cli import model_command  # noqa: E402
 from quadfdd.monitoring.cli import tep as _tep  # noqa: E402
@@ -67,5 +68,5 @@ from quadfdd.plant.cli import simulate_command  # noqa: E402
 from quadfdd.rig.cli import rig_command  # noqa: E402
 
 for _command in (reproduce_command, simulate_command, fit_command, diagnose_command, evaluate_command, _tep,
-                 logs_info, log_command, fleet_command, live_command, model_command, rig_command):
+                 logs_info, log_command, fleet_command, live_command, export_command, model_command, rig_command):
     main.add_command(_command)

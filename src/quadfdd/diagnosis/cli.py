@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import click
 
+from quadfdd import progress as show
 from quadfdd.clitypes import FiniteFloat
 
 
@@ -31,6 +31,7 @@ def _print_table(rows):
 @click.option("--no-evaluation", is_flag=True, help="Skip the small Monte-Carlo evaluation at the end.")
 @click.option("--params", "preset", default="table5", show_default=True, type=click.Choice(["table5", "measured"]),
               help="Vehicle parameters: the paper's Table 5, or those identified on the measured Quanser rig.")
+@show.verbosity_options
 def reproduce_command(out, seed, settle, no_evaluation, preset):
     """Run the paper's whole experiment on built-in defaults and write a report."""
     from quadfdd.diagnosis.reproduce import reproduce, verdict_rows
@@ -41,7 +42,7 @@ def reproduce_command(out, seed, settle, no_evaluation, preset):
     steps = iter(range(1, 10))
 
     def progress(msg):
-        click.echo(f"[{next(steps)}] {msg} ...", err=True)
+        show.step(f"[{next(steps)}] {msg}")
 
     summary = reproduce(out, seed=seed, progress=progress, settle=settle, evaluate_too=not no_evaluation,
                         params=PARAM_PRESETS[preset]())
@@ -135,6 +136,7 @@ def parse_budget(text):
               help="Monitor deviations from the healthy runs' time-indexed mean (runs that start alike), or from one mean.")
 @click.option("--force", is_flag=True, help="Replace an existing --out file even if it is not a quadfdd model.")
 @budget_option
+@show.verbosity_options
 def fit_command(healthy_data, out, fine, contribution, settle, decimate, limits, centering, force, false_alarm_rate):
     """Fit the double-granularity monitors on healthy data and save them (zip of JSON + npz)."""
     from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
@@ -143,8 +145,10 @@ def fit_command(healthy_data, out, fine, contribution, settle, decimate, limits,
 
     check_output(out, inputs=[healthy_data], kind="model", force=force)
     budget = parse_budget(false_alarm_rate)
+    show.step(f"reading {healthy_data}")
     frame = read_frame(healthy_data)
     n_dec, why = auto_decimate(frame, fine, decimate)
+    show.step(f"fitting the monitors on {frame['run'].nunique() if 'run' in frame else 1} run(s)")
     fdd = DoubleGranularityFDD(fine=fine, contribution=contribution, settle=settle, decimate=n_dec,
                                centering=centering, false_alarm_rate=budget, **LIMIT_FORMS[limits]).fit(frame)
     fdd.save(out)
@@ -166,6 +170,7 @@ def fit_command(healthy_data, out, fine, contribution, settle, decimate, limits,
 @click.argument("data", type=click.Path(dir_okay=False))
 @click.option("--report", "report_dir", default=None, type=click.Path(file_okay=False), help="Write charts and index.html here.")
 @click.option("--json", "as_json", is_flag=True, help="Print the diagnoses as JSON.")
+@show.verbosity_options
 def diagnose_command(model, data, report_dir, as_json):
     """Diagnose every run of DATA with a fitted MODEL."""
     from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
@@ -180,14 +185,15 @@ def diagnose_command(model, data, report_dir, as_json):
     for note in fdd.notes():
         click.echo(f"note: {note}", err=True)
     frame = read_frame(data)
-    with click.progressbar(length=int(frame["run"].nunique()) if "run" in frame else 1, label="diagnosing",
-                           file=sys.stderr) as bar:
-        diags = fdd.diagnose(frame, progress=bar.update)
+    with show.bar(int(frame["run"].nunique()) if "run" in frame else 1, "diagnosing") as update:
+        diags = fdd.diagnose(frame, progress=update)
     if as_json:
         click.echo(json.dumps([d.to_dict() for d in diags]))
     else:
         for d in diags:
             click.echo(f"run {d.run}{' (' + d.label + ')' if d.label else ''}: {d.verdict()}")
+            for line in d.evidence:
+                show.detail(f"  {line}")
     if report_dir:
         from quadfdd.report.build import write_diagnose_report
 
@@ -212,6 +218,7 @@ def diagnose_command(model, data, report_dir, as_json):
 @click.option("--serial", is_flag=True, help="Run in this process (no pool).")
 @click.option("--workers", default=2, show_default=True, type=int, help="Local worker processes.")
 @budget_option
+@show.verbosity_options
 def evaluate_command(runs, seeds, first_seed, severities, faults, methods, healthy_runs, as_json, out, scheduler, serial,
                      workers, false_alarm_rate):
     """Monte-Carlo evaluation: the pipeline's variants and two baselines over seeds, faults and severities."""
@@ -243,10 +250,10 @@ def evaluate_command(runs, seeds, first_seed, severities, faults, methods, healt
     faults_l, methods_l = split(faults, list(FAULT_CLASSES)), split(methods, list(METHODS))
     n_units = max(seeds, 0) * (1 + len(faults_l) * len(sev))
     try:
-        with click.progressbar(length=n_units, label="evaluating", file=sys.stderr) as bar:
+        with show.bar(n_units, f"evaluating {n_units} work units") as update:
             result = evaluate(runs=runs, seeds=list(range(first_seed, first_seed + seeds)) if seeds > 0 else seeds,
                               severities=sev, faults=faults_l, methods=methods_l, healthy_runs=healthy_runs,
-                              executor=executor, workers=workers, progress=bar.update,
+                              executor=executor, workers=workers, progress=update,
                               false_alarm_rate=parse_budget(false_alarm_rate))
     finally:
         if client is not None:
@@ -257,7 +264,7 @@ def evaluate_command(runs, seeds, first_seed, severities, faults, methods, healt
         _print_table(result.headline())
         click.echo("")
         _print_table(result.pooled())
-        click.echo(f"\n({result.elapsed_s:.1f} s)")
+        click.echo(f"\n({result.elapsed_s:.1f} s, {result.executor})")
     if out:
         from quadfdd.report.evaluation import write_evaluation_report
 

@@ -179,6 +179,31 @@ def _answerable(method: str, rec: dict) -> dict:
 
 
 # --------------------------------------------------------------------------- execution
+#: a local pool pays from this many units per seed: every worker repeats the seed's fit (13-29 s here
+#: against 2-3.4 s per unit), measured by benchmarks/executor_choice.py on 2 shared cores:
+#: pool/serial 1.96 at 2 units, 1.75 at 3, 0.62-0.90 at 5
+MIN_POOL_UNITS_PER_SEED = 5
+
+
+def choose_executor(n_units: int, n_seeds: int, workers: int, cpus: int | None = None) -> tuple[str, str]:
+    """``("serial" | "processes", why)``: serial when the work is too small to pay for processes.
+
+    A pool repeats each seed's training fit in every worker, so it pays only with enough units per
+    seed (`MIN_POOL_UNITS_PER_SEED`), more than one worker and more than one usable core.
+    """
+    import os
+
+    if cpus is None:
+        cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    per_seed = n_units / max(n_seeds, 1)
+    if min(workers, cpus) < 2:
+        return "serial", f"serial (1 worker or 1 usable core: {cpus} core(s), {workers} worker(s))"
+    if per_seed < MIN_POOL_UNITS_PER_SEED:
+        return "serial", (f"serial ({per_seed:g} work unit(s) per seed, below the {MIN_POOL_UNITS_PER_SEED} that pay "
+                          "for a process pool: every worker repeats each seed's fit)")
+    return "processes", f"{min(workers, cpus)} local processes ({per_seed:g} work units per seed)"
+
+
 def _map(units, executor, workers: int, progress):
     """Run `run_unit` over `units`, results in unit order."""
     return map_units(run_unit, units, executor, workers, progress)
@@ -257,12 +282,15 @@ class EvaluationResult:
     records : dict (method, fault, severity) -> list of dict
         The run records behind the rows.
     elapsed_s : float
+    executor : str
+        Where the units ran and why (e.g. "serial (3 work unit(s) per seed, below ...)").
     """
 
     settings: dict
     rows: list
     records: dict = field(repr=False, default_factory=dict)
     elapsed_s: float = 0.0
+    executor: str = ""
 
     def to_frame(self, pooled: bool = False) -> pd.DataFrame:
         """The rows (or the rows pooled over severities) as a DataFrame."""
@@ -299,7 +327,8 @@ class EvaluationResult:
     def to_dict(self, runs: bool = False) -> dict:
         """A JSON-able dict: settings, rows, pooled rows, headline (and the run records if `runs`)."""
         d = {"settings": self.settings, "method_notes": {m: METHOD_NOTES[m] for m in self.settings["methods"]},
-             "headline": self.headline(), "pooled": self.pooled(), "rows": self.rows, "elapsed_s": self.elapsed_s}
+             "headline": self.headline(), "pooled": self.pooled(), "rows": self.rows, "elapsed_s": self.elapsed_s,
+             "executor": self.executor}
         if runs:
             d["runs"] = [{"method": m, "fault": f, "severity": s, "runs": r} for (m, f, s), r in self.records.items()]
         return d
@@ -388,8 +417,9 @@ def evaluate(runs: int = 4, seeds=2, severities=SEVERITIES, faults=FAULT_CLASSES
         Held-out healthy test runs per seed (default 3 × runs).
     train_runs, samples : int
         Healthy training runs per seed; samples per run at 50 Hz.
-    executor : None, "serial", a concurrent.futures.Executor or a dask.distributed.Client
-        None: a local pool of `workers` processes.
+    executor : None, "serial", "processes", a concurrent.futures.Executor or a dask.distributed.Client
+        None: serial or a local pool of `workers` processes, whichever `choose_executor` finds pays
+        (``settings["executor"]`` says which and why).
     progress : callable(n), optional
         Called with 1 after each unit.
     false_alarm_rate : float or None
@@ -409,6 +439,11 @@ def evaluate(runs: int = 4, seeds=2, severities=SEVERITIES, faults=FAULT_CLASSES
         units.append(Unit(seed, "healthy", None, healthy_runs, samples, train_runs, methods, false_alarm_rate))
         units += [Unit(seed, f, s, runs, samples, train_runs, methods, false_alarm_rate)
                   for f in faults for s in severities]
+    if executor is None:
+        executor, chosen = choose_executor(len(units), len(seeds), workers)
+        workers = min(workers, len(units))
+    else:
+        chosen = executor if isinstance(executor, str) else type(executor).__name__
     results = _map(units, executor, workers, progress)
     records: dict = {}
     truths = {}
@@ -425,7 +460,7 @@ def evaluate(runs: int = 4, seeds=2, severities=SEVERITIES, faults=FAULT_CLASSES
                 "samples": samples, **SIM, "default_size": DEFAULT_SIZE, "truths": truths,
                 "false_alarm_rate": false_alarm_rate}
     return EvaluationResult(settings=settings, rows=rows, records=records,
-                            elapsed_s=round(time.perf_counter() - t0, 2))
+                            elapsed_s=round(time.perf_counter() - t0, 2), executor=chosen)
 
 
 def quick_evaluation(seed: int = 0, executor="serial") -> EvaluationResult:

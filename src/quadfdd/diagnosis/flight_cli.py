@@ -8,6 +8,7 @@ from pathlib import Path
 
 import click
 
+from quadfdd import progress as show
 from quadfdd.clitypes import FiniteFloat
 from quadfdd.io.logs_cli import read_options_decorator, segment_options, segment_thresholds
 
@@ -76,8 +77,13 @@ def _print_rows(rows):
               help="Save the model fitted on --train (for 'quadfdd live' and later runs).")
 @click.option("--force", is_flag=True, help="Let --save replace an existing file that is not a quadfdd model.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON document: a score per log.")
+@show.verbosity_options
 def log_command(files, train, train_seconds, model_path, report_dir, save_path, force, as_json, **kw):
-    """Score flight logs (.ulg, .bin, .tlog): detection, false alarms before a labelled onset, delay, verdict."""
+    """Score flight logs (.ulg, .bin, .tlog): detection, false alarms before a labelled onset, delay, verdict.
+
+    With several logs, one that cannot be scored is listed with its reason and the others are still
+    scored; the command then exits 1, after the results.
+    """
     from quadfdd.diagnosis.flight import score_log
     from quadfdd.errors import UsageError
     from quadfdd.io.output import check_output, check_report_folder
@@ -90,7 +96,15 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
         check_report_folder(report_dir)
     read, options, _ = _settings(kw)
     model = _fitted_model(train, model_path, read, options)
-    scores = [score_log(p, model, train_seconds, read=read, **options) for p in files]
+    scores, errors = [], {}
+    for k, p in enumerate(files, 1):
+        show.step(f"scoring {p} ({k} of {len(files)})")
+        try:
+            scores.append(score_log(p, model, train_seconds, read=read, **options))
+        except Exception as exc:  # noqa: BLE001 - one log's failure must not cost the others' results
+            if len(files) == 1:
+                raise _naming(p, exc) from None
+            errors[p] = _reason(p, exc)
     if save_path:
         model.save(save_path)
         click.echo(f"model saved: {save_path}", err=True)
@@ -109,11 +123,37 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
                        f"alarm rate {s.alarm_rate:.3f}")
             for n in s.notes:
                 click.echo(f"  note: {n}")
+            for line in s.evidence:
+                show.detail(f"  {line}")
+        for path, err in errors.items():
+            click.echo(f"not scored: {err}")
     if report_dir:
         from quadfdd.report.flight import write_log_report
 
-        path = write_log_report(Path(report_dir), scores)
+        path = write_log_report(Path(report_dir), scores, errors)
         click.echo(f"report: {path}", err=True)
+    if errors:  # as `fleet`: a run in which a log failed is a failed run, its results printed first
+        click.echo(f"Error: {len(errors)} of {len(files)} log(s) not scored", err=True)
+        sys.exit(1)
+
+
+def _reason(path, exc) -> str:
+    """One line on why `path` was not scored, naming the file."""
+    from quadfdd.diagnosis.fleet import failure_reason
+
+    text = failure_reason(str(path), exc)
+    name = Path(path).name
+    return text if name in text else f"{name}: {text}"
+
+
+def _naming(path, exc):
+    """`exc` as a project error whose message names the file (a usage error stays one)."""
+    from quadfdd.errors import QuadfddError, UsageError
+
+    if not isinstance(exc, QuadfddError):
+        return exc
+    cls = UsageError if isinstance(exc, UsageError) else QuadfddError
+    return cls(_reason(path, exc))
 
 
 @click.command("fleet")
@@ -127,6 +167,7 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
 @click.option("--serial", is_flag=True, help="Score in this process, one log after the other.")
 @click.option("--workers", default=2, show_default=True, type=int, help="Workers of a local cluster.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON document instead of the table.")
+@show.verbosity_options
 def fleet_command(pattern, train, train_seconds, model_path, scheduler, serial, workers, as_json, **kw):
     """Score every log a GLOB pattern matches (quote it), on Dask or serially; print a per-log table.
 
@@ -153,9 +194,9 @@ def fleet_command(pattern, train, train_seconds, model_path, scheduler, serial, 
                 raise
             click.echo(f"note: {exc}; scoring serially", err=True)
     try:
-        with click.progressbar(length=len(paths), label="scoring", file=sys.stderr) as bar:
+        with show.bar(len(paths), f"scoring {len(paths)} log(s)") as update:
             result = score_fleet(paths, model, train_seconds, read=read, executor=executor, workers=workers,
-                                 progress=bar.update, **options)
+                                 progress=update, **options)
     finally:
         if client is not None:
             client.close()

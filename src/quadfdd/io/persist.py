@@ -32,6 +32,15 @@ FORMAT = "quadfdd-bundle"
 #: the newest container layout this version writes and reads
 FORMAT_VERSION = 1
 RESERVED_KEYS = ("format", "format_version", "kind", "quadfdd_version")
+#: what each kind of saved model is and the commands that use it, for the message when one is handed
+#: to the other's command (the two pipelines monitor different variables: neither can score the other's data)
+KIND_USES = {
+    "double-granularity-fdd": ("dataset model fitted by 'quadfdd fit' on simulated or exported runs",
+                               "'quadfdd diagnose MODEL DATA' (DATA: a .csv/.parquet dataset; a flight log "
+                               "becomes one with 'quadfdd export LOG --out data.csv')"),
+    "flight-fdd": ("flight-log model saved by 'quadfdd log --train HEALTHY --save'",
+                   "'quadfdd log --model', 'quadfdd fleet --model' or 'quadfdd live --model'"),
+}
 
 _META_NAME = "meta.json"
 _ARRAYS_NAME = "arrays.npz"
@@ -164,6 +173,9 @@ def _check_header(path: Path, meta, kind: str) -> None:
             f"{meta.get('quadfdd_version', '?')}; this quadfdd {__version__} reads up to version "
             f"{FORMAT_VERSION}: upgrade quadfdd to load it")
     if meta.get("kind") != kind:
+        found, wanted = KIND_USES.get(meta.get("kind")), KIND_USES.get(kind)
+        if found and wanted:  # a model of one command handed to another: say which command each belongs to
+            raise QuadfddError(f"{path} is a {found[0]}; use it with {found[1]}. This command needs a {wanted[0]}")
         raise QuadfddError(f"{path} holds a {meta.get('kind')!r}, not a {kind!r}: "
                            "pass a file saved from the matching object")
 

@@ -6,6 +6,8 @@ import json
 
 import click
 
+from quadfdd import progress as show
+
 
 @click.command("model")
 @click.option("--json", "as_json", is_flag=True, help="Print the table (and A_hybrid, B_hybrid) as JSON.")
@@ -15,13 +17,17 @@ import click
               help="Healthy training runs to simulate (3.08 s each at 500 Hz).")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the simulated training runs.")
 @click.option("--lag-terms", is_flag=True, help="Also model the aerodynamic torques' motor lag (not in the paper).")
+@show.verbosity_options
 def model_command(as_json, sweep, runs, seed, lag_terms):
     """Fit the hybrid model on simulated healthy runs and print Table 3: each term, its nonlinearity
     degree, the method the fuzzy selector chose and the paper's choice beside it."""
     from quadfdd.model.hybrid import HybridModel
     from quadfdd.plant.experiment import make_dataset
 
+    show.step(f"simulating {runs} healthy training run(s) at 500 Hz")
     train = make_dataset(runs, [], 0, samples=1541, seed=seed, log_rate=500.0)
+    show.step(f"fitting the hybrid model: every term's nonlinearity over a {sweep} x {sweep} sweep (about half a "
+              "minute)")
     model = HybridModel(sweep=sweep, lag_terms=lag_terms).fit(train)
     rows = model.to_table()
     if as_json:

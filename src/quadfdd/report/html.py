@@ -68,8 +68,8 @@ def write_report(path, title: str, sections: list[tuple[str, str]], summary: str
             key, n = f"{base}-{n}", n + 1
         ids.append(key)
     toc = "".join(f"<li><a href='#{i}'>{html.escape(h)}</a></li>" for i, (h, _) in zip(ids, sections))
-    parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
-             f"<style>{STYLE}</style></head><body><h1>{html.escape(title)}</h1>", summary,
+    parts = [(f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
+              f"<style>{STYLE}</style></head><body><h1>{html.escape(title)}</h1>"), summary,
              f"<nav class='toc'><b>Contents</b><ul>{toc}</ul></nav>"]
     for key, (heading, inner) in zip(ids, sections):
         parts.append(f"<h2 id='{key}'>{html.escape(heading)}</h2>{inner}")

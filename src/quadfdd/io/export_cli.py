@@ -1,0 +1,32 @@
+"""`quadfdd export`: a flight log written as a dataset (CSV or Parquet) to work on it elsewhere."""
+
+from __future__ import annotations
+
+import click
+
+from quadfdd.io.logs_cli import read_options_decorator, segment_options, segment_thresholds
+
+
+@click.command("export")
+@click.argument("log", type=click.Path(dir_okay=False))
+@click.option("--out", "out", required=True, type=click.Path(dir_okay=False),
+              help="The dataset to write: .csv or .parquet (the suffix chooses).")
+@click.option("--run", "run", default=0, show_default=True, type=click.IntRange(min=0),
+              help="The run number the log's rows get (to append several logs into one dataset later).")
+@click.option("--airborne", is_flag=True,
+              help="Keep only the log's best armed, airborne segment (the segment options below), with a "
+                   "'steady' column; default: every row.")
+@read_options_decorator
+@segment_options
+def export_command(log, out, run, airborne, rate_hz, airframe, battery_voltage, min_throttle, max_tilt_deg, max_rate,
+                   min_duration, skip_start):
+    """Write a flight log (.ulg, .bin, .tlog) in the dataset schema (run, t, angles, rates, V1..Vn, ...)."""
+    from quadfdd.diagnosis.flight import read_options
+    from quadfdd.io.export import export_log
+    from quadfdd.io.output import check_output
+
+    check_output(out, inputs=[log], kind="dataset")
+    segment = segment_thresholds(min_throttle, max_tilt_deg, max_rate, min_duration, skip_start) if airborne else None
+    path, what = export_log(log, out, run=run, segment=segment,
+                            read=read_options(rate_hz, airframe, battery_voltage))
+    click.echo(f"wrote {what}")

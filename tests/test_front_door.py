@@ -1,0 +1,117 @@
+"""The command line as a new user meets it: export a log as a dataset, a model handed to the wrong command,
+one short log among several, progress on a terminal only, -q and -v."""
+
+from __future__ import annotations
+
+import json
+
+import flight_sim as fs
+import numpy as np
+import pandas as pd
+import pytest
+from click.testing import CliRunner
+
+from quadfdd import progress
+from quadfdd.cli import main
+from quadfdd.io.dataset import read_frame
+
+pytest.importorskip("pyulog")
+
+
+@pytest.fixture(scope="module")
+def logs(tmp_path_factory):
+    d = tmp_path_factory.mktemp("front_logs")
+    return {"faulty": fs.write_hover_ulog(d / "faulty.ulg", 11, fault_at=30.0),
+            "healthy": fs.write_hover_ulog(d / "healthy.ulg", 12),
+            "short": fs.write_hover_ulog(d / "short.ulg", 13, duration=8.7)}
+
+
+def run(*args):
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".parquet"])
+def test_export_writes_the_log_in_the_dataset_schema(tmp_path, logs, suffix):
+    if suffix == ".parquet":
+        pytest.importorskip("pyarrow")
+    from quadfdd.io.logs import read_log
+
+    out = run("export", logs["faulty"], "--out", tmp_path / f"d{suffix}", "--run", 7)
+    assert out.exit_code == 0, out.output
+    assert out.stdout.startswith(f"wrote d{suffix}: faulty.ulg as run 7, all ")
+    data = read_frame(tmp_path / f"d{suffix}", required=("run", "t", "psi", "V1"))
+    log = read_log(logs["faulty"]).frame
+    assert (data["run"] == 7).all() and len(data) == len(log)
+    # the numbers are the reader's, not re-derived: same columns, same values
+    for c in ("t", "psi", "theta_dot", "V3", "Omega2", "battery_v"):
+        np.testing.assert_allclose(data[c].to_numpy(), log[c].to_numpy(), rtol=1e-12, atol=0)
+    assert data["fault_onset"].iloc[0] == pytest.approx(30.0)
+    assert set(data["fault"]) == {"healthy", "motor_loe"}
+
+
+def test_export_airborne_keeps_the_best_segment(tmp_path, logs):
+    out = run("export", logs["healthy"], "--out", tmp_path / "a.csv", "--airborne", "--skip-start", 3)
+    assert out.exit_code == 0, out.output
+    data = pd.read_csv(tmp_path / "a.csv")
+    assert data["t"].min() >= 3.0 - 1e-9 and "steady" in data.columns
+
+
+def test_export_errors_name_the_file(tmp_path, logs):
+    out = run("export", logs["short"], "--out", tmp_path / "s.csv", "--airborne", "--min-duration", 30)
+    assert out.exit_code == 1 and out.output.startswith("Error: short.ulg: "), out.output
+    out = run("export", logs["short"], "--out", tmp_path / "s.txt")
+    assert out.exit_code == 2 and "s.txt" in out.output and ".csv" in out.output
+
+
+def test_a_model_handed_to_the_other_command_names_its_command(tmp_path, logs):
+    flight_model = tmp_path / "flight.zip"
+    out = run("log", logs["faulty"], "--train", logs["healthy"], "--save", flight_model)
+    assert out.exit_code == 0, out.output
+    run("export", logs["healthy"], "--out", tmp_path / "h.csv")
+    out = run("diagnose", flight_model, tmp_path / "h.csv")
+    assert out.exit_code == 1 and "flight-log model" in out.output and "'quadfdd log --model'" in out.output
+
+
+def test_one_short_log_does_not_stop_the_others(tmp_path, logs):
+    out = run("log", logs["short"], logs["faulty"], "--json", "--report", tmp_path / "rep")
+    assert out.exit_code == 1
+    scores = json.loads(out.stdout)
+    assert [s["source"] for s in scores] == ["faulty.ulg"]
+    assert "Error: 1 of 2 log(s) not scored" in out.stderr
+    page = (tmp_path / "rep" / "index.html").read_text()
+    assert "short.ulg" in page and "Logs not scored" in page
+    out = run("log", logs["short"], logs["faulty"])
+    assert out.exit_code == 1 and "not scored: short.ulg: " in out.stdout
+
+
+def test_a_single_failing_log_is_one_line_naming_it(logs):
+    out = run("log", logs["short"])
+    assert out.exit_code == 1 and out.output.startswith("Error: short.ulg: ") and out.output.count("\n") == 1
+
+
+def test_progress_shows_on_a_terminal_only_and_never_with_quiet(monkeypatch, capsys):
+    monkeypatch.setattr(progress.sys.stderr, "isatty", lambda: True, raising=False)
+    progress.step("simulating")
+    assert capsys.readouterr().err == "simulating ...\n"
+    token = progress._LEVEL.set(progress.QUIET)
+    try:
+        progress.step("simulating")
+        with progress.bar(3, "x") as update:
+            update(1)
+    finally:
+        progress._LEVEL.reset(token)
+    assert capsys.readouterr().err == ""
+    monkeypatch.setattr(progress.sys.stderr, "isatty", lambda: False, raising=False)
+    progress.step("simulating")
+    assert capsys.readouterr().err == ""
+
+
+def test_verbose_prints_the_evidence_and_quiet_with_verbose_is_refused(logs):
+    plain = run("log", logs["faulty"])
+    loud = run("log", logs["faulty"], "-v")
+    assert plain.exit_code == loud.exit_code == 0
+    extra = [line for line in loud.stdout.splitlines() if line not in plain.stdout.splitlines()]
+    assert extra and all(line.startswith("  ") for line in extra)
+    assert any("fine:" in line or "coarse" in line for line in extra)
+    out = run("log", logs["faulty"], "-v", "-q")
+    assert out.exit_code == 2 and "not both" in out.output
