@@ -115,3 +115,10 @@ def test_verbose_prints_the_evidence_and_quiet_with_verbose_is_refused(logs):
     assert any("fine:" in line or "coarse" in line for line in extra)
     out = run("log", logs["faulty"], "-v", "-q")
     assert out.exit_code == 2 and "not both" in out.output
+
+
+def test_a_dataset_without_a_run_column_is_said_to_be_one_run(tmp_path, logs):
+    run("export", logs["healthy"], "--out", tmp_path / "h.csv")
+    pd.read_csv(tmp_path / "h.csv").drop(columns="run").to_csv(tmp_path / "norun.csv", index=False)
+    out = run("fit", tmp_path / "norun.csv", "--out", tmp_path / "m.zip", "--fine", "paper")
+    assert "norun.csv has no 'run' column: all its 2001 rows are taken as one run" in out.stderr

@@ -189,6 +189,9 @@ def test_cli_fit_diagnose_reproduce(tmp_path):
     assert res["A"]["components_accuracy"] == 1.0 and res["B"]["components_accuracy"] == 1.0
     assert res["healthy"]["false_alarm_rate"] <= 0.1
     assert (tmp_path / "repro" / "index.html").read_text().count("<img") >= 10
+    from quadfdd.report.check import check_page
+
+    assert check_page(tmp_path / "repro" / "index.html") == []  # parses, images exist and have captions, links resolve
 
 
 def test_motor_model_recovers_the_plant_motor(train):

@@ -119,6 +119,12 @@ def parse_budget(text):
     return v
 
 
+def _note_one_run(frame, path) -> None:
+    """Say so when a dataset has no run column (all its rows are then taken as one run)."""
+    if "run" not in frame.columns:
+        click.echo(f"note: {path} has no 'run' column: all its {len(frame)} rows are taken as one run", err=True)
+
+
 @click.command("fit")
 @click.argument("healthy_data", type=click.Path(dir_okay=False))
 @click.option("--out", "out", default="model.zip", show_default=True, type=click.Path(dir_okay=False))
@@ -147,6 +153,7 @@ def fit_command(healthy_data, out, fine, contribution, settle, decimate, limits,
     budget = parse_budget(false_alarm_rate)
     show.step(f"reading {healthy_data}")
     frame = read_frame(healthy_data)
+    _note_one_run(frame, healthy_data)
     n_dec, why = auto_decimate(frame, fine, decimate)
     show.step(f"fitting the monitors on {frame['run'].nunique() if 'run' in frame else 1} run(s)")
     fdd = DoubleGranularityFDD(fine=fine, contribution=contribution, settle=settle, decimate=n_dec,
@@ -185,6 +192,7 @@ def diagnose_command(model, data, report_dir, as_json):
     for note in fdd.notes():
         click.echo(f"note: {note}", err=True)
     frame = read_frame(data)
+    _note_one_run(frame, data)
     with show.bar(int(frame["run"].nunique()) if "run" in frame else 1, "diagnosing") as update:
         diags = fdd.diagnose(frame, progress=update)
     if as_json:

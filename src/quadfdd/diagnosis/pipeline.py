@@ -488,15 +488,18 @@ class DoubleGranularityFDD:
         out = [k for k, s in fine.items() if s.alarmed]
         if not out:
             diag.component_type = "none"
-            diag.evidence.append("fine: neither the motor- nor the rotor-level statistics leave their limits: "
+            diag.evidence.append("fine: neither the motor- nor the rotor-level statistics raise a persistent alarm: "
                                  "no actuator fault (a sensor or a disturbance, or too small to isolate)")
             return
         chosen = max(out, key=lambda k: fine[k].strength)
         diag.component_type = chosen
         others = [k for k in fine if k != chosen]
         diag.evidence.append(
-            f"fine: the {chosen}-level statistics leave their limits (strength {fine[chosen].strength:.1f} x limit)"
-            + "".join(f"; the {o}-level ones {'also do' if o in out else 'stay inside'} "
+            # "strength" is a mean from the first alarm on: it can sit below 1 after a short alarm, so the
+            # sentence says what each number is rather than "leave their limits (0.3 x limit)"
+            f"fine: the {chosen}-level statistics raise a persistent alarm (mean {fine[chosen].strength:.1f} x limit "
+            "from the first alarm on)"
+            + "".join(f"; the {o}-level ones {'also raise one' if o in out else 'raise none'} "
                       f"({fine[o].strength:.1f} x limit)" for o in others))
         stage = fine[chosen]
         mon = self.monitors_[chosen]

@@ -112,6 +112,9 @@ def fine_contribution_chart(diag):
         ax.set_title(f"{STAGE_TITLES[stage]} ({fine_state(st)})", fontsize=8)
         ax.set_ylabel(f"mean contribution to {st.statistic.upper()}", fontsize=8)
         ax.set_xlabel(f"{stage}-level variable (per {stage})", fontsize=8)
+        if not st.contributions:
+            ax.text(0.5, 0.5, "no contributions: this level raised no alarm", ha="center", va="center",
+                    transform=ax.transAxes, fontsize=8, color="gray")
     if not stages:
         axes[0][0].text(0.5, 0.5, "no fine-level monitor in this model", ha="center", transform=axes[0][0].transAxes)
         axes[0][0].set_title("fine level", fontsize=9)
@@ -146,17 +149,20 @@ def rate_bars(table: dict, metrics, title: str):
 
 
 def rate_heatmaps(table: dict, metrics, title: str, chance: dict | None = None):
-    """One heat map per metric of rates by fault class (rows) and method (columns), values written in.
+    """One heat map per metric (two per row) of rates by fault class (rows) and method (columns).
 
-    `table[method][fault][metric]` is a share in [0, 1] or None (the method cannot answer: hatched,
-    "N/A"). `chance[fault]`, when given, is written beside the class name of the channel metrics.
+    `table[method][fault][metric]` is a share in [0, 1] or None (the method cannot answer: "N/A" on
+    white). `chance[fault]`, when given, is written beside the class name of the channel metrics.
     """
     methods = list(table)
     faults = list(dict.fromkeys(f for m in methods for f in table[m]))
-    fig, axes = plt.subplots(1, len(metrics), figsize=(0.9 * len(methods) * len(metrics) + 2.5,
-                                                       0.38 * len(faults) + 2.2), squeeze=False)
+    ncols = min(2, len(metrics))
+    nrows = -(-len(metrics) // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(ncols * (0.55 * len(methods) + 2.6) + 1.2,
+                                                    nrows * (0.3 * len(faults) + 1.9) + 0.6),
+                             squeeze=False, layout="constrained")
     image = None
-    for k, (ax, metric) in enumerate(zip(axes[0], metrics)):
+    for ax, metric in zip(axes.flat, metrics):
         grid = np.array([[np.nan if table[m].get(f, {}).get(metric) is None else table[m][f][metric]
                           for m in methods] for f in faults], dtype=float)
         image = ax.imshow(grid, vmin=0, vmax=1, cmap="RdYlGn", aspect="auto")
@@ -165,16 +171,16 @@ def rate_heatmaps(table: dict, metrics, title: str, chance: dict | None = None):
                 v = grid[i, j]
                 ax.text(j, i, "N/A" if np.isnan(v) else f"{100 * v:.0f}", ha="center", va="center", fontsize=7,
                         color="0.4" if np.isnan(v) else "k")
-        ax.set_xticks(range(len(methods)), methods, rotation=60, ha="right", fontsize=7)
+        ax.set_xticks(range(len(methods)), methods, rotation=45, ha="right", fontsize=7)
         rows = [f"{f} (chance {100 * chance[f]:.0f})" if chance and metric.startswith("channel") and
                 chance.get(f) is not None else f for f in faults]
-        labelled = k == 0 or metric.startswith("channel")
-        ax.set_yticks(range(len(faults)), rows if labelled else [""] * len(faults), fontsize=7)
-        if labelled:
-            ax.set_ylabel("fault class", fontsize=8)
-        ax.set_title(f"{metric.replace('_', ' ')} (%)", fontsize=9)
+        ax.set_yticks(range(len(faults)), rows, fontsize=7)
+        ax.set_ylabel("fault class", fontsize=8)
         ax.set_xlabel("method", fontsize=8)
-    cbar = fig.colorbar(image, ax=list(axes[0]), shrink=0.8)
+        ax.set_title(f"{metric.replace('_', ' ')} (% of runs)", fontsize=9)
+    for ax in list(axes.flat)[len(metrics):]:
+        ax.set_visible(False)
+    cbar = fig.colorbar(image, ax=axes, shrink=0.6)
     cbar.set_label("share of runs (N/A: the method cannot answer)", fontsize=8)
     fig.suptitle(title, fontsize=10)
     return fig

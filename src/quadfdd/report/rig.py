@@ -12,7 +12,7 @@ import numpy as np  # noqa: E402
 
 from quadfdd import schema  # noqa: E402
 from quadfdd.report.charts import save  # noqa: E402
-from quadfdd.report.html import img, para, table, write_report  # noqa: E402
+from quadfdd.report.html import figure, para, table, write_report  # noqa: E402
 
 LABELS = {"psi": "yaw ψ", "theta": "pitch θ (file: roll)", "phi": "roll φ (file: pitch)"}
 SHOWN = ("prior (table5)", "full (table5)", "prior (measured)", "OE+restoring (measured)")
@@ -111,11 +111,11 @@ def write_rig_report(out: Path, frame, study, summary: dict, spectra, quant) -> 
          para("With restoring stiffness and offset (the model behind the 'measured' preset):")
          + table(summary["identification_restoring"])
          + para("Prior structure only (gains and motor lag):") + table(summary["identification"])),
-        ("Free-run prediction error (RMS, degrees)", table(summary["free_run"]) + img("horizons.png")
-         + img("free_run_0.5s.png") + img("free_run_2s.png")),
+        ("Free-run prediction error (RMS, degrees)", table(summary["free_run"]) + figure("horizons.png", "RMS free-run error (degrees) against the prediction horizon, per angle and model; dashed: Table 5 parameters")
+         + figure("free_run_0.5s.png", "measured angles (black) and each model's 0.5 s free runs from the measured state") + figure("free_run_2s.png", "measured angles (black) and each model's 2 s free runs from the measured state")),
         ("Is the identified model better than Table 5?", table(summary["verdicts"])
          + "".join(para(n) for n in summary["notes"])),
-        ("Closed loop (RMS, degrees, against the measurement)", table(summary["closed_loop"]) + img("closed_loop.png")),
-        ("Sensor noise", table([summary["quantisation"]]) + img("noise.png")),
+        ("Closed loop (RMS, degrees, against the measurement)", table(summary["closed_loop"]) + figure("closed_loop.png", "reference (grey), measurement (black) and the simulated closed loops on the same references")),
+        ("Sensor noise", table([summary["quantisation"]]) + figure("noise.png", "rate noise spectra in a hold: measured (black) against the simulator's sensors (blue)")),
     ]
     return write_report(out / "index.html", "quadfdd: the models against the measured Quanser rig", sections)
