@@ -73,4 +73,5 @@ def verbosity_options(command):
             _LEVEL.reset(token)
 
     wrapper = click.option("-q", "--quiet", is_flag=True, help="No progress on stderr.")(wrapper)
-    return click.option("-v", "--verbose", is_flag=True, help="Also print the evidence behind each verdict.")(wrapper)
+    return click.option("-v", "--verbose", is_flag=True,
+                        help="More detail: the evidence behind each verdict (where the command gives verdicts).")(wrapper)

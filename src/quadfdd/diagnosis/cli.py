@@ -223,7 +223,8 @@ def diagnose_command(model, data, report_dir, as_json):
 @click.option("--out", "out", default=None, type=click.Path(file_okay=False),
               help="Write evaluation.json, charts and index.html here.")
 @click.option("--scheduler", default=None, help="Dask scheduler address (tcp://HOST:PORT), or 'local' for a LocalCluster.")
-@click.option("--serial", is_flag=True, help="Run in this process (no pool).")
+@click.option("--serial", is_flag=True,
+              help="Run in this process (default: serial or local processes, whichever pays for this much work).")
 @click.option("--workers", default=2, show_default=True, type=int, help="Local worker processes.")
 @budget_option
 @show.verbosity_options

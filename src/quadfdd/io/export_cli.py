@@ -27,6 +27,6 @@ def export_command(log, out, run, airborne, rate_hz, airframe, battery_voltage, 
 
     check_output(out, inputs=[log], kind="dataset")
     segment = segment_thresholds(min_throttle, max_tilt_deg, max_rate, min_duration, skip_start) if airborne else None
-    path, what = export_log(log, out, run=run, segment=segment,
+    _, what = export_log(log, out, run=run, segment=segment,
                             read=read_options(rate_hz, airframe, battery_voltage))
     click.echo(f"wrote {what}")
