@@ -141,7 +141,11 @@ def _reason(path, exc) -> str:
     """One line on why `path` was not scored, naming the file."""
     from quadfdd.diagnosis.fleet import failure_reason
 
-    text = failure_reason(str(path), exc)
+    return _named(path, failure_reason(str(path), exc))
+
+
+def _named(path, text: str) -> str:
+    """`text`, starting with the file's name unless it names the file already."""
     name = Path(path).name
     return text if name in text else f"{name}: {text}"
 
@@ -205,7 +209,7 @@ def fleet_command(pattern, train, train_seconds, model_path, scheduler, serial, 
     else:
         _print_rows(result.rows())
         for path, err in result.errors.items():
-            click.echo(f"not scored: {err}")
+            click.echo(f"not scored: {_named(path, err)}")
         click.echo(f"\n{len(result.scores)} scored, {len(result.errors)} not scored ({result.executor})")
     if not result.ok:  # a run in which a log failed is a failed run (exit 1), its results printed first
         click.echo(f"Error: {len(result.errors)} of {len(paths)} log(s) not scored", err=True)
