@@ -36,8 +36,8 @@ RESERVED_KEYS = ("format", "format_version", "kind", "quadfdd_version")
 #: to the other's command (the two pipelines monitor different variables: neither can score the other's data)
 KIND_USES = {
     "double-granularity-fdd": ("dataset model fitted by 'quadfdd fit' on simulated or exported runs",
-                               "'quadfdd diagnose MODEL DATA' (DATA: a .csv/.parquet dataset; a flight log "
-                               "becomes one with 'quadfdd export LOG --out data.csv')"),
+                               ("'quadfdd diagnose MODEL DATA' (DATA: a .csv/.parquet dataset; a flight log "
+                                "becomes one with 'quadfdd export LOG --out data.csv')")),
     "flight-fdd": ("flight-log model saved by 'quadfdd log --train HEALTHY --save'",
                    "'quadfdd log --model', 'quadfdd fleet --model' or 'quadfdd live --model'"),
 }
