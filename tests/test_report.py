@@ -98,6 +98,7 @@ def test_evaluation_report_is_readable(tmp_path):
     assert check_page(page) == []
     text = page.read_text()
     assert text.count("class='card ") == 2 and "chance" in text and "95 %" in text
+    assert result.executor == "serial" and "Ran serial" in text
     table = {r["method"]: {} for r in result.pooled()}
     for r in result.pooled():
         table[r["method"]][r["fault"]] = r

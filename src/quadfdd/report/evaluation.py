@@ -58,7 +58,8 @@ def evaluation_sections(out: Path, result, prefix: str = "evaluation") -> list[t
         f"each fault's default size), {s['runs']} test run(s) per seed, fault class and severity, "
         f"{s['healthy_runs']} held-out healthy run(s) per seed, every method fitted on the same {s['train_runs']} "
         "healthy training runs of each seed. Accuracies are shares of all runs (undetected runs count as wrong); "
-        "N/A: the method cannot answer.") + f"<ul>{notes}</ul>"
+        "N/A: the method cannot answer." + (f" Ran {result.executor}, {result.elapsed_s:.0f} s." if result.executor
+                                            else "")) + f"<ul>{notes}</ul>"
     table_: dict = {}
     for r in result.pooled():
         if r["fault"] != "healthy":
