@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import click
 
+from quadfdd import progress as show
 from quadfdd.clitypes import FiniteFloat
 
 
@@ -33,6 +33,7 @@ def _print_table(rows):
               help="Vehicle parameters: the paper's Table 5, or those identified on the measured Quanser rig.")
 @click.option("--seeds", "n_seeds", default=0, show_default=True, type=click.IntRange(min=0),
               help="Also print the rates over seeds 0..K-1 (pooled, 95 % interval, per-seed range).")
+@show.verbosity_options
 def reproduce_command(out, seed, settle, no_evaluation, preset, n_seeds):
     """Run the paper's whole experiment on built-in defaults and write a report."""
     from quadfdd.diagnosis.reproduce import reproduce, verdict_rows
@@ -43,7 +44,7 @@ def reproduce_command(out, seed, settle, no_evaluation, preset, n_seeds):
     steps = iter(range(1, 10))
 
     def progress(msg):
-        click.echo(f"[{next(steps)}] {msg} ...", err=True)
+        show.step(f"[{next(steps)}] {msg}")
 
     summary = reproduce(out, seed=seed, progress=progress, settle=settle, evaluate_too=not no_evaluation,
                         params=PARAM_PRESETS[preset]())
@@ -53,7 +54,7 @@ def reproduce_command(out, seed, settle, no_evaluation, preset, n_seeds):
     if n_seeds:
         from quadfdd.diagnosis.reproduce import seed_spread
 
-        with click.progressbar(length=n_seeds, label=f"seeds 0..{n_seeds - 1}", file=sys.stderr) as bar:
+        with show.bar(n_seeds, f"seeds 0..{n_seeds - 1}") as bar:
             rows = seed_spread(range(n_seeds), settle=settle, params=PARAM_PRESETS[preset](), progress=bar.update)
         click.echo(f"\nover seeds 0..{n_seeds - 1} (every run of every seed pooled, 95 % interval, per-seed range):")
         _print_table(rows)
@@ -127,6 +128,12 @@ def parse_budget(text):
     return v
 
 
+def _note_one_run(frame, path) -> None:
+    """Say so when a dataset has no run column (all its rows are then taken as one run)."""
+    if "run" not in frame.columns:
+        click.echo(f"note: {path} has no 'run' column: all its {len(frame)} rows are taken as one run", err=True)
+
+
 @click.command("fit")
 @click.argument("healthy_data", type=click.Path(dir_okay=False))
 @click.option("--out", "out", default="model.zip", show_default=True, type=click.Path(dir_okay=False))
@@ -144,6 +151,7 @@ def parse_budget(text):
               help="Monitor deviations from the healthy runs' time-indexed mean (runs that start alike), or from one mean.")
 @click.option("--force", is_flag=True, help="Replace an existing --out file even if it is not a quadfdd model.")
 @budget_option
+@show.verbosity_options
 def fit_command(healthy_data, out, fine, contribution, settle, decimate, limits, centering, force, false_alarm_rate):
     """Fit the double-granularity monitors on healthy data and save them (zip of JSON + npz)."""
     from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
@@ -152,8 +160,11 @@ def fit_command(healthy_data, out, fine, contribution, settle, decimate, limits,
 
     check_output(out, inputs=[healthy_data], kind="model", force=force)
     budget = parse_budget(false_alarm_rate)
+    show.step(f"reading {healthy_data}")
     frame = read_frame(healthy_data)
+    _note_one_run(frame, healthy_data)
     n_dec, why = auto_decimate(frame, fine, decimate)
+    show.step(f"fitting the monitors on {frame['run'].nunique() if 'run' in frame else 1} run(s)")
     fdd = DoubleGranularityFDD(fine=fine, contribution=contribution, settle=settle, decimate=n_dec,
                                centering=centering, false_alarm_rate=budget, **LIMIT_FORMS[limits]).fit(frame)
     fdd.save(out)
@@ -175,6 +186,7 @@ def fit_command(healthy_data, out, fine, contribution, settle, decimate, limits,
 @click.argument("data", type=click.Path(dir_okay=False))
 @click.option("--report", "report_dir", default=None, type=click.Path(file_okay=False), help="Write charts and index.html here.")
 @click.option("--json", "as_json", is_flag=True, help="Print the diagnoses as JSON.")
+@show.verbosity_options
 def diagnose_command(model, data, report_dir, as_json):
     """Diagnose every run of DATA with a fitted MODEL."""
     from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
@@ -189,14 +201,16 @@ def diagnose_command(model, data, report_dir, as_json):
     for note in fdd.notes():
         click.echo(f"note: {note}", err=True)
     frame = read_frame(data)
-    with click.progressbar(length=int(frame["run"].nunique()) if "run" in frame else 1, label="diagnosing",
-                           file=sys.stderr) as bar:
-        diags = fdd.diagnose(frame, progress=bar.update)
+    _note_one_run(frame, data)
+    with show.bar(int(frame["run"].nunique()) if "run" in frame else 1, "diagnosing") as update:
+        diags = fdd.diagnose(frame, progress=update)
     if as_json:
         click.echo(json.dumps([d.to_dict() for d in diags]))
     else:
         for d in diags:
             click.echo(f"run {d.run}{' (' + d.label + ')' if d.label else ''}: {d.verdict()}")
+            for line in d.evidence:
+                show.detail(f"  {line}")
     if report_dir:
         from quadfdd.report.build import write_diagnose_report
 
@@ -218,9 +232,11 @@ def diagnose_command(model, data, report_dir, as_json):
 @click.option("--out", "out", default=None, type=click.Path(file_okay=False),
               help="Write evaluation.json, charts and index.html here.")
 @click.option("--scheduler", default=None, help="Dask scheduler address (tcp://HOST:PORT), or 'local' for a LocalCluster.")
-@click.option("--serial", is_flag=True, help="Run in this process (no pool).")
+@click.option("--serial", is_flag=True,
+              help="Run in this process (default: serial or local processes, whichever pays for this much work).")
 @click.option("--workers", default=2, show_default=True, type=int, help="Local worker processes.")
 @budget_option
+@show.verbosity_options
 def evaluate_command(runs, seeds, first_seed, severities, faults, methods, healthy_runs, as_json, out, scheduler, serial,
                      workers, false_alarm_rate):
     """Monte-Carlo evaluation: the pipeline's variants and two baselines over seeds, faults and severities."""
@@ -252,10 +268,10 @@ def evaluate_command(runs, seeds, first_seed, severities, faults, methods, healt
     faults_l, methods_l = split(faults, list(FAULT_CLASSES)), split(methods, list(METHODS))
     n_units = max(seeds, 0) * (1 + len(faults_l) * len(sev))
     try:
-        with click.progressbar(length=n_units, label="evaluating", file=sys.stderr) as bar:
+        with show.bar(n_units, f"evaluating {n_units} work units") as update:
             result = evaluate(runs=runs, seeds=list(range(first_seed, first_seed + seeds)) if seeds > 0 else seeds,
                               severities=sev, faults=faults_l, methods=methods_l, healthy_runs=healthy_runs,
-                              executor=executor, workers=workers, progress=bar.update,
+                              executor=executor, workers=workers, progress=update,
                               false_alarm_rate=parse_budget(false_alarm_rate))
     finally:
         if client is not None:
@@ -266,7 +282,7 @@ def evaluate_command(runs, seeds, first_seed, severities, faults, methods, healt
         _print_table(result.headline())
         click.echo("")
         _print_table(result.pooled())
-        click.echo(f"\n({result.elapsed_s:.1f} s)")
+        click.echo(f"\n({result.elapsed_s:.1f} s, {result.executor})")
     if out:
         from quadfdd.report.evaluation import write_evaluation_report
 
