@@ -16,8 +16,8 @@ def column_names(X) -> list[str] | None:
 
 
 def as_matrix(X, names: list[str] | None = None, n_features: int | None = None,
-              what: str = "X") -> np.ndarray:
-    """`X` as a C-contiguous float64 array of shape (n, m), checked finite.
+              what: str = "X", finite: bool = True) -> np.ndarray:
+    """`X` as a C-contiguous float64 array of shape (n, m), checked finite unless `finite` is False.
 
     May return `X` itself (no copy) when it already is such an array: do not modify the result.
 
@@ -32,6 +32,9 @@ def as_matrix(X, names: list[str] | None = None, n_features: int | None = None,
         The number of variables expected.
     what : str
         How to call the input in messages.
+    finite : bool, default True
+        Check that every value is finite. A caller whose outputs turn non-finite with any
+        non-finite input may skip this pass and call `check_finite` when they do.
     """
     if isinstance(X, pd.DataFrame):
         if names is not None and column_names(X) is not None:
@@ -60,7 +63,8 @@ def as_matrix(X, names: list[str] | None = None, n_features: int | None = None,
         raise QuadfddError(
             f"{what} has {array.shape[1]} columns but the monitor was fitted on {n_features} variables"
             + (f" ({names})" if names else ""))
-    check_finite(array, names, what)
+    if finite:
+        check_finite(array, names, what)
     return np.ascontiguousarray(array)
 
 

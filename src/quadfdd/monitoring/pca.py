@@ -16,6 +16,7 @@ import pandas as pd
 from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.io.persist import load_bundle, save_bundle
 from quadfdd.monitoring import contributions as _contrib
+from quadfdd.monitoring import kernels as _kernels
 from quadfdd.monitoring import limits as _limits
 from quadfdd.monitoring._input import as_matrix, check_finite, column_names
 from quadfdd.monitoring.components import n_components_cpv, n_components_parallel_analysis
@@ -243,7 +244,11 @@ class PCAMonitor:
         -------
         t2, spe : ndarray of shape (n,)
         """
-        return self._statistics(self._scaled(X))
+        x = self._raw(X)
+        t2, spe, _, _ = _kernels.fused(x, self._mean, self._inv_scale, self._loadings_t, self._inv_eigenvalues,
+                                       self._has_residual)
+        self._check_outputs(x, t2, spe)
+        return t2, spe
 
     def alarms(self, X) -> pd.DataFrame:
         """The statistics and which samples exceed their control limits.
@@ -277,6 +282,17 @@ class PCAMonitor:
         -------
         t2, spe : float
         """
+        if type(x) is np.ndarray and x.dtype == np.float64 and x.ndim == 1 and x.flags.c_contiguous:
+            try:  # the fast path of a float sample (the live monitor's): one compiled call
+                if x.shape[0] == self._m:
+                    t2, spe = _kernels.score_one(x, self._mean, self._inv_scale, self._loadings,
+                                                 self._inv_eigenvalues, self._has_residual)
+                    if not (np.isfinite(t2) and np.isfinite(spe)):
+                        check_finite(x[None, :], self._names, "the sample")
+                    return float(t2), float(spe)
+            except AttributeError:
+                self._check_fitted()
+                raise
         if isinstance(x, pd.Series) and getattr(self, "feature_names_in_", None) is not None:
             x = self._series_values(x)
         try:
@@ -324,6 +340,16 @@ class PCAMonitor:
         if key not in _CONTRIBUTIONS:
             raise QuadfddError(f"unknown contribution {statistic=!r}, {method=!r}: statistic is one "
                                f"of {STATISTICS}, method one of {METHODS}")
+        if method == "rbc" and (statistic == "t2" or self._has_residual):
+            x = self._raw(X)
+            weight = _kernels.rbc_weights(self._loadings_t, self._inv_eigenvalues, statistic)
+            _, _, c_t2, c_spe = _kernels.fused(
+                x, self._mean, self._inv_scale, self._loadings_t, self._inv_eigenvalues, self._has_residual,
+                statistics=False, **{f"rbc_weight_{statistic}": weight})
+            values = c_t2 if statistic == "t2" else c_spe
+            self._check_outputs(x, values)
+            columns = self._names if self._names is not None else range(self._m)
+            return pd.DataFrame(values, columns=columns, index=_index_of(X))
         z = self._scaled(X)
         if statistic == "spe" and not self._has_residual:
             values = np.zeros_like(z)  # no residual subspace: SPE is identically zero
@@ -513,6 +539,17 @@ class PCAMonitor:
         if not hasattr(self, "components_"):
             raise NotFittedError("this PCAMonitor is not fitted yet: call fit(X) on healthy "
                                  "data (or PCAMonitor.load(path)) first")
+
+    def _raw(self, X) -> np.ndarray:
+        """The samples as a float matrix, not yet checked finite (see `_check_outputs`)."""
+        self._check_fitted()
+        return as_matrix(X, self._names, self._m, finite=False)
+
+    def _check_outputs(self, x: np.ndarray, *outputs) -> None:
+        """Every output of a non-finite sample is non-finite: one check of the outputs replaces a
+        pass over the inputs, and a NaN or inf input ends in the message naming its columns."""
+        if not all(np.isfinite(out.sum()) for out in outputs):
+            check_finite(x, self._names, "X")
 
     def _scaled(self, X) -> np.ndarray:
         self._check_fitted()

@@ -1,0 +1,85 @@
+"""Fused PCA kernels (issue 16): numpy path against the independent formulas, numba against numpy."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from quadfdd.errors import QuadfddError
+from quadfdd.monitoring import PCAMonitor
+from quadfdd.monitoring import contributions as contrib
+from quadfdd.monitoring import kernels
+
+N_ROWS = 700  # not a multiple of any block size: the last block is partial
+
+
+def _problem(seed=0, m=9, a=3):
+    rng = np.random.default_rng(seed)
+    x = rng.standard_normal((N_ROWS, m)) * rng.uniform(0.5, 4, m) + rng.uniform(-5, 5, m)
+    mean, scale = rng.uniform(-5, 5, m), rng.uniform(0.5, 4, m)
+    q, _ = np.linalg.qr(rng.standard_normal((m, m)))
+    loadings_t = np.ascontiguousarray(q[:, :a].T)
+    eigenvalues = np.sort(rng.uniform(0.5, 3, a))[::-1]
+    return x, mean, 1.0 / scale, loadings_t, 1.0 / eigenvalues
+
+
+def _weights(loadings_t, inv_lam):
+    return kernels.rbc_weights(loadings_t, inv_lam, "t2"), kernels.rbc_weights(loadings_t, inv_lam, "spe")
+
+
+def test_numpy_path_matches_the_textbook_formulas():
+    x, mean, inv_scale, pt, inv_lam = _problem()
+    t2, spe, c_t2, c_spe = kernels.fused_numpy(x, mean, inv_scale, pt, inv_lam, True, True, *_weights(pt, inv_lam))
+    z = (x - mean) * inv_scale
+    t = z @ pt.T
+    np.testing.assert_allclose(t2, np.sum(t**2 * inv_lam, axis=1), rtol=1e-12)
+    np.testing.assert_allclose(spe, np.sum((z - t @ pt) ** 2, axis=1), rtol=1e-12)
+    np.testing.assert_allclose(c_t2, contrib.t2_contributions_rbc(z, pt.T, 1.0 / inv_lam), rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(c_spe, contrib.spe_contributions_rbc(z, pt.T), rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("a", [3, 9])  # 9 of 9 components: no residual subspace, SPE is zero
+def test_compiled_kernels_equal_the_numpy_path(a):
+    if not kernels.have_numba():
+        pytest.skip("numba is not installed (the speed extra)")
+    x, mean, inv_scale, pt, inv_lam = _problem(a=a)
+    args = (x, mean, inv_scale, pt, inv_lam, a < x.shape[1], True, *_weights(pt, inv_lam))
+    for ours, ref in zip(kernels.numba_kernels().fused(*args), kernels.fused_numpy(*args)):
+        np.testing.assert_allclose(ours, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+    p = np.ascontiguousarray(pt.T)
+    for row in x[:5]:
+        np.testing.assert_allclose(kernels.numba_kernels().score_one(row, mean, inv_scale, p, inv_lam, a < 9),
+                                   kernels.score_one_numpy(row, mean, inv_scale, p, inv_lam, a < 9), rtol=1e-12)
+
+
+def test_monitor_gives_the_same_numbers_through_either_path(monkeypatch):
+    x, *_ = _problem(seed=1)
+    frame = pd.DataFrame(x, columns=[f"v{j}" for j in range(x.shape[1])])
+    mon = PCAMonitor(n_components=3).fit(frame.iloc[:400])
+    test = frame.iloc[400:]
+    monkeypatch.setattr(kernels, "numba_kernels", lambda: None)
+    ref = mon.statistics(test), mon.contributions(test, "t2", "rbc"), mon.contributions(test, "spe", "rbc")
+    ref_one = [mon.score_one(row) for row in test.to_numpy()[:5]]
+    monkeypatch.undo()
+    monkeypatch.setattr(kernels, "COMPILED_MIN_ROWS", 0)  # the compiled path even for a short input
+    ours = mon.statistics(test), mon.contributions(test, "t2", "rbc"), mon.contributions(test, "spe", "rbc")
+    np.testing.assert_allclose(ours[0], ref[0], rtol=1e-12)
+    pd.testing.assert_frame_equal(ours[1], ref[1], rtol=1e-12)
+    pd.testing.assert_frame_equal(ours[2], ref[2], rtol=1e-12)
+    np.testing.assert_allclose([mon.score_one(row) for row in test.to_numpy()[:5]], ref_one, rtol=1e-12)
+
+
+def test_a_nan_sample_is_named_from_the_outputs(monkeypatch):
+    x, *_ = _problem(seed=2)
+    mon = PCAMonitor(n_components=3).fit(pd.DataFrame(x, columns=[f"v{j}" for j in range(x.shape[1])]))
+    bad = pd.DataFrame(x[:50].copy(), columns=mon.feature_names_in_)
+    bad.iloc[7, 4] = np.nan
+    for compiled in (False, True):
+        monkeypatch.setattr(kernels, "COMPILED_MIN_ROWS", 0 if compiled else 1 << 30)
+        with pytest.raises(QuadfddError, match=r"NaN or inf in 1 sample\(s\), in column\(s\) \['v4'\]"):
+            mon.statistics(bad)
+        with pytest.raises(QuadfddError, match=r"\['v4'\]"):
+            mon.contributions(bad, "spe", "rbc")
+    with pytest.raises(QuadfddError, match=r"\['v4'\]"):
+        mon.score_one(bad.to_numpy()[7].copy())
