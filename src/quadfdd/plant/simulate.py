@@ -3,6 +3,10 @@
 Per control period: sensors read the true state, the LQR computes the commanded voltages, the drive
 (and its faults) applies them, a random torque disturbance is drawn, and one RK4 step integrates
 the full model with those inputs held.
+
+Two implementations run this loop: the numpy one below, vectorised over runs (the reference), and,
+when numba is installed (the ``speed`` extra), `quadfdd.plant._compiled`, one compiled integrator
+per run with the runs in parallel, tested equal to the numpy loop to 1e-10 on the same seeds.
 """
 
 from __future__ import annotations
@@ -129,7 +133,8 @@ def _check_positive(name, value):
 def simulate(faults, *, samples: int = 155, params: HoverParams | None = None,
              controller: LQRController | None = None, sensors: SensorConfig | None = None,
              dt: float = 1 / CONTROL_RATE, log_rate: float = LOG_RATE, disturbance: float = 0.02,
-             disturbance_tau: float = 0.05, seed=None, x0=None, reference=None) -> SimResult:
+             disturbance_tau: float = 0.05, seed=None, x0=None, reference=None,
+             compiled: bool | None = None) -> SimResult:
     """Simulate one closed-loop run per entry of `faults` (None = healthy), all at once.
 
     Parameters
@@ -151,6 +156,9 @@ def simulate(faults, *, samples: int = 155, params: HoverParams | None = None,
     reference : callable, optional
         ``reference(t) -> (psi, theta, phi)`` setpoint (rad) at time t (s), e.g. the measured rig's
         square waves; default the controller's constant setpoint.
+    compiled : bool or None
+        Run the compiled closed loop (numba, the ``speed`` extra); None (default) does when numba is
+        installed, False runs the numpy loop. Both give the same numbers (to rounding).
     """
     params = params or HoverParams()
     controller = controller or LQRController()
@@ -207,7 +215,27 @@ def simulate(faults, *, samples: int = 155, params: HoverParams | None = None,
     t_log = np.arange(samples) * every * dt
     logs = {k: np.empty((n, samples, w)) for k, w in
             (("state", N_BODY + m), ("angles", 3), ("rates", 3), ("v", m), ("vc", m), ("tau_f", 3))}
-    for k in range(n_steps):
+    kernel = _compiled_loop() if compiled is None or compiled else None
+    if compiled and kernel is None:
+        raise QuadfddError("the compiled simulator needs numba: pip install 'quadfdd[speed]'")
+    if kernel is not None:
+        x_ref_steps = (x_ref[None, :] if reference is None else np.array(
+            [np.concatenate([np.asarray(reference(k * dt), dtype=float), np.zeros(3)]) for k in range(n_steps)]))
+        noise = rng.standard_normal((n_steps - 1, n, 3))  # the numpy loop's draws, in its order
+        consts = np.zeros((4, max(m, 5)))
+        consts[0, :5] = params.drive_gain, params.emf_damping, *af.inertia
+        consts[1:, :m] = np.asarray(af.spin, dtype=float), np.asarray(af.pitch_arm), np.asarray(af.roll_arm)
+        args = (x, consts, np.array([params.v_base, params.v_min, params.v_max]),
+               np.stack([healthy.thrust, healthy.drag, healthy.inertia]),
+               np.stack([np.broadcast_to(a, (n, m)) for a in (damaged.thrust, damaged.drag, damaged.inertia)]),
+               eff.onset.astype(float), eff.drive_gain, eff.drive_bias, eff.stuck, eff.stuck_value, eff.sensor_bias,
+               eff.sensor_drift, vib_amp, rotor_angle if vibrating else np.zeros((n, m)), vibrating,
+               np.ascontiguousarray(k_gain), np.ascontiguousarray(x_ref_steps, dtype=float),
+               np.array([sensors.encoder_step, 1.0 if sensors.rates == "filter" else 0.0]), dfilt.ad, dfilt.bd, dfilt.c,
+               dist, noise, d_sigma, phi_ou, dt, every, n_steps, logs["state"], logs["angles"], logs["rates"],
+               logs["v"], logs["vc"], logs["tau_f"])
+        _in_threads(kernel, n, args)
+    for k in range(n_steps if kernel is None else 0):
         t = k * dt
         active = t >= eff.onset - 1e-12
         # sensors
@@ -253,6 +281,31 @@ def simulate(faults, *, samples: int = 155, params: HoverParams | None = None,
         meta={"control_rate_hz": 1 / dt, "log_rate_hz": log_rate, "disturbance": disturbance},
         fault_torque=logs["tau_f"],
     )
+
+
+def _in_threads(kernel, n_runs: int, args) -> None:
+    """Run `kernel(first, stop, *args)` over the runs, split into one range per core."""
+    import os
+    from concurrent.futures import ThreadPoolExecutor
+
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    parts = max(1, min(cores, n_runs // 8))  # a few runs do not pay for a thread
+    bounds = np.linspace(0, n_runs, parts + 1).astype(int)
+    if parts == 1:
+        kernel(0, n_runs, *args)
+        return
+    with ThreadPoolExecutor(parts) as pool:
+        for future in [pool.submit(kernel, a, b, *args) for a, b in zip(bounds[:-1], bounds[1:])]:
+            future.result()
+
+
+def _compiled_loop():
+    """`_compiled.closed_loop`, or None when numba is not installed."""
+    try:
+        from quadfdd.plant._compiled import closed_loop
+    except ImportError:
+        return None
+    return closed_loop
 
 
 def _with_imbalance(params, z, volts, rotors, disturbance, amp):

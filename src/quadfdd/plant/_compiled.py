@@ -1,0 +1,199 @@
+"""The closed loop of `simulate` compiled with numba: one integrator per run, runs in parallel threads.
+
+Imported only when numba is installed (the ``speed`` extra). Each run steps through the same
+sequence as the numpy loop in `quadfdd.plant.simulate` (sensors, derivative filter, LQR, drive and
+actuator faults, logging, one RK4 step of `dynamics.full_dynamics` with the inputs held, the
+Ornstein–Uhlenbeck disturbance) with the same arithmetic in the same order, on scalars and buffers
+allocated once per run; the random numbers are drawn beforehand by the caller in the numpy loop's
+order. The numpy loop is the reference it is tested against (1e-10). Plain (not ``parallel``) numba
+that releases the GIL: it compiles in seconds, and the caller splits the runs over threads.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+N_BODY = 6
+
+
+@numba.njit(cache=True, nogil=True)
+def _derivative(x, v, thrust, drag, inertia, d, amp, angle, vibrating, c, out):
+    """`dynamics.full_dynamics` (and `simulate._with_imbalance` when vibrating) of one run into `out`.
+
+    `c` holds the constants: drive_gain, emf_damping, Jxx, Jyy, Jzz, then per motor spin,
+    pitch_arm, roll_arm (3 rows of m).
+    """
+    m = v.shape[0]
+    drive_gain, emf, jxx, jyy, jzz = c[0, 0], c[0, 1], c[0, 2], c[0, 3], c[0, 4]
+    spin, pitch_arm, roll_arm = c[1], c[2], c[3]
+    yaw = 0.0
+    pitch = 0.0
+    roll = 0.0
+    h = 0.0
+    h_dot = 0.0
+    vib_pitch = 0.0
+    vib_roll = 0.0
+    for i in range(m):
+        omega = x[N_BODY + i]
+        omega_dot = (drive_gain * v[i] - (emf + drag[i]) * omega) / inertia[i]
+        out[N_BODY + i] = omega_dot
+        yaw += spin[i] * drag[i] * omega
+        t = thrust[i] * omega
+        pitch += pitch_arm[i] * t
+        roll += roll_arm[i] * t
+        h += spin[i] * inertia[i] * omega
+        h_dot += spin[i] * inertia[i] * omega_dot
+        if vibrating:
+            mag = amp[i] * omega**2
+            vib_pitch += mag * np.cos(angle[i])
+            vib_roll += mag * np.sin(angle[i])
+            out[N_BODY + m + i] = spin[i] * omega
+    r, q, p = x[3], x[4], x[5]
+    # (aerodynamic + body gyroscopic + rotor gyroscopic) + disturbance, as in full_dynamics
+    tau_yaw = -yaw + (jxx - jyy) * q * p + -h_dot
+    tau_pitch = pitch + (jzz - jxx) * r * p + p * h
+    tau_roll = roll + (jyy - jzz) * r * q + -q * h
+    if vibrating:
+        tau_yaw = tau_yaw + (d[0] + 0.0)
+        tau_pitch = tau_pitch + (d[1] + vib_pitch)
+        tau_roll = tau_roll + (d[2] + vib_roll)
+    else:
+        tau_yaw = tau_yaw + d[0]
+        tau_pitch = tau_pitch + d[1]
+        tau_roll = tau_roll + d[2]
+    out[0], out[1], out[2] = r, q, p
+    out[3], out[4], out[5] = tau_yaw / jzz, tau_pitch / jyy, tau_roll / jxx
+
+
+@numba.njit(cache=True, nogil=True)
+def _aero(omega_of_v, v, thrust, drag, c, tau):
+    """Aerodynamic torques at the steady rotor speeds of voltages `v` (for `dynamics.fault_torque`)."""
+    m = v.shape[0]
+    drive_gain, emf = c[0, 0], c[0, 1]
+    spin, pitch_arm, roll_arm = c[1], c[2], c[3]
+    yaw = 0.0
+    pitch = 0.0
+    roll = 0.0
+    for i in range(m):
+        omega = drive_gain * v[i] / (emf + drag[i])
+        omega_of_v[i] = omega
+        yaw += spin[i] * drag[i] * omega
+        t = thrust[i] * omega
+        pitch += pitch_arm[i] * t
+        roll += roll_arm[i] * t
+    tau[0], tau[1], tau[2] = -yaw, pitch, roll
+
+
+@numba.njit(cache=True, nogil=True)
+def _run(r, x0, c, limits, healthy, damaged, onset, drive_gain_f, drive_bias, stuck, stuck_value,
+         sensor_bias, sensor_drift, vib_amp, angle0, vibrating, gain, x_ref, sensor, ad, bd, cf, dist0,
+         noise, d_sigma, phi_ou, dt, every, n_steps, state, angles, rates_log, volts, volts_cmd, tau_f):
+    m = x0.shape[1] - N_BODY
+    nx = N_BODY + m + (m if vibrating else 0)
+    v_base, v_min, v_max = limits[0], limits[1], limits[2]
+    encoder_step, filter_rates = sensor[0], sensor[1] > 0.5
+    x = np.empty(nx)
+    x[:N_BODY + m] = x0[r]
+    if vibrating:
+        x[N_BODY + m:] = angle0[r]
+    k1, k2, k3, k4, xs = np.empty(nx), np.empty(nx), np.empty(nx), np.empty(nx), np.empty(nx)
+    refs = x_ref.shape[0]
+    z = np.zeros((3, 2))
+    ang, rate, x_hat, d = np.empty(3), np.empty(3), np.empty(6), np.empty(3)
+    vc, v, amp = np.empty(m), np.empty(m), np.empty(m)
+    stuck_at = stuck_value[r].copy()
+    w_tmp, tau_a, tau_n = np.empty(m), np.empty(3), np.empty(3)
+    scale = np.sqrt(1 - phi_ou**2)
+    # views made once per run (each view costs reference counting in the step loop)
+    thrust_h, drag_h, inertia_h = healthy[0, r], healthy[1, r], healthy[2, r]
+    thrust_d, drag_d, inertia_d = damaged[0, r], damaged[1, r], damaged[2, r]
+    x_angle, xs_angle = x[N_BODY + m:], xs[N_BODY + m:]
+    x_body = x[:N_BODY + m]
+    for j in range(3):
+        d[j] = dist0[r, j]
+    for k in range(n_steps):
+        t = k * dt
+        active = t >= onset[r] - 1e-12
+        since = t - onset[r] if active else 0.0
+        # sensors: quantised encoders (+ sensor faults), the derivative filter
+        for j in range(3):
+            a = x[j]
+            if encoder_step != 0:
+                a = np.rint(a / encoder_step) * encoder_step
+            ang[j] = a + (sensor_bias[r, j] + sensor_drift[r, j] * since if active else 0.0)
+        for j in range(3):
+            rate[j] = z[j, 0] * cf[0] + z[j, 1] * cf[1]
+            z0, z1 = z[j, 0], z[j, 1]
+            z[j, 0] = z0 * ad[0, 0] + z1 * ad[0, 1] + ang[j] * bd[0]
+            z[j, 1] = z0 * ad[1, 0] + z1 * ad[1, 1] + ang[j] * bd[1]
+        for j in range(3):
+            x_hat[j] = ang[j]
+            x_hat[3 + j] = rate[j] if filter_rates else x[3 + j]
+        # controller
+        kr = min(k, refs - 1)
+        for i in range(m):
+            s = 0.0
+            for j in range(6):
+                s += (x_ref[kr, j] - x_hat[j]) * gain[i, j]
+            vc[i] = min(max(v_base + s, v_min), v_max)
+        # drive and actuator faults
+        for i in range(m):
+            vi = drive_gain_f[r, i] * vc[i] + drive_bias[r, i] if active else vc[i]
+            if stuck[r, i] and active:
+                if np.isnan(stuck_at[i]):
+                    stuck_at[i] = vi
+                vi = stuck_at[i]
+            v[i] = min(max(vi, v_min), v_max)
+        if active:
+            thrust, drag, inertia = thrust_d, drag_d, inertia_d
+        else:
+            thrust, drag, inertia = thrust_h, drag_h, inertia_h
+        if k % every == 0:
+            jl = k // every
+            for i in range(N_BODY + m):
+                state[r, jl, i] = x_body[i]
+            for j in range(3):
+                angles[r, jl, j] = ang[j]
+                rates_log[r, jl, j] = x_hat[3 + j]
+            for i in range(m):
+                volts[r, jl, i] = v[i]
+                volts_cmd[r, jl, i] = vc[i]
+            _aero(w_tmp, v, thrust, drag, c, tau_a)
+            _aero(w_tmp, vc, thrust_h, drag_h, c, tau_n)
+            for j in range(3):
+                tau_f[r, jl, j] = tau_a[j] - tau_n[j]
+        if k == n_steps - 1:
+            break
+        for i in range(m):
+            amp[i] = vib_amp[r, i] if active else 0.0
+        # one RK4 step with the inputs and the disturbance held
+        ha = 0.5 * dt
+        _derivative(x, v, thrust, drag, inertia, d, amp, x_angle, vibrating, c, k1)
+        for i in range(nx):
+            xs[i] = x[i] + ha * k1[i]
+        _derivative(xs, v, thrust, drag, inertia, d, amp, xs_angle, vibrating, c, k2)
+        for i in range(nx):
+            xs[i] = x[i] + ha * k2[i]
+        _derivative(xs, v, thrust, drag, inertia, d, amp, xs_angle, vibrating, c, k3)
+        for i in range(nx):
+            xs[i] = x[i] + dt * k3[i]
+        _derivative(xs, v, thrust, drag, inertia, d, amp, xs_angle, vibrating, c, k4)
+        h6 = dt / 6.0
+        for i in range(nx):
+            x[i] = x[i] + h6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i])
+        for j in range(3):
+            d[j] = phi_ou * d[j] + scale * d_sigma[j] * noise[k, r, j]
+
+
+@numba.njit(cache=True, nogil=True)
+def closed_loop(first, stop, x0, c, limits, healthy, damaged, onset, drive_gain_f, drive_bias, stuck, stuck_value,
+                sensor_bias, sensor_drift, vib_amp, angle0, vibrating, gain, x_ref, sensor, ad, bd, cf, dist0,
+                noise, d_sigma, phi_ou, dt, every, n_steps, state, angles, rates, volts, volts_cmd, tau_f):
+    """The closed loop of runs first..stop−1; fills their rows of the log arrays (n_runs, samples, ·).
+
+    Releases the GIL: the caller runs disjoint ranges of runs in threads."""
+    for r in range(first, stop):
+        _run(r, x0, c, limits, healthy, damaged, onset, drive_gain_f, drive_bias, stuck, stuck_value,
+             sensor_bias, sensor_drift, vib_amp, angle0, vibrating, gain, x_ref, sensor, ad, bd, cf, dist0,
+             noise, d_sigma, phi_ou, dt, every, n_steps, state, angles, rates, volts, volts_cmd, tau_f)

@@ -1,0 +1,56 @@
+"""The compiled closed loop (issue 16) against the numpy loop of `simulate` on the same seeds."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from quadfdd.errors import QuadfddError
+from quadfdd.plant.airframe import airframe_preset
+from quadfdd.plant.faults import ActuatorStuck, RotorDamage, SensorBias, fault_preset
+from quadfdd.plant.params import HoverParams
+from quadfdd.plant.sensors import SensorConfig
+from quadfdd.plant.simulate import _compiled_loop, simulate
+
+pytestmark = pytest.mark.skipif(_compiled_loop() is None, reason="numba is not installed (the speed extra)")
+
+FIELDS = ("state", "angles", "rates", "volts", "volts_true", "volts_cmd", "omega", "fault_torque")
+
+
+def _assert_same(kw):
+    ours, ref = simulate(compiled=True, **kw), simulate(compiled=False, **kw)
+    for name in FIELDS:
+        a, b = getattr(ours, name), getattr(ref, name)
+        np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-10 * max(1.0, np.abs(b).max()), err_msg=name)
+
+
+def test_every_fault_kind_equals_the_numpy_loop():
+    faults = [None, fault_preset("A", onset=0.3), fault_preset("B", onset=0.2), fault_preset("rotor:2"),
+              ActuatorStuck(components=(3,), onset=0.4), SensorBias(components=("phi",), bias=0.01, drift=0.02,
+                                                                   onset=0.1),
+              fault_preset("motor:4", onset=0.5)]
+    _assert_same(dict(faults=faults, samples=40, seed=3))
+
+
+def test_vibration_reference_true_rates_and_another_airframe_equal_the_numpy_loop():
+    vib = [RotorDamage(components=(1,), loss=0.2, imbalance=0.5, onset=0.2), None]
+    _assert_same(dict(faults=vib, samples=30, seed=4))
+    square = lambda t: (0.0, np.deg2rad(4) * np.sign(np.sin(3 * t)), 0.01 * t)  # noqa: E731
+    _assert_same(dict(faults=2, samples=30, seed=5, reference=square, sensors=SensorConfig(rates="true",
+                                                                                          encoder_step=0)))
+    params = HoverParams(airframe=airframe_preset("quad-x"))  # other arms and spins than the stand's
+    _assert_same(dict(faults=[None, fault_preset("rotor:3", onset=0.1)], samples=20, seed=6, params=params))
+
+
+def test_many_runs_split_over_threads_equal_the_numpy_loop():
+    _assert_same(dict(faults=40, samples=6, seed=7))
+
+
+def test_compiled_true_without_numba_is_a_clear_error(monkeypatch):
+    import quadfdd.plant.simulate as sim
+
+    monkeypatch.setattr(sim, "_compiled_loop", lambda: None)
+    with pytest.raises(QuadfddError, match=r"needs numba: pip install 'quadfdd\[speed\]'"):
+        simulate(1, samples=2, compiled=True)
+    assert simulate(1, samples=2).state.shape == (1, 2, 10)  # the default falls back to numpy
+
