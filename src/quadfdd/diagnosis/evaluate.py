@@ -184,6 +184,19 @@ def _map(units, executor, workers: int, progress):
     return map_units(run_unit, units, executor, workers, progress)
 
 
+def _one_thread_per_worker() -> None:
+    """Pool-worker initializer: one BLAS thread and one simulator thread per worker process, so that
+    `workers` processes do not each start a thread per core (2 workers × 2 threads on 2 cores)."""
+    from quadfdd.plant import simulate
+
+    simulate.THREADS = 1
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # threadpoolctl is optional (it comes with scikit-learn and the bench extra)
+        return
+    threadpool_limits(1)
+
+
 def map_units(fn, units, executor, workers: int = 2, progress=None) -> list:
     """``[fn(u) for u in units]`` in this process, a local process pool or on Dask; results in unit order.
 
@@ -209,7 +222,7 @@ def map_units(fn, units, executor, workers: int = 2, progress=None) -> list:
     if executor is None or executor == "processes":
         from concurrent.futures import ProcessPoolExecutor
 
-        executor = owned = ProcessPoolExecutor(max_workers=workers)
+        executor = owned = ProcessPoolExecutor(max_workers=workers, initializer=_one_thread_per_worker)
     elif not hasattr(executor, "submit"):
         raise QuadfddError(f"unknown executor {executor!r}: use None (local processes), 'serial', a "
                            "concurrent.futures executor or a dask.distributed Client")

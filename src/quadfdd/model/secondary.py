@@ -70,6 +70,24 @@ class HealthyMotorModel:
     dt_: float | None = None
 
     def fit(self, frame: pd.DataFrame, n_motors: int) -> "HealthyMotorModel":
+        """Fit (a, b, c) per motor on healthy `frame`; the same data fitted again reuse the first fit.
+
+        The pipeline's variants (and the seeds' methods in `evaluate`) fit the same training runs
+        many times: the fit is a pure function of the time, run, voltage and rotor-speed columns,
+        so it is kept for the last few distinct training sets (`_FITS`, keyed by their digest).
+        """
+        key = _digest(frame, n_motors)
+        if key in _FITS:
+            coef, dt = _FITS[key]
+            self.coef_, self.dt_ = coef.copy(), dt
+            return self
+        self._fit(frame, n_motors)
+        _FITS[key] = (self.coef_.copy(), self.dt_)
+        while len(_FITS) > _FITS_KEPT:
+            _FITS.pop(next(iter(_FITS)))
+        return self
+
+    def _fit(self, frame: pd.DataFrame, n_motors: int) -> None:
         v_cols, w_cols = schema.voltages(n_motors), schema.rotor_speeds(n_motors)
         dt = sampling_period(frame)
         coefs = []
@@ -87,7 +105,6 @@ class HealthyMotorModel:
                                    "the training data may not be healthy or the rotor speeds are not measured")
             coefs.append(coef)
         self.coef_, self.dt_ = np.array(coefs), dt
-        return self
 
     def predict(self, frame: pd.DataFrame) -> np.ndarray:
         """Predicted rotor speeds (n_rows, n_motors), each run started at its first measured speed."""
@@ -107,6 +124,20 @@ class HealthyMotorModel:
             for i in range(n):
                 out[rows, i] = _simulate_motor(self.coef_[i], v[:, i], w_meas[0, i])
         return out
+
+
+_FITS: dict = {}  # digest of a training set -> (coef, dt), oldest first
+_FITS_KEPT = 8
+
+
+def _digest(frame: pd.DataFrame, n_motors: int) -> tuple:
+    """What `HealthyMotorModel.fit` reads of `frame`, as a hashable digest (sha256 of the rows' hashes)."""
+    import hashlib
+
+    cols = [c for c in (schema.TIME, schema.RUN, *schema.voltages(n_motors), *schema.rotor_speeds(n_motors))
+            if c in frame.columns]
+    rows = pd.util.hash_pandas_object(frame[cols], index=False).to_numpy()
+    return n_motors, tuple(cols), len(frame), hashlib.sha256(rows.tobytes()).hexdigest()
 
 
 def _simulate_motor(coef, v, w0):

@@ -26,6 +26,8 @@ from quadfdd.plant.sensors import DerivativeFilter, SensorConfig, quantize
 
 CONTROL_RATE = 500.0  # Hz, the Quanser hardware loop
 LOG_RATE = 50.0  # Hz: 155 samples cover 3.1 s, the closed-loop transient and a settled stretch
+#: threads of the compiled closed loop (None: one per core); a pool worker sets 1
+THREADS: int | None = None
 
 
 def rk4_step(f, x, dt):
@@ -288,7 +290,7 @@ def _in_threads(kernel, n_runs: int, args) -> None:
     import os
     from concurrent.futures import ThreadPoolExecutor
 
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    cores = THREADS or (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
     parts = max(1, min(cores, n_runs // 8))  # a few runs do not pay for a thread
     bounds = np.linspace(0, n_runs, parts + 1).astype(int)
     if parts == 1:
