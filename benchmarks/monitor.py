@@ -3,9 +3,11 @@
 Prints samples per second of T² + SPE (and with contributions) on n × m data, the ratio to a plain
 numpy computation of the same statistics written below, and the per-sample latency of the online
 path. process-improve and erdogant/pca are timed when they are installed (else skipped with a
-note). Goals (issue 3): batch within 2× of the numpy reference, online <= 20 µs per sample.
+note). Goals (issue 3): batch within 2× of the numpy reference, online <= 20 µs per sample. Issue 16
+adds the fair references (numpy chunked into a preallocated buffer; numba kernels) and its goals:
+T² + SPE >= 60 M samples/s, with both RBC contributions >= 10 M/s, score_one <= 2 µs.
 
-    PYTHONPATH=src python3 benchmarks/monitor.py [--n 1000000] [--m 16] [--components 6]
+    PYTHONPATH=src python3 benchmarks/monitor.py [--n 1000000] [--m 16] [--components 4]
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import warnings
 import numpy as np
 
 from quadfdd.monitoring import PCAMonitor
+from quadfdd.monitoring import kernels
 
 
 def best_time(function, repeat: int) -> float:
@@ -121,7 +124,7 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, default=1_000_000, help="samples scored")
     parser.add_argument("--m", type=int, default=16, help="variables")
-    parser.add_argument("--components", type=int, default=6)
+    parser.add_argument("--components", type=int, default=4)
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--others-n", type=int, default=100_000,
                         help="samples given to process-improve")
@@ -139,6 +142,9 @@ def main():
     monitor = PCAMonitor(n_components=args.components).fit(train)
     model = (monitor.mean_, monitor.scale_, monitor.components_.T, monitor.eigenvalues_[: args.components])
     print(f"PCAMonitor benchmark: n={args.n:,} m={args.m} A={args.components}, BLAS: {blas_note()}")
+    print(f"  machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the start "
+          f"(above {os.cpu_count()}: other jobs share the cores; compare the ratios, not the rates); "
+          f"numba kernels: {'yes' if kernels.have_numba() else 'no (numpy path)'}")
     if os.environ.get("OPENBLAS_CORETYPE"):
         print(f"  note: OPENBLAS_CORETYPE={os.environ['OPENBLAS_CORETYPE']} is set (slower numpy kernels)")
 
@@ -173,6 +179,7 @@ def main():
     rbc = best_time(lambda: monitor.contributions(test, "spe", "rbc"), max(1, args.repeat - 2))
     print(f"  PCAMonitor RBC to SPE alone           : {rate(args.n, rbc)}")
 
+    bench_kernels(monitor, test, args)
     print(f"  ({time.perf_counter() - started:.1f} s so far)")
     if args.skip_others:
         print("Other libraries: skipped (--skip-others)")
@@ -180,6 +187,44 @@ def main():
         bench_others(monitor, train, test, args)
     bench_online(monitor, model, test, args)
     print(f"  (total {time.perf_counter() - started:.1f} s)")
+
+
+def bench_kernels(monitor, test, args):
+    """The fused kernels (issue 16) against the numpy path chunked into a preallocated buffer."""
+    args_k = (test, monitor._mean, monitor._inv_scale, monitor._loadings_t, monitor._inv_eigenvalues, True)
+    weights = (kernels.rbc_weights(monitor._loadings_t, monitor._inv_eigenvalues, "t2"),
+               kernels.rbc_weights(monitor._loadings_t, monitor._inv_eigenvalues, "spe"))
+    compiled = kernels.numba_kernels()
+    print("Fused kernels (issue 16), same process")
+    with kernels._one_blas_thread():
+        numpy_stats, numpy_all = best_times([lambda: kernels.fused_numpy(*args_k),
+                                             lambda: kernels.fused_numpy(*args_k, True, *weights)], args.repeat)
+    print(f"  numpy chunked T² + SPE, 1 BLAS thread : {rate(args.n, numpy_stats)}")
+    print(f"  numpy chunked T² + SPE + both RBC     : {rate(args.n, numpy_all)}")
+    if compiled is None:
+        print("  numba: not installed (pip install 'quadfdd[speed]'): PCAMonitor uses the numpy path")
+        return
+    compiled.fused(test[:10], *args_k[1:], True, *weights)  # compiled (or loaded from the cache) first
+    ours_stats, ours_all = best_times([lambda: compiled.fused(*args_k, True, None, None),
+                                       lambda: compiled.fused(*args_k, True, *weights)], args.repeat)
+    ref = kernels.fused_numpy(*args_k, True, *weights)
+    worst = max(float(np.max(np.abs(a - b) / np.maximum(np.abs(b).max(), 1e-300)))
+                for a, b in zip(compiled.fused(*args_k, True, *weights), ref))
+    print(f"  numba fused T² + SPE                  : {rate(args.n, ours_stats)}   "
+          f"{numpy_stats / ours_stats:.1f}× numpy chunked (goal >= 60 M/s)")
+    print(f"  numba fused T² + SPE + both RBC       : {rate(args.n, ours_all)}   "
+          f"{numpy_all / ours_all:.1f}× numpy chunked (goal >= 10 M/s); largest difference {worst:.1e}")
+    p = np.ascontiguousarray(monitor._loadings)
+    rows = test[: args.online]
+    one = [kernels.score_one_numpy, compiled.score_one]
+    one[1](rows[0], monitor._mean, monitor._inv_scale, p, monitor._inv_eigenvalues, True)
+    per = []
+    for f in one:
+        start = time.perf_counter()
+        for row in rows:
+            f(row, monitor._mean, monitor._inv_scale, p, monitor._inv_eigenvalues, True)
+        per.append((time.perf_counter() - start) / len(rows))
+    print(f"  one sample: tuned numpy {per[0] * 1e6:.2f} µs, numba {per[1] * 1e6:.2f} µs (goal <= 2)")
 
 
 def bench_others(monitor, train, test, args):
@@ -209,7 +254,7 @@ def bench_online(monitor, model, test, args):
         reference_one(row, *model)
     online_ref = (time.perf_counter() - start) / len(rows)
     print("Online, one sample at a time")
-    print(f"  PCAMonitor.score_one                  : {1e6 * online:6.2f} µs/sample (goal <= 20)")
+    print(f"  PCAMonitor.score_one                  : {1e6 * online:6.2f} µs/sample (goal <= 20; issue 16: <= 2)")
     print(f"  plain numpy per sample                : {1e6 * online_ref:6.2f} µs/sample   "
           f"ratio {online / online_ref:.2f}×")
 

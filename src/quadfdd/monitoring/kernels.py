@@ -16,6 +16,7 @@ error naming the columns.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 
 import numpy as np
@@ -122,12 +123,24 @@ def rbc_weights(loadings_t, inv_eigenvalues, statistic) -> np.ndarray:
 def fused(x, mean, inv_scale, loadings_t, inv_eigenvalues, has_residual, statistics=True,
           rbc_weight_t2=None, rbc_weight_spe=None):
     """As `fused_numpy`, compiled when numba is installed and `x` has `COMPILED_MIN_ROWS` rows or more."""
-    kernels = numba_kernels() if x.shape[0] >= COMPILED_MIN_ROWS else None
+    long = x.shape[0] >= COMPILED_MIN_ROWS
+    kernels = numba_kernels() if long else None
     if kernels is None:
-        return fused_numpy(x, mean, inv_scale, loadings_t, inv_eigenvalues, has_residual, statistics,
-                           rbc_weight_t2, rbc_weight_spe)
+        with _one_blas_thread() if long else contextlib.nullcontext():
+            return fused_numpy(x, mean, inv_scale, loadings_t, inv_eigenvalues, has_residual, statistics,
+                               rbc_weight_t2, rbc_weight_spe)
     return kernels.fused(x, mean, inv_scale, loadings_t, inv_eigenvalues, has_residual, statistics,
                          rbc_weight_t2, rbc_weight_spe)
+
+
+def _one_blas_thread():
+    """BLAS held at one thread (threadpoolctl, when installed): the block products are small, and
+    BLAS threads spinning on a shared machine cost more than they give."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        return contextlib.nullcontext()
+    return threadpool_limits(1, user_api="blas")
 
 
 def score_one(x, mean, inv_scale, loadings, inv_eigenvalues, has_residual):
