@@ -1,15 +1,25 @@
-"""Simulated samples per second of the vectorised RK4 simulator, against scipy's solve_ivp
-(and python-control's input_output_response when installed) on the same model and runs.
+"""Simulated samples per second of `simulate` against scipy's solve_ivp on quadfdd's own model.
 
-    python benchmarks/simulate.py [--runs 1000] [--seconds 10]
+    PYTHONPATH=src python3 benchmarks/simulate.py [--runs 1000] [--seconds 10] [--ref-runs 3]
 
-Prints throughput in run-seconds simulated per wall-clock second and the ratios; the references
-integrate fewer run-seconds (they are slow) and are scaled per simulated second.
+Times, in one process: `simulate` with the compiled closed loop (numba, the ``speed`` extra) and with
+the numpy loop (vectorised over runs), and two solve_ivp references of the same closed loop
+(`dynamics.full_dynamics`, the LQR, zero-order hold at 500 Hz, no noise):
+
+- fair: ONE solve_ivp (RK45, rtol 1e-8) per run over the whole run, the controller's voltage held in the
+  right-hand side for the 2 ms period that contains t (a zero-order hold a user would write);
+- restarted: solve_ivp restarted at every 2 ms control step (rtol 1e-6), the loop the README's first
+  "282×" figure compared against: no one would write it, so it flatters the ratio.
+
+Prints samples (run-steps at 500 Hz) per second and each ratio with the goal (issue 16: >= 5 M
+samples/s and >= 100× the fair solve_ivp), the machine and its load. The references integrate
+`--ref-runs` runs of `--ref-seconds` and are scaled per simulated second.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
@@ -17,15 +27,15 @@ import numpy as np
 from quadfdd.plant.controller import LQRController
 from quadfdd.plant.dynamics import RotorState, full_dynamics
 from quadfdd.plant.params import HoverParams
-from quadfdd.plant.sensors import SensorConfig
-from quadfdd.plant.simulate import simulate
+from quadfdd.plant.simulate import _compiled_loop, simulate
 
 DT = 1 / 500
 
 
-def ours(runs: int, seconds: float) -> float:
+def ours(runs: int, seconds: float, compiled: bool) -> float:
+    simulate(2, samples=3, seed=0, compiled=compiled)  # compile or load the kernel outside the timing
     t0 = time.perf_counter()
-    simulate(runs, samples=int(seconds * 50) + 1, seed=0)
+    simulate(runs, samples=int(seconds * 50) + 1, seed=0, compiled=compiled)
     return time.perf_counter() - t0
 
 
@@ -42,12 +52,36 @@ def closed_loop_reference(params, ctl):
     return control, rhs
 
 
-def scipy_reference(seconds: float) -> float:
+def _x0(params):
+    return np.concatenate([np.zeros(6), np.full(params.n_motors, params.omega_base)])
+
+
+def fair_reference(seconds: float, runs: int) -> float:
+    """One solve_ivp per run; the voltage of the control period containing t held in the rhs."""
     from scipy.integrate import solve_ivp
 
     params, ctl = HoverParams(), LQRController()
     control, rhs = closed_loop_reference(params, ctl)
-    x = np.concatenate([np.zeros(6), np.full(4, params.omega_base)])
+    t0 = time.perf_counter()
+    for _ in range(runs):
+        held = {"k": -1, "v": None, "x": _x0(params)}
+
+        def zoh(t, x):
+            k = int(t / DT + 1e-9)
+            if k != held["k"]:  # a new control period: sample the state, compute and hold the voltage
+                held["k"], held["v"] = k, control(x)
+            return rhs(x, held["v"])
+
+        solve_ivp(zoh, (0, seconds), held["x"], rtol=1e-8, atol=1e-9)
+    return time.perf_counter() - t0
+
+
+def restarted_reference(seconds: float) -> float:
+    from scipy.integrate import solve_ivp
+
+    params, ctl = HoverParams(), LQRController()
+    control, rhs = closed_loop_reference(params, ctl)
+    x = _x0(params)
     t0 = time.perf_counter()
     for _ in range(int(seconds / DT)):
         v = control(x)
@@ -55,43 +89,37 @@ def scipy_reference(seconds: float) -> float:
     return time.perf_counter() - t0
 
 
-def control_reference(seconds: float) -> float | None:
-    try:
-        import control as ct
-    except ImportError:
-        return None
-    params, ctl = HoverParams(), LQRController()
-    control, rhs = closed_loop_reference(params, ctl)
-    sys = ct.nlsys(lambda t, x, u, p: rhs(x, control(x)), None, states=10, inputs=0, outputs=10)
-    x0 = np.concatenate([np.zeros(6), np.full(4, params.omega_base)])
-    t = np.arange(0, seconds + DT / 2, DT)
-    t0 = time.perf_counter()
-    ct.input_output_response(sys, t, 0, x0, solve_ivp_kwargs={"rtol": 1e-6, "atol": 1e-9})
-    return time.perf_counter() - t0
-
-
 def main():
-    ap = argparse.ArgumentParser(description=__doc__)
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=1000)
     ap.add_argument("--seconds", type=float, default=10.0)
-    ap.add_argument("--ref-seconds", type=float, default=1.0, help="run-seconds the references simulate")
+    ap.add_argument("--numpy-runs", type=int, default=None, help="runs of the numpy loop (default --runs)")
+    ap.add_argument("--ref-runs", type=int, default=3, help="runs the fair solve_ivp reference integrates")
+    ap.add_argument("--ref-seconds", type=float, default=2.0, help="seconds per reference run")
     a = ap.parse_args()
-    t_ours = ours(a.runs, a.seconds)
-    run_s = a.runs * a.seconds
-    rate = run_s / t_ours
-    print(f"quadfdd RK4: {a.runs} runs x {a.seconds:g} s at 500 Hz in {t_ours:.2f} s: "
-          f"{rate * 500:,.0f} samples/s ({rate:,.1f} run-seconds per second)")
-    t_sp = scipy_reference(a.ref_seconds)
-    rate_sp = a.ref_seconds / t_sp
-    print(f"scipy solve_ivp (RK45, ZOH per 2 ms): {rate_sp:,.3f} run-seconds per second; "
-          f"ratio quadfdd/solve_ivp = {rate / rate_sp:,.0f}x")
-    t_ct = control_reference(a.ref_seconds)
-    if t_ct is None:
-        print("python-control not installed: skipped")
-    else:
-        rate_ct = a.ref_seconds / t_ct
-        print(f"python-control input_output_response (continuous control): {rate_ct:,.3f} run-seconds per second; "
-              f"ratio quadfdd/python-control = {rate / rate_ct:,.0f}x")
+    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the start "
+          f"(above {os.cpu_count()}: other jobs share the cores; the ratios are measured in this one process)")
+    steps = a.seconds / DT
+    rows = {}
+    n_numpy = a.numpy_runs or a.runs
+    loops = [("compiled", True)] if _compiled_loop() is not None else []
+    if not loops:
+        print("numba not installed: the compiled closed loop is skipped (pip install 'quadfdd[speed]')")
+    for name, flag in [*loops, ("numpy", False)]:
+        runs = a.runs if flag else n_numpy
+        rows[(name, runs)] = runs * steps / ours(runs, a.seconds, flag)
+        rows[(name, 1)] = steps / ours(1, a.seconds, flag)  # one run alone: the issue's "per run" figure
+    fair = a.ref_runs * a.ref_seconds / DT / fair_reference(a.ref_seconds, a.ref_runs)
+    restarted = a.ref_seconds / DT / restarted_reference(a.ref_seconds)
+    print(f"solve_ivp, one per run (RK45 rtol 1e-8, ZOH in the rhs): {fair:12,.0f} samples/s  <- the fair reference")
+    print(f"solve_ivp restarted every 2 ms (rtol 1e-6):             {restarted:12,.0f} samples/s")
+    for (name, runs), value in rows.items():
+        print(f"quadfdd simulate, {name:8s} loop, {runs:5d} run(s) x {a.seconds:g} s: {value:12,.0f} samples/s  "
+              f"{value / fair:7,.0f}× the fair solve_ivp (goal >= 100), {value / restarted:7,.0f}× the restarted one"
+              + ("; goal >= 5,000,000 samples/s" if runs > 1 else ""))
+    if loops:
+        print(f"compiled / numpy loop: {rows[('compiled', a.runs)] / rows[('numpy', n_numpy)]:.1f}× batched, "
+              f"{rows[('compiled', 1)] / rows[('numpy', 1)]:.1f}× for one run")
 
 
 if __name__ == "__main__":
