@@ -83,3 +83,25 @@ def test_a_nan_sample_is_named_from_the_outputs(monkeypatch):
             mon.contributions(bad, "spe", "rbc")
     with pytest.raises(QuadfddError, match=r"\['v4'\]"):
         mon.score_one(bad.to_numpy()[7].copy())
+
+
+def test_stacked_statistics_compiled_equal_numpy_and_per_stage_formulas():
+    rng = np.random.default_rng(5)
+    m_, w = rng.standard_normal((7, 5)), rng.standard_normal(5)
+    q, _ = np.linalg.qr(rng.standard_normal((4, 4)))
+    pt = np.zeros((3, 7))
+    pt[:2, :4], pt[2, 4:] = q[:, :2].T, [0.6, 0.8, 0.0]  # two stages: 4 variables A=2, 3 variables A=1
+    l_ = np.zeros((2, 3))
+    l_[0, :2], l_[1, 2] = [0.5, 2.0], 1.5
+    e_ = np.zeros((2, 7))
+    e_[0, :4], e_[1, 4:] = 1.0, 1.0
+    t2, spe = kernels.stacked_statistics_numpy(m_, w, pt, np.ascontiguousarray(pt.T), l_, e_)
+    z = m_ @ w
+    for g, (rows, comps) in enumerate(((slice(0, 4), slice(0, 2)), (slice(4, 7), slice(2, 3)))):
+        p = pt[comps, rows].T
+        t = z[rows] @ p
+        assert t2[g] == pytest.approx(np.sum(t**2 * l_[g, comps]), rel=1e-12)
+        assert spe[g] == pytest.approx(np.sum((z[rows] - p @ t) ** 2), rel=1e-12)
+    if kernels.have_numba():
+        ours = kernels.numba_kernels().stacked_statistics(m_, w, pt, np.ascontiguousarray(pt.T), l_, e_)
+        np.testing.assert_allclose(ours, (t2, spe), rtol=1e-12)

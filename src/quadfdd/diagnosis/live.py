@@ -36,6 +36,7 @@ from quadfdd import schema
 from quadfdd.diagnosis.flight import HeadingHighPass, _monitor_frame
 from quadfdd.errors import QuadfddError
 from quadfdd.io import segment_thresholds as seg_defaults
+from quadfdd.monitoring.kernels import stacked_statistics
 
 LIVE_STAGES = ("detection", "coarse", "motor")
 
@@ -144,10 +145,7 @@ class LinearStages:
 
     def statistics(self, w) -> tuple[np.ndarray, np.ndarray]:
         """T² and SPE of every stage for one monomial vector `w`."""
-        z = self.m_ @ w
-        t = self.pt_ @ z
-        e = z - self.p_ @ t
-        return self.l_ @ (t * t), self.e_ @ (e * e)
+        return stacked_statistics(self.m_, w, self.pt_, self.p_, self.l_, self.e_)
 
 
 def _block_diagonal(blocks) -> np.ndarray:
@@ -213,6 +211,10 @@ class LiveMonitor:
         self._maps: dict = {}  # commanded columns present -> LinearStages or None
         self._executor = None
         self._pending: deque = deque()
+        for keys in (self._base_keys, self._base_keys + schema.commanded(m)):
+            linear = self._linear_map(keys)  # built now rather than on the first airborne samples
+            if linear is not None:  # and the compiled kernel loaded (about 1 s) before any sample
+                linear.statistics(LinearStages.monomials([0.0] * len(keys), _RATE_POSITIONS))
 
     @property
     def notes(self) -> list[str]:
@@ -224,8 +226,9 @@ class LiveMonitor:
     def _airborne(self, s: dict) -> bool:
         if s.get(schema.ARMED) is False or s.get(schema.LANDED) is True:
             return False
-        volts = [s[k] for k in self._volts]
-        return s[schema.BATTERY_V] > 0 and np.mean(volts) / s[schema.BATTERY_V] >= self.min_throttle
+        volts = [float(s[k]) for k in self._volts]
+        # the mean as np.mean takes it (left to right under 8 terms), without its per-call cost
+        return s[schema.BATTERY_V] > 0 and sum(volts) / len(volts) / s[schema.BATTERY_V] >= self.min_throttle
 
     def _values(self, s: dict) -> tuple[list, list]:
         """(column names, float values) of the sample's row: angles transformed as in training."""
@@ -247,10 +250,12 @@ class LiveMonitor:
     def _usable(self, s: dict) -> bool:
         """Every value the scoring reads is a finite number (a NaN would stick in the heading filter)."""
         try:
-            return (all(math.isfinite(float(s[k])) for k in self._required)
-                    and all(math.isfinite(float(v)) for k in self._optional if (v := s.get(k)) is not None))
+            values = [float(s[k]) for k in self._required]
+            values += [float(v) for k in self._optional if (v := s.get(k)) is not None]
         except (KeyError, TypeError, ValueError):
             return False
+        # one sum: finite exactly when every term is, unless huge finite terms overflow it
+        return math.isfinite(sum(values)) or all(math.isfinite(v) for v in values)
 
     def _stage_inputs(self, row: dict) -> list[np.ndarray]:
         """Each live stage's variables for one row, through the secondary-variable transform."""

@@ -130,3 +130,34 @@ def score_one(x, mean, inv_scale, loadings, inv_eigenvalues, has_residual):
                 r -= t[k] * loadings[j, k]
             spe += r * r
     return t2, spe
+
+
+@numba.njit(cache=True, nogil=True)
+def stacked_statistics(m_, w, pt, p, l_, e_):
+    """As `kernels.stacked_statistics_numpy`, in one compiled call."""
+    n_z, n_t, n_s = m_.shape[0], pt.shape[0], l_.shape[0]
+    z = np.zeros(n_z)
+    for i in range(n_z):
+        s = 0.0
+        for j in range(w.shape[0]):
+            s += m_[i, j] * w[j]
+        z[i] = s
+    t = np.zeros(n_t)
+    for k in range(n_t):
+        s = 0.0
+        for i in range(n_z):
+            s += pt[k, i] * z[i]
+        t[k] = s
+    t2, spe = np.zeros(n_s), np.zeros(n_s)
+    for g in range(n_s):
+        s = 0.0
+        for k in range(n_t):
+            s += l_[g, k] * t[k] * t[k]
+        t2[g] = s
+    for i in range(n_z):
+        r = z[i]
+        for k in range(n_t):
+            r -= p[i, k] * t[k]
+        for g in range(n_s):
+            spe[g] += e_[g, i] * r * r
+    return t2, spe

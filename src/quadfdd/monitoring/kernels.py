@@ -149,3 +149,23 @@ def score_one(x, mean, inv_scale, loadings, inv_eigenvalues, has_residual):
     if kernels is None:
         return score_one_numpy(x, mean, inv_scale, loadings, inv_eigenvalues, has_residual)
     return kernels.score_one(x, mean, inv_scale, loadings, inv_eigenvalues, has_residual)
+
+
+def stacked_statistics_numpy(m_, w, pt, p, l_, e_):
+    """T² and SPE of several monitors at once from one affine map (the live path's `LinearStages`).
+
+    z = M w (every stage's scaled variables), t = Pᵀ z (block-diagonal loadings), T² = L (t∘t) with
+    L holding 1/λ per stage row, e = z − P t, SPE = E (e∘e) with E selecting each stage's variables.
+    """
+    z = m_ @ w
+    t = pt @ z
+    e = z - p @ t
+    return l_ @ (t * t), e_ @ (e * e)
+
+
+def stacked_statistics(m_, w, pt, p, l_, e_):
+    """As `stacked_statistics_numpy`, compiled when numba is installed."""
+    kernels = numba_kernels()
+    if kernels is None:
+        return stacked_statistics_numpy(m_, w, pt, p, l_, e_)
+    return kernels.stacked_statistics(m_, w, pt, p, l_, e_)
