@@ -27,6 +27,8 @@ STAGES = ("detection", "coarse", "motor", "rotor")
 CONTRIBUTION_METHODS = ("paper", "complete", "rbc")
 STATISTIC_RULES = ("larger", "isolating")
 CENTERINGS = ("trajectory", "global")
+#: contributions this close (relative) are a tie: no component is named from them
+CONTRIBUTION_TIE = 1e-9
 FINE_STAGES = ("motor", "rotor")
 BUNDLE_KIND = "double-granularity-fdd"
 
@@ -548,6 +550,14 @@ class DoubleGranularityFDD:
             return
         score = {c: sum(stage.contributions.get(stage.variables[j], 0.0) for j in js) for c, js in comp_vars.items()}
         ranking = sorted(score, key=score.get, reverse=True)
+        top = score[ranking[0]]
+        if len(ranking) > 1 and abs(top - score[ranking[1]]) <= CONTRIBUTION_TIE * max(abs(top), 1e-300):
+            # equal contributions (e.g. one residual direction left, or a stage whose variables move together):
+            # which component comes "first" would be the sort's accident, not evidence
+            tied = [c for c in ranking if abs(score[c] - top) <= CONTRIBUTION_TIE * max(abs(top), 1e-300)]
+            diag.evidence.append(f"fine: the contributions of {', '.join(map(str, tied))} are equal (within "
+                                 f"{CONTRIBUTION_TIE:g}): no component can be named from them")
+            return
         al = mon.alarms(run[stage.variables])["any"].to_numpy()
         sel = np.flatnonzero(al)
         sel = sel[sel >= stage.first_alarm]
