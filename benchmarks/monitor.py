@@ -19,8 +19,7 @@ import warnings
 
 import numpy as np
 
-from quadfdd.monitoring import PCAMonitor
-from quadfdd.monitoring import kernels
+from quadfdd.monitoring import PCAMonitor, kernels
 
 
 def best_time(function, repeat: int) -> float:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
@@ -17,7 +17,7 @@ def shared_log_names() -> list[str]:
                   if p.suffix.lower() in (".ulg", ".bin"))
 
 
-@lru_cache(maxsize=None)
+@cache
 def shared_log(name: str):
     """`read_log` of DATA / name with the defaults, cached (tests must not modify the result)."""
     from quadfdd.io.logs import read_log

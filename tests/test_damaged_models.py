@@ -209,7 +209,6 @@ FLIGHT_EDITS = {
 def flight_model(tmp_path_factory):
     pytest.importorskip("pyulog")
     import flight_sim as fs
-
     from quadfdd.diagnosis.flight import FlightFDD
     from quadfdd.io.logs import read_log
 

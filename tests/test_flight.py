@@ -13,8 +13,15 @@ from quadfdd.errors import NotFittedError, QuadfddError
 
 pytest.importorskip("pyulog")
 
-from quadfdd.diagnosis.flight import (FlightFDD, HeadingHighPass, angle_inputs, detection_over_limit,  # noqa: E402
-                                      score_log, steady_stretches, transform_angles)
+from quadfdd.diagnosis.flight import (  # noqa: E402
+    FlightFDD,
+    HeadingHighPass,
+    angle_inputs,
+    detection_over_limit,
+    score_log,
+    steady_stretches,
+    transform_angles,
+)
 from quadfdd.io.logs import read_log  # noqa: E402
 
 FAULT_AT = 30.0

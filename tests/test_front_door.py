@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import json
 
-import flight_sim as fs
 import numpy as np
 import pandas as pd
 import pytest
 from click.testing import CliRunner
 
+import flight_sim as fs
 from quadfdd import progress
 from quadfdd.cli import main
 from quadfdd.io.dataset import read_frame

@@ -7,9 +7,8 @@ import pandas as pd
 import pytest
 
 from quadfdd.errors import QuadfddError
-from quadfdd.monitoring import PCAMonitor
+from quadfdd.monitoring import PCAMonitor, kernels
 from quadfdd.monitoring import contributions as contrib
-from quadfdd.monitoring import kernels
 
 N_ROWS = 700  # not a multiple of any block size: the last block is partial
 

@@ -243,7 +243,7 @@ def test_unfitted_use_raises_not_fitted(name):
 @pytest.mark.parametrize("name", list(LINEARIZERS))
 def test_bad_arrays_give_clear_errors(name, rng):
     model, x = _fitted(name, rng)
-    fit = (lambda a, b: model.fit(a, b))
+    fit = model.fit
     with pytest.raises(QuadfddError, match="NaN"):
         fit(np.where(x > 0.9, np.nan, x), x[:, 0])
     with pytest.raises(QuadfddError, match="2-D"):

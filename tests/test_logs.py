@@ -7,16 +7,17 @@ import json
 import os
 import re
 import struct
+
 import numpy as np
 import pytest
 
 import synthetic_logs as syn
-from shared_data import DATA, shared_log, shared_log_names
 from quadfdd import schema
 from quadfdd.errors import QuadfddError
 from quadfdd.io.logs import read_log
 from quadfdd.io.motor_model import MotorModel
 from quadfdd.plant.airframe import quad_plus
+from shared_data import DATA, shared_log, shared_log_names
 
 pytest.importorskip("pyulog")
 pytest.importorskip("pymavlink")

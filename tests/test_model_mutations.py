@@ -17,10 +17,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from test_damaged_models import EDITS, edited, parts, write
-
 from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
 from quadfdd.plant.experiment import make_dataset
+from test_damaged_models import EDITS, edited, parts, write
 
 SEED, N_TRUNCATIONS, N_FLIPS, N_VALUE_EDITS = 13, 50, 100, 40
 MEMORY_LIMIT = 3 << 30  # bytes of address space for the child: a decompression bomb dies, a model loads

@@ -11,12 +11,19 @@ from hypothesis import strategies as st
 from scipy import optimize, stats
 
 from quadfdd.errors import NotFittedError, QuadfddError
-from quadfdd.monitoring import (PCAMonitor, empirical_limit, group_contributions,
-                                n_components_cpv, n_components_parallel_analysis,
-                                parallel_analysis_eigenvalues, spe_limit_box,
-                                spe_limit_jackson_mudholkar, t2_limit_chi2, t2_limit_f,
-                                t2_limit_f_paper)
-from quadfdd.monitoring import contributions as contrib
+from quadfdd.monitoring import (
+    PCAMonitor,
+    empirical_limit,
+    group_contributions,
+    n_components_cpv,
+    n_components_parallel_analysis,
+    parallel_analysis_eigenvalues,
+    spe_limit_box,
+    spe_limit_jackson_mudholkar,
+    t2_limit_chi2,
+    t2_limit_f,
+    t2_limit_f_paper,
+)
 
 
 def correlated(rng, n=300, m=6, factors=2, noise=0.3):

@@ -11,8 +11,7 @@ import pytest
 
 from quadfdd import __version__
 from quadfdd.errors import QuadfddError
-from quadfdd.io.persist import (FORMAT_VERSION, load_bundle, prefix_arrays, save_bundle,
-                                select_arrays)
+from quadfdd.io.persist import FORMAT_VERSION, load_bundle, prefix_arrays, save_bundle, select_arrays
 
 
 def write_zip(path, members: dict[str, bytes]):

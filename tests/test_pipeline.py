@@ -1,8 +1,8 @@
 """The double-granularity pipeline end to end on small simulated sets, persistence, bad input."""
 
 import json
-from pathlib import Path
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest

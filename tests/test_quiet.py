@@ -9,7 +9,6 @@ import threading
 
 from quadfdd.io.quiet import silenced_output
 
-
 LIBC = ctypes.CDLL(None)
 
 

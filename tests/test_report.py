@@ -6,9 +6,9 @@ from __future__ import annotations
 import shutil
 import subprocess
 
-import flight_sim as fs
 import pytest
 
+import flight_sim as fs
 from quadfdd.diagnosis import DoubleGranularityFDD
 from quadfdd.plant.experiment import make_dataset
 from quadfdd.report import charts

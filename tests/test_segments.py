@@ -6,11 +6,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from shared_data import shared_log, shared_log_names
-
 from quadfdd import schema
 from quadfdd.errors import QuadfddError
 from quadfdd.io.segments import STEADY, select_segment, split_train
+from shared_data import shared_log, shared_log_names
 
 RATE = 10.0
 

@@ -57,8 +57,7 @@ def main():
 
 # Sub-commands register after the group; each module imports only click at import time, so that
 # `quadfdd --help` stays fast.
-from quadfdd.diagnosis.cli import (diagnose_command, evaluate_command, fit_command,  # noqa: E402
-                                   reproduce_command)
+from quadfdd.diagnosis.cli import diagnose_command, evaluate_command, fit_command, reproduce_command  # noqa: E402
 from quadfdd.diagnosis.flight_cli import fleet_command, live_command, log_command  # noqa: E402
 from quadfdd.io.export_cli import export_command  # noqa: E402
 from quadfdd.io.logs_cli import logs_info  # noqa: E402

@@ -73,7 +73,7 @@ class SingleLevelPCA:
         self.n_components = n_components
         self.contribution = contribution
 
-    def fit(self, healthy: pd.DataFrame) -> "SingleLevelPCA":
+    def fit(self, healthy: pd.DataFrame) -> SingleLevelPCA:
         """Fit the feature frame and the monitor on healthy runs."""
         from quadfdd.monitoring import PCAMonitor
 
@@ -167,7 +167,7 @@ class PriorResidualDetector:
             out[f"r_{ax}"] = resid[:, k]
         return out
 
-    def fit(self, healthy: pd.DataFrame) -> "PriorResidualDetector":
+    def fit(self, healthy: pd.DataFrame) -> PriorResidualDetector:
         """Learn the residual's healthy mean, spread and threshold."""
         from quadfdd.plant.prior import prior_model
 

@@ -37,8 +37,8 @@ def _print_table(rows):
 def reproduce_command(out, seed, settle, no_evaluation, preset, n_seeds):
     """Run the paper's whole experiment on built-in defaults and write a report."""
     from quadfdd.diagnosis.reproduce import reproduce, verdict_rows
-    from quadfdd.plant.params import PARAM_PRESETS
     from quadfdd.io.output import check_report_folder
+    from quadfdd.plant.params import PARAM_PRESETS
 
     check_report_folder(out, "--out")
     steps = iter(range(1, 10))

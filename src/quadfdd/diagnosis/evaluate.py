@@ -28,8 +28,14 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import pandas as pd
 
-from quadfdd.diagnosis.evaluation import (group_rates, labels_of, physical_channels, run_record, sample_alarm_rate,
-                                          truth_of)
+from quadfdd.diagnosis.evaluation import (
+    group_rates,
+    labels_of,
+    physical_channels,
+    run_record,
+    sample_alarm_rate,
+    truth_of,
+)
 from quadfdd.errors import QuadfddError, UsageError
 from quadfdd.io.dataset import runs_of
 

@@ -337,7 +337,7 @@ class FlightFDD:
                                     false_alarm_unit="minute", block_s=self.block_s, explain_s=self.explain_s,
                                     name_share=NAME_SHARE)
 
-    def fit(self, logs, train_seconds=None) -> "FlightFDD":
+    def fit(self, logs, train_seconds=None) -> FlightFDD:
         """Fit on the steady rows of each log's best segment (or of its first `train_seconds` s).
 
         Parameters
@@ -403,7 +403,7 @@ class FlightFDD:
         if not hasattr(self, "fdd_"):
             raise NotFittedError("FlightFDD is not fitted: call fit(logs) or load a model file first")
 
-    def score(self, log, start: float | None = None, train: str = "") -> "LogScore":
+    def score(self, log, start: float | None = None, train: str = "") -> LogScore:
         """Diagnose the best segment of `log` (from `start` s on) and summarise against its fault label.
 
         Parameters
@@ -481,7 +481,7 @@ class FlightFDD:
         return save_bundle(path, BUNDLE_KIND, meta, prefix_arrays(fdd_arrays, "pipeline/"))
 
     @classmethod
-    def load(cls, path) -> "FlightFDD":
+    def load(cls, path) -> FlightFDD:
         """Load a model saved by `save`."""
         from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
         from quadfdd.io.persist import load_bundle, select_arrays
@@ -601,7 +601,7 @@ class LogScore:
     frame: object = field(repr=False, default=None)
 
     @classmethod
-    def from_diagnosis(cls, meta, prep: PreparedLog, diag, persistence: int, train: str, notes, frame) -> "LogScore":
+    def from_diagnosis(cls, meta, prep: PreparedLog, diag, persistence: int, train: str, notes, frame) -> LogScore:
         from quadfdd.diagnosis.pipeline import first_stretch
 
         t = np.asarray(diag.t, dtype=float)

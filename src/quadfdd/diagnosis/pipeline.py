@@ -6,16 +6,21 @@ fit(healthy) learns the secondary-variable models and four PCA monitors; diagnos
 
 from __future__ import annotations
 
-
 import numpy as np
 import pandas as pd
 
-from quadfdd import __version__, schema
+from quadfdd import schema
 from quadfdd.diagnosis.calibration import MIN_GROUPS, UNITS, calibrate, persistent_peak
 from quadfdd.diagnosis.isolation import limit_ratios, name_components
 from quadfdd.diagnosis.result import Diagnosis, StageResult
-from quadfdd.diagnosis.variables import (CHANNEL_OF_ANGLE, TYPE_LABELS, channel_of, component_of,
-                                         stage_variables, type_of)
+from quadfdd.diagnosis.variables import (
+    CHANNEL_OF_ANGLE,
+    TYPE_LABELS,
+    channel_of,
+    component_of,
+    stage_variables,
+    type_of,
+)
 from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.io.dataset import check_columns, runs_of
 from quadfdd.jsonutil import all_finite
@@ -237,7 +242,7 @@ class DoubleGranularityFDD:
         return PCAMonitor(n_components=self.n_components, alpha=self.alpha, t2_limit=self.t2_limit,
                           spe_limit=self.spe_limit)
 
-    def fit(self, healthy: pd.DataFrame) -> "DoubleGranularityFDD":
+    def fit(self, healthy: pd.DataFrame) -> DoubleGranularityFDD:
         """Fit the secondary-variable models and the four stage monitors on healthy runs."""
         self._check_params()
         self._check_input(healthy)
@@ -605,7 +610,7 @@ class DoubleGranularityFDD:
         return meta, arrays
 
     @classmethod
-    def load(cls, path) -> "DoubleGranularityFDD":
+    def load(cls, path) -> DoubleGranularityFDD:
         """Load a model saved by `save`; refuses other formats and versions with a clear message."""
         from quadfdd.io.persist import load_bundle
 
@@ -613,7 +618,7 @@ class DoubleGranularityFDD:
         return cls.from_bundle(meta, arrays, path)
 
     @classmethod
-    def from_bundle(cls, meta: dict, arrays: dict, path="the model") -> "DoubleGranularityFDD":
+    def from_bundle(cls, meta: dict, arrays: dict, path="the model") -> DoubleGranularityFDD:
         """The model from the (meta, arrays) of `to_bundle`; `path` names the source in errors."""
         from quadfdd.monitoring import PCAMonitor
 

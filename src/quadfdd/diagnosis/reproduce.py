@@ -13,10 +13,10 @@ import time
 from pathlib import Path
 
 from quadfdd import __version__
-from quadfdd.jsonutil import jsonable
 from quadfdd.diagnosis.evaluation import healthy_torque_spread, labels_of, physical_channels, summarize
-from quadfdd.io.dataset import runs_of
 from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
+from quadfdd.io.dataset import runs_of
+from quadfdd.jsonutil import jsonable
 from quadfdd.plant.experiment import make_dataset
 from quadfdd.plant.params import HoverParams
 

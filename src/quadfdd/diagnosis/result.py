@@ -104,13 +104,13 @@ class Diagnosis:
         return json.dumps(self.to_dict(), **kwargs)
 
     @classmethod
-    def from_dict(cls, data: dict) -> "Diagnosis":
+    def from_dict(cls, data: dict) -> Diagnosis:
         data = dict(data)
         data["stages"] = {k: StageResult(**v) for k, v in data["stages"].items()}
         return cls(**data)
 
     @classmethod
-    def from_json(cls, text: str) -> "Diagnosis":
+    def from_json(cls, text: str) -> Diagnosis:
         return cls.from_dict(json.loads(text))
 
     def verdict(self) -> str:

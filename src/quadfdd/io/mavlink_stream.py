@@ -28,9 +28,9 @@ from __future__ import annotations
 
 import time
 
-from quadfdd.errors import QuadfddError, require
 import numpy as np
 
+from quadfdd.errors import QuadfddError, require
 from quadfdd.io.conversions import RPM_TO_RAD_S, nearest_turn, pwm_to_unit, quaternion_to_euler
 from quadfdd.io.motor_model import MotorModel
 

@@ -189,8 +189,8 @@ def select_segment(frame: pd.DataFrame, *, armed: bool = True, min_throttle: flo
 class Split(NamedTuple):
     """Training rows and scoring rows of one log."""
 
-    train: "pd.DataFrame"
-    score: "pd.DataFrame"
+    train: pd.DataFrame
+    score: pd.DataFrame
 
 
 def split_train(frame: pd.DataFrame, train_seconds: float) -> Split:

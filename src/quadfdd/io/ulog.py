@@ -22,8 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from quadfdd.errors import QuadfddError, require
-from quadfdd.io.quiet import silenced_output
 from quadfdd.io.conversions import RPM_TO_RAD_S, continuous_angle, pwm_to_unit, quaternion_to_euler
+from quadfdd.io.quiet import silenced_output
 from quadfdd.io.rawlog import RawLog, Stream, built, seconds_since
 from quadfdd.io.timebase import damaged_stamp_note, last_state_per_time, plausible_order
 

@@ -152,7 +152,7 @@ class EffectivenessModel:
         span = max(hi - lo, 1e-12)
         return np.all((u > lo + SATURATION_SHARE * span) & (u < hi - SATURATION_SHARE * span), axis=1)
 
-    def fit(self, healthy: pd.DataFrame) -> "EffectivenessModel":
+    def fit(self, healthy: pd.DataFrame) -> EffectivenessModel:
         """Identify the per-axis gains, offsets, lag and trim reference on healthy runs."""
         m = self.airframe.n_motors
         missing = [c for c in [schema.TIME, *schema.RATES, *schema.voltages(m)] if c not in healthy]
@@ -265,7 +265,7 @@ class EffectivenessModel:
         return meta, arrays
 
     @classmethod
-    def from_bundle(cls, airframe, meta: dict, arrays: dict) -> "EffectivenessModel":
+    def from_bundle(cls, airframe, meta: dict, arrays: dict) -> EffectivenessModel:
         """Restore from `to_bundle`; values are checked (finite, positive noise, shapes)."""
         self = cls(airframe, window_s=float(meta["window_s"]), accel_window_s=float(meta["accel_window_s"]),
                    lag=meta["lag"])

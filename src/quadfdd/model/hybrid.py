@@ -121,7 +121,7 @@ class HybridModel:
 
     # -- fitting ----------------------------------------------------------------------------------
 
-    def fit(self, healthy_frame: pd.DataFrame) -> "HybridModel":
+    def fit(self, healthy_frame: pd.DataFrame) -> HybridModel:
         """Measure, select and fit every term on healthy data.
 
         Parameters
@@ -429,7 +429,7 @@ class HybridModel:
         return save_bundle(path, KIND, jsonable(meta), arrays)
 
     @classmethod
-    def load(cls, path) -> "HybridModel":
+    def load(cls, path) -> HybridModel:
         """Read a model written by `save`."""
         meta, arrays = load_bundle(path, KIND)
         try:

@@ -69,7 +69,7 @@ class HealthyMotorModel:
     coef_: np.ndarray | None = None
     dt_: float | None = None
 
-    def fit(self, frame: pd.DataFrame, n_motors: int) -> "HealthyMotorModel":
+    def fit(self, frame: pd.DataFrame, n_motors: int) -> HealthyMotorModel:
         """Fit (a, b, c) per motor on healthy `frame`; the same data fitted again reuse the first fit.
 
         The pipeline's variants (and the seeds' methods in `evaluate`) fit the same training runs
@@ -196,7 +196,7 @@ class SecondaryVariables:
     missing_reasons_: dict = field(default_factory=dict)
     effectiveness_: object = None
 
-    def fit(self, healthy: pd.DataFrame) -> "SecondaryVariables":
+    def fit(self, healthy: pd.DataFrame) -> SecondaryVariables:
         """Learn what needs learning from healthy data: the motor model of the rotor-speed residual."""
         m = self.params.n_motors
         if all(c in healthy.columns for c in schema.rotor_speeds(m) + schema.voltages(m)):
@@ -229,7 +229,7 @@ class SecondaryVariables:
             arrays.update({f"effectiveness/{k}": v for k, v in earr.items()})
         return meta, arrays
 
-    def restore(self, meta: dict, arrays: dict) -> "SecondaryVariables":
+    def restore(self, meta: dict, arrays: dict) -> SecondaryVariables:
         """Set what `fit` learned from a bundle written with `to_bundle`."""
         if ("motor_model/coef" in arrays) != (meta["motor_model_dt"] is not None):
             raise QuadfddError("the healthy motor model is half there (its coefficients or its sampling period "
@@ -287,7 +287,6 @@ class SecondaryVariables:
             self.missing_reasons_["tau_b"] = "needs the rates psi_dot, theta_dot, phi_dot"
         if set(w_cols) <= have and set(schema.RATES) <= have:
             w = frame[w_cols].to_numpy()
-            spin = np.asarray(p.airframe.spin, dtype=float)
             runs = frame[schema.RUN].to_numpy() if schema.RUN in have else np.zeros(len(frame))
             w_dot = _per_run_gradient(w, runs, frame[schema.TIME].to_numpy())
             rates = frame[schema.RATES].to_numpy()

@@ -54,7 +54,7 @@ class Sweep:
     transient_time: float = 3.0
 
     @classmethod
-    def grid(cls, n: int, low_frequency: float = 0.5) -> "Sweep":
+    def grid(cls, n: int, low_frequency: float = 0.5) -> Sweep:
         """An n × n grid: 0.05°..0.5° and `low_frequency`..10 rad/s (log-spaced)."""
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
             raise QuadfddError(f"the sweep size must be a whole number >= 1, got {n!r}")

@@ -31,8 +31,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from quadfdd import schema
-from quadfdd.plant.dynamics import (RotorState, aerodynamic_torques, body_gyroscopic_torques, rotor_acceleration,
-                                    rotor_gyroscopic_torques)
+from quadfdd.plant.dynamics import (
+    RotorState,
+    aerodynamic_torques,
+    body_gyroscopic_torques,
+    rotor_acceleration,
+    rotor_gyroscopic_torques,
+)
 from quadfdd.plant.params import HoverParams
 from quadfdd.plant.prior import aero_input_matrix
 

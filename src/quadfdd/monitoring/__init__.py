@@ -27,12 +27,20 @@ _EXPORTS = {
 __all__ = sorted(_EXPORTS)
 
 if TYPE_CHECKING:  # pragma: no cover - for static analysers only
-    from quadfdd.monitoring.components import (n_components_cpv, n_components_parallel_analysis,
-                                               parallel_analysis_eigenvalues)
+    from quadfdd.monitoring.components import (
+        n_components_cpv,
+        n_components_parallel_analysis,
+        parallel_analysis_eigenvalues,
+    )
     from quadfdd.monitoring.contributions import group_contributions
-    from quadfdd.monitoring.limits import (empirical_limit, spe_limit_box,
-                                           spe_limit_jackson_mudholkar, t2_limit_chi2, t2_limit_f,
-                                           t2_limit_f_paper)
+    from quadfdd.monitoring.limits import (
+        empirical_limit,
+        spe_limit_box,
+        spe_limit_jackson_mudholkar,
+        t2_limit_chi2,
+        t2_limit_f,
+        t2_limit_f_paper,
+    )
     from quadfdd.monitoring.pca import PCAMonitor
     from quadfdd.monitoring.tep import TEPEvaluation, evaluate_tep
 

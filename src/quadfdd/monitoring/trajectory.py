@@ -49,7 +49,7 @@ class TrajectoryCentering:
         self.floor = floor
         self.tail = tail
 
-    def fit(self, frame: pd.DataFrame, columns) -> "TrajectoryCentering":
+    def fit(self, frame: pd.DataFrame, columns) -> TrajectoryCentering:
         """Learn the trajectory of `columns` over the runs of `frame` (rows in time order per run)."""
         columns = list(columns)
         runs = [g[columns].to_numpy(dtype=float) for _, g in frame.groupby(schema.RUN, sort=True)]
@@ -114,7 +114,7 @@ class TrajectoryCentering:
                            "tail_mean": self.tail_mean_, "tail_spread": self.tail_spread_}}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "TrajectoryCentering":
+    def from_dict(cls, d: dict) -> TrajectoryCentering:
         """Restore from `to_dict`; every array is checked (shapes, finite, positive spreads)."""
         meta, arr = d["meta"], d["arrays"]
         self = cls(smooth=int(meta["smooth"]), floor=float(meta["floor"]), tail=float(meta["tail"]))

@@ -105,7 +105,7 @@ class Airframe:
         return out
 
     @classmethod
-    def from_positions(cls, name, positions, spin, inertia, motor_names=None) -> "Airframe":
+    def from_positions(cls, name, positions, spin, inertia, motor_names=None) -> Airframe:
         """Build from motor positions (x forward, y right, z down, m) with thrust along -z.
 
         The torque of thrust F at r = (x, y) is r × (0, 0, -F) = (-y F, x F, 0): roll arm -y, pitch arm x.

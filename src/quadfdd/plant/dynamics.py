@@ -44,13 +44,13 @@ class RotorState:
     inertia: np.ndarray
 
     @classmethod
-    def healthy(cls, params: HoverParams, n_runs: int) -> "RotorState":
+    def healthy(cls, params: HoverParams, n_runs: int) -> RotorState:
         shape = (n_runs, params.n_motors)
         return cls(np.full(shape, params.thrust_coeff), np.full(shape, params.drag_coeff),
                    np.full(shape, params.jr))
 
     @classmethod
-    def damaged(cls, params: HoverParams, loss: np.ndarray) -> "RotorState":
+    def damaged(cls, params: HoverParams, loss: np.ndarray) -> RotorState:
         """Rotors that lost a share `loss` (n_runs, n_motors) of their blades: thrust, drag and the
         propeller's part of the inertia scale by (1 - loss)."""
         loss = np.asarray(loss, dtype=float)

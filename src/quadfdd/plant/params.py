@@ -105,7 +105,7 @@ class HoverParams:
         """Rotor speed at the base voltage (rad/s)."""
         return self.k_omega * self.v_base
 
-    def with_(self, **changes) -> "HoverParams":
+    def with_(self, **changes) -> HoverParams:
         """A copy with some fields changed."""
         return replace(self, **changes)
 

@@ -19,8 +19,16 @@ import numpy as np
 import pandas as pd
 
 from quadfdd import schema
-from quadfdd.model.identify import (SKIP_S, Identification, identify, lagged, make_windows, predict_windows,
-                                    prior_gains, sign_pattern)
+from quadfdd.model.identify import (
+    SKIP_S,
+    Identification,
+    identify,
+    lagged,
+    make_windows,
+    predict_windows,
+    prior_gains,
+    sign_pattern,
+)
 from quadfdd.plant.dynamics import RotorState, full_dynamics
 from quadfdd.plant.params import HoverParams, paper_params
 from quadfdd.plant.simulate import rk4_step, simulate

@@ -75,7 +75,7 @@ class TSFI(StaticLinearizer):
         self.conjunction = conjunction
         self.ranges = ranges
 
-    def fit(self, inputs, target) -> "TSFI":
+    def fit(self, inputs, target) -> TSFI:
         """Place the sets over the data and fit all consequents by global least squares.
 
         Parameters

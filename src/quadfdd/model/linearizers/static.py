@@ -66,7 +66,7 @@ class LLSF(_Affine):
     def __init__(self, fit_intercept: bool = True):
         self.fit_intercept = fit_intercept
 
-    def fit(self, inputs, target) -> "LLSF":
+    def fit(self, inputs, target) -> LLSF:
         """Fit ``target ≈ inputs @ coef_.T + intercept_`` by least squares.
 
         Parameters
@@ -151,7 +151,7 @@ class TSE(_Affine):
         self.step = step
         self.target_rtol = target_rtol
 
-    def fit(self, inputs, target=None) -> "TSE":
+    def fit(self, inputs, target=None) -> TSE:
         """Expand the function at the operating point and check it against the target.
 
         Parameters

@@ -87,7 +87,7 @@ class SSI(Linearizer):
         self._check_fitted()
         return np.linalg.eigvals(self.A_)
 
-    def fit(self, inputs, target) -> "SSI":
+    def fit(self, inputs, target) -> SSI:
         """Identify (A, B, C, D) from input and output time series.
 
         Parameters
