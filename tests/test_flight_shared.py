@@ -66,13 +66,13 @@ def test_trim_effectiveness_points_at_the_cut_propeller(cutprop_model):
     motor 1 as the least effective, by more than any healthy flight-to-flight difference seen."""
     import numpy as np
 
-    from quadfdd.diagnosis.flight import _monitor_frame, prepare_log
+    from quadfdd.diagnosis.flight import monitor_frame, prepare_log
     from quadfdd.io.logs import read_log
 
     def trim(name):
         log = read_log(CUTPROP / name, rate_hz=cutprop_model.rate_hz_)
         prep = prepare_log(log, cutprop_model.angles_used_, cutprop_model.heading_tau, cutprop_model.segment)
-        est = cutprop_model.fdd_.secondary_.effectiveness_.estimate(_monitor_frame(prep.frame, 0))
+        est = cutprop_model.fdd_.secondary_.effectiveness_.estimate(monitor_frame(prep.frame, 0))
         return est[[f"e_trim{i}" for i in range(1, 5)]].mean().to_numpy()
 
     cut, good = trim("hover_25mm_cut_1.BIN"), trim("hover_good_prop_2.BIN")

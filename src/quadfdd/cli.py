@@ -24,6 +24,11 @@ class _Group(click.Group):
     """
 
     def invoke(self, ctx):
+        # the command line writes charts to files: it chooses the file backend for itself (the library
+        # never changes the backend a user's session has chosen)
+        import matplotlib
+
+        matplotlib.use("Agg")
         try:
             return super().invoke(ctx)
         except UsageError as exc:

@@ -30,7 +30,7 @@ from quadfdd.diagnosis.result import Diagnosis, StageResult
 from quadfdd.diagnosis.variables import channel_of, component_of
 from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.io.dataset import check_columns, runs_of
-from quadfdd.model.secondary import AXES, _per_run_gradient, tau_names
+from quadfdd.model.secondary import AXES, per_run_gradient, tau_names
 from quadfdd.plant.params import HoverParams
 
 
@@ -155,7 +155,7 @@ class PriorResidualDetector:
         pos = pd.Series(runs).groupby(runs).cumcount().to_numpy()
         sub = frame[pos % int(self.decimate) == 0].reset_index(drop=True)
         sub_runs = runs[pos % int(self.decimate) == 0]
-        acc = _per_run_gradient(sub[schema.RATES].to_numpy(float), sub_runs, sub[schema.TIME].to_numpy(float))
+        acc = per_run_gradient(sub[schema.RATES].to_numpy(float), sub_runs, sub[schema.TIME].to_numpy(float))
         resid = acc - sub[schema.voltages(n)].to_numpy(float) @ self.input_matrix_.T
         # causal moving mean: differentiated rates are noise-dominated sample by sample
         resid = (pd.DataFrame(resid).groupby(sub_runs).rolling(int(self.window), min_periods=1).mean()

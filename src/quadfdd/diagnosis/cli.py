@@ -11,7 +11,7 @@ from quadfdd import progress as show
 from quadfdd.clitypes import FiniteFloat
 
 
-def _print_table(rows):
+def print_table(rows):
     if not rows:
         return
     cols = list(dict.fromkeys(k for r in rows for k in r))
@@ -48,7 +48,7 @@ def reproduce_command(out, seed, settle, no_evaluation, preset, n_seeds):
 
     summary = reproduce(out, seed=seed, progress=progress, settle=settle, evaluate_too=not no_evaluation,
                         params=PARAM_PRESETS[preset]())
-    _print_table(verdict_rows(summary))
+    print_table(verdict_rows(summary))
     click.echo(f"\nreport: {Path(out) / 'index.html'}   summary: {Path(out) / 'summary.json'}   "
                f"({summary['elapsed_s']:.1f} s)")
     if n_seeds:
@@ -57,7 +57,7 @@ def reproduce_command(out, seed, settle, no_evaluation, preset, n_seeds):
         with show.bar(n_seeds, f"seeds 0..{n_seeds - 1}") as bar:
             rows = seed_spread(range(n_seeds), settle=settle, params=PARAM_PRESETS[preset](), progress=bar.update)
         click.echo(f"\nover seeds 0..{n_seeds - 1} (every run of every seed pooled, 95 % interval, per-seed range):")
-        _print_table(rows)
+        print_table(rows)
 
 
 #: the form of each --limits choice (T², SPE)
@@ -279,9 +279,9 @@ def evaluate_command(runs, seeds, first_seed, severities, faults, methods, healt
     if as_json:
         click.echo(json.dumps(result.to_dict()))
     else:
-        _print_table(result.headline())
+        print_table(result.headline())
         click.echo("")
-        _print_table(result.pooled())
+        print_table(result.pooled())
         click.echo(f"\n({result.elapsed_s:.1f} s, {result.executor})")
     if out:
         from quadfdd.report.evaluation import write_evaluation_report

@@ -258,7 +258,7 @@ def steady_stretches(frame: pd.DataFrame, min_samples: int = MIN_STRETCH) -> lis
     return [frame.iloc[a:b] for a, b in zip(starts, stops) if b - a >= min_samples]
 
 
-def _monitor_frame(frame: pd.DataFrame, run: int) -> pd.DataFrame:
+def monitor_frame(frame: pd.DataFrame, run: int) -> pd.DataFrame:
     """Only the columns the pipeline reads (numeric, finite), with a run id."""
     keep = [c for c in frame.columns if c not in (schema.ARMED, schema.LANDED, "steady", schema.BATTERY_V,
                                                   *schema.REFS)]
@@ -376,7 +376,7 @@ class FlightFDD:
                 raise QuadfddError(f"{log.meta['source']}: no {MIN_STRETCH} consecutive steady samples in {window} "
                                    "to train on; train on more seconds or relax the steadiness thresholds")
             for part in stretches:
-                parts.append(_monitor_frame(part, len(parts)))
+                parts.append(monitor_frame(part, len(parts)))
             self.trained_on_.append({"source": log.meta["source"], "segment": prep.segment, "window": window,
                                      "n_samples": int(sum(len(p) for p in stretches))})
             notes += [n for n in prep.notes if n not in notes]
@@ -446,14 +446,14 @@ class FlightFDD:
     def _episode(self, rows: pd.DataFrame, notes: list):
         """Diagnose `rows`, explaining no further than a loss of control after the first alarm; the
         diagnosis and the rows it used (saturation evidence added)."""
-        diag = self.fdd_.diagnose(_monitor_frame(rows, 0))[0]
+        diag = self.fdd_.diagnose(monitor_frame(rows, 0))[0]
         if diag.first_alarm is None:
             return diag, rows
         t_alarm = float(diag.t[diag.first_alarm])
         lost = loss_of_control(rows, t_alarm)
         if lost is not None and np.sum(rows[schema.TIME].to_numpy() < lost) >= self.fdd_.min_samples:
             rows = rows[rows[schema.TIME].to_numpy() < lost]
-            diag = self.fdd_.diagnose(_monitor_frame(rows, 0))[0]
+            diag = self.fdd_.diagnose(monitor_frame(rows, 0))[0]
             notes.append(f"loss of control at {lost:.2f} s (attitude error over {LOSS_OF_CONTROL_DEG:g} deg): "
                          "the rows after it are not scored or explained")
         sat = saturated_motors(rows, t_alarm, t_alarm + float(self.explain_s or 0.0))

@@ -82,9 +82,9 @@ def expand_train(patterns) -> list[str]:
 
 
 def _print_rows(rows):
-    from quadfdd.diagnosis.cli import _print_table
+    from quadfdd.diagnosis.cli import print_table
 
-    _print_table(rows)
+    print_table(rows)
 
 
 @click.command("log")

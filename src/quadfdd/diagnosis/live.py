@@ -33,7 +33,7 @@ import numpy as np
 import pandas as pd
 
 from quadfdd import schema
-from quadfdd.diagnosis.flight import HeadingHighPass, _monitor_frame
+from quadfdd.diagnosis.flight import HeadingHighPass, monitor_frame
 from quadfdd.errors import QuadfddError
 from quadfdd.io import segment_thresholds as seg_defaults
 from quadfdd.monitoring.kernels import stacked_statistics
@@ -359,7 +359,7 @@ class LiveMonitor:
         return []
 
     def _verdict(self, t, rows) -> LiveEvent:
-        frame = _monitor_frame(pd.DataFrame(rows).assign(steady=True), 0)
+        frame = monitor_frame(pd.DataFrame(rows).assign(steady=True), 0)
         try:
             diag = self.fdd.diagnose(frame)[0]
         except QuadfddError as exc:

@@ -13,7 +13,7 @@ from quadfdd.io.output import atomic_write
 SUFFIXES = (".parquet", ".pq", ".csv")
 
 
-def _suffix(path: Path) -> str:
+def data_suffix(path: Path) -> str:
     suffix = path.suffix.lower()
     if suffix not in SUFFIXES:
         raise UsageError(f"{path}: unknown dataset format {suffix!r}; use .parquet or .csv")
@@ -23,7 +23,7 @@ def _suffix(path: Path) -> str:
 def write_frame(frame: pd.DataFrame, path) -> Path:
     """Write a dataset atomically; refuses a path in a folder that does not exist (nothing is written)."""
     path = Path(path)
-    suffix = _suffix(path)
+    suffix = data_suffix(path)
     if not path.parent.exists():
         raise QuadfddError(f"the folder {path.parent} does not exist; create it or choose another output path")
     if suffix != ".csv":
@@ -40,7 +40,7 @@ def write_frame(frame: pd.DataFrame, path) -> Path:
 def read_frame(path, required=()) -> pd.DataFrame:
     """Read a dataset and check that the `required` columns are there (naming the missing ones)."""
     path = Path(path)
-    suffix = _suffix(path)
+    suffix = data_suffix(path)
     if not path.is_file():
         raise UsageError(f"{path}: no such file")
     try:

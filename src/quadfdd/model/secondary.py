@@ -43,7 +43,7 @@ def per_motor(prefix: str, n: int) -> list[str]:
     return [f"{prefix}{i}" for i in range(1, n + 1)]
 
 
-def _per_run_gradient(values: np.ndarray, runs: np.ndarray, t: np.ndarray) -> np.ndarray:
+def per_run_gradient(values: np.ndarray, runs: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Time derivative along each run (central differences inside a run, one-sided at its ends)."""
     out = np.zeros_like(values)
     for r in np.unique(runs):
@@ -288,7 +288,7 @@ class SecondaryVariables:
         if set(w_cols) <= have and set(schema.RATES) <= have:
             w = frame[w_cols].to_numpy()
             runs = frame[schema.RUN].to_numpy() if schema.RUN in have else np.zeros(len(frame))
-            w_dot = _per_run_gradient(w, runs, frame[schema.TIME].to_numpy())
+            w_dot = per_run_gradient(w, runs, frame[schema.TIME].to_numpy())
             rates = frame[schema.RATES].to_numpy()
             # the plant's own rotor torque (one implementation of the sign-sensitive erratum term)
             tau_r = rotor_gyroscopic_torques(p, rates, w, w_dot, RotorState.healthy(p, len(w)))

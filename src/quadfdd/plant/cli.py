@@ -34,13 +34,13 @@ MAX_DATASET_BYTES = 4 << 30
 def simulate_command(healthy_runs, faults, runs, samples, log_rate, severity, onset, preset, rates, seed, out):
     """Simulate the hover stand and write one row per sample."""
     from quadfdd.errors import UsageError
-    from quadfdd.io.dataset import _suffix, write_frame
+    from quadfdd.io.dataset import data_suffix, write_frame
     from quadfdd.io.output import check_output
     from quadfdd.plant.experiment import make_dataset
     from quadfdd.plant.params import PARAM_PRESETS
     from quadfdd.plant.sensors import SensorConfig
 
-    _suffix(check_output(out, kind="dataset"))  # fail on a bad path or suffix before simulating
+    data_suffix(check_output(out, kind="dataset"))  # fail on a bad path or suffix before simulating
     from quadfdd.errors import QuadfddError
     from quadfdd.plant.faults import fault_preset
 

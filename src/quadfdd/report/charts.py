@@ -4,13 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use("Agg")  # files only: no display on servers / CI
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from quadfdd.diagnosis.variables import TYPE_LABELS, channel_of, type_of  # noqa: E402
+from quadfdd.diagnosis.variables import TYPE_LABELS, channel_of, type_of
 
 STAGE_TITLES = {"detection": "coarse detection (primary variables)", "coarse": "coarse diagnosis",
                 "motor": "fine level: motors", "rotor": "fine level: rotors"}

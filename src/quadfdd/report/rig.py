@@ -4,15 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use("Agg")  # files only
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from quadfdd import schema  # noqa: E402
-from quadfdd.report.charts import save  # noqa: E402
-from quadfdd.report.html import figure, para, table, write_report  # noqa: E402
+from quadfdd import schema
+from quadfdd.report.charts import save
+from quadfdd.report.html import figure, para, table, write_report
 
 LABELS = {"psi": "yaw ψ", "theta": "pitch θ (file: roll)", "phi": "roll φ (file: pitch)"}
 SHOWN = ("prior (table5)", "full (table5)", "prior (measured)", "OE+restoring (measured)")
