@@ -267,3 +267,9 @@ def test_fit_refuses_an_aliased_rotor_speed_residual(tmp_path):
     assert r.exit_code != 0 and "aliases" in r.output and "--log-rate 500" in r.output
     r = runner.invoke(main, ["fit", str(h), "--fine", "paper", "--out", str(tmp_path / "m.zip")])
     assert r.exit_code == 0, r.output
+
+
+def test_data_at_another_rate_than_the_model_is_refused(fdd_residual):
+    data = make_dataset(0, ["B"], 1, samples=400, seed=31, log_rate=250)  # the model was fitted at 500 Hz
+    with pytest.raises(QuadfddError, match="sampled every 0.004 s .* fitted on data sampled every 0.002 s"):
+        fdd_residual.diagnose(data)

@@ -120,8 +120,8 @@ class DoubleGranularityFDD:
         paper's variables; `fine_used_` records the choice and `skipped_` why a stage is absent (flight
         logs have no ``Vc*``, and often no measured rotor speed).
     contribution : {"rbc", "paper", "complete"}
-        Contribution method for the plots and the ranking: reconstruction-based (the default: channel
-        accuracy 0.91 against 0.87 for Eq. 12/13 in `quadfdd evaluate`), the paper's Eq. 12/13, or the
+        Contribution method for the plots and the ranking: reconstruction-based (the default; the
+        README's evaluation tables compare it with the others), the paper's Eq. 12/13, or the
         complete decomposition.
     settle : float
         Seconds skipped at the start of every run (training and scoring): the settled window. 0
@@ -289,6 +289,7 @@ class DoubleGranularityFDD:
         if "detection" not in self.monitors_:
             raise QuadfddError(f"cannot monitor: {self.skipped_['detection']}")
         self.n_train_runs_ = int(healthy[schema.RUN].nunique()) if schema.RUN in healthy.columns else 1
+        self.sample_period_ = _sample_period(healthy)
         self.calibration_ = self._calibrate(raw)
         if self.calibration_.get("scale") is not None:
             det = self.monitors_["detection"]
@@ -422,6 +423,7 @@ class DoubleGranularityFDD:
     def diagnose(self, data: pd.DataFrame, progress=None) -> list[Diagnosis]:
         """Diagnose every run of `data`; returns one `Diagnosis` per run, in run order."""
         self._check_fitted()
+        self._check_rate(data)
         feats = self.features(data)
         wanted = [v for stage in self.monitors_ for v in self.variables_[stage]]
         missing = [v for v in dict.fromkeys(wanted) if v not in feats.columns]
@@ -594,7 +596,7 @@ class DoubleGranularityFDD:
         meta = {"params": params_to_dict(self.params_), "options": self._options(),
                 "variables": self.variables_, "skipped": self.skipped_, "n_train_runs": self.n_train_runs_,
                 "fine_used": getattr(self, "fine_used_", {}), "monitors": {},
-                "calibration": self.calibration_}
+                "calibration": self.calibration_, "sample_period": getattr(self, "sample_period_", None)}
         arrays = {}
         if self.centering_ is not None:
             cen = self.centering_.to_dict()
@@ -629,6 +631,10 @@ class DoubleGranularityFDD:
             self.skipped_ = meta["skipped"]
             self.fine_used_ = dict(meta.get("fine_used", {}))
             self.n_train_runs_ = meta["n_train_runs"]
+            period = meta.get("sample_period")
+            if period is not None and not (_is_real(period) and np.isfinite(period) and period > 0):
+                raise ValueError(f"sample_period is {period!r}, not a positive number")
+            self.sample_period_ = period
             self.monitors_ = {}
             for stage, mmeta in meta["monitors"].items():
                 prefix = f"{stage}/"
@@ -647,6 +653,15 @@ class DoubleGranularityFDD:
             raise QuadfddError(f"{path}: the model file is incomplete or damaged ({exc}); refit it with "
                                "'quadfdd fit'") from exc
         return self
+
+    def _check_rate(self, data) -> None:
+        """Refuse data sampled at another rate than the training data: every statistic, persistence and
+        time-indexed mean is in samples (models saved before 0.2 have no rate and are not checked)."""
+        trained = getattr(self, "sample_period_", None)
+        got = _sample_period(data) if isinstance(data, pd.DataFrame) else None
+        if trained and got and abs(got - trained) > 1e-3 * trained:
+            raise QuadfddError(f"the data are sampled every {got:g} s ({1 / got:.4g} Hz) but the model was fitted on "
+                               f"data sampled every {trained:g} s ({1 / trained:.4g} Hz); resample the data or refit")
 
     def _check_loaded(self, path) -> None:
         """Refuse a loaded model whose parts `fit` could not have produced together."""
@@ -677,6 +692,16 @@ class DoubleGranularityFDD:
                                               "contribution", "settle", "persistence", "decimate", "min_samples",
                                               "statistic_rule", "centering", "false_alarm_rate", "false_alarm_unit",
                                               "block_s", "explain_s", "name_share")}
+
+
+def _sample_period(frame: pd.DataFrame) -> float | None:
+    """Median time step within the runs of `frame` (s), or None when it cannot be told."""
+    if schema.TIME not in frame.columns or len(frame) < 2:
+        return None
+    t = pd.to_numeric(frame[schema.TIME], errors="coerce")
+    dt = (t.groupby(frame[schema.RUN]).diff() if schema.RUN in frame.columns else t.diff()).to_numpy(dtype=float)
+    dt = dt[np.isfinite(dt) & (dt > 0)]
+    return float(np.median(dt)) if dt.size else None
 
 
 def _is_whole(value) -> bool:

@@ -106,7 +106,7 @@ def closed_loop_terms(params: HoverParams, terms, u: np.ndarray, t: np.ndarray, 
     rhs = lambda z: full_dynamics(params, z, v, rotors)  # noqa: E731  (reads the held v of this step)
     for k in range(n_t):
         ref[:, :3] = x_ref[:3] + u[:, k:k + 1] * direction
-        v = np.clip(params.v_base + (ref - x[:, :N_BODY]) @ gain.T, params.v_min, params.v_max)
+        v = controller.command(params, x[:, :N_BODY], ref, gain)  # the simulator's control law
         states[k % CHUNK], volts[k % CHUNK] = x, v
         if k % CHUNK == CHUNK - 1 or k == n_t - 1:
             _evaluate(params, terms, states[:k % CHUNK + 1], volts[:k % CHUNK + 1], out[:, :, k - k % CHUNK:k + 1])

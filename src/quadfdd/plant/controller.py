@@ -44,6 +44,22 @@ class LQRController:
         p = solve_continuous_are(a, b, np.diag(self.q), rr)
         return np.linalg.solve(rr, b.T @ p)
 
+    def command(self, params: HoverParams, x_hat, x_ref=None, gain=None) -> np.ndarray:
+        """The control law, the one every closed loop uses: V = clip(v_base + (x_ref − x̂) Kᵀ).
+
+        Parameters
+        ----------
+        x_hat : ndarray of shape (n_runs, 6)
+            Estimated state [angles, rates].
+        x_ref : ndarray of shape (6,) or (n_runs, 6), optional
+            Reference state (default `reference()`).
+        gain : ndarray of shape (n_motors, 6), optional
+            A precomputed `gain(params)` (it solves a Riccati equation: compute it once per loop).
+        """
+        k = self.gain(params) if gain is None else gain
+        ref = self.reference() if x_ref is None else x_ref
+        return np.clip(params.v_base + (ref - x_hat) @ k.T, params.v_min, params.v_max)
+
     def reference(self) -> np.ndarray:
         """The reference state [setpoint, 0, 0, 0]."""
         return np.concatenate([np.asarray(self.setpoint, dtype=float), np.zeros(3)])

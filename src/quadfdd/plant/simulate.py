@@ -250,7 +250,7 @@ def simulate(faults, *, samples: int = 155, params: HoverParams | None = None,
         x_hat = np.concatenate([ang, rates], axis=1)
         if reference is not None:
             x_ref = np.concatenate([np.asarray(reference(t), dtype=float), np.zeros(3)])
-        vc = np.clip(params.v_base + (x_ref - x_hat) @ k_gain.T, params.v_min, params.v_max)
+        vc = controller.command(params, x_hat, x_ref, k_gain)
         # drive and actuator faults
         v = np.where(active[:, None], eff.drive_gain * vc + eff.drive_bias, vc)
         newly = eff.stuck & active[:, None] & np.isnan(stuck_at)
