@@ -402,7 +402,7 @@ def _fit_or_skip(x, a):
         return None  # a drawn data set too collinear for `a` components: refused clearly
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40, deadline=None, derandomize=True)
 @given(model_and_samples())
 def test_statistics_are_non_negative_and_decompositions_add_up(case):
     x, a, samples, _ = case
@@ -420,7 +420,7 @@ def test_statistics_are_non_negative_and_decompositions_add_up(case):
     assert monitor.t2_limit_ > 0 and monitor.spe_limit_ >= 0
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=25, deadline=None, derandomize=True)
 @given(model_and_samples())
 def test_spe_vanishes_when_all_components_are_kept(case):
     x, _, samples, _ = case
@@ -431,7 +431,7 @@ def test_spe_vanishes_when_all_components_are_kept(case):
     assert monitor.score_one(samples[0])[1] == 0.0
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40, deadline=None, derandomize=True)
 @given(model_and_samples(), st.data())
 def test_rbc_of_a_fault_along_one_variable_picks_that_variable(case, draw):
     x, a, _, _ = case
@@ -449,7 +449,7 @@ def test_rbc_of_a_fault_along_one_variable_picks_that_variable(case, draw):
         assert rbc[j] >= rbc.max() * (1 - 1e-9)
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=25, deadline=None, derandomize=True)
 @given(model_and_samples(), st.floats(0.01, 100), st.floats(-1e3, 1e3))
 def test_statistics_do_not_depend_on_the_units_of_a_variable(case, factor, offset):
     x, a, samples, _ = case

@@ -168,7 +168,7 @@ def test_result_object_frame_and_plot():
     assert fig.axes[0].get_lines()
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=25, deadline=None, derandomize=True)
 @given(st.lists(st.floats(-3, 3), min_size=4, max_size=4), st.floats(0.1, 3.0))
 def test_measure_lies_in_the_unit_interval(coefs, amplitude):
     poly = np.polynomial.Polynomial(coefs)
