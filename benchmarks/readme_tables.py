@@ -1,7 +1,7 @@
 """The README's result tables, generated from `quadfdd evaluate` output (never transcribed by hand).
 
     quadfdd evaluate --seeds 10 --runs 2 --healthy-runs 12 --json > evaluation.json
-    quadfdd evaluate --seeds 40 --faults "" --methods residual-rbc --healthy-runs 12 --json > false_alarms.json
+    quadfdd evaluate --seeds 40 --faults "" --methods residual --healthy-runs 12 --json > false_alarms.json
     PYTHONPATH=src python benchmarks/readme_tables.py evaluation.json [false_alarms.json] [--readme README.md] \
         [--reproduce-seeds 10]
 
@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
 from quadfdd.diagnosis.calibration import binomial_interval  # noqa: E402
 
-FINE_SETS = (("residual-rbc", "residual"), ("paper", "paper"), ("effectiveness", "effectiveness"))
+FINE_SETS = (("residual", "residual"), ("paper", "paper"), ("effectiveness", "effectiveness"))
 
 
 def ci(rate, n) -> str:
@@ -76,14 +76,14 @@ def class_table(ev) -> str:
             + " | ".join(f"component acc, {name}" for _, name in sets) + " |")
     lines = [head, "|" + "---|" * (5 + len(sets))]
     for fault in ev["settings"]["faults"]:
-        r = pooled.get(("residual-rbc", fault)) or next(v for (m, f), v in pooled.items() if f == fault)
+        r = pooled.get(("residual", fault)) or next(v for (m, f), v in pooled.items() if f == fault)
         n = r["n_runs"]
         truth = ", ".join(f"{k} {v}" for k, v in (r.get("true_channel") or {}).items()) or "–"
         cells = [ci(pooled.get((m, fault), {}).get("components_accuracy"), n) for m, _ in sets]
         lines.append(f"| {fault} | {truth} | {ci(r['detection_rate'], n)} | {r['mean_delay_samples'] or 0:.1f} | "
                      f"{ci(r['channel_accuracy'], n)} ({r['channel_chance']:.2f}) | " + " | ".join(cells) + " |")
     lines.append("")
-    lines.append("Detection, delay and channel of the library default (`residual-rbc`); component accuracy of the "
+    lines.append("Detection, delay and channel of the library default (`residual`: residual fine set, Eq. 12/13 contributions); component accuracy of the "
                  "three fine-level variable sets (`effectiveness` uses the body rates and commands alone).")
     return "\n".join(lines)
 

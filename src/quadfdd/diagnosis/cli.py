@@ -139,7 +139,7 @@ def _note_one_run(frame, path) -> None:
 @click.option("--out", "out", default="model.zip", show_default=True, type=click.Path(dir_okay=False))
 @click.option("--fine", default="residual", show_default=True, type=click.Choice(["paper", "residual"]),
               help="Fine-level variable set.")
-@click.option("--contribution", default="rbc", show_default=True, type=click.Choice(["rbc", "paper", "complete"]),
+@click.option("--contribution", default="paper", show_default=True, type=click.Choice(["paper", "rbc", "complete"]),
               help="Contribution method: reconstruction-based, the paper's Eq. 12/13, or complete decomposition.")
 @click.option("--settle", default=0.0, show_default=True, type=FiniteFloat(min=0), help="Seconds skipped at each run's start.")
 @click.option("--decimate", default="auto", show_default=True,

@@ -119,10 +119,11 @@ class DoubleGranularityFDD:
         speeds for the rotor-speed residual), else the effectiveness residuals (motor stage), else the
         paper's variables; `fine_used_` records the choice and `skipped_` why a stage is absent (flight
         logs have no ``Vc*``, and often no measured rotor speed).
-    contribution : {"rbc", "paper", "complete"}
-        Contribution method for the plots and the ranking: reconstruction-based (the default; the
-        README's evaluation tables compare it with the others), the paper's Eq. 12/13, or the
-        complete decomposition.
+    contribution : {"paper", "rbc", "complete"}
+        Contribution method for the plots and the ranking: the paper's Eq. 12/13 (the default: against
+        the physical channel truth it isolates the channel more often than reconstruction-based
+        contributions, with the same component accuracy; the README's evaluation tables), the
+        reconstruction-based contributions, or the complete decomposition.
     settle : float
         Seconds skipped at the start of every run (training and scoring): the settled window. 0
         keeps the paper's procedure (faults from the first sample).
@@ -176,7 +177,7 @@ class DoubleGranularityFDD:
     """
 
     def __init__(self, params: HoverParams | None = None, n_components=0.90, alpha=0.99, t2_limit="empirical",
-                 spe_limit="empirical", fine="residual", contribution="rbc", settle=0.0,
+                 spe_limit="empirical", fine="residual", contribution="paper", settle=0.0,
                  persistence=3, decimate=1, min_samples=10, statistic_rule="larger", centering="trajectory",
                  false_alarm_rate=0.01, false_alarm_unit="run", block_s=10.0, explain_s=None, name_share=None):
         self.params = params
