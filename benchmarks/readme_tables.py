@@ -98,7 +98,9 @@ def false_alarm_table(fa) -> str:
     s = fa["settings"]
     lines.append("")
     lines.append(f"{s['n_seeds']} seeds ({s['seeds'][0]}..{s['seeds'][-1]}), {s['healthy_runs']} held-out healthy runs "
-                 "each; every seed calibrates its own limits on its own 15 training runs.")
+                 "each; every seed calibrates its own limits on its own 15 training runs."
+                 + (" The methods share the detection stage (their fine levels differ), hence the same runs."
+                    if len(fa["headline"]) > 1 else ""))
     return "\n".join(lines)
 
 
