@@ -48,7 +48,7 @@ def assert_one_line_error(out, *fragments, code=1):
 def test_log_json_and_report(tmp_path, logs):
     out = run("log", logs["faulty"], "--json", "--report", tmp_path / "rep")
     assert out.exit_code == 0, out.output
-    scores = json.loads(out.stdout)
+    scores = json.loads(out.stdout)["logs"]
     s = scores[0]
     assert s["source"] == "faulty.ulg" and s["onset_s"] == pytest.approx(FAULT_AT)
     assert s["detected_after_onset"] and 0 <= s["delay_s"] < 0.5 and s["components"][0] == 1

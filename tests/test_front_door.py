@@ -75,7 +75,7 @@ def test_a_model_handed_to_the_other_command_names_its_command(tmp_path, logs):
 def test_one_short_log_does_not_stop_the_others(tmp_path, logs):
     out = run("log", logs["short"], logs["faulty"], "--json", "--report", tmp_path / "rep")
     assert out.exit_code == 1
-    scores = json.loads(out.stdout)
+    scores = json.loads(out.stdout)["logs"]
     assert [s["source"] for s in scores] == ["faulty.ulg"]
     assert "Error: 1 of 2 log(s) not scored" in out.stderr
     page = (tmp_path / "rep" / "index.html").read_text()
@@ -122,3 +122,17 @@ def test_a_dataset_without_a_run_column_is_said_to_be_one_run(tmp_path, logs):
     pd.read_csv(tmp_path / "h.csv").drop(columns="run").to_csv(tmp_path / "norun.csv", index=False)
     out = run("fit", tmp_path / "norun.csv", "--out", tmp_path / "m.zip", "--fine", "paper")
     assert "norun.csv has no 'run' column: all its 2001 rows are taken as one run" in out.stderr
+
+
+def test_every_json_document_has_one_shape():
+    """An object with quadfdd_version and command, a list under a named key, strict JSON on one line."""
+    import json
+
+    from quadfdd import __version__
+    from quadfdd.jsonutil import dumps
+
+    doc = json.loads(dumps("diagnose", [{"x": float("nan")}], key="runs"))
+    assert doc == {"quadfdd_version": __version__, "command": "diagnose", "runs": [{"x": None}]}
+    doc = json.loads(dumps("evaluate", {"rows": [1], "command": "overridden?"}))
+    assert doc["command"] == "evaluate" and doc["rows"] == [1]
+    assert "\n" not in dumps("tep", {"a": 1})

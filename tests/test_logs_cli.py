@@ -22,7 +22,7 @@ def test_logs_info_text_and_json(tmp_path):
     # armed from 1 s, airborne from 2 s, 2 s skipped: 4.0..10.0 s
     assert "segment: 4.00..10.00 s" in out.output
     out = CliRunner().invoke(main, ["logs-info", "--json", "--skip-start", "3", str(path)])
-    report = json.loads(out.output)[0]
+    report = json.loads(out.output)["logs"][0]
     assert report["segments"][0]["start_s"] == pytest.approx(5.0)
     assert report["meta"]["fault_onset"] == pytest.approx(syn.FAULT_AT)
 
@@ -69,4 +69,4 @@ def test_logs_info_on_a_tlog_with_attitude_target(tmp_path):
     path = syn.write_tlog(tmp_path / "target.tlog", setpoint=True)
     out = CliRunner().invoke(main, ["logs-info", "--json", str(path)])
     assert out.exit_code == 0, out.output  # was KeyError: 'setpoint'
-    assert json.loads(out.output)[0]["meta"]["topics_used"]["setpoint"] == "ATTITUDE_TARGET"
+    assert json.loads(out.output)["logs"][0]["meta"]["topics_used"]["setpoint"] == "ATTITUDE_TARGET"

@@ -177,7 +177,7 @@ def test_cli_fit_diagnose_reproduce(tmp_path):
     assert r.exit_code == 0, r.output
     r = runner.invoke(main, ["diagnose", str(tmp_path / "m.zip"), str(d), "--json", "--report", str(tmp_path / "rep")])
     assert r.exit_code == 0, r.output
-    out = json.loads(r.stdout.strip().splitlines()[-1] if r.stdout.strip().startswith("[") is False else r.stdout)
+    out = json.loads(r.stdout.strip().splitlines()[-1])["runs"]
     assert out[0]["detected"] and out[0]["component_type"] == "motor"
     assert (tmp_path / "rep" / "index.html").exists()
     r = runner.invoke(main, ["diagnose", str(tmp_path / "nothere.zip"), str(d)])
@@ -250,7 +250,7 @@ def test_readme_cli_path_names_the_faulty_rotors(tmp_path, monkeypatch):
         r = runner.invoke(main, shlex.split(line)[1:])
         assert r.exit_code == 0, (line, r.output)
         out = r.stdout
-    diags = json.loads(out.strip().splitlines()[-1])
+    diags = json.loads(out.strip().splitlines()[-1])["runs"]
     by_label = {}
     for d in diags:
         by_label.setdefault(d["label"], []).append(sorted(d["components"]))

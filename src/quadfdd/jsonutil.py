@@ -38,3 +38,29 @@ def all_finite(obj) -> bool:
     if isinstance(obj, (int, float, np.number)) and not isinstance(obj, bool):
         return bool(np.isfinite(obj))
     return True
+
+
+def envelope(command: str, payload, key: str | None = None) -> dict:
+    """The one shape of every command's ``--json`` document.
+
+    An object (never a bare list) with ``quadfdd_version`` and ``command``; a dict payload's keys sit
+    beside them, a list payload goes under `key` (``runs``, ``logs``); values pass through `jsonable`
+    (numpy values become Python values, NaN and infinities become null).
+    """
+    from quadfdd import __version__
+
+    head = {"quadfdd_version": __version__, "command": command}
+    if isinstance(payload, dict):
+        clash = set(head) & set(payload)
+        body = {k: v for k, v in payload.items() if k not in clash}
+        return jsonable({**head, **body})
+    if key is None:
+        raise ValueError("a list payload needs a key")
+    return jsonable({**head, key: payload})
+
+
+def dumps(command: str, payload, key: str | None = None) -> str:
+    """`envelope` as one line of strict JSON (no NaN): one document per command, ready for ``jq``."""
+    import json
+
+    return json.dumps(envelope(command, payload, key), allow_nan=False)

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import click
 
 from quadfdd import progress as show
 from quadfdd.clitypes import FiniteFloat
+from quadfdd.jsonutil import dumps
 
 
 def print_table(rows):
@@ -205,7 +205,7 @@ def diagnose_command(model, data, report_dir, as_json):
     with show.bar(int(frame["run"].nunique()) if "run" in frame else 1, "diagnosing") as update:
         diags = fdd.diagnose(frame, progress=update)
     if as_json:
-        click.echo(json.dumps([d.to_dict() for d in diags]))
+        click.echo(dumps("diagnose", [d.to_dict() for d in diags], key="runs"))
     else:
         for d in diags:
             click.echo(f"run {d.run}{' (' + d.label + ')' if d.label else ''}: {d.verdict()}")
@@ -277,7 +277,7 @@ def evaluate_command(runs, seeds, first_seed, severities, faults, methods, healt
         if client is not None:
             client.close()
     if as_json:
-        click.echo(json.dumps(result.to_dict()))
+        click.echo(dumps("evaluate", result.to_dict()))
     else:
         print_table(result.headline())
         click.echo("")

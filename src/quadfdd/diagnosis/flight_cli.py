@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
@@ -11,6 +10,7 @@ import click
 from quadfdd import progress as show
 from quadfdd.clitypes import FiniteFloat
 from quadfdd.io.logs_cli import read_options_decorator, segment_options, segment_thresholds
+from quadfdd.jsonutil import dumps
 
 DEFAULT_TRAIN_SECONDS = 10.0
 
@@ -130,7 +130,7 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
         model.save(save_path)
         click.echo(f"model saved: {save_path}", err=True)
     if as_json:
-        click.echo(json.dumps([s.to_dict() for s in scores], indent=1))
+        click.echo(dumps("log", [s.to_dict() for s in scores], key="logs"))
     else:
         for s in scores:
             click.echo(f"{s.source}: {s.verdict}")
@@ -226,7 +226,7 @@ def fleet_command(pattern, train, train_seconds, model_path, scheduler, serial, 
         if client is not None:
             client.close()
     if as_json:
-        click.echo(json.dumps(result.to_dict(), indent=1))
+        click.echo(dumps("fleet", result.to_dict()))
     else:
         _print_rows(result.rows())
         for path, err in result.errors.items():
@@ -269,7 +269,7 @@ def live_command(url, model_path, max_samples, timeout, verdict_samples, battery
     for sample in stream:
         for event in monitor.update(sample):
             if as_json:
-                click.echo(json.dumps(event.to_dict()))
+                click.echo(dumps("live", event.to_dict()))
             else:
                 click.echo(f"t={event.t:8.2f} s  {event.kind.upper():7s} {event.message}")
     summary = {"samples": monitor.n_seen, "scored": monitor.n_scored,
@@ -282,7 +282,7 @@ def live_command(url, model_path, max_samples, timeout, verdict_samples, battery
             "(SYS_STATUS or BATTERY_STATUS, or give --battery-voltage)" if monitor.n_seen == 0 else
             "no sample was airborne (armed, not landed, mean throttle at or above the model's min_throttle)")
     if as_json:
-        click.echo(json.dumps({"kind": "summary", **summary}))
+        click.echo(dumps("live", {"kind": "summary", **summary}))
     else:
         click.echo(f"{summary['samples']} samples, {summary['scored']} scored (airborne), "
                    f"{summary['alarms']} detection alarm(s)" + (f": {summary['reason']}" if "reason" in summary else ""))

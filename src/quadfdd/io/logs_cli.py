@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import json
 import math
 
 import click
 
 from quadfdd.io import segment_thresholds as seg_defaults
+from quadfdd.jsonutil import dumps
 
 
 def segment_options(command):
@@ -73,8 +73,8 @@ def logs_info(files, rate_hz, airframe, battery_voltage, min_throttle, max_tilt_
             segments, problem = [], str(exc)
         reports.append((log, segments, problem))
     if as_json:
-        click.echo(json.dumps([{"meta": log.meta, "segments": segments, "segment_error": problem}
-                               for log, segments, problem in reports], indent=2))
+        click.echo(dumps("logs-info", [{"meta": log.meta, "segments": segments, "segment_error": problem}
+                                        for log, segments, problem in reports], key="logs"))
         return
     for log, segments, problem in reports:
         click.echo(log.summary())

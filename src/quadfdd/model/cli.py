@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import json
-
 import click
 
 from quadfdd import progress as show
+from quadfdd.jsonutil import dumps
 
 
 @click.command("model")
@@ -33,9 +32,9 @@ def model_command(as_json, sweep, runs, seed, lag_terms):
     model = HybridModel(sweep=sweep, lag_terms=lag_terms).fit(train)
     rows = model.to_table()
     if as_json:
-        click.echo(json.dumps({"terms": rows, "state_names": model.state_names_,
-                               "A_hybrid": model.A_hybrid_.tolist(), "B_hybrid": model.B_hybrid_.tolist(),
-                               "selection": model.selection_, "target_source": model.target_source_}, indent=1))
+        click.echo(dumps("model", {"terms": rows, "state_names": model.state_names_,
+                                   "A_hybrid": model.A_hybrid_.tolist(), "B_hybrid": model.B_hybrid_.tolist(),
+                                   "selection": model.selection_, "target_source": model.target_source_}))
         return
     cols = ["term", "channel", "nonlinearity", "static R2", "ARX R2", "memory gap", "dynamic", "analytic", "selected",
             "method", "paper_method", "entries changed", "fit error"]

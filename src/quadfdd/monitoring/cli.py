@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import click
+
+from quadfdd.jsonutil import dumps
 
 
 @click.command("tep")
@@ -25,7 +26,7 @@ def tep(data_dir: Path, components: int, alpha: float, as_json: bool):
 
     result = evaluate_tep(data_dir, n_components=components, alpha=alpha)
     if as_json:
-        click.echo(json.dumps(result.to_dict(), indent=1))
+        click.echo(dumps("tep", result.to_dict()))
         return
     m = result.monitor
     click.echo(f"PCA on {m.n_features_in_} variables, {m.n_samples_fit_} training samples, "

@@ -19,7 +19,7 @@ def rig_command(data_dir, report_dir, as_json, seed):
     import sys
 
     from quadfdd.io.quanser import read_quanser_hover
-    from quadfdd.jsonutil import jsonable
+    from quadfdd.jsonutil import dumps, jsonable
     from quadfdd.rig.noise import quantisation, rate_spectra
     from quadfdd.rig.study import markdown, run_study, summarize
 
@@ -30,7 +30,7 @@ def rig_command(data_dir, report_dir, as_json, seed):
     summary = summarize(study, {"quantisation": quant, "rate_rms": {
         "measured": spectra["rms_measured"].tolist(), "simulated": spectra["rms_simulated"].tolist()}})
     if as_json:
-        click.echo(json.dumps(jsonable(summary)))
+        click.echo(dumps("rig", summary))
     else:
         click.echo(markdown(summary))
         for note in summary["notes"]:
