@@ -99,10 +99,7 @@ def run_record(diag, truth: dict, t2_alarm_rate: float) -> dict:
 
 def sample_alarm_rate(diag) -> float:
     """Share of the run's samples where the detection stage is over a limit."""
-    st = diag.stages["detection"]
-    t2, spe = np.asarray(st.t2), np.asarray(st.spe)
-    over = (t2 > st.t2_limit) | ((spe > st.spe_limit) if st.spe_limit > 0 else False)
-    return float(np.mean(over))
+    return float(np.mean(diag.stages["detection"].over_limit()))
 
 
 def summarize(diagnoses, labels: dict, airframe, physical: dict | None = None) -> dict:

@@ -180,16 +180,23 @@ EARLY_ALARM_S = 0.5
 SATURATED_COMMAND = 0.98
 
 
+def _throttle_share(frame: pd.DataFrame):
+    """Mean motor command of every row over its median on the steady rows (None when it cannot be told)."""
+    volts = [c for c in frame.columns if c.startswith("V") and c[1:].isdigit()]
+    if not volts or len(frame) < 4 or "steady" not in frame or not frame["steady"].any():
+        return None
+    thr = frame[volts].to_numpy(dtype=float).mean(axis=1)
+    return thr / np.median(thr[frame["steady"].to_numpy(dtype=bool)])
+
+
 def trim_takeoff(frame: pd.DataFrame) -> tuple[pd.DataFrame, float | None]:
     """`frame` from the end of its climb: the first stretch where the mean motor command differs from
     its median over the steady rows by more than `LANDING_DROP` (climbing, or still spooling) is
     dropped. Returns the frame and the time the hover starts (None when nothing was dropped)."""
-    volts = [c for c in frame.columns if c.startswith("V") and c[1:].isdigit()]
-    if not volts or len(frame) < 4 or "steady" not in frame or not frame["steady"].any():
+    share = _throttle_share(frame)
+    if share is None:
         return frame, None
-    thr = frame[volts].to_numpy(dtype=float).mean(axis=1)
-    med = np.median(thr[frame["steady"].to_numpy(dtype=bool)])
-    off = np.abs(thr / med - 1.0) > LANDING_DROP
+    off = np.abs(share - 1.0) > LANDING_DROP
     if not off[0] or off.all():
         return frame, None
     start = int(np.argmin(off))
@@ -202,14 +209,10 @@ def trim_landing(frame: pd.DataFrame) -> tuple[pd.DataFrame, float | None]:
     The descent is the final stretch, at least 1 s long, where the mean motor command stays below
     (1 − `LANDING_DROP`) × its median over the steady rows; a crash (commands up) is not a descent.
     """
-    volts = [c for c in frame.columns if c.startswith("V") and c[1:].isdigit()]
-    if not volts or len(frame) < 4 or "steady" not in frame:
+    share = _throttle_share(frame)
+    if share is None:
         return frame, None
-    thr = frame[volts].to_numpy(dtype=float).mean(axis=1)
-    steady = frame["steady"].to_numpy(dtype=bool)
-    if not steady.any():
-        return frame, None
-    low = thr < (1 - LANDING_DROP) * np.median(thr[steady])
+    low = share < 1 - LANDING_DROP
     if not low[-1]:
         return frame, None
     start = len(low) - int(np.argmin(low[::-1])) if not low.all() else 0
@@ -671,9 +674,7 @@ def alarm_episodes(over, k: int) -> int:
 
 def detection_over_limit(diag) -> np.ndarray:
     """Per scored sample: is the detection T² or SPE over its limit."""
-    st = diag.stages["detection"]
-    t2, spe = np.asarray(st.t2), np.asarray(st.spe)
-    return (t2 > st.t2_limit) | ((spe > st.spe_limit) if st.spe_limit > 0 else np.zeros(t2.size, bool))
+    return diag.stages["detection"].over_limit()
 
 
 def read_options(rate_hz=None, airframe=None, battery_voltage=None) -> dict:

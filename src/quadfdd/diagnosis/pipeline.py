@@ -481,7 +481,7 @@ class DoubleGranularityFDD:
                              f"sample {det.first_alarm} (t = {run[schema.TIME].iloc[det.first_alarm]:.2f} s)")
         det_mask = np.zeros(len(run), dtype=bool)
         det_mask[det.first_alarm:] = True
-        det_mask &= self.monitors_["detection"].alarms(self._center(run)[det.variables])["any"].to_numpy()
+        det_mask &= det.over_limit()
         for stage in ("coarse", "motor", "rotor"):
             if stage in self.monitors_:
                 # the coarse diagnosis explains the detection alarms (paper Fig. 2); the fine monitors

@@ -38,6 +38,13 @@ class StageResult:
     statistic: str = "t2"
     contributions: dict = field(default_factory=dict)
 
+    def over_limit(self):
+        """Per sample: is T² or SPE over its limit (bool ndarray; what `PCAMonitor.alarms` calls "any")."""
+        import numpy as np
+
+        t2, spe = np.asarray(self.t2, dtype=float), np.asarray(self.spe, dtype=float)
+        return (t2 > self.t2_limit) | (spe > self.spe_limit)
+
 
 @dataclass
 class Diagnosis:
