@@ -136,3 +136,35 @@ def test_every_json_document_has_one_shape():
     doc = json.loads(dumps("evaluate", {"rows": [1], "command": "overridden?"}))
     assert doc["command"] == "evaluate" and doc["rows"] == [1]
     assert "\n" not in dumps("tep", {"a": 1})
+
+
+def test_fitted_objects_keep_the_estimator_contract():
+    """get_params / set_params from the constructor; PCAMonitor's outlier-detector scores agree with its alarms."""
+    import numpy as np
+    import pytest
+
+    from quadfdd.diagnosis.flight import FlightFDD
+    from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
+    from quadfdd.errors import QuadfddError
+    from quadfdd.model.effectiveness import EffectivenessModel
+    from quadfdd.model.hybrid import HybridModel
+    from quadfdd.monitoring import PCAMonitor
+    from quadfdd.monitoring.trajectory import TrajectoryCentering
+    from quadfdd.plant.airframe import quad_x
+
+    for obj in (DoubleGranularityFDD(), FlightFDD(), HybridModel(), TrajectoryCentering(),
+                EffectivenessModel(quad_x())):
+        params = obj.get_params()
+        assert params and type(obj)(**params).get_params() == params
+        with pytest.raises(QuadfddError, match="unknown"):
+            obj.set_params(no_such_parameter=1)
+    fdd = DoubleGranularityFDD().set_params(false_alarm_rate=0.05)
+    assert fdd.false_alarm_rate == 0.05
+
+    rng = np.random.default_rng(3)
+    x = rng.normal(size=(500, 4)) @ rng.normal(size=(4, 4))
+    mon = PCAMonitor(n_components=2).fit(x)
+    test = np.vstack([x[:50], x[:50] * 6])
+    al = mon.alarms(test)["any"].to_numpy()
+    np.testing.assert_array_equal(mon.decision_function(test) < 0, al)
+    np.testing.assert_allclose(mon.decision_function(test), mon.score_samples(test) + 1)

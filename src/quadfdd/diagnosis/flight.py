@@ -37,6 +37,7 @@ import pandas as pd
 
 from quadfdd import schema
 from quadfdd.errors import NotFittedError, QuadfddError
+from quadfdd.estimator import ParamsMixin
 
 ANGLE_MODES = ("auto", "error", "raw")
 BUNDLE_KIND = "flight-fdd"
@@ -270,7 +271,7 @@ def monitor_frame(frame: pd.DataFrame, run: int) -> pd.DataFrame:
     return out
 
 
-class FlightFDD:
+class FlightFDD(ParamsMixin):
     """Double-granularity FDD fitted on flight logs.
 
     Parameters

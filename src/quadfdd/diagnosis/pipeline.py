@@ -22,6 +22,7 @@ from quadfdd.diagnosis.variables import (
     type_of,
 )
 from quadfdd.errors import NotFittedError, QuadfddError
+from quadfdd.estimator import ParamsMixin
 from quadfdd.io.dataset import check_columns, runs_of
 from quadfdd.jsonutil import all_finite
 from quadfdd.model.secondary import SecondaryVariables
@@ -95,7 +96,7 @@ def score_stage(mon, x: pd.DataFrame, start: int | None, persistence: int, contr
                        statistic=statistic, contributions=contrib)
 
 
-class DoubleGranularityFDD:
+class DoubleGranularityFDD(ParamsMixin):
     """Double-granularity fault detection and diagnosis.
 
     Parameters

@@ -49,6 +49,7 @@ import pandas as pd
 
 from quadfdd import schema
 from quadfdd.errors import NotFittedError, QuadfddError
+from quadfdd.estimator import ParamsMixin
 
 AXES = schema.AXES
 LAG_GRID_S = (0.0, 0.02, 0.035, 0.05, 0.08, 0.12)
@@ -106,7 +107,7 @@ def _dt(run) -> float:
     return float(np.median(d))
 
 
-class EffectivenessModel:
+class EffectivenessModel(ParamsMixin):
     """Healthy allocation model of one vehicle and its per-motor effectiveness estimates.
 
     Parameters

@@ -35,6 +35,7 @@ import pandas as pd
 
 from quadfdd import schema
 from quadfdd.errors import NotFittedError, QuadfddError
+from quadfdd.estimator import ParamsMixin
 from quadfdd.io.dataset import check_columns
 from quadfdd.io.persist import load_bundle, prefix_arrays, save_bundle, select_arrays
 from quadfdd.jsonutil import jsonable
@@ -53,7 +54,7 @@ KIND = "hybrid-model"
 ACCELS = ["psi_ddot", "theta_ddot", "phi_ddot"]
 
 
-class HybridModel:
+class HybridModel(ParamsMixin):
     """The prior model plus one fitted linearizer per minor-effect term.
 
     Parameters

@@ -233,6 +233,21 @@ class PCAMonitor:
         """
         return self.statistics(X)[1]
 
+    def score_samples(self, X) -> np.ndarray:
+        """How normal each sample is, higher is more normal: −max(T²/T²_lim, SPE/SPE_lim).
+
+        The scikit-learn outlier-detector convention (`IsolationForest.score_samples`); a sample is
+        over a limit exactly when its score is below −1. With all components kept (no residual
+        space) only T² counts.
+        """
+        t2, spe = self.statistics(X)
+        spe_ratio = spe / self.spe_limit_ if self.spe_limit_ > 0 else np.zeros_like(spe)
+        return -np.maximum(t2 / self.t2_limit_, spe_ratio)
+
+    def decision_function(self, X) -> np.ndarray:
+        """`score_samples` + 1: negative exactly where T² or SPE is over its limit (an alarm)."""
+        return self.score_samples(X) + 1.0
+
     def statistics(self, X) -> tuple[np.ndarray, np.ndarray]:
         """T² and SPE of each sample in one pass.
 

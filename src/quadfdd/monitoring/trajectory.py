@@ -21,9 +21,10 @@ import pandas as pd
 
 from quadfdd import schema
 from quadfdd.errors import NotFittedError, QuadfddError
+from quadfdd.estimator import ParamsMixin
 
 
-class TrajectoryCentering:
+class TrajectoryCentering(ParamsMixin):
     """Per-sample-index healthy mean and spread of a set of aligned runs.
 
     Parameters
