@@ -174,3 +174,14 @@ def test_prior_residual_is_zero_when_the_prior_model_holds_and_finds_the_disturb
     diag = det.diagnose(_synthetic(np.array([0.0, 3.0, 0.0]), seed=2))[0]
     assert diag.detected and diag.channels == ["pitch"]
     assert not det.diagnose(_synthetic(np.zeros(3), seed=3))[0].detected
+
+
+def test_seed_groups_on_a_pool_give_identical_numbers():
+    """With several seeds a pool runs one seed per task (each seed's methods fitted once): same numbers."""
+    from quadfdd.diagnosis.evaluate import evaluate
+
+    two = {**SMALL, "seeds": 2, "methods": ("residual",), "faults": ("B",)}
+    ticks = []
+    pooled = evaluate(executor="processes", workers=2, progress=ticks.append, **two)
+    assert _numbers(pooled) == _numbers(evaluate(executor="serial", **two))
+    assert sum(ticks) == 2 * (1 + 1)  # every unit counted once (healthy + B, per seed)

@@ -194,8 +194,9 @@ MIN_POOL_UNITS_PER_SEED = 5
 def choose_executor(n_units: int, n_seeds: int, workers: int, cpus: int | None = None) -> tuple[str, str]:
     """``("serial" | "processes", why)``: serial when the work is too small to pay for processes.
 
-    A pool repeats each seed's training fit in every worker, so it pays only with enough units per
-    seed (`MIN_POOL_UNITS_PER_SEED`), more than one worker and more than one usable core.
+    With several seeds a pool gets one seed per task and fits it once; with one seed it splits that
+    seed's units and every worker repeats the fit, so it pays only with enough units per seed
+    (`MIN_POOL_UNITS_PER_SEED`). Always serial with one worker or one usable core.
     """
     import os
 
@@ -204,15 +205,37 @@ def choose_executor(n_units: int, n_seeds: int, workers: int, cpus: int | None =
     per_seed = n_units / max(n_seeds, 1)
     if min(workers, cpus) < 2:
         return "serial", f"serial (1 worker or 1 usable core: {cpus} core(s), {workers} worker(s))"
+    if n_seeds >= 2:
+        return "processes", f"{min(workers, cpus)} local processes, one seed per task ({n_seeds} seeds)"
     if per_seed < MIN_POOL_UNITS_PER_SEED:
         return "serial", (f"serial ({per_seed:g} work unit(s) per seed, below the {MIN_POOL_UNITS_PER_SEED} that pay "
                           "for a process pool: every worker repeats each seed's fit)")
     return "processes", f"{min(workers, cpus)} local processes ({per_seed:g} work units per seed)"
 
 
+def run_units(units) -> list:
+    """`run_unit` over units of one seed, in this process: the seed's methods are fitted once."""
+    return [run_unit(u) for u in units]
+
+
 def _map(units, executor, workers: int, progress):
-    """Run `run_unit` over `units`, results in unit order."""
-    return map_units(run_unit, units, executor, workers, progress)
+    """Run `run_unit` over `units`, results in unit order.
+
+    On a pool or a cluster with several seeds, the work goes out one seed at a time, so each seed's
+    methods are fitted once (`fitted_methods` is cached in the process that runs the seed) instead of
+    once in every worker that gets one of its units. A unit's result depends on the unit alone, so
+    the numbers are the same either way.
+    """
+    seeds = list(dict.fromkeys(u.seed for u in units))
+    if executor == "serial" or len(seeds) < 2:
+        return map_units(run_unit, units, executor, workers, progress)
+    groups = [[u for u in units if u.seed == seed] for seed in seeds]
+    sizes = iter([len(g) for g in groups])
+    tick = (lambda n: progress(next(sizes))) if progress is not None else None
+    done = {}
+    for group, results in zip(groups, map_units(run_units, groups, executor, workers, tick)):
+        done.update({id(u): r for u, r in zip(group, results)})
+    return [done[id(u)] for u in units]
 
 
 def _one_thread_per_worker() -> None:
