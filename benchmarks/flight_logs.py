@@ -63,8 +63,8 @@ def ardupilot_table(cut) -> str:
 
 
 def fleet_line(every) -> str:
-    from quadfdd.diagnosis.evaluate import dask_client
     from quadfdd.diagnosis.fleet import score_fleet
+    from quadfdd.parallel import dask_client
 
     t0 = time.perf_counter()
     serial = score_fleet(every, None, 10.0, executor="serial")

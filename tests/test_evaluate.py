@@ -7,8 +7,9 @@ import pytest
 from click.testing import CliRunner
 
 from quadfdd.cli import main
-from quadfdd.diagnosis.evaluate import Unit, dask_client, evaluate, run_unit, unit_seed
+from quadfdd.diagnosis.evaluate import Unit, evaluate, run_unit, unit_seed
 from quadfdd.errors import QuadfddError
+from quadfdd.parallel import dask_client
 
 SMALL = dict(runs=2, seeds=1, severities=(1.0,), faults=("B", "motor:2"), healthy_runs=2,
              methods=("residual", "single-pca", "prior-residual"))

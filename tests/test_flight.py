@@ -229,8 +229,8 @@ def test_isolating_rule_explains_with_t2_when_one_residual_dimension_is_left():
 # ------------------------------------------------------------------------------------ fleet
 def test_fleet_serial_and_dask_give_identical_results(logs, model):
     pytest.importorskip("distributed")
-    from quadfdd.diagnosis.evaluate import dask_client
     from quadfdd.diagnosis.fleet import score_fleet
+    from quadfdd.parallel import dask_client
 
     paths = [str(logs[k]) for k in ("faulty", "healthy", "healthy2")] + ["missing.ulg"]
     serial = score_fleet(paths, model, executor="serial")

@@ -261,7 +261,7 @@ def evaluate_command(runs, seeds, first_seed, severities, faults, methods, healt
         raise UsageError(f"--workers must be >= 1, got {workers}")
     client = None
     if scheduler:
-        from quadfdd.diagnosis.evaluate import dask_client
+        from quadfdd.parallel import dask_client
 
         client = dask_client(scheduler, workers=workers)
     executor = "serial" if serial else client

@@ -1,7 +1,7 @@
 """Scoring many flight logs: one job per log, run serially, in local processes or on Dask.
 
 A job's result depends on the job alone (the log, the model or the training window, the options),
-so every executor gives the same results; `quadfdd.diagnosis.evaluate.map_units` runs the jobs.
+so every executor gives the same results; `quadfdd.parallel.map_units` runs the jobs.
 A log that cannot be scored (corrupt, no analysable segment, or any failure of its reader) becomes
 an error entry with a one-line reason; the others are still scored.
 """
@@ -104,7 +104,7 @@ def score_fleet(paths, model=None, train_seconds: float = 10.0, *, read=None, ex
         Fitted on healthy logs; without it each log trains on its own first `train_seconds` s.
     executor : "serial", None (local processes), a concurrent.futures executor or a dask.distributed Client
     """
-    from quadfdd.diagnosis.evaluate import map_units
+    from quadfdd.parallel import map_units
 
     jobs = [LogJob(str(p), model, float(train_seconds), dict(read or {}), dict(options)) for p in paths]
     results = map_units(run_log_job, jobs, executor, workers, progress)

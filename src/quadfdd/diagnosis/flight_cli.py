@@ -210,7 +210,7 @@ def fleet_command(pattern, train, train_seconds, model_path, scheduler, serial, 
     model = _fitted_model(train, model_path, read, options)
     client, executor = None, "serial"
     if not serial:
-        from quadfdd.diagnosis.evaluate import dask_client
+        from quadfdd.parallel import dask_client
 
         try:
             client = executor = dask_client(scheduler or "local", workers=workers)
