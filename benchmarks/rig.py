@@ -1,6 +1,6 @@
 """Identify and validate the models on the measured Quanser rig; print the README's markdown tables.
 
-    PYTHONPATH=src python benchmarks/rig.py [../shared/data/quanser_hover]
+    PYTHONPATH=src python benchmarks/rig.py [../shared/data/quanser_hover] [--readme README.md]
 
 The `measured` preset (quadfdd.plant.params.quanser_hover_measured) holds the numbers printed
 under "measured preset".
@@ -17,12 +17,22 @@ from quadfdd.rig.study import markdown, run_study, summarize
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def main(folder=None):
-    folder = Path(folder) if folder else ROOT / ".." / "shared" / "data" / "quanser_hover"
-    frame = read_quanser_hover(folder)
+def main(argv=None):
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("folder", nargs="?", type=Path, default=ROOT / ".." / "shared" / "data" / "quanser_hover")
+    ap.add_argument("--readme", type=Path, default=None, help="Write the tables between its rig markers.")
+    args = ap.parse_args(argv)
+    frame = read_quanser_hover(args.folder)
     study = run_study(frame)
     summary = summarize(study)
     print(markdown(summary))
+    if args.readme:
+        sys.path.insert(0, str(ROOT / "benchmarks"))
+        from readme_tables import replace_sections
+
+        replace_sections(args.readme, {"rig": markdown(summary).strip()})
     p = study["params"]["measured"]
     print(f"\nmeasured preset: kf={p.kf:.5g} kq={p.kq:.5g} tau_m={p.tau_m:.5g} v_base={p.v_base:.5g} "
           f"inertia={tuple(round(j, 6) for j in p.airframe.inertia)}")
@@ -31,4 +41,4 @@ def main(folder=None):
 
 
 if __name__ == "__main__":
-    main(*sys.argv[1:])
+    main()
