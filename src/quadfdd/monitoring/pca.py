@@ -14,6 +14,7 @@ import numpy as np
 import pandas as pd
 
 from quadfdd.errors import NotFittedError, QuadfddError
+from quadfdd.estimator import ParamsMixin
 from quadfdd.io.persist import load_bundle, save_bundle
 from quadfdd.monitoring import contributions as _contrib
 from quadfdd.monitoring import kernels as _kernels
@@ -41,7 +42,7 @@ _KIND, _KIND_VERSION = "pca-monitor", 1
 _ROWS_PER_CHUNK = 1 << 13  # keeps temporaries in cache-sized blocks for long inputs
 
 
-class PCAMonitor:
+class PCAMonitor(ParamsMixin):
     """PCA monitor of T² and SPE with control limits and variable contributions.
 
     Parameters
@@ -112,18 +113,7 @@ class PCAMonitor:
         self.pa_quantile = pa_quantile
 
     # ----------------------------------------------------------------- estimator contract
-    def get_params(self, deep: bool = True) -> dict:
-        """Constructor parameters as a dict (scikit-learn contract)."""
-        return {name: getattr(self, name) for name in _PARAM_NAMES}
-
-    def set_params(self, **params) -> PCAMonitor:
-        """Set constructor parameters; takes effect at the next `fit`."""
-        unknown = sorted(set(params) - set(_PARAM_NAMES))
-        if unknown:
-            raise QuadfddError(f"unknown PCAMonitor parameter(s) {unknown}; known: {list(_PARAM_NAMES)}")
-        for name, value in params.items():
-            setattr(self, name, value)
-        return self
+    # get_params / set_params: `quadfdd.estimator.ParamsMixin`, from the constructor's signature
 
     def __repr__(self) -> str:
         args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
@@ -592,8 +582,6 @@ class PCAMonitor:
         return x[self._names].to_numpy(dtype=np.float64)
 
 
-_PARAM_NAMES = ("n_components", "alpha", "t2_limit", "spe_limit", "random_state", "pa_iter",
-                "pa_quantile")
 
 
 def _principal_axes(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
