@@ -383,7 +383,10 @@ class FlightFDD(ParamsMixin):
                 parts.append(monitor_frame(part, len(parts)))
             self.trained_on_.append({"source": log.meta["source"], "segment": prep.segment, "window": window,
                                      "n_samples": int(sum(len(p) for p in stretches))})
-            notes += [n for n in prep.notes if n not in notes]
+            # what was trimmed from a training log is about that log, not about the logs it scores
+            own = [f"training log {log.meta['source']}: {n}" if n.startswith(("take-off", "landing")) else n
+                   for n in prep.notes]
+            notes += [n for n in own if n not in notes]
         self.angles_used_, self.rate_hz_, self.airframe_ = used, rates.pop(), logs[0].airframe
         self.fdd_ = self._pipeline(self.airframe_, self.rate_hz_).fit(pd.concat(parts, ignore_index=True))
         healthy_s = sum(p["n_samples"] for p in self.trained_on_) / self.rate_hz_

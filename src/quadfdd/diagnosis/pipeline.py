@@ -36,6 +36,8 @@ CENTERINGS = ("trajectory", "global")
 #: contributions this close (relative) are a tie: no component is named from them
 CONTRIBUTION_TIE = 1e-9
 FINE_STAGES = ("motor", "rotor")
+#: which secondary variables' missing reasons explain an absent fine stage
+STAGE_REASONS = {"motor": ("r_drive", "r_eff"), "rotor": ("tau_r", "r_omega", "h")}
 BUNDLE_KIND = "double-granularity-fdd"
 
 
@@ -276,8 +278,9 @@ class DoubleGranularityFDD(ParamsMixin):
                     break
                 tried.append(f"at least 2 of {', '.join(candidates[stage])}")
             else:
+                mine = STAGE_REASONS.get(stage)
                 why = "; ".join(f"{k} {v}" for k, v in self.secondary_.missing_reasons_.items()
-                                if k.startswith(("tau_r", "r_", "h")) or stage not in FINE_STAGES)
+                                if mine is None or k.startswith(mine))
                 self.skipped_[stage] = (f"needs {' or '.join(dict.fromkeys(tried))}; the data give "
                                         f"{', '.join(have) or 'none'}" + (f" ({why})" if why else ""))
                 continue
