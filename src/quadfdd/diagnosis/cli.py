@@ -71,13 +71,11 @@ MONITOR_RATE_HZ = 50.0
 
 
 def data_rate(frame) -> float:
-    """Sampling rate (Hz) of a dataset: the median time step within runs."""
-    import numpy as np
+    """Sampling rate (Hz) of a dataset: one over the median time step within runs (NaN if unknown)."""
+    from quadfdd.io.dataset import sample_period
 
-    dt = frame.groupby("run")["t"].diff() if "run" in frame else frame["t"].diff()
-    dt = dt.to_numpy(dtype=float)
-    dt = dt[np.isfinite(dt) & (dt > 0)]
-    return float(1.0 / np.median(dt)) if dt.size else float("nan")
+    period = sample_period(frame)
+    return 1.0 / period if period else float("nan")
 
 
 def auto_decimate(frame, fine: str, decimate) -> tuple[int, str]:

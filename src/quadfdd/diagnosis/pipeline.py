@@ -23,7 +23,7 @@ from quadfdd.diagnosis.variables import (
 )
 from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.estimator import ParamsMixin
-from quadfdd.io.dataset import check_columns, runs_of
+from quadfdd.io.dataset import check_columns, runs_of, sample_period
 from quadfdd.jsonutil import all_finite
 from quadfdd.model.secondary import SecondaryVariables
 from quadfdd.monitoring.trajectory import TrajectoryCentering
@@ -294,7 +294,7 @@ class DoubleGranularityFDD(ParamsMixin):
         if "detection" not in self.monitors_:
             raise QuadfddError(f"cannot monitor: {self.skipped_['detection']}")
         self.n_train_runs_ = int(healthy[schema.RUN].nunique()) if schema.RUN in healthy.columns else 1
-        self.sample_period_ = _sample_period(healthy)
+        self.sample_period_ = sample_period(healthy)
         self.calibration_ = self._calibrate(raw)
         if self.calibration_.get("scale") is not None:
             det = self.monitors_["detection"]
@@ -663,7 +663,7 @@ class DoubleGranularityFDD(ParamsMixin):
         """Refuse data sampled at another rate than the training data: every statistic, persistence and
         time-indexed mean is in samples (models saved before 0.2 have no rate and are not checked)."""
         trained = getattr(self, "sample_period_", None)
-        got = _sample_period(data) if isinstance(data, pd.DataFrame) else None
+        got = sample_period(data) if isinstance(data, pd.DataFrame) else None
         if trained and got and abs(got - trained) > 1e-3 * trained:
             raise QuadfddError(f"the data are sampled every {got:g} s ({1 / got:.4g} Hz) but the model was fitted on "
                                f"data sampled every {trained:g} s ({1 / trained:.4g} Hz); resample the data or refit")
@@ -697,16 +697,6 @@ class DoubleGranularityFDD(ParamsMixin):
                                               "contribution", "settle", "persistence", "decimate", "min_samples",
                                               "statistic_rule", "centering", "false_alarm_rate", "false_alarm_unit",
                                               "block_s", "explain_s", "name_share")}
-
-
-def _sample_period(frame: pd.DataFrame) -> float | None:
-    """Median time step within the runs of `frame` (s), or None when it cannot be told."""
-    if schema.TIME not in frame.columns or len(frame) < 2:
-        return None
-    t = pd.to_numeric(frame[schema.TIME], errors="coerce")
-    dt = (t.groupby(frame[schema.RUN]).diff() if schema.RUN in frame.columns else t.diff()).to_numpy(dtype=float)
-    dt = dt[np.isfinite(dt) & (dt > 0)]
-    return float(np.median(dt)) if dt.size else None
 
 
 def _is_whole(value) -> bool:

@@ -74,3 +74,15 @@ def runs_of(frame: pd.DataFrame):
         yield 0, frame
         return
     yield from frame.groupby(schema.RUN, sort=True)
+
+
+def sample_period(frame: pd.DataFrame) -> float | None:
+    """Median time step within the runs of `frame` (s), or None when it cannot be told."""
+    import numpy as np
+
+    if schema.TIME not in frame.columns or len(frame) < 2:
+        return None
+    t = pd.to_numeric(frame[schema.TIME], errors="coerce")
+    dt = (t.groupby(frame[schema.RUN]).diff() if schema.RUN in frame.columns else t.diff()).to_numpy(dtype=float)
+    dt = dt[np.isfinite(dt) & (dt > 0)]
+    return float(np.median(dt)) if dt.size else None

@@ -246,7 +246,7 @@ class EffectivenessModel(ParamsMixin):
             score = lfilter([1.0], [1.0, -lam], score_inc, axis=0)
             out[rows, :m] = 1.0 + score / info
             out[rows, m:2 * m] = np.sqrt(1.0 / info)
-            ubar = lfilter([1 - lam], [1.0, -lam], u, axis=0, zi=((lam * u[0])[None, :]))[0]
+            ubar = motor_lag(u, dt, self.window_s)  # the commands' moving mean: the same first-order filter
             ratio = self.trim_ / np.maximum(np.abs(ubar), 1e-12)
             out[rows, 2 * m:3 * m] = ratio / np.median(ratio, axis=1, keepdims=True)
             lo, hi = self.u_range_
