@@ -6,13 +6,14 @@ Run from the repository root (needs ../shared/data)::
     PYTHONPATH=src python benchmarks/flight_logs.py --readme README.md --docs docs/flight_scoring.md
 
 Per log: verdict at the default false-alarm budget, motors named, delay, pre-onset alarm share and
-false alarms per flight-minute. Also times serial against Dask (local cluster of 2 processes)
+false alarms per flight-minute; and the motors named against the explanation window (`explain_s`). Also times serial against Dask (local cluster of 2 processes)
 scoring of the whole set and checks that both give the same results.
 """
 
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 import time
 from pathlib import Path
@@ -62,6 +63,62 @@ def ardupilot_table(cut) -> str:
     return "\n".join(lines)
 
 
+#: flight kept out of training before a labelled onset (s)
+PRE_ONSET_MARGIN_S = 1.0
+
+
+def one_vehicle_table(rfly) -> str:
+    """RflyMAD as one vehicle per kind: each log scored by a model trained on the pre-onset flight of the
+    other logs of the same kind (SITL at 20 Hz; HIL read at the first log's rate), so the budget can be
+    calibrated on more than one log's 10 s."""
+    from quadfdd.diagnosis.flight import FlightFDD
+    from quadfdd.io.logs import read_log
+
+    kinds = {"SITL": [p for p in rfly if "_1000" in Path(p).name], "HIL": [p for p in rfly if "_2000" in Path(p).name]}
+    lines = ["| kind | log | healthy flight trained on | verdict | motors named | first alarm (s) | onset (s) | "
+             "delay (s) | pre-onset false alarm | pre-onset alarm share |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for kind, paths in kinds.items():
+        if len(paths) < 2:
+            continue
+        rate = read_log(paths[0]).meta["rate_hz"]
+        logs = {Path(p).name: read_log(p, rate_hz=rate) for p in paths}
+        for name, log in logs.items():
+            model = FlightFDD().fit([o.before_onset(PRE_ONSET_MARGIN_S) for n, o in logs.items() if n != name])
+            s = model.score(log, train="the other logs' pre-onset flight").to_dict()
+            cal = next((n for n in model.notes_ if n.startswith("false-alarm budget")), "")
+            found = re.search(r"(\d+) s of steady healthy flight in (\d+) log", cal)
+            healthy = f"{found[1]} s in {found[2]} logs" if found else "-"
+            first = "-" if s["first_alarm_s"] is None else f"{s['first_alarm_s']:.3f}"
+            delay = "-" if s["delay_s"] is None else f"{s['delay_s']:.3f}"
+            lines.append(f"| {kind} | {name} | {healthy} | {s['status']} | {_motors(s)} | {first} | "
+                         f"{s['onset_s']:.3f} | {delay} | {s['false_alarm_before_onset']} | {s['false_alarm_rate']:.3f} |")
+    return "\n".join(lines)
+
+
+EXPLAIN_GRID_S = (0.1, 0.15, 0.25, 0.5, 1.0)
+
+
+def explain_table(rfly, cut) -> str:
+    """Which motors the fault's episode names against the explanation window `explain_s` (the default is
+    `flight.EXPLAIN_S`): RflyMAD (each log trained on its own first 10 s) and the 25 mm ArduPilot cut."""
+    from quadfdd.diagnosis.fleet import score_fleet
+    from quadfdd.diagnosis.flight import EXPLAIN_S, FlightFDD
+    from quadfdd.io.logs import read_log
+
+    names = [Path(p).name for p in rfly] + ["hover_25mm_cut_1.BIN"]
+    lines = ["| explain_s (s) | " + " | ".join(names) + " | motor 1 alone in all |",
+             "|---" * (len(names) + 2) + "|"]
+    good = read_log(cut / "hover_good_prop_1.BIN")
+    for explain in EXPLAIN_GRID_S:
+        r = score_fleet(rfly, None, 10.0, executor="serial", explain_s=explain).scores
+        model = FlightFDD(explain_s=explain).fit([good])
+        a = score_fleet([str(cut / "hover_25mm_cut_1.BIN")], model, executor="serial").scores
+        named = [_motors(s, "components_after_onset") for s in r] + [_motors(s) for s in a]
+        mark = " (default)" if explain == EXPLAIN_S else ""
+        lines.append(f"| {explain:g}{mark} | " + " | ".join(named) + f" | {all(n == '1' for n in named)} |")
+    return "\n".join(lines)
+
+
 def fleet_line(every) -> str:
     from quadfdd.diagnosis.fleet import score_fleet
     from quadfdd.parallel import dask_client
@@ -93,7 +150,8 @@ def main(argv=None):
         sys.exit("../shared/data is absent")
     rfly = sorted(str(p) for p in (DATA / "rflymad").glob("*.ulg"))
     cut = DATA / "ardupilot_cutprop"
-    tables = {"rflymad": rflymad_table(rfly), "ardupilot": ardupilot_table(cut)}
+    tables = {"rflymad": rflymad_table(rfly), "ardupilot": ardupilot_table(cut), "explain": explain_table(rfly, cut),
+              "one_vehicle": one_vehicle_table(rfly)}
     if not args.no_fleet:
         tables["fleet"] = fleet_line(rfly + sorted(str(p) for p in cut.glob("*.BIN")))
     for path in (args.readme, args.docs):

@@ -14,6 +14,7 @@ from quadfdd.errors import NotFittedError, QuadfddError
 pytest.importorskip("pyulog")
 
 from quadfdd.diagnosis.flight import (  # noqa: E402
+    EARLY_ALARM_S,
     FlightFDD,
     HeadingHighPass,
     angle_inputs,
@@ -57,13 +58,13 @@ def test_scores_a_labelled_fault_against_independent_counts(logs):
     t = np.asarray(d.t)
     st = d.stages["detection"]
     over = (np.asarray(st.t2) > st.t2_limit) | (np.asarray(st.spe) > st.spe_limit)
-    pre = t < FAULT_AT
+    pre = t < FAULT_AT - EARLY_ALARM_S     # alarms within 0.5 s before the label count as label timing
     assert s.onset_s == pytest.approx(FAULT_AT)
     assert s.false_alarm_rate == pytest.approx(over[pre].sum() / pre.sum())
     assert s.alarm_rate == pytest.approx(over.sum() / over.size)
     k = first_persistent(over[~pre], FlightFDD().persistence_samples(s.rate_hz))  # 0.1 s, at least 2 samples
     assert s.detected_after_onset and s.delay_s == pytest.approx(t[~pre][k] - FAULT_AT)
-    assert 0 <= s.delay_s < 0.5
+    assert -EARLY_ALARM_S <= s.delay_s < 0.5
     # trained on the first 10 s of the segment (it starts 2 s after take-off), scored after them
     assert s.segment["start_s"] == pytest.approx(2.0, abs=0.03)
     assert s.scored_from_s == pytest.approx(12.0, abs=0.03)

@@ -16,22 +16,58 @@ CUTPROP = DATA / "ardupilot_cutprop"
 @pytest.mark.skipif(not RFLYMAD, reason="../shared/data/rflymad is absent")
 @pytest.mark.parametrize("name", RFLYMAD)
 def test_rflymad_motor1_loss_is_detected_after_onset_and_names_motor_1(name):
-    """Issue 10's checks, as far as they hold. Ten seconds of healthy flight cannot calibrate 0.01 false
-    alarms per minute: the verdict says inconclusive, with how much is needed. The alarm episode that
-    starts at the onset names motor 1 (among at most two motors); motor 1 alone on the 222-235 Hz
-    hardware-in-the-loop logs, where the allocation model explains the angular acceleration. On the
-    20 Hz SITL logs only the trim speaks and motor 3 (the other front motor) is named too (README)."""
-    from quadfdd.diagnosis.flight import score_log
+    """Issue 10's checks on each log trained on its own first 10 s. Ten seconds of healthy flight cannot
+    calibrate 0.01 false alarms per minute: the verdict says inconclusive, with how much is needed. The
+    alarm episode at the onset names motor 1 alone (explained over its first 0.1 s, `EXPLAIN_S`)."""
+    from quadfdd.diagnosis.flight import EARLY_ALARM_S, score_log
 
     s = score_log(DATA / "rflymad" / name, train_seconds=10.0)
     assert s.onset_s is not None
-    assert s.detected_after_onset and 0 <= s.delay_s < 1.0
+    assert s.detected_after_onset and -EARLY_ALARM_S <= s.delay_s < 1.0
     assert s.false_alarm_rate is not None and s.false_alarm_rate < 0.1
     assert s.status == "inconclusive" and "at least 6" in s.reason and "30 s" in s.reason
     assert s.component_type == "motor"
-    assert 1 in s.components_after_onset and len(s.components_after_onset) <= 2, s.evidence
+    assert s.components_after_onset == [1], s.evidence
     if s.rate_hz > 200:
-        assert s.components_after_onset == [1] and s.components == [1], s.evidence
+        assert s.components == [1], s.evidence
+
+
+@pytest.mark.skipif(len(RFLYMAD) < 6, reason="../shared/data/rflymad is absent")
+@pytest.mark.parametrize("kind", ["_1000", "_2000"])
+def test_rflymad_one_vehicle_calibrated_on_the_other_logs_says_fault_motor_1(kind):
+    """The same vehicle's other logs (their flight before the onset) calibrate the budget: each log then
+    gets `fault` with motor 1 alone, detected within 0.5 s of the label, no false alarm before it."""
+    from quadfdd.diagnosis.flight import EARLY_ALARM_S, FlightFDD
+    from quadfdd.io.logs import read_log
+
+    names = [n for n in RFLYMAD if kind in n]
+    rate = read_log(DATA / "rflymad" / names[0]).meta["rate_hz"]
+    logs = {n: read_log(DATA / "rflymad" / n, rate_hz=rate) for n in names}
+    for name, log in logs.items():
+        model = FlightFDD().fit([o.before_onset(1.0) for n, o in logs.items() if n != name])
+        assert any(n.startswith("false-alarm budget") and "calibrated on" in n for n in model.notes_), model.notes_
+        s = model.score(log)
+        assert s.status == "fault", (name, s.reason)
+        assert s.components == [1], (name, s.evidence)
+        assert s.false_alarm_before_onset is False, name
+        assert s.detected_after_onset and -EARLY_ALARM_S <= s.delay_s < 1.0, name
+
+
+def test_before_onset_keeps_the_healthy_rows_and_drops_the_label():
+    import numpy as np
+    import pandas as pd
+
+    from quadfdd.errors import QuadfddError
+    from quadfdd.io.logs import FlightLog
+    from quadfdd.plant.airframe import quad_x
+
+    frame = pd.DataFrame({"t": np.arange(0, 10, 0.5), "V1": 1.0})
+    log = FlightLog(frame, {"source": "x", "fault_onset": 6.0, "fault": {"onset_s": 6.0}, "n_samples": 20}, quad_x())
+    healthy = log.before_onset(1.0)
+    assert healthy.frame["t"].max() == 4.5 and healthy.meta["fault_onset"] is None and healthy.meta["fault"] is None
+    assert healthy.meta["n_samples"] == 10 and len(log.frame) == 20   # the original is untouched
+    with pytest.raises(QuadfddError, match="no labelled fault onset"):
+        healthy.before_onset()
 
 
 @pytest.fixture(scope="module")

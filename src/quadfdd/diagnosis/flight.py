@@ -179,6 +179,13 @@ NAME_SHARE = 0.95
 EARLY_ALARM_S = 0.5
 #: a normalised motor command at or above this counts as saturated
 SATURATED_COMMAND = 0.98
+#: seconds from the first alarm that the contributions explain: the fault's first effect, before the
+#: attitude loop's reaction (its time constant is of this order) spreads the commands over every motor.
+#: Measured on the shared logs (`benchmarks/flight_logs.py` prints the sensitivity): at 20 Hz a window of
+#: 0.15 s or more lets the pitch loop's reaction, which raises the other front motor too, co-name it
+EXPLAIN_S = 0.1
+#: seconds from the first alarm over which motors pinned at their maximum are reported as evidence
+SATURATION_WINDOW_S = 1.0
 
 
 def _throttle_share(frame: pd.DataFrame):
@@ -295,8 +302,9 @@ class FlightFDD(ParamsMixin):
         little healthy flight the verdict is ``inconclusive`` and says how much is needed.
     block_s : float
     explain_s : float
-        Seconds from the first alarm that the contributions explain (and never past a loss of
-        control, |pitch| or |roll| error over `LOSS_OF_CONTROL_DEG`).
+        Seconds from the first alarm that the contributions explain (default `EXPLAIN_S`, 0.1 s; at
+        least one sample; never past a loss of control, |pitch| or |roll| error over
+        `LOSS_OF_CONTROL_DEG`).
 
     Attributes
     ----------
@@ -312,7 +320,7 @@ class FlightFDD(ParamsMixin):
 
     def __init__(self, angles="auto", heading_tau=HEADING_TAU_S, segment=None, n_components=0.90, alpha=0.99,
                  persistence=3, contribution="paper", persistence_s=0.1, false_alarm_rate=0.01, block_s=5.0,
-                 explain_s=1.0):
+                 explain_s=EXPLAIN_S):
         self.angles = angles
         self.heading_tau = heading_tau
         self.segment = segment
@@ -441,10 +449,11 @@ class FlightFDD(ParamsMixin):
             if not early:
                 score.components_after_onset = list(score.components)
             else:
-                # evaluation only (the label never enters the procedure): what the alarm episode that starts
-                # at the onset names, when an earlier (false) alarm took the log's verdict
+                # evaluation only (the label never enters the procedure): what the alarm episode at the onset
+                # names, when an earlier (false) alarm took the log's verdict. The episode may start up to
+                # EARLY_ALARM_S before the label (label timing: at 20 Hz the commands move a sample before it)
                 full = prep.frame if start is None else prep.frame[prep.frame[schema.TIME].to_numpy() >= start - 1e-9]
-                after = full[full[schema.TIME].to_numpy() >= onset - 1e-9]
+                after = full[full[schema.TIME].to_numpy() >= onset - EARLY_ALARM_S - 1e-9]
                 if len(after) >= self.fdd_.min_samples:
                     d2, _ = self._episode(after, [])
                     score.components_after_onset = list(d2.components)
@@ -463,11 +472,11 @@ class FlightFDD(ParamsMixin):
             diag = self.fdd_.diagnose(monitor_frame(rows, 0))[0]
             notes.append(f"loss of control at {lost:.2f} s (attitude error over {LOSS_OF_CONTROL_DEG:g} deg): "
                          "the rows after it are not scored or explained")
-        sat = saturated_motors(rows, t_alarm, t_alarm + float(self.explain_s or 0.0))
+        sat = saturated_motors(rows, t_alarm, t_alarm + SATURATION_WINDOW_S)
         if sat:
             diag.evidence.append("saturation: " + ", ".join(
                 f"motor {i} at its maximum command for {s_:.2f} s" for i, s_ in sorted(sat.items()))
-                + f" within {self.explain_s:g} s of the first alarm")
+                + f" within {SATURATION_WINDOW_S:g} s of the first alarm")
         return diag, rows
 
     # ---------------------------------------------------------------------- persistence
@@ -543,14 +552,15 @@ class LogScore:
     first_alarm_s : float or None
         Time of the first such alarm.
     detected_after_onset : bool or None
-        Whether an alarm starts at or after the onset (None without a label).
+        Whether an alarm starts at or after the onset, or less than `EARLY_ALARM_S` (0.5 s) before it
+        (label timing; None without a label).
     delay_s : float or None
-        Onset to the first alarm starting at or after it.
+        Onset to the first such alarm (negative when the data move before the label).
     false_alarm_rate : float or None
-        Share of the scored samples before the onset where the detection T² or SPE is over its limit
-        (None without an onset or without scored samples before it).
+        Share of the scored samples more than `EARLY_ALARM_S` before the onset where the detection T²
+        or SPE is over its limit (None without an onset or without scored samples before it).
     false_alarm_before_onset : bool or None
-        Whether a persistent alarm starts before the onset.
+        Whether a persistent alarm starts more than `EARLY_ALARM_S` before the onset.
     alarm_rate : float
         Share of all scored samples over a detection limit.
     alarms_per_minute : float
@@ -616,7 +626,9 @@ class LogScore:
         onset = meta.get("fault_onset")
         far = pre_alarm = after = delay = None
         if onset is not None:
-            pre = t < onset - 1e-9
+            # alarms up to EARLY_ALARM_S before the label are label timing (at 20 Hz the commands move a
+            # sample before it), not false alarms: they count as detections with a negative delay
+            pre = t < onset - EARLY_ALARM_S - 1e-9
             if pre.any():
                 far = float(np.mean(over[pre]))
                 pre_alarm = first_stretch(over[pre], persistence) is not None

@@ -88,6 +88,17 @@ class FlightLog:
         """A copy of the frame."""
         return self.frame.copy()
 
+    def before_onset(self, margin_s: float = 1.0) -> FlightLog:
+        """The healthy flight of a labelled log: the rows more than `margin_s` before the fault onset,
+        with the label dropped, e.g. to train a vehicle's model on its other faulty logs."""
+        onset = self.meta.get("fault_onset")
+        if onset is None:
+            raise QuadfddError(f"{self.meta.get('source', 'the log')} has no labelled fault onset")
+        keep = self.frame[schema.TIME].to_numpy(dtype=float) < float(onset) - float(margin_s)
+        frame = self.frame[keep].reset_index(drop=True)
+        meta = {**self.meta, "fault_onset": None, "fault": None, "n_samples": int(len(frame))}
+        return FlightLog(frame, meta, self.airframe)
+
     def summary(self) -> str:
         """A few lines for people: what was read, from where, what was estimated."""
         m = self.meta
