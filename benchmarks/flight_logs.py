@@ -63,6 +63,30 @@ def ardupilot_table(cut) -> str:
     return "\n".join(lines)
 
 
+ARDUPILOT = ("hover_good_prop_1.BIN", "hover_good_prop_2.BIN", "hover_10mm_cut_1.BIN", "hover_25mm_cut_1.BIN")
+
+
+def ardupilot_training_table(cut) -> str:
+    """Verdicts of the four ArduPilot logs against which healthy logs train the model (good_1, good_2,
+    both): how much the verdicts depend on the healthy flight chosen."""
+    from quadfdd.diagnosis.flight import FlightFDD
+    from quadfdd.io.logs import read_log
+
+    logs = {n: read_log(cut / n) for n in ARDUPILOT}
+    lines = ["| trained on | calibrated limits | " + " | ".join(ARDUPILOT) + " |", "|---" * (len(ARDUPILOT) + 2) + "|"]
+    for train in (ARDUPILOT[:1], ARDUPILOT[1:2], ARDUPILOT[:2]):
+        model = FlightFDD().fit([logs[n] for n in train])
+        cal = next((n for n in model.notes_ if n.startswith("false-alarm budget")), "")
+        found = re.search(r"limits x ([0-9.]+)", cal)
+        cells = []
+        for n in ARDUPILOT:
+            s = model.score(logs[n]).to_dict()
+            named = f" {_motors(s)}" if s["status"] == "fault" else ""
+            cells.append(f"{s['status']}{named}" + (" (trained on)" if n in train else ""))
+        lines.append(f"| {' + '.join(train)} | x {found[1] if found else '-'} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 #: flight kept out of training before a labelled onset (s)
 PRE_ONSET_MARGIN_S = 1.0
 
@@ -151,7 +175,7 @@ def main(argv=None):
     rfly = sorted(str(p) for p in (DATA / "rflymad").glob("*.ulg"))
     cut = DATA / "ardupilot_cutprop"
     tables = {"rflymad": rflymad_table(rfly), "ardupilot": ardupilot_table(cut), "explain": explain_table(rfly, cut),
-              "one_vehicle": one_vehicle_table(rfly)}
+              "one_vehicle": one_vehicle_table(rfly), "ardupilot_training": ardupilot_training_table(cut)}
     if not args.no_fleet:
         tables["fleet"] = fleet_line(rfly + sorted(str(p) for p in cut.glob("*.BIN")))
     for path in (args.readme, args.docs):
