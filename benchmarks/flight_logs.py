@@ -68,14 +68,16 @@ ARDUPILOT = ("hover_good_prop_1.BIN", "hover_good_prop_2.BIN", "hover_10mm_cut_1
 
 def ardupilot_training_table(cut) -> str:
     """Verdicts of the four ArduPilot logs against which healthy logs train the model (good_1, good_2,
-    both): how much the verdicts depend on the healthy flight chosen."""
+    both): how much the verdicts depend on the healthy flight chosen; with the slow detection (default)
+    and with the fast rule alone."""
     from quadfdd.diagnosis.flight import FlightFDD
     from quadfdd.io.logs import read_log
 
     logs = {n: read_log(cut / n) for n in ARDUPILOT}
-    lines = ["| trained on | calibrated limits | " + " | ".join(ARDUPILOT) + " |", "|---" * (len(ARDUPILOT) + 2) + "|"]
-    for train in (ARDUPILOT[:1], ARDUPILOT[1:2], ARDUPILOT[:2]):
-        model = FlightFDD().fit([logs[n] for n in train])
+    lines = ["| trained on | fast limits | 5 s mean's limit | " + " | ".join(ARDUPILOT) + " |",
+             "|---" * (len(ARDUPILOT) + 3) + "|"]
+    for train, slow_s in [(t, s) for s in (FlightFDD().slow_s, None) for t in (ARDUPILOT[:1], ARDUPILOT[1:2], ARDUPILOT[:2])]:
+        model = FlightFDD(slow_s=slow_s).fit([logs[n] for n in train])
         cal = next((n for n in model.notes_ if n.startswith("false-alarm budget")), "")
         found = re.search(r"limits x ([0-9.]+)", cal)
         cells = []
@@ -83,7 +85,9 @@ def ardupilot_training_table(cut) -> str:
             s = model.score(logs[n]).to_dict()
             named = f" {_motors(s)}" if s["status"] == "fault" else ""
             cells.append(f"{s['status']}{named}" + (" (trained on)" if n in train else ""))
-        lines.append(f"| {' + '.join(train)} | x {found[1] if found else '-'} | " + " | ".join(cells) + " |")
+        slow = model.fdd_.calibration_.get("slow_limit")
+        lines.append(f"| {' + '.join(train)} | x {found[1] if found else '-'} | "
+                     f"{'-' if slow is None else f'x {slow:.2f}'} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 

@@ -97,6 +97,27 @@ def test_ardupilot_no_fault_on_good_logs_and_one_motor_on_the_25mm_cut(cutprop_m
     assert cut25["first_alarm_s"] < cut25["scored_to_s"] - 5.0
 
 
+def test_ardupilot_trained_on_both_good_logs_the_slow_detection_finds_the_25mm_cut():
+    """Trained on both good logs the fast rule's calibrated limits sit about 14 x the 99 % limits and let the
+    25 mm cut pass; the 5 s mean (its own calibrated limit) finds it and the motor stage names motor 1."""
+    if not CUTPROP.is_dir():
+        pytest.skip("../shared/data/ardupilot_cutprop is absent")
+    from quadfdd.diagnosis.flight import FlightFDD
+    from shared_data import shared_log
+
+    good = [shared_log(f"ardupilot_cutprop/hover_good_prop_{i}.BIN") for i in (1, 2)]
+    model = FlightFDD().fit(good)
+    cal = model.fdd_.calibration_
+    assert cal["status"] == "calibrated" and cal["slow_limit"] > 0 and cal["slow_s"] == 5.0
+    for log in good:
+        assert model.score(log).status == "no fault"
+    cut = model.score(shared_log("ardupilot_cutprop/hover_25mm_cut_1.BIN"))
+    assert cut.status == "fault" and cut.components == [1], cut.evidence
+    assert any("s mean of the primary variables" in e for e in cut.evidence), cut.evidence
+    fast_only = FlightFDD(slow_s=None).fit(good)
+    assert fast_only.score(shared_log("ardupilot_cutprop/hover_25mm_cut_1.BIN")).status == "no fault"
+
+
 def test_trim_effectiveness_points_at_the_cut_propeller(cutprop_model):
     """The trim estimate (commands' steady pattern against the healthy one) of the 25 mm cut names
     motor 1 as the least effective, by more than any healthy flight-to-flight difference seen."""

@@ -43,6 +43,18 @@ def persistent_peak(ratio, k: int) -> float:
     return float(sliding_window_view(ratio, k).min(axis=1).max())
 
 
+def trailing_mean(ratio, w: int) -> np.ndarray:
+    """Mean of the last `w` entries of `ratio` at every entry (NaN for the first w − 1): causal, so the
+    same number a live monitor could compute."""
+    ratio = np.asarray(ratio, dtype=float)
+    w = max(int(w), 1)
+    out = np.full(ratio.shape, np.nan)
+    if ratio.size >= w:
+        c = np.concatenate([[0.0], np.cumsum(ratio)])
+        out[w - 1:] = (c[w:] - c[:-w]) / w
+    return out
+
+
 def gumbel_quantile(peaks, exceedance: float) -> float:
     """The value a Gumbel law fitted to log(`peaks`) exceeds with probability `exceedance`."""
     from scipy import stats

@@ -184,6 +184,9 @@ SATURATED_COMMAND = 0.98
 #: Measured on the shared logs (`benchmarks/flight_logs.py` prints the sensitivity): at 20 Hz a window of
 #: 0.15 s or more lets the pitch loop's reaction, which raises the other front motor too, co-name it
 EXPLAIN_S = 0.1
+#: window (s) of the slow detection: a persistent shift (a cut propeller in hover) that gusts hide from the
+#: fast rule; one calibration block long, so every held-out block holds a full window
+SLOW_S = 5.0
 #: seconds from the first alarm over which motors pinned at their maximum are reported as evidence
 SATURATION_WINDOW_S = 1.0
 
@@ -305,6 +308,9 @@ class FlightFDD(ParamsMixin):
         Seconds from the first alarm that the contributions explain (default `EXPLAIN_S`, 0.1 s; at
         least one sample; never past a loss of control, |pitch| or |roll| error over
         `LOSS_OF_CONTROL_DEG`).
+    slow_s : float or None
+        Window (s) of the slow detection (`DoubleGranularityFDD.slow_s`, default `SLOW_S`, 5 s): the
+        trailing mean of the detection statistic, calibrated to the same budget; None: the fast rule alone.
 
     Attributes
     ----------
@@ -320,7 +326,7 @@ class FlightFDD(ParamsMixin):
 
     def __init__(self, angles="auto", heading_tau=HEADING_TAU_S, segment=None, n_components=0.90, alpha=0.99,
                  persistence=3, contribution="paper", persistence_s=0.1, false_alarm_rate=0.01, block_s=5.0,
-                 explain_s=EXPLAIN_S):
+                 explain_s=EXPLAIN_S, slow_s=SLOW_S):
         self.angles = angles
         self.heading_tau = heading_tau
         self.segment = segment
@@ -332,6 +338,7 @@ class FlightFDD(ParamsMixin):
         self.false_alarm_rate = false_alarm_rate
         self.block_s = block_s
         self.explain_s = explain_s
+        self.slow_s = slow_s
 
     def persistence_samples(self, rate_hz: float) -> int:
         """The persistence rule in samples at `rate_hz`."""
@@ -347,7 +354,7 @@ class FlightFDD(ParamsMixin):
                                     persistence=self.persistence_samples(rate_hz), statistic_rule="isolating",
                                     centering="global", false_alarm_rate=self.false_alarm_rate,
                                     false_alarm_unit="minute", block_s=self.block_s, explain_s=self.explain_s,
-                                    name_share=NAME_SHARE)
+                                    name_share=NAME_SHARE, slow_s=self.slow_s)
 
     def fit(self, logs, train_seconds=None) -> FlightFDD:
         """Fit on the steady rows of each log's best segment (or of its first `train_seconds` s).
@@ -403,7 +410,9 @@ class FlightFDD(ParamsMixin):
         if cal.get("scale") is not None:
             notes.append(f"false-alarm budget {cal['budget']:g} per flight-minute, calibrated on {cal['n_groups']} "
                          f"blocks of {self.block_s:g} s ({healthy_s:.0f} s of steady healthy flight in "
-                         f"{len(logs)} log(s)): detection limits x {cal['scale']:.2f}")
+                         f"{len(logs)} log(s)): detection limits x {cal['scale']:.2f}"
+                         + (f"; the {cal['slow_s']:g} s mean's limit {cal['slow_limit']:.2f} x the 99 % limits"
+                            if cal.get("slow_limit") is not None else ""))
         elif cal.get("status") == "inconclusive":
             notes.append(f"false-alarm budget not calibrated ({healthy_s:.0f} s of steady healthy flight in "
                          f"{len(logs)} log(s)): {cal['reason']}")
@@ -490,7 +499,7 @@ class FlightFDD(ParamsMixin):
         fdd_meta, fdd_arrays = self.fdd_.to_bundle()
         meta = {"options": {k: getattr(self, k) for k in ("angles", "heading_tau", "segment", "n_components",
                                                           "alpha", "persistence", "contribution", "persistence_s",
-                                                          "false_alarm_rate", "block_s", "explain_s")},
+                                                          "false_alarm_rate", "block_s", "explain_s", "slow_s")},
                 "healthy_s": getattr(self, "healthy_s_", None),
                 "angles_used": self.angles_used_, "rate_hz": self.rate_hz_, "airframe": _asdict(self.airframe_),
                 "trained_on": self.trained_on_, "notes": self.notes_, "pipeline": fdd_meta}

@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from quadfdd import schema
-from quadfdd.diagnosis.calibration import MIN_GROUPS, UNITS, calibrate, persistent_peak
+from quadfdd.diagnosis.calibration import MIN_GROUPS, UNITS, calibrate, persistent_peak, trailing_mean
 from quadfdd.diagnosis.isolation import limit_ratios, name_components
 from quadfdd.diagnosis.result import Diagnosis, StageResult
 from quadfdd.diagnosis.variables import (
@@ -163,6 +163,12 @@ class DoubleGranularityFDD(ParamsMixin):
         The fine level names the smallest ranked set of components whose reconstruction brings the
         stage back in control or, with `name_share`, removes that share of its median statistic
         (`isolation.name_components`; flight logs: 0.95).
+    slow_s : float or None
+        A second, slow detection: the trailing mean over `slow_s` seconds of the detection stage's
+        max(T²/limit, SPE/limit) against the α-limits, with its own limit calibrated to the same
+        budget on the same held-out groups (each group's largest trailing mean). It catches a small
+        persistent shift (a cut propeller in hover) that the fast rule, calibrated against gusts, lets
+        pass. None (default): the fast rule alone, as in the paper. Needs a calibrated budget.
 
     Attributes
     ----------
@@ -182,7 +188,8 @@ class DoubleGranularityFDD(ParamsMixin):
     def __init__(self, params: HoverParams | None = None, n_components=0.90, alpha=0.99, t2_limit="empirical",
                  spe_limit="empirical", fine="residual", contribution="paper", settle=0.0,
                  persistence=3, decimate=1, min_samples=10, statistic_rule="larger", centering="trajectory",
-                 false_alarm_rate=0.01, false_alarm_unit="run", block_s=10.0, explain_s=None, name_share=None):
+                 false_alarm_rate=0.01, false_alarm_unit="run", block_s=10.0, explain_s=None, name_share=None,
+                 slow_s=None):
         self.params = params
         self.n_components = n_components
         self.alpha = alpha
@@ -201,6 +208,7 @@ class DoubleGranularityFDD(ParamsMixin):
         self.block_s = block_s
         self.explain_s = explain_s
         self.name_share = name_share
+        self.slow_s = slow_s
 
     # ------------------------------------------------------------------------------ fit
     def _check_params(self):
@@ -235,6 +243,8 @@ class DoubleGranularityFDD(ParamsMixin):
             raise QuadfddError(f"explain_s must be None or a positive number of seconds, got {self.explain_s!r}")
         if self.name_share is not None and not (_is_real(self.name_share) and 0 < self.name_share < 1):
             raise QuadfddError(f"name_share must be None or a share in (0, 1), got {self.name_share!r}")
+        if self.slow_s is not None and not (_is_real(self.slow_s) and np.isfinite(self.slow_s) and self.slow_s > 0):
+            raise QuadfddError(f"slow_s must be None or a positive number of seconds, got {self.slow_s!r}")
 
     @property
     def params_(self) -> HoverParams:
@@ -333,7 +343,8 @@ class DoubleGranularityFDD(ParamsMixin):
         names = names[sizes >= need]
         det_vars = self.variables_["detection"]
         cols = det_vars
-        peaks = []
+        peaks, slow_peaks = [], []
+        window = self._slow_window(raw)
         if len(names) >= MIN_GROUPS:
             for g in names:
                 held, rest = raw[groups == g], raw[groups != g]
@@ -344,13 +355,38 @@ class DoubleGranularityFDD(ParamsMixin):
                 x = held[det_vars]
                 ratio = np.maximum(*limit_ratios(mon, mon.t2(x), mon.spe(x)))
                 peaks.append(persistent_peak(ratio, self.persistence))
+                if window is not None:  # a group shorter than the window: its mean over the whole group
+                    slow_peaks.append(float(np.nanmax(trailing_mean(ratio, min(window, len(ratio))))))
         out = calibrate(peaks, float(self.false_alarm_rate), self.false_alarm_unit, minutes)
+        if window is not None and out["status"] == "calibrated":
+            slow = calibrate(slow_peaks, float(self.false_alarm_rate), self.false_alarm_unit, minutes)
+            out.update(slow_s=float(self.slow_s), slow_limit=slow["scale"], slow_peaks=slow["peaks"])
         out["n_groups"] = max(out["n_groups"], len(names))
         if out["status"] == "inconclusive" and self.false_alarm_unit == "minute":
             out["reason"] += f" blocks of {self.block_s:g} s (at least {MIN_GROUPS * self.block_s:g} s of steady healthy flight)"
         elif out["status"] == "inconclusive":
             out["reason"] += " healthy runs"
         return out
+
+    def _slow_window(self, frame) -> int | None:
+        """`slow_s` in samples of `frame` (None without a slow window)."""
+        if self.slow_s is None or len(frame) < 2:
+            return None
+        dt = float(np.median(np.diff(frame[schema.TIME].to_numpy(dtype=float))))
+        return max(1, int(round(self.slow_s / dt))) if dt > 0 else None
+
+    def _slow_detection(self, det: StageResult, run: pd.DataFrame) -> int | None:
+        """Attach the slow mean to the detection result; the sample where it first exceeds its limit."""
+        cal = getattr(self, "calibration_", {}) or {}
+        limit, window = cal.get("slow_limit"), self._slow_window(run)
+        if limit is None or window is None or window > len(run):
+            return None
+        scale = cal.get("scale") or 1.0  # the slow mean is against the α-limits, before the fast scaling
+        ratio = np.maximum(np.asarray(det.t2, dtype=float) / det.t2_limit,
+                           np.asarray(det.spe, dtype=float) / det.spe_limit if det.spe_limit > 0 else 0.0) * scale
+        det.slow, det.slow_limit = trailing_mean(ratio, window).tolist(), float(limit)
+        hit = np.flatnonzero(np.nan_to_num(np.asarray(det.slow), nan=-np.inf) > limit)
+        return int(hit[0]) if hit.size else None
 
     def _check_input(self, frame):
         if not isinstance(frame, pd.DataFrame):
@@ -464,6 +500,10 @@ class DoubleGranularityFDD(ParamsMixin):
             after = np.flatnonzero(run[schema.TIME].to_numpy() >= onset - 1e-9)
             onset_idx = int(after[0]) if len(after) else len(run)
         det = self._stage("detection", run, None)
+        slow_at = self._slow_detection(det, run)
+        slow_first = slow_at is not None and (det.first_alarm is None or slow_at < det.first_alarm)
+        if slow_first:
+            det.alarmed, det.first_alarm = True, slow_at
         stages = {"detection": det}
         diag = Diagnosis(run=run_id, label=label, detected=det.alarmed, first_alarm=det.first_alarm,
                          delay=None if det.first_alarm is None else det.first_alarm - onset_idx,
@@ -481,8 +521,14 @@ class DoubleGranularityFDD(ParamsMixin):
             diag.evidence.append(f"detection: T² and SPE of {', '.join(det.variables)} never exceed their limits "
                                  f"for {self.persistence} consecutive samples")
             return diag
-        diag.evidence.append(f"detection: {det.statistic.upper()} of the primary variables leaves its limit at "
-                             f"sample {det.first_alarm} (t = {run[schema.TIME].iloc[det.first_alarm]:.2f} s)")
+        if slow_first:
+            diag.evidence.append(f"detection: the {self.slow_s:g} s mean of the primary variables' statistic leaves "
+                                 f"its limit ({det.slow_limit:.2f} x the {self.alpha:g} limits, calibrated) at sample "
+                                 f"{det.first_alarm} (t = {run[schema.TIME].iloc[det.first_alarm]:.2f} s): a "
+                                 "persistent shift")
+        else:
+            diag.evidence.append(f"detection: {det.statistic.upper()} of the primary variables leaves its limit at "
+                                 f"sample {det.first_alarm} (t = {run[schema.TIME].iloc[det.first_alarm]:.2f} s)")
         det_mask = np.zeros(len(run), dtype=bool)
         det_mask[det.first_alarm:] = True
         det_mask &= det.over_limit()
@@ -688,15 +734,16 @@ class DoubleGranularityFDD(ParamsMixin):
         cal = self.calibration_
         if not (isinstance(cal, dict) and all_finite(cal)):
             raise QuadfddError("its false-alarm calibration holds a value that is not a finite number")
-        scale = cal.get("scale")
-        if scale is not None and not (_is_real(scale) and scale > 0):
-            raise QuadfddError(f"its false-alarm calibration scale is {scale!r}, not a positive number")
+        for key in ("scale", "slow_limit"):
+            value = cal.get(key)
+            if value is not None and not (_is_real(value) and value > 0):
+                raise QuadfddError(f"its false-alarm calibration {key} is {value!r}, not a positive number")
 
     def _options(self) -> dict:
         return {k: getattr(self, k) for k in ("n_components", "alpha", "t2_limit", "spe_limit", "fine",
                                               "contribution", "settle", "persistence", "decimate", "min_samples",
                                               "statistic_rule", "centering", "false_alarm_rate", "false_alarm_unit",
-                                              "block_s", "explain_s", "name_share")}
+                                              "block_s", "explain_s", "name_share", "slow_s")}
 
 
 def _is_whole(value) -> bool:

@@ -25,6 +25,10 @@ class StageResult:
         Mean over the samples from the first alarm on of max(T²/limit, SPE/limit).
     contributions : dict str -> float
         Mean contribution of each variable over the alarmed samples (empty if none).
+    slow, slow_limit : list of float and float, or None
+        Detection stage with a slow window (`DoubleGranularityFDD.slow_s`): the trailing mean of
+        max(T²/limit, SPE/limit) against the α-limits, and its calibrated limit (a small persistent
+        shift sits in it long after every single sample is back under the fast limits).
     """
 
     variables: list
@@ -37,13 +41,20 @@ class StageResult:
     strength: float
     statistic: str = "t2"
     contributions: dict = field(default_factory=dict)
+    slow: list | None = None
+    slow_limit: float | None = None
 
     def over_limit(self):
-        """Per sample: is T² or SPE over its limit (bool ndarray; what `PCAMonitor.alarms` calls "any")."""
+        """Per sample: is T² or SPE over its limit, or the slow mean over its own (bool ndarray; without a
+        slow window what `PCAMonitor.alarms` calls "any")."""
         import numpy as np
 
         t2, spe = np.asarray(self.t2, dtype=float), np.asarray(self.spe, dtype=float)
-        return (t2 > self.t2_limit) | (spe > self.spe_limit)
+        over = (t2 > self.t2_limit) | (spe > self.spe_limit)
+        if self.slow is not None and self.slow_limit is not None:
+            slow = np.asarray(self.slow, dtype=float)
+            over |= np.nan_to_num(slow, nan=-np.inf) > self.slow_limit
+        return over
 
 
 @dataclass
