@@ -19,8 +19,9 @@ STAGE_COLORS = {"detection": "tab:blue", "coarse": "tab:green", "motor": "tab:re
 def log_chart(score):
     """One figure, one shared time axis: each stage's T²/limit and SPE/limit, then angles and voltages.
 
-    Each stage's T² and SPE are divided by their limits, so the red dashed line at 1 is every limit;
-    the labelled fault onset is a dashed black line, each stage's first alarm an orange line.
+    Each stage's T² and SPE are divided by their limits, so the red dashed line at 1 is every limit
+    (the detection stage's slow mean, black, by its own); the labelled fault onset is a dashed black
+    line, each stage's first alarm an orange line.
 
     Returns
     -------
@@ -41,6 +42,9 @@ def log_chart(score):
         ax.plot(t, np.asarray(st.t2) / st.t2_limit, lw=0.8, color=STAGE_COLORS[stage], label="T²/limit")
         if st.spe_limit > 0:
             ax.plot(t, np.asarray(st.spe) / st.spe_limit, lw=0.8, color="gray", label="SPE/limit")
+        if getattr(st, "slow", None) is not None and st.slow_limit:
+            # the slow mean over its own limit, on the same "1 = limit" scale
+            ax.plot(t, np.asarray(st.slow, dtype=float) / st.slow_limit, lw=1.2, color="k", label="slow mean/limit")
         ax.axhline(1.0, color="tab:red", ls="--", lw=0.8, label="limit")
         ax.set_yscale("log")
         if st.first_alarm is not None:
