@@ -51,8 +51,9 @@ def first_stretch(mask: np.ndarray, k: int) -> int | None:
     return int(idx[0]) if len(idx) else None
 
 
-def score_stage(mon, x: pd.DataFrame, start: int | None, persistence: int, contribution: str,
-                explain=None, statistic_rule: str = "larger", explain_window: int | None = None) -> StageResult:
+def score_stage(mon, x, start: int | None, persistence: int, contribution: str,
+                explain=None, statistic_rule: str = "larger", explain_window: int | None = None,
+                names: list | None = None) -> StageResult:
     """Statistics, run-level alarm and mean contributions of one fitted monitor over one run.
 
     The alarm is the first stretch of `persistence` samples over a limit at or after `start`; the
@@ -69,14 +70,19 @@ def score_stage(mon, x: pd.DataFrame, start: int | None, persistence: int, contr
     `explain_window` (samples) bounds the explained samples to those within `window` of the first one
     explained: the verdict is made on the fault's first effect, not on what follows (a landing, a
     loss of control).
+
+    `x` is a DataFrame of the monitor's variables, or a float array of them in the monitor's order
+    with their `names` (the pipeline's path: no frame per run and stage).
     """
-    names = list(x.columns)
-    al = mon.alarms(x)
-    mask = al["any"].to_numpy()
+    if names is None:
+        names = list(x.columns)
+        x = x.to_numpy(dtype=float)
+    t2, spe = mon.statistics(x)
+    mask = (t2 > mon.t2_limit_) | (spe > mon.spe_limit_)
     from_ = 0 if start is None else start
     first = first_stretch(mask[from_:], persistence)
     first = None if first is None else first + from_
-    t2r, sper = limit_ratios(mon, al["T2"].to_numpy(), al["SPE"].to_numpy())
+    t2r, sper = limit_ratios(mon, t2, spe)
     window = slice(first if first is not None else from_, None)
     strength = float(np.mean(np.maximum(t2r, sper)[window]))
     statistic = "t2" if np.mean(t2r[window]) >= np.mean(sper[window]) else "spe"
@@ -90,9 +96,9 @@ def score_stage(mon, x: pd.DataFrame, start: int | None, persistence: int, contr
         sel = sel[sel >= begin]
         if explain_window is not None:
             sel = sel[sel < begin + explain_window]
-        c = mon.contributions(x.iloc[sel], statistic=statistic, method=contribution)
+        c = mon.contributions(x[sel], statistic=statistic, method=contribution)
         contrib = {k: float(v) for k, v in c.abs().mean().items()}
-    return StageResult(variables=names, t2=al["T2"].tolist(), spe=al["SPE"].tolist(),
+    return StageResult(variables=names, t2=t2.tolist(), spe=spe.tolist(),
                        t2_limit=float(mon.t2_limit_), spe_limit=float(mon.spe_limit_),
                        alarmed=first is not None, first_alarm=first, strength=strength,
                        statistic=statistic, contributions=contrib)
@@ -480,10 +486,16 @@ class DoubleGranularityFDD(ParamsMixin):
         return out
 
     def _stage(self, stage: str, run: pd.DataFrame, start: int | None, explain=None) -> StageResult:
-        if stage == "detection":
-            run = self._center(run)
-        return score_stage(self.monitors_[stage], run[self.variables_[stage]], start, self.persistence,
-                           self.contribution, explain, self.statistic_rule, self._window(run))
+        names = self.variables_[stage]
+        x = run[names].to_numpy(dtype=float)
+        if stage == "detection" and self.centering_ is not None:
+            if list(self.centering_.columns_) == names:
+                # `run` is one run, so each row's position in it is its row number
+                x = self.centering_.transform_array(x, np.arange(len(run)))
+            else:
+                x = self._center(run)[names].to_numpy(dtype=float)
+        return score_stage(self.monitors_[stage], x, start, self.persistence, self.contribution, explain,
+                           self.statistic_rule, self._window(run), names=names)
 
     def _window(self, run: pd.DataFrame) -> int | None:
         """`explain_s` in samples of `run` (None: to the end of the run)."""

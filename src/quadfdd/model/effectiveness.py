@@ -99,7 +99,10 @@ def _runs(frame):
 
 
 def _dt(run) -> float:
-    t = run[schema.TIME].to_numpy(dtype=float)
+    return _dt_of(run[schema.TIME].to_numpy(dtype=float))
+
+
+def _dt_of(t: np.ndarray) -> float:
     d = np.diff(t)
     d = d[d > 0]
     if not d.size:
@@ -145,7 +148,10 @@ class EffectivenessModel(ParamsMixin):
     def _signals(self, run, tau):
         dt = _dt(run)
         u = run[self.commands_].to_numpy(dtype=float)
-        alpha = angular_acceleration(run[schema.RATES].to_numpy(dtype=float), dt, self.accel_window_s)
+        return self._signals_of(run[schema.RATES].to_numpy(dtype=float), u, dt, tau)
+
+    def _signals_of(self, rates, u, dt, tau):
+        alpha = angular_acceleration(rates, dt, self.accel_window_s)
         return alpha, motor_lag(u, dt, tau), u
 
     def _unsaturated(self, u):
@@ -220,17 +226,21 @@ class EffectivenessModel(ParamsMixin):
         if missing:
             raise QuadfddError(f"the effectiveness model needs the columns {', '.join(missing)}")
         out = np.full((len(frame), 4 * m), np.nan)
-        position = pd.Series(np.arange(len(frame)), index=frame.index)
         g = self.gain_[:, None] * self.airframe.torque_matrix(1.0, 1.0)
         w = 1.0 / self.noise_**2
-        for run in _runs(frame):
-            rows = position.loc[run.index].to_numpy()
-            if len(run) < 5:
+        # the columns once as arrays, each run as the row positions of its samples (in frame order)
+        times = frame[schema.TIME].to_numpy(dtype=float)
+        rates_all = frame[schema.RATES].to_numpy(dtype=float)
+        u_all = frame[self.commands_].to_numpy(dtype=float)
+        groups = (frame[schema.RUN].groupby(frame[schema.RUN], sort=False).indices.values()
+                  if schema.RUN in frame else [np.arange(len(frame))])
+        for rows in groups:
+            if len(rows) < 5:
                 out[rows, :m], out[rows, m:2 * m], out[rows, 2 * m:3 * m] = 1.0, np.inf, 1.0
                 out[rows, 3 * m:] = 0.0
                 continue
-            dt = _dt(run)
-            alpha, uf, u = self._signals(run, self.tau_)
+            dt = _dt_of(times[rows])
+            alpha, uf, u = self._signals_of(rates_all[rows], u_all[rows], dt, self.tau_)
             y = alpha - self.offset_ - uf @ g.T                   # torque deficit (n, 3)
             lam = float(np.exp(-dt / self.window_s))
             # column i of G diag(u^f): the deficit a unit loss of motor i would make, (n, 3, m)

@@ -98,13 +98,17 @@ class TrajectoryCentering(ParamsMixin):
         self._check_fitted()
         out = frame.copy()
         pos = frame.groupby(schema.RUN).cumcount().to_numpy() if schema.RUN in frame else np.arange(len(frame))
+        out[self.columns_] = self.transform_array(frame[self.columns_].to_numpy(dtype=float), pos)
+        return out
+
+    def transform_array(self, x: np.ndarray, pos: np.ndarray) -> np.ndarray:
+        """Deviations of samples `x` (n, len(columns_), in that order) at positions `pos` in their runs."""
+        self._check_fitted()
         inside = pos < len(self.mean_)
         idx = np.minimum(pos, len(self.mean_) - 1)
         mean = np.where(inside[:, None], self.mean_[idx], self.tail_mean_)
         spread = np.where(inside[:, None], self.spread_[idx], self.tail_spread_)
-        x = frame[self.columns_].to_numpy(dtype=float)
-        out[self.columns_] = (x - mean) * self.global_spread_ / spread
-        return out
+        return (x - mean) * self.global_spread_ / spread
 
     # ------------------------------------------------------------------- persistence
     def to_dict(self) -> dict:
