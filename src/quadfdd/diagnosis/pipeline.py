@@ -23,7 +23,7 @@ from quadfdd.diagnosis.variables import (
 )
 from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.estimator import ParamsMixin
-from quadfdd.io.dataset import check_columns, runs_of, sample_period
+from quadfdd.io.dataset import check_columns, run_rows, sample_period
 from quadfdd.jsonutil import all_finite
 from quadfdd.model.secondary import SecondaryVariables
 from quadfdd.monitoring.trajectory import TrajectoryCentering
@@ -478,16 +478,23 @@ class DoubleGranularityFDD(ParamsMixin):
             why = "; ".join(f"{k} {v}" for k, v in self.secondary_.missing_reasons_.items())
             raise QuadfddError(f"the data lack the variable(s) {', '.join(missing)} this model monitors"
                                + (f" ({why})" if why else "") + "; give data with the columns the model was fitted on")
+        # every monitored variable as one float array, sliced per run and stage: selecting columns of a
+        # pandas frame per run and stage cost more than the statistics
+        wanted = list(dict.fromkeys(wanted))
+        values, column = feats[wanted].to_numpy(dtype=float), {v: j for j, v in enumerate(wanted)}
         out = []
-        for run_id, run in runs_of(feats):
-            out.append(self._diagnose_run(_run_id(run_id), run))
+        for run_id, rows in run_rows(feats):
+            block = values[rows]
+            arrays = {stage: block[:, [column[v] for v in names]] for stage, names in self.variables_.items()}
+            out.append(self._diagnose_run(_run_id(run_id), feats.iloc[rows], arrays))
             if progress is not None:
                 progress(1)
         return out
 
-    def _stage(self, stage: str, run: pd.DataFrame, start: int | None, explain=None) -> StageResult:
+    def _stage(self, stage: str, run: pd.DataFrame, start: int | None, explain=None, x=None) -> StageResult:
         names = self.variables_[stage]
-        x = run[names].to_numpy(dtype=float)
+        if x is None:
+            x = run[names].to_numpy(dtype=float)
         if stage == "detection" and self.centering_ is not None:
             if list(self.centering_.columns_) == names:
                 # `run` is one run, so each row's position in it is its row number
@@ -504,14 +511,16 @@ class DoubleGranularityFDD(ParamsMixin):
         dt = float(np.median(np.diff(run[schema.TIME].to_numpy(dtype=float))))
         return max(1, int(round(self.explain_s / dt))) if dt > 0 else None
 
-    def _diagnose_run(self, run_id, run: pd.DataFrame) -> Diagnosis:
+    def _diagnose_run(self, run_id, run: pd.DataFrame, arrays: dict | None = None) -> Diagnosis:
+        """One run; `arrays` holds each stage's variables of `run` as a float array (else taken from `run`)."""
+        arrays = arrays if arrays is not None else {k: run[v].to_numpy(dtype=float) for k, v in self.variables_.items()}
         label = str(run[schema.FAULT].iloc[0]) if schema.FAULT in run.columns else None
         onset_idx = 0
         onset = _onset_of(run)
         if onset is not None:
             after = np.flatnonzero(run[schema.TIME].to_numpy() >= onset - 1e-9)
             onset_idx = int(after[0]) if len(after) else len(run)
-        det = self._stage("detection", run, None)
+        det = self._stage("detection", run, None, x=arrays["detection"])
         slow_at = self._slow_detection(det, run)
         slow_first = slow_at is not None and (det.first_alarm is None or slow_at < det.first_alarm)
         if slow_first:
@@ -548,9 +557,10 @@ class DoubleGranularityFDD(ParamsMixin):
             if stage in self.monitors_:
                 # the coarse diagnosis explains the detection alarms (paper Fig. 2); the fine monitors
                 # explain their own
-                stages[stage] = self._stage(stage, run, det.first_alarm, det_mask if stage == "coarse" else None)
+                stages[stage] = self._stage(stage, run, det.first_alarm, det_mask if stage == "coarse" else None,
+                                            x=arrays[stage])
         self._coarse_verdict(diag, run)
-        self._fine_verdict(diag, run)
+        self._fine_verdict(diag, run, arrays)
         return diag
 
     def _coarse_verdict(self, diag: Diagnosis, run: pd.DataFrame) -> None:
@@ -591,7 +601,7 @@ class DoubleGranularityFDD(ParamsMixin):
         diag.evidence.append(f"physics: the largest mean angle offset from healthy is {diag.physics_channel} "
                              f"({diag.angle_offsets[diag.physics_channel]:+.1f} healthy std)")
 
-    def _fine_verdict(self, diag: Diagnosis, run: pd.DataFrame) -> None:
+    def _fine_verdict(self, diag: Diagnosis, run: pd.DataFrame, arrays: dict) -> None:
         fine = {k: diag.stages[k] for k in ("motor", "rotor") if k in diag.stages}
         out = [k for k, s in fine.items() if s.alarmed]
         if not out:
@@ -628,13 +638,13 @@ class DoubleGranularityFDD(ParamsMixin):
             diag.evidence.append(f"fine: the contributions of {', '.join(map(str, tied))} are equal (within "
                                  f"{CONTRIBUTION_TIE:g}): no component can be named from them")
             return
-        al = mon.alarms(run[stage.variables])["any"].to_numpy()
+        al = stage.over_limit()  # the stage's own T² and SPE against its limits
         sel = np.flatnonzero(al)
         sel = sel[sel >= stage.first_alarm]
         window = self._window(run)
         if window is not None:
             sel = sel[sel < stage.first_alarm + window]
-        z = (run[stage.variables].to_numpy()[sel] - mon.mean_) / mon.scale_
+        z = (arrays[chosen][sel] - mon.mean_) / mon.scale_
         named, explained, trace = name_components(mon, z, ranking, comp_vars, share=self.name_share)
         names = self.params_.airframe.motor_names
         diag.components = named

@@ -76,6 +76,16 @@ def runs_of(frame: pd.DataFrame):
     yield from frame.groupby(schema.RUN, sort=True)
 
 
+def run_rows(frame: pd.DataFrame) -> list:
+    """[(run id, row positions)] in run order, the runs `runs_of` yields, as positions into `frame`."""
+    import numpy as np
+
+    if schema.RUN not in frame.columns:
+        return [(0, np.arange(len(frame)))]
+    groups = frame.groupby(schema.RUN, sort=True).indices
+    return [(key, groups[key]) for key in sorted(groups)]
+
+
 def sample_period(frame: pd.DataFrame) -> float | None:
     """Median time step within the runs of `frame` (s), or None when it cannot be told."""
     import numpy as np

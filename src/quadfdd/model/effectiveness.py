@@ -145,11 +145,6 @@ class EffectivenessModel(ParamsMixin):
         self.lag = lag
 
     # ---------------------------------------------------------------------------- fit
-    def _signals(self, run, tau):
-        dt = _dt(run)
-        u = run[self.commands_].to_numpy(dtype=float)
-        return self._signals_of(run[schema.RATES].to_numpy(dtype=float), u, dt, tau)
-
     def _signals_of(self, rates, u, dt, tau):
         alpha = angular_acceleration(rates, dt, self.accel_window_s)
         return alpha, motor_lag(u, dt, tau), u
@@ -173,13 +168,18 @@ class EffectivenessModel(ParamsMixin):
         alloc = self.airframe.torque_matrix(1.0, 1.0)
         grid = [float(self.lag)] if self.lag != "auto" else [t for t in LAG_GRID_S if t == 0 or t >= self.dt_]
         best = None
+        # each run's acceleration, commands and step once: only the lag changes across the grid
+        signals = []
+        for run in runs:
+            if len(run) >= 5:
+                u = run[self.commands_].to_numpy(dtype=float)
+                dt = _dt(run)
+                alpha = angular_acceleration(run[schema.RATES].to_numpy(dtype=float), dt, self.accel_window_s)
+                signals.append((alpha, u, dt, self._unsaturated(u)))
         for tau in grid:
             xs, ys = [], []
-            for run in runs:
-                if len(run) < 5:
-                    continue
-                alpha, uf, u = self._signals(run, tau)
-                keep = self._unsaturated(u)
+            for alpha, u, dt, keep in signals:
+                uf = motor_lag(u, dt, tau)
                 xs.append((uf @ alloc.T)[keep])
                 ys.append(alpha[keep])
             if not xs or sum(len(x) for x in xs) < 10:
