@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from quadfdd import progress as show
-from quadfdd.clitypes import FiniteFloat
+from quadfdd.cli.values import FiniteFloat
 from quadfdd.jsonutil import dumps
 
 

@@ -62,14 +62,14 @@ def main():
 
 # Sub-commands register after the group; each module imports only click at import time, so that
 # `quadfdd --help` stays fast.
-from quadfdd.diagnosis.cli import diagnose_command, evaluate_command, fit_command, reproduce_command  # noqa: E402
-from quadfdd.diagnosis.flight_cli import fleet_command, live_command, log_command  # noqa: E402
-from quadfdd.io.export_cli import export_command  # noqa: E402
-from quadfdd.io.logs_cli import logs_info  # noqa: E402
-from quadfdd.model.cli import model_command  # noqa: E402
-from quadfdd.monitoring.cli import tep as _tep  # noqa: E402
-from quadfdd.plant.cli import simulate_command  # noqa: E402
-from quadfdd.rig.cli import rig_command  # noqa: E402
+from quadfdd.cli.export import export_command  # noqa: E402
+from quadfdd.cli.flight import fleet_command, live_command, log_command  # noqa: E402
+from quadfdd.cli.logs import logs_info  # noqa: E402
+from quadfdd.cli.model import model_command  # noqa: E402
+from quadfdd.cli.pipeline import diagnose_command, evaluate_command, fit_command, reproduce_command  # noqa: E402
+from quadfdd.cli.rig import rig_command  # noqa: E402
+from quadfdd.cli.simulate import simulate_command  # noqa: E402
+from quadfdd.cli.tep import tep as _tep  # noqa: E402
 
 for _command in (reproduce_command, simulate_command, fit_command, diagnose_command, evaluate_command, _tep,
                  logs_info, log_command, fleet_command, live_command, export_command, model_command, rig_command):

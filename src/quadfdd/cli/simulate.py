@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from quadfdd.clitypes import FiniteFloat, non_empty
+from quadfdd.cli.values import FiniteFloat, non_empty
 
 #: refuse a dataset whose frame would need more than this (rows × columns × 8 bytes, twice while built)
 MAX_DATASET_BYTES = 4 << 30

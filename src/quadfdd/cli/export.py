@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from quadfdd.io.logs_cli import read_options_decorator, segment_options, segment_thresholds
+from quadfdd.cli.logs import read_options_decorator, segment_options, segment_thresholds
 
 
 @click.command("export")

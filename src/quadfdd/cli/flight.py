@@ -8,8 +8,8 @@ from pathlib import Path
 import click
 
 from quadfdd import progress as show
-from quadfdd.clitypes import FiniteFloat
-from quadfdd.io.logs_cli import read_options_decorator, segment_options, segment_thresholds
+from quadfdd.cli.logs import read_options_decorator, segment_options, segment_thresholds
+from quadfdd.cli.values import FiniteFloat
 from quadfdd.jsonutil import dumps
 
 DEFAULT_TRAIN_SECONDS = 10.0
@@ -44,7 +44,7 @@ def _settings(kw) -> tuple[dict, dict, dict]:
     seg = segment_thresholds(kw.pop("min_throttle"), kw.pop("max_tilt_deg"), kw.pop("max_rate"),
                              kw.pop("min_duration"), kw.pop("skip_start"))
     read = read_options(kw.pop("rate_hz"), kw.pop("airframe"), kw.pop("battery_voltage"))
-    from quadfdd.diagnosis.cli import parse_budget
+    from quadfdd.cli.pipeline import parse_budget
 
     options = {"angles": kw.pop("angles"), "persistence_s": kw.pop("persistence_s"), "segment": seg,
                "false_alarm_rate": parse_budget(kw.pop("false_alarm_rate"))}
@@ -82,7 +82,7 @@ def expand_train(patterns) -> list[str]:
 
 
 def _print_rows(rows):
-    from quadfdd.diagnosis.cli import print_table
+    from quadfdd.cli.pipeline import print_table
 
     print_table(rows)
 
