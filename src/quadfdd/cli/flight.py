@@ -9,6 +9,7 @@ import click
 
 from quadfdd import progress as show
 from quadfdd.cli.logs import read_options_decorator, segment_options, segment_thresholds
+from quadfdd.cli.table import print_table
 from quadfdd.cli.values import FiniteFloat
 from quadfdd.jsonutil import dumps
 
@@ -79,12 +80,6 @@ def expand_train(patterns) -> list[str]:
             raise UsageError(f"--train {pat!r} matches no file")
         out += [h for h in hits if h not in out]
     return out
-
-
-def _print_rows(rows):
-    from quadfdd.cli.pipeline import print_table
-
-    print_table(rows)
 
 
 @click.command("log")
@@ -228,7 +223,7 @@ def fleet_command(pattern, train, train_seconds, model_path, scheduler, serial, 
     if as_json:
         click.echo(dumps("fleet", result.to_dict()))
     else:
-        _print_rows(result.rows())
+        print_table(result.rows())
         for path, err in result.errors.items():
             click.echo(f"not scored: {_named(path, err)}")
         click.echo(f"\n{len(result.scores)} scored, {len(result.errors)} not scored ({result.executor})")

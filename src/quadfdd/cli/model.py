@@ -5,6 +5,7 @@ from __future__ import annotations
 import click
 
 from quadfdd import progress as show
+from quadfdd.cli.table import print_table
 from quadfdd.jsonutil import dumps
 
 
@@ -38,11 +39,8 @@ def model_command(as_json, sweep, runs, seed, lag_terms):
         return
     cols = ["term", "channel", "nonlinearity", "static R2", "ARX R2", "memory gap", "dynamic", "analytic", "selected",
             "method", "paper_method", "entries changed", "fit error"]
-    text = [[_cell(r[c]) if r[c] is not None or c != "selected" else "none" for c in cols] for r in rows]
-    widths = [max(len(c), *(len(t[k]) for t in text)) for k, c in enumerate(cols)]
-    click.echo("  ".join(c.ljust(w) for c, w in zip(cols, widths)))
-    for t in text:
-        click.echo("  ".join(v.ljust(w) for v, w in zip(t, widths)))
+    print_table([{c: _cell(r[c]) if r[c] is not None or c != "selected" else "none" for c in cols} for r in rows],
+                cols)
     paper = [r for r in rows if r["paper_method"]]
     agree = sum(r["agrees"] for r in paper)
     click.echo(f"\nThe selector's method agrees with the paper's for {agree} of {len(paper)} terms.")

@@ -7,19 +7,9 @@ from pathlib import Path
 import click
 
 from quadfdd import progress as show
+from quadfdd.cli.table import print_table
 from quadfdd.cli.values import FiniteFloat
 from quadfdd.jsonutil import dumps
-
-
-def print_table(rows):
-    if not rows:
-        return
-    cols = list(dict.fromkeys(k for r in rows for k in r))
-    fmt = lambda v: f"{v:.2f}" if isinstance(v, float) else ("" if v is None else str(v))  # noqa: E731
-    widths = {c: max(len(c), *(len(fmt(r.get(c))) for r in rows)) for c in cols}
-    click.echo("  ".join(c.ljust(widths[c]) for c in cols))
-    for r in rows:
-        click.echo("  ".join(fmt(r.get(c)).ljust(widths[c]) for c in cols))
 
 
 @click.command("reproduce")
