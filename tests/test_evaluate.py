@@ -7,7 +7,7 @@ import pytest
 from click.testing import CliRunner
 
 from quadfdd.cli import main
-from quadfdd.diagnosis.evaluate import Unit, evaluate, run_unit, unit_seed
+from quadfdd.diagnosis.montecarlo import Unit, evaluate, run_unit, unit_seed
 from quadfdd.errors import QuadfddError
 from quadfdd.parallel import dask_client
 
@@ -60,7 +60,7 @@ def test_process_pool_gives_identical_numbers(serial):
 
 
 def test_small_work_runs_serially_and_says_so():
-    from quadfdd.diagnosis.evaluate import MIN_POOL_UNITS_PER_SEED, choose_executor
+    from quadfdd.diagnosis.montecarlo import MIN_POOL_UNITS_PER_SEED, choose_executor
 
     kind, why = choose_executor(3, 1, workers=2, cpus=2)
     assert kind == "serial" and "3 work unit(s) per seed" in why
@@ -179,7 +179,7 @@ def test_prior_residual_is_zero_when_the_prior_model_holds_and_finds_the_disturb
 
 def test_seed_groups_on_a_pool_give_identical_numbers():
     """With several seeds a pool runs one seed per task (each seed's methods fitted once): same numbers."""
-    from quadfdd.diagnosis.evaluate import evaluate
+    from quadfdd.diagnosis.montecarlo import evaluate
 
     two = {**SMALL, "seeds": 2, "methods": ("residual",), "faults": ("B",)}
     ticks = []

@@ -89,8 +89,8 @@ def test_fine_chart_titles_do_not_contradict_the_strength(diagnosed):
 
 
 def test_evaluation_report_is_readable(tmp_path):
-    from quadfdd.diagnosis.evaluate import evaluate
-    from quadfdd.report.evaluation import write_evaluation_report
+    from quadfdd.diagnosis.montecarlo import evaluate
+    from quadfdd.report.montecarlo import write_evaluation_report
 
     result = evaluate(runs=1, seeds=[0], severities=(1.0,), faults=["motor:3", "A"],
                       methods=("residual", "prior-residual"), healthy_runs=2, executor="serial")

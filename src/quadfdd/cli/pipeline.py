@@ -228,7 +228,7 @@ def diagnose_command(model, data, report_dir, as_json):
 def evaluate_command(runs, seeds, first_seed, severities, faults, methods, healthy_runs, as_json, out, scheduler, serial,
                      workers, false_alarm_rate):
     """Monte-Carlo evaluation: the pipeline's variants and two baselines over seeds, faults and severities."""
-    from quadfdd.diagnosis.evaluate import FAULT_CLASSES, METHODS, evaluate
+    from quadfdd.diagnosis.montecarlo import FAULT_CLASSES, METHODS, evaluate
     from quadfdd.errors import UsageError
 
     if out is not None:
@@ -272,7 +272,7 @@ def evaluate_command(runs, seeds, first_seed, severities, faults, methods, healt
         print_table(result.pooled())
         click.echo(f"\n({result.elapsed_s:.1f} s, {result.executor})")
     if out:
-        from quadfdd.report.evaluation import write_evaluation_report
+        from quadfdd.report.montecarlo import write_evaluation_report
 
         path = write_evaluation_report(Path(out), result)
         click.echo(f"report: {path}", err=True)

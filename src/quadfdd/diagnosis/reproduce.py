@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 
 from quadfdd import __version__
-from quadfdd.diagnosis.evaluation import healthy_torque_spread, labels_of, physical_channels, summarize
+from quadfdd.diagnosis.metrics import healthy_torque_spread, labels_of, physical_channels, summarize
 from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
 from quadfdd.io.dataset import runs_of
 from quadfdd.jsonutil import jsonable
@@ -75,7 +75,7 @@ def reproduce(out_dir, seed: int = 0, progress=None, settle: float = 0.0, evalua
         hybrid = None
     evaluation = None
     if evaluate_too:
-        from quadfdd.diagnosis.evaluate import quick_evaluation
+        from quadfdd.diagnosis.montecarlo import quick_evaluation
 
         step("a small Monte-Carlo evaluation (every fault class, all methods)")
         evaluation = quick_evaluation(seed=seed, executor=None)

@@ -117,7 +117,7 @@ def write_reproduce_report(out: Path, summary: dict, results: dict, evaluation=N
         "One card per charted run: the first run of each group (healthy, Fault A, Fault B) for each fine-level "
         "variable set. Click a card for the run's evidence and charts.") + cards(run_cards)
     if evaluation is not None:
-        from quadfdd.report.evaluation import evaluation_cards, evaluation_sections
+        from quadfdd.report.montecarlo import evaluation_cards, evaluation_sections
 
         head += para("The small Monte-Carlo evaluation, per method (means over the fault classes):") + \
             evaluation_cards(evaluation)

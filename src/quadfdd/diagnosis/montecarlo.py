@@ -11,7 +11,7 @@ blade loss, B gain 0.8, ``rotor:I`` 30 % loss, ``motor:I`` gain 0.8, ``sensor:CH
 halves the fault, 1.5 makes it 1.5 times larger. Runs are simulated at the 500 Hz control rate and
 decimated by 10 to 50 Hz after the secondary variables are computed, as in `quadfdd reproduce`.
 
-Metrics (per method × fault class × severity; `quadfdd.diagnosis.evaluation.group_rates`):
+Metrics (per method × fault class × severity; `quadfdd.diagnosis.metrics.group_rates`):
 detection rate (share of runs alarmed), mean detection delay (samples at 50 Hz from the onset; for the
 settled variant, from the first settled sample), channel / component-type / component isolation
 accuracy (shares of all runs, undetected runs count as wrong), and on held-out healthy runs the
@@ -28,7 +28,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import pandas as pd
 
-from quadfdd.diagnosis.evaluation import (
+from quadfdd.diagnosis.metrics import (
     group_rates,
     labels_of,
     physical_channels,
@@ -138,7 +138,7 @@ def fitted_methods(seed: int, train_runs: int, samples: int, methods: tuple,
                    false_alarm_rate=0.01) -> tuple[dict, np.ndarray]:
     """Every method fitted on the healthy training runs of `seed` (cached per worker process), and the
     training runs' healthy torque spread per axis (the unit of the physical channel truth)."""
-    from quadfdd.diagnosis.evaluation import healthy_torque_spread
+    from quadfdd.diagnosis.metrics import healthy_torque_spread
     from quadfdd.plant.experiment import make_dataset
     from quadfdd.plant.params import HoverParams
 
