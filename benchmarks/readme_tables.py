@@ -123,7 +123,7 @@ def markdown(rows: list[dict]) -> str:
 
 
 def reproduce_table(n_seeds: int) -> str:
-    from quadfdd.diagnosis.reproduce import seed_spread
+    from quadfdd.app.reproduce import seed_spread
 
     rows = seed_spread(range(n_seeds))
     return (markdown(rows) + f"\n\n`quadfdd reproduce --seeds {n_seeds}` (the paper's experiment on seeds "

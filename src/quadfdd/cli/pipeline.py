@@ -26,7 +26,7 @@ from quadfdd.jsonutil import dumps
 @show.verbosity_options
 def reproduce_command(out, seed, settle, no_evaluation, preset, n_seeds):
     """Run the paper's whole experiment on built-in defaults and write a report."""
-    from quadfdd.diagnosis.reproduce import reproduce, verdict_rows
+    from quadfdd.app.reproduce import reproduce, verdict_rows
     from quadfdd.io.output import check_report_folder
     from quadfdd.plant.params import PARAM_PRESETS
 
@@ -42,7 +42,7 @@ def reproduce_command(out, seed, settle, no_evaluation, preset, n_seeds):
     click.echo(f"\nreport: {Path(out) / 'index.html'}   summary: {Path(out) / 'summary.json'}   "
                f"({summary['elapsed_s']:.1f} s)")
     if n_seeds:
-        from quadfdd.diagnosis.reproduce import seed_spread
+        from quadfdd.app.reproduce import seed_spread
 
         with show.bar(n_seeds, f"seeds 0..{n_seeds - 1}") as bar:
             rows = seed_spread(range(n_seeds), settle=settle, params=PARAM_PRESETS[preset](), progress=bar.update)

@@ -78,7 +78,7 @@ def run_section(out: Path, prefix: str, diag, heading_note: str = "") -> str:
 
 
 def write_reproduce_report(out: Path, summary: dict, results: dict, evaluation=None) -> Path:
-    from quadfdd.diagnosis.reproduce import PAPER_VERDICTS, verdict_rows
+    from quadfdd.app.reproduce import PAPER_VERDICTS, verdict_rows
 
     rows = verdict_rows(summary)
     sections = [("Verdicts", para(
