@@ -17,6 +17,7 @@ from quadfdd.diagnosis.metrics import healthy_torque_spread, labels_of, physical
 from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
 from quadfdd.io.dataset import runs_of
 from quadfdd.jsonutil import jsonable
+from quadfdd.model.hybrid import table3
 from quadfdd.plant.experiment import make_dataset
 from quadfdd.plant.params import HoverParams
 
@@ -63,16 +64,8 @@ def reproduce(out_dir, seed: int = 0, progress=None, settle: float = 0.0, evalua
         diags = fdd.diagnose(test)
         results[name] = (fdd, diags)
         models[name] = summarize(diags, labels, params.airframe, physical)
-    hybrid = None
-    try:
-        from quadfdd.model.hybrid import HybridModel  # noqa: F401  (present once the hybrid model lands)
-
-        step("fitting the hybrid model")
-        from quadfdd.model.hybrid import table3
-
-        hybrid = table3(train, params=params)
-    except ImportError:
-        hybrid = None
+    step("fitting the hybrid model")
+    hybrid = table3(train, params=params)
     evaluation = None
     if evaluate_too:
         from quadfdd.diagnosis.montecarlo import quick_evaluation
@@ -137,25 +130,3 @@ def seed_spread(seeds, settle: float = 0.0, params: HoverParams | None = None, p
             row["delay (samples)"] = f"{np.mean(delays):.1f}" if delays else None
         rows.append(row)
     return rows
-
-
-def verdict_rows(summary: dict) -> list[dict]:
-    """One row per (variant, fault group) for the printed table and the report."""
-    rows = []
-    for variant, groups in summary["results"].items():
-        for fault, s in groups.items():
-            row = {"fine level": variant, "group": fault, "runs": s["n_runs"],
-                   "detected": s["detection_rate"], "sample alarms": s["sample_alarm_rate"]}
-            if "expected" in s:
-                row.update({"delay (samples)": s["mean_delay_samples"], "top channel": _top(s["top_channel"]),
-                            "largest angle offset": _top(s["physics_channel"]), "true channel": _top(s.get("true_channel")),
-                            "channel acc": s["channel_accuracy"], "chance": s.get("channel_chance"),
-                            "type acc": s["type_accuracy"], "component acc": s["components_accuracy"]})
-            rows.append(row)
-    return rows
-
-
-def _top(counts):
-    if not counts:
-        return None
-    return ", ".join(f"{k} {v}" for k, v in counts.items())

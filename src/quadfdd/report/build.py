@@ -78,8 +78,7 @@ def run_section(out: Path, prefix: str, diag, heading_note: str = "") -> str:
 
 
 def write_reproduce_report(out: Path, summary: dict, results: dict, evaluation=None) -> Path:
-    from quadfdd.app.reproduce import PAPER_VERDICTS, verdict_rows
-
+    """The `reproduce` report: verdict tables, the paper's verdicts beside them, Table 3 and the charted runs."""
     rows = verdict_rows(summary)
     sections = [("Verdicts", para(
         "Held-out runs of the paper's experiment (15 healthy training runs; 15 healthy, 12 Fault A and 12 "
@@ -88,7 +87,7 @@ def write_reproduce_report(out: Path, summary: dict, results: dict, evaluation=N
         "(drive residual; rotor-speed residual). Accuracies are shares of all runs of the group; the channel "
         "is right when the first candidate is one the faulty motors act on.") + table(rows))]
     paper_rows = []
-    for fault, exp in PAPER_VERDICTS.items():
+    for fault, exp in summary["paper_verdicts"].items():
         for variant, groups in summary["results"].items():
             s = groups.get(fault)
             if s:
@@ -145,3 +144,25 @@ def write_diagnose_report(out: Path, diags, notes=()) -> Path:
     write_text(out / "diagnoses.json", json.dumps([d.to_dict() for d in diags]))
     return write_report(out / "index.html", "quadfdd diagnose", sections,
                         summary="<h2>At a glance</h2>" + cards(run_cards) + more)
+
+
+def verdict_rows(summary: dict) -> list[dict]:
+    """One row per (variant, fault group) for the printed table and the report."""
+    rows = []
+    for variant, groups in summary["results"].items():
+        for fault, s in groups.items():
+            row = {"fine level": variant, "group": fault, "runs": s["n_runs"],
+                   "detected": s["detection_rate"], "sample alarms": s["sample_alarm_rate"]}
+            if "expected" in s:
+                row.update({"delay (samples)": s["mean_delay_samples"], "top channel": _top(s["top_channel"]),
+                            "largest angle offset": _top(s["physics_channel"]), "true channel": _top(s.get("true_channel")),
+                            "channel acc": s["channel_accuracy"], "chance": s.get("channel_chance"),
+                            "type acc": s["type_accuracy"], "component acc": s["components_accuracy"]})
+            rows.append(row)
+    return rows
+
+
+def _top(counts):
+    if not counts:
+        return None
+    return ", ".join(f"{k} {v}" for k, v in counts.items())
