@@ -15,8 +15,8 @@ import synthetic_logs as syn
 from quadfdd import schema
 from quadfdd.errors import QuadfddError
 from quadfdd.io.logs import read_log
-from quadfdd.io.motor_model import MotorModel
 from quadfdd.plant.airframe import quad_plus
+from quadfdd.plant.motor import MotorModel
 from shared_data import DATA, shared_log, shared_log_names
 
 pytest.importorskip("pyulog")

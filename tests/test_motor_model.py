@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from quadfdd.errors import QuadfddError
-from quadfdd.io.motor_model import MotorModel
+from quadfdd.plant.motor import MotorModel
 
 
 def test_step_response_is_the_analytic_exponential():
