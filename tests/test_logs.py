@@ -16,7 +16,7 @@ from quadfdd import schema
 from quadfdd.errors import QuadfddError
 from quadfdd.io.logs import read_log
 from quadfdd.plant.airframe import quad_plus
-from quadfdd.plant.motor import MotorModel
+from quadfdd.plant.motor import MotorLag
 from shared_data import DATA, shared_log, shared_log_names
 
 pytest.importorskip("pyulog")
@@ -84,7 +84,7 @@ def test_ulog_rotor_speeds_are_estimated_and_flagged_without_esc(ulog):
     assert ulog.meta["estimated"] == ["Omega1", "Omega2", "Omega3", "Omega4"]
     assert not ulog.meta["esc_rpm"]
     f, t = ulog.frame, ulog.frame[schema.TIME].to_numpy()
-    model, dt = MotorModel(), 0.02
+    model, dt = MotorLag(), 0.02
     # a first-order lag sampled with zero-order hold follows a ramp input late by
     # L = dt / (1 - exp(-dt / tau)) (its steady-state ramp error), once the start-up transient is gone
     lag = dt / (1 - np.exp(-dt / model.tau))

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from quadfdd.errors import QuadfddError
-from quadfdd.plant.motor import MotorModel
+from quadfdd.plant.motor import MotorLag
 
 mavutil = pytest.importorskip("pymavlink.mavutil")
 from pymavlink.dialects.v20 import ardupilotmega as ml  # noqa: E402
@@ -200,7 +200,7 @@ def test_assembler_waits_for_motors_and_battery():
 
 
 def test_assembler_rotor_speed_follows_the_motor_step_response():
-    model = MotorModel(k_omega=80.0, tau=0.05)
+    model = MotorLag(k_omega=80.0, tau=0.05)
     asm = SampleAssembler(motor_model=model, battery_voltage=10.0)
     asm.add(MAV.servo_output_raw_encode(0, 0, *[1000] * 4, 0, 0, 0, 0))
     assert asm.add(MAV.attitude_encode(0, 0, 0, 0, 0, 0, 0))["Omega1"] == 0.0

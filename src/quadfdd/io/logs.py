@@ -22,7 +22,7 @@ psi_dot, theta_dot,    body angular rates r, q, p (rad/s). On a flying vehicle t
 phi_dot                body rates, not Euler-angle rates (they coincide near level flight)
 V1..Vn                 motor "voltage" = normalised command in [0, 1] × battery voltage (V)
 Omega1..Omegan         rotor speed (rad/s): ESC rpm when logged, else estimated from V by the
-                       first-order `MotorModel` (listed in ``meta["estimated"]``)
+                       first-order `MotorLag` (listed in ``meta["estimated"]``)
 psi_ref, theta_ref,    attitude setpoint (rad), when logged
 phi_ref
 battery_v              battery voltage (V)
@@ -49,7 +49,7 @@ from quadfdd.io.conversions import nearest_turn
 from quadfdd.io.rawlog import REQUIRED_ROLES, RawLog, Stream
 from quadfdd.io.timebase import longest_gap, native_rate, resample_linear, resample_previous, uniform_grid
 from quadfdd.plant.airframe import Airframe, airframe_preset, quad_x
-from quadfdd.plant.motor import MotorModel
+from quadfdd.plant.motor import MotorLag
 
 MAX_DEFAULT_RATE_HZ = 250.0
 #: a command above this (normalised) counts as "motors running" when the log has no arming record
@@ -158,8 +158,8 @@ def read_log(path, *, rate_hz=None, airframe=None, pwm_range=None, motor_model=N
     pwm_range : (float, float), optional
         PWM pulse widths (µs) that mean command 0 and 1. Default: ArduPilot's MOT_PWM_MIN/MAX (or
         RC3_MIN/MAX) from the log; 1000..2000 µs for PX4 and MAVLink.
-    motor_model : MotorModel, optional
-        Used to estimate rotor speeds when the log has no ESC rpm; default ``MotorModel()``.
+    motor_model : MotorLag, optional
+        Used to estimate rotor speeds when the log has no ESC rpm; default ``MotorLag()``.
     battery_voltage : float, optional
         Battery voltage (V) to assume when the log has none (``battery_v`` is then listed as estimated).
 
@@ -238,7 +238,7 @@ def build_flight_log(raw: RawLog, *, rate_hz=None, airframe=None, motor_model=No
     volts = np.column_stack([commands[f"u{i}"] for i in range(1, n + 1)]) * cols[schema.BATTERY_V][:, None]
     cols.update(zip(schema.voltages(n), volts.T))
 
-    model = motor_model or MotorModel()
+    model = motor_model or MotorLag()
     esc = raw.streams.get("esc")
     if esc is not None:
         cols.update(_continuous(esc, t))

@@ -14,7 +14,7 @@ Messages used (common dialect):
 
 Each sample is a dict with the columns of a `FlightLog` frame: ``t`` (s since the first ATTITUDE, from
 its time_boot_ms), ``psi theta phi psi_dot theta_dot phi_dot``, ``V1..Vn`` (command × battery voltage),
-``Omega1..Omegan`` (ESC telemetry, else the first-order `MotorModel` stepped sample by sample),
+``Omega1..Omegan`` (ESC telemetry, else the first-order `MotorLag` stepped sample by sample),
 ``battery_v``, ``armed`` and ``landed`` (None until a message has told), and the setpoints once an
 ATTITUDE_TARGET has arrived. A sample is emitted only once
 the motor outputs and the battery voltage are known.
@@ -32,7 +32,7 @@ import numpy as np
 
 from quadfdd.errors import QuadfddError, require
 from quadfdd.io.conversions import RPM_TO_RAD_S, nearest_turn, pwm_to_unit, quaternion_to_euler
-from quadfdd.plant.motor import MotorModel
+from quadfdd.plant.motor import MotorLag
 
 MESSAGES = ["ATTITUDE", "SERVO_OUTPUT_RAW", "SYS_STATUS", "BATTERY_STATUS", "HEARTBEAT",
             "EXTENDED_SYS_STATE", "ESC_TELEMETRY_1_TO_4", "ATTITUDE_TARGET"]
@@ -87,8 +87,8 @@ class SampleAssembler:
     n_motors : int
     pwm_range : (float, float) or None
         PWM µs mapped to commands 0 and 1; default 1000..2000.
-    motor_model : MotorModel or None
-        Estimates rotor speeds when no ESC telemetry arrives; default `MotorModel()`.
+    motor_model : MotorLag or None
+        Estimates rotor speeds when no ESC telemetry arrives; default `MotorLag()`.
     battery_voltage : float or None
         Assumed battery voltage (V) while the stream reports none.
     """
@@ -97,7 +97,7 @@ class SampleAssembler:
         check_motor_count(n_motors)
         self.n_motors = n_motors
         self.pwm_range = pwm_range
-        self.motor_model = motor_model or MotorModel()
+        self.motor_model = motor_model or MotorLag()
         self.battery_voltage = battery_voltage
         self.latest: dict[str, dict] = {}
         self._t0_ms = None
@@ -149,7 +149,7 @@ class SampleAssembler:
             return [self.latest["esc"][f"Omega{i}"] for i in range(1, self.n_motors + 1)]
         if self._last is None:
             return [float(w) for w in self.motor_model.steady_speed(volts)]
-        # the previous sample's voltages were held until now (zero-order hold, as MotorModel.simulate)
+        # the previous sample's voltages were held until now (zero-order hold, as MotorLag.simulate)
         t_prev, _, _, omega_prev, volts_prev = self._last
         dt = max(t - t_prev, 0.0)
         return [float(self.motor_model.step(w, v, dt)) for w, v in zip(omega_prev, volts_prev)]

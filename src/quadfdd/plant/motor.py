@@ -1,4 +1,4 @@
-"""The motor model used to estimate rotor speeds when a log carries no ESC rpm.
+"""The physical motor: a first-order lag from voltage to rotor speed (it estimates rotor speeds without ESC rpm).
 
 A first-order lag from the motor "voltage" V (normalised command × battery voltage) to the rotor
 speed Omega, the same form as the hover-stand plant (``HoverParams.k_omega``, ``tau_m``):
@@ -25,7 +25,7 @@ DEFAULT_TAU = 0.05
 
 
 @dataclass(frozen=True)
-class MotorModel:
+class MotorLag:
     """First-order motor: voltage -> rotor speed.
 
     Attributes
@@ -43,7 +43,7 @@ class MotorModel:
         for name in ("k_omega", "tau"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
-                raise QuadfddError(f"MotorModel.{name} must be a positive number, got {value!r}")
+                raise QuadfddError(f"MotorLag.{name} must be a positive number, got {value!r}")
 
     def steady_speed(self, voltage):
         """Rotor speed (rad/s) the motor settles at under a constant `voltage` (V)."""

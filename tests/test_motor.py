@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from quadfdd.errors import QuadfddError
-from quadfdd.plant.motor import MotorModel
+from quadfdd.plant.motor import MotorLag
 
 
 def test_step_response_is_the_analytic_exponential():
-    model, dt = MotorModel(k_omega=100.0, tau=0.05), 0.002
+    model, dt = MotorLag(k_omega=100.0, tau=0.05), 0.002
     volts = np.r_[0.0, np.full(500, 3.0)]  # zero, then a 3 V step held from the first interval on
     omega = model.simulate(volts, dt)
     t = np.arange(volts.size) * dt
@@ -20,7 +20,7 @@ def test_step_response_is_the_analytic_exponential():
 
 
 def test_simulate_starts_at_steady_state_and_matches_step():
-    model, dt = MotorModel(), 0.01
+    model, dt = MotorLag(), 0.01
     rng = np.random.default_rng(0)
     volts = rng.uniform(0, 12, size=(200, 3))
     omega = model.simulate(volts, dt)
@@ -32,11 +32,11 @@ def test_simulate_starts_at_steady_state_and_matches_step():
 
 
 def test_default_is_920_kv_at_80_percent():
-    assert MotorModel().k_omega == pytest.approx(920 * 2 * np.pi / 60 * 0.8)
-    assert MotorModel().to_dict() == {"k_omega": pytest.approx(77.07, abs=0.01), "tau": 0.05}
+    assert MotorLag().k_omega == pytest.approx(920 * 2 * np.pi / 60 * 0.8)
+    assert MotorLag().to_dict() == {"k_omega": pytest.approx(77.07, abs=0.01), "tau": 0.05}
 
 
 @pytest.mark.parametrize("kwargs", [{"tau": 0.0}, {"k_omega": -1.0}, {"tau": float("nan")}])
 def test_invalid_parameters(kwargs):
     with pytest.raises(QuadfddError, match="must be a positive number"):
-        MotorModel(**kwargs)
+        MotorLag(**kwargs)
