@@ -8,7 +8,7 @@ import pytest
 
 from quadfdd import schema
 from quadfdd.errors import QuadfddError
-from quadfdd.io.segments import STEADY, select_segment, split_train
+from quadfdd.io.timeline.segments import STEADY, select_segment, split_train
 from shared_data import shared_log, shared_log_names
 
 RATE = 10.0

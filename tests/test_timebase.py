@@ -6,7 +6,14 @@ import numpy as np
 import pytest
 
 from quadfdd.errors import QuadfddError
-from quadfdd.io.timebase import MAX_GRID_ROWS, longest_gap, native_rate, plausible_order, time_outliers, uniform_grid
+from quadfdd.io.timeline.timebase import (
+    MAX_GRID_ROWS,
+    longest_gap,
+    native_rate,
+    plausible_order,
+    time_outliers,
+    uniform_grid,
+)
 
 DT = 0.02
 

@@ -6,12 +6,12 @@ import math
 
 import click
 
-from quadfdd.io import segment_thresholds as seg_defaults
+from quadfdd.io.timeline import thresholds as seg_defaults
 from quadfdd.jsonutil import dumps
 
 
 def segment_options(command):
-    """The segment-selection options (`quadfdd.io.segments`), shared by the commands that read logs."""
+    """The segment-selection options (`quadfdd.io.timeline.segments`), shared by the commands that read logs."""
     options = [
         click.option("--min-throttle", type=float, default=seg_defaults.MIN_THROTTLE, show_default=True,
                      help="Mean normalised motor command above which the vehicle counts as airborne."),
@@ -60,7 +60,7 @@ def logs_info(files, rate_hz, airframe, battery_voltage, min_throttle, max_tilt_
     and the analysable segments."""
     from quadfdd.errors import QuadfddError
     from quadfdd.io.logs import read_log
-    from quadfdd.io.segments import select_segment
+    from quadfdd.io.timeline.segments import select_segment
 
     reports = []
     for path in files:

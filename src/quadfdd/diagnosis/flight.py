@@ -2,7 +2,7 @@
 
 A flight log (`quadfdd.io.logs.FlightLog`) is turned into the pipeline's input in four documented steps:
 
-1. **Segment**: the best analysable segment (`quadfdd.io.segments.select_segment`: armed, airborne,
+1. **Segment**: the best analysable segment (`quadfdd.io.timeline.segments.select_segment`: armed, airborne,
    enough steady flight; thresholds configurable). Training uses its steady rows only; scoring uses
    all of its rows, so a fault that upsets the vehicle stays in the data.
 2. **Angles**: the yaw heading of a flying vehicle follows the pilot, not the vehicle's health, and a
@@ -137,7 +137,7 @@ class PreparedLog:
 
 def prepare_log(log, used: dict[str, str], heading_tau: float = HEADING_TAU_S, thresholds=None) -> PreparedLog:
     """Segment, angle transform and rotor-speed handling of one log (module docstring, steps 1-3)."""
-    from quadfdd.io.segments import select_segment
+    from quadfdd.io.timeline.segments import select_segment
 
     source = log.meta["source"]
     try:
@@ -351,7 +351,7 @@ class FlightFDD(ParamsMixin):
         train_seconds : float, optional
             Train on the first seconds of each segment only.
         """
-        from quadfdd.io.segments import split_train
+        from quadfdd.io.timeline.segments import split_train
 
         if not logs:
             raise QuadfddError("give at least one healthy log to train on")

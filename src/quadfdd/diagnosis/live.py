@@ -35,7 +35,7 @@ import pandas as pd
 from quadfdd import schema
 from quadfdd.diagnosis.flight import HeadingHighPass, monitor_frame
 from quadfdd.errors import QuadfddError
-from quadfdd.io import segment_thresholds as seg_defaults
+from quadfdd.io.timeline import thresholds as seg_defaults
 from quadfdd.monitoring.kernels import stacked_statistics
 
 LIVE_STAGES = ("detection", "coarse", "motor")

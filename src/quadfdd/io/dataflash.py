@@ -25,7 +25,7 @@ from quadfdd.errors import QuadfddError, require
 from quadfdd.io.conversions import RPM_TO_RAD_S, continuous_angle, pwm_to_unit
 from quadfdd.io.quiet import silenced_output
 from quadfdd.io.rawlog import RawLog, Stream, built, event_stream, rebase, seconds_since
-from quadfdd.io.timebase import damaged_stamp_note, increasing, time_outliers
+from quadfdd.io.timeline.timebase import damaged_stamp_note, increasing, time_outliers
 
 DEFAULT_PWM_RANGE = (1000.0, 2000.0)
 MOTOR_FUNCTION_BASE = 32  # SERVOn_FUNCTION 33 is Motor 1
@@ -147,7 +147,7 @@ def _params(rows) -> dict:
 
 
 def _plausible_rows(kind, rows, notes):
-    """`rows` of one message type without those whose TimeUS is damaged (see `quadfdd.io.timebase`)."""
+    """`rows` of one message type without those whose TimeUS is damaged (see `quadfdd.io.timeline.timebase`)."""
     try:
         stamps = np.array([r[0] for r in rows], dtype=float)
     except (TypeError, ValueError):

@@ -31,7 +31,7 @@ def log_to_dataset(log, run: int = 0, segment: dict | None = None) -> tuple[pd.D
     frame = log.to_frame()
     what = f"all {len(frame)} rows ({frame[schema.TIME].iloc[0]:.2f}..{frame[schema.TIME].iloc[-1]:.2f} s)"
     if segment is not None:
-        from quadfdd.io.segments import select_segment
+        from quadfdd.io.timeline.segments import select_segment
 
         try:
             segs = select_segment(frame, **segment)

@@ -47,7 +47,7 @@ from quadfdd import schema
 from quadfdd.errors import QuadfddError, UsageError
 from quadfdd.io.conversions import nearest_turn
 from quadfdd.io.rawlog import REQUIRED_ROLES, RawLog, Stream
-from quadfdd.io.timebase import longest_gap, native_rate, resample_linear, resample_previous, uniform_grid
+from quadfdd.io.timeline.timebase import longest_gap, native_rate, resample_linear, resample_previous, uniform_grid
 from quadfdd.plant.airframe import Airframe, airframe_preset, quad_x
 from quadfdd.plant.motor import MotorLag
 

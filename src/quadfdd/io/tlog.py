@@ -17,7 +17,7 @@ from quadfdd.io.conversions import continuous_angle
 from quadfdd.io.mavlink_stream import MESSAGES, check_motor_count, decode
 from quadfdd.io.quiet import silenced_output
 from quadfdd.io.rawlog import RawLog, Stream, rebase
-from quadfdd.io.timebase import damaged_stamp_note, last_state_per_time, plausible_order
+from quadfdd.io.timeline.timebase import damaged_stamp_note, last_state_per_time, plausible_order
 
 EXPECTED = {
     "attitude": ["ATTITUDE"],

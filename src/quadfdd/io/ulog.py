@@ -25,7 +25,7 @@ from quadfdd.errors import QuadfddError, require
 from quadfdd.io.conversions import RPM_TO_RAD_S, continuous_angle, pwm_to_unit, quaternion_to_euler
 from quadfdd.io.quiet import silenced_output
 from quadfdd.io.rawlog import RawLog, Stream, built, seconds_since
-from quadfdd.io.timebase import damaged_stamp_note, last_state_per_time, plausible_order
+from quadfdd.io.timeline.timebase import damaged_stamp_note, last_state_per_time, plausible_order
 
 DEFAULT_PWM_RANGE = (1000.0, 2000.0)
 MOTOR_FUNCTION_BASE = 100  # PX4 output function 101 is Motor 1

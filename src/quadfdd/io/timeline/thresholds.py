@@ -1,4 +1,4 @@
-"""Default thresholds of segment selection (see `quadfdd.io.segments`); plain numbers, no imports, so the
+"""Default thresholds of segment selection (see `quadfdd.io.timeline.segments`); plain numbers, no imports, so the
 command line can show them without loading numpy."""
 
 import math

@@ -15,7 +15,7 @@ Steadiness does not cut a segment short: a fault that upsets the vehicle must st
 scored. It marks the samples fit for training (the ``steady`` column that `Segments.select` adds and
 `split_train` uses).
 
-Defaults (`quadfdd.io.segment_thresholds`): ``armed=True``, ``min_throttle=0.15``, ``max_tilt=30°``,
+Defaults (`quadfdd.io.timeline.thresholds`): ``armed=True``, ``min_throttle=0.15``, ``max_tilt=30°``,
 ``max_rate=1.0 rad/s``, ``min_duration=5 s``, ``skip_start=2 s``.
 """
 
@@ -29,7 +29,7 @@ import numpy as np
 from quadfdd import schema
 from quadfdd.errors import QuadfddError
 from quadfdd.io.conversions import tilt_angle
-from quadfdd.io.segment_thresholds import MAX_RATE, MAX_TILT, MIN_DURATION, MIN_THROTTLE, SKIP_START
+from quadfdd.io.timeline.thresholds import MAX_RATE, MAX_TILT, MIN_DURATION, MIN_THROTTLE, SKIP_START
 
 if TYPE_CHECKING:
     import pandas as pd
