@@ -195,11 +195,11 @@ def test_cli_fit_diagnose_reproduce(tmp_path):
 
 
 def test_motor_model_recovers_the_plant_motor(train):
-    from quadfdd.model.secondary import HealthyMotorModel
+    from quadfdd.model.motor_fit import FittedMotorModel
     from quadfdd.plant.params import HoverParams
 
     p = HoverParams()
-    mm = HealthyMotorModel().fit(train, 4)
+    mm = FittedMotorModel().fit(train, 4)
     a_true = np.exp(-mm.dt_ / p.tau_m)  # exact discretisation of the first-order motor
     np.testing.assert_allclose(mm.coef_[:, 0], a_true, rtol=2e-4)
     np.testing.assert_allclose(mm.coef_[:, 1], (1 - a_true) * p.k_omega, rtol=2e-3)

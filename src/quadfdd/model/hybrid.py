@@ -42,7 +42,8 @@ from quadfdd.jsonutil import jsonable
 from quadfdd.model.characteristics import measure_analytic, measure_dynamic
 from quadfdd.model.freerun import FreeRun, free_run, window_rows
 from quadfdd.model.linearizers import LINEARIZERS, LLSF, SSI, TSE, TSFI, linearizer_from_arrays
-from quadfdd.model.secondary import SecondaryVariables, sampling_period
+from quadfdd.model.motor_fit import sampling_period
+from quadfdd.model.secondary import SecondaryVariables
 from quadfdd.model.selector import select_method
 from quadfdd.model.sweep import Sweep, measure_terms
 from quadfdd.model.terms import ACCEL_ROW, RATE_COL, hover_terms, lag_terms

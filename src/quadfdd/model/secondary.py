@@ -25,8 +25,8 @@ import numpy as np
 import pandas as pd
 
 from quadfdd import schema
-from quadfdd.errors import NotFittedError, QuadfddError
-from quadfdd.io.dataset import runs_of
+from quadfdd.errors import QuadfddError
+from quadfdd.model.motor_fit import FittedMotorModel
 from quadfdd.plant.dynamics import RotorState, body_gyroscopic_torques, rotor_gyroscopic_torques
 from quadfdd.plant.params import HoverParams
 from quadfdd.plant.prior import aero_input_matrix
@@ -54,134 +54,6 @@ def per_run_gradient(values: np.ndarray, runs: np.ndarray, t: np.ndarray) -> np.
 
 
 @dataclass
-class HealthyMotorModel:
-    """Healthy discrete first-order model of each motor, Omega[k+1] = a Omega[k] + b V[k] + c, fitted on
-    healthy data at the data's own rate and run in output-error form (driven by V alone).
-
-    Attributes
-    ----------
-    coef_ : ndarray of shape (n_motors, 3)
-        (a, b, c) per motor.
-    dt_ : float
-        Sampling period the model was fitted at (s).
-    """
-
-    coef_: np.ndarray | None = None
-    dt_: float | None = None
-
-    def fit(self, frame: pd.DataFrame, n_motors: int) -> HealthyMotorModel:
-        """Fit (a, b, c) per motor on healthy `frame`; the same data fitted again reuse the first fit.
-
-        The pipeline's variants (and the seeds' methods in `evaluate`) fit the same training runs
-        many times: the fit is a pure function of the time, run, voltage and rotor-speed columns,
-        so it is kept for the last few distinct training sets (`_FITS`, keyed by their digest).
-        """
-        key = _digest(frame, n_motors)
-        if key in _FITS:
-            coef, dt = _FITS[key]
-            self.coef_, self.dt_ = coef.copy(), dt
-            return self
-        self._fit(frame, n_motors)
-        _FITS[key] = (self.coef_.copy(), self.dt_)
-        while len(_FITS) > _FITS_KEPT:
-            _FITS.pop(next(iter(_FITS)))
-        return self
-
-    def _fit(self, frame: pd.DataFrame, n_motors: int) -> None:
-        v_cols, w_cols = schema.voltages(n_motors), schema.rotor_speeds(n_motors)
-        dt = sampling_period(frame)
-        coefs = []
-        for i in range(n_motors):
-            rows_x, rows_y = [], []
-            for _, run in runs_of(frame):
-                w, v = run[w_cols[i]].to_numpy(), run[v_cols[i]].to_numpy()
-                rows_x.append(np.column_stack([w[:-1], v[:-1], np.ones(len(w) - 1)]))
-                rows_y.append(w[1:])
-            x, y = np.vstack(rows_x), np.concatenate(rows_y)
-            coef, *_ = np.linalg.lstsq(x, y, rcond=None)
-            coef = _output_error_fit(frame, v_cols[i], w_cols[i], coef)
-            if not 0 <= coef[0] < 1:
-                raise QuadfddError(f"the healthy motor model of motor {i + 1} is not stable (a = {coef[0]:.3f}); "
-                                   "the training data may not be healthy or the rotor speeds are not measured")
-            coefs.append(coef)
-        self.coef_, self.dt_ = np.array(coefs), dt
-
-    def predict(self, frame: pd.DataFrame) -> np.ndarray:
-        """Predicted rotor speeds (n_rows, n_motors), each run started at its first measured speed."""
-        if self.coef_ is None:
-            raise NotFittedError("HealthyMotorModel is not fitted; call fit() on healthy data first")
-        n = len(self.coef_)
-        dt = sampling_period(frame)
-        if not np.isclose(dt, self.dt_, rtol=1e-3):
-            raise QuadfddError(f"the data are sampled every {dt:g} s but the motor model was fitted at "
-                               f"{self.dt_:g} s; resample the data or refit")
-        v_cols, w_cols = schema.voltages(n), schema.rotor_speeds(n)
-        out = np.empty((len(frame), n))
-        position = pd.Series(np.arange(len(frame)), index=frame.index)
-        for _, run in runs_of(frame):
-            v, w_meas = run[v_cols].to_numpy(), run[w_cols].to_numpy()
-            rows = position.loc[run.index].to_numpy()  # where this run's rows stand, sorted or not
-            for i in range(n):
-                out[rows, i] = _simulate_motor(self.coef_[i], v[:, i], w_meas[0, i])
-        return out
-
-
-_FITS: dict = {}  # digest of a training set -> (coef, dt), oldest first
-_FITS_KEPT = 8
-
-
-def _digest(frame: pd.DataFrame, n_motors: int) -> tuple:
-    """What `HealthyMotorModel.fit` reads of `frame`, as a hashable digest (sha256 of the rows' hashes)."""
-    import hashlib
-
-    cols = [c for c in (schema.TIME, schema.RUN, *schema.voltages(n_motors), *schema.rotor_speeds(n_motors))
-            if c in frame.columns]
-    rows = pd.util.hash_pandas_object(frame[cols], index=False).to_numpy()
-    return n_motors, tuple(cols), len(frame), hashlib.sha256(rows.tobytes()).hexdigest()
-
-
-def _simulate_motor(coef, v, w0):
-    """Ω[k+1] = a Ω[k] + b V[k] + c from Ω[0] = w0, driven by V alone."""
-    from scipy.signal import lfilter
-
-    a, b, c = coef
-    u = b * v[:-1] + c
-    zi = np.array([a * w0])
-    return np.concatenate([[w0], lfilter([1.0], [1.0, -a], u, zi=zi)[0]])
-
-
-def _output_error_fit(frame, v_col, w_col, start):
-    """Refine (a, b, c) so that the simulated speed, driven by V alone, fits the measured one.
-
-    The equation-error start is biased by the noise on the measured Ω it regresses on; the
-    output-error fit is what the residual uses, so it is what should be fitted."""
-    from scipy.optimize import least_squares
-
-    runs = [(run[v_col].to_numpy(), run[w_col].to_numpy()) for _, run in runs_of(frame)]
-
-    def resid(coef):
-        if not 0 <= coef[0] < 1:
-            return np.full(sum(len(w) for _, w in runs), 1e6)
-        return np.concatenate([_simulate_motor(coef, v, w[0]) - w for v, w in runs])
-
-    start = np.clip(start, [0.0, -np.inf, -np.inf], [0.999999, np.inf, np.inf])
-    return least_squares(resid, start, x_scale=np.abs(start) + 1e-6).x
-
-
-def sampling_period(frame: pd.DataFrame) -> float:
-    if schema.TIME not in frame.columns:
-        raise QuadfddError("the data have no time column 't'; it is needed for rotor dynamics")
-    dts = [np.diff(run[schema.TIME].to_numpy()) for _, run in runs_of(frame)]
-    dts = np.concatenate([d for d in dts if len(d)])
-    if len(dts) == 0 or np.any(dts <= 0):
-        raise QuadfddError("time must increase within every run (and each run needs two samples or more)")
-    dt = float(np.median(dts))
-    if np.max(np.abs(dts - dt)) > 1e-3 * dt + 1e-9:
-        raise QuadfddError("samples are not evenly spaced in time; resample the data onto one time base first")
-    return dt
-
-
-@dataclass
 class SecondaryVariables:
     """Computes the secondary variables of SPEC §3 (plus the residuals) from measured data.
 
@@ -192,7 +64,7 @@ class SecondaryVariables:
     """
 
     params: HoverParams = field(default_factory=HoverParams)
-    motor_model_: HealthyMotorModel | None = None
+    motor_model_: FittedMotorModel | None = None
     missing_reasons_: dict = field(default_factory=dict)
     effectiveness_: object = None
 
@@ -200,7 +72,7 @@ class SecondaryVariables:
         """Learn what needs learning from healthy data: the motor model of the rotor-speed residual."""
         m = self.params.n_motors
         if all(c in healthy.columns for c in schema.rotor_speeds(m) + schema.voltages(m)):
-            self.motor_model_ = HealthyMotorModel().fit(healthy, m)
+            self.motor_model_ = FittedMotorModel().fit(healthy, m)
         else:
             self.motor_model_ = None
         self.effectiveness_ = None
@@ -247,7 +119,7 @@ class SecondaryVariables:
             raise QuadfddError("the healthy motor model is not stable (a pole outside [0, 1))")
         if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (np.isfinite(dt) and dt > 0):
             raise QuadfddError(f"the healthy motor model's sampling period is {dt!r}, not a positive number")
-        self.motor_model_ = HealthyMotorModel(coef, float(dt))
+        self.motor_model_ = FittedMotorModel(coef, float(dt))
         return self
 
     def _restore_effectiveness(self, meta: dict, arrays: dict) -> None:
