@@ -199,7 +199,7 @@ def test_motor_model_recovers_the_plant_motor(train):
     from quadfdd.plant.params import HoverParams
 
     p = HoverParams()
-    mm = FittedMotorModel().fit(train, 4)
+    mm = FittedMotorModel(4).fit(train)
     a_true = np.exp(-mm.dt_ / p.tau_m)  # exact discretisation of the first-order motor
     np.testing.assert_allclose(mm.coef_[:, 0], a_true, rtol=2e-4)
     np.testing.assert_allclose(mm.coef_[:, 1], (1 - a_true) * p.k_omega, rtol=2e-3)

@@ -257,12 +257,12 @@ class DoubleGranularityFDD(ParamsMixin):
                                f"are too short: at least {max(2, self.min_samples)} samples are needed per run")
         try:
             self.secondary_ = SecondaryVariables(self.params_).fit(healthy)
-        except QuadfddError as exc:
+        except QuadfddError:
             if self.fine != "auto":
                 raise
-            # "auto" falls back to the paper's rotor variables when the motor model cannot be fitted
-            self.secondary_ = SecondaryVariables(self.params_)
-            self.secondary_.missing_reasons_["r_omega"] = str(exc)
+            # "auto" falls back to the paper's rotor variables when the motor model cannot be fitted:
+            # the physics variables alone, no learned residual
+            self.secondary_ = SecondaryVariables(self.params_, residuals=()).fit(healthy)
         self.centering_ = None
         raw = feats = self._raw_features(healthy)
         self.variables_, self.monitors_, self.skipped_, self.fine_used_ = {}, {}, {}, {}
@@ -279,7 +279,7 @@ class DoubleGranularityFDD(ParamsMixin):
                 tried.append(f"at least 2 of {', '.join(candidates[stage])}")
             else:
                 mine = STAGE_REASONS.get(stage)
-                why = "; ".join(f"{k} {v}" for k, v in self.secondary_.missing_reasons_.items()
+                why = "; ".join(f"{k} {v}" for k, v in self.secondary_.missing_reasons(healthy).items()
                                 if mine is None or k.startswith(mine))
                 self.skipped_[stage] = (f"needs {' or '.join(dict.fromkeys(tried))}; the data give "
                                         f"{', '.join(have) or 'none'}" + (f" ({why})" if why else ""))
@@ -433,7 +433,7 @@ class DoubleGranularityFDD(ParamsMixin):
         wanted = [v for stage in self.monitors_ for v in self.variables_[stage]]
         missing = [v for v in dict.fromkeys(wanted) if v not in feats.columns]
         if missing:
-            why = "; ".join(f"{k} {v}" for k, v in self.secondary_.missing_reasons_.items())
+            why = "; ".join(f"{k} {v}" for k, v in self.secondary_.missing_reasons(data).items())
             raise QuadfddError(f"the data lack the variable(s) {', '.join(missing)} this model monitors"
                                + (f" ({why})" if why else "") + "; give data with the columns the model was fitted on")
         out = []

@@ -234,7 +234,7 @@ class HybridModel(ParamsMixin):
             return {t.name: t.value(params, rates, omega, volts) for t in terms}, "true state"
         check_columns(frame, schema.rotor_speeds(m), "the training data (without *_true columns the rotor "
                       "terms are computed from measured rotor speeds)")
-        sec = SecondaryVariables(params).transform(frame)
+        sec = SecondaryVariables(params, residuals=()).fit(frame).transform(frame)  # the physics columns
         jxx, jyy, _ = params.airframe.inertia
         measured = [frame[c].to_numpy() for c in (schema.RATES, schema.rotor_speeds(m), schema.voltages(m))]
         out = {}

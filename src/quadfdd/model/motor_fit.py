@@ -6,20 +6,23 @@ the healthy motors did, not the physics (`quadfdd.plant.motor.MotorLag` is the p
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import pandas as pd
 
 from quadfdd import schema
 from quadfdd.errors import NotFittedError, QuadfddError
+from quadfdd.estimator import ParamsMixin
 from quadfdd.io.dataset import runs_of
 
 
-@dataclass
-class FittedMotorModel:
+class FittedMotorModel(ParamsMixin):
     """Healthy discrete first-order model of each motor, Omega[k+1] = a Omega[k] + b V[k] + c, fitted on
     healthy data at the data's own rate and run in output-error form (driven by V alone).
+
+    Parameters
+    ----------
+    n_motors : int
+        Motors of the vehicle (columns V1..Vn, Omega1..Omegan).
 
     Attributes
     ----------
@@ -29,28 +32,39 @@ class FittedMotorModel:
         Sampling period the model was fitted at (s).
     """
 
-    coef_: np.ndarray | None = None
-    dt_: float | None = None
+    def __init__(self, n_motors: int = 4):
+        self.n_motors = n_motors
 
-    def fit(self, frame: pd.DataFrame, n_motors: int) -> FittedMotorModel:
+    @classmethod
+    def from_fitted(cls, coef: np.ndarray, dt: float) -> FittedMotorModel:
+        """A model with learned state `coef` (n_motors, 3) and `dt` (s), e.g. read back from a bundle."""
+        self = cls(n_motors=len(coef))
+        self.coef_, self.dt_ = np.asarray(coef, dtype=float), float(dt)
+        return self
+
+    def fit(self, frame: pd.DataFrame, y=None) -> FittedMotorModel:
         """Fit (a, b, c) per motor on healthy `frame`; the same data fitted again reuse the first fit.
 
         The pipeline's variants (and the seeds' methods in `evaluate`) fit the same training runs
         many times: the fit is a pure function of the time, run, voltage and rotor-speed columns,
         so it is kept for the last few distinct training sets (`_FITS`, keyed by their digest).
         """
+        n_motors = self.n_motors
+        if isinstance(n_motors, bool) or not isinstance(n_motors, (int, np.integer)) or n_motors < 1:
+            raise QuadfddError(f"n_motors must be a whole number >= 1, got {n_motors!r}")
         key = _digest(frame, n_motors)
         if key in _FITS:
             coef, dt = _FITS[key]
             self.coef_, self.dt_ = coef.copy(), dt
             return self
-        self._fit(frame, n_motors)
+        self._fit(frame)
         _FITS[key] = (self.coef_.copy(), self.dt_)
         while len(_FITS) > _FITS_KEPT:
             _FITS.pop(next(iter(_FITS)))
         return self
 
-    def _fit(self, frame: pd.DataFrame, n_motors: int) -> None:
+    def _fit(self, frame: pd.DataFrame) -> None:
+        n_motors = int(self.n_motors)
         v_cols, w_cols = schema.voltages(n_motors), schema.rotor_speeds(n_motors)
         dt = sampling_period(frame)
         coefs = []
@@ -71,7 +85,7 @@ class FittedMotorModel:
 
     def predict(self, frame: pd.DataFrame) -> np.ndarray:
         """Predicted rotor speeds (n_rows, n_motors), each run started at its first measured speed."""
-        if self.coef_ is None:
+        if not hasattr(self, "coef_"):
             raise NotFittedError("FittedMotorModel is not fitted; call fit() on healthy data first")
         n = len(self.coef_)
         dt = sampling_period(frame)

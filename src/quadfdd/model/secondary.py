@@ -19,13 +19,12 @@ absent from the result, and `missing_reasons` says why.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 import pandas as pd
 
 from quadfdd import schema
-from quadfdd.errors import QuadfddError
+from quadfdd.errors import NotFittedError, QuadfddError
+from quadfdd.estimator import ParamsMixin
 from quadfdd.model.motor_fit import FittedMotorModel
 from quadfdd.plant.dynamics import RotorState, body_gyroscopic_torques, rotor_gyroscopic_torques
 from quadfdd.plant.params import HoverParams
@@ -53,45 +52,74 @@ def per_run_gradient(values: np.ndarray, runs: np.ndarray, t: np.ndarray) -> np.
     return out
 
 
-@dataclass
-class SecondaryVariables:
+#: the residuals whose healthy models `SecondaryVariables.fit` learns
+LEARNED = ("r_omega", "r_eff")
+
+
+class SecondaryVariables(ParamsMixin):
     """Computes the secondary variables of SPEC §3 (plus the residuals) from measured data.
 
     Parameters
     ----------
-    params : HoverParams
-        Vehicle constants (Kf, Kt,c, Jr, the airframe).
+    params : HoverParams, optional
+        Vehicle constants (Kf, Kt,c, Jr, the airframe); default Table 5 (`HoverParams()`).
+    residuals : tuple of str
+        The learned residuals `fit` identifies healthy models for: ``"r_omega"`` (the rotor-speed
+        residual's `FittedMotorModel`) and ``"r_eff"`` (the effectiveness and trim residuals'
+        `EffectivenessModel`); ``()`` learns nothing, the physics variables alone.
+
+    Attributes
+    ----------
+    params_ : HoverParams
+        The vehicle constants in use.
+    motor_model_ : FittedMotorModel or None
+        None when the data had no rotor speeds and voltages (or ``"r_omega"`` is not learned).
+    effectiveness_ : EffectivenessModel or None
+        None when the data had no rates and voltages, the fit failed (`fit_notes_` says why) or
+        ``"r_eff"`` is not learned.
+    fit_notes_ : dict of str to str
+        Why a learned model is absent, by variable.
     """
 
-    params: HoverParams = field(default_factory=HoverParams)
-    motor_model_: FittedMotorModel | None = None
-    missing_reasons_: dict = field(default_factory=dict)
-    effectiveness_: object = None
+    def __init__(self, params: HoverParams | None = None, residuals: tuple = LEARNED):
+        self.params = params
+        self.residuals = residuals
 
-    def fit(self, healthy: pd.DataFrame) -> SecondaryVariables:
-        """Learn what needs learning from healthy data: the motor model of the rotor-speed residual."""
-        m = self.params.n_motors
-        if all(c in healthy.columns for c in schema.rotor_speeds(m) + schema.voltages(m)):
-            self.motor_model_ = FittedMotorModel().fit(healthy, m)
-        else:
-            self.motor_model_ = None
+    def fit(self, healthy: pd.DataFrame, y=None) -> SecondaryVariables:
+        """Learn what needs learning from healthy data: the motor model of the rotor-speed residual and
+        the effectiveness model. Returns self."""
+        unknown = sorted(set(self.residuals) - set(LEARNED))
+        if unknown:
+            raise QuadfddError(f"unknown learned residual(s) {unknown}; known: {list(LEARNED)}")
+        self.params_ = self.params if self.params is not None else HoverParams()
+        self.fit_notes_ = {}
+        m = self.params_.n_motors
+        self.motor_model_ = None
+        if "r_omega" in self.residuals and all(c in healthy.columns for c in schema.rotor_speeds(m) + schema.voltages(m)):
+            self.motor_model_ = FittedMotorModel(m).fit(healthy)
         self.effectiveness_ = None
-        if all(c in healthy.columns for c in schema.RATES + schema.voltages(m)):
+        if "r_eff" in self.residuals and all(c in healthy.columns for c in schema.RATES + schema.voltages(m)):
             from quadfdd.model.effectiveness import EffectivenessModel
 
             try:
-                self.effectiveness_ = EffectivenessModel(self.params.airframe).fit(healthy)
+                self.effectiveness_ = EffectivenessModel(self.params_.airframe).fit(healthy)
             except QuadfddError as exc:
-                self.missing_reasons_["r_eff"] = str(exc)
+                self.fit_notes_["r_eff"] = str(exc)
         return self
+
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "motor_model_"):
+            raise NotFittedError("SecondaryVariables is not fitted: call fit(healthy) (or restore a bundle) first")
 
     @property
     def free_flight(self) -> bool:
         """Whether the vehicle carries its weight (not a test stand): the trim residual applies."""
-        return not self.params.airframe.name.startswith("quanser")
+        self._check_fitted()
+        return not self.params_.airframe.name.startswith("quanser")
 
     def to_bundle(self) -> tuple[dict, dict]:
         """(meta, arrays) of what `fit` learned, for the model bundles that hold this object."""
+        self._check_fitted()
         mm = self.motor_model_
         meta, arrays = ({"motor_model_dt": None}, {}) if mm is None else (
             {"motor_model_dt": mm.dt_}, {"motor_model/coef": mm.coef_})
@@ -103,6 +131,8 @@ class SecondaryVariables:
 
     def restore(self, meta: dict, arrays: dict) -> SecondaryVariables:
         """Set what `fit` learned from a bundle written with `to_bundle`."""
+        self.params_ = self.params if self.params is not None else HoverParams()
+        self.fit_notes_ = {}
         if ("motor_model/coef" in arrays) != (meta["motor_model_dt"] is not None):
             raise QuadfddError("the healthy motor model is half there (its coefficients or its sampling period "
                                "is missing)")
@@ -112,14 +142,14 @@ class SecondaryVariables:
             return self
         coef, dt = np.asarray(arrays["motor_model/coef"], dtype=float), meta["motor_model_dt"]
         # what `fit` guarantees: one stable first-order model per motor and a positive sampling period
-        if coef.shape != (self.params.n_motors, 3) or not np.all(np.isfinite(coef)):
+        if coef.shape != (self.params_.n_motors, 3) or not np.all(np.isfinite(coef)):
             raise QuadfddError(f"the healthy motor model has shape {coef.shape} or non-finite values, "
-                               f"expected ({self.params.n_motors}, 3) finite numbers")
+                               f"expected ({self.params_.n_motors}, 3) finite numbers")
         if not np.all((coef[:, 0] >= 0) & (coef[:, 0] < 1)):
             raise QuadfddError("the healthy motor model is not stable (a pole outside [0, 1))")
         if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (np.isfinite(dt) and dt > 0):
             raise QuadfddError(f"the healthy motor model's sampling period is {dt!r}, not a positive number")
-        self.motor_model_ = FittedMotorModel(coef, float(dt))
+        self.motor_model_ = FittedMotorModel.from_fitted(coef, float(dt))
         return self
 
     def _restore_effectiveness(self, meta: dict, arrays: dict) -> None:
@@ -128,71 +158,88 @@ class SecondaryVariables:
             from quadfdd.model.effectiveness import EffectivenessModel
 
             sub = {k[len("effectiveness/"):]: v for k, v in arrays.items() if k.startswith("effectiveness/")}
-            self.effectiveness_ = EffectivenessModel.from_bundle(self.params.airframe, meta["effectiveness"], sub)
+            self.effectiveness_ = EffectivenessModel.from_bundle(self.params_.airframe, meta["effectiveness"], sub)
 
     @property
     def drop_yaw_body(self) -> bool:
-        jxx, jyy, _ = self.params.airframe.inertia
+        """Whether the yaw body torque is left out: identically zero when Jxx = Jyy."""
+        self._check_fitted()
+        jxx, jyy, _ = self.params_.airframe.inertia
         return abs(jxx - jyy) <= 1e-12 * max(jxx, jyy)
 
     def transform(self, frame: pd.DataFrame) -> pd.DataFrame:
-        """Secondary variables of every row of `frame`, same index."""
-        p, m = self.params, self.params.n_motors
+        """Secondary variables of every row of `frame`, same index (the object is not changed)."""
+        return self._secondary(frame, compute=True)[0]
+
+    def missing_reasons(self, frame: pd.DataFrame) -> dict:
+        """Why each variable `transform` leaves out of `frame` is absent, by variable (or group) name."""
+        return self._secondary(frame, compute=False)[1]
+
+    def _secondary(self, frame: pd.DataFrame, compute: bool) -> tuple[pd.DataFrame | None, dict]:
+        """(the variables if `compute`, the reasons for those absent): one pass decides both."""
+        self._check_fitted()
+        p, m = self.params_, self.params_.n_motors
         v_cols, w_cols = schema.voltages(m), schema.rotor_speeds(m)
         out: dict = {}
-        self.missing_reasons_ = {}
+        missing: dict = {}
         have = set(frame.columns)
         if set(v_cols) <= have:
-            tau_a = frame[v_cols].to_numpy() @ aero_input_matrix(p).T
-            out.update(zip(tau_names("a"), tau_a.T))
+            if compute:
+                tau_a = frame[v_cols].to_numpy() @ aero_input_matrix(p).T
+                out.update(zip(tau_names("a"), tau_a.T))
         else:
-            self.missing_reasons_["tau_a"] = f"needs the voltages {', '.join(v_cols)}"
+            missing["tau_a"] = f"needs the voltages {', '.join(v_cols)}"
         if set(schema.RATES) <= have:
-            tau_b = body_gyroscopic_torques(p, frame[schema.RATES].to_numpy())
+            tau_b = body_gyroscopic_torques(p, frame[schema.RATES].to_numpy()) if compute else None
             names = tau_names("b")
             for k, name in enumerate(names):
                 if k == 0 and self.drop_yaw_body:
-                    self.missing_reasons_[name] = "identically zero when Jxx = Jyy"
+                    missing[name] = "identically zero when Jxx = Jyy"
                     continue
-                out[name] = tau_b[:, k]
+                if compute:
+                    out[name] = tau_b[:, k]
         else:
-            self.missing_reasons_["tau_b"] = "needs the rates psi_dot, theta_dot, phi_dot"
+            missing["tau_b"] = "needs the rates psi_dot, theta_dot, phi_dot"
         if set(w_cols) <= have and set(schema.RATES) <= have:
-            w = frame[w_cols].to_numpy()
-            runs = frame[schema.RUN].to_numpy() if schema.RUN in have else np.zeros(len(frame))
-            w_dot = per_run_gradient(w, runs, frame[schema.TIME].to_numpy())
-            rates = frame[schema.RATES].to_numpy()
-            # the plant's own rotor torque (one implementation of the sign-sensitive erratum term)
-            tau_r = rotor_gyroscopic_torques(p, rates, w, w_dot, RotorState.healthy(p, len(w)))
-            out.update(zip(tau_names("r"), tau_r.T))
-            out.update(zip(per_motor("h", m), (p.jr * w).T))
+            if compute:
+                w = frame[w_cols].to_numpy()
+                runs = frame[schema.RUN].to_numpy() if schema.RUN in have else np.zeros(len(frame))
+                w_dot = per_run_gradient(w, runs, frame[schema.TIME].to_numpy())
+                rates = frame[schema.RATES].to_numpy()
+                # the plant's own rotor torque (one implementation of the sign-sensitive erratum term)
+                tau_r = rotor_gyroscopic_torques(p, rates, w, w_dot, RotorState.healthy(p, len(w)))
+                out.update(zip(tau_names("r"), tau_r.T))
+                out.update(zip(per_motor("h", m), (p.jr * w).T))
         else:
-            self.missing_reasons_["tau_r"] = f"needs the rotor speeds {', '.join(w_cols)} and the rates"
+            missing["tau_r"] = f"needs the rotor speeds {', '.join(w_cols)} and the rates"
         if self.motor_model_ is not None and set(w_cols + v_cols) <= have:
-            resid = frame[w_cols].to_numpy() - self.motor_model_.predict(frame)
-            out.update(zip(per_motor("r_omega", m), resid.T))
+            if compute:
+                resid = frame[w_cols].to_numpy() - self.motor_model_.predict(frame)
+                out.update(zip(per_motor("r_omega", m), resid.T))
         else:
-            self.missing_reasons_["r_omega"] = "needs measured rotor speeds and voltages (and a fitted motor model)"
+            missing["r_omega"] = "needs measured rotor speeds and voltages (and a fitted motor model)"
         c_cols = schema.commanded(m)
         if set(c_cols + v_cols) <= have:
-            out.update(zip(per_motor("r_drive", m), (frame[v_cols].to_numpy() - frame[c_cols].to_numpy()).T))
+            if compute:
+                out.update(zip(per_motor("r_drive", m), (frame[v_cols].to_numpy() - frame[c_cols].to_numpy()).T))
         else:
-            self.missing_reasons_["r_drive"] = f"needs the commanded voltages {', '.join(c_cols)}"
+            missing["r_drive"] = f"needs the commanded voltages {', '.join(c_cols)}"
         eff = self.effectiveness_
         if eff is not None and set(schema.RATES + eff.commands_) <= have:
-            est = eff.estimate(frame)
+            est = eff.estimate(frame) if compute else None
             # loss only: under "motor i changed" a torque deficit is explained as well by one motor losing as
             # by its opposite partner gaining, and a propeller or a motor does not gain effectiveness
             if eff.informative:
-                out.update(zip(per_motor("r_eff", m), np.maximum(0.0, 1.0 - est[per_motor("e", m)].to_numpy()).T))
+                if compute:
+                    out.update(zip(per_motor("r_eff", m), np.maximum(0.0, 1.0 - est[per_motor("e", m)].to_numpy()).T))
             else:
-                self.missing_reasons_["r_eff"] = (
+                missing["r_eff"] = (
                     f"the allocation model explains only {np.mean(eff.r2_):.2f} of the healthy angular acceleration "
                     "at this rate (needs 0.2 with the airframe's signs): the trim residual speaks alone")
-            if self.free_flight:
+            if self.free_flight and compute:
                 out.update(zip(per_motor("r_trim", m),
                                np.maximum(0.0, 1.0 - est[per_motor("e_trim", m)].to_numpy()).T))
         else:
-            self.missing_reasons_.setdefault("r_eff", "needs the body rates and motor commands (and a fitted "
-                                                      "effectiveness model)")
-        return pd.DataFrame(out, index=frame.index)
+            missing.setdefault("r_eff", "needs the body rates and motor commands (and a fitted "
+                                        "effectiveness model)")
+        return (pd.DataFrame(out, index=frame.index) if compute else None), missing

@@ -1,0 +1,87 @@
+"""`SecondaryVariables` and `FittedMotorModel` keep the estimator contract (STYLE.md, scikit-learn).
+
+Parameters in ``__init__`` (stored only), learned state ending in ``_`` set by ``fit``, which takes
+data and returns self; ``transform`` does not change the object; get/set_params; NotFittedError.
+"""
+
+from __future__ import annotations
+
+import pickle
+
+import numpy as np
+import pytest
+
+from quadfdd import schema
+from quadfdd.errors import NotFittedError, QuadfddError
+from quadfdd.model.motor_fit import FittedMotorModel
+from quadfdd.model.secondary import LEARNED, SecondaryVariables
+from quadfdd.plant.experiment import make_dataset
+from quadfdd.plant.params import HoverParams
+
+
+@pytest.fixture(scope="module")
+def train():
+    return make_dataset(3, [], 0, samples=200, seed=5, log_rate=500.0)
+
+
+def test_init_stores_its_arguments_only():
+    sv = SecondaryVariables()
+    assert sv.get_params() == {"params": None, "residuals": LEARNED}
+    assert not [k for k in vars(sv) if k.endswith("_")]
+    mm = FittedMotorModel(n_motors=3)
+    assert mm.get_params() == {"n_motors": 3} and not hasattr(mm, "coef_")
+
+
+def test_unfitted_use_is_a_not_fitted_error(train):
+    with pytest.raises(NotFittedError, match="fit"):
+        SecondaryVariables().transform(train)
+    with pytest.raises(NotFittedError, match="fit"):
+        SecondaryVariables().missing_reasons(train)
+    with pytest.raises(NotFittedError, match="fit"):
+        FittedMotorModel().predict(train)
+
+
+def test_fit_returns_self_and_learns_state_ending_in_underscore(train):
+    sv = SecondaryVariables(HoverParams())
+    assert sv.fit(train) is sv
+    assert isinstance(sv.motor_model_, FittedMotorModel) and sv.motor_model_.coef_.shape == (4, 3)
+    assert sv.effectiveness_ is not None and sv.params_ == HoverParams()
+    assert sv.params == HoverParams()  # the parameter is not replaced by what fit resolved
+
+
+def test_transform_does_not_change_the_object(train):
+    sv = SecondaryVariables(HoverParams()).fit(train)
+    before = pickle.dumps(vars(sv))
+    out = sv.transform(train.drop(columns=schema.commanded(4)))
+    assert pickle.dumps(vars(sv)) == before
+    assert not any(c.startswith("r_drive") for c in out.columns)
+    assert "r_drive" in sv.missing_reasons(train.drop(columns=schema.commanded(4)))
+    assert "r_drive" not in sv.missing_reasons(train)
+
+
+def test_params_round_trip_and_take_effect_at_the_next_fit(train):
+    sv = SecondaryVariables(HoverParams()).fit(train)
+    assert sv.set_params(residuals=()) is sv and sv.get_params()["residuals"] == ()
+    sv.fit(train)
+    assert sv.motor_model_ is None and sv.effectiveness_ is None
+    with pytest.raises(QuadfddError, match="unknown"):
+        SecondaryVariables(residuals=("r_nope",)).fit(train)
+    with pytest.raises(QuadfddError, match="unknown"):
+        sv.set_params(nope=1)
+
+
+def test_learning_nothing_leaves_the_physics_columns_as_they_are(train):
+    full = SecondaryVariables(HoverParams()).fit(train).transform(train)
+    physics = SecondaryVariables(HoverParams(), residuals=()).fit(train).transform(train)
+    assert not any(c.startswith(("r_omega", "r_eff", "r_trim")) for c in physics.columns)
+    for col in physics.columns:
+        np.testing.assert_array_equal(physics[col].to_numpy(), full[col].to_numpy())
+
+
+def test_restored_state_transforms_like_the_fitted_one(train):
+    fitted = SecondaryVariables(HoverParams()).fit(train)
+    meta, arrays = fitted.to_bundle()
+    restored = SecondaryVariables(HoverParams()).restore(meta, arrays)
+    a, b = fitted.transform(train), restored.transform(train)
+    assert list(a.columns) == list(b.columns)
+    np.testing.assert_array_equal(a.to_numpy(), b.to_numpy())
