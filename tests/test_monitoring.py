@@ -491,7 +491,7 @@ def test_nan_and_inf_are_refused_with_the_columns_named():
 
 def test_wrong_columns_are_refused(fitted):
     monitor, x, _ = fitted
-    with pytest.raises(QuadfddError, match="has 5 columns but the monitor was fitted on 6"):
+    with pytest.raises(QuadfddError, match="has 5 features, but PCAMonitor is expecting 6 features"):
         monitor.t2(x[:, :5])
     with pytest.raises(QuadfddError, match="must be 2-D.*score_one"):
         monitor.t2(x[0])

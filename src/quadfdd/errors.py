@@ -9,6 +9,15 @@ class NotFittedError(QuadfddError, AttributeError):
     """An estimator was used before `fit`."""
 
 
+class DataError(QuadfddError, ValueError):
+    """Data that cannot be used as given (shape, type, NaN): also a ValueError, as numpy and
+    scikit-learn callers expect of bad input."""
+
+
+class DataTypeError(DataError, TypeError):
+    """Data of a type that is not numbers (e.g. a dict in an array): also a TypeError."""
+
+
 class MissingDependencyError(QuadfddError, ImportError):
     """An optional dependency is not installed."""
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from quadfdd.errors import QuadfddError
+from quadfdd.errors import DataError, DataTypeError
 
 
 def column_names(X) -> list[str] | None:
@@ -40,36 +40,44 @@ def as_matrix(X, names: list[str] | None = None, n_features: int | None = None,
         if names is not None and column_names(X) is not None:
             missing = [c for c in names if c not in X.columns]
             if missing:
-                raise QuadfddError(
+                raise DataError(
                     f"{what} lacks the column(s) {missing} the monitor was fitted on; "
                     f"expected {names}")
             X = X[names]
         bad = [str(c) for c, dtype in X.dtypes.items()
                if not (pd.api.types.is_numeric_dtype(dtype) and not pd.api.types.is_bool_dtype(dtype))]
         if bad:
-            raise QuadfddError(f"{what} has non-numeric column(s) {bad}; pass numeric variables only")
+            raise DataError(f"{what} has non-numeric column(s) {bad}; pass numeric variables only")
         array = X.to_numpy(dtype=np.float64)
     else:
+        if hasattr(X, "tocsr") or type(X).__module__.startswith("scipy.sparse"):
+            raise DataError(f"{what} is a sparse matrix; sparse input is not supported: pass a dense array "
+                            "(X.toarray())")
+        if isinstance(getattr(X, "dtype", None), np.dtype) and np.issubdtype(X.dtype, np.complexfloating):
+            raise DataError(f"{what} holds complex numbers (Complex data not supported); pass real values")
         try:
             array = np.asarray(X, dtype=np.float64)
         except (TypeError, ValueError) as exc:
-            raise QuadfddError(f"{what} must be a numeric matrix (n samples × m variables): {exc}") from exc
+            kind = DataTypeError if isinstance(exc, TypeError) else DataError
+            raise kind(f"{what} must be a numeric matrix (n samples × m variables): {exc}") from exc
     if array.ndim != 2:
-        hint = "; for a single sample use score_one(x) or reshape it to (1, m)" if array.ndim == 1 else ""
-        raise QuadfddError(f"{what} must be 2-D (n samples × m variables), got shape {array.shape}{hint}")
+        hint = "; Reshape your data: for a single sample use score_one(x) or x.reshape(1, m)" if array.ndim == 1 else ""
+        raise DataError(f"{what} must be 2-D (n samples × m variables), got shape {array.shape}{hint}")
     if array.shape[0] == 0:
-        raise QuadfddError(f"{what} has no samples")
+        raise DataError(f"{what} has no samples")
+    if array.shape[1] == 0:
+        raise DataError(f"{what} has 0 feature(s) (shape={array.shape}) while a minimum of 1 is required.")
     if n_features is not None and array.shape[1] != n_features:
-        raise QuadfddError(
-            f"{what} has {array.shape[1]} columns but the monitor was fitted on {n_features} variables"
-            + (f" ({names})" if names else ""))
+        raise DataError(
+            f"{what} has {array.shape[1]} features, but PCAMonitor is expecting {n_features} features as input "
+            f"(the variables it was fitted on{': ' + str(names) if names else ''})")
     if finite:
         check_finite(array, names, what)
     return np.ascontiguousarray(array)
 
 
 def check_finite(array: np.ndarray, names: list[str] | None = None, what: str = "X") -> None:
-    """Raise a QuadfddError naming the columns of `array` that hold NaN or inf."""
+    """Raise a DataError naming the columns of `array` that hold NaN or inf."""
     # one reduction first: a finite sum proves all entries finite without an n × m mask
     if np.isfinite(array.sum()):
         return
@@ -78,6 +86,6 @@ def check_finite(array: np.ndarray, names: list[str] | None = None, what: str = 
         return  # the sum overflowed on huge but finite values
     columns = np.flatnonzero(bad.any(axis=0))
     labels = [names[j] if names else str(j) for j in columns]
-    raise QuadfddError(
+    raise DataError(
         f"{what} contains NaN or inf in {int(bad.any(axis=1).sum())} sample(s), in column(s) "
         f"{labels}; drop or impute those samples first")

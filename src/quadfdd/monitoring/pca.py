@@ -13,7 +13,7 @@ import numbers
 import numpy as np
 import pandas as pd
 
-from quadfdd.errors import NotFittedError, QuadfddError
+from quadfdd.errors import DataError, NotFittedError, QuadfddError
 from quadfdd.estimator import ParamsMixin
 from quadfdd.io.persist import load_bundle, save_bundle
 from quadfdd.monitoring import contributions as _contrib
@@ -119,6 +119,17 @@ class PCAMonitor(ParamsMixin):
         args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
         return f"PCAMonitor({args})"
 
+    def __sklearn_tags__(self):
+        """scikit-learn's description of this estimator: an unsupervised transformer (scores) and outlier scorer.
+
+        scikit-learn asks for it only when it is installed, so it is imported here and the package
+        does not depend on it (it is in the ``test`` extra, where `check_estimator` runs).
+        """
+        from sklearn.utils import InputTags, Tags, TargetTags, TransformerTags
+
+        return Tags(estimator_type=None, target_tags=TargetTags(required=False),
+                    transformer_tags=TransformerTags(), input_tags=InputTags(allow_nan=False))
+
     # ------------------------------------------------------------------------ fitting
     def fit(self, X, y=None, units: dict[str, str] | None = None) -> PCAMonitor:
         """Learn scaling, loadings and control limits from healthy data.
@@ -141,7 +152,7 @@ class PCAMonitor(ParamsMixin):
         data = as_matrix(X, names, what="training data")
         n, m = data.shape
         if n <= m:
-            raise QuadfddError(
+            raise DataError(
                 f"training data need more samples than variables: got {n} samples of {m} "
                 "variables; collect more healthy data or monitor fewer variables")
         with np.errstate(over="ignore", invalid="ignore"):
@@ -196,6 +207,19 @@ class PCAMonitor(ParamsMixin):
         ndarray of shape (n, n_components_)
         """
         return self._scaled(X) @ self._loadings
+
+    def transform(self, X) -> np.ndarray:
+        """The scores of `scores` under scikit-learn's name (what `sklearn.decomposition.PCA` returns).
+
+        Returns
+        -------
+        ndarray of shape (n, n_components_)
+        """
+        return self.scores(X)
+
+    def fit_transform(self, X, y=None, **fit_params) -> np.ndarray:
+        """`fit` then `transform` on the same samples."""
+        return self.fit(X, y, **fit_params).transform(X)
 
     def t2(self, X) -> np.ndarray:
         """Hotelling's T² = Σ_a t_a² / λ_a of each sample (paper Eq. 10).
