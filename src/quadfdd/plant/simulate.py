@@ -153,18 +153,44 @@ def simulate(faults, *, samples: int = 155, params: HoverParams | None = None,
     disturbance_tau : float
         Correlation time of the disturbance (s): an Ornstein–Uhlenbeck process (air flow, cables).
     seed : int or numpy.random.Generator
-    x0 : ndarray of shape (6,), optional
-        Initial body state; default at rest at zero angles, rotors at the base speed.
-    reference : callable, optional
-        ``reference(t) -> (psi, theta, phi)`` setpoint (rad) at time t (s), e.g. the measured rig's
-        square waves; default the controller's constant setpoint.
+    x0 : ndarray of shape (6,) or (6 + n_motors,), optional
+        Initial body state; default at rest at zero angles. With 6 entries the rotors start at the
+        steady speed of the voltage the drive delivers at t = 0; with 6 + n_motors they start at
+        the given speeds (rad/s).
+    reference : callable or ndarray, optional
+        The attitude setpoint (psi, theta, phi) in rad, default the controller's constant one:
+        ``reference(t)`` at time t (s), returning shape (3,) or (n_runs, 3) (e.g. the measured rig's
+        square waves), or an array sampled at every control step, shape (n_steps, 3) or
+        (n_steps, n_runs, 3) with n_steps = (samples − 1) · steps per log period + 1.
     compiled : bool or None
         Run the compiled closed loop (numba, the ``speed`` extra); None (default) does when numba is
-        installed, False runs the numpy loop. Both give the same numbers (to rounding).
+        installed and the reference is the same for every run, False runs the numpy loop. Both give
+        the same numbers (to rounding).
     """
     params = params or HoverParams()
     controller = controller or LQRController()
     sensors = sensors or SensorConfig()
+    faults, every = _checked_runs(faults, samples, dt, log_rate)
+    rng = np.random.default_rng(seed)
+    n_steps = (samples - 1) * every + 1
+    setpoints = _setpoints(reference, controller.reference(), n_steps, len(faults), dt)
+    loop = _Loop.start(params, controller, sensors, faults, dt, disturbance, disturbance_tau, rng, x0)
+    logs = _empty_logs(loop.n, samples, params.n_motors)
+    kernel = _compiled_loop() if (compiled is None and setpoints.ndim == 2) or compiled else None
+    if compiled and kernel is None:
+        raise QuadfddError("the compiled simulator needs numba: pip install 'quadfdd[speed]'")
+    if kernel is not None:
+        if setpoints.ndim != 2:
+            raise QuadfddError("the compiled simulator takes one reference for every run; give compiled=None "
+                               "or False for a reference per run")
+        _run_compiled(kernel, loop, setpoints, rng, every, n_steps, logs)
+    else:
+        _run_numpy(loop, setpoints, rng, every, n_steps, logs)
+    return _result(logs, faults, rng, sensors, samples, every, dt, log_rate, disturbance)
+
+
+def _checked_runs(faults, samples, dt, log_rate) -> tuple[list, int]:
+    """(the runs' faults as a list, control steps per logged sample), or a QuadfddError saying what is wrong."""
     faults = [None] * faults if isinstance(faults, (int, np.integer)) else list(faults)
     if not faults:
         raise QuadfddError("nothing to simulate: give at least one run")
@@ -177,27 +203,65 @@ def simulate(faults, *, samples: int = 155, params: HoverParams | None = None,
     every = 1.0 / (log_rate * dt)
     if abs(every - round(every)) > 1e-6 or round(every) < 1:
         raise QuadfddError(f"the log period 1/{log_rate} s must be a whole number of steps of {dt} s")
-    every = int(round(every))
-    rng = np.random.default_rng(seed)
+    return faults, int(round(every))
 
-    n, m = len(faults), params.n_motors
-    eff = effects_of(faults, m)
-    k_gain = controller.gain(params)
-    x_ref = controller.reference()
-    healthy = RotorState.healthy(params, n)
-    damaged = RotorState.damaged(params, eff.blade_loss)
-    af = params.airframe
-    torque_scale = np.array([params.kq * params.v_base, params.kf * np.abs(af.pitch_arm).max() * params.v_base,
-                             params.kf * np.abs(af.roll_arm).max() * params.v_base])
-    d_sigma = disturbance * torque_scale
-    phi_ou = np.exp(-dt / disturbance_tau)
 
+def _setpoints(reference, x_ref: np.ndarray, n_steps: int, n_runs: int, dt: float) -> np.ndarray:
+    """The reference state at each control step: shape (1, 6) when constant, (n_steps, 6) when it changes
+    alike for every run, (n_steps, n_runs, 6) when each run has its own."""
+    if reference is None:
+        return x_ref[None, :]
+    if callable(reference):
+        angles = np.array([np.asarray(reference(k * dt), dtype=float) for k in range(n_steps)])
+    else:
+        angles = np.asarray(reference, dtype=float)
+    if angles.shape not in ((n_steps, 3), (n_steps, n_runs, 3)):
+        raise QuadfddError(f"the reference gives setpoints of shape {angles.shape}; expected (3,) or "
+                           f"(n_runs={n_runs}, 3) per step, over {n_steps} control steps")
+    if not np.all(np.isfinite(angles)):
+        raise QuadfddError("the reference holds NaN or infinite setpoints")
+    return np.concatenate([angles, np.zeros(angles.shape[:-1] + (3,))], axis=-1)
+
+
+class _Loop:
+    """What stays fixed over a batch's closed loop, and the state it starts from."""
+
+    @classmethod
+    def start(cls, params, controller, sensors, faults, dt, disturbance, disturbance_tau, rng, x0) -> _Loop:
+        self = cls()
+        n, m = len(faults), params.n_motors
+        self.params, self.controller, self.sensors, self.dt, self.n = params, controller, sensors, dt, n
+        self.eff = eff = effects_of(faults, m)
+        self.gain = controller.gain(params)
+        self.healthy = RotorState.healthy(params, n)
+        self.damaged = RotorState.damaged(params, eff.blade_loss)
+        af = params.airframe
+        torque_scale = np.array([params.kq * params.v_base, params.kf * np.abs(af.pitch_arm).max() * params.v_base,
+                                 params.kf * np.abs(af.roll_arm).max() * params.v_base])
+        self.d_sigma = disturbance * torque_scale
+        self.phi_ou = np.exp(-dt / disturbance_tau)
+        self.x = _initial_state(params, eff, self.damaged, self.healthy, n, x0)
+        self.dfilt = DerivativeFilter(dt, sensors.filter_hz, sensors.filter_zeta, (n, 3))
+        self.dist = rng.standard_normal((n, 3)) * self.d_sigma
+        self.stuck_at = eff.stuck_value.copy()
+        self.vibrating = bool(np.any(eff.imbalance > 0))
+        self.vib_amp = eff.imbalance * params.kf * np.abs(af.roll_arm).max() * params.v_base / params.omega_base**2
+        self.rotor_angle = rng.uniform(0, 2 * np.pi, (n, m)) if self.vibrating else None
+        return self
+
+
+def _initial_state(params, eff, damaged: RotorState, healthy: RotorState, n: int, x0) -> np.ndarray:
+    """The state [angles, rates, Omega_1..n] of every run at t = 0."""
+    m = params.n_motors
     x = np.zeros((n, N_BODY + m))
     if x0 is not None:
         x0 = np.asarray(x0, dtype=float)
-        if x0.shape != (N_BODY,):
-            raise QuadfddError(f"x0 must have 6 entries (angles and rates), got shape {x0.shape}")
-        x[:, :N_BODY] = x0
+        if x0.shape not in ((N_BODY,), (N_BODY + m,)):
+            raise QuadfddError(f"x0 must have 6 entries (angles and rates) or {N_BODY + m} (and rotor speeds), "
+                               f"got shape {x0.shape}")
+        x[:, :x0.shape[0]] = x0
+        if x0.shape[0] > N_BODY:
+            return x
     # rotors start at their own steady speed for the base voltage the drive delivers at t = 0: a
     # fault present from the first sample was there before logging started (no artificial spin-up)
     at0 = (eff.onset <= 0)[:, None]
@@ -206,58 +270,47 @@ def simulate(faults, *, samples: int = 155, params: HoverParams | None = None,
     v0 = np.where(at0 & eff.stuck & ~np.isnan(eff.stuck_value), eff.stuck_value, v0)
     drag0 = np.where(at0, damaged.drag, healthy.drag)
     x[:, N_BODY:] = params.drive_gain * v0 / (params.emf_damping + drag0)
-    dfilt = DerivativeFilter(dt, sensors.filter_hz, sensors.filter_zeta, (n, 3))
-    dist = rng.standard_normal((n, 3)) * d_sigma
-    stuck_at = eff.stuck_value.copy()
-    vibrating = bool(np.any(eff.imbalance > 0))
-    vib_amp = eff.imbalance * params.kf * np.abs(af.roll_arm).max() * params.v_base / params.omega_base**2
-    rotor_angle = rng.uniform(0, 2 * np.pi, (n, m)) if vibrating else None
+    return x
 
-    n_steps = (samples - 1) * every + 1
-    t_log = np.arange(samples) * every * dt
-    logs = {k: np.empty((n, samples, w)) for k, w in
+
+def _empty_logs(n: int, samples: int, m: int) -> dict:
+    return {k: np.empty((n, samples, w)) for k, w in
             (("state", N_BODY + m), ("angles", 3), ("rates", 3), ("v", m), ("vc", m), ("tau_f", 3))}
-    kernel = _compiled_loop() if compiled is None or compiled else None
-    if compiled and kernel is None:
-        raise QuadfddError("the compiled simulator needs numba: pip install 'quadfdd[speed]'")
-    if kernel is not None:
-        x_ref_steps = (x_ref[None, :] if reference is None else np.array(
-            [np.concatenate([np.asarray(reference(k * dt), dtype=float), np.zeros(3)]) for k in range(n_steps)]))
-        noise = rng.standard_normal((n_steps - 1, n, 3))  # the numpy loop's draws, in its order
-        consts = np.zeros((4, max(m, 5)))
-        consts[0, :5] = params.drive_gain, params.emf_damping, *af.inertia
-        consts[1:, :m] = np.asarray(af.spin, dtype=float), np.asarray(af.pitch_arm), np.asarray(af.roll_arm)
-        args = (x, consts, np.array([params.v_base, params.v_min, params.v_max]),
-               np.stack([healthy.thrust, healthy.drag, healthy.inertia]),
-               np.stack([np.broadcast_to(a, (n, m)) for a in (damaged.thrust, damaged.drag, damaged.inertia)]),
-               eff.onset.astype(float), eff.drive_gain, eff.drive_bias, eff.stuck, eff.stuck_value, eff.sensor_bias,
-               eff.sensor_drift, vib_amp, rotor_angle if vibrating else np.zeros((n, m)), vibrating,
-               np.ascontiguousarray(k_gain), np.ascontiguousarray(x_ref_steps, dtype=float),
-               np.array([sensors.encoder_step, 1.0 if sensors.rates == "filter" else 0.0]), dfilt.ad, dfilt.bd, dfilt.c,
-               dist, noise, d_sigma, phi_ou, dt, every, n_steps, logs["state"], logs["angles"], logs["rates"],
-               logs["v"], logs["vc"], logs["tau_f"])
-        _in_threads(kernel, n, args)
-    for k in range(n_steps if kernel is None else 0):
+
+
+def _run_compiled(kernel, loop: _Loop, setpoints, rng, every: int, n_steps: int, logs: dict) -> None:
+    """The closed loop in `_compiled.closed_loop`, filling `logs`."""
+    params, eff, n, m = loop.params, loop.eff, loop.n, loop.params.n_motors
+    af, sensors, dfilt = params.airframe, loop.sensors, loop.dfilt
+    noise = rng.standard_normal((n_steps - 1, n, 3))  # the numpy loop's draws, in its order
+    consts = np.zeros((4, max(m, 5)))
+    consts[0, :5] = params.drive_gain, params.emf_damping, *af.inertia
+    consts[1:, :m] = np.asarray(af.spin, dtype=float), np.asarray(af.pitch_arm), np.asarray(af.roll_arm)
+    healthy, damaged = loop.healthy, loop.damaged
+    args = (loop.x, consts, np.array([params.v_base, params.v_min, params.v_max]),
+            np.stack([healthy.thrust, healthy.drag, healthy.inertia]),
+            np.stack([np.broadcast_to(a, (n, m)) for a in (damaged.thrust, damaged.drag, damaged.inertia)]),
+            eff.onset.astype(float), eff.drive_gain, eff.drive_bias, eff.stuck, eff.stuck_value, eff.sensor_bias,
+            eff.sensor_drift, loop.vib_amp, loop.rotor_angle if loop.vibrating else np.zeros((n, m)), loop.vibrating,
+            np.ascontiguousarray(loop.gain), np.ascontiguousarray(setpoints, dtype=float),
+            np.array([sensors.encoder_step, 1.0 if sensors.rates == "filter" else 0.0]), dfilt.ad, dfilt.bd, dfilt.c,
+            loop.dist, noise, loop.d_sigma, loop.phi_ou, loop.dt, every, n_steps, logs["state"], logs["angles"],
+            logs["rates"], logs["v"], logs["vc"], logs["tau_f"])
+    _in_threads(kernel, n, args)
+
+
+def _run_numpy(loop: _Loop, setpoints, rng, every: int, n_steps: int, logs: dict) -> None:
+    """The closed loop in numpy, vectorised over runs, filling `logs`: one control period per step."""
+    params, eff, dt = loop.params, loop.eff, loop.dt
+    x, dist, rotor_angle = loop.x, loop.dist, loop.rotor_angle
+    for k in range(n_steps):
         t = k * dt
         active = t >= eff.onset - 1e-12
-        # sensors
-        ang = quantize(x[:, :3], sensors.encoder_step)
-        since = np.where(active, t - eff.onset, 0.0)[:, None]
-        ang = ang + np.where(active[:, None], eff.sensor_bias + eff.sensor_drift * since, 0.0)
-        rate_f = dfilt.step(ang)
-        rates = rate_f if sensors.rates == "filter" else x[:, 3:N_BODY]
-        # controller
-        x_hat = np.concatenate([ang, rates], axis=1)
-        if reference is not None:
-            x_ref = np.concatenate([np.asarray(reference(t), dtype=float), np.zeros(3)])
-        vc = controller.command(params, x_hat, x_ref, k_gain)
-        # drive and actuator faults
-        v = np.where(active[:, None], eff.drive_gain * vc + eff.drive_bias, vc)
-        newly = eff.stuck & active[:, None] & np.isnan(stuck_at)
-        stuck_at[newly] = v[newly]
-        v = np.where(eff.stuck & active[:, None], stuck_at, v)
-        v = np.clip(v, params.v_min, params.v_max)
-        rotors = _select(active, damaged, healthy)
+        ang, rates = _sense(loop, x, t, active)
+        x_ref = setpoints[k] if len(setpoints) > 1 else setpoints[0]
+        vc = loop.controller.command(params, np.concatenate([ang, rates], axis=1), x_ref, loop.gain)
+        v = _drive(loop, vc, active)
+        rotors = _select(active, loop.damaged, loop.healthy)
         if k % every == 0:
             j = k // every
             logs["state"][:, j], logs["angles"][:, j], logs["rates"][:, j] = x, ang, rates
@@ -265,19 +318,47 @@ def simulate(faults, *, samples: int = 155, params: HoverParams | None = None,
             logs["tau_f"][:, j] = fault_torque(params, v, vc, rotors)
         if k == n_steps - 1:
             break
-        d_now = dist
-        if vibrating:
-            amp = np.where(active[:, None], vib_amp, 0.0)
-            xa = rk4_step(lambda z: _with_imbalance(params, z, v, rotors, d_now, amp), np.hstack([x, rotor_angle]), dt)
-            x, rotor_angle = xa[:, :N_BODY + m], xa[:, N_BODY + m:]
-        else:
-            x = rk4_step(lambda z: full_dynamics(params, z, v, rotors, d_now), x, dt)
-        dist = phi_ou * dist + np.sqrt(1 - phi_ou**2) * d_sigma * rng.standard_normal((n, 3))
+        x, rotor_angle = _integrate(loop, x, rotor_angle, v, rotors, dist, active)
+        dist = loop.phi_ou * dist + np.sqrt(1 - loop.phi_ou**2) * loop.d_sigma * rng.standard_normal((loop.n, 3))
 
+
+def _sense(loop: _Loop, x, t: float, active) -> tuple[np.ndarray, np.ndarray]:
+    """Measured angles (quantised, with sensor faults) and rates (derivative filter or true) of the state `x`."""
+    eff, sensors = loop.eff, loop.sensors
+    ang = quantize(x[:, :3], sensors.encoder_step)
+    since = np.where(active, t - eff.onset, 0.0)[:, None]
+    ang = ang + np.where(active[:, None], eff.sensor_bias + eff.sensor_drift * since, 0.0)
+    rate_f = loop.dfilt.step(ang)
+    return ang, (rate_f if sensors.rates == "filter" else x[:, 3:N_BODY])
+
+
+def _drive(loop: _Loop, vc, active) -> np.ndarray:
+    """The voltages the drive applies for the commanded `vc`: its faults (gain, bias, stuck), then saturation."""
+    eff, params = loop.eff, loop.params
+    v = np.where(active[:, None], eff.drive_gain * vc + eff.drive_bias, vc)
+    newly = eff.stuck & active[:, None] & np.isnan(loop.stuck_at)
+    loop.stuck_at[newly] = v[newly]
+    v = np.where(eff.stuck & active[:, None], loop.stuck_at, v)
+    return np.clip(v, params.v_min, params.v_max)
+
+
+def _integrate(loop: _Loop, x, rotor_angle, v, rotors, d_now, active):
+    """One RK4 step of the full model with the voltages and the disturbance held: (state, rotor angles)."""
+    params, m, dt = loop.params, loop.params.n_motors, loop.dt
+    if loop.vibrating:
+        amp = np.where(active[:, None], loop.vib_amp, 0.0)
+        xa = rk4_step(lambda z: _with_imbalance(params, z, v, rotors, d_now, amp), np.hstack([x, rotor_angle]), dt)
+        return xa[:, :N_BODY + m], xa[:, N_BODY + m:]
+    return rk4_step(lambda z: full_dynamics(params, z, v, rotors, d_now), x, dt), rotor_angle
+
+
+def _result(logs, faults, rng, sensors, samples, every, dt, log_rate, disturbance) -> SimResult:
+    """The logged signals with the measurement noise of the voltage and rotor-speed readings added."""
+    n, m = logs["v"].shape[0], logs["v"].shape[-1]
     noise_v = rng.standard_normal(logs["v"].shape) * sensors.voltage_noise
     noise_w = rng.standard_normal((n, samples, m)) * sensors.omega_noise
     return SimResult(
-        t=t_log, state=logs["state"], angles=logs["angles"], rates=logs["rates"],
+        t=np.arange(samples) * every * dt, state=logs["state"], angles=logs["angles"], rates=logs["rates"],
         volts=logs["v"] + noise_v, volts_true=logs["v"], volts_cmd=logs["vc"],
         omega=logs["state"][..., N_BODY:] + noise_w, faults=faults, dt=dt,
         meta={"control_rate_hz": 1 / dt, "log_rate_hz": log_rate, "disturbance": disturbance},
