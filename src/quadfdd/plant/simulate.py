@@ -232,6 +232,7 @@ class _Loop:
         n, m = len(faults), params.n_motors
         self.params, self.controller, self.sensors, self.dt, self.n = params, controller, sensors, dt, n
         self.eff = eff = effects_of(faults, m)
+        self.any_fault = any(f is not None for f in faults)
         self.gain = controller.gain(params)
         self.healthy = RotorState.healthy(params, n)
         self.damaged = RotorState.damaged(params, eff.blade_loss)
@@ -315,7 +316,8 @@ def _run_numpy(loop: _Loop, setpoints, rng, every: int, n_steps: int, logs: dict
             j = k // every
             logs["state"][:, j], logs["angles"][:, j], logs["rates"][:, j] = x, ang, rates
             logs["v"][:, j], logs["vc"][:, j] = v, vc
-            logs["tau_f"][:, j] = fault_torque(params, v, vc, rotors)
+            # a batch without faults applies the commanded voltages to healthy rotors: exactly zero
+            logs["tau_f"][:, j] = fault_torque(params, v, vc, rotors) if loop.any_fault else 0.0
         if k == n_steps - 1:
             break
         x, rotor_angle = _integrate(loop, x, rotor_angle, v, rotors, dist, active)
@@ -328,8 +330,8 @@ def _sense(loop: _Loop, x, t: float, active) -> tuple[np.ndarray, np.ndarray]:
     ang = quantize(x[:, :3], sensors.encoder_step)
     since = np.where(active, t - eff.onset, 0.0)[:, None]
     ang = ang + np.where(active[:, None], eff.sensor_bias + eff.sensor_drift * since, 0.0)
-    rate_f = loop.dfilt.step(ang)
-    return ang, (rate_f if sensors.rates == "filter" else x[:, 3:N_BODY])
+    # the filter's state feeds nothing else: with true rates it need not run
+    return ang, (loop.dfilt.step(ang) if sensors.rates == "filter" else x[:, 3:N_BODY])
 
 
 def _drive(loop: _Loop, vc, active) -> np.ndarray:
