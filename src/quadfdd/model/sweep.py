@@ -3,9 +3,10 @@
 The open-loop attitude dynamics are double integrators, whose response to a sinusoid grows
 without bound (the measure refuses it). So each term is measured as the stand flies: the LQR
 loop of the simulator around hover, a sinusoid added to the attitude reference, and the term's
-value read off the true state. The plant's functions (`full_dynamics`, the torque terms, RK4 at
-the 500 Hz control rate with the voltages held over a step) do the work; sensors are ideal and
-there is no disturbance, so that the steady-state response is exactly periodic.
+value read off the true state. The simulator's closed loop (`quadfdd.plant.simulate`: the
+controller's one control law, RK4 at the 500 Hz control rate with the voltages held over a step)
+does the work, one run per experiment; sensors are ideal and there is no disturbance, so that the
+steady-state response is exactly periodic.
 
 **Design: one excitation for every term.** The sinusoid drives the yaw, pitch and roll references
 together (direction ``(1, 1, 1)`` by default): every product of two rates and every rotor term is
@@ -23,12 +24,15 @@ from quadfdd.errors import QuadfddError
 from quadfdd.model.nonlinearity import NonlinearityResult, nonlinearity_measure
 from quadfdd.model.terms import Term
 from quadfdd.plant.controller import LQRController
-from quadfdd.plant.dynamics import N_BODY, RotorState, full_dynamics
+from quadfdd.plant.dynamics import N_BODY
 from quadfdd.plant.params import HoverParams
-from quadfdd.plant.simulate import CONTROL_RATE, rk4_step
+from quadfdd.plant.sensors import SensorConfig
+from quadfdd.plant.simulate import CONTROL_RATE, simulate
 
-#: steps logged before the terms are evaluated on them at once (bounds memory: 100 rows × 500 × 8)
+#: steps whose terms are evaluated at once (bounds the temporary arrays: 100 rows × 500 × 8)
 CHUNK = 500
+#: the sweep measures the plant, not its sensors: true angles and rates, noise-free readings
+IDEAL_SENSORS = SensorConfig(encoder_step=0.0, rates="true", voltage_noise=0.0, omega_noise=0.0)
 
 
 @dataclass(frozen=True)
@@ -67,6 +71,10 @@ def closed_loop_terms(params: HoverParams, terms, u: np.ndarray, t: np.ndarray, 
                       controller: LQRController | None = None, direction=(1.0, 1.0, 1.0)) -> np.ndarray:
     """Values of `terms` in the closed loop whose attitude reference is ``setpoint + u * direction``.
 
+    The loop is the simulator's (`quadfdd.plant.simulate`), one run per experiment, with ideal
+    sensors (true angles and rates), no disturbance, logged at every control step and started at
+    the reference with the rotors at their base speed.
+
     Parameters
     ----------
     params : HoverParams
@@ -90,35 +98,26 @@ def closed_loop_terms(params: HoverParams, terms, u: np.ndarray, t: np.ndarray, 
     if len(t) > 1 and not np.isclose(t[1] - t[0], dt):
         raise QuadfddError(f"the closed loop runs at {CONTROL_RATE:g} Hz: sample the sweep with dt = {dt:g} s")
     controller = controller or LQRController()
-    gain = controller.gain(params)
     x_ref = controller.reference()
     direction = np.asarray(direction, dtype=float)
-    n = u.shape[0]
-    rotors = RotorState.healthy(params, n)
-    x = np.zeros((n, N_BODY + params.n_motors))
-    x[:, :N_BODY] = x_ref
-    x[:, N_BODY:] = params.omega_base
-    out = np.empty((len(terms), n, u.shape[1]))
-    n_t = u.shape[1]
-    states = np.empty((min(CHUNK, n_t), n, N_BODY + params.n_motors))
-    volts = np.empty((min(CHUNK, n_t), n, params.n_motors))
-    ref = np.tile(x_ref, (n, 1))
-    rhs = lambda z: full_dynamics(params, z, v, rotors)  # noqa: E731  (reads the held v of this step)
-    for k in range(n_t):
-        ref[:, :3] = x_ref[:3] + u[:, k:k + 1] * direction
-        v = controller.command(params, x[:, :N_BODY], ref, gain)  # the simulator's control law
-        states[k % CHUNK], volts[k % CHUNK] = x, v
-        if k % CHUNK == CHUNK - 1 or k == n_t - 1:
-            _evaluate(params, terms, states[:k % CHUNK + 1], volts[:k % CHUNK + 1], out[:, :, k - k % CHUNK:k + 1])
-        x = rk4_step(rhs, x, dt)
+    n, n_t = u.shape
+    # one setpoint per control step and experiment: (n_t, n_signals, 3)
+    setpoints = x_ref[:3] + u.T[:, :, None] * direction
+    x0 = np.concatenate([x_ref, np.full(params.n_motors, params.omega_base)])
+    run = simulate(n, samples=n_t, params=params, controller=controller, sensors=IDEAL_SENSORS, dt=dt,
+                   log_rate=CONTROL_RATE, disturbance=0.0, x0=x0, reference=setpoints, compiled=False)
+    out = np.empty((len(terms), n, n_t))
+    for start in range(0, n_t, CHUNK):
+        stop = min(start + CHUNK, n_t)
+        _evaluate(params, terms, run.state[:, start:stop], run.volts_true[:, start:stop], out[:, :, start:stop])
     return out
 
 
 def _evaluate(params, terms, states, volts, out) -> None:
-    """Fill `out` (n_terms, n, n_chunk) with the terms' values over a chunk of logged steps."""
-    n_chunk, n, width = states.shape
-    flat = states.transpose(1, 0, 2).reshape(n * n_chunk, width)
-    v = volts.transpose(1, 0, 2).reshape(n * n_chunk, -1)
+    """Fill `out` (n_terms, n, n_chunk) with the terms' values on `states` (n, n_chunk, width) and `volts`."""
+    n, n_chunk, width = states.shape
+    flat = states.reshape(n * n_chunk, width)
+    v = volts.reshape(n * n_chunk, -1)
     for j, term in enumerate(terms):
         out[j] = term.value(params, flat[:, 3:N_BODY], flat[:, N_BODY:], v).reshape(n, n_chunk)
 
