@@ -213,3 +213,33 @@ def test_rotor_imbalance_adds_vibration_at_rotor_frequency():
     np.testing.assert_allclose(shaky.state[0, late, 3].std(), calm.state[0, late, 3].std(), rtol=0.5)
     # the mean behaviour (thrust loss) is the same
     np.testing.assert_allclose(shaky.state[0, late, :3].mean(0), calm.state[0, late, :3].mean(0), atol=2e-4)
+
+
+def test_reference_as_setpoints_per_step_and_per_run():
+    """A reference array sampled at each control step drives the loop as the same callable does, and a
+    reference per run drives each run as if it ran alone."""
+    n_steps = (40 - 1) * 10 + 1  # 40 samples at 50 Hz, 10 control steps each
+    t = np.arange(n_steps) / 500.0
+    wave = np.deg2rad(0.3) + np.deg2rad(0.5) * np.sin(np.outer(t, [1.0, 2.0, 3.0]))
+    kw = dict(samples=40, seed=3, compiled=False, disturbance=0.0)
+    by_call = simulate(2, reference=lambda s: wave[int(round(s * 500))], **kw)
+    by_array = simulate(2, reference=wave, **kw)
+    np.testing.assert_array_equal(by_call.state, by_array.state)
+    per_run = np.stack([wave, wave[:, ::-1]], axis=1)  # (n_steps, 2 runs, 3)
+    both = simulate(2, reference=per_run, **kw)
+    alone = simulate(1, reference=wave[:, ::-1], **kw)
+    np.testing.assert_allclose(both.state[1], alone.state[0], rtol=1e-12, atol=1e-15)
+    assert not np.allclose(both.state[0], both.state[1])
+    with pytest.raises(QuadfddError, match="setpoints of shape"):
+        simulate(2, reference=wave[:-1], **kw)
+    with pytest.raises(QuadfddError, match="one reference for every run|needs numba"):
+        simulate(2, samples=40, reference=per_run, compiled=True)
+
+
+def test_x0_may_give_the_rotor_speeds():
+    p = HoverParams()
+    x0 = np.concatenate([np.zeros(6), np.full(p.n_motors, 0.9 * p.omega_base)])
+    run = simulate(1, samples=3, x0=x0, compiled=False)
+    np.testing.assert_array_equal(run.state[0, 0], x0)
+    with pytest.raises(QuadfddError, match="x0 must have 6 entries"):
+        simulate(1, samples=3, x0=np.zeros(7))
