@@ -1,4 +1,4 @@
-"""The `quadfdd` command line. Each sub-command lives beside the code it drives and is added here."""
+"""The `quadfdd` command line: one click group; each command group is a module of this package, added here."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""`quadfdd fit`, `quadfdd diagnose`, `quadfdd reproduce`."""
+"""`quadfdd fit`, `quadfdd diagnose`, `quadfdd reproduce`, `quadfdd evaluate`: the pipeline on datasets and its experiments."""
 
 from __future__ import annotations
 
