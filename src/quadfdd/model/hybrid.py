@@ -42,7 +42,8 @@ from quadfdd.jsonutil import jsonable
 from quadfdd.model.characteristics import measure_analytic, measure_dynamic
 from quadfdd.model.freerun import FreeRun, free_run, window_rows
 from quadfdd.model.linearizers import LINEARIZERS, LLSF, SSI, TSE, TSFI, linearizer_from_arrays
-from quadfdd.model.secondary import SecondaryVariables, sampling_period
+from quadfdd.model.motor_fit import sampling_period
+from quadfdd.model.secondary import SecondaryVariables
 from quadfdd.model.selector import select_method
 from quadfdd.model.sweep import Sweep, measure_terms
 from quadfdd.model.terms import ACCEL_ROW, RATE_COL, hover_terms, lag_terms
@@ -233,7 +234,7 @@ class HybridModel(ParamsMixin):
             return {t.name: t.value(params, rates, omega, volts) for t in terms}, "true state"
         check_columns(frame, schema.rotor_speeds(m), "the training data (without *_true columns the rotor "
                       "terms are computed from measured rotor speeds)")
-        sec = SecondaryVariables(params).transform(frame)
+        sec = SecondaryVariables(params, residuals=()).fit(frame).transform(frame)  # the physics columns
         jxx, jyy, _ = params.airframe.inertia
         measured = [frame[c].to_numpy() for c in (schema.RATES, schema.rotor_speeds(m), schema.voltages(m))]
         out = {}

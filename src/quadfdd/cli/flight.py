@@ -8,8 +8,9 @@ from pathlib import Path
 import click
 
 from quadfdd import progress as show
-from quadfdd.clitypes import FiniteFloat
-from quadfdd.io.logs_cli import read_options_decorator, segment_options, segment_thresholds
+from quadfdd.cli.logs import read_options_decorator, segment_options, segment_thresholds
+from quadfdd.cli.table import print_table
+from quadfdd.cli.values import FiniteFloat
 from quadfdd.jsonutil import dumps
 
 DEFAULT_TRAIN_SECONDS = 10.0
@@ -44,7 +45,7 @@ def _settings(kw) -> tuple[dict, dict, dict]:
     seg = segment_thresholds(kw.pop("min_throttle"), kw.pop("max_tilt_deg"), kw.pop("max_rate"),
                              kw.pop("min_duration"), kw.pop("skip_start"))
     read = read_options(kw.pop("rate_hz"), kw.pop("airframe"), kw.pop("battery_voltage"))
-    from quadfdd.diagnosis.cli import parse_budget
+    from quadfdd.cli.pipeline import parse_budget
 
     options = {"angles": kw.pop("angles"), "persistence_s": kw.pop("persistence_s"), "segment": seg,
                "false_alarm_rate": parse_budget(kw.pop("false_alarm_rate"))}
@@ -79,12 +80,6 @@ def expand_train(patterns) -> list[str]:
             raise UsageError(f"--train {pat!r} matches no file")
         out += [h for h in hits if h not in out]
     return out
-
-
-def _print_rows(rows):
-    from quadfdd.diagnosis.cli import print_table
-
-    print_table(rows)
 
 
 @click.command("log")
@@ -228,7 +223,7 @@ def fleet_command(pattern, train, train_seconds, model_path, scheduler, serial, 
     if as_json:
         click.echo(dumps("fleet", result.to_dict()))
     else:
-        _print_rows(result.rows())
+        print_table(result.rows())
         for path, err in result.errors.items():
             click.echo(f"not scored: {_named(path, err)}")
         click.echo(f"\n{len(result.scores)} scored, {len(result.errors)} not scored ({result.executor})")

@@ -1,4 +1,4 @@
-"""`quadfdd fit`, `quadfdd diagnose`, `quadfdd reproduce`."""
+"""`quadfdd fit`, `quadfdd diagnose`, `quadfdd reproduce`, `quadfdd evaluate`: the pipeline on datasets and its experiments."""
 
 from __future__ import annotations
 
@@ -7,19 +7,9 @@ from pathlib import Path
 import click
 
 from quadfdd import progress as show
-from quadfdd.clitypes import FiniteFloat
+from quadfdd.cli.table import print_table
+from quadfdd.cli.values import FiniteFloat
 from quadfdd.jsonutil import dumps
-
-
-def print_table(rows):
-    if not rows:
-        return
-    cols = list(dict.fromkeys(k for r in rows for k in r))
-    fmt = lambda v: f"{v:.2f}" if isinstance(v, float) else ("" if v is None else str(v))  # noqa: E731
-    widths = {c: max(len(c), *(len(fmt(r.get(c))) for r in rows)) for c in cols}
-    click.echo("  ".join(c.ljust(widths[c]) for c in cols))
-    for r in rows:
-        click.echo("  ".join(fmt(r.get(c)).ljust(widths[c]) for c in cols))
 
 
 @click.command("reproduce")
@@ -36,9 +26,10 @@ def print_table(rows):
 @show.verbosity_options
 def reproduce_command(out, seed, settle, no_evaluation, preset, n_seeds):
     """Run the paper's whole experiment on built-in defaults and write a report."""
-    from quadfdd.diagnosis.reproduce import reproduce, verdict_rows
+    from quadfdd.app.reproduce import reproduce
     from quadfdd.io.output import check_report_folder
     from quadfdd.plant.params import PARAM_PRESETS
+    from quadfdd.report.build import verdict_rows
 
     check_report_folder(out, "--out")
     steps = iter(range(1, 10))
@@ -52,7 +43,7 @@ def reproduce_command(out, seed, settle, no_evaluation, preset, n_seeds):
     click.echo(f"\nreport: {Path(out) / 'index.html'}   summary: {Path(out) / 'summary.json'}   "
                f"({summary['elapsed_s']:.1f} s)")
     if n_seeds:
-        from quadfdd.diagnosis.reproduce import seed_spread
+        from quadfdd.app.reproduce import seed_spread
 
         with show.bar(n_seeds, f"seeds 0..{n_seeds - 1}") as bar:
             rows = seed_spread(range(n_seeds), settle=settle, params=PARAM_PRESETS[preset](), progress=bar.update)
@@ -238,7 +229,7 @@ def diagnose_command(model, data, report_dir, as_json):
 def evaluate_command(runs, seeds, first_seed, severities, faults, methods, healthy_runs, as_json, out, scheduler, serial,
                      workers, false_alarm_rate):
     """Monte-Carlo evaluation: the pipeline's variants and two baselines over seeds, faults and severities."""
-    from quadfdd.diagnosis.evaluate import FAULT_CLASSES, METHODS, evaluate
+    from quadfdd.diagnosis.montecarlo import FAULT_CLASSES, METHODS, evaluate
     from quadfdd.errors import UsageError
 
     if out is not None:
@@ -282,7 +273,7 @@ def evaluate_command(runs, seeds, first_seed, severities, faults, methods, healt
         print_table(result.pooled())
         click.echo(f"\n({result.elapsed_s:.1f} s, {result.executor})")
     if out:
-        from quadfdd.report.evaluation import write_evaluation_report
+        from quadfdd.report.montecarlo import write_evaluation_report
 
         path = write_evaluation_report(Path(out), result)
         click.echo(f"report: {path}", err=True)
