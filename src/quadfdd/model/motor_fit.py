@@ -12,7 +12,7 @@ import pandas as pd
 from quadfdd import schema
 from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.estimator import ParamsMixin
-from quadfdd.io.dataset import runs_of
+from quadfdd.io.dataset import run_rows, runs_of
 
 
 class FittedMotorModel(ParamsMixin):
@@ -94,12 +94,11 @@ class FittedMotorModel(ParamsMixin):
                                f"{self.dt_:g} s; resample the data or refit")
         v_cols, w_cols = schema.voltages(n), schema.rotor_speeds(n)
         out = np.empty((len(frame), n))
-        position = pd.Series(np.arange(len(frame)), index=frame.index)
-        for _, run in runs_of(frame):
-            v, w_meas = run[v_cols].to_numpy(), run[w_cols].to_numpy()
-            rows = position.loc[run.index].to_numpy()  # where this run's rows stand, sorted or not
+        v_all, w_all = frame[v_cols].to_numpy(), frame[w_cols].to_numpy()
+        for _, rows in run_rows(frame):  # where each run's rows stand, sorted or not
+            v, w0 = v_all[rows], w_all[rows[0]]
             for i in range(n):
-                out[rows, i] = _simulate_motor(self.coef_[i], v[:, i], w_meas[0, i])
+                out[rows, i] = _simulate_motor(self.coef_[i], v[:, i], w0[i])
         return out
 
 
