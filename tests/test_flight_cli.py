@@ -94,6 +94,19 @@ def test_log_option_errors(logs, model_path):
                           "either --model or --train", code=2)
 
 
+def test_slow_detection_option(tmp_path, logs):
+    """--slow-s sets the slow window (saved with the model); 0 turns it off; a negative window is refused."""
+    from quadfdd.diagnosis.flight import FlightFDD
+
+    for value, expect in (("0", None), ("2.5", 2.5)):
+        path = tmp_path / f"m{value}.zip"
+        out = run("log", logs["faulty"], "--train", logs["healthy"], "--slow-s", value, "--save", path)
+        assert out.exit_code == 0, out.output
+        assert FlightFDD.load(path).slow_s == expect
+    out = run("log", logs["faulty"], "--slow-s", "-1")
+    assert out.exit_code == 2 and "Invalid value for '--slow-s'" in out.output and "Traceback" not in out.output
+
+
 def test_fleet_table_serial(logs, model_path):
     folder = logs["faulty"].parent
     out = run("fleet", folder / "*.ulg", "--model", model_path, "--serial")

@@ -33,6 +33,9 @@ def _model_options(command):
         click.option("--false-alarm-rate", "false_alarm_rate", default="0.01", show_default=True,
                      help="False alarms per flight-minute the verdict may make, calibrated on the healthy "
                           "training flight (at least 30 s of steady flight); 'none' keeps the plain limits."),
+        click.option("--slow-s", "slow_s", type=FiniteFloat(min=0), default=5.0, show_default=True,
+                     help="Window (s) of the slow detection, a trailing mean of the detection statistic with "
+                          "its own calibrated limit, for small persistent shifts; 0 turns it off."),
     ]):
         command = option(command)
     return command
@@ -48,7 +51,7 @@ def _settings(kw) -> tuple[dict, dict, dict]:
     from quadfdd.cli.pipeline import parse_budget
 
     options = {"angles": kw.pop("angles"), "persistence_s": kw.pop("persistence_s"), "segment": seg,
-               "false_alarm_rate": parse_budget(kw.pop("false_alarm_rate"))}
+               "false_alarm_rate": parse_budget(kw.pop("false_alarm_rate")), "slow_s": kw.pop("slow_s") or None}
     return read, options, seg
 
 
