@@ -85,3 +85,25 @@ def test_restored_state_transforms_like_the_fitted_one(train):
     a, b = fitted.transform(train), restored.transform(train)
     assert list(a.columns) == list(b.columns)
     np.testing.assert_array_equal(a.to_numpy(), b.to_numpy())
+
+
+def test_kept_transforms_equal_a_fresh_computation(train):
+    """transform keeps its last results (the Monte-Carlo methods share them): a kept result equals the
+    computation itself, is a copy the caller may change, and changes with the data and the fitted state."""
+    import dataclasses
+
+    import quadfdd.model.secondary as sec
+
+    sv = SecondaryVariables(HoverParams()).fit(train)
+    first = sv.transform(train)
+    fresh = sv._secondary(train, compute=True)[0]
+    first.iloc[:, 0] = np.nan                       # the caller's copy, not the kept one
+    again = SecondaryVariables(HoverParams()).fit(train).transform(train)   # another object fitted alike
+    assert again.equals(fresh)
+    shifted = train.copy()
+    shifted[schema.voltages(4)[0]] += 0.5
+    assert not sv.transform(shifted).equals(fresh)
+    assert sv.transform(shifted).equals(sv._secondary(shifted, compute=True)[0])
+    heavier = dataclasses.replace(HoverParams(), jr=2 * HoverParams().jr)
+    assert not SecondaryVariables(heavier).fit(train).transform(train).equals(fresh)
+    assert len(sec._TRANSFORMS) <= sec._TRANSFORMS_KEPT

@@ -19,6 +19,8 @@ absent from the result, and `missing_reasons` says why.
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 import pandas as pd
 
@@ -54,6 +56,20 @@ def per_run_gradient(values: np.ndarray, runs: np.ndarray, t: np.ndarray) -> np.
 
 #: the residuals whose healthy models `SecondaryVariables.fit` learns
 LEARNED = ("r_omega", "r_eff")
+
+_TRANSFORMS: dict = {}  # (state digest, frame digest) -> secondary variables, oldest first
+_TRANSFORMS_KEPT = 16
+_TRANSFORMS_LOCK = threading.Lock()
+
+
+def _frame_digest(frame: pd.DataFrame) -> tuple:
+    """What `SecondaryVariables.transform` reads of `frame` (every numeric input column it may use, the
+    run and time columns, the index) as a hashable digest."""
+    import hashlib
+
+    cols = sorted(c for c in frame.columns if isinstance(c, str) and c not in schema.LABEL_COLUMNS)
+    rows = pd.util.hash_pandas_object(frame[cols], index=True).to_numpy()
+    return tuple(cols), len(frame), hashlib.sha256(rows.tobytes()).hexdigest()
 
 
 class SecondaryVariables(ParamsMixin):
@@ -168,8 +184,38 @@ class SecondaryVariables(ParamsMixin):
         return abs(jxx - jyy) <= 1e-12 * max(jxx, jyy)
 
     def transform(self, frame: pd.DataFrame) -> pd.DataFrame:
-        """Secondary variables of every row of `frame`, same index (the object is not changed)."""
-        return self._secondary(frame, compute=True)[0]
+        """Secondary variables of every row of `frame`, same index (the object is not changed).
+
+        The result is a pure function of the fitted state and the columns it reads, so it is kept for the
+        last few inputs (`_TRANSFORMS_KEPT`): the Monte-Carlo harness diagnoses each dataset with several
+        methods whose secondary variables are fitted alike on the same training data.
+        """
+        key = (self._state_digest(), _frame_digest(frame))
+        with _TRANSFORMS_LOCK:
+            hit = _TRANSFORMS.get(key)
+        if hit is not None:
+            return hit.copy()
+        out = self._secondary(frame, compute=True)[0]
+        with _TRANSFORMS_LOCK:
+            _TRANSFORMS[key] = out.copy()
+            while len(_TRANSFORMS) > _TRANSFORMS_KEPT:
+                _TRANSFORMS.pop(next(iter(_TRANSFORMS)))
+        return out
+
+    def _state_digest(self) -> str:
+        """sha256 of everything fitted or set that `transform` reads (constants, learned models)."""
+        import dataclasses
+        import hashlib
+        import json
+
+        self._check_fitted()
+        meta, arrays = self.to_bundle()
+        h = hashlib.sha256(json.dumps([dataclasses.asdict(self.params_), meta, list(self.residuals)],
+                                      sort_keys=True, default=repr).encode())
+        for name in sorted(arrays):
+            h.update(name.encode())
+            h.update(np.ascontiguousarray(arrays[name], dtype=float).tobytes())
+        return h.hexdigest()
 
     def missing_reasons(self, frame: pd.DataFrame) -> dict:
         """Why each variable `transform` leaves out of `frame` is absent, by variable (or group) name."""
