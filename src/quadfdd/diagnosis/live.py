@@ -12,8 +12,11 @@ them) is scored as it arrives:
    rotor-speed history (derivatives, the motor model), is not scored live;
    All live stages are folded at construction into one precomputed affine map of the sample's
    values and the three body-gyro products (`LinearStages`), so scoring a sample is a few
-   matrix–vector products and no DataFrame; a model whose live variables are not of that form (or
-   that form is not found exactly) is scored through the secondary-variable transform as before;
+   matrix–vector products and no DataFrame: the sample's values are read into a preallocated array
+   and one compiled call (`_live_kernel.step`, numba when installed) checks, transforms and scores
+   it, applies the persistence rule and keeps it in a ring buffer for the verdict. A model whose
+   live variables are not of that form (or that form is not found exactly) is scored through the
+   secondary-variable transform as before;
 4. the persistence rule of the offline pipeline: a stage alarms when `persistence` consecutive
    samples are over a limit, and clears after as many inside;
 5. `verdict_samples` samples after a detection alarm, the offline procedure diagnoses the buffered
@@ -24,7 +27,8 @@ them) is scored as it arrives:
 
 from __future__ import annotations
 
-import math
+import itertools
+import operator
 from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -33,7 +37,8 @@ import numpy as np
 import pandas as pd
 
 from quadfdd import schema
-from quadfdd.diagnosis.flight import HeadingHighPass, monitor_frame
+from quadfdd.diagnosis import _live_kernel as _lk
+from quadfdd.diagnosis.flight import monitor_frame
 from quadfdd.errors import QuadfddError
 from quadfdd.io import segment_thresholds as seg_defaults
 from quadfdd.monitoring.kernels import stacked_statistics
@@ -157,6 +162,71 @@ def _block_diagonal(blocks) -> np.ndarray:
     return out
 
 
+class _Path:
+    """How samples that send one set of the optional columns are read and scored (built once)."""
+
+    def __init__(self, monitor, present):
+        sent = [k for k, p in zip(monitor._optional, present) if p]
+        self.keys = monitor._base_keys + [k for k in monitor._commanded if k in sent]
+        self.required = operator.itemgetter(*monitor._required)
+        self.present = present
+        self.linear = monitor._linear_map(self.keys)
+        if self.keys not in monitor._signatures:
+            monitor._signatures.append(self.keys)
+        x_keys = [*monitor._required, *sent]
+        self.getter = operator.itemgetter(*x_keys)
+        self.absent = frozenset(monitor._optional) - set(sent)
+        modes = {"error": _lk.ERROR, "highpass": _lk.HIGHPASS}
+        ns = len(monitor.stages)
+        layout = np.zeros(_lk.LAYOUT_SIZE, dtype=np.int64)
+        layout[_lk.L_NU], layout[_lk.L_NX], layout[_lk.L_M] = len(self.keys), len(x_keys), monitor.n_motors
+        layout[_lk.L_VOLT0], layout[_lk.L_BAT] = x_keys.index(monitor._volts[0]), x_keys.index(schema.BATTERY_V)
+        layout[_lk.L_RATE0] = self.keys.index(schema.RATES[0])
+        for i, (angle, ref) in enumerate(zip(schema.ANGLES, schema.REFS)):
+            layout[_lk.L_MODE + i] = modes.get(monitor.model.angles_used_[angle], _lk.RAW)
+            layout[_lk.L_REF + i] = x_keys.index(ref) if ref in sent else -1
+        layout[_lk.L_PERSIST], layout[_lk.L_NS] = monitor.fdd.persistence, ns
+        layout[_lk.L_SIG] = monitor._signatures.index(self.keys)
+        self.nw = layout[_lk.L_NW] = len(self.keys) + len(LinearStages.PAIRS) + 1
+        monitors = [monitor.fdd.monitors_[stage] for stage in monitor.stages]
+        parts = [[monitor.min_throttle, monitor.model.heading_tau, monitor.buffer_seconds],
+                 [mon.t2_limit_ for mon in monitors], [mon.spe_limit_ for mon in monitors]]
+        if self.linear is not None:
+            offset = sum(len(p) for p in parts)
+            for slot, rows, matrix in ((_lk.L_OM, _lk.L_NZ, self.linear.m_), (_lk.L_OPT, _lk.L_NT, self.linear.pt_),
+                                       (_lk.L_OP, None, self.linear.p_), (_lk.L_OL, None, self.linear.l_),
+                                       (_lk.L_OE, None, self.linear.e_)):
+                layout[slot] = offset
+                if rows is not None:
+                    layout[rows] = matrix.shape[0]
+                parts.append(matrix.ravel())
+                offset += matrix.size
+        self.layout = layout
+        self.model = np.concatenate([np.asarray(p, dtype=np.float64) for p in parts])
+        self.x = np.zeros(len(x_keys))
+        self.work = np.zeros(self.nw + 3 * ns)
+
+    def read(self, sample, optional) -> bool:
+        """The sample's values into `x` (`optional`: its values of the optional columns, None where not
+        sent); False when one is missing or not a number."""
+        try:
+            self.x[:] = self.required(sample) + tuple(itertools.compress(optional, self.present))
+        except (KeyError, TypeError, ValueError):
+            return False
+        return True
+
+    def read_same(self, sample) -> bool:
+        """As `read` for a sample that sends the same optional columns as this path's (the usual
+        case: one lookup of every column); False when it does not, or a value is not a number. A
+        sent column holding None reads as NaN (unusable), so the caller reads such a sample again
+        with `read`."""
+        try:
+            self.x[:] = self.getter(sample)
+        except (KeyError, TypeError, ValueError):
+            return False
+        return sample.keys().isdisjoint(self.absent)
+
+
 class LiveMonitor:
     """Scores samples one by one with a fitted `FlightFDD`.
 
@@ -193,28 +263,32 @@ class LiveMonitor:
         self.stages = [s for s in LIVE_STAGES if s in self.fdd.monitors_]
         self.min_throttle = (model.segment or {}).get("min_throttle", seg_defaults.MIN_THROTTLE)
         self.n_motors = model.airframe_.n_motors
-        self._heading = HeadingHighPass(model.heading_tau)
-        self._over = dict.fromkeys(self.stages, 0)
-        self._inside = dict.fromkeys(self.stages, 0)
-        self._alarmed = dict.fromkeys(self.stages, False)
         self._since_alarm = None
-        self._buffer: deque = deque()
         self.n_seen = self.n_scored = self.n_skipped = 0
         self.events: list[LiveEvent] = []
         m = self.n_motors
         self._volts = schema.voltages(m)
+        self._commanded = schema.commanded(m)
         self._base_keys = [schema.TIME, *schema.ANGLES, *schema.RATES, *self._volts]
         self._required = [*self._base_keys, schema.BATTERY_V]
-        self._optional = [*schema.commanded(m), *schema.REFS]
-        self._angle_modes = [(i + 1, angle, ref, self.model.angles_used_[angle])
-                             for i, (angle, ref) in enumerate(zip(schema.ANGLES, schema.REFS))]
-        self._maps: dict = {}  # commanded columns present -> LinearStages or None
+        self._optional = [*self._commanded, *schema.REFS]
+        self._none = (None,) * len(self._optional)
+        self._all_sent = (True,) * len(self._optional)
+        self._maps: dict = {}  # the sample's columns -> LinearStages or None
+        self._paths: dict = {}  # which optional columns are sent -> _Path
+        self._last_path = None
+        self._signatures: list = []  # the columns of a ring row, by the id in its last slot
+        # the heading filter, the ring's head and length, and each stage's persistence counters
+        self._state = np.zeros(_lk.S_STAGES + 3 * len(self.stages))
+        self._ring = np.empty((256, len(self._base_keys) + m + 1))  # recent samples; doubles when full
         self._executor = None
         self._pending: deque = deque()
-        for keys in (self._base_keys, self._base_keys + schema.commanded(m)):
-            linear = self._linear_map(keys)  # built now rather than on the first airborne samples
-            if linear is not None:  # and the compiled kernel loaded (about 1 s) before any sample
-                linear.statistics(LinearStages.monomials([0.0] * len(keys), _RATE_POSITIONS))
+        for keys in (self._base_keys, self._base_keys + self._commanded):
+            self._linear_map(keys)  # built now rather than on the first airborne samples
+        if _lk.COMPILED:  # and the compiled step loaded (about 1 s) before any sample, on scratch arrays
+            scratch = _Path(self, self._all_sent)
+            _lk.step(scratch.x, scratch.layout, scratch.model, self._state.copy(), scratch.work,
+                     self._ring.copy(), True)
 
     @property
     def notes(self) -> list[str]:
@@ -223,39 +297,29 @@ class LiveMonitor:
             out.append("the rotor stage is not scored live (its variables need the rotor-speed history)")
         return out
 
-    def _airborne(self, s: dict) -> bool:
-        if s.get(schema.ARMED) is False or s.get(schema.LANDED) is True:
-            return False
-        volts = [float(s[k]) for k in self._volts]
-        # the mean as np.mean takes it (left to right under 8 terms), without its per-call cost
-        return s[schema.BATTERY_V] > 0 and sum(volts) / len(volts) / s[schema.BATTERY_V] >= self.min_throttle
+    def _path(self, optional) -> _Path:
+        present = self._all_sent if None not in optional else tuple(map(operator.is_not, optional, self._none))
+        path = self._paths.get(present)
+        if path is None:
+            path = self._paths[present] = _Path(self, present)
+        return path
 
     def _values(self, s: dict) -> tuple[list, list]:
-        """(column names, float values) of the sample's row: angles transformed as in training."""
-        keys = self._base_keys + [k for k in schema.commanded(self.n_motors) if k in s]
-        values = [float(s[k]) for k in keys]
-        for i, angle, ref, how in self._angle_modes:
-            if how == "error":
-                if s.get(ref) is None:
-                    raise QuadfddError(f"the model uses the angle error {angle} − {ref}, but the stream sends no "
-                                       "attitude setpoint (ATTITUDE_TARGET); fit a model with --angles raw")
-                values[i] -= float(s[ref])
-            elif how == "highpass":
-                values[i] = self._heading.step(values[0], values[i])
-        return keys, values
+        """(column names, float values) of the sample's row as `update` scores it: angles transformed
+        as in training (this steps the heading filter, as scoring the sample would)."""
+        optional = tuple(map(s.get, self._optional))
+        path = self._path(optional)
+        if not path.read(s, optional):
+            raise QuadfddError("the sample lacks a value the scoring reads, or one is not a number")
+        if _lk.transform(path.x, path.layout, path.model, self._state, path.work) == _lk.NO_SETPOINT:
+            self._no_setpoint(path)
+        return list(path.keys), path.work[: len(path.keys)].tolist()
 
-    def _row(self, s: dict) -> dict:
-        return dict(zip(*self._values(s)))
-
-    def _usable(self, s: dict) -> bool:
-        """Every value the scoring reads is a finite number (a NaN would stick in the heading filter)."""
-        try:
-            values = [float(s[k]) for k in self._required]
-            values += [float(v) for k in self._optional if (v := s.get(k)) is not None]
-        except (KeyError, TypeError, ValueError):
-            return False
-        # one sum: finite exactly when every term is, unless huge finite terms overflow it
-        return math.isfinite(sum(values)) or all(math.isfinite(v) for v in values)
+    def _no_setpoint(self, path):
+        for i, (angle, ref) in enumerate(zip(schema.ANGLES, schema.REFS)):
+            if path.layout[_lk.L_MODE + i] == _lk.ERROR and path.layout[_lk.L_REF + i] < 0:
+                raise QuadfddError(f"the model uses the angle error {angle} − {ref}, but the stream sends no "
+                                   "attitude setpoint (ATTITUDE_TARGET); fit a model with --angles raw")
 
     def _stage_inputs(self, row: dict) -> list[np.ndarray]:
         """Each live stage's variables for one row, through the secondary-variable transform."""
@@ -270,46 +334,68 @@ class LiveMonitor:
                                                        [self.fdd.monitors_[s] for s in self.stages])
         return self._maps[signature]
 
-    def _statistics(self, keys, values) -> tuple[list, list]:
-        linear = self._linear_map(keys)
-        if linear is not None:
-            t2, spe = linear.statistics(LinearStages.monomials(values, _RATE_POSITIONS))
-            return t2.tolist(), spe.tolist()
-        t2, spe = [], []
-        for stage, x in zip(self.stages, self._stage_inputs(dict(zip(keys, values)))):
-            a, b = self.fdd.monitors_[stage].score_one(x)
-            t2.append(a)
-            spe.append(b)
-        return t2, spe
-
     def update(self, sample: dict) -> list[LiveEvent]:
         """Score one sample; returns the events it caused (often none). Unusable samples are counted
         in `n_skipped` and otherwise ignored."""
         self.n_seen += 1
-        events = self._ready_verdicts()
-        if not self._usable(sample):
-            self.n_skipped += 1
-            self.events += events
+        events = self._ready_verdicts() if self._pending else []
+        path = self._last_path
+        bits = self._score(path, sample) if path is not None and path.read_same(sample) else _lk.UNUSABLE
+        if bits == _lk.UNUSABLE:  # or other optional columns than the last sample's: read it in full
+            optional = tuple(map(sample.get, self._optional))
+            path = self._last_path = self._path(optional)
+            bits = self._score(path, sample) if path.read(sample, optional) else _lk.UNUSABLE
+        if bits < 0:
+            if bits == _lk.UNUSABLE:
+                self.n_skipped += 1
+            elif bits == _lk.NO_SETPOINT:
+                self._no_setpoint(path)
+            if events:
+                self.events += events
             return events
-        if not self._airborne(sample):
-            self.events += events
-            return events
-        keys, values = self._values(sample)
         self.n_scored += 1
-        t = values[0]
-        self._buffer.append((t, keys, values))
-        while self._buffer and t - self._buffer[0][0] > self.buffer_seconds:
-            self._buffer.popleft()
-        for stage, t2, spe in zip(self.stages, *self._statistics(keys, values)):
-            mon = self.fdd.monitors_[stage]
-            ratio = max(t2 / mon.t2_limit_, spe / mon.spe_limit_ if mon.spe_limit_ > 0 else 0.0)
-            events += self._persistence(stage, t, ratio, t2, spe)
+        if bits:
+            if bits & _lk.RING_FULL:
+                self._grow_ring()
+            events += self._persistence_events(path, bits)
         if self._since_alarm is not None:
             self._since_alarm += 1
             if self._since_alarm == self.verdict_samples:
-                events += self._start_verdict(t)
-        self.events += events
+                events += self._start_verdict(float(path.work[0]))
+        if events:
+            self.events += events
         return events
+
+    def _score(self, path, sample) -> int:
+        """`_live_kernel.step` on the sample read into ``path.x``: event bits, or a negative code."""
+        grounded = sample.get(schema.ARMED) is False or sample.get(schema.LANDED) is True
+        if path.linear is not None:
+            return _lk.step(path.x, path.layout, path.model, self._state, path.work, self._ring, grounded)
+        return self._transform_step(path, grounded)
+
+    def _transform_step(self, path, grounded) -> int:
+        """`_live_kernel.step` with each stage's variables from the secondary-variable transform (for
+        a model whose live variables are not an affine map of the sample and the gyro products)."""
+        code = _lk.decode(path.x, path.layout, path.model, self._state, path.work, grounded)
+        if code < 0:
+            return code
+        _lk.push(path.layout, path.model, self._state, path.work, self._ring)
+        ns, w = len(self.stages), path.work
+        row = dict(zip(path.keys, w[: len(path.keys)].tolist()))
+        for g, (stage, x) in enumerate(zip(self.stages, self._stage_inputs(row))):
+            w[path.nw + g], w[path.nw + ns + g] = self.fdd.monitors_[stage].score_one(x)
+        bits = _lk.persist(path.layout, path.model, self._state, w)
+        return bits | _lk.RING_FULL if self._state[_lk.S_COUNT] == self._ring.shape[0] else bits
+
+    def _grow_ring(self):
+        rows = self._ring_rows()
+        self._ring = np.empty((2 * self._ring.shape[0], self._ring.shape[1]))
+        self._ring[: len(rows)] = rows
+        self._state[_lk.S_HEAD] = 0.0
+
+    def _ring_rows(self) -> np.ndarray:
+        head, count = int(self._state[_lk.S_HEAD]), int(self._state[_lk.S_COUNT])
+        return self._ring[(head + np.arange(count)) % self._ring.shape[0]]
 
     def close(self) -> list[LiveEvent]:
         """Wait for the verdicts still being computed; returns their events (background mode)."""
@@ -329,7 +415,10 @@ class LiveMonitor:
         return events
 
     def _start_verdict(self, t) -> list[LiveEvent]:
-        rows = [dict(zip(keys, values)) for _, keys, values in self._buffer]
+        rows = []
+        for row in self._ring_rows():
+            keys = self._signatures[int(row[-1])]
+            rows.append(dict(zip(keys, row[: len(keys)].tolist())))
         if not self.background:
             return [self._verdict(t, rows)]
         if self._executor is None:
@@ -337,26 +426,25 @@ class LiveMonitor:
         self._pending.append(self._executor.submit(self._verdict, t, rows))
         return []
 
-    def _persistence(self, stage, t, ratio, t2, spe) -> list[LiveEvent]:
-        k = self.fdd.persistence
-        if ratio > 1.0:
-            self._over[stage] += 1
-            self._inside[stage] = 0
-        else:
-            self._inside[stage] += 1
-            self._over[stage] = 0
-        data = {"t2": t2, "spe": spe, "ratio": ratio}
-        if not self._alarmed[stage] and self._over[stage] >= k:
-            self._alarmed[stage] = True
-            if stage == "detection":
-                self._since_alarm = 0
-            return [LiveEvent("alarm", t, stage, f"{stage} over its limit for {k} samples ({ratio:.1f} x limit)", data)]
-        if self._alarmed[stage] and self._inside[stage] >= k:
-            self._alarmed[stage] = False
-            if stage == "detection":
-                self._since_alarm = None
-            return [LiveEvent("clear", t, stage, f"{stage} back inside its limits for {k} samples", data)]
-        return []
+    def _persistence_events(self, path, bits) -> list[LiveEvent]:
+        """The alarm and clear events of `_live_kernel.persist`'s bits."""
+        k, ns, w, t = self.fdd.persistence, len(self.stages), path.work, float(path.work[0])
+        events = []
+        for g, stage in enumerate(self.stages):
+            if not (bits >> (2 * g)) & 3:
+                continue
+            t2, spe, ratio = (float(w[path.nw + j * ns + g]) for j in range(3))
+            data = {"t2": t2, "spe": spe, "ratio": ratio}
+            if (bits >> (2 * g)) & 1:
+                if stage == "detection":
+                    self._since_alarm = 0
+                events.append(LiveEvent("alarm", t, stage, f"{stage} over its limit for {k} samples "
+                                        f"({ratio:.1f} x limit)", data))
+            else:
+                if stage == "detection":
+                    self._since_alarm = None
+                events.append(LiveEvent("clear", t, stage, f"{stage} back inside its limits for {k} samples", data))
+        return events
 
     def _verdict(self, t, rows) -> LiveEvent:
         frame = monitor_frame(pd.DataFrame(rows).assign(steady=True), 0)
@@ -367,6 +455,3 @@ class LiveMonitor:
         return LiveEvent("verdict", t, "fine", diag.verdict(),
                          {"channels": diag.channels, "component_type": diag.component_type,
                           "components": diag.components, "component_names": diag.component_names})
-
-
-_RATE_POSITIONS = [1 + len(schema.ANGLES) + i for i in range(len(schema.RATES))]  # in the sample's values

@@ -8,6 +8,7 @@ re-estimated from the samples being scored.
 
 from __future__ import annotations
 
+import math
 import numbers
 
 import numpy as np
@@ -287,12 +288,12 @@ class PCAMonitor(ParamsMixin):
         -------
         t2, spe : float
         """
-        if type(x) is np.ndarray and x.dtype == np.float64 and x.ndim == 1 and x.flags.c_contiguous:
+        if type(x) is np.ndarray and x.dtype == np.float64:
             try:  # the fast path of a float sample (the live monitor's): one compiled call
-                if x.shape[0] == self._m:
+                if x.shape == self._one_shape:
                     t2, spe = _kernels.score_one(x, self._mean, self._inv_scale, self._loadings,
                                                  self._inv_eigenvalues, self._has_residual)
-                    if not (np.isfinite(t2) and np.isfinite(spe)):
+                    if not (math.isfinite(t2) and math.isfinite(spe)):
                         check_finite(x[None, :], self._names, "the sample")
                     return float(t2), float(spe)
             except AttributeError:
@@ -317,7 +318,7 @@ class PCAMonitor(ParamsMixin):
         t2 = float((t * t) @ self._inv_eigenvalues)
         e = z - t @ self._loadings_t
         spe = float(e @ e) if self._has_residual else 0.0
-        if not (np.isfinite(t2) and np.isfinite(spe)):
+        if not (math.isfinite(t2) and math.isfinite(spe)):
             check_finite(x[None, :], self._names, "the sample")
         return t2, spe
 
@@ -535,6 +536,7 @@ class PCAMonitor(ParamsMixin):
         self._eigenvalues_kept = np.ascontiguousarray(self.eigenvalues_[: self.n_components_])
         self._inv_eigenvalues = 1.0 / self._eigenvalues_kept
         self._m = self.n_features_in_
+        self._one_shape = (self._m,)
         self._has_residual = self.n_components_ < self._m
         self._names = None if getattr(self, "feature_names_in_", None) is None else [
             str(c) for c in self.feature_names_in_]
