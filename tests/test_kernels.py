@@ -38,7 +38,9 @@ def test_numpy_path_matches_the_textbook_formulas():
     np.testing.assert_allclose(c_spe, contrib.spe_contributions_rbc(z, pt.T), rtol=1e-12, atol=1e-15)
 
 
-@pytest.mark.parametrize("a", [3, 9])  # 9 of 9 components: no residual subspace, SPE is zero
+# 1, 3: padded to the four-component kernel; 4: it exactly; 6: the general one with two padded rows;
+# 9 of 9 components: no residual subspace, SPE is zero
+@pytest.mark.parametrize("a", [1, 3, 4, 6, 9])
 def test_compiled_kernels_equal_the_numpy_path(a):
     if not kernels.have_numba():
         pytest.skip("numba is not installed (the speed extra)")
@@ -104,3 +106,23 @@ def test_stacked_statistics_compiled_equal_numpy_and_per_stage_formulas():
     if kernels.have_numba():
         ours = kernels.numba_kernels().stacked_statistics(m_, w, pt, np.ascontiguousarray(pt.T), l_, e_)
         np.testing.assert_allclose(ours, (t2, spe), rtol=1e-12)
+
+
+@pytest.mark.parametrize("a", [4, 6])
+def test_compiled_kernels_over_many_blocks_and_one_output_at_a_time(a):
+    """Rows split over parallel blocks (the last one partial), a Fortran-ordered input, and each
+    output asked for alone: the numbers of the numpy path."""
+    if not kernels.have_numba():
+        pytest.skip("numba is not installed (the speed extra)")
+    compiled = kernels.numba_kernels()
+    rng = np.random.default_rng(4)
+    x, mean, inv_scale, pt, inv_lam = _problem(seed=2, m=11, a=a)
+    x = np.asfortranarray(rng.standard_normal((2 * compiled.BLOCK + 37, 11)) * 3 + 1)
+    w_t2, w_spe = _weights(pt, inv_lam)
+    ref = kernels.fused_numpy(x, mean, inv_scale, pt, inv_lam, True, True, w_t2, w_spe)
+    for statistics, wt, ws in ((True, None, None), (False, w_t2, None), (False, None, w_spe)):
+        ours = compiled.fused(x, mean, inv_scale, pt, inv_lam, True, statistics, wt, ws)
+        for got, want in zip(ours, ref):
+            if got is not None:
+                np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+        assert [o is None for o in ours] == [not statistics, not statistics, wt is None, ws is None]

@@ -1,10 +1,12 @@
 """numba versions of `quadfdd.monitoring.kernels` (imported only when numba is installed).
 
-Module-level functions so that ``cache=True`` keeps the compiled code between processes. The
-parallel kernel splits the rows into blocks of `BLOCK`; a block is scaled into a transposed buffer
-(variables × rows) so that every inner loop runs along the rows, which the compiler vectorises
-without reordering any sum (no fastmath): the numbers differ from the numpy reference only by the
-order of the terms inside the dot products.
+Module-level functions so that ``cache=True`` keeps the compiled code between processes. The batch
+kernel reads each raw row once and keeps it in registers: scale it, project it onto the loadings four
+components at a time (one accumulator each, the loadings padded with zero rows to a multiple of four,
+which adds exact zeros), reconstruct, square and sum; rows run in parallel over blocks of `BLOCK`. The
+sums may be reassociated and multiply-adds fused (``fastmath`` reassoc and contract only, so NaN and
+inf still propagate to the outputs, where the caller looks for them): the numbers differ from the
+numpy reference by rounding only (tested to 1e-12).
 """
 
 from __future__ import annotations
@@ -12,98 +14,132 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-BLOCK = 256
+BLOCK = 2048  # rows per parallel task
+_FAST = {"reassoc", "contract"}  # no nnan / ninf: a non-finite sample must give non-finite outputs
 
 
-@numba.njit(cache=True, nogil=True)
-def _block(x, i0, i1, mean, inv_scale, loadings, inv_eigenvalues, has_residual, rbc_weight_t2,
-           rbc_weight_spe, zt, tt, e, ct, t2, spe, rbc_t2, rbc_spe):
-    """Statistics (when `t2` is not empty) and RBC (when `rbc_*` are not empty) of rows i0:i1."""
-    m, a = loadings.shape
-    nb = i1 - i0
-    for i in range(nb):
+@numba.njit(cache=True, nogil=True, fastmath=_FAST)
+def _rows(x, i0, i1, mean, inv_scale, pt, inv_eigenvalues, has_residual, rbc_weight_t2, rbc_weight_spe,
+          z, r, t, t2, spe, rbc_t2, rbc_spe):
+    """Statistics (when `t2` is not empty) and RBC (when `rbc_*` are not empty) of rows i0:i1; `pt`
+    holds the loadings as rows, a multiple of four of them; `z`, `r` (m,) and `t` (a,) are scratch."""
+    m = x.shape[1]
+    a = pt.shape[0]
+    statistics, want_t2, want_spe = t2.size > 0, rbc_t2.size > 0, rbc_spe.size > 0
+    residual = (statistics and has_residual) or want_spe
+    for i in range(i0, i1):
         for j in range(m):
-            zt[j, i] = (x[i0 + i, j] - mean[j]) * inv_scale[j]
-    for k in range(a):
-        for i in range(nb):
-            tt[k, i] = 0.0
-    for j in range(m):
-        for k in range(a):
-            p = loadings[j, k]
-            for i in range(nb):
-                tt[k, i] += zt[j, i] * p
-    if t2.size:
-        for i in range(nb):
-            t2[i0 + i] = 0.0
-            spe[i0 + i] = 0.0
-        for k in range(a):
-            w = inv_eigenvalues[k]
-            for i in range(nb):
-                t2[i0 + i] += tt[k, i] * tt[k, i] * w
-    if (t2.size and has_residual) or rbc_spe.size:
-        for j in range(m):
-            for i in range(nb):
-                e[i] = zt[j, i]
+            z[j] = (x[i, j] - mean[j]) * inv_scale[j]
+        for g in range(0, a, 4):
+            p0, p1, p2, p3 = pt[g], pt[g + 1], pt[g + 2], pt[g + 3]
+            s0 = s1 = s2 = s3 = 0.0
+            for j in range(m):
+                zj = z[j]
+                s0 += zj * p0[j]
+                s1 += zj * p1[j]
+                s2 += zj * p2[j]
+                s3 += zj * p3[j]
+            t[g], t[g + 1], t[g + 2], t[g + 3] = s0, s1, s2, s3
+        if statistics:
+            s = 0.0
             for k in range(a):
-                p = loadings[j, k]
-                for i in range(nb):
-                    e[i] -= tt[k, i] * p
-            if t2.size and has_residual:
-                for i in range(nb):
-                    spe[i0 + i] += e[i] * e[i]
-            if rbc_spe.size:
-                w = rbc_weight_spe[j]
-                for i in range(nb):
-                    ct[j, i] = e[i] * e[i] * w
-        if rbc_spe.size:
-            _store(ct, rbc_spe, i0, nb)
-    if rbc_t2.size:
-        for k in range(a):
-            w = inv_eigenvalues[k]
-            for i in range(nb):
-                tt[k, i] *= w
-        for j in range(m):
-            for i in range(nb):
-                e[i] = 0.0
-            for k in range(a):
-                p = loadings[j, k]
-                for i in range(nb):
-                    e[i] += tt[k, i] * p
-            w = rbc_weight_t2[j]
-            for i in range(nb):
-                ct[j, i] = e[i] * e[i] * w
-        _store(ct, rbc_t2, i0, nb)
+                s += t[k] * t[k] * inv_eigenvalues[k]
+            t2[i] = s
+            spe[i] = 0.0
+        if want_t2:  # ξ_jᵀ P Λ⁻¹ t, squared and weighted
+            for j in range(m):
+                r[j] = 0.0
+            for g in range(0, a, 4):
+                p0, p1, p2, p3 = pt[g], pt[g + 1], pt[g + 2], pt[g + 3]
+                u0, u1 = t[g] * inv_eigenvalues[g], t[g + 1] * inv_eigenvalues[g + 1]
+                u2, u3 = t[g + 2] * inv_eigenvalues[g + 2], t[g + 3] * inv_eigenvalues[g + 3]
+                for j in range(m):
+                    r[j] += u0 * p0[j] + u1 * p1[j] + u2 * p2[j] + u3 * p3[j]
+            for j in range(m):
+                rbc_t2[i, j] = r[j] * r[j] * rbc_weight_t2[j]
+        if residual:  # z becomes the residual e = z − P t
+            for g in range(0, a, 4):
+                p0, p1, p2, p3 = pt[g], pt[g + 1], pt[g + 2], pt[g + 3]
+                t0, t1, t2g, t3 = t[g], t[g + 1], t[g + 2], t[g + 3]
+                for j in range(m):
+                    z[j] -= t0 * p0[j] + t1 * p1[j] + t2g * p2[j] + t3 * p3[j]
+            if statistics and has_residual:
+                s = 0.0
+                for j in range(m):
+                    s += z[j] * z[j]
+                spe[i] = s
+            if want_spe:
+                for j in range(m):
+                    rbc_spe[i, j] = z[j] * z[j] * rbc_weight_spe[j]
 
 
-@numba.njit(cache=True, nogil=True)
-def _store(ct, out, i0, nb):
-    """Rows i0:i0+nb of `out` from the transposed buffer `ct` (writes along the output's rows)."""
-    m = ct.shape[0]
-    for i in range(nb):
+@numba.njit(cache=True, nogil=True, fastmath=_FAST)
+def _rows4(x, i0, i1, mean, inv_scale, pt, inv_eigenvalues, has_residual, rbc_weight_t2, rbc_weight_spe,
+           z, t2, spe, rbc_t2, rbc_spe):
+    """`_rows` for up to four components (`pt` padded to four rows), the usual case: the loadings'
+    rows taken once for all the rows, the residual kept in a register (no stores to check for
+    aliasing in the inner loops)."""
+    m = x.shape[1]
+    statistics, want_t2, want_spe = t2.size > 0, rbc_t2.size > 0, rbc_spe.size > 0
+    residual = (statistics and has_residual) or want_spe
+    p0, p1, p2, p3 = pt[0], pt[1], pt[2], pt[3]
+    w0, w1, w2, w3 = inv_eigenvalues[0], inv_eigenvalues[1], inv_eigenvalues[2], inv_eigenvalues[3]
+    for i in range(i0, i1):
+        s0 = s1 = s2 = s3 = 0.0
         for j in range(m):
-            out[i0 + i, j] = ct[j, i]
+            zj = (x[i, j] - mean[j]) * inv_scale[j]
+            z[j] = zj
+            s0 += zj * p0[j]
+            s1 += zj * p1[j]
+            s2 += zj * p2[j]
+            s3 += zj * p3[j]
+        if statistics:
+            t2[i] = s0 * s0 * w0 + s1 * s1 * w1 + s2 * s2 * w2 + s3 * s3 * w3
+            spe[i] = 0.0
+        if want_t2:  # ξ_jᵀ P Λ⁻¹ t, squared and weighted
+            u0, u1, u2, u3 = s0 * w0, s1 * w1, s2 * w2, s3 * w3
+            for j in range(m):
+                r = u0 * p0[j] + u1 * p1[j] + u2 * p2[j] + u3 * p3[j]
+                rbc_t2[i, j] = r * r * rbc_weight_t2[j]
+        if residual:
+            q = 0.0
+            for j in range(m):
+                e = z[j] - (s0 * p0[j] + s1 * p1[j] + s2 * p2[j] + s3 * p3[j])
+                q += e * e
+                if want_spe:
+                    rbc_spe[i, j] = e * e * rbc_weight_spe[j]
+            if statistics and has_residual:
+                spe[i] = q
 
 
 @numba.njit(cache=True, parallel=True, nogil=True)
-def _fused(x, mean, inv_scale, loadings, inv_eigenvalues, has_residual, rbc_weight_t2, rbc_weight_spe,
+def _fused(x, mean, inv_scale, pt, inv_eigenvalues, has_residual, rbc_weight_t2, rbc_weight_spe,
            t2, spe, rbc_t2, rbc_spe):
     n, m = x.shape
-    a = loadings.shape[1]
+    a = pt.shape[0]
     for b in numba.prange((n + BLOCK - 1) // BLOCK):
-        zt, tt, e, ct = np.empty((m, BLOCK)), np.empty((a, BLOCK)), np.empty(BLOCK), np.empty((m, BLOCK))
-        _block(x, b * BLOCK, min(n, (b + 1) * BLOCK), mean, inv_scale, loadings, inv_eigenvalues, has_residual,
-               rbc_weight_t2, rbc_weight_spe, zt, tt, e, ct, t2, spe, rbc_t2, rbc_spe)
+        i0, i1 = b * BLOCK, min(n, (b + 1) * BLOCK)
+        if a == 4:
+            _rows4(x, i0, i1, mean, inv_scale, pt, inv_eigenvalues, has_residual, rbc_weight_t2, rbc_weight_spe,
+                   np.empty(m), t2, spe, rbc_t2, rbc_spe)
+        else:
+            _rows(x, i0, i1, mean, inv_scale, pt, inv_eigenvalues, has_residual, rbc_weight_t2, rbc_weight_spe,
+                  np.empty(m), np.empty(m), np.empty(a), t2, spe, rbc_t2, rbc_spe)
 
 
 def fused(x, mean, inv_scale, loadings_t, inv_eigenvalues, has_residual, statistics, rbc_weight_t2,
           rbc_weight_spe):
     """(t2, spe, rbc_t2, rbc_spe): each None unless asked for (`statistics`; a weight not None)."""
     n, m = x.shape
+    a = loadings_t.shape[0]
+    padded = -(-a // 4) * 4
+    pt, inv_lam = np.zeros((padded, m)), np.zeros(padded)  # zero components add exact zeros
+    pt[:a], inv_lam[:a] = loadings_t, inv_eigenvalues
     empty1, empty2 = np.empty(0), np.empty((0, m))
     t2, spe = (np.empty(n), np.empty(n)) if statistics else (empty1, empty1)
     c_t2 = np.empty((n, m)) if rbc_weight_t2 is not None else empty2
     c_spe = np.empty((n, m)) if rbc_weight_spe is not None else empty2
-    _fused(x, mean, inv_scale, np.ascontiguousarray(loadings_t.T), inv_eigenvalues, bool(has_residual),
+    _fused(x, mean, inv_scale, pt, inv_lam, bool(has_residual),
            empty1 if rbc_weight_t2 is None else rbc_weight_t2, empty1 if rbc_weight_spe is None else rbc_weight_spe,
            t2, spe, c_t2, c_spe)
     return (t2 if statistics else None, spe if statistics else None,
