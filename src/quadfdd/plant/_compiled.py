@@ -17,7 +17,7 @@ import numpy as np
 N_BODY = 6
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _derivative(x, v, thrust, drag, inertia, d, amp, angle, vibrating, c, out):
     """`dynamics.full_dynamics` (and `simulate._with_imbalance` when vibrating) of one run into `out`.
 
@@ -66,7 +66,7 @@ def _derivative(x, v, thrust, drag, inertia, d, amp, angle, vibrating, c, out):
     out[3], out[4], out[5] = tau_yaw / jzz, tau_pitch / jyy, tau_roll / jxx
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _aero(omega_of_v, v, thrust, drag, c, tau):
     """Aerodynamic torques at the steady rotor speeds of voltages `v` (for `dynamics.fault_torque`)."""
     m = v.shape[0]
@@ -108,6 +108,8 @@ def _run(r, x0, c, limits, healthy, damaged, onset, drive_gain_f, drive_bias, st
     # views made once per run (each view costs reference counting in the step loop)
     thrust_h, drag_h, inertia_h = healthy[0, r], healthy[1, r], healthy[2, r]
     thrust_d, drag_d, inertia_d = damaged[0, r], damaged[1, r], damaged[2, r]
+    thrust, drag, inertia = thrust_h.copy(), drag_h.copy(), inertia_h.copy()
+    rotors_damaged = False
     x_angle, xs_angle = x[N_BODY + m:], xs[N_BODY + m:]
     x_body = x[:N_BODY + m]
     for j in range(3):
@@ -145,10 +147,12 @@ def _run(r, x0, c, limits, healthy, damaged, onset, drive_gain_f, drive_bias, st
                     stuck_at[i] = vi
                 vi = stuck_at[i]
             v[i] = min(max(vi, v_min), v_max)
-        if active:
-            thrust, drag, inertia = thrust_d, drag_d, inertia_d
-        else:
-            thrust, drag, inertia = thrust_h, drag_h, inertia_h
+        if active != rotors_damaged:  # the rotors' constants in buffers, copied when the fault sets in
+            rotors_damaged = active
+            for i in range(m):
+                thrust[i] = thrust_d[i] if active else thrust_h[i]
+                drag[i] = drag_d[i] if active else drag_h[i]
+                inertia[i] = inertia_d[i] if active else inertia_h[i]
         if k % every == 0:
             jl = k // every
             for i in range(N_BODY + m):
