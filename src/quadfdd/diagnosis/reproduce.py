@@ -52,6 +52,10 @@ def reproduce(out_dir, seed: int = 0, progress=None, settle: float = 0.0, evalua
     out = report_folder(Path(out_dir), "--out")
     step = progress or (lambda msg: None)
     t0 = time.perf_counter()
+    evaluation_job = None
+    if evaluate_too:  # its own process pool, running beside the fits below (their results do not meet)
+        step("a small Monte-Carlo evaluation (every fault class, all methods), in the background")
+        evaluation_job = _in_background(seed)
     step("simulating 15 + 39 runs at 500 Hz")
     params = params or HoverParams()
     train, test, factor = simulate_experiment(seed, params=params)
@@ -73,24 +77,46 @@ def reproduce(out_dir, seed: int = 0, progress=None, settle: float = 0.0, evalua
         hybrid = table3(train, params=params)
     except ImportError:
         hybrid = None
-    evaluation = None
-    if evaluate_too:
-        from quadfdd.diagnosis.evaluate import quick_evaluation
-
-        step("a small Monte-Carlo evaluation (every fault class, all methods)")
-        evaluation = quick_evaluation(seed=seed, executor=None)
     summary = {
         "quadfdd_version": __version__, "seed": seed, "settings": {**PAPER, "settle_s": settle},
         "paper_verdicts": PAPER_VERDICTS, "variants": {k: v for k, v in VARIANTS.items()},
         "default_variant": "residual", "results": models, "hybrid_model": hybrid,
-        "evaluation": None if evaluation is None else evaluation.to_dict(runs=False),
-        "elapsed_s": None,
+        "evaluation": None, "elapsed_s": None,
     }
     step("writing charts and the report")
-    write_reproduce_report(out, summary, results, evaluation)
+    # the evaluation's sections come last, so the charts above them are drawn while it still runs
+    write_reproduce_report(out, summary, results, None if evaluation_job is None else evaluation_job.result)
+    if evaluation_job is not None:
+        summary["evaluation"] = evaluation_job.result().to_dict(runs=False)
     summary["elapsed_s"] = round(time.perf_counter() - t0, 2)
     write_text(out / "summary.json", json.dumps(jsonable(summary), indent=1))
     return summary
+
+
+def _in_background(seed: int):
+    """`quick_evaluation` in a thread; returns its future once the evaluation's worker processes are
+    running. They are forked from that thread, so this one waits until then: a lock it held at the
+    fork (numba's compiler lock while it loads a kernel, say) would stay locked in the workers. A
+    serial evaluation (one usable core) starts no worker, and this waits for it to finish."""
+    import multiprocessing
+    import os
+    import threading
+    from concurrent.futures import ThreadPoolExecutor
+
+    from quadfdd.diagnosis.evaluate import quick_evaluation
+
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    workers = min(2, cores) if cores > 1 else 0  # quick_evaluation's pool: evaluate's default 2 workers
+    before = {p.pid for p in multiprocessing.active_children()}
+    done = threading.Event()
+    thread = ThreadPoolExecutor(1, thread_name_prefix="quadfdd-evaluation")
+    job = thread.submit(quick_evaluation, seed=seed, executor=None)
+    job.add_done_callback(lambda _: done.set())
+    thread.shutdown(wait=False)
+    while not done.wait(0.01):
+        if workers and len({p.pid for p in multiprocessing.active_children()} - before) >= workers:
+            break
+    return job
 
 
 def physical_truth(train, test, params) -> dict:

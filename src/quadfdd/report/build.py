@@ -78,6 +78,8 @@ def run_section(out: Path, prefix: str, diag, heading_note: str = "") -> str:
 
 
 def write_reproduce_report(out: Path, summary: dict, results: dict, evaluation=None) -> Path:
+    """The `reproduce` report; `evaluation` is an `EvaluationResult`, a callable returning one (called
+    after the runs' charts are drawn: an evaluation still running in the background), or None."""
     from quadfdd.diagnosis.reproduce import PAPER_VERDICTS, verdict_rows
 
     rows = verdict_rows(summary)
@@ -116,6 +118,8 @@ def write_reproduce_report(out: Path, summary: dict, results: dict, evaluation=N
     head = "<h2>At a glance</h2>" + para(
         "One card per charted run: the first run of each group (healthy, Fault A, Fault B) for each fine-level "
         "variable set. Click a card for the run's evidence and charts.") + cards(run_cards)
+    if callable(evaluation):
+        evaluation = evaluation()
     if evaluation is not None:
         from quadfdd.report.evaluation import evaluation_cards, evaluation_sections
 
