@@ -53,8 +53,19 @@ def stage_charts(diag, stages=("detection", "coarse", "motor", "rotor")):
     for ax in axes[-1]:
         ax.set_xlabel("time (s)" if t is not None else "sample")
     fig.suptitle(f"run {diag.run} ({diag.label or 'unlabelled'}): {diag.verdict()}", fontsize=10)
-    fig.tight_layout()
+    fixed_layout(fig, len(stages), 2, top=0.6, gap=0.55)
     return fig
+
+
+def fixed_layout(fig, rows: int, cols: int, top: float = 0.5, bottom: float = 0.5, gap: float = 0.5,
+                 left: float = 0.8, right: float = 0.15, col_gap: float = 0.85) -> None:
+    """Margins and gaps in inches for a regular grid of axes: what `tight_layout` would find for these
+    charts, without drawing every label once more to measure it (about a third of a chart's time)."""
+    width, height = fig.get_size_inches()
+    axes_h = (height - top - bottom - (rows - 1) * gap) / rows
+    axes_w = (width - left - right - (cols - 1) * col_gap) / cols
+    fig.subplots_adjust(left=left / width, right=1 - right / width, bottom=bottom / height, top=1 - top / height,
+                        hspace=gap / axes_h, wspace=col_gap / axes_w)
 
 
 def _highlight_legend(ax, chosen: str, other: str) -> None:
@@ -82,7 +93,7 @@ def coarse_contribution_chart(diag):
         ax.set_ylabel(f"mean |contribution| to {st.statistic.upper() if st else '-'}", fontsize=8)
     _highlight_legend(axes[-1], "ranked first", "other channels")
     fig.suptitle(f"run {diag.run} ({diag.label}): coarse contributions -> {'/'.join(diag.channels) or '-'}", fontsize=10)
-    fig.tight_layout()
+    fixed_layout(fig, 1, 3, top=0.55, bottom=0.5, left=0.7, col_gap=0.75)
     return fig
 
 
