@@ -20,6 +20,11 @@ import warnings
 import numpy as np
 
 from quadfdd.monitoring import PCAMonitor, kernels
+from quadfdd.parallel import one_blas_thread
+
+
+def met(ok: bool) -> str:
+    return "met" if ok else "not met"
 
 
 def best_time(function, repeat: int) -> float:
@@ -195,7 +200,7 @@ def bench_kernels(monitor, test, args):
                kernels.rbc_weights(monitor._loadings_t, monitor._inv_eigenvalues, "spe"))
     compiled = kernels.numba_kernels()
     print("Fused kernels (issue 16), same process")
-    with kernels._one_blas_thread():
+    with one_blas_thread():
         numpy_stats, numpy_all = best_times([lambda: kernels.fused_numpy(*args_k),
                                              lambda: kernels.fused_numpy(*args_k, True, *weights)], args.repeat)
     print(f"  numpy chunked T² + SPE, 1 BLAS thread : {rate(args.n, numpy_stats)}")
@@ -210,9 +215,10 @@ def bench_kernels(monitor, test, args):
     worst = max(float(np.max(np.abs(a - b) / np.maximum(np.abs(b).max(), 1e-300)))
                 for a, b in zip(compiled.fused(*args_k, True, *weights), ref))
     print(f"  numba fused T² + SPE                  : {rate(args.n, ours_stats)}   "
-          f"{numpy_stats / ours_stats:.1f}× numpy chunked (goal >= 60 M/s)")
+          f"{numpy_stats / ours_stats:.1f}× numpy chunked (goal >= 60 M/s: {met(args.n / ours_stats >= 60e6)})")
     print(f"  numba fused T² + SPE + both RBC       : {rate(args.n, ours_all)}   "
-          f"{numpy_all / ours_all:.1f}× numpy chunked (goal >= 10 M/s); largest difference {worst:.1e}")
+          f"{numpy_all / ours_all:.1f}× numpy chunked (goal >= 10 M/s: {met(args.n / ours_all >= 10e6)}); "
+          f"largest difference {worst:.1e}; load average {os.getloadavg()[0]:.1f}")
     p = np.ascontiguousarray(monitor._loadings)
     rows = test[: args.online]
     one = [kernels.score_one_numpy, compiled.score_one]
@@ -223,7 +229,7 @@ def bench_kernels(monitor, test, args):
         for row in rows:
             f(row, monitor._mean, monitor._inv_scale, p, monitor._inv_eigenvalues, True)
         per.append((time.perf_counter() - start) / len(rows))
-    print(f"  one sample: tuned numpy {per[0] * 1e6:.2f} µs, numba {per[1] * 1e6:.2f} µs (goal <= 2)")
+    print(f"  one sample: tuned numpy {per[0] * 1e6:.2f} µs, numba {per[1] * 1e6:.2f} µs (goal <= 2: {met(per[1] <= 2e-6)})")
 
 
 def bench_others(monitor, train, test, args):
@@ -253,7 +259,8 @@ def bench_online(monitor, model, test, args):
         reference_one(row, *model)
     online_ref = (time.perf_counter() - start) / len(rows)
     print("Online, one sample at a time")
-    print(f"  PCAMonitor.score_one                  : {1e6 * online:6.2f} µs/sample (goal <= 20; issue 16: <= 2)")
+    print(f"  PCAMonitor.score_one                  : {1e6 * online:6.2f} µs/sample (goal <= 20; issue 16: <= 2: "
+          f"{met(online <= 2e-6)}); load average {os.getloadavg()[0]:.1f}")
     print(f"  plain numpy per sample                : {1e6 * online_ref:6.2f} µs/sample   "
           f"ratio {online / online_ref:.2f}×")
 

@@ -115,8 +115,10 @@ def main():
     print(f"solve_ivp restarted every 2 ms (rtol 1e-6):             {restarted:12,.0f} samples/s")
     for (name, runs), value in rows.items():
         print(f"quadfdd simulate, {name:8s} loop, {runs:5d} run(s) x {a.seconds:g} s: {value:12,.0f} samples/s  "
-              f"{value / fair:7,.0f}× the fair solve_ivp (goal >= 100), {value / restarted:7,.0f}× the restarted one"
-              + ("; goal >= 5,000,000 samples/s" if runs > 1 else ""))
+              f"{value / fair:7,.0f}× the fair solve_ivp (goal >= 100: {'met' if value / fair >= 100 else 'not met'}), "
+              f"{value / restarted:7,.0f}× the restarted one"
+              + (f"; goal >= 5,000,000 samples/s: {'met' if value >= 5e6 else 'not met'}" if runs > 1 else ""))
+    print(f"load average {os.getloadavg()[0]:.1f} at the end")
     if loops:
         print(f"compiled / numpy loop: {rows[('compiled', a.runs)] / rows[('numpy', n_numpy)]:.1f}× batched, "
               f"{rows[('compiled', 1)] / rows[('numpy', 1)]:.1f}× for one run")

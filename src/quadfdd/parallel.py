@@ -6,7 +6,21 @@ whose units depend on themselves alone, so that every executor gives the same re
 
 from __future__ import annotations
 
+import contextlib
+
 from quadfdd.errors import QuadfddError
+
+
+def one_blas_thread():
+    """A context holding BLAS at one thread (threadpoolctl, when installed; else nothing): for small
+    products, and beside pool workers that use the other cores, BLAS threads spinning on a shared
+    machine cost more than they give. OpenBLAS splits a product by output blocks, so the numbers do
+    not change."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # threadpoolctl is optional (it comes with scikit-learn and the bench extra)
+        return contextlib.nullcontext()
+    return threadpool_limits(1, user_api="blas")
 
 
 def _one_thread_per_worker() -> None:

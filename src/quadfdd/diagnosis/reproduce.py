@@ -8,6 +8,7 @@ the per-actuator residuals. Writes ``index.html``, charts (PNG) and ``summary.js
 
 from __future__ import annotations
 
+import contextlib
 import json
 import time
 from pathlib import Path
@@ -17,6 +18,7 @@ from quadfdd.diagnosis.evaluation import healthy_torque_spread, labels_of, physi
 from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
 from quadfdd.io.dataset import runs_of
 from quadfdd.jsonutil import jsonable
+from quadfdd.parallel import one_blas_thread
 from quadfdd.plant.experiment import make_dataset
 from quadfdd.plant.params import HoverParams
 
@@ -46,6 +48,12 @@ def reproduce(out_dir, seed: int = 0, progress=None, settle: float = 0.0, evalua
 
     `params` are the vehicle's (Table 5 by default; `quanser_hover_measured()` for the real rig's).
     """
+    # beside the evaluation's worker processes, this one keeps to one BLAS thread as they do
+    with one_blas_thread() if evaluate_too else contextlib.nullcontext():
+        return _reproduce(out_dir, seed, progress, settle, evaluate_too, params)
+
+
+def _reproduce(out_dir, seed, progress, settle, evaluate_too, params) -> dict:
     from quadfdd.io.output import report_folder, write_text
     from quadfdd.report.build import write_reproduce_report
 

@@ -21,6 +21,8 @@ import functools
 
 import numpy as np
 
+from quadfdd.parallel import one_blas_thread
+
 _BLOCK = 1 << 13  # rows per block of the numpy path (as before the kernels: the same numbers)
 #: below this many rows the numpy path is as fast and spares loading numba (about 1 s per process)
 COMPILED_MIN_ROWS = 1 << 15
@@ -126,21 +128,11 @@ def fused(x, mean, inv_scale, loadings_t, inv_eigenvalues, has_residual, statist
     long = x.shape[0] >= COMPILED_MIN_ROWS
     kernels = numba_kernels() if long else None
     if kernels is None:
-        with _one_blas_thread() if long else contextlib.nullcontext():
+        with one_blas_thread() if long else contextlib.nullcontext():
             return fused_numpy(x, mean, inv_scale, loadings_t, inv_eigenvalues, has_residual, statistics,
                                rbc_weight_t2, rbc_weight_spe)
     return kernels.fused(x, mean, inv_scale, loadings_t, inv_eigenvalues, has_residual, statistics,
                          rbc_weight_t2, rbc_weight_spe)
-
-
-def _one_blas_thread():
-    """BLAS held at one thread (threadpoolctl, when installed): the block products are small, and
-    BLAS threads spinning on a shared machine cost more than they give."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:
-        return contextlib.nullcontext()
-    return threadpool_limits(1, user_api="blas")
 
 
 def score_one(x, mean, inv_scale, loadings, inv_eigenvalues, has_residual):
