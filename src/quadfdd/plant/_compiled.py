@@ -187,7 +187,7 @@ def _run(r, x0, c, limits, healthy, damaged, onset, drive_gain_f, drive_bias, st
         for i in range(nx):
             x[i] = x[i] + h6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i])
         for j in range(3):
-            d[j] = phi_ou * d[j] + scale * d_sigma[j] * noise[k, r, j]
+            d[j] = phi_ou * d[j] + scale * d_sigma[j] * noise[r, k, j]
 
 
 @numba.njit(cache=True, nogil=True)
