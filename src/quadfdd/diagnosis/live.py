@@ -224,7 +224,7 @@ class _Path:
             self.x[:] = self.getter(sample)
         except (KeyError, TypeError, ValueError):
             return False
-        return sample.keys().isdisjoint(self.absent)
+        return self.absent.isdisjoint(sample.keys())
 
 
 class LiveMonitor:
