@@ -49,9 +49,12 @@ def test_compiled_kernels_equal_the_numpy_path(a):
     for ours, ref in zip(kernels.numba_kernels().fused(*args), kernels.fused_numpy(*args)):
         np.testing.assert_allclose(ours, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
     p = np.ascontiguousarray(pt.T)
+    packed = kernels.pack_one(mean, inv_scale, p, inv_lam)
     for row in x[:5]:
-        np.testing.assert_allclose(kernels.numba_kernels().score_one(row, mean, inv_scale, p, inv_lam, a < 9),
-                                   kernels.score_one_numpy(row, mean, inv_scale, p, inv_lam, a < 9), rtol=1e-12)
+        ref = kernels.score_one_numpy(row, mean, inv_scale, p, inv_lam, a < 9)
+        np.testing.assert_allclose(kernels.numba_kernels().score_one(row, mean, inv_scale, p, inv_lam, a < 9), ref,
+                                   rtol=1e-12)
+        np.testing.assert_allclose(kernels.numba_kernels().score_one_packed(row, packed, a), ref, rtol=1e-12)
 
 
 def test_monitor_gives_the_same_numbers_through_either_path(monkeypatch):

@@ -169,6 +169,15 @@ def score_one(x, mean, inv_scale, loadings, inv_eigenvalues, has_residual):
 
 
 @numba.njit(cache=True, nogil=True)
+def score_one_packed(x, packed, a):
+    """`score_one` with the model in one array (fewer arguments to unbox per call): the mean, the
+    inverse scale, the inverse eigenvalues, then P row by row (`kernels.pack_one`)."""
+    m = x.shape[0]
+    return score_one(x, packed[:m], packed[m:2 * m], packed[2 * m + a:].reshape((m, a)), packed[2 * m:2 * m + a],
+                     a < m)
+
+
+@numba.njit(cache=True, nogil=True)
 def stacked_statistics(m_, w, pt, p, l_, e_):
     """As `kernels.stacked_statistics_numpy`, in one compiled call."""
     n_z, n_t, n_s = m_.shape[0], pt.shape[0], l_.shape[0]

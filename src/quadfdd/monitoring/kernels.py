@@ -135,6 +135,21 @@ def fused(x, mean, inv_scale, loadings_t, inv_eigenvalues, has_residual, statist
                          rbc_weight_t2, rbc_weight_spe)
 
 
+def pack_one(mean, inv_scale, loadings, inv_eigenvalues) -> np.ndarray:
+    """The arrays of `score_one` in one, for `score_one_packed`: mean, 1/scale, 1/λ, then P (m, A) by rows."""
+    return np.concatenate([mean, inv_scale, inv_eigenvalues, np.ascontiguousarray(loadings).ravel()])
+
+
+def score_one_packed(x, packed, a):
+    """`score_one` of a C-contiguous float sample with `pack_one`'s array and A components."""
+    kernels = numba_kernels()
+    if kernels is None:
+        m = x.shape[0]
+        return score_one_numpy(x, packed[:m], packed[m:2 * m], packed[2 * m + a:].reshape(m, a),
+                               packed[2 * m:2 * m + a], a < m)
+    return kernels.score_one_packed(x, packed, a)
+
+
 def score_one(x, mean, inv_scale, loadings, inv_eigenvalues, has_residual):
     """T² and SPE of one raw sample (m,) as floats, `loadings` P (m, A): compiled when numba is installed."""
     kernels = numba_kernels()

@@ -41,6 +41,7 @@ _CONTRIBUTIONS = {
 #: version of the pca-monitor payload inside a bundle (independent of the bundle container)
 _KIND, _KIND_VERSION = "pca-monitor", 1
 _ROWS_PER_CHUNK = 1 << 13  # keeps temporaries in cache-sized blocks for long inputs
+_F64 = np.dtype(np.float64)  # native float64: the dtype object of every such array
 
 
 class PCAMonitor(ParamsMixin):
@@ -288,14 +289,13 @@ class PCAMonitor(ParamsMixin):
         -------
         t2, spe : float
         """
-        if type(x) is np.ndarray and x.dtype == np.float64:
+        if type(x) is np.ndarray and x.dtype is _F64:
             try:  # the fast path of a float sample (the live monitor's): one compiled call
                 if x.shape == self._one_shape:
-                    t2, spe = _kernels.score_one(x, self._mean, self._inv_scale, self._loadings,
-                                                 self._inv_eigenvalues, self._has_residual)
+                    t2, spe = _kernels.score_one_packed(x, self._packed, self.n_components_)
                     if not (math.isfinite(t2) and math.isfinite(spe)):
                         check_finite(x[None, :], self._names, "the sample")
-                    return float(t2), float(spe)
+                    return t2, spe
             except AttributeError:
                 self._check_fitted()
                 raise
@@ -537,6 +537,7 @@ class PCAMonitor(ParamsMixin):
         self._inv_eigenvalues = 1.0 / self._eigenvalues_kept
         self._m = self.n_features_in_
         self._one_shape = (self._m,)
+        self._packed = _kernels.pack_one(self._mean, self._inv_scale, self._loadings, self._inv_eigenvalues)
         self._has_residual = self.n_components_ < self._m
         self._names = None if getattr(self, "feature_names_in_", None) is None else [
             str(c) for c in self.feature_names_in_]
