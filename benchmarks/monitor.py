@@ -250,14 +250,16 @@ def bench_others(monitor, train, test, args):
 
 def bench_online(monitor, model, test, args):
     rows = test[: args.online]
-    start = time.perf_counter()
-    for row in rows:
-        monitor.score_one(row)
-    online = (time.perf_counter() - start) / len(rows)
-    start = time.perf_counter()
-    for row in rows:
-        reference_one(row, *model)
-    online_ref = (time.perf_counter() - start) / len(rows)
+
+    def ours():
+        for row in rows:
+            monitor.score_one(row)
+
+    def reference():
+        for row in rows:
+            reference_one(row, *model)
+
+    online, online_ref = (t / len(rows) for t in best_times([ours, reference], args.repeat))
     print("Online, one sample at a time")
     print(f"  PCAMonitor.score_one                  : {1e6 * online:6.2f} µs/sample (goal <= 20; issue 16: <= 2: "
           f"{met(online <= 2e-6)}); load average {os.getloadavg()[0]:.1f}")

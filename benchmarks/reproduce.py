@@ -1,0 +1,53 @@
+"""Where `quadfdd reproduce` spends its time: wall and CPU seconds of each step, this process and its
+pool workers apart.
+
+    PYTHONPATH=src python3 benchmarks/reproduce.py [--out /tmp/quadfdd-reproduce]
+
+The evaluation's worker processes run beside this process's steps (issue 16), so their CPU time is
+counted when they finish; the total CPU time over the number of cores is the least wall time the
+machine allows. Goal (issue 16): <= 10 s quiet, <= 20 s loaded.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import tempfile
+import time
+
+
+def cpu_seconds() -> tuple[float, float]:
+    """(this process, its finished children) user + system CPU seconds."""
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime, children.ru_utime + children.ru_stime
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default=None, help="report folder (default: a temporary one)")
+    args = parser.parse_args()
+    from quadfdd.diagnosis.reproduce import reproduce
+
+    out = args.out or tempfile.mkdtemp(prefix="quadfdd-reproduce-")
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    print(f"machine: {cores} cores, load average {os.getloadavg()[0]:.1f} at the start")
+    start = time.perf_counter()
+    last = [start, *cpu_seconds(), "start"]
+
+    def step(message):
+        now, (own, children) = time.perf_counter(), cpu_seconds()
+        print(f"  {last[3]:70s} {now - last[0]:6.1f} s wall, CPU {own - last[1]:5.1f} s here, "
+              f"{children - last[2]:5.1f} s in workers")
+        last[:] = [now, own, children, message]
+
+    reproduce(out, progress=step)
+    step("")
+    wall, (own, children) = time.perf_counter() - start, cpu_seconds()
+    print(f"total {wall:.1f} s wall (goal <= 10 quiet, <= 20 loaded: {'met' if wall <= 10 else 'not met'}), "
+          f"{own + children:.1f} CPU-seconds ({own:.1f} here, {children:.1f} in workers): at least "
+          f"{(own + children) / cores:.1f} s on {cores} cores; load average {os.getloadavg()[0]:.1f} at the end")
+
+
+if __name__ == "__main__":
+    main()
