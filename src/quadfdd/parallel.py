@@ -14,8 +14,7 @@ from quadfdd.errors import QuadfddError
 def one_blas_thread():
     """A context holding BLAS at one thread (threadpoolctl, when installed; else nothing): for small
     products, and beside pool workers that use the other cores, BLAS threads spinning on a shared
-    machine cost more than they give. OpenBLAS splits a product by output blocks, so the numbers do
-    not change."""
+    machine cost more than they give (`reproduce`'s summary is the same either way)."""
     try:
         from threadpoolctl import threadpool_limits
     except ImportError:  # threadpoolctl is optional (it comes with scikit-learn and the bench extra)

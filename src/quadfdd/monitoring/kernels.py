@@ -141,7 +141,7 @@ def pack_one(mean, inv_scale, loadings, inv_eigenvalues) -> np.ndarray:
 
 
 def score_one_packed(x, packed, a):
-    """`score_one` of a C-contiguous float sample with `pack_one`'s array and A components."""
+    """`score_one` of a float sample with `pack_one`'s array and A components (compiled when numba is installed)."""
     kernels = numba_kernels()
     if kernels is None:
         m = x.shape[0]
