@@ -18,70 +18,20 @@ N_BODY = 6
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _derivative(x, v, thrust, drag, inertia, d, amp, angle, vibrating, c, out):
-    """`dynamics.full_dynamics` (and `simulate._with_imbalance` when vibrating) of one run into `out`.
-
-    `c` holds the constants: drive_gain, emf_damping, Jxx, Jyy, Jzz, then per motor spin,
-    pitch_arm, roll_arm (3 rows of m).
-    """
-    m = v.shape[0]
-    drive_gain, emf, jxx, jyy, jzz = c[0, 0], c[0, 1], c[0, 2], c[0, 3], c[0, 4]
-    spin, pitch_arm, roll_arm = c[1], c[2], c[3]
-    yaw = 0.0
-    pitch = 0.0
-    roll = 0.0
-    h = 0.0
-    h_dot = 0.0
-    vib_pitch = 0.0
-    vib_roll = 0.0
-    for i in range(m):
-        omega = x[N_BODY + i]
-        omega_dot = (drive_gain * v[i] - (emf + drag[i]) * omega) / inertia[i]
-        out[N_BODY + i] = omega_dot
-        yaw += spin[i] * drag[i] * omega
-        t = thrust[i] * omega
-        pitch += pitch_arm[i] * t
-        roll += roll_arm[i] * t
-        h += spin[i] * inertia[i] * omega
-        h_dot += spin[i] * inertia[i] * omega_dot
-        if vibrating:
-            mag = amp[i] * omega**2
-            vib_pitch += mag * np.cos(angle[i])
-            vib_roll += mag * np.sin(angle[i])
-            out[N_BODY + m + i] = spin[i] * omega
-    r, q, p = x[3], x[4], x[5]
-    # (aerodynamic + body gyroscopic + rotor gyroscopic) + disturbance, as in full_dynamics
-    tau_yaw = -yaw + (jxx - jyy) * q * p + -h_dot
-    tau_pitch = pitch + (jzz - jxx) * r * p + p * h
-    tau_roll = roll + (jyy - jzz) * r * q + -q * h
-    if vibrating:
-        tau_yaw = tau_yaw + (d[0] + 0.0)
-        tau_pitch = tau_pitch + (d[1] + vib_pitch)
-        tau_roll = tau_roll + (d[2] + vib_roll)
-    else:
-        tau_yaw = tau_yaw + d[0]
-        tau_pitch = tau_pitch + d[1]
-        tau_roll = tau_roll + d[2]
-    out[0], out[1], out[2] = r, q, p
-    out[3], out[4], out[5] = tau_yaw / jzz, tau_pitch / jyy, tau_roll / jxx
-
-
-@numba.njit(cache=True, nogil=True, inline="always")
 def _aero(omega_of_v, v, thrust, drag, c, tau):
     """Aerodynamic torques at the steady rotor speeds of voltages `v` (for `dynamics.fault_torque`)."""
     m = v.shape[0]
     drive_gain, emf = c[0, 0], c[0, 1]
-    spin, pitch_arm, roll_arm = c[1], c[2], c[3]
     yaw = 0.0
     pitch = 0.0
     roll = 0.0
     for i in range(m):
         omega = drive_gain * v[i] / (emf + drag[i])
         omega_of_v[i] = omega
-        yaw += spin[i] * drag[i] * omega
+        yaw += c[1, i] * drag[i] * omega
         t = thrust[i] * omega
-        pitch += pitch_arm[i] * t
-        roll += roll_arm[i] * t
+        pitch += c[2, i] * t
+        roll += c[3, i] * t
     tau[0], tau[1], tau[2] = -yaw, pitch, roll
 
 
@@ -97,7 +47,9 @@ def _run(r, x0, c, limits, healthy, damaged, onset, drive_gain_f, drive_bias, st
     x[:N_BODY + m] = x0[r]
     if vibrating:
         x[N_BODY + m:] = angle0[r]
-    k1, k2, k3, k4, xs = np.empty(nx), np.empty(nx), np.empty(nx), np.empty(nx), np.empty(nx)
+    kk, xs = np.empty((4, nx)), np.empty(nx)
+    drive_gain, emf, jxx, jyy, jzz = c[0, 0], c[0, 1], c[0, 2], c[0, 3], c[0, 4]
+    ha = 0.5 * dt
     refs = x_ref.shape[0]
     z = np.zeros((3, 2))
     ang, rate, x_hat, d = np.empty(3), np.empty(3), np.empty(6), np.empty(3)
@@ -110,7 +62,6 @@ def _run(r, x0, c, limits, healthy, damaged, onset, drive_gain_f, drive_bias, st
     thrust_d, drag_d, inertia_d = damaged[0, r], damaged[1, r], damaged[2, r]
     thrust, drag, inertia = thrust_h.copy(), drag_h.copy(), inertia_h.copy()
     rotors_damaged = False
-    x_angle, xs_angle = x[N_BODY + m:], xs[N_BODY + m:]
     x_body = x[:N_BODY + m]
     for j in range(3):
         d[j] = dist0[r, j]
@@ -171,21 +122,58 @@ def _run(r, x0, c, limits, healthy, damaged, onset, drive_gain_f, drive_bias, st
             break
         for i in range(m):
             amp[i] = vib_amp[r, i] if active else 0.0
-        # one RK4 step with the inputs and the disturbance held
-        ha = 0.5 * dt
-        _derivative(x, v, thrust, drag, inertia, d, amp, x_angle, vibrating, c, k1)
+        # one RK4 step with the inputs and the disturbance held: stage st evaluates the derivative at
+        # xs (x itself, then x + ha k1, x + ha k2, x + dt k3) into kk[st]. The derivative is written out
+        # here rather than called: an array passed to a function costs reference counting (atomic
+        # operations) on every call, four times a step
         for i in range(nx):
-            xs[i] = x[i] + ha * k1[i]
-        _derivative(xs, v, thrust, drag, inertia, d, amp, xs_angle, vibrating, c, k2)
-        for i in range(nx):
-            xs[i] = x[i] + ha * k2[i]
-        _derivative(xs, v, thrust, drag, inertia, d, amp, xs_angle, vibrating, c, k3)
-        for i in range(nx):
-            xs[i] = x[i] + dt * k3[i]
-        _derivative(xs, v, thrust, drag, inertia, d, amp, xs_angle, vibrating, c, k4)
+            xs[i] = x[i]
+        for st in range(4):
+            if st > 0:
+                hs = dt if st == 3 else ha
+                for i in range(nx):
+                    xs[i] = x[i] + hs * kk[st - 1, i]
+            # `dynamics.full_dynamics` (and `simulate._with_imbalance` when vibrating)
+            yaw = 0.0
+            pitch = 0.0
+            roll = 0.0
+            h = 0.0
+            h_dot = 0.0
+            vib_pitch = 0.0
+            vib_roll = 0.0
+            for i in range(m):
+                omega = xs[N_BODY + i]
+                omega_dot = (drive_gain * v[i] - (emf + drag[i]) * omega) / inertia[i]
+                kk[st, N_BODY + i] = omega_dot
+                yaw += c[1, i] * drag[i] * omega
+                t_i = thrust[i] * omega
+                pitch += c[2, i] * t_i
+                roll += c[3, i] * t_i
+                h += c[1, i] * inertia[i] * omega
+                h_dot += c[1, i] * inertia[i] * omega_dot
+                if vibrating:
+                    mag = amp[i] * omega**2
+                    vib_pitch += mag * np.cos(xs[N_BODY + m + i])
+                    vib_roll += mag * np.sin(xs[N_BODY + m + i])
+                    kk[st, N_BODY + m + i] = c[1, i] * omega
+            rr, qq, pp = xs[3], xs[4], xs[5]
+            # (aerodynamic + body gyroscopic + rotor gyroscopic) + disturbance, as in full_dynamics
+            tau_yaw = -yaw + (jxx - jyy) * qq * pp + -h_dot
+            tau_pitch = pitch + (jzz - jxx) * rr * pp + pp * h
+            tau_roll = roll + (jyy - jzz) * rr * qq + -qq * h
+            if vibrating:
+                tau_yaw = tau_yaw + (d[0] + 0.0)
+                tau_pitch = tau_pitch + (d[1] + vib_pitch)
+                tau_roll = tau_roll + (d[2] + vib_roll)
+            else:
+                tau_yaw = tau_yaw + d[0]
+                tau_pitch = tau_pitch + d[1]
+                tau_roll = tau_roll + d[2]
+            kk[st, 0], kk[st, 1], kk[st, 2] = rr, qq, pp
+            kk[st, 3], kk[st, 4], kk[st, 5] = tau_yaw / jzz, tau_pitch / jyy, tau_roll / jxx
         h6 = dt / 6.0
         for i in range(nx):
-            x[i] = x[i] + h6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i])
+            x[i] = x[i] + h6 * (kk[0, i] + 2 * kk[1, i] + 2 * kk[2, i] + kk[3, i])
         for j in range(3):
             d[j] = phi_ou * d[j] + scale * d_sigma[j] * noise[r, k, j]
 
