@@ -175,7 +175,7 @@ def _run(r, x0, c, limits, healthy, damaged, onset, drive_gain_f, drive_bias, st
         for i in range(nx):
             x[i] = x[i] + h6 * (kk[0, i] + 2 * kk[1, i] + 2 * kk[2, i] + kk[3, i])
         for j in range(3):
-            d[j] = phi_ou * d[j] + scale * d_sigma[j] * noise[r, k, j]
+            d[j] = phi_ou * d[j] + scale * d_sigma[j] * noise[k, r, j]
 
 
 @numba.njit(cache=True, nogil=True)

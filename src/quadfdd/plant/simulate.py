@@ -223,8 +223,7 @@ def simulate(faults, *, samples: int = 155, params: HoverParams | None = None,
     if kernel is not None:
         x_ref_steps = (x_ref[None, :] if reference is None else np.array(
             [np.concatenate([np.asarray(reference(k * dt), dtype=float), np.zeros(3)]) for k in range(n_steps)]))
-        # the numpy loop's draws, in its order, then run by run (each run reads its own contiguously)
-        noise = np.ascontiguousarray(rng.standard_normal((n_steps - 1, n, 3)).transpose(1, 0, 2))
+        noise = rng.standard_normal((n_steps - 1, n, 3))  # the numpy loop's draws, in its order
         consts = np.zeros((4, max(m, 5)))
         consts[0, :5] = params.drive_gain, params.emf_damping, *af.inertia
         consts[1:, :m] = np.asarray(af.spin, dtype=float), np.asarray(af.pitch_arm), np.asarray(af.roll_arm)
