@@ -8,6 +8,7 @@ the per-actuator residuals. Writes ``index.html``, charts (PNG) and ``summary.js
 
 from __future__ import annotations
 
+import contextlib
 import json
 import time
 from pathlib import Path
@@ -20,6 +21,7 @@ from quadfdd.jsonutil import jsonable
 from quadfdd.model.hybrid import table3
 from quadfdd.plant.experiment import make_dataset
 from quadfdd.plant.params import HoverParams
+from quadfdd.threads import one_blas_thread
 
 PAPER = {"healthy_train": 15, "healthy_test": 15, "faulty_runs": 12, "samples": 155, "faults": ["A", "B"],
          "log_rate_hz": 50.0, "control_rate_hz": 500.0}
@@ -47,12 +49,22 @@ def reproduce(out_dir, seed: int = 0, progress=None, settle: float = 0.0, evalua
 
     `params` are the vehicle's (Table 5 by default; `quanser_hover_measured()` for the real rig's).
     """
+    # beside the evaluation's worker processes, this one keeps to one BLAS thread as they do
+    with one_blas_thread() if evaluate_too else contextlib.nullcontext():
+        return _reproduce(out_dir, seed, progress, settle, evaluate_too, params)
+
+
+def _reproduce(out_dir, seed, progress, settle, evaluate_too, params) -> dict:
     from quadfdd.io.output import report_folder, write_text
     from quadfdd.report.build import write_reproduce_report
 
     out = report_folder(Path(out_dir), "--out")
     step = progress or (lambda msg: None)
     t0 = time.perf_counter()
+    evaluation_job = None
+    if evaluate_too:  # its own process pool, running beside the fits below (their results do not meet)
+        step("a small Monte-Carlo evaluation (every fault class, all methods), in the background")
+        evaluation_job = _in_background(seed)
     step("simulating 15 + 39 runs at 500 Hz")
     params = params or HoverParams()
     train, test, factor = simulate_experiment(seed, params=params)
@@ -66,24 +78,46 @@ def reproduce(out_dir, seed: int = 0, progress=None, settle: float = 0.0, evalua
         models[name] = summarize(diags, labels, params.airframe, physical)
     step("fitting the hybrid model")
     hybrid = table3(train, params=params)
-    evaluation = None
-    if evaluate_too:
-        from quadfdd.diagnosis.montecarlo import quick_evaluation
-
-        step("a small Monte-Carlo evaluation (every fault class, all methods)")
-        evaluation = quick_evaluation(seed=seed, executor=None)
     summary = {
         "quadfdd_version": __version__, "seed": seed, "settings": {**PAPER, "settle_s": settle},
         "paper_verdicts": PAPER_VERDICTS, "variants": {k: v for k, v in VARIANTS.items()},
         "default_variant": "residual", "results": models, "hybrid_model": hybrid,
-        "evaluation": None if evaluation is None else evaluation.to_dict(runs=False),
-        "elapsed_s": None,
+        "evaluation": None, "elapsed_s": None,
     }
     step("writing charts and the report")
-    write_reproduce_report(out, summary, results, evaluation)
+    # the evaluation's sections come last, so the charts above them are drawn while it still runs
+    write_reproduce_report(out, summary, results, None if evaluation_job is None else evaluation_job.result)
+    if evaluation_job is not None:
+        summary["evaluation"] = evaluation_job.result().to_dict(runs=False)
     summary["elapsed_s"] = round(time.perf_counter() - t0, 2)
     write_text(out / "summary.json", json.dumps(jsonable(summary), indent=1))
     return summary
+
+
+def _in_background(seed: int):
+    """`quick_evaluation` in a thread; returns its future once the evaluation's worker processes are
+    running. They are forked from that thread, so this one waits until then: a lock it held at the
+    fork (numba's compiler lock while it loads a kernel, say) would stay locked in the workers. A
+    serial evaluation (one usable core) starts no worker, and this waits for it to finish."""
+    import multiprocessing
+    import os
+    import threading
+    from concurrent.futures import ThreadPoolExecutor
+
+    from quadfdd.diagnosis.montecarlo import quick_evaluation
+
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    workers = min(2, cores) if cores > 1 else 0  # quick_evaluation's pool: evaluate's default 2 workers
+    before = {p.pid for p in multiprocessing.active_children()}
+    done = threading.Event()
+    thread = ThreadPoolExecutor(1, thread_name_prefix="quadfdd-evaluation")
+    job = thread.submit(quick_evaluation, seed=seed, executor=None)
+    job.add_done_callback(lambda _: done.set())
+    thread.shutdown(wait=False)
+    while not done.wait(0.01):
+        if workers and len({p.pid for p in multiprocessing.active_children()} - before) >= workers:
+            break
+    return job
 
 
 def physical_truth(train, test, params) -> dict:

@@ -21,6 +21,8 @@ import functools
 
 import numpy as np
 
+from quadfdd.threads import one_blas_thread
+
 _BLOCK = 1 << 13  # rows per block of the numpy path (as before the kernels: the same numbers)
 #: below this many rows the numpy path is as fast and spares loading numba (about 1 s per process)
 COMPILED_MIN_ROWS = 1 << 15
@@ -126,21 +128,26 @@ def fused(x, mean, inv_scale, loadings_t, inv_eigenvalues, has_residual, statist
     long = x.shape[0] >= COMPILED_MIN_ROWS
     kernels = numba_kernels() if long else None
     if kernels is None:
-        with _one_blas_thread() if long else contextlib.nullcontext():
+        with one_blas_thread() if long else contextlib.nullcontext():
             return fused_numpy(x, mean, inv_scale, loadings_t, inv_eigenvalues, has_residual, statistics,
                                rbc_weight_t2, rbc_weight_spe)
     return kernels.fused(x, mean, inv_scale, loadings_t, inv_eigenvalues, has_residual, statistics,
                          rbc_weight_t2, rbc_weight_spe)
 
 
-def _one_blas_thread():
-    """BLAS held at one thread (threadpoolctl, when installed): the block products are small, and
-    BLAS threads spinning on a shared machine cost more than they give."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:
-        return contextlib.nullcontext()
-    return threadpool_limits(1, user_api="blas")
+def pack_one(mean, inv_scale, loadings, inv_eigenvalues) -> np.ndarray:
+    """The arrays of `score_one` in one, for `score_one_packed`: mean, 1/scale, 1/λ, then P (m, A) by rows."""
+    return np.concatenate([mean, inv_scale, inv_eigenvalues, np.ascontiguousarray(loadings).ravel()])
+
+
+def score_one_packed(x, packed, a):
+    """`score_one` of a float sample with `pack_one`'s array and A components (compiled when numba is installed)."""
+    kernels = numba_kernels()
+    if kernels is None:
+        m = x.shape[0]
+        return score_one_numpy(x, packed[:m], packed[m:2 * m], packed[2 * m + a:].reshape(m, a),
+                               packed[2 * m:2 * m + a], a < m)
+    return kernels.score_one_packed(x, packed, a)
 
 
 def score_one(x, mean, inv_scale, loadings, inv_eigenvalues, has_residual):

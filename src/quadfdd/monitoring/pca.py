@@ -8,6 +8,7 @@ re-estimated from the samples being scored.
 
 from __future__ import annotations
 
+import math
 import numbers
 
 import numpy as np
@@ -40,6 +41,7 @@ _CONTRIBUTIONS = {
 #: version of the pca-monitor payload inside a bundle (independent of the bundle container)
 _KIND, _KIND_VERSION = "pca-monitor", 1
 _ROWS_PER_CHUNK = 1 << 13  # keeps temporaries in cache-sized blocks for long inputs
+_F64 = np.dtype(np.float64)  # native float64: the dtype object of every such array
 
 
 class PCAMonitor(ParamsMixin):
@@ -311,14 +313,13 @@ class PCAMonitor(ParamsMixin):
         -------
         t2, spe : float
         """
-        if type(x) is np.ndarray and x.dtype == np.float64 and x.ndim == 1 and x.flags.c_contiguous:
+        if type(x) is np.ndarray and x.dtype is _F64:
             try:  # the fast path of a float sample (the live monitor's): one compiled call
-                if x.shape[0] == self._m:
-                    t2, spe = _kernels.score_one(x, self._mean, self._inv_scale, self._loadings,
-                                                 self._inv_eigenvalues, self._has_residual)
-                    if not (np.isfinite(t2) and np.isfinite(spe)):
+                if x.shape == self._one_shape:
+                    t2, spe = _kernels.score_one_packed(x, self._packed, self.n_components_)
+                    if not (math.isfinite(t2) and math.isfinite(spe)):
                         check_finite(x[None, :], self._names, "the sample")
-                    return float(t2), float(spe)
+                    return t2, spe
             except AttributeError:
                 self._check_fitted()
                 raise
@@ -341,7 +342,7 @@ class PCAMonitor(ParamsMixin):
         t2 = float((t * t) @ self._inv_eigenvalues)
         e = z - t @ self._loadings_t
         spe = float(e @ e) if self._has_residual else 0.0
-        if not (np.isfinite(t2) and np.isfinite(spe)):
+        if not (math.isfinite(t2) and math.isfinite(spe)):
             check_finite(x[None, :], self._names, "the sample")
         return t2, spe
 
@@ -559,6 +560,8 @@ class PCAMonitor(ParamsMixin):
         self._eigenvalues_kept = np.ascontiguousarray(self.eigenvalues_[: self.n_components_])
         self._inv_eigenvalues = 1.0 / self._eigenvalues_kept
         self._m = self.n_features_in_
+        self._one_shape = (self._m,)
+        self._packed = _kernels.pack_one(self._mean, self._inv_scale, self._loadings, self._inv_eigenvalues)
         self._has_residual = self.n_components_ < self._m
         self._names = None if getattr(self, "feature_names_in_", None) is None else [
             str(c) for c in self.feature_names_in_]

@@ -78,7 +78,11 @@ def run_section(out: Path, prefix: str, diag, heading_note: str = "") -> str:
 
 
 def write_reproduce_report(out: Path, summary: dict, results: dict, evaluation=None) -> Path:
-    """The `reproduce` report: verdict tables, the paper's verdicts beside them, Table 3 and the charted runs."""
+    """The `reproduce` report: verdict tables, the paper's verdicts beside them, Table 3 and the charted runs.
+
+    `evaluation` is an `EvaluationResult`, a callable returning one (called after the runs' charts are drawn:
+    an evaluation still running in the background), or None.
+    """
     rows = verdict_rows(summary)
     sections = [("Verdicts", para(
         "Held-out runs of the paper's experiment (15 healthy training runs; 15 healthy, 12 Fault A and 12 "
@@ -115,6 +119,8 @@ def write_reproduce_report(out: Path, summary: dict, results: dict, evaluation=N
     head = "<h2>At a glance</h2>" + para(
         "One card per charted run: the first run of each group (healthy, Fault A, Fault B) for each fine-level "
         "variable set. Click a card for the run's evidence and charts.") + cards(run_cards)
+    if callable(evaluation):
+        evaluation = evaluation()
     if evaluation is not None:
         from quadfdd.report.montecarlo import evaluation_cards, evaluation_sections
 
