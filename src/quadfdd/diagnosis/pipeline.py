@@ -491,16 +491,13 @@ class DoubleGranularityFDD(ParamsMixin):
                 progress(1)
         return out
 
-    def _stage(self, stage: str, run: pd.DataFrame, start: int | None, explain=None, x=None) -> StageResult:
+    def _stage(self, stage: str, run: pd.DataFrame, x: np.ndarray, start: int | None, explain=None) -> StageResult:
+        """Score one stage on `x`, its variables of the one run `run` as a float array."""
         names = self.variables_[stage]
-        if x is None:
-            x = run[names].to_numpy(dtype=float)
         if stage == "detection" and self.centering_ is not None:
-            if list(self.centering_.columns_) == names:
-                # `run` is one run, so each row's position in it is its row number
-                x = self.centering_.transform_array(x, np.arange(len(run)))
-            else:
-                x = self._center(run)[names].to_numpy(dtype=float)
+            # the centring holds the detection variables in their order (fit, `_check_loaded`); in one
+            # run each row's position is its row number
+            x = self.centering_.transform_array(x, np.arange(len(run)))
         return score_stage(self.monitors_[stage], x, start, self.persistence, self.contribution, explain,
                            self.statistic_rule, self._window(run), names=names)
 
@@ -511,16 +508,15 @@ class DoubleGranularityFDD(ParamsMixin):
         dt = float(np.median(np.diff(run[schema.TIME].to_numpy(dtype=float))))
         return max(1, int(round(self.explain_s / dt))) if dt > 0 else None
 
-    def _diagnose_run(self, run_id, run: pd.DataFrame, arrays: dict | None = None) -> Diagnosis:
-        """One run; `arrays` holds each stage's variables of `run` as a float array (else taken from `run`)."""
-        arrays = arrays if arrays is not None else {k: run[v].to_numpy(dtype=float) for k, v in self.variables_.items()}
+    def _diagnose_run(self, run_id, run: pd.DataFrame, arrays: dict) -> Diagnosis:
+        """One run; `arrays` holds each stage's variables of `run` as a float array."""
         label = str(run[schema.FAULT].iloc[0]) if schema.FAULT in run.columns else None
         onset_idx = 0
         onset = _onset_of(run)
         if onset is not None:
             after = np.flatnonzero(run[schema.TIME].to_numpy() >= onset - 1e-9)
             onset_idx = int(after[0]) if len(after) else len(run)
-        det = self._stage("detection", run, None, x=arrays["detection"])
+        det = self._stage("detection", run, arrays["detection"], None)
         slow_at = self._slow_detection(det, run)
         slow_first = slow_at is not None and (det.first_alarm is None or slow_at < det.first_alarm)
         if slow_first:
@@ -557,8 +553,8 @@ class DoubleGranularityFDD(ParamsMixin):
             if stage in self.monitors_:
                 # the coarse diagnosis explains the detection alarms (paper Fig. 2); the fine monitors
                 # explain their own
-                stages[stage] = self._stage(stage, run, det.first_alarm, det_mask if stage == "coarse" else None,
-                                            x=arrays[stage])
+                stages[stage] = self._stage(stage, run, arrays[stage], det.first_alarm,
+                                            det_mask if stage == "coarse" else None)
         self._coarse_verdict(diag, run)
         self._fine_verdict(diag, run, arrays)
         return diag
@@ -743,6 +739,8 @@ class DoubleGranularityFDD(ParamsMixin):
             raise QuadfddError("its vehicle parameters hold a value that is not a finite number")
         if "detection" not in self.monitors_:
             raise QuadfddError("it has no detection monitor")
+        if self.centering_ is not None and list(self.centering_.columns_) != self.variables_["detection"]:
+            raise QuadfddError("its trajectory centring does not hold the detection variables")
         if set(self.monitors_) != set(self.variables_) or not set(self.monitors_) <= set(STAGES):
             raise QuadfddError(f"its monitors {sorted(self.monitors_)} do not match its stages {sorted(self.variables_)}")
         for stage, mon in self.monitors_.items():
