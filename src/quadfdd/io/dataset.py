@@ -86,6 +86,24 @@ def run_rows(frame: pd.DataFrame) -> list:
     return [(key, groups[key]) for key in sorted(groups)]
 
 
+def frame_digest(frame: pd.DataFrame, columns, index: bool = False) -> tuple:
+    """A hashable digest of `columns` of `frame` (and its index when `index`): the columns, the row count
+    and the sha256 of the numbers' bytes, for caches of results that are pure functions of them."""
+    import hashlib
+
+    import numpy as np
+
+    cols = list(columns)
+    h = hashlib.sha256()
+    try:  # the numbers' bytes: one pass, several times faster than hashing pandas objects row by row
+        h.update(np.ascontiguousarray(frame[cols].to_numpy(dtype=np.float64)).tobytes())
+    except (TypeError, ValueError):
+        h.update(pd.util.hash_pandas_object(frame[cols], index=False).to_numpy().tobytes())
+    if index:
+        h.update(pd.util.hash_pandas_object(frame.index).to_numpy().tobytes())
+    return tuple(cols), len(frame), h.hexdigest()
+
+
 def sample_period(frame: pd.DataFrame) -> float | None:
     """Median time step within the runs of `frame` (s), or None when it cannot be told."""
     import numpy as np

@@ -50,6 +50,7 @@ import pandas as pd
 from quadfdd import schema
 from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.estimator import ParamsMixin
+from quadfdd.io.dataset import run_rows
 
 AXES = schema.AXES
 LAG_GRID_S = (0.0, 0.02, 0.035, 0.05, 0.08, 0.12)
@@ -232,9 +233,7 @@ class EffectivenessModel(ParamsMixin):
         times = frame[schema.TIME].to_numpy(dtype=float)
         rates_all = frame[schema.RATES].to_numpy(dtype=float)
         u_all = frame[self.commands_].to_numpy(dtype=float)
-        groups = (frame[schema.RUN].groupby(frame[schema.RUN], sort=False).indices.values()
-                  if schema.RUN in frame else [np.arange(len(frame))])
-        for rows in groups:
+        for _, rows in run_rows(frame):
             if len(rows) < 5:
                 out[rows, :m], out[rows, m:2 * m], out[rows, 2 * m:3 * m] = 1.0, np.inf, 1.0
                 out[rows, 3 * m:] = 0.0

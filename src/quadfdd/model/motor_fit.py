@@ -12,7 +12,7 @@ import pandas as pd
 from quadfdd import schema
 from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.estimator import ParamsMixin
-from quadfdd.io.dataset import run_rows, runs_of
+from quadfdd.io.dataset import frame_digest, run_rows, runs_of
 
 
 class FittedMotorModel(ParamsMixin):
@@ -107,13 +107,10 @@ _FITS_KEPT = 8
 
 
 def _digest(frame: pd.DataFrame, n_motors: int) -> tuple:
-    """What `FittedMotorModel.fit` reads of `frame`, as a hashable digest (sha256 of the rows' hashes)."""
-    import hashlib
-
+    """What `FittedMotorModel.fit` reads of `frame`, as a hashable digest (`io.dataset.frame_digest`)."""
     cols = [c for c in (schema.TIME, schema.RUN, *schema.voltages(n_motors), *schema.rotor_speeds(n_motors))
             if c in frame.columns]
-    rows = pd.util.hash_pandas_object(frame[cols], index=False).to_numpy()
-    return n_motors, tuple(cols), len(frame), hashlib.sha256(rows.tobytes()).hexdigest()
+    return (n_motors, *frame_digest(frame, cols))
 
 
 def _simulate_motor(coef, v, w0):

@@ -27,6 +27,7 @@ import pandas as pd
 from quadfdd import schema
 from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.estimator import ParamsMixin
+from quadfdd.io.dataset import frame_digest
 from quadfdd.model.motor_fit import FittedMotorModel
 from quadfdd.plant.dynamics import RotorState, body_gyroscopic_torques, rotor_gyroscopic_torques
 from quadfdd.plant.params import HoverParams
@@ -63,18 +64,10 @@ _TRANSFORMS_LOCK = threading.Lock()
 
 
 def _frame_digest(frame: pd.DataFrame) -> tuple:
-    """What `SecondaryVariables.transform` reads of `frame` (every numeric input column it may use, the
-    run and time columns, the index) as a hashable digest."""
-    import hashlib
-
+    """What `SecondaryVariables.transform` reads of `frame` (every column but the labels, and the index:
+    the result carries it) as a hashable digest."""
     cols = sorted(c for c in frame.columns if isinstance(c, str) and c not in schema.LABEL_COLUMNS)
-    h = hashlib.sha256()
-    try:  # the numbers' bytes: one pass, ten times faster than hashing pandas objects row by row
-        h.update(np.ascontiguousarray(frame[cols].to_numpy(dtype=np.float64)).tobytes())
-    except (TypeError, ValueError):
-        h.update(pd.util.hash_pandas_object(frame[cols], index=False).to_numpy().tobytes())
-    h.update(pd.util.hash_pandas_object(frame.index).to_numpy().tobytes())
-    return tuple(cols), len(frame), h.hexdigest()
+    return frame_digest(frame, cols, index=True)
 
 
 class SecondaryVariables(ParamsMixin):
