@@ -95,10 +95,14 @@ def _reproduce(out_dir, seed, progress, settle, evaluate_too, params) -> dict:
 
 
 def _in_background(seed: int):
-    """`quick_evaluation` in a thread; returns its future once the evaluation's worker processes are
-    running. They are forked from that thread, so this one waits until then: a lock it held at the
-    fork (numba's compiler lock while it loads a kernel, say) would stay locked in the workers. A
-    serial evaluation (one usable core) starts no worker, and this waits for it to finish."""
+    """`quick_evaluation` in a thread, on one worker process; returns its future once the worker is
+    running. It is forked from that thread, so this one waits until then: a lock it held at the fork
+    (numba's compiler lock while it loads a kernel, say) would stay locked in the worker. A serial
+    evaluation (one usable core) starts no worker, and this waits for it to finish.
+
+    One worker, not two: it fits the seed's methods once (each of two workers fitted them), and beside
+    this process's own steps two workers shared two cores three ways (reproduce 23.5-25.4 s, 40-44
+    CPU-seconds; with one worker 19.9-21.8 s, 31-34 CPU-seconds, the same results)."""
     import multiprocessing
     import os
     import threading
@@ -107,11 +111,11 @@ def _in_background(seed: int):
     from quadfdd.diagnosis.montecarlo import quick_evaluation
 
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    workers = min(2, cores) if cores > 1 else 0  # quick_evaluation's pool: evaluate's default 2 workers
+    workers = 1 if cores > 1 else 0  # the evaluation's pool
     before = {p.pid for p in multiprocessing.active_children()}
     done = threading.Event()
     thread = ThreadPoolExecutor(1, thread_name_prefix="quadfdd-evaluation")
-    job = thread.submit(quick_evaluation, seed=seed, executor=None)
+    job = thread.submit(quick_evaluation, seed=seed, executor="processes" if workers else "serial", workers=1)
     job.add_done_callback(lambda _: done.set())
     thread.shutdown(wait=False)
     while not done.wait(0.01):

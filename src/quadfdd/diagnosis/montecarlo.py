@@ -417,7 +417,8 @@ def evaluate(runs: int = 4, seeds=2, severities=SEVERITIES, faults=FAULT_CLASSES
         executor, chosen = choose_executor(len(units), len(seeds), workers)
         workers = min(workers, len(units))
     else:
-        chosen = executor if isinstance(executor, str) else type(executor).__name__
+        chosen = (f"{workers} local process{'es' if workers != 1 else ''}" if executor == "processes"
+                  else executor if isinstance(executor, str) else type(executor).__name__)
     results = _map(units, executor, workers, progress)
     records: dict = {}
     truths = {}
@@ -437,6 +438,7 @@ def evaluate(runs: int = 4, seeds=2, severities=SEVERITIES, faults=FAULT_CLASSES
                             elapsed_s=round(time.perf_counter() - t0, 2), executor=chosen)
 
 
-def quick_evaluation(seed: int = 0, executor="serial") -> EvaluationResult:
-    """A small evaluation for the `reproduce` report: 2 runs per class at the default severity, one seed."""
-    return evaluate(runs=2, seeds=[seed], severities=(1.0,), healthy_runs=6, executor=executor)
+def quick_evaluation(seed: int = 0, executor="serial", workers: int = 2) -> EvaluationResult:
+    """A small evaluation for the `reproduce` report: 2 runs per class at the default severity, one seed
+    (`executor` and `workers` as in `evaluate`)."""
+    return evaluate(runs=2, seeds=[seed], severities=(1.0,), healthy_runs=6, executor=executor, workers=workers)
