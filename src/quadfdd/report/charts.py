@@ -9,6 +9,10 @@ import numpy as np
 
 from quadfdd.diagnosis.variables import TYPE_LABELS, channel_of, type_of
 
+#: axes titles at a fixed height: matplotlib's automatic placement (clearing decorations above the axes,
+#: which these charts have none of) measured every tick label again and took a third of each savefig
+TITLE_Y = 1.0
+
 STAGE_TITLES = {"detection": "coarse detection (primary variables)", "coarse": "coarse diagnosis",
                 "motor": "fine level: motors", "rotor": "fine level: rotors"}
 
@@ -45,7 +49,7 @@ def stage_charts(diag, stages=("detection", "coarse", "motor", "rotor")):
                 ax.axvline(x[st.first_alarm], color="tab:orange", lw=0.8, label="first alarm")
             if onset is not None and onset < len(x):
                 ax.axvline(x[onset], color="k", ls="--", lw=0.8, label="fault onset")
-            ax.set_title(f"{name}: {STAGE_TITLES.get(stage, stage)}", fontsize=9)
+            ax.set_title(f"{name}: {STAGE_TITLES.get(stage, stage)}", fontsize=9, y=TITLE_Y)
             ax.set_ylabel(f"{name} (dimensionless)", fontsize=8)
             if len(values):
                 ax.legend(loc="upper right", fontsize=7)
@@ -88,7 +92,7 @@ def coarse_contribution_chart(diag):
                 for ch in chans]
         colors = ["tab:red" if diag.channel_by_type.get(typ) == ch else "tab:gray" for ch in chans]
         ax.bar(chans, vals, color=colors)
-        ax.set_title(TYPE_LABELS[typ], fontsize=9)
+        ax.set_title(TYPE_LABELS[typ], fontsize=9, y=TITLE_Y)
         ax.set_xlabel("channel", fontsize=8)
         ax.set_ylabel(f"mean |contribution| to {st.statistic.upper() if st else '-'}", fontsize=8)
     _highlight_legend(axes[-1], "ranked first", "other channels")
@@ -117,7 +121,7 @@ def fine_contribution_chart(diag):
         vals = [st.contributions.get(v, 0.0) for v in names]
         ax.bar(range(len(names)), vals, color="tab:red" if stage == diag.component_type else "tab:gray")
         ax.set_xticks(range(len(names)), names, rotation=45, fontsize=7)
-        ax.set_title(f"{STAGE_TITLES[stage]} ({fine_state(st)})", fontsize=8)
+        ax.set_title(f"{STAGE_TITLES[stage]} ({fine_state(st)})", fontsize=8, y=TITLE_Y)
         ax.set_ylabel(f"mean contribution to {st.statistic.upper()}", fontsize=8)
         ax.set_xlabel(f"{stage}-level variable (per {stage})", fontsize=8)
         if not st.contributions:
@@ -125,7 +129,7 @@ def fine_contribution_chart(diag):
                     transform=ax.transAxes, fontsize=8, color="gray")
     if not stages:
         axes[0][0].text(0.5, 0.5, "no fine-level monitor in this model", ha="center", transform=axes[0][0].transAxes)
-        axes[0][0].set_title("fine level", fontsize=9)
+        axes[0][0].set_title("fine level", fontsize=9, y=TITLE_Y)
     else:
         _highlight_legend(axes[0][-1], "level chosen", "level not chosen")
     kind = "no actuator fault isolated" if diag.component_type == "none" else f"{diag.component_type} level"
@@ -148,7 +152,7 @@ def rate_bars(table: dict, metrics, title: str):
         ax.set_xticks(np.arange(len(faults)) + w * (len(methods) - 1) / 2, faults, rotation=45, fontsize=7)
         ax.set_ylim(0, 1.05)
         ax.set_ylabel("share of runs", fontsize=8)
-        ax.set_title(metric.replace("_", " "), fontsize=9)
+        ax.set_title(metric.replace("_", " "), fontsize=9, y=TITLE_Y)
     handles, names = axes[0][0].get_legend_handles_labels()
     fig.legend(handles, names, loc="center right", fontsize=7)
     fig.suptitle(title, fontsize=10)
@@ -185,7 +189,7 @@ def rate_heatmaps(table: dict, metrics, title: str, chance: dict | None = None):
         ax.set_yticks(range(len(faults)), rows, fontsize=7)
         ax.set_ylabel("fault class", fontsize=8)
         ax.set_xlabel("method", fontsize=8)
-        ax.set_title(f"{metric.replace('_', ' ')} (% of runs)", fontsize=9)
+        ax.set_title(f"{metric.replace('_', ' ')} (% of runs)", fontsize=9, y=TITLE_Y)
     for ax in list(axes.flat)[len(metrics):]:
         ax.set_visible(False)
     cbar = fig.colorbar(image, ax=axes, shrink=0.6)
@@ -210,7 +214,7 @@ def interval_bars(values: dict, intervals: dict, title: str, ylabel: str, budget
     ax.set_ylim(0, max(1.0, float(np.nanmax(hi)) if np.isfinite(hi).any() else 1.0) * 1.05)
     ax.set_ylabel(ylabel, fontsize=8)
     ax.set_xlabel("method", fontsize=8)
-    ax.set_title(title, fontsize=9)
+    ax.set_title(title, fontsize=9, y=TITLE_Y)
     ax.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
     return fig
