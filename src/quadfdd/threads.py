@@ -1,8 +1,15 @@
-"""BLAS threads: one context every step may use (the batch kernels, reproduce beside its pool)."""
+"""Threads and cores: the BLAS context every step may use (the batch kernels, reproduce beside its
+pool) and the number of cores this process may run on."""
 
 from __future__ import annotations
 
 import contextlib
+import os
+
+
+def usable_cores() -> int:
+    """Cores this process may run on (its CPU affinity where the platform tells it, else all)."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
 def one_blas_thread():

@@ -21,7 +21,7 @@ from quadfdd.jsonutil import jsonable
 from quadfdd.model.hybrid import table3
 from quadfdd.plant.experiment import make_dataset
 from quadfdd.plant.params import HoverParams
-from quadfdd.threads import one_blas_thread
+from quadfdd.threads import one_blas_thread, usable_cores
 
 PAPER = {"healthy_train": 15, "healthy_test": 15, "faulty_runs": 12, "samples": 155, "faults": ["A", "B"],
          "log_rate_hz": 50.0, "control_rate_hz": 500.0}
@@ -104,13 +104,12 @@ def _in_background(seed: int):
     this process's own steps two workers shared two cores three ways (reproduce 23.5-25.4 s, 40-44
     CPU-seconds; with one worker 19.9-21.8 s, 31-34 CPU-seconds, the same results)."""
     import multiprocessing
-    import os
     import threading
     from concurrent.futures import ThreadPoolExecutor
 
     from quadfdd.diagnosis.montecarlo import quick_evaluation
 
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    cores = usable_cores()
     workers = 1 if cores > 1 else 0  # the evaluation's pool
     before = {p.pid for p in multiprocessing.active_children()}
     done = threading.Event()

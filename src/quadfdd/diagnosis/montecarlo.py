@@ -199,10 +199,10 @@ def choose_executor(n_units: int, n_seeds: int, workers: int, cpus: int | None =
     seed's units and every worker repeats the fit, so it pays only with enough units per seed
     (`MIN_POOL_UNITS_PER_SEED`). Always serial with one worker or one usable core.
     """
-    import os
+    from quadfdd.threads import usable_cores
 
     if cpus is None:
-        cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+        cpus = usable_cores()
     per_seed = n_units / max(n_seeds, 1)
     if min(workers, cpus) < 2:
         return "serial", f"serial (1 worker or 1 usable core: {cpus} core(s), {workers} worker(s))"

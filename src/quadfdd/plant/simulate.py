@@ -370,10 +370,11 @@ def _result(logs, faults, rng, sensors, samples, every, dt, log_rate, disturbanc
 
 def _in_threads(kernel, n_runs: int, args) -> None:
     """Run `kernel(first, stop, *args)` over the runs, split into one range per core."""
-    import os
     from concurrent.futures import ThreadPoolExecutor
 
-    cores = THREADS or (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
+    from quadfdd.threads import usable_cores
+
+    cores = THREADS or usable_cores()
     parts = max(1, min(cores, n_runs // 8))  # a few runs do not pay for a thread
     bounds = np.linspace(0, n_runs, parts + 1).astype(int)
     if parts == 1:
