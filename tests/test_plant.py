@@ -232,8 +232,6 @@ def test_reference_as_setpoints_per_step_and_per_run():
     assert not np.allclose(both.state[0], both.state[1])
     with pytest.raises(QuadfddError, match="setpoints of shape"):
         simulate(2, reference=wave[:-1], **kw)
-    with pytest.raises(QuadfddError, match="one reference for every run|needs numba"):
-        simulate(2, samples=40, reference=per_run, compiled=True)
 
 
 def test_x0_may_give_the_rotor_speeds():

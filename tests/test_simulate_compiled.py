@@ -42,6 +42,19 @@ def test_vibration_reference_true_rates_and_another_airframe_equal_the_numpy_loo
     _assert_same(dict(faults=[None, fault_preset("rotor:3", onset=0.1)], samples=20, seed=6, params=params))
 
 
+def test_a_reference_per_step_and_per_run_equals_the_numpy_loop():
+    """The nonlinearity sweep's case: every run follows its own setpoint at every control step."""
+    n_steps = (30 - 1) * 10 + 1
+    t = np.arange(n_steps) / 500.0
+    wave = np.deg2rad(0.3) * np.sin(np.outer(t, [1.0, 2.0, 3.0]))
+    per_run = np.stack([wave, -wave[:, ::-1], 2 * wave], axis=1)  # (n_steps, 3 runs, 3)
+    _assert_same(dict(faults=[None, fault_preset("A", onset=0.2), None], samples=30, seed=8, reference=per_run,
+                      sensors=SensorConfig(rates="true", encoder_step=0), disturbance=0.0))
+    _assert_same(dict(faults=24, samples=5, seed=9, reference=np.repeat(per_run[:41, :1], 24, axis=1)))  # threads
+    ours = simulate(3, samples=30, seed=8, reference=per_run, compiled=True)
+    assert not np.allclose(ours.state[0], ours.state[1])  # each run followed its own reference
+
+
 def test_many_runs_split_over_threads_equal_the_numpy_loop():
     _assert_same(dict(faults=40, samples=6, seed=7))
 

@@ -105,7 +105,7 @@ def closed_loop_terms(params: HoverParams, terms, u: np.ndarray, t: np.ndarray, 
     setpoints = x_ref[:3] + u.T[:, :, None] * direction
     x0 = np.concatenate([x_ref, np.full(params.n_motors, params.omega_base)])
     run = simulate(n, samples=n_t, params=params, controller=controller, sensors=IDEAL_SENSORS, dt=dt,
-                   log_rate=CONTROL_RATE, disturbance=0.0, x0=x0, reference=setpoints, compiled=False)
+                   log_rate=CONTROL_RATE, disturbance=0.0, x0=x0, reference=setpoints)
     out = np.empty((len(terms), n, n_t))
     for start in range(0, n_t, CHUNK):
         stop = min(start + CHUNK, n_t)

@@ -5,7 +5,8 @@ sequence as the numpy loop in `quadfdd.plant.simulate` (sensors, derivative filt
 actuator faults, logging, one RK4 step of `dynamics.full_dynamics` with the inputs held, the
 Ornstein–Uhlenbeck disturbance) with the same arithmetic in the same order, on scalars and buffers
 allocated once per run; the random numbers are drawn beforehand by the caller in the numpy loop's
-order. The numpy loop is the reference it is tested against (1e-10). Plain (not ``parallel``) numba
+order. The reference `x_ref` is (n_refs, 1 or n_runs, 6): constant or one per control step, alike for
+every run or one per run. The numpy loop is the reference it is tested against (1e-10). Plain (not ``parallel``) numba
 that releases the GIL: it compiles in seconds, and the caller splits the runs over threads.
 """
 
@@ -51,6 +52,7 @@ def _run(r, x0, c, limits, healthy, damaged, onset, drive_gain_f, drive_bias, st
     drive_gain, emf, jxx, jyy, jzz = c[0, 0], c[0, 1], c[0, 2], c[0, 3], c[0, 4]
     ha = 0.5 * dt
     refs = x_ref.shape[0]
+    rr_ref = r if x_ref.shape[1] > 1 else 0  # a reference per run, or one for all
     z = np.zeros((3, 2))
     ang, rate, x_hat, d = np.empty(3), np.empty(3), np.empty(6), np.empty(3)
     vc, v, amp = np.empty(m), np.empty(m), np.empty(m)
@@ -88,7 +90,7 @@ def _run(r, x0, c, limits, healthy, damaged, onset, drive_gain_f, drive_bias, st
         for i in range(m):
             s = 0.0
             for j in range(6):
-                s += (x_ref[kr, j] - x_hat[j]) * gain[i, j]
+                s += (x_ref[kr, rr_ref, j] - x_hat[j]) * gain[i, j]
             vc[i] = min(max(v_base + s, v_min), v_max)
         # drive and actuator faults
         for i in range(m):

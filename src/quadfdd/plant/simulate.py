@@ -164,8 +164,7 @@ def simulate(faults, *, samples: int = 155, params: HoverParams | None = None,
         (n_steps, n_runs, 3) with n_steps = (samples − 1) · steps per log period + 1.
     compiled : bool or None
         Run the compiled closed loop (numba, the ``speed`` extra); None (default) does when numba is
-        installed and the reference is the same for every run, False runs the numpy loop. Both give
-        the same numbers (to rounding).
+        installed, False runs the numpy loop. Both give the same numbers (to rounding).
     """
     params = params or HoverParams()
     controller = controller or LQRController()
@@ -176,13 +175,10 @@ def simulate(faults, *, samples: int = 155, params: HoverParams | None = None,
     setpoints = _setpoints(reference, controller.reference(), n_steps, len(faults), dt)
     loop = _Loop.start(params, controller, sensors, faults, dt, disturbance, disturbance_tau, rng, x0)
     logs = _empty_logs(loop.n, samples, params.n_motors)
-    kernel = _compiled_loop() if (compiled is None and setpoints.ndim == 2) or compiled else None
+    kernel = _compiled_loop() if compiled is None or compiled else None
     if compiled and kernel is None:
         raise QuadfddError("the compiled simulator needs numba: pip install 'quadfdd[speed]'")
     if kernel is not None:
-        if setpoints.ndim != 2:
-            raise QuadfddError("the compiled simulator takes one reference for every run; give compiled=None "
-                               "or False for a reference per run")
         _run_compiled(kernel, loop, setpoints, rng, every, n_steps, logs)
     else:
         _run_numpy(loop, setpoints, rng, every, n_steps, logs)
@@ -293,7 +289,8 @@ def _run_compiled(kernel, loop: _Loop, setpoints, rng, every: int, n_steps: int,
             np.stack([np.broadcast_to(a, (n, m)) for a in (damaged.thrust, damaged.drag, damaged.inertia)]),
             eff.onset.astype(float), eff.drive_gain, eff.drive_bias, eff.stuck, eff.stuck_value, eff.sensor_bias,
             eff.sensor_drift, loop.vib_amp, loop.rotor_angle if loop.vibrating else np.zeros((n, m)), loop.vibrating,
-            np.ascontiguousarray(loop.gain), np.ascontiguousarray(setpoints, dtype=float),
+            np.ascontiguousarray(loop.gain),
+            np.ascontiguousarray(setpoints if setpoints.ndim == 3 else setpoints[:, None, :], dtype=float),
             np.array([sensors.encoder_step, 1.0 if sensors.rates == "filter" else 0.0]), dfilt.ad, dfilt.bd, dfilt.c,
             loop.dist, noise, loop.d_sigma, loop.phi_ou, loop.dt, every, n_steps, logs["state"], logs["angles"],
             logs["rates"], logs["v"], logs["vc"], logs["tau_f"])
