@@ -273,3 +273,22 @@ def test_data_at_another_rate_than_the_model_is_refused(fdd_residual):
     data = make_dataset(0, ["B"], 1, samples=400, seed=31, log_rate=250)  # the model was fitted at 500 Hz
     with pytest.raises(QuadfddError, match="sampled every 0.004 s .* fitted on data sampled every 0.002 s"):
         fdd_residual.diagnose(data)
+
+
+def test_run_order_and_positions_equal_pandas_groupby():
+    """`io.dataset.run_order` / `positions_in_runs` (the calibration's array path) group rows as
+    ``groupby(run, sort=True)`` does: runs in sorted key order, rows in order, keyless rows left out."""
+    import pandas as pd
+
+    from quadfdd.io.dataset import positions_in_runs, run_order
+
+    rng = np.random.default_rng(0)
+    for keys in (rng.integers(0, 5, 200), rng.choice(np.array(["b", "a", "log_10", "log_2"]), 150),
+                 np.where(rng.random(120) < 0.1, np.nan, rng.integers(0, 4, 120).astype(float)), np.zeros(0)):
+        series = pd.Series(keys)
+        order, starts = run_order(keys)
+        groups = [g.index.to_numpy() for _, g in series.groupby(series, sort=True)]
+        assert [order[a:b].tolist() for a, b in zip(starts[:-1], starts[1:])] == [g.tolist() for g in groups]
+        known = series.notna().to_numpy()
+        np.testing.assert_array_equal(positions_in_runs(keys)[known],
+                                      series.groupby(series).cumcount().to_numpy()[known])

@@ -23,7 +23,7 @@ from quadfdd.diagnosis.variables import (
 )
 from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.estimator import ParamsMixin
-from quadfdd.io.dataset import check_columns, run_rows, sample_period
+from quadfdd.io.dataset import check_columns, positions_in_runs, run_rows, sample_period
 from quadfdd.jsonutil import all_finite
 from quadfdd.model.secondary import SecondaryVariables
 from quadfdd.monitoring.trajectory import TrajectoryCentering
@@ -352,14 +352,19 @@ class DoubleGranularityFDD(ParamsMixin):
         peaks, slow_peaks = [], []
         window = self._slow_window(raw)
         if len(names) >= MIN_GROUPS:
+            # on arrays: the held-out group's and the rest's rows, positions within their runs as the
+            # frames' would be (a held-out block leaves a gap in its run's rest)
+            x_all = raw[det_vars].to_numpy(dtype=float)
+            runs = raw[schema.RUN].to_numpy() if schema.RUN in raw.columns else np.zeros(len(raw))
             for g in names:
-                held, rest = raw[groups == g], raw[groups != g]
+                inside = groups == g
+                held, rest = x_all[inside], x_all[~inside]
                 if self.centering_ is not None:
-                    cen = TrajectoryCentering().fit(rest, cols)
-                    held, rest = cen.transform(held), cen.transform(rest)
-                mon = self._monitor().fit(rest[det_vars])
-                x = held[det_vars]
-                ratio = np.maximum(*limit_ratios(mon, mon.t2(x), mon.spe(x)))
+                    cen = TrajectoryCentering().fit_array(rest, runs[~inside], cols)
+                    held = cen.transform_array(held, positions_in_runs(runs[inside]))
+                    rest = cen.transform_array(rest, positions_in_runs(runs[~inside]))
+                mon = self._monitor().fit(rest)
+                ratio = np.maximum(*limit_ratios(mon, *mon.statistics(held)))
                 peaks.append(persistent_peak(ratio, self.persistence))
                 if window is not None:  # a group shorter than the window: its mean over the whole group
                     slow_peaks.append(float(np.nanmax(trailing_mean(ratio, min(window, len(ratio))))))
@@ -435,7 +440,7 @@ class DoubleGranularityFDD(ParamsMixin):
         full = pd.concat([base, sec], axis=1)
         if schema.RUN not in full.columns:
             full.insert(0, schema.RUN, 0)
-        pos = full.groupby(schema.RUN).cumcount().to_numpy()
+        pos = positions_in_runs(full[schema.RUN].to_numpy())
         mask = (pos % int(self.decimate) == 0) & (full[schema.TIME].to_numpy() >= self.settle - 1e-12)
         out = full[mask].reset_index(drop=True)
         counts = out.groupby(schema.RUN).size()

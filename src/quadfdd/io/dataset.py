@@ -86,6 +86,31 @@ def run_rows(frame: pd.DataFrame) -> list:
     return [(key, groups[key]) for key in sorted(groups)]
 
 
+def run_order(keys) -> tuple:
+    """(order, starts) of rows keyed by run id `keys`: `order` lists the row positions run by run, runs
+    in sorted key order and rows in their order within a run (what ``groupby(run, sort=True)`` yields;
+    rows without a key are left out, as it leaves them), and run i's rows are
+    ``order[starts[i]:starts[i + 1]]``. One factorisation instead of a pandas group per run."""
+    import numpy as np
+
+    codes = pd.factorize(np.asarray(keys), sort=True)[0]
+    order = np.argsort(codes, kind="stable")
+    order = order[codes[order] >= 0]
+    sorted_codes = codes[order]
+    starts = np.flatnonzero(np.r_[True, sorted_codes[1:] != sorted_codes[:-1]]) if len(order) else np.zeros(0, int)
+    return order, np.r_[starts, len(order)].astype(int)
+
+
+def positions_in_runs(keys):
+    """Each row's position in its run (0, 1, ...; ``groupby(run).cumcount()``) for run ids `keys`."""
+    import numpy as np
+
+    order, starts = run_order(keys)
+    pos = np.zeros(len(keys), dtype=np.int64)
+    pos[order] = np.arange(len(order)) - np.repeat(starts[:-1], np.diff(starts))
+    return pos
+
+
 def frame_digest(frame: pd.DataFrame, columns, index: bool = False) -> tuple:
     """A hashable digest of `columns` of `frame` (and its index when `index`): the columns, the row count
     and the sha256 of the numbers' bytes, for caches of results that are pure functions of them."""

@@ -22,6 +22,7 @@ import pandas as pd
 from quadfdd import schema
 from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.estimator import ParamsMixin
+from quadfdd.io.dataset import positions_in_runs, run_order
 
 
 class TrajectoryCentering(ParamsMixin):
@@ -53,7 +54,14 @@ class TrajectoryCentering(ParamsMixin):
     def fit(self, frame: pd.DataFrame, columns) -> TrajectoryCentering:
         """Learn the trajectory of `columns` over the runs of `frame` (rows in time order per run)."""
         columns = list(columns)
-        runs = [g[columns].to_numpy(dtype=float) for _, g in frame.groupby(schema.RUN, sort=True)]
+        keys = frame[schema.RUN].to_numpy() if schema.RUN in frame.columns else np.zeros(len(frame))
+        return self.fit_array(frame[columns].to_numpy(dtype=float), keys, columns)
+
+    def fit_array(self, x: np.ndarray, keys, columns) -> TrajectoryCentering:
+        """`fit` on samples `x` (n, len(columns)) whose rows belong to the runs `keys` (n,)."""
+        columns = list(columns)
+        order, starts = run_order(keys)
+        runs = [x[order[a:b]] for a, b in zip(starts[:-1], starts[1:])]
         if len(runs) < 3:
             raise QuadfddError(f"trajectory centering needs at least 3 healthy runs that start alike, got "
                                f"{len(runs)}; use centering='global' for a single run or flight logs")
@@ -97,7 +105,7 @@ class TrajectoryCentering(ParamsMixin):
         """`frame` with its `columns_` replaced by their deviations from the trajectory (index = position in run)."""
         self._check_fitted()
         out = frame.copy()
-        pos = frame.groupby(schema.RUN).cumcount().to_numpy() if schema.RUN in frame else np.arange(len(frame))
+        pos = positions_in_runs(frame[schema.RUN].to_numpy()) if schema.RUN in frame else np.arange(len(frame))
         out[self.columns_] = self.transform_array(frame[self.columns_].to_numpy(dtype=float), pos)
         return out
 
