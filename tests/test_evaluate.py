@@ -100,6 +100,17 @@ def test_result_views(serial):
     json.dumps(serial.to_dict(runs=True))
     fig = serial.plot()
     assert len(fig.axes) == 4
+    # pooled rows are computed once; a caller changing its copy changes no other caller's
+    from quadfdd.diagnosis.montecarlo import _row
+
+    first = serial.pooled()
+    first[0]["n_runs"] = -1
+    again = serial.pooled()
+    assert again[0]["n_runs"] != -1
+    method, fault = again[0]["method"], again[0]["fault"]
+    recs = [r for (m, f, _), rs in serial.records.items() if (m, f) == (method, fault) for r in rs]
+    fresh = {k: v for k, v in _row(method, fault, None, recs, serial._truth(fault)).items() if k != "severity"}
+    assert again[0] == fresh
 
 
 @pytest.mark.parametrize("kwargs, message", [

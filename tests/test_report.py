@@ -131,3 +131,35 @@ def test_page_loads_in_headless_chromium(tmp_path, diagnosed):
     dom = subprocess.run([exe, "--headless", "--no-sandbox", "--disable-gpu", "--dump-dom", page.resolve().as_uri()],
                          check=False, capture_output=True, text=True, timeout=120).stdout
     assert "<nav class=\"toc\">" in dom and dom.count("<img") == page.read_text().count("<img")
+
+
+def test_chart_queue_with_a_helper_draws_the_same_files(tmp_path, diagnosed):
+    """`reproduce` draws its runs' charts in this process and a forked helper: the files are the ones
+    this process alone draws, every job is drawn once, and a job's error reaches the caller."""
+    from quadfdd.report import build, drawing
+
+    _, diags = diagnosed
+    alone, shared = tmp_path / "alone", tmp_path / "shared"
+    alone.mkdir()
+    shared.mkdir()
+    jobs = [job for k, d in enumerate(diags) for job in build.chart_jobs(alone, f"run{k}", d)]
+    assert len(jobs) >= 4
+    for job in jobs:
+        drawing.draw(job)
+    possible = drawing.helper_possible()  # (before the queue's own thread runs)
+    with drawing.ChartQueue() as queue:
+        queue.add([(kind, d, shared / path.name) for kind, d, path in jobs])
+        queue.start()
+        assert queue.draw_next()
+        queue.finish()
+        assert queue.helped == possible
+        assert len(set(queue.drawn_by_helper)) == len(queue.drawn_by_helper) < len(jobs)
+    for _, _, path in jobs:
+        assert (shared / path.name).read_bytes() == path.read_bytes(), path.name
+    with drawing.ChartQueue() as queue:
+        queue.add([("no such chart", diags[0], shared / "x.png")] * 3)
+        queue.start()
+        with pytest.raises(KeyError, match="no such chart"):
+            queue.finish()
+        with pytest.raises(RuntimeError, match="after start"):
+            queue.add(jobs)

@@ -55,12 +55,20 @@ def reproduce(out_dir, seed: int = 0, progress=None, settle: float = 0.0, evalua
 
 
 def _reproduce(out_dir, seed, progress, settle, evaluate_too, params) -> dict:
-    from quadfdd.io.output import report_folder, write_text
-    from quadfdd.report.build import write_reproduce_report
+    from quadfdd.io.output import report_folder
+    from quadfdd.report.drawing import ChartQueue
 
     out = report_folder(Path(out_dir), "--out")
     step = progress or (lambda msg: None)
     t0 = time.perf_counter()
+    with ChartQueue() as queue:  # its helper process forks now, before the evaluation's thread starts
+        return _steps(out, seed, step, t0, settle, evaluate_too, params, queue)
+
+
+def _steps(out, seed, step, t0, settle, evaluate_too, params, queue) -> dict:
+    from quadfdd.io.output import write_text
+    from quadfdd.report.build import write_reproduce_report
+
     evaluation_job = None
     if evaluate_too:  # its own process pool, running beside the fits below (their results do not meet)
         step("a small Monte-Carlo evaluation (every fault class, all methods), in the background")
@@ -86,7 +94,7 @@ def _reproduce(out_dir, seed, progress, settle, evaluate_too, params) -> dict:
     }
     step("writing charts and the report")
     # the evaluation's sections come last, so the charts above them are drawn while it still runs
-    write_reproduce_report(out, summary, results, None if evaluation_job is None else evaluation_job.result)
+    write_reproduce_report(out, summary, results, evaluation_job, queue=queue)
     if evaluation_job is not None:
         summary["evaluation"] = evaluation_job.result().to_dict(runs=False)
     summary["elapsed_s"] = round(time.perf_counter() - t0, 2)

@@ -270,11 +270,16 @@ class EvaluationResult:
 
     def pooled(self) -> list[dict]:
         """One row per method × fault class, runs of every severity pooled."""
-        groups: dict = {}
-        for (method, fault, _sev), recs in self.records.items():
-            groups.setdefault((method, fault), []).extend(recs)
-        rows = [_row(m, f, None, recs, self._truth(f)) for (m, f), recs in groups.items()]
-        return [{k: v for k, v in r.items() if k != "severity"} for r in rows]
+        # a report asks for them several times: computed once per set of records (each row a copy)
+        key = (id(self.records), len(self.records))
+        cached = self.__dict__.get("_pooled")
+        if cached is None or cached[0] != key:
+            groups: dict = {}
+            for (method, fault, _sev), recs in self.records.items():
+                groups.setdefault((method, fault), []).extend(recs)
+            rows = [_row(m, f, None, recs, self._truth(f)) for (m, f), recs in groups.items()]
+            cached = self.__dict__["_pooled"] = (key, [{k: v for k, v in r.items() if k != "severity"} for r in rows])
+        return [dict(r) for r in cached[1]]
 
     def headline(self) -> list[dict]:
         """One row per method: mean over faulty classes (pooled) of each metric, and false alarms."""

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import html
 import re
 from pathlib import Path
 
-from quadfdd.report import charts
+from quadfdd.report import drawing
 from quadfdd.report.html import anchor, card, cards, figure, para, table, write_report
 
 
@@ -29,16 +30,29 @@ def run_charts(out: Path, prefix: str, diag) -> list[str]:
     return [name for name, _ in captioned_charts(out, prefix, diag)]
 
 
-def captioned_charts(out: Path, prefix: str, diag) -> list[tuple[str, str]]:
-    """(file name, caption) of the control and contribution charts of one run, written into `out`."""
+def captioned_charts(out: Path, prefix: str, diag, queue=None) -> list[tuple[str, str]]:
+    """(file name, caption) of the control and contribution charts of one run, written into `out`;
+    with a `drawing.ChartQueue`, only queued (its `finish()` writes them)."""
+    jobs = chart_jobs(out, prefix, diag)
+    if queue is None:
+        for job in jobs:
+            drawing.draw(job)
+    else:
+        queue.add(jobs)
+    return [(path.name, CHART_CAPTIONS[kind]) for kind, _, path in jobs]
+
+
+def chart_jobs(out: Path, prefix: str, diag) -> list[tuple]:
+    """The (kind, diagnosis, path) of each chart of one run: its statistics, and its contributions when
+    it is detected."""
     # a run id is data: keep only safe characters, so no id can name a file outside `out`
     prefix = re.sub(r"[^A-Za-z0-9_.-]", "_", prefix).lstrip(".")
-    names = [(charts.save(charts.stage_charts(diag), out / f"{prefix}_statistics.png"), "statistics")]
+    kinds = ["statistics"]
     if diag.detected and "coarse" in diag.stages:
-        names.append((charts.save(charts.coarse_contribution_chart(diag), out / f"{prefix}_coarse.png"), "coarse"))
+        kinds.append("coarse")
     if diag.detected and any(s in diag.stages for s in ("motor", "rotor")):
-        names.append((charts.save(charts.fine_contribution_chart(diag), out / f"{prefix}_fine.png"), "fine"))
-    return [(Path(n).name, CHART_CAPTIONS[kind]) for n, kind in names]
+        kinds.append("fine")
+    return [(kind, diag, out / f"{prefix}_{kind}.png") for kind in kinds]
 
 
 def status_of(diag) -> str:
@@ -69,20 +83,29 @@ def diagnosis_card(diag, title: str, href: str = "") -> str:
     return card(status, status, fields, title=title, href=href)
 
 
-def run_section(out: Path, prefix: str, diag, heading_note: str = "") -> str:
-    """The HTML of one run's section: verdict, evidence, charts with captions."""
+def run_section(out: Path, prefix: str, diag, heading_note: str = "", queue=None) -> str:
+    """The HTML of one run's section: verdict, evidence, charts with captions (drawn now, or queued
+    on `queue`)."""
     inner = para(("" if not heading_note else heading_note + ": ") + diag.verdict())
     inner += "<ul>" + "".join(f"<li>{html.escape(e)}</li>" for e in diag.evidence) + "</ul>"
-    inner += "".join(figure(n, f"run {diag.run}: {cap}") for n, cap in captioned_charts(out, prefix, diag))
+    inner += "".join(figure(n, f"run {diag.run}: {cap}") for n, cap in captioned_charts(out, prefix, diag, queue))
     return inner
 
 
-def write_reproduce_report(out: Path, summary: dict, results: dict, evaluation=None) -> Path:
+def write_reproduce_report(out: Path, summary: dict, results: dict, evaluation=None, queue=None) -> Path:
     """The `reproduce` report: verdict tables, the paper's verdicts beside them, Table 3 and the charted runs.
 
-    `evaluation` is an `EvaluationResult`, a callable returning one (called after the runs' charts are drawn:
-    an evaluation still running in the background), or None.
+    `evaluation` is an `EvaluationResult`, a future of one (an evaluation still running in the
+    background: the runs' charts are drawn until it is done), or None. `queue` is the
+    `drawing.ChartQueue` that draws the runs' charts (default: one without a helper process).
     """
+    with contextlib.ExitStack() as stack:
+        if queue is None:
+            queue = stack.enter_context(drawing.ChartQueue(helper=False))
+        return _reproduce_report(out, summary, results, evaluation, queue)
+
+
+def _reproduce_report(out: Path, summary: dict, results: dict, evaluation, queue) -> Path:
     rows = verdict_rows(summary)
     sections = [("Verdicts", para(
         "Held-out runs of the paper's experiment (15 healthy training runs; 15 healthy, 12 Fault A and 12 "
@@ -115,18 +138,22 @@ def write_reproduce_report(out: Path, summary: dict, results: dict, evaluation=N
                 continue
             heading = f"Run {d.run} ({label}), {variant} fine level"
             run_cards.append(diagnosis_card(d, f"{variant} fine level, {label}: run {d.run}", anchor(heading)))
-            sections.append((heading, run_section(out, f"{variant}_{label}", d)))
+            sections.append((heading, run_section(out, f"{variant}_{label}", d, queue=queue)))
     head = "<h2>At a glance</h2>" + para(
         "One card per charted run: the first run of each group (healthy, Fault A, Fault B) for each fine-level "
         "variable set. Click a card for the run's evidence and charts.") + cards(run_cards)
-    if callable(evaluation):
-        evaluation = evaluation()
+    queue.start()
+    if hasattr(evaluation, "result"):  # a future: the runs' charts are drawn while it runs
+        while not evaluation.done() and queue.draw_next():
+            pass
+        evaluation = evaluation.result()
     if evaluation is not None:
         from quadfdd.report.montecarlo import evaluation_cards, evaluation_sections
 
         head += para("The small Monte-Carlo evaluation, per method (means over the fault classes):") + \
             evaluation_cards(evaluation)
         sections += evaluation_sections(out, evaluation)
+    queue.finish()
     return write_report(out / "index.html", "quadfdd: reproducing Wang et al. (2016)", sections, summary=head)
 
 
