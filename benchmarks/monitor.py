@@ -209,13 +209,20 @@ def bench_kernels(monitor, test, args):
         print("  numba: not installed (pip install 'quadfdd[speed]'): PCAMonitor uses the numpy path")
         return
     compiled.fused(test[:10], *args_k[1:], True, *weights)  # compiled (or loaded from the cache) first
-    ours_stats, ours_all = best_times([lambda: compiled.fused(*args_k, True, None, None),
-                                       lambda: compiled.fused(*args_k, True, *weights)], args.repeat)
+    orthonormal = monitor._orthonormal  # a PCA's loadings: the one-pass T² + SPE (what PCAMonitor runs)
+    ours_two, ours_stats, ours_all = best_times([lambda: compiled.fused(*args_k, True, None, None),
+                                                 lambda: compiled.fused(*args_k, True, None, None, orthonormal),
+                                                 lambda: compiled.fused(*args_k, True, *weights)], args.repeat)
     ref = kernels.fused_numpy(*args_k, True, *weights)
     worst = max(float(np.max(np.abs(a - b) / np.maximum(np.abs(b).max(), 1e-300)))
                 for a, b in zip(compiled.fused(*args_k, True, *weights), ref))
-    print(f"  numba fused T² + SPE                  : {rate(args.n, ours_stats)}   "
-          f"{numpy_stats / ours_stats:.1f}× numpy chunked (goal >= 60 M/s: {met(args.n / ours_stats >= 60e6)})")
+    worst_one = max(float(np.max(np.abs(a - b) / np.maximum(np.abs(b), 1e-300)))
+                    for a, b in zip(compiled.fused(*args_k, True, None, None, orthonormal)[:2], ref[:2]))
+    print(f"  numba fused T² + SPE, two passes      : {rate(args.n, ours_two)}   "
+          f"{numpy_stats / ours_two:.1f}× numpy chunked (the residual stored, any loadings)")
+    print(f"  numba fused T² + SPE, one pass        : {rate(args.n, ours_stats)}   "
+          f"{numpy_stats / ours_stats:.1f}× numpy chunked (goal >= 60 M/s: {met(args.n / ours_stats >= 60e6)}); "
+          f"orthonormal loadings: {orthonormal}; largest relative difference per sample {worst_one:.1e}")
     print(f"  numba fused T² + SPE + both RBC       : {rate(args.n, ours_all)}   "
           f"{numpy_all / ours_all:.1f}× numpy chunked (goal >= 10 M/s: {met(args.n / ours_all >= 10e6)}); "
           f"largest difference {worst:.1e}; load average {os.getloadavg()[0]:.1f}")

@@ -129,3 +129,41 @@ def test_compiled_kernels_over_many_blocks_and_one_output_at_a_time(a):
             if got is not None:
                 np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
         assert [o is None for o in ours] == [not statistics, not statistics, wt is None, ws is None]
+
+
+@pytest.mark.parametrize("a", [1, 3, 4, 16])
+def test_one_pass_statistics_of_orthonormal_loadings_equal_the_residual_itself(a):
+    """T² + SPE alone with orthonormal loadings (a PCA's) take one pass per row, SPE = ‖z‖² − ‖t‖²: the
+    numbers of the numpy path to 1e-12 of each SPE, also for samples on the model plane (SPE ~ 0,
+    where the difference would lose every digit) and for non-finite samples."""
+    if not kernels.have_numba():
+        pytest.skip("numba is not installed (the speed extra)")
+    compiled = kernels.numba_kernels()
+    m = 16
+    x, mean, inv_scale, pt, inv_lam = _problem(seed=6, m=m, a=a)
+    x = np.vstack([x, np.zeros((2 * compiled.BLOCK, m))])
+    t = np.random.default_rng(7).standard_normal((len(x), a))
+    on_plane = mean + (t @ pt) / inv_scale  # z = P t exactly, to rounding
+    x[::3] = on_plane[::3]
+    x[5, 2], x[8, 0], x[11, 7] = np.nan, np.inf, -np.inf
+    ref = kernels.fused_numpy(x, mean, inv_scale, pt, inv_lam, a < m, True)
+    ours = compiled.fused(x, mean, inv_scale, pt, inv_lam, a < m, True, None, None, True)
+    finite = np.isfinite(ref[0])
+    bad = [5, 8, 11]
+    assert not finite[bad].any() and not np.isfinite(ours[0][bad]).any()
+    if a < m:  # (with every component kept SPE is zero, whatever the sample)
+        assert not np.isfinite(ref[1][bad]).any() and not np.isfinite(ours[1][bad]).any()
+    np.testing.assert_allclose(ours[0][finite], ref[0][finite], rtol=1e-12)
+    spe_scale = np.maximum(ref[1][finite], 1e-12 * np.sum(((x[finite] - mean) * inv_scale) ** 2, axis=1))
+    assert np.max(np.abs(ours[1][finite] - ref[1][finite]) / np.maximum(spe_scale, 1e-300)) < 1e-11
+    if a < m:
+        assert np.median(ref[1][::3][np.isfinite(ref[1][::3])]) < 1e-20  # the plane's samples were tested
+
+
+def test_the_monitor_knows_its_loadings_are_orthonormal():
+    x, *_ = _problem(seed=1)
+    mon = PCAMonitor(n_components=3).fit(x)
+    assert mon._orthonormal
+    mon.components_ = mon.components_ * 1.01
+    mon._prepare()
+    assert not mon._orthonormal  # then the two-pass kernel: the residual itself

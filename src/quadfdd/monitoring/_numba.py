@@ -6,7 +6,9 @@ components at a time (one accumulator each, the loadings padded with zero rows t
 which adds exact zeros), reconstruct, square and sum; rows run in parallel over blocks of `BLOCK`. The
 sums may be reassociated and multiply-adds fused (``fastmath`` reassoc and contract only, so NaN and
 inf still propagate to the outputs, where the caller looks for them): the numbers differ from the
-numpy reference by rounding only (tested to 1e-12).
+numpy reference by rounding only (tested to 1e-12). With orthonormal loadings (a PCA's) and T² + SPE
+alone, up to four components take one pass per row and no stored residual: SPE = ‖z‖² − ‖t‖², the
+residual itself where that difference would lose digits (`_rows4_orthonormal`).
 """
 
 from __future__ import annotations
@@ -15,6 +17,9 @@ import numba
 import numpy as np
 
 BLOCK = 2048  # rows per parallel task
+#: the one-pass SPE (‖z‖² − ‖t‖²) is kept when it is at least this share of ‖z‖²: its rounding error is
+#: then within ~1e-13 of the SPE; below it, the row's residual is computed (e.g. a sample on the model plane)
+CANCELLATION = 1e-2
 _FAST = {"reassoc", "contract"}  # no nnan / ninf: a non-finite sample must give non-finite outputs
 
 
@@ -112,14 +117,48 @@ def _rows4(x, i0, i1, mean, inv_scale, pt, inv_eigenvalues, has_residual, rbc_we
                 spe[i] = q
 
 
+@numba.njit(cache=True, nogil=True, fastmath=_FAST)
+def _rows4_orthonormal(x, i0, i1, mean, inv_scale, pt, inv_eigenvalues, has_residual, t2, spe):
+    """T² and SPE of rows i0:i1 for up to four orthonormal loadings (`pt` padded to four rows) in one
+    pass over each row: SPE = ‖z‖² − ‖t‖² (Pythagoras, P orthonormal), the row's residual itself
+    where that difference loses digits (below `CANCELLATION` of ‖z‖²: fewer than two of sixteen)."""
+    m = x.shape[1]
+    p0, p1, p2, p3 = pt[0], pt[1], pt[2], pt[3]
+    w0, w1, w2, w3 = inv_eigenvalues[0], inv_eigenvalues[1], inv_eigenvalues[2], inv_eigenvalues[3]
+    for i in range(i0, i1):
+        s0 = s1 = s2 = s3 = 0.0
+        zz = 0.0
+        for j in range(m):
+            zj = (x[i, j] - mean[j]) * inv_scale[j]
+            s0 += zj * p0[j]
+            s1 += zj * p1[j]
+            s2 += zj * p2[j]
+            s3 += zj * p3[j]
+            zz += zj * zj
+        t2[i] = s0 * s0 * w0 + s1 * s1 * w1 + s2 * s2 * w2 + s3 * s3 * w3
+        if not has_residual:
+            spe[i] = 0.0
+            continue
+        q = zz - (s0 * s0 + s1 * s1 + s2 * s2 + s3 * s3)
+        if not q >= CANCELLATION * zz:  # (also NaN: the residual itself propagates it)
+            q = 0.0
+            for j in range(m):
+                e = (x[i, j] - mean[j]) * inv_scale[j] - (s0 * p0[j] + s1 * p1[j] + s2 * p2[j] + s3 * p3[j])
+                q += e * e
+        spe[i] = q
+
+
 @numba.njit(cache=True, parallel=True, nogil=True)
 def _fused(x, mean, inv_scale, pt, inv_eigenvalues, has_residual, rbc_weight_t2, rbc_weight_spe,
-           t2, spe, rbc_t2, rbc_spe):
+           t2, spe, rbc_t2, rbc_spe, orthonormal):
     n, m = x.shape
     a = pt.shape[0]
+    one_pass = orthonormal and a == 4 and t2.size > 0 and rbc_t2.size == 0 and rbc_spe.size == 0
     for b in numba.prange((n + BLOCK - 1) // BLOCK):
         i0, i1 = b * BLOCK, min(n, (b + 1) * BLOCK)
-        if a == 4:
+        if one_pass:
+            _rows4_orthonormal(x, i0, i1, mean, inv_scale, pt, inv_eigenvalues, has_residual, t2, spe)
+        elif a == 4:
             _rows4(x, i0, i1, mean, inv_scale, pt, inv_eigenvalues, has_residual, rbc_weight_t2, rbc_weight_spe,
                    np.empty(m), t2, spe, rbc_t2, rbc_spe)
         else:
@@ -128,8 +167,9 @@ def _fused(x, mean, inv_scale, pt, inv_eigenvalues, has_residual, rbc_weight_t2,
 
 
 def fused(x, mean, inv_scale, loadings_t, inv_eigenvalues, has_residual, statistics, rbc_weight_t2,
-          rbc_weight_spe):
-    """(t2, spe, rbc_t2, rbc_spe): each None unless asked for (`statistics`; a weight not None)."""
+          rbc_weight_spe, orthonormal=False):
+    """(t2, spe, rbc_t2, rbc_spe): each None unless asked for (`statistics`; a weight not None).
+    `orthonormal`: the loadings' rows are orthonormal (a PCA's), which allows the one-pass T² + SPE."""
     n, m = x.shape
     a = loadings_t.shape[0]
     padded = -(-a // 4) * 4
@@ -141,7 +181,7 @@ def fused(x, mean, inv_scale, loadings_t, inv_eigenvalues, has_residual, statist
     c_spe = np.empty((n, m)) if rbc_weight_spe is not None else empty2
     _fused(x, mean, inv_scale, pt, inv_lam, bool(has_residual),
            empty1 if rbc_weight_t2 is None else rbc_weight_t2, empty1 if rbc_weight_spe is None else rbc_weight_spe,
-           t2, spe, c_t2, c_spe)
+           t2, spe, c_t2, c_spe, bool(orthonormal))
     return (t2 if statistics else None, spe if statistics else None,
             c_t2 if rbc_weight_t2 is not None else None, c_spe if rbc_weight_spe is not None else None)
 

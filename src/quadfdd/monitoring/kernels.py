@@ -123,8 +123,9 @@ def rbc_weights(loadings_t, inv_eigenvalues, statistic) -> np.ndarray:
 
 # ------------------------------------------------------------------------------------- dispatch
 def fused(x, mean, inv_scale, loadings_t, inv_eigenvalues, has_residual, statistics=True,
-          rbc_weight_t2=None, rbc_weight_spe=None):
-    """As `fused_numpy`, compiled when numba is installed and `x` has `COMPILED_MIN_ROWS` rows or more."""
+          rbc_weight_t2=None, rbc_weight_spe=None, orthonormal=False):
+    """As `fused_numpy`, compiled when numba is installed and `x` has `COMPILED_MIN_ROWS` rows or more
+    (`orthonormal`: the loadings' rows are orthonormal, which the compiled T² + SPE may use)."""
     long = x.shape[0] >= COMPILED_MIN_ROWS
     kernels = numba_kernels() if long else None
     if kernels is None:
@@ -132,7 +133,7 @@ def fused(x, mean, inv_scale, loadings_t, inv_eigenvalues, has_residual, statist
             return fused_numpy(x, mean, inv_scale, loadings_t, inv_eigenvalues, has_residual, statistics,
                                rbc_weight_t2, rbc_weight_spe)
     return kernels.fused(x, mean, inv_scale, loadings_t, inv_eigenvalues, has_residual, statistics,
-                         rbc_weight_t2, rbc_weight_spe)
+                         rbc_weight_t2, rbc_weight_spe, orthonormal)
 
 
 def pack_one(mean, inv_scale, loadings, inv_eigenvalues) -> np.ndarray:

@@ -277,7 +277,7 @@ class PCAMonitor(ParamsMixin):
         """
         x = self._raw(X)
         t2, spe, _, _ = _kernels.fused(x, self._mean, self._inv_scale, self._loadings_t, self._inv_eigenvalues,
-                                       self._has_residual)
+                                       self._has_residual, orthonormal=self._orthonormal)
         self._check_outputs(x, t2, spe)
         return t2, spe
 
@@ -563,6 +563,8 @@ class PCAMonitor(ParamsMixin):
         self._one_shape = (self._m,)
         self._packed = _kernels.pack_one(self._mean, self._inv_scale, self._loadings, self._inv_eigenvalues)
         self._has_residual = self.n_components_ < self._m
+        gram = self.components_ @ self.components_.T  # eigenvectors: the identity, to rounding
+        self._orthonormal = bool(np.abs(gram - np.eye(len(gram))).max() <= 1e-12)
         self._names = None if getattr(self, "feature_names_in_", None) is None else [
             str(c) for c in self.feature_names_in_]
         self.explained_variance_ratio_ = self._eigenvalues_kept / self.eigenvalues_.sum()
