@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from quadfdd.errors import QuadfddError
-from quadfdd.monitoring import PCAMonitor, kernels
+from quadfdd.monitoring import PCAMonitor, kernels, pca
 from quadfdd.monitoring import contributions as contrib
 
 N_ROWS = 700  # not a multiple of any block size: the last block is partial
@@ -63,6 +63,7 @@ def test_monitor_gives_the_same_numbers_through_either_path(monkeypatch):
     mon = PCAMonitor(n_components=3).fit(frame.iloc[:400])
     test = frame.iloc[400:]
     monkeypatch.setattr(kernels, "numba_kernels", lambda: None)
+    monkeypatch.setattr(pca, "_ONE", [None])  # score_one finds its kernel again: the numpy one
     ref = mon.statistics(test), mon.contributions(test, "t2", "rbc"), mon.contributions(test, "spe", "rbc")
     ref_one = [mon.score_one(row) for row in test.to_numpy()[:5]]
     monkeypatch.undo()

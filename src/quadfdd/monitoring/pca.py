@@ -44,6 +44,16 @@ _ROWS_PER_CHUNK = 1 << 13  # keeps temporaries in cache-sized blocks for long in
 _F64 = np.dtype(np.float64)  # native float64: the dtype object of every such array
 
 
+_ONE: list = [None]  # the score_one kernel for a packed model (compiled when numba is installed), found once
+
+
+def _find_one():
+    """`kernels.score_one_packed`'s compiled kernel (or its numpy form), kept for the next calls."""
+    compiled = _kernels.numba_kernels()
+    _ONE[0] = compiled.score_one_packed if compiled is not None else _kernels.score_one_packed
+    return _ONE[0]
+
+
 class PCAMonitor(ParamsMixin):
     """PCA monitor of T² and SPE with control limits and variable contributions.
 
@@ -316,8 +326,8 @@ class PCAMonitor(ParamsMixin):
         if type(x) is np.ndarray and x.dtype is _F64:
             try:  # the fast path of a float sample (the live monitor's): one compiled call
                 if x.shape == self._one_shape:
-                    t2, spe = _kernels.score_one_packed(x, self._packed, self.n_components_)
-                    if not (math.isfinite(t2) and math.isfinite(spe)):
+                    t2, spe = (_ONE[0] or _find_one())(x, self._packed, self.n_components_)
+                    if not math.isfinite(t2 + spe):  # (a sum of finite values is finite unless both are huge)
                         check_finite(x[None, :], self._names, "the sample")
                     return t2, spe
             except AttributeError:
