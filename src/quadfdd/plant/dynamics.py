@@ -114,6 +114,10 @@ def rotor_gyroscopic_torques(params: HoverParams, rates, omega, omega_dot, rotor
 def full_dynamics(params: HoverParams, x, volts, rotors: RotorState, disturbance=None):
     """Time derivative of the full state, shape (n_runs, 6 + n_motors).
 
+    The sum of `aerodynamic_torques`, `body_gyroscopic_torques` and `rotor_gyroscopic_torques` (and the
+    disturbance) over the inertias, with the same arithmetic in the same order, written into one
+    array: the numpy closed loop calls it four times a step, where each small call counts.
+
     Parameters
     ----------
     x : ndarray of shape (n_runs, 6 + n_motors)
@@ -123,16 +127,31 @@ def full_dynamics(params: HoverParams, x, volts, rotors: RotorState, disturbance
     disturbance : ndarray of shape (n_runs, 3), optional
         External torques (yaw, pitch, roll), N·m.
     """
+    spin, pitch_arm, roll_arm, inertia = params.airframe.arrays
+    jxx, jyy, jzz = params.airframe.inertia
+    total = np.add.reduce  # ndarray.sum without its Python wrapper: the same sums
+    out = np.empty(x.shape)
     rates = x[:, 3:N_BODY]
     omega = x[:, N_BODY:]
-    omega_dot = rotor_acceleration(params, omega, volts, rotors)
-    torque = (aerodynamic_torques(params, omega, rotors) + body_gyroscopic_torques(params, rates)
-              + rotor_gyroscopic_torques(params, rates, omega, omega_dot, rotors))
+    out[:, :3] = rates
+    omega_dot = out[:, N_BODY:]
+    np.divide(params.drive_gain * volts - (params.emf_damping + rotors.drag) * omega, rotors.inertia, out=omega_dot)
+    thrust = rotors.thrust * omega
+    r, q, p = rates[:, 0], rates[:, 1], rates[:, 2]
+    spin_j = spin * rotors.inertia
+    h, h_dot = total(spin_j * omega, axis=-1), total(spin_j * omega_dot, axis=-1)
+    torque = out[:, 3:N_BODY]
+    # (aerodynamic + body gyroscopic) + rotor gyroscopic, per axis (yaw, pitch, roll)
+    torque[:, 0] = -total(spin * rotors.drag * omega, axis=-1) + (jxx - jyy) * q * p
+    torque[:, 1] = total(pitch_arm * thrust, axis=-1) + (jzz - jxx) * r * p
+    torque[:, 2] = total(roll_arm * thrust, axis=-1) + (jyy - jzz) * r * q
+    torque[:, 0] += -h_dot
+    torque[:, 1] += p * h
+    torque[:, 2] += -q * h
     if disturbance is not None:
-        torque = torque + disturbance
-    jxx, jyy, jzz = params.airframe.inertia
-    accel = torque / np.array([jzz, jyy, jxx])
-    return np.concatenate([rates, accel, omega_dot], axis=-1)
+        torque += disturbance
+    torque /= inertia
+    return out
 
 
 def quasi_static_dynamics(params: HoverParams, x6, volts):
