@@ -1,13 +1,15 @@
-"""The closed loop of `simulate` compiled with numba: one integrator per run, runs in parallel threads.
+"""The closed loop of `simulate` compiled with numba: runs side by side in lanes, lanes in threads.
 
 Imported only when numba is installed (the ``speed`` extra). Each run steps through the same
 sequence as the numpy loop in `quadfdd.plant.simulate` (sensors, derivative filter, LQR, drive and
 actuator faults, logging, one RK4 step of `dynamics.full_dynamics` with the inputs held, the
-Ornstein–Uhlenbeck disturbance) with the same arithmetic in the same order, on scalars and buffers
-allocated once per run; the random numbers are drawn beforehand by the caller in the numpy loop's
+Ornstein–Uhlenbeck disturbance) with the same arithmetic in the same order. Up to `LANES` runs are
+stepped together, every quantity an array over them and every statement a loop over them, so that the
+processor overlaps their arithmetic (one run's step waits on its previous one); buffers are allocated
+once per block of runs. The random numbers are drawn beforehand by the caller in the numpy loop's
 order. The reference `x_ref` is (n_refs, 1 or n_runs, 6): constant or one per control step, alike for
-every run or one per run. The numpy loop is the reference it is tested against (1e-10). Plain (not ``parallel``) numba
-that releases the GIL: it compiles in seconds, and the caller splits the runs over threads.
+every run or one per run. The numpy loop is the reference it is tested against (1e-10). Plain (not
+``parallel``) numba that releases the GIL: the caller splits the runs over threads.
 """
 
 from __future__ import annotations
@@ -16,6 +18,9 @@ import numba
 import numpy as np
 
 N_BODY = 6
+#: runs stepped side by side (1000 runs: 6.7 -> 10.2 M samples/s against one run at a time; one run
+#: alone 1.1 -> 0.74 M/s, the lanes' loops then cost more than they overlap)
+LANES = 128
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -37,157 +42,213 @@ def _aero(omega_of_v, v, thrust, drag, c, tau):
 
 
 @numba.njit(cache=True, nogil=True)
-def _run(r, x0, c, limits, healthy, damaged, onset, drive_gain_f, drive_bias, stuck, stuck_value,
-         sensor_bias, sensor_drift, vib_amp, angle0, vibrating, gain, x_ref, sensor, ad, bd, cf, dist0,
-         noise, d_sigma, phi_ou, dt, every, n_steps, state, angles, rates_log, volts, volts_cmd, tau_f):
+def _lanes(r0, r1, x0, c, limits, healthy, damaged, onset, drive_gain_f, drive_bias, stuck, stuck_value,
+           sensor_bias, sensor_drift, vib_amp, angle0, vibrating, gain, x_ref, sensor, ad, bd, cf, dist0,
+           noise, d_sigma, phi_ou, dt, every, n_steps, state, angles, rates_log, volts, volts_cmd, tau_f):
+    """Runs r0..r1−1 as lanes: every quantity of the loop is an array (…, lanes), each statement a loop
+    over the lanes, so that the compiler can run several runs' arithmetic side by side (one run's steps
+    are a chain of divisions and sums that each wait on the previous one). Each lane's arithmetic is the
+    one-run loop's, in the same order: the numbers do not depend on the lanes."""
+    B = r1 - r0
     m = x0.shape[1] - N_BODY
-    nx = N_BODY + m + (m if vibrating else 0)
+    nbm = N_BODY + m
+    nx = nbm + (m if vibrating else 0)
     v_base, v_min, v_max = limits[0], limits[1], limits[2]
     encoder_step, filter_rates = sensor[0], sensor[1] > 0.5
-    x = np.empty(nx)
-    x[:N_BODY + m] = x0[r]
-    if vibrating:
-        x[N_BODY + m:] = angle0[r]
-    kk, xs = np.empty((4, nx)), np.empty(nx)
     drive_gain, emf, jxx, jyy, jzz = c[0, 0], c[0, 1], c[0, 2], c[0, 3], c[0, 4]
     ha = 0.5 * dt
+    h6 = dt / 6.0
     refs = x_ref.shape[0]
-    rr_ref = r if x_ref.shape[1] > 1 else 0  # a reference per run, or one for all
-    z = np.zeros((3, 2))
-    ang, rate, x_hat, d = np.empty(3), np.empty(3), np.empty(6), np.empty(3)
-    vc, v, amp = np.empty(m), np.empty(m), np.empty(m)
-    stuck_at = stuck_value[r].copy()
-    w_tmp, tau_a, tau_n = np.empty(m), np.empty(3), np.empty(3)
+    per_run_ref = x_ref.shape[1] > 1
     scale = np.sqrt(1 - phi_ou**2)
-    # views made once per run (each view costs reference counting in the step loop)
-    thrust_h, drag_h, inertia_h = healthy[0, r], healthy[1, r], healthy[2, r]
-    thrust_d, drag_d, inertia_d = damaged[0, r], damaged[1, r], damaged[2, r]
-    thrust, drag, inertia = thrust_h.copy(), drag_h.copy(), inertia_h.copy()
-    rotors_damaged = False
-    x_body = x[:N_BODY + m]
-    for j in range(3):
-        d[j] = dist0[r, j]
+    X = np.empty((nx, B))
+    XS = np.empty((nx, B))
+    KK = np.empty((4, nx, B))
+    Z0, Z1 = np.zeros((3, B)), np.zeros((3, B))
+    D = np.empty((3, B))
+    STK = np.empty((m, B))
+    TH, DR, IN = np.empty((m, B)), np.empty((m, B)), np.empty((m, B))
+    THH, DRH, INH = np.empty((m, B)), np.empty((m, B)), np.empty((m, B))
+    THD, DRD, IND = np.empty((m, B)), np.empty((m, B)), np.empty((m, B))
+    DG, DB, VIB = np.empty((m, B)), np.empty((m, B)), np.empty((m, B))
+    STUCK = np.empty((m, B), dtype=np.bool_)
+    SB, SD = np.empty((3, B)), np.empty((3, B))
+    ON = np.empty(B)
+    DAM = np.zeros(B, dtype=np.bool_)
+    ACT = np.empty(B, dtype=np.bool_)
+    SINCE = np.empty(B)
+    ANG, RATE, XH = np.empty((3, B)), np.empty((3, B)), np.empty((6, B))
+    VC, V, AMP = np.empty((m, B)), np.empty((m, B)), np.empty((m, B))
+    S = np.empty(B)
+    YAW, PIT, ROL, H, HD, VP, VR = np.empty(B), np.empty(B), np.empty(B), np.empty(B), np.empty(B), np.empty(B), np.empty(B)
+    XR = np.empty((6, B))
+    for b in range(B):
+        r = r0 + b
+        for i in range(nbm):
+            X[i, b] = x0[r, i]
+        if vibrating:
+            for i in range(m):
+                X[nbm + i, b] = angle0[r, i]
+        for j in range(3):
+            D[j, b] = dist0[r, j]
+            SB[j, b] = sensor_bias[r, j]
+            SD[j, b] = sensor_drift[r, j]
+        for i in range(m):
+            STK[i, b] = stuck_value[r, i]
+            THH[i, b], DRH[i, b], INH[i, b] = healthy[0, r, i], healthy[1, r, i], healthy[2, r, i]
+            THD[i, b], DRD[i, b], IND[i, b] = damaged[0, r, i], damaged[1, r, i], damaged[2, r, i]
+            TH[i, b], DR[i, b], IN[i, b] = THH[i, b], DRH[i, b], INH[i, b]
+            DG[i, b], DB[i, b], VIB[i, b] = drive_gain_f[r, i], drive_bias[r, i], vib_amp[r, i]
+            STUCK[i, b] = stuck[r, i]
+        ON[b] = onset[r]
+    w_tmp, tau_a, tau_n = np.empty(m), np.empty(3), np.empty(3)
+    v1, t1, d1, vc1 = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
     for k in range(n_steps):
         t = k * dt
-        active = t >= onset[r] - 1e-12
-        since = t - onset[r] if active else 0.0
-        # sensors: quantised encoders (+ sensor faults), the derivative filter
-        for j in range(3):
-            a = x[j]
-            if encoder_step != 0:
-                a = np.rint(a / encoder_step) * encoder_step
-            ang[j] = a + (sensor_bias[r, j] + sensor_drift[r, j] * since if active else 0.0)
-        for j in range(3):
-            rate[j] = z[j, 0] * cf[0] + z[j, 1] * cf[1]
-            z0, z1 = z[j, 0], z[j, 1]
-            z[j, 0] = z0 * ad[0, 0] + z1 * ad[0, 1] + ang[j] * bd[0]
-            z[j, 1] = z0 * ad[1, 0] + z1 * ad[1, 1] + ang[j] * bd[1]
-        for j in range(3):
-            x_hat[j] = ang[j]
-            x_hat[3 + j] = rate[j] if filter_rates else x[3 + j]
-        # controller
         kr = min(k, refs - 1)
+        for b in range(B):
+            a_ = t >= ON[b] - 1e-12
+            ACT[b] = a_
+            SINCE[b] = t - ON[b] if a_ else 0.0
+        # sensors
+        for j in range(3):
+            for b in range(B):
+                a = X[j, b]
+                if encoder_step != 0:
+                    a = np.rint(a / encoder_step) * encoder_step
+                ANG[j, b] = a + (SB[j, b] + SD[j, b] * SINCE[b] if ACT[b] else 0.0)
+        for j in range(3):
+            for b in range(B):
+                RATE[j, b] = Z0[j, b] * cf[0] + Z1[j, b] * cf[1]
+                z0, z1 = Z0[j, b], Z1[j, b]
+                Z0[j, b] = z0 * ad[0, 0] + z1 * ad[0, 1] + ANG[j, b] * bd[0]
+                Z1[j, b] = z0 * ad[1, 0] + z1 * ad[1, 1] + ANG[j, b] * bd[1]
+        for j in range(3):
+            for b in range(B):
+                XH[j, b] = ANG[j, b]
+                XH[3 + j, b] = RATE[j, b] if filter_rates else X[3 + j, b]
+        # controller
+        for j in range(6):
+            for b in range(B):
+                XR[j, b] = x_ref[kr, r0 + b if per_run_ref else 0, j]
         for i in range(m):
-            s = 0.0
+            for b in range(B):
+                S[b] = 0.0
             for j in range(6):
-                s += (x_ref[kr, rr_ref, j] - x_hat[j]) * gain[i, j]
-            vc[i] = min(max(v_base + s, v_min), v_max)
+                g = gain[i, j]
+                for b in range(B):
+                    S[b] += (XR[j, b] - XH[j, b]) * g
+            for b in range(B):
+                VC[i, b] = min(max(v_base + S[b], v_min), v_max)
         # drive and actuator faults
         for i in range(m):
-            vi = drive_gain_f[r, i] * vc[i] + drive_bias[r, i] if active else vc[i]
-            if stuck[r, i] and active:
-                if np.isnan(stuck_at[i]):
-                    stuck_at[i] = vi
-                vi = stuck_at[i]
-            v[i] = min(max(vi, v_min), v_max)
-        if active != rotors_damaged:  # the rotors' constants in buffers, copied when the fault sets in
-            rotors_damaged = active
-            for i in range(m):
-                thrust[i] = thrust_d[i] if active else thrust_h[i]
-                drag[i] = drag_d[i] if active else drag_h[i]
-                inertia[i] = inertia_d[i] if active else inertia_h[i]
+            for b in range(B):
+                vi = DG[i, b] * VC[i, b] + DB[i, b] if ACT[b] else VC[i, b]
+                if STUCK[i, b] and ACT[b]:
+                    if np.isnan(STK[i, b]):
+                        STK[i, b] = vi
+                    vi = STK[i, b]
+                V[i, b] = min(max(vi, v_min), v_max)
+        for b in range(B):
+            if ACT[b] != DAM[b]:
+                DAM[b] = ACT[b]
+                for i in range(m):
+                    TH[i, b] = THD[i, b] if ACT[b] else THH[i, b]
+                    DR[i, b] = DRD[i, b] if ACT[b] else DRH[i, b]
+                    IN[i, b] = IND[i, b] if ACT[b] else INH[i, b]
         if k % every == 0:
             jl = k // every
-            for i in range(N_BODY + m):
-                state[r, jl, i] = x_body[i]
-            for j in range(3):
-                angles[r, jl, j] = ang[j]
-                rates_log[r, jl, j] = x_hat[3 + j]
-            for i in range(m):
-                volts[r, jl, i] = v[i]
-                volts_cmd[r, jl, i] = vc[i]
-            _aero(w_tmp, v, thrust, drag, c, tau_a)
-            _aero(w_tmp, vc, thrust_h, drag_h, c, tau_n)
-            for j in range(3):
-                tau_f[r, jl, j] = tau_a[j] - tau_n[j]
+            for b in range(B):
+                r = r0 + b
+                for i in range(nbm):
+                    state[r, jl, i] = X[i, b]
+                for j in range(3):
+                    angles[r, jl, j] = ANG[j, b]
+                    rates_log[r, jl, j] = XH[3 + j, b]
+                for i in range(m):
+                    volts[r, jl, i] = V[i, b]
+                    volts_cmd[r, jl, i] = VC[i, b]
+                    v1[i], t1[i], d1[i], vc1[i] = V[i, b], TH[i, b], DR[i, b], VC[i, b]
+                _aero(w_tmp, v1, t1, d1, c, tau_a)
+                for i in range(m):
+                    t1[i], d1[i] = THH[i, b], DRH[i, b]
+                _aero(w_tmp, vc1, t1, d1, c, tau_n)
+                for j in range(3):
+                    tau_f[r, jl, j] = tau_a[j] - tau_n[j]
         if k == n_steps - 1:
             break
         for i in range(m):
-            amp[i] = vib_amp[r, i] if active else 0.0
-        # one RK4 step with the inputs and the disturbance held: stage st evaluates the derivative at
-        # xs (x itself, then x + ha k1, x + ha k2, x + dt k3) into kk[st]. The derivative is written out
-        # here rather than called: an array passed to a function costs reference counting (atomic
-        # operations) on every call, four times a step
+            for b in range(B):
+                AMP[i, b] = VIB[i, b] if ACT[b] else 0.0
         for i in range(nx):
-            xs[i] = x[i]
+            for b in range(B):
+                XS[i, b] = X[i, b]
         for st in range(4):
             if st > 0:
                 hs = dt if st == 3 else ha
                 for i in range(nx):
-                    xs[i] = x[i] + hs * kk[st - 1, i]
-            # `dynamics.full_dynamics` (and `simulate._with_imbalance` when vibrating)
-            yaw = 0.0
-            pitch = 0.0
-            roll = 0.0
-            h = 0.0
-            h_dot = 0.0
-            vib_pitch = 0.0
-            vib_roll = 0.0
+                    for b in range(B):
+                        XS[i, b] = X[i, b] + hs * KK[st - 1, i, b]
+            for b in range(B):
+                YAW[b] = 0.0
+                PIT[b] = 0.0
+                ROL[b] = 0.0
+                H[b] = 0.0
+                HD[b] = 0.0
+                VP[b] = 0.0
+                VR[b] = 0.0
             for i in range(m):
-                omega = xs[N_BODY + i]
-                omega_dot = (drive_gain * v[i] - (emf + drag[i]) * omega) / inertia[i]
-                kk[st, N_BODY + i] = omega_dot
-                yaw += c[1, i] * drag[i] * omega
-                t_i = thrust[i] * omega
-                pitch += c[2, i] * t_i
-                roll += c[3, i] * t_i
-                h += c[1, i] * inertia[i] * omega
-                h_dot += c[1, i] * inertia[i] * omega_dot
+                c1, c2, c3 = c[1, i], c[2, i], c[3, i]
+                for b in range(B):
+                    omega = XS[N_BODY + i, b]
+                    omega_dot = (drive_gain * V[i, b] - (emf + DR[i, b]) * omega) / IN[i, b]
+                    KK[st, N_BODY + i, b] = omega_dot
+                    YAW[b] += c1 * DR[i, b] * omega
+                    t_i = TH[i, b] * omega
+                    PIT[b] += c2 * t_i
+                    ROL[b] += c3 * t_i
+                    H[b] += c1 * IN[i, b] * omega
+                    HD[b] += c1 * IN[i, b] * omega_dot
                 if vibrating:
-                    mag = amp[i] * omega**2
-                    vib_pitch += mag * np.cos(xs[N_BODY + m + i])
-                    vib_roll += mag * np.sin(xs[N_BODY + m + i])
-                    kk[st, N_BODY + m + i] = c[1, i] * omega
-            rr, qq, pp = xs[3], xs[4], xs[5]
-            # (aerodynamic + body gyroscopic + rotor gyroscopic) + disturbance, as in full_dynamics
-            tau_yaw = -yaw + (jxx - jyy) * qq * pp + -h_dot
-            tau_pitch = pitch + (jzz - jxx) * rr * pp + pp * h
-            tau_roll = roll + (jyy - jzz) * rr * qq + -qq * h
-            if vibrating:
-                tau_yaw = tau_yaw + (d[0] + 0.0)
-                tau_pitch = tau_pitch + (d[1] + vib_pitch)
-                tau_roll = tau_roll + (d[2] + vib_roll)
-            else:
-                tau_yaw = tau_yaw + d[0]
-                tau_pitch = tau_pitch + d[1]
-                tau_roll = tau_roll + d[2]
-            kk[st, 0], kk[st, 1], kk[st, 2] = rr, qq, pp
-            kk[st, 3], kk[st, 4], kk[st, 5] = tau_yaw / jzz, tau_pitch / jyy, tau_roll / jxx
-        h6 = dt / 6.0
+                    for b in range(B):
+                        omega = XS[N_BODY + i, b]
+                        mag = AMP[i, b] * omega**2
+                        VP[b] += mag * np.cos(XS[nbm + i, b])
+                        VR[b] += mag * np.sin(XS[nbm + i, b])
+                        KK[st, nbm + i, b] = c1 * omega
+            for b in range(B):
+                rr, qq, pp = XS[3, b], XS[4, b], XS[5, b]
+                tau_yaw = -YAW[b] + (jxx - jyy) * qq * pp + -HD[b]
+                tau_pitch = PIT[b] + (jzz - jxx) * rr * pp + pp * H[b]
+                tau_roll = ROL[b] + (jyy - jzz) * rr * qq + -qq * H[b]
+                if vibrating:
+                    tau_yaw = tau_yaw + (D[0, b] + 0.0)
+                    tau_pitch = tau_pitch + (D[1, b] + VP[b])
+                    tau_roll = tau_roll + (D[2, b] + VR[b])
+                else:
+                    tau_yaw = tau_yaw + D[0, b]
+                    tau_pitch = tau_pitch + D[1, b]
+                    tau_roll = tau_roll + D[2, b]
+                KK[st, 0, b], KK[st, 1, b], KK[st, 2, b] = rr, qq, pp
+                KK[st, 3, b], KK[st, 4, b], KK[st, 5, b] = tau_yaw / jzz, tau_pitch / jyy, tau_roll / jxx
         for i in range(nx):
-            x[i] = x[i] + h6 * (kk[0, i] + 2 * kk[1, i] + 2 * kk[2, i] + kk[3, i])
+            for b in range(B):
+                X[i, b] = X[i, b] + h6 * (KK[0, i, b] + 2 * KK[1, i, b] + 2 * KK[2, i, b] + KK[3, i, b])
         for j in range(3):
-            d[j] = phi_ou * d[j] + scale * d_sigma[j] * noise[k, r, j]
+            sj = scale * d_sigma[j]
+            for b in range(B):
+                D[j, b] = phi_ou * D[j, b] + sj * noise[k, r0 + b, j]
 
 
 @numba.njit(cache=True, nogil=True)
 def closed_loop(first, stop, x0, c, limits, healthy, damaged, onset, drive_gain_f, drive_bias, stuck, stuck_value,
                 sensor_bias, sensor_drift, vib_amp, angle0, vibrating, gain, x_ref, sensor, ad, bd, cf, dist0,
                 noise, d_sigma, phi_ou, dt, every, n_steps, state, angles, rates, volts, volts_cmd, tau_f):
-    """The closed loop of runs first..stop−1; fills their rows of the log arrays (n_runs, samples, ·).
+    """The closed loop of runs first..stop−1, `LANES` at a time; fills their rows of the log arrays
+    (n_runs, samples, ·).
 
     Releases the GIL: the caller runs disjoint ranges of runs in threads."""
-    for r in range(first, stop):
-        _run(r, x0, c, limits, healthy, damaged, onset, drive_gain_f, drive_bias, stuck, stuck_value,
-             sensor_bias, sensor_drift, vib_amp, angle0, vibrating, gain, x_ref, sensor, ad, bd, cf, dist0,
-             noise, d_sigma, phi_ou, dt, every, n_steps, state, angles, rates, volts, volts_cmd, tau_f)
+    for r0 in range(first, stop, LANES):
+        _lanes(r0, min(r0 + LANES, stop), x0, c, limits, healthy, damaged, onset, drive_gain_f, drive_bias, stuck,
+               stuck_value, sensor_bias, sensor_drift, vib_amp, angle0, vibrating, gain, x_ref, sensor, ad, bd, cf,
+               dist0, noise, d_sigma, phi_ou, dt, every, n_steps, state, angles, rates, volts, volts_cmd, tau_f)
