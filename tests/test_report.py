@@ -163,3 +163,18 @@ def test_chart_queue_with_a_helper_draws_the_same_files(tmp_path, diagnosed):
             queue.finish()
         with pytest.raises(RuntimeError, match="after start"):
             queue.add(jobs)
+
+
+def test_chart_queue_closed_early_draws_no_more(tmp_path, diagnosed):
+    """Leaving the queue on an error stops the helper claiming jobs: what was not drawn stays undrawn."""
+    from quadfdd.report import build, drawing
+
+    _, diags = diagnosed
+    jobs = [job for copy in range(10) for k, d in enumerate(diags)
+            for job in build.chart_jobs(tmp_path, f"copy{copy}_run{k}", d)]  # several seconds of drawing
+    with pytest.raises(RuntimeError, match="stop here"):
+        with drawing.ChartQueue() as queue:
+            queue.add(jobs)
+            queue.start()
+            raise RuntimeError("stop here")
+    assert len(list(tmp_path.glob("*.png"))) < len(jobs)  # the helper stopped (at most its current job)

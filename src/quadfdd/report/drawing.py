@@ -131,6 +131,10 @@ class ChartQueue:
             self._future = None
 
     def close(self) -> None:
+        """Stop the helper: no job is claimed any more (after an error, the rest is not drawn)."""
+        if self._counter is not None:
+            with self._counter.get_lock():
+                self._counter.value = max(self._counter.value, len(self.jobs))
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
