@@ -9,7 +9,9 @@ processor overlaps their arithmetic (one run's step waits on its previous one); 
 once per block of runs. The random numbers are drawn beforehand by the caller in the numpy loop's
 order. The reference `x_ref` is (n_refs, 1 or n_runs, 6): constant or one per control step, alike for
 every run or one per run. The numpy loop is the reference it is tested against (1e-10). Plain (not
-``parallel``) numba that releases the GIL: the caller splits the runs over threads.
+``parallel``) numba that releases the GIL: the caller splits the runs over threads. numpy's error
+model: a division by zero gives inf or NaN as in the numpy loop, and no check of each divisor stands
+in the way of running the lanes' divisions side by side (8.0 -> 10.4 M samples/s, the same numbers).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ N_BODY = 6
 LANES = 128
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@numba.njit(cache=True, nogil=True, inline="always", error_model="numpy")
 def _aero(omega_of_v, v, thrust, drag, c, tau):
     """Aerodynamic torques at the steady rotor speeds of voltages `v` (for `dynamics.fault_torque`)."""
     m = v.shape[0]
@@ -41,7 +43,7 @@ def _aero(omega_of_v, v, thrust, drag, c, tau):
     tau[0], tau[1], tau[2] = -yaw, pitch, roll
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _lanes(r0, r1, x0, c, limits, healthy, damaged, onset, drive_gain_f, drive_bias, stuck, stuck_value,
            sensor_bias, sensor_drift, vib_amp, angle0, vibrating, gain, x_ref, sensor, ad, bd, cf, dist0,
            noise, d_sigma, phi_ou, dt, every, n_steps, state, angles, rates_log, volts, volts_cmd, tau_f):
@@ -240,7 +242,7 @@ def _lanes(r0, r1, x0, c, limits, healthy, damaged, onset, drive_gain_f, drive_b
                 D[j, b] = phi_ou * D[j, b] + sj * noise[k, r0 + b, j]
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def closed_loop(first, stop, x0, c, limits, healthy, damaged, onset, drive_gain_f, drive_bias, stuck, stuck_value,
                 sensor_bias, sensor_drift, vib_amp, angle0, vibrating, gain, x_ref, sensor, ad, bd, cf, dist0,
                 noise, d_sigma, phi_ou, dt, every, n_steps, state, angles, rates, volts, volts_cmd, tau_f):
