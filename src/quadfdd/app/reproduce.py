@@ -61,6 +61,7 @@ def _reproduce(out_dir, seed, progress, settle, evaluate_too, params) -> dict:
     out = report_folder(Path(out_dir), "--out")
     step = progress or (lambda msg: None)
     t0 = time.perf_counter()
+    _shared_imports()
     with ChartQueue() as queue:  # its helper process forks now, before the evaluation's thread starts
         return _steps(out, seed, step, t0, settle, evaluate_too, params, queue)
 
@@ -100,6 +101,18 @@ def _steps(out, seed, step, t0, settle, evaluate_too, params, queue) -> dict:
     summary["elapsed_s"] = round(time.perf_counter() - t0, 2)
     write_text(out / "summary.json", json.dumps(jsonable(summary), indent=1))
     return summary
+
+
+def _shared_imports() -> None:
+    """Load, before the chart helper and the evaluation's worker fork, the modules this process loads
+    for its own fits anyway (scipy's signal and optimize, numba for the compiled simulator): the
+    children inherit them instead of loading them again (about 1 CPU-second in the worker)."""
+    import scipy.optimize  # noqa: F401
+    import scipy.signal  # noqa: F401
+
+    from quadfdd.plant.simulate import _compiled_loop
+
+    _compiled_loop()
 
 
 def _in_background(seed: int):
