@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pytest
 from click.testing import CliRunner
 
@@ -44,6 +45,7 @@ def one_line_cli(args, code, *fragments):
     (lambda tr: tr.assign(Vc2=tr.Vc2.where(tr.index != 7, np.inf)), "NaN or infinite"),
     (lambda tr: tr.assign(V1=tr.V1.where(tr.index != 5, 1e308)), "too large to scale"),
     (lambda tr: tr.assign(run=tr.run.where(tr.index != 5, np.nan)), "no run id"),
+    (lambda tr: pd.concat([tr, tr[["V1"]]], axis=1), "V1 appear more than once"),
 ])
 def test_bad_training_data(train, make, fragment):
     with np.errstate(all="ignore"), pytest.raises(QuadfddError, match=fragment):

@@ -408,11 +408,18 @@ class DoubleGranularityFDD(ParamsMixin):
         m = self.params_.n_motors
         used = [schema.TIME, *schema.ANGLES, *schema.RATES, *schema.voltages(m), *schema.commanded(m),
                 *schema.rotor_speeds(m)]
-        nonnumeric = [c for c in used if c in frame.columns and not pd.api.types.is_numeric_dtype(frame[c])]
+        present = [c for c in used if c in frame.columns]
+        twice = sorted({str(c) for c in frame.columns[frame.columns.duplicated()] if c in present})
+        if twice:
+            raise QuadfddError(f"the column(s) {', '.join(twice)} appear more than once; keep one of each")
+        dtypes = frame.dtypes
+        nonnumeric = [c for c in present if not pd.api.types.is_numeric_dtype(dtypes[c])]
         if nonnumeric:
             raise QuadfddError(f"the column(s) {', '.join(nonnumeric)} hold non-numeric values; fix or drop those rows")
-        # before any fit: NaN or inf reaching a least-squares solver fails deep in LAPACK
-        bad = [c for c in used if c in frame.columns and not np.isfinite(frame[c].to_numpy(dtype=float)).all()]
+        # before any fit: NaN or inf reaching a least-squares solver fails deep in LAPACK (one pass over
+        # the columns together; the bad ones named when there are any)
+        finite = np.isfinite(frame[present].to_numpy(dtype=float)).all(axis=0)
+        bad = [c for c, ok in zip(present, finite) if not ok]
         if bad:
             raise QuadfddError(f"the column(s) {', '.join(bad)} hold NaN or infinite values; clean or drop those rows")
         if schema.RUN in frame.columns and frame[schema.RUN].isna().any():
