@@ -147,8 +147,7 @@ def test_one_pass_statistics_of_orthonormal_loadings_equal_the_residual_itself(a
     on_plane = mean + (t @ pt) / inv_scale  # z = P t exactly, to rounding
     x[::3] = on_plane[::3]
     x[5, 2], x[8, 0], x[11, 7] = np.nan, np.inf, -np.inf
-    with np.errstate(invalid="ignore"):  # inf - inf in the reference's residual: NaN, as it should
-        ref = kernels.fused_numpy(x, mean, inv_scale, pt, inv_lam, a < m, True)
+    ref = kernels.fused_numpy(x, mean, inv_scale, pt, inv_lam, a < m, True)  # (quietly NaN for inf - inf)
     ours = compiled.fused(x, mean, inv_scale, pt, inv_lam, a < m, True, None, None, True)
     finite = np.isfinite(ref[0])
     bad = [5, 8, 11]
