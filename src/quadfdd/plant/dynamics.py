@@ -85,38 +85,47 @@ def fault_torque(params: HoverParams, volts, volts_cmd, rotors: RotorState):
 
 def aerodynamic_torques(params: HoverParams, omega, rotors: RotorState):
     """Aerodynamic torques (yaw, pitch, roll) of shape (n_runs, 3) from rotor speeds."""
-    af = params.airframe
-    spin = np.asarray(af.spin, dtype=float)
-    thrust = rotors.thrust * omega
-    return np.stack([
-        -(spin * rotors.drag * omega).sum(axis=-1),
-        (np.asarray(af.pitch_arm) * thrust).sum(axis=-1),
-        (np.asarray(af.roll_arm) * thrust).sum(axis=-1),
-    ], axis=-1)
+    return np.stack(_aerodynamic(params, omega, rotors), axis=-1)
 
 
 def body_gyroscopic_torques(params: HoverParams, rates):
     """Body gyroscopic torques (yaw, pitch, roll) from rates (psi_dot, theta_dot, phi_dot), (..., 3)."""
-    jxx, jyy, jzz = params.airframe.inertia
-    r, q, p = rates[..., 0], rates[..., 1], rates[..., 2]
-    return np.stack([(jxx - jyy) * q * p, (jzz - jxx) * r * p, (jyy - jzz) * r * q], axis=-1)
+    return np.stack(_body_gyroscopic(params, rates), axis=-1)
 
 
 def rotor_gyroscopic_torques(params: HoverParams, rates, omega, omega_dot, rotors: RotorState):
     """Rotor gyroscopic and reaction torques (yaw, pitch, roll), (..., 3)."""
-    spin = np.asarray(params.airframe.spin, dtype=float)
-    h = (spin * rotors.inertia * omega).sum(axis=-1)
-    h_dot = (spin * rotors.inertia * omega_dot).sum(axis=-1)
+    return np.stack(_rotor_gyroscopic(params, rates, omega, omega_dot, rotors), axis=-1)
+
+
+# the (yaw, pitch, roll) columns of each torque: `full_dynamics` sums them without stacking
+def _aerodynamic(params: HoverParams, omega, rotors: RotorState) -> tuple:
+    spin, pitch_arm, roll_arm, _ = params.airframe.arrays
+    thrust = rotors.thrust * omega
+    total = np.add.reduce  # ndarray.sum without its Python wrapper: the same sums
+    return (-total(spin * rotors.drag * omega, axis=-1), total(pitch_arm * thrust, axis=-1),
+            total(roll_arm * thrust, axis=-1))
+
+
+def _body_gyroscopic(params: HoverParams, rates) -> tuple:
+    jxx, jyy, jzz = params.airframe.inertia
+    r, q, p = rates[..., 0], rates[..., 1], rates[..., 2]
+    return (jxx - jyy) * q * p, (jzz - jxx) * r * p, (jyy - jzz) * r * q
+
+
+def _rotor_gyroscopic(params: HoverParams, rates, omega, omega_dot, rotors: RotorState) -> tuple:
+    spin = params.airframe.arrays[0]
+    h = np.add.reduce(spin * rotors.inertia * omega, axis=-1)
+    h_dot = np.add.reduce(spin * rotors.inertia * omega_dot, axis=-1)
     q, p = rates[..., 1], rates[..., 2]
-    return np.stack([-h_dot, p * h, -q * h], axis=-1)
+    return -h_dot, p * h, -q * h
 
 
 def full_dynamics(params: HoverParams, x, volts, rotors: RotorState, disturbance=None):
     """Time derivative of the full state, shape (n_runs, 6 + n_motors).
 
-    The sum of `aerodynamic_torques`, `body_gyroscopic_torques` and `rotor_gyroscopic_torques` (and the
-    disturbance) over the inertias, with the same arithmetic in the same order, written into one
-    array: the numpy closed loop calls it four times a step, where each small call counts.
+    The torques' columns summed straight into one output array (the numpy closed loop calls this four
+    times a step, where each small call counts); the same arithmetic as stacking the three torques.
 
     Parameters
     ----------
@@ -127,30 +136,19 @@ def full_dynamics(params: HoverParams, x, volts, rotors: RotorState, disturbance
     disturbance : ndarray of shape (n_runs, 3), optional
         External torques (yaw, pitch, roll), N·m.
     """
-    spin, pitch_arm, roll_arm, inertia = params.airframe.arrays
-    jxx, jyy, jzz = params.airframe.inertia
-    total = np.add.reduce  # ndarray.sum without its Python wrapper: the same sums
     out = np.empty(x.shape)
     rates = x[:, 3:N_BODY]
     omega = x[:, N_BODY:]
     out[:, :3] = rates
     omega_dot = out[:, N_BODY:]
-    np.divide(params.drive_gain * volts - (params.emf_damping + rotors.drag) * omega, rotors.inertia, out=omega_dot)
-    thrust = rotors.thrust * omega
-    r, q, p = rates[:, 0], rates[:, 1], rates[:, 2]
-    spin_j = spin * rotors.inertia
-    h, h_dot = total(spin_j * omega, axis=-1), total(spin_j * omega_dot, axis=-1)
+    omega_dot[...] = rotor_acceleration(params, omega, volts, rotors)
     torque = out[:, 3:N_BODY]
-    # (aerodynamic + body gyroscopic) + rotor gyroscopic, per axis (yaw, pitch, roll)
-    torque[:, 0] = -total(spin * rotors.drag * omega, axis=-1) + (jxx - jyy) * q * p
-    torque[:, 1] = total(pitch_arm * thrust, axis=-1) + (jzz - jxx) * r * p
-    torque[:, 2] = total(roll_arm * thrust, axis=-1) + (jyy - jzz) * r * q
-    torque[:, 0] += -h_dot
-    torque[:, 1] += p * h
-    torque[:, 2] += -q * h
+    for k, (aero, body, rotor) in enumerate(zip(_aerodynamic(params, omega, rotors), _body_gyroscopic(params, rates),
+                                                _rotor_gyroscopic(params, rates, omega, omega_dot, rotors))):
+        torque[:, k] = aero + body + rotor
     if disturbance is not None:
         torque += disturbance
-    torque /= inertia
+    torque /= params.airframe.arrays[3]
     return out
 
 
