@@ -10,7 +10,6 @@ along z is spin[i] * J_r * Omega_i.
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -45,13 +44,6 @@ class Airframe:
     pitch_arm: tuple[float, ...]
     spin: tuple[int, ...]
     inertia: tuple[float, float, float]
-
-    @functools.cached_property
-    def arrays(self) -> tuple:
-        """(spin, pitch arms, roll arms, (Jzz, Jyy, Jxx)) as float arrays, made once (the dynamics' inputs)."""
-        jxx, jyy, jzz = self.inertia
-        return (np.asarray(self.spin, dtype=float), np.asarray(self.pitch_arm, dtype=float),
-                np.asarray(self.roll_arm, dtype=float), np.array([jzz, jyy, jxx], dtype=float))
 
     def __post_init__(self):
         n = len(self.motor_names)

@@ -16,6 +16,7 @@ Eq. 3 in all three channels (SPEC errata): the magnitudes are the same.
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -98,9 +99,26 @@ def rotor_gyroscopic_torques(params: HoverParams, rates, omega, omega_dot, rotor
     return np.stack(_rotor_gyroscopic(params, rates, omega, omega_dot, rotors), axis=-1)
 
 
+_ARRAYS: dict = {}  # id(airframe) -> (weak reference to it, its arrays)
+
+
+def _airframe_arrays(af) -> tuple:
+    """(spin, pitch arms, roll arms, (Jzz, Jyy, Jxx)) of an airframe as float arrays, made once per
+    airframe object and kept beside it (not in it: the airframe stays as it was)."""
+    hit = _ARRAYS.get(id(af))
+    if hit is not None and hit[0]() is af:
+        return hit[1]
+    jxx, jyy, jzz = af.inertia
+    arrays = (np.asarray(af.spin, dtype=float), np.asarray(af.pitch_arm, dtype=float),
+              np.asarray(af.roll_arm, dtype=float), np.array([jzz, jyy, jxx], dtype=float))
+    key = id(af)
+    _ARRAYS[key] = (weakref.ref(af, lambda _ref: _ARRAYS.pop(key, None)), arrays)
+    return arrays
+
+
 # the (yaw, pitch, roll) columns of each torque: `full_dynamics` sums them without stacking
 def _aerodynamic(params: HoverParams, omega, rotors: RotorState) -> tuple:
-    spin, pitch_arm, roll_arm, _ = params.airframe.arrays
+    spin, pitch_arm, roll_arm, _ = _airframe_arrays(params.airframe)
     thrust = rotors.thrust * omega
     total = np.add.reduce  # ndarray.sum without its Python wrapper: the same sums
     return (-total(spin * rotors.drag * omega, axis=-1), total(pitch_arm * thrust, axis=-1),
@@ -114,7 +132,7 @@ def _body_gyroscopic(params: HoverParams, rates) -> tuple:
 
 
 def _rotor_gyroscopic(params: HoverParams, rates, omega, omega_dot, rotors: RotorState) -> tuple:
-    spin = params.airframe.arrays[0]
+    spin = _airframe_arrays(params.airframe)[0]
     h = np.add.reduce(spin * rotors.inertia * omega, axis=-1)
     h_dot = np.add.reduce(spin * rotors.inertia * omega_dot, axis=-1)
     q, p = rates[..., 1], rates[..., 2]
@@ -148,7 +166,7 @@ def full_dynamics(params: HoverParams, x, volts, rotors: RotorState, disturbance
         torque[:, k] = aero + body + rotor
     if disturbance is not None:
         torque += disturbance
-    torque /= params.airframe.arrays[3]
+    torque /= _airframe_arrays(params.airframe)[3]
     return out
 
 
