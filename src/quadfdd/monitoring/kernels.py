@@ -44,6 +44,7 @@ def have_numba() -> bool:
 
 
 # ---------------------------------------------------------------------------------------- numpy
+@np.errstate(invalid="ignore", over="ignore")  # a non-finite sample: its outputs say so, the caller names it
 def fused_numpy(x, mean, inv_scale, loadings_t, inv_eigenvalues, has_residual, statistics=True,
                 rbc_weight_t2=None, rbc_weight_spe=None):
     """T², SPE and reconstruction-based contributions of raw samples, block by block into buffers.
@@ -75,16 +76,6 @@ def fused_numpy(x, mean, inv_scale, loadings_t, inv_eigenvalues, has_residual, s
     c_t2 = None if rbc_weight_t2 is None else np.empty((n, m))
     c_spe = None if rbc_weight_spe is None else np.empty((n, m))
     z = np.empty((min(n, _BLOCK), m))
-    with np.errstate(invalid="ignore", over="ignore"):  # a non-finite sample: its outputs say so, the caller names it
-        _fill(x, mean, inv_scale, loadings, loadings_t, inv_eigenvalues, has_residual, statistics, rbc_weight_t2,
-              rbc_weight_spe, z, t2, spe, c_t2, c_spe)
-    return t2, spe, c_t2, c_spe
-
-
-def _fill(x, mean, inv_scale, loadings, loadings_t, inv_eigenvalues, has_residual, statistics, rbc_weight_t2,
-          rbc_weight_spe, z, t2, spe, c_t2, c_spe) -> None:
-    """`fused_numpy`'s block loop, filling its outputs."""
-    n = x.shape[0]
     for start in range(0, n, _BLOCK):
         stop = min(start + _BLOCK, n)
         block = z[: stop - start]
@@ -104,6 +95,7 @@ def _fill(x, mean, inv_scale, loadings, loadings_t, inv_eigenvalues, has_residua
             projected = (t * inv_eigenvalues) @ loadings_t
             np.multiply(projected, projected, out=c_t2[start:stop])
             c_t2[start:stop] *= rbc_weight_t2
+    return t2, spe, c_t2, c_spe
 
 
 def score_one_numpy(x, mean, inv_scale, loadings, inv_eigenvalues, has_residual):
