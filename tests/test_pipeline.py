@@ -276,19 +276,22 @@ def test_data_at_another_rate_than_the_model_is_refused(fdd_residual):
 
 
 def test_run_order_and_positions_equal_pandas_groupby():
-    """`io.dataset.run_order` / `positions_in_runs` (the calibration's array path) group rows as
-    ``groupby(run, sort=True)`` does: runs in sorted key order, rows in order, keyless rows left out."""
+    """`io.dataset.run_order` / `positions_in_runs` / `run_rows` group rows as ``groupby(run, sort=True)``
+    does: runs in sorted key order with their ids, rows in order, keyless rows left out."""
     import pandas as pd
 
-    from quadfdd.io.dataset import positions_in_runs, run_order
+    from quadfdd.io.dataset import positions_in_runs, run_order, run_rows
 
     rng = np.random.default_rng(0)
     for keys in (rng.integers(0, 5, 200), rng.choice(np.array(["b", "a", "log_10", "log_2"]), 150),
                  np.where(rng.random(120) < 0.1, np.nan, rng.integers(0, 4, 120).astype(float)), np.zeros(0)):
         series = pd.Series(keys)
-        order, starts = run_order(keys)
-        groups = [g.index.to_numpy() for _, g in series.groupby(series, sort=True)]
-        assert [order[a:b].tolist() for a, b in zip(starts[:-1], starts[1:])] == [g.tolist() for g in groups]
+        order, starts, names = run_order(keys)
+        groups = [(k, g.index.to_numpy()) for k, g in series.groupby(series, sort=True)]
+        assert [order[a:b].tolist() for a, b in zip(starts[:-1], starts[1:])] == [g.tolist() for _, g in groups]
+        assert names == [k for k, _ in groups]
+        frame = pd.DataFrame({"run": keys})
+        assert [(k, r.tolist()) for k, r in run_rows(frame)] == [(k, g.tolist()) for k, g in groups]
         known = series.notna().to_numpy()
         np.testing.assert_array_equal(positions_in_runs(keys)[known],
                                       series.groupby(series).cumcount().to_numpy()[known])

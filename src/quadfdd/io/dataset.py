@@ -82,30 +82,31 @@ def run_rows(frame: pd.DataFrame) -> list:
 
     if schema.RUN not in frame.columns:
         return [(0, np.arange(len(frame)))]
-    groups = frame.groupby(schema.RUN, sort=True).indices
-    return [(key, groups[key]) for key in sorted(groups)]
+    order, starts, names = run_order(frame[schema.RUN].to_numpy())
+    return [(name, order[a:b]) for name, a, b in zip(names, starts[:-1], starts[1:])]
 
 
 def run_order(keys) -> tuple:
-    """(order, starts) of rows keyed by run id `keys`: `order` lists the row positions run by run, runs
-    in sorted key order and rows in their order within a run (what ``groupby(run, sort=True)`` yields;
-    rows without a key are left out, as it leaves them), and run i's rows are
-    ``order[starts[i]:starts[i + 1]]``. One factorisation instead of a pandas group per run."""
+    """(order, starts, names) of rows keyed by run id `keys`: `order` lists the row positions run by run,
+    runs in sorted key order and rows in their order within a run (what ``groupby(run, sort=True)``
+    yields; rows without a key are left out, as it leaves them), run i's rows are
+    ``order[starts[i]:starts[i + 1]]`` and its id ``names[i]``. One factorisation instead of a pandas
+    group per run."""
     import numpy as np
 
-    codes = pd.factorize(np.asarray(keys), sort=True)[0]
+    codes, names = pd.factorize(np.asarray(keys), sort=True)
     order = np.argsort(codes, kind="stable")
     order = order[codes[order] >= 0]
     sorted_codes = codes[order]
     starts = np.flatnonzero(np.r_[True, sorted_codes[1:] != sorted_codes[:-1]]) if len(order) else np.zeros(0, int)
-    return order, np.r_[starts, len(order)].astype(int)
+    return order, np.r_[starts, len(order)].astype(int), list(names)
 
 
 def positions_in_runs(keys):
     """Each row's position in its run (0, 1, ...; ``groupby(run).cumcount()``) for run ids `keys`."""
     import numpy as np
 
-    order, starts = run_order(keys)
+    order, starts, _ = run_order(keys)
     pos = np.zeros(len(keys), dtype=np.int64)
     pos[order] = np.arange(len(order)) - np.repeat(starts[:-1], np.diff(starts))
     return pos

@@ -60,7 +60,7 @@ class TrajectoryCentering(ParamsMixin):
     def fit_array(self, x: np.ndarray, keys, columns) -> TrajectoryCentering:
         """`fit` on samples `x` (n, len(columns)) whose rows belong to the runs `keys` (n,)."""
         columns = list(columns)
-        order, starts = run_order(keys)
+        order, starts, _ = run_order(keys)
         runs = [x[order[a:b]] for a, b in zip(starts[:-1], starts[1:])]
         if len(runs) < 3:
             raise QuadfddError(f"trajectory centering needs at least 3 healthy runs that start alike, got "
