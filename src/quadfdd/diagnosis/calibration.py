@@ -16,6 +16,22 @@ limit is scaled until the rate of such alarms on *held-out* healthy data matches
    quantile, p the budget per group (per run, or per minute × the block's minutes).
 3. **Enough data.** Fewer than `MIN_GROUPS` groups cannot fit a tail: the verdict is then
    ``inconclusive`` with the reason (how much healthy data there is and how much is needed).
+4. **Never below the plain limits.** A scale below 1 would put the limit under the α-quantile of the
+   training samples themselves: more healthy data could then make the verdict worse. Every scale is
+   at least 1.
+
+Flight-minutes (`ar_calibrate`). A budget of 0.01 alarms per flight-minute on 5 s blocks is one alarm
+in 1,200 blocks; a Gumbel law fitted to the maxima of a dozen blocks extrapolates that far on almost
+no data. For flights the held-out statistic itself is modelled instead (statistical process
+control's route for autocorrelated statistics): the logarithm of each held-out block's
+max(T²/limit, SPE/limit) series is fitted by one pooled autoregressive model AR(p) (p by BIC, up
+to `AR_MAX_ORDER`; residuals resampled from the fit's own), long healthy flights are simulated from
+it, and the limit is read where the simulated flight-minutes alarm at the budget (the persistent
+alarm of the fast rule, the trailing mean of the slow rule). Its uncertainty comes from a bootstrap
+over the held-out blocks (each replicate refits the AR model on resampled blocks); the verdict uses
+the replicates' `CONSERVATIVE_QUANTILE` (a higher limit: fewer false alarms), never below the largest
+level a held-out block itself reached, and the result says how many held-out minutes the tail rests on
+and how many flight-minutes counting it would need.
 
 `evaluate` checks the result on held-out runs of many seeds (binomial 95 % interval of the achieved
 rate against the budget).
@@ -106,5 +122,162 @@ def calibrate(peaks, budget: float, unit: str = "run", group_minutes=None) -> di
                    reason=f"a budget of {budget:g} per {unit} is {per_group:.3g} per group: choose a budget "
                           "below 0.5 per group")
         return out
-    out.update(status="calibrated", scale=gumbel_quantile(peaks, per_group), reason="")
+    # never below the plain α-limits: more healthy data must not lower a limit under its own quantile
+    fitted = gumbel_quantile(peaks, per_group)
+    out.update(status="calibrated", scale=max(fitted, 1.0), scale_point=fitted, floored=bool(fitted < 1.0), reason="")
     return out
+
+
+#: highest order of the autoregressive model of the log statistic
+AR_MAX_ORDER = 5
+#: simulated flight-minutes behind the point estimate, and behind each bootstrap replicate
+SIM_MINUTES, BOOT_MINUTES = 400, 100
+#: bootstrap replicates over the held-out groups
+N_BOOT = 20
+#: the limit the verdict uses: this quantile of the bootstrap replicates (a conservative bound)
+CONSERVATIVE_QUANTILE = 0.9
+#: at most this many samples are simulated per estimate (the minutes shrink at high rates)
+MAX_SIM_SAMPLES = 3_000_000
+
+
+def fit_ar(series, max_order: int = AR_MAX_ORDER) -> dict:
+    """One pooled AR(p) model of several series (each its own stretch, no lag across two).
+
+    Returns ``mean``, ``phi`` (p,), ``residuals`` (pooled), ``order``. The order minimises BIC; a
+    fit that is not stationary falls back to the largest stationary lower order (AR(1) clipped)."""
+    ys = [np.asarray(y, dtype=float) for y in series if len(y) > max_order + 2]
+    if not ys:
+        ys = [np.asarray(y, dtype=float) for y in series if len(y) >= 3]
+        max_order = 1
+    mu = float(np.mean(np.concatenate(ys)))
+    best = None
+    for p in range(1, max_order + 1):
+        xs, ts = [], []
+        for y in ys:
+            if len(y) <= p + 1:
+                continue
+            z = y - mu
+            xs.append(np.column_stack([z[p - j - 1:len(z) - j - 1] for j in range(p)]))
+            ts.append(z[p:])
+        if not xs:
+            break
+        x, t = np.vstack(xs), np.concatenate(ts)
+        phi = np.linalg.lstsq(x, t, rcond=None)[0]
+        res = t - x @ phi
+        n = len(t)
+        bic = n * np.log(max(float(np.mean(res**2)), 1e-300)) + p * np.log(max(n, 2))
+        roots = np.roots(np.concatenate([[1.0], -phi]))
+        stationary = bool(np.all(np.abs(roots) < 0.999))
+        if stationary and (best is None or bic < best[0]):
+            best = (bic, phi, res, p)
+    if best is None:  # nothing stationary: a unit-root-like series, AR(1) at 0.99
+        z = np.concatenate([y - mu for y in ys])
+        phi = np.array([0.99])
+        res = np.concatenate([(y - mu)[1:] - 0.99 * (y - mu)[:-1] for y in ys])
+        best = (None, phi, res if res.size else z, 1)
+    return {"mean": mu, "phi": best[1], "residuals": best[2], "order": int(best[3])}
+
+
+def _simulate_ar(ar: dict, n: int, rng) -> np.ndarray:
+    """`n` samples of the fitted AR model driven by resampled residuals (after a burn-in)."""
+    from scipy.signal import lfilter
+
+    phi = ar["phi"]
+    burn = 50 * len(phi) + 200
+    e = rng.choice(ar["residuals"], size=n + burn, replace=True)
+    z = lfilter([1.0], np.concatenate([[1.0], -phi]), e)
+    return ar["mean"] + z[burn:]
+
+
+def _minute_peaks(ratio: np.ndarray, per_minute: int, k: int, window: int | None) -> np.ndarray:
+    """Each simulated minute's largest persistent level (k consecutive samples all above it), or its
+    largest trailing `window`-sample mean."""
+    from scipy.ndimage import minimum_filter1d, uniform_filter1d
+
+    if window is None:
+        level = minimum_filter1d(ratio, size=k, origin=(k - 1) // 2) if k > 1 else ratio
+    else:
+        level = uniform_filter1d(ratio, size=window, origin=(window - 1) // 2)
+    n = (len(level) // per_minute) * per_minute
+    return level[:n].reshape(-1, per_minute).max(axis=1)
+
+
+def _level_at(ar: dict, minutes: float, dt: float, k: int, window, budget: float, rng) -> float:
+    """The level the simulated flight-minutes pass at `budget` per minute (Gumbel tail of the
+    simulated minutes' maxima: hundreds of them, not the dozen held-out blocks)."""
+    per_minute = max(int(round(60.0 / dt)), 1)
+    n_min = int(max(20, min(minutes, MAX_SIM_SAMPLES // per_minute)))
+    y = _simulate_ar(ar, n_min * per_minute, rng)
+    peaks = _minute_peaks(np.exp(y), per_minute, k, window)
+    return gumbel_quantile(peaks, min(budget, 0.5))
+
+
+def ar_calibrate(series, budget: float, dt: float, persistence: int, window: int | None = None,
+                 block_minutes: float | None = None, seed: int = 0) -> dict:
+    """Limit scale meeting `budget` alarms per flight-minute, from held-out healthy statistic series.
+
+    Parameters
+    ----------
+    series : list of ndarray
+        One held-out group's max(T²/limit, SPE/limit) against the α-limits, per group.
+    budget : float
+        Alarms per flight-minute this rule may make.
+    dt : float
+        Sampling period (s).
+    persistence : int
+        The fast rule's consecutive samples (ignored with `window`).
+    window : int, optional
+        The slow rule: the trailing mean over this many samples.
+    block_minutes : float, optional
+        Length of a group, for the extrapolation statement.
+
+    Returns
+    -------
+    dict
+        ``status``, ``scale`` (the conservative bound, at least 1), ``scale_point`` (the point
+        estimate), ``scale_interval`` (the replicates' 5 % and 95 %), ``n_groups``, ``held_out_minutes``,
+        ``minutes_to_count`` (flight-minutes that would show 3 alarms at the budget: counting the rate
+        rather than modelling it), ``ar_order``, ``method``.
+    """
+    series = [np.log(np.maximum(np.asarray(r, dtype=float), 1e-9)) for r in series if len(r)]
+    series = [y[np.isfinite(y)] for y in series]
+    held = float(sum(len(y) for y in series) * dt / 60.0)
+    out = {"budget": float(budget), "unit": "minute", "method": "ar-simulation", "n_groups": len(series),
+           "held_out_minutes": held, "minutes_to_count": 3.0 / budget if budget > 0 else None,
+           "block_minutes": block_minutes}
+    if len(series) < MIN_GROUPS:
+        out.update(status="inconclusive", scale=None,
+                   reason=f"{len(series)} held-out group(s) of healthy data; the false-alarm budget needs at "
+                          f"least {MIN_GROUPS}")
+        return out
+    if not 0 < budget < 0.5:
+        out.update(status="inconclusive", scale=None,
+                   reason=f"a budget of {budget:g} per minute cannot be met: choose one below 0.5")
+        return out
+    rng = np.random.default_rng(seed)
+    k = max(int(persistence), 1)
+    ar = fit_ar(series)
+    point = _level_at(ar, SIM_MINUTES, dt, k, window, budget, rng)
+    reps = []
+    for _ in range(N_BOOT):
+        pick = rng.integers(0, len(series), size=len(series))
+        reps.append(_level_at(fit_ar([series[i] for i in pick]), BOOT_MINUTES, dt, k, window, budget, rng))
+    reps = np.asarray(reps)
+    bound = float(np.quantile(reps, CONSERVATIVE_QUANTILE))
+    # the data's own floor: no held-out block of healthy flight alarms at the limit (the model's tail may
+    # extrapolate, but it must not contradict what was observed), and never below the α-limits
+    seen = max(float(np.max(_observed_levels(np.exp(y), k, window))) for y in series)
+    out.update(status="calibrated", reason="", ar_order=ar["order"], scale_point=max(float(point), 1.0),
+               scale=max(bound, float(point), seen, 1.0), observed_max=seen,
+               scale_interval=[max(float(np.quantile(reps, 0.05)), 1.0), max(float(np.quantile(reps, 0.95)), 1.0)],
+               floored=bool(max(bound, point) < max(seen, 1.0)))
+    return out
+
+
+def _observed_levels(ratio: np.ndarray, k: int, window: int | None) -> np.ndarray:
+    """A held-out series' persistent levels (fast rule) or trailing means (slow rules; the whole series'
+    mean when it is shorter than the window)."""
+    if window is None:
+        return np.array([persistent_peak(ratio, k)])
+    w = min(window, len(ratio))
+    return trailing_mean(ratio, w)[w - 1:]

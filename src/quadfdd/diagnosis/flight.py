@@ -171,14 +171,12 @@ def prepare_log(log, used: dict[str, str], heading_tau: float = HEADING_TAU_S, t
 MIN_STRETCH = 10
 #: the landing descent: commands below (1 - LANDING_DROP) x the hover median until the segment ends
 LANDING_DROP = 0.10
-#: loss of control: an attitude error beyond this (deg) ends what can be explained
-LOSS_OF_CONTROL_DEG = 30.0
 #: the named motors must explain this share of the fine statistic (`DoubleGranularityFDD.name_share`)
 NAME_SHARE = 0.95
 #: a first alarm this long (s) before a labelled onset is a false one (not label timing)
 EARLY_ALARM_S = 0.5
-#: a normalised motor command at or above this counts as saturated
-SATURATED_COMMAND = 0.98
+#: how far (a share) the operating envelope reaches past what the healthy training flight covered
+ENVELOPE_MARGIN = 0.10
 #: seconds from the first alarm that the contributions explain: the fault's first effect, before the
 #: attitude loop's reaction (its time constant is of this order) spreads the commands over every motor.
 #: Measured on the shared logs (`benchmarks/flight_logs.py` prints the sensitivity): at 20 Hz a window of
@@ -187,8 +185,6 @@ EXPLAIN_S = 0.1
 #: window (s) of the slow detection: a persistent shift (a cut propeller in hover) that gusts hide from the
 #: fast rule; one calibration block long, so every held-out block holds a full window
 SLOW_S = 5.0
-#: seconds from the first alarm over which motors pinned at their maximum are reported as evidence
-SATURATION_WINDOW_S = 1.0
 
 
 def _throttle_share(frame: pd.DataFrame):
@@ -233,33 +229,6 @@ def trim_landing(frame: pd.DataFrame) -> tuple[pd.DataFrame, float | None]:
     return frame.iloc[:start], float(t[start])
 
 
-def loss_of_control(frame: pd.DataFrame, after: float) -> float | None:
-    """First time at or after `after` where an attitude error (or absolute tilt) exceeds
-    `LOSS_OF_CONTROL_DEG`; None if the vehicle stays in control."""
-    t = frame[schema.TIME].to_numpy(dtype=float)
-    err = np.abs(frame[["theta", "phi"]].to_numpy(dtype=float)).max(axis=1)
-    hit = np.flatnonzero((t >= after) & (err > np.deg2rad(LOSS_OF_CONTROL_DEG)))
-    return float(t[hit[0]]) if hit.size else None
-
-
-def saturated_motors(frame: pd.DataFrame, t0: float, t1: float) -> dict[int, float]:
-    """Motor -> seconds its normalised command is at or above `SATURATED_COMMAND` within [t0, t1)."""
-    if schema.BATTERY_V not in frame:
-        return {}
-    t = frame[schema.TIME].to_numpy(dtype=float)
-    sel = (t >= t0) & (t < t1)
-    if sel.sum() < 2:
-        return {}
-    dt = float(np.median(np.diff(t)))
-    bat = np.maximum(frame[schema.BATTERY_V].to_numpy(dtype=float)[sel], 1e-9)
-    out = {}
-    for c in [c for c in frame.columns if c.startswith("V") and c[1:].isdigit()]:
-        n = int(np.sum(frame[c].to_numpy(dtype=float)[sel] / bat >= SATURATED_COMMAND))
-        if n:
-            out[int(c[1:])] = n * dt
-    return out
-
-
 def steady_stretches(frame: pd.DataFrame, min_samples: int = MIN_STRETCH) -> list[pd.DataFrame]:
     """The runs of consecutive steady rows of `frame` holding at least `min_samples` rows.
 
@@ -282,7 +251,8 @@ def monitor_frame(frame: pd.DataFrame, run: int) -> pd.DataFrame:
 
 
 class FlightFDD(ParamsMixin):
-    """Double-granularity FDD fitted on flight logs.
+    """Double-granularity FDD fitted on flight logs, scored by one causal scorer
+    (`quadfdd.diagnosis.scorer.FlightScorer`, the same for a log and a live stream).
 
     Parameters
     ----------
@@ -300,17 +270,20 @@ class FlightFDD(ParamsMixin):
         The same in seconds (default 0.1 s; at least 2 samples), turned into samples at the training
         logs' rate: a rule in samples would mean 13 ms at 227 Hz and 150 ms at 20 Hz.
     false_alarm_rate : float or None
-        False alarms per flight-minute the verdict may make (default 0.01), calibrated on blocks of
-        `block_s` seconds of the healthy training flight (`quadfdd.diagnosis.calibration`); with too
-        little healthy flight the verdict is ``inconclusive`` and says how much is needed.
+        False alarms per flight-minute the verdict may make (default 0.01), shared between the fast,
+        slow and motor rules, each calibrated on blocks of `block_s` seconds of the healthy training
+        flight (`quadfdd.diagnosis.calibration.ar_calibrate`); with too little healthy flight the
+        verdict is ``inconclusive`` and says how much is needed.
     block_s : float
     explain_s : float
-        Seconds from the first alarm that the contributions explain (default `EXPLAIN_S`, 0.1 s; at
-        least one sample; never past a loss of control, |pitch| or |roll| error over
-        `LOSS_OF_CONTROL_DEG`).
+        Seconds from the first alarm that the contributions explain (default `EXPLAIN_S`; at least one
+        sample).
     slow_s : float or None
-        Window (s) of the slow detection (`DoubleGranularityFDD.slow_s`, default `SLOW_S`, 5 s): the
-        trailing mean of the detection statistic, calibrated to the same budget; None: the fast rule alone.
+        Window (s) of the slow rule: the trailing mean of the detection statistic, calibrated to its
+        share of the budget; None: no slow rule.
+    envelope_margin : float
+        How far (a share) the operating envelope reaches past what the training flight covered
+        (`quadfdd.diagnosis.scorer.Envelope`).
 
     Attributes
     ----------
@@ -319,6 +292,7 @@ class FlightFDD(ParamsMixin):
     rate_hz_ : float
         Rate of the training logs; logs scored with this model are read at it.
     airframe_ : Airframe
+    envelope_ : Envelope
     trained_on_ : list of dict
         Source, segment and training window of each training log.
     notes_ : list of str
@@ -326,7 +300,7 @@ class FlightFDD(ParamsMixin):
 
     def __init__(self, angles="auto", heading_tau=HEADING_TAU_S, segment=None, n_components=0.90, alpha=0.99,
                  persistence=3, contribution="paper", persistence_s=0.1, false_alarm_rate=0.01, block_s=5.0,
-                 explain_s=EXPLAIN_S, slow_s=SLOW_S):
+                 explain_s=EXPLAIN_S, slow_s=SLOW_S, envelope_margin=ENVELOPE_MARGIN):
         self.angles = angles
         self.heading_tau = heading_tau
         self.segment = segment
@@ -339,6 +313,10 @@ class FlightFDD(ParamsMixin):
         self.block_s = block_s
         self.explain_s = explain_s
         self.slow_s = slow_s
+        self.envelope_margin = envelope_margin
+
+    OPTIONS = ("angles", "heading_tau", "segment", "n_components", "alpha", "persistence", "contribution",
+               "persistence_s", "false_alarm_rate", "block_s", "explain_s", "slow_s", "envelope_margin")
 
     def persistence_samples(self, rate_hz: float) -> int:
         """The persistence rule in samples at `rate_hz`."""
@@ -354,7 +332,7 @@ class FlightFDD(ParamsMixin):
                                     persistence=self.persistence_samples(rate_hz), statistic_rule="isolating",
                                     centering="global", false_alarm_rate=self.false_alarm_rate,
                                     false_alarm_unit="minute", block_s=self.block_s, explain_s=self.explain_s,
-                                    name_share=NAME_SHARE, slow_s=self.slow_s)
+                                    name_share=NAME_SHARE, slow_s=self.slow_s, causal=True)
 
     def fit(self, logs, train_seconds=None) -> FlightFDD:
         """Fit on the steady rows of each log's best segment (or of its first `train_seconds` s).
@@ -366,12 +344,16 @@ class FlightFDD(ParamsMixin):
         train_seconds : float, optional
             Train on the first seconds of each segment only.
         """
+        from quadfdd.diagnosis.scorer import Envelope, condition
         from quadfdd.io.timeline.segments import split_train
 
         if not logs:
             raise QuadfddError("give at least one healthy log to train on")
         if not (isinstance(self.heading_tau, (int, float)) and self.heading_tau > 0):
             raise QuadfddError(f"heading_tau must be a positive number of seconds, got {self.heading_tau!r}")
+        m = self.envelope_margin
+        if isinstance(m, bool) or not isinstance(m, (int, float)) or not (np.isfinite(m) and 0 <= m < 1):
+            raise QuadfddError(f"envelope_margin must be a share in [0, 1), got {m!r}")
         rates = {float(log.meta["rate_hz"]) for log in logs}
         frames = {log.airframe.name for log in logs}
         if len(rates) > 1 or len(frames) > 1:
@@ -381,19 +363,36 @@ class FlightFDD(ParamsMixin):
         for log in logs:  # the angle transform must be one that every training log supports
             mine = angle_inputs(log.frame.columns, self.angles)
             used = mine if not used else {a: (u if u == mine[a] else _weaker(u, mine[a])) for a, u in used.items()}
-        parts, self.trained_on_, notes = [], [], []
+        preps, windows = [], []
         for log in logs:
             prep = prepare_log(log, used, self.heading_tau, self.segment)
             rows = prep.frame
             if train_seconds is not None:
                 rows = rows[rows[schema.TIME].to_numpy() < split_train(rows, train_seconds).score[schema.TIME].iloc[0]]
-                window = f"first {float(train_seconds):g} s of the segment"
+                windows.append(f"first {float(train_seconds):g} s of the segment")
             else:
-                window = "the segment"
-            stretches = steady_stretches(rows, MIN_STRETCH)
+                windows.append("the segment")
+            repaired = rows["repaired"].to_numpy(dtype=bool) if "repaired" in rows else np.zeros(len(rows), dtype=bool)
+            preps.append((log, prep, rows, repaired))
+        # the envelope: what the steady healthy flight covered; training then takes every row inside it
+        # (what the scorer will score), not only the steady ones, and never what the reader repaired
+        steady = pd.concat([rows[rows["steady"].to_numpy(dtype=bool) & ~rep] for _, _, rows, rep in preps],
+                           ignore_index=True)
+        if len(steady) < MIN_STRETCH:
+            raise QuadfddError(f"{len(steady)} steady samples in the training logs; train on longer healthy flights "
+                               "or relax the steadiness thresholds")
+        self.airframe_ = logs[0].airframe
+        self.envelope_ = Envelope.fit({c: steady[c].to_numpy() for c in steady.columns}, self.airframe_.n_motors,
+                                      float(self.envelope_margin))
+        parts, self.trained_on_, notes = [], [], []
+        for (log, prep, rows, repaired), window in zip(preps, windows):
+            cols = {c: rows[c].to_numpy() for c in rows.columns}
+            inside = self.envelope_.inside(*condition(cols, self.airframe_.n_motors)) & ~repaired
+            stretches = steady_stretches(rows.assign(steady=inside), MIN_STRETCH)
             if not stretches:
-                raise QuadfddError(f"{log.meta['source']}: no {MIN_STRETCH} consecutive steady samples in {window} "
-                                   "to train on; train on more seconds or relax the steadiness thresholds")
+                raise QuadfddError(f"{log.meta['source']}: no {MIN_STRETCH} consecutive samples inside the operating "
+                                   f"envelope in {window} to train on; train on more seconds or relax the "
+                                   "steadiness thresholds")
             for part in stretches:
                 parts.append(monitor_frame(part, len(parts)))
             self.trained_on_.append({"source": log.meta["source"], "segment": prep.segment, "window": window,
@@ -402,33 +401,61 @@ class FlightFDD(ParamsMixin):
             own = [f"training log {log.meta['source']}: {n}" if n.startswith(("take-off", "landing")) else n
                    for n in prep.notes]
             notes += [n for n in own if n not in notes]
-        self.angles_used_, self.rate_hz_, self.airframe_ = used, rates.pop(), logs[0].airframe
+        self.angles_used_, self.rate_hz_ = used, rates.pop()
         self.fdd_ = self._pipeline(self.airframe_, self.rate_hz_).fit(pd.concat(parts, ignore_index=True))
         healthy_s = sum(p["n_samples"] for p in self.trained_on_) / self.rate_hz_
-        cal = self.fdd_.calibration_
         self.healthy_s_ = healthy_s
+        self.notes_ = notes + self._calibration_notes(len(logs))
+        return self
+
+    def _calibration_notes(self, n_logs: int) -> list[str]:
+        cal, notes = self.fdd_.calibration_, []
+        healthy_s = self.healthy_s_
         if cal.get("scale") is not None:
-            notes.append(f"false-alarm budget {cal['budget']:g} per flight-minute, calibrated on {cal['n_groups']} "
-                         f"blocks of {self.block_s:g} s ({healthy_s:.0f} s of steady healthy flight in "
-                         f"{len(logs)} log(s)): detection limits x {cal['scale']:.2f}"
-                         + (f"; the {cal['slow_s']:g} s mean's limit {cal['slow_limit']:.2f} x the 99 % limits"
-                            if cal.get("slow_limit") is not None else ""))
+            rules = cal.get("rules", {})
+            parts = []
+            for name, what in (("fast", "detection limits"), ("slow", f"the {cal.get('slow_s', 0):g} s mean's limit"),
+                               ("motor", "motor-stage limits")):
+                r = rules.get(name)
+                if r and r.get("scale") is not None:
+                    lo, hi = r.get("scale_interval", [r["scale"], r["scale"]])
+                    parts.append(f"{what} x {r['scale']:.2f} (point {r.get('scale_point', r['scale']):.2f}, "
+                                 f"bootstrap 5-95 % {lo:.2f}-{hi:.2f})")
+            notes.append(f"false-alarm budget {cal['budget']:g} per flight-minute, {cal.get('budget_share', 0):.3g} to "
+                         f"each rule, calibrated on {cal['n_groups']} held-out blocks of {self.block_s:g} s "
+                         f"({healthy_s:.0f} s of steady healthy flight in {n_logs} log(s)): " + "; ".join(parts))
+            notes.append(f"the budget's tail is modelled (an AR model of the held-out statistic, simulated) from "
+                         f"{cal.get('held_out_minutes', 0):.1f} held-out minutes; counting it would need about "
+                         f"{cal.get('minutes_to_count', 0):.0f} minutes of healthy flight")
         elif cal.get("status") == "inconclusive":
             notes.append(f"false-alarm budget not calibrated ({healthy_s:.0f} s of steady healthy flight in "
-                         f"{len(logs)} log(s)): {cal['reason']}")
+                         f"{n_logs} log(s)): {cal['reason']}")
         for stage, why in self.fdd_.skipped_.items():
             notes.append(f"{stage} stage absent: {why}")
         notes += [f"{stage} stage uses the {how} variables ({', '.join(self.fdd_.variables_[stage])})"
                   for stage, how in self.fdd_.fine_used_.items()]
-        self.notes_ = notes
-        return self
+        if "rotor" in self.fdd_.monitors_:
+            notes.append("the rotor stage is not scored: its variables need the rotor speeds' history, which the "
+                         "causal scorer does not stream")
+        return notes
 
     def _check_fitted(self):
         if not hasattr(self, "fdd_"):
             raise NotFittedError("FlightFDD is not fitted: call fit(logs) or load a model file first")
 
+    def _stream(self) -> SegmentStream:
+        """The stateful transform of one airborne segment: angles and every stage's variables."""
+        return SegmentStream(self)
+
+    def scorer(self, **options):
+        """A fresh causal `FlightScorer` of one flight with this model."""
+        from quadfdd.diagnosis.scorer import FlightScorer
+
+        return FlightScorer(self, **options)
+
     def score(self, log, start: float | None = None, train: str = "") -> LogScore:
-        """Diagnose the best segment of `log` (from `start` s on) and summarise against its fault label.
+        """Score every airborne sample of `log` (from `start` s on) with the causal scorer and summarise
+        against its fault label.
 
         Parameters
         ----------
@@ -442,51 +469,22 @@ class FlightFDD(ParamsMixin):
         source = log.meta["source"]
         if log.airframe.n_motors != self.airframe_.n_motors:
             raise QuadfddError(f"{source}: the log has {log.airframe.n_motors} motors, the model {self.airframe_.n_motors}")
-        prep = prepare_log(log, self.angles_used_, self.heading_tau, self.segment)
-        rows = prep.frame
+        frame = log.frame
         if start is not None:
-            rows = rows[rows[schema.TIME].to_numpy() >= start - 1e-9]
-        if len(rows) < self.fdd_.min_samples:
-            raise QuadfddError(f"{source}: only {len(rows)} samples to score after training; train on fewer seconds")
-        notes = list(self.notes_)
-        diag, rows = self._episode(rows, notes)
-        score = LogScore.from_diagnosis(log.meta, prep, diag, self.fdd_.persistence, train, notes,
-                                        rows.reset_index(drop=True))
-        onset = log.meta.get("fault_onset")
-        if onset is not None and score.detected_after_onset:
-            early = diag.first_alarm is not None and diag.t[diag.first_alarm] < onset - EARLY_ALARM_S
-            if not early:
-                score.components_after_onset = list(score.components)
-            else:
-                # evaluation only (the label never enters the procedure): what the alarm episode at the onset
-                # names, when an earlier (false) alarm took the log's verdict. The episode may start up to
-                # EARLY_ALARM_S before the label (label timing: at 20 Hz the commands move a sample before it)
-                full = prep.frame if start is None else prep.frame[prep.frame[schema.TIME].to_numpy() >= start - 1e-9]
-                after = full[full[schema.TIME].to_numpy() >= onset - EARLY_ALARM_S - 1e-9]
-                if len(after) >= self.fdd_.min_samples:
-                    d2, _ = self._episode(after, [])
-                    score.components_after_onset = list(d2.components)
-        return score
-
-    def _episode(self, rows: pd.DataFrame, notes: list):
-        """Diagnose `rows`, explaining no further than a loss of control after the first alarm; the
-        diagnosis and the rows it used (saturation evidence added)."""
-        diag = self.fdd_.diagnose(monitor_frame(rows, 0))[0]
-        if diag.first_alarm is None:
-            return diag, rows
-        t_alarm = float(diag.t[diag.first_alarm])
-        lost = loss_of_control(rows, t_alarm)
-        if lost is not None and np.sum(rows[schema.TIME].to_numpy() < lost) >= self.fdd_.min_samples:
-            rows = rows[rows[schema.TIME].to_numpy() < lost]
-            diag = self.fdd_.diagnose(monitor_frame(rows, 0))[0]
-            notes.append(f"loss of control at {lost:.2f} s (attitude error over {LOSS_OF_CONTROL_DEG:g} deg): "
-                         "the rows after it are not scored or explained")
-        sat = saturated_motors(rows, t_alarm, t_alarm + SATURATION_WINDOW_S)
-        if sat:
-            diag.evidence.append("saturation: " + ", ".join(
-                f"motor {i} at its maximum command for {s_:.2f} s" for i, s_ in sorted(sat.items()))
-                + f" within {SATURATION_WINDOW_S:g} s of the first alarm")
-        return diag, rows
+            frame = frame[frame[schema.TIME].to_numpy() >= start - 1e-9]
+        missing = [r for a, r in zip(schema.ANGLES, schema.REFS) if self.angles_used_[a] == "error" and r not in frame]
+        if missing:
+            raise QuadfddError(f"{source}: the model uses the angle errors, but the log has no setpoint "
+                               f"{', '.join(missing)}; fit a model with angles='raw' for logs without setpoints")
+        scorer = self.scorer()
+        scorer.feed({c: frame[c].to_numpy() for c in frame.columns})
+        result = scorer.finish()
+        if result["counts"]["scored"] < 2 and result["status"] != "fault":
+            raise QuadfddError(f"{source}: only {result['counts']['scored']} airborne samples inside the model's "
+                               "envelope to score; give a longer flight or train on fewer seconds")
+        reader = [n for n in log.meta.get("notes", []) if n]
+        notes = [*reader, *[n for n in self.notes_ if n not in reader]]
+        return LogScore.from_result(log.meta, result, scorer, train, notes, frame)
 
     # ---------------------------------------------------------------------- persistence
     def save(self, path):
@@ -497,10 +495,8 @@ class FlightFDD(ParamsMixin):
 
         self._check_fitted()
         fdd_meta, fdd_arrays = self.fdd_.to_bundle()
-        meta = {"options": {k: getattr(self, k) for k in ("angles", "heading_tau", "segment", "n_components",
-                                                          "alpha", "persistence", "contribution", "persistence_s",
-                                                          "false_alarm_rate", "block_s", "explain_s", "slow_s")},
-                "healthy_s": getattr(self, "healthy_s_", None),
+        meta = {"options": {k: getattr(self, k) for k in self.OPTIONS},
+                "healthy_s": getattr(self, "healthy_s_", None), "envelope": self.envelope_.to_dict(),
                 "angles_used": self.angles_used_, "rate_hz": self.rate_hz_, "airframe": _asdict(self.airframe_),
                 "trained_on": self.trained_on_, "notes": self.notes_, "pipeline": fdd_meta}
         return save_bundle(path, BUNDLE_KIND, meta, prefix_arrays(fdd_arrays, "pipeline/"))
@@ -509,28 +505,77 @@ class FlightFDD(ParamsMixin):
     def load(cls, path) -> FlightFDD:
         """Load a model saved by `save`."""
         from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
+        from quadfdd.diagnosis.scorer import Envelope
         from quadfdd.io.persist import load_bundle, select_arrays
         from quadfdd.jsonutil import all_finite
         from quadfdd.plant.airframe import Airframe
 
         meta, arrays = load_bundle(path, BUNDLE_KIND)
+        if "envelope" not in meta:
+            raise QuadfddError(f"{path}: the model was saved by an earlier quadfdd, before the causal scorer and its "
+                               "operating envelope; refit it with 'quadfdd log --train ... --save'")
         try:
             self = cls(**meta["options"])
             self.angles_used_ = dict(meta["angles_used"])
             self.rate_hz_ = float(meta["rate_hz"])
             self.airframe_ = Airframe(**{k: tuple(v) if isinstance(v, list) else v for k, v in meta["airframe"].items()})
             self.trained_on_, self.notes_ = meta["trained_on"], meta["notes"]
+            self.healthy_s_ = meta.get("healthy_s")
+            self.envelope_ = Envelope.from_dict(meta["envelope"])
             self.fdd_ = DoubleGranularityFDD.from_bundle(meta["pipeline"], select_arrays(arrays, "pipeline/"), path)
+            if not self.fdd_.causal:
+                raise ValueError("its pipeline is not causal")
             if not (np.isfinite(self.rate_hz_) and self.rate_hz_ > 0):
                 raise ValueError(f"rate_hz is {self.rate_hz_}, not a positive number")
             if not (isinstance(self.heading_tau, (int, float)) and np.isfinite(self.heading_tau) and self.heading_tau > 0):
                 raise ValueError(f"heading_tau is {self.heading_tau!r}, not a positive number")
             if not all_finite(meta["options"]) or not set(self.angles_used_.values()) <= {"error", "raw", "highpass"}:
                 raise ValueError("its options hold a value fit never writes (not finite, or an unknown angle input)")
+            if set(self.angles_used_) != set(schema.ANGLES):
+                raise ValueError(f"its angle inputs {sorted(self.angles_used_)} are not psi, theta, phi")
         except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as exc:
             raise QuadfddError(f"{path}: the model file is incomplete or damaged ({exc}); refit it with "
                                "'quadfdd log --train ... --save'") from None
         return self
+
+
+class SegmentStream:
+    """The stateful transform of one airborne segment for the causal scorer: the angles as the model
+    monitors them (the heading's high-pass filter carried from sample to sample) and each scored stage's
+    variables (the secondary variables' causal stream, `SecondaryStream`)."""
+
+    def __init__(self, model: FlightFDD):
+        self.model = model
+        self.fdd = model.fdd_
+        self.heading = HeadingHighPass(model.heading_tau)
+        self.secondary = self.fdd.secondary_.stream()
+
+    def angles(self, cols) -> np.ndarray:
+        """(n, 3) angles psi, theta, phi as the model monitors them."""
+        n = len(cols[schema.TIME])
+        out = np.empty((n, 3))
+        for i, (angle, ref) in enumerate(zip(schema.ANGLES, schema.REFS)):
+            how = self.model.angles_used_[angle]
+            value = np.asarray(cols[angle], dtype=float)
+            if how == "error":
+                out[:, i] = value - np.asarray(cols[ref], dtype=float)
+            elif how == "highpass":
+                t = np.asarray(cols[schema.TIME], dtype=float)
+                out[:, i] = [self.heading.step(float(a), float(b)) for a, b in zip(t, value)]
+            else:
+                out[:, i] = value
+        return out
+
+    def stage_inputs(self, cols, angles) -> dict:
+        """Each scored stage's variables, (n, m_stage) in the stage's order."""
+        feats = dict(cols)
+        feats.update(zip(schema.ANGLES, angles.T))
+        feats.update(self.secondary.transform(feats))
+        out = {}
+        for stage in ("detection", "coarse", "motor"):
+            if stage in self.fdd.monitors_:
+                out[stage] = np.column_stack([np.asarray(feats[v], dtype=float) for v in self.fdd.variables_[stage]])
+        return out
 
 
 def _weaker(a: str, b: str) -> str:
@@ -548,33 +593,46 @@ class LogScore:
     source, format : str
     rate_hz : float
     segment : dict
-        The segment scored (start_s, stop_s, steady_s).
+        The airborne span scored (start_s, stop_s).
     scored_from_s, scored_to_s : float
-        Time span of the scored rows.
+        Time span of the airborne samples.
     n_scored : int
+        Samples the rules scored (airborne, inside the envelope, not repaired).
     train : str
         How the monitors were trained.
     onset_s : float or None
         Labelled fault onset.
     detected : bool
-        Whether the detection stage alarmed (`persistence` consecutive samples over a limit) anywhere.
+        Whether any rule alarmed (or the vehicle lost control).
     first_alarm_s : float or None
-        Time of the first such alarm.
+        Start of the first alarm episode.
+    first_rule : str or None
+        The rule of the first episode: ``fast``, ``slow``, ``motor`` or ``loss of control``.
+    episodes : list of dict
+        Every alarm episode (rule, start_s, confirmed_s, stop_s, peak, explanation).
     detected_after_onset : bool or None
-        Whether an alarm starts at or after the onset, or less than `EARLY_ALARM_S` (0.5 s) before it
+        Whether an episode starts at or after the onset, or less than `EARLY_ALARM_S` (0.5 s) before it
         (label timing; None without a label).
     delay_s : float or None
-        Onset to the first such alarm (negative when the data move before the label).
-    false_alarm_rate : float or None
-        Share of the scored samples more than `EARLY_ALARM_S` before the onset where the detection T²
-        or SPE is over its limit (None without an onset or without scored samples before it).
+        Onset to the first such episode (negative when the data move before the label).
+    pre_onset_alarm_share : float or None
+        Share of the scored samples more than `EARLY_ALARM_S` before the onset where the detection
+        statistic is over its calibrated limit (None without an onset or without samples before it).
     false_alarm_before_onset : bool or None
-        Whether a persistent alarm starts more than `EARLY_ALARM_S` before the onset.
+        Whether an episode starts more than `EARLY_ALARM_S` before the onset.
     alarm_rate : float
-        Share of all scored samples over a detection limit.
+        Share of the scored samples over the detection stage's calibrated limit.
     alarms_per_minute : float
-        Persistent alarm episodes (starts of `persistence` consecutive samples over a limit) per minute
-        of scored flight: on a healthy log, the false alarms per flight-minute the budget bounds.
+        Alarm episodes per minute of scored flight (on a healthy log: the false alarms per
+        flight-minute the budget bounds).
+    outside_share, repaired_share : float
+        Shares of the airborne samples outside the model's operating envelope, and repaired by the reader.
+    loss_of_control : dict or None
+        When and how the vehicle lost control (time, channel, pinned motors).
+    counts : dict
+        Samples seen, unusable (non-finite), without setpoint, grounded, airborne, outside, repaired, scored.
+    calibration : dict
+        The limits the rules used (scale, its bootstrap interval, the held-out minutes behind it).
     verdict : str
     channels : list of str
     component_type : str
@@ -583,14 +641,13 @@ class LogScore:
     status, reason : str
         ``fault`` / ``no fault`` / ``inconclusive`` at the model's false-alarm budget, and why.
     components_after_onset : list of int or None
-        Evaluation only, for a labelled log: the components named by the alarm episode that starts at
-        or after the onset (the log's own verdict explains its first alarm, which may be a false one).
+        Evaluation only, for a labelled log: the components named by the episode that starts at or
+        after the onset (the log's own verdict explains its first episode, which may be a false one).
     stages : list of str
-        The stages the model has.
     notes : list of str
     evidence : list of str
     diagnosis : Diagnosis
-        The full result (not in `to_dict` unless asked).
+        The scored samples' statistics per stage, for the charts (not in `to_dict` unless asked).
     frame : DataFrame
         The scored rows (for the charts; never serialised).
     """
@@ -608,7 +665,7 @@ class LogScore:
     first_alarm_s: float | None
     detected_after_onset: bool | None
     delay_s: float | None
-    false_alarm_rate: float | None
+    pre_onset_alarm_share: float | None
     false_alarm_before_onset: bool | None
     alarm_rate: float
     alarms_per_minute: float
@@ -622,40 +679,74 @@ class LogScore:
     evidence: list
     status: str = ""
     reason: str = ""
+    first_rule: str | None = None
+    episodes: list = field(default_factory=list)
+    outside_share: float = 0.0
+    repaired_share: float = 0.0
+    loss_of_control: dict | None = None
+    counts: dict = field(default_factory=dict)
+    calibration: dict = field(default_factory=dict)
     components_after_onset: list | None = None
     diagnosis: object = field(repr=False, default=None)
     frame: object = field(repr=False, default=None)
 
     @classmethod
-    def from_diagnosis(cls, meta, prep: PreparedLog, diag, persistence: int, train: str, notes, frame) -> LogScore:
-        from quadfdd.diagnosis.pipeline import first_stretch
-
-        t = np.asarray(diag.t, dtype=float)
-        over = detection_over_limit(diag)
+    def from_result(cls, meta, result: dict, scorer, train: str, notes, frame) -> LogScore:
+        """The summary of a `FlightScorer.finish` result (`scorer` holds the scored series)."""
+        series = scorer.series
+        t = np.asarray(series["t"], dtype=float)
+        over = np.asarray(series["ratio"], dtype=float) > scorer.fast_scale
         onset = meta.get("fault_onset")
-        far = pre_alarm = after = delay = None
+        episodes = result["episodes"]
+        share = pre_alarm = after = delay = None
+        after_onset = None
         if onset is not None:
-            # alarms up to EARLY_ALARM_S before the label are label timing (at 20 Hz the commands move a
+            # episodes up to EARLY_ALARM_S before the label are label timing (at 20 Hz the commands move a
             # sample before it), not false alarms: they count as detections with a negative delay
             pre = t < onset - EARLY_ALARM_S - 1e-9
             if pre.any():
-                far = float(np.mean(over[pre]))
-                pre_alarm = first_stretch(over[pre], persistence) is not None
-            k = first_stretch(over[~pre], persistence)
-            after = k is not None
-            delay = None if k is None else float(t[~pre][k] - onset)
+                share = float(np.mean(over[pre]))
+            pre_alarm = any(e["start_s"] < onset - EARLY_ALARM_S - 1e-9 for e in episodes)
+            late = [e for e in episodes if e["start_s"] >= onset - EARLY_ALARM_S - 1e-9]
+            after = bool(late)
+            delay = float(late[0]["start_s"] - onset) if late else None
+            if late and late[0].get("explanation"):
+                after_onset = list(late[0]["explanation"]["components"])
+        status = result["status"]
+        diag = _charted_diagnosis(scorer, result)
+        lost = result["loss_of_control"]
+        if status == "inconclusive":
+            verdict = f"inconclusive: {result['reason']}"
+        elif lost is not None:
+            verdict = (f"fault: loss of control at {lost['t']:.2f} s in channel {lost['channel']}; components: "
+                       + (", ".join(result["component_names"]) or "none named"))
+        else:
+            verdict = diag.verdict()
+        cal = scorer.fdd.calibration_ or {}
+        calib = {k: cal.get(k) for k in ("status", "method", "budget", "budget_share", "n_groups", "held_out_minutes",
+                                         "minutes_to_count", "scale", "slow_limit", "motor_scale")}
+        calib["rules"] = {name: {k: r.get(k) for k in ("scale", "scale_point", "scale_interval", "ar_order", "floored")}
+                          for name, r in cal.get("rules", {}).items()}
+        span = result["scored_from_s"], result["scored_to_s"]
+        minutes = t.size * scorer.dt / 60.0
         return cls(source=meta["source"], format=meta["format"], rate_hz=float(meta["rate_hz"]),
-                   segment=prep.segment, scored_from_s=float(t[0]), scored_to_s=float(t[-1]), n_scored=int(t.size),
-                   train=train, onset_s=onset, detected=bool(diag.detected),
-                   first_alarm_s=None if diag.first_alarm is None else float(t[diag.first_alarm]),
-                   detected_after_onset=after, delay_s=delay, false_alarm_rate=far, false_alarm_before_onset=pre_alarm,
-                   alarm_rate=float(np.mean(over)), alarms_per_minute=alarm_episodes(over, persistence) / max(
-                       (t[-1] - t[0]) / 60.0, 1e-9) if t.size > 1 else 0.0,
-                   verdict=diag.verdict(), channels=list(diag.channels),
-                   component_type=diag.component_type, components=list(diag.components),
-                   component_names=list(diag.component_names), stages=list(diag.stages),
-                   notes=list(prep.notes) + [n for n in notes if n not in prep.notes], evidence=list(diag.evidence),
-                   status=diag.status, reason=diag.reason, diagnosis=diag, frame=frame)
+                   segment={"start_s": span[0], "stop_s": span[1]},
+                   scored_from_s=float(span[0]) if span[0] is not None else float("nan"),
+                   scored_to_s=float(span[1]) if span[1] is not None else float("nan"), n_scored=int(t.size),
+                   train=train, onset_s=onset, detected=bool(result["detected"] or lost is not None),
+                   first_alarm_s=result["first_alarm_s"] if lost is None or result["first_alarm_s"] is not None
+                   else lost["t"], first_rule=result["first_rule"], episodes=episodes,
+                   detected_after_onset=after, delay_s=delay, pre_onset_alarm_share=share,
+                   false_alarm_before_onset=pre_alarm,
+                   alarm_rate=float(np.mean(over)) if over.size else 0.0,
+                   alarms_per_minute=(len(episodes) / minutes) if minutes > 0 else 0.0,
+                   verdict=verdict, channels=list(result["channels"]), component_type=result["component_type"],
+                   components=list(result["components"]), component_names=list(result["component_names"]),
+                   stages=list(scorer.stages), notes=list(dict.fromkeys(notes)), evidence=list(result["evidence"]),
+                   status=status, reason=result["reason"], outside_share=float(result["outside_share"]),
+                   repaired_share=float(result["repaired_share"]), loss_of_control=lost, counts=result["counts"],
+                   calibration=calib, components_after_onset=after_onset, diagnosis=diag,
+                   frame=frame[np.isin(frame[schema.TIME].to_numpy(), t)].reset_index(drop=True))
 
     def to_dict(self, diagnosis: bool = False) -> dict:
         """A JSON-able dict (with the full diagnosis when `diagnosis`)."""
@@ -677,11 +768,46 @@ class LogScore:
         return log_chart(self)
 
 
+def _charted_diagnosis(scorer, result: dict):
+    """A `Diagnosis` holding the scored samples' statistics per stage and the lead episode's explanation."""
+    from quadfdd.diagnosis.result import Diagnosis, StageResult
+
+    series, fdd = scorer.series, scorer.fdd
+    t = list(series["t"])
+    first = result["first_alarm_s"]
+    first_idx = int(np.searchsorted(np.asarray(t), first)) if first is not None and t else None
+    lead = next((e for e in result["episodes"] if e["start_s"] == first), None) if first is not None else None
+    exp = (lead or {}).get("explanation") or {}
+    stages = {}
+    for s in scorer.stages:
+        mon = fdd.monitors_[s]
+        stages[s] = StageResult(variables=list(fdd.variables_[s]), t2=list(series[f"{s}_t2"]),
+                                spe=list(series[f"{s}_spe"]), t2_limit=float(mon.t2_limit_),
+                                spe_limit=float(mon.spe_limit_), alarmed=first is not None,
+                                first_alarm=first_idx if s == "detection" else None, strength=float("nan"),
+                                statistic=exp.get("statistics", {}).get(s, "t2"),
+                                contributions=dict(exp.get("contributions", {}).get(s, {})))
+    det = stages["detection"]
+    if scorer.slow_limit is not None:
+        det.slow, det.slow_limit = list(series["slow"]), float(scorer.slow_limit)
+    diag = Diagnosis(run=0, label=None, detected=bool(result["detected"]), first_alarm=first_idx, delay=None,
+                     stages=stages, channels=list(result["channels"]),
+                     channel_by_type=dict(exp.get("channel_by_type", {})), physics_channel=exp.get("physics_channel"),
+                     component_type=result["component_type"], components=list(result["components"]),
+                     component_names=list(result["component_names"]), evidence=list(result["evidence"]), t=t,
+                     status=result["status"], reason=result["reason"])
+    return diag
+
+
 def summary_row(score: dict) -> dict:
     """One line of the per-log summary table from a `LogScore.to_dict()`."""
-    return {"log": score["source"], "scored_s": f"{score['scored_from_s']:.1f}-{score['scored_to_s']:.1f}",
-            "onset_s": score["onset_s"], "first_alarm_s": score["first_alarm_s"], "delay_s": score["delay_s"],
-            "false_alarm_rate": score["false_alarm_rate"], "alarm_rate": score["alarm_rate"],
+    def _s(v):
+        return "-" if v is None or (isinstance(v, float) and not np.isfinite(v)) else f"{v:.1f}"
+
+    return {"log": score["source"], "scored_s": f"{_s(score['scored_from_s'])}-{_s(score['scored_to_s'])}",
+            "onset_s": score["onset_s"], "first_alarm_s": score["first_alarm_s"], "rule": score.get("first_rule") or "-",
+            "delay_s": score["delay_s"], "pre_onset_alarm_share": score["pre_onset_alarm_share"],
+            "outside": f"{100 * score.get('outside_share', 0):.0f} %", "alarm_rate": score["alarm_rate"],
             "verdict": score.get("status") or ("fault" if score["detected"] else "no fault"),
             "type": score["component_type"] if score["detected"] else "-",
             "motors": ",".join(str(c) for c in score["components"]) or "-"}

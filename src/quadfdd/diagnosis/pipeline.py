@@ -10,7 +10,14 @@ import numpy as np
 import pandas as pd
 
 from quadfdd import schema
-from quadfdd.diagnosis.calibration import MIN_GROUPS, UNITS, calibrate, persistent_peak, trailing_mean
+from quadfdd.diagnosis.calibration import (
+    MIN_GROUPS,
+    UNITS,
+    ar_calibrate,
+    calibrate,
+    persistent_peak,
+    trailing_mean,
+)
 from quadfdd.diagnosis.isolation import limit_ratios, name_components
 from quadfdd.diagnosis.result import Diagnosis, StageResult
 from quadfdd.diagnosis.variables import (
@@ -175,6 +182,13 @@ class DoubleGranularityFDD(ParamsMixin):
         budget on the same held-out groups (each group's largest trailing mean). It catches a small
         persistent shift (a cut propeller in hover) that the fast rule, calibrated against gusts, lets
         pass. None (default): the fast rule alone, as in the paper. Needs a calibrated budget.
+    causal : bool, default False
+        Secondary variables computed causally (`SecondaryVariables.causal`): what a flight scorer fed
+        one sample at a time needs (`quadfdd.diagnosis.scorer`).
+
+    With ``false_alarm_unit="minute"`` the budget is split between the rules that can alarm on a
+    flight (the fast and slow detection rules and the motor stage), each calibrated on the held-out
+    blocks by `calibration.ar_calibrate`; ``calibration_["rules"]`` holds each rule's limit.
 
     Attributes
     ----------
@@ -195,7 +209,7 @@ class DoubleGranularityFDD(ParamsMixin):
                  spe_limit="empirical", fine="residual", contribution="paper", settle=0.0,
                  persistence=3, decimate=1, min_samples=10, statistic_rule="larger", centering="trajectory",
                  false_alarm_rate=0.01, false_alarm_unit="run", block_s=10.0, explain_s=None, name_share=None,
-                 slow_s=None):
+                 slow_s=None, causal=False):
         self.params = params
         self.n_components = n_components
         self.alpha = alpha
@@ -215,6 +229,7 @@ class DoubleGranularityFDD(ParamsMixin):
         self.explain_s = explain_s
         self.name_share = name_share
         self.slow_s = slow_s
+        self.causal = causal
 
     # ------------------------------------------------------------------------------ fit
     def _check_params(self):
@@ -272,13 +287,13 @@ class DoubleGranularityFDD(ParamsMixin):
             raise QuadfddError(f"training run(s) {', '.join(f'{r} ({n} samples)' for r, n in short.head(5).items())} "
                                f"are too short: at least {max(2, self.min_samples)} samples are needed per run")
         try:
-            self.secondary_ = SecondaryVariables(self.params_).fit(healthy)
+            self.secondary_ = SecondaryVariables(self.params_, causal=bool(self.causal)).fit(healthy)
         except QuadfddError:
             if self.fine != "auto":
                 raise
             # "auto" falls back to the paper's rotor variables when the motor model cannot be fitted:
             # the physics variables alone, no learned residual
-            self.secondary_ = SecondaryVariables(self.params_, residuals=()).fit(healthy)
+            self.secondary_ = SecondaryVariables(self.params_, residuals=(), causal=bool(self.causal)).fit(healthy)
         self.centering_ = None
         raw = feats = self._raw_features(healthy)
         self.variables_, self.monitors_, self.skipped_, self.fine_used_ = {}, {}, {}, {}
@@ -347,36 +362,61 @@ class DoubleGranularityFDD(ParamsMixin):
             rate = 1.0 / max(float(np.median(np.diff(raw[schema.TIME].to_numpy(dtype=float)))), 1e-9)
             need = max(need, int(0.5 * self.block_s * rate))
         names = names[sizes >= need]
-        det_vars = self.variables_["detection"]
-        cols = det_vars
-        peaks, slow_peaks = [], []
         window = self._slow_window(raw)
+        stages = ["detection"] + (["motor"] if self.false_alarm_unit == "minute" and "motor" in self.monitors_ else [])
+        held: dict = {stage: [] for stage in stages}
         if len(names) >= MIN_GROUPS:
             # on arrays: the held-out group's and the rest's rows, positions within their runs as the
             # frames' would be (a held-out block leaves a gap in its run's rest)
-            x_all = raw[det_vars].to_numpy(dtype=float)
             runs = raw[schema.RUN].to_numpy() if schema.RUN in raw.columns else np.zeros(len(raw))
-            for g in names:
-                inside = groups == g
-                held, rest = x_all[inside], x_all[~inside]
-                if self.centering_ is not None:
-                    cen = TrajectoryCentering().fit_array(rest, runs[~inside], cols)
-                    held = cen.transform_array(held, positions_in_runs(runs[inside]))
-                    rest = cen.transform_array(rest, positions_in_runs(runs[~inside]))
-                mon = self._monitor().fit(rest)
-                ratio = np.maximum(*limit_ratios(mon, *mon.statistics(held)))
-                peaks.append(persistent_peak(ratio, self.persistence))
-                if window is not None:  # a group shorter than the window: its mean over the whole group
-                    slow_peaks.append(float(np.nanmax(trailing_mean(ratio, min(window, len(ratio))))))
-        out = calibrate(peaks, float(self.false_alarm_rate), self.false_alarm_unit, minutes)
-        if window is not None and out["status"] == "calibrated":
-            slow = calibrate(slow_peaks, float(self.false_alarm_rate), self.false_alarm_unit, minutes)
-            out.update(slow_s=float(self.slow_s), slow_limit=slow["scale"], slow_peaks=slow["peaks"])
+            for stage in stages:
+                cols = self.variables_[stage]
+                x_all = raw[cols].to_numpy(dtype=float)
+                for g in names:
+                    inside = groups == g
+                    h, rest = x_all[inside], x_all[~inside]
+                    if stage == "detection" and self.centering_ is not None:
+                        cen = TrajectoryCentering().fit_array(rest, runs[~inside], cols)
+                        h = cen.transform_array(h, positions_in_runs(runs[inside]))
+                        rest = cen.transform_array(rest, positions_in_runs(runs[~inside]))
+                    mon = self._monitor().fit(rest)
+                    held[stage].append(np.maximum(*limit_ratios(mon, *mon.statistics(h))))
+        if self.false_alarm_unit == "minute":
+            out = self._calibrate_minutes(held, raw, names, minutes, window)
+        else:
+            peaks = [persistent_peak(r, self.persistence) for r in held["detection"]]
+            out = calibrate(peaks, float(self.false_alarm_rate), self.false_alarm_unit, minutes)
+            if window is not None and out["status"] == "calibrated":
+                # a group shorter than the window: its mean over the whole group
+                slow_peaks = [float(np.nanmax(trailing_mean(r, min(window, len(r))))) for r in held["detection"]]
+                slow = calibrate(slow_peaks, float(self.false_alarm_rate), self.false_alarm_unit, minutes)
+                out.update(slow_s=float(self.slow_s), slow_limit=slow["scale"], slow_peaks=slow["peaks"])
         out["n_groups"] = max(out["n_groups"], len(names))
         if out["status"] == "inconclusive" and self.false_alarm_unit == "minute":
             out["reason"] += f" blocks of {self.block_s:g} s (at least {MIN_GROUPS * self.block_s:g} s of steady healthy flight)"
         elif out["status"] == "inconclusive":
             out["reason"] += " healthy runs"
+        return out
+
+    def _calibrate_minutes(self, held: dict, raw, names, minutes, window) -> dict:
+        """Each flight rule's limit at its share of the per-minute budget (`calibration.ar_calibrate`)."""
+        dt = float(np.median(np.diff(raw[schema.TIME].to_numpy(dtype=float))))
+        # the motor stage (trim, effectiveness) moves slowly by construction: its rule is a trailing mean
+        rules = [("fast", "detection", None)] + ([("slow", "detection", window)] if window is not None else []) + (
+            [("motor", "motor", window)] if window is not None and held.get("motor") else [])
+        share = float(self.false_alarm_rate) / len(rules)
+        out = {"budget": float(self.false_alarm_rate), "unit": "minute", "method": "ar-simulation",
+               "n_groups": len(names), "budget_share": share, "rules": {}}
+        for i, (rule, stage, win) in enumerate(rules):
+            res = ar_calibrate(held[stage], share, dt, self.persistence, win, minutes, seed=i)
+            out["rules"][rule] = {k: v for k, v in res.items() if k not in ("budget", "unit")} | {"stage": stage}
+        fast = out["rules"]["fast"]
+        out.update(status=fast["status"], reason=fast.get("reason", ""), scale=fast.get("scale"),
+                   held_out_minutes=fast["held_out_minutes"], minutes_to_count=3.0 / float(self.false_alarm_rate))
+        if fast["status"] == "calibrated" and "slow" in out["rules"]:
+            out.update(slow_s=float(self.slow_s), slow_limit=out["rules"]["slow"]["scale"])
+        if fast["status"] == "calibrated" and "motor" in out["rules"]:
+            out["motor_scale"] = out["rules"]["motor"]["scale"]
         return out
 
     def _slow_window(self, frame) -> int | None:
@@ -609,7 +649,9 @@ class DoubleGranularityFDD(ParamsMixin):
         diag.evidence.append(f"physics: the largest mean angle offset from healthy is {diag.physics_channel} "
                              f"({diag.angle_offsets[diag.physics_channel]:+.1f} healthy std)")
 
-    def _fine_verdict(self, diag: Diagnosis, run: pd.DataFrame, arrays: dict) -> None:
+    def _fine_verdict(self, diag: Diagnosis, run: pd.DataFrame, arrays: dict, window: int | None = None) -> None:
+        """Component type and named components (`window`: samples explained from the stage's first alarm;
+        default `explain_s`)."""
         fine = {k: diag.stages[k] for k in ("motor", "rotor") if k in diag.stages}
         out = [k for k, s in fine.items() if s.alarmed]
         if not out:
@@ -649,7 +691,7 @@ class DoubleGranularityFDD(ParamsMixin):
         al = stage.over_limit()  # the stage's own T² and SPE against its limits
         sel = np.flatnonzero(al)
         sel = sel[sel >= stage.first_alarm]
-        window = self._window(run)
+        window = self._window(run) if window is None else window
         if window is not None:
             sel = sel[sel < stage.first_alarm + window]
         z = (arrays[chosen][sel] - mon.mean_) / mon.scale_
@@ -707,6 +749,8 @@ class DoubleGranularityFDD(ParamsMixin):
 
         try:
             options = {"centering": "global", "false_alarm_rate": None, **meta["options"]}  # models before 0.2
+            if not isinstance(options.get("causal", False), bool):
+                raise ValueError(f"causal is {options['causal']!r}, not true or false")
             self = cls(params=params_from_dict(meta["params"]), **options)
             self.variables_ = {k: list(v) for k, v in meta["variables"].items()}
             self.skipped_ = meta["skipped"]
@@ -775,7 +819,7 @@ class DoubleGranularityFDD(ParamsMixin):
         return {k: getattr(self, k) for k in ("n_components", "alpha", "t2_limit", "spe_limit", "fine",
                                               "contribution", "settle", "persistence", "decimate", "min_samples",
                                               "statistic_rule", "centering", "false_alarm_rate", "false_alarm_unit",
-                                              "block_s", "explain_s", "name_share", "slow_s")}
+                                              "block_s", "explain_s", "name_share", "slow_s", "causal")}
 
 
 def _is_whole(value) -> bool:

@@ -82,6 +82,15 @@ def angular_acceleration(rates: np.ndarray, dt: float, window_s: float) -> np.nd
     return savgol_filter(rates, w, min(2, w - 1), deriv=1, delta=dt, axis=0)
 
 
+def causal_derivative_filter(dt: float, window_s: float) -> np.ndarray:
+    """FIR coefficients of the causal Savitzky–Golay derivative (quadratic fit of the last samples,
+    its slope at the newest one): the derivative a live monitor can compute at each sample."""
+    from scipy.signal import savgol_coeffs
+
+    w = max(5, int(round(window_s / dt)) | 1)
+    return savgol_coeffs(w, 2, deriv=1, delta=dt, pos=w - 1, use="conv")
+
+
 def motor_lag(u: np.ndarray, dt: float, tau: float) -> np.ndarray:
     """First-order lag (exact discretisation, zero-order hold) of commands (n, m), started at u[0]."""
     if tau <= 0:
@@ -123,6 +132,12 @@ class EffectivenessModel(ParamsMixin):
         Savitzky–Golay window (s) of the rate derivative.
     lag : float or "auto"
         Motor time constant (s), or chosen from `LAG_GRID_S` by the healthy fit.
+    causal : bool, default False
+        Causal estimates: the rate derivative from the past samples only (`causal_derivative_filter`)
+        and the estimator's prior from the healthy fit, so that the estimate at a sample depends on
+        that sample and the ones before it alone and a stream (`stream`) fed one sample at a time gives
+        the same numbers as `estimate` on the whole run (flight logs and live streams). False: the
+        centred derivative and a per-run prior (the simulated experiment).
 
     Attributes
     ----------
@@ -139,16 +154,22 @@ class EffectivenessModel(ParamsMixin):
     commands_ : list of str
     """
 
-    def __init__(self, airframe, window_s: float = 1.0, accel_window_s: float = 0.05, lag="auto"):
+    def __init__(self, airframe, window_s: float = 1.0, accel_window_s: float = 0.05, lag="auto", causal=False):
         self.airframe = airframe
         self.window_s = window_s
         self.accel_window_s = accel_window_s
         self.lag = lag
+        self.causal = causal
 
     # ---------------------------------------------------------------------------- fit
-    def _signals_of(self, rates, u, dt, tau):
-        alpha = angular_acceleration(rates, dt, self.accel_window_s)
-        return alpha, motor_lag(u, dt, tau), u
+    def _acceleration(self, rates, dt):
+        if self.causal:
+            from scipy.signal import lfilter, lfilter_zi
+
+            b = causal_derivative_filter(dt, self.accel_window_s)
+            zi = lfilter_zi(b, [1.0])[:, None] * rates[0][None, :]
+            return lfilter(b, [1.0], rates, axis=0, zi=zi)[0]
+        return angular_acceleration(rates, dt, self.accel_window_s)
 
     def _unsaturated(self, u):
         lo, hi = self.u_range_
@@ -175,7 +196,7 @@ class EffectivenessModel(ParamsMixin):
             if len(run) >= 5:
                 u = run[self.commands_].to_numpy(dtype=float)
                 dt = _dt(run)
-                alpha = angular_acceleration(run[schema.RATES].to_numpy(dtype=float), dt, self.accel_window_s)
+                alpha = self._acceleration(run[schema.RATES].to_numpy(dtype=float), dt)
                 signals.append((alpha, u, dt, self._unsaturated(u)))
         for tau in grid:
             xs, ys = [], []
@@ -200,6 +221,12 @@ class EffectivenessModel(ParamsMixin):
         var_y = np.maximum(y.var(axis=0), 1e-18)
         self.r2_ = 1.0 - resid.var(axis=0) / var_y
         self.trim_ = u_all.mean(axis=0)
+        # the estimator's prior (causal mode): a tenth of a window of the healthy data's typical information
+        g = self.gain_[:, None] * alloc
+        incs = [np.einsum("nkm,k->nm", (g[None, :, :] * motor_lag(u, dt, self.tau_)[:, None, :]) ** 2,
+                          1.0 / self.noise_**2) for _, u, dt, _ in signals]
+        lam = float(np.exp(-self.dt_ / self.window_s))
+        self.prior_ = np.maximum(PRIOR_SHARE * np.median(np.vstack(incs), axis=0) / (1.0 - lam), 1e-12)
         return self
 
     @property
@@ -234,12 +261,16 @@ class EffectivenessModel(ParamsMixin):
         rates_all = frame[schema.RATES].to_numpy(dtype=float)
         u_all = frame[self.commands_].to_numpy(dtype=float)
         for _, rows in run_rows(frame):
+            if self.causal:
+                out[rows] = self.stream().step(times[rows], rates_all[rows], u_all[rows])
+                continue
             if len(rows) < 5:
                 out[rows, :m], out[rows, m:2 * m], out[rows, 2 * m:3 * m] = 1.0, np.inf, 1.0
                 out[rows, 3 * m:] = 0.0
                 continue
             dt = _dt_of(times[rows])
-            alpha, uf, u = self._signals_of(rates_all[rows], u_all[rows], dt, self.tau_)
+            u = u_all[rows]
+            alpha, uf = self._acceleration(rates_all[rows], dt), motor_lag(u, dt, self.tau_)
             y = alpha - self.offset_ - uf @ g.T                   # torque deficit (n, 3)
             lam = float(np.exp(-dt / self.window_s))
             # column i of G diag(u^f): the deficit a unit loss of motor i would make, (n, 3, m)
@@ -261,24 +292,33 @@ class EffectivenessModel(ParamsMixin):
             lo, hi = self.u_range_
             span = max(hi - lo, 1e-12)
             out[rows, 3 * m:] = (u >= hi - SATURATION_SHARE * span) | (u <= lo + SATURATION_SHARE * span)
-        names = [f"{p}{i}" for p in ("e", "e_std", "e_trim", "sat") for i in range(1, m + 1)]
+        names = estimate_names(m)
         res = pd.DataFrame(out, index=frame.index, columns=names)
         res[[f"sat{i}" for i in range(1, m + 1)]] = res[[f"sat{i}" for i in range(1, m + 1)]].astype(bool)
         return res
+
+    def stream(self) -> EffectivenessStream:
+        """A causal estimator fed a run's samples in order, a chunk at a time (``causal=True`` only)."""
+        self._check_fitted()
+        if not self.causal:
+            raise QuadfddError("only a causal effectiveness model (causal=True) can be streamed")
+        return EffectivenessStream(self)
 
     # ------------------------------------------------------------------- persistence
     def to_bundle(self) -> tuple[dict, dict]:
         self._check_fitted()
         meta = {"window_s": self.window_s, "accel_window_s": self.accel_window_s, "lag": self.lag, "tau": self.tau_,
-                "dt": self.dt_, "commands": self.commands_, "u_range": list(self.u_range_)}
-        arrays = {"gain": self.gain_, "offset": self.offset_, "noise": self.noise_, "r2": self.r2_, "trim": self.trim_}
+                "dt": self.dt_, "commands": self.commands_, "u_range": list(self.u_range_),
+                "causal": bool(self.causal)}
+        arrays = {"gain": self.gain_, "offset": self.offset_, "noise": self.noise_, "r2": self.r2_, "trim": self.trim_,
+                  "prior": self.prior_}
         return meta, arrays
 
     @classmethod
     def from_bundle(cls, airframe, meta: dict, arrays: dict) -> EffectivenessModel:
         """Restore from `to_bundle`; values are checked (finite, positive noise, shapes)."""
         self = cls(airframe, window_s=float(meta["window_s"]), accel_window_s=float(meta["accel_window_s"]),
-                   lag=meta["lag"])
+                   lag=meta["lag"], causal=meta.get("causal", False) is True)
         self.tau_, self.dt_ = float(meta["tau"]), float(meta["dt"])
         self.commands_ = [str(c) for c in meta["commands"]]
         self.u_range_ = tuple(float(v) for v in meta["u_range"])
@@ -288,6 +328,10 @@ class EffectivenessModel(ParamsMixin):
             if a.shape != shape or not np.isfinite(a).all():
                 raise ValueError(f"effectiveness array {name!r} must be {shape} and finite")
             setattr(self, f"{name}_", a)
+        prior = np.asarray(arrays.get("prior", np.full(m, 1e-12)), dtype=float)  # models before the causal mode
+        if prior.shape != (m,) or not np.all(np.isfinite(prior)) or (prior <= 0).any():
+            raise ValueError(f"effectiveness array 'prior' must be ({m},), finite and positive")
+        self.prior_ = prior
         lo, hi = self.u_range_
         numbers = [self.window_s, self.accel_window_s, self.tau_, self.dt_, lo, hi]
         if (not np.all(np.isfinite(numbers)) or (self.noise_ <= 0).any() or self.dt_ <= 0 or self.tau_ < 0
@@ -295,3 +339,75 @@ class EffectivenessModel(ParamsMixin):
                 or not (self.lag == "auto" or (isinstance(self.lag, (int, float)) and np.isfinite(self.lag)))):
             raise ValueError("effectiveness model values out of range")
         return self
+
+
+def estimate_names(m: int) -> list[str]:
+    """Columns of `EffectivenessModel.estimate`: e, e_std, e_trim, sat of each motor."""
+    return [f"{p}{i}" for p in ("e", "e_std", "e_trim", "sat") for i in range(1, m + 1)]
+
+
+class EffectivenessStream:
+    """The causal effectiveness estimate of one run, fed its samples in order, a chunk at a time.
+
+    Every recursion of `EffectivenessModel.estimate` (the rate derivative, the motor lag, the
+    forgetting sums of the single-fault bank, the trim's moving mean) is a linear filter whose state
+    is carried from chunk to chunk, so one sample at a time and the whole run at once give the same
+    numbers. The filters start at the run's first sample as if it had held before (derivative 0).
+    """
+
+    def __init__(self, model: EffectivenessModel):
+        self.model = model
+        self._state = None
+
+    def _start(self, t0_rates, u0, dt):
+        from scipy.signal import lfilter_zi
+
+        mod = self.model
+        self.dt = dt if dt is not None else mod.dt_
+        self.b = causal_derivative_filter(self.dt, mod.accel_window_s)
+        self.lam = float(np.exp(-self.dt / mod.window_s))
+        self.a_lag = float(np.exp(-self.dt / mod.tau_)) if mod.tau_ > 0 else 0.0
+        self.a_bar = float(np.exp(-self.dt / mod.window_s))
+        self.g = mod.gain_[:, None] * mod.airframe.torque_matrix(1.0, 1.0)
+        self.w = 1.0 / mod.noise_**2
+        self._state = {
+            "deriv": lfilter_zi(self.b, [1.0])[:, None] * t0_rates[None, :],
+            "lag": (self.a_lag * u0)[None, :],
+            "info": np.zeros((1, len(u0))),
+            "score": np.zeros((1, len(u0))),
+            "bar": (self.a_bar * u0)[None, :],
+        }
+
+    def step(self, t, rates, u) -> np.ndarray:
+        """Estimates of a chunk of consecutive samples: times (n,), rates (n, 3), commands (n, m) ->
+        (n, 4 m) with the columns of `estimate_names`."""
+        from scipy.signal import lfilter
+
+        rates, u = np.asarray(rates, dtype=float), np.asarray(u, dtype=float)
+        if self._state is None:
+            # the sampling period: the model's (the log's rate); the stream's own jitter does not change it
+            self._start(rates[0], u[0], None)
+        st, mod, m = self._state, self.model, u.shape[1]
+        alpha, st["deriv"] = lfilter(self.b, [1.0], rates, axis=0, zi=st["deriv"])
+        if mod.tau_ > 0:
+            uf, st["lag"] = lfilter([1 - self.a_lag], [1.0, -self.a_lag], u, axis=0, zi=st["lag"])
+        else:
+            uf = u
+        y = alpha - mod.offset_ - uf @ self.g.T
+        cols = self.g[None, :, :] * uf[:, None, :]
+        info_inc = np.einsum("nkm,k->nm", cols**2, self.w)
+        score_inc = np.einsum("nkm,k,nk->nm", cols, self.w, y)
+        info, st["info"] = lfilter([1.0], [1.0, -self.lam], info_inc, axis=0, zi=st["info"])
+        score, st["score"] = lfilter([1.0], [1.0, -self.lam], score_inc, axis=0, zi=st["score"])
+        info = info + mod.prior_
+        ubar, st["bar"] = lfilter([1 - self.a_bar], [1.0, -self.a_bar], u, axis=0, zi=st["bar"])
+        ratio = mod.trim_ / np.maximum(np.abs(ubar), 1e-12)
+        lo, hi = mod.u_range_
+        span = max(hi - lo, 1e-12)
+        sat = (u >= hi - SATURATION_SHARE * span) | (u <= lo + SATURATION_SHARE * span)
+        out = np.empty((len(u), 4 * m))
+        out[:, :m] = 1.0 + score / info
+        out[:, m:2 * m] = np.sqrt(1.0 / info)
+        out[:, 2 * m:3 * m] = ratio / np.median(ratio, axis=1, keepdims=True)
+        out[:, 3 * m:] = sat
+        return out

@@ -81,6 +81,10 @@ class SecondaryVariables(ParamsMixin):
         The learned residuals `fit` identifies healthy models for: ``"r_omega"`` (the rotor-speed
         residual's `FittedMotorModel`) and ``"r_eff"`` (the effectiveness and trim residuals'
         `EffectivenessModel`); ``()`` learns nothing, the physics variables alone.
+    causal : bool, default False
+        Fit the effectiveness model in its causal mode (`EffectivenessModel.causal`): every variable
+        at a sample then depends on that sample and the ones before it alone, and `stream` gives the
+        same numbers one sample at a time (flight logs and live streams).
 
     Attributes
     ----------
@@ -95,9 +99,10 @@ class SecondaryVariables(ParamsMixin):
         Why a learned model is absent, by variable.
     """
 
-    def __init__(self, params: HoverParams | None = None, residuals: tuple = LEARNED):
+    def __init__(self, params: HoverParams | None = None, residuals: tuple = LEARNED, causal: bool = False):
         self.params = params
         self.residuals = residuals
+        self.causal = causal
 
     def fit(self, healthy: pd.DataFrame, y=None) -> SecondaryVariables:
         """Learn what needs learning from healthy data: the motor model of the rotor-speed residual and
@@ -116,7 +121,7 @@ class SecondaryVariables(ParamsMixin):
             from quadfdd.model.effectiveness import EffectivenessModel
 
             try:
-                self.effectiveness_ = EffectivenessModel(self.params_.airframe).fit(healthy)
+                self.effectiveness_ = EffectivenessModel(self.params_.airframe, causal=bool(self.causal)).fit(healthy)
             except QuadfddError as exc:
                 self.fit_notes_["r_eff"] = str(exc)
         return self
@@ -287,3 +292,61 @@ class SecondaryVariables(ParamsMixin):
             missing.setdefault("r_eff", "needs the body rates and motor commands (and a fitted "
                                         "effectiveness model)")
         return (pd.DataFrame(out, index=frame.index) if compute else None), missing
+
+    def stream(self) -> SecondaryStream:
+        """The variables of one run fed in order, a chunk at a time (see `SecondaryStream`)."""
+        self._check_fitted()
+        return SecondaryStream(self)
+
+
+class SecondaryStream:
+    """The secondary variables of one run computed chunk by chunk, in order, for a causal scorer.
+
+    `transform` takes a mapping of column name -> 1-D array (a chunk of consecutive samples) and
+    returns the variables `SecondaryVariables.transform` gives for those rows: the aerodynamic and
+    body gyroscopic torques and the drive residual (functions of the sample), and the effectiveness
+    and trim residuals from the causal `EffectivenessStream` (its state carried across chunks). The
+    rotor-level variables need the rotor speeds' history (derivatives, the motor model) and are not
+    streamed: `streamable` lists what is.
+    """
+
+    def __init__(self, secondary: SecondaryVariables):
+        self.secondary = secondary
+        eff = secondary.effectiveness_
+        if eff is not None and not eff.causal:
+            raise QuadfddError("the effectiveness model is not causal: fit with SecondaryVariables(causal=True) "
+                               "to score a stream")
+        p = secondary.params_
+        self._aero = aero_input_matrix(p).T
+        self._eff = eff.stream() if eff is not None else None
+        m = p.n_motors
+        names = tau_names("a") + tau_names("b")[(1 if secondary.drop_yaw_body else 0):] + per_motor("r_drive", m)
+        if eff is not None:
+            names += (per_motor("r_eff", m) if eff.informative else []) + (
+                per_motor("r_trim", m) if secondary.free_flight else [])
+        self.streamable = names
+
+    def transform(self, cols) -> dict:
+        """Variables of a chunk: `cols` maps column names to arrays of the chunk's samples."""
+        sec, p = self.secondary, self.secondary.params_
+        m = p.n_motors
+        v = np.column_stack([cols[c] for c in schema.voltages(m)])
+        out = dict(zip(tau_names("a"), (v @ self._aero).T))
+        rates = np.column_stack([cols[c] for c in schema.RATES])
+        tau_b = body_gyroscopic_torques(p, rates)
+        for k, name in enumerate(tau_names("b")):
+            if not (k == 0 and sec.drop_yaw_body):
+                out[name] = tau_b[:, k]
+        c_cols = schema.commanded(m)
+        if all(c in cols for c in c_cols):
+            vc = np.column_stack([cols[c] for c in c_cols])
+            out.update(zip(per_motor("r_drive", m), (v - vc).T))
+        eff = sec.effectiveness_
+        if self._eff is not None and all(c in cols for c in eff.commands_):
+            u = np.column_stack([cols[c] for c in eff.commands_])
+            est = self._eff.step(cols[schema.TIME], rates, u)
+            if eff.informative:
+                out.update(zip(per_motor("r_eff", m), np.maximum(0.0, 1.0 - est[:, :m]).T))
+            if sec.free_flight:
+                out.update(zip(per_motor("r_trim", m), np.maximum(0.0, 1.0 - est[:, 2 * m:3 * m]).T))
+        return out

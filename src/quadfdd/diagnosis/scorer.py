@@ -1,0 +1,629 @@
+"""One causal scorer of a flight: the same object scores a recorded log (`quadfdd log`) and a live
+stream (`quadfdd live`).
+
+`FlightScorer.feed` takes the samples of a flight in time order, any number at a time (a whole log,
+or one sample as it arrives), as a mapping of column name -> 1-D array. Everything it decides at a
+sample depends on that sample and the ones before it alone, and every recursion carries its state
+across calls, so a log fed at once and the same log fed sample by sample give the same alarms, the
+same explanations and the same verdict. At each sample:
+
+1. **Usable and airborne.** A sample with a non-finite value the model reads is skipped (counted); so
+   is one while disarmed, landed or below the model's minimum throttle. Leaving the air ends a
+   segment: the next airborne sample starts the filters (heading, effectiveness) afresh, and the
+   first ``skip_start`` seconds of a segment (the take-off transient) are not scored.
+2. **Loss of control.** An attitude error (pitch or roll, as the model monitors it) beyond
+   `LOSS_OF_CONTROL_DEG` is a fault of its own kind, whatever the statistics say: the channel is the
+   axis that left, the motors those pinned at their maximum in the second before; nothing after it is
+   scored.
+3. **Operating envelope** (`Envelope`). The flight condition (the motors' median command, the commanded
+   tilt) must lie within what the healthy training flight covered. Rows outside it (a take-off climb, a
+   landing descent, another manoeuvre) and rows the log reader repaired (column ``repaired``) are not
+   scored; the verdict is ``inconclusive`` when most of the flight is outside (`MAX_OUTSIDE_SHARE`) or
+   repaired (`MAX_REPAIRED_SHARE`).
+4. **Rules**, each at its own calibrated share of the budget (`DoubleGranularityFDD.calibration_`):
+   the fast rule (the detection stage over its scaled limits for `persistence` scored samples), the
+   slow rule (the mean over the last `slow_s` s of the detection ratio over its limit), and the motor
+   rule (the motor stage, trim or effectiveness, over its scaled limits for `persistence` samples).
+5. **Explanation.** When an alarm episode starts, the contributions explain the samples from its
+   start to `explain_s` later (the slow rule: the `slow_s` s that raised the mean), through the
+   pipeline's coarse and fine verdicts (`explain`); live, that runs off the sample path.
+
+`finish` gives the flight's verdict: `fault` (loss of control, or any alarm episode; the first episode
+names channel and motors), `no fault`, or `inconclusive` with the reason (budget not calibrated,
+flight outside the envelope, data mostly repaired).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from quadfdd import schema
+from quadfdd.diagnosis.isolation import limit_ratios
+from quadfdd.diagnosis.result import Diagnosis
+from quadfdd.errors import QuadfddError
+
+#: loss of control: a pitch or roll attitude error beyond this (deg)
+LOSS_OF_CONTROL_DEG = 30.0
+#: a normalised motor command at or above this counts as pinned at its maximum
+SATURATED_COMMAND = 0.98
+#: seconds before a loss of control (and after a first alarm) in which pinned motors are evidence
+SATURATION_WINDOW_S = 1.0
+#: the verdict is inconclusive when more than this share of the airborne samples lies outside the envelope
+MAX_OUTSIDE_SHARE = 0.5
+#: ... or more than this share of them was repaired by the log reader
+MAX_REPAIRED_SHARE = 0.5
+#: the slow mean speaks once its window holds this share of the samples it would hold at the model's rate
+SLOW_FILL = 0.8
+#: a segment is scored once its median voltage has been near the training median this long (s)
+HOVER_HOLD_S = 1.0
+#: explanations kept per flight (every episode start is explained up to this many)
+MAX_EXPLANATIONS = 50
+RULES = ("fast", "slow", "motor", "loss of control")
+
+
+# ----------------------------------------------------------------------------------- envelope
+def condition(cols, n_motors: int) -> tuple[np.ndarray, np.ndarray]:
+    """The flight condition of each sample: (median motor voltage in V, commanded tilt in rad).
+
+    The motor "voltage" of a log is the normalised command times the battery voltage, so the median
+    voltage follows the thrust as the battery sags (the normalised command rises); the median is robust
+    to one motor working harder (a damaged propeller). The commanded tilt is the attitude setpoint's
+    (the absolute tilt when the log has no setpoint). Both describe the manoeuvre, not the fault.
+    """
+    v = np.column_stack([np.asarray(cols[c], dtype=float) for c in schema.voltages(n_motors)])
+    throttle = np.median(v, axis=1)
+    if all(r in cols for r in schema.REFS[1:]):
+        th, ph = np.asarray(cols["theta_ref"], dtype=float), np.asarray(cols["phi_ref"], dtype=float)
+    else:
+        th, ph = np.asarray(cols["theta"], dtype=float), np.asarray(cols["phi"], dtype=float)
+    return throttle, np.hypot(th, ph)
+
+
+@dataclass
+class Envelope:
+    """What the healthy training flight covered: bounds of the median motor voltage and the commanded tilt.
+
+    A sample is inside when its median voltage lies within [lo (1 − margin), hi (1 + margin)] and its
+    commanded tilt below hi_tilt (1 + 10 margin) + 0.5°, lo and hi the 0.5 % and 99.5 % quantiles of
+    the training samples. A segment's scoring starts once its median voltage has come within `margin`
+    of the training median (`reached`) for `HOVER_HOLD_S`: the end of the take-off climb, as the scorer sees it
+    causally.
+    """
+
+    throttle_lo: float
+    throttle_hi: float
+    tilt_hi: float
+    margin: float
+    throttle_median: float = float("nan")
+
+    @classmethod
+    def fit(cls, cols, n_motors: int, margin: float) -> Envelope:
+        throttle, tilt = condition(cols, n_motors)
+        return cls(float(np.quantile(throttle, 0.005)), float(np.quantile(throttle, 0.995)),
+                   float(np.quantile(tilt, 0.995)), float(margin), float(np.median(throttle)))
+
+    def reached(self, throttle) -> np.ndarray:
+        """Whether the median voltage is within `margin` of the training flight's median (hover reached)."""
+        return np.abs(np.asarray(throttle) / self.throttle_median - 1.0) <= self.margin
+
+    def bounds(self) -> dict:
+        m = self.margin
+        return {"throttle": [self.throttle_lo * (1 - m), self.throttle_hi * (1 + m)],
+                "tilt_deg": math.degrees(self.tilt_hi * (1 + 10 * m) + math.radians(0.5))}
+
+    def inside(self, throttle, tilt) -> np.ndarray:
+        b = self.bounds()
+        return (throttle >= b["throttle"][0]) & (throttle <= b["throttle"][1]) & (tilt <= math.radians(b["tilt_deg"]))
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Envelope:
+        env = cls(**{k: float(d[k]) for k in ("throttle_lo", "throttle_hi", "tilt_hi", "margin", "throttle_median")})
+        if not (np.isfinite([env.throttle_lo, env.throttle_hi, env.tilt_hi, env.margin, env.throttle_median]).all()
+                and 0 <= env.throttle_lo <= env.throttle_median <= env.throttle_hi and env.tilt_hi >= 0
+                and env.margin >= 0):
+            raise ValueError(f"the envelope {d} is not one fit could write")
+        return env
+
+
+# ----------------------------------------------------------------------------------- results
+@dataclass
+class Episode:
+    """An alarm episode of one rule: when it started (first sample over), when it was confirmed
+    (persistent), when it ended (None while open)."""
+
+    rule: str
+    start_s: float
+    confirmed_s: float
+    stop_s: float | None = None
+    peak: float = 0.0
+    explanation: dict | None = None
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class ScorerEvent:
+    """What the scorer reports as it happens: ``alarm``, ``clear``, ``explanation``, ``loss of control``."""
+
+    kind: str
+    t: float
+    stage: str
+    message: str
+    data: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return {"kind": self.kind, "t": self.t, "stage": self.stage, "message": self.message, **self.data}
+
+
+class _Rule:
+    """Persistence of one rule over the scored samples: an episode starts after `k` consecutive samples
+    over its limit (at the first of them) and ends after `k` consecutive ones inside."""
+
+    def __init__(self, name: str, k: int):
+        self.name, self.k = name, max(int(k), 1)
+        self.over = self.under = 0
+        self.first_over = None
+        self.open: Episode | None = None
+
+    def step(self, t: float, value: float):
+        """Returns "alarm", "clear" or None."""
+        if value > 1.0:
+            if self.over == 0:
+                self.first_over = t
+            self.over += 1
+            self.under = 0
+            if self.open is not None:
+                self.open.peak = max(self.open.peak, value)
+            elif self.over >= self.k:
+                self.open = Episode(self.name, self.first_over, t, peak=value)
+                return "alarm"
+        else:
+            self.over = 0
+            self.under += 1
+            if self.open is not None and self.under >= self.k:
+                self.open.stop_s = t
+                return "clear"
+        return None
+
+
+class _MeanRule:
+    """The mean of a ratio over the scored samples of the last `window_s` seconds against `limit`; it
+    speaks once the window holds `SLOW_FILL` of the samples it holds at the model's rate."""
+
+    def __init__(self, window_s: float, limit: float, dt: float):
+        self.window_s, self.limit = window_s, limit
+        self.need = SLOW_FILL * window_s / dt
+        self.window = deque()
+        self.total = 0.0
+        self.open: Episode | None = None
+
+    def step(self, t: float, r: float) -> float | None:
+        self.window.append((t, r))
+        self.total += r
+        while self.window and self.window[0][0] <= t - self.window_s + 1e-9:
+            self.total -= self.window.popleft()[1]
+        if len(self.window) < self.need:
+            return None
+        return self.total / len(self.window)
+
+
+class FlightScorer:
+    """The causal scorer of one flight with a fitted `FlightFDD` (module docstring).
+
+    Parameters
+    ----------
+    model : FlightFDD
+    keep_series : bool
+        Keep every scored sample's statistics (for the report's charts); a live stream keeps counts only.
+    explain_now : callable, optional
+        How an explanation is computed: ``explain_now(function, *args)`` returning a handle whose
+        ``result()`` gives the explanation (default: at once). A live monitor passes a worker thread's
+        ``submit``, so that no sample waits for one.
+    """
+
+    def __init__(self, model, keep_series: bool = True, explain_now=None):
+        model._check_fitted()
+        self.model, self.fdd = model, model.fdd_
+        self.keep_series = keep_series
+        self._explain_now = explain_now
+        fdd = self.fdd
+        self.n_motors = model.airframe_.n_motors
+        self.dt = 1.0 / model.rate_hz_
+        self.k = fdd.persistence
+        cal = fdd.calibration_ or {}
+        self.calibrated = cal.get("scale") is not None
+        self.fast_scale = float(cal.get("scale") or 1.0)
+        self.slow_limit = cal.get("slow_limit")
+        self.motor_scale = cal.get("motor_scale")
+        self.slow_s = cal.get("slow_s")
+        self.det = fdd.monitors_["detection"]
+        # the fitted detection limits hold the fast scale: the rules work on the α-limits' ratio
+        self._det_limits = (self.det.t2_limit_ / self.fast_scale, self.det.spe_limit_ / self.fast_scale)
+        self.stages = [s for s in ("detection", "coarse", "motor") if s in fdd.monitors_]
+        self.envelope = model.envelope_
+        self.min_throttle = (model.segment or {}).get("min_throttle", _threshold("MIN_THROTTLE"))
+        # the take-off transient: the first seconds of every airborne segment are not scored
+        self.settle_s = float((model.segment or {}).get("skip_start", _threshold("SKIP_START")))
+        self.used = model.angles_used_
+        self._volts = schema.voltages(self.n_motors)
+        self._need = [schema.TIME, *schema.ANGLES, *schema.RATES, *self._volts]
+        self._refs = [r for a, r in zip(schema.ANGLES, schema.REFS) if self.used[a] == "error"]
+        self._rules = {"fast": _Rule("fast", self.k)}
+        self._means = {}
+        if self.slow_limit is not None and self.slow_s is not None:
+            self._means["slow"] = _MeanRule(float(self.slow_s), float(self.slow_limit), self.dt)
+        if "motor" in fdd.monitors_ and self.motor_scale is not None and self.slow_s is not None:
+            self._means["motor"] = _MeanRule(float(self.slow_s), float(self.motor_scale), self.dt)
+        self.episodes: list[Episode] = []
+        self.events: list[ScorerEvent] = []
+        self.loss_of_control: dict | None = None
+        self.counts = {"seen": 0, "unusable": 0, "no_setpoint": 0, "grounded": 0, "airborne": 0, "settling": 0,
+                       "outside": 0, "repaired": 0, "scored": 0}
+        self._segment = None  # the filters of the current airborne segment
+        self._buffer = deque()  # recent airborne samples for explanations: (t, scored, row vector)
+        self._keep_s = (self.slow_s or 0.0) + max(fdd.explain_s or 0.0, self.dt) + SATURATION_WINDOW_S + 2 * self.dt
+        self._pending: list = []  # (episode, window end time)
+        self._handles: list = []
+        self.series = {k: [] for k in ("t", "ratio", "slow", "motor_ratio", "inside", "t2", "spe")}
+        self.series.update({f"{s}_{q}": [] for s in self.stages for q in ("t2", "spe")})
+        self.first_t = self.last_t = None
+        self.onset_s = None
+
+    # ------------------------------------------------------------------------------- feeding
+    def feed(self, cols) -> list[ScorerEvent]:
+        """Score the next samples (a mapping of column -> 1-D array, in time order); returns the events."""
+        t = np.atleast_1d(np.asarray(cols[schema.TIME], dtype=float))
+        n = len(t)
+        if n == 0:
+            return []
+        cols = {k: np.atleast_1d(np.asarray(v)) for k, v in cols.items()}
+        missing = [c for c in self._need if c not in cols]
+        if missing:
+            raise QuadfddError(f"the samples lack the column(s) {', '.join(missing)} the model reads")
+        self.counts["seen"] += n
+        before = len(self.events)
+        usable = np.ones(n, dtype=bool)
+        for c in self._need + ([schema.BATTERY_V] if schema.BATTERY_V in cols else []):
+            usable &= np.isfinite(np.asarray(cols[c], dtype=float))
+        has_ref = np.ones(n, dtype=bool)
+        for r in self._refs:
+            has_ref &= np.isfinite(np.asarray(cols[r], dtype=float)) if r in cols else np.zeros(n, dtype=bool)
+        throttle, tilt = condition(cols, self.n_motors)
+        bat = np.asarray(cols[schema.BATTERY_V], dtype=float) if schema.BATTERY_V in cols else None
+        airborne = (throttle / np.maximum(bat, 1e-9) if bat is not None else throttle) >= self.min_throttle
+        if schema.ARMED in cols:
+            airborne &= np.asarray(cols[schema.ARMED]).astype(bool)
+        if schema.LANDED in cols:
+            airborne &= ~np.asarray(cols[schema.LANDED]).astype(bool)
+        repaired = np.asarray(cols["repaired"]).astype(bool) if "repaired" in cols else np.zeros(n, dtype=bool)
+        good = usable & has_ref
+        self.counts["unusable"] += int(np.sum(~usable))
+        self.counts["no_setpoint"] += int(np.sum(usable & ~has_ref))
+        self.counts["grounded"] += int(np.sum(good & ~airborne))
+        # maximal slices of rows of one kind: the airborne ones are scored in one vectorised pass
+        kind = np.where(good & airborne, 1, np.where(good, 0, -1))
+        edges = np.flatnonzero(np.diff(kind)) + 1
+        for a, b in zip(np.concatenate([[0], edges]), np.concatenate([edges, [n]])):
+            if kind[a] == 1:
+                self._airborne(cols, slice(a, b), throttle[a:b], tilt[a:b], repaired[a:b])
+            elif kind[a] == 0:
+                self._segment = None  # on the ground: the next airborne sample starts afresh
+        return self.events[before:]
+
+    def _airborne(self, cols, rows: slice, throttle, tilt, repaired):
+        if self.loss_of_control is not None:
+            return  # nothing after a loss of control is scored
+        chunk = {k: v[rows] for k, v in cols.items()}
+        t = chunk[schema.TIME].astype(float)
+        if self._segment is None:
+            self._segment = self.model._stream()
+            self._segment_start = float(t[0])
+            self._hover, self._near = False, None
+        seg = self._segment
+        reached = self.envelope.reached(throttle) if self.envelope is not None else np.ones(len(t), dtype=bool)
+        angles = seg.angles(chunk)
+        x = seg.stage_inputs(chunk, angles)
+        n = len(t)
+        self.counts["airborne"] += n
+        inside = self.envelope.inside(throttle, tilt) if self.envelope is not None else np.ones(n, dtype=bool)
+        stats = {s: self.fdd.monitors_[s].statistics(x[s]) for s in self.stages}
+        det_ratio = np.maximum(stats["detection"][0] / self._det_limits[0],
+                               stats["detection"][1] / self._det_limits[1] if self._det_limits[1] > 0 else 0.0)
+        motor_ratio = None
+        if "motor" in stats:
+            motor_ratio = np.maximum(*limit_ratios(self.fdd.monitors_["motor"], *stats["motor"]))
+        bat = chunk.get(schema.BATTERY_V)
+        v = np.column_stack([chunk[c] for c in self._volts]).astype(float)
+        command = v / np.maximum(bat[:, None], 1e-9) if bat is not None else np.full_like(v, np.nan)
+        vectors = np.column_stack([angles, command] + [x[s] for s in self.stages])
+        lost = np.abs(angles[:, 1:]).max(axis=1) > math.radians(LOSS_OF_CONTROL_DEG)
+        for i in range(n):
+            ti = float(t[i])
+            if self.first_t is None:
+                self.first_t = ti
+            self.last_t = ti
+            if not self._hover:
+                # hover reached: the median voltage within the margin of the training median for HOVER_HOLD_S
+                self._near = (self._near if self._near is not None else ti) if reached[i] else None
+                self._hover = (ti >= self._segment_start + self.settle_s and self._near is not None
+                               and ti - self._near >= HOVER_HOLD_S - 1e-9)
+            settling = not self._hover
+            scored = bool(inside[i] and not repaired[i] and not settling)
+            self._buffer.append((ti, scored, vectors[i]))
+            while self._buffer and self._buffer[0][0] < ti - self._keep_s:
+                self._buffer.popleft()
+            if lost[i]:
+                self._lose_control(ti, angles[i])
+                return
+            self._due(ti)
+            if settling:
+                self.counts["settling"] += 1
+            elif repaired[i]:
+                self.counts["repaired"] += 1
+            elif not inside[i]:
+                self.counts["outside"] += 1
+            if not scored:
+                continue
+            self.counts["scored"] += 1
+            r = float(det_ratio[i])
+            slow = self._mean_step("slow", ti, r)
+            self._rule_step("fast", ti, r / self.fast_scale)
+            if motor_ratio is not None:
+                self._mean_step("motor", ti, float(motor_ratio[i]))
+            if self.keep_series:
+                s_ = self.series
+                s_["t"].append(ti)
+                s_["ratio"].append(r)
+                s_["slow"].append(slow)
+                s_["motor_ratio"].append(float(motor_ratio[i]) if motor_ratio is not None else float("nan"))
+                for s in self.stages:
+                    s_[f"{s}_t2"].append(float(stats[s][0][i]))
+                    s_[f"{s}_spe"].append(float(stats[s][1][i]))
+
+    def _mean_step(self, name: str, t: float, r: float) -> float:
+        """A trailing-mean rule (the slow rule on the detection ratio, the motor rule on the motor stage's)."""
+        rule = self._means.get(name)
+        if rule is None:
+            return float("nan")
+        mean = rule.step(t, r)
+        if mean is None:
+            return float("nan")
+        stage = "detection" if name == "slow" else "motor"
+        if mean > rule.limit and rule.open is None:
+            # the episode starts when the mean passes its limit (the window before it is what it explains)
+            rule.open = Episode(name, t, t, peak=mean / rule.limit)
+            self._start(rule.open, f"the {rule.window_s:g} s mean of the {stage} statistic is {mean:.2f} x its 99 % "
+                                   f"limits (its own limit {rule.limit:.2f})", window_start=t - rule.window_s,
+                        window_end=t)
+        elif rule.open is not None:
+            if mean > rule.limit:
+                rule.open.peak = max(rule.open.peak, mean / rule.limit)
+            else:
+                rule.open.stop_s = t
+                self.events.append(ScorerEvent("clear", t, stage, f"the {stage} mean is back under its limit",
+                                               {"rule": name}))
+                rule.open = None
+        return mean
+
+    def _rule_step(self, name: str, t: float, value: float):
+        rule = self._rules[name]
+        what = rule.step(t, value)
+        stage = "detection" if name == "fast" else "motor"
+        if what == "alarm":
+            ep = rule.open
+            end = ep.start_s + (max(1, round((self.fdd.explain_s or self.dt) / self.dt)) - 0.5) * self.dt
+            self._start(ep, f"{stage} over its calibrated limit for {rule.k} samples ({value:.1f} x limit)",
+                        window_start=ep.start_s, window_end=end)
+        elif what == "clear":
+            self.events.append(ScorerEvent("clear", t, stage, f"{stage} back inside its limits for {rule.k} samples",
+                                           {"rule": name}))
+            rule.open = None
+
+    def _start(self, ep: Episode, message: str, window_start: float, window_end: float):
+        self.episodes.append(ep)
+        stage = {"fast": "detection", "slow": "detection", "motor": "motor"}[ep.rule]
+        self.events.append(ScorerEvent("alarm", ep.confirmed_s, stage, message,
+                                       {"rule": ep.rule, "start_s": ep.start_s}))
+        if len(self._pending) + sum(1 for e in self.episodes if e.explanation is not None) < MAX_EXPLANATIONS:
+            self._pending.append((ep, window_start, window_end))
+            self._due(ep.confirmed_s)
+
+    def _due(self, t: float, final: bool = False):
+        """Explain the episodes whose window has passed (every one at the end)."""
+        still = []
+        for ep, a, b in self._pending:
+            if final or t >= b:
+                rows = [(ti, v) for ti, sc, v in self._buffer if a - 1e-9 <= ti <= b + 1e-9 and sc]
+                if not rows:
+                    rows = [(ti, v) for ti, sc, v in self._buffer if ti <= b + 1e-9][-1:]
+                tt = np.array([r[0] for r in rows])
+                vec = np.vstack([r[1] for r in rows])
+                sat = self._pinned(ep.start_s)
+                handle = self._submit(explain, self.fdd, self.stages, tt, vec, self.n_motors, ep.rule, sat)
+                self._handles.append((ep, handle))
+            else:
+                still.append((ep, a, b))
+        self._pending = still
+        self._collect()
+
+    def _submit(self, fn, *args):
+        if self._explain_now is None:
+            return _Done(fn(*args))
+        return self._explain_now(fn, *args)
+
+    def _collect(self, wait: bool = False):
+        """Attach the explanations that are ready (all of them with `wait`)."""
+        left = []
+        for ep, handle in self._handles:
+            if wait or handle.done():
+                ep.explanation = handle.result()
+                self.events.append(ScorerEvent("explanation", ep.confirmed_s, "fine", ep.explanation["verdict"],
+                                               {"rule": ep.rule, "start_s": ep.start_s,
+                                                **{k: ep.explanation[k] for k in
+                                                   ("channels", "component_type", "components", "component_names")}}))
+            else:
+                left.append((ep, handle))
+        self._handles = left
+
+    def _pinned(self, t: float) -> dict:
+        """Motor -> seconds at its maximum command within `SATURATION_WINDOW_S` before `t`."""
+        m = self.n_motors
+        out = {}
+        rows = [v[3:3 + m] for ti, _, v in self._buffer if t - SATURATION_WINDOW_S - 1e-9 <= ti <= t + 1e-9]
+        if not rows:
+            return out
+        cmd = np.vstack(rows)
+        for j in range(m):
+            k = int(np.sum(cmd[:, j] >= SATURATED_COMMAND))
+            if k:
+                out[j + 1] = round(k * self.dt, 6)
+        return out
+
+    def _lose_control(self, t: float, angles):
+        deg = np.degrees(np.abs(np.asarray(angles, dtype=float)))
+        channel = "pitch" if deg[1] >= deg[2] else "roll"
+        pinned = self._pinned(t)
+        motors = sorted(pinned, key=lambda j: -pinned[j])[:1] if pinned else []
+        names = self.model.airframe_.motor_names
+        self.loss_of_control = {"t": t, "channel": channel, "error_deg": [float(d) for d in deg],
+                                "pinned": pinned, "components": motors,
+                                "component_names": [f"{names[j - 1]} motor ({j})" for j in motors]}
+        for rule in [*self._rules.values(), *self._means.values()]:
+            if rule.open is not None:
+                rule.open.stop_s = t
+        ep = Episode("loss of control", t, t, stop_s=t, peak=float(max(deg[1], deg[2])) / LOSS_OF_CONTROL_DEG)
+        ep.explanation = {"verdict": f"loss of control ({channel} error {max(deg[1], deg[2]):.0f} deg)",
+                          "channels": [channel], "component_type": "motor" if motors else "none",
+                          "components": motors, "component_names": self.loss_of_control["component_names"],
+                          "evidence": [f"loss of control at {t:.2f} s: the {channel} error reached "
+                                       f"{max(deg[1], deg[2]):.1f} deg (over {LOSS_OF_CONTROL_DEG:g})"]
+                          + ([f"saturation: motor {j} at its maximum command for {s:.2f} s in the "
+                              f"{SATURATION_WINDOW_S:g} s before" for j, s in sorted(pinned.items())] if pinned
+                             else ["no motor was pinned at its maximum before it"])}
+        self.episodes.append(ep)
+        self.events.append(ScorerEvent("loss of control", t, "detection", ep.explanation["verdict"],
+                                       {"rule": "loss of control", "channels": [channel], "components": motors}))
+
+    # -------------------------------------------------------------------------------- verdict
+    def finish(self) -> dict:
+        """The flight's verdict (explaining what is still pending): a dict, see `FlightScore`."""
+        self._due(self.last_t if self.last_t is not None else 0.0, final=True)
+        self._collect(wait=True)
+        c = self.counts
+        cal = self.fdd.calibration_ or {}
+        first = min(self.episodes, key=lambda e: e.start_s) if self.episodes else None
+        airborne = max(c["airborne"] - c["settling"], 1)
+        outside_share, repaired_share = c["outside"] / airborne, c["repaired"] / airborne
+        status, reason = "no fault", ""
+        if self.loss_of_control is not None:
+            status = "fault"
+        elif c["airborne"] == 0:
+            status, reason = "inconclusive", "no airborne sample to score (disarmed, landed or below the minimum throttle)"
+        elif not self.calibrated and cal.get("status") == "inconclusive":
+            status, reason = "inconclusive", f"the false-alarm budget cannot be calibrated: {cal.get('reason', '')}"
+        elif repaired_share > MAX_REPAIRED_SHARE:
+            status, reason = "inconclusive", (f"{100 * repaired_share:.0f} % of the airborne samples were repaired by the "
+                                              "log reader (interpolated, held or reordered), not measured")
+        elif outside_share > MAX_OUTSIDE_SHARE:
+            b = self.envelope.bounds()
+            status, reason = "inconclusive", (
+                f"{100 * outside_share:.0f} % of the flight lay outside what the healthy training flight covered "
+                f"(median motor voltage {b['throttle'][0]:.2f}-{b['throttle'][1]:.2f} V, commanded tilt up to "
+                f"{b['tilt_deg']:.1f} deg): train on flights of this manoeuvre")
+        elif first is not None:
+            status = "fault"
+        # the first episode explains the verdict; a loss of control after it adds its evidence, and names
+        # the motor pinned at its maximum when the first episode named none
+        exp = dict(first.explanation) if first is not None and first.explanation is not None else {}
+        lost = next((e for e in self.episodes if e.rule == "loss of control"), None)
+        if lost is not None and first is not lost:
+            if not exp.get("components") and lost.explanation["components"]:
+                exp.update({k: lost.explanation[k] for k in ("component_type", "components", "component_names")})
+            exp["evidence"] = list(exp.get("evidence", [])) + lost.explanation["evidence"]
+            exp.setdefault("channels", lost.explanation["channels"])
+        minutes = c["scored"] * self.dt / 60.0
+        return {"status": status, "reason": reason, "detected": first is not None,
+                "first_alarm_s": None if first is None else first.start_s,
+                "first_rule": None if first is None else first.rule,
+                "episodes": [e.to_dict() for e in sorted(self.episodes, key=lambda e: e.start_s)],
+                "channels": exp.get("channels", []), "component_type": exp.get("component_type", "none"),
+                "components": exp.get("components", []), "component_names": exp.get("component_names", []),
+                "evidence": list(exp.get("evidence", [])), "loss_of_control": self.loss_of_control,
+                "outside_share": outside_share, "repaired_share": repaired_share, "counts": dict(c),
+                "alarms_per_minute": (len(self.episodes) / minutes) if minutes > 0 else 0.0,
+                "scored_from_s": self.first_t, "scored_to_s": self.last_t}
+
+
+class _Done:
+    """A result already computed, with the interface of a future."""
+
+    def __init__(self, value):
+        self.value = value
+
+    def done(self) -> bool:
+        return True
+
+    def result(self):
+        return self.value
+
+
+def _threshold(name: str) -> float:
+    from quadfdd.io.timeline import thresholds
+
+    return getattr(thresholds, name)
+
+
+# ------------------------------------------------------------------------------- explanation
+def explain(fdd, stages, t, vectors, n_motors: int, rule: str, pinned: dict) -> dict:
+    """Channels and motors of an alarm episode from its window's samples (the pipeline's coarse and fine
+    verdicts on those samples); a pure function of its arguments, so it can run in another thread.
+
+    `vectors` rows hold the monitored angles (3), the normalised commands (n_motors), then each stage's
+    variables in `stages` order.
+    """
+    from quadfdd.diagnosis.pipeline import score_stage
+
+    n = len(t)
+    off = 3 + n_motors
+    arrays = {}
+    for s in stages:
+        width = len(fdd.variables_[s])
+        arrays[s] = vectors[:, off:off + width]
+        off += width
+    run = pd.DataFrame({schema.TIME: t, **{a: vectors[:, i] for i, a in enumerate(schema.ANGLES)}})
+    det = score_stage(fdd.monitors_["detection"], arrays["detection"], 0, 1, fdd.contribution, None,
+                      fdd.statistic_rule, None, names=fdd.variables_["detection"])
+    det.alarmed, det.first_alarm = True, 0
+    diag = Diagnosis(run=0, label=None, detected=True, first_alarm=0, delay=None, stages={"detection": det},
+                     t=list(map(float, t)))
+    if "coarse" in stages:
+        diag.stages["coarse"] = score_stage(fdd.monitors_["coarse"], arrays["coarse"], 0, 1, fdd.contribution,
+                                            np.ones(n, dtype=bool), fdd.statistic_rule, None,
+                                            names=fdd.variables_["coarse"])
+    if "motor" in stages:
+        diag.stages["motor"] = score_stage(fdd.monitors_["motor"], arrays["motor"], 0, 1, fdd.contribution, None,
+                                           fdd.statistic_rule, None, names=fdd.variables_["motor"])
+    fdd._coarse_verdict(diag, run)
+    fdd._fine_verdict(diag, run, arrays, window=n)
+    if rule == "slow" and diag.component_type == "none":
+        diag.evidence.append("slow rule: no motor's stage moved over its limits in the window that raised the mean, "
+                             "so no motor is named")
+    if pinned:
+        diag.evidence.append("saturation: " + ", ".join(f"motor {j} at its maximum command for {s:.2f} s"
+                                                        for j, s in sorted(pinned.items()))
+                             + f" within {SATURATION_WINDOW_S:g} s before the alarm")
+    return {"verdict": diag.verdict(), "channels": list(diag.channels), "component_type": diag.component_type,
+            "components": list(diag.components), "component_names": list(diag.component_names),
+            "channel_by_type": dict(diag.channel_by_type), "physics_channel": diag.physics_channel,
+            "contributions": {s: dict(st.contributions) for s, st in diag.stages.items()},
+            "statistics": {s: st.statistic for s, st in diag.stages.items()},
+            "evidence": list(diag.evidence), "window_s": [float(t[0]), float(t[-1])], "n_samples": int(n)}
