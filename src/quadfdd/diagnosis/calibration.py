@@ -136,8 +136,9 @@ SIM_MINUTES, BOOT_MINUTES = 400, 100
 N_BOOT = 20
 #: the limit the verdict uses: this quantile of the bootstrap replicates (a conservative bound)
 CONSERVATIVE_QUANTILE = 0.9
-#: at most this many samples are simulated per estimate (the minutes shrink at high rates)
-MAX_SIM_SAMPLES = 3_000_000
+#: at most this many samples are simulated for the point estimate, and for each replicate (the minutes
+#: shrink at high rates; at least 20 minutes are simulated)
+MAX_SIM_SAMPLES, MAX_BOOT_SAMPLES = 1_000_000, 250_000
 
 
 def fit_ar(series, max_order: int = AR_MAX_ORDER) -> dict:
@@ -184,7 +185,8 @@ def _simulate_ar(ar: dict, n: int, rng) -> np.ndarray:
 
     phi = ar["phi"]
     burn = 50 * len(phi) + 200
-    e = rng.choice(ar["residuals"], size=n + burn, replace=True)
+    res = ar["residuals"]
+    e = res[rng.integers(0, len(res), size=n + burn)]
     z = lfilter([1.0], np.concatenate([[1.0], -phi]), e)
     return ar["mean"] + z[burn:]
 
@@ -202,11 +204,12 @@ def _minute_peaks(ratio: np.ndarray, per_minute: int, k: int, window: int | None
     return level[:n].reshape(-1, per_minute).max(axis=1)
 
 
-def _level_at(ar: dict, minutes: float, dt: float, k: int, window, budget: float, rng) -> float:
+def _level_at(ar: dict, minutes: float, dt: float, k: int, window, budget: float, rng,
+              max_samples: int = MAX_SIM_SAMPLES) -> float:
     """The level the simulated flight-minutes pass at `budget` per minute (Gumbel tail of the
     simulated minutes' maxima: hundreds of them, not the dozen held-out blocks)."""
     per_minute = max(int(round(60.0 / dt)), 1)
-    n_min = int(max(20, min(minutes, MAX_SIM_SAMPLES // per_minute)))
+    n_min = int(max(20, min(minutes, max_samples // per_minute)))
     y = _simulate_ar(ar, n_min * per_minute, rng)
     peaks = _minute_peaks(np.exp(y), per_minute, k, window)
     return gumbel_quantile(peaks, min(budget, 0.5))
@@ -261,7 +264,8 @@ def ar_calibrate(series, budget: float, dt: float, persistence: int, window: int
     reps = []
     for _ in range(N_BOOT):
         pick = rng.integers(0, len(series), size=len(series))
-        reps.append(_level_at(fit_ar([series[i] for i in pick]), BOOT_MINUTES, dt, k, window, budget, rng))
+        reps.append(_level_at(fit_ar([series[i] for i in pick]), BOOT_MINUTES, dt, k, window, budget, rng,
+                              MAX_BOOT_SAMPLES))
     reps = np.asarray(reps)
     bound = float(np.quantile(reps, CONSERVATIVE_QUANTILE))
     # the data's own floor: no held-out block of healthy flight alarms at the limit (the model's tail may
