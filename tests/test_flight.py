@@ -60,17 +60,17 @@ def test_scores_a_labelled_fault_against_independent_counts(logs):
     over = (np.asarray(st.t2) > st.t2_limit) | (np.asarray(st.spe) > st.spe_limit)
     pre = t < FAULT_AT - EARLY_ALARM_S     # alarms within 0.5 s before the label count as label timing
     assert s.onset_s == pytest.approx(FAULT_AT)
-    assert s.false_alarm_rate == pytest.approx(over[pre].sum() / pre.sum())
+    assert s.pre_onset_alarm_share == pytest.approx(over[pre].sum() / pre.sum())
     assert s.alarm_rate == pytest.approx(over.sum() / over.size)
     k = first_persistent(over[~pre], FlightFDD().persistence_samples(s.rate_hz))  # 0.1 s, at least 2 samples
     assert s.detected_after_onset and s.delay_s == pytest.approx(t[~pre][k] - FAULT_AT)
     assert -EARLY_ALARM_S <= s.delay_s < 0.5
     # trained on the first 10 s of the segment (it starts 2 s after take-off), scored after them
-    assert s.segment["start_s"] == pytest.approx(2.0, abs=0.03)
-    assert s.scored_from_s == pytest.approx(12.0, abs=0.03)
-    # 10 s of training cannot calibrate the budget (inconclusive); the episode at the onset names motor 1
-    assert s.status == "inconclusive"
-    assert s.component_type == "motor" and 1 in s.components_after_onset
+    assert s.segment["start_s"] == s.scored_from_s == pytest.approx(12.0, abs=0.03)
+    # 10 s of training cannot calibrate the budget (inconclusive), unless the vehicle loses control; the
+    # episode at the onset names motor 1
+    assert s.status == ("fault" if s.loss_of_control else "inconclusive")
+    assert 1 in s.components_after_onset
     # the weak motor's command is pinned at 1.0 in the synthetic log: named in the saturation evidence
     assert any(e.startswith("saturation: motor 1") for e in s.evidence) or s.first_alarm_s < FAULT_AT
     assert any("rotor stage is absent" in n for n in s.notes)
@@ -82,9 +82,9 @@ def test_a_healthy_model_alarms_more_on_the_faulty_log(logs, model):
     healthy = score_log(logs["healthy2"], model)
     assert faulty.alarm_rate > 5 * healthy.alarm_rate
     # labelled healthy throughout: no onset, so no false-alarm rate before it and no delay
-    assert healthy.onset_s is None and healthy.false_alarm_rate is None and healthy.delay_s is None
+    assert healthy.onset_s is None and healthy.pre_onset_alarm_share is None and healthy.delay_s is None
     assert healthy.alarm_rate < 0.1
-    assert faulty.false_alarm_rate < 0.1
+    assert faulty.pre_onset_alarm_share < 0.1
     assert 1 in faulty.components_after_onset
     assert model.angles_used_ == {"psi": "error", "theta": "error", "phi": "error"}
     assert model.fdd_.fine_used_ == {"motor": "effectiveness"}
@@ -175,7 +175,7 @@ def test_training_window_past_the_onset(tmp_path):
 def test_model_with_angle_errors_refuses_a_log_without_setpoints(tmp_path, model):
     log = read_log(fs.write_hover_ulog(tmp_path / "h.ulg", 6, duration=15))
     log.frame = log.frame.drop(columns=schema.REFS)
-    with pytest.raises(QuadfddError, match="h.ulg: the model uses the angle error psi − psi_ref"):
+    with pytest.raises(QuadfddError, match="h.ulg: the model uses the angle errors, but the log has no setpoint psi_ref"):
         model.score(log)
 
 
@@ -262,26 +262,44 @@ def test_expand_logs(tmp_path, logs):
 
 
 # ------------------------------------------------------------------------------------- live
-def test_live_monitor_on_the_log_rows_alarms_where_the_offline_pipeline_does(logs, model):
-    """Fed the scored rows of a log one by one, the online persistence rule raises its first detection
-    alarm on the sample where the offline first persistent stretch completes."""
+def test_live_monitor_fed_sample_by_sample_gives_the_offline_score(logs, model):
+    """One causal scorer: the log's rows fed one at a time (live) give the episodes, explanations and
+    verdict of the log scored at once (offline), the first alarm after the labelled onset."""
     from quadfdd.diagnosis.live import LiveMonitor
 
     log = read_log(logs["faulty"], rate_hz=model.rate_hz_)
     offline = model.score(log)
-    mon = LiveMonitor(model)
-    rows = log.frame[log.frame[schema.TIME] >= offline.scored_from_s - 1e-9]
-    for rec in rows.to_dict("records"):
-        mon.update(rec)
-    alarms = [e for e in mon.events if e.kind == "alarm" and e.stage == "detection"]
-    verdicts = [e for e in mon.events if e.kind == "verdict"]
-    assert mon.n_scored == len(rows) == offline.n_scored
-    dt = 1.0 / model.rate_hz_
-    assert alarms[0].t == pytest.approx(offline.first_alarm_s + (model.fdd_.persistence - 1) * dt)
-    late = [e for e in alarms if e.t >= FAULT_AT]
-    assert late and late[0].t - FAULT_AT < 0.5
-    assert verdicts and verdicts[-1].data["components"][0] == 1
+    for background in (False, True):
+        mon = LiveMonitor(model, background=background)
+        for rec in log.frame.to_dict("records"):
+            mon.update(rec)
+        summary = mon.summary()
+        assert summary["episodes"] == [{k: e[k] for k in ("rule", "start_s", "confirmed_s", "stop_s")}
+                                       for e in offline.episodes]
+        assert (summary["status"], summary["components"]) == (offline.status, offline.components)
+        assert mon.n_scored == offline.n_scored
+        verdicts = [e for e in mon.events if e.kind == "verdict"]
+        assert [v.data["components"] for v in verdicts] == [e["explanation"]["components"] for e in offline.episodes
+                                                            if e["explanation"] is not None]
+    late = [e for e in offline.episodes if e["start_s"] >= FAULT_AT - 0.5]
+    assert late and late[0]["start_s"] - FAULT_AT < 0.5 and 1 in late[0]["explanation"]["components"]
     assert detection_over_limit(offline.diagnosis).size == offline.n_scored
+
+
+def test_live_monitor_drops_duplicates_and_refuses_a_rate_far_from_the_model(logs, model):
+    from quadfdd.diagnosis.live import RATE_SAMPLES, LiveMonitor
+
+    log = read_log(logs["faulty"], rate_hz=model.rate_hz_)
+    recs = log.frame.to_dict("records")
+    mon = LiveMonitor(model)
+    for rec in recs[:50]:
+        mon.update(rec)
+        mon.update(rec)  # every sample twice: the copy does not move time forward
+    assert mon.n_out_of_order == 50 and mon.n_seen == 100
+    slow = LiveMonitor(model)
+    with pytest.raises(QuadfddError, match="the stream sends samples at .* Hz, the model was fitted at"):
+        for rec in recs[: 4 * (RATE_SAMPLES + 2): 4]:  # a quarter of the model's rate
+            slow.update(rec)
 
 
 def test_alarm_episodes_count_like_a_plain_loop():

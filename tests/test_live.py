@@ -1,4 +1,5 @@
-"""The live path's stacked linear map (issue 16) against the secondary-variable transform it replaces."""
+"""One causal scorer (issue 22): a flight fed at once, in chunks or sample by sample, gives the same
+alarms, explanations and verdict; its recursions carry their state across chunks."""
 
 from __future__ import annotations
 
@@ -10,127 +11,143 @@ from quadfdd import schema
 
 pytest.importorskip("pyulog")
 
-from quadfdd.diagnosis.flight import FlightFDD  # noqa: E402
-from quadfdd.diagnosis.live import LinearStages, LiveMonitor  # noqa: E402
+from quadfdd.diagnosis.flight import FlightFDD, HeadingHighPass  # noqa: E402
+from quadfdd.diagnosis.live import LiveMonitor  # noqa: E402
 from quadfdd.io.logs import read_log  # noqa: E402
 
 
 @pytest.fixture(scope="module")
 def flight(tmp_path_factory):
     d = tmp_path_factory.mktemp("live")
-    model = FlightFDD().fit([read_log(fs.write_hover_ulog(d / "healthy.ulg", 2))])
-    faulty = read_log(fs.write_hover_ulog(d / "faulty.ulg", 1, fault_at=30.0), rate_hz=model.rate_hz_)
-    return model, faulty.frame.to_dict("records")
+    model = FlightFDD().fit([read_log(fs.write_hover_ulog(d / "healthy.ulg", 2, duration=60))])
+    faulty = read_log(fs.write_hover_ulog(d / "faulty.ulg", 1, duration=60, fault_at=40.0), rate_hz=model.rate_hz_)
+    return model, faulty
 
 
-def _events(mon):
-    return sorted((e.t, e.kind, e.stage, e.message) for e in mon.events)
+def _fed(model, frame, sizes):
+    """The scorer's result with the frame fed in chunks of the given sizes (cycled)."""
+    sc = model.scorer()
+    cols = {c: frame[c].to_numpy() for c in frame.columns}
+    i, k = 0, 0
+    while i < len(frame):
+        n = sizes[k % len(sizes)]
+        sc.feed({c: v[i:i + n] for c, v in cols.items()})
+        i, k = i + n, k + 1
+    return sc.finish(), sc
 
 
-def test_stacked_map_gives_each_stages_score_one(flight):
-    model, records = flight
+def _key(result):
+    eps = [(e["rule"], e["start_s"], e["confirmed_s"], e["stop_s"],
+            None if e["explanation"] is None else tuple(e["explanation"]["components"])) for e in result["episodes"]]
+    return result["status"], tuple(result["components"]), eps, result["counts"]
+
+
+def test_chunks_of_any_size_give_the_same_flight(flight):
+    model, log = flight
+    whole, sc = _fed(model, log.frame, [len(log.frame)])
+    assert whole["status"] == "fault" and whole["episodes"], whole
+    for sizes in ([1], [7, 1, 30], [250]):
+        again, sc2 = _fed(model, log.frame, sizes)
+        assert _key(again) == _key(whole), sizes
+        np.testing.assert_allclose(sc2.series["ratio"], sc.series["ratio"], rtol=1e-12, atol=0)
+
+
+def test_the_effectiveness_stream_equals_the_causal_estimate(flight):
+    """The streamed effectiveness estimate (state carried from chunk to chunk) is the run's estimate."""
+    model, log = flight
+    eff = model.fdd_.secondary_.effectiveness_
+    assert eff.causal
+    frame = log.frame.iloc[300:900].reset_index(drop=True)
+    whole = eff.estimate(frame).to_numpy(dtype=float)
+    stream = eff.stream()
+    t, rates, u = (frame[schema.TIME].to_numpy(), frame[schema.RATES].to_numpy(dtype=float),
+                   frame[eff.commands_].to_numpy(dtype=float))
+    parts = [stream.step(t[a:a + 13], rates[a:a + 13], u[a:a + 13]) for a in range(0, len(frame), 13)]
+    np.testing.assert_allclose(np.vstack(parts), whole, rtol=1e-10, atol=1e-12)
+
+
+def test_the_causal_derivative_is_exact_on_a_quadratic():
+    """The causal Savitzky-Golay slope of a quadratic is its derivative at the newest sample."""
+    from scipy.signal import lfilter
+
+    from quadfdd.model.effectiveness import causal_derivative_filter
+
+    dt = 0.01
+    t = np.arange(60) * dt
+    x = 3.0 * t**2 - 2.0 * t + 1.0
+    d = lfilter(causal_derivative_filter(dt, 0.05), [1.0], x)
+    w = len(causal_derivative_filter(dt, 0.05))
+    np.testing.assert_allclose(d[w:], (6.0 * t - 2.0)[w:], rtol=1e-9, atol=1e-9)
+
+
+def test_live_monitor_in_a_thread_gives_the_offline_verdict(flight):
+    model, log = flight
+    offline = model.score(log)
+    mon = LiveMonitor(model, background=True)
+    for rec in log.frame.to_dict("records"):
+        mon.update(rec)
+    s = mon.summary()
+    assert (s["status"], s["components"]) == (offline.status, offline.components)
+    assert s["episodes"] == [{k: e[k] for k in ("rule", "start_s", "confirmed_s", "stop_s")} for e in offline.episodes]
+    assert sum(e.kind == "verdict" for e in mon.events) == sum(e["explanation"] is not None for e in offline.episodes)
+
+
+def test_a_flip_is_a_fault_of_its_own_kind_naming_the_pinned_motor(flight):
+    """A 40 deg roll error within one sample, motor 1 pinned at its maximum before it: `fault`, loss of
+    control, the roll channel, motor 1; the rows after it are not scored (issue 26, item 1)."""
+    model, log = flight
+    frame = log.frame.copy()
+    t = frame[schema.TIME].to_numpy()
+    at = 30.0
+    bat = frame[schema.BATTERY_V].to_numpy()
+    pinned = (t >= at - 0.5) & (t < at)
+    frame.loc[pinned, "V1"] = bat[pinned]  # command 1.0 x battery
+    flip = t >= at
+    frame.loc[flip, "phi"] = frame.loc[flip, "phi_ref"] + np.deg2rad(40.0)
+    s = model.score(log.__class__(frame, log.meta, log.airframe))
+    assert s.status == "fault"
+    assert s.loss_of_control is not None and s.loss_of_control["t"] == pytest.approx(at, abs=0.05)
+    assert s.loss_of_control["channel"] == "roll" and s.loss_of_control["components"] == [1]
+    assert 1 in s.components and "loss of control" in s.verdict
+    assert s.scored_to_s <= at + 1e-9
+
+
+def test_repaired_rows_are_not_scored_and_mostly_repaired_is_inconclusive(flight):
+    model, log = flight
+    frame = log.frame.copy()
+    frame["repaired"] = False
+    frame.loc[frame.index[::3], "repaired"] = True
+    s = model.score(log.__class__(frame, log.meta, log.airframe))
+    assert s.counts["repaired"] > 0 and 0.2 < s.repaired_share < 0.5
+    frame["repaired"] = frame[schema.TIME] > 15.0
+    s = model.score(log.__class__(frame, log.meta, log.airframe))
+    assert s.status == "inconclusive" and "repaired by the log reader" in s.reason
+
+
+def test_non_finite_and_grounded_samples_are_counted_not_scored(flight):
+    model, log = flight
+    frame = log.frame.copy()
+    frame.loc[frame.index[100:110], "theta"] = np.nan
     mon = LiveMonitor(model)
-    rng = np.random.default_rng(3)
-    for rec in rng.choice(records, 20):
-        keys, values = mon._values(rec)
-        linear = mon._linear_map(keys)
-        assert linear is not None  # angles, rates, voltages and gyro products only: the map exists
-        t2, spe = linear.statistics(LinearStages.monomials(values, [keys.index(r) for r in schema.RATES]))
-        xs = mon._stage_inputs(dict(zip(keys, values)))
-        ref = np.array([model.fdd_.monitors_[s].score_one(x) for s, x in zip(mon.stages, xs)])
-        np.testing.assert_allclose(np.c_[t2, spe], ref, rtol=1e-9, atol=1e-12)
+    for rec in frame.to_dict("records"):
+        mon.update(rec)
+    assert mon.n_skipped == 10
+    grounded = frame.assign(armed=False)
+    mon = LiveMonitor(model)
+    for rec in grounded.iloc[:300].to_dict("records"):
+        mon.update(rec)
+    s = mon.summary()
+    assert s["scored"] == 0 and s["status"] == "inconclusive" and "no airborne sample" in s["reason"]
 
 
-def test_live_events_equal_the_transform_path_and_the_threaded_verdicts(flight):
-    model, records = flight
-    fast, slow, threaded = LiveMonitor(model), LiveMonitor(model), LiveMonitor(model, background=True)
-    slow._linear_map = lambda keys: None  # forces the per-sample transform
-    for rec in records:
-        fast.update(rec)
-        slow.update(rec)
-        threaded.update(rec)
-    threaded.close()
-    assert any(e.kind == "verdict" for e in fast.events)
-    assert _events(fast) == _events(slow) == _events(threaded)
-    assert fast.n_scored == slow.n_scored == threaded.n_scored
-
-
-def test_a_stage_that_is_not_affine_in_the_sample_keeps_the_transform():
-    calls = []
-
-    def squared(row):
-        calls.append(row)
-        return [np.array([row["a"] ** 2, row["psi_dot"]])]
-
-    class Mon:  # the monitor is never reached: the probe fails first
-        pass
-
-    assert LinearStages.build(["a", *schema.RATES], squared, [Mon()]) is None
-    assert calls
-
-
-def test_the_python_step_equals_the_compiled_one(flight, monkeypatch):
-    """Without numba the live kernel's functions run as plain Python: the same events and counts."""
-    import importlib.util
-    import sys
-
-    from quadfdd.diagnosis import _live_kernel, live
-
-    model, records = flight
-    compiled = LiveMonitor(model)
-    for rec in records:
-        compiled.update(rec)
-    monkeypatch.setitem(sys.modules, "numba", None)  # `import numba` fails
-    spec = importlib.util.spec_from_file_location("_live_kernel_python", _live_kernel.__file__)
-    python = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(python)
-    assert not python.COMPILED
-    monkeypatch.setattr(live, "_lk", python)
-    plain = LiveMonitor(model)
-    for rec in records:
-        plain.update(rec)
-    assert _events(plain) == _events(compiled)
-    assert (plain.n_scored, plain.n_skipped) == (compiled.n_scored, compiled.n_skipped)
-
-
-def test_the_heading_high_pass_is_the_offline_recursion():
-    from quadfdd.diagnosis import _live_kernel as lk
-    from quadfdd.diagnosis.flight import HeadingHighPass
-
+def test_the_heading_high_pass_steps_as_it_applies():
     rng = np.random.default_rng(1)
     t = np.cumsum(rng.uniform(0.0, 0.05, 300))
     t[50] = t[49] - 0.01  # a step back in time counts as no time
     psi = np.cumsum(rng.standard_normal(300)) * 0.1
-    layout = np.zeros(lk.LAYOUT_SIZE, dtype=np.int64)
-    layout[lk.L_NU], layout[lk.L_BAT], layout[lk.L_RATE0] = 7, 7, 4
-    layout[lk.L_MODE] = lk.HIGHPASS
-    model, state, work = np.array([0.0, 2.5, 30.0]), np.zeros(lk.S_STAGES), np.zeros(11)
     ref = HeadingHighPass(2.5).apply(t, psi)
-    ours = []
-    for ti, p in zip(t, psi):
-        x = np.array([ti, p, 0.1, 0.2, 1.0, 2.0, 3.0, 12.0])
-        assert lk.transform(x, layout, model, state, work) == 0
-        ours.append(work[1])
-    assert np.array_equal(ours, ref)
-    assert work[7:11].tolist() == [2.0 * 3.0, 1.0 * 3.0, 1.0 * 2.0, 1.0]  # the gyro products, then 1
-
-
-def test_the_ring_holds_the_recent_scored_samples(flight):
-    """What the verdict diagnoses: the scored samples of the last `buffer_seconds`, oldest first,
-    through the ring's growth (it starts at 256 rows)."""
-    model, records = flight
-    mon = LiveMonitor(model, buffer_seconds=8.0)
-    kept = []
-    for rec in records:
-        n = mon.n_scored
-        mon.update(rec)
-        if mon.n_scored > n:
-            path = mon._last_path
-            kept.append(path.work[: len(path.keys)].copy())
-            while kept[-1][0] - kept[0][0] > 8.0:
-                kept.pop(0)
-    assert mon._ring.shape[0] > 256
-    rows = mon._ring_rows()
-    assert len(rows) == len(kept)
-    width = len(kept[0])
-    np.testing.assert_array_equal(rows[:, :width], np.array(kept))
+    f = HeadingHighPass(2.5)
+    assert np.array_equal([f.step(a, b) for a, b in zip(t, psi)], ref)
+    a = np.exp(-np.diff(t[:3]) / 2.5)
+    m1 = psi[0] + (1 - a[0]) * (psi[1] - psi[0])
+    assert ref[1] == pytest.approx(psi[1] - m1)

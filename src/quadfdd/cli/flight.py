@@ -242,12 +242,10 @@ def fleet_command(pattern, train, train_seconds, model_path, scheduler, serial, 
 @click.option("--max-samples", type=int, default=None, help="Stop after this many samples.")
 @click.option("--timeout", type=float, default=5.0, show_default=True,
               help="Stop when nothing has arrived for this long (s).")
-@click.option("--verdict-samples", type=int, default=10, show_default=True,
-              help="Samples after a detection alarm before the verdict.")
 @click.option("--battery-voltage", type=FiniteFloat(min=0, min_open=True), default=None,
               help="Battery voltage (V) while the stream sends none.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object per event, then a summary.")
-def live_command(url, model_path, max_samples, timeout, verdict_samples, battery_voltage, as_json):
+def live_command(url, model_path, max_samples, timeout, battery_voltage, as_json):
     """Score a live MAVLink stream (e.g. udpin:127.0.0.1:14550); print alarms and verdicts as they happen."""
     from quadfdd.diagnosis.flight import FlightFDD
     from quadfdd.diagnosis.live import LiveMonitor
@@ -257,23 +255,25 @@ def live_command(url, model_path, max_samples, timeout, verdict_samples, battery
     if max_samples is not None and max_samples < 1:
         raise UsageError(f"--max-samples must be >= 1, got {max_samples}")
     model = FlightFDD.load(model_path)
-    monitor = LiveMonitor(model, verdict_samples=verdict_samples)
+    monitor = LiveMonitor(model, background=True)
     for note in monitor.notes:
         click.echo(f"note: {note}", err=True)
     if not as_json:
         click.echo(f"listening on {url} (stages {', '.join(monitor.stages)})", err=True)
     stream = mavlink_samples(url, timeout=timeout, max_samples=max_samples, n_motors=monitor.n_motors,
                              battery_voltage=battery_voltage)
-    for sample in stream:
-        for event in monitor.update(sample):
+
+    def show(events):
+        for event in events:
             if as_json:
                 click.echo(dumps("live", event.to_dict()))
             else:
                 click.echo(f"t={event.t:8.2f} s  {event.kind.upper():7s} {event.message}")
-    summary = {"samples": monitor.n_seen, "scored": monitor.n_scored,
-               "skipped": stream.n_skipped + monitor.n_skipped,
-               "alarms": sum(e.kind == "alarm" and e.stage == "detection" for e in monitor.events),
-               "verdicts": [e.message for e in monitor.events if e.kind == "verdict"]}
+
+    for sample in stream:
+        show(monitor.update(sample))
+    show(monitor.close())
+    summary = {**monitor.summary(), "skipped": stream.n_skipped + monitor.n_skipped}
     if monitor.n_scored == 0:
         summary["reason"] = (
             "no complete sample arrived: a sample needs ATTITUDE, the motor outputs and a battery voltage "
@@ -282,7 +282,8 @@ def live_command(url, model_path, max_samples, timeout, verdict_samples, battery
     if as_json:
         click.echo(dumps("live", {"kind": "summary", **summary}))
     else:
-        click.echo(f"{summary['samples']} samples, {summary['scored']} scored (airborne), "
-                   f"{summary['alarms']} detection alarm(s)" + (f": {summary['reason']}" if "reason" in summary else ""))
+        click.echo(f"{summary['samples']} samples, {summary['scored']} scored, {summary['alarms']} alarm(s); "
+                   f"verdict: {summary['status']}" + (f" ({summary['reason']})" if summary.get("reason") else "")
+                   + (f", motors {', '.join(map(str, summary['components']))}" if summary["components"] else ""))
         if summary["skipped"]:
             click.echo(f"{summary['skipped']} message(s) or sample(s) with NaN/inf values skipped")

@@ -742,7 +742,7 @@ class LogScore:
                    alarms_per_minute=(len(episodes) / minutes) if minutes > 0 else 0.0,
                    verdict=verdict, channels=list(result["channels"]), component_type=result["component_type"],
                    components=list(result["components"]), component_names=list(result["component_names"]),
-                   stages=list(scorer.stages), notes=list(dict.fromkeys(notes)), evidence=list(result["evidence"]),
+                   stages=list(scorer.fdd.monitors_), notes=list(dict.fromkeys(notes)), evidence=list(result["evidence"]),
                    status=status, reason=result["reason"], outside_share=float(result["outside_share"]),
                    repaired_share=float(result["repaired_share"]), loss_of_control=lost, counts=result["counts"],
                    calibration=calib, components_after_onset=after_onset, diagnosis=diag,
