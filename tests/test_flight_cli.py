@@ -51,7 +51,7 @@ def test_log_json_and_report(tmp_path, logs):
     scores = json.loads(out.stdout)["logs"]
     s = scores[0]
     assert s["source"] == "faulty.ulg" and s["onset_s"] == pytest.approx(FAULT_AT)
-    assert s["detected_after_onset"] and 0 <= s["delay_s"] < 0.5 and s["components"][0] == 1
+    assert s["detected_after_onset"] and 0 <= s["delay_s"] < 0.5 and 1 in s["components_after_onset"]
     assert s["train"].startswith("the first 10 s")
     html = (tmp_path / "rep" / "index.html").read_text()
     assert "faulty.ulg" in html and "log0_faulty.png" in html
@@ -64,7 +64,7 @@ def test_log_text_with_a_saved_model(logs, model_path):
     assert out.exit_code == 0, out.output
     assert "faulty.ulg: fault in channel(s)" in out.output
     assert "trained on the healthy log(s) healthy.ulg" in out.output
-    assert "fault onset 30.000 s: detected" in out.output and "false-alarm rate before onset" in out.output
+    assert "fault onset 30.000 s: detected" in out.output and "share of samples alarmed before it" in out.output
     assert "note: rotor speeds are estimated" in out.output
 
 
@@ -219,10 +219,12 @@ def test_live_text_and_max_samples(model_path, monkeypatch):
     pytest.importorskip("pymavlink")
     from mavlink_replay import replay
 
-    replay(monkeypatch, [m for msgs in fs.mavlink_rounds(22, duration=3.0) for m in msgs])
-    out = run("live", "udpin:127.0.0.1:14550", "--model", model_path, "--max-samples", 50, "--timeout", "0.2")
+    replay(monkeypatch, [m for msgs in fs.mavlink_rounds(22, duration=6.0) for m in msgs])
+    out = run("live", "udpin:127.0.0.1:14550", "--model", model_path, "--max-samples", 250, "--timeout", "0.2")
     assert out.exit_code == 0, out.output
-    assert out.stdout.strip().splitlines()[-1].startswith("50 samples, 50 scored (airborne)")
+    # the first skip_start (2 s) and the hover hold (1 s) of an airborne stream are not scored
+    last = out.stdout.strip().splitlines()[-1]
+    assert last.startswith("250 samples, ") and "verdict: no fault" in last, last
 
 
 def test_live_skips_nan_and_inf_samples(model_path, monkeypatch):
@@ -231,7 +233,7 @@ def test_live_skips_nan_and_inf_samples(model_path, monkeypatch):
 
     from mavlink_replay import replay
 
-    rounds = fs.mavlink_rounds(23, duration=3.0)
+    rounds = fs.mavlink_rounds(23, duration=5.0)
     bad = [m for m in rounds[20] if m.get_type() == "ATTITUDE"][0]
     nan_yaw = ml.MAVLink_attitude_message(bad.time_boot_ms + 1, bad.roll, bad.pitch, float("nan"),
                                           bad.rollspeed, bad.pitchspeed, bad.yawspeed)
@@ -242,10 +244,12 @@ def test_live_skips_nan_and_inf_samples(model_path, monkeypatch):
     out = run("live", "udpin:127.0.0.1:14550", "--model", model_path, "--timeout", "0.2", "--json")
     assert out.exit_code == 0, out.output
     summary = json.loads(out.stdout.splitlines()[-1])
-    assert summary["samples"] == len(rounds) and summary["scored"] == len(rounds) and summary["skipped"] == 2
+    # the first 3 s of an airborne stream settle (skip_start 2 s, the hover hold 1 s): scored after them
+    assert summary["samples"] == len(rounds) and 0 < summary["scored"] < len(rounds) and summary["skipped"] == 2
+    assert summary["counts"]["settling"] + summary["scored"] == len(rounds)
     text = run("live", "udpin:127.0.0.1:14550", "--model", model_path, "--timeout", "0.2")
     assert "2 message(s) or sample(s) with NaN/inf values skipped" in text.stdout
-    assert "alarm" not in text.stdout.lower().replace("0 detection alarm(s)", "")  # healthy: no alarm after the NaN
+    assert "0 alarm(s); verdict: no fault" in text.stdout  # healthy: no alarm after the NaN
 
 
 def test_live_silence_and_bad_model(tmp_path, model_path):

@@ -26,7 +26,7 @@ def train():
 
 def test_init_stores_its_arguments_only():
     sv = SecondaryVariables()
-    assert sv.get_params() == {"params": None, "residuals": LEARNED}
+    assert sv.get_params() == {"params": None, "residuals": LEARNED, "causal": False}
     assert not [k for k in vars(sv) if k.endswith("_")]
     mm = FittedMotorModel(n_motors=3)
     assert mm.get_params() == {"n_motors": 3} and not hasattr(mm, "coef_")

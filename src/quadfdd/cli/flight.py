@@ -136,10 +136,11 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
                        f"({s.n_scored} samples); stages {', '.join(s.stages)}")
             if s.onset_s is not None:
                 delay = "not detected after it" if s.delay_s is None else f"detected {s.delay_s:.3f} s after it"
-                far = "n/a" if s.false_alarm_rate is None else f"{s.false_alarm_rate:.3f}"
-                click.echo(f"  fault onset {s.onset_s:.3f} s: {delay}; false-alarm rate before onset {far}")
-            click.echo(f"  first alarm: {'none' if s.first_alarm_s is None else f'{s.first_alarm_s:.2f} s'}; "
-                       f"alarm rate {s.alarm_rate:.3f}")
+                share = "n/a" if s.pre_onset_alarm_share is None else f"{s.pre_onset_alarm_share:.3f}"
+                click.echo(f"  fault onset {s.onset_s:.3f} s: {delay}; share of samples alarmed before it {share}")
+            click.echo(f"  first alarm: {'none' if s.first_alarm_s is None else f'{s.first_alarm_s:.2f} s'}"
+                       + (f" ({s.first_rule} rule)" if s.first_rule else "") + f"; alarm rate {s.alarm_rate:.3f}; "
+                       f"{100 * s.outside_share:.0f} % of the airborne samples outside the model's envelope")
             for n in s.notes:
                 click.echo(f"  note: {n}")
             for line in s.evidence:

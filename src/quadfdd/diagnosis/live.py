@@ -184,7 +184,5 @@ class LiveMonitor:
 
 
 def _number(value):
-    """A sample's value as the scorer reads it (None -> NaN; booleans stay booleans)."""
-    if value is None:
-        return np.nan
-    return value
+    """A sample's value as the scorer reads it (None -> NaN: unknown; booleans stay booleans)."""
+    return np.nan if value is None else value

@@ -300,10 +300,11 @@ class FlightScorer:
         throttle, tilt = condition(cols, self.n_motors)
         bat = np.asarray(cols[schema.BATTERY_V], dtype=float) if schema.BATTERY_V in cols else None
         airborne = (throttle / np.maximum(bat, 1e-9) if bat is not None else throttle) >= self.min_throttle
+        # a flag the source does not know (None, NaN) neither grounds nor disarms the vehicle
         if schema.ARMED in cols:
-            airborne &= np.asarray(cols[schema.ARMED]).astype(bool)
+            airborne &= ~_is(cols[schema.ARMED], False)
         if schema.LANDED in cols:
-            airborne &= ~np.asarray(cols[schema.LANDED]).astype(bool)
+            airborne &= ~_is(cols[schema.LANDED], True)
         repaired = np.asarray(cols["repaired"]).astype(bool) if "repaired" in cols else np.zeros(n, dtype=bool)
         good = usable & has_ref
         self.counts["unusable"] += int(np.sum(~usable))
@@ -358,7 +359,8 @@ class FlightScorer:
                                and ti - self._near >= HOVER_HOLD_S - 1e-9)
             settling = not self._hover
             scored = bool(inside[i] and not repaired[i] and not settling)
-            self._buffer.append((ti, scored, vectors[i]))
+            self._buffer.append((ti, scored, vectors[i], float(det_ratio[i]),
+                                 float(motor_ratio[i]) if motor_ratio is not None else float("nan")))
             while self._buffer and self._buffer[0][0] < ti - self._keep_s:
                 self._buffer.popleft()
             if lost[i]:
@@ -442,11 +444,15 @@ class FlightScorer:
         still = []
         for ep, a, b in self._pending:
             if final or t >= b:
-                rows = [(ti, v) for ti, sc, v in self._buffer if a - 1e-9 <= ti <= b + 1e-9 and sc]
+                rows = [r for r in self._buffer if a - 1e-9 <= r[0] <= b + 1e-9 and r[1]]
+                if ep.rule in self._means:
+                    # a mean rule explains the samples that raised its mean (those over its limit)
+                    col, limit = (3 if ep.rule == "slow" else 4), self._means[ep.rule].limit
+                    rows = [r for r in rows if r[col] > limit] or rows
                 if not rows:
-                    rows = [(ti, v) for ti, sc, v in self._buffer if ti <= b + 1e-9][-1:]
+                    rows = [r for r in self._buffer if r[0] <= b + 1e-9][-1:]
                 tt = np.array([r[0] for r in rows])
-                vec = np.vstack([r[1] for r in rows])
+                vec = np.vstack([r[2] for r in rows])
                 sat = self._pinned(ep.start_s)
                 handle = self._submit(explain, self.fdd, self.stages, tt, vec, self.n_motors, ep.rule, sat)
                 self._handles.append((ep, handle))
@@ -478,7 +484,7 @@ class FlightScorer:
         """Motor -> seconds at its maximum command within `SATURATION_WINDOW_S` before `t`."""
         m = self.n_motors
         out = {}
-        rows = [v[3:3 + m] for ti, _, v in self._buffer if t - SATURATION_WINDOW_S - 1e-9 <= ti <= t + 1e-9]
+        rows = [r[2][3:3 + m] for r in self._buffer if t - SATURATION_WINDOW_S - 1e-9 <= r[0] <= t + 1e-9]
         if not rows:
             return out
         cmd = np.vstack(rows)
@@ -520,7 +526,9 @@ class FlightScorer:
         self._collect(wait=True)
         c = self.counts
         cal = self.fdd.calibration_ or {}
-        first = min(self.episodes, key=lambda e: e.start_s) if self.episodes else None
+        # the earliest episode leads; at the same time the fast rule (the fault's first effect) before the others
+        order = {"loss of control": 0, "fast": 1, "motor": 2, "slow": 3}
+        first = min(self.episodes, key=lambda e: (e.start_s, order[e.rule])) if self.episodes else None
         airborne = max(c["airborne"] - c["settling"], 1)
         outside_share, repaired_share = c["outside"] / airborne, c["repaired"] / airborne
         status, reason = "no fault", ""
@@ -561,6 +569,18 @@ class FlightScorer:
                 "outside_share": outside_share, "repaired_share": repaired_share, "counts": dict(c),
                 "alarms_per_minute": (len(self.episodes) / minutes) if minutes > 0 else 0.0,
                 "scored_from_s": self.first_t, "scored_to_s": self.last_t}
+
+
+def _is(values, flag: bool) -> np.ndarray:
+    """Per sample: is the flag known and equal to `flag` (None and NaN are unknown)."""
+    v = np.asarray(values)
+    if v.dtype == bool:
+        return v == flag
+    out = np.zeros(v.shape, dtype=bool)
+    for i, x in enumerate(v.ravel()):
+        if x is not None and not (isinstance(x, float) and x != x):
+            out[i] = bool(x) == flag
+    return out
 
 
 class _Done:

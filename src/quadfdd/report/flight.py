@@ -86,8 +86,8 @@ def log_card(score, href: str = "") -> str:
     if score.onset_s is not None:
         fields["onset"] = f"{score.onset_s:.2f} s"
         fields["delay"] = "not detected after the onset" if score.delay_s is None else f"{score.delay_s:.2f} s"
-        if score.false_alarm_rate is not None:
-            fields["alarms before onset"] = f"{100 * score.false_alarm_rate:.1f} % of samples"
+        if score.pre_onset_alarm_share is not None:
+            fields["alarms before onset"] = f"{100 * score.pre_onset_alarm_share:.1f} % of samples"
     if status == "inconclusive" and score.diagnosis is not None:
         fields["why"] = score.diagnosis.reason
     return card(status, status, fields, title=Path(score.source).name, href=href)
@@ -101,8 +101,10 @@ def write_log_report(out: Path, scores, errors=None, title: str = "quadfdd log")
 
     out = report_folder(Path(out))
     sections = [("Summary", table([s.row() for s in scores]) + para(
-        "false_alarm_rate: share of scored samples before the labelled onset over a detection limit; "
-        "alarm_rate: the same over all scored samples; delay_s: onset to the first persistent alarm after it."))]
+        "pre_onset_alarm_share: share of scored samples before the labelled onset over the detection limit; "
+        "alarm_rate: the same over all scored samples; delay_s: onset to the first alarm episode after it; "
+        "rule: the rule of the first episode (fast, slow, motor, loss of control); outside: airborne samples "
+        "outside the model's operating envelope (not scored)."))]
     if errors:
         sections.append(("Logs not scored", table([{"log": k, "error": v} for k, v in errors.items()])))
     items = []
