@@ -85,25 +85,24 @@ def write_hover_ulog(path, seed: int, duration: float = 40.0, fault_at: float | 
     return path
 
 
-def mavlink_rounds(seed: int, duration: float, fault_at: float | None = None, eff: float = 0.5):
-    """Per sample k, the MAVLink messages an autopilot would send (HEARTBEAT armed, SYS_STATUS,
-    SERVO_OUTPUT_RAW, ATTITUDE_TARGET, ATTITUDE) for `hover_signals`."""
-    from pymavlink.dialects.v20 import ardupilotmega as ml
+def hover_frame(seed: int, duration: float, fault_at: float | None = None, eff: float = 0.5):
+    """`hover_signals` as the frame of a flight log (armed, airborne), for `quadfdd.io.mavlink_replay`."""
+    import pandas as pd
 
-    mav = ml.MAVLink(None, srcSystem=1, srcComponent=1)
     s = hover_signals(seed, duration, fault_at, eff)
-    rounds = []
-    for k, t in enumerate(s["t"]):
-        ms = int(round(1000 + t * 1000))
-        pwm = [int(round(1000 + 1000 * u)) for u in s["u"][k]]
-        q = euler_to_quaternion(s["refs"][k, 0], s["refs"][k, 1], s["refs"][k, 2])
-        wrapped = float(np.arctan2(np.sin(s["psi"][k]), np.cos(s["psi"][k])))
-        rounds.append([
-            mav.heartbeat_encode(ml.MAV_TYPE_QUADROTOR, ml.MAV_AUTOPILOT_PX4, ml.MAV_MODE_FLAG_SAFETY_ARMED, 0, 4),
-            mav.sys_status_encode(0, 0, 0, 500, int(BATTERY * 1000), -1, -1, 0, 0, 0, 0, 0, 0),
-            mav.servo_output_raw_encode(ms * 1000, 0, *pwm, 0, 0, 0, 0),
-            mav.attitude_target_encode(ms, 0, [float(v) for v in q], 0.0, 0.0, 0.0, HOVER),
-            mav.attitude_encode(ms, float(s["phi"][k]), float(s["theta"][k]), wrapped,
-                                float(s["p"][k]), float(s["q"][k]), float(s["r"][k])),
-        ])
-    return rounds
+    frame = {"t": s["t"], "psi": s["psi"], "theta": s["theta"], "phi": s["phi"], "psi_dot": s["r"],
+             "theta_dot": s["q"], "phi_dot": s["p"]}
+    frame.update({f"V{i + 1}": s["u"][:, i] * s["battery"] for i in range(4)})
+    frame.update({"psi_ref": s["refs"][:, 0], "theta_ref": s["refs"][:, 1], "phi_ref": s["refs"][:, 2],
+                  "battery_v": s["battery"], "armed": True})
+    return pd.DataFrame(frame)
+
+
+def mavlink_rounds(seed: int, duration: float, fault_at: float | None = None, eff: float = 0.5):
+    """Per sample k, the MAVLink messages an autopilot would send for `hover_signals` (HEARTBEAT armed
+    once a second, SYS_STATUS, SERVO_OUTPUT_RAW, ATTITUDE_TARGET, ATTITUDE), by the product's replay
+    (`quadfdd.io.mavlink_replay.frame_rounds`); time_boot_ms is the signals' time."""
+    from quadfdd.io.mavlink_replay import MAV_AUTOPILOT_PX4, frame_rounds
+
+    return [msgs for _, msgs in frame_rounds(hover_frame(seed, duration, fault_at, eff), 4,
+                                             autopilot=MAV_AUTOPILOT_PX4)]

@@ -1,9 +1,12 @@
 """A MAVLink connection that replays packed messages through pymavlink's parser, for tests that must
-not depend on UDP delivery or the machine's load (the wire format is still exercised)."""
+not depend on UDP delivery or the machine's load (the wire format is still exercised). The packets are
+packed by the product's sender (`quadfdd.io.mavlink_replay.pack`: sequence numbers as on a link)."""
 
 from __future__ import annotations
 
 from collections import deque
+
+from quadfdd.io.mavlink_replay import pack
 
 
 class ReplayConnection:
@@ -11,20 +14,28 @@ class ReplayConnection:
 
     Parameters
     ----------
-    messages : iterable of MAVLink messages or of bytes
-        Messages are packed and parsed back; bytes (a damaged datagram) go to the parser as they are.
+    messages : iterable of MAVLink messages, of (system, component, message) or of bytes
+        Messages are packed (sequence numbers counting up per sender; system 1, component 1 unless
+        given) and parsed back; bytes (a damaged or repeated datagram) go to the parser as they are.
     """
 
     def __init__(self, messages):
         from pymavlink.dialects.v20 import ardupilotmega as ml
 
-        sender = ml.MAVLink(None, srcSystem=1, srcComponent=1)
+        senders = {}
         parser = ml.MAVLink(None)
         parser.robust_parsing = True  # a damaged datagram is BAD_DATA, as on a real link
         self.queue = deque()
+        self.written = []
+        self.mav = ml.MAVLink(self, srcSystem=255, srcComponent=0)  # what `--notify` sends through
         for m in messages:
-            data = m if isinstance(m, (bytes, bytearray)) else m.pack(sender)
-            self.queue.extend(parser.parse_buffer(bytes(data)) or [])
+            if isinstance(m, (bytes, bytearray)):
+                data = bytes(m)
+            else:
+                key, m = (m[:2], m[2]) if isinstance(m, tuple) else ((1, 1), m)
+                sender = senders.setdefault(key, ml.MAVLink(None, srcSystem=key[0], srcComponent=key[1]))
+                data = pack(m, sender)
+            self.queue.extend(parser.parse_buffer(data) or [])
         self.closed = False
 
     def recv_match(self, type=None, blocking=False, timeout=None):  # noqa: A002 - pymavlink's name
@@ -33,6 +44,9 @@ class ReplayConnection:
             if type is None or msg.get_type() in type:
                 return msg
         return None
+
+    def write(self, buf):
+        self.written.append(bytes(buf))
 
     def close(self):
         self.closed = True

@@ -87,10 +87,10 @@ def round_of(sample) -> int:
     return int(round(sample["phi"] / 0.01))
 
 
-def check_sample(s, k0):
+def check_sample(s):
     """The values of a sample against those of the round it came from (known from its roll)."""
     k = round_of(s)
-    assert s["t"] == pytest.approx((k - k0) * 0.02)
+    assert s["t"] == pytest.approx(1.0 + k * 0.02)  # the autopilot's clock (time_boot_ms), not arrival
     assert s["theta"] == pytest.approx(0.02) and s["phi_dot"] == pytest.approx(0.1)
     assert s["psi_dot"] == pytest.approx(0.05) and s["theta_dot"] == pytest.approx(-0.1)
     assert s["battery_v"] == pytest.approx(battery_mv_of(k) / 1000)
@@ -108,7 +108,7 @@ def test_stream_gives_canonical_samples(monkeypatch):
     samples = list(mavlink_samples("udpin:127.0.0.1:14550", timeout=0.2))
     assert len(samples) == rounds and [round_of(s) for s in samples] == list(range(rounds))
     for s in samples:
-        check_sample(s, 0)
+        check_sample(s)
     yaw = np.array([s["psi"] for s in samples])
     np.testing.assert_allclose(yaw, 3.0 + 0.05 * np.arange(rounds), atol=1e-6)  # continuous through +pi
     assert opened[0].closed
@@ -153,9 +153,8 @@ def test_loopback_udp_paced_by_acknowledgement():
         sender.join(timeout=10)
     assert not sender.is_alive()
     assert len(samples) == 5
-    k0 = round_of(samples[0])
     for s in samples:
-        check_sample(s, k0)
+        check_sample(s)
 
 
 def test_silence_is_a_clear_error():

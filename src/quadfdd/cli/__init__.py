@@ -63,14 +63,16 @@ def main():
 # Sub-commands register after the group; each module imports only click at import time, so that
 # `quadfdd --help` stays fast.
 from quadfdd.cli.export import export_command  # noqa: E402
-from quadfdd.cli.flight import fleet_command, live_command, log_command  # noqa: E402
+from quadfdd.cli.flight import fleet_command, log_command  # noqa: E402
+from quadfdd.cli.live import live_command  # noqa: E402
 from quadfdd.cli.logs import logs_info  # noqa: E402
 from quadfdd.cli.model import model_command  # noqa: E402
 from quadfdd.cli.pipeline import diagnose_command, evaluate_command, fit_command, reproduce_command  # noqa: E402
+from quadfdd.cli.replay import replay_command  # noqa: E402
 from quadfdd.cli.rig import rig_command  # noqa: E402
 from quadfdd.cli.simulate import simulate_command  # noqa: E402
 from quadfdd.cli.tep import tep as _tep  # noqa: E402
 
 for _command in (reproduce_command, simulate_command, fit_command, diagnose_command, evaluate_command, _tep,
-                 logs_info, log_command, fleet_command, live_command, export_command, model_command, rig_command):
+                 logs_info, log_command, fleet_command, live_command, replay_command, export_command, model_command, rig_command):
     main.add_command(_command)

@@ -1,4 +1,4 @@
-"""``quadfdd log``, ``quadfdd fleet``, ``quadfdd live``: the pipeline on real flight logs and streams."""
+"""``quadfdd log``, ``quadfdd fleet``: the pipeline on real flight logs (``quadfdd live``: `quadfdd.cli.live`)."""
 
 from __future__ import annotations
 
@@ -234,55 +234,3 @@ def fleet_command(pattern, train, train_seconds, model_path, scheduler, serial, 
         click.echo(f"Error: {len(result.errors)} of {len(paths)} log(s) not scored", err=True)
         sys.exit(1)
 
-
-@click.command("live")
-@click.argument("url")
-@click.option("--model", "model_path", required=True, type=click.Path(dir_okay=False),
-              help="A model saved by 'quadfdd log --train HEALTHY... --save model.zip'.")
-@click.option("--max-samples", type=int, default=None, help="Stop after this many samples.")
-@click.option("--timeout", type=float, default=5.0, show_default=True,
-              help="Stop when nothing has arrived for this long (s).")
-@click.option("--verdict-samples", type=int, default=10, show_default=True,
-              help="Samples after a detection alarm before the verdict.")
-@click.option("--battery-voltage", type=FiniteFloat(min=0, min_open=True), default=None,
-              help="Battery voltage (V) while the stream sends none.")
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object per event, then a summary.")
-def live_command(url, model_path, max_samples, timeout, verdict_samples, battery_voltage, as_json):
-    """Score a live MAVLink stream (e.g. udpin:127.0.0.1:14550); print alarms and verdicts as they happen."""
-    from quadfdd.diagnosis.flight import FlightFDD
-    from quadfdd.diagnosis.live import LiveMonitor
-    from quadfdd.errors import UsageError
-    from quadfdd.io.mavlink_stream import mavlink_samples
-
-    if max_samples is not None and max_samples < 1:
-        raise UsageError(f"--max-samples must be >= 1, got {max_samples}")
-    model = FlightFDD.load(model_path)
-    monitor = LiveMonitor(model, verdict_samples=verdict_samples)
-    for note in monitor.notes:
-        click.echo(f"note: {note}", err=True)
-    if not as_json:
-        click.echo(f"listening on {url} (stages {', '.join(monitor.stages)})", err=True)
-    stream = mavlink_samples(url, timeout=timeout, max_samples=max_samples, n_motors=monitor.n_motors,
-                             battery_voltage=battery_voltage)
-    for sample in stream:
-        for event in monitor.update(sample):
-            if as_json:
-                click.echo(dumps("live", event.to_dict()))
-            else:
-                click.echo(f"t={event.t:8.2f} s  {event.kind.upper():7s} {event.message}")
-    summary = {"samples": monitor.n_seen, "scored": monitor.n_scored,
-               "skipped": stream.n_skipped + monitor.n_skipped,
-               "alarms": sum(e.kind == "alarm" and e.stage == "detection" for e in monitor.events),
-               "verdicts": [e.message for e in monitor.events if e.kind == "verdict"]}
-    if monitor.n_scored == 0:
-        summary["reason"] = (
-            "no complete sample arrived: a sample needs ATTITUDE, the motor outputs and a battery voltage "
-            "(SYS_STATUS or BATTERY_STATUS, or give --battery-voltage)" if monitor.n_seen == 0 else
-            "no sample was airborne (armed, not landed, mean throttle at or above the model's min_throttle)")
-    if as_json:
-        click.echo(dumps("live", {"kind": "summary", **summary}))
-    else:
-        click.echo(f"{summary['samples']} samples, {summary['scored']} scored (airborne), "
-                   f"{summary['alarms']} detection alarm(s)" + (f": {summary['reason']}" if "reason" in summary else ""))
-        if summary["skipped"]:
-            click.echo(f"{summary['skipped']} message(s) or sample(s) with NaN/inf values skipped")

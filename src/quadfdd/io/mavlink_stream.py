@@ -1,4 +1,4 @@
-"""A live MAVLink stream -> canonical samples, one per ATTITUDE message.
+"""A live MAVLink stream -> canonical samples, one per ATTITUDE message of one vehicle.
 
 Messages used (common dialect):
 
@@ -12,21 +12,34 @@ Messages used (common dialect):
 - ``ATTITUDE_TARGET`` q (w, x, y, z) -> the attitude setpoint ``psi_ref theta_ref phi_ref`` (ZYX Euler
   angles, yaw and roll on the same turn as the measured angle), when sent.
 
-Each sample is a dict with the columns of a `FlightLog` frame: ``t`` (s since the first ATTITUDE, from
-its time_boot_ms), ``psi theta phi psi_dot theta_dot phi_dot``, ``V1..Vn`` (command × battery voltage),
-``Omega1..Omegan`` (ESC telemetry, else the first-order `MotorLag` stepped sample by sample),
-``battery_v``, ``armed`` and ``landed`` (None until a message has told), and the setpoints once an
-ATTITUDE_TARGET has arrived. A sample is emitted only once
+Each sample is a dict with the columns of a `FlightLog` frame: ``t`` (s on the autopilot's clock: the
+ATTITUDE's time_boot_ms, not the arrival time), ``psi theta phi psi_dot theta_dot phi_dot``, ``V1..Vn``
+(command × battery voltage), ``Omega1..Omegan`` (ESC telemetry, else the first-order `MotorLag` stepped
+sample by sample), ``battery_v``, ``armed`` and ``landed`` (None until a message has told), and the
+setpoints while a recent ATTITUDE_TARGET is held (see `SampleAssembler`). A sample is emitted only once
 the motor outputs and the battery voltage are known.
 
-A message whose values are not finite (NaN or inf angles, rates, setpoint) is skipped and counted
-(`SampleAssembler.n_skipped`): it would otherwise poison the yaw and roll unwrapping of every later
-sample.
+What a real link does to the stream is measured, not hidden (`Link`, `SampleAssembler`, and
+`SampleStream.summary`):
+
+- one vehicle: the first autopilot heard (a HEARTBEAT from component 1 whose autopilot is not
+  MAV_AUTOPILOT_INVALID) or the system id given; other systems, the vehicle's other components (a gimbal
+  sending ATTITUDE) and everything before that HEARTBEAT are ignored and counted;
+- packets that fail their CRC or framing (``undecodable``) and valid packets of unknown message ids
+  (``unknown``) are counted; so are the vehicle's packets missing from its sequence numbers (``lost``,
+  which includes its packets that failed their CRC) and those received twice (``duplicates``: dropped);
+- a time-stamped message (ATTITUDE, ATTITUDE_TARGET, SERVO_OUTPUT_RAW) older than, or as old as, the last
+  one of its kind is dropped (``out_of_order``), so samples are in the autopilot's time order;
+- a message whose values are not finite (NaN or inf angles, rates, setpoint) is dropped
+  (``non_finite``): it would otherwise poison the yaw and roll unwrapping of every later sample;
+- the sample rate is the median of the last `RATE_WINDOW` intervals between ATTITUDE time stamps
+  (`SampleAssembler.rate_hz`), robust to jitter and lost packets.
 """
 
 from __future__ import annotations
 
 import time
+from collections import Counter, deque
 
 import numpy as np
 
@@ -43,6 +56,17 @@ MAV_AUTOPILOT_INVALID = 8
 MAV_LANDED_STATE_ON_GROUND = 1
 UINT16_MAX = 65535
 MAX_SERVO_CHANNELS = 16
+MAV_COMP_ID_AUTOPILOT1 = 1
+#: intervals between ATTITUDE time stamps whose median is the stream's rate, and how many it needs
+RATE_WINDOW, RATE_MIN_INTERVALS = 64, 16
+#: a setpoint is held this long (s, autopilot time) for the samples after it (setpoints at 5 Hz, some lost)
+SETPOINT_HOLD_S = 1.0
+#: a model that needs setpoints waits this long (s of complete samples) for the first one
+SETPOINT_WAIT_S = 10.0
+#: the vehicle's sequence numbers are followed afresh after this long (s) without a packet from it
+SEQUENCE_RESYNC_S = 1.0
+UINT32 = 1 << 32
+UDP_RECEIVE_BUFFER = 4 << 20
 
 
 def decode(msg, *, n_motors: int = 4, pwm_range=None) -> dict[str, dict]:
@@ -61,7 +85,7 @@ def decode(msg, *, n_motors: int = 4, pwm_range=None) -> dict[str, dict]:
         cells = [v for v in msg.voltages if v != UINT16_MAX]
         if cells and sum(cells) > 0:
             return {"battery": {"battery_v": sum(cells) / 1000.0}}
-    if kind == "HEARTBEAT" and msg.type != MAV_TYPE_GCS and msg.autopilot != MAV_AUTOPILOT_INVALID:
+    if kind == "HEARTBEAT" and is_autopilot_heartbeat(msg):
         return {"armed": {"armed": bool(msg.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)}}
     if kind == "EXTENDED_SYS_STATE" and msg.landed_state:
         return {"landed": {"landed": msg.landed_state == MAV_LANDED_STATE_ON_GROUND}}
@@ -73,14 +97,114 @@ def decode(msg, *, n_motors: int = 4, pwm_range=None) -> dict[str, dict]:
     return {}
 
 
+def is_autopilot_heartbeat(msg) -> bool:
+    """A HEARTBEAT that an autopilot sends (not a ground station's, not a component's without autopilot)."""
+    return msg.get_type() == "HEARTBEAT" and msg.type != MAV_TYPE_GCS and msg.autopilot != MAV_AUTOPILOT_INVALID
+
+
 def check_motor_count(n_motors: int) -> None:
     """SERVO_OUTPUT_RAW carries 16 channels at most."""
     if not 1 <= n_motors <= MAX_SERVO_CHANNELS:
         raise QuadfddError(f"a MAVLink stream carries 1..{MAX_SERVO_CHANNELS} motor outputs, not {n_motors}")
 
 
+class Link:
+    """Which packets of a connection belong to the scored vehicle, and what the link lost or repeated.
+
+    Parameters
+    ----------
+    system : int or None
+        The vehicle's system id; None: the first autopilot heard (a HEARTBEAT from component 1 that
+        `is_autopilot_heartbeat`).
+
+    Attributes
+    ----------
+    system : int or None
+        The scored vehicle (None until its HEARTBEAT when not given).
+    component : int
+        Its autopilot's component id (1).
+    counts : collections.Counter
+        ``undecodable``, ``unknown``, ``before_vehicle``, ``lost``, ``duplicates``, ``packets`` (the
+        vehicle's autopilot's, duplicates excluded).
+    other_systems, other_components : collections.Counter
+        Packets ignored, by the sender's system id, and by the vehicle's other component ids.
+    """
+
+    def __init__(self, system=None):
+        if system is not None and not (isinstance(system, int) and 1 <= system <= 255):
+            raise QuadfddError(f"a MAVLink system id is 1..255, not {system!r}")
+        self.system = system
+        self.component = MAV_COMP_ID_AUTOPILOT1
+        self.counts = Counter()
+        self.other_systems, self.other_components = Counter(), Counter()
+        self._last_seq = None
+        self._seen = [(-1, None)] * 256  # per sequence number: (packet index, (msgid, crc)) last received
+        self._index = 0
+        self._last_time = None
+
+    def admit(self, msg, now=None) -> bool:
+        """True when `msg` is a new packet of the scored vehicle's autopilot; counts everything else.
+
+        `now` (s, any monotonic clock): when the vehicle was silent for `SEQUENCE_RESYNC_S`, its
+        sequence numbers are followed afresh (a gap that long is not measured by 8-bit numbers).
+        """
+        kind = msg.get_type()
+        if kind == "BAD_DATA":
+            self.counts["undecodable"] += 1
+            return False
+        unknown = kind.startswith("UNKNOWN")
+        if unknown:
+            self.counts["unknown"] += 1
+        sender = (msg.get_srcSystem(), msg.get_srcComponent())
+        if self.system is None:
+            if unknown or not (sender[1] == self.component and is_autopilot_heartbeat(msg)):
+                self.counts["before_vehicle"] += 1
+                return False
+            self.system = sender[0]
+        if sender != (self.system, self.component):
+            if not unknown:  # an unknown id from garbage bytes names a random sender
+                if sender[0] != self.system:
+                    self.other_systems[sender[0]] += 1
+                else:
+                    self.other_components[sender[1]] += 1
+            return False
+        if now is not None:
+            if self._last_time is not None and now - self._last_time > SEQUENCE_RESYNC_S:
+                self._last_seq = None
+            self._last_time = now
+        if not self._sequence(msg):
+            self.counts["duplicates"] += 1
+            return False
+        self.counts["packets"] += 1
+        return not unknown
+
+    def _sequence(self, msg) -> bool:
+        """Follow the sender's 8-bit sequence: count the gaps as lost (a late packet is found again);
+        False for a packet received before (the same number and bytes within the last 128 numbers)."""
+        seq, digest = msg.get_seq(), (msg.get_msgId(), msg.get_crc())
+        self._index += 1
+        if self._last_seq is not None:
+            ahead = (seq - self._last_seq) & 255
+            index, before = self._seen[seq]
+            recent = index >= 0 and self._index - index <= 128
+            if recent and before == digest:
+                return False
+            if ahead >= 128 and not recent:  # a late packet, counted lost when its gap was seen
+                self.counts["lost"] -= self.counts["lost"] > 0
+                self._seen[seq] = (self._index, digest)
+                return True
+            # ahead, or a number used lately by other bytes: ahead by more than 8 bits measure
+            self.counts["lost"] += (ahead - 1) % 256
+        self._last_seq, self._seen[seq] = seq, (self._index, digest)
+        return True
+
+
 class SampleAssembler:
-    """Assembles canonical samples from MAVLink messages, keeping the latest value of each role.
+    """Assembles canonical samples from one vehicle's MAVLink messages, keeping the latest value of each
+    role.
+
+    Time-stamped messages older than the last of their kind are dropped; the attitude setpoint of the
+    last ATTITUDE_TARGET is used for the samples within `setpoint_hold_s` after it (autopilot time).
 
     Parameters
     ----------
@@ -91,36 +215,128 @@ class SampleAssembler:
         Estimates rotor speeds when no ESC telemetry arrives; default `MotorLag()`.
     battery_voltage : float or None
         Assumed battery voltage (V) while the stream reports none.
+    needs_setpoint : bool
+        Withhold the samples without a held setpoint (a model scoring angle − setpoint needs it);
+        raise a QuadfddError when no ATTITUDE_TARGET has arrived `setpoint_wait_s` after the first
+        otherwise complete sample.
+    setpoint_hold_s, setpoint_wait_s : float
+
+    Attributes
+    ----------
+    counts : collections.Counter
+        ``non_finite``, ``out_of_order``, ``incomplete`` (ATTITUDE before the motor outputs and the
+        battery voltage were known), ``no_setpoint_yet``, ``stale_setpoint`` (samples withheld while
+        waiting for a setpoint), ``samples``.
+    received : collections.Counter
+        Messages used, by type.
     """
 
-    def __init__(self, n_motors: int = 4, pwm_range=None, motor_model=None, battery_voltage=None):
+    def __init__(self, n_motors: int = 4, pwm_range=None, motor_model=None, battery_voltage=None, *,
+                 needs_setpoint: bool = False, setpoint_hold_s: float = SETPOINT_HOLD_S,
+                 setpoint_wait_s: float = SETPOINT_WAIT_S):
         check_motor_count(n_motors)
         self.n_motors = n_motors
         self.pwm_range = pwm_range
         self.motor_model = motor_model or MotorLag()
         self.battery_voltage = battery_voltage
+        self.needs_setpoint = needs_setpoint
+        self.setpoint_hold_s = setpoint_hold_s
+        self.setpoint_wait_s = setpoint_wait_s
         self.latest: dict[str, dict] = {}
-        self._t0_ms = None
+        self.counts, self.received = Counter(), Counter()
+        self._stamps: dict[str, int] = {}  # the last time stamp of each time-stamped message type
+        self._setpoint_ms = None  # autopilot time of the held setpoint
+        self._first_complete_ms = None
+        self._intervals: deque = deque(maxlen=RATE_WINDOW)
         self._last = None  # (t, psi, phi, omegas, volts) of the previous sample
-        self.n_skipped = 0  # messages with non-finite values
+
+    @property
+    def n_skipped(self) -> int:
+        """Messages dropped for non-finite values."""
+        return self.counts["non_finite"]
+
+    @property
+    def rate_hz(self) -> float | None:
+        """The median rate of the last ATTITUDE messages (their own time stamps); None before
+        `RATE_MIN_INTERVALS` intervals."""
+        if len(self._intervals) < RATE_MIN_INTERVALS:
+            return None
+        median = float(np.median(self._intervals))
+        return 1000.0 / median if median > 0 else None
 
     def add(self, msg) -> dict | None:
         """Take one message; return a sample when it is an ATTITUDE and the sample is complete."""
         decoded = decode(msg, n_motors=self.n_motors, pwm_range=self.pwm_range)
-        if not all(np.isfinite(v) for values in decoded.values() for v in values.values()):
-            self.n_skipped += 1
+        if not decoded:
             return None
+        if not all(np.isfinite(v) for values in decoded.values() for v in values.values()):
+            self.counts["non_finite"] += 1
+            return None
+        kind = msg.get_type()
+        if not self._in_order(kind, msg):
+            self.counts["out_of_order"] += 1
+            return None
+        self.received[kind] += 1
+        if "setpoint" in decoded:
+            self._setpoint_ms = msg.time_boot_ms or self._stamps.get("ATTITUDE", 0)
         for role, values in decoded.items():
             if role not in ("attitude", "rates"):
                 self.latest[role] = values
-        if "attitude" not in decoded or "motors" not in self.latest:
+        if "attitude" not in decoded:
             return None
+        ms = msg.time_boot_ms
         battery = self.latest.get("battery", {}).get("battery_v", self.battery_voltage)
-        if battery is None:
+        if "motors" not in self.latest or battery is None:
+            self.counts["incomplete"] += 1
             return None
-        if self._t0_ms is None:
-            self._t0_ms = msg.time_boot_ms
-        t = (msg.time_boot_ms - self._t0_ms) / 1000.0
+        sample = self._sample(ms / 1000.0, decoded, battery)
+        setpoint = self._held_setpoint(ms)
+        if setpoint is not None:
+            sample.update({"psi_ref": float(nearest_turn(setpoint["psi_ref"], sample["psi"])),
+                           "theta_ref": setpoint["theta_ref"],
+                           "phi_ref": float(nearest_turn(setpoint["phi_ref"], sample["phi"]))})
+        elif self.needs_setpoint:
+            return self._withheld(ms)
+        self.counts["samples"] += 1
+        return sample
+
+    def _in_order(self, kind, msg) -> bool:
+        """False for a time-stamped message not newer than the last of its type (a stamp of 0 is not
+        a time); keeps the ATTITUDE intervals for the rate."""
+        stamp = {"ATTITUDE": "time_boot_ms", "ATTITUDE_TARGET": "time_boot_ms",
+                 "SERVO_OUTPUT_RAW": "time_usec"}.get(kind)
+        if stamp is None or not getattr(msg, stamp):
+            return True
+        now, last = getattr(msg, stamp), self._stamps.get(kind)
+        if last is not None:
+            ahead = (now - last) % UINT32  # time_usec (uint32) wraps after 71 minutes
+            if ahead == 0 or ahead >= UINT32 // 2:
+                return False
+            if kind == "ATTITUDE":
+                self._intervals.append(ahead)
+        self._stamps[kind] = now
+        return True
+
+    def _held_setpoint(self, ms):
+        if "setpoint" not in self.latest or self._setpoint_ms is None:
+            return None
+        return self.latest["setpoint"] if ms - self._setpoint_ms <= 1000.0 * self.setpoint_hold_s else None
+
+    def _withheld(self, ms):
+        if "setpoint" in self.latest:
+            self.counts["stale_setpoint"] += 1
+            return None
+        self.counts["no_setpoint_yet"] += 1
+        if self._first_complete_ms is None:
+            self._first_complete_ms = ms
+        elif ms - self._first_complete_ms > 1000.0 * self.setpoint_wait_s:
+            raise QuadfddError(
+                f"the stream sends no attitude setpoint: no ATTITUDE_TARGET in {self.setpoint_wait_s:g} s of "
+                f"otherwise complete samples ({self.counts['no_setpoint_yet']}), and the model scores the angle "
+                "error (angle − setpoint); have the autopilot send ATTITUDE_TARGET or fit a model with --angles raw")
+        return None
+
+    def _sample(self, t, decoded, battery) -> dict:
         att = dict(decoded["attitude"])
         if self._last is not None:  # keep yaw and roll continuous through ±180°
             att["psi"] = float(nearest_turn(att["psi"], self._last[1]))
@@ -132,12 +348,21 @@ class SampleAssembler:
         sample.update({f"Omega{i + 1}": w for i, w in enumerate(omega)})
         sample.update({"battery_v": battery, "armed": self.latest.get("armed", {}).get("armed"),
                        "landed": self.latest.get("landed", {}).get("landed")})
-        if "setpoint" in self.latest:
-            ref = self.latest["setpoint"]
-            sample.update({"psi_ref": float(nearest_turn(ref["psi_ref"], att["psi"])), "theta_ref": ref["theta_ref"],
-                           "phi_ref": float(nearest_turn(ref["phi_ref"], att["phi"]))})
-        self._last = (t, att["psi"], att["phi"], omega, volts)
-        return sample
+        self._last = (t, att["psi"], att["phi"], omega, volts)  # also for a withheld sample: the motor
+        return sample  # lag and the unwrapping follow every ATTITUDE
+
+    def missing(self) -> list[str]:
+        """What a complete sample needs and never arrived (named for the user)."""
+        out = []
+        if not self.received["ATTITUDE"]:
+            out.append("ATTITUDE")
+        if "motors" not in self.latest:
+            out.append("SERVO_OUTPUT_RAW (port 0: the motor outputs)")
+        if "battery" not in self.latest and self.battery_voltage is None:
+            out.append("a battery voltage (SYS_STATUS or BATTERY_STATUS; or give --battery-voltage)")
+        if self.needs_setpoint and "setpoint" not in self.latest:
+            out.append("ATTITUDE_TARGET (the attitude setpoint the model needs)")
+        return out
 
     @property
     def estimated(self) -> list[str]:
@@ -155,74 +380,188 @@ class SampleAssembler:
         return [float(self.motor_model.step(w, v, dt)) for w, v in zip(omega_prev, volts_prev)]
 
 
-def mavlink_samples(url: str = "udpin:127.0.0.1:14550", *, timeout: float = 5.0, max_samples=None,
-                    n_motors: int = 4, pwm_range=None, motor_model=None, battery_voltage=None):
-    """Canonical samples from a live MAVLink stream, as they arrive.
+def mavlink_samples(url: str = "udpin:127.0.0.1:14550", *, timeout: float = 5.0, first_timeout=None,
+                    max_samples=None,
+                    n_motors: int = 4, pwm_range=None, motor_model=None, battery_voltage=None, system=None,
+                    needs_setpoint: bool = False, setpoint_wait_s: float = SETPOINT_WAIT_S):
+    """Canonical samples of one vehicle from a live MAVLink stream, as they arrive.
 
     The connection is opened (the UDP port bound) when this function is called; the returned
-    iterator then yields one dict per ATTITUDE message (see the module docstring).
+    `SampleStream` then yields one dict per ATTITUDE message (see the module docstring).
 
     Parameters
     ----------
     url : str
         A pymavlink connection string: ``udpin:HOST:PORT`` listens, ``udpout:``, ``tcp:``, a serial
-        device...
+        device...; or a MAVLink telemetry log (.tlog), read as the stream it recorded, to its end.
     timeout : float
-        Stop when no message has arrived for this long (s).
+        Stop when no message has arrived for this long (s) of waiting.
+    first_timeout : float or None
+        The wait for the first message (s); default `timeout`.
     max_samples : int or None
         Stop after this many samples.
+    system : int or None
+        The vehicle's system id; default the first autopilot heard.
+    needs_setpoint, setpoint_wait_s
+        See `SampleAssembler`.
 
     Raises
     ------
     QuadfddError
-        The connection cannot be opened, or (while iterating) no message at all arrived in `timeout` s.
+        The connection cannot be opened, or (while iterating) no message at all arrived in `timeout` s,
+        or no setpoint arrived for a model that needs one.
     """
     mavutil = require("pymavlink.mavutil", "logs")
-    if not (isinstance(timeout, (int, float)) and timeout > 0):
-        raise QuadfddError(f"timeout must be a positive number of seconds, got {timeout!r}")
-    assembler = SampleAssembler(n_motors, pwm_range, motor_model, battery_voltage)
+    for name, value in (("timeout", timeout), ("first_timeout", first_timeout)):
+        if not (isinstance(value, (int, float)) and value > 0) and (value is not None or name == "timeout"):
+            raise QuadfddError(f"{name} must be a positive number of seconds, got {value!r}")
+    link = Link(system)
+    assembler = SampleAssembler(n_motors, pwm_range, motor_model, battery_voltage, needs_setpoint=needs_setpoint,
+                                setpoint_wait_s=setpoint_wait_s)
+    recorded = recorded_stream(url)
     try:
-        conn = mavutil.mavlink_connection(url)
+        conn = mavutil.mavlogfile(str(url)) if recorded else mavutil.mavlink_connection(url)
     except Exception as exc:  # pymavlink raises socket, serial and value errors alike
         raise QuadfddError(f"cannot open the MAVLink connection {url!r}: {exc}") from None
-    return SampleStream(conn, url, assembler, timeout, max_samples)
+    _enlarge_receive_buffer(conn)
+    stream = SampleStream(conn, url, assembler, timeout, max_samples, link, recorded=recorded)
+    stream.first_timeout = timeout if first_timeout is None else first_timeout
+    return stream
+
+
+def _enlarge_receive_buffer(conn, size: int = UDP_RECEIVE_BUFFER) -> None:
+    """A larger UDP receive buffer (as far as the system allows), so that a burst of datagrams while a
+    sample is scored waits in the kernel instead of being dropped."""
+    import socket
+
+    port = getattr(conn, "port", None)
+    if isinstance(port, socket.socket) and port.type == socket.SOCK_DGRAM:
+        try:
+            port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, size)
+        except OSError:
+            pass
+
+
+def recorded_stream(url) -> bool:
+    """True when `url` names an existing file: it must be a MAVLink telemetry log (.tlog), read as the
+    stream it recorded (pymavlink would read other files as other formats, or run them)."""
+    from pathlib import Path
+
+    path = Path(url)
+    try:
+        if not path.is_file():
+            return False
+        with open(path, "rb") as fh:
+            head = fh.read(16)
+    except OSError:
+        return False
+    if path.suffix.lower() != ".tlog" or len(head) <= 8 or head[8] not in (0xFE, 0xFD):
+        raise QuadfddError(f"{path.name} is a file but not a MAVLink telemetry log (.tlog); a stream is a "
+                           "connection (udpin:HOST:PORT, tcp:HOST:PORT, a serial device) or a .tlog; to stream a "
+                           "ULog or DataFlash log, use 'quadfdd replay LOG udpout:HOST:PORT'")
+    return True
 
 
 class SampleStream:
-    """The samples of an open MAVLink connection, as an iterable; `assembler` tells what was skipped."""
+    """The samples of an open MAVLink connection, as an iterable; `summary` tells what the link did.
 
-    def __init__(self, conn, url, assembler, timeout, max_samples):
+    Attributes
+    ----------
+    conn
+        The pymavlink connection (open until the iteration ends).
+    link : Link
+    assembler : SampleAssembler
+    """
+
+    def __init__(self, conn, url, assembler, timeout, max_samples, link=None, recorded=False):
         self.conn, self.url, self.assembler = conn, url, assembler
         self.timeout, self.max_samples = timeout, max_samples
+        self.link = link or Link()
+        self.recorded = recorded
+        self.received_any = False
+        self.managed = False  # inside `with`: the connection stays open after the iteration
+        self.first_timeout = timeout
 
     def __iter__(self):
-        return _iterate(self.conn, self.url, self.assembler, self.timeout, self.max_samples)
+        return _iterate(self)
+
+    def __enter__(self):
+        self.managed = True
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def close(self):
+        """Close the connection (also when the iteration ends; `with` keeps it open until then, e.g.
+        to send STATUSTEXT after the last sample)."""
+        self.conn.close()
 
     @property
     def n_skipped(self) -> int:
         """Messages skipped for non-finite values."""
         return self.assembler.n_skipped
 
+    @property
+    def rate_hz(self) -> float | None:
+        """The stream's sample rate (see `SampleAssembler.rate_hz`)."""
+        return self.assembler.rate_hz
 
-def _iterate(conn, url, assembler, timeout, max_samples):
-    n, got_any, last_seen = 0, False, time.monotonic()
+    def summary(self) -> dict:
+        """What the link delivered, dropped and ignored (JSON-able counts)."""
+        link, asm = self.link.counts, self.assembler.counts
+        rate = self.rate_hz
+        return {
+            "system": self.link.system, "component": self.link.component,
+            "rate_hz": None if rate is None else round(rate, 3),
+            "packets": link["packets"], "samples": asm["samples"],
+            "undecodable": link["undecodable"], "unknown": link["unknown"], "lost": link["lost"],
+            "duplicates": link["duplicates"], "out_of_order": asm["out_of_order"], "non_finite": asm["non_finite"],
+            "ignored": {"before_vehicle": link["before_vehicle"],
+                        "other_systems": {str(k): v for k, v in sorted(self.link.other_systems.items())},
+                        "other_components": {str(k): v for k, v in sorted(self.link.other_components.items())}},
+            "withheld": {"incomplete": asm["incomplete"], "no_setpoint_yet": asm["no_setpoint_yet"],
+                         "stale_setpoint": asm["stale_setpoint"]},
+        }
+
+    def missing(self) -> list[str]:
+        """What the stream never sent that a sample needs (the vehicle's HEARTBEAT first)."""
+        if self.link.system is None:
+            return ["a HEARTBEAT from an autopilot (component 1) to choose the vehicle; or give --system N"]
+        return self.assembler.missing()
+
+
+def _iterate(stream):
     try:
-        while max_samples is None or n < max_samples:
-            remaining = timeout - (time.monotonic() - last_seen)
-            if remaining <= 0:
-                break
-            msg = conn.recv_match(type=MESSAGES, blocking=True, timeout=min(remaining, 0.25))
-            if msg is None:
-                continue
-            got_any, last_seen = True, time.monotonic()
-            sample = assembler.add(msg)
-            if sample is not None:
-                n += 1
-                yield sample
-        if not got_any:
-            raise QuadfddError(
-                f"no MAVLink message arrived on {url} within {timeout:g} s; check that the vehicle or "
-                f"simulator sends to this address and port"
-            )
+        yield from _samples(stream)
     finally:
-        conn.close()
+        if not stream.managed:
+            stream.close()
+
+
+def _samples(stream):
+    conn, assembler, link = stream.conn, stream.assembler, stream.link
+    n, waited = 0, 0.0  # seconds spent waiting since the last message (not the consumer's time)
+    while stream.max_samples is None or n < stream.max_samples:
+        limit = stream.timeout if stream.received_any else stream.first_timeout
+        if waited >= limit:
+            break
+        start = time.monotonic()
+        msg = conn.recv_match(blocking=not stream.recorded, timeout=min(limit - waited, 0.25))
+        if msg is None:
+            if stream.recorded:  # a recorded stream ends at the end of its file
+                break
+            waited += time.monotonic() - start
+            continue
+        stream.received_any, waited = True, 0.0
+        if not link.admit(msg, time.monotonic()) or msg.get_type() not in MESSAGES:
+            continue
+        sample = assembler.add(msg)
+        if sample is not None:
+            n += 1
+            yield sample
+    if not stream.received_any:
+        if stream.recorded:
+            raise QuadfddError(f"{stream.url} holds no MAVLink message")
+        raise QuadfddError(f"no MAVLink message arrived on {stream.url} within {stream.first_timeout:g} s; check that "
+                           "the vehicle or simulator sends to this address and port")
