@@ -220,3 +220,162 @@ def test_esc_telemetry_gives_measured_rotor_speeds():
         sample = asm.add(msg)
     assert asm.estimated == []
     assert sample["Omega2"] == pytest.approx((2000 + 7) * 2 * np.pi / 60)
+
+
+# ------------------------------------------------------------------ what a real link does (issue 22/26)
+def packets(messages, system=1, component=1):
+    """The bytes of `messages` from one sender, sequence numbers counting up as on a link."""
+    from quadfdd.io.mavlink_replay import pack
+
+    sender = ml.MAVLink(None, srcSystem=system, srcComponent=component)
+    return [pack(m, sender) for m in messages]
+
+
+def stream_of(monkeypatch, items, **kw):
+    replay(monkeypatch, items)
+    stream = mavlink_samples("udpin:127.0.0.1:14550", timeout=0.2, **kw)
+    return stream, list(stream)
+
+
+def test_lost_duplicated_reordered_and_damaged_packets_are_counted(monkeypatch):
+    data = packets([m for k in range(40) for m in messages_of(k)])  # 4 packets per round
+    rng = np.random.default_rng(0)
+    lost = set(rng.choice(np.arange(1, len(data) - 1), 8, replace=False).tolist())
+    items = [d for i, d in enumerate(data) if i not in lost]
+    burst = items[60:70]
+    items[70:70] = burst * 2  # a burst of duplicates: ten packets received twice more
+    bad = bytearray(items[100])
+    bad[-1] ^= 0xFF  # one packet fails its CRC: undecodable, and a gap in the sequence
+    items[100] = bytes(bad)
+    items[120], items[121] = items[121], items[120]  # two packets swapped: a gap, then the late one
+    stream, samples = stream_of(monkeypatch, items)
+    s = stream.summary()
+    assert s["undecodable"] == 1 and s["unknown"] == 0
+    assert s["duplicates"] == 20  # dropped
+    assert s["lost"] == len(lost) + 1  # the damaged packet never arrived either; the late one did
+    assert s["packets"] == len(data) - len(lost) - 1
+    assert s["out_of_order"] == 0  # no time stamp went back (the swapped pair are of two types)
+    att_lost = {i // 4 for i in lost if i % 4 == 3} | {i // 4 for i in [100] if i % 4 == 3}
+    assert [round_of(x) for x in samples] == [k for k in range(40) if k not in att_lost]
+    for x in samples:  # each sample is its own ATTITUDE's; a lost SERVO_OUTPUT_RAW leaves the last one held
+        assert x["t"] == pytest.approx(1.0 + round_of(x) * 0.02) and x["theta_dot"] == pytest.approx(-0.1)
+
+
+def test_out_of_order_attitude_is_dropped_and_time_stays_monotonic(monkeypatch):
+    msgs = [m for k in range(30) for m in messages_of(k)]
+    att = [i for i, m in enumerate(msgs) if m.get_type() == "ATTITUDE"]
+    late = msgs.pop(att[10])  # round 10's ATTITUDE arrives after round 12's
+    msgs.insert(att[12], late)
+    stream, samples = stream_of(monkeypatch, msgs)
+    assert [round_of(x) for x in samples] == [k for k in range(30) if k != 10]
+    assert stream.summary()["out_of_order"] == 1 and stream.summary()["lost"] == 0
+
+
+def test_one_vehicle_other_systems_and_components_ignored(monkeypatch):
+    """Vehicle 2 (other values) interleaved with vehicle 1, a gimbal (component 154) of vehicle 1 sending
+    ATTITUDE, and a ground station's HEARTBEAT: the samples are vehicle 1's alone, the rest counted."""
+    gcs = MAV.heartbeat_encode(ml.MAV_TYPE_GCS, ml.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+    items = [(255, 190, gcs)]
+    n_other = n_gimbal = 0
+    for k in range(30):
+        items += [(1, 1, m) for m in messages_of(k)]
+        other = messages_of(k + 500)  # another roll, battery, PWM: any leak shows in check_sample
+        items += [(2, 1, m) for m in other]
+        items.append((1, 154, MAV.attitude_encode(1000 + 20 * k + 3, 0.7, 0.0, 0.0, 0.0, 0.0, 0.0)))
+        n_other, n_gimbal = n_other + len(other), n_gimbal + 1
+    stream, samples = stream_of(monkeypatch, items)
+    assert [round_of(x) for x in samples] == list(range(30))
+    for x in samples:
+        check_sample(x)
+    s = stream.summary()
+    assert s["system"] == 1 and s["lost"] == 0 and s["duplicates"] == 0
+    assert s["ignored"] == {"before_vehicle": 1, "other_systems": {"2": n_other},
+                            "other_components": {"154": n_gimbal}}
+    stream, samples = stream_of(monkeypatch, items, system=2)  # --system 2: the other vehicle
+    assert [round_of(x) for x in samples] == list(range(500, 530))
+    assert stream.summary()["ignored"]["other_systems"] == {"1": 30 * 4 + 30, "255": 1}
+
+
+def test_the_vehicle_is_the_first_autopilot_heartbeat(monkeypatch):
+    """Messages before the vehicle's first HEARTBEAT cannot be told apart: ignored and counted."""
+    msgs = [m for k in range(6) for m in messages_of(k)]
+    early = [m for m in msgs[:4] if m.get_type() != "HEARTBEAT"]  # round 0 without its HEARTBEAT
+    stream, samples = stream_of(monkeypatch, early + msgs[4:])
+    assert [round_of(x) for x in samples] == [1, 2, 3, 4, 5]
+    assert stream.summary()["ignored"]["before_vehicle"] == 3
+    assert stream.missing() == []
+    stream, samples = stream_of(monkeypatch, [m for m in msgs if m.get_type() != "HEARTBEAT"])
+    assert samples == [] and stream.summary()["ignored"]["before_vehicle"] == 6 * 3
+    assert stream.missing() == ["a HEARTBEAT from an autopilot (component 1) to choose the vehicle; or give --system N"]
+
+
+def setpoint_of(k):
+    """ATTITUDE_TARGET of round k (yaw setpoint 0.3 + 0.001 k)."""
+    from quadfdd.io.mavlink_replay import quaternion
+
+    return MAV.attitude_target_encode(1000 + 20 * k, 0, quaternion(0.3 + 0.001 * k, 0.0, 0.0), 0, 0, 0, 0.5)
+
+
+def with_setpoints(rounds, sent):
+    out = []
+    for k in range(rounds):
+        msgs = messages_of(k)
+        if k in sent:
+            msgs.insert(-1, setpoint_of(k))
+        out += msgs
+    return out
+
+
+def test_setpoints_held_and_waited_for(monkeypatch):
+    """The first ATTITUDE_TARGET lost, then setpoints at a fifth of the attitude rate: samples wait for
+    the first, then each carries the last setpoint (held up to 1 s of autopilot time)."""
+    sent = set(range(7, 200, 5))
+    stream, samples = stream_of(monkeypatch, with_setpoints(200, sent), needs_setpoint=True)
+    assert [round_of(x) for x in samples] == list(range(7, 200))
+    for x in samples:
+        k = round_of(x)
+        held = max(j for j in sent if j <= k)
+        assert x["psi_ref"] == pytest.approx(float(np.unwrap([x["psi"], 0.3 + 0.001 * held])[1]), abs=1e-6)
+    assert stream.summary()["withheld"] == {"incomplete": 0, "no_setpoint_yet": 7, "stale_setpoint": 0}
+    # setpoints stop at round 100: held for 1 s (50 rounds at 20 ms), then the samples are withheld
+    stream, samples = stream_of(monkeypatch, with_setpoints(200, set(range(100))), needs_setpoint=True)
+    assert [round_of(x) for x in samples] == list(range(0, 150))
+    assert stream.summary()["withheld"]["stale_setpoint"] == 50
+    # a model without setpoints takes every sample, with the setpoint when one is held
+    stream, samples = stream_of(monkeypatch, with_setpoints(20, {7}))
+    assert [("psi_ref" in x) for x in samples] == [False] * 7 + [True] * 13
+
+
+def test_no_setpoint_at_all_is_said_after_the_wait(monkeypatch):
+    msgs = [m for k in range(400) for m in messages_of(k)]  # 8 s of samples at 50 Hz, no ATTITUDE_TARGET
+    replay(monkeypatch, msgs)
+    with pytest.raises(QuadfddError, match=r"no ATTITUDE_TARGET in 5 s of otherwise complete samples \(252\)"):
+        list(mavlink_samples("udpin:127.0.0.1:14550", timeout=0.2, needs_setpoint=True, setpoint_wait_s=5.0))
+    replay(monkeypatch, msgs)
+    stream = mavlink_samples("udpin:127.0.0.1:14550", timeout=0.2, needs_setpoint=True, setpoint_wait_s=10.0)
+    assert list(stream) == [] and stream.missing() == ["ATTITUDE_TARGET (the attitude setpoint the model needs)"]
+
+
+def test_missing_roles_are_named(monkeypatch):
+    msgs = [m for k in range(5) for m in messages_of(k) if m.get_type() != "SERVO_OUTPUT_RAW"]
+    stream, samples = stream_of(monkeypatch, msgs)
+    assert samples == [] and stream.missing() == ["SERVO_OUTPUT_RAW (port 0: the motor outputs)"]
+    assert stream.summary()["withheld"]["incomplete"] == 5
+
+
+def test_rate_is_the_median_interval_of_the_time_stamps():
+    """50 Hz with ±20 % jitter of each interval and 5 % of the ATTITUDE messages lost: the median of
+    the last 64 intervals stays within a few % of 50 Hz (the mean interval would be 5 % long)."""
+    rng = np.random.default_rng(1)
+    asm = SampleAssembler(battery_voltage=12.0)
+    asm.add(MAV.servo_output_raw_encode(0, 0, 1500, 1500, 1500, 1500, 0, 0, 0, 0))
+    assert asm.rate_hz is None
+    t = 1000.0
+    for k in range(400):
+        t += 20.0 * rng.uniform(0.8, 1.2)
+        if rng.random() < 0.05:
+            continue
+        asm.add(MAV.attitude_encode(int(round(t)), 0, 0, 0, 0, 0, 0))
+        if k == 10:
+            assert asm.rate_hz is None  # fewer than 16 intervals
+    assert asm.rate_hz == pytest.approx(50.0, rel=0.05)

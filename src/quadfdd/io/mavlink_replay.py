@@ -151,7 +151,8 @@ def open_sender(url: str, system: int = 1):
         raise QuadfddError(f"cannot open the MAVLink connection {url!r}: {exc}") from None
 
 
-def send_flight(rounds, conn, *, speed: float = 1.0, on_message=None, clock=time.monotonic) -> dict:
+def send_flight(rounds, conn, *, speed: float = 1.0, on_message=None, clock=time.monotonic,
+                sleep=time.sleep) -> dict:
     """Send `rounds` ((t, messages), see `flight_rounds`) on `conn`, paced by their times.
 
     Parameters
@@ -164,6 +165,8 @@ def send_flight(rounds, conn, *, speed: float = 1.0, on_message=None, clock=time
     on_message : callable or None
         Called with each message received on `conn` while sending (e.g. STATUSTEXT back from
         ``quadfdd live --notify``).
+    clock, sleep : callable
+        The wall clock (s) and how to wait (for tests).
 
     Returns
     -------
@@ -177,7 +180,7 @@ def send_flight(rounds, conn, *, speed: float = 1.0, on_message=None, clock=time
         if t_first is None:
             t_first = t
         if speed > 0:
-            wait_until(conn, start + (t - t_first) / speed, on_message, clock)
+            wait_until(conn, start + (t - t_first) / speed, on_message, clock, sleep)
         for msg in msgs:
             conn.mav.send(msg)
         n_rounds, n_msgs = n_rounds + 1, n_msgs + len(msgs)
@@ -187,7 +190,7 @@ def send_flight(rounds, conn, *, speed: float = 1.0, on_message=None, clock=time
             "wall_s": clock() - start}
 
 
-def wait_until(conn, deadline: float, on_message=None, clock=time.monotonic) -> None:
+def wait_until(conn, deadline: float, on_message=None, clock=time.monotonic, sleep=time.sleep) -> None:
     """Sleep until `deadline` (of `clock`), handing what arrives on `conn` to `on_message` meanwhile."""
     while True:
         left = deadline - clock()
@@ -195,7 +198,7 @@ def wait_until(conn, deadline: float, on_message=None, clock=time.monotonic) -> 
             return
         if on_message is not None:
             receive(conn, on_message)
-        time.sleep(min(left, 0.02))
+        sleep(min(left, 0.02))
 
 
 def receive(conn, on_message) -> None:
