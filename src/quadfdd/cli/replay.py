@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import click
 
 from quadfdd.cli.logs import read_options_decorator
@@ -30,6 +32,11 @@ def replay_command(log_path, url, speed, system, listen, rate_hz, airframe, batt
     from quadfdd.io.logs import read_log
     from quadfdd.io.mavlink_replay import flight_rounds, open_sender, send_flight, wait_until, write_tlog
 
+    from quadfdd.errors import UsageError
+
+    if not _is_file_target(url) and (Path(url).is_file() or Path(url).suffix.lower() in (".ulg", ".bin", ".log")):
+        raise UsageError(f"URL {url!r} is a file but not a .tlog: give a connection (udpout:HOST:PORT, "
+                         "tcp:HOST:PORT, a serial device) or a .tlog file to write")
     log = read_log(log_path, **read_options(rate_hz, airframe, battery_voltage))
     meta = log.meta
     what = (f"{log_path}: {meta['n_samples']} samples, {meta['start_s']:.2f}..{meta['stop_s']:.2f} s at "

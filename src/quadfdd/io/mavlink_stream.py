@@ -27,7 +27,7 @@ What a real link does to the stream is measured, not hidden (`Link`, `SampleAsse
   sending ATTITUDE) and everything before that HEARTBEAT are ignored and counted;
 - packets that fail their CRC or framing (``undecodable``) and valid packets of unknown message ids
   (``unknown``) are counted; so are the vehicle's packets missing from its sequence numbers (``lost``,
-  which includes its packets that failed their CRC) and those received twice (``duplicates``: dropped);
+  which includes its packets that failed their CRC) and those received twice (``duplicates``, the same bytes within 255 packets: dropped);
 - a time-stamped message (ATTITUDE, ATTITUDE_TARGET, SERVO_OUTPUT_RAW) older than, or as old as, the last
   one of its kind is dropped (``out_of_order``), so samples are in the autopilot's time order;
 - a message whose values are not finite (NaN or inf angles, rates, setpoint) is dropped
@@ -180,16 +180,16 @@ class Link:
 
     def _sequence(self, msg) -> bool:
         """Follow the sender's 8-bit sequence: count the gaps as lost (a late packet is found again);
-        False for a packet received before (the same number and bytes within the last 128 numbers)."""
+        False for a packet received before (the same number and bytes within the last 255 packets)."""
         seq, digest = msg.get_seq(), (msg.get_msgId(), msg.get_crc())
         self._index += 1
         if self._last_seq is not None:
             ahead = (seq - self._last_seq) & 255
             index, before = self._seen[seq]
-            recent = index >= 0 and self._index - index <= 128
-            if recent and before == digest:
+            age = self._index - index if index >= 0 else None
+            if age is not None and age < 256 and before == digest:
                 return False
-            if ahead >= 128 and not recent:  # a late packet, counted lost when its gap was seen
+            if ahead >= 128 and (age is None or age > 128):  # a late packet, counted lost when its gap was seen
                 self.counts["lost"] -= self.counts["lost"] > 0
                 self._seen[seq] = (self._index, digest)
                 return True
