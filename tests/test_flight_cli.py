@@ -124,7 +124,7 @@ def test_fleet_json_on_dask_equals_serial(logs, model_path):
     dask = run("fleet", folder / "*.ulg", "--model", model_path, "--json", "--workers", "1")
     assert dask.exit_code == 0, dask.output
     dask = json.loads(dask.stdout)
-    assert dask["executor"] == "Client" and serial["executor"] == "serial"
+    assert dask["executor"] == "Dask cluster of 1 worker" and serial["executor"] == "serial"
     assert dask["scores"] == serial["scores"]
 
 

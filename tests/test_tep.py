@@ -120,3 +120,33 @@ def test_a_test_file_shorter_than_the_onset_is_refused(fake_tep):
     result = CliRunner().invoke(main, ["tep", str(folder), "-k", "5"])
     assert result.exit_code == 1 and "Traceback" not in result.output
     assert result.output.startswith("Error: ") and result.output.count("\n") == 1, result.output
+
+
+def test_tep_names_the_variable_that_carries_the_spe_alarms(tmp_path):
+    """A bias put on one variable after the onset: that variable leads the SPE contributions."""
+    rng = np.random.default_rng(1)
+    mixing = rng.standard_normal((52, 52))
+    np.savetxt(tmp_path / "d00.dat", (rng.standard_normal((500, 52)) @ mixing + 10).T)
+    test = rng.standard_normal((960, 52)) @ mixing + 10
+    column = variable_names().index("XMV(10)")
+    test[FAULT_ONSET:, column] += 40 * test[:, column].std()
+    np.savetxt(tmp_path / "d04_te.dat", test)
+    result = CliRunner().invoke(main, ["tep", str(tmp_path), "-k", "5", "--json"])
+    assert result.exit_code == 0, result.output
+    assert json.loads(result.output)["faults"][0]["top_spe_contribution"] == "XMV(10)"
+    text = CliRunner().invoke(main, ["tep", str(tmp_path), "-k", "5"]).output
+    assert text.splitlines()[2].split()[-1] == "XMV(10)" and "top SPE contribution" in text
+
+
+def test_a_missing_tep_folder_or_file_is_a_usage_error(tmp_path):
+    for folder in (tmp_path / "nowhere", tmp_path):
+        result = CliRunner().invoke(main, ["tep", str(folder)])
+        assert result.exit_code == 2 and result.output.startswith("Error: ") and result.output.count("\n") == 1
+
+
+@needs_tep
+def test_idv4_leads_with_the_reactor_cooling_water_flow():
+    """The README's claim: XMV(10) has the largest SPE contribution under IDV(4)."""
+    result = CliRunner().invoke(main, ["tep", str(TEP_DIR), "--json"])
+    rows = {row["fault"]: row for row in json.loads(result.output)["faults"]}
+    assert rows[4]["top_spe_contribution"] == "XMV(10)"

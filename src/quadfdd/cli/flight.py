@@ -180,7 +180,7 @@ def _naming(path, exc):
 
 
 @click.command("fleet")
-@click.argument("pattern")
+@click.argument("patterns", nargs=-1, required=True)
 @_model_options
 @read_options_decorator
 @segment_options
@@ -191,8 +191,8 @@ def _naming(path, exc):
 @click.option("--workers", default=2, show_default=True, type=int, help="Workers of a local cluster.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON document instead of the table.")
 @show.verbosity_options
-def fleet_command(pattern, train, train_seconds, model_path, scheduler, serial, workers, as_json, **kw):
-    """Score every log a GLOB pattern matches (quote it), on Dask or serially; print a per-log table.
+def fleet_command(patterns, train, train_seconds, model_path, scheduler, serial, workers, as_json, **kw):
+    """Score every log the PATTERNS match (files, or globs with ** and {a,b}), on Dask or serially; print a table.
 
     Exits 1 when any log could not be scored (each is listed with its reason), after the results.
     """
@@ -203,7 +203,7 @@ def fleet_command(pattern, train, train_seconds, model_path, scheduler, serial, 
         raise UsageError("give either --scheduler or --serial, not both")
     if workers < 1:
         raise UsageError(f"--workers must be >= 1, got {workers}")
-    paths = expand_logs(pattern)
+    paths = expand_logs(patterns)
     read, options, _ = _settings(kw)
     model = _fitted_model(train, model_path, read, options)
     client, executor = None, "serial"

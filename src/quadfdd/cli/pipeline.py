@@ -45,8 +45,8 @@ def reproduce_command(out, seed, settle, no_evaluation, preset, n_seeds):
     if n_seeds:
         from quadfdd.app.reproduce import seed_spread
 
-        with show.bar(n_seeds, f"seeds 0..{n_seeds - 1}") as bar:
-            rows = seed_spread(range(n_seeds), settle=settle, params=PARAM_PRESETS[preset](), progress=bar.update)
+        with show.bar(n_seeds, f"seeds 0..{n_seeds - 1}") as update:
+            rows = seed_spread(range(n_seeds), settle=settle, params=PARAM_PRESETS[preset](), progress=update)
         click.echo(f"\nover seeds 0..{n_seeds - 1} (every run of every seed pooled, 95 % interval, per-seed range):")
         print_table(rows)
 

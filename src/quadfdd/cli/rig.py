@@ -7,6 +7,8 @@ from pathlib import Path
 
 import click
 
+from quadfdd import progress as show
+
 
 @click.command("rig")
 @click.argument("data_dir", type=click.Path(file_okay=False))
@@ -14,6 +16,7 @@ import click
               help="Write charts, index.html and rig.json here.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON instead of tables.")
 @click.option("--seed", default=0, show_default=True, type=int, help="Seed of the simulated runs.")
+@show.verbosity_options
 def rig_command(data_dir, report_dir, as_json, seed):
     """Identify the prior model's gains on the measured rig in DATA_DIR and validate every model."""
     import sys
@@ -24,7 +27,7 @@ def rig_command(data_dir, report_dir, as_json, seed):
     from quadfdd.rig.study import markdown, run_study, summarize
 
     frame = read_quanser_hover(data_dir)
-    study = run_study(frame, seed=seed, progress=lambda m: click.echo(f"... {m}", err=True))
+    study = run_study(frame, seed=seed, progress=show.step)
     quant = quantisation(frame)
     spectra = rate_spectra(frame, study["params"]["measured"], seed=seed)
     summary = summarize(study, {"quantisation": quant, "rate_rms": {

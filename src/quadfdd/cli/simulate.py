@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import click
 
+from quadfdd import progress as show
 from quadfdd.cli.values import FiniteFloat, non_empty
 
 #: refuse a dataset whose frame would need more than this (rows × columns × 8 bytes, twice while built)
@@ -29,18 +32,23 @@ MAX_DATASET_BYTES = 4 << 30
 @click.option("--rates", default="filter", show_default=True, type=click.Choice(["filter", "true"]),
               help="Measured rates from the derivative filter or the true state.")
 @click.option("--seed", default=0, show_default=True, type=click.IntRange(min=0), help="Random seed.")
-@click.option("--out", "out", default="data.parquet", show_default=True, type=click.Path(dir_okay=False),
-              help="Output file, .parquet (needs quadfdd[parquet]) or .csv.")
-def simulate_command(healthy_runs, faults, runs, samples, log_rate, severity, onset, preset, rates, seed, out):
+@click.option("--out", "out", default="data.csv", show_default=True, type=click.Path(dir_okay=False),
+              help="Output file, .csv or .parquet (needs quadfdd[parquet]).")
+@click.option("--force", is_flag=True, help="Replace an existing --out file.")
+@show.verbosity_options
+def simulate_command(healthy_runs, faults, runs, samples, log_rate, severity, onset, preset, rates, seed, out, force):
     """Simulate the hover stand and write one row per sample."""
-    from quadfdd.errors import UsageError
+    from quadfdd.errors import UsageError, require
     from quadfdd.io.dataset import data_suffix, write_frame
     from quadfdd.io.output import check_output
     from quadfdd.plant.experiment import make_dataset
     from quadfdd.plant.params import PARAM_PRESETS
     from quadfdd.plant.sensors import SensorConfig
 
-    data_suffix(check_output(out, kind="dataset"))  # fail on a bad path or suffix before simulating
+    if data_suffix(check_output(out, kind="dataset")) == ".parquet":  # fail on a bad path, suffix or
+        require("pyarrow", "parquet")                                  # a missing writer before simulating
+    if Path(out).exists() and not force:
+        raise UsageError(f"--out {out} exists; choose another path or pass --force to replace it")
     from quadfdd.errors import QuadfddError
     from quadfdd.plant.faults import fault_preset
 
@@ -54,6 +62,7 @@ def simulate_command(healthy_runs, faults, runs, samples, log_rate, severity, on
     if estimate > MAX_DATASET_BYTES:
         raise UsageError(f"{rows} rows would need about {estimate / 2**30:.0f} GiB of memory (limit "
                          f"{MAX_DATASET_BYTES / 2**30:.0f} GiB); ask for fewer runs or --samples, or simulate in parts")
+    show.step(f"simulating {healthy_runs + len(faults) * runs} runs")
     frame = make_dataset(healthy_runs, faults, runs, samples, seed, severity=severity, onset=onset,
                          params=PARAM_PRESETS[preset](), log_rate=log_rate, sensors=SensorConfig(rates=rates))
     write_frame(frame, out)

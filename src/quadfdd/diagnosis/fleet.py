@@ -50,15 +50,55 @@ def failure_reason(path: str, exc: Exception) -> str:
     return f"{Path(path).name}: {type(exc).__name__}" + (f": {text}" if text else "")
 
 
-def expand_logs(pattern: str) -> list[str]:
-    """The flight logs (.ulg, .bin, .tlog) a glob pattern matches (``**`` recurses), sorted."""
-    matches = sorted(p for p in _glob.glob(str(pattern), recursive=True) if Path(p).is_file())
-    logs = [p for p in matches if Path(p).suffix.lower() in LOG_SUFFIXES]
-    if not logs:
-        extra = f" ({len(matches)} file(s), none .ulg, .bin or .tlog)" if matches else ""
-        raise UsageError(f"no flight log matches {pattern!r}{extra}; quote the pattern so the shell does not "
-                           "expand it, e.g. 'logs/**/*.ulg'")
-    return logs
+def expand_logs(patterns) -> list[str]:
+    """The flight logs (.ulg, .bin, .tlog) that one pattern or several match, sorted, each once.
+
+    A pattern is a path or a glob (``**`` recurses) with optional brace alternatives
+    (``logs/{a,b}/*.ulg``), so that a pattern the shell expanded (several paths) and one it left
+    quoted give the same logs. Every pattern must match at least one log.
+    """
+    patterns = [patterns] if isinstance(patterns, str | Path) else list(patterns)
+    if not patterns:
+        raise UsageError("no flight log given: name the logs or a glob pattern such as 'logs/**/*.ulg'")
+    found: set[str] = set()
+    for pattern in patterns:
+        matches = sorted({p for alt in expand_braces(str(pattern)) for p in _glob.glob(alt, recursive=True)
+                          if Path(p).is_file()})
+        logs = [p for p in matches if Path(p).suffix.lower() in LOG_SUFFIXES]
+        if not logs:
+            extra = f" ({len(matches)} file(s), none .ulg, .bin or .tlog)" if matches else ""
+            raise UsageError(f"no flight log matches {str(pattern)!r}{extra}; give log files or a pattern "
+                             "such as 'logs/**/*.ulg' or 'logs/{good,cut}*.BIN'")
+        found.update(logs)
+    return sorted(found)
+
+
+def expand_braces(pattern: str) -> list[str]:
+    """The alternatives of a pattern's ``{a,b}`` groups, as a shell expands them (nested groups too).
+
+    A group without a comma (``{x}``) stays as it is, as in bash.
+    """
+    depth, start = 0, None
+    for i, ch in enumerate(pattern):
+        if ch == "{":
+            if depth == 0:
+                start = i
+            depth += 1
+        elif ch == "}" and depth:
+            depth -= 1
+            if depth == 0:
+                parts, level, begin = [], 0, start + 1
+                for j in range(start + 1, i):
+                    level += {"{": 1, "}": -1}.get(pattern[j], 0)
+                    if pattern[j] == "," and level == 0:
+                        parts.append(pattern[begin:j])
+                        begin = j + 1
+                if not parts:
+                    return [pattern[: i + 1] + rest for rest in expand_braces(pattern[i + 1:])]
+                parts.append(pattern[begin:i])
+                head, tail = pattern[:start], expand_braces(pattern[i + 1:])
+                return [head + alt + rest for part in parts for alt in expand_braces(part) for rest in tail]
+    return [pattern]
 
 
 @dataclass
@@ -110,5 +150,20 @@ def score_fleet(paths, model=None, train_seconds: float = 10.0, *, read=None, ex
     results = map_units(run_log_job, jobs, executor, workers, progress)
     scores = [r for r in results if "error" not in r]
     errors = {r["path"]: r["error"] for r in results if "error" in r}
-    name = executor if isinstance(executor, str) else type(executor).__name__ if executor is not None else "processes"
-    return FleetResult(scores, errors, name)
+    return FleetResult(scores, errors, executor_name(executor))
+
+
+def executor_name(executor) -> str:
+    """Where the jobs ran, in words: "serial", "local processes", "Dask cluster of 2 workers"."""
+    if executor is None:
+        return "local processes"
+    if isinstance(executor, str):
+        return executor
+    info = getattr(executor, "scheduler_info", None)
+    if callable(info):  # a dask.distributed Client
+        try:
+            n = len(info().get("workers", {}))
+        except Exception:  # noqa: BLE001 - a cluster gone by now still ran the jobs
+            return "Dask cluster"
+        return f"Dask cluster of {n} worker{'s' if n != 1 else ''}"
+    return type(executor).__name__

@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 
 from quadfdd import schema
-from quadfdd.errors import QuadfddError
+from quadfdd.errors import QuadfddError, UsageError
 from quadfdd.plant.sensors import DerivativeFilter, SensorConfig
 
 #: project angle column -> file stem (the file's axis name)
@@ -37,7 +37,7 @@ def _load(folder: Path, stem: str, n_cols: int) -> np.ndarray:
 
     path = folder / f"sample_data_{stem}.mat"
     if not path.is_file():
-        raise QuadfddError(f"{folder}: no file {path.name}; the Quanser hover folder needs "
+        raise UsageError(f"{folder}: no file {path.name}; the Quanser hover folder needs "
                            "sample_data_{yaw,pitch,roll,Vf,Vb,Vr,Vl}.mat")
     try:
         mat = loadmat(path)
@@ -73,7 +73,7 @@ def read_quanser_hover(folder, sensors: SensorConfig | None = None) -> pd.DataFr
     """
     folder = Path(folder)
     if not folder.is_dir():
-        raise QuadfddError(f"{folder}: no such folder (expected the Quanser hover MAT files)")
+        raise UsageError(f"{folder}: no such folder (expected the Quanser hover MAT files)")
     sensors = sensors or SensorConfig()
     angles = {col: _load(folder, stem, 3) for col, stem in ANGLE_FILES.items()}
     volts = {col: _load(folder, stem, 2) for col, stem in VOLTAGE_FILES.items()}

@@ -67,7 +67,7 @@ def read_tep_file(path) -> pd.DataFrame:
     try:
         values = np.loadtxt(path, ndmin=2)
     except FileNotFoundError as exc:
-        raise QuadfddError(f"TEP file {path} does not exist") from exc
+        raise UsageError(f"TEP file {path} does not exist") from exc
     except (ValueError, OSError) as exc:
         raise QuadfddError(f"cannot read TEP file {path}: {exc}") from exc
     if values.shape[1] != N_VARIABLES and values.shape[0] == N_VARIABLES:
@@ -97,7 +97,7 @@ def load_tep(data_dir, faults=None) -> TEPData:
     if not folder.is_dir():
         raise UsageError(f"TEP data folder {folder} does not exist")
     if not (folder / "d00.dat").is_file():
-        raise QuadfddError(f"{folder} holds no d00.dat: point to the folder of the Braatz TEP files")
+        raise UsageError(f"{folder} holds no d00.dat: point to the folder of the Braatz TEP files")
     wanted = FAULTS if faults is None else tuple(int(f) for f in faults)
     unknown = [f for f in wanted if f not in FAULTS]
     if unknown:
@@ -105,8 +105,8 @@ def load_tep(data_dir, faults=None) -> TEPData:
     paths = {f: folder / f"d{f:02d}_te.dat" for f in wanted}
     absent = [p.name for p in paths.values() if not p.is_file()]
     if faults is not None and absent:
-        raise QuadfddError(f"{folder} lacks the test file(s) {absent}")
+        raise UsageError(f"{folder} lacks the test file(s) {absent}")
     test = {f: read_tep_file(p) for f, p in paths.items() if p.is_file()}
     if not test:
-        raise QuadfddError(f"{folder} holds no test files dNN_te.dat")
+        raise UsageError(f"{folder} holds no test files dNN_te.dat")
     return TEPData(train=read_tep_file(folder / "d00.dat"), test=test)
