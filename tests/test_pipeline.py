@@ -263,8 +263,12 @@ def test_fit_refuses_an_aliased_rotor_speed_residual(tmp_path):
     h = tmp_path / "h.csv"
     assert runner.invoke(main, ["simulate", "--healthy-runs", "3", "--runs", "0", "--samples", "100", "--log-rate", "50",
                                 "--out", str(h)]).exit_code == 0
-    r = runner.invoke(main, ["fit", str(h), "--out", str(tmp_path / "m.zip")])
+    r = runner.invoke(main, ["fit", str(h), "--out", str(tmp_path / "m.zip"), "--fine", "residual"])
     assert r.exit_code != 0 and "aliases" in r.output and "--log-rate 500" in r.output
+    r = runner.invoke(main, ["fit", str(h), "--out", str(tmp_path / "m.zip")])  # auto: the rotor speeds left out
+    assert r.exit_code == 0, r.output
+    assert "aliases below 200 Hz, so the rotor speeds (Omega1, Omega2, Omega3, Omega4) are not used" in r.output
+    assert "stage 'rotor' is absent" in r.output
     r = runner.invoke(main, ["fit", str(h), "--fine", "paper", "--out", str(tmp_path / "m.zip")])
     assert r.exit_code == 0, r.output
 

@@ -8,7 +8,7 @@ import click
 
 from quadfdd import progress as show
 from quadfdd.cli.table import print_table
-from quadfdd.cli.values import FiniteFloat
+from quadfdd.cli.values import PARAMS_CHOICES, PARAMS_HELP, FiniteFloat, count
 from quadfdd.jsonutil import dumps
 
 
@@ -19,8 +19,8 @@ from quadfdd.jsonutil import dumps
 @click.option("--settle", default=0.0, show_default=True, type=FiniteFloat(min=0),
               help="Seconds skipped at the start of each run (0: the paper's procedure).")
 @click.option("--no-evaluation", is_flag=True, help="Skip the small Monte-Carlo evaluation at the end.")
-@click.option("--params", "preset", default="table5", show_default=True, type=click.Choice(["table5", "measured"]),
-              help="Vehicle parameters: the paper's Table 5, or those identified on the measured Quanser rig.")
+@click.option("--params", "preset", default="table5", show_default=True, type=click.Choice(PARAMS_CHOICES),
+              help=PARAMS_HELP)
 @click.option("--seeds", "n_seeds", default=0, show_default=True, type=click.IntRange(min=0),
               help="Also print the rates over seeds 0..K-1 (pooled, 95 % interval, per-seed range).")
 @show.verbosity_options
@@ -69,22 +69,44 @@ def data_rate(frame) -> float:
     return 1.0 / period if period else float("nan")
 
 
-def auto_decimate(frame, fine: str, decimate) -> tuple[int, str]:
-    """The decimation for `fit` (``"auto"``: data rate / 50 Hz) and a sentence that says why.
+def simulated(frame) -> bool:
+    """Whether a dataset comes from `quadfdd simulate` (it carries the noise-free ``*_true`` columns)."""
+    return any(str(c).endswith("_true") for c in frame.columns)
 
-    Refuses the rotor-speed residual on data logged too slowly to carry the motor lag.
+
+def rate_check(frame, fine: str):
+    """(frame, notes) for `fit`: the rotor-speed residual is refused or left out on data logged too slowly.
+
+    The residual follows the motor lag and aliases below `MIN_RESIDUAL_RATE_HZ`. With ``--fine residual``
+    such data are refused with advice that fits their source (simulate faster; a log cannot be); with
+    ``auto`` the measured rotor speeds are left out, so the rotor stage is absent and a note says why.
     """
     import math
 
-    from quadfdd.errors import QuadfddError, UsageError
+    from quadfdd.errors import QuadfddError
 
     rate = data_rate(frame)
-    has_omega = any(c.startswith("Omega") and not c.endswith("_true") for c in frame.columns)
-    if fine == "residual" and has_omega and math.isfinite(rate) and rate < MIN_RESIDUAL_RATE_HZ:
-        raise QuadfddError(
-            f"the data are logged at {rate:.0f} Hz: the rotor-speed residual needs the control rate (it follows the "
-            f"motor lag and aliases below {MIN_RESIDUAL_RATE_HZ:.0f} Hz); simulate with --log-rate 500 (the default) "
-            "and let fit decimate, or fit with --fine paper")
+    omega = [c for c in frame.columns if str(c).startswith("Omega") and not str(c).endswith("_true")]
+    if not omega or not math.isfinite(rate) or rate >= MIN_RESIDUAL_RATE_HZ or fine not in ("residual", "auto"):
+        return frame, []
+    why = (f"the data are logged at {rate:.0f} Hz: the rotor-speed residual follows the motor lag and aliases "
+           f"below {MIN_RESIDUAL_RATE_HZ:.0f} Hz")
+    if fine == "residual":
+        advice = ("simulate with --log-rate 500 (the default) and let fit decimate, or fit with --fine auto"
+                  if simulated(frame) else
+                  "a log cannot be resampled faster: fit with --fine auto (the effectiveness residuals) or "
+                  "--fine effectiveness")
+        raise QuadfddError(f"{why}; {advice}")
+    return frame.drop(columns=omega), [f"{why}, so the rotor speeds ({', '.join(omega)}) are not used"]
+
+
+def auto_decimate(frame, decimate) -> tuple[int, str]:
+    """The decimation for `fit` (``"auto"``: data rate / 50 Hz) and a sentence that says why."""
+    import math
+
+    from quadfdd.errors import UsageError
+
+    rate = data_rate(frame)
     if decimate != "auto":
         try:
             n = int(decimate)
@@ -92,9 +114,20 @@ def auto_decimate(frame, fine: str, decimate) -> tuple[int, str]:
             raise UsageError(f"--decimate must be 'auto' or a whole number >= 1, got {decimate!r}") from None
         if n < 1:
             raise UsageError(f"--decimate must be 'auto' or a whole number >= 1, got {decimate!r}")
-        return n, f"every {n}-th sample kept ({rate / n:.0f} Hz)"
+        return n, _kept(n, rate)
     n = max(1, int(round(rate / MONITOR_RATE_HZ))) if math.isfinite(rate) else 1
-    return n, f"data at {rate:.0f} Hz, every {n}-th sample kept after the residuals ({rate / n:.0f} Hz)"
+    return n, f"data at {rate:.0f} Hz, " + _kept(n, rate, "after the residuals")
+
+
+def _kept(n: int, rate: float, when: str = "") -> str:
+    """'every sample kept (10 Hz)', 'every 10th sample kept after the residuals (50 Hz)'."""
+    which = "every sample" if n == 1 else f"every {_ordinal(n)} sample"
+    return f"{which} kept{' ' + when if when and n > 1 else ''} ({rate / n:.0f} Hz)"
+
+
+def _ordinal(n: int) -> str:
+    suffix = "th" if 10 <= n % 100 <= 20 else {1: "st", 2: "nd", 3: "rd"}.get(n % 10, "th")
+    return f"{n}{suffix}"
 
 
 def budget_option(f):
@@ -126,8 +159,12 @@ def _note_one_run(frame, path) -> None:
 @click.command("fit")
 @click.argument("healthy_data", type=click.Path(dir_okay=False))
 @click.option("--out", "out", default="model.zip", show_default=True, type=click.Path(dir_okay=False))
-@click.option("--fine", default="residual", show_default=True, type=click.Choice(["paper", "residual"]),
-              help="Fine-level variable set.")
+@click.option("--fine", default="auto", show_default=True,
+              type=click.Choice(["auto", "residual", "effectiveness", "paper"]),
+              help="Fine-level variable set: 'auto' takes the residuals where the data give them (commanded "
+                   "voltages Vc, measured rotor speeds at >= 200 Hz), else the effectiveness residuals, and marks "
+                   "a stage the data cannot support absent with the reason; 'residual', 'effectiveness' or "
+                   "'paper' insist on one set.")
 @click.option("--contribution", default="paper", show_default=True, type=click.Choice(["paper", "rbc", "complete"]),
               help="Contribution method: reconstruction-based, the paper's Eq. 12/13, or complete decomposition.")
 @click.option("--settle", default=0.0, show_default=True, type=FiniteFloat(min=0), help="Seconds skipped at each run's start.")
@@ -138,10 +175,15 @@ def _note_one_run(frame, path) -> None:
                    "T² form A(n-1)/(n-A)·F with Jackson-Mudholkar SPE; 'f' the new-observation form A(n²-1)/(n(n-A))·F.")
 @click.option("--centering", default="trajectory", show_default=True, type=click.Choice(["trajectory", "global"]),
               help="Monitor deviations from the healthy runs' time-indexed mean (runs that start alike), or from one mean.")
+@click.option("--airframe", default="auto", show_default=True,
+              type=click.Choice(["auto", "quanser-hover", "quad-x", "quad-plus"]),
+              help="Motor layout of the vehicle: 'auto' takes the Quanser stand for simulated data (with *_true "
+                   "columns) and quad-x, the log readers' default, for anything else (an exported log).")
 @click.option("--force", is_flag=True, help="Replace an existing --out file even if it is not a quadfdd model.")
 @budget_option
 @show.verbosity_options
-def fit_command(healthy_data, out, fine, contribution, settle, decimate, limits, centering, force, false_alarm_rate):
+def fit_command(healthy_data, out, fine, contribution, settle, decimate, limits, centering, airframe, force,
+                false_alarm_rate):
     """Fit the double-granularity monitors on healthy data and save them (zip of JSON + npz)."""
     from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
     from quadfdd.io.dataset import read_frame
@@ -152,15 +194,27 @@ def fit_command(healthy_data, out, fine, contribution, settle, decimate, limits,
     show.step(f"reading {healthy_data}")
     frame = read_frame(healthy_data)
     _note_one_run(frame, healthy_data)
-    n_dec, why = auto_decimate(frame, fine, decimate)
+    frame, rate_notes = rate_check(frame, fine)
+    n_dec, why = auto_decimate(frame, decimate)
     show.step(f"fitting the monitors on {frame['run'].nunique() if 'run' in frame else 1} run(s)")
+    from quadfdd.plant.airframe import airframe_preset
+    from quadfdd.plant.params import HoverParams
+
+    if airframe == "auto":
+        airframe = "quanser-hover" if simulated(frame) else "quad-x"
+        if airframe == "quad-x":
+            rate_notes.append("airframe taken as quad-x (not simulated data: a flight log's motor order); "
+                              "give --airframe for another")
     fdd = DoubleGranularityFDD(fine=fine, contribution=contribution, settle=settle, decimate=n_dec,
-                               centering=centering, false_alarm_rate=budget, **LIMIT_FORMS[limits]).fit(frame)
+                               centering=centering, false_alarm_rate=budget, params=HoverParams(
+                                   airframe=airframe_preset(airframe)), **LIMIT_FORMS[limits]).fit(frame)
     fdd.save(out)
     cal = fdd.calibration_
-    click.echo(f"fitted on {fdd.n_train_runs_} run(s) ({why}); stages: "
-               + ", ".join(f"{k} ({len(v)} variables, {fdd.monitors_[k].n_components_} PCs)" for k, v in fdd.variables_.items()))
-    for note in fdd.notes():
+    used = getattr(fdd, "fine_used_", {})
+    click.echo(f"fitted on {count(fdd.n_train_runs_, 'run')} ({why}); stages: " + ", ".join(
+        f"{k} ({used[k] + ', ' if k in used else ''}{count(len(v), 'variable')}, "
+        f"{count(fdd.monitors_[k].n_components_, 'PC')})" for k, v in fdd.variables_.items()))
+    for note in rate_notes + fdd.notes():
         click.echo(f"note: {note}")
     if cal.get("scale") is not None:
         click.echo(f"false-alarm budget {cal['budget']:g} per run: detection limits x {cal['scale']:.2f} "

@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from quadfdd import progress as show
-from quadfdd.cli.values import FiniteFloat, non_empty
+from quadfdd.cli.values import PARAMS_CHOICES, PARAMS_HELP, FiniteFloat, count, non_empty
 
 #: refuse a dataset whose frame would need more than this (rows × columns × 8 bytes, twice while built)
 MAX_DATASET_BYTES = 4 << 30
@@ -26,9 +26,8 @@ MAX_DATASET_BYTES = 4 << 30
                    "(fit decimates to 50 Hz after computing it).")
 @click.option("--severity", default=None, type=FiniteFloat(), help="Fault severity (default: the preset's).")
 @click.option("--onset", default=0.0, show_default=True, type=FiniteFloat(min=0), help="Fault onset (s).")
-@click.option("--params", "preset", default="paper", show_default=True, type=click.Choice(["paper", "table5", "quanser", "measured"]),
-              help="Parameter preset: paper Table 5 (= table5), Quanser's exact constants, or those identified "
-                   "on the measured Quanser rig (quadfdd rig).")
+@click.option("--params", "preset", default="table5", show_default=True, type=click.Choice(PARAMS_CHOICES),
+              help=PARAMS_HELP)
 @click.option("--rates", default="filter", show_default=True, type=click.Choice(["filter", "true"]),
               help="Measured rates from the derivative filter or the true state.")
 @click.option("--seed", default=0, show_default=True, type=click.IntRange(min=0), help="Random seed.")
@@ -67,4 +66,5 @@ def simulate_command(healthy_runs, faults, runs, samples, log_rate, severity, on
                          params=PARAM_PRESETS[preset](), log_rate=log_rate, sensors=SensorConfig(rates=rates))
     write_frame(frame, out)
     n_runs = frame["run"].nunique()
-    click.echo(f"wrote {len(frame)} rows ({n_runs} runs x {samples} samples, {len(frame.columns)} columns) to {out}")
+    click.echo(f"wrote {len(frame)} rows ({count(n_runs, 'run')} x {count(samples, 'sample')}, "
+               f"{len(frame.columns)} columns) to {out}")

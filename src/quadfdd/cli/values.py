@@ -9,6 +9,11 @@ import math
 
 import click
 
+#: the vehicle parameter presets of `simulate` and `reproduce` (`quadfdd.plant.params.PARAM_PRESETS`)
+PARAMS_CHOICES = ["table5", "paper", "quanser", "measured"]
+PARAMS_HELP = ("Vehicle parameters: the paper's Table 5 (table5, = paper), Quanser's exact constants (quanser), or "
+               "those identified on the measured Quanser rig (measured, see quadfdd rig).")
+
 
 class FiniteFloat(click.ParamType):
     """A finite float (no nan, no inf), optionally bounded below: ``FiniteFloat(min=0, min_open=True)``."""
@@ -36,3 +41,8 @@ def non_empty(ctx, param, value):
     if any(v is not None and not str(v).strip() for v in values):
         raise click.BadParameter("must not be empty", ctx=ctx, param=param)
     return value
+
+
+def count(n: int, word: str, plural: str | None = None) -> str:
+    """'1 run', '3 runs' (`plural` for irregular words)."""
+    return f"{n} {word if n == 1 else plural or word + 's'}"

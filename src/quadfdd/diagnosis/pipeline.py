@@ -285,7 +285,7 @@ class DoubleGranularityFDD(ParamsMixin):
         sets = ("residual", "effectiveness", "paper") if self.fine == "auto" else (self.fine,)
         options = [stage_variables(self.params_.n_motors, f) for f in sets]
         for stage in STAGES:
-            tried = []
+            tried, have = [], []
             for fine_set, candidates in zip(sets, options):
                 if not candidates[stage]:
                     continue  # this set has no such stage (effectiveness: no rotor stage)
@@ -294,6 +294,9 @@ class DoubleGranularityFDD(ParamsMixin):
                     break
                 tried.append(f"at least 2 of {', '.join(candidates[stage])}")
             else:
+                if not tried:  # no set asked for has this stage (effectiveness: no rotor stage)
+                    self.skipped_[stage] = f"is not part of the {' or '.join(sets)} variable set"
+                    continue
                 mine = STAGE_REASONS.get(stage)
                 why = "; ".join(f"{k} {v}" for k, v in self.secondary_.missing_reasons(healthy).items()
                                 if mine is None or k.startswith(mine))

@@ -4,6 +4,8 @@ The written file reads back with `quadfdd.io.dataset.read_frame` and goes to the
 datasets (`quadfdd fit`, `quadfdd diagnose`) or to any other tool. Columns are the log reader's
 canonical ones (`quadfdd.io.logs`; units in `quadfdd.schema.UNITS`), with a ``run`` column in
 front; ``t`` stays seconds since the log start, so a labelled ``fault_onset`` keeps its meaning.
+Rotor speeds the reader estimated from the commands (no ESC rpm in the log) are not written: a
+rotor-level variable built on them would repeat the voltages (the flight pipeline drops them too).
 """
 
 from __future__ import annotations
@@ -29,6 +31,8 @@ def log_to_dataset(log, run: int = 0, segment: dict | None = None) -> tuple[pd.D
         ``steady`` column); None keeps every row.
     """
     frame = log.to_frame()
+    estimated = [c for c in log.meta.get("estimated", []) if c.startswith("Omega") and c in frame.columns]
+    frame = frame.drop(columns=estimated)
     what = f"all {len(frame)} rows ({frame[schema.TIME].iloc[0]:.2f}..{frame[schema.TIME].iloc[-1]:.2f} s)"
     if segment is not None:
         from quadfdd.io.timeline.segments import select_segment
@@ -46,6 +50,8 @@ def log_to_dataset(log, run: int = 0, segment: dict | None = None) -> tuple[pd.D
         what = (f"{len(frame)} rows of its best airborne segment ({best.start:.2f}..{best.stop:.2f} s, "
                 f"{best.steady_seconds:.1f} s steady)")
     frame.insert(0, schema.RUN, int(run))
+    if estimated:
+        what += f" (rotor speeds {estimated[0]}..{estimated[-1]} not written: estimated from the commands, no ESC rpm)"
     return frame.reset_index(drop=True), what
 
 
