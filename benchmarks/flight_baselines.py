@@ -1,0 +1,329 @@
+"""This tool's verdict on every shared log beside the rules a user already has.
+
+Run from the repository root (needs ../shared/data)::
+
+    PYTHONPATH=src python benchmarks/flight_baselines.py
+    PYTHONPATH=src python benchmarks/flight_baselines.py --readme README.md
+
+Per log: the flight scorer (`FlightFDD`, trained as `benchmarks/flight_data.py` says), (a) the trim rule,
+(b) ArduPilot's thrust-loss check and (c) PX4's ESC-current motor-failure check, all three from
+`quadfdd.diagnosis.flight_baselines` (its docstring cites the firmware source each implements). The
+trim rule is fitted on the same healthy flights as the scorer; on a labelled log it reads the middle of
+the flight before the onset (it must stay quiet) and the flight after the onset (it must name the
+motor). The firmware checks read what they need beyond the scored columns from the log itself:
+ArduPilot CTUN.ThI (throttle in) and CTUN.CRt (climb rate); PX4 vehicle_attitude_setpoint thrust and
+vehicle_local_position vz, and esc_status currents with actuator_motors. They run over the armed,
+airborne rows, as the firmware does. The sentences under the table are generated from its numbers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import flight_data as fd  # noqa: E402
+
+#: a first firmware trigger this long before a labelled onset is a false one (the scorer's EARLY_ALARM_S)
+EARLY_S = 0.5
+#: ArduPilot outputs are normalised over the PWM range; MOT_SPIN_MAX (0.95 in every shared log) is full thrust
+ARDUPILOT_FULL_OUTPUT = 0.95
+
+
+def _interp(t, ts, values):
+    ts, values = np.asarray(ts, dtype=float), np.asarray(values, dtype=float)
+    ok = np.isfinite(ts) & np.isfinite(values)
+    if ok.sum() < 2:
+        return None
+    return np.interp(t, ts[ok], values[ok])
+
+
+def flight_condition(path: Path, log) -> dict:
+    """Throttle in (0..1), climb rate (up positive) and, where logged, ESC currents and thrust commands,
+    on the log's time base; a key is absent when the log does not hold it."""
+    t = log.frame["t"].to_numpy(dtype=float)
+    out = {}
+    if log.meta["format"] == "dataflash":
+        from pymavlink import DFReader
+
+        origin = log.meta["format_info"]["time_origin_us"]
+        reader = DFReader.DFReader_binary(str(path), zero_time_base=False)
+        rows = []
+        while (m := reader.recv_match(type=["CTUN"])) is not None:
+            rows.append((m.TimeUS, m.ThI, m.CRt))
+        if rows:
+            a = np.array(rows, dtype=float)
+            ts = (a[:, 0] - origin) * 1e-6
+            for key, col in (("throttle_in", 1), ("climb_rate", 2)):
+                v = _interp(t, ts, a[:, col])
+                if v is not None:
+                    out[key] = v
+        return out
+    if log.meta["format"] == "ulog":
+        from pyulog import ULog
+
+        start = log.meta["format_info"]["start_timestamp_us"]
+        u = ULog(str(path), ["vehicle_attitude_setpoint", "vehicle_local_position", "esc_status", "actuator_motors"])
+        topics = {d.name: d.data for d in u.data_list if d.multi_id == 0}
+
+        def time_of(d):
+            return (d["timestamp"].astype(float) - start) * 1e-6
+
+        if "vehicle_attitude_setpoint" in topics:
+            d = topics["vehicle_attitude_setpoint"]
+            v = _interp(t, time_of(d), -d["thrust_body[2]"])
+            if v is not None:
+                out["throttle_in"] = v
+        if "vehicle_local_position" in topics:
+            d = topics["vehicle_local_position"]
+            v = _interp(t, time_of(d), -d["vz"])
+            if v is not None:
+                out["climb_rate"] = v
+        n = log.n_motors
+        if "esc_status" in topics and "actuator_motors" in topics:
+            e, m = topics["esc_status"], topics["actuator_motors"]
+            cur = [_interp(t, time_of(e), e.get(f"esc[{i}].esc_current", np.full(e["timestamp"].size, np.nan)))
+                   for i in range(n)]
+            thr = [_interp(t, time_of(m), m.get(f"control[{i}]", np.full(m["timestamp"].size, np.nan)))
+                   for i in range(n)]
+            if all(c is not None for c in cur + thr) and np.nanmax(np.column_stack(cur)) > 0:
+                out["esc_current"], out["thrust"] = np.column_stack(cur), np.column_stack(thr)
+    return out
+
+
+def commands(frame):
+    """Normalised motor commands (V / battery) of a log frame."""
+    volts = [c for c in frame.columns if c.startswith("V") and c[1:].isdigit()]
+    return frame[volts].to_numpy(dtype=float) / np.maximum(frame["battery_v"].to_numpy(dtype=float)[:, None], 1e-9)
+
+
+def segment_rows(log):
+    from quadfdd.io.timeline.segments import select_segment
+
+    segs = select_segment(log.frame)
+    return segs.select(log.frame, segs.best)
+
+
+def airborne(frame):
+    keep = np.ones(len(frame), dtype=bool)
+    for col, want in (("armed", True), ("landed", False)):
+        if col in frame:
+            keep &= frame[col].to_numpy(dtype=bool) == want
+    return frame[keep]
+
+
+def trim_cell(case, result: dict) -> str:
+    from quadfdd.diagnosis.flight_baselines import TrimRule
+
+    if not case.train:
+        result["trim"] = None
+        return "needs other healthy flights of the vehicle: none"
+    rule = TrimRule()
+    try:
+        rule.fit([(f["t"].to_numpy(), commands(f)) for f in map(segment_rows, case.train)])
+        rows = segment_rows(case.log)
+    except Exception as exc:  # noqa: BLE001 - the rule's failure is listed, not raised
+        result["trim"] = None
+        return f"not applied: {str(exc).splitlines()[0]}"
+    t = rows["t"].to_numpy()
+    if case.onset_s is None:
+        r = rule.check(t, commands(rows))
+        result["trim"] = {"pre": None, "post": r}
+        return (f"motor {','.join(map(str, r.motors))} (z {max(abs(r.z)):.1f} > k {r.k:.1f})" if r.flagged
+                else f"no flag (largest z {max(abs(r.z)):.1f}, k {r.k:.1f})")
+    pre, post = t < case.onset_s - fd.PRE_ONSET_MARGIN_S, t >= case.onset_s
+    rp = rule.check(t[pre], commands(rows)[pre])
+    rq = rule.check(t[post], commands(rows)[post], middle=1.0)
+    result["trim"] = {"pre": rp, "post": rq}
+    fmt = lambda r: f"motor {','.join(map(str, r.motors))}" if r.flagged else "no flag"  # noqa: E731
+    return f"before onset {fmt(rp)}; after {fmt(rq)} (k {rq.k:.1f})"
+
+
+def ardupilot_cell(case, cond, result: dict) -> str:
+    from quadfdd.diagnosis.flight_baselines import thrust_loss_check
+
+    if "throttle_in" not in cond or "climb_rate" not in cond:
+        result["ardupilot"] = None
+        return "needs throttle and climb rate: not in this log"
+    frame = case.log.frame
+    keep = frame.index.isin(airborne(frame).index)
+    f = frame[keep]
+    deg = np.rad2deg
+    err = deg(np.hypot(f["phi"] - f["phi_ref"], f["theta"] - f["theta_ref"]).to_numpy(dtype=float))
+    sat = ARDUPILOT_FULL_OUTPUT if case.log.meta["format"] == "dataflash" else 0.98
+    r = thrust_loss_check(f["t"].to_numpy(), commands(f), cond["throttle_in"][keep], deg(f["phi_ref"].to_numpy()),
+                          deg(f["theta_ref"].to_numpy()), cond["climb_rate"][keep], err, saturation=sat)
+    result["ardupilot"] = r
+    if r.triggered:
+        return f"Potential Thrust Loss ({r.motor}) at {r.first_s:.1f} s" + (f", {r.n_triggers} times" if r.n_triggers > 1 else "")
+    c = r.conditions
+    return (f"silent (throttle >= 0.9 or a motor at max {c['throttle at least 0.9 or a motor at its maximum']:.0%} "
+            f"of the flight, descending {c['descending']:.0%}, all at once {c['all at once']:.0%})")
+
+
+def px4_cell(case, cond, result: dict) -> str:
+    from quadfdd.diagnosis.flight_baselines import motor_current_check
+
+    if "esc_current" not in cond:
+        result["px4"] = None
+        return "needs ESC current: not in this log"
+    t = case.log.frame["t"].to_numpy()
+    keep = case.log.frame.index.isin(airborne(case.log.frame).index)
+    flagged = motor_current_check(t[keep], cond["thrust"][keep], cond["esc_current"][keep])
+    result["px4"] = flagged
+    ratio = np.nanmin(cond["esc_current"][keep] / np.maximum(np.abs(cond["thrust"][keep]), 0.2))
+    return (", ".join(f"motor {m} at {s:.1f} s" for m, s in flagged.items()) if flagged
+            else f"silent (lowest current per thrust {ratio:.1f} A, flagged below 2.0)")
+
+
+def truth(case) -> str:
+    if case.healthy:
+        return "healthy"
+    if case.onset_s is not None:
+        return f"motor 1 loss of effectiveness from {case.onset_s:.1f} s"
+    if case.motors:
+        return "25 mm cut propeller (motor 1)"
+    return "10 mm cut propeller (motor not documented)"
+
+
+def rows_for(cache) -> list[dict]:
+    out = []
+    for case in fd.all_cases(cache):
+        res = {"case": case}
+        try:
+            _, s = case.score()
+            res["tool"] = s
+            motors = fd.motors(s)
+            res["tool_cell"] = f"{s.status}" + (f" (motor {motors})" if s.status == "fault" else "")
+        except Exception as exc:  # noqa: BLE001
+            res["tool"], res["tool_cell"] = None, f"not scored: {str(exc).splitlines()[0]}"
+        res["trim_cell"] = trim_cell(case, res)
+        path = Path(case.log.meta.get("path", "")) if case.log.meta.get("path") else _path_of(case)
+        cond = flight_condition(path, case.log)
+        res["ardupilot_cell"] = ardupilot_cell(case, cond, res)
+        res["px4_cell"] = px4_cell(case, cond, res)
+        out.append(res)
+    return out
+
+
+def _path_of(case) -> Path:
+    name = case.log.meta["source"]
+    for folder in (fd.CUT, fd.RFLY, fd.PX4_SAMPLE.parent):
+        if (folder / name).is_file():
+            return folder / name
+    raise FileNotFoundError(name)
+
+
+# ---------------------------------------------------------------------------------- judging
+def _right(res, rule) -> tuple[bool | None, bool | None]:
+    """(right verdict, motor 1 named alone) of `rule` on one log; None where the rule cannot answer."""
+    case = res["case"]
+    m1 = case.motors == fd.MOTOR_1 and not case.healthy
+    if rule == "tool":
+        s = res["tool"]
+        if s is None:
+            return None, None
+        if case.healthy:  # inconclusive is no false alarm
+            return s.status != "fault", None
+        ok = s.status == "fault" and (case.onset_s is None or (s.detected_after_onset and not s.false_alarm_before_onset))
+        return ok, (list(s.components) == [1]) if m1 else None
+    if rule == "trim":
+        tr = res["trim"]
+        if tr is None:
+            return None, None
+        if case.healthy:
+            return not tr["post"].flagged, None
+        ok = tr["post"].flagged and (tr["pre"] is None or not tr["pre"].flagged)
+        return ok, (tr["post"].motors == [1]) if m1 else None
+    if rule == "ardupilot":
+        r = res["ardupilot"]
+        if r is None:
+            return None, None
+        if case.healthy:
+            return not r.triggered, None
+        ok = r.triggered and (case.onset_s is None or r.first_s >= case.onset_s - EARLY_S)
+        return ok, (ok and r.motor == 1) if m1 else None
+    r = res["px4"]
+    if r is None:
+        return None, None
+    if case.healthy:
+        return not r, None
+    ok = bool(r) and (case.onset_s is None or min(r.values()) >= case.onset_s - EARLY_S)
+    return ok, (ok and list(r) == [1]) if m1 else None
+
+
+RULES = {"tool": "this tool", "trim": "the trim rule", "ardupilot": "ArduPilot's thrust-loss check",
+         "px4": "PX4's ESC-current check"}
+
+
+def summary(rows) -> str:
+    lines = ["| rule | healthy flights without a false alarm (`fault`, a flag, a trigger) | faults found | motor 1 named alone (documented motor-1 faults) |",
+             "|---|---|---|---|"]
+    judged = {rule: [(_right(r, rule), r) for r in rows] for rule in RULES}
+    for rule, name in RULES.items():
+        h = [ok for (ok, _), r in judged[rule] if r["case"].healthy and ok is not None]
+        f = [ok for (ok, _), r in judged[rule] if not r["case"].healthy and ok is not None]
+        m = [alone for (_, alone), r in judged[rule] if alone is not None]
+        lines.append(f"| {name} | {sum(h)} of {len(h)} | {sum(f)} of {len(f)} | {sum(m)} of {len(m)} |")
+    lines.append("")
+    for rule in ("trim", "ardupilot", "px4"):
+        answered = [(ok, r) for (ok, _), r in judged[rule] if ok is not None]
+        if not answered:
+            lines.append(f"- **{RULES[rule].capitalize()}** answers on none of the shared logs.")
+            continue
+        tool = {id(r): ok for (ok, _), r in judged["tool"]}
+        wins = [r["case"].name for ok, r in answered if ok and tool.get(id(r)) is False]
+        losses = [r["case"].name for ok, r in answered if not ok and tool.get(id(r))]
+        both_wrong = [r["case"].name for ok, r in answered if not ok and tool.get(id(r)) is False]
+        text = f"- **{RULES[rule][0].upper() + RULES[rule][1:]}** answers on {len(answered)} of {len(rows)} logs (right on {sum(ok for ok, _ in answered)})"
+        text += (f"; it is right where this tool is not on {', '.join(wins)}" if wins
+                 else "; it is right on no log where this tool is wrong")
+        text += (f"; this tool is right where it is not on {', '.join(losses)}" if losses
+                 else "; it is wrong on no log where this tool is right")
+        if both_wrong:
+            text += f"; both wrong on {', '.join(both_wrong)}"
+        alone = [a for (_, a), _r in judged[rule] if a is not None]
+        tool_alone = [a for (_, a), _r in judged["tool"] if a is not None]
+        if alone:
+            text += (f"; it names motor 1 alone on {sum(alone)} of {len(alone)} documented motor-1 faults "
+                     f"(this tool {sum(tool_alone)} of {len(tool_alone)})")
+        lines.append(text + ".")
+    return "\n".join(lines)
+
+
+def table(rows) -> str:
+    lines = ["| log | what it holds | this tool | (a) trim rule | (b) ArduPilot thrust-loss check | "
+             "(c) PX4 ESC-current check |", "|---|---|---|---|---|---|"]
+    for r in rows:
+        c = r["case"]
+        lines.append(f"| {c.name} | {truth(c)} | {r['tool_cell']} | {r['trim_cell']} | {r['ardupilot_cell']} | "
+                     f"{r['px4_cell']} |")
+    return "\n".join(lines) + "\n\n" + summary(rows)
+
+
+def main(argv=None):
+    from readme_tables import replace_sections
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--readme", type=Path, default=None)
+    ap.add_argument("--docs", type=Path, default=None)
+    args = ap.parse_args(argv)
+    if not fd.DATA.is_dir():
+        sys.exit("../shared/data is absent")
+    t0 = time.perf_counter()
+    body = table(rows_for(fd.LogCache()))
+    for path in (args.readme, args.docs):
+        if path is not None:
+            replace_sections(path, {"flight_baselines": body})
+    if args.readme is None and args.docs is None:
+        print(f"<!-- tables:flight_baselines -->\n{body}\n<!-- /tables:flight_baselines -->")
+    print(f"({time.perf_counter() - t0:.1f} s)", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()
