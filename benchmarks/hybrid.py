@@ -30,7 +30,7 @@ from quadfdd.model.hybrid import HybridModel
 from quadfdd.model.sweep import Sweep, measure_terms
 from quadfdd.model.terms import hover_terms
 from quadfdd.plant.experiment import make_dataset
-from quadfdd.plant.params import HoverParams
+from quadfdd.vehicle.params import HoverParams
 
 DT = 0.002                  # 500 Hz, the stand's control rate
 J, KP, KD = 0.0552, 0.9, 0.25  # roll inertia (kg m²), PD gains (N m / rad, N m s / rad)

@@ -35,7 +35,7 @@ def true_accelerations(frame, params):
 def one_seed(seed: int, sweep: int) -> dict:
     from quadfdd.model.hybrid import HybridModel
     from quadfdd.plant.experiment import make_dataset
-    from quadfdd.plant.params import HoverParams
+    from quadfdd.vehicle.params import HoverParams
 
     params = HoverParams()
     train = make_dataset(15, [], 0, samples=1541, seed=1000 + seed, log_rate=500)

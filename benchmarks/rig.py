@@ -2,7 +2,7 @@
 
     PYTHONPATH=src python benchmarks/rig.py [../shared/data/quanser_hover] [--readme README.md]
 
-The `measured` preset (quadfdd.plant.params.quanser_hover_measured) holds the numbers printed
+The `measured` preset (quadfdd.vehicle.params.quanser_hover_measured) holds the numbers printed
 under "measured preset".
 """
 

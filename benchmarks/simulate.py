@@ -26,8 +26,8 @@ import numpy as np
 
 from quadfdd.plant.controller import LQRController
 from quadfdd.plant.dynamics import RotorState, full_dynamics
-from quadfdd.plant.params import HoverParams
 from quadfdd.plant.simulate import _compiled_loop, simulate
+from quadfdd.vehicle.params import HoverParams
 
 DT = 1 / 500
 

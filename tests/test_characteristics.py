@@ -13,7 +13,7 @@ from quadfdd import schema
 from quadfdd.errors import QuadfddError
 from quadfdd.model.characteristics import DYNAMIC_THRESHOLD, measure_analytic, measure_dynamic
 from quadfdd.model.terms import Term, hover_terms
-from quadfdd.plant.params import HoverParams
+from quadfdd.vehicle.params import HoverParams
 
 PARAMS = HoverParams()
 TERMS = {t.name: t for t in hover_terms()}

@@ -7,7 +7,7 @@ import pytest
 from quadfdd.diagnosis import DoubleGranularityFDD
 from quadfdd.model.effectiveness import EffectivenessModel, motor_lag
 from quadfdd.plant.experiment import make_dataset
-from quadfdd.plant.params import HoverParams
+from quadfdd.vehicle.params import HoverParams
 
 N = 1541
 

@@ -195,8 +195,8 @@ def _hover_frame(n=400, seed=0, vc=False):
 
 def test_fine_auto_takes_residuals_where_the_data_have_them():
     from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
-    from quadfdd.plant.airframe import quad_x
-    from quadfdd.plant.params import HoverParams
+    from quadfdd.vehicle.airframe import quad_x
+    from quadfdd.vehicle.params import HoverParams
 
     params = HoverParams(airframe=quad_x())
     with_vc = DoubleGranularityFDD(params=params, fine="auto").fit(_hover_frame(vc=True))

@@ -59,7 +59,7 @@ def test_before_onset_keeps_the_healthy_rows_and_drops_the_label():
 
     from quadfdd.errors import QuadfddError
     from quadfdd.io.logs import FlightLog
-    from quadfdd.plant.airframe import quad_x
+    from quadfdd.vehicle.airframe import quad_x
 
     frame = pd.DataFrame({"t": np.arange(0, 10, 0.5), "V1": 1.0})
     log = FlightLog(frame, {"source": "x", "fault_onset": 6.0, "fault": {"onset_s": 6.0}, "n_samples": 20}, quad_x())

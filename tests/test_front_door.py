@@ -150,7 +150,7 @@ def test_fitted_objects_keep_the_estimator_contract():
     from quadfdd.model.hybrid import HybridModel
     from quadfdd.monitoring import PCAMonitor
     from quadfdd.monitoring.trajectory import TrajectoryCentering
-    from quadfdd.plant.airframe import quad_x
+    from quadfdd.vehicle.airframe import quad_x
 
     for obj in (DoubleGranularityFDD(), FlightFDD(), HybridModel(), TrajectoryCentering(),
                 EffectivenessModel(quad_x())):

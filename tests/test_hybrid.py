@@ -19,8 +19,8 @@ from quadfdd.model.sweep import Sweep, closed_loop_terms
 from quadfdd.model.terms import hover_terms
 from quadfdd.plant.dynamics import RotorState, full_dynamics
 from quadfdd.plant.experiment import make_dataset
-from quadfdd.plant.params import HoverParams
 from quadfdd.plant.prior import prior_model
+from quadfdd.vehicle.params import HoverParams
 
 SAMPLES = 1001  # 2 s at 500 Hz
 SWEEP = Sweep.grid(2, low_frequency=3.0)

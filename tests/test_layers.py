@@ -1,6 +1,6 @@
 """The data flow runs one way: no module of an earlier step imports a module of a later one.
 
-plant < dataset (io) < model < monitoring < executors < diagnosis < report < application < cli. The
+vehicle < plant < dataset (io) < model < monitoring < executors < diagnosis < report < application < cli. The
 modules every step speaks (errors, the column contract in `schema`, the estimator mixin, JSON and
 progress helpers) come first. Imports inside functions count as much as those at the top.
 """
@@ -16,6 +16,7 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 STEPS = [
     {"quadfdd", "quadfdd.errors", "quadfdd.schema", "quadfdd.estimator", "quadfdd.jsonutil", "quadfdd.progress",
      "quadfdd.threads"},
+    {"quadfdd.vehicle"},
     {"quadfdd.plant"},
     {"quadfdd.io"},
     {"quadfdd.model"},

@@ -15,8 +15,8 @@ import synthetic_logs as syn
 from quadfdd import schema
 from quadfdd.errors import QuadfddError
 from quadfdd.io.logs import read_log
-from quadfdd.plant.airframe import quad_plus
-from quadfdd.plant.motor import MotorLag
+from quadfdd.vehicle.airframe import quad_plus
+from quadfdd.vehicle.motor import MotorLag
 from shared_data import DATA, shared_log, shared_log_names
 
 pytest.importorskip("pyulog")
@@ -220,7 +220,7 @@ def test_fewer_outputs_than_motors(tmp_path):
 
 
 def _five_motor_airframe():
-    from quadfdd.plant.airframe import Airframe
+    from quadfdd.vehicle.airframe import Airframe
 
     angles = np.linspace(0, 2 * np.pi, 5, endpoint=False)
     return Airframe.from_positions("penta", np.c_[np.cos(angles), np.sin(angles)] * 0.2,

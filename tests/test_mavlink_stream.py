@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from quadfdd.errors import QuadfddError
-from quadfdd.plant.motor import MotorLag
+from quadfdd.vehicle.motor import MotorLag
 
 mavutil = pytest.importorskip("pymavlink.mavutil")
 from pymavlink.dialects.v20 import ardupilotmega as ml  # noqa: E402

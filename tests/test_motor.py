@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from quadfdd.errors import QuadfddError
-from quadfdd.plant.motor import MotorLag
+from quadfdd.vehicle.motor import MotorLag
 
 
 def test_step_response_is_the_analytic_exponential():

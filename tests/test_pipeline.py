@@ -196,7 +196,7 @@ def test_cli_fit_diagnose_reproduce(tmp_path):
 
 def test_motor_model_recovers_the_plant_motor(train):
     from quadfdd.model.motor_fit import FittedMotorModel
-    from quadfdd.plant.params import HoverParams
+    from quadfdd.vehicle.params import HoverParams
 
     p = HoverParams()
     mm = FittedMotorModel(4).fit(train)

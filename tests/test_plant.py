@@ -9,15 +9,15 @@ from scipy.integrate import solve_ivp
 from quadfdd import schema
 from quadfdd.cli import main
 from quadfdd.errors import QuadfddError
-from quadfdd.plant.airframe import Airframe, airframe_preset, quad_x, quanser_hover
 from quadfdd.plant.controller import LQRController
 from quadfdd.plant.dynamics import RotorState, full_dynamics, quasi_static_dynamics
 from quadfdd.plant.experiment import make_dataset
 from quadfdd.plant.faults import MotorFault, RotorDamage, SensorBias, fault_preset
-from quadfdd.plant.params import HoverParams, quanser_params
 from quadfdd.plant.prior import prior_model
 from quadfdd.plant.sensors import SensorConfig
 from quadfdd.plant.simulate import simulate
+from quadfdd.vehicle.airframe import Airframe, airframe_preset, quad_x, quanser_hover
+from quadfdd.vehicle.params import HoverParams, quanser_params
 
 P = HoverParams()
 

@@ -38,8 +38,8 @@ def test_lag_matches_the_analytic_first_order_step_response():
 
 def test_identification_recovers_the_simulators_constants_within_its_intervals():
     from quadfdd.model.identify import identify, prior_gains
-    from quadfdd.plant.params import HoverParams
     from quadfdd.plant.simulate import simulate
+    from quadfdd.vehicle.params import HoverParams
 
     p = HoverParams()
     frame = simulate(1, samples=5001, log_rate=500, reference=_rig_like_reference, seed=1, params=p).to_frame()
@@ -138,7 +138,7 @@ def test_identified_parameters_predict_the_rig_better_than_table5(study):
 
 @needs_rig
 def test_measured_preset_is_what_the_identification_gives(study):
-    from quadfdd.plant.params import PARAM_PRESETS, quanser_hover_measured
+    from quadfdd.vehicle.params import PARAM_PRESETS, quanser_hover_measured
 
     preset, fresh = quanser_hover_measured(), study["params"]["measured"]
     assert PARAM_PRESETS["measured"] is quanser_hover_measured

@@ -16,7 +16,7 @@ from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.model.motor_fit import FittedMotorModel
 from quadfdd.model.secondary import LEARNED, SecondaryVariables
 from quadfdd.plant.experiment import make_dataset
-from quadfdd.plant.params import HoverParams
+from quadfdd.vehicle.params import HoverParams
 
 
 @pytest.fixture(scope="module")

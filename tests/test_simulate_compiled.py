@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from quadfdd.errors import QuadfddError
-from quadfdd.plant.airframe import airframe_preset
 from quadfdd.plant.faults import ActuatorStuck, RotorDamage, SensorBias, fault_preset
-from quadfdd.plant.params import HoverParams
 from quadfdd.plant.sensors import SensorConfig
 from quadfdd.plant.simulate import _compiled_loop, simulate
+from quadfdd.vehicle.airframe import airframe_preset
+from quadfdd.vehicle.params import HoverParams
 
 pytestmark = pytest.mark.skipif(_compiled_loop() is None, reason="numba is not installed (the speed extra)")
 

@@ -20,8 +20,8 @@ from quadfdd.io.dataset import runs_of
 from quadfdd.jsonutil import jsonable
 from quadfdd.model.hybrid import table3
 from quadfdd.plant.experiment import make_dataset
-from quadfdd.plant.params import HoverParams
 from quadfdd.threads import one_blas_thread, usable_cores
+from quadfdd.vehicle.params import HoverParams
 
 PAPER = {"healthy_train": 15, "healthy_test": 15, "faulty_runs": 12, "samples": 155, "faults": ["A", "B"],
          "log_rate_hz": 50.0, "control_rate_hz": 500.0}

@@ -28,8 +28,8 @@ def reproduce_command(out, seed, settle, no_evaluation, preset, n_seeds):
     """Run the paper's whole experiment on built-in defaults and write a report."""
     from quadfdd.app.reproduce import reproduce
     from quadfdd.io.output import check_report_folder
-    from quadfdd.plant.params import PARAM_PRESETS
     from quadfdd.report.build import verdict_rows
+    from quadfdd.vehicle.params import PARAM_PRESETS
 
     check_report_folder(out, "--out")
     steps = iter(range(1, 10))

@@ -31,7 +31,7 @@ from quadfdd.diagnosis.variables import channel_of, component_of
 from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.io.dataset import check_columns, runs_of
 from quadfdd.model.secondary import AXES, per_run_gradient, tau_names
-from quadfdd.plant.params import HoverParams
+from quadfdd.vehicle.params import HoverParams
 
 
 def _label(run: pd.DataFrame):

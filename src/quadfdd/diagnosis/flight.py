@@ -75,7 +75,7 @@ class HeadingHighPass:
 
 def flight_params(airframe):
     """`HoverParams` of a flying vehicle: the nominal constants with `airframe` (see the module docstring)."""
-    from quadfdd.plant.params import HoverParams
+    from quadfdd.vehicle.params import HoverParams
 
     return HoverParams(airframe=airframe)
 
@@ -511,7 +511,7 @@ class FlightFDD(ParamsMixin):
         from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
         from quadfdd.io.persist import load_bundle, select_arrays
         from quadfdd.jsonutil import all_finite
-        from quadfdd.plant.airframe import Airframe
+        from quadfdd.vehicle.airframe import Airframe
 
         meta, arrays = load_bundle(path, BUNDLE_KIND)
         try:

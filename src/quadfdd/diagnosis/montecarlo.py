@@ -140,7 +140,7 @@ def fitted_methods(seed: int, train_runs: int, samples: int, methods: tuple,
     training runs' healthy torque spread per axis (the unit of the physical channel truth)."""
     from quadfdd.diagnosis.metrics import healthy_torque_spread
     from quadfdd.plant.experiment import make_dataset
-    from quadfdd.plant.params import HoverParams
+    from quadfdd.vehicle.params import HoverParams
 
     train = make_dataset(train_runs, [], 0, samples=_n_sim(samples), seed=training_seed(seed),
                          log_rate=SIM["control_rate_hz"])
@@ -151,7 +151,7 @@ def fitted_methods(seed: int, train_runs: int, samples: int, methods: tuple,
 def run_unit(unit: Unit) -> dict:
     """Simulate the unit's test runs, diagnose them with every method, return run records per method."""
     from quadfdd.plant.experiment import make_dataset
-    from quadfdd.plant.params import HoverParams
+    from quadfdd.vehicle.params import HoverParams
 
     models, spread = fitted_methods(unit.seed, unit.train_runs, unit.samples, unit.methods, unit.false_alarm_rate)
     if unit.severity is None:

@@ -27,7 +27,7 @@ from quadfdd.io.dataset import check_columns, positions_in_runs, run_rows, sampl
 from quadfdd.jsonutil import all_finite
 from quadfdd.model.secondary import SecondaryVariables
 from quadfdd.monitoring.trajectory import TrajectoryCentering
-from quadfdd.plant.params import HoverParams, params_from_dict, params_to_dict
+from quadfdd.vehicle.params import HoverParams, params_from_dict, params_to_dict
 
 STAGES = ("detection", "coarse", "motor", "rotor")
 CONTRIBUTION_METHODS = ("paper", "complete", "rbc")

@@ -48,8 +48,8 @@ from quadfdd.errors import QuadfddError, UsageError
 from quadfdd.io.conversions import nearest_turn
 from quadfdd.io.rawlog import REQUIRED_ROLES, RawLog, Stream
 from quadfdd.io.timeline.timebase import longest_gap, native_rate, resample_linear, resample_previous, uniform_grid
-from quadfdd.plant.airframe import Airframe, airframe_preset, quad_x
-from quadfdd.plant.motor import MotorLag
+from quadfdd.vehicle.airframe import Airframe, airframe_preset, quad_x
+from quadfdd.vehicle.motor import MotorLag
 
 MAX_DEFAULT_RATE_HZ = 250.0
 #: a command above this (normalised) counts as "motors running" when the log has no arming record

@@ -32,7 +32,7 @@ import numpy as np
 
 from quadfdd.errors import QuadfddError, require
 from quadfdd.io.conversions import RPM_TO_RAD_S, nearest_turn, pwm_to_unit, quaternion_to_euler
-from quadfdd.plant.motor import MotorLag
+from quadfdd.vehicle.motor import MotorLag
 
 MESSAGES = ["ATTITUDE", "SERVO_OUTPUT_RAW", "SYS_STATUS", "BATTERY_STATUS", "HEARTBEAT",
             "EXTENDED_SYS_STATE", "ESC_TELEMETRY_1_TO_4", "ATTITUDE_TARGET"]

@@ -48,8 +48,8 @@ from quadfdd.model.selector import select_method
 from quadfdd.model.sweep import Sweep, measure_terms
 from quadfdd.model.terms import ACCEL_ROW, RATE_COL, hover_terms, lag_terms
 from quadfdd.plant.controller import LQRController
-from quadfdd.plant.params import HoverParams, params_from_dict, params_to_dict
 from quadfdd.plant.prior import prior_model
+from quadfdd.vehicle.params import HoverParams, params_from_dict, params_to_dict
 
 KIND = "hybrid-model"
 ACCELS = ["psi_ddot", "theta_ddot", "phi_ddot"]

@@ -33,8 +33,8 @@ from scipy import optimize, stats
 from quadfdd import schema
 from quadfdd.errors import QuadfddError
 from quadfdd.io.dataset import check_columns, runs_of
-from quadfdd.plant.params import HoverParams
 from quadfdd.plant.prior import prior_model
+from quadfdd.vehicle.params import HoverParams
 
 GAINS = ("g_psi", "g_theta", "g_phi")
 #: the paper's names of the gains (signed as in Table 5 / the B matrix)

@@ -1,7 +1,7 @@
 """The fitted healthy motor model behind the rotor-speed residual: Omega[k+1] = a Omega[k] + b V[k] + c per motor.
 
 Identified on healthy data (equation error, then output error) at the data's own rate; it is what
-the healthy motors did, not the physics (`quadfdd.plant.motor.MotorLag` is the physical lag).
+the healthy motors did, not the physics (`quadfdd.vehicle.motor.MotorLag` is the physical lag).
 """
 
 from __future__ import annotations

@@ -30,8 +30,8 @@ from quadfdd.estimator import ParamsMixin
 from quadfdd.io.dataset import frame_digest
 from quadfdd.model.motor_fit import FittedMotorModel
 from quadfdd.plant.dynamics import RotorState, body_gyroscopic_torques, rotor_gyroscopic_torques
-from quadfdd.plant.params import HoverParams
 from quadfdd.plant.prior import aero_input_matrix
+from quadfdd.vehicle.params import HoverParams
 
 AXES = schema.AXES
 

@@ -38,8 +38,8 @@ from quadfdd.plant.dynamics import (
     rotor_acceleration,
     rotor_gyroscopic_torques,
 )
-from quadfdd.plant.params import HoverParams
 from quadfdd.plant.prior import aero_input_matrix
+from quadfdd.vehicle.params import HoverParams
 
 #: torque rows of the plant's functions, and the state rows (0-based) of the angular accelerations
 AXES = schema.AXES

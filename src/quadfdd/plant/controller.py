@@ -8,8 +8,8 @@ import numpy as np
 from scipy.linalg import solve_continuous_are
 
 from quadfdd.errors import QuadfddError
-from quadfdd.plant.params import HoverParams
 from quadfdd.plant.prior import prior_model
+from quadfdd.vehicle.params import HoverParams
 
 QUANSER_Q = (500.0, 350.0, 350.0, 0.0, 20.0, 20.0)
 QUANSER_R = 0.01

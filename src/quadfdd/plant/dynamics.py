@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quadfdd.plant.params import HoverParams
+from quadfdd.vehicle.params import HoverParams
 
 N_BODY = 6
 

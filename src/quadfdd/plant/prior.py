@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from quadfdd.plant.params import HoverParams
+from quadfdd.vehicle.params import HoverParams
 
 #: state names in order: yaw, pitch, roll, and their rates
 STATE = ("psi", "theta", "phi", "psi_dot", "theta_dot", "phi_dot")

@@ -21,8 +21,8 @@ from quadfdd.errors import QuadfddError
 from quadfdd.plant.controller import LQRController
 from quadfdd.plant.dynamics import N_BODY, RotorState, fault_torque, full_dynamics
 from quadfdd.plant.faults import Fault, effects_of
-from quadfdd.plant.params import HoverParams
 from quadfdd.plant.sensors import DerivativeFilter, SensorConfig, quantize
+from quadfdd.vehicle.params import HoverParams
 
 CONTROL_RATE = 500.0  # Hz, the Quanser hardware loop
 LOG_RATE = 50.0  # Hz: 155 samples cover 3.1 s, the closed-loop transient and a settled stretch

@@ -30,8 +30,8 @@ from quadfdd.model.identify import (
     sign_pattern,
 )
 from quadfdd.plant.dynamics import RotorState, full_dynamics
-from quadfdd.plant.params import HoverParams, paper_params
 from quadfdd.plant.simulate import rk4_step, simulate
+from quadfdd.vehicle.params import HoverParams, paper_params
 
 HORIZONS = (0.1, 0.5, 2.0)
 PAPER_METHODS = {"body_roll": "TSE", "body_pitch": "TSE", "body_yaw": "TSE", "rotor_roll": "TSFI",
@@ -201,7 +201,7 @@ def notes(study: dict) -> list[str]:
 
 def summarize(study: dict, extra: dict | None = None) -> dict:
     """The study as JSON-able tables (rows of dicts) and the measured preset's numbers."""
-    from quadfdd.plant.params import params_to_dict
+    from quadfdd.vehicle.params import params_to_dict
 
     def clean(rows):
         return [{k: (float(v) if isinstance(v, (np.floating, float)) else v) for k, v in r.items()} for r in rows]

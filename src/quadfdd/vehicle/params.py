@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field, replace
 
 from quadfdd.errors import QuadfddError
-from quadfdd.plant.airframe import Airframe, quanser_hover
+from quadfdd.vehicle.airframe import Airframe, quanser_hover
 
 
 @dataclass(frozen=True)
