@@ -26,7 +26,7 @@ import numpy as np
 
 from quadfdd.plant.controller import LQRController
 from quadfdd.plant.dynamics import RotorState, full_dynamics
-from quadfdd.plant.simulate import _compiled_loop, simulate
+from quadfdd.plant.simulate import compiled_loop, simulate
 from quadfdd.vehicle.params import HoverParams
 
 DT = 1 / 500
@@ -107,7 +107,7 @@ def main():
     steps = a.seconds / DT
     rows = {}
     n_numpy = a.numpy_runs or a.runs
-    loops = [("compiled", True)] if _compiled_loop() is not None else []
+    loops = [("compiled", True)] if compiled_loop() is not None else []
     if not loops:
         print("numba not installed: the compiled closed loop is skipped (pip install 'quadfdd[speed]')")
     for name, flag in [*loops, ("numpy", False)]:

@@ -1,8 +1,12 @@
-"""The data flow runs one way: no module of an earlier step imports a module of a later one.
+"""The data flow runs one way, checked module by module.
 
 vehicle < plant < dataset (io) < model < monitoring < executors < diagnosis < report < application < cli. The
 modules every step speaks (errors, the column contract in `schema`, the estimator mixin, JSON and
-progress helpers) come first. Imports inside functions count as much as those at the top.
+progress helpers) come first. Imports inside functions count as much as those at the top. Each import
+is resolved to the module it reads (``from quadfdd.io import logs`` is quadfdd.io.logs), and on that
+graph of modules: no module imports a later step; the log readers (io) import nothing of the simulator
+(plant), both stand on the vehicle; no two modules import each other, directly or around a loop, inside
+a package too; no module imports a private name (``_x``, or anything of a module ``_x``) of another package.
 """
 
 from __future__ import annotations
@@ -28,7 +32,12 @@ STEPS = [
     {"quadfdd.cli", "quadfdd.__main__"},
 ]
 
-#: (importer, imported) pairs that go against the flow on purpose
+#: (importer package, imported package) pairs that stay apart although the order of STEPS would allow them
+APART = {
+    ("quadfdd.io", "quadfdd.plant"),  # a log reader describes the vehicle without the simulator
+}
+
+#: (importer, imported) module pairs that go against the flow on purpose
 ALLOWED = {
     # A result object offers .plot() returning the figure (python-control's convention, STYLE.md):
     # the chart code lives in report, which imports diagnosis for the stage names, so each plot()
@@ -73,18 +82,98 @@ def step_of(name: str) -> int:
     raise AssertionError(f"{name} is in no step of the data flow: add it to STEPS in {__file__}")
 
 
+def package_of(name: str) -> str:
+    """quadfdd.io.timeline.segments -> quadfdd.io; a top-level module is its own package."""
+    return ".".join(name.split(".")[:2])
+
+
+def module_graph(src: Path = SRC) -> dict[str, set[str]]:
+    """Every quadfdd module and the quadfdd modules it imports."""
+    return {module_name(path, src): imports_of(path, src) for path in sorted((src / "quadfdd").rglob("*.py"))}
+
+
 def violations(src: Path = SRC) -> list[str]:
+    found = []
+    for me, imported in module_graph(src).items():
+        for other in sorted(imported):
+            if step_of(other) > step_of(me) and (me, other) not in ALLOWED:
+                found.append(f"{me} imports {other}")
+            elif (package_of(me), package_of(other)) in APART:
+                found.append(f"{me} imports {other} ({package_of(me)} stays apart from {package_of(other)})")
+    return found
+
+
+def cycles(src: Path = SRC) -> list[list[str]]:
+    """The loops of the module graph (its strongly connected components of more than one module)."""
+    graph = module_graph(src)
+    order, low, stack, on_stack, found = {}, {}, [], set(), []
+
+    def visit(v):  # Tarjan's algorithm
+        order[v] = low[v] = len(order)
+        stack.append(v)
+        on_stack.add(v)
+        for w in graph[v] & graph.keys():
+            if w not in order:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], order[w])
+        if low[v] == order[v]:
+            component = []
+            while not component or component[-1] != v:
+                component.append(stack.pop())
+                on_stack.discard(component[-1])
+            if len(component) > 1 or v in graph[v]:
+                found.append(sorted(component))
+
+    for v in graph:
+        if v not in order:
+            visit(v)
+    return sorted(found)
+
+
+def is_private(part: str) -> bool:
+    return part.startswith("_") and not part.startswith("__")
+
+
+def private_imports(src: Path = SRC) -> list[str]:
+    """Imports of another package's private module or name (a module's own package may use them)."""
     found = []
     for path in sorted((src / "quadfdd").rglob("*.py")):
         me = module_name(path, src)
-        for other in sorted(imports_of(path, src)):
-            if step_of(other) > step_of(me) and (me, other) not in ALLOWED:
-                found.append(f"{me} imports {other}")
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                targets = [(a.name, None) for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                targets = [(node.module, a.name) for a in node.names]
+            else:
+                continue
+            for module, name in targets:
+                if module.split(".")[0] != "quadfdd" or package_of(module) == package_of(me):
+                    continue
+                if any(map(is_private, module.split("."))) or (name is not None and is_private(name)):
+                    found.append(f"{me} imports {module}{'' if name is None else '.' + name}")
     return found
 
 
 def test_no_module_imports_a_later_step():
     assert violations() == []
+
+
+def test_no_modules_import_each_other():
+    assert cycles() == []
+
+
+def test_no_private_name_of_another_package_is_imported():
+    assert private_imports() == []
+
+
+def test_io_imports_nothing_of_plant():
+    """Stated on its own, as the order of STEPS alone would allow it."""
+    graph = module_graph()
+    assert [m for m, imported in graph.items() if package_of(m) == "quadfdd.io"]  # the walk sees io
+    assert {(m, o) for m, imported in graph.items() for o in imported
+            if package_of(m) == "quadfdd.io" and package_of(o) == "quadfdd.plant"} == set()
 
 
 def test_allowed_exceptions_are_still_needed():
@@ -101,3 +190,20 @@ def test_the_check_sees_a_violation(tmp_path):
     (tmp_path / "quadfdd/report/charts.py").write_text("")
     (tmp_path / "quadfdd/plant/bad.py").write_text("def f():\n    from quadfdd.report import charts\n")
     assert violations(tmp_path) == ["quadfdd.plant.bad imports quadfdd.report.charts"]
+
+
+def test_the_checks_see_a_loop_a_private_name_and_a_reader_using_the_simulator(tmp_path):
+    for folder in ("quadfdd", "quadfdd/io", "quadfdd/plant", "quadfdd/model"):
+        (tmp_path / folder).mkdir()
+        (tmp_path / folder / "__init__.py").write_text("")
+    (tmp_path / "quadfdd/io/a.py").write_text("from quadfdd.io.b import f\n")
+    (tmp_path / "quadfdd/io/b.py").write_text("def f():\n    from quadfdd.io import a\n")
+    (tmp_path / "quadfdd/io/reader.py").write_text("import quadfdd.plant.sim\n")
+    (tmp_path / "quadfdd/plant/sim.py").write_text("from quadfdd.plant._fast import loop\n")
+    (tmp_path / "quadfdd/plant/_fast.py").write_text("")
+    (tmp_path / "quadfdd/model/m.py").write_text("from quadfdd.plant.sim import _loop\nimport quadfdd.plant._fast\n")
+    assert cycles(tmp_path) == [["quadfdd.io.a", "quadfdd.io.b"]]
+    assert private_imports(tmp_path) == ["quadfdd.model.m imports quadfdd.plant.sim._loop",
+                                         "quadfdd.model.m imports quadfdd.plant._fast"]
+    assert violations(tmp_path) == ["quadfdd.io.reader imports quadfdd.plant.sim "
+                                    "(quadfdd.io stays apart from quadfdd.plant)"]

@@ -12,13 +12,13 @@ from click.testing import CliRunner
 
 from quadfdd.cli import main
 from quadfdd.errors import QuadfddError, UsageError
+from quadfdd.io.bundle_format import is_quadfdd_bundle
 from quadfdd.io.dataset import write_frame
 from quadfdd.io.output import (
     REPORT_MARKER,
     atomic_write,
     check_output,
     check_report_folder,
-    is_quadfdd_bundle,
     report_folder,
 )
 from quadfdd.io.persist import save_bundle

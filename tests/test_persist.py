@@ -11,7 +11,8 @@ import pytest
 
 from quadfdd import __version__
 from quadfdd.errors import QuadfddError
-from quadfdd.io.persist import FORMAT_VERSION, load_bundle, prefix_arrays, save_bundle, select_arrays
+from quadfdd.io.bundle_format import FORMAT_VERSION
+from quadfdd.io.persist import load_bundle, prefix_arrays, save_bundle, select_arrays
 
 
 def write_zip(path, members: dict[str, bytes]):

@@ -14,10 +14,10 @@ from quadfdd.plant.dynamics import RotorState, full_dynamics, quasi_static_dynam
 from quadfdd.plant.experiment import make_dataset
 from quadfdd.plant.faults import MotorFault, RotorDamage, SensorBias, fault_preset
 from quadfdd.plant.prior import prior_model
-from quadfdd.plant.sensors import SensorConfig
 from quadfdd.plant.simulate import simulate
 from quadfdd.vehicle.airframe import Airframe, airframe_preset, quad_x, quanser_hover
 from quadfdd.vehicle.params import HoverParams, quanser_params
+from quadfdd.vehicle.sensors import SensorConfig
 
 P = HoverParams()
 

@@ -7,12 +7,12 @@ import pytest
 
 from quadfdd.errors import QuadfddError
 from quadfdd.plant.faults import ActuatorStuck, RotorDamage, SensorBias, fault_preset
-from quadfdd.plant.sensors import SensorConfig
-from quadfdd.plant.simulate import _compiled_loop, simulate
+from quadfdd.plant.simulate import compiled_loop, simulate
 from quadfdd.vehicle.airframe import airframe_preset
 from quadfdd.vehicle.params import HoverParams
+from quadfdd.vehicle.sensors import SensorConfig
 
-pytestmark = pytest.mark.skipif(_compiled_loop() is None, reason="numba is not installed (the speed extra)")
+pytestmark = pytest.mark.skipif(compiled_loop() is None, reason="numba is not installed (the speed extra)")
 
 FIELDS = ("state", "angles", "rates", "volts", "volts_true", "volts_cmd", "omega", "fault_torque")
 
@@ -62,7 +62,7 @@ def test_many_runs_split_over_threads_equal_the_numpy_loop():
 def test_compiled_true_without_numba_is_a_clear_error(monkeypatch):
     import quadfdd.plant.simulate as sim
 
-    monkeypatch.setattr(sim, "_compiled_loop", lambda: None)
+    monkeypatch.setattr(sim, "compiled_loop", lambda: None)
     with pytest.raises(QuadfddError, match=r"needs numba: pip install 'quadfdd\[speed\]'"):
         simulate(1, samples=2, compiled=True)
     assert simulate(1, samples=2).state.shape == (1, 2, 10)  # the default falls back to numpy

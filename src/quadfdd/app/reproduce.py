@@ -110,9 +110,9 @@ def _shared_imports() -> None:
     import scipy.optimize  # noqa: F401
     import scipy.signal  # noqa: F401
 
-    from quadfdd.plant.simulate import _compiled_loop
+    from quadfdd.plant.simulate import compiled_loop
 
-    _compiled_loop()
+    compiled_loop()
 
 
 def _in_background(seed: int):

@@ -37,8 +37,8 @@ def simulate_command(healthy_runs, faults, runs, samples, log_rate, severity, on
     from quadfdd.io.dataset import data_suffix, write_frame
     from quadfdd.io.output import check_output
     from quadfdd.plant.experiment import make_dataset
-    from quadfdd.plant.sensors import SensorConfig
     from quadfdd.vehicle.params import PARAM_PRESETS
+    from quadfdd.vehicle.sensors import SensorConfig
 
     data_suffix(check_output(out, kind="dataset"))  # fail on a bad path or suffix before simulating
     from quadfdd.errors import QuadfddError

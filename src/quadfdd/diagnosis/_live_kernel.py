@@ -23,7 +23,7 @@ except ImportError:  # the same functions run as plain Python
     numba = None
 
 if numba is not None:
-    from quadfdd.monitoring._numba import stacked_statistics as _stacked
+    from quadfdd.monitoring.compiled import stacked_statistics as _stacked
 
     def _jit(function):
         return numba.njit(cache=True, nogil=True)(function)

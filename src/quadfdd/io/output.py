@@ -13,11 +13,11 @@ from __future__ import annotations
 import os
 import secrets
 import stat
-import zipfile
 from contextlib import contextmanager
 from pathlib import Path
 
 from quadfdd.errors import QuadfddError, UsageError
+from quadfdd.io.bundle_format import is_quadfdd_bundle
 
 #: a file of this name marks a folder as a quadfdd report that a new report may overwrite
 REPORT_MARKER = ".quadfdd-report"
@@ -136,22 +136,6 @@ def write_text(path, text: str) -> Path:
     with atomic_write(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
     return Path(path)
-
-
-def is_quadfdd_bundle(path) -> bool:
-    """Whether `path` is a zip holding a quadfdd bundle's ``meta.json`` (read bounded, never fully)."""
-    from quadfdd.io.persist import FORMAT
-
-    try:
-        with zipfile.ZipFile(path) as zf:
-            info = zf.getinfo("meta.json")
-            if info.file_size > 1 << 20:
-                return False
-            with zf.open(info) as member:
-                head = member.read(1 << 20)
-    except (OSError, KeyError, zipfile.BadZipFile, NotImplementedError, RuntimeError, ValueError, EOFError):
-        return False
-    return f'"format": "{FORMAT}"'.encode() in head or f'"format":"{FORMAT}"'.encode() in head
 
 
 def _is_report(folder: Path) -> bool:

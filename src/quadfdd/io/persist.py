@@ -25,12 +25,10 @@ import numpy as np
 
 from quadfdd import __version__
 from quadfdd.errors import QuadfddError, UsageError
+from quadfdd.io.bundle_format import FORMAT, FORMAT_VERSION
 from quadfdd.io.output import atomic_write
 from quadfdd.jsonutil import json_default
 
-FORMAT = "quadfdd-bundle"
-#: the newest container layout this version writes and reads
-FORMAT_VERSION = 1
 RESERVED_KEYS = ("format", "format_version", "kind", "quadfdd_version")
 #: what each kind of saved model is and the commands that use it, for the message when one is handed
 #: to the other's command (the two pipelines monitor different variables: neither can score the other's data)

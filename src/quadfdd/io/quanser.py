@@ -22,7 +22,7 @@ import pandas as pd
 
 from quadfdd import schema
 from quadfdd.errors import QuadfddError
-from quadfdd.plant.sensors import DerivativeFilter, SensorConfig
+from quadfdd.vehicle.sensors import DerivativeFilter, SensorConfig
 
 #: project angle column -> file stem (the file's axis name)
 ANGLE_FILES = {"psi": "yaw", "theta": "roll", "phi": "pitch"}

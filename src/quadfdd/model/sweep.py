@@ -25,9 +25,9 @@ from quadfdd.model.nonlinearity import NonlinearityResult, nonlinearity_measure
 from quadfdd.model.terms import Term
 from quadfdd.plant.controller import LQRController
 from quadfdd.plant.dynamics import N_BODY
-from quadfdd.plant.sensors import SensorConfig
 from quadfdd.plant.simulate import CONTROL_RATE, simulate
 from quadfdd.vehicle.params import HoverParams
+from quadfdd.vehicle.sensors import SensorConfig
 
 #: steps whose terms are evaluated at once (bounds the temporary arrays: 100 rows × 500 × 8)
 CHUNK = 500

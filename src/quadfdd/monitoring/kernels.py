@@ -30,12 +30,12 @@ COMPILED_MIN_ROWS = 1 << 15
 
 @functools.cache
 def numba_kernels():
-    """The compiled kernels' module (`quadfdd.monitoring._numba`), or None when numba is not installed."""
+    """The compiled kernels' module (`quadfdd.monitoring.compiled`), or None when numba is not installed."""
     try:
-        from quadfdd.monitoring import _numba
+        from quadfdd.monitoring import compiled
     except ImportError:
         return None
-    return _numba
+    return compiled
 
 
 def have_numba() -> bool:

@@ -21,8 +21,8 @@ from quadfdd.errors import QuadfddError
 from quadfdd.plant.controller import LQRController
 from quadfdd.plant.dynamics import N_BODY, RotorState, fault_torque, full_dynamics
 from quadfdd.plant.faults import Fault, effects_of
-from quadfdd.plant.sensors import DerivativeFilter, SensorConfig, quantize
 from quadfdd.vehicle.params import HoverParams
+from quadfdd.vehicle.sensors import DerivativeFilter, SensorConfig, quantize
 
 CONTROL_RATE = 500.0  # Hz, the Quanser hardware loop
 LOG_RATE = 50.0  # Hz: 155 samples cover 3.1 s, the closed-loop transient and a settled stretch
@@ -175,7 +175,7 @@ def simulate(faults, *, samples: int = 155, params: HoverParams | None = None,
     setpoints = _setpoints(reference, controller.reference(), n_steps, len(faults), dt)
     loop = _Loop.start(params, controller, sensors, faults, dt, disturbance, disturbance_tau, rng, x0)
     logs = _empty_logs(loop.n, samples, params.n_motors)
-    kernel = _compiled_loop() if compiled is None or compiled else None
+    kernel = compiled_loop() if compiled is None or compiled else None
     if compiled and kernel is None:
         raise QuadfddError("the compiled simulator needs numba: pip install 'quadfdd[speed]'")
     if kernel is not None:
@@ -382,7 +382,7 @@ def _in_threads(kernel, n_runs: int, args) -> None:
             future.result()
 
 
-def _compiled_loop():
+def compiled_loop():
     """`_compiled.closed_loop`, or None when numba is not installed."""
     try:
         from quadfdd.plant._compiled import closed_loop

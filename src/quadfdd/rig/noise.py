@@ -8,9 +8,9 @@ from scipy.signal import welch
 
 from quadfdd import schema
 from quadfdd.plant.controller import LQRController
-from quadfdd.plant.sensors import ENCODER_STEP
 from quadfdd.plant.simulate import simulate
 from quadfdd.vehicle.params import HoverParams
+from quadfdd.vehicle.sensors import ENCODER_STEP
 
 #: a stretch of the record where every reference holds still (s)
 HOLD = (1.5, 4.9)
