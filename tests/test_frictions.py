@@ -137,7 +137,7 @@ def test_params_choices_agree_between_simulate_and_reproduce():
     def choices(command):
         return [p for p in command.params if p.name == "preset"][0].type.choices
 
-    from quadfdd.plant.params import PARAM_PRESETS
+    from quadfdd.vehicle.params import PARAM_PRESETS
 
     assert list(choices(simulate_command)) == list(choices(reproduce_command))
     assert sorted(choices(simulate_command)) == sorted(PARAM_PRESETS)

@@ -28,8 +28,8 @@ def reproduce_command(out, seed, settle, no_evaluation, preset, n_seeds):
     """Run the paper's whole experiment on built-in defaults and write a report."""
     from quadfdd.app.reproduce import reproduce
     from quadfdd.io.output import check_report_folder
-    from quadfdd.plant.params import PARAM_PRESETS
     from quadfdd.report.build import verdict_rows
+    from quadfdd.vehicle.params import PARAM_PRESETS
 
     check_report_folder(out, "--out")
     steps = iter(range(1, 10))
@@ -197,8 +197,8 @@ def fit_command(healthy_data, out, fine, contribution, settle, decimate, limits,
     frame, rate_notes = rate_check(frame, fine)
     n_dec, why = auto_decimate(frame, decimate)
     show.step(f"fitting the monitors on {frame['run'].nunique() if 'run' in frame else 1} run(s)")
-    from quadfdd.plant.airframe import airframe_preset
-    from quadfdd.plant.params import HoverParams
+    from quadfdd.vehicle.airframe import airframe_preset
+    from quadfdd.vehicle.params import HoverParams
 
     if airframe == "auto":
         airframe = "quanser-hover" if simulated(frame) else "quad-x"

@@ -9,7 +9,7 @@ import math
 
 import click
 
-#: the vehicle parameter presets of `simulate` and `reproduce` (`quadfdd.plant.params.PARAM_PRESETS`)
+#: the vehicle parameter presets of `simulate` and `reproduce` (`quadfdd.vehicle.params.PARAM_PRESETS`)
 PARAMS_CHOICES = ["table5", "paper", "quanser", "measured"]
 PARAMS_HELP = ("Vehicle parameters: the paper's Table 5 (table5, = paper), Quanser's exact constants (quanser), or "
                "those identified on the measured Quanser rig (measured, see quadfdd rig).")
