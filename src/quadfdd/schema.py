@@ -75,4 +75,8 @@ def unit_of(column: str) -> str:
 #: attitude setpoints (rad) when the log carries them
 BATTERY_V, ARMED, LANDED = "battery_v", "armed", "landed"
 REFS = ["psi_ref", "theta_ref", "phi_ref"]
-UNITS.update({BATTERY_V: "V", ARMED: "", LANDED: "", **{c: "rad" for c in REFS}})
+#: bool column of a flight log: some monitored value of the row was not measured near its time
+#: (bridged across a gap, held across NaN, filled after CRC failures, reordered); see
+#: ``FlightLog.meta["repairs"]`` for what and where
+REPAIRED = "repaired"
+UNITS.update({BATTERY_V: "V", ARMED: "", LANDED: "", REPAIRED: "", **{c: "rad" for c in REFS}})

@@ -28,6 +28,10 @@ phi_ref
 battery_v              battery voltage (V)
 armed                  bool; from the arming topic / events, else inferred from the commands
 landed                 bool, when the log has a land detector
+repaired               bool: some monitored value (angles, rates, setpoints, motor commands,
+                       battery, rotor speeds) was not measured near that time (bridged across a
+                       gap, held across NaN, filled after CRC failures, reordered); what and where
+                       in ``meta["repairs"]`` (`quadfdd.io.timeline.repairs`)
 fault, fault_kind,     labels, when the log carries them (RflyMAD ``rfly_ctrl_lxl``): ``fault`` is
 fault_components,      "healthy" before the onset; ``fault_onset`` (s) is the same in every row
 fault_severity,        (NaN if the fault never starts); severity = share of effectiveness lost
@@ -47,7 +51,8 @@ from quadfdd import schema
 from quadfdd.errors import QuadfddError, UsageError
 from quadfdd.io.conversions import nearest_turn
 from quadfdd.io.rawlog import REQUIRED_ROLES, RawLog, Stream
-from quadfdd.io.timeline.timebase import longest_gap, native_rate, resample_linear, resample_previous, uniform_grid
+from quadfdd.io.timeline.repairs import merge_repairs, repair, stream_repairs
+from quadfdd.io.timeline.timebase import native_rate, resample_linear, resample_previous, uniform_grid
 from quadfdd.plant.airframe import Airframe, airframe_preset, quad_x
 from quadfdd.plant.motor import MotorLag
 
@@ -72,7 +77,10 @@ class FlightLog:
         JSON-able: ``source``, ``format``, ``rate_hz``, ``n_samples``, ``start_s``, ``stop_s``,
         ``duration_s``, ``n_motors``, ``airframe``, ``topics_used`` (role -> topic), ``topics_present``,
         ``estimated`` (columns not measured), ``esc_rpm`` (bool), ``motor_model``, ``armed_source``,
-        ``fault_onset`` (s or None), ``fault`` (dict or None), ``notes``, ``format_info``.
+        ``fault_onset`` (s or None), ``fault`` (dict or None), ``notes``, ``format_info``,
+        ``repairs`` (list of ``{"kind", "stream", "start_s", "stop_s", "n", "note"}``, see
+        `quadfdd.io.timeline.repairs`; every note is in ``notes`` too), ``n_repaired`` and
+        ``repaired_share`` (rows of the ``repaired`` column that are True, and their share).
     airframe : Airframe
     """
 
@@ -110,6 +118,12 @@ class FlightLog:
             + (", ".join(m["estimated"]) if m["estimated"] else "nothing"),
             f"armed: {m['armed_source']}",
         ]
+        if m.get("repairs") is not None:
+            kinds = {}
+            for r in m["repairs"]:
+                kinds[r["kind"]] = kinds.get(r["kind"], 0) + 1
+            lines.append(f"repaired: {m['n_repaired']} of {m['n_samples']} rows ({m['repaired_share']:.1%})"
+                         + ("; repairs: " + ", ".join(f"{k} ×{v}" for k, v in kinds.items()) if kinds else ""))
         if m.get("fault"):
             f = m["fault"]
             if f["onset_s"] is None:
@@ -238,7 +252,8 @@ def build_flight_log(raw: RawLog, *, rate_hz=None, airframe=None, motor_model=No
     rate = _rate(rate_hz, required["attitude"])
     t = _time_base(raw, required, rate)
     notes, estimated = list(raw.notes), []
-    notes += _gap_notes(required, t)
+    repaired, repairs = _repairs(raw, required, t)
+    notes += [r["note"] for r in repairs if r["note"] not in notes]
 
     cols = {schema.TIME: t, **_continuous(required["attitude"], t), **_continuous(required["rates"], t)}
     cols[schema.BATTERY_V], assumed = _battery(raw, t, battery_voltage)
@@ -267,6 +282,7 @@ def build_flight_log(raw: RawLog, *, rate_hz=None, airframe=None, motor_model=No
     if "fault" in raw.streams:
         label_cols, fault_meta = _labels(raw.streams["fault"], t, n)
         cols.update(label_cols)
+    cols[schema.REPAIRED] = repaired
 
     frame = pd.DataFrame({c: cols[c] for c in _column_order(n) if c in cols})
     _check_finite(frame, raw.path_name)
@@ -291,33 +307,88 @@ def build_flight_log(raw: RawLog, *, rate_hz=None, airframe=None, motor_model=No
         "rates_are": "body rates p, q, r in phi_dot, theta_dot, psi_dot",
         "notes": notes,
         "format_info": raw.info,
+        "repairs": repairs,
+        "n_repaired": int(repaired.sum()),
+        "repaired_share": float(repaired.mean()) if repaired.size else 0.0,
     }
     return FlightLog(frame, meta, airframe)
 
 
+def _finite_span(stream: Stream) -> tuple[float, float]:
+    """(first, last) time of the samples of `stream` whose values are all finite; (nan, nan) for none."""
+    ok = np.ones(len(stream), dtype=bool)
+    for v in stream.values.values():
+        ok &= np.isfinite(np.asarray(v, dtype=float))
+    if not ok.any():
+        return float("nan"), float("nan")
+    idx = np.flatnonzero(ok)
+    return float(stream.t[idx[0]]), float(stream.t[idx[-1]])
+
+
 def _time_base(raw: RawLog, required: dict, rate: float) -> np.ndarray:
-    """The uniform grid over the span where every required stream has samples."""
-    start = max(s.t[0] for s in required.values())
-    stop = min(s.t[-1] for s in required.values())
+    """The uniform grid over the span where every required stream has finite samples."""
+    spans = {role: _finite_span(s) for role, s in required.items()}
+    for role, (a, _) in spans.items():
+        if not np.isfinite(a):
+            raise QuadfddError(f"{raw.path_name}: no valid samples for the {role} ({required[role].source}): every "
+                               "value is NaN or infinite; the log's values are missing or corrupt")
+    start = max(a for a, _ in spans.values())
+    stop = min(b for _, b in spans.values())
     if stop - start < 2.0 / rate:
-        spans = ", ".join(f"{s.source} {s.t[0]:.2f}..{s.t[-1]:.2f} s" for s in required.values())
-        raise QuadfddError(f"{raw.path_name}: attitude, rates and motor outputs do not overlap in time ({spans})")
+        raise QuadfddError(f"{raw.path_name}: attitude, rates and motor outputs do not overlap in time "
+                           f"({_spans_text(required, spans)})")
     try:
         return uniform_grid(start, stop, rate)
     except QuadfddError as exc:
         raise QuadfddError(f"{raw.path_name}: {exc}") from None
 
 
-def _gap_notes(required: dict, t: np.ndarray) -> list[str]:
-    """A note per required stream with a long gap inside the time base: the grid interpolates across it."""
-    notes = []
-    for stream in {id(s): s for s in required.values()}.values():  # attitude and rates may share a topic
-        inside = stream.t[(stream.t >= t[0]) & (stream.t <= t[-1])]
-        gap = longest_gap(inside)
-        if gap is not None:
-            notes.append(f"{stream.source} has a gap of {gap[1]:.3g} s from t = {gap[0]:.2f} s; the time base "
-                         "interpolates across it")
-    return notes
+def _spans_text(required: dict, spans: dict) -> str:
+    """"vehicle_attitude 0.00..70.00 s, ..." for the overlap message; a stream whose finite samples
+    cover less than its stamps says so, and one whose stamps go back says that too."""
+    out = []
+    for role, stream in required.items():
+        a, b = spans[role]
+        text = f"{stream.source} {a:.2f}..{b:.2f} s"
+        if (a, b) != (float(stream.t[0]), float(stream.t[-1])):
+            text += f" of finite values (stamped {stream.t[0]:.2f}..{stream.t[-1]:.2f} s)"
+        out.append(text)
+    return ", ".join(dict.fromkeys(out))
+
+
+#: the roles whose values are monitored: a row where one of them was not measured is repaired
+MONITORED_ROLES = ("attitude", "rates", "motors", "battery", "setpoint", "esc")
+
+
+def _repairs(raw: RawLog, required: dict, t: np.ndarray) -> tuple[np.ndarray, list[dict]]:
+    """(the ``repaired`` column, the repairs: the reader's and the time base's) of the frame on `t`."""
+    repaired = np.zeros(t.size, dtype=bool)
+    found = list(raw.repairs)
+    for role in MONITORED_ROLES:
+        stream = required.get(role) or raw.streams.get(role)
+        if stream is None or stream.discrete or not len(stream):
+            continue
+        mask, more = stream_repairs(stream.source, stream.t, stream.values, t, received_share=raw.received_share,
+                                    suspect=stream.suspect, ends=role not in required)
+        repaired |= mask
+        found += more
+        if role in required:
+            a, b = _finite_span(stream)
+            step = float(t[1] - t[0]) if t.size > 1 else 0.0
+            if b < float(stream.t[-1]) and t[-1] >= b - step:  # this stream's NaN tail ends the frame
+                found.append(_ended(stream, b, "ends"))
+            if a > float(stream.t[0]) and t[0] <= a + 1e-9:
+                found.append(_ended(stream, a, "starts"))
+    return repaired, merge_repairs(found)
+
+
+def _ended(stream: Stream, at: float, how: str) -> dict:
+    """The note of a frame cut short by a stream whose values turn NaN before its last stamp (or after its first)."""
+    where = "after" if how == "ends" else "before"
+    span = (at, float(stream.t[-1])) if how == "ends" else (float(stream.t[0]), at)
+    return repair("nan", stream.source, span[0], span[1], 0,
+                  f"the frame {how} at {at:.2f} s: {stream.source} has no finite value {where} it "
+                  f"(stamped {stream.t[0]:.2f}..{stream.t[-1]:.2f} s)")
 
 
 def _battery(raw: RawLog, t: np.ndarray, battery_voltage):
@@ -352,7 +423,7 @@ def _armed(raw: RawLog, t: np.ndarray, commands: np.ndarray):
 
 def _column_order(n: int) -> list[str]:
     return ([schema.TIME] + schema.ANGLES + schema.RATES + schema.voltages(n) + schema.rotor_speeds(n)
-            + schema.REFS + [schema.BATTERY_V, schema.ARMED, schema.LANDED] + schema.LABEL_COLUMNS)
+            + schema.REFS + [schema.BATTERY_V, schema.ARMED, schema.LANDED, schema.REPAIRED] + schema.LABEL_COLUMNS)
 
 
 def _airframe(airframe) -> Airframe:

@@ -46,6 +46,8 @@ class Stream:
         True for states (previous-value resampling), False for continuous signals (linear).
     initial : dict of str -> value
         For discrete streams: the state before the first sample.
+    suspect : ndarray of shape (n,), bool, optional
+        Samples the reader put back in time order (the rows next to them are marked repaired).
     """
 
     source: str
@@ -53,6 +55,7 @@ class Stream:
     values: dict[str, np.ndarray]
     discrete: bool = False
     initial: dict = field(default_factory=dict)
+    suspect: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.t)
@@ -78,6 +81,11 @@ class RawLog:
         Conversions and fallbacks worth knowing (kept in ``FlightLog.meta["notes"]``).
     info : dict
         Format-specific, JSON-able facts (firmware, PWM range used, fault label source...).
+    repairs : list of dict
+        What the reader itself repaired (CRC failures, time resets, format changes, reordering), as
+        `quadfdd.io.timeline.repairs.repair` entries; their notes are in `notes` too.
+    received_share : float
+        Share of the file's packets that passed their CRC (1 when the format has none or none failed).
     """
 
     path_name: str
@@ -87,6 +95,8 @@ class RawLog:
     present: list[str]
     notes: list[str] = field(default_factory=list)
     info: dict = field(default_factory=dict)
+    repairs: list = field(default_factory=list)
+    received_share: float = 1.0
 
     def require(self, role: str, hint: str = "") -> Stream:
         """The stream for `role`, or a QuadfddError naming the topics that would provide it."""

@@ -126,9 +126,11 @@ def _attitude(topics: _Topics):
         return None
     t, idx = topics.times(data)
     q = np.column_stack([data[f"q[{i}]"][idx] for i in range(4)]).astype(float)
-    ok = np.all(np.isfinite(q), axis=1) & (np.linalg.norm(q, axis=1) > 0.5)
-    psi, theta, phi = quaternion_to_euler(q[ok])
-    return Stream("vehicle_attitude", t[ok], {
+    # a NaN or degenerate quaternion is no measurement: NaN angles, which the time base marks repaired
+    with np.errstate(invalid="ignore"):
+        q[~(np.all(np.isfinite(q), axis=1) & (np.linalg.norm(q, axis=1) > 0.5))] = np.nan
+    psi, theta, phi = quaternion_to_euler(q)
+    return Stream("vehicle_attitude", t, {
         "psi": continuous_angle(psi), "theta": theta, "phi": continuous_angle(phi)})
 
 
