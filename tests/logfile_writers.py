@@ -133,9 +133,15 @@ class TlogWriter:
         self.start_s = start_s
         self.chunks: list[bytes] = []
 
-    def add(self, t: float, msg) -> None:
+    def add(self, t: float, msg, mav=None) -> None:
+        """Append `msg` arriving at `t` (s), sent by `mav` (a ``MAVLink`` of another system or component;
+        default system 1, component 1)."""
         stamp = int(round((self.start_s + t) * 1e6))
-        self.chunks.append(struct.pack(">Q", stamp) + msg.pack(self.mav))
+        self.chunks.append(struct.pack(">Q", stamp) + msg.pack(mav or self.mav))
+
+    def sender(self, system: int, component: int = 1):
+        """A MAVLink encoder of another system / component, for `add(..., mav=)`."""
+        return self.mavlink.MAVLink(None, srcSystem=system, srcComponent=component)
 
     def write(self, path) -> None:
         with open(path, "wb") as fh:

@@ -51,9 +51,15 @@ def _times(rate):
     return np.arange(int(DURATION * rate) + 1) / rate
 
 
+def nan_at(t, spans) -> bool:
+    """Whether `t` lies in one of the closed intervals `spans` [(start, stop), ...] (s)."""
+    return any(a - 1e-9 <= t <= b + 1e-9 for a, b in spans)
+
+
 def write_ulog(path, *, motors="actuator_outputs", esc=False, battery=True, attitude=True, labels=True,
-               armed=True, n_outputs=8, fault=True, arming_topic=True):
-    """A PX4 ULog: attitude 50 Hz, rates 100 Hz, motors 25 Hz, battery 5 Hz, states as events."""
+               armed=True, n_outputs=8, fault=True, arming_topic=True, nan_attitude=()):
+    """A PX4 ULog: attitude 50 Hz, rates 100 Hz, motors 25 Hz, battery 5 Hz, states as events; the
+    attitude quaternion is NaN inside the `nan_attitude` spans [(start, stop), ...] (s)."""
     w = ULogWriter(START_US)
     w.info("sys_name", "PX4")
     w.info("ver_hw", "TEST_BOARD")
@@ -87,7 +93,8 @@ def write_ulog(path, *, motors="actuator_outputs", esc=False, battery=True, atti
         w.sample(ids["arm"], 0, False)
     if attitude:
         for t in _times(50):
-            w.sample(ids["att"], us(t), *euler_to_quaternion(psi_of(t), theta_of(t), phi_of(t)))
+            q = [np.nan] * 4 if nan_at(t, nan_attitude) else euler_to_quaternion(psi_of(t), theta_of(t), phi_of(t))
+            w.sample(ids["att"], us(t), *q)
     for t in _times(100):
         p, q, r = rates_of(t)
         w.sample(ids["rate"], us(t), float(p), float(q), float(r))
@@ -131,8 +138,9 @@ def yaw_deg_of(t):
     return (350.0 + 4.0 * np.asarray(t, dtype=float)) % 360.0
 
 
-def write_dataflash(path, *, rcou=True, armed=True):
-    """An ArduPilot DataFlash log: ATT, RATE, RCOU at 10 Hz, BAT at 5 Hz, EV and PARM."""
+def write_dataflash(path, *, rcou=True, armed=True, nan_attitude=()):
+    """An ArduPilot DataFlash log: ATT, RATE, RCOU at 10 Hz, BAT at 5 Hz, EV and PARM; ATT's Roll, Pitch
+    and Yaw are NaN inside the `nan_attitude` spans [(start, stop), ...] (s)."""
     w = DataFlashWriter()
     w.define("PARM", "QNf", "TimeUS,Name,Value")
     w.define("ATT", "Qffffff", "TimeUS,DesRoll,Roll,DesPitch,Pitch,DesYaw,Yaw")
@@ -154,8 +162,9 @@ def write_dataflash(path, *, rcou=True, armed=True):
     w.message("EV", us(TAKEOFF_AT), 28)
     for t in _times(10):
         p, q, r = rates_of(t)
-        w.message("ATT", us(t), 0.0, float(np.degrees(phi_of(t))), 0.0, float(np.degrees(theta_of(t))),
-                  0.0, float(yaw_deg_of(t)))
+        nan = np.nan if nan_at(t, nan_attitude) else 0.0
+        w.message("ATT", us(t), 0.0, float(np.degrees(phi_of(t))) + nan, 0.0, float(np.degrees(theta_of(t))) + nan,
+                  0.0, float(yaw_deg_of(t)) + nan)
         w.message("RATE", us(t), 0.0, float(np.degrees(p)), 0.0, float(np.degrees(q)), 0.0, float(np.degrees(r)))
         if rcou:
             channels = [0] * 14

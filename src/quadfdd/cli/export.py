@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from quadfdd.cli.logs import read_options_decorator, segment_options, segment_thresholds
+from quadfdd.cli.logs import log_selection, read_options_decorator, segment_options, segment_thresholds
 
 
 @click.command("export")
@@ -19,7 +19,7 @@ from quadfdd.cli.logs import read_options_decorator, segment_options, segment_th
 @read_options_decorator
 @segment_options
 def export_command(log, out, run, airborne, rate_hz, airframe, battery_voltage, min_throttle, max_tilt_deg, max_rate,
-                   min_duration, skip_start):
+                   min_duration, skip_start, **kw):
     """Write a flight log (.ulg, .bin, .tlog) in the dataset schema (run, t, angles, rates, V1..Vn, ...)."""
     from quadfdd.diagnosis.flight import read_options
     from quadfdd.io.export import export_log
@@ -28,5 +28,5 @@ def export_command(log, out, run, airborne, rate_hz, airframe, battery_voltage, 
     check_output(out, inputs=[log], kind="dataset")
     segment = segment_thresholds(min_throttle, max_tilt_deg, max_rate, min_duration, skip_start) if airborne else None
     _, what = export_log(log, out, run=run, segment=segment,
-                            read=read_options(rate_hz, airframe, battery_voltage))
+                         read={**read_options(rate_hz, airframe, battery_voltage), **log_selection(kw)})
     click.echo(f"wrote {what}")

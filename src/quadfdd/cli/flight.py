@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 
 from quadfdd import progress as show
-from quadfdd.cli.logs import read_options_decorator, segment_options, segment_thresholds
+from quadfdd.cli.logs import log_selection, read_options_decorator, segment_options, segment_thresholds
 from quadfdd.cli.table import print_table
 from quadfdd.cli.values import FiniteFloat
 from quadfdd.jsonutil import dumps
@@ -47,7 +47,7 @@ def _settings(kw) -> tuple[dict, dict, dict]:
 
     seg = segment_thresholds(kw.pop("min_throttle"), kw.pop("max_tilt_deg"), kw.pop("max_rate"),
                              kw.pop("min_duration"), kw.pop("skip_start"))
-    read = read_options(kw.pop("rate_hz"), kw.pop("airframe"), kw.pop("battery_voltage"))
+    read = {**read_options(kw.pop("rate_hz"), kw.pop("airframe"), kw.pop("battery_voltage")), **log_selection(kw)}
     from quadfdd.cli.pipeline import parse_budget
 
     options = {"angles": kw.pop("angles"), "persistence_s": kw.pop("persistence_s"), "segment": seg,

@@ -36,7 +36,7 @@ def segment_thresholds(min_throttle, max_tilt_deg, max_rate, min_duration, skip_
 
 
 def read_options_decorator(command):
-    """--rate, --airframe, --battery-voltage."""
+    """--rate, --airframe, --battery-voltage, --system (the command pops the last with `log_selection`)."""
     for option in reversed([
         click.option("--rate", "rate_hz", type=float, default=None,
                      help="Time-base rate (Hz); default: the attitude topic's own rate."),
@@ -44,9 +44,18 @@ def read_options_decorator(command):
                      help="Airframe preset: quad-x (PX4/ArduPilot order), quad-plus, quanser-hover."),
         click.option("--battery-voltage", type=float, default=None,
                      help="Battery voltage (V) to assume when the log has none."),
+        click.option("--system", "system", type=click.IntRange(0, 255), default=None,
+                     help="MAVLink system id of the vehicle to read from a .tlog holding several "
+                          "(logs-info lists them)."),
     ]):
         command = option(command)
     return command
+
+
+def log_selection(kw: dict) -> dict:
+    """The `read_log` options of `read_options_decorator` beyond rate, airframe and battery (popped from `kw`)."""
+    system = kw.pop("system", None)
+    return {} if system is None else {"system": system}
 
 
 @click.command("logs-info")
@@ -55,16 +64,23 @@ def read_options_decorator(command):
 @segment_options
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON document instead of text.")
 def logs_info(files, rate_hz, airframe, battery_voltage, min_throttle, max_tilt_deg, max_rate, min_duration,
-              skip_start, as_json):
-    """Read flight logs (.ulg, .bin, .tlog) and print topics used, duration, rate, what was estimated
-    and the analysable segments."""
+              skip_start, as_json, **kw):
+    """Read flight logs (.ulg, .bin, .tlog) and print topics used, duration, rate, what was estimated,
+    what was repaired and the analysable segments; a .tlog holding several vehicles lists them."""
     from quadfdd.errors import QuadfddError
     from quadfdd.io.logs import read_log
     from quadfdd.io.timeline.segments import select_segment
+    from quadfdd.io.tlog import MixedLogError, describe_systems
 
-    reports = []
+    reports, selection = [], log_selection(kw)
     for path in files:
-        log = read_log(path, rate_hz=rate_hz, airframe=airframe, battery_voltage=battery_voltage)
+        try:
+            log = read_log(path, rate_hz=rate_hz, airframe=airframe, battery_voltage=battery_voltage, **selection)
+        except MixedLogError as exc:  # describe the vehicles: the user picks one with --system
+            reports.append((None, {"source": str(path), "systems": exc.systems, "error": str(exc),
+                                   "text": f"{path}: MAVLink telemetry log of several vehicles: "
+                                           f"{describe_systems(exc.systems)}; give --system N"}, None))
+            continue
         try:
             segs = select_segment(log.frame, **segment_thresholds(min_throttle, max_tilt_deg, max_rate,
                                                                     min_duration, skip_start))
@@ -74,13 +90,18 @@ def logs_info(files, rate_hz, airframe, battery_voltage, min_throttle, max_tilt_
         reports.append((log, segments, problem))
     if as_json:
         click.echo(dumps("logs-info", [{"meta": log.meta, "segments": segments, "segment_error": problem}
+                                        if log is not None else {"meta": None, **segments}
                                         for log, segments, problem in reports], key="logs"))
         return
     for log, segments, problem in reports:
+        if log is None:
+            click.echo(segments["text"] + "\n")
+            continue
         click.echo(log.summary())
         for s in segments:
+            repaired = f", {s['repaired_s']:.1f} s repaired" if s["repaired_s"] else ""
             click.echo(f"segment: {s['start_s']:.2f}..{s['stop_s']:.2f} s ({s['duration_s']:.1f} s, "
-                       f"{s['steady_s']:.1f} s steady)")
+                       f"{s['steady_s']:.1f} s steady{repaired})")
         if problem:
             click.echo(f"segment: none ({problem})")
         click.echo("")

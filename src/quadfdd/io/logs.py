@@ -118,6 +118,11 @@ class FlightLog:
             + (", ".join(m["estimated"]) if m["estimated"] else "nothing"),
             f"armed: {m['armed_source']}",
         ]
+        systems = m.get("format_info", {}).get("systems")
+        if systems:
+            from quadfdd.io.tlog import describe_systems
+
+            lines.append(f"MAVLink system {m['format_info']['system']} read; the log holds {describe_systems(systems)}")
         if m.get("repairs") is not None:
             kinds = {}
             for r in m["repairs"]:
@@ -170,7 +175,7 @@ class FlightLog:
 
 
 def read_log(path, *, rate_hz=None, airframe=None, pwm_range=None, motor_model=None,
-             battery_voltage=None) -> FlightLog:
+             battery_voltage=None, system=None) -> FlightLog:
     """Read a PX4 ULog, ArduPilot DataFlash or MAVLink telemetry log onto one time base.
 
     Parameters
@@ -187,6 +192,9 @@ def read_log(path, *, rate_hz=None, airframe=None, pwm_range=None, motor_model=N
         Used to estimate rotor speeds when the log has no ESC rpm; default ``MotorLag()``.
     battery_voltage : float, optional
         Battery voltage (V) to assume when the log has none (``battery_v`` is then listed as estimated).
+    system : int, optional
+        MAVLink system id of the vehicle to read from a telemetry log that holds several (a ULog or
+        DataFlash log holds one vehicle: ignored there, with a note).
 
     Returns
     -------
@@ -198,21 +206,38 @@ def read_log(path, *, rate_hz=None, airframe=None, pwm_range=None, motor_model=N
         Missing file, unknown format, corrupt or truncated log, a needed topic missing (named), no
         overlap between attitude, rates and motor outputs.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise UsageError(f"log file not found: {path}")
     airframe = _airframe(airframe)
-    fmt = detect_format(path)
-    if fmt == "ulog":
-        from quadfdd.io.ulog import read_ulog as reader
-    elif fmt == "dataflash":
-        from quadfdd.io.dataflash import read_dataflash as reader
-    else:
-        from quadfdd.io.tlog import read_tlog as reader
-    _check_pwm_range(pwm_range)
-    raw = reader(path, n_motors=airframe.n_motors, pwm_range=pwm_range)
+    raw = read_raw(path, n_motors=airframe.n_motors, pwm_range=pwm_range, system=system)
     return build_flight_log(raw, rate_hz=rate_hz, airframe=airframe, motor_model=motor_model,
                             battery_voltage=battery_voltage)
+
+
+def read_raw(path, *, n_motors: int = 4, pwm_range=None, system=None) -> RawLog:
+    """The parsed log (signals on their own clocks) that `read_log` resamples; `logs-info` describes it
+    even when it lacks what a frame needs."""
+    path = Path(path)
+    if not path.is_file():
+        raise UsageError(f"log file not found: {path}" if not path.exists() else
+                         f"{path} is not a regular file (a folder, FIFO or device); give a flight log file")
+    fmt = detect_format(path)
+    _check_pwm_range(pwm_range)
+    if system is not None:
+        try:
+            system = int(system)
+        except (TypeError, ValueError):
+            raise UsageError(f"system must be a MAVLink system id (1..255), got {system!r}") from None
+    if fmt == "tlog":
+        from quadfdd.io.tlog import read_tlog
+
+        return read_tlog(path, n_motors=n_motors, pwm_range=pwm_range, system=system)
+    if fmt == "ulog":
+        from quadfdd.io.ulog import read_ulog as reader
+    else:
+        from quadfdd.io.dataflash import read_dataflash as reader
+    raw = reader(path, n_motors=n_motors, pwm_range=pwm_range)
+    if system is not None:
+        raw.notes.append(f"system={system} ignored: a {fmt} log holds one vehicle")
+    return raw
 
 
 def detect_format(path: Path) -> str:

@@ -1,22 +1,32 @@
-"""MAVLink telemetry log (.tlog) -> RawLog, with the same message decoding as the live stream.
+"""MAVLink telemetry log (.tlog) -> RawLog of one vehicle, with the same message decoding as the live stream.
 
 A .tlog is what a ground station records: each MAVLink packet preceded by its arrival time (µs since
 1970, big-endian). The clock is that arrival time, t = 0 at the first packet. The messages used are
 those of `quadfdd.io.mavlink_stream`.
+
+The file is read packet by packet (memory-mapped, never held whole): the packets of the messages
+used are checked against their CRC and decoded, the others are skipped by their length. Packets are
+split by MAVLink system id (one vehicle each) and only the autopilot component of a system is read
+(`quadfdd.io.mavlink_systems`: a gimbal's ATTITUDE is not the vehicle's). A log holding several
+vehicles is read for the one `system` names; without it, it is refused with the systems listed.
 """
 
 from __future__ import annotations
 
+import mmap
+import struct
+from array import array
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 
-from quadfdd.errors import QuadfddError, require
+from quadfdd.errors import QuadfddError, UsageError, require
 from quadfdd.io.conversions import continuous_angle
 from quadfdd.io.mavlink_stream import MESSAGES, check_motor_count, decode
-from quadfdd.io.quiet import silenced_output
+from quadfdd.io.mavlink_systems import is_autopilot_component
 from quadfdd.io.rawlog import RawLog, Stream, rebase
+from quadfdd.io.timeline.repairs import repair
 from quadfdd.io.timeline.timebase import damaged_stamp_note, last_state_per_time, plausible_order
 
 EXPECTED = {
@@ -28,46 +38,256 @@ EXPECTED = {
 _SOURCES = {"attitude": "ATTITUDE", "rates": "ATTITUDE", "motors": "SERVO_OUTPUT_RAW",
             "battery": "SYS_STATUS/BATTERY_STATUS", "armed": "HEARTBEAT", "landed": "EXTENDED_SYS_STATE",
             "esc": "ESC_TELEMETRY_1_TO_4", "setpoint": "ATTITUDE_TARGET"}
+STX_V1, STX_V2 = 0xFE, 0xFD
+STAMP = struct.Struct(">Q")
+MAVLINK_IFLAG_SIGNED = 0x01
+SIGNATURE_LEN = 13
 
 
-def read_tlog(path: Path, *, n_motors: int, pwm_range=None) -> RawLog:
-    """Parse a MAVLink telemetry log into canonical streams."""
-    mavutil = require("pymavlink.mavutil", "logs")
+class MixedLogError(QuadfddError):
+    """A telemetry log holding several vehicles, read without choosing one; `systems` describes them."""
+
+    def __init__(self, message: str, systems: dict):
+        super().__init__(message)
+        self.systems = systems
+
+
+class _Message:
+    """A decoded packet with the attributes `quadfdd.io.mavlink_stream.decode` reads."""
+
+    __slots__ = ("_type", "__dict__")
+
+    def __init__(self, kind: str, fields: dict):
+        self._type = kind
+        self.__dict__.update(fields)
+
+    def get_type(self) -> str:
+        return self._type
+
+
+def _message_types():
+    """msgid -> (name, crc_extra, unpacker, field names with their array lengths) of the messages used."""
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+    out = {}
+    for msgid, cls in mavlink.mavlink_map.items():
+        if cls.msgname in MESSAGES:
+            fields = list(zip(cls.ordered_fieldnames, cls.array_lengths))
+            out[msgid] = (cls.msgname, cls.crc_extra, cls.unpacker, fields)
+    return out
+
+
+def _unpack(unpacker, fields, payload: bytes) -> dict:
+    size = unpacker.size
+    if len(payload) < size:  # MAVLink 2 trims trailing zero bytes
+        payload = payload + bytes(size - len(payload))
+    values = unpacker.unpack(payload[:size])
+    out, i = {}, 0
+    for name, n in fields:
+        if n:
+            out[name] = values[i:i + n]
+            i += n
+        else:
+            out[name] = values[i]
+            i += 1
+    return out
+
+
+class _Collector:
+    """Decoded values of one (system, component), role by role, in compact arrays."""
+
+    def __init__(self):
+        self.t: dict[str, array] = defaultdict(lambda: array("d"))
+        self.values: dict[str, dict[str, array]] = defaultdict(dict)
+        self.counts: dict[str, int] = defaultdict(int)
+        self.heartbeat = None  # (type, autopilot) of its last HEARTBEAT
+
+    def add(self, t: float, msg, roles: dict) -> None:
+        kind = msg.get_type()
+        self.counts[kind] += 1
+        if kind == "HEARTBEAT":
+            self.heartbeat = (msg.type, msg.autopilot)
+        for role, values in roles.items():
+            self.t[role].append(t)
+            slot = self.values[role]
+            for k, v in values.items():
+                col = slot.get(k)
+                if col is None:
+                    col = slot[k] = array("d")
+                col.append(float(v))
+
+
+def read_tlog(path: Path, *, n_motors: int, pwm_range=None, system: int | None = None) -> RawLog:
+    """Parse a MAVLink telemetry log into canonical streams of one vehicle (see the module docstring).
+
+    Parameters
+    ----------
+    system : int, optional
+        The MAVLink system id of the vehicle to read; needed when the log holds several.
+
+    Raises
+    ------
+    MixedLogError
+        Several vehicles and no `system`; the message names them and what each sends.
+    """
+    require("pymavlink", "logs")
+    from pymavlink.generator.mavcrc import x25crc
+
     check_motor_count(n_motors)
-    samples, counts, t0 = defaultdict(list), defaultdict(int), None
+    types = _message_types()
+    wanted = set(types)
+    by_source: dict[tuple[int, int], _Collector] = defaultdict(_Collector)
+    n_checked = n_bad = n_resync = n_other = 0
+    t0 = None
     try:
-        with silenced_output():
-            conn = mavutil.mavlink_connection(str(path), notimestamps=False)
-            try:
-                while True:
-                    msg = conn.recv_match(type=MESSAGES + ["BAD_DATA"])
-                    if msg is None:
+        with open(path, "rb") as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as data:
+            size, p = len(data), 0
+            while p + 16 <= size:
+                stx = data[p + 8]
+                if stx == STX_V1:
+                    length, sysid, compid, msgid = data[p + 9], data[p + 11], data[p + 12], data[p + 13]
+                    header, total = 6, 6 + data[p + 9] + 2
+                elif stx == STX_V2:
+                    if p + 18 > size:
                         break
-                    counts[msg.get_type()] += 1
-                    if t0 is None:
-                        t0 = msg._timestamp
-                    for role, values in decode(msg, n_motors=n_motors, pwm_range=pwm_range).items():
-                        samples[role].append((msg._timestamp - t0, values))
-            finally:
-                conn.close()
-    except Exception as exc:  # pymavlink raises assorted errors on damaged files
-        raise QuadfddError(f"{path.name}: cannot be parsed as a MAVLink telemetry log ({exc})") from None
-    bad = counts.pop("BAD_DATA", 0)
-    if not counts:
-        raise QuadfddError(f"{path.name}: no MAVLink message found; the file is not a .tlog or is corrupt")
-    notes = [f"{bad} unreadable MAVLink packets skipped"] if bad else []
-    streams = {role: _stream(role, rows, notes) for role, rows in samples.items()}
-    streams = {role: s for role, s in streams.items() if len(s)}
+                    length, iflags, sysid, compid = data[p + 9], data[p + 10], data[p + 13], data[p + 14]
+                    msgid = data[p + 15] | (data[p + 16] << 8) | (data[p + 17] << 16)
+                    header = 10
+                    total = 10 + length + 2 + (SIGNATURE_LEN if iflags & MAVLINK_IFLAG_SIGNED else 0)
+                else:  # out of step: find the next packet start
+                    p = _resync(data, p + 1)
+                    n_resync += 1
+                    continue
+                end = p + 8 + total
+                if end > size:
+                    break  # the last packet is cut off
+                if msgid not in wanted:
+                    n_other += 1
+                    p = end
+                    continue
+                n_checked += 1
+                start = p + 8
+                name, crc_extra, unpacker, fields = types[msgid]
+                body = data[start + 1:start + header + length]
+                crc = x25crc(body)
+                crc.accumulate(bytes([crc_extra]))
+                (got,) = struct.unpack_from("<H", data, start + header + length)
+                if got != crc.crc:
+                    n_bad += 1
+                    # the length was damaged too when the next packet does not start where it says
+                    nxt = end + 8
+                    p = end if nxt < size and data[nxt] in (STX_V1, STX_V2) else _resync(data, p + 1)
+                    continue
+                (stamp,) = STAMP.unpack_from(data, p)
+                t = stamp * 1e-6
+                if t0 is None:
+                    t0 = t
+                msg = _Message(name, _unpack(unpacker, fields, body[header - 1:]))
+                by_source[(sysid, compid)].add(t - t0, msg, decode(msg, n_motors=n_motors, pwm_range=pwm_range))
+                p = end
+    except (OSError, ValueError) as exc:  # an empty file cannot be mapped; an unreadable one says why
+        raise QuadfddError(f"{path.name}: cannot be read as a MAVLink telemetry log ({type(exc).__name__}: "
+                           f"{exc})") from None
+    n_good = n_checked - n_bad
+    if n_good == 0:
+        raise QuadfddError(
+            f"{path.name}: no intact MAVLink message found ({n_bad} packet(s) failed their CRC); the file is not a "
+            ".tlog or is corrupt")
+    systems = _systems(by_source)
+    chosen = _choose(path, systems, system)
+    keys = [(s, comp) for (s, comp), c in by_source.items()
+            if s == chosen and is_autopilot_component(comp, c.heartbeat)]
+    sources = [by_source[k] for k in keys]
+    ignored = {f"{s}/{comp}": sum(c.counts.values()) for (s, comp), c in by_source.items() if (s, comp) not in keys}
+    notes, repairs = [], []
+    received = n_good / n_checked
+    if n_bad:
+        text = (f"{n_bad} of {n_checked} MAVLink packets of the messages read ({n_bad / n_checked:.1%}) failed their "
+                "CRC and were skipped; the values between the packets that arrived are interpolated and those "
+                "rows marked repaired")
+        repairs.append(repair("crc", "tlog", None, None, n_bad, text))
+        notes.append(text)
+    if n_resync:
+        notes.append(f"{n_resync} stretch(es) of bytes that are no MAVLink packet skipped")
+    if ignored:
+        notes.append("ignored (other vehicles or non-autopilot components, system/component: messages): "
+                     + ", ".join(f"{k}: {v}" for k, v in sorted(ignored.items())))
+    merged = _merge(sources)
+    streams = {}
+    for role, (t, values) in merged.items():
+        s = _stream(role, t, values, notes)
+        if len(s):
+            streams[role] = s
     rebase(streams, notes)
     lo, hi = pwm_range or (1000.0, 2000.0)
     notes.append(f"motor commands from SERVO_OUTPUT_RAW PWM normalised over {lo:g}..{hi:g} us")
-    return RawLog(path.name, "tlog", streams, EXPECTED, sorted(counts), notes, {"pwm_range": [lo, hi]})
+    present = sorted({k for c in sources for k in c.counts})
+    info = {"pwm_range": [lo, hi], "system": chosen, "systems": systems,
+            "packets": {"checked": n_checked, "crc_failed": n_bad, "other": n_other}}
+    return RawLog(path.name, "tlog", streams, EXPECTED, present, notes, info, repairs=repairs,
+                  received_share=received)
 
 
-def _stream(role: str, rows: list, notes: list) -> Stream:
-    t = np.array([r[0] for r in rows], dtype=float)
-    names = list(rows[0][1])
-    values = {k: np.array([r[1][k] for r in rows]) for k in names}
+def _resync(data, p: int) -> int:
+    """The position of the time stamp before the next byte at or after `p + 8` that can start a packet."""
+    a, b = data.find(bytes([STX_V1]), p + 8), data.find(bytes([STX_V2]), p + 8)
+    hits = [h for h in (a, b) if h >= 0]
+    return min(hits) - 8 if hits else len(data)
+
+
+def _systems(by_source: dict) -> dict:
+    """{system id: {"components": [ids], "autopilot": [ids], "messages": {type: count}}} of the log."""
+    out: dict[int, dict] = {}
+    for (s, comp), c in sorted(by_source.items()):
+        entry = out.setdefault(int(s), {"components": [], "autopilot": [], "messages": {}})
+        entry["components"].append(int(comp))
+        if is_autopilot_component(comp, c.heartbeat):
+            entry["autopilot"].append(int(comp))
+            for k, v in sorted(c.counts.items()):
+                entry["messages"][k] = entry["messages"].get(k, 0) + v
+    return out
+
+
+def describe_systems(systems: dict) -> str:
+    """"1 (ATTITUDE ×200, HEARTBEAT ×20, ...), 2 (...)": the vehicles of a log and what each sends."""
+    return "; ".join(f"system {s} (" + (", ".join(f"{k} ×{v}" for k, v in e["messages"].items()) or "no autopilot")
+                     + ")" for s, e in systems.items())
+
+
+def _choose(path: Path, systems: dict, system) -> int:
+    """The system to read: `system`, else the only vehicle (a system whose autopilot sent flight data)."""
+    vehicles = [s for s, e in systems.items() if e["autopilot"] and set(e["messages"]) - {"HEARTBEAT"}]
+    if system is not None:
+        if int(system) not in systems or not systems[int(system)]["autopilot"]:
+            raise UsageError(f"{path.name}: no vehicle with MAVLink system id {system}; the log holds "
+                             f"{describe_systems(systems)}")
+        return int(system)
+    if len(vehicles) > 1:
+        raise MixedLogError(f"{path.name} holds {len(vehicles)} vehicles (MAVLink systems "
+                            f"{', '.join(map(str, vehicles))}): {describe_systems({s: systems[s] for s in vehicles})}; "
+                            "choose one with --system N (system=N)", systems)
+    if vehicles:
+        return vehicles[0]
+    return next((s for s, e in systems.items() if e["autopilot"]), next(iter(systems)))
+
+
+def _merge(sources: list) -> dict:
+    """role -> (times, values) of the chosen components, in time order when there are several."""
+    out = {}
+    roles = {r for c in sources for r in c.t}
+    for role in roles:
+        parts = [c for c in sources if role in c.t]
+        t = np.concatenate([np.frombuffer(c.t[role], dtype=float) for c in parts])
+        keys = list(parts[0].values[role])
+        values = {k: np.concatenate([np.frombuffer(c.values[role][k], dtype=float) for c in parts]) for k in keys}
+        if len(parts) > 1:
+            order = np.argsort(t, kind="stable")
+            t, values = t[order], {k: v[order] for k, v in values.items()}
+        out[role] = (t, values)
+    return out
+
+
+def _stream(role: str, t: np.ndarray, values: dict, notes: list) -> Stream:
     if role in ("armed", "landed"):
         t, idx = last_state_per_time(t)
         values = {k: v[idx].astype(bool) for k, v in values.items()}

@@ -23,6 +23,8 @@ import numpy as np
 
 #: an interval between samples longer than this many periods is a gap bridged by interpolation
 GAP_PERIODS = 2.0
+#: stamps this close (s) are the same instant (float rounding of µs clocks)
+SAME_TIME_S = 1e-6
 #: at most this many repairs of one kind and stream are listed one by one; more are summarised in one
 MAX_LISTED = 5
 
@@ -87,9 +89,9 @@ def stream_repairs(source: str, t: np.ndarray, values: dict, grid: np.ndarray, *
     long_interval = lengths > GAP_PERIODS * period
     rows_in_long = np.zeros(grid.size, dtype=bool)
     rows_in_long[inside] = long_interval[k[inside]]
-    # a row on the interval's end sample is measured there
+    # a row on the interval's first sample is measured there (to within the clocks' rounding)
     on_sample = np.zeros(grid.size, dtype=bool)
-    on_sample[k >= 0] = grid[k >= 0] == tf[k[k >= 0]]
+    on_sample[k >= 0] = np.abs(grid[k >= 0] - tf[k[k >= 0]]) <= SAME_TIME_S
     rows_in_long &= ~on_sample
     mask |= rows_in_long
     if rows_in_long.any():

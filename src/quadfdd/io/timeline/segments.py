@@ -49,12 +49,15 @@ class Segment:
         Number of its steady samples × the sample interval (s); a fully steady segment of n samples
         gives n·dt, one interval more than ``stop - start``.
     n_samples : int
+    repaired_seconds : float
+        Number of its rows marked ``repaired`` by the reader × the sample interval (s).
     """
 
     start: float
     stop: float
     steady_seconds: float
     n_samples: int
+    repaired_seconds: float = 0.0
 
     @property
     def duration(self) -> float:
@@ -119,7 +122,7 @@ class Segments:
         return {"thresholds": dict(self.thresholds),
                 "segments": [{"start_s": round(s.start, 6), "stop_s": round(s.stop, 6),
                               "duration_s": round(s.duration, 6), "steady_s": round(s.steady_seconds, 6),
-                              "n_samples": s.n_samples} for s in self]}
+                              "n_samples": s.n_samples, "repaired_s": round(s.repaired_seconds, 6)} for s in self]}
 
 
 def select_segment(frame: pd.DataFrame, *, armed: bool = True, min_throttle: float = MIN_THROTTLE,
@@ -177,8 +180,9 @@ def select_segment(frame: pd.DataFrame, *, armed: bool = True, min_throttle: flo
         j0 = i0 + int(np.searchsorted(t[i0:i1 + 1], t[i0] + skip_start - 1e-9))
         if j0 <= i1:
             trimmed.append((j0, i1))
-    found = [Segment(float(t[a]), float(t[b]), float(np.sum(steady[a:b + 1]) * dt), int(b - a + 1))
-             for a, b in trimmed]
+    repaired = frame[schema.REPAIRED].to_numpy(dtype=bool) if schema.REPAIRED in frame else np.zeros(t.size, bool)
+    found = [Segment(float(t[a]), float(t[b]), float(np.sum(steady[a:b + 1]) * dt), int(b - a + 1),
+                     float(np.sum(repaired[a:b + 1]) * dt)) for a, b in trimmed]
     found = [s for s in found if s.steady_seconds >= min_duration - 1e-9]
     if not found:
         raise QuadfddError(_why_none(t, dt, is_armed, throttle, landed, flight, trimmed, tilt, rate, steady,

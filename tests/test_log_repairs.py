@@ -1,0 +1,146 @@
+"""No silent repair: rows whose values were not measured near their time are marked in the frame's
+``repaired`` column and described in ``meta["repairs"]`` (and the notes).
+
+The damaged logs are written the way the suite's writers write real ones (`synthetic_logs`), then
+damaged as the campaign damaged them: NaN attitude, CRC failures, gaps. The expected rows are computed
+from the damage written, not from the reader."""
+
+from __future__ import annotations
+
+import json
+import struct
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+import synthetic_logs as syn
+from logfile_writers import TlogWriter
+from quadfdd import schema
+from quadfdd.cli import main
+from quadfdd.io.logs import read_log
+
+pytest.importorskip("pyulog")
+pytest.importorskip("pymavlink")
+
+
+def _only(repairs, kind):
+    found = [r for r in repairs if r["kind"] == kind]
+    assert found, repairs
+    return found
+
+
+def test_repair_entries_have_the_contract_keys_and_their_notes_are_notes(tmp_path):
+    log = read_log(syn.write_ulog(tmp_path / "nan.ulg", nan_attitude=[(3.0, 5.0)]))
+    assert log.frame[schema.REPAIRED].dtype == bool
+    for r in log.meta["repairs"]:
+        assert set(r) == {"kind", "stream", "start_s", "stop_s", "n", "note"}
+        assert r["note"] in log.meta["notes"]
+    json.dumps(log.meta)
+
+
+@pytest.mark.parametrize("fmt", ["ulog", "dataflash"])
+def test_nan_attitude_in_the_middle_is_marked_not_held(tmp_path, fmt):
+    if fmt == "ulog":
+        path, rate, source = syn.write_ulog(tmp_path / "nan.ulg", nan_attitude=[(3.0, 5.0)]), 50.0, "vehicle_attitude"
+    else:
+        path, rate, source = syn.write_dataflash(tmp_path / "nan.BIN", nan_attitude=[(3.0, 5.0)]), 10.0, "ATT"
+    log = read_log(path)
+    t = log.frame[schema.TIME].to_numpy()
+    assert t[0] == pytest.approx(0.0) and t[-1] == pytest.approx(syn.DURATION)  # the frame goes on after it
+    # the last finite samples are one period either side of the stretch: every row inside is repaired
+    expected = (t > 3.0 - 1 / rate + 1e-9) & (t < 5.0 + 1 / rate - 1e-9)
+    np.testing.assert_array_equal(log.frame[schema.REPAIRED].to_numpy(), expected)
+    ok = ~expected
+    np.testing.assert_allclose(log.frame["theta"].to_numpy()[ok], syn.theta_of(t[ok]), atol=1e-6)
+    (nan,) = _only(log.meta["repairs"], "nan")
+    assert nan["stream"] == source and nan["n"] == int(round(2.0 * rate)) + 1
+    assert nan["start_s"] == pytest.approx(3.0) and nan["stop_s"] == pytest.approx(5.0)
+    assert log.meta["n_repaired"] == expected.sum()
+
+
+def test_nan_attitude_to_the_end_ends_the_frame_with_a_note(tmp_path):
+    log = read_log(syn.write_ulog(tmp_path / "tail.ulg", nan_attitude=[(7.0, syn.DURATION)]))
+    t = log.frame[schema.TIME].to_numpy()
+    assert t[-1] == pytest.approx(6.98)
+    assert not log.frame[schema.REPAIRED].any()
+    assert "the frame ends at 6.98 s: vehicle_attitude has no finite value after it (stamped 0.00..10.00 s)" \
+        in log.meta["notes"]
+
+
+def test_all_nan_attitude_names_it(tmp_path):
+    from quadfdd.errors import QuadfddError
+
+    with pytest.raises(QuadfddError, match=r"no valid samples for the attitude \(vehicle_attitude\)"):
+        read_log(syn.write_ulog(tmp_path / "all.ulg", nan_attitude=[(0.0, syn.DURATION)]))
+
+
+def _crc_damaged_tlog(path, share, seed=0):
+    """`synthetic_logs.write_tlog` with the CRC of a `share` of its packets damaged; returns (path, n damaged,
+    n packets)."""
+    w = TlogWriter()
+    syn_path = syn.write_tlog(path.with_suffix(".clean.tlog"))
+    raw = syn_path.read_bytes()
+    packets, p = [], 0
+    while p < len(raw):  # stamp (8) + MAVLink 2 packet: header 10, payload, CRC 2
+        n = 8 + 10 + raw[p + 9] + 2
+        packets.append(bytearray(raw[p:p + n]))
+        p += n
+    rng = np.random.default_rng(seed)
+    bad = rng.random(len(packets)) < share
+    bad[:2] = False  # the first time stamp stays the log's origin
+    for k in np.flatnonzero(bad):
+        packets[k][-1] ^= 0xFF
+    path.write_bytes(b"".join(packets))
+    del w
+    return path, int(bad.sum()), len(packets)
+
+
+def test_most_packets_failing_their_crc_is_noted_with_the_share_and_marks_the_rows(tmp_path):
+    path, n_bad, n = _crc_damaged_tlog(tmp_path / "crc.tlog", 0.9)
+    log = read_log(path, rate_hz=20)
+    (crc,) = _only(log.meta["repairs"], "crc")
+    assert crc["n"] == n_bad
+    assert f"{n_bad} of {n} MAVLink packets of the messages read ({n_bad / n:.1%}) failed their CRC" in crc["note"]
+    # 90 % of the packets lost: the values between the survivors are not measurements
+    assert log.meta["repaired_share"] > 0.8
+
+
+def test_one_bad_packet_repairs_little(tmp_path):
+    path, n_bad, n = _crc_damaged_tlog(tmp_path / "one.tlog", 0.004, seed=3)
+    assert n_bad >= 1
+    log = read_log(path)
+    assert _only(log.meta["repairs"], "crc")[0]["n"] == n_bad
+    assert log.meta["repaired_share"] < 0.1
+
+
+def test_a_gap_in_the_motor_outputs_is_marked(tmp_path):
+    raw = syn.write_tlog(tmp_path / "full.tlog").read_bytes()
+    # drop SERVO_OUTPUT_RAW (msgid 36) between 4 and 6 s
+    out, p = [], 0
+    while p < len(raw):
+        n = 8 + 10 + raw[p + 9] + 2
+        (stamp,) = struct.unpack(">Q", raw[p:p + 8])
+        t = stamp * 1e-6 - 1.7e9
+        msgid = raw[p + 8 + 7]
+        if not (msgid == 36 and 4.0 <= t <= 6.0):
+            out.append(raw[p:p + n])
+        p += n
+    path = tmp_path / "gap.tlog"
+    path.write_bytes(b"".join(out))
+    log = read_log(path)
+    t = log.frame[schema.TIME].to_numpy()
+    expected = (t > 3.95 + 1e-6) & (t < 6.05 - 1e-6)
+    np.testing.assert_array_equal(log.frame[schema.REPAIRED].to_numpy(), expected)
+    (gap,) = _only(log.meta["repairs"], "gap")
+    assert gap["stream"] == "SERVO_OUTPUT_RAW" and gap["start_s"] == pytest.approx(3.95)
+    assert gap["stop_s"] == pytest.approx(6.05)
+
+
+def test_logs_info_shows_the_repairs(tmp_path):
+    path = syn.write_ulog(tmp_path / "nan.ulg", nan_attitude=[(3.0, 5.0)])
+    out = CliRunner().invoke(main, ["logs-info", str(path)])
+    assert out.exit_code == 0, out.output
+    assert "repaired: 101 of 501 rows (20.2%); repairs: nan ×1" in out.output  # 3.00..5.00 s at 50 Hz
+    assert "segment: 4.00..10.00 s (6.0 s, 6.0 s steady, 1.0 s repaired)" in out.output  # 4.00..5.00 s
+    assert "note: vehicle_attitude: 101 sample(s) with NaN or infinite values from 3.00 to 5.00 s" in out.output
