@@ -24,10 +24,6 @@ from quadfdd.errors import QuadfddError
 #: a step between consecutive stamps longer than this many median intervals is a jump (monotone
 #: data never loses a sample to it: only a run whose neighbours join up without it is dropped)
 JUMP_INTERVALS = 20.0
-#: a gap longer than this many median intervals, and than `MIN_GAP_S`, in a required stream is
-#: noted (the time base interpolates across it)
-GAP_INTERVALS = 10.0
-MIN_GAP_S = 1.0
 #: the longest run of samples between jumps that counts as damaged stamps rather than data
 OUTLIER_RUN = 3
 #: streams shorter than this are not checked for outliers (their median interval means little)
@@ -52,20 +48,6 @@ def native_rate(t: np.ndarray) -> float:
     d = d[d > 0]
     regular = d[d <= JUMP_INTERVALS * np.median(d)]
     return float(regular.size / regular.sum())
-
-
-def longest_gap(t: np.ndarray) -> tuple[float, float] | None:
-    """(start, length) (s) of the longest interval of increasing stamps `t` when it is longer than
-    `GAP_INTERVALS` median intervals and `MIN_GAP_S`, else None."""
-    t = np.asarray(t, dtype=float)
-    if t.size < 3:
-        return None
-    d = np.diff(t)
-    k = int(np.argmax(d))
-    positive = d[d > 0]
-    if positive.size == 0 or d[k] <= max(GAP_INTERVALS * np.median(positive), MIN_GAP_S):
-        return None
-    return float(t[k]), float(d[k])
 
 
 def uniform_grid(start: float, stop: float, rate_hz: float) -> np.ndarray:
