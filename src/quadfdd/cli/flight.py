@@ -14,6 +14,8 @@ from quadfdd.cli.values import FiniteFloat
 from quadfdd.jsonutil import dumps
 
 DEFAULT_TRAIN_SECONDS = 10.0
+#: flight kept out of training before the fault onset of a labelled --train log (s)
+DEFAULT_ONSET_MARGIN_S = 1.0
 
 
 def _model_options(command):
@@ -55,8 +57,9 @@ def _settings(kw) -> tuple[dict, dict, dict]:
     return read, options, seg
 
 
-def _fitted_model(train, model_path, read, options):
-    """The model of --model or fitted on --train logs; None when each log trains on itself."""
+def _fitted_model(train, model_path, read, options, onset_margin=DEFAULT_ONSET_MARGIN_S):
+    """The model of --model or fitted on --train logs (a labelled one on its flight before the onset, see
+    `fit_healthy`); None when each log trains on itself."""
     from quadfdd.diagnosis.flight import FlightFDD
     from quadfdd.errors import UsageError
     from quadfdd.io.logs import read_log
@@ -66,8 +69,27 @@ def _fitted_model(train, model_path, read, options):
     if model_path:
         return FlightFDD.load(model_path)
     if train:
-        return FlightFDD(**options).fit([read_log(p, **read) for p in expand_train(train)])
+        return fit_healthy([read_log(p, **read) for p in expand_train(train)], options, onset_margin)
     return None
+
+
+def fit_healthy(logs, options, onset_margin=DEFAULT_ONSET_MARGIN_S):
+    """`FlightFDD(**options)` fitted on `logs`, a labelled log (a fault onset in it) on its flight up to
+    `onset_margin` s before the onset (`FlightLog.before_onset`); the model's notes say which."""
+    from quadfdd.diagnosis.flight import FlightFDD
+
+    healthy, notes = [], []
+    for log in logs:
+        onset = log.meta.get("fault_onset")
+        if onset is None:
+            healthy.append(log)
+            continue
+        healthy.append(log.before_onset(onset_margin))
+        notes.append(f"training log {log.meta['source']}: labelled fault onset at {onset:.3f} s; trained on its "
+                     f"flight before {onset - onset_margin:.3f} s (onset margin {onset_margin:g} s)")
+    model = FlightFDD(**options).fit(healthy)
+    model.notes_ = notes + list(model.notes_)
+    return model
 
 
 def expand_train(patterns) -> list[str]:
@@ -95,9 +117,13 @@ def expand_train(patterns) -> list[str]:
 @click.option("--save", "save_path", type=click.Path(dir_okay=False), default=None,
               help="Save the model fitted on --train (for 'quadfdd live' and later runs).")
 @click.option("--force", is_flag=True, help="Let --save replace an existing file that is not a quadfdd model.")
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON document: a score per log.")
+@click.option("--onset-margin", "onset_margin", type=FiniteFloat(min=0), default=DEFAULT_ONSET_MARGIN_S,
+              show_default=True, help="A labelled --train log (a fault onset in it) trains on its flight up to "
+                                      "this many seconds before the onset.")
+@click.option("--json", "as_json", is_flag=True,
+              help="Print one JSON document: an entry per log given, a score or status 'not scored' and its reason.")
 @show.verbosity_options
-def log_command(files, train, train_seconds, model_path, report_dir, save_path, force, as_json, **kw):
+def log_command(files, train, train_seconds, model_path, report_dir, save_path, force, onset_margin, as_json, **kw):
     """Score flight logs (.ulg, .bin, .tlog): detection, false alarms before a labelled onset, delay, verdict.
 
     With several logs, one that cannot be scored is listed with its reason and the others are still
@@ -114,21 +140,23 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
     if report_dir is not None:
         check_report_folder(report_dir)
     read, options, _ = _settings(kw)
-    model = _fitted_model(train, model_path, read, options)
-    scores, errors = [], {}
+    model = _fitted_model(train, model_path, read, options, onset_margin)
+    scores, errors, entries = [], {}, []
     for k, p in enumerate(files, 1):
         show.step(f"scoring {p} ({k} of {len(files)})")
         try:
             scores.append(score_log(p, model, train_seconds, read=read, **options))
+            entries.append(scores[-1].to_dict())
         except Exception as exc:  # noqa: BLE001 - one log's failure must not cost the others' results
             if len(files) == 1:
                 raise _naming(p, exc) from None
             errors[p] = _reason(p, exc)
+            entries.append({"source": Path(p).name, "path": str(p), "status": "not scored", "reason": errors[p]})
     if save_path:
         model.save(save_path)
         click.echo(f"model saved: {save_path}", err=True)
     if as_json:
-        click.echo(dumps("log", [s.to_dict() for s in scores], key="logs"))
+        click.echo(dumps("log", entries, key="logs"))
     else:
         for s in scores:
             click.echo(f"{s.source}: {s.verdict}")
