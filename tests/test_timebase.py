@@ -8,7 +8,6 @@ import pytest
 from quadfdd.errors import QuadfddError
 from quadfdd.io.timeline.timebase import (
     MAX_GRID_ROWS,
-    longest_gap,
     native_rate,
     plausible_order,
     time_outliers,
@@ -45,8 +44,12 @@ def test_a_logger_pause_is_data_not_damage():
     t = np.r_[clock(100), 100.0 + clock(100)]  # a 98 s pause the following samples confirm
     assert not time_outliers(t).any()
     assert native_rate(t) == pytest.approx(1 / DT)  # the pause does not lower the rate
-    start, length = longest_gap(t)
-    assert start == pytest.approx(99 * DT) and length == pytest.approx(100.0 - 99 * DT)
+    from quadfdd.io.timeline.repairs import stream_repairs
+
+    grid = np.arange(0, 100.0 + 99 * DT, 0.5)
+    rows, (gap,) = stream_repairs("x", t, {"v": np.ones(t.size)}, grid)
+    assert gap["kind"] == "gap" and gap["start_s"] == pytest.approx(99 * DT) and gap["stop_s"] == pytest.approx(100.0)
+    np.testing.assert_array_equal(rows, (grid > 99 * DT) & (grid < 100.0))  # the rows across the pause
     early = np.r_[0.0, 0.2 + clock(100)]  # a first sample before a short pause (a real PX4 log has one)
     assert not time_outliers(early).any()
 
@@ -54,7 +57,10 @@ def test_a_logger_pause_is_data_not_damage():
 def test_the_rate_is_the_mean_over_jittered_intervals():
     t = np.cumsum(np.tile([0.044, 0.052], 50))  # PX4 stamps 20 Hz topics at 44/52 ms
     assert native_rate(t) == pytest.approx(99 / (50 * 0.052 + 49 * 0.044))  # 99 intervals, from 0.044 s on
-    assert longest_gap(t) is None
+    from quadfdd.io.timeline.repairs import stream_repairs
+
+    rows, found = stream_repairs("x", t, {"v": np.ones(t.size)}, np.arange(t[0], t[-1], 0.01))
+    assert not rows.any() and found == []  # jitter is no gap
 
 
 def test_the_grid_is_bounded():
