@@ -174,8 +174,9 @@ def test_ssi_with_output_noise_agrees_with_nfoursid(rng):
     ref = nfoursid.NFourSID(frame, output_columns=["y"], input_columns=["u0", "u1"], num_block_rows=10)
     ref.subspace_identification()
     ref_model, _ = ref.system_identification(rank=2)
-    # the two estimates differ by ~1e-4 (different final least-squares steps), both ~5e-4 from the truth
-    np.testing.assert_allclose(sorted_eig(ours.A_), sorted_eig(ref_model.a), atol=1e-3)
+    # the two estimates differ by 1.6e-4 here (different final least-squares steps; 0.4-2.5e-4 over the
+    # noise seeds 0-9), both within 7e-4 of the truth
+    np.testing.assert_allclose(sorted_eig(ours.A_), sorted_eig(ref_model.a), atol=3e-4)
     np.testing.assert_allclose(sorted_eig(ours.A_), sorted_eig(A_TRUE), atol=3e-3)
 
 

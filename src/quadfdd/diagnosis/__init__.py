@@ -1,4 +1,4 @@
-"""The double-granularity procedure (SPEC §5): coarse detection and diagnosis, fine diagnosis."""
+"""The double-granularity procedure (paper Section 4.4, Fig. 2): coarse detection and diagnosis, fine diagnosis."""
 
 from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
 from quadfdd.diagnosis.result import Diagnosis

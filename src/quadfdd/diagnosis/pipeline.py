@@ -1,4 +1,4 @@
-"""`DoubleGranularityFDD`: the paper's double-granularity procedure (SPEC §5), with options beyond it.
+"""`DoubleGranularityFDD`: the paper's double-granularity procedure (paper Section 4.4), with options beyond it.
 
 fit(healthy) learns the secondary-variable models and four PCA monitors; diagnose(data) returns one
 `Diagnosis` per run. The fault labels of the data are carried into the result but never used.
@@ -164,7 +164,7 @@ class DoubleGranularityFDD(ParamsMixin):
         Length of a held-out block (s) for ``false_alarm_unit="minute"``.
     explain_s : float or None
         Contributions explain at most this many seconds from a stage's first alarm (None: to the end
-        of the run): the verdict is made on the fault's first effect (flight logs: 1 s).
+        of the run): the verdict is made on the fault's first effect (flight logs: 0.1 s).
     name_share : float or None
         The fine level names the smallest ranked set of components whose reconstruction brings the
         stage back in control or, with `name_share`, removes that share of its median statistic

@@ -1,6 +1,6 @@
 """Which variables each stage monitors, which channel or component each variable belongs to.
 
-Stages (SPEC §3, §5):
+Stages (paper Section 4.4 and Tables 4 and 7):
 
 - ``detection``: the primary variables, angles and terminal voltages;
 - ``coarse``: angles, voltages, aerodynamic and body gyroscopic torques; the per-type contribution

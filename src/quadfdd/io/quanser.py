@@ -3,14 +3,14 @@
 The folder holds ``sample_data_{yaw,pitch,roll}.mat`` (columns t, desired, measured, degrees) and
 ``sample_data_{Vf,Vb,Vr,Vl}.mat`` (columns t, V) for the front, back, right and left motors.
 
-**Mapping.** Motors follow the project's order (SPEC §1): V1 front, V2 right, V3 back, V4 left.
-The project's equations (paper Eq. 1, SPEC errata) drive roll φ with V1 − V3 (front − back) and
-pitch θ with V2 − V4 (right − left). Quanser names the axis the front/back pair tilts *pitch*, so
-the file ``pitch`` becomes the project's ``phi`` and the file ``roll`` its ``theta``; ``yaw`` is
-``psi``. The data confirm the mapping and its signs: a least-squares fit of each measured angle's
-acceleration on the voltage differences gives +0.042 rad/s²/V on Vf − Vb for the file's pitch,
-+0.045 on Vr − Vl for the file's roll and −0.029 on Vf + Vb − Vr − Vl for yaw, the signs of
-``prior_model`` (Kt,c < 0).
+**Mapping.** Motors follow the project's order (`docs/design-notes.md` § Motor order and channels):
+V1 front, V2 right, V3 back, V4 left. The project's equations (paper Eq. 1, not its Section 2) drive
+roll φ with V1 − V3 (front − back) and pitch θ with V2 − V4 (right − left). Quanser names the axis
+the front/back pair tilts *pitch*, so the file ``pitch`` becomes the project's ``phi`` and the file
+``roll`` its ``theta``; ``yaw`` is ``psi``. The data confirm the mapping and its signs: a
+least-squares fit of each measured angle's acceleration on the voltage differences gives +0.042
+rad/s²/V on Vf − Vb for the file's pitch, +0.045 on Vr − Vl for the file's roll and −0.029 on Vf +
+Vb − Vr − Vl for yaw, the signs of ``prior_model`` (Kt,c < 0).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The hybrid model (SPEC §2.3, paper Eq. 5-6 and Table 3): the prior model plus one fitted
+"""The hybrid model (paper Eq. 5-6 and Table 3): the prior model plus one fitted
 linearizer per minor-effect term.
 
 For each term of `quadfdd.model.terms.hover_terms`: its nonlinearity degree is measured on the
@@ -13,7 +13,7 @@ fitted. The fitted terms give
   attitude prediction from measured voltages (`simulate_free`);
 - the linear-in-form model ``ẋ = A_hybrid x + B_hybrid u + c_hybrid`` at the operating point
   (`A_hybrid_`, `B_hybrid_`, `c_hybrid_`);
-- the secondary variables of SPEC §3 (`secondary_variables`).
+- the paper's secondary variables (`secondary_variables`).
 
 **Targets.** With the simulator's ``*_true`` columns (rates, rotor speeds, applied voltages), each
 term's target is its true value from the plant's torque functions; without them (a flight log) it
@@ -369,7 +369,7 @@ class HybridModel(ParamsMixin):
         return free_run(frame, rows, self.dt_, accel, series, n_motors=m, initial=initial)
 
     def secondary_variables(self, frame: pd.DataFrame, source: str = "physics") -> pd.DataFrame:
-        """The secondary variables of SPEC §3 (and the per-rotor terms and residuals).
+        """The paper's secondary variables (and the per-rotor terms and residuals).
 
         Parameters
         ----------

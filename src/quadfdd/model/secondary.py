@@ -1,4 +1,4 @@
-"""Secondary variables: torques and per-actuator residuals computed from measurements (SPEC §3).
+"""Secondary variables: torques and per-actuator residuals computed from measurements (paper Section 3, Table 4).
 
 Columns (N·m for torques, N·m·s for momenta, rad/s and V for residuals):
 
@@ -71,7 +71,7 @@ def _frame_digest(frame: pd.DataFrame) -> tuple:
 
 
 class SecondaryVariables(ParamsMixin):
-    """Computes the secondary variables of SPEC §3 (plus the residuals) from measured data.
+    """Computes the paper's secondary variables (plus the residuals) from measured data.
 
     Parameters
     ----------

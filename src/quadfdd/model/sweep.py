@@ -1,4 +1,4 @@
-"""Nonlinearity of the hover's minor-effect terms, measured on the closed loop (SPEC §2.3).
+"""Nonlinearity of the hover's minor-effect terms, measured on the closed loop (paper Eq. 4, Remarks 1-3).
 
 The open-loop attitude dynamics are double integrators, whose response to a sinusoid grows
 without bound (the measure refuses it). So each term is measured as the stand flies: the LQR

@@ -1,4 +1,4 @@
-"""The minor-effect terms of the hybrid model (SPEC §2.3, paper Table 3) as data.
+"""The minor-effect terms of the hybrid model (paper Eq. 5-6, Table 3) as data.
 
 Each `Term` says which torque it is (effect and channel), which measured columns a linearizer
 may use as regressors, how to compute its true value from the plant's state (the plant's own

@@ -1,4 +1,4 @@
-"""PCA monitoring: T² and SPE statistics, control limits, contributions (SPEC §4).
+"""PCA monitoring: T² and SPE statistics, control limits, contributions (paper Eq. 7–13).
 
 Names are loaded on first use, so that importing the command line stays fast.
 """

@@ -1,6 +1,6 @@
 """`PCAMonitor`: PCA-based process monitoring with T², SPE, control limits and contributions.
 
-The paper's Eq. 7–13 (SPEC §4): fit on healthy data scaled to zero mean and unit variance, keep
+The paper's Eq. 7–13: fit on healthy data scaled to zero mean and unit variance, keep
 A principal components, and score new samples by Hotelling's T² in the model subspace and the
 squared prediction error (SPE, Q) in the residual subspace. Nothing learned in `fit` is ever
 re-estimated from the samples being scored.
@@ -62,8 +62,8 @@ class PCAMonitor(ParamsMixin):
     n_components : int, float or "pa", default 0.90
         Principal components kept: an int keeps that many; a float in (0, 1) keeps the fewest
         explaining at least that share of variance (cumulative percent variance; 0.90 avoids the
-        knife-edge 0.85 of SPEC §6); ``"pa"`` uses Horn's parallel analysis seeded by
-        `random_state`.
+        knife-edge 0.85, `docs/design-notes.md` § Where the paper is silent); ``"pa"`` uses Horn's
+        parallel analysis seeded by `random_state`.
     alpha : float, default 0.99
         Confidence level of both control limits.
     t2_limit : {"f", "f-paper", "chi2", "empirical"}, default "f"

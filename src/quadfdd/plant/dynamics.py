@@ -11,7 +11,7 @@ Torques, rows (yaw, pitch, roll), with H = sum_i spin_i J_i Omega_i the rotors' 
 - rotor gyro   tau_r = (-sum spin_i J_i dOmega_i/dt, +phi_dot H, -theta_dot H)
 The rotor terms are -omega x (0, 0, H) and the reaction of the rotors' acceleration; with the
 paper's Kt,c < 0 (front and back spinning along +z) they carry the opposite sign of the printed
-Eq. 3 in all three channels (SPEC errata): the magnitudes are the same.
+Eq. 3 in all three channels (`docs/design-notes.md` § Errata): the magnitudes are the same.
 """
 
 from __future__ import annotations

@@ -25,11 +25,6 @@ CHART_CAPTIONS = {
 }
 
 
-def run_charts(out: Path, prefix: str, diag) -> list[str]:
-    """Control charts and contribution charts of one run; returns the file names."""
-    return [name for name, _ in captioned_charts(out, prefix, diag)]
-
-
 def captioned_charts(out: Path, prefix: str, diag, queue=None) -> list[tuple[str, str]]:
     """(file name, caption) of the control and contribution charts of one run, written into `out`;
     with a `drawing.ChartQueue`, only queued (its `finish()` writes them)."""

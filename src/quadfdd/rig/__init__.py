@@ -1,1 +1,1 @@
-"""The models against the measured Quanser hover rig (issue 12)."""
+"""The models against the measured Quanser hover rig (`quadfdd rig`)."""

@@ -119,7 +119,7 @@ class Airframe:
 
 
 def quanser_hover(l: float = 0.197, inertia=(0.0552, 0.0552, 0.110)) -> Airframe:
-    """The Quanser 3 DOF Hover as the paper's Eq. 1 and 3 drive it (SPEC errata).
+    """The Quanser 3 DOF Hover as the paper's Eq. 1 and 3 drive it (`docs/design-notes.md` § Motor order and channels).
 
     Roll is driven by V1 - V3 (front, back), pitch by V2 - V4 (right, left); with the paper's
     Kt,c < 0 in Kt,c (V1 + V3 - V2 - V4), front and back spin along +z, right and left along -z.

@@ -1,0 +1,59 @@
+"""The source cites only what the repository holds: no outside document ("SPEC", "issue 12"), and
+every `docs/...md` § section it cites exists."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+#: a document outside the repository: the project's old spec, or an issue tracker's number
+OUTSIDE = re.compile(r"\bSPEC\b|\bissue[- ]?#?\d+", re.IGNORECASE)
+#: `docs/name.md` § Section name (up to the next closing parenthesis, comma or semicolon)
+CITED = re.compile(r"`(docs/[\w.-]+\.md)`(?: § ([^);,]+))?")
+
+
+def sources(root: Path = ROOT):
+    return sorted((root / "src").rglob("*.py"))
+
+
+def outside_references(root: Path = ROOT) -> list[str]:
+    return [f"{path.relative_to(root)}:{n}: {line.strip()}"
+            for path in sources(root)
+            for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1) if OUTSIDE.search(line)]
+
+
+def broken_citations(root: Path = ROOT) -> list[str]:
+    found = []
+    for path in sources(root):
+        text = " ".join(path.read_text(encoding="utf-8").split())  # a citation may wrap across lines
+        for doc, section in CITED.findall(text):
+            target = root / doc
+            if not target.is_file():
+                found.append(f"{path.relative_to(root)} cites {doc}, which does not exist")
+                continue
+            headings = {m.strip() for m in re.findall(r"^#+ (.+)$", target.read_text(encoding="utf-8"), re.M)}
+            if section and section.strip() not in headings:
+                found.append(f"{path.relative_to(root)} cites {doc} § {section.strip()}, not a heading there")
+    return found
+
+
+def test_no_reference_to_a_document_outside_the_repository():
+    assert outside_references() == []
+
+
+def test_every_cited_doc_section_exists():
+    assert broken_citations() == []
+
+
+def test_the_checks_see_an_outside_reference_and_a_missing_section(tmp_path):
+    (tmp_path / "src").mkdir()
+    (tmp_path / "docs").mkdir()
+    (tmp_path / "docs/notes.md").write_text("# Notes\n\n## Errata\n")
+    (tmp_path / "src/a.py").write_text('"""As in SPEC §4 (issue 12); see `docs/notes.md` § Errata, `docs/notes.md`\n'
+                                       '§ Missing part) and `docs/gone.md`."""\n')
+    (tmp_path / "src/b.py").write_text('"""The SPE statistic, a specification, the issue of naming."""\n')
+    assert outside_references(tmp_path) == ['src/a.py:1: """As in SPEC §4 (issue 12); see `docs/notes.md` § Errata, '
+                                            '`docs/notes.md`']
+    assert broken_citations(tmp_path) == ["src/a.py cites docs/notes.md § Missing part, not a heading there",
+                                          "src/a.py cites docs/gone.md, which does not exist"]
