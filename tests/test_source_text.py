@@ -1,5 +1,5 @@
-"""The source cites only what the repository holds: no outside document ("SPEC", "issue 12"), and
-every `docs/...md` § section it cites exists."""
+"""The source reads as the repository holds it: no outside document cited ("SPEC", "issue 12"), every
+`docs/...md` § section it cites exists, and no module longer than one sitting's reading."""
 
 from __future__ import annotations
 
@@ -11,6 +11,17 @@ ROOT = Path(__file__).resolve().parents[1]
 OUTSIDE = re.compile(r"\bSPEC\b|\bissue[- ]?#?\d+", re.IGNORECASE)
 #: `docs/name.md` § Section name (up to the next closing parenthesis, comma or semicolon)
 CITED = re.compile(r"`(docs/[\w.-]+\.md)`(?: § ([^);,]+))?")
+
+
+#: the longest module, in lines
+MAX_LINES = 500
+#: modules over it, each being split by its owner (a new entry needs a reason; a module split leaves)
+OVER = {
+    "src/quadfdd/diagnosis/pipeline.py",
+    "src/quadfdd/diagnosis/flight.py",
+    "src/quadfdd/model/hybrid.py",
+    "src/quadfdd/io/logs.py",
+}
 
 
 def sources(root: Path = ROOT):
@@ -57,3 +68,9 @@ def test_the_checks_see_an_outside_reference_and_a_missing_section(tmp_path):
                                             '`docs/notes.md`']
     assert broken_citations(tmp_path) == ["src/a.py cites docs/notes.md § Missing part, not a heading there",
                                           "src/a.py cites docs/gone.md, which does not exist"]
+
+
+def test_no_module_is_longer_than_500_lines():
+    long = {str(p.relative_to(ROOT)): n for p in sources()
+            if (n := len(p.read_text(encoding="utf-8").splitlines())) > MAX_LINES}
+    assert set(long) - OVER == set(), long

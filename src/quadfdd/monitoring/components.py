@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numbers
+
 import numpy as np
 
 from quadfdd.errors import QuadfddError
@@ -104,3 +106,30 @@ def n_components_parallel_analysis(eigenvalues, n_samples: int, n_iter: int = 10
     above = lam > reference
     count = lam.size if above.all() else int(np.argmin(above))
     return max(count, 1)
+
+
+def principal_axes(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenvalues (decreasing, >= 0) and eigenvectors (columns) of the covariance of scaled `z`."""
+    n = z.shape[0]
+    cov = (z.T @ z) / (n - 1)
+    eigenvalues, vectors = np.linalg.eigh((cov + cov.T) / 2)
+    order = np.argsort(eigenvalues)[::-1]
+    eigenvalues, vectors = np.clip(eigenvalues[order], 0.0, None), vectors[:, order]
+    # fix each axis' sign so that its largest |entry| is positive: results are reproducible
+    pivots = np.argmax(np.abs(vectors), axis=0)
+    vectors *= np.sign(vectors[pivots, np.arange(vectors.shape[1])])
+    return eigenvalues, vectors
+
+
+def choose_n_components(n_components, eigenvalues, n_samples: int, pa_iter: int = 100, pa_quantile=None,
+                        random_state=None) -> int:
+    """A from `PCAMonitor`'s `n_components`: an int as given, a variance fraction (`n_components_cpv`)
+    or ``"pa"`` (`n_components_parallel_analysis`)."""
+    m = len(eigenvalues)
+    if n_components == "pa":
+        return n_components_parallel_analysis(eigenvalues, n_samples, pa_iter, pa_quantile, random_state)
+    if isinstance(n_components, numbers.Integral):
+        if n_components > m:
+            raise QuadfddError(f"n_components={n_components} exceeds the {m} variables of the training data")
+        return int(n_components)
+    return n_components_cpv(eigenvalues, float(n_components))

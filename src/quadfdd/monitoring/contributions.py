@@ -198,3 +198,16 @@ def _rbc(projected, diagonal, reference: float) -> np.ndarray:
     visible = diagonal > 1e-10 * reference
     safe = np.where(visible, diagonal, 1.0)
     return np.where(visible, projected**2 / safe, 0.0)
+
+
+STATISTICS = ("t2", "spe")
+METHODS = ("paper", "complete", "rbc")
+#: (statistic, method) -> contributions(z, loadings, kept eigenvalues) of a block of scaled samples
+CONTRIBUTIONS = {
+    ("t2", "paper"): t2_contributions_kourti_macgregor,
+    ("t2", "complete"): t2_contributions_complete,
+    ("t2", "rbc"): t2_contributions_rbc,
+    ("spe", "paper"): lambda z, p, lam: spe_contributions_signed(z, p),
+    ("spe", "complete"): lambda z, p, lam: spe_contributions_complete(z, p),
+    ("spe", "rbc"): lambda z, p, lam: spe_contributions_rbc(z, p),
+}

@@ -193,3 +193,32 @@ def _check_t2_args(n_components, n_samples, alpha) -> tuple[int, int]:
         raise QuadfddError(
             f"the F-based T² limit needs 1 <= components < samples, got A={a}, n={n}")
     return a, n
+
+
+#: the rules `PCAMonitor` names its limits by
+T2_LIMITS = ("f", "f-paper", "chi2", "empirical")
+SPE_LIMITS = ("jackson-mudholkar", "box", "empirical")
+
+
+def t2_limit(rule: str, n_components: int, n_samples: int, alpha: float, train=None) -> float:
+    """The T² limit of one of `T2_LIMITS`; ``"empirical"`` takes the training statistic `train`."""
+    if rule == "f":
+        return t2_limit_f(n_components, n_samples, alpha)
+    if rule == "f-paper":
+        return t2_limit_f_paper(n_components, n_samples, alpha)
+    if rule == "chi2":
+        return t2_limit_chi2(n_components, alpha)
+    if rule == "empirical":
+        return empirical_limit(train, alpha)
+    raise QuadfddError(f"t2_limit must be one of {T2_LIMITS}, got {rule!r}")
+
+
+def spe_limit(rule: str, residual_eigenvalues, alpha: float, train=None) -> float:
+    """The SPE limit of one of `SPE_LIMITS`; ``"empirical"`` takes the training statistic `train`."""
+    if rule == "jackson-mudholkar":
+        return spe_limit_jackson_mudholkar(residual_eigenvalues, alpha)
+    if rule == "box":
+        return spe_limit_box(residual_eigenvalues, alpha)
+    if rule == "empirical":
+        return empirical_limit(train, alpha)
+    raise QuadfddError(f"spe_limit must be one of {SPE_LIMITS}, got {rule!r}")

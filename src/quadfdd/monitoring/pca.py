@@ -9,7 +9,6 @@ re-estimated from the samples being scored.
 from __future__ import annotations
 
 import math
-import numbers
 
 import numpy as np
 import pandas as pd
@@ -20,26 +19,13 @@ from quadfdd.io.persist import load_bundle, save_bundle
 from quadfdd.monitoring import contributions as _contrib
 from quadfdd.monitoring import kernels as _kernels
 from quadfdd.monitoring import limits as _limits
+from quadfdd.monitoring import pca_bundle
 from quadfdd.monitoring._input import as_matrix, check_finite, column_names
-from quadfdd.monitoring.components import n_components_cpv, n_components_parallel_analysis
+from quadfdd.monitoring.components import choose_n_components, principal_axes
+from quadfdd.monitoring.contributions import CONTRIBUTIONS, METHODS, STATISTICS
+from quadfdd.monitoring.pca_params import check_params
 from quadfdd.schema import unit_of
 
-T2_LIMITS = ("f", "f-paper", "chi2", "empirical")
-SPE_LIMITS = ("jackson-mudholkar", "box", "empirical")
-STATISTICS = ("t2", "spe")
-METHODS = ("paper", "complete", "rbc")
-
-_CONTRIBUTIONS = {
-    ("t2", "paper"): _contrib.t2_contributions_kourti_macgregor,
-    ("t2", "complete"): _contrib.t2_contributions_complete,
-    ("t2", "rbc"): _contrib.t2_contributions_rbc,
-    ("spe", "paper"): lambda z, p, lam: _contrib.spe_contributions_signed(z, p),
-    ("spe", "complete"): lambda z, p, lam: _contrib.spe_contributions_complete(z, p),
-    ("spe", "rbc"): lambda z, p, lam: _contrib.spe_contributions_rbc(z, p),
-}
-
-#: version of the pca-monitor payload inside a bundle (independent of the bundle container)
-_KIND, _KIND_VERSION = "pca-monitor", 1
 _ROWS_PER_CHUNK = 1 << 13  # keeps temporaries in cache-sized blocks for long inputs
 _F64 = np.dtype(np.float64)  # native float64: the dtype object of every such array
 
@@ -159,7 +145,7 @@ class PCAMonitor(ParamsMixin):
         -------
         self
         """
-        self._check_params()
+        check_params(self.get_params())
         names = column_names(X)
         data = as_matrix(X, names, what="training data")
         n, m = data.shape
@@ -181,8 +167,8 @@ class PCAMonitor(ParamsMixin):
             raise QuadfddError(f"training column(s) {labels} are constant; PCA on scaled data "
                                "cannot use them: drop them from the monitored variables")
         z = (data - mean) / scale
-        eigenvalues, vectors = _principal_axes(z)
-        a = self._choose_components(eigenvalues, n)
+        eigenvalues, vectors = principal_axes(z)
+        a = choose_n_components(self.n_components, eigenvalues, n, self.pa_iter, self.pa_quantile, self.random_state)
         if eigenvalues[a - 1] <= 1e-10 * eigenvalues[0]:
             rank = int(np.sum(eigenvalues > 1e-10 * eigenvalues[0]))
             raise QuadfddError(
@@ -202,8 +188,8 @@ class PCAMonitor(ParamsMixin):
         self._prepare()
         t2_train, spe_train = self._statistics(z) if "empirical" in (
             self.t2_limit, self.spe_limit) else (None, None)
-        self.t2_limit_ = self._t2_limit(t2_train)
-        self.spe_limit_ = self._spe_limit(spe_train)
+        self.t2_limit_ = _limits.t2_limit(self.t2_limit, a, n, self.alpha, t2_train)
+        self.spe_limit_ = _limits.spe_limit(self.spe_limit, eigenvalues[a:], self.alpha, spe_train)
         return self
 
     # --------------------------------------------------------------------- statistics
@@ -377,7 +363,7 @@ class PCAMonitor(ParamsMixin):
             Columns are the variable names (positions when fitted without names).
         """
         key = (statistic, method)
-        if key not in _CONTRIBUTIONS:
+        if key not in CONTRIBUTIONS:
             raise QuadfddError(f"unknown contribution {statistic=!r}, {method=!r}: statistic is one "
                                f"of {STATISTICS}, method one of {METHODS}")
         if method == "rbc" and (statistic == "t2" or self._has_residual):
@@ -394,7 +380,7 @@ class PCAMonitor(ParamsMixin):
         if statistic == "spe" and not self._has_residual:
             values = np.zeros_like(z)  # no residual subspace: SPE is identically zero
         else:
-            function, values = _CONTRIBUTIONS[key], np.empty_like(z)
+            function, values = CONTRIBUTIONS[key], np.empty_like(z)
             for start in range(0, z.shape[0], _ROWS_PER_CHUNK):
                 rows = slice(start, start + _ROWS_PER_CHUNK)
                 values[rows] = function(z[rows], self._loadings, self._eigenvalues_kept)
@@ -411,156 +397,35 @@ class PCAMonitor(ParamsMixin):
         `quadfdd.io.persist.prefix_arrays`); `from_dict` reverses this.
         """
         self._check_fitted()
-        params = self.get_params()
-        if not (params["random_state"] is None or isinstance(params["random_state"], numbers.Integral)):
-            params["random_state"] = None  # a Generator's state is not data: only seeds are kept
-        meta = {
-            "kind": _KIND, "kind_version": _KIND_VERSION, "params": params,
-            "n_samples_fit": int(self.n_samples_fit_), "n_features_in": int(self.n_features_in_),
-            "n_components": int(self.n_components_),
-            "feature_names": None if self._names is None else list(self._names),
-            "units": list(self.units_),
-            "t2_limit": float(self.t2_limit_), "spe_limit": float(self.spe_limit_),
-        }
-        arrays = {"mean": self.mean_, "scale": self.scale_, "components": self.components_,
-                  "eigenvalues": self.eigenvalues_}
-        return {"meta": meta, "arrays": arrays}
+        return pca_bundle.fitted_state(self)
 
     @classmethod
     def from_dict(cls, data: dict) -> PCAMonitor:
         """Rebuild a fitted monitor from `to_dict` output (no refitting)."""
         try:
-            meta, arrays = data["meta"], data["arrays"]
-            if meta.get("kind", _KIND) != _KIND:
-                raise QuadfddError(f"this holds a {meta.get('kind')!r}, not a {_KIND!r}")
-            version = meta.get("kind_version")
-            if not isinstance(version, int) or not 1 <= version <= _KIND_VERSION:
-                raise QuadfddError(
-                    f"PCA monitor data of version {version!r} cannot be read by this quadfdd "
-                    f"(reads up to {_KIND_VERSION}); upgrade quadfdd")
+            meta, arrays = pca_bundle.payload(data)
             monitor = cls(**meta["params"])
-            monitor._check_params()
-            m, a = _count(meta, "n_features_in"), _count(meta, "n_components")
-            monitor.mean_ = _array(arrays, "mean", (m,))
-            monitor.scale_ = _array(arrays, "scale", (m,))
-            monitor.components_ = np.ascontiguousarray(_array(arrays, "components", (a, m)))
-            monitor.eigenvalues_ = _array(arrays, "eigenvalues", (m,))
-            monitor.n_components_, monitor.n_features_in_ = a, m
-            monitor.n_samples_fit_ = _count(meta, "n_samples_fit")
-            if meta.get("feature_names") is not None:
-                if len(meta["feature_names"]) != m or not all(isinstance(c, str) for c in meta["feature_names"]):
-                    raise QuadfddError("corrupt PCA monitor data: the feature names do not match the variables")
-                monitor.feature_names_in_ = np.asarray(meta["feature_names"], dtype=str)
-            monitor.units_ = list(meta.get("units") or [""] * m)
-            monitor.t2_limit_, monitor.spe_limit_ = _number(meta, "t2_limit"), _number(meta, "spe_limit")
-            monitor._check_invariants()
+            check_params(monitor.get_params())
+            pca_bundle.restore(monitor, meta, arrays)
         except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as exc:
             raise QuadfddError(f"incomplete or inconsistent PCA monitor data ({exc!r}); "
                                "save the monitor again") from exc
         monitor._prepare()
         return monitor
 
-    def _check_invariants(self) -> None:
-        """Refuse loaded values that `fit` could not have produced (a damaged or edited file)."""
-        m, a, n = self.n_features_in_, self.n_components_, self.n_samples_fit_
-        if not (m >= 1 and 1 <= a <= m and n > m):
-            raise QuadfddError(f"corrupt PCA monitor data: {a} components of {m} variables fitted on {n} "
-                               "samples (fit needs 1 <= components <= variables < samples)")
-
-        def bad(what):
-            raise QuadfddError(f"corrupt PCA monitor data: {what}; save the monitor again")
-
-        if not np.all(np.isfinite(self.mean_)):
-            bad("the means are not all finite")
-        if not (np.all(np.isfinite(self.scale_)) and np.all(self.scale_ > 0)):
-            bad("scales must be positive and finite")
-        lam = self.eigenvalues_
-        if not (np.all(np.isfinite(lam)) and np.all(lam >= 0) and np.all(np.diff(lam) <= 1e-9 * lam[0])):
-            bad("the eigenvalues are not finite, non-negative and decreasing")
-        # the eigenvalues of a correlation matrix sum to its trace, the number of variables
-        if not abs(lam.sum() - m) <= 1e-6 * m:
-            bad(f"the eigenvalues sum to {lam.sum():.6g}, not to the {m} variables")
-        if not lam[a - 1] > 1e-10 * lam[0]:
-            bad("a retained eigenvalue is zero")
-        p = self.components_
-        if not (np.all(np.isfinite(p)) and np.allclose(p @ p.T, np.eye(a), atol=1e-6)):
-            bad("the loadings are not orthonormal")
-        for name in ("t2_limit_", "spe_limit_"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value >= 0):
-                bad(f"{name[:-1]} is {value}, not a finite number >= 0")
-        if not self.t2_limit_ > 0:
-            bad("the T² limit is 0")
-        if a < m and lam[a:].sum() > 1e-12 * m and not self.spe_limit_ > 0:
-            bad("the SPE limit is 0 although there is a residual subspace")
-        if len(self.units_) != m or not all(isinstance(u, str) for u in self.units_):
-            bad("the units do not match the variables")
-        names = getattr(self, "feature_names_in_", None)
-        if names is not None and len(set(names.tolist())) != m:
-            bad("the variable names are not distinct")
-
     def save(self, path):
         """Save the fitted monitor to a bundle file (zip of JSON and npz); returns its Path."""
         data = self.to_dict()
-        return save_bundle(path, _KIND, {k: v for k, v in data["meta"].items() if k != "kind"},
+        return save_bundle(path, pca_bundle.KIND, {k: v for k, v in data["meta"].items() if k != "kind"},
                            data["arrays"])
 
     @classmethod
     def load(cls, path) -> PCAMonitor:
         """Load a monitor saved by `save`; refuses other files with a clear message."""
-        meta, arrays = load_bundle(path, _KIND)
+        meta, arrays = load_bundle(path, pca_bundle.KIND)
         return cls.from_dict({"meta": meta, "arrays": arrays})
 
     # -------------------------------------------------------------------- internals
-    def _check_params(self) -> None:
-        k = self.n_components
-        ok = (isinstance(k, numbers.Integral) and not isinstance(k, bool) and k >= 1) or (
-            isinstance(k, numbers.Real) and not isinstance(k, numbers.Integral) and 0 < k < 1
-        ) or k == "pa"
-        if not ok:
-            raise QuadfddError(f"n_components must be an int >= 1, a variance fraction in (0, 1) "
-                               f"or 'pa' (parallel analysis); got {k!r}")
-        if not (isinstance(self.alpha, numbers.Real) and 0 < self.alpha < 1):
-            raise QuadfddError(f"alpha is a confidence level in (0, 1), e.g. 0.99; got {self.alpha!r}")
-        if self.t2_limit not in T2_LIMITS:
-            raise QuadfddError(f"t2_limit must be one of {T2_LIMITS}, got {self.t2_limit!r}")
-        if self.spe_limit not in SPE_LIMITS:
-            raise QuadfddError(f"spe_limit must be one of {SPE_LIMITS}, got {self.spe_limit!r}")
-        if not (isinstance(self.pa_iter, numbers.Integral) and not isinstance(self.pa_iter, bool) and self.pa_iter >= 1):
-            raise QuadfddError(f"pa_iter must be a whole number >= 1, got {self.pa_iter!r}")
-        q = self.pa_quantile
-        if q is not None and not (isinstance(q, numbers.Real) and not isinstance(q, bool) and 0 < q < 1):
-            raise QuadfddError(f"pa_quantile must be None or a quantile in (0, 1), got {q!r}")
-
-    def _choose_components(self, eigenvalues: np.ndarray, n: int) -> int:
-        k, m = self.n_components, eigenvalues.size
-        if k == "pa":
-            return n_components_parallel_analysis(eigenvalues, n, self.pa_iter, self.pa_quantile,
-                                                  self.random_state)
-        if isinstance(k, numbers.Integral):
-            if k > m:
-                raise QuadfddError(f"n_components={k} exceeds the {m} variables of the training data")
-            return int(k)
-        return n_components_cpv(eigenvalues, float(k))
-
-    def _t2_limit(self, t2_train) -> float:
-        a, n, alpha = self.n_components_, self.n_samples_fit_, self.alpha
-        if self.t2_limit == "f":
-            return _limits.t2_limit_f(a, n, alpha)
-        if self.t2_limit == "f-paper":
-            return _limits.t2_limit_f_paper(a, n, alpha)
-        if self.t2_limit == "chi2":
-            return _limits.t2_limit_chi2(a, alpha)
-        return _limits.empirical_limit(t2_train, alpha)
-
-    def _spe_limit(self, spe_train) -> float:
-        residual = self.eigenvalues_[self.n_components_:]
-        if self.spe_limit == "jackson-mudholkar":
-            return _limits.spe_limit_jackson_mudholkar(residual, self.alpha)
-        if self.spe_limit == "box":
-            return _limits.spe_limit_box(residual, self.alpha)
-        return _limits.empirical_limit(spe_train, self.alpha)
-
     def _prepare(self) -> None:
         """Precompute what scoring needs, so each call does only the matrix products."""
         self._mean = np.ascontiguousarray(self.mean_, dtype=np.float64)
@@ -623,39 +488,5 @@ class PCAMonitor(ParamsMixin):
 
 
 
-def _principal_axes(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Eigenvalues (decreasing, >= 0) and eigenvectors (columns) of the covariance of scaled `z`."""
-    n = z.shape[0]
-    cov = (z.T @ z) / (n - 1)
-    eigenvalues, vectors = np.linalg.eigh((cov + cov.T) / 2)
-    order = np.argsort(eigenvalues)[::-1]
-    eigenvalues, vectors = np.clip(eigenvalues[order], 0.0, None), vectors[:, order]
-    # fix each axis' sign so that its largest |entry| is positive: results are reproducible
-    pivots = np.argmax(np.abs(vectors), axis=0)
-    vectors *= np.sign(vectors[pivots, np.arange(vectors.shape[1])])
-    return eigenvalues, vectors
-
-
 def _index_of(X):
     return X.index if isinstance(X, pd.DataFrame) else None
-
-
-def _array(arrays, key: str, shape: tuple) -> np.ndarray:
-    value = np.asarray(arrays[key], dtype=np.float64)
-    if value.shape != shape:
-        raise QuadfddError(f"corrupt PCA monitor data: {key!r} has shape {value.shape}, expected {shape}")
-    return value
-
-
-def _count(meta: dict, key: str) -> int:
-    value = meta[key]
-    if not isinstance(value, int) or isinstance(value, bool) or value < 0:
-        raise QuadfddError(f"corrupt PCA monitor data: {key} is {value!r}, not a whole number")
-    return value
-
-
-def _number(meta: dict, key: str) -> float:
-    value = meta[key]
-    if not isinstance(value, (int, float)) or isinstance(value, bool):
-        raise QuadfddError(f"corrupt PCA monitor data: {key} is {value!r}, not a number")
-    return float(value)
