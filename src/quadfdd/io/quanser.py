@@ -3,14 +3,14 @@
 The folder holds ``sample_data_{yaw,pitch,roll}.mat`` (columns t, desired, measured, degrees) and
 ``sample_data_{Vf,Vb,Vr,Vl}.mat`` (columns t, V) for the front, back, right and left motors.
 
-**Mapping.** Motors follow the project's order (SPEC §1): V1 front, V2 right, V3 back, V4 left.
-The project's equations (paper Eq. 1, SPEC errata) drive roll φ with V1 − V3 (front − back) and
-pitch θ with V2 − V4 (right − left). Quanser names the axis the front/back pair tilts *pitch*, so
-the file ``pitch`` becomes the project's ``phi`` and the file ``roll`` its ``theta``; ``yaw`` is
-``psi``. The data confirm the mapping and its signs: a least-squares fit of each measured angle's
-acceleration on the voltage differences gives +0.042 rad/s²/V on Vf − Vb for the file's pitch,
-+0.045 on Vr − Vl for the file's roll and −0.029 on Vf + Vb − Vr − Vl for yaw, the signs of
-``prior_model`` (Kt,c < 0).
+**Mapping.** Motors follow the project's order (`docs/design-notes.md` § Motor order and channels):
+V1 front, V2 right, V3 back, V4 left. The project's equations (paper Eq. 1, not its Section 2) drive
+roll φ with V1 − V3 (front − back) and pitch θ with V2 − V4 (right − left). Quanser names the axis
+the front/back pair tilts *pitch*, so the file ``pitch`` becomes the project's ``phi`` and the file
+``roll`` its ``theta``; ``yaw`` is ``psi``. The data confirm the mapping and its signs: a
+least-squares fit of each measured angle's acceleration on the voltage differences gives +0.042
+rad/s²/V on Vf − Vb for the file's pitch, +0.045 on Vr − Vl for the file's roll and −0.029 on Vf +
+Vb − Vr − Vl for yaw, the signs of ``prior_model`` (Kt,c < 0).
 """
 
 from __future__ import annotations
@@ -21,8 +21,8 @@ import numpy as np
 import pandas as pd
 
 from quadfdd import schema
-from quadfdd.errors import QuadfddError
-from quadfdd.plant.sensors import DerivativeFilter, SensorConfig
+from quadfdd.errors import QuadfddError, UsageError
+from quadfdd.vehicle.sensors import DerivativeFilter, SensorConfig
 
 #: project angle column -> file stem (the file's axis name)
 ANGLE_FILES = {"psi": "yaw", "theta": "roll", "phi": "pitch"}
@@ -37,7 +37,7 @@ def _load(folder: Path, stem: str, n_cols: int) -> np.ndarray:
 
     path = folder / f"sample_data_{stem}.mat"
     if not path.is_file():
-        raise QuadfddError(f"{folder}: no file {path.name}; the Quanser hover folder needs "
+        raise UsageError(f"{folder}: no file {path.name}; the Quanser hover folder needs "
                            "sample_data_{yaw,pitch,roll,Vf,Vb,Vr,Vl}.mat")
     try:
         mat = loadmat(path)
@@ -73,7 +73,7 @@ def read_quanser_hover(folder, sensors: SensorConfig | None = None) -> pd.DataFr
     """
     folder = Path(folder)
     if not folder.is_dir():
-        raise QuadfddError(f"{folder}: no such folder (expected the Quanser hover MAT files)")
+        raise UsageError(f"{folder}: no such folder (expected the Quanser hover MAT files)")
     sensors = sensors or SensorConfig()
     angles = {col: _load(folder, stem, 3) for col, stem in ANGLE_FILES.items()}
     volts = {col: _load(folder, stem, 2) for col, stem in VOLTAGE_FILES.items()}
