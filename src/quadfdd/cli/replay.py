@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from quadfdd.cli.logs import read_options_decorator
+from quadfdd.cli.logs import log_selection, read_options_decorator
 from quadfdd.cli.values import FiniteFloat
 
 SEVERITY_NAMES = {0: "EMERGENCY", 1: "ALERT", 2: "CRITICAL", 3: "ERROR", 4: "WARNING", 5: "NOTICE", 6: "INFO",
@@ -19,25 +19,25 @@ SEVERITY_NAMES = {0: "EMERGENCY", 1: "ALERT", 2: "CRITICAL", 3: "ERROR", 4: "WAR
 @click.option("--speed", type=FiniteFloat(min=0), default=1.0, show_default=True,
               help="Log seconds per second (4: four times faster than the flight); 0: as fast as possible "
                    "(over UDP the receiver may then drop what it cannot read in time).")
-@click.option("--system", type=click.IntRange(1, 255), default=1, show_default=True,
-              help="The MAVLink system id the vehicle sends as.")
 @click.option("--listen", type=FiniteFloat(min=0), default=0.0, show_default=True,
               help="Keep listening this long (s) after the last message for what comes back (STATUSTEXT).")
 @read_options_decorator
-def replay_command(log_path, url, speed, system, listen, rate_hz, airframe, battery_voltage):
+def replay_command(log_path, url, speed, listen, rate_hz, airframe, battery_voltage, **kw):
     """Send a recorded flight (.ulg, .bin, .tlog) to URL (udpout:HOST:PORT, tcp:HOST:PORT, or a .tlog file
     to write) as HEARTBEAT, SYS_STATUS, SERVO_OUTPUT_RAW, ATTITUDE_TARGET and ATTITUDE messages, paced by
-    the log's time stamps; print the STATUSTEXT that comes back (e.g. from 'quadfdd live --notify')."""
+    the log's time stamps; print the STATUSTEXT that comes back (e.g. from 'quadfdd live --notify').
+    The stream comes from system --system (the vehicle read from a .tlog holding several), default 1."""
     from quadfdd.diagnosis.flight import read_options
+    from quadfdd.errors import UsageError
     from quadfdd.io.logs import read_log
     from quadfdd.io.mavlink_replay import flight_rounds, open_sender, send_flight, wait_until, write_tlog
-
-    from quadfdd.errors import UsageError
 
     if not _is_file_target(url) and (Path(url).is_file() or Path(url).suffix.lower() in (".ulg", ".bin", ".log")):
         raise UsageError(f"URL {url!r} is a file but not a .tlog: give a connection (udpout:HOST:PORT, "
                          "tcp:HOST:PORT, a serial device) or a .tlog file to write")
-    log = read_log(log_path, **read_options(rate_hz, airframe, battery_voltage))
+    selection = log_selection(kw)
+    system = selection.get("system") or 1
+    log = read_log(log_path, **read_options(rate_hz, airframe, battery_voltage), **selection)
     meta = log.meta
     what = (f"{log_path}: {meta['n_samples']} samples, {meta['start_s']:.2f}..{meta['stop_s']:.2f} s at "
             f"{meta['rate_hz']:g} Hz")

@@ -45,26 +45,23 @@ import numpy as np
 
 from quadfdd.errors import QuadfddError, require
 from quadfdd.io.conversions import RPM_TO_RAD_S, nearest_turn, pwm_to_unit, quaternion_to_euler
+from quadfdd.io.mavlink_link import Link
+from quadfdd.io.mavlink_systems import heartbeat_is_autopilot
 from quadfdd.vehicle.motor import MotorLag
 
 MESSAGES = ["ATTITUDE", "SERVO_OUTPUT_RAW", "SYS_STATUS", "BATTERY_STATUS", "HEARTBEAT",
             "EXTENDED_SYS_STATE", "ESC_TELEMETRY_1_TO_4", "ATTITUDE_TARGET"]
 DEFAULT_PWM_RANGE = (1000.0, 2000.0)
 MAV_MODE_FLAG_SAFETY_ARMED = 128
-MAV_TYPE_GCS = 6
-MAV_AUTOPILOT_INVALID = 8
 MAV_LANDED_STATE_ON_GROUND = 1
 UINT16_MAX = 65535
 MAX_SERVO_CHANNELS = 16
-MAV_COMP_ID_AUTOPILOT1 = 1
 #: intervals between ATTITUDE time stamps whose median is the stream's rate, and how many it needs
 RATE_WINDOW, RATE_MIN_INTERVALS = 64, 16
 #: a setpoint is held this long (s, autopilot time) for the samples after it (setpoints at 5 Hz, some lost)
 SETPOINT_HOLD_S = 1.0
 #: a model that needs setpoints waits this long (s of complete samples) for the first one
 SETPOINT_WAIT_S = 10.0
-#: the vehicle's sequence numbers are followed afresh after this long (s) without a packet from it
-SEQUENCE_RESYNC_S = 1.0
 UINT32 = 1 << 32
 UDP_RECEIVE_BUFFER = 4 << 20
 
@@ -85,7 +82,7 @@ def decode(msg, *, n_motors: int = 4, pwm_range=None) -> dict[str, dict]:
         cells = [v for v in msg.voltages if v != UINT16_MAX]
         if cells and sum(cells) > 0:
             return {"battery": {"battery_v": sum(cells) / 1000.0}}
-    if kind == "HEARTBEAT" and is_autopilot_heartbeat(msg):
+    if kind == "HEARTBEAT" and heartbeat_is_autopilot(msg.type, msg.autopilot):
         return {"armed": {"armed": bool(msg.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)}}
     if kind == "EXTENDED_SYS_STATE" and msg.landed_state:
         return {"landed": {"landed": msg.landed_state == MAV_LANDED_STATE_ON_GROUND}}
@@ -97,106 +94,10 @@ def decode(msg, *, n_motors: int = 4, pwm_range=None) -> dict[str, dict]:
     return {}
 
 
-def is_autopilot_heartbeat(msg) -> bool:
-    """A HEARTBEAT that an autopilot sends (not a ground station's, not a component's without autopilot)."""
-    return msg.get_type() == "HEARTBEAT" and msg.type != MAV_TYPE_GCS and msg.autopilot != MAV_AUTOPILOT_INVALID
-
-
 def check_motor_count(n_motors: int) -> None:
     """SERVO_OUTPUT_RAW carries 16 channels at most."""
     if not 1 <= n_motors <= MAX_SERVO_CHANNELS:
         raise QuadfddError(f"a MAVLink stream carries 1..{MAX_SERVO_CHANNELS} motor outputs, not {n_motors}")
-
-
-class Link:
-    """Which packets of a connection belong to the scored vehicle, and what the link lost or repeated.
-
-    Parameters
-    ----------
-    system : int or None
-        The vehicle's system id; None: the first autopilot heard (a HEARTBEAT from component 1 that
-        `is_autopilot_heartbeat`).
-
-    Attributes
-    ----------
-    system : int or None
-        The scored vehicle (None until its HEARTBEAT when not given).
-    component : int
-        Its autopilot's component id (1).
-    counts : collections.Counter
-        ``undecodable``, ``unknown``, ``before_vehicle``, ``lost``, ``duplicates``, ``packets`` (the
-        vehicle's autopilot's, duplicates excluded).
-    other_systems, other_components : collections.Counter
-        Packets ignored, by the sender's system id, and by the vehicle's other component ids.
-    """
-
-    def __init__(self, system=None):
-        if system is not None and not (isinstance(system, int) and 1 <= system <= 255):
-            raise QuadfddError(f"a MAVLink system id is 1..255, not {system!r}")
-        self.system = system
-        self.component = MAV_COMP_ID_AUTOPILOT1
-        self.counts = Counter()
-        self.other_systems, self.other_components = Counter(), Counter()
-        self._last_seq = None
-        self._seen = [(-1, None)] * 256  # per sequence number: (packet index, (msgid, crc)) last received
-        self._index = 0
-        self._last_time = None
-
-    def admit(self, msg, now=None) -> bool:
-        """True when `msg` is a new packet of the scored vehicle's autopilot; counts everything else.
-
-        `now` (s, any monotonic clock): when the vehicle was silent for `SEQUENCE_RESYNC_S`, its
-        sequence numbers are followed afresh (a gap that long is not measured by 8-bit numbers).
-        """
-        kind = msg.get_type()
-        if kind == "BAD_DATA":
-            self.counts["undecodable"] += 1
-            return False
-        unknown = kind.startswith("UNKNOWN")
-        if unknown:
-            self.counts["unknown"] += 1
-        sender = (msg.get_srcSystem(), msg.get_srcComponent())
-        if self.system is None:
-            if unknown or not (sender[1] == self.component and is_autopilot_heartbeat(msg)):
-                self.counts["before_vehicle"] += 1
-                return False
-            self.system = sender[0]
-        if sender != (self.system, self.component):
-            if not unknown:  # an unknown id from garbage bytes names a random sender
-                if sender[0] != self.system:
-                    self.other_systems[sender[0]] += 1
-                else:
-                    self.other_components[sender[1]] += 1
-            return False
-        if now is not None:
-            if self._last_time is not None and now - self._last_time > SEQUENCE_RESYNC_S:
-                self._last_seq = None
-            self._last_time = now
-        if not self._sequence(msg):
-            self.counts["duplicates"] += 1
-            return False
-        self.counts["packets"] += 1
-        return not unknown
-
-    def _sequence(self, msg) -> bool:
-        """Follow the sender's 8-bit sequence: count the gaps as lost (a late packet is found again);
-        False for a packet received before (the same number and bytes within the last 255 packets)."""
-        seq, digest = msg.get_seq(), (msg.get_msgId(), msg.get_crc())
-        self._index += 1
-        if self._last_seq is not None:
-            ahead = (seq - self._last_seq) & 255
-            index, before = self._seen[seq]
-            age = self._index - index if index >= 0 else None
-            if age is not None and age < 256 and before == digest:
-                return False
-            if ahead >= 128 and (age is None or age > 128):  # a late packet, counted lost when its gap was seen
-                self.counts["lost"] -= self.counts["lost"] > 0
-                self._seen[seq] = (self._index, digest)
-                return True
-            # ahead, or a number used lately by other bytes: ahead by more than 8 bits measure
-            self.counts["lost"] += (ahead - 1) % 256
-        self._last_seq, self._seen[seq] = seq, (self._index, digest)
-        return True
 
 
 class SampleAssembler:

@@ -1,0 +1,123 @@
+"""Which packets of a MAVLink link are the scored vehicle's, and what the link lost or repeated.
+
+The vehicle is one system id: the one given, or the first whose HEARTBEAT comes from an autopilot
+(`quadfdd.io.mavlink_systems`, as the telemetry-log reader decides); of its components only the
+autopilot's packets are used (a gimbal's ATTITUDE is the gimbal's). Everything else is counted by
+sender. The autopilot's 8-bit sequence numbers tell lost packets (gaps; a late packet is found again)
+and duplicates (the same number and bytes again).
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+
+from quadfdd.errors import QuadfddError
+from quadfdd.io.mavlink_systems import MAV_COMP_ID_AUTOPILOT1, heartbeat_is_autopilot, is_autopilot_component
+
+#: a sender's sequence numbers are followed afresh after this long (s) without a packet from it
+SEQUENCE_RESYNC_S = 1.0
+
+
+class Link:
+    """Which packets of a connection belong to the scored vehicle, and what the link lost or repeated.
+
+    Parameters
+    ----------
+    system : int or None
+        The vehicle's system id; None: the first system whose HEARTBEAT is an autopilot's.
+
+    Attributes
+    ----------
+    system : int or None
+        The scored vehicle (None until its HEARTBEAT when not given).
+    component : int
+        The component whose HEARTBEAT chose the vehicle (1 until then, or with `system` given).
+    counts : collections.Counter
+        ``undecodable``, ``unknown``, ``before_vehicle``, ``lost``, ``duplicates``, ``packets`` (the
+        vehicle's autopilot's, duplicates excluded).
+    other_systems, other_components : collections.Counter
+        Packets ignored, by the sender's system id, and by the vehicle's other component ids.
+    """
+
+    def __init__(self, system=None):
+        if system is not None and not (isinstance(system, int) and 1 <= system <= 255):
+            raise QuadfddError(f"a MAVLink system id is 1..255, not {system!r}")
+        self.system = system
+        self.component = MAV_COMP_ID_AUTOPILOT1
+        self.counts = Counter()
+        self.other_systems, self.other_components = Counter(), Counter()
+        self._heartbeats: dict = {}  # (system, component) -> (type, autopilot) of its last HEARTBEAT
+        self._tracks: dict = {}  # the vehicle's autopilot component -> _Sequence
+
+    def admit(self, msg, now=None) -> bool:
+        """True when `msg` is a new packet of the scored vehicle's autopilot; counts everything else.
+
+        `now` (s, any monotonic clock): when a sender was silent for `SEQUENCE_RESYNC_S`, its sequence
+        numbers are followed afresh (a gap that long is not measured by 8-bit numbers).
+        """
+        kind = msg.get_type()
+        if kind == "BAD_DATA":
+            self.counts["undecodable"] += 1
+            return False
+        unknown = kind.startswith("UNKNOWN")
+        if unknown:
+            self.counts["unknown"] += 1
+        sender = (msg.get_srcSystem(), msg.get_srcComponent())
+        if kind == "HEARTBEAT":
+            self._heartbeats[sender] = (msg.type, msg.autopilot)
+            if self.system is None and heartbeat_is_autopilot(msg.type, msg.autopilot):
+                self.system, self.component = sender
+        if self.system is None:
+            self.counts["before_vehicle"] += 1
+            return False
+        if sender[0] != self.system or not is_autopilot_component(sender[1], self._heartbeats.get(sender)):
+            if not unknown:  # an unknown id from garbage bytes names a random sender
+                if sender[0] != self.system:
+                    self.other_systems[sender[0]] += 1
+                else:
+                    self.other_components[sender[1]] += 1
+            return False
+        track = self._tracks.setdefault(sender[1], _Sequence())
+        if now is not None:
+            if track.last_time is not None and now - track.last_time > SEQUENCE_RESYNC_S:
+                track.last_seq = None
+            track.last_time = now
+        fresh, lost = track.follow(msg)
+        self.counts["lost"] += lost
+        if not fresh:
+            self.counts["duplicates"] += 1
+            return False
+        self.counts["packets"] += 1
+        return not unknown
+
+
+class _Sequence:
+    """One sender's 8-bit sequence numbers."""
+
+    def __init__(self):
+        self.last_seq = self.last_time = None
+        self.seen = [(-1, None)] * 256  # per sequence number: (packet index, (msgid, crc)) last received
+        self.index = 0
+        self.pending_lost = 0  # counted lost and not found again (a late packet lowers it)
+
+    def follow(self, msg) -> tuple[bool, int]:
+        """(False for a packet received before: the same number and bytes within the last 255
+        packets; the change of the lost count: the gap before it, or -1 for a late packet)."""
+        seq, digest = msg.get_seq(), (msg.get_msgId(), msg.get_crc())
+        self.index += 1
+        lost = 0
+        if self.last_seq is not None:
+            ahead = (seq - self.last_seq) & 255
+            index, before = self.seen[seq]
+            age = self.index - index if index >= 0 else None
+            if age is not None and age < 256 and before == digest:
+                return False, 0
+            if ahead >= 128 and (age is None or age > 128):  # a late packet, counted lost when its gap was seen
+                lost = -1 if self.pending_lost > 0 else 0
+                self.pending_lost += lost
+                self.seen[seq] = (self.index, digest)
+                return True, lost
+            lost = (ahead - 1) % 256  # ahead, or a number used lately by other bytes: ahead by more than 8 bits
+            self.pending_lost += lost
+        self.last_seq, self.seen[seq] = seq, (self.index, digest)
+        return True, lost
