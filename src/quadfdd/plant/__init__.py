@@ -1,1 +1,1 @@
-"""The plant: a quadrotor on a 3-DOF hover stand (parameters, dynamics, motors, sensors, control, faults)."""
+"""The simulator: the full and prior models, the controller, faults and the closed loop on a `quadfdd.vehicle`."""
