@@ -1,0 +1,273 @@
+"""Every command the README and docs/*.md show is run here, on small inputs, so that none can crash unnoticed.
+
+`documented()` extracts the shell lines of every fenced ``bash``/``sh`` block and every inline
+`` `quadfdd ...` `` / `` `pip install ...` `` span of README.md and docs/*.md. Each must be listed below:
+run (verbatim, or with smaller ``--runs``/``--seeds``/``--samples`` and a temporary folder: `RUN`), an
+install line (checked to keep the editable install: `INSTALL`), run by another named test
+(`ELSEWHERE`), or an option named in prose whose full command is run here (`FRAGMENTS`). A synopsis
+(``[--opt a|b]``, ``FILE...``) is checked against the command's own options and choices. A command
+the docs gain without being listed here fails `test_every_documented_command_is_listed`.
+
+Commands that need ../shared/data skip when it is absent; ``live`` runs against a loopback replay when
+``quadfdd replay`` exists, and is otherwise checked through ``live --help``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shlex
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+import flight_sim as fs
+from quadfdd.cli import main
+from quadfdd.report.check import check_page
+from shared_data import DATA
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+
+#: documented command -> (scenario, the arguments actually run after ``quadfdd``)
+RUN = {
+    "quadfdd reproduce --out report": ("reproduce", "reproduce --out report --seeds 2"),
+    "quadfdd reproduce --seeds 10": ("reproduce", "reproduce --out report --seeds 2"),
+    "quadfdd simulate --healthy-runs 15 --runs 0 --seed 0 --out healthy.csv":
+        ("chain", "simulate --healthy-runs 15 --runs 0 --seed 0 --out healthy.csv"),
+    "quadfdd simulate --healthy-runs 0 --fault A --fault rotor:3 --runs 3 --seed 1 --out test.csv":
+        ("chain", "simulate --healthy-runs 0 --fault A --fault rotor:3 --runs 3 --seed 1 --out test.csv"),
+    "quadfdd fit healthy.csv --out model.zip": ("chain", "fit healthy.csv --out model.zip"),
+    "quadfdd diagnose model.zip test.csv --json": ("chain", "diagnose model.zip test.csv --json --report diag"),
+    'quadfdd evaluate --seeds 40 --faults ""':
+        ("evaluate", 'evaluate --seeds 1 --faults "" --runs 1 --healthy-runs 2 --serial'),
+    "quadfdd evaluate --seeds 10 --runs 2 --healthy-runs 12 --json":
+        ("evaluate", "evaluate --seeds 1 --runs 1 --healthy-runs 2 --faults A,motor:2 --severities 1 --serial "
+                     "--json --out evaluation"),
+    "quadfdd tep ../shared/data/tep": ("tep", "tep {DATA}/tep"),
+    "quadfdd log flight.ulg": ("logs", "log flight.ulg"),
+    "quadfdd log x.ulg --train good1.ulg --train good2.ulg --save model.zip":
+        ("logs", "log x.ulg --train good1.ulg --train good2.ulg --save model.zip"),
+    "quadfdd fleet 'logs/**/*.ulg' --model model.zip": ("logs", "fleet 'logs/**/*.ulg' --model model.zip --workers 1"),
+    "quadfdd live udpin:127.0.0.1:14550 --model model.zip --max-samples 5000":
+        ("logs", "live udpin:127.0.0.1:14550 --model model.zip --max-samples 5000"),
+    "quadfdd export LOG --out d.csv --airborne": ("export", "export flight.ulg --out d.csv --airborne"),
+    "quadfdd fit d.csv": ("export", "fit d.csv"),
+    "quadfdd log a.BIN b.BIN --train good.BIN --report rep": ("bin", "log a.BIN b.BIN --train good.BIN --report rep"),
+    "quadfdd fleet 'logs/*.BIN' --serial --json": ("bin", "fleet 'logs/*.BIN' --serial --json"),
+}
+#: install lines: they must keep an editable install (`pip install -e`), so that a second one does not
+#: silently replace the first with a copy
+INSTALL = ['pip install -e ".[speed]"', 'pip install -e ".[test]"', 'pip install -e ".[logs]"',
+           'pip install -e ".[fleet]"', "pip install -e .", 'pip install -e ".[logs,fleet]"']
+#: commands run by another test (named: the test must exist and show the command)
+ELSEWHERE = {
+    "python -m pytest": (".ci/run", "python -m pytest"),
+    "quadfdd rig ../shared/data/quanser_hover --report DIR [--json]":
+        ("tests/test_rig.py", '["rig", str(RIG), "--report", str(tmp_path), "--json"]'),
+}
+#: an option named in prose, with the scenario that runs it in full
+FRAGMENTS = {"quadfdd diagnose --report": "chain", "quadfdd evaluate --out": "evaluate",
+             "quadfdd log --report": "bin", "quadfdd log --json": "logs", "quadfdd ...": None}
+
+
+def documented() -> list[tuple[str, str]]:
+    """(file, command) of every shell line of a fenced block and every inline quadfdd/pip span."""
+    found = []
+    for doc in DOCS:
+        text = doc.read_text(encoding="utf-8")
+        for block in re.finditer(r"```(?:bash|sh|shell|console)\n(.*?)```", text, re.S):
+            for line in block.group(1).splitlines():
+                command = re.sub(r"\s+#.*$", "", line).strip()  # a trailing comment, as the shell drops it
+                if not command:
+                    continue
+                for part in command.split("&&"):
+                    found.append((doc.name, part.strip()))
+        for span in re.finditer(r"`((?:quadfdd |pip install |python -m )[^`]*)`", text):
+            command = " ".join(span.group(1).split())
+            found.append((doc.name, command))
+    return found
+
+
+def _is_synopsis(command: str) -> bool:
+    return bool(re.search(r"\[|\\\||\.\.\.|\b[A-Z][A-Z_]{2,}\b", command)) and command not in ELSEWHERE
+
+
+def _is_name(command: str) -> bool:
+    return re.fullmatch(r"quadfdd [a-z-]+", command) is not None
+
+
+def test_every_documented_command_is_listed():
+    listed = set(RUN) | set(INSTALL) | set(ELSEWHERE) | set(FRAGMENTS)
+    missing = sorted({f"{doc}: {c}" for doc, c in documented()
+                      if c not in listed and not _is_synopsis(c) and not _is_name(c)})
+    assert not missing, "documented commands no test runs (list them in tests/test_readme_commands.py):\n" + \
+        "\n".join(missing)
+    shown = {c for _, c in documented()}
+    stale = sorted(c for c in set(RUN) | set(ELSEWHERE) if c not in shown)
+    assert not stale, f"listed commands the docs no longer show: {stale}"
+    # every scenario of RUN is one of the tests below
+    assert {s for s, _ in RUN.values()} | {s for s in FRAGMENTS.values() if s} == set(SCENARIOS)
+
+
+def test_install_lines_keep_the_editable_install():
+    lines = [c for _, c in documented() if c.startswith("pip install")]
+    assert lines and all(c in INSTALL for c in lines), [c for c in lines if c not in INSTALL]
+    assert all(c.startswith("pip install -e ") for c in INSTALL)
+
+
+def test_commands_run_elsewhere_are_run_there():
+    for command, (where, shown) in ELSEWHERE.items():
+        assert shown in (ROOT / where).read_text(encoding="utf-8"), (command, where)
+
+
+def test_every_synopsis_names_real_options_and_choices():
+    """`[--fine residual|paper]` in a table must be options and choices the command really has."""
+    commands = main.commands
+    checked = 0
+    for doc, text in documented():
+        if not text.startswith("quadfdd ") or not _is_synopsis(text) or text in FRAGMENTS:
+            continue
+        words = text.replace("\\|", "|").split()
+        name = words[1]
+        assert name in commands, f"{doc}: {text}: no command {name!r}"
+        params = {opt: p for p in commands[name].params for opt in getattr(p, "opts", [])}
+        for i, word in enumerate(words[2:], start=2):
+            for opt in re.findall(r"(--?[a-z][a-z0-9-]*)", word.strip("[]")):
+                if not word.strip("[]").startswith(opt) and "|" + opt not in word:
+                    continue
+                assert opt in params, f"{doc}: {text}: {name} has no option {opt}"
+                choices = getattr(params[opt].type, "choices", None)
+                nxt = words[i + 1].strip("[]") if i + 1 < len(words) else ""
+                if choices and nxt and not nxt.startswith("-") and "|" in nxt:
+                    for choice in nxt.split("|"):
+                        assert choice in choices, f"{doc}: {text}: {opt} has no choice {choice!r} ({choices})"
+                checked += 1
+    assert checked > 40
+
+
+def _runs(scenario: str) -> list[list[str]]:
+    """The argument lists of a scenario, in the order the docs show them, without repeats."""
+    seen, out = set(), []
+    for documented_as, (name, args) in RUN.items():
+        if name == scenario and args not in seen:
+            seen.add(args)
+            out.append(shlex.split(args.replace("{DATA}", str(DATA))))
+    return out
+
+
+def invoke(args):
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 0, (args, result.output)
+    return result
+
+
+@pytest.fixture
+def workdir(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+def _verdict_lines(out: str) -> list[str]:
+    """The logs named by `quadfdd log`'s output: one 'LOG: verdict' line each, its evidence indented below."""
+    return [line.split(":")[0] for line in out.splitlines() if line and not line.startswith(" ")]
+
+
+def scenario_reproduce(workdir):
+    (args,) = _runs("reproduce")
+    out = invoke(args).stdout
+    assert "report: report/index.html" in out and "over seeds 0..1" in out
+    rows = [line for line in out.splitlines()[out.splitlines().index(next(line for line in out.splitlines()
+                                                                       if line.startswith("over seeds"))) + 2:]]
+    assert len(rows) == 6 and all(line.split()[0] in ("paper", "residual") for line in rows)
+    summary = json.loads((workdir / "report" / "summary.json").read_text())
+    assert {"settings", "results"} <= set(summary)
+    assert check_page(workdir / "report" / "index.html") == []
+
+
+def scenario_chain(workdir):
+    for args in _runs("chain"):
+        result = invoke(args)
+    runs = json.loads(result.stdout)["runs"]
+    assert len(runs) == 6 and {r["label"] for r in runs} == {"A", "rotor:3"}
+    assert check_page(workdir / "diag" / "index.html") == []
+
+
+def scenario_evaluate(workdir):
+    table, as_json = (invoke(args).stdout for args in _runs("evaluate"))
+    assert "false alarms" in table.splitlines()[0] or "false" in table
+    doc = json.loads(as_json)
+    assert doc["command"] == "evaluate" and doc["rows"]
+    assert check_page(workdir / "evaluation" / "index.html") == []
+
+
+def scenario_tep(workdir):
+    if not (DATA / "tep" / "d00.dat").is_file():
+        pytest.skip("../shared/data/tep is absent")
+    (args,) = _runs("tep")
+    out = invoke(args).stdout.splitlines()
+    idv4 = next(line for line in out if line.split()[0] == "IDV(4)")
+    assert idv4.split()[-1] == "XMV(10)" and len([line for line in out if line.strip().startswith("IDV(")]) == 21
+
+
+def scenario_logs(workdir):
+    pytest.importorskip("pyulog")
+    fs.write_hover_ulog(workdir / "flight.ulg", 31)
+    fs.write_hover_ulog(workdir / "x.ulg", 32, fault_at=30.0)
+    fs.write_hover_ulog(workdir / "good1.ulg", 33)
+    fs.write_hover_ulog(workdir / "good2.ulg", 34)
+    (workdir / "logs" / "a").mkdir(parents=True)
+    os.link(workdir / "x.ulg", workdir / "logs" / "a" / "x.ulg")
+    os.link(workdir / "flight.ulg", workdir / "logs" / "flight.ulg")
+    outputs = {}
+    for args in _runs("logs"):
+        if args[0] == "live":
+            if "replay" not in main.commands:  # the loopback replay has not landed: the command's help only
+                assert "--max-samples" in invoke(["live", "--help"]).stdout
+                continue
+        outputs[args[0], len(outputs)] = invoke(args).stdout
+    assert _verdict_lines(outputs["log", 0]) == ["flight.ulg"]
+    assert (workdir / "model.zip").is_file()
+    fleet = outputs["fleet", 2].splitlines()
+    assert [line.split()[0] for line in fleet[1:3]] == ["x.ulg", "flight.ulg"]  # sorted by path: logs/a/x.ulg first and "2 scored, 0 not scored" in fleet[-1]
+    as_json = invoke(["log", "flight.ulg", "--json"]).stdout
+    assert json.loads(as_json)["logs"][0]["source"] == "flight.ulg"
+
+
+def scenario_bin(workdir):
+    folder = DATA / "ardupilot_cutprop"
+    if not (folder / "hover_good_prop_1.BIN").is_file():
+        pytest.skip("../shared/data/ardupilot_cutprop is absent")
+    pytest.importorskip("pymavlink")
+    for name, source in (("a.BIN", "hover_25mm_cut_1.BIN"), ("b.BIN", "hover_good_prop_2.BIN"),
+                         ("good.BIN", "hover_good_prop_1.BIN")):
+        (workdir / name).symlink_to(folder / source)
+    (workdir / "logs").mkdir()
+    for source in ("hover_25mm_cut_1.BIN", "hover_good_prop_2.BIN"):
+        (workdir / "logs" / source).symlink_to(folder / source)
+    log, fleet = (invoke(args).stdout for args in _runs("bin"))
+    assert _verdict_lines(log) == ["a.BIN", "b.BIN"]
+    assert check_page(workdir / "rep" / "index.html") == []
+    doc = json.loads(fleet)
+    assert doc["command"] == "fleet" and [s["source"] for s in doc["scores"]] == ["hover_25mm_cut_1.BIN",
+                                                                                  "hover_good_prop_2.BIN"]
+
+
+def scenario_export(workdir):
+    pytest.importorskip("pyulog")
+    fs.write_hover_ulog(workdir / "flight.ulg", 35)
+    export, fit = (invoke(args).stdout for args in _runs("export"))
+    assert export.startswith("wrote d.csv: flight.ulg as run 0, ") and "not written" in export
+    assert "motor (effectiveness, " in fit and "note: stage 'rotor' is absent" in fit
+    assert (workdir / "model.zip").is_file()
+
+
+SCENARIOS = {"export": scenario_export, "reproduce": scenario_reproduce, "chain": scenario_chain, "evaluate": scenario_evaluate,
+             "tep": scenario_tep, "logs": scenario_logs, "bin": scenario_bin}
+
+
+@pytest.mark.parametrize("scenario", sorted(SCENARIOS))
+def test_documented_commands_run(scenario, workdir):
+    SCENARIOS[scenario](workdir)
