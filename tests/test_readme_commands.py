@@ -8,8 +8,8 @@ install line (checked to keep the editable install: `INSTALL`), run by another n
 (``[--opt a|b]``, ``FILE...``) is checked against the command's own options and choices. A command
 the docs gain without being listed here fails `test_every_documented_command_is_listed`.
 
-Commands that need ../shared/data skip when it is absent; ``live`` runs against a loopback replay when
-``quadfdd replay`` exists, and is otherwise checked through ``live --help``.
+Commands that need ../shared/data skip when it is absent; ``live`` on UDP runs as a process against the
+documented ``quadfdd replay`` (a process too) on a free port of 127.0.0.1 instead of 14550.
 """
 
 from __future__ import annotations
@@ -52,7 +52,13 @@ RUN = {
         ("logs", "log x.ulg --train good1.ulg --train good2.ulg --save model.zip"),
     "quadfdd fleet 'logs/**/*.ulg' --model model.zip": ("logs", "fleet 'logs/**/*.ulg' --model model.zip --workers 1"),
     "quadfdd live udpin:127.0.0.1:14550 --model model.zip --max-samples 5000":
-        ("logs", "live udpin:127.0.0.1:14550 --model model.zip --max-samples 5000"),
+        ("stream", "live udpin:127.0.0.1:14550 --model model.zip --max-samples 5000 --wait 120"),
+    "quadfdd live udpin:127.0.0.1:14550 --model model.zip --notify --wait 60":
+        ("stream", "live udpin:127.0.0.1:14550 --model model.zip --notify --wait 120"),
+    "quadfdd replay x.ulg udpout:127.0.0.1:14550 --speed 4 --listen 6":
+        ("stream", "replay x.ulg udpout:127.0.0.1:14550 --speed 4 --listen 6"),
+    "quadfdd replay x.ulg x.tlog": ("stream", "replay x.ulg x.tlog"),
+    "quadfdd live x.tlog --model model.zip --json": ("stream", "live x.tlog --model model.zip --json"),
     "quadfdd export LOG --out d.csv --airborne": ("export", "export flight.ulg --out d.csv --airborne"),
     "quadfdd fit d.csv": ("export", "fit d.csv"),
     "quadfdd log a.BIN b.BIN --train good.BIN --report rep": ("bin", "log a.BIN b.BIN --train good.BIN --report rep"),
@@ -223,10 +229,6 @@ def scenario_logs(workdir):
     os.link(workdir / "flight.ulg", workdir / "logs" / "flight.ulg")
     outputs = {}
     for args in _runs("logs"):
-        if args[0] == "live":
-            if "replay" not in main.commands:  # the loopback replay has not landed: the command's help only
-                assert "--max-samples" in invoke(["live", "--help"]).stdout
-                continue
         outputs[args[0], len(outputs)] = invoke(args).stdout
     assert _verdict_lines(outputs["log", 0]) == ["flight.ulg"]
     assert (workdir / "model.zip").is_file()
@@ -264,8 +266,55 @@ def scenario_export(workdir):
     assert (workdir / "model.zip").is_file()
 
 
+def scenario_stream(workdir):
+    """replay -> live through a .tlog (in this process), and through UDP on 127.0.0.1 (two processes, live
+    bound first): what arrives in time is the machine's business, so the checks hold for any share."""
+    pytest.importorskip("pyulog")
+    pytest.importorskip("pymavlink")
+    from live_replay import free_udp_port, quadfdd_process
+
+    fs.write_hover_ulog(workdir / "x.ulg", 36, duration=30.0, fault_at=20.0)
+    for name, seed in (("good1.ulg", 37), ("good2.ulg", 38)):
+        fs.write_hover_ulog(workdir / name, seed)
+    invoke(["log", "x.ulg", "--train", "good1.ulg", "--train", "good2.ulg", "--save", "model.zip"])
+    runs = _runs("stream")
+    lives = [a for a in runs if a[0] == "live" and a[1].startswith("udpin:")]
+    (replay,) = [a for a in runs if a[0] == "replay" and a[2].startswith("udpout:")]
+    for args in (a for a in runs if a not in lives and a != replay):
+        out = invoke(args).stdout
+    events = [json.loads(line) for line in out.splitlines()]
+    assert events[-1]["kind"] == "summary" and events[-1]["samples"] == 1501 and events[-1]["stream"]["lost"] == 0
+    assert any(e["kind"] == "verdict" for e in events)
+    for live in lives:
+        port = str(free_udp_port())
+        listener, sender = quadfdd_process(*[a.replace("14550", port) for a in live], cwd=workdir), None
+        try:
+            assert listener.stderr.readline().startswith("listening on")  # the port is bound
+            sender = quadfdd_process(*[a.replace("14550", port) for a in replay], cwd=workdir)
+            sent, sent_err = sender.communicate(timeout=600)
+            text, err = listener.communicate(timeout=600)
+        finally:
+            for proc in (listener, sender):
+                if proc is not None and proc.poll() is None:
+                    proc.kill()
+        # per sample SYS_STATUS, SERVO_OUTPUT_RAW, ATTITUDE_TARGET, ATTITUDE; a HEARTBEAT a second (31 in 30 s)
+        assert sender.returncode == 0 and f"sent {4 * 1501 + 31} messages (1501 samples" in sent_err, sent_err
+        assert listener.returncode == 0, err
+        lines = text.splitlines()
+        assert lines[-1].split(",")[0].endswith("samples") and int(lines[-1].split()[0]) <= 1501
+        stream = next(line for line in lines if line.startswith("stream: system 1, "))
+        assert "0 duplicated, 0 out of order, 0 undecodable" in stream
+        told = [line for line in sent.splitlines() if line.startswith("STATUSTEXT ")]
+        if "--notify" in live:
+            notified = next(line for line in lines if line.startswith("ground station told: "))
+            assert len(told) <= int(notified.split()[3])
+            assert all(line.endswith("(from system 1, component 191)") and " FDD: " in line for line in told)
+        else:
+            assert told == []
+
+
 SCENARIOS = {"export": scenario_export, "reproduce": scenario_reproduce, "chain": scenario_chain, "evaluate": scenario_evaluate,
-             "tep": scenario_tep, "logs": scenario_logs, "bin": scenario_bin}
+             "tep": scenario_tep, "logs": scenario_logs, "bin": scenario_bin, "stream": scenario_stream}
 
 
 @pytest.mark.parametrize("scenario", sorted(SCENARIOS))
