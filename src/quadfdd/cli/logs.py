@@ -36,7 +36,8 @@ def segment_thresholds(min_throttle, max_tilt_deg, max_rate, min_duration, skip_
 
 
 def read_options_decorator(command):
-    """--rate, --airframe, --battery-voltage, --system (the command pops the last with `log_selection`)."""
+    """--rate, --airframe, --battery-voltage, --system, --max-memory (the command pops the last two with
+    `log_selection`)."""
     for option in reversed([
         click.option("--rate", "rate_hz", type=float, default=None,
                      help="Time-base rate (Hz); default: the attitude topic's own rate."),
@@ -47,6 +48,9 @@ def read_options_decorator(command):
         click.option("--system", "system", type=click.IntRange(0, 255), default=None,
                      help="MAVLink system id of the vehicle to read from a .tlog holding several "
                           "(logs-info lists them)."),
+        click.option("--max-memory", "max_memory", default=None,
+                     help="Memory a log may take to read (8G, 500M); default $QUADFDD_MEMORY_LIMIT or 4G. A log "
+                          "whose estimate exceeds it is refused before reading."),
     ]):
         command = option(command)
     return command
@@ -54,8 +58,8 @@ def read_options_decorator(command):
 
 def log_selection(kw: dict) -> dict:
     """The `read_log` options of `read_options_decorator` beyond rate, airframe and battery (popped from `kw`)."""
-    system = kw.pop("system", None)
-    return {} if system is None else {"system": system}
+    chosen = {"system": kw.pop("system", None), "max_memory": kw.pop("max_memory", None)}
+    return {k: v for k, v in chosen.items() if v is not None}
 
 
 @click.command("logs-info")

@@ -57,8 +57,12 @@ def nearest_turn(angle: np.ndarray, reference: np.ndarray) -> np.ndarray:
 def pwm_to_unit(pwm: np.ndarray, pwm_min: float, pwm_max: float) -> np.ndarray:
     """Normalised motor command in [0, 1] from a PWM pulse width (µs): (pwm - min) / (max - min), clipped.
 
-    A pulse of 0 (output disabled) and pulses below `pwm_min` (the disarmed value) give 0.
+    A pulse of 0 (output disabled) and pulses below `pwm_min` (the disarmed value) give 0. A plain
+    number gives a plain float (the message-by-message decoders call it per channel: numpy's
+    scalar overhead would dominate reading a telemetry log).
     """
+    if isinstance(pwm, (int, float)):
+        return min(max((float(pwm) - pwm_min) / (pwm_max - pwm_min), 0.0), 1.0)
     pwm = np.asarray(pwm, dtype=float)
     return np.clip((pwm - pwm_min) / (pwm_max - pwm_min), 0.0, 1.0)
 

@@ -37,24 +37,66 @@ def write_frame(frame: pd.DataFrame, path) -> Path:
     return path
 
 
-def read_frame(path, required=()) -> pd.DataFrame:
-    """Read a dataset and check that the `required` columns are there (naming the missing ones)."""
+#: peak memory of reading a CSV, per byte of the file (pandas' parser holds the text and the columns)
+CSV_PEAK_PER_BYTE = 3.0
+#: peak memory of reading Parquet columns, per byte of their uncompressed data (Arrow buffers, then pandas)
+PARQUET_PEAK_PER_BYTE = 2.0
+
+
+def read_frame(path, required=(), columns=None, max_memory=None) -> pd.DataFrame:
+    """Read a dataset and check that the `required` columns are there (naming the missing ones).
+
+    Parquet is read by columns: `columns` (default every column that is not nested: no dataset
+    column is a list or a struct). The memory it needs is estimated first from the row groups'
+    metadata (the uncompressed size of those columns; for CSV from the file size, see
+    `quadfdd.io.memory`) and a dataset whose estimate exceeds the limit is refused with it.
+    """
     path = Path(path)
     suffix = data_suffix(path)
-    if not path.is_file():
+    if not path.exists():
         raise UsageError(f"{path}: no such file")
+    if not path.is_file():
+        raise UsageError(f"{path} is not a regular file (a folder, FIFO or device); give a .parquet or .csv file")
+    from quadfdd.io.memory import check_memory
+
     try:
         if suffix == ".csv":
-            frame = pd.read_csv(path)
+            check_memory(f"reading {path.name}", path.stat().st_size * CSV_PEAK_PER_BYTE, max_memory, option="")
+            frame = pd.read_csv(path, usecols=columns)
         else:
             require("pyarrow", "parquet")
-            frame = pd.read_parquet(path)
+            frame = _read_parquet(path, columns, max_memory)
     except QuadfddError:
         raise
     except Exception as exc:  # parser errors of many kinds: one message
         raise QuadfddError(f"{path}: cannot be read as {suffix[1:]} ({exc.__class__.__name__}: {exc})") from exc
     check_columns(frame, required, where=str(path))
     return frame
+
+
+def _read_parquet(path: Path, columns, max_memory) -> pd.DataFrame:
+    """The scalar (or the given) `columns` of a Parquet file, after checking the memory they need."""
+    import pyarrow.parquet as pq
+    import pyarrow.types as pat
+
+    from quadfdd.io.memory import check_memory
+
+    pf = pq.ParquetFile(path)
+    schema_ = pf.schema_arrow
+    nested = (pat.is_list, pat.is_large_list, pat.is_struct, pat.is_map, pat.is_fixed_size_list)
+    if columns is None:
+        columns = [f.name for f in schema_ if not any(test(f.type) for test in nested)]
+    else:
+        columns = [c for c in columns if c in schema_.names]
+    meta = pf.metadata
+    wanted = set(columns)
+    data_bytes = sum(meta.row_group(g).column(c).total_uncompressed_size
+                     for g in range(meta.num_row_groups) for c in range(meta.row_group(g).num_columns)
+                     if meta.row_group(g).column(c).path_in_schema.split(".")[0] in wanted)
+    check_memory(f"reading {len(columns)} column(s) of {meta.num_rows:,} rows of {path.name}",
+                 data_bytes * PARQUET_PEAK_PER_BYTE, max_memory, option="")
+    table = pf.read(columns=columns, use_threads=True)
+    return table.to_pandas(self_destruct=True, split_blocks=True)
 
 
 def check_columns(frame: pd.DataFrame, required, where: str = "the dataset") -> None:
@@ -124,7 +166,11 @@ def frame_digest(frame: pd.DataFrame, columns, index: bool = False) -> tuple:
     try:  # the numbers' bytes: one pass, several times faster than hashing pandas objects row by row
         h.update(np.ascontiguousarray(frame[cols].to_numpy(dtype=np.float64)).tobytes())
     except (TypeError, ValueError):
-        h.update(pd.util.hash_pandas_object(frame[cols], index=False).to_numpy().tobytes())
+        for c in cols:  # column by column: a column of lists or dicts (unhashable) is hashed as text
+            try:
+                h.update(pd.util.hash_pandas_object(frame[c], index=False).to_numpy().tobytes())
+            except TypeError:
+                h.update(pd.util.hash_pandas_object(frame[c].map(repr), index=False).to_numpy().tobytes())
     if index:
         h.update(pd.util.hash_pandas_object(frame.index).to_numpy().tobytes())
     return tuple(cols), len(frame), h.hexdigest()
@@ -138,5 +184,13 @@ def sample_period(frame: pd.DataFrame) -> float | None:
         return None
     t = pd.to_numeric(frame[schema.TIME], errors="coerce")
     dt = (t.groupby(frame[schema.RUN]).diff() if schema.RUN in frame.columns else t.diff()).to_numpy(dtype=float)
+    back = np.flatnonzero(dt < 0)
+    if back.size:  # a median of the forward steps of shuffled rows would be a rate that means nothing
+        i = int(back[0])
+        run = f" of run {frame[schema.RUN].iloc[i]}" if schema.RUN in frame.columns else ""
+        raise QuadfddError(
+            f"the time column {schema.TIME!r}{run} goes back at row {i} ({t.iloc[i - 1]:g} -> {t.iloc[i]:g} s; "
+            f"{back.size} such step(s)): the rows are not in time order; sort the dataset by {schema.RUN!r} and "
+            f"{schema.TIME!r}")
     dt = dt[np.isfinite(dt) & (dt > 0)]
     return float(np.median(dt)) if dt.size else None

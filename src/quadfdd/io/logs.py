@@ -175,7 +175,7 @@ class FlightLog:
 
 
 def read_log(path, *, rate_hz=None, airframe=None, pwm_range=None, motor_model=None,
-             battery_voltage=None, system=None) -> FlightLog:
+             battery_voltage=None, system=None, max_memory=None) -> FlightLog:
     """Read a PX4 ULog, ArduPilot DataFlash or MAVLink telemetry log onto one time base.
 
     Parameters
@@ -195,6 +195,9 @@ def read_log(path, *, rate_hz=None, airframe=None, pwm_range=None, motor_model=N
     system : int, optional
         MAVLink system id of the vehicle to read from a telemetry log that holds several (a ULog or
         DataFlash log holds one vehicle: ignored there, with a note).
+    max_memory : int or str, optional
+        Memory limit (bytes, or "8G"); a log whose estimated reading peak exceeds it is refused before
+        reading (default ``$QUADFDD_MEMORY_LIMIT`` or 4 GB, see `quadfdd.io.memory`).
 
     Returns
     -------
@@ -207,12 +210,12 @@ def read_log(path, *, rate_hz=None, airframe=None, pwm_range=None, motor_model=N
         overlap between attitude, rates and motor outputs.
     """
     airframe = _airframe(airframe)
-    raw = read_raw(path, n_motors=airframe.n_motors, pwm_range=pwm_range, system=system)
+    raw = read_raw(path, n_motors=airframe.n_motors, pwm_range=pwm_range, system=system, max_memory=max_memory)
     return build_flight_log(raw, rate_hz=rate_hz, airframe=airframe, motor_model=motor_model,
                             battery_voltage=battery_voltage)
 
 
-def read_raw(path, *, n_motors: int = 4, pwm_range=None, system=None) -> RawLog:
+def read_raw(path, *, n_motors: int = 4, pwm_range=None, system=None, max_memory=None) -> RawLog:
     """The parsed log (signals on their own clocks) that `read_log` resamples; `logs-info` describes it
     even when it lacks what a frame needs."""
     path = Path(path)
@@ -221,6 +224,10 @@ def read_raw(path, *, n_motors: int = 4, pwm_range=None, system=None) -> RawLog:
                          f"{path} is not a regular file (a folder, FIFO or device); give a flight log file")
     fmt = detect_format(path)
     _check_pwm_range(pwm_range)
+    from quadfdd.io.memory import check_memory, log_estimate
+
+    check_memory(f"reading {path.name} ({path.stat().st_size / 1e6:.1f} MB {fmt})", log_estimate(path, fmt),
+                 max_memory)
     if system is not None:
         try:
             system = int(system)

@@ -102,19 +102,17 @@ class _Collector:
         self.counts: dict[str, int] = defaultdict(int)
         self.heartbeat = None  # (type, autopilot) of its last HEARTBEAT
 
-    def add(self, t: float, msg, roles: dict) -> None:
-        kind = msg.get_type()
+    def add(self, t: float, kind: str, msg, roles: dict) -> None:
         self.counts[kind] += 1
         if kind == "HEARTBEAT":
             self.heartbeat = (msg.type, msg.autopilot)
         for role, values in roles.items():
             self.t[role].append(t)
             slot = self.values[role]
+            if not slot:
+                slot.update((k, array("d")) for k in values)
             for k, v in values.items():
-                col = slot.get(k)
-                if col is None:
-                    col = slot[k] = array("d")
-                col.append(float(v))
+                slot[k].append(v)
 
 
 def read_tlog(path: Path, *, n_motors: int, pwm_range=None, system: int | None = None) -> RawLog:
@@ -183,7 +181,7 @@ def read_tlog(path: Path, *, n_motors: int, pwm_range=None, system: int | None =
                 if t0 is None:
                     t0 = t
                 msg = _Message(name, _unpack(unpacker, fields, body[header - 1:]))
-                by_source[(sysid, compid)].add(t - t0, msg, decode(msg, n_motors=n_motors, pwm_range=pwm_range))
+                by_source[(sysid, compid)].add(t - t0, name, msg, decode(msg, n_motors=n_motors, pwm_range=pwm_range))
                 p = end
     except (OSError, ValueError) as exc:  # an empty file cannot be mapped; an unreadable one says why
         raise QuadfddError(f"{path.name}: cannot be read as a MAVLink telemetry log ({type(exc).__name__}: "
