@@ -2,8 +2,11 @@
 
 15 healthy training runs, then held-out runs: 15 healthy, 12 of Fault A, 12 of Fault B, 155 samples
 each at 50 Hz (simulated and logged at the 500 Hz control rate, secondary variables computed there,
-then every 10th sample kept). Two fine-level variable sets are fitted and compared: the paper's and
-the per-actuator residuals. Writes ``index.html``, charts (PNG) and ``summary.json``.
+then every 10th sample kept). Two fine-level variable sets are fitted and compared: the paper's (with
+the secondary variables of the hybrid model fitted on the training runs, as in the paper) and the
+per-actuator residuals; the paper's set with the physics formulas' secondary variables
+(``paper-physics``) is scored beside them as a comparison (in ``summary.json``, without charts).
+Writes ``index.html``, charts (PNG) and ``summary.json``.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ from quadfdd.diagnosis.metrics import healthy_torque_spread, labels_of, physical
 from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
 from quadfdd.io.dataset import runs_of
 from quadfdd.jsonutil import jsonable
-from quadfdd.model.hybrid import table3
+from quadfdd.model.hybrid import table3, table3_of
 from quadfdd.plant.experiment import make_dataset
 from quadfdd.plant.params import HoverParams
 from quadfdd.threads import one_blas_thread, usable_cores
@@ -28,8 +31,11 @@ PAPER = {"healthy_train": 15, "healthy_test": 15, "faulty_runs": 12, "samples": 
 #: what the paper reports (Section 5), for the side-by-side table
 PAPER_VERDICTS = {"A": {"channel": "roll", "component_type": "rotor", "components": [1, 3]},
                   "B": {"channel": "yaw", "component_type": "motor", "components": [1, 4]}}
-VARIANTS = {"paper": {"fine": "paper", "contribution": "paper"},
-            "residual": {"fine": "residual", "contribution": "paper"}}
+VARIANTS = {"paper": {"fine": "paper", "contribution": "paper", "secondary": "hybrid"},
+            "residual": {"fine": "residual", "contribution": "paper", "secondary": "physics"},
+            "paper-physics": {"fine": "paper", "contribution": "paper", "secondary": "physics"}}
+#: the variants the report draws run charts for (the others are in its tables and summary.json)
+CHARTED = ("paper", "residual")
 
 
 def simulate_experiment(seed: int, settings=PAPER, params: HoverParams | None = None):
@@ -80,27 +86,40 @@ def _steps(out, seed, step, t0, settle, evaluate_too, params, queue) -> dict:
     labels, physical = labels_of(test), physical_truth(train, test, params)
     results, models = {}, {}
     for name, opts in VARIANTS.items():
-        step(f"fitting and diagnosing ({name} fine level)")
+        step(f"fitting and diagnosing ({name} fine level, {opts['secondary']} secondary variables)")
         fdd = DoubleGranularityFDD(params=params, decimate=factor, settle=settle, **opts).fit(train)
         diags = fdd.diagnose(test)
         results[name] = (fdd, diags)
         models[name] = summarize(diags, labels, params.airframe, physical)
-    step("fitting the hybrid model")
-    hybrid = table3(train, params=params)
+    # Table 3 is the selection of the hybrid model the paper variant monitors with (fitted once)
+    hybrid_fits = [fdd.secondary_.model_ for fdd, _ in results.values() if hasattr(fdd.secondary_, "model_")]
+    hybrid = table3_of(hybrid_fits[0]) if hybrid_fits else table3(train, params=params)
     summary = {
         "quadfdd_version": __version__, "seed": seed, "settings": {**PAPER, "settle_s": settle},
         "paper_verdicts": PAPER_VERDICTS, "variants": {k: v for k, v in VARIANTS.items()},
+        "secondary_used": {name: secondary_used(fdd) for name, (fdd, _) in results.items()},
         "default_variant": "residual", "results": models, "hybrid_model": hybrid,
         "evaluation": None, "elapsed_s": None,
     }
     step("writing charts and the report")
     # the evaluation's sections come last, so the charts above them are drawn while it still runs
-    write_reproduce_report(out, summary, results, evaluation_job, queue=queue)
+    charted = {name: results[name] for name in CHARTED}
+    write_reproduce_report(out, summary, charted, evaluation_job, queue=queue)
     if evaluation_job is not None:
         summary["evaluation"] = evaluation_job.result().to_dict(runs=False)
     summary["elapsed_s"] = round(time.perf_counter() - t0, 2)
     write_text(out / "summary.json", json.dumps(jsonable(summary), indent=1))
     return summary
+
+
+def secondary_used(fdd: DoubleGranularityFDD) -> dict:
+    """Which secondary variables a fitted pipeline monitors: their source, the hybrid model's method per
+    term (with ``"hybrid"``), the variables each stage uses."""
+    out = {"source": fdd.secondary, "variables": dict(fdd.variables_)}
+    if fdd.secondary == "hybrid":
+        out["term_methods"] = fdd.secondary_.methods()
+        out["left_out"] = dict(fdd.secondary_.constant_)
+    return out
 
 
 def _shared_imports() -> None:

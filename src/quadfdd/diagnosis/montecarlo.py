@@ -47,20 +47,23 @@ DEFAULT_SIZE = {"A": 0.3, "B": 0.2, "rotor": 0.3, "motor": 0.2, "sensor": 0.5}
 SEVERITIES = (0.5, 1.0, 1.5)
 #: method name -> (kind, options); pipeline options go to DoubleGranularityFDD
 METHODS = {
-    "paper": ("pipeline", {"fine": "paper", "contribution": "paper"}),
+    "paper": ("pipeline", {"fine": "paper", "contribution": "paper", "secondary": "hybrid"}),
+    "paper-physics": ("pipeline", {"fine": "paper", "contribution": "paper", "secondary": "physics"}),
     "residual": ("pipeline", {"fine": "residual", "contribution": "paper"}),
     "residual-rbc": ("pipeline", {"fine": "residual", "contribution": "rbc"}),
-    "paper-rbc": ("pipeline", {"fine": "paper", "contribution": "rbc"}),
+    "paper-rbc": ("pipeline", {"fine": "paper", "contribution": "rbc", "secondary": "hybrid"}),
     "residual-settled": ("pipeline", {"fine": "residual", "contribution": "paper", "settle": 1.0}),
     "effectiveness": ("pipeline", {"fine": "effectiveness", "contribution": "paper", "statistic_rule": "isolating"}),
     "single-pca": ("single-pca", {}),
     "prior-residual": ("prior-residual", {}),
 }
 METHOD_NOTES = {
-    "paper": "double granularity, paper fine set (voltages; rotor gyroscopic torques, momenta), Eq. 12/13 contributions",
+    "paper": "double granularity, paper fine set (voltages; rotor gyroscopic torques, momenta), Eq. 12/13 contributions, "
+             "secondary variables of the hybrid model fitted on the training runs (the paper's system)",
+    "paper-physics": "as 'paper', secondary variables from the physics formulas with the vehicle constants",
     "residual": "double granularity, residual fine set (drive and rotor-speed residuals), Eq. 12/13 contributions",
     "residual-rbc": "double granularity, residual fine set, reconstruction-based contributions",
-    "paper-rbc": "double granularity, paper fine set, reconstruction-based contributions",
+    "paper-rbc": "double granularity, paper fine set, hybrid-model secondary variables, reconstruction-based contributions",
     "residual-settled": "as 'residual', first 1.0 s of every run skipped (settled window)",
     "effectiveness": "double granularity, effectiveness fine set (rates and commands only, no Vc or Omega), "
                      "Eq. 12/13 contributions, T² where one residual direction is left; names a component, cannot "

@@ -33,6 +33,7 @@ STAGES = ("detection", "coarse", "motor", "rotor")
 CONTRIBUTION_METHODS = ("paper", "complete", "rbc")
 STATISTIC_RULES = ("larger", "isolating")
 CENTERINGS = ("trajectory", "global")
+SECONDARY = ("physics", "hybrid")
 #: contributions this close (relative) are a tie: no component is named from them
 CONTRIBUTION_TIE = 1e-9
 FINE_STAGES = ("motor", "rotor")
@@ -175,6 +176,12 @@ class DoubleGranularityFDD(ParamsMixin):
         budget on the same held-out groups (each group's largest trailing mean). It catches a small
         persistent shift (a cut propeller in hover) that the fast rule, calibrated against gusts, lets
         pass. None (default): the fast rule alone, as in the paper. Needs a calibrated budget.
+    secondary : {"physics", "hybrid"}
+        Where the secondary variables come from. ``"physics"`` (default): the plant's torque formulas
+        with the vehicle constants (`SecondaryVariables`). ``"hybrid"``: the paper's hybrid model,
+        fitted on the healthy training runs (`HybridSecondaryVariables`: the prior model's
+        aerodynamic torques, the gyroscopic torques of the term models Table 3's selection chose);
+        it needs the simulator's ``*_true`` columns or measured rotor speeds in the training data.
 
     Attributes
     ----------
@@ -195,7 +202,7 @@ class DoubleGranularityFDD(ParamsMixin):
                  spe_limit="empirical", fine="residual", contribution="paper", settle=0.0,
                  persistence=3, decimate=1, min_samples=10, statistic_rule="larger", centering="trajectory",
                  false_alarm_rate=0.01, false_alarm_unit="run", block_s=10.0, explain_s=None, name_share=None,
-                 slow_s=None):
+                 slow_s=None, secondary="physics"):
         self.params = params
         self.n_components = n_components
         self.alpha = alpha
@@ -215,6 +222,7 @@ class DoubleGranularityFDD(ParamsMixin):
         self.explain_s = explain_s
         self.name_share = name_share
         self.slow_s = slow_s
+        self.secondary = secondary
 
     # ------------------------------------------------------------------------------ fit
     def _check_params(self):
@@ -235,6 +243,8 @@ class DoubleGranularityFDD(ParamsMixin):
             raise QuadfddError(f"n_components must be a share in (0, 1], a whole number or 'pa', got {nc!r}")
         if not (_is_real(self.alpha) and 0 < self.alpha < 1):
             raise QuadfddError(f"alpha must be a confidence level in (0, 1), got {self.alpha!r}")
+        if self.secondary not in SECONDARY:
+            raise QuadfddError(f"unknown secondary variables {self.secondary!r}; choose one of {SECONDARY}")
         if self.centering not in CENTERINGS:
             raise QuadfddError(f"unknown centering {self.centering!r}; choose one of {CENTERINGS}")
         far = self.false_alarm_rate
@@ -256,6 +266,14 @@ class DoubleGranularityFDD(ParamsMixin):
     def params_(self) -> HoverParams:
         return self.params or HoverParams()
 
+    def _secondary_part(self):
+        """The unfitted secondary variables of `secondary`."""
+        if self.secondary == "hybrid":
+            from quadfdd.model.hybrid_secondary import HybridSecondaryVariables
+
+            return HybridSecondaryVariables(self.params_)
+        return SecondaryVariables(self.params_)
+
     def _monitor(self):
         from quadfdd.monitoring import PCAMonitor
 
@@ -272,9 +290,9 @@ class DoubleGranularityFDD(ParamsMixin):
             raise QuadfddError(f"training run(s) {', '.join(f'{r} ({n} samples)' for r, n in short.head(5).items())} "
                                f"are too short: at least {max(2, self.min_samples)} samples are needed per run")
         try:
-            self.secondary_ = SecondaryVariables(self.params_).fit(healthy)
+            self.secondary_ = self._secondary_part().fit(healthy)
         except QuadfddError:
-            if self.fine != "auto":
+            if self.fine != "auto" or self.secondary == "hybrid":
                 raise
             # "auto" falls back to the paper's rotor variables when the motor model cannot be fitted:
             # the physics variables alone, no learned residual
@@ -706,7 +724,8 @@ class DoubleGranularityFDD(ParamsMixin):
         from quadfdd.monitoring import PCAMonitor
 
         try:
-            options = {"centering": "global", "false_alarm_rate": None, **meta["options"]}  # models before 0.2
+            # older models: no centering or budget (before 0.2), physics secondary variables (no `secondary` option)
+            options = {"centering": "global", "false_alarm_rate": None, "secondary": "physics", **meta["options"]}
             self = cls(params=params_from_dict(meta["params"]), **options)
             self.variables_ = {k: list(v) for k, v in meta["variables"].items()}
             self.skipped_ = meta["skipped"]
@@ -721,7 +740,8 @@ class DoubleGranularityFDD(ParamsMixin):
                 prefix = f"{stage}/"
                 sub = {k[len(prefix):]: v for k, v in arrays.items() if k.startswith(prefix)}
                 self.monitors_[stage] = PCAMonitor.from_dict({"meta": mmeta, "arrays": sub})
-            self.secondary_ = SecondaryVariables(self.params_).restore(meta, arrays)
+            self._check_params()
+            self.secondary_ = self._secondary_part().restore(meta, arrays)
             self.centering_ = None
             if "centering_state" in meta:
                 sub = {k[len("centering/"):]: v for k, v in arrays.items() if k.startswith("centering/")}
@@ -775,7 +795,7 @@ class DoubleGranularityFDD(ParamsMixin):
         return {k: getattr(self, k) for k in ("n_components", "alpha", "t2_limit", "spe_limit", "fine",
                                               "contribution", "settle", "persistence", "decimate", "min_samples",
                                               "statistic_rule", "centering", "false_alarm_rate", "false_alarm_unit",
-                                              "block_s", "explain_s", "name_share", "slow_s")}
+                                              "block_s", "explain_s", "name_share", "slow_s", "secondary")}
 
 
 def _is_whole(value) -> bool:

@@ -239,7 +239,7 @@ class HybridModel(ParamsMixin):
         measured = [frame[c].to_numpy() for c in (schema.RATES, schema.rotor_speeds(m), schema.voltages(m))]
         out = {}
         for t in terms:
-            col = _secondary_column(t)
+            col = secondary_column(t)
             if col is None:
                 out[t.name] = t.value(params, *measured)
             else:
@@ -386,7 +386,7 @@ class HybridModel(ParamsMixin):
         if source == "model":
             values = self.term_values(frame)
             for term in self.terms_:
-                col = _secondary_column(term)
+                col = secondary_column(term)
                 if col is not None and (col in out.columns or term.effect == "rotor gyroscopic"):
                     out[col] = values[term.name].to_numpy()
         return out
@@ -413,6 +413,11 @@ class HybridModel(ParamsMixin):
 
     def save(self, path):
         """Write the fitted model to a zip bundle (JSON + npz, no pickle)."""
+        meta, arrays = self.to_bundle()
+        return save_bundle(path, KIND, meta, arrays)
+
+    def to_bundle(self) -> tuple[dict, dict]:
+        """(meta, arrays) of a bundle (see `quadfdd.io.persist`), for models that nest this one."""
         self._check_fitted()
         arrays, lins = {}, {}
         for name, lin in self.linearizers_.items():
@@ -428,12 +433,18 @@ class HybridModel(ParamsMixin):
             "linearizers": lins, "selection": self.selection_, "target_source": self.target_source_,
             "fit_error": self.fit_error_, "dt": self.dt_, "operating_point": self.operating_point_,
             "state_names": self.state_names_, **sec_meta}
-        return save_bundle(path, KIND, jsonable(meta), arrays)
+        return jsonable(meta), arrays
 
     @classmethod
     def load(cls, path) -> HybridModel:
         """Read a model written by `save`."""
         meta, arrays = load_bundle(path, KIND)
+        return cls.from_bundle(meta, arrays, path)
+
+    @classmethod
+    def from_bundle(cls, meta: dict, arrays: dict, path="the hybrid model") -> HybridModel:
+        """The model from the (meta, arrays) of `to_bundle`, checked as `fit` leaves it; `path` names
+        the source in errors."""
         try:
             params = params_from_dict(meta["params"])
             self = cls(params=params, sweep=None, **meta["options"])
@@ -453,8 +464,34 @@ class HybridModel(ParamsMixin):
         except KeyError as exc:
             raise QuadfddError(f"{path} is an incomplete hybrid-model bundle (missing {exc}); "
                                "save the model again") from None
+        except (TypeError, ValueError, AttributeError) as exc:
+            raise QuadfddError(f"{path}: the hybrid model is damaged ({exc}); fit it again") from None
+        self._check_loaded(path)
         self.secondary_ = SecondaryVariables(params).restore(meta, arrays)
         return self
+
+    def _check_loaded(self, path) -> None:
+        """Refuse loaded parts that `fit` could not have produced together."""
+        names = [t.name for t in self.terms_]
+        n, m = len(self.state_names_), self.params_.n_motors
+        problems = []
+        if sorted(self.selection_) != sorted(names) or sorted(self.fit_error_) != sorted(names):
+            problems.append(f"its selection and fit errors do not name the terms {names}")
+        if not (np.isfinite(self.dt_) and self.dt_ > 0):
+            problems.append(f"its sampling period is {self.dt_!r}")
+        shapes = {"A_hybrid": (self.A_hybrid_, (n, n)), "B_hybrid": (self.B_hybrid_, (n, m)),
+                  "c_hybrid": (self.c_hybrid_, (n,))}
+        for key, (a, shape) in shapes.items():
+            a = np.asarray(a)
+            if a.shape != shape or not np.issubdtype(a.dtype, np.number) or not np.all(np.isfinite(a)):
+                problems.append(f"{key} has shape {a.shape} or non-finite values, expected {shape} finite numbers")
+        volts = self.operating_point_.get("volts") if isinstance(self.operating_point_, dict) else None
+        if volts is None or np.shape(volts) != (m,) or not np.all(np.isfinite(np.asarray(volts, dtype=float))):
+            problems.append("its operating point has no finite voltage per motor")
+        if self.target_source_ not in ("true state", "measurements"):
+            problems.append(f"its target source is {self.target_source_!r}")
+        if problems:
+            raise QuadfddError(f"{path}: the hybrid model is damaged ({'; '.join(problems)}); fit it again")
 
     # -- internals --------------------------------------------------------------------------------
 
@@ -497,6 +534,13 @@ class HybridModel(ParamsMixin):
         return out
 
 
+def quick_sweep() -> Sweep:
+    """The 3 x 3 grid from 2 rad/s of `table3` and of the pipeline's hybrid secondary variables (the
+    degrees are those of the 10 x 10 grid of ``quadfdd model``: products of rates 1.000, the yaw rotor
+    term ~0)."""
+    return Sweep.grid(3, low_frequency=2.0)
+
+
 def table3(train_frame: pd.DataFrame, params: HoverParams | None = None, sweep=None) -> dict:
     """Table 3 of the paper as this project finds it, for the reproduce report (a few seconds).
 
@@ -506,8 +550,7 @@ def table3(train_frame: pd.DataFrame, params: HoverParams | None = None, sweep=N
         Healthy training runs (at the control rate).
     params : HoverParams, optional
     sweep : int or Sweep, optional
-        Default: a 3 × 3 grid from 2 rad/s (the degrees are the same as on the 10 × 10 grid of
-        ``quadfdd model``: products of rates 1.000, the yaw rotor term ~0).
+        Default `quick_sweep`.
 
     Returns
     -------
@@ -515,11 +558,18 @@ def table3(train_frame: pd.DataFrame, params: HoverParams | None = None, sweep=N
         ``terms`` (rows of `HybridModel.to_table`), ``note``, ``A_hybrid`` and ``B_hybrid`` (lists),
         ``state_names``, ``sweep``.
     """
-    sweep = Sweep.grid(3, low_frequency=2.0) if sweep is None else sweep
-    model = HybridModel(params=params, sweep=sweep).fit(train_frame)
+    sweep = quick_sweep() if sweep is None else sweep
+    return table3_of(HybridModel(params=params, sweep=sweep).fit(train_frame))
+
+
+def table3_of(model: HybridModel) -> dict:
+    """`table3` of a fitted model (the one a pipeline with ``secondary="hybrid"`` fitted, say)."""
+    model._check_fitted()
+    if model.sweep is None:
+        raise QuadfddError("Table 3 needs the nonlinearity measure: this model was loaded or fitted without a sweep")
     rows = model.to_table()
     agree = sum(r["agrees"] for r in rows if r["paper_method"])
-    sw = Sweep.grid(sweep) if not isinstance(sweep, Sweep) else sweep
+    sw = Sweep.grid(model.sweep) if not isinstance(model.sweep, Sweep) else model.sweep
     note = (f"Nonlinearity measured on the closed loop around hover ({len(sw.amplitudes)} x {len(sw.frequencies)} "
             f"sinusoids on the attitude reference, {np.rad2deg(min(sw.amplitudes)):.2g}-"
             f"{np.rad2deg(max(sw.amplitudes)):.2g} deg, {min(sw.frequencies):.2g}-{max(sw.frequencies):.2g} rad/s); "
@@ -598,7 +648,7 @@ def _true_regressors(frame, term) -> np.ndarray:
     return frame[schema.true_of(list(term.regressors))].to_numpy()
 
 
-def _secondary_column(term) -> str | None:
+def secondary_column(term) -> str | None:
     """The `SecondaryVariables` column holding the term's physics value (None for a lag term)."""
     kind = {"body gyroscopic": "b", "rotor gyroscopic": "r"}.get(term.effect)
     return None if kind is None else f"tau_{kind}_{term.channel}"

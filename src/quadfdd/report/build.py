@@ -110,7 +110,9 @@ def _reproduce_report(out: Path, summary: dict, results: dict, evaluation, queue
     sections = [("Verdicts", para(
         "Held-out runs of the paper's experiment (15 healthy training runs; 15 healthy, 12 Fault A and 12 "
         "Fault B test runs of 155 samples at 50 Hz). 'paper' uses the paper's fine-level variables (motor "
-        "voltages; rotor gyroscopic torques and per-rotor momenta), 'residual' the per-actuator residuals "
+        "voltages; rotor gyroscopic torques and per-rotor momenta) with the secondary variables of the hybrid "
+        "model fitted on the training runs, 'paper-physics' the same with the physics formulas' secondary "
+        "variables (no run charts), 'residual' the per-actuator residuals "
         "(drive residual; rotor-speed residual). Accuracies are shares of all runs of the group; the channel "
         "is right when the first candidate is one the faulty motors act on.") + table(rows))]
     paper_rows = []

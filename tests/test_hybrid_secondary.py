@@ -1,0 +1,101 @@
+"""The pipeline with the hybrid model's secondary variables (`secondary="hybrid"`): verdicts, columns, bundles."""
+
+import json
+import zipfile
+
+import numpy as np
+import pytest
+
+from quadfdd.diagnosis import DoubleGranularityFDD
+from quadfdd.errors import QuadfddError
+from quadfdd.model.secondary import SecondaryVariables
+from quadfdd.plant.experiment import make_dataset
+
+N = 1541  # 3.08 s at 500 Hz -> 155 samples at 50 Hz after decimation
+
+
+@pytest.fixture(scope="module")
+def train():
+    return make_dataset(10, [], 0, samples=N, seed=20, log_rate=500)
+
+
+@pytest.fixture(scope="module")
+def test_set():
+    return make_dataset(2, ["A", "B"], 2, samples=N, seed=21, log_rate=500)
+
+
+@pytest.fixture(scope="module")
+def fdd(train):
+    return DoubleGranularityFDD(decimate=10, secondary="hybrid").fit(train)
+
+
+def test_faults_A_and_B_detected_and_named(fdd, test_set):
+    diags = fdd.diagnose(test_set)
+    for d in diags:
+        if d.label == "A":
+            assert d.detected and d.component_type == "rotor" and sorted(d.components) == [1, 3], d.evidence
+        elif d.label == "B":
+            assert d.detected and d.component_type == "motor" and sorted(d.components) == [1, 4], d.evidence
+    assert sorted({d.label for d in diags}) == ["A", "B", "healthy"]
+
+
+def test_torques_come_from_the_fitted_terms(fdd, train):
+    hybrid = fdd.secondary_.transform(train)
+    physics = SecondaryVariables().fit(train).transform(train)
+    # the prior model's aerodynamic torques are the physics' (Table 5's gains, voltages)
+    np.testing.assert_allclose(hybrid[["tau_a_yaw", "tau_a_pitch", "tau_a_roll"]], physics[["tau_a_yaw", "tau_a_pitch",
+                                                                                            "tau_a_roll"]])
+    # the yaw rotor term: an identified model of voltages alone, against the formula on rotor speeds
+    sel = fdd.secondary_.model_.selection_["rotor_yaw"]["method"]
+    assert sel == "SSI"
+    values = fdd.secondary_.model_.term_values(train)["rotor_yaw"].to_numpy()
+    np.testing.assert_array_equal(hybrid["tau_r_yaw"].to_numpy(), values)
+    assert np.corrcoef(values, physics["tau_r_yaw"])[0, 1] > 0.9
+    assert not np.allclose(values, physics["tau_r_yaw"])
+    # the body terms' Taylor expansion at zero rates is identically zero: left out, and said why
+    for col in ("tau_b_pitch", "tau_b_roll"):
+        assert col not in hybrid.columns and col not in fdd.variables_["coarse"]
+        assert "TSE" in fdd.secondary_.missing_reasons(train)[col]
+
+
+def test_bundle_round_trip_and_refusals(fdd, test_set, tmp_path):
+    path = fdd.save(tmp_path / "model.zip")
+    loaded = DoubleGranularityFDD.load(path)
+    assert loaded.secondary == "hybrid" and loaded.secondary_.methods() == fdd.secondary_.methods()
+    sub = test_set[test_set.run.isin(test_set.run.unique()[[0, 3]])]
+    assert [x.to_dict() for x in fdd.diagnose(sub)] == [y.to_dict() for y in loaded.diagnose(sub)]
+    with zipfile.ZipFile(path) as z:
+        meta, arrays = json.loads(z.read("meta.json")), z.read("arrays.npz")
+
+    def write(name, m):
+        out = tmp_path / name
+        with zipfile.ZipFile(out, "w") as z:
+            z.writestr("meta.json", json.dumps(m))
+            z.writestr("arrays.npz", arrays)
+        return out
+
+    no_model = {k: v for k, v in meta.items() if k != "hybrid_model"}
+    with pytest.raises(QuadfddError, match="no hybrid model"):
+        DoubleGranularityFDD.load(write("no_model.zip", no_model))
+    bad_names = {**meta, "hybrid_model": {**meta["hybrid_model"], "state_names": ["psi"]}}
+    with pytest.raises(QuadfddError, match="A_hybrid has shape"):
+        DoubleGranularityFDD.load(write("bad_names.zip", bad_names))
+
+
+def test_a_bundle_without_the_option_loads_as_physics(train, tmp_path):
+    physics = DoubleGranularityFDD(decimate=10).fit(train)
+    path = physics.save(tmp_path / "old.zip")
+    with zipfile.ZipFile(path) as z:
+        meta, arrays = json.loads(z.read("meta.json")), z.read("arrays.npz")
+    del meta["options"]["secondary"]  # as the models saved before the option existed
+    old = tmp_path / "older.zip"
+    with zipfile.ZipFile(old, "w") as z:
+        z.writestr("meta.json", json.dumps(meta))
+        z.writestr("arrays.npz", arrays)
+    loaded = DoubleGranularityFDD.load(old)
+    assert loaded.secondary == "physics" and isinstance(loaded.secondary_, SecondaryVariables)
+
+
+def test_unknown_secondary_refused(train):
+    with pytest.raises(QuadfddError, match="secondary"):
+        DoubleGranularityFDD(secondary="model").fit(train)
