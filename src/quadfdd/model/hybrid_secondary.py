@@ -21,7 +21,7 @@ from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.estimator import ParamsMixin
 from quadfdd.io.persist import prefix_arrays, select_arrays
 from quadfdd.model.hybrid import HybridModel, quick_sweep, secondary_column
-from quadfdd.plant.params import HoverParams
+from quadfdd.vehicle.params import HoverParams
 
 
 class HybridSecondaryVariables(ParamsMixin):
