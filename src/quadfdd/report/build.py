@@ -25,11 +25,6 @@ CHART_CAPTIONS = {
 }
 
 
-def run_charts(out: Path, prefix: str, diag) -> list[str]:
-    """Control charts and contribution charts of one run; returns the file names."""
-    return [name for name, _ in captioned_charts(out, prefix, diag)]
-
-
 def captioned_charts(out: Path, prefix: str, diag, queue=None) -> list[tuple[str, str]]:
     """(file name, caption) of the control and contribution charts of one run, written into `out`;
     with a `drawing.ChartQueue`, only queued (its `finish()` writes them)."""
@@ -110,7 +105,9 @@ def _reproduce_report(out: Path, summary: dict, results: dict, evaluation, queue
     sections = [("Verdicts", para(
         "Held-out runs of the paper's experiment (15 healthy training runs; 15 healthy, 12 Fault A and 12 "
         "Fault B test runs of 155 samples at 50 Hz). 'paper' uses the paper's fine-level variables (motor "
-        "voltages; rotor gyroscopic torques and per-rotor momenta), 'residual' the per-actuator residuals "
+        "voltages; rotor gyroscopic torques and per-rotor momenta) with the secondary variables of the hybrid "
+        "model fitted on the training runs, 'paper-physics' the same with the physics formulas' secondary "
+        "variables (no run charts), 'residual' the per-actuator residuals "
         "(drive residual; rotor-speed residual). Accuracies are shares of all runs of the group; the channel "
         "is right when the first candidate is one the faulty motors act on.") + table(rows))]
     paper_rows = []
