@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -20,6 +23,9 @@ from quadfdd.io.output import (
     check_report_folder,
     is_quadfdd_bundle,
     report_folder,
+    staged_report,
+    write_text,
+    writes_report,
 )
 from quadfdd.io.persist import save_bundle
 
@@ -148,6 +154,83 @@ def test_report_folders_are_new_empty_or_previous_reports(tmp_path):
     (tmp_path / "file").write_text("x")
     with pytest.raises(UsageError, match="not a folder"):
         check_report_folder(tmp_path / "file")
+
+
+@writes_report()
+def _two_file_report(out, text, fail=False):
+    write_text(out / "a.txt", text)
+    if fail:
+        raise KeyboardInterrupt
+    return write_text(out / "index.html", text)
+
+
+def test_a_report_is_put_in_place_whole_or_not_at_all(tmp_path):
+    report = tmp_path / "R"
+    assert _two_file_report(report, "first") == report / "index.html"
+    (report / "stale.png").write_text("a chart of an earlier report")
+    with pytest.raises(KeyboardInterrupt):
+        _two_file_report(report, "second", fail=True)
+    assert [(p.name, p.read_text()) for p in sorted(report.glob("[!.]*"))] == [
+        ("a.txt", "first"), ("index.html", "first"), ("stale.png", "a chart of an earlier report")]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["R"]  # no staging folder, no temporary file
+    _two_file_report(report, "third")  # the new report replaces the folder: nothing of the old one stays
+    assert sorted(p.name for p in report.iterdir()) == [REPORT_MARKER, "a.txt", "index.html"]
+    assert (report / "a.txt").read_text() == "third"
+
+
+def test_a_killed_report_is_cleaned_up_by_the_next_one(tmp_path):
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
+                          text=True, check=True)
+    left = tmp_path / f".R.{dead.stdout.strip()}-0123abcd.partial"  # a killed writer's folder, as named
+    left.mkdir()
+    (left / REPORT_MARKER).write_text("")
+    (left / ".x.png.0123abcd.tmp").write_text("half a chart")
+    mine = tmp_path / ".notes.partial"  # not a report's staging folder: kept
+    mine.mkdir()
+    with staged_report(tmp_path / "R") as staging:
+        assert staging.parent == tmp_path and staging.name.endswith(".partial")
+        write_text(staging / "index.html", "x")
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".notes.partial", "R"]
+
+
+@pytest.mark.parametrize("length", [242, 250, 255])
+def test_long_output_names_are_written_and_too_long_ones_refused_first(tmp_path, length):
+    name = "a" * (length - 4) + ".csv"
+    assert check_output(tmp_path / name) == tmp_path / name
+    write_text(tmp_path / name, "x")  # the temporary name beside it is cut to stay valid
+    with staged_report(tmp_path / name[:-4]) as staging:
+        write_text(staging / "index.html", "x")
+    assert sorted(len(p.name) for p in tmp_path.iterdir()) == sorted([length, length - 4])
+    with pytest.raises(UsageError, match="256 bytes"):
+        check_output(tmp_path / ("b" * 256))
+    with pytest.raises(UsageError, match="256 bytes"):
+        check_report_folder(tmp_path / ("b" * 256))
+    with pytest.raises(UsageError, match="cannot inspect"):
+        check_output(tmp_path.joinpath(*["c" * 200] * 25))  # over PATH_MAX
+
+
+def test_a_folder_that_cannot_be_written_is_refused_before_the_work(tmp_path, monkeypatch, small_data):
+    folder = tmp_path / "read-only"
+    folder.mkdir()
+    folder.chmod(0o555)
+    if os.access(folder, os.W_OK):  # root writes anyway: the system refuses as a read-only mount would
+        real_open = os.open
+
+        def refusing_open(path, *args, **kwargs):
+            if Path(path).parent == folder:
+                raise OSError(30, "Read-only file system", str(path))
+            return real_open(path, *args, **kwargs)
+
+        monkeypatch.setattr(os, "open", refusing_open)
+    try:
+        with pytest.raises(UsageError, match="cannot write in"):
+            check_output(folder / "m.zip", kind="model")
+        with pytest.raises(UsageError, match="cannot write in"):
+            check_report_folder(folder / "R")
+        one_line(run("fit", small_data, "--out", folder / "m.zip"), 2, "cannot write in")
+    finally:
+        folder.chmod(0o755)
+    assert list(folder.iterdir()) == []
 
 
 # ----------------------------------------------------------------------------- the commands

@@ -1,3 +1,3 @@
-from quadfdd.cli import main
+from quadfdd.cli import run
 
-main()
+run()

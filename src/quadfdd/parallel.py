@@ -2,16 +2,65 @@
 
 Used by `quadfdd evaluate` (Monte-Carlo units), `quadfdd fleet` (one job per log) and anything else
 whose units depend on themselves alone, so that every executor gives the same results.
+
+A worker process this package starts ends with the process that started it, also when that one is
+killed (`die_with_parent`): a worker left blocked on its task pipe would hold memory and the caller's
+output open forever.
 """
 
 from __future__ import annotations
 
+import os
+import sys
+import threading
+
 from quadfdd.errors import QuadfddError
+
+#: how often (s) a child without a parent-death signal checks that its parent is still there
+PARENT_POLL_S = 0.5
+
+
+def die_with_parent() -> None:
+    """Make this (child) process end when its parent ends, however the parent ends.
+
+    Linux: the kernel sends SIGKILL at the parent's death (``prctl(PR_SET_PDEATHSIG)``; the parent is
+    the thread that started this process, which is where the pools here are started from). Elsewhere,
+    or where prctl is refused: a daemon thread that exits the process once the parent id changes
+    (the orphan is adopted by another process).
+    """
+    parent = os.getppid()
+    if sys.platform.startswith("linux") and _parent_death_signal():
+        if os.getppid() != parent:  # the parent died before the signal was armed
+            os._exit(1)
+        return
+    threading.Thread(target=_watch_parent, args=(parent,), name="quadfdd-parent-watch", daemon=True).start()
+
+
+def _parent_death_signal() -> bool:
+    import ctypes
+    import signal
+
+    try:
+        prctl = ctypes.CDLL(None, use_errno=True).prctl
+    except (OSError, AttributeError):
+        return False
+    pr_set_pdeathsig = 1
+    return prctl(pr_set_pdeathsig, int(signal.SIGKILL), 0, 0, 0) == 0
+
+
+def _watch_parent(parent: int) -> None:
+    import time
+
+    while os.getppid() == parent:
+        time.sleep(PARENT_POLL_S)
+    os._exit(1)
 
 
 def _one_thread_per_worker() -> None:
-    """Pool-worker initializer: one BLAS thread and one simulator thread per worker process, so that
-    `workers` processes do not each start a thread per core (2 workers × 2 threads on 2 cores)."""
+    """Pool-worker initializer: the worker ends with its parent (`die_with_parent`); one BLAS thread and
+    one simulator thread per worker process, so that `workers` processes do not each start a thread per
+    core (2 workers × 2 threads on 2 cores)."""
+    die_with_parent()
     from quadfdd.plant import simulate
 
     simulate.THREADS = 1
@@ -58,6 +107,11 @@ def map_units(fn, units, executor, workers: int = 2, progress=None) -> list:
             out.append(f.result())
             tick(1)
         return out
+    except BaseException:  # an interrupt or a failed unit: stop at once, not after the running units
+        if owned is not None:
+            owned.shutdown(wait=False, cancel_futures=True)
+            owned = None
+        raise
     finally:
         if owned is not None:
             owned.shutdown(cancel_futures=True)

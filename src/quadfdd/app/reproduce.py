@@ -55,14 +55,14 @@ def reproduce(out_dir, seed: int = 0, progress=None, settle: float = 0.0, evalua
 
 
 def _reproduce(out_dir, seed, progress, settle, evaluate_too, params) -> dict:
-    from quadfdd.io.output import report_folder
+    from quadfdd.io.output import staged_report
     from quadfdd.report.drawing import ChartQueue
 
-    out = report_folder(Path(out_dir), "--out")
     step = progress or (lambda msg: None)
     t0 = time.perf_counter()
     _shared_imports()
-    with ChartQueue() as queue:  # its helper process forks now, before the evaluation's thread starts
+    # the report is written whole into a fresh folder that replaces `out_dir` at the end
+    with staged_report(Path(out_dir), "--out") as out, ChartQueue() as queue:  # its helper forks now
         return _steps(out, seed, step, t0, settle, evaluate_too, params, queue)
 
 

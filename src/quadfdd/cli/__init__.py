@@ -54,6 +54,52 @@ def _one_line(exc: BaseException) -> str:
     return " ".join(str(exc).split()) or type(exc).__name__
 
 
+def run() -> None:
+    """The `quadfdd` program: `main`, then an exit that an interrupt cannot turn into a traceback.
+
+    An interrupted command has printed its one line and cleaned up its outputs on the way out; the
+    process then ends at once (`os._exit`) instead of waiting for running workers and background
+    threads to finish their task at interpreter exit (seconds); the workers end with it
+    (`parallel.die_with_parent`). A Ctrl-C that arrives after the command (while Python shuts down)
+    gives the same one line and status 130, not status -2 and a traceback.
+    """
+    import signal
+
+    try:
+        main()
+        code = 0
+    except SystemExit as exc:
+        code = exc.code
+    except KeyboardInterrupt:  # between the command's own handler and here
+        click.echo("Error: interrupted", err=True)
+        code = EXIT_INTERRUPTED
+    if code == EXIT_INTERRUPTED:
+        _exit_now(code)
+    signal.signal(signal.SIGINT, lambda *_: _interrupted_at_exit())
+    sys.exit(code)
+
+
+def _interrupted_at_exit() -> None:
+    try:
+        sys.stderr.write("Error: interrupted\n")
+    finally:
+        _exit_now(EXIT_INTERRUPTED)
+
+
+def _exit_now(code: int) -> None:
+    """Flush the output, stop the worker processes this process started, end the process."""
+    import multiprocessing
+
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe: nothing more can be said
+            pass
+    for child in multiprocessing.active_children():
+        child.terminate()
+    os._exit(code)
+
+
 @click.group(cls=_Group)
 @click.version_option(__version__, prog_name="quadfdd")
 def main():

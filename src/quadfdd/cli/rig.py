@@ -23,6 +23,10 @@ def rig_command(data_dir, report_dir, as_json, seed):
     from quadfdd.rig.noise import quantisation, rate_spectra
     from quadfdd.rig.study import markdown, run_study, summarize
 
+    if report_dir is not None:
+        from quadfdd.io.output import check_report_folder
+
+        check_report_folder(report_dir)
     frame = read_quanser_hover(data_dir)
     study = run_study(frame, seed=seed, progress=lambda m: click.echo(f"... {m}", err=True))
     quant = quantisation(frame)
@@ -36,9 +40,11 @@ def rig_command(data_dir, report_dir, as_json, seed):
         for note in summary["notes"]:
             click.echo(f"note: {note}", err=True)
     if report_dir:
+        from quadfdd.io.output import staged_report, write_text
         from quadfdd.report.rig import write_rig_report
 
-        path = write_rig_report(Path(report_dir), frame, study, summary, spectra, quant)
-        (Path(report_dir) / "rig.json").write_text(json.dumps(jsonable(summary), indent=1))
-        click.echo(f"report: {path}", err=True)
+        with staged_report(Path(report_dir)) as folder:  # the page and rig.json put in place together
+            path = write_rig_report(folder, frame, study, summary, spectra, quant)
+            write_text(folder / "rig.json", json.dumps(jsonable(summary), indent=1))
+        click.echo(f"report: {Path(report_dir) / path.name}", err=True)
     sys.stdout.flush()

@@ -3,16 +3,21 @@
 Every command that writes goes through here: `check_output` before the work (a bad path fails in
 a second, not after a long fit), `atomic_write` for each file (a temporary file in the same folder,
 synced and renamed over the final name, so an interrupt never leaves half a file under it), and
-`report_folder` for report folders (a fresh folder, or one that a previous quadfdd report made).
+`staged_report` for report folders: a report is written whole into a fresh hidden folder beside its
+name and put in place in one rename, so an interrupted report leaves the previous one as it was (what a
+killed run leaves in its hidden folder, the next report written beside it removes).
 
 A refused path is a `UsageError` (exit status 2): the command line names something it cannot write.
 """
 
 from __future__ import annotations
 
+import functools
 import os
 import secrets
+import shutil
 import stat
+import sys
 import zipfile
 from contextlib import contextmanager
 from pathlib import Path
@@ -21,6 +26,9 @@ from quadfdd.errors import QuadfddError, UsageError
 
 #: a file of this name marks a folder as a quadfdd report that a new report may overwrite
 REPORT_MARKER = ".quadfdd-report"
+#: the ending of a report folder being written (`staged_report`): ``.NAME.PID-TOKEN.partial``
+STAGING_SUFFIX = ".partial"
+_NAME_MAX = 255  # bytes of one file name on the usual file systems (ext4, xfs, btrfs, tmpfs, APFS)
 KINDS = ("model", "dataset", "file")
 
 
@@ -49,7 +57,7 @@ def check_output(path, inputs=(), kind: str = "file", force: bool = False, optio
         raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
     if path is None or str(path).strip() == "":
         raise UsageError(f"{option} is empty; give a file name")
-    path = Path(path)
+    path = _checked_name(Path(path), option)
     try:
         info = os.lstat(path)
     except FileNotFoundError:
@@ -72,6 +80,7 @@ def check_output(path, inputs=(), kind: str = "file", force: bool = False, optio
     parent = path.parent
     if not parent.is_dir():
         raise UsageError(f"the folder {parent} does not exist; create it or choose another {option}")
+    _check_writable(path, option)
     return path
 
 
@@ -79,7 +88,13 @@ def check_report_folder(path, option: str = "--report") -> Path:
     """Refuse a report folder that is not a new or empty folder or a previous quadfdd report."""
     if path is None or str(path).strip() == "":
         raise UsageError(f"{option} is empty; give a folder name")
-    path = Path(path)
+    path = _checked_name(Path(path), option)
+    try:
+        os.lstat(path)
+    except FileNotFoundError:
+        pass
+    except OSError as exc:
+        raise UsageError(f"{option} {path}: cannot inspect it ({exc.strerror or exc})") from None
     if path.is_symlink():
         raise UsageError(f"{option} {path} is a symbolic link; give a real folder or a new path")
     if path.exists():
@@ -90,7 +105,28 @@ def check_report_folder(path, option: str = "--report") -> Path:
                                "report; give a new or empty folder")
     elif not path.parent.is_dir():
         raise UsageError(f"the folder {path.parent} does not exist; create it or choose another {option}")
+    _check_writable(path, option)
     return path
+
+
+def _checked_name(path: Path, option: str) -> Path:
+    """Refuse a name too long for a file system, before anything is asked of the system."""
+    if len(os.fsencode(path.name)) > _NAME_MAX:
+        raise UsageError(f"{option} {path.name[:40]}...: the name is {len(os.fsencode(path.name))} bytes, more than "
+                         f"the {_NAME_MAX} a file name may have; choose a shorter name")
+    return path
+
+
+def _check_writable(path: Path, option: str) -> None:
+    """Refuse, before any work, a folder this process cannot write in (read-only, not ours): a probe
+    file is created there and removed."""
+    probe = path.with_name(f".quadfdd-probe.{secrets.token_hex(4)}")
+    try:
+        os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
+    except OSError as exc:
+        raise UsageError(f"{option} {path}: cannot write in {path.parent} ({exc.strerror or exc}); "
+                         "choose a folder you can write") from None
+    os.unlink(probe)
 
 
 def report_folder(path, option: str = "--report") -> Path:
@@ -98,10 +134,121 @@ def report_folder(path, option: str = "--report") -> Path:
     path = check_report_folder(path, option)
     try:
         path.mkdir(exist_ok=True)
-        (path / REPORT_MARKER).write_text("written by quadfdd; a new report may replace this folder's files\n")
+        (path / REPORT_MARKER).write_text("written by quadfdd; a new report replaces this folder\n")
     except OSError as exc:
         raise UsageError(f"cannot write the report folder {path}: {exc.strerror or exc}") from None
     return path
+
+
+_STAGING: set = set()  # the staging folders this process is writing (a nested `staged_report` reuses them)
+
+
+@contextmanager
+def staged_report(path, option: str = "--report"):
+    """Yield a fresh folder to write a report into; on success it replaces `path` whole.
+
+    The folder is hidden beside `path` (``.NAME.PID-TOKEN.partial``), so the rename that puts it in
+    place never crosses a file system; the previous report stays under `path` until then and is removed
+    after. On an exception (an interrupt included) the fresh folder is removed; a killed run's folder is
+    removed by the next report written in the same place. Inside another `staged_report` of the same
+    folder this yields that folder unchanged.
+    """
+    if Path(path) in _STAGING:
+        yield Path(path)
+        return
+    path = check_report_folder(path, option)
+    _remove_stale_staging(path.parent)
+    staging = _staging_name(path, f"{os.getpid()}-{secrets.token_hex(4)}")
+    try:
+        staging.mkdir()
+    except OSError as exc:
+        raise UsageError(f"cannot write the report folder {path}: {exc.strerror or exc}") from None
+    _STAGING.add(staging)
+    try:
+        report_folder(staging, option)
+        yield staging
+        _put_in_place(staging, path)
+    finally:
+        _STAGING.discard(staging)
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+def writes_report(option: str = "--report"):
+    """Decorate a function ``f(out, ...)`` that writes a report into the folder `out`: it writes into a
+    `staged_report` instead, and a path it returns inside that folder is returned under `out`."""
+    def decorate(write):
+        @functools.wraps(write)
+        def staged(out, *args, **kwargs):
+            with staged_report(out, option) as folder:
+                result = write(folder, *args, **kwargs)
+            return Path(out) / result.name if isinstance(result, Path) and result.parent == folder else result
+        return staged
+    return decorate
+
+
+def _staging_name(path: Path, tag: str) -> Path:
+    """``.NAME.TAG.partial`` beside `path`, NAME cut so that the whole stays a valid file name."""
+    room = _NAME_MAX - len(os.fsencode(f"..{tag}{STAGING_SUFFIX}"))
+    name = os.fsdecode(os.fsencode(path.name)[:room])
+    return path.with_name(f".{name}.{tag}{STAGING_SUFFIX}")
+
+
+def _remove_stale_staging(folder: Path) -> None:
+    """Remove the staging folders of reports whose writer is no longer running (killed mid-report)."""
+    try:
+        candidates = [p for p in folder.iterdir() if p.name.startswith(".") and p.name.endswith(STAGING_SUFFIX)]
+    except OSError:
+        return
+    for p in candidates:
+        try:
+            pid = int(p.name[:-len(STAGING_SUFFIX)].rsplit(".", 1)[1].split("-")[0])
+        except (IndexError, ValueError):
+            continue
+        if not _running(pid) and p.is_dir() and not p.is_symlink() and (p / REPORT_MARKER).is_file():
+            shutil.rmtree(p, ignore_errors=True)
+
+
+def _running(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # another user's process: it exists
+        return True
+    return True
+
+
+def _put_in_place(staging: Path, path: Path) -> None:
+    """Rename folder `staging` to `path`; a previous folder there is swapped out in the same step where
+    the system can (Linux ``renameat2(RENAME_EXCHANGE)``), else renamed aside first, then removed."""
+    try:
+        if not path.exists():
+            os.rename(staging, path)
+            return
+        if _exchange(staging, path):
+            return  # `staging` now holds the previous report, removed by the caller
+        aside = _staging_name(path, f"{os.getpid()}-{secrets.token_hex(4)}")
+        os.rename(path, aside)
+        os.rename(staging, path)
+        shutil.rmtree(aside, ignore_errors=True)
+    except OSError as exc:
+        raise QuadfddError(f"cannot put the report in place at {path}: {exc.strerror or exc}") from exc
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two paths in one step (Linux renameat2 with RENAME_EXCHANGE); False where unavailable."""
+    if not sys.platform.startswith("linux"):
+        return False
+    import ctypes
+
+    try:
+        renameat2 = ctypes.CDLL(None, use_errno=True).renameat2
+    except (OSError, AttributeError):  # a C library without renameat2 (glibc < 2.28, some others)
+        return False
+    at_fdcwd, rename_exchange = -100, 2
+    return renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange) == 0
 
 
 @contextmanager
@@ -171,8 +318,10 @@ def _create_temp(path: Path) -> Path:
     """A new empty file beside `path`, created with the usual permissions (the umask applies)."""
     if not path.parent.is_dir():
         raise QuadfddError(f"cannot write {path}: the folder {path.parent} does not exist")
+    room = _NAME_MAX - len("." + ".12345678.tmp")  # the name is cut so that the temporary name is a valid one
+    name = os.fsdecode(os.fsencode(path.name)[:room])
     for _ in range(100):
-        tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}.tmp")
+        tmp = path.with_name(f".{name}.{secrets.token_hex(4)}.tmp")
         try:
             os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
             return tmp

@@ -7,6 +7,7 @@ import html
 import re
 from pathlib import Path
 
+from quadfdd.io.output import writes_report
 from quadfdd.report import drawing
 from quadfdd.report.html import anchor, card, cards, figure, para, table, write_report
 
@@ -157,6 +158,7 @@ def _reproduce_report(out: Path, summary: dict, results: dict, evaluation, queue
     return write_report(out / "index.html", "quadfdd: reproducing Wang et al. (2016)", sections, summary=head)
 
 
+@writes_report()
 def write_diagnose_report(out: Path, diags, notes=()) -> Path:
     """A report of `quadfdd diagnose`: verdict cards, notes (e.g. stages absent for want of data), a
     verdict table and the charts of every run (up to 50)."""

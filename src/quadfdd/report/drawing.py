@@ -43,8 +43,11 @@ def _claim(counter, n: int) -> int | None:
 
 
 def _init(counter) -> None:
+    from quadfdd.parallel import die_with_parent
+
     global _COUNTER
     _COUNTER = counter
+    die_with_parent()
 
 
 def _drain(jobs) -> list[int]:

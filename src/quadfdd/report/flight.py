@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from quadfdd import schema
+from quadfdd.io.output import writes_report
 from quadfdd.report import charts
 from quadfdd.report.html import anchor, card, cards, figure, para, table, write_report
 
@@ -93,6 +94,7 @@ def log_card(score, href: str = "") -> str:
     return card(status, status, fields, title=Path(score.source).name, href=href)
 
 
+@writes_report()
 def write_log_report(out: Path, scores, errors=None, title: str = "quadfdd log") -> Path:
     """index.html with verdict cards, a summary table, and per log its charts, verdict, evidence and notes;
     scores.json."""

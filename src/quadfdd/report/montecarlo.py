@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from quadfdd.io.output import writes_report
 from quadfdd.report import charts
 from quadfdd.report.html import anchor, card, cards, figure, para, table, write_report
 
@@ -83,6 +84,7 @@ def evaluation_sections(out: Path, result, prefix: str = "evaluation") -> list[t
             ("Evaluation: per fault class and severity", table(result.rows))]
 
 
+@writes_report("--out")
 def write_evaluation_report(out: Path, result) -> Path:
     """Write `out/evaluation.json`, the charts and `out/index.html`; returns the page's path."""
     from quadfdd.io.output import report_folder, write_text

@@ -8,6 +8,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from quadfdd import schema
+from quadfdd.io.output import writes_report
 from quadfdd.report.charts import save
 from quadfdd.report.html import figure, para, table, write_report
 
@@ -94,6 +95,7 @@ def noise_chart(spectra, quant):
     return fig
 
 
+@writes_report()
 def write_rig_report(out: Path, frame, study, summary: dict, spectra, quant) -> Path:
     """Charts and index.html of the rig study in `out`."""
     out = Path(out)
