@@ -177,6 +177,36 @@ def test_fleet_with_nothing_scored_fails(fleet_folder, model_path, monkeypatch):
     assert "not scored: faulty.ulg: KeyError: 'setpoint'" in out.stdout
 
 
+def test_names_with_brackets_are_files_and_a_log_given_twice_is_scored_once(tmp_path, logs, monkeypatch):
+    import shutil
+
+    bracketed = tmp_path / "healthy[1].ulg"  # as a glob, [1] would match only 'healthy1.ulg'
+    shutil.copy(logs["healthy"], bracketed)
+    trained = run("log", logs["faulty"], "--train", bracketed, "--json")
+    assert trained.exit_code == 0, trained.output
+    assert json.loads(trained.stdout)["logs"][0]["train"].endswith("healthy[1].ulg")
+    fleet = run("fleet", bracketed, "--serial", "--json", "--train-seconds", "20")
+    assert fleet.exit_code == 0, fleet.output
+    assert [s["source"] for s in json.loads(fleet.stdout)["scores"]] == ["healthy[1].ulg"]
+    bad = tmp_path / "bad.ulg"
+    bad.write_bytes(b"not a log")
+    monkeypatch.chdir(tmp_path)
+    twice = run("log", "bad.ulg", "bad.ulg", "./bad.ulg")
+    assert_one_line_error(twice, "bad.ulg")  # one log: its own error, not "1 of 2 not scored"
+
+
+def test_a_file_name_that_is_not_utf8_in_a_report(tmp_path, logs):
+    import os
+
+    name = os.path.join(os.fsencode(tmp_path), b"fa\xffulty.ulg")
+    with open(name, "wb") as f:
+        f.write(logs["faulty"].read_bytes())
+    out = run("log", os.fsdecode(name), "--report", tmp_path / "rep")
+    assert out.exit_code == 0, out.output
+    html = (tmp_path / "rep" / "index.html").read_text(encoding="utf-8")
+    assert "fa\\xffulty.ulg" in html
+
+
 def test_fleet_glob_matching_nothing(tmp_path):
     assert_one_line_error(run("fleet", tmp_path / "*.ulg", "--serial"), "no flight log matches", code=2)
 

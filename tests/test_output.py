@@ -234,6 +234,37 @@ def test_a_folder_that_cannot_be_written_is_refused_before_the_work(tmp_path, mo
 
 
 # ----------------------------------------------------------------------------- the commands
+def test_a_path_over_path_max_is_one_usage_line(tmp_path):
+    deep = str(tmp_path.joinpath(*["d" * 200] * 25, "data.csv"))  # over PATH_MAX (4096 on Linux)
+    one_line(run("fit", deep, "--out", tmp_path / "m.zip"), 2, "too long")
+    one_line(run("logs-info", deep), 2, "too long")
+
+
+@pytest.mark.parametrize("fails", [True, False])
+def test_library_warnings_never_come_before_the_error_line(tmp_path, fails):
+    # in a fresh process: pytest would catch the warnings itself
+    code = ("import sys, warnings\n"
+            "import numpy as np\n"
+            "from quadfdd.errors import QuadfddError\n"
+            "from quadfdd.io import dataset\n"
+            "def noisy_read(path, *args, **kwargs):\n"
+            "    np.log(np.zeros(1))  # numpy: divide by zero\n"
+            "    warnings.warn('a pandas-like warning', FutureWarning, stacklevel=1)\n"
+            f"    if {fails}: raise QuadfddError(f'{{path}} cannot be read')\n"
+            "    sys.exit(0)\n"
+            "dataset.read_frame = noisy_read\n"
+            "from quadfdd.cli import run\n"
+            f"sys.argv = ['quadfdd', 'fit', {str(tmp_path / 'd.csv')!r}, '--out', {str(tmp_path / 'm.zip')!r}]\n"
+            "run()\n")
+    (tmp_path / "d.csv").write_text("t\n0\n")
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "src")}
+    done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+    if fails:
+        assert done.returncode == 1 and done.stderr.splitlines() == [f"Error: {tmp_path / 'd.csv'} cannot be read"]
+    else:  # a command that succeeds shows them
+        assert done.returncode == 0 and "RuntimeWarning" in done.stderr and "FutureWarning" in done.stderr
+
+
 @pytest.fixture(scope="module")
 def small_data(tmp_path_factory):
     folder = tmp_path_factory.mktemp("data")

@@ -5,6 +5,7 @@ import zipfile
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 from click.testing import CliRunner
 
@@ -148,6 +149,26 @@ def test_short_run_refused(fdd_residual, test_set):
     short = test_set[test_set.t < 0.1]
     with pytest.raises(QuadfddError, match="too short"):
         fdd_residual.diagnose(short)
+
+
+def test_a_one_sample_run_is_listed_and_the_others_diagnosed(fdd_residual, test_set, diagnoses, tmp_path):
+    runs = sorted(test_set.run.unique())[:4]
+    first = test_set[test_set.run == runs[0]]
+    data = pd.concat([test_set[test_set.run.isin(runs[1:])], first.iloc[:1]])  # the short run last in the rows
+    diags = fdd_residual.diagnose(data)
+    assert [d.run for d in diags] == runs
+    refused = diags[0]
+    assert refused.status == "inconclusive" and "too short" in refused.reason and "1 samples" in refused.reason
+    assert refused.verdict().startswith("inconclusive: the run is too short")
+    by_run = {d.run: d for d in diagnoses}
+    assert [d.to_dict() for d in diags[1:]] == [by_run[r].to_dict() for r in runs[1:]]  # as diagnosed alone
+    data.to_csv(tmp_path / "d.csv", index=False)
+    fdd_residual.save(tmp_path / "m.zip")
+    out = CliRunner().invoke(main, ["diagnose", str(tmp_path / "m.zip"), str(tmp_path / "d.csv"), "--report",
+                                    str(tmp_path / "rep")])
+    assert out.exit_code == 0, out.output
+    assert f"run {runs[0]}" in out.output and "too short" in out.output
+    assert "too short" in (tmp_path / "rep" / "index.html").read_text()
 
 
 def test_nan_refused(fdd_residual, test_set):

@@ -118,6 +118,19 @@ def test_killed_reproduce_leaves_no_process_and_the_previous_report(tmp_path):
     assert not any(p.exists() for p in left) and temporaries(tmp_path) == []
 
 
+def test_ctrl_c_while_python_exits_is_one_line_and_130(tmp_path):
+    # the command is done; the interrupt comes while the interpreter shuts down (an exit handler here)
+    code = ("import atexit, os, signal, sys, time\n"
+            "atexit.register(lambda: (os.kill(os.getpid(), signal.SIGINT), time.sleep(30)))\n"
+            "sys.argv = ['quadfdd', '--version']\n"
+            "from quadfdd.cli import run\n"
+            "run()\n")
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src") + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=WAIT_S)
+    assert done.returncode == 130, done
+    assert done.stdout.startswith("quadfdd, version") and done.stderr == "Error: interrupted\n"
+
+
 @pytest.mark.parametrize("args", [SMALL_EVALUATION, ["reproduce", "-q"]], ids=["evaluate", "reproduce"])
 def test_ctrl_c_ends_a_command_with_one_line_and_130(tmp_path, args):
     args = [*args, "--out", "R"]
@@ -133,3 +146,23 @@ def test_ctrl_c_ends_a_command_with_one_line_and_130(tmp_path, args):
     assert err.splitlines() == ["Error: interrupted"], err
     wait_for(lambda: not any(alive(p) for p in children), "the interrupted command's workers ending")
     assert not (tmp_path / "R").exists() and temporaries(tmp_path) == []
+
+
+def test_ctrl_c_in_a_terminal_during_fleet_on_dask_is_one_line(tmp_path):
+    pytest.importorskip("distributed")
+    pytest.importorskip("pyulog")
+    import flight_sim as fs
+
+    for k in range(2):
+        fs.write_hover_ulog(tmp_path / f"log{k}.ulg", 30 + k)
+    proc = start(["fleet", "log*.ulg", "--workers", "2", "-q"], tmp_path)
+    try:
+        children = wait_for(lambda: (d := descendants(proc.pid)) and len(d) >= 3 and d, "the cluster starting")
+        os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: every process of the command
+        out, err = proc.communicate(timeout=WAIT_S)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    assert err.splitlines() == ["Error: interrupted"], err
+    wait_for(lambda: not any(alive(p) for p in children), "the cluster's processes ending")

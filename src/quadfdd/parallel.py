@@ -10,6 +10,7 @@ output open forever.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 import threading
@@ -117,14 +118,51 @@ def map_units(fn, units, executor, workers: int = 2, progress=None) -> list:
             owned.shutdown(cancel_futures=True)
 
 
+@contextlib.contextmanager
+def _interrupts_to_this_process_only():
+    """Start processes (and threads) with Ctrl-C blocked: a terminal sends it to every process of the
+    command; this one stops the others when it is interrupted, instead of each printing its own
+    traceback. A blocked signal stays blocked in the threads and processes started meanwhile (the mask
+    is inherited, also across exec); here an interrupt that came meanwhile is raised once unblocked."""
+    import signal
+
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def _quiet_resource_tracker() -> None:
+    """Start multiprocessing's resource tracker (the process that removes the semaphores a local
+    cluster's processes share) with its stderr on the null device. An interrupted command ends at
+    once, on purpose without the cluster's slow shutdown; the tracker still removes them then, but
+    would print a warning about each "leaked" one after the command's one line."""
+    from multiprocessing import resource_tracker
+
+    saved, null = os.dup(2), os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, 2)
+        resource_tracker.ensure_running()
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(null)
+
+
 def dask_client(address: str, workers: int = 2, processes: bool = True, timeout: float = 5.0):
     """A dask.distributed Client: ``local`` starts a LocalCluster; otherwise connect to `address`."""
     from quadfdd.errors import require
 
     distributed = require("distributed", "fleet")
     if address == "local":
-        cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=processes,
-                                           dashboard_address=None)
+        _quiet_resource_tracker()
+        with _interrupts_to_this_process_only():
+            cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=processes,
+                                               dashboard_address=None)
         return distributed.Client(cluster)
     try:
         return distributed.Client(address, timeout=timeout)

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import os
 import sys
+import warnings
 
 import click
 
@@ -29,8 +32,10 @@ class _Group(click.Group):
         import matplotlib
 
         matplotlib.use("Agg")
+        _file_names_as_given(sys.stdout)
         try:
-            return super().invoke(ctx)
+            with _warnings_unless_failed():
+                return super().invoke(ctx)
         except UsageError as exc:
             click.echo(f"Error: {_one_line(exc)}", err=True)
             sys.exit(EXIT_USAGE)
@@ -42,12 +47,51 @@ class _Group(click.Group):
         except KeyboardInterrupt:
             click.echo("Error: interrupted", err=True)
             sys.exit(EXIT_INTERRUPTED)
+        except OSError as exc:
+            if exc.errno != errno.ENAMETOOLONG:
+                _unexpected(exc)
+            # a path over the system's limit (PATH_MAX), wherever it was first used
+            name = str(exc.filename or "a path")
+            click.echo(f"Error: {name if len(name) <= 60 else name[:57] + '...'}: the path is too long for the "
+                       f"system ({exc.strerror}); give a shorter path", err=True)
+            sys.exit(EXIT_USAGE)
         except Exception as exc:
-            if os.environ.get("QUADFDD_DEBUG"):
+            _unexpected(exc)
+
+
+def _unexpected(exc: Exception):
+    if os.environ.get("QUADFDD_DEBUG"):
+        raise exc
+    click.echo(f"Error: unexpected {type(exc).__name__}: {_one_line(exc)} (a bug in quadfdd: please "
+               "report it; set QUADFDD_DEBUG=1 for the traceback)", err=True)
+    sys.exit(EXIT_RUNTIME)
+
+
+def _file_names_as_given(stream) -> None:
+    """Let `stream` print a file name that is not UTF-8 with its own bytes (Python holds them as
+    surrogates, which a strict UTF-8 stream refuses with an error after the work)."""
+    try:
+        stream.reconfigure(errors="surrogateescape")
+    except (AttributeError, ValueError, OSError):  # not a text stream that can be reconfigured
+        pass
+
+
+@contextlib.contextmanager
+def _warnings_unless_failed():
+    """Hold the library's warnings (numpy, pandas) back while the command runs: a command that fails
+    ends in its one `Error:` line alone; one that succeeds shows them after its output, as they came."""
+    failed = True
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            try:
+                yield
+                failed = False
+            except SystemExit as exc:
+                failed = exc.code not in (0, None)
                 raise
-            click.echo(f"Error: unexpected {type(exc).__name__}: {_one_line(exc)} (a bug in quadfdd: please "
-                       "report it; set QUADFDD_DEBUG=1 for the traceback)", err=True)
-            sys.exit(EXIT_RUNTIME)
+    finally:
+        for w in caught if not failed else ():
+            warnings.showwarning(w.message, w.category, w.filename, w.lineno)
 
 
 def _one_line(exc: BaseException) -> str:

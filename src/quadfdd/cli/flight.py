@@ -71,14 +71,15 @@ def _fitted_model(train, model_path, read, options):
 
 
 def expand_train(patterns) -> list[str]:
-    """The training logs: each --train is a file or a glob; every pattern must match."""
+    """The training logs: each --train is a file or a glob (an existing file is taken as named, `[1]` and
+    all); every pattern must match."""
     import glob
 
     from quadfdd.errors import UsageError
 
     out = []
     for pat in patterns:
-        hits = sorted(glob.glob(pat, recursive=True)) if glob.has_magic(pat) else [pat]
+        hits = sorted(glob.glob(pat, recursive=True)) if glob.has_magic(pat) and not Path(pat).is_file() else [pat]
         if not hits:
             raise UsageError(f"--train {pat!r} matches no file")
         out += [h for h in hits if h not in out]
@@ -107,6 +108,7 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
     from quadfdd.errors import UsageError
     from quadfdd.io.output import check_output, check_report_folder
 
+    files = _distinct(files)
     if save_path is not None:
         if not train or model_path:
             raise UsageError("--save needs --train HEALTHY (the model fitted on those logs is saved)")
@@ -154,6 +156,16 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
     if errors:  # as `fleet`: a run in which a log failed is a failed run, its results printed first
         click.echo(f"Error: {len(errors)} of {len(files)} log(s) not scored", err=True)
         sys.exit(1)
+
+
+def _distinct(files) -> tuple:
+    """`files` without repeats (the same file under any spelling), in their order: each log is scored once."""
+    import os
+
+    seen = {}
+    for f in files:
+        seen.setdefault(os.path.realpath(f), f)
+    return tuple(seen.values())
 
 
 def _reason(path, exc) -> str:

@@ -51,8 +51,11 @@ def failure_reason(path: str, exc: Exception) -> str:
 
 
 def expand_logs(pattern: str) -> list[str]:
-    """The flight logs (.ulg, .bin, .tlog) a glob pattern matches (``**`` recurses), sorted."""
-    matches = sorted(p for p in _glob.glob(str(pattern), recursive=True) if Path(p).is_file())
+    """The flight logs (.ulg, .bin, .tlog) a glob pattern matches (``**`` recurses), sorted; an existing
+    file is taken as named (``log[1].ulg`` is that file, not a pattern)."""
+    literal = Path(pattern).is_file()
+    matches = [str(pattern)] if literal else sorted(p for p in _glob.glob(str(pattern), recursive=True)
+                                                    if Path(p).is_file())
     logs = [p for p in matches if Path(p).suffix.lower() in LOG_SUFFIXES]
     if not logs:
         extra = f" ({len(matches)} file(s), none .ulg, .bin or .tlog)" if matches else ""

@@ -23,7 +23,7 @@ from quadfdd.diagnosis.variables import (
 )
 from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.estimator import ParamsMixin
-from quadfdd.io.dataset import check_columns, positions_in_runs, run_rows, sample_period
+from quadfdd.io.dataset import check_columns, positions_in_runs, run_order, run_rows, sample_period
 from quadfdd.jsonutil import all_finite
 from quadfdd.model.secondary import SecondaryVariables
 from quadfdd.monitoring.trajectory import TrajectoryCentering
@@ -438,8 +438,9 @@ class DoubleGranularityFDD(ParamsMixin):
         """The frame the detection stage monitors: `features` centred on the healthy trajectory (if any)."""
         return self._center(features)
 
-    def _raw_features(self, frame: pd.DataFrame) -> pd.DataFrame:
-        """Primary and secondary variables, settled and decimated."""
+    def _raw_features(self, frame: pd.DataFrame, keep_short: bool = False):
+        """Primary and secondary variables, settled and decimated; with `keep_short`, (those, {run: samples}
+        of the runs too short to monitor) instead of refusing such runs."""
         self._check_input(frame)
         sec = self.secondary_.transform(frame)
         keep = [c for c in [schema.RUN, schema.TIME, *schema.LABEL_COLUMNS] if c in frame.columns]
@@ -453,13 +454,19 @@ class DoubleGranularityFDD(ParamsMixin):
         counts = out.groupby(schema.RUN).size()
         all_runs = full[schema.RUN].unique()
         short = {r: int(counts.get(r, 0)) for r in all_runs if counts.get(r, 0) < self.min_samples}
+        if keep_short:
+            return out, short
         if short:
-            raise QuadfddError(
-                f"run(s) {', '.join(f'{r} ({n} samples)' for r, n in list(short.items())[:5])} are too short: "
-                f"at least {self.min_samples} samples are needed after skipping {self.settle} s and keeping every "
-                f"{self.decimate}-th sample; give longer runs or lower --settle"
-            )
+            raise QuadfddError(self._too_short(short) + "; give longer runs or lower --settle")
         return out
+
+    def _too_short(self, short: dict) -> str:
+        return (f"run(s) {', '.join(f'{r} ({n} samples)' for r, n in list(short.items())[:5])} are too short: "
+                + self._samples_needed())
+
+    def _samples_needed(self) -> str:
+        return (f"at least {self.min_samples} samples are needed after skipping {self.settle} s and keeping every "
+                f"{self.decimate}-th sample")
 
     def notes(self) -> list[str]:
         """Sentences on what this fitted model could not monitor and why (absent data)."""
@@ -480,10 +487,13 @@ class DoubleGranularityFDD(ParamsMixin):
 
     # ------------------------------------------------------------------------- diagnose
     def diagnose(self, data: pd.DataFrame, progress=None) -> list[Diagnosis]:
-        """Diagnose every run of `data`; returns one `Diagnosis` per run, in run order."""
+        """Diagnose every run of `data`; returns one `Diagnosis` per run, in run order (a run too short to
+        monitor is `inconclusive`, with the reason; when every run is, the data are refused)."""
         self._check_fitted()
         self._check_rate(data)
-        feats = self.features(data)
+        feats, short = self._raw_features(data, keep_short=True)
+        if short and len(short) == (data[schema.RUN].nunique() if schema.RUN in data.columns else 1):
+            raise QuadfddError(self._too_short(short) + "; give longer runs or lower --settle")
         wanted = [v for stage in self.monitors_ for v in self.variables_[stage]]
         missing = [v for v in dict.fromkeys(wanted) if v not in feats.columns]
         if missing:
@@ -494,14 +504,27 @@ class DoubleGranularityFDD(ParamsMixin):
         # pandas frame per run and stage cost more than the statistics
         wanted = list(dict.fromkeys(wanted))
         values, column = feats[wanted].to_numpy(dtype=float), {v: j for j, v in enumerate(wanted)}
-        out = []
+        out = [self._refused(run_id, feats.iloc[:0], n) for run_id, n in short.items() if n == 0]
         for run_id, rows in run_rows(feats):
+            if run_id in short:
+                out.append(self._refused(run_id, feats.iloc[rows], short[run_id]))
+                continue
             block = values[rows]
             arrays = {stage: block[:, [column[v] for v in names]] for stage, names in self.variables_.items()}
             out.append(self._diagnose_run(_run_id(run_id), feats.iloc[rows], arrays))
             if progress is not None:
                 progress(1)
+        if short:  # in run order, as the others
+            order = {r: i for i, r in enumerate(run_order(data[schema.RUN].to_numpy())[2])}
+            out.sort(key=lambda d: order.get(d.run, -1))
         return out
+
+    def _refused(self, run_id, run: pd.DataFrame, n: int) -> Diagnosis:
+        """The diagnosis of a run too short to monitor: inconclusive, saying why."""
+        label = str(run[schema.FAULT].iloc[0]) if schema.FAULT in run.columns and len(run) else None
+        return Diagnosis(run=_run_id(run_id), label=label, detected=False, first_alarm=None, delay=None, stages={},
+                         status="inconclusive", reason=f"the run is too short to monitor ({n} samples): "
+                         + self._samples_needed())
 
     def _stage(self, stage: str, run: pd.DataFrame, x: np.ndarray, start: int | None, explain=None) -> StageResult:
         """Score one stage on `x`, its variables of the one run `run` as a float array."""

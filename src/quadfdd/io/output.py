@@ -281,8 +281,22 @@ def atomic_write(path):
 def write_text(path, text: str) -> Path:
     """Write `text` (UTF-8) to `path` atomically; returns the path."""
     with atomic_write(path) as tmp:
-        tmp.write_text(text, encoding="utf-8")
+        tmp.write_text(printable(text), encoding="utf-8")
     return Path(path)
+
+
+def printable(text: str) -> str:
+    """`text` with the bytes of a file name that are not UTF-8 (Python holds them as lone surrogates,
+    which no UTF-8 file or font can show) written as ``\\xNN``; other text unchanged."""
+    try:
+        text.encode("utf-8")
+        return text
+    except UnicodeEncodeError:
+        pass
+    try:
+        return text.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
+    except UnicodeEncodeError:  # a surrogate that is not an undecodable byte
+        return text.encode("utf-8", "backslashreplace").decode("utf-8")
 
 
 def is_quadfdd_bundle(path) -> bool:

@@ -48,7 +48,7 @@ def chart_jobs(out: Path, prefix: str, diag) -> list[tuple]:
     it is detected."""
     # a run id is data: keep only safe characters, so no id can name a file outside `out`
     prefix = re.sub(r"[^A-Za-z0-9_.-]", "_", prefix).lstrip(".")
-    kinds = ["statistics"]
+    kinds = ["statistics"] if diag.stages else []  # a run refused as too short has no statistics
     if diag.detected and "coarse" in diag.stages:
         kinds.append("coarse")
     if diag.detected and any(s in diag.stages for s in ("motor", "rotor")):

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from quadfdd import schema
-from quadfdd.io.output import writes_report
+from quadfdd.io.output import printable, writes_report
 from quadfdd.report import charts
 from quadfdd.report.html import anchor, card, cards, figure, para, table, write_report
 
@@ -66,7 +66,7 @@ def log_chart(score):
         if cols:
             ax.legend(loc="upper left", fontsize=7, ncol=5)
     axes[-1].set_xlabel("t (s, from the log start)")
-    fig.suptitle(f"{score.source}: {score.verdict}", fontsize=9)
+    fig.suptitle(printable(f"{score.source}: {score.verdict}"), fontsize=9)  # a file name need not be UTF-8
     fig.tight_layout()
     return fig
 
