@@ -18,11 +18,11 @@ import secrets
 import shutil
 import stat
 import sys
-import zipfile
 from contextlib import contextmanager
 from pathlib import Path
 
 from quadfdd.errors import QuadfddError, UsageError
+from quadfdd.io.bundle_format import is_quadfdd_bundle
 
 #: a file of this name marks a folder as a quadfdd report that a new report may overwrite
 REPORT_MARKER = ".quadfdd-report"
@@ -297,22 +297,6 @@ def printable(text: str) -> str:
         return text.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
     except UnicodeEncodeError:  # a surrogate that is not an undecodable byte
         return text.encode("utf-8", "backslashreplace").decode("utf-8")
-
-
-def is_quadfdd_bundle(path) -> bool:
-    """Whether `path` is a zip holding a quadfdd bundle's ``meta.json`` (read bounded, never fully)."""
-    from quadfdd.io.persist import FORMAT
-
-    try:
-        with zipfile.ZipFile(path) as zf:
-            info = zf.getinfo("meta.json")
-            if info.file_size > 1 << 20:
-                return False
-            with zf.open(info) as member:
-                head = member.read(1 << 20)
-    except (OSError, KeyError, zipfile.BadZipFile, NotImplementedError, RuntimeError, ValueError, EOFError):
-        return False
-    return f'"format": "{FORMAT}"'.encode() in head or f'"format":"{FORMAT}"'.encode() in head
 
 
 def _is_report(folder: Path) -> bool:
