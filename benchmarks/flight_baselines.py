@@ -29,8 +29,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import flight_data as fd  # noqa: E402
 
-#: a first firmware trigger this long before a labelled onset is a false one (the scorer's EARLY_ALARM_S)
-EARLY_S = 0.5
 #: ArduPilot outputs are normalised over the PWM range; MOT_SPIN_MAX (0.95 in every shared log) is full thrust
 ARDUPILOT_FULL_OUTPUT = 0.95
 
@@ -228,10 +226,10 @@ def _right(res, rule) -> tuple[bool | None, bool | None]:
         s = res["tool"]
         if s is None:
             return None, None
+        what = fd.outcome(case, s)
         if case.healthy:  # inconclusive is no false alarm
-            return s.status != "fault", None
-        ok = s.status == "fault" and (case.onset_s is None or (s.detected_after_onset and not s.false_alarm_before_onset))
-        return ok, (list(s.components) == [1]) if m1 else None
+            return what != "false fault", None
+        return what == "found", (what == "found" and list(s.components) == [1]) if m1 else None
     if rule == "trim":
         tr = res["trim"]
         if tr is None:
@@ -246,14 +244,14 @@ def _right(res, rule) -> tuple[bool | None, bool | None]:
             return None, None
         if case.healthy:
             return not r.triggered, None
-        ok = r.triggered and (case.onset_s is None or r.first_s >= case.onset_s - EARLY_S)
+        ok = r.triggered and (case.onset_s is None or r.first_s >= case.onset_s - fd.EARLY_ALARM_S)
         return ok, (ok and r.motor == 1) if m1 else None
     r = res["px4"]
     if r is None:
         return None, None
     if case.healthy:
         return not r, None
-    ok = bool(r) and (case.onset_s is None or min(r.values()) >= case.onset_s - EARLY_S)
+    ok = bool(r) and (case.onset_s is None or min(r.values()) >= case.onset_s - fd.EARLY_ALARM_S)
     return ok, (ok and list(r) == [1]) if m1 else None
 
 

@@ -223,6 +223,27 @@ def setting_label(name: str) -> str:
     return name
 
 
+# ---------------------------------------------------------------------------------- outcomes
+#: a first alarm this long before a labelled onset is a false one (the scorer's label-timing allowance)
+EARLY_ALARM_S = 0.5
+
+
+def outcome(case: Case, score) -> str:
+    """What a pilot reads from the verdict on `case`: "false fault" (``fault`` on a healthy log, or its
+    first alarm more than `EARLY_ALARM_S` before a labelled onset), "found" (``fault`` on a faulty log),
+    "missed" (a faulty log not ``fault``), "no fault", "inconclusive" or "not scored" (healthy logs)."""
+    if score is None:
+        return "not scored" if case.healthy else "missed"
+    if score.status != "fault":
+        return "missed" if case.faulty else score.status
+    if case.healthy:
+        return "false fault"
+    if case.onset_s is not None and (score.first_alarm_s is None
+                                     or score.first_alarm_s < case.onset_s - EARLY_ALARM_S):
+        return "false fault"
+    return "found"
+
+
 # ---------------------------------------------------------------------------------- statistics
 def poisson_interval(k: int, exposure: float, level: float = 0.95) -> tuple[float, float]:
     """Exact (Garwood) interval of a Poisson rate: `k` events over `exposure` (e.g. minutes)."""
