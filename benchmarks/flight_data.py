@@ -258,9 +258,12 @@ def poisson_interval(k: int, exposure: float, level: float = 0.95) -> tuple[floa
 
 
 def alarm_count(score) -> int:
-    """Persistent alarm episodes of a `LogScore` (its alarms per flight-minute times its scored minutes)."""
-    minutes = (score.scored_to_s - score.scored_from_s) / 60.0
-    return int(round(score.alarms_per_minute * minutes))
+    """Persistent alarm episodes of a `LogScore` (its alarms per flight-minute times its scored minutes);
+    without that field, 1 when the verdict alarmed at all (a lower bound)."""
+    rate = getattr(score, "alarms_per_minute", None)
+    if rate is None:
+        return int(score.first_alarm_s is not None)
+    return int(round(rate * scored_minutes(score)))
 
 
 def scored_minutes(score) -> float:
