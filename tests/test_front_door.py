@@ -80,7 +80,8 @@ def test_one_short_log_does_not_stop_the_others(tmp_path, logs):
     out = run("log", logs["short"], logs["faulty"], "--json", "--report", tmp_path / "rep")
     assert out.exit_code == 1
     scores = json.loads(out.stdout)["logs"]
-    assert [s["source"] for s in scores] == ["faulty.ulg"]
+    assert [s["source"] for s in scores] == ["short.ulg", "faulty.ulg"]  # every log given, in order
+    assert scores[0]["status"] == "not scored" and "short.ulg" in scores[0]["reason"]
     assert "Error: 1 of 2 log(s) not scored" in out.stderr
     page = (tmp_path / "rep" / "index.html").read_text()
     assert "short.ulg" in page and "Logs not scored" in page
