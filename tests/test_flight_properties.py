@@ -142,3 +142,16 @@ def test_no_calibrated_limit_below_the_plain_99_percent_limit(runs):
             if cal.get(key) is not None and cal[key] < 1.0:
                 low.append(f"{names}: {key} {cal[key]:.2f}")
     assert not low, low
+
+
+@AWAITING
+def test_the_25mm_cuts_say_fault_motor_1_alone_on_any_subset_of_the_healthy_flights(runs):
+    wrong = []
+    for case in [c for c in runs.cases if c.motors == fd.MOTOR_1 and c.onset_s is None]:
+        for k in range(1, len(case.train) + 1):
+            for subset in itertools.combinations(case.train, k):
+                s = runs.run(fd.Case(**{**case.__dict__, "train": list(subset)}))[1]
+                if s.status != "fault" or list(s.components) != [1]:
+                    names = "+".join(t.meta["source"] for t in subset)
+                    wrong.append(f"{case.name} trained on {names}: {s.status} {s.components}")
+    assert not wrong, wrong
