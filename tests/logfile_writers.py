@@ -84,7 +84,8 @@ class ULogWriter:
 # ---------------------------------------------------------------------------------------- DataFlash
 # ArduPilot DataFlash: each message is 0xA3 0x95, a type byte, then the payload packed as its FMT says.
 _DF_TYPES = {"Q": "Q", "q": "q", "f": "f", "d": "d", "B": "B", "b": "b", "h": "h", "H": "H", "i": "i",
-             "I": "I", "n": "4s", "N": "16s", "Z": "64s", "M": "B"}
+             "I": "I", "n": "4s", "N": "16s", "Z": "64s", "M": "B",
+             "c": "h", "C": "H", "e": "i", "E": "I", "L": "i"}  # c, C, e, E: ×100 integers; L: degrees ×1e7
 
 
 class DataFlashWriter:

@@ -57,9 +57,10 @@ def nan_at(t, spans) -> bool:
 
 
 def write_ulog(path, *, motors="actuator_outputs", esc=False, battery=True, attitude=True, labels=True,
-               armed=True, n_outputs=8, fault=True, arming_topic=True, nan_attitude=()):
+               armed=True, n_outputs=8, fault=True, arming_topic=True, nan_attitude=(), attitude_instance=0):
     """A PX4 ULog: attitude 50 Hz, rates 100 Hz, motors 25 Hz, battery 5 Hz, states as events; the
-    attitude quaternion is NaN inside the `nan_attitude` spans [(start, stop), ...] (s)."""
+    attitude quaternion is NaN inside the `nan_attitude` spans [(start, stop), ...] (s) and logged as
+    instance (multi_id) `attitude_instance`."""
     w = ULogWriter(START_US)
     w.info("sys_name", "PX4")
     w.info("ver_hw", "TEST_BOARD")
@@ -69,7 +70,8 @@ def write_ulog(path, *, motors="actuator_outputs", esc=False, battery=True, atti
 
     ids = {}
     if attitude:
-        ids["att"] = w.topic("vehicle_attitude", [("uint64_t", "timestamp"), ("float[4]", "q")])
+        ids["att"] = w.topic("vehicle_attitude", [("uint64_t", "timestamp"), ("float[4]", "q")],
+                             multi_id=attitude_instance)
     ids["rate"] = w.topic("vehicle_angular_velocity", [("uint64_t", "timestamp"), ("float[3]", "xyz")])
     if motors == "actuator_outputs":
         ids["mot"] = w.topic("actuator_outputs", [("uint64_t", "timestamp"), ("uint32_t", "noutputs"),
@@ -138,15 +140,31 @@ def yaw_deg_of(t):
     return (350.0 + 4.0 * np.asarray(t, dtype=float)) % 360.0
 
 
-def write_dataflash(path, *, rcou=True, armed=True, nan_attitude=()):
+#: attitude messages of older or leaner ArduPilot logs, as ArduCopter defines them (angles ×100 in c/C)
+OLD_ATTITUDE = {
+    "NKF1": ("QccCfffffffccc", "TimeUS,Roll,Pitch,Yaw,VN,VE,VD,dPD,PN,PE,PD,GX,GY,GZ"),  # EKF2, ArduCopter 3.4
+    "XKF1": ("QBccCfffffffccce", "TimeUS,C,Roll,Pitch,Yaw,VN,VE,VD,dPD,PN,PE,PD,GX,GY,GZ,OH"),  # EKF3
+    "AHR2": ("QccCfLLffff", "TimeUS,Roll,Pitch,Yaw,Alt,Lat,Lng,Q1,Q2,Q3,Q4"),
+}
+
+
+def write_dataflash(path, *, rcou=True, armed=True, nan_attitude=(), attitude="ATT", battery="BAT"):
     """An ArduPilot DataFlash log: ATT, RATE, RCOU at 10 Hz, BAT at 5 Hz, EV and PARM; ATT's Roll, Pitch
-    and Yaw are NaN inside the `nan_attitude` spans [(start, stop), ...] (s)."""
+    and Yaw are NaN inside the `nan_attitude` spans [(start, stop), ...] (s). `attitude` "NKF1", "XKF1" or
+    "AHR2" logs that message instead of ATT; `battery` "CURR" logs ArduCopter 3.4's CURR (Volt in
+    centivolts, int16) instead of BAT."""
     w = DataFlashWriter()
     w.define("PARM", "QNf", "TimeUS,Name,Value")
-    w.define("ATT", "Qffffff", "TimeUS,DesRoll,Roll,DesPitch,Pitch,DesYaw,Yaw")
+    if attitude == "ATT":
+        w.define("ATT", "Qffffff", "TimeUS,DesRoll,Roll,DesPitch,Pitch,DesYaw,Yaw")
+    else:
+        w.define(attitude, *OLD_ATTITUDE[attitude])
     w.define("RATE", "Qffffff", "TimeUS,RDes,R,PDes,P,YDes,Y")
     w.define("RCOU", "Q" + "H" * 14, "TimeUS," + ",".join(f"C{i}" for i in range(1, 15)))
-    w.define("BAT", "QBff", "TimeUS,Instance,Volt,Curr")
+    if battery == "BAT":
+        w.define("BAT", "QBff", "TimeUS,Instance,Volt,Curr")
+    else:
+        w.define("CURR", "QhhhHfh", "TimeUS,Throt,Volt,Curr,Vcc,CurrTot,Volt2")
     w.define("EV", "QB", "TimeUS,Id")
     t0 = 40_000_000
     for name, value in (("MOT_PWM_MIN", 0.0), ("MOT_PWM_MAX", 0.0), ("RC3_MIN", RC3_MIN), ("RC3_MAX", RC3_MAX)):
@@ -163,8 +181,14 @@ def write_dataflash(path, *, rcou=True, armed=True, nan_attitude=()):
     for t in _times(10):
         p, q, r = rates_of(t)
         nan = np.nan if nan_at(t, nan_attitude) else 0.0
-        w.message("ATT", us(t), 0.0, float(np.degrees(phi_of(t))) + nan, 0.0, float(np.degrees(theta_of(t))) + nan,
-                  0.0, float(yaw_deg_of(t)) + nan)
+        roll, pitch, yaw = float(np.degrees(phi_of(t))), float(np.degrees(theta_of(t))), float(yaw_deg_of(t))
+        if attitude == "ATT":
+            w.message("ATT", us(t), 0.0, roll + nan, 0.0, pitch + nan, 0.0, yaw + nan)
+        else:
+            centi = [int(round(a * 100)) for a in (roll, pitch, yaw)]
+            rest = {"NKF1": [0.0] * 7 + [0] * 3, "XKF1": [0.0] * 7 + [0] * 3 + [0],
+                    "AHR2": [0.0, 0, 0, 1.0, 0.0, 0.0, 0.0]}[attitude]
+            w.message(attitude, us(t), *([0] if attitude == "XKF1" else []), *centi, *rest)
         w.message("RATE", us(t), 0.0, float(np.degrees(p)), 0.0, float(np.degrees(q)), 0.0, float(np.degrees(r)))
         if rcou:
             channels = [0] * 14
@@ -172,7 +196,10 @@ def write_dataflash(path, *, rcou=True, armed=True, nan_attitude=()):
                 channels[servo - 1] = int(round(pwm_of(t, motor)))
             w.message("RCOU", us(t), *channels)
     for t in _times(5):
-        w.message("BAT", us(t), 0, float(battery_of(t)), 5.0)
+        if battery == "BAT":
+            w.message("BAT", us(t), 0, float(battery_of(t)), 5.0)
+        else:
+            w.message("CURR", us(t), 500, int(round(battery_of(t) * 100)), 500, 5000, 0.0, 0)
     w.write(path)
     return path
 

@@ -72,18 +72,26 @@ def logs_info(files, rate_hz, airframe, battery_voltage, min_throttle, max_tilt_
     """Read flight logs (.ulg, .bin, .tlog) and print topics used, duration, rate, what was estimated,
     what was repaired and the analysable segments; a .tlog holding several vehicles lists them."""
     from quadfdd.errors import QuadfddError
-    from quadfdd.io.logs import read_log
+    from quadfdd.io.logs import build_flight_log, describe_raw, read_raw
     from quadfdd.io.timeline.segments import select_segment
     from quadfdd.io.tlog import MixedLogError, describe_systems
+    from quadfdd.vehicle.airframe import airframe_preset
 
     reports, selection = [], log_selection(kw)
+    vehicle = airframe_preset(airframe)
     for path in files:
         try:
-            log = read_log(path, rate_hz=rate_hz, airframe=airframe, battery_voltage=battery_voltage, **selection)
+            raw = read_raw(path, n_motors=vehicle.n_motors, **selection)
         except MixedLogError as exc:  # describe the vehicles: the user picks one with --system
             reports.append((None, {"source": str(path), "systems": exc.systems, "error": str(exc),
                                    "text": f"{path}: MAVLink telemetry log of several vehicles: "
                                            f"{describe_systems(exc.systems)}; give --system N"}, None))
+            continue
+        try:
+            log = build_flight_log(raw, rate_hz=rate_hz, airframe=vehicle, battery_voltage=battery_voltage)
+        except QuadfddError as exc:  # readable, but not as a frame: say what it has and what is missing
+            reports.append((None, {**describe_raw(raw), "error": str(exc),
+                                   "text": describe_raw(raw)["text"] + f"\nnot analysable: {exc}"}, None))
             continue
         try:
             segs = select_segment(log.frame, **segment_thresholds(min_throttle, max_tilt_deg, max_rate,

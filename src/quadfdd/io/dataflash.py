@@ -3,12 +3,13 @@
 Messages read (``TimeUS`` is the clock; t = 0 at the first time-stamped message):
 
 - ``ATT`` Roll, Pitch, Yaw (deg) -> phi, theta, psi (rad; psi and phi unwrapped); DesRoll, DesPitch,
-  DesYaw -> setpoints;
+  DesYaw -> setpoints; without ATT, the EKF's attitude ``XKF1`` (EKF3, core 0) or ``NKF1`` (EKF2,
+  ArduCopter 3.4 and later) or the secondary ``AHR2``, with a note;
 - ``RATE`` R, P, Y (deg/s, body rates) -> phi_dot, theta_dot, psi_dot (fallback ``IMU`` GyrX/Y/Z, rad/s);
 - ``RCOU`` C1..C14 (PWM µs): motor m is the channel whose ``SERVOn_FUNCTION`` is 32 + m (else Cm),
   normalised over MOT_PWM_MIN..MOT_PWM_MAX, or RC3_MIN..RC3_MAX when those are 0 (ArduPilot's own
   rule), or `pwm_range` when given;
-- ``BAT`` Volt (instance 0);
+- ``BAT`` Volt (instance 0), or ``CURR`` Volt (ArduCopter 3.4 and earlier);
 - ``ESC`` RPM per instance (instance i is motor i + 1), when logged;
 - ``EV`` 10 ARMED / 11 DISARMED and ``ARM`` ArmState -> armed; ``EV`` 28 NOT_LANDED / 18 LAND_COMPLETE
   -> landed. The state before the first such event is taken as the opposite of that event's.
@@ -31,14 +32,18 @@ DEFAULT_PWM_RANGE = (1000.0, 2000.0)
 MOTOR_FUNCTION_BASE = 32  # SERVOn_FUNCTION 33 is Motor 1
 EV_ARMED, EV_DISARMED, EV_LAND_COMPLETE, EV_NOT_LANDED = 10, 11, 18, 28
 WANTED = ("ATT", "RATE", "RCOU", "BAT", "ESC", "IMU", "EV", "ARM", "PARM")
+#: read only when the message before them is absent (they are large): type -> the one it stands in for
+FALLBACKS = {"IMU": "RATE", "XKF1": "ATT", "NKF1": "ATT", "AHR2": "ATT", "CURR": "BAT"}
 #: messages sampled periodically: their time stamps are checked for damage (events are not periodic)
-PERIODIC = ("ATT", "RATE", "RCOU", "BAT", "ESC", "IMU")
+PERIODIC = ("ATT", "RATE", "RCOU", "BAT", "ESC", "IMU", "XKF1", "NKF1", "AHR2", "CURR")
+#: attitude sources, best first
+ATTITUDE_SOURCES = ("ATT", "XKF1", "NKF1", "AHR2")
 
 EXPECTED = {
-    "attitude": ["ATT"],
+    "attitude": list(ATTITUDE_SOURCES),
     "rates": ["RATE", "IMU"],
     "motors": ["RCOU"],
-    "battery": ["BAT"],
+    "battery": ["BAT", "CURR"],
 }
 
 
@@ -46,6 +51,7 @@ def read_dataflash(path: Path, *, n_motors: int, pwm_range=None) -> RawLog:
     """Parse an ArduPilot DataFlash log into canonical streams (see the module docstring)."""
     require("pymavlink", "logs")
     rows, counts, t0 = _collect(path)
+    field_types = rows.pop("_types")
     params = _params(rows.pop("PARM", []))
     present = sorted(k for k, v in counts.items() if v)
     if t0 is None:
@@ -58,11 +64,11 @@ def read_dataflash(path: Path, *, n_motors: int, pwm_range=None) -> RawLog:
             rows[kind] = _plausible_rows(kind, rows[kind], notes)
     lo, hi, range_source = _pwm_range(params, pwm_range)
     builders = {
-        "attitude": lambda: _attitude(rows.get("ATT"), t0),
+        "attitude": lambda: _attitude(rows, t0, notes),
         "setpoint": lambda: _setpoint(rows.get("ATT"), t0),
         "rates": lambda: _rates(rows, t0, notes),
         "motors": lambda: _motors(rows.get("RCOU"), t0, params, n_motors, lo, hi, notes),
-        "battery": lambda: _battery(rows.get("BAT"), t0),
+        "battery": lambda: _battery(rows, t0, notes, field_types),
         "esc": lambda: _esc(rows.get("ESC"), t0, n_motors),
         "armed": lambda: _armed(rows, t0),
         "landed": lambda: _events(rows.get("EV"), t0, "landed", {EV_LAND_COMPLETE: True, EV_NOT_LANDED: False}),
@@ -82,6 +88,10 @@ FIELDS = {
     "RATE": ("TimeUS", "R", "P", "Y"),
     "IMU": ("TimeUS", "GyrX", "GyrY", "GyrZ", "I"),
     "BAT": ("TimeUS", "Volt", "Instance"),
+    "CURR": ("TimeUS", "Volt"),
+    "XKF1": ("TimeUS", "Roll", "Pitch", "Yaw", "C"),
+    "NKF1": ("TimeUS", "Roll", "Pitch", "Yaw"),
+    "AHR2": ("TimeUS", "Roll", "Pitch", "Yaw"),
     "ESC": ("TimeUS", "RPM", "Instance"),
     "EV": ("TimeUS", "Id"),
     "ARM": ("TimeUS", "ArmState"),
@@ -99,16 +109,21 @@ def _collect(path: Path):
             counts = {reader.formats[i].name: int(c) for i, c in enumerate(reader.counts)
                       if c and i in reader.formats}
             t0 = _first_time(reader)
-            wanted = [k for k in WANTED if k != "IMU"]
-            rows = _rows(reader, wanted)
-            if not rows.get("RATE") and counts.get("IMU"):  # raw gyro only as a fallback: it is large
-                rows.update(_rows(reader, ["IMU"]))
+            rows = _rows(reader, list(WANTED))
+            # raw gyro, EKF attitude, old battery message: only as fallbacks, they are large or redundant
+            for kind, instead in FALLBACKS.items():
+                if counts.get(kind) and not rows.get(instead) and kind not in rows:
+                    if instead == "ATT" and any(rows.get(k) for k in ATTITUDE_SOURCES):
+                        continue
+                    rows.update(_rows(reader, [kind]))
     except Exception as exc:  # DFReader raises assorted errors on damaged files
         raise QuadfddError(
             f"{path.name}: cannot be parsed as an ArduPilot DataFlash log ({type(exc).__name__}: {exc}); "
             f"the file is corrupt or truncated"
         ) from None
     counts.pop("FMT", None)
+    # the type letter of each field (CURR's Volt is centivolts in an int16 in ArduCopter 3.4)
+    rows["_types"] = {f.name: dict(zip(f.columns, str(f.format))) for f in reader.formats.values()}
     return rows, counts, t0
 
 
@@ -168,13 +183,20 @@ def _table(rows, t0):
     return t[keep], arr[keep, 1:]
 
 
-def _attitude(rows, t0):
-    if not rows:
+def _attitude(rows, t0, notes):
+    kind = next((k for k in ATTITUDE_SOURCES if rows.get(k)), None)
+    if kind is None:
         return None
-    t, a = _table(rows, t0)
+    picked = rows[kind]
+    if kind == "XKF1":
+        picked = [r for r in picked if not r[4]]  # core 0
+    t, a = _table(picked, t0)
     rad = np.radians(a)
-    return Stream("ATT", t, {"phi": continuous_angle(rad[:, 0]), "theta": rad[:, 1],
-                             "psi": continuous_angle(rad[:, 2])})
+    if kind != "ATT":
+        what = {"XKF1": "the EKF3 estimate (core 0)", "NKF1": "the EKF2 estimate", "AHR2": "the secondary AHRS"}
+        notes.append(f"attitude from {kind}, {what[kind]}: ATT is not logged (no attitude setpoints)")
+    return Stream(kind, t, {"phi": continuous_angle(rad[:, 0]), "theta": rad[:, 1],
+                            "psi": continuous_angle(rad[:, 2])})
 
 
 def _setpoint(rows, t0):
@@ -234,14 +256,26 @@ def _motors(rows, t0, params, n_motors, lo, hi, notes):
     return Stream("RCOU", t, {f"u{m + 1}": pwm_to_unit(a[:, c - 1], lo, hi) for m, c in enumerate(channels)})
 
 
-def _battery(rows, t0):
-    rows = [r for r in rows or [] if not r[2]]  # instance 0
-    if not rows:
+#: DataFlash type letters of plain integers (no multiplier)
+INTEGER_TYPES = "bBhHiIqQ"
+
+
+def _battery(rows, t0, notes, field_types):
+    kind = "BAT"
+    picked = [r for r in rows.get("BAT") or [] if not r[2]]  # instance 0
+    scale = 1.0
+    if not picked and rows.get("CURR"):
+        kind, picked = "CURR", rows["CURR"]
+        centi = field_types.get("CURR", {}).get("Volt", "f") in INTEGER_TYPES
+        scale = 0.01 if centi else 1.0
+        notes.append("battery voltage from CURR (ArduCopter 3.4 and earlier): BAT is not logged"
+                     + ("; its Volt is an integer of centivolts" if centi else ""))
+    if not picked:
         return None
-    t, a = _table(rows, t0)
-    volts = a[:, 0].copy()
+    t, a = _table(picked, t0)
+    volts = a[:, 0] * scale
     volts[volts <= 0.5] = np.nan
-    return Stream("BAT", t, {"battery_v": volts})
+    return Stream(kind, t, {"battery_v": volts})
 
 
 def _esc(rows, t0, n_motors):

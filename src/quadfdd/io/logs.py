@@ -50,7 +50,7 @@ import pandas as pd
 from quadfdd import schema
 from quadfdd.errors import QuadfddError, UsageError
 from quadfdd.io.conversions import nearest_turn
-from quadfdd.io.rawlog import REQUIRED_ROLES, RawLog, Stream
+from quadfdd.io.rawlog import REQUIRED_ROLES, ROLE_WORDS, RawLog, Stream
 from quadfdd.io.timeline.repairs import merge_repairs, repair, stream_repairs
 from quadfdd.io.timeline.timebase import native_rate, resample_linear, resample_previous, uniform_grid
 from quadfdd.vehicle.airframe import Airframe, airframe_preset, quad_x
@@ -247,6 +247,19 @@ def read_raw(path, *, n_motors: int = 4, pwm_range=None, system=None, max_memory
     return raw
 
 
+def describe_raw(raw: RawLog) -> dict:
+    """What a parsed log holds, for a log that cannot become a frame: JSON-able, with a ``text`` for people."""
+    roles = {role: s.source for role, s in raw.streams.items()}
+    missing = {role: " or ".join(raw.expected[role]) for role in (*REQUIRED_ROLES, "battery") if role not in roles}
+    lines = [f"{raw.path_name} ({raw.format}): topics present: {', '.join(raw.present) or 'none'}",
+             "read: " + (", ".join(f"{role}={src}" for role, src in roles.items()) or "nothing"),
+             "missing: " + (", ".join(f"{ROLE_WORDS.get(role, role)} (needs {need})" for role, need in missing.items())
+                            or "nothing")]
+    lines += [f"note: {n}" for n in raw.notes]
+    return {"source": raw.path_name, "format": raw.format, "topics_present": list(raw.present), "read": roles,
+            "missing": missing, "notes": list(raw.notes), "format_info": raw.info, "text": "\n".join(lines)}
+
+
 def detect_format(path: Path) -> str:
     """``"ulog"``, ``"dataflash"`` or ``"tlog"`` from the file's first bytes, else a QuadfddError."""
     with open(path, "rb") as fh:
@@ -367,8 +380,9 @@ def _time_base(raw: RawLog, required: dict, rate: float) -> np.ndarray:
     start = max(a for a, _ in spans.values())
     stop = min(b for _, b in spans.values())
     if stop - start < 2.0 / rate:
+        why = [n for n in raw.notes if any(n.startswith(f"{s.source}:") for s in required.values())]
         raise QuadfddError(f"{raw.path_name}: attitude, rates and motor outputs do not overlap in time "
-                           f"({_spans_text(required, spans)})")
+                           f"({_spans_text(required, spans)})" + "".join(f"; {n}" for n in why))
     try:
         return uniform_grid(start, stop, rate)
     except QuadfddError as exc:

@@ -107,12 +107,13 @@ class RawLog:
         shown = ", ".join(sorted(self.present)) if self.present else "none"
         why = "".join(f"; {n}" for n in self.notes if n.startswith(f"{role} not read"))
         raise QuadfddError(
-            f"{self.path_name}: this {self.format} log has no {_ROLE_WORDS.get(role, role)} "
+            f"{self.path_name}: this {self.format} log has no {ROLE_WORDS.get(role, role)} "
             f"(needs {wanted}){hint}; topics present: {shown}{why}"
         )
 
 
-_ROLE_WORDS = {
+#: the roles as a message names them
+ROLE_WORDS = {
     "attitude": "attitude",
     "rates": "angular rates",
     "motors": "motor outputs",

@@ -75,6 +75,10 @@ def read_ulog(path: Path, *, n_motors: int, pwm_range=None) -> RawLog:
     }
     streams = {role: built(role, build, notes) for role, build in builders.items()}
     notes += [damaged_stamp_note(name, n) for name, n in sorted(topics.damaged.items()) if n]
+    notes += [f"{name}: {n} of {of} samples go back in time (their stamps are out of order"
+              + (", most of them: the stamps run backwards" if n > of / 2 else "") + ") and were dropped"
+              for name, (n, of) in sorted(topics.backwards.items())]
+    notes += topics.notes
     info = {
         "sys_name": str(ulog.msg_info_dict.get("sys_name", "")),
         "ver_hw": str(ulog.msg_info_dict.get("ver_hw", "")),
@@ -100,9 +104,20 @@ class _Topics:
         self._data = {(d.name, d.multi_id): d.data for d in timed if len(d.data["timestamp"])}
         self.present = {name for name, _ in self._data}
         self.damaged: dict[str, int] = {}  # topic -> samples dropped for a damaged time stamp
+        self.backwards: dict[str, tuple[int, int]] = {}  # topic -> (samples dropped going back in time, of)
+        self.notes: list[str] = []
 
     def get(self, name: str, instance: int = 0):
-        return self._data.get((name, instance))
+        """The topic's instance `instance`; for instance 0, the lowest one logged when 0 is not (noted)."""
+        data = self._data.get((name, instance))
+        if data is None and instance == 0:
+            others = sorted(i for n, i in self._data if n == name)
+            if others:
+                note = f"{name}: instance {others[0]} read (instance 0 is not logged)"
+                if note not in self.notes:
+                    self.notes.append(note)
+                return self._data[(name, others[0])]
+        return data
 
     def instances(self, name: str) -> list:
         return [data for (n, _), data in sorted(self._data.items(), key=lambda kv: kv[0][1]) if n == name]
@@ -117,6 +132,9 @@ class _Topics:
         order, damaged = plausible_order(t[keep])
         name = next((n for (n, _), d in self._data.items() if d is data), "?")
         self.damaged[name] = self.damaged.get(name, 0) + damaged
+        back = keep.size - damaged - order.size
+        if back:
+            self.backwards[name] = (back, keep.size)
         return t[keep[order]], keep[order]
 
 
