@@ -50,7 +50,7 @@ import pandas as pd
 from quadfdd import schema
 from quadfdd.errors import QuadfddError, UsageError
 from quadfdd.io.conversions import nearest_turn
-from quadfdd.io.rawlog import REQUIRED_ROLES, RawLog, Stream
+from quadfdd.io.rawlog import REQUIRED_ROLES, ROLE_WORDS, RawLog, Stream
 from quadfdd.io.timeline.repairs import merge_repairs, repair, stream_repairs
 from quadfdd.io.timeline.timebase import native_rate, resample_linear, resample_previous, uniform_grid
 from quadfdd.vehicle.airframe import Airframe, airframe_preset, quad_x
@@ -175,7 +175,7 @@ class FlightLog:
 
 
 def read_log(path, *, rate_hz=None, airframe=None, pwm_range=None, motor_model=None,
-             battery_voltage=None, system=None) -> FlightLog:
+             battery_voltage=None, system=None, max_memory=None) -> FlightLog:
     """Read a PX4 ULog, ArduPilot DataFlash or MAVLink telemetry log onto one time base.
 
     Parameters
@@ -195,6 +195,9 @@ def read_log(path, *, rate_hz=None, airframe=None, pwm_range=None, motor_model=N
     system : int, optional
         MAVLink system id of the vehicle to read from a telemetry log that holds several (a ULog or
         DataFlash log holds one vehicle: ignored there, with a note).
+    max_memory : int or str, optional
+        Memory limit (bytes, or "8G"); a log whose estimated reading peak exceeds it is refused before
+        reading (default ``$QUADFDD_MEMORY_LIMIT`` or 4 GB, see `quadfdd.io.memory`).
 
     Returns
     -------
@@ -207,12 +210,12 @@ def read_log(path, *, rate_hz=None, airframe=None, pwm_range=None, motor_model=N
         overlap between attitude, rates and motor outputs.
     """
     airframe = _airframe(airframe)
-    raw = read_raw(path, n_motors=airframe.n_motors, pwm_range=pwm_range, system=system)
+    raw = read_raw(path, n_motors=airframe.n_motors, pwm_range=pwm_range, system=system, max_memory=max_memory)
     return build_flight_log(raw, rate_hz=rate_hz, airframe=airframe, motor_model=motor_model,
                             battery_voltage=battery_voltage)
 
 
-def read_raw(path, *, n_motors: int = 4, pwm_range=None, system=None) -> RawLog:
+def read_raw(path, *, n_motors: int = 4, pwm_range=None, system=None, max_memory=None) -> RawLog:
     """The parsed log (signals on their own clocks) that `read_log` resamples; `logs-info` describes it
     even when it lacks what a frame needs."""
     path = Path(path)
@@ -221,6 +224,10 @@ def read_raw(path, *, n_motors: int = 4, pwm_range=None, system=None) -> RawLog:
                          f"{path} is not a regular file (a folder, FIFO or device); give a flight log file")
     fmt = detect_format(path)
     _check_pwm_range(pwm_range)
+    from quadfdd.io.memory import check_memory, log_estimate
+
+    check_memory(f"reading {path.name} ({path.stat().st_size / 1e6:.1f} MB {fmt})", log_estimate(path, fmt),
+                 max_memory)
     if system is not None:
         try:
             system = int(system)
@@ -238,6 +245,19 @@ def read_raw(path, *, n_motors: int = 4, pwm_range=None, system=None) -> RawLog:
     if system is not None:
         raw.notes.append(f"system={system} ignored: a {fmt} log holds one vehicle")
     return raw
+
+
+def describe_raw(raw: RawLog) -> dict:
+    """What a parsed log holds, for a log that cannot become a frame: JSON-able, with a ``text`` for people."""
+    roles = {role: s.source for role, s in raw.streams.items()}
+    missing = {role: " or ".join(raw.expected[role]) for role in (*REQUIRED_ROLES, "battery") if role not in roles}
+    lines = [f"{raw.path_name} ({raw.format}): topics present: {', '.join(raw.present) or 'none'}",
+             "read: " + (", ".join(f"{role}={src}" for role, src in roles.items()) or "nothing"),
+             "missing: " + (", ".join(f"{ROLE_WORDS.get(role, role)} (needs {need})" for role, need in missing.items())
+                            or "nothing")]
+    lines += [f"note: {n}" for n in raw.notes]
+    return {"source": raw.path_name, "format": raw.format, "topics_present": list(raw.present), "read": roles,
+            "missing": missing, "notes": list(raw.notes), "format_info": raw.info, "text": "\n".join(lines)}
 
 
 def detect_format(path: Path) -> str:
@@ -360,8 +380,9 @@ def _time_base(raw: RawLog, required: dict, rate: float) -> np.ndarray:
     start = max(a for a, _ in spans.values())
     stop = min(b for _, b in spans.values())
     if stop - start < 2.0 / rate:
+        why = [n for n in raw.notes if any(n.startswith(f"{s.source}:") for s in required.values())]
         raise QuadfddError(f"{raw.path_name}: attitude, rates and motor outputs do not overlap in time "
-                           f"({_spans_text(required, spans)})")
+                           f"({_spans_text(required, spans)})" + "".join(f"; {n}" for n in why))
     try:
         return uniform_grid(start, stop, rate)
     except QuadfddError as exc:
