@@ -223,6 +223,27 @@ def setting_label(name: str) -> str:
     return name
 
 
+# ---------------------------------------------------------------------------------- outcomes
+#: a first alarm this long before a labelled onset is a false one (the scorer's label-timing allowance)
+EARLY_ALARM_S = 0.5
+
+
+def outcome(case: Case, score) -> str:
+    """What a pilot reads from the verdict on `case`: "false fault" (``fault`` on a healthy log, or its
+    first alarm more than `EARLY_ALARM_S` before a labelled onset), "found" (``fault`` on a faulty log),
+    "missed" (a faulty log not ``fault``), "no fault", "inconclusive" or "not scored" (healthy logs)."""
+    if score is None:
+        return "not scored" if case.healthy else "missed"
+    if score.status != "fault":
+        return "missed" if case.faulty else score.status
+    if case.healthy:
+        return "false fault"
+    if case.onset_s is not None and (score.first_alarm_s is None
+                                     or score.first_alarm_s < case.onset_s - EARLY_ALARM_S):
+        return "false fault"
+    return "found"
+
+
 # ---------------------------------------------------------------------------------- statistics
 def poisson_interval(k: int, exposure: float, level: float = 0.95) -> tuple[float, float]:
     """Exact (Garwood) interval of a Poisson rate: `k` events over `exposure` (e.g. minutes)."""
@@ -237,9 +258,12 @@ def poisson_interval(k: int, exposure: float, level: float = 0.95) -> tuple[floa
 
 
 def alarm_count(score) -> int:
-    """Persistent alarm episodes of a `LogScore` (its alarms per flight-minute times its scored minutes)."""
-    minutes = (score.scored_to_s - score.scored_from_s) / 60.0
-    return int(round(score.alarms_per_minute * minutes))
+    """Persistent alarm episodes of a `LogScore` (its alarms per flight-minute times its scored minutes);
+    without that field, 1 when the verdict alarmed at all (a lower bound)."""
+    rate = getattr(score, "alarms_per_minute", None)
+    if rate is None:
+        return int(score.first_alarm_s is not None)
+    return int(round(rate * scored_minutes(score)))
 
 
 def scored_minutes(score) -> float:

@@ -62,8 +62,8 @@ def expand_logs(patterns) -> list[str]:
         raise UsageError("no flight log given: name the logs or a glob pattern such as 'logs/**/*.ulg'")
     found: set[str] = set()
     for pattern in patterns:
-        matches = sorted({p for alt in expand_braces(str(pattern)) for p in _glob.glob(alt, recursive=True)
-                          if Path(p).is_file()})
+        matches = [str(pattern)] if Path(pattern).is_file() else sorted(  # 'log[1].ulg' is that file
+            {p for alt in expand_braces(str(pattern)) for p in _glob.glob(alt, recursive=True) if Path(p).is_file()})
         logs = [p for p in matches if Path(p).suffix.lower() in LOG_SUFFIXES]
         if not logs:
             extra = f" ({len(matches)} file(s), none .ulg, .bin or .tlog)" if matches else ""

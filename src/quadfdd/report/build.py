@@ -7,6 +7,7 @@ import html
 import re
 from pathlib import Path
 
+from quadfdd.io.output import writes_report
 from quadfdd.report import drawing
 from quadfdd.report.html import anchor, card, cards, figure, para, table, write_report
 
@@ -42,7 +43,7 @@ def chart_jobs(out: Path, prefix: str, diag) -> list[tuple]:
     it is detected."""
     # a run id is data: keep only safe characters, so no id can name a file outside `out`
     prefix = re.sub(r"[^A-Za-z0-9_.-]", "_", prefix).lstrip(".")
-    kinds = ["statistics"]
+    kinds = ["statistics"] if diag.stages else []  # a run refused as too short has no statistics
     if diag.detected and "coarse" in diag.stages:
         kinds.append("coarse")
     if diag.detected and any(s in diag.stages for s in ("motor", "rotor")):
@@ -154,6 +155,7 @@ def _reproduce_report(out: Path, summary: dict, results: dict, evaluation, queue
     return write_report(out / "index.html", "quadfdd: reproducing Wang et al. (2016)", sections, summary=head)
 
 
+@writes_report()
 def write_diagnose_report(out: Path, diags, notes=()) -> Path:
     """A report of `quadfdd diagnose`: verdict cards, notes (e.g. stages absent for want of data), a
     verdict table and the charts of every run (up to 50)."""
