@@ -84,7 +84,8 @@ class ULogWriter:
 # ---------------------------------------------------------------------------------------- DataFlash
 # ArduPilot DataFlash: each message is 0xA3 0x95, a type byte, then the payload packed as its FMT says.
 _DF_TYPES = {"Q": "Q", "q": "q", "f": "f", "d": "d", "B": "B", "b": "b", "h": "h", "H": "H", "i": "i",
-             "I": "I", "n": "4s", "N": "16s", "Z": "64s", "M": "B"}
+             "I": "I", "n": "4s", "N": "16s", "Z": "64s", "M": "B",
+             "c": "h", "C": "H", "e": "i", "E": "I", "L": "i"}  # c, C, e, E: ×100 integers; L: degrees ×1e7
 
 
 class DataFlashWriter:
@@ -133,9 +134,15 @@ class TlogWriter:
         self.start_s = start_s
         self.chunks: list[bytes] = []
 
-    def add(self, t: float, msg) -> None:
+    def add(self, t: float, msg, mav=None) -> None:
+        """Append `msg` arriving at `t` (s), sent by `mav` (a ``MAVLink`` of another system or component;
+        default system 1, component 1)."""
         stamp = int(round((self.start_s + t) * 1e6))
-        self.chunks.append(struct.pack(">Q", stamp) + msg.pack(self.mav))
+        self.chunks.append(struct.pack(">Q", stamp) + msg.pack(mav or self.mav))
+
+    def sender(self, system: int, component: int = 1):
+        """A MAVLink encoder of another system / component, for `add(..., mav=)`."""
+        return self.mavlink.MAVLink(None, srcSystem=system, srcComponent=component)
 
     def write(self, path) -> None:
         with open(path, "wb") as fh:

@@ -124,7 +124,7 @@ def test_fleet_json_on_dask_equals_serial(logs, model_path):
     dask = run("fleet", folder / "*.ulg", "--model", model_path, "--json", "--workers", "1")
     assert dask.exit_code == 0, dask.output
     dask = json.loads(dask.stdout)
-    assert dask["executor"] == "Client" and serial["executor"] == "serial"
+    assert dask["executor"] == "Dask cluster of 1 worker" and serial["executor"] == "serial"
     assert dask["scores"] == serial["scores"]
 
 
@@ -175,6 +175,36 @@ def test_fleet_with_nothing_scored_fails(fleet_folder, model_path, monkeypatch):
     assert out.exit_code == 1, out.output
     assert "0 scored, 3 not scored (serial)" in out.stdout
     assert "not scored: faulty.ulg: KeyError: 'setpoint'" in out.stdout
+
+
+def test_names_with_brackets_are_files_and_a_log_given_twice_is_scored_once(tmp_path, logs, monkeypatch):
+    import shutil
+
+    bracketed = tmp_path / "healthy[1].ulg"  # as a glob, [1] would match only 'healthy1.ulg'
+    shutil.copy(logs["healthy"], bracketed)
+    trained = run("log", logs["faulty"], "--train", bracketed, "--json")
+    assert trained.exit_code == 0, trained.output
+    assert json.loads(trained.stdout)["logs"][0]["train"].endswith("healthy[1].ulg")
+    fleet = run("fleet", bracketed, "--serial", "--json", "--train-seconds", "20")
+    assert fleet.exit_code == 0, fleet.output
+    assert [s["source"] for s in json.loads(fleet.stdout)["scores"]] == ["healthy[1].ulg"]
+    bad = tmp_path / "bad.ulg"
+    bad.write_bytes(b"not a log")
+    monkeypatch.chdir(tmp_path)
+    twice = run("log", "bad.ulg", "bad.ulg", "./bad.ulg")
+    assert_one_line_error(twice, "bad.ulg")  # one log: its own error, not "1 of 2 not scored"
+
+
+def test_a_file_name_that_is_not_utf8_in_a_report(tmp_path, logs):
+    import os
+
+    name = os.path.join(os.fsencode(tmp_path), b"fa\xffulty.ulg")
+    with open(name, "wb") as f:
+        f.write(logs["faulty"].read_bytes())
+    out = run("log", os.fsdecode(name), "--report", tmp_path / "rep")
+    assert out.exit_code == 0, out.output
+    html = (tmp_path / "rep" / "index.html").read_text(encoding="utf-8")
+    assert "fa\\xffulty.ulg" in html
 
 
 def test_fleet_glob_matching_nothing(tmp_path):

@@ -5,6 +5,7 @@ import zipfile
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 from click.testing import CliRunner
 
@@ -150,6 +151,26 @@ def test_short_run_refused(fdd_residual, test_set):
         fdd_residual.diagnose(short)
 
 
+def test_a_one_sample_run_is_listed_and_the_others_diagnosed(fdd_residual, test_set, diagnoses, tmp_path):
+    runs = sorted(test_set.run.unique())[:4]
+    first = test_set[test_set.run == runs[0]]
+    data = pd.concat([test_set[test_set.run.isin(runs[1:])], first.iloc[:1]])  # the short run last in the rows
+    diags = fdd_residual.diagnose(data)
+    assert [d.run for d in diags] == runs
+    refused = diags[0]
+    assert refused.status == "inconclusive" and "too short" in refused.reason and "1 samples" in refused.reason
+    assert refused.verdict().startswith("inconclusive: the run is too short")
+    by_run = {d.run: d for d in diagnoses}
+    assert [d.to_dict() for d in diags[1:]] == [by_run[r].to_dict() for r in runs[1:]]  # as diagnosed alone
+    data.to_csv(tmp_path / "d.csv", index=False)
+    fdd_residual.save(tmp_path / "m.zip")
+    out = CliRunner().invoke(main, ["diagnose", str(tmp_path / "m.zip"), str(tmp_path / "d.csv"), "--report",
+                                    str(tmp_path / "rep")])
+    assert out.exit_code == 0, out.output
+    assert f"run {runs[0]}" in out.output and "too short" in out.output
+    assert "too short" in (tmp_path / "rep" / "index.html").read_text()
+
+
 def test_nan_refused(fdd_residual, test_set):
     bad = test_set.copy()
     bad.loc[bad.index[3], "phi"] = np.nan
@@ -196,7 +217,7 @@ def test_cli_fit_diagnose_reproduce(tmp_path):
 
 def test_motor_model_recovers_the_plant_motor(train):
     from quadfdd.model.motor_fit import FittedMotorModel
-    from quadfdd.plant.params import HoverParams
+    from quadfdd.vehicle.params import HoverParams
 
     p = HoverParams()
     mm = FittedMotorModel(4).fit(train)
@@ -263,8 +284,12 @@ def test_fit_refuses_an_aliased_rotor_speed_residual(tmp_path):
     h = tmp_path / "h.csv"
     assert runner.invoke(main, ["simulate", "--healthy-runs", "3", "--runs", "0", "--samples", "100", "--log-rate", "50",
                                 "--out", str(h)]).exit_code == 0
-    r = runner.invoke(main, ["fit", str(h), "--out", str(tmp_path / "m.zip")])
+    r = runner.invoke(main, ["fit", str(h), "--out", str(tmp_path / "m.zip"), "--fine", "residual"])
     assert r.exit_code != 0 and "aliases" in r.output and "--log-rate 500" in r.output
+    r = runner.invoke(main, ["fit", str(h), "--out", str(tmp_path / "m.zip")])  # auto: the rotor speeds left out
+    assert r.exit_code == 0, r.output
+    assert "aliases below 200 Hz, so the rotor speeds (Omega1, Omega2, Omega3, Omega4) are not used" in r.output
+    assert "stage 'rotor' is absent" in r.output
     r = runner.invoke(main, ["fit", str(h), "--fine", "paper", "--out", str(tmp_path / "m.zip")])
     assert r.exit_code == 0, r.output
 

@@ -2,16 +2,66 @@
 
 Used by `quadfdd evaluate` (Monte-Carlo units), `quadfdd fleet` (one job per log) and anything else
 whose units depend on themselves alone, so that every executor gives the same results.
+
+A worker process this package starts ends with the process that started it, also when that one is
+killed (`die_with_parent`): a worker left blocked on its task pipe would hold memory and the caller's
+output open forever.
 """
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
+import threading
+
 from quadfdd.errors import QuadfddError
+
+#: how often (s) a child without a parent-death signal checks that its parent is still there
+PARENT_POLL_S = 0.5
+
+
+def die_with_parent() -> None:
+    """Make this (child) process end when its parent ends, however the parent ends.
+
+    Linux: the kernel sends SIGKILL at the parent's death (``prctl(PR_SET_PDEATHSIG)``; the parent is
+    the thread that started this process, which is where the pools here are started from). Elsewhere,
+    or where prctl is refused: a daemon thread that exits the process once the parent id changes
+    (the orphan is adopted by another process).
+    """
+    parent = os.getppid()
+    if sys.platform.startswith("linux") and _parent_death_signal():
+        if os.getppid() != parent:  # the parent died before the signal was armed
+            os._exit(1)
+        return
+    threading.Thread(target=_watch_parent, args=(parent,), name="quadfdd-parent-watch", daemon=True).start()
+
+
+def _parent_death_signal() -> bool:
+    import ctypes
+    import signal
+
+    try:
+        prctl = ctypes.CDLL(None, use_errno=True).prctl
+    except (OSError, AttributeError):
+        return False
+    pr_set_pdeathsig = 1
+    return prctl(pr_set_pdeathsig, int(signal.SIGKILL), 0, 0, 0) == 0
+
+
+def _watch_parent(parent: int) -> None:
+    import time
+
+    while os.getppid() == parent:
+        time.sleep(PARENT_POLL_S)
+    os._exit(1)
 
 
 def _one_thread_per_worker() -> None:
-    """Pool-worker initializer: one BLAS thread and one simulator thread per worker process, so that
-    `workers` processes do not each start a thread per core (2 workers × 2 threads on 2 cores)."""
+    """Pool-worker initializer: the worker ends with its parent (`die_with_parent`); one BLAS thread and
+    one simulator thread per worker process, so that `workers` processes do not each start a thread per
+    core (2 workers × 2 threads on 2 cores)."""
+    die_with_parent()
     from quadfdd.plant import simulate
 
     simulate.THREADS = 1
@@ -58,9 +108,49 @@ def map_units(fn, units, executor, workers: int = 2, progress=None) -> list:
             out.append(f.result())
             tick(1)
         return out
+    except BaseException:  # an interrupt or a failed unit: stop at once, not after the running units
+        if owned is not None:
+            owned.shutdown(wait=False, cancel_futures=True)
+            owned = None
+        raise
     finally:
         if owned is not None:
             owned.shutdown(cancel_futures=True)
+
+
+@contextlib.contextmanager
+def _interrupts_to_this_process_only():
+    """Start processes (and threads) with Ctrl-C blocked: a terminal sends it to every process of the
+    command; this one stops the others when it is interrupted, instead of each printing its own
+    traceback. A blocked signal stays blocked in the threads and processes started meanwhile (the mask
+    is inherited, also across exec); here an interrupt that came meanwhile is raised once unblocked."""
+    import signal
+
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def _quiet_resource_tracker() -> None:
+    """Start multiprocessing's resource tracker (the process that removes the semaphores a local
+    cluster's processes share) with its stderr on the null device. An interrupted command ends at
+    once, on purpose without the cluster's slow shutdown; the tracker still removes them then, but
+    would print a warning about each "leaked" one after the command's one line."""
+    from multiprocessing import resource_tracker
+
+    saved, null = os.dup(2), os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, 2)
+        resource_tracker.ensure_running()
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(null)
 
 
 def dask_client(address: str, workers: int = 2, processes: bool = True, timeout: float = 5.0):
@@ -69,8 +159,10 @@ def dask_client(address: str, workers: int = 2, processes: bool = True, timeout:
 
     distributed = require("distributed", "fleet")
     if address == "local":
-        cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=processes,
-                                           dashboard_address=None)
+        _quiet_resource_tracker()
+        with _interrupts_to_this_process_only():
+            cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=processes,
+                                               dashboard_address=None)
         return distributed.Client(cluster)
     try:
         return distributed.Client(address, timeout=timeout)

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import os
 import sys
+import warnings
 
 import click
 
@@ -29,8 +32,10 @@ class _Group(click.Group):
         import matplotlib
 
         matplotlib.use("Agg")
+        _file_names_as_given(sys.stdout)
         try:
-            return super().invoke(ctx)
+            with _warnings_unless_failed():
+                return super().invoke(ctx)
         except UsageError as exc:
             click.echo(f"Error: {_one_line(exc)}", err=True)
             sys.exit(EXIT_USAGE)
@@ -42,16 +47,101 @@ class _Group(click.Group):
         except KeyboardInterrupt:
             click.echo("Error: interrupted", err=True)
             sys.exit(EXIT_INTERRUPTED)
+        except OSError as exc:
+            if exc.errno != errno.ENAMETOOLONG:
+                _unexpected(exc)
+            # a path over the system's limit (PATH_MAX), wherever it was first used
+            name = str(exc.filename or "a path")
+            click.echo(f"Error: {name if len(name) <= 60 else name[:57] + '...'}: the path is too long for the "
+                       f"system ({exc.strerror}); give a shorter path", err=True)
+            sys.exit(EXIT_USAGE)
         except Exception as exc:
-            if os.environ.get("QUADFDD_DEBUG"):
+            _unexpected(exc)
+
+
+def _unexpected(exc: Exception):
+    if os.environ.get("QUADFDD_DEBUG"):
+        raise exc
+    click.echo(f"Error: unexpected {type(exc).__name__}: {_one_line(exc)} (a bug in quadfdd: please "
+               "report it; set QUADFDD_DEBUG=1 for the traceback)", err=True)
+    sys.exit(EXIT_RUNTIME)
+
+
+def _file_names_as_given(stream) -> None:
+    """Let `stream` print a file name that is not UTF-8 with its own bytes (Python holds them as
+    surrogates, which a strict UTF-8 stream refuses with an error after the work)."""
+    try:
+        stream.reconfigure(errors="surrogateescape")
+    except (AttributeError, ValueError, OSError):  # not a text stream that can be reconfigured
+        pass
+
+
+@contextlib.contextmanager
+def _warnings_unless_failed():
+    """Hold the library's warnings (numpy, pandas) back while the command runs: a command that fails
+    ends in its one `Error:` line alone; one that succeeds shows them after its output, as they came."""
+    failed = True
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            try:
+                yield
+                failed = False
+            except SystemExit as exc:
+                failed = exc.code not in (0, None)
                 raise
-            click.echo(f"Error: unexpected {type(exc).__name__}: {_one_line(exc)} (a bug in quadfdd: please "
-                       "report it; set QUADFDD_DEBUG=1 for the traceback)", err=True)
-            sys.exit(EXIT_RUNTIME)
+    finally:
+        for w in caught if not failed else ():
+            warnings.showwarning(w.message, w.category, w.filename, w.lineno)
 
 
 def _one_line(exc: BaseException) -> str:
     return " ".join(str(exc).split()) or type(exc).__name__
+
+
+def run() -> None:
+    """The `quadfdd` program: `main`, then an exit that an interrupt cannot turn into a traceback.
+
+    An interrupted command has printed its one line and cleaned up its outputs on the way out; the
+    process then ends at once (`os._exit`) instead of waiting for running workers and background
+    threads to finish their task at interpreter exit (seconds); the workers end with it
+    (`parallel.die_with_parent`). A Ctrl-C that arrives after the command (while Python shuts down)
+    gives the same one line and status 130, not status -2 and a traceback.
+    """
+    import signal
+
+    try:
+        main()
+        code = 0
+    except SystemExit as exc:
+        code = exc.code
+    except KeyboardInterrupt:  # between the command's own handler and here
+        click.echo("Error: interrupted", err=True)
+        code = EXIT_INTERRUPTED
+    if code == EXIT_INTERRUPTED:
+        _exit_now(code)
+    signal.signal(signal.SIGINT, lambda *_: _interrupted_at_exit())
+    sys.exit(code)
+
+
+def _interrupted_at_exit() -> None:
+    try:
+        sys.stderr.write("Error: interrupted\n")
+    finally:
+        _exit_now(EXIT_INTERRUPTED)
+
+
+def _exit_now(code: int) -> None:
+    """Flush the output, stop the worker processes this process started, end the process."""
+    import multiprocessing
+
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe: nothing more can be said
+            pass
+    for child in multiprocessing.active_children():
+        child.terminate()
+    os._exit(code)
 
 
 @click.group(cls=_Group)
@@ -63,14 +153,16 @@ def main():
 # Sub-commands register after the group; each module imports only click at import time, so that
 # `quadfdd --help` stays fast.
 from quadfdd.cli.export import export_command  # noqa: E402
-from quadfdd.cli.flight import fleet_command, live_command, log_command  # noqa: E402
+from quadfdd.cli.flight import fleet_command, log_command  # noqa: E402
+from quadfdd.cli.live import live_command  # noqa: E402
 from quadfdd.cli.logs import logs_info  # noqa: E402
 from quadfdd.cli.model import model_command  # noqa: E402
 from quadfdd.cli.pipeline import diagnose_command, evaluate_command, fit_command, reproduce_command  # noqa: E402
+from quadfdd.cli.replay import replay_command  # noqa: E402
 from quadfdd.cli.rig import rig_command  # noqa: E402
 from quadfdd.cli.simulate import simulate_command  # noqa: E402
 from quadfdd.cli.tep import tep as _tep  # noqa: E402
 
 for _command in (reproduce_command, simulate_command, fit_command, diagnose_command, evaluate_command, _tep,
-                 logs_info, log_command, fleet_command, live_command, export_command, model_command, rig_command):
+                 logs_info, log_command, fleet_command, live_command, replay_command, export_command, model_command, rig_command):
     main.add_command(_command)

@@ -7,6 +7,7 @@ import html
 import re
 from pathlib import Path
 
+from quadfdd.io.output import writes_report
 from quadfdd.report import drawing
 from quadfdd.report.html import anchor, card, cards, figure, para, table, write_report
 
@@ -23,11 +24,6 @@ CHART_CAPTIONS = {
     "coarse": "coarse contributions per variable type and channel; red: the channel the type ranks first",
     "fine": "fine-level contributions per variable; red: the level (motor or rotor) chosen, grey: the other",
 }
-
-
-def run_charts(out: Path, prefix: str, diag) -> list[str]:
-    """Control charts and contribution charts of one run; returns the file names."""
-    return [name for name, _ in captioned_charts(out, prefix, diag)]
 
 
 def captioned_charts(out: Path, prefix: str, diag, queue=None) -> list[tuple[str, str]]:
@@ -47,7 +43,7 @@ def chart_jobs(out: Path, prefix: str, diag) -> list[tuple]:
     it is detected."""
     # a run id is data: keep only safe characters, so no id can name a file outside `out`
     prefix = re.sub(r"[^A-Za-z0-9_.-]", "_", prefix).lstrip(".")
-    kinds = ["statistics"]
+    kinds = ["statistics"] if diag.stages else []  # a run refused as too short has no statistics
     if diag.detected and "coarse" in diag.stages:
         kinds.append("coarse")
     if diag.detected and any(s in diag.stages for s in ("motor", "rotor")):
@@ -110,7 +106,9 @@ def _reproduce_report(out: Path, summary: dict, results: dict, evaluation, queue
     sections = [("Verdicts", para(
         "Held-out runs of the paper's experiment (15 healthy training runs; 15 healthy, 12 Fault A and 12 "
         "Fault B test runs of 155 samples at 50 Hz). 'paper' uses the paper's fine-level variables (motor "
-        "voltages; rotor gyroscopic torques and per-rotor momenta), 'residual' the per-actuator residuals "
+        "voltages; rotor gyroscopic torques and per-rotor momenta) with the secondary variables of the hybrid "
+        "model fitted on the training runs, 'paper-physics' the same with the physics formulas' secondary "
+        "variables (no run charts), 'residual' the per-actuator residuals "
         "(drive residual; rotor-speed residual). Accuracies are shares of all runs of the group; the channel "
         "is right when the first candidate is one the faulty motors act on.") + table(rows))]
     paper_rows = []
@@ -157,6 +155,7 @@ def _reproduce_report(out: Path, summary: dict, results: dict, evaluation, queue
     return write_report(out / "index.html", "quadfdd: reproducing Wang et al. (2016)", sections, summary=head)
 
 
+@writes_report()
 def write_diagnose_report(out: Path, diags, notes=()) -> Path:
     """A report of `quadfdd diagnose`: verdict cards, notes (e.g. stages absent for want of data), a
     verdict table and the charts of every run (up to 50)."""

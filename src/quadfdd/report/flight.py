@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from quadfdd import schema
+from quadfdd.io.output import printable, writes_report
 from quadfdd.report import charts
 from quadfdd.report.html import anchor, card, cards, figure, para, table, write_report
 
@@ -65,7 +66,7 @@ def log_chart(score):
         if cols:
             ax.legend(loc="upper left", fontsize=7, ncol=5)
     axes[-1].set_xlabel("t (s, from the log start)")
-    fig.suptitle(f"{score.source}: {score.verdict}", fontsize=9)
+    fig.suptitle(printable(f"{score.source}: {score.verdict}"), fontsize=9)  # a file name need not be UTF-8
     fig.tight_layout()
     return fig
 
@@ -93,6 +94,7 @@ def log_card(score, href: str = "") -> str:
     return card(status, status, fields, title=Path(score.source).name, href=href)
 
 
+@writes_report()
 def write_log_report(out: Path, scores, errors=None, title: str = "quadfdd log") -> Path:
     """index.html with verdict cards, a summary table, and per log its charts, verdict, evidence and notes;
     scores.json."""
