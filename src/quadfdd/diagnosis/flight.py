@@ -135,8 +135,12 @@ class PreparedLog:
     notes: list = field(default_factory=list)
 
 
-def prepare_log(log, used: dict[str, str], heading_tau: float = HEADING_TAU_S, thresholds=None) -> PreparedLog:
-    """Segment, angle transform and rotor-speed handling of one log (module docstring, steps 1-3)."""
+def prepare_log(log, used: dict[str, str], heading_tau: float = HEADING_TAU_S, thresholds=None,
+                trim: bool = True) -> PreparedLog:
+    """Segment, angle transform and rotor-speed handling of one log (module docstring, steps 1-3).
+
+    The landing descent (seen from the whole segment) is always left out; the take-off climb when
+    `trim` (the training rows keep it: the scorer's own take-off rule, `scorer.Settling`, picks them)."""
     from quadfdd.io.timeline.segments import select_segment
 
     source = log.meta["source"]
@@ -147,7 +151,7 @@ def prepare_log(log, used: dict[str, str], heading_tau: float = HEADING_TAU_S, t
     seg = segs.best
     frame = segs.select(log.frame, seg)
     notes = []
-    frame, hover = trim_takeoff(frame)
+    frame, hover = trim_takeoff(frame) if trim else (frame, None)
     if hover is not None:
         notes.append(f"take-off: the climb before {hover:.1f} s (commands more than {LANDING_DROP:.0%} off the "
                      "hover median) is not scored")
@@ -344,7 +348,7 @@ class FlightFDD(ParamsMixin):
         train_seconds : float, optional
             Train on the first seconds of each segment only.
         """
-        from quadfdd.diagnosis.scorer import Envelope, condition
+        from quadfdd.diagnosis.scorer import Envelope, Settling, condition
         from quadfdd.io.timeline.segments import split_train
 
         if not logs:
@@ -363,31 +367,43 @@ class FlightFDD(ParamsMixin):
         for log in logs:  # the angle transform must be one that every training log supports
             mine = angle_inputs(log.frame.columns, self.angles)
             used = mine if not used else {a: (u if u == mine[a] else _weaker(u, mine[a])) for a, u in used.items()}
-        preps, windows = [], []
+        preps, windows, steady = [], [], []
         for log in logs:
-            prep = prepare_log(log, used, self.heading_tau, self.segment)
+            # the envelope comes from the steady hover (take-off climb and landing descent trimmed); the
+            # training rows from the segment past the take-off transient as the scorer sees it
+            hover = prepare_log(log, used, self.heading_tau, self.segment).frame
+            prep = prepare_log(log, used, self.heading_tau, self.segment, trim=False)
             rows = prep.frame
             if train_seconds is not None:
-                rows = rows[rows[schema.TIME].to_numpy() < split_train(rows, train_seconds).score[schema.TIME].iloc[0]]
+                cut = split_train(rows, train_seconds).score[schema.TIME].iloc[0]
+                rows, hover = rows[rows[schema.TIME].to_numpy() < cut], hover[hover[schema.TIME].to_numpy() < cut]
                 windows.append(f"first {float(train_seconds):g} s of the segment")
             else:
                 windows.append("the segment")
             repaired = rows["repaired"].to_numpy(dtype=bool) if "repaired" in rows else np.zeros(len(rows), dtype=bool)
+            keep = hover["steady"].to_numpy(dtype=bool).copy()
+            if "repaired" in hover:
+                keep &= ~hover["repaired"].to_numpy(dtype=bool)
+            steady.append(hover[keep])
             preps.append((log, prep, rows, repaired))
-        # the envelope: what the steady healthy flight covered; training then takes every row inside it
-        # (what the scorer will score), not only the steady ones, and never what the reader repaired
-        steady = pd.concat([rows[rows["steady"].to_numpy(dtype=bool) & ~rep] for _, _, rows, rep in preps],
-                           ignore_index=True)
+        # the envelope: what the steady healthy flight covered; training then takes every row the scorer
+        # would score (past the take-off transient, inside the envelope), never what the reader repaired
+        steady = pd.concat(steady, ignore_index=True)
         if len(steady) < MIN_STRETCH:
             raise QuadfddError(f"{len(steady)} steady samples in the training logs; train on longer healthy flights "
                                "or relax the steadiness thresholds")
         self.airframe_ = logs[0].airframe
         self.envelope_ = Envelope.fit({c: steady[c].to_numpy() for c in steady.columns}, self.airframe_.n_motors,
                                       float(self.envelope_margin))
-        parts, self.trained_on_, notes = [], [], []
+        parts, flights, self.trained_on_, notes = [], [], [], []
         for (log, prep, rows, repaired), window in zip(preps, windows):
             cols = {c: rows[c].to_numpy() for c in rows.columns}
-            inside = self.envelope_.inside(*condition(cols, self.airframe_.n_motors)) & ~repaired
+            throttle, tilt = condition(cols, self.airframe_.n_motors)
+            # the rows the scorer would score: past the take-off transient (the same rule; the segment starts
+            # `skip_start` after take-off already), inside the envelope, measured
+            settling = Settling.mask(cols[schema.TIME], self.envelope_.reached(throttle), 0.0) \
+                if train_seconds is None else np.zeros(len(rows), dtype=bool)
+            inside = self.envelope_.inside(throttle, tilt) & ~_long_runs(repaired, MIN_STRETCH) & ~settling
             stretches = steady_stretches(rows.assign(steady=inside), MIN_STRETCH)
             if not stretches:
                 raise QuadfddError(f"{log.meta['source']}: no {MIN_STRETCH} consecutive samples inside the operating "
@@ -395,6 +411,7 @@ class FlightFDD(ParamsMixin):
                                    "steadiness thresholds")
             for part in stretches:
                 parts.append(monitor_frame(part, len(parts)))
+                flights += [len(self.trained_on_)] * len(part)
             self.trained_on_.append({"source": log.meta["source"], "segment": prep.segment, "window": window,
                                      "n_samples": int(sum(len(p) for p in stretches))})
             # what was trimmed from a training log is about that log, not about the logs it scores
@@ -402,7 +419,7 @@ class FlightFDD(ParamsMixin):
                    for n in prep.notes]
             notes += [n for n in own if n not in notes]
         self.angles_used_, self.rate_hz_ = used, rates.pop()
-        self.fdd_ = self._pipeline(self.airframe_, self.rate_hz_).fit(pd.concat(parts, ignore_index=True))
+        self.fdd_ = self._pipeline(self.airframe_, self.rate_hz_).fit(pd.concat(parts, ignore_index=True), flights)
         healthy_s = sum(p["n_samples"] for p in self.trained_on_) / self.rate_hz_
         self.healthy_s_ = healthy_s
         self.notes_ = notes + self._calibration_notes(len(logs))
@@ -427,6 +444,11 @@ class FlightFDD(ParamsMixin):
             notes.append(f"the budget's tail is modelled (an AR model of the held-out statistic, simulated) from "
                          f"{cal.get('held_out_minutes', 0):.1f} held-out minutes; counting it would need about "
                          f"{cal.get('minutes_to_count', 0):.0f} minutes of healthy flight")
+            notes.append("each held-out block was scored by monitors fitted on the other training flights: the limits "
+                         "hold the flight-to-flight differences" if cal.get("held_out_across_flights") else
+                         "trained on one flight: each held-out block was scored by monitors fitted on the rest of the "
+                         "same flight, so flight-to-flight differences (battery, load, wind) are not in the limits; "
+                         "train on two healthy flights or more")
         elif cal.get("status") == "inconclusive":
             notes.append(f"false-alarm budget not calibrated ({healthy_s:.0f} s of steady healthy flight in "
                          f"{n_logs} log(s)): {cal['reason']}")
@@ -576,6 +598,19 @@ class SegmentStream:
             if stage in self.fdd.monitors_:
                 out[stage] = np.column_stack([np.asarray(feats[v], dtype=float) for v in self.fdd.variables_[stage]])
         return out
+
+
+def _long_runs(mask: np.ndarray, n: int) -> np.ndarray:
+    """`mask` kept only on its runs of at least `n` consecutive True values: a reader's short repairs (a gap
+    of a few samples bridged) stay in training, so that they do not cut its stretches into pieces too
+    short to learn from or to calibrate on; longer ones are left out."""
+    mask = np.asarray(mask, dtype=bool)
+    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    out = np.zeros_like(mask)
+    for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
+        if b - a >= n:
+            out[a:b] = True
+    return out
 
 
 def _weaker(a: str, b: str) -> str:

@@ -295,8 +295,13 @@ class DoubleGranularityFDD(ParamsMixin):
         return PCAMonitor(n_components=self.n_components, alpha=self.alpha, t2_limit=self.t2_limit,
                           spe_limit=self.spe_limit)
 
-    def fit(self, healthy: pd.DataFrame) -> DoubleGranularityFDD:
-        """Fit the secondary-variable models and the four stage monitors on healthy runs."""
+    def fit(self, healthy: pd.DataFrame, flights=None) -> DoubleGranularityFDD:
+        """Fit the secondary-variable models and the four stage monitors on healthy runs.
+
+        `flights` (optional, one id per row of `healthy`): which flight each row comes from. With
+        ``false_alarm_unit="minute"`` and two flights or more, a held-out block is scored by monitors
+        fitted on the *other* flights only, so that the calibrated limits hold the flight-to-flight
+        differences a new flight will show, not only the variation within one flight."""
         self._check_params()
         self._check_input(healthy)
         sizes = healthy.groupby(schema.RUN).size() if schema.RUN in healthy.columns else pd.Series({0: len(healthy)})
@@ -347,7 +352,10 @@ class DoubleGranularityFDD(ParamsMixin):
             raise QuadfddError(f"cannot monitor: {self.skipped_['detection']}")
         self.n_train_runs_ = int(healthy[schema.RUN].nunique()) if schema.RUN in healthy.columns else 1
         self.sample_period_ = sample_period(healthy)
-        self.calibration_ = self._calibrate(raw)
+        fl = None if flights is None else np.asarray(flights)
+        if fl is not None and len(fl) != len(raw):
+            raise QuadfddError(f"flights holds {len(fl)} ids for {len(raw)} training rows")
+        self.calibration_ = self._calibrate(raw, fl)
         if self.calibration_.get("scale") is not None:
             det = self.monitors_["detection"]
             det.t2_limit_ = float(det.t2_limit_ * self.calibration_["scale"])
@@ -372,7 +380,7 @@ class DoubleGranularityFDD(ParamsMixin):
         _, groups = np.unique(np.stack([runs.astype(float), block.astype(float)]), axis=1, return_inverse=True)
         return groups.ravel(), self.block_s / 60.0
 
-    def _calibrate(self, raw: pd.DataFrame) -> dict:
+    def _calibrate(self, raw: pd.DataFrame, flights=None) -> dict:
         """Scale of the detection limits meeting the false-alarm budget (module `calibration`)."""
         if self.false_alarm_rate is None:
             return {"status": "off", "scale": None, "reason": "no false-alarm budget (false_alarm_rate=None)"}
@@ -393,17 +401,21 @@ class DoubleGranularityFDD(ParamsMixin):
             for stage in stages:
                 cols = self.variables_[stage]
                 x_all = raw[cols].to_numpy(dtype=float)
+                across = (flights is not None and self.false_alarm_unit == "minute"
+                          and len(np.unique(flights)) >= 2)
                 for g in names:
                     inside = groups == g
-                    h, rest = x_all[inside], x_all[~inside]
+                    others = ~inside if not across else ~np.isin(flights, np.unique(flights[inside]))
+                    h, rest = x_all[inside], x_all[others]
                     if stage == "detection" and self.centering_ is not None:
-                        cen = TrajectoryCentering().fit_array(rest, runs[~inside], cols)
+                        cen = TrajectoryCentering().fit_array(rest, runs[others], cols)
                         h = cen.transform_array(h, positions_in_runs(runs[inside]))
-                        rest = cen.transform_array(rest, positions_in_runs(runs[~inside]))
+                        rest = cen.transform_array(rest, positions_in_runs(runs[others]))
                     mon = self._monitor().fit(rest)
                     held[stage].append(np.maximum(*limit_ratios(mon, *mon.statistics(h))))
         if self.false_alarm_unit == "minute":
             out = self._calibrate_minutes(held, raw, names, minutes, window)
+            out["held_out_across_flights"] = bool(flights is not None and len(np.unique(flights)) >= 2)
         else:
             peaks = [persistent_peak(r, self.persistence) for r in held["detection"]]
             out = calibrate(peaks, float(self.false_alarm_rate), self.false_alarm_unit, minutes)

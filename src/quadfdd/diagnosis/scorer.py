@@ -88,7 +88,8 @@ def condition(cols, n_motors: int) -> tuple[np.ndarray, np.ndarray]:
 class Envelope:
     """What the healthy training flight covered: bounds of the median motor voltage and the commanded tilt.
 
-    A sample is inside when its median voltage lies within [lo (1 − margin), hi (1 + margin)] and its
+    A sample is inside when its median voltage lies within [median (1 − margin), hi (1 + margin)] (below
+    it the vehicle descends: the landing, which training leaves out by the same margin) and its
     commanded tilt below hi_tilt (1 + 10 margin) + 0.5°, lo and hi the 0.5 % and 99.5 % quantiles of
     the training samples. A segment's scoring starts once its median voltage has come within `margin`
     of the training median (`reached`) for `HOVER_HOLD_S`: the end of the take-off climb, as the scorer sees it
@@ -113,7 +114,9 @@ class Envelope:
 
     def bounds(self) -> dict:
         m = self.margin
-        return {"throttle": [self.throttle_lo * (1 - m), self.throttle_hi * (1 + m)],
+        return {"throttle": [min(self.throttle_lo, self.throttle_median) * (1 - m)
+                             if not np.isfinite(self.throttle_median) else self.throttle_median * (1 - m),
+                             self.throttle_hi * (1 + m)],
                 "tilt_deg": math.degrees(self.tilt_hi * (1 + 10 * m) + math.radians(0.5))}
 
     def inside(self, throttle, tilt) -> np.ndarray:
@@ -193,6 +196,33 @@ class _Rule:
                 self.open.stop_s = t
                 return "clear"
         return None
+
+
+class Settling:
+    """The take-off transient of one airborne segment: its first `settle_s` seconds, and until the median
+    motor voltage has stayed within the envelope's margin of the training median for `HOVER_HOLD_S`
+    (the hover reached). The scorer and the training data pass through the same rule."""
+
+    def __init__(self, settle_s: float):
+        self.settle_s = settle_s
+        self.start = self.near = None
+        self.done = False
+
+    def step(self, t: float, reached: bool) -> bool:
+        """Whether the sample at `t` is still settling."""
+        if self.start is None:
+            self.start = t
+        if not self.done:
+            self.near = (self.near if self.near is not None else t) if reached else None
+            self.done = (t >= self.start + self.settle_s and self.near is not None
+                         and t - self.near >= HOVER_HOLD_S - 1e-9)
+        return not self.done
+
+    @classmethod
+    def mask(cls, t, reached, settle_s: float) -> np.ndarray:
+        """Settling flags of one segment's samples."""
+        rule = cls(settle_s)
+        return np.array([rule.step(float(a), bool(b)) for a, b in zip(t, reached)], dtype=bool)
 
 
 class _MeanRule:
@@ -327,8 +357,7 @@ class FlightScorer:
         t = chunk[schema.TIME].astype(float)
         if self._segment is None:
             self._segment = self.model._stream()
-            self._segment_start = float(t[0])
-            self._hover, self._near = False, None
+            self._settle = Settling(self.settle_s)
         seg = self._segment
         reached = self.envelope.reached(throttle) if self.envelope is not None else np.ones(len(t), dtype=bool)
         angles = seg.angles(chunk)
@@ -352,12 +381,7 @@ class FlightScorer:
             if self.first_t is None:
                 self.first_t = ti
             self.last_t = ti
-            if not self._hover:
-                # hover reached: the median voltage within the margin of the training median for HOVER_HOLD_S
-                self._near = (self._near if self._near is not None else ti) if reached[i] else None
-                self._hover = (ti >= self._segment_start + self.settle_s and self._near is not None
-                               and ti - self._near >= HOVER_HOLD_S - 1e-9)
-            settling = not self._hover
+            settling = self._settle.step(ti, bool(reached[i]))
             scored = bool(inside[i] and not repaired[i] and not settling)
             self._buffer.append((ti, scored, vectors[i], float(det_ratio[i]),
                                  float(motor_ratio[i]) if motor_ratio is not None else float("nan")))
