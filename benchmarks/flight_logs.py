@@ -33,14 +33,18 @@ def rflymad_table(rfly) -> str:
 
     res = score_fleet(rfly, None, 10.0, executor="serial")
     lines = ["| log | rate (Hz) | onset (s) | detected after onset | delay (s) | pre-onset alarm share | "
-             "pre-onset false alarm | motors named (first alarm) | motors named (episode at the onset) | verdict |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "pre-onset false alarm | motors named (first alarm) | motors named (episode at the onset) | "
+             "loss of control (s) | verdict |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for s in res.scores:
+        delay = "-" if s["delay_s"] is None else f"{s['delay_s']:.3f}"
+        lost = "-" if s["loss_of_control"] is None else f"{s['loss_of_control']['t']:.2f}"
         lines.append(f"| {s['source']} | {s['rate_hz']:g} | {s['onset_s']:.3f} | {s['detected_after_onset']} | "
-                     f"{s['delay_s']:.3f} | {s['false_alarm_rate']:.3f} | {s['false_alarm_before_onset']} | "
-                     f"{_motors(s)} | {_motors(s, 'components_after_onset')} | {s['status']} |")
-    reason = res.scores[0]["reason"] if res.scores else ""
-    lines += ["", f"Each log trained on its own first 10 s of steady flight; verdict `inconclusive` because {reason}."]
+                     f"{delay} | {s['pre_onset_alarm_share']:.3f} | {s['false_alarm_before_onset']} | "
+                     f"{_motors(s)} | {_motors(s, 'components_after_onset')} | {lost} | {s['status']} |")
+    reason = next((s["reason"] for s in res.scores if s["reason"]), "")
+    lines += ["", "Each log trained on its own first 10 s of steady flight: the budget cannot be calibrated "
+                  f"({reason}), so the verdict is `inconclusive`, except where the vehicle lost control (a fault "
+                  "whatever the calibration)."]
     return "\n".join(lines)
 
 
@@ -63,31 +67,38 @@ def ardupilot_table(cut) -> str:
     return "\n".join(lines)
 
 
-ARDUPILOT = ("hover_good_prop_1.BIN", "hover_good_prop_2.BIN", "hover_10mm_cut_1.BIN", "hover_25mm_cut_1.BIN")
+ARDUPILOT = ("hover_good_prop_1.BIN", "hover_good_prop_2.BIN", "hover_10mm_cut_1.BIN", "hover_25mm_cut_1.BIN",
+             "straight_good_prop_1.BIN", "straight_good_prop_2.BIN", "straight_25mm_cut_1.BIN")
+#: training sets of the training table: each good flight of a manoeuvre alone, then both
+ARDUPILOT_TRAINING = (("hover_good_prop_1.BIN",), ("hover_good_prop_2.BIN",), ("hover_good_prop_1.BIN",
+                      "hover_good_prop_2.BIN"), ("straight_good_prop_1.BIN",), ("straight_good_prop_2.BIN",),
+                      ("straight_good_prop_1.BIN", "straight_good_prop_2.BIN"))
 
 
 def ardupilot_training_table(cut) -> str:
-    """Verdicts of the four ArduPilot logs against which healthy logs train the model (good_1, good_2,
-    both): how much the verdicts depend on the healthy flight chosen; with the slow detection (default)
-    and with the fast rule alone."""
+    """Verdicts of every ArduPilot log against which healthy flights train the model (each good flight of
+    a manoeuvre alone, then both): how much the verdicts depend on the healthy flight chosen, and what a
+    model of one manoeuvre says of the other; each rule's calibrated limit beside them."""
     from quadfdd.diagnosis.flight import FlightFDD
     from quadfdd.io.logs import read_log
 
-    logs = {n: read_log(cut / n) for n in ARDUPILOT}
-    lines = ["| trained on | fast limits | 5 s mean's limit | " + " | ".join(ARDUPILOT) + " |",
-             "|---" * (len(ARDUPILOT) + 3) + "|"]
-    for train, slow_s in [(t, s) for s in (FlightFDD().slow_s, None) for t in (ARDUPILOT[:1], ARDUPILOT[1:2], ARDUPILOT[:2])]:
-        model = FlightFDD(slow_s=slow_s).fit([logs[n] for n in train])
-        cal = next((n for n in model.notes_ if n.startswith("false-alarm budget")), "")
-        found = re.search(r"limits x ([0-9.]+)", cal)
+    logs = {n: read_log(cut / n) for n in ARDUPILOT if (cut / n).is_file()}
+    shown = [n for n in ARDUPILOT if n in logs]
+    lines = ["| trained on | fast / slow / motor limits (x 99 %) | " + " | ".join(n.replace(".BIN", "") for n in shown)
+             + " |", "|---" * (len(shown) + 2) + "|"]
+    for train in ARDUPILOT_TRAINING:
+        if not all(n in logs for n in train):
+            continue
+        model = FlightFDD().fit([logs[n] for n in train])
+        rules = model.fdd_.calibration_.get("rules", {})
+        limits = " / ".join("-" if rules.get(r, {}).get("scale") is None else f"{rules[r]['scale']:.1f}"
+                            for r in ("fast", "slow", "motor"))
         cells = []
-        for n in ARDUPILOT:
+        for n in shown:
             s = model.score(logs[n]).to_dict()
             named = f" {_motors(s)}" if s["status"] == "fault" else ""
             cells.append(f"{s['status']}{named}" + (" (trained on)" if n in train else ""))
-        slow = model.fdd_.calibration_.get("slow_limit")
-        lines.append(f"| {' + '.join(train)} | x {found[1] if found else '-'} | "
-                     f"{'-' if slow is None else f'x {slow:.2f}'} | " + " | ".join(cells) + " |")
+        lines.append(f"| {' + '.join(t.replace('.BIN', '') for t in train)} | {limits} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -119,7 +130,8 @@ def one_vehicle_table(rfly) -> str:
             first = "-" if s["first_alarm_s"] is None else f"{s['first_alarm_s']:.3f}"
             delay = "-" if s["delay_s"] is None else f"{s['delay_s']:.3f}"
             lines.append(f"| {kind} | {name} | {healthy} | {s['status']} | {_motors(s)} | {first} | "
-                         f"{s['onset_s']:.3f} | {delay} | {s['false_alarm_before_onset']} | {s['false_alarm_rate']:.3f} |")
+                         f"{s['onset_s']:.3f} | {delay} | {s['false_alarm_before_onset']} | "
+                         f"{s['pre_onset_alarm_share']:.3f} |")
     return "\n".join(lines)
 
 

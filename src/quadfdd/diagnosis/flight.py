@@ -1,10 +1,14 @@
-"""The double-granularity procedure on real flight logs: prepare a log, train, score, summarise.
+"""The double-granularity procedure on real flight logs: train on healthy flights, score, summarise.
 
-A flight log (`quadfdd.io.logs.FlightLog`) is turned into the pipeline's input in four documented steps:
+Scoring is the causal `quadfdd.diagnosis.scorer.FlightScorer` over every sample of a log (the same
+object `quadfdd live` feeds one sample at a time). Training turns healthy logs
+(`quadfdd.io.logs.FlightLog`) into the pipeline's input in four documented steps:
 
 1. **Segment**: the best analysable segment (`quadfdd.io.timeline.segments.select_segment`: armed, airborne,
-   enough steady flight; thresholds configurable). Training uses its steady rows only; scoring uses
-   all of its rows, so a fault that upsets the vehicle stays in the data.
+   enough steady flight; thresholds configurable). Its steady hover (take-off climb and landing
+   descent trimmed) sets the operating envelope (`scorer.Envelope`); training then takes the rows the
+   scorer would score: past the take-off transient (`scorer.Settling`), inside the envelope, measured
+   (not repaired by the reader).
 2. **Angles**: the yaw heading of a flying vehicle follows the pilot, not the vehicle's health, and a
    trajectory moves pitch and roll too. With ``angles="auto"`` (default) each angle becomes its
    tracking error, angle − setpoint, where the log has the setpoint (``psi_ref`` ...; all the shared
@@ -21,10 +25,11 @@ A flight log (`quadfdd.io.logs.FlightLog`) is turned into the pipeline's input i
    mixer's outputs times a constant; PCA standardises every variable, so the constant scale does
    not matter, and the body gyroscopic torques use the airframe's inertia.
 
-The pipeline runs with ``fine="auto"`` (drive residuals where ``Vc*`` exist, the paper's fine
-variables otherwise) and ``statistic_rule="isolating"``: four motor voltages leave the motor
-monitor one residual dimension, where SPE contributions are the same for every sample and cannot
-name a motor.
+The pipeline runs with ``fine="auto"`` (drive residuals where ``Vc*`` exist, else the effectiveness
+and trim residuals, else the paper's fine variables), ``statistic_rule="isolating"`` (four motor
+voltages leave the motor monitor one residual dimension, where SPE contributions are the same for every
+sample and cannot name a motor), ``causal=True`` (every variable computed from the past samples
+alone) and a per-minute budget shared by the fast, slow and motor rules.
 """
 
 from __future__ import annotations

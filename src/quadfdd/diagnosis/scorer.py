@@ -168,14 +168,21 @@ class ScorerEvent:
 
 
 class _Rule:
-    """Persistence of one rule over the scored samples: an episode starts after `k` consecutive samples
-    over its limit (at the first of them) and ends after `k` consecutive ones inside."""
+    """Persistence of one rule over the scored samples, in time: an episode starts when the samples over
+    its limit have lasted `k` samples at the model's period `dt` (at least 2 samples; dated at the first
+    of them) and ends when as long a stretch is back inside. In time rather than in samples, so that a
+    stream at another rate than the log's, or with jitter, keeps the persistence in seconds; at the
+    model's own rate it is exactly `k` consecutive samples."""
 
-    def __init__(self, name: str, k: int):
+    def __init__(self, name: str, k: int, dt: float):
         self.name, self.k = name, max(int(k), 1)
+        self.span = (self.k - 1) * dt - 0.5 * dt  # first to last sample of a persistent stretch, less half a period
         self.over = self.under = 0
-        self.first_over = None
+        self.first_over = self.first_under = None
         self.open: Episode | None = None
+
+    def _lasted(self, n: int, since: float, t: float) -> bool:
+        return n >= self.k if self.k <= 1 else (n >= 2 and t - since >= self.span)
 
     def step(self, t: float, value: float):
         """Returns "alarm", "clear" or None."""
@@ -186,13 +193,15 @@ class _Rule:
             self.under = 0
             if self.open is not None:
                 self.open.peak = max(self.open.peak, value)
-            elif self.over >= self.k:
+            elif self._lasted(self.over, self.first_over, t):
                 self.open = Episode(self.name, self.first_over, t, peak=value)
                 return "alarm"
         else:
+            if self.under == 0:
+                self.first_under = t
             self.over = 0
             self.under += 1
-            if self.open is not None and self.under >= self.k:
+            if self.open is not None and self._lasted(self.under, self.first_under, t):
                 self.open.stop_s = t
                 return "clear"
         return None
@@ -287,7 +296,7 @@ class FlightScorer:
         self._volts = schema.voltages(self.n_motors)
         self._need = [schema.TIME, *schema.ANGLES, *schema.RATES, *self._volts]
         self._refs = [r for a, r in zip(schema.ANGLES, schema.REFS) if self.used[a] == "error"]
-        self._rules = {"fast": _Rule("fast", self.k)}
+        self._rules = {"fast": _Rule("fast", self.k, self.dt)}
         self._means = {}
         if self.slow_limit is not None and self.slow_s is not None:
             self._means["slow"] = _MeanRule(float(self.slow_s), float(self.slow_limit), self.dt)
@@ -363,7 +372,6 @@ class FlightScorer:
         angles = seg.angles(chunk)
         x = seg.stage_inputs(chunk, angles)
         n = len(t)
-        self.counts["airborne"] += n
         inside = self.envelope.inside(throttle, tilt) if self.envelope is not None else np.ones(n, dtype=bool)
         stats = {s: self.fdd.monitors_[s].statistics(x[s]) for s in self.stages}
         det_ratio = np.maximum(stats["detection"][0] / self._det_limits[0],
@@ -378,6 +386,7 @@ class FlightScorer:
         lost = np.abs(angles[:, 1:]).max(axis=1) > math.radians(LOSS_OF_CONTROL_DEG)
         for i in range(n):
             ti = float(t[i])
+            self.counts["airborne"] += 1
             if self.first_t is None:
                 self.first_t = ti
             self.last_t = ti
