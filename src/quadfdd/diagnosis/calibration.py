@@ -191,7 +191,7 @@ def _simulate_ar(ar: dict, n: int, rng) -> np.ndarray:
     return ar["mean"] + z[burn:]
 
 
-def _minute_peaks(ratio: np.ndarray, per_minute: int, k: int, window: int | None) -> np.ndarray:
+def _minute_peaks(ratio: np.ndarray, per_minute: int, k: int, window: int | None, clip=None) -> np.ndarray:
     """Each simulated minute's largest persistent level (k consecutive samples all above it), or its
     largest trailing `window`-sample mean."""
     from scipy.ndimage import minimum_filter1d, uniform_filter1d
@@ -199,24 +199,25 @@ def _minute_peaks(ratio: np.ndarray, per_minute: int, k: int, window: int | None
     if window is None:
         level = minimum_filter1d(ratio, size=k, origin=(k - 1) // 2) if k > 1 else ratio
     else:
-        level = uniform_filter1d(ratio, size=window, origin=(window - 1) // 2)
+        level = uniform_filter1d(np.minimum(ratio, clip) if clip is not None else ratio, size=window,
+                                 origin=(window - 1) // 2)
     n = (len(level) // per_minute) * per_minute
     return level[:n].reshape(-1, per_minute).max(axis=1)
 
 
 def _level_at(ar: dict, minutes: float, dt: float, k: int, window, budget: float, rng,
-              max_samples: int = MAX_SIM_SAMPLES) -> float:
+              max_samples: int = MAX_SIM_SAMPLES, clip=None) -> float:
     """The level the simulated flight-minutes pass at `budget` per minute (Gumbel tail of the
     simulated minutes' maxima: hundreds of them, not the dozen held-out blocks)."""
     per_minute = max(int(round(60.0 / dt)), 1)
     n_min = int(max(20, min(minutes, max_samples // per_minute)))
     y = _simulate_ar(ar, n_min * per_minute, rng)
-    peaks = _minute_peaks(np.exp(y), per_minute, k, window)
+    peaks = _minute_peaks(np.exp(y), per_minute, k, window, clip)
     return gumbel_quantile(peaks, min(budget, 0.5))
 
 
 def ar_calibrate(series, budget: float, dt: float, persistence: int, window: int | None = None,
-                 block_minutes: float | None = None, seed: int = 0) -> dict:
+                 block_minutes: float | None = None, seed: int = 0, clip: float | None = None) -> dict:
     """Limit scale meeting `budget` alarms per flight-minute, from held-out healthy statistic series.
 
     Parameters
@@ -231,6 +232,9 @@ def ar_calibrate(series, budget: float, dt: float, persistence: int, window: int
         The fast rule's consecutive samples (ignored with `window`).
     window : int, optional
         The slow rule: the trailing mean over this many samples.
+    clip : float, optional
+        With `window`: each sample's ratio enters the mean at most at this level (the fast rule's limit:
+        what is over it is the fast rule's to judge, and one spike does not carry a mean for a window).
     block_minutes : float, optional
         Length of a group, for the extrapolation statement.
 
@@ -260,17 +264,18 @@ def ar_calibrate(series, budget: float, dt: float, persistence: int, window: int
     rng = np.random.default_rng(seed)
     k = max(int(persistence), 1)
     ar = fit_ar(series)
-    point = _level_at(ar, SIM_MINUTES, dt, k, window, budget, rng)
+    point = _level_at(ar, SIM_MINUTES, dt, k, window, budget, rng, clip=clip)
     reps = []
     for _ in range(N_BOOT):
         pick = rng.integers(0, len(series), size=len(series))
         reps.append(_level_at(fit_ar([series[i] for i in pick]), BOOT_MINUTES, dt, k, window, budget, rng,
-                              MAX_BOOT_SAMPLES))
+                              MAX_BOOT_SAMPLES, clip))
     reps = np.asarray(reps)
     bound = float(np.quantile(reps, CONSERVATIVE_QUANTILE))
     # the data's own floor: no held-out block of healthy flight alarms at the limit (the model's tail may
     # extrapolate, but it must not contradict what was observed), and never below the α-limits
-    seen = max(float(np.max(_observed_levels(np.exp(y), k, window))) for y in series)
+    seen = max(float(np.max(_observed_levels(np.exp(y) if clip is None else np.minimum(np.exp(y), clip), k, window)))
+               for y in series)
     out.update(status="calibrated", reason="", ar_order=ar["order"], scale_point=max(float(point), 1.0),
                scale=max(bound, float(point), seen, 1.0), observed_max=seen,
                scale_interval=[max(float(np.quantile(reps, 0.05)), 1.0), max(float(np.quantile(reps, 0.95)), 1.0)],

@@ -441,7 +441,9 @@ class DoubleGranularityFDD(ParamsMixin):
         out = {"budget": float(self.false_alarm_rate), "unit": "minute", "method": "ar-simulation",
                "n_groups": len(names), "budget_share": share, "rules": {}}
         for i, (rule, stage, win) in enumerate(rules):
-            res = ar_calibrate(held[stage], share, dt, self.persistence, win, minutes, seed=i)
+            # the slow rule averages each ratio clipped at the fast rule's limit (`FlightScorer` does the same)
+            clip = out["rules"]["fast"].get("scale") if rule == "slow" else None
+            res = ar_calibrate(held[stage], share, dt, self.persistence, win, minutes, seed=i, clip=clip)
             out["rules"][rule] = {k: v for k, v in res.items() if k not in ("budget", "unit")} | {"stage": stage}
         fast = out["rules"]["fast"]
         out.update(status=fast["status"], reason=fast.get("reason", ""), scale=fast.get("scale"),

@@ -410,7 +410,8 @@ class FlightScorer:
                 continue
             self.counts["scored"] += 1
             r = float(det_ratio[i])
-            slow = self._mean_step("slow", ti, r)
+            # the slow mean takes each ratio at most at the fast limit: what is over it is the fast rule's to judge
+            slow = self._mean_step("slow", ti, min(r, self.fast_scale))
             self._rule_step("fast", ti, r / self.fast_scale)
             if motor_ratio is not None:
                 self._mean_step("motor", ti, float(motor_ratio[i]))
@@ -595,7 +596,7 @@ class FlightScorer:
         return {"status": status, "reason": reason, "detected": first is not None,
                 "first_alarm_s": None if first is None else first.start_s,
                 "first_rule": None if first is None else first.rule,
-                "episodes": [e.to_dict() for e in sorted(self.episodes, key=lambda e: e.start_s)],
+                "episodes": [e.to_dict() for e in sorted(self.episodes, key=lambda e: (e.start_s, order[e.rule]))],
                 "channels": exp.get("channels", []), "component_type": exp.get("component_type", "none"),
                 "components": exp.get("components", []), "component_names": exp.get("component_names", []),
                 "evidence": list(exp.get("evidence", [])), "loss_of_control": self.loss_of_control,
