@@ -23,7 +23,6 @@ if not (DATA / "rflymad").is_dir() or not (DATA / "ardupilot_cutprop").is_dir():
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import flight_data as fd  # noqa: E402
 
-AWAITING = pytest.mark.xfail(strict=False, reason="issue 21: awaiting the new scorer")
 BLOCKS_S = (3.0, 5.0, 10.0)
 
 
@@ -121,7 +120,6 @@ def test_more_healthy_training_flight_never_turns_no_fault_into_fault_nor_loses_
     assert not broken, broken
 
 
-@AWAITING
 def test_block_length_from_3_to_10_s_flips_no_verdict(runs):
     flips = []
     for case in runs.cases:
@@ -144,7 +142,6 @@ def test_no_calibrated_limit_below_the_plain_99_percent_limit(runs):
     assert not low, low
 
 
-@AWAITING
 def test_the_25mm_cuts_say_fault_motor_1_alone_on_any_subset_of_the_healthy_flights(runs):
     wrong = []
     for case in [c for c in runs.cases if c.motors == fd.MOTOR_1 and c.onset_s is None]:

@@ -44,7 +44,7 @@ ALLOWED = {
     # imports its chart function lazily; diagnosis loads without matplotlib and calls nothing else of report.
     ("quadfdd.diagnosis.result", "quadfdd.report.charts"),
     ("quadfdd.diagnosis.montecarlo", "quadfdd.report.charts"),
-    ("quadfdd.diagnosis.flight", "quadfdd.report.flight"),
+    ("quadfdd.diagnosis.logscore", "quadfdd.report.flight"),
 }
 
 

@@ -37,222 +37,27 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import asdict, dataclass, field
 
 import numpy as np
-import pandas as pd
 
 from quadfdd import schema
+from quadfdd.diagnosis.envelope import Envelope, Settling, condition  # noqa: F401  (the scorer's names)
+from quadfdd.diagnosis.explain import SATURATION_WINDOW_S, explain
 from quadfdd.diagnosis.isolation import limit_ratios
-from quadfdd.diagnosis.result import Diagnosis
+from quadfdd.diagnosis.rules import Episode, MeanRule, PersistenceRule, ScorerEvent
 from quadfdd.errors import QuadfddError
 
 #: loss of control: a pitch or roll attitude error beyond this (deg)
 LOSS_OF_CONTROL_DEG = 30.0
 #: a normalised motor command at or above this counts as pinned at its maximum
 SATURATED_COMMAND = 0.98
-#: seconds before a loss of control (and after a first alarm) in which pinned motors are evidence
-SATURATION_WINDOW_S = 1.0
 #: the verdict is inconclusive when more than this share of the airborne samples lies outside the envelope
 MAX_OUTSIDE_SHARE = 0.5
 #: ... or more than this share of them was repaired by the log reader
 MAX_REPAIRED_SHARE = 0.5
-#: the slow mean speaks once its window holds this share of the samples it would hold at the model's rate
-SLOW_FILL = 0.8
-#: a segment is scored once its median voltage has been near the training median this long (s)
-HOVER_HOLD_S = 1.0
 #: explanations kept per flight (every episode start is explained up to this many)
 MAX_EXPLANATIONS = 50
 RULES = ("fast", "slow", "motor", "loss of control")
-
-
-# ----------------------------------------------------------------------------------- envelope
-def condition(cols, n_motors: int) -> tuple[np.ndarray, np.ndarray]:
-    """The flight condition of each sample: (median motor voltage in V, commanded tilt in rad).
-
-    The motor "voltage" of a log is the normalised command times the battery voltage, so the median
-    voltage follows the thrust as the battery sags (the normalised command rises); the median is robust
-    to one motor working harder (a damaged propeller). The commanded tilt is the attitude setpoint's
-    (the absolute tilt when the log has no setpoint). Both describe the manoeuvre, not the fault.
-    """
-    v = np.column_stack([np.asarray(cols[c], dtype=float) for c in schema.voltages(n_motors)])
-    throttle = np.median(v, axis=1)
-    if all(r in cols for r in schema.REFS[1:]):
-        th, ph = np.asarray(cols["theta_ref"], dtype=float), np.asarray(cols["phi_ref"], dtype=float)
-    else:
-        th, ph = np.asarray(cols["theta"], dtype=float), np.asarray(cols["phi"], dtype=float)
-    return throttle, np.hypot(th, ph)
-
-
-@dataclass
-class Envelope:
-    """What the healthy training flight covered: bounds of the median motor voltage and the commanded tilt.
-
-    A sample is inside when its median voltage lies within [median (1 − margin), hi (1 + margin)] (below
-    it the vehicle descends: the landing, which training leaves out by the same margin) and its
-    commanded tilt below hi_tilt (1 + 10 margin) + 0.5°, lo and hi the 0.5 % and 99.5 % quantiles of
-    the training samples. A segment's scoring starts once its median voltage has come within `margin`
-    of the training median (`reached`) for `HOVER_HOLD_S`: the end of the take-off climb, as the scorer sees it
-    causally.
-    """
-
-    throttle_lo: float
-    throttle_hi: float
-    tilt_hi: float
-    margin: float
-    throttle_median: float = float("nan")
-
-    @classmethod
-    def fit(cls, cols, n_motors: int, margin: float) -> Envelope:
-        throttle, tilt = condition(cols, n_motors)
-        return cls(float(np.quantile(throttle, 0.005)), float(np.quantile(throttle, 0.995)),
-                   float(np.quantile(tilt, 0.995)), float(margin), float(np.median(throttle)))
-
-    def reached(self, throttle) -> np.ndarray:
-        """Whether the median voltage is within `margin` of the training flight's median (hover reached)."""
-        return np.abs(np.asarray(throttle) / self.throttle_median - 1.0) <= self.margin
-
-    def bounds(self) -> dict:
-        m = self.margin
-        return {"throttle": [min(self.throttle_lo, self.throttle_median) * (1 - m)
-                             if not np.isfinite(self.throttle_median) else self.throttle_median * (1 - m),
-                             self.throttle_hi * (1 + m)],
-                "tilt_deg": math.degrees(self.tilt_hi * (1 + 10 * m) + math.radians(0.5))}
-
-    def inside(self, throttle, tilt) -> np.ndarray:
-        b = self.bounds()
-        return (throttle >= b["throttle"][0]) & (throttle <= b["throttle"][1]) & (tilt <= math.radians(b["tilt_deg"]))
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict) -> Envelope:
-        env = cls(**{k: float(d[k]) for k in ("throttle_lo", "throttle_hi", "tilt_hi", "margin", "throttle_median")})
-        if not (np.isfinite([env.throttle_lo, env.throttle_hi, env.tilt_hi, env.margin, env.throttle_median]).all()
-                and 0 <= env.throttle_lo <= env.throttle_median <= env.throttle_hi and env.tilt_hi >= 0
-                and env.margin >= 0):
-            raise ValueError(f"the envelope {d} is not one fit could write")
-        return env
-
-
-# ----------------------------------------------------------------------------------- results
-@dataclass
-class Episode:
-    """An alarm episode of one rule: when it started (first sample over), when it was confirmed
-    (persistent), when it ended (None while open)."""
-
-    rule: str
-    start_s: float
-    confirmed_s: float
-    stop_s: float | None = None
-    peak: float = 0.0
-    explanation: dict | None = None
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-
-@dataclass
-class ScorerEvent:
-    """What the scorer reports as it happens: ``alarm``, ``clear``, ``explanation``, ``loss of control``."""
-
-    kind: str
-    t: float
-    stage: str
-    message: str
-    data: dict = field(default_factory=dict)
-
-    def to_dict(self) -> dict:
-        return {"kind": self.kind, "t": self.t, "stage": self.stage, "message": self.message, **self.data}
-
-
-class _Rule:
-    """Persistence of one rule over the scored samples, in time: an episode starts when the samples over
-    its limit have lasted `k` samples at the model's period `dt` (at least 2 samples; dated at the first
-    of them) and ends when as long a stretch is back inside. In time rather than in samples, so that a
-    stream at another rate than the log's, or with jitter, keeps the persistence in seconds; at the
-    model's own rate it is exactly `k` consecutive samples."""
-
-    def __init__(self, name: str, k: int, dt: float):
-        self.name, self.k = name, max(int(k), 1)
-        self.span = (self.k - 1) * dt - 0.5 * dt  # first to last sample of a persistent stretch, less half a period
-        self.over = self.under = 0
-        self.first_over = self.first_under = None
-        self.open: Episode | None = None
-
-    def _lasted(self, n: int, since: float, t: float) -> bool:
-        return n >= self.k if self.k <= 1 else (n >= 2 and t - since >= self.span)
-
-    def step(self, t: float, value: float):
-        """Returns "alarm", "clear" or None."""
-        if value > 1.0:
-            if self.over == 0:
-                self.first_over = t
-            self.over += 1
-            self.under = 0
-            if self.open is not None:
-                self.open.peak = max(self.open.peak, value)
-            elif self._lasted(self.over, self.first_over, t):
-                self.open = Episode(self.name, self.first_over, t, peak=value)
-                return "alarm"
-        else:
-            if self.under == 0:
-                self.first_under = t
-            self.over = 0
-            self.under += 1
-            if self.open is not None and self._lasted(self.under, self.first_under, t):
-                self.open.stop_s = t
-                return "clear"
-        return None
-
-
-class Settling:
-    """The take-off transient of one airborne segment: its first `settle_s` seconds, and until the median
-    motor voltage has stayed within the envelope's margin of the training median for `HOVER_HOLD_S`
-    (the hover reached). The scorer and the training data pass through the same rule."""
-
-    def __init__(self, settle_s: float):
-        self.settle_s = settle_s
-        self.start = self.near = None
-        self.done = False
-
-    def step(self, t: float, reached: bool) -> bool:
-        """Whether the sample at `t` is still settling."""
-        if self.start is None:
-            self.start = t
-        if not self.done:
-            self.near = (self.near if self.near is not None else t) if reached else None
-            self.done = (t >= self.start + self.settle_s and self.near is not None
-                         and t - self.near >= HOVER_HOLD_S - 1e-9)
-        return not self.done
-
-    @classmethod
-    def mask(cls, t, reached, settle_s: float) -> np.ndarray:
-        """Settling flags of one segment's samples."""
-        rule = cls(settle_s)
-        return np.array([rule.step(float(a), bool(b)) for a, b in zip(t, reached)], dtype=bool)
-
-
-class _MeanRule:
-    """The mean of a ratio over the scored samples of the last `window_s` seconds against `limit`; it
-    speaks once the window holds `SLOW_FILL` of the samples it holds at the model's rate."""
-
-    def __init__(self, window_s: float, limit: float, dt: float):
-        self.window_s, self.limit = window_s, limit
-        self.need = SLOW_FILL * window_s / dt
-        self.window = deque()
-        self.total = 0.0
-        self.open: Episode | None = None
-
-    def step(self, t: float, r: float) -> float | None:
-        self.window.append((t, r))
-        self.total += r
-        while self.window and self.window[0][0] <= t - self.window_s + 1e-9:
-            self.total -= self.window.popleft()[1]
-        if len(self.window) < self.need:
-            return None
-        return self.total / len(self.window)
 
 
 class FlightScorer:
@@ -296,12 +101,12 @@ class FlightScorer:
         self._volts = schema.voltages(self.n_motors)
         self._need = [schema.TIME, *schema.ANGLES, *schema.RATES, *self._volts]
         self._refs = [r for a, r in zip(schema.ANGLES, schema.REFS) if self.used[a] == "error"]
-        self._rules = {"fast": _Rule("fast", self.k, self.dt)}
+        self._rules = {"fast": PersistenceRule("fast", self.k, self.dt)}
         self._means = {}
         if self.slow_limit is not None and self.slow_s is not None:
-            self._means["slow"] = _MeanRule(float(self.slow_s), float(self.slow_limit), self.dt)
+            self._means["slow"] = MeanRule(float(self.slow_s), float(self.slow_limit), self.dt)
         if "motor" in fdd.monitors_ and self.motor_scale is not None and self.slow_s is not None:
-            self._means["motor"] = _MeanRule(float(self.slow_s), float(self.motor_scale), self.dt)
+            self._means["motor"] = MeanRule(float(self.slow_s), float(self.motor_scale), self.dt)
         self.episodes: list[Episode] = []
         self.events: list[ScorerEvent] = []
         self.loss_of_control: dict | None = None
@@ -634,50 +439,3 @@ def _threshold(name: str) -> float:
     from quadfdd.io.timeline import thresholds
 
     return getattr(thresholds, name)
-
-
-# ------------------------------------------------------------------------------- explanation
-def explain(fdd, stages, t, vectors, n_motors: int, rule: str, pinned: dict) -> dict:
-    """Channels and motors of an alarm episode from its window's samples (the pipeline's coarse and fine
-    verdicts on those samples); a pure function of its arguments, so it can run in another thread.
-
-    `vectors` rows hold the monitored angles (3), the normalised commands (n_motors), then each stage's
-    variables in `stages` order.
-    """
-    from quadfdd.diagnosis.pipeline import score_stage
-
-    n = len(t)
-    off = 3 + n_motors
-    arrays = {}
-    for s in stages:
-        width = len(fdd.variables_[s])
-        arrays[s] = vectors[:, off:off + width]
-        off += width
-    run = pd.DataFrame({schema.TIME: t, **{a: vectors[:, i] for i, a in enumerate(schema.ANGLES)}})
-    det = score_stage(fdd.monitors_["detection"], arrays["detection"], 0, 1, fdd.contribution, None,
-                      fdd.statistic_rule, None, names=fdd.variables_["detection"])
-    det.alarmed, det.first_alarm = True, 0
-    diag = Diagnosis(run=0, label=None, detected=True, first_alarm=0, delay=None, stages={"detection": det},
-                     t=list(map(float, t)))
-    if "coarse" in stages:
-        diag.stages["coarse"] = score_stage(fdd.monitors_["coarse"], arrays["coarse"], 0, 1, fdd.contribution,
-                                            np.ones(n, dtype=bool), fdd.statistic_rule, None,
-                                            names=fdd.variables_["coarse"])
-    if "motor" in stages:
-        diag.stages["motor"] = score_stage(fdd.monitors_["motor"], arrays["motor"], 0, 1, fdd.contribution, None,
-                                           fdd.statistic_rule, None, names=fdd.variables_["motor"])
-    fdd._coarse_verdict(diag, run)
-    fdd._fine_verdict(diag, run, arrays, window=n)
-    if rule == "slow" and diag.component_type == "none":
-        diag.evidence.append("slow rule: no motor's stage moved over its limits in the window that raised the mean, "
-                             "so no motor is named")
-    if pinned:
-        diag.evidence.append("saturation: " + ", ".join(f"motor {j} at its maximum command for {s:.2f} s"
-                                                        for j, s in sorted(pinned.items()))
-                             + f" within {SATURATION_WINDOW_S:g} s before the alarm")
-    return {"verdict": diag.verdict(), "channels": list(diag.channels), "component_type": diag.component_type,
-            "components": list(diag.components), "component_names": list(diag.component_names),
-            "channel_by_type": dict(diag.channel_by_type), "physics_channel": diag.physics_channel,
-            "contributions": {s: dict(st.contributions) for s, st in diag.stages.items()},
-            "statistics": {s: st.statistic for s, st in diag.stages.items()},
-            "evidence": list(diag.evidence), "window_s": [float(t[0]), float(t[-1])], "n_samples": int(n)}
