@@ -25,7 +25,7 @@ from click.testing import CliRunner
 
 import flight_sim as fs
 from quadfdd.cli import main
-from quadfdd.report.check import check_page
+from quadfdd.report.check import check_page, render_problems
 from shared_data import DATA
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -158,6 +158,12 @@ def _runs(scenario: str) -> list[list[str]]:
     return out
 
 
+def assert_page_reads(path) -> None:
+    """The page parses, and in headless Chromium (where installed) fits its column with legible text."""
+    assert check_page(path) == []
+    assert render_problems(path) in (None, [])  # None: no browser here
+
+
 def invoke(args):
     result = CliRunner().invoke(main, args)
     assert result.exit_code == 0, (args, result.output)
@@ -184,7 +190,7 @@ def scenario_reproduce(workdir):
     assert len(rows) == 6 and all(line.split()[0] in ("paper", "residual") for line in rows)
     summary = json.loads((workdir / "report" / "summary.json").read_text())
     assert {"settings", "results"} <= set(summary)
-    assert check_page(workdir / "report" / "index.html") == []
+    assert_page_reads(workdir / "report" / "index.html")
 
 
 def scenario_chain(workdir):
@@ -192,7 +198,7 @@ def scenario_chain(workdir):
         result = invoke(args)
     runs = json.loads(result.stdout)["runs"]
     assert len(runs) == 6 and {r["label"] for r in runs} == {"A", "rotor:3"}
-    assert check_page(workdir / "diag" / "index.html") == []
+    assert_page_reads(workdir / "diag" / "index.html")
 
 
 def scenario_evaluate(workdir):
@@ -200,7 +206,7 @@ def scenario_evaluate(workdir):
     assert "false alarms" in table.splitlines()[0] or "false" in table
     doc = json.loads(as_json)
     assert doc["command"] == "evaluate" and doc["rows"]
-    assert check_page(workdir / "evaluation" / "index.html") == []
+    assert_page_reads(workdir / "evaluation" / "index.html")
 
 
 def scenario_tep(workdir):
@@ -249,7 +255,7 @@ def scenario_bin(workdir):
         (workdir / "logs" / source).symlink_to(folder / source)
     log, fleet = (invoke(args).stdout for args in _runs("bin"))
     assert _verdict_lines(log) == ["a.BIN", "b.BIN"]
-    assert check_page(workdir / "rep" / "index.html") == []
+    assert_page_reads(workdir / "rep" / "index.html")
     doc = json.loads(fleet)
     assert doc["command"] == "fleet" and [s["source"] for s in doc["scores"]] == ["hover_25mm_cut_1.BIN",
                                                                                   "hover_good_prop_2.BIN"]

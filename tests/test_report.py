@@ -76,8 +76,69 @@ def test_run_charts_have_titles_labels_and_legends(diagnosed):
     _, diags = diagnosed
     d = next(d for d in diags if d.detected)
     for fig in (charts.stage_charts(d), charts.coarse_contribution_chart(d), charts.fine_contribution_chart(d)):
-        assert any(ax.get_legend() is not None for ax in fig.axes), "a chart whose colours no legend explains"
+        assert fig.legends or any(ax.get_legend() is not None for ax in fig.axes), \
+            "a chart whose colours no legend explains"
         assert_readable(fig)
+
+
+def test_the_charts_draw_the_limit_the_verdict_uses_and_captions_say_only_what_is_drawn(diagnosed):
+    fdd, diags = diagnosed
+    d = next(d for d in diags if d.detected)
+    fig = charts.stage_charts(d)
+    det = d.stages["detection"]
+    titles = [ax.get_title() for ax in fig.axes]
+    scale = fdd.calibration_.get("scale")
+    if scale is not None:  # the detection limit drawn is the calibrated one, and says so
+        assert f"limit {det.t2_limit:.3g} (99 % x {scale:.2f}, budget)" in titles[0]
+        assert det.t2_limit == pytest.approx(fdd.monitors_["detection"].t2_limit_)
+    assert all("plain 99 %" in t for t in titles[2:] if "limit" in t)
+    # the legend sits above the panels, not on them
+    box = fig.legends[0].get_window_extent(fig.canvas.get_renderer())
+    assert all(box.y0 >= ax.get_window_extent().y1 - 1 for ax in fig.axes)
+    charts.plt.close(fig)
+    caption = charts.statistics_caption(d)
+    assert ("black dashed" in caption) == (charts.onset_index(d) is not None)
+
+
+def test_heat_map_text_reads_on_its_cell():
+    """Black or white by the WCAG contrast ratio against the cell's colour, at >= 8 pt (10 px at 90 dpi)."""
+    def contrast(rgb, text):
+        def lum(c):
+            c = [x / 12.92 if x <= 0.03928 else ((x + 0.055) / 1.055) ** 2.4 for x in c]
+            return 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]
+        a, b = sorted((lum(rgb), lum(text)), reverse=True)
+        return (a + 0.05) / (b + 0.05)
+
+    cmap = charts.plt.get_cmap("RdYlGn")
+    for v in (0.0, 0.15, 0.5, 0.85, 1.0):
+        rgb = cmap(v)[:3]
+        chosen = (0, 0, 0) if charts.text_colour(rgb) == "k" else (1, 1, 1)
+        other = (1, 1, 1) if chosen == (0, 0, 0) else (0, 0, 0)
+        assert contrast(rgb, chosen) >= contrast(rgb, other) and contrast(rgb, chosen) >= 4.5, v
+    table = {m: {f: {"detection_rate": 0.5} for f in ("A", "B", "rotor:1")} for m in
+             ("paper", "residual", "residual-rbc", "paper-rbc", "residual-settled", "effectiveness", "single-pca",
+              "prior-residual")}
+    fig = charts.rate_heatmaps(table, ("detection_rate", "channel_accuracy", "type_accuracy", "components_accuracy"),
+                               "t")
+    assert fig.get_size_inches()[0] * 90 <= 1100  # shown at its own size in the 1,100 px column
+    sizes = [t.get_fontsize() for ax in fig.axes for t in ax.texts + ax.get_xticklabels() + ax.get_yticklabels()]
+    assert sizes and min(sizes) >= 8
+    charts.plt.close(fig)
+
+
+def test_evaluation_tables_read_as_percentages_with_intervals():
+    from quadfdd.report.html import interval
+    from quadfdd.report.montecarlo import rate_rows
+
+    assert interval(0.0, [0.0, 0.45925812643990044]) == "0 % [0, 46]"
+    rows = rate_rows([{"method": "paper", "fault": "healthy", "n_runs": 6, "false_alarm_rate": 0.0,
+                       "false_alarm_ci95": [0.0, 0.459], "sample_alarm_rate": 0.0247},
+                      {"method": "paper", "fault": "A", "n_runs": 2, "detection_rate": 1.0, "mean_delay_samples": 6.0,
+                       "channel_accuracy": 0.0, "channel_chance": 1 / 3, "type_accuracy": 1.0,
+                       "components_accuracy": 0.5}])
+    assert rows[0]["false_alarms"] == "0 % [0, 46]" and rows[0]["sample_alarms"] == "2.5 %"
+    assert rows[1]["detection"] == "100 %" and rows[1]["channel"] == "0 % (33 %)" and rows[1]["delay"] == "6.0"
+    assert rows[0]["detection"] == "–"
 
 
 def test_fine_chart_titles_do_not_contradict_the_strength(diagnosed):

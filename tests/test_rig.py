@@ -171,5 +171,9 @@ def test_rig_command_writes_the_report(tmp_path):
     assert res.exit_code == 0, res.output
     for name in ("index.html", "rig.json", "noise.png", "closed_loop.png", "free_run_2s.png"):
         assert (tmp_path / name).is_file(), name
+    from quadfdd.report.check import check_page, render_problems
+
+    assert check_page(tmp_path / "index.html") == []
+    assert render_problems(tmp_path / "index.html") in (None, [])  # None: no headless Chromium here
     summary = json.loads((tmp_path / "rig.json").read_text())
     assert {r["parameter"] for r in summary["identification"]} >= {"Kt,c/Jzz", "Kf*l/Jxx", "Kf*l/Jyy", "tau_m"}

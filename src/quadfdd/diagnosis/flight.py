@@ -679,12 +679,14 @@ class LogScore:
 
 def summary_row(score: dict) -> dict:
     """One line of the per-log summary table from a `LogScore.to_dict()`."""
+    verdict = score.get("status") or ("fault" if score["detected"] else "no fault")
+    motors = ",".join(str(c) for c in score["components"]) or "-"
+    if verdict == "inconclusive" and motors != "-":  # named by an uncalibrated alarm: a candidate, not a fault
+        motors = f"candidate {motors}"
     return {"log": score["source"], "scored_s": f"{score['scored_from_s']:.1f}-{score['scored_to_s']:.1f}",
             "onset_s": score["onset_s"], "first_alarm_s": score["first_alarm_s"], "delay_s": score["delay_s"],
-            "false_alarm_rate": score["false_alarm_rate"], "alarm_rate": score["alarm_rate"],
-            "verdict": score.get("status") or ("fault" if score["detected"] else "no fault"),
-            "type": score["component_type"] if score["detected"] else "-",
-            "motors": ",".join(str(c) for c in score["components"]) or "-"}
+            "false_alarm_rate": score["false_alarm_rate"], "alarm_rate": score["alarm_rate"], "verdict": verdict,
+            "type": score["component_type"] if score["detected"] else "-", "motors": motors}
 
 
 def alarm_episodes(over, k: int) -> int:

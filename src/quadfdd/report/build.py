@@ -8,7 +8,7 @@ import re
 from pathlib import Path
 
 from quadfdd.report import drawing
-from quadfdd.report.html import anchor, card, cards, figure, para, table, write_report
+from quadfdd.report.html import anchor, card, cards, details, figure, para, table, terms, write_report
 
 
 def representative(diags, label):
@@ -18,8 +18,7 @@ def representative(diags, label):
 
 #: caption of each chart kind of one run
 CHART_CAPTIONS = {
-    "statistics": "T² and SPE of every stage (blue) against the 99 % limit (red dashed); orange: the stage's first "
-                  "persistent alarm; black dashed: the labelled fault onset",
+    "statistics": "T² and SPE of every stage (blue) against the limit the verdict counts alarms against (red dashed)",
     "coarse": "coarse contributions per variable type and channel; red: the channel the type ranks first",
     "fine": "fine-level contributions per variable; red: the level (motor or rotor) chosen, grey: the other",
 }
@@ -34,7 +33,10 @@ def captioned_charts(out: Path, prefix: str, diag, queue=None) -> list[tuple[str
             drawing.draw(job)
     else:
         queue.add(jobs)
-    return [(path.name, CHART_CAPTIONS[kind]) for kind, _, path in jobs]
+    from quadfdd.report.charts import statistics_caption
+
+    return [(path.name, statistics_caption(diag) if kind == "statistics" else CHART_CAPTIONS[kind])
+            for kind, _, path in jobs]
 
 
 def chart_jobs(out: Path, prefix: str, diag) -> list[tuple]:
@@ -123,8 +125,7 @@ def _reproduce_report(out: Path, summary: dict, results: dict, evaluation, queue
         "for why (a symmetric loss on the front and back rotors disturbs yaw through drag before roll; the "
         "loop re-balances terminal voltages so that they alone cannot name two faulty motors).") + table(paper_rows)))
     if summary.get("hybrid_model"):
-        sections.append(("Hybrid model (paper Table 3, as found here)", table(summary["hybrid_model"]["terms"])
-                         + para(summary["hybrid_model"].get("note", ""))))
+        sections.append(("Hybrid model (paper Table 3, as found here)", table3(summary["hybrid_model"])))
     run_cards = []
     for variant, (fdd, diags) in results.items():
         for label in ("healthy", "A", "B"):
@@ -150,6 +151,29 @@ def _reproduce_report(out: Path, summary: dict, results: dict, evaluation, queue
         sections += evaluation_sections(out, evaluation)
     queue.finish()
     return write_report(out / "index.html", "quadfdd: reproducing Wang et al. (2016)", sections, summary=head)
+
+
+#: Table 3's columns at a glance, and those behind each choice (one click away)
+TABLE3_MAIN = ("term", "channel", "effect", "nonlinearity", "dynamic", "analytic", "selected", "paper_method",
+               "agrees", "fit error")
+TABLE3_WHY = ("term", "static R2", "ARX R2", "memory gap", "analytic because", "method", "entries changed",
+              "paper entries")
+TABLE3_HEADERS = {"nonlinearity": "nonlin.", "selected": "selector", "paper_method": "paper's", "agrees": "same",
+                  "fit error": "fit err.", "static R2": "static R²", "ARX R2": "ARX R²", "method": "fitted",
+                  "entries changed": "entries", "paper entries": "paper's entries"}
+TABLE3_TERMS = {"nonlin.": "nonlinearity degree on the closed loop (0 linear, 1 none of the output linear);",
+                "dynamic / analytic": "measured on the training runs;",
+                "selector / paper's / same": "the method the fuzzy selector chose, the paper's, and whether they agree;",
+                "fit err.": "relative RMS error of the term model on the training runs."}
+
+
+def table3(hybrid: dict) -> str:
+    """The hybrid model's Table 3: the choice per term at a glance, the measurements behind it in a fold."""
+    rows = hybrid["terms"]
+    return (table(rows, TABLE3_MAIN, TABLE3_HEADERS) + terms(TABLE3_TERMS)
+            + details("why each method: the dynamic and closed-form tests, the entries of A and B",
+                      table(rows, TABLE3_WHY, TABLE3_HEADERS))
+            + para(hybrid.get("note", ""), "note"))
 
 
 def write_diagnose_report(out: Path, diags, notes=()) -> Path:

@@ -13,6 +13,7 @@ from quadfdd.diagnosis.variables import TYPE_LABELS, channel_of, type_of
 #: which these charts have none of) measured every tick label again and took a third of each savefig
 TITLE_Y = 1.0
 
+SHORT_TITLES = {"detection": "detection", "coarse": "coarse diagnosis", "motor": "fine: motors", "rotor": "fine: rotors"}
 STAGE_TITLES = {"detection": "coarse detection (primary variables)", "coarse": "coarse diagnosis",
                 "motor": "fine level: motors", "rotor": "fine level: rotors"}
 
@@ -25,41 +26,91 @@ def onset_index(diag) -> int | None:
     return k if k > 0 else None
 
 
-def stage_charts(diag, stages=("detection", "coarse", "motor", "rotor")):
-    """T² and SPE against their limits for each stage of one run; returns the figure.
+def limit_scale(diag) -> float | None:
+    """The factor the run-level false-alarm budget scaled the detection limits by (None: plain α-limits)."""
+    import re
 
-    Blue: the statistic; red dashed: its 99 % control limit; orange: the stage's first persistent
-    alarm; black dashed: the labelled fault onset (when it is after the run's start).
+    for line in diag.evidence:
+        found = re.match(r"budget: detection limits scaled by ([0-9.eE+-]+)", line)
+        if found:
+            return float(found.group(1))
+    return None
+
+
+def limit_label(stage: str, limit: float, scale: float | None) -> str:
+    """The legend entry of the limit a stage's verdict uses: plain 99 %, or scaled for the budget."""
+    if stage == "detection" and scale is not None:
+        return f"limit {limit:.3g} (99 % x {scale:.2f}, budget)"
+    return f"limit {limit:.3g} (plain 99 %)"
+
+
+def stage_charts(diag, stages=("detection", "coarse", "motor", "rotor")):
+    """T² and SPE against the limits the verdict used for each stage of one run; returns the figure.
+
+    Blue: the statistic; red dashed: the limit its alarms are counted against (the detection stage's
+    scaled to the false-alarm budget when the model is calibrated, said in the legend); orange: the
+    stage's first persistent alarm; black dashed: the labelled fault onset (when it is after the
+    run's start). One legend above the charts, off the data.
     """
+    from matplotlib.lines import Line2D
+
     stages = [s for s in stages if s in diag.stages]
     # one time axis per column (sharex): its tick labels under the bottom row only
-    fig, axes = plt.subplots(len(stages), 2, figsize=(10, 2.2 * len(stages) + 0.9), squeeze=False, sharex="col")
+    fig, axes = plt.subplots(len(stages), 2, figsize=(10, 2.2 * len(stages) + 1.3), squeeze=False, sharex="col")
     t = np.asarray(diag.t) if diag.t else None
     onset = onset_index(diag)
+    scale = limit_scale(diag)
+    drawn = {"statistic": False, "alarm": False, "onset": False}
     for row, stage in zip(axes, stages):
         st = diag.stages[stage]
         for ax, name, values, limit in ((row[0], "T²", st.t2, st.t2_limit), (row[1], "SPE", st.spe, st.spe_limit)):
             x = t if t is not None and len(t) == len(values) else np.arange(len(values))
-            ax.plot(x, values, lw=0.9, color="tab:blue", label=name)
+            ax.plot(x, values, lw=0.9, color="tab:blue")
+            drawn["statistic"] = drawn["statistic"] or len(values) > 0
             if limit > 0:
-                ax.axhline(limit, color="tab:red", ls="--", lw=1, label=f"99 % limit {limit:.3g}")
+                ax.axhline(limit, color="tab:red", ls="--", lw=1)
             elif name == "SPE":
                 ax.text(0.5, 0.5, "all components kept: no residual space, no SPE", ha="center",
                         transform=ax.transAxes, fontsize=8, color="gray")
             if st.first_alarm is not None:
-                ax.axvline(x[st.first_alarm], color="tab:orange", lw=0.8, label="first alarm")
+                ax.axvline(x[st.first_alarm], color="tab:orange", lw=0.8)
+                drawn["alarm"] = True
             if onset is not None and onset < len(x):
-                ax.axvline(x[onset], color="k", ls="--", lw=0.8, label="fault onset")
-            ax.set_title(f"{name}: {STAGE_TITLES.get(stage, stage)}", fontsize=9, y=TITLE_Y)
+                ax.axvline(x[onset], color="k", ls="--", lw=0.8)
+                drawn["onset"] = True
+            title = f"{name}, {SHORT_TITLES.get(stage, stage)}"
+            ax.set_title(title + (f": {limit_label(stage, limit, scale)}" if limit > 0 else ""), fontsize=9, y=TITLE_Y)
             ax.set_ylabel(f"{name} (dimensionless)", fontsize=8)
+            ax.tick_params(labelsize=8)
             if len(values):
-                ax.legend(loc="upper right", fontsize=7)
                 ax.set_yscale("log" if np.nanmax(values) > 50 * max(limit, 1e-12) else "linear")
     for ax in axes[-1]:
         ax.set_xlabel("time (s)" if t is not None else "sample")
+    handles = [Line2D([], [], color="tab:blue", lw=0.9, label="statistic"),
+               Line2D([], [], color="tab:red", ls="--", lw=1, label="limit its alarms count against")]
+    if drawn["alarm"]:
+        handles.append(Line2D([], [], color="tab:orange", lw=0.8, label="first persistent alarm"))
+    if drawn["onset"]:
+        handles.append(Line2D([], [], color="k", ls="--", lw=0.8, label="labelled fault onset"))
+    fig.legend(handles=handles, loc="upper center", ncol=len(handles), fontsize=8, frameon=False,
+               bbox_to_anchor=(0.5, 1 - 0.42 / fig.get_size_inches()[1]))
     fig.suptitle(f"run {diag.run} ({diag.label or 'unlabelled'}): {diag.verdict()}", fontsize=10)
-    fixed_layout(fig, len(stages), 2, top=0.6, gap=0.55)
+    fixed_layout(fig, len(stages), 2, top=1.0, gap=0.6)
     return fig
+
+
+def statistics_caption(diag) -> str:
+    """The caption of `stage_charts` for this run: only what is drawn."""
+    scale = limit_scale(diag)
+    parts = ["T² and SPE of every stage (blue) against the limit the verdict counts alarms against (red dashed: "
+             + (f"the detection stage's 99 % limits scaled by {scale:.2f} to the false-alarm budget, the other "
+                "stages' plain 99 % limits" if scale is not None else "the plain 99 % limits") + ")"]
+    if any(s.first_alarm is not None for s in diag.stages.values()):
+        parts.append("orange: a stage's first persistent alarm")
+    if onset_index(diag) is not None:
+        parts.append("black dashed: the labelled fault onset")
+    parts.append("an alarm needs a stretch of consecutive samples over the limit, so a lone spike above it is none")
+    return "; ".join(parts)
 
 
 def fixed_layout(fig, rows: int, cols: int, top: float = 0.5, bottom: float = 0.5, gap: float = 0.5,
@@ -77,7 +128,7 @@ def _highlight_legend(ax, chosen: str, other: str) -> None:
     from matplotlib.patches import Patch
 
     ax.legend(handles=[Patch(color="tab:red", label=chosen), Patch(color="tab:gray", label=other)],
-              loc="upper right", fontsize=7)
+              loc="lower right", bbox_to_anchor=(1.0, 1.08), ncol=2, fontsize=8, frameon=False)
 
 
 def coarse_contribution_chart(diag):
@@ -86,7 +137,7 @@ def coarse_contribution_chart(diag):
     Red: the channel each variable type ranks first; grey: the others.
     """
     st = diag.stages.get("coarse")
-    fig, axes = plt.subplots(1, 3, figsize=(10, 3.0))
+    fig, axes = plt.subplots(1, 3, figsize=(10, 3.3))
     chans = ["roll", "pitch", "yaw"]
     for ax, typ in zip(axes, TYPE_LABELS):
         vals = [sum(v for k, v in (st.contributions if st else {}).items() if type_of(k) == typ and channel_of(k) == ch)
@@ -98,7 +149,7 @@ def coarse_contribution_chart(diag):
         ax.set_ylabel(f"mean |contribution| to {st.statistic.upper() if st else '-'}", fontsize=8)
     _highlight_legend(axes[-1], "ranked first", "other channels")
     fig.suptitle(f"run {diag.run} ({diag.label}): coarse contributions -> {'/'.join(diag.channels) or '-'}", fontsize=10)
-    fixed_layout(fig, 1, 3, top=0.55, bottom=0.5, left=0.7, col_gap=0.75)
+    fixed_layout(fig, 1, 3, top=0.85, bottom=0.5, left=0.7, col_gap=0.75)
     return fig
 
 
@@ -121,7 +172,7 @@ def fine_contribution_chart(diag):
         names = st.variables
         vals = [st.contributions.get(v, 0.0) for v in names]
         ax.bar(range(len(names)), vals, color="tab:red" if stage == diag.component_type else "tab:gray")
-        ax.set_xticks(range(len(names)), names, rotation=45, fontsize=7)
+        ax.set_xticks(range(len(names)), names, rotation=45, fontsize=8)
         ax.set_title(f"{STAGE_TITLES[stage]} ({fine_state(st)})", fontsize=8, y=TITLE_Y)
         ax.set_ylabel(f"mean contribution to {st.statistic.upper()}", fontsize=8)
         ax.set_xlabel(f"{stage}-level variable (per {stage})", fontsize=8)
@@ -136,7 +187,7 @@ def fine_contribution_chart(diag):
     kind = "no actuator fault isolated" if diag.component_type == "none" else f"{diag.component_type} level"
     fig.suptitle(f"run {diag.run} ({diag.label}): {kind} -> {', '.join(diag.component_names) or 'no component named'}",
                  fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.93))
     return fig
 
 
@@ -150,12 +201,12 @@ def rate_bars(table: dict, metrics, title: str):
         for k, m in enumerate(methods):
             vals = [table[m].get(f, {}).get(metric) for f in faults]
             ax.bar(np.arange(len(faults)) + k * w, [np.nan if v is None else v for v in vals], w, label=m)
-        ax.set_xticks(np.arange(len(faults)) + w * (len(methods) - 1) / 2, faults, rotation=45, fontsize=7)
+        ax.set_xticks(np.arange(len(faults)) + w * (len(methods) - 1) / 2, faults, rotation=45, fontsize=8)
         ax.set_ylim(0, 1.05)
         ax.set_ylabel("share of runs", fontsize=8)
         ax.set_title(metric.replace("_", " "), fontsize=9, y=TITLE_Y)
     handles, names = axes[0][0].get_legend_handles_labels()
-    fig.legend(handles, names, loc="center right", fontsize=7)
+    fig.legend(handles, names, loc="center right", fontsize=8)
     fig.suptitle(title, fontsize=10)
     fig.tight_layout(rect=(0, 0, 0.9, 1))
     return fig
@@ -171,23 +222,25 @@ def rate_heatmaps(table: dict, metrics, title: str, chance: dict | None = None):
     faults = list(dict.fromkeys(f for m in methods for f in table[m]))
     ncols = min(2, len(metrics))
     nrows = -(-len(metrics) // ncols)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(ncols * (0.55 * len(methods) + 2.6) + 1.2,
-                                                    nrows * (0.3 * len(faults) + 1.9) + 0.6),
+    # sized for the page's 1,100 px column at 90 dpi, so the cells' 8 pt (10 px) text is not scaled down
+    width = min(MAX_WIDTH_IN, ncols * (0.38 * len(methods) + 2.3) + 1.0)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(width, nrows * (0.3 * len(faults) + 1.9) + 0.6),
                              squeeze=False, layout="constrained")
+    cmap = plt.get_cmap("RdYlGn")
     image = None
     for ax, metric in zip(axes.flat, metrics):
         grid = np.array([[np.nan if table[m].get(f, {}).get(metric) is None else table[m][f][metric]
                           for m in methods] for f in faults], dtype=float)
-        image = ax.imshow(grid, vmin=0, vmax=1, cmap="RdYlGn", aspect="auto")
+        image = ax.imshow(grid, vmin=0, vmax=1, cmap=cmap, aspect="auto")
         for i in range(len(faults)):
             for j in range(len(methods)):
                 v = grid[i, j]
-                ax.text(j, i, "N/A" if np.isnan(v) else f"{100 * v:.0f}", ha="center", va="center", fontsize=7,
-                        color="0.4" if np.isnan(v) else "k")
-        ax.set_xticks(range(len(methods)), methods, rotation=45, ha="right", fontsize=7)
+                ax.text(j, i, "N/A" if np.isnan(v) else f"{100 * v:.0f}", ha="center", va="center", fontsize=8,
+                        color="0.35" if np.isnan(v) else text_colour(cmap(v)))
+        ax.set_xticks(range(len(methods)), methods, rotation=45, ha="right", fontsize=8)
         rows = [f"{f} (chance {100 * chance[f]:.0f})" if chance and metric.startswith("channel") and
                 chance.get(f) is not None else f for f in faults]
-        ax.set_yticks(range(len(faults)), rows, fontsize=7)
+        ax.set_yticks(range(len(faults)), rows, fontsize=8)
         ax.set_ylabel("fault class", fontsize=8)
         ax.set_xlabel("method", fontsize=8)
         ax.set_title(f"{metric.replace('_', ' ')} (% of runs)", fontsize=9, y=TITLE_Y)
@@ -199,24 +252,39 @@ def rate_heatmaps(table: dict, metrics, title: str, chance: dict | None = None):
     return fig
 
 
+#: the widest chart (in): 1,080 px at 90 dpi, inside the page's 1,100 px column
+MAX_WIDTH_IN = 12.0
+
+
+def text_colour(rgba) -> str:
+    """Black or white, whichever reads better on a cell of colour `rgba` (WCAG relative luminance)."""
+    def linear(c):
+        return c / 12.92 if c <= 0.03928 else ((c + 0.055) / 1.055) ** 2.4
+
+    r, g, b = (linear(c) for c in rgba[:3])
+    luminance = 0.2126 * r + 0.7152 * g + 0.0722 * b
+    # the contrast ratio against black is (L + 0.05) / 0.05, against white 1.05 / (L + 0.05): take the larger
+    return "k" if (luminance + 0.05) / 0.05 >= 1.05 / (luminance + 0.05) else "w"
+
+
 def interval_bars(values: dict, intervals: dict, title: str, ylabel: str, budget: float | None = None):
     """One bar per key with its interval as an error bar; a dashed line at `budget` when given."""
     names = list(values)
     v = np.array([np.nan if values[n] is None else values[n] for n in names], dtype=float)
     lo = np.array([intervals.get(n, (x, x))[0] if intervals.get(n) else x for n, x in zip(names, v)], dtype=float)
     hi = np.array([intervals.get(n, (x, x))[1] if intervals.get(n) else x for n, x in zip(names, v)], dtype=float)
-    fig, ax = plt.subplots(figsize=(max(4.0, 0.7 * len(names) + 2), 3.2))
+    fig, ax = plt.subplots(figsize=(max(5.5, 0.7 * len(names) + 3.5), 3.2))
     ax.bar(range(len(names)), v, color="tab:blue", label="observed")
     ax.errorbar(range(len(names)), v, yerr=[np.clip(v - lo, 0, None), np.clip(hi - v, 0, None)], fmt="none",
                 ecolor="k", capsize=3, lw=1, label="95 % interval")
     if budget is not None:
         ax.axhline(budget, color="tab:red", ls="--", lw=1, label=f"budget {budget:g}")
-    ax.set_xticks(range(len(names)), names, rotation=45, ha="right", fontsize=7)
+    ax.set_xticks(range(len(names)), names, rotation=45, ha="right", fontsize=8)
     ax.set_ylim(0, max(1.0, float(np.nanmax(hi)) if np.isfinite(hi).any() else 1.0) * 1.05)
     ax.set_ylabel(ylabel, fontsize=8)
     ax.set_xlabel("method", fontsize=8)
     ax.set_title(title, fontsize=9, y=TITLE_Y)
-    ax.legend(fontsize=7, loc="upper right")
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)  # beside the bars, off them
     fig.tight_layout()
     return fig
 

@@ -117,3 +117,118 @@ def check_page(path) -> list[str]:
         if not image["caption"]:
             problems.append(f"image {src} has no caption (<figure> with <figcaption>)")
     return problems
+
+
+#: the page column every report is laid out for (the body's max-width in `quadfdd.report.html.STYLE`)
+COLUMN_PX = 1100
+#: the smallest text a reader is asked to read, on the page and inside a chart
+MIN_TEXT_PX = 9.0
+#: the smallest text drawn in a chart (8 pt at the charts' 90 dpi), so a chart shown at less than this
+#: share of its size has text below `MIN_TEXT_PX`
+CHART_TEXT_PX = 10.0
+#: the browser window: wider than the column, as a reader's screen is
+WINDOW = (1400, 1000)
+
+#: measures the laid-out page in the browser and writes what it found into the DOM, as JSON
+_MEASURE = """<script>
+window.addEventListener('load', function () {
+  // what a reader can unfold must fit too
+  var folds = document.querySelectorAll('details');
+  for (var d = 0; d < folds.length; d++) folds[d].open = true;
+  var out = [], body = document.body, column = body.getBoundingClientRect();
+  var right = column.right + 1;
+  function name(el) {
+    var text = (el.innerText || el.getAttribute('alt') || el.getAttribute('src') || '').trim().slice(0, 60);
+    return '<' + el.tagName.toLowerCase() + (el.id ? ' id=' + el.id : '') + '> "' + text.replace(/\\s+/g, ' ') + '"';
+  }
+  var all = body.querySelectorAll('*');
+  for (var i = 0; i < all.length; i++) {
+    var el = all[i];
+    if (el.id === 'quadfdd-check') continue;
+    var r = el.getBoundingClientRect();
+    if (r.width === 0 && r.height === 0) continue;
+    var parent = el.parentElement;
+    if (r.right > right && !(parent && parent.getBoundingClientRect().right > right)) {
+      out.push(name(el) + ' is ' + Math.round(r.width) + ' px wide and ends ' + Math.round(r.right - column.right) +
+               ' px past the ' + Math.round(column.width) + ' px column');
+    }
+    if (el.tagName === 'IMG') {
+      if (!el.complete || el.naturalWidth === 0) { out.push(name(el) + ' does not load'); continue; }
+      var scale = r.width / el.naturalWidth;
+      if (scale * CHART_TEXT < MIN_TEXT) {
+        out.push(name(el) + ' is drawn at ' + Math.round(100 * scale) + ' % of its size (' + el.naturalWidth +
+                 ' px wide): its text shrinks below ' + MIN_TEXT + ' px');
+      }
+    }
+    var own = false;
+    for (var k = 0; k < el.childNodes.length; k++) {
+      var c = el.childNodes[k];
+      if (c.nodeType === 3 && c.textContent.trim()) { own = true; break; }
+    }
+    if (own) {
+      var size = parseFloat(getComputedStyle(el).fontSize);
+      if (size < MIN_TEXT) out.push(name(el) + ' has ' + size.toFixed(1) + ' px text');
+    }
+  }
+  var pre = document.createElement('pre');
+  pre.id = 'quadfdd-check';
+  pre.textContent = JSON.stringify(out);
+  body.appendChild(pre);
+});
+</script>"""
+
+
+def chromium() -> str | None:
+    """The headless Chromium (or Chrome) on PATH, or None."""
+    import shutil
+
+    for name in ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable"):
+        path = shutil.which(name)
+        if path:
+            return path
+    return None
+
+
+def render_problems(path, browser: str | None = None, timeout: float = 120.0) -> list[str] | None:
+    """What a reader's browser shows wrong on the report page at `path`; None without a browser.
+
+    The page is laid out by headless Chromium in a 1400 px wide window, every ``<details>`` fold
+    opened, and measured there: any element that runs past the page column (1,100 px), an image
+    that does not load or is drawn so small that a chart's text falls below 9 px, and text set
+    below 9 px. The measuring script runs
+    in a copy of the page beside it (so the images resolve) that is removed afterwards.
+    """
+    import os
+    import subprocess
+    import tempfile
+
+    browser = browser or chromium()
+    if browser is None:
+        return None
+    path = Path(path).resolve()
+    script = (_MEASURE.replace("CHART_TEXT", repr(CHART_TEXT_PX)).replace("MIN_TEXT", repr(MIN_TEXT_PX)))
+    page = path.read_text(encoding="utf-8")
+    page = page.replace("</body>", script + "</body>") if "</body>" in page else page + script
+    fd, copy = tempfile.mkstemp(prefix=".check-", suffix=".html", dir=path.parent)
+    profile = tempfile.mkdtemp(prefix="quadfdd-chromium-")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(page)
+        cmd = [browser, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars", "--allow-file-access-from-files",
+               f"--user-data-dir={profile}", f"--window-size={WINDOW[0]},{WINDOW[1]}", "--virtual-time-budget=10000",
+               "--dump-dom", Path(copy).as_uri()]
+        done = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+    finally:
+        os.unlink(copy)
+        import shutil
+
+        shutil.rmtree(profile, ignore_errors=True)
+    import html as _html
+    import json
+    import re
+
+    found = re.search(r"<pre id=\"quadfdd-check\">(.*?)</pre>", done.stdout, re.S)
+    if not found:
+        return [f"the browser did not lay the page out (exit {done.returncode}: "
+                f"{(done.stderr.strip().splitlines() or ['no message'])[-1][:200]})"]
+    return json.loads(_html.unescape(found.group(1)))

@@ -9,8 +9,11 @@ from pathlib import Path
 from quadfdd.io.output import write_text
 
 STYLE = """body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}
-table{border-collapse:collapse;margin:1em 0;font-size:0.9em}td,th{border:1px solid #bbb;padding:3px 8px}
-th{background:#eee}img{max-width:100%;border:1px solid #ddd;margin:0.5em 0}.note{color:#555}
+table{border-collapse:collapse;margin:1em 0;font-size:0.9em;max-width:100%}
+td,th{border:1px solid #bbb;padding:3px 8px;overflow-wrap:break-word}th{background:#eee}td.num{text-align:right;white-space:nowrap}
+img{max-width:100%;box-sizing:border-box;border:1px solid #ddd;margin:0.5em 0}.note{color:#555}
+details{margin:0.5em 0}details summary{cursor:pointer;color:#225}dl.legend-terms dt{font-weight:bold;display:inline}
+dl.legend-terms dd{display:inline;margin:0 1em 0 0.3em}
 .bad{color:#b00}.good{color:#070}
 nav.toc{background:#f6f6f6;border:1px solid #ddd;padding:0.5em 1em;margin:1em 0}nav.toc ul{margin:0.2em 0}
 .cards{display:flex;flex-wrap:wrap;gap:0.6em;margin:1em 0}
@@ -30,14 +33,45 @@ STATUS_CLASS = {"fault": "fault", "no fault": "nofault", "inconclusive": "inconc
 
 
 
-def table(rows: list[dict], columns=None) -> str:
-    """An HTML table of dict rows."""
+def table(rows: list[dict], columns=None, headers: dict | None = None) -> str:
+    """An HTML table of dict rows; `headers` maps a column to the words its header shows."""
     if not rows:
         return "<p class='note'>(empty)</p>"
     columns = columns or list(dict.fromkeys(k for r in rows for k in r))
-    head = "".join(f"<th>{html.escape(str(c))}</th>" for c in columns)
-    body = "".join("<tr>" + "".join(f"<td>{html.escape(_fmt(r.get(c)))}</td>" for c in columns) + "</tr>" for r in rows)
+    headers = headers or {}
+    head = "".join(f"<th>{html.escape(str(headers.get(c, c)))}</th>" for c in columns)
+    body = "".join("<tr>" + "".join(_cell(r.get(c)) for c in columns) + "</tr>" for r in rows)
     return f"<table><tr>{head}</tr>{body}</table>"
+
+
+def _cell(v) -> str:
+    number = isinstance(v, (int, float)) and not isinstance(v, bool)
+    return f"<td{' class=num' if number else ''}>{html.escape(_fmt(v))}</td>"
+
+
+def details(summary: str, inner: str) -> str:
+    """A collapsible block: `summary` shown, `inner` (HTML) one click away."""
+    return f"<details><summary>{html.escape(summary)}</summary>{inner}</details>"
+
+
+def terms(items: dict) -> str:
+    """A legend of abbreviations: term -> meaning."""
+    return "<dl class='legend-terms note'>" + "".join(
+        f"<dt>{html.escape(k)}</dt><dd>{html.escape(v)}</dd>" for k, v in items.items()) + "</dl>"
+
+
+def percent(v, digits: int = 0) -> str:
+    """A share as a percentage ('36 %'); '–' for none."""
+    return "–" if v is None else f"{100 * v:.{digits}f} %"
+
+
+def interval(v, ci) -> str:
+    """A share with its 95 % interval, in percent: '0 % [0, 46]'."""
+    if v is None:
+        return "–"
+    if not ci or ci[0] is None:
+        return percent(v)
+    return f"{percent(v)} [{100 * ci[0]:.0f}, {100 * ci[1]:.0f}]"
 
 
 def _fmt(v) -> str:

@@ -6,7 +6,19 @@ import json
 from pathlib import Path
 
 from quadfdd.report import charts
-from quadfdd.report.html import anchor, card, cards, figure, para, table, write_report
+from quadfdd.report.html import (
+    anchor,
+    card,
+    cards,
+    details,
+    figure,
+    interval,
+    para,
+    percent,
+    table,
+    terms,
+    write_report,
+)
 
 ISOLATION = ("detection_rate", "channel_accuracy", "type_accuracy", "components_accuracy")
 HEADLINE = "Evaluation: headline (mean over fault classes)"
@@ -23,9 +35,7 @@ def evaluation_cards(result) -> str:
     items = []
     for h in result.headline():
         ci = h.get("false_alarm_ci95") or (None, None)
-        fa = _pct(h.get("false_alarm_rate"))
-        if ci[0] is not None:
-            fa += f" (95 %: {100 * ci[0]:.0f}-{100 * ci[1]:.0f} %)"
+        fa = interval(h.get("false_alarm_rate"), ci) + (" (95 %)" if ci[0] is not None else "")
         fields = {"channel": f"{_pct(h.get('channel_accuracy'))} (chance {_pct(h.get('channel_chance'))})",
                   "type": _pct(h.get("type_accuracy")), "components": _pct(h.get("components_accuracy")),
                   "delay": "N/A" if h.get("mean_delay_samples") is None else f"{h['mean_delay_samples']:.1f} samples",
@@ -73,14 +83,55 @@ def evaluation_sections(out: Path, result, prefix: str = "evaluation") -> list[t
         {m: r.get("false_alarm_ci95") for m, r in healthy.items()},
         f"false alarms on {s['healthy_runs'] * s['n_seeds']} held-out healthy runs", "share of healthy runs alarmed",
         budget=s.get("false_alarm_rate")), out / f"{prefix}_false_alarms.png")
-    return [(HEADLINE, intro + table(result.headline())),
+    pooled = rate_rows(result.pooled())
+    return [(HEADLINE, intro + table(rate_rows(result.headline()), headers=HEADERS) + terms(TERMS)),
             ("Evaluation: per fault class, severities pooled",
              figure(Path(head).name, "rates by fault class (rows) and method (columns), in % of the runs; green is "
-                                     "better; channel rows give the chance level of guessing the channel")
+                                     "better; the channel maps give each class's chance level of guessing the channel")
              + figure(Path(fa_chart).name, "run-level false-alarm rate of each method on held-out healthy runs, "
                                            "with its 95 % interval; red dashed: the false-alarm budget")
-             + table(result.pooled())),
-            ("Evaluation: per fault class and severity", table(result.rows))]
+             + details(f"the numbers behind the maps: every method and fault class ({len(pooled)} rows)",
+                       table(pooled, headers=HEADERS))),
+            ("Evaluation: per fault class and severity",
+             details(f"every method, fault class and severity ({len(result.rows)} rows)",
+                     table(rate_rows(result.rows), headers=HEADERS)) + terms(TERMS))]
+
+
+#: readable column headers of the evaluation tables
+HEADERS = {"method": "method", "fault": "fault class", "severity": "severity", "n_runs": "runs",
+           "detection": "detection", "delay": "delay (samples)", "channel": "channel (chance)", "type": "type",
+           "components": "components", "false_alarms": "false alarms [95 %]", "sample_alarms": "sample alarms"}
+#: what the columns mean, under the tables
+TERMS = {"detection": "share of faulty runs with a persistent alarm;",
+         "channel (chance)": "first channel named is the physical one (chance of guessing it);",
+         "type / components": "motor or rotor, and which ones, named right (shares of all runs);",
+         "false alarms [95 %]": "share of held-out healthy runs alarmed, with its 95 % Clopper-Pearson interval;",
+         "sample alarms": "share of healthy samples over a limit; –: not applicable."}
+
+
+def rate_rows(rows: list[dict]) -> list[dict]:
+    """Evaluation rows (`EvaluationResult.headline`, `.pooled`, `.rows`) formatted to read: percentages,
+    intervals as '0 % [0, 46]', the channel beside its chance level; the columns that apply to none of
+    the rows are left out."""
+    out = []
+    for r in rows:
+        row = {k: r[k] for k in ("method", "fault", "severity") if k in r}
+        if "n_runs" in r:
+            row["n_runs"] = r["n_runs"]
+        row["detection"] = percent(r.get("detection_rate"))
+        delay = r.get("mean_delay_samples")
+        row["delay"] = "–" if delay is None else f"{delay:.1f}"
+        chan = r.get("channel_accuracy")
+        row["channel"] = "–" if chan is None else (
+            percent(chan) + (f" ({percent(r['channel_chance'])})" if r.get("channel_chance") is not None else ""))
+        row["type"] = percent(r.get("type_accuracy"))
+        row["components"] = percent(r.get("components_accuracy"))
+        row["false_alarms"] = interval(r.get("false_alarm_rate"), r.get("false_alarm_ci95"))
+        row["sample_alarms"] = percent(r.get("sample_alarm_rate"), 1)
+        out.append(row)
+    used = [k for k in dict.fromkeys(k for row in out for k in row)
+            if any(row.get(k) not in ("–", None) for row in out)]
+    return [{k: row.get(k) for k in used} for row in out]
 
 
 def write_evaluation_report(out: Path, result) -> Path:

@@ -9,7 +9,7 @@ import numpy as np
 
 from quadfdd import schema
 from quadfdd.report.charts import save
-from quadfdd.report.html import figure, para, table, write_report
+from quadfdd.report.html import card, cards, figure, para, table, write_report
 
 LABELS = {"psi": "yaw ψ", "theta": "pitch θ (file: roll)", "phi": "roll φ (file: pitch)"}
 SHOWN = ("prior (table5)", "full (table5)", "prior (measured)", "OE+restoring (measured)")
@@ -33,16 +33,23 @@ def free_run_chart(frame, study, horizon_s=2.0):
         lim = np.rad2deg(np.abs(frame[a].to_numpy()).max()) * 2
         ax.set_ylim(-lim, lim)
         ax.set_ylabel(f"{LABELS[a]} (deg)")
-    axes[0].legend(loc="upper left", fontsize=7, ncol=5)
+    _legend_above(fig, axes[0], ncol=5)
     axes[-1].set_xlabel("time (s)")
     fig.suptitle(f"free runs of {horizon_s} s from the measured state, driven by the measured voltages")
+    fig.tight_layout(rect=(0, 0, 1, 0.92))
     return fig
+
+
+def _legend_above(fig, ax, ncol: int) -> None:
+    """One legend for the figure, between its title and the axes: off the data."""
+    handles, labels = ax.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.955), ncol=ncol, fontsize=8, frameon=False)
 
 
 def horizon_chart(study):
     """RMS free-run error against the horizon, per angle and model."""
     rows = study["free_run"]
-    fig, axes = plt.subplots(1, 3, figsize=(12, 3.8))
+    fig, axes = plt.subplots(1, 3, figsize=(12, 4.8))
     keys = sorted({(r["model"], r["params"]) for r in rows})
     for k, a in enumerate(schema.ANGLES):
         for model, par in keys:
@@ -52,8 +59,9 @@ def horizon_chart(study):
         axes[k].set_title(LABELS[a])
         axes[k].set_xlabel("horizon (s)")
     axes[0].set_ylabel("RMS error (deg)")
-    axes[0].legend(fontsize=6)
-    fig.tight_layout()
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8, frameon=False)  # under the axes, off the data
+    fig.tight_layout(rect=(0, 0.2, 1, 1))
     return fig
 
 
@@ -68,9 +76,10 @@ def closed_loop_chart(frame, study):
         for key, ang in study["series"]["closed_loop"].items():
             ax.plot(t, np.rad2deg(ang[:, k]), lw=0.9, label=f"simulated ({key})")
         ax.set_ylabel(f"{LABELS[a]} (deg)")
-    axes[0].legend(loc="lower right", fontsize=7, ncol=4)
+    _legend_above(fig, axes[0], ncol=4)
     axes[-1].set_xlabel("time (s)")
     fig.suptitle("closed loop on the measured square-wave references (simulator: this project's LQR)")
+    fig.tight_layout(rect=(0, 0, 1, 0.92))
     return fig
 
 
@@ -85,7 +94,7 @@ def noise_chart(spectra, quant):
                           fontsize=9)
         axes[k].set_xlabel("frequency (Hz)")
     axes[0].set_ylabel("PSD (rad²/s²/Hz)")
-    axes[0].legend(fontsize=7)
+    axes[0].legend(fontsize=8, loc="lower left")
     fig.suptitle(f"rate noise in a hold {spectra['hold_s'][0]}-{spectra['hold_s'][1]} s; angles on the "
                  f"encoder grid: {100 * quant['on_grid_share']:.1f} %, smallest change "
                  f"{np.rad2deg(quant['smallest_change_rad']):.4f}° (step {np.rad2deg(quant['encoder_step_rad']):.4f}°)",
@@ -115,4 +124,24 @@ def write_rig_report(out: Path, frame, study, summary: dict, spectra, quant) -> 
         ("Closed loop (RMS, degrees, against the measurement)", table(summary["closed_loop"]) + figure("closed_loop.png", "reference (grey), measurement (black) and the simulated closed loops on the same references")),
         ("Sensor noise", table([summary["quantisation"]]) + figure("noise.png", "rate noise spectra in a hold: measured (black) against the simulator's sensors (blue)")),
     ]
-    return write_report(out / "index.html", "quadfdd: the models against the measured Quanser rig", sections)
+    return write_report(out / "index.html", "quadfdd: the models against the measured Quanser rig", sections,
+                        summary=at_a_glance(summary))
+
+
+def at_a_glance(summary: dict) -> str:
+    """Cards: the identified gains against Table 5, each model's 2 s free-run error, the closed loop."""
+    ident = {r["parameter"]: r for r in summary["identification_restoring"]}
+    gains = {k: f"{r['ratio']:.2f} x Table 5" for k, r in ident.items() if r.get("ratio") is not None}
+    items = [card("identified gains", "", gains, title="identification")]
+    longest = max((r["horizon_s"] for r in summary["free_run"]), default=None)
+    for r in summary["free_run"]:
+        if r["horizon_s"] == longest and r["params"] == "measured":
+            items.append(card(f"{r['model']}: {max(r[a] for a in schema.ANGLES):.1f}° worst", "",
+                              {a: f"{r[a]:.2f}°" for a in schema.ANGLES}, title=f"{longest:g} s free run, identified"))
+    for r in summary["closed_loop"]:
+        items.append(card(f"closed loop ({r['params']})", "", {a: f"{r[a]:.2f}°" for a in schema.ANGLES},
+                          title="RMS against the rig"))
+    return "<h2>At a glance</h2>" + para(
+        "The identified parameters against the paper's Table 5 (ratios), the RMS error of each model's free runs "
+        "from the measured state over the longest horizon, and the simulated closed loop against the measured "
+        "angles (degrees).") + cards(items, legend=False)
