@@ -23,7 +23,7 @@ from quadfdd.diagnosis.variables import (
 )
 from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.estimator import ParamsMixin
-from quadfdd.io.dataset import check_columns, positions_in_runs, run_rows, sample_period
+from quadfdd.io.dataset import check_columns, positions_in_runs, run_order, run_rows, sample_period
 from quadfdd.jsonutil import all_finite
 from quadfdd.model.secondary import SecondaryVariables
 from quadfdd.monitoring.trajectory import TrajectoryCentering
@@ -33,6 +33,7 @@ STAGES = ("detection", "coarse", "motor", "rotor")
 CONTRIBUTION_METHODS = ("paper", "complete", "rbc")
 STATISTIC_RULES = ("larger", "isolating")
 CENTERINGS = ("trajectory", "global")
+SECONDARY = ("physics", "hybrid")
 #: contributions this close (relative) are a tie: no component is named from them
 CONTRIBUTION_TIE = 1e-9
 FINE_STAGES = ("motor", "rotor")
@@ -175,6 +176,12 @@ class DoubleGranularityFDD(ParamsMixin):
         budget on the same held-out groups (each group's largest trailing mean). It catches a small
         persistent shift (a cut propeller in hover) that the fast rule, calibrated against gusts, lets
         pass. None (default): the fast rule alone, as in the paper. Needs a calibrated budget.
+    secondary : {"physics", "hybrid"}
+        Where the secondary variables come from. ``"physics"`` (default): the plant's torque formulas
+        with the vehicle constants (`SecondaryVariables`). ``"hybrid"``: the paper's hybrid model,
+        fitted on the healthy training runs (`HybridSecondaryVariables`: the prior model's
+        aerodynamic torques, the gyroscopic torques of the term models Table 3's selection chose);
+        it needs the simulator's ``*_true`` columns or measured rotor speeds in the training data.
 
     Attributes
     ----------
@@ -195,7 +202,7 @@ class DoubleGranularityFDD(ParamsMixin):
                  spe_limit="empirical", fine="residual", contribution="paper", settle=0.0,
                  persistence=3, decimate=1, min_samples=10, statistic_rule="larger", centering="trajectory",
                  false_alarm_rate=0.01, false_alarm_unit="run", block_s=10.0, explain_s=None, name_share=None,
-                 slow_s=None):
+                 slow_s=None, secondary="physics"):
         self.params = params
         self.n_components = n_components
         self.alpha = alpha
@@ -215,6 +222,7 @@ class DoubleGranularityFDD(ParamsMixin):
         self.explain_s = explain_s
         self.name_share = name_share
         self.slow_s = slow_s
+        self.secondary = secondary
 
     # ------------------------------------------------------------------------------ fit
     def _check_params(self):
@@ -235,6 +243,8 @@ class DoubleGranularityFDD(ParamsMixin):
             raise QuadfddError(f"n_components must be a share in (0, 1], a whole number or 'pa', got {nc!r}")
         if not (_is_real(self.alpha) and 0 < self.alpha < 1):
             raise QuadfddError(f"alpha must be a confidence level in (0, 1), got {self.alpha!r}")
+        if self.secondary not in SECONDARY:
+            raise QuadfddError(f"unknown secondary variables {self.secondary!r}; choose one of {SECONDARY}")
         if self.centering not in CENTERINGS:
             raise QuadfddError(f"unknown centering {self.centering!r}; choose one of {CENTERINGS}")
         far = self.false_alarm_rate
@@ -256,6 +266,14 @@ class DoubleGranularityFDD(ParamsMixin):
     def params_(self) -> HoverParams:
         return self.params or HoverParams()
 
+    def _secondary_part(self):
+        """The unfitted secondary variables of `secondary`."""
+        if self.secondary == "hybrid":
+            from quadfdd.model.hybrid_secondary import HybridSecondaryVariables
+
+            return HybridSecondaryVariables(self.params_)
+        return SecondaryVariables(self.params_)
+
     def _monitor(self):
         from quadfdd.monitoring import PCAMonitor
 
@@ -272,9 +290,9 @@ class DoubleGranularityFDD(ParamsMixin):
             raise QuadfddError(f"training run(s) {', '.join(f'{r} ({n} samples)' for r, n in short.head(5).items())} "
                                f"are too short: at least {max(2, self.min_samples)} samples are needed per run")
         try:
-            self.secondary_ = SecondaryVariables(self.params_).fit(healthy)
+            self.secondary_ = self._secondary_part().fit(healthy)
         except QuadfddError:
-            if self.fine != "auto":
+            if self.fine != "auto" or self.secondary == "hybrid":
                 raise
             # "auto" falls back to the paper's rotor variables when the motor model cannot be fitted:
             # the physics variables alone, no learned residual
@@ -441,8 +459,9 @@ class DoubleGranularityFDD(ParamsMixin):
         """The frame the detection stage monitors: `features` centred on the healthy trajectory (if any)."""
         return self._center(features)
 
-    def _raw_features(self, frame: pd.DataFrame) -> pd.DataFrame:
-        """Primary and secondary variables, settled and decimated."""
+    def _raw_features(self, frame: pd.DataFrame, keep_short: bool = False):
+        """Primary and secondary variables, settled and decimated; with `keep_short`, (those, {run: samples}
+        of the runs too short to monitor) instead of refusing such runs."""
         self._check_input(frame)
         sec = self.secondary_.transform(frame)
         keep = [c for c in [schema.RUN, schema.TIME, *schema.LABEL_COLUMNS] if c in frame.columns]
@@ -456,13 +475,19 @@ class DoubleGranularityFDD(ParamsMixin):
         counts = out.groupby(schema.RUN).size()
         all_runs = full[schema.RUN].unique()
         short = {r: int(counts.get(r, 0)) for r in all_runs if counts.get(r, 0) < self.min_samples}
+        if keep_short:
+            return out, short
         if short:
-            raise QuadfddError(
-                f"run(s) {', '.join(f'{r} ({n} samples)' for r, n in list(short.items())[:5])} are too short: "
-                f"at least {self.min_samples} samples are needed after skipping {self.settle} s and keeping every "
-                f"{self.decimate}-th sample; give longer runs or lower --settle"
-            )
+            raise QuadfddError(self._too_short(short) + "; give longer runs or lower --settle")
         return out
+
+    def _too_short(self, short: dict) -> str:
+        return (f"run(s) {', '.join(f'{r} ({n} samples)' for r, n in list(short.items())[:5])} are too short: "
+                + self._samples_needed())
+
+    def _samples_needed(self) -> str:
+        return (f"at least {self.min_samples} samples are needed after skipping {self.settle} s and keeping every "
+                f"{self.decimate}-th sample")
 
     def notes(self) -> list[str]:
         """Sentences on what this fitted model could not monitor and why (absent data)."""
@@ -483,10 +508,13 @@ class DoubleGranularityFDD(ParamsMixin):
 
     # ------------------------------------------------------------------------- diagnose
     def diagnose(self, data: pd.DataFrame, progress=None) -> list[Diagnosis]:
-        """Diagnose every run of `data`; returns one `Diagnosis` per run, in run order."""
+        """Diagnose every run of `data`; returns one `Diagnosis` per run, in run order (a run too short to
+        monitor is `inconclusive`, with the reason; when every run is, the data are refused)."""
         self._check_fitted()
         self._check_rate(data)
-        feats = self.features(data)
+        feats, short = self._raw_features(data, keep_short=True)
+        if short and len(short) == (data[schema.RUN].nunique() if schema.RUN in data.columns else 1):
+            raise QuadfddError(self._too_short(short) + "; give longer runs or lower --settle")
         wanted = [v for stage in self.monitors_ for v in self.variables_[stage]]
         missing = [v for v in dict.fromkeys(wanted) if v not in feats.columns]
         if missing:
@@ -497,14 +525,27 @@ class DoubleGranularityFDD(ParamsMixin):
         # pandas frame per run and stage cost more than the statistics
         wanted = list(dict.fromkeys(wanted))
         values, column = feats[wanted].to_numpy(dtype=float), {v: j for j, v in enumerate(wanted)}
-        out = []
+        out = [self._refused(run_id, feats.iloc[:0], n) for run_id, n in short.items() if n == 0]
         for run_id, rows in run_rows(feats):
+            if run_id in short:
+                out.append(self._refused(run_id, feats.iloc[rows], short[run_id]))
+                continue
             block = values[rows]
             arrays = {stage: block[:, [column[v] for v in names]] for stage, names in self.variables_.items()}
             out.append(self._diagnose_run(_run_id(run_id), feats.iloc[rows], arrays))
             if progress is not None:
                 progress(1)
+        if short:  # in run order, as the others
+            order = {r: i for i, r in enumerate(run_order(data[schema.RUN].to_numpy())[2])}
+            out.sort(key=lambda d: order.get(d.run, -1))
         return out
+
+    def _refused(self, run_id, run: pd.DataFrame, n: int) -> Diagnosis:
+        """The diagnosis of a run too short to monitor: inconclusive, saying why."""
+        label = str(run[schema.FAULT].iloc[0]) if schema.FAULT in run.columns and len(run) else None
+        return Diagnosis(run=_run_id(run_id), label=label, detected=False, first_alarm=None, delay=None, stages={},
+                         status="inconclusive", reason=f"the run is too short to monitor ({n} samples): "
+                         + self._samples_needed())
 
     def _stage(self, stage: str, run: pd.DataFrame, x: np.ndarray, start: int | None, explain=None) -> StageResult:
         """Score one stage on `x`, its variables of the one run `run` as a float array."""
@@ -709,7 +750,8 @@ class DoubleGranularityFDD(ParamsMixin):
         from quadfdd.monitoring import PCAMonitor
 
         try:
-            options = {"centering": "global", "false_alarm_rate": None, **meta["options"]}  # models before 0.2
+            # older models: no centering or budget (before 0.2), physics secondary variables (no `secondary` option)
+            options = {"centering": "global", "false_alarm_rate": None, "secondary": "physics", **meta["options"]}
             self = cls(params=params_from_dict(meta["params"]), **options)
             self.variables_ = {k: list(v) for k, v in meta["variables"].items()}
             self.skipped_ = meta["skipped"]
@@ -724,7 +766,8 @@ class DoubleGranularityFDD(ParamsMixin):
                 prefix = f"{stage}/"
                 sub = {k[len(prefix):]: v for k, v in arrays.items() if k.startswith(prefix)}
                 self.monitors_[stage] = PCAMonitor.from_dict({"meta": mmeta, "arrays": sub})
-            self.secondary_ = SecondaryVariables(self.params_).restore(meta, arrays)
+            self._check_params()
+            self.secondary_ = self._secondary_part().restore(meta, arrays)
             self.centering_ = None
             if "centering_state" in meta:
                 sub = {k[len("centering/"):]: v for k, v in arrays.items() if k.startswith("centering/")}
@@ -778,7 +821,7 @@ class DoubleGranularityFDD(ParamsMixin):
         return {k: getattr(self, k) for k in ("n_components", "alpha", "t2_limit", "spe_limit", "fine",
                                               "contribution", "settle", "persistence", "decimate", "min_samples",
                                               "statistic_rule", "centering", "false_alarm_rate", "false_alarm_unit",
-                                              "block_s", "explain_s", "name_share", "slow_s")}
+                                              "block_s", "explain_s", "name_share", "slow_s", "secondary")}
 
 
 def _is_whole(value) -> bool:

@@ -7,6 +7,7 @@ import html
 import re
 from pathlib import Path
 
+from quadfdd.io.output import writes_report
 from quadfdd.report import drawing
 from quadfdd.report.html import anchor, card, cards, details, figure, para, table, terms, write_report
 
@@ -44,7 +45,7 @@ def chart_jobs(out: Path, prefix: str, diag) -> list[tuple]:
     it is detected."""
     # a run id is data: keep only safe characters, so no id can name a file outside `out`
     prefix = re.sub(r"[^A-Za-z0-9_.-]", "_", prefix).lstrip(".")
-    kinds = ["statistics"]
+    kinds = ["statistics"] if diag.stages else []  # a run refused as too short has no statistics
     if diag.detected and "coarse" in diag.stages:
         kinds.append("coarse")
     if diag.detected and any(s in diag.stages for s in ("motor", "rotor")):
@@ -107,7 +108,9 @@ def _reproduce_report(out: Path, summary: dict, results: dict, evaluation, queue
     sections = [("Verdicts", para(
         "Held-out runs of the paper's experiment (15 healthy training runs; 15 healthy, 12 Fault A and 12 "
         "Fault B test runs of 155 samples at 50 Hz). 'paper' uses the paper's fine-level variables (motor "
-        "voltages; rotor gyroscopic torques and per-rotor momenta), 'residual' the per-actuator residuals "
+        "voltages; rotor gyroscopic torques and per-rotor momenta) with the secondary variables of the hybrid "
+        "model fitted on the training runs, 'paper-physics' the same with the physics formulas' secondary "
+        "variables (no run charts), 'residual' the per-actuator residuals "
         "(drive residual; rotor-speed residual). Accuracies are shares of all runs of the group; the channel "
         "is right when the first candidate is one the faulty motors act on.") + table(rows))]
     paper_rows = []
@@ -176,6 +179,7 @@ def table3(hybrid: dict) -> str:
             + para(hybrid.get("note", ""), "note"))
 
 
+@writes_report()
 def write_diagnose_report(out: Path, diags, notes=()) -> Path:
     """A report of `quadfdd diagnose`: verdict cards, notes (e.g. stages absent for want of data), a
     verdict table and the charts of every run (up to 50)."""

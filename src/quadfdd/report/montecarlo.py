@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from quadfdd.io.output import writes_report
 from quadfdd.report import charts
 from quadfdd.report.html import (
     anchor,
@@ -134,6 +135,7 @@ def rate_rows(rows: list[dict]) -> list[dict]:
     return [{k: row.get(k) for k in used} for row in out]
 
 
+@writes_report("--out")
 def write_evaluation_report(out: Path, result) -> Path:
     """Write `out/evaluation.json`, the charts and `out/index.html`; returns the page's path."""
     from quadfdd.io.output import report_folder, write_text
