@@ -148,9 +148,12 @@ def explain_table(rfly, cut) -> str:
 
 
 def fleet_line(every) -> str:
+    import os
+
     from quadfdd.diagnosis.fleet import score_fleet
     from quadfdd.parallel import dask_client
 
+    load = os.getloadavg()[0]  # this machine is shared: the times mean little without it
     t0 = time.perf_counter()
     serial = score_fleet(every, None, 10.0, executor="serial")
     t_serial = time.perf_counter() - t0
@@ -163,7 +166,7 @@ def fleet_line(every) -> str:
         client.close()
     return (f"Fleet of {len(every)} logs (each trained on its own first 10 s): serial {t_serial:.2f} s, Dask local "
             f"cluster of 2 processes {t_dask:.2f} s (ratio {t_serial / t_dask:.2f}); identical results: "
-            f"{serial.scores == dask.scores}.")
+            f"{serial.scores == dask.scores} (load average {load:.1f} at the start, on {os.cpu_count()} cores).")
 
 
 def main(argv=None):
@@ -173,15 +176,23 @@ def main(argv=None):
     ap.add_argument("--readme", type=Path, default=None)
     ap.add_argument("--docs", type=Path, default=None)
     ap.add_argument("--no-fleet", action="store_true", help="Skip the serial-vs-Dask timing.")
+    ap.add_argument("--only", default=None, help="Comma-separated tables to compute (e.g. 'fleet'); default: all.")
     args = ap.parse_args(argv)
     if not DATA.is_dir():
         sys.exit("../shared/data is absent")
     rfly = sorted(str(p) for p in (DATA / "rflymad").glob("*.ulg"))
     cut = DATA / "ardupilot_cutprop"
-    tables = {"rflymad": rflymad_table(rfly), "ardupilot": ardupilot_table(cut), "explain": explain_table(rfly, cut),
-              "one_vehicle": one_vehicle_table(rfly), "ardupilot_training": ardupilot_training_table(cut)}
-    if not args.no_fleet:
-        tables["fleet"] = fleet_line(rfly + sorted(str(p) for p in cut.glob("*.BIN")))
+    makers = {"rflymad": lambda: rflymad_table(rfly), "ardupilot": lambda: ardupilot_table(cut),
+              "explain": lambda: explain_table(rfly, cut), "one_vehicle": lambda: one_vehicle_table(rfly),
+              "ardupilot_training": lambda: ardupilot_training_table(cut),
+              "fleet": lambda: fleet_line(rfly + sorted(str(p) for p in cut.glob("*.BIN")))}
+    if args.no_fleet:
+        makers.pop("fleet")
+    wanted = list(makers) if args.only is None else [n.strip() for n in args.only.split(",") if n.strip()]
+    unknown = [n for n in wanted if n not in makers]
+    if unknown:
+        sys.exit(f"--only: unknown table(s) {unknown}; choose from {sorted(makers)}")
+    tables = {name: makers[name]() for name in wanted}
     for path in (args.readme, args.docs):
         if path is not None:
             replace_sections(path, tables)

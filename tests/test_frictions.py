@@ -168,3 +168,28 @@ def test_brace_expansion_follows_the_shell():
     assert expand_braces("a/{b,c}/*.ulg") == ["a/b/*.ulg", "a/c/*.ulg"]
     assert expand_braces("{a,b{c,d}}x{1,2}") == ["ax1", "ax2", "bcx1", "bcx2", "bdx1", "bdx2"]
     assert expand_braces("x{y}z") == ["x{y}z"] and expand_braces("{a") == ["{a"] and expand_braces("{,x}y") == ["y", "xy"]
+
+
+# ------------------------------------------------------------------ evaluate's bar, the fleet wording
+def test_the_evaluation_bar_moves_per_unit_on_a_pool_with_the_serial_numbers():
+    """Two seeds on two local processes: one tick per work unit (not one per seed at the end)."""
+    from quadfdd.diagnosis.montecarlo import evaluate
+
+    ticks = []
+    options = dict(runs=1, seeds=[0, 1], severities=(1.0,), faults=["motor:1"], methods=("residual",),
+                   healthy_runs=2)
+    pooled = evaluate(executor="processes", workers=2, progress=ticks.append, **options)
+    assert ticks == [1] * 4  # 2 seeds x (healthy + motor:1)
+    serial = evaluate(executor="serial", **options)
+    assert pooled.rows == serial.rows
+
+
+def test_an_uncalibrated_verdict_names_candidates_not_faulty_motors():
+    from quadfdd.diagnosis.flight import summary_row
+
+    score = {"source": "a.ulg", "scored_from_s": 0.0, "scored_to_s": 9.0, "onset_s": None, "first_alarm_s": 3.0,
+             "delay_s": None, "false_alarm_rate": None, "alarm_rate": 0.1, "detected": True,
+             "component_type": "motor", "components": [4]}
+    assert summary_row({**score, "status": "inconclusive"})["motors"] == "candidate 4"
+    assert summary_row({**score, "status": "fault"})["motors"] == "4"
+    assert summary_row({**score, "status": "inconclusive", "components": []})["motors"] == "-"

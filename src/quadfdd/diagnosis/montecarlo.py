@@ -217,9 +217,17 @@ def choose_executor(n_units: int, n_seeds: int, workers: int, cpus: int | None =
     return "processes", f"{min(workers, cpus)} local processes ({per_seed:g} work units per seed)"
 
 
-def run_units(units) -> list:
-    """`run_unit` over units of one seed, in this process: the seed's methods are fitted once."""
-    return [run_unit(u) for u in units]
+def run_units(units, finished=None) -> list:
+    """`run_unit` over units of one seed, in this process: the seed's methods are fitted once.
+
+    `finished`, a queue, gets a 1 after each unit (so that a progress bar moves per unit, not per seed).
+    """
+    out = []
+    for u in units:
+        out.append(run_unit(u))
+        if finished is not None:
+            finished.put(1)
+    return out
 
 
 def _map(units, executor, workers: int, progress):
@@ -234,12 +242,51 @@ def _map(units, executor, workers: int, progress):
     if executor == "serial" or len(seeds) < 2:
         return map_units(run_unit, units, executor, workers, progress)
     groups = [[u for u in units if u.seed == seed] for seed in seeds]
-    sizes = iter([len(g) for g in groups])
-    tick = (lambda n: progress(next(sizes))) if progress is not None else None
+    if progress is not None and (executor is None or executor == "processes"):
+        by_group = _map_counted(groups, workers, progress)
+    else:  # a cluster: the bar moves per seed
+        sizes = iter([len(g) for g in groups])
+        tick = (lambda n: progress(next(sizes))) if progress is not None else None
+        by_group = map_units(run_units, groups, executor, workers, tick)
     done = {}
-    for group, results in zip(groups, map_units(run_units, groups, executor, workers, tick)):
+    for group, results in zip(groups, by_group):
         done.update({id(u): r for u, r in zip(group, results)})
     return [done[id(u)] for u in units]
+
+
+def _map_counted(groups, workers: int, progress) -> list:
+    """`run_units` over the seeds' groups on a local pool, `progress(1)` after every unit.
+
+    Each worker puts a 1 on a queue of a manager process after each unit; a thread of this process
+    passes them on, so the bar moves per unit while this thread waits for the seeds' results (which
+    end together, two seeds on two workers). The manager ignores Ctrl-C: this process stops the
+    others when it is interrupted.
+    """
+    import functools
+    import signal
+    import threading
+    from multiprocessing.managers import SyncManager
+
+    manager = SyncManager()
+    manager.start(signal.signal, (signal.SIGINT, signal.SIG_IGN))
+    try:
+        finished = manager.Queue()
+
+        def relay():
+            try:
+                while finished.get() is not None:
+                    progress(1)
+            except (EOFError, OSError):  # the manager is gone: the run ended or was interrupted
+                pass
+
+        reader = threading.Thread(target=relay, name="quadfdd-progress", daemon=True)
+        reader.start()
+        results = map_units(functools.partial(run_units, finished=finished), groups, None, workers)
+        finished.put(None)
+        reader.join()
+        return results
+    finally:
+        manager.shutdown()
 
 
 # ------------------------------------------------------------------------------ result
