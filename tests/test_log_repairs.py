@@ -144,3 +144,76 @@ def test_logs_info_shows_the_repairs(tmp_path):
     assert "repaired: 101 of 501 rows (20.2%); repairs: nan ×1" in out.output  # 3.00..5.00 s at 50 Hz
     assert "segment: 4.00..10.00 s (6.0 s, 6.0 s steady, 1.0 s repaired)" in out.output  # 4.00..5.00 s
     assert "note: vehicle_attitude: 101 sample(s) with NaN or infinite values from 3.00 to 5.00 s" in out.output
+
+
+def _restamped_dataflash(path, monkeypatch, restamp):
+    """`synthetic_logs.write_dataflash` with each message's TimeUS (µs) replaced by `restamp(TimeUS)`,
+    the messages staying in the order of their true time (as a logger writes them)."""
+    import logfile_writers
+
+    original = logfile_writers.DataFlashWriter.to_bytes
+
+    def to_bytes(self):
+        self.messages = [(us, m[:3] + struct.pack("<Q", restamp(us)) + m[11:]) if m[2] != self.FMT_ID else (us, m)
+                         for us, m in self.messages]
+        return original(self)
+
+    monkeypatch.setattr(logfile_writers.DataFlashWriter, "to_bytes", to_bytes)
+    return syn.write_dataflash(path)
+
+
+def test_a_clock_reset_mid_log_keeps_both_parts_in_order_with_a_note(tmp_path, monkeypatch):
+    # TimeUS restarts at 1 s when the log reaches 5 s (a reboot): 40 s + t before, 1 s + (t - 5) after
+    def reboot(us):
+        return us if us < 45_000_000 else us - 44_000_000
+
+    log = read_log(_restamped_dataflash(tmp_path / "reset.BIN", monkeypatch, reboot))
+    t = log.frame[schema.TIME].to_numpy()
+    # the later part goes 3 periods of the slowest stream (BAT, 0.2 s) after the last sample (4.9 s): 5.5 s
+    assert t[-1] == pytest.approx(syn.DURATION + 0.5)
+    before, after = t < 5.0 - 1e-9, t > 5.5 - 1e-9
+    np.testing.assert_allclose(log.frame["theta"].to_numpy()[before], syn.theta_of(t[before]), atol=1e-6)
+    np.testing.assert_allclose(log.frame["theta"].to_numpy()[after], syn.theta_of(t[after] - 0.5), atol=1e-6)
+    # repaired across the join: BAT (5 Hz) has no sample from 4.8 s to 5.5 s
+    np.testing.assert_array_equal(log.frame[schema.REPAIRED].to_numpy(), (t > 4.8 + 1e-9) & (t < 5.5 - 1e-9))
+    reset = _only(log.meta["repairs"], "time_reset")
+    assert {r["stream"] for r in reset} >= {"ATT", "RATE", "RCOU", "BAT"}
+    assert any(r["note"].startswith("ATT: the time stamps go back from 4.90 s to -39.00 s (the clock was reset")
+               and r["note"] in log.meta["notes"] for r in reset)
+    assert not any("first time stamp" in n for n in log.meta["notes"])
+
+
+def test_a_wrapping_32_bit_clock_is_unwrapped_exactly(tmp_path, monkeypatch):
+    start = 2**32 - 45_000_000  # the synthetic log starts at TimeUS 40 s: this wraps at t = 5 s
+
+    log = read_log(_restamped_dataflash(tmp_path / "wrap.BIN", monkeypatch, lambda us: (us + start) % 2**32))
+    t = log.frame[schema.TIME].to_numpy()
+    assert t[-1] == pytest.approx(syn.DURATION) and len(t) == 101
+    np.testing.assert_allclose(log.frame["theta"], syn.theta_of(t), atol=1e-6)
+    assert not log.frame[schema.REPAIRED].any()
+    wrap = _only(log.meta["repairs"], "time_wrap")
+    assert any(r["stream"] == "ATT" and "the time stamps wrap around at 4.90 s (a counter of 4294.97 s overflows)"
+               in r["note"] for r in wrap)
+
+
+def test_a_ground_station_clock_set_back_keeps_the_tlog_whole(tmp_path):
+    raw = syn.write_tlog(tmp_path / "full.tlog").read_bytes()
+    out, p = [], 0
+    while p < len(raw):  # arrival times from 5 s on set back by 100 s
+        n = 8 + 10 + raw[p + 9] + 2
+        (stamp,) = struct.unpack(">Q", raw[p:p + 8])
+        if stamp * 1e-6 - 1.7e9 >= 5.0 - 1e-6:
+            stamp -= 100_000_000
+        out.append(struct.pack(">Q", stamp) + raw[p + 8:p + n])
+        p += n
+    path = tmp_path / "setback.tlog"
+    path.write_bytes(b"".join(out))
+    log = read_log(path, rate_hz=20)
+    t = log.frame[schema.TIME].to_numpy()
+    # the later part goes 3 periods of the slowest periodic stream (SYS_STATUS, 0.2 s) after the last ATTITUDE
+    # (4.95 s): from 5.55 s, 0.55 s late
+    assert syn.DURATION + 0.5 - 1e-6 <= t[-1] <= syn.DURATION + 0.55 + 1e-6  # nothing of the later part lost
+    after = t > 5.55 - 1e-6
+    np.testing.assert_allclose(log.frame["phi"].to_numpy()[after], syn.phi_of(t[after] - 0.55), atol=1e-6)
+    assert any(r["stream"] == "ATTITUDE" and "go back from 4.95 s to -95.00 s" in r["note"]
+               for r in _only(log.meta["repairs"], "time_reset"))

@@ -26,7 +26,8 @@ from quadfdd.errors import QuadfddError, require
 from quadfdd.io.conversions import RPM_TO_RAD_S, continuous_angle, pwm_to_unit
 from quadfdd.io.quiet import silenced_output
 from quadfdd.io.rawlog import RawLog, Stream, built, event_stream, rebase, seconds_since
-from quadfdd.io.timeline.timebase import damaged_stamp_note, increasing, time_outliers
+from quadfdd.io.timeline.repairs import repair
+from quadfdd.io.timeline.timebase import clock_note, damaged_stamp_note, increasing, time_outliers, unwrap_clocks
 
 DEFAULT_PWM_RANGE = (1000.0, 2000.0)
 MOTOR_FUNCTION_BASE = 32  # SERVOn_FUNCTION 33 is Motor 1
@@ -58,7 +59,8 @@ def read_dataflash(path: Path, *, n_motors: int, pwm_range=None) -> RawLog:
         raise QuadfddError(
             f"{path.name}: the DataFlash log holds no time-stamped messages; the file is truncated or corrupt"
         )
-    notes = []
+    notes, repairs = [], []
+    _unwrap_clock(rows, t0, notes, repairs)
     for kind in PERIODIC:
         if rows.get(kind):
             rows[kind] = _plausible_rows(kind, rows[kind], notes)
@@ -80,7 +82,7 @@ def read_dataflash(path: Path, *, n_motors: int, pwm_range=None) -> RawLog:
     info = {"pwm_range": [lo, hi], "pwm_range_source": range_source, "time_origin_us": int(t0 - shift * 1e6),
             **{key.lower(): params[key] for key in ("FRAME_CLASS", "FRAME_TYPE") if key in params}}
     return RawLog(path.name, "dataflash", {k: v for k, v in streams.items() if v is not None}, EXPECTED,
-                  present, notes, info)
+                  present, notes, info, repairs=repairs)
 
 
 FIELDS = {
@@ -161,13 +163,32 @@ def _params(rows) -> dict:
     return params
 
 
+def _stamps(rows) -> np.ndarray:
+    """TimeUS of row tuples as floats (NaN where a damaged row has no number there)."""
+    try:
+        return np.array([r[0] for r in rows], dtype=float)
+    except (TypeError, ValueError):
+        return np.array([r[0] if isinstance(r[0], (int, float)) else np.nan for r in rows], dtype=float)
+
+
+def _unwrap_clock(rows, t0, notes, repairs):
+    """Undo TimeUS resets and wraps (`quadfdd.io.timeline.timebase.unwrap_clocks`) in every time-stamped
+    message type, in place, with a note and a repair for each."""
+    kinds = [k for k, v in rows.items() if v and k != "PARM"]
+    stamps = {k: _stamps(rows[k]) * 1e-6 for k in kinds}
+    fixed, events = unwrap_clocks(stamps, {k: k in PERIODIC for k in kinds})
+    for kind, name, _, before, after, shift in events:
+        origin = t0 * 1e-6
+        note = clock_note(kind, name, before, after, shift, origin)
+        notes.append(note)
+        repairs.append(repair(kind, name, before - origin, after + shift - origin, 1, note))
+    for k in {e[1] for e in events}:
+        rows[k] = [(t * 1e6,) + tuple(r[1:]) for t, r in zip(fixed[k], rows[k])]
+
+
 def _plausible_rows(kind, rows, notes):
     """`rows` of one message type without those whose TimeUS is damaged (see `quadfdd.io.timeline.timebase`)."""
-    try:
-        stamps = np.array([r[0] for r in rows], dtype=float)
-    except (TypeError, ValueError):
-        stamps = np.array([r[0] if isinstance(r[0], (int, float)) else np.nan for r in rows], dtype=float)
-    damaged = time_outliers(stamps)  # in file order; `_table` sorts what is left
+    damaged = time_outliers(_stamps(rows))  # in file order; `_table` sorts what is left
     if not damaged.any():
         return rows
     notes.append(damaged_stamp_note(kind, int(damaged.sum())))

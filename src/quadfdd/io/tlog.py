@@ -27,7 +27,13 @@ from quadfdd.io.mavlink_stream import MESSAGES, check_motor_count, decode
 from quadfdd.io.mavlink_systems import is_autopilot_component
 from quadfdd.io.rawlog import RawLog, Stream, rebase
 from quadfdd.io.timeline.repairs import repair
-from quadfdd.io.timeline.timebase import damaged_stamp_note, last_state_per_time, plausible_order
+from quadfdd.io.timeline.timebase import (
+    clock_note,
+    damaged_stamp_note,
+    last_state_per_time,
+    plausible_order,
+    unwrap_clocks,
+)
 
 EXPECTED = {
     "attitude": ["ATTITUDE"],
@@ -211,6 +217,14 @@ def read_tlog(path: Path, *, n_motors: int, pwm_range=None, system: int | None =
         notes.append("ignored (other vehicles or non-autopilot components, system/component: messages): "
                      + ", ".join(f"{k}: {v}" for k, v in sorted(ignored.items())))
     merged = _merge(sources)
+    fixed, events = unwrap_clocks({role: t for role, (t, _) in merged.items()},
+                                  {role: role not in ("armed", "landed") for role in merged})
+    for kind, role, _, before, after, shift in events:
+        note = clock_note(kind, _SOURCES[role], before, after, shift)
+        if note not in notes:
+            notes.append(note)
+            repairs.append(repair(kind, _SOURCES[role], before, after + shift, 1, note))
+    merged = {role: (fixed[role], values) for role, (_, values) in merged.items()}
     streams = {}
     for role, (t, values) in merged.items():
         s = _stream(role, t, values, notes)

@@ -25,7 +25,14 @@ from quadfdd.errors import QuadfddError, require
 from quadfdd.io.conversions import RPM_TO_RAD_S, continuous_angle, pwm_to_unit, quaternion_to_euler
 from quadfdd.io.quiet import silenced_output
 from quadfdd.io.rawlog import RawLog, Stream, built, seconds_since
-from quadfdd.io.timeline.timebase import damaged_stamp_note, last_state_per_time, plausible_order
+from quadfdd.io.timeline.repairs import repair
+from quadfdd.io.timeline.timebase import (
+    clock_note,
+    damaged_stamp_note,
+    last_state_per_time,
+    plausible_order,
+    unwrap_clocks,
+)
 
 DEFAULT_PWM_RANGE = (1000.0, 2000.0)
 MOTOR_FUNCTION_BASE = 100  # PX4 output function 101 is Motor 1
@@ -79,6 +86,12 @@ def read_ulog(path: Path, *, n_motors: int, pwm_range=None) -> RawLog:
               + (", most of them: the stamps run backwards" if n > of / 2 else "") + ") and were dropped"
               for name, (n, of) in sorted(topics.backwards.items())]
     notes += topics.notes
+    repairs = []
+    for kind, (name, multi_id), _, before, after, shift in topics.clock_events:
+        label = name if multi_id == 0 else f"{name} instance {multi_id}"
+        note = clock_note(kind, label, before, after, shift)
+        notes.append(note)
+        repairs.append(repair(kind, label, before, after + shift, 1, note))
     info = {
         "sys_name": str(ulog.msg_info_dict.get("sys_name", "")),
         "ver_hw": str(ulog.msg_info_dict.get("ver_hw", "")),
@@ -91,7 +104,7 @@ def read_ulog(path: Path, *, n_motors: int, pwm_range=None) -> RawLog:
     if labels is not None and "id" in labels:
         info["rfly_fault_ids"] = sorted({int(i) for i in labels["id"] if i})
     return RawLog(path.name, "ulog", {k: v for k, v in streams.items() if v is not None}, EXPECTED,
-                  sorted(topics.present), notes, info)
+                  sorted(topics.present), notes, info, repairs=repairs)
 
 
 class _Topics:
@@ -103,6 +116,9 @@ class _Topics:
         self.untimed = {d.name for d in ulog.data_list if "timestamp" not in d.data}
         self._data = {(d.name, d.multi_id): d.data for d in timed if len(d.data["timestamp"])}
         self.present = {name for name, _ in self._data}
+        stamps = {key: seconds_since(d["timestamp"], self._start, 1e-6) for key, d in self._data.items()}
+        fixed, self.clock_events = unwrap_clocks(stamps)
+        self._seconds = {id(self._data[key]): t for key, t in fixed.items()}
         self.damaged: dict[str, int] = {}  # topic -> samples dropped for a damaged time stamp
         self.backwards: dict[str, tuple[int, int]] = {}  # topic -> (samples dropped going back in time, of)
         self.notes: list[str] = []
@@ -125,7 +141,7 @@ class _Topics:
     def times(self, data, discrete: bool = False):
         """(t, index): continuous signals drop samples stamped before the log start (PX4 writes 0 for
         "never published"); discrete states keep them, clamped to t = 0, as the initial state."""
-        t = seconds_since(data["timestamp"], self._start, 1e-6)
+        t = self._seconds[id(data)]
         if discrete:
             return last_state_per_time(np.maximum(t, 0.0))
         keep = np.flatnonzero(t >= 0.0)

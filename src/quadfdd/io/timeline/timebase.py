@@ -193,3 +193,115 @@ def resample_previous(t_src: np.ndarray, values: np.ndarray, t_new: np.ndarray, 
     ok = idx >= 0
     out[ok] = v[idx[ok]]
     return out
+
+
+#: the spans (s) at which a clock counter wraps: uint32 µs, uint16 ms, uint32 ms
+WRAP_MODULI_S = (2**32 * 1e-6, 2**16 * 1e-3, 2**32 * 1e-3)
+#: a reset's later part is placed this many periods (of the slowest stream) after the earlier part
+RESET_JOIN_PERIODS = 3.0
+#: a drop of events' stamps (not periodic) longer than this (s) is a clock reset
+EVENT_RESET_S = 1.0
+
+
+def clock_jumps(t: np.ndarray, min_drop: float | None = None) -> list[int]:
+    """Positions i where the stamps `t` (s, file order) go back by more than `JUMP_INTERVALS` periods
+    and the samples from i on confirm it (more than `OUTLIER_RUN` of them before the next jump): a
+    clock that was reset or wrapped, not a damaged stamp. With `min_drop` (s, for events, which are
+    not periodic): every drop longer than it."""
+    t = np.asarray(t, dtype=float)
+    if min_drop is not None:  # events: any long drop
+        return [int(j + 1) for j in np.flatnonzero(np.diff(t) < -min_drop)]
+    if t.size < MIN_CHECKED:
+        return []
+    d = np.diff(t)
+    positive = d[d > 0]
+    if positive.size == 0:
+        return []
+    drop = JUMP_INTERVALS * float(np.median(positive))
+    big = np.flatnonzero(np.abs(d) > drop)  # every jump, forward or back, bounds a run
+    out = []
+    for k, j in enumerate(big):
+        if d[j] >= 0:
+            continue
+        nxt = big[k + 1] if k + 1 < big.size else t.size - 1
+        prev = big[k - 1] if k > 0 else -1
+        # both sides longer than an outlier run: a short run between jumps is damaged stamps instead
+        if nxt - j > OUTLIER_RUN and j - prev > OUTLIER_RUN:
+            out.append(int(j + 1))
+    return out
+
+
+def unwrap_clocks(stamps: dict, periodic: dict | None = None) -> tuple[dict, list[tuple]]:
+    """Stamps (s, file order) of several streams of one clock with its resets and wraps undone.
+
+    A drop that a counter's wrap explains (`WRAP_MODULI_S`, to within a few periods) adds the
+    counter's span; any other confirmed drop (`clock_jumps`) is a reset (a reboot, a clock set back):
+    the samples after it are placed `RESET_JOIN_PERIODS` periods of the slowest stream after the
+    latest sample before it, the same shift for every stream (the j-th reset of each).
+
+    Parameters
+    ----------
+    stamps : dict of str -> ndarray
+        Stream name -> stamps (s) in file order.
+    periodic : dict of str -> bool, optional
+        Whether each stream is sampled periodically (events are not: a drop of more than
+        `EVENT_RESET_S` counts for them); default all.
+
+    Returns
+    -------
+    stamps : dict of str -> ndarray
+        The corrected stamps (the same arrays where nothing changed).
+    events : list of (kind, name, position, before_s, after_s, shift_s)
+        ``kind`` is ``"time_wrap"`` or ``"time_reset"``, in the stream's own file-order positions.
+    """
+    periodic = periodic or {}
+    jumps, periods = {}, {}
+    for name, t in stamps.items():
+        t = np.asarray(t, dtype=float)
+        is_periodic = periodic.get(name, True)
+        jumps[name] = clock_jumps(t, None if is_periodic else EVENT_RESET_S)
+        d = np.diff(t)
+        d = d[d > 0]
+        if is_periodic and d.size:
+            periods[name] = float(np.median(d))
+    if not any(jumps.values()):
+        return stamps, []
+    join = RESET_JOIN_PERIODS * max(periods.values(), default=0.1)
+    kinds = {}
+    for name, positions in jumps.items():
+        t = np.asarray(stamps[name], dtype=float)
+        tol = JUMP_INTERVALS * periods.get(name, EVENT_RESET_S)
+        kinds[name] = [next((m for m in WRAP_MODULI_S if 0 < t[i] + m - t[i - 1] <= tol), None) for i in positions]
+    # the j-th reset of every stream gets one shift: the largest it needs to come after everything before it
+    shifts: dict[int, float] = {}
+    for name, positions in jumps.items():
+        t = np.asarray(stamps[name], dtype=float)
+        resets = [i for i, m in zip(positions, kinds[name]) if m is None]
+        for j, i in enumerate(resets):
+            shifts[j] = max(shifts.get(j, -np.inf), float(np.max(t[:i]) - t[i] + join))
+    out, events = {}, []
+    for name, positions in jumps.items():
+        t = np.array(stamps[name], dtype=float)
+        if not positions:
+            out[name] = stamps[name]
+            continue
+        j = 0
+        for i, m in zip(positions, kinds[name]):
+            before, after = float(np.max(t[:i])), float(t[i])
+            shift = m if m is not None else shifts[j]
+            j += m is None
+            t[i:] += shift
+            events.append(("time_wrap" if m is not None else "time_reset", name, i, before, after, shift))
+        out[name] = t
+    return out, events
+
+
+def clock_note(kind: str, name: str, before: float, after: float, shift: float, origin: float = 0.0) -> str:
+    """The note of one `unwrap_clocks` event; times shown relative to `origin` (s)."""
+    if kind == "time_wrap":
+        return (f"{name}: the time stamps wrap around at {before - origin:.2f} s (a counter of {shift:.6g} s "
+                f"overflows); unwrapped, the samples after it continue in order")
+    return (f"{name}: the time stamps go back from {before - origin:.2f} s to {after - origin:.2f} s (the clock was "
+            f"reset: a reboot or a clock set back); the samples after it are placed after the earlier ones, "
+            f"{shift:.3f} s later, so their time relative to the earlier part is a guess and the rows across the "
+            "join are marked repaired")
