@@ -217,3 +217,29 @@ def test_a_ground_station_clock_set_back_keeps_the_tlog_whole(tmp_path):
     np.testing.assert_allclose(log.frame["phi"].to_numpy()[after], syn.phi_of(t[after] - 0.55), atol=1e-6)
     assert any(r["stream"] == "ATTITUDE" and "go back from 4.95 s to -95.00 s" in r["note"]
                for r in _only(log.meta["repairs"], "time_reset"))
+
+
+def test_a_format_redefined_mid_file_stops_the_reading_there_with_a_note(tmp_path, monkeypatch):
+    import logfile_writers
+
+    original = logfile_writers.DataFlashWriter.to_bytes
+
+    def to_bytes(self):  # an FMT giving ATT one more field, written among the messages at t = 5 s
+        type_id = self.types["ATT"][0]
+        fmt = b"\xa3\x95" + bytes([self.FMT_ID]) + struct.pack("<BB4s16s64s", type_id, 3 + 8 + 7 * 4, b"ATT",
+                                                                b"Qfffffff", b"TimeUS,DesRoll,Roll,DesPitch,Pitch,"
+                                                                b"DesYaw,Yaw,Extra")
+        self.messages.append((45_000_000 - 1, fmt))
+        return original(self)
+
+    monkeypatch.setattr(logfile_writers.DataFlashWriter, "to_bytes", to_bytes)
+    path = syn.write_dataflash(tmp_path / "redefined.BIN")
+    log = read_log(path)
+    t = log.frame[schema.TIME].to_numpy()
+    assert t[-1] == pytest.approx(4.9)  # what was logged before the redefinition, not a misreading of the rest
+    np.testing.assert_allclose(log.frame["theta"], syn.theta_of(t), atol=1e-6)
+    (change,) = _only(log.meta["repairs"], "format_change")
+    assert change["stream"] == "ATT"
+    assert "the format of ATT is redefined at byte" in change["note"] and "('Qffffff' -> 'Qfffffff')" in change["note"]
+    fmt_at = path.read_bytes().index(b"Qfffffff") - 9  # header 3, type 1, length 1, name 4, then the format
+    assert change["n"] == path.stat().st_size - fmt_at and f"redefined at byte {fmt_at:,}" in change["note"]

@@ -17,6 +17,7 @@ Messages read (``TimeUS`` is the clock; t = 0 at the first time-stamped message)
 
 from __future__ import annotations
 
+import struct
 from collections import defaultdict
 from pathlib import Path
 
@@ -51,7 +52,7 @@ EXPECTED = {
 def read_dataflash(path: Path, *, n_motors: int, pwm_range=None) -> RawLog:
     """Parse an ArduPilot DataFlash log into canonical streams (see the module docstring)."""
     require("pymavlink", "logs")
-    rows, counts, t0 = _collect(path)
+    rows, counts, t0, cuts = _collect(path)
     field_types = rows.pop("_types")
     params = _params(rows.pop("PARM", []))
     present = sorted(k for k, v in counts.items() if v)
@@ -60,6 +61,9 @@ def read_dataflash(path: Path, *, n_motors: int, pwm_range=None) -> RawLog:
             f"{path.name}: the DataFlash log holds no time-stamped messages; the file is truncated or corrupt"
         )
     notes, repairs = [], []
+    for unread, name, note in cuts:  # n: the bytes not read
+        notes.append(note)
+        repairs.append(repair("format_change", name, None, None, unread, note))
     _unwrap_clock(rows, t0, notes, repairs)
     for kind in PERIODIC:
         if rows.get(kind):
@@ -101,8 +105,63 @@ FIELDS = {
 }
 
 
+FMT_HEAD = b"\xa3\x95\x80"
+FMT_BODY = struct.Struct("<BB4s16s64s")
+FMT_CHARS = set("abBhHiIfdnNZcCeELMqQ")
+
+
+def format_redefinition(path: Path):
+    """(byte offset, message name, old format, new format) of the first FMT that redefines a message
+    type differently from its first definition, or None.
+
+    DFReader keeps a type's first length while it indexes and its last format while it reads, so a
+    redefinition makes it misread what follows without a word.
+    """
+    import mmap
+
+    seen = {}
+    with open(path, "rb") as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as data:
+        p = data.find(FMT_HEAD)
+        while p >= 0 and p + 3 + FMT_BODY.size <= len(data):
+            type_id, length, name, fmt, columns = FMT_BODY.unpack_from(data, p + 3)
+            name, fmt = name.rstrip(b"\0"), fmt.rstrip(b"\0")
+            if name.isalnum() and fmt and set(fmt.decode("latin-1")) <= FMT_CHARS:  # a real FMT, not data
+                key = (length, name, fmt, columns.rstrip(b"\0"))
+                if type_id in seen and seen[type_id] != key:
+                    return p, name.decode(), seen[type_id][2].decode(), fmt.decode()
+                seen.setdefault(type_id, key)
+            p = data.find(FMT_HEAD, p + 3)
+    return None
+
+
 def _collect(path: Path):
-    """Rows of the wanted messages as tuples, message counts by type, and the first TimeUS of the log."""
+    """Rows of the wanted messages as tuples, message counts by type, the first TimeUS of the log, and
+    the notes of reading it (a format redefined mid-file ends the reading there)."""
+    redefined = format_redefinition(path)
+    if redefined is None:
+        rows, counts, t0 = _collect_file(path, path)
+        return rows, counts, t0, []
+    import tempfile
+
+    offset, name, old, new = redefined
+    size = path.stat().st_size
+    with tempfile.TemporaryDirectory() as tmp:  # DFReader reads files: the part before the redefinition
+        head = Path(tmp) / path.name
+        with open(path, "rb") as src, open(head, "wb") as dst:
+            left = offset
+            while left > 0:  # in chunks: the log may be larger than memory
+                chunk = src.read(min(left, 1 << 24))
+                dst.write(chunk)
+                left -= len(chunk)
+        rows, counts, t0 = _collect_file(head, path)
+    note = (f"the format of {name} is redefined at byte {offset:,} of {size:,} ({old!r} -> {new!r}): the log is read "
+            f"up to there; the last {size - offset:,} bytes ({(size - offset) / size:.0%}) are not read (a log whose "
+            "formats change mid-file is damaged or spliced; its later messages cannot be told apart)")
+    return rows, counts, t0, [(size - offset, name, note)]
+
+
+def _collect_file(path: Path, named: Path):
+    """`_collect` of one file (`named` for messages)."""
     from pymavlink import DFReader
 
     try:
@@ -120,7 +179,7 @@ def _collect(path: Path):
                     rows.update(_rows(reader, [kind]))
     except Exception as exc:  # DFReader raises assorted errors on damaged files
         raise QuadfddError(
-            f"{path.name}: cannot be parsed as an ArduPilot DataFlash log ({type(exc).__name__}: {exc}); "
+            f"{named.name}: cannot be parsed as an ArduPilot DataFlash log ({type(exc).__name__}: {exc}); "
             f"the file is corrupt or truncated"
         ) from None
     counts.pop("FMT", None)
