@@ -193,3 +193,14 @@ def test_an_uncalibrated_verdict_names_candidates_not_faulty_motors():
     assert summary_row({**score, "status": "inconclusive"})["motors"] == "candidate 4"
     assert summary_row({**score, "status": "fault"})["motors"] == "4"
     assert summary_row({**score, "status": "inconclusive", "components": []})["motors"] == "-"
+
+
+@pytest.mark.parametrize("args", [
+    ["fit", "{missing}.csv", "--out", "{tmp}/m.zip"], ["diagnose", "{missing}.zip", "{missing}.csv"],
+    ["log", "{missing}.ulg"], ["export", "{missing}.ulg", "--out", "{tmp}/d.csv"], ["logs-info", "{missing}.ulg"],
+    ["fleet", "{missing}.ulg"], ["live", "udpin:127.0.0.1:9", "--model", "{missing}.zip"],
+    ["rig", "{missing}"], ["tep", "{missing}"]])
+def test_every_missing_input_exits_2_with_one_line(tmp_path, args):
+    out = run(*[a.format(missing=tmp_path / "absent", tmp=tmp_path) for a in args])
+    assert out.exit_code == 2 and out.output.startswith("Error: ") and out.output.count("\n") == 1, out.output
+    assert "absent" in out.output

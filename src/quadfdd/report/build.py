@@ -188,7 +188,8 @@ def write_diagnose_report(out: Path, diags, notes=()) -> Path:
     from quadfdd.io.output import report_folder, write_text
 
     out = report_folder(out)
-    rows = [{"run": d.run, "label": d.label, "verdict": d.verdict(), "first alarm": d.first_alarm} for d in diags]
+    rows = [{"run": d.run, "label": d.label, "verdict": d.verdict(), "first alarm (sample)": d.first_alarm}
+            for d in diags]
     sections = [("Verdicts", "".join(para(n, "note") for n in notes) + table(rows))]
     run_cards = []
     for d in diags[:50]:
