@@ -191,11 +191,14 @@ def scenario_reproduce(workdir):
     (args,) = _runs("reproduce")
     out = invoke(args).stdout
     assert "report: report/index.html" in out and "over seeds 0..1" in out
-    rows = [line for line in out.splitlines()[out.splitlines().index(next(line for line in out.splitlines()
-                                                                       if line.startswith("over seeds"))) + 2:]]
-    assert len(rows) == 6 and all(line.split()[0] in ("paper", "residual") for line in rows)
+    lines = out.splitlines()
+    rows = lines[lines.index(next(line for line in lines if line.startswith("over seeds"))) + 2:]
     summary = json.loads((workdir / "report" / "summary.json").read_text())
     assert {"settings", "results"} <= set(summary)
+    # one row per fine-level variant and group (healthy, A, B), over the two seeds
+    variants = list(summary["results"])
+    assert len(rows) == 3 * len(variants) and [line.split()[0] for line in rows[::3]] == variants
+    assert all(line.split()[2] == "2" for line in rows)
     assert_page_reads(workdir / "report" / "index.html")
 
 

@@ -46,8 +46,6 @@ def simulate_command(healthy_runs, faults, runs, samples, log_rate, severity, on
 
     if data_suffix(check_output(out, kind="dataset")) == ".parquet":  # fail on a bad path, suffix or
         require("pyarrow", "parquet")                                  # a missing writer before simulating
-    if Path(out).exists() and not force:
-        raise UsageError(f"--out {out} exists; choose another path or pass --force to replace it")
     from quadfdd.errors import QuadfddError
     from quadfdd.plant.faults import fault_preset
 
@@ -56,6 +54,8 @@ def simulate_command(healthy_runs, faults, runs, samples, log_rate, severity, on
             fault_preset(name, severity=severity, onset=onset)
         except QuadfddError as exc:
             raise UsageError(f"--fault {name}: {exc}") from None
+    if Path(out).exists() and not force:
+        raise UsageError(f"--out {out} exists; choose another path or pass --force to replace it")
     rows = (healthy_runs + len(faults) * runs) * samples
     estimate = rows * 40 * 8 * 2
     if estimate > MAX_DATASET_BYTES:
