@@ -35,7 +35,10 @@ def main(argv=None):
         replace_sections(args.readme, {"rig": markdown(summary).strip()})
     p = study["params"]["measured"]
     print(f"\nmeasured preset: kf={p.kf:.5g} kq={p.kq:.5g} tau_m={p.tau_m:.5g} v_base={p.v_base:.5g} "
-          f"inertia={tuple(round(j, 6) for j in p.airframe.inertia)}")
+          f"inertia={tuple(round(j, 6) for j in p.airframe.inertia)} "
+          f"restoring_stiffness={tuple(round(k, 5) for k in p.restoring_stiffness)} "
+          f"restoring_offset={tuple(round(c, 6) for c in p.restoring_offset)}")
+    print(f"rig match: {summary['rig_match']}")
     for note in summary["notes"]:
         print(f"- {note}")
 

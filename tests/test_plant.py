@@ -13,7 +13,7 @@ from quadfdd.plant.controller import LQRController
 from quadfdd.plant.dynamics import RotorState, full_dynamics, quasi_static_dynamics
 from quadfdd.plant.experiment import make_dataset
 from quadfdd.plant.faults import MotorFault, RotorDamage, SensorBias, fault_preset
-from quadfdd.plant.prior import prior_model
+from quadfdd.plant.prior import prior_model, prior_offset
 from quadfdd.plant.simulate import simulate
 from quadfdd.vehicle.airframe import Airframe, airframe_preset, quad_x, quanser_hover
 from quadfdd.vehicle.params import HoverParams, quanser_params
@@ -39,7 +39,20 @@ def test_prior_model_from_table5():
     np.testing.assert_array_equal(c, np.hstack([np.eye(3), np.zeros((3, 3))]))
 
 
-@pytest.mark.parametrize("params", [HoverParams(), quanser_params()])
+STIFF = HoverParams(restoring_stiffness=(-0.85, -5.8, -7.5), restoring_offset=(-0.003, -0.014, -0.028))
+
+
+def test_restoring_moment_is_k_angle_plus_c_at_balanced_rotors():
+    """Balanced voltages, no rates: no aerodynamic or gyroscopic torque is left, only J (k·angle + c)."""
+    angles = np.deg2rad([[2.0, -3.0, 4.0]])
+    xdot = quasi_static_dynamics(STIFF, np.concatenate([angles, np.zeros((1, 3))], axis=1), np.full((1, 4), 3.0))
+    expected = np.array(STIFF.restoring_stiffness) * angles[0] + np.array(STIFF.restoring_offset)
+    np.testing.assert_allclose(xdot[0, 3:], expected, rtol=1e-12)
+    np.testing.assert_allclose(prior_offset(STIFF)[3:], STIFF.restoring_offset)
+    np.testing.assert_array_equal(prior_offset(P), 0.0)
+
+
+@pytest.mark.parametrize("params", [HoverParams(), quanser_params(), STIFF])
 def test_jacobian_of_full_model_equals_prior(params):
     a, b, _ = prior_model(params)
     x0 = np.concatenate([np.deg2rad([0.3, 0.3, 0.3]), np.zeros(3)])

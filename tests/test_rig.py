@@ -131,9 +131,27 @@ def test_identified_parameters_predict_the_rig_better_than_table5(study):
         for model in ("prior", "hybrid", "full"):
             for a in ("psi", "theta", "phi"):
                 assert rows[(model, "measured", h)][a] < rows[(model, "table5", h)][a], (model, h, a)
-    # the model with the stand's restoring moment is the best over 2 s on every channel
+    # the stand's restoring moment is what keeps a model near the rig over 2 s: the rig-matched full model
+    # (measured parameters, restoring stiffness and offset) within 2 deg on every axis, the identified
+    # output-error model without it far off
     for a in ("psi", "theta", "phi"):
-        assert rows[("OE+restoring", "measured", 2.0)][a] == min(r[a] for k, r in rows.items() if k[2] == 2.0)
+        assert rows[("full", "measured", 2.0)][a] < 2.0, a
+        assert rows[("full", "measured", 2.0)][a] < rows[("OE", "measured", 2.0)][a], a
+    assert study_match(study)["within_goal"]
+
+
+def study_match(study):
+    from quadfdd.rig.study import rig_match
+
+    return rig_match(study)
+
+
+@needs_rig
+def test_the_lqr_loop_on_the_rig_matched_plant_is_stable(study):
+    loops = {r["params"]: r for r in study["closed_loop"]}
+    assert loops["measured"]["max_real_pole"] < 0
+    # the simulated loop on the measured plant tracks the rig's references: bounded, within a few degrees
+    assert max(loops["measured"][a] for a in ("psi", "theta", "phi")) < 2.0
 
 
 @needs_rig
@@ -145,6 +163,8 @@ def test_measured_preset_is_what_the_identification_gives(study):
     for name in ("kf", "kq", "tau_m", "v_base"):
         assert getattr(preset, name) == pytest.approx(getattr(fresh, name), rel=0.02), name
     np.testing.assert_allclose(preset.airframe.inertia, fresh.airframe.inertia, rtol=0.02)
+    np.testing.assert_allclose(preset.restoring_stiffness, fresh.restoring_stiffness, rtol=0.02)
+    np.testing.assert_allclose(preset.restoring_offset, fresh.restoring_offset, atol=1e-3)
 
 
 def test_simulate_accepts_the_measured_preset(tmp_path):

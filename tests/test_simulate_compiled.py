@@ -12,7 +12,10 @@ from quadfdd.vehicle.airframe import airframe_preset
 from quadfdd.vehicle.params import HoverParams
 from quadfdd.vehicle.sensors import SensorConfig
 
-pytestmark = pytest.mark.skipif(compiled_loop() is None, reason="numba is not installed (the speed extra)")
+
+def test_numba_is_there_so_that_nothing_here_skips():
+    """numba is in the test extra: the equality of the two loops is always checked."""
+    assert compiled_loop() is not None, "install numba (pip install 'quadfdd[test]'): the compiled loop is tested"
 
 FIELDS = ("state", "angles", "rates", "volts", "volts_true", "volts_cmd", "omega", "fault_torque")
 
@@ -53,6 +56,14 @@ def test_a_reference_per_step_and_per_run_equals_the_numpy_loop():
     _assert_same(dict(faults=24, samples=5, seed=9, reference=np.repeat(per_run[:41, :1], 24, axis=1)))  # threads
     ours = simulate(3, samples=30, seed=8, reference=per_run, compiled=True)
     assert not np.allclose(ours.state[0], ours.state[1])  # each run followed its own reference
+
+
+def test_a_stand_with_restoring_stiffness_equals_the_numpy_loop():
+    params = HoverParams(restoring_stiffness=(-0.9, -5.8, -7.5), restoring_offset=(-0.003, -0.014, -0.028))
+    _assert_same(dict(faults=[None, fault_preset("A", onset=0.2)], samples=30, seed=10, params=params))
+    plain = simulate(1, samples=30, seed=10)
+    ours = simulate(1, samples=30, seed=10, params=params)
+    assert not np.allclose(plain.state, ours.state)
 
 
 def test_many_runs_split_over_threads_equal_the_numpy_loop():

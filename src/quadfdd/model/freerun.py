@@ -90,9 +90,9 @@ def free_run(frame: pd.DataFrame, rows: np.ndarray, dt: float, accel_static, acc
         Measured angles, rates and voltages.
     rows : ndarray of int, shape (n_windows, n_steps + 1)
     dt : float
-    accel_static : callable ``(rates (n_windows, 3), volts (n_windows, m)) -> (n_windows, 3)``
-        The model's angular accelerations (psi, theta, phi) from the predicted rates and the
-        measured voltages.
+    accel_static : callable ``(angles (n_windows, 3), rates (n_windows, 3), volts (n_windows, m)) -> (n_windows, 3)``
+        The model's angular accelerations (psi, theta, phi) from the predicted angles and rates and
+        the measured voltages.
     accel_series : ndarray of shape (n_rows, 3)
         Accelerations of the model's dynamic terms, precomputed along each run from the voltages.
     n_motors : int
@@ -105,7 +105,7 @@ def free_run(frame: pd.DataFrame, rows: np.ndarray, dt: float, accel_static, acc
     angles = np.empty(rows.shape + (3,))
     angles[:, 0] = angles0
     for k in range(rows.shape[1] - 1):
-        a = accel_static(rates, volts[rows[:, k]]) + accel_series[rows[:, k]]
+        a = accel_static(angles[:, k], rates, volts[rows[:, k]]) + accel_series[rows[:, k]]
         # exact for accelerations held over the step (the prior model's zero-order hold)
         angles[:, k + 1] = angles[:, k] + rates * dt + 0.5 * a * dt**2
         rates = rates + a * dt

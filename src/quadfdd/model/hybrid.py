@@ -48,7 +48,7 @@ from quadfdd.model.selector import select_method
 from quadfdd.model.sweep import Sweep, measure_terms
 from quadfdd.model.terms import ACCEL_ROW, RATE_COL, hover_terms, lag_terms
 from quadfdd.plant.controller import LQRController
-from quadfdd.plant.prior import prior_model
+from quadfdd.plant.prior import prior_model, prior_offset
 from quadfdd.vehicle.params import HoverParams, params_from_dict, params_to_dict
 
 KIND = "hybrid-model"
@@ -254,7 +254,7 @@ class HybridModel(ParamsMixin):
         x0 = {**dict(zip(schema.RATES, self.operating_point_["rates"])),
               **dict(zip(schema.voltages(m), self.operating_point_["volts"]))}
         blocks, names = [], list(schema.ANGLES + schema.RATES)
-        c6 = np.zeros(6)
+        c6 = prior_offset(params).copy()
         for term in self.terms_:
             lin = self.linearizers_[term.name]
             row, j = ACCEL_ROW[term.channel], inertia[term.channel]
@@ -309,7 +309,7 @@ class HybridModel(ParamsMixin):
         """
         self._check_fitted()
         frame = self._checked_for_prediction(frame)
-        accel = self._prior_accel(frame[schema.voltages(self.params_.n_motors)].to_numpy())
+        accel = self._prior_accel(frame[schema.ANGLES].to_numpy(), frame[schema.voltages(self.params_.n_motors)].to_numpy())
         if not prior_only:
             accel = accel + self._terms_accel(self.term_values(frame))
         return pd.DataFrame(accel, index=frame.index, columns=ACCELS)
@@ -351,8 +351,8 @@ class HybridModel(ParamsMixin):
                 series = self._terms_accel(pd.DataFrame(dyn))
         volt_names = schema.voltages(m)
 
-        def accel(rates, volts):
-            a = self._prior_accel(volts)
+        def accel(angles, rates, volts):
+            a = self._prior_accel(angles, volts)
             if prior_only:
                 return a
             values = dict(zip(schema.RATES, rates.T)) | dict(zip(volt_names, volts.T))
@@ -521,9 +521,10 @@ class HybridModel(ParamsMixin):
             out[idx] = np.asarray(pred).reshape(-1)
         return out
 
-    def _prior_accel(self, volts) -> np.ndarray:
-        _, b, _ = prior_model(self.params_)
-        return volts @ b[3:6].T
+    def _prior_accel(self, angles, volts) -> np.ndarray:
+        """The prior model's angular accelerations: B·V, and the stand's restoring terms when it has them."""
+        a, b, _ = prior_model(self.params_)
+        return volts @ b[3:6].T + angles @ a[3:6, :3].T + prior_offset(self.params_)[3:]
 
     def _terms_accel(self, torques: pd.DataFrame) -> np.ndarray:
         inertia = _channel_inertia(self.params_)

@@ -237,7 +237,9 @@ class Identification:
 
         Only the ratios Kf·l/J and Kt,c/Jzz are identifiable from attitude data; the lever arm
         and Jzz stay `base`'s, kq follows g_psi, Kf follows the mean of g_theta·Jyy/l and
-        g_phi·Jxx/l, and Jxx, Jyy are set so that each of the two gains is met exactly.
+        g_phi·Jxx/l, and Jxx, Jyy are set so that each of the two gains is met exactly. With the
+        restoring terms, their stiffness and offset per axis become the plant's
+        (`HoverParams.restoring_stiffness`, `restoring_offset`).
         """
         base = base or HoverParams()
         af = base.airframe
@@ -247,8 +249,12 @@ class Identification:
         inertia = (kf * l_roll / g_phi, kf * l_pitch / g_theta, af.jzz)
         from dataclasses import replace
 
+        extra = {}
+        if self.restoring:
+            extra = {"restoring_stiffness": tuple(float(self[n]) for n in ("k_psi", "k_theta", "k_phi")),
+                     "restoring_offset": tuple(float(self[n]) for n in ("c_psi", "c_theta", "c_phi"))}
         return base.with_(kf=float(kf), kq=float(g_psi * af.jzz), tau_m=float(self["tau_m"]),
-                          airframe=replace(af, name=af.name, inertia=tuple(float(j) for j in inertia)))
+                          airframe=replace(af, name=af.name, inertia=tuple(float(j) for j in inertia)), **extra)
 
     def to_dict(self) -> dict:
         return {"names": list(self.names), "values": self.values.tolist(), "stderr": self.stderr.tolist(),

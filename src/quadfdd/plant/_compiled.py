@@ -3,7 +3,10 @@
 Imported only when numba is installed (the ``speed`` extra). Each run steps through the same
 sequence as the numpy loop in `quadfdd.plant.simulate` (sensors, derivative filter, LQR, drive and
 actuator faults, logging, one RK4 step of `dynamics.full_dynamics` with the inputs held, the
-Ornstein–Uhlenbeck disturbance) with the same arithmetic in the same order. Up to `LANES` runs are
+Ornstein–Uhlenbeck disturbance) with the same functions: every force, torque, sensor model, fault and
+the control law is one elementwise function of `plant.dynamics`, `plant.faults`, `plant.controller`
+or `vehicle.sensors` that numba compiles here and numpy calls there. This module only composes them
+(sums over the rotors, the fault switches, RK4). Up to `LANES` runs are
 stepped together, every quantity an array over them and every statement a loop over them, so that the
 processor overlaps their arithmetic (one run's step waits on its previous one); buffers are allocated
 once per block of runs. The random numbers are drawn beforehand by the caller in the numpy loop's
@@ -19,10 +22,35 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from quadfdd.plant import controller, dynamics, faults
+from quadfdd.vehicle import sensors
+
 N_BODY = 6
 #: runs stepped side by side (1000 runs: 6.7 -> 10.2 M samples/s against one run at a time; one run
 #: alone 1.1 -> 0.74 M/s, the lanes' loops then cost more than they overlap)
 LANES = 128
+
+
+def _jit(f):
+    """The elementwise physics function `f`, compiled to be inlined into the loop."""
+    return numba.njit(cache=True, nogil=True, inline="always", error_model="numpy")(f)
+
+
+_rotor_accel = _jit(dynamics.rotor_accel)
+_steady_speed = _jit(dynamics.rotor_steady_speed)
+_rotor_shares = _jit(dynamics.rotor_shares)
+_aerodynamic = _jit(dynamics.aerodynamic)
+_body_gyroscopic = _jit(dynamics.body_gyroscopic)
+_rotor_gyroscopic = _jit(dynamics.rotor_gyroscopic)
+_restoring = _jit(dynamics.restoring)
+_disturbance_step = _jit(dynamics.disturbance_step)
+_saturate = _jit(dynamics.saturate)
+_drive_output = _jit(faults.drive_output)
+_sensor_error = _jit(faults.sensor_error)
+_imbalance = _jit(faults.imbalance)
+_lqr_law = _jit(controller.lqr_law)
+_quantize = _jit(sensors.quantize)
+_filter_step = _jit(sensors.filter_step)
 
 
 @numba.njit(cache=True, nogil=True, inline="always", error_model="numpy")
@@ -34,17 +62,17 @@ def _aero(omega_of_v, v, thrust, drag, c, tau):
     pitch = 0.0
     roll = 0.0
     for i in range(m):
-        omega = drive_gain * v[i] / (emf + drag[i])
+        omega = _steady_speed(drive_gain, emf, drag[i], v[i])
         omega_of_v[i] = omega
-        yaw += c[1, i] * drag[i] * omega
-        t = thrust[i] * omega
-        pitch += c[2, i] * t
-        roll += c[3, i] * t
-    tau[0], tau[1], tau[2] = -yaw, pitch, roll
+        d, p, r, _, _ = _rotor_shares(c[1, i], c[2, i], c[3, i], thrust[i], drag[i], 0.0, omega, 0.0)
+        yaw += d
+        pitch += p
+        roll += r
+    tau[0], tau[1], tau[2] = _aerodynamic(yaw, pitch, roll)
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _lanes(r0, r1, x0, c, limits, healthy, damaged, onset, drive_gain_f, drive_bias, stuck, stuck_value,
+def _lanes(r0, r1, x0, c, restoring, limits, healthy, damaged, onset, drive_gain_f, drive_bias, stuck, stuck_value,
            sensor_bias, sensor_drift, vib_amp, angle0, vibrating, gain, x_ref, sensor, ad, bd, cf, dist0,
            noise, d_sigma, phi_ou, dt, every, n_steps, state, angles, rates_log, volts, volts_cmd, tau_f):
     """Runs r0..r1−1 as lanes: every quantity of the loop is an array (…, lanes), each statement a loop
@@ -115,16 +143,11 @@ def _lanes(r0, r1, x0, c, limits, healthy, damaged, onset, drive_gain_f, drive_b
         # sensors
         for j in range(3):
             for b in range(B):
-                a = X[j, b]
-                if encoder_step != 0:
-                    a = np.rint(a / encoder_step) * encoder_step
-                ANG[j, b] = a + (SB[j, b] + SD[j, b] * SINCE[b] if ACT[b] else 0.0)
+                a = _quantize(X[j, b], encoder_step)
+                ANG[j, b] = a + (_sensor_error(SB[j, b], SD[j, b], SINCE[b]) if ACT[b] else 0.0)
         for j in range(3):
             for b in range(B):
-                RATE[j, b] = Z0[j, b] * cf[0] + Z1[j, b] * cf[1]
-                z0, z1 = Z0[j, b], Z1[j, b]
-                Z0[j, b] = z0 * ad[0, 0] + z1 * ad[0, 1] + ANG[j, b] * bd[0]
-                Z1[j, b] = z0 * ad[1, 0] + z1 * ad[1, 1] + ANG[j, b] * bd[1]
+                RATE[j, b], Z0[j, b], Z1[j, b] = _filter_step(Z0[j, b], Z1[j, b], ANG[j, b], ad, bd, cf)
         for j in range(3):
             for b in range(B):
                 XH[j, b] = ANG[j, b]
@@ -141,16 +164,16 @@ def _lanes(r0, r1, x0, c, limits, healthy, damaged, onset, drive_gain_f, drive_b
                 for b in range(B):
                     S[b] += (XR[j, b] - XH[j, b]) * g
             for b in range(B):
-                VC[i, b] = min(max(v_base + S[b], v_min), v_max)
+                VC[i, b] = _lqr_law(v_base, S[b], v_min, v_max)
         # drive and actuator faults
         for i in range(m):
             for b in range(B):
-                vi = DG[i, b] * VC[i, b] + DB[i, b] if ACT[b] else VC[i, b]
+                vi = _drive_output(DG[i, b], DB[i, b], VC[i, b]) if ACT[b] else VC[i, b]
                 if STUCK[i, b] and ACT[b]:
                     if np.isnan(STK[i, b]):
                         STK[i, b] = vi
                     vi = STK[i, b]
-                V[i, b] = min(max(vi, v_min), v_max)
+                V[i, b] = _saturate(vi, v_min, v_max)
         for b in range(B):
             if ACT[b] != DAM[b]:
                 DAM[b] = ACT[b]
@@ -203,26 +226,28 @@ def _lanes(r0, r1, x0, c, limits, healthy, damaged, onset, drive_gain_f, drive_b
                 c1, c2, c3 = c[1, i], c[2, i], c[3, i]
                 for b in range(B):
                     omega = XS[N_BODY + i, b]
-                    omega_dot = (drive_gain * V[i, b] - (emf + DR[i, b]) * omega) / IN[i, b]
+                    omega_dot = _rotor_accel(drive_gain, emf, DR[i, b], IN[i, b], omega, V[i, b])
                     KK[st, N_BODY + i, b] = omega_dot
-                    YAW[b] += c1 * DR[i, b] * omega
-                    t_i = TH[i, b] * omega
-                    PIT[b] += c2 * t_i
-                    ROL[b] += c3 * t_i
-                    H[b] += c1 * IN[i, b] * omega
-                    HD[b] += c1 * IN[i, b] * omega_dot
+                    d, p, r, h, hd = _rotor_shares(c1, c2, c3, TH[i, b], DR[i, b], IN[i, b], omega, omega_dot)
+                    YAW[b] += d
+                    PIT[b] += p
+                    ROL[b] += r
+                    H[b] += h
+                    HD[b] += hd
                 if vibrating:
                     for b in range(B):
-                        omega = XS[N_BODY + i, b]
-                        mag = AMP[i, b] * omega**2
-                        VP[b] += mag * np.cos(XS[nbm + i, b])
-                        VR[b] += mag * np.sin(XS[nbm + i, b])
-                        KK[st, nbm + i, b] = c1 * omega
+                        p, r, rate = _imbalance(AMP[i, b], c1, XS[N_BODY + i, b], XS[nbm + i, b])
+                        VP[b] += p
+                        VR[b] += r
+                        KK[st, nbm + i, b] = rate
             for b in range(B):
                 rr, qq, pp = XS[3, b], XS[4, b], XS[5, b]
-                tau_yaw = -YAW[b] + (jxx - jyy) * qq * pp + -HD[b]
-                tau_pitch = PIT[b] + (jzz - jxx) * rr * pp + pp * H[b]
-                tau_roll = ROL[b] + (jyy - jzz) * rr * qq + -qq * H[b]
+                ay, ap, ar = _aerodynamic(YAW[b], PIT[b], ROL[b])
+                by, bp, br = _body_gyroscopic(jxx, jyy, jzz, rr, qq, pp)
+                gy, gp, gr = _rotor_gyroscopic(qq, pp, H[b], HD[b])
+                tau_yaw = ay + by + gy
+                tau_pitch = ap + bp + gp
+                tau_roll = ar + br + gr
                 if vibrating:
                     tau_yaw = tau_yaw + (D[0, b] + 0.0)
                     tau_pitch = tau_pitch + (D[1, b] + VP[b])
@@ -231,6 +256,9 @@ def _lanes(r0, r1, x0, c, limits, healthy, damaged, onset, drive_gain_f, drive_b
                     tau_yaw = tau_yaw + D[0, b]
                     tau_pitch = tau_pitch + D[1, b]
                     tau_roll = tau_roll + D[2, b]
+                tau_yaw = tau_yaw + _restoring(jzz, restoring[0, 0], restoring[1, 0], XS[0, b])
+                tau_pitch = tau_pitch + _restoring(jyy, restoring[0, 1], restoring[1, 1], XS[1, b])
+                tau_roll = tau_roll + _restoring(jxx, restoring[0, 2], restoring[1, 2], XS[2, b])
                 KK[st, 0, b], KK[st, 1, b], KK[st, 2, b] = rr, qq, pp
                 KK[st, 3, b], KK[st, 4, b], KK[st, 5, b] = tau_yaw / jzz, tau_pitch / jyy, tau_roll / jxx
         for i in range(nx):
@@ -239,11 +267,11 @@ def _lanes(r0, r1, x0, c, limits, healthy, damaged, onset, drive_gain_f, drive_b
         for j in range(3):
             sj = scale * d_sigma[j]
             for b in range(B):
-                D[j, b] = phi_ou * D[j, b] + sj * noise[k, r0 + b, j]
+                D[j, b] = _disturbance_step(D[j, b], phi_ou, sj, noise[k, r0 + b, j])
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def closed_loop(first, stop, x0, c, limits, healthy, damaged, onset, drive_gain_f, drive_bias, stuck, stuck_value,
+def closed_loop(first, stop, x0, c, restoring, limits, healthy, damaged, onset, drive_gain_f, drive_bias, stuck, stuck_value,
                 sensor_bias, sensor_drift, vib_amp, angle0, vibrating, gain, x_ref, sensor, ad, bd, cf, dist0,
                 noise, d_sigma, phi_ou, dt, every, n_steps, state, angles, rates, volts, volts_cmd, tau_f):
     """The closed loop of runs first..stop−1, `LANES` at a time; fills their rows of the log arrays
@@ -251,6 +279,6 @@ def closed_loop(first, stop, x0, c, limits, healthy, damaged, onset, drive_gain_
 
     Releases the GIL: the caller runs disjoint ranges of runs in threads."""
     for r0 in range(first, stop, LANES):
-        _lanes(r0, min(r0 + LANES, stop), x0, c, limits, healthy, damaged, onset, drive_gain_f, drive_bias, stuck,
+        _lanes(r0, min(r0 + LANES, stop), x0, c, restoring, limits, healthy, damaged, onset, drive_gain_f, drive_bias, stuck,
                stuck_value, sensor_bias, sensor_drift, vib_amp, angle0, vibrating, gain, x_ref, sensor, ad, bd, cf,
                dist0, noise, d_sigma, phi_ou, dt, every, n_steps, state, angles, rates, volts, volts_cmd, tau_f)

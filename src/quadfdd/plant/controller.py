@@ -15,6 +15,12 @@ QUANSER_Q = (500.0, 350.0, 350.0, 0.0, 20.0, 20.0)
 QUANSER_R = 0.01
 
 
+def lqr_law(v_base, feedback, v_min, v_max):
+    """The control law V = clip(v_base + K (x_ref − x̂)) from the feedback K (x_ref − x̂); elementwise, so
+    numpy runs it over arrays and numba compiles it for the closed loop."""
+    return np.minimum(np.maximum(v_base + feedback, v_min), v_max)
+
+
 @dataclass(frozen=True)
 class LQRController:
     """State feedback V = v_base + K (x_ref - x_hat), saturated, with K from the continuous LQR.
@@ -58,7 +64,7 @@ class LQRController:
         """
         k = self.gain(params) if gain is None else gain
         ref = self.reference() if x_ref is None else x_ref
-        return np.clip(params.v_base + (ref - x_hat) @ k.T, params.v_min, params.v_max)
+        return lqr_law(params.v_base, (ref - x_hat) @ k.T, params.v_min, params.v_max)
 
     def reference(self) -> np.ndarray:
         """The reference state [setpoint, 0, 0, 0]."""

@@ -59,15 +59,72 @@ class RotorState:
                    params.jr * (1 - params.prop_inertia_share * loss))
 
 
+# -- the physics, one function per force or torque -------------------------------------------------
+# Elementwise arithmetic on numbers or arrays, calling nothing: numpy calls them on arrays over runs
+# (the vectorised model below), `quadfdd.plant._compiled` has numba compile these very functions for
+# the closed loop (one lane's numbers at a time). A change of the physics is a change here only.
+
+
+def rotor_accel(drive_gain, emf_damping, drag, inertia, omega, volts):
+    """dΩ/dt of a rotor: J dΩ/dt = drive_gain·V − emf_damping·Ω − c_Q·Ω."""
+    return (drive_gain * volts - (emf_damping + drag) * omega) / inertia
+
+
+def rotor_steady_speed(drive_gain, emf_damping, drag, volts):
+    """The rotor speed a motor settles at under `volts`: drive_gain·V / (emf_damping + c_Q)."""
+    return drive_gain * volts / (emf_damping + drag)
+
+
+def rotor_shares(spin, pitch_arm, roll_arm, thrust, drag, inertia, omega, omega_dot):
+    """One rotor's shares of the torques: (its drag torque along its spin, its thrust's moments about
+    pitch and roll, its angular momentum along its spin, that momentum's rate). Summed over the rotors,
+    the first three give the aerodynamic torques and the last two the rotor gyroscopic ones."""
+    t = thrust * omega
+    return spin * drag * omega, pitch_arm * t, roll_arm * t, spin * inertia * omega, spin * inertia * omega_dot
+
+
+def aerodynamic(drag_sum, pitch_sum, roll_sum):
+    """Aerodynamic torques (yaw, pitch, roll) from the rotors' summed shares: −Σ spin c_Q Ω, Σ arm c_T Ω."""
+    return -drag_sum, pitch_sum, roll_sum
+
+
+def body_gyroscopic(jxx, jyy, jzz, r, q, p):
+    """Body gyroscopic torques (yaw, pitch, roll) from the rates r = ψ̇, q = θ̇, p = φ̇."""
+    return (jxx - jyy) * q * p, (jzz - jxx) * r * p, (jyy - jzz) * r * q
+
+
+def rotor_gyroscopic(q, p, h, h_dot):
+    """Rotor gyroscopic and reaction torques (yaw, pitch, roll) from the rotors' momentum H and its rate."""
+    return -h_dot, p * h, -q * h
+
+
+def restoring(inertia, stiffness, offset, angle):
+    """The stand's restoring torque about one axis: J (k·angle + c), with k (rad/s² per rad) and c
+    (rad/s²) of `HoverParams.restoring_stiffness` and `restoring_offset` (zero: no such moment)."""
+    return inertia * (stiffness * angle + offset)
+
+
+def disturbance_step(d, phi, sigma_step, noise):
+    """One control step of the Ornstein–Uhlenbeck torque disturbance: φ·d + σ√(1 − φ²)·noise."""
+    return phi * d + sigma_step * noise
+
+
+def saturate(volts, v_min, v_max):
+    """The amplifier's output limits."""
+    return np.minimum(np.maximum(volts, v_min), v_max)
+
+
+# -- the model vectorised over runs ----------------------------------------------------------------
+
+
 def rotor_acceleration(params: HoverParams, omega, volts, rotors: RotorState):
-    """dOmega/dt of each rotor: J dΩ/dt = drive_gain·V − emf_damping·Ω − c_Q·Ω."""
-    torque = params.drive_gain * volts - (params.emf_damping + rotors.drag) * omega
-    return torque / rotors.inertia
+    """dOmega/dt of each rotor (`rotor_accel` of the params and rotors)."""
+    return rotor_accel(params.drive_gain, params.emf_damping, rotors.drag, rotors.inertia, omega, volts)
 
 
 def steady_rotor_speed(params: HoverParams, volts, rotors: RotorState):
-    """Rotor speeds at which each motor settles under `volts`: drive_gain·V / (emf_damping + c_Q)."""
-    return params.drive_gain * volts / (params.emf_damping + rotors.drag)
+    """Rotor speeds at which each motor settles under `volts` (`rotor_steady_speed`)."""
+    return rotor_steady_speed(params.drive_gain, params.emf_damping, rotors.drag, volts)
 
 
 def fault_torque(params: HoverParams, volts, volts_cmd, rotors: RotorState):
@@ -99,6 +156,11 @@ def rotor_gyroscopic_torques(params: HoverParams, rates, omega, omega_dot, rotor
     return np.stack(_rotor_gyroscopic(params, rates, omega, omega_dot, rotors), axis=-1)
 
 
+def restoring_torques(params: HoverParams, angles):
+    """The stand's restoring torques (yaw, pitch, roll) at `angles` (psi, theta, phi), (..., 3)."""
+    return np.stack(_restoring(params, angles), axis=-1)
+
+
 _ARRAYS: dict = {}  # id(airframe) -> (weak reference to it, its arrays)
 
 
@@ -117,33 +179,42 @@ def _airframe_arrays(af) -> tuple:
 
 
 # the (yaw, pitch, roll) columns of each torque: `full_dynamics` sums them without stacking
-def _aerodynamic(params: HoverParams, omega, rotors: RotorState) -> tuple:
+def _shares(params: HoverParams, omega, omega_dot, rotors: RotorState) -> tuple:
+    """The rotors' `rotor_shares` summed over the rotors (the last axis)."""
     spin, pitch_arm, roll_arm, _ = _airframe_arrays(params.airframe)
-    thrust = rotors.thrust * omega
+    shares = rotor_shares(spin, pitch_arm, roll_arm, rotors.thrust, rotors.drag, rotors.inertia, omega,
+                          0.0 if omega_dot is None else omega_dot)
     total = np.add.reduce  # ndarray.sum without its Python wrapper: the same sums
-    return (-total(spin * rotors.drag * omega, axis=-1), total(pitch_arm * thrust, axis=-1),
-            total(roll_arm * thrust, axis=-1))
+    return tuple(total(s, axis=-1) for s in shares)
+
+
+def _aerodynamic(params: HoverParams, omega, rotors: RotorState) -> tuple:
+    drag, pitch, roll, _, _ = _shares(params, omega, None, rotors)
+    return aerodynamic(drag, pitch, roll)
 
 
 def _body_gyroscopic(params: HoverParams, rates) -> tuple:
     jxx, jyy, jzz = params.airframe.inertia
-    r, q, p = rates[..., 0], rates[..., 1], rates[..., 2]
-    return (jxx - jyy) * q * p, (jzz - jxx) * r * p, (jyy - jzz) * r * q
+    return body_gyroscopic(jxx, jyy, jzz, rates[..., 0], rates[..., 1], rates[..., 2])
 
 
 def _rotor_gyroscopic(params: HoverParams, rates, omega, omega_dot, rotors: RotorState) -> tuple:
-    spin = _airframe_arrays(params.airframe)[0]
-    h = np.add.reduce(spin * rotors.inertia * omega, axis=-1)
-    h_dot = np.add.reduce(spin * rotors.inertia * omega_dot, axis=-1)
-    q, p = rates[..., 1], rates[..., 2]
-    return -h_dot, p * h, -q * h
+    _, _, _, h, h_dot = _shares(params, omega, omega_dot, rotors)
+    return rotor_gyroscopic(rates[..., 1], rates[..., 2], h, h_dot)
+
+
+def _restoring(params: HoverParams, angles) -> tuple:
+    inertia = _airframe_arrays(params.airframe)[3]
+    return tuple(restoring(inertia[k], params.restoring_stiffness[k], params.restoring_offset[k], angles[..., k])
+                 for k in range(3))
 
 
 def full_dynamics(params: HoverParams, x, volts, rotors: RotorState, disturbance=None):
     """Time derivative of the full state, shape (n_runs, 6 + n_motors).
 
     The torques' columns summed straight into one output array (the numpy closed loop calls this four
-    times a step, where each small call counts); the same arithmetic as stacking the three torques.
+    times a step, where each small call counts), in the compiled loop's order: aerodynamic + body
+    gyroscopic + rotor gyroscopic, + disturbance, + restoring, over the inertia.
 
     Parameters
     ----------
@@ -155,17 +226,21 @@ def full_dynamics(params: HoverParams, x, volts, rotors: RotorState, disturbance
         External torques (yaw, pitch, roll), N·m.
     """
     out = np.empty(x.shape)
+    angles = x[:, :3]
     rates = x[:, 3:N_BODY]
     omega = x[:, N_BODY:]
     out[:, :3] = rates
     omega_dot = out[:, N_BODY:]
     omega_dot[...] = rotor_acceleration(params, omega, volts, rotors)
+    drag, pitch, roll, h, h_dot = _shares(params, omega, omega_dot, rotors)
     torque = out[:, 3:N_BODY]
-    for k, (aero, body, rotor) in enumerate(zip(_aerodynamic(params, omega, rotors), _body_gyroscopic(params, rates),
-                                                _rotor_gyroscopic(params, rates, omega, omega_dot, rotors))):
+    for k, (aero, body, rotor) in enumerate(zip(aerodynamic(drag, pitch, roll), _body_gyroscopic(params, rates),
+                                                rotor_gyroscopic(rates[:, 1], rates[:, 2], h, h_dot))):
         torque[:, k] = aero + body + rotor
     if disturbance is not None:
         torque += disturbance
+    for k, tau in enumerate(_restoring(params, angles)):
+        torque[:, k] += tau
     torque /= _airframe_arrays(params.airframe)[3]
     return out
 

@@ -21,6 +21,27 @@ from quadfdd.errors import QuadfddError
 CHANNELS = ("psi", "theta", "phi")
 
 
+# -- what each fault does, elementwise (numpy calls these on arrays over runs, the compiled closed loop
+#    `quadfdd.plant._compiled` has numba compile them): a fault's effect is written here only
+
+
+def drive_output(gain, bias, volts_cmd):
+    """The voltage a faulty drive delivers for the commanded one (gain 1, bias 0 when healthy)."""
+    return gain * volts_cmd + bias
+
+
+def sensor_error(bias, drift, since):
+    """A faulty angle sensor's reading error `since` seconds after the onset."""
+    return bias + drift * since
+
+
+def imbalance(amp, spin, omega, angle):
+    """An unbalanced rotor: its rotating torque about (pitch, roll), amp·Ω² turning with the rotor
+    angle, and the rate of that angle (spin·Ω)."""
+    mag = amp * omega**2
+    return mag * np.cos(angle), mag * np.sin(angle), spin * omega
+
+
 @dataclass
 class FaultEffects:
     """Per-run physical effects of faults for a batch of `n_runs` runs with `n_motors` motors."""

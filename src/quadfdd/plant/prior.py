@@ -1,4 +1,9 @@
-"""The paper's prior model (Eq. 1-2): aerodynamic torques only, thrust and drag proportional to voltage."""
+"""The paper's prior model (Eq. 1-2): aerodynamic torques only, thrust and drag proportional to voltage.
+
+A stand with a restoring moment (`HoverParams.restoring_stiffness`, `restoring_offset`: the measured
+rig) adds its linear stiffness to A and its constant to the affine term `prior_offset`; Table 5 has
+neither, and the model is the paper's.
+"""
 
 from __future__ import annotations
 
@@ -24,7 +29,8 @@ def aero_input_matrix(params: HoverParams) -> np.ndarray:
 def prior_model(params: HoverParams | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """State-space matrices (A, B, C) of the prior model, computed from the parameters.
 
-    State x = [psi, theta, phi, psi_dot, theta_dot, phi_dot], input u = [V1..Vn], output the angles.
+    State x = [psi, theta, phi, psi_dot, theta_dot, phi_dot], input u = [V1..Vn], output the angles:
+    ẋ = A x + B u + `prior_offset`.
 
     Returns
     -------
@@ -36,7 +42,14 @@ def prior_model(params: HoverParams | None = None) -> tuple[np.ndarray, np.ndarr
     af = params.airframe
     A = np.zeros((6, 6))
     A[:3, 3:] = np.eye(3)
+    A[3:, :3] = np.diag(params.restoring_stiffness)
     B = np.zeros((6, params.n_motors))
     B[3:] = aero_input_matrix(params) / np.array([af.jzz, af.jyy, af.jxx])[:, None]
     C = np.hstack([np.eye(3), np.zeros((3, 3))])
     return A, B, C
+
+
+def prior_offset(params: HoverParams | None = None) -> np.ndarray:
+    """The prior model's constant term, shape (6,): the stand's restoring offset in the accelerations."""
+    params = params or HoverParams()
+    return np.concatenate([np.zeros(3), np.asarray(params.restoring_offset, dtype=float)])

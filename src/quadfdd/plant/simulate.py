@@ -4,9 +4,11 @@ Per control period: sensors read the true state, the LQR computes the commanded 
 (and its faults) applies them, a random torque disturbance is drawn, and one RK4 step integrates
 the full model with those inputs held.
 
-Two implementations run this loop: the numpy one below, vectorised over runs (the reference), and,
-when numba is installed (the ``speed`` extra), `quadfdd.plant._compiled`, one compiled integrator
-per run with the runs in parallel, tested equal to the numpy loop to 1e-10 on the same seeds.
+Two loops run it: the numpy one below, vectorised over runs (the reference), and, when numba is
+installed (the ``speed`` extra), `quadfdd.plant._compiled`, runs side by side in lanes and threads,
+tested equal to the numpy loop to 1e-10 on the same seeds. Both call the same elementwise functions
+for every force, torque, sensor, fault and the control law (`plant.dynamics`, `plant.faults`,
+`plant.controller`, `vehicle.sensors`); the loops only compose them.
 """
 
 from __future__ import annotations
@@ -19,8 +21,16 @@ import pandas as pd
 from quadfdd import schema
 from quadfdd.errors import QuadfddError
 from quadfdd.plant.controller import LQRController
-from quadfdd.plant.dynamics import N_BODY, RotorState, fault_torque, full_dynamics
-from quadfdd.plant.faults import Fault, effects_of
+from quadfdd.plant.dynamics import (
+    N_BODY,
+    RotorState,
+    disturbance_step,
+    fault_torque,
+    full_dynamics,
+    rotor_steady_speed,
+    saturate,
+)
+from quadfdd.plant.faults import Fault, drive_output, effects_of, imbalance, sensor_error
 from quadfdd.vehicle.params import HoverParams
 from quadfdd.vehicle.sensors import DerivativeFilter, SensorConfig, quantize
 
@@ -262,11 +272,11 @@ def _initial_state(params, eff, damaged: RotorState, healthy: RotorState, n: int
     # rotors start at their own steady speed for the base voltage the drive delivers at t = 0: a
     # fault present from the first sample was there before logging started (no artificial spin-up)
     at0 = (eff.onset <= 0)[:, None]
-    v0 = np.clip(np.where(at0, eff.drive_gain * params.v_base + eff.drive_bias, params.v_base),
-                 params.v_min, params.v_max)
+    v0 = saturate(np.where(at0, drive_output(eff.drive_gain, eff.drive_bias, params.v_base), params.v_base),
+                  params.v_min, params.v_max)
     v0 = np.where(at0 & eff.stuck & ~np.isnan(eff.stuck_value), eff.stuck_value, v0)
     drag0 = np.where(at0, damaged.drag, healthy.drag)
-    x[:, N_BODY:] = params.drive_gain * v0 / (params.emf_damping + drag0)
+    x[:, N_BODY:] = rotor_steady_speed(params.drive_gain, params.emf_damping, drag0, v0)
     return x
 
 
@@ -284,7 +294,8 @@ def _run_compiled(kernel, loop: _Loop, setpoints, rng, every: int, n_steps: int,
     consts[0, :5] = params.drive_gain, params.emf_damping, *af.inertia
     consts[1:, :m] = np.asarray(af.spin, dtype=float), np.asarray(af.pitch_arm), np.asarray(af.roll_arm)
     healthy, damaged = loop.healthy, loop.damaged
-    args = (loop.x, consts, np.array([params.v_base, params.v_min, params.v_max]),
+    restoring = np.array([params.restoring_stiffness, params.restoring_offset], dtype=float)
+    args = (loop.x, consts, restoring, np.array([params.v_base, params.v_min, params.v_max]),
             np.stack([healthy.thrust, healthy.drag, healthy.inertia]),
             np.stack([np.broadcast_to(a, (n, m)) for a in (damaged.thrust, damaged.drag, damaged.inertia)]),
             eff.onset.astype(float), eff.drive_gain, eff.drive_bias, eff.stuck, eff.stuck_value, eff.sensor_bias,
@@ -318,7 +329,8 @@ def _run_numpy(loop: _Loop, setpoints, rng, every: int, n_steps: int, logs: dict
         if k == n_steps - 1:
             break
         x, rotor_angle = _integrate(loop, x, rotor_angle, v, rotors, dist, active)
-        dist = loop.phi_ou * dist + np.sqrt(1 - loop.phi_ou**2) * loop.d_sigma * rng.standard_normal((loop.n, 3))
+        dist = disturbance_step(dist, loop.phi_ou, np.sqrt(1 - loop.phi_ou**2) * loop.d_sigma,
+                                rng.standard_normal((loop.n, 3)))
 
 
 def _sense(loop: _Loop, x, t: float, active) -> tuple[np.ndarray, np.ndarray]:
@@ -326,7 +338,7 @@ def _sense(loop: _Loop, x, t: float, active) -> tuple[np.ndarray, np.ndarray]:
     eff, sensors = loop.eff, loop.sensors
     ang = quantize(x[:, :3], sensors.encoder_step)
     since = np.where(active, t - eff.onset, 0.0)[:, None]
-    ang = ang + np.where(active[:, None], eff.sensor_bias + eff.sensor_drift * since, 0.0)
+    ang = ang + np.where(active[:, None], sensor_error(eff.sensor_bias, eff.sensor_drift, since), 0.0)
     # the filter's state feeds nothing else: with true rates it need not run
     return ang, (loop.dfilt.step(ang) if sensors.rates == "filter" else x[:, 3:N_BODY])
 
@@ -334,11 +346,11 @@ def _sense(loop: _Loop, x, t: float, active) -> tuple[np.ndarray, np.ndarray]:
 def _drive(loop: _Loop, vc, active) -> np.ndarray:
     """The voltages the drive applies for the commanded `vc`: its faults (gain, bias, stuck), then saturation."""
     eff, params = loop.eff, loop.params
-    v = np.where(active[:, None], eff.drive_gain * vc + eff.drive_bias, vc)
+    v = np.where(active[:, None], drive_output(eff.drive_gain, eff.drive_bias, vc), vc)
     newly = eff.stuck & active[:, None] & np.isnan(loop.stuck_at)
     loop.stuck_at[newly] = v[newly]
     v = np.where(eff.stuck & active[:, None], loop.stuck_at, v)
-    return np.clip(v, params.v_min, params.v_max)
+    return saturate(v, params.v_min, params.v_max)
 
 
 def _integrate(loop: _Loop, x, rotor_angle, v, rotors, d_now, active):
@@ -399,11 +411,10 @@ def _with_imbalance(params, z, volts, rotors, disturbance, amp):
     m = params.n_motors
     x, angle = z[:, :N_BODY + m], z[:, N_BODY + m:]
     omega = x[:, N_BODY:]
-    mag = amp * omega**2
-    vib = np.stack([np.zeros(len(z)), (mag * np.cos(angle)).sum(-1), (mag * np.sin(angle)).sum(-1)], axis=-1)
+    pitch, roll, angle_rate = imbalance(amp, np.asarray(params.airframe.spin, dtype=float), omega, angle)
+    vib = np.stack([np.zeros(len(z)), pitch.sum(-1), roll.sum(-1)], axis=-1)
     dx = full_dynamics(params, x, volts, rotors, disturbance + vib)
-    spin = np.asarray(params.airframe.spin, dtype=float)
-    return np.hstack([dx, spin * omega])
+    return np.hstack([dx, angle_rate])
 
 
 def _select(active, damaged: RotorState, healthy: RotorState) -> RotorState:

@@ -5,7 +5,8 @@ Models, each with Table 5's parameters and with the identified ones (`measured_p
 - ``prior``: the paper's prior model (double integrators driven by B·V, no motor);
 - ``hybrid``: `HybridModel` with the paper's methods (TSE, TSFI, SSI), fitted on simulated
   square-wave runs of the simulator with the same parameters;
-- ``full``: the simulator's full nonlinear model (Eq. 3 + first-order motors) replayed open loop;
+- ``full``: the simulator's full nonlinear model (Eq. 3 + first-order motors, and the stand's restoring
+  moment with the measured parameters) replayed open loop;
 - ``OE``: the identified output-error model itself (prior + motor lag, and with the stand's
   restoring stiffness and offset: ``OE+restoring``), which only the identified column has.
 
@@ -29,7 +30,9 @@ from quadfdd.model.identify import (
     prior_gains,
     sign_pattern,
 )
+from quadfdd.plant.controller import LQRController
 from quadfdd.plant.dynamics import RotorState, full_dynamics
+from quadfdd.plant.prior import prior_model, prior_offset
 from quadfdd.plant.simulate import rk4_step, simulate
 from quadfdd.vehicle.params import HoverParams, paper_params
 
@@ -50,7 +53,8 @@ def square_reference(frame: pd.DataFrame):
 
 
 def measured_params(ide: Identification, frame: pd.DataFrame, base: HoverParams | None = None) -> HoverParams:
-    """Table 5 with the identified gains and τ_m, and the record's mean voltage as the base voltage."""
+    """Table 5 with the identified gains and τ_m, the restoring stiffness and offset when `ide` has
+    them (the rig-matched plant), and the record's mean voltage as the base voltage."""
     volts = frame[schema.voltages()].to_numpy()
     return ide.to_params(base or paper_params()).with_(v_base=float(np.mean(volts)))
 
@@ -59,9 +63,11 @@ def measured_params(ide: Identification, frame: pd.DataFrame, base: HoverParams 
 
 
 def prior_free_run(frame, horizon_s, params: HoverParams):
-    """The prior model of `params`: no motor lag."""
+    """The prior model of `params` (with the stand's restoring terms when it has them): no motor lag."""
     w, runs = make_windows(frame, horizon_s)
-    return w, predict_windows(w, runs, prior_gains(params), 0.0, sign_pattern(params))
+    a, _, _ = prior_model(params)
+    return w, predict_windows(w, runs, prior_gains(params), 0.0, sign_pattern(params), np.diag(a[3:, :3]),
+                              prior_offset(params)[3:])
 
 
 def oe_free_run(frame, horizon_s, ide: Identification):
@@ -161,9 +167,28 @@ def run_study(frame: pd.DataFrame, horizons=HORIZONS, id_horizon_s: float = 0.5,
         ang = sim.angles[0]
         loops[key] = ang
         err = np.rad2deg(ang - meas)
-        closed.append({"params": key, **{a: float(np.sqrt(np.mean(err[:, k] ** 2))) for k, a in enumerate(schema.ANGLES)}})
+        closed.append({"params": key, **{a: float(np.sqrt(np.mean(err[:, k] ** 2))) for k, a in enumerate(schema.ANGLES)},
+                       "max_real_pole": loop_pole(p)})
     return {"identification": ide, "identification_restoring": ide_r, "params": sets, "free_run": rows,
             "closed_loop": closed, "series": {"free_run": series, "closed_loop": loops}}
+
+
+def loop_pole(params: HoverParams) -> float:
+    """The largest real part (1/s) of the poles of the project's LQR loop designed and closed on the prior
+    model of `params` (its restoring stiffness included): negative when the loop is stable."""
+    a, b, _ = prior_model(params)
+    return float(np.max(np.linalg.eigvals(a - b @ LQRController().gain(params)).real))
+
+
+def rig_match(study: dict, horizon_s: float = 2.0, goal_deg: float = 2.0) -> dict:
+    """How far the full model with the measured parameters is from the rig over a `horizon_s` free run."""
+    row = next((r for r in study["free_run"] if (r["model"], r["params"], r["horizon_s"]) == ("full", "measured",
+                                                                                             horizon_s)), None)
+    if row is None:
+        return {}
+    errors = {a: row[a] for a in schema.ANGLES}
+    return {"model": "full", "params": "measured", "horizon_s": horizon_s, "rms_deg": errors, "goal_deg": goal_deg,
+            "within_goal": bool(max(errors.values()) <= goal_deg)}
 
 
 def verdicts(study: dict) -> list[dict]:
@@ -191,9 +216,9 @@ def notes(study: dict) -> list[str]:
                        + ", ".join(f"{a} ({am[a]:.3f} vs Table 5 {a5[a]:.3f} deg)" for a in worse)
                        + ". Over short horizons the error is dominated by the derivative filter's lagging "
                          "initial rate, which no parameter changes.")
-    out.append("The prior, hybrid and full models have no restoring moment; the rig has one (the stand's "
-               "pendulum stiffness, k_psi, k_theta, k_phi), so every model without it drifts over 2 s; "
-               "only the output-error model with restoring terms follows the rig over 2 s.")
+    out.append("Table 5 has no restoring moment; the rig has one (the stand's pendulum stiffness and offset, "
+               "k and c per axis), which the measured parameters carry into the prior, hybrid and full models "
+               "(`HoverParams.restoring_stiffness`, `restoring_offset`): without it every model drifts over 2 s.")
     out.append("The closed loop uses this project's LQR, not the rig's controller (unknown), so its error "
                "mixes the plant mismatch with the controller mismatch.")
     return out
@@ -213,7 +238,7 @@ def summarize(study: dict, extra: dict | None = None) -> dict:
         "identification_detail": {"prior": study["identification"].to_dict(),
                                   "restoring": study["identification_restoring"].to_dict()},
         "free_run": clean(study["free_run"]), "closed_loop": clean(study["closed_loop"]),
-        "verdicts": verdicts(study), "notes": notes(study),
+        "verdicts": verdicts(study), "notes": notes(study), "rig_match": rig_match(study),
         "measured_params": params_to_dict(study["params"]["measured"]), **(extra or {}),
     }
 
@@ -230,7 +255,8 @@ def markdown(summary: dict) -> str:
     for r in summary["free_run"]:
         lines.append(f"| {r['model']} | {r['params']} | {r['horizon_s']:g} | {r['psi']:.3f} | {r['theta']:.3f} "
                      f"| {r['phi']:.3f} |")
-    lines += ["", "| closed loop | ψ (deg) | θ (deg) | φ (deg) |", "|---|---|---|---|"]
+    lines += ["", "| closed loop | ψ (deg) | θ (deg) | φ (deg) | largest real pole of the LQR loop (1/s) |",
+              "|---|---|---|---|---|"]
     for r in summary["closed_loop"]:
-        lines.append(f"| {r['params']} | {r['psi']:.3f} | {r['theta']:.3f} | {r['phi']:.3f} |")
+        lines.append(f"| {r['params']} | {r['psi']:.3f} | {r['theta']:.3f} | {r['phi']:.3f} | {r['max_real_pole']:.3g} |")
     return "\n".join(lines)

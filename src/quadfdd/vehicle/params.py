@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, field, replace
 
 from quadfdd.errors import QuadfddError
@@ -35,6 +36,12 @@ class HoverParams:
         Voltage saturation of the amplifier (V).
     v_base : float
         Base (hover) voltage of every motor (V).
+    restoring_stiffness : tuple of 3 floats
+        The stand's restoring stiffness k on (psi, theta, phi): angular acceleration per radian of
+        angle (rad/s² per rad; negative restores). Table 5 has none (zeros); the measured rig has.
+    restoring_offset : tuple of 3 floats
+        The stand's constant angular acceleration c on (psi, theta, phi) (rad/s²: imbalance, cables).
+        The restoring torque about each axis is J·(k·angle + c) (`quadfdd.plant.dynamics.restoring`).
     """
 
     kf: float = 0.1188
@@ -47,11 +54,22 @@ class HoverParams:
     v_min: float = 0.0
     v_max: float = 24.0
     v_base: float = 3.5
+    restoring_stiffness: tuple = (0.0, 0.0, 0.0)
+    restoring_offset: tuple = (0.0, 0.0, 0.0)
 
     def __post_init__(self):
         for name in ("kf", "kq", "jr", "tau_m", "k_omega"):
             if not getattr(self, name) > 0:
                 raise QuadfddError(f"HoverParams.{name} must be positive, got {getattr(self, name)}")
+        for name in ("restoring_stiffness", "restoring_offset"):
+            value = getattr(self, name)
+            try:
+                ok = len(value) == 3 and all(math.isfinite(float(v)) for v in value)
+            except (TypeError, ValueError):
+                ok = False
+            if not ok:
+                raise QuadfddError(f"HoverParams.{name} must be 3 finite numbers (psi, theta, phi), got {value!r}")
+            object.__setattr__(self, name, tuple(float(v) for v in value))
         if not 0 <= self.prop_inertia_share < 1:
             raise QuadfddError("HoverParams.prop_inertia_share must lie in [0, 1)")
         if not self.v_min <= self.v_base <= self.v_max:
@@ -138,18 +156,21 @@ def quanser_params() -> HoverParams:
 
 
 def quanser_hover_measured() -> HoverParams:
-    """Table 5 with the input gains and motor time constant identified on the measured Quanser rig.
+    """The measured Quanser rig: Table 5 with the gains, motor time constant and restoring moment
+    identified on it (the rig-matched plant).
 
     Numbers from ``benchmarks/rig.py`` (``quadfdd rig ../shared/data/quanser_hover``, output-error
-    identification with restoring terms over 0.5 s windows), run 2026-12-17. Only the ratios are
-    identifiable: Kf·l/Jxx = 0.1004 rad/s²/V, Kf·l/Jyy = 0.0761, |Kt,c|/Jzz = 0.0223, τ_m = 0.0547 s;
-    l and Jzz stay Table 5's, Kf is the mean implied by the two tilt gains, Jxx and Jyy meet each
-    gain. v_base is the record's mean voltage. Not representable here: the rig's restoring stiffness
-    (about −5.8 and −7.5 rad/s² per rad on pitch and roll, −0.85 on yaw), which no model of this
-    project has.
+    identification with restoring terms over 0.5 s windows, its "measured preset" line). Only the
+    ratios are identifiable: Kf·l/Jxx = 0.1004 rad/s²/V, Kf·l/Jyy = 0.0761, |Kt,c|/Jzz = 0.0223,
+    τ_m = 0.0547 s; l and Jzz stay Table 5's, Kf is the mean implied by the two tilt gains, Jxx and
+    Jyy meet each gain. v_base is the record's mean voltage. The stand's restoring stiffness k and
+    offset c per axis (ψ, θ, φ) are the identified ones: with them the full model follows the rig
+    within 2° over 2 s free runs (README, the rig tables).
     """
     return HoverParams(kf=0.024735, kq=0.0024509, tau_m=0.054671, v_base=2.8432,
-                       airframe=quanser_hover(inertia=(0.048523, 0.064008, 0.110)))
+                       airframe=quanser_hover(inertia=(0.048523, 0.064008, 0.110)),
+                       restoring_stiffness=(-0.85198, -5.77329, -7.46653),
+                       restoring_offset=(-0.003427, -0.013766, -0.027737))
 
 
 PARAM_PRESETS = {"paper": paper_params, "table5": paper_params, "quanser": quanser_params,

@@ -52,6 +52,13 @@ def quantize(angle, step: float):
     return np.round(angle / step) * step
 
 
+def filter_step(z0, z1, y, ad, bd, c):
+    """One period of the derivative filter in state form: (rate estimate, next z0, next z1) for the
+    input `y`; elementwise, so numpy runs it over arrays and numba compiles it for the closed loop."""
+    rate = z0 * c[0] + z1 * c[1]
+    return (rate, z0 * ad[0, 0] + z1 * ad[0, 1] + y * bd[0], z0 * ad[1, 0] + z1 * ad[1, 1] + y * bd[1])
+
+
 class DerivativeFilter:
     """H(s) = wn² s / (s² + 2 ζ wn s + wn²), discretised exactly for a zero-order-held input.
 
@@ -71,6 +78,6 @@ class DerivativeFilter:
         self.z = np.zeros(tuple(shape) + (2,))
 
     def step(self, y):
-        out = self.z @ self.c
-        self.z = self.z @ self.ad.T + y[..., None] * self.bd
+        out, z0, z1 = filter_step(self.z[..., 0], self.z[..., 1], y, self.ad, self.bd, self.c)
+        self.z = np.stack([z0, z1], axis=-1)
         return out
