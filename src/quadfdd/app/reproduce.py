@@ -169,11 +169,14 @@ def physical_truth(train, test, params) -> dict:
     return {int(r): physical_channels(run, spread) for r, run in runs_of(test)}
 
 
-def seed_spread(seeds, settle: float = 0.0, params: HoverParams | None = None, progress=None) -> list[dict]:
+def seed_spread(seeds, settle: float = 0.0, params: HoverParams | None = None, progress=None,
+                selections: dict | None = None) -> list[dict]:
     """The experiment's rates over several seeds: one row per (variant, group) with the rate pooled over
     every run of every seed and its Clopper–Pearson 95 % interval, and the range of the per-seed rates.
 
-    The single-seed report shows one draw; this says how far another seed would move it.
+    The single-seed report shows one draw; this says how far another seed would move it. A dict given
+    as `selections` receives, per seed, the method the hybrid model fitted to each term (Table 3's
+    selection) of the variants with hybrid secondary variables.
     """
     import numpy as np
 
@@ -186,6 +189,8 @@ def seed_spread(seeds, settle: float = 0.0, params: HoverParams | None = None, p
         labels, physical = labels_of(test), physical_truth(train, test, params)
         for name, opts in VARIANTS.items():
             fdd = DoubleGranularityFDD(params=params, decimate=factor, settle=settle, **opts).fit(train)
+            if selections is not None and opts["secondary"] == "hybrid":
+                selections[seed] = fdd.secondary_.methods()
             for group, s in summarize(fdd.diagnose(test), labels, params.airframe, physical).items():
                 per.setdefault((name, group), []).append(s)
         if progress is not None:

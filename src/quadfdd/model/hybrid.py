@@ -535,11 +535,18 @@ class HybridModel(ParamsMixin):
         return out
 
 
-def quick_sweep() -> Sweep:
+def quick_sweep(params: HoverParams | None = None, controller: LQRController | None = None) -> Sweep:
     """The 3 x 3 grid from 2 rad/s of `table3` and of the pipeline's hybrid secondary variables (the
     degrees are those of the 10 x 10 grid of ``quadfdd model``: products of rates 1.000, the yaw rotor
-    term ~0)."""
-    return Sweep.grid(3, low_frequency=2.0)
+    term ~0), with a transient of at least 8 time constants of the loop's slowest pole on `params`
+    (a stand with a restoring moment settles more slowly: the measured rig's loop at −2.1 /s)."""
+    import dataclasses
+
+    sweep = Sweep.grid(3, low_frequency=2.0)
+    slowest = -float(np.max((controller or LQRController()).poles(params or HoverParams()).real))
+    if slowest > 0 and 8.0 / slowest > sweep.transient_time:
+        sweep = dataclasses.replace(sweep, transient_time=8.0 / slowest)
+    return sweep
 
 
 def table3(train_frame: pd.DataFrame, params: HoverParams | None = None, sweep=None) -> dict:
@@ -559,7 +566,7 @@ def table3(train_frame: pd.DataFrame, params: HoverParams | None = None, sweep=N
         ``terms`` (rows of `HybridModel.to_table`), ``note``, ``A_hybrid`` and ``B_hybrid`` (lists),
         ``state_names``, ``sweep``.
     """
-    sweep = quick_sweep() if sweep is None else sweep
+    sweep = quick_sweep(params) if sweep is None else sweep
     return table3_of(HybridModel(params=params, sweep=sweep).fit(train_frame))
 
 

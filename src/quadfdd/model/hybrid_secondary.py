@@ -48,7 +48,7 @@ class HybridSecondaryVariables(ParamsMixin):
 
     def fit(self, healthy: pd.DataFrame, y=None) -> HybridSecondaryVariables:
         """Fit the hybrid model (measure, select, fit every term) on healthy runs. Returns self."""
-        sweep = quick_sweep() if self.sweep is None else self.sweep
+        sweep = quick_sweep(self.params) if self.sweep is None else self.sweep
         self.model_ = HybridModel(params=self.params, sweep=sweep).fit(healthy)
         values = self.model_.term_values(healthy)
         self.constant_ = {}

@@ -50,6 +50,11 @@ class LQRController:
         p = solve_continuous_are(a, b, np.diag(self.q), rr)
         return np.linalg.solve(rr, b.T @ p)
 
+    def poles(self, params: HoverParams) -> np.ndarray:
+        """Poles (1/s) of the loop closed on the prior model it is designed on, eig(A − B K)."""
+        a, b, _ = prior_model(params)
+        return np.linalg.eigvals(a - b @ self.gain(params))
+
     def command(self, params: HoverParams, x_hat, x_ref=None, gain=None) -> np.ndarray:
         """The control law, the one every closed loop uses: V = clip(v_base + (x_ref − x̂) Kᵀ).
 

@@ -176,8 +176,7 @@ def run_study(frame: pd.DataFrame, horizons=HORIZONS, id_horizon_s: float = 0.5,
 def loop_pole(params: HoverParams) -> float:
     """The largest real part (1/s) of the poles of the project's LQR loop designed and closed on the prior
     model of `params` (its restoring stiffness included): negative when the loop is stable."""
-    a, b, _ = prior_model(params)
-    return float(np.max(np.linalg.eigvals(a - b @ LQRController().gain(params)).real))
+    return float(np.max(LQRController().poles(params).real))
 
 
 def rig_match(study: dict, horizon_s: float = 2.0, goal_deg: float = 2.0) -> dict:
