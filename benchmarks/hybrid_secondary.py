@@ -70,7 +70,7 @@ def term_methods(seeds, train_runs: int, samples: int) -> str:
         sec = HybridSecondaryVariables().fit(train)
         for term, method in sec.methods().items():
             methods.setdefault(term, Counter())[method] += 1
-        left_out.update(sec.constant_)
+        left_out.update(sec.constant_.keys())
     lines = ["| term | method fitted (seeds) | monitored |", "|---|---|---|"]
     for term, counts in methods.items():
         col = {"body": "tau_b", "rotor": "tau_r"}[term.split("_")[0]] + "_" + term.split("_")[1]
@@ -78,7 +78,8 @@ def term_methods(seeds, train_runs: int, samples: int) -> str:
         lines.append(f"| {term} | {', '.join(f'{m} {k}' for m, k in counts.most_common())} | {where} |")
     lines += ["", f"The hybrid model fitted on each seed's {train_runs} healthy training runs (3 x 3 closed-loop "
                   "sweep for the nonlinearity measure, the Mamdani selector on the measured characteristics). "
-                  "The yaw body term is identically zero with Jxx = Jyy and is never monitored."]
+                  "A Taylor expansion of a product of rates at zero rates is identically zero: those terms give "
+                  "nothing to monitor and the coarse stage keeps the angles, voltages and aerodynamic torques."]
     return "\n".join(lines)
 
 

@@ -34,6 +34,7 @@ from quadfdd.plant.controller import LQRController
 from quadfdd.plant.dynamics import RotorState, full_dynamics
 from quadfdd.plant.prior import prior_model, prior_offset
 from quadfdd.plant.simulate import rk4_step, simulate
+from quadfdd.rig.healthy import NOTE, RUN_S, TRAIN_SHARE, healthy_scores
 from quadfdd.vehicle.params import HoverParams, paper_params
 
 HORIZONS = (0.1, 0.5, 2.0)
@@ -169,8 +170,10 @@ def run_study(frame: pd.DataFrame, horizons=HORIZONS, id_horizon_s: float = 0.5,
         err = np.rad2deg(ang - meas)
         closed.append({"params": key, **{a: float(np.sqrt(np.mean(err[:, k] ** 2))) for k, a in enumerate(schema.ANGLES)},
                        "max_real_pole": loop_pole(p)})
+    say("the monitors on the healthy record (fitted on its first part)")
+    healthy = healthy_scores(frame, sets["measured"])
     return {"identification": ide, "identification_restoring": ide_r, "params": sets, "free_run": rows,
-            "closed_loop": closed, "series": {"free_run": series, "closed_loop": loops}}
+            "closed_loop": closed, "healthy": healthy, "series": {"free_run": series, "closed_loop": loops}}
 
 
 def loop_pole(params: HoverParams) -> float:
@@ -238,6 +241,7 @@ def summarize(study: dict, extra: dict | None = None) -> dict:
                                   "restoring": study["identification_restoring"].to_dict()},
         "free_run": clean(study["free_run"]), "closed_loop": clean(study["closed_loop"]),
         "verdicts": verdicts(study), "notes": notes(study), "rig_match": rig_match(study),
+        "healthy_rig": {"rows": clean(study.get("healthy", [])), "note": NOTE.format(share=TRAIN_SHARE, run_s=RUN_S)},
         "measured_params": params_to_dict(study["params"]["measured"]), **(extra or {}),
     }
 
@@ -258,4 +262,10 @@ def markdown(summary: dict) -> str:
               "|---|---|---|---|---|"]
     for r in summary["closed_loop"]:
         lines.append(f"| {r['params']} | {r['psi']:.3f} | {r['theta']:.3f} | {r['phi']:.3f} | {r['max_real_pole']:.3g} |")
+    healthy = summary.get("healthy_rig", {})
+    if healthy.get("rows"):
+        cols = list(dict.fromkeys(k for r in healthy["rows"] for k in r))
+        lines += ["", "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+        lines += ["| " + " | ".join("" if r.get(c) is None else str(r[c]) for c in cols) + " |" for r in healthy["rows"]]
+        lines += ["", healthy["note"]]
     return "\n".join(lines)
