@@ -193,3 +193,30 @@ def test_rig_command_writes_the_report(tmp_path):
         assert (tmp_path / name).is_file(), name
     summary = json.loads((tmp_path / "rig.json").read_text())
     assert {r["parameter"] for r in summary["identification"]} >= {"Kt,c/Jzz", "Kf*l/Jxx", "Kf*l/Jyy", "tau_m"}
+
+
+def test_the_record_is_cut_into_training_and_held_out_runs():
+    import pandas as pd
+
+    from quadfdd import schema
+    from quadfdd.rig.healthy import split, with_rotor_speeds
+    from quadfdd.vehicle.params import quanser_hover_measured
+
+    t = np.arange(0, 10.0, 0.002)
+    frame = pd.DataFrame({schema.RUN: 0, schema.TIME: t, **{v: 2.8 + 0.1 * np.sin(t) for v in schema.voltages()}})
+    train, test = split(frame, share=0.6, run_s=2.0)
+    assert train[schema.RUN].nunique() == 3 and test[schema.RUN].nunique() == 2
+    assert train[schema.TIME].max() < 2.0 and set(train[schema.RUN]).isdisjoint(set(test[schema.RUN]))
+    assert len(train) + len(test) == len(frame)
+    p = quanser_hover_measured()
+    omega = with_rotor_speeds(frame, p)[schema.rotor_speeds()].to_numpy()
+    # the motor lag's steady state: k_omega times the (slowly varying) voltage, after a few time constants
+    np.testing.assert_allclose(omega[-1], p.k_omega * frame[schema.voltages()].to_numpy()[-1], rtol=1e-2)
+
+
+@needs_rig
+def test_the_healthy_rig_record_scored_with_both_secondary_variables(study):
+    rows = {r["secondary"]: r for r in study["healthy"]}
+    assert set(rows) == {"hybrid", "physics"}
+    physics = rows["physics"]
+    assert physics["calibration"] == "calibrated" and 0 <= physics["runs alarmed"] <= physics["held-out runs"]
