@@ -260,6 +260,7 @@ def _observability(us, ys, s: int, constant: bool) -> tuple[np.ndarray, np.ndarr
     return left, sv
 
 
+@np.errstate(over="ignore", invalid="ignore")  # an unstable A_ overflows: checked below, one clear error
 def _input_matrices(a, c, us, ys, constant: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """B, D and a constant output offset (zero unless `constant`) by least squares on the outputs.
 
