@@ -36,7 +36,8 @@ def segment_thresholds(min_throttle, max_tilt_deg, max_rate, min_duration, skip_
 
 
 def read_options_decorator(command):
-    """--rate, --airframe, --battery-voltage, --system (the command pops the last with `log_selection`)."""
+    """--rate, --airframe, --battery-voltage, --system, --max-memory (the command pops the last two with
+    `log_selection`)."""
     for option in reversed([
         click.option("--rate", "rate_hz", type=float, default=None,
                      help="Time-base rate (Hz); default: the attitude topic's own rate."),
@@ -47,6 +48,9 @@ def read_options_decorator(command):
         click.option("--system", "system", type=click.IntRange(0, 255), default=None,
                      help="MAVLink system id of the vehicle to read from a .tlog holding several "
                           "(logs-info lists them)."),
+        click.option("--max-memory", "max_memory", default=None,
+                     help="Memory a log may take to read (8G, 500M); default $QUADFDD_MEMORY_LIMIT or 4G. A log "
+                          "whose estimate exceeds it is refused before reading."),
     ]):
         command = option(command)
     return command
@@ -54,8 +58,8 @@ def read_options_decorator(command):
 
 def log_selection(kw: dict) -> dict:
     """The `read_log` options of `read_options_decorator` beyond rate, airframe and battery (popped from `kw`)."""
-    system = kw.pop("system", None)
-    return {} if system is None else {"system": system}
+    chosen = {"system": kw.pop("system", None), "max_memory": kw.pop("max_memory", None)}
+    return {k: v for k, v in chosen.items() if v is not None}
 
 
 @click.command("logs-info")
@@ -68,18 +72,26 @@ def logs_info(files, rate_hz, airframe, battery_voltage, min_throttle, max_tilt_
     """Read flight logs (.ulg, .bin, .tlog) and print topics used, duration, rate, what was estimated,
     what was repaired and the analysable segments; a .tlog holding several vehicles lists them."""
     from quadfdd.errors import QuadfddError
-    from quadfdd.io.logs import read_log
+    from quadfdd.io.logs import build_flight_log, describe_raw, read_raw
     from quadfdd.io.timeline.segments import select_segment
     from quadfdd.io.tlog import MixedLogError, describe_systems
+    from quadfdd.vehicle.airframe import airframe_preset
 
     reports, selection = [], log_selection(kw)
+    vehicle = airframe_preset(airframe)
     for path in files:
         try:
-            log = read_log(path, rate_hz=rate_hz, airframe=airframe, battery_voltage=battery_voltage, **selection)
+            raw = read_raw(path, n_motors=vehicle.n_motors, **selection)
         except MixedLogError as exc:  # describe the vehicles: the user picks one with --system
             reports.append((None, {"source": str(path), "systems": exc.systems, "error": str(exc),
                                    "text": f"{path}: MAVLink telemetry log of several vehicles: "
                                            f"{describe_systems(exc.systems)}; give --system N"}, None))
+            continue
+        try:
+            log = build_flight_log(raw, rate_hz=rate_hz, airframe=vehicle, battery_voltage=battery_voltage)
+        except QuadfddError as exc:  # readable, but not as a frame: say what it has and what is missing
+            reports.append((None, {**describe_raw(raw), "error": str(exc),
+                                   "text": describe_raw(raw)["text"] + f"\nnot analysable: {exc}"}, None))
             continue
         try:
             segs = select_segment(log.frame, **segment_thresholds(min_throttle, max_tilt_deg, max_rate,

@@ -3,12 +3,13 @@
 Messages read (``TimeUS`` is the clock; t = 0 at the first time-stamped message):
 
 - ``ATT`` Roll, Pitch, Yaw (deg) -> phi, theta, psi (rad; psi and phi unwrapped); DesRoll, DesPitch,
-  DesYaw -> setpoints;
+  DesYaw -> setpoints; without ATT, the EKF's attitude ``XKF1`` (EKF3, core 0) or ``NKF1`` (EKF2,
+  ArduCopter 3.4 and later) or the secondary ``AHR2``, with a note;
 - ``RATE`` R, P, Y (deg/s, body rates) -> phi_dot, theta_dot, psi_dot (fallback ``IMU`` GyrX/Y/Z, rad/s);
 - ``RCOU`` C1..C14 (PWM µs): motor m is the channel whose ``SERVOn_FUNCTION`` is 32 + m (else Cm),
   normalised over MOT_PWM_MIN..MOT_PWM_MAX, or RC3_MIN..RC3_MAX when those are 0 (ArduPilot's own
   rule), or `pwm_range` when given;
-- ``BAT`` Volt (instance 0);
+- ``BAT`` Volt (instance 0), or ``CURR`` Volt (ArduCopter 3.4 and earlier);
 - ``ESC`` RPM per instance (instance i is motor i + 1), when logged;
 - ``EV`` 10 ARMED / 11 DISARMED and ``ARM`` ArmState -> armed; ``EV`` 28 NOT_LANDED / 18 LAND_COMPLETE
   -> landed. The state before the first such event is taken as the opposite of that event's.
@@ -16,6 +17,7 @@ Messages read (``TimeUS`` is the clock; t = 0 at the first time-stamped message)
 
 from __future__ import annotations
 
+import struct
 from collections import defaultdict
 from pathlib import Path
 
@@ -25,44 +27,54 @@ from quadfdd.errors import QuadfddError, require
 from quadfdd.io.conversions import RPM_TO_RAD_S, continuous_angle, pwm_to_unit
 from quadfdd.io.quiet import silenced_output
 from quadfdd.io.rawlog import RawLog, Stream, built, event_stream, rebase, seconds_since
-from quadfdd.io.timeline.timebase import damaged_stamp_note, increasing, time_outliers
+from quadfdd.io.timeline.repairs import repair
+from quadfdd.io.timeline.timebase import clock_note, damaged_stamp_note, increasing, time_outliers, unwrap_clocks
 
 DEFAULT_PWM_RANGE = (1000.0, 2000.0)
 MOTOR_FUNCTION_BASE = 32  # SERVOn_FUNCTION 33 is Motor 1
 EV_ARMED, EV_DISARMED, EV_LAND_COMPLETE, EV_NOT_LANDED = 10, 11, 18, 28
 WANTED = ("ATT", "RATE", "RCOU", "BAT", "ESC", "IMU", "EV", "ARM", "PARM")
+#: read only when the message before them is absent (they are large): type -> the one it stands in for
+FALLBACKS = {"IMU": "RATE", "XKF1": "ATT", "NKF1": "ATT", "AHR2": "ATT", "CURR": "BAT"}
 #: messages sampled periodically: their time stamps are checked for damage (events are not periodic)
-PERIODIC = ("ATT", "RATE", "RCOU", "BAT", "ESC", "IMU")
+PERIODIC = ("ATT", "RATE", "RCOU", "BAT", "ESC", "IMU", "XKF1", "NKF1", "AHR2", "CURR")
+#: attitude sources, best first
+ATTITUDE_SOURCES = ("ATT", "XKF1", "NKF1", "AHR2")
 
 EXPECTED = {
-    "attitude": ["ATT"],
+    "attitude": list(ATTITUDE_SOURCES),
     "rates": ["RATE", "IMU"],
     "motors": ["RCOU"],
-    "battery": ["BAT"],
+    "battery": ["BAT", "CURR"],
 }
 
 
 def read_dataflash(path: Path, *, n_motors: int, pwm_range=None) -> RawLog:
     """Parse an ArduPilot DataFlash log into canonical streams (see the module docstring)."""
     require("pymavlink", "logs")
-    rows, counts, t0 = _collect(path)
+    rows, counts, t0, cuts = _collect(path)
+    field_types = rows.pop("_types")
     params = _params(rows.pop("PARM", []))
     present = sorted(k for k, v in counts.items() if v)
     if t0 is None:
         raise QuadfddError(
             f"{path.name}: the DataFlash log holds no time-stamped messages; the file is truncated or corrupt"
         )
-    notes = []
+    notes, repairs = [], []
+    for unread, name, note in cuts:  # n: the bytes not read
+        notes.append(note)
+        repairs.append(repair("format_change", name, None, None, unread, note))
+    _unwrap_clock(rows, t0, notes, repairs)
     for kind in PERIODIC:
         if rows.get(kind):
             rows[kind] = _plausible_rows(kind, rows[kind], notes)
     lo, hi, range_source = _pwm_range(params, pwm_range)
     builders = {
-        "attitude": lambda: _attitude(rows.get("ATT"), t0),
+        "attitude": lambda: _attitude(rows, t0, notes),
         "setpoint": lambda: _setpoint(rows.get("ATT"), t0),
         "rates": lambda: _rates(rows, t0, notes),
         "motors": lambda: _motors(rows.get("RCOU"), t0, params, n_motors, lo, hi, notes),
-        "battery": lambda: _battery(rows.get("BAT"), t0),
+        "battery": lambda: _battery(rows, t0, notes, field_types),
         "esc": lambda: _esc(rows.get("ESC"), t0, n_motors),
         "armed": lambda: _armed(rows, t0),
         "landed": lambda: _events(rows.get("EV"), t0, "landed", {EV_LAND_COMPLETE: True, EV_NOT_LANDED: False}),
@@ -74,7 +86,7 @@ def read_dataflash(path: Path, *, n_motors: int, pwm_range=None) -> RawLog:
     info = {"pwm_range": [lo, hi], "pwm_range_source": range_source, "time_origin_us": int(t0 - shift * 1e6),
             **{key.lower(): params[key] for key in ("FRAME_CLASS", "FRAME_TYPE") if key in params}}
     return RawLog(path.name, "dataflash", {k: v for k, v in streams.items() if v is not None}, EXPECTED,
-                  present, notes, info)
+                  present, notes, info, repairs=repairs)
 
 
 FIELDS = {
@@ -82,6 +94,10 @@ FIELDS = {
     "RATE": ("TimeUS", "R", "P", "Y"),
     "IMU": ("TimeUS", "GyrX", "GyrY", "GyrZ", "I"),
     "BAT": ("TimeUS", "Volt", "Instance"),
+    "CURR": ("TimeUS", "Volt"),
+    "XKF1": ("TimeUS", "Roll", "Pitch", "Yaw", "C"),
+    "NKF1": ("TimeUS", "Roll", "Pitch", "Yaw"),
+    "AHR2": ("TimeUS", "Roll", "Pitch", "Yaw"),
     "ESC": ("TimeUS", "RPM", "Instance"),
     "EV": ("TimeUS", "Id"),
     "ARM": ("TimeUS", "ArmState"),
@@ -89,8 +105,63 @@ FIELDS = {
 }
 
 
+FMT_HEAD = b"\xa3\x95\x80"
+FMT_BODY = struct.Struct("<BB4s16s64s")
+FMT_CHARS = set("abBhHiIfdnNZcCeELMqQ")
+
+
+def format_redefinition(path: Path):
+    """(byte offset, message name, old format, new format) of the first FMT that redefines a message
+    type differently from its first definition, or None.
+
+    DFReader keeps a type's first length while it indexes and its last format while it reads, so a
+    redefinition makes it misread what follows without a word.
+    """
+    import mmap
+
+    seen = {}
+    with open(path, "rb") as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as data:
+        p = data.find(FMT_HEAD)
+        while p >= 0 and p + 3 + FMT_BODY.size <= len(data):
+            type_id, length, name, fmt, columns = FMT_BODY.unpack_from(data, p + 3)
+            name, fmt = name.rstrip(b"\0"), fmt.rstrip(b"\0")
+            if name.isalnum() and fmt and set(fmt.decode("latin-1")) <= FMT_CHARS:  # a real FMT, not data
+                key = (length, name, fmt, columns.rstrip(b"\0"))
+                if type_id in seen and seen[type_id] != key:
+                    return p, name.decode(), seen[type_id][2].decode(), fmt.decode()
+                seen.setdefault(type_id, key)
+            p = data.find(FMT_HEAD, p + 3)
+    return None
+
+
 def _collect(path: Path):
-    """Rows of the wanted messages as tuples, message counts by type, and the first TimeUS of the log."""
+    """Rows of the wanted messages as tuples, message counts by type, the first TimeUS of the log, and
+    the notes of reading it (a format redefined mid-file ends the reading there)."""
+    redefined = format_redefinition(path)
+    if redefined is None:
+        rows, counts, t0 = _collect_file(path, path)
+        return rows, counts, t0, []
+    import tempfile
+
+    offset, name, old, new = redefined
+    size = path.stat().st_size
+    with tempfile.TemporaryDirectory() as tmp:  # DFReader reads files: the part before the redefinition
+        head = Path(tmp) / path.name
+        with open(path, "rb") as src, open(head, "wb") as dst:
+            left = offset
+            while left > 0:  # in chunks: the log may be larger than memory
+                chunk = src.read(min(left, 1 << 24))
+                dst.write(chunk)
+                left -= len(chunk)
+        rows, counts, t0 = _collect_file(head, path)
+    note = (f"the format of {name} is redefined at byte {offset:,} of {size:,} ({old!r} -> {new!r}): the log is read "
+            f"up to there; the last {size - offset:,} bytes ({(size - offset) / size:.0%}) are not read (a log whose "
+            "formats change mid-file is damaged or spliced; its later messages cannot be told apart)")
+    return rows, counts, t0, [(size - offset, name, note)]
+
+
+def _collect_file(path: Path, named: Path):
+    """`_collect` of one file (`named` for messages)."""
     from pymavlink import DFReader
 
     try:
@@ -99,16 +170,21 @@ def _collect(path: Path):
             counts = {reader.formats[i].name: int(c) for i, c in enumerate(reader.counts)
                       if c and i in reader.formats}
             t0 = _first_time(reader)
-            wanted = [k for k in WANTED if k != "IMU"]
-            rows = _rows(reader, wanted)
-            if not rows.get("RATE") and counts.get("IMU"):  # raw gyro only as a fallback: it is large
-                rows.update(_rows(reader, ["IMU"]))
+            rows = _rows(reader, list(WANTED))
+            # raw gyro, EKF attitude, old battery message: only as fallbacks, they are large or redundant
+            for kind, instead in FALLBACKS.items():
+                if counts.get(kind) and not rows.get(instead) and kind not in rows:
+                    if instead == "ATT" and any(rows.get(k) for k in ATTITUDE_SOURCES):
+                        continue
+                    rows.update(_rows(reader, [kind]))
     except Exception as exc:  # DFReader raises assorted errors on damaged files
         raise QuadfddError(
-            f"{path.name}: cannot be parsed as an ArduPilot DataFlash log ({type(exc).__name__}: {exc}); "
+            f"{named.name}: cannot be parsed as an ArduPilot DataFlash log ({type(exc).__name__}: {exc}); "
             f"the file is corrupt or truncated"
         ) from None
     counts.pop("FMT", None)
+    # the type letter of each field (CURR's Volt is centivolts in an int16 in ArduCopter 3.4)
+    rows["_types"] = {f.name: dict(zip(f.columns, str(f.format))) for f in reader.formats.values()}
     return rows, counts, t0
 
 
@@ -146,13 +222,32 @@ def _params(rows) -> dict:
     return params
 
 
+def _stamps(rows) -> np.ndarray:
+    """TimeUS of row tuples as floats (NaN where a damaged row has no number there)."""
+    try:
+        return np.array([r[0] for r in rows], dtype=float)
+    except (TypeError, ValueError):
+        return np.array([r[0] if isinstance(r[0], (int, float)) else np.nan for r in rows], dtype=float)
+
+
+def _unwrap_clock(rows, t0, notes, repairs):
+    """Undo TimeUS resets and wraps (`quadfdd.io.timeline.timebase.unwrap_clocks`) in every time-stamped
+    message type, in place, with a note and a repair for each."""
+    kinds = [k for k, v in rows.items() if v and k != "PARM"]
+    stamps = {k: _stamps(rows[k]) * 1e-6 for k in kinds}
+    fixed, events = unwrap_clocks(stamps, {k: k in PERIODIC for k in kinds})
+    for kind, name, _, before, after, shift in events:
+        origin = t0 * 1e-6
+        note = clock_note(kind, name, before, after, shift, origin)
+        notes.append(note)
+        repairs.append(repair(kind, name, before - origin, after + shift - origin, 1, note))
+    for k in {e[1] for e in events}:
+        rows[k] = [(t * 1e6,) + tuple(r[1:]) for t, r in zip(fixed[k], rows[k])]
+
+
 def _plausible_rows(kind, rows, notes):
     """`rows` of one message type without those whose TimeUS is damaged (see `quadfdd.io.timeline.timebase`)."""
-    try:
-        stamps = np.array([r[0] for r in rows], dtype=float)
-    except (TypeError, ValueError):
-        stamps = np.array([r[0] if isinstance(r[0], (int, float)) else np.nan for r in rows], dtype=float)
-    damaged = time_outliers(stamps)  # in file order; `_table` sorts what is left
+    damaged = time_outliers(_stamps(rows))  # in file order; `_table` sorts what is left
     if not damaged.any():
         return rows
     notes.append(damaged_stamp_note(kind, int(damaged.sum())))
@@ -168,13 +263,20 @@ def _table(rows, t0):
     return t[keep], arr[keep, 1:]
 
 
-def _attitude(rows, t0):
-    if not rows:
+def _attitude(rows, t0, notes):
+    kind = next((k for k in ATTITUDE_SOURCES if rows.get(k)), None)
+    if kind is None:
         return None
-    t, a = _table(rows, t0)
+    picked = rows[kind]
+    if kind == "XKF1":
+        picked = [r for r in picked if not r[4]]  # core 0
+    t, a = _table(picked, t0)
     rad = np.radians(a)
-    return Stream("ATT", t, {"phi": continuous_angle(rad[:, 0]), "theta": rad[:, 1],
-                             "psi": continuous_angle(rad[:, 2])})
+    if kind != "ATT":
+        what = {"XKF1": "the EKF3 estimate (core 0)", "NKF1": "the EKF2 estimate", "AHR2": "the secondary AHRS"}
+        notes.append(f"attitude from {kind}, {what[kind]}: ATT is not logged (no attitude setpoints)")
+    return Stream(kind, t, {"phi": continuous_angle(rad[:, 0]), "theta": rad[:, 1],
+                            "psi": continuous_angle(rad[:, 2])})
 
 
 def _setpoint(rows, t0):
@@ -234,14 +336,26 @@ def _motors(rows, t0, params, n_motors, lo, hi, notes):
     return Stream("RCOU", t, {f"u{m + 1}": pwm_to_unit(a[:, c - 1], lo, hi) for m, c in enumerate(channels)})
 
 
-def _battery(rows, t0):
-    rows = [r for r in rows or [] if not r[2]]  # instance 0
-    if not rows:
+#: DataFlash type letters of plain integers (no multiplier)
+INTEGER_TYPES = "bBhHiIqQ"
+
+
+def _battery(rows, t0, notes, field_types):
+    kind = "BAT"
+    picked = [r for r in rows.get("BAT") or [] if not r[2]]  # instance 0
+    scale = 1.0
+    if not picked and rows.get("CURR"):
+        kind, picked = "CURR", rows["CURR"]
+        centi = field_types.get("CURR", {}).get("Volt", "f") in INTEGER_TYPES
+        scale = 0.01 if centi else 1.0
+        notes.append("battery voltage from CURR (ArduCopter 3.4 and earlier): BAT is not logged"
+                     + ("; its Volt is an integer of centivolts" if centi else ""))
+    if not picked:
         return None
-    t, a = _table(rows, t0)
-    volts = a[:, 0].copy()
+    t, a = _table(picked, t0)
+    volts = a[:, 0] * scale
     volts[volts <= 0.5] = np.nan
-    return Stream("BAT", t, {"battery_v": volts})
+    return Stream(kind, t, {"battery_v": volts})
 
 
 def _esc(rows, t0, n_motors):

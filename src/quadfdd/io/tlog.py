@@ -27,7 +27,13 @@ from quadfdd.io.mavlink_stream import MESSAGES, check_motor_count, decode
 from quadfdd.io.mavlink_systems import is_autopilot_component
 from quadfdd.io.rawlog import RawLog, Stream, rebase
 from quadfdd.io.timeline.repairs import repair
-from quadfdd.io.timeline.timebase import damaged_stamp_note, last_state_per_time, plausible_order
+from quadfdd.io.timeline.timebase import (
+    clock_note,
+    damaged_stamp_note,
+    last_state_per_time,
+    plausible_order,
+    unwrap_clocks,
+)
 
 EXPECTED = {
     "attitude": ["ATTITUDE"],
@@ -102,19 +108,17 @@ class _Collector:
         self.counts: dict[str, int] = defaultdict(int)
         self.heartbeat = None  # (type, autopilot) of its last HEARTBEAT
 
-    def add(self, t: float, msg, roles: dict) -> None:
-        kind = msg.get_type()
+    def add(self, t: float, kind: str, msg, roles: dict) -> None:
         self.counts[kind] += 1
         if kind == "HEARTBEAT":
             self.heartbeat = (msg.type, msg.autopilot)
         for role, values in roles.items():
             self.t[role].append(t)
             slot = self.values[role]
+            if not slot:
+                slot.update((k, array("d")) for k in values)
             for k, v in values.items():
-                col = slot.get(k)
-                if col is None:
-                    col = slot[k] = array("d")
-                col.append(float(v))
+                slot[k].append(v)
 
 
 def read_tlog(path: Path, *, n_motors: int, pwm_range=None, system: int | None = None) -> RawLog:
@@ -183,7 +187,7 @@ def read_tlog(path: Path, *, n_motors: int, pwm_range=None, system: int | None =
                 if t0 is None:
                     t0 = t
                 msg = _Message(name, _unpack(unpacker, fields, body[header - 1:]))
-                by_source[(sysid, compid)].add(t - t0, msg, decode(msg, n_motors=n_motors, pwm_range=pwm_range))
+                by_source[(sysid, compid)].add(t - t0, name, msg, decode(msg, n_motors=n_motors, pwm_range=pwm_range))
                 p = end
     except (OSError, ValueError) as exc:  # an empty file cannot be mapped; an unreadable one says why
         raise QuadfddError(f"{path.name}: cannot be read as a MAVLink telemetry log ({type(exc).__name__}: "
@@ -213,6 +217,14 @@ def read_tlog(path: Path, *, n_motors: int, pwm_range=None, system: int | None =
         notes.append("ignored (other vehicles or non-autopilot components, system/component: messages): "
                      + ", ".join(f"{k}: {v}" for k, v in sorted(ignored.items())))
     merged = _merge(sources)
+    fixed, events = unwrap_clocks({role: t for role, (t, _) in merged.items()},
+                                  {role: role not in ("armed", "landed") for role in merged})
+    for kind, role, _, before, after, shift in events:
+        note = clock_note(kind, _SOURCES[role], before, after, shift)
+        if note not in notes:
+            notes.append(note)
+            repairs.append(repair(kind, _SOURCES[role], before, after + shift, 1, note))
+    merged = {role: (fixed[role], values) for role, (_, values) in merged.items()}
     streams = {}
     for role, (t, values) in merged.items():
         s = _stream(role, t, values, notes)
