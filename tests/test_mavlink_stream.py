@@ -379,3 +379,23 @@ def test_rate_is_the_median_interval_of_the_time_stamps():
         if k == 10:
             assert asm.rate_hz is None  # fewer than 16 intervals
     assert asm.rate_hz == pytest.approx(50.0, rel=0.05)
+
+
+def test_a_damaged_link_with_late_slow_setpoints_still_gives_samples(monkeypatch):
+    """30 % of the packets fail their CRC, setpoints come at a fifth of the attitude rate from round 12:
+    the stream waits for the first setpoint, then holds each one; every damaged packet is counted."""
+    rng = np.random.default_rng(4)
+    data = packets(with_setpoints(300, set(range(12, 300, 5))))
+    damaged = rng.random(len(data)) < 0.3
+    items = []
+    for d, bad in zip(data, damaged):
+        if bad:
+            d = bytearray(d)
+            d[-2] ^= 0x5A  # the CRC's low byte
+        items.append(bytes(d))
+    stream, samples = stream_of(monkeypatch, items, needs_setpoint=True)
+    s = stream.summary()
+    assert s["undecodable"] == int(damaged.sum()) and s["packets"] == len(data) - int(damaged.sum())
+    assert s["lost"] == int(damaged[1:].sum()) - int(damaged[-1])  # a damaged first or last packet leaves no gap
+    assert len(samples) > 100 and all("psi_ref" in x for x in samples)
+    assert s["withheld"]["no_setpoint_yet"] >= 12 * 0.5 and s["non_finite"] == 0

@@ -146,7 +146,7 @@ def test_a_stream_far_from_the_models_rate_is_refused_once(logs, model_path, tmp
 
 def jittered_lossy_stream(seed=5):
     """The faulty flight with each interval ±20 % of 20 ms, 5 % of the packets dropped and a burst of
-    200 packets received twice; (packets, what was done)."""
+    100 packets received three times; (packets, what was done)."""
     rng = np.random.default_rng(seed)
     frame = fs.hover_frame(33, duration=20.0, fault_at=FAULT_AT)
     frame["t"] = 1.0 + np.concatenate([[0.0], np.cumsum(0.02 * rng.uniform(0.8, 1.2, len(frame) - 1))])
@@ -155,7 +155,7 @@ def jittered_lossy_stream(seed=5):
     keep = rng.random(len(data)) >= 0.05
     keep[0] = keep[-1] = True  # a lost last packet could not be counted (nothing follows it)
     kept = [d for d, k in zip(data, keep) if k]
-    out = kept[:3000] + kept[3000:3200] + kept[3000:]
+    out = kept[:3100] + kept[3000:3100] * 2 + kept[3100:]  # the last 100 packets received twice more
     return out, {"sent": len(data), "dropped": int((~keep).sum()), "duplicated": 200}
 
 
@@ -252,3 +252,19 @@ def test_the_replay_command_over_udp(logs, model_path):
     assert "sent " in out and f"({len(read_log(logs['faulty']).frame)} samples" in out
     st = events[-1]["stream"]
     assert st["system"] == 1 and st["packets"] > 0 and st["duplicates"] == 0
+
+
+def test_ctrl_c_ends_live_with_its_summary(logs, model_path):
+    """SIGINT while live listens (from its "listening on" line on): the summary, then exit 130."""
+    import signal
+
+    proc, port, lines = start_live(model_path)
+    try:
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130 and err.strip().splitlines()[-1] == "Error: interrupted", err
+    summary = json.loads(out.strip().splitlines()[-1])
+    assert summary["kind"] == "summary" and summary["samples"] == 0 and "never received" in summary["reason"]

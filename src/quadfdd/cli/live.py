@@ -57,7 +57,6 @@ def live_command(url, model_path, system, notify, max_samples, timeout, wait, se
         stream.close()
         raise UsageError("--notify needs a link to send on; a recorded .tlog has none")
     notifier = Notifier(stream.conn) if notify else None
-    click.echo(f"listening on {url} (stages {', '.join(monitor.stages)})", err=True)  # the port is bound
 
     def emit(events):
         for event in events:
@@ -71,6 +70,7 @@ def live_command(url, model_path, system, notify, max_samples, timeout, wait, se
     error, interrupted, rate_checked = None, False, False
     with stream:
         try:
+            click.echo(f"listening on {url} (stages {', '.join(monitor.stages)})", err=True)  # the port is bound
             for sample in stream:
                 if notifier is not None:
                     notifier.tick(sample["t"], stream.link.system)

@@ -101,8 +101,9 @@ class _Sequence:
         self.pending_lost = 0  # counted lost and not found again (a late packet lowers it)
 
     def follow(self, msg) -> tuple[bool, int]:
-        """(False for a packet received before: the same number and bytes within the last 255
-        packets; the change of the lost count: the gap before it, or -1 for a late packet)."""
+        """(False for a packet received before: not ahead of the last one, with the same number and bytes
+        within the last 255 packets; the change of the lost count: the gap before it, or -1 for a late
+        packet)."""
         seq, digest = msg.get_seq(), (msg.get_msgId(), msg.get_crc())
         self.index += 1
         lost = 0
@@ -110,7 +111,8 @@ class _Sequence:
             ahead = (seq - self.last_seq) & 255
             index, before = self.seen[seq]
             age = self.index - index if index >= 0 else None
-            if age is not None and age < 256 and before == digest:
+            behind = ahead == 0 or ahead >= 128  # a packet ahead of the last one is new, whatever its bytes
+            if behind and age is not None and age < 256 and before == digest:
                 return False, 0
             if ahead >= 128 and (age is None or age > 128):  # a late packet, counted lost when its gap was seen
                 lost = -1 if self.pending_lost > 0 else 0

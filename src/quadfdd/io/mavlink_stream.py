@@ -27,7 +27,8 @@ What a real link does to the stream is measured, not hidden (`Link`, `SampleAsse
   sending ATTITUDE) and everything before that HEARTBEAT are ignored and counted;
 - packets that fail their CRC or framing (``undecodable``) and valid packets of unknown message ids
   (``unknown``) are counted; so are the vehicle's packets missing from its sequence numbers (``lost``,
-  which includes its packets that failed their CRC) and those received twice (``duplicates``, the same bytes within 255 packets: dropped);
+  which includes its packets that failed their CRC) and those received twice (``duplicates``: a number
+  not ahead of the last one, with the same bytes, within the last 255 packets; dropped);
 - a time-stamped message (ATTITUDE, ATTITUDE_TARGET, SERVO_OUTPUT_RAW) older than, or as old as, the last
   one of its kind is dropped (``out_of_order``), so samples are in the autopilot's time order;
 - a message whose values are not finite (NaN or inf angles, rates, setpoint) is dropped
