@@ -66,7 +66,7 @@ def read_dataflash(path: Path, *, n_motors: int, pwm_range=None) -> RawLog:
         repairs.append(repair("format_change", name, None, None, unread, note))
     _unwrap_clock(rows, t0, notes, repairs)
     for kind in PERIODIC:
-        if rows.get(kind):
+        if _has(rows, kind):
             rows[kind] = _plausible_rows(kind, rows[kind], notes)
     lo, hi, range_source = _pwm_range(params, pwm_range)
     builders = {
@@ -173,8 +173,8 @@ def _collect_file(path: Path, named: Path):
             rows = _rows(reader, list(WANTED))
             # raw gyro, EKF attitude, old battery message: only as fallbacks, they are large or redundant
             for kind, instead in FALLBACKS.items():
-                if counts.get(kind) and not rows.get(instead) and kind not in rows:
-                    if instead == "ATT" and any(rows.get(k) for k in ATTITUDE_SOURCES):
+                if counts.get(kind) and not _has(rows, instead) and kind not in rows:
+                    if instead == "ATT" and any(_has(rows, k) for k in ATTITUDE_SOURCES):
                         continue
                     rows.update(_rows(reader, [kind]))
     except Exception as exc:  # DFReader raises assorted errors on damaged files
@@ -196,17 +196,53 @@ def _first_time(reader):
     return None
 
 
+#: rows are gathered as tuples and packed into float arrays this many at a time (memory: 8 bytes a value)
+CHUNK_ROWS = 50_000
+
+
 def _rows(reader, types):
-    """Tuples of the FIELDS of each message of `types`, from the start of the log."""
+    """The FIELDS of each message of `types`, from the start of the log: a float array of shape
+    (n, fields) per type (a list of tuples for PARM, whose names are text)."""
     reader.rewind()
-    rows = defaultdict(list)
+    pending, packed = defaultdict(list), defaultdict(list)
     while (msg := reader.recv_match(type=types)) is not None:
         kind = msg.get_type()
         if kind == "RCOU":
-            rows[kind].append((msg.TimeUS,) + tuple(getattr(msg, f"C{c}", 0) for c in range(1, 15)))
+            row = (msg.TimeUS,) + tuple(getattr(msg, f"C{c}", 0) for c in range(1, 15))
         else:
-            rows[kind].append(tuple(getattr(msg, f, np.nan) for f in FIELDS[kind]))
-    return rows
+            row = tuple(getattr(msg, f, np.nan) for f in FIELDS[kind])
+        rows = pending[kind]
+        rows.append(row)
+        if len(rows) >= CHUNK_ROWS and kind != "PARM":
+            packed[kind].append(_floats(rows))
+            rows.clear()
+    out = {}
+    for kind in set(pending) | set(packed):
+        if kind == "PARM":
+            out[kind] = pending[kind]
+            continue
+        parts = packed[kind] + ([_floats(pending[kind])] if pending[kind] else [])
+        out[kind] = np.concatenate(parts) if len(parts) > 1 else parts[0]
+    return out
+
+
+def _floats(rows: list) -> np.ndarray:
+    """Row tuples as a float array; a value that is no number (damaged definitions) becomes NaN."""
+    try:
+        return np.array(rows, dtype=float)
+    except (TypeError, ValueError):
+        def number(v):
+            try:
+                return float(v)
+            except (TypeError, ValueError):
+                return np.nan
+        width = max(len(r) for r in rows)
+        return np.array([[number(v) for v in r] + [np.nan] * (width - len(r)) for r in rows], dtype=float)
+
+
+def _has(rows: dict, kind: str) -> bool:
+    """Whether `rows` holds messages of `kind`."""
+    return rows.get(kind) is not None and len(rows[kind]) > 0
 
 
 def _params(rows) -> dict:
@@ -223,17 +259,14 @@ def _params(rows) -> dict:
 
 
 def _stamps(rows) -> np.ndarray:
-    """TimeUS of row tuples as floats (NaN where a damaged row has no number there)."""
-    try:
-        return np.array([r[0] for r in rows], dtype=float)
-    except (TypeError, ValueError):
-        return np.array([r[0] if isinstance(r[0], (int, float)) else np.nan for r in rows], dtype=float)
+    """TimeUS of a message type's rows (s ×1e6, NaN where a damaged row has no number)."""
+    return np.asarray(rows, dtype=float)[:, 0]
 
 
 def _unwrap_clock(rows, t0, notes, repairs):
     """Undo TimeUS resets and wraps (`quadfdd.io.timeline.timebase.unwrap_clocks`) in every time-stamped
     message type, in place, with a note and a repair for each."""
-    kinds = [k for k, v in rows.items() if v and k != "PARM"]
+    kinds = [k for k in rows if k != "PARM" and _has(rows, k)]
     stamps = {k: _stamps(rows[k]) * 1e-6 for k in kinds}
     fixed, events = unwrap_clocks(stamps, {k: k in PERIODIC for k in kinds})
     for kind, name, _, before, after, shift in events:
@@ -242,7 +275,8 @@ def _unwrap_clock(rows, t0, notes, repairs):
         notes.append(note)
         repairs.append(repair(kind, name, before - origin, after + shift - origin, 1, note))
     for k in {e[1] for e in events}:
-        rows[k] = [(t * 1e6,) + tuple(r[1:]) for t, r in zip(fixed[k], rows[k])]
+        rows[k] = rows[k].copy()
+        rows[k][:, 0] = fixed[k] * 1e6
 
 
 def _plausible_rows(kind, rows, notes):
@@ -251,7 +285,7 @@ def _plausible_rows(kind, rows, notes):
     if not damaged.any():
         return rows
     notes.append(damaged_stamp_note(kind, int(damaged.sum())))
-    return [r for r, bad in zip(rows, damaged) if not bad]
+    return rows[~damaged]
 
 
 def _table(rows, t0):
@@ -264,12 +298,14 @@ def _table(rows, t0):
 
 
 def _attitude(rows, t0, notes):
-    kind = next((k for k in ATTITUDE_SOURCES if rows.get(k)), None)
+    kind = next((k for k in ATTITUDE_SOURCES if _has(rows, k)), None)
     if kind is None:
         return None
     picked = rows[kind]
     if kind == "XKF1":
-        picked = [r for r in picked if not r[4]]  # core 0
+        picked = picked[picked[:, 4] == 0]  # core 0
+        if not len(picked):
+            return None
     t, a = _table(picked, t0)
     rad = np.radians(a)
     if kind != "ATT":
@@ -280,7 +316,7 @@ def _attitude(rows, t0, notes):
 
 
 def _setpoint(rows, t0):
-    if not rows:
+    if rows is None or not len(rows):
         return None
     t, a = _table(rows, t0)
     rad = np.radians(a)
@@ -289,12 +325,12 @@ def _setpoint(rows, t0):
 
 
 def _rates(rows, t0, notes):
-    if rows.get("RATE"):
+    if _has(rows, "RATE"):
         t, a = _table(rows["RATE"], t0)
         rad = np.radians(a)
         return Stream("RATE", t, {"phi_dot": rad[:, 0], "theta_dot": rad[:, 1], "psi_dot": rad[:, 2]})
-    imu = [r for r in rows.get("IMU", []) if not r[4]]  # instance 0
-    if not imu:
+    imu = rows["IMU"][rows["IMU"][:, 4] == 0] if _has(rows, "IMU") else []  # instance 0
+    if not len(imu):
         return None
     notes.append("body rates from IMU (raw gyro): RATE is not logged")
     t, a = _table(imu, t0)
@@ -327,7 +363,7 @@ def _motor_channels(params, n_motors):
 
 
 def _motors(rows, t0, params, n_motors, lo, hi, notes):
-    if not rows:
+    if rows is None or not len(rows):
         return None
     channels = _motor_channels(params, n_motors)
     if max(channels) > 14:
@@ -342,15 +378,15 @@ INTEGER_TYPES = "bBhHiIqQ"
 
 def _battery(rows, t0, notes, field_types):
     kind = "BAT"
-    picked = [r for r in rows.get("BAT") or [] if not r[2]]  # instance 0
+    picked = rows["BAT"][rows["BAT"][:, 2] == 0] if _has(rows, "BAT") else []  # instance 0
     scale = 1.0
-    if not picked and rows.get("CURR"):
+    if not len(picked) and _has(rows, "CURR"):
         kind, picked = "CURR", rows["CURR"]
         centi = field_types.get("CURR", {}).get("Volt", "f") in INTEGER_TYPES
         scale = 0.01 if centi else 1.0
         notes.append("battery voltage from CURR (ArduCopter 3.4 and earlier): BAT is not logged"
                      + ("; its Volt is an integer of centivolts" if centi else ""))
-    if not picked:
+    if not len(picked):
         return None
     t, a = _table(picked, t0)
     volts = a[:, 0] * scale
@@ -359,7 +395,7 @@ def _battery(rows, t0, notes, field_types):
 
 
 def _esc(rows, t0, n_motors):
-    if not rows:
+    if rows is None or not len(rows):
         return None
     by_instance = defaultdict(list)
     for r in rows:
@@ -377,21 +413,22 @@ def _esc(rows, t0, n_motors):
 
 def _armed(rows, t0):
     times, states = [], []
-    for r in rows.get("EV", []):
+    for r in rows.get("EV", ()):
         if r[1] in (EV_ARMED, EV_DISARMED):
             times.append(r[0])
             states.append(r[1] == EV_ARMED)
-    for r in rows.get("ARM", []):
+    for r in rows.get("ARM", ()):
         times.append(r[0])
         states.append(bool(r[1]))
     if not times:
         return None
-    source = "EV/ARM" if rows.get("ARM") else "EV"
+    source = "EV/ARM" if _has(rows, "ARM") else "EV"
     return event_stream(source, "armed", seconds_since(times, t0, 1e-6), states)
 
 
 def _events(rows, t0, name, meaning):
-    picked = [(r[0], meaning[int(r[1])]) for r in rows or [] if int(r[1]) in meaning]
+    picked = [(r[0], meaning[int(r[1])]) for r in (rows if rows is not None else ()) if np.isfinite(r[1])
+              and int(r[1]) in meaning]
     if not picked:
         return None
     times, states = zip(*picked)
