@@ -234,14 +234,20 @@ def read_raw(path, *, n_motors: int = 4, pwm_range=None, system=None, max_memory
         except (TypeError, ValueError):
             raise UsageError(f"system must be a MAVLink system id (1..255), got {system!r}") from None
     if fmt == "tlog":
-        from quadfdd.io.tlog import read_tlog
-
-        return read_tlog(path, n_motors=n_motors, pwm_range=pwm_range, system=system)
-    if fmt == "ulog":
+        from quadfdd.io.tlog import read_tlog as reader
+    elif fmt == "ulog":
         from quadfdd.io.ulog import read_ulog as reader
     else:
         from quadfdd.io.dataflash import read_dataflash as reader
-    raw = reader(path, n_motors=n_motors, pwm_range=pwm_range)
+    options = {"system": system} if fmt == "tlog" else {}
+    try:
+        raw = reader(path, n_motors=n_motors, pwm_range=pwm_range, **options)
+    except MemoryError:  # the estimate was too low for this machine: say so, not a traceback
+        raise QuadfddError(f"{path.name}: ran out of memory while reading ({path.stat().st_size / 1e6:.1f} MB {fmt}, "
+                           f"estimated {log_estimate(path, fmt) / 1e6:.0f} MB); free memory or read a shorter "
+                           "log") from None
+    if fmt == "tlog":
+        return raw
     if system is not None:
         raw.notes.append(f"system={system} ignored: a {fmt} log holds one vehicle")
     return raw
