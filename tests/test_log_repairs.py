@@ -243,3 +243,24 @@ def test_a_format_redefined_mid_file_stops_the_reading_there_with_a_note(tmp_pat
     assert "the format of ATT is redefined at byte" in change["note"] and "('Qffffff' -> 'Qfffffff')" in change["note"]
     fmt_at = path.read_bytes().index(b"Qfffffff") - 9  # header 3, type 1, length 1, name 4, then the format
     assert change["n"] == path.stat().st_size - fmt_at and f"redefined at byte {fmt_at:,}" in change["note"]
+
+
+def test_a_sample_written_out_of_order_is_put_back_and_its_rows_marked(tmp_path, monkeypatch):
+    import logfile_writers
+
+    original = logfile_writers.DataFlashWriter.to_bytes
+    att = 40_000_000 + 5_000_000
+
+    def to_bytes(self):  # ATT of t = 5.0 s written just after ATT of t = 5.1 s
+        att_id = self.types["ATT"][0]
+        self.messages = [(us + 100_001 if us == att and m[2] == att_id else us, m) for us, m in self.messages]
+        return original(self)
+
+    monkeypatch.setattr(logfile_writers.DataFlashWriter, "to_bytes", to_bytes)
+    log = read_log(syn.write_dataflash(tmp_path / "swapped.BIN"))
+    t = log.frame[schema.TIME].to_numpy()
+    np.testing.assert_allclose(log.frame["theta"], syn.theta_of(t), atol=1e-6)  # in time order again
+    (moved,) = _only(log.meta["repairs"], "reordered")
+    assert moved["stream"] == "ATT" and moved["n"] == 1 and moved["start_s"] == pytest.approx(5.0)
+    # the rows on the intervals either side of the moved sample
+    np.testing.assert_array_equal(np.flatnonzero(log.frame[schema.REPAIRED].to_numpy()), [49, 50])

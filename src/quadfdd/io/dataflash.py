@@ -289,12 +289,21 @@ def _plausible_rows(kind, rows, notes):
 
 
 def _table(rows, t0):
-    """(t, columns) of a list of row tuples whose first entry is TimeUS, sorted in time."""
+    """(t, columns, moved) of rows whose first entry is TimeUS, sorted in time; `moved` marks the
+    samples that came earlier in time than one written before them (the sorting moved them)."""
     arr = np.asarray(rows, dtype=float)
     t = seconds_since(arr[:, 0], t0, 1e-6)
     order = np.argsort(t, kind="stable")
     keep = order[increasing(t[order])]
-    return t[keep], arr[keep, 1:]
+    late = np.zeros(t.size, dtype=bool)
+    late[1:] = t[1:] < np.maximum.accumulate(t)[:-1]
+    return t[keep], arr[keep, 1:], late[keep]
+
+
+def _reordered(kind: str, moved: np.ndarray, notes: list):
+    """`moved` as a Stream's suspect samples (None when none moved); `build_flight_log` notes them as a
+    ``reordered`` repair."""
+    return moved if moved.any() else None
 
 
 def _attitude(rows, t0, notes):
@@ -306,19 +315,19 @@ def _attitude(rows, t0, notes):
         picked = picked[picked[:, 4] == 0]  # core 0
         if not len(picked):
             return None
-    t, a = _table(picked, t0)
+    t, a, moved = _table(picked, t0)
     rad = np.radians(a)
     if kind != "ATT":
         what = {"XKF1": "the EKF3 estimate (core 0)", "NKF1": "the EKF2 estimate", "AHR2": "the secondary AHRS"}
         notes.append(f"attitude from {kind}, {what[kind]}: ATT is not logged (no attitude setpoints)")
     return Stream(kind, t, {"phi": continuous_angle(rad[:, 0]), "theta": rad[:, 1],
-                            "psi": continuous_angle(rad[:, 2])})
+                            "psi": continuous_angle(rad[:, 2])}, suspect=_reordered(kind, moved, notes))
 
 
 def _setpoint(rows, t0):
     if rows is None or not len(rows):
         return None
-    t, a = _table(rows, t0)
+    t, a, moved = _table(rows, t0)
     rad = np.radians(a)
     return Stream("ATT", t, {"phi_ref": continuous_angle(rad[:, 3]), "theta_ref": rad[:, 4],
                              "psi_ref": continuous_angle(rad[:, 5])})
@@ -326,15 +335,17 @@ def _setpoint(rows, t0):
 
 def _rates(rows, t0, notes):
     if _has(rows, "RATE"):
-        t, a = _table(rows["RATE"], t0)
+        t, a, moved = _table(rows["RATE"], t0)
         rad = np.radians(a)
-        return Stream("RATE", t, {"phi_dot": rad[:, 0], "theta_dot": rad[:, 1], "psi_dot": rad[:, 2]})
+        return Stream("RATE", t, {"phi_dot": rad[:, 0], "theta_dot": rad[:, 1], "psi_dot": rad[:, 2]},
+                      suspect=_reordered("RATE", moved, notes))
     imu = rows["IMU"][rows["IMU"][:, 4] == 0] if _has(rows, "IMU") else []  # instance 0
     if not len(imu):
         return None
     notes.append("body rates from IMU (raw gyro): RATE is not logged")
-    t, a = _table(imu, t0)
-    return Stream("IMU", t, {"phi_dot": a[:, 0], "theta_dot": a[:, 1], "psi_dot": a[:, 2]})
+    t, a, moved = _table(imu, t0)
+    return Stream("IMU", t, {"phi_dot": a[:, 0], "theta_dot": a[:, 1], "psi_dot": a[:, 2]},
+                  suspect=_reordered("IMU", moved, notes))
 
 
 def _pwm_range(params, pwm_range):
@@ -368,8 +379,9 @@ def _motors(rows, t0, params, n_motors, lo, hi, notes):
     channels = _motor_channels(params, n_motors)
     if max(channels) > 14:
         raise QuadfddError(f"RCOU logs 14 channels but motor outputs are mapped to channel {max(channels)}")
-    t, a = _table(rows, t0)
-    return Stream("RCOU", t, {f"u{m + 1}": pwm_to_unit(a[:, c - 1], lo, hi) for m, c in enumerate(channels)})
+    t, a, moved = _table(rows, t0)
+    return Stream("RCOU", t, {f"u{m + 1}": pwm_to_unit(a[:, c - 1], lo, hi) for m, c in enumerate(channels)},
+                  suspect=_reordered("RCOU", moved, notes))
 
 
 #: DataFlash type letters of plain integers (no multiplier)
@@ -388,10 +400,10 @@ def _battery(rows, t0, notes, field_types):
                      + ("; its Volt is an integer of centivolts" if centi else ""))
     if not len(picked):
         return None
-    t, a = _table(picked, t0)
+    t, a, moved = _table(picked, t0)
     volts = a[:, 0] * scale
     volts[volts <= 0.5] = np.nan
-    return Stream(kind, t, {"battery_v": volts})
+    return Stream(kind, t, {"battery_v": volts}, suspect=_reordered(kind, moved, notes))
 
 
 def _esc(rows, t0, n_motors):
@@ -403,10 +415,10 @@ def _esc(rows, t0, n_motors):
     if not all(i in by_instance for i in range(n_motors)):
         return None
     # ESC instances report at their own times: put them on the clock of instance 0
-    t_ref, _ = _table(by_instance[0], t0)
+    t_ref, _, _ = _table(by_instance[0], t0)
     omega = {}
     for i in range(n_motors):
-        t, a = _table(by_instance[i], t0)
+        t, a, moved = _table(by_instance[i], t0)
         omega[f"Omega{i + 1}"] = np.interp(t_ref, t, np.abs(a[:, 0]) * RPM_TO_RAD_S)
     return Stream("ESC", t_ref, omega)
 

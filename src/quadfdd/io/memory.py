@@ -21,7 +21,7 @@ from quadfdd.errors import QuadfddError, UsageError
 DEFAULT_LIMIT_BYTES = 4 * 10**9
 ENV = "QUADFDD_MEMORY_LIMIT"
 #: peak memory of reading a log, per byte of the file (see the module docstring)
-LOG_PEAK_PER_BYTE = {"tlog": 10.0, "ulog": 4.0, "dataflash": 16.0}
+LOG_PEAK_PER_BYTE = {"tlog": 10.0, "ulog": 4.0, "dataflash": 8.0}
 _UNITS = {"": 1, "K": 10**3, "M": 10**6, "G": 10**9, "T": 10**12}
 
 

@@ -116,6 +116,11 @@ def stream_repairs(source: str, t: np.ndarray, values: dict, grid: np.ndarray, *
             ok = k >= 0
             near[ok] = touched[np.minimum(k[ok], tf.size - 1)]
             mask |= near
+            if near.any():
+                found.append(repair("reordered", source, float(tf[idx[0]]), float(tf[idx[-1]]), int(idx.size),
+                                    f"{source}: {idx.size} sample(s) from {tf[idx[0]]:.2f} to {tf[idx[-1]]:.2f} s were "
+                                    f"written after later ones and put back in time order; {int(near.sum())} row(s) "
+                                    "next to them are marked repaired"))
     return mask, found
 
 
