@@ -1,0 +1,71 @@
+"""Does the stream side of `quadfdd live` keep up with a 222 Hz flight? Its cost per sample beside the
+sample period.
+
+Sends a real PX4 HIL log (RflyMAD, 222 Hz, from ``../shared/data``) as the MAVLink packets its
+autopilot would send (`quadfdd.io.mavlink_replay`, written to a .tlog, so that no socket or sender
+shares the measurement) and reads them back with `mavlink_samples`: pymavlink's parser, the vehicle's
+link (`quadfdd.io.mavlink_link.Link`: vehicle, sequence numbers, duplicates) and the sample assembly.
+Prints the time per sample and per packet, beside the sample period, and the worst time between two
+samples; the scoring (`LiveMonitor.update`) is `benchmarks/live.py`. Each replay is repeated
+``--repeat`` times (the machine is shared: the load is printed beside): the best replay's time per
+sample, the worst replay's worst gap.
+
+    PYTHONPATH=src python3 benchmarks/live_stream.py [--log rflymad/TestCase_1_2000000000.ulg] [--repeat 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+from pathlib import Path
+
+from quadfdd.io.logs import read_log
+from quadfdd.io.mavlink_replay import flight_rounds, write_tlog
+from quadfdd.io.mavlink_stream import mavlink_samples
+
+DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
+
+
+def read_stream(path):
+    """(seconds per sample, worst seconds between two samples, samples, packets) of the stream reader."""
+    gaps, n = [], 0
+    stream = mavlink_samples(str(path), timeout=1.0)
+    start = last = time.perf_counter()
+    for _ in stream:
+        now = time.perf_counter()
+        gaps.append(now - last)
+        last, n = now, n + 1
+    return (time.perf_counter() - start) / max(n, 1), max(gaps[1:], default=0.0), n, stream.summary()["packets"]
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--log", default="rflymad/TestCase_1_2000000000.ulg")
+    parser.add_argument("--repeat", type=int, default=3)
+    args = parser.parse_args()
+    path = DATA / args.log
+    if not path.is_file():
+        print(f"skipped: {path} is absent (the shared data live in ../shared/data)")
+        return
+    log = read_log(path)
+    period = 1.0 / log.meta["rate_hz"]
+    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} (1 min)")
+    with tempfile.TemporaryDirectory() as tmp:
+        tlog = Path(tmp) / "stream.tlog"
+        sent = write_tlog(flight_rounds(log), tlog)
+        runs = [read_stream(tlog) for _ in range(args.repeat)]
+    per, gap = min(r[0] for r in runs), max(r[1] for r in runs)
+    n, packets = runs[0][2], runs[0][3]
+    assert n == sent["rounds"] and packets == sent["messages"], (runs[0], sent)  # every packet, every sample
+    print(f"log {args.log}: {n} samples at {log.meta['rate_hz']:g} Hz (period {period * 1e6:.0f} µs), "
+          f"{packets} packets ({packets / n:.1f} per sample)")
+    print(f"stream side: {per * 1e6:.1f} µs per sample = {per / period:.2f} sample periods "
+          f"({per * n / packets * 1e6:.1f} µs per packet); worst time between two samples {gap * 1e6:.0f} µs "
+          f"= {gap / period:.1f} periods")
+    print(f"load average {os.getloadavg()[0]:.1f} at the end")
+
+
+if __name__ == "__main__":
+    main()
