@@ -3,8 +3,8 @@ pool workers apart.
 
     PYTHONPATH=src python3 benchmarks/reproduce.py [--out /tmp/quadfdd-reproduce]
 
-The evaluation's worker process and the chart helper run beside this process's steps (issue 16), so
-their CPU time is counted when they finish; the total CPU time over the number of cores is the least
+The evaluation's worker process runs beside this process's steps, so its CPU time is counted when it
+finishes; the total CPU time over the number of cores is the least
 wall time the machine allows. Goal (issue 16): <= 10 s quiet, <= 20 s loaded. `--busy K` starts K
 busy-looping processes for the run (other jobs on the machine) and stops them after.
 """

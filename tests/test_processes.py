@@ -107,8 +107,8 @@ def test_killed_evaluate_leaves_no_worker(tmp_path):
 
 def test_killed_reproduce_leaves_no_process_and_the_previous_report(tmp_path):
     report = previous_report(tmp_path / "R")
-    # the chart helper and the evaluation's worker
-    children = killed_with_workers(["reproduce", "--out", "R", "-q"], tmp_path, workers=2)
+    # the evaluation's worker
+    children = killed_with_workers(["reproduce", "--out", "R", "-q"], tmp_path, workers=1)
     wait_for(lambda: not any(alive(p) for p in children), "the killed reproduce's children ending")
     assert (report / "index.html").read_text() == "the previous report"
     assert sorted(p.name for p in report.iterdir()) == [REPORT_MARKER, "index.html"]
@@ -131,12 +131,13 @@ def test_ctrl_c_while_python_exits_is_one_line_and_130(tmp_path):
     assert done.stdout.startswith("quadfdd, version") and done.stderr == "Error: interrupted\n"
 
 
-@pytest.mark.parametrize("args", [SMALL_EVALUATION, ["reproduce", "-q"]], ids=["evaluate", "reproduce"])
-def test_ctrl_c_ends_a_command_with_one_line_and_130(tmp_path, args):
+@pytest.mark.parametrize("args, workers", [(SMALL_EVALUATION, 2), (["reproduce", "-q"], 1)],
+                         ids=["evaluate", "reproduce"])
+def test_ctrl_c_ends_a_command_with_one_line_and_130(tmp_path, args, workers):
     args = [*args, "--out", "R"]
     proc = start(args, tmp_path)
     try:
-        children = wait_for(lambda: (d := descendants(proc.pid)) and len(d) >= 2 and d, "workers starting")
+        children = wait_for(lambda: (d := descendants(proc.pid)) and len(d) >= workers and d, "workers starting")
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=WAIT_S)
     finally:

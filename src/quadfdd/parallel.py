@@ -72,6 +72,23 @@ def _one_thread_per_worker() -> None:
     threadpool_limits(1)
 
 
+def in_worker(fn, *args, **kwargs):
+    """The future of ``fn(*args, **kwargs)`` run in one new worker process (set up as `map_units`'
+    workers: it ends with this process); the worker exits when it is done.
+
+    Call it from the thread that will outlive the work (the worker's parent-death signal follows the
+    thread that started it) and before starting threads of your own: a forked worker copies this
+    process as it is, a lock another thread holds included.
+    """
+    from concurrent.futures import ProcessPoolExecutor
+
+    pool = ProcessPoolExecutor(1, initializer=_one_thread_per_worker)
+    try:
+        return pool.submit(fn, *args, **kwargs)
+    finally:
+        pool.shutdown(wait=False)
+
+
 def map_units(fn, units, executor, workers: int = 2, progress=None) -> list:
     """``[fn(u) for u in units]`` in this process, a local process pool or on Dask; results in unit order.
 

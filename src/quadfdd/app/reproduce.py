@@ -62,17 +62,16 @@ def reproduce(out_dir, seed: int = 0, progress=None, settle: float = 0.0, evalua
 
 def _reproduce(out_dir, seed, progress, settle, evaluate_too, params) -> dict:
     from quadfdd.io.output import staged_report
-    from quadfdd.report.drawing import ChartQueue
 
     step = progress or (lambda msg: None)
     t0 = time.perf_counter()
     _shared_imports()
     # the report is written whole into a fresh folder that replaces `out_dir` at the end
-    with staged_report(Path(out_dir), "--out") as out, ChartQueue() as queue:  # its helper forks now
-        return _steps(out, seed, step, t0, settle, evaluate_too, params, queue)
+    with staged_report(Path(out_dir), "--out") as out:
+        return _steps(out, seed, step, t0, settle, evaluate_too, params)
 
 
-def _steps(out, seed, step, t0, settle, evaluate_too, params, queue) -> dict:
+def _steps(out, seed, step, t0, settle, evaluate_too, params) -> dict:
     from quadfdd.io.output import write_text
     from quadfdd.report.build import write_reproduce_report
 
@@ -104,7 +103,7 @@ def _steps(out, seed, step, t0, settle, evaluate_too, params, queue) -> dict:
     step("writing charts and the report")
     # the evaluation's sections come last, so the charts above them are drawn while it still runs
     charted = {name: results[name] for name in CHARTED}
-    write_reproduce_report(out, summary, charted, evaluation_job, queue=queue)
+    write_reproduce_report(out, summary, charted, evaluation_job)
     if evaluation_job is not None:
         summary["evaluation"] = evaluation_job.result().to_dict(runs=False)
     summary["elapsed_s"] = round(time.perf_counter() - t0, 2)
@@ -123,8 +122,7 @@ def secondary_used(fdd: DoubleGranularityFDD) -> dict:
 
 
 def _shared_imports() -> None:
-    """Load, before the chart helper and the evaluation's worker fork, the modules this process loads
-    for its own fits anyway (scipy's signal and optimize, numba for the compiled simulator): the
+    """Load, before the evaluation's worker forks, the modules this process loads for its own fits anyway (scipy's signal and optimize, numba for the compiled simulator): the
     children inherit them instead of loading them again (about 1 CPU-second in the worker)."""
     import scipy.optimize  # noqa: F401
     import scipy.signal  # noqa: F401
@@ -135,32 +133,20 @@ def _shared_imports() -> None:
 
 
 def _in_background(seed: int):
-    """`quick_evaluation` in a thread, on one worker process; returns its future once the worker is
-    running. It is forked from that thread, so this one waits until then: a lock it held at the fork
-    (numba's compiler lock while it loads a kernel, say) would stay locked in the worker. A serial
-    evaluation (one usable core) starts no worker, and this waits for it to finish.
-
-    One worker, not two: it fits the seed's methods once (each of two workers fitted them), and beside
-    this process's own steps two workers shared two cores three ways (reproduce 23.5-25.4 s, 40-44
-    CPU-seconds; with one worker 19.9-21.8 s, 31-34 CPU-seconds, the same results)."""
-    import multiprocessing
-    import threading
-    from concurrent.futures import ThreadPoolExecutor
+    """The future of `quick_evaluation`, run in one worker process beside this one's steps (done here,
+    at once, with one usable core). The overlap is the one speed trick of `reproduce`: see the README's
+    benchmarks for what it buys. One worker, not two: it fits the seed's methods once, and two workers
+    beside this process shared two cores three ways (slower, the same results)."""
+    from concurrent.futures import Future
 
     from quadfdd.diagnosis.montecarlo import quick_evaluation
+    from quadfdd.parallel import in_worker
 
-    cores = usable_cores()
-    workers = 1 if cores > 1 else 0  # the evaluation's pool
-    before = {p.pid for p in multiprocessing.active_children()}
-    done = threading.Event()
-    thread = ThreadPoolExecutor(1, thread_name_prefix="quadfdd-evaluation")
-    job = thread.submit(quick_evaluation, seed=seed, executor="processes" if workers else "serial", workers=1)
-    job.add_done_callback(lambda _: done.set())
-    thread.shutdown(wait=False)
-    while not done.wait(0.01):
-        if workers and len({p.pid for p in multiprocessing.active_children()} - before) >= workers:
-            break
-    return job
+    if usable_cores() > 1:
+        return in_worker(quick_evaluation, seed=seed, executor="serial")
+    done = Future()
+    done.set_result(quick_evaluation(seed=seed, executor="serial"))
+    return done
 
 
 def physical_truth(train, test, params) -> dict:

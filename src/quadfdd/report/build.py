@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import html
 import re
 from pathlib import Path
@@ -26,15 +25,11 @@ CHART_CAPTIONS = {
 }
 
 
-def captioned_charts(out: Path, prefix: str, diag, queue=None) -> list[tuple[str, str]]:
-    """(file name, caption) of the control and contribution charts of one run, written into `out`;
-    with a `drawing.ChartQueue`, only queued (its `finish()` writes them)."""
+def captioned_charts(out: Path, prefix: str, diag) -> list[tuple[str, str]]:
+    """(file name, caption) of the control and contribution charts of one run, written into `out`."""
     jobs = chart_jobs(out, prefix, diag)
-    if queue is None:
-        for job in jobs:
-            drawing.draw(job)
-    else:
-        queue.add(jobs)
+    for job in jobs:
+        drawing.draw(job)
     return [(path.name, CHART_CAPTIONS[kind]) for kind, _, path in jobs]
 
 
@@ -79,29 +74,20 @@ def diagnosis_card(diag, title: str, href: str = "") -> str:
     return card(status, status, fields, title=title, href=href)
 
 
-def run_section(out: Path, prefix: str, diag, heading_note: str = "", queue=None) -> str:
-    """The HTML of one run's section: verdict, evidence, charts with captions (drawn now, or queued
-    on `queue`)."""
+def run_section(out: Path, prefix: str, diag, heading_note: str = "") -> str:
+    """The HTML of one run's section: verdict, evidence, charts with captions."""
     inner = para(("" if not heading_note else heading_note + ": ") + diag.verdict())
     inner += "<ul>" + "".join(f"<li>{html.escape(e)}</li>" for e in diag.evidence) + "</ul>"
-    inner += "".join(figure(n, f"run {diag.run}: {cap}") for n, cap in captioned_charts(out, prefix, diag, queue))
+    inner += "".join(figure(n, f"run {diag.run}: {cap}") for n, cap in captioned_charts(out, prefix, diag))
     return inner
 
 
-def write_reproduce_report(out: Path, summary: dict, results: dict, evaluation=None, queue=None) -> Path:
+def write_reproduce_report(out: Path, summary: dict, results: dict, evaluation=None) -> Path:
     """The `reproduce` report: verdict tables, the paper's verdicts beside them, Table 3 and the charted runs.
 
     `evaluation` is an `EvaluationResult`, a future of one (an evaluation still running in the
-    background: the runs' charts are drawn until it is done), or None. `queue` is the
-    `drawing.ChartQueue` that draws the runs' charts (default: one without a helper process).
+    background: the runs' charts are drawn first), or None.
     """
-    with contextlib.ExitStack() as stack:
-        if queue is None:
-            queue = stack.enter_context(drawing.ChartQueue(helper=False))
-        return _reproduce_report(out, summary, results, evaluation, queue)
-
-
-def _reproduce_report(out: Path, summary: dict, results: dict, evaluation, queue) -> Path:
     rows = verdict_rows(summary)
     sections = [("Verdicts", para(
         "Held-out runs of the paper's experiment (15 healthy training runs; 15 healthy, 12 Fault A and 12 "
@@ -136,14 +122,11 @@ def _reproduce_report(out: Path, summary: dict, results: dict, evaluation, queue
                 continue
             heading = f"Run {d.run} ({label}), {variant} fine level"
             run_cards.append(diagnosis_card(d, f"{variant} fine level, {label}: run {d.run}", anchor(heading)))
-            sections.append((heading, run_section(out, f"{variant}_{label}", d, queue=queue)))
+            sections.append((heading, run_section(out, f"{variant}_{label}", d)))
     head = "<h2>At a glance</h2>" + para(
         "One card per charted run: the first run of each group (healthy, Fault A, Fault B) for each fine-level "
         "variable set. Click a card for the run's evidence and charts.") + cards(run_cards)
-    queue.start()
-    if hasattr(evaluation, "result"):  # a future: the runs' charts are drawn while it runs
-        while not evaluation.done() and queue.draw_next():
-            pass
+    if hasattr(evaluation, "result"):  # a future: the runs' charts above were drawn while it ran
         evaluation = evaluation.result()
     if evaluation is not None:
         from quadfdd.report.montecarlo import evaluation_cards, evaluation_sections
@@ -151,7 +134,6 @@ def _reproduce_report(out: Path, summary: dict, results: dict, evaluation, queue
         head += para("The small Monte-Carlo evaluation, per method (means over the fault classes):") + \
             evaluation_cards(evaluation)
         sections += evaluation_sections(out, evaluation)
-    queue.finish()
     return write_report(out / "index.html", "quadfdd: reproducing Wang et al. (2016)", sections, summary=head)
 
 

@@ -1,0 +1,115 @@
+"""What each remaining speed trick buys: the same work with the trick and without it, interleaved.
+
+    PYTHONPATH=src python3 benchmarks/speed_tricks.py [--rounds 3] [--only NAME]
+
+A trick stays only where it pays at least 20 % of its command's time and lives in one module
+(issue 24). Each comparison runs the same work with the trick and with it switched off (the code it
+replaced put back by a patch in this process), alternating, `--rounds` times, and prints both ranges
+and the ratio of the medians (the machine is shared: compare within a round, not across runs):
+
+- ``airframe-arrays``: `plant.dynamics` keeps each airframe's arrays (spin, arms, inertia) in a
+  weakly keyed cache; the numpy closed loop (the base install, without numba) calls the torque
+  functions four times a step. Work: 54 runs x 1541 steps on the numpy loop.
+- ``transforms``: `model.secondary` keeps the last transforms keyed by a digest of the fitted state
+  and the frame; `evaluate` diagnoses each dataset with seven methods whose secondary variables are
+  fitted alike. Work: `evaluate`'s defaults for one seed, serially.
+- ``evaluation-worker``: `app.reproduce` runs its small evaluation in one worker process beside its own
+  fits and charts. Work: `reproduce` (report included); without the trick the evaluation runs in the
+  process after the fits.
+Prints, asserts nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import tempfile
+import time
+
+
+def airframe_arrays(on: bool) -> None:
+    import numpy as np
+
+    from quadfdd.plant import dynamics, simulate
+
+    cached = dynamics._airframe_arrays
+
+    def built_per_call(af):
+        jxx, jyy, jzz = af.inertia
+        return (np.asarray(af.spin, dtype=float), np.asarray(af.pitch_arm, dtype=float),
+                np.asarray(af.roll_arm, dtype=float), np.array([jzz, jyy, jxx], dtype=float))
+
+    dynamics._airframe_arrays = cached if on else built_per_call
+    try:
+        simulate.simulate([None] * 54, samples=1541, compiled=False)
+    finally:
+        dynamics._airframe_arrays = cached
+
+
+def transforms(on: bool) -> None:
+    from quadfdd.diagnosis.montecarlo import evaluate
+    from quadfdd.model import secondary
+
+    cached = secondary.SecondaryVariables.transform
+    secondary._TRANSFORMS.clear()
+    if not on:
+        secondary.SecondaryVariables.transform = lambda self, frame: self._secondary(frame, compute=True)[0]
+    try:
+        evaluate(seeds=[0], executor="serial")
+    finally:
+        secondary.SecondaryVariables.transform = cached
+        secondary._TRANSFORMS.clear()
+
+
+def evaluation_worker(on: bool) -> None:
+    from concurrent.futures import Future
+
+    from quadfdd.app import reproduce as app
+    from quadfdd.diagnosis.montecarlo import quick_evaluation
+
+    background = app._in_background
+
+    def afterwards(seed):  # the evaluation in this process, when the report asks for it
+        class Later(Future):
+            def result(self, timeout=None):
+                if not self.done():
+                    self.set_result(quick_evaluation(seed=seed, executor="serial"))
+                return super().result(timeout)
+        return Later()
+
+    app._in_background = background if on else afterwards
+    try:
+        app.reproduce(tempfile.mkdtemp(prefix="quadfdd-trick-"))
+    finally:
+        app._in_background = background
+
+
+TRICKS = {"airframe-arrays": airframe_arrays, "transforms": transforms, "evaluation-worker": evaluation_worker}
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--only", choices=sorted(TRICKS), default=None)
+    args = parser.parse_args()
+    print(f"load average {os.getloadavg()[0]:.1f} at the start")
+    for name, work in TRICKS.items():
+        if args.only and name != args.only:
+            continue
+        work(True)  # warm: imports, compiled kernels, the first fits
+        times = {True: [], False: []}
+        for _ in range(args.rounds):
+            for on in (True, False):
+                t0 = time.perf_counter()
+                work(on)
+                times[on].append(time.perf_counter() - t0)
+        with_, without = statistics.median(times[True]), statistics.median(times[False])
+        print(f"{name}: with {min(times[True]):.1f}-{max(times[True]):.1f} s, without "
+              f"{min(times[False]):.1f}-{max(times[False]):.1f} s; without / with = {without / with_:.2f} "
+              f"(the trick saves {100 * (1 - with_ / without):.0f} % of the time without it); load average "
+              f"{os.getloadavg()[0]:.1f}")
+
+
+if __name__ == "__main__":
+    main()
