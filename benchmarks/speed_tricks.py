@@ -7,9 +7,6 @@ A trick stays only where it pays at least 20 % of its command's time and lives i
 replaced put back by a patch in this process), alternating, `--rounds` times, and prints both ranges
 and the ratio of the medians (the machine is shared: compare within a round, not across runs):
 
-- ``airframe-arrays``: `plant.dynamics` keeps each airframe's arrays (spin, arms, inertia) in a
-  weakly keyed cache; the numpy closed loop (the base install, without numba) calls the torque
-  functions four times a step. Work: 54 runs x 1541 steps on the numpy loop.
 - ``transforms``: `model.secondary` keeps the last transforms keyed by a digest of the fitted state
   and the frame; `evaluate` diagnoses each dataset with seven methods whose secondary variables are
   fitted alike. Work: `evaluate`'s defaults for one seed, serially.
@@ -26,25 +23,6 @@ import os
 import statistics
 import tempfile
 import time
-
-
-def airframe_arrays(on: bool) -> None:
-    import numpy as np
-
-    from quadfdd.plant import dynamics, simulate
-
-    cached = dynamics._airframe_arrays
-
-    def built_per_call(af):
-        jxx, jyy, jzz = af.inertia
-        return (np.asarray(af.spin, dtype=float), np.asarray(af.pitch_arm, dtype=float),
-                np.asarray(af.roll_arm, dtype=float), np.array([jzz, jyy, jxx], dtype=float))
-
-    dynamics._airframe_arrays = cached if on else built_per_call
-    try:
-        simulate.simulate([None] * 54, samples=1541, compiled=False)
-    finally:
-        dynamics._airframe_arrays = cached
 
 
 def transforms(on: bool) -> None:
@@ -85,7 +63,7 @@ def evaluation_worker(on: bool) -> None:
         app._in_background = background
 
 
-TRICKS = {"airframe-arrays": airframe_arrays, "transforms": transforms, "evaluation-worker": evaluation_worker}
+TRICKS = {"transforms": transforms, "evaluation-worker": evaluation_worker}
 
 
 def main():

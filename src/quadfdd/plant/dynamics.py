@@ -16,7 +16,6 @@ Eq. 3 in all three channels (`docs/design-notes.md` § Errata): the magnitudes a
 
 from __future__ import annotations
 
-import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -99,21 +98,11 @@ def rotor_gyroscopic_torques(params: HoverParams, rates, omega, omega_dot, rotor
     return np.stack(_rotor_gyroscopic(params, rates, omega, omega_dot, rotors), axis=-1)
 
 
-_ARRAYS: dict = {}  # id(airframe) -> (weak reference to it, its arrays)
-
-
 def _airframe_arrays(af) -> tuple:
-    """(spin, pitch arms, roll arms, (Jzz, Jyy, Jxx)) of an airframe as float arrays, made once per
-    airframe object and kept beside it (not in it: the airframe stays as it was)."""
-    hit = _ARRAYS.get(id(af))
-    if hit is not None and hit[0]() is af:
-        return hit[1]
+    """(spin, pitch arms, roll arms, (Jzz, Jyy, Jxx)) of an airframe as float arrays."""
     jxx, jyy, jzz = af.inertia
-    arrays = (np.asarray(af.spin, dtype=float), np.asarray(af.pitch_arm, dtype=float),
-              np.asarray(af.roll_arm, dtype=float), np.array([jzz, jyy, jxx], dtype=float))
-    key = id(af)
-    _ARRAYS[key] = (weakref.ref(af, lambda _ref: _ARRAYS.pop(key, None)), arrays)
-    return arrays
+    return (np.asarray(af.spin, dtype=float), np.asarray(af.pitch_arm, dtype=float),
+            np.asarray(af.roll_arm, dtype=float), np.array([jzz, jyy, jxx], dtype=float))
 
 
 # the (yaw, pitch, roll) columns of each torque: `full_dynamics` sums them without stacking
