@@ -131,9 +131,27 @@ def test_identified_parameters_predict_the_rig_better_than_table5(study):
         for model in ("prior", "hybrid", "full"):
             for a in ("psi", "theta", "phi"):
                 assert rows[(model, "measured", h)][a] < rows[(model, "table5", h)][a], (model, h, a)
-    # the model with the stand's restoring moment is the best over 2 s on every channel
+    # the stand's restoring moment is what keeps a model near the rig over 2 s: the rig-matched full model
+    # (measured parameters, restoring stiffness and offset) within 2 deg on every axis, the identified
+    # output-error model without it far off
     for a in ("psi", "theta", "phi"):
-        assert rows[("OE+restoring", "measured", 2.0)][a] == min(r[a] for k, r in rows.items() if k[2] == 2.0)
+        assert rows[("full", "measured", 2.0)][a] < 2.0, a
+        assert rows[("full", "measured", 2.0)][a] < rows[("OE", "measured", 2.0)][a], a
+    assert study_match(study)["within_goal"]
+
+
+def study_match(study):
+    from quadfdd.rig.study import rig_match
+
+    return rig_match(study)
+
+
+@needs_rig
+def test_the_lqr_loop_on_the_rig_matched_plant_is_stable(study):
+    loops = {r["params"]: r for r in study["closed_loop"]}
+    assert loops["measured"]["max_real_pole"] < 0
+    # the simulated loop on the measured plant tracks the rig's references: bounded, within a few degrees
+    assert max(loops["measured"][a] for a in ("psi", "theta", "phi")) < 2.0
 
 
 @needs_rig
@@ -145,6 +163,8 @@ def test_measured_preset_is_what_the_identification_gives(study):
     for name in ("kf", "kq", "tau_m", "v_base"):
         assert getattr(preset, name) == pytest.approx(getattr(fresh, name), rel=0.02), name
     np.testing.assert_allclose(preset.airframe.inertia, fresh.airframe.inertia, rtol=0.02)
+    np.testing.assert_allclose(preset.restoring_stiffness, fresh.restoring_stiffness, rtol=0.02)
+    np.testing.assert_allclose(preset.restoring_offset, fresh.restoring_offset, atol=1e-3)
 
 
 def test_simulate_accepts_the_measured_preset(tmp_path):
@@ -171,5 +191,36 @@ def test_rig_command_writes_the_report(tmp_path):
     assert res.exit_code == 0, res.output
     for name in ("index.html", "rig.json", "noise.png", "closed_loop.png", "free_run_2s.png"):
         assert (tmp_path / name).is_file(), name
+    from quadfdd.report.check import check_page, render_problems
+
+    assert check_page(tmp_path / "index.html") == []
+    assert render_problems(tmp_path / "index.html") in (None, [])  # None: no headless Chromium here
     summary = json.loads((tmp_path / "rig.json").read_text())
     assert {r["parameter"] for r in summary["identification"]} >= {"Kt,c/Jzz", "Kf*l/Jxx", "Kf*l/Jyy", "tau_m"}
+
+
+def test_the_record_is_cut_into_training_and_held_out_runs():
+    import pandas as pd
+
+    from quadfdd import schema
+    from quadfdd.rig.healthy import split, with_rotor_speeds
+    from quadfdd.vehicle.params import quanser_hover_measured
+
+    t = np.arange(0, 10.0, 0.002)
+    frame = pd.DataFrame({schema.RUN: 0, schema.TIME: t, **{v: 2.8 + 0.1 * np.sin(t) for v in schema.voltages()}})
+    train, test = split(frame, share=0.6, run_s=2.0)
+    assert train[schema.RUN].nunique() == 3 and test[schema.RUN].nunique() == 2
+    assert train[schema.TIME].max() < 2.0 and set(train[schema.RUN]).isdisjoint(set(test[schema.RUN]))
+    assert len(train) + len(test) == len(frame)
+    p = quanser_hover_measured()
+    omega = with_rotor_speeds(frame, p)[schema.rotor_speeds()].to_numpy()
+    # the motor lag's steady state: k_omega times the (slowly varying) voltage, after a few time constants
+    np.testing.assert_allclose(omega[-1], p.k_omega * frame[schema.voltages()].to_numpy()[-1], rtol=1e-2)
+
+
+@needs_rig
+def test_the_healthy_rig_record_scored_with_both_secondary_variables(study):
+    rows = {r["secondary"]: r for r in study["healthy"]}
+    assert set(rows) == {"hybrid", "physics"}
+    physics = rows["physics"]
+    assert physics["calibration"] == "calibrated" and 0 <= physics["runs alarmed"] <= physics["held-out runs"]

@@ -17,6 +17,7 @@ Messages read (``TimeUS`` is the clock; t = 0 at the first time-stamped message)
 
 from __future__ import annotations
 
+import struct
 from collections import defaultdict
 from pathlib import Path
 
@@ -26,7 +27,8 @@ from quadfdd.errors import QuadfddError, require
 from quadfdd.io.conversions import RPM_TO_RAD_S, continuous_angle, pwm_to_unit
 from quadfdd.io.quiet import silenced_output
 from quadfdd.io.rawlog import RawLog, Stream, built, event_stream, rebase, seconds_since
-from quadfdd.io.timeline.timebase import damaged_stamp_note, increasing, time_outliers
+from quadfdd.io.timeline.repairs import repair
+from quadfdd.io.timeline.timebase import clock_note, damaged_stamp_note, increasing, time_outliers, unwrap_clocks
 
 DEFAULT_PWM_RANGE = (1000.0, 2000.0)
 MOTOR_FUNCTION_BASE = 32  # SERVOn_FUNCTION 33 is Motor 1
@@ -50,7 +52,7 @@ EXPECTED = {
 def read_dataflash(path: Path, *, n_motors: int, pwm_range=None) -> RawLog:
     """Parse an ArduPilot DataFlash log into canonical streams (see the module docstring)."""
     require("pymavlink", "logs")
-    rows, counts, t0 = _collect(path)
+    rows, counts, t0, cuts = _collect(path)
     field_types = rows.pop("_types")
     params = _params(rows.pop("PARM", []))
     present = sorted(k for k, v in counts.items() if v)
@@ -58,7 +60,11 @@ def read_dataflash(path: Path, *, n_motors: int, pwm_range=None) -> RawLog:
         raise QuadfddError(
             f"{path.name}: the DataFlash log holds no time-stamped messages; the file is truncated or corrupt"
         )
-    notes = []
+    notes, repairs = [], []
+    for unread, name, note in cuts:  # n: the bytes not read
+        notes.append(note)
+        repairs.append(repair("format_change", name, None, None, unread, note))
+    _unwrap_clock(rows, t0, notes, repairs)
     for kind in PERIODIC:
         if rows.get(kind):
             rows[kind] = _plausible_rows(kind, rows[kind], notes)
@@ -80,7 +86,7 @@ def read_dataflash(path: Path, *, n_motors: int, pwm_range=None) -> RawLog:
     info = {"pwm_range": [lo, hi], "pwm_range_source": range_source, "time_origin_us": int(t0 - shift * 1e6),
             **{key.lower(): params[key] for key in ("FRAME_CLASS", "FRAME_TYPE") if key in params}}
     return RawLog(path.name, "dataflash", {k: v for k, v in streams.items() if v is not None}, EXPECTED,
-                  present, notes, info)
+                  present, notes, info, repairs=repairs)
 
 
 FIELDS = {
@@ -99,8 +105,63 @@ FIELDS = {
 }
 
 
+FMT_HEAD = b"\xa3\x95\x80"
+FMT_BODY = struct.Struct("<BB4s16s64s")
+FMT_CHARS = set("abBhHiIfdnNZcCeELMqQ")
+
+
+def format_redefinition(path: Path):
+    """(byte offset, message name, old format, new format) of the first FMT that redefines a message
+    type differently from its first definition, or None.
+
+    DFReader keeps a type's first length while it indexes and its last format while it reads, so a
+    redefinition makes it misread what follows without a word.
+    """
+    import mmap
+
+    seen = {}
+    with open(path, "rb") as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as data:
+        p = data.find(FMT_HEAD)
+        while p >= 0 and p + 3 + FMT_BODY.size <= len(data):
+            type_id, length, name, fmt, columns = FMT_BODY.unpack_from(data, p + 3)
+            name, fmt = name.rstrip(b"\0"), fmt.rstrip(b"\0")
+            if name.isalnum() and fmt and set(fmt.decode("latin-1")) <= FMT_CHARS:  # a real FMT, not data
+                key = (length, name, fmt, columns.rstrip(b"\0"))
+                if type_id in seen and seen[type_id] != key:
+                    return p, name.decode(), seen[type_id][2].decode(), fmt.decode()
+                seen.setdefault(type_id, key)
+            p = data.find(FMT_HEAD, p + 3)
+    return None
+
+
 def _collect(path: Path):
-    """Rows of the wanted messages as tuples, message counts by type, and the first TimeUS of the log."""
+    """Rows of the wanted messages as tuples, message counts by type, the first TimeUS of the log, and
+    the notes of reading it (a format redefined mid-file ends the reading there)."""
+    redefined = format_redefinition(path)
+    if redefined is None:
+        rows, counts, t0 = _collect_file(path, path)
+        return rows, counts, t0, []
+    import tempfile
+
+    offset, name, old, new = redefined
+    size = path.stat().st_size
+    with tempfile.TemporaryDirectory() as tmp:  # DFReader reads files: the part before the redefinition
+        head = Path(tmp) / path.name
+        with open(path, "rb") as src, open(head, "wb") as dst:
+            left = offset
+            while left > 0:  # in chunks: the log may be larger than memory
+                chunk = src.read(min(left, 1 << 24))
+                dst.write(chunk)
+                left -= len(chunk)
+        rows, counts, t0 = _collect_file(head, path)
+    note = (f"the format of {name} is redefined at byte {offset:,} of {size:,} ({old!r} -> {new!r}): the log is read "
+            f"up to there; the last {size - offset:,} bytes ({(size - offset) / size:.0%}) are not read (a log whose "
+            "formats change mid-file is damaged or spliced; its later messages cannot be told apart)")
+    return rows, counts, t0, [(size - offset, name, note)]
+
+
+def _collect_file(path: Path, named: Path):
+    """`_collect` of one file (`named` for messages)."""
     from pymavlink import DFReader
 
     try:
@@ -118,7 +179,7 @@ def _collect(path: Path):
                     rows.update(_rows(reader, [kind]))
     except Exception as exc:  # DFReader raises assorted errors on damaged files
         raise QuadfddError(
-            f"{path.name}: cannot be parsed as an ArduPilot DataFlash log ({type(exc).__name__}: {exc}); "
+            f"{named.name}: cannot be parsed as an ArduPilot DataFlash log ({type(exc).__name__}: {exc}); "
             f"the file is corrupt or truncated"
         ) from None
     counts.pop("FMT", None)
@@ -161,13 +222,32 @@ def _params(rows) -> dict:
     return params
 
 
+def _stamps(rows) -> np.ndarray:
+    """TimeUS of row tuples as floats (NaN where a damaged row has no number there)."""
+    try:
+        return np.array([r[0] for r in rows], dtype=float)
+    except (TypeError, ValueError):
+        return np.array([r[0] if isinstance(r[0], (int, float)) else np.nan for r in rows], dtype=float)
+
+
+def _unwrap_clock(rows, t0, notes, repairs):
+    """Undo TimeUS resets and wraps (`quadfdd.io.timeline.timebase.unwrap_clocks`) in every time-stamped
+    message type, in place, with a note and a repair for each."""
+    kinds = [k for k, v in rows.items() if v and k != "PARM"]
+    stamps = {k: _stamps(rows[k]) * 1e-6 for k in kinds}
+    fixed, events = unwrap_clocks(stamps, {k: k in PERIODIC for k in kinds})
+    for kind, name, _, before, after, shift in events:
+        origin = t0 * 1e-6
+        note = clock_note(kind, name, before, after, shift, origin)
+        notes.append(note)
+        repairs.append(repair(kind, name, before - origin, after + shift - origin, 1, note))
+    for k in {e[1] for e in events}:
+        rows[k] = [(t * 1e6,) + tuple(r[1:]) for t, r in zip(fixed[k], rows[k])]
+
+
 def _plausible_rows(kind, rows, notes):
     """`rows` of one message type without those whose TimeUS is damaged (see `quadfdd.io.timeline.timebase`)."""
-    try:
-        stamps = np.array([r[0] for r in rows], dtype=float)
-    except (TypeError, ValueError):
-        stamps = np.array([r[0] if isinstance(r[0], (int, float)) else np.nan for r in rows], dtype=float)
-    damaged = time_outliers(stamps)  # in file order; `_table` sorts what is left
+    damaged = time_outliers(_stamps(rows))  # in file order; `_table` sorts what is left
     if not damaged.any():
         return rows
     notes.append(damaged_stamp_note(kind, int(damaged.sum())))
