@@ -66,7 +66,7 @@ def read_dataflash(path: Path, *, n_motors: int, pwm_range=None) -> RawLog:
         repairs.append(repair("format_change", name, None, None, unread, note))
     _unwrap_clock(rows, t0, notes, repairs)
     for kind in PERIODIC:
-        if rows.get(kind):
+        if _has(rows, kind):
             rows[kind] = _plausible_rows(kind, rows[kind], notes)
     lo, hi, range_source = _pwm_range(params, pwm_range)
     builders = {
@@ -173,8 +173,8 @@ def _collect_file(path: Path, named: Path):
             rows = _rows(reader, list(WANTED))
             # raw gyro, EKF attitude, old battery message: only as fallbacks, they are large or redundant
             for kind, instead in FALLBACKS.items():
-                if counts.get(kind) and not rows.get(instead) and kind not in rows:
-                    if instead == "ATT" and any(rows.get(k) for k in ATTITUDE_SOURCES):
+                if counts.get(kind) and not _has(rows, instead) and kind not in rows:
+                    if instead == "ATT" and any(_has(rows, k) for k in ATTITUDE_SOURCES):
                         continue
                     rows.update(_rows(reader, [kind]))
     except Exception as exc:  # DFReader raises assorted errors on damaged files
@@ -196,17 +196,53 @@ def _first_time(reader):
     return None
 
 
+#: rows are gathered as tuples and packed into float arrays this many at a time (memory: 8 bytes a value)
+CHUNK_ROWS = 50_000
+
+
 def _rows(reader, types):
-    """Tuples of the FIELDS of each message of `types`, from the start of the log."""
+    """The FIELDS of each message of `types`, from the start of the log: a float array of shape
+    (n, fields) per type (a list of tuples for PARM, whose names are text)."""
     reader.rewind()
-    rows = defaultdict(list)
+    pending, packed = defaultdict(list), defaultdict(list)
     while (msg := reader.recv_match(type=types)) is not None:
         kind = msg.get_type()
         if kind == "RCOU":
-            rows[kind].append((msg.TimeUS,) + tuple(getattr(msg, f"C{c}", 0) for c in range(1, 15)))
+            row = (msg.TimeUS,) + tuple(getattr(msg, f"C{c}", 0) for c in range(1, 15))
         else:
-            rows[kind].append(tuple(getattr(msg, f, np.nan) for f in FIELDS[kind]))
-    return rows
+            row = tuple(getattr(msg, f, np.nan) for f in FIELDS[kind])
+        rows = pending[kind]
+        rows.append(row)
+        if len(rows) >= CHUNK_ROWS and kind != "PARM":
+            packed[kind].append(_floats(rows))
+            rows.clear()
+    out = {}
+    for kind in set(pending) | set(packed):
+        if kind == "PARM":
+            out[kind] = pending[kind]
+            continue
+        parts = packed[kind] + ([_floats(pending[kind])] if pending[kind] else [])
+        out[kind] = np.concatenate(parts) if len(parts) > 1 else parts[0]
+    return out
+
+
+def _floats(rows: list) -> np.ndarray:
+    """Row tuples as a float array; a value that is no number (damaged definitions) becomes NaN."""
+    try:
+        return np.array(rows, dtype=float)
+    except (TypeError, ValueError):
+        def number(v):
+            try:
+                return float(v)
+            except (TypeError, ValueError):
+                return np.nan
+        width = max(len(r) for r in rows)
+        return np.array([[number(v) for v in r] + [np.nan] * (width - len(r)) for r in rows], dtype=float)
+
+
+def _has(rows: dict, kind: str) -> bool:
+    """Whether `rows` holds messages of `kind`."""
+    return rows.get(kind) is not None and len(rows[kind]) > 0
 
 
 def _params(rows) -> dict:
@@ -223,17 +259,14 @@ def _params(rows) -> dict:
 
 
 def _stamps(rows) -> np.ndarray:
-    """TimeUS of row tuples as floats (NaN where a damaged row has no number there)."""
-    try:
-        return np.array([r[0] for r in rows], dtype=float)
-    except (TypeError, ValueError):
-        return np.array([r[0] if isinstance(r[0], (int, float)) else np.nan for r in rows], dtype=float)
+    """TimeUS of a message type's rows (s ×1e6, NaN where a damaged row has no number)."""
+    return np.asarray(rows, dtype=float)[:, 0]
 
 
 def _unwrap_clock(rows, t0, notes, repairs):
     """Undo TimeUS resets and wraps (`quadfdd.io.timeline.timebase.unwrap_clocks`) in every time-stamped
     message type, in place, with a note and a repair for each."""
-    kinds = [k for k, v in rows.items() if v and k != "PARM"]
+    kinds = [k for k in rows if k != "PARM" and _has(rows, k)]
     stamps = {k: _stamps(rows[k]) * 1e-6 for k in kinds}
     fixed, events = unwrap_clocks(stamps, {k: k in PERIODIC for k in kinds})
     for kind, name, _, before, after, shift in events:
@@ -242,7 +275,8 @@ def _unwrap_clock(rows, t0, notes, repairs):
         notes.append(note)
         repairs.append(repair(kind, name, before - origin, after + shift - origin, 1, note))
     for k in {e[1] for e in events}:
-        rows[k] = [(t * 1e6,) + tuple(r[1:]) for t, r in zip(fixed[k], rows[k])]
+        rows[k] = rows[k].copy()
+        rows[k][:, 0] = fixed[k] * 1e6
 
 
 def _plausible_rows(kind, rows, notes):
@@ -251,54 +285,67 @@ def _plausible_rows(kind, rows, notes):
     if not damaged.any():
         return rows
     notes.append(damaged_stamp_note(kind, int(damaged.sum())))
-    return [r for r, bad in zip(rows, damaged) if not bad]
+    return rows[~damaged]
 
 
 def _table(rows, t0):
-    """(t, columns) of a list of row tuples whose first entry is TimeUS, sorted in time."""
+    """(t, columns, moved) of rows whose first entry is TimeUS, sorted in time; `moved` marks the
+    samples that came earlier in time than one written before them (the sorting moved them)."""
     arr = np.asarray(rows, dtype=float)
     t = seconds_since(arr[:, 0], t0, 1e-6)
     order = np.argsort(t, kind="stable")
     keep = order[increasing(t[order])]
-    return t[keep], arr[keep, 1:]
+    late = np.zeros(t.size, dtype=bool)
+    late[1:] = t[1:] < np.maximum.accumulate(t)[:-1]
+    return t[keep], arr[keep, 1:], late[keep]
+
+
+def _reordered(kind: str, moved: np.ndarray, notes: list):
+    """`moved` as a Stream's suspect samples (None when none moved); `build_flight_log` notes them as a
+    ``reordered`` repair."""
+    return moved if moved.any() else None
 
 
 def _attitude(rows, t0, notes):
-    kind = next((k for k in ATTITUDE_SOURCES if rows.get(k)), None)
+    kind = next((k for k in ATTITUDE_SOURCES if _has(rows, k)), None)
     if kind is None:
         return None
     picked = rows[kind]
     if kind == "XKF1":
-        picked = [r for r in picked if not r[4]]  # core 0
-    t, a = _table(picked, t0)
+        picked = picked[picked[:, 4] == 0]  # core 0
+        if not len(picked):
+            return None
+    t, a, moved = _table(picked, t0)
     rad = np.radians(a)
     if kind != "ATT":
         what = {"XKF1": "the EKF3 estimate (core 0)", "NKF1": "the EKF2 estimate", "AHR2": "the secondary AHRS"}
         notes.append(f"attitude from {kind}, {what[kind]}: ATT is not logged (no attitude setpoints)")
     return Stream(kind, t, {"phi": continuous_angle(rad[:, 0]), "theta": rad[:, 1],
-                            "psi": continuous_angle(rad[:, 2])})
+                            "psi": continuous_angle(rad[:, 2])}, suspect=_reordered(kind, moved, notes))
 
 
 def _setpoint(rows, t0):
-    if not rows:
+    if rows is None or not len(rows):
         return None
-    t, a = _table(rows, t0)
+    t, a, moved = _table(rows, t0)
     rad = np.radians(a)
     return Stream("ATT", t, {"phi_ref": continuous_angle(rad[:, 3]), "theta_ref": rad[:, 4],
                              "psi_ref": continuous_angle(rad[:, 5])})
 
 
 def _rates(rows, t0, notes):
-    if rows.get("RATE"):
-        t, a = _table(rows["RATE"], t0)
+    if _has(rows, "RATE"):
+        t, a, moved = _table(rows["RATE"], t0)
         rad = np.radians(a)
-        return Stream("RATE", t, {"phi_dot": rad[:, 0], "theta_dot": rad[:, 1], "psi_dot": rad[:, 2]})
-    imu = [r for r in rows.get("IMU", []) if not r[4]]  # instance 0
-    if not imu:
+        return Stream("RATE", t, {"phi_dot": rad[:, 0], "theta_dot": rad[:, 1], "psi_dot": rad[:, 2]},
+                      suspect=_reordered("RATE", moved, notes))
+    imu = rows["IMU"][rows["IMU"][:, 4] == 0] if _has(rows, "IMU") else []  # instance 0
+    if not len(imu):
         return None
     notes.append("body rates from IMU (raw gyro): RATE is not logged")
-    t, a = _table(imu, t0)
-    return Stream("IMU", t, {"phi_dot": a[:, 0], "theta_dot": a[:, 1], "psi_dot": a[:, 2]})
+    t, a, moved = _table(imu, t0)
+    return Stream("IMU", t, {"phi_dot": a[:, 0], "theta_dot": a[:, 1], "psi_dot": a[:, 2]},
+                  suspect=_reordered("IMU", moved, notes))
 
 
 def _pwm_range(params, pwm_range):
@@ -327,13 +374,14 @@ def _motor_channels(params, n_motors):
 
 
 def _motors(rows, t0, params, n_motors, lo, hi, notes):
-    if not rows:
+    if rows is None or not len(rows):
         return None
     channels = _motor_channels(params, n_motors)
     if max(channels) > 14:
         raise QuadfddError(f"RCOU logs 14 channels but motor outputs are mapped to channel {max(channels)}")
-    t, a = _table(rows, t0)
-    return Stream("RCOU", t, {f"u{m + 1}": pwm_to_unit(a[:, c - 1], lo, hi) for m, c in enumerate(channels)})
+    t, a, moved = _table(rows, t0)
+    return Stream("RCOU", t, {f"u{m + 1}": pwm_to_unit(a[:, c - 1], lo, hi) for m, c in enumerate(channels)},
+                  suspect=_reordered("RCOU", moved, notes))
 
 
 #: DataFlash type letters of plain integers (no multiplier)
@@ -342,24 +390,24 @@ INTEGER_TYPES = "bBhHiIqQ"
 
 def _battery(rows, t0, notes, field_types):
     kind = "BAT"
-    picked = [r for r in rows.get("BAT") or [] if not r[2]]  # instance 0
+    picked = rows["BAT"][rows["BAT"][:, 2] == 0] if _has(rows, "BAT") else []  # instance 0
     scale = 1.0
-    if not picked and rows.get("CURR"):
+    if not len(picked) and _has(rows, "CURR"):
         kind, picked = "CURR", rows["CURR"]
         centi = field_types.get("CURR", {}).get("Volt", "f") in INTEGER_TYPES
         scale = 0.01 if centi else 1.0
         notes.append("battery voltage from CURR (ArduCopter 3.4 and earlier): BAT is not logged"
                      + ("; its Volt is an integer of centivolts" if centi else ""))
-    if not picked:
+    if not len(picked):
         return None
-    t, a = _table(picked, t0)
+    t, a, moved = _table(picked, t0)
     volts = a[:, 0] * scale
     volts[volts <= 0.5] = np.nan
-    return Stream(kind, t, {"battery_v": volts})
+    return Stream(kind, t, {"battery_v": volts}, suspect=_reordered(kind, moved, notes))
 
 
 def _esc(rows, t0, n_motors):
-    if not rows:
+    if rows is None or not len(rows):
         return None
     by_instance = defaultdict(list)
     for r in rows:
@@ -367,31 +415,32 @@ def _esc(rows, t0, n_motors):
     if not all(i in by_instance for i in range(n_motors)):
         return None
     # ESC instances report at their own times: put them on the clock of instance 0
-    t_ref, _ = _table(by_instance[0], t0)
+    t_ref, _, _ = _table(by_instance[0], t0)
     omega = {}
     for i in range(n_motors):
-        t, a = _table(by_instance[i], t0)
+        t, a, moved = _table(by_instance[i], t0)
         omega[f"Omega{i + 1}"] = np.interp(t_ref, t, np.abs(a[:, 0]) * RPM_TO_RAD_S)
     return Stream("ESC", t_ref, omega)
 
 
 def _armed(rows, t0):
     times, states = [], []
-    for r in rows.get("EV", []):
+    for r in rows.get("EV", ()):
         if r[1] in (EV_ARMED, EV_DISARMED):
             times.append(r[0])
             states.append(r[1] == EV_ARMED)
-    for r in rows.get("ARM", []):
+    for r in rows.get("ARM", ()):
         times.append(r[0])
         states.append(bool(r[1]))
     if not times:
         return None
-    source = "EV/ARM" if rows.get("ARM") else "EV"
+    source = "EV/ARM" if _has(rows, "ARM") else "EV"
     return event_stream(source, "armed", seconds_since(times, t0, 1e-6), states)
 
 
 def _events(rows, t0, name, meaning):
-    picked = [(r[0], meaning[int(r[1])]) for r in rows or [] if int(r[1]) in meaning]
+    picked = [(r[0], meaning[int(r[1])]) for r in (rows if rows is not None else ()) if np.isfinite(r[1])
+              and int(r[1]) in meaning]
     if not picked:
         return None
     times, states = zip(*picked)
