@@ -204,3 +204,10 @@ def test_every_missing_input_exits_2_with_one_line(tmp_path, args):
     out = run(*[a.format(missing=tmp_path / "absent", tmp=tmp_path) for a in args])
     assert out.exit_code == 2 and out.output.startswith("Error: ") and out.output.count("\n") == 1, out.output
     assert "absent" in out.output
+
+
+def test_terminal_tables_round_intervals_and_counts():
+    from quadfdd.cli.table import cell
+
+    assert cell([0.0, 0.6023646356164858]) == "[0.00, 0.60]" and cell({"pitch,roll": 2}) == "pitch,roll 2"
+    assert cell(None) == "" and cell(0.456) == "0.46" and cell("x") == "x"

@@ -6,8 +6,15 @@ import click
 
 
 def cell(value) -> str:
-    """A value as the tables print it: floats to 2 decimals, None as an empty cell."""
-    return f"{value:.2f}" if isinstance(value, float) else ("" if value is None else str(value))
+    """A value as the tables print it: floats to 2 decimals (also inside an interval or a list: '[0.00, 0.60]'),
+    counts as 'yaw 2', None as an empty cell."""
+    if isinstance(value, float):
+        return f"{value:.2f}"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(cell(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return ", ".join(f"{k} {cell(v)}" for k, v in value.items())
+    return "" if value is None else str(value)
 
 
 def print_table(rows, columns=None, fmt=cell) -> None:
