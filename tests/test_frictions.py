@@ -168,3 +168,46 @@ def test_brace_expansion_follows_the_shell():
     assert expand_braces("a/{b,c}/*.ulg") == ["a/b/*.ulg", "a/c/*.ulg"]
     assert expand_braces("{a,b{c,d}}x{1,2}") == ["ax1", "ax2", "bcx1", "bcx2", "bdx1", "bdx2"]
     assert expand_braces("x{y}z") == ["x{y}z"] and expand_braces("{a") == ["{a"] and expand_braces("{,x}y") == ["y", "xy"]
+
+
+# ------------------------------------------------------------------ evaluate's bar, the fleet wording
+def test_the_evaluation_bar_moves_per_unit_on_a_pool_with_the_serial_numbers():
+    """Two seeds on two local processes: one tick per work unit (not one per seed at the end)."""
+    from quadfdd.diagnosis.montecarlo import evaluate
+
+    ticks = []
+    options = dict(runs=1, seeds=[0, 1], severities=(1.0,), faults=["motor:1"], methods=("residual",),
+                   healthy_runs=2)
+    pooled = evaluate(executor="processes", workers=2, progress=ticks.append, **options)
+    assert ticks == [1] * 4  # 2 seeds x (healthy + motor:1)
+    serial = evaluate(executor="serial", **options)
+    assert pooled.rows == serial.rows
+
+
+def test_an_uncalibrated_verdict_names_candidates_not_faulty_motors():
+    from quadfdd.diagnosis.flight import summary_row
+
+    score = {"source": "a.ulg", "scored_from_s": 0.0, "scored_to_s": 9.0, "onset_s": None, "first_alarm_s": 3.0,
+             "delay_s": None, "false_alarm_rate": None, "alarm_rate": 0.1, "detected": True,
+             "component_type": "motor", "components": [4]}
+    assert summary_row({**score, "status": "inconclusive"})["motors"] == "candidate 4"
+    assert summary_row({**score, "status": "fault"})["motors"] == "4"
+    assert summary_row({**score, "status": "inconclusive", "components": []})["motors"] == "-"
+
+
+@pytest.mark.parametrize("args", [
+    ["fit", "{missing}.csv", "--out", "{tmp}/m.zip"], ["diagnose", "{missing}.zip", "{missing}.csv"],
+    ["log", "{missing}.ulg"], ["export", "{missing}.ulg", "--out", "{tmp}/d.csv"], ["logs-info", "{missing}.ulg"],
+    ["fleet", "{missing}.ulg"], ["live", "udpin:127.0.0.1:9", "--model", "{missing}.zip"],
+    ["rig", "{missing}"], ["tep", "{missing}"]])
+def test_every_missing_input_exits_2_with_one_line(tmp_path, args):
+    out = run(*[a.format(missing=tmp_path / "absent", tmp=tmp_path) for a in args])
+    assert out.exit_code == 2 and out.output.startswith("Error: ") and out.output.count("\n") == 1, out.output
+    assert "absent" in out.output
+
+
+def test_terminal_tables_round_intervals_and_counts():
+    from quadfdd.cli.table import cell
+
+    assert cell([0.0, 0.6023646356164858]) == "[0.00, 0.60]" and cell({"pitch,roll": 2}) == "pitch,roll 2"
+    assert cell(None) == "" and cell(0.456) == "0.46" and cell("x") == "x"

@@ -230,6 +230,11 @@ def _charted_diagnosis(scorer, result: dict):
 
 def summary_row(score: dict) -> dict:
     """One line of the per-log summary table from a `LogScore.to_dict()`."""
+    verdict = score.get("status") or ("fault" if score["detected"] else "no fault")
+    motors = ",".join(str(c) for c in score["components"]) or "-"
+    if verdict == "inconclusive" and motors != "-":  # named by an uncalibrated alarm: a candidate, not a fault
+        motors = f"candidate {motors}"
+
     def _s(v):
         return "-" if v is None or (isinstance(v, float) and not np.isfinite(v)) else f"{v:.1f}"
 
@@ -237,9 +242,7 @@ def summary_row(score: dict) -> dict:
             "onset_s": score["onset_s"], "first_alarm_s": score["first_alarm_s"], "rule": score.get("first_rule") or "-",
             "delay_s": score["delay_s"], "pre_onset_alarm_share": score["pre_onset_alarm_share"],
             "outside": f"{100 * score.get('outside_share', 0):.0f} %", "alarm_rate": score["alarm_rate"],
-            "verdict": score.get("status") or ("fault" if score["detected"] else "no fault"),
-            "type": score["component_type"] if score["detected"] else "-",
-            "motors": ",".join(str(c) for c in score["components"]) or "-"}
+            "verdict": verdict, "type": score["component_type"] if score["detected"] else "-", "motors": motors}
 
 
 def alarm_episodes(over, k: int) -> int:

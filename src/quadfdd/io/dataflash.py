@@ -17,6 +17,7 @@ Messages read (``TimeUS`` is the clock; t = 0 at the first time-stamped message)
 
 from __future__ import annotations
 
+import struct
 from collections import defaultdict
 from pathlib import Path
 
@@ -26,7 +27,8 @@ from quadfdd.errors import QuadfddError, require
 from quadfdd.io.conversions import RPM_TO_RAD_S, continuous_angle, pwm_to_unit
 from quadfdd.io.quiet import silenced_output
 from quadfdd.io.rawlog import RawLog, Stream, built, event_stream, rebase, seconds_since
-from quadfdd.io.timeline.timebase import damaged_stamp_note, increasing, time_outliers
+from quadfdd.io.timeline.repairs import repair
+from quadfdd.io.timeline.timebase import clock_note, damaged_stamp_note, increasing, time_outliers, unwrap_clocks
 
 DEFAULT_PWM_RANGE = (1000.0, 2000.0)
 MOTOR_FUNCTION_BASE = 32  # SERVOn_FUNCTION 33 is Motor 1
@@ -50,7 +52,7 @@ EXPECTED = {
 def read_dataflash(path: Path, *, n_motors: int, pwm_range=None) -> RawLog:
     """Parse an ArduPilot DataFlash log into canonical streams (see the module docstring)."""
     require("pymavlink", "logs")
-    rows, counts, t0 = _collect(path)
+    rows, counts, t0, cuts = _collect(path)
     field_types = rows.pop("_types")
     params = _params(rows.pop("PARM", []))
     present = sorted(k for k, v in counts.items() if v)
@@ -58,9 +60,13 @@ def read_dataflash(path: Path, *, n_motors: int, pwm_range=None) -> RawLog:
         raise QuadfddError(
             f"{path.name}: the DataFlash log holds no time-stamped messages; the file is truncated or corrupt"
         )
-    notes = []
+    notes, repairs = [], []
+    for unread, name, note in cuts:  # n: the bytes not read
+        notes.append(note)
+        repairs.append(repair("format_change", name, None, None, unread, note))
+    _unwrap_clock(rows, t0, notes, repairs)
     for kind in PERIODIC:
-        if rows.get(kind):
+        if _has(rows, kind):
             rows[kind] = _plausible_rows(kind, rows[kind], notes)
     lo, hi, range_source = _pwm_range(params, pwm_range)
     builders = {
@@ -80,7 +86,7 @@ def read_dataflash(path: Path, *, n_motors: int, pwm_range=None) -> RawLog:
     info = {"pwm_range": [lo, hi], "pwm_range_source": range_source, "time_origin_us": int(t0 - shift * 1e6),
             **{key.lower(): params[key] for key in ("FRAME_CLASS", "FRAME_TYPE") if key in params}}
     return RawLog(path.name, "dataflash", {k: v for k, v in streams.items() if v is not None}, EXPECTED,
-                  present, notes, info)
+                  present, notes, info, repairs=repairs)
 
 
 FIELDS = {
@@ -99,8 +105,63 @@ FIELDS = {
 }
 
 
+FMT_HEAD = b"\xa3\x95\x80"
+FMT_BODY = struct.Struct("<BB4s16s64s")
+FMT_CHARS = set("abBhHiIfdnNZcCeELMqQ")
+
+
+def format_redefinition(path: Path):
+    """(byte offset, message name, old format, new format) of the first FMT that redefines a message
+    type differently from its first definition, or None.
+
+    DFReader keeps a type's first length while it indexes and its last format while it reads, so a
+    redefinition makes it misread what follows without a word.
+    """
+    import mmap
+
+    seen = {}
+    with open(path, "rb") as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as data:
+        p = data.find(FMT_HEAD)
+        while p >= 0 and p + 3 + FMT_BODY.size <= len(data):
+            type_id, length, name, fmt, columns = FMT_BODY.unpack_from(data, p + 3)
+            name, fmt = name.rstrip(b"\0"), fmt.rstrip(b"\0")
+            if name.isalnum() and fmt and set(fmt.decode("latin-1")) <= FMT_CHARS:  # a real FMT, not data
+                key = (length, name, fmt, columns.rstrip(b"\0"))
+                if type_id in seen and seen[type_id] != key:
+                    return p, name.decode(), seen[type_id][2].decode(), fmt.decode()
+                seen.setdefault(type_id, key)
+            p = data.find(FMT_HEAD, p + 3)
+    return None
+
+
 def _collect(path: Path):
-    """Rows of the wanted messages as tuples, message counts by type, and the first TimeUS of the log."""
+    """Rows of the wanted messages as tuples, message counts by type, the first TimeUS of the log, and
+    the notes of reading it (a format redefined mid-file ends the reading there)."""
+    redefined = format_redefinition(path)
+    if redefined is None:
+        rows, counts, t0 = _collect_file(path, path)
+        return rows, counts, t0, []
+    import tempfile
+
+    offset, name, old, new = redefined
+    size = path.stat().st_size
+    with tempfile.TemporaryDirectory() as tmp:  # DFReader reads files: the part before the redefinition
+        head = Path(tmp) / path.name
+        with open(path, "rb") as src, open(head, "wb") as dst:
+            left = offset
+            while left > 0:  # in chunks: the log may be larger than memory
+                chunk = src.read(min(left, 1 << 24))
+                dst.write(chunk)
+                left -= len(chunk)
+        rows, counts, t0 = _collect_file(head, path)
+    note = (f"the format of {name} is redefined at byte {offset:,} of {size:,} ({old!r} -> {new!r}): the log is read "
+            f"up to there; the last {size - offset:,} bytes ({(size - offset) / size:.0%}) are not read (a log whose "
+            "formats change mid-file is damaged or spliced; its later messages cannot be told apart)")
+    return rows, counts, t0, [(size - offset, name, note)]
+
+
+def _collect_file(path: Path, named: Path):
+    """`_collect` of one file (`named` for messages)."""
     from pymavlink import DFReader
 
     try:
@@ -112,13 +173,13 @@ def _collect(path: Path):
             rows = _rows(reader, list(WANTED))
             # raw gyro, EKF attitude, old battery message: only as fallbacks, they are large or redundant
             for kind, instead in FALLBACKS.items():
-                if counts.get(kind) and not rows.get(instead) and kind not in rows:
-                    if instead == "ATT" and any(rows.get(k) for k in ATTITUDE_SOURCES):
+                if counts.get(kind) and not _has(rows, instead) and kind not in rows:
+                    if instead == "ATT" and any(_has(rows, k) for k in ATTITUDE_SOURCES):
                         continue
                     rows.update(_rows(reader, [kind]))
     except Exception as exc:  # DFReader raises assorted errors on damaged files
         raise QuadfddError(
-            f"{path.name}: cannot be parsed as an ArduPilot DataFlash log ({type(exc).__name__}: {exc}); "
+            f"{named.name}: cannot be parsed as an ArduPilot DataFlash log ({type(exc).__name__}: {exc}); "
             f"the file is corrupt or truncated"
         ) from None
     counts.pop("FMT", None)
@@ -135,17 +196,53 @@ def _first_time(reader):
     return None
 
 
+#: rows are gathered as tuples and packed into float arrays this many at a time (memory: 8 bytes a value)
+CHUNK_ROWS = 50_000
+
+
 def _rows(reader, types):
-    """Tuples of the FIELDS of each message of `types`, from the start of the log."""
+    """The FIELDS of each message of `types`, from the start of the log: a float array of shape
+    (n, fields) per type (a list of tuples for PARM, whose names are text)."""
     reader.rewind()
-    rows = defaultdict(list)
+    pending, packed = defaultdict(list), defaultdict(list)
     while (msg := reader.recv_match(type=types)) is not None:
         kind = msg.get_type()
         if kind == "RCOU":
-            rows[kind].append((msg.TimeUS,) + tuple(getattr(msg, f"C{c}", 0) for c in range(1, 15)))
+            row = (msg.TimeUS,) + tuple(getattr(msg, f"C{c}", 0) for c in range(1, 15))
         else:
-            rows[kind].append(tuple(getattr(msg, f, np.nan) for f in FIELDS[kind]))
-    return rows
+            row = tuple(getattr(msg, f, np.nan) for f in FIELDS[kind])
+        rows = pending[kind]
+        rows.append(row)
+        if len(rows) >= CHUNK_ROWS and kind != "PARM":
+            packed[kind].append(_floats(rows))
+            rows.clear()
+    out = {}
+    for kind in set(pending) | set(packed):
+        if kind == "PARM":
+            out[kind] = pending[kind]
+            continue
+        parts = packed[kind] + ([_floats(pending[kind])] if pending[kind] else [])
+        out[kind] = np.concatenate(parts) if len(parts) > 1 else parts[0]
+    return out
+
+
+def _floats(rows: list) -> np.ndarray:
+    """Row tuples as a float array; a value that is no number (damaged definitions) becomes NaN."""
+    try:
+        return np.array(rows, dtype=float)
+    except (TypeError, ValueError):
+        def number(v):
+            try:
+                return float(v)
+            except (TypeError, ValueError):
+                return np.nan
+        width = max(len(r) for r in rows)
+        return np.array([[number(v) for v in r] + [np.nan] * (width - len(r)) for r in rows], dtype=float)
+
+
+def _has(rows: dict, kind: str) -> bool:
+    """Whether `rows` holds messages of `kind`."""
+    return rows.get(kind) is not None and len(rows[kind]) > 0
 
 
 def _params(rows) -> dict:
@@ -161,64 +258,94 @@ def _params(rows) -> dict:
     return params
 
 
+def _stamps(rows) -> np.ndarray:
+    """TimeUS of a message type's rows (s ×1e6, NaN where a damaged row has no number)."""
+    return np.asarray(rows, dtype=float)[:, 0]
+
+
+def _unwrap_clock(rows, t0, notes, repairs):
+    """Undo TimeUS resets and wraps (`quadfdd.io.timeline.timebase.unwrap_clocks`) in every time-stamped
+    message type, in place, with a note and a repair for each."""
+    kinds = [k for k in rows if k != "PARM" and _has(rows, k)]
+    stamps = {k: _stamps(rows[k]) * 1e-6 for k in kinds}
+    fixed, events = unwrap_clocks(stamps, {k: k in PERIODIC for k in kinds})
+    for kind, name, _, before, after, shift in events:
+        origin = t0 * 1e-6
+        note = clock_note(kind, name, before, after, shift, origin)
+        notes.append(note)
+        repairs.append(repair(kind, name, before - origin, after + shift - origin, 1, note))
+    for k in {e[1] for e in events}:
+        rows[k] = rows[k].copy()
+        rows[k][:, 0] = fixed[k] * 1e6
+
+
 def _plausible_rows(kind, rows, notes):
     """`rows` of one message type without those whose TimeUS is damaged (see `quadfdd.io.timeline.timebase`)."""
-    try:
-        stamps = np.array([r[0] for r in rows], dtype=float)
-    except (TypeError, ValueError):
-        stamps = np.array([r[0] if isinstance(r[0], (int, float)) else np.nan for r in rows], dtype=float)
-    damaged = time_outliers(stamps)  # in file order; `_table` sorts what is left
+    damaged = time_outliers(_stamps(rows))  # in file order; `_table` sorts what is left
     if not damaged.any():
         return rows
     notes.append(damaged_stamp_note(kind, int(damaged.sum())))
-    return [r for r, bad in zip(rows, damaged) if not bad]
+    return rows[~damaged]
 
 
 def _table(rows, t0):
-    """(t, columns) of a list of row tuples whose first entry is TimeUS, sorted in time."""
+    """(t, columns, moved) of rows whose first entry is TimeUS, sorted in time; `moved` marks the
+    samples that came earlier in time than one written before them (the sorting moved them)."""
     arr = np.asarray(rows, dtype=float)
     t = seconds_since(arr[:, 0], t0, 1e-6)
     order = np.argsort(t, kind="stable")
     keep = order[increasing(t[order])]
-    return t[keep], arr[keep, 1:]
+    late = np.zeros(t.size, dtype=bool)
+    late[1:] = t[1:] < np.maximum.accumulate(t)[:-1]
+    return t[keep], arr[keep, 1:], late[keep]
+
+
+def _reordered(kind: str, moved: np.ndarray, notes: list):
+    """`moved` as a Stream's suspect samples (None when none moved); `build_flight_log` notes them as a
+    ``reordered`` repair."""
+    return moved if moved.any() else None
 
 
 def _attitude(rows, t0, notes):
-    kind = next((k for k in ATTITUDE_SOURCES if rows.get(k)), None)
+    kind = next((k for k in ATTITUDE_SOURCES if _has(rows, k)), None)
     if kind is None:
         return None
     picked = rows[kind]
     if kind == "XKF1":
-        picked = [r for r in picked if not r[4]]  # core 0
-    t, a = _table(picked, t0)
+        picked = picked[picked[:, 4] == 0]  # core 0
+        if not len(picked):
+            return None
+    t, a, moved = _table(picked, t0)
     rad = np.radians(a)
     if kind != "ATT":
         what = {"XKF1": "the EKF3 estimate (core 0)", "NKF1": "the EKF2 estimate", "AHR2": "the secondary AHRS"}
         notes.append(f"attitude from {kind}, {what[kind]}: ATT is not logged (no attitude setpoints)")
     return Stream(kind, t, {"phi": continuous_angle(rad[:, 0]), "theta": rad[:, 1],
-                            "psi": continuous_angle(rad[:, 2])})
+                            "psi": continuous_angle(rad[:, 2])}, suspect=_reordered(kind, moved, notes))
 
 
 def _setpoint(rows, t0):
-    if not rows:
+    if rows is None or not len(rows):
         return None
-    t, a = _table(rows, t0)
+    t, a, moved = _table(rows, t0)
     rad = np.radians(a)
     return Stream("ATT", t, {"phi_ref": continuous_angle(rad[:, 3]), "theta_ref": rad[:, 4],
                              "psi_ref": continuous_angle(rad[:, 5])})
 
 
 def _rates(rows, t0, notes):
-    if rows.get("RATE"):
-        t, a = _table(rows["RATE"], t0)
+    if _has(rows, "RATE"):
+        t, a, moved = _table(rows["RATE"], t0)
         rad = np.radians(a)
-        return Stream("RATE", t, {"phi_dot": rad[:, 0], "theta_dot": rad[:, 1], "psi_dot": rad[:, 2]})
-    imu = [r for r in rows.get("IMU", []) if not r[4]]  # instance 0
-    if not imu:
+        return Stream("RATE", t, {"phi_dot": rad[:, 0], "theta_dot": rad[:, 1], "psi_dot": rad[:, 2]},
+                      suspect=_reordered("RATE", moved, notes))
+    imu = rows["IMU"][rows["IMU"][:, 4] == 0] if _has(rows, "IMU") else []  # instance 0
+    if not len(imu):
         return None
     notes.append("body rates from IMU (raw gyro): RATE is not logged")
-    t, a = _table(imu, t0)
-    return Stream("IMU", t, {"phi_dot": a[:, 0], "theta_dot": a[:, 1], "psi_dot": a[:, 2]})
+    t, a, moved = _table(imu, t0)
+    return Stream("IMU", t, {"phi_dot": a[:, 0], "theta_dot": a[:, 1], "psi_dot": a[:, 2]},
+                  suspect=_reordered("IMU", moved, notes))
 
 
 def _pwm_range(params, pwm_range):
@@ -247,13 +374,14 @@ def _motor_channels(params, n_motors):
 
 
 def _motors(rows, t0, params, n_motors, lo, hi, notes):
-    if not rows:
+    if rows is None or not len(rows):
         return None
     channels = _motor_channels(params, n_motors)
     if max(channels) > 14:
         raise QuadfddError(f"RCOU logs 14 channels but motor outputs are mapped to channel {max(channels)}")
-    t, a = _table(rows, t0)
-    return Stream("RCOU", t, {f"u{m + 1}": pwm_to_unit(a[:, c - 1], lo, hi) for m, c in enumerate(channels)})
+    t, a, moved = _table(rows, t0)
+    return Stream("RCOU", t, {f"u{m + 1}": pwm_to_unit(a[:, c - 1], lo, hi) for m, c in enumerate(channels)},
+                  suspect=_reordered("RCOU", moved, notes))
 
 
 #: DataFlash type letters of plain integers (no multiplier)
@@ -262,24 +390,24 @@ INTEGER_TYPES = "bBhHiIqQ"
 
 def _battery(rows, t0, notes, field_types):
     kind = "BAT"
-    picked = [r for r in rows.get("BAT") or [] if not r[2]]  # instance 0
+    picked = rows["BAT"][rows["BAT"][:, 2] == 0] if _has(rows, "BAT") else []  # instance 0
     scale = 1.0
-    if not picked and rows.get("CURR"):
+    if not len(picked) and _has(rows, "CURR"):
         kind, picked = "CURR", rows["CURR"]
         centi = field_types.get("CURR", {}).get("Volt", "f") in INTEGER_TYPES
         scale = 0.01 if centi else 1.0
         notes.append("battery voltage from CURR (ArduCopter 3.4 and earlier): BAT is not logged"
                      + ("; its Volt is an integer of centivolts" if centi else ""))
-    if not picked:
+    if not len(picked):
         return None
-    t, a = _table(picked, t0)
+    t, a, moved = _table(picked, t0)
     volts = a[:, 0] * scale
     volts[volts <= 0.5] = np.nan
-    return Stream(kind, t, {"battery_v": volts})
+    return Stream(kind, t, {"battery_v": volts}, suspect=_reordered(kind, moved, notes))
 
 
 def _esc(rows, t0, n_motors):
-    if not rows:
+    if rows is None or not len(rows):
         return None
     by_instance = defaultdict(list)
     for r in rows:
@@ -287,31 +415,32 @@ def _esc(rows, t0, n_motors):
     if not all(i in by_instance for i in range(n_motors)):
         return None
     # ESC instances report at their own times: put them on the clock of instance 0
-    t_ref, _ = _table(by_instance[0], t0)
+    t_ref, _, _ = _table(by_instance[0], t0)
     omega = {}
     for i in range(n_motors):
-        t, a = _table(by_instance[i], t0)
+        t, a, moved = _table(by_instance[i], t0)
         omega[f"Omega{i + 1}"] = np.interp(t_ref, t, np.abs(a[:, 0]) * RPM_TO_RAD_S)
     return Stream("ESC", t_ref, omega)
 
 
 def _armed(rows, t0):
     times, states = [], []
-    for r in rows.get("EV", []):
+    for r in rows.get("EV", ()):
         if r[1] in (EV_ARMED, EV_DISARMED):
             times.append(r[0])
             states.append(r[1] == EV_ARMED)
-    for r in rows.get("ARM", []):
+    for r in rows.get("ARM", ()):
         times.append(r[0])
         states.append(bool(r[1]))
     if not times:
         return None
-    source = "EV/ARM" if rows.get("ARM") else "EV"
+    source = "EV/ARM" if _has(rows, "ARM") else "EV"
     return event_stream(source, "armed", seconds_since(times, t0, 1e-6), states)
 
 
 def _events(rows, t0, name, meaning):
-    picked = [(r[0], meaning[int(r[1])]) for r in rows or [] if int(r[1]) in meaning]
+    picked = [(r[0], meaning[int(r[1])]) for r in (rows if rows is not None else ()) if np.isfinite(r[1])
+              and int(r[1]) in meaning]
     if not picked:
         return None
     times, states = zip(*picked)
