@@ -188,7 +188,7 @@ def test_an_uncalibrated_verdict_names_candidates_not_faulty_motors():
     from quadfdd.diagnosis.flight import summary_row
 
     score = {"source": "a.ulg", "scored_from_s": 0.0, "scored_to_s": 9.0, "onset_s": None, "first_alarm_s": 3.0,
-             "delay_s": None, "false_alarm_rate": None, "alarm_rate": 0.1, "detected": True,
+             "delay_s": None, "pre_onset_alarm_share": None, "alarm_rate": 0.1, "detected": True,
              "component_type": "motor", "components": [4]}
     assert summary_row({**score, "status": "inconclusive"})["motors"] == "candidate 4"
     assert summary_row({**score, "status": "fault"})["motors"] == "4"

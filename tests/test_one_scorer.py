@@ -80,9 +80,9 @@ REPLAYED = [c for c in CASES if c[0].name in ("hover_good_prop_2.BIN", "hover_25
 @pytest.mark.skipif(not REPLAYED, reason="../shared/data is absent")
 @pytest.mark.parametrize("case", REPLAYED, ids=[c[0].name for c in REPLAYED])
 def test_replay_into_live_gives_the_offline_verdict(case, tmp_path):
-    """`quadfdd replay LOG stream.tlog` then `quadfdd live stream.tlog --json`: the messages the autopilot
-    sent, through the real parser and sample assembler: the verdict and motors of `quadfdd log`, and every
-    alarm episode within one sample of the offline one."""
+    """`quadfdd replay LOG stream.tlog --rate R` then `quadfdd live stream.tlog --json`: the flight as MAVLink
+    packets on the model's time base, through the real parser, vehicle filter and sample assembler: the
+    verdict and motors of `quadfdd log`, and every alarm episode within one sample of the offline one."""
     from click.testing import CliRunner
 
     from live_replay import replay_into_live
@@ -95,7 +95,8 @@ def test_replay_into_live_gives_the_offline_verdict(case, tmp_path):
     out = CliRunner().invoke(main, ["log", str(path), "--model", str(model_path), "--json"])
     assert out.exit_code == 0, out.output
     offline = json.loads(out.stdout)["logs"][0]
-    objects = replay_into_live(path, model_path, tmp_path)
+    # sent on the time base `quadfdd log --model` reads the log on (the model's rate)
+    objects = replay_into_live(path, model_path, tmp_path, replay_args=("--rate", model.rate_hz_))
     live = objects[-1]
     assert live["kind"] == "summary"
     assert (live["status"], live["components"]) == (offline["status"], offline["components"])
@@ -103,6 +104,5 @@ def test_replay_into_live_gives_the_offline_verdict(case, tmp_path):
     a, b = _episodes(live["episodes"]), _episodes(offline["episodes"])
     assert [e[0] for e in a] == [e[0] for e in b]
     for x, y in zip(a, b):
-        # the stream carries the autopilot's own messages, not the log's resampled grid: an episode starts within
-        # one sample of the offline one, and is confirmed within two
-        assert abs(x[1] - y[1]) <= dt + 1e-6 and abs(x[2] - y[2]) <= 2 * dt + 1e-6, (x, y)
+        # one sample, and the 1 ms resolution of MAVLink's time_boot_ms
+        assert abs(x[1] - y[1]) <= dt + 1e-3 and abs(x[2] - y[2]) <= dt + 1e-3, (x, y)
