@@ -84,7 +84,8 @@ def in_worker(fn, *args, **kwargs):
 
     pool = ProcessPoolExecutor(1, initializer=_one_thread_per_worker)
     try:
-        return pool.submit(fn, *args, **kwargs)
+        with _interrupts_held():  # the worker forks now
+            return pool.submit(fn, *args, **kwargs)
     finally:
         pool.shutdown(wait=False)
 
@@ -119,7 +120,8 @@ def map_units(fn, units, executor, workers: int = 2, progress=None) -> list:
         raise QuadfddError(f"unknown executor {executor!r}: use None (local processes), 'serial', a "
                            "concurrent.futures executor or a dask.distributed Client")
     try:
-        futures = [executor.submit(fn, u) for u in units]
+        with _interrupts_held():  # the owned pool forks its workers at the first submit
+            futures = [executor.submit(fn, u) for u in units]
         out = []
         for f in futures:
             out.append(f.result())
@@ -136,11 +138,13 @@ def map_units(fn, units, executor, workers: int = 2, progress=None) -> list:
 
 
 @contextlib.contextmanager
-def _interrupts_to_this_process_only():
-    """Start processes (and threads) with Ctrl-C blocked: a terminal sends it to every process of the
-    command; this one stops the others when it is interrupted, instead of each printing its own
-    traceback. A blocked signal stays blocked in the threads and processes started meanwhile (the mask
-    is inherited, also across exec); here an interrupt that came meanwhile is raised once unblocked."""
+def _interrupts_held():
+    """Start processes (and threads) with Ctrl-C blocked, here and in them. Here, an interrupt that
+    comes meanwhile is raised once the children exist (arriving during a fork, it would be raised in
+    one of Python's at-fork hooks, which swallow it, and the command would run on). In them: a terminal
+    sends Ctrl-C to every process of the command, and this one stops the others when it is
+    interrupted, instead of each printing its own traceback (the mask is inherited by the threads and
+    processes started meanwhile)."""
     import signal
 
     if not hasattr(signal, "pthread_sigmask"):
@@ -177,7 +181,7 @@ def dask_client(address: str, workers: int = 2, processes: bool = True, timeout:
     distributed = require("distributed", "fleet")
     if address == "local":
         _quiet_resource_tracker()
-        with _interrupts_to_this_process_only():
+        with _interrupts_held():
             cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=processes,
                                                dashboard_address=None)
         return distributed.Client(cluster)
