@@ -170,7 +170,7 @@ def _collect_file(path: Path, named: Path):
             counts = {reader.formats[i].name: int(c) for i, c in enumerate(reader.counts)
                       if c and i in reader.formats}
             t0 = _first_time(reader)
-            rows = _rows(reader, list(WANTED))
+            rows = _rows(reader, [k for k in WANTED if k not in FALLBACKS])
             # raw gyro, EKF attitude, old battery message: only as fallbacks, they are large or redundant
             for kind, instead in FALLBACKS.items():
                 if counts.get(kind) and not _has(rows, instead) and kind not in rows:
