@@ -37,7 +37,8 @@ def replay_into_live(log_path, model_path, workdir, *live_args, replay_args=()) 
     *live_args : str
         More options of ``quadfdd live`` (e.g. ``--system``, ``--verdict-samples``).
     replay_args : sequence of str
-        More options of ``quadfdd replay`` (e.g. ``--rate 10``).
+        More options of ``quadfdd replay``: ``("--rate", model.rate_hz_)`` sends the log on the time base
+        ``quadfdd log --model`` reads it on (the model's rate), rather than the log's own.
 
     Raises
     ------

@@ -399,3 +399,21 @@ def test_a_damaged_link_with_late_slow_setpoints_still_gives_samples(monkeypatch
     assert s["lost"] == int(damaged[1:].sum()) - int(damaged[-1])  # a damaged first or last packet leaves no gap
     assert len(samples) > 100 and all("psi_ref" in x for x in samples)
     assert s["withheld"]["no_setpoint_yet"] >= 12 * 0.5 and s["non_finite"] == 0
+
+
+def test_a_restarted_autopilot_clock_goes_on(monkeypatch):
+    """The autopilot reboots after round 29 (time_boot_ms from 200 ms again): one late-looking ATTITUDE is
+    dropped, the next restarts the clock, and time goes on one period after the last sample."""
+    msgs = [m for k in range(30) for m in messages_of(k)]
+    for k in range(30, 60):
+        for m in messages_of(k):
+            if m.get_type() == "ATTITUDE":
+                m.time_boot_ms = 200 + 20 * (k - 30)
+            msgs.append(m)
+    stream, samples = stream_of(monkeypatch, msgs)
+    assert [round_of(x) for x in samples] == [k for k in range(60) if k != 30]
+    t = np.array([x["t"] for x in samples])
+    np.testing.assert_allclose(t[:30], 1.0 + 0.02 * np.arange(30))
+    np.testing.assert_allclose(t[30:], 1.58 + 0.02 * np.arange(1, 30))  # 1.60 for round 31, 20 ms steps
+    s = stream.summary()
+    assert s["clock_restarts"] == 1 and s["out_of_order"] == 1

@@ -16,7 +16,7 @@ RATE_RATIO_RANGE = (0.5, 2.0)
 @click.option("--model", "model_path", required=True, type=click.Path(dir_okay=False),
               help="A model saved by 'quadfdd log --train HEALTHY... --save model.zip'.")
 @click.option("--system", type=click.IntRange(1, 255), default=None,
-              help="The vehicle's MAVLink system id; default the first autopilot heard (HEARTBEAT, component 1).")
+              help="The vehicle's MAVLink system id; default the first system whose HEARTBEAT is an autopilot's.")
 @click.option("--notify", is_flag=True,
               help="Send alarms and verdicts back on the link as STATUSTEXT (the ground station shows them; "
                    "at most one per second).")

@@ -30,7 +30,9 @@ What a real link does to the stream is measured, not hidden (`Link`, `SampleAsse
   which includes its packets that failed their CRC) and those received twice (``duplicates``: a number
   not ahead of the last one, with the same bytes, within the last 255 packets; dropped);
 - a time-stamped message (ATTITUDE, ATTITUDE_TARGET, SERVO_OUTPUT_RAW) older than, or as old as, the last
-  one of its kind is dropped (``out_of_order``), so samples are in the autopilot's time order;
+  one of its kind is dropped (``out_of_order``), so samples are in the autopilot's time order; two
+  ATTITUDE in a row more than `CLOCK_RESET_MS` behind are a restarted clock (a reboot,
+  ``clock_restarts``): the time goes on from the last sample's;
 - a message whose values are not finite (NaN or inf angles, rates, setpoint) is dropped
   (``non_finite``): it would otherwise poison the yaw and roll unwrapping of every later sample;
 - the sample rate is the median of the last `RATE_WINDOW` intervals between ATTITUDE time stamps
@@ -39,6 +41,7 @@ What a real link does to the stream is measured, not hidden (`Link`, `SampleAsse
 
 from __future__ import annotations
 
+import math
 import time
 from collections import Counter, deque
 
@@ -65,6 +68,8 @@ SETPOINT_HOLD_S = 1.0
 SETPOINT_WAIT_S = 10.0
 UINT32 = 1 << 32
 UDP_RECEIVE_BUFFER = 4 << 20
+#: ATTITUDE time stamps this far (ms) behind the last one, twice in a row, are a restarted autopilot clock
+CLOCK_RESET_MS = 1000
 
 
 def decode(msg, *, n_motors: int = 4, pwm_range=None) -> dict[str, dict]:
@@ -126,7 +131,7 @@ class SampleAssembler:
     Attributes
     ----------
     counts : collections.Counter
-        ``non_finite``, ``out_of_order``, ``incomplete`` (ATTITUDE before the motor outputs and the
+        ``non_finite``, ``out_of_order``, ``clock_restarts``, ``incomplete`` (ATTITUDE before the motor outputs and the
         battery voltage were known), ``no_setpoint_yet``, ``stale_setpoint`` (samples withheld while
         waiting for a setpoint), ``samples``.
     received : collections.Counter
@@ -150,6 +155,8 @@ class SampleAssembler:
         self._setpoint_ms = None  # autopilot time of the held setpoint
         self._first_complete_ms = None
         self._intervals: deque = deque(maxlen=RATE_WINDOW)
+        self._offset_ms = 0  # added to the autopilot's clock after it restarted, so that time goes on
+        self._behind = 0  # ATTITUDE messages in a row far behind the last one
         self._last = None  # (t, psi, phi, omegas, volts) of the previous sample
 
     @property
@@ -171,7 +178,7 @@ class SampleAssembler:
         decoded = decode(msg, n_motors=self.n_motors, pwm_range=self.pwm_range)
         if not decoded:
             return None
-        if not all(np.isfinite(v) for values in decoded.values() for v in values.values()):
+        if not all(math.isfinite(v) for values in decoded.values() for v in values.values()):
             self.counts["non_finite"] += 1
             return None
         kind = msg.get_type()
@@ -191,7 +198,7 @@ class SampleAssembler:
         if "motors" not in self.latest or battery is None:
             self.counts["incomplete"] += 1
             return None
-        sample = self._sample(ms / 1000.0, decoded, battery)
+        sample = self._sample((ms + self._offset_ms) / 1000.0, decoded, battery)
         setpoint = self._held_setpoint(ms)
         if setpoint is not None:
             sample.update({"psi_ref": float(nearest_turn(setpoint["psi_ref"], sample["psi"])),
@@ -212,12 +219,30 @@ class SampleAssembler:
         now, last = getattr(msg, stamp), self._stamps.get(kind)
         if last is not None:
             ahead = (now - last) % UINT32  # time_usec (uint32) wraps after 71 minutes
+            if kind == "ATTITUDE" and ahead >= UINT32 // 2 and last - now > CLOCK_RESET_MS:
+                self._behind += 1
+                if self._behind == 2:  # not one late packet: the autopilot's clock started again
+                    self._restart_clock(now, last)
+                    return True
+            elif kind == "ATTITUDE":
+                self._behind = 0
             if ahead == 0 or ahead >= UINT32 // 2:
                 return False
             if kind == "ATTITUDE":
                 self._intervals.append(ahead)
         self._stamps[kind] = now
         return True
+
+    def _restart_clock(self, now, last):
+        """Go on from a restarted autopilot clock (a reboot): its time continues one sample period after
+        the last sample's; the other time stamps and the held setpoint are of the old clock."""
+        period = float(np.median(self._intervals)) if self._intervals else 0.0
+        self._offset_ms += last - now + period
+        self._stamps = {"ATTITUDE": now}
+        self._setpoint_ms = None
+        self.latest.pop("setpoint", None)
+        self._behind = 0
+        self.counts["clock_restarts"] += 1
 
     def _held_setpoint(self, ms):
         if "setpoint" not in self.latest or self._setpoint_ms is None:
@@ -419,6 +444,7 @@ class SampleStream:
             "packets": link["packets"], "samples": asm["samples"],
             "undecodable": link["undecodable"], "unknown": link["unknown"], "lost": link["lost"],
             "duplicates": link["duplicates"], "out_of_order": asm["out_of_order"], "non_finite": asm["non_finite"],
+            "clock_restarts": asm["clock_restarts"],
             "ignored": {"before_vehicle": link["before_vehicle"],
                         "other_systems": {str(k): v for k, v in sorted(self.link.other_systems.items())},
                         "other_components": {str(k): v for k, v in sorted(self.link.other_components.items())}},
