@@ -387,6 +387,7 @@ def _time_base(raw: RawLog, required: dict, rate: float) -> np.ndarray:
     stop = min(b for _, b in spans.values())
     if stop - start < 2.0 / rate:
         why = [n for n in raw.notes if any(n.startswith(f"{s.source}:") for s in required.values())]
+        why += [r["note"] for r in raw.repairs if r["kind"] == "crc"]
         raise QuadfddError(f"{raw.path_name}: attitude, rates and motor outputs do not overlap in time "
                            f"({_spans_text(required, spans)})" + "".join(f"; {n}" for n in why))
     try:

@@ -4,9 +4,9 @@ A row of the time base is **repaired** when some monitored value (angles, rates,
 commands, battery voltage, rotor speeds) was not measured near that time:
 
 - *gap*: the row lies inside an interval between two finite samples of its stream longer than
-  `GAP_PERIODS` times the stream's period (the median interval between its samples, scaled by the
-  share of packets that passed their CRC when some failed: a lost packet is a sample not received);
-  the value was interpolated across it;
+  `GAP_PERIODS` times the stream's period (the median interval between its samples; when packets
+  failed their CRC, the mean interval times the share that passed: `stream_period`); the value was
+  interpolated across it;
 - *nan*: the same, where the interval is a stretch of NaN / inf samples (held or interpolated over);
 - *held*: the row lies more than one period before the stream's first finite sample or after its
   last (the value is held from the nearest one);
@@ -23,6 +23,8 @@ import numpy as np
 
 #: an interval between samples longer than this many periods is a gap bridged by interpolation
 GAP_PERIODS = 2.0
+#: intervals longer than this many medians are pauses, left out of a lossy stream's mean interval
+PAUSE_PERIODS = 20.0
 #: stamps this close (s) are the same instant (float rounding of µs clocks)
 SAME_TIME_S = 1e-6
 #: at most this many repairs of one kind and stream are listed one by one; more are summarised in one
@@ -36,14 +38,19 @@ def repair(kind: str, stream: str, start_s, stop_s, n: int, note: str) -> dict:
 
 
 def stream_period(t: np.ndarray, received_share: float = 1.0) -> float:
-    """The sending period (s) of a stream with stamps `t`: its median interval, times the share of
-    packets received when some were lost (a stream that lost 99 % of its packets was sent 100× faster
-    than it arrived). NaN with fewer than two stamps."""
+    """The sending period (s) of a stream with stamps `t`: its median interval; when packets were
+    lost (`received_share` < 1), the mean interval (pauses of more than `PAUSE_PERIODS` medians left
+    out) times the share received, which is the sending period whatever the loss (a stream that lost
+    99 % of its packets arrives 100× slower than it was sent). NaN with fewer than two stamps."""
     d = np.diff(np.asarray(t, dtype=float))
     d = d[d > 0]
     if d.size == 0:
         return float("nan")
-    return float(np.median(d)) * min(max(float(received_share), 0.0), 1.0)
+    median = float(np.median(d))
+    share = min(max(float(received_share), 0.0), 1.0)
+    if share >= 1.0:
+        return median
+    return float(np.mean(d[d <= PAUSE_PERIODS * median])) * share
 
 
 def stream_repairs(source: str, t: np.ndarray, values: dict, grid: np.ndarray, *, received_share: float = 1.0,
@@ -86,7 +93,7 @@ def stream_repairs(source: str, t: np.ndarray, values: dict, grid: np.ndarray, *
     k = np.searchsorted(tf, grid, side="right") - 1
     inside = (k >= 0) & (k < tf.size - 1)
     lengths = np.diff(tf)
-    long_interval = lengths > GAP_PERIODS * period
+    long_interval = lengths > GAP_PERIODS * period * (1 + 1e-6)  # exactly two periods is one lost sample
     rows_in_long = np.zeros(grid.size, dtype=bool)
     rows_in_long[inside] = long_interval[k[inside]]
     # a row on the interval's first sample is measured there (to within the clocks' rounding)
@@ -155,7 +162,7 @@ def _gap_repairs(source, t, finite, tf, lengths, long_interval, k, rows_in_long,
     if gaps.size == 0:
         return []
     why = (f"longer than {GAP_PERIODS:g}× its period ({period:.3g} s"
-           + (f", its median interval × the {received_share:.1%} of packets that passed their CRC" if received_share < 1
+           + (f", its mean interval × the {received_share:.1%} of packets that passed their CRC" if received_share < 1
               else "") + ")")
     if gaps.size <= MAX_LISTED:
         return [repair("gap", source, tf[g], tf[g + 1], 1,
