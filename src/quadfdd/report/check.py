@@ -1,12 +1,21 @@
-"""Check a written report page the way a reader's browser would meet it, with the standard library only.
+"""Check a written report page the way a reader's browser would meet it.
 
-`check_page` parses the HTML (`html.parser`), and lists what a reader would trip on: a tag left open
-or closed out of order, an image whose file is missing, a chart (image) without alt text or caption,
-a link to a section (``#id``) that no element carries, a page without a title or contents.
+`check_page` parses the HTML (`html.parser`, the standard library only), and lists what a reader
+would trip on: a tag left open or closed out of order, an image whose file is missing, a chart
+(image) without alt text or caption, a link to a section (``#id``) that no element carries, a page
+without a title or contents. `render_problems` lays the page out in headless Chromium, where one is
+installed, and lists what does not fit the 1,100 px column or is too small to read.
 """
 
 from __future__ import annotations
 
+import html
+import json
+import os
+import re
+import shutil
+import subprocess
+import tempfile
 from html.parser import HTMLParser
 from pathlib import Path
 from urllib.parse import unquote, urlparse
@@ -180,8 +189,6 @@ window.addEventListener('load', function () {
 
 def chromium() -> str | None:
     """The headless Chromium (or Chrome) on PATH, or None."""
-    import shutil
-
     for name in ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable"):
         path = shutil.which(name)
         if path:
@@ -198,10 +205,6 @@ def render_problems(path, browser: str | None = None, timeout: float = 120.0) ->
     below 9 px. The measuring script runs
     in a copy of the page beside it (so the images resolve) that is removed afterwards.
     """
-    import os
-    import subprocess
-    import tempfile
-
     browser = browser or chromium()
     if browser is None:
         return None
@@ -220,15 +223,9 @@ def render_problems(path, browser: str | None = None, timeout: float = 120.0) ->
         done = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
     finally:
         os.unlink(copy)
-        import shutil
-
         shutil.rmtree(profile, ignore_errors=True)
-    import html as _html
-    import json
-    import re
-
     found = re.search(r"<pre id=\"quadfdd-check\">(.*?)</pre>", done.stdout, re.S)
     if not found:
         return [f"the browser did not lay the page out (exit {done.returncode}: "
                 f"{(done.stderr.strip().splitlines() or ['no message'])[-1][:200]})"]
-    return json.loads(_html.unescape(found.group(1)))
+    return json.loads(html.unescape(found.group(1)))
