@@ -210,7 +210,7 @@ def test_cli_simulate_csv_parquet_and_bad_path(tmp_path):
     assert len(pd.read_parquet(pq)) == 10
     r = runner.invoke(main, ["simulate", "--out", str(tmp_path / "nope" / "d.csv")])
     assert r.exit_code == 2 and "does not exist" in r.output
-    r = runner.invoke(main, ["simulate", "--fault", "Z", "--out", str(out)])
+    r = runner.invoke(main, ["simulate", "--fault", "Z", "--out", str(tmp_path / "z.csv")])
     assert r.exit_code == 2 and "unknown fault 'Z'" in r.output
 
 
