@@ -187,8 +187,9 @@ class FlightFDD(ParamsMixin):
         for log in logs:
             # the envelope comes from the steady hover (take-off climb and landing descent trimmed); the
             # training rows from the segment past the take-off transient as the scorer sees it
-            hover = prepare_log(log, used, self.heading_tau, self.segment).frame
-            prep = prepare_log(log, used, self.heading_tau, self.segment, trim=False)
+            drop = float(self.envelope_margin)  # the landing bound of the scorer's envelope
+            hover = prepare_log(log, used, self.heading_tau, self.segment, drop=drop).frame
+            prep = prepare_log(log, used, self.heading_tau, self.segment, trim=False, drop=drop)
             rows = prep.frame
             if train_seconds is not None:
                 cut = split_train(rows, train_seconds).score[schema.TIME].iloc[0]

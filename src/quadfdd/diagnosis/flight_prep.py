@@ -122,7 +122,7 @@ class PreparedLog:
 
 
 def prepare_log(log, used: dict[str, str], heading_tau: float = HEADING_TAU_S, thresholds=None,
-                trim: bool = True) -> PreparedLog:
+                trim: bool = True, drop: float | None = None) -> PreparedLog:
     """Segment, angle transform and rotor-speed handling of one log (module docstring, steps 1-3).
 
     The landing descent (seen from the whole segment) is always left out; the take-off climb when
@@ -137,14 +137,15 @@ def prepare_log(log, used: dict[str, str], heading_tau: float = HEADING_TAU_S, t
     seg = segs.best
     frame = segs.select(log.frame, seg)
     notes = []
-    frame, hover = trim_takeoff(frame) if trim else (frame, None)
+    drop = LANDING_DROP if drop is None else float(drop)
+    frame, hover = trim_takeoff(frame, drop) if trim else (frame, None)
     if hover is not None:
-        notes.append(f"take-off: the climb before {hover:.1f} s (commands more than {LANDING_DROP:.0%} off the "
+        notes.append(f"take-off: the climb before {hover:.1f} s (commands more than {drop:.0%} off the "
                      "hover median) is not scored")
-    frame, landing = trim_landing(frame)
+    frame, landing = trim_landing(frame, drop)
     if landing is not None:
         notes.append(f"landing: the final descent from {landing:.1f} s (commands below "
-                     f"{1 - LANDING_DROP:.0%} of the hover median to the end) is not scored")
+                     f"{1 - drop:.0%} of the hover median to the end) is not scored")
     estimated = [c for c in log.meta.get("estimated", []) if c.startswith("Omega")]
     if estimated:
         frame = frame.drop(columns=estimated)
@@ -159,7 +160,8 @@ def prepare_log(log, used: dict[str, str], heading_tau: float = HEADING_TAU_S, t
 
 #: shortest run of consecutive steady samples kept for training (the pipeline's `min_samples`)
 MIN_STRETCH = 10
-#: the landing descent: commands below (1 - LANDING_DROP) x the hover median until the segment ends
+#: the landing descent: commands below (1 - LANDING_DROP) x the hover median until the segment ends (the
+#: default; a flight model passes its `envelope_margin`, the scorer's landing bound)
 LANDING_DROP = 0.10
 #: the named motors must explain this share of the fine statistic (`DoubleGranularityFDD.name_share`)
 NAME_SHARE = 0.95
@@ -184,21 +186,21 @@ def _throttle_share(frame: pd.DataFrame):
     return thr / np.median(thr[frame["steady"].to_numpy(dtype=bool)])
 
 
-def trim_takeoff(frame: pd.DataFrame) -> tuple[pd.DataFrame, float | None]:
+def trim_takeoff(frame: pd.DataFrame, drop: float | None = None) -> tuple[pd.DataFrame, float | None]:
     """`frame` from the end of its climb: the first stretch where the mean motor command differs from
     its median over the steady rows by more than `LANDING_DROP` (climbing, or still spooling) is
     dropped. Returns the frame and the time the hover starts (None when nothing was dropped)."""
     share = _throttle_share(frame)
     if share is None:
         return frame, None
-    off = np.abs(share - 1.0) > LANDING_DROP
+    off = np.abs(share - 1.0) > (LANDING_DROP if drop is None else drop)
     if not off[0] or off.all():
         return frame, None
     start = int(np.argmin(off))
     return frame.iloc[start:], float(frame[schema.TIME].iloc[start])
 
 
-def trim_landing(frame: pd.DataFrame) -> tuple[pd.DataFrame, float | None]:
+def trim_landing(frame: pd.DataFrame, drop: float | None = None) -> tuple[pd.DataFrame, float | None]:
     """`frame` without its final descent, and the time it starts (None when there is none).
 
     The descent is the final stretch, at least 1 s long, where the mean motor command stays below
@@ -207,7 +209,7 @@ def trim_landing(frame: pd.DataFrame) -> tuple[pd.DataFrame, float | None]:
     share = _throttle_share(frame)
     if share is None:
         return frame, None
-    low = share < 1 - LANDING_DROP
+    low = share < 1 - (LANDING_DROP if drop is None else drop)
     if not low[-1]:
         return frame, None
     start = len(low) - int(np.argmin(low[::-1])) if not low.all() else 0
