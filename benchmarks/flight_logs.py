@@ -41,10 +41,10 @@ def rflymad_table(rfly) -> str:
         lines.append(f"| {s['source']} | {s['rate_hz']:g} | {s['onset_s']:.3f} | {s['detected_after_onset']} | "
                      f"{delay} | {s['pre_onset_alarm_share']:.3f} | {s['false_alarm_before_onset']} | "
                      f"{_motors(s)} | {_motors(s, 'components_after_onset')} | {lost} | {s['status']} |")
-    reason = next((s["reason"] for s in res.scores if s["reason"]), "")
-    lines += ["", "Each log trained on its own first 10 s of steady flight: the budget cannot be calibrated "
-                  f"({reason}), so the verdict is `inconclusive`, except where the vehicle lost control (a fault "
-                  "whatever the calibration)."]
+    lost = sum(s["loss_of_control"] is not None for s in res.scores)
+    lines += ["", "Each log trained on its own first 10 s of steady flight: fewer than the 6 blocks of 5 s the "
+                  "budget needs, so the verdict is `inconclusive`, except where the vehicle lost control (a fault "
+                  f"whatever the calibration: {lost} of {len(res.scores)} logs here)."]
     return "\n".join(lines)
 
 
@@ -135,7 +135,7 @@ def one_vehicle_table(rfly) -> str:
     return "\n".join(lines)
 
 
-EXPLAIN_GRID_S = (0.1, 0.15, 0.25, 0.5, 1.0)
+EXPLAIN_GRID_S = (0.05, 0.1, 0.15, 0.25, 0.5, 1.0)
 
 
 def explain_table(rfly, cut) -> str:

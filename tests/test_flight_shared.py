@@ -19,7 +19,7 @@ def test_rflymad_motor1_loss_is_detected_after_onset_and_names_motor_1(name):
     """Issue 10's checks on each log trained on its own first 10 s. Ten seconds of healthy flight cannot
     calibrate 0.01 false alarms per minute: the verdict says inconclusive, with how much is needed, unless
     the vehicle loses control (then it is a fault). The alarm episode at the onset names motor 1 alone
-    (explained over its first 0.1 s, `EXPLAIN_S`)."""
+    (explained over its first `EXPLAIN_S`)."""
     from quadfdd.diagnosis.flight import EARLY_ALARM_S, score_log
 
     s = score_log(DATA / "rflymad" / name, train_seconds=10.0)

@@ -169,9 +169,10 @@ NAME_SHARE = 0.95
 ENVELOPE_MARGIN = 0.10
 #: seconds from the first alarm that the contributions explain: the fault's first effect, before the
 #: attitude loop's reaction (its time constant is of this order) spreads the commands over every motor.
-#: Measured on the shared logs (`benchmarks/flight_logs.py` prints the sensitivity): at 20 Hz a window of
-#: 0.15 s or more lets the pitch loop's reaction, which raises the other front motor too, co-name it
-EXPLAIN_S = 0.1
+#: Chosen by leave-one-log-out over every shared log (`benchmarks/flight_cv.py` prints the sensitivity):
+#: 0.05 s (at least one sample), where a longer window lets the pitch loop's reaction, which raises the
+#: other front motor too, co-name it
+EXPLAIN_S = 0.05
 #: window (s) of the slow detection: a persistent shift (a cut propeller in hover) that gusts hide from the
 #: fast rule; one calibration block long, so every held-out block holds a full window
 SLOW_S = 5.0
