@@ -90,6 +90,13 @@ def binomial_interval(k: int, n: int, level: float = 0.95) -> tuple[float, float
     return (float(ci.low), float(ci.high))
 
 
+def _too_few(out: dict, n: int) -> dict:
+    """`out` marked inconclusive: `n` held-out groups cannot fit a tail."""
+    out.update(status="inconclusive", scale=None,
+               reason=f"{n} held-out group(s) of healthy data; the false-alarm budget needs at least {MIN_GROUPS}")
+    return out
+
+
 def calibrate(peaks, budget: float, unit: str = "run", group_minutes=None) -> dict:
     """Limit scale meeting `budget` from the held-out persistent peaks of healthy groups.
 
@@ -113,10 +120,7 @@ def calibrate(peaks, budget: float, unit: str = "run", group_minutes=None) -> di
     per_group = budget if unit == "run" else budget * float(group_minutes)
     out["exceedance"] = per_group
     if len(peaks) < MIN_GROUPS:
-        out.update(status="inconclusive", scale=None,
-                   reason=f"{len(peaks)} held-out group(s) of healthy data; the false-alarm budget needs at "
-                          f"least {MIN_GROUPS}")
-        return out
+        return _too_few(out, len(peaks))
     if not 0 < per_group < 0.5:
         out.update(status="inconclusive", scale=None,
                    reason=f"a budget of {budget:g} per {unit} is {per_group:.3g} per group: choose a budget "
@@ -253,10 +257,7 @@ def ar_calibrate(series, budget: float, dt: float, persistence: int, window: int
            "held_out_minutes": held, "minutes_to_count": 3.0 / budget if budget > 0 else None,
            "block_minutes": block_minutes}
     if len(series) < MIN_GROUPS:
-        out.update(status="inconclusive", scale=None,
-                   reason=f"{len(series)} held-out group(s) of healthy data; the false-alarm budget needs at "
-                          f"least {MIN_GROUPS}")
-        return out
+        return _too_few(out, len(series))
     if not 0 < budget < 0.5:
         out.update(status="inconclusive", scale=None,
                    reason=f"a budget of {budget:g} per minute cannot be met: choose one below 0.5")

@@ -18,11 +18,11 @@ stream adds is its own timing, which the monitor handles before the scorer sees 
 from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from quadfdd import schema
+from quadfdd.diagnosis.rules import ScorerEvent
 from quadfdd.errors import QuadfddError
 
 #: time steps over which the stream's rate is measured
@@ -31,29 +31,9 @@ RATE_SAMPLES = 20
 RATE_RANGE = (0.5, 2.0)
 
 
-@dataclass
-class LiveEvent:
-    """Something the live monitor reports: ``alarm``, ``clear``, ``verdict`` (an episode's explanation,
-    or a loss of control).
-
-    Attributes
-    ----------
-    kind : str
-    t : float
-        Sample time (s, the stream's clock).
-    stage : str
-    message : str
-    data : dict
-    """
-
-    kind: str
-    t: float
-    stage: str
-    message: str
-    data: dict = field(default_factory=dict)
-
-    def to_dict(self) -> dict:
-        return {"kind": self.kind, "t": self.t, "stage": self.stage, "message": self.message, **self.data}
+#: what the live monitor reports: the scorer's own events, ``explanation`` and ``loss of control`` reported
+#: as ``verdict`` (an episode's explanation, or the verdict a loss of control is)
+LiveEvent = ScorerEvent
 
 
 def _live_event(event) -> LiveEvent:
