@@ -113,14 +113,14 @@ class FlightScorer:
         self.counts = {"seen": 0, "unusable": 0, "no_setpoint": 0, "grounded": 0, "airborne": 0, "settling": 0,
                        "outside": 0, "repaired": 0, "scored": 0}
         self._segment = None  # the filters of the current airborne segment
-        self._buffer = deque()  # recent airborne samples for explanations: (t, scored, row vector)
+        # recent airborne samples for explanations: (t, scored, row vector, detection ratio, motor ratio)
+        self._buffer = deque()
         self._keep_s = (self.slow_s or 0.0) + max(fdd.explain_s or 0.0, self.dt) + SATURATION_WINDOW_S + 2 * self.dt
-        self._pending: list = []  # (episode, window end time)
-        self._handles: list = []
-        self.series = {k: [] for k in ("t", "ratio", "slow", "motor_ratio", "inside", "t2", "spe")}
+        self._pending: list = []  # (episode, its window's first and last time) not yet explained
+        self._handles: list = []  # (episode, its explanation being computed)
+        self.series = {k: [] for k in ("t", "ratio", "slow", "motor_ratio")}
         self.series.update({f"{s}_{q}": [] for s in self.stages for q in ("t2", "spe")})
         self.first_t = self.last_t = None
-        self.onset_s = None
 
     # ------------------------------------------------------------------------------- feeding
     def feed(self, cols) -> list[ScorerEvent]:
