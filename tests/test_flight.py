@@ -109,9 +109,11 @@ def test_score_dict_is_json_and_row_matches(logs, model):
 
 
 def test_plot_shares_one_time_axis(logs, model):
-    fig = score_log(logs["faulty"], model).plot()
+    score = score_log(logs["faulty"], model)
+    fig = score.plot()
     axes = fig.axes
-    assert len(axes) == 3 + 2  # detection, coarse, motor; angles, voltages
+    groups = {v.rstrip("0123456789") for v in score.evidence_series["motor"]}
+    assert len(axes) == 1 + len(groups) + 1  # detection; each motor-stage variable against its band; attitude
     assert all(ax.get_shared_x_axes().joined(axes[0], ax) for ax in axes)
     onset_lines = [ln for ln in axes[-1].get_lines() if list(ln.get_xdata()) == [FAULT_AT, FAULT_AT]]
     assert onset_lines

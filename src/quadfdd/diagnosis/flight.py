@@ -34,6 +34,8 @@ alone) and a per-minute budget shared by the fast, slow and motor rules.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 
@@ -315,7 +317,9 @@ class FlightFDD(ParamsMixin):
         if missing:
             raise QuadfddError(f"{source}: the model uses the angle errors, but the log has no setpoint "
                                f"{', '.join(missing)}; fit a model with angles='raw' for logs without setpoints")
-        scorer = self.scorer()
+        from quadfdd.io.output import printable
+
+        scorer = self.scorer(source=printable(Path(str(source)).name))  # a file name need not be UTF-8
         scorer.feed({c: frame[c].to_numpy() for c in frame.columns})
         result = scorer.finish()
         if result["counts"]["scored"] < 2 and result["status"] != "fault":

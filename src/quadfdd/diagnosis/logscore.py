@@ -118,6 +118,7 @@ class LogScore:
     components_after_onset: list | None = None
     diagnosis: object = field(repr=False, default=None)
     frame: object = field(repr=False, default=None)
+    evidence_series: dict | None = field(repr=False, default=None)
 
     @classmethod
     def from_result(cls, meta, result: dict, scorer, train: str, notes, frame) -> LogScore:
@@ -175,13 +176,14 @@ class LogScore:
                    status=status, reason=result["reason"], outside_share=float(result["outside_share"]),
                    repaired_share=float(result["repaired_share"]), loss_of_control=lost, counts=result["counts"],
                    calibration=calib, components_after_onset=after_onset, diagnosis=diag,
+                   evidence_series=_evidence_series(scorer),
                    frame=frame[np.isin(frame[schema.TIME].to_numpy(), t)].reset_index(drop=True))
 
     def to_dict(self, diagnosis: bool = False) -> dict:
         """A JSON-able dict (with the full diagnosis when `diagnosis`)."""
         from quadfdd.jsonutil import jsonable
 
-        d = {k: v for k, v in asdict(self).items() if k not in ("diagnosis", "frame")}
+        d = {k: v for k, v in asdict(self).items() if k not in ("diagnosis", "frame", "evidence_series")}
         if diagnosis and self.diagnosis is not None:
             d["diagnosis"] = self.diagnosis.to_dict()
         return jsonable(d)
@@ -195,6 +197,22 @@ class LogScore:
         from quadfdd.report.flight import log_chart
 
         return log_chart(self)
+
+
+def _evidence_series(scorer) -> dict:
+    """What the log page draws as evidence: the detection ratio and the slow mean over their calibrated
+    limits, and each motor-stage variable against its healthy band (training mean ± 3 std)."""
+    series, fdd = scorer.series, scorer.fdd
+    out = {"t": np.asarray(series["t"], dtype=float),
+           "fast": np.asarray(series["ratio"], dtype=float) / scorer.fast_scale,
+           "fast_scale": scorer.fast_scale, "slow": None, "motor": {}}
+    if scorer.slow_limit is not None:
+        out["slow"] = np.asarray(series["slow"], dtype=float) / float(scorer.slow_limit)
+    if series.get("motor_x") and "motor" in fdd.monitors_:
+        mon, x = fdd.monitors_["motor"], np.vstack(series["motor_x"])
+        for j, name in enumerate(fdd.variables_["motor"]):
+            out["motor"][name] = (x[:, j], float(mon.mean_[j] + 3 * mon.scale_[j]))
+    return out
 
 
 def _charted_diagnosis(scorer, result: dict):
@@ -219,7 +237,8 @@ def _charted_diagnosis(scorer, result: dict):
     det = stages["detection"]
     if scorer.slow_limit is not None:
         det.slow, det.slow_limit = list(series["slow"]), float(scorer.slow_limit)
-    diag = Diagnosis(run=0, label=None, detected=bool(result["detected"]), first_alarm=first_idx, delay=None,
+    diag = Diagnosis(run=str(scorer.source), label=None, detected=bool(result["detected"]), first_alarm=first_idx,
+                     delay=None,
                      stages=stages, channels=list(result["channels"]),
                      channel_by_type=dict(exp.get("channel_by_type", {})), physics_channel=exp.get("physics_channel"),
                      component_type=result["component_type"], components=list(result["components"]),

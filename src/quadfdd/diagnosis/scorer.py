@@ -74,8 +74,9 @@ class FlightScorer:
         ``submit``, so that no sample waits for one.
     """
 
-    def __init__(self, model, keep_series: bool = True, explain_now=None):
+    def __init__(self, model, keep_series: bool = True, explain_now=None, source: str = "the flight"):
         model._check_fitted()
+        self.source = source
         self.model, self.fdd = model, model.fdd_
         self.keep_series = keep_series
         self._explain_now = explain_now
@@ -118,7 +119,7 @@ class FlightScorer:
         self._keep_s = (self.slow_s or 0.0) + max(fdd.explain_s or 0.0, self.dt) + SATURATION_WINDOW_S + 2 * self.dt
         self._pending: list = []  # (episode, its window's first and last time) not yet explained
         self._handles: list = []  # (episode, its explanation being computed)
-        self.series = {k: [] for k in ("t", "ratio", "slow", "motor_ratio")}
+        self.series = {k: [] for k in ("t", "ratio", "slow", "motor_ratio", "motor_x")}
         self.series.update({f"{s}_{q}": [] for s in self.stages for q in ("t2", "spe")})
         self.first_t = self.last_t = None
 
@@ -229,6 +230,8 @@ class FlightScorer:
                 for s in self.stages:
                     s_[f"{s}_t2"].append(float(stats[s][0][i]))
                     s_[f"{s}_spe"].append(float(stats[s][1][i]))
+                if "motor" in x:
+                    s_["motor_x"].append(x["motor"][i].copy())
 
     def _mean_step(self, name: str, t: float, r: float) -> float:
         """A trailing-mean rule (the slow rule on the detection ratio, the motor rule on the motor stage's)."""

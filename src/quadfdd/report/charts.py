@@ -148,7 +148,7 @@ def coarse_contribution_chart(diag):
         ax.set_xlabel("channel", fontsize=8)
         ax.set_ylabel(f"mean |contribution| to {st.statistic.upper() if st else '-'}", fontsize=8)
     _highlight_legend(axes[-1], "ranked first", "other channels")
-    fig.suptitle(f"run {diag.run} ({diag.label}): coarse contributions -> {'/'.join(diag.channels) or '-'}", fontsize=10)
+    fig.suptitle(f"{_run_title(diag)}: coarse contributions -> {'/'.join(diag.channels) or '-'}", fontsize=10)
     fixed_layout(fig, 1, 3, top=0.85, bottom=0.5, left=0.7, col_gap=0.75)
     return fig
 
@@ -185,7 +185,7 @@ def fine_contribution_chart(diag):
     else:
         _highlight_legend(axes[0][-1], "level chosen", "level not chosen")
     kind = "no actuator fault isolated" if diag.component_type == "none" else f"{diag.component_type} level"
-    fig.suptitle(f"run {diag.run} ({diag.label}): {kind} -> {', '.join(diag.component_names) or 'no component named'}",
+    fig.suptitle(f"{_run_title(diag)}: {kind} -> {', '.join(diag.component_names) or 'no component named'}",
                  fontsize=10)
     fig.tight_layout(rect=(0, 0, 1, 0.93))
     return fig
@@ -301,3 +301,10 @@ def save(fig, path) -> str:
     finally:
         plt.close(fig)
     return str(path)
+
+
+def _run_title(diag) -> str:
+    """"run 3 (A)" for a simulated run, the log's name for a flight (its run id is a name, its label None)."""
+    if isinstance(diag.run, str):
+        return diag.run
+    return f"run {diag.run} ({diag.label or 'unlabelled'})"

@@ -17,55 +17,69 @@ from quadfdd.report.html import anchor, card, cards, figure, para, table, write_
 STAGE_COLORS = {"detection": "tab:blue", "coarse": "tab:green", "motor": "tab:red", "rotor": "tab:purple"}
 
 
-def log_chart(score):
-    """One figure, one shared time axis: each stage's T²/limit and SPE/limit, then angles and voltages.
+RULE_COLORS = {"fast": "tab:orange", "slow": "tab:purple", "motor": "tab:red", "loss of control": "k"}
 
-    Each stage's T² and SPE are divided by their limits, so the red dashed line at 1 is every limit
-    (the detection stage's slow mean, black, by its own); the labelled fault onset is a dashed black
-    line, each stage's first alarm an orange line.
+
+def log_chart(score):
+    """The evidence of one log on one time axis: the detection statistic over the limit the verdict used,
+    each motor's stage variable against its healthy band (the named motors highlighted), and the logged
+    angles. Alarm episodes are shaded by rule; a labelled onset is a dashed black line.
 
     Returns
     -------
     matplotlib.figure.Figure
     """
     plt = charts.plt
-    diag = score.diagnosis
-    t = np.asarray(diag.t, dtype=float)
-    stages = [s for s in ("detection", "coarse", "motor", "rotor") if s in diag.stages]
-    frame = score.frame
-    signal_groups = [("angles (rad)", schema.ANGLES), ("motor voltages (V)", [c for c in frame.columns
-                                                                              if c[:1] == "V" and c[1:].isdigit()])]
-    n = len(stages) + len(signal_groups)
-    fig, axes = plt.subplots(n, 1, sharex=True, figsize=(10, 1.7 * n + 0.8), squeeze=False)
+    ev = score.evidence_series or {"t": np.asarray(score.diagnosis.t), "fast": None, "slow": None, "motor": {}}
+    t = np.asarray(ev["t"], dtype=float)
+    groups = {}
+    for name, (values, band) in ev["motor"].items():
+        groups.setdefault(name.rstrip("0123456789"), []).append((int(name[len(name.rstrip("0123456789")):]),
+                                                                 values, band))
+    titles = {"r_trim": "each motor's trim loss (commands against the healthy pattern)",
+              "r_eff": "each motor's effectiveness loss (recursive estimate)"}
+    n = 1 + len(groups) + 1
+    fig, axes = plt.subplots(n, 1, sharex=True, figsize=(10, 1.9 * n + 0.8), squeeze=False)
     axes = axes[:, 0]
-    for ax, stage in zip(axes, stages):
-        st = diag.stages[stage]
-        ax.plot(t, np.asarray(st.t2) / st.t2_limit, lw=0.8, color=STAGE_COLORS[stage], label="T²/limit")
-        if st.spe_limit > 0:
-            ax.plot(t, np.asarray(st.spe) / st.spe_limit, lw=0.8, color="gray", label="SPE/limit")
-        if getattr(st, "slow", None) is not None and st.slow_limit:
-            # the slow mean over its own limit, on the same "1 = limit" scale
-            ax.plot(t, np.asarray(st.slow, dtype=float) / st.slow_limit, lw=1.2, color="k", label="slow mean/limit")
-        ax.axhline(1.0, color="tab:red", ls="--", lw=0.8, label="limit")
+    ax = axes[0]
+    if ev["fast"] is not None and len(t):
+        ax.plot(t, np.maximum(ev["fast"], 1e-3), lw=0.8, color="tab:blue", label="statistic / calibrated limit")
+        if ev["slow"] is not None:
+            ax.plot(t, np.maximum(np.asarray(ev["slow"], dtype=float), 1e-3), lw=1.2, color="k",
+                    label="5 s mean / its limit")
+        ax.axhline(1.0, color="tab:red", ls="--", lw=0.8,
+                   label=f"limit the verdict used (99 % x {ev['fast_scale']:.1f})")
         ax.set_yscale("log")
-        if st.first_alarm is not None:
-            ax.axvline(t[st.first_alarm], color="tab:orange", lw=1.0, label="first alarm")
+    ax.set_title("detection: the primary variables' statistic over the calibrated limit", fontsize=8)
+    ax.set_ylabel("x limit", fontsize=8)
+    named = set(score.components)
+    for ax, (prefix, items) in zip(axes[1:], groups.items()):
+        for motor, values, band in sorted(items):
+            hot = motor in named
+            ax.plot(t, np.asarray(values) / max(band, 1e-12), lw=1.6 if hot else 0.7,
+                    color="tab:red" if hot else "0.55", label=f"motor {motor}" + (" (named)" if hot else ""))
+        ax.axhline(1.0, color="tab:red", ls="--", lw=0.8, label="top of its healthy band (mean + 3 std)")
+        ax.set_title(titles.get(prefix, prefix), fontsize=8)
+        ax.set_ylabel("x healthy band", fontsize=8)
+    ax = axes[-1]
+    frame = score.frame
+    errors = frame is not None and all(r in frame for r in schema.REFS)
+    if frame is not None and len(frame):
+        for c, ref in zip(schema.ANGLES, schema.REFS):
+            y = frame[c].to_numpy() - (frame[ref].to_numpy() if errors else 0.0)
+            ax.plot(frame[schema.TIME].to_numpy(), np.degrees(y), lw=0.8, label=f"{c} − setpoint" if errors else c)
+    ax.set_title("attitude error, angle − setpoint (deg)" if errors else "logged attitude (deg)", fontsize=8)
+    ax.set_ylabel("deg", fontsize=8)
+    for ax in axes:
+        for e in score.episodes:
+            stop = e["stop_s"] if e["stop_s"] is not None else (t[-1] if len(t) else e["start_s"])
+            ax.axvspan(e["start_s"], max(stop, e["start_s"] + 1e-3), color=RULE_COLORS.get(e["rule"], "0.5"),
+                       alpha=0.15, lw=0)
         if score.onset_s is not None:
-            ax.axvline(score.onset_s, color="k", ls="--", lw=1.0, label="fault onset")
-        ax.set_ylabel(f"{stage}\n(x limit)", fontsize=8)
-        ax.set_title(f"{charts.STAGE_TITLES.get(stage, stage)}: statistics over their limits", fontsize=8)
-        ax.legend(loc="upper left", fontsize=7, ncol=5)
-    ft = frame[schema.TIME].to_numpy()
-    for ax, (label, cols) in zip(axes[len(stages):], signal_groups):
-        for c in cols:
-            ax.plot(ft, frame[c].to_numpy(), lw=0.8, label=c)
-        if score.onset_s is not None:
-            ax.axvline(score.onset_s, color="k", ls="--", lw=1.0, label="fault onset")
-        ax.set_ylabel(label, fontsize=8)
-        ax.set_title(f"logged {label.split(' (')[0]}", fontsize=8)
-        if cols:
-            ax.legend(loc="upper left", fontsize=7, ncol=5)
-    axes[-1].set_xlabel("t (s, from the log start)")
+            ax.axvline(score.onset_s, color="k", ls="--", lw=1.0, label="labelled onset")
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False)
+    axes[-1].set_xlabel("t (s, from the log start); shaded: alarm episodes (orange fast, purple slow, red motor)")
     fig.suptitle(printable(f"{score.source}: {score.verdict}"), fontsize=9)  # a file name need not be UTF-8
     fig.tight_layout()
     return fig
@@ -91,6 +105,9 @@ def log_card(score, href: str = "") -> str:
             fields["alarms before onset"] = f"{100 * score.pre_onset_alarm_share:.1f} % of samples"
     if status == "inconclusive" and score.diagnosis is not None:
         fields["why"] = score.diagnosis.reason
+    fields["outside the envelope"] = f"{100 * score.outside_share:.0f} % of the airborne samples"
+    if score.repaired_share:
+        fields["repaired by the reader"] = f"{100 * score.repaired_share:.0f} %"
     return card(status, status, fields, title=Path(score.source).name, href=href)
 
 
@@ -102,7 +119,10 @@ def write_log_report(out: Path, scores, errors=None, title: str = "quadfdd log")
     from quadfdd.report.build import CHART_CAPTIONS
 
     out = report_folder(Path(out))
-    sections = [("Summary", table([s.row() for s in scores]) + para(
+    # the notes every log shares (the model's), once at the top; each log keeps its own
+    shared = [n for n in dict.fromkeys(n for s in scores for n in s.notes) if all(n in s.notes for s in scores)]
+    sections = [("Notes", "<ul>" + "".join(f"<li>{html.escape(n)}</li>" for n in shared) + "</ul>")] if shared else []
+    sections += [("Summary", table([s.row() for s in scores]) + para(
         "pre_onset_alarm_share: share of scored samples before the labelled onset over the detection limit; "
         "alarm_rate: the same over all scored samples; delay_s: onset to the first alarm episode after it; "
         "rule: the rule of the first episode (fast, slow, motor, loss of control); outside: airborne samples "
@@ -116,9 +136,12 @@ def write_log_report(out: Path, scores, errors=None, title: str = "quadfdd log")
         charts.save(log_chart(s), out / name)
         inner = para(f"trained on: {s.train}; scored {s.scored_from_s:.2f}..{s.scored_to_s:.2f} s "
                      f"({s.n_scored} samples at {s.rate_hz:g} Hz); stages: {', '.join(s.stages)}")
-        inner += para(s.verdict) + figure(name, f"{Path(s.source).name}: every stage's T² and SPE over their limits "
-                                                "(red dashed: the limit), first alarms (orange), the labelled onset "
-                                                "(black dashed), and the logged angles and motor voltages")
+        caption = (f"{Path(s.source).name}: the detection statistic over the limit the verdict used (red dashed)"
+                   + (", each motor's stage variable against its healthy band (the named motor in red)"
+                      if s.evidence_series and s.evidence_series["motor"] else "")
+                   + ", the attitude error; shaded: alarm episodes"
+                   + ("; dashed black: the labelled onset" if s.onset_s is not None else ""))
+        inner += para(s.verdict) + figure(name, caption)
         diag = s.diagnosis
         if diag is not None and s.detected:
             if "coarse" in diag.stages:
@@ -130,7 +153,7 @@ def write_log_report(out: Path, scores, errors=None, title: str = "quadfdd log")
                 charts.save(charts.fine_contribution_chart(diag), out / fname)
                 inner += figure(fname, f"{Path(s.source).name}: {CHART_CAPTIONS['fine']}")
         inner += "<ul>" + "".join(f"<li>{html.escape(e)}</li>" for e in s.evidence) + "</ul>"
-        inner += "".join(para("note: " + n, "note") for n in s.notes)
+        inner += "".join(para("note: " + n, "note") for n in s.notes if n not in shared)
         heading = f"Log {k + 1}: {s.source}"
         items.append(log_card(s, anchor(heading)))
         sections.append((heading, inner))
