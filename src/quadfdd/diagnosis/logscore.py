@@ -228,10 +228,14 @@ def _charted_diagnosis(scorer, result: dict):
     stages = {}
     for s in scorer.stages:
         mon = fdd.monitors_[s]
-        stages[s] = StageResult(variables=list(fdd.variables_[s]), t2=list(series[f"{s}_t2"]),
-                                spe=list(series[f"{s}_spe"]), t2_limit=float(mon.t2_limit_),
-                                spe_limit=float(mon.spe_limit_), alarmed=first is not None,
-                                first_alarm=first_idx if s == "detection" else None, strength=float("nan"),
+        t2, spe = np.asarray(series[f"{s}_t2"], dtype=float), np.asarray(series[f"{s}_spe"], dtype=float)
+        ratio = np.maximum(t2 / mon.t2_limit_, spe / mon.spe_limit_ if mon.spe_limit_ > 0 else 0.0)
+        # mean x limit from the first alarm on (the whole flight without one), as a run's stage reports it
+        from_ = ratio[first_idx:] if first_idx is not None else ratio
+        stages[s] = StageResult(variables=list(fdd.variables_[s]), t2=t2.tolist(), spe=spe.tolist(),
+                                t2_limit=float(mon.t2_limit_), spe_limit=float(mon.spe_limit_),
+                                alarmed=first is not None, first_alarm=first_idx if s == "detection" else None,
+                                strength=float(np.mean(from_)) if from_.size else 0.0,
                                 statistic=exp.get("statistics", {}).get(s, "t2"),
                                 contributions=dict(exp.get("contributions", {}).get(s, {})))
     det = stages["detection"]
