@@ -106,3 +106,37 @@ def test_replay_into_live_gives_the_offline_verdict(case, tmp_path):
     for x, y in zip(a, b):
         # one sample, and the 1 ms resolution of MAVLink's time_boot_ms
         assert abs(x[1] - y[1]) <= dt + 1e-3 and abs(x[2] - y[2]) <= dt + 1e-3, (x, y)
+
+
+DISTURBED = [c for c in CASES if c[0].name in ("hover_good_prop_2.BIN", "hover_25mm_cut_1.BIN")]
+
+
+@pytest.mark.skipif(not DISTURBED, reason="../shared/data is absent")
+@pytest.mark.parametrize("case", DISTURBED, ids=[c[0].name for c in DISTURBED])
+def test_a_jittered_lossy_stream_with_duplicates_keeps_the_offline_verdict(case):
+    """The log's samples as a rough link delivers them: time stamps jittered by up to ±20 % of a period,
+    5 % of the samples lost, a burst of 30 duplicates: the verdict and the motors of the log scored at
+    once; the duplicates are counted, not scored."""
+    import numpy as np
+
+    from quadfdd.diagnosis.live import LiveMonitor
+    from quadfdd.io.logs import read_log
+
+    path, training = case
+    model = _model(training)
+    log = read_log(path, rate_hz=model.rate_hz_)
+    offline = model.score(log)
+    rng = np.random.default_rng(7)
+    recs = log.frame.to_dict("records")
+    dt = 1.0 / model.rate_hz_
+    for r in recs:
+        r["t"] += rng.uniform(-0.2, 0.2) * dt
+    kept = [r for r in recs if rng.random() >= 0.05]
+    burst = len(kept) // 2
+    stream = kept[:burst] + [kept[burst - 1]] * 30 + kept[burst:]
+    mon = LiveMonitor(model, background=True)
+    for rec in stream:
+        mon.update(rec)
+    live = mon.summary()
+    assert mon.n_out_of_order >= 30
+    assert (live["status"], live["components"]) == (offline.status, offline.components)
