@@ -45,6 +45,7 @@ class _Group(click.Group):
         except (click.exceptions.Exit, click.ClickException, click.exceptions.Abort, SystemExit):
             raise
         except KeyboardInterrupt:
+            _SIGINT["handled"] = True
             click.echo("Error: interrupted", err=True)
             sys.exit(EXIT_INTERRUPTED)
         except OSError as exc:
@@ -109,18 +110,55 @@ def run() -> None:
     """
     import signal
 
+    signal.signal(signal.SIGINT, _on_sigint)
     try:
         main()
         code = 0
     except SystemExit as exc:
         code = exc.code
     except KeyboardInterrupt:  # between the command's own handler and here
+        _SIGINT["handled"] = True
         click.echo("Error: interrupted", err=True)
         code = EXIT_INTERRUPTED
     if code == EXIT_INTERRUPTED:
         _exit_now(code)
     signal.signal(signal.SIGINT, lambda *_: _interrupted_at_exit())
     sys.exit(code)
+
+
+#: how the command line's Ctrl-C went: interrupts received, and whether the command has handled one
+_SIGINT = {"count": 0, "handled": False}
+#: seconds an interrupt may go unhandled before it is raised again, and then before the process ends
+SIGINT_GRACE_S = 1.5
+
+
+def _on_sigint(signum, frame) -> None:
+    """Ctrl-C: raise KeyboardInterrupt, as Python does, and make sure it is not lost.
+
+    An interrupt that lands while C code calls back into Python (numba's compiler, through ctypes) is
+    printed as "Exception ignored" and dropped, and the command would run on to the end. A watchdog
+    therefore raises it again if the command has not handled it within `SIGINT_GRACE_S`, and ends the
+    process with the one line and status 130 if that too is lost.
+    """
+    import threading
+
+    _SIGINT["count"] += 1
+    if _SIGINT["count"] == 1:
+        threading.Thread(target=_sigint_watchdog, name="quadfdd-sigint", daemon=True).start()
+    raise KeyboardInterrupt
+
+
+def _sigint_watchdog() -> None:
+    import signal
+    import time
+
+    time.sleep(SIGINT_GRACE_S)
+    if _SIGINT["handled"]:
+        return
+    os.kill(os.getpid(), signal.SIGINT)
+    time.sleep(SIGINT_GRACE_S)
+    if not _SIGINT["handled"]:
+        _interrupted_at_exit()
 
 
 def _interrupted_at_exit() -> None:
