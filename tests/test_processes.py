@@ -167,3 +167,31 @@ def test_ctrl_c_in_a_terminal_during_fleet_on_dask_is_one_line(tmp_path):
     assert proc.returncode == 130, err
     assert err.splitlines() == ["Error: interrupted"], err
     wait_for(lambda: not any(alive(p) for p in children), "the cluster's processes ending")
+
+
+def test_an_interrupt_dropped_by_c_code_is_raised_again(tmp_path):
+    """A Ctrl-C that lands in a C callback (numba's compiler through ctypes) is printed and dropped by
+    Python; the command line raises it again, so the command still ends with one line and 130."""
+    script = tmp_path / "dropping.py"
+    script.write_text(
+        "import time\n"
+        "from quadfdd import cli\n"
+        "def dropping():\n"
+        "    print('ready', flush=True)\n"
+        "    try:\n"
+        "        time.sleep(60)\n"
+        "    except KeyboardInterrupt:\n"
+        "        pass  # dropped, as a ctypes callback drops it\n"
+        "    time.sleep(60)\n"
+        "cli.main = dropping\n"
+        "cli.run()\n")
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        assert proc.stdout.readline().strip() == "ready"
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=WAIT_S)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130 and err.strip().splitlines()[-1] == "Error: interrupted", err
