@@ -61,9 +61,7 @@ class Envelope:
 
     def bounds(self) -> dict:
         m = self.margin
-        return {"throttle": [min(self.throttle_lo, self.throttle_median) * (1 - m)
-                             if not np.isfinite(self.throttle_median) else self.throttle_median * (1 - m),
-                             self.throttle_hi * (1 + m)],
+        return {"throttle": [self.throttle_median * (1 - m), self.throttle_hi * (1 + m)],
                 "tilt_deg": math.degrees(self.tilt_hi * (1 + 10 * m) + math.radians(0.5))}
 
     def inside(self, throttle, tilt) -> np.ndarray:

@@ -54,6 +54,7 @@ from quadfdd.diagnosis.flight_prep import (  # noqa: F401  (the names flight sco
     PreparedLog,
     angle_inputs,
     flight_params,
+    long_runs,
     monitor_frame,
     prepare_log,
     steady_stretches,
@@ -425,12 +426,9 @@ def _long_runs(mask: np.ndarray, n: int) -> np.ndarray:
     """`mask` kept only on its runs of at least `n` consecutive True values: a reader's short repairs (a gap
     of a few samples bridged) stay in training, so that they do not cut its stretches into pieces too
     short to learn from or to calibrate on; longer ones are left out."""
-    mask = np.asarray(mask, dtype=bool)
-    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
-    out = np.zeros_like(mask)
-    for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
-        if b - a >= n:
-            out[a:b] = True
+    out = np.zeros(len(mask), dtype=bool)
+    for a, b in long_runs(mask, n):
+        out[a:b] = True
     return out
 
 

@@ -226,10 +226,13 @@ def steady_stretches(frame: pd.DataFrame, min_samples: int = MIN_STRETCH) -> lis
     Training keeps them apart (one pipeline run each) so that time derivatives and the motor model
     never straddle a gap left by unsteady rows.
     """
-    steady = frame["steady"].to_numpy(dtype=bool)
-    edges = np.diff(np.concatenate([[0], steady.astype(np.int8), [0]]))
-    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
-    return [frame.iloc[a:b] for a, b in zip(starts, stops) if b - a >= min_samples]
+    return [frame.iloc[a:b] for a, b in long_runs(frame["steady"].to_numpy(dtype=bool), min_samples)]
+
+
+def long_runs(mask, n: int) -> list[tuple[int, int]]:
+    """(start, stop) of every run of at least `n` consecutive True values of `mask`."""
+    edges = np.diff(np.concatenate([[0], np.asarray(mask, dtype=bool).astype(np.int8), [0]]))
+    return [(int(a), int(b)) for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)) if b - a >= n]
 
 
 def monitor_frame(frame: pd.DataFrame, run: int) -> pd.DataFrame:

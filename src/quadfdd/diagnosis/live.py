@@ -117,11 +117,8 @@ class LiveMonitor:
                 self._check_rate()
         self._last_t = t
         cols = {k: np.array([_number(v)]) for k, v in sample.items()}
+        # the scorer attaches the explanations its worker has finished as it scores each sample
         events = [_live_event(e) for e in self.scorer.feed(cols)]
-        if self._executor is not None:
-            before = len(self.scorer.events)
-            self.scorer._collect()
-            events += [_live_event(e) for e in self.scorer.events[before:]]
         self.events += events
         return events
 
