@@ -170,18 +170,19 @@ def test_ctrl_c_in_a_terminal_during_fleet_on_dask_is_one_line(tmp_path):
 
 
 def test_an_interrupt_dropped_by_c_code_is_raised_again(tmp_path):
-    """A Ctrl-C that lands in a C callback (numba's compiler through ctypes) is printed and dropped by
-    Python; the command line raises it again, so the command still ends with one line and 130."""
+    """A Ctrl-C that lands in a C callback (numba's compiler through ctypes) is dropped by Python,
+    which would print "Exception ignored" and a traceback; the command line says nothing of it, raises
+    it again, and the command still ends with its one line and 130."""
     script = tmp_path / "dropping.py"
     script.write_text(
-        "import time\n"
+        "import ctypes, time\n"
         "from quadfdd import cli\n"
-        "def dropping():\n"
+        "@ctypes.CFUNCTYPE(None)\n"
+        "def callback():\n"
         "    print('ready', flush=True)\n"
-        "    try:\n"
-        "        time.sleep(60)\n"
-        "    except KeyboardInterrupt:\n"
-        "        pass  # dropped, as a ctypes callback drops it\n"
+        "    time.sleep(60)\n"
+        "def dropping():\n"
+        "    callback()  # the interrupt lands in the callback, and ctypes drops it\n"
         "    time.sleep(60)\n"
         "cli.main = dropping\n"
         "cli.run()\n")
@@ -194,4 +195,4 @@ def test_an_interrupt_dropped_by_c_code_is_raised_again(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 130 and err.strip().splitlines()[-1] == "Error: interrupted", err
+    assert proc.returncode == 130 and err == "Error: interrupted\n", err

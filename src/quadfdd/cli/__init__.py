@@ -111,6 +111,7 @@ def run() -> None:
     import signal
 
     signal.signal(signal.SIGINT, _on_sigint)
+    sys.unraisablehook = _quiet_dropped_interrupt(sys.unraisablehook)
     try:
         main()
         code = 0
@@ -146,6 +147,18 @@ def _on_sigint(signum, frame) -> None:
     if _SIGINT["count"] == 1:
         threading.Thread(target=_sigint_watchdog, name="quadfdd-sigint", daemon=True).start()
     raise KeyboardInterrupt
+
+
+def _quiet_dropped_interrupt(hook):
+    """An unraisable-exception hook that says nothing of an interrupt C code dropped (the watchdog
+    raises it again, and the command then says its one line); anything else goes to `hook`."""
+
+    def quiet(unraisable) -> None:
+        if isinstance(unraisable.exc_value, KeyboardInterrupt):
+            return
+        hook(unraisable)
+
+    return quiet
 
 
 def _sigint_watchdog() -> None:
