@@ -18,7 +18,7 @@ from pathlib import Path
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
+from quadfdd.diagnosis import DoubleGranularityFDD, RunWindow
 from quadfdd.errors import QuadfddError
 from quadfdd.io.dataset import read_frame
 from quadfdd.io.persist import load_bundle
@@ -33,7 +33,7 @@ def main():
     limit = int(args.memory_gb * 2**30)
     resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
     folder = Path(tempfile.mkdtemp(prefix="quadfdd-fuzz-"))
-    model = DoubleGranularityFDD().fit(make_dataset(4, [], 0, samples=60, seed=1, log_rate=50)).save(folder / "m.zip")
+    model = DoubleGranularityFDD(window=RunWindow(decimate=10)).fit(make_dataset(4, [], 0, samples=600, seed=1, log_rate=500)).save(folder / "m.zip")
     original = model.read_bytes()
     reference = load_bundle(model, "double-granularity-fdd")
     mutant = folder / "mutant.zip"

@@ -8,20 +8,26 @@ import pytest
 from click.testing import CliRunner
 
 from quadfdd.cli import main
+from quadfdd.diagnosis import AlarmRule, RunWindow
 from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
 from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.monitoring import PCAMonitor
 from quadfdd.plant.experiment import make_dataset
 
 
+def _no_rotor_speeds(frame):
+    """Data at 50 Hz without measured rotor speeds (the rotor-speed residual would alias: refused)."""
+    return frame.drop(columns=[c for c in frame.columns if c.startswith("Omega") and not c.endswith("_true")])
+
+
 @pytest.fixture(scope="module")
 def train():
-    return make_dataset(4, [], 0, samples=60, seed=1, log_rate=50)
+    return _no_rotor_speeds(make_dataset(4, [], 0, samples=60, seed=1, log_rate=50))
 
 
 @pytest.fixture(scope="module")
 def test_set():
-    return make_dataset(1, ["A"], 1, samples=60, seed=2, log_rate=50)
+    return _no_rotor_speeds(make_dataset(1, ["A"], 1, samples=60, seed=2, log_rate=50))
 
 
 @pytest.fixture(scope="module")
@@ -93,11 +99,13 @@ def test_string_onset_string_and_fractional_run_ids(fdd, test_set):
 
 
 @pytest.mark.parametrize("options, fragment", [
-    ({"persistence": float("nan")}, "persistence"),
-    ({"persistence": 0}, "persistence"),
-    ({"min_samples": 0}, "min_samples"),
-    ({"decimate": 1.5}, "decimate"),
-    ({"settle": float("nan")}, "settle"),
+    ({"alarm": AlarmRule(persistence=float("nan"))}, "AlarmRule: persistence must be a whole number >= 1"),
+    ({"alarm": AlarmRule(persistence=0)}, "persistence"),
+    ({"window": RunWindow(min_samples=0)}, "min_samples"),
+    ({"window": RunWindow(decimate=1.5)}, "decimate must be a whole number >= 1 or one of 'auto'; got 1.5"),
+    ({"window": RunWindow(settle=float("nan"))}, "settle"),
+    ({"namer": "paper"}, "namer must be a Namer; got 'paper'"),
+    ({"centering": "local"}, "centering must be one of 'trajectory', 'global'"),
 ])
 def test_bad_options_are_refused_at_fit(train, options, fragment):
     with pytest.raises(QuadfddError, match=fragment):

@@ -9,6 +9,7 @@ import zipfile
 import numpy as np
 import pytest
 
+from quadfdd.diagnosis import RunWindow
 from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
 from quadfdd.errors import QuadfddError
 from quadfdd.io import persist
@@ -18,12 +19,12 @@ from quadfdd.plant.experiment import make_dataset
 
 @pytest.fixture(scope="module")
 def train():
-    return make_dataset(4, [], 0, samples=60, seed=1, log_rate=50)
+    return make_dataset(4, [], 0, samples=600, seed=1, log_rate=500)
 
 
 @pytest.fixture(scope="module")
 def model_path(train, tmp_path_factory):
-    return DoubleGranularityFDD().fit(train).save(tmp_path_factory.mktemp("m") / "model.zip")
+    return DoubleGranularityFDD(window=RunWindow(decimate=10)).fit(train).save(tmp_path_factory.mktemp("m") / "model.zip")
 
 
 def members(path) -> dict[str, bytes]:
@@ -105,8 +106,11 @@ EDITS = {
     "nan spe limit": entry("monitors.detection.spe_limit", NAN),
     "zero spe limit": entry("monitors.detection.spe_limit", 0.0),
     "string limit": entry("monitors.detection.t2_limit", "high"),
-    "negative persistence": entry("options.persistence", -3),
-    "nan persistence": entry("options.persistence", NAN),
+    "negative persistence": entry("options.alarm.persistence", -3),
+    "nan persistence": entry("options.alarm.persistence", NAN),
+    "unknown part parameter": entry("options.namer.colour", "red"),
+    "part not a dict": entry("options.calibrator", 0.01),
+    "bad budget": entry("options.calibrator.false_alarm_rate", 2.0),
     "fractional components": entry("monitors.detection.n_components", 2.5),
     "too many components": entry("monitors.detection.n_components", 99),
     "few samples": entry("monitors.detection.n_samples_fit", 3),

@@ -4,7 +4,7 @@ the effectiveness fine set naming the faulty component from rates and commands a
 import numpy as np
 import pytest
 
-from quadfdd.diagnosis import DoubleGranularityFDD
+from quadfdd.diagnosis import DoubleGranularityFDD, Namer, RunWindow, StageVariables
 from quadfdd.model.effectiveness import EffectivenessModel, motor_lag
 from quadfdd.plant.experiment import make_dataset
 from quadfdd.vehicle.params import HoverParams
@@ -77,8 +77,8 @@ def test_motor_lag_matches_the_analytic_step_response():
 
 @pytest.mark.parametrize("fault", ["motor:1", "motor:3", "rotor:2", "rotor:4"])
 def test_effectiveness_fine_set_names_the_faulty_component(train, fault):
-    fdd = DoubleGranularityFDD(fine="effectiveness", decimate=10, contribution="paper",
-                               statistic_rule="isolating").fit(train)
+    fdd = DoubleGranularityFDD(variables=StageVariables(fine="effectiveness"), window=RunWindow(decimate=10),
+                               namer=Namer(contribution="paper", statistic_rule="isolating")).fit(train)
     comp = int(fault.split(":")[1])
     data = make_dataset(0, [fault], 3, samples=N, seed=24, log_rate=500)
     for d in fdd.diagnose(data.drop(columns=[c for c in data if c.startswith("Omega")])):
@@ -86,7 +86,7 @@ def test_effectiveness_fine_set_names_the_faulty_component(train, fault):
 
 
 def test_effectiveness_model_round_trips_through_a_bundle(train, tmp_path):
-    fdd = DoubleGranularityFDD(fine="effectiveness", decimate=10).fit(train)
+    fdd = DoubleGranularityFDD(variables=StageVariables(fine="effectiveness"), window=RunWindow(decimate=10)).fit(train)
     fdd.save(tmp_path / "m.zip")
     back = DoubleGranularityFDD.load(tmp_path / "m.zip")
     data = make_dataset(0, ["motor:2"], 1, samples=N, seed=25, log_rate=500)

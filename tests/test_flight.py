@@ -88,7 +88,7 @@ def test_a_healthy_model_alarms_more_on_the_faulty_log(logs, model):
     assert 1 in faulty.components_after_onset
     assert model.angles_used_ == {"psi": "error", "theta": "error", "phi": "error"}
     assert model.fdd_.fine_used_ == {"motor": "effectiveness"}
-    assert model.fdd_.statistic_rule == "isolating" and model.fdd_.fine == "auto"
+    assert model.fdd_.namer.statistic_rule == "isolating" and model.fdd_.variables.fine == "auto"
 
 
 def test_save_and_load_score_the_same(tmp_path, logs, model):
@@ -196,24 +196,24 @@ def _hover_frame(n=400, seed=0, vc=False):
 
 
 def test_fine_auto_takes_residuals_where_the_data_have_them():
-    from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
+    from quadfdd.diagnosis import DoubleGranularityFDD, Namer, StageVariables
     from quadfdd.vehicle.airframe import quad_x
     from quadfdd.vehicle.params import HoverParams
 
     params = HoverParams(airframe=quad_x())
-    with_vc = DoubleGranularityFDD(params=params, fine="auto").fit(_hover_frame(vc=True))
+    with_vc = DoubleGranularityFDD(params=params, variables=StageVariables(fine="auto")).fit(_hover_frame(vc=True))
     assert with_vc.fine_used_ == {"motor": "residual"}
     assert with_vc.variables_["motor"] == ["r_drive1", "r_drive2", "r_drive3", "r_drive4"]
-    without = DoubleGranularityFDD(params=params, fine="auto").fit(_hover_frame())
+    without = DoubleGranularityFDD(params=params, variables=StageVariables(fine="auto")).fit(_hover_frame())
     assert without.fine_used_ == {"motor": "effectiveness"}
     assert set(without.variables_["motor"]) <= {f"r_{k}{i}" for k in ("eff", "trim") for i in range(1, 5)}
     assert "r_omega1" in without.skipped_["rotor"] and "h1" in without.skipped_["rotor"]
-    with pytest.raises(QuadfddError, match="unknown statistic rule"):
-        DoubleGranularityFDD(statistic_rule="best").fit(_hover_frame())
+    with pytest.raises(QuadfddError, match="Namer: statistic_rule must be one of"):
+        DoubleGranularityFDD(namer=Namer(statistic_rule="best")).fit(_hover_frame())
 
 
 def test_isolating_rule_explains_with_t2_when_one_residual_dimension_is_left():
-    from quadfdd.diagnosis.pipeline import score_stage
+    from quadfdd.diagnosis.stages import score_stage
     from quadfdd.monitoring import PCAMonitor
 
     train = _hover_frame(seed=1)[schema.voltages(4)]

@@ -159,12 +159,15 @@ def test_fitted_objects_keep_the_estimator_contract():
 
     for obj in (DoubleGranularityFDD(), FlightFDD(), HybridModel(), TrajectoryCentering(),
                 EffectivenessModel(quad_x())):
-        params = obj.get_params()
-        assert params and type(obj)(**params).get_params() == params
+        params = obj.get_params(deep=False)
+        assert params and type(obj)(**params).get_params(deep=False) == params
         with pytest.raises(QuadfddError, match="unknown"):
             obj.set_params(no_such_parameter=1)
-    fdd = DoubleGranularityFDD().set_params(false_alarm_rate=0.05)
-    assert fdd.false_alarm_rate == 0.05
+    fdd = DoubleGranularityFDD().set_params(calibrator__false_alarm_rate=0.05, centering="global")
+    assert fdd.calibrator.false_alarm_rate == 0.05 and fdd.centering == "global"
+    assert fdd.get_params()["calibrator__false_alarm_rate"] == 0.05
+    with pytest.raises(QuadfddError, match="unknown Calibrator parameter 'rate'"):
+        fdd.set_params(calibrator__rate=0.05)
 
     rng = np.random.default_rng(3)
     x = rng.normal(size=(500, 4)) @ rng.normal(size=(4, 4))

@@ -6,7 +6,7 @@ import zipfile
 import numpy as np
 import pytest
 
-from quadfdd.diagnosis import DoubleGranularityFDD
+from quadfdd.diagnosis import DoubleGranularityFDD, RunWindow, StageVariables
 from quadfdd.errors import QuadfddError
 from quadfdd.model.secondary import SecondaryVariables
 from quadfdd.plant.experiment import make_dataset
@@ -26,7 +26,7 @@ def test_set():
 
 @pytest.fixture(scope="module")
 def fdd(train):
-    return DoubleGranularityFDD(decimate=10, secondary="hybrid").fit(train)
+    return DoubleGranularityFDD(variables=StageVariables(secondary="hybrid"), window=RunWindow(decimate=10)).fit(train)
 
 
 def test_faults_A_and_B_detected_and_named(fdd, test_set):
@@ -83,7 +83,7 @@ def test_bundle_round_trip_and_refusals(fdd, test_set, tmp_path):
 
 
 def test_a_bundle_without_the_option_loads_as_physics(train, tmp_path):
-    physics = DoubleGranularityFDD(decimate=10).fit(train)
+    physics = DoubleGranularityFDD(window=RunWindow(decimate=10)).fit(train)
     path = physics.save(tmp_path / "old.zip")
     with zipfile.ZipFile(path) as z:
         meta, arrays = json.loads(z.read("meta.json")), z.read("arrays.npz")
@@ -98,4 +98,4 @@ def test_a_bundle_without_the_option_loads_as_physics(train, tmp_path):
 
 def test_unknown_secondary_refused(train):
     with pytest.raises(QuadfddError, match="secondary"):
-        DoubleGranularityFDD(secondary="model").fit(train)
+        DoubleGranularityFDD(variables=StageVariables(secondary="model")).fit(train)

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from quadfdd.diagnosis import RunWindow
 from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
 from quadfdd.plant.experiment import make_dataset
 from test_damaged_models import EDITS, edited, parts, write
@@ -52,8 +53,8 @@ for line in open(sys.argv[2]):
 
 @pytest.fixture(scope="module")
 def model(tmp_path_factory):
-    train = make_dataset(4, [], 0, samples=60, seed=1, log_rate=50)
-    return DoubleGranularityFDD().fit(train).save(tmp_path_factory.mktemp("model") / "model.zip")
+    train = make_dataset(4, [], 0, samples=600, seed=1, log_rate=500)
+    return DoubleGranularityFDD(window=RunWindow(decimate=10)).fit(train).save(tmp_path_factory.mktemp("model") / "model.zip")
 
 
 def numeric_leaves(node, path=()):

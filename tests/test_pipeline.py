@@ -10,7 +10,7 @@ import pytest
 from click.testing import CliRunner
 
 from quadfdd.cli import main
-from quadfdd.diagnosis import Diagnosis, DoubleGranularityFDD
+from quadfdd.diagnosis import Diagnosis, DoubleGranularityFDD, Namer, RunWindow, StageVariables
 from quadfdd.diagnosis.isolation import reconstructed_ratio
 from quadfdd.errors import QuadfddError
 from quadfdd.plant.experiment import make_dataset
@@ -25,12 +25,12 @@ def train():
 
 @pytest.fixture(scope="module")
 def fdd_residual(train):
-    return DoubleGranularityFDD(fine="residual", decimate=10).fit(train)
+    return DoubleGranularityFDD(window=RunWindow(decimate=10)).fit(train)
 
 
 @pytest.fixture(scope="module")
 def fdd_paper(train):
-    return DoubleGranularityFDD(fine="paper", decimate=10).fit(train)
+    return DoubleGranularityFDD(variables=StageVariables(fine="paper"), window=RunWindow(decimate=10)).fit(train)
 
 
 @pytest.fixture(scope="module")
@@ -122,6 +122,29 @@ def test_model_zip_round_trip(fdd_residual, test_set, tmp_path):
     assert [x.to_dict() for x in a] == [y.to_dict() for y in b]
 
 
+def test_a_model_saved_before_the_parts_loads_and_diagnoses_alike(fdd_residual, test_set, tmp_path):
+    """A file of 0.2 holds one flat dict of the 20 options (and no decimation of its own): it loads into
+    the same parts and gives the same diagnoses."""
+    path = fdd_residual.save(tmp_path / "model.zip")
+    with zipfile.ZipFile(path) as z:
+        meta, arrays = json.loads(z.read("meta.json")), z.read("arrays.npz")
+    o = meta["options"]
+    meta["options"] = {**o["monitor"], **o["variables"], **o["window"], **o["alarm"], **o["namer"],
+                       "centering": o["centering"], "false_alarm_rate": o["calibrator"]["false_alarm_rate"],
+                       "false_alarm_unit": o["calibrator"]["unit"], "block_s": o["calibrator"]["block_s"]}
+    for key in ("random_state", "pa_iter", "pa_quantile"):
+        del meta["options"][key]
+    del meta["decimate"], meta["fit_notes"]
+    old = tmp_path / "old.zip"
+    with zipfile.ZipFile(old, "w") as z:
+        z.writestr("meta.json", json.dumps(meta))
+        z.writestr("arrays.npz", arrays)
+    loaded = DoubleGranularityFDD.load(old)
+    assert loaded.window.decimate == loaded.decimate_ == 10 and loaded.namer.contribution == "paper"
+    sub = test_set[test_set.run.isin(test_set.run.unique()[[0, 5]])]
+    assert [x.to_dict() for x in loaded.diagnose(sub)] == [y.to_dict() for y in fdd_residual.diagnose(sub)]
+
+
 def test_refuses_other_version_and_corrupt_zip(fdd_residual, tmp_path):
     path = fdd_residual.save(tmp_path / "model.zip")
     with zipfile.ZipFile(path) as z:
@@ -181,10 +204,10 @@ def test_nan_refused(fdd_residual, test_set):
 def test_unfitted_and_bad_options(train):
     with pytest.raises(QuadfddError, match="not fitted"):
         DoubleGranularityFDD().diagnose(train)
-    with pytest.raises(QuadfddError, match="fine-level"):
-        DoubleGranularityFDD(fine="nope").fit(train)
+    with pytest.raises(QuadfddError, match="StageVariables: fine must be one of"):
+        DoubleGranularityFDD(variables=StageVariables(fine="nope")).fit(train)
     with pytest.raises(QuadfddError, match="contribution"):
-        DoubleGranularityFDD(contribution="nope").fit(train)
+        DoubleGranularityFDD(namer=Namer(contribution="nope")).fit(train)
 
 
 def test_cli_fit_diagnose_reproduce(tmp_path):
@@ -234,7 +257,7 @@ def test_sensor_bias_is_not_blamed_on_an_actuator(fdd_residual):
 
 def test_stage_absent_without_its_data_and_said(train, diagnoses):
     no_cmd = train.drop(columns=["Vc1", "Vc2", "Vc3", "Vc4"])
-    fdd = DoubleGranularityFDD(fine="residual", decimate=10).fit(no_cmd)
+    fdd = DoubleGranularityFDD(window=RunWindow(decimate=10)).fit(no_cmd)
     assert "motor" not in fdd.monitors_ and "rotor" in fdd.monitors_
     assert any("motor" in n and "r_drive" in n for n in fdd.notes())
     fig = diagnoses[0].plot()
@@ -285,13 +308,32 @@ def test_fit_refuses_an_aliased_rotor_speed_residual(tmp_path):
     assert runner.invoke(main, ["simulate", "--healthy-runs", "3", "--runs", "0", "--samples", "100", "--log-rate", "50",
                                 "--out", str(h)]).exit_code == 0
     r = runner.invoke(main, ["fit", str(h), "--out", str(tmp_path / "m.zip"), "--fine", "residual"])
-    assert r.exit_code != 0 and "aliases" in r.output and "--log-rate 500" in r.output
+    assert r.exit_code != 0 and "aliases" in r.output and "--log-rate 500" in r.output and "'auto'" in r.output
     r = runner.invoke(main, ["fit", str(h), "--out", str(tmp_path / "m.zip")])  # auto: the rotor speeds left out
     assert r.exit_code == 0, r.output
     assert "aliases below 200 Hz, so the rotor speeds (Omega1, Omega2, Omega3, Omega4) are not used" in r.output
     assert "stage 'rotor' is absent" in r.output
     r = runner.invoke(main, ["fit", str(h), "--fine", "paper", "--out", str(tmp_path / "m.zip")])
     assert r.exit_code == 0, r.output
+
+
+def test_the_library_refuses_the_aliased_residual_the_command_line_refuses():
+    """The aliasing guard is the estimator's own: a script gets the refusal (and `auto` its note) too."""
+    slow = make_dataset(4, [], 0, samples=100, seed=5, log_rate=50)
+    with pytest.raises(QuadfddError, match="logged at 50 Hz: the rotor-speed residual .* aliases below 200 Hz"):
+        DoubleGranularityFDD().fit(slow)
+    auto = DoubleGranularityFDD(variables=StageVariables(fine="auto")).fit(slow)
+    assert "rotor" not in auto.monitors_ and any("rotor speeds (Omega1" in n for n in auto.notes())
+    assert DoubleGranularityFDD(variables=StageVariables(fine="auto")).fit(slow.drop(columns=["Omega1"])).notes()
+
+
+def test_auto_decimation_is_the_estimators():
+    """``RunWindow(decimate="auto")`` keeps data at 500 Hz down to 50 Hz (every 10th sample), as `fit` does."""
+    data = make_dataset(4, [], 0, samples=200, seed=6, log_rate=500)
+    fdd = DoubleGranularityFDD(window=RunWindow(decimate="auto")).fit(data)
+    per_run = data.groupby("run").size().to_numpy()
+    assert fdd.decimate_ == 10 and (per_run >= 200).all()
+    assert fdd.features(data).groupby("run").size().tolist() == list(-(-per_run // 10))
 
 
 def test_data_at_another_rate_than_the_model_is_refused(fdd_residual):

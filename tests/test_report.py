@@ -9,7 +9,7 @@ import subprocess
 import pytest
 
 import flight_sim as fs
-from quadfdd.diagnosis import DoubleGranularityFDD
+from quadfdd.diagnosis import DoubleGranularityFDD, RunWindow
 from quadfdd.plant.experiment import make_dataset
 from quadfdd.report import charts
 from quadfdd.report.check import check_page
@@ -20,7 +20,7 @@ N = 1201  # 2.4 s at 500 Hz -> 121 samples at 50 Hz
 @pytest.fixture(scope="module")
 def diagnosed():
     train = make_dataset(6, [], 0, samples=N, seed=31, log_rate=500)
-    fdd = DoubleGranularityFDD(fine="residual", decimate=10).fit(train)
+    fdd = DoubleGranularityFDD(window=RunWindow(decimate=10)).fit(train)
     test = make_dataset(1, ["A", "B"], 1, samples=N, seed=32, log_rate=500)
     return fdd, fdd.diagnose(test)
 

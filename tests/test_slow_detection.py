@@ -7,6 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from quadfdd.diagnosis import AlarmRule
 from quadfdd.diagnosis.calibration import trailing_mean
 from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
 from quadfdd.diagnosis.result import StageResult
@@ -24,7 +25,7 @@ def test_trailing_mean_is_the_mean_of_the_last_w_values():
 
 
 def _fdd(slow_s, cal):
-    fdd = DoubleGranularityFDD(slow_s=slow_s)
+    fdd = DoubleGranularityFDD(alarm=AlarmRule(slow_s=slow_s))
     fdd.calibration_ = cal
     return fdd
 
@@ -52,5 +53,5 @@ def test_a_shift_under_the_fast_limit_alarms_when_its_mean_passes_the_slow_limit
 
 @pytest.mark.parametrize("bad", [0, -1.0, float("nan"), float("inf"), "5"])
 def test_slow_s_must_be_a_positive_number_of_seconds(bad):
-    with pytest.raises(QuadfddError, match="slow_s must be None or a positive number"):
-        DoubleGranularityFDD(slow_s=bad)._check_params()
+    with pytest.raises(QuadfddError, match="slow_s must be None or a finite number > 0"):
+        DoubleGranularityFDD(alarm=AlarmRule(slow_s=bad))._validate_params()

@@ -1,14 +1,100 @@
-"""The estimator contract's parameter access, for every fitted object of the package (scikit-learn style)."""
+"""The estimator contract of every fitted object of the package (scikit-learn style).
+
+`ParamsMixin` gives `get_params` / `set_params` from the constructor's keyword arguments, and checks
+them against the constraints a class declares once, in `_parameter_constraints` (as scikit-learn's
+estimators do): {parameter: [allowed, ...]}, each allowed form one of
+
+- `Interval(low, high, closed=..., whole=False)`: a finite real (or whole) number in a range;
+- `Options(a, b, ...)`: one of these values;
+- `Instance(cls)`: an instance of `cls`; a part that is itself a `ParamsMixin` is checked in turn;
+- `None`: the value None;
+- `bool`: True or False.
+
+`_validate_params()` refuses the first parameter outside its constraints with one sentence that names
+the class, the parameter, what is allowed and what was given. `fit` calls it, and so does a model's
+loading, so that a saved file cannot hold what the constructor would refuse.
+"""
 
 from __future__ import annotations
 
 import inspect
+import math
+import numbers
 
 from quadfdd.errors import QuadfddError
 
 
+class Interval:
+    """A finite real number (`whole`: a whole number, not a bool) between `low` and `high` (None: unbounded)."""
+
+    def __init__(self, low=None, high=None, closed="both", whole=False):
+        self.low, self.high, self.closed, self.whole = low, high, closed, whole
+
+    def accepts(self, value) -> bool:
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral if self.whole else numbers.Real):
+            return False
+        if not math.isfinite(float(value)):
+            return False
+        left = self.closed in ("both", "left")
+        right = self.closed in ("both", "right")
+        if self.low is not None and not (value >= self.low if left else value > self.low):
+            return False
+        return self.high is None or (value <= self.high if right else value < self.high)
+
+    def __str__(self) -> str:
+        kind = "a whole number" if self.whole else "a finite number"
+        parts = []
+        if self.low is not None:
+            parts.append(f"{'>=' if self.closed in ('both', 'left') else '>'} {self.low:g}")
+        if self.high is not None:
+            parts.append(f"{'<=' if self.closed in ('both', 'right') else '<'} {self.high:g}")
+        return kind + (" " + " and ".join(parts) if parts else "")
+
+
+class Options:
+    """One of the given values."""
+
+    def __init__(self, *values):
+        self.values = values
+
+    def accepts(self, value) -> bool:
+        return any(value == v and type(value) is type(v) for v in self.values)
+
+    def __str__(self) -> str:
+        return "one of " + ", ".join(repr(v) for v in self.values)
+
+
+class Instance:
+    """An instance of `cls` (its own parameters checked when it declares constraints)."""
+
+    def __init__(self, cls):
+        self.cls = cls
+
+    def accepts(self, value) -> bool:
+        return isinstance(value, self.cls)
+
+    def __str__(self) -> str:
+        return f"a {self.cls.__name__}"
+
+
+def _accepts(allowed, value) -> bool:
+    if allowed is None:
+        return value is None
+    if allowed is bool:
+        return isinstance(value, bool)
+    return allowed.accepts(value)
+
+
+def _describe(allowed) -> str:
+    return "None" if allowed is None else "True or False" if allowed is bool else str(allowed)
+
+
 class ParamsMixin:
-    """`get_params` / `set_params` from the constructor's keyword arguments (stored under their names)."""
+    """`get_params` / `set_params` from the constructor's keyword arguments (stored under their names),
+    checked by `_validate_params` against the class's declared `_parameter_constraints`."""
+
+    #: {parameter: [allowed forms]} (see the module); a parameter not listed is not checked here
+    _parameter_constraints: dict = {}
 
     @classmethod
     def _param_names(cls) -> list[str]:
@@ -16,15 +102,38 @@ class ParamsMixin:
         return [n for n, p in sig.parameters.items() if n != "self" and p.kind is p.POSITIONAL_OR_KEYWORD]
 
     def get_params(self, deep: bool = True) -> dict:
-        """Constructor parameters as a dict."""
-        return {name: getattr(self, name) for name in self._param_names()}
+        """Constructor parameters as a dict; with `deep`, a part's own as ``part__name`` as well."""
+        out = {name: getattr(self, name) for name in self._param_names()}
+        if deep:
+            for name, value in list(out.items()):
+                if isinstance(value, ParamsMixin):
+                    out.update({f"{name}__{k}": v for k, v in value.get_params(deep=True).items()})
+        return out
 
     def set_params(self, **params):
-        """Set constructor parameters; they take effect at the next `fit`. Returns self."""
+        """Set constructor parameters (``part__name`` sets a part's); they take effect at the next `fit`.
+        Returns self."""
         known = self._param_names()
-        unknown = sorted(set(params) - set(known))
-        if unknown:
-            raise QuadfddError(f"unknown {type(self).__name__} parameter(s) {unknown}; known: {known}")
+        nested: dict = {}
         for name, value in params.items():
-            setattr(self, name, value)
+            head, sep, rest = name.partition("__")
+            if sep and head in known and isinstance(getattr(self, head), ParamsMixin):
+                nested.setdefault(head, {})[rest] = value
+            elif name not in known:
+                raise QuadfddError(f"unknown {type(self).__name__} parameter {name!r}; known: {known}")
+        for name, value in params.items():
+            if "__" not in name:
+                setattr(self, name, value)
+        for head, sub in nested.items():
+            getattr(self, head).set_params(**sub)
         return self
+
+    def _validate_params(self) -> None:
+        """Refuse, with one sentence, the first parameter outside `_parameter_constraints`."""
+        for name, allowed in self._parameter_constraints.items():
+            value = getattr(self, name)
+            if not any(_accepts(a, value) for a in allowed):
+                raise QuadfddError(f"{type(self).__name__}: {name} must be "
+                                   f"{' or '.join(_describe(a) for a in allowed)}; got {value!r}")
+            if isinstance(value, ParamsMixin):
+                value._validate_params()

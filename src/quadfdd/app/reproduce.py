@@ -86,7 +86,7 @@ def _steps(out, seed, step, t0, settle, evaluate_too, params) -> dict:
     results, models = {}, {}
     for name, opts in VARIANTS.items():
         step(f"fitting and diagnosing ({name} fine level, {opts['secondary']} secondary variables)")
-        fdd = DoubleGranularityFDD(params=params, decimate=factor, settle=settle, **opts).fit(train)
+        fdd = variant(params, factor, settle, **opts).fit(train)
         diags = fdd.diagnose(test)
         results[name] = (fdd, diags)
         models[name] = summarize(diags, labels, params.airframe, physical)
@@ -111,11 +111,22 @@ def _steps(out, seed, step, t0, settle, evaluate_too, params) -> dict:
     return summary
 
 
+def variant(params: HoverParams, factor: int, settle: float, fine: str, contribution: str,
+            secondary: str) -> DoubleGranularityFDD:
+    """The pipeline of one of the `VARIANTS`, decimating by `factor` after `settle` s."""
+    from quadfdd.diagnosis.namer import Namer
+    from quadfdd.diagnosis.run_window import RunWindow
+    from quadfdd.diagnosis.stages import StageVariables
+
+    return DoubleGranularityFDD(params=params, variables=StageVariables(fine=fine, secondary=secondary),
+                                window=RunWindow(settle=settle, decimate=factor), namer=Namer(contribution=contribution))
+
+
 def secondary_used(fdd: DoubleGranularityFDD) -> dict:
     """Which secondary variables a fitted pipeline monitors: their source, the hybrid model's method per
     term (with ``"hybrid"``), the variables each stage uses."""
-    out = {"source": fdd.secondary, "variables": dict(fdd.variables_)}
-    if fdd.secondary == "hybrid":
+    out = {"source": fdd.variables.secondary, "variables": dict(fdd.variables_)}
+    if fdd.variables.secondary == "hybrid":
         out["term_methods"] = fdd.secondary_.methods()
         out["left_out"] = dict(fdd.secondary_.constant_)
     return out
@@ -174,7 +185,7 @@ def seed_spread(seeds, settle: float = 0.0, params: HoverParams | None = None, p
         train, test, factor = simulate_experiment(seed, params=params)
         labels, physical = labels_of(test), physical_truth(train, test, params)
         for name, opts in VARIANTS.items():
-            fdd = DoubleGranularityFDD(params=params, decimate=factor, settle=settle, **opts).fit(train)
+            fdd = variant(params, factor, settle, **opts).fit(train)
             if selections is not None and opts["secondary"] == "hybrid":
                 selections[seed] = fdd.secondary_.methods()
             for group, s in summarize(fdd.diagnose(test), labels, params.airframe, physical).items():

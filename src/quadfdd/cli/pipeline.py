@@ -8,7 +8,7 @@ import click
 
 from quadfdd import progress as show
 from quadfdd.cli.table import print_table
-from quadfdd.cli.values import PARAMS_CHOICES, PARAMS_HELP, FiniteFloat, count
+from quadfdd.cli.values import PARAMS_CHOICES, PARAMS_HELP, EstimatorDefault, FiniteFloat, count
 from quadfdd.jsonutil import dumps
 
 
@@ -55,10 +55,6 @@ def reproduce_command(out, seed, settle, no_evaluation, preset, n_seeds):
 LIMIT_FORMS = {"empirical": {"t2_limit": "empirical", "spe_limit": "empirical"},
                "paper": {"t2_limit": "f-paper", "spe_limit": "jackson-mudholkar"},
                "f": {"t2_limit": "f", "spe_limit": "jackson-mudholkar"}}
-#: the rotor-speed residual follows the motor lag (tau ~ 0.05 s): below this data rate it aliases
-MIN_RESIDUAL_RATE_HZ = 200.0
-#: the logging rate the pipeline monitors at (155 samples = 3.1 s, the paper's group length)
-MONITOR_RATE_HZ = 50.0
 
 
 def data_rate(frame) -> float:
@@ -74,49 +70,24 @@ def simulated(frame) -> bool:
     return any(str(c).endswith("_true") for c in frame.columns)
 
 
-def rate_check(frame, fine: str):
-    """(frame, notes) for `fit`: the rotor-speed residual is refused or left out on data logged too slowly.
-
-    The residual follows the motor lag and aliases below `MIN_RESIDUAL_RATE_HZ`. With ``--fine residual``
-    such data are refused with advice that fits their source (simulate faster; a log cannot be); with
-    ``auto`` the measured rotor speeds are left out, so the rotor stage is absent and a note says why.
-    """
-    import math
-
-    from quadfdd.errors import QuadfddError
-
-    rate = data_rate(frame)
-    omega = [c for c in frame.columns if str(c).startswith("Omega") and not str(c).endswith("_true")]
-    if not omega or not math.isfinite(rate) or rate >= MIN_RESIDUAL_RATE_HZ or fine not in ("residual", "auto"):
-        return frame, []
-    why = (f"the data are logged at {rate:.0f} Hz: the rotor-speed residual follows the motor lag and aliases "
-           f"below {MIN_RESIDUAL_RATE_HZ:.0f} Hz")
-    if fine == "residual":
-        advice = ("simulate with --log-rate 500 (the default) and let fit decimate, or fit with --fine auto"
-                  if simulated(frame) else
-                  "a log cannot be resampled faster: fit with --fine auto (the effectiveness residuals) or "
-                  "--fine effectiveness")
-        raise QuadfddError(f"{why}; {advice}")
-    return frame.drop(columns=omega), [f"{why}, so the rotor speeds ({', '.join(omega)}) are not used"]
-
-
-def auto_decimate(frame, decimate) -> tuple[int, str]:
-    """The decimation for `fit` (``"auto"``: data rate / 50 Hz) and a sentence that says why."""
-    import math
-
+def parse_decimate(text):
+    """--decimate: 'auto' or a whole number >= 1 (the pipeline's `RunWindow.decimate`)."""
     from quadfdd.errors import UsageError
 
-    rate = data_rate(frame)
-    if decimate != "auto":
-        try:
-            n = int(decimate)
-        except ValueError:
-            raise UsageError(f"--decimate must be 'auto' or a whole number >= 1, got {decimate!r}") from None
-        if n < 1:
-            raise UsageError(f"--decimate must be 'auto' or a whole number >= 1, got {decimate!r}")
-        return n, _kept(n, rate)
-    n = max(1, int(round(rate / MONITOR_RATE_HZ))) if math.isfinite(rate) else 1
-    return n, f"data at {rate:.0f} Hz, " + _kept(n, rate, "after the residuals")
+    if text == "auto":
+        return text
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise UsageError(f"--decimate must be 'auto' or a whole number >= 1, got {text!r}")
+    return n
+
+
+def decimation_note(n: int, rate: float, auto: bool) -> str:
+    """'every sample kept (10 Hz)', 'data at 500 Hz, every 10th sample kept after the residuals (50 Hz)'."""
+    return f"data at {rate:.0f} Hz, " + _kept(n, rate, "after the residuals") if auto else _kept(n, rate)
 
 
 def _kept(n: int, rate: float, when: str = "") -> str:
@@ -165,15 +136,18 @@ def _note_one_run(frame, path) -> None:
                    "voltages Vc, measured rotor speeds at >= 200 Hz), else the effectiveness residuals, and marks "
                    "a stage the data cannot support absent with the reason; 'residual', 'effectiveness' or "
                    "'paper' insist on one set.")
-@click.option("--contribution", default="paper", show_default=True, type=click.Choice(["paper", "rbc", "complete"]),
+@click.option("--contribution", default=EstimatorDefault("quadfdd.diagnosis.namer", "Namer", "contribution"),
+              show_default=True, type=click.Choice(["paper", "rbc", "complete"]),
               help="Contribution method: reconstruction-based, the paper's Eq. 12/13, or complete decomposition.")
-@click.option("--settle", default=0.0, show_default=True, type=FiniteFloat(min=0), help="Seconds skipped at each run's start.")
+@click.option("--settle", default=EstimatorDefault("quadfdd.diagnosis.run_window", "RunWindow", "settle"),
+              show_default=True, type=FiniteFloat(min=0), help="Seconds skipped at each run's start.")
 @click.option("--decimate", default="auto", show_default=True,
               help="Keep every N-th sample after computing residuals; 'auto': down to 50 Hz.")
 @click.option("--limits", default="empirical", show_default=True, type=click.Choice(list(LIMIT_FORMS)),
               help="Control limits: 'empirical' 99 % quantiles of the training statistics; 'paper' the paper's "
                    "T² form A(n-1)/(n-A)·F with Jackson-Mudholkar SPE; 'f' the new-observation form A(n²-1)/(n(n-A))·F.")
-@click.option("--centering", default="trajectory", show_default=True, type=click.Choice(["trajectory", "global"]),
+@click.option("--centering", default=EstimatorDefault("quadfdd.diagnosis.pipeline", "DoubleGranularityFDD", "centering"),
+              show_default=True, type=click.Choice(["trajectory", "global"]),
               help="Monitor deviations from the healthy runs' time-indexed mean (runs that start alike), or from one mean.")
 @click.option("--airframe", default="auto", show_default=True,
               type=click.Choice(["auto", "quanser-hover", "quad-x", "quad-plus"]),
@@ -191,30 +165,38 @@ def fit_command(healthy_data, out, fine, contribution, settle, decimate, limits,
 
     check_output(out, inputs=[healthy_data], kind="model", force=force)
     budget = parse_budget(false_alarm_rate)
+    decimate = parse_decimate(decimate)
     show.step(f"reading {healthy_data}")
     frame = read_frame(healthy_data)
     _note_one_run(frame, healthy_data)
-    frame, rate_notes = rate_check(frame, fine)
-    n_dec, why = auto_decimate(frame, decimate)
     show.step(f"fitting the monitors on {frame['run'].nunique() if 'run' in frame else 1} run(s)")
+    from quadfdd.diagnosis.calibrator import Calibrator
+    from quadfdd.diagnosis.namer import Namer
+    from quadfdd.diagnosis.run_window import RunWindow
+    from quadfdd.diagnosis.stages import StageVariables
+    from quadfdd.monitoring.pca import PCAMonitor
     from quadfdd.vehicle.airframe import airframe_preset
     from quadfdd.vehicle.params import HoverParams
 
+    notes = []
     if airframe == "auto":
         airframe = "quanser-hover" if simulated(frame) else "quad-x"
         if airframe == "quad-x":
-            rate_notes.append("airframe taken as quad-x (not simulated data: a flight log's motor order); "
-                              "give --airframe for another")
-    fdd = DoubleGranularityFDD(fine=fine, contribution=contribution, settle=settle, decimate=n_dec,
-                               centering=centering, false_alarm_rate=budget, params=HoverParams(
-                                   airframe=airframe_preset(airframe)), **LIMIT_FORMS[limits]).fit(frame)
+            notes.append("airframe taken as quad-x (not simulated data: a flight log's motor order); "
+                         "give --airframe for another")
+    fdd = DoubleGranularityFDD(params=HoverParams(airframe=airframe_preset(airframe)),
+                               monitor=PCAMonitor(**LIMIT_FORMS[limits]), variables=StageVariables(fine=fine),
+                               centering=centering, window=RunWindow(settle=settle, decimate=decimate),
+                               calibrator=Calibrator(false_alarm_rate=budget),
+                               namer=Namer(contribution=contribution)).fit(frame)
+    why = decimation_note(fdd.decimate_, data_rate(frame), decimate == "auto")
     fdd.save(out)
     cal = fdd.calibration_
     used = getattr(fdd, "fine_used_", {})
     click.echo(f"fitted on {count(fdd.n_train_runs_, 'run')} ({why}); stages: " + ", ".join(
         f"{k} ({used[k] + ', ' if k in used else ''}{count(len(v), 'variable')}, "
         f"{count(fdd.monitors_[k].n_components_, 'PC')})" for k, v in fdd.variables_.items()))
-    for note in rate_notes + fdd.notes():
+    for note in notes + fdd.notes():
         click.echo(f"note: {note}")
     if cal.get("scale") is not None:
         click.echo(f"false-alarm budget {cal['budget']:g} per run: detection limits x {cal['scale']:.2f} "

@@ -15,6 +15,28 @@ PARAMS_HELP = ("Vehicle parameters: the paper's Table 5 (table5, = paper), Quans
                "those identified on the measured Quanser rig (measured, see quadfdd rig).")
 
 
+class EstimatorDefault:
+    """An option's default read from an estimator's constructor (`module`, `cls`, `param`) when first
+    needed: typed once, in the estimator, and not imported at the command line's start (click calls it
+    for the value and prints it for ``--help``)."""
+
+    def __init__(self, module: str, cls: str, param: str):
+        self.module, self.cls, self.param = module, cls, param
+
+    def __call__(self):
+        import importlib
+        import inspect
+
+        owner = getattr(importlib.import_module(self.module), self.cls)
+        return inspect.signature(owner.__init__).parameters[self.param].default
+
+    def __str__(self) -> str:
+        return str(self())
+
+    def __repr__(self) -> str:
+        return f"EstimatorDefault({self.module}.{self.cls}.{self.param})"
+
+
 class FiniteFloat(click.ParamType):
     """A finite float (no nan, no inf), optionally bounded below: ``FiniteFloat(min=0, min_open=True)``."""
 

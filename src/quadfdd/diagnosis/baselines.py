@@ -25,8 +25,12 @@ import numpy as np
 import pandas as pd
 
 from quadfdd import schema
-from quadfdd.diagnosis.pipeline import DoubleGranularityFDD, first_stretch, score_stage
+from quadfdd.diagnosis.alarm import AlarmRule
+from quadfdd.diagnosis.calibrator import Calibrator
+from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
 from quadfdd.diagnosis.result import Diagnosis, StageResult
+from quadfdd.diagnosis.run_window import RunWindow
+from quadfdd.diagnosis.stages import first_stretch, score_stage
 from quadfdd.diagnosis.variables import channel_of, component_of
 from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.io.dataset import check_columns, runs_of
@@ -77,9 +81,10 @@ class SingleLevelPCA:
         """Fit the feature frame and the monitor on healthy runs."""
         from quadfdd.monitoring import PCAMonitor
 
-        self.features_ = DoubleGranularityFDD(params=self.params, decimate=self.decimate, alpha=self.alpha,
-                                              persistence=self.persistence, centering="global",
-                                              false_alarm_rate=None).fit(healthy)
+        self.features_ = DoubleGranularityFDD(
+            params=self.params, monitor=PCAMonitor(alpha=self.alpha, t2_limit="empirical", spe_limit="empirical"),
+            centering="global", window=RunWindow(decimate=self.decimate), alarm=AlarmRule(self.persistence),
+            calibrator=Calibrator(false_alarm_rate=None)).fit(healthy)
         feats = self.features_.features(healthy)
         n = self.features_.params_.n_motors
         candidates = schema.ANGLES + schema.voltages(n) + tau_names("a") + tau_names("b") + tau_names("r")

@@ -19,7 +19,7 @@ def explain(fdd, stages, t, vectors, n_motors: int, rule: str, pinned: dict) -> 
     `vectors` rows hold the monitored angles (3), the normalised commands (n_motors), then each stage's
     variables in `stages` order.
     """
-    from quadfdd.diagnosis.pipeline import score_stage
+    from quadfdd.diagnosis.stages import score_stage
 
     n = len(t)
     off = 3 + n_motors
@@ -29,20 +29,20 @@ def explain(fdd, stages, t, vectors, n_motors: int, rule: str, pinned: dict) -> 
         arrays[s] = vectors[:, off:off + width]
         off += width
     run = pd.DataFrame({schema.TIME: t, **{a: vectors[:, i] for i, a in enumerate(schema.ANGLES)}})
-    det = score_stage(fdd.monitors_["detection"], arrays["detection"], 0, 1, fdd.contribution, None,
-                      fdd.statistic_rule, None, names=fdd.variables_["detection"])
+    det = score_stage(fdd.monitors_["detection"], arrays["detection"], 0, 1, fdd.namer.contribution, None,
+                      fdd.namer.statistic_rule, None, names=fdd.variables_["detection"])
     det.alarmed, det.first_alarm = True, 0
     diag = Diagnosis(run=0, label=None, detected=True, first_alarm=0, delay=None, stages={"detection": det},
                      t=list(map(float, t)))
     if "coarse" in stages:
-        diag.stages["coarse"] = score_stage(fdd.monitors_["coarse"], arrays["coarse"], 0, 1, fdd.contribution,
-                                            np.ones(n, dtype=bool), fdd.statistic_rule, None,
+        diag.stages["coarse"] = score_stage(fdd.monitors_["coarse"], arrays["coarse"], 0, 1, fdd.namer.contribution,
+                                            np.ones(n, dtype=bool), fdd.namer.statistic_rule, None,
                                             names=fdd.variables_["coarse"])
     if "motor" in stages:
-        diag.stages["motor"] = score_stage(fdd.monitors_["motor"], arrays["motor"], 0, 1, fdd.contribution, None,
-                                           fdd.statistic_rule, None, names=fdd.variables_["motor"])
-    fdd._coarse_verdict(diag, run)
-    fdd._fine_verdict(diag, run, arrays, window=n)
+        diag.stages["motor"] = score_stage(fdd.monitors_["motor"], arrays["motor"], 0, 1, fdd.namer.contribution, None,
+                                           fdd.namer.statistic_rule, None, names=fdd.variables_["motor"])
+    fdd.namer.coarse(fdd, diag, run)
+    fdd.namer.fine(fdd, diag, run, arrays, window=n)
     if rule == "slow" and diag.component_type == "none":
         diag.evidence.append("slow rule: no motor's stage moved over its limits in the window that raised the mean, "
                              "so no motor is named")

@@ -148,14 +148,25 @@ class FlightFDD(ParamsMixin):
         return max(2, int(round(float(self.persistence_s) * rate_hz)))
 
     def _pipeline(self, airframe, rate_hz):
+        """The pipeline's parts configured for flight logs: the flight variables (the set each fine stage's
+        data give, computed causally), one global mean, the flight alarm rule at `rate_hz`, the
+        per-minute calibrator, and the namer that explains the first `explain_s` s of an alarm."""
+        from quadfdd.diagnosis.alarm import AlarmRule
+        from quadfdd.diagnosis.calibrator import Calibrator
+        from quadfdd.diagnosis.namer import Namer
         from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
+        from quadfdd.diagnosis.stages import StageVariables
+        from quadfdd.monitoring.pca import PCAMonitor
 
-        return DoubleGranularityFDD(params=flight_params(airframe), n_components=self.n_components, alpha=self.alpha,
-                                    fine="auto", contribution=self.contribution,
-                                    persistence=self.persistence_samples(rate_hz), statistic_rule="isolating",
-                                    centering="global", false_alarm_rate=self.false_alarm_rate,
-                                    false_alarm_unit="minute", block_s=self.block_s, explain_s=self.explain_s,
-                                    name_share=NAME_SHARE, slow_s=self.slow_s, causal=True)
+        return DoubleGranularityFDD(
+            params=flight_params(airframe),
+            monitor=PCAMonitor(n_components=self.n_components, alpha=self.alpha, t2_limit="empirical",
+                               spe_limit="empirical"),
+            variables=StageVariables(fine="auto", causal=True), centering="global",
+            alarm=AlarmRule(persistence=self.persistence_samples(rate_hz), slow_s=self.slow_s),
+            calibrator=Calibrator(false_alarm_rate=self.false_alarm_rate, unit="minute", block_s=self.block_s),
+            namer=Namer(contribution=self.contribution, statistic_rule="isolating", explain_s=self.explain_s,
+                        name_share=NAME_SHARE))
 
     def fit(self, logs, train_seconds=None) -> FlightFDD:
         """Fit on the steady rows of each log's best segment (or of its first `train_seconds` s).
@@ -367,7 +378,7 @@ class FlightFDD(ParamsMixin):
             self.healthy_s_ = meta.get("healthy_s")
             self.envelope_ = Envelope.from_dict(meta["envelope"])
             self.fdd_ = DoubleGranularityFDD.from_bundle(meta["pipeline"], select_arrays(arrays, "pipeline/"), path)
-            if not self.fdd_.causal:
+            if not self.fdd_.variables.causal:
                 raise ValueError("its pipeline is not causal")
             if not (np.isfinite(self.rate_hz_) and self.rate_hz_ > 0):
                 raise ValueError(f"rate_hz is {self.rate_hz_}, not a positive number")

@@ -163,7 +163,7 @@ MIN_STRETCH = 10
 #: the landing descent: commands below (1 - LANDING_DROP) x the hover median until the segment ends (the
 #: default; a flight model passes its `envelope_margin`, the scorer's landing bound)
 LANDING_DROP = 0.10
-#: the named motors must explain this share of the fine statistic (`DoubleGranularityFDD.name_share`)
+#: the named motors must explain this share of the fine statistic (`Namer.name_share`)
 NAME_SHARE = 0.95
 #: how far (a share) the operating envelope reaches past what the healthy training flight covered
 ENVELOPE_MARGIN = 0.10

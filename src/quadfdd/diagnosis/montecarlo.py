@@ -45,15 +45,18 @@ FAULT_CLASSES = ("A", "B", "rotor:1", "rotor:2", "rotor:3", "rotor:4", "motor:1"
 #: default size of each fault kind (the `fault_preset` severity at multiple 1)
 DEFAULT_SIZE = {"A": 0.3, "B": 0.2, "rotor": 0.3, "motor": 0.2, "sensor": 0.5}
 SEVERITIES = (0.5, 1.0, 1.5)
-#: method name -> (kind, options); pipeline options go to DoubleGranularityFDD
+#: method name -> (kind, options); pipeline options are `DoubleGranularityFDD` part parameters (`set_params`)
 METHODS = {
-    "paper": ("pipeline", {"fine": "paper", "contribution": "paper", "secondary": "hybrid"}),
-    "paper-physics": ("pipeline", {"fine": "paper", "contribution": "paper", "secondary": "physics"}),
-    "residual": ("pipeline", {"fine": "residual", "contribution": "paper"}),
-    "residual-rbc": ("pipeline", {"fine": "residual", "contribution": "rbc"}),
-    "paper-rbc": ("pipeline", {"fine": "paper", "contribution": "rbc", "secondary": "hybrid"}),
-    "residual-settled": ("pipeline", {"fine": "residual", "contribution": "paper", "settle": 1.0}),
-    "effectiveness": ("pipeline", {"fine": "effectiveness", "contribution": "paper", "statistic_rule": "isolating"}),
+    "paper": ("pipeline", {"variables__fine": "paper", "namer__contribution": "paper", "variables__secondary": "hybrid"}),
+    "paper-physics": ("pipeline", {"variables__fine": "paper", "namer__contribution": "paper",
+                                   "variables__secondary": "physics"}),
+    "residual": ("pipeline", {"variables__fine": "residual", "namer__contribution": "paper"}),
+    "residual-rbc": ("pipeline", {"variables__fine": "residual", "namer__contribution": "rbc"}),
+    "paper-rbc": ("pipeline", {"variables__fine": "paper", "namer__contribution": "rbc", "variables__secondary": "hybrid"}),
+    "residual-settled": ("pipeline", {"variables__fine": "residual", "namer__contribution": "paper",
+                                      "window__settle": 1.0}),
+    "effectiveness": ("pipeline", {"variables__fine": "effectiveness", "namer__contribution": "paper",
+                                   "namer__statistic_rule": "isolating"}),
     "single-pca": ("single-pca", {}),
     "prior-residual": ("prior-residual", {}),
 }
@@ -126,11 +129,14 @@ def fault_size(fault: str, severity: float) -> float:
 
 def _make_method(name: str, false_alarm_rate=0.01):
     from quadfdd.diagnosis.baselines import PriorResidualDetector, SingleLevelPCA
+    from quadfdd.diagnosis.calibrator import Calibrator
     from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
+    from quadfdd.diagnosis.run_window import RunWindow
 
     kind, opts = METHODS[name]
     if kind == "pipeline":
-        return DoubleGranularityFDD(decimate=_factor(), false_alarm_rate=false_alarm_rate, **opts)
+        return DoubleGranularityFDD(window=RunWindow(decimate=_factor()),
+                                    calibrator=Calibrator(false_alarm_rate)).set_params(**opts)
     if kind == "single-pca":
         return SingleLevelPCA(decimate=_factor())
     return PriorResidualDetector(decimate=_factor())

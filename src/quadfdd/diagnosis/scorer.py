@@ -83,7 +83,7 @@ class FlightScorer:
         fdd = self.fdd
         self.n_motors = model.airframe_.n_motors
         self.dt = 1.0 / model.rate_hz_
-        self.k = fdd.persistence
+        self.k = fdd.alarm.persistence
         cal = fdd.calibration_ or {}
         self.calibrated = cal.get("scale") is not None
         self.fast_scale = float(cal.get("scale") or 1.0)
@@ -116,7 +116,7 @@ class FlightScorer:
         self._segment = None  # the filters of the current airborne segment
         # recent airborne samples for explanations: (t, scored, row vector, detection ratio, motor ratio)
         self._buffer = deque()
-        self._keep_s = (self.slow_s or 0.0) + max(fdd.explain_s or 0.0, self.dt) + SATURATION_WINDOW_S + 2 * self.dt
+        self._keep_s = (self.slow_s or 0.0) + max(fdd.namer.explain_s or 0.0, self.dt) + SATURATION_WINDOW_S + 2 * self.dt
         self._pending: list = []  # (episode, its window's first and last time) not yet explained
         self._handles: list = []  # (episode, its explanation being computed)
         self.series = {k: [] for k in ("t", "ratio", "slow", "motor_ratio", "motor_x")}
@@ -264,7 +264,7 @@ class FlightScorer:
         stage = "detection" if name == "fast" else "motor"
         if what == "alarm":
             ep = rule.open
-            end = ep.start_s + (max(1, round((self.fdd.explain_s or self.dt) / self.dt)) - 0.5) * self.dt
+            end = ep.start_s + (max(1, round((self.fdd.namer.explain_s or self.dt) / self.dt)) - 0.5) * self.dt
             self._start(ep, f"{stage} over its calibrated limit for {rule.k} samples ({value:.1f} x limit)",
                         window_start=ep.start_s, window_end=end)
         elif what == "clear":

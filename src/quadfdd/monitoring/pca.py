@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 
 from quadfdd.errors import DataError, NotFittedError, QuadfddError
-from quadfdd.estimator import ParamsMixin
+from quadfdd.estimator import Interval, Options, ParamsMixin
 from quadfdd.io.persist import load_bundle, save_bundle
 from quadfdd.monitoring import contributions as _contrib
 from quadfdd.monitoring import kernels as _kernels
@@ -23,7 +23,6 @@ from quadfdd.monitoring import pca_bundle
 from quadfdd.monitoring._input import as_matrix, check_finite, column_names
 from quadfdd.monitoring.components import choose_n_components, principal_axes
 from quadfdd.monitoring.contributions import CONTRIBUTIONS, METHODS, STATISTICS
-from quadfdd.monitoring.pca_params import check_params
 from quadfdd.schema import unit_of
 
 _ROWS_PER_CHUNK = 1 << 13  # keeps temporaries in cache-sized blocks for long inputs
@@ -100,6 +99,12 @@ class PCAMonitor(ParamsMixin):
     ['T2', 'SPE', 't2', 'spe', 'any']
     """
 
+    _parameter_constraints = {
+        "n_components": [Interval(1, None, whole=True), Interval(0, 1, closed="neither"), Options("pa")],
+        "alpha": [Interval(0, 1, closed="neither")],
+        "t2_limit": [Options(*_limits.T2_LIMITS)], "spe_limit": [Options(*_limits.SPE_LIMITS)],
+        "pa_iter": [Interval(1, None, whole=True)], "pa_quantile": [None, Interval(0, 1, closed="neither")]}
+
     def __init__(self, n_components=0.90, alpha=0.99, t2_limit="f", spe_limit="jackson-mudholkar",
                  random_state=None, pa_iter=100, pa_quantile=None):
         self.n_components = n_components
@@ -145,7 +150,7 @@ class PCAMonitor(ParamsMixin):
         -------
         self
         """
-        check_params(self.get_params())
+        self._validate_params()
         names = column_names(X)
         data = as_matrix(X, names, what="training data")
         n, m = data.shape
@@ -405,7 +410,7 @@ class PCAMonitor(ParamsMixin):
         try:
             meta, arrays = pca_bundle.payload(data)
             monitor = cls(**meta["params"])
-            check_params(monitor.get_params())
+            monitor._validate_params()
             pca_bundle.restore(monitor, meta, arrays)
         except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as exc:
             raise QuadfddError(f"incomplete or inconsistent PCA monitor data ({exc!r}); "

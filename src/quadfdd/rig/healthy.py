@@ -17,6 +17,8 @@ import pandas as pd
 
 from quadfdd import schema
 from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
+from quadfdd.diagnosis.run_window import RunWindow
+from quadfdd.diagnosis.stages import StageVariables
 from quadfdd.errors import QuadfddError
 from quadfdd.vehicle.motor import MotorLag
 from quadfdd.vehicle.params import HoverParams
@@ -65,8 +67,8 @@ def healthy_scores(frame: pd.DataFrame, params: HoverParams, share: float = TRAI
     rows = []
     for secondary in ("hybrid", "physics"):
         try:
-            fdd = DoubleGranularityFDD(params=params, fine="paper", centering="global", decimate=DECIMATE,
-                                       secondary=secondary).fit(train)
+            fdd = DoubleGranularityFDD(params=params, variables=StageVariables(fine="paper", secondary=secondary),
+                                       centering="global", window=RunWindow(decimate=DECIMATE)).fit(train)
         except QuadfddError as exc:  # said, not hidden: what the real record does to the fit is a result
             rows.append({"secondary": secondary, "training runs": int(train[schema.RUN].nunique()),
                          "held-out runs": int(test[schema.RUN].nunique()), "not fitted": str(exc)})

@@ -1,0 +1,62 @@
+"""When a run alarms: a persistent stretch over the limits, or a slow mean over its own limit.
+
+`AlarmRule` is a part of `DoubleGranularityFDD` (the verdict rule): the fast rule is `persistence`
+consecutive samples over a limit; the slow rule, with `slow_s`, the trailing mean over `slow_s`
+seconds of the detection stage's max(T²/limit, SPE/limit), against a limit the calibrator sets on
+held-out healthy data. The flight scorer applies the same rules sample by sample
+(`quadfdd.diagnosis.rules`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from quadfdd import schema
+from quadfdd.diagnosis.calibration import trailing_mean
+from quadfdd.diagnosis.result import StageResult
+from quadfdd.estimator import Interval, ParamsMixin
+
+
+class AlarmRule(ParamsMixin):
+    """The run-level alarm of a stage.
+
+    Parameters
+    ----------
+    persistence : int
+        A stage alarms on a run when this many consecutive samples exceed a limit.
+    slow_s : float or None
+        A second, slow detection: the trailing mean over `slow_s` seconds of the detection stage's
+        max(T²/limit, SPE/limit) against the α-limits, with its own limit calibrated to the same
+        budget on the same held-out groups (each group's largest trailing mean). It catches a small
+        persistent shift (a cut propeller in hover) that the fast rule, calibrated against gusts, lets
+        pass. None (default): the fast rule alone, as in the paper. Needs a calibrated budget.
+    """
+
+    _parameter_constraints = {"persistence": [Interval(1, None, whole=True)],
+                              "slow_s": [None, Interval(0, None, closed="neither")]}
+
+    def __init__(self, persistence=3, slow_s=None):
+        self.persistence = persistence
+        self.slow_s = slow_s
+
+    def __repr__(self) -> str:
+        return f"AlarmRule(persistence={self.persistence!r}, slow_s={self.slow_s!r})"
+
+    def slow_window(self, frame) -> int | None:
+        """`slow_s` in samples of `frame` (None without a slow window)."""
+        if self.slow_s is None or len(frame) < 2:
+            return None
+        dt = float(np.median(np.diff(frame[schema.TIME].to_numpy(dtype=float))))
+        return max(1, int(round(self.slow_s / dt))) if dt > 0 else None
+
+    def slow_detection(self, det: StageResult, run, calibration: dict) -> int | None:
+        """Attach the slow mean to the detection result; the sample where it first exceeds its limit."""
+        limit, window = calibration.get("slow_limit"), self.slow_window(run)
+        if limit is None or window is None or window > len(run):
+            return None
+        scale = calibration.get("scale") or 1.0  # the slow mean is against the α-limits, before the fast scaling
+        ratio = np.maximum(np.asarray(det.t2, dtype=float) / det.t2_limit,
+                           np.asarray(det.spe, dtype=float) / det.spe_limit if det.spe_limit > 0 else 0.0) * scale
+        det.slow, det.slow_limit = trailing_mean(ratio, window).tolist(), float(limit)
+        hit = np.flatnonzero(np.nan_to_num(np.asarray(det.slow), nan=-np.inf) > limit)
+        return int(hit[0]) if hit.size else None

@@ -1,0 +1,143 @@
+"""The false-alarm budget a user states, and the detection limits that meet it on held-out healthy data.
+
+`Calibrator` is a part of `DoubleGranularityFDD`. It holds the budget and what it counts; given the
+fitted pipeline and its training features it leaves each held-out group out in turn (runs, or blocks
+of `block_s` seconds), scores it with monitors fitted on the rest, and calibrates every alarm rule on
+the held-out series (`quadfdd.diagnosis.calibration`: a Gumbel tail of run peaks, or for
+flight-minutes the AR simulation of `ar_calibrate`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from quadfdd import schema
+from quadfdd.diagnosis.calibration import (
+    MIN_GROUPS,
+    UNITS,
+    ar_calibrate,
+    calibrate,
+    persistent_peak,
+    trailing_mean,
+)
+from quadfdd.diagnosis.isolation import limit_ratios
+from quadfdd.estimator import Interval, Options, ParamsMixin
+from quadfdd.io.dataset import positions_in_runs
+from quadfdd.monitoring.trajectory import TrajectoryCentering
+
+
+class Calibrator(ParamsMixin):
+    """The false-alarm budget and its calibration.
+
+    Parameters
+    ----------
+    false_alarm_rate : float or None
+        The budget (default 0.01: 1 % of healthy runs, or 0.01 alarms per flight-minute with
+        ``unit="minute"``). The detection limits are scaled so that the budget is met on held-out
+        healthy training data; None keeps the plain α-limits (no budget, no calibration).
+    unit : {"run", "minute"}
+        What the budget counts: runs (the held-out groups are the training runs) or flight-minutes
+        (blocks of `block_s` seconds of the training data). With ``"minute"`` the budget is split
+        between the rules that can alarm on a flight (the fast and slow detection rules and the motor
+        stage), each calibrated by `calibration.ar_calibrate`; the result's ``"rules"`` holds each
+        rule's limit.
+    block_s : float
+        Length of a held-out block (s) for ``unit="minute"``.
+    """
+
+    _parameter_constraints = {"false_alarm_rate": [None, Interval(0, 1, closed="neither")],
+                              "unit": [Options(*UNITS)], "block_s": [Interval(0, None, closed="neither")]}
+
+    def __init__(self, false_alarm_rate=0.01, unit="run", block_s=10.0):
+        self.false_alarm_rate = false_alarm_rate
+        self.unit = unit
+        self.block_s = block_s
+
+    def __repr__(self) -> str:
+        return f"Calibrator(false_alarm_rate={self.false_alarm_rate!r}, unit={self.unit!r}, block_s={self.block_s!r})"
+
+    def groups(self, raw) -> tuple[np.ndarray, float | None]:
+        """Held-out group of every row (runs, or blocks of `block_s` s) and a block's length in minutes."""
+        runs = raw[schema.RUN].to_numpy()
+        if self.unit == "run":
+            return runs, None
+        t = raw[schema.TIME].to_numpy(dtype=float)
+        t0 = raw.groupby(schema.RUN)[schema.TIME].transform("min").to_numpy(dtype=float)
+        block = np.floor((t - t0) / self.block_s).astype(int)
+        _, groups = np.unique(np.stack([runs.astype(float), block.astype(float)]), axis=1, return_inverse=True)
+        return groups.ravel(), self.block_s / 60.0
+
+    def calibrate(self, fdd, raw, flights=None) -> dict:
+        """The calibration of the fitted pipeline `fdd` on its training features `raw` (`flights`: one
+        flight id per row, so that a held-out block is scored by monitors fitted on the other flights)."""
+        if self.false_alarm_rate is None:
+            return {"status": "off", "scale": None, "reason": "no false-alarm budget (false_alarm_rate=None)"}
+        persistence = int(fdd.alarm.persistence)
+        groups, minutes = self.groups(raw)
+        names, sizes = np.unique(groups, return_counts=True)
+        need = max(fdd.window.min_samples, 2 * persistence)
+        if self.unit == "minute":  # a block shorter than half its length is not a block
+            rate = 1.0 / max(float(np.median(np.diff(raw[schema.TIME].to_numpy(dtype=float)))), 1e-9)
+            need = max(need, int(0.5 * self.block_s * rate))
+        names = names[sizes >= need]
+        window = fdd.alarm.slow_window(raw)
+        stages = ["detection"] + (["motor"] if self.unit == "minute" and "motor" in fdd.monitors_ else [])
+        held: dict = {stage: [] for stage in stages}
+        if len(names) >= MIN_GROUPS:
+            # on arrays: the held-out group's and the rest's rows, positions within their runs as the
+            # frames' would be (a held-out block leaves a gap in its run's rest)
+            runs = raw[schema.RUN].to_numpy() if schema.RUN in raw.columns else np.zeros(len(raw))
+            across = flights is not None and self.unit == "minute" and len(np.unique(flights)) >= 2
+            for stage in stages:
+                cols = fdd.variables_[stage]
+                x_all = raw[cols].to_numpy(dtype=float)
+                for g in names:
+                    inside = groups == g
+                    others = ~inside if not across else ~np.isin(flights, np.unique(flights[inside]))
+                    h, rest = x_all[inside], x_all[others]
+                    if stage == "detection" and fdd.centering_ is not None:
+                        cen = TrajectoryCentering().fit_array(rest, runs[others], cols)
+                        h = cen.transform_array(h, positions_in_runs(runs[inside]))
+                        rest = cen.transform_array(rest, positions_in_runs(runs[others]))
+                    mon = fdd.new_monitor().fit(rest)
+                    held[stage].append(np.maximum(*limit_ratios(mon, *mon.statistics(h))))
+        if self.unit == "minute":
+            out = self._per_minute(held, raw, names, minutes, window, persistence, fdd.alarm.slow_s)
+            out["held_out_across_flights"] = bool(flights is not None and len(np.unique(flights)) >= 2)
+        else:
+            peaks = [persistent_peak(r, persistence) for r in held["detection"]]
+            out = calibrate(peaks, float(self.false_alarm_rate), self.unit, minutes)
+            if window is not None and out["status"] == "calibrated":
+                # a group shorter than the window: its mean over the whole group
+                slow_peaks = [float(np.nanmax(trailing_mean(r, min(window, len(r))))) for r in held["detection"]]
+                slow = calibrate(slow_peaks, float(self.false_alarm_rate), self.unit, minutes)
+                out.update(slow_s=float(fdd.alarm.slow_s), slow_limit=slow["scale"], slow_peaks=slow["peaks"])
+        out["n_groups"] = max(out["n_groups"], len(names))
+        if out["status"] == "inconclusive" and self.unit == "minute":
+            out["reason"] += f" blocks of {self.block_s:g} s (at least {MIN_GROUPS * self.block_s:g} s of steady healthy flight)"
+        elif out["status"] == "inconclusive":
+            out["reason"] += " healthy runs"
+        return out
+
+    def _per_minute(self, held: dict, raw, names, minutes, window, persistence: int, slow_s) -> dict:
+        """Each flight rule's limit at its share of the per-minute budget (`calibration.ar_calibrate`)."""
+        dt = float(np.median(np.diff(raw[schema.TIME].to_numpy(dtype=float))))
+        # the motor stage (trim, effectiveness) moves slowly by construction: its rule is a trailing mean
+        rules = [("fast", "detection", None)] + ([("slow", "detection", window)] if window is not None else []) + (
+            [("motor", "motor", window)] if window is not None and held.get("motor") else [])
+        share = float(self.false_alarm_rate) / len(rules)
+        out = {"budget": float(self.false_alarm_rate), "unit": "minute", "method": "ar-simulation",
+               "n_groups": len(names), "budget_share": share, "rules": {}}
+        for i, (rule, stage, win) in enumerate(rules):
+            # the slow rule averages each ratio clipped at the fast rule's limit (`FlightScorer` does the same)
+            clip = out["rules"]["fast"].get("scale") if rule == "slow" else None
+            res = ar_calibrate(held[stage], share, dt, persistence, win, minutes, seed=i, clip=clip)
+            out["rules"][rule] = {k: v for k, v in res.items() if k not in ("budget", "unit")} | {"stage": stage}
+        fast = out["rules"]["fast"]
+        out.update(status=fast["status"], reason=fast.get("reason", ""), scale=fast.get("scale"),
+                   held_out_minutes=fast["held_out_minutes"], minutes_to_count=3.0 / float(self.false_alarm_rate))
+        if fast["status"] == "calibrated" and "slow" in out["rules"]:
+            out.update(slow_s=float(slow_s), slow_limit=out["rules"]["slow"]["scale"])
+        if fast["status"] == "calibrated" and "motor" in out["rules"]:
+            out["motor_scale"] = out["rules"]["motor"]["scale"]
+        return out
