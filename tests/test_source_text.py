@@ -17,7 +17,6 @@ CITED = re.compile(r"`(docs/[\w.-]+\.md)`(?: § ([^);,]+))?")
 MAX_LINES = 500
 #: modules over it, each being split by its owner (a new entry needs a reason; a module split leaves)
 OVER = {
-    "src/quadfdd/diagnosis/pipeline.py",
     "src/quadfdd/model/hybrid.py",
     "src/quadfdd/io/logs.py",
 }

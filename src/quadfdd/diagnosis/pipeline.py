@@ -25,12 +25,13 @@ from quadfdd import schema
 from quadfdd.diagnosis.alarm import AlarmRule
 from quadfdd.diagnosis.calibrator import Calibrator
 from quadfdd.diagnosis.namer import Namer
+from quadfdd.diagnosis.parts import PARTS, options_of, parts_from_options
 from quadfdd.diagnosis.result import Diagnosis, StageResult
 from quadfdd.diagnosis.run_window import RunWindow
 from quadfdd.diagnosis.stages import STAGES, StageVariables, score_stage
 from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.estimator import Instance, Options, ParamsMixin
-from quadfdd.io.dataset import check_columns, positions_in_runs, run_order, run_rows, sample_period
+from quadfdd.io.dataset import check_dataset, positions_in_runs, run_order, run_rows, sample_period
 from quadfdd.jsonutil import all_finite
 from quadfdd.monitoring.pca import PCAMonitor
 from quadfdd.monitoring.trajectory import TrajectoryCentering
@@ -38,10 +39,6 @@ from quadfdd.vehicle.params import HoverParams, params_from_dict, params_to_dict
 
 CENTERINGS = ("trajectory", "global")
 BUNDLE_KIND = "double-granularity-fdd"
-#: the parts, by constructor parameter
-PARTS = {"monitor": PCAMonitor, "variables": StageVariables, "window": RunWindow, "alarm": AlarmRule,
-         "calibrator": Calibrator, "namer": Namer}
-
 
 class DoubleGranularityFDD(ParamsMixin):
     """Double-granularity fault detection and diagnosis.
@@ -171,30 +168,7 @@ class DoubleGranularityFDD(ParamsMixin):
         return raw if self.centering_ is None else self.centering_.transform(raw)
 
     def _check_input(self, frame):
-        if not isinstance(frame, pd.DataFrame):
-            raise QuadfddError("the data must be a pandas DataFrame with the dataset columns (see the README)")
-        if len(frame) == 0:
-            raise QuadfddError("the data have no rows; give at least one run of samples")
-        check_columns(frame, [schema.TIME] + schema.ANGLES + schema.voltages(self.params_.n_motors))
-        m = self.params_.n_motors
-        used = [schema.TIME, *schema.ANGLES, *schema.RATES, *schema.voltages(m), *schema.commanded(m),
-                *schema.rotor_speeds(m)]
-        present = [c for c in used if c in frame.columns]
-        twice = sorted({str(c) for c in frame.columns[frame.columns.duplicated()] if c in present})
-        if twice:
-            raise QuadfddError(f"the column(s) {', '.join(twice)} appear more than once; keep one of each")
-        dtypes = frame.dtypes
-        nonnumeric = [c for c in present if not pd.api.types.is_numeric_dtype(dtypes[c])]
-        if nonnumeric:
-            raise QuadfddError(f"the column(s) {', '.join(nonnumeric)} hold non-numeric values; fix or drop those rows")
-        # before any fit: NaN or inf reaching a least-squares solver fails deep in LAPACK (one pass over
-        # the columns together; the bad ones named when there are any)
-        finite = np.isfinite(frame[present].to_numpy(dtype=float)).all(axis=0)
-        bad = [c for c, ok in zip(present, finite) if not ok]
-        if bad:
-            raise QuadfddError(f"the column(s) {', '.join(bad)} hold NaN or infinite values; clean or drop those rows")
-        if schema.RUN in frame.columns and frame[schema.RUN].isna().any():
-            raise QuadfddError(f"{int(frame[schema.RUN].isna().sum())} row(s) have no run id; fill or drop them")
+        check_dataset(frame, self.params_.n_motors)
 
     def features(self, frame: pd.DataFrame) -> pd.DataFrame:
         """Primary and secondary variables, settled and decimated, with run, t and label columns.
@@ -473,47 +447,7 @@ class DoubleGranularityFDD(ParamsMixin):
                 raise QuadfddError(f"its false-alarm calibration {key} is {value!r}, not a positive number")
 
     def _options(self) -> dict:
-        """The parameters as saved: the centering, and each part's own parameters."""
-        return {"centering": self.centering,
-                **{name: getattr(self, name).get_params(deep=False) for name in PARTS}}
-
-
-def parts_from_options(options: dict) -> dict:
-    """The constructor's keyword arguments from saved options: each part's parameters, or the flat
-    options of models saved before the pipeline had parts (0.3)."""
-    if not isinstance(options, dict):
-        raise ValueError("the options are not a mapping")
-    if "namer" in options:
-        unknown = sorted(set(options) - {"centering", *PARTS})
-        if unknown:
-            raise ValueError(f"unknown option(s) {unknown}")
-        out = {"centering": options["centering"]}
-        for name, part in PARTS.items():
-            if not isinstance(options[name], dict):
-                raise ValueError(f"the {name} options are not a mapping")
-            out[name] = part(**options[name])
-        return out
-    # older models: no centering or budget (before 0.2), physics secondary variables (no `secondary` option)
-    flat = {"centering": "global", "false_alarm_rate": None, "secondary": "physics", **options}
-    known = {"n_components", "alpha", "t2_limit", "spe_limit", "fine", "contribution", "settle", "persistence",
-             "decimate", "min_samples", "statistic_rule", "centering", "false_alarm_rate", "false_alarm_unit",
-             "block_s", "explain_s", "name_share", "slow_s", "secondary", "causal"}
-    unknown = sorted(set(flat) - known)
-    if unknown:
-        raise ValueError(f"unknown option(s) {unknown}")
-    get = flat.get
-    return {"centering": flat["centering"],
-            "monitor": PCAMonitor(n_components=get("n_components", 0.90), alpha=get("alpha", 0.99),
-                                  t2_limit=get("t2_limit", "empirical"), spe_limit=get("spe_limit", "empirical")),
-            "variables": StageVariables(fine=get("fine", "residual"), secondary=flat["secondary"],
-                                        causal=get("causal", False)),
-            "window": RunWindow(settle=get("settle", 0.0), decimate=get("decimate", 1),
-                                min_samples=get("min_samples", 10)),
-            "alarm": AlarmRule(persistence=get("persistence", 3), slow_s=get("slow_s")),
-            "calibrator": Calibrator(false_alarm_rate=flat["false_alarm_rate"], unit=get("false_alarm_unit", "run"),
-                                     block_s=get("block_s", 10.0)),
-            "namer": Namer(contribution=get("contribution", "paper"), statistic_rule=get("statistic_rule", "larger"),
-                           explain_s=get("explain_s"), name_share=get("name_share"))}
+        return options_of(self)
 
 
 def _is_whole(value) -> bool:

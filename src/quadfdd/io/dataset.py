@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from quadfdd import schema
@@ -120,7 +121,6 @@ def runs_of(frame: pd.DataFrame):
 
 def run_rows(frame: pd.DataFrame) -> list:
     """[(run id, row positions)] in run order, the runs `runs_of` yields, as positions into `frame`."""
-    import numpy as np
 
     if schema.RUN not in frame.columns:
         return [(0, np.arange(len(frame)))]
@@ -134,7 +134,6 @@ def run_order(keys) -> tuple:
     yields; rows without a key are left out, as it leaves them), run i's rows are
     ``order[starts[i]:starts[i + 1]]`` and its id ``names[i]``. One factorisation instead of a pandas
     group per run."""
-    import numpy as np
 
     codes, names = pd.factorize(np.asarray(keys), sort=True)
     order = np.argsort(codes, kind="stable")
@@ -146,7 +145,6 @@ def run_order(keys) -> tuple:
 
 def positions_in_runs(keys):
     """Each row's position in its run (0, 1, ...; ``groupby(run).cumcount()``) for run ids `keys`."""
-    import numpy as np
 
     order, starts, _ = run_order(keys)
     pos = np.zeros(len(keys), dtype=np.int64)
@@ -159,7 +157,6 @@ def frame_digest(frame: pd.DataFrame, columns, index: bool = False) -> tuple:
     and the sha256 of the numbers' bytes, for caches of results that are pure functions of them."""
     import hashlib
 
-    import numpy as np
 
     cols = list(columns)
     h = hashlib.sha256()
@@ -178,7 +175,6 @@ def frame_digest(frame: pd.DataFrame, columns, index: bool = False) -> tuple:
 
 def sample_period(frame: pd.DataFrame) -> float | None:
     """Median time step within the runs of `frame` (s), or None when it cannot be told."""
-    import numpy as np
 
     if schema.TIME not in frame.columns or len(frame) < 2:
         return None
@@ -194,3 +190,32 @@ def sample_period(frame: pd.DataFrame) -> float | None:
             f"{schema.TIME!r}")
     dt = dt[np.isfinite(dt) & (dt > 0)]
     return float(np.median(dt)) if dt.size else None
+
+
+def check_dataset(frame, n_motors: int) -> None:
+    """Refuse a dataset the pipeline cannot read: not a frame, no rows, missing, repeated, non-numeric or
+    non-finite columns, rows without a run id (one message naming the columns)."""
+    if not isinstance(frame, pd.DataFrame):
+        raise QuadfddError("the data must be a pandas DataFrame with the dataset columns (see the README)")
+    if len(frame) == 0:
+        raise QuadfddError("the data have no rows; give at least one run of samples")
+    check_columns(frame, [schema.TIME] + schema.ANGLES + schema.voltages(n_motors))
+    m = n_motors
+    used = [schema.TIME, *schema.ANGLES, *schema.RATES, *schema.voltages(m), *schema.commanded(m),
+            *schema.rotor_speeds(m)]
+    present = [c for c in used if c in frame.columns]
+    twice = sorted({str(c) for c in frame.columns[frame.columns.duplicated()] if c in present})
+    if twice:
+        raise QuadfddError(f"the column(s) {', '.join(twice)} appear more than once; keep one of each")
+    dtypes = frame.dtypes
+    nonnumeric = [c for c in present if not pd.api.types.is_numeric_dtype(dtypes[c])]
+    if nonnumeric:
+        raise QuadfddError(f"the column(s) {', '.join(nonnumeric)} hold non-numeric values; fix or drop those rows")
+    # before any fit: NaN or inf reaching a least-squares solver fails deep in LAPACK (one pass over
+    # the columns together; the bad ones named when there are any)
+    finite = np.isfinite(frame[present].to_numpy(dtype=float)).all(axis=0)
+    bad = [c for c, ok in zip(present, finite) if not ok]
+    if bad:
+        raise QuadfddError(f"the column(s) {', '.join(bad)} hold NaN or infinite values; clean or drop those rows")
+    if schema.RUN in frame.columns and frame[schema.RUN].isna().any():
+        raise QuadfddError(f"{int(frame[schema.RUN].isna().sum())} row(s) have no run id; fill or drop them")
