@@ -311,8 +311,8 @@ def test_fit_refuses_an_aliased_rotor_speed_residual(tmp_path):
     assert r.exit_code != 0 and "aliases" in r.output and "--log-rate 500" in r.output and "'auto'" in r.output
     r = runner.invoke(main, ["fit", str(h), "--out", str(tmp_path / "m.zip")])  # auto: the rotor speeds left out
     assert r.exit_code == 0, r.output
-    assert "aliases below 200 Hz, so the rotor speeds (Omega1, Omega2, Omega3, Omega4) are not used" in r.output
-    assert "stage 'rotor' is absent" in r.output
+    assert "aliases below 200 Hz, so the rotor stage does not use it" in r.output
+    assert "stage 'rotor' is absent" not in r.output and "rotor (paper" in r.output
     r = runner.invoke(main, ["fit", str(h), "--fine", "paper", "--out", str(tmp_path / "m.zip")])
     assert r.exit_code == 0, r.output
 
@@ -323,8 +323,11 @@ def test_the_library_refuses_the_aliased_residual_the_command_line_refuses():
     with pytest.raises(QuadfddError, match="logged at 50 Hz: the rotor-speed residual .* aliases below 200 Hz"):
         DoubleGranularityFDD().fit(slow)
     auto = DoubleGranularityFDD(variables=StageVariables(fine="auto")).fit(slow)
-    assert "rotor" not in auto.monitors_ and any("rotor speeds (Omega1" in n for n in auto.notes())
-    assert DoubleGranularityFDD(variables=StageVariables(fine="auto")).fit(slow.drop(columns=["Omega1"])).notes()
+    assert auto.fine_used_["rotor"] == "paper" and "r_omega1" not in auto.variables_["rotor"]
+    assert any("the rotor stage does not use it" in n for n in auto.notes())
+    fast = DoubleGranularityFDD(variables=StageVariables(fine="auto"), window=RunWindow(decimate=10)).fit(
+        make_dataset(4, [], 0, samples=1000, seed=5, log_rate=500))
+    assert fast.fine_used_["rotor"] == "residual" and not fast.notes()
 
 
 def test_auto_decimation_is_the_estimators():

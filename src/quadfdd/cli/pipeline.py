@@ -251,7 +251,9 @@ def diagnose_command(model, data, report_dir, as_json):
 @click.option("--severities", default="0.5,1,1.5", show_default=True,
               help="Comma-separated multiples of each fault's default size.")
 @click.option("--faults", default=None, help="Comma-separated fault classes (default: A, B, rotor:1-4, motor:1-4, sensor:phi).")
-@click.option("--methods", default=None, help="Comma-separated methods (default: all).")
+@click.option("--methods", default=None,
+              help="Comma-separated methods (default: all but the modes residual-complete, residual-paper-limits, "
+                   "residual-global, which benchmarks/modes.py measures).")
 @click.option("--healthy-runs", default=None, type=int, help="Held-out healthy runs per seed (default: 3 x runs).")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON instead of a table.")
 @click.option("--out", "out", default=None, type=click.Path(file_okay=False),
@@ -265,7 +267,7 @@ def diagnose_command(model, data, report_dir, as_json):
 def evaluate_command(runs, seeds, first_seed, severities, faults, methods, healthy_runs, as_json, out, scheduler, serial,
                      workers, false_alarm_rate):
     """Monte-Carlo evaluation: the pipeline's variants and two baselines over seeds, faults and severities."""
-    from quadfdd.diagnosis.montecarlo import FAULT_CLASSES, METHODS, evaluate
+    from quadfdd.diagnosis.montecarlo import DEFAULT_METHODS, FAULT_CLASSES, evaluate
     from quadfdd.errors import UsageError
 
     if out is not None:
@@ -290,7 +292,7 @@ def evaluate_command(runs, seeds, first_seed, severities, faults, methods, healt
 
         client = dask_client(scheduler, workers=workers)
     executor = "serial" if serial else client
-    faults_l, methods_l = split(faults, list(FAULT_CLASSES)), split(methods, list(METHODS))
+    faults_l, methods_l = split(faults, list(FAULT_CLASSES)), split(methods, list(DEFAULT_METHODS))
     n_units = max(seeds, 0) * (1 + len(faults_l) * len(sev))
     try:
         with show.bar(n_units, f"evaluating {n_units} work units") as update:

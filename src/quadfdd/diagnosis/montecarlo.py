@@ -59,7 +59,15 @@ METHODS = {
                                    "namer__statistic_rule": "isolating"}),
     "single-pca": ("single-pca", {}),
     "prior-residual": ("prior-residual", {}),
+    # the pipeline's other modes, measured on demand (`--methods`, `benchmarks/modes.py`), not by default
+    "residual-complete": ("pipeline", {"variables__fine": "residual", "namer__contribution": "complete"}),
+    "residual-paper-limits": ("pipeline", {"variables__fine": "residual", "monitor__t2_limit": "f-paper",
+                                           "monitor__spe_limit": "jackson-mudholkar"}),
+    "residual-global": ("pipeline", {"variables__fine": "residual", "centering": "global"}),
 }
+#: the modes `benchmarks/modes.py` measures beside `residual`; every other method is evaluated by default
+MODES = ("residual-complete", "residual-paper-limits", "residual-global")
+DEFAULT_METHODS = tuple(m for m in METHODS if m not in MODES)
 METHOD_NOTES = {
     "paper": "double granularity, paper fine set (voltages; rotor gyroscopic torques, momenta), Eq. 12/13 contributions, "
              "secondary variables of the hybrid model fitted on the training runs (the paper's system)",
@@ -73,6 +81,10 @@ METHOD_NOTES = {
                      "tell a rotor from a motor",
     "single-pca": "one PCA on the 7 primary variables and the torques, top contribution names the verdict",
     "prior-residual": "threshold on measured angular acceleration minus the prior model's B·V; channel only",
+    "residual-complete": "as 'residual', complete-decomposition contributions",
+    "residual-paper-limits": "as 'residual', the paper's limits (T² A(n-1)/(n-A)·F, Jackson-Mudholkar SPE) before "
+                             "the budget's calibration",
+    "residual-global": "as 'residual', one global mean per variable instead of the healthy trajectory",
 }
 #: the metrics each method can answer besides detection and false alarms
 ANSWERS = {"prior-residual": ("channel",), "effectiveness": ("channel", "components")}
@@ -94,7 +106,7 @@ class Unit:
     runs: int
     samples: int = 155
     train_runs: int = 15
-    methods: tuple = tuple(METHODS)
+    methods: tuple = DEFAULT_METHODS
     false_alarm_rate: float | None = 0.01
 
 
@@ -431,7 +443,7 @@ def _check(faults, severities, methods, runs, healthy_runs, samples):
                 raise UsageError(f"fault {f} at severity {s} (x default): {exc}") from None
 
 
-def evaluate(runs: int = 4, seeds=2, severities=SEVERITIES, faults=FAULT_CLASSES, methods=tuple(METHODS),
+def evaluate(runs: int = 4, seeds=2, severities=SEVERITIES, faults=FAULT_CLASSES, methods=DEFAULT_METHODS,
              healthy_runs: int | None = None, train_runs: int = 15, samples: int = 155, executor=None,
              workers: int = 2, progress=None, false_alarm_rate: float | None = 0.01) -> EvaluationResult:
     """Monte-Carlo evaluation over seeds, fault classes and severities.

@@ -137,14 +137,15 @@ class DoubleGranularityFDD(ParamsMixin):
                                f"are too short: at least {max(2, min_samples)} samples are needed per run")
         self.sample_period_ = sample_period(healthy)
         rate = 1.0 / self.sample_period_ if self.sample_period_ else float("nan")
-        healthy, self.fit_notes_ = self.variables.rate_check(
-            healthy, rate, any(str(c).endswith("_true") for c in healthy.columns))
+        self.fit_notes_ = self.variables.rate_check(healthy.columns, rate,
+                                                    any(str(c).endswith("_true") for c in healthy.columns))
         self.decimate_ = self.window.factor(rate)
         self.secondary_ = self.variables.fit_secondary(self.params_, healthy)
         self.centering_ = None
         raw = feats = self._raw_features(healthy)
         self.variables_, self.skipped_, self.fine_used_ = self.variables.choose(
-            self.params_.n_motors, feats.columns, lambda: self.secondary_.missing_reasons(healthy))
+            self.params_.n_motors, feats.columns, lambda: self.secondary_.missing_reasons(healthy),
+            aliased=self.variables.aliases(healthy.columns, rate))
         self.monitors_ = {}
         for stage, have in self.variables_.items():
             if stage == "detection" and self.centering == "trajectory" and raw[schema.RUN].nunique() >= 3:

@@ -87,18 +87,16 @@ class StageVariables(ParamsMixin):
                 raise
             return self.secondary_part(params, residuals=()).fit(healthy)
 
-    def rate_check(self, frame, rate_hz: float, simulated: bool):
-        """(frame, notes): the rotor-speed residual is refused or left out on data logged too slowly.
+    def rate_check(self, columns, rate_hz: float, simulated: bool) -> list[str]:
+        """Notes on data logged too slowly for the rotor-speed residual, or its refusal.
 
         The residual follows the motor lag and aliases below `MIN_RESIDUAL_RATE_HZ`. With
-        ``fine="residual"`` such data are refused with advice that fits their source (simulate faster;
-        a log cannot be); with ``"auto"`` the measured rotor speeds are left out, so the rotor stage is
-        absent and a note says why.
+        ``fine="residual"`` such data (measured rotor speeds) are refused with advice that fits their
+        source (simulate faster; a log cannot be); with ``"auto"`` the rotor stage takes the next set
+        the data give (the paper's rotor torques and momenta, which do not alias) and a note says why.
         """
-        omega = [c for c in frame.columns if str(c).startswith("Omega") and not str(c).endswith("_true")]
-        if (not omega or not math.isfinite(rate_hz) or rate_hz >= MIN_RESIDUAL_RATE_HZ
-                or self.fine not in ("residual", "auto")):
-            return frame, []
+        if not (self.aliases(columns, rate_hz) and self.fine in ("residual", "auto")):
+            return []
         why = (f"the data are logged at {rate_hz:.0f} Hz: the rotor-speed residual follows the motor lag and "
                f"aliases below {MIN_RESIDUAL_RATE_HZ:.0f} Hz")
         if self.fine == "residual":
@@ -107,13 +105,22 @@ class StageVariables(ParamsMixin):
                       "a log cannot be resampled faster: use the fine set 'auto' (the effectiveness residuals) or "
                       "'effectiveness'")
             raise QuadfddError(f"{why}; {advice}")
-        return frame.drop(columns=omega), [f"{why}, so the rotor speeds ({', '.join(omega)}) are not used"]
+        return [f"{why}, so the rotor stage does not use it"]
 
-    def choose(self, n_motors: int, columns, missing_reasons) -> tuple[dict, dict, dict]:
+    @staticmethod
+    def aliases(columns, rate_hz: float) -> bool:
+        """Whether measured rotor speeds are logged too slowly for the rotor-speed residual."""
+        measured = any(str(c).startswith("Omega") and not str(c).endswith("_true") for c in columns)
+        return measured and math.isfinite(rate_hz) and rate_hz < MIN_RESIDUAL_RATE_HZ
+
+    def choose(self, n_motors: int, columns, missing_reasons, aliased: bool = False) -> tuple[dict, dict, dict]:
         """(variables, skipped, fine_used) of every stage from the feature `columns` the data give;
-        `missing_reasons()` says why secondary variables are absent."""
+        `missing_reasons()` says why secondary variables are absent; `aliased`: the rotor-speed residual
+        aliases at the data's rate (`aliases`), so ``"auto"`` does not choose it."""
         sets = ("residual", "effectiveness", "paper") if self.fine == "auto" else (self.fine,)
         options = [stage_variables(n_motors, f) for f in sets]
+        if aliased and self.fine == "auto":
+            options[0] = {**options[0], "rotor": []}
         variables, skipped, fine_used = {}, {}, {}
         for stage in STAGES:
             tried, have = [], []
