@@ -100,10 +100,10 @@ class StageVariables(ParamsMixin):
         why = (f"the data are logged at {rate_hz:.0f} Hz: the rotor-speed residual follows the motor lag and "
                f"aliases below {MIN_RESIDUAL_RATE_HZ:.0f} Hz")
         if self.fine == "residual":
-            advice = ("simulate at 500 Hz (the default --log-rate 500) and decimate after the residuals, or use "
-                      "the fine set 'auto'" if simulated else
-                      "a log cannot be resampled faster: use the fine set 'auto' (the effectiveness residuals) or "
-                      "'effectiveness'")
+            advice = ("simulate with --log-rate 500 (the default) and decimate after the residuals, or use the "
+                      "fine set 'auto' (--fine auto)" if simulated else
+                      "a log cannot be resampled faster: use the fine set 'auto' (--fine auto: the effectiveness "
+                      "residuals) or 'effectiveness'")
             raise QuadfddError(f"{why}; {advice}")
         return [f"{why}, so the rotor stage does not use it"]
 
