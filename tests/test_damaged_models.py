@@ -88,19 +88,19 @@ def deleted(key):
 
 NAN = float("nan")
 EDITS = {
-    "nan mean": lambda meta, arrays: arrays["detection/mean"].__setitem__(0, NAN),
-    "inf component": lambda meta, arrays: arrays["detection/components"].__setitem__((0, 0), np.inf),
-    "zero eigenvalues": scaled("detection/eigenvalues", 0.0),
-    "scaled eigenvalues": scaled("detection/eigenvalues", 2.0),
+    "nan mean": lambda meta, arrays: arrays["monitors/detection/mean"].__setitem__(0, NAN),
+    "inf component": lambda meta, arrays: arrays["monitors/detection/components"].__setitem__((0, 0), np.inf),
+    "zero eigenvalues": scaled("monitors/detection/eigenvalues", 0.0),
+    "scaled eigenvalues": scaled("monitors/detection/eigenvalues", 2.0),
     "unsorted eigenvalues": lambda meta, arrays: arrays.__setitem__(
-        "detection/eigenvalues", arrays["detection/eigenvalues"][::-1].copy()),
-    "non-orthonormal loadings": scaled("detection/components", 1.5),
-    "zero scale": scaled("detection/scale", 0.0),
-    "wrong shape": set_array("detection/mean", np.zeros(2)),
-    "string array": set_array("detection/mean", np.array(["a"] * 7)),
-    "missing array": deleted("detection/components"),
-    "missing motor model": deleted("motor_model/coef"),
-    "unstable motor model": scaled("motor_model/coef", 5.0),
+        "monitors/detection/eigenvalues", arrays["monitors/detection/eigenvalues"][::-1].copy()),
+    "non-orthonormal loadings": scaled("monitors/detection/components", 1.5),
+    "zero scale": scaled("monitors/detection/scale", 0.0),
+    "wrong shape": set_array("monitors/detection/mean", np.zeros(2)),
+    "string array": set_array("monitors/detection/mean", np.array(["a"] * 7)),
+    "missing array": deleted("monitors/detection/components"),
+    "missing motor model": deleted("secondary/motor_model/coef"),
+    "unstable motor model": scaled("secondary/motor_model/coef", 5.0),
     "negative t2 limit": entry("monitors.detection.t2_limit", -1.0),
     "nan spe limit": entry("monitors.detection.spe_limit", NAN),
     "zero spe limit": entry("monitors.detection.spe_limit", 0.0),
@@ -118,7 +118,7 @@ EDITS = {
     "no params": deleted("params"),
     "options not a dict": entry("options", "x"),
     "unknown option": entry("options.colour", "red"),
-    "nan motor dt": entry("motor_model_dt", NAN),
+    "nan motor dt": entry("secondary.motor_model_dt", NAN),
     "n_train_runs text": entry("n_train_runs", "many"),
 }
 
@@ -173,7 +173,7 @@ def test_decompression_bombs_are_refused_from_the_directory(model_path, tmp_path
     np.lib.format.write_array_header_1_0(header, {"descr": "<f8", "fortran_order": False, "shape": (1 << 40,)})
     npz = io.BytesIO()
     with zipfile.ZipFile(npz, "w") as zf:
-        zf.writestr("detection/mean.npy", header.getvalue() + bytes(64))
+        zf.writestr("monitors/detection/mean.npy", header.getvalue() + bytes(64))
     with pytest.raises(QuadfddError, match="declares shape"):
         DoubleGranularityFDD.load(write(tmp_path / "shape.zip", meta, npz.getvalue()))
     # a directory that under-states a member's size cannot inflate it past the bound
@@ -182,16 +182,16 @@ def test_decompression_bombs_are_refused_from_the_directory(model_path, tmp_path
         DoubleGranularityFDD.load(model_path)
 
 
-def test_pca_monitor_from_dict_checks_invariants(train):
+def test_pca_monitor_from_bundle_checks_invariants(train):
     monitor = PCAMonitor(n_components=2).fit(train[["psi", "theta", "phi", "V1", "V2", "V3", "V4"]])
-    good = monitor.to_dict()
-    assert PCAMonitor.from_dict(good).t2_limit_ == monitor.t2_limit_
+    meta, arrays = monitor.to_bundle()
+    assert PCAMonitor.from_bundle(meta, arrays).t2_limit_ == monitor.t2_limit_
     for key, value in [("mean", np.full(7, np.nan)), ("eigenvalues", np.zeros(7)),
                        ("components", np.ones((2, 7)))]:
         with pytest.raises(QuadfddError, match="corrupt PCA monitor data"):
-            PCAMonitor.from_dict({"meta": good["meta"], "arrays": {**good["arrays"], key: value}})
+            PCAMonitor.from_bundle(meta, {**arrays, key: value})
     with pytest.raises(QuadfddError, match="spe_limit"):
-        PCAMonitor.from_dict({"meta": {**good["meta"], "spe_limit": -1.0}, "arrays": good["arrays"]})
+        PCAMonitor.from_bundle({**meta, "spe_limit": -1.0}, arrays)
 
 
 FLIGHT_EDITS = {
@@ -201,7 +201,7 @@ FLIGHT_EDITS = {
     "unknown angle input": entry("angles_used.psi", "sideways"),
     "nan segment threshold": lambda meta, arrays: meta["options"].__setitem__(
         "segment", {**(meta["options"]["segment"] or {}), "min_throttle": NAN}),
-    "nan pipeline mean": lambda meta, arrays: arrays["pipeline//detection/mean"].__setitem__(0, NAN),
+    "nan pipeline mean": lambda meta, arrays: arrays["pipeline/monitors/detection/mean"].__setitem__(0, NAN),
 }
 
 

@@ -12,10 +12,11 @@ from click.testing import CliRunner
 from quadfdd import schema
 from quadfdd.cli import main
 from quadfdd.errors import NotFittedError, QuadfddError
-from quadfdd.model.hybrid import HybridModel, table3
+from quadfdd.model.hybrid import HybridModel
 from quadfdd.model.secondary import SecondaryVariables
 from quadfdd.model.selector import select_method
 from quadfdd.model.sweep import Sweep, closed_loop_terms
+from quadfdd.model.table3 import table3
 from quadfdd.model.terms import hover_terms
 from quadfdd.plant.dynamics import RotorState, full_dynamics
 from quadfdd.plant.experiment import make_dataset

@@ -74,10 +74,11 @@ def test_bundle_round_trip_and_refusals(fdd, test_set, tmp_path):
             z.writestr("arrays.npz", arrays)
         return out
 
-    no_model = {k: v for k, v in meta.items() if k != "hybrid_model"}
-    with pytest.raises(QuadfddError, match="no hybrid model"):
+    secondary = meta["secondary"]
+    no_model = {**meta, "secondary": {k: v for k, v in secondary.items() if k != "hybrid"}}
+    with pytest.raises(QuadfddError, match="holds no hybrid part"):
         DoubleGranularityFDD.load(write("no_model.zip", no_model))
-    bad_names = {**meta, "hybrid_model": {**meta["hybrid_model"], "state_names": ["psi"]}}
+    bad_names = {**meta, "secondary": {**secondary, "hybrid": {**secondary["hybrid"], "state_names": ["psi"]}}}
     with pytest.raises(QuadfddError, match="A_hybrid has shape"):
         DoubleGranularityFDD.load(write("bad_names.zip", bad_names))
 

@@ -7,7 +7,7 @@ import pytest
 import scipy.signal
 
 from quadfdd.errors import NotFittedError, QuadfddError
-from quadfdd.model import LINEARIZERS, LLSF, SSI, TSE, TSFI, linearizer_from_arrays
+from quadfdd.model import LINEARIZERS, LLSF, SSI, TSE, TSFI, linearizer_from_bundle
 
 
 @pytest.fixture
@@ -224,10 +224,10 @@ def test_round_trip_through_plain_data(name, rng):
     model, x = _fitted(name, rng)
     if not hasattr(model, "n_features_in_"):
         model.fit(x, x[:, 0] * x[:, 1] + x[:, 0])
-    params, arrays = model.to_arrays()
+    params, arrays = model.to_bundle()
     json.dumps(params)  # JSON-able
     assert all(isinstance(v, np.ndarray) and v.dtype != object for v in arrays.values())
-    rebuilt = linearizer_from_arrays(json.loads(json.dumps(params)), arrays)
+    rebuilt = linearizer_from_bundle(json.loads(json.dumps(params)), arrays)
     assert type(rebuilt) is type(model)
     np.testing.assert_allclose(rebuilt.predict(x), model.predict(x), atol=1e-12)
 
@@ -238,7 +238,7 @@ def test_unfitted_use_raises_not_fitted(name):
     with pytest.raises(NotFittedError, match="not fitted"):
         model.predict(np.zeros((3, 2)))
     with pytest.raises(NotFittedError):
-        model.to_arrays()
+        model.to_bundle()
 
 
 @pytest.mark.parametrize("name", list(LINEARIZERS))
@@ -260,10 +260,10 @@ def test_registry_and_dispatch():
     assert list(LINEARIZERS) == ["LLSF", "TSE", "TSFI", "SSI"]
     assert [cls.dynamic for cls in LINEARIZERS.values()] == [False, False, False, True]
     with pytest.raises(QuadfddError, match="unknown linearization method"):
-        linearizer_from_arrays({"method": "PCA"}, {})
-    params, arrays = LLSF().fit(np.arange(20.0).reshape(10, 2) ** 2, np.arange(10.0)).to_arrays()
+        linearizer_from_bundle({"method": "PCA"}, {})
+    params, arrays = LLSF().fit(np.arange(20.0).reshape(10, 2) ** 2, np.arange(10.0)).to_bundle()
     with pytest.raises(QuadfddError, match="not a TSFI"):
-        TSFI.from_arrays(params, arrays)
+        TSFI.from_bundle(params, arrays)
 
 
 def test_constructors_store_arguments_without_validating():

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import json
+import zipfile
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -469,7 +472,7 @@ def test_unfitted_monitor_raises_one_clear_error():
     for call in (lambda: monitor.t2([[1, 2]]), lambda: monitor.spe([[1, 2]]),
                  lambda: monitor.scores([[1, 2]]), lambda: monitor.alarms([[1, 2]]),
                  lambda: monitor.contributions([[1, 2]]), lambda: monitor.score_one([1, 2]),
-                 lambda: monitor.to_dict()):
+                 lambda: monitor.to_bundle()):
         with pytest.raises(NotFittedError, match="not fitted"):
             call()
 
@@ -585,24 +588,20 @@ def test_save_and_load_round_trip(tmp_path):
     assert loaded.score_one(frame.iloc[0]) == monitor.score_one(frame.iloc[0])
 
 
-def test_from_dict_refuses_inconsistent_or_newer_data(fitted):
+def test_from_bundle_refuses_inconsistent_data(fitted):
     monitor, x, _ = fitted
-    data = monitor.to_dict()
-    assert PCAMonitor.from_dict(data).t2(x[:3]) == pytest.approx(monitor.t2(x[:3]))
-    newer = {"meta": {**data["meta"], "kind_version": 99}, "arrays": data["arrays"]}
-    with pytest.raises(QuadfddError, match="version 99.*upgrade"):
-        PCAMonitor.from_dict(newer)
-    wrong = {"meta": data["meta"], "arrays": {**data["arrays"], "mean": np.zeros(2)}}
+    meta, arrays = monitor.to_bundle()
+    assert PCAMonitor.from_bundle(meta, arrays).t2(x[:3]) == pytest.approx(monitor.t2(x[:3]))
     with pytest.raises(QuadfddError, match="'mean' has shape"):
-        PCAMonitor.from_dict(wrong)
+        PCAMonitor.from_bundle(meta, {**arrays, "mean": np.zeros(2)})
     with pytest.raises(QuadfddError, match="incomplete"):
-        PCAMonitor.from_dict({"meta": data["meta"], "arrays": {}})
+        PCAMonitor.from_bundle(meta, {})
 
 
 def test_a_generator_seed_is_not_stored(fitted):
     _, x, _ = fitted
     monitor = PCAMonitor("pa", random_state=np.random.default_rng(0)).fit(x)
-    assert monitor.to_dict()["meta"]["params"]["random_state"] is None
+    assert monitor.to_bundle()[0]["params"]["random_state"] is None
 
 
 def test_scoring_leaves_the_callers_array_untouched(fitted):
@@ -620,9 +619,11 @@ def test_load_refuses_a_bundle_of_another_kind_or_a_newer_monitor(tmp_path):
     with pytest.raises(QuadfddError, match="holds a 'hybrid-model', not a 'pca-monitor'"):
         PCAMonitor.load(other)
     rng = np.random.default_rng(21)
-    data = PCAMonitor(2).fit(correlated(rng, n=50, m=3)).to_dict()
-    meta = {k: v for k, v in data["meta"].items() if k != "kind"}
-    newer = save_bundle(tmp_path / "newer.qfdd", "pca-monitor", {**meta, "kind_version": 2},
-                        data["arrays"])
-    with pytest.raises(QuadfddError, match="version 2 cannot be read.*upgrade"):
-        PCAMonitor.load(newer)
+    path = PCAMonitor(2).fit(correlated(rng, n=50, m=3)).save(tmp_path / "newer.qfdd")
+    with zipfile.ZipFile(path) as zf:
+        meta, arrays = json.loads(zf.read("meta.json")), zf.read("arrays.npz")
+    with zipfile.ZipFile(path, "w") as zf:  # as a later quadfdd with a new monitor layout would write it
+        zf.writestr("meta.json", json.dumps({**meta, "kind_version": 2}))
+        zf.writestr("arrays.npz", arrays)
+    with pytest.raises(QuadfddError, match="pca-monitor in layout 2.*reads up to layout 1: upgrade quadfdd"):
+        PCAMonitor.load(path)

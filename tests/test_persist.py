@@ -12,7 +12,7 @@ import pytest
 from quadfdd import __version__
 from quadfdd.errors import QuadfddError
 from quadfdd.io.bundle_format import FORMAT_VERSION
-from quadfdd.io.persist import load_bundle, prefix_arrays, save_bundle, select_arrays
+from quadfdd.io.persist import load_bundle, nest, save_bundle, unnest
 
 
 def write_zip(path, members: dict[str, bytes]):
@@ -43,25 +43,37 @@ def test_round_trip_keeps_meta_arrays_nesting_and_strings(tmp_path):
     assert path == tmp_path / "b.qfdd"
     loaded_meta, loaded = load_bundle(path, "thing")
     assert loaded_meta == {"format": "quadfdd-bundle", "format_version": FORMAT_VERSION,
-                           "kind": "thing", "quadfdd_version": __version__, "alpha": 0.99,
+                           "kind": "thing", "kind_version": 1, "quadfdd_version": __version__, "alpha": 0.99,
                            "groups": {"angles": ["psi"]}, "n": 4, "vector": [1.0, 2.0]}
     assert set(loaded) == set(arrays)
     np.testing.assert_array_equal(loaded["stage1/components"], arrays["stage1/components"])
     assert loaded["names"].dtype.kind == "U" and list(loaded["names"]) == ["psi", "θ", "V1"]
     assert loaded["flags"].dtype == bool
-    assert select_arrays(loaded, "stage1").keys() == {"components", "n"}
+    assert unnest("stage1", {"stage1": {}}, loaded)[1].keys() == {"components", "n"}
     # the members are plain files that other tools can read
     with zipfile.ZipFile(path) as zf:
         assert sorted(zf.namelist()) == ["arrays.npz", "meta.json"]
         assert json.loads(zf.read("meta.json"))["kind"] == "thing"
 
 
-def test_prefix_and_select_are_inverse():
-    arrays = {"a": np.zeros(2), "b/c": np.ones(1)}
-    nested = {**prefix_arrays(arrays, "coarse"), **prefix_arrays({"a": np.ones(3)}, "fine")}
-    assert set(nested) == {"coarse/a", "coarse/b/c", "fine/a"}
-    assert select_arrays(nested, "coarse").keys() == arrays.keys()
-    assert select_arrays(nested, "coar") == {}
+def test_nest_and_unnest_are_inverse():
+    coarse = ({"n": 2, "sub": {"x": 1}}, {"a": np.zeros(2), "b/c": np.ones(1)})
+    fine = ({"k": "v"}, {"a": np.ones(3)})
+    meta, arrays = nest({"own": 1}, {"own": np.zeros(1)}, {"coarse": coarse, "stages/fine": fine})
+    assert meta == {"own": 1, "coarse": {"n": 2, "sub": {"x": 1}}, "stages": {"fine": {"k": "v"}}}
+    assert set(arrays) == {"own", "coarse/a", "coarse/b/c", "stages/fine/a"}
+    back = unnest("coarse", meta, arrays)
+    assert back[0] == coarse[0] and back[1].keys() == coarse[1].keys()
+    assert unnest("stages/fine", meta, arrays)[0] == fine[0]
+    np.testing.assert_array_equal(unnest("stages/fine", meta, arrays)[1]["a"], fine[1]["a"])
+    with pytest.raises(QuadfddError, match="holds no coar part"):
+        unnest("coar", meta, arrays)  # a prefix is whole names, not the start of one
+    with pytest.raises(QuadfddError, match="holds no stages/coarse part"):
+        unnest("stages/coarse", meta, arrays)
+    with pytest.raises(QuadfddError, match="two parts"):
+        nest(meta, arrays, {"coarse": fine})
+    with pytest.raises(QuadfddError, match="names joined by"):
+        nest({}, {}, {"a//b": fine})
 
 
 def test_object_arrays_and_reserved_keys_are_refused(tmp_path):

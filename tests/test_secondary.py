@@ -6,6 +6,7 @@ data and returns self; ``transform`` does not change the object; get/set_params;
 
 from __future__ import annotations
 
+import json
 import pickle
 
 import numpy as np
@@ -81,7 +82,8 @@ def test_learning_nothing_leaves_the_physics_columns_as_they_are(train):
 def test_restored_state_transforms_like_the_fitted_one(train):
     fitted = SecondaryVariables(HoverParams()).fit(train)
     meta, arrays = fitted.to_bundle()
-    restored = SecondaryVariables(HoverParams()).restore(meta, arrays)
+    restored = SecondaryVariables.from_bundle(json.loads(json.dumps(meta)), arrays)  # meta as a file holds it
+    assert restored.params_ == fitted.params_ and restored.residuals == fitted.residuals
     a, b = fitted.transform(train), restored.transform(train)
     assert list(a.columns) == list(b.columns)
     np.testing.assert_array_equal(a.to_numpy(), b.to_numpy())

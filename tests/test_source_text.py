@@ -18,7 +18,6 @@ MAX_LINES = 500
 #: modules over it, each being split by its owner (a new entry needs a reason; a module split leaves)
 OVER = {
     "src/quadfdd/diagnosis/pipeline.py",
-    "src/quadfdd/model/hybrid.py",
     "src/quadfdd/io/logs.py",
 }
 

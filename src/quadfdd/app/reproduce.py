@@ -21,7 +21,7 @@ from quadfdd.diagnosis.metrics import healthy_torque_spread, labels_of, physical
 from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
 from quadfdd.io.dataset import runs_of
 from quadfdd.jsonutil import jsonable
-from quadfdd.model.hybrid import table3, table3_of
+from quadfdd.model.table3 import table3, table3_of
 from quadfdd.plant.experiment import make_dataset
 from quadfdd.threads import one_blas_thread, usable_cores
 from quadfdd.vehicle.params import HoverParams

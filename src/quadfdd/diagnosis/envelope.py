@@ -68,18 +68,19 @@ class Envelope:
         b = self.bounds()
         return (throttle >= b["throttle"][0]) & (throttle <= b["throttle"][1]) & (tilt <= math.radians(b["tilt_deg"]))
 
-    def to_dict(self) -> dict:
-        return asdict(self)
+    def to_bundle(self) -> tuple[dict, dict]:
+        """(meta, arrays) of the envelope (see `quadfdd.io.persist`): its bounds, no arrays."""
+        return asdict(self), {}
 
     @classmethod
-    def from_dict(cls, d: dict) -> Envelope:
-        env = cls(**{k: float(d[k]) for k in ("throttle_lo", "throttle_hi", "tilt_hi", "margin", "throttle_median")})
+    def from_bundle(cls, meta: dict, arrays: dict) -> Envelope:
+        """Restore from `to_bundle`; refuses bounds that `fit` could not have written."""
+        env = cls(**{k: float(meta[k]) for k in ("throttle_lo", "throttle_hi", "tilt_hi", "margin", "throttle_median")})
         if not (np.isfinite([env.throttle_lo, env.throttle_hi, env.tilt_hi, env.margin, env.throttle_median]).all()
                 and 0 <= env.throttle_lo <= env.throttle_median <= env.throttle_hi and env.tilt_hi >= 0
                 and env.margin >= 0):
-            raise ValueError(f"the envelope {d} is not one fit could write")
+            raise ValueError(f"the envelope {meta} is not one fit could write")
         return env
-
 
 
 class Settling:

@@ -71,9 +71,11 @@ from quadfdd.diagnosis.logscore import (  # noqa: F401
 )
 from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.estimator import ParamsMixin
+from quadfdd.io.persist import Saved, nest, unnest
+from quadfdd.vehicle.params import airframe_from_dict, airframe_to_dict
 
 
-class FlightFDD(ParamsMixin):
+class FlightFDD(ParamsMixin, Saved):
     """Double-granularity FDD fitted on flight logs, scored by one causal scorer
     (`quadfdd.diagnosis.scorer.FlightScorer`, the same for a log and a live stream).
 
@@ -138,6 +140,7 @@ class FlightFDD(ParamsMixin):
         self.slow_s = slow_s
         self.envelope_margin = envelope_margin
 
+    BUNDLE_KIND = BUNDLE_KIND
     OPTIONS = ("angles", "heading_tau", "segment", "n_components", "alpha", "persistence", "contribution",
                "persistence_s", "false_alarm_rate", "block_s", "explain_s", "slow_s", "envelope_margin")
 
@@ -331,42 +334,30 @@ class FlightFDD(ParamsMixin):
         return LogScore.from_result(log.meta, result, scorer, train, notes, frame)
 
     # ---------------------------------------------------------------------- persistence
-    def save(self, path):
-        """Save as a zip of JSON and .npz (no pickle), loadable by `FlightFDD.load`."""
-        from dataclasses import asdict as _asdict
-
-        from quadfdd.io.persist import prefix_arrays, save_bundle
-
+    def to_bundle(self) -> tuple[dict, dict]:
+        """(meta, arrays) of the fitted model (see `quadfdd.io.persist`); `save` writes them to a file."""
         self._check_fitted()
-        fdd_meta, fdd_arrays = self.fdd_.to_bundle()
-        meta = {"options": {k: getattr(self, k) for k in self.OPTIONS},
-                "healthy_s": getattr(self, "healthy_s_", None), "envelope": self.envelope_.to_dict(),
-                "angles_used": self.angles_used_, "rate_hz": self.rate_hz_, "airframe": _asdict(self.airframe_),
-                "trained_on": self.trained_on_, "notes": self.notes_, "pipeline": fdd_meta}
-        return save_bundle(path, BUNDLE_KIND, meta, prefix_arrays(fdd_arrays, "pipeline/"))
+        meta = {"options": {k: getattr(self, k) for k in self.OPTIONS}, "healthy_s": getattr(self, "healthy_s_", None),
+                "angles_used": self.angles_used_, "rate_hz": self.rate_hz_, "airframe": airframe_to_dict(self.airframe_),
+                "trained_on": self.trained_on_, "notes": self.notes_}
+        return nest(meta, {}, {"envelope": self.envelope_.to_bundle(), "pipeline": self.fdd_.to_bundle()})
 
     @classmethod
-    def load(cls, path) -> FlightFDD:
-        """Load a model saved by `save`."""
+    def from_bundle(cls, meta: dict, arrays: dict) -> FlightFDD:
+        """The model from the (meta, arrays) of `to_bundle`, every value checked as `fit` leaves it."""
         from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
         from quadfdd.diagnosis.scorer import Envelope
-        from quadfdd.io.persist import load_bundle, select_arrays
         from quadfdd.jsonutil import all_finite
-        from quadfdd.vehicle.airframe import Airframe
 
-        meta, arrays = load_bundle(path, BUNDLE_KIND)
-        if "envelope" not in meta:
-            raise QuadfddError(f"{path}: the model was saved by an earlier quadfdd, before the causal scorer and its "
-                               "operating envelope; refit it with 'quadfdd log --train ... --save'")
         try:
             self = cls(**meta["options"])
             self.angles_used_ = dict(meta["angles_used"])
             self.rate_hz_ = float(meta["rate_hz"])
-            self.airframe_ = Airframe(**{k: tuple(v) if isinstance(v, list) else v for k, v in meta["airframe"].items()})
+            self.airframe_ = airframe_from_dict(meta["airframe"])
             self.trained_on_, self.notes_ = meta["trained_on"], meta["notes"]
             self.healthy_s_ = meta.get("healthy_s")
-            self.envelope_ = Envelope.from_dict(meta["envelope"])
-            self.fdd_ = DoubleGranularityFDD.from_bundle(meta["pipeline"], select_arrays(arrays, "pipeline/"), path)
+            self.envelope_ = Envelope.from_bundle(*unnest("envelope", meta, arrays))
+            self.fdd_ = DoubleGranularityFDD.from_bundle(*unnest("pipeline", meta, arrays), "its pipeline")
             if not self.fdd_.causal:
                 raise ValueError("its pipeline is not causal")
             if not (np.isfinite(self.rate_hz_) and self.rate_hz_ > 0):
@@ -378,7 +369,7 @@ class FlightFDD(ParamsMixin):
             if set(self.angles_used_) != set(schema.ANGLES):
                 raise ValueError(f"its angle inputs {sorted(self.angles_used_)} are not psi, theta, phi")
         except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as exc:
-            raise QuadfddError(f"{path}: the model file is incomplete or damaged ({exc}); refit it with "
+            raise QuadfddError(f"the model file is incomplete or damaged ({exc}); refit it with "
                                "'quadfdd log --train ... --save'") from None
         return self
 

@@ -31,6 +31,7 @@ from quadfdd.diagnosis.variables import (
 from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.estimator import ParamsMixin
 from quadfdd.io.dataset import check_columns, positions_in_runs, run_order, run_rows, sample_period
+from quadfdd.io.persist import nest, unnest
 from quadfdd.jsonutil import all_finite
 from quadfdd.model.secondary import SecondaryVariables
 from quadfdd.monitoring.trajectory import TrajectoryCentering
@@ -776,21 +777,13 @@ class DoubleGranularityFDD(ParamsMixin):
         self._check_fitted()
         meta = {"params": params_to_dict(self.params_), "options": self._options(),
                 "variables": self.variables_, "skipped": self.skipped_, "n_train_runs": self.n_train_runs_,
-                "fine_used": getattr(self, "fine_used_", {}), "monitors": {},
+                "fine_used": getattr(self, "fine_used_", {}),
                 "calibration": self.calibration_, "sample_period": getattr(self, "sample_period_", None)}
-        arrays = {}
+        parts = {f"monitors/{stage}": mon.to_bundle() for stage, mon in self.monitors_.items()}
+        parts["secondary"] = self.secondary_.to_bundle()
         if self.centering_ is not None:
-            cen = self.centering_.to_dict()
-            meta["centering_state"] = cen["meta"]
-            arrays.update({f"centering/{k}": v for k, v in cen["arrays"].items()})
-        for stage, mon in self.monitors_.items():
-            d = mon.to_dict()
-            meta["monitors"][stage] = d["meta"]
-            arrays.update({f"{stage}/{k}": v for k, v in d["arrays"].items()})
-        sec_meta, sec_arrays = self.secondary_.to_bundle()
-        meta.update(sec_meta)
-        arrays.update(sec_arrays)
-        return meta, arrays
+            parts["centering"] = self.centering_.to_bundle()
+        return nest(meta, {}, parts)
 
     @classmethod
     def load(cls, path) -> DoubleGranularityFDD:
@@ -819,17 +812,15 @@ class DoubleGranularityFDD(ParamsMixin):
             if period is not None and not (_is_real(period) and np.isfinite(period) and period > 0):
                 raise ValueError(f"sample_period is {period!r}, not a positive number")
             self.sample_period_ = period
-            self.monitors_ = {}
-            for stage, mmeta in meta["monitors"].items():
-                prefix = f"{stage}/"
-                sub = {k[len(prefix):]: v for k, v in arrays.items() if k.startswith(prefix)}
-                self.monitors_[stage] = PCAMonitor.from_dict({"meta": mmeta, "arrays": sub})
+            self.monitors_ = {stage: PCAMonitor.from_bundle(*unnest(f"monitors/{stage}", meta, arrays))
+                              for stage in meta["monitors"]}
             self._check_params()
-            self.secondary_ = self._secondary_part().restore(meta, arrays)
+            self.secondary_ = type(self._secondary_part()).from_bundle(*unnest("secondary", meta, arrays))
+            if self.secondary_.params_ != self.params_:
+                raise QuadfddError("its secondary variables hold other vehicle parameters than the pipeline")
             self.centering_ = None
-            if "centering_state" in meta:
-                sub = {k[len("centering/"):]: v for k, v in arrays.items() if k.startswith("centering/")}
-                self.centering_ = TrajectoryCentering.from_dict({"meta": meta["centering_state"], "arrays": sub})
+            if "centering" in meta:
+                self.centering_ = TrajectoryCentering.from_bundle(*unnest("centering", meta, arrays))
             self.calibration_ = dict(meta.get("calibration") or {"status": "off", "scale": None, "reason": ""})
             self._check_loaded(path)
         except QuadfddError as exc:

@@ -1,15 +1,22 @@
 """Save and load fitted models as a *bundle*: a zip holding ``meta.json`` and ``arrays.npz``.
 
-A bundle is plain data: JSON for parameters and names, ``.npz`` for arrays, read back with
-``allow_pickle=False`` so that loading a file never runs code from it. Every model of the project
-(PCA monitors, the hybrid model, the FDD pipeline) stores itself this way under its own ``kind``;
-a model made of several parts nests their arrays under ``"part/"`` key prefixes (see
-`prefix_arrays` and `select_arrays`).
+A bundle is plain data: JSON for parameters and names, ``.npz`` for arrays, read without pickle
+(each array's header checked before it is read) so that loading a file never runs code from it.
+
+Every saved model part has ``to_bundle() -> (meta, arrays)`` and ``cls.from_bundle(meta, arrays)``,
+which checks every value as `fit` would have left it. A part made of parts stores each under a
+prefix with `nest` and reads it back with `unnest` (a ``"/"`` in a prefix is a path: the meta of
+``"monitors/detection"`` is at ``meta["monitors"]["detection"]``, its arrays are named
+``"monitors/detection/<name>"``). A top-level model takes ``save(path)`` and ``load(path)`` from
+`Saved`, which write and read the file with `save_bundle` and `load_bundle`.
 
 Layout of ``meta.json``::
 
-    {"format": "quadfdd-bundle", "format_version": 1, "kind": "<kind>",
-     "quadfdd_version": "<version that wrote it>", ...the caller's meta...}
+    {"format": "quadfdd-bundle", "format_version": 1, "kind": "<kind>", "kind_version": <layout>,
+     "quadfdd_version": "<version that wrote it>", ...the model's meta...}
+
+``kind_version`` is the layout of that kind's meta and arrays (`KIND_VERSIONS`): a file of an older
+layout is refused with what to do (refit), one of a newer layout with "upgrade quadfdd".
 """
 
 from __future__ import annotations
@@ -29,7 +36,15 @@ from quadfdd.io.bundle_format import FORMAT, FORMAT_VERSION
 from quadfdd.io.output import atomic_write
 from quadfdd.jsonutil import json_default
 
-RESERVED_KEYS = ("format", "format_version", "kind", "quadfdd_version")
+RESERVED_KEYS = ("format", "format_version", "kind", "kind_version", "quadfdd_version")
+#: the layout version of each kind's meta and arrays this quadfdd writes (files without one are layout 1),
+#: and what a user does with a file of an older layout. Layout 2: every part nested by `nest`.
+KIND_VERSIONS = {
+    "double-granularity-fdd": (2, "refit it with 'quadfdd fit'"),
+    "flight-fdd": (2, "refit it with 'quadfdd log --train HEALTHY --save MODEL'"),
+    "hybrid-model": (2, "fit it again (HybridModel().fit(healthy).save(path))"),
+    "pca-monitor": (1, "fit it again (PCAMonitor().fit(healthy).save(path))"),
+}
 #: what each kind of saved model is and the commands that use it, for the message when one is handed
 #: to the other's command (the two pipelines monitor different variables: neither can score the other's data)
 KIND_USES = {
@@ -61,7 +76,7 @@ def save_bundle(path, kind: str, meta: Mapping, arrays: Mapping[str, np.ndarray]
         What the bundle holds (e.g. ``"pca-monitor"``); `load_bundle` checks it.
     meta : mapping
         JSON-serialisable metadata (numpy scalars and arrays are converted). Must not use the
-        reserved keys ``format``, ``format_version``, ``kind``, ``quadfdd_version``.
+        reserved keys ``format``, ``format_version``, ``kind``, ``kind_version``, ``quadfdd_version``.
     arrays : mapping of str to array-like
         Arrays to store. Keys may contain ``"/"`` to nest. Strings are stored as fixed-width
         unicode arrays; object arrays are refused because they would need pickle to load.
@@ -78,7 +93,7 @@ def save_bundle(path, kind: str, meta: Mapping, arrays: Mapping[str, np.ndarray]
     if clash:
         raise QuadfddError(f"bundle meta may not use the reserved keys {clash}; rename them")
     header = {"format": FORMAT, "format_version": FORMAT_VERSION, "kind": kind,
-              "quadfdd_version": __version__}
+              "kind_version": KIND_VERSIONS.get(kind, (1,))[0], "quadfdd_version": __version__}
     try:
         text = json.dumps({**header, **meta}, default=json_default, allow_nan=False, indent=1)
     except (TypeError, ValueError) as exc:
@@ -108,7 +123,7 @@ def load_bundle(path, kind: str) -> tuple[dict, dict[str, np.ndarray]]:
     -------
     meta : dict
         The whole ``meta.json``: the reserved keys (``format``, ``format_version``, ``kind``,
-        ``quadfdd_version``) and the caller's metadata.
+        ``kind_version``, ``quadfdd_version``) and the caller's metadata.
     arrays : dict of str to ndarray
         The stored arrays, loaded without pickle.
 
@@ -116,7 +131,8 @@ def load_bundle(path, kind: str) -> tuple[dict, dict[str, np.ndarray]]:
     ------
     QuadfddError
         When the file is missing, is not a zip or is corrupt, is not a quadfdd bundle, holds
-        another kind, or was written in a newer or unknown format version.
+        another kind, was written in a newer or unknown format version, or holds its kind in a
+        layout this version does not read (`KIND_VERSIONS`).
     """
     path = Path(path)
     if not path.is_file():
@@ -146,15 +162,75 @@ def load_bundle(path, kind: str) -> tuple[dict, dict[str, np.ndarray]]:
     return meta, arrays
 
 
-def prefix_arrays(arrays: Mapping[str, np.ndarray], prefix: str) -> dict[str, np.ndarray]:
-    """Nest `arrays` under ``prefix + "/"`` so several parts can share one bundle."""
-    return {f"{prefix}/{key}": value for key, value in arrays.items()}
+class Saved:
+    """``save(path)`` and ``load(path)`` for a model class that defines `BUNDLE_KIND`, ``to_bundle()`` and
+    the classmethod ``from_bundle(meta, arrays)`` (which raises `QuadfddError` for a damaged part)."""
+
+    BUNDLE_KIND = ""
+
+    def save(self, path) -> Path:
+        """Save the fitted model as a bundle: a zip of JSON and .npz (no pickle); returns its Path."""
+        meta, arrays = self.to_bundle()
+        return save_bundle(path, self.BUNDLE_KIND, meta, arrays)
+
+    @classmethod
+    def load(cls, path):
+        """Load a model saved by `save`; a damaged file, another kind or an older layout is refused in one line."""
+        meta, arrays = load_bundle(path, cls.BUNDLE_KIND)
+        try:
+            return cls.from_bundle(meta, arrays)
+        except QuadfddError as exc:
+            raise QuadfddError(f"{path}: {exc}") from None
 
 
-def select_arrays(arrays: Mapping[str, np.ndarray], prefix: str) -> dict[str, np.ndarray]:
-    """The arrays nested under ``prefix + "/"``, with the prefix removed (inverse of `prefix_arrays`)."""
+def nest(meta: Mapping, arrays: Mapping, parts: Mapping[str, tuple[Mapping, Mapping]]) -> tuple[dict, dict]:
+    """A holder's (meta, arrays) with each of its `parts`' (meta, arrays) stored under the part's prefix.
+
+    Parameters
+    ----------
+    meta, arrays : mapping
+        The holder's own meta and arrays.
+    parts : mapping of str to (meta, arrays)
+        Each part's ``to_bundle()``, by prefix. A part under ``"a/b"`` has its meta at
+        ``meta["a"]["b"]`` and its arrays named ``"a/b/<name>"``.
+
+    Returns
+    -------
+    meta, arrays : dict
+        New dicts (the inputs are not changed); `unnest` reads a part back.
+    """
+    meta, arrays = dict(meta), dict(arrays)
+    for prefix, (part_meta, part_arrays) in parts.items():
+        *path, last = _split(prefix)
+        node = meta
+        for key in path:
+            node = node.setdefault(key, {})
+            if not isinstance(node, dict):
+                raise QuadfddError(f"bundle prefix {prefix!r} runs through a value that is not a dict")
+        head = f"{prefix}/"
+        if last in node or any(key.startswith(head) for key in arrays):
+            raise QuadfddError(f"two parts of one bundle are stored under {prefix!r}")
+        node[last] = dict(part_meta)
+        arrays.update({head + key: value for key, value in part_arrays.items()})
+    return meta, arrays
+
+
+def unnest(prefix: str, meta: Mapping, arrays: Mapping) -> tuple[dict, dict]:
+    """The (meta, arrays) of the part that `nest` stored under `prefix` (arrays without the prefix)."""
+    node = meta
+    for key in _split(prefix):
+        node = node.get(key) if isinstance(node, Mapping) else None
+    if not isinstance(node, dict):
+        raise QuadfddError(f"it holds no {prefix} part")
     head = f"{prefix}/"
-    return {key[len(head):]: value for key, value in arrays.items() if key.startswith(head)}
+    return node, {key[len(head):]: value for key, value in arrays.items() if key.startswith(head)}
+
+
+def _split(prefix: str) -> list[str]:
+    keys = prefix.split("/") if isinstance(prefix, str) else [""]
+    if not all(keys):
+        raise QuadfddError(f"a bundle prefix must be names joined by '/', got {prefix!r}")
+    return keys
 
 
 def _check_header(path: Path, meta, kind: str) -> None:
@@ -176,6 +252,17 @@ def _check_header(path: Path, meta, kind: str) -> None:
             raise QuadfddError(f"{path} is a {found[0]}; use it with {found[1]}. This command needs a {wanted[0]}")
         raise QuadfddError(f"{path} holds a {meta.get('kind')!r}, not a {kind!r}: "
                            "pass a file saved from the matching object")
+    layout, remedy = KIND_VERSIONS.get(kind, (1, "save it again"))
+    got = meta.get("kind_version", 1)  # files written before layouts were versioned are layout 1
+    if not isinstance(got, int) or isinstance(got, bool) or got < 1:
+        raise QuadfddError(f"{path} has an unknown {kind} layout version {got!r}")
+    if got > layout:
+        raise QuadfddError(f"{path} holds a {kind} in layout {got}, written by quadfdd "
+                           f"{meta.get('quadfdd_version', '?')}; this quadfdd {__version__} reads up to layout "
+                           f"{layout}: upgrade quadfdd to load it")
+    if got < layout:
+        raise QuadfddError(f"{path} holds a {kind} in the older layout {got} (saved by quadfdd "
+                           f"{meta.get('quadfdd_version', '?')}), which this quadfdd no longer reads; {remedy}")
 
 
 def _storable(key, value) -> np.ndarray:

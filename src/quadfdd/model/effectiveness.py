@@ -51,6 +51,7 @@ from quadfdd import schema
 from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.estimator import ParamsMixin
 from quadfdd.io.dataset import run_rows
+from quadfdd.vehicle.params import airframe_from_dict, airframe_to_dict
 
 AXES = schema.AXES
 LAG_GRID_S = (0.0, 0.02, 0.035, 0.05, 0.08, 0.12)
@@ -306,8 +307,9 @@ class EffectivenessModel(ParamsMixin):
 
     # ------------------------------------------------------------------- persistence
     def to_bundle(self) -> tuple[dict, dict]:
+        """(meta, arrays) of the fitted model (see `quadfdd.io.persist`), its airframe included."""
         self._check_fitted()
-        meta = {"window_s": self.window_s, "accel_window_s": self.accel_window_s, "lag": self.lag, "tau": self.tau_,
+        meta = {"airframe": airframe_to_dict(self.airframe), "window_s": self.window_s, "accel_window_s": self.accel_window_s, "lag": self.lag, "tau": self.tau_,
                 "dt": self.dt_, "commands": self.commands_, "u_range": list(self.u_range_),
                 "causal": bool(self.causal)}
         arrays = {"gain": self.gain_, "offset": self.offset_, "noise": self.noise_, "r2": self.r2_, "trim": self.trim_,
@@ -315,10 +317,11 @@ class EffectivenessModel(ParamsMixin):
         return meta, arrays
 
     @classmethod
-    def from_bundle(cls, airframe, meta: dict, arrays: dict) -> EffectivenessModel:
+    def from_bundle(cls, meta: dict, arrays: dict) -> EffectivenessModel:
         """Restore from `to_bundle`; values are checked (finite, positive noise, shapes)."""
+        airframe = airframe_from_dict(meta["airframe"])
         self = cls(airframe, window_s=float(meta["window_s"]), accel_window_s=float(meta["accel_window_s"]),
-                   lag=meta["lag"], causal=meta.get("causal", False) is True)
+                   lag=meta["lag"], causal=meta["causal"] is True)
         self.tau_, self.dt_ = float(meta["tau"]), float(meta["dt"])
         self.commands_ = [str(c) for c in meta["commands"]]
         self.u_range_ = tuple(float(v) for v in meta["u_range"])
@@ -328,7 +331,7 @@ class EffectivenessModel(ParamsMixin):
             if a.shape != shape or not np.isfinite(a).all():
                 raise ValueError(f"effectiveness array {name!r} must be {shape} and finite")
             setattr(self, f"{name}_", a)
-        prior = np.asarray(arrays.get("prior", np.full(m, 1e-12)), dtype=float)  # models before the causal mode
+        prior = np.asarray(arrays["prior"], dtype=float)
         if prior.shape != (m,) or not np.all(np.isfinite(prior)) or (prior <= 0).any():
             raise ValueError(f"effectiveness array 'prior' must be ({m},), finite and positive")
         self.prior_ = prior

@@ -21,11 +21,9 @@ is computed from the measured rates and rotor speeds as `SecondaryVariables` doe
 terms then need measured rotor speeds. `target_source_` says which. The regressors are always
 the measured columns, the ones prediction sees.
 
-**Design: the yaw rotor term in A_hybrid.** Jr·ΣΩ̇ has zero steady-state gain from the voltages
-(a derivative), so no static b41..b44 describes it. The SSI model's state is appended to the
-hybrid state: ``A_hybrid_`` is (6 + n_z) × (6 + n_z) with the identified continuous-time (Ac, Bc)
-in the extra rows and its C / Jzz in row 4; its D / Jzz (the instantaneous voltage-to-torque gain)
-is added to b41..b44. The first six rows and columns are the paper's entries.
+How each term is fitted is in `quadfdd.model.term_fit`; the linear form and its treatment of the yaw
+rotor term (a derivative of the voltages, no static gain: its SSI state joins the hybrid state) in
+`quadfdd.model.hybrid_linear`; the paper's Table 3 from a fitted model in `quadfdd.model.table3`.
 """
 
 from __future__ import annotations
@@ -37,16 +35,27 @@ from quadfdd import schema
 from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.estimator import ParamsMixin
 from quadfdd.io.dataset import check_columns
-from quadfdd.io.persist import load_bundle, prefix_arrays, save_bundle, select_arrays
+from quadfdd.io.persist import Saved, nest, unnest
 from quadfdd.jsonutil import jsonable
-from quadfdd.model.characteristics import measure_analytic, measure_dynamic
 from quadfdd.model.freerun import FreeRun, free_run, window_rows
-from quadfdd.model.linearizers import LINEARIZERS, LLSF, SSI, TSE, TSFI, linearizer_from_arrays
+from quadfdd.model.hybrid_linear import assemble
+from quadfdd.model.linearizers import LINEARIZERS, SSI, linearizer_from_bundle
 from quadfdd.model.motor_fit import sampling_period
 from quadfdd.model.secondary import SecondaryVariables
 from quadfdd.model.selector import select_method
 from quadfdd.model.sweep import Sweep, measure_terms
-from quadfdd.model.terms import ACCEL_ROW, RATE_COL, hover_terms, lag_terms
+from quadfdd.model.term_fit import (
+    channel_inertia,
+    characteristics,
+    checked_frame,
+    fit_linearizer,
+    make_linearizer,
+    relative_rms,
+    secondary_column,
+    term_series,
+    term_targets,
+)
+from quadfdd.model.terms import ACCEL_ROW, hover_terms, lag_terms
 from quadfdd.plant.controller import LQRController
 from quadfdd.plant.prior import prior_model, prior_offset
 from quadfdd.vehicle.params import HoverParams, params_from_dict, params_to_dict
@@ -55,7 +64,7 @@ KIND = "hybrid-model"
 ACCELS = ["psi_ddot", "theta_ddot", "phi_ddot"]
 
 
-class HybridModel(ParamsMixin):
+class HybridModel(ParamsMixin, Saved):
     """The prior model plus one fitted linearizer per minor-effect term.
 
     Parameters
@@ -142,8 +151,8 @@ class HybridModel(ParamsMixin):
             raise QuadfddError(f"params must be a HoverParams, got {type(params).__name__}")
         terms = self._terms(params)
         methods = self._forced_methods(terms)
-        frame = _checked(healthy_frame, params.n_motors, "the training data")
-        targets, source = self._targets(frame, terms, params)
+        frame = checked_frame(healthy_frame, params.n_motors, "the training data")
+        targets, source = term_targets(frame, terms, params)
         dt = sampling_period(frame)
         degrees = self._measure(terms, methods, params)
 
@@ -153,7 +162,7 @@ class HybridModel(ParamsMixin):
         for term in terms:
             res = degrees.get(term.name)
             degree = float("nan") if res is None else res.sup
-            dyn, ana = _characteristics(frame, term, targets[term.name], params, source)
+            dyn, ana = characteristics(frame, term, targets[term.name], params, source)
             selected = None
             if term.name in methods:
                 method, explanation = methods[term.name], "forced by the caller"
@@ -163,18 +172,11 @@ class HybridModel(ParamsMixin):
                                     "dynamic": dyn.to_dict(), "analytic": ana.to_dict(), "selected": selected,
                                     "method": method, "paper_method": term.paper_method,
                                     "forced": term.name in methods, "explanation": explanation}
-            lin = _make(method, term, params, u0, dt, self.tsfi_sets, self.ssi_block_rows)
-            x = frame[list(term.regressors)].to_numpy()
+            lin = make_linearizer(method, term, params, u0, dt, self.tsfi_sets, self.ssi_block_rows)
             y = targets[term.name]
-            if isinstance(lin, SSI):
-                lin.fit(*_split_runs(frame, x, y))
-            elif isinstance(lin, TSE):
-                src = _true_regressors(frame, term) if source == "true state" else x
-                lin.fit(src, y)
-            else:
-                lin.fit(x, y)
+            fit_linearizer(lin, frame, term, y, source)
             linearizers[term.name] = lin
-            errors[term.name] = _relative_rms(self._term_series(lin, frame, x) - y, y)
+            errors[term.name] = relative_rms(term_series(lin, frame, frame[list(term.regressors)].to_numpy()) - y, y)
 
         self.params_ = params
         self.terms_ = terms
@@ -184,7 +186,8 @@ class HybridModel(ParamsMixin):
         self.fit_error_ = errors
         self.dt_ = float(dt)
         self.operating_point_ = {"rates": [0.0, 0.0, 0.0], "volts": u0.tolist()}
-        self._assemble()
+        self.A_hybrid_, self.B_hybrid_, self.c_hybrid_, self.state_names_ = assemble(
+            params, terms, linearizers, self.operating_point_)
         self.secondary_ = SecondaryVariables(params).fit(frame)
         return self
 
@@ -224,63 +227,6 @@ class HybridModel(ParamsMixin):
         sweep = Sweep.grid(self.sweep) if not isinstance(self.sweep, Sweep) else self.sweep
         return measure_terms(params, terms, sweep, controller=self.controller)
 
-    def _targets(self, frame, terms, params) -> tuple[dict, str]:
-        m = params.n_motors
-        true_cols = schema.true_of(schema.RATES + schema.rotor_speeds(m) + schema.voltages(m))
-        if set(true_cols) <= set(frame.columns):
-            rates = frame[schema.true_of(schema.RATES)].to_numpy()
-            omega = frame[schema.true_of(schema.rotor_speeds(m))].to_numpy()
-            volts = frame[schema.true_of(schema.voltages(m))].to_numpy()
-            return {t.name: t.value(params, rates, omega, volts) for t in terms}, "true state"
-        check_columns(frame, schema.rotor_speeds(m), "the training data (without *_true columns the rotor "
-                      "terms are computed from measured rotor speeds)")
-        sec = SecondaryVariables(params, residuals=()).fit(frame).transform(frame)  # the physics columns
-        jxx, jyy, _ = params.airframe.inertia
-        measured = [frame[c].to_numpy() for c in (schema.RATES, schema.rotor_speeds(m), schema.voltages(m))]
-        out = {}
-        for t in terms:
-            col = secondary_column(t)
-            if col is None:
-                out[t.name] = t.value(params, *measured)
-            else:
-                out[t.name] = sec[col].to_numpy() if col in sec.columns else np.zeros(len(frame))
-        return out, "measurements"
-
-    def _assemble(self) -> None:
-        """A_hybrid_, B_hybrid_, c_hybrid_ from the prior model and the term models' local linear forms."""
-        params, m = self.params_, self.params_.n_motors
-        a6, b6, _ = prior_model(params)
-        inertia = _channel_inertia(params)
-        x0 = {**dict(zip(schema.RATES, self.operating_point_["rates"])),
-              **dict(zip(schema.voltages(m), self.operating_point_["volts"]))}
-        blocks, names = [], list(schema.ANGLES + schema.RATES)
-        c6 = prior_offset(params).copy()
-        for term in self.terms_:
-            lin = self.linearizers_[term.name]
-            row, j = ACCEL_ROW[term.channel], inertia[term.channel]
-            if isinstance(lin, SSI):
-                ac, bc = lin.to_continuous()
-                blocks.append((row, j, lin, ac, bc))
-                names += [f"{term.name}_z{k + 1}" for k in range(lin.order_)]
-                continue
-            coef, intercept = lin.local_linear(np.array([x0[r] for r in term.regressors]))
-            for (mat, r, c), value in zip(term.entries(m), coef[0]):
-                (a6 if mat == "A" else b6)[r, c] += value / j
-            c6[row] += intercept[0] / j
-        n = len(names)
-        a, b, c = np.zeros((n, n)), np.zeros((n, m)), np.zeros(n)
-        a[:6, :6], b[:6], c[:6] = a6, b6, c6
-        pos = 6
-        for row, j, lin, ac, bc in blocks:
-            k = lin.order_
-            a[pos:pos + k, pos:pos + k], b[pos:pos + k] = ac, bc
-            c[pos:pos + k] = -bc @ lin.input_mean_
-            a[row, pos:pos + k] += lin.C_[0] / j
-            b[row] += lin.D_[0] / j
-            c[row] += (lin.target_mean_[0] - lin.D_[0] @ lin.input_mean_) / j
-            pos += k
-        self.A_hybrid_, self.B_hybrid_, self.c_hybrid_, self.state_names_ = a, b, c, names
-
     # -- prediction -------------------------------------------------------------------------------
 
     def term_values(self, frame: pd.DataFrame) -> pd.DataFrame:
@@ -289,7 +235,7 @@ class HybridModel(ParamsMixin):
         frame = self._checked_for_prediction(frame)
         out = {}
         for term in self.terms_:
-            out[term.name] = self._term_series(self.linearizers_[term.name], frame,
+            out[term.name] = term_series(self.linearizers_[term.name], frame,
                                                frame[list(term.regressors)].to_numpy())
         return pd.DataFrame(out, index=frame.index)
 
@@ -345,7 +291,7 @@ class HybridModel(ParamsMixin):
         static = [t for t in self.terms_ if not isinstance(self.linearizers_[t.name], SSI)]
         series = np.zeros((len(frame), 3))
         if not prior_only:
-            dyn = {t.name: self._term_series(self.linearizers_[t.name], frame, frame[list(t.regressors)].to_numpy())
+            dyn = {t.name: term_series(self.linearizers_[t.name], frame, frame[list(t.regressors)].to_numpy())
                    for t in self.terms_ if t not in static}
             if dyn:
                 series = self._terms_accel(pd.DataFrame(dyn))
@@ -411,47 +357,32 @@ class HybridModel(ParamsMixin):
                          "paper entries": term.paper_entries, "fit error": _round(self.fit_error_[term.name])})
         return rows
 
-    def save(self, path):
-        """Write the fitted model to a zip bundle (JSON + npz, no pickle)."""
-        meta, arrays = self.to_bundle()
-        return save_bundle(path, KIND, meta, arrays)
+    BUNDLE_KIND = KIND
 
     def to_bundle(self) -> tuple[dict, dict]:
-        """(meta, arrays) of a bundle (see `quadfdd.io.persist`), for models that nest this one."""
+        """(meta, arrays) of the fitted model (see `quadfdd.io.persist`); `save` writes them to a file."""
         self._check_fitted()
-        arrays, lins = {}, {}
-        for name, lin in self.linearizers_.items():
-            p, arr = lin.to_arrays()
-            lins[name] = p
-            arrays.update(prefix_arrays(arr, f"term/{name}"))
-        arrays.update({"A_hybrid": self.A_hybrid_, "B_hybrid": self.B_hybrid_, "c_hybrid": self.c_hybrid_})
-        sec_meta, sec_arrays = self.secondary_.to_bundle()
-        arrays.update(sec_arrays)
         meta = {"params": params_to_dict(self.params_), "options": {
             "methods": self.methods, "tsfi_sets": self.tsfi_sets, "ssi_block_rows": self.ssi_block_rows,
             "lag_terms": self.lag_terms, "fallback": self.fallback},
-            "linearizers": lins, "selection": self.selection_, "target_source": self.target_source_,
+            "selection": self.selection_, "target_source": self.target_source_,
             "fit_error": self.fit_error_, "dt": self.dt_, "operating_point": self.operating_point_,
-            "state_names": self.state_names_, **sec_meta}
+            "state_names": self.state_names_}
+        arrays = {"A_hybrid": self.A_hybrid_, "B_hybrid": self.B_hybrid_, "c_hybrid": self.c_hybrid_}
+        parts = {f"linearizers/{name}": lin.to_bundle() for name, lin in self.linearizers_.items()}
+        parts["secondary"] = self.secondary_.to_bundle()
+        meta, arrays = nest(meta, arrays, parts)
         return jsonable(meta), arrays
 
     @classmethod
-    def load(cls, path) -> HybridModel:
-        """Read a model written by `save`."""
-        meta, arrays = load_bundle(path, KIND)
-        return cls.from_bundle(meta, arrays, path)
-
-    @classmethod
-    def from_bundle(cls, meta: dict, arrays: dict, path="the hybrid model") -> HybridModel:
-        """The model from the (meta, arrays) of `to_bundle`, checked as `fit` leaves it; `path` names
-        the source in errors."""
+    def from_bundle(cls, meta: dict, arrays: dict) -> HybridModel:
+        """The model from the (meta, arrays) of `to_bundle`, checked as `fit` leaves it."""
         try:
             params = params_from_dict(meta["params"])
             self = cls(params=params, sweep=None, **meta["options"])
             self.params_ = params
             self.terms_ = self._terms(params)
-            self.linearizers_ = {t.name: linearizer_from_arrays(meta["linearizers"][t.name],
-                                                                select_arrays(arrays, f"term/{t.name}"))
+            self.linearizers_ = {t.name: linearizer_from_bundle(*unnest(f"linearizers/{t.name}", meta, arrays))
                                  for t in self.terms_}
             self.selection_ = {k: {**v, "nonlinearity": _nan(v["nonlinearity"]),
                                    "dynamic": {**v["dynamic"], **{f: _nan(v["dynamic"][f])
@@ -461,16 +392,19 @@ class HybridModel(ParamsMixin):
             self.dt_, self.operating_point_ = float(meta["dt"]), meta["operating_point"]
             self.state_names_ = list(meta["state_names"])
             self.A_hybrid_, self.B_hybrid_, self.c_hybrid_ = arrays["A_hybrid"], arrays["B_hybrid"], arrays["c_hybrid"]
+            self._check_loaded()
+            self.secondary_ = SecondaryVariables.from_bundle(*unnest("secondary", meta, arrays))
         except KeyError as exc:
-            raise QuadfddError(f"{path} is an incomplete hybrid-model bundle (missing {exc}); "
+            raise QuadfddError(f"it is an incomplete hybrid-model bundle (missing {exc}); "
                                "save the model again") from None
         except (TypeError, ValueError, AttributeError) as exc:
-            raise QuadfddError(f"{path}: the hybrid model is damaged ({exc}); fit it again") from None
-        self._check_loaded(path)
-        self.secondary_ = SecondaryVariables(params).restore(meta, arrays)
+            raise QuadfddError(f"the hybrid model is damaged ({exc}); fit it again") from None
+        if self.secondary_.params_ != params:
+            raise QuadfddError("the hybrid model is damaged (its secondary variables hold other vehicle "
+                               "parameters); fit it again")
         return self
 
-    def _check_loaded(self, path) -> None:
+    def _check_loaded(self) -> None:
         """Refuse loaded parts that `fit` could not have produced together."""
         names = [t.name for t in self.terms_]
         n, m = len(self.state_names_), self.params_.n_motors
@@ -491,7 +425,7 @@ class HybridModel(ParamsMixin):
         if self.target_source_ not in ("true state", "measurements"):
             problems.append(f"its target source is {self.target_source_!r}")
         if problems:
-            raise QuadfddError(f"{path}: the hybrid model is damaged ({'; '.join(problems)}); fit it again")
+            raise QuadfddError(f"the hybrid model is damaged ({'; '.join(problems)}); fit it again")
 
     # -- internals --------------------------------------------------------------------------------
 
@@ -500,7 +434,7 @@ class HybridModel(ParamsMixin):
             raise NotFittedError("this HybridModel is not fitted yet; call fit(healthy_frame) first")
 
     def _checked_for_prediction(self, frame):
-        frame = _checked(frame, self.params_.n_motors, "the data")
+        frame = checked_frame(frame, self.params_.n_motors, "the data")
         dt = sampling_period(frame)
         if not np.isclose(dt, self.dt_, rtol=1e-3):
             raise QuadfddError(f"the data are sampled every {dt:g} s but the hybrid model was fitted at "
@@ -508,169 +442,18 @@ class HybridModel(ParamsMixin):
                                "resample the data or refit (its SSI term is discrete-time)")
         return frame
 
-    def _term_series(self, lin, frame, x) -> np.ndarray:
-        """A term model's value on every row; an SSI model is run along each run from its voltages."""
-        if not isinstance(lin, SSI):
-            return np.asarray(lin.predict(x), dtype=float).reshape(len(x))
-        runs, _ = _split_runs(frame, x, None)
-        out = np.empty(len(x))
-        # each run starts with the term's state at the operating point (the rotors at the base speed,
-        # where the simulator starts them): "steady at the first voltage" would invent a rotor
-        # transient at every run start (0.0064 N·m RMS over its first 0.2 s against 0.00015 after)
-        for idx, pred in zip(_run_positions(frame), lin.predict(runs, initial_state="zero")):
-            out[idx] = np.asarray(pred).reshape(-1)
-        return out
-
     def _prior_accel(self, angles, volts) -> np.ndarray:
         """The prior model's angular accelerations: B·V, and the stand's restoring terms when it has them."""
         a, b, _ = prior_model(self.params_)
         return volts @ b[3:6].T + angles @ a[3:6, :3].T + prior_offset(self.params_)[3:]
 
     def _terms_accel(self, torques: pd.DataFrame) -> np.ndarray:
-        inertia = _channel_inertia(self.params_)
+        inertia = channel_inertia(self.params_)
         out = np.zeros((len(torques), 3))
         for term in self.terms_:
             if term.name in torques.columns:
                 out[:, ACCEL_ROW[term.channel] - 3] += torques[term.name].to_numpy() / inertia[term.channel]
         return out
-
-
-def quick_sweep(params: HoverParams | None = None, controller: LQRController | None = None) -> Sweep:
-    """The 3 x 3 grid from 2 rad/s of `table3` and of the pipeline's hybrid secondary variables (the
-    degrees are those of the 10 x 10 grid of ``quadfdd model``: products of rates 1.000, the yaw rotor
-    term ~0), with a transient of at least 8 time constants of the loop's slowest pole on `params`
-    (a stand with a restoring moment settles more slowly: the measured rig's loop at −2.1 /s)."""
-    import dataclasses
-
-    sweep = Sweep.grid(3, low_frequency=2.0)
-    slowest = -float(np.max((controller or LQRController()).poles(params or HoverParams()).real))
-    if slowest > 0 and 8.0 / slowest > sweep.transient_time:
-        sweep = dataclasses.replace(sweep, transient_time=8.0 / slowest)
-    return sweep
-
-
-def table3(train_frame: pd.DataFrame, params: HoverParams | None = None, sweep=None) -> dict:
-    """Table 3 of the paper as this project finds it, for the reproduce report (a few seconds).
-
-    Parameters
-    ----------
-    train_frame : DataFrame
-        Healthy training runs (at the control rate).
-    params : HoverParams, optional
-    sweep : int or Sweep, optional
-        Default `quick_sweep`.
-
-    Returns
-    -------
-    dict
-        ``terms`` (rows of `HybridModel.to_table`), ``note``, ``A_hybrid`` and ``B_hybrid`` (lists),
-        ``state_names``, ``sweep``.
-    """
-    sweep = quick_sweep(params) if sweep is None else sweep
-    return table3_of(HybridModel(params=params, sweep=sweep).fit(train_frame))
-
-
-def table3_of(model: HybridModel) -> dict:
-    """`table3` of a fitted model (the one a pipeline with ``secondary="hybrid"`` fitted, say)."""
-    model._check_fitted()
-    if model.sweep is None:
-        raise QuadfddError("Table 3 needs the nonlinearity measure: this model was loaded or fitted without a sweep")
-    rows = model.to_table()
-    agree = sum(r["agrees"] for r in rows if r["paper_method"])
-    sw = Sweep.grid(model.sweep) if not isinstance(model.sweep, Sweep) else model.sweep
-    note = (f"Nonlinearity measured on the closed loop around hover ({len(sw.amplitudes)} x {len(sw.frequencies)} "
-            f"sinusoids on the attitude reference, {np.rad2deg(min(sw.amplitudes)):.2g}-"
-            f"{np.rad2deg(max(sw.amplitudes)):.2g} deg, {min(sw.frequencies):.2g}-{max(sw.frequencies):.2g} rad/s); "
-            f"whether each term is dynamic (held-out static vs ARX fit) and of known closed form (in the "
-            f"measured columns, verified on the data) measured on the training runs; methods chosen by the "
-            f"Mamdani selector from the three; the selector's choice agrees with the paper's for {agree} of "
-            f"{sum(1 for r in rows if r['paper_method'])} terms (no rule fires for a strongly nonlinear dynamic "
-            f"term: it is fitted with the fallback {model.fallback}). Term targets from the "
-            f"{model.target_source_}; 'fit error' is the relative RMS error of the term model on the training runs "
-            "(a TSE of a product of rates at zero rates is identically zero: error 1).")
-    return {"terms": rows, "note": note, "A_hybrid": model.A_hybrid_.tolist(),
-            "B_hybrid": model.B_hybrid_.tolist(), "state_names": model.state_names_,
-            "sweep": {"amplitudes_rad": list(sw.amplitudes), "frequencies_rad_s": list(sw.frequencies)}}
-
-
-# -- helpers ------------------------------------------------------------------------------------------
-
-
-def _make(method, term, params, u0, dt, tsfi_sets, ssi_block_rows):
-    """An unfitted linearizer of `method` for `term`."""
-    rates = [k for k, r in enumerate(term.regressors) if r in RATE_COL]
-    if method == "LLSF":
-        return LLSF()
-    if method == "TSE":
-        f = term.function(params)
-        if f is None:
-            needs = ", ".join(term.derivatives and [f"d{d}/dt" for d in term.derivatives] or term.signals)
-            raise QuadfddError(f"TSE needs the closed form of {term.name} ({term.formula}) in its regressors "
-                               f"({', '.join(term.regressors)}), but it needs {needs}; choose LLSF, TSFI or SSI for it")
-        x0 = np.array([0.0 if r in RATE_COL else u0[int(r[1:]) - 1] for r in term.regressors])
-        return TSE(function=f, operating_point=x0)
-    if method == "TSFI":
-        return TSFI(n_mfs=tsfi_sets, partition=rates or None)
-    return SSI(dt=dt, n_block_rows=ssi_block_rows)
-
-
-def _characteristics(frame, term, target, params, source):
-    """The measured `dynamic` and `analytic` characteristics of a term on the training data.
-
-    Memory is measured against the noise-free regressors when the data have them (the question is
-    the term's form, not the sensors'; `quadfdd.model.characteristics`). Only measured columns
-    (not the simulator's ``*_true`` ones) count as available to a closed form.
-    """
-    true_cols = schema.true_of(list(term.regressors))
-    cols = true_cols if set(true_cols) <= set(frame.columns) else list(term.regressors)
-    runs = frame[schema.RUN].to_numpy() if schema.RUN in frame.columns else None
-    dyn = measure_dynamic(target, frame[cols].to_numpy(dtype=float), runs=runs)
-    measured = [c for c in frame.columns if not str(c).endswith("_true")]
-    ana = measure_analytic(term, measured, frame, target, params, independent=source == "true state")
-    return dyn, ana
-
-
-def _checked(frame, n_motors, where):
-    if not isinstance(frame, pd.DataFrame):
-        raise QuadfddError(f"{where} must be a pandas DataFrame with the dataset columns, got {type(frame).__name__}")
-    check_columns(frame, [schema.TIME] + schema.ANGLES + schema.RATES + schema.voltages(n_motors), where)
-    cols = schema.ANGLES + schema.RATES + schema.voltages(n_motors)
-    values = frame[cols].to_numpy(dtype=float)
-    if not np.all(np.isfinite(values)):
-        bad = [c for c, ok in zip(cols, np.isfinite(values).all(axis=0)) if not ok]
-        raise QuadfddError(f"{where} holds NaN or infinite values in {', '.join(bad)}; drop or fill them first")
-    return frame
-
-
-def _run_positions(frame) -> list[np.ndarray]:
-    runs = frame[schema.RUN].to_numpy() if schema.RUN in frame.columns else np.zeros(len(frame))
-    return [np.flatnonzero(runs == r) for r in pd.unique(runs)]
-
-
-def _split_runs(frame, x, y):
-    pos = _run_positions(frame)
-    return [x[p] for p in pos], (None if y is None else [y[p] for p in pos])
-
-
-def _true_regressors(frame, term) -> np.ndarray:
-    return frame[schema.true_of(list(term.regressors))].to_numpy()
-
-
-def secondary_column(term) -> str | None:
-    """The `SecondaryVariables` column holding the term's physics value (None for a lag term)."""
-    kind = {"body gyroscopic": "b", "rotor gyroscopic": "r"}.get(term.effect)
-    return None if kind is None else f"tau_{kind}_{term.channel}"
-
-
-def _channel_inertia(params) -> dict:
-    jxx, jyy, jzz = params.airframe.inertia
-    return {"yaw": jzz, "pitch": jyy, "roll": jxx}
-
-
-def _relative_rms(error, reference) -> float:
-    scale = float(np.sqrt(np.mean(reference**2)))
-    rms = float(np.sqrt(np.mean(error**2)))
-    return rms / scale if scale > 0 else rms
 
 
 def _round(x, digits=4):

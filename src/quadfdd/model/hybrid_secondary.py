@@ -8,7 +8,7 @@ learned residuals as `SecondaryVariables` (the hybrid model holds one). A term m
 on the healthy data (a Taylor expansion of a product of rates at zero rates is identically zero) gives
 no monitorable variable: it is left out, and `missing_reasons` says why.
 
-The same fit / transform / missing_reasons / to_bundle / restore as `SecondaryVariables`, so that
+The same fit / transform / missing_reasons / to_bundle / from_bundle as `SecondaryVariables`, so that
 `DoubleGranularityFDD(secondary="hybrid")` uses it in its place.
 """
 
@@ -19,8 +19,10 @@ import pandas as pd
 
 from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.estimator import ParamsMixin
-from quadfdd.io.persist import prefix_arrays, select_arrays
-from quadfdd.model.hybrid import HybridModel, quick_sweep, secondary_column
+from quadfdd.io.persist import nest, unnest
+from quadfdd.model.hybrid import HybridModel
+from quadfdd.model.table3 import quick_sweep
+from quadfdd.model.term_fit import secondary_column
 from quadfdd.vehicle.params import HoverParams
 
 
@@ -62,8 +64,8 @@ class HybridSecondaryVariables(ParamsMixin):
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "model_"):
-            raise NotFittedError("HybridSecondaryVariables is not fitted: call fit(healthy) (or restore a bundle) "
-                                 "first")
+            raise NotFittedError("HybridSecondaryVariables is not fitted: call fit(healthy) first "
+                                 "(or load one with from_bundle)")
 
     @property
     def params_(self) -> HoverParams:
@@ -89,21 +91,18 @@ class HybridSecondaryVariables(ParamsMixin):
         return {**reasons, **self.constant_}
 
     def to_bundle(self) -> tuple[dict, dict]:
-        """(meta, arrays) of what `fit` learned, for the model bundles that hold this object."""
+        """(meta, arrays) of what `fit` learned (see `quadfdd.io.persist`): the hybrid model and its constant terms."""
         self._check_fitted()
-        meta, arrays = self.model_.to_bundle()
-        return {"hybrid_model": meta, "hybrid_constant": dict(self.constant_)}, prefix_arrays(arrays, "hybrid")
+        return nest({"constant": dict(self.constant_)}, {}, {"hybrid": self.model_.to_bundle()})
 
-    def restore(self, meta: dict, arrays: dict) -> HybridSecondaryVariables:
-        """Set what `fit` learned from a bundle written with `to_bundle` (checked as `fit` leaves it)."""
-        if not isinstance(meta.get("hybrid_model"), dict):
-            raise QuadfddError("it was fitted with hybrid secondary variables but holds no hybrid model")
-        self.model_ = HybridModel.from_bundle(meta["hybrid_model"], select_arrays(arrays, "hybrid"), "its hybrid model")
-        constant = meta.get("hybrid_constant")
-        known = {secondary_column(t) for t in self.model_.terms_} - {None}
+    @classmethod
+    def from_bundle(cls, meta: dict, arrays: dict) -> HybridSecondaryVariables:
+        """Rebuild from `to_bundle` output, checked as `fit` leaves it."""
+        model = HybridModel.from_bundle(*unnest("hybrid", meta, arrays))
+        constant = meta.get("constant")
+        known = {secondary_column(t) for t in model.terms_} - {None}
         if not (isinstance(constant, dict) and set(constant) <= known and all(isinstance(v, str) for v in constant.values())):
             raise QuadfddError("its list of constant hybrid-model terms is damaged")
-        if self.params is not None and self.model_.params_ != self.params:
-            raise QuadfddError("its hybrid model was fitted with other vehicle parameters than the pipeline's")
-        self.constant_ = dict(constant)
+        self = cls(params=model.params_)
+        self.model_, self.constant_ = model, dict(constant)
         return self

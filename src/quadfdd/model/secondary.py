@@ -28,10 +28,11 @@ from quadfdd import schema
 from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.estimator import ParamsMixin
 from quadfdd.io.dataset import frame_digest
+from quadfdd.io.persist import nest, unnest
 from quadfdd.model.motor_fit import FittedMotorModel
 from quadfdd.plant.dynamics import RotorState, body_gyroscopic_torques, rotor_gyroscopic_torques
 from quadfdd.plant.prior import aero_input_matrix
-from quadfdd.vehicle.params import HoverParams
+from quadfdd.vehicle.params import HoverParams, params_from_dict, params_to_dict
 
 AXES = schema.AXES
 
@@ -128,7 +129,7 @@ class SecondaryVariables(ParamsMixin):
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "motor_model_"):
-            raise NotFittedError("SecondaryVariables is not fitted: call fit(healthy) (or restore a bundle) first")
+            raise NotFittedError("SecondaryVariables is not fitted: call fit(healthy) first (or load one with from_bundle)")
 
     @property
     def free_flight(self) -> bool:
@@ -137,27 +138,37 @@ class SecondaryVariables(ParamsMixin):
         return not self.params_.airframe.name.startswith("quanser")
 
     def to_bundle(self) -> tuple[dict, dict]:
-        """(meta, arrays) of what `fit` learned, for the model bundles that hold this object."""
+        """(meta, arrays) of the settings and what `fit` learned (see `quadfdd.io.persist`)."""
         self._check_fitted()
         mm = self.motor_model_
-        meta, arrays = ({"motor_model_dt": None}, {}) if mm is None else (
-            {"motor_model_dt": mm.dt_}, {"motor_model/coef": mm.coef_})
-        if self.effectiveness_ is not None:
-            emeta, earr = self.effectiveness_.to_bundle()
-            meta["effectiveness"] = emeta
-            arrays.update({f"effectiveness/{k}": v for k, v in earr.items()})
-        return meta, arrays
+        meta = {"params": params_to_dict(self.params_), "residuals": list(self.residuals), "causal": bool(self.causal),
+                "motor_model_dt": None if mm is None else mm.dt_}
+        arrays = {} if mm is None else {"motor_model/coef": mm.coef_}
+        parts = {} if self.effectiveness_ is None else {"effectiveness": self.effectiveness_.to_bundle()}
+        return nest(meta, arrays, parts)
 
-    def restore(self, meta: dict, arrays: dict) -> SecondaryVariables:
-        """Set what `fit` learned from a bundle written with `to_bundle`."""
-        self.params_ = self.params if self.params is not None else HoverParams()
-        self.fit_notes_ = {}
+    @classmethod
+    def from_bundle(cls, meta: dict, arrays: dict) -> SecondaryVariables:
+        """Rebuild from `to_bundle` output, every value checked as `fit` leaves it."""
+        from quadfdd.model.effectiveness import EffectivenessModel
+
+        residuals, causal = tuple(meta["residuals"]), meta["causal"]
+        if not (set(residuals) <= set(LEARNED) and isinstance(causal, bool)):
+            raise QuadfddError(f"its secondary-variable settings residuals={list(residuals)}, causal={causal!r} "
+                               "are not ones fit accepts")
+        self = cls(params_from_dict(meta["params"]), residuals=residuals, causal=causal)
+        self.params_, self.fit_notes_ = self.params, {}
+        self.effectiveness_ = None
+        if "effectiveness" in meta:
+            self.effectiveness_ = EffectivenessModel.from_bundle(*unnest("effectiveness", meta, arrays))
+            if self.effectiveness_.airframe != self.params_.airframe or self.effectiveness_.causal != causal:
+                raise QuadfddError("its effectiveness model was fitted for another airframe or mode than its "
+                                   "secondary variables")
         if ("motor_model/coef" in arrays) != (meta["motor_model_dt"] is not None):
             raise QuadfddError("the healthy motor model is half there (its coefficients or its sampling period "
                                "is missing)")
-        self._restore_effectiveness(meta, arrays)
+        self.motor_model_ = None
         if "motor_model/coef" not in arrays:
-            self.motor_model_ = None
             return self
         coef, dt = np.asarray(arrays["motor_model/coef"], dtype=float), meta["motor_model_dt"]
         # what `fit` guarantees: one stable first-order model per motor and a positive sampling period
@@ -170,14 +181,6 @@ class SecondaryVariables(ParamsMixin):
             raise QuadfddError(f"the healthy motor model's sampling period is {dt!r}, not a positive number")
         self.motor_model_ = FittedMotorModel.from_fitted(coef, float(dt))
         return self
-
-    def _restore_effectiveness(self, meta: dict, arrays: dict) -> None:
-        self.effectiveness_ = None
-        if meta.get("effectiveness") is not None:
-            from quadfdd.model.effectiveness import EffectivenessModel
-
-            sub = {k[len("effectiveness/"):]: v for k, v in arrays.items() if k.startswith("effectiveness/")}
-            self.effectiveness_ = EffectivenessModel.from_bundle(self.params_.airframe, meta["effectiveness"], sub)
 
     @property
     def drop_yaw_body(self) -> bool:

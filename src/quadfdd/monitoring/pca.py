@@ -15,7 +15,7 @@ import pandas as pd
 
 from quadfdd.errors import DataError, NotFittedError, QuadfddError
 from quadfdd.estimator import ParamsMixin
-from quadfdd.io.persist import load_bundle, save_bundle
+from quadfdd.io.persist import Saved
 from quadfdd.monitoring import contributions as _contrib
 from quadfdd.monitoring import kernels as _kernels
 from quadfdd.monitoring import limits as _limits
@@ -40,7 +40,7 @@ def _find_one():
     return _ONE[0]
 
 
-class PCAMonitor(ParamsMixin):
+class PCAMonitor(ParamsMixin, Saved):
     """PCA monitor of T² and SPE with control limits and variable contributions.
 
     Parameters
@@ -390,40 +390,29 @@ class PCAMonitor(ParamsMixin):
     group_contributions = staticmethod(_contrib.group_contributions)
 
     # -------------------------------------------------------------------- persistence
-    def to_dict(self) -> dict:
-        """The fitted monitor as ``{"meta": JSON-able dict, "arrays": dict of ndarray}``.
+    BUNDLE_KIND = pca_bundle.KIND
 
-        A pipeline holding several monitors nests each one's parts in its own bundle (see
-        `quadfdd.io.persist.prefix_arrays`); `from_dict` reverses this.
+    def to_bundle(self) -> tuple[dict, dict]:
+        """The fitted monitor as (meta: JSON-able dict, arrays: dict of ndarray); `from_bundle` reverses it.
+
+        `save` writes it to a file; a pipeline holding several monitors nests each one's
+        (`quadfdd.io.persist.nest`).
         """
         self._check_fitted()
-        return pca_bundle.fitted_state(self)
+        return pca_bundle.to_bundle(self)
 
     @classmethod
-    def from_dict(cls, data: dict) -> PCAMonitor:
-        """Rebuild a fitted monitor from `to_dict` output (no refitting)."""
+    def from_bundle(cls, meta: dict, arrays: dict) -> PCAMonitor:
+        """Rebuild a fitted monitor from `to_bundle` output (no refitting), every value checked."""
         try:
-            meta, arrays = pca_bundle.payload(data)
             monitor = cls(**meta["params"])
             check_params(monitor.get_params())
-            pca_bundle.restore(monitor, meta, arrays)
+            pca_bundle.set_fitted(monitor, meta, arrays)
         except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as exc:
             raise QuadfddError(f"incomplete or inconsistent PCA monitor data ({exc!r}); "
                                "save the monitor again") from exc
         monitor._prepare()
         return monitor
-
-    def save(self, path):
-        """Save the fitted monitor to a bundle file (zip of JSON and npz); returns its Path."""
-        data = self.to_dict()
-        return save_bundle(path, pca_bundle.KIND, {k: v for k, v in data["meta"].items() if k != "kind"},
-                           data["arrays"])
-
-    @classmethod
-    def load(cls, path) -> PCAMonitor:
-        """Load a monitor saved by `save`; refuses other files with a clear message."""
-        meta, arrays = load_bundle(path, pca_bundle.KIND)
-        return cls.from_dict({"meta": meta, "arrays": arrays})
 
     # -------------------------------------------------------------------- internals
     def _prepare(self) -> None:

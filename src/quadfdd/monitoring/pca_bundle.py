@@ -1,5 +1,5 @@
-"""A fitted `PCAMonitor` as plain data and back: the payload of its bundle, and the checks that a
-loaded monitor is one `fit` could have produced (a damaged or edited file is refused, not scored)."""
+"""A fitted `PCAMonitor` as plain data and back (`PCAMonitor.to_bundle` / `from_bundle`), and the checks
+that a loaded monitor is one `fit` could have produced (a damaged or edited file is refused, not scored)."""
 
 from __future__ import annotations
 
@@ -9,18 +9,18 @@ import numpy as np
 
 from quadfdd.errors import QuadfddError
 
-#: kind and version of the pca-monitor payload inside a bundle (independent of the bundle container)
-KIND, KIND_VERSION = "pca-monitor", 1
+#: what a saved monitor is (`quadfdd.io.persist.KIND_VERSIONS` holds its layout version)
+KIND = "pca-monitor"
 
 
-def fitted_state(monitor) -> dict:
-    """``{"meta": JSON-able dict, "arrays": dict of ndarray}`` of a fitted monitor."""
+def to_bundle(monitor) -> tuple[dict, dict]:
+    """(meta: JSON-able dict, arrays: dict of ndarray) of a fitted monitor."""
     params = monitor.get_params()
     if not (params["random_state"] is None or isinstance(params["random_state"], numbers.Integral)):
         params["random_state"] = None  # a Generator's state is not data: only seeds are kept
     names = getattr(monitor, "feature_names_in_", None)
     meta = {
-        "kind": KIND, "kind_version": KIND_VERSION, "params": params,
+        "params": params,
         "n_samples_fit": int(monitor.n_samples_fit_), "n_features_in": int(monitor.n_features_in_),
         "n_components": int(monitor.n_components_),
         "feature_names": None if names is None else [str(c) for c in names],
@@ -29,24 +29,11 @@ def fitted_state(monitor) -> dict:
     }
     arrays = {"mean": monitor.mean_, "scale": monitor.scale_, "components": monitor.components_,
               "eigenvalues": monitor.eigenvalues_}
-    return {"meta": meta, "arrays": arrays}
-
-
-def payload(data: dict) -> tuple[dict, dict]:
-    """The meta and arrays of `fitted_state` output, after checking its kind and version."""
-    meta, arrays = data["meta"], data["arrays"]
-    if meta.get("kind", KIND) != KIND:
-        raise QuadfddError(f"this holds a {meta.get('kind')!r}, not a {KIND!r}")
-    version = meta.get("kind_version")
-    if not isinstance(version, int) or not 1 <= version <= KIND_VERSION:
-        raise QuadfddError(
-            f"PCA monitor data of version {version!r} cannot be read by this quadfdd "
-            f"(reads up to {KIND_VERSION}); upgrade quadfdd")
     return meta, arrays
 
 
-def restore(monitor, meta: dict, arrays) -> None:
-    """Set the learned attributes of `monitor` from `payload`'s output, checked (`check_invariants`)."""
+def set_fitted(monitor, meta: dict, arrays) -> None:
+    """Set the learned attributes of `monitor` from `to_bundle`'s output, checked (`check_invariants`)."""
     m, a = _count(meta, "n_features_in"), _count(meta, "n_components")
     monitor.mean_ = _array(arrays, "mean", (m,))
     monitor.scale_ = _array(arrays, "scale", (m,))

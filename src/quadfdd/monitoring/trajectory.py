@@ -119,17 +119,17 @@ class TrajectoryCentering(ParamsMixin):
         return (x - mean) * self.global_spread_ / spread
 
     # ------------------------------------------------------------------- persistence
-    def to_dict(self) -> dict:
+    def to_bundle(self) -> tuple[dict, dict]:
+        """(meta, arrays) of what `fit` learned (see `quadfdd.io.persist`)."""
         self._check_fitted()
-        return {"meta": {"smooth": self.smooth, "floor": self.floor, "tail": self.tail, "columns": self.columns_,
-                         "n_runs": self.n_runs_},
-                "arrays": {"mean": self.mean_, "spread": self.spread_, "global_spread": self.global_spread_,
-                           "tail_mean": self.tail_mean_, "tail_spread": self.tail_spread_}}
+        return ({"smooth": self.smooth, "floor": self.floor, "tail": self.tail, "columns": self.columns_,
+                 "n_runs": self.n_runs_},
+                {"mean": self.mean_, "spread": self.spread_, "global_spread": self.global_spread_,
+                 "tail_mean": self.tail_mean_, "tail_spread": self.tail_spread_})
 
     @classmethod
-    def from_dict(cls, d: dict) -> TrajectoryCentering:
-        """Restore from `to_dict`; every array is checked (shapes, finite, positive spreads)."""
-        meta, arr = d["meta"], d["arrays"]
+    def from_bundle(cls, meta: dict, arr: dict) -> TrajectoryCentering:
+        """Restore from `to_bundle`; every array is checked (shapes, finite, positive spreads)."""
         self = cls(smooth=int(meta["smooth"]), floor=float(meta["floor"]), tail=float(meta["tail"]))
         self.columns_ = [str(c) for c in meta["columns"]]
         self.n_runs_ = int(meta["n_runs"])

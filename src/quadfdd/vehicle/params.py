@@ -131,7 +131,7 @@ class HoverParams:
 def params_to_dict(params: HoverParams) -> dict:
     """The parameters as plain JSON data (the airframe nested), for model bundles."""
     d = asdict(params)
-    d["airframe"] = asdict(params.airframe)
+    d["airframe"] = airframe_to_dict(params.airframe)
     return d
 
 
@@ -139,10 +139,22 @@ def params_from_dict(d: dict) -> HoverParams:
     """Inverse of `params_to_dict` (JSON lists back to the airframe's tuples)."""
     d = dict(d)
     try:
-        af = {k: (tuple(v) if isinstance(v, list) else v) for k, v in d.pop("airframe").items()}
-        return HoverParams(airframe=Airframe(**af), **d)
+        return HoverParams(airframe=airframe_from_dict(d.pop("airframe")), **d)
     except (KeyError, TypeError, AttributeError) as exc:
         raise QuadfddError(f"saved vehicle parameters are incomplete or malformed ({exc}); save the model again") from None
+
+
+def airframe_to_dict(airframe: Airframe) -> dict:
+    """The airframe as plain JSON data, for model bundles."""
+    return asdict(airframe)
+
+
+def airframe_from_dict(d: dict) -> Airframe:
+    """Inverse of `airframe_to_dict` (JSON lists back to tuples); `Airframe` checks the values."""
+    try:
+        return Airframe(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()})
+    except (TypeError, AttributeError) as exc:
+        raise QuadfddError(f"a saved airframe is incomplete or malformed ({exc}); save the model again") from None
 
 
 def paper_params() -> HoverParams:

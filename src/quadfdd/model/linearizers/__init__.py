@@ -1,7 +1,7 @@
 """The four linearization methods of the hybrid model, with one interface.
 
 ``fit(inputs, target) -> self``, ``predict(inputs) -> ndarray``, fitted attributes ending in ``_``,
-``to_arrays() -> (params, arrays)`` and ``cls.from_arrays(params, arrays)`` for persistence. Static
+``to_bundle() -> (meta, arrays)`` and ``cls.from_bundle(meta, arrays)`` for persistence. Static
 methods (LLSF, TSE, TSFI) also give ``local_linear(x0) -> (coef, intercept)``, the entries they
 contribute to A_hybrid / B_hybrid; SSI gives its state-space matrices.
 """
@@ -16,13 +16,13 @@ from quadfdd.model.linearizers.subspace import SSI
 LINEARIZERS = {"LLSF": LLSF, "TSE": TSE, "TSFI": TSFI, "SSI": SSI}
 
 
-def linearizer_from_arrays(params: dict, arrays: dict) -> Linearizer:
-    """Rebuild any fitted linearizer from its `to_arrays` output (dispatches on ``params["method"]``)."""
+def linearizer_from_bundle(params: dict, arrays: dict) -> Linearizer:
+    """Rebuild any fitted linearizer from its `to_bundle` output (dispatches on ``params["method"]``)."""
     method = params.get("method")
     if method not in LINEARIZERS:
         raise QuadfddError(f"unknown linearization method {method!r}; known: {list(LINEARIZERS)}")
-    return LINEARIZERS[method].from_arrays(params, arrays)
+    return LINEARIZERS[method].from_bundle(params, arrays)
 
 
 __all__ = ["LINEARIZERS", "LLSF", "Linearizer", "SSI", "StaticLinearizer", "TSE", "TSFI",
-           "linearizer_from_arrays", "numerical_jacobian"]
+           "linearizer_from_bundle", "numerical_jacobian"]

@@ -14,7 +14,7 @@ class Linearizer:
     Subclasses follow the scikit-learn contract: ``__init__`` stores its arguments, ``fit(inputs,
     target)`` learns attributes ending in ``_`` and returns ``self``, ``predict(inputs)`` returns
     the term's value with the target's shape. They declare what to persist in three tuples so
-    that `to_arrays` / `from_arrays` serve them all.
+    that `to_bundle` / `from_bundle` serve them all.
 
     Attributes
     ----------
@@ -49,7 +49,7 @@ class Linearizer:
 
     # -- persistence ------------------------------------------------------------------------------
 
-    def to_arrays(self) -> tuple[dict, dict[str, np.ndarray]]:
+    def to_bundle(self) -> tuple[dict, dict[str, np.ndarray]]:
         """The fitted model as plain data: JSON-able parameters and a dict of arrays.
 
         Returns
@@ -66,8 +66,8 @@ class Linearizer:
         return params, arrays
 
     @classmethod
-    def from_arrays(cls, params: dict, arrays: dict):
-        """Rebuild a fitted model from the output of `to_arrays`."""
+    def from_bundle(cls, params: dict, arrays: dict):
+        """Rebuild a fitted model from the output of `to_bundle`."""
         params = dict(params)
         method = params.pop("method", cls.method)
         if method != cls.method:

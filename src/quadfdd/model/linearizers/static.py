@@ -136,7 +136,7 @@ class TSE(_Affine):
 
     Notes
     -----
-    A TSE rebuilt by `from_arrays` predicts but holds no `function` (callables are not saved).
+    A TSE rebuilt by `from_bundle` predicts but holds no `function` (callables are not saved).
     """
 
     method = "TSE"
