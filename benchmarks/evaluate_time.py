@@ -4,8 +4,8 @@
 
 Runs ``python -m quadfdd evaluate -q --json`` `--repeat` times in a subprocess and prints the best wall
 time, the CPU time of the process and its pool workers, the executor it chose, the machine and its load
-before and after. Issue 16 measured 35-46 s quiet and about 100 s loaded before its work; the goal is
-half of that (<= 23 s quiet). Prints, asserts nothing.
+before and after. Before the speed work of 2026-12 it took 35-46 s quiet and about 100 s loaded; the goal
+is half of that (<= 23 s quiet, `docs/performance.md` § Goals). Prints, asserts nothing.
 """
 
 from __future__ import annotations
@@ -48,7 +48,7 @@ def main(argv=None):
     print(f"quadfdd evaluate --seeds {args.seeds} (defaults otherwise): best wall {wall:.1f} s of {args.repeat}, "
           f"CPU {cpu:.1f} s (this process's children), executor: {doc.get('executor')}")
     met = "met" if wall <= GOAL_QUIET_S else "not met"
-    print(f"goal (issue 16: half of 35-46 s quiet): <= {GOAL_QUIET_S:g} s on a quiet machine: {met} at load {load0:.1f}")
+    print(f"goal (half of the 35-46 s quiet before the speed work): <= {GOAL_QUIET_S:g} s on a quiet machine: {met} at load {load0:.1f}")
 
 
 if __name__ == "__main__":

@@ -3,8 +3,8 @@
 Prints samples per second of T² + SPE (and with contributions) on n × m data, the ratio to a plain
 numpy computation of the same statistics written below, and the per-sample latency of the online
 path. process-improve and erdogant/pca are timed when they are installed (else skipped with a
-note). Goals (issue 3): batch within 2× of the numpy reference, online <= 20 µs per sample. Issue 16
-adds the fair references (numpy chunked into a preallocated buffer; numba kernels) and its goals:
+note). Goals (`docs/performance.md` § Goals): batch within 2× of the numpy reference, online <= 20 µs
+per sample; against the fair references (numpy chunked into a preallocated buffer; numba kernels):
 T² + SPE >= 60 M samples/s, with both RBC contributions >= 10 M/s, score_one <= 2 µs.
 
     PYTHONPATH=src python3 benchmarks/monitor.py [--n 1000000] [--m 16] [--components 4]
@@ -194,12 +194,12 @@ def main():
 
 
 def bench_kernels(monitor, test, args):
-    """The fused kernels (issue 16) against the numpy path chunked into a preallocated buffer."""
+    """The fused kernels against the numpy path chunked into a preallocated buffer."""
     args_k = (test, monitor._mean, monitor._inv_scale, monitor._loadings_t, monitor._inv_eigenvalues, True)
     weights = (kernels.rbc_weights(monitor._loadings_t, monitor._inv_eigenvalues, "t2"),
                kernels.rbc_weights(monitor._loadings_t, monitor._inv_eigenvalues, "spe"))
     compiled = kernels.numba_kernels()
-    print("Fused kernels (issue 16), same process")
+    print("Fused kernels, same process")
     with one_blas_thread():
         numpy_stats, numpy_all = best_times([lambda: kernels.fused_numpy(*args_k),
                                              lambda: kernels.fused_numpy(*args_k, True, *weights)], args.repeat)
@@ -268,7 +268,7 @@ def bench_online(monitor, model, test, args):
 
     online, online_ref = (t / len(rows) for t in best_times([ours, reference], args.repeat))
     print("Online, one sample at a time")
-    print(f"  PCAMonitor.score_one                  : {1e6 * online:6.2f} µs/sample (goal <= 20; issue 16: <= 2: "
+    print(f"  PCAMonitor.score_one                  : {1e6 * online:6.2f} µs/sample (goals <= 20 and <= 2: "
           f"{met(online <= 2e-6)}); load average {os.getloadavg()[0]:.1f}")
     print(f"  plain numpy per sample                : {1e6 * online_ref:6.2f} µs/sample   "
           f"ratio {online / online_ref:.2f}×")

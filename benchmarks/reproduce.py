@@ -5,7 +5,7 @@ pool workers apart.
 
 The evaluation's worker process runs beside this process's steps, so its CPU time is counted when it
 finishes; the total CPU time over the number of cores is the least
-wall time the machine allows. Goal (issue 16): <= 10 s quiet, <= 20 s loaded. `--busy K` starts K
+wall time the machine allows. Goal (`docs/performance.md` § Goals): <= 10 s quiet, <= 20 s loaded. `--busy K` starts K
 busy-looping processes for the run (other jobs on the machine) and stops them after.
 """
 

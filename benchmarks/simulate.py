@@ -11,8 +11,8 @@ the numpy loop (vectorised over runs), and two solve_ivp references of the same 
 - restarted: solve_ivp restarted at every 2 ms control step (rtol 1e-6), the loop the README's first
   "282×" figure compared against: no one would write it, so it flatters the ratio.
 
-Prints samples (run-steps at 500 Hz) per second and each ratio with the goal (issue 16: >= 5 M
-samples/s and >= 100× the fair solve_ivp), the machine and its load. The references integrate
+Prints samples (run-steps at 500 Hz) per second and each ratio with the goal (>= 5 M samples/s and
+>= 100× the fair solve_ivp; `docs/performance.md` § Goals), the machine and its load. The references integrate
 `--ref-runs` runs of `--ref-seconds` and are scaled per simulated second.
 """
 

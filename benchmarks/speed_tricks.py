@@ -3,7 +3,7 @@
     PYTHONPATH=src python3 benchmarks/speed_tricks.py [--rounds 3] [--only NAME]
 
 A trick stays only where it pays at least 20 % of its command's time and lives in one module
-(issue 24). Each comparison runs the same work with the trick and with it switched off (the code it
+(`docs/performance.md` § Speed tricks). Each comparison runs the same work with the trick and with it switched off (the code it
 replaced put back by a patch in this process), alternating, `--rounds` times, and prints both ranges
 and the ratio of the medians (the machine is shared: compare within a round, not across runs):
 
