@@ -59,7 +59,7 @@ def test_before_onset_keeps_the_healthy_rows_and_drops_the_label():
     import pandas as pd
 
     from quadfdd.errors import QuadfddError
-    from quadfdd.io.logs import FlightLog
+    from quadfdd.io.flightlog import FlightLog
     from quadfdd.vehicle.airframe import quad_x
 
     frame = pd.DataFrame({"t": np.arange(0, 10, 0.5), "V1": 1.0})

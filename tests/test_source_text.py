@@ -19,7 +19,6 @@ MAX_LINES = 500
 #: modules over it, each being split by its owner (a new entry needs a reason; a module split leaves)
 OVER = {
     "src/quadfdd/diagnosis/pipeline.py",
-    "src/quadfdd/io/logs.py",
 }
 
 

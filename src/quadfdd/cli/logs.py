@@ -72,7 +72,8 @@ def logs_info(files, rate_hz, airframe, battery_voltage, min_throttle, max_tilt_
     """Read flight logs (.ulg, .bin, .tlog) and print topics used, duration, rate, what was estimated,
     what was repaired and the analysable segments; a .tlog holding several vehicles lists them."""
     from quadfdd.errors import QuadfddError
-    from quadfdd.io.logs import build_flight_log, describe_raw, read_raw
+    from quadfdd.io.log_files import describe_raw, read_raw
+    from quadfdd.io.logs import build_flight_log
     from quadfdd.io.timeline.segments import select_segment
     from quadfdd.io.tlog import MixedLogError, describe_systems
     from quadfdd.vehicle.airframe import airframe_preset

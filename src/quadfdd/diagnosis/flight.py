@@ -2,7 +2,7 @@
 
 Scoring is the causal `quadfdd.diagnosis.scorer.FlightScorer` over every sample of a log (the same
 object `quadfdd live` feeds one sample at a time). Training turns healthy logs
-(`quadfdd.io.logs.FlightLog`) into the pipeline's input in four documented steps:
+(`quadfdd.io.flightlog.FlightLog`) into the pipeline's input in four documented steps:
 
 1. **Segment**: the best analysable segment (`quadfdd.io.timeline.segments.select_segment`: armed, airborne,
    enough steady flight; thresholds configurable). Its steady hover (take-off climb and landing

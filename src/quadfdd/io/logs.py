@@ -41,16 +41,15 @@ fault_onset
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from pathlib import Path
-
 import numpy as np
 import pandas as pd
 
 from quadfdd import schema
-from quadfdd.errors import QuadfddError, UsageError
+from quadfdd.errors import QuadfddError
 from quadfdd.io.conversions import nearest_turn
-from quadfdd.io.rawlog import REQUIRED_ROLES, ROLE_WORDS, RawLog, Stream
+from quadfdd.io.flightlog import FlightLog
+from quadfdd.io.log_files import read_raw
+from quadfdd.io.rawlog import REQUIRED_ROLES, RawLog, Stream
 from quadfdd.io.timeline.repairs import merge_repairs, repair, stream_repairs
 from quadfdd.io.timeline.timebase import native_rate, resample_linear, resample_previous, uniform_grid
 from quadfdd.vehicle.airframe import Airframe, airframe_preset, quad_x
@@ -59,119 +58,7 @@ from quadfdd.vehicle.motor import MotorLag
 MAX_DEFAULT_RATE_HZ = 250.0
 #: a command above this (normalised) counts as "motors running" when the log has no arming record
 ARMED_COMMAND_THRESHOLD = 0.02
-ULOG_MAGIC = b"ULog\x01\x12\x35"
-DATAFLASH_MAGIC = b"\xa3\x95"
-MAVLINK_STX = (0xFE, 0xFD)
 FAULT_LABEL_MOTOR_LOE = "motor_loe"
-
-
-@dataclass
-class FlightLog:
-    """A flight log on one time base.
-
-    Attributes
-    ----------
-    frame : pandas.DataFrame of shape (n_samples, n_columns)
-        Canonical columns (see the module docstring).
-    meta : dict
-        JSON-able: ``source``, ``format``, ``rate_hz``, ``n_samples``, ``start_s``, ``stop_s``,
-        ``duration_s``, ``n_motors``, ``airframe``, ``topics_used`` (role -> topic), ``topics_present``,
-        ``estimated`` (columns not measured), ``esc_rpm`` (bool), ``motor_model``, ``armed_source``,
-        ``fault_onset`` (s or None), ``fault`` (dict or None), ``notes``, ``format_info``,
-        ``repairs`` (list of ``{"kind", "stream", "start_s", "stop_s", "n", "note"}``, see
-        `quadfdd.io.timeline.repairs`; every note is in ``notes`` too), ``n_repaired`` and
-        ``repaired_share`` (rows of the ``repaired`` column that are True, and their share).
-    airframe : Airframe
-    """
-
-    frame: pd.DataFrame
-    meta: dict
-    airframe: Airframe
-
-    @property
-    def n_motors(self) -> int:
-        return self.airframe.n_motors
-
-    def to_frame(self) -> pd.DataFrame:
-        """A copy of the frame."""
-        return self.frame.copy()
-
-    def before_onset(self, margin_s: float = 1.0) -> FlightLog:
-        """The healthy flight of a labelled log: the rows more than `margin_s` before the fault onset,
-        with the label dropped, e.g. to train a vehicle's model on its other faulty logs."""
-        onset = self.meta.get("fault_onset")
-        if onset is None:
-            raise QuadfddError(f"{self.meta.get('source', 'the log')} has no labelled fault onset")
-        keep = self.frame[schema.TIME].to_numpy(dtype=float) < float(onset) - float(margin_s)
-        frame = self.frame[keep].reset_index(drop=True)
-        meta = {**self.meta, "fault_onset": None, "fault": None, "n_samples": int(len(frame))}
-        return FlightLog(frame, meta, self.airframe)
-
-    def summary(self) -> str:
-        """A few lines for people: what was read, from where, what was estimated."""
-        m = self.meta
-        lines = [
-            f"{m['source']} ({m['format']}): {m['duration_s']:.1f} s from t = {m['start_s']:.2f} s, "
-            f"{m['n_samples']} samples at {m['rate_hz']:g} Hz, {m['n_motors']} motors ({m['airframe']})",
-            "topics used: " + ", ".join(f"{role}={src}" for role, src in m["topics_used"].items()),
-            f"ESC rpm: {'measured' if m['esc_rpm'] else 'absent'}; estimated: "
-            + (", ".join(m["estimated"]) if m["estimated"] else "nothing"),
-            f"armed: {m['armed_source']}",
-        ]
-        systems = m.get("format_info", {}).get("systems")
-        if systems:
-            from quadfdd.io.tlog import describe_systems
-
-            lines.append(f"MAVLink system {m['format_info']['system']} read; the log holds {describe_systems(systems)}")
-        if m.get("repairs") is not None:
-            kinds = {}
-            for r in m["repairs"]:
-                kinds[r["kind"]] = kinds.get(r["kind"], 0) + 1
-            lines.append(f"repaired: {m['n_repaired']} of {m['n_samples']} rows ({m['repaired_share']:.1%})"
-                         + ("; repairs: " + ", ".join(f"{k} ×{v}" for k, v in kinds.items()) if kinds else ""))
-        if m.get("fault"):
-            f = m["fault"]
-            if f["onset_s"] is None:
-                lines.append(f"fault label ({f['source']}): healthy throughout")
-            else:
-                lines.append(f"fault label ({f['source']}): {f['label']} from {f['onset_s']:.3f} s, components "
-                             f"{f['components'] or '-'}, efficiency {f['efficiency']}")
-        lines += [f"note: {n}" for n in m["notes"]]
-        return "\n".join(lines)
-
-    def plot(self, columns=None):
-        """Stacked charts sharing one time axis: angles, rates, voltages, rotor speeds (or `columns` groups).
-
-        Parameters
-        ----------
-        columns : list of list of str, optional
-            One list of column names per panel.
-
-        Returns
-        -------
-        matplotlib.figure.Figure
-        """
-        import matplotlib.pyplot as plt
-
-        n = self.n_motors
-        groups = columns or [schema.ANGLES, schema.RATES, schema.voltages(n), schema.rotor_speeds(n)]
-        groups = [[c for c in g if c in self.frame] for g in groups]
-        groups = [g for g in groups if g]
-        fig, axes = plt.subplots(len(groups), 1, sharex=True, figsize=(9, 2.2 * len(groups)), squeeze=False)
-        t = self.frame[schema.TIME]
-        onset = self.meta.get("fault_onset")
-        for ax, group in zip(axes[:, 0], groups):
-            for c in group:
-                ax.plot(t, self.frame[c], lw=0.8, label=c)
-            unit = schema.unit_of(group[0])
-            ax.set_ylabel(unit)
-            ax.legend(loc="upper right", fontsize="small", ncol=min(len(group), 4))
-            if onset is not None:
-                ax.axvline(onset, color="k", ls="--", lw=0.8)
-        axes[-1, 0].set_xlabel("t (s)")
-        axes[0, 0].set_title(self.meta["source"])
-        fig.tight_layout()
-        return fig
 
 
 def read_log(path, *, rate_hz=None, airframe=None, pwm_range=None, motor_model=None,
@@ -213,83 +100,6 @@ def read_log(path, *, rate_hz=None, airframe=None, pwm_range=None, motor_model=N
     raw = read_raw(path, n_motors=airframe.n_motors, pwm_range=pwm_range, system=system, max_memory=max_memory)
     return build_flight_log(raw, rate_hz=rate_hz, airframe=airframe, motor_model=motor_model,
                             battery_voltage=battery_voltage)
-
-
-def read_raw(path, *, n_motors: int = 4, pwm_range=None, system=None, max_memory=None) -> RawLog:
-    """The parsed log (signals on their own clocks) that `read_log` resamples; `logs-info` describes it
-    even when it lacks what a frame needs."""
-    path = Path(path)
-    if not path.is_file():
-        raise UsageError(f"log file not found: {path}" if not path.exists() else
-                         f"{path} is not a regular file (a folder, FIFO or device); give a flight log file")
-    fmt = detect_format(path)
-    _check_pwm_range(pwm_range)
-    from quadfdd.io.memory import check_memory, log_estimate
-
-    check_memory(f"reading {path.name} ({path.stat().st_size / 1e6:.1f} MB {fmt})", log_estimate(path, fmt),
-                 max_memory)
-    if system is not None:
-        try:
-            system = int(system)
-        except (TypeError, ValueError):
-            raise UsageError(f"system must be a MAVLink system id (1..255), got {system!r}") from None
-    if fmt == "tlog":
-        from quadfdd.io.tlog import read_tlog as reader
-    elif fmt == "ulog":
-        from quadfdd.io.ulog import read_ulog as reader
-    else:
-        from quadfdd.io.dataflash import read_dataflash as reader
-    options = {"system": system} if fmt == "tlog" else {}
-    try:
-        raw = reader(path, n_motors=n_motors, pwm_range=pwm_range, **options)
-    except MemoryError:  # the estimate was too low for this machine: say so, not a traceback
-        raise QuadfddError(f"{path.name}: ran out of memory while reading ({path.stat().st_size / 1e6:.1f} MB {fmt}, "
-                           f"estimated {log_estimate(path, fmt) / 1e6:.0f} MB); free memory or read a shorter "
-                           "log") from None
-    if fmt == "tlog":
-        return raw
-    if system is not None:
-        raw.notes.append(f"system={system} ignored: a {fmt} log holds one vehicle")
-    return raw
-
-
-def describe_raw(raw: RawLog) -> dict:
-    """What a parsed log holds, for a log that cannot become a frame: JSON-able, with a ``text`` for people."""
-    roles = {role: s.source for role, s in raw.streams.items()}
-    missing = {role: " or ".join(raw.expected[role]) for role in (*REQUIRED_ROLES, "battery") if role not in roles}
-    lines = [f"{raw.path_name} ({raw.format}): topics present: {', '.join(raw.present) or 'none'}",
-             "read: " + (", ".join(f"{role}={src}" for role, src in roles.items()) or "nothing"),
-             "missing: " + (", ".join(f"{ROLE_WORDS.get(role, role)} (needs {need})" for role, need in missing.items())
-                            or "nothing")]
-    lines += [f"note: {n}" for n in raw.notes]
-    return {"source": raw.path_name, "format": raw.format, "topics_present": list(raw.present), "read": roles,
-            "missing": missing, "notes": list(raw.notes), "format_info": raw.info, "text": "\n".join(lines)}
-
-
-def detect_format(path: Path) -> str:
-    """``"ulog"``, ``"dataflash"`` or ``"tlog"`` from the file's first bytes, else a QuadfddError."""
-    with open(path, "rb") as fh:
-        head = fh.read(16)
-    if head.startswith(ULOG_MAGIC):
-        return "ulog"
-    if head.startswith(DATAFLASH_MAGIC):
-        return "dataflash"
-    suffix = path.suffix.lower()
-    if suffix == ".tlog" and len(head) > 8 and head[8] in MAVLINK_STX:
-        return "tlog"
-    if not head:
-        raise QuadfddError(f"{path.name} is empty; give a PX4 .ulg, ArduPilot .bin or MAVLink .tlog log")
-    expected = {".ulg": "PX4 ULog", ".bin": "ArduPilot DataFlash log",
-                ".tlog": "MAVLink telemetry log"}.get(suffix)
-    if expected:
-        raise QuadfddError(
-            f"{path.name} is not a valid {expected}: its first bytes are {head[:8].hex(' ')}; the file is "
-            f"corrupt, truncated or of another kind"
-        )
-    raise QuadfddError(
-        f"{path.name} is not a recognised flight log (first bytes {head[:8].hex(' ')}); "
-        f"give a PX4 .ulg, ArduPilot .bin or MAVLink .tlog file"
-    )
 
 
 def build_flight_log(raw: RawLog, *, rate_hz=None, airframe=None, motor_model=None,
@@ -487,17 +297,6 @@ def _airframe(airframe) -> Airframe:
     if isinstance(airframe, Airframe):
         return airframe
     raise QuadfddError(f"airframe must be an Airframe or a preset name, got {type(airframe).__name__}")
-
-
-def _check_pwm_range(pwm_range) -> None:
-    if pwm_range is None:
-        return
-    try:
-        lo, hi = (float(v) for v in pwm_range)
-    except (TypeError, ValueError):
-        raise QuadfddError(f"pwm_range must be two numbers (min, max) in µs, got {pwm_range!r}") from None
-    if not (np.isfinite(lo) and np.isfinite(hi) and hi > lo):
-        raise QuadfddError(f"pwm_range must satisfy min < max, got {pwm_range!r}")
 
 
 def _rate(rate_hz, attitude: Stream) -> float:
