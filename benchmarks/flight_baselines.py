@@ -130,13 +130,13 @@ def trim_cell(case, result: dict) -> str:
         return f"not applied: {str(exc).splitlines()[0]}"
     t = rows["t"].to_numpy()
     if case.onset_s is None:
-        r = rule.check(t, commands(rows))
+        r = rule.diagnose(t, commands(rows))
         result["trim"] = {"pre": None, "post": r}
         return (f"motor {','.join(map(str, r.motors))} (z {max(abs(r.z)):.1f} > k {r.k:.1f})" if r.flagged
                 else f"no flag (largest z {max(abs(r.z)):.1f}, k {r.k:.1f})")
     pre, post = t < case.onset_s - fd.PRE_ONSET_MARGIN_S, t >= case.onset_s
-    rp = rule.check(t[pre], commands(rows)[pre])
-    rq = rule.check(t[post], commands(rows)[post], middle=1.0)
+    rp = rule.diagnose(t[pre], commands(rows)[pre])
+    rq = rule.diagnose(t[post], commands(rows)[post], middle=1.0)
     result["trim"] = {"pre": rp, "post": rq}
     fmt = lambda r: f"motor {','.join(map(str, r.motors))}" if r.flagged else "no flag"  # noqa: E731
     return f"before onset {fmt(rp)}; after {fmt(rq)} (k {rq.k:.1f})"
@@ -194,7 +194,7 @@ def rows_for(cache) -> list[dict]:
     for case in fd.all_cases(cache):
         res = {"case": case}
         try:
-            _, s = case.score()
+            _, s = case.diagnose()
             res["tool"] = s
             motors = fd.motors(s)
             res["tool_cell"] = f"{s.status}" + (f" (motor {motors})" if s.status == "fault" else "")

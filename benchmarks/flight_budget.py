@@ -32,7 +32,7 @@ def held_out(cache: fd.LogCache, **options) -> list[dict]:
     rows = []
     for case in fd.healthy_cases(cache):
         try:
-            model, s = case.score(**options)
+            model, s = case.diagnose(**options)
         except Exception as exc:  # noqa: BLE001 - a flight that cannot be scored is listed, not dropped
             rows.append({"case": case, "error": str(exc).splitlines()[0]})
             continue

@@ -54,7 +54,7 @@ def main(argv=None):
     for train in TRAININGS:
         for block_s in (3.0, 5.0, 10.0):
             model, rec = fit_recording([logs[n] for n in train], block_s)
-            cut = model.score(logs["hover_25mm_cut_1.BIN"])
+            cut = model.diagnose(logs["hover_25mm_cut_1.BIN"])
             if rec is None:
                 lines.append(f"| {' + '.join(train)} | {block_s:g} | - | - | - | {cut.status} |")
                 continue

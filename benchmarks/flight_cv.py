@@ -89,7 +89,7 @@ def evaluate(cases, name, value) -> tuple[float, list[str]]:
         total, cells = 0.0, []
         for case in cases:
             try:
-                _, s = case.score(**options)
+                _, s = case.diagnose(**options)
             except Exception:  # noqa: BLE001 - a log that cannot be scored costs as inconclusive / missed
                 s = None
             loss, cell = judge(case, s)

@@ -90,16 +90,16 @@ class Case:
     def faulty(self) -> bool:
         return not self.healthy
 
-    def score(self, **options):
-        """Fit `FlightFDD(**options)` as the case says and score its log: (model, LogScore)."""
+    def diagnose(self, **options):
+        """Fit `FlightFDD(**options)` as the case says and diagnose its log: (model, LogScore)."""
         from quadfdd.diagnosis.flight import FlightFDD
 
         if self.train_seconds is not None:
-            model = FlightFDD(**options).fit([self.log], train_seconds=self.train_seconds)
+            model = FlightFDD(train_seconds=self.train_seconds, **options).fit([self.log])
             start = model.trained_on_[0]["segment"]["start_s"] + self.train_seconds
-            return model, model.score(self.log, start=start, train=self.trained_on)
+            return model, model.diagnose(self.log, start=start, train=self.trained_on)
         model = FlightFDD(**options).fit(self.train)
-        return model, model.score(self.log, train=self.trained_on)
+        return model, model.diagnose(self.log, train=self.trained_on)
 
 
 def _ardupilot(cache: LogCache, manoeuvre: str, healthy_only: bool) -> list[Case]:

@@ -29,9 +29,9 @@ def _motors(s, key="components"):
 
 
 def rflymad_table(rfly) -> str:
-    from quadfdd.diagnosis.fleet import score_fleet
+    from quadfdd.diagnosis.fleet import diagnose_fleet
 
-    res = score_fleet(rfly, None, 10.0, executor="serial")
+    res = diagnose_fleet(rfly, None, 10.0, executor="serial")
     lines = ["| log | rate (Hz) | onset (s) | detected after onset | delay (s) | pre-onset alarm share | "
              "pre-onset false alarm | motors named (first alarm) | motors named (episode at the onset) | "
              "loss of control (s) | verdict |", "|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -49,13 +49,13 @@ def rflymad_table(rfly) -> str:
 
 
 def ardupilot_table(cut) -> str:
-    from quadfdd.diagnosis.fleet import score_fleet
+    from quadfdd.diagnosis.fleet import diagnose_fleet
     from quadfdd.diagnosis.flight import FlightFDD
     from quadfdd.io.logs import read_log
 
     model = FlightFDD().fit([read_log(cut / "hover_good_prop_1.BIN")])
     names = ("hover_good_prop_1.BIN", "hover_good_prop_2.BIN", "hover_10mm_cut_1.BIN", "hover_25mm_cut_1.BIN")
-    res = score_fleet([str(cut / n) for n in names], model, executor="serial")
+    res = diagnose_fleet([str(cut / n) for n in names], model, executor="serial")
     lines = ["| log | scored (s) | verdict | motors named | first alarm (s) | alarm share | alarms per flight-minute |",
              "|---|---|---|---|---|---|---|"]
     for s in res.scores:
@@ -95,7 +95,7 @@ def ardupilot_training_table(cut) -> str:
                             for r in ("fast", "slow", "motor"))
         cells = []
         for n in shown:
-            s = model.score(logs[n]).to_dict()
+            s = model.diagnose(logs[n]).to_dict()
             named = f" {_motors(s)}" if s["status"] == "fault" else ""
             cells.append(f"{s['status']}{named}" + (" (trained on)" if n in train else ""))
         lines.append(f"| {' + '.join(t.replace('.BIN', '') for t in train)} | {limits} | " + " | ".join(cells) + " |")
@@ -123,7 +123,7 @@ def one_vehicle_table(rfly) -> str:
         logs = {Path(p).name: read_log(p, rate_hz=rate) for p in paths}
         for name, log in logs.items():
             model = FlightFDD().fit([o.before_onset(PRE_ONSET_MARGIN_S) for n, o in logs.items() if n != name])
-            s = model.score(log, train="the other logs' pre-onset flight").to_dict()
+            s = model.diagnose(log, train="the other logs' pre-onset flight").to_dict()
             cal = next((n for n in model.notes_ if n.startswith("false-alarm budget")), "")
             found = re.search(r"(\d+) s of steady healthy flight in (\d+) log", cal)
             healthy = f"{found[1]} s in {found[2]} logs" if found else "-"
@@ -141,7 +141,7 @@ EXPLAIN_GRID_S = (0.05, 0.1, 0.15, 0.25, 0.5, 1.0)
 def explain_table(rfly, cut) -> str:
     """Which motors the fault's episode names against the explanation window `explain_s` (the default is
     `flight.EXPLAIN_S`): RflyMAD (each log trained on its own first 10 s) and the 25 mm ArduPilot cut."""
-    from quadfdd.diagnosis.fleet import score_fleet
+    from quadfdd.diagnosis.fleet import diagnose_fleet
     from quadfdd.diagnosis.flight import EXPLAIN_S, FlightFDD
     from quadfdd.io.logs import read_log
 
@@ -150,9 +150,9 @@ def explain_table(rfly, cut) -> str:
              "|---" * (len(names) + 2) + "|"]
     good = read_log(cut / "hover_good_prop_1.BIN")
     for explain in EXPLAIN_GRID_S:
-        r = score_fleet(rfly, None, 10.0, executor="serial", explain_s=explain).scores
+        r = diagnose_fleet(rfly, None, 10.0, executor="serial", explain_s=explain).scores
         model = FlightFDD(explain_s=explain).fit([good])
-        a = score_fleet([str(cut / "hover_25mm_cut_1.BIN")], model, executor="serial").scores
+        a = diagnose_fleet([str(cut / "hover_25mm_cut_1.BIN")], model, executor="serial").scores
         named = [_motors(s, "components_after_onset") for s in r] + [_motors(s) for s in a]
         mark = " (default)" if explain == EXPLAIN_S else ""
         lines.append(f"| {explain:g}{mark} | " + " | ".join(named) + f" | {all(n == '1' for n in named)} |")
@@ -162,17 +162,17 @@ def explain_table(rfly, cut) -> str:
 def fleet_line(every) -> str:
     import os
 
-    from quadfdd.diagnosis.fleet import score_fleet
+    from quadfdd.diagnosis.fleet import diagnose_fleet
     from quadfdd.parallel import dask_client
 
     load = os.getloadavg()[0]  # this machine is shared: the times mean little without it
     t0 = time.perf_counter()
-    serial = score_fleet(every, None, 10.0, executor="serial")
+    serial = diagnose_fleet(every, None, 10.0, executor="serial")
     t_serial = time.perf_counter() - t0
     client = dask_client("local", workers=2)
     try:
         t0 = time.perf_counter()
-        dask = score_fleet(every, None, 10.0, executor=client)
+        dask = diagnose_fleet(every, None, 10.0, executor=client)
         t_dask = time.perf_counter() - t0
     finally:
         client.close()

@@ -58,7 +58,7 @@ def main():
     records = log.frame.to_dict("records")
     period = 1.0 / model.rate_hz_
     start = time.perf_counter()
-    offline = model.score(log)
+    offline = model.diagnose(log)
     per_sample = (time.perf_counter() - start) / len(records)
     best = None
     for _ in range(args.repeat):

@@ -32,9 +32,9 @@ def test_trim_rule_names_the_motor_that_needs_more_command_and_passes_a_healthy_
     rng = np.random.default_rng(0)
     rule = fb.TrimRule().fit([_flight(rng) for _ in range(3)])
     assert rule.k_ >= fb.TRIM_MIN_K and rule.n_flights_ == 3 and rule.n_blocks_ == 3 * 5  # 5 whole 5 s blocks in the middle 30 s of each
-    healthy = rule.check(*_flight(rng))
+    healthy = rule.diagnose(*_flight(rng))
     assert not healthy.flagged, healthy.z
-    weak = rule.check(*_flight(rng, boost=(2, 1.15)))
+    weak = rule.diagnose(*_flight(rng, boost=(2, 1.15)))
     assert weak.motors[0] == 2 and weak.z[1] > rule.k_
     # the other three share the motor-2 excess in the all-motor mean: all pushed down by the same amount
     assert np.ptp(weak.ratios[[0, 2, 3]]) < 0.01
@@ -59,10 +59,10 @@ def test_trim_rule_k_is_the_smallest_that_passes_each_held_out_healthy_flight():
         r = c[fb.middle_rows(t)].mean(axis=0) / c[fb.middle_rows(t)].mean()
         worst.append(np.max(np.abs(r - blocks.mean(axis=0)) / blocks.std(axis=0, ddof=1)))
     assert rule.k_ == pytest.approx(max(worst))
-    assert not any(rule.check(*f).flagged for f in flights[:3])
+    assert not any(rule.diagnose(*f).flagged for f in flights[:3])
     assert fb.TrimRule(k=2.5).fit(flights).k_ == 2.5
     with pytest.raises(NotFittedError):
-        fb.TrimRule().check(*flights[0])
+        fb.TrimRule().diagnose(*flights[0])
 
 
 def test_first_held_counts_samples_as_a_firmware_counter_does():

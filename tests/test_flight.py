@@ -19,7 +19,7 @@ from quadfdd.diagnosis.flight import (  # noqa: E402
     HeadingHighPass,
     angle_inputs,
     detection_over_limit,
-    score_log,
+    diagnose_log,
     steady_stretches,
     transform_angles,
 )
@@ -53,7 +53,7 @@ def first_persistent(mask, k):
 
 # ------------------------------------------------------------------------------- the numbers
 def test_scores_a_labelled_fault_against_independent_counts(logs):
-    s = score_log(logs["faulty"], train_seconds=10.0)
+    s = diagnose_log(logs["faulty"], train_seconds=10.0)
     d = s.diagnosis
     t = np.asarray(d.t)
     st = d.stages["detection"]
@@ -78,8 +78,8 @@ def test_scores_a_labelled_fault_against_independent_counts(logs):
 
 
 def test_a_healthy_model_alarms_more_on_the_faulty_log(logs, model):
-    faulty = score_log(logs["faulty"], model)
-    healthy = score_log(logs["healthy2"], model)
+    faulty = diagnose_log(logs["faulty"], model)
+    healthy = diagnose_log(logs["healthy2"], model)
     assert faulty.alarm_rate > 5 * healthy.alarm_rate
     # labelled healthy throughout: no onset, so no false-alarm rate before it and no delay
     assert healthy.onset_s is None and healthy.pre_onset_alarm_share is None and healthy.delay_s is None
@@ -94,7 +94,7 @@ def test_a_healthy_model_alarms_more_on_the_faulty_log(logs, model):
 def test_save_and_load_score_the_same(tmp_path, logs, model):
     path = model.save(tmp_path / "m.zip")
     again = FlightFDD.load(path)
-    a, b = score_log(logs["faulty"], model).to_dict(), score_log(logs["faulty"], again).to_dict()
+    a, b = diagnose_log(logs["faulty"], model).to_dict(), diagnose_log(logs["faulty"], again).to_dict()
     assert a == b
     assert again.rate_hz_ == model.rate_hz_ and again.airframe_ == model.airframe_
 
@@ -102,14 +102,14 @@ def test_save_and_load_score_the_same(tmp_path, logs, model):
 def test_score_dict_is_json_and_row_matches(logs, model):
     import json
 
-    s = score_log(logs["faulty"], model)
+    s = diagnose_log(logs["faulty"], model)
     d = json.loads(json.dumps(s.to_dict(diagnosis=True)))
     assert d["delay_s"] == pytest.approx(s.delay_s) and d["diagnosis"]["components"] == s.components
     assert s.row()["motors"] == ",".join(map(str, s.components))
 
 
 def test_plot_shares_one_time_axis(logs, model):
-    score = score_log(logs["faulty"], model)
+    score = diagnose_log(logs["faulty"], model)
     fig = score.plot()
     axes = fig.axes
     groups = {v.rstrip("0123456789") for v in score.evidence_series["motor"]}
@@ -165,20 +165,20 @@ def test_unfitted_model():
 def test_unarmed_log_has_no_segment(tmp_path):
     path = fs.write_hover_ulog(tmp_path / "ground.ulg", 4, duration=12, armed=False)
     with pytest.raises(QuadfddError, match="ground.ulg: no analysable segment: the vehicle is never armed"):
-        score_log(path)
+        diagnose_log(path)
 
 
 def test_training_window_past_the_onset(tmp_path):
     path = fs.write_hover_ulog(tmp_path / "early.ulg", 5, duration=20, fault_at=8.0)
     with pytest.raises(QuadfddError, match="reach past the fault onset"):
-        score_log(path, train_seconds=10.0)
+        diagnose_log(path, train_seconds=10.0)
 
 
 def test_model_with_angle_errors_refuses_a_log_without_setpoints(tmp_path, model):
     log = read_log(fs.write_hover_ulog(tmp_path / "h.ulg", 6, duration=15))
     log.frame = log.frame.drop(columns=schema.REFS)
     with pytest.raises(QuadfddError, match="h.ulg: the model uses the angle errors, but the log has no setpoint psi_ref"):
-        model.score(log)
+        model.diagnose(log)
 
 
 # ------------------------------------------------------------------------- the pipeline options
@@ -232,22 +232,22 @@ def test_isolating_rule_explains_with_t2_when_one_residual_dimension_is_left():
 # ------------------------------------------------------------------------------------ fleet
 def test_fleet_serial_and_dask_give_identical_results(logs, model):
     pytest.importorskip("distributed")
-    from quadfdd.diagnosis.fleet import score_fleet
+    from quadfdd.diagnosis.fleet import diagnose_fleet
     from quadfdd.parallel import dask_client
 
     paths = [str(logs[k]) for k in ("faulty", "healthy", "healthy2")] + ["missing.ulg"]
-    serial = score_fleet(paths, model, executor="serial")
+    serial = diagnose_fleet(paths, model, executor="serial")
     client = dask_client("local", workers=2, processes=False)
     try:
-        dask = score_fleet(paths, model, executor=client)
+        dask = diagnose_fleet(paths, model, executor=client)
     finally:
         client.close()
     assert serial.scores == dask.scores and serial.errors == dask.errors
     assert len(serial.scores) == 3 and list(serial.errors) == ["missing.ulg"]
     assert "log file not found" in serial.errors["missing.ulg"]
     assert [r["log"] for r in serial.rows()] == ["faulty.ulg", "healthy.ulg", "healthy2.ulg"]
-    own = score_fleet(paths[:1], None, 10.0, executor="serial")  # each log trains on itself
-    assert own.scores[0] == score_log(paths[0], train_seconds=10.0).to_dict()
+    own = diagnose_fleet(paths[:1], None, 10.0, executor="serial")  # each log trains on itself
+    assert own.scores[0] == diagnose_log(paths[0], train_seconds=10.0).to_dict()
 
 
 def test_expand_logs(tmp_path, logs):
@@ -270,7 +270,7 @@ def test_live_monitor_fed_sample_by_sample_gives_the_offline_score(logs, model):
     from quadfdd.diagnosis.live import LiveMonitor
 
     log = read_log(logs["faulty"], rate_hz=model.rate_hz_)
-    offline = model.score(log)
+    offline = model.diagnose(log)
     for background in (False, True):
         mon = LiveMonitor(model, background=background)
         for rec in log.frame.to_dict("records"):

@@ -142,14 +142,17 @@ def fleet_folder(tmp_path, logs):
 def fail_on(monkeypatch, names, exc):
     from quadfdd.diagnosis import flight
 
-    real = flight.score_log
+    import functools
 
-    def score_log(path, *args, **kwargs):
+    real = flight.diagnose_log
+
+    @functools.wraps(real)  # its signature too: the command line reads its defaults from it
+    def diagnose_log(path, *args, **kwargs):
         if Path(path).name in names:
             raise exc
         return real(path, *args, **kwargs)
 
-    monkeypatch.setattr(flight, "score_log", score_log)
+    monkeypatch.setattr(flight, "diagnose_log", diagnose_log)
 
 
 def test_fleet_goes_on_after_a_log_that_raises_anything(fleet_folder, model_path, monkeypatch):

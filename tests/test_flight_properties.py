@@ -38,7 +38,7 @@ class Runs:
     def run(self, case, **options):
         key = (case.name, case.trained_on, tuple(id(t) for t in case.train), tuple(sorted(options.items())))
         if key not in self._done:
-            self._done[key] = case.score(**options)
+            self._done[key] = case.diagnose(**options)
         return self._done[key]
 
     def models(self):

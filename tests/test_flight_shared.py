@@ -20,9 +20,9 @@ def test_rflymad_motor1_loss_is_detected_after_onset_and_names_motor_1(name):
     calibrate 0.01 false alarms per minute: the verdict says inconclusive, with how much is needed, unless
     the vehicle loses control (then it is a fault). The alarm episode at the onset names motor 1 alone
     (explained over its first `EXPLAIN_S`)."""
-    from quadfdd.diagnosis.flight import EARLY_ALARM_S, score_log
+    from quadfdd.diagnosis.flight import EARLY_ALARM_S, diagnose_log
 
-    s = score_log(DATA / "rflymad" / name, train_seconds=10.0)
+    s = diagnose_log(DATA / "rflymad" / name, train_seconds=10.0)
     assert s.onset_s is not None
     assert s.detected_after_onset and -EARLY_ALARM_S <= s.delay_s < 1.0
     assert s.pre_onset_alarm_share is not None and s.pre_onset_alarm_share < 0.1
@@ -47,7 +47,7 @@ def test_rflymad_one_vehicle_calibrated_on_the_other_logs_says_fault_motor_1(kin
     for name, log in logs.items():
         model = FlightFDD().fit([o.before_onset(1.0) for n, o in logs.items() if n != name])
         assert any(n.startswith("false-alarm budget") and "calibrated on" in n for n in model.notes_), model.notes_
-        s = model.score(log)
+        s = model.diagnose(log)
         assert s.status == "fault", (name, s.reason)
         assert 1 in s.components, (name, s.evidence)
         assert s.false_alarm_before_onset is False, name
@@ -82,11 +82,11 @@ def cutprop_model():
 
 
 def test_ardupilot_no_fault_on_good_logs_and_one_motor_on_the_25mm_cut(cutprop_model):
-    from quadfdd.diagnosis.fleet import score_fleet
+    from quadfdd.diagnosis.fleet import diagnose_fleet
 
     assert cutprop_model.fdd_.calibration_["status"] == "calibrated"
     names = ["hover_good_prop_1.BIN", "hover_good_prop_2.BIN", "hover_25mm_cut_1.BIN"]
-    result = score_fleet([str(CUTPROP / n) for n in names], cutprop_model, executor="serial")
+    result = diagnose_fleet([str(CUTPROP / n) for n in names], cutprop_model, executor="serial")
     assert not result.errors
     by = {s["source"]: s for s in result.scores}
     assert by["hover_good_prop_1.BIN"]["status"] == "no fault"
@@ -113,8 +113,8 @@ def test_ardupilot_trained_on_both_good_logs_finds_the_25mm_cut():
     assert {"fast", "slow", "motor"} <= set(cal["rules"])
     assert all(r["scale"] >= 1.0 and r["scale"] >= r["observed_max"] for r in cal["rules"].values())
     for log in good:
-        assert model.score(log).status == "no fault"
-    cut = model.score(shared_log("ardupilot_cutprop/hover_25mm_cut_1.BIN"))
+        assert model.diagnose(log).status == "no fault"
+    cut = model.diagnose(shared_log("ardupilot_cutprop/hover_25mm_cut_1.BIN"))
     assert cut.status == "fault" and 1 in cut.components, cut.evidence
 
 
@@ -141,8 +141,8 @@ def test_px4_sample_reads_segments_and_scores():
     path = DATA / "px4" / "sample_px4_events.ulg"
     if not path.is_file():
         pytest.skip("../shared/data/px4 is absent")
-    from quadfdd.diagnosis.flight import score_log
+    from quadfdd.diagnosis.flight import diagnose_log
 
-    s = score_log(path, train_seconds=4.0)
+    s = diagnose_log(path, train_seconds=4.0)
     assert s.n_scored > 20 and s.onset_s is None and 0 <= s.alarm_rate <= 1
     assert "rotor" in s.stages  # the SITL log has ESC rpm: the rotor stage exists

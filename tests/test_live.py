@@ -31,9 +31,10 @@ def _fed(model, frame, sizes):
     i, k = 0, 0
     while i < len(frame):
         n = sizes[k % len(sizes)]
-        sc.feed({c: v[i:i + n] for c, v in cols.items()})
+        sc.update({c: v[i:i + n] for c, v in cols.items()})
         i, k = i + n, k + 1
-    return sc.finish(), sc
+    sc.close()
+    return sc.verdict, sc
 
 
 def _key(result):
@@ -62,7 +63,7 @@ def test_the_effectiveness_stream_equals_the_causal_estimate(flight):
     stream = eff.stream()
     t, rates, u = (frame[schema.TIME].to_numpy(), frame[schema.RATES].to_numpy(dtype=float),
                    frame[eff.commands_].to_numpy(dtype=float))
-    parts = [stream.step(t[a:a + 13], rates[a:a + 13], u[a:a + 13]) for a in range(0, len(frame), 13)]
+    parts = [stream.update(t[a:a + 13], rates[a:a + 13], u[a:a + 13]) for a in range(0, len(frame), 13)]
     np.testing.assert_allclose(np.vstack(parts), whole, rtol=1e-10, atol=1e-12)
 
 
@@ -82,7 +83,7 @@ def test_the_causal_derivative_is_exact_on_a_quadratic():
 
 def test_live_monitor_in_a_thread_gives_the_offline_verdict(flight):
     model, log = flight
-    offline = model.score(log)
+    offline = model.diagnose(log)
     mon = LiveMonitor(model, background=True)
     for rec in log.frame.to_dict("records"):
         mon.update(rec)
@@ -104,7 +105,7 @@ def test_a_flip_is_a_fault_of_its_own_kind_naming_the_pinned_motor(flight):
     frame.loc[pinned, "V1"] = bat[pinned]  # command 1.0 x battery
     flip = t >= at
     frame.loc[flip, "phi"] = frame.loc[flip, "phi_ref"] + np.deg2rad(40.0)
-    s = model.score(log.__class__(frame, log.meta, log.airframe))
+    s = model.diagnose(log.__class__(frame, log.meta, log.airframe))
     assert s.status == "fault"
     assert s.loss_of_control is not None and s.loss_of_control["t"] == pytest.approx(at, abs=0.05)
     assert s.loss_of_control["channel"] == "roll" and s.loss_of_control["components"] == [1]
@@ -117,10 +118,10 @@ def test_repaired_rows_are_not_scored_and_mostly_repaired_is_inconclusive(flight
     frame = log.frame.copy()
     frame["repaired"] = False
     frame.loc[frame.index[::3], "repaired"] = True
-    s = model.score(log.__class__(frame, log.meta, log.airframe))
+    s = model.diagnose(log.__class__(frame, log.meta, log.airframe))
     assert s.counts["repaired"] > 0 and 0.2 < s.repaired_share < 0.5
     frame["repaired"] = frame[schema.TIME] > 15.0
-    s = model.score(log.__class__(frame, log.meta, log.airframe))
+    s = model.diagnose(log.__class__(frame, log.meta, log.airframe))
     assert s.status == "inconclusive" and "repaired by the log reader" in s.reason
 
 

@@ -63,7 +63,7 @@ def test_a_log_fed_sample_by_sample_is_scored_as_the_log(case):
     path, training = case
     model = _model(training)
     log = read_log(path, rate_hz=model.rate_hz_)
-    offline = model.score(log)
+    offline = model.diagnose(log)
     mon = LiveMonitor(model, background=True)
     for rec in log.frame.to_dict("records"):
         mon.update(rec)
@@ -125,7 +125,7 @@ def test_a_jittered_lossy_stream_with_duplicates_keeps_the_offline_verdict(case)
     path, training = case
     model = _model(training)
     log = read_log(path, rate_hz=model.rate_hz_)
-    offline = model.score(log)
+    offline = model.diagnose(log)
     rng = np.random.default_rng(7)
     recs = log.frame.to_dict("records")
     dt = 1.0 / model.rate_hz_

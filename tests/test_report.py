@@ -168,11 +168,11 @@ def test_evaluation_report_is_readable(tmp_path):
 
 def test_log_report_is_readable_and_has_contribution_charts(tmp_path):
     pytest.importorskip("pyulog")
-    from quadfdd.diagnosis.flight import score_log
+    from quadfdd.diagnosis.flight import diagnose_log
     from quadfdd.report.flight import log_chart, write_log_report
 
     path = fs.write_hover_ulog(tmp_path / "faulty.ulg", 11, fault_at=30.0)
-    score = score_log(path)
+    score = diagnose_log(path)
     page = write_log_report(tmp_path / "rep", [score], errors={"short.ulg": "short.ulg: too short"})
     assert check_page(page) == []
     text = page.read_text()

@@ -8,14 +8,20 @@ from pathlib import Path
 import click
 
 from quadfdd import progress as show
+from quadfdd.cli.defaults import Default
 from quadfdd.cli.logs import log_selection, read_options_decorator, segment_options, segment_thresholds
 from quadfdd.cli.table import print_table
 from quadfdd.cli.values import FiniteFloat
 from quadfdd.jsonutil import dumps
 
-DEFAULT_TRAIN_SECONDS = 10.0
+#: the estimator and functions whose parameters the options set (their defaults are the options')
+FLIGHT_FDD = "quadfdd.diagnosis.flight:FlightFDD"
 #: flight kept out of training before the fault onset of a labelled --train log (s)
-DEFAULT_ONSET_MARGIN_S = 1.0
+ONSET_MARGIN = Default("quadfdd.io.logs:FlightLog.before_onset", "margin_s")
+
+
+def _budget_text(rate) -> str:
+    return "none" if rate is None else f"{rate:g}"
 
 
 def _model_options(command):
@@ -23,19 +29,24 @@ def _model_options(command):
         click.option("--train", "train", multiple=True,
                      help="Healthy log(s) of the same vehicle to train on: a file or a glob ('good/*.BIN'), "
                           "repeatable; default: each log's own first --train-seconds."),
-        click.option("--train-seconds", type=float, default=DEFAULT_TRAIN_SECONDS, show_default=True,
+        click.option("--train-seconds", type=float, default=Default("quadfdd.diagnosis.flight:diagnose_log",
+                                                                    "train_seconds"), show_default=True,
                      help="Without --train: train on the steady rows of the first N s of each log's segment "
                           "and score the rest."),
         click.option("--model", "model_path", type=click.Path(dir_okay=False), default=None,
                      help="A model saved by 'quadfdd log --train ... --save'."),
-        click.option("--angles", type=click.Choice(["auto", "error", "raw"]), default="auto", show_default=True,
+        click.option("--angles", type=click.Choice(["auto", "error", "raw"]), default=Default(FLIGHT_FDD, "angles"),
+                     show_default=True,
                      help="auto: angle − setpoint where logged; raw: absolute angles (heading high-passed)."),
-        click.option("--persistence-s", "persistence_s", type=FiniteFloat(min=0, min_open=True), default=0.1,
-                     show_default=True, help="Seconds (at least 2 samples) over a limit that make an alarm."),
-        click.option("--false-alarm-rate", "false_alarm_rate", default="0.01", show_default=True,
+        click.option("--persistence-s", "persistence_s", type=FiniteFloat(min=0, min_open=True),
+                     default=Default(FLIGHT_FDD, "persistence_s"), show_default=True,
+                     help="Seconds (at least 2 samples) over a limit that make an alarm."),
+        click.option("--false-alarm-rate", "false_alarm_rate", type=str,
+                     default=Default(FLIGHT_FDD, "false_alarm_rate", _budget_text), show_default=True,
                      help="False alarms per flight-minute the verdict may make, calibrated on the healthy "
                           "training flight (at least 30 s of steady flight); 'none' keeps the plain limits."),
-        click.option("--slow-s", "slow_s", type=FiniteFloat(min=0), default=5.0, show_default=True,
+        click.option("--slow-s", "slow_s", type=FiniteFloat(min=0),
+                     default=Default(FLIGHT_FDD, "slow_s", lambda s: 0.0 if s is None else s), show_default=True,
                      help="Window (s) of the slow detection, a trailing mean of the detection statistic with "
                           "its own calibrated limit, for small persistent shifts; 0 turns it off."),
     ]):
@@ -57,7 +68,7 @@ def _settings(kw) -> tuple[dict, dict, dict]:
     return read, options, seg
 
 
-def _fitted_model(train, model_path, read, options, onset_margin=DEFAULT_ONSET_MARGIN_S):
+def _fitted_model(train, model_path, read, options, onset_margin=None):
     """The model of --model or fitted on --train logs (a labelled one on its flight before the onset, see
     `fit_healthy`); None when each log trains on itself."""
     from quadfdd.diagnosis.flight import FlightFDD
@@ -73,11 +84,12 @@ def _fitted_model(train, model_path, read, options, onset_margin=DEFAULT_ONSET_M
     return None
 
 
-def fit_healthy(logs, options, onset_margin=DEFAULT_ONSET_MARGIN_S):
+def fit_healthy(logs, options, onset_margin=None):
     """`FlightFDD(**options)` fitted on `logs`, a labelled log (a fault onset in it) on its flight up to
-    `onset_margin` s before the onset (`FlightLog.before_onset`); the model's notes say which."""
+    `onset_margin` s (default `FlightLog.before_onset`'s) before the onset; the model's notes say which."""
     from quadfdd.diagnosis.flight import FlightFDD
 
+    onset_margin = ONSET_MARGIN() if onset_margin is None else onset_margin
     healthy, notes = [], []
     for log in logs:
         onset = log.meta.get("fault_onset")
@@ -118,7 +130,7 @@ def expand_train(patterns) -> list[str]:
 @click.option("--save", "save_path", type=click.Path(dir_okay=False), default=None,
               help="Save the model fitted on --train (for 'quadfdd live' and later runs).")
 @click.option("--force", is_flag=True, help="Let --save replace an existing file that is not a quadfdd model.")
-@click.option("--onset-margin", "onset_margin", type=FiniteFloat(min=0), default=DEFAULT_ONSET_MARGIN_S,
+@click.option("--onset-margin", "onset_margin", type=FiniteFloat(min=0), default=ONSET_MARGIN,
               show_default=True, help="A labelled --train log (a fault onset in it) trains on its flight up to "
                                       "this many seconds before the onset.")
 @click.option("--json", "as_json", is_flag=True,
@@ -130,7 +142,7 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
     With several logs, one that cannot be scored is listed with its reason and the others are still
     scored; the command then exits 1, after the results.
     """
-    from quadfdd.diagnosis.flight import score_log
+    from quadfdd.diagnosis.flight import diagnose_log
     from quadfdd.errors import UsageError
     from quadfdd.io.output import check_output, check_report_folder
 
@@ -147,7 +159,7 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
     for k, p in enumerate(files, 1):
         show.step(f"scoring {p} ({k} of {len(files)})")
         try:
-            scores.append(score_log(p, model, train_seconds, read=read, **options))
+            scores.append(diagnose_log(p, model, train_seconds, read=read, **options))
             entries.append(scores[-1].to_dict())
         except Exception as exc:  # noqa: BLE001 - one log's failure must not cost the others' results
             if len(files) == 1:
@@ -229,7 +241,8 @@ def _naming(path, exc):
               help="Dask scheduler address (tcp://HOST:PORT), or 'local' for a LocalCluster (the default when "
                    "dask.distributed is installed).")
 @click.option("--serial", is_flag=True, help="Score in this process, one log after the other.")
-@click.option("--workers", default=2, show_default=True, type=int, help="Workers of a local cluster.")
+@click.option("--workers", default=Default("quadfdd.diagnosis.fleet:diagnose_fleet", "workers"), show_default=True,
+              type=int, help="Workers of a local cluster.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON document instead of the table.")
 @show.verbosity_options
 def fleet_command(patterns, train, train_seconds, model_path, scheduler, serial, workers, as_json, **kw):
@@ -237,7 +250,7 @@ def fleet_command(patterns, train, train_seconds, model_path, scheduler, serial,
 
     Exits 1 when any log could not be scored (each is listed with its reason), after the results.
     """
-    from quadfdd.diagnosis.fleet import expand_logs, score_fleet
+    from quadfdd.diagnosis.fleet import diagnose_fleet, expand_logs
     from quadfdd.errors import QuadfddError, UsageError
 
     if scheduler and serial:
@@ -259,7 +272,7 @@ def fleet_command(patterns, train, train_seconds, model_path, scheduler, serial,
             click.echo(f"note: {exc}; scoring serially", err=True)
     try:
         with show.bar(len(paths), f"scoring {len(paths)} log(s)") as update:
-            result = score_fleet(paths, model, train_seconds, read=read, executor=executor, workers=workers,
+            result = diagnose_fleet(paths, model, train_seconds, read=read, executor=executor, workers=workers,
                                  progress=update, **options)
     finally:
         if client is not None:

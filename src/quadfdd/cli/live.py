@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import click
 
+from quadfdd.cli.defaults import Default
 from quadfdd.cli.values import FiniteFloat
 from quadfdd.jsonutil import dumps
 
-#: a stream whose rate is outside this share of the model's is refused
-RATE_RATIO_RANGE = (0.5, 2.0)
+#: the stream the options set (their defaults are the options')
+MAVLINK_SAMPLES = "quadfdd.io.mavlink_stream:mavlink_samples"
 
 
 @click.command("live")
@@ -21,12 +22,13 @@ RATE_RATIO_RANGE = (0.5, 2.0)
               help="Send alarms and verdicts back on the link as STATUSTEXT (the ground station shows them; "
                    "at most one per second).")
 @click.option("--max-samples", type=int, default=None, help="Stop after this many samples.")
-@click.option("--timeout", type=FiniteFloat(min=0, min_open=True), default=5.0, show_default=True,
+@click.option("--timeout", type=FiniteFloat(min=0, min_open=True), default=Default(MAVLINK_SAMPLES, "timeout"),
+              show_default=True,
               help="Stop when nothing has arrived for this long (s).")
 @click.option("--wait", type=FiniteFloat(min=0, min_open=True), default=None,
               help="Wait this long (s) for the first message; default --timeout.")
-@click.option("--setpoint-wait", "setpoint_wait", type=FiniteFloat(min=0, min_open=True), default=10.0,
-              show_default=True,
+@click.option("--setpoint-wait", "setpoint_wait", type=FiniteFloat(min=0, min_open=True),
+              default=Default(MAVLINK_SAMPLES, "setpoint_wait_s"), show_default=True,
               help="A model scoring angle − setpoint waits this long (s of stream) for the first ATTITUDE_TARGET.")
 @click.option("--battery-voltage", type=FiniteFloat(min=0, min_open=True), default=None,
               help="Battery voltage (V) while the stream sends none.")
@@ -97,11 +99,13 @@ def live_command(url, model_path, system, notify, max_samples, timeout, wait, se
 
 
 def check_rate(stream_hz: float, model_hz: float) -> None:
-    """Refuse a stream whose rate is outside `RATE_RATIO_RANGE` of the model's (once, with the reason)."""
+    """Refuse a stream whose rate is outside the live monitor's `RATE_RANGE` of the model's (once, with the
+    reason)."""
+    from quadfdd.diagnosis.live import RATE_RANGE
     from quadfdd.errors import QuadfddError
     from quadfdd.io.mavlink_stream import RATE_WINDOW
 
-    lo, hi = RATE_RATIO_RANGE
+    lo, hi = RATE_RANGE
     if not lo <= stream_hz / model_hz <= hi:
         raise QuadfddError(
             f"the stream sends ATTITUDE at {stream_hz:.3g} Hz (median of up to {RATE_WINDOW} intervals of its own "

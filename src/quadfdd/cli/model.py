@@ -5,17 +5,21 @@ from __future__ import annotations
 import click
 
 from quadfdd import progress as show
+from quadfdd.cli.defaults import Default
 from quadfdd.cli.table import print_table
 from quadfdd.jsonutil import dumps
+
+MAKE_DATASET = "quadfdd.plant.experiment:make_dataset"
 
 
 @click.command("model")
 @click.option("--json", "as_json", is_flag=True, help="Print the table (and A_hybrid, B_hybrid) as JSON.")
-@click.option("--sweep", "sweep", type=click.IntRange(1, 30), default=10, show_default=True,
-              help="N: measure each term's nonlinearity on an N x N amplitude-frequency grid.")
-@click.option("--runs", type=click.IntRange(1, 200), default=15, show_default=True,
+@click.option("--sweep", "sweep", type=click.IntRange(1, 30), default=Default("quadfdd.model.hybrid:HybridModel", "sweep"),
+              show_default=True, help="N: measure each term's nonlinearity on an N x N amplitude-frequency grid.")
+@click.option("--runs", type=click.IntRange(1, 200), default=Default(MAKE_DATASET, "healthy_runs"), show_default=True,
               help="Healthy training runs to simulate (3.08 s each at 500 Hz).")
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the simulated training runs.")
+@click.option("--seed", type=int, default=Default(MAKE_DATASET, "seed"), show_default=True,
+              help="Seed of the simulated training runs.")
 @click.option("--lag-terms", is_flag=True, help="Also model the aerodynamic torques' motor lag (not in the paper).")
 @show.verbosity_options
 def model_command(as_json, sweep, runs, seed, lag_terms):

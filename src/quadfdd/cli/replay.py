@@ -6,6 +6,7 @@ from pathlib import Path
 
 import click
 
+from quadfdd.cli.defaults import Default
 from quadfdd.cli.logs import log_selection, read_options_decorator
 from quadfdd.cli.values import FiniteFloat
 
@@ -16,7 +17,8 @@ SEVERITY_NAMES = {0: "EMERGENCY", 1: "ALERT", 2: "CRITICAL", 3: "ERROR", 4: "WAR
 @click.command("replay")
 @click.argument("log_path", metavar="LOG", type=click.Path(dir_okay=False))
 @click.argument("url")
-@click.option("--speed", type=FiniteFloat(min=0), default=1.0, show_default=True,
+@click.option("--speed", type=FiniteFloat(min=0), default=Default("quadfdd.io.mavlink_replay:send_flight", "speed"),
+              show_default=True,
               help="Log seconds per second (4: four times faster than the flight); 0: as fast as possible "
                    "(over UDP the receiver may then drop what it cannot read in time).")
 @click.option("--listen", type=FiniteFloat(min=0), default=0.0, show_default=True,

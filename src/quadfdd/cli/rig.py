@@ -8,6 +8,7 @@ from pathlib import Path
 import click
 
 from quadfdd import progress as show
+from quadfdd.cli.defaults import Default
 
 
 @click.command("rig")
@@ -15,7 +16,8 @@ from quadfdd import progress as show
 @click.option("--report", "report_dir", default=None, type=click.Path(file_okay=False),
               help="Write charts, index.html and rig.json here.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON instead of tables.")
-@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the simulated runs.")
+@click.option("--seed", default=Default("quadfdd.rig.study:run_study", "seed"), show_default=True, type=int,
+              help="Seed of the simulated runs.")
 @show.verbosity_options
 def rig_command(data_dir, report_dir, as_json, seed):
     """Identify the prior model's gains on the measured rig in DATA_DIR and validate every model."""

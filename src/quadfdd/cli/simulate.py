@@ -7,17 +7,22 @@ from pathlib import Path
 import click
 
 from quadfdd import progress as show
+from quadfdd.cli.defaults import Default
 from quadfdd.cli.values import PARAMS_CHOICES, PARAMS_HELP, FiniteFloat, count, non_empty
 
+MAKE_DATASET = "quadfdd.plant.experiment:make_dataset"
 #: refuse a dataset whose frame would need more than this (rows × columns × 8 bytes, twice while built)
 MAX_DATASET_BYTES = 4 << 30
 
 
 @click.command("simulate")
-@click.option("--healthy-runs", default=15, show_default=True, type=click.IntRange(min=0), help="Healthy runs.")
-@click.option("--fault", "faults", multiple=True, default=("A",), show_default=True, callback=non_empty,
+@click.option("--healthy-runs", default=Default(MAKE_DATASET, "healthy_runs"), show_default=True,
+              type=click.IntRange(min=0), help="Healthy runs.")
+@click.option("--fault", "faults", multiple=True, default=Default(MAKE_DATASET, "faults"), show_default=True,
+              callback=non_empty,
               help="Fault group(s): A, B, rotor:I, motor:I, stuck:I, sensor:psi|theta|phi, healthy. Repeatable.")
-@click.option("--runs", default=12, show_default=True, type=click.IntRange(min=0), help="Runs per fault group.")
+@click.option("--runs", default=Default(MAKE_DATASET, "runs"), show_default=True, type=click.IntRange(min=0),
+              help="Runs per fault group.")
 @click.option("--samples", default=1541, show_default=True, type=click.IntRange(min=1),
               help="Samples per run at the log rate (1541 at 500 Hz = 3.08 s: the paper's 155 samples once fit "
                    "decimates to 50 Hz).")
@@ -25,12 +30,15 @@ MAX_DATASET_BYTES = 4 << 30
               help="Logging rate (Hz); the default is the control rate, so the rotor-speed residual is not aliased "
                    "(fit decimates to 50 Hz after computing it).")
 @click.option("--severity", default=None, type=FiniteFloat(), help="Fault severity (default: the preset's).")
-@click.option("--onset", default=0.0, show_default=True, type=FiniteFloat(min=0), help="Fault onset (s).")
+@click.option("--onset", default=Default(MAKE_DATASET, "onset"), show_default=True, type=FiniteFloat(min=0),
+              help="Fault onset (s).")
 @click.option("--params", "preset", default="table5", show_default=True, type=click.Choice(PARAMS_CHOICES),
               help=PARAMS_HELP)
-@click.option("--rates", default="filter", show_default=True, type=click.Choice(["filter", "true"]),
+@click.option("--rates", default=Default("quadfdd.vehicle.sensors:SensorConfig", "rates"), show_default=True,
+              type=click.Choice(["filter", "true"]),
               help="Measured rates from the derivative filter or the true state.")
-@click.option("--seed", default=0, show_default=True, type=click.IntRange(min=0), help="Random seed.")
+@click.option("--seed", default=Default(MAKE_DATASET, "seed"), show_default=True, type=click.IntRange(min=0),
+              help="Random seed.")
 @click.option("--out", "out", default="data.csv", show_default=True, type=click.Path(dir_okay=False),
               help="Output file, .csv or .parquet (needs quadfdd[parquet]).")
 @click.option("--force", is_flag=True, help="Replace an existing --out file.")

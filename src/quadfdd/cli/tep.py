@@ -6,15 +6,18 @@ from pathlib import Path
 
 import click
 
+from quadfdd.cli.defaults import Default
 from quadfdd.jsonutil import dumps
+
+EVALUATE_TEP = "quadfdd.monitoring.tep:evaluate_tep"
 
 
 @click.command("tep")
 @click.argument("data_dir", type=click.Path(path_type=Path))
-@click.option("--components", "-k", default=11, show_default=True, type=click.IntRange(min=1),
-              help="Principal components kept.")
-@click.option("--alpha", default=0.99, show_default=True, type=click.FloatRange(0, 1, min_open=True,
-              max_open=True), help="Confidence level of the control limits.")
+@click.option("--components", "-k", default=Default(EVALUATE_TEP, "n_components"), show_default=True,
+              type=click.IntRange(min=1), help="Principal components kept.")
+@click.option("--alpha", default=Default(EVALUATE_TEP, "alpha"), show_default=True,
+              type=click.FloatRange(0, 1, min_open=True, max_open=True), help="Confidence level of the control limits.")
 @click.option("--json", "as_json", is_flag=True, help="Print the results as JSON.")
 def tep(data_dir: Path, components: int, alpha: float, as_json: bool):
     """Benchmark PCA monitoring on the Tennessee Eastman data in DATA_DIR (Braatz files).

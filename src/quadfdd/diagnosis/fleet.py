@@ -12,6 +12,7 @@ import glob as _glob
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from quadfdd.diagnosis.flight import SELF_TRAIN_S
 from quadfdd.errors import QuadfddError, UsageError
 
 LOG_SUFFIXES = (".ulg", ".bin", ".tlog")
@@ -19,11 +20,11 @@ LOG_SUFFIXES = (".ulg", ".bin", ".tlog")
 
 @dataclass(frozen=True)
 class LogJob:
-    """Score `path` with `model`, or (model None) train on its first `train_seconds` s."""
+    """Diagnose `path` with `model`, or (model None) train on its first `train_seconds` s."""
 
     path: str
     model: object = None
-    train_seconds: float = 10.0
+    train_seconds: float = SELF_TRAIN_S
     read: dict = field(default_factory=dict)
     options: dict = field(default_factory=dict)
 
@@ -34,10 +35,10 @@ def run_log_job(job: LogJob) -> dict:
     Every failure of one log is caught (a damaged file can make a reader fail in ways nobody listed),
     so that one bad log never costs the results of the others; only an interrupt stops the run.
     """
-    from quadfdd.diagnosis.flight import score_log
+    from quadfdd.diagnosis.flight import diagnose_log
 
     try:
-        return score_log(job.path, job.model, job.train_seconds, read=job.read, **job.options).to_dict()
+        return diagnose_log(job.path, job.model, job.train_seconds, read=job.read, **job.options).to_dict()
     except Exception as exc:  # noqa: BLE001 - reported per log, see above
         return {"source": Path(job.path).name, "path": job.path, "error": failure_reason(job.path, exc)}
 
@@ -133,9 +134,9 @@ class FleetResult:
         return {"executor": self.executor, "scores": self.scores, "errors": self.errors}
 
 
-def score_fleet(paths, model=None, train_seconds: float = 10.0, *, read=None, executor="serial", workers: int = 2,
-                progress=None, **options) -> FleetResult:
-    """Score every log of `paths` (see `quadfdd.diagnosis.flight.score_log`).
+def diagnose_fleet(paths, model=None, train_seconds: float = SELF_TRAIN_S, *, read=None, executor="serial",
+                   workers: int = 2, progress=None, **options) -> FleetResult:
+    """Diagnose every log of `paths` (see `quadfdd.diagnosis.flight.diagnose_log`).
 
     Parameters
     ----------

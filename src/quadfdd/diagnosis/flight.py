@@ -72,6 +72,9 @@ from quadfdd.diagnosis.logscore import (  # noqa: F401
 from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.estimator import ParamsMixin
 
+#: without a model fitted on other flights, a log trains on its own first seconds (s)
+SELF_TRAIN_S = 10.0
+
 
 class FlightFDD(ParamsMixin):
     """Double-granularity FDD fitted on flight logs, scored by one causal scorer
@@ -107,6 +110,9 @@ class FlightFDD(ParamsMixin):
     envelope_margin : float
         How far (a share) the operating envelope reaches past what the training flight covered
         (`quadfdd.diagnosis.scorer.Envelope`).
+    train_seconds : float or None
+        Train on the first seconds of each log's segment only (its steady rows); None: on the whole
+        segment past the take-off transient.
 
     Attributes
     ----------
@@ -123,7 +129,7 @@ class FlightFDD(ParamsMixin):
 
     def __init__(self, angles="auto", heading_tau=HEADING_TAU_S, segment=None, n_components=0.90, alpha=0.99,
                  persistence=3, contribution="paper", persistence_s=0.1, false_alarm_rate=0.01, block_s=5.0,
-                 explain_s=EXPLAIN_S, slow_s=SLOW_S, envelope_margin=ENVELOPE_MARGIN):
+                 explain_s=EXPLAIN_S, slow_s=SLOW_S, envelope_margin=ENVELOPE_MARGIN, train_seconds=None):
         self.angles = angles
         self.heading_tau = heading_tau
         self.segment = segment
@@ -137,9 +143,11 @@ class FlightFDD(ParamsMixin):
         self.explain_s = explain_s
         self.slow_s = slow_s
         self.envelope_margin = envelope_margin
+        self.train_seconds = train_seconds
 
     OPTIONS = ("angles", "heading_tau", "segment", "n_components", "alpha", "persistence", "contribution",
-               "persistence_s", "false_alarm_rate", "block_s", "explain_s", "slow_s", "envelope_margin")
+               "persistence_s", "false_alarm_rate", "block_s", "explain_s", "slow_s", "envelope_margin",
+               "train_seconds")
 
     def persistence_samples(self, rate_hz: float) -> int:
         """The persistence rule in samples at `rate_hz`."""
@@ -157,15 +165,13 @@ class FlightFDD(ParamsMixin):
                                     false_alarm_unit="minute", block_s=self.block_s, explain_s=self.explain_s,
                                     name_share=NAME_SHARE, slow_s=self.slow_s, causal=True)
 
-    def fit(self, logs, train_seconds=None) -> FlightFDD:
+    def fit(self, logs) -> FlightFDD:
         """Fit on the steady rows of each log's best segment (or of its first `train_seconds` s).
 
         Parameters
         ----------
         logs : list of FlightLog
             Healthy logs, same airframe and rate.
-        train_seconds : float, optional
-            Train on the first seconds of each segment only.
         """
         from quadfdd.diagnosis.scorer import Envelope, Settling, condition
         from quadfdd.io.timeline.segments import split_train
@@ -186,6 +192,7 @@ class FlightFDD(ParamsMixin):
         for log in logs:  # the angle transform must be one that every training log supports
             mine = angle_inputs(log.frame.columns, self.angles)
             used = mine if not used else {a: (u if u == mine[a] else _weaker(u, mine[a])) for a, u in used.items()}
+        train_seconds = self.train_seconds
         preps, windows, steady = [], [], []
         for log in logs:
             # the envelope comes from the steady hover (take-off climb and landing descent trimmed); the
@@ -295,9 +302,9 @@ class FlightFDD(ParamsMixin):
 
         return FlightScorer(self, **options)
 
-    def score(self, log, start: float | None = None, train: str = "") -> LogScore:
-        """Score every airborne sample of `log` (from `start` s on) with the causal scorer and summarise
-        against its fault label.
+    def diagnose(self, log, start: float | None = None, train: str = "") -> LogScore:
+        """Diagnose every airborne sample of `log` (from `start` s on) with the causal scorer and score the
+        result against the log's fault label.
 
         Parameters
         ----------
@@ -321,8 +328,9 @@ class FlightFDD(ParamsMixin):
         from quadfdd.io.output import printable
 
         scorer = self.scorer(source=printable(Path(str(source)).name))  # a file name need not be UTF-8
-        scorer.feed({c: frame[c].to_numpy() for c in frame.columns})
-        result = scorer.finish()
+        scorer.update({c: frame[c].to_numpy() for c in frame.columns})
+        scorer.close()
+        result = scorer.verdict
         if result["counts"]["scored"] < 2 and result["status"] != "fault":
             raise QuadfddError(f"{source}: only {result['counts']['scored']} airborne samples inside the model's "
                                "envelope to score; give a longer flight or train on fewer seconds")
@@ -386,7 +394,8 @@ class FlightFDD(ParamsMixin):
 class SegmentStream:
     """The stateful transform of one airborne segment for the causal scorer: the angles as the model
     monitors them (the heading's high-pass filter carried from sample to sample) and each scored stage's
-    variables (the secondary variables' causal stream, `SecondaryStream`)."""
+    variables (the secondary variables' causal stream, `SecondaryStream`). `update` takes the segment's
+    next samples, as every stream object does."""
 
     def __init__(self, model: FlightFDD):
         self.model = model
@@ -394,8 +403,20 @@ class SegmentStream:
         self.heading = HeadingHighPass(model.heading_tau)
         self.secondary = self.fdd.secondary_.stream()
 
-    def angles(self, cols) -> np.ndarray:
-        """(n, 3) angles psi, theta, phi as the model monitors them."""
+    def update(self, cols) -> tuple[np.ndarray, dict]:
+        """The next samples (a mapping of column -> 1-D array, in time order) as the model monitors them:
+        (n, 3) angles psi, theta, phi, and each scored stage's variables, (n, m_stage) in the stage's order."""
+        angles = self._angles(cols)
+        feats = dict(cols)
+        feats.update(zip(schema.ANGLES, angles.T))
+        feats.update(self.secondary.update(feats))
+        out = {}
+        for stage in ("detection", "coarse", "motor"):
+            if stage in self.fdd.monitors_:
+                out[stage] = np.column_stack([np.asarray(feats[v], dtype=float) for v in self.fdd.variables_[stage]])
+        return angles, out
+
+    def _angles(self, cols) -> np.ndarray:
         n = len(cols[schema.TIME])
         out = np.empty((n, 3))
         for i, (angle, ref) in enumerate(zip(schema.ANGLES, schema.REFS)):
@@ -408,17 +429,6 @@ class SegmentStream:
                 out[:, i] = [self.heading.step(float(a), float(b)) for a, b in zip(t, value)]
             else:
                 out[:, i] = value
-        return out
-
-    def stage_inputs(self, cols, angles) -> dict:
-        """Each scored stage's variables, (n, m_stage) in the stage's order."""
-        feats = dict(cols)
-        feats.update(zip(schema.ANGLES, angles.T))
-        feats.update(self.secondary.transform(feats))
-        out = {}
-        for stage in ("detection", "coarse", "motor"):
-            if stage in self.fdd.monitors_:
-                out[stage] = np.column_stack([np.asarray(feats[v], dtype=float) for v in self.fdd.variables_[stage]])
         return out
 
 
@@ -443,10 +453,11 @@ def read_options(rate_hz=None, airframe=None, battery_voltage=None) -> dict:
             if v is not None}
 
 
-def score_log(path, model: FlightFDD | None = None, train_seconds: float = 10.0, *, read=None,
-              **options) -> LogScore:
-    """Score one log file: with a fitted `model`, its whole best segment; without, train a fresh
-    `FlightFDD(**options)` on the first `train_seconds` of the segment and score the rest.
+def diagnose_log(path, model: FlightFDD | None = None, train_seconds: float = SELF_TRAIN_S, *, read=None,
+                 **options) -> LogScore:
+    """Diagnose one log file and score it against its label: with a fitted `model`, its whole best
+    segment; without, train a fresh `FlightFDD(train_seconds=train_seconds, **options)` on the first
+    `train_seconds` of the segment and diagnose the rest.
 
     Parameters
     ----------
@@ -467,9 +478,9 @@ def score_log(path, model: FlightFDD | None = None, train_seconds: float = 10.0,
         read.setdefault("airframe", model.airframe_)
         log = read_log(path, **read)
         names = ", ".join(p["source"] for p in model.trained_on_)
-        return model.score(log, train=f"the healthy log(s) {names}")
+        return model.diagnose(log, train=f"the healthy log(s) {names}")
     log = read_log(path, **read)
-    fresh = FlightFDD(**options).fit([log], train_seconds=train_seconds)
+    fresh = FlightFDD(train_seconds=train_seconds, **options).fit([log])
     seg_start = fresh.trained_on_[0]["segment"]["start_s"]
-    return fresh.score(log, start=seg_start + float(train_seconds),
-                       train=f"the first {float(train_seconds):g} s of its own segment (steady rows)")
+    return fresh.diagnose(log, start=seg_start + float(train_seconds),
+                          train=f"the first {float(train_seconds):g} s of its own segment (steady rows)")

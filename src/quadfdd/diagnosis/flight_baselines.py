@@ -173,7 +173,7 @@ class TrimRule:
             self.k_ = max(float(self.min_k), *worst) if worst else float(self.min_k)
         return self
 
-    def check(self, t, commands, middle=None) -> TrimResult:
+    def diagnose(self, t, commands, middle=None) -> TrimResult:
         """The rule on one flight (its middle, or the centred share `middle` of it); the motors out of
         the band, furthest first (1-based)."""
         if not hasattr(self, "mean_"):

@@ -66,6 +66,8 @@ class LiveMonitor:
     n_out_of_order : int
         Samples dropped because their time stamp did not move forward (duplicates, late messages).
     events : list of LiveEvent
+    verdict : dict
+        The flight's verdict (`FlightScorer.verdict`), set by `close`.
     """
 
     def __init__(self, model, background: bool = False, keep_series: bool = False):
@@ -118,7 +120,7 @@ class LiveMonitor:
         self._last_t = t
         cols = {k: np.array([_number(v)]) for k, v in sample.items()}
         # the scorer attaches the explanations its worker has finished as it scores each sample
-        events = [_live_event(e) for e in self.scorer.feed(cols)]
+        events = [_live_event(e) for e in self.scorer.update(cols)]
         self.events += events
         return events
 
@@ -135,9 +137,8 @@ class LiveMonitor:
         """Finish the flight: wait for the explanations still being computed; returns their events."""
         if self._closed:
             return []
-        before = len(self.scorer.events)
-        self.verdict = self.scorer.finish()
-        events = [_live_event(e) for e in self.scorer.events[before:]]
+        events = [_live_event(e) for e in self.scorer.close()]
+        self.verdict = self.scorer.verdict
         if self._executor is not None:
             self._executor.shutdown()
         self._closed = True

@@ -122,7 +122,7 @@ class LogScore:
 
     @classmethod
     def from_result(cls, meta, result: dict, scorer, train: str, notes, frame) -> LogScore:
-        """The summary of a `FlightScorer.finish` result (`scorer` holds the scored series)."""
+        """The summary of a `FlightScorer.verdict` (`scorer` holds the scored series)."""
         series = scorer.series
         t = np.asarray(series["t"], dtype=float)
         over = np.asarray(series["ratio"], dtype=float) > scorer.fast_scale

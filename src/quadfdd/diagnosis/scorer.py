@@ -1,7 +1,7 @@
 """One causal scorer of a flight: the same object scores a recorded log (`quadfdd log`) and a live
 stream (`quadfdd live`).
 
-`FlightScorer.feed` takes the samples of a flight in time order, any number at a time (a whole log,
+`FlightScorer.update` takes the samples of a flight in time order, any number at a time (a whole log,
 or one sample as it arrives), as a mapping of column name -> 1-D array. Everything it decides at a
 sample depends on that sample and the ones before it alone, and every recursion carries its state
 across calls, so a log fed at once and the same log fed sample by sample give the same alarms, the
@@ -28,7 +28,7 @@ same explanations and the same verdict. At each sample:
    start to `explain_s` later (the slow rule: the `slow_s` s that raised the mean), through the
    pipeline's coarse and fine verdicts (`explain`); live, that runs off the sample path.
 
-`finish` gives the flight's verdict: `fault` (loss of control, or any alarm episode; the first episode
+`close` ends the flight and gives its verdict (`FlightScorer.verdict`): `fault` (loss of control, or any alarm episode; the first episode
 names channel and motors), `no fault`, or `inconclusive` with the reason (budget not calibrated,
 flight outside the envelope, data mostly repaired).
 """
@@ -72,6 +72,16 @@ class FlightScorer:
         How an explanation is computed: ``explain_now(function, *args)`` returning a handle whose
         ``result()`` gives the explanation (default: at once). A live monitor passes a worker thread's
         ``submit``, so that no sample waits for one.
+
+    Attributes
+    ----------
+    events : list of ScorerEvent
+        Every event so far (`update` and `close` return the ones they caused).
+    counts : dict str -> int
+        Samples seen, skipped (and why) and scored.
+    verdict : dict or None
+        The flight's verdict, set by `close`: status, reason, first alarm and rule, episodes, the first
+        episode's explanation (channels, components, evidence), counts and shares.
     """
 
     def __init__(self, model, keep_series: bool = True, explain_now=None, source: str = "the flight"):
@@ -122,10 +132,13 @@ class FlightScorer:
         self.series = {k: [] for k in ("t", "ratio", "slow", "motor_ratio", "motor_x")}
         self.series.update({f"{s}_{q}": [] for s in self.stages for q in ("t2", "spe")})
         self.first_t = self.last_t = None
+        self.verdict: dict | None = None  # set by `close`
 
     # ------------------------------------------------------------------------------- feeding
-    def feed(self, cols) -> list[ScorerEvent]:
+    def update(self, cols) -> list[ScorerEvent]:
         """Score the next samples (a mapping of column -> 1-D array, in time order); returns the events."""
+        if self.verdict is not None:
+            raise QuadfddError(f"the scorer of {self.source} is closed: score another flight with a new scorer")
         t = np.atleast_1d(np.asarray(cols[schema.TIME], dtype=float))
         n = len(t)
         if n == 0:
@@ -175,8 +188,7 @@ class FlightScorer:
             self._settle = Settling(self.settle_s)
         seg = self._segment
         reached = self.envelope.reached(throttle) if self.envelope is not None else np.ones(len(t), dtype=bool)
-        angles = seg.angles(chunk)
-        x = seg.stage_inputs(chunk, angles)
+        angles, x = seg.update(chunk)
         n = len(t)
         inside = self.envelope.inside(throttle, tilt) if self.envelope is not None else np.ones(n, dtype=bool)
         stats = {s: self.fdd.monitors_[s].statistics(x[s]) for s in self.stages}
@@ -362,8 +374,17 @@ class FlightScorer:
                                        {"rule": "loss of control", "channels": [channel], "components": motors}))
 
     # -------------------------------------------------------------------------------- verdict
-    def finish(self) -> dict:
-        """The flight's verdict (explaining what is still pending): a dict, see `FlightScore`."""
+    def close(self) -> list[ScorerEvent]:
+        """End the flight: explain what is still pending and set `verdict`; returns the events this caused
+        (none when already closed)."""
+        if self.verdict is not None:
+            return []
+        before = len(self.events)
+        self.verdict = self._verdict()
+        return self.events[before:]
+
+    def _verdict(self) -> dict:
+        """The flight's verdict: status, reason, the first episode's explanation, counts and shares."""
         self._due(self.last_t if self.last_t is not None else 0.0, final=True)
         self._collect(wait=True)
         c = self.counts

@@ -262,7 +262,7 @@ class EffectivenessModel(ParamsMixin):
         u_all = frame[self.commands_].to_numpy(dtype=float)
         for _, rows in run_rows(frame):
             if self.causal:
-                out[rows] = self.stream().step(times[rows], rates_all[rows], u_all[rows])
+                out[rows] = self.stream().update(times[rows], rates_all[rows], u_all[rows])
                 continue
             if len(rows) < 5:
                 out[rows, :m], out[rows, m:2 * m], out[rows, 2 * m:3 * m] = 1.0, np.inf, 1.0
@@ -378,8 +378,8 @@ class EffectivenessStream:
             "bar": (self.a_bar * u0)[None, :],
         }
 
-    def step(self, t, rates, u) -> np.ndarray:
-        """Estimates of a chunk of consecutive samples: times (n,), rates (n, 3), commands (n, m) ->
+    def update(self, t, rates, u) -> np.ndarray:
+        """Estimates of the next chunk of consecutive samples: times (n,), rates (n, 3), commands (n, m) ->
         (n, 4 m) with the columns of `estimate_names`."""
         from scipy.signal import lfilter
 

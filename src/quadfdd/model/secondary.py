@@ -302,7 +302,7 @@ class SecondaryVariables(ParamsMixin):
 class SecondaryStream:
     """The secondary variables of one run computed chunk by chunk, in order, for a causal scorer.
 
-    `transform` takes a mapping of column name -> 1-D array (a chunk of consecutive samples) and
+    `update` takes a mapping of column name -> 1-D array (the next chunk of consecutive samples) and
     returns the variables `SecondaryVariables.transform` gives for those rows: the aerodynamic and
     body gyroscopic torques and the drive residual (functions of the sample), and the effectiveness
     and trim residuals from the causal `EffectivenessStream` (its state carried across chunks). The
@@ -326,8 +326,8 @@ class SecondaryStream:
                 per_motor("r_trim", m) if secondary.free_flight else [])
         self.streamable = names
 
-    def transform(self, cols) -> dict:
-        """Variables of a chunk: `cols` maps column names to arrays of the chunk's samples."""
+    def update(self, cols) -> dict:
+        """Variables of the next chunk: `cols` maps column names to arrays of the chunk's samples."""
         sec, p = self.secondary, self.secondary.params_
         m = p.n_motors
         v = np.column_stack([cols[c] for c in schema.voltages(m)])
@@ -344,7 +344,7 @@ class SecondaryStream:
         eff = sec.effectiveness_
         if self._eff is not None and all(c in cols for c in eff.commands_):
             u = np.column_stack([cols[c] for c in eff.commands_])
-            est = self._eff.step(cols[schema.TIME], rates, u)
+            est = self._eff.update(cols[schema.TIME], rates, u)
             if eff.informative:
                 out.update(zip(per_motor("r_eff", m), np.maximum(0.0, 1.0 - est[:, :m]).T))
             if sec.free_flight:

@@ -1,0 +1,102 @@
+"""Every command-line default that sets a library parameter is that parameter's default, read from the
+library (`quadfdd.cli.defaults.Default`), never typed a second time."""
+
+from __future__ import annotations
+
+import inspect
+import math
+
+import click
+import pytest
+
+from quadfdd.cli import main
+from quadfdd.cli.defaults import Default
+from quadfdd.diagnosis.fleet import diagnose_fleet
+from quadfdd.diagnosis.flight import FlightFDD, diagnose_log
+from quadfdd.io.logs import FlightLog
+from quadfdd.io.mavlink_replay import send_flight
+from quadfdd.io.mavlink_stream import mavlink_samples
+from quadfdd.io.timeline.segments import select_segment
+from quadfdd.model.hybrid import HybridModel
+from quadfdd.monitoring.tep import evaluate_tep
+from quadfdd.plant.experiment import make_dataset
+from quadfdd.rig.study import run_study
+from quadfdd.vehicle.sensors import SensorConfig
+
+# (command, option, the library's callable, its parameter, the option's value for the library's default)
+SAME = lambda v: v  # noqa: E731
+MIRRORS = [
+    ("log", "train_seconds", diagnose_log, "train_seconds", SAME),
+    ("fleet", "train_seconds", diagnose_fleet, "train_seconds", SAME),
+    ("fleet", "workers", diagnose_fleet, "workers", SAME),
+    ("log", "onset_margin", FlightLog.before_onset, "margin_s", SAME),
+    *[(cmd, opt, FlightFDD, opt, SAME) for cmd in ("log", "fleet") for opt in ("angles", "persistence_s")],
+    *[(cmd, "false_alarm_rate", FlightFDD, "false_alarm_rate", lambda v: "none" if v is None else f"{v:g}")
+      for cmd in ("log", "fleet")],
+    *[(cmd, "slow_s", FlightFDD, "slow_s", lambda v: 0.0 if v is None else v) for cmd in ("log", "fleet")],
+    ("live", "timeout", mavlink_samples, "timeout", SAME),
+    ("live", "setpoint_wait", mavlink_samples, "setpoint_wait_s", SAME),
+    ("replay", "speed", send_flight, "speed", SAME),
+    ("model", "sweep", HybridModel, "sweep", SAME),
+    ("model", "runs", make_dataset, "healthy_runs", SAME),
+    ("model", "seed", make_dataset, "seed", SAME),
+    ("simulate", "healthy_runs", make_dataset, "healthy_runs", SAME),
+    ("simulate", "faults", make_dataset, "faults", tuple),
+    ("simulate", "runs", make_dataset, "runs", SAME),
+    ("simulate", "onset", make_dataset, "onset", SAME),
+    ("simulate", "seed", make_dataset, "seed", SAME),
+    ("simulate", "rates", SensorConfig, "rates", SAME),
+    ("tep", "components", evaluate_tep, "n_components", SAME),
+    ("tep", "alpha", evaluate_tep, "alpha", SAME),
+    ("rig", "seed", run_study, "seed", SAME),
+]
+
+
+def _option(command: str, name: str) -> click.Option:
+    return next(p for p in main.commands[command].params if p.name == name)
+
+
+def _library_default(target, name):
+    return inspect.signature(target).parameters[name].default
+
+
+@pytest.mark.parametrize(("command", "option", "target", "name", "cli"), MIRRORS,
+                         ids=[f"{c}--{o}" for c, o, *_ in MIRRORS])
+def test_each_default_is_the_librarys(command, option, target, name, cli):
+    opt = _option(command, option)
+    assert isinstance(opt.default, Default), f"{command} --{option} types its default instead of reading it"
+    with click.Context(main.commands[command]) as ctx:
+        value = opt.get_default(ctx)
+    assert value == opt.type_cast_value(ctx, cli(_library_default(target, name)))
+
+
+def test_every_default_read_from_the_library_is_checked_here():
+    """A new option reading a library default is added to `MIRRORS` (and checked above)."""
+    listed = {(c, o) for c, o, *_ in MIRRORS}
+    found = {(name, p.name) for name, cmd in main.commands.items() for p in cmd.params
+             if isinstance(p.default, Default)}
+    assert found == listed, (found - listed, listed - found)
+
+
+@pytest.mark.parametrize("command", ["log", "fleet"])
+def test_a_command_without_options_builds_the_default_flight_model(command):
+    from quadfdd.cli.flight import _settings
+
+    ctx = main.commands[command].make_context(command, ["x.ulg"])
+    _, options, segment = _settings(dict(ctx.params))
+    default = FlightFDD()
+    assert {k: v for k, v in options.items() if k != "segment"} == {
+        k: getattr(default, k) for k in options if k != "segment"}
+    # FlightFDD(segment=None) selects with `select_segment`'s thresholds: the options' defaults are those
+    assert default.segment is None
+    for key, value in segment.items():
+        assert math.isclose(value, _library_default(select_segment, key), rel_tol=1e-9), key
+
+
+def test_help_shows_the_librarys_defaults():
+    from click.testing import CliRunner
+
+    out = CliRunner().invoke(main, ["simulate", "--help"]).output
+    assert f"[default: {', '.join(_library_default(make_dataset, 'faults'))}]" in " ".join(out.split())
+    out = " ".join(CliRunner().invoke(main, ["log", "--help"]).output.split())
+    assert f"[default: {FlightFDD().persistence_s}]" in out
