@@ -140,9 +140,9 @@ def fleet_folder(tmp_path, logs):
 
 
 def fail_on(monkeypatch, names, exc):
-    from quadfdd.diagnosis import flight
-
     import functools
+
+    from quadfdd.diagnosis import flight
 
     real = flight.diagnose_log
 
