@@ -13,6 +13,7 @@ from quadfdd.cli import main
 from quadfdd.cli.defaults import Default
 from quadfdd.diagnosis.fleet import diagnose_fleet
 from quadfdd.diagnosis.flight import FlightFDD, diagnose_log
+from quadfdd.io.export import export_log
 from quadfdd.io.logs import FlightLog
 from quadfdd.io.mavlink_replay import send_flight
 from quadfdd.io.mavlink_stream import mavlink_samples
@@ -49,6 +50,7 @@ MIRRORS = [
     ("tep", "components", evaluate_tep, "n_components", SAME),
     ("tep", "alpha", evaluate_tep, "alpha", SAME),
     ("rig", "seed", run_study, "seed", SAME),
+    ("export", "run", export_log, "run", SAME),
 ]
 
 

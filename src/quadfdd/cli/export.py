@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import click
 
+from quadfdd.cli.defaults import Default
 from quadfdd.cli.logs import log_selection, read_options_decorator, segment_options, segment_thresholds
 
 
@@ -11,7 +12,8 @@ from quadfdd.cli.logs import log_selection, read_options_decorator, segment_opti
 @click.argument("log", type=click.Path(dir_okay=False))
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False),
               help="The dataset to write: .csv or .parquet (the suffix chooses).")
-@click.option("--run", "run", default=0, show_default=True, type=click.IntRange(min=0),
+@click.option("--run", "run", default=Default("quadfdd.io.export:export_log", "run"), show_default=True,
+              type=click.IntRange(min=0),
               help="The run number the log's rows get (to append several logs into one dataset later).")
 @click.option("--airborne", is_flag=True,
               help="Keep only the log's best armed, airborne segment (the segment options below), with a "
