@@ -107,7 +107,7 @@ def _rates_frame(rng, n=2000, noise=0.0):
 def test_closed_form_of_measured_columns_is_analytic(rng):
     frame, true = _rates_frame(rng)
     jyy, jzz = 0.0552, 0.110  # paper Table 5
-    target = (jyy - jzz) * true[:, 0] * true[:, 1]  # SPEC §2.2, roll: (Jyy - Jzz) psi_dot theta_dot
+    target = (jyy - jzz) * true[:, 0] * true[:, 1]  # the paper's roll body term (Jyy - Jzz) psi_dot theta_dot
     m = measure_analytic(TERMS["body_roll"], frame.columns, frame, target, PARAMS)
     assert m.analytic and m.r2 == pytest.approx(1.0, abs=1e-12) and m.independent
 
@@ -137,7 +137,7 @@ def test_rotor_term_closed_form_is_jr_rate_times_signed_rotor_sum(rng):
     got = f(frame[list(TERMS["rotor_roll"].signals)].to_numpy())
     omega = frame[schema.rotor_speeds()].to_numpy()
     expected = 1.91e-6 * frame["theta_dot"].to_numpy() * (omega[:, 0] + omega[:, 2] - omega[:, 1] - omega[:, 3])
-    np.testing.assert_allclose(np.abs(got), np.abs(expected), rtol=1e-12)  # SPEC §2.2 magnitude
+    np.testing.assert_allclose(np.abs(got), np.abs(expected), rtol=1e-12)  # the paper's rotor term, in magnitude
     m = measure_analytic(TERMS["rotor_roll"], frame.columns, frame, got, PARAMS, independent=False)
     assert m.analytic and not m.independent
 

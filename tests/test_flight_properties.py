@@ -1,4 +1,4 @@
-"""Properties of the flight verdicts on the shared logs (issue 21) that hold whatever the tuning: no
+"""Properties of the flight verdicts on the shared logs that hold whatever the tuning: no
 tuned outcome is locked here. Skipped when ../shared/data is absent.
 
 Each log is scored by a model trained on the other healthy flight of its vehicle and manoeuvre, as

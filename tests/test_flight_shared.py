@@ -1,4 +1,4 @@
-"""What "working" means on the shared real logs (issue 6); skipped when ../shared/data is absent."""
+"""What "working" means on the shared real logs; skipped when ../shared/data is absent."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ CUTPROP = DATA / "ardupilot_cutprop"
 @pytest.mark.skipif(not RFLYMAD, reason="../shared/data/rflymad is absent")
 @pytest.mark.parametrize("name", RFLYMAD)
 def test_rflymad_motor1_loss_is_detected_after_onset_and_names_motor_1(name):
-    """Issue 10's checks on each log trained on its own first 10 s. Ten seconds of healthy flight cannot
+    """The checks on each log trained on its own first 10 s. Ten seconds of healthy flight cannot
     calibrate 0.01 false alarms per minute: the verdict says inconclusive, with how much is needed, unless
     the vehicle loses control (then it is a fault). The alarm episode at the onset names motor 1 alone
     (explained over its first `EXPLAIN_S`)."""

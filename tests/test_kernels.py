@@ -1,4 +1,4 @@
-"""Fused PCA kernels (issue 16): numpy path against the independent formulas, numba against numpy."""
+"""Fused PCA kernels: numpy path against the independent formulas, numba against numpy."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""One causal scorer (issue 22): a flight fed at once, in chunks or sample by sample, gives the same
+"""One causal scorer: a flight fed at once, in chunks or sample by sample, gives the same
 alarms, explanations and verdict; its recursions carry their state across chunks."""
 
 from __future__ import annotations
@@ -95,7 +95,7 @@ def test_live_monitor_in_a_thread_gives_the_offline_verdict(flight):
 
 def test_a_flip_is_a_fault_of_its_own_kind_naming_the_pinned_motor(flight):
     """A 40 deg roll error within one sample, motor 1 pinned at its maximum before it: `fault`, loss of
-    control, the roll channel, motor 1; the rows after it are not scored (issue 26, item 1)."""
+    control, the roll channel, motor 1; the rows after it are not scored."""
     model, log = flight
     frame = log.frame.copy()
     t = frame[schema.TIME].to_numpy()

@@ -1,4 +1,4 @@
-"""`quadfdd log` options of issue 21: training on a labelled log's flight before its onset, and a JSON
+"""`quadfdd log` options: training on a labelled log's flight before its onset, and a JSON
 entry for every log given, scored or not."""
 
 from __future__ import annotations

@@ -222,7 +222,7 @@ def test_esc_telemetry_gives_measured_rotor_speeds():
     assert sample["Omega2"] == pytest.approx((2000 + 7) * 2 * np.pi / 60)
 
 
-# ------------------------------------------------------------------ what a real link does (issue 22/26)
+# ------------------------------------------------------------------ what a real link does
 def packets(messages, system=1, component=1):
     """The bytes of `messages` from one sender, sequence numbers counting up as on a link."""
     from quadfdd.io.mavlink_replay import pack

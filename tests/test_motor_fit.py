@@ -1,4 +1,4 @@
-"""`FittedMotorModel.fit` reuses its fit for the same training data (issue 16), and only then."""
+"""`FittedMotorModel.fit` reuses its fit for the same training data, and only then."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""One causal scorer on every shared flight log (issue 22): the log scored at once (`quadfdd log`), fed
+"""One causal scorer on every shared flight log: the log scored at once (`quadfdd log`), fed
 sample by sample to `LiveMonitor`, and replayed as a MAVLink stream into `quadfdd live`, give the same
 verdict, components and alarm episodes. Skipped when ../shared/data is absent."""
 

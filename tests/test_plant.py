@@ -33,7 +33,7 @@ def test_prior_model_from_table5():
     ])
     np.testing.assert_allclose(b[3:], expected, rtol=1e-12)
     np.testing.assert_allclose(b[:3], 0)
-    assert b[3, 0] == pytest.approx(-0.0327, abs=1e-4)  # SPEC errata: not the printed -0.0036
+    assert b[3, 0] == pytest.approx(-0.0327, abs=1e-4)  # `docs/design-notes.md` § Errata: not the printed -0.0036
     assert b[5, 0] == pytest.approx(0.4240, abs=1e-4)
     np.testing.assert_array_equal(a[:3, 3:], np.eye(3))
     np.testing.assert_array_equal(c, np.hstack([np.eye(3), np.zeros((3, 3))]))

@@ -1,4 +1,4 @@
-"""Issue 12: the reader, the identification and the validation against the measured Quanser rig.
+"""The Quanser rig: the reader, the identification and the validation against the measured rig.
 
 The identification test needs no shared data (the simulator's constants are the truth); the
 reader and the real-data checks skip cleanly without ../shared/data/quanser_hover.

@@ -1,4 +1,4 @@
-"""The compiled closed loop (issue 16) against the numpy loop of `simulate` on the same seeds."""
+"""The compiled closed loop against the numpy loop of `simulate` on the same seeds."""
 
 from __future__ import annotations
 

@@ -16,12 +16,12 @@ from quadfdd.model.linearizers.subspace import SSI
 LINEARIZERS = {"LLSF": LLSF, "TSE": TSE, "TSFI": TSFI, "SSI": SSI}
 
 
-def linearizer_from_bundle(params: dict, arrays: dict) -> Linearizer:
-    """Rebuild any fitted linearizer from its `to_bundle` output (dispatches on ``params["method"]``)."""
-    method = params.get("method")
+def linearizer_from_bundle(meta: dict, arrays: dict) -> Linearizer:
+    """Rebuild any fitted linearizer from its `to_bundle` output (dispatches on ``meta["method"]``)."""
+    method = meta.get("method")
     if method not in LINEARIZERS:
         raise QuadfddError(f"unknown linearization method {method!r}; known: {list(LINEARIZERS)}")
-    return LINEARIZERS[method].from_bundle(params, arrays)
+    return LINEARIZERS[method].from_bundle(meta, arrays)
 
 
 __all__ = ["LINEARIZERS", "LLSF", "Linearizer", "SSI", "StaticLinearizer", "TSE", "TSFI",

@@ -50,35 +50,35 @@ class Linearizer:
     # -- persistence ------------------------------------------------------------------------------
 
     def to_bundle(self) -> tuple[dict, dict[str, np.ndarray]]:
-        """The fitted model as plain data: JSON-able parameters and a dict of arrays.
+        """The fitted model as plain data (see `quadfdd.io.persist`).
 
         Returns
         -------
-        params : dict
-            ``"method"``, the constructor arguments and the fitted scalars.
+        meta : dict
+            ``"method"``, the constructor arguments and the fitted scalars (JSON-able).
         arrays : dict of str to ndarray
             The fitted arrays, by attribute name.
         """
         self._check_fitted()
-        params = {"method": self.method, **{k: _plain(v) for k, v in self.get_params().items()}}
-        params.update({name: _plain(getattr(self, name)) for name in self._fitted_scalars})
+        meta = {"method": self.method, **{k: _plain(v) for k, v in self.get_params().items()}}
+        meta.update({name: _plain(getattr(self, name)) for name in self._fitted_scalars})
         arrays = {name: np.asarray(getattr(self, name)) for name in self._fitted_arrays}
-        return params, arrays
+        return meta, arrays
 
     @classmethod
-    def from_bundle(cls, params: dict, arrays: dict):
+    def from_bundle(cls, meta: dict, arrays: dict):
         """Rebuild a fitted model from the output of `to_bundle`."""
-        params = dict(params)
-        method = params.pop("method", cls.method)
+        meta = dict(meta)
+        method = meta.pop("method", cls.method)
         if method != cls.method:
             raise QuadfddError(f"these arrays hold a {method} model, not a {cls.method}")
         missing = [n for n in cls._fitted_arrays if n not in arrays] + [
-            n for n in cls._fitted_scalars if n not in params]
+            n for n in cls._fitted_scalars if n not in meta]
         if missing:
             raise QuadfddError(f"cannot rebuild {cls.method}: saved state lacks {missing}")
-        obj = cls(**{k: params[k] for k in cls._params if k in params})
+        obj = cls(**{k: meta[k] for k in cls._params if k in meta})
         for name in cls._fitted_scalars:
-            setattr(obj, name, params[name])
+            setattr(obj, name, meta[name])
         for name in cls._fitted_arrays:
             setattr(obj, name, np.asarray(arrays[name]))
         return obj
