@@ -88,7 +88,7 @@ def test_a_bundle_without_the_option_loads_as_physics(train, tmp_path):
     path = physics.save(tmp_path / "old.zip")
     with zipfile.ZipFile(path) as z:
         meta, arrays = json.loads(z.read("meta.json")), z.read("arrays.npz")
-    del meta["options"]["secondary"]  # as the models saved before the option existed
+    del meta["options"]["secondary"]  # options that leave it out: the default, physics
     old = tmp_path / "older.zip"
     with zipfile.ZipFile(old, "w") as z:
         z.writestr("meta.json", json.dumps(meta))

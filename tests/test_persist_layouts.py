@@ -52,3 +52,17 @@ def test_a_new_file_round_trips_its_layout(tmp_path):
     rng = np.random.default_rng(1)
     path = PCAMonitor(2).fit(rng.normal(size=(40, 3))).save(tmp_path / "m.zip")
     assert load_bundle(path, "pca-monitor")[0]["kind_version"] == KIND_VERSIONS["pca-monitor"][0]
+
+
+@pytest.mark.parametrize("args, remedy", [
+    (["diagnose", OLD / "fdd.zip", OLD / "pca.zip"], "refit it with 'quadfdd fit'"),
+    (["log", OLD / "pca.zip", "--model", OLD / "flight.zip"], "refit it with 'quadfdd log --train HEALTHY --save MODEL'"),
+])
+def test_the_commands_refuse_an_old_model_in_one_line(args, remedy):
+    from click.testing import CliRunner
+
+    from quadfdd.cli import main
+
+    out = CliRunner().invoke(main, [str(a) for a in args])
+    assert out.exit_code == 1 and out.stdout == "" and "Traceback" not in out.output, out.output
+    assert out.stderr.startswith("Error: ") and out.stderr.count("\n") == 1 and out.stderr.rstrip().endswith(remedy)
