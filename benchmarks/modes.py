@@ -20,10 +20,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from readme_tables import headline_table, replace_sections  # noqa: E402
-
 from quadfdd.diagnosis.montecarlo import MODES, evaluate  # noqa: E402
 from quadfdd.jsonutil import jsonable  # noqa: E402
+from readme_tables import headline_table, replace_sections  # noqa: E402
 
 
 def main(argv=None):

@@ -1,4 +1,4 @@
-"""Properties of the flight verdicts on the shared logs (issue 21) that hold whatever the tuning: no
+"""Properties of the flight verdicts on the shared logs that hold whatever the tuning: no
 tuned outcome is locked here. Skipped when ../shared/data is absent.
 
 Each log is scored by a model trained on the other healthy flight of its vehicle and manoeuvre, as
@@ -38,7 +38,7 @@ class Runs:
     def run(self, case, **options):
         key = (case.name, case.trained_on, tuple(id(t) for t in case.train), tuple(sorted(options.items())))
         if key not in self._done:
-            self._done[key] = case.score(**options)
+            self._done[key] = case.diagnose(**options)
         return self._done[key]
 
     def models(self):

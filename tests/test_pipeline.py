@@ -122,29 +122,6 @@ def test_model_zip_round_trip(fdd_residual, test_set, tmp_path):
     assert [x.to_dict() for x in a] == [y.to_dict() for y in b]
 
 
-def test_a_model_saved_before_the_parts_loads_and_diagnoses_alike(fdd_residual, test_set, tmp_path):
-    """A file of 0.2 holds one flat dict of the 20 options (and no decimation of its own): it loads into
-    the same parts and gives the same diagnoses."""
-    path = fdd_residual.save(tmp_path / "model.zip")
-    with zipfile.ZipFile(path) as z:
-        meta, arrays = json.loads(z.read("meta.json")), z.read("arrays.npz")
-    o = meta["options"]
-    meta["options"] = {**o["monitor"], **o["variables"], **o["window"], **o["alarm"], **o["namer"],
-                       "centering": o["centering"], "false_alarm_rate": o["calibrator"]["false_alarm_rate"],
-                       "false_alarm_unit": o["calibrator"]["unit"], "block_s": o["calibrator"]["block_s"]}
-    for key in ("random_state", "pa_iter", "pa_quantile"):
-        del meta["options"][key]
-    del meta["decimate"], meta["fit_notes"]
-    old = tmp_path / "old.zip"
-    with zipfile.ZipFile(old, "w") as z:
-        z.writestr("meta.json", json.dumps(meta))
-        z.writestr("arrays.npz", arrays)
-    loaded = DoubleGranularityFDD.load(old)
-    assert loaded.window.decimate == loaded.decimate_ == 10 and loaded.namer.contribution == "paper"
-    sub = test_set[test_set.run.isin(test_set.run.unique()[[0, 5]])]
-    assert [x.to_dict() for x in loaded.diagnose(sub)] == [y.to_dict() for y in fdd_residual.diagnose(sub)]
-
-
 def test_refuses_other_version_and_corrupt_zip(fdd_residual, tmp_path):
     path = fdd_residual.save(tmp_path / "model.zip")
     with zipfile.ZipFile(path) as z:

@@ -7,8 +7,9 @@ from pathlib import Path
 import click
 
 from quadfdd import progress as show
+from quadfdd.cli.defaults import Default
 from quadfdd.cli.table import print_table
-from quadfdd.cli.values import PARAMS_CHOICES, PARAMS_HELP, EstimatorDefault, FiniteFloat, count
+from quadfdd.cli.values import PARAMS_CHOICES, PARAMS_HELP, FiniteFloat, count
 from quadfdd.jsonutil import dumps
 
 
@@ -136,17 +137,17 @@ def _note_one_run(frame, path) -> None:
                    "voltages Vc, measured rotor speeds at >= 200 Hz), else the effectiveness residuals, and marks "
                    "a stage the data cannot support absent with the reason; 'residual', 'effectiveness' or "
                    "'paper' insist on one set.")
-@click.option("--contribution", default=EstimatorDefault("quadfdd.diagnosis.namer", "Namer", "contribution"),
+@click.option("--contribution", default=Default("quadfdd.diagnosis.namer:Namer", "contribution"),
               show_default=True, type=click.Choice(["paper", "rbc", "complete"]),
               help="Contribution method: reconstruction-based, the paper's Eq. 12/13, or complete decomposition.")
-@click.option("--settle", default=EstimatorDefault("quadfdd.diagnosis.run_window", "RunWindow", "settle"),
+@click.option("--settle", default=Default("quadfdd.diagnosis.run_window:RunWindow", "settle"),
               show_default=True, type=FiniteFloat(min=0), help="Seconds skipped at each run's start.")
 @click.option("--decimate", default="auto", show_default=True,
               help="Keep every N-th sample after computing residuals; 'auto': down to 50 Hz.")
 @click.option("--limits", default="empirical", show_default=True, type=click.Choice(list(LIMIT_FORMS)),
               help="Control limits: 'empirical' 99 % quantiles of the training statistics; 'paper' the paper's "
                    "T² form A(n-1)/(n-A)·F with Jackson-Mudholkar SPE; 'f' the new-observation form A(n²-1)/(n(n-A))·F.")
-@click.option("--centering", default=EstimatorDefault("quadfdd.diagnosis.pipeline", "DoubleGranularityFDD", "centering"),
+@click.option("--centering", default=Default("quadfdd.diagnosis.pipeline:DoubleGranularityFDD", "centering"),
               show_default=True, type=click.Choice(["trajectory", "global"]),
               help="Monitor deviations from the healthy runs' time-indexed mean (runs that start alike), or from one mean.")
 @click.option("--airframe", default="auto", show_default=True,

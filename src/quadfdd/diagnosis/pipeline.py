@@ -32,6 +32,7 @@ from quadfdd.diagnosis.stages import STAGES, StageVariables, score_stage
 from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.estimator import Instance, Options, ParamsMixin
 from quadfdd.io.dataset import check_dataset, positions_in_runs, run_order, run_rows, sample_period
+from quadfdd.io.persist import nest, unnest
 from quadfdd.jsonutil import all_finite
 from quadfdd.monitoring.pca import PCAMonitor
 from quadfdd.monitoring.trajectory import TrajectoryCentering
@@ -346,22 +347,14 @@ class DoubleGranularityFDD(ParamsMixin):
         self._check_fitted()
         meta = {"params": params_to_dict(self.params_), "options": self._options(),
                 "variables": self.variables_, "skipped": self.skipped_, "n_train_runs": self.n_train_runs_,
-                "fine_used": getattr(self, "fine_used_", {}), "monitors": {},
+                "fine_used": getattr(self, "fine_used_", {}),
                 "calibration": self.calibration_, "sample_period": getattr(self, "sample_period_", None),
                 "decimate": int(self.decimate_), "fit_notes": list(getattr(self, "fit_notes_", []))}
-        arrays = {}
+        parts = {f"monitors/{stage}": mon.to_bundle() for stage, mon in self.monitors_.items()}
+        parts["secondary"] = self.secondary_.to_bundle()
         if self.centering_ is not None:
-            cen = self.centering_.to_dict()
-            meta["centering_state"] = cen["meta"]
-            arrays.update({f"centering/{k}": v for k, v in cen["arrays"].items()})
-        for stage, mon in self.monitors_.items():
-            d = mon.to_dict()
-            meta["monitors"][stage] = d["meta"]
-            arrays.update({f"{stage}/{k}": v for k, v in d["arrays"].items()})
-        sec_meta, sec_arrays = self.secondary_.to_bundle()
-        meta.update(sec_meta)
-        arrays.update(sec_arrays)
-        return meta, arrays
+            parts["centering"] = self.centering_.to_bundle()
+        return nest(meta, {}, parts)
 
     @classmethod
     def load(cls, path) -> DoubleGranularityFDD:
@@ -378,11 +371,11 @@ class DoubleGranularityFDD(ParamsMixin):
 
         try:
             self = cls(params=params_from_dict(meta["params"]), **parts_from_options(meta["options"]))
-            decimate = meta.get("decimate", self.window.decimate)
+            decimate = meta["decimate"]
             if not (_is_whole(decimate) and decimate >= 1):
                 raise ValueError(f"decimate is {decimate!r}, not a whole number >= 1")
             self.decimate_ = int(decimate)
-            self.fit_notes_ = [str(n) for n in meta.get("fit_notes", [])]
+            self.fit_notes_ = [str(n) for n in meta["fit_notes"]]
             self.variables_ = {k: list(v) for k, v in meta["variables"].items()}
             self.skipped_ = meta["skipped"]
             self.fine_used_ = dict(meta.get("fine_used", {}))
@@ -391,17 +384,16 @@ class DoubleGranularityFDD(ParamsMixin):
             if period is not None and not (_is_real(period) and np.isfinite(period) and period > 0):
                 raise ValueError(f"sample_period is {period!r}, not a positive number")
             self.sample_period_ = period
-            self.monitors_ = {}
-            for stage, mmeta in meta["monitors"].items():
-                prefix = f"{stage}/"
-                sub = {k[len(prefix):]: v for k, v in arrays.items() if k.startswith(prefix)}
-                self.monitors_[stage] = PCAMonitor.from_dict({"meta": mmeta, "arrays": sub})
+            self.monitors_ = {stage: PCAMonitor.from_bundle(*unnest(f"monitors/{stage}", meta, arrays))
+                              for stage in meta["monitors"]}
             self._validate_params()
-            self.secondary_ = self.variables.secondary_part(self.params_).restore(meta, arrays)
+            self.secondary_ = type(self.variables.secondary_part(self.params_)).from_bundle(
+                *unnest("secondary", meta, arrays))
+            if self.secondary_.params_ != self.params_:
+                raise QuadfddError("its secondary variables hold other vehicle parameters than the pipeline")
             self.centering_ = None
-            if "centering_state" in meta:
-                sub = {k[len("centering/"):]: v for k, v in arrays.items() if k.startswith("centering/")}
-                self.centering_ = TrajectoryCentering.from_dict({"meta": meta["centering_state"], "arrays": sub})
+            if "centering" in meta:
+                self.centering_ = TrajectoryCentering.from_bundle(*unnest("centering", meta, arrays))
             self.calibration_ = dict(meta.get("calibration") or {"status": "off", "scale": None, "reason": ""})
             self._check_loaded(path)
         except QuadfddError as exc:

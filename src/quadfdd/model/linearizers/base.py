@@ -14,7 +14,7 @@ class Linearizer:
     Subclasses follow the scikit-learn contract: ``__init__`` stores its arguments, ``fit(inputs,
     target)`` learns attributes ending in ``_`` and returns ``self``, ``predict(inputs)`` returns
     the term's value with the target's shape. They declare what to persist in three tuples so
-    that `to_arrays` / `from_arrays` serve them all.
+    that `to_bundle` / `from_bundle` serve them all.
 
     Attributes
     ----------
@@ -49,36 +49,36 @@ class Linearizer:
 
     # -- persistence ------------------------------------------------------------------------------
 
-    def to_arrays(self) -> tuple[dict, dict[str, np.ndarray]]:
-        """The fitted model as plain data: JSON-able parameters and a dict of arrays.
+    def to_bundle(self) -> tuple[dict, dict[str, np.ndarray]]:
+        """The fitted model as plain data (see `quadfdd.io.persist`).
 
         Returns
         -------
-        params : dict
-            ``"method"``, the constructor arguments and the fitted scalars.
+        meta : dict
+            ``"method"``, the constructor arguments and the fitted scalars (JSON-able).
         arrays : dict of str to ndarray
             The fitted arrays, by attribute name.
         """
         self._check_fitted()
-        params = {"method": self.method, **{k: _plain(v) for k, v in self.get_params().items()}}
-        params.update({name: _plain(getattr(self, name)) for name in self._fitted_scalars})
+        meta = {"method": self.method, **{k: _plain(v) for k, v in self.get_params().items()}}
+        meta.update({name: _plain(getattr(self, name)) for name in self._fitted_scalars})
         arrays = {name: np.asarray(getattr(self, name)) for name in self._fitted_arrays}
-        return params, arrays
+        return meta, arrays
 
     @classmethod
-    def from_arrays(cls, params: dict, arrays: dict):
-        """Rebuild a fitted model from the output of `to_arrays`."""
-        params = dict(params)
-        method = params.pop("method", cls.method)
+    def from_bundle(cls, meta: dict, arrays: dict):
+        """Rebuild a fitted model from the output of `to_bundle`."""
+        meta = dict(meta)
+        method = meta.pop("method", cls.method)
         if method != cls.method:
             raise QuadfddError(f"these arrays hold a {method} model, not a {cls.method}")
         missing = [n for n in cls._fitted_arrays if n not in arrays] + [
-            n for n in cls._fitted_scalars if n not in params]
+            n for n in cls._fitted_scalars if n not in meta]
         if missing:
             raise QuadfddError(f"cannot rebuild {cls.method}: saved state lacks {missing}")
-        obj = cls(**{k: params[k] for k in cls._params if k in params})
+        obj = cls(**{k: meta[k] for k in cls._params if k in meta})
         for name in cls._fitted_scalars:
-            setattr(obj, name, params[name])
+            setattr(obj, name, meta[name])
         for name in cls._fitted_arrays:
             setattr(obj, name, np.asarray(arrays[name]))
         return obj
