@@ -156,6 +156,18 @@ def test_steady_stretches_keep_runs_apart():
     assert parts[1].index[0] == 19
 
 
+@pytest.mark.parametrize("options, message", [
+    ({"envelope_margin": 1.0}, "FlightFDD: envelope_margin must be a finite number >= 0 and < 1; got 1.0"),
+    ({"heading_tau": 0}, "heading_tau must be a finite number > 0"),
+    ({"contribution": "best"}, "contribution must be one of 'paper', 'complete', 'rbc'"),
+    ({"alpha": 1.5}, "alpha must be a finite number > 0 and < 1"),
+    ({"angles": "degrees"}, "angles must be one of"),
+])
+def test_bad_flight_options_are_refused_by_fit_in_one_sentence(logs, options, message):
+    with pytest.raises(QuadfddError, match=message.replace("(", r"\(")):
+        FlightFDD(**options).fit([read_log(logs["healthy"])])
+
+
 def test_unfitted_model():
     with pytest.raises(NotFittedError):
         FlightFDD().save("x.zip")

@@ -40,6 +40,8 @@ import numpy as np
 import pandas as pd
 
 from quadfdd import schema
+from quadfdd.diagnosis.alarm import AlarmRule
+from quadfdd.diagnosis.calibrator import Calibrator
 from quadfdd.diagnosis.flight_prep import (  # noqa: F401  (the names flight scoring has always offered)
     ANGLE_MODES,
     BUNDLE_KIND,
@@ -69,9 +71,11 @@ from quadfdd.diagnosis.logscore import (  # noqa: F401
     detection_over_limit,
     summary_row,
 )
+from quadfdd.diagnosis.namer import Namer
 from quadfdd.errors import NotFittedError, QuadfddError
-from quadfdd.estimator import ParamsMixin
+from quadfdd.estimator import Instance, Interval, Options, ParamsMixin
 from quadfdd.io.persist import Saved, nest, unnest
+from quadfdd.monitoring.pca import PCAMonitor
 from quadfdd.vehicle.params import airframe_from_dict, airframe_to_dict
 
 #: without a model fitted on other flights, a log trains on its own first seconds (s)
@@ -129,6 +133,19 @@ class FlightFDD(ParamsMixin, Saved):
     notes_ : list of str
     """
 
+    _parameter_constraints = {
+        "angles": [Options(*ANGLE_MODES)], "heading_tau": [Interval(0, None, closed="neither")],
+        "segment": [None, Instance(dict)],
+        # the parts' own constraints, for the parameters FlightFDD passes on to them
+        **{k: PCAMonitor._parameter_constraints[k] for k in ("n_components", "alpha")},
+        "persistence": AlarmRule._parameter_constraints["persistence"],
+        "contribution": Namer._parameter_constraints["contribution"],
+        "persistence_s": [None, Interval(0, None, closed="neither")],
+        **{k: Calibrator._parameter_constraints[k] for k in ("false_alarm_rate", "block_s")},
+        "explain_s": [Interval(0, None, closed="neither")], "slow_s": AlarmRule._parameter_constraints["slow_s"],
+        "envelope_margin": [Interval(0, 1, closed="left")],
+        "train_seconds": [None, Interval(0, None, closed="neither")]}
+
     def __init__(self, angles="auto", heading_tau=HEADING_TAU_S, segment=None, n_components=0.90, alpha=0.99,
                  persistence=3, contribution="paper", persistence_s=0.1, false_alarm_rate=0.01, block_s=5.0,
                  explain_s=EXPLAIN_S, slow_s=SLOW_S, envelope_margin=ENVELOPE_MARGIN, train_seconds=None):
@@ -162,12 +179,8 @@ class FlightFDD(ParamsMixin, Saved):
         """The pipeline's parts configured for flight logs: the flight variables (the set each fine stage's
         data give, computed causally), one global mean, the flight alarm rule at `rate_hz`, the
         per-minute calibrator, and the namer that explains the first `explain_s` s of an alarm."""
-        from quadfdd.diagnosis.alarm import AlarmRule
-        from quadfdd.diagnosis.calibrator import Calibrator
-        from quadfdd.diagnosis.namer import Namer
         from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
         from quadfdd.diagnosis.stages import StageVariables
-        from quadfdd.monitoring.pca import PCAMonitor
 
         return DoubleGranularityFDD(
             params=flight_params(airframe),
@@ -192,11 +205,7 @@ class FlightFDD(ParamsMixin, Saved):
 
         if not logs:
             raise QuadfddError("give at least one healthy log to train on")
-        if not (isinstance(self.heading_tau, (int, float)) and self.heading_tau > 0):
-            raise QuadfddError(f"heading_tau must be a positive number of seconds, got {self.heading_tau!r}")
-        m = self.envelope_margin
-        if isinstance(m, bool) or not isinstance(m, (int, float)) or not (np.isfinite(m) and 0 <= m < 1):
-            raise QuadfddError(f"envelope_margin must be a share in [0, 1), got {m!r}")
+        self._validate_params()
         rates = {float(log.meta["rate_hz"]) for log in logs}
         frames = {log.airframe.name for log in logs}
         if len(rates) > 1 or len(frames) > 1:
@@ -381,8 +390,7 @@ class FlightFDD(ParamsMixin, Saved):
                 raise ValueError("its pipeline is not causal")
             if not (np.isfinite(self.rate_hz_) and self.rate_hz_ > 0):
                 raise ValueError(f"rate_hz is {self.rate_hz_}, not a positive number")
-            if not (isinstance(self.heading_tau, (int, float)) and np.isfinite(self.heading_tau) and self.heading_tau > 0):
-                raise ValueError(f"heading_tau is {self.heading_tau!r}, not a positive number")
+            self._validate_params()
             if not all_finite(meta["options"]) or not set(self.angles_used_.values()) <= {"error", "raw", "highpass"}:
                 raise ValueError("its options hold a value fit never writes (not finite, or an unknown angle input)")
             if set(self.angles_used_) != set(schema.ANGLES):
