@@ -28,6 +28,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import pandas as pd
 
+from quadfdd.diagnosis.methods import DEFAULT_METHODS, METHOD_NOTES, METHODS, MODES, make_method  # noqa: F401
 from quadfdd.diagnosis.metrics import (
     group_rates,
     labels_of,
@@ -45,47 +46,6 @@ FAULT_CLASSES = ("A", "B", "rotor:1", "rotor:2", "rotor:3", "rotor:4", "motor:1"
 #: default size of each fault kind (the `fault_preset` severity at multiple 1)
 DEFAULT_SIZE = {"A": 0.3, "B": 0.2, "rotor": 0.3, "motor": 0.2, "sensor": 0.5}
 SEVERITIES = (0.5, 1.0, 1.5)
-#: method name -> (kind, options); pipeline options are `DoubleGranularityFDD` part parameters (`set_params`)
-METHODS = {
-    "paper": ("pipeline", {"variables__fine": "paper", "namer__contribution": "paper", "variables__secondary": "hybrid"}),
-    "paper-physics": ("pipeline", {"variables__fine": "paper", "namer__contribution": "paper",
-                                   "variables__secondary": "physics"}),
-    "residual": ("pipeline", {"variables__fine": "residual", "namer__contribution": "paper"}),
-    "residual-rbc": ("pipeline", {"variables__fine": "residual", "namer__contribution": "rbc"}),
-    "paper-rbc": ("pipeline", {"variables__fine": "paper", "namer__contribution": "rbc", "variables__secondary": "hybrid"}),
-    "residual-settled": ("pipeline", {"variables__fine": "residual", "namer__contribution": "paper",
-                                      "window__settle": 1.0}),
-    "effectiveness": ("pipeline", {"variables__fine": "effectiveness", "namer__contribution": "paper",
-                                   "namer__statistic_rule": "isolating"}),
-    "single-pca": ("single-pca", {}),
-    "prior-residual": ("prior-residual", {}),
-    # the pipeline's other modes, measured on demand (`--methods`, `benchmarks/modes.py`), not by default
-    "residual-complete": ("pipeline", {"variables__fine": "residual", "namer__contribution": "complete"}),
-    "residual-paper-limits": ("pipeline", {"variables__fine": "residual", "monitor__t2_limit": "f-paper",
-                                           "monitor__spe_limit": "jackson-mudholkar"}),
-    "residual-global": ("pipeline", {"variables__fine": "residual", "centering": "global"}),
-}
-#: the modes `benchmarks/modes.py` measures beside `residual`; every other method is evaluated by default
-MODES = ("residual-complete", "residual-paper-limits", "residual-global")
-DEFAULT_METHODS = tuple(m for m in METHODS if m not in MODES)
-METHOD_NOTES = {
-    "paper": "double granularity, paper fine set (voltages; rotor gyroscopic torques, momenta), Eq. 12/13 contributions, "
-             "secondary variables of the hybrid model fitted on the training runs (the paper's system)",
-    "paper-physics": "as 'paper', secondary variables from the physics formulas with the vehicle constants",
-    "residual": "double granularity, residual fine set (drive and rotor-speed residuals), Eq. 12/13 contributions",
-    "residual-rbc": "double granularity, residual fine set, reconstruction-based contributions",
-    "paper-rbc": "double granularity, paper fine set, hybrid-model secondary variables, reconstruction-based contributions",
-    "residual-settled": "as 'residual', first 1.0 s of every run skipped (settled window)",
-    "effectiveness": "double granularity, effectiveness fine set (rates and commands only, no Vc or Omega), "
-                     "Eq. 12/13 contributions, T² where one residual direction is left; names a component, cannot "
-                     "tell a rotor from a motor",
-    "single-pca": "one PCA on the 7 primary variables and the torques, top contribution names the verdict",
-    "prior-residual": "threshold on measured angular acceleration minus the prior model's B·V; channel only",
-    "residual-complete": "as 'residual', complete-decomposition contributions",
-    "residual-paper-limits": "as 'residual', the paper's limits (T² A(n-1)/(n-A)·F, Jackson-Mudholkar SPE) before "
-                             "the budget's calibration",
-    "residual-global": "as 'residual', one global mean per variable instead of the healthy trajectory",
-}
 #: the metrics each method can answer besides detection and false alarms
 ANSWERS = {"prior-residual": ("channel",), "effectiveness": ("channel", "components")}
 METRICS = ("detection_rate", "mean_delay_samples", "channel_accuracy", "channel_chance", "channel_acting_accuracy",
@@ -139,21 +99,6 @@ def fault_size(fault: str, severity: float) -> float:
     return DEFAULT_SIZE[kind] * severity
 
 
-def _make_method(name: str, false_alarm_rate=0.01):
-    from quadfdd.diagnosis.baselines import PriorResidualDetector, SingleLevelPCA
-    from quadfdd.diagnosis.calibrator import Calibrator
-    from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
-    from quadfdd.diagnosis.run_window import RunWindow
-
-    kind, opts = METHODS[name]
-    if kind == "pipeline":
-        return DoubleGranularityFDD(window=RunWindow(decimate=_factor()),
-                                    calibrator=Calibrator(false_alarm_rate)).set_params(**opts)
-    if kind == "single-pca":
-        return SingleLevelPCA(decimate=_factor())
-    return PriorResidualDetector(decimate=_factor())
-
-
 @functools.lru_cache(maxsize=4)
 def fitted_methods(seed: int, train_runs: int, samples: int, methods: tuple,
                    false_alarm_rate=0.01) -> tuple[dict, np.ndarray]:
@@ -166,7 +111,7 @@ def fitted_methods(seed: int, train_runs: int, samples: int, methods: tuple,
     train = make_dataset(train_runs, [], 0, samples=_n_sim(samples), seed=training_seed(seed),
                          log_rate=SIM["control_rate_hz"])
     spread = healthy_torque_spread(train, HoverParams())
-    return {name: _make_method(name, false_alarm_rate).fit(train) for name in methods}, spread
+    return {name: make_method(name, _factor(), false_alarm_rate).fit(train) for name in methods}, spread
 
 
 def run_unit(unit: Unit) -> dict:
