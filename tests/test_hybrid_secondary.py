@@ -61,7 +61,7 @@ def test_torques_come_from_the_fitted_terms(fdd, train):
 def test_bundle_round_trip_and_refusals(fdd, test_set, tmp_path):
     path = fdd.save(tmp_path / "model.zip")
     loaded = DoubleGranularityFDD.load(path)
-    assert loaded.secondary == "hybrid" and loaded.secondary_.methods() == fdd.secondary_.methods()
+    assert loaded.variables.secondary == "hybrid" and loaded.secondary_.methods() == fdd.secondary_.methods()
     sub = test_set[test_set.run.isin(test_set.run.unique()[[0, 3]])]
     assert [x.to_dict() for x in fdd.diagnose(sub)] == [y.to_dict() for y in loaded.diagnose(sub)]
     with zipfile.ZipFile(path) as z:
@@ -88,13 +88,13 @@ def test_a_bundle_without_the_option_loads_as_physics(train, tmp_path):
     path = physics.save(tmp_path / "old.zip")
     with zipfile.ZipFile(path) as z:
         meta, arrays = json.loads(z.read("meta.json")), z.read("arrays.npz")
-    del meta["options"]["secondary"]  # options that leave it out: the default, physics
+    del meta["options"]["variables"]["secondary"]  # options that leave it out: the part's default, physics
     old = tmp_path / "older.zip"
     with zipfile.ZipFile(old, "w") as z:
         z.writestr("meta.json", json.dumps(meta))
         z.writestr("arrays.npz", arrays)
     loaded = DoubleGranularityFDD.load(old)
-    assert loaded.secondary == "physics" and isinstance(loaded.secondary_, SecondaryVariables)
+    assert loaded.variables.secondary == "physics" and isinstance(loaded.secondary_, SecondaryVariables)
 
 
 def test_unknown_secondary_refused(train):

@@ -24,12 +24,6 @@ def test_trailing_mean_is_the_mean_of_the_last_w_values():
     assert np.isnan(trailing_mean(x, 58)).all()
 
 
-def _fdd(slow_s, cal):
-    fdd = DoubleGranularityFDD(alarm=AlarmRule(slow_s=slow_s))
-    fdd.calibration_ = cal
-    return fdd
-
-
 def test_a_shift_under_the_fast_limit_alarms_when_its_mean_passes_the_slow_limit():
     """Every sample at 0.5 x the calibrated (x10) fast limit: 5 x the α-limit, over a slow limit of 2 once
     a full window (10 samples at 0.1 s) is in; the fast rule never fires."""
@@ -38,17 +32,17 @@ def test_a_shift_under_the_fast_limit_alarms_when_its_mean_passes_the_slow_limit
     det = StageResult(variables=["a"], t2=[5.0] * n, spe=[0.0] * n, t2_limit=10.0, spe_limit=1.0, alarmed=False,
                       first_alarm=None, strength=0.5)
     run = pd.DataFrame({"t": t})
-    at = _fdd(1.0, {"scale": 10.0, "slow_limit": 2.0})._slow_detection(det, run)
+    at = AlarmRule(slow_s=1.0).slow_detection(det, run, {"scale": 10.0, "slow_limit": 2.0})
     assert at == 9
     assert det.over_limit().tolist() == [False] * 9 + [True] * (n - 9)
     # the same shift under the slow limit: nothing
     det2 = StageResult(variables=["a"], t2=[1.0] * n, spe=[0.0] * n, t2_limit=10.0, spe_limit=1.0, alarmed=False,
                        first_alarm=None, strength=0.1)
-    assert _fdd(1.0, {"scale": 10.0, "slow_limit": 2.0})._slow_detection(det2, run) is None
+    assert AlarmRule(slow_s=1.0).slow_detection(det2, run, {"scale": 10.0, "slow_limit": 2.0}) is None
     assert not det2.over_limit().any()
     # without a calibrated slow limit (budget off or inconclusive), or without a window: no slow detection
-    assert _fdd(1.0, {"scale": None})._slow_detection(det, run) is None
-    assert _fdd(None, {"scale": 10.0, "slow_limit": 2.0})._slow_detection(det, run) is None
+    assert AlarmRule(slow_s=1.0).slow_detection(det, run, {"scale": None}) is None
+    assert AlarmRule(slow_s=None).slow_detection(det, run, {"scale": 10.0, "slow_limit": 2.0}) is None
 
 
 @pytest.mark.parametrize("bad", [0, -1.0, float("nan"), float("inf"), "5"])
