@@ -60,7 +60,6 @@ from quadfdd.plant.controller import LQRController
 from quadfdd.plant.prior import prior_model, prior_offset
 from quadfdd.vehicle.params import HoverParams, params_from_dict, params_to_dict
 
-KIND = "hybrid-model"
 ACCELS = ["psi_ddot", "theta_ddot", "phi_ddot"]
 
 
@@ -357,7 +356,7 @@ class HybridModel(ParamsMixin, Saved):
                          "paper entries": term.paper_entries, "fit error": _round(self.fit_error_[term.name])})
         return rows
 
-    BUNDLE_KIND = KIND
+    BUNDLE_KIND = "hybrid-model"
 
     def to_bundle(self) -> tuple[dict, dict]:
         """(meta, arrays) of the fitted model (see `quadfdd.io.persist`); `save` writes them to a file."""

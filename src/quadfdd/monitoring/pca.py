@@ -390,7 +390,7 @@ class PCAMonitor(ParamsMixin, Saved):
     group_contributions = staticmethod(_contrib.group_contributions)
 
     # -------------------------------------------------------------------- persistence
-    BUNDLE_KIND = pca_bundle.KIND
+    BUNDLE_KIND = "pca-monitor"
 
     def to_bundle(self) -> tuple[dict, dict]:
         """The fitted monitor as (meta: JSON-able dict, arrays: dict of ndarray); `from_bundle` reverses it.

@@ -9,9 +9,6 @@ import numpy as np
 
 from quadfdd.errors import QuadfddError
 
-#: what a saved monitor is (`quadfdd.io.persist.KIND_VERSIONS` holds its layout version)
-KIND = "pca-monitor"
-
 
 def to_bundle(monitor) -> tuple[dict, dict]:
     """(meta: JSON-able dict, arrays: dict of ndarray) of a fitted monitor."""
