@@ -5,6 +5,7 @@ from __future__ import annotations
 import io
 import json
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -135,3 +136,40 @@ def test_pickled_arrays_are_never_loaded(tmp_path):
     path = write_zip(tmp_path / "b.qfdd", {"meta.json": meta_bytes(), "arrays.npz": pickled})
     with pytest.raises(QuadfddError, match="corrupt or unreadable"):
         load_bundle(path, "thing")
+
+
+def bundle_conventions(root: Path) -> list[str]:
+    """Where a class of the source breaks the one persistence convention: ``to_bundle()`` paired with the
+    classmethod ``from_bundle(meta, arrays)``, no second family (``restore``, ``from_dict``, ``to_arrays``)."""
+    import ast
+
+    found = []
+    for path in sorted((root / "src").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if not isinstance(node, ast.ClassDef):
+                continue
+            methods = {f.name: f for f in node.body if isinstance(f, ast.FunctionDef)}
+            where = f"{path.relative_to(root)}: {node.name}"
+            found += [f"{where}.{name}" for name in ("restore", "to_arrays", "from_arrays") if name in methods]
+            if "from_dict" in methods and "to_bundle" in methods:
+                found.append(f"{where} has both from_dict and to_bundle")
+            if "to_bundle" in methods:
+                load = methods.get("from_bundle")
+                args = [] if load is None else [a.arg for a in load.args.args]
+                if (load is None or args[:3] != ["cls", "meta", "arrays"] or len(args) - 3 > len(load.args.defaults)
+                        or not any(getattr(d, "id", None) == "classmethod" for d in load.decorator_list)):
+                    found.append(f"{where}: to_bundle without the classmethod from_bundle(meta, arrays)")
+    return found
+
+
+def test_every_saved_part_follows_one_convention(tmp_path):
+    root = Path(__file__).resolve().parents[1]
+    assert bundle_conventions(root) == []
+    (tmp_path / "src").mkdir()
+    (tmp_path / "src" / "m.py").write_text(
+        "class A:\n    def to_bundle(self): ...\n    def restore(self, meta, arrays): ...\n"
+        "class B:\n    def to_bundle(self): ...\n    @classmethod\n    def from_bundle(cls, airframe, meta, arrays): ...\n"
+        "class C:\n    def to_bundle(self): ...\n    @classmethod\n    def from_bundle(cls, meta, arrays, path='x'): ...\n")
+    assert bundle_conventions(tmp_path) == ["src/m.py: A.restore",
+                                            "src/m.py: A: to_bundle without the classmethod from_bundle(meta, arrays)",
+                                            "src/m.py: B: to_bundle without the classmethod from_bundle(meta, arrays)"]

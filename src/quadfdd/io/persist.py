@@ -8,7 +8,8 @@ which checks every value as `fit` would have left it. A part made of parts store
 prefix with `nest` and reads it back with `unnest` (a ``"/"`` in a prefix is a path: the meta of
 ``"monitors/detection"`` is at ``meta["monitors"]["detection"]``, its arrays are named
 ``"monitors/detection/<name>"``). A top-level model takes ``save(path)`` and ``load(path)`` from
-`Saved`, which write and read the file with `save_bundle` and `load_bundle`.
+`Saved`, which write and read the file with `save_bundle` and `load_bundle`. (``to_dict()`` is not
+persistence: it is the JSON-ready dict of a result, a `Diagnosis` or a `LogScore`.)
 
 Layout of ``meta.json``::
 

@@ -128,7 +128,7 @@ class TrajectoryCentering(ParamsMixin):
                  "tail_mean": self.tail_mean_, "tail_spread": self.tail_spread_})
 
     @classmethod
-    def from_bundle(cls, meta: dict, arr: dict) -> TrajectoryCentering:
+    def from_bundle(cls, meta: dict, arrays: dict) -> TrajectoryCentering:
         """Restore from `to_bundle`; every array is checked (shapes, finite, positive spreads)."""
         self = cls(smooth=int(meta["smooth"]), floor=float(meta["floor"]), tail=float(meta["tail"]))
         self.columns_ = [str(c) for c in meta["columns"]]
@@ -137,8 +137,8 @@ class TrajectoryCentering(ParamsMixin):
                 and self.n_runs_ >= 3):
             raise ValueError("trajectory settings out of range")
         k = len(self.columns_)
-        mean, spread = np.asarray(arr["mean"], float), np.asarray(arr["spread"], float)
-        vecs = [np.asarray(arr[n], float) for n in ("global_spread", "tail_mean", "tail_spread")]
+        mean, spread = np.asarray(arrays["mean"], float), np.asarray(arrays["spread"], float)
+        vecs = [np.asarray(arrays[n], float) for n in ("global_spread", "tail_mean", "tail_spread")]
         if mean.ndim != 2 or mean.shape[1] != k or spread.shape != mean.shape or any(v.shape != (k,) for v in vecs):
             raise ValueError("trajectory arrays have inconsistent shapes")
         if not (np.isfinite(mean).all() and np.isfinite(spread).all() and all(np.isfinite(v).all() for v in vecs)):
