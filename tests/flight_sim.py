@@ -90,8 +90,8 @@ def hover_frame(seed: int, duration: float, fault_at: float | None = None, eff: 
     import pandas as pd
 
     s = hover_signals(seed, duration, fault_at, eff)
-    frame = {"t": s["t"], "psi": s["psi"], "theta": s["theta"], "phi": s["phi"], "psi_dot": s["r"],
-             "theta_dot": s["q"], "phi_dot": s["p"]}
+    frame = {"t": s["t"], "psi": s["psi"], "theta": s["theta"], "phi": s["phi"], "r": s["r"],
+             "q": s["q"], "p": s["p"]}
     frame.update({f"V{i + 1}": s["u"][:, i] * s["battery"] for i in range(4)})
     frame.update({"psi_ref": s["refs"][:, 0], "theta_ref": s["refs"][:, 1], "phi_ref": s["refs"][:, 2],
                   "battery_v": s["battery"], "armed": True})

@@ -100,7 +100,7 @@ def test_bad_input_is_refused(kwargs, message):
 
 def _rates_frame(rng, n=2000, noise=0.0):
     true = 0.05 * rng.standard_normal((n, 3))
-    frame = pd.DataFrame(true + noise * rng.standard_normal((n, 3)), columns=schema.RATES)
+    frame = pd.DataFrame(true + noise * rng.standard_normal((n, 3)), columns=schema.EULER_RATES)
     return frame, true
 
 
@@ -125,7 +125,7 @@ def test_noise_free_counterparts_are_preferred(rng):
     target = (0.0552 - 0.110) * true[:, 0] * true[:, 1]
     noisy = measure_analytic(TERMS["body_roll"], frame.columns, frame, target, PARAMS)
     assert not noisy.analytic and noisy.r2 < 0.5  # the form is right, the measured rates are not
-    both = frame.join(pd.DataFrame(true, columns=schema.true_of(schema.RATES)))
+    both = frame.join(pd.DataFrame(true, columns=schema.true_of(schema.EULER_RATES)))
     assert measure_analytic(TERMS["body_roll"], frame.columns, both, target, PARAMS).analytic
 
 
@@ -143,13 +143,13 @@ def test_rotor_term_closed_form_is_jr_rate_times_signed_rotor_sum(rng):
 
 
 def test_term_needing_an_unmeasured_signal_is_not_analytic():
-    columns = schema.RATES + schema.voltages()  # the paper's stand: no rotor speeds
+    columns = schema.EULER_RATES + schema.voltages()  # the paper's stand: no rotor speeds
     m = measure_analytic(TERMS["rotor_roll"], columns)
     assert not m.analytic and "Omega1" in m.reason and "not measured" in m.reason
 
 
 def test_derivative_of_a_measured_signal_does_not_count():
-    m = measure_analytic(TERMS["rotor_yaw"], schema.RATES + schema.voltages() + schema.rotor_speeds())
+    m = measure_analytic(TERMS["rotor_yaw"], schema.EULER_RATES + schema.voltages() + schema.rotor_speeds())
     assert not m.analytic and "derivative" in m.reason
     assert TERMS["rotor_yaw"].closed_form(PARAMS) is None
 
@@ -159,4 +159,4 @@ def test_terms_hold_formula_signals_not_selector_flags():
     assert not hasattr(term, "dynamic") and not hasattr(term, "analytic")
     assert term.signals == ("psi_dot", "phi_dot") and term.derivatives == ()
     custom = Term("x", "body gyroscopic", "roll", "f", ("psi_dot",), ("psi_dot", "Omega9"), (), "", "")
-    assert not measure_analytic(custom, schema.RATES).analytic
+    assert not measure_analytic(custom, schema.EULER_RATES).analytic

@@ -4,7 +4,9 @@ the effectiveness fine set naming the faulty component from rates and commands a
 import numpy as np
 import pytest
 
+from quadfdd import schema
 from quadfdd.diagnosis import DoubleGranularityFDD
+from quadfdd.errors import QuadfddError
 from quadfdd.model.effectiveness import EffectivenessModel, motor_lag
 from quadfdd.plant.experiment import make_dataset
 from quadfdd.vehicle.params import HoverParams
@@ -92,3 +94,9 @@ def test_effectiveness_model_round_trips_through_a_bundle(train, tmp_path):
     data = make_dataset(0, ["motor:2"], 1, samples=N, seed=25, log_rate=500)
     a, b = fdd.features(data), back.features(data)
     np.testing.assert_allclose(a.filter(like="r_eff").to_numpy(), b.filter(like="r_eff").to_numpy(), atol=1e-12)
+
+
+def test_the_effectiveness_model_reads_body_rates_and_says_so(train):
+    """Euler-angle rates do not stand in for the body rates r, q, p: the error names them."""
+    with pytest.raises(QuadfddError, match=r"needs the columns r, q, p \(r, q, p: the body rates"):
+        EffectivenessModel(HoverParams().airframe).fit(train.drop(columns=schema.BODY_RATES))

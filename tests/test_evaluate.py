@@ -169,7 +169,7 @@ def _synthetic(accel_extra, n=200, runs=1, seed=1):
         acc = v @ b.T + accel_extra + 0.05 * rng.standard_normal((n, 3))
         rates = np.vstack([np.zeros(3), np.cumsum(0.5 * (acc[1:] + acc[:-1]) * 0.02, axis=0)])
         f = pd.DataFrame({schema.RUN: r, schema.TIME: t})
-        for k, c in enumerate(schema.RATES):
+        for k, c in enumerate(schema.EULER_RATES):
             f[c] = rates[:, k]
         for k, c in enumerate(schema.voltages(4)):
             f[c] = v[:, k]

@@ -186,7 +186,7 @@ def _hover_frame(n=400, seed=0, vc=False):
     rng = np.random.default_rng(seed)
     cols = {"t": np.arange(n) * 0.02, "psi": rng.normal(0, 0.01, n), "theta": rng.normal(0, 0.01, n),
             "phi": rng.normal(0, 0.01, n)}
-    cols.update({c: rng.normal(0, 0.1, n) for c in schema.RATES})
+    cols.update({c: rng.normal(0, 0.1, n) for c in schema.BODY_RATES})
     base = rng.normal(0, 0.05, n)
     for i in range(1, 5):
         cols[f"V{i}"] = 8 + base + rng.normal(0, 0.05, n)

@@ -47,7 +47,7 @@ def test_export_writes_the_log_in_the_dataset_schema(tmp_path, logs, suffix):
     assert "Omega2" in read.meta["estimated"] and "Omega2" not in data.columns
     assert "rotor speeds Omega1..Omega4 not written" in out.stdout
     # the numbers are the reader's, not re-derived: same columns, same values
-    for c in ("t", "psi", "theta_dot", "V3", "battery_v"):
+    for c in ("t", "psi", "q", "V3", "battery_v"):
         np.testing.assert_allclose(data[c].to_numpy(), log[c].to_numpy(), rtol=1e-12, atol=0)
     assert data["fault_onset"].iloc[0] == pytest.approx(30.0)
     assert set(data["fault"]) == {"healthy", "motor_loe"}

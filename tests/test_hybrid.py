@@ -56,7 +56,7 @@ def lag_model(train):
 
 def true_accelerations(frame):
     """Angular accelerations of the full model on the simulator's true state (disturbance left out)."""
-    x = frame[schema.true_of(schema.ANGLES + schema.RATES + schema.rotor_speeds())].to_numpy()
+    x = frame[schema.true_of(schema.ANGLES + schema.EULER_RATES + schema.rotor_speeds())].to_numpy()
     v = frame[schema.true_of(schema.voltages())].to_numpy()
     return full_dynamics(PARAMS, x, v, RotorState.healthy(PARAMS, len(x)))[:, 3:6]
 
@@ -183,7 +183,7 @@ def test_free_run_of_the_prior_is_a_double_integrator(model, test_frame):
     rows = fr.rows[w]
     dt = 0.002
     ang = test_frame[schema.ANGLES].to_numpy()[rows[0]]
-    rate = test_frame[schema.RATES].to_numpy()[rows[0]]
+    rate = test_frame[schema.EULER_RATES].to_numpy()[rows[0]]
     acc = test_frame[schema.voltages()].to_numpy()[rows[:-1]] @ b[3:].T
     # closed form: angle(k) = angle0 + rate0 k dt + sum_j (k - j - 1/2) a_j dt^2
     k = len(rows) - 1
@@ -198,7 +198,7 @@ def test_free_run_of_the_prior_is_a_double_integrator(model, test_frame):
 def test_a_hybrid_b_hybrid(model):
     a6, b6, _ = prior_model(PARAMS)
     a, b = model.A_hybrid_, model.B_hybrid_
-    assert model.state_names_[:6] == schema.ANGLES + schema.RATES
+    assert model.state_names_[:6] == schema.ANGLES + schema.EULER_RATES
     n_z = len(model.state_names_) - 6
     assert a.shape == (6 + n_z, 6 + n_z) and b.shape == (6 + n_z, 4) and n_z >= 1
     # TSE of a product of rates at zero rates: its tangent is zero; a64, a54 and a45, a46 are
@@ -229,7 +229,7 @@ def test_secondary_variables(model, train, test_frame):
     np.testing.assert_array_equal(physics.to_numpy(), ref.to_numpy())
     from_model = model.secondary_variables(test_frame, source="model")
     yaw = hover_terms()[-1]
-    truth = yaw.value(PARAMS, test_frame[schema.true_of(schema.RATES)].to_numpy(),
+    truth = yaw.value(PARAMS, test_frame[schema.true_of(schema.EULER_RATES)].to_numpy(),
                       test_frame[schema.true_of(schema.rotor_speeds())].to_numpy(),
                       test_frame[schema.true_of(schema.voltages())].to_numpy())
     assert rms(from_model["tau_r_yaw"] - truth) < 0.05 * rms(truth)

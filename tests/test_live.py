@@ -60,7 +60,7 @@ def test_the_effectiveness_stream_equals_the_causal_estimate(flight):
     frame = log.frame.iloc[300:900].reset_index(drop=True)
     whole = eff.estimate(frame).to_numpy(dtype=float)
     stream = eff.stream()
-    t, rates, u = (frame[schema.TIME].to_numpy(), frame[schema.RATES].to_numpy(dtype=float),
+    t, rates, u = (frame[schema.TIME].to_numpy(), frame[schema.BODY_RATES].to_numpy(dtype=float),
                    frame[eff.commands_].to_numpy(dtype=float))
     parts = [stream.step(t[a:a + 13], rates[a:a + 13], u[a:a + 13]) for a in range(0, len(frame), 13)]
     np.testing.assert_allclose(np.vstack(parts), whole, rtol=1e-10, atol=1e-12)

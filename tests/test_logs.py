@@ -56,12 +56,13 @@ def test_ulog_angles_come_back_from_the_quaternion(ulog):
     np.testing.assert_allclose(f["phi"], syn.phi_of(t), atol=2e-6)
 
 
-def test_ulog_body_rates_map_p_q_r_to_phi_theta_psi_dot(ulog):
+def test_ulog_body_rates_are_p_q_r_and_no_euler_rates_are_made_up(ulog):
     f, t = ulog.frame, ulog.frame[schema.TIME].to_numpy()
     p, q, r = syn.rates_of(t)
-    np.testing.assert_allclose(f["phi_dot"], p, atol=1e-6)
-    np.testing.assert_allclose(f["theta_dot"], q, atol=1e-6)
-    np.testing.assert_allclose(f["psi_dot"], r, atol=1e-6)
+    np.testing.assert_allclose(f["p"], p, atol=1e-6)
+    np.testing.assert_allclose(f["q"], q, atol=1e-6)
+    np.testing.assert_allclose(f["r"], r, atol=1e-6)
+    assert not set(schema.EULER_RATES) & set(f.columns) and "rates_are" not in ulog.meta
 
 
 def test_ulog_voltage_is_normalised_pwm_times_battery(ulog):
@@ -294,7 +295,7 @@ def test_dataflash_angles_and_rates_in_radians(dataflash):
     # 350° + 4°/s passes 360°: read as -10° + 4°/s, continuous
     np.testing.assert_allclose(f["psi"], np.radians(-10.0 + 4.0 * t), atol=1e-6)
     p, q, r = syn.rates_of(t)
-    np.testing.assert_allclose(f[["phi_dot", "theta_dot", "psi_dot"]].to_numpy(), np.c_[p, q, r], atol=1e-6)
+    np.testing.assert_allclose(f[["p", "q", "r"]].to_numpy(), np.c_[p, q, r], atol=1e-6)
 
 
 def test_dataflash_motors_follow_servo_functions_and_rc3_range(dataflash):
@@ -481,7 +482,7 @@ def shared_logs():
 
 def test_every_shared_log_reads(shared_logs):
     for name, log in shared_logs.items():
-        cols = schema.ANGLES + schema.RATES + schema.voltages() + schema.rotor_speeds()
+        cols = schema.ANGLES + schema.BODY_RATES + schema.voltages() + schema.rotor_speeds()
         assert set(cols) <= set(log.frame), name
         assert np.isfinite(log.frame[cols].to_numpy()).all(), name
         assert log.meta["duration_s"] > 5.0, name

@@ -91,8 +91,8 @@ def check_sample(s):
     """The values of a sample against those of the round it came from (known from its roll)."""
     k = round_of(s)
     assert s["t"] == pytest.approx(1.0 + k * 0.02)  # the autopilot's clock (time_boot_ms), not arrival
-    assert s["theta"] == pytest.approx(0.02) and s["phi_dot"] == pytest.approx(0.1)
-    assert s["psi_dot"] == pytest.approx(0.05) and s["theta_dot"] == pytest.approx(-0.1)
+    assert s["theta"] == pytest.approx(0.02) and s["p"] == pytest.approx(0.1)
+    assert s["r"] == pytest.approx(0.05) and s["q"] == pytest.approx(-0.1)
     assert s["battery_v"] == pytest.approx(battery_mv_of(k) / 1000)
     for m in range(1, 5):
         u = (pwm_of(k, m) - 1000) / 1000
@@ -258,7 +258,7 @@ def test_lost_duplicated_reordered_and_damaged_packets_are_counted(monkeypatch):
     att_lost = {i // 4 for i in lost if i % 4 == 3} | {i // 4 for i in [100] if i % 4 == 3}
     assert [round_of(x) for x in samples] == [k for k in range(40) if k not in att_lost]
     for x in samples:  # each sample is its own ATTITUDE's; a lost SERVO_OUTPUT_RAW leaves the last one held
-        assert x["t"] == pytest.approx(1.0 + round_of(x) * 0.02) and x["theta_dot"] == pytest.approx(-0.1)
+        assert x["t"] == pytest.approx(1.0 + round_of(x) * 0.02) and x["q"] == pytest.approx(-0.1)
 
 
 def test_out_of_order_attitude_is_dropped_and_time_stays_monotonic(monkeypatch):

@@ -158,13 +158,37 @@ def test_seed_reproducible_and_vectorised_runs_independent():
 def test_dataset_columns_and_labels():
     df = make_dataset(2, ["A", "B"], 1, samples=20, seed=0)
     assert len(df) == 4 * 20
-    for col in ["run", "t", "fault", "psi", "theta", "phi", "V1", "V4", "Vc1", "psi_dot", "Omega3",
-                "psi_true", "Omega1_true", "V2_true", "fault_severity", "fault_onset"]:
+    for col in ["run", "t", "fault", "psi", "theta", "phi", "V1", "V4", "Vc1", "psi_dot", "p", "q", "r", "Omega3",
+                "psi_true", "p_true", "Omega1_true", "V2_true", "fault_severity", "fault_onset"]:
         assert col in df.columns
     assert df.groupby("run")["fault"].first().tolist() == ["healthy", "healthy", "A", "B"]
     assert df.loc[df.fault == "A", "fault_components"].iloc[0] == "1,3"
     assert df.loc[df.fault == "B", "fault_components"].iloc[0] == "1,4"
     assert schema.unit_of("Omega1_true") == "rad/s" and schema.unit_of("Vc3") == "V"
+    assert schema.unit_of("q_true") == "rad/s" and schema.unit_of("theta_dot") == "rad/s"
+
+
+def test_logged_body_rates_are_the_rotation_rate_of_the_simulated_attitude():
+    """p, q, r against an independent computation: the body angular velocity ω of the skew matrix
+    Rᵀ dR/dt, R the ZYX rotation (scipy) of the simulated true angles, dR/dt by finite differences at
+    500 Hz. Tilted 0.2-0.25 rad, the Euler-angle rates differ from it by 0.07 rad/s; p, q, r by 1e-4."""
+    from scipy.spatial.transform import Rotation
+
+    res = simulate([None, fault_preset("A")], samples=400, log_rate=500.0, seed=3,
+                   reference=lambda t: np.array([0.3, 0.2, -0.25]))
+    frame = res.to_frame()
+    for _, run in frame.groupby("run"):
+        t = run["t"].to_numpy()
+        rot = Rotation.from_euler("ZYX", run[schema.true_of(schema.ANGLES)].to_numpy()).as_matrix()
+        skew = np.einsum("nji,njk->nik", rot, np.gradient(rot, t, axis=0))
+        omega = np.c_[skew[:, 2, 1], skew[:, 0, 2], skew[:, 1, 0]][2:-2]           # p, q, r
+        logged = run[schema.true_of(["p", "q", "r"])].to_numpy()[2:-2]
+        euler = run[schema.true_of(["phi_dot", "theta_dot", "psi_dot"])].to_numpy()[2:-2]
+        np.testing.assert_allclose(logged, omega, atol=3e-4)
+        assert np.abs(euler - omega).max() > 0.05
+    # the measured body rates: the measured angles and Euler-angle rates through the same relation
+    np.testing.assert_allclose(frame[schema.BODY_RATES].to_numpy().reshape(res.body_rates.shape), res.body_rates)
+    assert not np.allclose(frame["q"], frame["theta_dot"], atol=1e-3)
 
 
 def test_airframes():

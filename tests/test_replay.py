@@ -64,7 +64,7 @@ def test_replayed_log_assembles_back_into_its_rows(logs, monkeypatch):
     np.testing.assert_allclose(got["battery_v"], bat, atol=0.5e-3 + 1e-9)
     for i in range(1, 5):
         np.testing.assert_allclose(got[f"V{i}"], frame[f"V{i}"], atol=0.5e-3 * bat.max() + 0.5e-3 + 1e-9)
-    for c in ["psi", "theta", "phi", "psi_dot", "theta_dot", "phi_dot", "psi_ref", "theta_ref", "phi_ref"]:
+    for c in ["psi", "theta", "phi", "r", "q", "p", "psi_ref", "theta_ref", "phi_ref"]:
         np.testing.assert_allclose(got[c], frame[c], rtol=1e-6, atol=1e-6)
     assert list(got["armed"]) == list(frame["armed"])
 

@@ -90,7 +90,7 @@ def test_reader_gives_the_schema_in_rad_on_the_encoder_grid(rig_frame):
     from quadfdd.rig.noise import quantisation
 
     assert len(rig_frame) == 9896
-    assert set(schema.ANGLES + schema.RATES + schema.voltages() + schema.REFS) <= set(rig_frame.columns)
+    assert set(schema.ANGLES + schema.EULER_RATES + schema.voltages() + schema.REFS) <= set(rig_frame.columns)
     np.testing.assert_allclose(np.diff(rig_frame["t"]), 0.002)
     raw_pitch = loadmat(RIG / "sample_data_pitch.mat")["data_pitch"][:, 2]
     np.testing.assert_allclose(rig_frame["phi"], np.deg2rad(raw_pitch))  # front/back axis = the project's roll

@@ -107,3 +107,44 @@ def test_kept_transforms_equal_a_fresh_computation(train):
     heavier = dataclasses.replace(HoverParams(), jr=2 * HoverParams().jr)
     assert not SecondaryVariables(heavier).fit(train).transform(train).equals(fresh)
     assert len(sec._TRANSFORMS) <= sec._TRANSFORMS_KEPT
+
+
+def test_the_gyroscopic_torques_read_the_rates_the_training_data_have(train):
+    """Simulated data carry both rate sets: the paper's torques read its Euler-angle rates. A flight log
+    carries the body rates alone: the torques are then Euler's rigid-body equations in r, q, p, checked
+    against −ω × Jω and −ω × H written out here. No Euler-angle rate is made up from a gyro."""
+    sim = SecondaryVariables(HoverParams(), residuals=()).fit(train)
+    assert sim.rates_ == schema.EULER_RATES
+    params = HoverParams()
+    jxx, jyy, jzz = params.airframe.inertia
+    euler = train[schema.EULER_RATES].to_numpy()
+    out = sim.transform(train)
+    np.testing.assert_allclose(out["tau_b_roll"], (jyy - jzz) * euler[:, 0] * euler[:, 1], rtol=1e-12)
+
+    log = train.drop(columns=schema.EULER_RATES)
+    body = SecondaryVariables(params, residuals=()).fit(log)
+    assert body.rates_ == schema.BODY_RATES
+    got = body.transform(log)
+    w = log[["p", "q", "r"]].to_numpy()                          # body x, y, z
+    gyro = -np.cross(w, w * np.array([jxx, jyy, jzz]))
+    np.testing.assert_allclose(got[["tau_b_roll", "tau_b_pitch"]].to_numpy(), gyro[:, :2], rtol=1e-10, atol=1e-18)
+    omega = log[schema.rotor_speeds(4)].to_numpy()
+    h = (np.asarray(params.airframe.spin) * params.jr * omega).sum(axis=1)
+    rotor = -np.cross(w, np.c_[np.zeros_like(h), np.zeros_like(h), h])
+    np.testing.assert_allclose(got[["tau_r_roll", "tau_r_pitch"]].to_numpy(), rotor[:, :2], rtol=1e-10, atol=1e-18)
+    assert not np.allclose(got["tau_b_pitch"], out["tau_b_pitch"])   # the two rate sets differ
+
+    # a model of the Euler-angle rates given body rates only: the torques absent, the columns named
+    reasons = sim.missing_reasons(log)
+    assert "psi_dot, theta_dot, phi_dot" in reasons["tau_b"] and "tau_b_roll" not in sim.transform(log)
+    assert "r_eff" in SecondaryVariables(params).fit(train).missing_reasons(train.drop(columns=schema.BODY_RATES))
+
+
+def test_a_model_saved_before_the_rates_were_told_apart_asks_to_be_refitted(train):
+    meta, arrays = SecondaryVariables(HoverParams()).fit(train).to_bundle()
+    assert meta["rates"] == schema.EULER_RATES
+    old = {k: v for k, v in meta.items() if k != "rates"}
+    with pytest.raises(QuadfddError, match="older quadfdd.*refit it"):
+        SecondaryVariables(HoverParams()).restore(old, arrays)
+    with pytest.raises(QuadfddError, match="neither"):
+        SecondaryVariables(HoverParams()).restore({**meta, "rates": ["phi_dot", "theta_dot", "psi_dot"]}, arrays)

@@ -28,8 +28,8 @@ def flight_frame(duration=60.0, *, arm=(5.0, 55.0), climb=(10.0, 50.0), throttle
     if upset is not None:
         inside = (t >= upset[0]) & (t < upset[1])
         phi[inside], p[inside] = np.radians(45.0), 3.0
-    frame = pd.DataFrame({"t": t, "psi": 0.0, "theta": 0.0, "phi": phi, "psi_dot": 0.0, "theta_dot": 0.0,
-                          "phi_dot": p, **{f"V{i}": u * battery for i in range(1, 5)}, "battery_v": battery,
+    frame = pd.DataFrame({"t": t, "psi": 0.0, "theta": 0.0, "phi": phi, "r": 0.0, "q": 0.0,
+                          "p": p, **{f"V{i}": u * battery for i in range(1, 5)}, "battery_v": battery,
                           "armed": armed})
     if landed is not None:
         frame["landed"] = landed(t)

@@ -23,8 +23,15 @@ AXES = ("yaw", "pitch", "roll")
 
 #: measured attitude angles (rad): yaw, pitch, roll
 ANGLES = ["psi", "theta", "phi"]
-#: measured body rates (rad/s), from the derivative filter or a gyro
-RATES = ["psi_dot", "theta_dot", "phi_dot"]
+#: Euler-angle rates (rad/s): the time derivatives of psi, theta, phi. The hover stand's state and the
+#: paper's model are written in them; the simulator and the stand's reader derive them from the angles
+#: (the Quanser derivative filter). A flight log does not carry them.
+EULER_RATES = ["psi_dot", "theta_dot", "phi_dot"]
+#: body angular rates (rad/s): r about the body z axis, q about y, p about x, what a gyro measures (a
+#: flight log's rates). Listed in the order of AXES (yaw, pitch, roll), as every rate array:
+#: ``BODY_RATES[k]`` pairs with ``ANGLES[k]`` and ``EULER_RATES[k]``. They equal the Euler-angle rates
+#: at level attitude only (`quadfdd.vehicle.kinematics.body_rates` relates the two exactly).
+BODY_RATES = ["r", "q", "p"]
 
 
 def voltages(n: int = N_MOTORS_QUAD) -> list[str]:
@@ -56,7 +63,7 @@ PRIMARY = ANGLES + voltages()
 UNITS = {
     RUN: "", TIME: "s", FAULT: "", FAULT_KIND: "", FAULT_COMPONENTS: "", FAULT_SEVERITY: "",
     FAULT_ONSET: "s",
-    **{c: "rad" for c in ANGLES}, **{c: "rad/s" for c in RATES}, **{c: "N·m" for c in FAULT_TORQUE},
+    **{c: "rad" for c in ANGLES}, **{c: "rad/s" for c in EULER_RATES + BODY_RATES}, **{c: "N·m" for c in FAULT_TORQUE},
 }
 
 

@@ -9,7 +9,8 @@ Both return `Diagnosis` objects (a ``detection`` stage only), so one scoring cod
   component come from the top-ranked variable overall: a voltage ``Vi`` names motor i, a rotor
   gyroscopic torque names the rotor type without a component, anything else names no component.
 - `PriorResidualDetector`: the residual between the measured angular acceleration (the time
-  derivative of the measured rates at the log rate) and the prior model's B·V prediction, per
+  derivative of the measured Euler-angle rates ``psi_dot, theta_dot, phi_dot``, the prior model's
+  state, at the log rate) and the prior model's B·V prediction, per
   channel, smoothed by a causal moving mean (`window` samples, default 10 = 0.2 s) and standardised
   by its healthy mean and standard deviation; a sample alarms when the largest |standardised
   residual| exceeds its α-quantile over the healthy training samples. It names the channel with the
@@ -150,12 +151,12 @@ class PriorResidualDetector:
         if not isinstance(frame, pd.DataFrame):
             raise QuadfddError("the data must be a pandas DataFrame with the dataset columns (see the README)")
         n = (self.params or HoverParams()).n_motors
-        check_columns(frame, [schema.TIME] + schema.RATES + schema.voltages(n))
+        check_columns(frame, [schema.TIME] + schema.EULER_RATES + schema.voltages(n))
         runs = frame[schema.RUN].to_numpy() if schema.RUN in frame.columns else np.zeros(len(frame), int)
         pos = pd.Series(runs).groupby(runs).cumcount().to_numpy()
         sub = frame[pos % int(self.decimate) == 0].reset_index(drop=True)
         sub_runs = runs[pos % int(self.decimate) == 0]
-        acc = per_run_gradient(sub[schema.RATES].to_numpy(float), sub_runs, sub[schema.TIME].to_numpy(float))
+        acc = per_run_gradient(sub[schema.EULER_RATES].to_numpy(float), sub_runs, sub[schema.TIME].to_numpy(float))
         resid = acc - sub[schema.voltages(n)].to_numpy(float) @ self.input_matrix_.T
         # causal moving mean: differentiated rates are noise-dominated sample by sample
         resid = (pd.DataFrame(resid).groupby(sub_runs).rolling(int(self.window), min_periods=1).mean()

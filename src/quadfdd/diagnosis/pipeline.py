@@ -481,7 +481,7 @@ class DoubleGranularityFDD(ParamsMixin):
             raise QuadfddError("the data have no rows; give at least one run of samples")
         check_columns(frame, [schema.TIME] + schema.ANGLES + schema.voltages(self.params_.n_motors))
         m = self.params_.n_motors
-        used = [schema.TIME, *schema.ANGLES, *schema.RATES, *schema.voltages(m), *schema.commanded(m),
+        used = [schema.TIME, *schema.ANGLES, *schema.EULER_RATES, *schema.BODY_RATES, *schema.voltages(m), *schema.commanded(m),
                 *schema.rotor_speeds(m)]
         present = [c for c in used if c in frame.columns]
         twice = sorted({str(c) for c in frame.columns[frame.columns.duplicated()] if c in present})

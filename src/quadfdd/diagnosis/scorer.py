@@ -100,7 +100,9 @@ class FlightScorer:
         self.settle_s = float((model.segment or {}).get("skip_start", _threshold("SKIP_START")))
         self.used = model.angles_used_
         self._volts = schema.voltages(self.n_motors)
-        self._need = [schema.TIME, *schema.ANGLES, *schema.RATES, *self._volts]
+        sec = fdd.secondary_  # the rates its torques read, and the body rates of its effectiveness model
+        rates = [*(sec.rates_ or []), *(schema.BODY_RATES if sec.effectiveness_ is not None else [])]
+        self._need = [schema.TIME, *schema.ANGLES, *dict.fromkeys(rates), *self._volts]
         self._refs = [r for a, r in zip(schema.ANGLES, schema.REFS) if self.used[a] == "error"]
         self._rules = {"fast": PersistenceRule("fast", self.k, self.dt)}
         self._means = {}

@@ -5,7 +5,7 @@ Messages read (``TimeUS`` is the clock; t = 0 at the first time-stamped message)
 - ``ATT`` Roll, Pitch, Yaw (deg) -> phi, theta, psi (rad; psi and phi unwrapped); DesRoll, DesPitch,
   DesYaw -> setpoints; without ATT, the EKF's attitude ``XKF1`` (EKF3, core 0) or ``NKF1`` (EKF2,
   ArduCopter 3.4 and later) or the secondary ``AHR2``, with a note;
-- ``RATE`` R, P, Y (deg/s, body rates) -> phi_dot, theta_dot, psi_dot (fallback ``IMU`` GyrX/Y/Z, rad/s);
+- ``RATE`` R, P, Y (deg/s, body rates) -> p, q, r (fallback ``IMU`` GyrX/Y/Z, rad/s);
 - ``RCOU`` C1..C14 (PWM µs): motor m is the channel whose ``SERVOn_FUNCTION`` is 32 + m (else Cm),
   normalised over MOT_PWM_MIN..MOT_PWM_MAX, or RC3_MIN..RC3_MAX when those are 0 (ArduPilot's own
   rule), or `pwm_range` when given;
@@ -337,14 +337,14 @@ def _rates(rows, t0, notes):
     if _has(rows, "RATE"):
         t, a, moved = _table(rows["RATE"], t0)
         rad = np.radians(a)
-        return Stream("RATE", t, {"phi_dot": rad[:, 0], "theta_dot": rad[:, 1], "psi_dot": rad[:, 2]},
+        return Stream("RATE", t, {"p": rad[:, 0], "q": rad[:, 1], "r": rad[:, 2]},
                       suspect=_reordered("RATE", moved, notes))
     imu = rows["IMU"][rows["IMU"][:, 4] == 0] if _has(rows, "IMU") else []  # instance 0
     if not len(imu):
         return None
     notes.append("body rates from IMU (raw gyro): RATE is not logged")
     t, a, moved = _table(imu, t0)
-    return Stream("IMU", t, {"phi_dot": a[:, 0], "theta_dot": a[:, 1], "psi_dot": a[:, 2]},
+    return Stream("IMU", t, {"p": a[:, 0], "q": a[:, 1], "r": a[:, 2]},
                   suspect=_reordered("IMU", moved, notes))
 
 

@@ -18,8 +18,9 @@ column                 meaning
 t                      s since the log start (first time stamp of the file)
 psi, theta, phi        yaw, pitch, roll (rad): ZYX Euler angles of the attitude estimate;
                        psi and phi are unwrapped (continuous through ±180°)
-psi_dot, theta_dot,    body angular rates r, q, p (rad/s). On a flying vehicle these are
-phi_dot                body rates, not Euler-angle rates (they coincide near level flight)
+r, q, p                body angular rates (rad/s) about the body z, y, x axes, as the gyro
+                       measures them: not the Euler-angle rates psi_dot, theta_dot, phi_dot (they
+                       coincide only at level attitude), which a log does not carry
 V1..Vn                 motor "voltage" = normalised command in [0, 1] × battery voltage (V)
 Omega1..Omegan         rotor speed (rad/s): ESC rpm when logged, else estimated from V by the
                        first-order `MotorLag` (listed in ``meta["estimated"]``)
@@ -154,7 +155,7 @@ class FlightLog:
         import matplotlib.pyplot as plt
 
         n = self.n_motors
-        groups = columns or [schema.ANGLES, schema.RATES, schema.voltages(n), schema.rotor_speeds(n)]
+        groups = columns or [schema.ANGLES, schema.BODY_RATES, schema.voltages(n), schema.rotor_speeds(n)]
         groups = [[c for c in g if c in self.frame] for g in groups]
         groups = [g for g in groups if g]
         fig, axes = plt.subplots(len(groups), 1, sharex=True, figsize=(9, 2.2 * len(groups)), squeeze=False)
@@ -355,7 +356,6 @@ def build_flight_log(raw: RawLog, *, rate_hz=None, airframe=None, motor_model=No
         "armed_source": armed_source,
         "fault_onset": None if fault_meta is None else fault_meta["onset_s"],
         "fault": fault_meta,
-        "rates_are": "body rates p, q, r in phi_dot, theta_dot, psi_dot",
         "notes": notes,
         "format_info": raw.info,
         "repairs": repairs,
@@ -475,7 +475,7 @@ def _armed(raw: RawLog, t: np.ndarray, commands: np.ndarray):
 
 
 def _column_order(n: int) -> list[str]:
-    return ([schema.TIME] + schema.ANGLES + schema.RATES + schema.voltages(n) + schema.rotor_speeds(n)
+    return ([schema.TIME] + schema.ANGLES + schema.BODY_RATES + schema.voltages(n) + schema.rotor_speeds(n)
             + schema.REFS + [schema.BATTERY_V, schema.ARMED, schema.LANDED, schema.REPAIRED] + schema.LABEL_COLUMNS)
 
 

@@ -128,7 +128,7 @@ def frame_rounds(frame, n_motors: int, *, esc: bool = False, autopilot: int = MA
                 msgs.append(ml.MAVLink_attitude_target_message(ms, 0, quaternion(*refs), 0.0, 0.0, 0.0, thrust))
         msgs.append(ml.MAVLink_attitude_message(
             ms, _wrap(cols["phi"][k]), float(cols["theta"][k]), _wrap(cols["psi"][k]),
-            float(cols["phi_dot"][k]), float(cols["theta_dot"][k]), float(cols["psi_dot"][k])))
+            float(cols["p"][k]), float(cols["q"][k]), float(cols["r"][k])))
         yield float(t), msgs
 
 

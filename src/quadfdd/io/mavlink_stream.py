@@ -13,7 +13,7 @@ Messages used (common dialect):
   angles, yaw and roll on the same turn as the measured angle), when sent.
 
 Each sample is a dict with the columns of a `FlightLog` frame: ``t`` (s on the autopilot's clock: the
-ATTITUDE's time_boot_ms, not the arrival time), ``psi theta phi psi_dot theta_dot phi_dot``, ``V1..Vn``
+ATTITUDE's time_boot_ms, not the arrival time), ``psi theta phi`` and the body rates ``r q p``, ``V1..Vn``
 (command × battery voltage), ``Omega1..Omegan`` (ESC telemetry, else the first-order `MotorLag` stepped
 sample by sample), ``battery_v``, ``armed`` and ``landed`` (None until a message has told), and the
 setpoints while a recent ATTITUDE_TARGET is held (see `SampleAssembler`). A sample is emitted only once
@@ -77,7 +77,7 @@ def decode(msg, *, n_motors: int = 4, pwm_range=None) -> dict[str, dict]:
     kind = msg.get_type()
     if kind == "ATTITUDE":
         return {"attitude": {"psi": msg.yaw, "theta": msg.pitch, "phi": msg.roll},
-                "rates": {"psi_dot": msg.yawspeed, "theta_dot": msg.pitchspeed, "phi_dot": msg.rollspeed}}
+                "rates": {"r": msg.yawspeed, "q": msg.pitchspeed, "p": msg.rollspeed}}
     if kind == "SERVO_OUTPUT_RAW" and getattr(msg, "port", 0) == 0:
         lo, hi = pwm_range or DEFAULT_PWM_RANGE
         return {"motors": {f"u{i}": float(pwm_to_unit(getattr(msg, f"servo{i}_raw", 0) or 0, lo, hi))

@@ -68,7 +68,8 @@ def read_quanser_hover(folder, sensors: SensorConfig | None = None) -> pd.DataFr
     Returns
     -------
     DataFrame
-        Columns ``run`` (0), ``t`` (s), ``psi, theta, phi`` (rad), their rates (rad/s), ``V1..V4``
+        Columns ``run`` (0), ``t`` (s), ``psi, theta, phi`` (rad), their Euler-angle rates ``psi_dot,
+        theta_dot, phi_dot`` (rad/s; the stand has no gyro, so no body rates), ``V1..V4``
         (V) and the references ``psi_ref, theta_ref, phi_ref`` (rad), one row per 2 ms sample.
     """
     folder = Path(folder)
@@ -91,7 +92,7 @@ def read_quanser_hover(folder, sensors: SensorConfig | None = None) -> pd.DataFr
     rates = np.array([dfilt.step(row) for row in meas])
     data = {schema.RUN: np.zeros(len(t), dtype=int), schema.TIME: t}
     data.update(dict(zip(schema.ANGLES, meas.T)))
-    data.update(dict(zip(schema.RATES, rates.T)))
+    data.update(dict(zip(schema.EULER_RATES, rates.T)))
     data.update({c: volts[c][:, 1] for c in schema.voltages()})
     data.update(dict(zip(schema.REFS, ref.T)))
     frame = pd.DataFrame(data)

@@ -9,7 +9,7 @@ Roles and the names their `Stream.values` carry:
 role        values                                      kind
 ==========  ==========================================  ======================
 attitude    psi, theta, phi (rad, unwrapped)            continuous, required
-rates       psi_dot, theta_dot, phi_dot (rad/s, body)   continuous, required
+rates       r, q, p (rad/s, body rates)                 continuous, required
 motors      u1..un (normalised command in [0, 1])       continuous, required
 battery     battery_v (V)                               continuous
 esc         Omega1..Omegan (rad/s, measured)            continuous

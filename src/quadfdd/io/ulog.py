@@ -176,9 +176,9 @@ def _rates(topics: _Topics, notes: list):
             if name != "vehicle_angular_velocity":
                 notes.append(f"body rates from {name} (raw gyro): vehicle_angular_velocity is not logged")
             return Stream(name, t, {
-                "phi_dot": data[fmt.format(0)][idx].astype(float),
-                "theta_dot": data[fmt.format(1)][idx].astype(float),
-                "psi_dot": data[fmt.format(2)][idx].astype(float)})
+                "p": data[fmt.format(0)][idx].astype(float),
+                "q": data[fmt.format(1)][idx].astype(float),
+                "r": data[fmt.format(2)][idx].astype(float)})
     return None
 
 

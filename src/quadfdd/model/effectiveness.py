@@ -1,5 +1,8 @@
 """Per-motor effectiveness from body rates and motor commands: the fine level for real vehicles.
 
+Reads the body rates ``r, q, p`` (`schema.BODY_RATES`), what a gyro measures and a flight log carries
+(the simulator logs them too); never the Euler-angle rates.
+
 On a multirotor the prior model is the control-allocation map from motor commands to body torques,
 and what an actuator fault changes is one motor's *effectiveness* e_i (1 healthy, 0.7 after a 30 %
 loss). Flight logs carry body rates and motor commands, not terminal voltages or rotor speeds, so
@@ -61,6 +64,15 @@ PRIOR_SHARE = 0.1
 #: the RLS estimate speaks only when the healthy model explains this share of the angular
 #: acceleration (mean over the axes) with the airframe's signs (every gain positive)
 MIN_R2 = 0.2
+
+
+def _require(frame, columns) -> None:
+    """One error naming the columns of `columns` that `frame` lacks (Euler-angle rates do not stand in
+    for the body rates)."""
+    missing = [c for c in columns if c not in frame]
+    if missing:
+        note = " (r, q, p: the body rates, rad/s)" if set(missing) & set(schema.BODY_RATES) else ""
+        raise QuadfddError(f"the effectiveness model needs the columns {', '.join(missing)}{note}")
 
 
 def command_columns(frame, n_motors: int) -> list[str]:
@@ -179,9 +191,7 @@ class EffectivenessModel(ParamsMixin):
     def fit(self, healthy: pd.DataFrame) -> EffectivenessModel:
         """Identify the per-axis gains, offsets, lag and trim reference on healthy runs."""
         m = self.airframe.n_motors
-        missing = [c for c in [schema.TIME, *schema.RATES, *schema.voltages(m)] if c not in healthy]
-        if missing:
-            raise QuadfddError(f"the effectiveness model needs the columns {', '.join(missing)}")
+        _require(healthy, [schema.TIME, *schema.BODY_RATES, *schema.voltages(m)])
         self.commands_ = command_columns(healthy, m)
         runs = _runs(healthy)
         self.dt_ = _dt(runs[0])
@@ -196,7 +206,7 @@ class EffectivenessModel(ParamsMixin):
             if len(run) >= 5:
                 u = run[self.commands_].to_numpy(dtype=float)
                 dt = _dt(run)
-                alpha = self._acceleration(run[schema.RATES].to_numpy(dtype=float), dt)
+                alpha = self._acceleration(run[schema.BODY_RATES].to_numpy(dtype=float), dt)
                 signals.append((alpha, u, dt, self._unsaturated(u)))
         for tau in grid:
             xs, ys = [], []
@@ -250,15 +260,13 @@ class EffectivenessModel(ParamsMixin):
         """
         self._check_fitted()
         m = self.airframe.n_motors
-        missing = [c for c in [schema.TIME, *schema.RATES, *self.commands_] if c not in frame]
-        if missing:
-            raise QuadfddError(f"the effectiveness model needs the columns {', '.join(missing)}")
+        _require(frame, [schema.TIME, *schema.BODY_RATES, *self.commands_])
         out = np.full((len(frame), 4 * m), np.nan)
         g = self.gain_[:, None] * self.airframe.torque_matrix(1.0, 1.0)
         w = 1.0 / self.noise_**2
         # the columns once as arrays, each run as the row positions of its samples (in frame order)
         times = frame[schema.TIME].to_numpy(dtype=float)
-        rates_all = frame[schema.RATES].to_numpy(dtype=float)
+        rates_all = frame[schema.BODY_RATES].to_numpy(dtype=float)
         u_all = frame[self.commands_].to_numpy(dtype=float)
         for _, rows in run_rows(frame):
             if self.causal:

@@ -100,7 +100,7 @@ def free_run(frame: pd.DataFrame, rows: np.ndarray, dt: float, accel_static, acc
         Columns of the initial angles and rates (the measured ones by default).
     """
     volts = frame[schema.voltages(n_motors)].to_numpy()
-    start = frame[list(initial or schema.ANGLES + schema.RATES)].to_numpy()[rows[:, 0]]
+    start = frame[list(initial or schema.ANGLES + schema.EULER_RATES)].to_numpy()[rows[:, 0]]
     angles0, rates = start[:, :3], start[:, 3:]
     angles = np.empty(rows.shape + (3,))
     angles[:, 0] = angles0

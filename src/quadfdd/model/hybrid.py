@@ -226,9 +226,9 @@ class HybridModel(ParamsMixin):
 
     def _targets(self, frame, terms, params) -> tuple[dict, str]:
         m = params.n_motors
-        true_cols = schema.true_of(schema.RATES + schema.rotor_speeds(m) + schema.voltages(m))
+        true_cols = schema.true_of(schema.EULER_RATES + schema.rotor_speeds(m) + schema.voltages(m))
         if set(true_cols) <= set(frame.columns):
-            rates = frame[schema.true_of(schema.RATES)].to_numpy()
+            rates = frame[schema.true_of(schema.EULER_RATES)].to_numpy()
             omega = frame[schema.true_of(schema.rotor_speeds(m))].to_numpy()
             volts = frame[schema.true_of(schema.voltages(m))].to_numpy()
             return {t.name: t.value(params, rates, omega, volts) for t in terms}, "true state"
@@ -236,7 +236,7 @@ class HybridModel(ParamsMixin):
                       "terms are computed from measured rotor speeds)")
         sec = SecondaryVariables(params, residuals=()).fit(frame).transform(frame)  # the physics columns
         jxx, jyy, _ = params.airframe.inertia
-        measured = [frame[c].to_numpy() for c in (schema.RATES, schema.rotor_speeds(m), schema.voltages(m))]
+        measured = [frame[c].to_numpy() for c in (schema.EULER_RATES, schema.rotor_speeds(m), schema.voltages(m))]
         out = {}
         for t in terms:
             col = secondary_column(t)
@@ -251,9 +251,9 @@ class HybridModel(ParamsMixin):
         params, m = self.params_, self.params_.n_motors
         a6, b6, _ = prior_model(params)
         inertia = _channel_inertia(params)
-        x0 = {**dict(zip(schema.RATES, self.operating_point_["rates"])),
+        x0 = {**dict(zip(schema.EULER_RATES, self.operating_point_["rates"])),
               **dict(zip(schema.voltages(m), self.operating_point_["volts"]))}
-        blocks, names = [], list(schema.ANGLES + schema.RATES)
+        blocks, names = [], list(schema.ANGLES + schema.EULER_RATES)
         c6 = prior_offset(params).copy()
         for term in self.terms_:
             lin = self.linearizers_[term.name]
@@ -355,14 +355,14 @@ class HybridModel(ParamsMixin):
             a = self._prior_accel(angles, volts)
             if prior_only:
                 return a
-            values = dict(zip(schema.RATES, rates.T)) | dict(zip(volt_names, volts.T))
+            values = dict(zip(schema.EULER_RATES, rates.T)) | dict(zip(volt_names, volts.T))
             torques = {t.name: self.linearizers_[t.name].predict(np.column_stack([values[r] for r in t.regressors]))
                        for t in static}
             return a + self._terms_accel(pd.DataFrame(torques))
 
         if start not in ("measured", "true"):
             raise QuadfddError(f"start must be 'measured' or 'true', got {start!r}")
-        initial = schema.ANGLES + schema.RATES
+        initial = schema.ANGLES + schema.EULER_RATES
         if start == "true":
             initial = schema.true_of(initial)
             check_columns(frame, initial, "the data (start='true' needs the simulator's true angles and rates)")
@@ -633,8 +633,8 @@ def _characteristics(frame, term, target, params, source):
 def _checked(frame, n_motors, where):
     if not isinstance(frame, pd.DataFrame):
         raise QuadfddError(f"{where} must be a pandas DataFrame with the dataset columns, got {type(frame).__name__}")
-    check_columns(frame, [schema.TIME] + schema.ANGLES + schema.RATES + schema.voltages(n_motors), where)
-    cols = schema.ANGLES + schema.RATES + schema.voltages(n_motors)
+    check_columns(frame, [schema.TIME] + schema.ANGLES + schema.EULER_RATES + schema.voltages(n_motors), where)
+    cols = schema.ANGLES + schema.EULER_RATES + schema.voltages(n_motors)
     values = frame[cols].to_numpy(dtype=float)
     if not np.all(np.isfinite(values)):
         bad = [c for c, ok in zip(cols, np.isfinite(values).all(axis=0)) if not ok]

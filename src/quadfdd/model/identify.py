@@ -110,9 +110,9 @@ def make_windows(frame: pd.DataFrame, horizon_s: float, n_motors: int = schema.N
     Windows start at multiples of the horizon from each run's start (as `quadfdd.model.freerun`
     cuts them); those that start before `skip_s` are left out.
     """
-    check_columns(frame, [schema.TIME] + schema.ANGLES + schema.RATES + schema.voltages(n_motors),
+    check_columns(frame, [schema.TIME] + schema.ANGLES + schema.EULER_RATES + schema.voltages(n_motors),
                   "the identification data")
-    cols = schema.ANGLES + schema.RATES + schema.voltages(n_motors)
+    cols = schema.ANGLES + schema.EULER_RATES + schema.voltages(n_motors)
     if not np.all(np.isfinite(frame[cols].to_numpy(dtype=float))):
         raise QuadfddError("the identification data hold NaN or infinite values; drop or fill them first")
     if dt is None:
@@ -123,7 +123,7 @@ def make_windows(frame: pd.DataFrame, horizon_s: float, n_motors: int = schema.N
     ang, r0, vol, runs = [], [], [], []
     for _, run in runs_of(frame):
         a = run[schema.ANGLES].to_numpy()
-        r = run[schema.RATES].to_numpy()
+        r = run[schema.EULER_RATES].to_numpy()
         v = run[schema.voltages(n_motors)].to_numpy()
         starts = [s for s in range(0, len(run) - n_steps, n_steps) if s * dt >= skip_s - 1e-9]
         runs.append((v, starts, len(ang)))

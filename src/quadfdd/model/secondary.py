@@ -15,6 +15,15 @@ Columns (N·m for torques, N·m·s for momenta, rad/s and V for residuals):
 
 A variable whose inputs are absent from the data (e.g. no commanded voltages in a flight log) is
 absent from the result, and `missing_reasons` says why.
+
+Which rates. The gyroscopic torques take the Euler-angle rates ``psi_dot, theta_dot, phi_dot`` where the
+training data have them (the simulator, the stand: the paper writes its model, and the simulator its
+dynamics, in them), else the body rates ``r, q, p`` (a flight log, which carries no Euler-angle rates).
+With body rates the same expressions are exact: Euler's equations of a rigid body, −ω × Jω and
+−ω × H, are written in the body rates, and the paper's Euler-rate form is their small-angle
+approximation of the stand. No Euler-angle rate is derived from a gyro's p, q, r: `fit` picks the set
+(`rates_`) and every later transform reads that set. The effectiveness residuals read the body rates
+alone (`quadfdd.model.effectiveness`).
 """
 
 from __future__ import annotations
@@ -43,6 +52,16 @@ def tau_names(kind: str) -> list[str]:
 
 def per_motor(prefix: str, n: int) -> list[str]:
     return [f"{prefix}{i}" for i in range(1, n + 1)]
+
+
+def torque_rates(columns) -> list[str] | None:
+    """The rate columns the gyroscopic torques take from data with `columns`: the Euler-angle rates
+    where present, else the body rates, else None (see the module docstring)."""
+    have = set(columns)
+    for rates in (schema.EULER_RATES, schema.BODY_RATES):
+        if set(rates) <= have:
+            return list(rates)
+    return None
 
 
 def per_run_gradient(values: np.ndarray, runs: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -95,6 +114,10 @@ class SecondaryVariables(ParamsMixin):
     effectiveness_ : EffectivenessModel or None
         None when the data had no rates and voltages, the fit failed (`fit_notes_` says why) or
         ``"r_eff"`` is not learned.
+    rates_ : list of str or None
+        The rate columns the gyroscopic torques read (`torque_rates` of the training data): the
+        Euler-angle rates ``psi_dot, theta_dot, phi_dot`` or the body rates ``r, q, p``; None when the
+        training data had neither.
     fit_notes_ : dict of str to str
         Why a learned model is absent, by variable.
     """
@@ -112,12 +135,13 @@ class SecondaryVariables(ParamsMixin):
             raise QuadfddError(f"unknown learned residual(s) {unknown}; known: {list(LEARNED)}")
         self.params_ = self.params if self.params is not None else HoverParams()
         self.fit_notes_ = {}
+        self.rates_ = torque_rates(healthy.columns)
         m = self.params_.n_motors
         self.motor_model_ = None
         if "r_omega" in self.residuals and all(c in healthy.columns for c in schema.rotor_speeds(m) + schema.voltages(m)):
             self.motor_model_ = FittedMotorModel(m).fit(healthy)
         self.effectiveness_ = None
-        if "r_eff" in self.residuals and all(c in healthy.columns for c in schema.RATES + schema.voltages(m)):
+        if "r_eff" in self.residuals and all(c in healthy.columns for c in schema.BODY_RATES + schema.voltages(m)):
             from quadfdd.model.effectiveness import EffectivenessModel
 
             try:
@@ -142,6 +166,7 @@ class SecondaryVariables(ParamsMixin):
         mm = self.motor_model_
         meta, arrays = ({"motor_model_dt": None}, {}) if mm is None else (
             {"motor_model_dt": mm.dt_}, {"motor_model/coef": mm.coef_})
+        meta["rates"] = self.rates_
         if self.effectiveness_ is not None:
             emeta, earr = self.effectiveness_.to_bundle()
             meta["effectiveness"] = emeta
@@ -152,6 +177,7 @@ class SecondaryVariables(ParamsMixin):
         """Set what `fit` learned from a bundle written with `to_bundle`."""
         self.params_ = self.params if self.params is not None else HoverParams()
         self.fit_notes_ = {}
+        self.rates_ = _restored_rates(meta)
         if ("motor_model/coef" in arrays) != (meta["motor_model_dt"] is not None):
             raise QuadfddError("the healthy motor model is half there (its coefficients or its sampling period "
                                "is missing)")
@@ -238,8 +264,10 @@ class SecondaryVariables(ParamsMixin):
                 out.update(zip(tau_names("a"), tau_a.T))
         else:
             missing["tau_a"] = f"needs the voltages {', '.join(v_cols)}"
-        if set(schema.RATES) <= have:
-            tau_b = body_gyroscopic_torques(p, frame[schema.RATES].to_numpy()) if compute else None
+        rates = self.rates_
+        has_rates = rates is not None and set(rates) <= have
+        if has_rates:
+            tau_b = body_gyroscopic_torques(p, frame[rates].to_numpy()) if compute else None
             names = tau_names("b")
             for k, name in enumerate(names):
                 if k == 0 and self.drop_yaw_body:
@@ -248,19 +276,18 @@ class SecondaryVariables(ParamsMixin):
                 if compute:
                     out[name] = tau_b[:, k]
         else:
-            missing["tau_b"] = "needs the rates psi_dot, theta_dot, phi_dot"
-        if set(w_cols) <= have and set(schema.RATES) <= have:
+            missing["tau_b"] = f"needs the rates {_rates_named(rates)}"
+        if set(w_cols) <= have and has_rates:
             if compute:
                 w = frame[w_cols].to_numpy()
                 runs = frame[schema.RUN].to_numpy() if schema.RUN in have else np.zeros(len(frame))
                 w_dot = per_run_gradient(w, runs, frame[schema.TIME].to_numpy())
-                rates = frame[schema.RATES].to_numpy()
                 # the plant's own rotor torque (one implementation of the sign-sensitive erratum term)
-                tau_r = rotor_gyroscopic_torques(p, rates, w, w_dot, RotorState.healthy(p, len(w)))
+                tau_r = rotor_gyroscopic_torques(p, frame[rates].to_numpy(), w, w_dot, RotorState.healthy(p, len(w)))
                 out.update(zip(tau_names("r"), tau_r.T))
                 out.update(zip(per_motor("h", m), (p.jr * w).T))
         else:
-            missing["tau_r"] = f"needs the rotor speeds {', '.join(w_cols)} and the rates"
+            missing["tau_r"] = f"needs the rotor speeds {', '.join(w_cols)} and the rates {_rates_named(rates)}"
         if self.motor_model_ is not None and set(w_cols + v_cols) <= have:
             if compute:
                 resid = frame[w_cols].to_numpy() - self.motor_model_.predict(frame)
@@ -274,7 +301,7 @@ class SecondaryVariables(ParamsMixin):
         else:
             missing["r_drive"] = f"needs the commanded voltages {', '.join(c_cols)}"
         eff = self.effectiveness_
-        if eff is not None and set(schema.RATES + eff.commands_) <= have:
+        if eff is not None and set(schema.BODY_RATES + eff.commands_) <= have:
             est = eff.estimate(frame) if compute else None
             # loss only: under "motor i changed" a torque deficit is explained as well by one motor losing as
             # by its opposite partner gaining, and a propeller or a motor does not gain effectiveness
@@ -289,7 +316,7 @@ class SecondaryVariables(ParamsMixin):
                 out.update(zip(per_motor("r_trim", m),
                                np.maximum(0.0, 1.0 - est[per_motor("e_trim", m)].to_numpy()).T))
         else:
-            missing.setdefault("r_eff", "needs the body rates and motor commands (and a fitted "
+            missing.setdefault("r_eff", "needs the body rates r, q, p and motor commands (and a fitted "
                                         "effectiveness model)")
         return (pd.DataFrame(out, index=frame.index) if compute else None), missing
 
@@ -297,6 +324,26 @@ class SecondaryVariables(ParamsMixin):
         """The variables of one run fed in order, a chunk at a time (see `SecondaryStream`)."""
         self._check_fitted()
         return SecondaryStream(self)
+
+
+def _rates_named(rates) -> str:
+    if rates is None:
+        return ("psi_dot, theta_dot, phi_dot or r, q, p, which the training data did not have "
+                "(refit on data with rates)")
+    return ", ".join(rates)
+
+
+def _restored_rates(meta: dict) -> list[str] | None:
+    """The `rates_` a bundle names; one clear error for a model saved before the columns were told apart."""
+    if "rates" not in meta:
+        raise QuadfddError("the model was saved by an older quadfdd, whose rate columns psi_dot, theta_dot, phi_dot "
+                           "held body rates on flight logs and Euler-angle rates in simulation; refit it (flight "
+                           "logs now give the body rates as r, q, p)")
+    rates = meta["rates"]
+    if rates is not None and list(rates) not in (schema.EULER_RATES, schema.BODY_RATES):
+        raise QuadfddError(f"the model's rate columns {rates!r} are neither {schema.EULER_RATES} nor "
+                           f"{schema.BODY_RATES}")
+    return None if rates is None else list(rates)
 
 
 class SecondaryStream:
@@ -320,7 +367,8 @@ class SecondaryStream:
         self._aero = aero_input_matrix(p).T
         self._eff = eff.stream() if eff is not None else None
         m = p.n_motors
-        names = tau_names("a") + tau_names("b")[(1 if secondary.drop_yaw_body else 0):] + per_motor("r_drive", m)
+        body = tau_names("b")[(1 if secondary.drop_yaw_body else 0):] if secondary.rates_ is not None else []
+        names = tau_names("a") + body + per_motor("r_drive", m)
         if eff is not None:
             names += (per_motor("r_eff", m) if eff.informative else []) + (
                 per_motor("r_trim", m) if secondary.free_flight else [])
@@ -332,11 +380,11 @@ class SecondaryStream:
         m = p.n_motors
         v = np.column_stack([cols[c] for c in schema.voltages(m)])
         out = dict(zip(tau_names("a"), (v @ self._aero).T))
-        rates = np.column_stack([cols[c] for c in schema.RATES])
-        tau_b = body_gyroscopic_torques(p, rates)
-        for k, name in enumerate(tau_names("b")):
-            if not (k == 0 and sec.drop_yaw_body):
-                out[name] = tau_b[:, k]
+        if sec.rates_ is not None:
+            tau_b = body_gyroscopic_torques(p, np.column_stack([cols[c] for c in sec.rates_]))
+            for k, name in enumerate(tau_names("b")):
+                if not (k == 0 and sec.drop_yaw_body):
+                    out[name] = tau_b[:, k]
         c_cols = schema.commanded(m)
         if all(c in cols for c in c_cols):
             vc = np.column_stack([cols[c] for c in c_cols])
@@ -344,7 +392,8 @@ class SecondaryStream:
         eff = sec.effectiveness_
         if self._eff is not None and all(c in cols for c in eff.commands_):
             u = np.column_stack([cols[c] for c in eff.commands_])
-            est = self._eff.step(cols[schema.TIME], rates, u)
+            body = np.column_stack([cols[c] for c in schema.BODY_RATES])
+            est = self._eff.step(cols[schema.TIME], body, u)
             if eff.informative:
                 out.update(zip(per_motor("r_eff", m), np.maximum(0.0, 1.0 - est[:, :m]).T))
             if sec.free_flight:

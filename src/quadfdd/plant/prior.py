@@ -11,7 +11,7 @@ import numpy as np
 
 from quadfdd.vehicle.params import HoverParams
 
-#: state names in order: yaw, pitch, roll, and their rates
+#: state names in order: yaw, pitch, roll, and their Euler-angle rates (the stand model is written in them)
 STATE = ("psi", "theta", "phi", "psi_dot", "theta_dot", "phi_dot")
 
 

@@ -31,6 +31,7 @@ from quadfdd.plant.dynamics import (
     saturate,
 )
 from quadfdd.plant.faults import Fault, drive_output, effects_of, imbalance, sensor_error
+from quadfdd.vehicle.kinematics import body_rates
 from quadfdd.vehicle.params import HoverParams
 from quadfdd.vehicle.sensors import DerivativeFilter, SensorConfig, quantize
 
@@ -57,9 +58,10 @@ class SimResult:
     ----------
     t : ndarray of shape (n_samples,)
     state : ndarray of shape (n_runs, n_samples, 6 + n_motors)
-        True state [psi, theta, phi, rates, Omega_1..n].
+        True state [psi, theta, phi, psi_dot, theta_dot, phi_dot, Omega_1..n] (the Euler-angle rates).
     angles, rates : ndarray of shape (n_runs, n_samples, 3)
-        Measured (quantised, possibly biased) angles and measured rates.
+        Measured (quantised, possibly biased) angles and measured Euler-angle rates (psi_dot,
+        theta_dot, phi_dot).
     volts, volts_true, volts_cmd : ndarray of shape (n_runs, n_samples, n_motors)
         Measured terminal voltages, true applied voltages, commanded voltages.
     omega : ndarray of shape (n_runs, n_samples, n_motors)
@@ -87,6 +89,18 @@ class SimResult:
     def n_runs(self) -> int:
         return self.state.shape[0]
 
+    @property
+    def body_rates(self) -> np.ndarray:
+        """Measured body rates (r, q, p), (n_runs, n_samples, 3): the measured angles and Euler-angle
+        rates through the exact kinematic relation (`vehicle.kinematics.body_rates`), the gyro the
+        stand does not have."""
+        return body_rates(self.angles, self.rates)
+
+    @property
+    def body_rates_true(self) -> np.ndarray:
+        """True body rates (r, q, p) of the true state, (n_runs, n_samples, 3)."""
+        return body_rates(self.state[..., :3], self.state[..., 3:N_BODY])
+
     def to_frame(self, run_ids=None, labels=None) -> pd.DataFrame:
         """One row per run and sample, columns as documented in `quadfdd.schema` and the README."""
         n_runs, n_s, _ = self.state.shape
@@ -104,9 +118,11 @@ class SimResult:
                                            ("fault", "fault_kind", "fault_components") else float), n_s)
         flat = lambda a: a.reshape(n_runs * n_s, -1)  # noqa: E731
         blocks = [
-            (schema.ANGLES, self.angles), (schema.voltages(m), self.volts), (schema.RATES, self.rates),
+            (schema.ANGLES, self.angles), (schema.voltages(m), self.volts), (schema.EULER_RATES, self.rates),
+            (schema.BODY_RATES, self.body_rates),
             (schema.rotor_speeds(m), self.omega), (schema.commanded(m), self.volts_cmd),
-            (schema.true_of(schema.ANGLES + schema.RATES + schema.rotor_speeds(m)), self.state),
+            (schema.true_of(schema.ANGLES + schema.EULER_RATES + schema.rotor_speeds(m)), self.state),
+            (schema.true_of(schema.BODY_RATES), self.body_rates_true),
             (schema.true_of(schema.voltages(m)), self.volts_true),
         ]
         if self.fault_torque is not None:

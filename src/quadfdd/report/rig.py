@@ -88,7 +88,7 @@ def noise_chart(spectra, quant):
     """Rate noise spectra in a hold, measured against the simulator's sensors; quantisation in the title."""
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.8), sharey=True)
     f = spectra["freq_hz"]
-    for k, a in enumerate(schema.RATES):
+    for k, a in enumerate(schema.EULER_RATES):
         axes[k].semilogy(f, spectra["measured"][:, k], color="k", label="measured")
         axes[k].semilogy(f, spectra["simulated"][:, k], color="tab:blue", label="simulated")
         axes[k].set_title(f"{a} (RMS {spectra['rms_measured'][k]:.3g} vs {spectra['rms_simulated'][k]:.3g} rad/s)",

@@ -34,7 +34,7 @@ def rate_spectra(frame: pd.DataFrame, params: HoverParams, hold=HOLD, seed: int 
     t = frame[schema.TIME].to_numpy()
     sel = (t >= hold[0]) & (t < hold[1])
     dt = float(np.median(np.diff(t)))
-    meas = frame.loc[sel, schema.RATES].to_numpy()
+    meas = frame.loc[sel, schema.EULER_RATES].to_numpy()
     setpoint = tuple(frame.loc[sel, schema.REFS].mean().to_numpy())
     n = int(sel.sum())
     settle = int(round(1.5 / dt))

@@ -133,7 +133,7 @@ def select_segment(frame: pd.DataFrame, *, armed: bool = True, min_throttle: flo
     Parameters
     ----------
     frame : pandas.DataFrame
-        A `FlightLog.frame`: needs ``t``, the angles, the rates, ``V1..Vn``, ``battery_v`` and (with
+        A `FlightLog.frame`: needs ``t``, the angles, the body rates ``r, q, p``, ``V1..Vn``, ``battery_v`` and (with
         ``armed=True``) ``armed``; uses ``landed`` when present.
     armed : bool
         Require the armed flag.
@@ -171,7 +171,7 @@ def select_segment(frame: pd.DataFrame, *, armed: bool = True, min_throttle: flo
     landed = frame[schema.LANDED].to_numpy(dtype=bool) if schema.LANDED in frame else np.zeros(t.size, bool)
     flight = is_armed & (throttle >= min_throttle) & ~landed
     tilt = tilt_angle(_column(frame, "theta"), _column(frame, "phi"))
-    rate = np.max(np.abs(np.column_stack([_column(frame, c) for c in schema.RATES])), axis=1)
+    rate = np.max(np.abs(np.column_stack([_column(frame, c) for c in schema.BODY_RATES])), axis=1)
     steady = (tilt <= max_tilt) & (rate <= max_rate)
 
     runs = [(i0, i1) for i0, i1 in _runs(flight)]

@@ -1,0 +1,31 @@
+"""Attitude kinematics: the body angular rates p, q, r from the ZYX Euler angles and their rates.
+
+Angles (psi, theta, phi) are yaw, pitch, roll of the ZYX convention (the body frame reached by a yaw
+psi about z, a pitch theta about the new y, a roll phi about the newest x). The body angular velocity
+(p about the body x, q about y, r about z) is exactly
+
+    p = phi_dot − psi_dot sin(theta)
+    q = theta_dot cos(phi) + psi_dot sin(phi) cos(theta)
+    r = −theta_dot sin(phi) + psi_dot cos(phi) cos(theta)
+
+The two coincide only at level attitude (theta = phi = 0). Every array here is in the order of
+`quadfdd.schema.AXES` (yaw, pitch, roll): angles (psi, theta, phi), Euler rates (psi_dot, theta_dot,
+phi_dot), body rates (r, q, p), as `schema.EULER_RATES` and `schema.BODY_RATES`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def body_rates(angles, euler_rates) -> np.ndarray:
+    """Body rates (r, q, p) (rad/s) of shape (..., 3) from angles (psi, theta, phi) (rad) and their
+    rates (psi_dot, theta_dot, phi_dot) (rad/s), both (..., 3)."""
+    angles, euler_rates = np.asarray(angles, dtype=float), np.asarray(euler_rates, dtype=float)
+    theta, phi = angles[..., 1], angles[..., 2]
+    psi_dot, theta_dot, phi_dot = euler_rates[..., 0], euler_rates[..., 1], euler_rates[..., 2]
+    yaw_share = psi_dot * np.cos(theta)
+    p = phi_dot - psi_dot * np.sin(theta)
+    q = theta_dot * np.cos(phi) + yaw_share * np.sin(phi)
+    r = -theta_dot * np.sin(phi) + yaw_share * np.cos(phi)
+    return np.stack([r, q, p], axis=-1)
