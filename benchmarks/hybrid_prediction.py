@@ -27,7 +27,7 @@ from quadfdd import schema  # noqa: E402
 def true_accelerations(frame, params):
     from quadfdd.plant.dynamics import RotorState, full_dynamics
 
-    x = frame[schema.true_of(schema.ANGLES + schema.RATES + schema.rotor_speeds(params.n_motors))].to_numpy()
+    x = frame[schema.true_of(schema.ANGLES + schema.EULER_RATES + schema.rotor_speeds(params.n_motors))].to_numpy()
     v = frame[schema.true_of(schema.voltages(params.n_motors))].to_numpy()
     return full_dynamics(params, x, v, RotorState.healthy(params, len(x)))[:, 3:6]
 

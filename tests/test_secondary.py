@@ -144,7 +144,7 @@ def test_a_model_saved_before_the_rates_were_told_apart_asks_to_be_refitted(trai
     meta, arrays = SecondaryVariables(HoverParams()).fit(train).to_bundle()
     assert meta["rates"] == schema.EULER_RATES
     old = {k: v for k, v in meta.items() if k != "rates"}
-    with pytest.raises(QuadfddError, match="older quadfdd.*refit it"):
+    with pytest.raises(QuadfddError, match="older quadfdd.*refit it on its training data"):
         SecondaryVariables(HoverParams()).restore(old, arrays)
     with pytest.raises(QuadfddError, match="neither"):
         SecondaryVariables(HoverParams()).restore({**meta, "rates": ["phi_dot", "theta_dot", "psi_dot"]}, arrays)

@@ -34,5 +34,9 @@ def require(module: str, extra: str):
         ) from exc
 
 
+class OutdatedModelError(QuadfddError):
+    """A saved model an older quadfdd wrote, which this one cannot read the same way: refit it."""
+
+
 class UsageError(QuadfddError):
     """The command line itself is wrong (a bad option value or combination): exit status 2."""

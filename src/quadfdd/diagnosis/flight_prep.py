@@ -12,6 +12,9 @@
 3. **Rotor speeds**: estimated rotor speeds (no ESC rpm; `meta["estimated"]`) are the commands passed
    through a motor model, so the rotor-level variables built on them would only repeat the voltages.
    They are dropped: the rotor stage is then absent, and the result says so.
+
+The rates stay what the log has, the body rates ``r, q, p`` (the angle transform does not touch
+them): the flight model's torques and effectiveness residuals read those (`quadfdd.model.secondary`).
 """
 
 from __future__ import annotations

@@ -28,7 +28,7 @@ from quadfdd.diagnosis.variables import (
     stage_variables,
     type_of,
 )
-from quadfdd.errors import NotFittedError, QuadfddError
+from quadfdd.errors import NotFittedError, OutdatedModelError, QuadfddError
 from quadfdd.estimator import ParamsMixin
 from quadfdd.io.dataset import check_columns, positions_in_runs, run_order, run_rows, sample_period
 from quadfdd.jsonutil import all_finite
@@ -832,6 +832,8 @@ class DoubleGranularityFDD(ParamsMixin):
                 self.centering_ = TrajectoryCentering.from_dict({"meta": meta["centering_state"], "arrays": sub})
             self.calibration_ = dict(meta.get("calibration") or {"status": "off", "scale": None, "reason": ""})
             self._check_loaded(path)
+        except OutdatedModelError as exc:
+            raise OutdatedModelError(f"{path}: {exc}") from None
         except QuadfddError as exc:
             raise QuadfddError(f"{path}: the model file is damaged ({exc}); refit it with 'quadfdd fit'") from None
         except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as exc:

@@ -11,6 +11,11 @@ Stages (paper Section 4.4 and Tables 4 and 7):
   ``effectiveness``: effectiveness residuals r_eff_i (and trim residuals r_trim_i on free-flying
   vehicles) in the motor stage, from body rates and commands alone; no rotor stage (effectiveness
   cannot tell a damaged rotor from a weak motor: the component type reads "motor").
+
+Which rates they come from (`quadfdd.model.secondary`): the gyroscopic torques ``tau_b_*``, ``tau_r_*``
+from the Euler-angle rates ``psi_dot, theta_dot, phi_dot`` in simulation (the paper's model), from the
+body rates ``r, q, p`` on flight logs (Euler's rigid-body equations); ``r_eff_*`` from the body rates
+always. The detection stage reads no rates.
 """
 
 from __future__ import annotations

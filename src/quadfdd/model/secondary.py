@@ -34,7 +34,7 @@ import numpy as np
 import pandas as pd
 
 from quadfdd import schema
-from quadfdd.errors import NotFittedError, QuadfddError
+from quadfdd.errors import NotFittedError, OutdatedModelError, QuadfddError
 from quadfdd.estimator import ParamsMixin
 from quadfdd.io.dataset import frame_digest
 from quadfdd.model.motor_fit import FittedMotorModel
@@ -336,9 +336,9 @@ def _rates_named(rates) -> str:
 def _restored_rates(meta: dict) -> list[str] | None:
     """The `rates_` a bundle names; one clear error for a model saved before the columns were told apart."""
     if "rates" not in meta:
-        raise QuadfddError("the model was saved by an older quadfdd, whose rate columns psi_dot, theta_dot, phi_dot "
-                           "held body rates on flight logs and Euler-angle rates in simulation; refit it (flight "
-                           "logs now give the body rates as r, q, p)")
+        raise OutdatedModelError("the model was saved by an older quadfdd, whose columns psi_dot, theta_dot, phi_dot "
+                                 "held the body rates on flight logs (now r, q, p) and the Euler-angle rates in "
+                                 "simulation; refit it on its training data")
     rates = meta["rates"]
     if rates is not None and list(rates) not in (schema.EULER_RATES, schema.BODY_RATES):
         raise QuadfddError(f"the model's rate columns {rates!r} are neither {schema.EULER_RATES} nor "

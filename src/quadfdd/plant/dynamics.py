@@ -2,7 +2,9 @@
 
 All functions are vectorised over a leading batch axis (one row per simulated run).
 
-State X = [psi, theta, phi, psi_dot, theta_dot, phi_dot, Omega_1..Omega_n] (rad, rad/s).
+State X = [psi, theta, phi, psi_dot, theta_dot, phi_dot, Omega_1..Omega_n] (rad, rad/s): the
+stand's angles and their Euler-angle rates, in which the paper writes its model (the body rates
+r, q, p follow from them, `quadfdd.vehicle.kinematics`).
 Input V = applied (terminal) motor voltages (V). Per-rotor effectiveness arrays describe damage.
 
 Torques, rows (yaw, pitch, roll), with H = sum_i spin_i J_i Omega_i the rotors' angular momentum:
@@ -12,6 +14,9 @@ Torques, rows (yaw, pitch, roll), with H = sum_i spin_i J_i Omega_i the rotors' 
 The rotor terms are -omega x (0, 0, H) and the reaction of the rotors' acceleration; with the
 paper's Kt,c < 0 (front and back spinning along +z) they carry the opposite sign of the printed
 Eq. 3 in all three channels (`docs/design-notes.md` § Errata): the magnitudes are the same.
+The gyroscopic expressions are Euler's rigid-body equations (−ω × Jω, −ω × H) written in the body
+rates; the paper, and this model, put the Euler-angle rates in their place (exact at level attitude).
+The functions take whichever rates (yaw, pitch, roll) they are given.
 """
 
 from __future__ import annotations
@@ -88,7 +93,8 @@ def aerodynamic(drag_sum, pitch_sum, roll_sum):
 
 
 def body_gyroscopic(jxx, jyy, jzz, r, q, p):
-    """Body gyroscopic torques (yaw, pitch, roll) from the rates r = ψ̇, q = θ̇, p = φ̇."""
+    """Body gyroscopic torques (yaw, pitch, roll) from the rates about yaw r, pitch q, roll p (the body
+    rates; the stand model passes ψ̇, θ̇, φ̇)."""
     return (jxx - jyy) * q * p, (jzz - jxx) * r * p, (jyy - jzz) * r * q
 
 
@@ -146,7 +152,8 @@ def aerodynamic_torques(params: HoverParams, omega, rotors: RotorState):
 
 
 def body_gyroscopic_torques(params: HoverParams, rates):
-    """Body gyroscopic torques (yaw, pitch, roll) from rates (psi_dot, theta_dot, phi_dot), (..., 3)."""
+    """Body gyroscopic torques (yaw, pitch, roll) from rates (yaw, pitch, roll), (..., 3): (r, q, p) or the
+    stand model's (psi_dot, theta_dot, phi_dot)."""
     return np.stack(_body_gyroscopic(params, rates), axis=-1)
 
 
