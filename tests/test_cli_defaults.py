@@ -14,7 +14,7 @@ from quadfdd.cli.defaults import Default
 from quadfdd.diagnosis.fleet import diagnose_fleet
 from quadfdd.diagnosis.flight import FlightFDD, diagnose_log
 from quadfdd.io.export import export_log
-from quadfdd.io.logs import FlightLog
+from quadfdd.io.flightlog import FlightLog
 from quadfdd.io.mavlink_replay import send_flight
 from quadfdd.io.mavlink_stream import mavlink_samples
 from quadfdd.io.timeline.segments import select_segment

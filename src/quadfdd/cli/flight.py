@@ -17,7 +17,7 @@ from quadfdd.jsonutil import dumps
 #: the estimator and functions whose parameters the options set (their defaults are the options')
 FLIGHT_FDD = "quadfdd.diagnosis.flight:FlightFDD"
 #: flight kept out of training before the fault onset of a labelled --train log (s)
-ONSET_MARGIN = Default("quadfdd.io.logs:FlightLog.before_onset", "margin_s")
+ONSET_MARGIN = Default("quadfdd.io.flightlog:FlightLog.before_onset", "margin_s")
 
 
 def _budget_text(rate) -> str:
