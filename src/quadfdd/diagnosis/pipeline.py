@@ -28,7 +28,7 @@ from quadfdd.diagnosis.variables import (
     stage_variables,
     type_of,
 )
-from quadfdd.errors import NotFittedError, QuadfddError
+from quadfdd.errors import NotFittedError, OutdatedModelError, QuadfddError
 from quadfdd.estimator import ParamsMixin
 from quadfdd.io.dataset import check_columns, positions_in_runs, run_order, run_rows, sample_period
 from quadfdd.io.persist import nest, unnest
@@ -482,7 +482,7 @@ class DoubleGranularityFDD(ParamsMixin):
             raise QuadfddError("the data have no rows; give at least one run of samples")
         check_columns(frame, [schema.TIME] + schema.ANGLES + schema.voltages(self.params_.n_motors))
         m = self.params_.n_motors
-        used = [schema.TIME, *schema.ANGLES, *schema.RATES, *schema.voltages(m), *schema.commanded(m),
+        used = [schema.TIME, *schema.ANGLES, *schema.EULER_RATES, *schema.BODY_RATES, *schema.voltages(m), *schema.commanded(m),
                 *schema.rotor_speeds(m)]
         present = [c for c in used if c in frame.columns]
         twice = sorted({str(c) for c in frame.columns[frame.columns.duplicated()] if c in present})
@@ -823,6 +823,8 @@ class DoubleGranularityFDD(ParamsMixin):
                 self.centering_ = TrajectoryCentering.from_bundle(*unnest("centering", meta, arrays))
             self.calibration_ = dict(meta.get("calibration") or {"status": "off", "scale": None, "reason": ""})
             self._check_loaded(path)
+        except OutdatedModelError as exc:
+            raise OutdatedModelError(f"{path}: {exc}") from None
         except QuadfddError as exc:
             raise QuadfddError(f"{path}: the model file is damaged ({exc}); refit it with 'quadfdd fit'") from None
         except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as exc:

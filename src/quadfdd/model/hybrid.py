@@ -300,14 +300,14 @@ class HybridModel(ParamsMixin, Saved):
             a = self._prior_accel(angles, volts)
             if prior_only:
                 return a
-            values = dict(zip(schema.RATES, rates.T)) | dict(zip(volt_names, volts.T))
+            values = dict(zip(schema.EULER_RATES, rates.T)) | dict(zip(volt_names, volts.T))
             torques = {t.name: self.linearizers_[t.name].predict(np.column_stack([values[r] for r in t.regressors]))
                        for t in static}
             return a + self._terms_accel(pd.DataFrame(torques))
 
         if start not in ("measured", "true"):
             raise QuadfddError(f"start must be 'measured' or 'true', got {start!r}")
-        initial = schema.ANGLES + schema.RATES
+        initial = schema.ANGLES + schema.EULER_RATES
         if start == "true":
             initial = schema.true_of(initial)
             check_columns(frame, initial, "the data (start='true' needs the simulator's true angles and rates)")

@@ -22,8 +22,8 @@ def checked_frame(frame, n_motors: int, where: str) -> pd.DataFrame:
     """`frame` when it is a DataFrame holding finite angles, rates and voltages; else one clear error."""
     if not isinstance(frame, pd.DataFrame):
         raise QuadfddError(f"{where} must be a pandas DataFrame with the dataset columns, got {type(frame).__name__}")
-    check_columns(frame, [schema.TIME] + schema.ANGLES + schema.RATES + schema.voltages(n_motors), where)
-    cols = schema.ANGLES + schema.RATES + schema.voltages(n_motors)
+    check_columns(frame, [schema.TIME] + schema.ANGLES + schema.EULER_RATES + schema.voltages(n_motors), where)
+    cols = schema.ANGLES + schema.EULER_RATES + schema.voltages(n_motors)
     values = frame[cols].to_numpy(dtype=float)
     if not np.all(np.isfinite(values)):
         bad = [c for c, ok in zip(cols, np.isfinite(values).all(axis=0)) if not ok]
@@ -45,16 +45,16 @@ def term_targets(frame: pd.DataFrame, terms, params) -> tuple[dict, str]:
     rotor speeds (``"measurements"``).
     """
     m = params.n_motors
-    true_cols = schema.true_of(schema.RATES + schema.rotor_speeds(m) + schema.voltages(m))
+    true_cols = schema.true_of(schema.EULER_RATES + schema.rotor_speeds(m) + schema.voltages(m))
     if set(true_cols) <= set(frame.columns):
-        rates = frame[schema.true_of(schema.RATES)].to_numpy()
+        rates = frame[schema.true_of(schema.EULER_RATES)].to_numpy()
         omega = frame[schema.true_of(schema.rotor_speeds(m))].to_numpy()
         volts = frame[schema.true_of(schema.voltages(m))].to_numpy()
         return {t.name: t.value(params, rates, omega, volts) for t in terms}, "true state"
     check_columns(frame, schema.rotor_speeds(m), "the training data (without *_true columns the rotor "
                   "terms are computed from measured rotor speeds)")
     sec = SecondaryVariables(params, residuals=()).fit(frame).transform(frame)  # the physics columns
-    measured = [frame[c].to_numpy() for c in (schema.RATES, schema.rotor_speeds(m), schema.voltages(m))]
+    measured = [frame[c].to_numpy() for c in (schema.EULER_RATES, schema.rotor_speeds(m), schema.voltages(m))]
     out = {}
     for t in terms:
         col = secondary_column(t)
