@@ -29,7 +29,7 @@ from quadfdd.diagnosis.parts import PARTS, options_of, parts_from_options
 from quadfdd.diagnosis.result import Diagnosis, StageResult
 from quadfdd.diagnosis.run_window import RunWindow
 from quadfdd.diagnosis.stages import STAGES, StageVariables, score_stage
-from quadfdd.errors import NotFittedError, QuadfddError
+from quadfdd.errors import NotFittedError, OutdatedModelError, QuadfddError
 from quadfdd.estimator import Instance, Options, ParamsMixin
 from quadfdd.io.dataset import check_dataset, positions_in_runs, run_order, run_rows, sample_period
 from quadfdd.io.persist import nest, unnest
@@ -396,6 +396,8 @@ class DoubleGranularityFDD(ParamsMixin):
                 self.centering_ = TrajectoryCentering.from_bundle(*unnest("centering", meta, arrays))
             self.calibration_ = dict(meta.get("calibration") or {"status": "off", "scale": None, "reason": ""})
             self._check_loaded(path)
+        except OutdatedModelError as exc:
+            raise OutdatedModelError(f"{path}: {exc}") from None
         except QuadfddError as exc:
             raise QuadfddError(f"{path}: the model file is damaged ({exc}); refit it with 'quadfdd fit'") from None
         except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as exc:

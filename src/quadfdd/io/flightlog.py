@@ -101,7 +101,7 @@ class FlightLog:
         import matplotlib.pyplot as plt
 
         n = self.n_motors
-        groups = columns or [schema.ANGLES, schema.RATES, schema.voltages(n), schema.rotor_speeds(n)]
+        groups = columns or [schema.ANGLES, schema.BODY_RATES, schema.voltages(n), schema.rotor_speeds(n)]
         groups = [[c for c in g if c in self.frame] for g in groups]
         groups = [g for g in groups if g]
         fig, axes = plt.subplots(len(groups), 1, sharex=True, figsize=(9, 2.2 * len(groups)), squeeze=False)

@@ -60,7 +60,6 @@ from quadfdd.plant.controller import LQRController
 from quadfdd.plant.prior import prior_model, prior_offset
 from quadfdd.vehicle.params import HoverParams, params_from_dict, params_to_dict
 
-KIND = "hybrid-model"
 ACCELS = ["psi_ddot", "theta_ddot", "phi_ddot"]
 
 
@@ -301,14 +300,14 @@ class HybridModel(ParamsMixin, Saved):
             a = self._prior_accel(angles, volts)
             if prior_only:
                 return a
-            values = dict(zip(schema.RATES, rates.T)) | dict(zip(volt_names, volts.T))
+            values = dict(zip(schema.EULER_RATES, rates.T)) | dict(zip(volt_names, volts.T))
             torques = {t.name: self.linearizers_[t.name].predict(np.column_stack([values[r] for r in t.regressors]))
                        for t in static}
             return a + self._terms_accel(pd.DataFrame(torques))
 
         if start not in ("measured", "true"):
             raise QuadfddError(f"start must be 'measured' or 'true', got {start!r}")
-        initial = schema.ANGLES + schema.RATES
+        initial = schema.ANGLES + schema.EULER_RATES
         if start == "true":
             initial = schema.true_of(initial)
             check_columns(frame, initial, "the data (start='true' needs the simulator's true angles and rates)")
@@ -357,7 +356,7 @@ class HybridModel(ParamsMixin, Saved):
                          "paper entries": term.paper_entries, "fit error": _round(self.fit_error_[term.name])})
         return rows
 
-    BUNDLE_KIND = KIND
+    BUNDLE_KIND = "hybrid-model"
 
     def to_bundle(self) -> tuple[dict, dict]:
         """(meta, arrays) of the fitted model (see `quadfdd.io.persist`); `save` writes them to a file."""

@@ -25,8 +25,8 @@ def assemble(params, terms, linearizers: dict, operating_point: dict):
     m = params.n_motors
     a6, b6, _ = prior_model(params)
     inertia = channel_inertia(params)
-    x0 = {**dict(zip(schema.RATES, operating_point["rates"])), **dict(zip(schema.voltages(m), operating_point["volts"]))}
-    blocks, names = [], list(schema.ANGLES + schema.RATES)
+    x0 = {**dict(zip(schema.EULER_RATES, operating_point["rates"])), **dict(zip(schema.voltages(m), operating_point["volts"]))}
+    blocks, names = [], list(schema.ANGLES + schema.EULER_RATES)
     c6 = prior_offset(params).copy()
     for term in terms:
         lin = linearizers[term.name]
