@@ -38,5 +38,13 @@ class OutdatedModelError(QuadfddError):
     """A saved model an older quadfdd wrote, which this one cannot read the same way: refit it."""
 
 
+class DamagedModelError(QuadfddError):
+    """A saved model whose contents `fit` could not have written: `reason` says what, `remedy` what to do."""
+
+    def __init__(self, reason: str, remedy: str):
+        self.reason, self.remedy = reason, remedy
+        super().__init__(f"the model file is damaged or incomplete ({reason}); {remedy}")
+
+
 class UsageError(QuadfddError):
     """The command line itself is wrong (a bad option value or combination): exit status 2."""

@@ -72,7 +72,7 @@ from quadfdd.diagnosis.logscore import (  # noqa: F401
     summary_row,
 )
 from quadfdd.diagnosis.namer import Namer
-from quadfdd.errors import NotFittedError, QuadfddError
+from quadfdd.errors import DamagedModelError, NotFittedError, QuadfddError
 from quadfdd.estimator import Instance, Interval, Options, ParamsMixin
 from quadfdd.io.persist import Saved, nest, unnest
 from quadfdd.monitoring.pca import PCAMonitor
@@ -385,7 +385,10 @@ class FlightFDD(ParamsMixin, Saved):
             self.trained_on_, self.notes_ = meta["trained_on"], meta["notes"]
             self.healthy_s_ = meta.get("healthy_s")
             self.envelope_ = Envelope.from_bundle(*unnest("envelope", meta, arrays))
-            self.fdd_ = DoubleGranularityFDD.from_bundle(*unnest("pipeline", meta, arrays), "its pipeline")
+            try:
+                self.fdd_ = DoubleGranularityFDD.from_bundle(*unnest("pipeline", meta, arrays))
+            except DamagedModelError as exc:
+                raise ValueError(f"its pipeline: {exc.reason}") from None
             if not self.fdd_.variables.causal:
                 raise ValueError("its pipeline is not causal")
             if not (np.isfinite(self.rate_hz_) and self.rate_hz_ > 0):

@@ -29,19 +29,20 @@ from quadfdd.diagnosis.parts import PARTS, options_of, parts_from_options
 from quadfdd.diagnosis.result import Diagnosis, StageResult
 from quadfdd.diagnosis.run_window import RunWindow
 from quadfdd.diagnosis.stages import STAGES, StageVariables, score_stage
-from quadfdd.errors import NotFittedError, OutdatedModelError, QuadfddError
+from quadfdd.errors import DamagedModelError, NotFittedError, OutdatedModelError, QuadfddError
 from quadfdd.estimator import Instance, Options, ParamsMixin
 from quadfdd.io.dataset import check_dataset, positions_in_runs, run_order, run_rows, sample_period
-from quadfdd.io.persist import nest, unnest
+from quadfdd.io.persist import Saved, nest, unnest
 from quadfdd.jsonutil import all_finite
 from quadfdd.monitoring.pca import PCAMonitor
 from quadfdd.monitoring.trajectory import TrajectoryCentering
 from quadfdd.vehicle.params import HoverParams, params_from_dict, params_to_dict
 
 CENTERINGS = ("trajectory", "global")
-BUNDLE_KIND = "double-granularity-fdd"
+#: what to do with a damaged model file
+REFIT = "refit it with 'quadfdd fit'"
 
-class DoubleGranularityFDD(ParamsMixin):
+class DoubleGranularityFDD(Saved, ParamsMixin):
     """Double-granularity fault detection and diagnosis.
 
     Parameters
@@ -94,6 +95,7 @@ class DoubleGranularityFDD(ParamsMixin):
         The detection limits are the α-limits times ``scale``.
     """
 
+    BUNDLE_KIND = "double-granularity-fdd"
     _parameter_constraints = {"params": [None, Instance(HoverParams)], "centering": [Options(*CENTERINGS)],
                               **{name: [Instance(part)] for name, part in PARTS.items()}}
 
@@ -335,13 +337,6 @@ class DoubleGranularityFDD(ParamsMixin):
         return diag
 
     # ---------------------------------------------------------------------- persistence
-    def save(self, path):
-        """Save as a zip of JSON and .npz (no pickle)."""
-        from quadfdd.io.persist import save_bundle
-
-        meta, arrays = self.to_bundle()
-        return save_bundle(path, BUNDLE_KIND, meta, arrays)
-
     def to_bundle(self) -> tuple[dict, dict]:
         """(meta, arrays) of a bundle (see `quadfdd.io.persist`), for models that nest this one."""
         self._check_fitted()
@@ -357,16 +352,9 @@ class DoubleGranularityFDD(ParamsMixin):
         return nest(meta, {}, parts)
 
     @classmethod
-    def load(cls, path) -> DoubleGranularityFDD:
-        """Load a model saved by `save`; refuses other formats and versions with a clear message."""
-        from quadfdd.io.persist import load_bundle
-
-        meta, arrays = load_bundle(path, BUNDLE_KIND)
-        return cls.from_bundle(meta, arrays, path)
-
-    @classmethod
-    def from_bundle(cls, meta: dict, arrays: dict, path="the model") -> DoubleGranularityFDD:
-        """The model from the (meta, arrays) of `to_bundle`; `path` names the source in errors."""
+    def from_bundle(cls, meta: dict, arrays: dict) -> DoubleGranularityFDD:
+        """The model from the (meta, arrays) of `to_bundle`, every value checked as `fit` leaves it
+        (`DamagedModelError` otherwise; `load` names the file)."""
         from quadfdd.monitoring import PCAMonitor
 
         try:
@@ -395,14 +383,11 @@ class DoubleGranularityFDD(ParamsMixin):
             if "centering" in meta:
                 self.centering_ = TrajectoryCentering.from_bundle(*unnest("centering", meta, arrays))
             self.calibration_ = dict(meta.get("calibration") or {"status": "off", "scale": None, "reason": ""})
-            self._check_loaded(path)
-        except OutdatedModelError as exc:
-            raise OutdatedModelError(f"{path}: {exc}") from None
-        except QuadfddError as exc:
-            raise QuadfddError(f"{path}: the model file is damaged ({exc}); refit it with 'quadfdd fit'") from None
-        except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as exc:
-            raise QuadfddError(f"{path}: the model file is incomplete or damaged ({exc}); refit it with "
-                               "'quadfdd fit'") from exc
+            self._check_loaded()
+        except OutdatedModelError:
+            raise
+        except (QuadfddError, KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as exc:
+            raise DamagedModelError(str(exc), REFIT) from None
         return self
 
     def _check_rate(self, data) -> None:
@@ -414,7 +399,7 @@ class DoubleGranularityFDD(ParamsMixin):
             raise QuadfddError(f"the data are sampled every {got:g} s ({1 / got:.4g} Hz) but the model was fitted on "
                                f"data sampled every {trained:g} s ({1 / trained:.4g} Hz); resample the data or refit")
 
-    def _check_loaded(self, path) -> None:
+    def _check_loaded(self) -> None:
         """Refuse a loaded model whose parts `fit` could not have produced together."""
         self._validate_params()
         if not all_finite(params_to_dict(self.params_)):
