@@ -36,7 +36,8 @@ MAX_DATASET_BYTES = 4 << 30
               help=PARAMS_HELP)
 @click.option("--rates", default=Default("quadfdd.vehicle.sensors:SensorConfig", "rates"), show_default=True,
               type=click.Choice(["filter", "true"]),
-              help="Measured rates from the derivative filter or the true state.")
+              help="Measured Euler-angle rates (and the body rates r, q, p from them) from the derivative filter "
+                   "or the true state.")
 @click.option("--seed", default=Default(MAKE_DATASET, "seed"), show_default=True, type=click.IntRange(min=0),
               help="Random seed.")
 @click.option("--out", "out", default="data.csv", show_default=True, type=click.Path(dir_okay=False),

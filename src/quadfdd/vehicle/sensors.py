@@ -21,7 +21,7 @@ class SensorConfig:
     encoder_step : float
         Angle quantisation (rad); 0 disables it.
     rates : {"filter", "true"}
-        Rates from the Quanser derivative filter on the quantised angles, or the true rates.
+        Euler-angle rates from the Quanser derivative filter on the quantised angles, or the true ones.
     filter_hz, filter_zeta : float
         Natural frequency (Hz) and damping of the second-order derivative filter (Quanser: 20 Hz, 0.6).
     voltage_noise : float
