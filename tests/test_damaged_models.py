@@ -206,6 +206,7 @@ FLIGHT_EDITS = {
     "nan segment threshold": lambda meta, arrays: meta["options"].__setitem__(
         "segment", {**(meta["options"]["segment"] or {}), "min_throttle": NAN}),
     "nan pipeline mean": lambda meta, arrays: arrays["pipeline/monitors/detection/mean"].__setitem__(0, NAN),
+    "nan pipeline persistence": entry("pipeline.options.alarm.persistence", NAN),
 }
 
 
@@ -228,5 +229,6 @@ def test_edited_flight_models_are_refused(flight_model, tmp_path, name):
     assert FlightFDD.load(write(tmp_path / "same.zip", *parts(flight_model))).rate_hz_ > 0
     meta, arrays = edited(*parts(flight_model), FLIGHT_EDITS[name])
     with pytest.raises(QuadfddError) as info:
-        FlightFDD.load(write(tmp_path / "edited.zip", json.dumps(meta).encode(), arrays))
-    assert "\n" not in str(info.value)
+        FlightFDD.load(write(tmp_path / "edited.zip", json.dumps(meta, allow_nan=True).encode(), arrays))
+    # one line, and the remedy is the flight model's (a damaged pipeline inside it is not refitted by 'quadfdd fit')
+    assert "\n" not in str(info.value) and "'quadfdd log --train" in str(info.value), str(info.value)

@@ -72,7 +72,7 @@ from quadfdd.diagnosis.logscore import (  # noqa: F401
     summary_row,
 )
 from quadfdd.diagnosis.namer import Namer
-from quadfdd.errors import DamagedModelError, NotFittedError, QuadfddError
+from quadfdd.errors import DamagedModelError, NotFittedError, OutdatedModelError, QuadfddError
 from quadfdd.estimator import Instance, Interval, Options, ParamsMixin
 from quadfdd.io.persist import Saved, nest, unnest
 from quadfdd.monitoring.pca import PCAMonitor
@@ -398,9 +398,10 @@ class FlightFDD(ParamsMixin, Saved):
                 raise ValueError("its options hold a value fit never writes (not finite, or an unknown angle input)")
             if set(self.angles_used_) != set(schema.ANGLES):
                 raise ValueError(f"its angle inputs {sorted(self.angles_used_)} are not psi, theta, phi")
-        except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as exc:
-            raise QuadfddError(f"the model file is incomplete or damaged ({exc}); refit it with "
-                               "'quadfdd log --train ... --save'") from None
+        except OutdatedModelError:
+            raise
+        except (QuadfddError, KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as exc:
+            raise DamagedModelError(str(exc), "refit it with 'quadfdd log --train ... --save'") from None
         return self
 
 
