@@ -1,7 +1,7 @@
 """The README's result tables, generated from `quadfdd evaluate` output (never transcribed by hand).
 
     quadfdd evaluate --seeds 10 --runs 2 --healthy-runs 12 --json > evaluation.json
-    quadfdd evaluate --seeds 40 --faults "" --methods residual --healthy-runs 12 --json > false_alarms.json
+    quadfdd evaluate --seeds 40 --faults "" --methods residual,effectiveness --healthy-runs 12 --json > false_alarms.json
     PYTHONPATH=src python benchmarks/readme_tables.py evaluation.json [false_alarms.json] [--readme README.md] \
         [--reproduce-seeds 10]
 
