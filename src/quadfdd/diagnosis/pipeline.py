@@ -340,7 +340,7 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
     def to_bundle(self) -> tuple[dict, dict]:
         """(meta, arrays) of a bundle (see `quadfdd.io.persist`), for models that nest this one."""
         self._check_fitted()
-        meta = {"params": params_to_dict(self.params_), "options": self._options(),
+        meta = {"params": params_to_dict(self.params_), "options": options_of(self),
                 "variables": self.variables_, "skipped": self.skipped_, "n_train_runs": self.n_train_runs_,
                 "fine_used": getattr(self, "fine_used_", {}),
                 "calibration": self.calibration_, "sample_period": getattr(self, "sample_period_", None),
@@ -355,8 +355,6 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
     def from_bundle(cls, meta: dict, arrays: dict) -> DoubleGranularityFDD:
         """The model from the (meta, arrays) of `to_bundle`, every value checked as `fit` leaves it
         (`DamagedModelError` otherwise; `load` names the file)."""
-        from quadfdd.monitoring import PCAMonitor
-
         try:
             self = cls(params=params_from_dict(meta["params"]), **parts_from_options(meta["options"]))
             decimate = meta["decimate"]
@@ -392,7 +390,7 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
 
     def _check_rate(self, data) -> None:
         """Refuse data sampled at another rate than the training data: every statistic, persistence and
-        time-indexed mean is in samples (models saved before 0.2 have no rate and are not checked)."""
+        time-indexed mean is in samples (training data without a known rate leave nothing to check)."""
         trained = getattr(self, "sample_period_", None)
         got = sample_period(data) if isinstance(data, pd.DataFrame) else None
         if trained and got and abs(got - trained) > 1e-3 * trained:
@@ -425,9 +423,6 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
             value = cal.get(key)
             if value is not None and not (_is_real(value) and value > 0):
                 raise QuadfddError(f"its false-alarm calibration {key} is {value!r}, not a positive number")
-
-    def _options(self) -> dict:
-        return options_of(self)
 
 
 def _is_whole(value) -> bool:
