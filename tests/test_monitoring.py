@@ -627,3 +627,26 @@ def test_load_refuses_a_bundle_of_another_kind_or_a_newer_monitor(tmp_path):
         zf.writestr("arrays.npz", arrays)
     with pytest.raises(QuadfddError, match="pca-monitor in layout 2.*reads up to layout 1: upgrade quadfdd"):
         PCAMonitor.load(path)
+
+
+def test_trajectory_centering_is_the_per_index_mean_and_spread_across_runs():
+    """Against numpy directly (no smoothing, no floor): at each sample index the deviation from the
+    runs' mean there, scaled by their spread there and by the variable's overall spread; it learns every
+    variable of the frame it is given (not its run and time columns)."""
+    from quadfdd.monitoring.trajectory import TrajectoryCentering
+
+    rng = np.random.default_rng(8)
+    n_runs, n = 6, 40
+    base = np.sin(np.linspace(0, 3, n))[:, None] * [1.0, -2.0]
+    x = base[None] + rng.normal(scale=[0.1, 0.3], size=(n_runs, n, 2))
+    frame = pd.DataFrame({"run": np.repeat(np.arange(n_runs), n), "t": np.tile(np.arange(n) * 0.02, n_runs),
+                          "a": x[..., 0].ravel(), "b": x[..., 1].ravel()})
+    cen = TrajectoryCentering(smooth=1, floor=0.0).fit(frame)
+    assert cen.columns_ == ["a", "b"]
+    mean, std = x.mean(axis=0), x.std(axis=0, ddof=1)
+    overall = np.sqrt(((x - mean) ** 2).mean(axis=(0, 1)))
+    np.testing.assert_allclose(cen.mean_, mean, rtol=1e-12)
+    np.testing.assert_allclose(cen.spread_, std, rtol=1e-12)
+    got = cen.transform(frame)[["a", "b"]].to_numpy().reshape(n_runs, n, 2)
+    np.testing.assert_allclose(got, (x - mean) * overall / std, rtol=1e-10)
+    assert cen.transform(frame)["t"].equals(frame["t"])

@@ -152,7 +152,7 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
         self.monitors_ = {}
         for stage, have in self.variables_.items():
             if stage == "detection" and self.centering == "trajectory" and raw[schema.RUN].nunique() >= 3:
-                self.centering_ = TrajectoryCentering().fit(raw, have)
+                self.centering_ = TrajectoryCentering().fit(raw[[schema.RUN, *have]])
             x = self._center(feats) if stage == "detection" else feats
             self.monitors_[stage] = self.new_monitor().fit(x[have])
         if "detection" not in self.monitors_:

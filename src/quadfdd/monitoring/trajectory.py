@@ -51,9 +51,10 @@ class TrajectoryCentering(ParamsMixin):
         self.floor = floor
         self.tail = tail
 
-    def fit(self, frame: pd.DataFrame, columns) -> TrajectoryCentering:
-        """Learn the trajectory of `columns` over the runs of `frame` (rows in time order per run)."""
-        columns = list(columns)
+    def fit(self, frame: pd.DataFrame) -> TrajectoryCentering:
+        """Learn the trajectory of every variable of `frame` (all but its run, time and label columns)
+        over its runs (rows in time order per run)."""
+        columns = [c for c in frame.columns if c not in (schema.RUN, schema.TIME, *schema.LABEL_COLUMNS)]
         keys = frame[schema.RUN].to_numpy() if schema.RUN in frame.columns else np.zeros(len(frame))
         return self.fit_array(frame[columns].to_numpy(dtype=float), keys, columns)
 
@@ -99,7 +100,7 @@ class TrajectoryCentering(ParamsMixin):
 
     def _check_fitted(self):
         if not hasattr(self, "mean_"):
-            raise NotFittedError("TrajectoryCentering is not fitted: call fit(frame, columns) first")
+            raise NotFittedError("TrajectoryCentering is not fitted: call fit(frame) first")
 
     def transform(self, frame: pd.DataFrame) -> pd.DataFrame:
         """`frame` with its `columns_` replaced by their deviations from the trajectory (index = position in run)."""
