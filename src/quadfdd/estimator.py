@@ -101,6 +101,11 @@ class ParamsMixin:
         sig = inspect.signature(cls.__init__)
         return [n for n, p in sig.parameters.items() if n != "self" and p.kind is p.POSITIONAL_OR_KEYWORD]
 
+    def __repr__(self) -> str:
+        """``Class(name=value, ...)`` of the constructor parameters, as scikit-learn shows an estimator."""
+        args = ", ".join(f"{k}={v!r}" for k, v in self.get_params(deep=False).items())
+        return f"{type(self).__name__}({args})"
+
     def get_params(self, deep: bool = True) -> dict:
         """Constructor parameters as a dict; with `deep`, a part's own as ``part__name`` as well."""
         out = {name: getattr(self, name) for name in self._param_names()}

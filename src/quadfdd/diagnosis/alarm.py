@@ -39,9 +39,6 @@ class AlarmRule(ParamsMixin):
         self.persistence = persistence
         self.slow_s = slow_s
 
-    def __repr__(self) -> str:
-        return f"AlarmRule(persistence={self.persistence!r}, slow_s={self.slow_s!r})"
-
     def slow_window(self, frame) -> int | None:
         """`slow_s` in samples of `frame` (None without a slow window)."""
         if self.slow_s is None or len(frame) < 2:

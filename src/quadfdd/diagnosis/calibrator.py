@@ -53,9 +53,6 @@ class Calibrator(ParamsMixin):
         self.unit = unit
         self.block_s = block_s
 
-    def __repr__(self) -> str:
-        return f"Calibrator(false_alarm_rate={self.false_alarm_rate!r}, unit={self.unit!r}, block_s={self.block_s!r})"
-
     def groups(self, raw) -> tuple[np.ndarray, float | None]:
         """Held-out group of every row (runs, or blocks of `block_s` s) and a block's length in minutes."""
         runs = raw[schema.RUN].to_numpy()

@@ -56,10 +56,6 @@ class Namer(ParamsMixin):
         self.explain_s = explain_s
         self.name_share = name_share
 
-    def __repr__(self) -> str:
-        return (f"Namer(contribution={self.contribution!r}, statistic_rule={self.statistic_rule!r}, "
-                f"explain_s={self.explain_s!r}, name_share={self.name_share!r})")
-
     def window(self, run: pd.DataFrame) -> int | None:
         """`explain_s` in samples of `run` (None: to the end of the run)."""
         if self.explain_s is None or len(run) < 2:

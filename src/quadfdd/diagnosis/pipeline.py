@@ -110,10 +110,6 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
         self.calibrator = Calibrator() if calibrator is None else calibrator
         self.namer = Namer() if namer is None else namer
 
-    def __repr__(self) -> str:
-        shown = ", ".join(f"{k}={v!r}" for k, v in self.get_params(deep=False).items() if v is not None)
-        return f"DoubleGranularityFDD({shown})"
-
     # ------------------------------------------------------------------------------ fit
     @property
     def params_(self) -> HoverParams:

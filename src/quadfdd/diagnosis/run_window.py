@@ -42,9 +42,6 @@ class RunWindow(ParamsMixin):
         self.decimate = decimate
         self.min_samples = min_samples
 
-    def __repr__(self) -> str:
-        return f"RunWindow(settle={self.settle!r}, decimate={self.decimate!r}, min_samples={self.min_samples!r})"
-
     def factor(self, rate_hz: float) -> int:
         """The decimation factor for data at `rate_hz` (``"auto"``: down to `MONITOR_RATE_HZ`)."""
         if self.decimate != "auto":

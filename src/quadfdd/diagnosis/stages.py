@@ -62,9 +62,6 @@ class StageVariables(ParamsMixin):
         self.secondary = secondary
         self.causal = causal
 
-    def __repr__(self) -> str:
-        return f"StageVariables(fine={self.fine!r}, secondary={self.secondary!r}, causal={self.causal!r})"
-
     def secondary_part(self, params, residuals=None):
         """The unfitted secondary variables (`residuals=()`: the physics variables alone)."""
         from quadfdd.model.secondary import SecondaryVariables

@@ -118,10 +118,6 @@ class PCAMonitor(ParamsMixin, Saved):
     # ----------------------------------------------------------------- estimator contract
     # get_params / set_params: `quadfdd.estimator.ParamsMixin`, from the constructor's signature
 
-    def __repr__(self) -> str:
-        args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
-        return f"PCAMonitor({args})"
-
     def __sklearn_tags__(self):
         """scikit-learn's description of this estimator: an unsupervised transformer (scores) and outlier scorer.
 
