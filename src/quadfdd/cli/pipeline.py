@@ -58,19 +58,6 @@ LIMIT_FORMS = {"empirical": {"t2_limit": "empirical", "spe_limit": "empirical"},
                "f": {"t2_limit": "f", "spe_limit": "jackson-mudholkar"}}
 
 
-def data_rate(frame) -> float:
-    """Sampling rate (Hz) of a dataset: one over the median time step within runs (NaN if unknown)."""
-    from quadfdd.io.dataset import sample_period
-
-    period = sample_period(frame)
-    return 1.0 / period if period else float("nan")
-
-
-def simulated(frame) -> bool:
-    """Whether a dataset comes from `quadfdd simulate` (it carries the noise-free ``*_true`` columns)."""
-    return any(str(c).endswith("_true") for c in frame.columns)
-
-
 def parse_decimate(text):
     """--decimate: 'auto' or a whole number >= 1 (the pipeline's `RunWindow.decimate`)."""
     from quadfdd.errors import UsageError
@@ -175,13 +162,14 @@ def fit_command(healthy_data, out, fine, contribution, settle, decimate, limits,
     from quadfdd.diagnosis.namer import Namer
     from quadfdd.diagnosis.run_window import RunWindow
     from quadfdd.diagnosis.stages import StageVariables
+    from quadfdd.io.dataset import is_simulated
     from quadfdd.monitoring.pca import PCAMonitor
     from quadfdd.vehicle.airframe import airframe_preset
     from quadfdd.vehicle.params import HoverParams
 
     notes = []
     if airframe == "auto":
-        airframe = "quanser-hover" if simulated(frame) else "quad-x"
+        airframe = "quanser-hover" if is_simulated(frame) else "quad-x"
         if airframe == "quad-x":
             notes.append("airframe taken as quad-x (not simulated data: a flight log's motor order); "
                          "give --airframe for another")
@@ -190,7 +178,8 @@ def fit_command(healthy_data, out, fine, contribution, settle, decimate, limits,
                                centering=centering, window=RunWindow(settle=settle, decimate=decimate),
                                calibrator=Calibrator(false_alarm_rate=budget),
                                namer=Namer(contribution=contribution)).fit(frame)
-    why = decimation_note(fdd.decimate_, data_rate(frame), decimate == "auto")
+    rate = 1.0 / fdd.sample_period_ if fdd.sample_period_ else float("nan")
+    why = decimation_note(fdd.decimate_, rate, decimate == "auto")
     fdd.save(out)
     cal = fdd.calibration_
     used = getattr(fdd, "fine_used_", {})

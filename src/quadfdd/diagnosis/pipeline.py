@@ -31,7 +31,7 @@ from quadfdd.diagnosis.run_window import RunWindow
 from quadfdd.diagnosis.stages import STAGES, StageVariables, score_stage
 from quadfdd.errors import DamagedModelError, NotFittedError, OutdatedModelError, QuadfddError
 from quadfdd.estimator import Instance, Options, ParamsMixin
-from quadfdd.io.dataset import check_dataset, positions_in_runs, run_order, run_rows, sample_period
+from quadfdd.io.dataset import check_dataset, is_simulated, positions_in_runs, run_order, run_rows, sample_period
 from quadfdd.io.persist import Saved, nest, unnest
 from quadfdd.jsonutil import all_finite
 from quadfdd.monitoring.pca import PCAMonitor
@@ -136,8 +136,7 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
                                f"are too short: at least {max(2, min_samples)} samples are needed per run")
         self.sample_period_ = sample_period(healthy)
         rate = 1.0 / self.sample_period_ if self.sample_period_ else float("nan")
-        self.fit_notes_ = self.variables.rate_check(healthy.columns, rate,
-                                                    any(str(c).endswith("_true") for c in healthy.columns))
+        self.fit_notes_ = self.variables.rate_check(healthy.columns, rate, is_simulated(healthy))
         self.decimate_ = self.window.factor(rate)
         self.secondary_ = self.variables.fit_secondary(self.params_, healthy)
         self.centering_ = None

@@ -192,6 +192,11 @@ def sample_period(frame: pd.DataFrame) -> float | None:
     return float(np.median(dt)) if dt.size else None
 
 
+def is_simulated(frame) -> bool:
+    """Whether a dataset comes from the simulator (it carries the noise-free ``*_true`` columns)."""
+    return any(str(c).endswith("_true") for c in frame.columns)
+
+
 def check_dataset(frame, n_motors: int) -> None:
     """Refuse a dataset the pipeline cannot read: not a frame, no rows, missing, repeated, non-numeric or
     non-finite columns, rows without a run id (one message naming the columns)."""
