@@ -131,18 +131,26 @@ def test_ctrl_c_while_python_exits_is_one_line_and_130(tmp_path):
     assert done.stdout.startswith("quadfdd, version") and done.stderr == "Error: interrupted\n"
 
 
+def interrupted(proc, ready, send=lambda p: p.send_signal(signal.SIGINT)):
+    """(what `ready()` returned, `proc`'s stderr): wait for the command with `ready`, interrupt it with
+    `send`, wait for its end; a process still running after the wait is killed."""
+    try:
+        got = ready()
+        send(proc)
+        _, err = proc.communicate(timeout=WAIT_S)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    return got, err
+
+
 @pytest.mark.parametrize("args, workers", [(SMALL_EVALUATION, 2), (["reproduce", "-q"], 1)],
                          ids=["evaluate", "reproduce"])
 def test_ctrl_c_ends_a_command_with_one_line_and_130(tmp_path, args, workers):
     args = [*args, "--out", "R"]
     proc = start(args, tmp_path)
-    try:
-        children = wait_for(lambda: (d := descendants(proc.pid)) and len(d) >= workers and d, "workers starting")
-        proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=WAIT_S)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    children, err = interrupted(proc, lambda: wait_for(
+        lambda: (d := descendants(proc.pid)) and len(d) >= workers and d, "workers starting"))
     assert proc.returncode == 130, err
     assert err.splitlines() == ["Error: interrupted"], err
     wait_for(lambda: not any(alive(p) for p in children), "the interrupted command's workers ending")
@@ -157,13 +165,9 @@ def test_ctrl_c_in_a_terminal_during_fleet_on_dask_is_one_line(tmp_path):
     for k in range(2):
         fs.write_hover_ulog(tmp_path / f"log{k}.ulg", 30 + k)
     proc = start(["fleet", "log*.ulg", "--workers", "2", "-q"], tmp_path)
-    try:
-        children = wait_for(lambda: (d := descendants(proc.pid)) and len(d) >= 3 and d, "the cluster starting")
-        os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: every process of the command
-        out, err = proc.communicate(timeout=WAIT_S)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    children, err = interrupted(
+        proc, lambda: wait_for(lambda: (d := descendants(proc.pid)) and len(d) >= 3 and d, "the cluster starting"),
+        lambda p: os.killpg(p.pid, signal.SIGINT))  # as a terminal's Ctrl-C: every process of the command
     assert proc.returncode == 130, err
     assert err.splitlines() == ["Error: interrupted"], err
     wait_for(lambda: not any(alive(p) for p in children), "the cluster's processes ending")
@@ -188,11 +192,6 @@ def test_an_interrupt_dropped_by_c_code_is_raised_again(tmp_path):
         "cli.run()\n")
     proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
-    try:
-        assert proc.stdout.readline().strip() == "ready"
-        proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=WAIT_S)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    ready, err = interrupted(proc, lambda: proc.stdout.readline().strip())
+    assert ready == "ready"
     assert proc.returncode == 130 and err == "Error: interrupted\n", err
