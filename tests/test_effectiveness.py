@@ -7,7 +7,7 @@ import pytest
 from quadfdd import schema
 from quadfdd.diagnosis import DoubleGranularityFDD, Namer, RunWindow, StageVariables
 from quadfdd.errors import QuadfddError
-from quadfdd.model.effectiveness import EffectivenessModel, motor_lag
+from quadfdd.model.effectiveness import EffectivenessModel
 from quadfdd.plant.experiment import make_dataset
 from quadfdd.vehicle.params import HoverParams
 
@@ -66,15 +66,6 @@ def test_model_signs_and_gains_follow_the_airframe(model):
     p = HoverParams()
     plant = p.kf / p.airframe.inertia[0]
     assert 0.5 < model.gain_[2] / plant < 3.0
-
-
-def test_motor_lag_matches_the_analytic_step_response():
-    dt, tau = 0.002, 0.05
-    u = np.ones((500, 1))
-    u[0] = 0.0
-    y = motor_lag(u, dt, tau)
-    t = np.arange(500) * dt
-    np.testing.assert_allclose(y[1:, 0], 1 - np.exp(-t[1:] / tau), atol=1e-12)
 
 
 @pytest.mark.parametrize("fault", ["motor:1", "motor:3", "rotor:2", "rotor:4"])

@@ -25,15 +25,15 @@ def _rig_like_reference(t):
 
 
 def test_lag_matches_the_analytic_first_order_step_response():
-    from quadfdd.model.identify import lagged
+    from quadfdd.vehicle.motor import first_order_lag
 
     dt, tau = 0.002, 0.05
     v = np.zeros((200, 1))
     v[1:] = 1.0  # the drive steps to 1 V after the first sample
     t = np.arange(200) * dt
     expected = np.where(t > dt / 2, 1 - np.exp(-(t - dt) / tau), 0.0)
-    np.testing.assert_allclose(lagged(v, tau, dt)[:, 0], np.clip(expected, 0, None), atol=1e-12)
-    np.testing.assert_array_equal(lagged(v, 0.0, dt), v)
+    np.testing.assert_allclose(first_order_lag(v, dt, tau)[0][:, 0], np.clip(expected, 0, None), atol=1e-12)
+    np.testing.assert_array_equal(first_order_lag(v, dt, 0.0)[0], v)
 
 
 def test_identification_recovers_the_simulators_constants_within_its_intervals():

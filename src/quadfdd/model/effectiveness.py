@@ -54,6 +54,7 @@ from quadfdd import schema
 from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.estimator import ParamsMixin
 from quadfdd.io.dataset import run_rows
+from quadfdd.vehicle.motor import first_order_lag
 from quadfdd.vehicle.params import airframe_from_dict, airframe_to_dict
 
 AXES = schema.AXES
@@ -104,15 +105,13 @@ def causal_derivative_filter(dt: float, window_s: float) -> np.ndarray:
     return savgol_coeffs(w, 2, deriv=1, delta=dt, pos=w - 1, use="conv")
 
 
-def motor_lag(u: np.ndarray, dt: float, tau: float) -> np.ndarray:
-    """First-order lag (exact discretisation, zero-order hold) of commands (n, m), started at u[0]."""
-    if tau <= 0:
-        return u.copy()
+def moving_mean(u: np.ndarray, dt: float, window_s: float) -> np.ndarray:
+    """Exponential moving mean of commands (n, m) over `window_s` seconds, the newest sample included,
+    started at u[0]."""
     from scipy.signal import lfilter
 
-    a = np.exp(-dt / tau)
-    zi = (a * u[0])[None, :]
-    return lfilter([1 - a], [1.0, -a], u, axis=0, zi=zi)[0]
+    a = np.exp(-dt / window_s)
+    return lfilter([1 - a], [1.0, -a], u, axis=0, zi=(a * u[0])[None, :])[0]
 
 
 def _runs(frame):
@@ -212,7 +211,7 @@ class EffectivenessModel(ParamsMixin):
         for tau in grid:
             xs, ys = [], []
             for alpha, u, dt, keep in signals:
-                uf = motor_lag(u, dt, tau)
+                uf = first_order_lag(u, dt, tau)[0]
                 xs.append((uf @ alloc.T)[keep])
                 ys.append(alpha[keep])
             if not xs or sum(len(x) for x in xs) < 10:
@@ -234,7 +233,7 @@ class EffectivenessModel(ParamsMixin):
         self.trim_ = u_all.mean(axis=0)
         # the estimator's prior (causal mode): a tenth of a window of the healthy data's typical information
         g = self.gain_[:, None] * alloc
-        incs = [np.einsum("nkm,k->nm", (g[None, :, :] * motor_lag(u, dt, self.tau_)[:, None, :]) ** 2,
+        incs = [np.einsum("nkm,k->nm", (g[None, :, :] * first_order_lag(u, dt, self.tau_)[0][:, None, :]) ** 2,
                           1.0 / self.noise_**2) for _, u, dt, _ in signals]
         lam = float(np.exp(-self.dt_ / self.window_s))
         self.prior_ = np.maximum(PRIOR_SHARE * np.median(np.vstack(incs), axis=0) / (1.0 - lam), 1e-12)
@@ -279,7 +278,7 @@ class EffectivenessModel(ParamsMixin):
                 continue
             dt = _dt_of(times[rows])
             u = u_all[rows]
-            alpha, uf = self._acceleration(rates_all[rows], dt), motor_lag(u, dt, self.tau_)
+            alpha, uf = self._acceleration(rates_all[rows], dt), first_order_lag(u, dt, self.tau_)[0]
             y = alpha - self.offset_ - uf @ g.T                   # torque deficit (n, 3)
             lam = float(np.exp(-dt / self.window_s))
             # column i of G diag(u^f): the deficit a unit loss of motor i would make, (n, 3, m)
@@ -295,7 +294,7 @@ class EffectivenessModel(ParamsMixin):
             score = lfilter([1.0], [1.0, -lam], score_inc, axis=0)
             out[rows, :m] = 1.0 + score / info
             out[rows, m:2 * m] = np.sqrt(1.0 / info)
-            ubar = motor_lag(u, dt, self.window_s)  # the commands' moving mean: the same first-order filter
+            ubar = moving_mean(u, dt, self.window_s)
             ratio = self.trim_ / np.maximum(np.abs(ubar), 1e-12)
             out[rows, 2 * m:3 * m] = ratio / np.median(ratio, axis=1, keepdims=True)
             lo, hi = self.u_range_
@@ -377,13 +376,12 @@ class EffectivenessStream:
         self.dt = dt if dt is not None else mod.dt_
         self.b = causal_derivative_filter(self.dt, mod.accel_window_s)
         self.lam = float(np.exp(-self.dt / mod.window_s))
-        self.a_lag = float(np.exp(-self.dt / mod.tau_)) if mod.tau_ > 0 else 0.0
         self.a_bar = float(np.exp(-self.dt / mod.window_s))
         self.g = mod.gain_[:, None] * mod.airframe.torque_matrix(1.0, 1.0)
         self.w = 1.0 / mod.noise_**2
         self._state = {
             "deriv": lfilter_zi(self.b, [1.0])[:, None] * t0_rates[None, :],
-            "lag": (self.a_lag * u0)[None, :],
+            "lag": np.asarray(u0, dtype=float)[None, :],
             "info": np.zeros((1, len(u0))),
             "score": np.zeros((1, len(u0))),
             "bar": (self.a_bar * u0)[None, :],
@@ -400,10 +398,7 @@ class EffectivenessStream:
             self._start(rates[0], u[0], None)
         st, mod, m = self._state, self.model, u.shape[1]
         alpha, st["deriv"] = lfilter(self.b, [1.0], rates, axis=0, zi=st["deriv"])
-        if mod.tau_ > 0:
-            uf, st["lag"] = lfilter([1 - self.a_lag], [1.0, -self.a_lag], u, axis=0, zi=st["lag"])
-        else:
-            uf = u
+        uf, st["lag"] = first_order_lag(u, self.dt, mod.tau_, st["lag"])
         y = alpha - mod.offset_ - uf @ self.g.T
         cols = self.g[None, :, :] * uf[:, None, :]
         info_inc = np.einsum("nkm,k->nm", cols**2, self.w)

@@ -34,6 +34,7 @@ from quadfdd import schema
 from quadfdd.errors import QuadfddError
 from quadfdd.io.dataset import check_columns, runs_of
 from quadfdd.plant.prior import prior_model
+from quadfdd.vehicle.motor import first_order_lag
 from quadfdd.vehicle.params import HoverParams
 
 GAINS = ("g_psi", "g_theta", "g_phi")
@@ -53,22 +54,6 @@ def prior_gains(params: HoverParams | None = None) -> np.ndarray:
     """The gains (g_psi, g_theta, g_phi) of `params` (rad/s² per V): magnitudes of the rows of B."""
     _, b, _ = prior_model(params)
     return np.abs(b[3:6]).max(axis=1)
-
-
-def lagged(volts: np.ndarray, tau: float, dt: float) -> np.ndarray:
-    """First-order lag of voltages held over each sample (exact ZOH), starting at the first sample.
-
-    ``tau <= 0`` returns the voltages unchanged (the prior model without a motor).
-    """
-    from scipy.signal import lfilter
-
-    volts = np.asarray(volts, dtype=float)
-    if tau <= 0:  # no motor: the prior model's torque follows the held voltage itself
-        return volts.copy()
-    a = np.exp(-dt / tau)
-    # y[k] = a y[k-1] + (1 - a) v[k-1], y[0] = v[0]
-    out, _ = lfilter([0.0, 1 - a], [1.0, -a], volts, axis=0, zi=volts[:1])
-    return out
 
 
 def step_mean(lag: np.ndarray, volts: np.ndarray, tau: float, dt: float) -> np.ndarray:
@@ -147,7 +132,7 @@ def predict_windows(w: Windows, runs: list, gains, tau: float, signs: np.ndarray
     n_w, n_s1, _ = w.angles.shape
     drive = np.empty((n_w, n_s1, signs.shape[1]))
     for v, starts, first in runs:
-        vl = step_mean(lagged(v, tau, w.dt), v, tau, w.dt)
+        vl = step_mean(first_order_lag(v, w.dt, tau)[0], v, tau, w.dt)
         for j, s in enumerate(starts):
             drive[first + j] = vl[s:s + n_s1]
     accel = drive @ signs.T * np.asarray(gains)  # (n_w, n_s1, 3) accelerations from the motors

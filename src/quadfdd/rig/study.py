@@ -24,7 +24,6 @@ from quadfdd.model.identify import (
     SKIP_S,
     Identification,
     identify,
-    lagged,
     make_windows,
     predict_windows,
     prior_gains,
@@ -35,6 +34,7 @@ from quadfdd.plant.dynamics import RotorState, full_dynamics
 from quadfdd.plant.prior import prior_model, prior_offset
 from quadfdd.plant.simulate import rk4_step, simulate
 from quadfdd.rig.healthy import NOTE, RUN_S, TRAIN_SHARE, healthy_scores
+from quadfdd.vehicle.motor import first_order_lag
 from quadfdd.vehicle.params import HoverParams, paper_params
 
 HORIZONS = (0.1, 0.5, 2.0)
@@ -85,7 +85,7 @@ def full_free_run(frame, horizon_s, params: HoverParams):
     n_w, n_s1, _ = w.angles.shape
     omega0 = np.empty((n_w, params.n_motors))
     for v, starts, first in runs:
-        vl = lagged(v, params.tau_m, w.dt)
+        vl = first_order_lag(v, w.dt, params.tau_m)[0]
         omega0[first:first + len(starts)] = params.k_omega * vl[starts]
     x = np.concatenate([w.angles[:, 0], w.rates0, omega0], axis=1)
     rotors = RotorState.healthy(params, n_w)

@@ -6,8 +6,12 @@ speed Omega, the same form as the hover-stand plant (``HoverParams.k_omega``, ``
     tau · dOmega/dt = k_omega · V − Omega
 
 It is discretised exactly for a voltage held constant over each sample interval (zero-order hold):
-Omega[k+1] = a · Omega[k] + (1 − a) · k_omega · V[k], a = exp(−dt / tau). Columns computed with it are
-listed in ``FlightLog.meta["estimated"]``: they carry the command's information, not a measurement.
+Omega[k+1] = a · Omega[k] + (1 − a) · k_omega · V[k], a = exp(−dt / tau). A command logged at sample k
+acts from that sample on, so the speed at sample k answers the commands up to k − 1 (the simulator's
+loop logs its state before the new voltage acts, the same way). `first_order_lag` is that one
+discretisation, for every place that lags a signal (the log readers' estimated rotor speeds, the
+effectiveness model, the rig's identification). Columns computed with it are listed in
+``FlightLog.meta["estimated"]``: they carry the command's information, not a measurement.
 """
 
 from __future__ import annotations
@@ -22,6 +26,38 @@ from quadfdd.errors import QuadfddError
 DEFAULT_K_OMEGA = 920.0 * 2.0 * np.pi / 60.0 * 0.8
 #: spin-up time constant of a small brushless motor with its propeller (s)
 DEFAULT_TAU = 0.05
+
+
+def first_order_lag(x, dt: float, tau: float, state=None):
+    """The first-order lag ``tau · dy/dt = x − y`` of samples `x` each held until the next, exact.
+
+    y[k+1] = a · y[k] + (1 − a) · x[k] with a = exp(−dt / tau), along axis 0; ``tau <= 0`` is no lag
+    (y = x).
+
+    Parameters
+    ----------
+    x : ndarray of shape (n, ...)
+    dt : float
+        Sample interval (s).
+    tau : float
+        Time constant (s).
+    state : ndarray of shape (1, ...), optional
+        y at the first sample; default ``x[:1]``, as if the first sample had held before.
+
+    Returns
+    -------
+    y : ndarray, same shape as `x`
+    next_state : ndarray of shape (1, ...)
+        y at the sample after the last: the `state` of the next chunk of the same signal.
+    """
+    from scipy.signal import lfilter
+
+    x = np.asarray(x, dtype=float)
+    if tau <= 0 or len(x) == 0:
+        return x.copy(), x[-1:] if len(x) else state
+    a = float(np.exp(-dt / tau))
+    zi = x[:1] if state is None else np.asarray(state, dtype=float)
+    return lfilter([0.0, 1.0 - a], [1.0, -a], x, axis=0, zi=zi)
 
 
 @dataclass(frozen=True)
@@ -71,20 +107,7 @@ class MotorLag:
         -------
         omega : ndarray, same shape as `voltage`
         """
-        from scipy.signal import lfilter, lfiltic
-
-        target = self.steady_speed(voltage)
-        if target.shape[0] == 0:
-            return target.copy()
-        a = self.decay(dt)
-        b_coef, a_coef = [0.0, 1.0 - a], [1.0, -a]
-        cols = target.reshape(target.shape[0], -1)
-        out = np.empty_like(cols)
-        for j in range(cols.shape[1]):
-            x = cols[:, j]
-            zi = lfiltic(b_coef, a_coef, y=[x[0]], x=[x[0]])
-            out[:, j], _ = lfilter(b_coef, a_coef, x, zi=zi)
-        return out.reshape(target.shape)
+        return first_order_lag(self.steady_speed(voltage), dt, self.tau)[0]
 
     def to_dict(self) -> dict:
         """The parameters as a JSON-able dict."""
