@@ -11,10 +11,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from quadfdd import schema
 from quadfdd.diagnosis.calibration import trailing_mean
 from quadfdd.diagnosis.result import StageResult
 from quadfdd.estimator import Interval, ParamsMixin
+from quadfdd.io.dataset import sample_period
 
 
 class AlarmRule(ParamsMixin):
@@ -43,8 +43,8 @@ class AlarmRule(ParamsMixin):
         """`slow_s` in samples of `frame` (None without a slow window)."""
         if self.slow_s is None or len(frame) < 2:
             return None
-        dt = float(np.median(np.diff(frame[schema.TIME].to_numpy(dtype=float))))
-        return max(1, int(round(self.slow_s / dt))) if dt > 0 else None
+        dt = sample_period(frame)
+        return max(1, int(round(self.slow_s / dt))) if dt else None
 
     def slow_detection(self, det: StageResult, run, calibration: dict) -> int | None:
         """Attach the slow mean to the detection result; the sample where it first exceeds its limit."""

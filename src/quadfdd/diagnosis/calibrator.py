@@ -22,7 +22,7 @@ from quadfdd.diagnosis.calibration import (
 )
 from quadfdd.diagnosis.isolation import limit_ratios
 from quadfdd.estimator import Interval, Options, ParamsMixin
-from quadfdd.io.dataset import positions_in_runs
+from quadfdd.io.dataset import positions_in_runs, sample_period
 from quadfdd.monitoring.trajectory import TrajectoryCentering
 
 
@@ -74,7 +74,7 @@ class Calibrator(ParamsMixin):
         names, sizes = np.unique(groups, return_counts=True)
         need = max(fdd.window.min_samples, 2 * persistence)
         if self.unit == "minute":  # a block shorter than half its length is not a block
-            rate = 1.0 / max(float(np.median(np.diff(raw[schema.TIME].to_numpy(dtype=float)))), 1e-9)
+            rate = 1.0 / max(sample_period(raw) or 0.0, 1e-9)
             need = max(need, int(0.5 * self.block_s * rate))
         names = names[sizes >= need]
         window = fdd.alarm.slow_window(raw)
@@ -118,7 +118,7 @@ class Calibrator(ParamsMixin):
 
     def _per_minute(self, held: dict, raw, names, minutes, window, persistence: int, slow_s) -> dict:
         """Each flight rule's limit at its share of the per-minute budget (`calibration.ar_calibrate`)."""
-        dt = float(np.median(np.diff(raw[schema.TIME].to_numpy(dtype=float))))
+        dt = sample_period(raw)
         # the motor stage (trim, effectiveness) moves slowly by construction: its rule is a trailing mean
         rules = [("fast", "detection", None)] + ([("slow", "detection", window)] if window is not None else []) + (
             [("motor", "motor", window)] if window is not None and held.get("motor") else [])

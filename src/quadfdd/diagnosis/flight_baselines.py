@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from quadfdd.errors import NotFittedError, QuadfddError
+from quadfdd.io.dataset import sample_period
 
 #: share of the flight's time span, centred, that the trim rule reads ("the middle of the flight")
 MIDDLE_SHARE = 0.5
@@ -195,7 +196,7 @@ def first_held(t, condition, hold_s: float) -> int | None:
     t, cond = np.asarray(t, dtype=float), np.asarray(condition, dtype=bool)
     if t.size == 0:
         return None
-    dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
+    dt = sample_period(t) or 1.0
     need = max(1, int(np.ceil(hold_s / dt - 1e-9)))
     run = 0
     for i, c in enumerate(cond):

@@ -16,6 +16,7 @@ from quadfdd.diagnosis.isolation import name_components
 from quadfdd.diagnosis.result import Diagnosis
 from quadfdd.diagnosis.variables import CHANNEL_OF_ANGLE, TYPE_LABELS, channel_of, component_of, type_of
 from quadfdd.estimator import Interval, Options, ParamsMixin
+from quadfdd.io.dataset import sample_period
 
 CONTRIBUTION_METHODS = ("paper", "complete", "rbc")
 STATISTIC_RULES = ("larger", "isolating")
@@ -60,8 +61,8 @@ class Namer(ParamsMixin):
         """`explain_s` in samples of `run` (None: to the end of the run)."""
         if self.explain_s is None or len(run) < 2:
             return None
-        dt = float(np.median(np.diff(run[schema.TIME].to_numpy(dtype=float))))
-        return max(1, int(round(self.explain_s / dt))) if dt > 0 else None
+        dt = sample_period(run)
+        return max(1, int(round(self.explain_s / dt))) if dt else None
 
     def coarse(self, fdd, diag: Diagnosis, run: pd.DataFrame) -> None:
         """The channel: the coarse stage's contributions per variable type, and the angle offsets."""

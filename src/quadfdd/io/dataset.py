@@ -173,9 +173,12 @@ def frame_digest(frame: pd.DataFrame, columns, index: bool = False) -> tuple:
     return tuple(cols), len(frame), h.hexdigest()
 
 
-def sample_period(frame: pd.DataFrame) -> float | None:
-    """Median time step within the runs of `frame` (s), or None when it cannot be told."""
+def sample_period(frame) -> float | None:
+    """Median time step (s) within the runs of `frame` (or of a 1-D array of one run's times), or None
+    when it cannot be told. The one rule every part that turns seconds into samples uses."""
 
+    if not isinstance(frame, pd.DataFrame):
+        frame = pd.DataFrame({schema.TIME: np.asarray(frame, dtype=float).ravel()})
     if schema.TIME not in frame.columns or len(frame) < 2:
         return None
     t = pd.to_numeric(frame[schema.TIME], errors="coerce")

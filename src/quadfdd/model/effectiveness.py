@@ -53,7 +53,7 @@ import pandas as pd
 from quadfdd import schema
 from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.estimator import ParamsMixin
-from quadfdd.io.dataset import run_rows
+from quadfdd.io.dataset import run_rows, sample_period
 from quadfdd.vehicle.motor import first_order_lag
 from quadfdd.vehicle.params import airframe_from_dict, airframe_to_dict
 
@@ -125,11 +125,10 @@ def _dt(run) -> float:
 
 
 def _dt_of(t: np.ndarray) -> float:
-    d = np.diff(t)
-    d = d[d > 0]
-    if not d.size:
+    dt = sample_period(t)
+    if dt is None:
         raise QuadfddError("the effectiveness model needs runs of at least two time-stamped samples")
-    return float(np.median(d))
+    return dt
 
 
 class EffectivenessModel(ParamsMixin):

@@ -32,7 +32,7 @@ from scipy import optimize, stats
 
 from quadfdd import schema
 from quadfdd.errors import QuadfddError
-from quadfdd.io.dataset import check_columns, runs_of
+from quadfdd.io.dataset import check_columns, runs_of, sample_period
 from quadfdd.plant.prior import prior_model
 from quadfdd.vehicle.motor import first_order_lag
 from quadfdd.vehicle.params import HoverParams
@@ -101,7 +101,7 @@ def make_windows(frame: pd.DataFrame, horizon_s: float, n_motors: int = schema.N
     if not np.all(np.isfinite(frame[cols].to_numpy(dtype=float))):
         raise QuadfddError("the identification data hold NaN or infinite values; drop or fill them first")
     if dt is None:
-        dt = float(np.median(np.diff(frame[schema.TIME].to_numpy())))
+        dt = sample_period(frame)
     n_steps = int(round(horizon_s / dt))
     if n_steps < 1:
         raise QuadfddError(f"the horizon {horizon_s} s is shorter than one sample ({dt} s)")

@@ -12,7 +12,7 @@ import pandas as pd
 from quadfdd import schema
 from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.estimator import ParamsMixin
-from quadfdd.io.dataset import frame_digest, run_rows, runs_of
+from quadfdd.io.dataset import frame_digest, run_rows, runs_of, sample_period
 
 
 class FittedMotorModel(ParamsMixin):
@@ -148,7 +148,7 @@ def sampling_period(frame: pd.DataFrame) -> float:
     dts = np.concatenate([d for d in dts if len(d)])
     if len(dts) == 0 or np.any(dts <= 0):
         raise QuadfddError("time must increase within every run (and each run needs two samples or more)")
-    dt = float(np.median(dts))
+    dt = sample_period(frame)
     if np.max(np.abs(dts - dt)) > 1e-3 * dt + 1e-9:
         raise QuadfddError("samples are not evenly spaced in time; resample the data onto one time base first")
     return dt

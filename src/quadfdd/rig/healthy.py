@@ -20,6 +20,7 @@ from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
 from quadfdd.diagnosis.run_window import RunWindow
 from quadfdd.diagnosis.stages import StageVariables
 from quadfdd.errors import QuadfddError
+from quadfdd.io.dataset import sample_period
 from quadfdd.vehicle.motor import MotorLag
 from quadfdd.vehicle.params import HoverParams
 
@@ -36,7 +37,7 @@ def with_rotor_speeds(frame: pd.DataFrame, params: HoverParams) -> pd.DataFrame:
     cols = schema.rotor_speeds(params.n_motors)
     if set(cols) <= set(frame.columns):
         return frame
-    dt = float(np.median(np.diff(frame[schema.TIME].to_numpy(dtype=float))))
+    dt = sample_period(frame)
     omega = MotorLag(params.k_omega, params.tau_m).simulate(frame[schema.voltages(params.n_motors)].to_numpy(), dt)
     return frame.assign(**dict(zip(cols, omega.T)))
 
@@ -55,7 +56,7 @@ def split(frame: pd.DataFrame, share: float = TRAIN_SHARE, run_s: float = RUN_S)
         piece[schema.RUN] = first_id + block
         piece[schema.TIME] = rel - block * run_s
         counts = piece.groupby(schema.RUN).size()
-        keep = counts[counts >= 0.5 * run_s / np.median(np.diff(t))].index
+        keep = counts[counts >= 0.5 * run_s / sample_period(t)].index
         parts.append(piece[piece[schema.RUN].isin(keep)].reset_index(drop=True))
     return parts[0], parts[1]
 

@@ -7,6 +7,7 @@ import pandas as pd
 from scipy.signal import welch
 
 from quadfdd import schema
+from quadfdd.io.dataset import sample_period
 from quadfdd.plant.controller import LQRController
 from quadfdd.plant.simulate import simulate
 from quadfdd.vehicle.params import HoverParams
@@ -33,7 +34,7 @@ def rate_spectra(frame: pd.DataFrame, params: HoverParams, hold=HOLD, seed: int 
     """
     t = frame[schema.TIME].to_numpy()
     sel = (t >= hold[0]) & (t < hold[1])
-    dt = float(np.median(np.diff(t)))
+    dt = sample_period(t)
     meas = frame.loc[sel, schema.EULER_RATES].to_numpy()
     setpoint = tuple(frame.loc[sel, schema.REFS].mean().to_numpy())
     n = int(sel.sum())

@@ -29,6 +29,7 @@ import numpy as np
 from quadfdd import schema
 from quadfdd.errors import QuadfddError
 from quadfdd.io.conversions import tilt_angle
+from quadfdd.io.dataset import sample_period
 from quadfdd.io.timeline.thresholds import MAX_RATE, MAX_TILT, MIN_DURATION, MIN_THROTTLE, SKIP_START
 
 if TYPE_CHECKING:
@@ -165,7 +166,7 @@ def select_segment(frame: pd.DataFrame, *, armed: bool = True, min_throttle: flo
     t = _column(frame, schema.TIME)
     if t.size < 2:
         raise QuadfddError(f"the frame has {t.size} rows; a segment needs at least two")
-    dt = float(np.median(np.diff(t)))
+    dt = sample_period(t)
     throttle = _throttle(frame)
     is_armed = _column(frame, schema.ARMED).astype(bool) if armed else np.ones(t.size, dtype=bool)
     landed = frame[schema.LANDED].to_numpy(dtype=bool) if schema.LANDED in frame else np.zeros(t.size, bool)
