@@ -13,6 +13,10 @@ estimators do): {parameter: [allowed, ...]}, each allowed form one of
 `_validate_params()` refuses the first parameter outside its constraints with one sentence that names
 the class, the parameter, what is allowed and what was given. `fit` calls it, and so does a model's
 loading, so that a saved file cannot hold what the constructor would refuse.
+
+`check_is_fitted` is the one fitted check: an estimator names the attribute its `fit` sets
+(`_fitted_attribute`) and what a user does first (`_fit_hint`); before that, every method that needs
+the fitted state raises `NotFittedError` with that sentence.
 """
 
 from __future__ import annotations
@@ -21,7 +25,7 @@ import inspect
 import math
 import numbers
 
-from quadfdd.errors import QuadfddError
+from quadfdd.errors import NotFittedError, QuadfddError
 
 
 class Interval:
@@ -89,12 +93,28 @@ def _describe(allowed) -> str:
     return "None" if allowed is None else "True or False" if allowed is bool else str(allowed)
 
 
+def check_is_fitted(estimator, attribute: str | None = None) -> None:
+    """Refuse an unfitted `estimator`: `NotFittedError` "<Class> is not fitted: <its _fit_hint>" unless it
+    holds `attribute` (default: its `_fitted_attribute`, what its `fit` sets)."""
+    if not hasattr(estimator, attribute or estimator._fitted_attribute):
+        raise NotFittedError(f"{type(estimator).__name__} is not fitted: "
+                             f"{getattr(estimator, '_fit_hint', 'call fit first')}")
+
+
 class ParamsMixin:
     """`get_params` / `set_params` from the constructor's keyword arguments (stored under their names),
-    checked by `_validate_params` against the class's declared `_parameter_constraints`."""
+    checked by `_validate_params` against the class's declared `_parameter_constraints`; the fitted check
+    (`check_is_fitted`) from `_fitted_attribute` and `_fit_hint`."""
 
     #: {parameter: [allowed forms]} (see the module); a parameter not listed is not checked here
     _parameter_constraints: dict = {}
+    #: the attribute `fit` sets (its presence marks a fitted object)
+    _fitted_attribute: str = ""
+    #: what a user does before using the fitted state
+    _fit_hint: str = "call fit first"
+
+    def _check_fitted(self) -> None:
+        check_is_fitted(self)
 
     @classmethod
     def _param_names(cls) -> list[str]:

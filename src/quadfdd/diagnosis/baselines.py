@@ -33,7 +33,8 @@ from quadfdd.diagnosis.result import Diagnosis, StageResult
 from quadfdd.diagnosis.run_window import RunWindow
 from quadfdd.diagnosis.stages import first_stretch, score_stage
 from quadfdd.diagnosis.variables import channel_of, component_of
-from quadfdd.errors import NotFittedError, QuadfddError
+from quadfdd.errors import QuadfddError
+from quadfdd.estimator import check_is_fitted
 from quadfdd.io.dataset import check_columns, runs_of
 from quadfdd.model.secondary import AXES, per_run_gradient, tau_names
 from quadfdd.vehicle.params import HoverParams
@@ -69,6 +70,9 @@ class SingleLevelPCA:
     monitor_ : PCAMonitor
     """
 
+    _fitted_attribute = "monitor_"
+    _fit_hint = "call fit(healthy) first"
+
     def __init__(self, params: HoverParams | None = None, decimate=1, persistence=3, alpha=0.99,
                  n_components=0.90, contribution="paper"):
         self.params = params
@@ -96,8 +100,7 @@ class SingleLevelPCA:
 
     def diagnose(self, data: pd.DataFrame) -> list[Diagnosis]:
         """One `Diagnosis` per run: detection stage, channel, component type and component."""
-        if not hasattr(self, "monitor_"):
-            raise NotFittedError("SingleLevelPCA is not fitted: call fit(healthy) first")
+        check_is_fitted(self)
         feats = self.features_.features(data)
         return [self._diagnose_run(int(r), run) for r, run in runs_of(feats)]
 
@@ -145,6 +148,9 @@ class PriorResidualDetector:
         α-quantile over healthy training samples of max |standardised residual|.
     """
 
+    _fitted_attribute = "limit_"
+    _fit_hint = "call fit(healthy) first"
+
     def __init__(self, params: HoverParams | None = None, decimate=1, window=10, alpha=0.99, persistence=3):
         self.params = params
         self.window = window
@@ -185,8 +191,7 @@ class PriorResidualDetector:
 
     def diagnose(self, data: pd.DataFrame) -> list[Diagnosis]:
         """One `Diagnosis` per run: detection and channel only."""
-        if not hasattr(self, "limit_"):
-            raise NotFittedError("PriorResidualDetector is not fitted: call fit(healthy) first")
+        check_is_fitted(self)
         res = self._residual(data)
         return [self._diagnose_run(int(r), run) for r, run in runs_of(res)]
 

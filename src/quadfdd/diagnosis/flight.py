@@ -72,8 +72,8 @@ from quadfdd.diagnosis.logscore import (  # noqa: F401
     summary_row,
 )
 from quadfdd.diagnosis.namer import Namer
-from quadfdd.errors import DamagedModelError, NotFittedError, OutdatedModelError, QuadfddError
-from quadfdd.estimator import Instance, Interval, Options, ParamsMixin
+from quadfdd.errors import DamagedModelError, OutdatedModelError, QuadfddError
+from quadfdd.estimator import Instance, Interval, Options, ParamsMixin, check_is_fitted
 from quadfdd.io.persist import Saved, nest, unnest
 from quadfdd.monitoring.pca import PCAMonitor
 from quadfdd.vehicle.params import airframe_from_dict, airframe_to_dict
@@ -145,6 +145,9 @@ class FlightFDD(ParamsMixin, Saved):
         "explain_s": [Interval(0, None, closed="neither")], "slow_s": AlarmRule._parameter_constraints["slow_s"],
         "envelope_margin": [Interval(0, 1, closed="left")],
         "train_seconds": [None, Interval(0, None, closed="neither")]}
+
+    _fitted_attribute = "fdd_"
+    _fit_hint = "call fit(logs) or load a model file first"
 
     def __init__(self, angles="auto", heading_tau=HEADING_TAU_S, segment=None, n_components=0.90, alpha=0.99,
                  persistence=3, contribution="paper", persistence_s=0.1, false_alarm_rate=0.01, block_s=5.0,
@@ -310,10 +313,6 @@ class FlightFDD(ParamsMixin, Saved):
             notes.append("the rotor stage is not scored: its variables need the rotor speeds' history, which the "
                          "causal scorer does not stream")
         return notes
-
-    def _check_fitted(self):
-        if not hasattr(self, "fdd_"):
-            raise NotFittedError("FlightFDD is not fitted: call fit(logs) or load a model file first")
 
     def _stream(self) -> SegmentStream:
         """The stateful transform of one airborne segment: angles and every stage's variables."""
@@ -487,7 +486,7 @@ def diagnose_log(path, model: FlightFDD | None = None, train_seconds: float = SE
 
     read = dict(read or {})
     if model is not None:
-        model._check_fitted()
+        check_is_fitted(model)
         read["rate_hz"] = model.rate_hz_
         read.setdefault("airframe", model.airframe_)
         log = read_log(path, **read)

@@ -29,7 +29,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from quadfdd.errors import NotFittedError, QuadfddError
+from quadfdd.errors import QuadfddError
+from quadfdd.estimator import check_is_fitted
 from quadfdd.io.dataset import sample_period
 
 #: share of the flight's time span, centred, that the trim rule reads ("the middle of the flight")
@@ -137,6 +138,9 @@ class TrimRule:
     n_flights_, n_blocks_ : int
     """
 
+    _fitted_attribute = "mean_"
+    _fit_hint = "call fit(healthy_flights) first"
+
     def __init__(self, k=None, block_s=TRIM_BLOCK_S, min_k=TRIM_MIN_K, middle=MIDDLE_SHARE):
         self.k = k
         self.block_s = block_s
@@ -177,8 +181,7 @@ class TrimRule:
     def diagnose(self, t, commands, middle=None) -> TrimResult:
         """The rule on one flight (its middle, or the centred share `middle` of it); the motors out of
         the band, furthest first (1-based)."""
-        if not hasattr(self, "mean_"):
-            raise NotFittedError("TrimRule is not fitted: call fit(healthy_flights) first")
+        check_is_fitted(self)
         ratios = trim_ratios(self._middle(t, commands, middle)[1])
         if ratios.size != self.mean_.size:
             raise QuadfddError(f"the flight has {ratios.size} motors, the healthy flights {self.mean_.size}")

@@ -24,6 +24,7 @@ import numpy as np
 from quadfdd import schema
 from quadfdd.diagnosis.rules import ScorerEvent
 from quadfdd.errors import QuadfddError
+from quadfdd.estimator import check_is_fitted
 
 #: time steps over which the stream's rate is measured
 RATE_SAMPLES = 20
@@ -71,7 +72,7 @@ class LiveMonitor:
     """
 
     def __init__(self, model, background: bool = False, keep_series: bool = False):
-        model._check_fitted()
+        check_is_fitted(model)
         self.model = model
         self.background = bool(background)
         self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="quadfdd-explain") if background else None

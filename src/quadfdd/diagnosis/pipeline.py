@@ -29,8 +29,8 @@ from quadfdd.diagnosis.parts import PARTS, options_of, parts_from_options
 from quadfdd.diagnosis.result import Diagnosis, StageResult
 from quadfdd.diagnosis.run_window import RunWindow
 from quadfdd.diagnosis.stages import STAGES, StageVariables, score_stage
-from quadfdd.errors import DamagedModelError, NotFittedError, OutdatedModelError, QuadfddError
-from quadfdd.estimator import Instance, Options, ParamsMixin
+from quadfdd.errors import DamagedModelError, OutdatedModelError, QuadfddError
+from quadfdd.estimator import Instance, Options, ParamsMixin, check_is_fitted
 from quadfdd.io.dataset import check_dataset, is_simulated, positions_in_runs, run_order, run_rows, sample_period
 from quadfdd.io.persist import Saved, nest, unnest
 from quadfdd.jsonutil import all_finite
@@ -98,6 +98,9 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
     BUNDLE_KIND = "double-granularity-fdd"
     _parameter_constraints = {"params": [None, Instance(HoverParams)], "centering": [Options(*CENTERINGS)],
                               **{name: [Instance(part)] for name, part in PARTS.items()}}
+
+    _fitted_attribute = "monitors_"
+    _fit_hint = "call fit(healthy) or load a model file first"
 
     def __init__(self, params: HoverParams | None = None, monitor=None, variables=None, centering="trajectory",
                  window=None, alarm=None, calibrator=None, namer=None):
@@ -175,7 +178,7 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
         The detection stage sees them as deviations from the healthy trajectory
         (``centering="trajectory"``, `detection_features`); the other stages as they are.
         """
-        self._check_fitted_secondary()
+        check_is_fitted(self, "secondary_")
         return self._raw_features(frame)
 
     def detection_features(self, features: pd.DataFrame) -> pd.DataFrame:
@@ -220,14 +223,6 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
             out.append("the detection stage uses one global mean: trajectory centering needs at least 3 healthy "
                        "training runs that start alike")
         return out
-
-    def _check_fitted_secondary(self):
-        if not hasattr(self, "secondary_"):
-            raise NotFittedError("DoubleGranularityFDD is not fitted: call fit(healthy) or load a model file first")
-
-    def _check_fitted(self):
-        if not hasattr(self, "monitors_"):
-            raise NotFittedError("DoubleGranularityFDD is not fitted: call fit(healthy) or load a model file first")
 
     # ------------------------------------------------------------------------- diagnose
     def diagnose(self, data: pd.DataFrame, progress=None) -> list[Diagnosis]:

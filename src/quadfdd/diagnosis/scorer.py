@@ -46,6 +46,7 @@ from quadfdd.diagnosis.explain import SATURATION_WINDOW_S, explain
 from quadfdd.diagnosis.isolation import limit_ratios
 from quadfdd.diagnosis.rules import Episode, MeanRule, PersistenceRule, ScorerEvent
 from quadfdd.errors import QuadfddError
+from quadfdd.estimator import check_is_fitted
 
 #: loss of control: a pitch or roll attitude error beyond this (deg)
 LOSS_OF_CONTROL_DEG = 30.0
@@ -85,7 +86,7 @@ class FlightScorer:
     """
 
     def __init__(self, model, keep_series: bool = True, explain_now=None, source: str = "the flight"):
-        model._check_fitted()
+        check_is_fitted(model)
         self.source = source
         self.model, self.fdd = model, model.fdd_
         self.keep_series = keep_series

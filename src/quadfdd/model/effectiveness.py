@@ -51,9 +51,10 @@ import numpy as np
 import pandas as pd
 
 from quadfdd import schema
-from quadfdd.errors import NotFittedError, QuadfddError
-from quadfdd.estimator import ParamsMixin
+from quadfdd.errors import QuadfddError
+from quadfdd.estimator import Instance, Interval, Options, ParamsMixin
 from quadfdd.io.dataset import run_rows, sample_period
+from quadfdd.vehicle.airframe import Airframe
 from quadfdd.vehicle.motor import first_order_lag
 from quadfdd.vehicle.params import airframe_from_dict, airframe_to_dict
 
@@ -165,6 +166,12 @@ class EffectivenessModel(ParamsMixin):
     commands_ : list of str
     """
 
+    _parameter_constraints = {"airframe": [Instance(Airframe)], "window_s": [Interval(0, None, closed="neither")],
+                              "accel_window_s": [Interval(0, None, closed="neither")], "lag": [Options("auto"), Interval(0, None)],
+                              "causal": [bool]}
+    _fitted_attribute = "gain_"
+    _fit_hint = "call fit(healthy) first"
+
     def __init__(self, airframe, window_s: float = 1.0, accel_window_s: float = 0.05, lag="auto", causal=False):
         self.airframe = airframe
         self.window_s = window_s
@@ -189,6 +196,7 @@ class EffectivenessModel(ParamsMixin):
 
     def fit(self, healthy: pd.DataFrame) -> EffectivenessModel:
         """Identify the per-axis gains, offsets, lag and trim reference on healthy runs."""
+        self._validate_params()
         m = self.airframe.n_motors
         _require(healthy, [schema.TIME, *schema.BODY_RATES, *schema.voltages(m)])
         self.commands_ = command_columns(healthy, m)
@@ -245,10 +253,6 @@ class EffectivenessModel(ParamsMixin):
         (10-20 Hz) differentiate the rates too coarsely, and then only the trim speaks."""
         self._check_fitted()
         return bool(np.all(self.gain_ > 0) and np.mean(self.r2_) >= MIN_R2)
-
-    def _check_fitted(self):
-        if not hasattr(self, "gain_"):
-            raise NotFittedError("EffectivenessModel is not fitted: call fit(healthy) first")
 
     # -------------------------------------------------------------------------- estimate
     def estimate(self, frame: pd.DataFrame) -> pd.DataFrame:

@@ -32,8 +32,8 @@ import numpy as np
 import pandas as pd
 
 from quadfdd import schema
-from quadfdd.errors import NotFittedError, QuadfddError
-from quadfdd.estimator import ParamsMixin
+from quadfdd.errors import QuadfddError
+from quadfdd.estimator import Instance, Interval, Options, ParamsMixin
 from quadfdd.io.dataset import check_columns
 from quadfdd.io.persist import Saved, nest, unnest
 from quadfdd.jsonutil import jsonable
@@ -117,6 +117,14 @@ class HybridModel(ParamsMixin, Saved):
         Sampling period of the training data (s); prediction data must share it (SSI is discrete).
     """
 
+    _parameter_constraints = {"params": [None, Instance(HoverParams)], "methods": [None, Instance(dict)],
+                              "sweep": [None, Interval(1, None, whole=True), Instance(Sweep)],
+                              "controller": [None, Instance(LQRController)],
+                              "tsfi_sets": [Interval(2, None, whole=True)], "ssi_block_rows": [Interval(2, None, whole=True)],
+                              "lag_terms": [bool], "fallback": [None, Options(*LINEARIZERS)]}
+    _fitted_attribute = "linearizers_"
+    _fit_hint = "call fit(healthy_frame) first"
+
     def __init__(self, params: HoverParams | None = None, methods: dict | None = None, sweep=10,
                  controller: LQRController | None = None, tsfi_sets: int = 3, ssi_block_rows: int = 10,
                  lag_terms: bool = False, fallback: str | None = "TSFI"):
@@ -145,9 +153,8 @@ class HybridModel(ParamsMixin, Saved):
         -------
         self
         """
+        self._validate_params()
         params = self.params or HoverParams()
-        if not isinstance(params, HoverParams):
-            raise QuadfddError(f"params must be a HoverParams, got {type(params).__name__}")
         terms = self._terms(params)
         methods = self._forced_methods(terms)
         frame = checked_frame(healthy_frame, params.n_motors, "the training data")
@@ -197,8 +204,6 @@ class HybridModel(ParamsMixin, Saved):
         except QuadfddError as exc:
             if self.fallback is None or "no rule" not in str(exc):
                 raise
-            if self.fallback not in LINEARIZERS:
-                raise QuadfddError(f"fallback must be one of {list(LINEARIZERS)} or None, got {self.fallback!r}") from None
             return None, self.fallback, f"{exc}; fitted with the fallback {self.fallback}"
         return sel.method, sel.method, sel.explain()
 
@@ -427,10 +432,6 @@ class HybridModel(ParamsMixin, Saved):
             raise QuadfddError(f"the hybrid model is damaged ({'; '.join(problems)}); fit it again")
 
     # -- internals --------------------------------------------------------------------------------
-
-    def _check_fitted(self) -> None:
-        if not hasattr(self, "linearizers_"):
-            raise NotFittedError("this HybridModel is not fitted yet; call fit(healthy_frame) first")
 
     def _checked_for_prediction(self, frame):
         frame = checked_frame(frame, self.params_.n_motors, "the data")

@@ -17,10 +17,11 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from quadfdd.errors import NotFittedError, QuadfddError
-from quadfdd.estimator import ParamsMixin
+from quadfdd.errors import QuadfddError
+from quadfdd.estimator import Instance, Interval, ParamsMixin
 from quadfdd.io.persist import nest, unnest
 from quadfdd.model.hybrid import HybridModel
+from quadfdd.model.sweep import Sweep
 from quadfdd.model.table3 import quick_sweep
 from quadfdd.model.term_fit import secondary_column
 from quadfdd.vehicle.params import HoverParams
@@ -44,12 +45,18 @@ class HybridSecondaryVariables(ParamsMixin):
         The secondary-variable columns whose term model is constant on the healthy data, with why.
     """
 
+    _parameter_constraints = {"params": [None, Instance(HoverParams)],
+                              "sweep": [None, Interval(1, None, whole=True), Instance(Sweep)]}
+    _fitted_attribute = "model_"
+    _fit_hint = "call fit(healthy) first (or load one with from_bundle)"
+
     def __init__(self, params: HoverParams | None = None, sweep=None):
         self.params = params
         self.sweep = sweep
 
     def fit(self, healthy: pd.DataFrame, y=None) -> HybridSecondaryVariables:
         """Fit the hybrid model (measure, select, fit every term) on healthy runs. Returns self."""
+        self._validate_params()
         sweep = quick_sweep(self.params) if self.sweep is None else self.sweep
         self.model_ = HybridModel(params=self.params, sweep=sweep).fit(healthy)
         values = self.model_.term_values(healthy)
@@ -61,11 +68,6 @@ class HybridSecondaryVariables(ParamsMixin):
                 self.constant_[col] = (f"the {method} model of {term.formula} is constant on the healthy runs "
                                        "(nothing to monitor)")
         return self
-
-    def _check_fitted(self) -> None:
-        if not hasattr(self, "model_"):
-            raise NotFittedError("HybridSecondaryVariables is not fitted: call fit(healthy) first "
-                                 "(or load one with from_bundle)")
 
     @property
     def params_(self) -> HoverParams:

@@ -10,8 +10,8 @@ import numpy as np
 import pandas as pd
 
 from quadfdd import schema
-from quadfdd.errors import NotFittedError, QuadfddError
-from quadfdd.estimator import ParamsMixin
+from quadfdd.errors import QuadfddError
+from quadfdd.estimator import Interval, ParamsMixin
 from quadfdd.io.dataset import frame_digest, run_rows, runs_of, sample_period
 
 
@@ -32,6 +32,10 @@ class FittedMotorModel(ParamsMixin):
         Sampling period the model was fitted at (s).
     """
 
+    _parameter_constraints = {"n_motors": [Interval(1, None, whole=True)]}
+    _fitted_attribute = "coef_"
+    _fit_hint = "call fit() on healthy data first"
+
     def __init__(self, n_motors: int = 4):
         self.n_motors = n_motors
 
@@ -49,9 +53,8 @@ class FittedMotorModel(ParamsMixin):
         many times: the fit is a pure function of the time, run, voltage and rotor-speed columns,
         so it is kept for the last few distinct training sets (`_FITS`, keyed by their digest).
         """
+        self._validate_params()
         n_motors = self.n_motors
-        if isinstance(n_motors, bool) or not isinstance(n_motors, (int, np.integer)) or n_motors < 1:
-            raise QuadfddError(f"n_motors must be a whole number >= 1, got {n_motors!r}")
         key = _digest(frame, n_motors)
         if key in _FITS:
             coef, dt = _FITS[key]
@@ -85,8 +88,7 @@ class FittedMotorModel(ParamsMixin):
 
     def predict(self, frame: pd.DataFrame) -> np.ndarray:
         """Predicted rotor speeds (n_rows, n_motors), each run started at its first measured speed."""
-        if not hasattr(self, "coef_"):
-            raise NotFittedError("FittedMotorModel is not fitted; call fit() on healthy data first")
+        self._check_fitted()
         n = len(self.coef_)
         dt = sampling_period(frame)
         if not np.isclose(dt, self.dt_, rtol=1e-3):

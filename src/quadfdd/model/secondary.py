@@ -34,8 +34,8 @@ import numpy as np
 import pandas as pd
 
 from quadfdd import schema
-from quadfdd.errors import NotFittedError, OutdatedModelError, QuadfddError
-from quadfdd.estimator import ParamsMixin
+from quadfdd.errors import OutdatedModelError, QuadfddError
+from quadfdd.estimator import Instance, ParamsMixin
 from quadfdd.io.dataset import frame_digest
 from quadfdd.io.persist import nest, unnest
 from quadfdd.model.motor_fit import FittedMotorModel
@@ -123,6 +123,11 @@ class SecondaryVariables(ParamsMixin):
         Why a learned model is absent, by variable.
     """
 
+    _parameter_constraints = {"params": [None, Instance(HoverParams)], "residuals": [Instance(tuple), Instance(list)],
+                              "causal": [bool]}
+    _fitted_attribute = "motor_model_"
+    _fit_hint = "call fit(healthy) first (or load one with from_bundle)"
+
     def __init__(self, params: HoverParams | None = None, residuals: tuple = LEARNED, causal: bool = False):
         self.params = params
         self.residuals = residuals
@@ -131,6 +136,7 @@ class SecondaryVariables(ParamsMixin):
     def fit(self, healthy: pd.DataFrame, y=None) -> SecondaryVariables:
         """Learn what needs learning from healthy data: the motor model of the rotor-speed residual and
         the effectiveness model. Returns self."""
+        self._validate_params()
         unknown = sorted(set(self.residuals) - set(LEARNED))
         if unknown:
             raise QuadfddError(f"unknown learned residual(s) {unknown}; known: {list(LEARNED)}")
@@ -150,10 +156,6 @@ class SecondaryVariables(ParamsMixin):
             except QuadfddError as exc:
                 self.fit_notes_["r_eff"] = str(exc)
         return self
-
-    def _check_fitted(self) -> None:
-        if not hasattr(self, "motor_model_"):
-            raise NotFittedError("SecondaryVariables is not fitted: call fit(healthy) first (or load one with from_bundle)")
 
     @property
     def free_flight(self) -> bool:

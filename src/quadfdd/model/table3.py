@@ -8,7 +8,8 @@ import dataclasses
 import numpy as np
 import pandas as pd
 
-from quadfdd.errors import NotFittedError, QuadfddError
+from quadfdd.errors import QuadfddError
+from quadfdd.estimator import check_is_fitted
 from quadfdd.model.hybrid import HybridModel
 from quadfdd.model.sweep import Sweep
 from quadfdd.plant.controller import LQRController
@@ -50,8 +51,7 @@ def table3(train_frame: pd.DataFrame, params: HoverParams | None = None, sweep=N
 
 def table3_of(model: HybridModel) -> dict:
     """`table3` of a fitted model (the one a pipeline with ``secondary="hybrid"`` fitted, say)."""
-    if not hasattr(model, "linearizers_"):
-        raise NotFittedError("this HybridModel is not fitted yet; call fit(healthy_frame) first")
+    check_is_fitted(model)
     if model.sweep is None:
         raise QuadfddError("Table 3 needs the nonlinearity measure: this model was loaded or fitted without a sweep")
     rows = model.to_table()

@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pandas as pd
 
-from quadfdd.errors import DataError, NotFittedError, QuadfddError
+from quadfdd.errors import DataError, QuadfddError
 from quadfdd.estimator import Interval, Options, ParamsMixin
 from quadfdd.io.persist import Saved
 from quadfdd.monitoring import contributions as _contrib
@@ -104,6 +104,9 @@ class PCAMonitor(ParamsMixin, Saved):
         "alpha": [Interval(0, 1, closed="neither")],
         "t2_limit": [Options(*_limits.T2_LIMITS)], "spe_limit": [Options(*_limits.SPE_LIMITS)],
         "pa_iter": [Interval(1, None, whole=True)], "pa_quantile": [None, Interval(0, 1, closed="neither")]}
+
+    _fitted_attribute = "components_"
+    _fit_hint = "call fit(X) on healthy data (or PCAMonitor.load(path)) first"
 
     def __init__(self, n_components=0.90, alpha=0.99, t2_limit="f", spe_limit="jackson-mudholkar",
                  random_state=None, pa_iter=100, pa_quantile=None):
@@ -433,11 +436,6 @@ class PCAMonitor(ParamsMixin, Saved):
         self._names = None if getattr(self, "feature_names_in_", None) is None else [
             str(c) for c in self.feature_names_in_]
         self.explained_variance_ratio_ = self._eigenvalues_kept / self.eigenvalues_.sum()
-
-    def _check_fitted(self) -> None:
-        if not hasattr(self, "components_"):
-            raise NotFittedError("this PCAMonitor is not fitted yet: call fit(X) on healthy "
-                                 "data (or PCAMonitor.load(path)) first")
 
     def _raw(self, X) -> np.ndarray:
         """The samples as a float matrix, not yet checked finite (see `_check_outputs`)."""

@@ -20,8 +20,8 @@ import numpy as np
 import pandas as pd
 
 from quadfdd import schema
-from quadfdd.errors import NotFittedError, QuadfddError
-from quadfdd.estimator import ParamsMixin
+from quadfdd.errors import QuadfddError
+from quadfdd.estimator import Interval, ParamsMixin
 from quadfdd.io.dataset import positions_in_runs, run_order
 
 
@@ -46,6 +46,11 @@ class TrajectoryCentering(ParamsMixin):
     n_runs_ : int
     """
 
+    _parameter_constraints = {"smooth": [Interval(1, None, whole=True)], "floor": [Interval(0, None)],
+                              "tail": [Interval(0, 1, closed="right")]}
+    _fitted_attribute = "mean_"
+    _fit_hint = "call fit(frame) first"
+
     def __init__(self, smooth: int = 11, floor: float = 0.25, tail: float = 0.2):
         self.smooth = smooth
         self.floor = floor
@@ -60,6 +65,7 @@ class TrajectoryCentering(ParamsMixin):
 
     def fit_array(self, x: np.ndarray, keys, columns) -> TrajectoryCentering:
         """`fit` on samples `x` (n, len(columns)) whose rows belong to the runs `keys` (n,)."""
+        self._validate_params()
         columns = list(columns)
         order, starts, _ = run_order(keys)
         runs = [x[order[a:b]] for a, b in zip(starts[:-1], starts[1:])]
@@ -97,10 +103,6 @@ class TrajectoryCentering(ParamsMixin):
         self.tail_spread_ = np.sqrt((spread[-n_tail:] ** 2).mean(axis=0))
         self.n_runs_ = len(runs)
         return self
-
-    def _check_fitted(self):
-        if not hasattr(self, "mean_"):
-            raise NotFittedError("TrajectoryCentering is not fitted: call fit(frame) first")
 
     def transform(self, frame: pd.DataFrame) -> pd.DataFrame:
         """`frame` with its `columns_` replaced by their deviations from the trajectory (index = position in run)."""

@@ -1,19 +1,22 @@
-"""What every linearizer shares: the fit/predict contract, fitted-state checks and plain-data persistence."""
+"""What every linearizer shares beyond the estimator contract (`quadfdd.estimator.ParamsMixin`): the
+fit/predict interface, the target's shape and plain-data persistence."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from quadfdd.errors import NotFittedError, QuadfddError
+from quadfdd.errors import QuadfddError
+from quadfdd.estimator import ParamsMixin
 from quadfdd.model._checks import as_float_array
 
 
-class Linearizer:
+class Linearizer(ParamsMixin):
     """Base of the four linearization methods (LLSF, TSE, TSFI, SSI).
 
-    Subclasses follow the scikit-learn contract: ``__init__`` stores its arguments, ``fit(inputs,
-    target)`` learns attributes ending in ``_`` and returns ``self``, ``predict(inputs)`` returns
-    the term's value with the target's shape. They declare what to persist in three tuples so
+    Subclasses follow the package's estimator contract (`ParamsMixin`: parameters stored by
+    ``__init__`` and declared in `_parameter_constraints`, get/set_params, the fitted check):
+    ``fit(inputs, target)`` learns attributes ending in ``_`` and returns ``self``, ``predict(inputs)``
+    returns the term's value with the target's shape. They declare what to persist in three tuples so
     that `to_bundle` / `from_bundle` serve them all.
 
     Attributes
@@ -26,10 +29,15 @@ class Linearizer:
 
     method: str = ""
     dynamic: bool = False
-    #: constructor arguments that are plain JSON data
-    _params: tuple[str, ...] = ()
-    #: fitted array attributes (the first one marks a fitted object)
+    #: constructor arguments that are plain JSON data (saved; the others, such as TSE's function, are not)
+    _saved_params: tuple[str, ...] = ()
+    #: fitted array attributes (the first one marks a fitted object: `_fitted_attribute`)
     _fitted_arrays: tuple[str, ...] = ()
+    _fit_hint = "call fit(inputs, target) first"
+
+    @property
+    def _fitted_attribute(self) -> str:
+        return self._fitted_arrays[0]
     #: fitted scalar attributes (JSON data)
     _fitted_scalars: tuple[str, ...] = ("n_features_in_", "n_outputs_", "target_ndim_")
 
@@ -38,14 +46,6 @@ class Linearizer:
 
     def predict(self, inputs):  # pragma: no cover - every subclass overrides
         raise NotImplementedError
-
-    def get_params(self) -> dict:
-        """The constructor arguments, by name."""
-        return {name: getattr(self, name) for name in self._params}
-
-    def __repr__(self) -> str:
-        args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
-        return f"{type(self).__name__}({args})"
 
     # -- persistence ------------------------------------------------------------------------------
 
@@ -60,7 +60,7 @@ class Linearizer:
             The fitted arrays, by attribute name.
         """
         self._check_fitted()
-        meta = {"method": self.method, **{k: _plain(v) for k, v in self.get_params().items()}}
+        meta = {"method": self.method, **{k: _plain(getattr(self, k)) for k in self._saved_params}}
         meta.update({name: _plain(getattr(self, name)) for name in self._fitted_scalars})
         arrays = {name: np.asarray(getattr(self, name)) for name in self._fitted_arrays}
         return meta, arrays
@@ -76,7 +76,7 @@ class Linearizer:
             n for n in cls._fitted_scalars if n not in meta]
         if missing:
             raise QuadfddError(f"cannot rebuild {cls.method}: saved state lacks {missing}")
-        obj = cls(**{k: meta[k] for k in cls._params if k in meta})
+        obj = cls(**{k: meta[k] for k in cls._saved_params if k in meta})
         for name in cls._fitted_scalars:
             setattr(obj, name, meta[name])
         for name in cls._fitted_arrays:
@@ -84,11 +84,6 @@ class Linearizer:
         return obj
 
     # -- helpers for subclasses -------------------------------------------------------------------
-
-    def _check_fitted(self) -> None:
-        if not hasattr(self, self._fitted_arrays[0]):
-            raise NotFittedError(
-                f"this {self.method} linearizer is not fitted yet; call fit(inputs, target) first")
 
     def _record_shapes(self, inputs: np.ndarray, target) -> None:
         self.n_features_in_ = int(inputs.shape[1])

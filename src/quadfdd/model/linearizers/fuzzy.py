@@ -22,6 +22,7 @@ import itertools
 import numpy as np
 
 from quadfdd.errors import QuadfddError
+from quadfdd.estimator import Instance, Interval, Options
 from quadfdd.model._checks import as_float_array, as_samples, as_target
 from quadfdd.model.linearizers.base import StaticLinearizer
 
@@ -64,9 +65,12 @@ class TSFI(StaticLinearizer):
     """
 
     method = "TSFI"
-    _params = ("n_mfs", "mf", "partition", "conjunction", "ranges")
+    _saved_params = ("n_mfs", "mf", "partition", "conjunction", "ranges")
     _fitted_arrays = ("consequents_", "partition_", "n_mfs_", "centers_", "rules_")
     _fitted_scalars = StaticLinearizer._fitted_scalars + ("rank_",)
+    _parameter_constraints = {"n_mfs": [Interval(2, None, whole=True), Instance(tuple), Instance(list)],
+                              "mf": [Options("triangular", "gaussian")], "partition": [None, Instance(tuple), Instance(list)],
+                              "conjunction": [Options("product", "min")]}
 
     def __init__(self, n_mfs=2, mf="triangular", partition=None, conjunction="product", ranges=None):
         self.n_mfs = n_mfs
@@ -89,10 +93,7 @@ class TSFI(StaticLinearizer):
         """
         x = as_samples("inputs", inputs)
         y = as_target("target", target, x.shape[0])
-        if self.mf not in ("triangular", "gaussian"):
-            raise QuadfddError(f"mf must be 'triangular' or 'gaussian', got {self.mf!r}")
-        if self.conjunction not in ("product", "min"):
-            raise QuadfddError(f"conjunction must be 'product' or 'min', got {self.conjunction!r}")
+        self._validate_params()
         part = self._partition(x.shape[1])
         n_mfs = self._n_mfs(len(part))
         lo, hi = self._ranges(x[:, part], part)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from quadfdd.errors import QuadfddError
+from quadfdd.estimator import Interval
 from quadfdd.model._checks import as_float_array, as_samples, as_target
 from quadfdd.model.linearizers.base import StaticLinearizer, numerical_jacobian
 
@@ -60,7 +61,8 @@ class LLSF(_Affine):
     """
 
     method = "LLSF"
-    _params = ("fit_intercept",)
+    _saved_params = ("fit_intercept",)
+    _parameter_constraints = {"fit_intercept": [bool]}
     _fitted_scalars = StaticLinearizer._fitted_scalars + ("rank_",)
 
     def __init__(self, fit_intercept: bool = True):
@@ -78,6 +80,7 @@ class LLSF(_Affine):
         -------
         self
         """
+        self._validate_params()
         x = as_samples("inputs", inputs)
         y = as_target("target", target, x.shape[0])
         n_cols = x.shape[1] + bool(self.fit_intercept)
@@ -140,7 +143,8 @@ class TSE(_Affine):
     """
 
     method = "TSE"
-    _params = ("target_rtol",)
+    _saved_params = ("target_rtol",)
+    _parameter_constraints = {"target_rtol": [None, Interval(0, None)]}
     _fitted_arrays = ("coef_", "intercept_", "operating_point_")
     _fitted_scalars = StaticLinearizer._fitted_scalars + ("function_error_", "approximation_error_")
 
@@ -166,6 +170,7 @@ class TSE(_Affine):
         -------
         self
         """
+        self._validate_params()
         if not callable(self.function):
             raise QuadfddError("TSE needs the term's analytic function: TSE(function=f, ...) with f(inputs) -> values")
         x = as_samples("inputs", inputs)

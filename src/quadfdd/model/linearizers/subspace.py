@@ -32,6 +32,7 @@ import numpy as np
 import scipy.linalg
 
 from quadfdd.errors import QuadfddError
+from quadfdd.estimator import Interval
 from quadfdd.model._checks import as_float_array, as_samples, as_target, positive_int
 from quadfdd.model.linearizers.base import Linearizer
 
@@ -71,9 +72,11 @@ class SSI(Linearizer):
 
     method = "SSI"
     dynamic = True
-    _params = ("order", "n_block_rows", "dt", "center")
+    _saved_params = ("order", "n_block_rows", "dt", "center")
     _fitted_arrays = ("A_", "B_", "C_", "D_", "singular_values_", "input_mean_", "target_mean_")
     _fitted_scalars = Linearizer._fitted_scalars + ("order_",)
+    _parameter_constraints = {"order": [None, Interval(1, None, whole=True)], "n_block_rows": [Interval(2, None, whole=True)],
+                              "dt": [Interval(0, None, closed="neither")], "center": [bool]}
 
     def __init__(self, order=None, n_block_rows=10, dt=1.0, center=True):
         self.order = order
@@ -102,9 +105,8 @@ class SSI(Linearizer):
         self
         """
         us, ys, target_ndim = _runs(inputs, target)
-        s = positive_int("n_block_rows", self.n_block_rows, minimum=2)
-        if not (np.isscalar(self.dt) and self.dt > 0):
-            raise QuadfddError(f"dt must be a positive sampling period, got {self.dt!r}")
+        self._validate_params()
+        s = int(self.n_block_rows)
         m, ell = us[0].shape[1], ys[0].shape[1]
         u_mean = np.mean(np.vstack(us), axis=0) if self.center else np.zeros(m)
         y_mean = np.mean(np.vstack(ys), axis=0) if self.center else np.zeros(ell)
