@@ -99,7 +99,7 @@ def main(argv=None):
     t0 = time.perf_counter()
     cache = fd.LogCache()
     rows = held_out(cache)
-    table = budget_table(rows, fd.flight_params()["false_alarm_rate"])
+    table = budget_table(rows, fd.flight_params()["calibrator__false_alarm_rate"])
     for path in (args.readme, args.docs):
         if path is not None:
             replace_sections(path, {"budget": table})

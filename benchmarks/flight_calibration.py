@@ -35,7 +35,7 @@ def fit_recording(logs, block_s):
 
     pipeline.ar_calibrate = recording
     try:
-        model = FlightFDD(block_s=block_s).fit(logs)
+        model = FlightFDD().set_params(calibrator__block_s=block_s).fit(logs)
     finally:
         pipeline.ar_calibrate = real
     return model, seen[0] if seen else None

@@ -34,13 +34,14 @@ import flight_data as fd  # noqa: E402
 FALSE_FAULT, MISSED, WRONG_MOTORS, INCONCLUSIVE = 10.0, 5.0, 1.0, 1.0
 
 #: grid of each default; RELATIVE ones are multiples of the current default (its unit may change)
+#: (a part's parameter as FlightFDD.set_params names it: ``part__name``)
 GRIDS = {
-    "explain_s": (0.05, 0.1, 0.15, 0.25, 0.5),
+    "namer__explain_s": (0.05, 0.1, 0.15, 0.25, 0.5),
     "envelope_margin": (0.5, 0.75, 1.0, 1.5, 2.0),
     "min_r2": (0.05, 0.1, 0.2, 0.3, 0.5),
-    "block_s": (3.0, 4.0, 5.0, 7.5, 10.0),
-    "slow_s": (None, 2.5, 5.0, 10.0, 15.0),
-    "persistence_s": (0.05, 0.1, 0.2, 0.3, 0.5),
+    "calibrator__block_s": (3.0, 4.0, 5.0, 7.5, 10.0),
+    "alarm__slow_s": (None, 2.5, 5.0, 10.0, 15.0),
+    "alarm__persistence_s": (0.05, 0.1, 0.2, 0.3, 0.5),
 }
 RELATIVE = {"envelope_margin"}
 

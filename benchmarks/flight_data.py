@@ -91,14 +91,14 @@ class Case:
         return not self.healthy
 
     def diagnose(self, **options):
-        """Fit `FlightFDD(**options)` as the case says and diagnose its log: (model, LogScore)."""
+        """Fit ``FlightFDD().set_params(**options)`` as the case says and diagnose its log: (model, LogScore)."""
         from quadfdd.diagnosis.flight import FlightFDD
 
         if self.train_seconds is not None:
-            model = FlightFDD(train_seconds=self.train_seconds, **options).fit([self.log])
+            model = FlightFDD(train_seconds=self.train_seconds).set_params(**options).fit([self.log])
             start = model.trained_on_[0]["segment"]["start_s"] + self.train_seconds
             return model, model.diagnose(self.log, start=start, train=self.trained_on)
-        model = FlightFDD(**options).fit(self.train)
+        model = FlightFDD().set_params(**options).fit(self.train)
         return model, model.diagnose(self.log, train=self.trained_on)
 
 

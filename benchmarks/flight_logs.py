@@ -151,7 +151,7 @@ def explain_table(rfly, cut) -> str:
     good = read_log(cut / "hover_good_prop_1.BIN")
     for explain in EXPLAIN_GRID_S:
         r = diagnose_fleet(rfly, None, 10.0, executor="serial", explain_s=explain).scores
-        model = FlightFDD(explain_s=explain).fit([good])
+        model = FlightFDD().set_params(namer__explain_s=explain).fit([good])
         a = diagnose_fleet([str(cut / "hover_25mm_cut_1.BIN")], model, executor="serial").scores
         named = [_motors(s, "components_after_onset") for s in r] + [_motors(s) for s in a]
         mark = " (default)" if explain == EXPLAIN_S else ""

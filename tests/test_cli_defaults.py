@@ -32,10 +32,11 @@ MIRRORS = [
     ("fleet", "train_seconds", diagnose_fleet, "train_seconds", SAME),
     ("fleet", "workers", diagnose_fleet, "workers", SAME),
     ("log", "onset_margin", FlightLog.before_onset, "margin_s", SAME),
-    *[(cmd, opt, FlightFDD, opt, SAME) for cmd in ("log", "fleet") for opt in ("angles", "persistence_s")],
-    *[(cmd, "false_alarm_rate", FlightFDD, "false_alarm_rate", lambda v: "none" if v is None else f"{v:g}")
+    *[(cmd, "angles", FlightFDD, "angles", SAME) for cmd in ("log", "fleet")],
+    *[(cmd, "persistence_s", FlightFDD, "alarm__persistence_s", SAME) for cmd in ("log", "fleet")],
+    *[(cmd, "false_alarm_rate", FlightFDD, "calibrator__false_alarm_rate", lambda v: "none" if v is None else f"{v:g}")
       for cmd in ("log", "fleet")],
-    *[(cmd, "slow_s", FlightFDD, "slow_s", lambda v: 0.0 if v is None else v) for cmd in ("log", "fleet")],
+    *[(cmd, "slow_s", FlightFDD, "alarm__slow_s", lambda v: 0.0 if v is None else v) for cmd in ("log", "fleet")],
     ("live", "timeout", mavlink_samples, "timeout", SAME),
     ("live", "setpoint_wait", mavlink_samples, "setpoint_wait_s", SAME),
     ("replay", "speed", send_flight, "speed", SAME),
@@ -63,6 +64,8 @@ def _option(command: str, name: str) -> click.Option:
 
 
 def _library_default(target, name):
+    if "__" in name:  # a part's parameter: the part the estimator builds by default
+        return target().get_params(deep=True)[name]
     return inspect.signature(target).parameters[name].default
 
 
@@ -92,7 +95,7 @@ def test_a_command_without_options_builds_the_default_flight_model(command):
     _, options, segment = _settings(dict(ctx.params))
     default = FlightFDD()
     assert {k: v for k, v in options.items() if k != "segment"} == {
-        k: getattr(default, k) for k in options if k != "segment"}
+        k: default.get_params(deep=True)[k] for k in options if k != "segment"}
     # FlightFDD(segment=None) selects with `select_segment`'s thresholds: the options' defaults are those
     assert default.segment is None
     for key, value in segment.items():
@@ -105,4 +108,4 @@ def test_help_shows_the_librarys_defaults():
     out = CliRunner().invoke(main, ["simulate", "--help"]).output
     assert f"[default: {', '.join(_library_default(make_dataset, 'faults'))}]" in " ".join(out.split())
     out = " ".join(CliRunner().invoke(main, ["log", "--help"]).output.split())
-    assert f"[default: {FlightFDD().persistence_s}]" in out
+    assert f"[default: {FlightFDD().alarm.persistence_s}]" in out

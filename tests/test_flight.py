@@ -62,7 +62,7 @@ def test_scores_a_labelled_fault_against_independent_counts(logs):
     assert s.onset_s == pytest.approx(FAULT_AT)
     assert s.pre_onset_alarm_share == pytest.approx(over[pre].sum() / pre.sum())
     assert s.alarm_rate == pytest.approx(over.sum() / over.size)
-    k = first_persistent(over[~pre], FlightFDD().persistence_samples(s.rate_hz))  # 0.1 s, at least 2 samples
+    k = first_persistent(over[~pre], FlightFDD().alarm.at_rate(s.rate_hz).persistence)  # 0.1 s, at least 2 samples
     assert s.detected_after_onset and s.delay_s == pytest.approx(t[~pre][k] - FAULT_AT)
     assert -EARLY_ALARM_S <= s.delay_s < 0.5
     # trained on the first 10 s of the segment (it starts 2 s after take-off), scored after them
@@ -159,13 +159,14 @@ def test_steady_stretches_keep_runs_apart():
 @pytest.mark.parametrize("options, message", [
     ({"envelope_margin": 1.0}, "FlightFDD: envelope_margin must be a finite number >= 0 and < 1; got 1.0"),
     ({"heading_tau": 0}, "heading_tau must be a finite number > 0"),
-    ({"contribution": "best"}, "contribution must be one of 'paper', 'complete', 'rbc'"),
-    ({"alpha": 1.5}, "alpha must be a finite number > 0 and < 1"),
+    ({"namer__contribution": "best"}, "Namer: contribution must be one of 'paper', 'complete', 'rbc'"),
+    ({"monitor__alpha": 1.5}, "PCAMonitor: alpha must be a finite number > 0 and < 1"),
+    ({"calibrator__unit": "run"}, "FlightFDD: calibrator__unit must be 'minute'"),
     ({"angles": "degrees"}, "angles must be one of"),
 ])
 def test_bad_flight_options_are_refused_by_fit_in_one_sentence(logs, options, message):
     with pytest.raises(QuadfddError, match=message.replace("(", r"\(")):
-        FlightFDD(**options).fit([read_log(logs["healthy"])])
+        FlightFDD().set_params(**options).fit([read_log(logs["healthy"])])
 
 
 def test_unfitted_model():

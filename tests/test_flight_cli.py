@@ -102,7 +102,7 @@ def test_slow_detection_option(tmp_path, logs):
         path = tmp_path / f"m{value}.zip"
         out = run("log", logs["faulty"], "--train", logs["healthy"], "--slow-s", value, "--save", path)
         assert out.exit_code == 0, out.output
-        assert FlightFDD.load(path).slow_s == expect
+        assert FlightFDD.load(path).alarm.slow_s == expect
     out = run("log", logs["faulty"], "--slow-s", "-1")
     assert out.exit_code == 2 and "Invalid value for '--slow-s'" in out.output and "Traceback" not in out.output
 

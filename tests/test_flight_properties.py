@@ -123,7 +123,7 @@ def test_more_healthy_training_flight_never_turns_no_fault_into_fault_nor_loses_
 def test_block_length_from_3_to_10_s_flips_no_verdict(runs):
     flips = []
     for case in runs.cases:
-        verdicts = {b: runs.run(case, block_s=b)[1].status for b in BLOCKS_S}
+        verdicts = {b: runs.run(case, calibrator__block_s=b)[1].status for b in BLOCKS_S}
         if len(set(verdicts.values())) > 1:
             flips.append(f"{case.name}: {verdicts}")
     assert not flips, flips

@@ -16,6 +16,7 @@ class Default:
     ----------
     target : str
     name : str
+        A parameter of `target`, or ``part__name`` of an estimator's default part.
     cli : callable, optional
         The option's value for the library's default (e.g. None -> 0 for "0 turns it off").
     """
@@ -32,6 +33,8 @@ class Default:
         obj = importlib.import_module(module)
         for part in qualname.split("."):
             obj = getattr(obj, part)
+        if "__" in self.name:  # a part's parameter (``part__name``): the default part's, as built by the class
+            return obj().get_params(deep=True)[self.name]
         param = inspect.signature(obj).parameters[self.name]
         if param.default is inspect.Parameter.empty:
             raise TypeError(f"{self.target} parameter {self.name!r} has no default")

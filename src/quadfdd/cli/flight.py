@@ -39,14 +39,14 @@ def _model_options(command):
                      show_default=True,
                      help="auto: angle − setpoint where logged; raw: absolute angles (heading high-passed)."),
         click.option("--persistence-s", "persistence_s", type=FiniteFloat(min=0, min_open=True),
-                     default=Default(FLIGHT_FDD, "persistence_s"), show_default=True,
+                     default=Default(FLIGHT_FDD, "alarm__persistence_s"), show_default=True,
                      help="Seconds (at least 2 samples) over a limit that make an alarm."),
         click.option("--false-alarm-rate", "false_alarm_rate", type=str,
-                     default=Default(FLIGHT_FDD, "false_alarm_rate", _budget_text), show_default=True,
+                     default=Default(FLIGHT_FDD, "calibrator__false_alarm_rate", _budget_text), show_default=True,
                      help="False alarms per flight-minute the verdict may make, calibrated on the healthy "
                           "training flight (at least 30 s of steady flight); 'none' keeps the plain limits."),
         click.option("--slow-s", "slow_s", type=FiniteFloat(min=0),
-                     default=Default(FLIGHT_FDD, "slow_s", lambda s: 0.0 if s is None else s), show_default=True,
+                     default=Default(FLIGHT_FDD, "alarm__slow_s", lambda s: 0.0 if s is None else s), show_default=True,
                      help="Window (s) of the slow detection, a trailing mean of the detection statistic with "
                           "its own calibrated limit, for small persistent shifts; 0 turns it off."),
     ]):
@@ -55,7 +55,8 @@ def _model_options(command):
 
 
 def _settings(kw) -> tuple[dict, dict, dict]:
-    """(read options, FlightFDD options, segment thresholds) from the shared command-line options."""
+    """(read options, FlightFDD parameters (``part__name`` for a part's, as `set_params` takes them), segment
+    thresholds) from the shared command-line options."""
     from quadfdd.diagnosis.flight import read_options
 
     seg = segment_thresholds(kw.pop("min_throttle"), kw.pop("max_tilt_deg"), kw.pop("max_rate"),
@@ -63,8 +64,9 @@ def _settings(kw) -> tuple[dict, dict, dict]:
     read = {**read_options(kw.pop("rate_hz"), kw.pop("airframe"), kw.pop("battery_voltage")), **log_selection(kw)}
     from quadfdd.cli.pipeline import parse_budget
 
-    options = {"angles": kw.pop("angles"), "persistence_s": kw.pop("persistence_s"), "segment": seg,
-               "false_alarm_rate": parse_budget(kw.pop("false_alarm_rate")), "slow_s": kw.pop("slow_s") or None}
+    options = {"angles": kw.pop("angles"), "segment": seg, "alarm__persistence_s": kw.pop("persistence_s"),
+               "calibrator__false_alarm_rate": parse_budget(kw.pop("false_alarm_rate")),
+               "alarm__slow_s": kw.pop("slow_s") or None}
     return read, options, seg
 
 
@@ -85,7 +87,7 @@ def _fitted_model(train, model_path, read, options, onset_margin=None):
 
 
 def fit_healthy(logs, options, onset_margin=None):
-    """`FlightFDD(**options)` fitted on `logs`, a labelled log (a fault onset in it) on its flight up to
+    """``FlightFDD().set_params(**options)`` fitted on `logs`, a labelled log (a fault onset in it) on its flight up to
     `onset_margin` s (default `FlightLog.before_onset`'s) before the onset; the model's notes say which."""
     from quadfdd.diagnosis.flight import FlightFDD
 
@@ -99,7 +101,7 @@ def fit_healthy(logs, options, onset_margin=None):
         healthy.append(log.before_onset(onset_margin))
         notes.append(f"training log {log.meta['source']}: labelled fault onset at {onset:.3f} s; trained on its "
                      f"flight before {onset - onset_margin:.3f} s (onset margin {onset_margin:g} s)")
-    model = FlightFDD(**options).fit(healthy)
+    model = FlightFDD().set_params(**options).fit(healthy)
     model.notes_ = notes + list(model.notes_)
     return model
 

@@ -30,14 +30,27 @@ class AlarmRule(ParamsMixin):
         budget on the same held-out groups (each group's largest trailing mean). It catches a small
         persistent shift (a cut propeller in hover) that the fast rule, calibrated against gusts, lets
         pass. None (default): the fast rule alone, as in the paper. Needs a calibrated budget.
+    persistence_s : float or None
+        The persistence in seconds instead, for data whose rate is known only at fit (flight logs:
+        `FlightFDD` turns it into samples at the training logs' rate, `at_rate`); None (default):
+        `persistence` samples. `DoubleGranularityFDD` takes the rule in samples.
     """
 
     _parameter_constraints = {"persistence": [Interval(1, None, whole=True)],
-                              "slow_s": [None, Interval(0, None, closed="neither")]}
+                              "slow_s": [None, Interval(0, None, closed="neither")],
+                              "persistence_s": [None, Interval(0, None, closed="neither")]}
 
-    def __init__(self, persistence=3, slow_s=None):
+    def __init__(self, persistence=3, slow_s=None, persistence_s=None):
         self.persistence = persistence
         self.slow_s = slow_s
+        self.persistence_s = persistence_s
+
+    def at_rate(self, rate_hz: float) -> AlarmRule:
+        """This rule with `persistence_s` turned into samples at `rate_hz` (at least 2): a rule in samples
+        would mean 13 ms at 227 Hz and 150 ms at 20 Hz. Without `persistence_s`, the same rule."""
+        persistence = int(self.persistence) if self.persistence_s is None else max(
+            2, int(round(float(self.persistence_s) * rate_hz)))
+        return AlarmRule(persistence=persistence, slow_s=self.slow_s)
 
     def slow_window(self, frame) -> int | None:
         """`slow_s` in samples of `frame` (None without a slow window)."""

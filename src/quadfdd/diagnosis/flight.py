@@ -72,12 +72,15 @@ from quadfdd.diagnosis.logscore import (  # noqa: F401
     summary_row,
 )
 from quadfdd.diagnosis.namer import Namer
+from quadfdd.diagnosis.parts import PARTS
 from quadfdd.errors import DamagedModelError, OutdatedModelError, QuadfddError
 from quadfdd.estimator import Instance, Interval, Options, ParamsMixin, check_is_fitted
 from quadfdd.io.persist import Saved, nest, unnest
 from quadfdd.monitoring.pca import PCAMonitor
 from quadfdd.vehicle.params import airframe_from_dict, airframe_to_dict
 
+#: the parts of `DoubleGranularityFDD` a flight model configures (the variables and centring are the flights')
+FLIGHT_PARTS = ("monitor", "alarm", "calibrator", "namer")
 #: without a model fitted on other flights, a log trains on its own first seconds (s)
 SELF_TRAIN_S = 10.0
 
@@ -94,31 +97,33 @@ class FlightFDD(ParamsMixin, Saved):
         Time constant (s) of the moving mean of a heading without setpoint.
     segment : dict, optional
         Thresholds passed to `select_segment` (min_throttle, max_tilt, max_rate, min_duration, skip_start).
-    n_components, alpha, contribution
-        Passed to `DoubleGranularityFDD`.
-    persistence : int
-        Consecutive samples over a limit that make an alarm, when `persistence_s` is None.
-    persistence_s : float or None
-        The same in seconds (default 0.1 s; at least 2 samples), turned into samples at the training
-        logs' rate: a rule in samples would mean 13 ms at 227 Hz and 150 ms at 20 Hz.
-    false_alarm_rate : float or None
-        False alarms per flight-minute the verdict may make (default 0.01), shared between the fast,
-        slow and motor rules, each calibrated on blocks of `block_s` seconds of the healthy training
-        flight (`quadfdd.diagnosis.calibration.ar_calibrate`); with too little healthy flight the
-        verdict is ``inconclusive`` and says how much is needed.
-    block_s : float
-    explain_s : float
-        Seconds from the first alarm that the contributions explain (default `EXPLAIN_S`; at least one
-        sample).
-    slow_s : float or None
-        Window (s) of the slow rule: the trailing mean of the detection statistic, calibrated to its
-        share of the budget; None: no slow rule.
     envelope_margin : float
         How far (a share) the operating envelope reaches past what the training flight covered
         (`quadfdd.diagnosis.scorer.Envelope`).
     train_seconds : float or None
         Train on the first seconds of each log's segment only (its steady rows); None: on the whole
         segment past the take-off transient.
+    monitor : PCAMonitor, optional
+        The monitor every stage clones; default ``PCAMonitor(n_components=0.90, alpha=0.99,
+        t2_limit="empirical", spe_limit="empirical")``.
+    alarm : AlarmRule, optional
+        Default ``AlarmRule(persistence_s=0.1, slow_s=SLOW_S)``: 0.1 s over a limit (at least 2
+        samples, turned into samples at the training logs' rate) make an alarm; the slow rule's window
+        (None: no slow rule).
+    calibrator : Calibrator, optional
+        Default ``Calibrator(false_alarm_rate=0.01, unit="minute", block_s=5.0)``: false alarms per
+        flight-minute the verdict may make, shared between the fast, slow and motor rules, each
+        calibrated on blocks of `block_s` seconds of the healthy training flight
+        (`quadfdd.diagnosis.calibration.ar_calibrate`); with too little healthy flight the verdict is
+        ``inconclusive`` and says how much is needed. The unit is always ``"minute"``.
+    namer : Namer, optional
+        Default ``Namer(contribution="paper", statistic_rule="isolating", explain_s=EXPLAIN_S,
+        name_share=NAME_SHARE)``: the contributions explain `explain_s` s from the first alarm (four
+        motor voltages leave the motor monitor one residual dimension, where SPE contributions cannot
+        name a motor: the isolating statistic).
+
+    The parts are those of `DoubleGranularityFDD`, configured the same way: ``get_params()`` shows each
+    part's parameters as ``part__name`` and ``set_params(calibrator__block_s=10)`` sets one.
 
     Attributes
     ----------
@@ -135,65 +140,42 @@ class FlightFDD(ParamsMixin, Saved):
 
     _parameter_constraints = {
         "angles": [Options(*ANGLE_MODES)], "heading_tau": [Interval(0, None, closed="neither")],
-        "segment": [None, Instance(dict)],
-        # the parts' own constraints, for the parameters FlightFDD passes on to them
-        **{k: PCAMonitor._parameter_constraints[k] for k in ("n_components", "alpha")},
-        "persistence": AlarmRule._parameter_constraints["persistence"],
-        "contribution": Namer._parameter_constraints["contribution"],
-        "persistence_s": [None, Interval(0, None, closed="neither")],
-        **{k: Calibrator._parameter_constraints[k] for k in ("false_alarm_rate", "block_s")},
-        "explain_s": [Interval(0, None, closed="neither")], "slow_s": AlarmRule._parameter_constraints["slow_s"],
-        "envelope_margin": [Interval(0, 1, closed="left")],
-        "train_seconds": [None, Interval(0, None, closed="neither")]}
-
+        "segment": [None, Instance(dict)], "envelope_margin": [Interval(0, 1, closed="left")],
+        "train_seconds": [None, Interval(0, None, closed="neither")],
+        **{name: [Instance(PARTS[name])] for name in FLIGHT_PARTS}}
     _fitted_attribute = "fdd_"
     _fit_hint = "call fit(logs) or load a model file first"
 
-    def __init__(self, angles="auto", heading_tau=HEADING_TAU_S, segment=None, n_components=0.90, alpha=0.99,
-                 persistence=3, contribution="paper", persistence_s=0.1, false_alarm_rate=0.01, block_s=5.0,
-                 explain_s=EXPLAIN_S, slow_s=SLOW_S, envelope_margin=ENVELOPE_MARGIN, train_seconds=None):
+    def __init__(self, angles="auto", heading_tau=HEADING_TAU_S, segment=None, envelope_margin=ENVELOPE_MARGIN,
+                 train_seconds=None, monitor=None, alarm=None, calibrator=None, namer=None):
         self.angles = angles
         self.heading_tau = heading_tau
         self.segment = segment
-        self.n_components = n_components
-        self.alpha = alpha
-        self.persistence = persistence
-        self.contribution = contribution
-        self.persistence_s = persistence_s
-        self.false_alarm_rate = false_alarm_rate
-        self.block_s = block_s
-        self.explain_s = explain_s
-        self.slow_s = slow_s
         self.envelope_margin = envelope_margin
         self.train_seconds = train_seconds
+        self.monitor = PCAMonitor(n_components=0.90, alpha=0.99, t2_limit="empirical",
+                                  spe_limit="empirical") if monitor is None else monitor
+        self.alarm = AlarmRule(persistence_s=0.1, slow_s=SLOW_S) if alarm is None else alarm
+        self.calibrator = Calibrator(false_alarm_rate=0.01, unit="minute", block_s=5.0) if calibrator is None \
+            else calibrator
+        self.namer = Namer(contribution="paper", statistic_rule="isolating", explain_s=EXPLAIN_S,
+                           name_share=NAME_SHARE) if namer is None else namer
 
     BUNDLE_KIND = BUNDLE_KIND
-    OPTIONS = ("angles", "heading_tau", "segment", "n_components", "alpha", "persistence", "contribution",
-               "persistence_s", "false_alarm_rate", "block_s", "explain_s", "slow_s", "envelope_margin",
-               "train_seconds")
-
-    def persistence_samples(self, rate_hz: float) -> int:
-        """The persistence rule in samples at `rate_hz`."""
-        if self.persistence_s is None:
-            return int(self.persistence)
-        return max(2, int(round(float(self.persistence_s) * rate_hz)))
+    #: the model's own parameters (the parts' are saved by part)
+    OPTIONS = ("angles", "heading_tau", "segment", "envelope_margin", "train_seconds")
 
     def _pipeline(self, airframe, rate_hz):
-        """The pipeline's parts configured for flight logs: the flight variables (the set each fine stage's
-        data give, computed causally), one global mean, the flight alarm rule at `rate_hz`, the
-        per-minute calibrator, and the namer that explains the first `explain_s` s of an alarm."""
+        """The pipeline of the model's parts for flight logs: the flight variables (the set each fine stage's
+        data give, computed causally), one global mean, the alarm rule in samples at `rate_hz`, and copies
+        of the monitor, the per-minute calibrator and the namer."""
         from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
         from quadfdd.diagnosis.stages import StageVariables
 
         return DoubleGranularityFDD(
-            params=flight_params(airframe),
-            monitor=PCAMonitor(n_components=self.n_components, alpha=self.alpha, t2_limit="empirical",
-                               spe_limit="empirical"),
+            params=flight_params(airframe), monitor=_clone(self.monitor),
             variables=StageVariables(fine="auto", causal=True), centering="global",
-            alarm=AlarmRule(persistence=self.persistence_samples(rate_hz), slow_s=self.slow_s),
-            calibrator=Calibrator(false_alarm_rate=self.false_alarm_rate, unit="minute", block_s=self.block_s),
-            namer=Namer(contribution=self.contribution, statistic_rule="isolating", explain_s=self.explain_s,
-                        name_share=NAME_SHARE))
+            alarm=self.alarm.at_rate(rate_hz), calibrator=_clone(self.calibrator), namer=_clone(self.namer))
 
     def fit(self, logs) -> FlightFDD:
         """Fit on the steady rows of each log's best segment (or of its first `train_seconds` s).
@@ -209,6 +191,8 @@ class FlightFDD(ParamsMixin, Saved):
         if not logs:
             raise QuadfddError("give at least one healthy log to train on")
         self._validate_params()
+        if self.calibrator.unit != "minute":
+            raise QuadfddError("FlightFDD: calibrator__unit must be 'minute' (a flight's budget is per flight-minute)")
         rates = {float(log.meta["rate_hz"]) for log in logs}
         frames = {log.airframe.name for log in logs}
         if len(rates) > 1 or len(frames) > 1:
@@ -292,7 +276,7 @@ class FlightFDD(ParamsMixin, Saved):
                     parts.append(f"{what} x {r['scale']:.2f} (point {r.get('scale_point', r['scale']):.2f}, "
                                  f"bootstrap 5-95 % {lo:.2f}-{hi:.2f})")
             notes.append(f"false-alarm budget {cal['budget']:g} per flight-minute, {cal.get('budget_share', 0):.3g} to "
-                         f"each rule, calibrated on {cal['n_groups']} held-out blocks of {self.block_s:g} s "
+                         f"each rule, calibrated on {cal['n_groups']} held-out blocks of {self.calibrator.block_s:g} s "
                          f"({healthy_s:.0f} s of steady healthy flight in {n_logs} log(s)): " + "; ".join(parts))
             notes.append(f"the budget's tail is modelled (an AR model of the held-out statistic, simulated) from "
                          f"{cal.get('held_out_minutes', 0):.1f} held-out minutes; counting it would need about "
@@ -364,7 +348,9 @@ class FlightFDD(ParamsMixin, Saved):
     def to_bundle(self) -> tuple[dict, dict]:
         """(meta, arrays) of the fitted model (see `quadfdd.io.persist`); `save` writes them to a file."""
         self._check_fitted()
-        meta = {"options": {k: getattr(self, k) for k in self.OPTIONS}, "healthy_s": getattr(self, "healthy_s_", None),
+        options = {**{k: getattr(self, k) for k in self.OPTIONS},
+                   **{name: getattr(self, name).get_params(deep=False) for name in FLIGHT_PARTS}}
+        meta = {"options": options, "healthy_s": getattr(self, "healthy_s_", None),
                 "angles_used": self.angles_used_, "rate_hz": self.rate_hz_, "airframe": airframe_to_dict(self.airframe_),
                 "trained_on": self.trained_on_, "notes": self.notes_}
         return nest(meta, {}, {"envelope": self.envelope_.to_bundle(), "pipeline": self.fdd_.to_bundle()})
@@ -377,7 +363,12 @@ class FlightFDD(ParamsMixin, Saved):
         from quadfdd.jsonutil import all_finite
 
         try:
-            self = cls(**meta["options"])
+            options = dict(meta["options"])
+            unknown = sorted(set(options) - {*cls.OPTIONS, *FLIGHT_PARTS})
+            if unknown:
+                raise ValueError(f"unknown option(s) {unknown}")
+            self = cls(**{k: options[k] for k in cls.OPTIONS},
+                       **{name: PARTS[name](**options[name]) for name in FLIGHT_PARTS})
             self.angles_used_ = dict(meta["angles_used"])
             self.rate_hz_ = float(meta["rate_hz"])
             self.airframe_ = airframe_from_dict(meta["airframe"])
@@ -455,6 +446,11 @@ def _long_runs(mask: np.ndarray, n: int) -> np.ndarray:
     return out
 
 
+def _clone(part):
+    """An unfitted copy of a part, with its parameters."""
+    return type(part)(**part.get_params(deep=False))
+
+
 def _weaker(a: str, b: str) -> str:
     """The angle input two logs both support: an error only when both have the setpoint."""
     return a if a == b else ("highpass" if "highpass" in (a, b) else "raw")
@@ -469,8 +465,9 @@ def read_options(rate_hz=None, airframe=None, battery_voltage=None) -> dict:
 def diagnose_log(path, model: FlightFDD | None = None, train_seconds: float = SELF_TRAIN_S, *, read=None,
                  **options) -> LogScore:
     """Diagnose one log file and score it against its label: with a fitted `model`, its whole best
-    segment; without, train a fresh `FlightFDD(train_seconds=train_seconds, **options)` on the first
-    `train_seconds` of the segment and diagnose the rest.
+    segment; without, train a fresh ``FlightFDD(train_seconds=train_seconds).set_params(**options)`` on
+    the first `train_seconds` of the segment and diagnose the rest (`options`: FlightFDD parameters,
+    ``part__name`` for a part's).
 
     Parameters
     ----------
@@ -493,7 +490,7 @@ def diagnose_log(path, model: FlightFDD | None = None, train_seconds: float = SE
         names = ", ".join(p["source"] for p in model.trained_on_)
         return model.diagnose(log, train=f"the healthy log(s) {names}")
     log = read_log(path, **read)
-    fresh = FlightFDD(train_seconds=train_seconds, **options).fit([log])
+    fresh = FlightFDD(train_seconds=train_seconds).set_params(**options).fit([log])
     seg_start = fresh.trained_on_[0]["segment"]["start_s"]
     return fresh.diagnose(log, start=seg_start + float(train_seconds),
                           train=f"the first {float(train_seconds):g} s of its own segment (steady rows)")

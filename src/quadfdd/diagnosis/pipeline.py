@@ -130,6 +130,9 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
         fitted on the *other* flights only, so that the calibrated limits hold the flight-to-flight
         differences a new flight will show, not only the variation within one flight."""
         self._validate_params()
+        if self.alarm.persistence_s is not None:
+            raise QuadfddError("DoubleGranularityFDD: give the alarm's persistence in samples (alarm__persistence); "
+                               "alarm__persistence_s is for flight logs (FlightFDD)")
         self._check_input(healthy)
         min_samples = self.window.min_samples
         sizes = healthy.groupby(schema.RUN).size() if schema.RUN in healthy.columns else pd.Series({0: len(healthy)})
