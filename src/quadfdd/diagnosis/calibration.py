@@ -41,6 +41,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from quadfdd.diagnosis.ar_simulation import LaggedSeries, fit_lagged, gumbel_fit, gumbel_ppf, simulate_peaks
+
 #: fewest held-out groups a Gumbel tail is fitted to
 MIN_GROUPS = 6
 UNITS = ("run", "minute")
@@ -73,11 +75,9 @@ def trailing_mean(ratio, w: int) -> np.ndarray:
 
 def gumbel_quantile(peaks, exceedance: float) -> float:
     """The value a Gumbel law fitted to log(`peaks`) exceeds with probability `exceedance`."""
-    from scipy import stats
-
     logp = np.log(np.maximum(np.asarray(peaks, dtype=float), 1e-12))
-    loc, scale = stats.gumbel_r.fit(logp)
-    return float(np.exp(stats.gumbel_r.ppf(1.0 - exceedance, loc=loc, scale=scale)))
+    loc, scale = gumbel_fit(logp)
+    return float(np.exp(gumbel_ppf(1.0 - exceedance, loc, scale)))
 
 
 def binomial_interval(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
@@ -150,63 +150,19 @@ def fit_ar(series, max_order: int = AR_MAX_ORDER) -> dict:
 
     Returns ``mean``, ``phi`` (p,), ``residuals`` (pooled), ``order``. The order minimises BIC; a
     fit that is not stationary falls back to the largest stationary lower order (AR(1) clipped)."""
-    ys = [np.asarray(y, dtype=float) for y in series if len(y) > max_order + 2]
-    if not ys:
-        ys = [np.asarray(y, dtype=float) for y in series if len(y) >= 3]
+    lagged, used, max_order = _lagged(series, max_order)
+    return fit_lagged(lagged, range(len(used)), max_order)
+
+
+def _lagged(series, max_order: int) -> tuple[LaggedSeries, list, int]:
+    """The series an AR fit of up to `max_order` uses (those long enough; AR(1) on those of 3 samples
+    or more when none is), lagged once for every fit of them and of their bootstrap replicates; their
+    indices in `series`; the order."""
+    used = [i for i, y in enumerate(series) if len(y) > max_order + 2]
+    if not used:
+        used = [i for i, y in enumerate(series) if len(y) >= 3]
         max_order = 1
-    mu = float(np.mean(np.concatenate(ys)))
-    best = None
-    for p in range(1, max_order + 1):
-        xs, ts = [], []
-        for y in ys:
-            if len(y) <= p + 1:
-                continue
-            z = y - mu
-            xs.append(np.column_stack([z[p - j - 1:len(z) - j - 1] for j in range(p)]))
-            ts.append(z[p:])
-        if not xs:
-            break
-        x, t = np.vstack(xs), np.concatenate(ts)
-        phi = np.linalg.lstsq(x, t, rcond=None)[0]
-        res = t - x @ phi
-        n = len(t)
-        bic = n * np.log(max(float(np.mean(res**2)), 1e-300)) + p * np.log(max(n, 2))
-        roots = np.roots(np.concatenate([[1.0], -phi]))
-        stationary = bool(np.all(np.abs(roots) < 0.999))
-        if stationary and (best is None or bic < best[0]):
-            best = (bic, phi, res, p)
-    if best is None:  # nothing stationary: a unit-root-like series, AR(1) at 0.99
-        z = np.concatenate([y - mu for y in ys])
-        phi = np.array([0.99])
-        res = np.concatenate([(y - mu)[1:] - 0.99 * (y - mu)[:-1] for y in ys])
-        best = (None, phi, res if res.size else z, 1)
-    return {"mean": mu, "phi": best[1], "residuals": best[2], "order": int(best[3])}
-
-
-def _simulate_ar(ar: dict, n: int, rng) -> np.ndarray:
-    """`n` samples of the fitted AR model driven by resampled residuals (after a burn-in)."""
-    from scipy.signal import lfilter
-
-    phi = ar["phi"]
-    burn = 50 * len(phi) + 200
-    res = ar["residuals"]
-    e = res[rng.integers(0, len(res), size=n + burn)]
-    z = lfilter([1.0], np.concatenate([[1.0], -phi]), e)
-    return ar["mean"] + z[burn:]
-
-
-def _minute_peaks(ratio: np.ndarray, per_minute: int, k: int, window: int | None, clip=None) -> np.ndarray:
-    """Each simulated minute's largest persistent level (k consecutive samples all above it), or its
-    largest trailing `window`-sample mean."""
-    from scipy.ndimage import minimum_filter1d, uniform_filter1d
-
-    if window is None:
-        level = minimum_filter1d(ratio, size=k, origin=(k - 1) // 2) if k > 1 else ratio
-    else:
-        level = uniform_filter1d(np.minimum(ratio, clip) if clip is not None else ratio, size=window,
-                                 origin=(window - 1) // 2)
-    n = (len(level) // per_minute) * per_minute
-    return level[:n].reshape(-1, per_minute).max(axis=1)
+    return LaggedSeries([series[i] for i in used], max_order), used, max_order
 
 
 def _level_at(ar: dict, minutes: float, dt: float, k: int, window, budget: float, rng,
@@ -215,8 +171,7 @@ def _level_at(ar: dict, minutes: float, dt: float, k: int, window, budget: float
     simulated minutes' maxima: hundreds of them, not the dozen held-out blocks)."""
     per_minute = max(int(round(60.0 / dt)), 1)
     n_min = int(max(20, min(minutes, max_samples // per_minute)))
-    y = _simulate_ar(ar, n_min * per_minute, rng)
-    peaks = _minute_peaks(np.exp(y), per_minute, k, window, clip)
+    peaks = simulate_peaks(ar, n_min, per_minute, k, window, rng, clip)
     return gumbel_quantile(peaks, min(budget, 0.5))
 
 
@@ -264,13 +219,16 @@ def ar_calibrate(series, budget: float, dt: float, persistence: int, window: int
         return out
     rng = np.random.default_rng(seed)
     k = max(int(persistence), 1)
-    ar = fit_ar(series)
+    # every block lagged once: each replicate's fit is a row selection of the same stack
+    lagged, used, order = _lagged(series, AR_MAX_ORDER)
+    where = {i: j for j, i in enumerate(used)}
+    ar = fit_lagged(lagged, range(len(used)), order)
     point = _level_at(ar, SIM_MINUTES, dt, k, window, budget, rng, clip=clip)
     reps = []
     for _ in range(N_BOOT):
         pick = rng.integers(0, len(series), size=len(series))
-        reps.append(_level_at(fit_ar([series[i] for i in pick]), BOOT_MINUTES, dt, k, window, budget, rng,
-                              MAX_BOOT_SAMPLES, clip))
+        reps.append(_level_at(_fit_pick(series, pick, lagged, where, order), BOOT_MINUTES, dt, k, window,
+                              budget, rng, MAX_BOOT_SAMPLES, clip))
     reps = np.asarray(reps)
     bound = float(np.quantile(reps, CONSERVATIVE_QUANTILE))
     # the data's own floor: no held-out block of healthy flight alarms at the limit (the model's tail may
@@ -282,6 +240,13 @@ def ar_calibrate(series, budget: float, dt: float, persistence: int, window: int
                scale_interval=[max(float(np.quantile(reps, 0.05)), 1.0), max(float(np.quantile(reps, 0.95)), 1.0)],
                floored=bool(max(bound, point) < max(seen, 1.0)))
     return out
+
+
+def _fit_pick(series, pick, lagged: LaggedSeries, where: dict, order: int) -> dict:
+    """`fit_ar` of the bootstrap replicate `pick` (indices into `series`), from the lagged stack: the
+    replicate's series that the whole set's fit uses are the ones its own fit uses."""
+    chosen = [where[i] for i in pick if i in where]
+    return fit_lagged(lagged, chosen, order) if chosen else fit_ar([series[i] for i in pick])
 
 
 def _observed_levels(ratio: np.ndarray, k: int, window: int | None) -> np.ndarray:

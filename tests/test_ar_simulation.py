@@ -1,0 +1,177 @@
+"""The flight-minute calibration on arrays (`quadfdd.diagnosis.ar_simulation`, its compiled loop in
+`ar_compiled`) against the calibration as it was written before it (kept below as the reference: one
+AR fit per replicate, lagged block by block, scipy's filters over the exponentiated series, scipy's
+Gumbel fit): the same limits to rounding, on synthetic held-out series and on the held-out blocks of
+the shared ArduPilot hover logs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import stats
+from scipy.ndimage import minimum_filter1d, uniform_filter1d
+from scipy.signal import lfilter
+
+from quadfdd.diagnosis import ar_simulation, calibration, calibrator
+from quadfdd.diagnosis.calibration import (
+    AR_MAX_ORDER,
+    BOOT_MINUTES,
+    CONSERVATIVE_QUANTILE,
+    MAX_BOOT_SAMPLES,
+    MAX_SIM_SAMPLES,
+    N_BOOT,
+    SIM_MINUTES,
+    ar_calibrate,
+)
+from shared_data import DATA
+
+
+# ------------------------------------------------------------------------------ the reference
+def ref_fit_ar(series, max_order=AR_MAX_ORDER):
+    ys = [np.asarray(y, dtype=float) for y in series if len(y) > max_order + 2]
+    if not ys:
+        ys = [np.asarray(y, dtype=float) for y in series if len(y) >= 3]
+        max_order = 1
+    mu = float(np.mean(np.concatenate(ys)))
+    best = None
+    for p in range(1, max_order + 1):
+        xs, ts = [], []
+        for y in ys:
+            z = y - mu
+            xs.append(np.column_stack([z[p - j - 1:len(z) - j - 1] for j in range(p)]))
+            ts.append(z[p:])
+        x, t = np.vstack(xs), np.concatenate(ts)
+        phi = np.linalg.lstsq(x, t, rcond=None)[0]
+        res = t - x @ phi
+        bic = len(t) * np.log(max(float(np.mean(res**2)), 1e-300)) + p * np.log(max(len(t), 2))
+        if np.all(np.abs(np.roots(np.concatenate([[1.0], -phi]))) < 0.999) and (best is None or bic < best[0]):
+            best = (bic, phi, res, p)
+    return {"mean": mu, "phi": best[1], "residuals": best[2], "order": best[3]}
+
+
+def ref_gumbel_quantile(peaks, exceedance):
+    loc, scale = stats.gumbel_r.fit(np.log(np.maximum(np.asarray(peaks, dtype=float), 1e-12)))
+    return float(np.exp(stats.gumbel_r.ppf(1.0 - exceedance, loc=loc, scale=scale)))
+
+
+def ref_level_at(ar, minutes, dt, k, window, budget, rng, max_samples=MAX_SIM_SAMPLES, clip=None):
+    per_minute = max(int(round(60.0 / dt)), 1)
+    n_min = int(max(20, min(minutes, max_samples // per_minute)))
+    burn = 50 * len(ar["phi"]) + 200
+    e = ar["residuals"][rng.integers(0, len(ar["residuals"]), size=n_min * per_minute + burn)]
+    ratio = np.exp(ar["mean"] + lfilter([1.0], np.concatenate([[1.0], -ar["phi"]]), e)[burn:])
+    if window is None:
+        level = minimum_filter1d(ratio, size=k, origin=(k - 1) // 2) if k > 1 else ratio
+    else:
+        level = uniform_filter1d(np.minimum(ratio, clip) if clip is not None else ratio, size=window,
+                                 origin=(window - 1) // 2)
+    peaks = level.reshape(-1, per_minute).max(axis=1)
+    return ref_gumbel_quantile(peaks, min(budget, 0.5))
+
+
+def ref_ar_calibrate(series, budget, dt, persistence, window=None, seed=0, clip=None):
+    """The limits (point, bootstrap bound and interval) as `ar_calibrate` computed them before."""
+    series = [np.log(np.maximum(np.asarray(r, dtype=float), 1e-9)) for r in series if len(r)]
+    rng = np.random.default_rng(seed)
+    k = max(int(persistence), 1)
+    point = ref_level_at(ref_fit_ar(series), SIM_MINUTES, dt, k, window, budget, rng, clip=clip)
+    reps = []
+    for _ in range(N_BOOT):
+        pick = rng.integers(0, len(series), size=len(series))
+        reps.append(ref_level_at(ref_fit_ar([series[i] for i in pick]), BOOT_MINUTES, dt, k, window, budget, rng,
+                                 MAX_BOOT_SAMPLES, clip))
+    return {"point": point, "bound": float(np.quantile(reps, CONSERVATIVE_QUANTILE)),
+            "interval": [float(np.quantile(reps, 0.05)), float(np.quantile(reps, 0.95))]}
+
+
+# ---------------------------------------------------------------------------------- the tests
+def _same_limits(series, budget, dt, persistence, window=None, clip=None, seed=0, rtol=1e-9):
+    got = ar_calibrate(series, budget, dt, persistence, window, seed=seed, clip=clip)
+    ref = ref_ar_calibrate(series, budget, dt, persistence, window, seed=seed, clip=clip)
+    assert got["scale_point"] == pytest.approx(max(ref["point"], 1.0), rel=rtol)
+    assert got["scale_interval"] == pytest.approx([max(v, 1.0) for v in ref["interval"]], rel=rtol)
+    assert got["scale"] >= max(ref["bound"], ref["point"], 1.0) * (1 - rtol)
+    return got
+
+
+def _held_out(rng, n_groups=8, n=60, phi=(0.7, -0.2)):
+    """Held-out ratio series of an AR(2) log statistic, one per group (one group too short to fit)."""
+    out = []
+    for g in range(n_groups):
+        y = lfilter([1.0], [1.0, *(-np.asarray(phi))], 0.3 * rng.standard_normal(n + 100))[100:]
+        out.append(np.exp(y - 0.5))
+    return out + [np.array([1.2, 0.9])]
+
+
+@pytest.mark.parametrize("path", ["numpy", "compiled"])
+def test_the_limits_are_the_reference_limits_on_either_path(monkeypatch, path):
+    """10 Hz blocks (a point estimate of 240 000 simulated samples): the fast rule, the slow rule with its
+    clip and the motor rule's trailing mean, on the numpy path and on the compiled loop."""
+    monkeypatch.setattr(ar_simulation, "COMPILED_MIN_SAMPLES", 0 if path == "compiled" else 10**12)
+    if path == "numpy":
+        monkeypatch.setattr(ar_simulation, "_compiled", lambda: None)
+    elif ar_simulation._compiled() is None:
+        pytest.fail("numba is in the test extra: the compiled loop must be tested")
+    series = _held_out(np.random.default_rng(3))
+    fast = _same_limits(series, 0.0033, 0.1, 2)
+    _same_limits(series, 0.0033, 0.1, 2, window=50, clip=fast["scale"], seed=1)
+    _same_limits(series, 0.0033, 0.1, 2, window=50, seed=2)
+
+
+def test_the_compiled_peaks_equal_the_filters_where_windows_cross_minutes_and_the_start():
+    """Windows longer than a minute and the mirrored start: each minute's peak as scipy's filters give it."""
+    kernels = ar_simulation._compiled()
+    assert kernels is not None, "numba is in the test extra: the compiled loop must be tested"
+    rng = np.random.default_rng(0)
+    for phi in ([0.99], [0.6, 0.2], [0.5, 0.1, -0.1, 0.05, 0.02]):
+        phi = np.asarray(phi)
+        for per_minute, k, window in ((600, 22, None), (13, 22, None), (600, 1, None), (600, 0, 50), (13, 0, 50),
+                                      (600, 0, 2)):
+            e = rng.standard_normal(per_minute * 30 + 300)
+            y = 0.3 + lfilter([1.0], np.concatenate([[1.0], -phi]), e)[300:]
+            want = ar_simulation.minute_peaks(y, per_minute, k, window, None if window is None else 1.5)
+            got = kernels.ar_minute_peaks(e, phi, 0.3, 300, per_minute, k, window or 0, 1.5 if window else np.inf)
+            np.testing.assert_allclose(got, want, rtol=1e-12)
+
+
+def test_the_gumbel_fit_is_scipys():
+    for seed in range(5):
+        x = np.random.default_rng(seed).gumbel(2.0, 0.3 + seed, size=40 + 50 * seed)
+        assert ar_simulation.gumbel_fit(x) == pytest.approx(stats.gumbel_r.fit(x), rel=1e-12)
+
+
+def test_the_lagged_fit_is_the_fit_of_the_lagged_blocks():
+    """Every bootstrap replicate's fit from the one stack: the reference's coefficients and residuals."""
+    rng = np.random.default_rng(1)
+    series = [np.log(s) for s in _held_out(rng)]
+    lagged, used, order = calibration._lagged(series, AR_MAX_ORDER)
+    where = {i: j for j, i in enumerate(used)}
+    for _ in range(5):
+        pick = rng.integers(0, len(series), size=len(series))
+        got = calibration._fit_pick(series, pick, lagged, where, order)
+        want = ref_fit_ar([series[i] for i in pick])
+        assert got["order"] == want["order"] and got["mean"] == want["mean"]
+        np.testing.assert_array_equal(got["phi"], want["phi"])
+        np.testing.assert_array_equal(got["residuals"], want["residuals"])
+
+
+CUTPROP = DATA / "ardupilot_cutprop"
+
+
+@pytest.mark.skipif(not (CUTPROP / "hover_good_prop_2.BIN").is_file(), reason="shared ArduPilot logs absent")
+def test_the_limits_on_the_shared_hover_logs_are_the_reference_limits(monkeypatch):
+    """The held-out blocks of the two healthy ArduPilot hover logs, each rule as the fit calibrates it."""
+    from quadfdd.diagnosis.flight import FlightFDD
+    from quadfdd.io.logs import read_log
+
+    calls = []
+
+    def recording(*args, **kwargs):
+        calls.append((args, kwargs))
+        return ar_calibrate(*args, **kwargs)
+
+    monkeypatch.setattr(calibrator, "ar_calibrate", recording)
+    FlightFDD().fit([read_log(CUTPROP / n) for n in ("hover_good_prop_1.BIN", "hover_good_prop_2.BIN")])
+    assert [c[1]["seed"] for c in calls] == [0, 1, 2]
+    for (series, budget, dt, persistence, window, _minutes), kw in calls:
+        _same_limits(series, budget, dt, persistence, window, clip=kw["clip"], seed=kw["seed"])
