@@ -309,6 +309,24 @@ def test_log_refuses_to_save_over_a_log(tmp_path):
     assert x.read_bytes() == t.read_bytes() == b"not read"
 
 
+def test_a_report_folder_holding_the_inputs_is_refused_before_anything_is_read(tmp_path):
+    # R is a previous report; the log and the model were saved in it: the folder swap would remove both
+    report = report_folder(tmp_path / "R")
+    log, model = report / "c.BIN", report / "m.zip"
+    log.write_bytes(b"a log")
+    model.write_bytes(b"a model")
+    one_line(run("log", log, "--model", model, "--report", report), 2, "holds", "c.BIN")
+    one_line(run("log", tmp_path / "x.ulg", "--model", model, "--report", report), 2, "holds", "m.zip")
+    one_line(run("log", tmp_path / "x.ulg", "--train", tmp_path / "t.ulg", "--save", report / "new.zip",
+                 "--report", report), 2, "holds", "new.zip")  # an output the swap would take away too
+    one_line(run("diagnose", model, tmp_path / "d.csv", "--report", report), 2, "holds", "m.zip")
+    link = tmp_path / "c.BIN"  # a symbolic link to a file inside the folder: the file would go
+    link.symlink_to(log)
+    one_line(run("log", link, "--model", tmp_path / "m.zip", "--report", report / "." / ""), 2, "holds")
+    assert log.read_bytes() == b"a log" and model.read_bytes() == b"a model"
+    assert check_report_folder(report, inputs=[tmp_path / "elsewhere.BIN", None]) == report
+
+
 @pytest.mark.parametrize("args, fragment", [
     (["--seed", "-1"], "--seed"),
     (["--severity", "nan"], "not a finite number"),

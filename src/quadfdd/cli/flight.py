@@ -152,7 +152,7 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
             raise UsageError("--save needs --train HEALTHY (the model fitted on those logs is saved)")
         check_output(save_path, inputs=[*files, *expand_train(train)], kind="model", force=force, option="--save")
     if report_dir is not None:
-        check_report_folder(report_dir)
+        check_report_folder(report_dir, inputs=[*files, *expand_train(train), model_path, save_path])
     read, options, _ = _settings(kw)
     model = _fitted_model(train, model_path, read, options, onset_margin)
     scores, errors, entries = [], {}, []

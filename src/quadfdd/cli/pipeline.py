@@ -210,7 +210,7 @@ def diagnose_command(model, data, report_dir, as_json):
     if report_dir is not None:
         from quadfdd.io.output import check_report_folder
 
-        check_report_folder(report_dir)
+        check_report_folder(report_dir, inputs=[model, data])
 
     fdd = DoubleGranularityFDD.load(model)
     for note in fdd.notes():

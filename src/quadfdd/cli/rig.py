@@ -31,7 +31,7 @@ def rig_command(data_dir, report_dir, as_json, seed):
     if report_dir is not None:
         from quadfdd.io.output import check_report_folder
 
-        check_report_folder(report_dir)
+        check_report_folder(report_dir, inputs=[data_dir])
     frame = read_quanser_hover(data_dir)
     study = run_study(frame, seed=seed, progress=show.step)
     quant = quantisation(frame)

@@ -84,8 +84,10 @@ def check_output(path, inputs=(), kind: str = "file", force: bool = False, optio
     return path
 
 
-def check_report_folder(path, option: str = "--report") -> Path:
-    """Refuse a report folder that is not a new or empty folder or a previous quadfdd report."""
+def check_report_folder(path, option: str = "--report", inputs=()) -> Path:
+    """Refuse a report folder that is not a new or empty folder or a previous quadfdd report, or that
+    holds one of `inputs` (the files the command reads, and its other outputs): a new report replaces
+    the folder whole, and everything in it would go with the old report."""
     if path is None or str(path).strip() == "":
         raise UsageError(f"{option} is empty; give a folder name")
     path = _checked_name(Path(path), option)
@@ -105,8 +107,27 @@ def check_report_folder(path, option: str = "--report") -> Path:
                                "report; give a new or empty folder")
     elif not path.parent.is_dir():
         raise UsageError(f"the folder {path.parent} does not exist; create it or choose another {option}")
+    for source in inputs:
+        if source is not None and _inside(Path(source), path):
+            raise UsageError(f"{option} {path} holds {source}, which this command reads or writes: a new report "
+                             f"replaces the folder whole and {Path(source).name} would go with it; choose another "
+                             f"{option} folder")
     _check_writable(path, option)
     return path
+
+
+def _inside(source: Path, folder: Path) -> bool:
+    """Whether `source` (as spelled, or the file it resolves to) lies in `folder` (or is it)."""
+    def spellings(p):
+        out = {Path(os.path.abspath(p))}
+        try:
+            out.add(p.resolve())
+        except (OSError, RuntimeError):  # a symlink loop: its spelling is what there is
+            pass
+        return out
+
+    folders = spellings(folder)
+    return any(f == s or f in s.parents for s in spellings(source) for f in folders)
 
 
 def _checked_name(path: Path, option: str) -> Path:
