@@ -19,7 +19,7 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 #: step of each top-level name under quadfdd; a module may import its own step and the steps before it
 STEPS = [
     {"quadfdd", "quadfdd.errors", "quadfdd.schema", "quadfdd.estimator", "quadfdd.jsonutil", "quadfdd.progress",
-     "quadfdd.threads"},
+     "quadfdd.threads", "quadfdd.terminal"},
     {"quadfdd.vehicle"},
     {"quadfdd.plant"},
     {"quadfdd.io"},

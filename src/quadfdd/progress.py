@@ -53,7 +53,10 @@ def bar(length: int, label: str):
     if not _interactive() or length <= 0:
         yield lambda n=1: None
         return
-    with click.progressbar(length=length, label=label, file=sys.stderr) as b:
+    from quadfdd.terminal import unescaped
+
+    # the bar draws itself with CR and ESC: it writes past the command line's escaping (its label is ours)
+    with click.progressbar(length=length, label=label, file=unescaped(sys.stderr)) as b:
         yield b.update
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import functools
 import os
 import sys
 import warnings
@@ -12,6 +13,7 @@ import click
 
 from quadfdd import __version__
 from quadfdd.errors import QuadfddError, UsageError
+from quadfdd.terminal import escaped_output, printable
 
 #: exit statuses: 0 success, 1 a runtime failure (bad file, data or stream; nothing scored), 2 a usage
 #: error (a bad option value or combination: click's own and `UsageError`), 130 interrupted
@@ -26,6 +28,10 @@ class _Group(click.Group):
     traceback) rather than a page of library internals.
     """
 
+    def add_command(self, cmd, name=None):
+        _one_line_per_echo(cmd)
+        super().add_command(cmd, name)
+
     def invoke(self, ctx):
         # the command line writes charts to files: it chooses the file backend for itself (the library
         # never changes the backend a user's session has chosen)
@@ -34,7 +40,7 @@ class _Group(click.Group):
         matplotlib.use("Agg")
         _file_names_as_given(sys.stdout)
         try:
-            with _warnings_unless_failed():
+            with escaped_output(), _warnings_unless_failed():
                 return super().invoke(ctx)
         except UsageError as exc:
             click.echo(f"Error: {_one_line(exc)}", err=True)
@@ -52,12 +58,31 @@ class _Group(click.Group):
             if exc.errno != errno.ENAMETOOLONG:
                 _unexpected(exc)
             # a path over the system's limit (PATH_MAX), wherever it was first used
-            name = str(exc.filename or "a path")
+            name = printable(exc.filename or "a path")
             click.echo(f"Error: {name if len(name) <= 60 else name[:57] + '...'}: the path is too long for the "
                        f"system ({exc.strerror}); give a shorter path", err=True)
             sys.exit(EXIT_USAGE)
         except Exception as exc:
             _unexpected(exc)
+
+
+def _one_line_per_echo(cmd) -> None:
+    """Run `cmd`'s own code (and its sub-commands') with strictly escaped output: a value it prints (a file
+    name, a model's notes, a string from a log) cannot start a line of its own (`quadfdd.terminal`)."""
+    if isinstance(cmd, click.Group):
+        for sub in cmd.commands.values():
+            _one_line_per_echo(sub)
+    if cmd.callback is None or getattr(cmd.callback, "_escaped", False):
+        return
+    callback = cmd.callback
+
+    @functools.wraps(callback)
+    def escaped(*args, **kwargs):
+        with escaped_output(strict=True):
+            return callback(*args, **kwargs)
+
+    escaped._escaped = True
+    cmd.callback = escaped
 
 
 def _unexpected(exc: Exception):
@@ -96,7 +121,8 @@ def _warnings_unless_failed():
 
 
 def _one_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split()) or type(exc).__name__
+    """An error as one line, its control characters escaped (it may name a hostile file)."""
+    return printable(" ".join(str(exc).split()) or type(exc).__name__)
 
 
 def run() -> None:

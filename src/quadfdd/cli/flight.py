@@ -283,7 +283,8 @@ def fleet_command(patterns, train, train_seconds, model_path, scheduler, serial,
         print_table(result.rows())
         for path, err in result.errors.items():
             click.echo(f"not scored: {_named(path, err)}")
-        click.echo(f"\n{len(result.scores)} scored, {len(result.errors)} not scored ({result.executor})")
+        click.echo()
+        click.echo(f"{len(result.scores)} scored, {len(result.errors)} not scored ({result.executor})")
     if not result.ok:  # a run in which a log failed is a failed run (exit 1), its results printed first
         click.echo(f"Error: {len(result.errors)} of {len(paths)} log(s) not scored", err=True)
         sys.exit(1)

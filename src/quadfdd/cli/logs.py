@@ -76,6 +76,7 @@ def logs_info(files, rate_hz, airframe, battery_voltage, min_throttle, max_tilt_
     from quadfdd.io.logs import build_flight_log
     from quadfdd.io.timeline.segments import select_segment
     from quadfdd.io.tlog import MixedLogError, describe_systems
+    from quadfdd.terminal import printable
     from quadfdd.vehicle.airframe import airframe_preset
 
     reports, selection = [], log_selection(kw)
@@ -92,7 +93,7 @@ def logs_info(files, rate_hz, airframe, battery_voltage, min_throttle, max_tilt_
             log = build_flight_log(raw, rate_hz=rate_hz, airframe=vehicle, battery_voltage=battery_voltage)
         except QuadfddError as exc:  # readable, but not as a frame: say what it has and what is missing
             reports.append((None, {**describe_raw(raw), "error": str(exc),
-                                   "text": describe_raw(raw)["text"] + f"\nnot analysable: {exc}"}, None))
+                                   "text": describe_raw(raw)["text"] + "\nnot analysable: " + printable(exc)}, None))
             continue
         try:
             segs = select_segment(log.frame, **segment_thresholds(min_throttle, max_tilt_deg, max_rate,
@@ -108,9 +109,11 @@ def logs_info(files, rate_hz, airframe, battery_voltage, min_throttle, max_tilt_
         return
     for log, segments, problem in reports:
         if log is None:
-            click.echo(segments["text"] + "\n")
+            for line in (*segments["text"].split("\n"), ""):  # its lines escaped one by one where made
+                click.echo(line)
             continue
-        click.echo(log.summary())
+        for line in log.summary().split("\n"):
+            click.echo(line)
         for s in segments:
             repaired = f", {s['repaired_s']:.1f} s repaired" if s["repaired_s"] else ""
             click.echo(f"segment: {s['start_s']:.2f}..{s['stop_s']:.2f} s ({s['duration_s']:.1f} s, "

@@ -47,7 +47,8 @@ def model_command(as_json, sweep, runs, seed, lag_terms):
                 cols)
     paper = [r for r in rows if r["paper_method"]]
     agree = sum(r["agrees"] for r in paper)
-    click.echo(f"\nThe selector's method agrees with the paper's for {agree} of {len(paper)} terms.")
+    click.echo()
+    click.echo(f"The selector's method agrees with the paper's for {agree} of {len(paper)} terms.")
     for r in rows:
         if r["selected"] is None:
             click.echo(f"  {r['term']}: no rule of the selector fires (dynamic, nonlinearity "

@@ -41,14 +41,16 @@ def reproduce_command(out, seed, settle, no_evaluation, preset, n_seeds):
     summary = reproduce(out, seed=seed, progress=progress, settle=settle, evaluate_too=not no_evaluation,
                         params=PARAM_PRESETS[preset]())
     print_table(verdict_rows(summary))
-    click.echo(f"\nreport: {Path(out) / 'index.html'}   summary: {Path(out) / 'summary.json'}   "
+    click.echo()
+    click.echo(f"report: {Path(out) / 'index.html'}   summary: {Path(out) / 'summary.json'}   "
                f"({summary['elapsed_s']:.1f} s)")
     if n_seeds:
         from quadfdd.app.reproduce import seed_spread
 
         with show.bar(n_seeds, f"seeds 0..{n_seeds - 1}") as update:
             rows = seed_spread(range(n_seeds), settle=settle, params=PARAM_PRESETS[preset](), progress=update)
-        click.echo(f"\nover seeds 0..{n_seeds - 1} (every run of every seed pooled, 95 % interval, per-seed range):")
+        click.echo()
+        click.echo(f"over seeds 0..{n_seeds - 1} (every run of every seed pooled, 95 % interval, per-seed range):")
         print_table(rows)
 
 
@@ -299,7 +301,8 @@ def evaluate_command(runs, seeds, first_seed, severities, faults, methods, healt
         print_table(result.headline())
         click.echo("")
         print_table(result.pooled())
-        click.echo(f"\n({result.elapsed_s:.1f} s, {result.executor})")
+        click.echo()
+        click.echo(f"({result.elapsed_s:.1f} s, {result.executor})")
     if out:
         from quadfdd.report.montecarlo import write_evaluation_report
 

@@ -41,7 +41,8 @@ def rig_command(data_dir, report_dir, as_json, seed):
     if as_json:
         click.echo(dumps("rig", summary))
     else:
-        click.echo(markdown(summary))
+        for line in markdown(summary).split("\n"):
+            click.echo(line)
         for note in summary["notes"]:
             click.echo(f"note: {note}", err=True)
     if report_dir:

@@ -55,7 +55,8 @@ class FlightLog:
         return FlightLog(frame, meta, self.airframe)
 
     def summary(self) -> str:
-        """A few lines for people: what was read, from where, what was estimated."""
+        """A few lines for people: what was read, from where, what was estimated (each line escaped: a name
+        read from the log cannot start a line of its own)."""
         m = self.meta
         lines = [
             f"{m['source']} ({m['format']}): {m['duration_s']:.1f} s from t = {m['start_s']:.2f} s, "
@@ -84,7 +85,9 @@ class FlightLog:
                 lines.append(f"fault label ({f['source']}): {f['label']} from {f['onset_s']:.3f} s, components "
                              f"{f['components'] or '-'}, efficiency {f['efficiency']}")
         lines += [f"note: {n}" for n in m["notes"]]
-        return "\n".join(lines)
+        from quadfdd.terminal import printable
+
+        return "\n".join(printable(line) for line in lines)
 
     def plot(self, columns=None):
         """Stacked charts sharing one time axis: angles, rates, voltages, rotor speeds (or `columns` groups).

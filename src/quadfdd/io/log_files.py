@@ -10,6 +10,7 @@ import numpy as np
 
 from quadfdd.errors import QuadfddError, UsageError
 from quadfdd.io.rawlog import REQUIRED_ROLES, ROLE_WORDS, RawLog
+from quadfdd.terminal import printable
 
 ULOG_MAGIC = b"ULog\x01\x12\x35"
 DATAFLASH_MAGIC = b"\xa3\x95"
@@ -64,7 +65,7 @@ def describe_raw(raw: RawLog) -> dict:
                             or "nothing")]
     lines += [f"note: {n}" for n in raw.notes]
     return {"source": raw.path_name, "format": raw.format, "topics_present": list(raw.present), "read": roles,
-            "missing": missing, "notes": list(raw.notes), "format_info": raw.info, "text": "\n".join(lines)}
+            "missing": missing, "notes": list(raw.notes), "format_info": raw.info, "text": "\n".join(printable(line) for line in lines)}
 
 
 def detect_format(path: Path) -> str:

@@ -23,6 +23,7 @@ from pathlib import Path
 
 from quadfdd.errors import QuadfddError, UsageError
 from quadfdd.io.bundle_format import is_quadfdd_bundle
+from quadfdd.terminal import printable
 
 #: a file of this name marks a folder as a quadfdd report that a new report may overwrite
 REPORT_MARKER = ".quadfdd-report"
@@ -302,22 +303,8 @@ def atomic_write(path):
 def write_text(path, text: str) -> Path:
     """Write `text` (UTF-8) to `path` atomically; returns the path."""
     with atomic_write(path) as tmp:
-        tmp.write_text(printable(text), encoding="utf-8")
+        tmp.write_text(printable(text, keep="\n\t"), encoding="utf-8")
     return Path(path)
-
-
-def printable(text: str) -> str:
-    """`text` with the bytes of a file name that are not UTF-8 (Python holds them as lone surrogates,
-    which no UTF-8 file or font can show) written as ``\\xNN``; other text unchanged."""
-    try:
-        text.encode("utf-8")
-        return text
-    except UnicodeEncodeError:
-        pass
-    try:
-        return text.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
-    except UnicodeEncodeError:  # a surrogate that is not an undecodable byte
-        return text.encode("utf-8", "backslashreplace").decode("utf-8")
 
 
 def _is_report(folder: Path) -> bool:

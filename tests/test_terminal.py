@@ -1,0 +1,100 @@
+"""Control characters never reach the terminal: file names, a model's notes and log strings with ESC,
+OSC 52, BEL, CR or a newline are printed escaped by every printer, and cannot forge an ``Error:`` line."""
+
+from __future__ import annotations
+
+import io
+import json
+import re
+import sys
+
+import pytest
+from click.testing import CliRunner
+
+import flight_sim as fs
+from quadfdd.cli import main
+from quadfdd.terminal import EscapingStream, escaped_output, printable, unescaped
+
+pytest.importorskip("pyulog")
+
+#: a clipboard write (OSC 52), a colour, a bell, a carriage return and a forged error line
+HOSTILE = "x\x1b]52;c;ZWNobyBoaQ==\x07\x1b[31m\r\nError: forged\u202e"
+RAW = re.compile("[\x00-\x09\x0b-\x1f\x7f-\x9f\u202e]")  # anything but the newline that ends a line
+
+
+def test_printable_escapes_every_control_and_nothing_else():
+    assert printable("ordinary: é − × ² 10 %") == "ordinary: é − × ² 10 %"
+    assert printable("a\x1bb\x07c\rd\ne\tf\x9bg\x7fh") == "a\\u001bb\\u0007c\\rd\\ne\\tf\\u009bg\\u007fh"
+    assert printable("fa\udcffulty") == "fa\\xffulty"  # an undecodable byte of a file name
+    assert printable("a\nb\x1b", keep="\n") == "a\nb\\u001b"
+    doc = json.dumps({"name": "\x9b\x7f"}, ensure_ascii=False)
+    assert json.loads(printable(doc)) == {"name": "\x9b\x7f"}  # the escapes are JSON's own
+
+
+def test_a_strict_stream_keeps_only_the_newlines_that_end_a_write():
+    raw = io.StringIO()
+    strict = EscapingStream(raw, strict=True)
+    strict.write("name\nError: forged\n")
+    strict.write("\n")
+    assert raw.getvalue() == "name\\nError: forged\n\n"
+    loose = EscapingStream(io.StringIO())
+    loose.write("help\n  text\x1b[2J\n")
+    assert loose.raw.getvalue() == "help\n  text\\u001b[2J\n"
+    assert unescaped(EscapingStream(loose)) is loose.raw
+    with pytest.raises(TypeError):
+        strict.write(b"bytes")
+
+
+def test_escaped_output_restores_the_streams():
+    before = sys.stdout, sys.stderr
+    with escaped_output(strict=True):
+        assert isinstance(sys.stdout, EscapingStream) and sys.stdout.strict
+        with escaped_output():
+            assert unescaped(sys.stdout) is before[0]
+    assert (sys.stdout, sys.stderr) == before
+
+
+@pytest.fixture(scope="module")
+def hostile_logs(tmp_path_factory):
+    d = tmp_path_factory.mktemp("hostile")
+    healthy = fs.write_hover_ulog(d / "healthy.ulg", 12)
+    hostile = d / f"{HOSTILE}.ulg"
+    hostile.write_bytes(fs.write_hover_ulog(d / "faulty.ulg", 11, fault_at=30.0).read_bytes())
+    return healthy, hostile
+
+
+def assert_clean(out, code=0):
+    assert out.exit_code == code, out.output
+    text = out.stdout + out.stderr
+    assert not RAW.search(text), repr(text)
+    lines = [ln for ln in text.splitlines() if ln.startswith("Error:")]
+    assert lines == ([] if code == 0 else lines[:1]), text  # no forged error line
+    return text
+
+
+def test_log_and_logs_info_print_a_hostile_file_name_escaped(hostile_logs, tmp_path):
+    healthy, hostile = hostile_logs
+    runner = CliRunner()
+    text = assert_clean(runner.invoke(main, ["logs-info", str(hostile)]))
+    assert "x\\u001b]52;c;ZWNobyBoaQ==\\u0007" in text and "\\r\\nError: forged" in text
+    model = tmp_path / "m.zip"
+    text = assert_clean(runner.invoke(main, ["log", str(hostile), "--train", str(healthy), "--save", str(model)]))
+    assert "\\nError: forged" in text
+    doc = runner.invoke(main, ["log", str(hostile), "--model", str(model), "--json"])
+    assert doc.exit_code == 0 and json.loads(doc.stdout)["logs"][0]["source"] == f"{HOSTILE}.ulg"
+    bad = tmp_path / f"{HOSTILE}.bin"  # an error naming the file is one escaped line
+    bad.write_bytes(b"not a log")
+    assert_clean(runner.invoke(main, ["log", str(bad), "--model", str(model)]), code=1)
+
+
+def test_a_model_whose_notes_hold_control_characters_prints_them_escaped(hostile_logs, tmp_path):
+    from quadfdd.diagnosis.flight import FlightFDD
+
+    healthy, hostile = hostile_logs
+    model = tmp_path / "m.zip"
+    assert CliRunner().invoke(main, ["log", str(healthy), "--train", str(healthy), "--save", str(model)]).exit_code == 0
+    fdd = FlightFDD.load(model)
+    fdd.notes_ = [*fdd.notes_, f"calibrated {HOSTILE}"]
+    fdd.save(model)
+    text = assert_clean(CliRunner().invoke(main, ["log", str(healthy), "--model", str(model)]))
+    assert "calibrated x\\u001b]52" in text
