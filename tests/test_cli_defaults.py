@@ -106,3 +106,23 @@ def test_help_shows_the_librarys_defaults():
     assert f"[default: {', '.join(_library_default(make_dataset, 'faults'))}]" in " ".join(out.split())
     out = " ".join(CliRunner().invoke(main, ["log", "--help"]).output.split())
     assert f"[default: {FlightFDD().persistence_s}]" in out
+
+
+@pytest.mark.parametrize(("command", "option"), [m[:2] for m in MIRRORS], ids=[f"{c}--{o}" for c, o, *_ in MIRRORS])
+def test_help_reads_each_default_from_the_source_as_the_library_has_it(command, option):
+    """``--help`` reads a default from the source text (no import): the value the import gives."""
+    from quadfdd.cli.defaults import UNKNOWN, source_default
+
+    default = _option(command, option).default
+    value = source_default(default.target, default.name)
+    assert value is not UNKNOWN, f"{default!r}: --help would import the library for it"
+    assert value == default.library()
+
+
+def test_source_default_says_unknown_for_a_default_it_cannot_read():
+    from quadfdd.cli.defaults import UNKNOWN, source_default
+
+    assert source_default("quadfdd.diagnosis.flight:FlightFDD", "no_such_parameter") is UNKNOWN
+    assert source_default("quadfdd.diagnosis.flight:NoSuchClass", "x") is UNKNOWN
+    assert source_default("click:Option", "default") is UNKNOWN  # not quadfdd's: left to the import
+    assert str(Default("quadfdd.diagnosis.flight:FlightFDD", "persistence_s")) == str(FlightFDD().persistence_s)

@@ -67,3 +67,15 @@ def test_the_readmes_python_imports_work():
     assert lines  # the README shows the API
     for line in lines:
         exec(line, {})
+
+
+def test_every_commands_help_loads_no_numpy_pandas_scipy_or_matplotlib():
+    """``quadfdd --help`` and each command's ``--help``, one after the other in one fresh interpreter: the
+    modules they load together hold none of the heavy ones (a help shows text; it imports no library)."""
+    code = ("import contextlib, io\nfrom quadfdd.cli import main\n"
+            "for args in [[]] + [[name] for name in sorted(main.commands)]:\n"
+            "    with contextlib.redirect_stdout(io.StringIO()), contextlib.suppress(SystemExit):\n"
+            "        main([*args, '--help'])")
+    loaded = set(_loaded_after(code))
+    assert "quadfdd.cli.flight" in loaded  # the commands' modules were loaded
+    assert [m for m in ("numpy", "pandas", "scipy", "matplotlib", "numba") if m in loaded] == []

@@ -1,14 +1,27 @@
-"""JSON for results: numpy scalars and arrays become Python values, non-finite floats become null."""
+"""JSON for results: numpy scalars and arrays become Python values, non-finite floats become null.
+
+numpy is not imported here: a numpy value exists only once numpy is loaded, so the checks look for it
+in `sys.modules` (the command line's start, which imports this module, then loads no numpy)."""
 
 from __future__ import annotations
 
 import math
+import sys
 
-import numpy as np
+
+class _NoNumpy:
+    """Stands for numpy before it is loaded: no value is an instance of its types."""
+
+    ndarray = generic = number = ()
+
+
+def _np():
+    return sys.modules.get("numpy") or _NoNumpy
 
 
 def jsonable(obj):
     """A copy of `obj` that `json.dumps` accepts with ``allow_nan=False``."""
+    np = _np()
     if isinstance(obj, dict):
         return {str(k): jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
@@ -24,6 +37,7 @@ def jsonable(obj):
 
 def json_default(value):
     """`default=` hook of `json.dumps` for numpy scalars and arrays."""
+    np = _np()
     if isinstance(value, (np.generic, np.ndarray)):
         return jsonable(value)
     raise TypeError(f"{type(value).__name__} is not JSON-serialisable")
@@ -35,8 +49,10 @@ def all_finite(obj) -> bool:
         return all(all_finite(v) for v in obj.values())
     if isinstance(obj, (list, tuple)):
         return all(all_finite(v) for v in obj)
-    if isinstance(obj, (int, float, np.number)) and not isinstance(obj, bool):
-        return bool(np.isfinite(obj))
+    if isinstance(obj, int):  # bool too; a Python int is finite however large
+        return True
+    if isinstance(obj, (float, _np().number)):
+        return math.isfinite(obj)
     return True
 
 

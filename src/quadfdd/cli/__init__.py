@@ -34,10 +34,12 @@ class _Group(click.Group):
 
     def invoke(self, ctx):
         # the command line writes charts to files: it chooses the file backend for itself (the library
-        # never changes the backend a user's session has chosen)
-        import matplotlib
-
-        matplotlib.use("Agg")
+        # never changes the backend a user's session has chosen); through matplotlib's own variable
+        # when matplotlib is not loaded yet, so that a command that draws nothing (a --help) never loads it
+        if "matplotlib" in sys.modules:
+            sys.modules["matplotlib"].use("Agg")
+        else:
+            os.environ["MPLBACKEND"] = "Agg"
         _file_names_as_given(sys.stdout)
         try:
             with escaped_output(), _warnings_unless_failed():
