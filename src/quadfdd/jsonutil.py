@@ -1,7 +1,9 @@
-"""JSON for results: numpy scalars and arrays become Python values, non-finite floats become null."""
+"""JSON for results: numpy scalars and arrays become Python values, non-finite floats become null,
+dataclasses (a verdict, its episodes) become objects of their fields."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -11,6 +13,8 @@ def jsonable(obj):
     """A copy of `obj` that `json.dumps` accepts with ``allow_nan=False``."""
     if isinstance(obj, dict):
         return {str(k): jsonable(v) for k, v in obj.items()}
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: jsonable(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
     if isinstance(obj, (list, tuple)):
         return [jsonable(v) for v in obj]
     if isinstance(obj, np.ndarray):

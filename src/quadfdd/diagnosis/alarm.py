@@ -3,8 +3,7 @@
 `AlarmRule` is a part of `DoubleGranularityFDD` (the verdict rule): the fast rule is `persistence`
 consecutive samples over a limit; the slow rule, with `slow_s`, the trailing mean over `slow_s`
 seconds of the detection stage's max(T²/limit, SPE/limit), against a limit the calibrator sets on
-held-out healthy data. The flight scorer applies the same rules sample by sample
-(`quadfdd.diagnosis.rules`).
+held-out healthy data. Both rules, and the flight scorer's, are those of `quadfdd.diagnosis.rules`.
 """
 
 from __future__ import annotations
@@ -12,8 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from quadfdd import schema
-from quadfdd.diagnosis.calibration import trailing_mean
 from quadfdd.diagnosis.result import StageResult
+from quadfdd.diagnosis.rules import RuleLimits, trailing_mean, window_samples
 from quadfdd.estimator import Interval, ParamsMixin
 
 
@@ -43,17 +42,15 @@ class AlarmRule(ParamsMixin):
         """`slow_s` in samples of `frame` (None without a slow window)."""
         if self.slow_s is None or len(frame) < 2:
             return None
-        dt = float(np.median(np.diff(frame[schema.TIME].to_numpy(dtype=float))))
-        return max(1, int(round(self.slow_s / dt))) if dt > 0 else None
+        return window_samples(self.slow_s, float(np.median(np.diff(frame[schema.TIME].to_numpy(dtype=float)))))
 
     def slow_detection(self, det: StageResult, run, calibration: dict) -> int | None:
         """Attach the slow mean to the detection result; the sample where it first exceeds its limit."""
         limit, window = calibration.get("slow_limit"), self.slow_window(run)
         if limit is None or window is None or window > len(run):
             return None
-        scale = calibration.get("scale") or 1.0  # the slow mean is against the α-limits, before the fast scaling
-        ratio = np.maximum(np.asarray(det.t2, dtype=float) / det.t2_limit,
-                           np.asarray(det.spe, dtype=float) / det.spe_limit if det.spe_limit > 0 else 0.0) * scale
+        # the slow mean is against the α-limits (the detection stage is scored at the fast rule's)
+        ratio = RuleLimits.from_calibration(calibration).alpha_ratio(det)
         det.slow, det.slow_limit = trailing_mean(ratio, window).tolist(), float(limit)
         hit = np.flatnonzero(np.nan_to_num(np.asarray(det.slow), nan=-np.inf) > limit)
         return int(hit[0]) if hit.size else None

@@ -30,8 +30,9 @@ from quadfdd.diagnosis.alarm import AlarmRule
 from quadfdd.diagnosis.calibrator import Calibrator
 from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
 from quadfdd.diagnosis.result import Diagnosis, StageResult
+from quadfdd.diagnosis.rules import first_persistent
 from quadfdd.diagnosis.run_window import RunWindow
-from quadfdd.diagnosis.stages import first_stretch, score_stage
+from quadfdd.diagnosis.stages import score_stage
 from quadfdd.diagnosis.variables import channel_of, component_of
 from quadfdd.errors import NotFittedError, QuadfddError
 from quadfdd.io.dataset import check_columns, runs_of
@@ -193,7 +194,7 @@ class PriorResidualDetector:
     def _diagnose_run(self, run_id: int, run: pd.DataFrame) -> Diagnosis:
         z = np.abs((run[[f"r_{ax}" for ax in AXES]].to_numpy() - self.center_) / self.scale_)
         stat = z.max(axis=1)
-        first = first_stretch(stat > self.limit_, self.persistence)
+        first = first_persistent(stat > self.limit_, self.persistence)
         st = StageResult(variables=[f"r_{ax}" for ax in AXES], t2=stat.tolist(), spe=[0.0] * len(stat),
                          t2_limit=self.limit_, spe_limit=0.0, alarmed=first is not None, first_alarm=first,
                          strength=float(np.mean(stat[first or 0:]) / self.limit_), statistic="t2")

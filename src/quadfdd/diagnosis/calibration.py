@@ -41,34 +41,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from quadfdd.diagnosis.rules import persistent_peak, trailing_mean
+
 #: fewest held-out groups a Gumbel tail is fitted to
 MIN_GROUPS = 6
 UNITS = ("run", "minute")
-
-
-def persistent_peak(ratio, k: int) -> float:
-    """Largest r such that `k` consecutive entries of `ratio` all exceed r (−inf for fewer than k)."""
-    ratio = np.asarray(ratio, dtype=float)
-    k = max(int(k), 1)
-    if ratio.size < k:
-        return float("-inf")
-    if k == 1:
-        return float(ratio.max())
-    from numpy.lib.stride_tricks import sliding_window_view
-
-    return float(sliding_window_view(ratio, k).min(axis=1).max())
-
-
-def trailing_mean(ratio, w: int) -> np.ndarray:
-    """Mean of the last `w` entries of `ratio` at every entry (NaN for the first w − 1): causal, so the
-    same number a live monitor could compute."""
-    ratio = np.asarray(ratio, dtype=float)
-    w = max(int(w), 1)
-    out = np.full(ratio.shape, np.nan)
-    if ratio.size >= w:
-        c = np.concatenate([[0.0], np.cumsum(ratio)])
-        out[w - 1:] = (c[w:] - c[:-w]) / w
-    return out
 
 
 def gumbel_quantile(peaks, exceedance: float) -> float:

@@ -12,15 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 from quadfdd import schema
-from quadfdd.diagnosis.calibration import (
-    MIN_GROUPS,
-    UNITS,
-    ar_calibrate,
-    calibrate,
-    persistent_peak,
-    trailing_mean,
-)
-from quadfdd.diagnosis.isolation import limit_ratios
+from quadfdd.diagnosis.calibration import MIN_GROUPS, UNITS, ar_calibrate, calibrate
+from quadfdd.diagnosis.rules import monitor_ratio, persistent_peak, trailing_mean
 from quadfdd.estimator import Interval, Options, ParamsMixin
 from quadfdd.io.dataset import positions_in_runs
 from quadfdd.monitoring.trajectory import TrajectoryCentering
@@ -97,7 +90,7 @@ class Calibrator(ParamsMixin):
                         h = cen.transform_array(h, positions_in_runs(runs[inside]))
                         rest = cen.transform_array(rest, positions_in_runs(runs[others]))
                     mon = fdd.new_monitor().fit(rest)
-                    held[stage].append(np.maximum(*limit_ratios(mon, *mon.statistics(h))))
+                    held[stage].append(monitor_ratio(mon, *mon.statistics(h)))
         if self.unit == "minute":
             out = self._per_minute(held, raw, names, minutes, window, persistence, fdd.alarm.slow_s)
             out["held_out_across_flights"] = bool(flights is not None and len(np.unique(flights)) >= 2)
@@ -126,7 +119,7 @@ class Calibrator(ParamsMixin):
         out = {"budget": float(self.false_alarm_rate), "unit": "minute", "method": "ar-simulation",
                "n_groups": len(names), "budget_share": share, "rules": {}}
         for i, (rule, stage, win) in enumerate(rules):
-            # the slow rule averages each ratio clipped at the fast rule's limit (`FlightScorer` does the same)
+            # the slow rule averages each ratio clipped at the fast rule's limit (`RuleLimits.slow_input`)
             clip = out["rules"]["fast"].get("scale") if rule == "slow" else None
             res = ar_calibrate(held[stage], share, dt, persistence, win, minutes, seed=i, clip=clip)
             out["rules"][rule] = {k: v for k, v in res.items() if k not in ("budget", "unit")} | {"stage": stage}

@@ -29,8 +29,10 @@ def explain(fdd, stages, t, vectors, n_motors: int, rule: str, pinned: dict) -> 
         arrays[s] = vectors[:, off:off + width]
         off += width
     run = pd.DataFrame({schema.TIME: t, **{a: vectors[:, i] for i, a in enumerate(schema.ANGLES)}})
-    det = score_stage(fdd.monitors_["detection"], arrays["detection"], 0, 1, fdd.namer.contribution, None,
-                      fdd.namer.statistic_rule, None, names=fdd.variables_["detection"])
+    det_mon = fdd.monitors_["detection"]
+    det = score_stage(det_mon, arrays["detection"], 0, 1, fdd.namer.contribution, None,
+                      fdd.namer.statistic_rule, None, names=fdd.variables_["detection"],
+                      limits=fdd.rule_limits().detection_limits(det_mon))
     det.alarmed, det.first_alarm = True, 0
     diag = Diagnosis(run=0, label=None, detected=True, first_alarm=0, delay=None, stages={"detection": det},
                      t=list(map(float, t)))

@@ -200,7 +200,7 @@ class FlightFDD(ParamsMixin, Saved):
         logs : list of FlightLog
             Healthy logs, same airframe and rate.
         """
-        from quadfdd.diagnosis.scorer import Envelope, Settling, condition
+        from quadfdd.diagnosis.envelope import Envelope, Settling, condition
         from quadfdd.io.timeline.segments import split_train
 
         if not logs:
@@ -315,14 +315,16 @@ class FlightFDD(ParamsMixin, Saved):
         if not hasattr(self, "fdd_"):
             raise NotFittedError("FlightFDD is not fitted: call fit(logs) or load a model file first")
 
-    def _stream(self) -> SegmentStream:
+    def segment_stream(self) -> SegmentStream:
         """The stateful transform of one airborne segment: angles and every stage's variables."""
+        self._check_fitted()
         return SegmentStream(self)
 
     def scorer(self, **options):
         """A fresh causal `FlightScorer` of one flight with this model."""
         from quadfdd.diagnosis.scorer import FlightScorer
 
+        self._check_fitted()
         return FlightScorer(self, **options)
 
     def diagnose(self, log, start: float | None = None, train: str = "") -> LogScore:
@@ -353,13 +355,13 @@ class FlightFDD(ParamsMixin, Saved):
         scorer = self.scorer(source=printable(Path(str(source)).name))  # a file name need not be UTF-8
         scorer.update({c: frame[c].to_numpy() for c in frame.columns})
         scorer.close()
-        result = scorer.verdict
-        if result["counts"]["scored"] < 2 and result["status"] != "fault":
-            raise QuadfddError(f"{source}: only {result['counts']['scored']} airborne samples inside the model's "
+        verdict = scorer.verdict
+        if verdict.counts.scored < 2 and verdict.status != "fault":
+            raise QuadfddError(f"{source}: only {verdict.counts.scored} airborne samples inside the model's "
                                "envelope to score; give a longer flight or train on fewer seconds")
         reader = [n for n in log.meta.get("notes", []) if n]
         notes = [*reader, *[n for n in self.notes_ if n not in reader]]
-        return LogScore.from_result(log.meta, result, scorer, train, notes, frame)
+        return LogScore.from_verdict(log.meta, verdict, scorer, train, notes, frame)
 
     # ---------------------------------------------------------------------- persistence
     def to_bundle(self) -> tuple[dict, dict]:
@@ -373,8 +375,8 @@ class FlightFDD(ParamsMixin, Saved):
     @classmethod
     def from_bundle(cls, meta: dict, arrays: dict) -> FlightFDD:
         """The model from the (meta, arrays) of `to_bundle`, every value checked as `fit` leaves it."""
+        from quadfdd.diagnosis.envelope import Envelope
         from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
-        from quadfdd.diagnosis.scorer import Envelope
         from quadfdd.jsonutil import all_finite
 
         try:

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from quadfdd.diagnosis.rules import monitor_ratio
+
 
 def index_matrices(monitor):
     """(M_t2, M_spe) with T² = z M_t2 zᵀ and SPE = z M_spe zᵀ for scaled samples z."""
@@ -21,12 +23,6 @@ def index_matrices(monitor):
     m_t2 = (p / lam) @ p.T
     m_spe = np.eye(p.shape[0]) - p @ p.T
     return m_t2, m_spe
-
-
-def limit_ratios(monitor, t2, spe):
-    """(T²/T²_lim, SPE/SPE_lim); the SPE ratio is 0 when all components are kept (no residual space)."""
-    spe_ratio = spe / monitor.spe_limit_ if monitor.spe_limit_ > 0 else np.zeros_like(spe)
-    return t2 / monitor.t2_limit_, spe_ratio
 
 
 def reconstructed_ratio(monitor, z, subset) -> np.ndarray:
@@ -40,7 +36,7 @@ def reconstructed_ratio(monitor, z, subset) -> np.ndarray:
         z = z - (xi @ f).T
     t2 = np.einsum("ij,jk,ik->i", z, m_t2, z)
     spe = np.einsum("ij,jk,ik->i", z, m_spe, z)
-    return np.maximum(*limit_ratios(monitor, t2, spe))
+    return monitor_ratio(monitor, t2, spe)
 
 
 def name_components(monitor, z, ranking, variables_of, max_components=None, share=None):

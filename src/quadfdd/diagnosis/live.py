@@ -22,7 +22,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from quadfdd import schema
-from quadfdd.diagnosis.rules import ScorerEvent
+from quadfdd.diagnosis.verdict import ScorerEvent, Verdict
 from quadfdd.errors import QuadfddError
 
 #: time steps over which the stream's rate is measured
@@ -66,17 +66,22 @@ class LiveMonitor:
     n_out_of_order : int
         Samples dropped because their time stamp did not move forward (duplicates, late messages).
     events : list of LiveEvent
-    verdict : dict
+    verdict : Verdict
         The flight's verdict (`FlightScorer.verdict`), set by `close`.
     """
 
     def __init__(self, model, background: bool = False, keep_series: bool = False):
-        model._check_fitted()
         self.model = model
         self.background = bool(background)
-        self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="quadfdd-explain") if background else None
-        self.scorer = model.scorer(keep_series=keep_series,
-                                   explain_now=self._executor.submit if self._executor is not None else None)
+        executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="quadfdd-explain") if background else None
+        try:  # the model checks that it is fitted
+            self.scorer = model.scorer(keep_series=keep_series,
+                                       explain_now=executor.submit if executor is not None else None)
+        except Exception:
+            if executor is not None:
+                executor.shutdown()
+            raise
+        self._executor = executor
         self.stages = list(self.scorer.stages)
         self.n_motors = model.airframe_.n_motors
         self.events: list[LiveEvent] = []
@@ -95,12 +100,12 @@ class LiveMonitor:
 
     @property
     def n_scored(self) -> int:
-        return self.scorer.counts["scored"]
+        return self.scorer.counts.scored
 
     @property
     def n_skipped(self) -> int:
         c = self.scorer.counts
-        return c["unusable"] + c["no_setpoint"]
+        return c.unusable + c.no_setpoint
 
     def update(self, sample: dict) -> list[LiveEvent]:
         """Score one sample; returns the events it caused (often none)."""
@@ -108,7 +113,7 @@ class LiveMonitor:
         try:
             t = float(sample[schema.TIME])
         except (KeyError, TypeError, ValueError):
-            self.scorer.counts["unusable"] += 1
+            self.scorer.skip_unreadable()
             return []
         if not np.isfinite(t) or (self._last_t is not None and t <= self._last_t):
             self.n_out_of_order += 1
@@ -138,7 +143,7 @@ class LiveMonitor:
         if self._closed:
             return []
         events = [_live_event(e) for e in self.scorer.close()]
-        self.verdict = self.scorer.verdict
+        self.verdict: Verdict = self.scorer.verdict
         if self._executor is not None:
             self._executor.shutdown()
         self._closed = True
@@ -150,14 +155,12 @@ class LiveMonitor:
         if not self._closed:
             self.close()
         v = self.verdict
+        shown = ("status", "reason", "first_alarm_s", "first_rule", "channels", "component_type", "components",
+                 "component_names", "outside_share", "repaired_share", "loss_of_control")
         return {"samples": self.n_seen, "scored": self.n_scored, "skipped": self.n_skipped,
-                "out_of_order": self.n_out_of_order, "rate_hz": self.rate_hz, "counts": v["counts"],
-                "status": v["status"], "reason": v["reason"], "first_alarm_s": v["first_alarm_s"],
-                "first_rule": v["first_rule"], "channels": v["channels"], "component_type": v["component_type"],
-                "components": v["components"], "component_names": v["component_names"],
-                "episodes": [{k: e[k] for k in ("rule", "start_s", "confirmed_s", "stop_s")} for e in v["episodes"]],
-                "outside_share": v["outside_share"], "repaired_share": v["repaired_share"],
-                "loss_of_control": v["loss_of_control"],
+                "out_of_order": self.n_out_of_order, "rate_hz": self.rate_hz, "counts": v.counts.to_dict(),
+                **{k: v[k] for k in shown},
+                "episodes": [{k: e[k] for k in ("rule", "start_s", "confirmed_s", "stop_s")} for e in v.episodes],
                 "alarms": sum(e.kind == "alarm" for e in self.events)}
 
 

@@ -27,6 +27,7 @@ from quadfdd.diagnosis.calibrator import Calibrator
 from quadfdd.diagnosis.namer import Namer
 from quadfdd.diagnosis.parts import PARTS, options_of, parts_from_options
 from quadfdd.diagnosis.result import Diagnosis, StageResult
+from quadfdd.diagnosis.rules import RuleLimits
 from quadfdd.diagnosis.run_window import RunWindow
 from quadfdd.diagnosis.stages import STAGES, StageVariables, score_stage
 from quadfdd.errors import DamagedModelError, NotFittedError, OutdatedModelError, QuadfddError
@@ -92,7 +93,8 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
     centering_ : TrajectoryCentering or None
     calibration_ : dict
         The false-alarm calibration (`Calibrator.calibrate`): status, scale, reason, held-out peaks.
-        The detection limits are the α-limits times ``scale``.
+        The monitors keep their α-limits; the fast rule applies the detection monitor's times ``scale``
+        (`rule_limits`, `quadfdd.diagnosis.rules.RuleLimits`).
     """
 
     BUNDLE_KIND = "double-granularity-fdd"
@@ -157,11 +159,11 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
         if fl is not None and len(fl) != len(raw):
             raise QuadfddError(f"flights holds {len(fl)} ids for {len(raw)} training rows")
         self.calibration_ = self.calibrator.calibrate(self, raw, fl)
-        if self.calibration_.get("scale") is not None:
-            det = self.monitors_["detection"]
-            det.t2_limit_ = float(det.t2_limit_ * self.calibration_["scale"])
-            det.spe_limit_ = float(det.spe_limit_ * self.calibration_["scale"])
         return self
+
+    def rule_limits(self) -> RuleLimits:
+        """The limits the alarm rules apply: the monitors' α-limits times the calibrated scales."""
+        return RuleLimits.from_calibration(getattr(self, "calibration_", None))
 
     def _center(self, raw: pd.DataFrame) -> pd.DataFrame:
         return raw if self.centering_ is None else self.centering_.transform(raw)
@@ -277,8 +279,9 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
             # the centring holds the detection variables in their order (fit, `_check_loaded`); in one
             # run each row's position is its row number
             x = self.centering_.transform_array(x, np.arange(len(run)))
+        limits = self.rule_limits().detection_limits(self.monitors_[stage]) if stage == "detection" else None
         return score_stage(self.monitors_[stage], x, start, self.alarm.persistence, self.namer.contribution, explain,
-                           self.namer.statistic_rule, self.namer.window(run), names=names)
+                           self.namer.statistic_rule, self.namer.window(run), names=names, limits=limits)
 
     def _diagnose_run(self, run_id, run: pd.DataFrame, arrays: dict) -> Diagnosis:
         """One run; `arrays` holds each stage's variables of `run` as a float array."""

@@ -1,100 +1,351 @@
-"""The rules of the causal flight scorer: persistence in time, trailing means, and what they report."""
+"""The alarm rules, written once: the limit ratio, persistence, the trailing mean and the calibrated limits.
+
+Every path that decides an alarm reads this module: the causal flight scorer (`quadfdd log`,
+`quadfdd live`), the simulated-run pipeline (`DoubleGranularityFDD.diagnose`) and the calibration of the
+false-alarm budget (`quadfdd.diagnosis.calibration`), so that the limit a calibration sets is the limit
+of the rule the scorer applies.
+
+- **The limit ratio** (`limit_ratio`): max(T²/T²_lim, SPE/SPE_lim), 0 for SPE when a monitor keeps
+  every component (no residual space).
+- **Persistence** (`persistence`): an episode starts when the samples over 1 have lasted `k` samples
+  (at least 2; dated at the first of them) and ends when as long a stretch is back at or under 1. In
+  time (`span`, seconds from the first to the last sample of a persistent stretch) so that a stream
+  with jitter keeps the persistence in seconds; on sample numbers (``t = 0, 1, 2, ...``,
+  `sample_span`) it is exactly `k` consecutive samples. The batch forms on sample numbers:
+  `first_persistent` (the first episode's first sample) and `persistent_level` (the level
+  ``k`` consecutive samples all exceed: a rule at limit ``s`` alarms exactly where the level exceeds
+  ``s``, which is what the calibration models).
+- **The trailing mean** (`trailing_mean_in_time`, `trailing_mean`): the mean of the last `window`
+  seconds (or samples); it speaks once the window holds `need` samples. `mean_episodes` is the rule on
+  it: an episode while the mean is over its limit.
+- **The calibrated limits** (`RuleLimits`): the α-limits of the monitors times the scales the budget
+  calibrated; the one place a scale meets a statistic.
+
+The cores (`persistence`, `trailing_mean_in_time`, `mean_episodes`) are plain loops over float arrays
+with their state in a float array: a whole array, any chunks of it or one sample at a time give the
+same results, bit for bit, and the loops hold no Python object (a compiler such as numba can take them
+as they are). The batch forms on sample numbers are vectorised and tested equal to the cores.
+"""
 
 from __future__ import annotations
 
-from collections import deque
-from dataclasses import asdict, dataclass, field
+import math
+from dataclasses import dataclass
 
-#: the slow mean speaks once its window holds this share of the samples it would hold at the model's rate
+import numpy as np
+
+#: the flight scorer's slow mean speaks once its window holds this share of the samples it holds at the model's rate
 SLOW_FILL = 0.8
+#: what a core reports at a sample
+NONE, ALARM, CLEAR = 0, 1, 2
+#: times within this of a window's edge (s) are on its edge (time stamps are sums of float periods)
+EDGE_S = 1e-9
 
 
-@dataclass
-class Episode:
-    """An alarm episode of one rule: when it started (first sample over), when it was confirmed
-    (persistent), when it ended (None while open)."""
-
-    rule: str
-    start_s: float
-    confirmed_s: float
-    stop_s: float | None = None
-    peak: float = 0.0
-    explanation: dict | None = None
-
-    def to_dict(self) -> dict:
-        return asdict(self)
+# --------------------------------------------------------------------------------------- the ratio
+def limit_ratios(t2, spe, t2_limit: float, spe_limit: float):
+    """(T²/T²_lim, SPE/SPE_lim) per sample; the SPE ratio is 0 without a residual space (SPE limit 0)."""
+    t2 = np.asarray(t2, dtype=float)
+    spe = np.asarray(spe, dtype=float)
+    spe_ratio = spe / spe_limit if spe_limit > 0 else np.zeros_like(spe)
+    return t2 / t2_limit, spe_ratio
 
 
-@dataclass
-class ScorerEvent:
-    """What the scorer reports as it happens: ``alarm``, ``clear``, ``explanation``, ``loss of control``."""
-
-    kind: str
-    t: float
-    stage: str
-    message: str
-    data: dict = field(default_factory=dict)
-
-    def to_dict(self) -> dict:
-        return {"kind": self.kind, "t": self.t, "stage": self.stage, "message": self.message, **self.data}
+def limit_ratio(t2, spe, t2_limit: float, spe_limit: float) -> np.ndarray:
+    """max(T²/T²_lim, SPE/SPE_lim) per sample (`limit_ratios`)."""
+    return np.maximum(*limit_ratios(t2, spe, t2_limit, spe_limit))
 
 
-class PersistenceRule:
-    """Persistence of one rule over the scored samples, in time: an episode starts when the samples over
-    its limit have lasted `k` samples at the model's period `dt` (at least 2 samples; dated at the first
-    of them) and ends when as long a stretch is back inside. In time rather than in samples, so that a
-    stream at another rate than the log's, or with jitter, keeps the persistence in seconds; at the
-    model's own rate it is exactly `k` consecutive samples."""
+def monitor_ratio(monitor, t2, spe) -> np.ndarray:
+    """`limit_ratio` against a fitted monitor's α-limits."""
+    return limit_ratio(t2, spe, monitor.t2_limit_, monitor.spe_limit_)
 
-    def __init__(self, name: str, k: int, dt: float):
-        self.name, self.k = name, max(int(k), 1)
-        self.span = (self.k - 1) * dt - 0.5 * dt  # first to last sample of a persistent stretch, less half a period
-        self.over = self.under = 0
-        self.first_over = self.first_under = None
-        self.open: Episode | None = None
 
-    def _lasted(self, n: int, since: float, t: float) -> bool:
-        return n >= self.k if self.k <= 1 else (n >= 2 and t - since >= self.span)
+# ---------------------------------------------------------------------------------- persistence
+#: slots of a persistence state: samples over and under in the current stretch, their first times,
+#: whether an episode is open, its peak
+_OVER, _UNDER, _FIRST_OVER, _FIRST_UNDER, _OPEN, _PEAK = range(6)
 
-    def step(self, t: float, value: float):
-        """Returns "alarm", "clear" or None."""
-        if value > 1.0:
-            if self.over == 0:
-                self.first_over = t
-            self.over += 1
-            self.under = 0
-            if self.open is not None:
-                self.open.peak = max(self.open.peak, value)
-            elif self._lasted(self.over, self.first_over, t):
-                self.open = Episode(self.name, self.first_over, t, peak=value)
-                return "alarm"
+
+def persistence_state() -> np.ndarray:
+    """The state of a persistence rule before its first sample."""
+    return np.array([0.0, 0.0, np.nan, np.nan, 0.0, 0.0])
+
+
+def sample_span(k: int, dt: float = 1.0) -> float:
+    """Time from the first to the last sample of `k` consecutive samples `dt` apart, less half a period
+    (so that jitter of up to half a period neither shortens nor lengthens the rule)."""
+    return (max(int(k), 1) - 1) * dt - 0.5 * dt
+
+
+def persistence(t, value, k: int, span: float, state: np.ndarray):
+    """The persistence rule over samples `value` (a ratio to a limit: over means ``> 1``) at times `t`.
+
+    Parameters
+    ----------
+    t, value : ndarray of shape (n,)
+    k : int
+        Samples a stretch must hold (with k >= 2: at least 2 samples spanning `span` seconds).
+    span : float
+        `sample_span` at the rule's period.
+    state : ndarray of shape (6,)
+        `persistence_state`, updated in place.
+
+    Returns
+    -------
+    code : ndarray of int8, shape (n,)
+        `ALARM` where an episode is confirmed, `CLEAR` where it ends, `NONE` elsewhere.
+    start : ndarray of shape (n,)
+        At an `ALARM`: the time of the stretch's first sample (NaN elsewhere).
+    peak : ndarray of shape (n,)
+        While an episode is open, and at its `CLEAR`: its largest value so far (NaN elsewhere).
+    """
+    n = t.shape[0]
+    code = np.zeros(n, dtype=np.int8)
+    start = np.full(n, np.nan)
+    peak = np.full(n, np.nan)
+    k = max(int(k), 1)
+    for i in range(n):
+        ti, v = t[i], value[i]
+        if v > 1.0:
+            if state[_OVER] == 0.0:
+                state[_FIRST_OVER] = ti
+            state[_OVER] += 1.0
+            state[_UNDER] = 0.0
+            if state[_OPEN] != 0.0:
+                state[_PEAK] = max(state[_PEAK], v)
+            elif _lasted(state[_OVER], state[_FIRST_OVER], ti, k, span):
+                state[_OPEN], state[_PEAK] = 1.0, v
+                code[i], start[i] = ALARM, state[_FIRST_OVER]
         else:
-            if self.under == 0:
-                self.first_under = t
-            self.over = 0
-            self.under += 1
-            if self.open is not None and self._lasted(self.under, self.first_under, t):
-                self.open.stop_s = t
-                return "clear"
+            if state[_UNDER] == 0.0:
+                state[_FIRST_UNDER] = ti
+            state[_OVER] = 0.0
+            state[_UNDER] += 1.0
+            if state[_OPEN] != 0.0 and _lasted(state[_UNDER], state[_FIRST_UNDER], ti, k, span):
+                state[_OPEN] = 0.0
+                code[i], peak[i] = CLEAR, state[_PEAK]
+        if state[_OPEN] != 0.0:
+            peak[i] = state[_PEAK]
+    return code, start, peak
+
+
+def _lasted(count: float, since: float, t: float, k: int, span: float) -> bool:
+    """Whether a stretch of `count` samples since `since` is persistent at `t`."""
+    if k <= 1:
+        return count >= k
+    return count >= 2 and t - since >= span
+
+
+def first_persistent(over, k: int) -> int | None:
+    """First sample of the first episode of `persistence` on sample numbers (`k` consecutive True in
+    `over`), or None: the vectorised batch form of the rule's first alarm."""
+    over = np.asarray(over, dtype=bool)
+    k = max(int(k), 1)
+    if k == 1:
+        idx = np.flatnonzero(over)
+        return int(idx[0]) if idx.size else None
+    if over.size < k:
         return None
+    c = np.concatenate([[0], np.cumsum(over, dtype=np.int64)])
+    idx = np.flatnonzero(c[k:] - c[:-k] == k)
+    return int(idx[0]) if idx.size else None
 
 
-class MeanRule:
-    """The mean of a ratio over the scored samples of the last `window_s` seconds against `limit`; it
-    speaks once the window holds `SLOW_FILL` of the samples it holds at the model's rate."""
+def count_episodes(over, k: int) -> int:
+    """How many times `k` consecutive True values start anew in `over`, an episode ending at the first
+    False: the episodes of the persistence rule on sample numbers when one sample under clears it."""
+    over = np.asarray(over, dtype=bool)
+    k = max(int(k), 1)
+    if over.size < k:
+        return 0
+    c = np.concatenate([[0], np.cumsum(over, dtype=np.int64)])
+    full = c[k:] - c[:-k] == k
+    return int(np.sum(full[1:] & ~full[:-1]) + full[0]) if full.size else 0
 
-    def __init__(self, window_s: float, limit: float, dt: float):
-        self.window_s, self.limit = window_s, limit
-        self.need = SLOW_FILL * window_s / dt
-        self.window = deque()
-        self.total = 0.0
-        self.open: Episode | None = None
 
-    def step(self, t: float, r: float) -> float | None:
-        self.window.append((t, r))
-        self.total += r
-        while self.window and self.window[0][0] <= t - self.window_s + 1e-9:
-            self.total -= self.window.popleft()[1]
-        if len(self.window) < self.need:
-            return None
-        return self.total / len(self.window)
+def persistent_level(ratio, k: int) -> np.ndarray:
+    """At every sample, the largest level the last `k` samples all exceed (their minimum; NaN for the
+    first k − 1): the persistence rule at limit ``s`` has a persistent stretch ending there exactly when
+    this exceeds ``s``."""
+    ratio = np.asarray(ratio, dtype=float)
+    k = max(int(k), 1)
+    out = np.full(ratio.shape, np.nan)
+    if k == 1:
+        return ratio.copy()
+    if ratio.size >= k:
+        from numpy.lib.stride_tricks import sliding_window_view
+
+        out[k - 1:] = sliding_window_view(ratio, k).min(axis=1)
+    return out
+
+
+def persistent_peak(ratio, k: int) -> float:
+    """Largest level `k` consecutive entries of `ratio` all exceed (−inf for fewer than k): a run alarms at
+    limit scale ``s`` exactly when its peak exceeds ``s``."""
+    level = persistent_level(ratio, k)
+    return float(np.max(level[max(int(k), 1) - 1:])) if np.size(ratio) >= max(int(k), 1) else float("-inf")
+
+
+# ------------------------------------------------------------------------------- trailing mean
+#: slots of a trailing-mean state: index of the oldest sample in the ring, samples held, their sum
+_HEAD, _COUNT, _TOTAL = range(3)
+
+
+class TrailingWindow:
+    """The samples of a trailing mean in time: a ring of (time, value) and `state` (oldest, count, sum).
+    `reserve` grows the ring before a chunk, so that the core never allocates."""
+
+    def __init__(self, capacity: int = 64):
+        self.times = np.zeros(max(int(capacity), 1))
+        self.values = np.zeros(max(int(capacity), 1))
+        self.state = np.zeros(3)
+
+    def reserve(self, more: int) -> None:
+        """Room for `more` samples on top of those held."""
+        held, cap = int(self.state[_COUNT]), self.times.size
+        if held + more <= cap:
+            return
+        new = max(2 * cap, held + more)
+        order = (int(self.state[_HEAD]) + np.arange(held)) % cap
+        for name in ("times", "values"):
+            old = getattr(self, name)
+            grown = np.zeros(new)
+            grown[:held] = old[order]
+            setattr(self, name, grown)
+        self.state[_HEAD] = 0.0
+
+
+def trailing_mean_in_time(t, value, window_s: float, need: float, times, values, state) -> np.ndarray:
+    """The mean of `value` over the samples of the last `window_s` seconds at each sample (those with
+    time > t − window_s, to `EDGE_S`), NaN while the window holds fewer than `need`.
+
+    `times`, `values` (a ring of capacity at least the samples held plus n) and `state` are a
+    `TrailingWindow`'s, updated in place. The sum is carried from sample to sample (added in, taken
+    out), so any chunking gives the same means."""
+    n = t.shape[0]
+    out = np.full(n, np.nan)
+    cap = times.shape[0]
+    for i in range(n):
+        ti = t[i]
+        head, count = int(state[_HEAD]), int(state[_COUNT])
+        j = (head + count) % cap
+        times[j], values[j] = ti, value[i]
+        count += 1
+        state[_TOTAL] += value[i]
+        while count > 0 and times[head] <= ti - window_s + EDGE_S:
+            state[_TOTAL] -= values[head]
+            head = (head + 1) % cap
+            count -= 1
+        state[_HEAD], state[_COUNT] = head, count
+        if count >= need:
+            out[i] = state[_TOTAL] / count
+    return out
+
+
+def trailing_mean(ratio, w: int) -> np.ndarray:
+    """Mean of the last `w` entries of `ratio` at every entry (NaN for the first w − 1): the vectorised
+    batch form of `trailing_mean_in_time` on sample numbers with a full window (``need = w``)."""
+    ratio = np.asarray(ratio, dtype=float)
+    w = max(int(w), 1)
+    out = np.full(ratio.shape, np.nan)
+    if ratio.size >= w:
+        c = np.concatenate([[0.0], np.cumsum(ratio)])
+        out[w - 1:] = (c[w:] - c[:-w]) / w
+    return out
+
+
+#: slots of a mean rule's state: whether an episode is open, its peak (mean / limit)
+_MEAN_OPEN, _MEAN_PEAK = range(2)
+
+
+def mean_state() -> np.ndarray:
+    """The state of a mean rule before its first sample."""
+    return np.zeros(2)
+
+
+def mean_episodes(mean, limit: float, state: np.ndarray):
+    """The rule on a trailing mean: an episode opens where the mean passes `limit` and ends where it is
+    back at or under it (a NaN mean, a window not yet full, decides nothing).
+
+    Returns (code, peak): `ALARM` / `CLEAR` / `NONE` per sample, and the open episode's largest
+    mean / limit so far (at its `CLEAR` too; NaN elsewhere). `state` (`mean_state`) is updated in place."""
+    n = mean.shape[0]
+    code = np.zeros(n, dtype=np.int8)
+    peak = np.full(n, np.nan)
+    for i in range(n):
+        m = mean[i]
+        if m != m:  # NaN
+            if state[_MEAN_OPEN] != 0.0:
+                peak[i] = state[_MEAN_PEAK]
+            continue
+        if m > limit and state[_MEAN_OPEN] == 0.0:
+            state[_MEAN_OPEN], state[_MEAN_PEAK] = 1.0, m / limit
+            code[i] = ALARM
+        elif state[_MEAN_OPEN] != 0.0:
+            if m > limit:
+                state[_MEAN_PEAK] = max(state[_MEAN_PEAK], m / limit)
+            else:
+                state[_MEAN_OPEN] = 0.0
+                code[i] = CLEAR
+        peak[i] = state[_MEAN_PEAK] if (state[_MEAN_OPEN] != 0.0 or code[i] == CLEAR) else np.nan
+    return code, peak
+
+
+# ---------------------------------------------------------------------------- calibrated limits
+@dataclass(frozen=True)
+class RuleLimits:
+    """The limits the rules apply, from a fitted pipeline's calibration: the one place the calibrated
+    scales meet the monitors' α-limits.
+
+    Attributes
+    ----------
+    fast : float
+        The fast rule's limit on the detection ratio against the α-limits (the calibrated scale; 1
+        without a budget).
+    slow : float or None
+        The slow rule's limit on the trailing mean of that ratio (None: no slow rule).
+    motor : float or None
+        The motor rule's limit on the trailing mean of the motor stage's ratio (None: no motor rule).
+    calibrated : bool
+        Whether a budget set `fast`.
+    """
+
+    fast: float = 1.0
+    slow: float | None = None
+    motor: float | None = None
+    calibrated: bool = False
+
+    @classmethod
+    def from_calibration(cls, calibration: dict | None) -> RuleLimits:
+        cal = calibration or {}
+        scale = cal.get("scale")
+        return cls(fast=float(scale) if scale is not None else 1.0,
+                   slow=None if cal.get("slow_limit") is None else float(cal["slow_limit"]),
+                   motor=None if cal.get("motor_scale") is None else float(cal["motor_scale"]),
+                   calibrated=scale is not None)
+
+    def detection_limits(self, monitor) -> tuple[float, float]:
+        """The detection monitor's (T², SPE) limits the fast rule applies: its α-limits times `fast`."""
+        return float(monitor.t2_limit_) * self.fast, float(monitor.spe_limit_) * self.fast
+
+    def alpha_ratio(self, stage):
+        """The detection ratio against the α-limits of a `StageResult` scored at the fast rule's limits
+        (`detection_limits`)."""
+        return limit_ratio(stage.t2, stage.spe, stage.t2_limit, stage.spe_limit) * self.fast
+
+    def fast_ratio(self, ratio):
+        """The detection ratio against the α-limits, as a ratio to the fast rule's limit."""
+        return ratio / self.fast
+
+    def slow_input(self, ratio):
+        """What the slow mean averages: each ratio at most at the fast limit (what is over it is the fast
+        rule's to judge, and one spike does not carry a mean for a whole window)."""
+        return np.minimum(ratio, self.fast)
+
+
+def window_samples(window_s: float | None, dt: float) -> int | None:
+    """A window of `window_s` seconds in samples of period `dt` (at least 1; None without a window)."""
+    if window_s is None or not (dt > 0) or not math.isfinite(dt):
+        return None
+    return max(1, int(round(window_s / dt)))

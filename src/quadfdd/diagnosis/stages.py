@@ -13,8 +13,8 @@ import math
 
 import numpy as np
 
-from quadfdd.diagnosis.isolation import limit_ratios
 from quadfdd.diagnosis.result import StageResult
+from quadfdd.diagnosis.rules import first_persistent, limit_ratios
 from quadfdd.diagnosis.variables import FINE_SETS, stage_variables
 from quadfdd.errors import QuadfddError
 from quadfdd.estimator import Options, ParamsMixin
@@ -144,22 +144,14 @@ class StageVariables(ParamsMixin):
         return variables, skipped, fine_used
 
 
-def first_stretch(mask: np.ndarray, k: int) -> int | None:
-    """Index where the first run of `k` consecutive True values starts, or None."""
-    if k <= 1:
-        idx = np.flatnonzero(mask)
-        return int(idx[0]) if len(idx) else None
-    run = np.convolve(mask.astype(int), np.ones(k, dtype=int), mode="valid")
-    idx = np.flatnonzero(run == k)
-    return int(idx[0]) if len(idx) else None
-
-
 def score_stage(mon, x, start: int | None, persistence: int, contribution: str,
                 explain=None, statistic_rule: str = "larger", explain_window: int | None = None,
-                names: list | None = None) -> StageResult:
+                names: list | None = None, limits: tuple | None = None) -> StageResult:
     """Statistics, run-level alarm and mean contributions of one fitted monitor over one run.
 
-    The alarm is the first stretch of `persistence` samples over a limit at or after `start`; the
+    The alarm is the persistence rule's first episode (`rules.first_persistent`: `persistence`
+    consecutive samples over a limit) at or after `start`, against `limits` (T², SPE; default the
+    monitor's α-limits; the detection stage passes the calibrated ones, `RuleLimits`); the
     contributions (method `contribution`) are averaged, for the statistic (T² or SPE) that is further
     over its limit, over the samples where `explain` is True from the alarm on: by default this
     monitor's own alarms; the coarse diagnosis passes the detection stage's alarms (from `start` on,
@@ -181,11 +173,12 @@ def score_stage(mon, x, start: int | None, persistence: int, contribution: str,
         names = list(x.columns)
         x = x.to_numpy(dtype=float)
     t2, spe = mon.statistics(x)
-    mask = (t2 > mon.t2_limit_) | (spe > mon.spe_limit_)
+    t2_limit, spe_limit = (float(mon.t2_limit_), float(mon.spe_limit_)) if limits is None else limits
+    mask = (t2 > t2_limit) | (spe > spe_limit)
     from_ = 0 if start is None else start
-    first = first_stretch(mask[from_:], persistence)
+    first = first_persistent(mask[from_:], persistence)
     first = None if first is None else first + from_
-    t2r, sper = limit_ratios(mon, t2, spe)
+    t2r, sper = limit_ratios(t2, spe, t2_limit, spe_limit)
     window = slice(first if first is not None else from_, None)
     strength = float(np.mean(np.maximum(t2r, sper)[window]))
     statistic = "t2" if np.mean(t2r[window]) >= np.mean(sper[window]) else "spe"
@@ -202,6 +195,6 @@ def score_stage(mon, x, start: int | None, persistence: int, contribution: str,
         c = mon.contributions(x[sel], statistic=statistic, method=contribution)
         contrib = {k: float(v) for k, v in c.abs().mean().items()}
     return StageResult(variables=names, t2=t2.tolist(), spe=spe.tolist(),
-                       t2_limit=float(mon.t2_limit_), spe_limit=float(mon.spe_limit_),
+                       t2_limit=float(t2_limit), spe_limit=float(spe_limit),
                        alarmed=first is not None, first_alarm=first, strength=strength,
                        statistic=statistic, contributions=contrib)

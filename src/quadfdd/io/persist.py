@@ -40,10 +40,11 @@ from quadfdd.jsonutil import json_default
 RESERVED_KEYS = ("format", "format_version", "kind", "kind_version", "quadfdd_version")
 #: the layout version of each kind's meta and arrays this quadfdd writes (files without one are layout 1),
 #: and what a user does with a file of an older layout. Layout 2: every part nested by `nest`; layout 3
-#: (the pipeline and the flight model that holds one): the pipeline's options by part, its decimation.
+#: (the pipeline and the flight model that holds one): the pipeline's options by part, its decimation;
+#: layout 4: the detection monitor keeps its α-limits (the calibrated scale is the rules', not the monitor's).
 KIND_VERSIONS = {
-    "double-granularity-fdd": (3, "refit it with 'quadfdd fit'"),
-    "flight-fdd": (3, "refit it with 'quadfdd log --train HEALTHY --save MODEL'"),
+    "double-granularity-fdd": (4, "refit it with 'quadfdd fit'"),
+    "flight-fdd": (4, "refit it with 'quadfdd log --train HEALTHY --save MODEL'"),
     "hybrid-model": (2, "fit it again (HybridModel().fit(healthy).save(path))"),
     "pca-monitor": (1, "fit it again (PCAMonitor().fit(healthy).save(path))"),
 }

@@ -1,0 +1,137 @@
+"""The flight scorer's three rules over its scored samples: the fast rule (persistence of the detection
+ratio over its calibrated limit), the slow rule (the trailing mean of that ratio) and the motor rule (the
+trailing mean of the motor stage's ratio), each turning samples into alarm `Episode`s.
+
+`FlightRules.run` takes a chunk of scored samples at once (any chunking gives the same episodes: the
+rules' state is carried in `quadfdd.diagnosis.rules`' cores) and returns what happened at which sample,
+for the scorer to act on in time order.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from quadfdd.diagnosis.rules import (
+    ALARM,
+    CLEAR,
+    SLOW_FILL,
+    RuleLimits,
+    TrailingWindow,
+    mean_episodes,
+    mean_state,
+    persistence,
+    persistence_state,
+    sample_span,
+    trailing_mean_in_time,
+)
+from quadfdd.diagnosis.verdict import Episode
+
+#: the stage each rule watches
+STAGE_OF_RULE = {"fast": "detection", "slow": "detection", "motor": "motor"}
+
+
+@dataclass
+class RuleEvent:
+    """An episode confirmed (``alarm``) or ended (``clear``) at scored sample `index`; `value` is the fast
+    rule's ratio to its limit, or the mean rule's mean, at that sample."""
+
+    index: int
+    kind: str
+    episode: Episode
+    value: float
+
+
+class PersistentRule:
+    """The fast rule: `k` scored samples (in time at the period `dt`) over the limit."""
+
+    def __init__(self, name: str, k: int, dt: float):
+        self.name, self.k = name, max(int(k), 1)
+        self.span = sample_span(self.k, dt)
+        self.state = persistence_state()
+        self.open: Episode | None = None
+
+    def run(self, t, value) -> list[RuleEvent]:
+        code, start, peak = persistence(t, value, self.k, self.span, self.state)
+        out = []
+        for i in np.flatnonzero(code):
+            if code[i] == ALARM:
+                self.open = Episode(self.name, float(start[i]), float(t[i]), peak=float(peak[i]))
+                out.append(RuleEvent(int(i), "alarm", self.open, float(value[i])))
+            elif code[i] == CLEAR:
+                self.open.stop_s, self.open.peak = float(t[i]), float(peak[i])
+                out.append(RuleEvent(int(i), "clear", self.open, float(value[i])))
+                self.open = None
+        if self.open is not None and len(t):
+            self.open.peak = float(peak[-1])
+        return out
+
+
+class MeanRule:
+    """A trailing-mean rule: the mean of the last `window_s` seconds of scored samples against `limit`;
+    it speaks once the window holds `SLOW_FILL` of the samples it holds at the period `dt`."""
+
+    def __init__(self, name: str, window_s: float, limit: float, dt: float):
+        self.name, self.window_s, self.limit = name, float(window_s), float(limit)
+        self.need = SLOW_FILL * self.window_s / dt
+        self.window = TrailingWindow(int(self.window_s / dt * 1.25) + 8)
+        self.state = mean_state()
+        self.open: Episode | None = None
+
+    def run(self, t, value) -> tuple[np.ndarray, list[RuleEvent]]:
+        """(the mean at every sample, NaN while the window is short; the events)."""
+        self.window.reserve(len(t))
+        w = self.window
+        mean = trailing_mean_in_time(t, value, self.window_s, self.need, w.times, w.values, w.state)
+        code, peak = mean_episodes(mean, self.limit, self.state)
+        out = []
+        for i in np.flatnonzero(code):
+            if code[i] == ALARM:
+                # the episode starts when the mean passes its limit (the window before it is what it explains)
+                self.open = Episode(self.name, float(t[i]), float(t[i]), peak=float(peak[i]))
+                out.append(RuleEvent(int(i), "alarm", self.open, float(mean[i])))
+            elif code[i] == CLEAR:
+                self.open.stop_s, self.open.peak = float(t[i]), float(peak[i])
+                out.append(RuleEvent(int(i), "clear", self.open, float(mean[i])))
+                self.open = None
+        if self.open is not None and len(t):
+            self.open.peak = float(peak[-1])
+        return mean, out
+
+
+class FlightRules:
+    """The fast, slow and motor rules of a flight at the limits of a fitted pipeline (`RuleLimits`)."""
+
+    #: at one sample the events are taken in this order (the slow mean, then the fast rule, then the motor)
+    ORDER = ("slow", "fast", "motor")
+
+    def __init__(self, limits: RuleLimits, persistence_k: int, dt: float, slow_s: float | None,
+                 has_motor: bool):
+        self.limits = limits
+        self.fast = PersistentRule("fast", persistence_k, dt)
+        self.means: dict[str, MeanRule] = {}
+        if limits.slow is not None and slow_s is not None:
+            self.means["slow"] = MeanRule("slow", slow_s, limits.slow, dt)
+        if has_motor and limits.motor is not None and slow_s is not None:
+            self.means["motor"] = MeanRule("motor", slow_s, limits.motor, dt)
+
+    def run(self, t, ratio, motor_ratio=None) -> tuple[np.ndarray, list[RuleEvent]]:
+        """The rules over a chunk of scored samples: `ratio` the detection ratio against the α-limits,
+        `motor_ratio` the motor stage's. Returns (the slow mean per sample, NaN without one; the events
+        in time order, and at one sample in `ORDER`)."""
+        t = np.asarray(t, dtype=float)
+        ratio = np.asarray(ratio, dtype=float)
+        events = {name: [] for name in self.ORDER}
+        slow = np.full(len(t), np.nan)
+        if "slow" in self.means:
+            slow, events["slow"] = self.means["slow"].run(t, self.limits.slow_input(ratio))
+        events["fast"] = self.fast.run(t, self.limits.fast_ratio(ratio))
+        if "motor" in self.means and motor_ratio is not None:
+            _, events["motor"] = self.means["motor"].run(t, np.asarray(motor_ratio, dtype=float))
+        rank = {name: j for j, name in enumerate(self.ORDER)}
+        merged = sorted((e for name in self.ORDER for e in events[name]), key=lambda e: (e.index, rank[e.episode.rule]))
+        return slow, merged
+
+    def open_episodes(self) -> list[Episode]:
+        return [r.open for r in (self.fast, *self.means.values()) if r.open is not None]
