@@ -15,7 +15,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from quadfdd.diagnosis import calibration, pipeline
+from quadfdd.diagnosis import calibration, pipeline, rules
 from quadfdd.diagnosis.flight import FlightFDD
 from quadfdd.io.logs import read_log
 
@@ -59,7 +59,7 @@ def main(argv=None):
                 lines.append(f"| {' + '.join(train)} | {block_s:g} | - | - | - | {cut.status} |")
                 continue
             series, budget, k = rec
-            peaks = [calibration.persistent_peak(r, k) for r in series]
+            peaks = [rules.persistent_peak(r, k) for r in series]
             gumbel = calibration.calibrate(peaks, budget, "minute", block_s / 60.0)
             g = "-" if gumbel["scale"] is None else f"{gumbel['scale_point']:.2f}"
             fast = model.fdd_.calibration_["rules"]["fast"]

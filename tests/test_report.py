@@ -90,7 +90,7 @@ def test_the_charts_draw_the_limit_the_verdict_uses_and_captions_say_only_what_i
     scale = fdd.calibration_.get("scale")
     if scale is not None:  # the detection limit drawn is the calibrated one, and says so
         assert f"limit {det.t2_limit:.3g} (99 % x {scale:.2f}, budget)" in titles[0]
-        assert det.t2_limit == pytest.approx(fdd.monitors_["detection"].t2_limit_)
+        assert det.t2_limit == pytest.approx(fdd.monitors_["detection"].t2_limit_ * scale)
     assert all("plain 99 %" in t for t in titles[2:] if "limit" in t)
     # the legend sits above the panels, not on them
     box = fig.legends[0].get_window_extent(fig.canvas.get_renderer())

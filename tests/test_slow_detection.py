@@ -8,9 +8,9 @@ import pandas as pd
 import pytest
 
 from quadfdd.diagnosis import AlarmRule
-from quadfdd.diagnosis.calibration import trailing_mean
 from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
 from quadfdd.diagnosis.result import StageResult
+from quadfdd.diagnosis.rules import trailing_mean
 from quadfdd.errors import QuadfddError
 
 

@@ -64,13 +64,7 @@ from quadfdd.diagnosis.flight_prep import (  # noqa: F401  (the names flight sco
     trim_landing,
     trim_takeoff,
 )
-from quadfdd.diagnosis.logscore import (  # noqa: F401
-    EARLY_ALARM_S,
-    LogScore,
-    alarm_episodes,
-    detection_over_limit,
-    summary_row,
-)
+from quadfdd.diagnosis.logscore import EARLY_ALARM_S, LogScore, alarm_episodes, detection_over_limit, summary_row  # noqa: F401
 from quadfdd.diagnosis.namer import Namer
 from quadfdd.errors import DamagedModelError, NotFittedError, OutdatedModelError, QuadfddError
 from quadfdd.estimator import Instance, Interval, Options, ParamsMixin
@@ -317,7 +311,6 @@ class FlightFDD(ParamsMixin, Saved):
 
     def segment_stream(self) -> SegmentStream:
         """The stateful transform of one airborne segment: angles and every stage's variables."""
-        self._check_fitted()
         return SegmentStream(self)
 
     def scorer(self, **options):
