@@ -23,6 +23,7 @@ from pathlib import Path
 
 from quadfdd.errors import QuadfddError, UsageError
 from quadfdd.io.bundle_format import is_quadfdd_bundle
+from quadfdd.terminal import printable
 
 #: a file of this name marks a folder as a quadfdd report that a new report may overwrite
 REPORT_MARKER = ".quadfdd-report"
@@ -84,8 +85,10 @@ def check_output(path, inputs=(), kind: str = "file", force: bool = False, optio
     return path
 
 
-def check_report_folder(path, option: str = "--report") -> Path:
-    """Refuse a report folder that is not a new or empty folder or a previous quadfdd report."""
+def check_report_folder(path, option: str = "--report", inputs=()) -> Path:
+    """Refuse a report folder that is not a new or empty folder or a previous quadfdd report, or that
+    holds one of `inputs` (the files the command reads, and its other outputs): a new report replaces
+    the folder whole, and everything in it would go with the old report."""
     if path is None or str(path).strip() == "":
         raise UsageError(f"{option} is empty; give a folder name")
     path = _checked_name(Path(path), option)
@@ -105,8 +108,27 @@ def check_report_folder(path, option: str = "--report") -> Path:
                                "report; give a new or empty folder")
     elif not path.parent.is_dir():
         raise UsageError(f"the folder {path.parent} does not exist; create it or choose another {option}")
+    for source in inputs:
+        if source is not None and _inside(Path(source), path):
+            raise UsageError(f"{option} {path} holds {source}, which this command reads or writes: a new report "
+                             f"replaces the folder whole and {Path(source).name} would go with it; choose another "
+                             f"{option} folder")
     _check_writable(path, option)
     return path
+
+
+def _inside(source: Path, folder: Path) -> bool:
+    """Whether `source` (as spelled, or the file it resolves to) lies in `folder` (or is it)."""
+    def spellings(p):
+        out = {Path(os.path.abspath(p))}
+        try:
+            out.add(p.resolve())
+        except (OSError, RuntimeError):  # a symlink loop: its spelling is what there is
+            pass
+        return out
+
+    folders = spellings(folder)
+    return any(f == s or f in s.parents for s in spellings(source) for f in folders)
 
 
 def _checked_name(path: Path, option: str) -> Path:
@@ -281,22 +303,8 @@ def atomic_write(path):
 def write_text(path, text: str) -> Path:
     """Write `text` (UTF-8) to `path` atomically; returns the path."""
     with atomic_write(path) as tmp:
-        tmp.write_text(printable(text), encoding="utf-8")
+        tmp.write_text(printable(text, keep="\n\t"), encoding="utf-8")
     return Path(path)
-
-
-def printable(text: str) -> str:
-    """`text` with the bytes of a file name that are not UTF-8 (Python holds them as lone surrogates,
-    which no UTF-8 file or font can show) written as ``\\xNN``; other text unchanged."""
-    try:
-        text.encode("utf-8")
-        return text
-    except UnicodeEncodeError:
-        pass
-    try:
-        return text.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
-    except UnicodeEncodeError:  # a surrogate that is not an undecodable byte
-        return text.encode("utf-8", "backslashreplace").decode("utf-8")
 
 
 def _is_report(folder: Path) -> bool:
