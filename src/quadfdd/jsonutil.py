@@ -1,10 +1,12 @@
-"""JSON for results: numpy scalars and arrays become Python values, non-finite floats become null.
+"""JSON for results: numpy scalars and arrays become Python values, non-finite floats become null,
+dataclasses (a verdict, its episodes) become objects of their fields.
 
 numpy is not imported here: a numpy value exists only once numpy is loaded, so the checks look for it
 in `sys.modules` (the command line's start, which imports this module, then loads no numpy)."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 
@@ -24,6 +26,8 @@ def jsonable(obj):
     np = _np()
     if isinstance(obj, dict):
         return {str(k): jsonable(v) for k, v in obj.items()}
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: jsonable(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
     if isinstance(obj, (list, tuple)):
         return [jsonable(v) for v in obj]
     if isinstance(obj, np.ndarray):

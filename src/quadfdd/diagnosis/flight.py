@@ -64,13 +64,7 @@ from quadfdd.diagnosis.flight_prep import (  # noqa: F401  (the names flight sco
     trim_landing,
     trim_takeoff,
 )
-from quadfdd.diagnosis.logscore import (  # noqa: F401
-    EARLY_ALARM_S,
-    LogScore,
-    alarm_episodes,
-    detection_over_limit,
-    summary_row,
-)
+from quadfdd.diagnosis.logscore import EARLY_ALARM_S, LogScore, alarm_episodes, detection_over_limit, summary_row  # noqa: F401
 from quadfdd.diagnosis.namer import Namer
 from quadfdd.diagnosis.parts import PARTS
 from quadfdd.errors import DamagedModelError, OutdatedModelError, QuadfddError
@@ -185,7 +179,7 @@ class FlightFDD(ParamsMixin, Saved):
         logs : list of FlightLog
             Healthy logs, same airframe and rate.
         """
-        from quadfdd.diagnosis.scorer import Envelope, Settling, condition
+        from quadfdd.diagnosis.envelope import Envelope, Settling, condition
         from quadfdd.io.timeline.segments import split_train
 
         if not logs:
@@ -298,7 +292,7 @@ class FlightFDD(ParamsMixin, Saved):
                          "causal scorer does not stream")
         return notes
 
-    def _stream(self) -> SegmentStream:
+    def segment_stream(self) -> SegmentStream:
         """The stateful transform of one airborne segment: angles and every stage's variables."""
         return SegmentStream(self)
 
@@ -306,6 +300,7 @@ class FlightFDD(ParamsMixin, Saved):
         """A fresh causal `FlightScorer` of one flight with this model."""
         from quadfdd.diagnosis.scorer import FlightScorer
 
+        self._check_fitted()
         return FlightScorer(self, **options)
 
     def diagnose(self, log, start: float | None = None, train: str = "") -> LogScore:
@@ -336,13 +331,13 @@ class FlightFDD(ParamsMixin, Saved):
         scorer = self.scorer(source=printable(Path(str(source)).name))  # a file name need not be UTF-8
         scorer.update({c: frame[c].to_numpy() for c in frame.columns})
         scorer.close()
-        result = scorer.verdict
-        if result["counts"]["scored"] < 2 and result["status"] != "fault":
-            raise QuadfddError(f"{source}: only {result['counts']['scored']} airborne samples inside the model's "
+        verdict = scorer.verdict
+        if verdict.counts.scored < 2 and verdict.status != "fault":
+            raise QuadfddError(f"{source}: only {verdict.counts.scored} airborne samples inside the model's "
                                "envelope to score; give a longer flight or train on fewer seconds")
         reader = [n for n in log.meta.get("notes", []) if n]
         notes = [*reader, *[n for n in self.notes_ if n not in reader]]
-        return LogScore.from_result(log.meta, result, scorer, train, notes, frame)
+        return LogScore.from_verdict(log.meta, verdict, scorer, train, notes, frame)
 
     # ---------------------------------------------------------------------- persistence
     def to_bundle(self) -> tuple[dict, dict]:
@@ -358,8 +353,8 @@ class FlightFDD(ParamsMixin, Saved):
     @classmethod
     def from_bundle(cls, meta: dict, arrays: dict) -> FlightFDD:
         """The model from the (meta, arrays) of `to_bundle`, every value checked as `fit` leaves it."""
+        from quadfdd.diagnosis.envelope import Envelope
         from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
-        from quadfdd.diagnosis.scorer import Envelope
         from quadfdd.jsonutil import all_finite
 
         try:
