@@ -31,7 +31,7 @@ METRICS = (("detection_rate", "detection"), ("channel_accuracy", "channel acc"),
 
 
 def comparison_table(ev: dict) -> str:
-    pooled = {(r["method"], r["fault"]): r for r in ev["pooled"]}
+    pooled = {(r["method"], r["fault"]): r for r in ev["results"]["pooled"]}
     missing = [m for m, _ in PAIR if m not in ev["settings"]["methods"]]
     if missing:
         sys.exit(f"the evaluation has no method(s) {missing}: run 'quadfdd evaluate' with them")

@@ -21,7 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from quadfdd.diagnosis.montecarlo import MODES, evaluate  # noqa: E402
-from quadfdd.jsonutil import jsonable  # noqa: E402
+from quadfdd.jsonutil import envelope  # noqa: E402
 from readme_tables import headline_table, replace_sections  # noqa: E402
 
 
@@ -33,7 +33,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     result = evaluate(runs=2, seeds=args.seeds, healthy_runs=12, methods=("residual", *MODES),
                       progress=lambda n=1: print(".", end="", flush=True, file=sys.stderr))
-    ev = jsonable(result.to_dict(runs=False))
+    ev = envelope("evaluate", result.to_dict(runs=False))
     if args.json:
         args.json.write_text(json.dumps(ev, indent=1))
     table = headline_table(ev)

@@ -35,7 +35,7 @@ def ci(rate, n) -> str:
 
 
 def _pooled(ev) -> dict:
-    return {(r["method"], r["fault"]): r for r in ev["pooled"]}
+    return {(r["method"], r["fault"]): r for r in ev["results"]["pooled"]}
 
 
 def headline_table(ev) -> str:
@@ -91,7 +91,7 @@ def class_table(ev) -> str:
 def false_alarm_table(fa) -> str:
     lines = ["| method | held-out healthy runs | run-level false-alarm rate [95 %] | budget | sample alarm rate |",
              "|---|---|---|---|---|"]
-    for h in fa["headline"]:
+    for h in fa["results"]["headline"]:
         lo, hi = h["false_alarm_ci95"]
         lines.append(f"| {h['method']} | {h['healthy_runs']} | {h['false_alarm_rate']:.4f} [{lo:.4f}, {hi:.4f}] | "
                      f"{fa['settings'].get('false_alarm_rate')} | {h['sample_alarm_rate']:.3f} |")
@@ -100,7 +100,7 @@ def false_alarm_table(fa) -> str:
     lines.append(f"{s['n_seeds']} seeds ({s['seeds'][0]}..{s['seeds'][-1]}), {s['healthy_runs']} held-out healthy runs "
                  "each; every seed calibrates its own limits on its own 15 training runs."
                  + (" The methods share the detection stage (their fine levels differ), hence the same runs."
-                    if len(fa["headline"]) > 1 else ""))
+                    if len(fa["results"]["headline"]) > 1 else ""))
     return "\n".join(lines)
 
 
@@ -124,8 +124,9 @@ def markdown(rows: list[dict]) -> str:
 
 def reproduce_table(n_seeds: int) -> str:
     from quadfdd.app.reproduce import seed_spread
+    from quadfdd.report.build import seed_table
 
-    rows = seed_spread(range(n_seeds))
+    rows = seed_table(seed_spread(range(n_seeds)))
     return (markdown(rows) + f"\n\n`quadfdd reproduce --seeds {n_seeds}` (the paper's experiment on seeds "
             f"0..{n_seeds - 1}: 15 training runs, 15 held-out healthy, 12 Fault A and 12 Fault B runs per seed); "
             "every run of every seed pooled, 95 % Clopper–Pearson interval, and the range of the per-seed rates.")

@@ -21,6 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from quadfdd.app.reproduce import seed_spread  # noqa: E402
+from quadfdd.report.build import seed_table  # noqa: E402
 from quadfdd.vehicle.params import PARAM_PRESETS  # noqa: E402
 from readme_tables import markdown, replace_sections  # noqa: E402
 
@@ -35,7 +36,7 @@ def main(argv=None):
     rows, selections = [], {}
     for plant in PLANTS:
         sel: dict = {}
-        for row in seed_spread(range(args.seeds), params=PARAM_PRESETS[plant](), selections=sel):
+        for row in seed_table(seed_spread(range(args.seeds), params=PARAM_PRESETS[plant](), selections=sel)):
             rows.append({"plant": plant, **row})
         selections[plant] = sel
         print(f"{plant}: done", file=sys.stderr)

@@ -12,8 +12,10 @@ import pytest
 from quadfdd.cli import main
 from quadfdd.cli.defaults import Default
 from quadfdd.diagnosis import DoubleGranularityFDD, Namer, RunWindow
+from quadfdd.diagnosis.calibrator import Calibrator
 from quadfdd.diagnosis.fleet import diagnose_fleet
 from quadfdd.diagnosis.flight import FlightFDD, diagnose_log
+from quadfdd.diagnosis.montecarlo import evaluate
 from quadfdd.io.export import export_log
 from quadfdd.io.flightlog import FlightLog
 from quadfdd.io.mavlink_replay import send_flight
@@ -55,6 +57,10 @@ MIRRORS = [
     ("fit", "contribution", Namer, "contribution", SAME),
     ("fit", "settle", RunWindow, "settle", SAME),
     ("fit", "centering", DoubleGranularityFDD, "centering", SAME),
+    ("fit", "decimate", RunWindow, "decimate", str),
+    ("fit", "false_alarm_rate", Calibrator, "false_alarm_rate", lambda v: "none" if v is None else f"{v:g}"),
+    *[("evaluate", opt, evaluate, opt, SAME) for opt in ("runs", "seeds", "workers")],
+    ("evaluate", "false_alarm_rate", evaluate, "false_alarm_rate", lambda v: "none" if v is None else f"{v:g}"),
 ]
 
 
@@ -106,3 +112,25 @@ def test_help_shows_the_librarys_defaults():
     assert f"[default: {', '.join(_library_default(make_dataset, 'faults'))}]" in " ".join(out.split())
     out = " ".join(CliRunner().invoke(main, ["log", "--help"]).output.split())
     assert f"[default: {FlightFDD().persistence_s}]" in out
+
+
+def test_the_estimators_defaults_are_fits(tmp_path):
+    """`DoubleGranularityFDD().fit(data)` on 500 Hz data does what `quadfdd fit data` does: decimated to 50 Hz
+    after the residuals, the same limits (the plain 99 % ones scaled by the same calibration)."""
+    from click.testing import CliRunner
+
+    from quadfdd.io.dataset import read_frame
+
+    data = tmp_path / "h.csv"
+    runner = CliRunner()
+    assert runner.invoke(main, ["simulate", "--healthy-runs", "6", "--runs", "0", "--samples", "600", "--out",
+                                str(data)]).exit_code == 0
+    out = runner.invoke(main, ["fit", str(data), "--out", str(tmp_path / "m.zip")])
+    assert out.exit_code == 0, out.output
+    cli = DoubleGranularityFDD.load(tmp_path / "m.zip")
+    lib = DoubleGranularityFDD().fit(read_frame(data))
+    assert lib.decimate_ == cli.decimate_ == 10 and lib.variables_ == cli.variables_
+    for stage, mon in cli.monitors_.items():
+        assert (lib.monitors_[stage].t2_limit_, lib.monitors_[stage].spe_limit_) == pytest.approx(
+            (mon.t2_limit_, mon.spe_limit_), rel=1e-12), stage
+    assert lib.calibration_ == cli.calibration_

@@ -10,6 +10,7 @@ from quadfdd.cli import main
 from quadfdd.diagnosis.montecarlo import Unit, evaluate, run_unit, unit_seed
 from quadfdd.errors import QuadfddError
 from quadfdd.parallel import dask_client
+from result_schema import valid
 
 SMALL = dict(runs=2, seeds=1, severities=(1.0,), faults=("B", "motor:2"), healthy_runs=2,
              methods=("residual", "single-pca", "prior-residual"))
@@ -142,9 +143,10 @@ def test_cli_errors_and_json(tmp_path):
                                "--methods", "residual", "--healthy-runs", "1", "--serial", "--json",
                                "--out", str(tmp_path / "ev")])
     assert res.exit_code == 0, res.output
-    data = json.loads(res.stdout.splitlines()[0] if hasattr(res, "stdout") else res.output.splitlines()[0])
-    assert {r["fault"] for r in data["rows"]} == {"healthy", "motor:3"}
-    assert (tmp_path / "ev" / "index.html").exists() and (tmp_path / "ev" / "evaluation.json").exists()
+    data = valid(res.stdout.splitlines()[0])
+    assert {r["fault"] for r in data["results"]["rows"]} == {"healthy", "motor:3"}
+    assert (tmp_path / "ev" / "index.html").exists()
+    assert valid(tmp_path / "ev" / "evaluation.json")["results"] == data["results"]
 
 
 def test_run_unit_healthy_has_no_truth():

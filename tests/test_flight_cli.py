@@ -11,6 +11,7 @@ from click.testing import CliRunner
 
 import flight_sim as fs
 from quadfdd.cli import main
+from result_schema import valid
 
 pytest.importorskip("pyulog")
 
@@ -48,7 +49,7 @@ def assert_one_line_error(out, *fragments, code=1):
 def test_log_json_and_report(tmp_path, logs):
     out = run("log", logs["faulty"], "--json", "--report", tmp_path / "rep")
     assert out.exit_code == 0, out.output
-    scores = json.loads(out.stdout)["logs"]
+    scores = valid(out.stdout)["logs"]
     s = scores[0]
     assert s["source"] == "faulty.ulg" and s["onset_s"] == pytest.approx(FAULT_AT)
     assert s["detected_after_onset"] and 0 <= s["delay_s"] < 0.5 and 1 in s["components_after_onset"]
@@ -56,7 +57,7 @@ def test_log_json_and_report(tmp_path, logs):
     html = (tmp_path / "rep" / "index.html").read_text()
     assert "faulty.ulg" in html and "log0_faulty.png" in html
     assert (tmp_path / "rep" / "log0_faulty.png").stat().st_size > 1000
-    assert json.loads((tmp_path / "rep" / "scores.json").read_text())["scores"][0] == s
+    assert valid(tmp_path / "rep" / "scores.json")["logs"][0] == s
 
 
 def test_log_text_with_a_saved_model(logs, model_path):
@@ -125,7 +126,7 @@ def test_fleet_json_on_dask_equals_serial(logs, model_path):
     assert dask.exit_code == 0, dask.output
     dask = json.loads(dask.stdout)
     assert dask["executor"] == "Dask cluster of 1 worker" and serial["executor"] == "serial"
-    assert dask["scores"] == serial["scores"]
+    assert dask["logs"] == valid(serial)["logs"]
 
 
 @pytest.fixture
@@ -167,9 +168,10 @@ def test_fleet_goes_on_after_a_log_that_raises_anything(fleet_folder, model_path
     assert out.stderr.strip().splitlines()[-1] == "Error: 1 of 3 log(s) not scored"
     js = run("fleet", fleet_folder / "*.ulg", "--model", model_path, "--serial", "--json")
     assert js.exit_code == 1
-    result = json.loads(js.stdout)
-    assert len(result["scores"]) == 2
-    assert list(result["errors"].values()) == ["broken.ulg: ValueError: cannot reshape array"]
+    result = valid(js.stdout)
+    assert len(result["logs"]) == 2
+    assert [e["reason"] for e in result["errors"]] == ["broken.ulg: ValueError: cannot reshape array"]
+    assert result["errors"][0]["source"] == "broken.ulg"
 
 
 def test_fleet_with_nothing_scored_fails(fleet_folder, model_path, monkeypatch):
@@ -190,7 +192,7 @@ def test_names_with_brackets_are_files_and_a_log_given_twice_is_scored_once(tmp_
     assert json.loads(trained.stdout)["logs"][0]["train"].endswith("healthy[1].ulg")
     fleet = run("fleet", bracketed, "--serial", "--json", "--train-seconds", "20")
     assert fleet.exit_code == 0, fleet.output
-    assert [s["source"] for s in json.loads(fleet.stdout)["scores"]] == ["healthy[1].ulg"]
+    assert [s["source"] for s in valid(fleet.stdout)["logs"]] == ["healthy[1].ulg"]
     bad = tmp_path / "bad.ulg"
     bad.write_bytes(b"not a log")
     monkeypatch.chdir(tmp_path)

@@ -13,6 +13,7 @@ from click.testing import CliRunner
 
 import flight_sim as fs
 from quadfdd.cli import main
+from result_schema import valid
 from shared_data import DATA
 
 
@@ -154,8 +155,8 @@ def test_fleet_takes_shell_expanded_paths_and_brace_patterns(tmp_path, logs):
     braces = run("fleet", folder / "{faulty,healthy,other}.ulg", "--model", model, "--serial", "--json")
     for out in (expanded, braces):
         assert out.exit_code == 0, out.output
-        assert json.loads(out.stdout)["scores"] == json.loads(quoted.stdout)["scores"]
-    assert len(json.loads(braces.stdout)["scores"]) == 3
+        assert json.loads(out.stdout)["logs"] == valid(quoted.stdout)["logs"]
+    assert len(json.loads(braces.stdout)["logs"]) == 3
     table = run("fleet", folder / "{faulty,other}.ulg", "--model", model, "--serial")
     assert table.stdout.rstrip().endswith("2 scored, 0 not scored (serial)"), table.stdout
     missing = run("fleet", folder / "{nothing,none}.ulg", "--model", model, "--serial")

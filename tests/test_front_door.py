@@ -14,6 +14,7 @@ import flight_sim as fs
 from quadfdd import progress
 from quadfdd.cli import main
 from quadfdd.io.dataset import read_frame
+from result_schema import valid
 
 pytest.importorskip("pyulog")
 
@@ -79,9 +80,10 @@ def test_a_model_handed_to_the_other_command_names_its_command(tmp_path, logs):
 def test_one_short_log_does_not_stop_the_others(tmp_path, logs):
     out = run("log", logs["short"], logs["faulty"], "--json", "--report", tmp_path / "rep")
     assert out.exit_code == 1
-    scores = json.loads(out.stdout)["logs"]
-    assert [s["source"] for s in scores] == ["short.ulg", "faulty.ulg"]  # every log given, in order
-    assert scores[0]["status"] == "not scored" and "short.ulg" in scores[0]["reason"]
+    doc = valid(out.stdout)  # every log given: the scored under "logs", the others under "errors"
+    assert [s["source"] for s in doc["logs"]] == ["faulty.ulg"]
+    assert [e["source"] for e in doc["errors"]] == ["short.ulg"] and "short.ulg" in doc["errors"][0]["reason"]
+    assert valid(tmp_path / "rep" / "scores.json")["errors"] == doc["errors"]
     assert "Error: 1 of 2 log(s) not scored" in out.stderr
     page = (tmp_path / "rep" / "index.html").read_text()
     assert "short.ulg" in page and "Logs not scored" in page
@@ -131,15 +133,14 @@ def test_a_dataset_without_a_run_column_is_said_to_be_one_run(tmp_path, logs):
 
 def test_every_json_document_has_one_shape():
     """An object with quadfdd_version and command, a list under a named key, strict JSON on one line."""
-    import json
 
     from quadfdd import __version__
     from quadfdd.jsonutil import dumps
 
     doc = json.loads(dumps("diagnose", [{"x": float("nan")}], key="runs"))
-    assert doc == {"quadfdd_version": __version__, "command": "diagnose", "runs": [{"x": None}]}
-    doc = json.loads(dumps("evaluate", {"rows": [1], "command": "overridden?"}))
-    assert doc["command"] == "evaluate" and doc["rows"] == [1]
+    assert doc == {"quadfdd_version": __version__, "command": "diagnose", "runs": [{"x": None}], "errors": []}
+    doc = json.loads(dumps("evaluate", {"results": [1], "command": "overridden?"}, errors=[{"source": "a"}]))
+    assert doc["command"] == "evaluate" and doc["results"] == [1] and doc["errors"] == [{"source": "a"}]
     assert "\n" not in dumps("tep", {"a": 1})
 
 

@@ -22,6 +22,7 @@ from quadfdd.plant.dynamics import RotorState, full_dynamics
 from quadfdd.plant.experiment import make_dataset
 from quadfdd.plant.prior import prior_model
 from quadfdd.vehicle.params import HoverParams
+from result_schema import valid
 
 SAMPLES = 1001  # 2 s at 500 Hz
 SWEEP = Sweep.grid(2, low_frequency=3.0)
@@ -301,7 +302,7 @@ def test_bad_input(model, train, test_frame):
 def test_cli_model_json():
     result = CliRunner().invoke(main, ["model", "--json", "--sweep", "1", "--runs", "3"])
     assert result.exit_code == 0, result.output
-    out = json.loads(result.output)
+    out = valid(result.output)["results"]
     for r in out["terms"]:
         assert r["agrees"] == (r["selected"] is not None and r["selected"] == r["paper_method"])
         assert {"static R2", "ARX R2", "memory gap", "dynamic", "analytic", "analytic because"} <= set(r)

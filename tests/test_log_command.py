@@ -10,6 +10,7 @@ from click.testing import CliRunner
 
 import flight_sim as fs
 from quadfdd.cli import main
+from result_schema import valid
 
 pytest.importorskip("pyulog")
 
@@ -59,10 +60,9 @@ def test_log_json_lists_every_log_given_with_the_reason_of_those_not_scored(tmp_
     missing = tmp_path / "missing.ulg"
     out = run("log", logs["faulty"], broken, missing, logs["healthy"], "--json")
     assert out.exit_code == 1
-    entries = json.loads(out.stdout)["logs"]
-    assert [e["source"] for e in entries] == ["faulty.ulg", "broken.ulg", "missing.ulg", "healthy.ulg"]
-    assert [e["status"] for e in entries][1:3] == ["not scored", "not scored"]
-    assert entries[0]["status"] != "not scored" and entries[3]["status"] != "not scored"
-    assert "broken.ulg" in entries[1]["reason"] and "missing.ulg" in entries[2]["reason"]
-    assert entries[1]["path"] == str(broken)
+    doc = valid(out.stdout)  # the scored logs under "logs", the others under "errors", as fleet's
+    assert [e["source"] for e in doc["logs"]] == ["faulty.ulg", "healthy.ulg"]
+    assert [e["source"] for e in doc["errors"]] == ["broken.ulg", "missing.ulg"]
+    assert "broken.ulg" in doc["errors"][0]["reason"] and "missing.ulg" in doc["errors"][1]["reason"]
+    assert doc["errors"][0]["path"] == str(broken)
     assert out.stderr.strip().splitlines()[-1] == "Error: 2 of 4 log(s) not scored"

@@ -14,7 +14,6 @@ documented ``quadfdd replay`` (a process too) on a free port of 127.0.0.1 instea
 
 from __future__ import annotations
 
-import json
 import os
 import re
 import shlex
@@ -26,6 +25,7 @@ from click.testing import CliRunner
 import flight_sim as fs
 from quadfdd.cli import main
 from quadfdd.report.check import check_page, render_problems
+from result_schema import valid
 from shared_data import DATA
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -193,8 +193,12 @@ def scenario_reproduce(workdir):
     assert "report: report/index.html" in out and "over seeds 0..1" in out
     lines = out.splitlines()
     rows = lines[lines.index(next(line for line in lines if line.startswith("over seeds"))) + 2:]
-    summary = json.loads((workdir / "report" / "summary.json").read_text())
+    summary = valid(workdir / "report" / "summary.json")
     assert {"settings", "results"} <= set(summary)
+    # the table printed over seeds is the summary's and the page's
+    assert [(r["variant"], r["group"], r["seeds"]) for r in summary["over_seeds"]] == [
+        (line.split()[0], line.split()[1], 2) for line in rows]
+    assert "Over seeds 0..1" in (workdir / "report" / "index.html").read_text()
     # one row per fine-level variant and group (healthy, A, B), over the two seeds
     variants = list(summary["results"])
     assert len(rows) == 3 * len(variants) and [line.split()[0] for line in rows[::3]] == variants
@@ -205,16 +209,19 @@ def scenario_reproduce(workdir):
 def scenario_chain(workdir):
     for args in _runs("chain"):
         result = invoke(args)
-    runs = json.loads(result.stdout)["runs"]
+    runs = valid(result.stdout)["runs"]
     assert len(runs) == 6 and {r["label"] for r in runs} == {"A", "rotor:3"}
+    assert "t" not in runs[0] and "t2" not in runs[0]["stages"]["detection"]  # series only with --series
+    assert valid(workdir / "diag" / "diagnoses.json")["runs"] == runs
     assert_page_reads(workdir / "diag" / "index.html")
 
 
 def scenario_evaluate(workdir):
     table, as_json = (invoke(args).stdout for args in _runs("evaluate"))
     assert "false alarms" in table.splitlines()[0] or "false" in table
-    doc = json.loads(as_json)
-    assert doc["command"] == "evaluate" and doc["rows"]
+    doc = valid(as_json)
+    assert doc["command"] == "evaluate" and doc["results"]["rows"]
+    assert valid(workdir / "evaluation" / "evaluation.json")["results"]["rows"] == doc["results"]["rows"]
     assert_page_reads(workdir / "evaluation" / "index.html")
 
 
@@ -244,7 +251,7 @@ def scenario_logs(workdir):
     fleet = outputs["fleet", 2].splitlines()
     assert [line.split()[0] for line in fleet[1:3]] == ["x.ulg", "flight.ulg"]  # sorted by path: logs/a/x.ulg first and "2 scored, 0 not scored" in fleet[-1]
     as_json = invoke(["log", "flight.ulg", "--json"]).stdout
-    assert json.loads(as_json)["logs"][0]["source"] == "flight.ulg"
+    assert valid(as_json)["logs"][0]["source"] == "flight.ulg"
 
 
 def scenario_bin(workdir):
@@ -261,9 +268,10 @@ def scenario_bin(workdir):
     log, fleet = (invoke(args).stdout for args in _runs("bin"))
     assert _verdict_lines(log) == ["a.BIN", "b.BIN"]
     assert_page_reads(workdir / "rep" / "index.html")
-    doc = json.loads(fleet)
-    assert doc["command"] == "fleet" and [s["source"] for s in doc["scores"]] == ["hover_25mm_cut_1.BIN",
-                                                                                  "hover_good_prop_2.BIN"]
+    assert [s["source"] for s in valid(workdir / "rep" / "scores.json")["logs"]] == ["a.BIN", "b.BIN"]
+    doc = valid(fleet)
+    assert doc["command"] == "fleet" and [s["source"] for s in doc["logs"]] == ["hover_25mm_cut_1.BIN",
+                                                                                "hover_good_prop_2.BIN"]
 
 
 def scenario_export(workdir):
@@ -291,7 +299,7 @@ def scenario_stream(workdir):
     (replay,) = [a for a in runs if a[0] == "replay" and a[2].startswith("udpout:")]
     for args in (a for a in runs if a not in lives and a != replay):
         out = invoke(args).stdout
-    events = [json.loads(line) for line in out.splitlines()]
+    events = [valid(line) for line in out.splitlines()]
     assert events[-1]["kind"] == "summary" and events[-1]["samples"] == 1501 and events[-1]["stream"]["lost"] == 0
     assert any(e["kind"] == "verdict" for e in events)
     for live in lives:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from result_schema import valid
 from shared_data import DATA
 
 RIG = DATA / "quanser_hover"
@@ -181,7 +182,6 @@ def test_simulate_accepts_the_measured_preset(tmp_path):
 
 @needs_rig
 def test_rig_command_writes_the_report(tmp_path):
-    import json
 
     from click.testing import CliRunner
 
@@ -195,7 +195,8 @@ def test_rig_command_writes_the_report(tmp_path):
 
     assert check_page(tmp_path / "index.html") == []
     assert render_problems(tmp_path / "index.html") in (None, [])  # None: no headless Chromium here
-    summary = json.loads((tmp_path / "rig.json").read_text())
+    summary = valid(tmp_path / "rig.json")["results"]
+    assert valid(res.output)["results"]["identification"] == summary["identification"]
     assert {r["parameter"] for r in summary["identification"]} >= {"Kt,c/Jzz", "Kf*l/Jxx", "Kf*l/Jyy", "tau_m"}
 
 

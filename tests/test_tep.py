@@ -13,6 +13,7 @@ from quadfdd.cli import main
 from quadfdd.errors import QuadfddError
 from quadfdd.io.tep import FAULT_ONSET, load_tep, read_tep_file, variable_names
 from quadfdd.monitoring import PCAMonitor, evaluate_tep
+from result_schema import valid
 
 TEP_DIR = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "tep"
 needs_tep = pytest.mark.skipif(not (TEP_DIR / "d00.dat").is_file(),
@@ -104,7 +105,7 @@ def test_idv1_is_detected_and_idv4_points_to_the_reactor_cooling_water():
 def test_cli_prints_every_fault(tmp_path):
     result = CliRunner().invoke(main, ["tep", str(TEP_DIR), "--json"])
     assert result.exit_code == 0, result.output
-    report = json.loads(result.output)
+    report = valid(result.output)["results"]
     assert [row["fault"] for row in report["faults"]] == list(range(22))
     assert report["t2_limit"] == pytest.approx(25.69, abs=0.01)
     text = CliRunner().invoke(main, ["tep", str(TEP_DIR), "-k", "11"])
@@ -133,7 +134,7 @@ def test_tep_names_the_variable_that_carries_the_spe_alarms(tmp_path):
     np.savetxt(tmp_path / "d04_te.dat", test)
     result = CliRunner().invoke(main, ["tep", str(tmp_path), "-k", "5", "--json"])
     assert result.exit_code == 0, result.output
-    assert json.loads(result.output)["faults"][0]["top_spe_contribution"] == "XMV(10)"
+    assert valid(result.output)["results"]["faults"][0]["top_spe_contribution"] == "XMV(10)"
     text = CliRunner().invoke(main, ["tep", str(tmp_path), "-k", "5"]).output
     assert text.splitlines()[2].split()[-1] == "XMV(10)" and "top SPE contribution" in text
 
@@ -148,5 +149,5 @@ def test_a_missing_tep_folder_or_file_is_a_usage_error(tmp_path):
 def test_idv4_leads_with_the_reactor_cooling_water_flow():
     """The README's claim: XMV(10) has the largest SPE contribution under IDV(4)."""
     result = CliRunner().invoke(main, ["tep", str(TEP_DIR), "--json"])
-    rows = {row["fault"]: row for row in json.loads(result.output)["faults"]}
+    rows = {row["fault"]: row for row in valid(result.output)["results"]["faults"]}
     assert rows[4]["top_spe_contribution"] == "XMV(10)"

@@ -40,27 +40,51 @@ def all_finite(obj) -> bool:
     return True
 
 
-def envelope(command: str, payload, key: str | None = None) -> dict:
-    """The one shape of every command's ``--json`` document.
+#: where the JSON Schema every document of `envelope` follows is published (package data)
+SCHEMA = "schemas/result.schema.json"
 
-    An object (never a bare list) with ``quadfdd_version`` and ``command``; a dict payload's keys sit
-    beside them, a list payload goes under `key` (``runs``, ``logs``); values pass through `jsonable`
-    (numpy values become Python values, NaN and infinities become null).
+
+def envelope(command: str, payload, key: str | None = None, errors=None) -> dict:
+    """The one shape of every command's JSON document (``--json`` and the report folders' files).
+
+    An object (never a bare list) with ``quadfdd_version``, ``command``, the results under one key and
+    ``errors``, a list of ``{"source", "path", "reason"}`` (`error_entry`; empty when every input was
+    used). A dict payload's keys sit beside the head (its results under ``results``); a list payload
+    goes under `key` (``runs``, ``logs``). Values pass through `jsonable` (numpy values become Python
+    values, NaN and infinities become null). `result_schema` is the published JSON Schema of it.
     """
     from quadfdd import __version__
 
     head = {"quadfdd_version": __version__, "command": command}
     if isinstance(payload, dict):
-        clash = set(head) & set(payload)
-        body = {k: v for k, v in payload.items() if k not in clash}
-        return jsonable({**head, **body})
-    if key is None:
+        body = {k: v for k, v in payload.items() if k not in head}
+    elif key is None:
         raise ValueError("a list payload needs a key")
-    return jsonable({**head, key: payload})
+    else:
+        body = {key: payload}
+    if errors is not None:
+        body["errors"] = list(errors)
+    body.setdefault("errors", [])
+    return jsonable({**head, **body})
 
 
-def dumps(command: str, payload, key: str | None = None) -> str:
+def error_entry(path, reason: str) -> dict:
+    """One entry of a document's ``errors``: the input's file name, its path as given, one line on why."""
+    from pathlib import PurePath
+
+    return {"source": PurePath(str(path)).name, "path": str(path), "reason": str(reason)}
+
+
+def result_schema() -> dict:
+    """The JSON Schema (draft 2020-12) of every document `envelope` makes, as published in the package."""
+    import json
+    from importlib import resources
+
+    return json.loads(resources.files("quadfdd").joinpath(SCHEMA).read_text(encoding="utf-8"))
+
+
+def dumps(command: str, payload, key: str | None = None, errors=None) -> str:
     """`envelope` as one line of strict JSON (no NaN): one document per command, ready for ``jq``."""
     import json
 
-    return json.dumps(envelope(command, payload, key), allow_nan=False)
+    return json.dumps(envelope(command, payload, key, errors), allow_nan=False)

@@ -50,17 +50,19 @@ def simulate_experiment(seed: int, settings=PAPER, params: HoverParams | None = 
 
 
 def reproduce(out_dir, seed: int = 0, progress=None, settle: float = 0.0, evaluate_too: bool = True,
-              params: HoverParams | None = None) -> dict:
+              params: HoverParams | None = None, seeds: int = 0, seeds_progress=None) -> dict:
     """Run the experiment, write the report into `out_dir`, return the summary dict.
 
     `params` are the vehicle's (Table 5 by default; `quanser_hover_measured()` for the real rig's).
+    With `seeds` K > 0 the rates over seeds 0..K-1 (`seed_spread`, `seeds_progress` called once per seed)
+    are in the report and under the summary's ``over_seeds``.
     """
     # beside the evaluation's worker processes, this one keeps to one BLAS thread as they do
     with one_blas_thread() if evaluate_too else contextlib.nullcontext():
-        return _reproduce(out_dir, seed, progress, settle, evaluate_too, params)
+        return _reproduce(out_dir, seed, progress, settle, evaluate_too, params, (seeds, seeds_progress))
 
 
-def _reproduce(out_dir, seed, progress, settle, evaluate_too, params) -> dict:
+def _reproduce(out_dir, seed, progress, settle, evaluate_too, params, seeds=(0, None)) -> dict:
     from quadfdd.io.output import staged_report
 
     step = progress or (lambda msg: None)
@@ -68,10 +70,10 @@ def _reproduce(out_dir, seed, progress, settle, evaluate_too, params) -> dict:
     _shared_imports()
     # the report is written whole into a fresh folder that replaces `out_dir` at the end
     with staged_report(Path(out_dir), "--out") as out:
-        return _steps(out, seed, step, t0, settle, evaluate_too, params)
+        return _steps(out, seed, step, t0, settle, evaluate_too, params, seeds)
 
 
-def _steps(out, seed, step, t0, settle, evaluate_too, params) -> dict:
+def _steps(out, seed, step, t0, settle, evaluate_too, params, seeds=(0, None)) -> dict:
     from quadfdd.io.output import write_text
     from quadfdd.report.build import write_reproduce_report
 
@@ -93,12 +95,16 @@ def _steps(out, seed, step, t0, settle, evaluate_too, params) -> dict:
     # Table 3 is the selection of the hybrid model the paper variant monitors with (fitted once)
     hybrid_fits = [fdd.secondary_.model_ for fdd, _ in results.values() if hasattr(fdd.secondary_, "model_")]
     hybrid = table3_of(hybrid_fits[0]) if hybrid_fits else table3(train, params=params)
+    over_seeds = None
+    if seeds[0]:
+        step(f"the experiment over seeds 0..{seeds[0] - 1}")
+        over_seeds = seed_spread(range(seeds[0]), settle=settle, params=params, progress=seeds[1])
     summary = {
-        "quadfdd_version": __version__, "seed": seed, "settings": {**PAPER, "settle_s": settle},
+        "quadfdd_version": __version__, "command": "reproduce", "seed": seed, "settings": {**PAPER, "settle_s": settle},
         "paper_verdicts": PAPER_VERDICTS, "variants": {k: v for k, v in VARIANTS.items()},
         "secondary_used": {name: secondary_used(fdd) for name, (fdd, _) in results.items()},
         "default_variant": "residual", "results": models, "hybrid_model": hybrid,
-        "evaluation": None, "elapsed_s": None,
+        "evaluation": None, "over_seeds": over_seeds, "errors": [], "elapsed_s": None,
     }
     step("writing charts and the report")
     # the evaluation's sections come last, so the charts above them are drawn while it still runs
@@ -169,7 +175,8 @@ def physical_truth(train, test, params) -> dict:
 def seed_spread(seeds, settle: float = 0.0, params: HoverParams | None = None, progress=None,
                 selections: dict | None = None) -> list[dict]:
     """The experiment's rates over several seeds: one row per (variant, group) with the rate pooled over
-    every run of every seed and its Clopper–Pearson 95 % interval, and the range of the per-seed rates.
+    every run of every seed, its Clopper–Pearson 95 % interval and the range of the per-seed rates
+    (``{"rate", "low", "high", "seed_min", "seed_max"}`` per rate; `seed_table` prints them).
 
     The single-seed report shows one draw; this says how far another seed would move it. A dict given
     as `selections` receives, per seed, the method the hybrid model fitted to each term (Table 3's
@@ -195,17 +202,20 @@ def seed_spread(seeds, settle: float = 0.0, params: HoverParams | None = None, p
     rows = []
     for (name, group), stats in per.items():
         n = sum(s["n_runs"] for s in stats)
-        row = {"fine level": name, "group": group, "seeds": len(stats), "runs": n}
-        keys = ("false_alarm_rate",) if group == "healthy" else ("detection_rate", "channel_accuracy",
-                                                                  "components_accuracy")
-        for key in keys:
-            vals = [s[key] for s in stats]
+        row = {"variant": name, "group": group, "seeds": len(stats), "runs": n}
+        for key in SEED_RATES["healthy" if group == "healthy" else "faulty"]:
+            vals = [s[SEED_SOURCES[key]] for s in stats]
             k = int(round(sum(v * s["n_runs"] for v, s in zip(vals, stats))))
             lo, hi = binomial_interval(k, n)
-            row[key.replace("_rate", "").replace("_accuracy", " acc")] = (
-                f"{k / n:.2f} [{lo:.2f}, {hi:.2f}] (seeds {min(vals):.2f}-{max(vals):.2f})")
+            row[key] = {"rate": k / n, "low": lo, "high": hi, "seed_min": min(vals), "seed_max": max(vals)}
         if group != "healthy":
             delays = [s["mean_delay_samples"] for s in stats if s["mean_delay_samples"] is not None]
-            row["delay (samples)"] = f"{np.mean(delays):.1f}" if delays else None
+            row["mean_delay_samples"] = float(np.mean(delays)) if delays else None
         rows.append(row)
     return rows
+
+
+#: the rates `seed_spread` pools per group, and the summary's name of each
+SEED_RATES = {"healthy": ("false_alarm",), "faulty": ("detection", "channel_accuracy", "components_accuracy")}
+SEED_SOURCES = {"false_alarm": "false_alarm_rate", "detection": "detection_rate",
+                "channel_accuracy": "channel_accuracy", "components_accuracy": "components_accuracy"}

@@ -12,7 +12,7 @@ from quadfdd.cli.defaults import Default
 from quadfdd.cli.logs import log_selection, read_options_decorator, segment_options, segment_thresholds
 from quadfdd.cli.table import print_table
 from quadfdd.cli.values import FiniteFloat
-from quadfdd.jsonutil import dumps
+from quadfdd.jsonutil import dumps, error_entry
 
 #: the estimator and functions whose parameters the options set (their defaults are the options')
 FLIGHT_FDD = "quadfdd.diagnosis.flight:FlightFDD"
@@ -134,7 +134,8 @@ def expand_train(patterns) -> list[str]:
               show_default=True, help="A labelled --train log (a fault onset in it) trains on its flight up to "
                                       "this many seconds before the onset.")
 @click.option("--json", "as_json", is_flag=True,
-              help="Print one JSON document: an entry per log given, a score or status 'not scored' and its reason.")
+              help="Print one JSON document: the scored logs under 'logs', each log not scored under 'errors' "
+                   "with its reason.")
 @show.verbosity_options
 def log_command(files, train, train_seconds, model_path, report_dir, save_path, force, onset_margin, as_json, **kw):
     """Score flight logs (.ulg, .bin, .tlog): detection, false alarms before a labelled onset, delay, verdict.
@@ -155,22 +156,21 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
         check_report_folder(report_dir)
     read, options, _ = _settings(kw)
     model = _fitted_model(train, model_path, read, options, onset_margin)
-    scores, errors, entries = [], {}, []
+    scores, errors = [], {}
     for k, p in enumerate(files, 1):
         show.step(f"scoring {p} ({k} of {len(files)})")
         try:
             scores.append(diagnose_log(p, model, train_seconds, read=read, **options))
-            entries.append(scores[-1].to_dict())
         except Exception as exc:  # noqa: BLE001 - one log's failure must not cost the others' results
             if len(files) == 1:
                 raise _naming(p, exc) from None
             errors[p] = _reason(p, exc)
-            entries.append({"source": Path(p).name, "path": str(p), "status": "not scored", "reason": errors[p]})
     if save_path:
         model.save(save_path)
         click.echo(f"model saved: {save_path}", err=True)
     if as_json:
-        click.echo(dumps("log", entries, key="logs"))
+        click.echo(dumps("log", [s.to_dict() for s in scores], key="logs",
+                         errors=[error_entry(path, why) for path, why in errors.items()]))
     else:
         for s in scores:
             click.echo(f"{s.source}: {s.verdict}")

@@ -37,9 +37,10 @@ def model_command(as_json, sweep, runs, seed, lag_terms):
     model = HybridModel(sweep=sweep, lag_terms=lag_terms).fit(train)
     rows = model.to_table()
     if as_json:
-        click.echo(dumps("model", {"terms": rows, "state_names": model.state_names_,
-                                   "A_hybrid": model.A_hybrid_.tolist(), "B_hybrid": model.B_hybrid_.tolist(),
-                                   "selection": model.selection_, "target_source": model.target_source_}))
+        click.echo(dumps("model", {"results": {
+            "terms": rows, "state_names": model.state_names_, "A_hybrid": model.A_hybrid_.tolist(),
+            "B_hybrid": model.B_hybrid_.tolist(), "selection": model.selection_,
+            "target_source": model.target_source_}}))
         return
     cols = ["term", "channel", "nonlinearity", "static R2", "ARX R2", "memory gap", "dynamic", "analytic", "selected",
             "method", "paper_method", "entries changed", "fit error"]

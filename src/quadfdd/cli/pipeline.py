@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 import click
@@ -23,13 +24,14 @@ from quadfdd.jsonutil import dumps
 @click.option("--params", "preset", default="table5", show_default=True, type=click.Choice(PARAMS_CHOICES),
               help=PARAMS_HELP)
 @click.option("--seeds", "n_seeds", default=0, show_default=True, type=click.IntRange(min=0),
-              help="Also print the rates over seeds 0..K-1 (pooled, 95 % interval, per-seed range).")
+              help="Also the rates over seeds 0..K-1 (pooled, 95 % interval, per-seed range): printed, in the "
+                   "report and in summary.json.")
 @show.verbosity_options
 def reproduce_command(out, seed, settle, no_evaluation, preset, n_seeds):
     """Run the paper's whole experiment on built-in defaults and write a report."""
     from quadfdd.app.reproduce import reproduce
     from quadfdd.io.output import check_report_folder
-    from quadfdd.report.build import verdict_rows
+    from quadfdd.report.build import seed_table, verdict_rows
     from quadfdd.vehicle.params import PARAM_PRESETS
 
     check_report_folder(out, "--out")
@@ -38,18 +40,15 @@ def reproduce_command(out, seed, settle, no_evaluation, preset, n_seeds):
     def progress(msg):
         show.step(f"[{next(steps)}] {msg}")
 
-    summary = reproduce(out, seed=seed, progress=progress, settle=settle, evaluate_too=not no_evaluation,
-                        params=PARAM_PRESETS[preset]())
+    with show.bar(n_seeds, f"seeds 0..{n_seeds - 1}") if n_seeds else contextlib.nullcontext() as update:
+        summary = reproduce(out, seed=seed, progress=progress, settle=settle, evaluate_too=not no_evaluation,
+                            params=PARAM_PRESETS[preset](), seeds=n_seeds, seeds_progress=update)
     print_table(verdict_rows(summary))
     click.echo(f"\nreport: {Path(out) / 'index.html'}   summary: {Path(out) / 'summary.json'}   "
                f"({summary['elapsed_s']:.1f} s)")
     if n_seeds:
-        from quadfdd.app.reproduce import seed_spread
-
-        with show.bar(n_seeds, f"seeds 0..{n_seeds - 1}") as update:
-            rows = seed_spread(range(n_seeds), settle=settle, params=PARAM_PRESETS[preset](), progress=update)
         click.echo(f"\nover seeds 0..{n_seeds - 1} (every run of every seed pooled, 95 % interval, per-seed range):")
-        print_table(rows)
+        print_table(seed_table(summary["over_seeds"]))
 
 
 #: the form of each --limits choice (T², SPE)
@@ -89,10 +88,12 @@ def _ordinal(n: int) -> str:
     return f"{n}{suffix}"
 
 
-def budget_option(f):
-    return click.option("--false-alarm-rate", "false_alarm_rate", default="0.01", show_default=True,
+def budget_option(target: str):
+    """--false-alarm-rate, its default `target`'s ``false_alarm_rate``."""
+    return click.option("--false-alarm-rate", "false_alarm_rate", show_default=True,
+                        default=Default(target, "false_alarm_rate", lambda v: "none" if v is None else f"{v:g}"),
                         help="Run-level false-alarm budget (share of healthy runs that may alarm), calibrated on the "
-                             "training runs; 'none' keeps the plain 99 % limits.")(f)
+                             "training runs; 'none' keeps the plain 99 % limits.")
 
 
 def parse_budget(text):
@@ -129,7 +130,7 @@ def _note_one_run(frame, path) -> None:
               help="Contribution method: reconstruction-based, the paper's Eq. 12/13, or complete decomposition.")
 @click.option("--settle", default=Default("quadfdd.diagnosis.run_window:RunWindow", "settle"),
               show_default=True, type=FiniteFloat(min=0), help="Seconds skipped at each run's start.")
-@click.option("--decimate", default="auto", show_default=True,
+@click.option("--decimate", default=Default("quadfdd.diagnosis.run_window:RunWindow", "decimate"), show_default=True,
               help="Keep every N-th sample after computing residuals; 'auto': down to 50 Hz.")
 @click.option("--limits", default="empirical", show_default=True, type=click.Choice(list(LIMIT_FORMS)),
               help="Control limits: 'empirical' 99 % quantiles of the training statistics; 'paper' the paper's "
@@ -142,7 +143,7 @@ def _note_one_run(frame, path) -> None:
               help="Motor layout of the vehicle: 'auto' takes the Quanser stand for simulated data (with *_true "
                    "columns) and quad-x, the log readers' default, for anything else (an exported log).")
 @click.option("--force", is_flag=True, help="Replace an existing --out file even if it is not a quadfdd model.")
-@budget_option
+@budget_option("quadfdd.diagnosis.calibrator:Calibrator")
 @show.verbosity_options
 def fit_command(healthy_data, out, fine, contribution, settle, decimate, limits, centering, airframe, force,
                 false_alarm_rate):
@@ -201,8 +202,10 @@ def fit_command(healthy_data, out, fine, contribution, settle, decimate, limits,
 @click.argument("data", type=click.Path(dir_okay=False))
 @click.option("--report", "report_dir", default=None, type=click.Path(file_okay=False), help="Write charts and index.html here.")
 @click.option("--json", "as_json", is_flag=True, help="Print the diagnoses as JSON.")
+@click.option("--series", is_flag=True,
+              help="Include the per-sample statistics (T², SPE, time) in the JSON and diagnoses.json.")
 @show.verbosity_options
-def diagnose_command(model, data, report_dir, as_json):
+def diagnose_command(model, data, report_dir, as_json, series):
     """Diagnose every run of DATA with a fitted MODEL."""
     from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
     from quadfdd.io.dataset import read_frame
@@ -220,7 +223,7 @@ def diagnose_command(model, data, report_dir, as_json):
     with show.bar(int(frame["run"].nunique()) if "run" in frame else 1, "diagnosing") as update:
         diags = fdd.diagnose(frame, progress=update)
     if as_json:
-        click.echo(dumps("diagnose", [d.to_dict() for d in diags], key="runs"))
+        click.echo(dumps("diagnose", [d.to_dict(series=series) for d in diags], key="runs"))
     else:
         for d in diags:
             click.echo(f"run {d.run}{' (' + d.label + ')' if d.label else ''}: {d.verdict()}")
@@ -229,13 +232,18 @@ def diagnose_command(model, data, report_dir, as_json):
     if report_dir:
         from quadfdd.report.build import write_diagnose_report
 
-        path = write_diagnose_report(Path(report_dir), diags, fdd.notes())
+        path = write_diagnose_report(Path(report_dir), diags, fdd.notes(), series=series)
         click.echo(f"report: {path}", err=True)
 
 
+#: the function whose parameters `quadfdd evaluate`'s options set
+EVALUATE = "quadfdd.diagnosis.montecarlo:evaluate"
+
+
 @click.command("evaluate")
-@click.option("--runs", default=4, show_default=True, type=int, help="Test runs per seed, fault class and severity.")
-@click.option("--seeds", default=2, show_default=True, type=int, help="Number of seeds.")
+@click.option("--runs", default=Default(EVALUATE, "runs"), show_default=True, type=int,
+              help="Test runs per seed, fault class and severity.")
+@click.option("--seeds", default=Default(EVALUATE, "seeds"), show_default=True, type=int, help="Number of seeds.")
 @click.option("--first-seed", default=0, show_default=True, type=click.IntRange(min=0),
               help="First seed: seeds N..N+K-1.")
 @click.option("--severities", default="0.5,1,1.5", show_default=True,
@@ -251,8 +259,9 @@ def diagnose_command(model, data, report_dir, as_json):
 @click.option("--scheduler", default=None, help="Dask scheduler address (tcp://HOST:PORT), or 'local' for a LocalCluster.")
 @click.option("--serial", is_flag=True,
               help="Run in this process (default: serial or local processes, whichever pays for this much work).")
-@click.option("--workers", default=2, show_default=True, type=int, help="Local worker processes.")
-@budget_option
+@click.option("--workers", default=Default(EVALUATE, "workers"), show_default=True, type=int,
+              help="Local worker processes.")
+@budget_option(EVALUATE)
 @show.verbosity_options
 def evaluate_command(runs, seeds, first_seed, severities, faults, methods, healthy_runs, as_json, out, scheduler, serial,
                      workers, false_alarm_rate):

@@ -24,7 +24,7 @@ def rig_command(data_dir, report_dir, as_json, seed):
     import sys
 
     from quadfdd.io.quanser import read_quanser_hover
-    from quadfdd.jsonutil import dumps, jsonable
+    from quadfdd.jsonutil import dumps, envelope
     from quadfdd.rig.noise import quantisation, rate_spectra
     from quadfdd.rig.study import markdown, run_study, summarize
 
@@ -39,7 +39,7 @@ def rig_command(data_dir, report_dir, as_json, seed):
     summary = summarize(study, {"quantisation": quant, "rate_rms": {
         "measured": spectra["rms_measured"].tolist(), "simulated": spectra["rms_simulated"].tolist()}})
     if as_json:
-        click.echo(dumps("rig", summary))
+        click.echo(dumps("rig", {"results": summary}))
     else:
         click.echo(markdown(summary))
         for note in summary["notes"]:
@@ -50,6 +50,6 @@ def rig_command(data_dir, report_dir, as_json, seed):
 
         with staged_report(Path(report_dir)) as folder:  # the page and rig.json put in place together
             path = write_rig_report(folder, frame, study, summary, spectra, quant)
-            write_text(folder / "rig.json", json.dumps(jsonable(summary), indent=1))
+            write_text(folder / "rig.json", json.dumps(envelope("rig", {"results": summary}), indent=1))
         click.echo(f"report: {Path(report_dir) / path.name}", err=True)
     sys.stdout.flush()

@@ -36,7 +36,7 @@ def tep(data_dir: Path, components: int, alpha: float, as_json: bool):
         doc = result.to_dict()
         for row in doc["faults"]:
             row["top_spe_contribution"] = top[int(row["fault"])]
-        click.echo(dumps("tep", doc))
+        click.echo(dumps("tep", {"results": doc}))
         return
     m = result.monitor
     click.echo(f"PCA on {m.n_features_in_} variables, {m.n_samples_fit_} training samples, "

@@ -131,7 +131,11 @@ class FleetResult:
         return bool(self.scores) and not self.errors
 
     def to_dict(self) -> dict:
-        return {"executor": self.executor, "scores": self.scores, "errors": self.errors}
+        """The scored logs under ``logs``, the others under ``errors`` (`quadfdd.jsonutil.error_entry`)."""
+        from quadfdd.jsonutil import error_entry
+
+        return {"executor": self.executor, "logs": self.scores,
+                "errors": [error_entry(path, why) for path, why in self.errors.items()]}
 
 
 def diagnose_fleet(paths, model=None, train_seconds: float = SELF_TRAIN_S, *, read=None, executor="serial",

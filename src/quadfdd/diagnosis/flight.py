@@ -72,6 +72,7 @@ from quadfdd.diagnosis.logscore import (  # noqa: F401
     summary_row,
 )
 from quadfdd.diagnosis.namer import Namer
+from quadfdd.diagnosis.run_window import RunWindow
 from quadfdd.errors import DamagedModelError, NotFittedError, OutdatedModelError, QuadfddError
 from quadfdd.estimator import Instance, Interval, Options, ParamsMixin
 from quadfdd.io.persist import Saved, nest, unnest
@@ -108,8 +109,7 @@ class FlightFDD(ParamsMixin, Saved):
         verdict is ``inconclusive`` and says how much is needed.
     block_s : float
     explain_s : float
-        Seconds from the first alarm that the contributions explain (default `EXPLAIN_S`; at least one
-        sample).
+        Seconds from the first alarm the contributions explain (default `EXPLAIN_S`; at least one sample).
     slow_s : float or None
         Window (s) of the slow rule: the trailing mean of the detection statistic, calibrated to its
         share of the budget; None: no slow rule.
@@ -186,7 +186,7 @@ class FlightFDD(ParamsMixin, Saved):
             params=flight_params(airframe),
             monitor=PCAMonitor(n_components=self.n_components, alpha=self.alpha, t2_limit="empirical",
                                spe_limit="empirical"),
-            variables=StageVariables(fine="auto", causal=True), centering="global",
+            variables=StageVariables(fine="auto", causal=True), centering="global", window=RunWindow(decimate=1),
             alarm=AlarmRule(persistence=self.persistence_samples(rate_hz), slow_s=self.slow_s),
             calibrator=Calibrator(false_alarm_rate=self.false_alarm_rate, unit="minute", block_s=self.block_s),
             namer=Namer(contribution=self.contribution, statistic_rule="isolating", explain_s=self.explain_s,

@@ -315,13 +315,14 @@ class EvaluationResult:
         return self.settings["truths"][fault]
 
     def to_dict(self, runs: bool = False) -> dict:
-        """A JSON-able dict: settings, rows, pooled rows, headline (and the run records if `runs`)."""
-        d = {"settings": self.settings, "method_notes": {m: METHOD_NOTES[m] for m in self.settings["methods"]},
-             "headline": self.headline(), "pooled": self.pooled(), "rows": self.rows, "elapsed_s": self.elapsed_s,
-             "executor": self.executor}
+        """A JSON-able dict: settings, method notes, and under ``results`` the headline, the pooled rows and
+        the rows per severity (and the run records if `runs`), as `quadfdd.jsonutil.envelope` publishes it."""
+        results = {"headline": self.headline(), "pooled": self.pooled(), "rows": self.rows}
         if runs:
-            d["runs"] = [{"method": m, "fault": f, "severity": s, "runs": r} for (m, f, s), r in self.records.items()]
-        return d
+            results["runs"] = [{"method": m, "fault": f, "severity": s, "runs": r}
+                               for (m, f, s), r in self.records.items()]
+        return {"settings": self.settings, "method_notes": {m: METHOD_NOTES[m] for m in self.settings["methods"]},
+                "results": results, "elapsed_s": self.elapsed_s, "executor": self.executor}
 
     def plot(self, metrics=("detection_rate", "channel_accuracy", "type_accuracy", "components_accuracy")):
         """Grouped bars of the pooled rates per fault class, one bar per method; returns the figure."""

@@ -67,7 +67,7 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
         ``"global"``: one mean per variable (the paper's PCA; flight logs, runs that do not start alike).
     window : RunWindow, optional
         Settling time, decimation and the shortest run (default ``RunWindow()``: from the first
-        sample, every sample, at least 10).
+        sample, down to 50 Hz from the training data's rate as ``quadfdd fit`` does, at least 10).
     alarm : AlarmRule, optional
         Persistence of an alarm and the slow mean (default ``AlarmRule()``: 3 samples, no slow mean).
     calibrator : Calibrator, optional

@@ -7,6 +7,9 @@ from dataclasses import asdict, dataclass, field
 
 from quadfdd.jsonutil import jsonable
 
+#: a stage's per-sample lists (left out of `Diagnosis.to_dict(series=False)`)
+SERIES = ("t2", "spe", "slow")
+
 
 @dataclass
 class StageResult:
@@ -114,17 +117,24 @@ class Diagnosis:
     status: str = ""
     reason: str = ""
 
-    def to_dict(self) -> dict:
-        """A JSON-able dict."""
-        return jsonable(asdict(self))
+    def to_dict(self, series: bool = True) -> dict:
+        """A JSON-able dict; without `series` the per-sample lists (``t``, each stage's ``t2``, ``spe`` and
+        ``slow``) are left out, which keeps a run's document a few hundred bytes."""
+        d = asdict(self)
+        if not series:
+            d.pop("t")
+            for stage in d["stages"].values():
+                for key in SERIES:
+                    stage.pop(key)
+        return jsonable(d)
 
     def to_json(self, **kwargs) -> str:
         return json.dumps(self.to_dict(), **kwargs)
 
     @classmethod
     def from_dict(cls, data: dict) -> Diagnosis:
-        data = dict(data)
-        data["stages"] = {k: StageResult(**v) for k, v in data["stages"].items()}
+        data = dict(data)  # a document written without its series reads back with empty ones
+        data["stages"] = {k: StageResult(**{"t2": [], "spe": [], **v}) for k, v in data["stages"].items()}
         return cls(**data)
 
     @classmethod

@@ -27,8 +27,9 @@ class RunWindow(ParamsMixin):
     decimate : int or "auto"
         Every `decimate`-th sample is kept, after the secondary variables are computed at the data's
         rate (simulate at the control rate and decimate to the log rate, so the rotor-speed residual is
-        not aliased). ``"auto"``: down to `MONITOR_RATE_HZ` from the training data's rate; the
-        pipeline's `decimate_` holds the factor used.
+        not aliased). ``"auto"`` (the default, as ``quadfdd fit``'s): down to `MONITOR_RATE_HZ` from the
+        training data's rate (500 Hz data: every 10th sample; 50 Hz data: every sample); the pipeline's
+        `decimate_` holds the factor used.
     min_samples : int
         Runs shorter than this (after settling and decimation) are refused.
     """
@@ -37,7 +38,7 @@ class RunWindow(ParamsMixin):
                                                                           Options("auto")],
                               "min_samples": [Interval(1, None, whole=True)]}
 
-    def __init__(self, settle=0.0, decimate=1, min_samples=10):
+    def __init__(self, settle=0.0, decimate="auto", min_samples=10):
         self.settle = settle
         self.decimate = decimate
         self.min_samples = min_samples

@@ -113,6 +113,12 @@ def write_reproduce_report(out: Path, summary: dict, results: dict, evaluation=N
         "Where the columns disagree, physics of the simulator disagrees with the paper's charts: see the README "
         "for why (a symmetric loss on the front and back rotors disturbs yaw through drag before roll; the "
         "loop re-balances terminal voltages so that they alone cannot name two faulty motors).") + table(paper_rows)))
+    if summary.get("over_seeds"):
+        n = summary["over_seeds"][0]["seeds"]
+        sections.append((f"Over seeds 0..{n - 1}", para(
+            f"The same experiment on seeds 0..{n - 1}: every run of every seed pooled, the 95 % Clopper–Pearson "
+            "interval, and the range of the per-seed rates (how far another seed moves the single-seed verdicts "
+            "above).") + table(seed_table(summary["over_seeds"]))))
     if summary.get("hybrid_model"):
         sections.append(("Hybrid model (paper Table 3, as found here)", table3(summary["hybrid_model"])))
     run_cards = []
@@ -162,12 +168,14 @@ def table3(hybrid: dict) -> str:
 
 
 @writes_report()
-def write_diagnose_report(out: Path, diags, notes=()) -> Path:
+def write_diagnose_report(out: Path, diags, notes=(), series: bool = False) -> Path:
     """A report of `quadfdd diagnose`: verdict cards, notes (e.g. stages absent for want of data), a
-    verdict table and the charts of every run (up to 50)."""
+    verdict table and the charts of every run (up to 50); diagnoses.json (the per-sample series when
+    `series`)."""
     import json
 
     from quadfdd.io.output import report_folder, write_text
+    from quadfdd.jsonutil import envelope
 
     out = report_folder(out)
     rows = [{"run": d.run, "label": d.label, "verdict": d.verdict(), "first alarm (sample)": d.first_alarm}
@@ -180,9 +188,32 @@ def write_diagnose_report(out: Path, diags, notes=()) -> Path:
         sections.append((heading, run_section(out, f"run{d.run}", d)))
     more = para(f"The first 50 of {len(diags)} runs are charted; all are in the table and diagnoses.json.",
                 "note") if len(diags) > 50 else ""
-    write_text(out / "diagnoses.json", json.dumps([d.to_dict() for d in diags]))
+    write_text(out / "diagnoses.json",
+               json.dumps(envelope("diagnose", [d.to_dict(series=series) for d in diags], key="runs")))
     return write_report(out / "index.html", "quadfdd diagnose", sections,
                         summary="<h2>At a glance</h2>" + cards(run_cards) + more)
+
+
+#: the printed column of each rate
+SEED_COLUMNS = {"false_alarm": "false_alarm", "detection": "detection", "channel_accuracy": "channel acc",
+                "components_accuracy": "components acc"}
+
+
+def seed_table(rows) -> list[dict]:
+    """`quadfdd.app.reproduce.seed_spread`'s rows as printed (terminal, report, README): '0.01 [0.00, 0.05] (seeds 0.00-0.07)'."""
+    out = []
+    for r in rows:
+        row = {"fine level": r["variant"], "group": r["group"], "seeds": r["seeds"], "runs": r["runs"]}
+        for key, column in SEED_COLUMNS.items():
+            if key in r:
+                v = r[key]
+                row[column] = (f"{v['rate']:.2f} [{v['low']:.2f}, {v['high']:.2f}] "
+                               f"(seeds {v['seed_min']:.2f}-{v['seed_max']:.2f})")
+        if r["group"] != "healthy":
+            delay = r.get("mean_delay_samples")
+            row["delay (samples)"] = None if delay is None else f"{delay:.1f}"
+        out.append(row)
+    return out
 
 
 def verdict_rows(summary: dict) -> list[dict]:

@@ -11,6 +11,7 @@ import numpy as np
 
 from quadfdd import schema
 from quadfdd.io.output import printable, writes_report
+from quadfdd.jsonutil import envelope, error_entry
 from quadfdd.report import charts
 from quadfdd.report.html import anchor, card, cards, figure, para, table, write_report
 
@@ -159,7 +160,8 @@ def write_log_report(out: Path, scores, errors=None, title: str = "quadfdd log")
         sections.append((heading, inner))
     failed = "".join(card("not scored", "inconclusive", {"why": v}, title=Path(k).name, href=anchor("Logs not scored"))
                      for k, v in (errors or {}).items())
-    write_text(out / "scores.json", json.dumps({"scores": [s.to_dict() for s in scores],
-                                                "errors": errors or {}}, indent=1))
+    write_text(out / "scores.json", json.dumps(envelope("log", [s.to_dict() for s in scores], key="logs",
+                                                        errors=[error_entry(k, v) for k, v in (errors or {}).items()]),
+                                               indent=1))
     return write_report(out / "index.html", title, sections,
                         summary="<h2>At a glance</h2>" + cards(items + ([failed] if failed else [])))

@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 from quadfdd.io.output import writes_report
+from quadfdd.jsonutil import envelope
 from quadfdd.report import charts
 from quadfdd.report.html import (
     anchor,
@@ -62,8 +63,10 @@ def _chance(result) -> dict:
 
 def evaluation_sections(out: Path, result, prefix: str = "evaluation") -> list[tuple[str, str]]:
     """Sections (heading, HTML) of an evaluation, charts written into `out`; reusable by other reports."""
+    from quadfdd.diagnosis.montecarlo import METHOD_NOTES
+
     s = result.settings
-    notes = "".join(f"<li><b>{m}</b>: {result.to_dict()['method_notes'][m]}</li>" for m in s["methods"])
+    notes = "".join(f"<li><b>{m}</b>: {METHOD_NOTES[m]}</li>" for m in s["methods"])
     intro = para(
         f"Monte-Carlo over {s['n_seeds']} seed(s), severities {', '.join(map(str, s['severities']))} (multiples of "
         f"each fault's default size), {s['runs']} test run(s) per seed, fault class and severity, "
@@ -141,6 +144,6 @@ def write_evaluation_report(out: Path, result) -> Path:
     from quadfdd.io.output import report_folder, write_text
 
     out = report_folder(Path(out), "--out")
-    write_text(out / "evaluation.json", json.dumps(result.to_dict(), indent=1))
+    write_text(out / "evaluation.json", json.dumps(envelope("evaluate", result.to_dict()), indent=1))
     return write_report(out / "index.html", "quadfdd evaluate", evaluation_sections(out, result),
                         summary="<h2>At a glance</h2>" + evaluation_cards(result))
