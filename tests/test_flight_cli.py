@@ -122,7 +122,7 @@ def test_fleet_json_on_dask_equals_serial(logs, model_path):
     pytest.importorskip("distributed")
     folder = logs["faulty"].parent
     serial = json.loads(run("fleet", folder / "*.ulg", "--model", model_path, "--serial", "--json").stdout)
-    dask = run("fleet", folder / "*.ulg", "--model", model_path, "--json", "--workers", "1")
+    dask = run("fleet", folder / "*.ulg", "--model", model_path, "--json", "--scheduler", "local", "--workers", "1")
     assert dask.exit_code == 0, dask.output
     dask = json.loads(dask.stdout)
     assert dask["executor"] == "Dask cluster of 1 worker" and serial["executor"] == "serial"

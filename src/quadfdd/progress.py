@@ -48,12 +48,16 @@ def detail(message: str) -> None:
 
 
 @contextlib.contextmanager
-def bar(length: int, label: str):
-    """A progress bar on stderr; yields ``update(n)``. A no-op off a terminal or with ``-q``."""
+def bar(length: int, label: str, eta: bool = True):
+    """A progress bar on stderr; yields ``update(n)``. A no-op off a terminal or with ``-q``.
+
+    `eta` False shows the position (3/12) instead of a time left: for work whose items differ in cost
+    (an evaluation's first unit of a seed carries the seed's fit), where a mean per item misleads.
+    """
     if not _interactive() or length <= 0:
         yield lambda n=1: None
         return
-    with click.progressbar(length=length, label=label, file=sys.stderr) as b:
+    with click.progressbar(length=length, label=label, file=sys.stderr, show_eta=eta, show_pos=not eta) as b:
         yield b.update
 
 

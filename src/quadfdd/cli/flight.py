@@ -144,6 +144,7 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
     scored; the command then exits 1, after the results.
     """
     from quadfdd.diagnosis.flight import diagnose_log
+    from quadfdd.diagnosis.notes import grouped
     from quadfdd.errors import UsageError
     from quadfdd.io.output import check_output, check_report_folder
 
@@ -173,7 +174,11 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
                          errors=[error_entry(path, why) for path, why in errors.items()]))
     else:
         for s in scores:
-            click.echo(f"{s.source}: {s.verdict}")
+            if model is None and _uncalibrated(s):  # first contact: say what a calibrated verdict needs
+                click.echo(f"{s.source}: inconclusive: the false-alarm budget cannot be calibrated on {s.train}"
+                           + _training_advice())
+            else:
+                click.echo(f"{s.source}: {s.verdict}")
             click.echo(f"  trained on {s.train}; scored {s.scored_from_s:.2f}..{s.scored_to_s:.2f} s "
                        f"({s.n_scored} samples); stages {', '.join(s.stages)}")
             if s.onset_s is not None:
@@ -181,10 +186,12 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
                 share = "n/a" if s.pre_onset_alarm_share is None else f"{s.pre_onset_alarm_share:.3f}"
                 click.echo(f"  fault onset {s.onset_s:.3f} s: {delay}; share of samples alarmed before it {share}")
             click.echo(f"  first alarm: {'none' if s.first_alarm_s is None else f'{s.first_alarm_s:.2f} s'}"
-                       + (f" ({s.first_rule} rule)" if s.first_rule else "") + f"; alarm rate {s.alarm_rate:.3f}; "
+                       + (f" ({s.first_rule} rule)" if s.first_rule else "") + f"; {_episodes(s)}; "
                        f"{100 * s.outside_share:.0f} % of the airborne samples outside the model's envelope")
-            for n in s.notes:
-                click.echo(f"  note: {n}")
+            for group, notes in grouped(s.notes):  # data, training, calibration, stages: always in this order
+                click.echo(f"  about the {group}:")
+                for n in notes:
+                    click.echo(f"    note: {n}")
             for line in s.evidence:
                 show.detail(f"  {line}")
         for path, err in errors.items():
@@ -197,6 +204,30 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
     if errors:  # as `fleet`: a run in which a log failed is a failed run, its results printed first
         click.echo(f"Error: {len(errors)} of {len(files)} log(s) not scored", err=True)
         sys.exit(1)
+
+
+def _episodes(score) -> str:
+    """'2 alarm episodes (1.5 per flight-minute)', every rule's, the loss of control too: a count that
+    cannot read as "no alarm" beside a fault (the detection stage's share of samples can be 0 then)."""
+    from quadfdd.cli.values import count
+
+    lost = " and the loss of control" if score.loss_of_control and not any(
+        e.get("rule") == "loss of control" for e in score.episodes) else ""
+    return f"{count(len(score.episodes), 'alarm episode')}{lost} ({score.alarms_per_minute:.2f} per flight-minute)"
+
+
+def _uncalibrated(score) -> bool:
+    """Whether the verdict is inconclusive because the budget could not be calibrated."""
+    return score.status == "inconclusive" and (score.calibration or {}).get("status") == "inconclusive"
+
+
+def _training_advice() -> str:
+    """What a log scored on its own first seconds needs for a calibrated verdict: healthy flights to train on."""
+    from quadfdd.diagnosis.calibration import MIN_GROUPS
+
+    need = MIN_GROUPS * Default(FLIGHT_FDD, "block_s")()
+    return (f"; give --train with healthy flights of this vehicle, at least {need / 60:g} min ({need:g} s) of "
+            "steady flight in all")
 
 
 def _distinct(files) -> tuple:
@@ -239,7 +270,7 @@ def _naming(path, exc):
 @segment_options
 @click.option("--scheduler", default=None,
               help="Dask scheduler address (tcp://HOST:PORT), or 'local' for a LocalCluster (the default when "
-                   "dask.distributed is installed).")
+                   "dask.distributed is installed and the work pays for it: the first log is timed, see the README).")
 @click.option("--serial", is_flag=True, help="Score in this process, one log after the other.")
 @click.option("--workers", default=Default("quadfdd.diagnosis.fleet:diagnose_fleet", "workers"), show_default=True,
               type=int, help="Workers of a local cluster.")
@@ -250,7 +281,7 @@ def fleet_command(patterns, train, train_seconds, model_path, scheduler, serial,
 
     Exits 1 when any log could not be scored (each is listed with its reason), after the results.
     """
-    from quadfdd.diagnosis.fleet import diagnose_fleet, expand_logs
+    from quadfdd.diagnosis.fleet import diagnose_fleet, diagnose_fleet_measured, expand_logs
     from quadfdd.errors import QuadfddError, UsageError
 
     if scheduler and serial:
@@ -260,23 +291,28 @@ def fleet_command(patterns, train, train_seconds, model_path, scheduler, serial,
     paths = expand_logs(patterns)
     read, options, _ = _settings(kw)
     model = _fitted_model(train, model_path, read, options)
-    client, executor = None, "serial"
-    if not serial:
-        from quadfdd.parallel import dask_client
+    from quadfdd.parallel import dask_client
 
+    def local_cluster():  # None when none can start (dask.distributed missing): the rest is scored serially
         try:
-            client = executor = dask_client(scheduler or "local", workers=workers)
+            return dask_client("local", workers=workers)
         except QuadfddError as exc:
-            if scheduler:
-                raise
             click.echo(f"note: {exc}; scoring serially", err=True)
-    try:
-        with show.bar(len(paths), f"scoring {len(paths)} log(s)") as update:
-            result = diagnose_fleet(paths, model, train_seconds, read=read, executor=executor, workers=workers,
-                                 progress=update, **options)
-    finally:
-        if client is not None:
-            client.close()
+            return None
+
+    with show.bar(len(paths), f"scoring {len(paths)} log(s)") as update:
+        if serial or scheduler:
+            client = dask_client(scheduler, workers=workers) if scheduler else None
+            try:
+                result = diagnose_fleet(paths, model, train_seconds, read=read, executor=client or "serial",
+                                        workers=workers, progress=update, **options)
+            finally:
+                if client is not None:
+                    client.close()
+        else:  # the executor the work calls for, measured on the first log
+            result, why = diagnose_fleet_measured(paths, model, train_seconds, read=read, workers=workers,
+                                                  progress=update, start_cluster=local_cluster, **options)
+            click.echo(f"note: scored on {why}", err=True)
     if as_json:
         click.echo(dumps("fleet", result.to_dict()))
     else:

@@ -70,7 +70,8 @@ def live_command(url, model_path, system, notify, max_samples, timeout, wait, se
     error, interrupted, rate_checked = None, False, False
     with stream:
         try:
-            click.echo(f"listening on {url} (stages {', '.join(monitor.stages)})", err=True)  # the port is bound
+            doing = f"reading the recorded {url}" if stream.recorded else f"listening on {url}"  # the port is bound
+            click.echo(f"{doing} (stages {', '.join(monitor.stages)})", err=True)
             for sample in stream:
                 if notifier is not None:
                     notifier.tick(sample["t"], stream.link.system)

@@ -6,6 +6,7 @@ import math
 
 import click
 
+from quadfdd.cli.values import FiniteFloat
 from quadfdd.io.timeline import thresholds as seg_defaults
 from quadfdd.jsonutil import dumps
 
@@ -39,7 +40,7 @@ def read_options_decorator(command):
     """--rate, --airframe, --battery-voltage, --system, --max-memory (the command pops the last two with
     `log_selection`)."""
     for option in reversed([
-        click.option("--rate", "rate_hz", type=float, default=None,
+        click.option("--rate", "rate_hz", type=FiniteFloat(min=0, min_open=True), default=None,
                      help="Time-base rate (Hz); default: the attitude topic's own rate."),
         click.option("--airframe", default="quad-x", show_default=True,
                      help="Airframe preset: quad-x (PX4/ArduPilot order), quad-plus, quanser-hover."),

@@ -118,7 +118,8 @@ def _note_one_run(frame, path) -> None:
 
 @click.command("fit")
 @click.argument("healthy_data", type=click.Path(dir_okay=False))
-@click.option("--out", "out", default="model.zip", show_default=True, type=click.Path(dir_okay=False))
+@click.option("--out", "out", default="model.zip", show_default=True, type=click.Path(dir_okay=False),
+              help="The model file; the default model.zip is never replaced unless named or --force.")
 @click.option("--fine", default="auto", show_default=True,
               type=click.Choice(["auto", "residual", "effectiveness", "paper"]),
               help="Fine-level variable set: 'auto' takes the residuals where the data give them (commanded "
@@ -152,6 +153,7 @@ def fit_command(healthy_data, out, fine, contribution, settle, decimate, limits,
     from quadfdd.io.dataset import read_frame
     from quadfdd.io.output import check_output
 
+    _refuse_implicit_overwrite(out, force)
     check_output(out, inputs=[healthy_data], kind="model", force=force)
     budget = parse_budget(false_alarm_rate)
     decimate = parse_decimate(decimate)
@@ -195,6 +197,18 @@ def fit_command(healthy_data, out, fine, contribution, settle, decimate, limits,
     elif cal.get("status") == "inconclusive":
         click.echo(f"note: the false-alarm budget is not calibrated: {cal['reason']}; verdicts will read 'inconclusive'")
     click.echo(f"saved {out}")
+
+
+def _refuse_implicit_overwrite(out, force: bool) -> None:
+    """An earlier model at the default --out is kept: a second `fit` without --out must not replace it."""
+    from click.core import ParameterSource
+
+    from quadfdd.errors import UsageError
+
+    named = click.get_current_context().get_parameter_source("out") is not ParameterSource.DEFAULT
+    if not named and not force and Path(out).exists():
+        raise UsageError(f"{out} exists (an earlier model); give --out NEW.zip for this one, or --out {out} or "
+                         "--force to replace it")
 
 
 @click.command("diagnose")
@@ -294,7 +308,8 @@ def evaluate_command(runs, seeds, first_seed, severities, faults, methods, healt
     faults_l, methods_l = split(faults, list(FAULT_CLASSES)), split(methods, list(DEFAULT_METHODS))
     n_units = max(seeds, 0) * (1 + len(faults_l) * len(sev))
     try:
-        with show.bar(n_units, f"evaluating {n_units} work units") as update:
+        # no time left shown: a seed's first unit carries its fit, so a mean per unit overstates what is left
+        with show.bar(n_units, f"evaluating {n_units} work units", eta=False) as update:
             result = evaluate(runs=runs, seeds=list(range(first_seed, first_seed + seeds)) if seeds > 0 else seeds,
                               severities=sev, faults=faults_l, methods=methods_l, healthy_runs=healthy_runs,
                               executor=executor, workers=workers, progress=update,

@@ -158,6 +158,48 @@ def diagnose_fleet(paths, model=None, train_seconds: float = SELF_TRAIN_S, *, re
     return FleetResult(scores, errors, executor_name(executor))
 
 
+#: a local Dask cluster pays when the serial work left after the first log exceeds this (s): its start
+#: and the model's shipping to each worker cost about this much on 2 cores (benchmarks/fleet_executor.py)
+DASK_PAYS_S = 20.0
+
+
+def choose_fleet_executor(n_left: int, seconds_per_log: float, workers: int, cpus: int | None = None) -> tuple[str, str]:
+    """``("serial" | "dask", why)`` for the logs left after the first, from the time the first one took."""
+    from quadfdd.threads import usable_cores
+
+    cpus = usable_cores() if cpus is None else cpus
+    work = n_left * seconds_per_log
+    if min(workers, cpus) < 2:
+        return "serial", f"serial (1 worker or 1 usable core: {cpus} core(s), {workers} worker(s))"
+    if work <= DASK_PAYS_S:
+        return "serial", (f"serial ({n_left} more log(s) of about {seconds_per_log:.1f} s: {work:.0f} s of work, "
+                          f"below the {DASK_PAYS_S:g} s a local Dask cluster needs to pay)")
+    return "dask", f"a local Dask cluster ({n_left} more log(s) of about {seconds_per_log:.1f} s: {work:.0f} s of work)"
+
+
+def diagnose_fleet_measured(paths, model=None, train_seconds: float = SELF_TRAIN_S, *, read=None, workers: int = 2,
+                            progress=None, start_cluster=None, **options) -> tuple[FleetResult, str]:
+    """`diagnose_fleet` on the executor the work calls for: the first log is scored serially and timed,
+    and the others go to ``start_cluster()`` (a dask.distributed Client, closed here) only when
+    `choose_fleet_executor` says a cluster pays. Returns the result and why that executor; the
+    results are the same either way (a job depends on the job alone)."""
+    import time
+
+    t0 = time.perf_counter()
+    first = diagnose_fleet(paths[:1], model, train_seconds, read=read, executor="serial", progress=progress, **options)
+    kind, why = choose_fleet_executor(len(paths) - 1, time.perf_counter() - t0, workers)
+    client = start_cluster() if kind == "dask" and start_cluster is not None and len(paths) > 1 else None
+    if kind == "dask" and client is None:
+        kind, why = "serial", why.replace("a local Dask cluster", "serial: no cluster could start")
+    try:
+        rest = diagnose_fleet(paths[1:], model, train_seconds, read=read, executor=client or "serial",
+                              workers=workers, progress=progress, **options)
+    finally:
+        if client is not None:
+            client.close()
+    return FleetResult(first.scores + rest.scores, {**first.errors, **rest.errors}, rest.executor), why
+
+
 def executor_name(executor) -> str:
     """Where the jobs ran, in words: "serial", "local processes", "Dask cluster of 2 workers"."""
     if executor is None:

@@ -210,7 +210,7 @@ class FlightFDD(ParamsMixin, Saved):
         frames = {log.airframe.name for log in logs}
         if len(rates) > 1 or len(frames) > 1:
             raise QuadfddError(f"the training logs differ in rate ({sorted(rates)} Hz) or airframe ({sorted(frames)}); "
-                               "read them at one rate (rate_hz=) with one airframe")
+                               "read them at one rate (--rate N; read_log(rate_hz=N)) with one airframe")
         used = {}
         for log in logs:  # the angle transform must be one that every training log supports
             mine = angle_inputs(log.frame.columns, self.angles)

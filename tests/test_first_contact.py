@@ -1,0 +1,160 @@
+"""What a newcomer meets first, each friction with its test: the first `quadfdd log FILE` says what a
+calibrated verdict needs, a rate error names --rate, `fit` never replaces an earlier model silently, the
+notes come grouped in a fixed order, a recorded stream is not "listened on", the evaluation bar shows no
+time it cannot keep."""
+
+from __future__ import annotations
+
+import functools
+
+import pytest
+from click.testing import CliRunner
+
+import flight_sim as fs
+from quadfdd.cli import main
+from quadfdd.diagnosis.notes import NOTE_GROUPS, grouped, note_group
+
+
+def run(*args):
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+@pytest.fixture(scope="module")
+def flight(tmp_path_factory):
+    pytest.importorskip("pyulog")
+    return fs.write_hover_ulog(tmp_path_factory.mktemp("first") / "flight.ulg", 31)
+
+
+def test_the_first_log_says_what_to_train_on_in_the_verdict_line(flight):
+    from quadfdd.diagnosis.calibration import MIN_GROUPS
+    from quadfdd.diagnosis.flight import FlightFDD
+
+    out = run("log", flight)
+    assert out.exit_code == 0, out.output
+    first = out.stdout.splitlines()[0]
+    need = MIN_GROUPS * FlightFDD().block_s  # seconds of steady healthy flight the budget needs
+    assert first.startswith("flight.ulg: inconclusive: the false-alarm budget cannot be calibrated on the first")
+    assert first.endswith(f"give --train with healthy flights of this vehicle, at least {need / 60:g} min "
+                          f"({need:g} s) of steady flight in all")
+    # no field reads as "no alarm" beside the verdict: the episodes of every rule are counted
+    assert "alarm rate" not in out.stdout and "alarm episode" in out.stdout.splitlines()[2]
+
+
+def test_notes_come_grouped_in_a_fixed_order(flight):
+    out = run("log", flight).stdout.splitlines()
+    heads = [line.strip()[len("about the "):-1] for line in out if line.startswith("  about the ")]
+    assert heads and heads == [g for g in NOTE_GROUPS if g in heads]
+    assert {"data", "calibration", "stages"} <= set(heads)
+    assert note_group("false-alarm budget not calibrated (10 s ...)") == "calibration"
+    assert note_group("motor stage uses the effectiveness variables (r_trim1)") == "stages"
+    assert note_group("training log a.ulg: labelled fault onset at 3.000 s") == "training"
+    assert note_group("vehicle_attitude: 101 sample(s) with NaN") == "data"
+    shuffled = ["motor stage absent: x", "a reader note", "take-off: the climb", "false-alarm budget 0.01", "b"]
+    assert grouped(shuffled) == [("data", ["a reader note", "b"]), ("training", ["take-off: the climb"]),
+                                 ("calibration", ["false-alarm budget 0.01"]), ("stages", ["motor stage absent: x"])]
+
+
+def test_a_rate_error_names_the_option(flight):
+    out = run("log", flight, "--rate", "-5")
+    assert out.exit_code == 2 and "'--rate'" in out.output and "rate_hz" not in out.output
+    from quadfdd.diagnosis.flight import FlightFDD
+    from quadfdd.errors import QuadfddError
+    from quadfdd.io.logs import read_log
+
+    logs = [read_log(flight), read_log(flight, rate_hz=100.0)]
+    with pytest.raises(QuadfddError, match="--rate N"):
+        FlightFDD().fit(logs)
+
+
+def test_fit_never_replaces_an_earlier_model_silently(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert run("simulate", "--healthy-runs", "3", "--runs", "0", "--samples", "300", "--out", "h.csv").exit_code == 0
+    first = run("fit", "h.csv")
+    assert first.exit_code == 0, first.output
+    before = (tmp_path / "model.zip").read_bytes()
+    again = run("fit", "h.csv", "--settle", "0.1")
+    assert again.exit_code == 2 and again.output.count("\n") == 1, again.output
+    assert "model.zip exists (an earlier model); give --out NEW.zip" in again.output
+    assert (tmp_path / "model.zip").read_bytes() == before
+    for args in (["--out", "model.zip"], ["--force"]):  # named, or forced: replaced
+        assert run("fit", "h.csv", "--settle", "0.1", *args).exit_code == 0
+    assert (tmp_path / "model.zip").read_bytes() != before
+
+
+def test_a_recorded_stream_is_read_not_listened_on(tmp_path):
+    pytest.importorskip("pymavlink")
+    pytest.importorskip("pyulog")
+    good = [fs.write_hover_ulog(tmp_path / f"g{k}.ulg", 40 + k) for k in range(2)]
+    x = fs.write_hover_ulog(tmp_path / "x.ulg", 42, duration=20.0)
+    model = tmp_path / "m.zip"
+    assert run("log", x, "--train", good[0], "--train", good[1], "--save", model).exit_code == 0
+    assert run("replay", x, tmp_path / "x.tlog").exit_code == 0
+    out = run("live", tmp_path / "x.tlog", "--model", model)
+    assert out.exit_code == 0, out.output
+    assert out.stderr.startswith(f"reading the recorded {tmp_path / 'x.tlog'} (stages ")
+    assert "listening on" not in out.stderr
+
+
+def test_the_evaluation_bar_shows_its_position_not_a_time_left(monkeypatch):
+    import click
+
+    from quadfdd import progress
+
+    seen = {}
+
+    class Bar:
+        def __init__(self, **kw):
+            seen.update(kw)
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
+        def update(self, n=1):
+            pass
+
+    monkeypatch.setattr(progress, "_interactive", lambda: True)
+    monkeypatch.setattr(click, "progressbar", Bar)
+    from quadfdd.diagnosis import montecarlo
+
+    @functools.wraps(montecarlo.evaluate)  # its signature: the options read their defaults from it
+    def stop(**kw):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(montecarlo, "evaluate", stop)
+    run("evaluate", "--seeds", "1", "--runs", "1", "--serial")
+    assert seen["show_eta"] is False and seen["show_pos"] is True
+
+
+def test_fleet_chooses_its_executor_by_the_measured_work(tmp_path, monkeypatch):
+    from concurrent.futures import ThreadPoolExecutor
+
+    from quadfdd.diagnosis import fleet
+
+    pays = fleet.DASK_PAYS_S
+    assert fleet.choose_fleet_executor(6, 0.5, 2, cpus=2)[0] == "serial"  # 3 s of work: a cluster costs more
+    assert fleet.choose_fleet_executor(int(pays) + 1, 1.0, 2, cpus=2)[0] == "dask"
+    assert fleet.choose_fleet_executor(1000, 1.0, 1, cpus=2)[0] == "serial"  # one worker
+    assert fleet.choose_fleet_executor(1000, 1.0, 2, cpus=1)[0] == "serial"  # one usable core
+    pytest.importorskip("pyulog")
+    paths = [str(fs.write_hover_ulog(tmp_path / f"l{k}.ulg", 50 + k, duration=25.0)) for k in range(3)]
+
+    class Pool(ThreadPoolExecutor):
+        started = 0
+
+        def close(self):
+            self.shutdown()
+
+    def start():
+        Pool.started += 1
+        return Pool(2)
+
+    serial = fleet.diagnose_fleet(paths, executor="serial")
+    small, why = fleet.diagnose_fleet_measured(paths, start_cluster=start)
+    assert Pool.started == 0 and why.startswith("serial (2 more log(s)") and small.scores == serial.scores
+    monkeypatch.setattr(fleet, "DASK_PAYS_S", 0.0)
+    monkeypatch.setattr("quadfdd.threads.usable_cores", lambda: 2)
+    big, why = fleet.diagnose_fleet_measured(paths, start_cluster=start)
+    assert Pool.started == 1 and why.startswith("a local Dask cluster") and big.scores == serial.scores
