@@ -44,10 +44,12 @@ def reproduce_command(out, seed, settle, no_evaluation, preset, n_seeds):
         summary = reproduce(out, seed=seed, progress=progress, settle=settle, evaluate_too=not no_evaluation,
                             params=PARAM_PRESETS[preset](), seeds=n_seeds, seeds_progress=update)
     print_table(verdict_rows(summary))
-    click.echo(f"\nreport: {Path(out) / 'index.html'}   summary: {Path(out) / 'summary.json'}   "
+    click.echo()
+    click.echo(f"report: {Path(out) / 'index.html'}   summary: {Path(out) / 'summary.json'}   "
                f"({summary['elapsed_s']:.1f} s)")
     if n_seeds:
-        click.echo(f"\nover seeds 0..{n_seeds - 1} (every run of every seed pooled, 95 % interval, per-seed range):")
+        click.echo()
+        click.echo(f"over seeds 0..{n_seeds - 1} (every run of every seed pooled, 95 % interval, per-seed range):")
         print_table(seed_table(summary["over_seeds"]))
 
 
@@ -227,7 +229,7 @@ def diagnose_command(model, data, report_dir, as_json, series):
     if report_dir is not None:
         from quadfdd.io.output import check_report_folder
 
-        check_report_folder(report_dir)
+        check_report_folder(report_dir, inputs=[model, data])
 
     fdd = DoubleGranularityFDD.load(model)
     for note in fdd.notes():
@@ -323,7 +325,8 @@ def evaluate_command(runs, seeds, first_seed, severities, faults, methods, healt
         print_table(result.headline())
         click.echo("")
         print_table(result.pooled())
-        click.echo(f"\n({result.elapsed_s:.1f} s, {result.executor})")
+        click.echo()
+        click.echo(f"({result.elapsed_s:.1f} s, {result.executor})")
     if out:
         from quadfdd.report.montecarlo import write_evaluation_report
 
