@@ -158,9 +158,12 @@ def diagnose_fleet(paths, model=None, train_seconds: float = SELF_TRAIN_S, *, re
     return FleetResult(scores, errors, executor_name(executor))
 
 
-#: a local Dask cluster pays when the serial work left after the first log exceeds this (s): its start
-#: and the model's shipping to each worker cost about this much on 2 cores (benchmarks/fleet_executor.py)
-DASK_PAYS_S = 20.0
+#: a local Dask cluster pays when the serial work left after the first log exceeds this (s). Measured by
+#: benchmarks/fleet_executor.py on 2 shared cores at load 10-17: the 7 ArduPilot logs 6.3 s serially, 74 s
+#: on a 2-worker cluster (its start 4.3 s); the 6 RflyMAD logs 25 s serially, 80 s on the cluster (start
+#: 13 s): about 55 s beyond the serial work (start, each worker's imports, the logs and model shipped),
+#: which two workers win back only past about 110 s of serial work
+DASK_PAYS_S = 120.0
 
 
 def choose_fleet_executor(n_left: int, seconds_per_log: float, workers: int, cpus: int | None = None) -> tuple[str, str]:
