@@ -67,6 +67,7 @@ from quadfdd.diagnosis.flight_prep import (  # noqa: F401  (the names flight sco
 from quadfdd.diagnosis.logscore import EARLY_ALARM_S, LogScore, alarm_episodes, detection_over_limit, summary_row  # noqa: F401
 from quadfdd.diagnosis.namer import Namer
 from quadfdd.diagnosis.parts import PARTS
+from quadfdd.diagnosis.run_window import RunWindow
 from quadfdd.errors import DamagedModelError, OutdatedModelError, QuadfddError
 from quadfdd.estimator import Instance, Interval, Options, ParamsMixin, check_is_fitted
 from quadfdd.io.persist import Saved, nest, unnest
@@ -168,7 +169,7 @@ class FlightFDD(ParamsMixin, Saved):
 
         return DoubleGranularityFDD(
             params=flight_params(airframe), monitor=_clone(self.monitor),
-            variables=StageVariables(fine="auto", causal=True), centering="global",
+            variables=StageVariables(fine="auto", causal=True), centering="global", window=RunWindow(decimate=1),
             alarm=self.alarm.at_rate(rate_hz), calibrator=_clone(self.calibrator), namer=_clone(self.namer))
 
     def fit(self, logs) -> FlightFDD:
@@ -191,7 +192,7 @@ class FlightFDD(ParamsMixin, Saved):
         frames = {log.airframe.name for log in logs}
         if len(rates) > 1 or len(frames) > 1:
             raise QuadfddError(f"the training logs differ in rate ({sorted(rates)} Hz) or airframe ({sorted(frames)}); "
-                               "read them at one rate (rate_hz=) with one airframe")
+                               "read them at one rate (--rate N; read_log(rate_hz=N)) with one airframe")
         used = {}
         for log in logs:  # the angle transform must be one that every training log supports
             mine = angle_inputs(log.frame.columns, self.angles)
