@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from collections import deque
 
+from quadfdd.io.mavlink_receive import parse_datagram
 from quadfdd.io.mavlink_replay import pack
 
 
@@ -24,7 +25,6 @@ class ReplayConnection:
 
         senders = {}
         parser = ml.MAVLink(None)
-        parser.robust_parsing = True  # a damaged datagram is BAD_DATA, as on a real link
         self.queue = deque()
         self.written = []
         self.mav = ml.MAVLink(self, srcSystem=255, srcComponent=0)  # what `--notify` sends through
@@ -35,7 +35,7 @@ class ReplayConnection:
                 key, m = (m[:2], m[2]) if isinstance(m, tuple) else ((1, 1), m)
                 sender = senders.setdefault(key, ml.MAVLink(None, srcSystem=key[0], srcComponent=key[1]))
                 data = pack(m, sender)
-            self.queue.extend(parser.parse_buffer(data) or [])
+            self.queue.extend(parse_datagram(parser, data))  # each datagram parsed afresh, as over UDP
         self.closed = False
 
     def recv_match(self, type=None, blocking=False, timeout=None):  # noqa: A002 - pymavlink's name

@@ -201,7 +201,7 @@ def test_notifier_rate_limit_and_what_the_ground_station_reads():
     notifier.notify({**alarm, "t": 12.1}, system=7)
     notifier.notify({**fault, "t": 12.2}, system=7)
     notifier.close(7)  # the stream ended: the waiting verdict goes now
-    assert notifier.summary() == {"sent": 4, "dropped": 2, "min_interval_s": 1.0}
+    assert notifier.summary() == {"sent": 4, "dropped": 2, "min_interval_s": 1.0, "unsent": 0}
     parser = ml.MAVLink(None)
     got = [m for buf in conn.written for m in parser.parse_buffer(buf) or []]
     assert [(m.get_type(), m.severity, m.text, m.get_srcSystem(), m.get_srcComponent()) for m in got] == [

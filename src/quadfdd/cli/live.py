@@ -56,7 +56,7 @@ def live_command(url, model_path, system, notify, max_samples, timeout, wait, se
     if notify and stream.recorded:
         stream.close()
         raise UsageError("--notify needs a link to send on; a recorded .tlog has none")
-    notifier = Notifier(stream.conn) if notify else None
+    notifier = Notifier(stream.conn, send=stream.send_to_vehicle) if notify else None
 
     def emit(events):
         for event in events:

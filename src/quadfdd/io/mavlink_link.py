@@ -4,7 +4,9 @@ The vehicle is one system id: the one given, or the first whose HEARTBEAT comes 
 (`quadfdd.io.mavlink_systems`, as the telemetry-log reader decides); of its components only the
 autopilot's packets are used (a gimbal's ATTITUDE is the gimbal's). Everything else is counted by
 sender. The autopilot's 8-bit sequence numbers tell lost packets (gaps; a late packet is found again)
-and duplicates (the same number and bytes again).
+and duplicates (the same number and bytes again). A gap of more than 255 packets (a receiver that
+stalled, a link that dropped out) wraps the 8-bit numbers: its length is then measured on the
+autopilot's own clock, the ATTITUDE time stamps, at the packets per ms counted where nothing was lost.
 """
 
 from __future__ import annotations
@@ -16,6 +18,11 @@ from quadfdd.io.mavlink_systems import MAV_COMP_ID_AUTOPILOT1, heartbeat_is_auto
 
 #: a sender's sequence numbers are followed afresh after this long (s) without a packet from it
 SEQUENCE_RESYNC_S = 1.0
+#: the autopilot's packets per ms of its own clock are known after this many ms of intervals without loss
+CLOCK_RATE_MIN_MS = 2000
+#: intervals of the autopilot's clock longer than this (ms) are not measured (a pause); an ATTITUDE this far
+#: (ms) behind the last one starts the clock afresh (a reboot)
+CLOCK_GAP_MAX_MS, CLOCK_RESTART_MS = 600_000, 1000
 
 
 class Link:
@@ -46,14 +53,23 @@ class Link:
         self.component = MAV_COMP_ID_AUTOPILOT1
         self.counts = Counter()
         self.other_systems, self.other_components = Counter(), Counter()
+        self.addresses = Counter()  # the vehicle's autopilot packets by the address they came from
         self._heartbeats: dict = {}  # (system, component) -> (type, autopilot) of its last HEARTBEAT
         self._tracks: dict = {}  # the vehicle's autopilot component -> _Sequence
 
-    def admit(self, msg, now=None) -> bool:
+    @property
+    def vehicle_address(self):
+        """The address most of the vehicle's autopilot packets came from (None before the first, or off
+        UDP): where a reply to the vehicle goes, not to whoever sent the last datagram."""
+        known = [(n, a) for a, n in self.addresses.items() if a is not None]
+        return max(known)[1] if known else None
+
+    def admit(self, msg, now=None, address=None) -> bool:
         """True when `msg` is a new packet of the scored vehicle's autopilot; counts everything else.
 
         `now` (s, any monotonic clock): when a sender was silent for `SEQUENCE_RESYNC_S`, its sequence
-        numbers are followed afresh (a gap that long is not measured by 8-bit numbers).
+        numbers are followed afresh (a gap that long is not measured by 8-bit numbers). `address`: where
+        the packet came from (its datagram's sender), counted for the vehicle's valid packets.
         """
         kind = msg.get_type()
         if kind == "BAD_DATA":
@@ -77,12 +93,16 @@ class Link:
                 else:
                     self.other_components[sender[1]] += 1
             return False
+        if not unknown:  # a valid packet of the vehicle (an unknown id carries no checked CRC)
+            self.addresses[address] += 1
         track = self._tracks.setdefault(sender[1], _Sequence())
         if now is not None:
             if track.last_time is not None and now - track.last_time > SEQUENCE_RESYNC_S:
-                track.last_seq = None
+                track.last_seq, track.resynced = None, True
             track.last_time = now
         fresh, lost = track.follow(msg)
+        if fresh and kind == "ATTITUDE":
+            lost += track.clock(msg.time_boot_ms)
         self.counts["lost"] += lost
         if not fresh:
             self.counts["duplicates"] += 1
@@ -99,6 +119,35 @@ class _Sequence:
         self.seen = [(-1, None)] * 256  # per sequence number: (packet index, (msgid, crc)) last received
         self.index = 0
         self.pending_lost = 0  # counted lost and not found again (a late packet lowers it)
+        self.count = 0  # packets received and counted lost
+        self.resynced = False  # the numbers were followed afresh since the last ATTITUDE
+        self._mark = None  # (ATTITUDE time_boot_ms, count, lost so far) at the last ATTITUDE
+        self._clean = [0, 0]  # ms and packets of the intervals between ATTITUDEs without a loss
+
+    def clock(self, ms: int) -> int:
+        """Packets lost in the interval that ends with this ATTITUDE (stamp `ms`) beyond what the sequence
+        numbers told: whole turns of 256 a long gap wrapped, or the whole gap after a resync."""
+        extra = 0
+        if self._mark is not None:
+            ms0, count0, lost0 = self._mark
+            dms, packets = ms - ms0, self.count - count0
+            lost = self.pending_lost - lost0
+            if dms <= 0:  # a late ATTITUDE: measured from the next one; a restarted clock: from this one
+                if dms < -CLOCK_RESTART_MS:
+                    self._mark = (ms, self.count, self.pending_lost)
+                return 0
+            if dms <= CLOCK_GAP_MAX_MS:
+                if lost == 0 and not self.resynced:
+                    self._clean[0] += dms
+                    self._clean[1] += packets
+                elif self._clean[0] >= CLOCK_RATE_MIN_MS:
+                    deficit = self._clean[1] / self._clean[0] * dms - packets
+                    extra = max(0, round(deficit)) if self.resynced else 256 * max(0, round(deficit / 256))
+        self.count += extra
+        self.pending_lost += extra
+        self.resynced = False
+        self._mark = (ms, self.count, self.pending_lost)
+        return extra
 
     def follow(self, msg) -> tuple[bool, int]:
         """(False for a packet received before: not ahead of the last one, with the same number and bytes
@@ -118,8 +167,10 @@ class _Sequence:
                 lost = -1 if self.pending_lost > 0 else 0
                 self.pending_lost += lost
                 self.seen[seq] = (self.index, digest)
+                self.count += 1 + lost
                 return True, lost
             lost = (ahead - 1) % 256  # ahead, or a number used lately by other bytes: ahead by more than 8 bits
             self.pending_lost += lost
         self.last_seq, self.seen[seq] = seq, (self.index, digest)
+        self.count += 1 + lost
         return True, lost

@@ -16,7 +16,9 @@ clear                       INFO        ``FDD: detection clear``
 Rate limit: at most one message per `MIN_INTERVAL_S` of the stream's time. A fault verdict that finds
 the slot taken waits for the next one (it is never dropped); any other message that finds it taken is
 dropped and counted. The messages are sent from the vehicle's system id as its onboard computer
-(component 191), so that the ground station files them under the vehicle.
+(component 191), so that the ground station files them under the vehicle; over UDP they go to the
+address the vehicle's valid packets came from (`SampleStream.send_to_vehicle`), never to whoever sent
+the last datagram, and wait while no valid packet has come.
 """
 
 from __future__ import annotations
@@ -87,6 +89,9 @@ class Notifier:
         The vehicle's link (what `quadfdd.io.mavlink_stream.mavlink_samples` opened).
     min_interval_s : float
         Stream seconds between two messages.
+    send : callable or None
+        ``send(buf) -> bool`` puts a packed message on the link, False when it cannot yet (no address
+        to send to: the message waits); default ``conn.write``.
 
     Attributes
     ----------
@@ -95,8 +100,9 @@ class Notifier:
         ``sent``, ``dropped`` (rate limit), ``sent_<SEVERITY>``.
     """
 
-    def __init__(self, conn, min_interval_s: float = MIN_INTERVAL_S):
+    def __init__(self, conn, min_interval_s: float = MIN_INTERVAL_S, send=None):
         self.conn = conn
+        self.send = send
         self.min_interval_s = min_interval_s
         self.sent: list[tuple[float, str, str]] = []
         self.counts = Counter()
@@ -108,37 +114,44 @@ class Notifier:
         severity, text = statustext(event)
         t = float(event.get("t", 0.0))
         self.tick(t, system)
-        if self._free(t):
-            self._send(t, severity, text, system)
-        elif severity == "CRITICAL":
+        if self._free(t) and self._send(t, severity, text, system):
+            return
+        if severity == "CRITICAL":
             self._waiting.append((severity, text))
         else:
             self.counts["dropped"] += 1
 
     def tick(self, t: float, system=None) -> None:
         """Send the waiting fault verdict whose slot has come (call with each sample's time)."""
-        if self._waiting and self._free(t):
-            self._send(t, *self._waiting.popleft(), system)
+        if self._waiting and self._free(t) and self._send(t, *self._waiting[0], system):
+            self._waiting.popleft()
 
     def close(self, system=None) -> None:
         """Send every waiting fault verdict (the stream ended: no later slot will come)."""
-        while self._waiting:
-            self._send(self._last_t or 0.0, *self._waiting.popleft(), system)
+        while self._waiting and self._send(self._last_t or 0.0, *self._waiting[0], system):
+            self._waiting.popleft()
+        self.counts["unsent"] += len(self._waiting)
 
     def summary(self) -> dict:
         return {"sent": self.counts["sent"], "dropped": self.counts["dropped"],
-                "min_interval_s": self.min_interval_s}
+                "min_interval_s": self.min_interval_s, "unsent": self.counts["unsent"]}
 
     def _free(self, t) -> bool:
         return self._last_t is None or t - self._last_t >= self.min_interval_s
 
-    def _send(self, t, severity, text, system):
+    def _send(self, t, severity, text, system) -> bool:
         mav = self.conn.mav
         if system is not None:
             mav.srcSystem = system
         mav.srcComponent = MAV_COMP_ID_ONBOARD_COMPUTER
-        mav.statustext_send(MAV_SEVERITY[severity], text.encode("ascii"))
+        buf = mav.statustext_encode(MAV_SEVERITY[severity], text.encode("ascii")).pack(mav)
+        if self.send is None:
+            self.conn.write(buf)
+        elif not self.send(buf):
+            return False  # no valid packet of the vehicle yet: nowhere to send
+        mav.seq = (mav.seq + 1) % 256
         self._last_t = t
         self.sent.append((t, severity, text))
         self.counts["sent"] += 1
         self.counts[f"sent_{severity}"] += 1
+        return True

@@ -19,8 +19,8 @@ angles and rates to float32. The autopilot's clock is the log's ``t``, so the sa
 assembles carry the log's times.
 
 `send_flight` sends the rounds on a pymavlink connection (``udpout:HOST:PORT``, ``tcp:HOST:PORT``, a
-serial device), each at its log time divided by `speed` after the first (0: as fast as possible), and
-reads what comes back (the STATUSTEXT of ``quadfdd live --notify``) between rounds. `write_tlog` writes
+serial device), each at its log time divided by `speed` after the first (0: as fast as possible), one
+write (over UDP one datagram) per round, and reads what comes back (the STATUSTEXT of ``quadfdd live --notify``) between rounds. `write_tlog` writes
 the same packets to a MAVLink telemetry log instead, which ``quadfdd live`` reads as a recorded stream.
 """
 
@@ -181,8 +181,8 @@ def send_flight(rounds, conn, *, speed: float = 1.0, on_message=None, clock=time
             t_first = t
         if speed > 0:
             wait_until(conn, start + (t - t_first) / speed, on_message, clock, sleep)
-        for msg in msgs:
-            conn.mav.send(msg)
+        if msgs:  # one datagram per round, as an autopilot's telemetry bursts: a seventh of the datagrams to
+            conn.write(b"".join(pack(msg, conn.mav) for msg in msgs))  # queue in the receiver's buffer
         n_rounds, n_msgs = n_rounds + 1, n_msgs + len(msgs)
         if on_message is not None:
             receive(conn, on_message)

@@ -42,7 +42,6 @@ What a real link does to the stream is measured, not hidden (`Link`, `SampleAsse
 from __future__ import annotations
 
 import math
-import time
 from collections import Counter, deque
 
 import numpy as np
@@ -50,6 +49,7 @@ import numpy as np
 from quadfdd.errors import QuadfddError, require
 from quadfdd.io.conversions import RPM_TO_RAD_S, nearest_turn, pwm_to_unit, quaternion_to_euler
 from quadfdd.io.mavlink_link import Link
+from quadfdd.io.mavlink_receive import SampleStream
 from quadfdd.io.mavlink_systems import heartbeat_is_autopilot
 from quadfdd.vehicle.motor import MotorLag
 
@@ -67,7 +67,6 @@ SETPOINT_HOLD_S = 1.0
 #: a model that needs setpoints waits this long (s of complete samples) for the first one
 SETPOINT_WAIT_S = 10.0
 UINT32 = 1 << 32
-UDP_RECEIVE_BUFFER = 4 << 20
 #: ATTITUDE time stamps this far (ms) behind the last one, twice in a row, are a restarted autopilot clock
 CLOCK_RESET_MS = 1000
 
@@ -350,23 +349,9 @@ def mavlink_samples(url: str = "udpin:127.0.0.1:14550", *, timeout: float = 5.0,
         conn = mavutil.mavlogfile(str(url)) if recorded else mavutil.mavlink_connection(url)
     except Exception as exc:  # pymavlink raises socket, serial and value errors alike
         raise QuadfddError(f"cannot open the MAVLink connection {url!r}: {exc}") from None
-    _enlarge_receive_buffer(conn)
-    stream = SampleStream(conn, url, assembler, timeout, max_samples, link, recorded=recorded)
+    stream = SampleStream(conn, url, assembler, timeout, max_samples, link, recorded=recorded, wanted=MESSAGES)
     stream.first_timeout = timeout if first_timeout is None else first_timeout
     return stream
-
-
-def _enlarge_receive_buffer(conn, size: int = UDP_RECEIVE_BUFFER) -> None:
-    """A larger UDP receive buffer (as far as the system allows), so that a burst of datagrams while a
-    sample is scored waits in the kernel instead of being dropped."""
-    import socket
-
-    port = getattr(conn, "port", None)
-    if isinstance(port, socket.socket) and port.type == socket.SOCK_DGRAM:
-        try:
-            port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, size)
-        except OSError:
-            pass
 
 
 def recorded_stream(url) -> bool:
@@ -387,109 +372,3 @@ def recorded_stream(url) -> bool:
                            "connection (udpin:HOST:PORT, tcp:HOST:PORT, a serial device) or a .tlog; to stream a "
                            "ULog or DataFlash log, use 'quadfdd replay LOG udpout:HOST:PORT'")
     return True
-
-
-class SampleStream:
-    """The samples of an open MAVLink connection, as an iterable; `summary` tells what the link did.
-
-    Attributes
-    ----------
-    conn
-        The pymavlink connection (open until the iteration ends).
-    link : Link
-    assembler : SampleAssembler
-    """
-
-    def __init__(self, conn, url, assembler, timeout, max_samples, link=None, recorded=False):
-        self.conn, self.url, self.assembler = conn, url, assembler
-        self.timeout, self.max_samples = timeout, max_samples
-        self.link = link or Link()
-        self.recorded = recorded
-        self.received_any = False
-        self.managed = False  # inside `with`: the connection stays open after the iteration
-        self.first_timeout = timeout
-
-    def __iter__(self):
-        return _iterate(self)
-
-    def __enter__(self):
-        self.managed = True
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
-    def close(self):
-        """Close the connection (also when the iteration ends; `with` keeps it open until then, e.g.
-        to send STATUSTEXT after the last sample)."""
-        self.conn.close()
-
-    @property
-    def n_skipped(self) -> int:
-        """Messages skipped for non-finite values."""
-        return self.assembler.n_skipped
-
-    @property
-    def rate_hz(self) -> float | None:
-        """The stream's sample rate (see `SampleAssembler.rate_hz`)."""
-        return self.assembler.rate_hz
-
-    def summary(self) -> dict:
-        """What the link delivered, dropped and ignored (JSON-able counts)."""
-        link, asm = self.link.counts, self.assembler.counts
-        rate = self.rate_hz
-        return {
-            "system": self.link.system, "component": self.link.component,
-            "rate_hz": None if rate is None else round(rate, 3),
-            "packets": link["packets"], "samples": asm["samples"],
-            "undecodable": link["undecodable"], "unknown": link["unknown"], "lost": link["lost"],
-            "duplicates": link["duplicates"], "out_of_order": asm["out_of_order"], "non_finite": asm["non_finite"],
-            "clock_restarts": asm["clock_restarts"],
-            "ignored": {"before_vehicle": link["before_vehicle"],
-                        "other_systems": {str(k): v for k, v in sorted(self.link.other_systems.items())},
-                        "other_components": {str(k): v for k, v in sorted(self.link.other_components.items())}},
-            "withheld": {"incomplete": asm["incomplete"], "no_setpoint_yet": asm["no_setpoint_yet"],
-                         "stale_setpoint": asm["stale_setpoint"]},
-        }
-
-    def missing(self) -> list[str]:
-        """What the stream never sent that a sample needs (the vehicle's HEARTBEAT first)."""
-        if self.link.system is None:
-            return ["a HEARTBEAT from an autopilot (component 1) to choose the vehicle; or give --system N"]
-        return self.assembler.missing()
-
-
-def _iterate(stream):
-    try:
-        yield from _samples(stream)
-    finally:
-        if not stream.managed:
-            stream.close()
-
-
-def _samples(stream):
-    conn, assembler, link = stream.conn, stream.assembler, stream.link
-    n, waited = 0, 0.0  # seconds spent waiting since the last message (not the consumer's time)
-    while stream.max_samples is None or n < stream.max_samples:
-        limit = stream.timeout if stream.received_any else stream.first_timeout
-        if waited >= limit:
-            break
-        start = time.monotonic()
-        msg = conn.recv_match(blocking=not stream.recorded, timeout=min(limit - waited, 0.25))
-        if msg is None:
-            if stream.recorded:  # a recorded stream ends at the end of its file
-                break
-            waited += time.monotonic() - start
-            continue
-        stream.received_any, waited = True, 0.0
-        if not link.admit(msg, time.monotonic()) or msg.get_type() not in MESSAGES:
-            continue
-        sample = assembler.add(msg)
-        if sample is not None:
-            n += 1
-            yield sample
-    if not stream.received_any:
-        if stream.recorded:
-            raise QuadfddError(f"{stream.url} holds no MAVLink message")
-        raise QuadfddError(f"no MAVLink message arrived on {stream.url} within {stream.first_timeout:g} s; check that "
-                           "the vehicle or simulator sends to this address and port")
