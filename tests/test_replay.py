@@ -151,12 +151,17 @@ def jittered_lossy_stream(seed=5):
     frame = fs.hover_frame(33, duration=20.0, fault_at=FAULT_AT)
     frame["t"] = 1.0 + np.concatenate([[0.0], np.cumsum(0.02 * rng.uniform(0.8, 1.2, len(frame) - 1))])
     sender = ml.MAVLink(None, srcSystem=1, srcComponent=1)
-    data = [mr.pack(m, sender) for _, msgs in mr.frame_rounds(frame, 4) for m in msgs]
+    sent = [(k, m.get_type(), mr.pack(m, sender)) for k, (_, msgs) in enumerate(mr.frame_rounds(frame, 4)) for m in msgs]
+    data = [d for _, _, d in sent]
     keep = rng.random(len(data)) >= 0.05
     keep[0] = keep[-1] = True  # a lost last packet could not be counted (nothing follows it)
     kept = [d for d, k in zip(data, keep) if k]
     out = kept[:3100] + kept[3000:3100] * 2 + kept[3100:]  # the last 100 packets received twice more
-    return out, {"sent": len(data), "dropped": int((~keep).sum()), "duplicated": 200}
+    # a round whose attitude, motor outputs, battery or setpoint was lost is a sample not measured
+    measured = {"ATTITUDE", "SERVO_OUTPUT_RAW", "SYS_STATUS", "ATTITUDE_TARGET"}
+    incomplete = {k for (k, kind, _), kk in zip(sent, keep) if kind in measured and not kk}
+    return out, {"sent": len(data), "dropped": int((~keep).sum()), "duplicated": 200, "incomplete": incomplete,
+                 "rounds": sent[-1][0] + 1}
 
 
 def test_a_jittered_lossy_stream_is_still_scored(model_path, monkeypatch):
@@ -169,7 +174,11 @@ def test_a_jittered_lossy_stream_is_still_scored(model_path, monkeypatch):
     assert st["lost"] == done["dropped"] and st["duplicates"] == done["duplicated"]
     assert st["packets"] == done["sent"] - done["dropped"]
     assert st["rate_hz"] == pytest.approx(50.0, rel=0.05)  # the median interval, not the mean
-    assert events[-1]["scored"] > 0.8 * len(fs.hover_frame(33, duration=20.0))
+    # every sample after the take-off settling that holds a lost value is repaired (bridged or stale), not scored
+    counts = events[-1]["counts"]
+    incomplete = sum(k >= counts["settling"] for k in done["incomplete"])
+    assert abs(counts["repaired"] - incomplete) <= 0.02 * done["rounds"], (counts, incomplete)
+    assert events[-1]["scored"] > 0.95 * (done["rounds"] - counts["settling"] - incomplete)
     assert any(e["kind"] == "verdict" and e["t"] >= 1.0 + FAULT_AT * 0.8 for e in events), events
 
 

@@ -11,6 +11,13 @@ stream adds is its own timing, which the monitor handles before the scorer sees 
 - the stream's rate is measured over its first `RATE_SAMPLES` time steps (median); jitter and
   dropped messages change nothing, but a rate outside `RATE_RANGE` × the model's is refused once with
   the reason (every limit and window of the model is set at its rate);
+- samples the link lost are what an offline reader repairs: a step between two samples longer than
+  `LOST_PERIODS` periods of the stream's rate (one sample or more lost) is bridged, as the time base of
+  a log bridges the packets a lossy stream lost, by rows interpolated between them and marked
+  ``repaired`` (values held where they do not interpolate); the scorer counts them as a log's repaired
+  rows, never scores them, and the flight is inconclusive when they are most of it (the same rule
+  offline and live; the stream marks a sample holding a lost motor output or setpoint the same way). At most `MAX_BRIDGE_S` of rows are put in
+  one gap (spread over it), so that a long silence costs a bounded update;
 - explanations run in a worker thread (``background=True``), off the sample path: `update` returns
   their events on a later call, and `close` waits for the rest.
 """
@@ -24,11 +31,14 @@ import numpy as np
 from quadfdd import schema
 from quadfdd.diagnosis.rules import ScorerEvent
 from quadfdd.errors import QuadfddError
+from quadfdd.io.mavlink_stream import LOST_PERIODS
 
 #: time steps over which the stream's rate is measured
 RATE_SAMPLES = 20
 #: the stream's rate must lie within this range of the model's
 RATE_RANGE = (0.5, 2.0)
+#: at most this many seconds of rows (at the stream's rate) bridge one gap
+MAX_BRIDGE_S = 60.0
 
 
 #: what the live monitor reports: the scorer's own events, ``explanation`` and ``loss of control`` reported
@@ -82,6 +92,8 @@ class LiveMonitor:
         self.events: list[LiveEvent] = []
         self.n_seen = self.n_out_of_order = 0
         self._last_t = None
+        self._last_cols = None  # the previous sample, as the scorer read it (the start of a bridged gap)
+        self.n_bridged = 0  # rows put into the gaps the link left (repaired, never scored)
         self._steps: list[float] = []
         self.rate_hz = None
         self._closed = False
@@ -117,10 +129,14 @@ class LiveMonitor:
             self._steps.append(t - self._last_t)
             if len(self._steps) >= RATE_SAMPLES:
                 self._check_rate()
-        self._last_t = t
         cols = {k: np.array([_number(v)]) for k, v in sample.items()}
+        events = []
+        if self.rate_hz is not None and self._last_cols is not None and t - self._last_t > LOST_PERIODS / self.rate_hz:
+            events += self.scorer.update(bridge(self._last_cols, cols, self.rate_hz))
+            self.n_bridged += len_bridge(self._last_t, t, self.rate_hz)
+        self._last_t, self._last_cols = t, cols
         # the scorer attaches the explanations its worker has finished as it scores each sample
-        events = [_live_event(e) for e in self.scorer.update(cols)]
+        events = [_live_event(e) for e in events + self.scorer.update(cols)]
         self.events += events
         return events
 
@@ -151,7 +167,8 @@ class LiveMonitor:
             self.close()
         v = self.verdict
         return {"samples": self.n_seen, "scored": self.n_scored, "skipped": self.n_skipped,
-                "out_of_order": self.n_out_of_order, "rate_hz": self.rate_hz, "counts": v["counts"],
+                "out_of_order": self.n_out_of_order, "bridged": self.n_bridged, "rate_hz": self.rate_hz,
+                "counts": v["counts"],
                 "status": v["status"], "reason": v["reason"], "first_alarm_s": v["first_alarm_s"],
                 "first_rule": v["first_rule"], "channels": v["channels"], "component_type": v["component_type"],
                 "components": v["components"], "component_names": v["component_names"],
@@ -159,6 +176,30 @@ class LiveMonitor:
                 "outside_share": v["outside_share"], "repaired_share": v["repaired_share"],
                 "loss_of_control": v["loss_of_control"],
                 "alarms": sum(e.kind == "alarm" for e in self.events)}
+
+
+def len_bridge(t0: float, t1: float, rate_hz: float) -> int:
+    """Rows that bridge the gap from `t0` to `t1` (s) at `rate_hz` (at most `MAX_BRIDGE_S` of them)."""
+    return max(0, min(int(round((t1 - t0) * rate_hz)) - 1, int(MAX_BRIDGE_S * rate_hz)))
+
+
+def bridge(before: dict, after: dict, rate_hz: float) -> dict:
+    """Rows between two samples (columns of one row each) `LOST_PERIODS` or more periods apart: time and
+    every finite number interpolated, anything else (flags, unknowns) held from `before`; all ``repaired``."""
+    t0, t1 = float(before[schema.TIME][0]), float(after[schema.TIME][0])
+    n = len_bridge(t0, t1, rate_hz)
+    frac = np.arange(1, n + 1) / (n + 1)
+    rows = {}
+    for k, v in before.items():
+        a, b = v[0], after.get(k, v)[0]
+        numbers = all(isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, (bool, np.bool_))
+                      for x in (a, b))
+        if numbers and np.isfinite(a) and np.isfinite(b):
+            rows[k] = a + (b - a) * frac
+        else:
+            rows[k] = np.repeat(v, n)
+    rows["repaired"] = np.ones(n, dtype=bool)
+    return rows
 
 
 def _number(value):

@@ -254,7 +254,7 @@ class SampleStream:
             "packets": link["packets"], "samples": asm["samples"],
             "undecodable": link["undecodable"], "unknown": link["unknown"], "lost": link["lost"],
             "duplicates": link["duplicates"], "out_of_order": asm["out_of_order"], "non_finite": asm["non_finite"],
-            "clock_restarts": asm["clock_restarts"], "overflow": self.source.counts["overflow"],
+            "clock_restarts": asm["clock_restarts"], "overflow": self.source.counts["overflow"], "stale": asm["stale"],
             "ignored": {"before_vehicle": link["before_vehicle"],
                         "other_systems": {str(k): v for k, v in sorted(self.link.other_systems.items())},
                         "other_components": {str(k): v for k, v in sorted(self.link.other_components.items())}},

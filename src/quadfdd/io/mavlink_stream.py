@@ -36,7 +36,12 @@ What a real link does to the stream is measured, not hidden (`Link`, `SampleAsse
 - a message whose values are not finite (NaN or inf angles, rates, setpoint) is dropped
   (``non_finite``): it would otherwise poison the yaw and roll unwrapping of every later sample;
 - the sample rate is the median of the last `RATE_WINDOW` intervals between ATTITUDE time stamps
-  (`SampleAssembler.rate_hz`), robust to jitter and lost packets.
+  (`SampleAssembler.rate_hz`), robust to jitter and lost packets;
+- a sample whose motor outputs, battery voltage, setpoint or ESC telemetry were last received longer ago
+  than `LOST_PERIODS` times that message's own interval (the median of its last intervals, on the
+  autopilot's clock: an update the link lost) holds a value that was not measured for it: it is marked
+  ``repaired`` (``stale``), as an offline reader marks the rows it interpolates across a lossy stream's
+  missing packets, and is not scored.
 """
 
 from __future__ import annotations
@@ -69,6 +74,11 @@ SETPOINT_WAIT_S = 10.0
 UINT32 = 1 << 32
 #: ATTITUDE time stamps this far (ms) behind the last one, twice in a row, are a restarted autopilot clock
 CLOCK_RESET_MS = 1000
+#: the roles whose age a sample is checked for (a value held past its stream's gap rule is repaired)
+AGED_ROLES = ("motors", "battery", "setpoint", "esc")
+#: a message whose last update is this many of its usual intervals old has lost one (the live monitor
+#: bridges a step of ATTITUDE this long the same way); between 1 (jitter) and 2 (a second loss)
+LOST_PERIODS = 1.5
 
 
 def decode(msg, *, n_motors: int = 4, pwm_range=None) -> dict[str, dict]:
@@ -130,7 +140,8 @@ class SampleAssembler:
     Attributes
     ----------
     counts : collections.Counter
-        ``non_finite``, ``out_of_order``, ``clock_restarts``, ``incomplete`` (ATTITUDE before the motor outputs and the
+        ``non_finite``, ``out_of_order``, ``clock_restarts``, ``stale`` (samples holding a value the link lost:
+        marked repaired), ``incomplete`` (ATTITUDE before the motor outputs and the
         battery voltage were known), ``no_setpoint_yet``, ``stale_setpoint`` (samples withheld while
         waiting for a setpoint), ``samples``.
     received : collections.Counter
@@ -157,6 +168,8 @@ class SampleAssembler:
         self._offset_ms = 0  # added to the autopilot's clock after it restarted, so that time goes on
         self._behind = 0  # ATTITUDE messages in a row far behind the last one
         self._last = None  # (t, psi, phi, omegas, volts) of the previous sample
+        self._attitude_ms = None  # the last ATTITUDE's time (ms, the restarted clock's offset added)
+        self._ages = {role: _Age() for role in AGED_ROLES}
 
     @property
     def n_skipped(self) -> int:
@@ -190,14 +203,19 @@ class SampleAssembler:
         for role, values in decoded.items():
             if role not in ("attitude", "rates"):
                 self.latest[role] = values
+            if role in self._ages:
+                self._ages[role].update(self._attitude_ms)
         if "attitude" not in decoded:
             return None
         ms = msg.time_boot_ms
+        self._attitude_ms = ms + self._offset_ms
         battery = self.latest.get("battery", {}).get("battery_v", self.battery_voltage)
         if "motors" not in self.latest or battery is None:
             self.counts["incomplete"] += 1
             return None
         sample = self._sample((ms + self._offset_ms) / 1000.0, decoded, battery)
+        sample["repaired"] = any(self._ages[role].stale(self._attitude_ms) for role in AGED_ROLES if role in self.latest)
+        self.counts["stale"] += sample["repaired"]
         setpoint = self._held_setpoint(ms)
         if setpoint is not None:
             sample.update({"psi_ref": float(nearest_turn(setpoint["psi_ref"], sample["psi"])),
@@ -304,6 +322,38 @@ class SampleAssembler:
         t_prev, _, _, omega_prev, volts_prev = self._last
         dt = max(t - t_prev, 0.0)
         return [float(self.motor_model.step(w, v, dt)) for w, v in zip(omega_prev, volts_prev)]
+
+
+class _Age:
+    """When one role was last received, on the autopilot's clock (the last ATTITUDE's time), and its
+    usual interval (median of its last intervals, recomputed every `RATE_MIN_INTERVALS` of them)."""
+
+    def __init__(self):
+        self.last = None
+        self.intervals: deque = deque(maxlen=RATE_WINDOW)
+        self.median = None
+        self.fresh = False  # received since the last ATTITUDE
+        self._new = 0
+
+    def update(self, now_ms) -> None:
+        self.fresh = True
+        if now_ms is None:
+            return
+        if self.last is not None and now_ms > self.last:  # several in one ATTITUDE interval: one update
+            self.intervals.append(now_ms - self.last)
+            self._new += 1
+            if self._new >= RATE_MIN_INTERVALS or self.median is None and len(self.intervals) >= RATE_MIN_INTERVALS:
+                self.median, self._new = float(np.median(self.intervals)), 0
+        if self.last is None or now_ms > self.last:
+            self.last = now_ms
+
+    def stale(self, now_ms) -> bool:
+        """Whether the value held by the ATTITUDE at `now_ms` is older than `LOST_PERIODS` of its intervals
+        (a value received since the previous ATTITUDE is never: a gap of ATTITUDE is not its own)."""
+        fresh, self.fresh = self.fresh, False
+        if fresh or self.median is None or self.last is None or now_ms is None:
+            return False
+        return now_ms - self.last > LOST_PERIODS * self.median
 
 
 def mavlink_samples(url: str = "udpin:127.0.0.1:14550", *, timeout: float = 5.0, first_timeout=None,
