@@ -64,14 +64,9 @@ from quadfdd.diagnosis.flight_prep import (  # noqa: F401  (the names flight sco
     trim_landing,
     trim_takeoff,
 )
-from quadfdd.diagnosis.logscore import (  # noqa: F401
-    EARLY_ALARM_S,
-    LogScore,
-    alarm_episodes,
-    detection_over_limit,
-    summary_row,
-)
+from quadfdd.diagnosis.logscore import EARLY_ALARM_S, LogScore, alarm_episodes, detection_over_limit, summary_row  # noqa: F401
 from quadfdd.diagnosis.namer import Namer
+from quadfdd.diagnosis.run_window import RunWindow
 from quadfdd.errors import DamagedModelError, NotFittedError, OutdatedModelError, QuadfddError
 from quadfdd.estimator import Instance, Interval, Options, ParamsMixin
 from quadfdd.io.persist import Saved, nest, unnest
@@ -108,8 +103,7 @@ class FlightFDD(ParamsMixin, Saved):
         verdict is ``inconclusive`` and says how much is needed.
     block_s : float
     explain_s : float
-        Seconds from the first alarm that the contributions explain (default `EXPLAIN_S`; at least one
-        sample).
+        Seconds from the first alarm the contributions explain (default `EXPLAIN_S`; at least one sample).
     slow_s : float or None
         Window (s) of the slow rule: the trailing mean of the detection statistic, calibrated to its
         share of the budget; None: no slow rule.
@@ -186,7 +180,7 @@ class FlightFDD(ParamsMixin, Saved):
             params=flight_params(airframe),
             monitor=PCAMonitor(n_components=self.n_components, alpha=self.alpha, t2_limit="empirical",
                                spe_limit="empirical"),
-            variables=StageVariables(fine="auto", causal=True), centering="global",
+            variables=StageVariables(fine="auto", causal=True), centering="global", window=RunWindow(decimate=1),
             alarm=AlarmRule(persistence=self.persistence_samples(rate_hz), slow_s=self.slow_s),
             calibrator=Calibrator(false_alarm_rate=self.false_alarm_rate, unit="minute", block_s=self.block_s),
             namer=Namer(contribution=self.contribution, statistic_rule="isolating", explain_s=self.explain_s,
@@ -200,7 +194,7 @@ class FlightFDD(ParamsMixin, Saved):
         logs : list of FlightLog
             Healthy logs, same airframe and rate.
         """
-        from quadfdd.diagnosis.scorer import Envelope, Settling, condition
+        from quadfdd.diagnosis.envelope import Envelope, Settling, condition
         from quadfdd.io.timeline.segments import split_train
 
         if not logs:
@@ -210,7 +204,7 @@ class FlightFDD(ParamsMixin, Saved):
         frames = {log.airframe.name for log in logs}
         if len(rates) > 1 or len(frames) > 1:
             raise QuadfddError(f"the training logs differ in rate ({sorted(rates)} Hz) or airframe ({sorted(frames)}); "
-                               "read them at one rate (rate_hz=) with one airframe")
+                               "read them at one rate (--rate N; read_log(rate_hz=N)) with one airframe")
         used = {}
         for log in logs:  # the angle transform must be one that every training log supports
             mine = angle_inputs(log.frame.columns, self.angles)
@@ -315,7 +309,7 @@ class FlightFDD(ParamsMixin, Saved):
         if not hasattr(self, "fdd_"):
             raise NotFittedError("FlightFDD is not fitted: call fit(logs) or load a model file first")
 
-    def _stream(self) -> SegmentStream:
+    def segment_stream(self) -> SegmentStream:
         """The stateful transform of one airborne segment: angles and every stage's variables."""
         return SegmentStream(self)
 
@@ -323,6 +317,7 @@ class FlightFDD(ParamsMixin, Saved):
         """A fresh causal `FlightScorer` of one flight with this model."""
         from quadfdd.diagnosis.scorer import FlightScorer
 
+        self._check_fitted()
         return FlightScorer(self, **options)
 
     def diagnose(self, log, start: float | None = None, train: str = "") -> LogScore:
@@ -353,13 +348,13 @@ class FlightFDD(ParamsMixin, Saved):
         scorer = self.scorer(source=printable(Path(str(source)).name))  # a file name need not be UTF-8
         scorer.update({c: frame[c].to_numpy() for c in frame.columns})
         scorer.close()
-        result = scorer.verdict
-        if result["counts"]["scored"] < 2 and result["status"] != "fault":
-            raise QuadfddError(f"{source}: only {result['counts']['scored']} airborne samples inside the model's "
+        verdict = scorer.verdict
+        if verdict.counts.scored < 2 and verdict.status != "fault":
+            raise QuadfddError(f"{source}: only {verdict.counts.scored} airborne samples inside the model's "
                                "envelope to score; give a longer flight or train on fewer seconds")
         reader = [n for n in log.meta.get("notes", []) if n]
         notes = [*reader, *[n for n in self.notes_ if n not in reader]]
-        return LogScore.from_result(log.meta, result, scorer, train, notes, frame)
+        return LogScore.from_verdict(log.meta, verdict, scorer, train, notes, frame)
 
     # ---------------------------------------------------------------------- persistence
     def to_bundle(self) -> tuple[dict, dict]:
@@ -373,8 +368,8 @@ class FlightFDD(ParamsMixin, Saved):
     @classmethod
     def from_bundle(cls, meta: dict, arrays: dict) -> FlightFDD:
         """The model from the (meta, arrays) of `to_bundle`, every value checked as `fit` leaves it."""
+        from quadfdd.diagnosis.envelope import Envelope
         from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
-        from quadfdd.diagnosis.scorer import Envelope
         from quadfdd.jsonutil import all_finite
 
         try:
