@@ -277,3 +277,20 @@ def test_ctrl_c_ends_live_with_its_summary(logs, model_path):
     assert proc.returncode == 130 and err.strip().splitlines()[-1] == "Error: interrupted", err
     summary = json.loads(out.strip().splitlines()[-1])
     assert summary["kind"] == "summary" and summary["samples"] == 0 and "never received" in summary["reason"]
+
+
+def test_sigterm_ends_live_with_its_summary(logs, model_path):
+    """SIGTERM (a supervisor stopping the session) as Ctrl-C: the summary, then one line and exit 130."""
+    import signal
+
+    proc, port, lines = start_live(model_path)
+    try:
+        proc.send_signal(signal.SIGTERM)
+        out, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130 and err.strip().splitlines()[-1] == "Error: interrupted", err
+    summary = json.loads(out.strip().splitlines()[-1])
+    assert summary["kind"] == "summary" and summary["samples"] == 0
+

@@ -28,6 +28,26 @@ class _Group(click.Group):
     traceback) rather than a page of library internals.
     """
 
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        """click's main, with its usage errors as one line too (click prints the usage, a hint and a
+        blank line before them)."""
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, standalone_mode, **extra)
+        try:
+            rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        except getattr(click.exceptions, "NoArgsIsHelpError", ()) as exc:  # no command: the help page, as click shows it
+            exc.show()
+            sys.exit(exc.exit_code)
+        except click.ClickException as exc:
+            command = getattr(getattr(exc, "ctx", None), "command_path", None)
+            hint = f" (see '{command} --help')" if isinstance(exc, click.UsageError) and command else ""
+            click.echo(f"Error: {printable(' '.join(exc.format_message().split()))}{hint}", err=True)
+            sys.exit(exc.exit_code)
+        except click.exceptions.Abort:  # Ctrl-C or end of input while click itself was asking
+            click.echo("Error: interrupted", err=True)
+            sys.exit(EXIT_INTERRUPTED)
+        sys.exit(rv if isinstance(rv, int) else 0)
+
     def add_command(self, cmd, name=None):
         _one_line_per_echo(cmd)
         super().add_command(cmd, name)
@@ -107,7 +127,9 @@ def _file_names_as_given(stream) -> None:
 @contextlib.contextmanager
 def _warnings_unless_failed():
     """Hold the library's warnings (numpy, pandas) back while the command runs: a command that fails
-    ends in its one `Error:` line alone; one that succeeds shows them after its output, as they came."""
+    ends in its one `Error:` line alone; one that succeeds shows each distinct one after its output, as
+    one line (``warning: RuntimeWarning: overflow encountered in multiply``), not a location and a line
+    of library source."""
     failed = True
     try:
         with warnings.catch_warnings(record=True) as caught:
@@ -118,8 +140,9 @@ def _warnings_unless_failed():
                 failed = exc.code not in (0, None)
                 raise
     finally:
-        for w in caught if not failed else ():
-            warnings.showwarning(w.message, w.category, w.filename, w.lineno)
+        shown = dict.fromkeys((w.category.__name__, " ".join(str(w.message).split())) for w in caught) if not failed else {}
+        for category, message in shown:
+            click.echo(f"warning: {category}: {printable(message)}", err=True)
 
 
 def _one_line(exc: BaseException) -> str:

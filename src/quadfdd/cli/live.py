@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+
 import click
 
 from quadfdd.cli.defaults import Default
@@ -68,7 +70,7 @@ def live_command(url, model_path, system, notify, max_samples, timeout, wait, se
                 notifier.notify(event.to_dict(), stream.link.system)
 
     error, interrupted, rate_checked = None, False, False
-    with stream:
+    with stream, _terminate_as_interrupt():
         try:
             doing = f"reading the recorded {url}" if stream.recorded else f"listening on {url}"  # the port is bound
             click.echo(f"{doing} (stages {', '.join(monitor.stages)})", err=True)
@@ -97,6 +99,28 @@ def live_command(url, model_path, system, notify, max_samples, timeout, wait, se
         raise error
     if interrupted:
         raise KeyboardInterrupt
+    if monitor.n_seen == 0:  # the README's promise: a stream that sends nothing usable is a failure
+        raise QuadfddError(f"the stream sent nothing usable ({summary['reason']})")
+
+
+@contextlib.contextmanager
+def _terminate_as_interrupt():
+    """SIGTERM (a supervisor stopping the session) ends it as Ctrl-C does: the summary, then exit 130."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    before = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, before)
 
 
 def check_rate(stream_hz: float, model_hz: float) -> None:

@@ -39,14 +39,18 @@ def replay_command(log_path, url, speed, listen, rate_hz, airframe, battery_volt
                          "tcp:HOST:PORT, a serial device) or a .tlog file to write")
     selection = log_selection(kw)
     system = selection.get("system") or 1
+    if _is_file_target(url):  # a path that cannot be written is refused before the log is read
+        from quadfdd.io.output import check_output
+
+        check_output(url, inputs=[log_path], option="URL")
     log = read_log(log_path, **read_options(rate_hz, airframe, battery_voltage), **selection)
     meta = log.meta
     what = (f"{log_path}: {meta['n_samples']} samples, {meta['start_s']:.2f}..{meta['stop_s']:.2f} s at "
             f"{meta['rate_hz']:g} Hz")
     if _is_file_target(url):
-        from quadfdd.io.output import atomic_write, check_output
+        from quadfdd.io.output import atomic_write
 
-        path = check_output(url, inputs=[log_path], option="URL")
+        path = Path(url)
         with atomic_write(path) as tmp:
             done = write_tlog(flight_rounds(log), tmp, system=system)
         click.echo(f"wrote {done['messages']} messages ({done['rounds']} samples) of {what} to {path}", err=True)

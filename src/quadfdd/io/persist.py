@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import io
 import json
+import os
+import stat
 import zipfile
 import zlib
 from collections.abc import Mapping
@@ -34,7 +36,7 @@ import numpy as np
 from quadfdd import __version__
 from quadfdd.errors import QuadfddError, UsageError
 from quadfdd.io.bundle_format import FORMAT, FORMAT_VERSION
-from quadfdd.io.output import atomic_write
+from quadfdd.io.output import _what, atomic_write
 from quadfdd.jsonutil import json_default
 
 RESERVED_KEYS = ("format", "format_version", "kind", "kind_version", "quadfdd_version")
@@ -139,8 +141,14 @@ def load_bundle(path, kind: str) -> tuple[dict, dict[str, np.ndarray]]:
         layout this version does not read (`KIND_VERSIONS`).
     """
     path = Path(path)
-    if not path.is_file():
-        raise UsageError(f"no bundle at {path}: the file does not exist")
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        raise UsageError(f"no bundle at {path}: the file does not exist") from None
+    except OSError as exc:
+        raise UsageError(f"{path}: cannot read it ({exc.strerror or exc})") from None
+    if not stat.S_ISREG(mode):  # never opened: a FIFO would wait for a writer, a device never end
+        raise UsageError(f"{path} is {_what(mode)}, not a model file; give the .zip a quadfdd command saved")
     if not zipfile.is_zipfile(path):
         raise QuadfddError(f"{path} is not a quadfdd bundle (not a zip file)")
     try:
