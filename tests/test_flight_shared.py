@@ -145,4 +145,6 @@ def test_px4_sample_reads_segments_and_scores():
 
     s = diagnose_log(path, train_seconds=4.0)
     assert s.n_scored > 20 and s.onset_s is None and 0 <= s.alarm_rate <= 1
-    assert "rotor" in s.stages  # the SITL log has ESC rpm: the rotor stage exists
+    # the SITL log has ESC rpm, but the causal scorer cannot stream the rotor variables: not fitted, and said so
+    assert "rotor" not in s.stages
+    assert any(n.startswith("rotor stage absent: is not scored causally") for n in s.notes)

@@ -47,8 +47,6 @@ def live_command(url, model_path, system, notify, max_samples, timeout, wait, se
         raise UsageError(f"--max-samples must be >= 1, got {max_samples}")
     model = FlightFDD.load(model_path)
     monitor = LiveMonitor(model, background=True)  # explanations off the sample path
-    for note in monitor.notes:
-        click.echo(f"note: {note}", err=True)
     needs_setpoint = "error" in model.angles_used_.values()
     stream = mavlink_samples(url, timeout=timeout, first_timeout=wait, max_samples=max_samples, n_motors=monitor.n_motors,
                              battery_voltage=battery_voltage, system=system, needs_setpoint=needs_setpoint,

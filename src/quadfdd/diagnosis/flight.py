@@ -300,9 +300,6 @@ class FlightFDD(ParamsMixin, Saved):
             notes.append(f"{stage} stage absent: {why}")
         notes += [f"{stage} stage uses the {how} variables ({', '.join(self.fdd_.variables_[stage])})"
                   for stage, how in self.fdd_.fine_used_.items()]
-        if "rotor" in self.fdd_.monitors_:
-            notes.append("the rotor stage is not scored: its variables need the rotor speeds' history, which the "
-                         "causal scorer does not stream")
         return notes
 
     def _check_fitted(self):

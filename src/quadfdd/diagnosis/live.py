@@ -92,13 +92,6 @@ class LiveMonitor:
         self._closed = False
 
     @property
-    def notes(self) -> list[str]:
-        out = []
-        if "rotor" in self.model.fdd_.monitors_:
-            out.append("the rotor stage is not scored (its variables need the rotor speeds' history)")
-        return out
-
-    @property
     def n_scored(self) -> int:
         return self.scorer.counts.scored
 

@@ -7,8 +7,9 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from quadfdd import schema
-from quadfdd.diagnosis.rules import count_episodes, limit_ratio
+from quadfdd.diagnosis.rules import count_episodes
 from quadfdd.diagnosis.verdict import Verdict
+from quadfdd.monitoring.limits import limit_ratio
 
 #: a first alarm this long (s) before a labelled onset is a false one (not label timing)
 EARLY_ALARM_S = 0.5

@@ -5,7 +5,8 @@ Every path that decides an alarm reads this module: the causal flight scorer (`q
 false-alarm budget (`quadfdd.diagnosis.calibration`), so that the limit a calibration sets is the limit
 of the rule the scorer applies.
 
-- **The limit ratio** (`limit_ratio`): max(T²/T²_lim, SPE/SPE_lim), 0 for SPE when a monitor keeps
+- **The limit ratio** (`monitor_ratio`; `quadfdd.monitoring.limits.limit_ratio`, the monitors' own, which
+  `PCAMonitor.score_samples` uses too): max(T²/T²_lim, SPE/SPE_lim), 0 for SPE when a monitor keeps
   every component (no residual space).
 - **Persistence** (`persistence`): an episode starts when the samples over 1 have lasted `k` samples
   (at least 2; dated at the first of them) and ends when as long a stretch is back at or under 1. In
@@ -34,6 +35,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from quadfdd.monitoring.limits import limit_ratio
+
 #: the flight scorer's slow mean speaks once its window holds this share of the samples it holds at the model's rate
 SLOW_FILL = 0.8
 #: what a core reports at a sample
@@ -43,19 +46,6 @@ EDGE_S = 1e-9
 
 
 # --------------------------------------------------------------------------------------- the ratio
-def limit_ratios(t2, spe, t2_limit: float, spe_limit: float):
-    """(T²/T²_lim, SPE/SPE_lim) per sample; the SPE ratio is 0 without a residual space (SPE limit 0)."""
-    t2 = np.asarray(t2, dtype=float)
-    spe = np.asarray(spe, dtype=float)
-    spe_ratio = spe / spe_limit if spe_limit > 0 else np.zeros_like(spe)
-    return t2 / t2_limit, spe_ratio
-
-
-def limit_ratio(t2, spe, t2_limit: float, spe_limit: float) -> np.ndarray:
-    """max(T²/T²_lim, SPE/SPE_lim) per sample (`limit_ratios`)."""
-    return np.maximum(*limit_ratios(t2, spe, t2_limit, spe_limit))
-
-
 def monitor_ratio(monitor, t2, spe) -> np.ndarray:
     """`limit_ratio` against a fitted monitor's α-limits."""
     return limit_ratio(t2, spe, monitor.t2_limit_, monitor.spe_limit_)

@@ -43,7 +43,7 @@ from quadfdd.diagnosis.episodes import STAGE_OF_RULE, FlightRules, RuleEvent
 from quadfdd.diagnosis.explain import SATURATION_WINDOW_S
 from quadfdd.diagnosis.explainer import Explainer, RecentSamples
 from quadfdd.diagnosis.judge import judge, loss_of_control, lost_control
-from quadfdd.diagnosis.rules import RuleLimits, limit_ratio, monitor_ratio
+from quadfdd.diagnosis.rules import RuleLimits, monitor_ratio
 from quadfdd.diagnosis.verdict import Counts, Episode, LossOfControl, ScorerEvent, Verdict
 from quadfdd.errors import QuadfddError
 
@@ -234,7 +234,7 @@ class FlightScorer:
         angles, x = self._segment.update(chunk)
         inside = self.envelope.inside(throttle, tilt) if self.envelope is not None else np.ones(n, dtype=bool)
         stats = {s: self.fdd.monitors_[s].statistics(x[s]) for s in self.stages}
-        ratio = limit_ratio(*stats["detection"], self.det.t2_limit_, self.det.spe_limit_)
+        ratio = monitor_ratio(self.det, *stats["detection"])
         motor_ratio = monitor_ratio(self.fdd.monitors_["motor"], *stats["motor"]) if "motor" in stats else None
         bat = chunk.get(schema.BATTERY_V)
         v = np.column_stack([chunk[c] for c in self._volts]).astype(float)

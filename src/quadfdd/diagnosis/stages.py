@@ -14,10 +14,11 @@ import math
 import numpy as np
 
 from quadfdd.diagnosis.result import StageResult
-from quadfdd.diagnosis.rules import first_persistent, limit_ratios
+from quadfdd.diagnosis.rules import first_persistent
 from quadfdd.diagnosis.variables import FINE_SETS, stage_variables
 from quadfdd.errors import QuadfddError
 from quadfdd.estimator import Options, ParamsMixin
+from quadfdd.monitoring.limits import limit_ratios
 
 STAGES = ("detection", "coarse", "motor", "rotor")
 FINE_STAGES = ("motor", "rotor")
@@ -51,7 +52,9 @@ class StageVariables(ParamsMixin):
         measured rotor speeds in the training data.
     causal : bool
         Secondary variables computed causally (`SecondaryVariables.causal`): what a flight scorer fed
-        one sample at a time needs (`quadfdd.diagnosis.scorer`).
+        one sample at a time needs (`quadfdd.diagnosis.scorer`). The rotor stage is then not fitted: its
+        variables need the rotor speeds' history, which the causal stream does not carry
+        (`SecondaryStream`), and a stage fitted but never scored would only look monitored.
     """
 
     _parameter_constraints = {"fine": [Options(*FINE_SETS, "auto")], "secondary": [Options(*SECONDARY)],
@@ -137,6 +140,10 @@ class StageVariables(ParamsMixin):
                                 if mine is None or k.startswith(mine))
                 skipped[stage] = (f"needs {' or '.join(dict.fromkeys(tried))}; the data give "
                                   f"{', '.join(have) or 'none'}" + (f" ({why})" if why else ""))
+                continue
+            if stage == "rotor" and self.causal:
+                skipped[stage] = (f"is not scored causally: its variables ({', '.join(have)}) need the rotor speeds' "
+                                  "history, which the causal flight scorer does not stream")
                 continue
             if stage in FINE_STAGES:
                 fine_used[stage] = fine_set

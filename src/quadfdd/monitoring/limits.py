@@ -13,6 +13,20 @@ import numpy as np
 from quadfdd.errors import QuadfddError
 
 
+def limit_ratios(t2, spe, t2_limit: float, spe_limit: float):
+    """(T²/T²_lim, SPE/SPE_lim) per sample; the SPE ratio is 0 without a residual space (SPE limit 0)."""
+    t2 = np.asarray(t2, dtype=float)
+    spe = np.asarray(spe, dtype=float)
+    spe_ratio = spe / spe_limit if spe_limit > 0 else np.zeros_like(spe)
+    return t2 / t2_limit, spe_ratio
+
+
+def limit_ratio(t2, spe, t2_limit: float, spe_limit: float) -> np.ndarray:
+    """max(T²/T²_lim, SPE/SPE_lim) per sample (`limit_ratios`): over 1 exactly where a statistic is over
+    its limit."""
+    return np.maximum(*limit_ratios(t2, spe, t2_limit, spe_limit))
+
+
 def t2_limit_f(n_components: int, n_samples: int, alpha: float = 0.99) -> float:
     """T² limit for a *new* observation: A (n² − 1) / (n (n − A)) · F(A, n − A; α).
 

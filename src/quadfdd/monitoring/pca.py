@@ -254,8 +254,7 @@ class PCAMonitor(ParamsMixin, Saved):
         space) only T² counts.
         """
         t2, spe = self.statistics(X)
-        spe_ratio = spe / self.spe_limit_ if self.spe_limit_ > 0 else np.zeros_like(spe)
-        return -np.maximum(t2 / self.t2_limit_, spe_ratio)
+        return -_limits.limit_ratio(t2, spe, self.t2_limit_, self.spe_limit_)
 
     def decision_function(self, X) -> np.ndarray:
         """`score_samples` + 1: negative exactly where T² or SPE is over its limit (an alarm)."""
