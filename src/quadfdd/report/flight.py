@@ -72,8 +72,8 @@ def log_chart(score):
     ax.set_ylabel("deg", fontsize=8)
     for ax in axes:
         for e in score.episodes:
-            stop = e["stop_s"] if e["stop_s"] is not None else (t[-1] if len(t) else e["start_s"])
-            ax.axvspan(e["start_s"], max(stop, e["start_s"] + 1e-3), color=RULE_COLORS.get(e["rule"], "0.5"),
+            stop = e.stop_s if e.stop_s is not None else (t[-1] if len(t) else e.start_s)
+            ax.axvspan(e.start_s, max(stop, e.start_s + 1e-3), color=RULE_COLORS.get(e.rule, "0.5"),
                        alpha=0.15, lw=0)
         if score.onset_s is not None:
             ax.axvline(score.onset_s, color="k", ls="--", lw=1.0, label="labelled onset")
