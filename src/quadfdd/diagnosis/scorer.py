@@ -43,7 +43,7 @@ from quadfdd.diagnosis.episodes import STAGE_OF_RULE, FlightRules, RuleEvent
 from quadfdd.diagnosis.explain import SATURATION_WINDOW_S
 from quadfdd.diagnosis.explainer import Explainer, RecentSamples
 from quadfdd.diagnosis.judge import judge, loss_of_control, lost_control
-from quadfdd.diagnosis.rules import RuleLimits, monitor_ratio
+from quadfdd.diagnosis.rules import monitor_ratio
 from quadfdd.diagnosis.verdict import Counts, Episode, LossOfControl, ScorerEvent, Verdict
 from quadfdd.errors import QuadfddError
 
@@ -152,7 +152,7 @@ class FlightScorer:
         self.n_motors = model.airframe_.n_motors
         self.dt = 1.0 / model.rate_hz_
         cal = fdd.calibration_ or {}
-        self.limits = RuleLimits.from_calibration(cal)
+        self.limits = fdd.rule_limits()
         self.slow_s = cal.get("slow_s")
         self.det = fdd.monitors_["detection"]
         self.stages = [s for s in ("detection", "coarse", "motor") if s in fdd.monitors_]
