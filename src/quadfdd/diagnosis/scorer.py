@@ -21,16 +21,22 @@ same explanations and the same verdict. At each sample:
    scored; the verdict is ``inconclusive`` when most of the flight is outside (`MAX_OUTSIDE_SHARE`) or
    repaired (`MAX_REPAIRED_SHARE`).
 4. **Rules**, each at its own calibrated share of the budget (`DoubleGranularityFDD.calibration_`):
-   the fast rule (the detection stage over its scaled limits for `persistence` scored samples), the
-   slow rule (the mean over the last `slow_s` s of the detection ratio over its limit), and the motor
-   rule (the motor stage, trim or effectiveness, over its scaled limits for `persistence` samples).
+   the fast rule (the detection stage over its calibrated limits for `persistence` scored samples), the
+   slow rule (the mean over the last `slow_s` s of the detection ratio against its α-limits, each ratio
+   at most at the fast limit, over its own limit), and the motor rule (the same mean of the motor stage's
+   ratio, trim or effectiveness, over its own limit).
 5. **Explanation.** When an alarm episode starts, the contributions explain the samples from its
    start to `explain_s` later (the slow rule: the `slow_s` s that raised the mean), through the
    pipeline's coarse and fine verdicts (`explain`); live, that runs off the sample path.
 
-`close` ends the flight and gives its verdict (`FlightScorer.verdict`): `fault` (loss of control, or any alarm episode; the first episode
-names channel and motors), `no fault`, or `inconclusive` with the reason (budget not calibrated,
-flight outside the envelope, data mostly repaired).
+`close` ends the flight and gives its verdict (`FlightScorer.verdict`, a `Verdict`): `fault` (loss of
+control, or any alarm episode; the first episode names channel and motors), `no fault`, or
+`inconclusive` with the reason (budget not calibrated, flight outside the envelope, data mostly repaired).
+
+The parts, one job each: `SampleGate` (step 1), `quadfdd.diagnosis.judge` (the loss of control and the
+verdict), `quadfdd.diagnosis.episodes.FlightRules` (step 4, on the cores of `quadfdd.diagnosis.rules`,
+at the pipeline's `rule_limits`), `quadfdd.diagnosis.explainer` (step 5) and `ScoredSeries` (the
+charts' statistics); `FlightScorer` feeds them in time order.
 """
 
 from __future__ import annotations
