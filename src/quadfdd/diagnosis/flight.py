@@ -66,6 +66,7 @@ from quadfdd.diagnosis.flight_prep import (  # noqa: F401  (the names flight sco
 )
 from quadfdd.diagnosis.logscore import EARLY_ALARM_S, LogScore, alarm_episodes, detection_over_limit, summary_row  # noqa: F401
 from quadfdd.diagnosis.namer import Namer
+from quadfdd.diagnosis.run_window import RunWindow
 from quadfdd.errors import DamagedModelError, NotFittedError, OutdatedModelError, QuadfddError
 from quadfdd.estimator import Instance, Interval, Options, ParamsMixin
 from quadfdd.io.persist import Saved, nest, unnest
@@ -102,8 +103,7 @@ class FlightFDD(ParamsMixin, Saved):
         verdict is ``inconclusive`` and says how much is needed.
     block_s : float
     explain_s : float
-        Seconds from the first alarm that the contributions explain (default `EXPLAIN_S`; at least one
-        sample).
+        Seconds from the first alarm the contributions explain (default `EXPLAIN_S`; at least one sample).
     slow_s : float or None
         Window (s) of the slow rule: the trailing mean of the detection statistic, calibrated to its
         share of the budget; None: no slow rule.
@@ -180,7 +180,7 @@ class FlightFDD(ParamsMixin, Saved):
             params=flight_params(airframe),
             monitor=PCAMonitor(n_components=self.n_components, alpha=self.alpha, t2_limit="empirical",
                                spe_limit="empirical"),
-            variables=StageVariables(fine="auto", causal=True), centering="global",
+            variables=StageVariables(fine="auto", causal=True), centering="global", window=RunWindow(decimate=1),
             alarm=AlarmRule(persistence=self.persistence_samples(rate_hz), slow_s=self.slow_s),
             calibrator=Calibrator(false_alarm_rate=self.false_alarm_rate, unit="minute", block_s=self.block_s),
             namer=Namer(contribution=self.contribution, statistic_rule="isolating", explain_s=self.explain_s,
@@ -204,7 +204,7 @@ class FlightFDD(ParamsMixin, Saved):
         frames = {log.airframe.name for log in logs}
         if len(rates) > 1 or len(frames) > 1:
             raise QuadfddError(f"the training logs differ in rate ({sorted(rates)} Hz) or airframe ({sorted(frames)}); "
-                               "read them at one rate (rate_hz=) with one airframe")
+                               "read them at one rate (--rate N; read_log(rate_hz=N)) with one airframe")
         used = {}
         for log in logs:  # the angle transform must be one that every training log supports
             mine = angle_inputs(log.frame.columns, self.angles)
