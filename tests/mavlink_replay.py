@@ -64,3 +64,21 @@ def replay(monkeypatch, messages) -> list:
 
     monkeypatch.setattr(mavutil, "mavlink_connection", connect)
     return opened
+
+
+def write_vehicles_tlog(flights: dict, path) -> None:
+    """A telemetry log of several vehicles on one link: `flights` maps a system id to its rounds ((t,
+    messages), `quadfdd.io.mavlink_replay.flight_rounds`); the rounds of all of them in time order, each
+    vehicle's packed by its own sender (its own sequence numbers)."""
+    import struct
+
+    from pymavlink.dialects.v20 import ardupilotmega as ml
+
+    merged = sorted(((t, system, msgs) for system, rounds in flights.items() for t, msgs in rounds),
+                    key=lambda r: (r[0], r[1]))
+    senders = {system: ml.MAVLink(None, srcSystem=system, srcComponent=1) for system in flights}
+    with open(path, "wb") as fh:
+        for t, system, msgs in merged:
+            stamp = struct.pack(">Q", int(round(t * 1e6)))
+            for msg in msgs:
+                fh.write(stamp + pack(msg, senders[system]))

@@ -1,4 +1,5 @@
-"""``quadfdd live``: a MAVLink stream of one vehicle scored sample by sample."""
+"""``quadfdd live``: a MAVLink stream scored sample by sample, one vehicle or several of one link (each its own
+scorer and model)."""
 
 from __future__ import annotations
 
@@ -14,10 +15,15 @@ MAVLINK_SAMPLES = "quadfdd.io.mavlink_stream:mavlink_samples"
 
 @click.command("live")
 @click.argument("url")
-@click.option("--model", "model_path", required=True, type=click.Path(dir_okay=False),
-              help="A model saved by 'quadfdd log --train HEALTHY... --save model.zip'.")
-@click.option("--system", type=click.IntRange(1, 255), default=None,
-              help="The vehicle's MAVLink system id; default the first system whose HEARTBEAT is an autopilot's.")
+@click.option("--model", "model_paths", required=True, multiple=True, metavar="[SYS=]FILE",
+              help="A model saved by 'quadfdd log --train HEALTHY... --save model.zip'; SYS=FILE: the model of "
+                   "the vehicle with MAVLink system id SYS (repeatable; a FILE without SYS serves the others).")
+@click.option("--system", "systems", type=click.IntRange(1, 255), multiple=True,
+              help="The vehicle's MAVLink system id (repeatable: each vehicle its own scorer); default the first "
+                   "system whose HEARTBEAT is an autopilot's.")
+@click.option("--all-systems", is_flag=True,
+              help="Score every vehicle of the link (each system whose HEARTBEAT is an autopilot's), each with "
+                   "its own scorer.")
 @click.option("--notify", is_flag=True,
               help="Send alarms and verdicts back on the link as STATUSTEXT (the ground station shows them; "
                    "at most one per second).")
@@ -33,69 +39,163 @@ MAVLINK_SAMPLES = "quadfdd.io.mavlink_stream:mavlink_samples"
 @click.option("--battery-voltage", type=FiniteFloat(min=0, min_open=True), default=None,
               help="Battery voltage (V) while the stream sends none.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object per event, then a summary.")
-def live_command(url, model_path, system, notify, max_samples, timeout, wait, setpoint_wait, battery_voltage,
-                 as_json):
+def live_command(url, model_paths, systems, all_systems, notify, max_samples, timeout, wait, setpoint_wait,
+                 battery_voltage, as_json):
     """Score a live MAVLink stream (e.g. udpin:127.0.0.1:14550, or a recorded .tlog); print alarms and
-    verdicts as they happen, then what the link delivered, lost and ignored."""
-    from quadfdd.diagnosis.flight import FlightFDD
-    from quadfdd.diagnosis.live import LiveMonitor
+    verdicts as they happen, then what the link delivered, lost and ignored. Several vehicles of one
+    link (--system repeated, --model SYS=FILE, --all-systems) are scored side by side."""
     from quadfdd.errors import QuadfddError, UsageError
-    from quadfdd.io.mavlink_notify import Notifier
     from quadfdd.io.mavlink_stream import mavlink_samples
 
     if max_samples is not None and max_samples < 1:
         raise UsageError(f"--max-samples must be >= 1, got {max_samples}")
-    model = FlightFDD.load(model_path)
-    monitor = LiveMonitor(model, background=True)  # explanations off the sample path
-    for note in monitor.notes:
-        click.echo(f"note: {note}", err=True)
-    needs_setpoint = "error" in model.angles_used_.values()
-    stream = mavlink_samples(url, timeout=timeout, first_timeout=wait, max_samples=max_samples, n_motors=monitor.n_motors,
-                             battery_voltage=battery_voltage, system=system, needs_setpoint=needs_setpoint,
-                             setpoint_wait_s=setpoint_wait)
+    models = _Models(model_paths)
+    watched = list(dict.fromkeys([*systems, *models.by_system]))
+    several = all_systems or len(watched) > 1
+    if not several or all_systems:  # every vehicle that may appear has a model
+        models.require(watched[0] if watched and not all_systems else None)
+    proto = models.default or next(iter(models.by_system.values()))
+    n_motors = {m.airframe_.n_motors for m in models.all()}
+    if len(n_motors) > 1:
+        raise UsageError(f"the models are for vehicles of {sorted(n_motors)} motors: one link's vehicles are scored "
+                         "with models of one motor count")
+    stream = mavlink_samples(url, timeout=timeout, first_timeout=wait, max_samples=max_samples,
+                             n_motors=proto.airframe_.n_motors, battery_voltage=battery_voltage,
+                             system=None if several or not watched else watched[0],
+                             needs_setpoint=any("error" in m.angles_used_.values() for m in models.all()),
+                             setpoint_wait_s=setpoint_wait, vehicles=("all" if all_systems else watched) if several
+                             else None)
     if notify and stream.recorded:
         stream.close()
         raise UsageError("--notify needs a link to send on; a recorded .tlog has none")
-    notifier = Notifier(stream.conn) if notify else None
+    watches = {}
 
-    def emit(events):
-        for event in events:
-            if as_json:
-                click.echo(dumps("live", event.to_dict()))
-            else:
-                click.echo(f"t={event.t:8.2f} s  {event.kind.upper():7s} {event.message}")
-            if notifier is not None:
-                notifier.notify(event.to_dict(), stream.link.system)
+    def watch(system):
+        if system not in watches:
+            watches[system] = _Watch(models.require(system), stream, system if several else None, notify, as_json)
+        return watches[system]
 
-    error, interrupted, rate_checked = None, False, False
+    single = watched[0] if watched else None  # the one vehicle's key when there is one
+    for system in watched if several else [single]:
+        watch(system)
+    error, interrupted = None, False
     with stream:
         try:
-            click.echo(f"listening on {url} (stages {', '.join(monitor.stages)})", err=True)  # the port is bound
-            for sample in stream:
-                if notifier is not None:
-                    notifier.tick(sample["t"], stream.link.system)
-                emit(monitor.update(sample))
-                if not rate_checked and stream.rate_hz is not None:
-                    rate_checked = True
-                    check_rate(stream.rate_hz, model.rate_hz_)
+            stages = sorted({s for w in watches.values() for s in w.monitor.stages})
+            click.echo(f"listening on {url} (stages {', '.join(stages)})", err=True)  # the port is bound
+            for item in stream:
+                system, sample = item if several else (single, item)
+                watch(system).update(sample)
         except QuadfddError as exc:  # refused or stopped by the stream: the summary first, then the error
             if not stream.received_any:
                 raise
             error = exc
         except KeyboardInterrupt:  # Ctrl-C ends a live session: its summary, then exit 130
             interrupted = True
-        emit(monitor.close())
-        if notifier is not None:
-            notifier.close(stream.link.system)
-    summary = _summary(monitor, stream, notifier)
-    if as_json:
-        click.echo(dumps("live", {"kind": "summary", **summary}))
-    else:
-        _print_summary(summary)
+        for w in watches.values():
+            w.close()
+    for w in watches.values():
+        w.print_summary()
+    if several:
+        link = {"kind": "link", **stream.link.summary()}
+        if as_json:
+            click.echo(dumps("live", link))
+        else:
+            click.echo(f"link: vehicles {', '.join(map(str, link['vehicles'])) or 'none'}; {link['undecodable']} "
+                       f"undecodable; ignored {sum(link['other_systems'].values())} from other systems, "
+                       f"{link['before_vehicle']} before a vehicle's HEARTBEAT")
     if error is not None:
         raise error
     if interrupted:
         raise KeyboardInterrupt
+
+
+class _Models:
+    """The models of ``--model [SYS=]FILE``: the default one and one per system id, each file loaded once."""
+
+    def __init__(self, given):
+        from quadfdd.diagnosis.flight import FlightFDD
+        from quadfdd.errors import UsageError
+
+        self.default, self.by_system, loaded = None, {}, {}
+        for option in given:
+            head, sep, tail = option.partition("=")
+            system, path = (int(head), tail) if sep and head.strip().isdigit() else (None, option)
+            if system is not None and not 1 <= system <= 255:
+                raise UsageError(f"--model {option}: a MAVLink system id is 1..255")
+            if system is None and self.default is not None:
+                raise UsageError(f"--model {option}: one model without SYS= serves every other vehicle; give the "
+                                 "others as SYS=FILE")
+            if path not in loaded:
+                loaded[path] = FlightFDD.load(path)
+            if system is None:
+                self.default = loaded[path]
+            else:
+                self.by_system[system] = loaded[path]
+
+    def all(self) -> list:
+        return [m for m in (self.default, *self.by_system.values()) if m is not None]
+
+    def require(self, system):
+        """The model of `system` (its own, else the default); a usage error when there is none."""
+        from quadfdd.errors import UsageError
+
+        model = self.by_system.get(system, self.default)
+        if model is None:
+            raise UsageError(f"no model for system {system}: give --model FILE for the vehicles without SYS=FILE")
+        return model
+
+
+class _Watch:
+    """One vehicle of the session: its live monitor, its view of the stream, what it tells and prints."""
+
+    def __init__(self, model, stream, system, notify: bool, as_json: bool):
+        from quadfdd.diagnosis.live import LiveMonitor
+        from quadfdd.io.mavlink_notify import Notifier
+        from quadfdd.io.mavlink_vehicles import vehicle_stream
+
+        self.model, self.system, self.as_json = model, system, as_json
+        self.stream = stream if system is None else vehicle_stream(stream, system)
+        self.monitor = LiveMonitor(model, background=True)  # explanations off the sample path
+        for note in self.monitor.notes:
+            click.echo(f"{self._who()}note: {note}", err=True)
+        self.notifier = Notifier(stream.conn) if notify else None
+        self.rate_checked = False
+
+    def _who(self) -> str:
+        return "" if self.system is None else f"system {self.system}: "
+
+    def update(self, sample) -> None:
+        if self.notifier is not None:
+            self.notifier.tick(sample["t"], self.stream.link.system)
+        self.emit(self.monitor.update(sample))
+        if not self.rate_checked and self.stream.rate_hz is not None:
+            self.rate_checked = True
+            check_rate(self.stream.rate_hz, self.model.rate_hz_)
+
+    def emit(self, events) -> None:
+        for event in events:
+            if self.as_json:
+                click.echo(dumps("live", {**event.to_dict(), **({} if self.system is None else {"system": self.system})}))
+            else:
+                click.echo(f"{self._who()}t={event.t:8.2f} s  {event.kind.upper():7s} {event.message}")
+            if self.notifier is not None:
+                self.notifier.notify(event.to_dict(), self.stream.link.system)
+
+    def close(self) -> None:
+        self.emit(self.monitor.close())
+        if self.notifier is not None:
+            self.notifier.close(self.stream.link.system)
+
+    def print_summary(self) -> None:
+        summary = _summary(self.monitor, self.stream, self.notifier)
+        if self.as_json:
+            click.echo(dumps("live", {"kind": "summary", **({} if self.system is None else {"system": self.system}),
+                                      **summary}))
+        else:
+            if self.system is not None:
+                click.echo(f"system {self.system}:")
+            _print_summary(summary)
 
 
 def check_rate(stream_hz: float, model_hz: float) -> None:

@@ -51,6 +51,7 @@ from quadfdd.errors import QuadfddError, require
 from quadfdd.io.conversions import RPM_TO_RAD_S, nearest_turn, pwm_to_unit, quaternion_to_euler
 from quadfdd.io.mavlink_link import Link
 from quadfdd.io.mavlink_systems import heartbeat_is_autopilot
+from quadfdd.io.mavlink_vehicles import Vehicles
 from quadfdd.vehicle.motor import MotorLag
 
 MESSAGES = ["ATTITUDE", "SERVO_OUTPUT_RAW", "SYS_STATUS", "BATTERY_STATUS", "HEARTBEAT",
@@ -310,7 +311,7 @@ class SampleAssembler:
 def mavlink_samples(url: str = "udpin:127.0.0.1:14550", *, timeout: float = 5.0, first_timeout=None,
                     max_samples=None,
                     n_motors: int = 4, pwm_range=None, motor_model=None, battery_voltage=None, system=None,
-                    needs_setpoint: bool = False, setpoint_wait_s: float = SETPOINT_WAIT_S):
+                    needs_setpoint: bool = False, setpoint_wait_s: float = SETPOINT_WAIT_S, vehicles=None):
     """Canonical samples of one vehicle from a live MAVLink stream, as they arrive.
 
     The connection is opened (the UDP port bound) when this function is called; the returned
@@ -331,6 +332,8 @@ def mavlink_samples(url: str = "udpin:127.0.0.1:14550", *, timeout: float = 5.0,
         The vehicle's system id; default the first autopilot heard.
     needs_setpoint, setpoint_wait_s
         See `SampleAssembler`.
+    vehicles : collection of int, or "all", optional
+        Several vehicles (`mavlink_vehicles.Vehicles`): the stream yields (system, sample).
 
     Raises
     ------
@@ -345,6 +348,8 @@ def mavlink_samples(url: str = "udpin:127.0.0.1:14550", *, timeout: float = 5.0,
     link = Link(system)
     assembler = SampleAssembler(n_motors, pwm_range, motor_model, battery_voltage, needs_setpoint=needs_setpoint,
                                 setpoint_wait_s=setpoint_wait_s)
+    if vehicles is not None:  # one router stands for the link and the assembler of every vehicle
+        link = assembler = Vehicles(vehicles, assembler)
     recorded = recorded_stream(url)
     try:
         conn = mavutil.mavlogfile(str(url)) if recorded else mavutil.mavlink_connection(url)
