@@ -25,6 +25,7 @@ class Default:
     ----------
     target : str
     name : str
+        A parameter of `target`, or ``part__name`` of an estimator's default part.
     cli : callable, optional
         The option's value for the library's default (e.g. None -> 0 for "0 turns it off").
     """
@@ -41,6 +42,8 @@ class Default:
         obj = importlib.import_module(module)
         for part in qualname.split("."):
             obj = getattr(obj, part)
+        if "__" in self.name:  # a part's parameter (``part__name``): the default part's, as built by the class
+            return obj().get_params(deep=True)[self.name]
         param = inspect.signature(obj).parameters[self.name]
         if param.default is inspect.Parameter.empty:
             raise TypeError(f"{self.target} parameter {self.name!r} has no default")
@@ -68,6 +71,8 @@ def source_default(target: str, name: str):
     tree = _tree(module)
     if tree is None:
         return UNKNOWN
+    if "__" in name:
+        return _part_default(tree, module, qualname, *name.split("__", 1))
     node = tree
     for part in qualname.split("."):
         node = next((n for n in node.body if isinstance(n, (ast.ClassDef, ast.FunctionDef)) and n.name == part), None)
@@ -88,6 +93,29 @@ def source_default(target: str, name: str):
     for arg, default in zip(args.kwonlyargs, args.kw_defaults):
         if arg.arg == name and default is not None:
             return _literal(default, module)
+    return UNKNOWN
+
+
+def _part_default(tree, module: str, qualname: str, part: str, name: str):
+    """The default of parameter `name` of the part `part` that class `qualname`'s ``__init__`` builds
+    (``self.part = Part(name=...) if part is None else part``): the keyword given there, else the part
+    class's own default."""
+    cls = next((n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == qualname), None)
+    init = None if cls is None else next(
+        (n for n in cls.body if isinstance(n, ast.FunctionDef) and n.name == "__init__"), None)
+    for stmt in ast.walk(init) if init is not None else ():
+        if not (isinstance(stmt, ast.Assign) and any(isinstance(t, ast.Attribute) and t.attr == part
+                                                     for t in stmt.targets)):
+            continue
+        call = stmt.value.body if isinstance(stmt.value, ast.IfExp) else stmt.value
+        if not (isinstance(call, ast.Call) and isinstance(call.func, ast.Name)):
+            return UNKNOWN
+        given = next((k.value for k in call.keywords if k.arg == name), None)
+        if given is not None:
+            return _literal(given, module)
+        source = next((s.module for s in tree.body if isinstance(s, ast.ImportFrom) and s.module and s.level == 0
+                       and any((a.asname or a.name) == call.func.id for a in s.names)), module)
+        return source_default(f"{source}:{call.func.id}", name)
     return UNKNOWN
 
 

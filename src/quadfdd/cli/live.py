@@ -82,7 +82,8 @@ def live_command(url, model_paths, systems, all_systems, notify, max_samples, ti
     with stream:
         try:
             stages = sorted({s for w in watches.values() for s in w.monitor.stages})
-            click.echo(f"listening on {url} (stages {', '.join(stages)})", err=True)  # the port is bound
+            doing = f"reading the recorded {url}" if stream.recorded else f"listening on {url}"  # the port is bound
+            click.echo(f"{doing} (stages {', '.join(stages)})", err=True)
             for item in stream:
                 system, sample = item if several else (single, item)
                 watch(system).update(sample)
@@ -159,7 +160,7 @@ class _Watch:
         self.monitor = LiveMonitor(model, background=True)  # explanations off the sample path
         for note in self.monitor.notes:
             click.echo(f"{self._who()}note: {note}", err=True)
-        self.notifier = Notifier(stream.conn) if notify else None
+        self.notifier = Notifier(stream.conn, send=self.stream.send_to_vehicle) if notify else None
         self.rate_checked = False
 
     def _who(self) -> str:

@@ -30,10 +30,12 @@ from quadfdd.diagnosis.alarm import AlarmRule
 from quadfdd.diagnosis.calibrator import Calibrator
 from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
 from quadfdd.diagnosis.result import Diagnosis, StageResult
+from quadfdd.diagnosis.rules import first_persistent
 from quadfdd.diagnosis.run_window import RunWindow
-from quadfdd.diagnosis.stages import first_stretch, score_stage
+from quadfdd.diagnosis.stages import score_stage
 from quadfdd.diagnosis.variables import channel_of, component_of
-from quadfdd.errors import NotFittedError, QuadfddError
+from quadfdd.errors import QuadfddError
+from quadfdd.estimator import check_is_fitted
 from quadfdd.io.dataset import check_columns, runs_of
 from quadfdd.model.secondary import AXES, per_run_gradient, tau_names
 from quadfdd.vehicle.params import HoverParams
@@ -69,6 +71,9 @@ class SingleLevelPCA:
     monitor_ : PCAMonitor
     """
 
+    _fitted_attribute = "monitor_"
+    _fit_hint = "call fit(healthy) first"
+
     def __init__(self, params: HoverParams | None = None, decimate=1, persistence=3, alpha=0.99,
                  n_components=0.90, contribution="paper"):
         self.params = params
@@ -96,8 +101,7 @@ class SingleLevelPCA:
 
     def diagnose(self, data: pd.DataFrame) -> list[Diagnosis]:
         """One `Diagnosis` per run: detection stage, channel, component type and component."""
-        if not hasattr(self, "monitor_"):
-            raise NotFittedError("SingleLevelPCA is not fitted: call fit(healthy) first")
+        check_is_fitted(self)
         feats = self.features_.features(data)
         return [self._diagnose_run(int(r), run) for r, run in runs_of(feats)]
 
@@ -145,6 +149,9 @@ class PriorResidualDetector:
         α-quantile over healthy training samples of max |standardised residual|.
     """
 
+    _fitted_attribute = "limit_"
+    _fit_hint = "call fit(healthy) first"
+
     def __init__(self, params: HoverParams | None = None, decimate=1, window=10, alpha=0.99, persistence=3):
         self.params = params
         self.window = window
@@ -185,15 +192,14 @@ class PriorResidualDetector:
 
     def diagnose(self, data: pd.DataFrame) -> list[Diagnosis]:
         """One `Diagnosis` per run: detection and channel only."""
-        if not hasattr(self, "limit_"):
-            raise NotFittedError("PriorResidualDetector is not fitted: call fit(healthy) first")
+        check_is_fitted(self)
         res = self._residual(data)
         return [self._diagnose_run(int(r), run) for r, run in runs_of(res)]
 
     def _diagnose_run(self, run_id: int, run: pd.DataFrame) -> Diagnosis:
         z = np.abs((run[[f"r_{ax}" for ax in AXES]].to_numpy() - self.center_) / self.scale_)
         stat = z.max(axis=1)
-        first = first_stretch(stat > self.limit_, self.persistence)
+        first = first_persistent(stat > self.limit_, self.persistence)
         st = StageResult(variables=[f"r_{ax}" for ax in AXES], t2=stat.tolist(), spe=[0.0] * len(stat),
                          t2_limit=self.limit_, spe_limit=0.0, alarmed=first is not None, first_alarm=first,
                          strength=float(np.mean(stat[first or 0:]) / self.limit_), statistic="t2")
