@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from collections import deque
 
+from quadfdd.io.mavlink_receive import parse_datagram
 from quadfdd.io.mavlink_replay import pack
 
 
@@ -24,7 +25,6 @@ class ReplayConnection:
 
         senders = {}
         parser = ml.MAVLink(None)
-        parser.robust_parsing = True  # a damaged datagram is BAD_DATA, as on a real link
         self.queue = deque()
         self.written = []
         self.mav = ml.MAVLink(self, srcSystem=255, srcComponent=0)  # what `--notify` sends through
@@ -35,7 +35,7 @@ class ReplayConnection:
                 key, m = (m[:2], m[2]) if isinstance(m, tuple) else ((1, 1), m)
                 sender = senders.setdefault(key, ml.MAVLink(None, srcSystem=key[0], srcComponent=key[1]))
                 data = pack(m, sender)
-            self.queue.extend(parser.parse_buffer(data) or [])
+            self.queue.extend(parse_datagram(parser, data))  # each datagram parsed afresh, as over UDP
         self.closed = False
 
     def recv_match(self, type=None, blocking=False, timeout=None):  # noqa: A002 - pymavlink's name
@@ -64,3 +64,21 @@ def replay(monkeypatch, messages) -> list:
 
     monkeypatch.setattr(mavutil, "mavlink_connection", connect)
     return opened
+
+
+def write_vehicles_tlog(flights: dict, path) -> None:
+    """A telemetry log of several vehicles on one link: `flights` maps a system id to its rounds ((t,
+    messages), `quadfdd.io.mavlink_replay.flight_rounds`); the rounds of all of them in time order, each
+    vehicle's packed by its own sender (its own sequence numbers)."""
+    import struct
+
+    from pymavlink.dialects.v20 import ardupilotmega as ml
+
+    merged = sorted(((t, system, msgs) for system, rounds in flights.items() for t, msgs in rounds),
+                    key=lambda r: (r[0], r[1]))
+    senders = {system: ml.MAVLink(None, srcSystem=system, srcComponent=1) for system in flights}
+    with open(path, "wb") as fh:
+        for t, system, msgs in merged:
+            stamp = struct.pack(">Q", int(round(t * 1e6)))
+            for msg in msgs:
+                fh.write(stamp + pack(msg, senders[system]))

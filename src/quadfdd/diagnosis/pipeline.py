@@ -30,8 +30,8 @@ from quadfdd.diagnosis.result import Diagnosis, StageResult
 from quadfdd.diagnosis.rules import RuleLimits
 from quadfdd.diagnosis.run_window import RunWindow
 from quadfdd.diagnosis.stages import STAGES, StageVariables, score_stage
-from quadfdd.errors import DamagedModelError, NotFittedError, OutdatedModelError, QuadfddError
-from quadfdd.estimator import Instance, Options, ParamsMixin
+from quadfdd.errors import DamagedModelError, OutdatedModelError, QuadfddError
+from quadfdd.estimator import Instance, Options, ParamsMixin, check_is_fitted
 from quadfdd.io.dataset import check_dataset, is_simulated, positions_in_runs, run_order, run_rows, sample_period
 from quadfdd.io.persist import Saved, nest, unnest
 from quadfdd.jsonutil import all_finite
@@ -101,6 +101,9 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
     _parameter_constraints = {"params": [None, Instance(HoverParams)], "centering": [Options(*CENTERINGS)],
                               **{name: [Instance(part)] for name, part in PARTS.items()}}
 
+    _fitted_attribute = "monitors_"
+    _fit_hint = "call fit(healthy) or load a model file first"
+
     def __init__(self, params: HoverParams | None = None, monitor=None, variables=None, centering="trajectory",
                  window=None, alarm=None, calibrator=None, namer=None):
         self.params = params
@@ -129,6 +132,9 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
         fitted on the *other* flights only, so that the calibrated limits hold the flight-to-flight
         differences a new flight will show, not only the variation within one flight."""
         self._validate_params()
+        if self.alarm.persistence_s is not None:
+            raise QuadfddError("DoubleGranularityFDD: give the alarm's persistence in samples (alarm__persistence); "
+                               "alarm__persistence_s is for flight logs (FlightFDD)")
         self._check_input(healthy)
         min_samples = self.window.min_samples
         sizes = healthy.groupby(schema.RUN).size() if schema.RUN in healthy.columns else pd.Series({0: len(healthy)})
@@ -177,7 +183,7 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
         The detection stage sees them as deviations from the healthy trajectory
         (``centering="trajectory"``, `detection_features`); the other stages as they are.
         """
-        self._check_fitted_secondary()
+        check_is_fitted(self, "secondary_")
         return self._raw_features(frame)
 
     def detection_features(self, features: pd.DataFrame) -> pd.DataFrame:
@@ -222,14 +228,6 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
             out.append("the detection stage uses one global mean: trajectory centering needs at least 3 healthy "
                        "training runs that start alike")
         return out
-
-    def _check_fitted_secondary(self):
-        if not hasattr(self, "secondary_"):
-            raise NotFittedError("DoubleGranularityFDD is not fitted: call fit(healthy) or load a model file first")
-
-    def _check_fitted(self):
-        if not hasattr(self, "monitors_"):
-            raise NotFittedError("DoubleGranularityFDD is not fitted: call fit(healthy) or load a model file first")
 
     # ------------------------------------------------------------------------- diagnose
     def diagnose(self, data: pd.DataFrame, progress=None) -> list[Diagnosis]:
