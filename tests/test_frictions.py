@@ -74,7 +74,9 @@ def test_a_real_ardupilot_log_exports_and_fits(tmp_path):
     pytest.importorskip("pymavlink")
     folder = DATA / "ardupilot_cutprop"
     text, runs = _export_fit_diagnose(tmp_path, folder / "hover_good_prop_1.BIN", folder / "hover_25mm_cut_1.BIN")
-    assert "data at 10 Hz, every sample kept (10 Hz)" in text and "motor (effectiveness, 4 variables" in text
+    # the motor stage: the trim ratios and, as the healthy allocation model with the motor lag explains at
+    # least MIN_R2 of this log's angular acceleration, the effectiveness losses too (4 + 4 variables)
+    assert "data at 10 Hz, every sample kept (10 Hz)" in text and "motor (effectiveness, 8 variables" in text
     assert "note: stage 'rotor' is absent" in text and "--log-rate" not in text
     # one exported log is one run: the run-level budget cannot be calibrated, and the verdict says so
     assert runs[0]["status"] == "inconclusive" and "calibrated" in runs[0]["reason"]

@@ -207,3 +207,15 @@ def test_the_checks_see_a_loop_a_private_name_and_a_reader_using_the_simulator(t
                                          "quadfdd.model.m imports quadfdd.plant._fast"]
     assert violations(tmp_path) == ["quadfdd.io.reader imports quadfdd.plant.sim "
                                     "(quadfdd.io stays apart from quadfdd.plant)"]
+
+
+def test_the_architecture_names_only_modules_that_exist():
+    """Every ``name.py`` docs/architecture.md names is a module of the package, a test or a benchmark."""
+    import re
+
+    root = SRC.parent
+    text = (root / "docs" / "architecture.md").read_text(encoding="utf-8")
+    known = {p.name for folder in ("src", "tests", "benchmarks") for p in (root / folder).rglob("*.py")}
+    known |= {str(p.relative_to(root / folder)) for folder in ("src/quadfdd", ".") for p in (root / folder).rglob("*.py")}
+    assert sorted({n for n in re.findall(r"`([\w/]+\.py)`", text) if n not in known and n.split("/")[-1] not in known}) == []
+

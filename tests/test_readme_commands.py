@@ -21,6 +21,7 @@ from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
+from scipy import stats
 
 import flight_sim as fs
 from quadfdd.cli import main
@@ -216,9 +217,29 @@ def scenario_chain(workdir):
     assert_page_reads(workdir / "diag" / "index.html")
 
 
+def _table_rows(lines: list[str]) -> list[dict]:
+    """The rows of the first table of a command's output, by the header's column names (cells may be blank)."""
+    starts = [m.start() for m in re.finditer(r"\S+", lines[0])]
+    rows = []
+    for line in lines[1:]:
+        if not line.strip():
+            break
+        cells = [line[a:b].strip() for a, b in zip(starts, [*starts[1:], None])]
+        rows.append(dict(zip(lines[0].split(), cells)))
+    return rows
+
+
 def scenario_evaluate(workdir):
     table, as_json = (invoke(args).stdout for args in _runs("evaluate"))
-    assert "false alarms" in table.splitlines()[0] or "false" in table
+    rows = _table_rows(table.splitlines())
+    assert {"paper", "residual", "single-pca", "prior-residual"} <= {r["method"] for r in rows}
+    for row in rows:  # k of n healthy runs alarmed, and its exact interval from the beta quantiles
+        n, rate = int(row["healthy_runs"]), float(row["false_alarm_rate"])
+        k = round(rate * n)
+        assert n == 2 and abs(rate - k / n) < 0.005, row
+        lo, hi = (float(v) for v in row["false_alarm_ci95"].strip("[]").split(","))
+        assert abs(lo - (stats.beta.ppf(0.025, k, n - k + 1) if k else 0.0)) < 0.005, row
+        assert abs(hi - (stats.beta.ppf(0.975, k + 1, n - k) if k < n else 1.0)) < 0.005, row
     doc = valid(as_json)
     assert doc["command"] == "evaluate" and doc["results"]["rows"]
     assert valid(workdir / "evaluation" / "evaluation.json")["results"]["rows"] == doc["results"]["rows"]
@@ -249,7 +270,9 @@ def scenario_logs(workdir):
     assert _verdict_lines(outputs["log", 0]) == ["flight.ulg"]
     assert (workdir / "model.zip").is_file()
     fleet = outputs["fleet", 2].splitlines()
-    assert [line.split()[0] for line in fleet[1:3]] == ["x.ulg", "flight.ulg"]  # sorted by path: logs/a/x.ulg first and "2 scored, 0 not scored" in fleet[-1]
+    # sorted by path: logs/a/x.ulg first; both scored
+    assert [line.split()[0] for line in fleet[1:3]] == ["x.ulg", "flight.ulg"]
+    assert fleet[-1].startswith("2 scored, 0 not scored"), fleet[-1]
     as_json = invoke(["log", "flight.ulg", "--json"]).stdout
     assert valid(as_json)["logs"][0]["source"] == "flight.ulg"
 

@@ -227,7 +227,7 @@ def _training_advice() -> str:
     """What a log scored on its own first seconds needs for a calibrated verdict: healthy flights to train on."""
     from quadfdd.diagnosis.calibration import MIN_GROUPS
 
-    need = MIN_GROUPS * Default(FLIGHT_FDD, "block_s")()
+    need = MIN_GROUPS * Default(FLIGHT_FDD, "calibrator__block_s")()
     return (f"; give --train with healthy flights of this vehicle, at least {need / 60:g} min ({need:g} s) of "
             "steady flight in all")
 

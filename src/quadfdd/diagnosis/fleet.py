@@ -158,11 +158,9 @@ def diagnose_fleet(paths, model=None, train_seconds: float = SELF_TRAIN_S, *, re
     return FleetResult(scores, errors, executor_name(executor))
 
 
-#: a local Dask cluster pays when the serial work left after the first log exceeds this (s). Measured by
-#: benchmarks/fleet_executor.py on 2 shared cores at load 10-17: the 7 ArduPilot logs 6.3 s serially, 74 s
-#: on a 2-worker cluster (its start 4.3 s); the 6 RflyMAD logs 25 s serially, 80 s on the cluster (start
-#: 13 s): about 55 s beyond the serial work (start, each worker's imports, the logs and model shipped),
-#: which two workers win back only past about 110 s of serial work
+#: a local Dask cluster pays when the serial work left after the first log exceeds this (s): its start, each
+#: worker's imports and the logs and model shipped cost a fixed time that two workers win back only on long
+#: serial work (`benchmarks/fleet_executor.py` measures it; the README's fleet table)
 DASK_PAYS_S = 120.0
 
 

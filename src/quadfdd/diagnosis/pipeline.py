@@ -55,9 +55,9 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
         ``PCAMonitor(n_components=0.90, alpha=0.99, t2_limit="empirical", spe_limit="empirical")``: the
         empirical α-quantiles of the training statistics. Closed-loop hover data (a deterministic start
         transient, quantised angles, products of rates) are far from the i.i.d. Gaussian samples the F
-        and Jackson–Mudholkar limits assume, and with those limits held-out healthy runs alarmed on
-        5.8 % of samples (T²) instead of 1 %; ``t2_limit="f-paper", spe_limit="jackson-mudholkar"``
-        gives the paper's limits.
+        and Jackson–Mudholkar limits assume: with those limits held-out healthy runs alarm on several
+        times the α share of samples (the README's false-alarm table, `quadfdd evaluate`);
+        ``t2_limit="f-paper", spe_limit="jackson-mudholkar"`` gives the paper's limits.
     variables : StageVariables, optional
         The fine-level variable set and where the secondary variables come from (default
         ``StageVariables()``: the per-actuator residuals, the physics torques).

@@ -38,9 +38,9 @@ holds the weight, so trim says little there).
 
 Which one speaks: both are computed. The fine level's ``fine="effectiveness"`` monitors the losses
 r_eff_i = max(0, 1 − ê_i) (the RLS bank) when the healthy model is `informative` (it explains at
-least `MIN_R2` of the angular acceleration with the airframe's signs: the simulated stand at
-500 Hz, 0.47; RflyMAD's hardware-in-the-loop logs at 222 Hz, 0.24-0.44; not the 10-20 Hz logs,
-0-0.25), and, on free-flying vehicles, r_trim_i = max(0, 1 − ê_trim,i). Only losses: under
+least `MIN_R2` of the angular acceleration with the airframe's signs: fast logs do, 10-20 Hz logs
+differentiate the rates too coarsely; `benchmarks/flight_cv.py` sweeps `MIN_R2` over the shared logs),
+and, on free-flying vehicles, r_trim_i = max(0, 1 − ê_trim,i). Only losses: under
 "motor i changed" a torque deficit is explained as well by one motor losing as by its opposite
 partner gaining, and a propeller or a motor does not gain effectiveness.
 """

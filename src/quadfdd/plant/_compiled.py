@@ -14,7 +14,8 @@ order. The reference `x_ref` is (n_refs, 1 or n_runs, 6): constant or one per co
 every run or one per run. The numpy loop is the reference it is tested against (1e-10). Plain (not
 ``parallel``) numba that releases the GIL: the caller splits the runs over threads. numpy's error
 model: a division by zero gives inf or NaN as in the numpy loop, and no check of each divisor stands
-in the way of running the lanes' divisions side by side (8.0 -> 10.4 M samples/s, the same numbers).
+in the way of running the lanes' divisions side by side (the same numbers, faster: `benchmarks/simulate.py`
+measures the loop, the README's performance table holds what it measured).
 """
 
 from __future__ import annotations
@@ -26,8 +27,8 @@ from quadfdd.plant import controller, dynamics, faults
 from quadfdd.vehicle import sensors
 
 N_BODY = 6
-#: runs stepped side by side (1000 runs: 6.7 -> 10.2 M samples/s against one run at a time; one run
-#: alone 1.1 -> 0.74 M/s, the lanes' loops then cost more than they overlap)
+#: runs stepped side by side: many runs gain from overlapping their arithmetic, one run alone loses (the
+#: lanes' loops then cost more than they overlap); `benchmarks/simulate.py` measures both
 LANES = 128
 
 
