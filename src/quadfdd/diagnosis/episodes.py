@@ -9,24 +9,28 @@ for the scorer to act on in time order.
 
 from __future__ import annotations
 
+import functools
+import sys
 from dataclasses import dataclass
 
 import numpy as np
 
+from quadfdd.diagnosis import rules
 from quadfdd.diagnosis.rules import (
     ALARM,
     CLEAR,
     SLOW_FILL,
     RuleLimits,
     TrailingWindow,
-    mean_episodes,
     mean_state,
-    persistence,
     persistence_state,
     sample_span,
-    trailing_mean_in_time,
 )
 from quadfdd.diagnosis.verdict import Episode
+
+#: a chunk this long runs the compiled cores even when numba is not loaded yet (loading it costs about what
+#: the plain loops take for this many samples); once loaded, every chunk runs them
+COMPILED_MIN_SAMPLES = 200_000
 
 #: the stage each rule watches
 STAGE_OF_RULE = {"fast": "detection", "slow": "detection", "motor": "motor"}
@@ -53,7 +57,7 @@ class PersistentRule:
         self.open: Episode | None = None
 
     def run(self, t, value) -> list[RuleEvent]:
-        code, start, peak = persistence(t, value, self.k, self.span, self.state)
+        code, start, peak = cores(len(t)).persistence(t, value, self.k, self.span, self.state)
         out = []
         for i in np.flatnonzero(code):
             if code[i] == ALARM:
@@ -83,8 +87,9 @@ class MeanRule:
         """(the mean at every sample, NaN while the window is short; the events)."""
         self.window.reserve(len(t))
         w = self.window
-        mean = trailing_mean_in_time(t, value, self.window_s, self.need, w.times, w.values, w.state)
-        code, peak = mean_episodes(mean, self.limit, self.state)
+        core = cores(len(t))
+        mean = core.trailing_mean_in_time(t, value, self.window_s, self.need, w.times, w.values, w.state)
+        code, peak = core.mean_episodes(mean, self.limit, self.state)
         out = []
         for i in np.flatnonzero(code):
             if code[i] == ALARM:
@@ -135,3 +140,20 @@ class FlightRules:
 
     def open_episodes(self) -> list[Episode]:
         return [r.open for r in (self.fast, *self.means.values()) if r.open is not None]
+
+
+def cores(n: int):
+    """The rules' cores for a chunk of `n` samples: compiled (`quadfdd.diagnosis.rules_compiled`, the same
+    functions) when numba is loaded or the chunk is long, else the plain loops of `quadfdd.diagnosis.rules`."""
+    if "numba" in sys.modules or n >= COMPILED_MIN_SAMPLES:
+        return _compiled() or rules
+    return rules
+
+
+@functools.cache
+def _compiled():
+    try:
+        from quadfdd.diagnosis import rules_compiled
+    except ImportError:
+        return None
+    return rules_compiled

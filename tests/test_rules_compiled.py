@@ -1,0 +1,67 @@
+"""The rules' cores compiled by numba (`quadfdd.diagnosis.rules_compiled`) equal the plain loops of
+`quadfdd.diagnosis.rules`, bit for bit, fed a whole flight, chunks of it or one sample at a time."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from quadfdd.diagnosis import episodes, rules
+
+compiled = pytest.importorskip("quadfdd.diagnosis.rules_compiled")  # numba is in the test extra
+
+
+def _flight(seed=0, n=3000, dt=0.0045):
+    rng = np.random.default_rng(seed)
+    t = np.cumsum(dt * (1 + 0.2 * rng.uniform(-1, 1, n)))  # a jittered stream
+    value = np.exp(rng.normal(-0.2, 0.7, n) + np.where(np.arange(n) > n // 2, 0.6, 0.0))
+    return t, value
+
+
+def _chunks(n, how, rng):
+    if how == "whole":
+        return [slice(0, n)]
+    if how == "one":
+        return [slice(i, i + 1) for i in range(n)]
+    cuts = np.sort(rng.choice(np.arange(1, n), size=40, replace=False))
+    return [slice(a, b) for a, b in zip(np.r_[0, cuts], np.r_[cuts, n])]
+
+
+def _run(core, t, value, pieces):
+    """Every core over the pieces, each carrying its state: (persistence outputs, mean, mean rule outputs)."""
+    state, window, mstate = rules.persistence_state(), rules.TrailingWindow(8), rules.mean_state()
+    out = {"code": [], "start": [], "peak": [], "mean": [], "mcode": [], "mpeak": []}
+    for p in pieces:
+        code, start, peak = core.persistence(t[p], value[p], 22, rules.sample_span(22, 0.0045), state)
+        window.reserve(len(t[p]))
+        mean = core.trailing_mean_in_time(t[p], value[p], 2.0, 350.0, window.times, window.values, window.state)
+        mcode, mpeak = core.mean_episodes(mean, 1.4, mstate)
+        for key, v in zip(out, (code, start, peak, mean, mcode, mpeak)):
+            out[key].append(v)
+    return {k: np.concatenate(v) for k, v in out.items()}, state, window.state, mstate
+
+
+@pytest.mark.parametrize("how", ["whole", "chunks", "one"])
+def test_the_compiled_cores_are_the_plain_loops(how):
+    t, value = _flight()
+    pieces = _chunks(len(t), how, np.random.default_rng(1))
+    plain, *plain_states = _run(rules, t, value, pieces)
+    fast, *fast_states = _run(compiled, t, value, pieces)
+    assert (plain["code"] == rules.ALARM).any() and (plain["mcode"] == rules.ALARM).any()  # the rules spoke
+    for key in plain:
+        np.testing.assert_array_equal(fast[key], plain[key], err_msg=key)
+    for a, b in zip(plain_states, fast_states):
+        np.testing.assert_array_equal(a, b)
+    whole, *_ = _run(rules, t, value, [slice(0, len(t))])
+    for key in plain:  # and any chunking gives the whole flight's results
+        np.testing.assert_array_equal(plain[key], whole[key], err_msg=key)
+
+
+def test_the_cores_are_chosen_by_chunk_length_until_numba_is_loaded(monkeypatch):
+    import sys
+
+    monkeypatch.delitem(sys.modules, "numba", raising=False)
+    assert episodes.cores(10) is rules
+    assert episodes.cores(episodes.COMPILED_MIN_SAMPLES) is compiled
+    monkeypatch.setitem(sys.modules, "numba", object())
+    assert episodes.cores(1) is compiled
