@@ -174,10 +174,22 @@ def test_simulate_accepts_the_measured_preset(tmp_path):
     from quadfdd.cli import main
 
     out = tmp_path / "d.csv"
+    import pandas as pd
+
+    from quadfdd import schema
+    from quadfdd.vehicle.params import HoverParams, quanser_hover_measured
+
     res = CliRunner().invoke(main, ["simulate", "--healthy-runs", "1", "--runs", "0", "--samples", "5",
                                     "--params", "measured", "--out", str(out)])
     assert res.exit_code == 0, res.output
-    assert out.is_file()
+    frame = pd.read_csv(out)
+    # the rotors start at the steady speed of the preset's base voltage, k_omega * v_base: the measured
+    # rig's 2.84 V, not Table 5's 3.5 V
+    measured, table5 = quanser_hover_measured(), HoverParams()
+    omega0 = frame[[f"{c}_true" for c in schema.rotor_speeds()]].to_numpy()[0]
+    np.testing.assert_allclose(omega0, measured.k_omega * measured.v_base, rtol=1e-9)
+    assert not np.allclose(omega0, table5.k_omega * table5.v_base, rtol=0.05)
+    assert len(frame) == 5
 
 
 @needs_rig
