@@ -158,8 +158,6 @@ class _Watch:
         self.model, self.system, self.as_json = model, system, as_json
         self.stream = stream if system is None else vehicle_stream(stream, system)
         self.monitor = LiveMonitor(model, background=True)  # explanations off the sample path
-        for note in self.monitor.notes:
-            click.echo(f"{self._who()}note: {note}", err=True)
         self.notifier = Notifier(stream.conn, send=self.stream.send_to_vehicle) if notify else None
         self.rate_checked = False
 
