@@ -195,3 +195,38 @@ def test_an_interrupt_dropped_by_c_code_is_raised_again(tmp_path):
     ready, err = interrupted(proc, lambda: proc.stdout.readline().strip())
     assert ready == "ready"
     assert proc.returncode == 130 and err == "Error: interrupted\n", err
+
+
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM], ids=["SIGKILL", "SIGTERM"])
+def test_evaluate_on_a_terminal_leaves_no_process_when_killed(tmp_path, sig):
+    """On a terminal `evaluate` draws a progress bar fed through a manager process, beside its 2 workers:
+    killed or terminated, the command leaves none of the three behind (the manager was an orphan)."""
+    import pty
+    import threading
+
+    master, slave = pty.openpty()
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src") + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    args = [a for a in SMALL_EVALUATION if a != "-q"] + ["--seeds", "2"]
+    proc = subprocess.Popen([sys.executable, "-m", "quadfdd", *args], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+                            stderr=slave, start_new_session=True)
+    os.close(slave)
+
+    def drain():  # the bar must never wait for a full terminal
+        try:
+            while os.read(master, 4096):
+                pass
+        except OSError:
+            pass
+
+    threading.Thread(target=drain, daemon=True).start()
+    try:
+        children = wait_for(lambda: (d := descendants(proc.pid)) and len(d) >= 3 and d,
+                            "evaluate starting its manager and 2 workers", timeout=2 * WAIT_S)
+        proc.send_signal(sig)
+        proc.wait(timeout=WAIT_S)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.stdout.close()
+    wait_for(lambda: not any(alive(p) for p in children), "the manager and the workers ending")
+    os.close(master)

@@ -21,15 +21,20 @@ from quadfdd.errors import QuadfddError
 PARENT_POLL_S = 0.5
 
 
-def die_with_parent() -> None:
+def die_with_parent(parent: int | None = None) -> None:
     """Make this (child) process end when its parent ends, however the parent ends.
+
+    `parent`: the parent's process id as the parent knew it, when it can pass it: a parent killed before
+    this child got here is then noticed too (else the parent is whoever this process has now).
 
     Linux: the kernel sends SIGKILL at the parent's death (``prctl(PR_SET_PDEATHSIG)``; the parent is
     the thread that started this process, which is where the pools here are started from). Elsewhere,
     or where prctl is refused: a daemon thread that exits the process once the parent id changes
     (the orphan is adopted by another process).
     """
-    parent = os.getppid()
+    parent = os.getppid() if parent is None else parent
+    if os.getppid() != parent:  # the parent died before this child got here
+        os._exit(1)
     if sys.platform.startswith("linux") and _parent_death_signal():
         if os.getppid() != parent:  # the parent died before the signal was armed
             os._exit(1)

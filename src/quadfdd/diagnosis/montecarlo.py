@@ -22,6 +22,7 @@ method cannot answer is None (N/A).
 from __future__ import annotations
 
 import functools
+import os
 import time
 from dataclasses import asdict, dataclass, field
 
@@ -39,7 +40,7 @@ from quadfdd.diagnosis.metrics import (
 )
 from quadfdd.errors import QuadfddError, UsageError
 from quadfdd.io.dataset import runs_of
-from quadfdd.parallel import map_units
+from quadfdd.parallel import die_with_parent, map_units
 
 FAULT_CLASSES = ("A", "B", "rotor:1", "rotor:2", "rotor:3", "rotor:4", "motor:1", "motor:2", "motor:3",
                  "motor:4", "sensor:phi")
@@ -222,16 +223,15 @@ def _map_counted(groups, workers: int, progress) -> list:
 
     Each worker puts a 1 on a queue of a manager process after each unit; a thread of this process
     passes them on, so the bar moves per unit while this thread waits for the seeds' results (which
-    end together, two seeds on two workers). The manager ignores Ctrl-C: this process stops the
-    others when it is interrupted.
+    end together, two seeds on two workers). The manager ignores Ctrl-C (this process stops the
+    others when it is interrupted) and ends with this process however it ends (`_manager_setup`).
     """
     import functools
-    import signal
     import threading
     from multiprocessing.managers import SyncManager
 
     manager = SyncManager()
-    manager.start(signal.signal, (signal.SIGINT, signal.SIG_IGN))
+    manager.start(_manager_setup, (os.getpid(),))
     try:
         finished = manager.Queue()
 
@@ -250,6 +250,16 @@ def _map_counted(groups, workers: int, progress) -> list:
         return results
     finally:
         manager.shutdown()
+
+
+def _manager_setup(parent: int) -> None:
+    """The progress manager's start: Ctrl-C is its parent's to handle, and it ends with its parent
+    (SIGTERM or SIGKILL of the command left it running, adopted by init, holding the terminal), also
+    when the parent was killed while this process was starting."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    die_with_parent(parent)
 
 
 # ------------------------------------------------------------------------------ result
