@@ -76,7 +76,14 @@ class _Group(click.Group):
             _SIGINT["handled"] = True
             click.echo("Error: interrupted", err=True)
             sys.exit(EXIT_INTERRUPTED)
+        except MemoryError:  # the command's memory bound (quadfdd.io.memory.bounded), or the machine's
+            from quadfdd.io.memory import out_of_memory
+
+            click.echo(f"Error: {out_of_memory(ctx.params.get('max_memory'))}", err=True)
+            sys.exit(EXIT_RUNTIME)
         except OSError as exc:
+            if exc.errno in _FULL and exc.filename is None:  # the output stream (a file's own write says its name)
+                _output_failed(exc)
             if exc.errno != errno.ENAMETOOLONG:
                 _unexpected(exc)
             # a path over the system's limit (PATH_MAX), wherever it was first used
@@ -90,7 +97,8 @@ class _Group(click.Group):
 
 def _one_line_per_echo(cmd) -> None:
     """Run `cmd`'s own code (and its sub-commands') with strictly escaped output: a value it prints (a file
-    name, a model's notes, a string from a log) cannot start a line of its own (`quadfdd.terminal`)."""
+    name, a model's notes, a string from a log) cannot start a line of its own (`quadfdd.terminal`); and
+    within the memory limit (`quadfdd.io.memory.bounded`, ``--max-memory`` where the command has it)."""
     if isinstance(cmd, click.Group):
         for sub in cmd.commands.values():
             _one_line_per_echo(sub)
@@ -100,11 +108,27 @@ def _one_line_per_echo(cmd) -> None:
 
     @functools.wraps(callback)
     def escaped(*args, **kwargs):
-        with escaped_output(strict=True):
+        from quadfdd.io.memory import bounded
+
+        with escaped_output(strict=True), bounded(kwargs.get("max_memory")):
             return callback(*args, **kwargs)
 
     escaped._escaped = True
     cmd.callback = escaped
+
+
+#: a write that failed for want of room: the disk or the quota is full, the file too large
+_FULL = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
+
+
+def _output_failed(exc: OSError):
+    """The command's output could not be written (stdout on a full disk): one line on stderr, status 1."""
+    try:
+        sys.stderr.write(f"Error: cannot write the output: {exc.strerror or exc}; free some space or write elsewhere\n")
+        sys.stderr.flush()
+    except (OSError, ValueError):
+        pass
+    _exit_now(EXIT_RUNTIME, flush=False)
 
 
 def _unexpected(exc: Exception):
@@ -168,6 +192,16 @@ def run() -> None:
         code = 0
     except SystemExit as exc:
         code = exc.code
+    except OSError as exc:  # click writing its own output (--version, --help) to a full disk
+        if exc.errno in _FULL:
+            _output_failed(exc)
+        raise
+    try:  # what is still buffered: a full disk under stdout is said here, not by the interpreter at exit
+        sys.stdout.flush()
+    except OSError as exc:
+        if exc.errno in _FULL:
+            _output_failed(exc)
+        raise
     except KeyboardInterrupt:  # between the command's own handler and here
         _SIGINT["handled"] = True
         click.echo("Error: interrupted", err=True)
@@ -232,11 +266,11 @@ def _interrupted_at_exit() -> None:
         _exit_now(EXIT_INTERRUPTED)
 
 
-def _exit_now(code: int) -> None:
+def _exit_now(code: int, flush: bool = True) -> None:
     """Flush the output, stop the worker processes this process started, end the process."""
     import multiprocessing
 
-    for stream in (sys.stdout, sys.stderr):
+    for stream in (sys.stdout, sys.stderr) if flush else ():
         try:
             stream.flush()
         except (OSError, ValueError):  # a closed pipe: nothing more can be said

@@ -111,11 +111,12 @@ def expand_train(patterns) -> list[str]:
     all); every pattern must match."""
     import glob
 
+    from quadfdd.diagnosis.fleet import glob_paths
     from quadfdd.errors import UsageError
 
     out = []
     for pat in patterns:
-        hits = sorted(glob.glob(pat, recursive=True)) if glob.has_magic(pat) and not Path(pat).is_file() else [pat]
+        hits = sorted(glob_paths(pat)) if glob.has_magic(pat) and not Path(pat).is_file() else [pat]
         if not hits:
             raise UsageError(f"--train {pat!r} matches no file")
         out += [h for h in hits if h not in out]

@@ -14,6 +14,7 @@ import numpy as np
 from quadfdd import schema
 from quadfdd.diagnosis.calibration import MIN_GROUPS, UNITS, ar_calibrate, calibrate
 from quadfdd.diagnosis.rules import monitor_ratio, persistent_peak, trailing_mean
+from quadfdd.errors import QuadfddError
 from quadfdd.estimator import Interval, Options, ParamsMixin
 from quadfdd.io.dataset import positions_in_runs, sample_period
 from quadfdd.monitoring.trajectory import TrajectoryCentering
@@ -71,6 +72,10 @@ class Calibrator(ParamsMixin):
             need = max(need, int(0.5 * self.block_s * rate))
         names = names[sizes >= need]
         window = fdd.alarm.slow_window(raw)
+        if window is not None and window > len(raw):  # it would size the simulation's buffers, never be full
+            raise QuadfddError(f"the slow window slow_s = {fdd.alarm.slow_s:g} s is {window} samples, more than the "
+                               f"{len(raw)} of the healthy training data: its trailing mean can never be calibrated; "
+                               "give a slow window (--slow-s) shorter than the training flights")
         stages = ["detection"] + (["motor"] if self.unit == "minute" and "motor" in fdd.monitors_ else [])
         held: dict = {stage: [] for stage in stages}
         if len(names) >= MIN_GROUPS:

@@ -9,6 +9,8 @@ an error entry with a one-line reason; the others are still scored.
 from __future__ import annotations
 
 import glob as _glob
+import os
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -64,7 +66,7 @@ def expand_logs(patterns) -> list[str]:
     found: set[str] = set()
     for pattern in patterns:
         matches = [str(pattern)] if Path(pattern).is_file() else sorted(  # 'log[1].ulg' is that file
-            {p for alt in expand_braces(str(pattern)) for p in _glob.glob(alt, recursive=True) if Path(p).is_file()})
+            {p for alt in expand_braces(str(pattern)) for p in glob_paths(alt) if Path(p).is_file()})
         logs = [p for p in matches if Path(p).suffix.lower() in LOG_SUFFIXES]
         if not logs:
             extra = f" ({len(matches)} file(s), none .ulg, .bin or .tlog)" if matches else ""
@@ -72,6 +74,47 @@ def expand_logs(patterns) -> list[str]:
                              "such as 'logs/**/*.ulg' or 'logs/{good,cut}*.BIN'")
         found.update(logs)
     return sorted(found)
+
+
+def glob_paths(pattern: str) -> list[str]:
+    """The paths a glob matches, ``**`` recursing into every folder once, however symbolic links loop.
+
+    Python's recursive glob follows a link to a folder above it round and round (a folder with a link to
+    itself never ends); here each folder (device and inode) is searched once, under the first path that
+    reaches it. Hidden folders are skipped by ``**``, as glob skips them.
+    """
+    parts = Path(pattern).parts
+    if "**" not in parts:
+        return _glob.glob(pattern)
+    k = parts.index("**")
+    head = str(Path(*parts[:k])) if k else "."
+    rest = str(Path(*parts[k + 1:])) if k + 1 < len(parts) else ""
+    out, seen = [], set()
+    for base in (_glob.glob(head) if _glob.has_magic(head) else [head]):
+        for folder in _folders_once(base, seen):
+            hits = glob_paths(os.path.join(folder, rest or "*")) + ([] if rest or folder != base else [os.path.join(folder, "")])
+            out += hits if k else [h.removeprefix("./") for h in hits]
+    return [p for p in dict.fromkeys(out) if p]
+
+
+def _folders_once(base: str, seen: set):
+    """`base` and every folder below it (links followed), each real folder once."""
+    stack = [base]
+    while stack:
+        folder = stack.pop()
+        try:
+            info = os.stat(folder)
+        except OSError:  # a dangling link, a loop the system itself refuses, no permission
+            continue
+        if (info.st_dev, info.st_ino) in seen or not stat.S_ISDIR(info.st_mode):
+            continue
+        seen.add((info.st_dev, info.st_ino))
+        yield folder
+        try:
+            names = sorted(e.name for e in os.scandir(folder) if not e.name.startswith(".") and e.is_dir())
+        except OSError:
+            continue
+        stack += [os.path.join(folder, n) for n in reversed(names)]
 
 
 def expand_braces(pattern: str) -> list[str]:

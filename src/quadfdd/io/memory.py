@@ -3,7 +3,8 @@
 The limit is `DEFAULT_LIMIT_BYTES` (4 GB), or the environment variable ``QUADFDD_MEMORY_LIMIT``
 (bytes, or a number with K, M, G or T, powers of 1000: ``QUADFDD_MEMORY_LIMIT=12G``), or the ``max_memory`` a
 reader is given (the command line's ``--max-memory``). An input whose estimate exceeds it is refused
-with the estimate in the message, before any work.
+with the estimate in the message, before any work; and the command line holds the whole command to
+the limit (`bounded`), so that what no estimate foresaw ends in one line too, not in swap.
 
 Flight logs: the peak of `quadfdd.io.logs.read_log` grows linearly with the file; `LOG_PEAK_PER_BYTE`
 holds, per format, the peak resident memory per byte of file measured on generated logs ten times
@@ -13,6 +14,7 @@ the size of the shared real ones (``benchmarks/log_memory.py`` prints it; the sl
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 
@@ -59,6 +61,45 @@ def check_memory(what: str, estimate: float, max_memory=None, option: str = "--m
         raise QuadfddError(
             f"{what} would need about {size_text(estimate)} of memory, more than the limit of {size_text(limit)}; "
             f"raise the limit with {how} (e.g. {ENV}=16G) if the machine has it")
+
+
+@contextlib.contextmanager
+def bounded(max_memory=None):
+    """Hold this process to the limit (`memory_limit`) while the block runs, whatever it allocates.
+
+    The estimates refuse an input before reading it; this bounds what no estimate foresaw (a fit on
+    many rows, an option that sizes a buffer): the process's data segment (its heap and anonymous
+    mappings, ``RLIMIT_DATA``) is limited, so an allocation past it raises MemoryError where it is made,
+    which the command line turns into one line. Worker processes inherit the limit, each its own. The
+    soft limit only, restored after the block; nothing where the system has no such limit.
+    """
+    try:
+        import resource
+    except ImportError:  # not a POSIX system
+        yield
+        return
+    limit = memory_limit(max_memory)
+    import numpy as np
+
+    np.ones((2, 2)) @ np.ones((2, 2))  # OpenBLAS takes its buffers at its first call: take them before the bound
+    before = resource.getrlimit(resource.RLIMIT_DATA)
+    hard = before[1]
+    soft = limit if hard == resource.RLIM_INFINITY else min(limit, hard)
+    try:
+        resource.setrlimit(resource.RLIMIT_DATA, (soft, hard))
+    except (ValueError, OSError):  # below what the process already uses, or refused: no bound here
+        yield
+        return
+    try:
+        yield
+    finally:
+        resource.setrlimit(resource.RLIMIT_DATA, before)
+
+
+def out_of_memory(max_memory=None) -> str:
+    """What to say when the bound of `bounded` was reached."""
+    return (f"the command needed more memory than the limit of {size_text(memory_limit(max_memory))}; raise it "
+            f"with {ENV} (e.g. {ENV}=16G) if the machine has it, or give it less data")
 
 
 def log_estimate(path, fmt: str) -> float:

@@ -147,7 +147,7 @@ def sampling_period(frame: pd.DataFrame) -> float:
     if schema.TIME not in frame.columns:
         raise QuadfddError("the data have no time column 't'; it is needed for rotor dynamics")
     dts = [np.diff(run[schema.TIME].to_numpy()) for _, run in runs_of(frame)]
-    dts = np.concatenate([d for d in dts if len(d)])
+    dts = np.concatenate([d for d in dts if len(d)] or [np.empty(0)])
     if len(dts) == 0 or np.any(dts <= 0):
         raise QuadfddError("time must increase within every run (and each run needs two samples or more)")
     dt = sample_period(frame)
