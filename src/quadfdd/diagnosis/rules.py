@@ -95,28 +95,33 @@ def persistence(t, value, k: int, span: float, state: np.ndarray):
     start = np.full(n, np.nan)
     peak = np.full(n, np.nan)
     k = max(int(k), 1)
+    # the state in locals while the loop runs (an array element costs more to read than a local)
+    over, under, first_over, first_under = state[_OVER], state[_UNDER], state[_FIRST_OVER], state[_FIRST_UNDER]
+    is_open, top = state[_OPEN] != 0.0, state[_PEAK]
     for i in range(n):
         ti, v = t[i], value[i]
         if v > 1.0:
-            if state[_OVER] == 0.0:
-                state[_FIRST_OVER] = ti
-            state[_OVER] += 1.0
-            state[_UNDER] = 0.0
-            if state[_OPEN] != 0.0:
-                state[_PEAK] = max(state[_PEAK], v)
-            elif _lasted(state[_OVER], state[_FIRST_OVER], ti, k, span):
-                state[_OPEN], state[_PEAK] = 1.0, v
-                code[i], start[i] = ALARM, state[_FIRST_OVER]
+            if over == 0.0:
+                first_over = ti
+            over += 1.0
+            under = 0.0
+            if is_open:
+                top = max(top, v)
+            elif _lasted(over, first_over, ti, k, span):
+                is_open, top = True, v
+                code[i], start[i] = ALARM, first_over
         else:
-            if state[_UNDER] == 0.0:
-                state[_FIRST_UNDER] = ti
-            state[_OVER] = 0.0
-            state[_UNDER] += 1.0
-            if state[_OPEN] != 0.0 and _lasted(state[_UNDER], state[_FIRST_UNDER], ti, k, span):
-                state[_OPEN] = 0.0
-                code[i], peak[i] = CLEAR, state[_PEAK]
-        if state[_OPEN] != 0.0:
-            peak[i] = state[_PEAK]
+            if under == 0.0:
+                first_under = ti
+            over = 0.0
+            under += 1.0
+            if is_open and _lasted(under, first_under, ti, k, span):
+                is_open = False
+                code[i], peak[i] = CLEAR, top
+        if is_open:
+            peak[i] = top
+    state[_OVER], state[_UNDER], state[_FIRST_OVER], state[_FIRST_UNDER] = over, under, first_over, first_under
+    state[_OPEN], state[_PEAK] = 1.0 if is_open else 0.0, top
     return code, start, peak
 
 
@@ -216,20 +221,25 @@ def trailing_mean_in_time(t, value, window_s: float, need: float, times, values,
     n = t.shape[0]
     out = np.full(n, np.nan)
     cap = times.shape[0]
+    head, count, total = int(state[_HEAD]), int(state[_COUNT]), state[_TOTAL]
     for i in range(n):
-        ti = t[i]
-        head, count = int(state[_HEAD]), int(state[_COUNT])
-        j = (head + count) % cap
-        times[j], values[j] = ti, value[i]
+        ti, v = t[i], value[i]
+        j = head + count
+        if j >= cap:
+            j -= cap
+        times[j], values[j] = ti, v
         count += 1
-        state[_TOTAL] += value[i]
-        while count > 0 and times[head] <= ti - window_s + EDGE_S:
-            state[_TOTAL] -= values[head]
-            head = (head + 1) % cap
+        total += v
+        edge = ti - window_s + EDGE_S
+        while count > 0 and times[head] <= edge:
+            total -= values[head]
+            head += 1
+            if head == cap:
+                head = 0
             count -= 1
-        state[_HEAD], state[_COUNT] = head, count
         if count >= need:
-            out[i] = state[_TOTAL] / count
+            out[i] = total / count
+    state[_HEAD], state[_COUNT], state[_TOTAL] = head, count, total
     return out
 
 
@@ -263,22 +273,25 @@ def mean_episodes(mean, limit: float, state: np.ndarray):
     n = mean.shape[0]
     code = np.zeros(n, dtype=np.int8)
     peak = np.full(n, np.nan)
+    is_open, top = state[_MEAN_OPEN] != 0.0, state[_MEAN_PEAK]
     for i in range(n):
         m = mean[i]
-        if m != m:  # NaN
-            if state[_MEAN_OPEN] != 0.0:
-                peak[i] = state[_MEAN_PEAK]
+        if m != m:  # NaN: a window not yet full decides nothing
+            if is_open:
+                peak[i] = top
             continue
-        if m > limit and state[_MEAN_OPEN] == 0.0:
-            state[_MEAN_OPEN], state[_MEAN_PEAK] = 1.0, m / limit
+        if m > limit and not is_open:
+            is_open, top = True, m / limit
             code[i] = ALARM
-        elif state[_MEAN_OPEN] != 0.0:
+            peak[i] = top
+        elif is_open:
             if m > limit:
-                state[_MEAN_PEAK] = max(state[_MEAN_PEAK], m / limit)
+                top = max(top, m / limit)
+                peak[i] = top
             else:
-                state[_MEAN_OPEN] = 0.0
-                code[i] = CLEAR
-        peak[i] = state[_MEAN_PEAK] if (state[_MEAN_OPEN] != 0.0 or code[i] == CLEAR) else np.nan
+                is_open = False
+                code[i], peak[i] = CLEAR, top
+    state[_MEAN_OPEN], state[_MEAN_PEAK] = 1.0 if is_open else 0.0, top
     return code, peak
 
 
