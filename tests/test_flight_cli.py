@@ -113,9 +113,11 @@ def test_fleet_table_serial(logs, model_path):
     out = run("fleet", folder / "*.ulg", "--model", model_path, "--serial")
     assert out.exit_code == 0, out.output
     lines = out.stdout.splitlines()
-    assert lines[0].split()[:3] == ["log", "scored_s", "onset_s"]
+    assert lines[0].split()[:4] == ["log", "verdict", "motors", "first"] and max(map(len, lines)) <= 100
     assert lines[1].startswith("faulty.ulg") and lines[2].startswith("healthy.ulg")
     assert "2 scored, 0 not scored (serial)" in out.stdout
+    wide = run("fleet", folder / "*.ulg", "--model", model_path, "--serial", "--wide").stdout.splitlines()
+    assert "over detection limit" in wide[0] and wide[1].split()[0] == "faulty.ulg"
 
 
 def test_fleet_json_on_dask_equals_serial(logs, model_path):

@@ -192,7 +192,8 @@ def scenario_reproduce(workdir):
     out = invoke(args).stdout
     assert "report: report/index.html" in out and "over seeds 0..1" in out
     lines = out.splitlines()
-    rows = lines[lines.index(next(line for line in lines if line.startswith("over seeds"))) + 2:]
+    assert max(map(len, lines)) <= 100  # the terminal's tables fit 100 columns (every column with --wide)
+    rows = lines[lines.index(next(line for line in lines if line.startswith("over seeds"))) + 2:-1]
     summary = valid(workdir / "report" / "summary.json")
     assert {"settings", "results"} <= set(summary)
     # the table printed over seeds is the summary's and the page's
@@ -218,7 +219,7 @@ def scenario_chain(workdir):
 
 def scenario_evaluate(workdir):
     table, as_json = (invoke(args).stdout for args in _runs("evaluate"))
-    assert "false alarms" in table.splitlines()[0] or "false" in table
+    assert "false alarms [95 %]" in table.splitlines()[0] and max(map(len, table.splitlines())) <= 100
     doc = valid(as_json)
     assert doc["command"] == "evaluate" and doc["results"]["rows"]
     assert valid(workdir / "evaluation" / "evaluation.json")["results"]["rows"] == doc["results"]["rows"]

@@ -10,7 +10,7 @@ import click
 from quadfdd import progress as show
 from quadfdd.cli.defaults import Default
 from quadfdd.cli.logs import log_selection, read_options_decorator, segment_options, segment_thresholds
-from quadfdd.cli.table import print_table
+from quadfdd.cli.table import print_table, table_width, wide_option
 from quadfdd.cli.values import FiniteFloat
 from quadfdd.jsonutil import dumps, error_entry
 
@@ -275,8 +275,9 @@ def _naming(path, exc):
 @click.option("--workers", default=Default("quadfdd.diagnosis.fleet:diagnose_fleet", "workers"), show_default=True,
               type=int, help="Workers of a local cluster.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON document instead of the table.")
+@wide_option
 @show.verbosity_options
-def fleet_command(patterns, train, train_seconds, model_path, scheduler, serial, workers, as_json, **kw):
+def fleet_command(patterns, train, train_seconds, model_path, scheduler, serial, workers, as_json, wide, **kw):
     """Score every log the PATTERNS match (files, or globs with ** and {a,b}), on Dask or serially; print a table.
 
     Exits 1 when any log could not be scored (each is listed with its reason), after the results.
@@ -316,7 +317,9 @@ def fleet_command(patterns, train, train_seconds, model_path, scheduler, serial,
     if as_json:
         click.echo(dumps("fleet", result.to_dict()))
     else:
-        print_table(result.rows())
+        from quadfdd.report.flight import SUMMARY_HEADERS, SUMMARY_NARROW
+
+        print_table(result.rows(), None if wide else SUMMARY_NARROW, headers=SUMMARY_HEADERS, width=table_width(wide))
         for path, err in result.errors.items():
             click.echo(f"not scored: {_named(path, err)}")
         click.echo()

@@ -9,7 +9,7 @@ import click
 
 from quadfdd import progress as show
 from quadfdd.cli.defaults import Default
-from quadfdd.cli.table import print_table
+from quadfdd.cli.table import print_table, table_width, wide_option
 from quadfdd.cli.values import PARAMS_CHOICES, PARAMS_HELP, FiniteFloat, count
 from quadfdd.jsonutil import dumps
 
@@ -26,12 +26,13 @@ from quadfdd.jsonutil import dumps
 @click.option("--seeds", "n_seeds", default=0, show_default=True, type=click.IntRange(min=0),
               help="Also the rates over seeds 0..K-1 (pooled, 95 % interval, per-seed range): printed, in the "
                    "report and in summary.json.")
+@wide_option
 @show.verbosity_options
-def reproduce_command(out, seed, settle, no_evaluation, preset, n_seeds):
+def reproduce_command(out, seed, settle, no_evaluation, preset, n_seeds, wide):
     """Run the paper's whole experiment on built-in defaults and write a report."""
     from quadfdd.app.reproduce import reproduce
     from quadfdd.io.output import check_report_folder
-    from quadfdd.report.build import seed_table, verdict_rows
+    from quadfdd.report.build import VERDICT_HEADERS, VERDICT_NARROW, seed_table, verdict_rows
     from quadfdd.vehicle.params import PARAM_PRESETS
 
     check_report_folder(out, "--out")
@@ -43,14 +44,17 @@ def reproduce_command(out, seed, settle, no_evaluation, preset, n_seeds):
     with show.bar(n_seeds, f"seeds 0..{n_seeds - 1}") if n_seeds else contextlib.nullcontext() as update:
         summary = reproduce(out, seed=seed, progress=progress, settle=settle, evaluate_too=not no_evaluation,
                             params=PARAM_PRESETS[preset](), seeds=n_seeds, seeds_progress=update)
-    print_table(verdict_rows(summary))
+    print_table(verdict_rows(summary), None if wide else VERDICT_NARROW, headers=None if wide else VERDICT_HEADERS,
+                width=table_width(wide))
     click.echo()
     click.echo(f"report: {Path(out) / 'index.html'}   summary: {Path(out) / 'summary.json'}   "
                f"({summary['elapsed_s']:.1f} s)")
     if n_seeds:
         click.echo()
         click.echo(f"over seeds 0..{n_seeds - 1} (every run of every seed pooled, 95 % interval, per-seed range):")
-        print_table(seed_table(summary["over_seeds"]))
+        print_table(seed_table(summary["over_seeds"], narrow=not wide), width=table_width(wide))
+        if not wide:
+            click.echo("(delay in samples at 50 Hz; the per-seed range of every rate with --wide)")
 
 
 #: the form of each --limits choice (T², SPE)
@@ -278,9 +282,10 @@ EVALUATE = "quadfdd.diagnosis.montecarlo:evaluate"
 @click.option("--workers", default=Default(EVALUATE, "workers"), show_default=True, type=int,
               help="Local worker processes.")
 @budget_option(EVALUATE)
+@wide_option
 @show.verbosity_options
 def evaluate_command(runs, seeds, first_seed, severities, faults, methods, healthy_runs, as_json, out, scheduler, serial,
-                     workers, false_alarm_rate):
+                     workers, false_alarm_rate, wide):
     """Monte-Carlo evaluation: the pipeline's variants and two baselines over seeds, faults and severities."""
     from quadfdd.diagnosis.montecarlo import DEFAULT_METHODS, FAULT_CLASSES, evaluate
     from quadfdd.errors import UsageError
@@ -322,9 +327,7 @@ def evaluate_command(runs, seeds, first_seed, severities, faults, methods, healt
     if as_json:
         click.echo(dumps("evaluate", result.to_dict()))
     else:
-        print_table(result.headline())
-        click.echo("")
-        print_table(result.pooled())
+        _evaluation_tables(result, wide)
         click.echo()
         click.echo(f"({result.elapsed_s:.1f} s, {result.executor})")
     if out:
@@ -332,3 +335,29 @@ def evaluate_command(runs, seeds, first_seed, severities, faults, methods, healt
 
         path = write_evaluation_report(Path(out), result)
         click.echo(f"report: {path}", err=True)
+
+
+def _evaluation_tables(result, wide: bool) -> None:
+    """The headline per method, then per fault class: of the default method (every method and severity with
+    --wide, every column); the report's readable rows (percentages, intervals, chance beside the channel)."""
+    from quadfdd.report.montecarlo import HEADERS, rate_rows
+
+    width = table_width(wide)
+    headers = {**HEADERS, "delay": "delay", "fault": "fault", "false_alarms": "false alarms [95 %]"}
+    narrow = [] if wide else ["sample_alarms"]
+    head = rate_rows(result.headline())
+    print_table(head, [k for k in head[0] if k not in narrow], headers=headers, width=width)
+    methods = result.settings["methods"]
+    first = "residual" if "residual" in methods else methods[0]  # the library's default method
+    pooled = rate_rows(result.pooled() if wide else [r for r in result.pooled() if r["method"] == first])
+    click.echo()
+    click.echo("per fault class, severities pooled" + ("" if wide else f" ({first}; --wide: every method)") + ":")
+    print_table(pooled, [k for k in pooled[0] if k not in narrow + ([] if wide else ["method"])], headers=headers,
+                width=width)
+    if wide:
+        click.echo()
+        click.echo("per fault class and severity:")
+        print_table(rate_rows(result.rows), headers=headers, width=width)
+    click.echo()
+    click.echo("(delay: samples at 50 Hz from the onset; channel: the physical one named first, its chance level in "
+               "brackets)")

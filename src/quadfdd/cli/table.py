@@ -1,4 +1,4 @@
-"""The one table printer of the command line: left-aligned columns, two spaces apart."""
+"""The one table printer of the command line: left-aligned columns, two spaces apart, within 100 columns."""
 
 from __future__ import annotations
 
@@ -17,15 +17,49 @@ def cell(value) -> str:
     return "" if value is None else str(value)
 
 
-def print_table(rows, columns=None, fmt=cell) -> None:
+#: the width the terminal tables fit (``--wide``: no limit, every column)
+WIDTH = 100
+
+
+def print_table(rows, columns=None, fmt=cell, headers=None, width: int | None = WIDTH) -> None:
     """Echo `rows` (dicts) as a table, one column per key (`columns`, default every key in first-seen order).
 
-    `fmt` turns a value into its cell; rows of ready-made strings print as they are.
+    `fmt` turns a value into its cell; rows of ready-made strings print as they are. `headers` maps a key to
+    the header printed over it (default: the key). With `width` the table fits that many characters: the
+    widest columns are narrowed, their longer cells cut with '…' (a command chooses its columns so that
+    this is the exception); None prints every cell whole (``--wide``).
     """
     if not rows:
         return
     cols = list(columns) if columns is not None else list(dict.fromkeys(k for r in rows for k in r))
-    widths = {c: max(len(c), *(len(fmt(r.get(c))) for r in rows)) for c in cols}
-    click.echo("  ".join(c.ljust(widths[c]) for c in cols))
-    for r in rows:
-        click.echo("  ".join(fmt(r.get(c)).ljust(widths[c]) for c in cols))
+    heads = {c: str((headers or {}).get(c, c)) for c in cols}
+    texts = [{c: fmt(r.get(c)) for c in cols} for r in rows]
+    widths = {c: max(len(heads[c]), *(len(t[c]) for t in texts)) for c in cols}
+    if width is not None:
+        _narrow(widths, width - 2 * (len(cols) - 1))
+    for line in [heads, *texts]:
+        click.echo("  ".join(_cut(line[c], widths[c]).ljust(widths[c]) for c in cols).rstrip())
+
+
+def _narrow(widths: dict, room: int, least: int = 6) -> None:
+    """Narrow the widest columns, one character at a time, until they fit `room` (none below `least`)."""
+    while sum(widths.values()) > room:
+        widest = max(widths, key=widths.get)
+        if widths[widest] <= least:
+            return
+        widths[widest] -= 1
+
+
+def _cut(text: str, n: int) -> str:
+    return text if len(text) <= n else text[: n - 1] + "…"
+
+
+def wide_option(command):
+    """``--wide``: every column of the command's tables, each cell whole (default: the columns that fit 100)."""
+    return click.option("--wide", is_flag=True,
+                        help="Print every column, each cell whole (default: the main columns, within 100 characters; "
+                             "--json has everything).")(command)
+
+
+def table_width(wide: bool) -> int | None:
+    return None if wide else WIDTH

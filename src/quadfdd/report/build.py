@@ -199,21 +199,32 @@ SEED_COLUMNS = {"false_alarm": "false_alarm", "detection": "detection", "channel
                 "components_accuracy": "components acc"}
 
 
-def seed_table(rows) -> list[dict]:
-    """`quadfdd.app.reproduce.seed_spread`'s rows as printed (terminal, report, README): '0.01 [0.00, 0.05] (seeds 0.00-0.07)'."""
+def seed_table(rows, narrow: bool = False) -> list[dict]:
+    """`quadfdd.app.reproduce.seed_spread`'s rows as printed (report, README): '0.01 [0.00, 0.05] (seeds
+    0.00-0.07)'. `narrow` (the terminal without --wide): the interval without the per-seed range, and one
+    'detected' column (false alarms on the healthy group, detections on the faulty ones)."""
     out = []
     for r in rows:
         row = {"fine level": r["variant"], "group": r["group"], "seeds": r["seeds"], "runs": r["runs"]}
         for key, column in SEED_COLUMNS.items():
             if key in r:
                 v = r[key]
-                row[column] = (f"{v['rate']:.2f} [{v['low']:.2f}, {v['high']:.2f}] "
-                               f"(seeds {v['seed_min']:.2f}-{v['seed_max']:.2f})")
+                text = f"{v['rate']:.2f} [{v['low']:.2f}, {v['high']:.2f}]"
+                if narrow:
+                    row["detected [95 %]" if key in ("false_alarm", "detection") else column] = text
+                else:
+                    row[column] = text + f" (seeds {v['seed_min']:.2f}-{v['seed_max']:.2f})"
         if r["group"] != "healthy":
             delay = r.get("mean_delay_samples")
-            row["delay (samples)"] = None if delay is None else f"{delay:.1f}"
+            row["delay" if narrow else "delay (samples)"] = None if delay is None else f"{delay:.1f}"
         out.append(row)
     return out
+
+
+#: the columns of `verdict_rows` a terminal shows without --wide, and their shorter headers there
+VERDICT_NARROW = ("fine level", "group", "runs", "detected", "delay (samples)", "channel acc", "chance", "type acc",
+                  "component acc")
+VERDICT_HEADERS = {"delay (samples)": "delay"}
 
 
 def verdict_rows(summary: dict) -> list[dict]:

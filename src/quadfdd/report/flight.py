@@ -112,6 +112,14 @@ def log_card(score, href: str = "") -> str:
     return card(status, status, fields, title=Path(score.source).name, href=href)
 
 
+#: readable headers of the per-log summary (`LogScore.row`), and the columns a terminal shows without --wide
+SUMMARY_HEADERS = {"log": "log", "verdict": "verdict", "motors": "motors", "rule": "first rule",
+                   "first_alarm_s": "first alarm (s)", "onset_s": "onset (s)", "delay_s": "delay (s)",
+                   "scored_s": "scored (s)", "pre_onset_alarm_share": "over limit before onset",
+                   "outside": "outside envelope", "alarm_rate": "over detection limit", "type": "type"}
+SUMMARY_NARROW = ("log", "verdict", "motors", "rule", "first_alarm_s", "onset_s", "delay_s", "scored_s")
+
+
 @writes_report()
 def write_log_report(out: Path, scores, errors=None, title: str = "quadfdd log") -> Path:
     """index.html with verdict cards, a summary table, and per log its charts, verdict, evidence and notes;
@@ -123,11 +131,12 @@ def write_log_report(out: Path, scores, errors=None, title: str = "quadfdd log")
     # the notes every log shares (the model's), once at the top; each log keeps its own
     shared = [n for n in dict.fromkeys(n for s in scores for n in s.notes) if all(n in s.notes for s in scores)]
     sections = [("Notes", "<ul>" + "".join(f"<li>{html.escape(n)}</li>" for n in shared) + "</ul>")] if shared else []
-    sections += [("Summary", table([s.row() for s in scores]) + para(
-        "pre_onset_alarm_share: share of scored samples before the labelled onset over the detection limit; "
-        "alarm_rate: the same over all scored samples; delay_s: onset to the first alarm episode after it; "
-        "rule: the rule of the first episode (fast, slow, motor, loss of control); outside: airborne samples "
-        "outside the model's operating envelope (not scored)."))]
+    sections += [("Summary", table([s.row() for s in scores], headers=SUMMARY_HEADERS) + para(
+        "over limit before onset: share of scored samples before the labelled onset over the detection limit; "
+        "over detection limit: the same over all scored samples (a fault found by the motor rule or a loss of "
+        "control can leave it at 0); delay: onset to the first alarm episode after it; first rule: the rule of "
+        "the first episode (fast, slow, motor, loss of control); outside envelope: airborne samples outside the "
+        "model's operating envelope (not scored)."))]
     if errors:
         sections.append(("Logs not scored", table([{"log": k, "error": v} for k, v in errors.items()])))
     items = []
