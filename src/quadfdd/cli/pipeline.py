@@ -359,5 +359,4 @@ def _evaluation_tables(result, wide: bool) -> None:
         click.echo("per fault class and severity:")
         print_table(rate_rows(result.rows), headers=headers, width=width)
     click.echo()
-    click.echo("(delay: samples at 50 Hz from the onset; channel: the physical one named first, its chance level in "
-               "brackets)")
+    click.echo("(delay in samples at 50 Hz; channel: the physical channel named first, its chance in brackets)")
