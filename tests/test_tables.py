@@ -32,7 +32,7 @@ def test_evaluate_prints_readable_tables_within_100_columns():
     assert max(map(len, lines)) <= WIDTH and "_" not in lines[0]  # no snake_case headers
     assert lines[0].split()[:2] == ["method", "detection"] and "channel (chance)" in lines[0]
     classes = lines[lines.index("per fault class, severities pooled (residual; --wide: every method):") + 2:]
-    assert {line.split()[0] for line in classes if line and not line.startswith("(")} == {"residual"}
+    assert [line.split()[0] for line in classes if line and not line.startswith("(")] == ["healthy", "motor:2", "B"]
     wide = CliRunner().invoke(main, [*args, "--wide"]).stdout
     assert "sample alarms" in wide.splitlines()[0] and "single-pca" in wide.split("per fault class")[1]
     assert "per fault class and severity:" in wide
