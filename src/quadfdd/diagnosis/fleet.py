@@ -12,6 +12,7 @@ import glob as _glob
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from quadfdd.diagnosis.display import Display
 from quadfdd.diagnosis.flight import SELF_TRAIN_S
 from quadfdd.errors import QuadfddError, UsageError
 
@@ -102,8 +103,8 @@ def expand_braces(pattern: str) -> list[str]:
     return [pattern]
 
 
-@dataclass
-class FleetResult:
+@dataclass(repr=False)
+class FleetResult(Display):
     """Per-log results of a fleet run.
 
     Attributes
@@ -124,6 +125,18 @@ class FleetResult:
         from quadfdd.diagnosis.flight import summary_row
 
         return [summary_row(s) for s in self.scores]
+
+    def summary(self) -> dict:
+        return {"scored": len(self.scores), "not scored": len(self.errors), "executor": self.executor}
+
+    def to_frame(self):
+        """One row per scored log (the columns of `rows`)."""
+        import pandas as pd
+
+        return pd.DataFrame(self.rows())
+
+    def _html_frame(self):
+        return self.to_frame()
 
     @property
     def ok(self) -> bool:

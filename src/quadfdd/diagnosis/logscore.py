@@ -7,6 +7,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from quadfdd import schema
+from quadfdd.diagnosis.display import Display
 from quadfdd.diagnosis.rules import count_episodes, limit_ratio
 from quadfdd.diagnosis.verdict import Verdict
 
@@ -15,8 +16,8 @@ EARLY_ALARM_S = 0.5
 
 
 # ------------------------------------------------------------------------------- results
-@dataclass(kw_only=True)
-class LogScore(Verdict):
+@dataclass(kw_only=True, repr=False)
+class LogScore(Display, Verdict):
     """What scoring one log found: the flight's `Verdict` (status, reason, episodes, the first episode's
     channels and components, counts, shares, loss of control), with what the log adds and the
     evaluation against its fault label when it has one.
@@ -140,6 +141,29 @@ class LogScore(Verdict):
         if diagnosis and self.diagnosis is not None:
             d["diagnosis"] = self.diagnosis.to_dict()
         return jsonable(d)
+
+    def summary(self) -> dict:
+        return {"source": self.source, "verdict": self.verdict, "first_alarm_s": self.first_alarm_s,
+                "onset_s": self.onset_s, "delay_s": self.delay_s, "scored": f"{self.n_scored} samples",
+                "train": self.train}
+
+    def to_frame(self):
+        """The evidence per scored sample: ``t``, the detection statistic and the slow mean over the limits
+        the verdict used (``fast``, ``slow``), each motor-stage variable."""
+        import pandas as pd
+
+        ev = self.evidence_series or {}
+        cols = {"t": ev.get("t", []), "fast": ev.get("fast", [])}
+        if ev.get("slow") is not None:
+            cols["slow"] = ev["slow"]
+        cols.update({name: v[0] for name, v in (ev.get("motor") or {}).items()})
+        return pd.DataFrame(cols)
+
+    def _html_frame(self):
+        import pandas as pd
+
+        return pd.DataFrame([{k: e[k] for k in ("rule", "start_s", "confirmed_s", "stop_s", "peak")}
+                             for e in self.episodes])
 
     def row(self) -> dict:
         """One line of the per-log summary table (`summary_row`)."""

@@ -28,6 +28,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import pandas as pd
 
+from quadfdd.diagnosis.display import Display
 from quadfdd.diagnosis.methods import DEFAULT_METHODS, METHOD_NOTES, METHODS, MODES, make_method  # noqa: F401
 from quadfdd.diagnosis.metrics import (
     group_rates,
@@ -253,8 +254,8 @@ def _map_counted(groups, workers: int, progress) -> list:
 
 
 # ------------------------------------------------------------------------------ result
-@dataclass
-class EvaluationResult:
+@dataclass(repr=False)
+class EvaluationResult(Display):
     """Rates of every method on every fault class and severity.
 
     Attributes
@@ -280,6 +281,14 @@ class EvaluationResult:
     def to_frame(self, pooled: bool = False) -> pd.DataFrame:
         """The rows (or the rows pooled over severities) as a DataFrame."""
         return pd.DataFrame(self.pooled() if pooled else self.rows)
+
+    def summary(self) -> dict:
+        s = self.settings
+        return {"methods": ", ".join(s["methods"]), "faults": len(s["faults"]), "seeds": s["n_seeds"],
+                "rows": len(self.rows), "elapsed_s": self.elapsed_s, "executor": self.executor}
+
+    def _html_frame(self):
+        return pd.DataFrame(self.headline())
 
     def pooled(self) -> list[dict]:
         """One row per method × fault class, runs of every severity pooled."""

@@ -5,14 +5,15 @@ from __future__ import annotations
 import json
 from dataclasses import asdict, dataclass, field
 
+from quadfdd.diagnosis.display import Display
 from quadfdd.jsonutil import jsonable
 
 #: a stage's per-sample lists (left out of `Diagnosis.to_dict(series=False)`)
 SERIES = ("t2", "spe", "slow")
 
 
-@dataclass
-class StageResult:
+@dataclass(repr=False)
+class StageResult(Display):
     """One monitor's statistics over a run.
 
     Attributes
@@ -47,6 +48,10 @@ class StageResult:
     slow: list | None = None
     slow_limit: float | None = None
 
+    def summary(self) -> dict:
+        return {"variables": len(self.variables), "samples": len(self.t2), "alarmed": self.alarmed,
+                "first_alarm": self.first_alarm, "strength": self.strength}
+
     def over_limit(self):
         """Per sample: is T² or SPE over its limit, or the slow mean over its own (bool ndarray; without a
         slow window what `PCAMonitor.alarms` calls "any")."""
@@ -60,8 +65,8 @@ class StageResult:
         return over
 
 
-@dataclass
-class Diagnosis:
+@dataclass(repr=False)
+class Diagnosis(Display):
     """What the double-granularity procedure found in one run.
 
     Attributes
@@ -127,6 +132,31 @@ class Diagnosis:
                 for key in SERIES:
                     stage.pop(key)
         return jsonable(d)
+
+    def summary(self) -> dict:
+        return {"run": self.run, "label": self.label, "verdict": self.verdict(), "first_alarm": self.first_alarm,
+                "delay": self.delay, "samples": len(self.t), "stages": ", ".join(self.stages)}
+
+    def to_frame(self):
+        """The per-sample statistics as a DataFrame: ``t``, then per stage its T², SPE and whether either is
+        over its limit (``detection_t2``, ``detection_spe``, ``detection_over``, ...)."""
+        import pandas as pd
+
+        cols = {"t": list(self.t)} if self.t else {}
+        for name, st in self.stages.items():
+            cols.update({f"{name}_t2": st.t2, f"{name}_spe": st.spe, f"{name}_over": st.over_limit()})
+        return pd.DataFrame(cols)
+
+    def stages_frame(self):
+        """One row per stage: variables, limits, whether it alarmed, from which sample, how strongly."""
+        import pandas as pd
+
+        return pd.DataFrame([{"stage": k, "variables": len(v.variables), "t2_limit": v.t2_limit,
+                              "spe_limit": v.spe_limit, "alarmed": v.alarmed, "first_alarm": v.first_alarm,
+                              "strength": v.strength} for k, v in self.stages.items()])
+
+    def _html_frame(self):
+        return self.stages_frame()
 
     def to_json(self, **kwargs) -> str:
         return json.dumps(self.to_dict(), **kwargs)
