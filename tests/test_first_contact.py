@@ -32,7 +32,7 @@ def test_the_first_log_says_what_to_train_on_in_the_verdict_line(flight):
     out = run("log", flight)
     assert out.exit_code == 0, out.output
     first = out.stdout.splitlines()[0]
-    need = MIN_GROUPS * FlightFDD().block_s  # seconds of steady healthy flight the budget needs
+    need = MIN_GROUPS * FlightFDD().calibrator.block_s  # seconds of steady healthy flight the budget needs
     assert first.startswith("flight.ulg: inconclusive: the false-alarm budget cannot be calibrated on the first")
     assert first.endswith(f"give --train with healthy flights of this vehicle, at least {need / 60:g} min "
                           f"({need:g} s) of steady flight in all")

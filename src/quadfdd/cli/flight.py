@@ -226,8 +226,9 @@ def _uncalibrated(score) -> bool:
 def _training_advice() -> str:
     """What a log scored on its own first seconds needs for a calibrated verdict: healthy flights to train on."""
     from quadfdd.diagnosis.calibration import MIN_GROUPS
+    from quadfdd.diagnosis.flight import FlightFDD
 
-    need = MIN_GROUPS * Default(FLIGHT_FDD, "block_s")()
+    need = MIN_GROUPS * FlightFDD().calibrator.block_s
     return (f"; give --train with healthy flights of this vehicle, at least {need / 60:g} min ({need:g} s) of "
             "steady flight in all")
 
