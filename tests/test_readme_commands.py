@@ -21,6 +21,7 @@ from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
+from scipy import stats
 
 import flight_sim as fs
 from quadfdd.cli import main
@@ -217,9 +218,34 @@ def scenario_chain(workdir):
     assert_page_reads(workdir / "diag" / "index.html")
 
 
+def _table_rows(lines: list[str], headers: list[str]) -> list[dict]:
+    """The rows of the first table of a command's output, by its column `headers` (which may hold spaces;
+    cells may be blank)."""
+    starts = [lines[0].index(h) for h in headers]
+    rows = []
+    for line in lines[1:]:
+        if not line.strip():
+            break
+        cells = [line[a:b].strip() for a, b in zip(starts, [*starts[1:], None])]
+        rows.append(dict(zip(headers, cells)))
+    return rows
+
+
 def scenario_evaluate(workdir):
     table, as_json = (invoke(args).stdout for args in _runs("evaluate"))
-    assert "false alarms [95 %]" in table.splitlines()[0] and max(map(len, table.splitlines())) <= 100
+    lines = table.splitlines()
+    assert max(map(len, lines)) <= 100  # the terminal's tables fit 100 columns (every column with --wide)
+    rows = _table_rows(lines, ["method", "detection", "delay", "channel (chance)", "type", "components",
+                               "false alarms [95 %]"])
+    assert {"paper", "residual", "single-pca", "prior-residual"} <= {r["method"] for r in rows}
+    n = 2  # healthy runs: --healthy-runs 2, one seed
+    for row in rows:  # k of n healthy runs alarmed, and its exact interval from the beta quantiles (in %)
+        rate, lo, hi = (int(v) / 100 for v in re.fullmatch(r"(\d+) % \[(\d+), (\d+)\]",
+                                                            row["false alarms [95 %]"]).groups())
+        k = round(rate * n)
+        assert abs(rate - k / n) <= 0.005, row
+        assert abs(lo - (stats.beta.ppf(0.025, k, n - k + 1) if k else 0.0)) <= 0.006, row
+        assert abs(hi - (stats.beta.ppf(0.975, k + 1, n - k) if k < n else 1.0)) <= 0.006, row
     doc = valid(as_json)
     assert doc["command"] == "evaluate" and doc["results"]["rows"]
     assert valid(workdir / "evaluation" / "evaluation.json")["results"]["rows"] == doc["results"]["rows"]
@@ -250,7 +276,9 @@ def scenario_logs(workdir):
     assert _verdict_lines(outputs["log", 0]) == ["flight.ulg"]
     assert (workdir / "model.zip").is_file()
     fleet = outputs["fleet", 2].splitlines()
-    assert [line.split()[0] for line in fleet[1:3]] == ["x.ulg", "flight.ulg"]  # sorted by path: logs/a/x.ulg first and "2 scored, 0 not scored" in fleet[-1]
+    # sorted by path: logs/a/x.ulg first; both scored
+    assert [line.split()[0] for line in fleet[1:3]] == ["x.ulg", "flight.ulg"]
+    assert fleet[-1].startswith("2 scored, 0 not scored"), fleet[-1]
     as_json = invoke(["log", "flight.ulg", "--json"]).stdout
     assert valid(as_json)["logs"][0]["source"] == "flight.ulg"
 
