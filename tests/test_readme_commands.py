@@ -219,8 +219,9 @@ def scenario_chain(workdir):
 
 
 def _table_rows(lines: list[str], headers: list[str]) -> list[dict]:
-    """The rows of the first table of a command's output, by its column `headers` (which may hold spaces;
-    cells may be blank)."""
+    """The rows of the first table of a command's output, by those of its column `headers` it shows (a header
+    may hold spaces; cells may be blank)."""
+    headers = [h for h in headers if h in lines[0]]
     starts = [lines[0].index(h) for h in headers]
     rows = []
     for line in lines[1:]:
