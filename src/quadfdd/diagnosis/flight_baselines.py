@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from quadfdd.diagnosis.rules import first_persistent
 from quadfdd.errors import QuadfddError
 from quadfdd.estimator import check_is_fitted
 from quadfdd.io.dataset import sample_period
@@ -201,12 +202,8 @@ def first_held(t, condition, hold_s: float) -> int | None:
         return None
     dt = sample_period(t) or 1.0
     need = max(1, int(np.ceil(hold_s / dt - 1e-9)))
-    run = 0
-    for i, c in enumerate(cond):
-        run = run + 1 if c else 0
-        if run >= need:
-            return i
-    return None
+    start = first_persistent(cond, need)  # the persistence rule's first stretch; held at its last sample
+    return None if start is None else start + need - 1
 
 
 def filtered_outputs(t, outputs, tau_s: float = MOTOR_FILTER_S) -> np.ndarray:
