@@ -18,6 +18,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / ".." / "shared" / "data"
 sys.path.insert(0, str(ROOT / "src"))
@@ -181,6 +183,79 @@ def fleet_line(every) -> str:
             f"{serial.scores == dask.scores} (load average {load:.1f} at the start, on {os.cpu_count()} cores).")
 
 
+def speed_table(rfly, cut, repeat: int = 3) -> str:
+    """How fast the flight path is, beside a reference in the same process: `FlightFDD.diagnose` on each
+    222 Hz RflyMAD HIL log (trained on the other two's pre-onset flight) against the detection stage's
+    batch statistics of the same samples (what scoring a log costs at least), the fit of the two healthy
+    ArduPilot hover logs, ``quadfdd log`` with those two as training logs (wall, warm: best of `repeat`
+    processes), and every command's ``--help``. Best of `repeat`; the load beside."""
+    import os
+    import subprocess
+
+    from quadfdd.cli import main as cli
+    from quadfdd.diagnosis.flight import FlightFDD
+    from quadfdd.io.logs import read_log
+
+    def cpu_now():  # this process's CPU time and its finished children's (the commands run as processes)
+        t = os.times()
+        return t.user + t.system + t.children_user + t.children_system
+
+    def best(fn):
+        times = []
+        for _ in range(repeat):
+            w0, c0 = time.perf_counter(), cpu_now()
+            fn()
+            times.append((time.perf_counter() - w0, cpu_now() - c0))
+        return min(t[0] for t in times), min(t[1] for t in times)
+
+    load0 = os.getloadavg()[0]
+    hil = [p for p in rfly if "_2000" in Path(p).name]
+    lines = [f"| what | wall (best of {repeat}) | CPU | samples/s | reference | goal |", "|---|---|---|---|---|---|"]
+    if len(hil) >= 3:
+        rate = read_log(hil[0]).meta["rate_hz"]
+        logs = {Path(p).name: read_log(p, rate_hz=rate) for p in hil}
+        for name, log in logs.items():
+            model = FlightFDD().fit([o.before_onset(PRE_ONSET_MARGIN_S) for n, o in logs.items() if n != name])
+            n = len(log.frame)
+            wall, cpu = best(lambda: model.diagnose(log))
+            det = model.fdd_.monitors_["detection"]
+            _, x = model.segment_stream().update({c: log.frame[c].to_numpy() for c in log.frame.columns})
+            rows = x["detection"]
+            ref, _ = best(lambda: det.statistics(rows))
+            lines.append(f"| `diagnose` {name} ({n} samples, {rate:g} Hz) | {wall:.3f} s | {cpu:.3f} s | "
+                         f"{n / wall / 1e3:.0f} k | detection statistics alone {n / ref / 1e6:.1f} M samples/s "
+                         f"({wall / ref:.0f}x) | >= 1 M samples/s: {'met' if n / wall >= 1e6 else 'not met'} |")
+    hover = [cut / n for n in ("hover_good_prop_1.BIN", "hover_good_prop_2.BIN")]
+    if all(p.is_file() for p in hover):
+        train = [read_log(p) for p in hover]
+        wall, cpu = best(lambda: FlightFDD().fit(train))
+        lines.append(f"| `fit` of the two healthy hover logs ({sum(len(t.frame) for t in train)} samples) | "
+                     f"{wall:.3f} s | {cpu:.3f} s | - | - | <= 0.5 s: {'met' if wall <= 0.5 else 'not met'} |")
+        cmd = [sys.executable, "-m", "quadfdd", "log", "--train", str(hover[0]), "--train", str(hover[1]),
+               str(cut / "hover_25mm_cut_1.BIN")]
+        env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+        subprocess.run(cmd, env=env, capture_output=True, check=True)  # warm: the files and compiled code cached
+        wall, cpu = best(lambda: subprocess.run(cmd, env=env, capture_output=True, check=True))
+        lines.append(f"| `quadfdd log --train hover_good_prop_1 --train hover_good_prop_2 hover_25mm_cut_1` (a "
+                     f"process, warm) | {wall:.2f} s | {cpu:.2f} s | - | - | <= 1.5 s: "
+                     f"{'met' if wall <= 1.5 else 'not met'} |")
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    helps, help_cpu = {}, {}
+    for name in ["", *sorted(cli.commands)]:
+        args = [sys.executable, "-m", "quadfdd", *([name] if name else []), "--help"]
+        helps[name or "(none)"], help_cpu[name or "(none)"] = best(
+            lambda: subprocess.run(args, env=env, capture_output=True, check=True))
+    slowest = max(helps, key=helps.get)
+    lines.append(f"| `quadfdd --help` and each of its {len(helps) - 1} commands' `--help` (processes) | slowest "
+                 f"{helps[slowest]:.2f} s ({slowest}), median {float(np.median(list(helps.values()))):.2f} s | "
+                 f"slowest {max(help_cpu.values()):.2f} s | - | "
+                 f"a bare `python -c pass` {best(lambda: subprocess.run([sys.executable, '-c', 'pass']))[0]:.2f} s | "
+                 f"<= 0.3 s: {'met' if max(helps.values()) <= 0.3 else 'not met'} |")
+    lines += ["", f"Load average {load0:.1f} at the start, {os.getloadavg()[0]:.1f} at the end, on {os.cpu_count()} "
+                  "cores (the goals are for a quiet machine)."]
+    return "\n".join(lines)
+
+
 def main(argv=None):
     from readme_tables import replace_sections
 
@@ -197,7 +272,8 @@ def main(argv=None):
     makers = {"rflymad": lambda: rflymad_table(rfly), "ardupilot": lambda: ardupilot_table(cut),
               "explain": lambda: explain_table(rfly, cut), "one_vehicle": lambda: one_vehicle_table(rfly),
               "ardupilot_training": lambda: ardupilot_training_table(cut),
-              "fleet": lambda: fleet_line(rfly + sorted(str(p) for p in cut.glob("*.BIN")))}
+              "fleet": lambda: fleet_line(rfly + sorted(str(p) for p in cut.glob("*.BIN"))),
+              "speed": lambda: speed_table(rfly, cut)}
     if args.no_fleet:
         makers.pop("fleet")
     wanted = list(makers) if args.only is None else [n.strip() for n in args.only.split(",") if n.strip()]

@@ -1,52 +1,157 @@
-"""Per-sample cost of `LiveMonitor.update` (`quadfdd live`): median, p99 and worst beside the sample period.
+"""Per-sample cost of `quadfdd live`: the causal flight scorer fed one sample at a time, beside what a user
+would write and beside the old compiled kernel's design, in one process; and how many 222 Hz vehicles one
+core keeps up with.
 
-The live monitor is the causal flight scorer of `quadfdd log` fed one sample at a time, its
-explanations in a worker thread. This script fits a `FlightFDD` on two RflyMAD hardware-in-the-loop
-logs (their flight before the fault onset, 222 Hz, ``../shared/data``), replays every row of the third
-through `LiveMonitor.update` and prints, per update: the wall time (median, p99, worst) and the CPU
-time of the updating thread (`time.thread_time`: what the update itself costs, without the waits a
-loaded machine adds), beside the sample period the stream leaves it. The reference is what a competent
-user would write without a stream: the same log scored at once (`FlightFDD.score`), per sample. The
-worst wall-clock update is what a stream waits on; on a shared machine it includes the scheduler's
-preemptions, so the CPU-time worst is printed beside it. The events of the replay must equal the
-offline ones.
+Fits a `FlightFDD` on two RflyMAD hardware-in-the-loop logs (their flight before the fault onset, 222 Hz,
+``../shared/data``) and replays every row of the third:
 
-    PYTHONPATH=src python3 benchmarks/live.py [--repeat 3]
+1. **`LiveMonitor.update`** (explanations in a worker thread), per update: wall time (median, p99, worst)
+   and the updating thread's CPU time (`time.thread_time`: the update's own cost, without the waits a
+   loaded machine adds), beside the sample period; the worst update is what a stream waits on. Its
+   events must equal the offline ones.
+2. **The log scored at once** (`FlightFDD.diagnose`), per sample.
+3. **What a user would write**: the detection stage alone, T² and SPE of each sample in numpy from the
+   monitor's mean, scale, loadings and eigenvalues, and the persistence count in Python (no gating, no
+   envelope, no slow or motor rule, no explanation), on the stage's variables computed beforehand.
+4. **The old compiled kernel's design** (the one the causal scorer replaced, 3.3-4.4 µs a sample): one
+   numba call per sample holding the detection stage's T² and SPE (`monitoring.compiled.score_one_packed`)
+   and the persistence count, on the same variables.
+5. **Vehicles per core**: `--vehicles K` copies of the flight sent as K system ids in one .tlog, read by
+   the stream (`mavlink_samples(vehicles="all")`) and scored by K monitors in this process: the period
+   over the process's CPU time per sample is how many such vehicles one core keeps up with.
+
+    PYTHONPATH=src python3 benchmarks/live.py [--repeat 3] [--vehicles 3] [--readme README.md]
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import sys
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-from quadfdd.diagnosis.flight import FlightFDD
-from quadfdd.diagnosis.live import LiveMonitor
-from quadfdd.io.logs import read_log
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "rflymad"
+from quadfdd.diagnosis.flight import FlightFDD  # noqa: E402
+from quadfdd.diagnosis.live import LiveMonitor  # noqa: E402
+from quadfdd.io.logs import read_log  # noqa: E402
+
+DATA = ROOT / ".." / "shared" / "data" / "rflymad"
 LOGS = ["TestCase_1_2000000000.ulg", "TestCase_3_2000000002.ulg", "TestCase_5_2000000004.ulg"]
+#: the issue's goals (quiet machine)
+GOAL_MEDIAN_US, GOAL_P99_US, GOAL_VEHICLES = 20.0, 200.0, 100
 
 
 def replay(model, records):
     """(wall seconds per update, thread CPU seconds per update, the monitor's summary)."""
     mon = LiveMonitor(model, background=True)
-    wall, cpu = [], []
-    for rec in records:
+    wall, cpu = np.empty(len(records)), np.empty(len(records))
+    for i, rec in enumerate(records):
         w0, c0 = time.perf_counter(), time.thread_time()
         mon.update(rec)
-        cpu.append(time.thread_time() - c0)
-        wall.append(time.perf_counter() - w0)
+        cpu[i] = time.thread_time() - c0
+        wall[i] = time.perf_counter() - w0
     mon.close()
-    return np.asarray(wall), np.asarray(cpu), mon.summary()
+    return wall, cpu, mon.summary()
+
+
+def detection_rows(model, log) -> np.ndarray:
+    """The detection stage's variables of every row of `log`, as the scorer computes them."""
+    cols = {c: log.frame[c].to_numpy() for c in log.frame.columns}
+    _, x = model.segment_stream().update(cols)
+    return np.ascontiguousarray(x["detection"], dtype=float)
+
+
+def user_loop(monitor, rows, k: int) -> np.ndarray:
+    """Seconds per sample of the numpy loop a user would write: T², SPE, ratio, persistence count."""
+    mean, scale = monitor.mean_, monitor.scale_
+    p, inv_lam = monitor.components_.T, 1.0 / monitor.eigenvalues_[:monitor.n_components_]
+    t2_lim, spe_lim = monitor.t2_limit_, monitor.spe_limit_
+    over, alarms, out = 0, 0, np.empty(len(rows))
+    for i, x in enumerate(rows):
+        c0 = time.perf_counter()
+        z = (x - mean) / scale
+        t = z @ p
+        e = z - p @ t
+        ratio = max(float(t @ (t * inv_lam)) / t2_lim, float(e @ e) / spe_lim)
+        over = over + 1 if ratio > 1.0 else 0
+        alarms += over == k
+        out[i] = time.perf_counter() - c0
+    return out
+
+
+def old_kernel(monitor, rows, k: int):
+    """Seconds per sample of one compiled call per sample (the old kernel's design), or None without numba."""
+    try:
+        import numba
+
+        from quadfdd.monitoring import compiled
+    except ImportError:
+        return None
+    from quadfdd.monitoring.kernels import pack_one
+
+    score = compiled.score_one_packed
+
+    @numba.njit(cache=False, nogil=True)
+    def step(x, packed, a, limits, state):
+        t2, spe = score(x, packed, a)
+        ratio = max(t2 / limits[0], spe / limits[1])
+        state[0] = state[0] + 1.0 if ratio > 1.0 else 0.0
+        return state[0] == k
+
+    a = monitor.n_components_
+    packed = pack_one(np.ascontiguousarray(monitor.mean_, dtype=float), 1.0 / monitor.scale_,
+                      np.ascontiguousarray(monitor.components_.T), 1.0 / monitor.eigenvalues_[:a])
+    limits, state = np.array([monitor.t2_limit_, monitor.spe_limit_]), np.zeros(1)
+    step(rows[0], packed, a, limits, state)  # compile outside the timing
+    out = np.empty(len(rows))
+    for i, x in enumerate(rows):
+        c0 = time.perf_counter()
+        step(x, packed, a, limits, state)
+        out[i] = time.perf_counter() - c0
+    return out
+
+
+def vehicles_per_core(model, log, n_vehicles: int) -> dict:
+    """CPU seconds per sample of `n_vehicles` copies of `log` on one link: the stream and the monitors."""
+    from quadfdd.io.mavlink_replay import flight_rounds
+    from quadfdd.io.mavlink_stream import mavlink_samples
+
+    sys.path.insert(0, str(ROOT / "tests"))
+    from mavlink_replay import write_vehicles_tlog
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "vehicles.tlog"
+        write_vehicles_tlog({s: list(flight_rounds(log)) for s in range(1, n_vehicles + 1)}, path)
+        monitors = {}
+        c0, w0, n = time.process_time(), time.perf_counter(), 0
+        with mavlink_samples(str(path), vehicles="all", n_motors=model.airframe_.n_motors) as stream:
+            for system, sample in stream:
+                if system not in monitors:
+                    monitors[system] = LiveMonitor(model, background=True)
+                monitors[system].update(sample)
+                n += 1
+        for mon in monitors.values():
+            mon.close()
+        cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+    return {"vehicles": len(monitors), "samples": n, "cpu_per_sample": cpu / max(n, 1), "wall_per_sample": wall / max(n, 1)}
+
+
+def us(x: float) -> str:
+    return f"{x * 1e6:.1f} µs" if x < 1e-3 else f"{x * 1e3:.2f} ms"
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--vehicles", type=int, default=3)
+    parser.add_argument("--readme", type=Path, default=None, help="Write the table between its markers there.")
     args = parser.parse_args()
     if not all((DATA / n).is_file() for n in LOGS):
         print(f"skipped: {DATA} is absent (the shared data live in ../shared/data)")
@@ -57,31 +162,69 @@ def main():
     log = logs[0]
     records = log.frame.to_dict("records")
     period = 1.0 / model.rate_hz_
+    load0 = os.getloadavg()[0]
     start = time.perf_counter()
     offline = model.diagnose(log)
     per_sample = (time.perf_counter() - start) / len(records)
-    best = None
+    best, worst_wall, worst_cpu = None, 0.0, 0.0
     for _ in range(args.repeat):
         wall, cpu, summary = replay(model, records)
-        if best is None or np.median(wall) < np.median(best[0]):
+        worst_wall, worst_cpu = max(worst_wall, wall.max()), max(worst_cpu, cpu.max())
+        if best is None or np.median(cpu) < np.median(best[1]):
             best = (wall, cpu, summary)
     wall, cpu, summary = best
-    same = [{k: e[k] for k in ("rule", "start_s", "confirmed_s", "stop_s")} for e in offline.episodes] == \
-        summary["episodes"] and (summary["status"], summary["components"]) == (offline.status, offline.components)
-    load = os.getloadavg()[0]
-    us = 1e6
-    print(f"{LOGS[0]}: {len(records)} samples at {model.rate_hz_:g} Hz (period {period * 1e3:.2f} ms), "
-          f"load {load:.1f}; best of {args.repeat} replays by median")
-    print(f"  wall per update: median {np.median(wall) * us:.0f} us, p99 {np.quantile(wall, 0.99) * us:.0f} us, "
-          f"worst {wall.max() * 1e3:.2f} ms ({wall.max() / period:.2f} periods)")
-    print(f"  thread CPU per update: median {np.median(cpu) * us:.0f} us, p99 {np.quantile(cpu, 0.99) * us:.0f} us, "
-          f"worst {cpu.max() * 1e3:.2f} ms ({cpu.max() / period:.2f} periods)")
-    print(f"  updates over one period: {int(np.sum(wall > period))} wall, {int(np.sum(cpu > period))} CPU")
-    print(f"  reference, the log scored at once: {per_sample * us:.0f} us per sample "
-          f"(live median / offline = {np.median(wall) / per_sample:.1f})")
-    print(f"  verdict {summary['status']} {summary['components']}; live events equal the offline ones: {same}")
-    print(f"  goal: worst update <= one period: {'met' if wall.max() <= period else 'not met'} (wall), "
-          f"{'met' if cpu.max() <= period else 'not met'} (CPU)")
+    same = [{k: getattr(e, k) for k in ("rule", "start_s", "confirmed_s", "stop_s")} for e in offline.episodes] == \
+        [{k: e[k] for k in ("rule", "start_s", "confirmed_s", "stop_s")} for e in summary["episodes"]] and \
+        (summary["status"], list(summary["components"])) == (offline.status, list(offline.components))
+    det = model.fdd_.monitors_["detection"]
+    rows = detection_rows(model, log)
+    k = int(model.fdd_.alarm.persistence)
+    user = min((user_loop(det, rows, k) for _ in range(args.repeat)), key=np.median)
+    old = [old_kernel(det, rows, k) for _ in range(args.repeat)]
+    old = None if old[0] is None else min(old, key=np.median)
+    fleet = vehicles_per_core(model, log, args.vehicles) if args.vehicles > 0 else None
+    load1 = os.getloadavg()[0]
+    med, p99 = float(np.median(cpu)), float(np.quantile(cpu, 0.99))
+    lines = [
+        f"{LOGS[0]}: {len(records)} samples at {model.rate_hz_:g} Hz (period {us(period)}); load average "
+        f"{load0:.1f} at the start, {load1:.1f} at the end, on {os.cpu_count()} cores; best of {args.repeat} "
+        "replays by median CPU (the worst update over all of them)",
+        "",
+        "| per sample | median | p99 | worst | live / this (median) |",
+        "|---|---|---|---|---|",
+        f"| `LiveMonitor.update`, thread CPU | {us(med)} | {us(p99)} | {us(worst_cpu)} "
+        f"({worst_cpu / period:.2f} periods) | 1 |",
+        f"| `LiveMonitor.update`, wall | {us(float(np.median(wall)))} | {us(float(np.quantile(wall, 0.99)))} | "
+        f"{us(worst_wall)} ({worst_wall / period:.2f} periods) | - |",
+        f"| the log scored at once (`FlightFDD.diagnose`), mean | {us(per_sample)} | - | - | "
+        f"{med / per_sample:.1f} |",
+        f"| a user's numpy loop (detection T², SPE, persistence) | {us(float(np.median(user)))} | "
+        f"{us(float(np.quantile(user, 0.99)))} | {us(float(user.max()))} | {med / float(np.median(user)):.1f} |",
+    ]
+    if old is not None:
+        lines.append(f"| the old kernel's design (one compiled call: detection T², SPE, persistence) | "
+                     f"{us(float(np.median(old)))} | {us(float(np.quantile(old, 0.99)))} | {us(float(old.max()))} | "
+                     f"{med / float(np.median(old)):.0f} |")
+    if fleet is not None:
+        per_core = period / fleet["cpu_per_sample"]
+        lines.append(f"| {fleet['vehicles']} vehicles on one link (stream + monitors), process CPU | "
+                     f"{us(fleet['cpu_per_sample'])} | - | - | - |")
+    lines += ["", f"Live events equal the offline ones: {same}; verdict {summary['status']} "
+                  f"{list(summary['components'])}. Goals (quiet machine): median <= {GOAL_MEDIAN_US:g} µs "
+                  f"{'met' if med * 1e6 <= GOAL_MEDIAN_US else 'not met'}; p99 <= {GOAL_P99_US:g} µs "
+                  f"{'met' if p99 * 1e6 <= GOAL_P99_US else 'not met'}; worst update <= one period "
+                  f"{'met' if worst_cpu <= period else 'not met'} in CPU time, "
+                  f"{'met' if worst_wall <= period else 'not met'} in wall time"]
+    if fleet is not None:
+        lines[-1] += (f"; one core keeps up with {per_core:.1f} vehicles at {model.rate_hz_:g} Hz (period / CPU per "
+                      f"sample with the stream) (>= {GOAL_VEHICLES}: {'met' if per_core >= GOAL_VEHICLES else 'not met'})")
+    lines[-1] += "."
+    table = "\n".join(lines)
+    if args.readme is not None:
+        from readme_tables import replace_sections
+
+        replace_sections(args.readme, {"live": table})
+    print(table)
 
 
 if __name__ == "__main__":

@@ -68,6 +68,8 @@ class Explainer:
     def due(self, t: float, final: bool = False) -> list[ScorerEvent]:
         """Explain the episodes whose window has passed at `t` (every one with `final`); returns the events
         of the explanations that are ready."""
+        if not self._pending and not self._handles:  # nothing waits (most samples): no work on the sample path
+            return []
         still = []
         for ep, a, b in self._pending:
             if final or t >= b:
