@@ -55,7 +55,7 @@ from quadfdd.errors import QuadfddError
 from quadfdd.estimator import Instance, Interval, Options, ParamsMixin
 from quadfdd.io.dataset import run_rows, sample_period
 from quadfdd.vehicle.airframe import Airframe
-from quadfdd.vehicle.motor import first_order_lag
+from quadfdd.vehicle.motor import first_order_lag, linear_filter
 from quadfdd.vehicle.params import airframe_from_dict, airframe_to_dict
 
 AXES = schema.AXES
@@ -393,23 +393,21 @@ class EffectivenessStream:
     def update(self, t, rates, u) -> np.ndarray:
         """Estimates of the next chunk of consecutive samples: times (n,), rates (n, 3), commands (n, m) ->
         (n, 4 m) with the columns of `estimate_names`."""
-        from scipy.signal import lfilter
-
         rates, u = np.asarray(rates, dtype=float), np.asarray(u, dtype=float)
         if self._state is None:
             # the sampling period: the model's (the log's rate); the stream's own jitter does not change it
             self._start(rates[0], u[0], None)
         st, mod, m = self._state, self.model, u.shape[1]
-        alpha, st["deriv"] = lfilter(self.b, [1.0], rates, axis=0, zi=st["deriv"])
+        alpha, st["deriv"] = linear_filter(self.b, [1.0], rates, st["deriv"])
         uf, st["lag"] = first_order_lag(u, self.dt, mod.tau_, st["lag"])
         y = alpha - mod.offset_ - uf @ self.g.T
         cols = self.g[None, :, :] * uf[:, None, :]
         info_inc = np.einsum("nkm,k->nm", cols**2, self.w)
         score_inc = np.einsum("nkm,k,nk->nm", cols, self.w, y)
-        info, st["info"] = lfilter([1.0], [1.0, -self.lam], info_inc, axis=0, zi=st["info"])
-        score, st["score"] = lfilter([1.0], [1.0, -self.lam], score_inc, axis=0, zi=st["score"])
+        info, st["info"] = linear_filter([1.0], [1.0, -self.lam], info_inc, st["info"])
+        score, st["score"] = linear_filter([1.0], [1.0, -self.lam], score_inc, st["score"])
         info = info + mod.prior_
-        ubar, st["bar"] = lfilter([1 - self.a_bar], [1.0, -self.a_bar], u, axis=0, zi=st["bar"])
+        ubar, st["bar"] = linear_filter([1 - self.a_bar], [1.0, -self.a_bar], u, st["bar"])
         ratio = mod.trim_ / np.maximum(np.abs(ubar), 1e-12)
         lo, hi = mod.u_range_
         span = max(hi - lo, 1e-12)

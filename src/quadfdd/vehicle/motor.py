@@ -50,14 +50,37 @@ def first_order_lag(x, dt: float, tau: float, state=None):
     next_state : ndarray of shape (1, ...)
         y at the sample after the last: the `state` of the next chunk of the same signal.
     """
-    from scipy.signal import lfilter
-
     x = np.asarray(x, dtype=float)
     if tau <= 0 or len(x) == 0:
         return x.copy(), x[-1:] if len(x) else state
     a = float(np.exp(-dt / tau))
     zi = x[:1] if state is None else np.asarray(state, dtype=float)
-    return lfilter([0.0, 1.0 - a], [1.0, -a], x, axis=0, zi=zi)
+    return linear_filter([0.0, 1.0 - a], [1.0, -a], x, zi)
+
+
+def linear_filter(b, a, x, zi):
+    """``scipy.signal.lfilter(b, a, x, axis=0, zi=zi)`` for ``a[0] == 1``: (y, the final state).
+
+    One sample (a live stream's chunk) is filtered here, with lfilter's own arithmetic (direct form II
+    transposed: y = z₀ + b₀x, zⱼ = zⱼ₊₁ + bⱼ₊₁x − aⱼ₊₁y), so the numbers are lfilter's, bit for bit, without
+    its per-call cost (about 20 µs, five filters a sample); longer chunks go to lfilter.
+    """
+    x = np.asarray(x, dtype=float)
+    if len(x) != 1:
+        from scipy.signal import lfilter
+
+        return lfilter(b, a, x, axis=0, zi=zi)
+    n = max(len(a), len(b))
+    b = np.concatenate([np.asarray(b, dtype=float), np.zeros(n - len(b))])
+    a = np.concatenate([np.asarray(a, dtype=float), np.zeros(n - len(a))])
+    zi = np.asarray(zi, dtype=float)
+    row = x[0]
+    y = zi[0] + b[0] * row
+    z = np.empty_like(zi)
+    for j in range(n - 2):
+        z[j] = zi[j + 1] + row * b[j + 1] - y * a[j + 1]
+    z[n - 2] = row * b[n - 1] - y * a[n - 1]
+    return y[None], z
 
 
 @dataclass(frozen=True)
