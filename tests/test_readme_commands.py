@@ -193,7 +193,8 @@ def scenario_reproduce(workdir):
     out = invoke(args).stdout
     assert "report: report/index.html" in out and "over seeds 0..1" in out
     lines = out.splitlines()
-    rows = lines[lines.index(next(line for line in lines if line.startswith("over seeds"))) + 2:]
+    assert max(map(len, lines)) <= 100  # the terminal's tables fit 100 columns (every column with --wide)
+    rows = lines[lines.index(next(line for line in lines if line.startswith("over seeds"))) + 2:-1]
     summary = valid(workdir / "report" / "summary.json")
     assert {"settings", "results"} <= set(summary)
     # the table printed over seeds is the summary's and the page's
@@ -217,29 +218,35 @@ def scenario_chain(workdir):
     assert_page_reads(workdir / "diag" / "index.html")
 
 
-def _table_rows(lines: list[str]) -> list[dict]:
-    """The rows of the first table of a command's output, by the header's column names (cells may be blank)."""
-    starts = [m.start() for m in re.finditer(r"\S+", lines[0])]
+def _table_rows(lines: list[str], headers: list[str]) -> list[dict]:
+    """The rows of the first table of a command's output, by those of its column `headers` it shows (a header
+    may hold spaces; cells may be blank)."""
+    headers = [h for h in headers if h in lines[0]]
+    starts = [lines[0].index(h) for h in headers]
     rows = []
     for line in lines[1:]:
         if not line.strip():
             break
         cells = [line[a:b].strip() for a, b in zip(starts, [*starts[1:], None])]
-        rows.append(dict(zip(lines[0].split(), cells)))
+        rows.append(dict(zip(headers, cells)))
     return rows
 
 
 def scenario_evaluate(workdir):
     table, as_json = (invoke(args).stdout for args in _runs("evaluate"))
-    rows = _table_rows(table.splitlines())
+    lines = table.splitlines()
+    assert max(map(len, lines)) <= 100  # the terminal's tables fit 100 columns (every column with --wide)
+    rows = _table_rows(lines, ["method", "detection", "delay", "channel (chance)", "type", "components",
+                               "false alarms [95 %]"])
     assert {"paper", "residual", "single-pca", "prior-residual"} <= {r["method"] for r in rows}
-    for row in rows:  # k of n healthy runs alarmed, and its exact interval from the beta quantiles
-        n, rate = int(row["healthy_runs"]), float(row["false_alarm_rate"])
+    n = 2  # healthy runs: --healthy-runs 2, one seed
+    for row in rows:  # k of n healthy runs alarmed, and its exact interval from the beta quantiles (in %)
+        rate, lo, hi = (int(v) / 100 for v in re.fullmatch(r"(\d+) % \[(\d+), (\d+)\]",
+                                                            row["false alarms [95 %]"]).groups())
         k = round(rate * n)
-        assert n == 2 and abs(rate - k / n) < 0.005, row
-        lo, hi = (float(v) for v in row["false_alarm_ci95"].strip("[]").split(","))
-        assert abs(lo - (stats.beta.ppf(0.025, k, n - k + 1) if k else 0.0)) < 0.005, row
-        assert abs(hi - (stats.beta.ppf(0.975, k + 1, n - k) if k < n else 1.0)) < 0.005, row
+        assert abs(rate - k / n) <= 0.005, row
+        assert abs(lo - (stats.beta.ppf(0.025, k, n - k + 1) if k else 0.0)) <= 0.006, row
+        assert abs(hi - (stats.beta.ppf(0.975, k + 1, n - k) if k < n else 1.0)) <= 0.006, row
     doc = valid(as_json)
     assert doc["command"] == "evaluate" and doc["results"]["rows"]
     assert valid(workdir / "evaluation" / "evaluation.json")["results"]["rows"] == doc["results"]["rows"]

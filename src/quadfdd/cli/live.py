@@ -3,6 +3,8 @@ scorer and model)."""
 
 from __future__ import annotations
 
+import contextlib
+
 import click
 
 from quadfdd.cli.defaults import Default
@@ -79,7 +81,7 @@ def live_command(url, model_paths, systems, all_systems, notify, max_samples, ti
     for system in watched if several else [single]:
         watch(system)
     error, interrupted = None, False
-    with stream:
+    with stream, _terminate_as_interrupt():
         try:
             stages = sorted({s for w in watches.values() for s in w.monitor.stages})
             doing = f"reading the recorded {url}" if stream.recorded else f"listening on {url}"  # the port is bound
@@ -109,6 +111,29 @@ def live_command(url, model_paths, systems, all_systems, notify, max_samples, ti
         raise error
     if interrupted:
         raise KeyboardInterrupt
+    if all(w.monitor.n_seen == 0 for w in watches.values()):  # the README: nothing usable is a failure (1)
+        reasons = sorted({w.summary.get("reason") for w in watches.values()} - {None, ""})
+        raise QuadfddError(f"the stream sent nothing usable ({'; '.join(reasons)})")
+
+
+@contextlib.contextmanager
+def _terminate_as_interrupt():
+    """SIGTERM (a supervisor stopping the session) ends it as Ctrl-C does: the summary, then exit 130."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    before = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, before)
 
 
 class _Models:
@@ -187,7 +212,7 @@ class _Watch:
             self.notifier.close(self.stream.link.system)
 
     def print_summary(self) -> None:
-        summary = _summary(self.monitor, self.stream, self.notifier)
+        summary = self.summary = _summary(self.monitor, self.stream, self.notifier)
         if self.as_json:
             click.echo(dumps("live", {"kind": "summary", **({} if self.system is None else {"system": self.system}),
                                       **summary}))
