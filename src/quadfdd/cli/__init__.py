@@ -196,16 +196,16 @@ def run() -> None:
         if exc.errno in _FULL:
             _output_failed(exc)
         raise
+    except KeyboardInterrupt:  # between the command's own handler and here
+        _SIGINT["handled"] = True
+        click.echo("Error: interrupted", err=True)
+        code = EXIT_INTERRUPTED
     try:  # what is still buffered: a full disk under stdout is said here, not by the interpreter at exit
         sys.stdout.flush()
     except OSError as exc:
         if exc.errno in _FULL:
             _output_failed(exc)
         raise
-    except KeyboardInterrupt:  # between the command's own handler and here
-        _SIGINT["handled"] = True
-        click.echo("Error: interrupted", err=True)
-        code = EXIT_INTERRUPTED
     if code == EXIT_INTERRUPTED:
         _exit_now(code)
     signal.signal(signal.SIGINT, lambda *_: _interrupted_at_exit())
