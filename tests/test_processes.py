@@ -164,7 +164,7 @@ def test_ctrl_c_in_a_terminal_during_fleet_on_dask_is_one_line(tmp_path):
 
     for k in range(2):
         fs.write_hover_ulog(tmp_path / f"log{k}.ulg", 30 + k)
-    proc = start(["fleet", "log*.ulg", "--workers", "2", "-q"], tmp_path)
+    proc = start(["fleet", "log*.ulg", "--scheduler", "local", "--workers", "2", "-q"], tmp_path)
     children, err = interrupted(
         proc, lambda: wait_for(lambda: (d := descendants(proc.pid)) and len(d) >= 3 and d, "the cluster starting"),
         lambda p: os.killpg(p.pid, signal.SIGINT))  # as a terminal's Ctrl-C: every process of the command
