@@ -72,6 +72,7 @@ def test_a_hover_model_never_says_fault_on_a_healthy_straight_line_flight(runs):
     assert len(hover) == 2 and not wrong, wrong
 
 
+@pytest.mark.slow  # long end to end: run by CI (python -m pytest -m slow)
 def test_a_labelled_onset_is_detected_after_it(runs):
     labelled = [c for c in runs.cases if c.onset_s is not None]
     missed = []
@@ -120,6 +121,7 @@ def test_more_healthy_training_flight_never_turns_no_fault_into_fault_nor_loses_
     assert not broken, broken
 
 
+@pytest.mark.slow  # long end to end: run by CI (python -m pytest -m slow)
 def test_block_length_from_3_to_10_s_flips_no_verdict(runs):
     flips = []
     for case in runs.cases:

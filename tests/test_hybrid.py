@@ -155,6 +155,7 @@ def test_prior_only_is_the_prior_model(model, test_frame):
     np.testing.assert_allclose(got, test_frame[schema.voltages()].to_numpy() @ b[3:].T, rtol=1e-12)
 
 
+@pytest.mark.slow  # long end to end: run by CI (python -m pytest -m slow)
 def test_lag_terms_beat_the_prior_in_every_channel(lag_model, test_frame, calm):
     truth = true_accelerations(test_frame)
     prior = rms(lag_model.predict_accelerations(test_frame, prior_only=True).to_numpy() - truth)
@@ -166,6 +167,7 @@ def test_lag_terms_beat_the_prior_in_every_channel(lag_model, test_frame, calm):
         assert all(free_hybrid[a] < factor * free_prior[a] for a in schema.ANGLES)
 
 
+@pytest.mark.slow  # long end to end: run by CI (python -m pytest -m slow)
 def test_hybrid_free_run_of_yaw_beats_prior(model, calm):
     # started from the true state: the measured rates' noise (~0.017 rad/s RMS from the encoder
     # quantisation through the derivative filter, 4x the true rates) would swamp both models
@@ -251,6 +253,7 @@ def test_fit_from_measurements_without_true_columns(train):
 # -- persistence and errors ----------------------------------------------------------------------------
 
 
+@pytest.mark.slow  # long end to end: run by CI (python -m pytest -m slow)
 def test_save_load_round_trip(lag_model, test_frame, tmp_path):
     path = lag_model.save(tmp_path / "hybrid.zip")
     back = HybridModel.load(path)

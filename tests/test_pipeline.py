@@ -187,6 +187,7 @@ def test_unfitted_and_bad_options(train):
         DoubleGranularityFDD(namer=Namer(contribution="nope")).fit(train)
 
 
+@pytest.mark.slow  # long end to end: run by CI (python -m pytest -m slow)
 def test_cli_fit_diagnose_reproduce(tmp_path):
     runner = CliRunner()
     h, d = tmp_path / "h.csv", tmp_path / "d.csv"

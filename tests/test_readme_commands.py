@@ -72,6 +72,7 @@ INSTALL = ['pip install -e ".[speed]"', 'pip install -e ".[test]"', 'pip install
 #: commands run by another test (named: the test must exist and show the command)
 ELSEWHERE = {
     "python -m pytest": (".ci/run", "python -m pytest"),
+    "python -m pytest -m slow": (".ci/run", "python -m pytest -m slow"),
     "quadfdd rig ../shared/data/quanser_hover --report DIR [--json]":
         ("tests/test_rig.py", '["rig", str(RIG), "--report", str(tmp_path), "--json"]'),
 }
@@ -364,6 +365,11 @@ SCENARIOS = {"export": scenario_export, "reproduce": scenario_reproduce, "chain"
              "tep": scenario_tep, "logs": scenario_logs, "bin": scenario_bin, "stream": scenario_stream}
 
 
-@pytest.mark.parametrize("scenario", sorted(SCENARIOS))
+#: the long end-to-end scenarios, kept out of the default run (CI runs them: python -m pytest -m slow)
+SLOW = {"reproduce", "stream"}
+
+
+@pytest.mark.parametrize("scenario", [pytest.param(s, marks=pytest.mark.slow) if s in SLOW else s
+                                      for s in sorted(SCENARIOS)])
 def test_documented_commands_run(scenario, workdir):
     SCENARIOS[scenario](workdir)

@@ -115,6 +115,7 @@ def test_pacing_follows_the_log_time():
 
 
 # ------------------------------------------------------------------------------- the commands
+@pytest.mark.slow  # long end to end: run by CI (python -m pytest -m slow)
 def test_replay_to_a_tlog_then_live_on_it(logs, model_path, tmp_path):
     events = replay_into_live(logs["faulty"], model_path, tmp_path)
     summary = events[-1]

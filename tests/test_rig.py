@@ -37,6 +37,7 @@ def test_lag_matches_the_analytic_first_order_step_response():
     np.testing.assert_array_equal(first_order_lag(v, dt, 0.0)[0], v)
 
 
+@pytest.mark.slow  # long end to end: run by CI (python -m pytest -m slow)
 def test_identification_recovers_the_simulators_constants_within_its_intervals():
     from quadfdd.model.identify import identify, prior_gains
     from quadfdd.plant.simulate import simulate
@@ -126,6 +127,7 @@ def study(rig_frame):
 
 
 @needs_rig
+@pytest.mark.slow  # long end to end: run by CI (python -m pytest -m slow)
 def test_identified_parameters_predict_the_rig_better_than_table5(study):
     rows = {(r["model"], r["params"], r["horizon_s"]): r for r in study["free_run"]}
     for h in (0.5, 2.0):
@@ -148,6 +150,7 @@ def study_match(study):
 
 
 @needs_rig
+@pytest.mark.slow  # long end to end: run by CI (python -m pytest -m slow)
 def test_the_lqr_loop_on_the_rig_matched_plant_is_stable(study):
     loops = {r["params"]: r for r in study["closed_loop"]}
     assert loops["measured"]["max_real_pole"] < 0
@@ -156,6 +159,7 @@ def test_the_lqr_loop_on_the_rig_matched_plant_is_stable(study):
 
 
 @needs_rig
+@pytest.mark.slow  # long end to end: run by CI (python -m pytest -m slow)
 def test_measured_preset_is_what_the_identification_gives(study):
     from quadfdd.vehicle.params import PARAM_PRESETS, quanser_hover_measured
 
@@ -232,6 +236,7 @@ def test_the_record_is_cut_into_training_and_held_out_runs():
 
 
 @needs_rig
+@pytest.mark.slow  # long end to end: run by CI (python -m pytest -m slow)
 def test_the_healthy_rig_record_scored_with_both_secondary_variables(study):
     rows = {r["secondary"]: r for r in study["healthy"]}
     assert set(rows) == {"hybrid", "physics"}
