@@ -73,3 +73,23 @@ def test_per_sample_series_only_on_request(small):
     # a document without its series still reads back as a Diagnosis (with empty series)
     back = Diagnosis.from_dict(short_runs[0])
     assert back.verdict() == Diagnosis.from_dict(full_runs[0]).verdict() and back.stages["detection"].t2 == []
+
+
+def test_the_flight_result_schema_describes_every_field_of_the_typed_verdict():
+    """Verdict, its episodes, counts and loss of control, and what LogScore adds: each field in the schema,
+    described, and nothing else there."""
+    from dataclasses import fields
+
+    from quadfdd.diagnosis.logscore import LogScore
+    from quadfdd.diagnosis.verdict import Counts, Episode, LossOfControl, Verdict
+
+    defs = result_schema()["$defs"]
+    names = {cls: {f.name for f in fields(cls)} for cls in (Verdict, Counts, Episode, LossOfControl)}
+    for cls, key in ((Verdict, "verdict"), (Counts, "counts"), (Episode, "episode"), (LossOfControl, "loss_of_control")):
+        props = defs[key]["properties"]
+        assert set(props) == names[cls], (key, set(props) ^ names[cls])
+        assert set(defs[key]["required"]) == names[cls], key
+        assert all("description" in v or "$ref" in v or "oneOf" in v for v in props.values()), key
+    own = {f.name for f in fields(LogScore)} - names[Verdict] - {"frame", "evidence_series"}
+    assert set(defs["log_score"]["properties"]) == own
+    assert all("description" in v for v in defs["log_score"]["properties"].values())
