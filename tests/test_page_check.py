@@ -45,8 +45,9 @@ def test_a_page_that_fits_has_no_problems(tmp_path):
 @needs_browser
 def test_wide_tables_missing_images_shrunk_charts_and_tiny_text_are_found(tmp_path):
     _png(tmp_path / "wide.png", 2000)
-    wide = [{f"column_number_{i}": 0.45925812643990044 for i in range(14)}]
-    folded = [{f"another_long_header_{i}": "x" * 10 for i in range(16)}]
+    # numbers do not wrap: 30 columns of them cannot fit 800 px (words and headers wrap, so they can)
+    wide = [{f"column_number_{i}": 0.45925812643990044 for i in range(30)}]
+    folded = [{f"another_long_header_{i}": 123456789 for i in range(30)}]
     page = html.write_report(tmp_path / "index.html", "broken", [
         ("Wide", html.table(wide)), ("Missing", html.img("absent.png", "gone")),
         ("Shrunk", html.figure("wide.png", "a chart drawn at half its size")),
@@ -54,7 +55,7 @@ def test_wide_tables_missing_images_shrunk_charts_and_tiny_text_are_found(tmp_pa
         ("Folded", html.details("open me", html.table(folded)))])
     problems = render_problems(page)
     text = "\n".join(problems)
-    assert sum("px past the 1100 px column" in p and p.startswith("<table>") for p in problems) == 2, text
+    assert sum("px past the 800 px column" in p and p.startswith("<table>") for p in problems) == 2, text
     assert any('"gone" does not load' in p for p in problems), text  # named by its alt text
-    assert any("drawn at 55 % of its size (2000 px wide)" in p for p in problems), text
+    assert any("drawn at 40 % of its size (2000 px wide)" in p for p in problems), text
     assert any('"small print" has 7.0 px text' in p for p in problems), text

@@ -177,7 +177,9 @@ def test_log_report_is_readable_and_has_contribution_charts(tmp_path):
     assert check_page(page) == []
     text = page.read_text()
     assert "log0_faulty_coarse.png" in text and "log0_faulty_fine.png" in text
-    assert text.count("class='card ") == 2  # the scored log and the one that failed
+    # at a glance: the scored log and the one that failed; the log's own section repeats its card beside its evidence
+    glance = text[:text.index("Log 1: faulty.ulg</h2>")]
+    assert glance.count("class='card ") == 2 and text.count("class='card ") == 3
     assert_readable(log_chart(score))
 
 

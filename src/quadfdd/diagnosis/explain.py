@@ -57,4 +57,6 @@ def explain(fdd, stages, t, vectors, n_motors: int, rule: str, pinned: dict) -> 
             "channel_by_type": dict(diag.channel_by_type), "physics_channel": diag.physics_channel,
             "contributions": {s: dict(st.contributions) for s, st in diag.stages.items()},
             "statistics": {s: st.statistic for s, st in diag.stages.items()},
+            "strengths": {s: float(st.strength) for s, st in diag.stages.items()},
+            "alarmed": {s: bool(st.alarmed) for s, st in diag.stages.items()},
             "evidence": list(diag.evidence), "window_s": [float(t[0]), float(t[-1])], "n_samples": int(n)}

@@ -186,6 +186,14 @@ def _evidence_series(scorer) -> dict:
            "fast_scale": limits.fast, "slow": None, "motor": {}}
     if limits.slow is not None:
         out["slow"] = np.asarray(series["slow"], dtype=float) / limits.slow
+    motor_rule = scorer.rules.means.get("motor")
+    if motor_rule is not None and len(series.get("motor_ratio", [])) == len(out["t"]):
+        # the motor rule's own mean, recomputed over the scored samples (any chunking gives the same means)
+        from quadfdd.diagnosis.episodes import MeanRule
+
+        mean, _ = MeanRule("motor", motor_rule.window_s, motor_rule.limit, scorer.dt).run(
+            out["t"], np.asarray(series["motor_ratio"], dtype=float))
+        out["motor_mean"], out["motor_limit"] = mean / motor_rule.limit, motor_rule.limit
     if series.get("motor_x") and "motor" in fdd.monitors_:
         mon, x = fdd.monitors_["motor"], np.vstack(series["motor_x"])
         for j, name in enumerate(fdd.variables_["motor"]):
@@ -213,10 +221,13 @@ def _charted_diagnosis(scorer, verdict: Verdict):
         ratio = limit_ratio(t2, spe, t2_limit, spe_limit)
         # mean x limit from the first alarm on (the whole flight without one), as a run's stage reports it
         from_ = ratio[first_idx:] if first_idx is not None else ratio
+        # the lead episode's explanation measured a stage's strength over its window: the same number here,
+        # so that a chart's title and the evidence beside it say one thing
+        strength = exp.get("strengths", {}).get(s, float(np.mean(from_)) if from_.size else 0.0)
         stages[s] = StageResult(variables=list(fdd.variables_[s]), t2=t2.tolist(), spe=spe.tolist(),
                                 t2_limit=float(t2_limit), spe_limit=float(spe_limit),
-                                alarmed=first is not None, first_alarm=first_idx if s == "detection" else None,
-                                strength=float(np.mean(from_)) if from_.size else 0.0,
+                                alarmed=exp.get("alarmed", {}).get(s, first is not None),
+                                first_alarm=first_idx if s == "detection" else None, strength=float(strength),
                                 statistic=exp.get("statistics", {}).get(s, "t2"),
                                 contributions=dict(exp.get("contributions", {}).get(s, {})))
     det = stages["detection"]

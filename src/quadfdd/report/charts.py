@@ -289,10 +289,19 @@ def interval_bars(values: dict, intervals: dict, title: str, ylabel: str, budget
     return fig
 
 
+#: the widest chart (in): at the 90 dpi of `save` it is shown at its own size in an 800 px window, so its
+#: 8 pt text stays 10 px (`quadfdd.report.check.CHART_TEXT_PX`)
+MAX_WIDTH_IN = 8.6
+
+
 def save(fig, path) -> str:
-    """Save a figure and close it; returns the file name."""
+    """Save a figure and close it; returns the file name. A figure wider than `MAX_WIDTH_IN` is narrowed to
+    it (its height in proportion, its text at its size): every chart reads in an 800 px column."""
     from quadfdd.io.output import atomic_write
 
+    width, height = fig.get_size_inches()
+    if width > MAX_WIDTH_IN:
+        fig.set_size_inches(MAX_WIDTH_IN, height * max(MAX_WIDTH_IN / width, 0.8))
     try:
         with atomic_write(path) as tmp:
             kind = Path(path).suffix[1:] or "png"

@@ -4,7 +4,7 @@
 would trip on: a tag left open or closed out of order, an image whose file is missing, a chart
 (image) without alt text or caption, a link to a section (``#id``) that no element carries, a page
 without a title or contents. `render_problems` lays the page out in headless Chromium, where one is
-installed, and lists what does not fit the 1,100 px column or is too small to read.
+installed, and lists what does not fit an 800 px window or is too small to read.
 """
 
 from __future__ import annotations
@@ -135,8 +135,9 @@ MIN_TEXT_PX = 9.0
 #: the smallest text drawn in a chart (8 pt at the charts' 90 dpi), so a chart shown at less than this
 #: share of its size has text below `MIN_TEXT_PX`
 CHART_TEXT_PX = 10.0
-#: the browser window: wider than the column, as a reader's screen is
-WINDOW = (1400, 1000)
+#: the browser window: a narrow laptop window or a tablet, narrower than the 1,100 px column, so the page
+#: must fit 800 px (its tables wrap, its charts are at most 800 px wide)
+WINDOW = (800, 1000)
 
 #: measures the laid-out page in the browser and writes what it found into the DOM, as JSON
 _MEASURE = """<script>
@@ -199,8 +200,8 @@ def chromium() -> str | None:
 def render_problems(path, browser: str | None = None, timeout: float = 120.0) -> list[str] | None:
     """What a reader's browser shows wrong on the report page at `path`; None without a browser.
 
-    The page is laid out by headless Chromium in a 1400 px wide window, every ``<details>`` fold
-    opened, and measured there: any element that runs past the page column (1,100 px), an image
+    The page is laid out by headless Chromium in an 800 px wide window, every ``<details>`` fold
+    opened, and measured there: any element that runs past the page's column (800 px there), an image
     that does not load or is drawn so small that a chart's text falls below 9 px, and text set
     below 9 px. The measuring script runs
     in a copy of the page beside it (so the images resolve) that is removed afterwards.

@@ -5,11 +5,13 @@ from __future__ import annotations
 import html
 import json
 import re
+import textwrap
 from pathlib import Path
 
 import numpy as np
 
 from quadfdd import schema
+from quadfdd.diagnosis.notes import grouped
 from quadfdd.io.output import printable, writes_report
 from quadfdd.jsonutil import envelope, error_entry
 from quadfdd.report import charts
@@ -40,7 +42,7 @@ def log_chart(score):
     titles = {"r_trim": "each motor's trim loss (commands against the healthy pattern)",
               "r_eff": "each motor's effectiveness loss (recursive estimate)"}
     n = 1 + len(groups) + 1
-    fig, axes = plt.subplots(n, 1, sharex=True, figsize=(10, 1.9 * n + 0.8), squeeze=False)
+    fig, axes = plt.subplots(n, 1, sharex=True, figsize=(charts.MAX_WIDTH_IN, 1.9 * n + 0.8), squeeze=False)
     axes = axes[:, 0]
     ax = axes[0]
     if ev["fast"] is not None and len(t):
@@ -48,10 +50,14 @@ def log_chart(score):
         if ev["slow"] is not None:
             ax.plot(t, np.maximum(np.asarray(ev["slow"], dtype=float), 1e-3), lw=1.2, color="k",
                     label="5 s mean / its limit")
+        if ev.get("motor_mean") is not None:
+            ax.plot(t, np.maximum(np.asarray(ev["motor_mean"], dtype=float), 1e-3), lw=1.2, color="tab:red",
+                    label=f"motor stage's mean / its limit (99 % x {ev['motor_limit']:.1f})")
         ax.axhline(1.0, color="tab:red", ls="--", lw=0.8,
-                   label=f"limit the verdict used (99 % x {ev['fast_scale']:.1f})")
+                   label=f"the limits the verdict used (fast: 99 % x {ev['fast_scale']:.1f})")
         ax.set_yscale("log")
-    ax.set_title("detection: the primary variables' statistic over the calibrated limit", fontsize=8)
+    ax.set_title("the rules: each statistic over the limit the verdict used (an alarm where it stays above 1)",
+                 fontsize=8)
     ax.set_ylabel("x limit", fontsize=8)
     named = set(score.components)
     for ax, (prefix, items) in zip(axes[1:], groups.items()):
@@ -59,7 +65,8 @@ def log_chart(score):
             hot = motor in named
             ax.plot(t, np.asarray(values) / max(band, 1e-12), lw=1.6 if hot else 0.7,
                     color="tab:red" if hot else "0.55", label=f"motor {motor}" + (" (named)" if hot else ""))
-        ax.axhline(1.0, color="tab:red", ls="--", lw=0.8, label="top of its healthy band (mean + 3 std)")
+        ax.axhline(1.0, color="0.3", ls=":", lw=0.8, label="healthy band's top (mean + 3 std):\na reference; the "
+                                                            "motor rule's\nlimit is in the top panel")
         ax.set_title(titles.get(prefix, prefix), fontsize=8)
         ax.set_ylabel("x healthy band", fontsize=8)
     ax = axes[-1]
@@ -81,7 +88,8 @@ def log_chart(score):
         if ax.get_legend_handles_labels()[0]:
             ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False)
     axes[-1].set_xlabel("t (s, from the log start); shaded: alarm episodes (orange fast, purple slow, red motor)")
-    fig.suptitle(printable(f"{score.source}: {score.verdict}"), fontsize=9)  # a file name need not be UTF-8
+    title = textwrap.fill(printable(f"{score.source}: {score.verdict}"), 110)  # a file name need not be UTF-8
+    fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     return fig
 
@@ -130,7 +138,8 @@ def write_log_report(out: Path, scores, errors=None, title: str = "quadfdd log")
     out = report_folder(Path(out))
     # the notes every log shares (the model's), once at the top; each log keeps its own
     shared = [n for n in dict.fromkeys(n for s in scores for n in s.notes) if all(n in s.notes for s in scores)]
-    sections = [("Notes", "<ul>" + "".join(f"<li>{html.escape(n)}</li>" for n in shared) + "</ul>")] if shared else []
+    sections = [("Notes", "".join(f"<p>{group}</p><ul>" + "".join(f"<li>{html.escape(n)}</li>" for n in notes)
+                                  + "</ul>" for group, notes in grouped(shared)))] if shared else []
     sections += [("Summary", table([s.row() for s in scores], headers=SUMMARY_HEADERS) + para(
         "over limit before onset: share of scored samples before the labelled onset over the detection limit; "
         "over detection limit: the same over all scored samples (a fault found by the motor rule or a loss of "
@@ -144,8 +153,12 @@ def write_log_report(out: Path, scores, errors=None, title: str = "quadfdd log")
         stem = re.sub(r"[^A-Za-z0-9_.-]", "_", Path(s.source).stem).lstrip(".")
         name = f"log{k}_{stem}.png"
         charts.save(log_chart(s), out / name)
-        inner = para(f"trained on: {s.train}; scored {s.scored_from_s:.2f}..{s.scored_to_s:.2f} s "
-                     f"({s.n_scored} samples at {s.rate_hz:g} Hz); stages: {', '.join(s.stages)}")
+        heading = f"Log {k + 1}: {s.source}"
+        evidence = "<ul>" + "".join(f"<li>{html.escape(e)}</li>" for e in s.evidence) + "</ul>"
+        inner = ("<div class='cards'>" + log_card(s) + f"<div style='flex:1 1 20em'><b>evidence</b>{evidence}</div>"
+                 "</div>")
+        inner += para(f"trained on: {s.train}; scored {s.scored_from_s:.2f}..{s.scored_to_s:.2f} s "
+                      f"({s.n_scored} samples at {s.rate_hz:g} Hz); stages: {', '.join(s.stages)}")
         caption = (f"{Path(s.source).name}: the detection statistic over the limit the verdict used (red dashed)"
                    + (", each motor's stage variable against its healthy band (the named motor in red)"
                       if s.evidence_series and s.evidence_series["motor"] else "")
@@ -162,9 +175,8 @@ def write_log_report(out: Path, scores, errors=None, title: str = "quadfdd log")
                 fname = f"log{k}_{stem}_fine.png"
                 charts.save(charts.fine_contribution_chart(diag), out / fname)
                 inner += figure(fname, f"{Path(s.source).name}: {CHART_CAPTIONS['fine']}")
-        inner += "<ul>" + "".join(f"<li>{html.escape(e)}</li>" for e in s.evidence) + "</ul>"
-        inner += "".join(para("note: " + n, "note") for n in s.notes if n not in shared)
-        heading = f"Log {k + 1}: {s.source}"
+        own = [n for n in s.notes if n not in shared]
+        inner += "".join(para(f"note ({group}): " + n, "note") for group, notes in grouped(own) for n in notes)
         items.append(log_card(s, anchor(heading)))
         sections.append((heading, inner))
     failed = "".join(card("not scored", "inconclusive", {"why": v}, title=Path(k).name, href=anchor("Logs not scored"))

@@ -10,7 +10,7 @@ from quadfdd.io.output import write_text
 
 STYLE = """body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}
 table{border-collapse:collapse;margin:1em 0;font-size:0.9em;max-width:100%}
-td,th{border:1px solid #bbb;padding:3px 8px;overflow-wrap:break-word}th{background:#eee}td.num{text-align:right;white-space:nowrap}
+td,th{border:1px solid #bbb;padding:3px 8px;overflow-wrap:anywhere}th{background:#eee}td.num{text-align:right;white-space:nowrap}
 img{max-width:100%;box-sizing:border-box;border:1px solid #ddd;margin:0.5em 0}.note{color:#555}
 details{margin:0.5em 0}details summary{cursor:pointer;color:#225}dl.legend-terms dt{font-weight:bold;display:inline}
 dl.legend-terms dd{display:inline;margin:0 1em 0 0.3em}

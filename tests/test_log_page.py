@@ -1,0 +1,68 @@
+"""The log page: each log's evidence at the top beside its card, the limits the verdict used drawn on
+the charts, one number per claim (a chart's title and the evidence beside it agree), 800 px wide."""
+
+from __future__ import annotations
+
+import html
+import re
+
+import numpy as np
+import pytest
+
+import flight_sim as fs
+from quadfdd.report.check import check_page, render_problems
+
+pytest.importorskip("pyulog")
+
+
+@pytest.fixture(scope="module")
+def scored(tmp_path_factory):
+    from quadfdd.diagnosis.flight import FlightFDD, diagnose_log
+    from quadfdd.io.logs import read_log
+
+    d = tmp_path_factory.mktemp("page")
+    good = [read_log(fs.write_hover_ulog(d / f"g{k}.ulg", 70 + k)) for k in range(2)]
+    model = FlightFDD().fit(good)
+    path = fs.write_hover_ulog(d / "faulty.ulg", 72, fault_at=30.0)
+    return d, diagnose_log(path, model)
+
+
+def test_the_evidence_stands_at_the_top_beside_the_card(scored):
+    from quadfdd.report.flight import write_log_report
+
+    d, score = scored
+    page = write_log_report(d / "rep", [score])
+    text = page.read_text()
+    section = text[text.index("Log 1: faulty.ulg</h2>"):]
+    first_figure, evidence = section.index("<figure"), section.index("<b>evidence</b>")
+    assert section.index("<div class='cards'>") < evidence < first_figure  # card, evidence, then the charts
+    assert all(html.escape(e) in section[:first_figure] for e in score.evidence)
+    assert check_page(page) == []
+    assert render_problems(page) in (None, [])  # fits an 800 px window (None: no browser here)
+
+
+def test_the_chart_draws_the_limits_the_verdict_used(scored):
+    _, score = scored
+    ev = score.evidence_series
+    t, fast = np.asarray(ev["t"]), np.asarray(ev["fast"])
+    for e in score.episodes:  # every episode starts where its rule's statistic is over the limit drawn (1)
+        i = int(np.searchsorted(t, e.start_s))
+        if e.rule == "fast":
+            assert fast[i] > 1.0, e
+        elif e.rule == "motor":
+            assert ev["motor_mean"][i] > 1.0, e
+    if "motor" in score.stages and ev.get("motor_mean") is not None:
+        assert np.nanmax(ev["motor_mean"]) > 0 and ev["motor_limit"] >= 1.0
+
+
+def test_a_chart_title_and_the_evidence_beside_it_give_one_number(scored):
+    from quadfdd.report.charts import fine_state
+
+    _, score = scored
+    said = [re.search(r"fine: the (\w+)-level statistics raise a persistent alarm \(mean ([\d.]+) x limit", e)
+            for e in score.evidence]
+    said = [m for m in said if m]
+    assert said, score.evidence  # the faulty log's explanation names a fine stage
+    for m in said:
+        stage = score.diagnosis.stages[m.group(1)]
+        assert f"mean {m.group(2)} x limit" in fine_state(stage), (fine_state(stage), m.group(0))
