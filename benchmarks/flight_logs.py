@@ -4,6 +4,7 @@ Run from the repository root (needs ../shared/data)::
 
     PYTHONPATH=src python benchmarks/flight_logs.py                       # print the tables
     PYTHONPATH=src python benchmarks/flight_logs.py --readme README.md --docs docs/flight_scoring.md
+    PYTHONPATH=src python benchmarks/flight_logs.py --only speed --readme README.md   # the speed table
 
 Per log: verdict at the default false-alarm budget, motors named, delay, pre-onset alarm share and
 false alarms per flight-minute; and the motors named against the explanation window (`explain_s`). Also times serial against Dask (local cluster of 2 processes)
@@ -276,17 +277,18 @@ def main(argv=None):
               "speed": lambda: speed_table(rfly, cut)}
     if args.no_fleet:
         makers.pop("fleet")
-    wanted = list(makers) if args.only is None else [n.strip() for n in args.only.split(",") if n.strip()]
+    # the speed table times this machine (minutes, the load beside): only when asked for by name
+    wanted = [n for n in makers if n != "speed"] if args.only is None else [
+        n.strip() for n in args.only.split(",") if n.strip()]
     unknown = [n for n in wanted if n not in makers]
     if unknown:
         sys.exit(f"--only: unknown table(s) {unknown}; choose from {sorted(makers)}")
     tables = {name: makers[name]() for name in wanted}
+    for name, body in tables.items():
+        print(f"<!-- tables:{name} -->\n{body}\n<!-- /tables:{name} -->\n")
     for path in (args.readme, args.docs):
         if path is not None:
             replace_sections(path, tables)
-    if args.readme is None and args.docs is None:
-        for name, body in tables.items():
-            print(f"<!-- tables:{name} -->\n{body}\n<!-- /tables:{name} -->\n")
 
 
 if __name__ == "__main__":

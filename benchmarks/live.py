@@ -220,11 +220,11 @@ def main():
                       f"sample with the stream) (>= {GOAL_VEHICLES}: {'met' if per_core >= GOAL_VEHICLES else 'not met'})")
     lines[-1] += "."
     table = "\n".join(lines)
+    print(table)
     if args.readme is not None:
         from readme_tables import replace_sections
 
         replace_sections(args.readme, {"live": table})
-    print(table)
 
 
 if __name__ == "__main__":
