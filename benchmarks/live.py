@@ -163,9 +163,12 @@ def main():
     records = log.frame.to_dict("records")
     period = 1.0 / model.rate_hz_
     load0 = os.getloadavg()[0]
-    start = time.perf_counter()
-    offline = model.diagnose(log)
-    per_sample = (time.perf_counter() - start) / len(records)
+    offline = model.diagnose(log)  # once first: the compiled code loaded (or compiled) outside the timing
+    per_sample = float("inf")
+    for _ in range(args.repeat):
+        start = time.perf_counter()
+        model.diagnose(log)
+        per_sample = min(per_sample, (time.perf_counter() - start) / len(records))
     best, worst_wall, worst_cpu = None, 0.0, 0.0
     for _ in range(args.repeat):
         wall, cpu, summary = replay(model, records)
@@ -196,7 +199,7 @@ def main():
         f"({worst_cpu / period:.2f} periods) | 1 |",
         f"| `LiveMonitor.update`, wall | {us(float(np.median(wall)))} | {us(float(np.quantile(wall, 0.99)))} | "
         f"{us(worst_wall)} ({worst_wall / period:.2f} periods) | - |",
-        f"| the log scored at once (`FlightFDD.diagnose`), mean | {us(per_sample)} | - | - | "
+        f"| the log scored at once (`FlightFDD.diagnose`, best of {args.repeat}), mean | {us(per_sample)} | - | - | "
         f"{med / per_sample:.1f} |",
         f"| a user's numpy loop (detection T², SPE, persistence) | {us(float(np.median(user)))} | "
         f"{us(float(np.quantile(user, 0.99)))} | {us(float(user.max()))} | {med / float(np.median(user)):.1f} |",
