@@ -13,6 +13,9 @@ Messages read (``TimeUS`` is the clock; t = 0 at the first time-stamped message)
 - ``ESC`` RPM per instance (instance i is motor i + 1), when logged;
 - ``EV`` 10 ARMED / 11 DISARMED and ``ARM`` ArmState -> armed; ``EV`` 28 NOT_LANDED / 18 LAND_COMPLETE
   -> landed. The state before the first such event is taken as the opposite of that event's.
+
+Fields are found by their FMT names, in the layout of every ArduCopter release since 3.4 (`FIELDS`): a
+message whose format has no instance field (BAT of 3.5-3.6, IMU before 4.0) is instance 0.
 """
 
 from __future__ import annotations
@@ -89,20 +92,39 @@ def read_dataflash(path: Path, *, n_motors: int, pwm_range=None) -> RawLog:
                   present, notes, info, repairs=repairs)
 
 
+#: the names of the field that numbers a message's instance (the EKF core of XKF1), across layouts
+INSTANCE = ("Instance", "Inst", "I", "C")
+#: the fields read of each message, in FMT column names. A tuple lists the names one field had across
+#: ArduCopter releases (3.4 to 4.x, AP_Logger/LogStructure.h): BAT's instance was ``Instance`` (4.0) then
+#: ``Inst`` (4.4); a layout without an instance field (BAT 3.5-3.6, IMU before 4.0, XKF1 before its ``C``) logs each instance as a message of its own (BAT2, IMU2, XKF6), so the one read is instance
+#: 0
 FIELDS = {
     "ATT": ("TimeUS", "Roll", "Pitch", "Yaw", "DesRoll", "DesPitch", "DesYaw"),
     "RATE": ("TimeUS", "R", "P", "Y"),
-    "IMU": ("TimeUS", "GyrX", "GyrY", "GyrZ", "I"),
-    "BAT": ("TimeUS", "Volt", "Instance"),
+    "IMU": ("TimeUS", "GyrX", "GyrY", "GyrZ", INSTANCE),
+    "BAT": ("TimeUS", "Volt", INSTANCE),
     "CURR": ("TimeUS", "Volt"),
-    "XKF1": ("TimeUS", "Roll", "Pitch", "Yaw", "C"),
+    "XKF1": ("TimeUS", "Roll", "Pitch", "Yaw", INSTANCE),
     "NKF1": ("TimeUS", "Roll", "Pitch", "Yaw"),
     "AHR2": ("TimeUS", "Roll", "Pitch", "Yaw"),
-    "ESC": ("TimeUS", "RPM", "Instance"),
+    "ESC": ("TimeUS", "RPM", INSTANCE),
     "EV": ("TimeUS", "Id"),
     "ARM": ("TimeUS", "ArmState"),
     "PARM": ("Name", "Value"),
 }
+
+
+def field_reader(kind: str, columns) -> list:
+    """How to read each of `FIELDS[kind]` from a message whose format has `columns`: the name it has in
+    this layout, or a constant (the instance of a layout without an instance field, NaN for a field the
+    layout lacks)."""
+    columns = set(columns)
+    out = []
+    for spec in FIELDS[kind]:
+        names = spec if isinstance(spec, tuple) else (spec,)
+        name = next((n for n in names if n in columns), None)
+        out.append(name if name is not None else 0 if spec is INSTANCE else np.nan)
+    return out
 
 
 FMT_HEAD = b"\xa3\x95\x80"
@@ -205,12 +227,16 @@ def _rows(reader, types):
     (n, fields) per type (a list of tuples for PARM, whose names are text)."""
     reader.rewind()
     pending, packed = defaultdict(list), defaultdict(list)
+    readers = {}  # message type -> the field names (or constants) of its layout
     while (msg := reader.recv_match(type=types)) is not None:
         kind = msg.get_type()
         if kind == "RCOU":
             row = (msg.TimeUS,) + tuple(getattr(msg, f"C{c}", 0) for c in range(1, 15))
         else:
-            row = tuple(getattr(msg, f, np.nan) for f in FIELDS[kind])
+            fields = readers.get(kind)
+            if fields is None:
+                fields = readers[kind] = field_reader(kind, msg.get_fieldnames())
+            row = tuple(getattr(msg, f, np.nan) if isinstance(f, str) else f for f in fields)
         rows = pending[kind]
         rows.append(row)
         if len(rows) >= CHUNK_ROWS and kind != "PARM":
