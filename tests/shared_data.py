@@ -7,14 +7,18 @@ from pathlib import Path
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 LOG_FOLDERS = ("px4", "rflymad", "ardupilot_cutprop")
+#: shared logs of vehicles that are not multirotors (refused by name), and what their parameters say
+NOT_MULTIROTORS = {"px4/sample_log_small.ulg": "VTOL (MAV_TYPE 22 (VTOL fixed-rotor))"}
 
 
-def shared_log_names() -> list[str]:
-    """Paths (relative to DATA) of every flight log there; [] when the folder is absent."""
+def shared_log_names(multirotors: bool = True) -> list[str]:
+    """Paths (relative to DATA) of every flight log there (of a multirotor, with `multirotors`); []
+    when the folder is absent."""
     if not DATA.is_dir():
         return []
-    return sorted(str(p.relative_to(DATA)) for sub in LOG_FOLDERS for p in (DATA / sub).glob("*")
-                  if p.suffix.lower() in (".ulg", ".bin"))
+    return sorted(name for name in (str(p.relative_to(DATA)) for sub in LOG_FOLDERS for p in (DATA / sub).glob("*")
+                                    if p.suffix.lower() in (".ulg", ".bin"))
+                  if not (multirotors and name in NOT_MULTIROTORS))
 
 
 @cache

@@ -209,15 +209,16 @@ def setpoint_of(t):
     return psi_of(t) + 0.1, theta_of(t) - 0.01, phi_of(t) + 0.02
 
 
-def write_tlog(path, *, setpoint=False):
-    """A MAVLink telemetry log: HEARTBEAT 2 Hz (armed from ARM_AT), SYS_STATUS 5 Hz, SERVO_OUTPUT_RAW and
-    ATTITUDE 20 Hz, and ATTITUDE_TARGET 20 Hz with `setpoint`."""
+def write_tlog(path, *, setpoint=False, mav_type=None):
+    """A MAVLink telemetry log: HEARTBEAT 2 Hz (armed from ARM_AT; of a quadrotor, or MAV_TYPE `mav_type`),
+    SYS_STATUS 5 Hz, SERVO_OUTPUT_RAW and ATTITUDE 20 Hz, and ATTITUDE_TARGET 20 Hz with `setpoint`."""
     w = TlogWriter()
     mav, ml = w.mav, w.mavlink
     for t in _times(20):
         if round(t * 20) % 10 == 0:
             base = ml.MAV_MODE_FLAG_SAFETY_ARMED if t >= ARM_AT else 0
-            w.add(t, mav.heartbeat_encode(ml.MAV_TYPE_QUADROTOR, ml.MAV_AUTOPILOT_PX4, base, 0, 4))
+            kind = ml.MAV_TYPE_QUADROTOR if mav_type is None else mav_type
+            w.add(t, mav.heartbeat_encode(kind, ml.MAV_AUTOPILOT_PX4, base, 0, 4))
         if round(t * 20) % 4 == 0:
             w.add(t, mav.sys_status_encode(0, 0, 0, 500, int(round(battery_of(t) * 1000)), -1, -1, 0, 0, 0, 0, 0, 0))
         pwm = [int(round(pwm_of(t, m))) for m in range(1, 5)]

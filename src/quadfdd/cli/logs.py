@@ -41,8 +41,11 @@ def read_options_decorator(command):
     for option in reversed([
         click.option("--rate", "rate_hz", type=float, default=None,
                      help="Time-base rate (Hz); default: the attitude topic's own rate."),
-        click.option("--airframe", default="quad-x", show_default=True,
-                     help="Airframe preset: quad-x (PX4/ArduPilot order), quad-plus, quanser-hover."),
+        click.option("--airframe", default="auto", show_default=True,
+                     help="auto: the vehicle the log describes (ArduPilot FRAME_CLASS/FRAME_TYPE, PX4 MAV_TYPE "
+                          "and rotor geometry, a tlog's HEARTBEAT; quad-x when it names none); or a preset: "
+                          "quad-x (PX4/ArduPilot order), hexa-x, hexa-plus, octo-x, octo-plus (ArduPilot "
+                          "order), quad-plus, quanser-hover. Vehicles that are not multirotors are refused."),
         click.option("--battery-voltage", type=float, default=None,
                      help="Battery voltage (V) to assume when the log has none."),
         click.option("--system", "system", type=click.IntRange(0, 255), default=None,
@@ -79,10 +82,10 @@ def logs_info(files, rate_hz, airframe, battery_voltage, min_throttle, max_tilt_
     from quadfdd.vehicle.airframe import airframe_preset
 
     reports, selection = [], log_selection(kw)
-    vehicle = airframe_preset(airframe)
+    vehicle = None if airframe == "auto" else airframe_preset(airframe)
     for path in files:
         try:
-            raw = read_raw(path, n_motors=vehicle.n_motors, **selection)
+            raw = read_raw(path, n_motors=None if vehicle is None else vehicle.n_motors, **selection)
         except MixedLogError as exc:  # describe the vehicles: the user picks one with --system
             reports.append((None, {"source": str(path), "systems": exc.systems, "error": str(exc),
                                    "text": f"{path}: MAVLink telemetry log of several vehicles: "

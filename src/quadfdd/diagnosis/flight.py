@@ -462,9 +462,9 @@ def _weaker(a: str, b: str) -> str:
 
 
 def read_options(rate_hz=None, airframe=None, battery_voltage=None) -> dict:
-    """Keyword arguments of `read_log` that a scoring job passes on (None values dropped)."""
+    """Keyword arguments of `read_log` that a scoring job passes on (None values and airframe "auto" dropped)."""
     return {k: v for k, v in {"rate_hz": rate_hz, "airframe": airframe, "battery_voltage": battery_voltage}.items()
-            if v is not None}
+            if v is not None and not (k == "airframe" and v == "auto")}
 
 
 def diagnose_log(path, model: FlightFDD | None = None, train_seconds: float = SELF_TRAIN_S, *, read=None,

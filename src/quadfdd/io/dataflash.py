@@ -32,15 +32,18 @@ from quadfdd.io.quiet import silenced_output
 from quadfdd.io.rawlog import RawLog, Stream, built, event_stream, rebase, seconds_since
 from quadfdd.io.timeline.repairs import repair
 from quadfdd.io.timeline.timebase import clock_note, damaged_stamp_note, increasing, time_outliers, unwrap_clocks
+from quadfdd.vehicle.frames import ardupilot_vehicle
 
 DEFAULT_PWM_RANGE = (1000.0, 2000.0)
 MOTOR_FUNCTION_BASE = 32  # SERVOn_FUNCTION 33 is Motor 1
 EV_ARMED, EV_DISARMED, EV_LAND_COMPLETE, EV_NOT_LANDED = 10, 11, 18, 28
-WANTED = ("ATT", "RATE", "RCOU", "BAT", "ESC", "IMU", "EV", "ARM", "PARM")
+WANTED = ("ATT", "RATE", "RCOU", "BAT", "ESC", "IMU", "EV", "ARM", "PARM", "MSG")
 #: read only when the message before them is absent (they are large): type -> the one it stands in for
 FALLBACKS = {"IMU": "RATE", "XKF1": "ATT", "NKF1": "ATT", "AHR2": "ATT", "CURR": "BAT"}
 #: messages sampled periodically: their time stamps are checked for damage (events are not periodic)
 PERIODIC = ("ATT", "RATE", "RCOU", "BAT", "ESC", "IMU", "XKF1", "NKF1", "AHR2", "CURR")
+#: the firmware is named in the first MSG messages of a log
+FIRMWARE_LINES = 10
 #: attitude sources, best first
 ATTITUDE_SOURCES = ("ATT", "XKF1", "NKF1", "AHR2")
 
@@ -52,12 +55,16 @@ EXPECTED = {
 }
 
 
-def read_dataflash(path: Path, *, n_motors: int, pwm_range=None) -> RawLog:
-    """Parse an ArduPilot DataFlash log into canonical streams (see the module docstring)."""
+def read_dataflash(path: Path, *, n_motors: int | None, pwm_range=None) -> RawLog:
+    """Parse an ArduPilot DataFlash log into canonical streams (see the module docstring); `n_motors`
+    None reads the motors of the vehicle the log describes (`quadfdd.vehicle.frames.ardupilot_vehicle`)."""
     require("pymavlink", "logs")
     rows, counts, t0, cuts = _collect(path)
     field_types = rows.pop("_types")
     params = _params(rows.pop("PARM", []))
+    texts = [m[0].decode(errors="replace") if isinstance(m[0], bytes) else str(m[0]) for m in rows.pop("MSG", [])]
+    vehicle = ardupilot_vehicle(params, texts[:FIRMWARE_LINES])
+    n_motors = n_motors or vehicle.motors_to_read
     present = sorted(k for k, v in counts.items() if v)
     if t0 is None:
         raise QuadfddError(
@@ -89,7 +96,7 @@ def read_dataflash(path: Path, *, n_motors: int, pwm_range=None) -> RawLog:
     info = {"pwm_range": [lo, hi], "pwm_range_source": range_source, "time_origin_us": int(t0 - shift * 1e6),
             **{key.lower(): params[key] for key in ("FRAME_CLASS", "FRAME_TYPE") if key in params}}
     return RawLog(path.name, "dataflash", {k: v for k, v in streams.items() if v is not None}, EXPECTED,
-                  present, notes, info, repairs=repairs)
+                  present, notes, info, repairs=repairs, vehicle=vehicle)
 
 
 #: the names of the field that numbers a message's instance (the EKF core of XKF1), across layouts
@@ -111,7 +118,10 @@ FIELDS = {
     "EV": ("TimeUS", "Id"),
     "ARM": ("TimeUS", "ArmState"),
     "PARM": ("Name", "Value"),
+    "MSG": ("Message",),
 }
+#: messages whose fields are text, kept as tuples
+TEXT = ("PARM", "MSG")
 
 
 def field_reader(kind: str, columns) -> list:
@@ -120,10 +130,10 @@ def field_reader(kind: str, columns) -> list:
     layout lacks)."""
     columns = set(columns)
     out = []
-    for spec in FIELDS[kind]:
-        names = spec if isinstance(spec, tuple) else (spec,)
+    for field in FIELDS[kind]:
+        names = field if isinstance(field, tuple) else (field,)
         name = next((n for n in names if n in columns), None)
-        out.append(name if name is not None else 0 if spec is INSTANCE else np.nan)
+        out.append(name if name is not None else 0 if field is INSTANCE else np.nan)
     return out
 
 
@@ -239,12 +249,12 @@ def _rows(reader, types):
             row = tuple(getattr(msg, f, np.nan) if isinstance(f, str) else f for f in fields)
         rows = pending[kind]
         rows.append(row)
-        if len(rows) >= CHUNK_ROWS and kind != "PARM":
+        if len(rows) >= CHUNK_ROWS and kind not in TEXT:
             packed[kind].append(_floats(rows))
             rows.clear()
     out = {}
     for kind in set(pending) | set(packed):
-        if kind == "PARM":
+        if kind in TEXT:
             out[kind] = pending[kind]
             continue
         parts = packed[kind] + ([_floats(pending[kind])] if pending[kind] else [])

@@ -16,9 +16,10 @@ DATAFLASH_MAGIC = b"\xa3\x95"
 MAVLINK_STX = (0xFE, 0xFD)
 
 
-def read_raw(path, *, n_motors: int = 4, pwm_range=None, system=None, max_memory=None) -> RawLog:
+def read_raw(path, *, n_motors: int | None = None, pwm_range=None, system=None, max_memory=None) -> RawLog:
     """The parsed log (signals on their own clocks) that `read_log` resamples; `logs-info` describes it
-    even when it lacks what a frame needs."""
+    even when it lacks what a frame needs. `n_motors` None reads the motors of the vehicle the log
+    describes."""
     path = Path(path)
     if not path.is_file():
         raise UsageError(f"log file not found: {path}" if not path.exists() else

@@ -72,7 +72,11 @@ def read_log(path, *, rate_hz=None, airframe=None, pwm_range=None, motor_model=N
     rate_hz : float, optional
         Rate of the time base (Hz); default the attitude topic's own rate (see the module docstring).
     airframe : Airframe or str, optional
-        The vehicle (or a preset name); default ``quad_x()`` (PX4 / ArduPilot motor order).
+        The vehicle (or a preset name); default (or ``"auto"``) the one the log describes
+        (ArduPilot's FRAME_CLASS / FRAME_TYPE, PX4's MAV_TYPE and rotor geometry, a tlog's HEARTBEAT:
+        `quadfdd.vehicle.frames`), ``quad_x()`` when it names none. A log of a vehicle that is not a
+        multirotor (helicopter, plane, VTOL, rover...) is refused by name, and so is an airframe
+        whose motor count is not the log's.
     pwm_range : (float, float), optional
         PWM pulse widths (µs) that mean command 0 and 1. Default: ArduPilot's MOT_PWM_MIN/MAX (or
         RC3_MIN/MAX) from the log; 1000..2000 µs for PX4 and MAVLink.
@@ -98,7 +102,8 @@ def read_log(path, *, rate_hz=None, airframe=None, pwm_range=None, motor_model=N
         overlap between attitude, rates and motor outputs.
     """
     airframe = _airframe(airframe)
-    raw = read_raw(path, n_motors=airframe.n_motors, pwm_range=pwm_range, system=system, max_memory=max_memory)
+    raw = read_raw(path, n_motors=None if airframe is None else airframe.n_motors, pwm_range=pwm_range,
+                   system=system, max_memory=max_memory)
     return build_flight_log(raw, rate_hz=rate_hz, airframe=airframe, motor_model=motor_model,
                             battery_voltage=battery_voltage)
 
@@ -106,14 +111,15 @@ def read_log(path, *, rate_hz=None, airframe=None, pwm_range=None, motor_model=N
 def build_flight_log(raw: RawLog, *, rate_hz=None, airframe=None, motor_model=None,
                      battery_voltage=None) -> FlightLog:
     """Resample a parsed log onto one time base and map it to the canonical columns."""
-    airframe = _airframe(airframe)
+    airframe, vehicle_notes = vehicle_airframe(raw, _airframe(airframe))
     n = airframe.n_motors
     required = {role: raw.require(role) for role in REQUIRED_ROLES}
+    _check_motor_outputs(raw, required["motors"], airframe)
     if "battery" not in raw.streams and battery_voltage is None:
         raw.require("battery", hint=", or pass battery_voltage= to assume one")
     rate = _rate(rate_hz, required["attitude"])
     t = _time_base(raw, required, rate)
-    notes, estimated = list(raw.notes), []
+    notes, estimated = list(raw.notes) + vehicle_notes, []
     repaired, repairs = _repairs(raw, required, t)
     notes += [r["note"] for r in repairs if r["note"] not in notes]
 
@@ -158,6 +164,8 @@ def build_flight_log(raw: RawLog, *, rate_hz=None, airframe=None, motor_model=No
         "duration_s": float(t[-1] - t[0]),
         "n_motors": int(n),
         "airframe": airframe.name,
+        "vehicle": {"kind": raw.vehicle.kind, "evidence": raw.vehicle.evidence,
+                    "airframe": None if raw.vehicle.airframe is None else raw.vehicle.airframe.name},
         "topics_used": {role: s.source for role, s in {**required, **raw.streams}.items()},
         "topics_present": list(raw.present),
         "estimated": estimated,
@@ -289,9 +297,41 @@ def _column_order(n: int) -> list[str]:
             + schema.REFS + [schema.BATTERY_V, schema.ARMED, schema.LANDED, schema.REPAIRED] + schema.LABEL_COLUMNS)
 
 
-def _airframe(airframe) -> Airframe:
+def vehicle_airframe(raw: RawLog, airframe: Airframe | None) -> tuple[Airframe, list[str]]:
+    """(the airframe a log is read with, notes): `airframe` when given, else the one the log describes;
+    a QuadfddError, one line, for a vehicle that is not a multirotor or a given airframe whose motor
+    count is not the log's (see `quadfdd.vehicle.frames.VehicleKind`)."""
+    vehicle = raw.vehicle
+    refusal = vehicle.refusal
+    layout_only = vehicle.kind == "multirotor" and vehicle.conflict is None  # a layout --airframe can give
+    if refusal is not None and not (airframe is not None and layout_only):
+        hint = "" if not layout_only else "; give --airframe (airframe=) with its motor order"
+        raise QuadfddError(f"{raw.path_name}: not scored: {refusal}{hint}")
     if airframe is None:
-        return quad_x()
+        if vehicle.airframe is not None:
+            return vehicle.airframe, [f"airframe {vehicle.airframe.name} ({vehicle.airframe.n_motors} motors), "
+                                      f"from {vehicle.evidence}"]
+        return quad_x(), [f"airframe taken as quad-x: {vehicle.evidence}; give --airframe (airframe=) for another"]
+    if vehicle.n_motors is not None and vehicle.n_motors != airframe.n_motors:
+        raise QuadfddError(f"{raw.path_name}: not scored: the log's vehicle has {vehicle.n_motors} motors "
+                           f"({vehicle.evidence}) but the airframe {airframe.name} has {airframe.n_motors}; read it "
+                           "with --airframe auto (airframe=None) or a model of a vehicle like it")
+    if vehicle.airframe is not None and vehicle.airframe.name != airframe.name:
+        return airframe, [f"airframe {airframe.name} as given; the log describes {vehicle.airframe.name} "
+                          f"({vehicle.evidence})"]
+    return airframe, []
+
+
+def _check_motor_outputs(raw: RawLog, motors: Stream, airframe: Airframe) -> None:
+    missing = [i for i in range(1, airframe.n_motors + 1) if f"u{i}" not in motors.values]
+    if missing:
+        raise QuadfddError(f"{raw.path_name}: the airframe {airframe.name} has {airframe.n_motors} motors but "
+                           f"{motors.source} was read for {len(motors.values)}; read the log with this airframe")
+
+
+def _airframe(airframe) -> Airframe | None:
+    if airframe is None or (isinstance(airframe, str) and airframe == "auto"):
+        return None
     if isinstance(airframe, str):
         return airframe_preset(airframe)
     if isinstance(airframe, Airframe):

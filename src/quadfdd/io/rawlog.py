@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from quadfdd.errors import QuadfddError
+from quadfdd.vehicle.frames import UNKNOWN, VehicleKind
 
 REQUIRED_ROLES = ("attitude", "rates", "motors")
 
@@ -86,6 +87,8 @@ class RawLog:
         `quadfdd.io.timeline.repairs.repair` entries; their notes are in `notes` too.
     received_share : float
         Share of the file's packets that passed their CRC (1 when the format has none or none failed).
+    vehicle : VehicleKind
+        What the log says the vehicle is (`quadfdd.vehicle.frames`).
     """
 
     path_name: str
@@ -97,6 +100,7 @@ class RawLog:
     info: dict = field(default_factory=dict)
     repairs: list = field(default_factory=list)
     received_share: float = 1.0
+    vehicle: VehicleKind = UNKNOWN
 
     def require(self, role: str, hint: str = "") -> Stream:
         """The stream for `role`, or a QuadfddError naming the topics that would provide it."""

@@ -23,7 +23,7 @@ import numpy as np
 
 from quadfdd.errors import QuadfddError, UsageError, require
 from quadfdd.io.conversions import continuous_angle
-from quadfdd.io.mavlink_stream import MESSAGES, check_motor_count, decode
+from quadfdd.io.mavlink_stream import MAX_SERVO_CHANNELS, MESSAGES, check_motor_count, decode
 from quadfdd.io.mavlink_systems import is_autopilot_component
 from quadfdd.io.rawlog import RawLog, Stream, rebase
 from quadfdd.io.timeline.repairs import repair
@@ -34,6 +34,7 @@ from quadfdd.io.timeline.timebase import (
     plausible_order,
     unwrap_clocks,
 )
+from quadfdd.vehicle.frames import UNKNOWN, VehicleKind, mav_type_kind
 
 EXPECTED = {
     "attitude": ["ATTITUDE"],
@@ -121,11 +122,14 @@ class _Collector:
                 slot[k].append(v)
 
 
-def read_tlog(path: Path, *, n_motors: int, pwm_range=None, system: int | None = None) -> RawLog:
+def read_tlog(path: Path, *, n_motors: int | None, pwm_range=None, system: int | None = None) -> RawLog:
     """Parse a MAVLink telemetry log into canonical streams of one vehicle (see the module docstring).
 
     Parameters
     ----------
+    n_motors : int or None
+        The motor outputs to read; None: those of the vehicle type its autopilot's HEARTBEAT names
+        (`quadfdd.vehicle.frames.mav_type_kind`).
     system : int, optional
         The MAVLink system id of the vehicle to read; needed when the log holds several.
 
@@ -137,7 +141,8 @@ def read_tlog(path: Path, *, n_motors: int, pwm_range=None, system: int | None =
     require("pymavlink", "logs")
     from pymavlink.generator.mavcrc import x25crc
 
-    check_motor_count(n_motors)
+    if n_motors is not None:
+        check_motor_count(n_motors)
     types = _message_types()
     wanted = set(types)
     by_source: dict[tuple[int, int], _Collector] = defaultdict(_Collector)
@@ -187,7 +192,9 @@ def read_tlog(path: Path, *, n_motors: int, pwm_range=None, system: int | None =
                 if t0 is None:
                     t0 = t
                 msg = _Message(name, _unpack(unpacker, fields, body[header - 1:]))
-                by_source[(sysid, compid)].add(t - t0, name, msg, decode(msg, n_motors=n_motors, pwm_range=pwm_range))
+                decoded = decode(msg, n_motors=n_motors or _DECODED_MOTORS.get(name, MAX_SERVO_CHANNELS),
+                                 pwm_range=pwm_range)
+                by_source[(sysid, compid)].add(t - t0, name, msg, decoded)
                 p = end
     except (OSError, ValueError) as exc:  # an empty file cannot be mapped; an unreadable one says why
         raise QuadfddError(f"{path.name}: cannot be read as a MAVLink telemetry log ({type(exc).__name__}: "
@@ -202,6 +209,8 @@ def read_tlog(path: Path, *, n_motors: int, pwm_range=None, system: int | None =
     keys = [(s, comp) for (s, comp), c in by_source.items()
             if s == chosen and is_autopilot_component(comp, c.heartbeat)]
     sources = [by_source[k] for k in keys]
+    vehicle = _vehicle(sources)
+    n_motors = n_motors or vehicle.motors_to_read
     ignored = {f"{s}/{comp}": sum(c.counts.values()) for (s, comp), c in by_source.items() if (s, comp) not in keys}
     notes, repairs = [], []
     received = n_good / n_checked
@@ -216,7 +225,7 @@ def read_tlog(path: Path, *, n_motors: int, pwm_range=None, system: int | None =
     if ignored:
         notes.append("ignored (other vehicles or non-autopilot components, system/component: messages): "
                      + ", ".join(f"{k}: {v}" for k, v in sorted(ignored.items())))
-    merged = _merge(sources)
+    merged = _only_motors(_merge(sources), n_motors)
     fixed, events = unwrap_clocks({role: t for role, (t, _) in merged.items()},
                                   {role: role not in ("armed", "landed") for role in merged})
     for kind, role, _, before, after, shift in events:
@@ -237,7 +246,36 @@ def read_tlog(path: Path, *, n_motors: int, pwm_range=None, system: int | None =
     info = {"pwm_range": [lo, hi], "system": chosen, "systems": systems,
             "packets": {"checked": n_checked, "crc_failed": n_bad, "other": n_other}}
     return RawLog(path.name, "tlog", streams, EXPECTED, present, notes, info, repairs=repairs,
-                  received_share=received)
+                  received_share=received, vehicle=vehicle)
+
+
+#: without a motor count, every servo output is decoded (and the vehicle's kept); ESC telemetry 1-4 is
+#: a quadrotor's
+_DECODED_MOTORS = {"ESC_TELEMETRY_1_TO_4": 4}
+MAV_AUTOPILOT_ARDUPILOTMEGA = 3
+
+
+def _vehicle(sources: list) -> VehicleKind:
+    """What the autopilot's last HEARTBEAT says the vehicle is."""
+    beat = next((c.heartbeat for c in sources if c.heartbeat is not None), None)
+    if beat is None:
+        return UNKNOWN
+    return mav_type_kind(beat[0], "HEARTBEAT type", ardupilot_order=beat[1] == MAV_AUTOPILOT_ARDUPILOTMEGA)
+
+
+def _only_motors(merged: dict, n_motors: int) -> dict:
+    """The merged roles with the motor outputs u1..u`n_motors` (and ESC speeds only when they cover
+    every motor)."""
+    out = dict(merged)
+    if "motors" in out:
+        t, values = out["motors"]
+        out["motors"] = (t, {f"u{i}": values[f"u{i}"] for i in range(1, n_motors + 1) if f"u{i}" in values})
+    if "esc" in out and not all(f"Omega{i}" in out["esc"][1] for i in range(1, n_motors + 1)):
+        del out["esc"]
+    elif "esc" in out:
+        t, values = out["esc"]
+        out["esc"] = (t, {f"Omega{i}": values[f"Omega{i}"] for i in range(1, n_motors + 1)})
+    return out
 
 
 def _resync(data, p: int) -> int:

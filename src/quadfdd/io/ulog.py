@@ -33,6 +33,7 @@ from quadfdd.io.timeline.timebase import (
     plausible_order,
     unwrap_clocks,
 )
+from quadfdd.vehicle.frames import px4_vehicle
 
 DEFAULT_PWM_RANGE = (1000.0, 2000.0)
 MOTOR_FUNCTION_BASE = 100  # PX4 output function 101 is Motor 1
@@ -45,8 +46,9 @@ EXPECTED = {
 }
 
 
-def read_ulog(path: Path, *, n_motors: int, pwm_range=None) -> RawLog:
-    """Parse a PX4 ULog into canonical streams (see the module docstring)."""
+def read_ulog(path: Path, *, n_motors: int | None, pwm_range=None) -> RawLog:
+    """Parse a PX4 ULog into canonical streams (see the module docstring); `n_motors` None reads the
+    motors of the vehicle its parameters describe (`quadfdd.vehicle.frames.px4_vehicle`)."""
     pyulog = require("pyulog", "logs")
     try:
         with silenced_output():  # pyulog prints its corruption warnings
@@ -69,6 +71,8 @@ def read_ulog(path: Path, *, n_motors: int, pwm_range=None) -> RawLog:
                      + ", ".join(sorted(topics.untimed)))
     params = {k: v for k, v in ulog.initial_parameters.items()  # a damaged value is not a setting
               if isinstance(v, (int, float)) and np.isfinite(v)}
+    vehicle = px4_vehicle(params)
+    n_motors = n_motors or vehicle.motors_to_read
     builders = {
         "attitude": lambda: _attitude(topics),
         "rates": lambda: _rates(topics, notes),
@@ -104,7 +108,7 @@ def read_ulog(path: Path, *, n_motors: int, pwm_range=None) -> RawLog:
     if labels is not None and "id" in labels:
         info["rfly_fault_ids"] = sorted({int(i) for i in labels["id"] if i})
     return RawLog(path.name, "ulog", {k: v for k, v in streams.items() if v is not None}, EXPECTED,
-                  sorted(topics.present), notes, info, repairs=repairs)
+                  sorted(topics.present), notes, info, repairs=repairs, vehicle=vehicle)
 
 
 class _Topics:

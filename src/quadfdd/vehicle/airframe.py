@@ -18,6 +18,10 @@ from quadfdd import schema
 from quadfdd.errors import QuadfddError
 
 AXES = schema.AXES
+#: arm length (m) and body inertia (Jxx, Jyy, Jzz, kg·m²) of the flight presets: nominal values (the
+#: flight models learn each vehicle's gains from its data; only the signs and ratios of the arms matter)
+NOMINAL_ARM_M = 0.25
+NOMINAL_INERTIA = (0.029, 0.029, 0.055)
 
 
 @dataclass(frozen=True)
@@ -114,7 +118,10 @@ class Airframe:
         if pos.ndim != 2 or pos.shape[1] < 2:
             raise QuadfddError(f"airframe {name!r}: positions must be an (n, 2) or (n, 3) array, got {pos.shape}")
         names = tuple(motor_names) if motor_names else tuple(f"M{i + 1}" for i in range(len(pos)))
-        return cls(name, names, tuple(-pos[:, 1]), tuple(pos[:, 0]), tuple(int(s) for s in spin),
+        def arms(v):  # cos(90°) is 6e-17, not 0: such an arm is none (`channels_of_motor`)
+            return tuple(float(a) if abs(a) > 1e-12 else 0.0 for a in v)
+
+        return cls(name, names, arms(-pos[:, 1]), arms(pos[:, 0]), tuple(int(s) for s in spin),
                    tuple(float(j) for j in inertia))
 
 
@@ -134,7 +141,7 @@ def quanser_hover(l: float = 0.197, inertia=(0.0552, 0.0552, 0.110)) -> Airframe
     )
 
 
-def quad_plus(arm: float = 0.25, inertia=(0.029, 0.029, 0.055)) -> Airframe:
+def quad_plus(arm: float = NOMINAL_ARM_M, inertia=NOMINAL_INERTIA) -> Airframe:
     """A quad in + configuration, motors 1..4 = front, right, back, left; front and back spin
     clockwise seen from above (+z with z down)."""
     pos = [(arm, 0), (0, arm), (-arm, 0), (0, -arm)]
@@ -142,7 +149,7 @@ def quad_plus(arm: float = 0.25, inertia=(0.029, 0.029, 0.055)) -> Airframe:
                                    ("front", "right", "back", "left"))
 
 
-def quad_x(arm: float = 0.25, inertia=(0.029, 0.029, 0.055)) -> Airframe:
+def quad_x(arm: float = NOMINAL_ARM_M, inertia=NOMINAL_INERTIA) -> Airframe:
     """A quad in X configuration in the PX4 / ArduPilot motor order.
 
     Motor 1 front-right (CCW), 2 rear-left (CCW), 3 front-left (CW), 4 rear-right (CW), seen from above.
@@ -154,7 +161,58 @@ def quad_x(arm: float = 0.25, inertia=(0.029, 0.029, 0.055)) -> Airframe:
                                    ("front-right", "rear-left", "front-left", "rear-right"))
 
 
-PRESETS = {"quanser-hover": quanser_hover, "quad-plus": quad_plus, "quad-x": quad_x}
+CW, CCW = -1, 1  # ArduPilot's yaw factors
+
+#: ArduPilot's motor tables (libraries/AP_Motors/AP_MotorsMatrix.cpp, setup_quad_matrix,
+#: setup_hexa_matrix, setup_octa_matrix): entry k is motor k + 1 (``add_motors`` passes the index as the
+#: motor number), as (arm angle from the nose, clockwise seen from above, in degrees; yaw factor,
+#: AP_MOTORS_MATRIX_YAW_FACTOR_CW = -1, CCW = +1). Key: (FRAME_CLASS, FRAME_TYPE) -> (preset, motors).
+#: `tests/test_frames.py` holds ArduPilot's own mixer factors (roll cos(angle + 90°), pitch cos(angle))
+#: against `torque_matrix` of each.
+ARDUPILOT_MATRICES = {
+    (1, 0): ("ardupilot-quad-plus", ((90, CCW), (-90, CCW), (0, CW), (180, CW))),
+    (1, 1): ("quad-x", ((45, CCW), (-135, CCW), (-45, CW), (135, CW))),
+    (1, 12): ("quad-bf-x", ((135, CW), (45, CCW), (-135, CCW), (-45, CW))),
+    (1, 13): ("quad-dji-x", ((45, CCW), (-45, CW), (-135, CCW), (135, CW))),
+    (1, 14): ("quad-cw-x", ((45, CCW), (135, CW), (-135, CCW), (-45, CW))),
+    (2, 0): ("hexa-plus", ((0, CW), (180, CCW), (-120, CW), (60, CCW), (-60, CCW), (120, CW))),
+    (2, 1): ("hexa-x", ((90, CW), (-90, CCW), (-30, CW), (150, CCW), (30, CCW), (-150, CW))),
+    (2, 13): ("hexa-dji-x", ((30, CCW), (-30, CW), (-90, CCW), (-150, CW), (150, CCW), (90, CW))),
+    (2, 14): ("hexa-cw-x", ((30, CCW), (90, CW), (150, CCW), (-150, CW), (-90, CCW), (-30, CW))),
+    (3, 0): ("octo-plus", ((0, CW), (180, CW), (45, CCW), (135, CCW), (-45, CCW), (-135, CCW), (-90, CW),
+                           (90, CW))),
+    (3, 1): ("octo-x", ((22.5, CW), (-157.5, CW), (67.5, CCW), (157.5, CCW), (-22.5, CCW), (-112.5, CCW),
+                        (-67.5, CW), (112.5, CW))),
+    (3, 13): ("octo-dji-x", ((22.5, CCW), (-22.5, CW), (-67.5, CCW), (-112.5, CW), (-157.5, CCW), (157.5, CW),
+                             (112.5, CCW), (67.5, CW))),
+    (3, 14): ("octo-cw-x", ((22.5, CCW), (67.5, CW), (112.5, CCW), (157.5, CW), (-157.5, CCW), (-112.5, CW),
+                            (-67.5, CCW), (-22.5, CW))),
+}
+
+
+def from_angles(name: str, motors, arm: float = NOMINAL_ARM_M, inertia=NOMINAL_INERTIA) -> Airframe:
+    """An airframe from ArduPilot-style motor definitions: (arm angle from the nose, clockwise seen from
+    above, in degrees; yaw factor) per motor. The arm at angle a points to (x, y) = (cos a, sin a)·arm
+    (x forward, y right); a clockwise rotor (yaw factor -1) spins about +z (z down)."""
+    angles = np.radians([a for a, _ in motors])
+    positions = np.column_stack([arm * np.cos(angles), arm * np.sin(angles)])
+    return Airframe.from_positions(name, positions, tuple(-int(yaw) for _, yaw in motors), inertia,
+                                   tuple(_place(a) for a, _ in motors))
+
+
+def _place(angle: float) -> str:
+    """"front", "front-right", "right", ... of an arm at `angle` degrees from the nose, clockwise."""
+    names = ("front", "front-right", "right", "rear-right", "rear", "rear-left", "left", "front-left")
+    return names[int(round((angle % 360.0) / 45.0)) % 8]
+
+
+def _matrix(name: str):
+    motors = next(m for preset, m in ARDUPILOT_MATRICES.values() if preset == name)
+    return lambda arm=NOMINAL_ARM_M, inertia=NOMINAL_INERTIA: from_angles(name, motors, arm, inertia)
+
+
+PRESETS = {"quanser-hover": quanser_hover, "quad-plus": quad_plus, "quad-x": quad_x,
+           **{name: _matrix(name) for name, _ in ARDUPILOT_MATRICES.values() if name != "quad-x"}}
 
 
 def airframe_preset(name: str, **kwargs) -> Airframe:

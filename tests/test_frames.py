@@ -1,0 +1,160 @@
+"""Every airframe named or refused: the vehicle a log describes (ArduPilot FRAME_CLASS / FRAME_TYPE and
+firmware, PX4 MAV_TYPE, a tlog's HEARTBEAT type) chooses the motors read; hexa- and octocopters are
+scored with their own motors, everything that is not a multirotor is refused by name in one line.
+
+The refused logs are the shared ones with their parameters edited (`dataflash_edit`, a ULog's MAV_TYPE
+patched in place); the hexacopter is `multirotor_sim`'s, mixed by ArduPilot's own factors."""
+
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+import multirotor_sim
+import synthetic_logs as syn
+from dataflash_edit import DataFlashLog
+from quadfdd import schema
+from quadfdd.cli import main
+from quadfdd.errors import QuadfddError
+from quadfdd.io.logs import read_log
+from quadfdd.vehicle.airframe import ARDUPILOT_MATRICES, airframe_preset, quad_x
+from shared_data import DATA, NOT_MULTIROTORS
+
+pytest.importorskip("pymavlink")
+AP_LOG = DATA / "ardupilot_cutprop" / "hover_good_prop_1.BIN"
+PX4_LOG = DATA / "rflymad" / "TestCase_1_1000000000.ulg"
+shared = pytest.mark.skipif(not AP_LOG.is_file(), reason="shared logs not present")
+
+
+@pytest.mark.parametrize("key", sorted(ARDUPILOT_MATRICES))
+def test_each_ardupilot_table_gives_ardupilots_own_mixer_factors(key):
+    name, motors = ARDUPILOT_MATRICES[key]
+    m = airframe_preset(name).torque_matrix(1.0, 1.0)  # rows yaw, pitch, roll; arms of 0.25 m
+    a = np.radians([angle for angle, _ in motors])
+    # AP_MotorsMatrix::add_motor: roll factor cos(angle + 90°), pitch factor cos(angle); the yaw factor as given
+    np.testing.assert_allclose(m[2] / 0.25, np.cos(a + np.pi / 2), atol=1e-12)
+    np.testing.assert_allclose(m[1] / 0.25, np.cos(a), atol=1e-12)
+    np.testing.assert_array_equal(m[0], [yaw for _, yaw in motors])
+
+
+def test_the_tables_match_a_second_transcription_and_the_hand_written_quad_x():
+    for frame, motors in multirotor_sim.FRAMES.items():  # typed separately from ArduPilot's source
+        assert tuple(ARDUPILOT_MATRICES[frame][1]) == motors
+    assert airframe_preset("quad-x") == quad_x()
+    hexa = airframe_preset("hexa-x")
+    assert hexa.n_motors == 6 and hexa.motor_names[4] == "front-right" and hexa.spin[0] == 1  # motor 1 right, CW
+
+
+def _edited_ardupilot(tmp_path, name, params=None, firmware=None):
+    log = DataFlashLog(AP_LOG.read_bytes())
+    params = params or {}
+
+    def param(m):
+        key = m["Name"].rstrip(b"\0").decode()
+        return {**m, "Value": float(params[key])} if key in params else m
+
+    log.edit("PARM", param)
+    if firmware:
+        log.edit("MSG", lambda m: {**m, "Message": m["Message"].replace(b"ArduCopter", firmware.encode())})
+    path = tmp_path / name
+    path.write_bytes(log.to_bytes())
+    return path
+
+
+@shared
+@pytest.mark.parametrize("params, firmware, said", [
+    ({"FRAME_CLASS": 6}, None, "it is a helicopter (FRAME_CLASS 6 (heli))"),
+    ({"FRAME_CLASS": 13}, None, "it is a helicopter (FRAME_CLASS 13 (heliquad))"),
+    ({}, "ArduPlane", "it is a plane (ArduPlane)"),
+    ({}, "ArduRover", "it is a rover"),
+    ({"FRAME_CLASS": 7}, None, "motor layout is not known here (FRAME_CLASS 7 (tri)"),
+    ({"FRAME_CLASS": 2}, None, "has 6 motors but its SERVOn_FUNCTION parameters drive motors 1..4"),
+])
+def test_an_ardupilot_log_of_another_vehicle_is_refused_by_name(tmp_path, params, firmware, said):
+    path = _edited_ardupilot(tmp_path, "other.BIN", params, firmware)
+    with pytest.raises(QuadfddError, match="not scored") as info:
+        read_log(path)
+    assert said in str(info.value) and "\n" not in str(info.value)
+    out = CliRunner().invoke(main, ["log", str(path), "-q"])
+    assert out.exit_code == 1 and said in out.output
+
+
+@shared
+def test_the_shared_quad_reads_as_the_quad_x_its_parameters_describe():
+    log = read_log(AP_LOG)
+    assert log.airframe == quad_x() and log.meta["vehicle"]["evidence"] == "FRAME_CLASS 1 (quad), FRAME_TYPE 1 (X)"
+
+
+def _patched_ulog(tmp_path, mav_type):
+    data = bytearray(PX4_LOG.read_bytes())
+    key = b"int32_t MAV_TYPE"
+    at = data.index(key) + len(key)  # the parameter's value follows its key (ULog 'P' message)
+    data[at:at + 4] = struct.pack("<i", mav_type)
+    path = tmp_path / f"mav_type_{mav_type}.ulg"
+    path.write_bytes(bytes(data))
+    return path
+
+
+@pytest.mark.skipif(not PX4_LOG.is_file(), reason="shared logs not present")
+@pytest.mark.parametrize("mav_type, said", [(1, "it is a plane (MAV_TYPE 1 (fixed wing))"),
+                                            (4, "it is a helicopter (MAV_TYPE 4 (helicopter))"),
+                                            (22, "it is a VTOL (MAV_TYPE 22 (VTOL fixed-rotor))"),
+                                            (13, "multirotor whose motor layout is not known here")])
+def test_a_px4_log_of_another_vehicle_is_refused_by_name(tmp_path, mav_type, said):
+    with pytest.raises(QuadfddError, match="not scored") as info:
+        read_log(_patched_ulog(tmp_path, mav_type))
+    assert said in str(info.value)
+
+
+@pytest.mark.skipif(not PX4_LOG.is_file(), reason="shared logs not present")
+def test_a_hexarotor_without_a_known_layout_reads_with_the_airframe_given(tmp_path):
+    path = _patched_ulog(tmp_path, 13)
+    assert "give --airframe" in str(pytest.raises(QuadfddError, read_log, path).value)
+    log = read_log(path, airframe="hexa-x")
+    assert log.n_motors == 6 and "V6" in log.frame
+    with pytest.raises(QuadfddError, match="has 6 motors .* but the airframe quad-x has 4"):
+        read_log(path, airframe="quad-x")
+
+
+@pytest.mark.parametrize("mav_type, said", [(1, "it is a plane (HEARTBEAT type 1"),
+                                            (10, "it is a rover (HEARTBEAT type 10")])
+def test_a_tlog_of_another_vehicle_is_refused_by_its_heartbeat(tmp_path, mav_type, said):
+    with pytest.raises(QuadfddError) as info:
+        read_log(syn.write_tlog(tmp_path / "other.tlog", mav_type=mav_type))
+    assert said in str(info.value)
+
+
+def test_shared_logs_of_other_vehicles_are_refused():
+    for name, said in NOT_MULTIROTORS.items():
+        if (DATA / name).is_file():
+            with pytest.raises(QuadfddError, match=rf"not scored: it is a {said.split(' ')[0]}"):
+                read_log(DATA / name)
+
+
+@pytest.mark.parametrize("frame", [(2, 1), (3, 1)])
+def test_hexa_and_octo_logs_read_every_motor_of_their_frame(tmp_path, frame):
+    path = multirotor_sim.write_dataflash(tmp_path / "multi.BIN", 0, frame, duration=5.0)
+    log = read_log(path)
+    n = {2: 6, 3: 8}[frame[0]]
+    assert log.n_motors == n and log.airframe.name == {2: "hexa-x", 3: "octo-x"}[frame[0]]
+    u = multirotor_sim.hover_signals(0, frame, duration=5.0)["u"]
+    t = log.frame[schema.TIME].to_numpy()
+    for i in range(n):  # RCOU PWM is rounded to 1 us
+        expected = np.interp(t, np.arange(len(u)) / multirotor_sim.RATE, u[:, i]) * multirotor_sim.BATTERY
+        np.testing.assert_allclose(log.frame[f"V{i + 1}"], expected, atol=2e-3 * multirotor_sim.BATTERY)
+
+
+def test_a_hexacopter_with_motor_5_stopped_is_a_fault_of_motor_5(tmp_path):
+    from quadfdd.diagnosis.flight import FlightFDD
+
+    good = read_log(multirotor_sim.write_dataflash(tmp_path / "good.BIN", 1, duration=45.0))
+    model = FlightFDD().fit([good])
+    for eff in (0.0, 0.5):  # stopped (its command pinned at the maximum), then half its thrust
+        bad = read_log(multirotor_sim.write_dataflash(tmp_path / "bad.BIN", 2, duration=30.0, fault_at=20.0,
+                                                      motor=5, eff=eff))
+        score = model.diagnose(bad)
+        assert score.status == "fault" and score.components == [5], (eff, score.verdict)
+        assert score.first_alarm_s >= 20.0
