@@ -110,5 +110,15 @@ class DataFlashLog:
                 k += 1
         self.messages = out
 
+    def restamp(self, change) -> None:
+        """Every time-stamped message's TimeUS replaced by ``change(position in the file, TimeUS)``."""
+        stamped = {i: packer(fmt) for i, (_, fmt, cols) in self.formats.items() if cols[:1] == ["TimeUS"]}
+        for k, m in enumerate(self.messages):
+            pack = stamped.get(m[0])
+            if pack is not None:
+                values = list(pack.unpack(m[1]))
+                values[0] = int(change(k, values[0]))
+                m[1] = pack.pack(*values)
+
     def to_bytes(self) -> bytes:
         return b"".join(HEAD + bytes([kind]) + payload for kind, payload in self.messages)

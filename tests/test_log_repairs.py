@@ -11,6 +11,7 @@ import json
 import struct
 
 import numpy as np
+import pandas as pd
 import pytest
 from click.testing import CliRunner
 
@@ -19,6 +20,7 @@ from logfile_writers import TlogWriter
 from quadfdd import schema
 from quadfdd.cli import main
 from quadfdd.io.logs import read_log
+from shared_data import DATA
 
 pytest.importorskip("pyulog")
 pytest.importorskip("pymavlink")
@@ -196,27 +198,54 @@ def test_a_wrapping_32_bit_clock_is_unwrapped_exactly(tmp_path, monkeypatch):
                in r["note"] for r in wrap)
 
 
-def test_a_ground_station_clock_set_back_keeps_the_tlog_whole(tmp_path):
-    raw = syn.write_tlog(tmp_path / "full.tlog").read_bytes()
+def _rewritten_tlog(raw: bytes, change) -> bytes:
+    """A tlog's packets with each (arrival stamp µs, packet bytes) replaced by ``change(stamp, packet)``."""
     out, p = [], 0
-    while p < len(raw):  # arrival times from 5 s on set back by 100 s
+    while p < len(raw):
         n = 8 + 10 + raw[p + 9] + 2
         (stamp,) = struct.unpack(">Q", raw[p:p + 8])
-        if stamp * 1e-6 - 1.7e9 >= 5.0 - 1e-6:
-            stamp -= 100_000_000
-        out.append(struct.pack(">Q", stamp) + raw[p + 8:p + n])
+        stamp, packet = change(stamp, raw[p + 8:p + n])
+        out.append(struct.pack(">Q", stamp) + packet)
         p += n
-    path = tmp_path / "setback.tlog"
-    path.write_bytes(b"".join(out))
+    return b"".join(out)
+
+
+def test_the_ground_stations_clock_is_not_the_tlogs_clock(tmp_path):
+    # arrival times from 5 s on set back by 100 s, then bunched as a buffered link delivers them: the
+    # autopilot's time_boot_ms is the clock, so nothing changes
+    original = read_log(syn.write_tlog(tmp_path / "full.tlog"), rate_hz=20)
+    raw = (tmp_path / "full.tlog").read_bytes()
+    for name, change in (("setback", lambda us: us - 100_000_000 if us * 1e-6 - 1.7e9 >= 5.0 - 1e-6 else us),
+                         ("buffered", lambda us: us - us % 1_000_000)):  # whole seconds: bursts of 20 ATTITUDE
+        path = tmp_path / f"{name}.tlog"
+        path.write_bytes(_rewritten_tlog(raw, lambda stamp, packet: (change(stamp), packet)))
+        log = read_log(path, rate_hz=20)
+        cols = [c for c in log.frame if c != schema.ARMED]
+        # an unstamped SYS_STATUS whose arrival went back (or came in a burst) takes the ATTITUDE before it:
+        # at most 50 ms early, the battery (falling 0.05 V/s) 2.5 mV high
+        pd.testing.assert_frame_equal(log.frame[cols], original.frame[cols], check_exact=False, rtol=5e-4, atol=1e-9)
+        assert not [r for r in log.meta["repairs"] if r["kind"] == "time_reset"], name
+
+
+def test_an_autopilot_reboot_in_a_tlog_is_a_clock_reset(tmp_path):
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+
+    def reboot(stamp, packet):  # time_boot_ms restarts from 0 at 5 s: re-encode ATTITUDE with it
+        msg = mav.parse_char(packet)
+        if msg.get_type() == "ATTITUDE" and msg.time_boot_ms >= 5000:
+            msg.time_boot_ms -= 5000
+            packet = msg.pack(mav)
+        return stamp, packet
+
+    raw = syn.write_tlog(tmp_path / "full.tlog").read_bytes()
+    path = tmp_path / "reboot.tlog"
+    path.write_bytes(_rewritten_tlog(raw, reboot))
     log = read_log(path, rate_hz=20)
-    t = log.frame[schema.TIME].to_numpy()
-    # the later part goes 3 periods of the slowest periodic stream (SYS_STATUS, 0.2 s) after the last ATTITUDE
-    # (4.95 s): from 5.55 s, 0.55 s late
-    assert syn.DURATION + 0.5 - 1e-6 <= t[-1] <= syn.DURATION + 0.55 + 1e-6  # nothing of the later part lost
-    after = t > 5.55 - 1e-6
-    np.testing.assert_allclose(log.frame["phi"].to_numpy()[after], syn.phi_of(t[after] - 0.55), atol=1e-6)
-    assert any(r["stream"] == "ATTITUDE" and "go back from 4.95 s to -95.00 s" in r["note"]
-               for r in _only(log.meta["repairs"], "time_reset"))
+    reset = _only(log.meta["repairs"], "time_reset")
+    assert any(r["stream"] == "ATTITUDE" and "go back from 4.95 s to 0.00 s" in r["note"] for r in reset)
+    assert log.frame[schema.TIME].iloc[-1] >= syn.DURATION  # nothing of the later part lost
 
 
 def test_a_format_redefined_mid_file_stops_the_reading_there_with_a_note(tmp_path, monkeypatch):
@@ -264,3 +293,38 @@ def test_a_sample_written_out_of_order_is_put_back_and_its_rows_marked(tmp_path,
     assert moved["stream"] == "ATT" and moved["n"] == 1 and moved["start_s"] == pytest.approx(5.0)
     # the rows on the intervals either side of the moved sample
     np.testing.assert_array_equal(np.flatnonzero(log.frame[schema.REPAIRED].to_numpy()), [49, 50])
+
+
+SHARED_CUT = DATA / "ardupilot_cutprop" / "hover_25mm_cut_1.BIN"
+
+
+@pytest.mark.skipif(not SHARED_CUT.is_file(), reason="shared logs not present")
+def test_a_clock_set_back_mid_flight_moves_the_events_after_it_too(tmp_path):
+    # the shared flight's TimeUS set back by 30 s from its middle on: the landing (an EV event, whose few
+    # stamps alone look in order) must move with the samples logged around it, not land the flight early
+    from dataflash_edit import DataFlashLog
+
+    log = DataFlashLog(SHARED_CUT.read_bytes())
+    times = [m["TimeUS"] for m in log.values("ATT")]
+    middle = (times[0] + times[-1]) // 2
+    first_after = {}
+
+    def set_back(k, us):
+        if us > middle and "k" not in first_after:
+            first_after["k"] = k
+        return us - 30_000_000 if "k" in first_after and k >= first_after["k"] else us
+
+    log.restamp(set_back)
+    path = tmp_path / "setback.BIN"
+    path.write_bytes(log.to_bytes())
+    original, moved = read_log(SHARED_CUT), read_log(path)
+    assert _only(moved.meta["repairs"], "time_reset")
+    late = moved.meta["duration_s"] - original.meta["duration_s"]  # the later part's placement after the join
+    assert 0.0 < late < 1.0
+
+    def landing(frame):
+        t, landed = frame[schema.TIME].to_numpy(), frame[schema.LANDED].to_numpy()
+        return t[np.flatnonzero(~landed)[-1]]
+
+    assert landing(moved.frame) == pytest.approx(landing(original.frame) + late, abs=0.11)  # one 10 Hz row
+    assert moved.frame[schema.LANDED].to_numpy().sum() == original.frame[schema.LANDED].to_numpy().sum()

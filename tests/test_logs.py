@@ -422,7 +422,7 @@ def test_ulog_one_forward_jump_does_not_freeze_the_attitude(tmp_path):
            "dropped" in log.meta["notes"]
 
 
-def test_tlog_one_damaged_arrival_time(tmp_path):
+def test_tlog_one_damaged_arrival_time_changes_nothing(tmp_path):  # the clock is the autopilot's
     raw = syn.write_tlog(tmp_path / "full.tlog").read_bytes()
     stamp = struct.pack(">Q", int(round((1.7e9 + 5.0) * 1e6)))
     path = tmp_path / "jump.tlog"
@@ -431,7 +431,7 @@ def test_tlog_one_damaged_arrival_time(tmp_path):
     t = log.frame[schema.TIME].to_numpy()
     assert log.meta["rate_hz"] == 20.0 and t[-1] == pytest.approx(syn.DURATION)
     np.testing.assert_allclose(log.frame["phi"], syn.phi_of(t), atol=1e-6)
-    assert any(n.startswith("ATTITUDE: 1 sample(s) with a damaged time stamp") for n in log.meta["notes"])
+    assert not any("damaged time stamp" in n for n in log.meta["notes"]) and not log.frame[schema.REPAIRED].any()
 
 
 def test_a_rate_that_asks_for_too_many_rows_is_refused(ulog_path):

@@ -234,7 +234,8 @@ CHUNK_ROWS = 50_000
 
 def _rows(reader, types):
     """The FIELDS of each message of `types`, from the start of the log: a float array of shape
-    (n, fields) per type (a list of tuples for PARM, whose names are text)."""
+    (n, fields + 1) per type, its last column the message's position in the file (a list of tuples for
+    PARM and MSG, whose fields are text)."""
     reader.rewind()
     pending, packed = defaultdict(list), defaultdict(list)
     readers = {}  # message type -> the field names (or constants) of its layout
@@ -247,6 +248,8 @@ def _rows(reader, types):
             if fields is None:
                 fields = readers[kind] = field_reader(kind, msg.get_fieldnames())
             row = tuple(getattr(msg, f, np.nan) if isinstance(f, str) else f for f in fields)
+        if kind not in TEXT:  # the message's end in the file, last: the clock's order across types
+            row += (reader.offset,)
         rows = pending[kind]
         rows.append(row)
         if len(rows) >= CHUNK_ROWS and kind not in TEXT:
@@ -304,15 +307,17 @@ def _unwrap_clock(rows, t0, notes, repairs):
     message type, in place, with a note and a repair for each."""
     kinds = [k for k in rows if k != "PARM" and _has(rows, k)]
     stamps = {k: _stamps(rows[k]) * 1e-6 for k in kinds}
-    fixed, events = unwrap_clocks(stamps, {k: k in PERIODIC for k in kinds})
+    fixed, events = unwrap_clocks(stamps, {k: k in PERIODIC for k in kinds},
+                                  {k: np.asarray(rows[k], dtype=float)[:, -1] for k in kinds})
     for kind, name, _, before, after, shift in events:
         origin = t0 * 1e-6
         note = clock_note(kind, name, before, after, shift, origin)
         notes.append(note)
         repairs.append(repair(kind, name, before - origin, after + shift - origin, 1, note))
-    for k in {e[1] for e in events}:
-        rows[k] = rows[k].copy()
-        rows[k][:, 0] = fixed[k] * 1e6
+    for k in kinds:
+        if fixed[k] is not stamps[k]:
+            rows[k] = np.array(rows[k], dtype=float)
+            rows[k][:, 0] = fixed[k] * 1e6
 
 
 def _plausible_rows(kind, rows, notes):

@@ -1,8 +1,11 @@
 """MAVLink telemetry log (.tlog) -> RawLog of one vehicle, with the same message decoding as the live stream.
 
 A .tlog is what a ground station records: each MAVLink packet preceded by its arrival time (µs since
-1970, big-endian). The clock is that arrival time, t = 0 at the first packet. The messages used are
-those of `quadfdd.io.mavlink_stream`.
+1970, big-endian). That is the ground station's clock, which a buffered or delayed link bunches up: the
+clock used is the autopilot's, as the live stream's (ATTITUDE and ATTITUDE_TARGET ``time_boot_ms``,
+SERVO_OUTPUT_RAW ``time_usec``; a message without a stamp takes the last ``time_boot_ms`` before it), t = 0
+at the vehicle's first stamp; its wraps and resets (a reboot) are undone as in the other logs. The
+messages used are those of `quadfdd.io.mavlink_stream`.
 
 The file is read packet by packet (memory-mapped, never held whole): the packets of the messages
 used are checked against their CRC and decoded, the others are skipped by their length. Packets are
@@ -46,7 +49,7 @@ _SOURCES = {"attitude": "ATTITUDE", "rates": "ATTITUDE", "motors": "SERVO_OUTPUT
             "battery": "SYS_STATUS/BATTERY_STATUS", "armed": "HEARTBEAT", "landed": "EXTENDED_SYS_STATE",
             "esc": "ESC_TELEMETRY_1_TO_4", "setpoint": "ATTITUDE_TARGET"}
 STX_V1, STX_V2 = 0xFE, 0xFD
-STAMP = struct.Struct(">Q")
+ARRIVAL = struct.Struct(">Q")  # the ground station's arrival time (µs since 1970) before each packet
 MAVLINK_IFLAG_SIGNED = 0x01
 SIGNATURE_LEN = 13
 
@@ -100,21 +103,66 @@ def _unpack(unpacker, fields, payload: bytes) -> dict:
     return out
 
 
+#: the messages stamped with the autopilot's time since boot, and the field and its unit (s)
+AUTOPILOT_STAMPS = {"ATTITUDE": ("time_boot_ms", 1e-3), "ATTITUDE_TARGET": ("time_boot_ms", 1e-3),
+                    "SERVO_OUTPUT_RAW": ("time_usec", 1e-6)}
+
+
+def autopilot_time(kind: str, msg) -> float | None:
+    """The autopilot's time (s since boot) a message carries, or None (unstamped; a time_usec of 0 is
+    "not set", a time_boot_ms of 0 the instant of boot)."""
+    stamp = AUTOPILOT_STAMPS.get(kind)
+    if stamp is None:
+        return None
+    value = getattr(msg, stamp[0], None)
+    if value is None or (value == 0 and stamp[0] == "time_usec"):
+        return None
+    return value * stamp[1]
+
+
 class _Collector:
-    """Decoded values of one (system, component), role by role, in compact arrays."""
+    """Decoded values of one (system, component), role by role, in compact arrays, on the autopilot's
+    clock: a message stamped with it (`AUTOPILOT_STAMPS`) at its own time, any other at the last
+    ``time_boot_ms`` before it plus the time it arrived after that one, at most one interval of those
+    stamps (the ground station's clock only measures that short step: it may be set back, or bunch
+    packets in a buffered link); those before the first stamp wait for it."""
 
     def __init__(self):
         self.t: dict[str, array] = defaultdict(lambda: array("d"))
+        self.at: dict[str, array] = defaultdict(lambda: array("d"))  # each sample's byte offset in the file
         self.values: dict[str, dict[str, array]] = defaultdict(dict)
         self.counts: dict[str, int] = defaultdict(int)
         self.heartbeat = None  # (type, autopilot) of its last HEARTBEAT
+        self.clock = None  # (the last time_boot_ms, its arrival time), s
+        self.period = 0.0  # the last interval between time_boot_ms stamps (s)
+        self.early: list = []  # (roles, offset) before the first time_boot_ms
 
-    def add(self, t: float, kind: str, msg, roles: dict) -> None:
+    def add(self, kind: str, msg, roles: dict, offset: int, arrival: float) -> None:
         self.counts[kind] += 1
         if kind == "HEARTBEAT":
             self.heartbeat = (msg.type, msg.autopilot)
+        own = autopilot_time(kind, msg)
+        if own is not None and AUTOPILOT_STAMPS[kind][0] == "time_boot_ms":
+            if self.clock is not None and own > self.clock[0]:
+                self.period = own - self.clock[0]
+            self.clock = (own, arrival)
+            for early_roles, early_offset in self.early:
+                self._append(own, early_roles, early_offset)
+            self.early.clear()
+        t = own
+        if t is None and self.clock is not None:
+            lead = min(max(arrival - self.clock[1], 0.0), self.period)
+            t = round(self.clock[0] + lead, 6)  # to the µs of the arrival stamps, not a float's last bit
+        if t is None:
+            if roles:
+                self.early.append((roles, offset))
+            return
+        self._append(t, roles, offset)
+
+    def _append(self, t: float, roles: dict, offset: int) -> None:
         for role, values in roles.items():
             self.t[role].append(t)
+            self.at[role].append(offset)
             slot = self.values[role]
             if not slot:
                 slot.update((k, array("d")) for k in values)
@@ -147,7 +195,6 @@ def read_tlog(path: Path, *, n_motors: int | None, pwm_range=None, system: int |
     wanted = set(types)
     by_source: dict[tuple[int, int], _Collector] = defaultdict(_Collector)
     n_checked = n_bad = n_resync = n_other = 0
-    t0 = None
     try:
         with open(path, "rb") as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as data:
             size, p = len(data), 0
@@ -187,14 +234,11 @@ def read_tlog(path: Path, *, n_motors: int | None, pwm_range=None, system: int |
                     nxt = end + 8
                     p = end if nxt < size and data[nxt] in (STX_V1, STX_V2) else _resync(data, p + 1)
                     continue
-                (stamp,) = STAMP.unpack_from(data, p)
-                t = stamp * 1e-6
-                if t0 is None:
-                    t0 = t
                 msg = _Message(name, _unpack(unpacker, fields, body[header - 1:]))
                 decoded = decode(msg, n_motors=n_motors or _DECODED_MOTORS.get(name, MAX_SERVO_CHANNELS),
                                  pwm_range=pwm_range)
-                by_source[(sysid, compid)].add(t - t0, name, msg, decoded)
+                (arrival,) = ARRIVAL.unpack_from(data, p)
+                by_source[(sysid, compid)].add(name, msg, decoded, p, arrival * 1e-6)
                 p = end
     except (OSError, ValueError) as exc:  # an empty file cannot be mapped; an unreadable one says why
         raise QuadfddError(f"{path.name}: cannot be read as a MAVLink telemetry log ({type(exc).__name__}: "
@@ -226,14 +270,17 @@ def read_tlog(path: Path, *, n_motors: int | None, pwm_range=None, system: int |
         notes.append("ignored (other vehicles or non-autopilot components, system/component: messages): "
                      + ", ".join(f"{k}: {v}" for k, v in sorted(ignored.items())))
     merged = _only_motors(_merge(sources), n_motors)
-    fixed, events = unwrap_clocks({role: t for role, (t, _) in merged.items()},
-                                  {role: role not in ("armed", "landed") for role in merged})
+    t0 = min((float(t[0]) for t, _, _ in merged.values() if len(t)), default=0.0)
+    merged = {role: (t - t0, at, values) for role, (t, at, values) in merged.items()}
+    fixed, events = unwrap_clocks({role: t for role, (t, _, _) in merged.items()},
+                                  {role: role not in ("armed", "landed") for role in merged},
+                                  {role: at for role, (_, at, _) in merged.items()})
     for kind, role, _, before, after, shift in events:
         note = clock_note(kind, _SOURCES[role], before, after, shift)
         if note not in notes:
             notes.append(note)
             repairs.append(repair(kind, _SOURCES[role], before, after + shift, 1, note))
-    merged = {role: (fixed[role], values) for role, (_, values) in merged.items()}
+    merged = {role: (fixed[role], values) for role, (_, _, values) in merged.items()}
     streams = {}
     for role, (t, values) in merged.items():
         s = _stream(role, t, values, notes)
@@ -268,13 +315,13 @@ def _only_motors(merged: dict, n_motors: int) -> dict:
     every motor)."""
     out = dict(merged)
     if "motors" in out:
-        t, values = out["motors"]
-        out["motors"] = (t, {f"u{i}": values[f"u{i}"] for i in range(1, n_motors + 1) if f"u{i}" in values})
-    if "esc" in out and not all(f"Omega{i}" in out["esc"][1] for i in range(1, n_motors + 1)):
+        t, at, values = out["motors"]
+        out["motors"] = (t, at, {f"u{i}": values[f"u{i}"] for i in range(1, n_motors + 1) if f"u{i}" in values})
+    if "esc" in out and not all(f"Omega{i}" in out["esc"][2] for i in range(1, n_motors + 1)):
         del out["esc"]
     elif "esc" in out:
-        t, values = out["esc"]
-        out["esc"] = (t, {f"Omega{i}": values[f"Omega{i}"] for i in range(1, n_motors + 1)})
+        t, at, values = out["esc"]
+        out["esc"] = (t, at, {f"Omega{i}": values[f"Omega{i}"] for i in range(1, n_motors + 1)})
     return out
 
 
@@ -322,18 +369,19 @@ def _choose(path: Path, systems: dict, system) -> int:
 
 
 def _merge(sources: list) -> dict:
-    """role -> (times, values) of the chosen components, in time order when there are several."""
+    """role -> (times, file offsets, values) of the chosen components, in file order when there are several."""
     out = {}
     roles = {r for c in sources for r in c.t}
     for role in roles:
         parts = [c for c in sources if role in c.t]
         t = np.concatenate([np.frombuffer(c.t[role], dtype=float) for c in parts])
+        at = np.concatenate([np.frombuffer(c.at[role], dtype=float) for c in parts])
         keys = list(parts[0].values[role])
         values = {k: np.concatenate([np.frombuffer(c.values[role][k], dtype=float) for c in parts]) for k in keys}
         if len(parts) > 1:
-            order = np.argsort(t, kind="stable")
-            t, values = t[order], {k: v[order] for k, v in values.items()}
-        out[role] = (t, values)
+            order = np.argsort(at, kind="stable")
+            t, at, values = t[order], at[order], {k: v[order] for k, v in values.items()}
+        out[role] = (t, at, values)
     return out
 
 

@@ -231,7 +231,7 @@ def clock_jumps(t: np.ndarray, min_drop: float | None = None) -> list[int]:
     return out
 
 
-def unwrap_clocks(stamps: dict, periodic: dict | None = None) -> tuple[dict, list[tuple]]:
+def unwrap_clocks(stamps: dict, periodic: dict | None = None, positions: dict | None = None) -> tuple[dict, list[tuple]]:
     """Stamps (s, file order) of several streams of one clock with its resets and wraps undone.
 
     A drop that a counter's wrap explains (`WRAP_MODULI_S`, to within a few periods) adds the
@@ -246,6 +246,10 @@ def unwrap_clocks(stamps: dict, periodic: dict | None = None) -> tuple[dict, lis
     periodic : dict of str -> bool, optional
         Whether each stream is sampled periodically (events are not: a drop of more than
         `EVENT_RESET_S` counts for them); default all.
+    positions : dict of str -> ndarray, optional
+        Each sample's position in the file (byte offset, packet number): then an event stream, whose
+        few stamps cannot show a reset (a landing 30 s after a clock set back 30 s looks in order),
+        takes the shifts of the periodic streams' resets and wraps that come before it in the file.
 
     Returns
     -------
@@ -255,6 +259,8 @@ def unwrap_clocks(stamps: dict, periodic: dict | None = None) -> tuple[dict, lis
         ``kind`` is ``"time_wrap"`` or ``"time_reset"``, in the stream's own file-order positions.
     """
     periodic = periodic or {}
+    if positions is not None and any(not periodic.get(n, True) for n in stamps):
+        return _unwrap_by_position(stamps, periodic, positions)
     jumps, periods = {}, {}
     for name, t in stamps.items():
         t = np.asarray(t, dtype=float)
@@ -293,6 +299,30 @@ def unwrap_clocks(stamps: dict, periodic: dict | None = None) -> tuple[dict, lis
             t[i:] += shift
             events.append(("time_wrap" if m is not None else "time_reset", name, i, before, after, shift))
         out[name] = t
+    return out, events
+
+
+def _unwrap_by_position(stamps: dict, periodic: dict, positions: dict) -> tuple[dict, list[tuple]]:
+    """`unwrap_clocks` of the periodic streams; each event stream shifted by the shifts of the periodic
+    streams' clock events (the j-th of each, at the earliest file position any of them has it) that
+    come before each of its samples in the file."""
+    regular = {n: t for n, t in stamps.items() if periodic.get(n, True)}
+    out, events = unwrap_clocks(regular)
+    boundaries: dict[int, tuple[float, float]] = {}  # j -> (file position, shift)
+    for name in regular:
+        own = [e for e in events if e[1] == name]
+        for j, (_, _, i, _, _, shift) in enumerate(own):
+            at = float(np.asarray(positions[name])[i])
+            if j not in boundaries or at < boundaries[j][0]:
+                boundaries[j] = (at, shift)
+    for name, t in stamps.items():
+        if name in regular:
+            continue
+        where = np.asarray(positions[name], dtype=float)
+        shift = np.zeros(where.size)
+        for at, step in boundaries.values():
+            shift[where >= at] += step
+        out[name] = np.asarray(t, dtype=float) + shift if shift.any() else t
     return out, events
 
 
