@@ -417,3 +417,19 @@ def test_a_restarted_autopilot_clock_goes_on(monkeypatch):
     np.testing.assert_allclose(t[30:], 1.58 + 0.02 * np.arange(1, 30))  # 1.60 for round 31, 20 ms steps
     s = stream.summary()
     assert s["clock_restarts"] == 1 and s["out_of_order"] == 1
+
+
+def test_a_wrapping_autopilot_clock_goes_on(monkeypatch):
+    """time_boot_ms is a uint32 of ms: shifted so that it wraps past 2**32 at round 30, every sample is
+    kept and time goes on in 20 ms steps (the wrap counted, nothing out of order)."""
+    msgs = []
+    for k in range(60):
+        for m in messages_of(k):
+            if hasattr(m, "time_boot_ms"):
+                m.time_boot_ms = (m.time_boot_ms + 2**32 - 1000 - 20 * 30) % 2**32
+            msgs.append(m)
+    stream, samples = stream_of(monkeypatch, msgs)
+    assert [round_of(x) for x in samples] == list(range(60))
+    np.testing.assert_allclose(np.diff([x["t"] for x in samples]), 0.02, atol=1e-9)
+    s = stream.summary()
+    assert s["clock_wraps"] == 1 and s["out_of_order"] == 0 and s["clock_restarts"] == 0

@@ -32,7 +32,8 @@ What a real link does to the stream is measured, not hidden (`Link`, `SampleAsse
 - a time-stamped message (ATTITUDE, ATTITUDE_TARGET, SERVO_OUTPUT_RAW) older than, or as old as, the last
   one of its kind is dropped (``out_of_order``), so samples are in the autopilot's time order; two
   ATTITUDE in a row more than `CLOCK_RESET_MS` behind are a restarted clock (a reboot,
-  ``clock_restarts``): the time goes on from the last sample's;
+  ``clock_restarts``): the time goes on from the last sample's; a time_boot_ms that wraps past 2**32 ms
+  (``clock_wraps``) goes on too;
 - a message whose values are not finite (NaN or inf angles, rates, setpoint) is dropped
   (``non_finite``): it would otherwise poison the yaw and roll unwrapping of every later sample;
 - the sample rate is the median of the last `RATE_WINDOW` intervals between ATTITUDE time stamps
@@ -131,7 +132,7 @@ class SampleAssembler:
     Attributes
     ----------
     counts : collections.Counter
-        ``non_finite``, ``out_of_order``, ``clock_restarts``, ``incomplete`` (ATTITUDE before the motor outputs and the
+        ``non_finite``, ``out_of_order``, ``clock_restarts``, ``clock_wraps``, ``incomplete`` (ATTITUDE before the motor outputs and the
         battery voltage were known), ``no_setpoint_yet``, ``stale_setpoint`` (samples withheld while
         waiting for a setpoint), ``samples``.
     received : collections.Counter
@@ -211,10 +212,11 @@ class SampleAssembler:
 
     def _in_order(self, kind, msg) -> bool:
         """False for a time-stamped message not newer than the last of its type (a stamp of 0 is not
-        a time); keeps the ATTITUDE intervals for the rate."""
+        a time, except an ATTITUDE's: its time_boot_ms passes 0 when it wraps); keeps the ATTITUDE
+        intervals for the rate."""
         stamp = {"ATTITUDE": "time_boot_ms", "ATTITUDE_TARGET": "time_boot_ms",
                  "SERVO_OUTPUT_RAW": "time_usec"}.get(kind)
-        if stamp is None or not getattr(msg, stamp):
+        if stamp is None or (not getattr(msg, stamp) and kind != "ATTITUDE"):
             return True
         now, last = getattr(msg, stamp), self._stamps.get(kind)
         if last is not None:
@@ -230,6 +232,9 @@ class SampleAssembler:
                 return False
             if kind == "ATTITUDE":
                 self._intervals.append(ahead)
+                if now < last:  # time_boot_ms (uint32 ms) wrapped: the time goes on past 2**32 ms
+                    self._offset_ms += UINT32
+                    self.counts["clock_wraps"] += 1
         self._stamps[kind] = now
         return True
 
@@ -247,7 +252,8 @@ class SampleAssembler:
     def _held_setpoint(self, ms):
         if "setpoint" not in self.latest or self._setpoint_ms is None:
             return None
-        return self.latest["setpoint"] if ms - self._setpoint_ms <= 1000.0 * self.setpoint_hold_s else None
+        age = (ms - self._setpoint_ms) % UINT32  # across a wrap of time_boot_ms too
+        return self.latest["setpoint"] if age <= 1000.0 * self.setpoint_hold_s else None
 
     def _withheld(self, ms):
         if "setpoint" in self.latest:
@@ -444,7 +450,7 @@ class SampleStream:
             "packets": link["packets"], "samples": asm["samples"],
             "undecodable": link["undecodable"], "unknown": link["unknown"], "lost": link["lost"],
             "duplicates": link["duplicates"], "out_of_order": asm["out_of_order"], "non_finite": asm["non_finite"],
-            "clock_restarts": asm["clock_restarts"],
+            "clock_restarts": asm["clock_restarts"], "clock_wraps": asm["clock_wraps"],
             "ignored": {"before_vehicle": link["before_vehicle"],
                         "other_systems": {str(k): v for k, v in sorted(self.link.other_systems.items())},
                         "other_components": {str(k): v for k, v in sorted(self.link.other_components.items())}},
