@@ -211,9 +211,8 @@ class SampleAssembler:
         return sample
 
     def _in_order(self, kind, msg) -> bool:
-        """False for a time-stamped message not newer than the last of its type (a stamp of 0 is not
-        a time, except an ATTITUDE's: its time_boot_ms passes 0 when it wraps); keeps the ATTITUDE
-        intervals for the rate."""
+        """False for a time-stamped message not newer than the last of its type (a stamp of 0 is not a
+        time, but an ATTITUDE's, which passes 0 when it wraps); keeps the ATTITUDE intervals for the rate."""
         stamp = {"ATTITUDE": "time_boot_ms", "ATTITUDE_TARGET": "time_boot_ms",
                  "SERVO_OUTPUT_RAW": "time_usec"}.get(kind)
         if stamp is None or (not getattr(msg, stamp) and kind != "ATTITUDE"):
