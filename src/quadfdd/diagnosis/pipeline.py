@@ -27,10 +27,11 @@ from quadfdd.diagnosis.calibrator import Calibrator
 from quadfdd.diagnosis.namer import Namer
 from quadfdd.diagnosis.parts import PARTS, options_of, parts_from_options
 from quadfdd.diagnosis.result import Diagnosis, StageResult
+from quadfdd.diagnosis.rules import RuleLimits
 from quadfdd.diagnosis.run_window import RunWindow
 from quadfdd.diagnosis.stages import STAGES, StageVariables, score_stage
-from quadfdd.errors import DamagedModelError, NotFittedError, OutdatedModelError, QuadfddError
-from quadfdd.estimator import Instance, Options, ParamsMixin
+from quadfdd.errors import DamagedModelError, OutdatedModelError, QuadfddError
+from quadfdd.estimator import Instance, Options, ParamsMixin, check_is_fitted
 from quadfdd.io.dataset import check_dataset, is_simulated, positions_in_runs, run_order, run_rows, sample_period
 from quadfdd.io.persist import Saved, nest, unnest
 from quadfdd.jsonutil import all_finite
@@ -67,7 +68,7 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
         ``"global"``: one mean per variable (the paper's PCA; flight logs, runs that do not start alike).
     window : RunWindow, optional
         Settling time, decimation and the shortest run (default ``RunWindow()``: from the first
-        sample, every sample, at least 10).
+        sample, down to 50 Hz from the training data's rate as ``quadfdd fit`` does, at least 10).
     alarm : AlarmRule, optional
         Persistence of an alarm and the slow mean (default ``AlarmRule()``: 3 samples, no slow mean).
     calibrator : Calibrator, optional
@@ -92,12 +93,16 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
     centering_ : TrajectoryCentering or None
     calibration_ : dict
         The false-alarm calibration (`Calibrator.calibrate`): status, scale, reason, held-out peaks.
-        The detection limits are the α-limits times ``scale``.
+        The monitors keep their α-limits; the fast rule applies the detection monitor's times ``scale``
+        (`rule_limits`, `quadfdd.diagnosis.rules.RuleLimits`).
     """
 
     BUNDLE_KIND = "double-granularity-fdd"
     _parameter_constraints = {"params": [None, Instance(HoverParams)], "centering": [Options(*CENTERINGS)],
                               **{name: [Instance(part)] for name, part in PARTS.items()}}
+
+    _fitted_attribute = "monitors_"
+    _fit_hint = "call fit(healthy) or load a model file first"
 
     def __init__(self, params: HoverParams | None = None, monitor=None, variables=None, centering="trajectory",
                  window=None, alarm=None, calibrator=None, namer=None):
@@ -127,6 +132,9 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
         fitted on the *other* flights only, so that the calibrated limits hold the flight-to-flight
         differences a new flight will show, not only the variation within one flight."""
         self._validate_params()
+        if self.alarm.persistence_s is not None:
+            raise QuadfddError("DoubleGranularityFDD: give the alarm's persistence in samples (alarm__persistence); "
+                               "alarm__persistence_s is for flight logs (FlightFDD)")
         self._check_input(healthy)
         min_samples = self.window.min_samples
         sizes = healthy.groupby(schema.RUN).size() if schema.RUN in healthy.columns else pd.Series({0: len(healthy)})
@@ -157,11 +165,11 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
         if fl is not None and len(fl) != len(raw):
             raise QuadfddError(f"flights holds {len(fl)} ids for {len(raw)} training rows")
         self.calibration_ = self.calibrator.calibrate(self, raw, fl)
-        if self.calibration_.get("scale") is not None:
-            det = self.monitors_["detection"]
-            det.t2_limit_ = float(det.t2_limit_ * self.calibration_["scale"])
-            det.spe_limit_ = float(det.spe_limit_ * self.calibration_["scale"])
         return self
+
+    def rule_limits(self) -> RuleLimits:
+        """The limits the alarm rules apply: the monitors' α-limits times the calibrated scales."""
+        return RuleLimits.from_calibration(getattr(self, "calibration_", None))
 
     def _center(self, raw: pd.DataFrame) -> pd.DataFrame:
         return raw if self.centering_ is None else self.centering_.transform(raw)
@@ -175,7 +183,7 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
         The detection stage sees them as deviations from the healthy trajectory
         (``centering="trajectory"``, `detection_features`); the other stages as they are.
         """
-        self._check_fitted_secondary()
+        check_is_fitted(self, "secondary_")
         return self._raw_features(frame)
 
     def detection_features(self, features: pd.DataFrame) -> pd.DataFrame:
@@ -220,14 +228,6 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
             out.append("the detection stage uses one global mean: trajectory centering needs at least 3 healthy "
                        "training runs that start alike")
         return out
-
-    def _check_fitted_secondary(self):
-        if not hasattr(self, "secondary_"):
-            raise NotFittedError("DoubleGranularityFDD is not fitted: call fit(healthy) or load a model file first")
-
-    def _check_fitted(self):
-        if not hasattr(self, "monitors_"):
-            raise NotFittedError("DoubleGranularityFDD is not fitted: call fit(healthy) or load a model file first")
 
     # ------------------------------------------------------------------------- diagnose
     def diagnose(self, data: pd.DataFrame, progress=None) -> list[Diagnosis]:
@@ -277,8 +277,9 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
             # the centring holds the detection variables in their order (fit, `_check_loaded`); in one
             # run each row's position is its row number
             x = self.centering_.transform_array(x, np.arange(len(run)))
+        limits = self.rule_limits().detection_limits(self.monitors_[stage]) if stage == "detection" else None
         return score_stage(self.monitors_[stage], x, start, self.alarm.persistence, self.namer.contribution, explain,
-                           self.namer.statistic_rule, self.namer.window(run), names=names)
+                           self.namer.statistic_rule, self.namer.window(run), names=names, limits=limits)
 
     def _diagnose_run(self, run_id, run: pd.DataFrame, arrays: dict) -> Diagnosis:
         """One run; `arrays` holds each stage's variables of `run` as a float array."""
