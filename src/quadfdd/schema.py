@@ -87,3 +87,28 @@ REFS = ["psi_ref", "theta_ref", "phi_ref"]
 #: ``FlightLog.meta["repairs"]`` for what and where
 REPAIRED = "repaired"
 UNITS.update({BATTERY_V: "V", ARMED: "", LANDED: "", REPAIRED: "", **{c: "rad" for c in REFS}})
+
+
+#: the largest magnitude a signal of each kind can have (angles rad, rates rad/s, voltages V, rotor speeds
+#: rad/s, time s): loose on purpose (1600 turns of an unwrapped angle, 30x a gyro's 2000 deg/s range, 50
+#: rotor speeds' worth of any motor), so that only a corrupt value lies beyond (1e200, 1e308), and every
+#: square or product the models form stays far from overflow
+PHYSICAL_BOUNDS = {"angle": 1e4, "rate": 1e3, "voltage": 1e4, "rotor speed": 1e6, "time": 1e10}
+
+
+def physical_bound(column: str) -> tuple[str, float] | None:
+    """(kind, largest magnitude) of a dataset column's signal (`PHYSICAL_BOUNDS`), None for other columns."""
+    base = column[:-5] if column.endswith("_true") else column
+    if base in ANGLES or base in REFS:
+        kind = "angle"
+    elif base in EULER_RATES or base in BODY_RATES:
+        kind = "rate"
+    elif base == BATTERY_V or (base.startswith(("Vc", "V")) and base.lstrip("Vc").isdigit()):
+        kind = "voltage"
+    elif base.startswith("Omega") and base[5:].isdigit():
+        kind = "rotor speed"
+    elif base == TIME:
+        kind = "time"
+    else:
+        return None
+    return kind, PHYSICAL_BOUNDS[kind]

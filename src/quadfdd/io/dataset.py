@@ -200,6 +200,25 @@ def is_simulated(frame) -> bool:
     return any(str(c).endswith("_true") for c in frame.columns)
 
 
+def check_physical(frame, columns) -> None:
+    """Refuse values no vehicle produces (`quadfdd.schema.PHYSICAL_BOUNDS`): the first column holding one,
+    with its row and value, in one line."""
+    for column in columns:
+        bound = schema.physical_bound(str(column))
+        if bound is None:
+            continue
+        values = frame[column].to_numpy(dtype=float)
+        over = np.flatnonzero(~(np.abs(values) <= bound[1]) & np.isfinite(values))
+        if over.size:
+            i = int(over[0])
+            where = f"row {i}" + (f" (run {frame[schema.RUN].iloc[i]})" if schema.RUN in frame.columns else "")
+            more = f" and {over.size - 1} other row(s)" if over.size > 1 else ""
+            unit = schema.unit_of(str(column)) or "V"
+            raise QuadfddError(f"the column {column} holds {values[i]:.6g} at {where}{more}, beyond any physical "
+                               f"{bound[0]} (|{column}| <= {bound[1]:g} {unit}); the data are corrupt: clean or drop "
+                               "those rows")
+
+
 def check_dataset(frame, n_motors: int) -> None:
     """Refuse a dataset the pipeline cannot read: not a frame, no rows, missing, repeated, non-numeric or
     non-finite columns, rows without a run id (one message naming the columns)."""
@@ -225,5 +244,6 @@ def check_dataset(frame, n_motors: int) -> None:
     bad = [c for c, ok in zip(present, finite) if not ok]
     if bad:
         raise QuadfddError(f"the column(s) {', '.join(bad)} hold NaN or infinite values; clean or drop those rows")
+    check_physical(frame, present)
     if schema.RUN in frame.columns and frame[schema.RUN].isna().any():
         raise QuadfddError(f"{int(frame[schema.RUN].isna().sum())} row(s) have no run id; fill or drop them")

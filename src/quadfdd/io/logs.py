@@ -51,7 +51,7 @@ from quadfdd.io.conversions import nearest_turn
 from quadfdd.io.flightlog import FlightLog
 from quadfdd.io.log_files import read_raw
 from quadfdd.io.rawlog import REQUIRED_ROLES, RawLog, Stream
-from quadfdd.io.timeline.repairs import merge_repairs, repair, stream_repairs
+from quadfdd.io.timeline.repairs import merge_repairs, repair, set_aside_unphysical, stream_repairs
 from quadfdd.io.timeline.timebase import native_rate, resample_linear, resample_previous, uniform_grid
 from quadfdd.vehicle.airframe import Airframe, airframe_preset, quad_x
 from quadfdd.vehicle.motor import MotorLag
@@ -115,6 +115,7 @@ def build_flight_log(raw: RawLog, *, rate_hz=None, airframe=None, motor_model=No
     n = airframe.n_motors
     required = {role: raw.require(role) for role in REQUIRED_ROLES}
     _check_motor_outputs(raw, required["motors"], airframe)
+    vehicle_notes += [note for s in raw.streams.values() if (note := set_aside_unphysical(s)) is not None]
     if "battery" not in raw.streams and battery_voltage is None:
         raw.require("battery", hint=", or pass battery_voltage= to assume one")
     rate = _rate(rate_hz, required["attitude"])

@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from quadfdd import schema
+
 #: an interval between samples longer than this many periods is a gap bridged by interpolation
 GAP_PERIODS = 2.0
 #: intervals longer than this many medians are pauses, left out of a lossy stream's mean interval
@@ -184,3 +186,26 @@ def merge_repairs(repairs: list[dict]) -> list[dict]:
             seen.add(key)
             out.append(r)
     return out
+
+
+def set_aside_unphysical(stream) -> str | None:
+    """Replace by NaN the values of `stream` (a `quadfdd.io.rawlog.Stream`) beyond any physical value of
+    their signal (`quadfdd.schema.PHYSICAL_BOUNDS`: a damaged sample, never a measurement), in place; the
+    time base then bridges them as it does NaN (a stretch longer than a gap is marked repaired). Returns the
+    note, or None."""
+    found = []
+    for name, values in stream.values.items():
+        bound = schema.physical_bound(name)
+        if bound is None or stream.discrete:
+            continue
+        v = np.asarray(values, dtype=float)
+        over = np.isfinite(v) & ~(np.abs(v) <= bound[1])
+        if over.any():
+            v = v.copy()
+            v[over] = np.nan
+            stream.values[name] = v
+            found.append(f"{int(over.sum())} of {name} (|{name}| > {bound[1]:g})")
+    if not found:
+        return None
+    return (f"{stream.source}: values beyond any physical one set aside as damaged and bridged as missing samples: "
+            f"{', '.join(found)}")
