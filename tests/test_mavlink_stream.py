@@ -433,3 +433,16 @@ def test_a_wrapping_autopilot_clock_goes_on(monkeypatch):
     np.testing.assert_allclose(np.diff([x["t"] for x in samples]), 0.02, atol=1e-9)
     s = stream.summary()
     assert s["clock_wraps"] == 1 and s["out_of_order"] == 0 and s["clock_restarts"] == 0
+
+
+@pytest.mark.parametrize("mav_type, said", [(ml.MAV_TYPE_FIXED_WING, "not scored: it is a plane (HEARTBEAT type 1"),
+                                            (ml.MAV_TYPE_HELICOPTER, "not scored: it is a helicopter"),
+                                            (ml.MAV_TYPE_HEXAROTOR, "has 6 motors (HEARTBEAT type 13 (hexarotor)) "
+                                                                    "but the model 4")])
+def test_a_stream_of_another_vehicle_is_refused_by_its_heartbeat(mav_type, said):
+    asm = SampleAssembler(4)
+    with pytest.raises(QuadfddError) as info:
+        asm.add(MAV.heartbeat_encode(mav_type, ml.MAV_AUTOPILOT_ARDUPILOTMEGA, ARMED, 0, ml.MAV_STATE_ACTIVE))
+    assert said in str(info.value)
+    assert SampleAssembler(6).add(MAV.heartbeat_encode(ml.MAV_TYPE_HEXAROTOR, ml.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                                                       ARMED, 0, ml.MAV_STATE_ACTIVE)) is None

@@ -17,7 +17,7 @@ MAX_OUTSIDE_SHARE = 0.5
 #: ... or more than this share of them was repaired by the log reader
 MAX_REPAIRED_SHARE = 0.5
 #: at one start time the fast rule (the fault's first effect) leads, then the others
-RULE_ORDER = {"loss of control": 0, "fast": 1, "motor": 2, "slow": 3}
+RULE_ORDER = {"loss of control": 0, "plausibility": 1, "fast": 2, "motor": 3, "slow": 4}
 
 
 def lost_control(angles) -> np.ndarray:
@@ -50,14 +50,21 @@ def judge(episodes: list[Episode], counts: Counts, lost: LossOfControl | None, c
           calibrated: bool, envelope, dt: float, span: tuple) -> Verdict:
     """The verdict: `fault` (a loss of control, or any episode; the first names channel and components),
     `no fault`, or `inconclusive` with the reason (nothing airborne, the budget not calibrated, the data
-    mostly repaired or outside the `envelope`). `span`: the first and last airborne times."""
+    mostly repaired or outside the `envelope`). `span`: the first and last airborne times.
+
+    Signals no flying vehicle produces (a ``plausibility`` episode, `quadfdd.diagnosis.plausibility`) are a
+    fault whatever the calibration, and their finding explains the verdict before the statistics do:
+    what those read is not to be trusted (a loss of control still comes first)."""
     cal = calibration or {}
     first = min(episodes, key=lambda e: (e.start_s, RULE_ORDER[e.rule])) if episodes else None
     c = counts
     airborne = max(c.airborne - c.settling, 1)
     outside_share, repaired_share = c.outside / airborne, c.repaired / airborne
     status, reason = "no fault", ""
-    if lost is not None:
+    finding = next((e for e in sorted(episodes, key=lambda e: e.start_s) if e.rule == "plausibility"), None)
+    if lost is None and finding is not None:
+        first = finding
+    if lost is not None or finding is not None:
         status = "fault"
     elif c.airborne == 0:
         status, reason = "inconclusive", "no airborne sample to score (disarmed, landed or below the minimum throttle)"
@@ -77,6 +84,12 @@ def judge(episodes: list[Episode], counts: Counts, lost: LossOfControl | None, c
     # the first episode explains the verdict; a loss of control after it adds its evidence, and names
     # the motor pinned at its maximum when the first episode named none
     exp = dict(first.explanation) if first is not None and first.explanation is not None else {}
+    other = next((e for e in sorted(episodes, key=lambda e: (e.start_s, RULE_ORDER[e.rule]))
+                  if e.rule not in ("plausibility", "loss of control")), None)
+    if first is finding and other is not None:
+        exp["evidence"] = list(exp.get("evidence", [])) + [
+            f"the {other.rule} rule alarmed at {other.start_s:.2f} s; what it would name is set aside: the signals "
+            "it reads are implausible"]
     lost_ep = next((e for e in episodes if e.rule == "loss of control"), None)
     if lost_ep is not None and first is not lost_ep:
         if not exp.get("components") and lost_ep.explanation["components"]:

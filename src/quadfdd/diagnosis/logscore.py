@@ -110,6 +110,10 @@ class LogScore(Verdict):
         elif lost is not None:
             text = (f"fault: loss of control at {lost.t:.2f} s in channel {lost.channel}; components: "
                     + (", ".join(verdict.component_names) or "none named"))
+        elif verdict.first_rule == "plausibility":
+            found = next(e for e in verdict.episodes if e.rule == "plausibility").explanation
+            text = (f"fault: {found['verdict']} at {verdict.first_alarm_s:.2f} s ({found['component_type']}); "
+                    "components: " + (", ".join(verdict.component_names) or "none named"))
         else:
             text = diag.verdict()
         cal = scorer.fdd.calibration_ or {}
@@ -201,7 +205,8 @@ def _charted_diagnosis(scorer, verdict: Verdict):
                      delay=None,
                      stages=stages, channels=list(verdict.channels),
                      channel_by_type=dict(exp.get("channel_by_type", {})), physics_channel=exp.get("physics_channel"),
-                     component_type=verdict.component_type, components=list(verdict.components),
+                     component_type=verdict.component_type if verdict.component_type in ("motor", "rotor") else "none",
+                     components=list(verdict.components),
                      component_names=list(verdict.component_names), evidence=list(verdict.evidence), t=t,
                      status=verdict.status, reason=verdict.reason)
     return diag

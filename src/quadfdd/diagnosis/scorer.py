@@ -43,6 +43,7 @@ from quadfdd.diagnosis.episodes import STAGE_OF_RULE, FlightRules, RuleEvent
 from quadfdd.diagnosis.explain import SATURATION_WINDOW_S
 from quadfdd.diagnosis.explainer import Explainer, RecentSamples
 from quadfdd.diagnosis.judge import judge, loss_of_control, lost_control
+from quadfdd.diagnosis.plausibility import SignalCheck
 from quadfdd.diagnosis.rules import RuleLimits, limit_ratio, monitor_ratio
 from quadfdd.diagnosis.verdict import Counts, Episode, LossOfControl, ScorerEvent, Verdict
 from quadfdd.errors import QuadfddError
@@ -180,6 +181,7 @@ class FlightScorer:
         self.episodes: list[Episode] = []
         self.events: list[ScorerEvent] = []
         self.loss_of_control: LossOfControl | None = None
+        self.plausibility = SignalCheck(self.n_motors, self.dt, model.airframe_.motor_names)
         self._segment = None  # the filters of the current airborne segment
         self.first_t = self.last_t = None
         self.verdict: Verdict | None = None  # set by `close`
@@ -229,6 +231,7 @@ class FlightScorer:
         if self._segment is None:
             self._segment = self.model.segment_stream()
             self._settle = Settling(self.settle_s)
+            self.plausibility.reset()
         n = len(t)
         reached = self.envelope.reached(throttle) if self.envelope is not None else np.ones(n, dtype=bool)
         angles, x = self._segment.update(chunk)
@@ -252,6 +255,7 @@ class FlightScorer:
         for e in rule_events:
             at.setdefault(int(idx[e.index]), []).append(e)
         m_ratio = motor_ratio if motor_ratio is not None else np.full(n, np.nan)
+        self._check_signals(chunk, t[:m], command[:m], ~repaired[:m])
         for i in range(m):
             ti = float(t[i])
             self.counts.airborne += 1
@@ -275,6 +279,17 @@ class FlightScorer:
                     self._rule_event(e)
         if self.keep_series:
             self._series.add(idx, t, ratio, slow, motor_ratio, stats, x)
+
+    def _check_signals(self, chunk, t, command, measured) -> None:
+        """The plausibility check of these airborne samples (`quadfdd.diagnosis.plausibility`): its findings
+        are episodes of their own, reported as alarms."""
+        raw = np.column_stack([np.asarray(chunk[c], dtype=float)[:t.size] for c in schema.ANGLES])
+        rates = (np.column_stack([np.asarray(chunk[c], dtype=float)[:t.size] for c in schema.BODY_RATES])
+                 if all(c in chunk for c in schema.BODY_RATES) else None)
+        for ep in self.plausibility.update(t, raw, rates, command, measured):
+            self.episodes.append(ep)
+            self.events.append(ScorerEvent("alarm", ep.confirmed_s, "plausibility", ep.explanation["evidence"][0],
+                                           {"rule": "plausibility", "start_s": ep.start_s}))
 
     def _rule_event(self, e: RuleEvent) -> None:
         ep, name = e.episode, e.episode.rule

@@ -57,12 +57,14 @@ from quadfdd.io.conversions import RPM_TO_RAD_S, nearest_turn, pwm_to_unit, quat
 from quadfdd.io.mavlink_link import Link
 from quadfdd.io.mavlink_receive import SampleStream
 from quadfdd.io.mavlink_systems import heartbeat_is_autopilot
+from quadfdd.vehicle.frames import mav_type_kind
 from quadfdd.vehicle.motor import MotorLag
 
 MESSAGES = ["ATTITUDE", "SERVO_OUTPUT_RAW", "SYS_STATUS", "BATTERY_STATUS", "HEARTBEAT",
             "EXTENDED_SYS_STATE", "ESC_TELEMETRY_1_TO_4", "ATTITUDE_TARGET"]
 DEFAULT_PWM_RANGE = (1000.0, 2000.0)
 MAV_MODE_FLAG_SAFETY_ARMED = 128
+MAV_AUTOPILOT_ARDUPILOTMEGA = 3
 MAV_LANDED_STATE_ON_GROUND = 1
 UINT16_MAX = 65535
 MAX_SERVO_CHANNELS = 16
@@ -198,6 +200,8 @@ class SampleAssembler:
         if not self._in_order(kind, msg):
             self.counts["out_of_order"] += 1
             return None
+        if kind == "HEARTBEAT" and not self.received[kind]:
+            self._check_vehicle(msg)
         self.received[kind] += 1
         if "setpoint" in decoded:
             self._setpoint_ms = msg.time_boot_ms or self._stamps.get("ATTITUDE", 0)
@@ -226,6 +230,16 @@ class SampleAssembler:
             return self._withheld(ms)
         self.counts["samples"] += 1
         return sample
+
+    def _check_vehicle(self, msg) -> None:
+        """Refuse, in one line, a vehicle that is not a multirotor of the model's motor count (its first
+        autopilot HEARTBEAT's type: `quadfdd.vehicle.frames.mav_type_kind`)."""
+        vehicle = mav_type_kind(msg.type, "HEARTBEAT type", ardupilot_order=msg.autopilot == MAV_AUTOPILOT_ARDUPILOTMEGA)
+        if vehicle.kind not in (None, "multirotor"):
+            raise QuadfddError(f"the stream's vehicle is not scored: {vehicle.refusal}")
+        if vehicle.n_motors is not None and vehicle.n_motors != self.n_motors:
+            raise QuadfddError(f"the stream's vehicle has {vehicle.n_motors} motors ({vehicle.evidence}) but the model "
+                               f"{self.n_motors}: score it with a model of a vehicle like it")
 
     def _in_order(self, kind, msg) -> bool:
         """False for a time-stamped message not newer than the last of its type (a stamp of 0 is not a
