@@ -8,6 +8,7 @@ import math
 import numpy as np
 
 from quadfdd.diagnosis.explain import SATURATION_WINDOW_S
+from quadfdd.diagnosis.plausibility import SENSOR
 from quadfdd.diagnosis.verdict import Counts, Episode, LossOfControl, Verdict
 
 #: loss of control: a pitch or roll attitude error beyond this (deg)
@@ -53,18 +54,23 @@ def judge(episodes: list[Episode], counts: Counts, lost: LossOfControl | None, c
     mostly repaired or outside the `envelope`). `span`: the first and last airborne times.
 
     Signals no flying vehicle produces (a ``plausibility`` episode, `quadfdd.diagnosis.plausibility`) are a
-    fault whatever the calibration, and their finding explains the verdict before the statistics do:
-    what those read is not to be trusted (a loss of control still comes first)."""
+    fault whatever the calibration, as a loss of control is (which still comes first), and explain the
+    verdict: a sensor or logging fault instead of the statistics, which read those signals; a motor pinned
+    at its maximum with the statistics' evidence on the same samples after its own."""
     cal = calibration or {}
     first = min(episodes, key=lambda e: (e.start_s, RULE_ORDER[e.rule])) if episodes else None
     c = counts
     airborne = max(c.airborne - c.settling, 1)
     outside_share, repaired_share = c.outside / airborne, c.repaired / airborne
     status, reason = "no fault", ""
-    finding = next((e for e in sorted(episodes, key=lambda e: e.start_s) if e.rule == "plausibility"), None)
-    if lost is None and finding is not None:
-        first = finding
-    if lost is not None or finding is not None:
+    findings = sorted((e for e in episodes if e.rule == "plausibility"), key=lambda e: e.start_s)
+    stats = sorted((e for e in episodes if e.rule not in ("plausibility", "loss of control")),
+                   key=lambda e: (e.start_s, RULE_ORDER[e.rule]))
+    sensor = next((e for e in findings if e.explanation["component_type"] == SENSOR), None)
+    pinned = next((e for e in findings if e.explanation["component_type"] == "motor"), None)
+    if lost is None and (sensor or pinned) is not None:
+        first = sensor or pinned
+    if lost is not None or findings:
         status = "fault"
     elif c.airborne == 0:
         status, reason = "inconclusive", "no airborne sample to score (disarmed, landed or below the minimum throttle)"
@@ -84,12 +90,13 @@ def judge(episodes: list[Episode], counts: Counts, lost: LossOfControl | None, c
     # the first episode explains the verdict; a loss of control after it adds its evidence, and names
     # the motor pinned at its maximum when the first episode named none
     exp = dict(first.explanation) if first is not None and first.explanation is not None else {}
-    other = next((e for e in sorted(episodes, key=lambda e: (e.start_s, RULE_ORDER[e.rule]))
-                  if e.rule not in ("plausibility", "loss of control")), None)
-    if first is finding and other is not None:
+    other = next((e for e in stats if e.stop_s is None or e.stop_s >= first.start_s), None) if first else None
+    if first is sensor and other is not None:
         exp["evidence"] = list(exp.get("evidence", [])) + [
             f"the {other.rule} rule alarmed at {other.start_s:.2f} s; what it would name is set aside: the signals "
             "it reads are implausible"]
+    elif first is pinned and other is not None and other.explanation is not None:  # the statistics on those samples
+        exp["evidence"] = list(exp.get("evidence", [])) + list(other.explanation.get("evidence", []))
     lost_ep = next((e for e in episodes if e.rule == "loss of control"), None)
     if lost_ep is not None and first is not lost_ep:
         if not exp.get("components") and lost_ep.explanation["components"]:

@@ -112,7 +112,7 @@ class LogScore(Verdict):
                     + (", ".join(verdict.component_names) or "none named"))
         elif verdict.first_rule == "plausibility":
             found = next(e for e in verdict.episodes if e.rule == "plausibility").explanation
-            text = (f"fault: {found['verdict']} at {verdict.first_alarm_s:.2f} s ({found['component_type']}); "
+            text = (f"fault: {found['verdict']} from {verdict.first_alarm_s:.2f} s ({found['component_type']} fault); "
                     "components: " + (", ".join(verdict.component_names) or "none named"))
         else:
             text = diag.verdict()

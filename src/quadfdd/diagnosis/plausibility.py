@@ -154,7 +154,8 @@ class SignalCheck:
         text = f"plausibility: {what}, from {start:.2f} s for {t - start:.1f} s"
         if component_type == SENSOR:
             text += " (a sensor or logging fault, not a motor's)"
-        explanation = {"verdict": f"implausible signals: {kind}", "channels": channels,
+        verdict = f"motor {motor} pinned at its maximum" if component_type == "motor" else f"implausible signals: {kind}"
+        explanation = {"verdict": verdict, "channels": channels,
                        "component_type": component_type, "components": named,
                        "component_names": [f"{self.motor_names[m - 1]} motor ({m})" for m in named],
                        "evidence": [text], "kind": kind}
