@@ -67,9 +67,10 @@ def test_scores_a_labelled_fault_against_independent_counts(logs):
     assert -EARLY_ALARM_S <= s.delay_s < 0.5
     # trained on the first 10 s of the segment (it starts 2 s after take-off), scored after them
     assert s.segment["start_s"] == s.scored_from_s == pytest.approx(12.0, abs=0.03)
-    # 10 s of training cannot calibrate the budget (inconclusive), unless the vehicle loses control; the
-    # episode at the onset names motor 1
-    assert s.status == ("fault" if s.loss_of_control else "inconclusive")
+    # 10 s of training cannot calibrate the budget (inconclusive), unless the vehicle loses control or a motor
+    # is pinned at its maximum while it hovers on (the weak motor 1 here: a fault whatever the calibration);
+    # the episode at the onset names motor 1
+    assert s.status == ("fault" if s.loss_of_control or s.first_rule == "plausibility" else "inconclusive")
     assert 1 in s.components_after_onset
     # the weak motor's command is pinned at 1.0 in the synthetic log: named in the saturation evidence
     assert any(e.startswith("saturation: motor 1") for e in s.evidence) or s.first_alarm_s < FAULT_AT

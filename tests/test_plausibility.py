@@ -129,7 +129,7 @@ def test_a_healthy_flight_with_implausible_signals_is_a_finding_offline_and_live
     assert (offline.component_type, offline.components) == (component_type, components)
     t0 = log.frame["t"].iloc[0]
     assert 40.0 + t0 <= offline.first_alarm_s <= 40.0 + t0 + 0.2  # the run starts at the first frozen row
-    assert offline.verdict.startswith("fault: motor 1 pinned" if what == "max" else "fault: implausible signals")
+    assert offline.verdict.startswith("fault in channel(s)" if what == "max" else "fault: implausible signals")
     mon = LiveMonitor(model)
     for rec in log.frame.to_dict("records"):
         mon.update(rec)

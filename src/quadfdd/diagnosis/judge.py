@@ -97,6 +97,7 @@ def judge(episodes: list[Episode], counts: Counts, lost: LossOfControl | None, c
             "it reads are implausible"]
     elif first is pinned and other is not None and other.explanation is not None:  # the statistics on those samples
         exp["evidence"] = list(exp.get("evidence", [])) + list(other.explanation.get("evidence", []))
+        exp["channels"] = list(other.explanation.get("channels", []))
     lost_ep = next((e for e in episodes if e.rule == "loss of control"), None)
     if lost_ep is not None and first is not lost_ep:
         if not exp.get("components") and lost_ep.explanation["components"]:

@@ -110,10 +110,9 @@ class LogScore(Verdict):
         elif lost is not None:
             text = (f"fault: loss of control at {lost.t:.2f} s in channel {lost.channel}; components: "
                     + (", ".join(verdict.component_names) or "none named"))
-        elif verdict.first_rule == "plausibility":
+        elif verdict.first_rule == "plausibility" and verdict.component_type != "motor":
             found = next(e for e in verdict.episodes if e.rule == "plausibility").explanation
-            text = (f"fault: {found['verdict']} from {verdict.first_alarm_s:.2f} s ({found['component_type']} fault); "
-                    "components: " + (", ".join(verdict.component_names) or "none named"))
+            text = f"fault: {found['verdict']} from {verdict.first_alarm_s:.2f} s (a {found['component_type']} fault)"
         else:
             text = diag.verdict()
         cal = scorer.fdd.calibration_ or {}

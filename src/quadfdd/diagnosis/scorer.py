@@ -290,6 +290,10 @@ class FlightScorer:
             self.episodes.append(ep)
             self.events.append(ScorerEvent("alarm", ep.confirmed_s, "plausibility", ep.explanation["evidence"][0],
                                            {"rule": "plausibility", "start_s": ep.start_s}))
+            self.events.append(ScorerEvent("explanation", ep.confirmed_s, "plausibility", ep.explanation["verdict"],
+                                           {"rule": "plausibility", "start_s": ep.start_s,
+                                            **{k: ep.explanation[k] for k in
+                                               ("channels", "component_type", "components", "component_names")}}))
 
     def _rule_event(self, e: RuleEvent) -> None:
         ep, name = e.episode, e.episode.rule
