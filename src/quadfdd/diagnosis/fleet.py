@@ -12,6 +12,7 @@ import glob as _glob
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from quadfdd.diagnosis.display import Display
 from quadfdd.diagnosis.flight import SELF_TRAIN_S
 from quadfdd.errors import QuadfddError, UsageError
 
@@ -102,8 +103,8 @@ def expand_braces(pattern: str) -> list[str]:
     return [pattern]
 
 
-@dataclass
-class FleetResult:
+@dataclass(repr=False)
+class FleetResult(Display):
     """Per-log results of a fleet run.
 
     Attributes
@@ -124,6 +125,18 @@ class FleetResult:
         from quadfdd.diagnosis.flight import summary_row
 
         return [summary_row(s) for s in self.scores]
+
+    def summary(self) -> dict:
+        return {"scored": len(self.scores), "not scored": len(self.errors), "executor": self.executor}
+
+    def to_frame(self):
+        """One row per scored log (the columns of `rows`)."""
+        import pandas as pd
+
+        return pd.DataFrame(self.rows())
+
+    def _html_frame(self):
+        return self.to_frame()
 
     @property
     def ok(self) -> bool:
@@ -158,11 +171,9 @@ def diagnose_fleet(paths, model=None, train_seconds: float = SELF_TRAIN_S, *, re
     return FleetResult(scores, errors, executor_name(executor))
 
 
-#: a local Dask cluster pays when the serial work left after the first log exceeds this (s). Measured by
-#: benchmarks/fleet_executor.py on 2 shared cores at load 10-17: the 7 ArduPilot logs 6.3 s serially, 74 s
-#: on a 2-worker cluster (its start 4.3 s); the 6 RflyMAD logs 25 s serially, 80 s on the cluster (start
-#: 13 s): about 55 s beyond the serial work (start, each worker's imports, the logs and model shipped),
-#: which two workers win back only past about 110 s of serial work
+#: a local Dask cluster pays when the serial work left after the first log exceeds this (s): its start, each
+#: worker's imports and the logs and model shipped cost a fixed time that two workers win back only on long
+#: serial work (`benchmarks/fleet_executor.py` measures it; the README's fleet table)
 DASK_PAYS_S = 120.0
 
 

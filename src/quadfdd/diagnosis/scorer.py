@@ -21,16 +21,22 @@ same explanations and the same verdict. At each sample:
    scored; the verdict is ``inconclusive`` when most of the flight is outside (`MAX_OUTSIDE_SHARE`) or
    repaired (`MAX_REPAIRED_SHARE`).
 4. **Rules**, each at its own calibrated share of the budget (`DoubleGranularityFDD.calibration_`):
-   the fast rule (the detection stage over its scaled limits for `persistence` scored samples), the
-   slow rule (the mean over the last `slow_s` s of the detection ratio over its limit), and the motor
-   rule (the motor stage, trim or effectiveness, over its scaled limits for `persistence` samples).
+   the fast rule (the detection stage over its calibrated limits for `persistence` scored samples), the
+   slow rule (the mean over the last `slow_s` s of the detection ratio against its α-limits, each ratio
+   at most at the fast limit, over its own limit), and the motor rule (the same mean of the motor stage's
+   ratio, trim or effectiveness, over its own limit).
 5. **Explanation.** When an alarm episode starts, the contributions explain the samples from its
    start to `explain_s` later (the slow rule: the `slow_s` s that raised the mean), through the
    pipeline's coarse and fine verdicts (`explain`); live, that runs off the sample path.
 
-`close` ends the flight and gives its verdict (`FlightScorer.verdict`): `fault` (loss of control, or any alarm episode; the first episode
-names channel and motors), `no fault`, or `inconclusive` with the reason (budget not calibrated,
-flight outside the envelope, data mostly repaired).
+`close` ends the flight and gives its verdict (`FlightScorer.verdict`, a `Verdict`): `fault` (loss of
+control, or any alarm episode; the first episode names channel and motors), `no fault`, or
+`inconclusive` with the reason (budget not calibrated, flight outside the envelope, data mostly repaired).
+
+The parts, one job each: `SampleGate` (step 1), `quadfdd.diagnosis.judge` (the loss of control and the
+verdict), `quadfdd.diagnosis.episodes.FlightRules` (step 4, on the cores of `quadfdd.diagnosis.rules`,
+at the pipeline's `rule_limits`), `quadfdd.diagnosis.explainer` (step 5) and `ScoredSeries` (the
+charts' statistics); `FlightScorer` feeds them in time order.
 """
 
 from __future__ import annotations
@@ -44,7 +50,7 @@ from quadfdd.diagnosis.explain import SATURATION_WINDOW_S
 from quadfdd.diagnosis.explainer import Explainer, RecentSamples
 from quadfdd.diagnosis.judge import judge, loss_of_control, lost_control
 from quadfdd.diagnosis.plausibility import SignalCheck
-from quadfdd.diagnosis.rules import RuleLimits, limit_ratio, monitor_ratio
+from quadfdd.diagnosis.rules import monitor_ratio
 from quadfdd.diagnosis.verdict import Counts, Episode, LossOfControl, ScorerEvent, Verdict
 from quadfdd.errors import QuadfddError
 
@@ -153,7 +159,7 @@ class FlightScorer:
         self.n_motors = model.airframe_.n_motors
         self.dt = 1.0 / model.rate_hz_
         cal = fdd.calibration_ or {}
-        self.limits = RuleLimits.from_calibration(cal)
+        self.limits = fdd.rule_limits()
         self.slow_s = cal.get("slow_s")
         self.det = fdd.monitors_["detection"]
         self.stages = [s for s in ("detection", "coarse", "motor") if s in fdd.monitors_]
@@ -237,7 +243,7 @@ class FlightScorer:
         angles, x = self._segment.update(chunk)
         inside = self.envelope.inside(throttle, tilt) if self.envelope is not None else np.ones(n, dtype=bool)
         stats = {s: self.fdd.monitors_[s].statistics(x[s]) for s in self.stages}
-        ratio = limit_ratio(*stats["detection"], self.det.t2_limit_, self.det.spe_limit_)
+        ratio = monitor_ratio(self.det, *stats["detection"])
         motor_ratio = monitor_ratio(self.fdd.monitors_["motor"], *stats["motor"]) if "motor" in stats else None
         bat = chunk.get(schema.BATTERY_V)
         v = np.column_stack([chunk[c] for c in self._volts]).astype(float)
