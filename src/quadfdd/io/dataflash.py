@@ -13,6 +13,9 @@ Messages read (``TimeUS`` is the clock; t = 0 at the first time-stamped message)
 - ``ESC`` RPM per instance (instance i is motor i + 1), when logged;
 - ``EV`` 10 ARMED / 11 DISARMED and ``ARM`` ArmState -> armed; ``EV`` 28 NOT_LANDED / 18 LAND_COMPLETE
   -> landed. The state before the first such event is taken as the opposite of that event's.
+
+Fields are found by their FMT names, in the layout of every ArduCopter release since 3.4 (`FIELDS`): a
+message whose format has no instance field (BAT of 3.5-3.6, IMU before 4.0) is instance 0.
 """
 
 from __future__ import annotations
@@ -29,15 +32,18 @@ from quadfdd.io.quiet import silenced_output
 from quadfdd.io.rawlog import RawLog, Stream, built, event_stream, rebase, seconds_since
 from quadfdd.io.timeline.repairs import repair
 from quadfdd.io.timeline.timebase import clock_note, damaged_stamp_note, increasing, time_outliers, unwrap_clocks
+from quadfdd.vehicle.frames import ardupilot_vehicle
 
 DEFAULT_PWM_RANGE = (1000.0, 2000.0)
 MOTOR_FUNCTION_BASE = 32  # SERVOn_FUNCTION 33 is Motor 1
 EV_ARMED, EV_DISARMED, EV_LAND_COMPLETE, EV_NOT_LANDED = 10, 11, 18, 28
-WANTED = ("ATT", "RATE", "RCOU", "BAT", "ESC", "IMU", "EV", "ARM", "PARM")
+WANTED = ("ATT", "RATE", "RCOU", "BAT", "ESC", "IMU", "EV", "ARM", "PARM", "MSG")
 #: read only when the message before them is absent (they are large): type -> the one it stands in for
 FALLBACKS = {"IMU": "RATE", "XKF1": "ATT", "NKF1": "ATT", "AHR2": "ATT", "CURR": "BAT"}
 #: messages sampled periodically: their time stamps are checked for damage (events are not periodic)
 PERIODIC = ("ATT", "RATE", "RCOU", "BAT", "ESC", "IMU", "XKF1", "NKF1", "AHR2", "CURR")
+#: the firmware is named in the first MSG messages of a log
+FIRMWARE_LINES = 10
 #: attitude sources, best first
 ATTITUDE_SOURCES = ("ATT", "XKF1", "NKF1", "AHR2")
 
@@ -49,12 +55,16 @@ EXPECTED = {
 }
 
 
-def read_dataflash(path: Path, *, n_motors: int, pwm_range=None) -> RawLog:
-    """Parse an ArduPilot DataFlash log into canonical streams (see the module docstring)."""
+def read_dataflash(path: Path, *, n_motors: int | None, pwm_range=None) -> RawLog:
+    """Parse an ArduPilot DataFlash log into canonical streams (see the module docstring); `n_motors`
+    None reads the motors of the vehicle the log describes (`quadfdd.vehicle.frames.ardupilot_vehicle`)."""
     require("pymavlink", "logs")
     rows, counts, t0, cuts = _collect(path)
     field_types = rows.pop("_types")
     params = _params(rows.pop("PARM", []))
+    texts = [m[0].decode(errors="replace") if isinstance(m[0], bytes) else str(m[0]) for m in rows.pop("MSG", [])]
+    vehicle = ardupilot_vehicle(params, texts[:FIRMWARE_LINES])
+    n_motors = n_motors or vehicle.motors_to_read
     present = sorted(k for k, v in counts.items() if v)
     if t0 is None:
         raise QuadfddError(
@@ -86,23 +96,45 @@ def read_dataflash(path: Path, *, n_motors: int, pwm_range=None) -> RawLog:
     info = {"pwm_range": [lo, hi], "pwm_range_source": range_source, "time_origin_us": int(t0 - shift * 1e6),
             **{key.lower(): params[key] for key in ("FRAME_CLASS", "FRAME_TYPE") if key in params}}
     return RawLog(path.name, "dataflash", {k: v for k, v in streams.items() if v is not None}, EXPECTED,
-                  present, notes, info, repairs=repairs)
+                  present, notes, info, repairs=repairs, vehicle=vehicle)
 
 
+#: the names of the field that numbers a message's instance (the EKF core of XKF1), across layouts
+INSTANCE = ("Instance", "Inst", "I", "C")
+#: the fields read of each message, in FMT column names. A tuple lists the names one field had across
+#: ArduCopter releases (3.4 to 4.x, AP_Logger/LogStructure.h): BAT's instance was ``Instance`` (4.0) then
+#: ``Inst`` (4.4); a layout without an instance field (BAT 3.5-3.6, IMU before 4.0, XKF1 before its ``C``) logs each instance as a message of its own (BAT2, IMU2, XKF6), so the one read is instance
+#: 0
 FIELDS = {
     "ATT": ("TimeUS", "Roll", "Pitch", "Yaw", "DesRoll", "DesPitch", "DesYaw"),
     "RATE": ("TimeUS", "R", "P", "Y"),
-    "IMU": ("TimeUS", "GyrX", "GyrY", "GyrZ", "I"),
-    "BAT": ("TimeUS", "Volt", "Instance"),
+    "IMU": ("TimeUS", "GyrX", "GyrY", "GyrZ", INSTANCE),
+    "BAT": ("TimeUS", "Volt", INSTANCE),
     "CURR": ("TimeUS", "Volt"),
-    "XKF1": ("TimeUS", "Roll", "Pitch", "Yaw", "C"),
+    "XKF1": ("TimeUS", "Roll", "Pitch", "Yaw", INSTANCE),
     "NKF1": ("TimeUS", "Roll", "Pitch", "Yaw"),
     "AHR2": ("TimeUS", "Roll", "Pitch", "Yaw"),
-    "ESC": ("TimeUS", "RPM", "Instance"),
+    "ESC": ("TimeUS", "RPM", INSTANCE),
     "EV": ("TimeUS", "Id"),
     "ARM": ("TimeUS", "ArmState"),
     "PARM": ("Name", "Value"),
+    "MSG": ("Message",),
 }
+#: messages whose fields are text, kept as tuples
+TEXT = ("PARM", "MSG")
+
+
+def field_reader(kind: str, columns) -> list:
+    """How to read each of `FIELDS[kind]` from a message whose format has `columns`: the name it has in
+    this layout, or a constant (the instance of a layout without an instance field, NaN for a field the
+    layout lacks)."""
+    columns = set(columns)
+    out = []
+    for field in FIELDS[kind]:
+        names = field if isinstance(field, tuple) else (field,)
+        name = next((n for n in names if n in columns), None)
+        out.append(name if name is not None else 0 if field is INSTANCE else np.nan)
+    return out
 
 
 FMT_HEAD = b"\xa3\x95\x80"
@@ -202,23 +234,30 @@ CHUNK_ROWS = 50_000
 
 def _rows(reader, types):
     """The FIELDS of each message of `types`, from the start of the log: a float array of shape
-    (n, fields) per type (a list of tuples for PARM, whose names are text)."""
+    (n, fields + 1) per type, its last column the message's position in the file (a list of tuples for
+    PARM and MSG, whose fields are text)."""
     reader.rewind()
     pending, packed = defaultdict(list), defaultdict(list)
+    readers = {}  # message type -> the field names (or constants) of its layout
     while (msg := reader.recv_match(type=types)) is not None:
         kind = msg.get_type()
         if kind == "RCOU":
             row = (msg.TimeUS,) + tuple(getattr(msg, f"C{c}", 0) for c in range(1, 15))
         else:
-            row = tuple(getattr(msg, f, np.nan) for f in FIELDS[kind])
+            fields = readers.get(kind)
+            if fields is None:
+                fields = readers[kind] = field_reader(kind, msg.get_fieldnames())
+            row = tuple(getattr(msg, f, np.nan) if isinstance(f, str) else f for f in fields)
+        if kind not in TEXT:  # the message's end in the file, last: the clock's order across types
+            row += (reader.offset,)
         rows = pending[kind]
         rows.append(row)
-        if len(rows) >= CHUNK_ROWS and kind != "PARM":
+        if len(rows) >= CHUNK_ROWS and kind not in TEXT:
             packed[kind].append(_floats(rows))
             rows.clear()
     out = {}
     for kind in set(pending) | set(packed):
-        if kind == "PARM":
+        if kind in TEXT:
             out[kind] = pending[kind]
             continue
         parts = packed[kind] + ([_floats(pending[kind])] if pending[kind] else [])
@@ -268,15 +307,17 @@ def _unwrap_clock(rows, t0, notes, repairs):
     message type, in place, with a note and a repair for each."""
     kinds = [k for k in rows if k != "PARM" and _has(rows, k)]
     stamps = {k: _stamps(rows[k]) * 1e-6 for k in kinds}
-    fixed, events = unwrap_clocks(stamps, {k: k in PERIODIC for k in kinds})
+    fixed, events = unwrap_clocks(stamps, {k: k in PERIODIC for k in kinds},
+                                  {k: np.asarray(rows[k], dtype=float)[:, -1] for k in kinds})
     for kind, name, _, before, after, shift in events:
         origin = t0 * 1e-6
         note = clock_note(kind, name, before, after, shift, origin)
         notes.append(note)
         repairs.append(repair(kind, name, before - origin, after + shift - origin, 1, note))
-    for k in {e[1] for e in events}:
-        rows[k] = rows[k].copy()
-        rows[k][:, 0] = fixed[k] * 1e6
+    for k in kinds:
+        if fixed[k] is not stamps[k]:
+            rows[k] = np.array(rows[k], dtype=float)
+            rows[k][:, 0] = fixed[k] * 1e6
 
 
 def _plausible_rows(kind, rows, notes):
