@@ -202,12 +202,18 @@ def test_a_hybrid_b_hybrid(model):
     assert model.state_names_[:6] == schema.ANGLES + schema.EULER_RATES
     n_z = len(model.state_names_) - 6
     assert a.shape == (6 + n_z, 6 + n_z) and b.shape == (6 + n_z, 4) and n_z >= 1
-    # TSE of a product of rates at zero rates: its tangent is zero; a64, a54 and a45, a46 are
-    # reached by the body terms alone (a65, a56 also by the rotor terms' TSFI)
-    for name in ("body_roll", "body_pitch", "body_yaw"):
-        coef, intercept = model.linearizers_[name].local_linear(np.zeros(2))
-        assert np.all(coef == 0) and np.all(intercept == 0)
-    assert a[5, 3] == 0.0 and a[4, 3] == 0.0 and a[3, 4] == 0.0 and a[3, 5] == 0.0
+    # TSE of a product of rates k·x·y at the training data's mean rates (x0, y0): tangent k·(y0, x0), not
+    # the zero of an expansion at zero rates; the yaw term's k = Jxx - Jyy is 0 (Table 5): a45, a46 stay 0.
+    # a64 and a54 are reached by the body terms alone (a65, a56 also by the rotor terms' TSFI)
+    jxx, jyy, jzz = PARAMS.airframe.inertia
+    for name, k in (("body_roll", jyy - jzz), ("body_pitch", jzz - jxx), ("body_yaw", jxx - jyy)):
+        lin = model.linearizers_[name]
+        x0 = lin.operating_point_
+        assert np.all(np.abs(x0) > 1e-5)  # the runs' mean rates (a step to the setpoints): not zero
+        coef, intercept = lin.local_linear(np.zeros(2))
+        np.testing.assert_allclose(coef.ravel(), k * x0[::-1], rtol=1e-6, atol=1e-18)
+        np.testing.assert_allclose(intercept, -k * x0[0] * x0[1], rtol=1e-6, atol=1e-18)
+    assert a[5, 3] != 0.0 and a[4, 3] != 0.0 and a[3, 4] == 0.0 and a[3, 5] == 0.0
     np.testing.assert_array_equal(a[:3], np.hstack([a6[:3], np.zeros((3, n_z))]))
     # the yaw rotor term: its state is the motor lag, pole -1/tau_m
     z = slice(6, 6 + n_z)

@@ -52,10 +52,17 @@ def test_torques_come_from_the_fitted_terms(fdd, train):
     np.testing.assert_array_equal(hybrid["tau_r_yaw"].to_numpy(), values)
     assert np.corrcoef(values, physics["tau_r_yaw"])[0, 1] > 0.9
     assert not np.allclose(values, physics["tau_r_yaw"])
-    # the body terms' Taylor expansion at zero rates is identically zero: left out, and said why
-    for col in ("tau_b_pitch", "tau_b_roll"):
-        assert col not in hybrid.columns and col not in fdd.variables_["coarse"]
-        assert "TSE" in fdd.secondary_.missing_reasons(train)[col]
+    # the body terms' Taylor expansion at the training data's mean rates: (Jyy - Jzz)(θ'0·ψ' + ψ'0·θ' - ψ'0·θ'0)
+    # for roll, by hand; the yaw term has Jxx - Jyy = 0 (Table 5) and is identically zero: left out, said why
+    jxx, jyy, jzz = fdd.params_.airframe.inertia
+    r0 = {c: train[c].mean() for c in ("psi_dot", "theta_dot", "phi_dot")}
+    frame = train
+    want_roll = (jyy - jzz) * (r0["theta_dot"] * frame.psi_dot + r0["psi_dot"] * frame.theta_dot
+                               - r0["psi_dot"] * r0["theta_dot"])
+    np.testing.assert_allclose(hybrid["tau_b_roll"].to_numpy(), want_roll.to_numpy(), rtol=1e-6, atol=1e-15)
+    assert {"tau_b_pitch", "tau_b_roll"} <= set(fdd.variables_["coarse"])
+    assert jxx == jyy and "tau_b_yaw" not in hybrid.columns and "tau_b_yaw" not in fdd.variables_["coarse"]
+    assert "TSE" in fdd.secondary_.missing_reasons(train)["tau_b_yaw"]
 
 
 def test_bundle_round_trip_and_refusals(fdd, test_set, tmp_path):

@@ -30,7 +30,8 @@ def fdd_residual(train):
 
 @pytest.fixture(scope="module")
 def fdd_paper(train):
-    return DoubleGranularityFDD(variables=StageVariables(fine="paper"), window=RunWindow(decimate=10)).fit(train)
+    return DoubleGranularityFDD(variables=StageVariables(fine="paper"), window=RunWindow(decimate=10),
+                                namer=Namer(fine_rule="auto")).fit(train)
 
 
 @pytest.fixture(scope="module")
@@ -76,11 +77,34 @@ def test_fault_A_physics_channel_is_yaw(diagnoses):
         assert d.angle_offsets["yaw"] > 0
 
 
-def test_paper_fine_level_sees_the_component_type(fdd_paper, test_set):
-    sub = test_set[test_set.fault.isin(["A", "B"])]
-    for d in fdd_paper.diagnose(sub):
-        assert d.detected
-        assert d.component_type == ("rotor" if d.label == "A" else "motor"), d.evidence
+def test_paper_fine_level_names_the_components_from_its_run_means(fdd_paper, test_set):
+    # the paper's fine set on the commanded voltages and the per-rotor momenta: both stages' residual spaces
+    # are degenerate, so the run means' loss-signed shifts name the components (`Namer(fine_rule="auto")`)
+    assert fdd_paper.variables_["motor"] == ["Vc1", "Vc2", "Vc3", "Vc4"]
+    assert set(fdd_paper.run_monitors_) == {"motor", "rotor"}
+    want = {"A": ("rotor", [1, 3]), "B": ("motor", [1, 4]),
+            **{f"{kind}:{i}": (kind, [i]) for kind in ("rotor", "motor") for i in range(1, 5)}}
+    for d in fdd_paper.diagnose(test_set[test_set.fault != "healthy"]):
+        assert d.detected and (d.component_type, sorted(d.components)) == want[d.label], d.evidence
+
+
+def test_the_per_sample_rule_cannot_name_fault_b_from_the_commanded_voltages(fdd_paper, test_set):
+    # the loop's correction of the weak drives is far below the commanded voltages' sample jitter: no
+    # per-sample alarm of the motor stage, so the per-sample rule does not name motors 1 and 4
+    fdd = fdd_paper.set_params(namer__fine_rule="sample")
+    try:
+        for d in fdd.diagnose(test_set[test_set.fault == "B"]):
+            assert not d.stages["motor"].alarmed and d.stages["motor"].run_alarmed
+            assert sorted(d.components) != [1, 4]
+    finally:
+        fdd_paper.set_params(namer__fine_rule="auto")
+
+
+def test_paper_motor_stage_takes_the_voltages_without_commanded_ones(train):
+    no_vc = train.drop(columns=["Vc1", "Vc2", "Vc3", "Vc4"])
+    fdd = DoubleGranularityFDD(variables=StageVariables(fine="paper", secondary="physics"),
+                               window=RunWindow(decimate=10)).fit(no_vc[no_vc.run < 6])
+    assert fdd.variables_["motor"] == ["V1", "V2", "V3", "V4"]
 
 
 def test_healthy_residuals_zero_mean_inside_limits(fdd_residual):
@@ -120,6 +144,14 @@ def test_model_zip_round_trip(fdd_residual, test_set, tmp_path):
     sub = test_set[test_set.run.isin(test_set.run.unique()[[0, 5, 9]])]
     a, b = fdd_residual.diagnose(sub), loaded.diagnose(sub)
     assert [x.to_dict() for x in a] == [y.to_dict() for y in b]
+
+
+def test_paper_model_keeps_its_run_level_limits(fdd_paper, test_set, tmp_path):
+    loaded = DoubleGranularityFDD.load(fdd_paper.save(tmp_path / "paper.zip"))
+    assert {k: m.t2_limit_ for k, m in loaded.run_monitors_.items()} == {
+        k: m.t2_limit_ for k, m in fdd_paper.run_monitors_.items()}
+    sub = test_set[test_set.fault.isin(["A", "B"])]
+    assert [x.to_dict() for x in fdd_paper.diagnose(sub)] == [y.to_dict() for y in loaded.diagnose(sub)]
 
 
 def test_refuses_other_version_and_corrupt_zip(fdd_residual, tmp_path):

@@ -44,6 +44,23 @@ def commanded(n: int = N_MOTORS_QUAD) -> list[str]:
     return [f"Vc{i}" for i in range(1, n + 1)]
 
 
+#: what each voltage column is: ``V*`` what reaches the motor (after the drive and its faults), ``Vc*`` what
+#: the controller asks for. A Quanser hover logs the controller's output (over unsaturated samples the
+#: shared record's four voltages sum to 4 x the base voltage with no spread): the paper's "motor voltage"
+#: is read here as ``Vc*``; a flight log's motor commands turned into voltages are ``V*`` columns.
+VOLTAGE_KINDS = {"V": "terminal voltage at the motor (after the drive)",
+                 "Vc": "commanded voltage (the controller's output, what a Quanser hover logs)"}
+
+
+def voltage_kind(column: str) -> str | None:
+    """Which voltage a column holds (`VOLTAGE_KINDS`: V3 -> terminal, Vc3 -> commanded), or None."""
+    base = column[:-5] if column.endswith("_true") else column
+    for prefix in ("Vc", "V"):
+        if base.startswith(prefix) and base[len(prefix):].isdigit():
+            return VOLTAGE_KINDS[prefix]
+    return None
+
+
 def rotor_speeds(n: int = N_MOTORS_QUAD) -> list[str]:
     """Measured (or estimated) rotor speeds Omega1..Omegan (rad/s, magnitude)."""
     return [f"Omega{i}" for i in range(1, n + 1)]

@@ -31,9 +31,9 @@ PAPER = {"healthy_train": 15, "healthy_test": 15, "faulty_runs": 12, "samples": 
 #: what the paper reports (Section 5), for the side-by-side table
 PAPER_VERDICTS = {"A": {"channel": "roll", "component_type": "rotor", "components": [1, 3]},
                   "B": {"channel": "yaw", "component_type": "motor", "components": [1, 4]}}
-VARIANTS = {"paper": {"fine": "paper", "contribution": "paper", "secondary": "hybrid"},
-            "residual": {"fine": "residual", "contribution": "paper", "secondary": "physics"},
-            "paper-physics": {"fine": "paper", "contribution": "paper", "secondary": "physics"}}
+VARIANTS = {"paper": {"fine": "paper", "contribution": "paper", "secondary": "hybrid", "fine_rule": "auto"},
+            "residual": {"fine": "residual", "contribution": "paper", "secondary": "physics", "fine_rule": "sample"},
+            "paper-physics": {"fine": "paper", "contribution": "paper", "secondary": "physics", "fine_rule": "auto"}}
 #: the variants the report draws run charts for (the others are in its tables and summary.json)
 CHARTED = ("paper", "residual")
 
@@ -98,6 +98,7 @@ def _steps(out, seed, step, t0, settle, evaluate_too, params) -> dict:
         "paper_verdicts": PAPER_VERDICTS, "variants": {k: v for k, v in VARIANTS.items()},
         "secondary_used": {name: secondary_used(fdd) for name, (fdd, _) in results.items()},
         "default_variant": "residual", "results": models, "hybrid_model": hybrid,
+        "figures": figure_scoreboard(*results["paper"]),
         "evaluation": None, "elapsed_s": None,
     }
     step("writing charts and the report")
@@ -111,15 +112,26 @@ def _steps(out, seed, step, t0, settle, evaluate_too, params) -> dict:
     return summary
 
 
+def figure_scoreboard(fdd: DoubleGranularityFDD, diags) -> list[dict]:
+    """The paper's Figs. 4–23, one row each, from this run's `paper` variant (`quadfdd.app.figures`; the
+    README's table is the same over ten seeds, `benchmarks/paper_figures.py`)."""
+    from quadfdd.app.figures import context_of, figure_rows, measure_run
+
+    dt = (fdd.sample_period_ or 0.002) * fdd.decimate_
+    records = [measure_run(d, fdd.alarm.persistence, dt) for d in diags if d.label in ("A", "B")]
+    return figure_rows(records, context_of(fdd))
+
+
 def variant(params: HoverParams, factor: int, settle: float, fine: str, contribution: str,
-            secondary: str) -> DoubleGranularityFDD:
+            secondary: str, fine_rule: str = "sample") -> DoubleGranularityFDD:
     """The pipeline of one of the `VARIANTS`, decimating by `factor` after `settle` s."""
     from quadfdd.diagnosis.namer import Namer
     from quadfdd.diagnosis.run_window import RunWindow
     from quadfdd.diagnosis.stages import StageVariables
 
     return DoubleGranularityFDD(params=params, variables=StageVariables(fine=fine, secondary=secondary),
-                                window=RunWindow(settle=settle, decimate=factor), namer=Namer(contribution=contribution))
+                                window=RunWindow(settle=settle, decimate=factor),
+                                namer=Namer(contribution=contribution, fine_rule=fine_rule))
 
 
 def secondary_used(fdd: DoubleGranularityFDD) -> dict:

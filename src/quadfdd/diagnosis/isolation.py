@@ -82,3 +82,25 @@ def name_components(monitor, z, ranking, variables_of, max_components=None, shar
         if trace[-1] <= 1.0 or (share is not None and trace[-1] <= (1.0 - share) * trace[0]):
             return named, True, trace
     return named, False, trace
+
+
+#: residual loadings of the components within this ratio of each other are too even to rank
+EVEN_LOADINGS = 1.1
+
+
+def degenerate(monitor, variables, component_of) -> bool:
+    """Whether a stage's per-sample residual space cannot rank its components: fewer residual directions
+    than components, or each component's residual weight (the diagonal of I - P Pᵀ over its variables)
+    within `EVEN_LOADINGS` of the others'."""
+    comps: dict = {}
+    for j, var in enumerate(variables):
+        c = component_of(var)
+        if c is not None:
+            comps.setdefault(c, []).append(j)
+    if not comps:
+        return False
+    if len(variables) - int(monitor.n_components_) < len(comps):
+        return True
+    weight = np.diag(index_matrices(monitor)[1])
+    w = np.array([weight[js].sum() for js in comps.values()])
+    return bool(w.min() > 0 and w.max() / w.min() < EVEN_LOADINGS)

@@ -5,9 +5,10 @@ from __future__ import annotations
 
 #: method name -> (kind, options); pipeline options are `DoubleGranularityFDD` part parameters (`set_params`)
 METHODS = {
-    "paper": ("pipeline", {"variables__fine": "paper", "namer__contribution": "paper", "variables__secondary": "hybrid"}),
+    "paper": ("pipeline", {"variables__fine": "paper", "namer__contribution": "paper", "variables__secondary": "hybrid",
+                           "namer__fine_rule": "auto"}),
     "paper-physics": ("pipeline", {"variables__fine": "paper", "namer__contribution": "paper",
-                                   "variables__secondary": "physics"}),
+                                   "variables__secondary": "physics", "namer__fine_rule": "auto"}),
     "residual": ("pipeline", {"variables__fine": "residual", "namer__contribution": "paper"}),
     "residual-rbc": ("pipeline", {"variables__fine": "residual", "namer__contribution": "rbc"}),
     "paper-rbc": ("pipeline", {"variables__fine": "paper", "namer__contribution": "rbc", "variables__secondary": "hybrid"}),

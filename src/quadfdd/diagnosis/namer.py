@@ -4,6 +4,15 @@ from the fine stages.
 `Namer` is a part of `DoubleGranularityFDD`: its parameters say how contributions are computed and
 which statistic they explain, over how long a stretch after the first alarm, and how much of the fine
 statistic the named components must explain (`quadfdd.diagnosis.isolation.name_components`).
+
+Where a fine stage's per-sample residual space cannot rank its components (`isolation.degenerate`:
+fewer residual directions than components, or residual loadings within 10 % of each other), its run
+means can (`quadfdd.diagnosis.run_level`): ``fine_rule="run-shift"`` ranks the components by the signed
+shift of their run means in the direction a lost effectiveness moves them (`variables.LOSS_SIGN`),
+``"run-t2"`` by their Eq. 12 contributions to the run-level T²; the type is the run-alarmed stage whose
+top component scores highest, and the named components are those scoring at least `run_share` of the
+top one (ties and several components alike). ``"auto"`` uses the run rule where every fine stage is
+degenerate and the per-sample rule elsewhere. `benchmarks/naming_rules.py` compares the rules.
 """
 
 from __future__ import annotations
@@ -12,13 +21,17 @@ import numpy as np
 import pandas as pd
 
 from quadfdd import schema
-from quadfdd.diagnosis.isolation import name_components
+from quadfdd.diagnosis.isolation import degenerate, name_components
 from quadfdd.diagnosis.result import Diagnosis
-from quadfdd.diagnosis.variables import CHANNEL_OF_ANGLE, TYPE_LABELS, channel_of, component_of, type_of
+from quadfdd.diagnosis.variables import CHANNEL_OF_ANGLE, TYPE_LABELS, channel_of, component_of, loss_sign, type_of
 from quadfdd.estimator import Interval, Options, ParamsMixin
 
 CONTRIBUTION_METHODS = ("paper", "complete", "rbc")
 STATISTIC_RULES = ("larger", "isolating")
+FINE_RULES = ("sample", "run-shift", "run-t2", "auto")
+#: what ``fine_rule="auto"`` uses on a degenerate stage (`benchmarks/naming_rules.py` chose it by
+#: leave-one-seed-out cross-validation over the rules and shares)
+AUTO_RUN_RULE = "run-shift"
 #: contributions this close (relative) are a tie: no component is named from them
 CONTRIBUTION_TIE = 1e-9
 
@@ -43,18 +56,28 @@ class Namer(ParamsMixin):
         The fine level names the smallest ranked set of components whose reconstruction brings the
         stage back in control or, with `name_share`, removes that share of its median statistic
         (`isolation.name_components`; flight logs: 0.95).
+    fine_rule : {"sample", "run-shift", "run-t2", "auto"}
+        How the fine level is explained (module docstring): per sample (the default, the procedure
+        above), by the run means' signed shifts or Eq. 12 contributions, or ``"auto"``. A pipeline
+        without run-level limits (fewer training runs than directions) explains per sample.
+    run_share : float
+        The run rules name every component scoring at least this share of the top one.
     """
 
     _parameter_constraints = {"contribution": [Options(*CONTRIBUTION_METHODS)],
                               "statistic_rule": [Options(*STATISTIC_RULES)],
                               "explain_s": [None, Interval(0, None, closed="neither")],
-                              "name_share": [None, Interval(0, 1, closed="neither")]}
+                              "name_share": [None, Interval(0, 1, closed="neither")],
+                              "fine_rule": [Options(*FINE_RULES)], "run_share": [Interval(0, 1, closed="right")]}
 
-    def __init__(self, contribution="paper", statistic_rule="larger", explain_s=None, name_share=None):
+    def __init__(self, contribution="paper", statistic_rule="larger", explain_s=None, name_share=None,
+                 fine_rule="sample", run_share=0.2):
         self.contribution = contribution
         self.statistic_rule = statistic_rule
         self.explain_s = explain_s
         self.name_share = name_share
+        self.fine_rule = fine_rule
+        self.run_share = run_share
 
     def window(self, run: pd.DataFrame) -> int | None:
         """`explain_s` in samples of `run` (None: to the end of the run)."""
@@ -106,6 +129,9 @@ class Namer(ParamsMixin):
         """Component type and named components (`window`: samples explained from the stage's first alarm;
         default `explain_s`)."""
         fine = {k: diag.stages[k] for k in ("motor", "rotor") if k in diag.stages}
+        rule = self.rule_for(fdd, fine)
+        if rule != "sample":
+            return self.fine_by_run(fdd, diag, fine, rule)
         out = [k for k, s in fine.items() if s.alarmed]
         if not out:
             diag.component_type = "none"
@@ -157,3 +183,61 @@ class Namer(ParamsMixin):
             f"fine: contributions rank {', '.join(str(c) for c in ranking)}; reconstructing "
             f"{', '.join(str(c) for c in named)} brings the median statistic from {trace[0]:.3g} to {trace[-1]:.3g} x limit"
             + ("" if explained else " (not back in control: the named set is the best found)"))
+
+    def rule_for(self, fdd, fine: dict) -> str:
+        """The rule that explains these fine stages: `fine_rule`, ``"auto"`` resolved (module docstring)."""
+        if self.fine_rule == "sample" or not fine or any(s.run_t2 is None for s in fine.values()):
+            return "sample"
+        if self.fine_rule != "auto":
+            return self.fine_rule
+        return AUTO_RUN_RULE if all(degenerate(fdd.monitors_[k], s.variables, component_of)
+                                    for k, s in fine.items()) else "sample"
+
+    @staticmethod
+    def run_scores(stage, rule: str) -> dict:
+        """Each component's score in one stage under a run rule: its variables' mean loss-signed shift
+        (``"run-shift"``; variables without a `LOSS_SIGN` are left out) or their summed Eq. 12
+        contributions to the run-level T², over its limit (``"run-t2"``)."""
+        parts: dict = {}
+        for var in stage.variables:
+            c, sign = component_of(var), loss_sign(var)
+            if c is None:
+                continue
+            if rule == "run-shift":
+                if sign is not None:
+                    parts.setdefault(c, []).append(sign * stage.run_shift[var])
+            else:
+                parts.setdefault(c, []).append(stage.run_contributions[var] / stage.run_t2_limit)
+        return {c: float(np.mean(v)) if rule == "run-shift" else float(np.sum(v)) for c, v in parts.items()}
+
+    def fine_by_run(self, fdd, diag: Diagnosis, fine: dict, rule: str) -> None:
+        """Component type and components from the fine stages' run means (`rule`: run-shift or run-t2)."""
+        out = [k for k, s in fine.items() if s.run_alarmed]
+        summary = "; ".join(f"{k} {s.run_t2:.3g} (limit {s.run_t2_limit:.3g})" for k, s in fine.items())
+        if not out:
+            diag.component_type = "none"
+            diag.evidence.append(f"fine (run means): neither stage's run-level T² exceeds its limit ({summary}): no "
+                                 "actuator fault (a sensor or a disturbance, or too small to isolate)")
+            return
+        scores = {k: self.run_scores(fine[k], rule) for k in out}
+        chosen = max(out, key=lambda k: max(scores[k].values(), default=-np.inf))
+        diag.component_type = chosen
+        score = scores[chosen]
+        what = ("signed run-mean shift in the direction of a lost effectiveness (healthy run-to-run std)"
+                if rule == "run-shift" else "Eq. 12 contribution to the run-level T² (x its limit)")
+        diag.evidence.append(f"fine (run means, {rule}): run-level T² {summary}; the {chosen} stage's top component "
+                             f"scores highest ({max(score.values(), default=float('nan')):.3g})")
+        ranking = sorted(score, key=score.get, reverse=True)
+        if not ranking or score[ranking[0]] <= 0:
+            diag.evidence.append(f"fine: no {chosen} component moved in the direction of a lost effectiveness: none "
+                                 "is named")
+            return
+        top = score[ranking[0]]
+        named = [c for c in ranking if score[c] >= self.run_share * top]
+        names = fdd.params_.airframe.motor_names
+        diag.components = named
+        diag.component_names = [f"{names[c - 1]} {chosen} ({c})" for c in named]
+        diag.explained = True
+        diag.evidence.append(f"fine: {what}: " + ", ".join(f"{c} {score[c]:+.3g}" for c in ranking)
+                             + f"; named: those scoring at least {self.run_share:g} of the top "
+                             f"({', '.join(map(str, named))})")

@@ -27,6 +27,7 @@ from quadfdd.diagnosis.calibrator import Calibrator
 from quadfdd.diagnosis.namer import Namer
 from quadfdd.diagnosis.parts import PARTS, options_of, parts_from_options
 from quadfdd.diagnosis.result import Diagnosis, StageResult
+from quadfdd.diagnosis.run_level import fit_run_monitors, score_run
 from quadfdd.diagnosis.run_window import RunWindow
 from quadfdd.diagnosis.stages import STAGES, StageVariables, score_stage
 from quadfdd.errors import DamagedModelError, NotFittedError, OutdatedModelError, QuadfddError
@@ -34,6 +35,7 @@ from quadfdd.estimator import Instance, Options, ParamsMixin
 from quadfdd.io.dataset import check_dataset, is_simulated, positions_in_runs, run_order, run_rows, sample_period
 from quadfdd.io.persist import Saved, nest, unnest
 from quadfdd.jsonutil import all_finite
+from quadfdd.monitoring.batch import RunMeanMonitor
 from quadfdd.monitoring.pca import PCAMonitor
 from quadfdd.monitoring.trajectory import TrajectoryCentering
 from quadfdd.vehicle.params import HoverParams, params_from_dict, params_to_dict
@@ -152,6 +154,8 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
             self.monitors_[stage] = self.new_monitor().fit(x[have])
         if "detection" not in self.monitors_:
             raise QuadfddError(f"cannot monitor: {self.skipped_['detection']}")
+        # the fine stages' run-level limits (too few training runs: none, and the namer explains per sample)
+        self.run_monitors_, self.run_skipped_ = fit_run_monitors(feats, self.variables_)
         self.n_train_runs_ = int(healthy[schema.RUN].nunique()) if schema.RUN in healthy.columns else 1
         fl = None if flights is None else np.asarray(flights)
         if fl is not None and len(fl) != len(raw):
@@ -188,7 +192,9 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
         self._check_input(frame)
         sec = self.secondary_.transform(frame)
         keep = [c for c in [schema.RUN, schema.TIME, *schema.LABEL_COLUMNS] if c in frame.columns]
-        base = frame[keep + schema.ANGLES + schema.voltages(self.params_.n_motors)]
+        n = self.params_.n_motors
+        commanded = [c for c in schema.commanded(n) if c in frame.columns]  # the paper's fine set monitors them
+        base = frame[keep + schema.ANGLES + schema.voltages(n) + commanded]
         full = pd.concat([base, sec], axis=1)
         if schema.RUN not in full.columns:
             full.insert(0, schema.RUN, 0)
@@ -327,6 +333,7 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
                 # explain their own
                 stages[stage] = self._stage(stage, run, arrays[stage], det.first_alarm,
                                             det_mask if stage == "coarse" else None)
+                score_run(stages[stage], self.run_monitors_.get(stage), arrays[stage])
         self.namer.coarse(self, diag, run)
         self.namer.fine(self, diag, run, arrays)
         return diag
@@ -338,9 +345,11 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
         meta = {"params": params_to_dict(self.params_), "options": options_of(self),
                 "variables": self.variables_, "skipped": self.skipped_, "n_train_runs": self.n_train_runs_,
                 "fine_used": getattr(self, "fine_used_", {}),
+                "run_skipped": getattr(self, "run_skipped_", {}),
                 "calibration": self.calibration_, "sample_period": getattr(self, "sample_period_", None),
                 "decimate": int(self.decimate_), "fit_notes": list(getattr(self, "fit_notes_", []))}
         parts = {f"monitors/{stage}": mon.to_bundle() for stage, mon in self.monitors_.items()}
+        parts.update({f"run_monitors/{stage}": mon.to_bundle() for stage, mon in self.run_monitors_.items()})
         parts["secondary"] = self.secondary_.to_bundle()
         if self.centering_ is not None:
             parts["centering"] = self.centering_.to_bundle()
@@ -360,6 +369,7 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
             self.variables_ = {k: list(v) for k, v in meta["variables"].items()}
             self.skipped_ = meta["skipped"]
             self.fine_used_ = dict(meta.get("fine_used", {}))
+            self.run_skipped_ = {str(k): str(v) for k, v in meta.get("run_skipped", {}).items()}
             self.n_train_runs_ = meta["n_train_runs"]
             period = meta.get("sample_period")
             if period is not None and not (_is_real(period) and np.isfinite(period) and period > 0):
@@ -367,6 +377,8 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
             self.sample_period_ = period
             self.monitors_ = {stage: PCAMonitor.from_bundle(*unnest(f"monitors/{stage}", meta, arrays))
                               for stage in meta["monitors"]}
+            self.run_monitors_ = {stage: RunMeanMonitor.from_bundle(*unnest(f"run_monitors/{stage}", meta, arrays))
+                                  for stage in meta.get("run_monitors", {})}
             self._validate_params()
             self.secondary_ = type(self.variables.secondary_part(self.params_)).from_bundle(
                 *unnest("secondary", meta, arrays))
@@ -403,9 +415,9 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
             raise QuadfddError("its trajectory centring does not hold the detection variables")
         if set(self.monitors_) != set(self.variables_) or not set(self.monitors_) <= set(STAGES):
             raise QuadfddError(f"its monitors {sorted(self.monitors_)} do not match its stages {sorted(self.variables_)}")
-        for stage, mon in self.monitors_.items():
+        for stage, mon in [*self.monitors_.items(), *self.run_monitors_.items()]:
             names = getattr(mon, "feature_names_in_", None)
-            if names is None or list(names) != self.variables_[stage]:
+            if names is None or list(names) != self.variables_.get(stage):
                 raise QuadfddError(f"the {stage} monitor's variables do not match the stage's")
         if not (_is_whole(self.n_train_runs_) and self.n_train_runs_ >= 1):
             raise QuadfddError(f"n_train_runs is {self.n_train_runs_!r}")

@@ -43,6 +43,15 @@ class StageResult:
     contributions: dict = field(default_factory=dict)
     slow: list | None = None
     slow_limit: float | None = None
+    run_t2: float | None = None
+    run_t2_limit: float | None = None
+    run_shift: dict = field(default_factory=dict)
+    run_contributions: dict = field(default_factory=dict)
+
+    @property
+    def run_alarmed(self) -> bool:
+        """Whether the run's means are over the run-level limit (False without a run-level stage)."""
+        return self.run_t2 is not None and self.run_t2 > self.run_t2_limit
 
     def over_limit(self):
         """Per sample: is T² or SPE over its limit, or the slow mean over its own (bool ndarray; without a

@@ -15,7 +15,7 @@ import numpy as np
 
 from quadfdd.diagnosis.isolation import limit_ratios
 from quadfdd.diagnosis.result import StageResult
-from quadfdd.diagnosis.variables import FINE_SETS, stage_variables
+from quadfdd.diagnosis.variables import FINE_SETS, present, stage_variables
 from quadfdd.errors import QuadfddError
 from quadfdd.estimator import Options, ParamsMixin
 
@@ -124,7 +124,7 @@ class StageVariables(ParamsMixin):
             for fine_set, candidates in zip(sets, options):
                 if not candidates[stage]:
                     continue  # this set has no such stage (effectiveness: no rotor stage)
-                have = [v for v in candidates[stage] if v in columns]
+                have = present(candidates[stage], columns)
                 if len(have) >= 2:
                     break
                 tried.append(f"at least 2 of {', '.join(candidates[stage])}")

@@ -55,7 +55,7 @@ from quadfdd.model.term_fit import (
     term_series,
     term_targets,
 )
-from quadfdd.model.terms import ACCEL_ROW, hover_terms, lag_terms
+from quadfdd.model.terms import ACCEL_ROW, RATE_COL, hover_terms, lag_terms
 from quadfdd.plant.controller import LQRController
 from quadfdd.plant.prior import prior_model, prior_offset
 from quadfdd.vehicle.params import HoverParams, params_from_dict, params_to_dict
@@ -157,6 +157,7 @@ class HybridModel(ParamsMixin, Saved):
 
         volts = frame[schema.voltages(params.n_motors)].to_numpy()
         u0 = np.median(volts, axis=0)
+        rates0 = {r: float(frame[r].mean()) for r in RATE_COL if r in frame.columns}  # the TSE's operating point
         selection, linearizers, errors = {}, {}, {}
         for term in terms:
             res = degrees.get(term.name)
@@ -171,7 +172,7 @@ class HybridModel(ParamsMixin, Saved):
                                     "dynamic": dyn.to_dict(), "analytic": ana.to_dict(), "selected": selected,
                                     "method": method, "paper_method": term.paper_method,
                                     "forced": term.name in methods, "explanation": explanation}
-            lin = make_linearizer(method, term, params, u0, dt, self.tsfi_sets, self.ssi_block_rows)
+            lin = make_linearizer(method, term, params, u0, dt, self.tsfi_sets, self.ssi_block_rows, rates0)
             y = targets[term.name]
             fit_linearizer(lin, frame, term, y, source)
             linearizers[term.name] = lin

@@ -81,8 +81,14 @@ def characteristics(frame, term, target, params, source):
     return dyn, ana
 
 
-def make_linearizer(method, term, params, u0, dt, tsfi_sets, ssi_block_rows):
-    """An unfitted linearizer of `method` for `term` (TSE at zero rates and the voltages `u0`)."""
+def make_linearizer(method, term, params, u0, dt, tsfi_sets, ssi_block_rows, rates0=None):
+    """An unfitted linearizer of `method` for `term` (TSE at the rates `rates0`, by name, zero where not
+    given, and the voltages `u0`).
+
+    The hybrid model expands at the training data's mean rates: a product of two rates expanded at zero
+    rates has a zero value and a zero Jacobian (the term would vanish identically), at the operating
+    point's rates its first-order part (θ'0·ψ' + ψ'0·θ' - ψ'0·θ'0, times the inertia difference) is
+    what the linear-in-form hybrid model can hold of it."""
     rates = [k for k, r in enumerate(term.regressors) if r in RATE_COL]
     if method == "LLSF":
         return LLSF()
@@ -92,7 +98,8 @@ def make_linearizer(method, term, params, u0, dt, tsfi_sets, ssi_block_rows):
             needs = ", ".join(term.derivatives and [f"d{d}/dt" for d in term.derivatives] or term.signals)
             raise QuadfddError(f"TSE needs the closed form of {term.name} ({term.formula}) in its regressors "
                                f"({', '.join(term.regressors)}), but it needs {needs}; choose LLSF, TSFI or SSI for it")
-        x0 = np.array([0.0 if r in RATE_COL else u0[int(r[1:]) - 1] for r in term.regressors])
+        rates0 = rates0 or {}
+        x0 = np.array([rates0.get(r, 0.0) if r in RATE_COL else u0[int(r[1:]) - 1] for r in term.regressors])
         return TSE(function=f, operating_point=x0)
     if method == "TSFI":
         return TSFI(n_mfs=tsfi_sets, partition=rates or None)

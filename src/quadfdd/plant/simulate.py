@@ -63,7 +63,10 @@ class SimResult:
         Measured (quantised, possibly biased) angles and measured Euler-angle rates (psi_dot,
         theta_dot, phi_dot).
     volts, volts_true, volts_cmd : ndarray of shape (n_runs, n_samples, n_motors)
-        Measured terminal voltages, true applied voltages, commanded voltages.
+        Measured terminal voltages ``V*`` (what reaches the motors, after the drive and its faults), true
+        applied voltages ``V*_true``, commanded voltages ``Vc*`` (the controller's output: what a Quanser
+        hover logs, and what the paper's fine set monitors); `to_frame` names each in
+        ``frame.attrs["voltages"]`` (`schema.voltage_kind`).
     omega : ndarray of shape (n_runs, n_samples, n_motors)
         Measured rotor speeds.
     faults : list of Fault or None, one per run
@@ -130,7 +133,10 @@ class SimResult:
         for names, arr in blocks:
             for name, col in zip(names, flat(arr).T):
                 cols[name] = col
-        return pd.DataFrame(cols)
+        frame = pd.DataFrame(cols)
+        # which voltage each column is: terminal (V*, V*_true) or commanded (Vc*)
+        frame.attrs["voltages"] = {c: schema.voltage_kind(c) for c in frame.columns if schema.voltage_kind(c)}
+        return frame
 
     def plot(self, run: int = 0):
         """Angles (deg), voltages and rotor speeds of one run; returns the figure."""

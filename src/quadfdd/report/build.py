@@ -113,6 +113,12 @@ def write_reproduce_report(out: Path, summary: dict, results: dict, evaluation=N
         "Where the columns disagree, physics of the simulator disagrees with the paper's charts: see the README "
         "for why (a symmetric loss on the front and back rotors disturbs yaw through drag before roll; the "
         "loop re-balances terminal voltages so that they alone cannot name two faulty motors).") + table(paper_rows)))
+    if summary.get("figures"):
+        sections.append(("The paper's figures, one row each", para(
+            "Each of the paper's Figs. 4–23 as a claim, and the share of this seed's runs of the 'paper' variant "
+            "that agree with it (95 % interval); ✓ at 90 % or more, and for every ✗ the physical reason with its "
+            "number. The README's table is the same over ten seeds (benchmarks/paper_figures.py).")
+            + table(summary["figures"])))
     if summary.get("hybrid_model"):
         sections.append(("Hybrid model (paper Table 3, as found here)", table3(summary["hybrid_model"])))
     run_cards = []
