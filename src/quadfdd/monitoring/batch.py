@@ -128,9 +128,10 @@ class RunMeanMonitor(ParamsMixin):
             self.n_runs_, self.t2_limit_ = int(meta["n_runs"]), float(meta["t2_limit"])
             a = self.eigenvalues_.shape[0] if self.eigenvalues_.ndim == 1 else -1
             ok = (self.mean_.shape == (m,) and self.scale_.shape == (m,) and self.components_.shape == (a, m)
-                  and 1 <= a < self.n_runs_ and self.t2_limit_ > 0 and np.all(self.scale_ > 0)
-                  and np.all(self.eigenvalues_ > 0)
-                  and all(np.all(np.isfinite(v)) for v in (self.mean_, self.components_, self.eigenvalues_)))
+                  and 1 <= a < self.n_runs_ and np.isfinite(self.t2_limit_) and self.t2_limit_ > 0
+                  and np.all(self.scale_ > 0) and np.all(self.eigenvalues_ > 0)
+                  and all(np.all(np.isfinite(v)) for v in (self.mean_, self.scale_, self.components_,
+                                                           self.eigenvalues_)))
         except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as exc:
             raise QuadfddError(f"incomplete run-level monitor data ({exc!r})") from None
         if not ok:
