@@ -51,6 +51,17 @@ def one_seed(seed: int, sweep: int) -> dict:
     for name, m in models.items():
         out[name] = (rms(m.predict_accelerations(test).to_numpy() - truth),
                      np.array(list(m.simulate_free(test, 1.0, start="true").rms_error(test).values())))
+    # the floor of any model driven by the voltages: the same held-out runs without the random torque
+    # disturbance (the loop's voltages differ, the model is the one fitted above)
+    calm = make_dataset(15, [], 0, samples=1541, seed=2000 + seed, log_rate=500, disturbance=0.0)
+    lag = models["hybrid + lag terms"]
+    out["prior, no disturbance"] = (rms(prior.predict_accelerations(calm, prior_only=True).to_numpy()
+                                        - true_accelerations(calm, params)),
+                                    np.array(list(prior.simulate_free(calm, 1.0, prior_only=True, start="true")
+                                                  .rms_error(calm).values())))
+    out["hybrid + lag terms, no disturbance"] = (
+        rms(lag.predict_accelerations(calm).to_numpy() - true_accelerations(calm, params)),
+        np.array(list(lag.simulate_free(calm, 1.0, start="true").rms_error(calm).values())))
     return out
 
 
@@ -66,14 +77,16 @@ def interval(values):
 def table(results, n_seeds: int) -> str:
     lines = ["| model | accel. RMS error, yaw / pitch / roll (rad/s²) | 1 s free run from the true state, RMS (°) |",
              "|---|---|---|"]
-    for name in ("prior", "hybrid", "hybrid + lag terms"):
+    for name in ("prior", "hybrid", "hybrid + lag terms", "prior, no disturbance", "hybrid + lag terms, no disturbance"):
         acc = interval([r[name][0] for r in results])
         free = interval([np.rad2deg(r[name][1]) for r in results])
         fmt = lambda mh, d: " / ".join(f"{m:.{d}f} ± {h:.{d}f}" for m, h in zip(*mh))  # noqa: E731
         lines.append(f"| {name} | {fmt(acc, 4)} | {fmt(free, 3)} |")
     lines += ["", f"Mean over {n_seeds} seeds ± the half-width of its 95 % t-interval; each seed: 15 training and 15 "
               "held-out healthy runs of 3.08 s at 500 Hz (`benchmarks/hybrid_prediction.py`). 'lag terms' "
-              "(not in the paper) model the motor lag the prior's thrust-proportional-to-voltage ignores."]
+              "(not in the paper) model the motor lag the prior's thrust-proportional-to-voltage ignores. 'no "
+              "disturbance': the same held-out seeds simulated without the 2 % random torque disturbance, which no "
+              "model driven by the voltages can predict: the floor of the 1 s free run."]
     return "\n".join(lines)
 
 

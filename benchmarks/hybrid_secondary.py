@@ -78,8 +78,9 @@ def term_methods(seeds, train_runs: int, samples: int) -> str:
         lines.append(f"| {term} | {', '.join(f'{m} {k}' for m, k in counts.most_common())} | {where} |")
     lines += ["", f"The hybrid model fitted on each seed's {train_runs} healthy training runs (3 x 3 closed-loop "
                   "sweep for the nonlinearity measure, the Mamdani selector on the measured characteristics). "
-                  "A Taylor expansion of a product of rates at zero rates is identically zero: those terms give "
-                  "nothing to monitor and the coarse stage keeps the angles, voltages and aerodynamic torques."]
+                  "The body terms are Taylor-expanded at the training runs' mean rates (at zero rates a product of "
+                  "rates has a zero value and a zero tangent); the yaw one, (Jxx - Jyy)·θ'·φ' with Jxx = Jyy "
+                  "(Table 5), stays identically zero and is left out."]
     return "\n".join(lines)
 
 

@@ -53,8 +53,11 @@ def main(argv=None):
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
-    with ProcessPoolExecutor(args.workers) as pool:
-        results = list(pool.map(one_seed, range(args.seeds)))
+    if args.workers > 1:
+        with ProcessPoolExecutor(args.workers) as pool:
+            results = list(pool.map(one_seed, range(args.seeds)))
+    else:
+        results = [one_seed(seed) for seed in range(args.seeds)]
     records = [r for recs, _ in results for r in recs]
     rows = figure_rows(records, results[0][1])
     body = (markdown(rows) + f"\n\nThe `paper` method over {args.seeds} seeds (0..{args.seeds - 1}) of the paper's "

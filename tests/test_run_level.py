@@ -190,3 +190,21 @@ def test_the_simulator_says_which_voltage_each_column_is():
     np.testing.assert_allclose(f.V4_true, 0.8 * f.Vc4, rtol=1e-9)
     np.testing.assert_allclose(f.V2_true, f.Vc2, rtol=1e-9)
     assert schema.voltage_kind("psi") is None
+
+
+def test_the_quanser_record_logs_the_controllers_output():
+    # the reading behind monitoring Vc*: over the samples with no voltage at a rail (0 or 24 V) the four logged
+    # voltages sum to one constant, as the controller's output does and terminal voltages behind a faulty
+    # drive could not
+    from shared_data import DATA
+
+    folder = DATA / "quanser_hover"
+    if not folder.is_dir():
+        pytest.skip("the shared Quanser record is not here")
+    from quadfdd.io.quanser import read_quanser_hover
+
+    v = read_quanser_hover(folder)[["V1", "V2", "V3", "V4"]]
+    free = ((v > 0) & (v < 24)).all(axis=1)
+    assert free.sum() > 100
+    total = v[free].sum(axis=1)
+    assert total.std() < 1e-9 and total.mean() == pytest.approx(8.0, abs=1e-9)

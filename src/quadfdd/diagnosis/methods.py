@@ -28,8 +28,9 @@ METHODS = {
 MODES = ("residual-complete", "residual-paper-limits", "residual-global")
 DEFAULT_METHODS = tuple(m for m in METHODS if m not in MODES)
 METHOD_NOTES = {
-    "paper": "double granularity, paper fine set (voltages; rotor gyroscopic torques, momenta), Eq. 12/13 contributions, "
-             "secondary variables of the hybrid model fitted on the training runs (the paper's system)",
+    "paper": "double granularity, paper fine set (commanded voltages; rotor gyroscopic torques, momenta), Eq. 12/13 "
+             "contributions, fine stages named from their run means where per sample they cannot be, secondary "
+             "variables of the hybrid model fitted on the training runs (the paper's system)",
     "paper-physics": "as 'paper', secondary variables from the physics formulas with the vehicle constants",
     "residual": "double granularity, residual fine set (drive and rotor-speed residuals), Eq. 12/13 contributions",
     "residual-rbc": "double granularity, residual fine set, reconstruction-based contributions",
