@@ -6,6 +6,7 @@ import math
 
 import click
 
+from quadfdd.cli.values import FiniteFloat
 from quadfdd.io.timeline import thresholds as seg_defaults
 from quadfdd.jsonutil import dumps
 
@@ -39,7 +40,7 @@ def read_options_decorator(command):
     """--rate, --airframe, --battery-voltage, --system, --max-memory (the command pops the last two with
     `log_selection`)."""
     for option in reversed([
-        click.option("--rate", "rate_hz", type=float, default=None,
+        click.option("--rate", "rate_hz", type=FiniteFloat(min=0, min_open=True), default=None,
                      help="Time-base rate (Hz); default: the attitude topic's own rate."),
         click.option("--airframe", default="quad-x", show_default=True,
                      help="Airframe preset: quad-x (PX4/ArduPilot order), quad-plus, quanser-hover."),
@@ -76,6 +77,7 @@ def logs_info(files, rate_hz, airframe, battery_voltage, min_throttle, max_tilt_
     from quadfdd.io.logs import build_flight_log
     from quadfdd.io.timeline.segments import select_segment
     from quadfdd.io.tlog import MixedLogError, describe_systems
+    from quadfdd.terminal import printable
     from quadfdd.vehicle.airframe import airframe_preset
 
     reports, selection = [], log_selection(kw)
@@ -92,7 +94,7 @@ def logs_info(files, rate_hz, airframe, battery_voltage, min_throttle, max_tilt_
             log = build_flight_log(raw, rate_hz=rate_hz, airframe=vehicle, battery_voltage=battery_voltage)
         except QuadfddError as exc:  # readable, but not as a frame: say what it has and what is missing
             reports.append((None, {**describe_raw(raw), "error": str(exc),
-                                   "text": describe_raw(raw)["text"] + f"\nnot analysable: {exc}"}, None))
+                                   "text": describe_raw(raw)["text"] + "\nnot analysable: " + printable(exc)}, None))
             continue
         try:
             segs = select_segment(log.frame, **segment_thresholds(min_throttle, max_tilt_deg, max_rate,
@@ -108,9 +110,11 @@ def logs_info(files, rate_hz, airframe, battery_voltage, min_throttle, max_tilt_
         return
     for log, segments, problem in reports:
         if log is None:
-            click.echo(segments["text"] + "\n")
+            for line in (*segments["text"].split("\n"), ""):  # its lines escaped one by one where made
+                click.echo(line)
             continue
-        click.echo(log.summary())
+        for line in log.summary().split("\n"):
+            click.echo(line)
         for s in segments:
             repaired = f", {s['repaired_s']:.1f} s repaired" if s["repaired_s"] else ""
             click.echo(f"segment: {s['start_s']:.2f}..{s['stop_s']:.2f} s ({s['duration_s']:.1f} s, "
