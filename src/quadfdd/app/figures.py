@@ -149,8 +149,8 @@ def reason(fig: int, records: list[dict], context: dict) -> str:
         elif where == "motor":
             why = (" (the loop's correction of the weak drives is a fraction of the commanded voltages' "
                    "sample-to-sample spread)")
-        else:
-            why = ""
+        else:  # the rotor T² of Fault A (its SPE exceeds in every run: the Fig. 11 row)
+            why = " (the damaged rotors' shift lies mostly outside the retained components, where the SPE sees it)"
         return (f"the {where} {NAME[what]} {verb}: its persistent peak is a median {_median(records, 'ratio'):.2f} x "
                 f"its limit{extra}{why}")
     return f"the method names {_mode(records, 'named')} ({_mode(records, 'type')}) most often"
