@@ -26,15 +26,15 @@ def _rig_like_reference(t):
 
 
 def test_lag_matches_the_analytic_first_order_step_response():
-    from quadfdd.model.identify import lagged
+    from quadfdd.vehicle.motor import first_order_lag
 
     dt, tau = 0.002, 0.05
     v = np.zeros((200, 1))
     v[1:] = 1.0  # the drive steps to 1 V after the first sample
     t = np.arange(200) * dt
     expected = np.where(t > dt / 2, 1 - np.exp(-(t - dt) / tau), 0.0)
-    np.testing.assert_allclose(lagged(v, tau, dt)[:, 0], np.clip(expected, 0, None), atol=1e-12)
-    np.testing.assert_array_equal(lagged(v, 0.0, dt), v)
+    np.testing.assert_allclose(first_order_lag(v, dt, tau)[0][:, 0], np.clip(expected, 0, None), atol=1e-12)
+    np.testing.assert_array_equal(first_order_lag(v, dt, 0.0)[0], v)
 
 
 def test_identification_recovers_the_simulators_constants_within_its_intervals():
@@ -174,10 +174,22 @@ def test_simulate_accepts_the_measured_preset(tmp_path):
     from quadfdd.cli import main
 
     out = tmp_path / "d.csv"
+    import pandas as pd
+
+    from quadfdd import schema
+    from quadfdd.vehicle.params import HoverParams, quanser_hover_measured
+
     res = CliRunner().invoke(main, ["simulate", "--healthy-runs", "1", "--runs", "0", "--samples", "5",
                                     "--params", "measured", "--out", str(out)])
     assert res.exit_code == 0, res.output
-    assert out.is_file()
+    frame = pd.read_csv(out)
+    # the rotors start at the steady speed of the preset's base voltage, k_omega * v_base: the measured
+    # rig's 2.84 V, not Table 5's 3.5 V
+    measured, table5 = quanser_hover_measured(), HoverParams()
+    omega0 = frame[[f"{c}_true" for c in schema.rotor_speeds()]].to_numpy()[0]
+    np.testing.assert_allclose(omega0, measured.k_omega * measured.v_base, rtol=1e-9)
+    assert not np.allclose(omega0, table5.k_omega * table5.v_base, rtol=0.05)
+    assert len(frame) == 5
 
 
 @needs_rig

@@ -31,8 +31,8 @@ from quadfdd.diagnosis.rules import RuleLimits
 from quadfdd.diagnosis.run_level import fit_run_monitors, score_run
 from quadfdd.diagnosis.run_window import RunWindow
 from quadfdd.diagnosis.stages import STAGES, StageVariables, score_stage
-from quadfdd.errors import DamagedModelError, NotFittedError, OutdatedModelError, QuadfddError
-from quadfdd.estimator import Instance, Options, ParamsMixin
+from quadfdd.errors import DamagedModelError, OutdatedModelError, QuadfddError
+from quadfdd.estimator import Instance, Options, ParamsMixin, check_is_fitted
 from quadfdd.io.dataset import check_dataset, is_simulated, positions_in_runs, run_order, run_rows, sample_period
 from quadfdd.io.persist import Saved, nest, unnest
 from quadfdd.jsonutil import all_finite
@@ -57,9 +57,9 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
         ``PCAMonitor(n_components=0.90, alpha=0.99, t2_limit="empirical", spe_limit="empirical")``: the
         empirical α-quantiles of the training statistics. Closed-loop hover data (a deterministic start
         transient, quantised angles, products of rates) are far from the i.i.d. Gaussian samples the F
-        and Jackson–Mudholkar limits assume, and with those limits held-out healthy runs alarmed on
-        5.8 % of samples (T²) instead of 1 %; ``t2_limit="f-paper", spe_limit="jackson-mudholkar"``
-        gives the paper's limits.
+        and Jackson–Mudholkar limits assume: with those limits held-out healthy runs alarm on several
+        times the α share of samples (the README's false-alarm table, `quadfdd evaluate`);
+        ``t2_limit="f-paper", spe_limit="jackson-mudholkar"`` gives the paper's limits.
     variables : StageVariables, optional
         The fine-level variable set and where the secondary variables come from (default
         ``StageVariables()``: the per-actuator residuals, the physics torques).
@@ -103,6 +103,9 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
     _parameter_constraints = {"params": [None, Instance(HoverParams)], "centering": [Options(*CENTERINGS)],
                               **{name: [Instance(part)] for name, part in PARTS.items()}}
 
+    _fitted_attribute = "monitors_"
+    _fit_hint = "call fit(healthy) or load a model file first"
+
     def __init__(self, params: HoverParams | None = None, monitor=None, variables=None, centering="trajectory",
                  window=None, alarm=None, calibrator=None, namer=None):
         self.params = params
@@ -131,6 +134,9 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
         fitted on the *other* flights only, so that the calibrated limits hold the flight-to-flight
         differences a new flight will show, not only the variation within one flight."""
         self._validate_params()
+        if self.alarm.persistence_s is not None:
+            raise QuadfddError("DoubleGranularityFDD: give the alarm's persistence in samples (alarm__persistence); "
+                               "alarm__persistence_s is for flight logs (FlightFDD)")
         self._check_input(healthy)
         min_samples = self.window.min_samples
         sizes = healthy.groupby(schema.RUN).size() if schema.RUN in healthy.columns else pd.Series({0: len(healthy)})
@@ -181,7 +187,7 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
         The detection stage sees them as deviations from the healthy trajectory
         (``centering="trajectory"``, `detection_features`); the other stages as they are.
         """
-        self._check_fitted_secondary()
+        check_is_fitted(self, "secondary_")
         return self._raw_features(frame)
 
     def detection_features(self, features: pd.DataFrame) -> pd.DataFrame:
@@ -228,14 +234,6 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
             out.append("the detection stage uses one global mean: trajectory centering needs at least 3 healthy "
                        "training runs that start alike")
         return out
-
-    def _check_fitted_secondary(self):
-        if not hasattr(self, "secondary_"):
-            raise NotFittedError("DoubleGranularityFDD is not fitted: call fit(healthy) or load a model file first")
-
-    def _check_fitted(self):
-        if not hasattr(self, "monitors_"):
-            raise NotFittedError("DoubleGranularityFDD is not fitted: call fit(healthy) or load a model file first")
 
     # ------------------------------------------------------------------------- diagnose
     def diagnose(self, data: pd.DataFrame, progress=None) -> list[Diagnosis]:
