@@ -32,7 +32,8 @@ What a real link does to the stream is measured, not hidden (`Link`, `SampleAsse
 - a time-stamped message (ATTITUDE, ATTITUDE_TARGET, SERVO_OUTPUT_RAW) older than, or as old as, the last
   one of its kind is dropped (``out_of_order``), so samples are in the autopilot's time order; two
   ATTITUDE in a row more than `CLOCK_RESET_MS` behind are a restarted clock (a reboot,
-  ``clock_restarts``): the time goes on from the last sample's;
+  ``clock_restarts``): the time goes on from the last sample's; a time_boot_ms that wraps past 2**32 ms
+  (``clock_wraps``) goes on too;
 - a message whose values are not finite (NaN or inf angles, rates, setpoint) is dropped
   (``non_finite``): it would otherwise poison the yaw and roll unwrapping of every later sample;
 - the sample rate is the median of the last `RATE_WINDOW` intervals between ATTITUDE time stamps
@@ -57,12 +58,14 @@ from quadfdd.io.mavlink_link import Link
 from quadfdd.io.mavlink_receive import SampleStream
 from quadfdd.io.mavlink_systems import heartbeat_is_autopilot
 from quadfdd.io.mavlink_vehicles import Vehicles
+from quadfdd.vehicle.frames import mav_type_kind
 from quadfdd.vehicle.motor import MotorLag
 
 MESSAGES = ["ATTITUDE", "SERVO_OUTPUT_RAW", "SYS_STATUS", "BATTERY_STATUS", "HEARTBEAT",
             "EXTENDED_SYS_STATE", "ESC_TELEMETRY_1_TO_4", "ATTITUDE_TARGET"]
 DEFAULT_PWM_RANGE = (1000.0, 2000.0)
 MAV_MODE_FLAG_SAFETY_ARMED = 128
+MAV_AUTOPILOT_ARDUPILOTMEGA = 3
 MAV_LANDED_STATE_ON_GROUND = 1
 UINT16_MAX = 65535
 MAX_SERVO_CHANNELS = 16
@@ -141,8 +144,8 @@ class SampleAssembler:
     Attributes
     ----------
     counts : collections.Counter
-        ``non_finite``, ``out_of_order``, ``clock_restarts``, ``stale`` (samples holding a value the link lost:
-        marked repaired), ``incomplete`` (ATTITUDE before the motor outputs and the
+        ``non_finite``, ``out_of_order``, ``clock_restarts``, ``clock_wraps``, ``stale`` (samples holding a value
+        the link lost: marked repaired), ``incomplete`` (ATTITUDE before the motor outputs and the
         battery voltage were known), ``no_setpoint_yet``, ``stale_setpoint`` (samples withheld while
         waiting for a setpoint), ``samples``.
     received : collections.Counter
@@ -198,6 +201,8 @@ class SampleAssembler:
         if not self._in_order(kind, msg):
             self.counts["out_of_order"] += 1
             return None
+        if kind == "HEARTBEAT" and not self.received[kind]:
+            self._check_vehicle(msg)
         self.received[kind] += 1
         if "setpoint" in decoded:
             self._setpoint_ms = msg.time_boot_ms or self._stamps.get("ATTITUDE", 0)
@@ -227,12 +232,22 @@ class SampleAssembler:
         self.counts["samples"] += 1
         return sample
 
+    def _check_vehicle(self, msg) -> None:
+        """Refuse, in one line, a vehicle that is not a multirotor of the model's motor count (its first
+        autopilot HEARTBEAT's type: `quadfdd.vehicle.frames.mav_type_kind`)."""
+        vehicle = mav_type_kind(msg.type, "HEARTBEAT type", ardupilot_order=msg.autopilot == MAV_AUTOPILOT_ARDUPILOTMEGA)
+        if vehicle.kind not in (None, "multirotor"):
+            raise QuadfddError(f"the stream's vehicle is not scored: {vehicle.refusal}")
+        if vehicle.n_motors is not None and vehicle.n_motors != self.n_motors:
+            raise QuadfddError(f"the stream's vehicle has {vehicle.n_motors} motors ({vehicle.evidence}) but the model "
+                               f"{self.n_motors}: score it with a model of a vehicle like it")
+
     def _in_order(self, kind, msg) -> bool:
-        """False for a time-stamped message not newer than the last of its type (a stamp of 0 is not
-        a time); keeps the ATTITUDE intervals for the rate."""
+        """False for a time-stamped message not newer than the last of its type (a stamp of 0 is not a
+        time, but an ATTITUDE's, which passes 0 when it wraps); keeps the ATTITUDE intervals for the rate."""
         stamp = {"ATTITUDE": "time_boot_ms", "ATTITUDE_TARGET": "time_boot_ms",
                  "SERVO_OUTPUT_RAW": "time_usec"}.get(kind)
-        if stamp is None or not getattr(msg, stamp):
+        if stamp is None or (not getattr(msg, stamp) and kind != "ATTITUDE"):
             return True
         now, last = getattr(msg, stamp), self._stamps.get(kind)
         if last is not None:
@@ -248,6 +263,9 @@ class SampleAssembler:
                 return False
             if kind == "ATTITUDE":
                 self._intervals.append(ahead)
+                if now < last:  # time_boot_ms (uint32 ms) wrapped: the time goes on past 2**32 ms
+                    self._offset_ms += UINT32
+                    self.counts["clock_wraps"] += 1
         self._stamps[kind] = now
         return True
 
@@ -265,7 +283,8 @@ class SampleAssembler:
     def _held_setpoint(self, ms):
         if "setpoint" not in self.latest or self._setpoint_ms is None:
             return None
-        return self.latest["setpoint"] if ms - self._setpoint_ms <= 1000.0 * self.setpoint_hold_s else None
+        age = (ms - self._setpoint_ms) % UINT32  # across a wrap of time_boot_ms too
+        return self.latest["setpoint"] if age <= 1000.0 * self.setpoint_hold_s else None
 
     def _withheld(self, ms):
         if "setpoint" in self.latest:
