@@ -5,12 +5,14 @@ from __future__ import annotations
 
 #: method name -> (kind, options); pipeline options are `DoubleGranularityFDD` part parameters (`set_params`)
 METHODS = {
-    "paper": ("pipeline", {"variables__fine": "paper", "namer__contribution": "paper", "variables__secondary": "hybrid"}),
+    "paper": ("pipeline", {"variables__fine": "paper", "namer__contribution": "paper", "variables__secondary": "hybrid",
+                           "namer__fine_rule": "auto"}),
     "paper-physics": ("pipeline", {"variables__fine": "paper", "namer__contribution": "paper",
-                                   "variables__secondary": "physics"}),
+                                   "variables__secondary": "physics", "namer__fine_rule": "auto"}),
     "residual": ("pipeline", {"variables__fine": "residual", "namer__contribution": "paper"}),
     "residual-rbc": ("pipeline", {"variables__fine": "residual", "namer__contribution": "rbc"}),
-    "paper-rbc": ("pipeline", {"variables__fine": "paper", "namer__contribution": "rbc", "variables__secondary": "hybrid"}),
+    "paper-rbc": ("pipeline", {"variables__fine": "paper", "namer__contribution": "rbc", "variables__secondary": "hybrid",
+                               "namer__fine_rule": "auto"}),
     "residual-settled": ("pipeline", {"variables__fine": "residual", "namer__contribution": "paper",
                                       "window__settle": 1.0}),
     "effectiveness": ("pipeline", {"variables__fine": "effectiveness", "namer__contribution": "paper",
@@ -27,8 +29,9 @@ METHODS = {
 MODES = ("residual-complete", "residual-paper-limits", "residual-global")
 DEFAULT_METHODS = tuple(m for m in METHODS if m not in MODES)
 METHOD_NOTES = {
-    "paper": "double granularity, paper fine set (voltages; rotor gyroscopic torques, momenta), Eq. 12/13 contributions, "
-             "secondary variables of the hybrid model fitted on the training runs (the paper's system)",
+    "paper": "double granularity, paper fine set (commanded voltages; rotor gyroscopic torques, momenta), Eq. 12/13 "
+             "contributions, fine stages named from their run means where per sample they cannot be, secondary "
+             "variables of the hybrid model fitted on the training runs (the paper's system)",
     "paper-physics": "as 'paper', secondary variables from the physics formulas with the vehicle constants",
     "residual": "double granularity, residual fine set (drive and rotor-speed residuals), Eq. 12/13 contributions",
     "residual-rbc": "double granularity, residual fine set, reconstruction-based contributions",

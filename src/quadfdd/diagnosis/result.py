@@ -47,6 +47,15 @@ class StageResult(Display):
     contributions: dict = field(default_factory=dict)
     slow: list | None = None
     slow_limit: float | None = None
+    run_t2: float | None = None
+    run_t2_limit: float | None = None
+    run_shift: dict = field(default_factory=dict)
+    run_contributions: dict = field(default_factory=dict)
+
+    @property
+    def run_alarmed(self) -> bool:
+        """Whether the run's means are over the run-level limit (False without a run-level stage)."""
+        return self.run_t2 is not None and self.run_t2 > self.run_t2_limit
 
     def summary(self) -> dict:
         return {"variables": len(self.variables), "samples": len(self.t2), "alarmed": self.alarmed,
