@@ -158,3 +158,22 @@ def test_a_hexacopter_with_motor_5_stopped_is_a_fault_of_motor_5(tmp_path):
         score = model.diagnose(bad)
         assert score.status == "fault" and score.components == [5], (eff, score.verdict)
         assert score.first_alarm_s >= 20.0
+
+
+def test_px4_parameters_give_the_geometry_or_say_they_disagree():
+    from quadfdd.vehicle.frames import px4_vehicle, same_layout
+
+    quad = {"MAV_TYPE": 2, "CA_ROTOR_COUNT": 4, **{f"PWM_MAIN_FUNC{i}": 100 + i for i in range(1, 5)}}
+    for i, (x, y, km) in enumerate([(0.15, 0.25, 0.05), (-0.15, -0.19, 0.05), (0.15, -0.25, -0.05),
+                                    (-0.15, 0.19, -0.05)]):  # PX4 SITL's asymmetric quad: still quad-x
+        quad.update({f"CA_ROTOR{i}_PX": x, f"CA_ROTOR{i}_PY": y, f"CA_ROTOR{i}_KM": km})
+    assert px4_vehicle(quad).airframe == quad_x()
+    assert "drive motors 1..6" in px4_vehicle({**quad, "PWM_MAIN_FUNC5": 105, "PWM_MAIN_FUNC6": 106}).refusal
+    hexa = {"MAV_TYPE": 13, "CA_ROTOR_COUNT": 6}
+    angles = [90, -90, -30, 150, 30, -150]  # ArduPilot's hexa X, as a PX4 geometry
+    spins = [1, -1, 1, -1, -1, 1]
+    for i, (a, s) in enumerate(zip(angles, spins)):
+        hexa.update({f"CA_ROTOR{i}_PX": 0.3 * np.cos(np.radians(a)), f"CA_ROTOR{i}_PY": 0.3 * np.sin(np.radians(a)),
+                     f"CA_ROTOR{i}_KM": -0.05 * s})  # KM > 0: counter-clockwise (spin -1)
+    got = px4_vehicle(hexa).airframe
+    assert got.n_motors == 6 and same_layout(got, airframe_preset("hexa-x"))

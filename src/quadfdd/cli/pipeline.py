@@ -146,9 +146,11 @@ def _note_one_run(frame, path) -> None:
               show_default=True, type=click.Choice(["trajectory", "global"]),
               help="Monitor deviations from the healthy runs' time-indexed mean (runs that start alike), or from one mean.")
 @click.option("--airframe", default="auto", show_default=True,
-              type=click.Choice(["auto", "quanser-hover", "quad-x", "quad-plus"]),
+              type=click.Choice(["auto", "quanser-hover", "quad-x", "quad-plus", "hexa-x", "hexa-plus", "octo-x",
+                                 "octo-plus"]),
               help="Motor layout of the vehicle: 'auto' takes the Quanser stand for simulated data (with *_true "
-                   "columns) and quad-x, the log readers' default, for anything else (an exported log).")
+                   "columns) and quad-x for anything else (an exported log); hexa-x ... octo-plus are ArduPilot's "
+                   "motor orders.")
 @click.option("--force", is_flag=True, help="Replace an existing --out file even if it is not a quadfdd model.")
 @budget_option("quadfdd.diagnosis.calibrator:Calibrator")
 @show.verbosity_options

@@ -34,6 +34,8 @@ PINNED_S = 3.0
 PINNED_LOW, PINNED_HIGH = 0.02, 0.98
 #: a step between samples longer than this many sample periods starts the runs afresh (a gap, the ground)
 GAP_PERIODS = 2.5
+#: calls of at most this many samples (live: one) run in plain Python, longer ones in numpy; the same runs
+ONE_BY_ONE = 8
 
 SENSOR = "sensor or logging"
 KINDS = {  # kind -> (what is said, the component type named, the channels)
@@ -73,6 +75,16 @@ class _Run:
                 self.start, self.count = None, 0
         return begin_t, count
 
+    def step(self, t: float, active: bool, starts: bool) -> tuple[float, int]:
+        """`advance` of one sample, in plain Python (a live sample: numpy's call overhead would dominate)."""
+        if not active:
+            self.start, self.count = None, 0
+            return float("nan"), 0
+        if starts or self.start is None:
+            self.start, self.count = t, 0
+        self.count += 1
+        return self.start, self.count
+
 
 class SignalCheck:
     """The plausibility check of one flight (see the module docstring).
@@ -107,6 +119,11 @@ class SignalCheck:
         n = t.size
         if n == 0:
             return []
+        if n <= ONE_BY_ONE:
+            new = [f for i in range(n) for f in self._one(float(t[i]), angles[i], None if rates is None else rates[i],
+                                                          commands[i], bool(measured[i]))]
+            self.findings += new
+            return new
         measured = np.asarray(measured, dtype=bool)
         prev_t = np.concatenate([[np.nan if self._last_t is None else self._last_t], t[:-1]])
         fresh = ~(t - prev_t <= GAP_PERIODS * self.dt)  # after a gap (or the first sample): runs start anew
@@ -128,9 +145,40 @@ class SignalCheck:
             new += self._check(key, t, measured & np.all(np.isfinite(x), axis=1), fresh | changed, FROZEN_S)
         for key, active in flags.items():
             new += self._check(key, t, measured & active, fresh, PINNED_S if isinstance(key, tuple) else FROZEN_S)
-        new.sort(key=lambda e: e.start_s)
+        new.sort(key=lambda e: e.confirmed_s)  # as found sample by sample: in the order they were confirmed
         self.findings += new
         return new
+
+    def _one(self, t: float, angles, rates, commands, measured: bool) -> list[Episode]:
+        """`update` of one sample, with the same runs and findings, in plain Python."""
+        fresh = self._last_t is None or not (t - self._last_t <= GAP_PERIODS * self.dt)
+        self._last_t = t
+        u = [float(v) for v in commands]
+        held = {"frozen attitude": tuple(float(v) for v in angles)}
+        if rates is not None:
+            held["frozen rates"] = tuple(float(v) for v in rates)
+        flags = {"identical commands": len(u) > 1 and max(u) == min(u)}
+        for j in range(self.n_motors):
+            flags[("motor at minimum", j + 1)] = u[j] <= PINNED_LOW
+            flags[("motor at maximum", j + 1)] = u[j] >= PINNED_HIGH
+        new = []
+        for key, row in held.items():
+            last = self._last.get(key)
+            changed = last is None or tuple(last) != row
+            self._last[key] = np.asarray(row)
+            finite = all(v == v and abs(v) != float("inf") for v in row)
+            new += self._check_one(key, t, measured and finite, fresh or changed, FROZEN_S)
+        for key, active in flags.items():
+            new += self._check_one(key, t, measured and bool(active), fresh,
+                                   PINNED_S if isinstance(key, tuple) else FROZEN_S)
+        return new
+
+    def _check_one(self, key, t: float, active: bool, starts: bool, need: float) -> list[Episode]:
+        start, count = self._runs.setdefault(key, _Run()).step(t, active, starts)
+        if key in self._found or not active or count < FROZEN_SAMPLES or t - start < need - 1e-9:
+            return []
+        self._found.add(key)
+        return [self._episode(key, key[0] if isinstance(key, tuple) else key, start, t)]
 
     def _check(self, key, t, active, starts, need: float) -> list[Episode]:
         run = self._runs.setdefault(key, _Run())

@@ -171,6 +171,18 @@ def ardupilot_vehicle(params: dict, messages=()) -> VehicleKind:
     return kind
 
 
+#: PX4's output function values of motors 1..12 (101..112), and the parameter families that assign them
+PX4_MOTOR_FUNCTIONS = range(101, 113)
+PX4_OUTPUT_FUNCTIONS = ("PWM_MAIN_FUNC", "PWM_AUX_FUNC", "UAVCAN_EC_FUNC", "DSHOT_FUNC", "PCA9685_FUNC")
+
+
+def px4_motor_outputs(params: dict) -> set[int]:
+    """The motors (1-based) PX4's output function parameters drive (empty when the log has none)."""
+    return {int(value) - 100 for key, value in params.items()
+            if key.startswith(PX4_OUTPUT_FUNCTIONS) and key.rstrip("0123456789") in PX4_OUTPUT_FUNCTIONS
+            and int(value) in PX4_MOTOR_FUNCTIONS}
+
+
 def px4_rotor_geometry(params: dict) -> Airframe | None:
     """The rotors PX4's control allocation places (CA_ROTOR_COUNT, CA_ROTORi_PX / PY in m, x forward and
     y right; CA_ROTORi_KM, positive for a counter-clockwise rotor), or None when they are not logged."""
@@ -198,6 +210,11 @@ def px4_vehicle(params: dict) -> VehicleKind:
     if "MAV_TYPE" not in params:
         return UNKNOWN
     kind = mav_type_kind(params["MAV_TYPE"], "MAV_TYPE")
+    driven = px4_motor_outputs(params)
+    if kind.kind == "multirotor" and kind.n_motors is not None and driven and max(driven) != kind.n_motors:
+        return VehicleKind("multirotor", None, kind.evidence, max(driven), conflict=(
+            f"its {kind.evidence} has {kind.n_motors} motors but its output functions (PWM_MAIN_FUNCn...) drive "
+            f"motors 1..{max(driven)}: the log disagrees with itself about the vehicle"))
     geometry = px4_rotor_geometry(params)
     if kind.kind != "multirotor" or geometry is None:
         return kind
