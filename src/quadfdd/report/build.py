@@ -119,6 +119,12 @@ def write_reproduce_report(out: Path, summary: dict, results: dict, evaluation=N
             f"The same experiment on seeds 0..{n - 1}: every run of every seed pooled, the 95 % Clopper–Pearson "
             "interval, and the range of the per-seed rates (how far another seed moves the single-seed verdicts "
             "above).") + table(seed_table(summary["over_seeds"]))))
+    if summary.get("figures"):
+        sections.append(("The paper's figures, one row each", para(
+            "Each of the paper's Figs. 4–23 as a claim, and the share of this seed's runs of the 'paper' variant "
+            "that agree with it (95 % interval); ✓ at 90 % or more, and for every ✗ the physical reason with its "
+            "number. The README's table is the same over ten seeds (benchmarks/paper_figures.py).")
+            + table(summary["figures"])))
     if summary.get("hybrid_model"):
         sections.append(("Hybrid model (paper Table 3, as found here)", table3(summary["hybrid_model"])))
     run_cards = []
