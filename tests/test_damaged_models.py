@@ -124,6 +124,19 @@ EDITS = {
     "unknown option": entry("options.colour", "red"),
     "nan motor dt": entry("secondary.motor_model_dt", NAN),
     "n_train_runs text": entry("n_train_runs", "many"),
+    # values fit never leaves: each would have given a verdict without a word
+    "calibration deleted": deleted("calibration"),
+    "calibration scale as bool": entry("calibration.scale", True),
+    "calibration scale 1e-320": entry("calibration.scale", 1e-320),
+    "calibration status edited": entry("calibration.status", "great"),
+    "decimate edited": entry("decimate", 3),
+    "window decimate edited": entry("options.window.decimate", 3),
+    "motor model all zero": scaled("secondary/motor_model/coef", 0.0),
+    "complex mean": lambda meta, arrays: arrays.__setitem__(
+        "monitors/detection/mean", arrays["monitors/detection/mean"] + 1e-3j),
+    "complex components": lambda meta, arrays: arrays.__setitem__(
+        "monitors/detection/components", arrays["monitors/detection/components"].astype(complex)),
+    "persistence 1e9": entry("options.alarm.persistence", 10**9),
 }
 
 
@@ -207,6 +220,11 @@ FLIGHT_EDITS = {
         "segment", {**(meta["options"]["segment"] or {}), "min_throttle": NAN}),
     "nan pipeline mean": lambda meta, arrays: arrays["pipeline/monitors/detection/mean"].__setitem__(0, NAN),
     "nan pipeline persistence": entry("pipeline.options.alarm.persistence", NAN),
+    "pipeline calibration deleted": deleted("pipeline.calibration"),
+    "pipeline scale 1e-320": entry("pipeline.calibration.scale", 1e-320),
+    "pipeline motor scale below 1": entry("pipeline.calibration.motor_scale", 0.5),
+    "pipeline decimate edited": entry("pipeline.decimate", 4),
+    "pipeline persistence 1e9": entry("pipeline.options.alarm.persistence", 10**9),
 }
 
 

@@ -35,7 +35,10 @@ class AlarmRule(ParamsMixin):
         `persistence` samples. `DoubleGranularityFDD` takes the rule in samples.
     """
 
-    _parameter_constraints = {"persistence": [Interval(1, None, whole=True)],
+    #: a rule of more consecutive samples than this (over an hour at 222 Hz) is no rule a fit makes: its
+    #: buffers would be sized by it (a persistence of 1e9 asked for 7.8 GB)
+    MAX_PERSISTENCE = 1_000_000
+    _parameter_constraints = {"persistence": [Interval(1, MAX_PERSISTENCE, whole=True)],
                               "slow_s": [None, Interval(0, None, closed="neither")],
                               "persistence_s": [None, Interval(0, None, closed="neither")]}
 

@@ -388,7 +388,7 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
             self.centering_ = None
             if "centering" in meta:
                 self.centering_ = TrajectoryCentering.from_bundle(*unnest("centering", meta, arrays))
-            self.calibration_ = dict(meta.get("calibration") or {"status": "off", "scale": None, "reason": ""})
+            self.calibration_ = meta["calibration"]  # fit always leaves one (status "off" without a budget)
             self._check_loaded()
         except OutdatedModelError:
             raise
@@ -424,13 +424,32 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
             raise QuadfddError(f"n_train_runs is {self.n_train_runs_!r}")
         if not (isinstance(self.skipped_, dict) and all(isinstance(v, str) for v in self.skipped_.values())):
             raise QuadfddError("its skipped stages are not text")
+        if self.sample_period_ and self.decimate_ != self.window.factor(1.0 / self.sample_period_):
+            raise QuadfddError(f"its decimation {self.decimate_} is not the one its window "
+                               f"(decimate={self.window.decimate!r}) gives at its training rate")
+        self._check_calibration()
+
+    def _check_calibration(self) -> None:
+        """The calibration as `Calibrator.calibrate` leaves it: its status, and no scale below 1 (the
+        plain limits) or missing when calibrated."""
         cal = self.calibration_
         if not (isinstance(cal, dict) and all_finite(cal)):
             raise QuadfddError("its false-alarm calibration holds a value that is not a finite number")
-        for key in ("scale", "slow_limit"):
+        status = cal.get("status")
+        if status not in ("off", "calibrated", "inconclusive"):
+            raise QuadfddError(f"its false-alarm calibration's status is {status!r}")
+        if (status == "off") != (self.calibrator.false_alarm_rate is None):
+            raise QuadfddError(f"its false-alarm calibration is {status!r} for a budget of "
+                               f"{self.calibrator.false_alarm_rate!r}")
+        for key in ("scale", "slow_limit", "motor_scale"):
             value = cal.get(key)
             if value is not None and not (_is_real(value) and value > 0):
                 raise QuadfddError(f"its false-alarm calibration {key} is {value!r}, not a positive number")
+            if key != "slow_limit" and value is not None and value < 1:
+                raise QuadfddError(f"its false-alarm calibration {key} is {value!r}: no calibrated scale is below 1 "
+                                   "(the plain limits)")
+        if status == "calibrated" and cal.get("scale") is None:
+            raise QuadfddError("its false-alarm calibration says calibrated but holds no scale")
 
 
 def _is_whole(value) -> bool:

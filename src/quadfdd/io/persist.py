@@ -68,6 +68,8 @@ _ARRAYS_NAME = "arrays.npz"
 MAX_META_BYTES = 8 << 20
 MAX_ARRAYS_BYTES = 256 << 20
 _COMPRESSIONS = (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED)
+#: the kinds of array a model holds (numpy's dtype.kind): real floats, integers, booleans, text
+ARRAY_KINDS = frozenset("fiubU")
 
 
 def save_bundle(path, kind: str, meta: Mapping, arrays: Mapping[str, np.ndarray]) -> Path:
@@ -336,6 +338,8 @@ def _read_npz(path: Path, blob: bytes) -> dict[str, np.ndarray]:
                 shape, fortran, dtype = reader(fp, max_header_size=10000)
                 if dtype.hasobject:
                     raise ValueError(f"array {key!r} holds Python objects (would need pickle)")
+                if dtype.kind not in ARRAY_KINDS:  # complex, bytes, records, times: reading would drop or misread
+                    raise ValueError(f"array {key!r} holds {dtype} values, which no quadfdd model holds")
                 nbytes = int(np.prod(shape, dtype=object)) * dtype.itemsize
                 if nbytes > info.file_size:
                     raise ValueError(f"array {key!r} declares shape {shape} ({nbytes} bytes) but its entry "

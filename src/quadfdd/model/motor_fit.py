@@ -80,9 +80,10 @@ class FittedMotorModel(ParamsMixin):
             x, y = np.vstack(rows_x), np.concatenate(rows_y)
             coef, *_ = np.linalg.lstsq(x, y, rcond=None)
             coef = _output_error_fit(frame, v_cols[i], w_cols[i], coef)
-            if not 0 <= coef[0] < 1:
-                raise QuadfddError(f"the healthy motor model of motor {i + 1} is not stable (a = {coef[0]:.3f}); "
-                                   "the training data may not be healthy or the rotor speeds are not measured")
+            problem = coefficient_problem(coef)
+            if problem:
+                raise QuadfddError(f"the healthy motor model of motor {i + 1} {problem}; the training data may not be "
+                                   "healthy or the rotor speeds are not measured")
             coefs.append(coef)
         self.coef_, self.dt_ = np.array(coefs), dt
 
@@ -141,6 +142,17 @@ def _output_error_fit(frame, v_col, w_col, start):
 
     start = np.clip(start, [0.0, -np.inf, -np.inf], [0.999999, np.inf, np.inf])
     return least_squares(resid, start, x_scale=np.abs(start) + 1e-6).x
+
+
+def coefficient_problem(coef) -> str:
+    """What makes one motor's (a, b, c) of w[k+1] = a w[k] + b v[k] + c no healthy motor ("" for none): a
+    pole outside [0, 1) (not stable), or a rotor that does not speed up with its voltage (b <= 0)."""
+    a, b, _ = (float(x) for x in coef)
+    if not 0 <= a < 1:
+        return f"is not stable (a = {a:.3f}, outside [0, 1))"
+    if not b > 0:
+        return f"does not speed the rotor up with its voltage (b = {b:.3g})"
+    return ""
 
 
 def sampling_period(frame: pd.DataFrame) -> float:

@@ -38,7 +38,7 @@ from quadfdd.errors import OutdatedModelError, QuadfddError
 from quadfdd.estimator import Instance, ParamsMixin
 from quadfdd.io.dataset import frame_digest
 from quadfdd.io.persist import nest, unnest
-from quadfdd.model.motor_fit import FittedMotorModel
+from quadfdd.model.motor_fit import FittedMotorModel, coefficient_problem
 from quadfdd.plant.dynamics import RotorState, body_gyroscopic_torques, rotor_gyroscopic_torques
 from quadfdd.plant.prior import aero_input_matrix
 from quadfdd.vehicle.params import HoverParams, params_from_dict, params_to_dict
@@ -202,8 +202,9 @@ class SecondaryVariables(ParamsMixin):
         if coef.shape != (self.params_.n_motors, 3) or not np.all(np.isfinite(coef)):
             raise QuadfddError(f"the healthy motor model has shape {coef.shape} or non-finite values, "
                                f"expected ({self.params_.n_motors}, 3) finite numbers")
-        if not np.all((coef[:, 0] >= 0) & (coef[:, 0] < 1)):
-            raise QuadfddError("the healthy motor model is not stable (a pole outside [0, 1))")
+        problems = [f"motor {i + 1}'s {p}" for i, p in enumerate(map(coefficient_problem, coef)) if p]
+        if problems:
+            raise QuadfddError(f"the healthy motor model is no fit's: {problems[0]}")
         if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (np.isfinite(dt) and dt > 0):
             raise QuadfddError(f"the healthy motor model's sampling period is {dt!r}, not a positive number")
         self.motor_model_ = FittedMotorModel.from_fitted(coef, float(dt))
