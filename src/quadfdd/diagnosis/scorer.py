@@ -111,14 +111,14 @@ class ScoredSeries:
     def add(self, idx, t, ratio, slow, motor_ratio, stats, x) -> None:
         """The scored samples `idx` of a chunk."""
         d = self.data
-        d["t"] += [float(v) for v in t[idx]]
-        d["ratio"] += [float(v) for v in ratio[idx]]
-        d["slow"] += [float(v) for v in slow]
-        d["motor_ratio"] += ([float(v) for v in motor_ratio[idx]] if motor_ratio is not None
+        d["t"] += np.asarray(t[idx], dtype=float).tolist()
+        d["ratio"] += np.asarray(ratio[idx], dtype=float).tolist()
+        d["slow"] += np.asarray(slow, dtype=float).tolist()
+        d["motor_ratio"] += (np.asarray(motor_ratio[idx], dtype=float).tolist() if motor_ratio is not None
                              else [float("nan")] * len(idx))
         for s in self.stages:
-            d[f"{s}_t2"] += [float(v) for v in stats[s][0][idx]]
-            d[f"{s}_spe"] += [float(v) for v in stats[s][1][idx]]
+            d[f"{s}_t2"] += np.asarray(stats[s][0][idx], dtype=float).tolist()
+            d[f"{s}_spe"] += np.asarray(stats[s][1][idx], dtype=float).tolist()
         if "motor" in x:
             d["motor_x"] += [x["motor"][i].copy() for i in idx]
 
@@ -262,24 +262,27 @@ class FlightScorer:
             at.setdefault(int(idx[e.index]), []).append(e)
         m_ratio = motor_ratio if motor_ratio is not None else np.full(n, np.nan)
         self._check_signals(chunk, t[:m], command[:m], ~repaired[:m])
+        # the per-sample values as Python objects once (not a numpy scalar per sample and value)
+        t_, scored_, ratio_, m_ratio_ = (a[:m].tolist() for a in (t, scored, ratio, m_ratio))
+        settling_, repaired_, inside_ = settling.tolist(), repaired[:m].tolist(), inside[:m].tolist()
         for i in range(m):
-            ti = float(t[i])
+            ti = t_[i]
             self.counts.airborne += 1
             if self.first_t is None:
                 self.first_t = ti
             self.last_t = ti
-            self.recent.add(ti, bool(scored[i]), vectors[i], float(ratio[i]), float(m_ratio[i]))
+            self.recent.add(ti, scored_[i], vectors[i], ratio_[i], m_ratio_[i])
             if i == stop:
                 self._lose_control(ti, angles[i])
                 break
             self.events += self.explainer.due(ti)
-            if settling[i]:
+            if settling_[i]:
                 self.counts.settling += 1
-            elif repaired[i]:
+            elif repaired_[i]:
                 self.counts.repaired += 1
-            elif not inside[i]:
+            elif not inside_[i]:
                 self.counts.outside += 1
-            if scored[i]:
+            if scored_[i]:
                 self.counts.scored += 1
                 for e in at.get(i, ()):
                     self._rule_event(e)
