@@ -41,6 +41,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from quadfdd.diagnosis.between import new_flight
+
 #: fewest held-out groups a Gumbel tail is fitted to
 MIN_GROUPS = 6
 UNITS = ("run", "minute")
@@ -210,18 +212,22 @@ def _minute_peaks(ratio: np.ndarray, per_minute: int, k: int, window: int | None
 
 
 def _level_at(ar: dict, minutes: float, dt: float, k: int, window, budget: float, rng,
-              max_samples: int = MAX_SIM_SAMPLES, clip=None) -> float:
+              max_samples: int = MAX_SIM_SAMPLES, clip=None, offset=None) -> float:
     """The level the simulated flight-minutes pass at `budget` per minute (Gumbel tail of the
-    simulated minutes' maxima: hundreds of them, not the dozen held-out blocks)."""
+    simulated minutes' maxima: hundreds of them, not the dozen held-out blocks); `offset` (m, τ): each
+    simulated minute is of a new flight, its level shifted by a draw of N(m, τ²) (`between`)."""
     per_minute = max(int(round(60.0 / dt)), 1)
     n_min = int(max(20, min(minutes, max_samples // per_minute)))
     y = _simulate_ar(ar, n_min * per_minute, rng)
+    if offset is not None:
+        y = y + np.repeat(rng.normal(offset[0], offset[1], n_min), per_minute)
     peaks = _minute_peaks(np.exp(y), per_minute, k, window, clip)
     return gumbel_quantile(peaks, min(budget, 0.5))
 
 
 def ar_calibrate(series, budget: float, dt: float, persistence: int, window: int | None = None,
-                 block_minutes: float | None = None, seed: int = 0, clip: float | None = None) -> dict:
+                 block_minutes: float | None = None, seed: int = 0, clip: float | None = None,
+                 between=None) -> dict:
     """Limit scale meeting `budget` alarms per flight-minute, from held-out healthy statistic series.
 
     Parameters
@@ -241,6 +247,10 @@ def ar_calibrate(series, budget: float, dt: float, persistence: int, window: int
         what is over it is the fast rule's to judge, and one spike does not carry a mean for a window).
     block_minutes : float, optional
         Length of a group, for the extrapolation statement.
+    between : (ndarray, float), optional
+        The usual training flights' offsets b_f and the floor τ₀ (`quadfdd.diagnosis.between`): every
+        simulated minute is of a new flight, shifted by N(m, τ²); each bootstrap replicate resamples
+        the flights too. None: the series' own variation only.
 
     Returns
     -------
@@ -265,12 +275,17 @@ def ar_calibrate(series, budget: float, dt: float, persistence: int, window: int
     rng = np.random.default_rng(seed)
     k = max(int(persistence), 1)
     ar = fit_ar(series)
-    point = _level_at(ar, SIM_MINUTES, dt, k, window, budget, rng, clip=clip)
+    offsets = None if between is None else np.asarray(between[0], dtype=float)
+    point = _level_at(ar, SIM_MINUTES, dt, k, window, budget, rng, clip=clip,
+                      offset=None if between is None else new_flight(offsets, between[1]))
     reps = []
     for _ in range(N_BOOT):
         pick = rng.integers(0, len(series), size=len(series))
+        off = None
+        if between is not None:  # the flights resampled too: the sampling uncertainty of m and τ
+            off = new_flight(offsets[rng.integers(0, len(offsets), size=len(offsets))], between[1])
         reps.append(_level_at(fit_ar([series[i] for i in pick]), BOOT_MINUTES, dt, k, window, budget, rng,
-                              MAX_BOOT_SAMPLES, clip))
+                              MAX_BOOT_SAMPLES, clip, off))
     reps = np.asarray(reps)
     bound = float(np.quantile(reps, CONSERVATIVE_QUANTILE))
     # the data's own floor: no held-out block of healthy flight alarms at the limit (the model's tail may

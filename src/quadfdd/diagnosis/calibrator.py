@@ -20,6 +20,7 @@ from quadfdd.diagnosis.calibration import (
     persistent_peak,
     trailing_mean,
 )
+from quadfdd.diagnosis import between
 from quadfdd.diagnosis.isolation import limit_ratios
 from quadfdd.estimator import Interval, Options, ParamsMixin
 from quadfdd.io.dataset import positions_in_runs
@@ -80,27 +81,29 @@ class Calibrator(ParamsMixin):
         window = fdd.alarm.slow_window(raw)
         stages = ["detection"] + (["motor"] if self.unit == "minute" and "motor" in fdd.monitors_ else [])
         held: dict = {stage: [] for stage in stages}
+        across_held: dict = {stage: [] for stage in stages}
+        fl = None if flights is None else np.asarray(flights)
+        across = fl is not None and self.unit == "minute" and len(np.unique(fl)) >= 2
+        block_flight = []
         if len(names) >= MIN_GROUPS:
             # on arrays: the held-out group's and the rest's rows, positions within their runs as the
             # frames' would be (a held-out block leaves a gap in its run's rest)
             runs = raw[schema.RUN].to_numpy() if schema.RUN in raw.columns else np.zeros(len(raw))
-            across = flights is not None and self.unit == "minute" and len(np.unique(flights)) >= 2
+            block_flight = [fl[groups == g][0] if fl is not None else 0 for g in names]
             for stage in stages:
-                cols = fdd.variables_[stage]
-                x_all = raw[cols].to_numpy(dtype=float)
+                x_all = raw[fdd.variables_[stage]].to_numpy(dtype=float)
                 for g in names:
                     inside = groups == g
-                    others = ~inside if not across else ~np.isin(flights, np.unique(flights[inside]))
-                    h, rest = x_all[inside], x_all[others]
-                    if stage == "detection" and fdd.centering_ is not None:
-                        cen = TrajectoryCentering().fit_array(rest, runs[others], cols)
-                        h = cen.transform_array(h, positions_in_runs(runs[inside]))
-                        rest = cen.transform_array(rest, positions_in_runs(runs[others]))
-                    mon = fdd.new_monitor().fit(rest)
-                    held[stage].append(np.maximum(*limit_ratios(mon, *mon.statistics(h))))
+                    held[stage].append(self._held_out(fdd, stage, x_all, runs, inside, ~inside))
+                    if across:  # the same block scored by monitors of the other flights only
+                        others = ~np.isin(fl, np.unique(fl[inside]))
+                        across_held[stage].append(self._held_out(fdd, stage, x_all, runs, inside, others))
         if self.unit == "minute":
-            out = self._per_minute(held, raw, names, minutes, window, persistence, fdd.alarm.slow_s)
-            out["held_out_across_flights"] = bool(flights is not None and len(np.unique(flights)) >= 2)
+            models = {stage: between.model(_logs(held[stage]), _logs(across_held[stage]) if across else None,
+                                           block_flight) for stage in stages} if len(names) >= MIN_GROUPS else {}
+            out = self._per_minute(held, raw, names, minutes, window, persistence, fdd.alarm.slow_s, models)
+            out["held_out_across_flights"] = bool(across)
+            out["between_flights"] = self._flights_summary(fdd, raw, fl, models)
         else:
             peaks = [persistent_peak(r, persistence) for r in held["detection"]]
             out = calibrate(peaks, float(self.false_alarm_rate), self.unit, minutes)
@@ -116,7 +119,35 @@ class Calibrator(ParamsMixin):
             out["reason"] += " healthy runs"
         return out
 
-    def _per_minute(self, held: dict, raw, names, minutes, window, persistence: int, slow_s) -> dict:
+    @staticmethod
+    def _held_out(fdd, stage: str, x_all, runs, inside, others) -> np.ndarray:
+        """The rows `inside` scored by a monitor of `stage` fitted on the rows `others`: max(T²/limit, SPE/limit)."""
+        h, rest = x_all[inside], x_all[others]
+        if stage == "detection" and fdd.centering_ is not None:
+            cols = fdd.variables_[stage]
+            cen = TrajectoryCentering().fit_array(rest, runs[others], cols)
+            h = cen.transform_array(h, positions_in_runs(runs[inside]))
+            rest = cen.transform_array(rest, positions_in_runs(runs[others]))
+        mon = fdd.new_monitor().fit(rest)
+        return np.maximum(*limit_ratios(mon, *mon.statistics(h)))
+
+    @staticmethod
+    def _flights_summary(fdd, raw, flights, models: dict) -> dict:
+        """Each stage's between-flight model, the unusual flights (any stage) and the evidence: the
+        variables whose mean moved most."""
+        out = {"stages": {s: m.to_dict() for s, m in models.items()}, "unusual": [], "evidence": {}}
+        odd = list(dict.fromkeys(f for m in models.values() for f in m.unusual))
+        for f in odd:
+            cols = list(dict.fromkeys(v for s in models for v in fdd.variables_[s]))
+            ev = between.departure_evidence(raw[cols].to_numpy(dtype=float), cols, flights, f)
+            why = [s for s, m in models.items() if f in m.unusual]
+            out["unusual"].append(int(f))
+            out["evidence"][str(int(f))] = {
+                "stages": why, "offsets": {s: models[s].offsets[f] for s in why},
+                "variables": [{"name": n, "z": z} for n, z in ev]}
+        return out
+
+    def _per_minute(self, held: dict, raw, names, minutes, window, persistence: int, slow_s, models=None) -> dict:
         """Each flight rule's limit at its share of the per-minute budget (`calibration.ar_calibrate`)."""
         dt = float(np.median(np.diff(raw[schema.TIME].to_numpy(dtype=float))))
         # the motor stage (trim, effectiveness) moves slowly by construction: its rule is a trailing mean
@@ -128,7 +159,9 @@ class Calibrator(ParamsMixin):
         for i, (rule, stage, win) in enumerate(rules):
             # the slow rule averages each ratio clipped at the fast rule's limit (`FlightScorer` does the same)
             clip = out["rules"]["fast"].get("scale") if rule == "slow" else None
-            res = ar_calibrate(held[stage], share, dt, persistence, win, minutes, seed=i, clip=clip)
+            m = (models or {}).get(stage)
+            res = ar_calibrate(held[stage], share, dt, persistence, win, minutes, seed=i, clip=clip,
+                               between=None if m is None or not m.offsets else (m.usual(), m.floor))
             out["rules"][rule] = {k: v for k, v in res.items() if k not in ("budget", "unit")} | {"stage": stage}
         fast = out["rules"]["fast"]
         out.update(status=fast["status"], reason=fast.get("reason", ""), scale=fast.get("scale"),
@@ -138,3 +171,9 @@ class Calibrator(ParamsMixin):
         if fast["status"] == "calibrated" and "motor" in out["rules"]:
             out["motor_scale"] = out["rules"]["motor"]["scale"]
         return out
+
+
+def _logs(series: list) -> list:
+    """Each held-out series' logarithm, its non-finite values dropped."""
+    out = [np.log(np.maximum(np.asarray(r, dtype=float), 1e-9)) for r in series]
+    return [y[np.isfinite(y)] for y in out]

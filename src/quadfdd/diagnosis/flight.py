@@ -72,6 +72,7 @@ from quadfdd.diagnosis.logscore import (  # noqa: F401
     summary_row,
 )
 from quadfdd.diagnosis.namer import Namer
+from quadfdd.diagnosis.training_flights import calibration_notes, one_rate, unusual, unusual_notes
 from quadfdd.errors import DamagedModelError, NotFittedError, OutdatedModelError, QuadfddError
 from quadfdd.estimator import Instance, Interval, Options, ParamsMixin
 from quadfdd.io.persist import Saved, nest, unnest
@@ -119,6 +120,9 @@ class FlightFDD(ParamsMixin, Saved):
     train_seconds : float or None
         Train on the first seconds of each log's segment only (its steady rows); None: on the whole
         segment past the take-off transient.
+    keep_unusual : bool
+        Keep a training flight the others call unusual in the model and its limits (default: left out,
+        and named in the notes).
 
     Attributes
     ----------
@@ -130,6 +134,8 @@ class FlightFDD(ParamsMixin, Saved):
     envelope_ : Envelope
     trained_on_ : list of dict
         Source, segment and training window of each training log.
+    left_out_ : list of str
+        Training logs left out as unusual (`keep_unusual`).
     notes_ : list of str
     """
 
@@ -144,11 +150,12 @@ class FlightFDD(ParamsMixin, Saved):
         **{k: Calibrator._parameter_constraints[k] for k in ("false_alarm_rate", "block_s")},
         "explain_s": [Interval(0, None, closed="neither")], "slow_s": AlarmRule._parameter_constraints["slow_s"],
         "envelope_margin": [Interval(0, 1, closed="left")],
-        "train_seconds": [None, Interval(0, None, closed="neither")]}
+        "train_seconds": [None, Interval(0, None, closed="neither")], "keep_unusual": [Instance(bool)]}
 
     def __init__(self, angles="auto", heading_tau=HEADING_TAU_S, segment=None, n_components=0.90, alpha=0.99,
                  persistence=3, contribution="paper", persistence_s=0.1, false_alarm_rate=0.01, block_s=5.0,
-                 explain_s=EXPLAIN_S, slow_s=SLOW_S, envelope_margin=ENVELOPE_MARGIN, train_seconds=None):
+                 explain_s=EXPLAIN_S, slow_s=SLOW_S, envelope_margin=ENVELOPE_MARGIN, train_seconds=None,
+                 keep_unusual=False):
         self.angles = angles
         self.heading_tau = heading_tau
         self.segment = segment
@@ -163,11 +170,12 @@ class FlightFDD(ParamsMixin, Saved):
         self.slow_s = slow_s
         self.envelope_margin = envelope_margin
         self.train_seconds = train_seconds
+        self.keep_unusual = keep_unusual
 
     BUNDLE_KIND = BUNDLE_KIND
     OPTIONS = ("angles", "heading_tau", "segment", "n_components", "alpha", "persistence", "contribution",
                "persistence_s", "false_alarm_rate", "block_s", "explain_s", "slow_s", "envelope_margin",
-               "train_seconds")
+               "train_seconds", "keep_unusual")
 
     def persistence_samples(self, rate_hz: float) -> int:
         """The persistence rule in samples at `rate_hz`."""
@@ -195,22 +203,37 @@ class FlightFDD(ParamsMixin, Saved):
     def fit(self, logs) -> FlightFDD:
         """Fit on the steady rows of each log's best segment (or of its first `train_seconds` s).
 
+        Logs of different rates are resampled to the lowest, with a note. Every training flight is scored
+        by monitors of the others first; one the others call unusual is named in the notes and, unless
+        `keep_unusual`, the model is fitted without it (`quadfdd.diagnosis.training_flights`).
+
         Parameters
         ----------
         logs : list of FlightLog
-            Healthy logs, same airframe and rate.
+            Healthy logs of one airframe.
         """
-        from quadfdd.diagnosis.scorer import Envelope, Settling, condition
-        from quadfdd.io.timeline.segments import split_train
-
         if not logs:
             raise QuadfddError("give at least one healthy log to train on")
         self._validate_params()
-        rates = {float(log.meta["rate_hz"]) for log in logs}
         frames = {log.airframe.name for log in logs}
-        if len(rates) > 1 or len(frames) > 1:
-            raise QuadfddError(f"the training logs differ in rate ({sorted(rates)} Hz) or airframe ({sorted(frames)}); "
-                               "read them at one rate (rate_hz=) with one airframe")
+        if len(frames) > 1:
+            raise QuadfddError(f"the training logs differ in airframe ({sorted(frames)}); train on logs of one airframe")
+        logs, first = one_rate(logs)
+        sources = [log.meta["source"] for log in logs]
+        self._fit(logs)
+        odd = unusual(self.fdd_.calibration_, len(logs)) if not self.keep_unusual else []
+        first += unusual_notes(self.fdd_.calibration_, sources, bool(self.keep_unusual))
+        if odd:
+            self._fit([log for i, log in enumerate(logs) if i not in odd])
+        self.left_out_ = [sources[i] for i in odd]
+        self.notes_ = first + self.notes_
+        return self
+
+    def _fit(self, logs) -> None:
+        from quadfdd.diagnosis.scorer import Envelope, Settling, condition
+        from quadfdd.io.timeline.segments import split_train
+
+        rates = {float(log.meta["rate_hz"]) for log in logs}
         used = {}
         for log in logs:  # the angle transform must be one that every training log supports
             mine = angle_inputs(log.frame.columns, self.angles)
@@ -272,44 +295,8 @@ class FlightFDD(ParamsMixin, Saved):
         self.fdd_ = self._pipeline(self.airframe_, self.rate_hz_).fit(pd.concat(parts, ignore_index=True), flights)
         healthy_s = sum(p["n_samples"] for p in self.trained_on_) / self.rate_hz_
         self.healthy_s_ = healthy_s
-        self.notes_ = notes + self._calibration_notes(len(logs))
+        self.notes_ = notes + calibration_notes(self.fdd_, healthy_s, len(logs), self.block_s)
         return self
-
-    def _calibration_notes(self, n_logs: int) -> list[str]:
-        cal, notes = self.fdd_.calibration_, []
-        healthy_s = self.healthy_s_
-        if cal.get("scale") is not None:
-            rules = cal.get("rules", {})
-            parts = []
-            for name, what in (("fast", "detection limits"), ("slow", f"the {cal.get('slow_s', 0):g} s mean's limit"),
-                               ("motor", "motor-stage limits")):
-                r = rules.get(name)
-                if r and r.get("scale") is not None:
-                    lo, hi = r.get("scale_interval", [r["scale"], r["scale"]])
-                    parts.append(f"{what} x {r['scale']:.2f} (point {r.get('scale_point', r['scale']):.2f}, "
-                                 f"bootstrap 5-95 % {lo:.2f}-{hi:.2f})")
-            notes.append(f"false-alarm budget {cal['budget']:g} per flight-minute, {cal.get('budget_share', 0):.3g} to "
-                         f"each rule, calibrated on {cal['n_groups']} held-out blocks of {self.block_s:g} s "
-                         f"({healthy_s:.0f} s of steady healthy flight in {n_logs} log(s)): " + "; ".join(parts))
-            notes.append(f"the budget's tail is modelled (an AR model of the held-out statistic, simulated) from "
-                         f"{cal.get('held_out_minutes', 0):.1f} held-out minutes; counting it would need about "
-                         f"{cal.get('minutes_to_count', 0):.0f} minutes of healthy flight")
-            notes.append("each held-out block was scored by monitors fitted on the other training flights: the limits "
-                         "hold the flight-to-flight differences" if cal.get("held_out_across_flights") else
-                         "trained on one flight: each held-out block was scored by monitors fitted on the rest of the "
-                         "same flight, so flight-to-flight differences (battery, load, wind) are not in the limits; "
-                         "train on two healthy flights or more")
-        elif cal.get("status") == "inconclusive":
-            notes.append(f"false-alarm budget not calibrated ({healthy_s:.0f} s of steady healthy flight in "
-                         f"{n_logs} log(s)): {cal['reason']}")
-        for stage, why in self.fdd_.skipped_.items():
-            notes.append(f"{stage} stage absent: {why}")
-        notes += [f"{stage} stage uses the {how} variables ({', '.join(self.fdd_.variables_[stage])})"
-                  for stage, how in self.fdd_.fine_used_.items()]
-        if "rotor" in self.fdd_.monitors_:
-            notes.append("the rotor stage is not scored: its variables need the rotor speeds' history, which the "
-                         "causal scorer does not stream")
-        return notes
 
     def _check_fitted(self):
         if not hasattr(self, "fdd_"):

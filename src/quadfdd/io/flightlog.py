@@ -54,6 +54,41 @@ class FlightLog:
         meta = {**self.meta, "fault_onset": None, "fault": None, "n_samples": int(len(frame))}
         return FlightLog(frame, meta, self.airframe)
 
+    def resampled(self, rate_hz: float) -> FlightLog:
+        """The log on a uniform time base at `rate_hz` over the same span, with a note: continuous columns
+        interpolated linearly, flags (armed, landed, repaired, any non-numeric column) the previous value;
+        a row is repaired when either source row around it was. Training logs of different rates meet
+        at one rate this way (reading the file again at that rate, ``read_log(rate_hz=)``, interpolates the
+        raw streams instead: prefer it when the file is at hand)."""
+        import numpy as np
+
+        from quadfdd.io.timeline.timebase import resample_linear, resample_previous, uniform_grid
+
+        old = float(self.meta.get("rate_hz", float("nan")))
+        t = self.frame[schema.TIME].to_numpy(dtype=float)
+        grid = uniform_grid(float(t[0]), float(t[-1]), float(rate_hz))
+        out = {schema.TIME: grid}
+        for c in self.frame.columns:
+            if c == schema.TIME:
+                continue
+            v = self.frame[c].to_numpy()
+            if c == schema.REPAIRED:
+                r = v.astype(bool)
+                out[c] = resample_previous(t, r, grid, False) | resample_previous(t, np.r_[r[1:], r[-1:]], grid, False)
+            elif c in (schema.ARMED, schema.LANDED) or not np.issubdtype(v.dtype, np.number) or v.dtype == bool:
+                out[c] = resample_previous(t, v, grid, v[0])
+            else:
+                out[c] = resample_linear(t, v, grid)
+        frame = pd.DataFrame(out)
+        note = (f"{self.meta.get('source', 'the log')}: resampled from {old:g} Hz to {float(rate_hz):g} Hz "
+                "(linear interpolation of the log's frame) to meet the other logs' rate")
+        meta = {**self.meta, "rate_hz": float(rate_hz), "n_samples": int(len(frame)),
+                "notes": [*self.meta.get("notes", []), note]}
+        if schema.REPAIRED in frame:
+            n = int(frame[schema.REPAIRED].sum())
+            meta.update(n_repaired=n, repaired_share=n / max(len(frame), 1))
+        return FlightLog(frame, meta, self.airframe)
+
     def summary(self) -> str:
         """A few lines for people: what was read, from where, what was estimated."""
         m = self.meta

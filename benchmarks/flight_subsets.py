@@ -1,0 +1,241 @@
+"""Every ArduPilot log scored by models of every training subset of the shared healthy flights.
+
+Run from the repository root (needs ../shared/data)::
+
+    PYTHONPATH=src python benchmarks/flight_subsets.py            # the table and the counts
+    PYTHONPATH=src python benchmarks/flight_subsets.py --edited   # also subsets with an edited flight
+    PYTHONPATH=src python benchmarks/flight_subsets.py --readme README.md
+
+The subsets: every non-empty set of the healthy (``*_good_prop_*``) flights of the hover manoeuvre,
+of the straight-line manoeuvre, and of their union (flights of both manoeuvres in one model). Each
+model scores every ArduPilot log, its own training flights included (marked). A verdict is read as a
+pilot reads it: a cut flight is *found* when ``fault``, *named alone* when the verdict names its motor
+alone (motor 1: its mean command runs above the others on the 25 mm cuts; the 10 mm cut's motor is not
+documented, so it counts as found, and its named motor is shown); a healthy flight not trained on is
+*flagged* when ``fault``. ``--edited`` adds anomalous healthy flights made from a shared one (a heading
+offset; all four motors' commands raised together), each beside the subsets it joins: the verdicts of
+the others must not change when it joins (monotone in data, and one unusual flight must not set the
+limits).
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import flight_data as fd  # noqa: E402
+
+GOOD = {"hover": ("hover_good_prop_1.BIN", "hover_good_prop_2.BIN"),
+        "straight": ("straight_good_prop_1.BIN", "straight_good_prop_2.BIN")}
+CUTS = ("hover_10mm_cut_1.BIN", "hover_25mm_cut_1.BIN", "straight_25mm_cut_1.BIN")
+#: the documented motor of a cut (None: not documented)
+CUT_MOTOR = {"hover_10mm_cut_1.BIN": None, "hover_25mm_cut_1.BIN": (1,), "straight_25mm_cut_1.BIN": (1,)}
+
+
+def manoeuvre(name: str) -> str:
+    return name.split("_", 1)[0]
+
+
+def training_subsets(names=None) -> list[tuple[str, tuple[str, ...]]]:
+    """(kind, subset) for every non-empty subset of the healthy flights of each manoeuvre, then of their
+    union (the subsets holding both manoeuvres only: the others are already listed)."""
+    out = []
+    for m, good in GOOD.items():
+        have = [g for g in good if names is None or g in names]
+        for k in range(1, len(have) + 1):
+            out += [(m, s) for s in itertools.combinations(have, k)]
+    every = [g for m in GOOD for g in GOOD[m] if names is None or g in names]
+    for k in range(2, len(every) + 1):
+        out += [("union", s) for s in itertools.combinations(every, k) if len({manoeuvre(x) for x in s}) == 2]
+    return out
+
+
+@dataclass
+class Scored:
+    """One log scored by one model."""
+
+    subset: tuple
+    kind: str
+    log: str
+    trained_on: bool
+    status: str
+    motors: tuple
+    rule: str | None
+    reason: str = ""
+    episodes: list = field(default_factory=list)
+
+
+def edited(log, how: str):
+    """A healthy flight made unusual: ``"heading"`` (the heading error offset by 0.3 rad: an unusual
+    setpoint logging or a compass offset) or ``"trim"`` (every motor's command 8 % higher: a heavier
+    payload or another battery), as a new FlightLog."""
+    from quadfdd import schema
+    from quadfdd.io.flightlog import FlightLog
+
+    frame = log.frame.copy()
+    if how == "heading":
+        frame[schema.ANGLES[0]] = frame[schema.ANGLES[0]] + 0.3
+    elif how == "trim":
+        for v in schema.voltages(log.n_motors):
+            frame[v] = frame[v] * 1.08
+    else:
+        raise ValueError(how)
+    source = f"{Path(log.meta['source']).stem}_{how}.BIN"
+    return FlightLog(frame, {**log.meta, "source": source}, log.airframe)
+
+
+def score_subsets(logs: dict, subsets, options=None) -> tuple[list[Scored], dict]:
+    """Every log of `logs` scored by a model of each subset: (records, subset -> (fast, slow, motor) limits
+    and the model's notes)."""
+    from quadfdd.diagnosis.flight import FlightFDD
+
+    records, limits = [], {}
+    for kind, subset in subsets:
+        model = FlightFDD(**(options or {})).fit([logs[n] for n in subset])
+        rules = model.fdd_.calibration_.get("rules", {})
+        limits[subset] = ({r: rules.get(r, {}).get("scale") for r in ("fast", "slow", "motor")}, model.notes_)
+        for name, log in logs.items():
+            s = model.diagnose(log)
+            records.append(Scored(subset, kind, name, name in subset, s.status, tuple(s.components), s.first_rule,
+                                  s.reason, [(e["rule"], tuple((e.get("explanation") or {}).get("components", [])))
+                                             for e in s.episodes]))
+    return records, limits
+
+
+def counts(records: list[Scored], subset) -> dict:
+    """What a pilot reads from one subset's model: cuts found, cuts named alone (their documented motor),
+    wrong motors, and healthy flights (not trained on) flagged, of the same and the other manoeuvre."""
+    rows = [r for r in records if r.subset == subset]
+    own = {manoeuvre(n) for n in subset}
+    out = {"cuts": 0, "found": 0, "alone": 0, "named_cuts": 0, "wrong": 0, "healthy_same": 0, "flag_same": 0,
+           "healthy_other": 0, "flag_other": 0}
+    for r in rows:
+        if r.log in CUT_MOTOR:
+            out["cuts"] += 1
+            out["found"] += r.status == "fault"
+            want = CUT_MOTOR[r.log]
+            if want is not None:
+                out["named_cuts"] += 1
+                out["alone"] += r.status == "fault" and r.motors == want
+                out["wrong"] += r.status == "fault" and bool(set(r.motors) - set(want))
+        elif not r.trained_on:
+            key = "same" if manoeuvre(r.log) in own else "other"
+            out[f"healthy_{key}"] += 1
+            out[f"flag_{key}"] += r.status == "fault"
+    return out
+
+
+def cell(r: Scored) -> str:
+    named = f" {','.join(map(str, r.motors)) or '-'}" if r.status == "fault" else ""
+    return f"{r.status}{named}" + (" (trained on)" if r.trained_on else "")
+
+
+def label(subset) -> str:
+    return " + ".join(Path(n).stem.replace("_good_prop", "") for n in subset)
+
+
+def table(records, limits, names) -> str:
+    lines = ["| trained on | fast / slow / motor limits (x 99 %) | " + " | ".join(Path(n).stem for n in names)
+             + " | cuts found | cut motor named alone | wrong motors | healthy flagged (same / other manoeuvre) |",
+             "|---" * (len(names) + 6) + "|"]
+    for subset, (lim, _) in limits.items():
+        by = {r.log: r for r in records if r.subset == subset}
+        c = counts(records, subset)
+        lim_s = " / ".join("-" if lim[k] is None else f"{lim[k]:.1f}" for k in ("fast", "slow", "motor"))
+        lines.append(f"| {label(subset)} | {lim_s} | " + " | ".join(cell(by[n]) for n in names)
+                     + f" | {c['found']}/{c['cuts']} | {c['alone']}/{c['named_cuts']} | {c['wrong']} | "
+                       f"{c['flag_same']}/{c['healthy_same']} / {c['flag_other']}/{c['healthy_other']} |")
+    return "\n".join(lines)
+
+
+def totals(records, limits) -> dict:
+    out: dict = {}
+    for subset in limits:
+        for k, v in counts(records, subset).items():
+            out[k] = out.get(k, 0) + v
+    return out
+
+
+def totals_line(records, limits) -> str:
+    t = totals(records, limits)
+    return (f"Over {len(limits)} training subsets: cuts found {t['found']} of {t['cuts']}; a cut's documented motor "
+            f"named alone {t['alone']} of {t['named_cuts']}; a wrong motor named {t['wrong']} times; healthy flights "
+            f"not trained on flagged `fault` {t['flag_same']} of {t['healthy_same']} (same manoeuvre) and "
+            f"{t['flag_other']} of {t['healthy_other']} (the other).")
+
+
+def monotone_violations(records: list[Scored], limits) -> list[str]:
+    """Every training subset S and S + one healthy flight where the bigger set turned a cut found by S
+    into a miss, or a healthy flight (in neither) that S left `no fault` into `fault`."""
+    by = {(r.subset, r.log): r for r in records}
+    out = []
+    subsets = list(limits)
+    for small in subsets:
+        for big in subsets:
+            if len(big) != len(small) + 1 or not set(small) < set(big):
+                continue
+            for name in {r.log for r in records}:
+                a, b = by[(small, name)], by[(big, name)]
+                if name in CUT_MOTOR and a.status == "fault" and b.status != "fault":
+                    out.append(f"{label(small)} -> {label(big)}: {name} {a.status} -> {b.status}")
+                elif name not in CUT_MOTOR and not b.trained_on and a.status == "no fault" and b.status == "fault":
+                    out.append(f"{label(small)} -> {label(big)}: {name} no fault -> fault")
+    return out
+
+
+def load_logs(cache=None) -> dict:
+    cache = cache or fd.LogCache()
+    names = [*GOOD["hover"], *CUTS[:2], *GOOD["straight"], CUTS[2]]
+    return {n: cache.read(fd.CUT / n) for n in names if (fd.CUT / n).is_file()}
+
+
+def edited_report(logs: dict) -> str:
+    """Each edited flight joining the training subsets of its manoeuvre: the verdicts with and without it."""
+    out = []
+    for base, how in (("straight_good_prop_1.BIN", "heading"), ("hover_good_prop_1.BIN", "trim")):
+        if base not in logs:
+            continue
+        odd = edited(logs[base], how)
+        name = odd.meta["source"]
+        pool = {**logs, name: odd}
+        m = manoeuvre(base)
+        subsets = [(m, s) for s in (GOOD[m], )] + [(m, (*GOOD[m], name))]
+        records, limits = score_subsets(pool, subsets)
+        out.append(f"**{name}** ({how} edit of {base}) joining the {m} flights:\n")
+        out.append(table(records, limits, list(pool)))
+        for subset, (_, notes) in limits.items():
+            odd_notes = [n for n in notes if "unusual" in n]
+            if odd_notes:
+                out.append(f"\n{label(subset)}: " + " ".join(odd_notes))
+        out.append("")
+    return "\n".join(out)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--readme", type=Path)
+    ap.add_argument("--edited", action="store_true", help="also the subsets an edited (unusual) flight joins")
+    args = ap.parse_args(argv)
+    logs = load_logs()
+    names = list(logs)
+    records, limits = score_subsets(logs, training_subsets(names))
+    text = table(records, limits, names) + "\n\n" + totals_line(records, limits)
+    bad = monotone_violations(records, limits)
+    text += (f" Adding one healthy flight to a training subset turned a found cut into a miss, or a healthy flight "
+             f"into `fault`, {len(bad)} time(s)" + (": " + "; ".join(bad) if bad else "") + ".")
+    if args.edited:
+        text += "\n\n" + edited_report(logs)
+    if args.readme:
+        from readme_tables import replace_sections
+
+        replace_sections(args.readme, {"flight_subsets": text})
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
