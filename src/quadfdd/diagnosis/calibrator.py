@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from quadfdd import schema
+from quadfdd.diagnosis import between
 from quadfdd.diagnosis.calibration import (
     MIN_GROUPS,
     UNITS,
@@ -20,7 +21,6 @@ from quadfdd.diagnosis.calibration import (
     persistent_peak,
     trailing_mean,
 )
-from quadfdd.diagnosis import between
 from quadfdd.diagnosis.isolation import limit_ratios
 from quadfdd.estimator import Interval, Options, ParamsMixin
 from quadfdd.io.dataset import positions_in_runs

@@ -1,0 +1,172 @@
+"""Verdicts that more healthy flights only sharpen: every training subset of the shared healthy flights,
+an unusual training flight named and left out, training logs of different rates resampled."""
+
+from __future__ import annotations
+
+import itertools
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from tests.shared_data import DATA, shared_log
+
+CUT = "ardupilot_cutprop"
+GOOD = ("hover_good_prop_1.BIN", "hover_good_prop_2.BIN", "straight_good_prop_1.BIN", "straight_good_prop_2.BIN")
+CUTS = ("hover_10mm_cut_1.BIN", "hover_25mm_cut_1.BIN", "straight_25mm_cut_1.BIN")
+needs_cut = pytest.mark.skipif(not (DATA / CUT).is_dir(), reason="needs ../shared/data/ardupilot_cutprop")
+needs_rfly = pytest.mark.skipif(not (DATA / "rflymad").is_dir(), reason="needs ../shared/data/rflymad")
+
+
+def _log(name):
+    return shared_log(f"{CUT}/{name}")
+
+
+def _edited(name, how):
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from flight_subsets import edited
+
+    return edited(_log(name), how)
+
+
+@pytest.fixture(scope="module")
+def verdicts():
+    """(subset -> {log: status}) for every non-empty subset of the four healthy flights."""
+    from quadfdd.diagnosis.flight import FlightFDD
+
+    out = {}
+    for k in range(1, len(GOOD) + 1):
+        for subset in itertools.combinations(GOOD, k):
+            model = FlightFDD().fit([_log(n) for n in subset])
+            out[subset] = {n: model.diagnose(_log(n)).status for n in GOOD + CUTS}
+    return out
+
+
+def _manoeuvre(name):
+    return name.split("_", 1)[0]
+
+
+@needs_cut
+def test_adding_a_healthy_flight_of_a_flown_manoeuvre_never_loses_a_cut_nor_flags_a_healthy_flight(verdicts):
+    # every subset S and S + one healthy flight of a manoeuvre S already holds (hover, straight, and their
+    # union): a cut S finds stays found, a healthy flight S calls `no fault` is not made `fault`
+    checked, bad = 0, []
+    for small in verdicts:
+        for extra in GOOD:
+            if extra in small or _manoeuvre(extra) not in {_manoeuvre(n) for n in small}:
+                continue
+            big = tuple(n for n in GOOD if n in small or n == extra)
+            for name in GOOD + CUTS:
+                a, b = verdicts[small][name], verdicts[big][name]
+                if name in CUTS and a == "fault" and b != "fault":
+                    bad.append((small, extra, name, a, b))
+                if name in GOOD and name not in big and a == "no fault" and b == "fault":
+                    bad.append((small, extra, name, a, b))
+                checked += 1
+    assert checked >= 7 * 10 and not bad, bad
+
+
+@needs_cut
+def test_no_model_of_a_manoeuvre_calls_a_healthy_flight_of_it_a_fault(verdicts):
+    flagged = [(s, n) for s, v in verdicts.items() for n in GOOD
+               if n not in s and _manoeuvre(n) in {_manoeuvre(x) for x in s} and v[n] == "fault"]
+    assert not flagged
+
+
+@needs_cut
+def test_every_model_of_both_hover_flights_finds_the_25mm_cuts(verdicts):
+    for subset, v in verdicts.items():
+        if {"hover_good_prop_1.BIN", "hover_good_prop_2.BIN"} <= set(subset):
+            assert v["hover_25mm_cut_1.BIN"] == "fault" and v["straight_25mm_cut_1.BIN"] == "fault", subset
+
+
+@pytest.fixture(scope="module")
+def straight_pair():
+    from quadfdd.diagnosis.flight import FlightFDD
+
+    return FlightFDD().fit([_log("straight_good_prop_1.BIN"), _log("straight_good_prop_2.BIN")])
+
+
+@needs_cut
+@pytest.mark.parametrize("how, variable", [("heading", "psi"), ("trim", "V")])
+def test_an_unusual_training_flight_is_named_with_its_evidence_and_left_out(straight_pair, how, variable):
+    from quadfdd.diagnosis.flight import FlightFDD
+
+    odd = _edited("straight_good_prop_1.BIN", how)
+    model = FlightFDD().fit([_log("straight_good_prop_1.BIN"), _log("straight_good_prop_2.BIN"), odd])
+    name = odd.meta["source"]
+    assert model.left_out_ == [name]
+    note = next(n for n in model.notes_ if n.startswith(f"training flight {name} is unusual"))
+    moved = note.split("moved most (in the others' standard deviations): ")[1]
+    assert moved.startswith(variable) and "left out of the model" in note
+    # left out: the model is the one of the other two flights (the same limits, the same verdicts)
+    assert [p["source"] for p in model.trained_on_] == [p["source"] for p in straight_pair.trained_on_]
+    for r in ("fast", "slow", "motor"):
+        assert model.fdd_.calibration_["rules"][r]["scale"] == straight_pair.fdd_.calibration_["rules"][r]["scale"]
+    for n in CUTS:
+        assert model.diagnose(_log(n)).status == straight_pair.diagnose(_log(n)).status
+
+
+@needs_cut
+def test_keep_unusual_keeps_the_flight_and_says_so():
+    from quadfdd.diagnosis.flight import FlightFDD
+
+    odd = _edited("straight_good_prop_1.BIN", "heading")
+    model = FlightFDD(keep_unusual=True).fit([_log("straight_good_prop_1.BIN"), _log("straight_good_prop_2.BIN"), odd])
+    assert model.left_out_ == [] and len(model.trained_on_) == 3
+    assert any("is unusual" in n and "kept in the model" in n for n in model.notes_)
+
+
+def test_a_flight_is_unusual_only_beyond_the_others_spread_and_the_block_spread():
+    from quadfdd.diagnosis.between import unusual_flights
+
+    # three flights: one 5 block spreads above two that agree closely
+    assert unusual_flights({0: 0.05, 1: 0.08, 2: 2.5}, floor=0.4) == [2]
+    # two flights that happen to agree closely do not make a third, within the block spread, unusual
+    assert unusual_flights({0: 0.05, 1: 0.08, 2: 0.3}, floor=0.4) == []
+    # with two flights nothing tells which is unusual
+    assert unusual_flights({0: 0.0, 1: 9.0}, floor=0.1) == []
+
+
+def test_the_new_flight_offset_is_the_usual_flights_mean_and_spread_with_its_floor():
+    from quadfdd.diagnosis.between import new_flight
+
+    assert new_flight([], 0.2) == (0.0, 0.2)
+    m, tau = new_flight([0.1, 0.3, 0.5], 0.05)
+    assert m == pytest.approx(0.3) and tau == pytest.approx(np.std([0.1, 0.3, 0.5], ddof=1))
+    assert new_flight([0.2, 0.2], 0.05)[1] == 0.05      # agreeing by chance is not a zero spread
+    assert new_flight([-0.4, -0.2], 0.0)[0] == 0.0      # never closer to a model it was left out of
+
+
+def test_a_resampled_log_interpolates_its_signals_and_holds_its_flags():
+    import pandas as pd
+
+    from quadfdd.io.flightlog import FlightLog
+    from quadfdd.vehicle.airframe import quad_x
+
+    t = np.arange(0, 2.0 + 1e-9, 1 / 200)
+    frame = pd.DataFrame({"t": t, "phi": 0.5 * t, "armed": t >= 0.5, "repaired": (t > 1.027) & (t < 1.032)})
+    log = FlightLog(frame, {"source": "x.ulg", "rate_hz": 200.0, "notes": []}, quad_x())
+    out = log.resampled(30.0)
+    grid = np.arange(0, 2.0 + 1e-9, 1 / 30)
+    assert out.meta["rate_hz"] == 30.0 and len(out.frame) == len(grid)
+    assert np.allclose(out.frame["phi"], 0.5 * grid)
+    assert (out.frame["armed"].to_numpy() == (grid >= 0.5 - 1e-12)).all()
+    # a grid row interpolated from a repaired sample is repaired; one between two measured samples is not
+    assert out.frame["repaired"].sum() == 1 and out.meta["n_repaired"] == 1
+    assert "resampled from 200 Hz to 30 Hz" in out.meta["notes"][-1]
+
+
+@needs_rfly
+def test_training_logs_of_different_rates_are_resampled_to_the_lowest_not_refused():
+    from quadfdd.diagnosis.flight import FlightFDD
+    from quadfdd.io.logs import read_log
+
+    paths = [DATA / "rflymad" / n for n in ("TestCase_1_2000000000.ulg", "TestCase_3_2000000002.ulg")]
+    logs = [read_log(p).before_onset(1.0) for p in paths]
+    rates = sorted(float(log.meta["rate_hz"]) for log in logs)
+    assert rates[0] != rates[1]
+    model = FlightFDD().fit(logs)
+    assert model.rate_hz_ == rates[0]
+    assert any(n.startswith("the training logs differ in rate") and f"to the lowest, {rates[0]:g} Hz" in n
+               for n in model.notes_)
