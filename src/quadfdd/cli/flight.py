@@ -152,7 +152,7 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
             raise UsageError("--save needs --train HEALTHY (the model fitted on those logs is saved)")
         check_output(save_path, inputs=[*files, *expand_train(train)], kind="model", force=force, option="--save")
     if report_dir is not None:
-        check_report_folder(report_dir)
+        check_report_folder(report_dir, inputs=[*files, *expand_train(train), model_path, save_path])
     read, options, _ = _settings(kw)
     model = _fitted_model(train, model_path, read, options, onset_margin)
     scores, errors, entries = [], {}, []
@@ -283,7 +283,8 @@ def fleet_command(patterns, train, train_seconds, model_path, scheduler, serial,
         print_table(result.rows())
         for path, err in result.errors.items():
             click.echo(f"not scored: {_named(path, err)}")
-        click.echo(f"\n{len(result.scores)} scored, {len(result.errors)} not scored ({result.executor})")
+        click.echo()
+        click.echo(f"{len(result.scores)} scored, {len(result.errors)} not scored ({result.executor})")
     if not result.ok:  # a run in which a log failed is a failed run (exit 1), its results printed first
         click.echo(f"Error: {len(result.errors)} of {len(paths)} log(s) not scored", err=True)
         sys.exit(1)

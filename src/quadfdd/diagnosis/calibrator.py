@@ -161,7 +161,7 @@ class Calibrator(ParamsMixin):
             clip = out["rules"]["fast"].get("scale") if rule == "slow" else None
             m = (models or {}).get(stage)
             res = ar_calibrate(held[stage], share, dt, persistence, win, minutes, seed=i, clip=clip,
-                               between=None if m is None or not m.offsets else (m.usual(), m.floor))
+                               between=None if m is None or not len(m.usual()) else (m.usual(), m.floor))
             out["rules"][rule] = {k: v for k, v in res.items() if k not in ("budget", "unit")} | {"stage": stage}
         fast = out["rules"]["fast"]
         out.update(status=fast["status"], reason=fast.get("reason", ""), scale=fast.get("scale"),
