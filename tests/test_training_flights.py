@@ -170,3 +170,29 @@ def test_training_logs_of_different_rates_are_resampled_to_the_lowest_not_refuse
     assert model.rate_hz_ == rates[0]
     assert any(n.startswith("the training logs differ in rate") and f"to the lowest, {rates[0]:g} Hz" in n
                for n in model.notes_)
+
+
+def test_each_simulated_minute_takes_its_flight_offset_in_the_compiled_loop_and_the_filters_alike():
+    from scipy.signal import lfilter
+
+    from quadfdd.diagnosis import ar_simulation
+
+    rng = np.random.default_rng(1)
+    per_minute, phi = 120, np.array([0.7, 0.1])
+    e = rng.standard_normal(per_minute * 12 + 300)
+    offsets = rng.normal(0.5, 0.4, 12)
+    y = 0.2 + lfilter([1.0], [1.0, -0.7, -0.1], e)[300:] + np.repeat(offsets, per_minute)
+    for k, window in ((3, None), (0, 50)):
+        want = ar_simulation.minute_peaks(y, per_minute, k, window, None if window is None else 2.0)
+        ar = {"phi": phi, "mean": 0.2, "residuals": e}
+        kernels = ar_simulation._compiled()
+        if kernels is not None:
+            got = kernels.ar_minute_peaks(e, phi, 0.2, offsets, 300, per_minute, k, window or 0,
+                                          2.0 if window else np.inf)
+            np.testing.assert_allclose(got, want, rtol=1e-12)
+        # through simulate_peaks (residuals redrawn from its rng): an offset of +1 everywhere multiplies a
+        # persistent level by e, exactly
+        base = ar_simulation.simulate_peaks(ar, 12, per_minute, 3, None, np.random.default_rng(5))
+        up = ar_simulation.simulate_peaks(ar, 12, per_minute, 3, None, np.random.default_rng(5),
+                                          offsets=np.ones(12))
+        np.testing.assert_allclose(up, base * np.e, rtol=1e-12)
