@@ -22,6 +22,7 @@ from quadfdd.diagnosis.calibration import (
     trailing_mean,
 )
 from quadfdd.diagnosis.isolation import limit_ratios
+from quadfdd.diagnosis.motor_evidence import calibrate_motors
 from quadfdd.estimator import Interval, Options, ParamsMixin
 from quadfdd.io.dataset import positions_in_runs
 from quadfdd.monitoring.trajectory import TrajectoryCentering
@@ -104,6 +105,7 @@ class Calibrator(ParamsMixin):
             out = self._per_minute(held, raw, names, minutes, window, persistence, fdd.alarm.slow_s, models)
             out["held_out_across_flights"] = bool(across)
             out["between_flights"] = self._flights_summary(fdd, raw, fl, models)
+            self.calibrate_motors(fdd, raw, fl, out)
         else:
             peaks = [persistent_peak(r, persistence) for r in held["detection"]]
             out = calibrate(peaks, float(self.false_alarm_rate), self.unit, minutes)
@@ -171,6 +173,17 @@ class Calibrator(ParamsMixin):
         if fast["status"] == "calibrated" and "motor" in out["rules"]:
             out["motor_scale"] = out["rules"]["motor"]["scale"]
         return out
+
+    def calibrate_motors(self, fdd, raw, flights, out: dict) -> None:
+        """Each motor's own limit (`motor_evidence.calibrate_motors`) into ``out["motors"]``, at an equal
+        part of the motor rule's share of the budget."""
+        if out.get("status") != "calibrated" or "motor" not in out.get("rules", {}) or not out.get("slow_s"):
+            return
+        groups, _ = self.groups(raw)
+        fl = np.zeros(len(raw)) if flights is None else np.asarray(flights)
+        out["motors"] = {str(c): r for c, r in calibrate_motors(
+            raw[fdd.variables_["motor"]].to_numpy(dtype=float), fdd.variables_["motor"], groups, fl,
+            float(out["budget_share"]), float(out["slow_s"])).items()}
 
 
 def _logs(series: list) -> list:

@@ -3,15 +3,19 @@
 A motor is named only when its own evidence is beyond its calibrated limit, and the verdict names the
 motor of the strongest such evidence over the whole flight, not the first alarm's:
 
-- **Own evidence** of motor i at a sample: the motor stage's statistic (max(T²/limit, SPE/limit)
-  against the 99 % limits, as the motor rule computes it) of the vector in which only motor i's
-  variables keep their value, every other variable at its healthy mean, and only a move in the
-  loss direction counts: the motor stage monitors losses (r_trim, r_eff: a weak motor needs *more*
-  command), so a value under the healthy mean is taken at the mean. A motor commanded *less* than
-  its healthy share is a consequence (the loop unloading it), never the fault.
-- **Calibrated limit**: its trailing mean over the motor rule's window against the motor rule's
-  limit (the same window, the same calibrated scale, the same share of the budget: each motor's
-  evidence is a projection of the motor statistic, never above it, so it alarms no more often).
+- **Own evidence** of motor i: its loss, the mean of its variables in the motor stage (r_trim: the
+  share of thrust the commands' pattern says it lost against the healthy pattern; r_eff: the
+  effectiveness the recursive estimate says it lost), over the trailing window of the motor rule.
+  One-sided by construction: a weak motor needs *more* command; a motor commanded less than its
+  healthy share (the loop unloading it) has no loss. Every other motor is left out: one motor's
+  evidence is its own, in the units of thrust.
+- **Calibrated limit**, per motor, from the healthy training flights (`calibrate_motors`): the
+  training mean of its loss plus z times the spread a new flight's window shows, √(σ_w² + τ²(1 + 1/N)):
+  σ_w the spread of 5 s block means about their flight's mean, τ the spread of the N flights' means
+  (the between-flight variation: a propeller remounted, the payload moved), never below its standard
+  error, 0 with one flight (whose notes say so); z the normal quantile at the motor's equal part of
+  the motor rule's share of the budget, per window. One motor's trim varying from flight to flight
+  widens that motor's limit, not the others'.
 - **Verdict** (`name_motors`): a loss of control names the motors pinned at their maximum; otherwise a
   calibrated alarm names the motor of the strongest own evidence over its limit. An alarm that no
   motor's own evidence explains (a heading offset, the trim of every motor changed together, a
@@ -24,12 +28,64 @@ from __future__ import annotations
 
 import numpy as np
 
-from quadfdd.diagnosis.isolation import limit_ratios
 from quadfdd.diagnosis.rules import MeanRule
 from quadfdd.diagnosis.variables import component_of
 
 #: detection variables named in a departure's reason
 DEPARTED_VARIABLES = 3
+
+
+def motor_groups(names) -> dict[int, list[int]]:
+    """Motor -> the indices of its variables among the motor stage's `names`."""
+    out: dict[int, list[int]] = {}
+    for j, v in enumerate(names):
+        c = component_of(v)
+        if c is not None:
+            out.setdefault(c, []).append(j)
+    return out
+
+
+def own_stage(motor: int) -> str:
+    """The calibration's name of a motor's own evidence ("motor 2")."""
+    return f"motor {motor}"
+
+
+def own_evidence(x: np.ndarray, groups: dict) -> dict:
+    """Motor -> its own loss (n,) at each row of the motor stage's variables `x` (n, m): the mean of its
+    variables (r_trim, r_eff: the share of thrust or effectiveness lost, never below 0)."""
+    return {c: np.asarray(x, dtype=float)[:, cols].mean(axis=1) for c, cols in groups.items()}
+
+
+def calibrate_motors(x: np.ndarray, names, blocks, flights, share: float, window_s: float) -> dict:
+    """Each motor's own limit on the trailing `window_s` mean of its loss (module docstring), from the
+    training rows' motor-stage variables `x` (n, m), their held-out block and flight ids.
+
+    Returns motor -> ``limit``, ``mean``, ``within_sd`` (block means about their flight's mean),
+    ``between_sd`` (flight means, at least their standard error; 0 with one flight), ``z``."""
+    from scipy import stats
+
+    groups = motor_groups(names)
+    blocks, flights = np.asarray(blocks), np.asarray(flights)
+    # each window of the rule is one draw a minute can alarm on: the motor's share per window
+    per_window = max(share / max(len(groups), 1) * window_s / 60.0, 1e-12)
+    z = float(stats.norm.isf(min(per_window, 0.5)))
+    out = {}
+    for c, loss in own_evidence(x, groups).items():
+        means = {}
+        for b in np.unique(blocks):
+            rows = blocks == b
+            means.setdefault(flights[rows][0], []).append(float(loss[rows].mean()))
+        within = [v - np.mean(vs) for vs in means.values() for v in vs]
+        within_sd = float(np.sqrt(np.sum(np.square(within)) / max(len(within) - len(means), 1)))
+        flight_means = np.array([np.mean(vs) for vs in means.values()])
+        se = within_sd / np.sqrt(np.mean([len(vs) for vs in means.values()]))
+        n = len(flight_means)
+        between_sd = max(float(np.std(flight_means, ddof=1)), se) if n >= 2 else 0.0
+        mean = float(np.mean(loss))
+        spread = float(np.sqrt(within_sd ** 2 + between_sd ** 2 * (1.0 + 1.0 / max(n, 1))))
+        out[c] = {"limit": mean + z * spread, "mean": mean, "within_sd": within_sd, "between_sd": between_sd,
+                  "z": z, "n_flights": n}
+    return out
 
 
 class MotorEvidence:
@@ -38,7 +94,7 @@ class MotorEvidence:
     Parameters
     ----------
     fdd : DoubleGranularityFDD
-        A fitted flight pipeline with a motor stage and a calibrated motor rule.
+        A fitted flight pipeline with a motor stage and calibrated motors (``calibration_["motors"]``).
     dt : float
         The model's sample period (s).
 
@@ -50,36 +106,37 @@ class MotorEvidence:
 
     def __init__(self, fdd, dt: float):
         cal = fdd.calibration_ or {}
-        self.monitor = fdd.monitors_.get("motor")
-        self.limit, window = cal.get("motor_scale"), cal.get("slow_s")
-        self.active = self.monitor is not None and self.limit is not None and window is not None
-        names = fdd.variables_.get("motor", [])
-        self.groups: dict[int, list[int]] = {}
-        for j, v in enumerate(names):
-            c = component_of(v)
-            if c is not None:
-                self.groups.setdefault(c, []).append(j)
-        self.rules = {c: MeanRule(float(window), float(self.limit), dt) for c in self.groups} if self.active else {}
+        limits = {int(c): r["limit"] for c, r in (cal.get("motors") or {}).items()}
+        window = cal.get("slow_s")
+        self.groups = motor_groups(fdd.variables_.get("motor", []))
+        self.active = window is not None and bool(self.groups) and all(c in limits for c in self.groups)
+        self.rules = {c: MeanRule(float(window), max(float(limits[c]), 1e-9), dt) for c in self.groups} \
+            if self.active else {}
         self.peak = {c: (0.0, None) for c in self.rules}
 
     def statistics(self, x: np.ndarray) -> dict:
         """Motor -> its own evidence (n,) at each row of the motor stage's variables `x` (n, m)."""
         if not self.active or not len(x):
             return {}
-        mean = np.asarray(self.monitor.mean_, dtype=float)
-        out = {}
-        for c, cols in self.groups.items():
-            own = np.broadcast_to(mean, x.shape).copy()
-            own[:, cols] = np.maximum(x[:, cols], mean[cols])
-            out[c] = np.maximum(*limit_ratios(self.monitor, *self.monitor.statistics(own)))
-        return out
+        return own_evidence(x, self.groups)
 
-    def step(self, t: float, values: dict) -> None:
-        """One scored sample: each motor's own evidence (`statistics` at that row)."""
+    def step(self, t: float, values: dict) -> list[int]:
+        """One scored sample (each motor's own evidence, `statistics` at that row): the motors whose mean
+        passed its limit at this sample (an episode of the motor rule starts), strongest first."""
+        started = []
         for c, rule in self.rules.items():
             mean = rule.step(t, float(values[c]))
-            if mean is not None and mean / rule.limit > self.peak[c][0]:
-                self.peak[c] = (mean / rule.limit, t)
+            if mean is None:
+                continue
+            ratio = mean / rule.limit
+            if ratio > self.peak[c][0]:
+                self.peak[c] = (ratio, t)
+            if ratio > 1.0 and rule.open is None:
+                rule.open = t
+                started.append(c)
+            elif ratio <= 1.0:
+                rule.open = None
+        return sorted(started, key=lambda c: -self.peak[c][0])
 
     def over(self) -> list[int]:
         """The motors whose own evidence passed its limit, strongest first."""
@@ -90,11 +147,11 @@ class MotorEvidence:
         if not self.active:
             return []
         ranked = sorted(self.peak, key=lambda c: -self.peak[c][0])
-        parts = [f"motor {c} {self.peak[c][0]:.2f}" + (f" (at {self.peak[c][1]:.1f} s)" if self.peak[c][1] is not None
-                                                       else "") for c in ranked]
+        parts = [f"motor {c} {self.peak[c][0]:.2f} (limit {100 * self.rules[c].limit:.1f} % of thrust"
+                 + (f", at {self.peak[c][1]:.1f} s)" if self.peak[c][1] is not None else ")") for c in ranked]
         return [f"motors' own evidence (one-sided: only a motor needing more command counts; the peak of its "
-                f"{self.rules[ranked[0]].window_s:g} s mean over its calibrated limit, {float(self.limit):.2f} x the "
-                f"99 % limits): " + ", ".join(parts)] if ranked else []
+                f"{self.rules[ranked[0]].window_s:g} s mean loss over its own calibrated limit): " + ", ".join(parts)] \
+            if ranked else []
 
 
 def disagreement(episodes: list[dict]) -> str | None:
