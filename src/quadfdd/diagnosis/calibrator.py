@@ -13,16 +13,9 @@ import numpy as np
 
 from quadfdd import schema
 from quadfdd.diagnosis import between
-from quadfdd.diagnosis.calibration import (
-    MIN_GROUPS,
-    UNITS,
-    ar_calibrate,
-    calibrate,
-    persistent_peak,
-    trailing_mean,
-)
-from quadfdd.diagnosis.isolation import limit_ratios
+from quadfdd.diagnosis.calibration import MIN_GROUPS, UNITS, ar_calibrate, calibrate
 from quadfdd.diagnosis.motor_evidence import calibrate_motors
+from quadfdd.diagnosis.rules import monitor_ratio, persistent_peak, trailing_mean
 from quadfdd.estimator import Interval, Options, ParamsMixin
 from quadfdd.io.dataset import positions_in_runs
 from quadfdd.monitoring.trajectory import TrajectoryCentering
@@ -131,7 +124,7 @@ class Calibrator(ParamsMixin):
             h = cen.transform_array(h, positions_in_runs(runs[inside]))
             rest = cen.transform_array(rest, positions_in_runs(runs[others]))
         mon = fdd.new_monitor().fit(rest)
-        return np.maximum(*limit_ratios(mon, *mon.statistics(h)))
+        return monitor_ratio(mon, *mon.statistics(h))
 
     @staticmethod
     def _flights_summary(fdd, raw, flights, models: dict) -> dict:
@@ -159,7 +152,7 @@ class Calibrator(ParamsMixin):
         out = {"budget": float(self.false_alarm_rate), "unit": "minute", "method": "ar-simulation",
                "n_groups": len(names), "budget_share": share, "rules": {}}
         for i, (rule, stage, win) in enumerate(rules):
-            # the slow rule averages each ratio clipped at the fast rule's limit (`FlightScorer` does the same)
+            # the slow rule averages each ratio clipped at the fast rule's limit (`RuleLimits.slow_input`)
             clip = out["rules"]["fast"].get("scale") if rule == "slow" else None
             m = (models or {}).get(stage)
             res = ar_calibrate(held[stage], share, dt, persistence, win, minutes, seed=i, clip=clip,
