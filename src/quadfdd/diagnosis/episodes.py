@@ -1,6 +1,7 @@
 """The flight scorer's three rules over its scored samples: the fast rule (persistence of the detection
 ratio over its calibrated limit), the slow rule (the trailing mean of that ratio) and the motor rule (the
-trailing mean of the motor stage's ratio), each turning samples into alarm `Episode`s.
+trailing mean of each motor's own loss over its own limit, `quadfdd.diagnosis.motor_evidence`; a model
+without per-motor limits: of the motor stage's ratio), each turning samples into alarm `Episode`s.
 
 `FlightRules.run` takes a chunk of scored samples at once (any chunking gives the same episodes: the
 rules' state is carried in `quadfdd.diagnosis.rules`' cores) and returns what happened at which sample,
@@ -13,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from quadfdd.diagnosis.motor_evidence import own_explanation
 from quadfdd.diagnosis.rules import (
     ALARM,
     CLEAR,
@@ -107,19 +109,27 @@ class FlightRules:
     ORDER = ("slow", "fast", "motor")
 
     def __init__(self, limits: RuleLimits, persistence_k: int, dt: float, slow_s: float | None,
-                 has_motor: bool):
+                 has_motor: bool, motor_names=None):
         self.limits = limits
         self.fast = PersistentRule("fast", persistence_k, dt)
         self.means: dict[str, MeanRule] = {}
         if limits.slow is not None and slow_s is not None:
             self.means["slow"] = MeanRule("slow", slow_s, limits.slow, dt)
-        if has_motor and limits.motor is not None and slow_s is not None:
+        # the motor rule: each motor's own loss against its own limit (`motor_evidence`), else the motor
+        # stage's ratio against one limit
+        self.motors: dict[int, MeanRule] = {}
+        if has_motor and limits.motors and slow_s is not None:
+            self.motors = {c: MeanRule("motor", slow_s, lim, dt) for c, lim in limits.motors}
+        elif has_motor and limits.motor is not None and slow_s is not None:
             self.means["motor"] = MeanRule("motor", slow_s, limits.motor, dt)
+        self.motor_names = motor_names
+        #: motor -> (the peak of its own mean over its limit, when)
+        self.motor_peaks = {c: (0.0, None) for c in self.motors}
 
-    def run(self, t, ratio, motor_ratio=None) -> tuple[np.ndarray, list[RuleEvent]]:
+    def run(self, t, ratio, motor_ratio=None, own=None) -> tuple[np.ndarray, list[RuleEvent]]:
         """The rules over a chunk of scored samples: `ratio` the detection ratio against the α-limits,
-        `motor_ratio` the motor stage's. Returns (the slow mean per sample, NaN without one; the events
-        in time order, and at one sample in `ORDER`)."""
+        `motor_ratio` the motor stage's, `own` each motor's own loss (motor -> array). Returns (the slow
+        mean per sample, NaN without one; the events in time order, and at one sample in `ORDER`)."""
         t = np.asarray(t, dtype=float)
         ratio = np.asarray(ratio, dtype=float)
         events = {name: [] for name in self.ORDER}
@@ -129,9 +139,23 @@ class FlightRules:
         events["fast"] = self.fast.run(t, self.limits.fast_ratio(ratio))
         if "motor" in self.means and motor_ratio is not None:
             _, events["motor"] = self.means["motor"].run(t, np.asarray(motor_ratio, dtype=float))
+        for c, rule in self.motors.items():
+            mean, found = rule.run(t, np.asarray(own[c], dtype=float))
+            self._peak(c, t, mean / rule.limit)
+            for e in found:
+                if e.kind == "alarm":
+                    e.episode.explanation = own_explanation(c, e.value, rule.limit, rule.window_s, self.motor_names)
+            events["motor"] += found
         rank = {name: j for j, name in enumerate(self.ORDER)}
         merged = sorted((e for name in self.ORDER for e in events[name]), key=lambda e: (e.index, rank[e.episode.rule]))
         return slow, merged
 
+    def _peak(self, motor: int, t, ratio) -> None:
+        ok = np.isfinite(ratio)
+        if ok.any():
+            i = int(np.argmax(np.where(ok, ratio, -np.inf)))
+            if ratio[i] > self.motor_peaks[motor][0]:
+                self.motor_peaks[motor] = (float(ratio[i]), float(t[i]))
+
     def open_episodes(self) -> list[Episode]:
-        return [r.open for r in (self.fast, *self.means.values()) if r.open is not None]
+        return [r.open for r in (self.fast, *self.means.values(), *self.motors.values()) if r.open is not None]

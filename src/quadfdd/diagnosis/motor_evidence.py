@@ -13,11 +13,15 @@ motor of the strongest such evidence over the whole flight, not the first alarm'
   training mean of its loss plus z times the spread a new flight's window shows, √(σ_w² + τ²(1 + 1/N)):
   σ_w the spread of 5 s block means about their flight's mean, τ the spread of the N flights' means
   (the between-flight variation: a propeller remounted, the payload moved), never below its standard
-  error, 0 with one flight (whose notes say so); z the normal quantile at the motor's equal part of
+  error nor below σ_w: two flights differ at least as much as two stretches of one flight, and one
+  flight shows no more than that (the physical floor); z the normal quantile at the motor's equal part of
   the motor rule's share of the budget, per window. One motor's trim varying from flight to flight
   widens that motor's limit, not the others'.
-- **Verdict** (`name_motors`): a loss of control names the motors pinned at their maximum; otherwise a
-  calibrated alarm names the motor of the strongest own evidence over its limit. An alarm that no
+- **The motor rule** (`quadfdd.diagnosis.episodes.FlightRules`): an episode while a motor's own mean is
+  over its own limit; it names that motor. It replaces the motor stage's T²/SPE mean, whose one limit
+  every motor's flight-to-flight variation widened.
+- **Verdict** (`name_motors`): the motor of the strongest own evidence over its limit; else a loss of
+  control names the motors pinned at their maximum. An alarm that no
   motor's own evidence explains (a heading offset, the trim of every motor changed together, a
   manoeuvre the model never saw) is not a motor fault: the verdict is ``inconclusive`` and says what
   departed. An uncalibrated model names motors only for a loss of control. Every episode keeps the
@@ -28,7 +32,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from quadfdd.diagnosis.rules import MeanRule
 from quadfdd.diagnosis.variables import component_of
 
 #: detection variables named in a departure's reason
@@ -61,7 +64,7 @@ def calibrate_motors(x: np.ndarray, names, blocks, flights, share: float, window
     training rows' motor-stage variables `x` (n, m), their held-out block and flight ids.
 
     Returns motor -> ``limit``, ``mean``, ``within_sd`` (block means about their flight's mean),
-    ``between_sd`` (flight means, at least their standard error; 0 with one flight), ``z``."""
+    ``between_sd`` (flight means, at least their standard error and `within_sd`), ``z``."""
     from scipy import stats
 
     groups = motor_groups(names)
@@ -80,7 +83,8 @@ def calibrate_motors(x: np.ndarray, names, blocks, flights, share: float, window
         flight_means = np.array([np.mean(vs) for vs in means.values()])
         se = within_sd / np.sqrt(np.mean([len(vs) for vs in means.values()]))
         n = len(flight_means)
-        between_sd = max(float(np.std(flight_means, ddof=1)), se) if n >= 2 else 0.0
+        # two flights differ at least as much as two stretches of one flight: the floor of the spread
+        between_sd = max(float(np.std(flight_means, ddof=1)) if n >= 2 else 0.0, se, within_sd)
         mean = float(np.mean(loss))
         spread = float(np.sqrt(within_sd ** 2 + between_sd ** 2 * (1.0 + 1.0 / max(n, 1))))
         out[c] = {"limit": mean + z * spread, "mean": mean, "within_sd": within_sd, "between_sd": between_sd,
@@ -88,75 +92,27 @@ def calibrate_motors(x: np.ndarray, names, blocks, flights, share: float, window
     return out
 
 
-class MotorEvidence:
-    """Each motor's own one-sided evidence over a flight (module docstring), fed the scored samples.
-
-    Parameters
-    ----------
-    fdd : DoubleGranularityFDD
-        A fitted flight pipeline with a motor stage and calibrated motors (``calibration_["motors"]``).
-    dt : float
-        The model's sample period (s).
-
-    Attributes
-    ----------
-    peak : dict motor -> (float, float or None)
-        The largest trailing mean over the limit (its ratio to the limit) and when.
-    """
-
-    def __init__(self, fdd, dt: float):
-        cal = fdd.calibration_ or {}
-        limits = {int(c): r["limit"] for c, r in (cal.get("motors") or {}).items()}
-        window = cal.get("slow_s")
-        self.groups = motor_groups(fdd.variables_.get("motor", []))
-        self.active = window is not None and bool(self.groups) and all(c in limits for c in self.groups)
-        self.rules = {c: MeanRule(float(window), max(float(limits[c]), 1e-9), dt) for c in self.groups} \
-            if self.active else {}
-        self.peak = {c: (0.0, None) for c in self.rules}
-
-    def statistics(self, x: np.ndarray) -> dict:
-        """Motor -> its own evidence (n,) at each row of the motor stage's variables `x` (n, m)."""
-        if not self.active or not len(x):
-            return {}
-        return own_evidence(x, self.groups)
-
-    def step(self, t: float, values: dict) -> list[int]:
-        """One scored sample (each motor's own evidence, `statistics` at that row): the motors whose mean
-        passed its limit at this sample (an episode of the motor rule starts), strongest first."""
-        started = []
-        for c, rule in self.rules.items():
-            mean = rule.step(t, float(values[c]))
-            if mean is None:
-                continue
-            ratio = mean / rule.limit
-            if ratio > self.peak[c][0]:
-                self.peak[c] = (ratio, t)
-            if ratio > 1.0 and rule.open is None:
-                rule.open = t
-                started.append(c)
-            elif ratio <= 1.0:
-                rule.open = None
-        return sorted(started, key=lambda c: -self.peak[c][0])
-
-    def over(self) -> list[int]:
-        """The motors whose own evidence passed its limit, strongest first."""
-        return sorted((c for c, (p, _) in self.peak.items() if p > 1.0), key=lambda c: -self.peak[c][0])
-
-    def lines(self) -> list[str]:
-        """The evidence in sentences, strongest first."""
-        if not self.active:
-            return []
-        ranked = sorted(self.peak, key=lambda c: -self.peak[c][0])
-        parts = [f"motor {c} {self.peak[c][0]:.2f} (limit {100 * self.rules[c].limit:.1f} % of thrust"
-                 + (f", at {self.peak[c][1]:.1f} s)" if self.peak[c][1] is not None else ")") for c in ranked]
-        return [f"motors' own evidence (one-sided: only a motor needing more command counts; the peak of its "
-                f"{self.rules[ranked[0]].window_s:g} s mean loss over its own calibrated limit): " + ", ".join(parts)] \
-            if ranked else []
+def own_explanation(motor: int, mean: float, limit: float, window_s: float, motor_names) -> dict:
+    """The explanation of a motor rule's episode: the motor whose own loss passed its limit."""
+    name = f"{motor_names[motor - 1]} motor ({motor})"
+    return {"verdict": f"motor fault: {name}", "channels": [], "component_type": "motor", "components": [motor],
+            "component_names": [name], "evidence": [
+                f"motor {motor}: its {window_s:g} s mean loss {100 * mean:.1f} % of thrust passed its own calibrated "
+                f"limit {100 * limit:.1f} % (one-sided: it needs more command than its healthy share)"]}
 
 
-def disagreement(episodes: list[dict]) -> str | None:
+def evidence_line(peaks: dict, limits: dict, window_s: float) -> str:
+    """Every motor's own evidence over the flight in one sentence, strongest first."""
+    ranked = sorted(peaks, key=lambda c: -peaks[c][0])
+    parts = [f"motor {c} {peaks[c][0]:.2f}" + (f" at {peaks[c][1]:.1f} s" if peaks[c][1] is not None else "")
+             + f" (limit {100 * limits[c]:.1f} % of thrust)" for c in ranked]
+    return (f"motors' own evidence (one-sided: only a motor needing more command counts), the peak of its {window_s:g} s "
+            "mean loss over its own calibrated limit: " + ", ".join(parts))
+
+
+def disagreement(episodes) -> str | None:
     """A sentence when the episodes' explanations name different motors, else None."""
-    named = [(e["rule"], e["start_s"], tuple((e.get("explanation") or {}).get("components", []))) for e in episodes]
+    named = [(e.rule, e.start_s, tuple((e.explanation or {}).get("components", []))) for e in episodes]
     sets = {m for _, _, m in named if m}
     if len(sets) < 2:
         return None
@@ -171,42 +127,41 @@ def departed(explanation: dict) -> str:
     return ", ".join(top) if top else "the detection statistic"
 
 
-def name_motors(verdict: dict, evidence: MotorEvidence | None, calibrated: bool, motor_names) -> dict:
-    """`verdict` (the scorer's dict) with its motors named from the flight's strongest calibrated evidence
-    (module docstring); the episodes are left as they are."""
-    out = dict(verdict)
-    lines = list(out.get("evidence", []))
-    lost = out.get("loss_of_control")
-    over = evidence.over() if evidence is not None and calibrated else []
-    if evidence is not None and calibrated:
-        lines += evidence.lines()
+def name_motors(verdict, peaks: dict, limits: dict, window_s, calibrated: bool, motor_names):
+    """`verdict` (a `Verdict`) with its motors named from the flight's strongest calibrated evidence
+    (module docstring); the episodes keep their own explanations. `peaks`: motor -> (the peak of its
+    own mean over its limit, when) from the motor rule; empty without per-motor limits."""
+    lines = list(verdict.evidence)
+    lost = verdict.loss_of_control
+    over = sorted((c for c, (p, _) in peaks.items() if p > 1.0), key=lambda c: -peaks[c][0]) if calibrated else []
+    if peaks and calibrated:
+        lines.append(evidence_line(peaks, limits, window_s))
     motors = None
     if over:
         motors = over[:1]
         if len(over) > 1:
             lines.append("also over their own limits: " + ", ".join(f"motor {c}" for c in over[1:]))
     elif lost is not None:
-        motors = list(lost.get("components", []))
-    elif out["status"] == "fault":
-        first = next((e for e in out["episodes"] if e["rule"] != "loss of control"), None)
-        what = departed((first or {}).get("explanation"))
-        largest = max(evidence.peak.items(), key=lambda kv: kv[1][0]) if evidence is not None and evidence.peak else None
-        out["status"] = "inconclusive"
-        out["reason"] = ("the flight departs from the healthy flights (" + (f"{first['rule']} rule at "
-                         f"{first['start_s']:.1f} s, " if first else "") + f"most in {what}) but no motor's own "
-                         "evidence passes its calibrated limit" + (f" (the largest, motor {largest[0]}, "
-                         f"{largest[1][0]:.2f} x)" if largest else "") + ": a departure (a heading or trim "
-                         "offset, every motor's trim changed together, a manoeuvre the model never saw), not a "
-                         "motor fault")
+        motors = list(lost.components)
+    elif verdict.status == "fault" and peaks:
+        first = next((e for e in verdict.episodes if e.rule != "loss of control"), None)
+        largest = max(peaks, key=lambda c: peaks[c][0])
+        verdict.status = "inconclusive"
+        verdict.reason = (
+            "the flight departs from the healthy flights (" + (f"the {first.rule} rule from {first.start_s:.1f} s, "
+                                                              if first else "")
+            + f"most in {departed(first.explanation if first else None)}) but no motor's own evidence passes its "
+            f"calibrated limit (the largest, motor {largest}, {peaks[largest][0]:.2f} x): a departure (a heading or "
+            "trim offset, every motor's trim changed together, a manoeuvre the model never saw), not a motor fault")
         motors = []
     elif not calibrated:
         motors = []
     if motors is not None:
-        out["components"] = motors
-        out["component_type"] = "motor" if motors else "none"
-        out["component_names"] = [f"{motor_names[c - 1]} motor ({c})" for c in motors]
-    split = disagreement(out.get("episodes", []))
+        verdict.components = motors
+        verdict.component_type = "motor" if motors else "none"
+        verdict.component_names = [f"{motor_names[c - 1]} motor ({c})" for c in motors]
+    split = disagreement(verdict.episodes)
     if split:
         lines.append(split)
-    out["evidence"] = lines
-    return out
+    verdict.evidence = lines
+    return verdict

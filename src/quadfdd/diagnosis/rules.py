@@ -309,12 +309,16 @@ class RuleLimits:
         The motor rule's limit on the trailing mean of the motor stage's ratio (None: no motor rule).
     calibrated : bool
         Whether a budget set `fast`.
+    motors : tuple of (int, float)
+        Each motor's limit on the trailing mean of its own loss (`quadfdd.diagnosis.motor_evidence`); when
+        given, the motor rule is theirs.
     """
 
     fast: float = 1.0
     slow: float | None = None
     motor: float | None = None
     calibrated: bool = False
+    motors: tuple = ()
 
     @classmethod
     def from_calibration(cls, calibration: dict | None) -> RuleLimits:
@@ -323,7 +327,8 @@ class RuleLimits:
         return cls(fast=float(scale) if scale is not None else 1.0,
                    slow=None if cal.get("slow_limit") is None else float(cal["slow_limit"]),
                    motor=None if cal.get("motor_scale") is None else float(cal["motor_scale"]),
-                   calibrated=scale is not None)
+                   calibrated=scale is not None,
+                   motors=tuple(sorted((int(c), float(r["limit"])) for c, r in (cal.get("motors") or {}).items())))
 
     def detection_limits(self, monitor) -> tuple[float, float]:
         """The detection monitor's (T², SPE) limits the fast rule applies: its α-limits times `fast`."""

@@ -43,6 +43,7 @@ from quadfdd.diagnosis.episodes import STAGE_OF_RULE, FlightRules, RuleEvent
 from quadfdd.diagnosis.explain import SATURATION_WINDOW_S
 from quadfdd.diagnosis.explainer import Explainer, RecentSamples
 from quadfdd.diagnosis.judge import judge, loss_of_control, lost_control
+from quadfdd.diagnosis.motor_evidence import motor_groups, name_motors, own_evidence
 from quadfdd.diagnosis.rules import RuleLimits, limit_ratio, monitor_ratio
 from quadfdd.diagnosis.verdict import Counts, Episode, LossOfControl, ScorerEvent, Verdict
 from quadfdd.errors import QuadfddError
@@ -170,7 +171,9 @@ class FlightScorer:
         self.counts = Counts()
         self.gate = SampleGate(need, refs, self.n_motors, self.min_throttle, self.counts)
         self.rules = FlightRules(self.limits, fdd.alarm.persistence, self.dt,
-                                 None if self.slow_s is None else float(self.slow_s), "motor" in fdd.monitors_)
+                                 None if self.slow_s is None else float(self.slow_s), "motor" in fdd.monitors_,
+                                 model.airframe_.motor_names)
+        self._motor_groups = motor_groups(fdd.variables_.get("motor", []))
         keep_s = (self.slow_s or 0.0) + max(fdd.namer.explain_s or 0.0, self.dt) + SATURATION_WINDOW_S + 2 * self.dt
         self.recent = RecentSamples(keep_s, self.n_motors, self.dt)
         self.explainer = Explainer(fdd, self.stages, self.recent,
@@ -247,7 +250,8 @@ class FlightScorer:
         settling = np.array([self._settle.step(float(t[i]), bool(reached[i])) for i in range(m)], dtype=bool)
         scored = inside[:m] & ~repaired[:m] & ~settling
         idx = np.flatnonzero(scored[:stop])
-        slow, rule_events = self.rules.run(t[idx], ratio[idx], None if motor_ratio is None else motor_ratio[idx])
+        own = own_evidence(x["motor"][idx], self._motor_groups) if self.rules.motors else None
+        slow, rule_events = self.rules.run(t[idx], ratio[idx], None if motor_ratio is None else motor_ratio[idx], own)
         at = {}  # chunk row -> the rules' events there
         for e in rule_events:
             at.setdefault(int(idx[e.index]), []).append(e)
@@ -279,7 +283,16 @@ class FlightScorer:
     def _rule_event(self, e: RuleEvent) -> None:
         ep, name = e.episode, e.episode.rule
         stage = STAGE_OF_RULE[name]
-        if name in self.rules.means and e.kind == "alarm":
+        if name == "motor" and self.rules.motors:  # a motor's own loss: its episode names it already
+            motor = ep.explanation["components"][0]
+            if e.kind == "alarm":
+                self.episodes.append(ep)
+                self.events.append(ScorerEvent("alarm", ep.confirmed_s, stage, ep.explanation["evidence"][0],
+                                               {"rule": name, "start_s": ep.start_s, "components": [motor]}))
+            else:
+                self.events.append(ScorerEvent("clear", ep.stop_s, stage, f"motor {motor}'s loss is back under its "
+                                               "limit", {"rule": name, "components": [motor]}))
+        elif name in self.rules.means and e.kind == "alarm":
             rule = self.rules.means[name]
             self._start(ep, f"the {rule.window_s:g} s mean of the {stage} statistic is {e.value:.2f} x its 99 % "
                             f"limits (its own limit {rule.limit:.2f})", ep.start_s - rule.window_s, ep.start_s)
@@ -323,8 +336,10 @@ class FlightScorer:
         before = len(self.events)
         self.events += self.explainer.due(self.last_t if self.last_t is not None else 0.0, final=True)
         self.events += self.explainer.collect(wait=True)
-        self.verdict = judge(self.episodes, self.counts, self.loss_of_control, self.fdd.calibration_,
-                             self.limits.calibrated, self.envelope, self.dt, (self.first_t, self.last_t))
+        verdict = judge(self.episodes, self.counts, self.loss_of_control, self.fdd.calibration_,
+                        self.limits.calibrated, self.envelope, self.dt, (self.first_t, self.last_t))
+        self.verdict = name_motors(verdict, self.rules.motor_peaks, dict(self.limits.motors), self.slow_s,
+                                   self.limits.calibrated, self.model.airframe_.motor_names)
         return self.events[before:]
 
 
