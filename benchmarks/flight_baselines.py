@@ -304,6 +304,90 @@ def table(rows) -> str:
     return "\n".join(lines) + "\n\n" + summary(rows)
 
 
+# ------------------------------------------------------------------ every training subset, side by side
+#: the one-sided practitioner's trim rule: a motor commanded more than 3 healthy standard deviations over its share
+ONE_SIDED_K = 3.0
+
+
+def trim_subset_counts(logs: dict, subset) -> tuple[dict, dict]:
+    """The one-sided trim rule fitted on `subset`'s healthy flights, on every ArduPilot log: the counts of
+    `flight_subsets.counts` and each log's flagged motors."""
+    import flight_subsets as fs
+    from quadfdd.diagnosis.flight_baselines import TrimRule
+
+    rule = TrimRule(k=ONE_SIDED_K, sided="higher")
+    rule.fit([(f["t"].to_numpy(), commands(f)) for f in (segment_rows(logs[n]) for n in subset)])
+    records = []
+    for name, log in logs.items():
+        rows = segment_rows(log)
+        r = rule.diagnose(rows["t"].to_numpy(), commands(rows))
+        records.append(fs.Scored(subset, "", name, name in subset, "fault" if r.flagged else "no fault",
+                                 tuple(r.motors), None))
+    return fs.counts(records, subset), {r.log: r for r in records}
+
+
+COLUMNS = (("alone", "cut motor named alone"), ("wrong", "wrong motors"), ("flag_same", "healthy flagged, same manoeuvre"),
+           ("flag_other", "healthy flagged, other manoeuvre"))
+#: which way a column is better
+HIGHER_IS_BETTER = {"alone": True, "wrong": False, "flag_same": False, "flag_other": False}
+
+
+def subsets_table(cache) -> str:
+    """quadfdd and the one-sided trim rule, fitted on every training subset of the shared healthy flights
+    (`flight_subsets.training_subsets`), on every ArduPilot log: per subset and in total."""
+    import flight_subsets as fs
+
+    logs = fs.load_logs(cache)
+    subsets = fs.training_subsets(list(logs))
+    records, limits = fs.score_subsets(logs, subsets)
+    head = " | ".join(f"{label}: quadfdd / trim rule" for _, label in COLUMNS)
+    lines = [f"| trained on | {head} |", "|---" * (len(COLUMNS) + 1) + "|"]
+    total = {"quadfdd": {}, "trim": {}}
+    for _, subset in subsets:
+        ours, theirs = fs.counts(records, subset), trim_subset_counts(logs, subset)[0]
+        for who, c in (("quadfdd", ours), ("trim", theirs)):
+            for k, v in c.items():
+                total[who][k] = total[who].get(k, 0) + v
+        cells = []
+        for key, _ in COLUMNS:
+            n = {"alone": "named_cuts", "wrong": "cuts", "flag_same": "healthy_same", "flag_other": "healthy_other"}[key]
+            cells.append(f"{ours[key]}/{ours[n]} / {theirs[key]}/{theirs[n]}")
+        lines.append(f"| {fs.label(subset)} | " + " | ".join(cells) + " |")
+    t, r = total["quadfdd"], total["trim"]
+    lines.append("| **all subsets** | " + " | ".join(
+        f"**{t[k]} / {r[k]}**" for k, _ in COLUMNS) + " |")
+    better = [label for k, label in COLUMNS if (t[k] > r[k]) == HIGHER_IS_BETTER[k] and t[k] != r[k]]
+    worse = [label for k, label in COLUMNS if (t[k] < r[k]) == HIGHER_IS_BETTER[k] and t[k] != r[k]]
+    lines += ["", f"Over {len(subsets)} training subsets ({t['named_cuts']} scorings of a documented motor-1 cut, "
+              f"{t['healthy_same']} of a healthy flight of the trained manoeuvre not trained on, {t['healthy_other']} of the "
+              f"other manoeuvre): quadfdd is better on " + (", ".join(better) or "no column")
+              + "; worse on " + (", ".join(worse) or "no column") + ". The trim rule is "
+              f"`TrimRule(k={ONE_SIDED_K:g}, sided=\"higher\")` (each motor's share of the commands in the middle "
+              "of the flight, flagged only above the healthy flights' 5 s blocks' mean + 3 sd); quadfdd's verdict "
+              "counts a motor named only when the verdict is `fault`."]
+    return "\n".join(lines)
+
+
+def rflymad_delay_table(cache) -> str:
+    """On the RflyMAD logs (each scored by a model of the other logs of its kind): when the statistics'
+    own rules (fast, slow, motor) first alarmed after the onset, beside the loss-of-control rule."""
+    lines = ["| log | onset (s) | statistics' first alarm (rule) | its delay (s) | loss of control (s) | its delay (s) |",
+             "|---|---|---|---|---|---|"]
+    for case in fd.all_cases(cache):
+        if case.onset_s is None:
+            continue
+        _, score = case.diagnose()
+        stats = [e for e in score.episodes if e.rule != "loss of control"
+                 and e.start_s >= case.onset_s - fd.EARLY_ALARM_S]
+        first = min(stats, key=lambda e: e.start_s) if stats else None
+        loc = score.loss_of_control
+        lines.append(f"| {case.name} | {case.onset_s:.3f} | "
+                     + (f"{first.start_s:.3f} ({first.rule}) | {first.start_s - case.onset_s:+.3f}" if first else
+                        "none | -")
+                     + (f" | {loc.t:.3f} | {loc.t - case.onset_s:+.3f} |" if loc is not None else " | none | - |"))
+    return "\n".join(lines)
+
+
 def main(argv=None):
     from readme_tables import replace_sections
 
@@ -314,12 +398,15 @@ def main(argv=None):
     if not fd.DATA.is_dir():
         sys.exit("../shared/data is absent")
     t0 = time.perf_counter()
-    body = table(rows_for(fd.LogCache()))
+    cache = fd.LogCache()
+    tables = {"flight_baselines": table(rows_for(cache)), "trim_subsets": subsets_table(cache),
+              "rflymad_delay": rflymad_delay_table(cache)}
     for path in (args.readme, args.docs):
         if path is not None:
-            replace_sections(path, {"flight_baselines": body})
+            replace_sections(path, tables)
     if args.readme is None and args.docs is None:
-        print(f"<!-- tables:flight_baselines -->\n{body}\n<!-- /tables:flight_baselines -->")
+        for name, body in tables.items():
+            print(f"<!-- tables:{name} -->\n{body}\n<!-- /tables:{name} -->")
     print(f"({time.perf_counter() - t0:.1f} s)", file=sys.stderr)
 
 

@@ -30,16 +30,24 @@ def _edited(name, how):
 
 
 @pytest.fixture(scope="module")
-def verdicts():
-    """(subset -> {log: status}) for every non-empty subset of the four healthy flights."""
+def motors():
+    """(subset -> {log: (status, motors named)}) for every non-empty subset of the four healthy flights."""
     from quadfdd.diagnosis.flight import FlightFDD
 
     out = {}
     for k in range(1, len(GOOD) + 1):
         for subset in itertools.combinations(GOOD, k):
             model = FlightFDD().fit([_log(n) for n in subset])
-            out[subset] = {n: model.diagnose(_log(n)).status for n in GOOD + CUTS}
+            out[subset] = {}
+            for n in GOOD + CUTS:
+                s = model.diagnose(_log(n))
+                out[subset][n] = (s.status, tuple(s.components))
     return out
+
+
+@pytest.fixture(scope="module")
+def verdicts(motors):
+    return {subset: {n: v[0] for n, v in logs.items()} for subset, logs in motors.items()}
 
 
 def _manoeuvre(name):
@@ -49,7 +57,8 @@ def _manoeuvre(name):
 @needs_cut
 def test_adding_a_healthy_flight_of_a_flown_manoeuvre_never_loses_a_cut_nor_flags_a_healthy_flight(verdicts):
     # every subset S and S + one healthy flight of a manoeuvre S already holds (hover, straight, and their
-    # union): a cut S finds stays found, a healthy flight S calls `no fault` is not made `fault`
+    # union): a cut S finds stays found, a healthy flight of a trained manoeuvre S calls `no fault` is not
+    # made `fault` (a flight of a manoeuvre the model never saw is the README's documented limitation)
     checked, bad = 0, []
     for small in verdicts:
         for extra in GOOD:
@@ -60,7 +69,8 @@ def test_adding_a_healthy_flight_of_a_flown_manoeuvre_never_loses_a_cut_nor_flag
                 a, b = verdicts[small][name], verdicts[big][name]
                 if name in CUTS and a == "fault" and b != "fault":
                     bad.append((small, extra, name, a, b))
-                if name in GOOD and name not in big and a == "no fault" and b == "fault":
+                same = _manoeuvre(name) in {_manoeuvre(n) for n in small}
+                if name in GOOD and name not in big and same and a == "no fault" and b == "fault":
                     bad.append((small, extra, name, a, b))
                 checked += 1
     assert checked >= 7 * 10 and not bad, bad
@@ -74,10 +84,10 @@ def test_no_model_of_a_manoeuvre_calls_a_healthy_flight_of_it_a_fault(verdicts):
 
 
 @needs_cut
-def test_every_model_of_both_hover_flights_finds_the_25mm_cuts(verdicts):
-    for subset, v in verdicts.items():
-        if {"hover_good_prop_1.BIN", "hover_good_prop_2.BIN"} <= set(subset):
-            assert v["hover_25mm_cut_1.BIN"] == "fault" and v["straight_25mm_cut_1.BIN"] == "fault", subset
+def test_every_model_of_every_subset_names_the_25mm_cuts_motor_alone(motors):
+    for subset, v in motors.items():
+        for cut in ("hover_25mm_cut_1.BIN", "straight_25mm_cut_1.BIN"):
+            assert v[cut] == ("fault", (1,)), (subset, cut, v[cut])
 
 
 @pytest.fixture(scope="module")
@@ -196,3 +206,33 @@ def test_each_simulated_minute_takes_its_flight_offset_in_the_compiled_loop_and_
         up = ar_simulation.simulate_peaks(ar, 12, per_minute, 3, None, np.random.default_rng(5),
                                           offsets=np.ones(12))
         np.testing.assert_allclose(up, base * np.e, rtol=1e-12)
+
+
+@needs_cut
+@pytest.mark.parametrize("how", ["heading", "trim"])
+def test_a_departure_no_motor_explains_is_not_a_motor_fault(straight_pair, how):
+    # the heading offset moves the angles, the trim shift every motor's command together: the detection
+    # rules alarm, no motor's own loss moves, so the verdict names no motor and says what departed
+    s = straight_pair.diagnose(_edited("straight_good_prop_1.BIN", how))
+    assert s.status == "inconclusive" and s.components == []
+    assert "no motor's own evidence passes its calibrated limit" in s.reason and "not a motor fault" in s.reason
+
+
+@needs_cut
+def test_the_named_motor_is_the_strongest_own_evidence_and_episodes_keep_theirs(straight_pair):
+    s = straight_pair.diagnose(_log("hover_25mm_cut_1.BIN"))
+    assert s.status == "fault" and s.components == [1]
+    line = next(e for e in s.evidence if e.startswith("motors' own evidence"))
+    assert line.split("calibrated limit: ", 1)[1].startswith("motor 1 ")     # strongest first
+    for e in s.episodes:
+        if e.rule == "motor":
+            assert e.explanation["components"] == [1]
+
+
+@needs_rfly
+def test_an_uncalibrated_model_names_motors_only_for_a_loss_of_control():
+    from quadfdd.diagnosis.flight import diagnose_log
+
+    s = diagnose_log(DATA / "rflymad" / "TestCase_1_2000000000.ulg", train_seconds=10)
+    assert s.loss_of_control is not None and s.status == "fault"
+    assert s.components == list(s.loss_of_control.components)

@@ -3,7 +3,8 @@
 - **Trim rule** (`TrimRule`): each motor's mean command over the all-motor mean, in the middle of the
   flight, against the spread of the same ratios on the vehicle's healthy flights: a propeller that
   lost thrust needs a larger command to hold the vehicle level. Flagged when a ratio leaves
-  mean ± k·sd, the motor named.
+  mean ± k·sd, the motor named; ``sided="higher"`` flags only a ratio above the band (a weak motor
+  needs more command), the practitioner's one-sided rule.
 - **ArduPilot's thrust-loss check** (`thrust_loss_check`), as ArduCopter's ``Copter::thrust_loss_check``
   (``ArduCopter/crash_check.cpp``) and ``AP_MotorsMatrix::check_for_failed_motor``
   (``libraries/AP_Motors/AP_MotorsMatrix.cpp``) state it: the vehicle asks for little tilt (target
@@ -128,6 +129,10 @@ class TrimRule:
     min_k : float
     middle : float
         Share of each flight's time span read (`middle_rows`).
+    sided : {"both", "higher"}
+        Flag a ratio out of the band on either side, or only above it ("higher": the one-sided
+        practitioner's rule, ``TrimRule(k=3, sided="higher")``: a propeller that lost thrust needs a
+        *larger* command; a motor commanded less is the loop unloading it).
 
     Attributes
     ----------
@@ -136,11 +141,12 @@ class TrimRule:
     n_flights_, n_blocks_ : int
     """
 
-    def __init__(self, k=None, block_s=TRIM_BLOCK_S, min_k=TRIM_MIN_K, middle=MIDDLE_SHARE):
+    def __init__(self, k=None, block_s=TRIM_BLOCK_S, min_k=TRIM_MIN_K, middle=MIDDLE_SHARE, sided="both"):
         self.k = k
         self.block_s = block_s
         self.min_k = min_k
         self.middle = middle
+        self.sided = sided
 
     def _middle(self, t, commands, middle=None):
         t, c = np.asarray(t, dtype=float), _as_commands(commands)
@@ -182,7 +188,10 @@ class TrimRule:
         if ratios.size != self.mean_.size:
             raise QuadfddError(f"the flight has {ratios.size} motors, the healthy flights {self.mean_.size}")
         z = (ratios - self.mean_) / self.sd_
-        out = [int(i) + 1 for i in np.argsort(-np.abs(z)) if abs(z[i]) > self.k_]
+        if self.sided == "higher":  # only a motor commanded more than its healthy share: a weak motor
+            out = [int(i) + 1 for i in np.argsort(-z) if z[i] > self.k_]
+        else:
+            out = [int(i) + 1 for i in np.argsort(-np.abs(z)) if abs(z[i]) > self.k_]
         return TrimResult(ratios, z, self.k_, out)
 
 
