@@ -67,41 +67,6 @@ def ardupilot_table(cut) -> str:
     return "\n".join(lines)
 
 
-ARDUPILOT = ("hover_good_prop_1.BIN", "hover_good_prop_2.BIN", "hover_10mm_cut_1.BIN", "hover_25mm_cut_1.BIN",
-             "straight_good_prop_1.BIN", "straight_good_prop_2.BIN", "straight_25mm_cut_1.BIN")
-#: training sets of the training table: each good flight of a manoeuvre alone, then both
-ARDUPILOT_TRAINING = (("hover_good_prop_1.BIN",), ("hover_good_prop_2.BIN",), ("hover_good_prop_1.BIN",
-                      "hover_good_prop_2.BIN"), ("straight_good_prop_1.BIN",), ("straight_good_prop_2.BIN",),
-                      ("straight_good_prop_1.BIN", "straight_good_prop_2.BIN"))
-
-
-def ardupilot_training_table(cut) -> str:
-    """Verdicts of every ArduPilot log against which healthy flights train the model (each good flight of
-    a manoeuvre alone, then both): how much the verdicts depend on the healthy flight chosen, and what a
-    model of one manoeuvre says of the other; each rule's calibrated limit beside them."""
-    from quadfdd.diagnosis.flight import FlightFDD
-    from quadfdd.io.logs import read_log
-
-    logs = {n: read_log(cut / n) for n in ARDUPILOT if (cut / n).is_file()}
-    shown = [n for n in ARDUPILOT if n in logs]
-    lines = ["| trained on | fast / slow / motor limits (x 99 %) | " + " | ".join(n.replace(".BIN", "") for n in shown)
-             + " |", "|---" * (len(shown) + 2) + "|"]
-    for train in ARDUPILOT_TRAINING:
-        if not all(n in logs for n in train):
-            continue
-        model = FlightFDD().fit([logs[n] for n in train])
-        rules = model.fdd_.calibration_.get("rules", {})
-        limits = " / ".join("-" if rules.get(r, {}).get("scale") is None else f"{rules[r]['scale']:.1f}"
-                            for r in ("fast", "slow", "motor"))
-        cells = []
-        for n in shown:
-            s = model.diagnose(logs[n]).to_dict()
-            named = f" {_motors(s)}" if s["status"] == "fault" else ""
-            cells.append(f"{s['status']}{named}" + (" (trained on)" if n in train else ""))
-        lines.append(f"| {' + '.join(t.replace('.BIN', '') for t in train)} | {limits} | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
-
-
 #: flight kept out of training before a labelled onset (s)
 PRE_ONSET_MARGIN_S = 1.0
 
@@ -196,7 +161,6 @@ def main(argv=None):
     cut = DATA / "ardupilot_cutprop"
     makers = {"rflymad": lambda: rflymad_table(rfly), "ardupilot": lambda: ardupilot_table(cut),
               "explain": lambda: explain_table(rfly, cut), "one_vehicle": lambda: one_vehicle_table(rfly),
-              "ardupilot_training": lambda: ardupilot_training_table(cut),
               "fleet": lambda: fleet_line(rfly + sorted(str(p) for p in cut.glob("*.BIN")))}
     if args.no_fleet:
         makers.pop("fleet")

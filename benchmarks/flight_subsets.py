@@ -68,6 +68,7 @@ class Scored:
     rule: str | None
     reason: str = ""
     episodes: list = field(default_factory=list)
+    strongest: tuple | None = None  # (motor, its own evidence over its limit): the strongest of the flight
 
 
 def edited(log, how: str):
@@ -103,8 +104,46 @@ def score_subsets(logs: dict, subsets, options=None) -> tuple[list[Scored], dict
             s = model.diagnose(log)
             records.append(Scored(subset, kind, name, name in subset, s.status, tuple(s.components), s.first_rule,
                                   s.reason, [(e["rule"], tuple((e.get("explanation") or {}).get("components", [])))
-                                             for e in s.episodes]))
+                                             for e in s.episodes], strongest(s.evidence)))
     return records, limits
+
+
+def strongest(evidence) -> tuple | None:
+    """(motor, ratio) of the strongest own evidence in a verdict's evidence line (None without one)."""
+    import re
+
+    line = next((e for e in evidence if e.startswith("motors' own evidence")), None)
+    m = re.search(r"calibrated limit: motor (\d+) ([0-9.]+)", line or "")
+    return (int(m.group(1)), float(m.group(2))) if m else None
+
+
+def smaller_cuts(records: list[Scored]) -> str:
+    """Per cut, over the models of its manoeuvre: the verdicts, and the motor of the strongest own evidence
+    with its range over those models (how far the cut's motor is from being named)."""
+    out = []
+    for cut in CUTS:
+        rows = [r for r in records if r.log == cut and all(manoeuvre(n) == manoeuvre(cut) for n in r.subset)]
+        if not rows:
+            continue
+        verdicts = ", ".join(f"{label(r.subset)}: {r.status}" + (f" {','.join(map(str, r.motors))}" if r.motors else "")
+                             for r in rows)
+        motors = {}
+        for r in rows:
+            if r.strongest:
+                motors.setdefault(r.strongest[0], []).append(r.strongest[1])
+        ev = "; ".join(f"motor {c} in {len(v)} of {len(rows)} models, {min(v):.2f}-{max(v):.2f} x its own limit"
+                       for c, v in sorted(motors.items(), key=lambda kv: -len(kv[1])))
+        out.append(f"- {cut} (models of its manoeuvre: {verdicts}); the strongest own evidence: {ev or 'none'}")
+    found = {}
+    for cut in CUTS:
+        rows = [r for r in records if r.log == cut and all(manoeuvre(n) == manoeuvre(cut) for n in r.subset)]
+        if rows and all(r.status == "fault" for r in rows):
+            size = int(cut.split("_")[1].rstrip("m"))
+            found[manoeuvre(cut)] = min(size, found.get(manoeuvre(cut), size))
+    out.append("Smallest cut named `fault` by every model of its manoeuvre: "
+               + ", ".join(f"{m} {v} mm" for m, v in sorted(found.items())) + " (the shared data hold a 10 mm cut "
+               "of the hover manoeuvre only).")
+    return "\n".join(out)
 
 
 def counts(records: list[Scored], subset) -> dict:
@@ -228,6 +267,7 @@ def main(argv=None):
     bad = monotone_violations(records, limits)
     text += (f" Adding one healthy flight to a training subset turned a found cut into a miss, or a healthy flight "
              f"into `fault`, {len(bad)} time(s)" + (": " + "; ".join(bad) if bad else "") + ".")
+    text += "\n\n" + smaller_cuts(records)
     if args.edited:
         text += "\n\n" + edited_report(logs)
     if args.readme:

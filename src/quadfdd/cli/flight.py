@@ -45,6 +45,9 @@ def _model_options(command):
                      default=Default(FLIGHT_FDD, "false_alarm_rate", _budget_text), show_default=True,
                      help="False alarms per flight-minute the verdict may make, calibrated on the healthy "
                           "training flight (at least 30 s of steady flight); 'none' keeps the plain limits."),
+        click.option("--keep-unusual", "keep_unusual", is_flag=True,
+                     help="Keep a --train flight that the other training flights call unusual in the model and "
+                          "its limits (default: it is named in the notes and left out)."),
         click.option("--slow-s", "slow_s", type=FiniteFloat(min=0),
                      default=Default(FLIGHT_FDD, "slow_s", lambda s: 0.0 if s is None else s), show_default=True,
                      help="Window (s) of the slow detection, a trailing mean of the detection statistic with "
@@ -64,7 +67,8 @@ def _settings(kw) -> tuple[dict, dict, dict]:
     from quadfdd.cli.pipeline import parse_budget
 
     options = {"angles": kw.pop("angles"), "persistence_s": kw.pop("persistence_s"), "segment": seg,
-               "false_alarm_rate": parse_budget(kw.pop("false_alarm_rate")), "slow_s": kw.pop("slow_s") or None}
+               "false_alarm_rate": parse_budget(kw.pop("false_alarm_rate")), "slow_s": kw.pop("slow_s") or None,
+               "keep_unusual": bool(kw.pop("keep_unusual"))}
     return read, options, seg
 
 

@@ -172,7 +172,8 @@ class Calibrator(ParamsMixin):
         part of the motor rule's share of the budget."""
         if out.get("status") != "calibrated" or "motor" not in out.get("rules", {}) or not out.get("slow_s"):
             return
-        groups, _ = self.groups(raw)
+        # the spread of the rule's own windows: blocks as long as its window, whatever `block_s`
+        groups, _ = Calibrator(unit="minute", block_s=float(out["slow_s"])).groups(raw)
         fl = np.zeros(len(raw)) if flights is None else np.asarray(flights)
         out["motors"] = {str(c): r for c, r in calibrate_motors(
             raw[fdd.variables_["motor"]].to_numpy(dtype=float), fdd.variables_["motor"], groups, fl,

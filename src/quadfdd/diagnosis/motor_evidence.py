@@ -11,7 +11,7 @@ motor of the strongest such evidence over the whole flight, not the first alarm'
   evidence is its own, in the units of thrust.
 - **Calibrated limit**, per motor, from the healthy training flights (`calibrate_motors`): the
   training mean of its loss plus z times the spread a new flight's window shows, √(σ_w² + τ²(1 + 1/N)):
-  σ_w the spread of 5 s block means about their flight's mean, τ the spread of the N flights' means
+  σ_w the spread of the means of blocks as long as the window about their flight's mean, τ the spread of the N flights' means
   (the between-flight variation: a propeller remounted, the payload moved), never below its standard
   error nor below σ_w: two flights differ at least as much as two stretches of one flight, and one
   flight shows no more than that (the physical floor); z the normal quantile at the motor's equal part of
@@ -21,7 +21,8 @@ motor of the strongest such evidence over the whole flight, not the first alarm'
   over its own limit; it names that motor. It replaces the motor stage's T²/SPE mean, whose one limit
   every motor's flight-to-flight variation widened.
 - **Verdict** (`name_motors`): the motor of the strongest own evidence over its limit; else a loss of
-  control names the motors pinned at their maximum. An alarm that no
+  control names the motors pinned at their maximum, or, when none was pinned and the model is
+  calibrated, the motors of the strongest calibrated episode (its peak over its limit) that named any. An alarm that no
   motor's own evidence explains (a heading offset, the trim of every motor changed together, a
   manoeuvre the model never saw) is not a motor fault: the verdict is ``inconclusive`` and says what
   departed. An uncalibrated model names motors only for a loss of control. Every episode keeps the
@@ -36,6 +37,11 @@ from quadfdd.diagnosis.variables import component_of
 
 #: detection variables named in a departure's reason
 DEPARTED_VARIABLES = 3
+
+
+#: the between-flight spread used is the upper confidence bound of the flights' spread at this level (one-sided
+#: chi-square; None: the point estimate)
+SPREAD_BOUND = None
 
 
 def motor_groups(names) -> dict[int, list[int]]:
@@ -61,7 +67,7 @@ def own_evidence(x: np.ndarray, groups: dict) -> dict:
 
 def calibrate_motors(x: np.ndarray, names, blocks, flights, share: float, window_s: float) -> dict:
     """Each motor's own limit on the trailing `window_s` mean of its loss (module docstring), from the
-    training rows' motor-stage variables `x` (n, m), their held-out block and flight ids.
+    training rows' motor-stage variables `x` (n, m), their block (`window_s` long) and flight ids.
 
     Returns motor -> ``limit``, ``mean``, ``within_sd`` (block means about their flight's mean),
     ``between_sd`` (flight means, at least their standard error and `within_sd`), ``z``."""
@@ -83,8 +89,12 @@ def calibrate_motors(x: np.ndarray, names, blocks, flights, share: float, window
         flight_means = np.array([np.mean(vs) for vs in means.values()])
         se = within_sd / np.sqrt(np.mean([len(vs) for vs in means.values()]))
         n = len(flight_means)
-        # two flights differ at least as much as two stretches of one flight: the floor of the spread
-        between_sd = max(float(np.std(flight_means, ddof=1)) if n >= 2 else 0.0, se, within_sd)
+        # two flights differ at least as much as two stretches of one flight: the floor of the spread; the
+        # spread of n flights is known to its sampling uncertainty: its upper bound at `SPREAD_BOUND`
+        tau = float(np.std(flight_means, ddof=1)) if n >= 2 else 0.0
+        if n >= 2 and SPREAD_BOUND is not None:
+            tau *= float(np.sqrt((n - 1) / stats.chi2.ppf(SPREAD_BOUND, n - 1)))
+        between_sd = max(tau, se, within_sd)
         mean = float(np.mean(loss))
         spread = float(np.sqrt(within_sd ** 2 + between_sd ** 2 * (1.0 + 1.0 / max(n, 1))))
         out[c] = {"limit": mean + z * spread, "mean": mean, "within_sd": within_sd, "between_sd": between_sd,
@@ -141,8 +151,11 @@ def name_motors(verdict, peaks: dict, limits: dict, window_s, calibrated: bool, 
         motors = over[:1]
         if len(over) > 1:
             lines.append("also over their own limits: " + ", ".join(f"motor {c}" for c in over[1:]))
-    elif lost is not None:
+    elif lost is not None and (lost.components or not calibrated):
         motors = list(lost.components)
+    elif lost is not None:  # calibrated, nothing pinned: the strongest calibrated episode that named motors
+        named = [e for e in verdict.episodes if e.rule != "loss of control" and (e.explanation or {}).get("components")]
+        motors = list(max(named, key=lambda e: e.peak).explanation["components"]) if named else []
     elif verdict.status == "fault" and peaks:
         first = next((e for e in verdict.episodes if e.rule != "loss of control"), None)
         largest = max(peaks, key=lambda c: peaks[c][0])

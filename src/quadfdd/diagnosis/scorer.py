@@ -289,6 +289,10 @@ class FlightScorer:
                 self.episodes.append(ep)
                 self.events.append(ScorerEvent("alarm", ep.confirmed_s, stage, ep.explanation["evidence"][0],
                                                {"rule": name, "start_s": ep.start_s, "components": [motor]}))
+                self.events.append(ScorerEvent("explanation", ep.confirmed_s, "fine", ep.explanation["verdict"],
+                                               {"rule": name, "start_s": ep.start_s,
+                                                **{k: ep.explanation[k] for k in
+                                                   ("channels", "component_type", "components", "component_names")}}))
             else:
                 self.events.append(ScorerEvent("clear", ep.stop_s, stage, f"motor {motor}'s loss is back under its "
                                                "limit", {"rule": name, "components": [motor]}))
