@@ -12,8 +12,10 @@ import pytest
 from quadfdd.cli import main
 from quadfdd.cli.defaults import Default
 from quadfdd.diagnosis import DoubleGranularityFDD, Namer, RunWindow
+from quadfdd.diagnosis.calibrator import Calibrator
 from quadfdd.diagnosis.fleet import diagnose_fleet
 from quadfdd.diagnosis.flight import FlightFDD, diagnose_log
+from quadfdd.diagnosis.montecarlo import evaluate
 from quadfdd.io.export import export_log
 from quadfdd.io.flightlog import FlightLog
 from quadfdd.io.mavlink_replay import send_flight
@@ -32,10 +34,11 @@ MIRRORS = [
     ("fleet", "train_seconds", diagnose_fleet, "train_seconds", SAME),
     ("fleet", "workers", diagnose_fleet, "workers", SAME),
     ("log", "onset_margin", FlightLog.before_onset, "margin_s", SAME),
-    *[(cmd, opt, FlightFDD, opt, SAME) for cmd in ("log", "fleet") for opt in ("angles", "persistence_s")],
-    *[(cmd, "false_alarm_rate", FlightFDD, "false_alarm_rate", lambda v: "none" if v is None else f"{v:g}")
+    *[(cmd, "angles", FlightFDD, "angles", SAME) for cmd in ("log", "fleet")],
+    *[(cmd, "persistence_s", FlightFDD, "alarm__persistence_s", SAME) for cmd in ("log", "fleet")],
+    *[(cmd, "false_alarm_rate", FlightFDD, "calibrator__false_alarm_rate", lambda v: "none" if v is None else f"{v:g}")
       for cmd in ("log", "fleet")],
-    *[(cmd, "slow_s", FlightFDD, "slow_s", lambda v: 0.0 if v is None else v) for cmd in ("log", "fleet")],
+    *[(cmd, "slow_s", FlightFDD, "alarm__slow_s", lambda v: 0.0 if v is None else v) for cmd in ("log", "fleet")],
     ("live", "timeout", mavlink_samples, "timeout", SAME),
     ("live", "setpoint_wait", mavlink_samples, "setpoint_wait_s", SAME),
     ("replay", "speed", send_flight, "speed", SAME),
@@ -55,6 +58,10 @@ MIRRORS = [
     ("fit", "contribution", Namer, "contribution", SAME),
     ("fit", "settle", RunWindow, "settle", SAME),
     ("fit", "centering", DoubleGranularityFDD, "centering", SAME),
+    ("fit", "decimate", RunWindow, "decimate", str),
+    ("fit", "false_alarm_rate", Calibrator, "false_alarm_rate", lambda v: "none" if v is None else f"{v:g}"),
+    *[("evaluate", opt, evaluate, opt, SAME) for opt in ("runs", "seeds", "workers")],
+    ("evaluate", "false_alarm_rate", evaluate, "false_alarm_rate", lambda v: "none" if v is None else f"{v:g}"),
 ]
 
 
@@ -63,6 +70,8 @@ def _option(command: str, name: str) -> click.Option:
 
 
 def _library_default(target, name):
+    if "__" in name:  # a part's parameter: the part the estimator builds by default
+        return target().get_params(deep=True)[name]
     return inspect.signature(target).parameters[name].default
 
 
@@ -92,7 +101,7 @@ def test_a_command_without_options_builds_the_default_flight_model(command):
     _, options, segment = _settings(dict(ctx.params))
     default = FlightFDD()
     assert {k: v for k, v in options.items() if k != "segment"} == {
-        k: getattr(default, k) for k in options if k != "segment"}
+        k: default.get_params(deep=True)[k] for k in options if k != "segment"}
     # FlightFDD(segment=None) selects with `select_segment`'s thresholds: the options' defaults are those
     assert default.segment is None
     for key, value in segment.items():
@@ -105,7 +114,29 @@ def test_help_shows_the_librarys_defaults():
     out = CliRunner().invoke(main, ["simulate", "--help"]).output
     assert f"[default: {', '.join(_library_default(make_dataset, 'faults'))}]" in " ".join(out.split())
     out = " ".join(CliRunner().invoke(main, ["log", "--help"]).output.split())
-    assert f"[default: {FlightFDD().persistence_s}]" in out
+    assert f"[default: {FlightFDD().alarm.persistence_s}]" in out
+
+
+def test_the_estimators_defaults_are_fits(tmp_path):
+    """`DoubleGranularityFDD().fit(data)` on 500 Hz data does what `quadfdd fit data` does: decimated to 50 Hz
+    after the residuals, the same limits (the plain 99 % ones scaled by the same calibration)."""
+    from click.testing import CliRunner
+
+    from quadfdd.io.dataset import read_frame
+
+    data = tmp_path / "h.csv"
+    runner = CliRunner()
+    assert runner.invoke(main, ["simulate", "--healthy-runs", "6", "--runs", "0", "--samples", "600", "--out",
+                                str(data)]).exit_code == 0
+    out = runner.invoke(main, ["fit", str(data), "--out", str(tmp_path / "m.zip")])
+    assert out.exit_code == 0, out.output
+    cli = DoubleGranularityFDD.load(tmp_path / "m.zip")
+    lib = DoubleGranularityFDD().fit(read_frame(data))
+    assert lib.decimate_ == cli.decimate_ == 10 and lib.variables_ == cli.variables_
+    for stage, mon in cli.monitors_.items():
+        assert (lib.monitors_[stage].t2_limit_, lib.monitors_[stage].spe_limit_) == pytest.approx(
+            (mon.t2_limit_, mon.spe_limit_), rel=1e-12), stage
+    assert lib.calibration_ == cli.calibration_
 
 
 @pytest.mark.parametrize(("command", "option"), [m[:2] for m in MIRRORS], ids=[f"{c}--{o}" for c, o, *_ in MIRRORS])
@@ -125,4 +156,5 @@ def test_source_default_says_unknown_for_a_default_it_cannot_read():
     assert source_default("quadfdd.diagnosis.flight:FlightFDD", "no_such_parameter") is UNKNOWN
     assert source_default("quadfdd.diagnosis.flight:NoSuchClass", "x") is UNKNOWN
     assert source_default("click:Option", "default") is UNKNOWN  # not quadfdd's: left to the import
-    assert str(Default("quadfdd.diagnosis.flight:FlightFDD", "persistence_s")) == str(FlightFDD().persistence_s)
+    assert str(Default("quadfdd.diagnosis.flight:FlightFDD", "alarm__persistence_s")) == str(FlightFDD().alarm.persistence_s)
+    assert source_default("quadfdd.diagnosis.flight:FlightFDD", "alarm__no_such_parameter") is UNKNOWN

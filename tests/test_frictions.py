@@ -13,6 +13,7 @@ from click.testing import CliRunner
 
 import flight_sim as fs
 from quadfdd.cli import main
+from result_schema import valid
 from shared_data import DATA
 
 
@@ -73,7 +74,9 @@ def test_a_real_ardupilot_log_exports_and_fits(tmp_path):
     pytest.importorskip("pymavlink")
     folder = DATA / "ardupilot_cutprop"
     text, runs = _export_fit_diagnose(tmp_path, folder / "hover_good_prop_1.BIN", folder / "hover_25mm_cut_1.BIN")
-    assert "data at 10 Hz, every sample kept (10 Hz)" in text and "motor (effectiveness, 4 variables" in text
+    # the motor stage: the trim ratios and, as the healthy allocation model with the motor lag explains at
+    # least MIN_R2 of this log's angular acceleration, the effectiveness losses too (4 + 4 variables)
+    assert "data at 10 Hz, every sample kept (10 Hz)" in text and "motor (effectiveness, 8 variables" in text
     assert "note: stage 'rotor' is absent" in text and "--log-rate" not in text
     # one exported log is one run: the run-level budget cannot be calibrated, and the verdict says so
     assert runs[0]["status"] == "inconclusive" and "calibrated" in runs[0]["reason"]
@@ -154,8 +157,8 @@ def test_fleet_takes_shell_expanded_paths_and_brace_patterns(tmp_path, logs):
     braces = run("fleet", folder / "{faulty,healthy,other}.ulg", "--model", model, "--serial", "--json")
     for out in (expanded, braces):
         assert out.exit_code == 0, out.output
-        assert json.loads(out.stdout)["scores"] == json.loads(quoted.stdout)["scores"]
-    assert len(json.loads(braces.stdout)["scores"]) == 3
+        assert json.loads(out.stdout)["logs"] == valid(quoted.stdout)["logs"]
+    assert len(json.loads(braces.stdout)["logs"]) == 3
     table = run("fleet", folder / "{faulty,other}.ulg", "--model", model, "--serial")
     assert table.stdout.rstrip().endswith("2 scored, 0 not scored (serial)"), table.stdout
     missing = run("fleet", folder / "{nothing,none}.ulg", "--model", model, "--serial")

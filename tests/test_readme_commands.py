@@ -14,7 +14,6 @@ documented ``quadfdd replay`` (a process too) on a free port of 127.0.0.1 instea
 
 from __future__ import annotations
 
-import json
 import os
 import re
 import shlex
@@ -22,10 +21,12 @@ from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
+from scipy import stats
 
 import flight_sim as fs
 from quadfdd.cli import main
 from quadfdd.report.check import check_page, render_problems
+from result_schema import valid
 from shared_data import DATA
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -192,9 +193,14 @@ def scenario_reproduce(workdir):
     out = invoke(args).stdout
     assert "report: report/index.html" in out and "over seeds 0..1" in out
     lines = out.splitlines()
-    rows = lines[lines.index(next(line for line in lines if line.startswith("over seeds"))) + 2:]
-    summary = json.loads((workdir / "report" / "summary.json").read_text())
+    assert max(map(len, lines)) <= 100  # the terminal's tables fit 100 columns (every column with --wide)
+    rows = lines[lines.index(next(line for line in lines if line.startswith("over seeds"))) + 2:-1]
+    summary = valid(workdir / "report" / "summary.json")
     assert {"settings", "results"} <= set(summary)
+    # the table printed over seeds is the summary's and the page's
+    assert [(r["variant"], r["group"], r["seeds"]) for r in summary["over_seeds"]] == [
+        (line.split()[0], line.split()[1], 2) for line in rows]
+    assert "Over seeds 0..1" in (workdir / "report" / "index.html").read_text()
     # one row per fine-level variant and group (healthy, A, B), over the two seeds
     variants = list(summary["results"])
     assert len(rows) == 3 * len(variants) and [line.split()[0] for line in rows[::3]] == variants
@@ -205,16 +211,45 @@ def scenario_reproduce(workdir):
 def scenario_chain(workdir):
     for args in _runs("chain"):
         result = invoke(args)
-    runs = json.loads(result.stdout)["runs"]
+    runs = valid(result.stdout)["runs"]
     assert len(runs) == 6 and {r["label"] for r in runs} == {"A", "rotor:3"}
+    assert "t" not in runs[0] and "t2" not in runs[0]["stages"]["detection"]  # series only with --series
+    assert valid(workdir / "diag" / "diagnoses.json")["runs"] == runs
     assert_page_reads(workdir / "diag" / "index.html")
+
+
+def _table_rows(lines: list[str], headers: list[str]) -> list[dict]:
+    """The rows of the first table of a command's output, by those of its column `headers` it shows (a header
+    may hold spaces; cells may be blank)."""
+    headers = [h for h in headers if h in lines[0]]
+    starts = [lines[0].index(h) for h in headers]
+    rows = []
+    for line in lines[1:]:
+        if not line.strip():
+            break
+        cells = [line[a:b].strip() for a, b in zip(starts, [*starts[1:], None])]
+        rows.append(dict(zip(headers, cells)))
+    return rows
 
 
 def scenario_evaluate(workdir):
     table, as_json = (invoke(args).stdout for args in _runs("evaluate"))
-    assert "false alarms" in table.splitlines()[0] or "false" in table
-    doc = json.loads(as_json)
-    assert doc["command"] == "evaluate" and doc["rows"]
+    lines = table.splitlines()
+    assert max(map(len, lines)) <= 100  # the terminal's tables fit 100 columns (every column with --wide)
+    rows = _table_rows(lines, ["method", "detection", "delay", "channel (chance)", "type", "components",
+                               "false alarms [95 %]"])
+    assert {"paper", "residual", "single-pca", "prior-residual"} <= {r["method"] for r in rows}
+    n = 2  # healthy runs: --healthy-runs 2, one seed
+    for row in rows:  # k of n healthy runs alarmed, and its exact interval from the beta quantiles (in %)
+        rate, lo, hi = (int(v) / 100 for v in re.fullmatch(r"(\d+) % \[(\d+), (\d+)\]",
+                                                            row["false alarms [95 %]"]).groups())
+        k = round(rate * n)
+        assert abs(rate - k / n) <= 0.005, row
+        assert abs(lo - (stats.beta.ppf(0.025, k, n - k + 1) if k else 0.0)) <= 0.006, row
+        assert abs(hi - (stats.beta.ppf(0.975, k + 1, n - k) if k < n else 1.0)) <= 0.006, row
+    doc = valid(as_json)
+    assert doc["command"] == "evaluate" and doc["results"]["rows"]
+    assert valid(workdir / "evaluation" / "evaluation.json")["results"]["rows"] == doc["results"]["rows"]
     assert_page_reads(workdir / "evaluation" / "index.html")
 
 
@@ -242,9 +277,11 @@ def scenario_logs(workdir):
     assert _verdict_lines(outputs["log", 0]) == ["flight.ulg"]
     assert (workdir / "model.zip").is_file()
     fleet = outputs["fleet", 2].splitlines()
-    assert [line.split()[0] for line in fleet[1:3]] == ["x.ulg", "flight.ulg"]  # sorted by path: logs/a/x.ulg first and "2 scored, 0 not scored" in fleet[-1]
+    # sorted by path: logs/a/x.ulg first; both scored
+    assert [line.split()[0] for line in fleet[1:3]] == ["x.ulg", "flight.ulg"]
+    assert fleet[-1].startswith("2 scored, 0 not scored"), fleet[-1]
     as_json = invoke(["log", "flight.ulg", "--json"]).stdout
-    assert json.loads(as_json)["logs"][0]["source"] == "flight.ulg"
+    assert valid(as_json)["logs"][0]["source"] == "flight.ulg"
 
 
 def scenario_bin(workdir):
@@ -261,9 +298,10 @@ def scenario_bin(workdir):
     log, fleet = (invoke(args).stdout for args in _runs("bin"))
     assert _verdict_lines(log) == ["a.BIN", "b.BIN"]
     assert_page_reads(workdir / "rep" / "index.html")
-    doc = json.loads(fleet)
-    assert doc["command"] == "fleet" and [s["source"] for s in doc["scores"]] == ["hover_25mm_cut_1.BIN",
-                                                                                  "hover_good_prop_2.BIN"]
+    assert [s["source"] for s in valid(workdir / "rep" / "scores.json")["logs"]] == ["a.BIN", "b.BIN"]
+    doc = valid(fleet)
+    assert doc["command"] == "fleet" and [s["source"] for s in doc["logs"]] == ["hover_25mm_cut_1.BIN",
+                                                                                "hover_good_prop_2.BIN"]
 
 
 def scenario_export(workdir):
@@ -291,7 +329,7 @@ def scenario_stream(workdir):
     (replay,) = [a for a in runs if a[0] == "replay" and a[2].startswith("udpout:")]
     for args in (a for a in runs if a not in lives and a != replay):
         out = invoke(args).stdout
-    events = [json.loads(line) for line in out.splitlines()]
+    events = [valid(line) for line in out.splitlines()]
     assert events[-1]["kind"] == "summary" and events[-1]["samples"] == 1501 and events[-1]["stream"]["lost"] == 0
     assert any(e["kind"] == "verdict" for e in events)
     for live in lives:

@@ -10,9 +10,9 @@ import click
 from quadfdd import progress as show
 from quadfdd.cli.defaults import Default
 from quadfdd.cli.logs import log_selection, read_options_decorator, segment_options, segment_thresholds
-from quadfdd.cli.table import print_table
+from quadfdd.cli.table import print_table, table_width, wide_option
 from quadfdd.cli.values import FiniteFloat
-from quadfdd.jsonutil import dumps
+from quadfdd.jsonutil import dumps, error_entry
 
 #: the estimator and functions whose parameters the options set (their defaults are the options')
 FLIGHT_FDD = "quadfdd.diagnosis.flight:FlightFDD"
@@ -39,17 +39,17 @@ def _model_options(command):
                      show_default=True,
                      help="auto: angle − setpoint where logged; raw: absolute angles (heading high-passed)."),
         click.option("--persistence-s", "persistence_s", type=FiniteFloat(min=0, min_open=True),
-                     default=Default(FLIGHT_FDD, "persistence_s"), show_default=True,
+                     default=Default(FLIGHT_FDD, "alarm__persistence_s"), show_default=True,
                      help="Seconds (at least 2 samples) over a limit that make an alarm."),
         click.option("--false-alarm-rate", "false_alarm_rate", type=str,
-                     default=Default(FLIGHT_FDD, "false_alarm_rate", _budget_text), show_default=True,
+                     default=Default(FLIGHT_FDD, "calibrator__false_alarm_rate", _budget_text), show_default=True,
                      help="False alarms per flight-minute the verdict may make, calibrated on the healthy "
                           "training flight (at least 30 s of steady flight); 'none' keeps the plain limits."),
         click.option("--keep-unusual", "keep_unusual", is_flag=True,
                      help="Keep a --train flight that the other training flights call unusual in the model and "
                           "its limits (default: it is named in the notes and left out)."),
         click.option("--slow-s", "slow_s", type=FiniteFloat(min=0),
-                     default=Default(FLIGHT_FDD, "slow_s", lambda s: 0.0 if s is None else s), show_default=True,
+                     default=Default(FLIGHT_FDD, "alarm__slow_s", lambda s: 0.0 if s is None else s), show_default=True,
                      help="Window (s) of the slow detection, a trailing mean of the detection statistic with "
                           "its own calibrated limit, for small persistent shifts; 0 turns it off."),
     ]):
@@ -58,7 +58,8 @@ def _model_options(command):
 
 
 def _settings(kw) -> tuple[dict, dict, dict]:
-    """(read options, FlightFDD options, segment thresholds) from the shared command-line options."""
+    """(read options, FlightFDD parameters (``part__name`` for a part's, as `set_params` takes them), segment
+    thresholds) from the shared command-line options."""
     from quadfdd.diagnosis.flight import read_options
 
     seg = segment_thresholds(kw.pop("min_throttle"), kw.pop("max_tilt_deg"), kw.pop("max_rate"),
@@ -66,9 +67,9 @@ def _settings(kw) -> tuple[dict, dict, dict]:
     read = {**read_options(kw.pop("rate_hz"), kw.pop("airframe"), kw.pop("battery_voltage")), **log_selection(kw)}
     from quadfdd.cli.pipeline import parse_budget
 
-    options = {"angles": kw.pop("angles"), "persistence_s": kw.pop("persistence_s"), "segment": seg,
-               "false_alarm_rate": parse_budget(kw.pop("false_alarm_rate")), "slow_s": kw.pop("slow_s") or None,
-               "keep_unusual": bool(kw.pop("keep_unusual"))}
+    options = {"angles": kw.pop("angles"), "segment": seg, "alarm__persistence_s": kw.pop("persistence_s"),
+               "calibrator__false_alarm_rate": parse_budget(kw.pop("false_alarm_rate")),
+               "alarm__slow_s": kw.pop("slow_s") or None, "keep_unusual": bool(kw.pop("keep_unusual"))}
     return read, options, seg
 
 
@@ -89,7 +90,7 @@ def _fitted_model(train, model_path, read, options, onset_margin=None):
 
 
 def fit_healthy(logs, options, onset_margin=None):
-    """`FlightFDD(**options)` fitted on `logs`, a labelled log (a fault onset in it) on its flight up to
+    """``FlightFDD().set_params(**options)`` fitted on `logs`, a labelled log (a fault onset in it) on its flight up to
     `onset_margin` s (default `FlightLog.before_onset`'s) before the onset; the model's notes say which."""
     from quadfdd.diagnosis.flight import FlightFDD
 
@@ -103,7 +104,7 @@ def fit_healthy(logs, options, onset_margin=None):
         healthy.append(log.before_onset(onset_margin))
         notes.append(f"training log {log.meta['source']}: labelled fault onset at {onset:.3f} s; trained on its "
                      f"flight before {onset - onset_margin:.3f} s (onset margin {onset_margin:g} s)")
-    model = FlightFDD(**options).fit(healthy)
+    model = FlightFDD().set_params(**options).fit(healthy)
     model.notes_ = notes + list(model.notes_)
     return model
 
@@ -138,7 +139,8 @@ def expand_train(patterns) -> list[str]:
               show_default=True, help="A labelled --train log (a fault onset in it) trains on its flight up to "
                                       "this many seconds before the onset.")
 @click.option("--json", "as_json", is_flag=True,
-              help="Print one JSON document: an entry per log given, a score or status 'not scored' and its reason.")
+              help="Print one JSON document: the scored logs under 'logs', each log not scored under 'errors' "
+                   "with its reason.")
 @show.verbosity_options
 def log_command(files, train, train_seconds, model_path, report_dir, save_path, force, onset_margin, as_json, **kw):
     """Score flight logs (.ulg, .bin, .tlog): detection, false alarms before a labelled onset, delay, verdict.
@@ -147,6 +149,7 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
     scored; the command then exits 1, after the results.
     """
     from quadfdd.diagnosis.flight import diagnose_log
+    from quadfdd.diagnosis.notes import grouped
     from quadfdd.errors import UsageError
     from quadfdd.io.output import check_output, check_report_folder
 
@@ -159,25 +162,28 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
         check_report_folder(report_dir, inputs=[*files, *expand_train(train), model_path, save_path])
     read, options, _ = _settings(kw)
     model = _fitted_model(train, model_path, read, options, onset_margin)
-    scores, errors, entries = [], {}, []
+    scores, errors = [], {}
     for k, p in enumerate(files, 1):
         show.step(f"scoring {p} ({k} of {len(files)})")
         try:
             scores.append(diagnose_log(p, model, train_seconds, read=read, **options))
-            entries.append(scores[-1].to_dict())
         except Exception as exc:  # noqa: BLE001 - one log's failure must not cost the others' results
             if len(files) == 1:
                 raise _naming(p, exc) from None
             errors[p] = _reason(p, exc)
-            entries.append({"source": Path(p).name, "path": str(p), "status": "not scored", "reason": errors[p]})
     if save_path:
         model.save(save_path)
         click.echo(f"model saved: {save_path}", err=True)
     if as_json:
-        click.echo(dumps("log", entries, key="logs"))
+        click.echo(dumps("log", [s.to_dict() for s in scores], key="logs",
+                         errors=[error_entry(path, why) for path, why in errors.items()]))
     else:
         for s in scores:
-            click.echo(f"{s.source}: {s.verdict}")
+            if model is None and _uncalibrated(s):  # first contact: say what a calibrated verdict needs
+                click.echo(f"{s.source}: inconclusive: the false-alarm budget cannot be calibrated on {s.train}"
+                           + _training_advice())
+            else:
+                click.echo(f"{s.source}: {s.verdict}")
             click.echo(f"  trained on {s.train}; scored {s.scored_from_s:.2f}..{s.scored_to_s:.2f} s "
                        f"({s.n_scored} samples); stages {', '.join(s.stages)}")
             if s.onset_s is not None:
@@ -185,10 +191,12 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
                 share = "n/a" if s.pre_onset_alarm_share is None else f"{s.pre_onset_alarm_share:.3f}"
                 click.echo(f"  fault onset {s.onset_s:.3f} s: {delay}; share of samples alarmed before it {share}")
             click.echo(f"  first alarm: {'none' if s.first_alarm_s is None else f'{s.first_alarm_s:.2f} s'}"
-                       + (f" ({s.first_rule} rule)" if s.first_rule else "") + f"; alarm rate {s.alarm_rate:.3f}; "
+                       + (f" ({s.first_rule} rule)" if s.first_rule else "") + f"; {_episodes(s)}; "
                        f"{100 * s.outside_share:.0f} % of the airborne samples outside the model's envelope")
-            for n in s.notes:
-                click.echo(f"  note: {n}")
+            for group, notes in grouped(s.notes):  # data, training, calibration, stages: always in this order
+                click.echo(f"  about the {group}:")
+                for n in notes:
+                    click.echo(f"    note: {n}")
             for line in s.evidence:
                 show.detail(f"  {line}")
         for path, err in errors.items():
@@ -201,6 +209,30 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
     if errors:  # as `fleet`: a run in which a log failed is a failed run, its results printed first
         click.echo(f"Error: {len(errors)} of {len(files)} log(s) not scored", err=True)
         sys.exit(1)
+
+
+def _episodes(score) -> str:
+    """'2 alarm episodes (1.5 per flight-minute)', every rule's, the loss of control too: a count that
+    cannot read as "no alarm" beside a fault (the detection stage's share of samples can be 0 then)."""
+    from quadfdd.cli.values import count
+
+    lost = " and the loss of control" if score.loss_of_control and not any(
+        e.get("rule") == "loss of control" for e in score.episodes) else ""
+    return f"{count(len(score.episodes), 'alarm episode')}{lost} ({score.alarms_per_minute:.2f} per flight-minute)"
+
+
+def _uncalibrated(score) -> bool:
+    """Whether the verdict is inconclusive because the budget could not be calibrated."""
+    return score.status == "inconclusive" and (score.calibration or {}).get("status") == "inconclusive"
+
+
+def _training_advice() -> str:
+    """What a log scored on its own first seconds needs for a calibrated verdict: healthy flights to train on."""
+    from quadfdd.diagnosis.calibration import MIN_GROUPS
+
+    need = MIN_GROUPS * Default(FLIGHT_FDD, "calibrator__block_s")()
+    return (f"; give --train with healthy flights of this vehicle, at least {need / 60:g} min ({need:g} s) of "
+            "steady flight in all")
 
 
 def _distinct(files) -> tuple:
@@ -243,18 +275,19 @@ def _naming(path, exc):
 @segment_options
 @click.option("--scheduler", default=None,
               help="Dask scheduler address (tcp://HOST:PORT), or 'local' for a LocalCluster (the default when "
-                   "dask.distributed is installed).")
+                   "dask.distributed is installed and the work pays for it: the first log is timed, see the README).")
 @click.option("--serial", is_flag=True, help="Score in this process, one log after the other.")
 @click.option("--workers", default=Default("quadfdd.diagnosis.fleet:diagnose_fleet", "workers"), show_default=True,
               type=int, help="Workers of a local cluster.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON document instead of the table.")
+@wide_option
 @show.verbosity_options
-def fleet_command(patterns, train, train_seconds, model_path, scheduler, serial, workers, as_json, **kw):
+def fleet_command(patterns, train, train_seconds, model_path, scheduler, serial, workers, as_json, wide, **kw):
     """Score every log the PATTERNS match (files, or globs with ** and {a,b}), on Dask or serially; print a table.
 
     Exits 1 when any log could not be scored (each is listed with its reason), after the results.
     """
-    from quadfdd.diagnosis.fleet import diagnose_fleet, expand_logs
+    from quadfdd.diagnosis.fleet import diagnose_fleet, diagnose_fleet_measured, expand_logs
     from quadfdd.errors import QuadfddError, UsageError
 
     if scheduler and serial:
@@ -264,27 +297,34 @@ def fleet_command(patterns, train, train_seconds, model_path, scheduler, serial,
     paths = expand_logs(patterns)
     read, options, _ = _settings(kw)
     model = _fitted_model(train, model_path, read, options)
-    client, executor = None, "serial"
-    if not serial:
-        from quadfdd.parallel import dask_client
+    from quadfdd.parallel import dask_client
 
+    def local_cluster():  # None when none can start (dask.distributed missing): the rest is scored serially
         try:
-            client = executor = dask_client(scheduler or "local", workers=workers)
+            return dask_client("local", workers=workers)
         except QuadfddError as exc:
-            if scheduler:
-                raise
             click.echo(f"note: {exc}; scoring serially", err=True)
-    try:
-        with show.bar(len(paths), f"scoring {len(paths)} log(s)") as update:
-            result = diagnose_fleet(paths, model, train_seconds, read=read, executor=executor, workers=workers,
-                                 progress=update, **options)
-    finally:
-        if client is not None:
-            client.close()
+            return None
+
+    with show.bar(len(paths), f"scoring {len(paths)} log(s)") as update:
+        if serial or scheduler:
+            client = dask_client(scheduler, workers=workers) if scheduler else None
+            try:
+                result = diagnose_fleet(paths, model, train_seconds, read=read, executor=client or "serial",
+                                        workers=workers, progress=update, **options)
+            finally:
+                if client is not None:
+                    client.close()
+        else:  # the executor the work calls for, measured on the first log
+            result, why = diagnose_fleet_measured(paths, model, train_seconds, read=read, workers=workers,
+                                                  progress=update, start_cluster=local_cluster, **options)
+            click.echo(f"note: scored on {why}", err=True)
     if as_json:
         click.echo(dumps("fleet", result.to_dict()))
     else:
-        print_table(result.rows())
+        from quadfdd.report.flight import SUMMARY_HEADERS, SUMMARY_NARROW
+
+        print_table(result.rows(), None if wide else SUMMARY_NARROW, headers=SUMMARY_HEADERS, width=table_width(wide))
         for path, err in result.errors.items():
             click.echo(f"not scored: {_named(path, err)}")
         click.echo()

@@ -12,6 +12,7 @@ import glob as _glob
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from quadfdd.diagnosis.display import Display
 from quadfdd.diagnosis.flight import SELF_TRAIN_S
 from quadfdd.errors import QuadfddError, UsageError
 
@@ -102,8 +103,8 @@ def expand_braces(pattern: str) -> list[str]:
     return [pattern]
 
 
-@dataclass
-class FleetResult:
+@dataclass(repr=False)
+class FleetResult(Display):
     """Per-log results of a fleet run.
 
     Attributes
@@ -125,13 +126,29 @@ class FleetResult:
 
         return [summary_row(s) for s in self.scores]
 
+    def summary(self) -> dict:
+        return {"scored": len(self.scores), "not scored": len(self.errors), "executor": self.executor}
+
+    def to_frame(self):
+        """One row per scored log (the columns of `rows`)."""
+        import pandas as pd
+
+        return pd.DataFrame(self.rows())
+
+    def _html_frame(self):
+        return self.to_frame()
+
     @property
     def ok(self) -> bool:
         """True when every log was scored (and there was at least one)."""
         return bool(self.scores) and not self.errors
 
     def to_dict(self) -> dict:
-        return {"executor": self.executor, "scores": self.scores, "errors": self.errors}
+        """The scored logs under ``logs``, the others under ``errors`` (`quadfdd.jsonutil.error_entry`)."""
+        from quadfdd.jsonutil import error_entry
+
+        return {"executor": self.executor, "logs": self.scores,
+                "errors": [error_entry(path, why) for path, why in self.errors.items()]}
 
 
 def diagnose_fleet(paths, model=None, train_seconds: float = SELF_TRAIN_S, *, read=None, executor="serial",
@@ -152,6 +169,49 @@ def diagnose_fleet(paths, model=None, train_seconds: float = SELF_TRAIN_S, *, re
     scores = [r for r in results if "error" not in r]
     errors = {r["path"]: r["error"] for r in results if "error" in r}
     return FleetResult(scores, errors, executor_name(executor))
+
+
+#: a local Dask cluster pays when the serial work left after the first log exceeds this (s): its start, each
+#: worker's imports and the logs and model shipped cost a fixed time that two workers win back only on long
+#: serial work (`benchmarks/fleet_executor.py` measures it; the README's fleet table)
+DASK_PAYS_S = 120.0
+
+
+def choose_fleet_executor(n_left: int, seconds_per_log: float, workers: int, cpus: int | None = None) -> tuple[str, str]:
+    """``("serial" | "dask", why)`` for the logs left after the first, from the time the first one took."""
+    from quadfdd.threads import usable_cores
+
+    cpus = usable_cores() if cpus is None else cpus
+    work = n_left * seconds_per_log
+    if min(workers, cpus) < 2:
+        return "serial", f"serial (1 worker or 1 usable core: {cpus} core(s), {workers} worker(s))"
+    if work <= DASK_PAYS_S:
+        return "serial", (f"serial ({n_left} more log(s) of about {seconds_per_log:.1f} s: {work:.0f} s of work, "
+                          f"below the {DASK_PAYS_S:g} s a local Dask cluster needs to pay)")
+    return "dask", f"a local Dask cluster ({n_left} more log(s) of about {seconds_per_log:.1f} s: {work:.0f} s of work)"
+
+
+def diagnose_fleet_measured(paths, model=None, train_seconds: float = SELF_TRAIN_S, *, read=None, workers: int = 2,
+                            progress=None, start_cluster=None, **options) -> tuple[FleetResult, str]:
+    """`diagnose_fleet` on the executor the work calls for: the first log is scored serially and timed,
+    and the others go to ``start_cluster()`` (a dask.distributed Client, closed here) only when
+    `choose_fleet_executor` says a cluster pays. Returns the result and why that executor; the
+    results are the same either way (a job depends on the job alone)."""
+    import time
+
+    t0 = time.perf_counter()
+    first = diagnose_fleet(paths[:1], model, train_seconds, read=read, executor="serial", progress=progress, **options)
+    kind, why = choose_fleet_executor(len(paths) - 1, time.perf_counter() - t0, workers)
+    client = start_cluster() if kind == "dask" and start_cluster is not None and len(paths) > 1 else None
+    if kind == "dask" and client is None:
+        kind, why = "serial", why.replace("a local Dask cluster", "serial: no cluster could start")
+    try:
+        rest = diagnose_fleet(paths[1:], model, train_seconds, read=read, executor=client or "serial",
+                              workers=workers, progress=progress, **options)
+    finally:
+        if client is not None:
+            client.close()
+    return FleetResult(first.scores + rest.scores, {**first.errors, **rest.errors}, rest.executor), why
 
 
 def executor_name(executor) -> str:

@@ -30,7 +30,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from quadfdd.errors import NotFittedError, QuadfddError
+from quadfdd.diagnosis.rules import first_persistent
+from quadfdd.errors import QuadfddError
+from quadfdd.estimator import check_is_fitted
+from quadfdd.io.dataset import sample_period
 
 #: share of the flight's time span, centred, that the trim rule reads ("the middle of the flight")
 MIDDLE_SHARE = 0.5
@@ -141,6 +144,9 @@ class TrimRule:
     n_flights_, n_blocks_ : int
     """
 
+    _fitted_attribute = "mean_"
+    _fit_hint = "call fit(healthy_flights) first"
+
     def __init__(self, k=None, block_s=TRIM_BLOCK_S, min_k=TRIM_MIN_K, middle=MIDDLE_SHARE, sided="both"):
         self.k = k
         self.block_s = block_s
@@ -182,8 +188,7 @@ class TrimRule:
     def diagnose(self, t, commands, middle=None) -> TrimResult:
         """The rule on one flight (its middle, or the centred share `middle` of it); the motors out of
         the band, furthest first (1-based)."""
-        if not hasattr(self, "mean_"):
-            raise NotFittedError("TrimRule is not fitted: call fit(healthy_flights) first")
+        check_is_fitted(self)
         ratios = trim_ratios(self._middle(t, commands, middle)[1])
         if ratios.size != self.mean_.size:
             raise QuadfddError(f"the flight has {ratios.size} motors, the healthy flights {self.mean_.size}")
@@ -204,14 +209,10 @@ def first_held(t, condition, hold_s: float) -> int | None:
     t, cond = np.asarray(t, dtype=float), np.asarray(condition, dtype=bool)
     if t.size == 0:
         return None
-    dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
+    dt = sample_period(t) or 1.0
     need = max(1, int(np.ceil(hold_s / dt - 1e-9)))
-    run = 0
-    for i, c in enumerate(cond):
-        run = run + 1 if c else 0
-        if run >= need:
-            return i
-    return None
+    start = first_persistent(cond, need)  # the persistence rule's first stretch; held at its last sample
+    return None if start is None else start + need - 1
 
 
 def filtered_outputs(t, outputs, tau_s: float = MOTOR_FILTER_S) -> np.ndarray:

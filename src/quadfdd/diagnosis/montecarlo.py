@@ -28,6 +28,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import pandas as pd
 
+from quadfdd.diagnosis.display import Display
 from quadfdd.diagnosis.methods import DEFAULT_METHODS, METHOD_NOTES, METHODS, MODES, make_method  # noqa: F401
 from quadfdd.diagnosis.metrics import (
     group_rates,
@@ -253,8 +254,8 @@ def _map_counted(groups, workers: int, progress) -> list:
 
 
 # ------------------------------------------------------------------------------ result
-@dataclass
-class EvaluationResult:
+@dataclass(repr=False)
+class EvaluationResult(Display):
     """Rates of every method on every fault class and severity.
 
     Attributes
@@ -280,6 +281,14 @@ class EvaluationResult:
     def to_frame(self, pooled: bool = False) -> pd.DataFrame:
         """The rows (or the rows pooled over severities) as a DataFrame."""
         return pd.DataFrame(self.pooled() if pooled else self.rows)
+
+    def summary(self) -> dict:
+        s = self.settings
+        return {"methods": ", ".join(s["methods"]), "faults": len(s["faults"]), "seeds": s["n_seeds"],
+                "rows": len(self.rows), "elapsed_s": self.elapsed_s, "executor": self.executor}
+
+    def _html_frame(self):
+        return pd.DataFrame(self.headline())
 
     def pooled(self) -> list[dict]:
         """One row per method × fault class, runs of every severity pooled."""
@@ -315,13 +324,14 @@ class EvaluationResult:
         return self.settings["truths"][fault]
 
     def to_dict(self, runs: bool = False) -> dict:
-        """A JSON-able dict: settings, rows, pooled rows, headline (and the run records if `runs`)."""
-        d = {"settings": self.settings, "method_notes": {m: METHOD_NOTES[m] for m in self.settings["methods"]},
-             "headline": self.headline(), "pooled": self.pooled(), "rows": self.rows, "elapsed_s": self.elapsed_s,
-             "executor": self.executor}
+        """A JSON-able dict: settings, method notes, and under ``results`` the headline, the pooled rows and
+        the rows per severity (and the run records if `runs`), as `quadfdd.jsonutil.envelope` publishes it."""
+        results = {"headline": self.headline(), "pooled": self.pooled(), "rows": self.rows}
         if runs:
-            d["runs"] = [{"method": m, "fault": f, "severity": s, "runs": r} for (m, f, s), r in self.records.items()]
-        return d
+            results["runs"] = [{"method": m, "fault": f, "severity": s, "runs": r}
+                               for (m, f, s), r in self.records.items()]
+        return {"settings": self.settings, "method_notes": {m: METHOD_NOTES[m] for m in self.settings["methods"]},
+                "results": results, "elapsed_s": self.elapsed_s, "executor": self.executor}
 
     def plot(self, metrics=("detection_rate", "channel_accuracy", "type_accuracy", "components_accuracy")):
         """Grouped bars of the pooled rates per fault class, one bar per method; returns the figure."""

@@ -83,9 +83,6 @@ def calibration_notes(fdd, healthy_s: float, n_logs: int, block_s: float) -> lis
         notes.append(f"{stage} stage absent: {why}")
     notes += [f"{stage} stage uses the {how} variables ({', '.join(fdd.variables_[stage])})"
               for stage, how in fdd.fine_used_.items()]
-    if "rotor" in fdd.monitors_:
-        notes.append("the rotor stage is not scored: its variables need the rotor speeds' history, which the "
-                     "causal scorer does not stream")
     return notes
 
 

@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import io
 import json
+import os
+import stat
 import zipfile
 import zlib
 from collections.abc import Mapping
@@ -34,17 +36,18 @@ import numpy as np
 from quadfdd import __version__
 from quadfdd.errors import QuadfddError, UsageError
 from quadfdd.io.bundle_format import FORMAT, FORMAT_VERSION
-from quadfdd.io.output import atomic_write
+from quadfdd.io.output import _what, atomic_write
 from quadfdd.jsonutil import json_default
 
 RESERVED_KEYS = ("format", "format_version", "kind", "kind_version", "quadfdd_version")
 #: the layout version of each kind's meta and arrays this quadfdd writes (files without one are layout 1),
 #: and what a user does with a file of an older layout. Layout 2: every part nested by `nest`; layout 3
 #: (the pipeline and the flight model that holds one): the pipeline's options by part, its decimation;
-#: layout 4: the detection monitor keeps its α-limits (the calibrated scale is the rules', not the monitor's).
+#: layout 4: the detection monitor keeps its α-limits (the calibrated scale is the rules', not the monitor's);
+#: layout 5 (the flight model): its options by part, as the pipeline's.
 KIND_VERSIONS = {
     "double-granularity-fdd": (4, "refit it with 'quadfdd fit'"),
-    "flight-fdd": (4, "refit it with 'quadfdd log --train HEALTHY --save MODEL'"),
+    "flight-fdd": (5, "refit it with 'quadfdd log --train HEALTHY --save MODEL'"),
     "hybrid-model": (2, "fit it again (HybridModel().fit(healthy).save(path))"),
     "pca-monitor": (1, "fit it again (PCAMonitor().fit(healthy).save(path))"),
 }
@@ -138,8 +141,14 @@ def load_bundle(path, kind: str) -> tuple[dict, dict[str, np.ndarray]]:
         layout this version does not read (`KIND_VERSIONS`).
     """
     path = Path(path)
-    if not path.is_file():
-        raise UsageError(f"no bundle at {path}: the file does not exist")
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        raise UsageError(f"no bundle at {path}: the file does not exist") from None
+    except OSError as exc:
+        raise UsageError(f"{path}: cannot read it ({exc.strerror or exc})") from None
+    if not stat.S_ISREG(mode):  # never opened: a FIFO would wait for a writer, a device never end
+        raise UsageError(f"{path} is {_what(mode)}, not a model file; give the .zip a quadfdd command saved")
     if not zipfile.is_zipfile(path):
         raise QuadfddError(f"{path} is not a quadfdd bundle (not a zip file)")
     try:
