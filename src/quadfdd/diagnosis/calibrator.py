@@ -14,7 +14,7 @@ import numpy as np
 from quadfdd import schema
 from quadfdd.diagnosis import between
 from quadfdd.diagnosis.calibration import MIN_GROUPS, UNITS, ar_calibrate, calibrate
-from quadfdd.diagnosis.motor_evidence import calibrate_motors
+from quadfdd.diagnosis.motor_evidence import calibrate_motors, motor_window
 from quadfdd.diagnosis.rules import monitor_ratio, persistent_peak, trailing_mean
 from quadfdd.estimator import Interval, Options, ParamsMixin
 from quadfdd.io.dataset import positions_in_runs, sample_period
@@ -173,11 +173,12 @@ class Calibrator(ParamsMixin):
         if out.get("status") != "calibrated" or "motor" not in out.get("rules", {}) or not out.get("slow_s"):
             return
         # the spread of the rule's own windows: blocks as long as its window, whatever `block_s`
-        groups, _ = Calibrator(unit="minute", block_s=float(out["slow_s"])).groups(raw)
+        window = float(motor_window(out["slow_s"]))
+        groups, _ = Calibrator(unit="minute", block_s=window).groups(raw)
         fl = np.zeros(len(raw)) if flights is None else np.asarray(flights)
         out["motors"] = {str(c): r for c, r in calibrate_motors(
             raw[fdd.variables_["motor"]].to_numpy(dtype=float), fdd.variables_["motor"], groups, fl,
-            float(out["budget_share"]), float(out["slow_s"])).items()}
+            float(out["budget_share"]), window).items()}
 
 
 def _logs(series: list) -> list:

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from quadfdd.diagnosis import rules
-from quadfdd.diagnosis.motor_evidence import own_explanation
+from quadfdd.diagnosis.motor_evidence import motor_window, own_explanation
 from quadfdd.diagnosis.rules import (
     ALARM,
     CLEAR,
@@ -124,7 +124,7 @@ class FlightRules:
         # stage's ratio against one limit
         self.motors: dict[int, MeanRule] = {}
         if has_motor and limits.motors and slow_s is not None:
-            self.motors = {c: MeanRule("motor", slow_s, lim, dt) for c, lim in limits.motors}
+            self.motors = {c: MeanRule("motor", motor_window(slow_s), lim, dt) for c, lim in limits.motors}
         elif has_motor and limits.motor is not None and slow_s is not None:
             self.means["motor"] = MeanRule("motor", slow_s, limits.motor, dt)
         self.motor_names = motor_names

@@ -44,6 +44,16 @@ DEPARTED_VARIABLES = 3
 SPREAD_BOUND = None
 
 
+#: window (s) of each motor's trailing mean loss; None: the slow rule's window (`benchmarks/flight_subsets.py
+#: --sensitivity` prints the verdicts of every training subset against it)
+MOTOR_WINDOW_S = None
+
+
+def motor_window(slow_s):
+    """The window (s) of the motor rule: `MOTOR_WINDOW_S`, or the slow rule's `slow_s`."""
+    return slow_s if MOTOR_WINDOW_S is None or slow_s is None else float(MOTOR_WINDOW_S)
+
+
 def motor_groups(names) -> dict[int, list[int]]:
     """Motor -> the indices of its variables among the motor stage's `names`."""
     out: dict[int, list[int]] = {}

@@ -49,7 +49,7 @@ from quadfdd.diagnosis.episodes import STAGE_OF_RULE, FlightRules, RuleEvent
 from quadfdd.diagnosis.explain import SATURATION_WINDOW_S
 from quadfdd.diagnosis.explainer import Explainer, RecentSamples
 from quadfdd.diagnosis.judge import judge, loss_of_control, lost_control
-from quadfdd.diagnosis.motor_evidence import motor_groups, name_motors, own_evidence
+from quadfdd.diagnosis.motor_evidence import motor_groups, motor_window, name_motors, own_evidence
 from quadfdd.diagnosis.rules import monitor_ratio
 from quadfdd.diagnosis.verdict import Counts, Episode, LossOfControl, ScorerEvent, Verdict
 from quadfdd.errors import QuadfddError
@@ -348,7 +348,7 @@ class FlightScorer:
         self.events += self.explainer.collect(wait=True)
         verdict = judge(self.episodes, self.counts, self.loss_of_control, self.fdd.calibration_,
                         self.limits.calibrated, self.envelope, self.dt, (self.first_t, self.last_t))
-        self.verdict = name_motors(verdict, self.rules.motor_peaks, dict(self.limits.motors), self.slow_s,
+        self.verdict = name_motors(verdict, self.rules.motor_peaks, dict(self.limits.motors), motor_window(self.slow_s),
                                    self.limits.calibrated, self.model.airframe_.motor_names)
         return self.events[before:]
 
