@@ -44,6 +44,23 @@ def commanded(n: int = N_MOTORS_QUAD) -> list[str]:
     return [f"Vc{i}" for i in range(1, n + 1)]
 
 
+#: what each voltage column is: ``V*`` what reaches the motor (after the drive and its faults), ``Vc*`` what
+#: the controller asks for. A Quanser hover logs the controller's output (over unsaturated samples the
+#: shared record's four voltages sum to 4 x the base voltage with no spread): the paper's "motor voltage"
+#: is read here as ``Vc*``; a flight log's motor commands turned into voltages are ``V*`` columns.
+VOLTAGE_KINDS = {"V": "terminal voltage at the motor (after the drive)",
+                 "Vc": "commanded voltage (the controller's output, what a Quanser hover logs)"}
+
+
+def voltage_kind(column: str) -> str | None:
+    """Which voltage a column holds (`VOLTAGE_KINDS`: V3 -> terminal, Vc3 -> commanded), or None."""
+    base = column[:-5] if column.endswith("_true") else column
+    for prefix in ("Vc", "V"):
+        if base.startswith(prefix) and base[len(prefix):].isdigit():
+            return VOLTAGE_KINDS[prefix]
+    return None
+
+
 def rotor_speeds(n: int = N_MOTORS_QUAD) -> list[str]:
     """Measured (or estimated) rotor speeds Omega1..Omegan (rad/s, magnitude)."""
     return [f"Omega{i}" for i in range(1, n + 1)]
@@ -87,3 +104,28 @@ REFS = ["psi_ref", "theta_ref", "phi_ref"]
 #: ``FlightLog.meta["repairs"]`` for what and where
 REPAIRED = "repaired"
 UNITS.update({BATTERY_V: "V", ARMED: "", LANDED: "", REPAIRED: "", **{c: "rad" for c in REFS}})
+
+
+#: the largest magnitude a signal of each kind can have (angles rad, rates rad/s, voltages V, rotor speeds
+#: rad/s, time s): loose on purpose (1600 turns of an unwrapped angle, 30x a gyro's 2000 deg/s range, 50
+#: rotor speeds' worth of any motor), so that only a corrupt value lies beyond (1e200, 1e308), and every
+#: square or product the models form stays far from overflow
+PHYSICAL_BOUNDS = {"angle": 1e4, "rate": 1e3, "voltage": 1e4, "rotor speed": 1e6, "time": 1e10}
+
+
+def physical_bound(column: str) -> tuple[str, float] | None:
+    """(kind, largest magnitude) of a dataset column's signal (`PHYSICAL_BOUNDS`), None for other columns."""
+    base = column[:-5] if column.endswith("_true") else column
+    if base in ANGLES or base in REFS:
+        kind = "angle"
+    elif base in EULER_RATES or base in BODY_RATES:
+        kind = "rate"
+    elif base == BATTERY_V or (base.startswith(("Vc", "V")) and base.lstrip("Vc").isdigit()):
+        kind = "voltage"
+    elif base.startswith("Omega") and base[5:].isdigit():
+        kind = "rotor speed"
+    elif base == TIME:
+        kind = "time"
+    else:
+        return None
+    return kind, PHYSICAL_BOUNDS[kind]
