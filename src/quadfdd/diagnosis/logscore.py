@@ -212,7 +212,10 @@ def _charted_diagnosis(scorer, verdict: Verdict):
     t = list(series["t"])
     first = verdict.first_alarm_s
     first_idx = int(np.searchsorted(np.asarray(t), first)) if first is not None and t else None
-    lead = next((e for e in verdict.episodes if e.start_s == first), None) if first is not None else None
+    # the episode the verdict's evidence explains: the first one with an explanation (a plausibility
+    # finding at the same time has none)
+    lead = None if first is None else next(
+        (e for e in verdict.episodes if e.start_s == first and "contributions" in (e.explanation or {})), None)
     exp = (lead.explanation if lead is not None else None) or {}
     stages = {}
     for s in scorer.stages:
