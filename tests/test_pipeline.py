@@ -325,6 +325,8 @@ def test_fit_refuses_an_aliased_rotor_speed_residual(tmp_path):
     assert "stage 'rotor' is absent" not in r.output and "rotor (paper" in r.output
     r = runner.invoke(main, ["fit", str(h), "--fine", "paper", "--out", str(tmp_path / "m.zip")])
     assert r.exit_code == 0, r.output
+    # the paper's fine set is named as the paper methods name it: from its run means where it is degenerate
+    assert DoubleGranularityFDD.load(tmp_path / "m.zip").namer.fine_rule == "auto"
 
 
 def test_the_library_refuses_the_aliased_residual_the_command_line_refuses():

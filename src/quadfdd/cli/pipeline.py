@@ -186,7 +186,10 @@ def fit_command(healthy_data, out, fine, contribution, settle, decimate, limits,
                                monitor=PCAMonitor(**LIMIT_FORMS[limits]), variables=StageVariables(fine=fine),
                                centering=centering, window=RunWindow(settle=settle, decimate=decimate),
                                calibrator=Calibrator(false_alarm_rate=budget),
-                               namer=Namer(contribution=contribution)).fit(frame)
+                               # the paper's fine set is named from its run means where it is degenerate,
+                               # as the paper methods of `evaluate` (benchmarks/naming_rules.py chose it)
+                               namer=Namer(contribution=contribution,
+                                           fine_rule="auto" if fine == "paper" else "sample")).fit(frame)
     rate = 1.0 / fdd.sample_period_ if fdd.sample_period_ else float("nan")
     why = decimation_note(fdd.decimate_, rate, decimate == "auto")
     fdd.save(out)
