@@ -130,7 +130,7 @@ def test_the_compiled_peaks_equal_the_filters_where_windows_cross_minutes_and_th
             e = rng.standard_normal(per_minute * 30 + 300)
             y = 0.3 + lfilter([1.0], np.concatenate([[1.0], -phi]), e)[300:]
             want = ar_simulation.minute_peaks(y, per_minute, k, window, None if window is None else 1.5)
-            got = kernels.ar_minute_peaks(e, phi, 0.3, 300, per_minute, k, window or 0, 1.5 if window else np.inf)
+            got = kernels.ar_minute_peaks(e, phi, 0.3, np.zeros(len(e) // per_minute + 1), 300, per_minute, k, window or 0, 1.5 if window else np.inf)
             np.testing.assert_allclose(got, want, rtol=1e-12)
 
 

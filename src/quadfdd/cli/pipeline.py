@@ -146,9 +146,11 @@ def _note_one_run(frame, path) -> None:
               show_default=True, type=click.Choice(["trajectory", "global"]),
               help="Monitor deviations from the healthy runs' time-indexed mean (runs that start alike), or from one mean.")
 @click.option("--airframe", default="auto", show_default=True,
-              type=click.Choice(["auto", "quanser-hover", "quad-x", "quad-plus"]),
+              type=click.Choice(["auto", "quanser-hover", "quad-x", "quad-plus", "hexa-x", "hexa-plus", "octo-x",
+                                 "octo-plus"]),
               help="Motor layout of the vehicle: 'auto' takes the Quanser stand for simulated data (with *_true "
-                   "columns) and quad-x, the log readers' default, for anything else (an exported log).")
+                   "columns) and quad-x for anything else (an exported log); hexa-x ... octo-plus are ArduPilot's "
+                   "motor orders.")
 @click.option("--force", is_flag=True, help="Replace an existing --out file even if it is not a quadfdd model.")
 @budget_option("quadfdd.diagnosis.calibrator:Calibrator")
 @show.verbosity_options
@@ -186,7 +188,10 @@ def fit_command(healthy_data, out, fine, contribution, settle, decimate, limits,
                                monitor=PCAMonitor(**LIMIT_FORMS[limits]), variables=StageVariables(fine=fine),
                                centering=centering, window=RunWindow(settle=settle, decimate=decimate),
                                calibrator=Calibrator(false_alarm_rate=budget),
-                               namer=Namer(contribution=contribution)).fit(frame)
+                               # the paper's fine set is named from its run means where it is degenerate,
+                               # as the paper methods of `evaluate` (benchmarks/naming_rules.py chose it)
+                               namer=Namer(contribution=contribution,
+                                           fine_rule="auto" if fine == "paper" else "sample")).fit(frame)
     rate = 1.0 / fdd.sample_period_ if fdd.sample_period_ else float("nan")
     why = decimation_note(fdd.decimate_, rate, decimate == "auto")
     fdd.save(out)

@@ -20,10 +20,10 @@ MAX_ORDER = 5
 
 
 @numba.njit(cache=True, nogil=True)
-def ar_minute_peaks(e, phi, mean, burn, per_minute, k, window, clip):
-    """Peaks of the minutes of exp(mean + AR(phi) driven by `e`), after `burn` samples: the persistent
-    level over `k` samples (``window == 0``) or the trailing `window`-sample mean of the statistic
-    clipped at `clip`."""
+def ar_minute_peaks(e, phi, mean, offsets, burn, per_minute, k, window, clip):
+    """Peaks of the minutes of exp(mean + offsets[minute] + AR(phi) driven by `e`), after `burn` samples:
+    the persistent level over `k` samples (``window == 0``) or the trailing `window`-sample mean of the
+    statistic clipped at `clip` (`offsets`: one per minute, a new flight's level each)."""
     # the recursion's state in registers, for up to `MAX_ORDER` coefficients: the missing ones are zeros,
     # which add exact zeros (lfilter's own arithmetic, whatever the order)
     f = np.zeros(MAX_ORDER)
@@ -42,7 +42,7 @@ def ar_minute_peaks(e, phi, mean, burn, per_minute, k, window, clip):
     for i in range(head_n):
         z = e[burn + i] + d0
         d0, d1, d2, d3, d4 = d1 + f0 * z, d2 + f1 * z, d3 + f2 * z, d4 + f3 * z, f4 * z
-        y = mean + z
+        y = mean + offsets[0] + z
         first[i] = y if window == 0 else min(math.exp(y), clip)
     first_level = np.empty(max(head_n, 1))
     for m in range(head_n):
@@ -76,7 +76,7 @@ def ar_minute_peaks(e, phi, mean, burn, per_minute, k, window, clip):
         else:
             z = e[burn + i] + d0
             d0, d1, d2, d3, d4 = d1 + f0 * z, d2 + f1 * z, d3 + f2 * z, d4 + f3 * z, f4 * z
-            y = mean + z
+            y = mean + offsets[minute] + z
             v = y if window == 0 else min(math.exp(y), clip)
         if window == 0:
             if size > 0 and qi[head] <= i - k:  # the oldest has left the window
