@@ -42,6 +42,7 @@ from __future__ import annotations
 import numpy as np
 
 from quadfdd.diagnosis.ar_simulation import LaggedSeries, fit_lagged, gumbel_fit, gumbel_ppf, simulate_peaks
+from quadfdd.diagnosis.between import new_flight
 from quadfdd.diagnosis.rules import persistent_peak, trailing_mean
 
 #: fewest held-out groups a Gumbel tail is fitted to
@@ -142,17 +143,20 @@ def _lagged(series, max_order: int) -> tuple[LaggedSeries, list, int]:
 
 
 def _level_at(ar: dict, minutes: float, dt: float, k: int, window, budget: float, rng,
-              max_samples: int = MAX_SIM_SAMPLES, clip=None) -> float:
+              max_samples: int = MAX_SIM_SAMPLES, clip=None, offset=None) -> float:
     """The level the simulated flight-minutes pass at `budget` per minute (Gumbel tail of the
-    simulated minutes' maxima: hundreds of them, not the dozen held-out blocks)."""
+    simulated minutes' maxima: hundreds of them, not the dozen held-out blocks); `offset` (m, τ): each
+    simulated minute is of a new flight, its level shifted by a draw of N(m, τ²) (`between`)."""
     per_minute = max(int(round(60.0 / dt)), 1)
     n_min = int(max(20, min(minutes, max_samples // per_minute)))
-    peaks = simulate_peaks(ar, n_min, per_minute, k, window, rng, clip)
+    shift = None if offset is None else rng.normal(offset[0], offset[1], n_min)
+    peaks = simulate_peaks(ar, n_min, per_minute, k, window, rng, clip, shift)
     return gumbel_quantile(peaks, min(budget, 0.5))
 
 
 def ar_calibrate(series, budget: float, dt: float, persistence: int, window: int | None = None,
-                 block_minutes: float | None = None, seed: int = 0, clip: float | None = None) -> dict:
+                 block_minutes: float | None = None, seed: int = 0, clip: float | None = None,
+                 between=None) -> dict:
     """Limit scale meeting `budget` alarms per flight-minute, from held-out healthy statistic series.
 
     Parameters
@@ -172,6 +176,10 @@ def ar_calibrate(series, budget: float, dt: float, persistence: int, window: int
         what is over it is the fast rule's to judge, and one spike does not carry a mean for a window).
     block_minutes : float, optional
         Length of a group, for the extrapolation statement.
+    between : (ndarray, float), optional
+        The usual training flights' offsets b_f and the floor τ₀ (`quadfdd.diagnosis.between`): every
+        simulated minute is of a new flight, shifted by N(m, τ²); each bootstrap replicate resamples
+        the flights too. None: the series' own variation only.
 
     Returns
     -------
@@ -199,12 +207,17 @@ def ar_calibrate(series, budget: float, dt: float, persistence: int, window: int
     lagged, used, order = _lagged(series, AR_MAX_ORDER)
     where = {i: j for j, i in enumerate(used)}
     ar = fit_lagged(lagged, range(len(used)), order)
-    point = _level_at(ar, SIM_MINUTES, dt, k, window, budget, rng, clip=clip)
+    offsets = None if between is None else np.asarray(between[0], dtype=float)
+    point = _level_at(ar, SIM_MINUTES, dt, k, window, budget, rng, clip=clip,
+                      offset=None if between is None else new_flight(offsets, between[1]))
     reps = []
     for _ in range(N_BOOT):
         pick = rng.integers(0, len(series), size=len(series))
+        off = None
+        if between is not None:  # the flights resampled too: the sampling uncertainty of m and τ
+            off = new_flight(offsets[rng.integers(0, len(offsets), size=len(offsets))], between[1])
         reps.append(_level_at(_fit_pick(series, pick, lagged, where, order), BOOT_MINUTES, dt, k, window,
-                              budget, rng, MAX_BOOT_SAMPLES, clip))
+                              budget, rng, MAX_BOOT_SAMPLES, clip, off))
     reps = np.asarray(reps)
     bound = float(np.quantile(reps, CONSERVATIVE_QUANTILE))
     # the data's own floor: no held-out block of healthy flight alarms at the limit (the model's tail may
