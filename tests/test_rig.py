@@ -212,7 +212,7 @@ def test_rig_command_writes_the_report(tmp_path):
     assert check_page(tmp_path / "index.html") == []
     assert render_problems(tmp_path / "index.html") in (None, [])  # None: no headless Chromium here
     summary = valid(tmp_path / "rig.json")["results"]
-    assert valid(res.output)["results"]["identification"] == summary["identification"]
+    assert valid(res.stdout)["results"]["identification"] == summary["identification"]
     assert {r["parameter"] for r in summary["identification"]} >= {"Kt,c/Jzz", "Kf*l/Jxx", "Kf*l/Jyy", "tau_m"}
 
 
