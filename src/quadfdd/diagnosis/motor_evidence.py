@@ -25,7 +25,8 @@ motor of the strongest such evidence over the whole flight, not the first alarm'
   calibrated, the motors of the strongest calibrated episode (its peak over its limit) that named any. An alarm that no
   motor's own evidence explains (a heading offset, the trim of every motor changed together, a
   manoeuvre the model never saw) is not a motor fault: the verdict is ``inconclusive`` and says what
-  departed. An uncalibrated model names motors only for a loss of control. Every episode keeps the
+  departed. An uncalibrated model names motors only for a loss of control. A verdict that implausible
+  signals lead (`quadfdd.diagnosis.judge`) keeps the sensor or pinned motor they name. Every episode keeps the
   motors its own explanation named; the verdict says when they disagree.
 """
 
@@ -157,7 +158,9 @@ def name_motors(verdict, peaks: dict, limits: dict, window_s, calibrated: bool, 
     if peaks and calibrated:
         lines.append(evidence_line(peaks, limits, window_s))
     motors = None
-    if over:
+    if verdict.first_rule == "plausibility":
+        pass  # signals no vehicle produces explain the verdict (`judge`): what the statistics read is set aside
+    elif over:
         motors = over[:1]
         if len(over) > 1:
             lines.append("also over their own limits: " + ", ".join(f"motor {c}" for c in over[1:]))
