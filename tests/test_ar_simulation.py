@@ -1,15 +1,15 @@
 """The flight-minute calibration on arrays (`quadfdd.diagnosis.ar_simulation`, its compiled loop in
 `ar_compiled`) against the calibration as it was written before it (kept below as the reference: one
-AR fit per replicate, lagged block by block, scipy's filters over the exponentiated series, scipy's
-Gumbel fit): the same limits to rounding, on synthetic held-out series and on the held-out blocks of
-the shared ArduPilot hover logs."""
+AR fit per replicate, lagged block by block, scipy's Gumbel fit) with the minutes' levels by brute force
+as the scorer sees them (each sample's last `span` samples, none before the first: the first span − 1
+samples have no level, a minute without a level is left out): the same limits to rounding, on synthetic
+held-out series and on the held-out blocks of the shared ArduPilot hover logs."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 from scipy import stats
-from scipy.ndimage import minimum_filter1d, uniform_filter1d
 from scipy.signal import lfilter
 
 from quadfdd.diagnosis import ar_simulation, calibration, calibrator
@@ -54,6 +54,35 @@ def ref_gumbel_quantile(peaks, exceedance):
     return float(np.exp(stats.gumbel_r.ppf(1.0 - exceedance, loc=loc, scale=scale)))
 
 
+def ref_trailing(v, span, how):
+    """At each sample the minimum ("min") or the mean of the last `span` samples, by shifted copies (NaN
+    for the first span − 1)."""
+    n = len(v)
+    out = np.full(n, np.nan)
+    if n >= span:
+        acc = v[span - 1:].copy()
+        for j in range(1, span):
+            acc = np.minimum(acc, v[span - 1 - j:n - j]) if how == "min" else acc + v[span - 1 - j:n - j]
+        out[span - 1:] = acc if how == "min" else acc / span
+    return out
+
+
+def ref_minute_peaks_loop(y, per_minute, k, window, clip):
+    """Each minute's peak of exp(`y`) by a plain loop over every sample's own last `span` samples (−inf
+    for a minute where none has a full window; 0 after the exponential)."""
+    v = np.exp(y) if window is None else np.minimum(np.exp(y), clip)
+    span = max(k, 1) if window is None else window
+    peaks = []
+    for m in range(len(y) // per_minute):
+        best = -np.inf
+        for i in range(m * per_minute, (m + 1) * per_minute):
+            if i >= span - 1:
+                last = v[i - span + 1:i + 1]
+                best = max(best, float(last.min()) if window is None else float(last.sum()) / span)
+        peaks.append(0.0 if window is None and best == -np.inf else best)
+    return np.array(peaks)
+
+
 def ref_level_at(ar, minutes, dt, k, window, budget, rng, max_samples=MAX_SIM_SAMPLES, clip=None):
     per_minute = max(int(round(60.0 / dt)), 1)
     n_min = int(max(20, min(minutes, max_samples // per_minute)))
@@ -61,11 +90,11 @@ def ref_level_at(ar, minutes, dt, k, window, budget, rng, max_samples=MAX_SIM_SA
     e = ar["residuals"][rng.integers(0, len(ar["residuals"]), size=n_min * per_minute + burn)]
     ratio = np.exp(ar["mean"] + lfilter([1.0], np.concatenate([[1.0], -ar["phi"]]), e)[burn:])
     if window is None:
-        level = minimum_filter1d(ratio, size=k, origin=(k - 1) // 2) if k > 1 else ratio
+        level = ref_trailing(ratio, k, "min")
     else:
-        level = uniform_filter1d(np.minimum(ratio, clip) if clip is not None else ratio, size=window,
-                                 origin=(window - 1) // 2)
-    peaks = level.reshape(-1, per_minute).max(axis=1)
+        level = ref_trailing(np.minimum(ratio, clip) if clip is not None else ratio, window, "mean")
+    peaks = np.fmax.reduce(level.reshape(-1, per_minute), axis=1)
+    peaks = peaks[~np.isnan(peaks)]
     return ref_gumbel_quantile(peaks, min(budget, 0.5))
 
 
@@ -118,8 +147,9 @@ def test_the_limits_are_the_reference_limits_on_either_path(monkeypatch, path):
     _same_limits(series, 0.0033, 0.1, 2, window=50, seed=2)
 
 
-def test_the_compiled_peaks_equal_the_filters_where_windows_cross_minutes_and_the_start():
-    """Windows longer than a minute and the mirrored start: each minute's peak as scipy's filters give it."""
+def test_the_compiled_peaks_equal_a_plain_loop_where_windows_cross_minutes_and_the_start():
+    """Windows longer than a minute and the start (no window before the first sample): each minute's peak
+    as a plain loop over every sample's last `span` samples gives it, on either path."""
     kernels = ar_simulation._compiled()
     assert kernels is not None, "numba is in the test extra: the compiled loop must be tested"
     rng = np.random.default_rng(0)
@@ -132,6 +162,9 @@ def test_the_compiled_peaks_equal_the_filters_where_windows_cross_minutes_and_th
             want = ar_simulation.minute_peaks(y, per_minute, k, window, None if window is None else 1.5)
             got = kernels.ar_minute_peaks(e, phi, 0.3, np.zeros(len(e) // per_minute + 1), 300, per_minute, k, window or 0, 1.5 if window else np.inf)
             np.testing.assert_allclose(got, want, rtol=1e-12)
+            loop = ref_minute_peaks_loop(y, per_minute, k, window, 1.5)
+            np.testing.assert_allclose(want, loop, rtol=1e-12)
+            assert np.isfinite(loop[-1]) and loop[-1] > 0
 
 
 def test_the_gumbel_fit_is_scipys():

@@ -194,3 +194,34 @@ def test_persistence_in_time_keeps_its_seconds_under_jitter(k, dt):
         ref, _, _ = rules.persistence(np.arange(n, dtype=float), value, k, rules.sample_span(k),
                                       rules.persistence_state())
         np.testing.assert_array_equal(code, ref)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.floats(0.01, 3.0, allow_nan=False), min_size=0, max_size=120), st.integers(1, 12),
+       st.booleans(), st.integers(1, 25))
+def test_the_window_peak_in_minutes_is_the_batch_levels_minute_by_minute(value, span, mean, per_minute):
+    """`window_peak` over chunks of one minute each (the calibration's simulated minutes) against the
+    batch forms (`persistent_level`, `trailing_mean`) and a brute-force loop; compiled, the same bits."""
+    value = np.asarray(value, dtype=float)
+    k, window = (1, span) if mean else (span, None)
+    batch = rules.minute_peaks(value, per_minute, k, window)
+    ring, qv, qi, state = rules.window_peak_state(span)
+    core = [rules.window_peak(value[m * per_minute:(m + 1) * per_minute], k, window or 0, ring, qv, qi, state)
+            for m in range(len(value) // per_minute)]
+    brute = []
+    for m in range(len(value) // per_minute):
+        levels = [value[i - span + 1:i + 1].mean() if mean else value[i - span + 1:i + 1].min()
+                  for i in range(m * per_minute, (m + 1) * per_minute) if i >= span - 1]
+        brute.append(max(levels, default=-np.inf))
+    np.testing.assert_allclose(core, brute, rtol=1e-9)
+    np.testing.assert_allclose(batch, brute, rtol=1e-9)
+    if not mean:
+        np.testing.assert_array_equal(core, brute)  # a minimum is exact
+    try:
+        from quadfdd.diagnosis import rules_compiled
+    except ImportError:
+        return
+    ring, qv, qi, state = rules_compiled.window_peak_state(span)
+    fast = [rules_compiled.window_peak(value[m * per_minute:(m + 1) * per_minute], k, window or 0, ring, qv, qi,
+                                       state) for m in range(len(value) // per_minute)]
+    np.testing.assert_array_equal(fast, core)

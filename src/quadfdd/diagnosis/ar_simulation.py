@@ -11,15 +11,15 @@ flight-minutes from every fit. What this module does about the cost:
 - `minute_peaks` reduces a simulated statistic to each minute's peak: the persistent level (the
   largest r that `k` consecutive samples all exceed, dated at the last of them) or the trailing mean.
   A persistent level is a minimum, and the exponential is monotone, so it is found on the logarithm
-  and only the minutes' peaks are exponentiated (the same numbers). The AR recursion and the reduction
-  run in one compiled loop when numba is installed (`compiled_peaks`, no array of the simulated
-  statistic), else through scipy's filters;
+  and only the minutes' peaks are exponentiated (the same numbers). The reduction is the rules
+  module's (`rules.minute_peaks`, or `rules.window_peak` compiled, in one loop with the AR recursion
+  when numba is installed: no array of the simulated statistic);
 - `gumbel_fit` is the maximum-likelihood Gumbel fit of `scipy.stats.gumbel_r.fit` (the same equation,
   bracket and tolerances) without its per-call machinery.
 
-The filters see the simulated series as scipy's ``reflect`` boundary does (the first samples' windows
-reach back over the series mirrored at its start); `tests/test_ar_simulation.py` holds both paths to
-the calibration as it was written before (the reference kept in the test) on the shared logs.
+As the scorer, the calibration sees no window before the first sample: the series' first span − 1
+samples have no level (`rules.persistent_level`, `rules.trailing_mean`); `tests/test_ar_simulation.py`
+holds both paths to a brute-force reference on the shared logs.
 """
 
 from __future__ import annotations
@@ -29,6 +29,8 @@ import math
 import sys
 
 import numpy as np
+
+from quadfdd.diagnosis import rules
 
 #: the compiled loop is used once numba is loaded, or for a simulation of at least this many samples: loading
 #: numba costs about as much as the numpy path takes for ten million samples, a fit at 10 Hz simulates
@@ -95,7 +97,8 @@ def simulate_peaks(ar: dict, n_minutes: int, per_minute: int, k: int, window, rn
     (`quadfdd.diagnosis.between`).
 
     The residuals are drawn from `rng` (after a burn-in of 50 p + 200 samples) before either path
-    runs, so both see the same flight."""
+    runs, so both see the same flight. Minutes without a level (the series' first span − 1 samples have
+    none: a window longer than a minute) are left out."""
     phi = np.asarray(ar["phi"], dtype=float)
     burn = 50 * len(phi) + 200
     n = n_minutes * per_minute
@@ -104,31 +107,32 @@ def simulate_peaks(ar: dict, n_minutes: int, per_minute: int, k: int, window, rn
     off = np.zeros(max(n_minutes, 1)) if offsets is None else np.asarray(offsets, dtype=float)
     kernels = _compiled() if n >= COMPILED_MIN_SAMPLES or "numba" in sys.modules else None
     if kernels is not None:
-        return kernels.ar_minute_peaks(e, phi, float(ar["mean"]), off, burn, per_minute, max(int(k), 1),
-                                       0 if window is None else int(window), math.inf if clip is None else clip)
+        peaks = kernels.ar_minute_peaks(e, phi, float(ar["mean"]), off, burn, per_minute, max(int(k), 1),
+                                        0 if window is None else int(window), math.inf if clip is None else clip)
+        return _with_level(peaks)
     from scipy.signal import lfilter
 
     y = ar["mean"] + lfilter([1.0], np.concatenate([[1.0], -phi]), e)[burn:]
     if offsets is not None:
         y = y + np.repeat(off, per_minute)[:len(y)]
-    return minute_peaks(y, per_minute, k, window, clip)
+    return _with_level(minute_peaks(y, per_minute, k, window, clip))
+
+
+def _with_level(peaks: np.ndarray) -> np.ndarray:
+    """The minutes that have a level (a window longer than a minute leaves the first minutes without)."""
+    return peaks[peaks > 0]
 
 
 def minute_peaks(y: np.ndarray, per_minute: int, k: int, window, clip=None) -> np.ndarray:
     """Each minute's peak of the statistic exp(`y`): its largest persistent level (`k` consecutive
     samples all above it), or with `window` its largest trailing `window`-sample mean (of the statistic
-    clipped at `clip`)."""
-    from scipy.ndimage import minimum_filter1d, uniform_filter1d
-
-    n = (len(y) // per_minute) * per_minute
+    clipped at `clip`): `rules.minute_peaks`, the series' first span − 1 samples without a level."""
     if window is None:
-        level = minimum_filter1d(y, size=k, origin=(k - 1) // 2) if k > 1 else y
-        return np.exp(level[:n].reshape(-1, per_minute).max(axis=1))
+        return np.exp(rules.minute_peaks(y, per_minute, max(int(k), 1)))
     ratio = np.exp(y)
     if clip is not None:
         np.minimum(ratio, clip, out=ratio)
-    level = uniform_filter1d(ratio, size=window, origin=(window - 1) // 2)
-    return level[:n].reshape(-1, per_minute).max(axis=1)
+    return rules.minute_peaks(ratio, per_minute, k, int(window))
 
 
 def gumbel_fit(x) -> tuple[float, float]:

@@ -182,6 +182,70 @@ def persistent_peak(ratio, k: int) -> float:
     return float(np.max(level[max(int(k), 1) - 1:])) if np.size(ratio) >= max(int(k), 1) else float("-inf")
 
 
+
+#: slots of a window-peak state: samples seen, the ring's next slot, the queue's oldest and newest slot and size,
+#: the running sum
+_SEEN, _SLOT, _QHEAD, _QTAIL, _QSIZE, _SUM = range(6)
+
+
+def window_peak_state(span: int):
+    """(ring, queue values, queue sample numbers, state) of `window_peak` before its first sample."""
+    span = max(int(span), 1)
+    return np.zeros(span), np.zeros(span), np.zeros(span), np.array([0.0, 0.0, 0.0, span - 1.0, 0.0, 0.0])
+
+
+def window_peak(value, k: int, window: int, ring, qv, qi, state) -> float:
+    """The largest trailing level over a chunk of `value`: with ``window == 0`` the persistent level (the
+    minimum of the last `k` samples, `persistent_level`), else the mean of the last `window` samples
+    (`trailing_mean`); a level exists once the span is full (as in the batch forms: the first span − 1
+    samples of the series have none), −inf when the chunk has none.
+
+    The ring, the minimum's queue (values increasing, with their sample numbers) and `state` come from
+    `window_peak_state` and are updated in place: chunks (a simulated flight-minute each, for the
+    calibration) give the levels of the whole series. A plain loop: numba compiles it as it is."""
+    span = k if window == 0 else window
+    seen, slot, head, tail, size, total = (int(state[_SEEN]), int(state[_SLOT]), int(state[_QHEAD]),
+                                           int(state[_QTAIL]), int(state[_QSIZE]), state[_SUM])
+    best = -math.inf
+    for j in range(value.shape[0]):
+        v = value[j]
+        i = float(seen)
+        seen += 1
+        if window == 0:
+            if size > 0 and qi[head] <= i - k:  # the oldest has left the window
+                head = head + 1 if head + 1 < span else 0
+                size -= 1
+            while size > 0 and qv[tail] >= v:
+                tail = tail - 1 if tail > 0 else span - 1
+                size -= 1
+            tail = tail + 1 if tail + 1 < span else 0
+            qv[tail], qi[tail] = v, i
+            size += 1
+            level = qv[head]
+        else:
+            if seen > window:
+                total -= ring[slot]
+            ring[slot] = v
+            slot = slot + 1 if slot + 1 < window else 0
+            total += v
+            level = total / window
+        if seen >= span and level > best:
+            best = level
+    state[_SEEN], state[_SLOT], state[_QHEAD], state[_QTAIL], state[_QSIZE], state[_SUM] = (
+        seen, slot, head, tail, size, total)
+    return best
+
+
+def minute_peaks(value, per_minute: int, k: int, window: int | None = None) -> np.ndarray:
+    """Each whole `per_minute` chunk's largest `persistent_level` over `k` samples (``window`` None) or
+    `trailing_mean` over `window` samples: the batch form of `window_peak` minute by minute (the first
+    span − 1 samples of the series have no level; a minute with none peaks at −inf)."""
+    value = np.asarray(value, dtype=float)
+    n = (value.size // per_minute) * per_minute
+    level = persistent_level(value, k) if window is None else trailing_mean(value, window)
+    level = np.where(np.isnan(level), -np.inf, level)[:n]
+    return level.reshape(-1, per_minute).max(axis=1) if n else np.empty(0)
+
 # ------------------------------------------------------------------------------- trailing mean
 #: slots of a trailing-mean state: index of the oldest sample in the ring, samples held, their sum
 _HEAD, _COUNT, _TOTAL = range(3)
