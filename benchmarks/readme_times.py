@@ -8,7 +8,8 @@ NUMBA_CACHE_DIR), `quadfdd reproduce` again (the kernels cached), `quadfdd repro
 (``python -m pytest``, the default, and ``python -m pytest -m slow``, what CI adds). Each row gives
 the wall time (the best of `--repeat` for the warm commands), and the 1-minute load average before and
 after: on a shared machine the load is part of the number. With ``--readme`` the table replaces the
-text between the ``<!-- tables:times -->`` markers. Asserts nothing.
+text between the ``<!-- tables:times -->`` markers (which must hold at least an empty line). Asserts
+nothing.
 """
 
 from __future__ import annotations
@@ -80,8 +81,9 @@ def main(argv=None):
             print(lines[-1], flush=True)
     cores = os.cpu_count()
     body = "\n".join(lines) + (
-        f"\n\nMeasured by `benchmarks/readme_times.py` on {cores} cores shared with other jobs: the load average "
-        "(1 min) before and after each command is part of its time (a load of 2 on 2 cores is a busy machine).")
+        f"\n\nMeasured by `benchmarks/readme_times.py` on {cores} cores shared with other jobs (this run at nice "
+        f"{os.nice(0)}): the load average (1 min) before and after each command is part of its time (a load of 2 "
+        "on 2 cores is a busy machine).")
     print(body)
     if args.readme:
         from readme_tables import replace_sections

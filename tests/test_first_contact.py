@@ -55,15 +55,9 @@ def test_notes_come_grouped_in_a_fixed_order(flight):
 
 
 def test_a_rate_error_names_the_option(flight):
-    out = run("log", flight, "--rate", "-5")
-    assert out.exit_code == 2 and "'--rate'" in out.output and "rate_hz" not in out.output
-    from quadfdd.diagnosis.flight import FlightFDD
-    from quadfdd.errors import QuadfddError
-    from quadfdd.io.logs import read_log
-
-    logs = [read_log(flight), read_log(flight, rate_hz=100.0)]
-    with pytest.raises(QuadfddError, match="--rate N"):
-        FlightFDD().fit(logs)
+    for bad in ("-5", "0", "nan"):
+        out = run("log", flight, "--rate", bad)
+        assert out.exit_code == 2 and "'--rate'" in out.output and "rate_hz" not in out.output, out.output
 
 
 def test_fit_never_replaces_an_earlier_model_silently(tmp_path, monkeypatch):

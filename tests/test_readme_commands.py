@@ -36,6 +36,7 @@ DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 RUN = {
     "quadfdd reproduce --out report": ("reproduce", "reproduce --out report --seeds 2"),
     "quadfdd reproduce --seeds 10": ("reproduce", "reproduce --out report --seeds 2"),
+    "quadfdd reproduce --seeds 2": ("reproduce", "reproduce --out report --seeds 2"),
     "quadfdd simulate --healthy-runs 15 --runs 0 --seed 0 --out healthy.csv":
         ("chain", "simulate --healthy-runs 15 --runs 0 --seed 0 --out healthy.csv"),
     "quadfdd simulate --healthy-runs 0 --fault A --fault rotor:3 --runs 3 --seed 1 --out test.csv":
