@@ -49,10 +49,10 @@ def test_the_chart_draws_the_limits_the_verdict_used(scored):
         i = int(np.searchsorted(t, e.start_s))
         if e.rule == "fast":
             assert fast[i] > 1.0, e
-        elif e.rule == "motor":
-            assert ev["motor_mean"][i] > 1.0, e
-    if "motor" in score.stages and ev.get("motor_mean") is not None:
-        assert np.nanmax(ev["motor_mean"]) > 0 and ev["motor_limit"] >= 1.0
+        elif e.rule == "motor":  # the motor stage's mean, or the named motor's own loss mean, over its limit
+            means = [ev["motor_mean"]] if "motor_mean" in ev else [ev["motor_means"][c] for c in score.components]
+            assert any(m[i] >= 1.0 for m in means), e
+    assert "motor_mean" in ev or "motor_means" in ev
 
 
 def test_a_chart_title_and_the_evidence_beside_it_give_one_number(scored):

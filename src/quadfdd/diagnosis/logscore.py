@@ -197,6 +197,13 @@ def _evidence_series(scorer) -> dict:
         mean, _ = MeanRule("motor", motor_rule.window_s, motor_rule.limit, scorer.dt).run(
             out["t"], np.asarray(series["motor_ratio"], dtype=float))
         out["motor_mean"], out["motor_limit"] = mean / motor_rule.limit, motor_rule.limit
+    if scorer.rules.motors and series.get("motor_x"):  # each motor's own mean against its own limit
+        from quadfdd.diagnosis.episodes import MeanRule
+        from quadfdd.diagnosis.motor_evidence import motor_groups, own_evidence
+
+        own = own_evidence(np.vstack(series["motor_x"]), motor_groups(fdd.variables_["motor"]))
+        out["motor_means"] = {c: MeanRule("motor", r.window_s, r.limit, scorer.dt).run(out["t"], own[c])[0] / r.limit
+                              for c, r in scorer.rules.motors.items() if c in own}
     if series.get("motor_x") and "motor" in fdd.monitors_:
         mon, x = fdd.monitors_["motor"], np.vstack(series["motor_x"])
         for j, name in enumerate(fdd.variables_["motor"]):
