@@ -75,9 +75,9 @@ def _edited_ardupilot(tmp_path, name, params=None, firmware=None):
 ])
 def test_an_ardupilot_log_of_another_vehicle_is_refused_by_name(tmp_path, params, firmware, said):
     path = _edited_ardupilot(tmp_path, "other.BIN", params, firmware)
-    with pytest.raises(QuadfddError, match="not scored") as info:
+    with pytest.raises(QuadfddError) as info:
         read_log(path)
-    assert said in str(info.value) and "\n" not in str(info.value)
+    assert str(info.value).startswith("other.BIN: ") and said in str(info.value) and "\n" not in str(info.value)
     out = CliRunner().invoke(main, ["log", str(path), "-q"])
     assert out.exit_code == 1 and said in out.output
 
@@ -104,7 +104,7 @@ def _patched_ulog(tmp_path, mav_type):
                                             (22, "it is a VTOL (MAV_TYPE 22 (VTOL fixed-rotor))"),
                                             (13, "multirotor whose motor layout is not known here")])
 def test_a_px4_log_of_another_vehicle_is_refused_by_name(tmp_path, mav_type, said):
-    with pytest.raises(QuadfddError, match="not scored") as info:
+    with pytest.raises(QuadfddError) as info:
         read_log(_patched_ulog(tmp_path, mav_type))
     assert said in str(info.value)
 
@@ -130,7 +130,7 @@ def test_a_tlog_of_another_vehicle_is_refused_by_its_heartbeat(tmp_path, mav_typ
 def test_shared_logs_of_other_vehicles_are_refused():
     for name, said in NOT_MULTIROTORS.items():
         if (DATA / name).is_file():
-            with pytest.raises(QuadfddError, match=rf"not scored: it is a {said.split(' ')[0]}"):
+            with pytest.raises(QuadfddError, match=rf": it is a {said.split(' ')[0]} .*only multirotors are scored"):
                 read_log(DATA / name)
 
 

@@ -54,7 +54,7 @@ from quadfdd.diagnosis.rules import monitor_ratio
 from quadfdd.diagnosis.verdict import Counts, Episode, LossOfControl, ScorerEvent, Verdict
 from quadfdd.errors import QuadfddError
 
-RULES = ("fast", "slow", "motor", "loss of control")
+RULES = ("fast", "slow", "motor", "loss of control", "plausibility")
 
 
 class SampleGate:

@@ -307,14 +307,14 @@ def vehicle_airframe(raw: RawLog, airframe: Airframe | None) -> tuple[Airframe, 
     layout_only = vehicle.kind == "multirotor" and vehicle.conflict is None  # a layout --airframe can give
     if refusal is not None and not (airframe is not None and layout_only):
         hint = "" if not layout_only else "; give --airframe (airframe=) with its motor order"
-        raise QuadfddError(f"{raw.path_name}: not scored: {refusal}{hint}")
+        raise QuadfddError(f"{raw.path_name}: {refusal}{hint}")
     if airframe is None:
         if vehicle.airframe is not None:
             return vehicle.airframe, [f"airframe {vehicle.airframe.name} ({vehicle.airframe.n_motors} motors), "
                                       f"from {vehicle.evidence}"]
         return quad_x(), [f"airframe taken as quad-x: {vehicle.evidence}; give --airframe (airframe=) for another"]
     if vehicle.n_motors is not None and vehicle.n_motors != airframe.n_motors:
-        raise QuadfddError(f"{raw.path_name}: not scored: the log's vehicle has {vehicle.n_motors} motors "
+        raise QuadfddError(f"{raw.path_name}: the log's vehicle has {vehicle.n_motors} motors "
                            f"({vehicle.evidence}) but the airframe {airframe.name} has {airframe.n_motors}; read it "
                            "with --airframe auto (airframe=None) or a model of a vehicle like it")
     if vehicle.airframe is not None and vehicle.airframe.name != airframe.name:
