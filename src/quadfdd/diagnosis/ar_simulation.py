@@ -88,8 +88,11 @@ def fit_lagged(lagged: LaggedSeries, pick, max_order: int) -> dict:
     return {"mean": mu, "phi": best[1], "residuals": best[2], "order": int(best[3])}
 
 
-def simulate_peaks(ar: dict, n_minutes: int, per_minute: int, k: int, window, rng, clip=None) -> np.ndarray:
-    """Each of `n_minutes` simulated flight-minutes' peak of the statistic exp(AR) (`minute_peaks`).
+def simulate_peaks(ar: dict, n_minutes: int, per_minute: int, k: int, window, rng, clip=None,
+                   offsets=None) -> np.ndarray:
+    """Each of `n_minutes` simulated flight-minutes' peak of the statistic exp(AR) (`minute_peaks`);
+    `offsets` (one per minute, log units): each minute's level shifted, a new flight's each
+    (`quadfdd.diagnosis.between`).
 
     The residuals are drawn from `rng` (after a burn-in of 50 p + 200 samples) before either path
     runs, so both see the same flight."""
@@ -98,13 +101,16 @@ def simulate_peaks(ar: dict, n_minutes: int, per_minute: int, k: int, window, rn
     n = n_minutes * per_minute
     res = ar["residuals"]
     e = res[rng.integers(0, len(res), size=n + burn)]
+    off = np.zeros(max(n_minutes, 1)) if offsets is None else np.asarray(offsets, dtype=float)
     kernels = _compiled() if n >= COMPILED_MIN_SAMPLES or "numba" in sys.modules else None
     if kernels is not None:
-        return kernels.ar_minute_peaks(e, phi, float(ar["mean"]), burn, per_minute, max(int(k), 1),
+        return kernels.ar_minute_peaks(e, phi, float(ar["mean"]), off, burn, per_minute, max(int(k), 1),
                                        0 if window is None else int(window), math.inf if clip is None else clip)
     from scipy.signal import lfilter
 
     y = ar["mean"] + lfilter([1.0], np.concatenate([[1.0], -phi]), e)[burn:]
+    if offsets is not None:
+        y = y + np.repeat(off, per_minute)[:len(y)]
     return minute_peaks(y, per_minute, k, window, clip)
 
 

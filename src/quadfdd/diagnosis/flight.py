@@ -68,6 +68,7 @@ from quadfdd.diagnosis.logscore import EARLY_ALARM_S, LogScore, alarm_episodes, 
 from quadfdd.diagnosis.namer import Namer
 from quadfdd.diagnosis.parts import PARTS
 from quadfdd.diagnosis.run_window import RunWindow
+from quadfdd.diagnosis.training_flights import calibration_notes, one_rate, unusual, unusual_notes
 from quadfdd.errors import DamagedModelError, OutdatedModelError, QuadfddError
 from quadfdd.estimator import Instance, Interval, Options, ParamsMixin, check_is_fitted
 from quadfdd.io.persist import Saved, nest, unnest
@@ -98,6 +99,9 @@ class FlightFDD(ParamsMixin, Saved):
     train_seconds : float or None
         Train on the first seconds of each log's segment only (its steady rows); None: on the whole
         segment past the take-off transient.
+    keep_unusual : bool
+        Keep a training flight the others call unusual in the model and its limits (default: left out,
+        and named in the notes).
     monitor : PCAMonitor, optional
         The monitor every stage clones; default ``PCAMonitor(n_components=0.90, alpha=0.99,
         t2_limit="empirical", spe_limit="empirical")``.
@@ -130,6 +134,8 @@ class FlightFDD(ParamsMixin, Saved):
     envelope_ : Envelope
     trained_on_ : list of dict
         Source, segment and training window of each training log.
+    left_out_ : list of str
+        Training logs left out as unusual (`keep_unusual`).
     notes_ : list of str
     """
 
@@ -137,12 +143,12 @@ class FlightFDD(ParamsMixin, Saved):
         "angles": [Options(*ANGLE_MODES)], "heading_tau": [Interval(0, None, closed="neither")],
         "segment": [None, Instance(dict)], "envelope_margin": [Interval(0, 1, closed="left")],
         "train_seconds": [None, Interval(0, None, closed="neither")],
-        **{name: [Instance(PARTS[name])] for name in FLIGHT_PARTS}}
+        "keep_unusual": [Instance(bool)], **{name: [Instance(PARTS[name])] for name in FLIGHT_PARTS}}
     _fitted_attribute = "fdd_"
     _fit_hint = "call fit(logs) or load a model file first"
 
     def __init__(self, angles="auto", heading_tau=HEADING_TAU_S, segment=None, envelope_margin=ENVELOPE_MARGIN,
-                 train_seconds=None, monitor=None, alarm=None, calibrator=None, namer=None):
+                 train_seconds=None, monitor=None, alarm=None, calibrator=None, namer=None, keep_unusual=False):
         self.angles = angles
         self.heading_tau = heading_tau
         self.segment = segment
@@ -155,10 +161,11 @@ class FlightFDD(ParamsMixin, Saved):
             else calibrator
         self.namer = Namer(contribution="paper", statistic_rule="isolating", explain_s=EXPLAIN_S,
                            name_share=NAME_SHARE) if namer is None else namer
+        self.keep_unusual = keep_unusual
 
     BUNDLE_KIND = BUNDLE_KIND
     #: the model's own parameters (the parts' are saved by part)
-    OPTIONS = ("angles", "heading_tau", "segment", "envelope_margin", "train_seconds")
+    OPTIONS = ("angles", "heading_tau", "segment", "envelope_margin", "train_seconds", "keep_unusual")
 
     def _pipeline(self, airframe, rate_hz):
         """The pipeline of the model's parts for flight logs: the flight variables (the set each fine stage's
@@ -175,24 +182,39 @@ class FlightFDD(ParamsMixin, Saved):
     def fit(self, logs) -> FlightFDD:
         """Fit on the steady rows of each log's best segment (or of its first `train_seconds` s).
 
+        Logs of different rates are resampled to the lowest, with a note. Every training flight is scored
+        by monitors of the others first; one the others call unusual is named in the notes and, unless
+        `keep_unusual`, the model is fitted without it (`quadfdd.diagnosis.training_flights`).
+
         Parameters
         ----------
         logs : list of FlightLog
-            Healthy logs, same airframe and rate.
+            Healthy logs of one airframe.
         """
-        from quadfdd.diagnosis.envelope import Envelope, Settling, condition
-        from quadfdd.io.timeline.segments import split_train
-
         if not logs:
             raise QuadfddError("give at least one healthy log to train on")
         self._validate_params()
         if self.calibrator.unit != "minute":
             raise QuadfddError("FlightFDD: calibrator__unit must be 'minute' (a flight's budget is per flight-minute)")
-        rates = {float(log.meta["rate_hz"]) for log in logs}
         frames = {log.airframe.name for log in logs}
-        if len(rates) > 1 or len(frames) > 1:
-            raise QuadfddError(f"the training logs differ in rate ({sorted(rates)} Hz) or airframe ({sorted(frames)}); "
-                               "read them at one rate (--rate N; read_log(rate_hz=N)) with one airframe")
+        if len(frames) > 1:
+            raise QuadfddError(f"the training logs differ in airframe ({sorted(frames)}); train on logs of one airframe")
+        logs, first = one_rate(logs)
+        sources = [log.meta["source"] for log in logs]
+        self._fit(logs)
+        odd = unusual(self.fdd_.calibration_, len(logs)) if not self.keep_unusual else []
+        first += unusual_notes(self.fdd_.calibration_, sources, bool(self.keep_unusual))
+        if odd:
+            self._fit([log for i, log in enumerate(logs) if i not in odd])
+        self.left_out_ = [sources[i] for i in odd]
+        self.notes_ = first + self.notes_
+        return self
+
+    def _fit(self, logs) -> None:
+        from quadfdd.diagnosis.envelope import Envelope, Settling, condition
+        from quadfdd.io.timeline.segments import split_train
+
+        rates = {float(log.meta["rate_hz"]) for log in logs}
         used = {}
         for log in logs:  # the angle transform must be one that every training log supports
             mine = angle_inputs(log.frame.columns, self.angles)
@@ -254,41 +276,9 @@ class FlightFDD(ParamsMixin, Saved):
         self.fdd_ = self._pipeline(self.airframe_, self.rate_hz_).fit(pd.concat(parts, ignore_index=True), flights)
         healthy_s = sum(p["n_samples"] for p in self.trained_on_) / self.rate_hz_
         self.healthy_s_ = healthy_s
-        self.notes_ = notes + self._calibration_notes(len(logs))
+        self.notes_ = notes + calibration_notes(self.fdd_, healthy_s, len(logs), self.calibrator.block_s)
         return self
 
-    def _calibration_notes(self, n_logs: int) -> list[str]:
-        cal, notes = self.fdd_.calibration_, []
-        healthy_s = self.healthy_s_
-        if cal.get("scale") is not None:
-            rules = cal.get("rules", {})
-            parts = []
-            for name, what in (("fast", "detection limits"), ("slow", f"the {cal.get('slow_s', 0):g} s mean's limit"),
-                               ("motor", "motor-stage limits")):
-                r = rules.get(name)
-                if r and r.get("scale") is not None:
-                    lo, hi = r.get("scale_interval", [r["scale"], r["scale"]])
-                    parts.append(f"{what} x {r['scale']:.2f} (point {r.get('scale_point', r['scale']):.2f}, "
-                                 f"bootstrap 5-95 % {lo:.2f}-{hi:.2f})")
-            notes.append(f"false-alarm budget {cal['budget']:g} per flight-minute, {cal.get('budget_share', 0):.3g} to "
-                         f"each rule, calibrated on {cal['n_groups']} held-out blocks of {self.calibrator.block_s:g} s "
-                         f"({healthy_s:.0f} s of steady healthy flight in {n_logs} log(s)): " + "; ".join(parts))
-            notes.append(f"the budget's tail is modelled (an AR model of the held-out statistic, simulated) from "
-                         f"{cal.get('held_out_minutes', 0):.1f} held-out minutes; counting it would need about "
-                         f"{cal.get('minutes_to_count', 0):.0f} minutes of healthy flight")
-            notes.append("each held-out block was scored by monitors fitted on the other training flights: the limits "
-                         "hold the flight-to-flight differences" if cal.get("held_out_across_flights") else
-                         "trained on one flight: each held-out block was scored by monitors fitted on the rest of the "
-                         "same flight, so flight-to-flight differences (battery, load, wind) are not in the limits; "
-                         "train on two healthy flights or more")
-        elif cal.get("status") == "inconclusive":
-            notes.append(f"false-alarm budget not calibrated ({healthy_s:.0f} s of steady healthy flight in "
-                         f"{n_logs} log(s)): {cal['reason']}")
-        for stage, why in self.fdd_.skipped_.items():
-            notes.append(f"{stage} stage absent: {why}")
-        notes += [f"{stage} stage uses the {how} variables ({', '.join(self.fdd_.variables_[stage])})"
-                  for stage, how in self.fdd_.fine_used_.items()]
-        return notes
 
     def segment_stream(self) -> SegmentStream:
         """The stateful transform of one airborne segment: angles and every stage's variables."""

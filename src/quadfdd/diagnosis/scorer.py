@@ -49,6 +49,7 @@ from quadfdd.diagnosis.episodes import STAGE_OF_RULE, FlightRules, RuleEvent
 from quadfdd.diagnosis.explain import SATURATION_WINDOW_S
 from quadfdd.diagnosis.explainer import Explainer, RecentSamples
 from quadfdd.diagnosis.judge import judge, loss_of_control, lost_control
+from quadfdd.diagnosis.motor_evidence import motor_groups, motor_window, name_motors, own_evidence
 from quadfdd.diagnosis.plausibility import SignalCheck
 from quadfdd.diagnosis.rules import monitor_ratio
 from quadfdd.diagnosis.verdict import Counts, Episode, LossOfControl, ScorerEvent, Verdict
@@ -111,14 +112,14 @@ class ScoredSeries:
     def add(self, idx, t, ratio, slow, motor_ratio, stats, x) -> None:
         """The scored samples `idx` of a chunk."""
         d = self.data
-        d["t"] += [float(v) for v in t[idx]]
-        d["ratio"] += [float(v) for v in ratio[idx]]
-        d["slow"] += [float(v) for v in slow]
-        d["motor_ratio"] += ([float(v) for v in motor_ratio[idx]] if motor_ratio is not None
+        d["t"] += np.asarray(t[idx], dtype=float).tolist()
+        d["ratio"] += np.asarray(ratio[idx], dtype=float).tolist()
+        d["slow"] += np.asarray(slow, dtype=float).tolist()
+        d["motor_ratio"] += (np.asarray(motor_ratio[idx], dtype=float).tolist() if motor_ratio is not None
                              else [float("nan")] * len(idx))
         for s in self.stages:
-            d[f"{s}_t2"] += [float(v) for v in stats[s][0][idx]]
-            d[f"{s}_spe"] += [float(v) for v in stats[s][1][idx]]
+            d[f"{s}_t2"] += np.asarray(stats[s][0][idx], dtype=float).tolist()
+            d[f"{s}_spe"] += np.asarray(stats[s][1][idx], dtype=float).tolist()
         if "motor" in x:
             d["motor_x"] += [x["motor"][i].copy() for i in idx]
 
@@ -177,7 +178,9 @@ class FlightScorer:
         self.counts = Counts()
         self.gate = SampleGate(need, refs, self.n_motors, self.min_throttle, self.counts)
         self.rules = FlightRules(self.limits, fdd.alarm.persistence, self.dt,
-                                 None if self.slow_s is None else float(self.slow_s), "motor" in fdd.monitors_)
+                                 None if self.slow_s is None else float(self.slow_s), "motor" in fdd.monitors_,
+                                 model.airframe_.motor_names)
+        self._motor_groups = motor_groups(fdd.variables_.get("motor", []))
         keep_s = (self.slow_s or 0.0) + max(fdd.namer.explain_s or 0.0, self.dt) + SATURATION_WINDOW_S + 2 * self.dt
         self.recent = RecentSamples(keep_s, self.n_motors, self.dt)
         self.explainer = Explainer(fdd, self.stages, self.recent,
@@ -256,30 +259,34 @@ class FlightScorer:
         settling = np.array([self._settle.step(float(t[i]), bool(reached[i])) for i in range(m)], dtype=bool)
         scored = inside[:m] & ~repaired[:m] & ~settling
         idx = np.flatnonzero(scored[:stop])
-        slow, rule_events = self.rules.run(t[idx], ratio[idx], None if motor_ratio is None else motor_ratio[idx])
+        own = own_evidence(x["motor"][idx], self._motor_groups) if self.rules.motors else None
+        slow, rule_events = self.rules.run(t[idx], ratio[idx], None if motor_ratio is None else motor_ratio[idx], own)
         at = {}  # chunk row -> the rules' events there
         for e in rule_events:
             at.setdefault(int(idx[e.index]), []).append(e)
         m_ratio = motor_ratio if motor_ratio is not None else np.full(n, np.nan)
         self._check_signals(chunk, t[:m], command[:m], ~repaired[:m])
+        # the per-sample values as Python objects once (not a numpy scalar per sample and value)
+        t_, scored_, ratio_, m_ratio_ = (a[:m].tolist() for a in (t, scored, ratio, m_ratio))
+        settling_, repaired_, inside_ = settling.tolist(), repaired[:m].tolist(), inside[:m].tolist()
         for i in range(m):
-            ti = float(t[i])
+            ti = t_[i]
             self.counts.airborne += 1
             if self.first_t is None:
                 self.first_t = ti
             self.last_t = ti
-            self.recent.add(ti, bool(scored[i]), vectors[i], float(ratio[i]), float(m_ratio[i]))
+            self.recent.add(ti, scored_[i], vectors[i], ratio_[i], m_ratio_[i])
             if i == stop:
                 self._lose_control(ti, angles[i])
                 break
             self.events += self.explainer.due(ti)
-            if settling[i]:
+            if settling_[i]:
                 self.counts.settling += 1
-            elif repaired[i]:
+            elif repaired_[i]:
                 self.counts.repaired += 1
-            elif not inside[i]:
+            elif not inside_[i]:
                 self.counts.outside += 1
-            if scored[i]:
+            if scored_[i]:
                 self.counts.scored += 1
                 for e in at.get(i, ()):
                     self._rule_event(e)
@@ -304,7 +311,20 @@ class FlightScorer:
     def _rule_event(self, e: RuleEvent) -> None:
         ep, name = e.episode, e.episode.rule
         stage = STAGE_OF_RULE[name]
-        if name in self.rules.means and e.kind == "alarm":
+        if name == "motor" and self.rules.motors:  # a motor's own loss: its episode names it already
+            motor = ep.explanation["components"][0]
+            if e.kind == "alarm":
+                self.episodes.append(ep)
+                self.events.append(ScorerEvent("alarm", ep.confirmed_s, stage, ep.explanation["evidence"][0],
+                                               {"rule": name, "start_s": ep.start_s, "components": [motor]}))
+                self.events.append(ScorerEvent("explanation", ep.confirmed_s, "fine", ep.explanation["verdict"],
+                                               {"rule": name, "start_s": ep.start_s,
+                                                **{k: ep.explanation[k] for k in
+                                                   ("channels", "component_type", "components", "component_names")}}))
+            else:
+                self.events.append(ScorerEvent("clear", ep.stop_s, stage, f"motor {motor}'s loss is back under its "
+                                               "limit", {"rule": name, "components": [motor]}))
+        elif name in self.rules.means and e.kind == "alarm":
             rule = self.rules.means[name]
             self._start(ep, f"the {rule.window_s:g} s mean of the {stage} statistic is {e.value:.2f} x its 99 % "
                             f"limits (its own limit {rule.limit:.2f})", ep.start_s - rule.window_s, ep.start_s)
@@ -348,8 +368,10 @@ class FlightScorer:
         before = len(self.events)
         self.events += self.explainer.due(self.last_t if self.last_t is not None else 0.0, final=True)
         self.events += self.explainer.collect(wait=True)
-        self.verdict = judge(self.episodes, self.counts, self.loss_of_control, self.fdd.calibration_,
-                             self.limits.calibrated, self.envelope, self.dt, (self.first_t, self.last_t))
+        verdict = judge(self.episodes, self.counts, self.loss_of_control, self.fdd.calibration_,
+                        self.limits.calibrated, self.envelope, self.dt, (self.first_t, self.last_t))
+        self.verdict = name_motors(verdict, self.rules.motor_peaks, dict(self.limits.motors), motor_window(self.slow_s),
+                                   self.limits.calibrated, self.model.airframe_.motor_names)
         return self.events[before:]
 
 
