@@ -5,6 +5,7 @@ Run from the repository root (needs ../shared/data)::
     PYTHONPATH=src python benchmarks/flight_subsets.py            # the table and the counts
     PYTHONPATH=src python benchmarks/flight_subsets.py --edited   # also subsets with an edited flight
     PYTHONPATH=src python benchmarks/flight_subsets.py --readme README.md
+    PYTHONPATH=src python benchmarks/flight_subsets.py --sensitivity --readme README.md
 
 The subsets: every non-empty set of the healthy (``*_good_prop_*``) flights of the hover manoeuvre,
 of the straight-line manoeuvre, and of their union (flights of both manoeuvres in one model). Each
@@ -255,12 +256,65 @@ def edited_report(logs: dict) -> str:
     return "\n".join(out)
 
 
+#: the settings whose sensitivity `--sensitivity` publishes: module, constant, values (the default first)
+SENSITIVITY = (("quadfdd.diagnosis.motor_evidence", "SPREAD_BOUND", (None, 0.25, 0.1)),
+               ("quadfdd.diagnosis.motor_evidence", "MOTOR_WINDOW_S", (None, 20.0)),
+               ("quadfdd.diagnosis.between", "UNUSUAL_Z", (3.09, 2.0, 5.0)))
+
+
+def sensitivity(logs: dict) -> str:
+    """Each setting of `SENSITIVITY` moved over its values, the others at their defaults: the totals over
+    every training subset, the monotonicity count, and whether the edited flights are still caught."""
+    import importlib
+
+    lines = ["| setting | value | cuts' motor named alone | wrong motors | healthy flagged (same / other) | "
+             "monotone breaks | edited flights left out |", "|---|---|---|---|---|---|---|"]
+    subsets = training_subsets(list(logs))
+    default = None
+    for module, name, values in SENSITIVITY:
+        mod = importlib.import_module(module)
+        old = getattr(mod, name)
+        try:
+            for v in values:
+                setattr(mod, name, v)
+                if v == old and default is not None:  # every setting at its default: one run serves all
+                    records, limits = default
+                else:
+                    records, limits = score_subsets(logs, subsets)
+                    if v == old:
+                        default = (records, limits)
+                t = totals(records, limits)
+                caught = 0
+                for base, how in (("straight_good_prop_1.BIN", "heading"), ("hover_good_prop_1.BIN", "trim")):
+                    from quadfdd.diagnosis.flight import FlightFDD
+
+                    odd = edited(logs[base], how)
+                    m = FlightFDD().fit([*(logs[g] for g in GOOD[manoeuvre(base)]), odd])
+                    caught += m.left_out_ == [odd.meta["source"]]
+                lines.append(f"| {name} | {v}{' (default)' if v == old else ''} | {t['alone']}/{t['named_cuts']} | "
+                             f"{t['wrong']} | {t['flag_same']}/{t['healthy_same']} / {t['flag_other']}/{t['healthy_other']} "
+                             f"| {len(monotone_violations(records, limits))} | {caught}/2 |")
+        finally:
+            setattr(mod, name, old)
+    return "\n".join(lines)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--readme", type=Path)
     ap.add_argument("--edited", action="store_true", help="also the subsets an edited (unusual) flight joins")
+    ap.add_argument("--sensitivity", action="store_true",
+                    help="only the sensitivity of the verdicts to the settings of SENSITIVITY (README: flight_sensitivity)")
     args = ap.parse_args(argv)
     logs = load_logs()
+    if args.sensitivity:
+        text = sensitivity(logs)
+        if args.readme:
+            from readme_tables import replace_sections
+
+            replace_sections(args.readme, {"flight_sensitivity": text})
+        print(text)
+        return
     names = list(logs)
     records, limits = score_subsets(logs, training_subsets(names))
     text = table(records, limits, names) + "\n\n" + totals_line(records, limits)

@@ -111,8 +111,10 @@ def block_sd(within: list) -> float:
     return float(np.std(means, ddof=1)) if len(means) >= 2 else 0.0
 
 
-def unusual_flights(offsets: dict, floor: float, z: float = UNUSUAL_Z) -> list:
-    """Flights whose b_f lies beyond the others' (three flights or more), worst first."""
+def unusual_flights(offsets: dict, floor: float, z: float | None = None) -> list:
+    """Flights whose b_f lies beyond the others' by `z` (default `UNUSUAL_Z`) spreads (three flights or
+    more), worst first."""
+    z = UNUSUAL_Z if z is None else z
     if len(offsets) < 3:
         return []
     out = []
@@ -126,7 +128,7 @@ def unusual_flights(offsets: dict, floor: float, z: float = UNUSUAL_Z) -> list:
     return [f for _, f in sorted(out, key=lambda e: -e[0])]
 
 
-def model(within: list, across: list | None, block_flight, z: float = UNUSUAL_Z) -> BetweenFlights:
+def model(within: list, across: list | None, block_flight, z: float | None = None) -> BetweenFlights:
     """The between-flight model of one stage from its held-out log series (`across` None: one flight)."""
     spread = block_sd(within)
     if across is None:
