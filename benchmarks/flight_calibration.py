@@ -15,7 +15,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from quadfdd.diagnosis import calibration, pipeline, rules
+from quadfdd.diagnosis import calibration, calibrator, rules
 from quadfdd.diagnosis.flight import FlightFDD
 from quadfdd.io.logs import read_log
 
@@ -26,18 +26,18 @@ TRAININGS = (("hover_good_prop_1.BIN",), ("hover_good_prop_2.BIN",), ("hover_goo
 def fit_recording(logs, block_s):
     """A fitted model, and the held-out detection series its fast rule was calibrated on."""
     seen = []
-    real = pipeline.ar_calibrate
+    real = calibrator.ar_calibrate
 
     def recording(series, budget, dt, persistence, window=None, *args, **kw):
         if window is None and not seen:
             seen.append((list(series), budget, persistence))
         return real(series, budget, dt, persistence, window, *args, **kw)
 
-    pipeline.ar_calibrate = recording
+    calibrator.ar_calibrate = recording
     try:
         model = FlightFDD().set_params(calibrator__block_s=block_s).fit(logs)
     finally:
-        pipeline.ar_calibrate = real
+        calibrator.ar_calibrate = real
     return model, seen[0] if seen else None
 
 
