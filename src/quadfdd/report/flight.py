@@ -53,10 +53,14 @@ def log_chart(score):
         if ev.get("motor_mean") is not None:
             ax.plot(t, np.maximum(np.asarray(ev["motor_mean"], dtype=float), 1e-3), lw=1.2, color="tab:red",
                     label=f"motor stage's mean / its limit (99 % x {ev['motor_limit']:.1f})")
+        labelled = False
         for motor, mean in sorted((ev.get("motor_means") or {}).items()):
             hot = motor in set(score.components)
+            label = f"motor {motor}'s loss mean / its limit" if hot else (
+                None if labelled else "the other motors' loss means / their limits")
+            labelled |= not hot
             ax.plot(t, np.maximum(np.asarray(mean, dtype=float), 1e-3), lw=1.2 if hot else 0.6,
-                    color="tab:red" if hot else "0.6", label=f"motor {motor}'s loss mean / its limit")
+                    color="tab:red" if hot else "0.6", label=label)
         ax.axhline(1.0, color="tab:red", ls="--", lw=0.8,
                    label=f"the limits the verdict used (fast: 99 % x {ev['fast_scale']:.1f})")
         ax.set_yscale("log")
