@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import stats
 
-from quadfdd.errors import NotFittedError, QuadfddError
+from quadfdd.errors import QuadfddError
 from quadfdd.estimator import Interval, ParamsMixin
 from quadfdd.monitoring.contributions import t2_contributions_kourti_macgregor
 
@@ -58,6 +58,9 @@ class RunMeanMonitor(ParamsMixin):
     _parameter_constraints = {"alpha": [Interval(0, 1, closed="neither")],
                               "rank_tol": [Interval(0, 1, closed="left")]}
 
+    _fitted_attribute = "t2_limit_"
+    _fit_hint = "call fit(training run means) first"
+
     def __init__(self, alpha=0.99, rank_tol=1e-3):
         self.alpha = alpha
         self.rank_tol = rank_tol
@@ -87,10 +90,6 @@ class RunMeanMonitor(ParamsMixin):
         self.feature_names_in_ = np.asarray([str(c) for c in names] if names is not None
                                             else [f"x{j}" for j in range(m)], dtype=str)
         return self
-
-    def _check_fitted(self):
-        if not hasattr(self, "t2_limit_"):
-            raise NotFittedError("RunMeanMonitor is not fitted: call fit(training run means) first")
 
     def shift(self, means) -> np.ndarray:
         """Signed shift of each mean from the training means, in training runs' standard deviations."""
