@@ -60,6 +60,9 @@ class RunMeanMonitor(ParamsMixin):
     _fitted_attribute = "t2_limit_"
     _fit_hint = "call fit(training run means) first"
 
+    _fitted_attribute = "t2_limit_"
+    _fit_hint = "call fit(training run means) first"
+
     def __init__(self, alpha=0.99, rank_tol=1e-3):
         self.alpha = alpha
         self.rank_tol = rank_tol
