@@ -74,7 +74,9 @@ class Calibrator(ParamsMixin):
             need = max(need, int(0.5 * self.block_s * rate))
         names = names[sizes >= need]
         window = fdd.alarm.slow_window(raw)
-        if window is not None and window > len(raw):  # it would size the simulation's buffers, never be full
+        # it would size the simulation's buffers, never be full (with too few blocks nothing is simulated: the
+        # calibration says so and the verdicts read inconclusive)
+        if window is not None and window > len(raw) and len(names) >= MIN_GROUPS:
             raise QuadfddError(f"the slow window slow_s = {fdd.alarm.slow_s:g} s is {window} samples, more than the "
                                f"{len(raw)} of the healthy training data: its trailing mean can never be calibrated; "
                                "give a slow window (--slow-s) shorter than the training flights")
