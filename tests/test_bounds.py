@@ -59,13 +59,18 @@ def test_a_glob_over_a_symbolic_link_loop_ends_with_each_log_once(tmp_path):
     assert out.exit_code == 2 and "does not exist" in out.output  # reached only after the glob ended
 
 
-def memory_hog_code(limit: str, tmp_path: Path) -> str:
-    """A fit whose reading allocates 3.2 GB (no estimate foresees it) under QUADFDD_MEMORY_LIMIT=`limit`."""
+HOGS = {"at once": "    return np.ones(int(4e8))\n",  # 3.2 GB in one allocation: the data segment's bound
+        "bit by bit": "    import time\n    kept = []\n"  # 100 MB at a time, up to 3 GB: the resident watch
+                      "    for _ in range(30):\n        kept.append(np.ones(int(1.25e7)))\n        time.sleep(0.05)\n"}
+
+
+def memory_hog_code(hog: str, tmp_path: Path) -> str:
+    """A fit whose reading allocates 3 GB or more (no estimate foresees it)."""
     return ("import resource, sys\n"
             "import numpy as np\n"
             "from quadfdd.io import dataset\n"
             "def hog(*args, **kwargs):\n"
-            "    return np.ones(int(4e8))\n"
+            + HOGS[hog] +
             "dataset.read_frame = hog\n"
             "from quadfdd.cli import run\n"
             f"sys.argv = ['quadfdd', 'fit', {str(tmp_path / 'd.csv')!r}, '--out', {str(tmp_path / 'm.zip')!r}]\n"
@@ -75,15 +80,16 @@ def memory_hog_code(limit: str, tmp_path: Path) -> str:
             "    sys.stderr.write(f'peak {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}\\n')\n")
 
 
-def test_every_command_holds_to_the_memory_limit(tmp_path):
+@pytest.mark.parametrize("hog", sorted(HOGS))
+def test_every_command_holds_to_the_memory_limit(tmp_path, hog):
     (tmp_path / "d.csv").write_text("t\n0\n")
-    done = subprocess.run([sys.executable, "-c", memory_hog_code("1G", tmp_path)], capture_output=True, text=True,
+    done = subprocess.run([sys.executable, "-c", memory_hog_code(hog, tmp_path)], capture_output=True, text=True,
                           timeout=300, env={**ENV, "QUADFDD_MEMORY_LIMIT": "1G"})
     lines = done.stderr.splitlines()
     assert done.returncode == 1, done.stderr
     assert lines[0] == ("Error: the command needed more memory than the limit of 1 GB; raise it with "
                         "QUADFDD_MEMORY_LIMIT (e.g. QUADFDD_MEMORY_LIMIT=16G) if the machine has it, or give it less data")
-    assert int(lines[-1].split()[1]) < 1_000_000  # kB: the allocation was refused, never made
+    assert int(lines[-1].split()[1]) < 1_500_000  # kB: refused at once, or within a look of the watch
     assert not (tmp_path / "m.zip").exists()
 
 

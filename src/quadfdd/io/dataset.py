@@ -67,7 +67,7 @@ def read_frame(path, required=(), columns=None, max_memory=None) -> pd.DataFrame
         else:
             require("pyarrow", "parquet")
             frame = _read_parquet(path, columns, max_memory)
-    except QuadfddError:
+    except (QuadfddError, MemoryError):  # the memory bound says its own line (pyarrow's is a MemoryError too)
         raise
     except Exception as exc:  # parser errors of many kinds: one message
         raise QuadfddError(f"{path}: cannot be read as {suffix[1:]} ({exc.__class__.__name__}: {exc})") from exc

@@ -25,6 +25,9 @@ ENV = "QUADFDD_MEMORY_LIMIT"
 #: peak memory of reading a log, per byte of the file (see the module docstring)
 LOG_PEAK_PER_BYTE = {"tlog": 10.0, "ulog": 4.0, "dataflash": 8.0}
 _UNITS = {"": 1, "K": 10**3, "M": 10**6, "G": 10**9, "T": 10**12}
+#: the data segment a command may reserve, in times its limit (see `bounded`); and how often (s) its
+#: resident memory is looked at
+DATA_SLACK, WATCH_S = 2, 0.1
 
 
 def parse_size(text, what: str = ENV) -> int:
@@ -68,10 +71,13 @@ def bounded(max_memory=None):
     """Hold this process to the limit (`memory_limit`) while the block runs, whatever it allocates.
 
     The estimates refuse an input before reading it; this bounds what no estimate foresaw (a fit on
-    many rows, an option that sizes a buffer): the process's data segment (its heap and anonymous
-    mappings, ``RLIMIT_DATA``) is limited, so an allocation past it raises MemoryError where it is made,
-    which the command line turns into one line. Worker processes inherit the limit, each its own. The
-    soft limit only, restored after the block; nothing where the system has no such limit.
+    many rows, an option that sizes a buffer), in two ways. The resident memory is watched (every
+    `WATCH_S`): past the limit, MemoryError is raised in the main thread. And the data segment (heap and
+    anonymous mappings, ``RLIMIT_DATA``) is limited to `DATA_SLACK` times the limit, so that one
+    allocation far past it fails where it is made, before the watcher could see it; the slack is what
+    allocators reserve without using (a fit on 2 M rows: 2.1 GB resident, over 4 GB reserved). The
+    command line turns either MemoryError into one line. Worker processes inherit the data limit, each
+    its own. Restored after the block; nothing where the system has no such limits.
     """
     try:
         import resource
@@ -84,16 +90,57 @@ def bounded(max_memory=None):
     np.ones((2, 2)) @ np.ones((2, 2))  # OpenBLAS takes its buffers at its first call: take them before the bound
     before = resource.getrlimit(resource.RLIMIT_DATA)
     hard = before[1]
-    soft = limit if hard == resource.RLIM_INFINITY else min(limit, hard)
+    soft = DATA_SLACK * limit if hard == resource.RLIM_INFINITY else min(DATA_SLACK * limit, hard)
     try:
         resource.setrlimit(resource.RLIMIT_DATA, (soft, hard))
-    except (ValueError, OSError):  # below what the process already uses, or refused: no bound here
+    except (ValueError, OSError):  # below what the process already uses, or refused: the watcher alone
+        before = None
+    with _watched(limit):
+        try:
+            yield
+        finally:
+            if before is not None:
+                resource.setrlimit(resource.RLIMIT_DATA, before)
+
+
+@contextlib.contextmanager
+def _watched(limit: int):
+    """Raise MemoryError in the main thread once this process's resident memory exceeds `limit` (Linux:
+    /proc/self/statm; elsewhere, or off the main thread, nothing)."""
+    import signal
+    import threading
+
+    if not os.path.exists("/proc/self/statm") or threading.current_thread() is not threading.main_thread():
         yield
         return
+    page = os.sysconf("SC_PAGE_SIZE")
+    done, over = threading.Event(), threading.Event()
+
+    def watch():
+        while not done.wait(WATCH_S):
+            try:
+                with open("/proc/self/statm") as f:
+                    resident = int(f.read().split()[1]) * page
+            except (OSError, ValueError, IndexError):
+                return
+            if resident > limit:
+                over.set()
+                os.kill(os.getpid(), signal.SIGUSR1)
+                return
+
+    def raise_memory_error(signum, frame):
+        if over.is_set():
+            raise MemoryError(f"resident memory over the limit of {size_text(limit)}")
+
+    previous = signal.signal(signal.SIGUSR1, raise_memory_error)
+    watcher = threading.Thread(target=watch, name="quadfdd-memory", daemon=True)
+    watcher.start()
     try:
         yield
     finally:
-        resource.setrlimit(resource.RLIMIT_DATA, before)
+        done.set()
+        watcher.join()
+        signal.signal(signal.SIGUSR1, previous)
 
 
 def out_of_memory(max_memory=None) -> str:
