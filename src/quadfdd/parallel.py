@@ -62,11 +62,11 @@ def _watch_parent(parent: int) -> None:
     os._exit(1)
 
 
-def _one_thread_per_worker() -> None:
+def _one_thread_per_worker(parent: int | None = None) -> None:
     """Pool-worker initializer: the worker ends with its parent (`die_with_parent`); one BLAS thread and
     one simulator thread per worker process, so that `workers` processes do not each start a thread per
     core (2 workers × 2 threads on 2 cores)."""
-    die_with_parent()
+    die_with_parent(parent)  # the pool's process id: a pool killed while this worker started is noticed
     from quadfdd.plant import simulate
 
     simulate.THREADS = 1
@@ -87,7 +87,7 @@ def in_worker(fn, *args, **kwargs):
     """
     from concurrent.futures import ProcessPoolExecutor
 
-    pool = ProcessPoolExecutor(1, initializer=_one_thread_per_worker)
+    pool = ProcessPoolExecutor(1, initializer=_one_thread_per_worker, initargs=(os.getpid(),))
     try:
         with _interrupts_held():  # the worker forks now
             return pool.submit(fn, *args, **kwargs)
@@ -120,7 +120,8 @@ def map_units(fn, units, executor, workers: int = 2, progress=None) -> list:
     if executor is None or executor == "processes":
         from concurrent.futures import ProcessPoolExecutor
 
-        executor = owned = ProcessPoolExecutor(max_workers=workers, initializer=_one_thread_per_worker)
+        executor = owned = ProcessPoolExecutor(max_workers=workers, initializer=_one_thread_per_worker,
+                                               initargs=(os.getpid(),))
     elif not hasattr(executor, "submit"):
         raise QuadfddError(f"unknown executor {executor!r}: use None (local processes), 'serial', a "
                            "concurrent.futures executor or a dask.distributed Client")
