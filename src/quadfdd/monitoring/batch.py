@@ -57,6 +57,8 @@ class RunMeanMonitor(ParamsMixin):
 
     _parameter_constraints = {"alpha": [Interval(0, 1, closed="neither")],
                               "rank_tol": [Interval(0, 1, closed="left")]}
+    _fitted_attribute = "t2_limit_"
+    _fit_hint = "call fit(training run means) first"
 
     _fitted_attribute = "t2_limit_"
     _fit_hint = "call fit(training run means) first"
