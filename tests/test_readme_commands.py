@@ -76,6 +76,10 @@ ELSEWHERE = {
     "python -m pytest -m slow": (".ci/run", "python -m pytest -m slow"),
     "quadfdd rig ../shared/data/quanser_hover --report DIR [--json]":
         ("tests/test_rig.py", '["rig", str(RIG), "--report", str(tmp_path), "--json"]'),
+    "quadfdd fit --fine paper": ("tests/test_pipeline.py", '["fit", str(h), "--fine", "paper", "--out"'),
+    # a row of the speed table: the benchmark that writes the row runs the command (check=True) to time it
+    "quadfdd log --train hover_good_prop_1 --train hover_good_prop_2 hover_25mm_cut_1":
+        ("benchmarks/flight_logs.py", '"log", "--train", str(hover[0]), "--train", str(hover[1]),'),
 }
 #: an option named in prose, with the scenario that runs it in full
 FRAGMENTS = {"quadfdd diagnose --report": "chain", "quadfdd evaluate --out": "evaluate",
