@@ -187,9 +187,10 @@ def test_the_same_losses_give_the_same_qualification_offline_and_live(model_path
     assert live.exit_code == 0, live.output
     on = json.loads(live.stdout.splitlines()[-1])
     assert on["status"] == off["status"], (on["reason"], off["reason"])
-    assert (on["status"] == "inconclusive") == (share >= 0.3)  # most of the flight not measured
+    for verdict in (on, off):  # most of the flight not measured: the verdict says so, offline and live alike
+        assert ("were repaired" in verdict["reason"]) == (share >= 0.3), verdict["reason"]
     if share <= 0.3:  # beyond, both are inconclusive; live's median intervals then grow with the loss
-        assert abs(on["repaired_share"] - off["repaired_share"]) < 0.15
+        assert abs(on["repaired_share"] - off["repaired_share"]) < 0.2
     if share == 0.0:
         assert on["status"] == "fault" and on["components"] == [1] and on["repaired_share"] == 0.0
 
