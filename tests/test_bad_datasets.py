@@ -49,7 +49,7 @@ def one_line_cli(args, code, *fragments):
     (lambda tr: tr.assign(V1=tr.V1.astype(object).where(tr.index != 5, "x")), "non-numeric"),
     (lambda tr: tr.assign(V1=tr.V1.where(tr.index != 5, np.nan)), "NaN or infinite"),
     (lambda tr: tr.assign(Vc2=tr.Vc2.where(tr.index != 7, np.inf)), "NaN or infinite"),
-    (lambda tr: tr.assign(V1=tr.V1.where(tr.index != 5, 1e308)), "too large to scale"),
+    (lambda tr: tr.assign(V1=tr.V1.where(tr.index != 5, 1e308)), "beyond any physical voltage"),  # the physical bounds come first
     (lambda tr: tr.assign(run=tr.run.where(tr.index != 5, np.nan)), "no run id"),
     (lambda tr: pd.concat([tr, tr[["V1"]]], axis=1), "V1 appear more than once"),
 ])
