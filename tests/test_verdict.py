@@ -74,3 +74,13 @@ def test_the_log_result_is_the_verdict_with_what_the_log_adds(scored):
     assert [e["start_s"] for e in d["episodes"]] == [e.start_s for e in sc.verdict.episodes]
     assert {"source", "rate_hz", "verdict", "notes", "calibration"} <= set(d)
     assert not {"diagnosis", "frame", "evidence_series"} & set(d)
+
+
+def test_a_fault_no_channel_explains_reads_without_a_channel_placeholder():
+    """A motor rule's fault names its motor and no channel: the verdict line says so, with no '?' in place of one."""
+    from quadfdd.diagnosis.result import Diagnosis
+
+    base = dict(run=0, label=None, detected=True, first_alarm=0, delay=0, stages={}, component_type="motor",
+                components=[1], component_names=["motor 1"], status="fault")
+    assert Diagnosis(**base).verdict() == "fault; motor fault; components: motor 1"
+    assert Diagnosis(**base, channels=["roll"]).verdict() == "fault in channel(s) roll; motor fault; components: motor 1"

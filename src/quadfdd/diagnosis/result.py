@@ -188,7 +188,8 @@ class Diagnosis(Display):
             return "no fault"
         comps = ", ".join(self.component_names) or "none named"
         kind = "no actuator fault isolated" if self.component_type == "none" else f"{self.component_type} fault"
-        return f"fault in channel(s) {'/'.join(self.channels) or '?'}; {kind}; components: {comps}"
+        where = f" in channel(s) {'/'.join(self.channels)}" if self.channels else ""  # a motor rule names no channel
+        return f"fault{where}; {kind}; components: {comps}"
 
     def plot(self, stages=("detection", "coarse", "motor", "rotor")):
         """T² and SPE of each stage with their limits, one row per stage; returns the figure."""
