@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from quadfdd.diagnosis.rules import first_persistent, persistent_peak
+
 #: a figure is reproduced (✓) when at least this share of the runs agree
 AGREE = 0.9
 #: "detected at the beginning": a persistent alarm of the statistic within this many seconds
@@ -49,11 +51,8 @@ FIGURES = {
 
 def _persistent(values, limit, persistence: int, start: int) -> int | None:
     """First sample (from `start` on) where `persistence` consecutive values exceed `limit`, or None."""
-    over = np.asarray(values, dtype=float)[start:] > limit
-    if persistence > 1:
-        over = np.convolve(over.astype(int), np.ones(persistence, dtype=int), mode="valid") == persistence
-    hit = np.flatnonzero(over)
-    return None if not hit.size else int(hit[0]) + start
+    first = first_persistent(np.asarray(values, dtype=float)[start:] > limit, persistence)
+    return None if first is None else first + start
 
 
 NAME = {"t2": "T²", "spe": "SPE"}
@@ -66,8 +65,7 @@ def _peak(stage, statistic: str, persistence: int, start: int) -> float:
     limit = stage.t2_limit if statistic == "t2" else stage.spe_limit
     if limit <= 0 or len(values) < persistence:
         return float("nan")
-    windows = np.lib.stride_tricks.sliding_window_view(values, persistence).min(axis=1)
-    return float(windows.max() / limit)
+    return persistent_peak(values / limit, persistence)
 
 
 def measure_run(diag, persistence: int = 3, dt: float = 0.02) -> dict:
