@@ -44,7 +44,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args()
-    from quadfdd.io.logs import read_log
+    from quadfdd.logs.read import read_log
 
     files = sorted(p for sub in ("px4", "rflymad", "ardupilot_cutprop") for p in (DATA / sub).glob("*")
                    if p.suffix.lower() in (".ulg", ".bin"))

@@ -4,7 +4,7 @@
 
 Each line is one small evaluation (one seed, `healthy + k` units of 2 runs, every method) timed
 serially and on a fresh pool, with their ratio; then the pieces of the cost model behind
-`quadfdd.diagnosis.montecarlo.MIN_POOL_UNITS`: the per-seed fit (every worker repeats it), one unit,
+`quadfdd.runs.montecarlo.MIN_POOL_UNITS`: the per-seed fit (every worker repeats it), one unit,
 and the start of a pool (spawn + import). Prints, asserts nothing.
 """
 
@@ -19,7 +19,7 @@ FAULTS = ("A", "B", "motor:1", "rotor:1", "sensor:phi", "motor:2", "rotor:2", "m
 
 
 def _warm(_):
-    import quadfdd.diagnosis.montecarlo  # noqa: F401  (what a worker imports before its first unit)
+    import quadfdd.runs.montecarlo  # noqa: F401  (what a worker imports before its first unit)
 
     return os.getpid()
 
@@ -29,7 +29,7 @@ def main():
     ap.add_argument("--units", default="2,3,5,9")
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
-    from quadfdd.diagnosis import montecarlo as ev
+    from quadfdd.runs import montecarlo as ev
 
     t = time.perf_counter()
     with ProcessPoolExecutor(args.workers) as pool:

@@ -5,7 +5,7 @@
 Default logs: the 7 ArduPilot cut-propeller logs and the 6 RflyMAD logs of ../shared/data. Prints, per
 set, the serial time per log, the cluster's start (LocalCluster and Client until both workers are up),
 the fleet on the cluster, the ratio cluster/serial, and the cost model behind
-`quadfdd.diagnosis.fleet.choose_fleet_executor` (the cluster pays when the serial work left after the
+`quadfdd.flight.fleet.choose_fleet_executor` (the cluster pays when the serial work left after the
 first log exceeds `DASK_PAYS_S`), with the load average. Asserts nothing.
 """
 
@@ -37,7 +37,7 @@ def main(argv=None):
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--repeat", type=int, default=2)
     args = ap.parse_args(argv)
-    from quadfdd.diagnosis.fleet import DASK_PAYS_S, diagnose_fleet
+    from quadfdd.flight.fleet import DASK_PAYS_S, diagnose_fleet
     from quadfdd.parallel import dask_client
 
     print(f"load average {os.getloadavg()[0]:.1f} at the start, {os.cpu_count()} cores")

@@ -7,7 +7,7 @@ Run from the repository root (needs ../shared/data)::
 
 Per log: the flight scorer (`FlightFDD`, trained as `benchmarks/flight_data.py` says), (a) the trim rule,
 (b) ArduPilot's thrust-loss check and (c) PX4's ESC-current motor-failure check, all three from
-`quadfdd.diagnosis.flight_baselines` (its docstring cites the firmware source each implements). The
+`quadfdd.flight.baseline_rules` (its docstring cites the firmware source each implements). The
 trim rule is fitted on the same healthy flights as the scorer; on a labelled log it reads the middle of
 the flight before the onset (it must stay quiet) and the flight after the onset (it must name the
 motor). The firmware checks read what they need beyond the scored columns from the log itself:
@@ -101,7 +101,7 @@ def commands(frame):
 
 
 def segment_rows(log):
-    from quadfdd.io.timeline.segments import select_segment
+    from quadfdd.logs.timeline.segments import select_segment
 
     segs = select_segment(log.frame)
     return segs.select(log.frame, segs.best)
@@ -116,7 +116,7 @@ def airborne(frame):
 
 
 def trim_cell(case, result: dict) -> str:
-    from quadfdd.diagnosis.flight_baselines import TrimRule
+    from quadfdd.flight.baseline_rules import TrimRule
 
     if not case.train:
         result["trim"] = None
@@ -143,7 +143,7 @@ def trim_cell(case, result: dict) -> str:
 
 
 def ardupilot_cell(case, cond, result: dict) -> str:
-    from quadfdd.diagnosis.flight_baselines import thrust_loss_check
+    from quadfdd.flight.baseline_rules import thrust_loss_check
 
     if "throttle_in" not in cond or "climb_rate" not in cond:
         result["ardupilot"] = None
@@ -165,7 +165,7 @@ def ardupilot_cell(case, cond, result: dict) -> str:
 
 
 def px4_cell(case, cond, result: dict) -> str:
-    from quadfdd.diagnosis.flight_baselines import motor_current_check
+    from quadfdd.flight.baseline_rules import motor_current_check
 
     if "esc_current" not in cond:
         result["px4"] = None
@@ -313,7 +313,7 @@ def trim_subset_counts(logs: dict, subset) -> tuple[dict, dict]:
     """The one-sided trim rule fitted on `subset`'s healthy flights, on every ArduPilot log: the counts of
     `flight_subsets.counts` and each log's flagged motors."""
     import flight_subsets as fs
-    from quadfdd.diagnosis.flight_baselines import TrimRule
+    from quadfdd.flight.baseline_rules import TrimRule
 
     rule = TrimRule(k=ONE_SIDED_K, sided="higher")
     rule.fit([(f["t"].to_numpy(), commands(f)) for f in (segment_rows(logs[n]) for n in subset)])

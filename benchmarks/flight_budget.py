@@ -52,7 +52,7 @@ def _rate(rows) -> tuple[int, float, str]:
 
 
 def budget_table(rows, budget) -> str:
-    from quadfdd.diagnosis.calibration import binomial_interval
+    from quadfdd.fdd.budget.peak_limits import binomial_interval
 
     lines = ["| vehicle / manoeuvre | held-out healthy flight | trained on | scored (min) | budget calibrated | "
              "alarms | alarms per flight-minute | verdict | motors named |", "|---|---|---|---|---|---|---|---|---|"]

@@ -1,5 +1,5 @@
 """The per-minute calibration's choice, measured: a Gumbel tail of the held-out blocks' peaks against the
-AR model of the held-out statistic (`quadfdd.diagnosis.calibration.ar_calibrate`, the one kept).
+AR model of the held-out statistic (`quadfdd.fdd.budget.peak_limits.ar_calibrate`, the one kept).
 
 For each training set of the shared ArduPilot hover flights and each block length (3, 5, 10 s), the
 same held-out series (every block scored by monitors fitted without it) give the fast rule's limit
@@ -15,9 +15,11 @@ import argparse
 import sys
 from pathlib import Path
 
-from quadfdd.diagnosis import calibration, calibrator, rules
-from quadfdd.diagnosis.flight import FlightFDD
-from quadfdd.io.logs import read_log
+from quadfdd.fdd import rules
+from quadfdd.fdd.budget import calibrator
+from quadfdd.fdd.budget import peak_limits as calibration
+from quadfdd.flight.model import FlightFDD
+from quadfdd.logs.read import read_log
 
 CUT = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "ardupilot_cutprop"
 TRAININGS = (("hover_good_prop_1.BIN",), ("hover_good_prop_2.BIN",), ("hover_good_prop_1.BIN", "hover_good_prop_2.BIN"))

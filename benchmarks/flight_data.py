@@ -43,7 +43,7 @@ class LogCache:
         self._logs = {}
 
     def read(self, path, rate_hz=None):
-        from quadfdd.io.logs import read_log
+        from quadfdd.logs.read import read_log
 
         key = (str(path), rate_hz)
         if key not in self._logs:
@@ -92,7 +92,7 @@ class Case:
 
     def diagnose(self, **options):
         """Fit ``FlightFDD().set_params(**options)`` as the case says and diagnose its log: (model, LogScore)."""
-        from quadfdd.diagnosis.flight import FlightFDD
+        from quadfdd.flight.model import FlightFDD
 
         if self.train_seconds is not None:
             model = FlightFDD(train_seconds=self.train_seconds).set_params(**options).fit([self.log])
@@ -165,12 +165,12 @@ def all_cases(cache: LogCache) -> list[Case]:
 
 # ---------------------------------------------------------------------------------- options
 #: a default that is still a module constant where it is not (yet) a FlightFDD option: module, name
-CONSTANT_FALLBACK = {"envelope_margin": ("quadfdd.diagnosis.flight", "LANDING_DROP"),
+CONSTANT_FALLBACK = {"envelope_margin": ("quadfdd.flight.model", "LANDING_DROP"),
                      "min_r2": ("quadfdd.model.effectiveness", "MIN_R2")}
 
 
 def flight_params() -> dict:
-    from quadfdd.diagnosis.flight import FlightFDD
+    from quadfdd.flight.model import FlightFDD
 
     return FlightFDD().get_params()
 

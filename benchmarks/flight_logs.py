@@ -32,7 +32,7 @@ def _motors(s, key="components"):
 
 
 def rflymad_table(rfly) -> str:
-    from quadfdd.diagnosis.fleet import diagnose_fleet
+    from quadfdd.flight.fleet import diagnose_fleet
 
     res = diagnose_fleet(rfly, None, 10.0, executor="serial")
     lines = ["| log | rate (Hz) | onset (s) | detected after onset | delay (s) | pre-onset alarm share | "
@@ -52,9 +52,9 @@ def rflymad_table(rfly) -> str:
 
 
 def ardupilot_table(cut) -> str:
-    from quadfdd.diagnosis.fleet import diagnose_fleet
-    from quadfdd.diagnosis.flight import FlightFDD
-    from quadfdd.io.logs import read_log
+    from quadfdd.flight.fleet import diagnose_fleet
+    from quadfdd.flight.model import FlightFDD
+    from quadfdd.logs.read import read_log
 
     model = FlightFDD().fit([read_log(cut / "hover_good_prop_1.BIN")])
     names = ("hover_good_prop_1.BIN", "hover_good_prop_2.BIN", "hover_10mm_cut_1.BIN", "hover_25mm_cut_1.BIN")
@@ -78,8 +78,8 @@ def one_vehicle_table(rfly) -> str:
     """RflyMAD as one vehicle per kind: each log scored by a model trained on the pre-onset flight of the
     other logs of the same kind (SITL at 20 Hz; HIL read at the first log's rate), so the budget can be
     calibrated on more than one log's 10 s."""
-    from quadfdd.diagnosis.flight import FlightFDD
-    from quadfdd.io.logs import read_log
+    from quadfdd.flight.model import FlightFDD
+    from quadfdd.logs.read import read_log
 
     kinds = {"SITL": [p for p in rfly if "_1000" in Path(p).name], "HIL": [p for p in rfly if "_2000" in Path(p).name]}
     lines = ["| kind | log | healthy flight trained on | verdict | motors named | first alarm (s) | onset (s) | "
@@ -109,9 +109,10 @@ EXPLAIN_GRID_S = (0.05, 0.1, 0.15, 0.25, 0.5, 1.0)
 def explain_table(rfly, cut) -> str:
     """Which motors the fault's episode names against the explanation window `explain_s` (the default is
     `flight.EXPLAIN_S`): RflyMAD (each log trained on its own first 10 s) and the 25 mm ArduPilot cut."""
-    from quadfdd.diagnosis.fleet import diagnose_fleet
-    from quadfdd.diagnosis.flight import EXPLAIN_S, FlightFDD
-    from quadfdd.io.logs import read_log
+    from quadfdd.flight.fleet import diagnose_fleet
+    from quadfdd.flight.model import FlightFDD
+    from quadfdd.flight.prep import EXPLAIN_S
+    from quadfdd.logs.read import read_log
 
     names = [Path(p).name for p in rfly] + ["hover_25mm_cut_1.BIN"]
     lines = ["| explain_s (s) | " + " | ".join(names) + " | motor 1 alone in all |",
@@ -130,7 +131,7 @@ def explain_table(rfly, cut) -> str:
 def fleet_line(every) -> str:
     import os
 
-    from quadfdd.diagnosis.fleet import diagnose_fleet
+    from quadfdd.flight.fleet import diagnose_fleet
     from quadfdd.parallel import dask_client
 
     load = os.getloadavg()[0]  # this machine is shared: the times mean little without it
@@ -159,8 +160,8 @@ def speed_table(rfly, cut, repeat: int = 3) -> str:
     import subprocess
 
     from quadfdd.cli import main as cli
-    from quadfdd.diagnosis.flight import FlightFDD
-    from quadfdd.io.logs import read_log
+    from quadfdd.flight.model import FlightFDD
+    from quadfdd.logs.read import read_log
 
     def cpu_now():  # this process's CPU time and its finished children's (the commands run as processes)
         t = os.times()

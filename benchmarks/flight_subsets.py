@@ -76,8 +76,8 @@ def edited(log, how: str):
     """A healthy flight made unusual: ``"heading"`` (the heading error offset by 0.3 rad: an unusual
     setpoint logging or a compass offset) or ``"trim"`` (every motor's command 8 % higher: a heavier
     payload or another battery), as a new FlightLog."""
-    from quadfdd import schema
-    from quadfdd.io.flightlog import FlightLog
+    from quadfdd.core import schema
+    from quadfdd.logs.flight_log import FlightLog
 
     frame = log.frame.copy()
     if how == "heading":
@@ -94,7 +94,7 @@ def edited(log, how: str):
 def score_subsets(logs: dict, subsets, options=None) -> tuple[list[Scored], dict]:
     """Every log of `logs` scored by a model of each subset: (records, subset -> (fast, slow, motor) limits
     and the model's notes)."""
-    from quadfdd.diagnosis.flight import FlightFDD
+    from quadfdd.flight.model import FlightFDD
 
     records, limits = [], {}
     for kind, subset in subsets:
@@ -257,9 +257,9 @@ def edited_report(logs: dict) -> str:
 
 
 #: the settings whose sensitivity `--sensitivity` publishes: module, constant, values (the default first)
-SENSITIVITY = (("quadfdd.diagnosis.motor_evidence", "SPREAD_BOUND", (None, 0.25, 0.1)),
-               ("quadfdd.diagnosis.motor_evidence", "MOTOR_WINDOW_S", (None, 20.0)),
-               ("quadfdd.diagnosis.between", "UNUSUAL_Z", (3.09, 2.0, 5.0)))
+SENSITIVITY = (("quadfdd.fdd.motor_evidence", "SPREAD_BOUND", (None, 0.25, 0.1)),
+               ("quadfdd.fdd.motor_evidence", "MOTOR_WINDOW_S", (None, 20.0)),
+               ("quadfdd.fdd.budget.between_flights", "UNUSUAL_Z", (3.09, 2.0, 5.0)))
 
 
 def sensitivity(logs: dict) -> str:
@@ -286,7 +286,7 @@ def sensitivity(logs: dict) -> str:
                 t = totals(records, limits)
                 caught = 0
                 for base, how in (("straight_good_prop_1.BIN", "heading"), ("hover_good_prop_1.BIN", "trim")):
-                    from quadfdd.diagnosis.flight import FlightFDD
+                    from quadfdd.flight.model import FlightFDD
 
                     odd = edited(logs[base], how)
                     m = FlightFDD().fit([*(logs[g] for g in GOOD[manoeuvre(base)]), odd])

@@ -18,11 +18,12 @@ from pathlib import Path
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from quadfdd.diagnosis import DoubleGranularityFDD, RunWindow
-from quadfdd.errors import QuadfddError
-from quadfdd.io.dataset import read_frame
-from quadfdd.io.persist import load_bundle
+from quadfdd.core.errors import QuadfddError
+from quadfdd.core.persist import load_bundle
+from quadfdd.data.dataset import read_frame
+from quadfdd.fdd.run_window import RunWindow
 from quadfdd.plant.experiment import make_dataset
+from quadfdd.runs.pipeline import DoubleGranularityFDD
 
 
 def main():

@@ -22,8 +22,8 @@ from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 import synthetic_logs as syn  # noqa: E402
-from quadfdd.errors import QuadfddError  # noqa: E402
-from quadfdd.io.logs import read_log  # noqa: E402
+from quadfdd.core.errors import QuadfddError  # noqa: E402
+from quadfdd.logs.read import read_log  # noqa: E402
 
 WRITERS = {"ulg": syn.write_ulog, "bin": syn.write_dataflash, "tlog": lambda p: syn.write_tlog(p, setpoint=True)}
 

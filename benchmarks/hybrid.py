@@ -14,7 +14,7 @@ Run from the project root::
    500 Hz), and SSI against nfoursid on the largest set nfoursid handles comfortably.
 
 3. The real hover terms: the 10 × 10 closed-loop sweep of `HybridModel` (all six terms read off one
-   vectorised simulation of the LQR loop at 500 Hz, `quadfdd.model.sweep`), against the same sweep
+   vectorised simulation of the LQR loop at 500 Hz, `quadfdd.model.hybrid.sweep`), against the same sweep
    one experiment at a time; and the fit of the whole hybrid model on the reproduce experiment's
    training set (15 healthy runs × 1541 samples at 500 Hz), with and without its sweep.
 """
@@ -25,10 +25,11 @@ import time
 
 import numpy as np
 
-from quadfdd.model import LLSF, SSI, TSE, TSFI, nonlinearity_measure
-from quadfdd.model.hybrid import HybridModel
-from quadfdd.model.sweep import Sweep, measure_terms
-from quadfdd.model.terms import hover_terms
+from quadfdd.model.hybrid.hybrid_model import HybridModel
+from quadfdd.model.hybrid.linearizers import LLSF, SSI, TSE, TSFI
+from quadfdd.model.hybrid.nonlinearity import nonlinearity_measure
+from quadfdd.model.hybrid.sweep import Sweep, measure_terms
+from quadfdd.model.hybrid.terms import hover_terms
 from quadfdd.plant.experiment import make_dataset
 from quadfdd.vehicle.params import HoverParams
 

@@ -21,7 +21,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from quadfdd import schema  # noqa: E402
+from quadfdd.core import schema  # noqa: E402
 
 
 def true_accelerations(frame, params):
@@ -33,7 +33,7 @@ def true_accelerations(frame, params):
 
 
 def one_seed(seed: int, sweep: int) -> dict:
-    from quadfdd.model.hybrid import HybridModel
+    from quadfdd.model.hybrid.hybrid_model import HybridModel
     from quadfdd.plant.experiment import make_dataset
     from quadfdd.vehicle.params import HoverParams
 

@@ -58,9 +58,9 @@ def comparison_table(ev: dict) -> str:
 
 def term_methods(seeds, train_runs: int, samples: int) -> str:
     """The method the hybrid model fitted to each term on each seed's training runs, counted."""
-    from quadfdd.diagnosis.montecarlo import SIM, training_seed
     from quadfdd.model.hybrid_secondary import HybridSecondaryVariables
     from quadfdd.plant.experiment import make_dataset
+    from quadfdd.runs.montecarlo import SIM, training_seed
 
     factor = int(SIM["control_rate_hz"] / SIM["log_rate_hz"])
     methods, left_out = {}, Counter()

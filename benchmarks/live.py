@@ -38,9 +38,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from quadfdd.diagnosis.flight import FlightFDD  # noqa: E402
-from quadfdd.diagnosis.live import LiveMonitor  # noqa: E402
-from quadfdd.io.logs import read_log  # noqa: E402
+from quadfdd.flight.live import LiveMonitor  # noqa: E402
+from quadfdd.flight.model import FlightFDD  # noqa: E402
+from quadfdd.logs.read import read_log  # noqa: E402
 
 DATA = ROOT / ".." / "shared" / "data" / "rflymad"
 LOGS = ["TestCase_1_2000000000.ulg", "TestCase_3_2000000002.ulg", "TestCase_5_2000000004.ulg"]
@@ -120,8 +120,8 @@ def old_kernel(monitor, rows, k: int):
 
 def vehicles_per_core(model, log, n_vehicles: int) -> dict:
     """CPU seconds per sample of `n_vehicles` copies of `log` on one link: the stream and the monitors."""
-    from quadfdd.io.mavlink_replay import flight_rounds
-    from quadfdd.io.mavlink_stream import mavlink_samples
+    from quadfdd.mavlink.replay import flight_rounds
+    from quadfdd.mavlink.stream import mavlink_samples
 
     sys.path.insert(0, str(ROOT / "tests"))
     from mavlink_replay import write_vehicles_tlog

@@ -2,9 +2,9 @@
 sample period.
 
 Sends a real PX4 HIL log (RflyMAD, 222 Hz, from ``../shared/data``) as the MAVLink packets its
-autopilot would send (`quadfdd.io.mavlink_replay`, written to a .tlog, so that no socket or sender
+autopilot would send (`quadfdd.mavlink.replay`, written to a .tlog, so that no socket or sender
 shares the measurement) and reads them back with `mavlink_samples`: pymavlink's parser, the vehicle's
-link (`quadfdd.io.mavlink_link.Link`: vehicle, sequence numbers, duplicates) and the sample assembly.
+link (`quadfdd.mavlink.link.Link`: vehicle, sequence numbers, duplicates) and the sample assembly.
 Prints the time per sample and per packet, beside the sample period, and the worst time between two
 samples; the scoring (`LiveMonitor.update`) is `benchmarks/live.py`. Each replay is repeated
 ``--repeat`` times (the machine is shared: the load is printed beside): the best replay's time per
@@ -21,9 +21,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from quadfdd.io.logs import read_log
-from quadfdd.io.mavlink_replay import flight_rounds, write_tlog
-from quadfdd.io.mavlink_stream import mavlink_samples
+from quadfdd.logs.read import read_log
+from quadfdd.mavlink.replay import flight_rounds, write_tlog
+from quadfdd.mavlink.stream import mavlink_samples
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 

@@ -5,7 +5,7 @@
 For each format: a log of about `--megabytes` MB written by the test suite's writers
 (`tests/scale_logs.py`), read in a fresh process; prints the file size, the time, the peak resident
 memory above the process's after imports, that peak as a multiple of the file size, and the
-estimate `quadfdd.io.memory` refuses logs by (its per-byte factor × the size). Asserts nothing.
+estimate `quadfdd.core.memory` refuses logs by (its per-byte factor × the size). Asserts nothing.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ MEASURE = """
 import json, resource, sys, time
 import pandas, pyulog, pymavlink.DFReader
 from pymavlink.dialects.v20 import ardupilotmega
-from quadfdd.io.logs import read_log
+from quadfdd.logs.read import read_log
 base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 start = time.perf_counter()
 log = read_log(sys.argv[1])
@@ -48,7 +48,7 @@ def main() -> None:
     args = parser.parse_args()
     sys.path.insert(0, str(ROOT / "tests"))
     import scale_logs
-    from quadfdd.io.memory import LOG_PEAK_PER_BYTE
+    from quadfdd.core.memory import LOG_PEAK_PER_BYTE
 
     print(f"{'format':10s} {'MB':>6s} {'read s':>7s} {'peak MB':>8s} {'x file':>7s} {'estimate x':>10s} {'rows':>8s}")
     with tempfile.TemporaryDirectory() as tmp:

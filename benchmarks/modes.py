@@ -2,7 +2,7 @@
 
     PYTHONPATH=src python benchmarks/modes.py [--seeds 10] [--readme README.md] [--json modes.json]
 
-Each mode changes one part of the `residual` method (`quadfdd.diagnosis.montecarlo.MODES`): the
+Each mode changes one part of the `residual` method (`quadfdd.runs.montecarlo.MODES`): the
 contribution method (complete decomposition), the limits before the budget's calibration (the
 paper's F and Jackson–Mudholkar forms), the centring (one global mean). Every method is fitted on the
 same 15 healthy runs of each seed and scored on the same runs (`evaluate --runs 2 --healthy-runs 12`
@@ -20,8 +20,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from quadfdd.diagnosis.montecarlo import MODES, evaluate  # noqa: E402
-from quadfdd.jsonutil import envelope  # noqa: E402
+from quadfdd.core.jsonutil import envelope  # noqa: E402
+from quadfdd.runs.montecarlo import MODES, evaluate  # noqa: E402
 from readme_tables import headline_table, replace_sections  # noqa: E402
 
 

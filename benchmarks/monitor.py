@@ -19,8 +19,8 @@ import warnings
 
 import numpy as np
 
+from quadfdd.core.threads import one_blas_thread
 from quadfdd.monitoring import PCAMonitor, kernels
-from quadfdd.threads import one_blas_thread
 
 
 def met(ok: bool) -> str:

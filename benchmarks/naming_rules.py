@@ -5,7 +5,7 @@ leave-one-seed-out cross-validation.
 
 Every seed fits `paper`, `paper-physics` and `residual` on its 15 healthy training runs (as `quadfdd
 evaluate` does: the same derived seeds, runs and classes, 2 runs per class and severity 0.5, 1, 1.5) and
-diagnoses the same runs under each naming rule of `quadfdd.diagnosis.namer.Namer`: ``sample`` (the
+diagnoses the same runs under each naming rule of `quadfdd.fdd.namer.Namer`: ``sample`` (the
 stage's per-sample contributions and the reconstruction stop), ``run-shift`` and ``run-t2`` (the run
 means' loss-signed shifts or Eq. 12 contributions, naming the components within `run_share` of the
 top) at each share of `SHARES`. For each method, each held-out seed's rule is the one with the best
@@ -42,11 +42,11 @@ def label(rule, share) -> str:
 
 def one_seed(seed: int) -> list[dict]:
     """Records (method, candidate, class, severity, type_ok, components_ok) of one seed's runs."""
-    from quadfdd.diagnosis.metrics import labels_of, physical_channels, truth_of
-    from quadfdd.diagnosis.montecarlo import Unit, _n_sim, fault_size, fitted_methods, unit_seed
-    from quadfdd.io.dataset import runs_of
+    from quadfdd.core.threads import one_blas_thread
+    from quadfdd.data.dataset import runs_of
     from quadfdd.plant.experiment import make_dataset
-    from quadfdd.threads import one_blas_thread
+    from quadfdd.runs.metrics import labels_of, physical_channels, truth_of
+    from quadfdd.runs.montecarlo import Unit, _n_sim, fault_size, fitted_methods, unit_seed
     from quadfdd.vehicle.params import HoverParams
 
     out = []
@@ -75,8 +75,8 @@ def one_seed(seed: int) -> list[dict]:
 
 def rename(model, diag, rule: str, share: float):
     """`diag` named again by a run rule from its own stages (as `Namer.fine` would with that rule)."""
-    from quadfdd.diagnosis.namer import Namer
-    from quadfdd.diagnosis.result import Diagnosis
+    from quadfdd.fdd.namer import Namer
+    from quadfdd.fdd.result import Diagnosis
 
     fine = {k: diag.stages[k] for k in ("motor", "rotor") if k in diag.stages}
     if not diag.detected or not fine or any(s.run_t2 is None for s in fine.values()):

@@ -30,7 +30,7 @@ def one_seed(seed: int):
     """(per-run figure records, context) of one seed's `paper` variant."""
     from quadfdd.app.figures import context_of, measure_run
     from quadfdd.app.reproduce import VARIANTS, simulate_experiment, variant
-    from quadfdd.threads import one_blas_thread
+    from quadfdd.core.threads import one_blas_thread
     from quadfdd.vehicle.params import HoverParams
 
     with one_blas_thread():

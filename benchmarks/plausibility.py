@@ -41,9 +41,9 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args(argv)
-    from quadfdd.diagnosis import plausibility
-    from quadfdd.diagnosis.flight import FlightFDD
-    from quadfdd.io.logs import read_log
+    from quadfdd.flight.model import FlightFDD
+    from quadfdd.flight.scoring import plausibility
+    from quadfdd.logs.read import read_log
 
     real = plausibility.SignalCheck.update
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")

@@ -20,7 +20,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
-from quadfdd.diagnosis.calibration import binomial_interval  # noqa: E402
+from quadfdd.fdd.budget.peak_limits import binomial_interval  # noqa: E402
 
 FINE_SETS = (("residual", "residual"), ("paper", "paper"), ("effectiveness", "effectiveness"))
 

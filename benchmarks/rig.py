@@ -11,7 +11,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from quadfdd.io.quanser import read_quanser_hover
+from quadfdd.logs.quanser import read_quanser_hover
 from quadfdd.rig.study import markdown, run_study, summarize
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -23,7 +23,9 @@ from __future__ import annotations
 import numpy as np
 import scipy.signal
 
-from quadfdd.model import LLSF, SSI, TSE, TSFI, nonlinearity_measure, select_method
+from quadfdd.model.hybrid.linearizers import LLSF, SSI, TSE, TSFI
+from quadfdd.model.hybrid.nonlinearity import nonlinearity_measure
+from quadfdd.model.hybrid.selector import select_method
 
 DT = 0.002
 JR, TAU_M, K_OMEGA = 1.91e-6, 0.05, 200.0

@@ -26,8 +26,8 @@ import time
 
 
 def transforms(on: bool) -> None:
-    from quadfdd.diagnosis.montecarlo import evaluate
     from quadfdd.model import secondary
+    from quadfdd.runs.montecarlo import evaluate
 
     cached = secondary.SecondaryVariables.transform
     secondary._TRANSFORMS.clear()
@@ -44,7 +44,7 @@ def evaluation_worker(on: bool) -> None:
     from concurrent.futures import Future
 
     from quadfdd.app import reproduce as app
-    from quadfdd.diagnosis.montecarlo import quick_evaluation
+    from quadfdd.runs.montecarlo import quick_evaluation
 
     background = app._in_background
 

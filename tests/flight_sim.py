@@ -86,7 +86,7 @@ def write_hover_ulog(path, seed: int, duration: float = 40.0, fault_at: float | 
 
 
 def hover_frame(seed: int, duration: float, fault_at: float | None = None, eff: float = 0.5):
-    """`hover_signals` as the frame of a flight log (armed, airborne), for `quadfdd.io.mavlink_replay`."""
+    """`hover_signals` as the frame of a flight log (armed, airborne), for `quadfdd.mavlink.replay`."""
     import pandas as pd
 
     s = hover_signals(seed, duration, fault_at, eff)
@@ -101,8 +101,8 @@ def hover_frame(seed: int, duration: float, fault_at: float | None = None, eff: 
 def mavlink_rounds(seed: int, duration: float, fault_at: float | None = None, eff: float = 0.5):
     """Per sample k, the MAVLink messages an autopilot would send for `hover_signals` (HEARTBEAT armed
     once a second, SYS_STATUS, SERVO_OUTPUT_RAW, ATTITUDE_TARGET, ATTITUDE), by the product's replay
-    (`quadfdd.io.mavlink_replay.frame_rounds`); time_boot_ms is the signals' time."""
-    from quadfdd.io.mavlink_replay import MAV_AUTOPILOT_PX4, frame_rounds
+    (`quadfdd.mavlink.replay.frame_rounds`); time_boot_ms is the signals' time."""
+    from quadfdd.mavlink.replay import MAV_AUTOPILOT_PX4, frame_rounds
 
     return [msgs for _, msgs in frame_rounds(hover_frame(seed, duration, fault_at, eff), 4,
                                              autopilot=MAV_AUTOPILOT_PX4)]

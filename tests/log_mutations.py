@@ -47,8 +47,8 @@ def _alarm(signum, frame):
 
 def run(spec: dict) -> None:
     resource.setrlimit(resource.RLIMIT_AS, (spec["memory_bytes"], spec["memory_bytes"]))
-    from quadfdd.errors import QuadfddError
-    from quadfdd.io.logs import read_log
+    from quadfdd.core.errors import QuadfddError
+    from quadfdd.logs.read import read_log
 
     signal.signal(signal.SIGALRM, _alarm)
     workdir = Path(spec["workdir"])

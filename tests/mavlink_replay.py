@@ -1,13 +1,13 @@
 """A MAVLink connection that replays packed messages through pymavlink's parser, for tests that must
 not depend on UDP delivery or the machine's load (the wire format is still exercised). The packets are
-packed by the product's sender (`quadfdd.io.mavlink_replay.pack`: sequence numbers as on a link)."""
+packed by the product's sender (`quadfdd.mavlink.replay.pack`: sequence numbers as on a link)."""
 
 from __future__ import annotations
 
 from collections import deque
 
-from quadfdd.io.mavlink_receive import parse_datagram
-from quadfdd.io.mavlink_replay import pack
+from quadfdd.mavlink.receive import parse_datagram
+from quadfdd.mavlink.replay import pack
 
 
 class ReplayConnection:
@@ -68,7 +68,7 @@ def replay(monkeypatch, messages) -> list:
 
 def write_vehicles_tlog(flights: dict, path) -> None:
     """A telemetry log of several vehicles on one link: `flights` maps a system id to its rounds ((t,
-    messages), `quadfdd.io.mavlink_replay.flight_rounds`); the rounds of all of them in time order, each
+    messages), `quadfdd.mavlink.replay.flight_rounds`); the rounds of all of them in time order, each
     vehicle's packed by its own sender (its own sequence numbers)."""
     import struct
 

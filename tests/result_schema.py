@@ -7,7 +7,7 @@ from pathlib import Path
 
 import jsonschema
 
-from quadfdd.jsonutil import result_schema
+from quadfdd.core.jsonutil import result_schema
 
 VALIDATOR = jsonschema.Draft202012Validator(result_schema())
 

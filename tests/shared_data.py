@@ -24,6 +24,6 @@ def shared_log_names(multirotors: bool = True) -> list[str]:
 @cache
 def shared_log(name: str):
     """`read_log` of DATA / name with the defaults, cached (tests must not modify the result)."""
-    from quadfdd.io.logs import read_log
+    from quadfdd.logs.read import read_log
 
     return read_log(DATA / name)

@@ -1,4 +1,4 @@
-"""The flight-minute calibration on arrays (`quadfdd.diagnosis.ar_simulation`, its compiled loop in
+"""The flight-minute calibration on arrays (`quadfdd.fdd.budget.ar_simulation`, its compiled loop in
 `ar_compiled`) against the calibration as it was written before it (kept below as the reference: one
 AR fit per replicate, lagged block by block, scipy's Gumbel fit) with the minutes' levels by brute force
 as the scorer sees them (each sample's last `span` samples, none before the first: the first span − 1
@@ -12,8 +12,9 @@ import pytest
 from scipy import stats
 from scipy.signal import lfilter
 
-from quadfdd.diagnosis import ar_simulation, calibration, calibrator
-from quadfdd.diagnosis.calibration import (
+from quadfdd.fdd.budget import ar_simulation, calibrator
+from quadfdd.fdd.budget import peak_limits as calibration
+from quadfdd.fdd.budget.peak_limits import (
     AR_MAX_ORDER,
     BOOT_MINUTES,
     CONSERVATIVE_QUANTILE,
@@ -194,8 +195,8 @@ CUTPROP = DATA / "ardupilot_cutprop"
 @pytest.mark.skipif(not (CUTPROP / "hover_good_prop_2.BIN").is_file(), reason="shared ArduPilot logs absent")
 def test_the_limits_on_the_shared_hover_logs_are_the_reference_limits(monkeypatch):
     """The held-out blocks of the two healthy ArduPilot hover logs, each rule as the fit calibrates it."""
-    from quadfdd.diagnosis.flight import FlightFDD
-    from quadfdd.io.logs import read_log
+    from quadfdd.flight.model import FlightFDD
+    from quadfdd.logs.read import read_log
 
     calls = []
 

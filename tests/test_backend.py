@@ -9,7 +9,7 @@ SRC = str(Path(__file__).resolve().parents[1] / "src")
 
 def test_importing_and_plotting_keeps_the_users_backend():
     code = ("import matplotlib; matplotlib.use('svg')\n"
-            "import quadfdd.report.charts, quadfdd.report.rig, quadfdd.report.flight\n"
+            "import quadfdd.report.charts, quadfdd.report.rig_charts, quadfdd.report.flight_charts\n"
             "print(matplotlib.get_backend())")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          env={"PYTHONPATH": SRC, "PATH": ""})

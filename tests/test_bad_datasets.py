@@ -8,11 +8,12 @@ import pytest
 from click.testing import CliRunner
 
 from quadfdd.cli import main
-from quadfdd.diagnosis import AlarmRule, RunWindow
-from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
-from quadfdd.errors import NotFittedError, QuadfddError
+from quadfdd.core.errors import NotFittedError, QuadfddError
+from quadfdd.fdd.alarm import AlarmRule
+from quadfdd.fdd.run_window import RunWindow
 from quadfdd.monitoring import PCAMonitor
 from quadfdd.plant.experiment import make_dataset
+from quadfdd.runs.pipeline import DoubleGranularityFDD
 
 
 def _no_rotor_speeds(frame):

@@ -1,4 +1,4 @@
-"""The rules a user already has (`quadfdd.diagnosis.flight_baselines`) on synthetic series whose answer is
+"""The rules a user already has (`quadfdd.flight.baseline_rules`) on synthetic series whose answer is
 known by construction."""
 
 from __future__ import annotations
@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quadfdd.diagnosis import flight_baselines as fb
-from quadfdd.errors import NotFittedError, QuadfddError
+from quadfdd.core.errors import NotFittedError, QuadfddError
+from quadfdd.flight import baseline_rules as fb
 
 
 def test_trim_ratios_and_middle_rows_by_hand():

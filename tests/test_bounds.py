@@ -14,7 +14,7 @@ import pytest
 from click.testing import CliRunner
 
 from quadfdd.cli import main
-from quadfdd.diagnosis.fleet import expand_logs, glob_paths
+from quadfdd.flight.fleet import expand_logs, glob_paths
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 ENV = {**os.environ, "PYTHONPATH": str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", "")}
@@ -68,7 +68,7 @@ def memory_hog_code(hog: str, tmp_path: Path) -> str:
     """A fit whose reading allocates 3 GB or more (no estimate foresees it)."""
     return ("import resource, sys\n"
             "import numpy as np\n"
-            "from quadfdd.io import dataset\n"
+            "from quadfdd.data import dataset\n"
             "def hog(*args, **kwargs):\n"
             + HOGS[hog] +
             "dataset.read_frame = hog\n"

@@ -9,10 +9,10 @@ import pandas as pd
 import pytest
 import scipy.signal
 
-from quadfdd import schema
-from quadfdd.errors import QuadfddError
-from quadfdd.model.characteristics import DYNAMIC_THRESHOLD, measure_analytic, measure_dynamic
-from quadfdd.model.terms import Term, hover_terms
+from quadfdd.core import schema
+from quadfdd.core.errors import QuadfddError
+from quadfdd.model.hybrid.characteristics import DYNAMIC_THRESHOLD, measure_analytic, measure_dynamic
+from quadfdd.model.hybrid.terms import Term, hover_terms
 from quadfdd.vehicle.params import HoverParams
 
 PARAMS = HoverParams()

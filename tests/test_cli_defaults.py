@@ -11,20 +11,22 @@ import pytest
 
 from quadfdd.cli import main
 from quadfdd.cli.defaults import Default
-from quadfdd.diagnosis import DoubleGranularityFDD, Namer, RunWindow
-from quadfdd.diagnosis.calibrator import Calibrator
-from quadfdd.diagnosis.fleet import diagnose_fleet
-from quadfdd.diagnosis.flight import FlightFDD, diagnose_log
-from quadfdd.diagnosis.montecarlo import evaluate
-from quadfdd.io.export import export_log
-from quadfdd.io.flightlog import FlightLog
-from quadfdd.io.mavlink_replay import send_flight
-from quadfdd.io.mavlink_stream import mavlink_samples
-from quadfdd.io.timeline.segments import select_segment
-from quadfdd.model.hybrid import HybridModel
-from quadfdd.monitoring.tep import evaluate_tep
+from quadfdd.data.export import export_log
+from quadfdd.fdd.budget.calibrator import Calibrator
+from quadfdd.fdd.namer import Namer
+from quadfdd.fdd.run_window import RunWindow
+from quadfdd.flight.fleet import diagnose_fleet
+from quadfdd.flight.model import FlightFDD, diagnose_log
+from quadfdd.logs.flight_log import FlightLog
+from quadfdd.logs.timeline.segments import select_segment
+from quadfdd.mavlink.replay import send_flight
+from quadfdd.mavlink.stream import mavlink_samples
+from quadfdd.model.hybrid.hybrid_model import HybridModel
+from quadfdd.monitoring.tep_benchmark import evaluate_tep
 from quadfdd.plant.experiment import make_dataset
 from quadfdd.rig.study import run_study
+from quadfdd.runs.montecarlo import evaluate
+from quadfdd.runs.pipeline import DoubleGranularityFDD
 from quadfdd.vehicle.sensors import SensorConfig
 
 # (command, option, the library's callable, its parameter, the option's value for the library's default)
@@ -122,7 +124,7 @@ def test_the_estimators_defaults_are_fits(tmp_path):
     after the residuals, the same limits (the plain 99 % ones scaled by the same calibration)."""
     from click.testing import CliRunner
 
-    from quadfdd.io.dataset import read_frame
+    from quadfdd.data.dataset import read_frame
 
     data = tmp_path / "h.csv"
     runner = CliRunner()
@@ -153,8 +155,8 @@ def test_help_reads_each_default_from_the_source_as_the_library_has_it(command, 
 def test_source_default_says_unknown_for_a_default_it_cannot_read():
     from quadfdd.cli.defaults import UNKNOWN, source_default
 
-    assert source_default("quadfdd.diagnosis.flight:FlightFDD", "no_such_parameter") is UNKNOWN
-    assert source_default("quadfdd.diagnosis.flight:NoSuchClass", "x") is UNKNOWN
+    assert source_default("quadfdd.flight.model:FlightFDD", "no_such_parameter") is UNKNOWN
+    assert source_default("quadfdd.flight.model:NoSuchClass", "x") is UNKNOWN
     assert source_default("click:Option", "default") is UNKNOWN  # not quadfdd's: left to the import
-    assert str(Default("quadfdd.diagnosis.flight:FlightFDD", "alarm__persistence_s")) == str(FlightFDD().alarm.persistence_s)
-    assert source_default("quadfdd.diagnosis.flight:FlightFDD", "alarm__no_such_parameter") is UNKNOWN
+    assert str(Default("quadfdd.flight.model:FlightFDD", "alarm__persistence_s")) == str(FlightFDD().alarm.persistence_s)
+    assert source_default("quadfdd.flight.model:FlightFDD", "alarm__no_such_parameter") is UNKNOWN

@@ -9,12 +9,12 @@ import zipfile
 import numpy as np
 import pytest
 
-from quadfdd.diagnosis import RunWindow
-from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
-from quadfdd.errors import QuadfddError
-from quadfdd.io import persist
+from quadfdd.core import persist
+from quadfdd.core.errors import QuadfddError
+from quadfdd.fdd.run_window import RunWindow
 from quadfdd.monitoring import PCAMonitor
 from quadfdd.plant.experiment import make_dataset
+from quadfdd.runs.pipeline import DoubleGranularityFDD
 
 
 @pytest.fixture(scope="module")
@@ -232,8 +232,8 @@ FLIGHT_EDITS = {
 def flight_model(tmp_path_factory):
     pytest.importorskip("pyulog")
     import flight_sim as fs
-    from quadfdd.diagnosis.flight import FlightFDD
-    from quadfdd.io.logs import read_log
+    from quadfdd.flight.model import FlightFDD
+    from quadfdd.logs.read import read_log
 
     folder = tmp_path_factory.mktemp("flight")
     log = read_log(fs.write_hover_ulog(folder / "healthy.ulg", 12, duration=20))
@@ -242,7 +242,7 @@ def flight_model(tmp_path_factory):
 
 @pytest.mark.parametrize("name", sorted(FLIGHT_EDITS))
 def test_edited_flight_models_are_refused(flight_model, tmp_path, name):
-    from quadfdd.diagnosis.flight import FlightFDD
+    from quadfdd.flight.model import FlightFDD
 
     assert FlightFDD.load(write(tmp_path / "same.zip", *parts(flight_model))).rate_hz_ > 0
     meta, arrays = edited(*parts(flight_model), FLIGHT_EDITS[name])

@@ -9,8 +9,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from quadfdd.errors import QuadfddError, UsageError
-from quadfdd.io.dataset import frame_digest, read_frame, sample_period
+from quadfdd.core.errors import QuadfddError, UsageError
+from quadfdd.data.dataset import frame_digest, read_frame, sample_period
 
 pa = pytest.importorskip("pyarrow")
 pq = pytest.importorskip("pyarrow.parquet")
@@ -56,7 +56,7 @@ def test_unsorted_time_is_named_not_taken_for_a_rate():
 
 
 def test_a_fifo_is_not_a_regular_file(tmp_path):
-    from quadfdd.io.logs import read_log
+    from quadfdd.logs.read import read_log
 
     fifo = tmp_path / "pipe.parquet"
     os.mkfifo(fifo)

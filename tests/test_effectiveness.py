@@ -4,11 +4,14 @@ the effectiveness fine set naming the faulty component from rates and commands a
 import numpy as np
 import pytest
 
-from quadfdd import schema
-from quadfdd.diagnosis import DoubleGranularityFDD, Namer, RunWindow, StageVariables
-from quadfdd.errors import QuadfddError
+from quadfdd.core import schema
+from quadfdd.core.errors import QuadfddError
+from quadfdd.fdd.namer import Namer
+from quadfdd.fdd.run_window import RunWindow
+from quadfdd.fdd.stages import StageVariables
 from quadfdd.model.effectiveness import EffectivenessModel
 from quadfdd.plant.experiment import make_dataset
+from quadfdd.runs.pipeline import DoubleGranularityFDD
 from quadfdd.vehicle.params import HoverParams
 
 N = 1541

@@ -10,8 +10,8 @@ import pkgutil
 import pytest
 
 import quadfdd
-from quadfdd.errors import NotFittedError
-from quadfdd.estimator import ParamsMixin, check_is_fitted
+from quadfdd.core.errors import NotFittedError
+from quadfdd.core.estimator import ParamsMixin, check_is_fitted
 
 
 def _estimators() -> list[type]:
@@ -62,7 +62,7 @@ def test_the_parts_without_a_fit_are_the_pipelines_configuration():
 
 
 def test_the_linearizers_keep_the_one_contract():
-    from quadfdd.model.linearizers import LINEARIZERS
+    from quadfdd.model.hybrid.linearizers import LINEARIZERS
 
     for cls in LINEARIZERS.values():
         assert issubclass(cls, ParamsMixin)

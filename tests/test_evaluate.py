@@ -7,9 +7,9 @@ import pytest
 from click.testing import CliRunner
 
 from quadfdd.cli import main
-from quadfdd.diagnosis.montecarlo import Unit, evaluate, run_unit, unit_seed
-from quadfdd.errors import QuadfddError
+from quadfdd.core.errors import QuadfddError
 from quadfdd.parallel import dask_client
+from quadfdd.runs.montecarlo import Unit, evaluate, run_unit, unit_seed
 from result_schema import valid
 
 SMALL = dict(runs=2, seeds=1, severities=(1.0,), faults=("B", "motor:2"), healthy_runs=2,
@@ -61,7 +61,7 @@ def test_process_pool_gives_identical_numbers(serial):
 
 
 def test_small_work_runs_serially_and_says_so():
-    from quadfdd.diagnosis.montecarlo import MIN_POOL_UNITS_PER_SEED, choose_executor
+    from quadfdd.runs.montecarlo import MIN_POOL_UNITS_PER_SEED, choose_executor
 
     kind, why = choose_executor(3, 1, workers=2, cpus=2)
     assert kind == "serial" and "3 work unit(s) per seed" in why
@@ -102,7 +102,7 @@ def test_result_views(serial):
     fig = serial.plot()
     assert len(fig.axes) == 4
     # pooled rows are computed once; a caller changing its copy changes no other caller's
-    from quadfdd.diagnosis.montecarlo import _row
+    from quadfdd.runs.montecarlo import _row
 
     first = serial.pooled()
     first[0]["n_runs"] = -1
@@ -159,7 +159,7 @@ def _synthetic(accel_extra, n=200, runs=1, seed=1):
     """Runs whose rates integrate exactly B·V (+ an extra acceleration per channel)."""
     import pandas as pd
 
-    from quadfdd import schema
+    from quadfdd.core import schema
     from quadfdd.plant.prior import prior_model
 
     b = prior_model()[1][3:]
@@ -180,7 +180,7 @@ def _synthetic(accel_extra, n=200, runs=1, seed=1):
 
 
 def test_prior_residual_is_zero_when_the_prior_model_holds_and_finds_the_disturbed_channel():
-    from quadfdd.diagnosis.baselines import PriorResidualDetector
+    from quadfdd.runs.baselines import PriorResidualDetector
 
     det = PriorResidualDetector(window=1).fit(_synthetic(np.zeros(3), runs=3))
     # the healthy residual is the small acceleration noise only: mean ~0 against the B·V scale
@@ -192,7 +192,7 @@ def test_prior_residual_is_zero_when_the_prior_model_holds_and_finds_the_disturb
 
 def test_seed_groups_on_a_pool_give_identical_numbers():
     """With several seeds a pool runs one seed per task (each seed's methods fitted once): same numbers."""
-    from quadfdd.diagnosis.montecarlo import evaluate
+    from quadfdd.runs.montecarlo import evaluate
 
     two = {**SMALL, "seeds": 2, "methods": ("residual",), "faults": ("B",)}
     ticks = []

@@ -12,7 +12,7 @@ from click.testing import CliRunner
 
 import flight_sim as fs
 from quadfdd.cli import main
-from quadfdd.diagnosis.notes import NOTE_GROUPS, grouped, note_group
+from quadfdd.flight.scoring.notes import NOTE_GROUPS, grouped, note_group
 
 
 def run(*args):
@@ -26,8 +26,8 @@ def flight(tmp_path_factory):
 
 
 def test_the_first_log_says_what_to_train_on_in_the_verdict_line(flight):
-    from quadfdd.diagnosis.calibration import MIN_GROUPS
-    from quadfdd.diagnosis.flight import FlightFDD
+    from quadfdd.fdd.budget.peak_limits import MIN_GROUPS
+    from quadfdd.flight.model import FlightFDD
 
     out = run("log", flight)
     assert out.exit_code == 0, out.output
@@ -92,7 +92,7 @@ def test_a_recorded_stream_is_read_not_listened_on(tmp_path):
 def test_the_evaluation_bar_shows_its_position_not_a_time_left(monkeypatch):
     import click
 
-    from quadfdd import progress
+    from quadfdd.core import progress
 
     seen = {}
 
@@ -111,7 +111,7 @@ def test_the_evaluation_bar_shows_its_position_not_a_time_left(monkeypatch):
 
     monkeypatch.setattr(progress, "_interactive", lambda: True)
     monkeypatch.setattr(click, "progressbar", Bar)
-    from quadfdd.diagnosis import montecarlo
+    from quadfdd.runs import montecarlo
 
     @functools.wraps(montecarlo.evaluate)  # its signature: the options read their defaults from it
     def stop(**kw):
@@ -125,7 +125,7 @@ def test_the_evaluation_bar_shows_its_position_not_a_time_left(monkeypatch):
 def test_fleet_chooses_its_executor_by_the_measured_work(tmp_path, monkeypatch):
     from concurrent.futures import ThreadPoolExecutor
 
-    from quadfdd.diagnosis import fleet
+    from quadfdd.flight import fleet
 
     pays = fleet.DASK_PAYS_S
     assert fleet.choose_fleet_executor(6, 0.5, 2, cpus=2)[0] == "serial"  # 3 s of work: a cluster costs more
@@ -149,6 +149,6 @@ def test_fleet_chooses_its_executor_by_the_measured_work(tmp_path, monkeypatch):
     small, why = fleet.diagnose_fleet_measured(paths, start_cluster=start)
     assert Pool.started == 0 and why.startswith("serial (2 more log(s)") and small.scores == serial.scores
     monkeypatch.setattr(fleet, "DASK_PAYS_S", 0.0)
-    monkeypatch.setattr("quadfdd.threads.usable_cores", lambda: 2)
+    monkeypatch.setattr("quadfdd.core.threads.usable_cores", lambda: 2)
     big, why = fleet.diagnose_fleet_measured(paths, start_cluster=start)
     assert Pool.started == 1 and why.startswith("a local Dask cluster") and big.scores == serial.scores

@@ -1,4 +1,4 @@
-"""Scoring flight logs with the pipeline (`quadfdd.diagnosis.flight`), the pipeline's flight options,
+"""Scoring flight logs with the pipeline (`quadfdd.flight.model`), the pipeline's flight options,
 fleet execution and the live monitor."""
 
 from __future__ import annotations
@@ -8,22 +8,15 @@ import pandas as pd
 import pytest
 
 import flight_sim as fs
-from quadfdd import schema
-from quadfdd.errors import NotFittedError, QuadfddError
+from quadfdd.core import schema
+from quadfdd.core.errors import NotFittedError, QuadfddError
 
 pytest.importorskip("pyulog")
 
-from quadfdd.diagnosis.flight import (  # noqa: E402
-    EARLY_ALARM_S,
-    FlightFDD,
-    HeadingHighPass,
-    angle_inputs,
-    detection_over_limit,
-    diagnose_log,
-    steady_stretches,
-    transform_angles,
-)
-from quadfdd.io.logs import read_log  # noqa: E402
+from quadfdd.flight.log_score import EARLY_ALARM_S, detection_over_limit
+from quadfdd.flight.model import FlightFDD, diagnose_log
+from quadfdd.flight.prep import HeadingHighPass, angle_inputs, steady_stretches, transform_angles
+from quadfdd.logs.read import read_log  # noqa: E402
 
 FAULT_AT = 30.0
 
@@ -210,7 +203,9 @@ def _hover_frame(n=400, seed=0, vc=False):
 
 
 def test_fine_auto_takes_residuals_where_the_data_have_them():
-    from quadfdd.diagnosis import DoubleGranularityFDD, Namer, StageVariables
+    from quadfdd.fdd.namer import Namer
+    from quadfdd.fdd.stages import StageVariables
+    from quadfdd.runs.pipeline import DoubleGranularityFDD
     from quadfdd.vehicle.airframe import quad_x
     from quadfdd.vehicle.params import HoverParams
 
@@ -227,7 +222,7 @@ def test_fine_auto_takes_residuals_where_the_data_have_them():
 
 
 def test_isolating_rule_explains_with_t2_when_one_residual_dimension_is_left():
-    from quadfdd.diagnosis.stages import score_stage
+    from quadfdd.fdd.stages import score_stage
     from quadfdd.monitoring import PCAMonitor
 
     train = _hover_frame(seed=1)[schema.voltages(4)]
@@ -246,7 +241,7 @@ def test_isolating_rule_explains_with_t2_when_one_residual_dimension_is_left():
 # ------------------------------------------------------------------------------------ fleet
 def test_fleet_serial_and_dask_give_identical_results(logs, model):
     pytest.importorskip("distributed")
-    from quadfdd.diagnosis.fleet import diagnose_fleet
+    from quadfdd.flight.fleet import diagnose_fleet
     from quadfdd.parallel import dask_client
 
     paths = [str(logs[k]) for k in ("faulty", "healthy", "healthy2")] + ["missing.ulg"]
@@ -265,7 +260,7 @@ def test_fleet_serial_and_dask_give_identical_results(logs, model):
 
 
 def test_expand_logs(tmp_path, logs):
-    from quadfdd.diagnosis.fleet import expand_logs
+    from quadfdd.flight.fleet import expand_logs
 
     (tmp_path / "notes.txt").write_text("x")
     with pytest.raises(QuadfddError, match=r"no flight log matches .*\(1 file\(s\), none .ulg"):
@@ -281,7 +276,7 @@ def test_expand_logs(tmp_path, logs):
 def test_live_monitor_fed_sample_by_sample_gives_the_offline_score(logs, model):
     """One causal scorer: the log's rows fed one at a time (live) give the episodes, explanations and
     verdict of the log scored at once (offline), the first alarm after the labelled onset."""
-    from quadfdd.diagnosis.live import LiveMonitor
+    from quadfdd.flight.live import LiveMonitor
 
     log = read_log(logs["faulty"], rate_hz=model.rate_hz_)
     offline = model.diagnose(log)
@@ -303,7 +298,7 @@ def test_live_monitor_fed_sample_by_sample_gives_the_offline_score(logs, model):
 
 
 def test_live_monitor_drops_duplicates_and_refuses_a_rate_far_from_the_model(logs, model):
-    from quadfdd.diagnosis.live import RATE_SAMPLES, LiveMonitor
+    from quadfdd.flight.live import RATE_SAMPLES, LiveMonitor
 
     log = read_log(logs["faulty"], rate_hz=model.rate_hz_)
     recs = log.frame.to_dict("records")
@@ -319,7 +314,7 @@ def test_live_monitor_drops_duplicates_and_refuses_a_rate_far_from_the_model(log
 
 
 def test_alarm_episodes_count_like_a_plain_loop():
-    from quadfdd.diagnosis.flight import alarm_episodes
+    from quadfdd.flight.log_score import alarm_episodes
 
     rng = np.random.default_rng(5)
     for _ in range(50):

@@ -97,7 +97,7 @@ def test_log_option_errors(logs, model_path):
 
 def test_slow_detection_option(tmp_path, logs):
     """--slow-s sets the slow window (saved with the model); 0 turns it off; a negative window is refused."""
-    from quadfdd.diagnosis.flight import FlightFDD
+    from quadfdd.flight.model import FlightFDD
 
     for value, expect in (("0", None), ("2.5", 2.5)):
         path = tmp_path / f"m{value}.zip"
@@ -145,7 +145,7 @@ def fleet_folder(tmp_path, logs):
 def fail_on(monkeypatch, names, exc):
     import functools
 
-    from quadfdd.diagnosis import flight
+    from quadfdd.flight import model as flight
 
     real = flight.diagnose_log
 

@@ -20,7 +20,8 @@ def test_rflymad_motor1_loss_is_detected_after_onset_and_names_motor_1(name):
     calibrate 0.01 false alarms per minute: the verdict says inconclusive, with how much is needed, unless
     the vehicle loses control (then it is a fault). The alarm episode at the onset names motor 1 alone
     (explained over its first `EXPLAIN_S`)."""
-    from quadfdd.diagnosis.flight import EARLY_ALARM_S, diagnose_log
+    from quadfdd.flight.log_score import EARLY_ALARM_S
+    from quadfdd.flight.model import diagnose_log
 
     s = diagnose_log(DATA / "rflymad" / name, train_seconds=10.0)
     assert s.onset_s is not None
@@ -38,8 +39,9 @@ def test_rflymad_motor1_loss_is_detected_after_onset_and_names_motor_1(name):
 def test_rflymad_one_vehicle_calibrated_on_the_other_logs_says_fault_motor_1(kind):
     """The same vehicle's other logs (their flight before the onset) calibrate the budget: each log then
     gets `fault` naming motor 1, detected within 0.5 s of the label, no false alarm before it."""
-    from quadfdd.diagnosis.flight import EARLY_ALARM_S, FlightFDD
-    from quadfdd.io.logs import read_log
+    from quadfdd.flight.log_score import EARLY_ALARM_S
+    from quadfdd.flight.model import FlightFDD
+    from quadfdd.logs.read import read_log
 
     names = [n for n in RFLYMAD if kind in n]
     rate = read_log(DATA / "rflymad" / names[0]).meta["rate_hz"]
@@ -58,8 +60,8 @@ def test_before_onset_keeps_the_healthy_rows_and_drops_the_label():
     import numpy as np
     import pandas as pd
 
-    from quadfdd.errors import QuadfddError
-    from quadfdd.io.flightlog import FlightLog
+    from quadfdd.core.errors import QuadfddError
+    from quadfdd.logs.flight_log import FlightLog
     from quadfdd.vehicle.airframe import quad_x
 
     frame = pd.DataFrame({"t": np.arange(0, 10, 0.5), "V1": 1.0})
@@ -75,14 +77,14 @@ def test_before_onset_keeps_the_healthy_rows_and_drops_the_label():
 def cutprop_model():
     if not CUTPROP.is_dir():
         pytest.skip("../shared/data/ardupilot_cutprop is absent")
-    from quadfdd.diagnosis.flight import FlightFDD
+    from quadfdd.flight.model import FlightFDD
     from shared_data import shared_log
 
     return FlightFDD().fit([shared_log("ardupilot_cutprop/hover_good_prop_1.BIN")])
 
 
 def test_ardupilot_no_fault_on_good_logs_and_one_motor_on_the_25mm_cut(cutprop_model):
-    from quadfdd.diagnosis.fleet import diagnose_fleet
+    from quadfdd.flight.fleet import diagnose_fleet
 
     assert cutprop_model.fdd_.calibration_["status"] == "calibrated"
     names = ["hover_good_prop_1.BIN", "hover_good_prop_2.BIN", "hover_25mm_cut_1.BIN"]
@@ -103,7 +105,7 @@ def test_ardupilot_trained_on_both_good_logs_finds_the_25mm_cut():
     stay `no fault` and the 25 mm cut is a fault that names motor 1."""
     if not CUTPROP.is_dir():
         pytest.skip("../shared/data/ardupilot_cutprop is absent")
-    from quadfdd.diagnosis.flight import FlightFDD
+    from quadfdd.flight.model import FlightFDD
     from shared_data import shared_log
 
     good = [shared_log(f"ardupilot_cutprop/hover_good_prop_{i}.BIN") for i in (1, 2)]
@@ -123,8 +125,8 @@ def test_trim_effectiveness_points_at_the_cut_propeller(cutprop_model):
     motor 1 as the least effective, by more than any healthy flight-to-flight difference seen."""
     import numpy as np
 
-    from quadfdd.diagnosis.flight import monitor_frame, prepare_log
-    from quadfdd.io.logs import read_log
+    from quadfdd.flight.prep import monitor_frame, prepare_log
+    from quadfdd.logs.read import read_log
 
     def trim(name):
         log = read_log(CUTPROP / name, rate_hz=cutprop_model.rate_hz_)
@@ -141,7 +143,7 @@ def test_px4_sample_reads_segments_and_scores():
     path = DATA / "px4" / "sample_px4_events.ulg"
     if not path.is_file():
         pytest.skip("../shared/data/px4 is absent")
-    from quadfdd.diagnosis.flight import diagnose_log
+    from quadfdd.flight.model import diagnose_log
 
     s = diagnose_log(path, train_seconds=4.0)
     assert s.n_scored > 20 and s.onset_s is None and 0 <= s.alarm_rate <= 1

@@ -16,10 +16,10 @@ from click.testing import CliRunner
 import multirotor_sim
 import synthetic_logs as syn
 from dataflash_edit import DataFlashLog
-from quadfdd import schema
 from quadfdd.cli import main
-from quadfdd.errors import QuadfddError
-from quadfdd.io.logs import read_log
+from quadfdd.core import schema
+from quadfdd.core.errors import QuadfddError
+from quadfdd.logs.read import read_log
 from quadfdd.vehicle.airframe import ARDUPILOT_MATRICES, airframe_preset, quad_x
 from shared_data import DATA, NOT_MULTIROTORS
 
@@ -148,7 +148,7 @@ def test_hexa_and_octo_logs_read_every_motor_of_their_frame(tmp_path, frame):
 
 
 def test_a_hexacopter_with_motor_5_stopped_is_a_fault_of_motor_5(tmp_path):
-    from quadfdd.diagnosis.flight import FlightFDD
+    from quadfdd.flight.model import FlightFDD
 
     good = read_log(multirotor_sim.write_dataflash(tmp_path / "good.BIN", 1, duration=45.0))
     model = FlightFDD().fit([good])

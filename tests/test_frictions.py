@@ -166,7 +166,7 @@ def test_fleet_takes_shell_expanded_paths_and_brace_patterns(tmp_path, logs):
 
 
 def test_brace_expansion_follows_the_shell():
-    from quadfdd.diagnosis.fleet import expand_braces
+    from quadfdd.flight.fleet import expand_braces
 
     assert expand_braces("a/{b,c}/*.ulg") == ["a/b/*.ulg", "a/c/*.ulg"]
     assert expand_braces("{a,b{c,d}}x{1,2}") == ["ax1", "ax2", "bcx1", "bcx2", "bdx1", "bdx2"]
@@ -176,7 +176,7 @@ def test_brace_expansion_follows_the_shell():
 # ------------------------------------------------------------------ evaluate's bar, the fleet wording
 def test_the_evaluation_bar_moves_per_unit_on_a_pool_with_the_serial_numbers():
     """Two seeds on two local processes: one tick per work unit (not one per seed at the end)."""
-    from quadfdd.diagnosis.montecarlo import evaluate
+    from quadfdd.runs.montecarlo import evaluate
 
     ticks = []
     options = dict(runs=1, seeds=[0, 1], severities=(1.0,), faults=["motor:1"], methods=("residual",),
@@ -188,7 +188,7 @@ def test_the_evaluation_bar_moves_per_unit_on_a_pool_with_the_serial_numbers():
 
 
 def test_an_uncalibrated_verdict_names_candidates_not_faulty_motors():
-    from quadfdd.diagnosis.flight import summary_row
+    from quadfdd.flight.log_score import summary_row
 
     score = {"source": "a.ulg", "scored_from_s": 0.0, "scored_to_s": 9.0, "onset_s": None, "first_alarm_s": 3.0,
              "delay_s": None, "pre_onset_alarm_share": None, "alarm_rate": 0.1, "detected": True,

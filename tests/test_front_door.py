@@ -11,9 +11,9 @@ import pytest
 from click.testing import CliRunner
 
 import flight_sim as fs
-from quadfdd import progress
 from quadfdd.cli import main
-from quadfdd.io.dataset import read_frame
+from quadfdd.core import progress
+from quadfdd.data.dataset import read_frame
 from result_schema import valid
 
 pytest.importorskip("pyulog")
@@ -35,7 +35,7 @@ def run(*args):
 def test_export_writes_the_log_in_the_dataset_schema(tmp_path, logs, suffix):
     if suffix == ".parquet":
         pytest.importorskip("pyarrow")
-    from quadfdd.io.logs import read_log
+    from quadfdd.logs.read import read_log
 
     out = run("export", logs["faulty"], "--out", tmp_path / f"d{suffix}", "--run", 7)
     assert out.exit_code == 0, out.output
@@ -135,7 +135,7 @@ def test_every_json_document_has_one_shape():
     """An object with quadfdd_version and command, a list under a named key, strict JSON on one line."""
 
     from quadfdd import __version__
-    from quadfdd.jsonutil import dumps
+    from quadfdd.core.jsonutil import dumps
 
     doc = json.loads(dumps("diagnose", [{"x": float("nan")}], key="runs"))
     assert doc == {"quadfdd_version": __version__, "command": "diagnose", "runs": [{"x": None}], "errors": []}
@@ -149,13 +149,13 @@ def test_fitted_objects_keep_the_estimator_contract():
     import numpy as np
     import pytest
 
-    from quadfdd.diagnosis.flight import FlightFDD
-    from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
-    from quadfdd.errors import QuadfddError
+    from quadfdd.core.errors import QuadfddError
+    from quadfdd.flight.model import FlightFDD
     from quadfdd.model.effectiveness import EffectivenessModel
-    from quadfdd.model.hybrid import HybridModel
+    from quadfdd.model.hybrid.hybrid_model import HybridModel
     from quadfdd.monitoring import PCAMonitor
     from quadfdd.monitoring.trajectory import TrajectoryCentering
+    from quadfdd.runs.pipeline import DoubleGranularityFDD
     from quadfdd.vehicle.airframe import quad_x
 
     for obj in (DoubleGranularityFDD(), FlightFDD(), HybridModel(), TrajectoryCentering(),

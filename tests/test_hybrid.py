@@ -9,15 +9,15 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from quadfdd import schema
 from quadfdd.cli import main
-from quadfdd.errors import NotFittedError, QuadfddError
-from quadfdd.model.hybrid import HybridModel
+from quadfdd.core import schema
+from quadfdd.core.errors import NotFittedError, QuadfddError
+from quadfdd.model.hybrid.hybrid_model import HybridModel
+from quadfdd.model.hybrid.selector import select_method
+from quadfdd.model.hybrid.sweep import Sweep, closed_loop_terms
+from quadfdd.model.hybrid.table3 import table3
+from quadfdd.model.hybrid.terms import hover_terms
 from quadfdd.model.secondary import SecondaryVariables
-from quadfdd.model.selector import select_method
-from quadfdd.model.sweep import Sweep, closed_loop_terms
-from quadfdd.model.table3 import table3
-from quadfdd.model.terms import hover_terms
 from quadfdd.plant.dynamics import RotorState, full_dynamics
 from quadfdd.plant.experiment import make_dataset
 from quadfdd.plant.prior import prior_model
@@ -271,7 +271,7 @@ def test_save_load_round_trip(lag_model, test_frame, tmp_path):
                                rtol=1e-12, atol=1e-15)
     assert back.to_table() == lag_model.to_table()
     with pytest.raises(QuadfddError, match="not a 'hybrid-model'|holds"):
-        from quadfdd.io.persist import save_bundle
+        from quadfdd.core.persist import save_bundle
 
         save_bundle(tmp_path / "other.zip", "pca-monitor", {}, {})
         HybridModel.load(tmp_path / "other.zip")

@@ -6,10 +6,12 @@ import zipfile
 import numpy as np
 import pytest
 
-from quadfdd.diagnosis import DoubleGranularityFDD, RunWindow, StageVariables
-from quadfdd.errors import QuadfddError
+from quadfdd.core.errors import QuadfddError
+from quadfdd.fdd.run_window import RunWindow
+from quadfdd.fdd.stages import StageVariables
 from quadfdd.model.secondary import SecondaryVariables
 from quadfdd.plant.experiment import make_dataset
+from quadfdd.runs.pipeline import DoubleGranularityFDD
 
 N = 1541  # 3.08 s at 500 Hz -> 155 samples at 50 Hz after decimation
 

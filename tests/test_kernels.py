@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from quadfdd.errors import QuadfddError
+from quadfdd.core.errors import QuadfddError
 from quadfdd.monitoring import PCAMonitor, kernels, pca
 from quadfdd.monitoring import contributions as contrib
 

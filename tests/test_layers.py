@@ -1,12 +1,12 @@
 """The data flow runs one way, checked module by module.
 
-vehicle < plant < dataset (io) < model < monitoring < executors < diagnosis < report < application < cli. The
-modules every step speaks (errors, the column contract in `schema`, the estimator mixin, JSON and
-progress helpers) come first. Imports inside functions count as much as those at the top. Each import
-is resolved to the module it reads (``from quadfdd.io import logs`` is quadfdd.io.logs), and on that
-graph of modules: no module imports a later step; the log readers (io) import nothing of the simulator
-(plant), both stand on the vehicle; no two modules import each other, directly or around a loop, inside
-a package too; no module imports a private name (``_x``, or anything of a module ``_x``) of another package.
+core < vehicle < plant < dataset (logs, mavlink, data) < model < monitoring < executors < fdd < runs, flight
+< report < application < cli. Imports inside functions count as much as those at the top. Each import is
+resolved to the module it reads (``from quadfdd.logs import read`` is quadfdd.logs.read), and on that graph
+of modules: no module imports a later step; the readers (logs, mavlink, data) import nothing of the
+simulator (plant), both stand on the vehicle, and the pipeline on runs nothing of the flight model; no two
+modules import each other, directly or around a loop, inside a package too; no module imports a private
+name (``_x``, or anything of a module ``_x``) of another package.
 """
 
 from __future__ import annotations
@@ -18,15 +18,15 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 
 #: step of each top-level name under quadfdd; a module may import its own step and the steps before it
 STEPS = [
-    {"quadfdd", "quadfdd.errors", "quadfdd.schema", "quadfdd.estimator", "quadfdd.jsonutil", "quadfdd.progress",
-     "quadfdd.threads", "quadfdd.terminal"},
+    {"quadfdd", "quadfdd.core"},
     {"quadfdd.vehicle"},
     {"quadfdd.plant"},
-    {"quadfdd.io"},
+    {"quadfdd.logs", "quadfdd.mavlink", "quadfdd.data"},
     {"quadfdd.model"},
     {"quadfdd.monitoring"},
     {"quadfdd.parallel"},
-    {"quadfdd.diagnosis"},
+    {"quadfdd.fdd"},
+    {"quadfdd.runs", "quadfdd.flight"},
     {"quadfdd.report"},
     {"quadfdd.app", "quadfdd.rig"},
     {"quadfdd.cli", "quadfdd.__main__"},
@@ -34,7 +34,10 @@ STEPS = [
 
 #: (importer package, imported package) pairs that stay apart although the order of STEPS would allow them
 APART = {
-    ("quadfdd.io", "quadfdd.plant"),  # a log reader describes the vehicle without the simulator
+    # a log reader describes the vehicle without the simulator
+    ("quadfdd.logs", "quadfdd.plant"), ("quadfdd.mavlink", "quadfdd.plant"), ("quadfdd.data", "quadfdd.plant"),
+    # the paper's pipeline on runs knows nothing of flights (the flight model builds on it, not the reverse)
+    ("quadfdd.runs", "quadfdd.flight"),
 }
 
 #: (importer, imported) module pairs that go against the flow on purpose
@@ -42,9 +45,9 @@ ALLOWED = {
     # A result object offers .plot() returning the figure (python-control's convention, STYLE.md):
     # the chart code lives in report, which imports diagnosis for the stage names, so each plot()
     # imports its chart function lazily; diagnosis loads without matplotlib and calls nothing else of report.
-    ("quadfdd.diagnosis.result", "quadfdd.report.charts"),
-    ("quadfdd.diagnosis.montecarlo", "quadfdd.report.charts"),
-    ("quadfdd.diagnosis.logscore", "quadfdd.report.flight"),
+    ("quadfdd.fdd.result", "quadfdd.report.charts"),
+    ("quadfdd.runs.montecarlo", "quadfdd.report.charts"),
+    ("quadfdd.flight.log_score", "quadfdd.report.flight_charts"),
 }
 
 
@@ -61,7 +64,7 @@ def is_module(name: str, src: Path = SRC) -> bool:
 
 
 def imports_of(path: Path, src: Path = SRC) -> set[str]:
-    """Every quadfdd module `path` imports (``from quadfdd import schema`` names quadfdd.schema)."""
+    """Every quadfdd module `path` imports (``from quadfdd.core import schema`` names quadfdd.core.schema)."""
     out = set()
     for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
         if isinstance(node, ast.Import):
@@ -83,7 +86,7 @@ def step_of(name: str) -> int:
 
 
 def package_of(name: str) -> str:
-    """quadfdd.io.timeline.segments -> quadfdd.io; a top-level module is its own package."""
+    """quadfdd.logs.timeline.segments -> quadfdd.logs; a top-level module is its own package."""
     return ".".join(name.split(".")[:2])
 
 
@@ -168,12 +171,16 @@ def test_no_private_name_of_another_package_is_imported():
     assert private_imports() == []
 
 
-def test_io_imports_nothing_of_plant():
+#: the packages that read data: none imports the simulator
+READERS = ("quadfdd.logs", "quadfdd.mavlink", "quadfdd.data")
+
+
+def test_readers_import_nothing_of_plant():
     """Stated on its own, as the order of STEPS alone would allow it."""
     graph = module_graph()
-    assert [m for m, imported in graph.items() if package_of(m) == "quadfdd.io"]  # the walk sees io
+    assert [m for m, imported in graph.items() if package_of(m) == "quadfdd.logs"]  # the walk sees logs
     assert {(m, o) for m, imported in graph.items() for o in imported
-            if package_of(m) == "quadfdd.io" and package_of(o) == "quadfdd.plant"} == set()
+            if package_of(m) in READERS and package_of(o) == "quadfdd.plant"} == set()
 
 
 def test_allowed_exceptions_are_still_needed():
@@ -193,20 +200,20 @@ def test_the_check_sees_a_violation(tmp_path):
 
 
 def test_the_checks_see_a_loop_a_private_name_and_a_reader_using_the_simulator(tmp_path):
-    for folder in ("quadfdd", "quadfdd/io", "quadfdd/plant", "quadfdd/model"):
+    for folder in ("quadfdd", "quadfdd/logs", "quadfdd/plant", "quadfdd/model"):
         (tmp_path / folder).mkdir()
         (tmp_path / folder / "__init__.py").write_text("")
-    (tmp_path / "quadfdd/io/a.py").write_text("from quadfdd.io.b import f\n")
-    (tmp_path / "quadfdd/io/b.py").write_text("def f():\n    from quadfdd.io import a\n")
-    (tmp_path / "quadfdd/io/reader.py").write_text("import quadfdd.plant.sim\n")
+    (tmp_path / "quadfdd/logs/a.py").write_text("from quadfdd.logs.b import f\n")
+    (tmp_path / "quadfdd/logs/b.py").write_text("def f():\n    from quadfdd.logs import a\n")
+    (tmp_path / "quadfdd/logs/reader.py").write_text("import quadfdd.plant.sim\n")
     (tmp_path / "quadfdd/plant/sim.py").write_text("from quadfdd.plant._fast import loop\n")
     (tmp_path / "quadfdd/plant/_fast.py").write_text("")
     (tmp_path / "quadfdd/model/m.py").write_text("from quadfdd.plant.sim import _loop\nimport quadfdd.plant._fast\n")
-    assert cycles(tmp_path) == [["quadfdd.io.a", "quadfdd.io.b"]]
+    assert cycles(tmp_path) == [["quadfdd.logs.a", "quadfdd.logs.b"]]
     assert private_imports(tmp_path) == ["quadfdd.model.m imports quadfdd.plant.sim._loop",
                                          "quadfdd.model.m imports quadfdd.plant._fast"]
-    assert violations(tmp_path) == ["quadfdd.io.reader imports quadfdd.plant.sim "
-                                    "(quadfdd.io stays apart from quadfdd.plant)"]
+    assert violations(tmp_path) == ["quadfdd.logs.reader imports quadfdd.plant.sim "
+                                    "(quadfdd.logs stays apart from quadfdd.plant)"]
 
 
 def test_the_architecture_names_only_modules_that_exist():
@@ -219,3 +226,22 @@ def test_the_architecture_names_only_modules_that_exist():
     known |= {str(p.relative_to(root / folder)) for folder in ("src/quadfdd", ".") for p in (root / folder).rglob("*.py")}
     assert sorted({n for n in re.findall(r"`([\w/]+\.py)`", text) if n not in known and n.split("/")[-1] not in known}) == []
 
+
+#: the most modules a folder holds (its __init__ aside): a folder says its job
+MAX_MODULES = 15
+
+
+def test_no_folder_holds_more_than_15_modules():
+    folders = {p.parent for p in (SRC / "quadfdd").rglob("*.py")}
+    sizes = {str(f.relative_to(SRC)): len([p for p in f.glob("*.py") if p.name != "__init__.py"]) for f in folders}
+    assert {f: n for f, n in sizes.items() if n > MAX_MODULES} == {}
+
+
+def test_no_two_modules_share_a_name_outside_the_command_line():
+    """A module's name says its job: two ``flight.py`` or ``tep.py`` in different folders do not (the
+    command line's modules are named after their commands, and ``__init__``/``__main__`` are Python's)."""
+    names: dict[str, list[str]] = {}
+    for p in (SRC / "quadfdd").rglob("*.py"):
+        if p.stem not in ("__init__", "__main__") and "cli" not in p.relative_to(SRC).parts:
+            names.setdefault(p.stem, []).append(str(p.relative_to(SRC)))
+    assert {n: paths for n, paths in names.items() if len(paths) > 1} == {}

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from quadfdd.errors import NotFittedError, QuadfddError
-from quadfdd.model import LINEARIZERS, LLSF, SSI, TSE, TSFI, linearizer_from_bundle
+from quadfdd.core.errors import NotFittedError, QuadfddError
+from quadfdd.model.hybrid.linearizers import LINEARIZERS, LLSF, SSI, TSE, TSFI, linearizer_from_bundle
 
 
 @pytest.fixture

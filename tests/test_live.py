@@ -7,13 +7,14 @@ import numpy as np
 import pytest
 
 import flight_sim as fs
-from quadfdd import schema
+from quadfdd.core import schema
 
 pytest.importorskip("pyulog")
 
-from quadfdd.diagnosis.flight import FlightFDD, HeadingHighPass  # noqa: E402
-from quadfdd.diagnosis.live import LiveMonitor  # noqa: E402
-from quadfdd.io.logs import read_log  # noqa: E402
+from quadfdd.flight.live import LiveMonitor  # noqa: E402
+from quadfdd.flight.model import FlightFDD
+from quadfdd.flight.prep import HeadingHighPass  # noqa: E402
+from quadfdd.logs.read import read_log  # noqa: E402
 
 
 @pytest.fixture(scope="module")

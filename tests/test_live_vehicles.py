@@ -15,8 +15,8 @@ from click.testing import CliRunner  # noqa: E402
 
 from mavlink_replay import write_vehicles_tlog  # noqa: E402
 from quadfdd.cli import main  # noqa: E402
-from quadfdd.io import mavlink_replay as mr  # noqa: E402
-from quadfdd.io.logs import read_log  # noqa: E402
+from quadfdd.logs.read import read_log  # noqa: E402
+from quadfdd.mavlink import replay as mr  # noqa: E402
 
 FAULT_AT = 9.0
 

@@ -30,7 +30,7 @@ def run(*args):
 
 @pytest.mark.parametrize("margin", [None, 5.0])
 def test_train_on_a_labelled_log_uses_its_flight_before_the_onset_and_says_so(tmp_path, logs, margin):
-    from quadfdd.diagnosis.flight import FlightFDD
+    from quadfdd.flight.model import FlightFDD
 
     model = tmp_path / "m.zip"
     extra = [] if margin is None else ["--onset-margin", margin]

@@ -12,10 +12,10 @@ from click.testing import CliRunner
 
 import logfile_writers
 import synthetic_logs as syn
-from quadfdd import schema
 from quadfdd.cli import main
-from quadfdd.errors import QuadfddError
-from quadfdd.io.logs import read_log
+from quadfdd.core import schema
+from quadfdd.core.errors import QuadfddError
+from quadfdd.logs.read import read_log
 
 pytest.importorskip("pyulog")
 pytest.importorskip("pymavlink")

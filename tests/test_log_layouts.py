@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from dataflash_edit import DataFlashLog
-from quadfdd import schema
-from quadfdd.io.logs import read_log
+from quadfdd.core import schema
+from quadfdd.logs.read import read_log
 from shared_data import DATA
 
 pytest.importorskip("pymavlink")

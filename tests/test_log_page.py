@@ -17,8 +17,8 @@ pytest.importorskip("pyulog")
 
 @pytest.fixture(scope="module")
 def scored(tmp_path_factory):
-    from quadfdd.diagnosis.flight import FlightFDD, diagnose_log
-    from quadfdd.io.logs import read_log
+    from quadfdd.flight.model import FlightFDD, diagnose_log
+    from quadfdd.logs.read import read_log
 
     d = tmp_path_factory.mktemp("page")
     good = [read_log(fs.write_hover_ulog(d / f"g{k}.ulg", 70 + k)) for k in range(2)]
@@ -28,7 +28,7 @@ def scored(tmp_path_factory):
 
 
 def test_the_evidence_stands_at_the_top_beside_the_card(scored):
-    from quadfdd.report.flight import write_log_report
+    from quadfdd.report.flight_charts import write_log_report
 
     d, score = scored
     page = write_log_report(d / "rep", [score])

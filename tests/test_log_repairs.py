@@ -17,9 +17,9 @@ from click.testing import CliRunner
 
 import synthetic_logs as syn
 from logfile_writers import TlogWriter
-from quadfdd import schema
 from quadfdd.cli import main
-from quadfdd.io.logs import read_log
+from quadfdd.core import schema
+from quadfdd.logs.read import read_log
 from shared_data import DATA
 
 pytest.importorskip("pyulog")
@@ -71,7 +71,7 @@ def test_nan_attitude_to_the_end_ends_the_frame_with_a_note(tmp_path):
 
 
 def test_all_nan_attitude_names_it(tmp_path):
-    from quadfdd.errors import QuadfddError
+    from quadfdd.core.errors import QuadfddError
 
     with pytest.raises(QuadfddError, match=r"no valid samples for the attitude \(vehicle_attitude\)"):
         read_log(syn.write_ulog(tmp_path / "all.ulg", nan_attitude=[(0.0, syn.DURATION)]))

@@ -1,5 +1,5 @@
 """Bounded memory at scale: reading a log ten times the size of the shared ones peaks below the
-per-byte factor `quadfdd.io.memory` estimates logs by (so the estimate that refuses a log before
+per-byte factor `quadfdd.core.memory` estimates logs by (so the estimate that refuses a log before
 reading is an upper bound), and a log over the limit is refused with its estimate.
 
 The long logs are written by the suite's writers (`scale_logs`); the peak is measured in a fresh
@@ -13,9 +13,9 @@ from pathlib import Path
 import pytest
 
 import scale_logs
-from quadfdd.errors import QuadfddError
-from quadfdd.io.logs import read_log
-from quadfdd.io.memory import LOG_PEAK_PER_BYTE
+from quadfdd.core.errors import QuadfddError
+from quadfdd.core.memory import LOG_PEAK_PER_BYTE
+from quadfdd.logs.read import read_log
 
 pytest.importorskip("pyulog")
 pytest.importorskip("pymavlink")

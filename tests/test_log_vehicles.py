@@ -15,10 +15,10 @@ from click.testing import CliRunner
 
 import synthetic_logs as syn
 from logfile_writers import TlogWriter
-from quadfdd import schema
 from quadfdd.cli import main
-from quadfdd.errors import QuadfddError, UsageError
-from quadfdd.io.logs import read_log
+from quadfdd.core import schema
+from quadfdd.core.errors import QuadfddError, UsageError
+from quadfdd.logs.read import read_log
 
 pytest.importorskip("pymavlink")
 

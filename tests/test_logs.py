@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 import synthetic_logs as syn
-from quadfdd import schema
-from quadfdd.errors import QuadfddError
-from quadfdd.io.logs import read_log
+from quadfdd.core import schema
+from quadfdd.core.errors import QuadfddError
+from quadfdd.logs.read import read_log
 from quadfdd.vehicle.airframe import quad_plus
 from quadfdd.vehicle.motor import MotorLag
 from shared_data import DATA, shared_log, shared_log_names
@@ -118,8 +118,8 @@ def test_armed_is_inferred_from_the_commands_without_an_arming_record(tmp_path):
 
 
 def test_streams_that_never_overlap(ulog_path):
-    from quadfdd.io.logs import build_flight_log
-    from quadfdd.io.ulog import read_ulog
+    from quadfdd.logs.read import build_flight_log
+    from quadfdd.logs.ulog import read_ulog
 
     raw = read_ulog(ulog_path, n_motors=4)
     raw.streams["motors"].t = raw.streams["motors"].t + 100.0  # motors logged after everything else
@@ -359,8 +359,8 @@ def test_tlog_attitude_target_gives_the_setpoints(tmp_path):
 def test_every_role_the_decoder_returns_has_a_tlog_source():
     from pymavlink.dialects.v20 import ardupilotmega as ml
 
-    from quadfdd.io import tlog
-    from quadfdd.io.mavlink_stream import decode
+    from quadfdd.logs import tlog
+    from quadfdd.mavlink.stream import decode
 
     mav = ml.MAVLink(None, srcSystem=1, srcComponent=1)
     messages = [mav.attitude_encode(0, 0.1, 0.2, 0.3, 0, 0, 0),
@@ -453,7 +453,7 @@ def test_ulog_damaged_field_name_in_an_unused_topic(tmp_path):
     raw = syn.write_ulog(tmp_path / "full.ulg").read_bytes()
     path = tmp_path / "field.ulg"
     path.write_bytes(damaged_field(raw, "vehicle_land_detected", b"uint64_t timestamp;", b"uint64_t timestamq;"))
-    from quadfdd.io.ulog import read_ulog
+    from quadfdd.logs.ulog import read_ulog
 
     raw_log = read_ulog(path, n_motors=4)  # was KeyError: 'timestamp'
     assert "topic(s) without a timestamp field skipped (damaged definitions): vehicle_land_detected" \

@@ -22,11 +22,11 @@ from pymavlink.dialects.v20 import ardupilotmega as ml  # noqa: E402
 
 from mavlink_replay import replay  # noqa: E402
 from quadfdd.cli import main  # noqa: E402
-from quadfdd.io import mavlink_replay as mr  # noqa: E402
-from quadfdd.io.mavlink_link import Link  # noqa: E402
-from quadfdd.io.mavlink_notify import Notifier  # noqa: E402
-from quadfdd.io.mavlink_receive import parse_datagram  # noqa: E402
-from quadfdd.io.mavlink_stream import mavlink_samples  # noqa: E402
+from quadfdd.mavlink import replay as mr  # noqa: E402
+from quadfdd.mavlink.link import Link  # noqa: E402
+from quadfdd.mavlink.notify import Notifier  # noqa: E402
+from quadfdd.mavlink.receive import parse_datagram  # noqa: E402
+from quadfdd.mavlink.stream import mavlink_samples  # noqa: E402
 
 FAULT_AT = 12.0
 JUNK = b"\xfd\xff\x00\x00\x00\x00"  # six bytes that start a packet claiming 255 bytes of payload

@@ -10,14 +10,14 @@ import threading
 import numpy as np
 import pytest
 
-from quadfdd.errors import QuadfddError
+from quadfdd.core.errors import QuadfddError
 from quadfdd.vehicle.motor import MotorLag
 
 mavutil = pytest.importorskip("pymavlink.mavutil")
 from pymavlink.dialects.v20 import ardupilotmega as ml  # noqa: E402
 
 from mavlink_replay import replay  # noqa: E402
-from quadfdd.io.mavlink_stream import SampleAssembler, decode, mavlink_samples  # noqa: E402
+from quadfdd.mavlink.stream import SampleAssembler, decode, mavlink_samples  # noqa: E402
 
 MAV = ml.MAVLink(None, srcSystem=1, srcComponent=1)
 ARMED = ml.MAV_MODE_FLAG_SAFETY_ARMED
@@ -225,7 +225,7 @@ def test_esc_telemetry_gives_measured_rotor_speeds():
 # ------------------------------------------------------------------ what a real link does
 def packets(messages, system=1, component=1):
     """The bytes of `messages` from one sender, sequence numbers counting up as on a link."""
-    from quadfdd.io.mavlink_replay import pack
+    from quadfdd.mavlink.replay import pack
 
     sender = ml.MAVLink(None, srcSystem=system, srcComponent=component)
     return [pack(m, sender) for m in messages]
@@ -311,7 +311,7 @@ def test_the_vehicle_is_the_first_autopilot_heartbeat(monkeypatch):
 
 def setpoint_of(k):
     """ATTITUDE_TARGET of round k (yaw setpoint 0.3 + 0.001 k)."""
-    from quadfdd.io.mavlink_replay import quaternion
+    from quadfdd.mavlink.replay import quaternion
 
     return MAV.attitude_target_encode(1000 + 20 * k, 0, quaternion(0.3 + 0.001 * k, 0.0, 0.0), 0, 0, 0, 0.5)
 

@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quadfdd.diagnosis import RunWindow
-from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
+from quadfdd.fdd.run_window import RunWindow
 from quadfdd.plant.experiment import make_dataset
+from quadfdd.runs.pipeline import DoubleGranularityFDD
 from test_damaged_models import EDITS, edited, parts, write
 
 SEED, N_TRUNCATIONS, N_FLIPS, N_VALUE_EDITS = 13, 50, 100, 40
@@ -29,9 +29,9 @@ WORKER = r"""
 import json, resource, sys, traceback
 resource.setrlimit(resource.RLIMIT_AS, (int(sys.argv[3]), int(sys.argv[3])))
 import numpy as np
-from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
-from quadfdd.errors import QuadfddError
-from quadfdd.io.persist import load_bundle
+from quadfdd.runs.pipeline import DoubleGranularityFDD
+from quadfdd.core.errors import QuadfddError
+from quadfdd.core.persist import load_bundle
 
 def content(path):
     meta, arrays = load_bundle(path, "double-granularity-fdd")

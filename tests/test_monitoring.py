@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import optimize, stats
 
-from quadfdd.errors import NotFittedError, QuadfddError
+from quadfdd.core.errors import NotFittedError, QuadfddError
 from quadfdd.monitoring import (
     PCAMonitor,
     empirical_limit,
@@ -613,7 +613,7 @@ def test_scoring_leaves_the_callers_array_untouched(fitted):
 
 
 def test_load_refuses_a_bundle_of_another_kind_or_a_newer_monitor(tmp_path):
-    from quadfdd.io.persist import save_bundle
+    from quadfdd.core.persist import save_bundle
 
     other = save_bundle(tmp_path / "other.qfdd", "hybrid-model", {}, {})
     with pytest.raises(QuadfddError, match="holds a 'hybrid-model', not a 'pca-monitor'"):

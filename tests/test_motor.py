@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quadfdd.errors import QuadfddError
+from quadfdd.core.errors import QuadfddError
 from quadfdd.vehicle.motor import MotorLag, first_order_lag
 
 

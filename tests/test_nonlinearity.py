@@ -6,8 +6,8 @@ import scipy.signal
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from quadfdd.errors import QuadfddError
-from quadfdd.model import nonlinearity_measure
+from quadfdd.core.errors import QuadfddError
+from quadfdd.model.hybrid.nonlinearity import nonlinearity_measure
 
 DT = 0.01
 

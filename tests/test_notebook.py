@@ -6,8 +6,8 @@ import pandas as pd
 import pytest
 
 import flight_sim as fs
-from quadfdd.diagnosis import DoubleGranularityFDD
 from quadfdd.plant.experiment import make_dataset
+from quadfdd.runs.pipeline import DoubleGranularityFDD
 
 
 def _shows(result, must: tuple[str, ...]):
@@ -43,8 +43,8 @@ def test_a_diagnosis_is_short_to_print_and_a_frame_of_its_samples(diagnoses):
 
 def test_a_flight_score_and_a_fleet_show_their_verdicts(tmp_path):
     pytest.importorskip("pyulog")
-    from quadfdd.diagnosis.fleet import diagnose_fleet
-    from quadfdd.diagnosis.flight import diagnose_log
+    from quadfdd.flight.fleet import diagnose_fleet
+    from quadfdd.flight.model import diagnose_log
 
     path = fs.write_hover_ulog(tmp_path / "x.ulg", 61, duration=30.0, fault_at=20.0)
     score = diagnose_log(path)
@@ -58,7 +58,7 @@ def test_a_flight_score_and_a_fleet_show_their_verdicts(tmp_path):
 
 
 def test_an_evaluation_shows_its_headline():
-    from quadfdd.diagnosis.montecarlo import evaluate
+    from quadfdd.runs.montecarlo import evaluate
 
     result = evaluate(runs=1, seeds=1, severities=(1.0,), faults=("B",), methods=("residual",), healthy_runs=1,
                       executor="serial")

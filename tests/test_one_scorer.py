@@ -39,8 +39,8 @@ _MODELS: dict = {}
 
 
 def _model(training):
-    from quadfdd.diagnosis.flight import FlightFDD
-    from quadfdd.io.logs import read_log
+    from quadfdd.flight.model import FlightFDD
+    from quadfdd.logs.read import read_log
 
     key = tuple(str(p) for p, _ in training)
     if key not in _MODELS:
@@ -57,8 +57,8 @@ def _episodes(items):
 @pytest.mark.skipif(not CASES, reason="../shared/data is absent")
 @pytest.mark.parametrize("case", CASES, ids=[c[0].name for c in CASES])
 def test_a_log_fed_sample_by_sample_is_scored_as_the_log(case):
-    from quadfdd.diagnosis.live import LiveMonitor
-    from quadfdd.io.logs import read_log
+    from quadfdd.flight.live import LiveMonitor
+    from quadfdd.logs.read import read_log
 
     path, training = case
     model = _model(training)
@@ -119,8 +119,8 @@ def test_a_jittered_lossy_stream_with_duplicates_keeps_the_offline_verdict(case)
     once; the duplicates are counted, not scored."""
     import numpy as np
 
-    from quadfdd.diagnosis.live import LiveMonitor
-    from quadfdd.io.logs import read_log
+    from quadfdd.flight.live import LiveMonitor
+    from quadfdd.logs.read import read_log
 
     path, training = case
     model = _model(training)

@@ -14,10 +14,9 @@ import pytest
 from click.testing import CliRunner
 
 from quadfdd.cli import main
-from quadfdd.errors import QuadfddError, UsageError
-from quadfdd.io.bundle_format import is_quadfdd_bundle
-from quadfdd.io.dataset import write_frame
-from quadfdd.io.output import (
+from quadfdd.core.bundle_format import is_quadfdd_bundle
+from quadfdd.core.errors import QuadfddError, UsageError
+from quadfdd.core.output import (
     REPORT_MARKER,
     atomic_write,
     check_output,
@@ -27,7 +26,8 @@ from quadfdd.io.output import (
     write_text,
     writes_report,
 )
-from quadfdd.io.persist import save_bundle
+from quadfdd.core.persist import save_bundle
+from quadfdd.data.dataset import write_frame
 
 
 def run(*args):
@@ -245,8 +245,8 @@ def test_library_warnings_never_come_before_the_error_line(tmp_path, fails):
     # in a fresh process: pytest would catch the warnings itself
     code = ("import sys, warnings\n"
             "import numpy as np\n"
-            "from quadfdd.errors import QuadfddError\n"
-            "from quadfdd.io import dataset\n"
+            "from quadfdd.core.errors import QuadfddError\n"
+            "from quadfdd.data import dataset\n"
             "def noisy_read(path, *args, **kwargs):\n"
             "    np.log(np.zeros(1))  # numpy: divide by zero\n"
             "    warnings.warn('a pandas-like warning', FutureWarning, stacklevel=1)\n"

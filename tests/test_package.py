@@ -16,8 +16,8 @@ import quadfdd
 FRONT_DOOR = ("DoubleGranularityFDD", "FlightFDD", "LiveMonitor", "PCAMonitor", "read_log", "simulate",
               "make_dataset")
 #: what `import quadfdd` must not load (the command line starts from the package)
-HEAVY = ("numpy", "pandas", "scipy", "sklearn", "numba", "matplotlib", "quadfdd.diagnosis", "quadfdd.plant",
-         "quadfdd.io", "quadfdd.monitoring", "quadfdd.model", "quadfdd.vehicle")
+HEAVY = ("numpy", "pandas", "scipy", "sklearn", "numba", "matplotlib", "quadfdd.fdd", "quadfdd.runs", "quadfdd.flight", "quadfdd.plant",
+         "quadfdd.logs", "quadfdd.mavlink", "quadfdd.data", "quadfdd.monitoring", "quadfdd.model", "quadfdd.vehicle")
 
 
 def _loaded_after(code: str) -> list[str]:
@@ -49,7 +49,7 @@ def test_import_quadfdd_loads_nothing_heavy():
 def test_a_name_is_loaded_on_first_use_only():
     loaded = set(_loaded_after("import quadfdd\nquadfdd.PCAMonitor"))
     assert {"quadfdd.monitoring.pca", "numpy"} <= loaded  # the check above would see a heavy import
-    assert "quadfdd.diagnosis.flight" not in loaded
+    assert "quadfdd.flight.model" not in loaded
 
 
 def test_an_unknown_name_is_an_attribute_error():

@@ -5,7 +5,7 @@ import sys
 from pathlib import Path
 
 from quadfdd.app.figures import FIGURES, figure_rows, measure_run
-from quadfdd.diagnosis.result import Diagnosis, StageResult
+from quadfdd.fdd.result import Diagnosis, StageResult
 
 ROOT = Path(__file__).resolve().parents[1]
 

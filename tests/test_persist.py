@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from quadfdd import __version__
-from quadfdd.errors import QuadfddError
-from quadfdd.io.bundle_format import FORMAT_VERSION
-from quadfdd.io.persist import load_bundle, nest, save_bundle, unnest
+from quadfdd.core.bundle_format import FORMAT_VERSION
+from quadfdd.core.errors import QuadfddError
+from quadfdd.core.persist import load_bundle, nest, save_bundle, unnest
 
 
 def write_zip(path, members: dict[str, bytes]):

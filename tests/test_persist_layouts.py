@@ -12,11 +12,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quadfdd.diagnosis.flight import FlightFDD
-from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
-from quadfdd.errors import QuadfddError
-from quadfdd.model.hybrid import HybridModel
+from quadfdd.core.errors import QuadfddError
+from quadfdd.flight.model import FlightFDD
+from quadfdd.model.hybrid.hybrid_model import HybridModel
 from quadfdd.monitoring import PCAMonitor
+from quadfdd.runs.pipeline import DoubleGranularityFDD
 
 OLD = Path(__file__).parent / "data" / "layout1"
 
@@ -47,7 +47,7 @@ def test_an_older_layout_is_refused_with_how_to_refit(cls, name, remedy):
 
 
 def test_a_new_file_round_trips_its_layout(tmp_path):
-    from quadfdd.io.persist import KIND_VERSIONS, load_bundle
+    from quadfdd.core.persist import KIND_VERSIONS, load_bundle
 
     rng = np.random.default_rng(1)
     path = PCAMonitor(2).fit(rng.normal(size=(40, 3))).save(tmp_path / "m.zip")

@@ -1,4 +1,4 @@
-"""Absurd values are refused or set aside against physical bounds (`quadfdd.schema.PHYSICAL_BOUNDS`), and no
+"""Absurd values are refused or set aside against physical bounds (`quadfdd.core.schema.PHYSICAL_BOUNDS`), and no
 numpy overflow warning reaches the user: a dataset with Vc1 = 1e200 for a whole run or theta = 1e308 at
 one row is refused in one line naming the column and the row; a shared flight log whose gyro reads 1e30
 deg/s at one sample and whose battery reads 3e38 V (a float32's largest) at another is read with those
@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from dataflash_edit import DataFlashLog
-from quadfdd import schema
-from quadfdd.errors import QuadfddError
+from quadfdd.core import schema
+from quadfdd.core.errors import QuadfddError
 from shared_data import DATA
 
 CUT = DATA / "ardupilot_cutprop"
@@ -28,7 +28,7 @@ def dataset():
 
 @pytest.mark.parametrize("column, row, value", [("Vc1", None, 1e200), ("theta", 17, 1e308), ("Omega2", 5, -1e300)])
 def test_a_dataset_with_absurd_values_is_refused_in_one_line(dataset, column, row, value):
-    from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
+    from quadfdd.runs.pipeline import DoubleGranularityFDD
 
     frame = dataset.copy()
     if row is None:
@@ -45,7 +45,7 @@ def test_a_dataset_with_absurd_values_is_refused_in_one_line(dataset, column, ro
 
 
 def test_the_bounds_leave_every_simulated_and_shared_value_alone(dataset):
-    from quadfdd.io.dataset import check_physical
+    from quadfdd.data.dataset import check_physical
 
     check_physical(dataset, list(dataset.columns))  # the simulator's own data, faults included below
     from quadfdd.plant.experiment import make_dataset
@@ -56,8 +56,8 @@ def test_the_bounds_leave_every_simulated_and_shared_value_alone(dataset):
 
 @pytest.mark.skipif(not (CUT / "hover_good_prop_2.BIN").is_file(), reason="../shared/data is absent")
 def test_absurd_samples_in_a_log_are_set_aside_and_scored_without_a_warning(tmp_path):
-    from quadfdd.diagnosis.flight import FlightFDD
-    from quadfdd.io.logs import read_log
+    from quadfdd.flight.model import FlightFDD
+    from quadfdd.logs.read import read_log
 
     log = DataFlashLog((CUT / "hover_good_prop_2.BIN").read_bytes())
     rate_at = log.values("RATE")[300]["TimeUS"]

@@ -10,10 +10,14 @@ import pytest
 from click.testing import CliRunner
 
 from quadfdd.cli import main
-from quadfdd.diagnosis import Diagnosis, DoubleGranularityFDD, Namer, RunWindow, StageVariables
-from quadfdd.diagnosis.isolation import reconstructed_ratio
-from quadfdd.errors import QuadfddError
+from quadfdd.core.errors import QuadfddError
+from quadfdd.fdd.isolation import reconstructed_ratio
+from quadfdd.fdd.namer import Namer
+from quadfdd.fdd.result import Diagnosis
+from quadfdd.fdd.run_window import RunWindow
+from quadfdd.fdd.stages import StageVariables
 from quadfdd.plant.experiment import make_dataset
+from quadfdd.runs.pipeline import DoubleGranularityFDD
 
 N = 1541  # 3.08 s at 500 Hz -> 155 samples at 50 Hz after decimation
 
@@ -362,7 +366,7 @@ def test_run_order_and_positions_equal_pandas_groupby():
     does: runs in sorted key order with their ids, rows in order, keyless rows left out."""
     import pandas as pd
 
-    from quadfdd.io.dataset import positions_in_runs, run_order, run_rows
+    from quadfdd.data.dataset import positions_in_runs, run_order, run_rows
 
     rng = np.random.default_rng(0)
     for keys in (rng.integers(0, 5, 200), rng.choice(np.array(["b", "a", "log_10", "log_2"]), 150),

@@ -6,9 +6,9 @@ import pytest
 from click.testing import CliRunner
 from scipy.integrate import solve_ivp
 
-from quadfdd import schema
 from quadfdd.cli import main
-from quadfdd.errors import QuadfddError
+from quadfdd.core import schema
+from quadfdd.core.errors import QuadfddError
 from quadfdd.plant.controller import LQRController
 from quadfdd.plant.dynamics import RotorState, full_dynamics, quasi_static_dynamics
 from quadfdd.plant.experiment import make_dataset

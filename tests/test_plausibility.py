@@ -1,4 +1,4 @@
-"""Frozen or impossible signals are a finding of the verdict: the plausibility check (`quadfdd.diagnosis.
+"""Frozen or impossible signals are a finding of the verdict: the plausibility check (`quadfdd.flight.scoring.
 plausibility`) on its own, then on a healthy shared flight whose attitude and rates freeze, turn to zero,
 whose motor commands turn identical, or whose motor 1 is pinned at its maximum or minimum from 40 s on
 (`dataflash_edit`): a fault from the finding (a sensor or logging fault, or motor 1 at its maximum),
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from dataflash_edit import DataFlashLog
-from quadfdd.diagnosis.plausibility import FROZEN_S, PINNED_S, SENSOR, SignalCheck
+from quadfdd.flight.scoring.plausibility import FROZEN_S, PINNED_S, SENSOR, SignalCheck
 from shared_data import DATA
 
 CUT = DATA / "ardupilot_cutprop"
@@ -74,8 +74,8 @@ def test_repaired_rows_and_gaps_start_the_runs_afresh():
 def model():
     if not (CUT / "hover_good_prop_1.BIN").is_file():
         pytest.skip("../shared/data is absent")
-    from quadfdd.diagnosis.flight import FlightFDD
-    from quadfdd.io.logs import read_log
+    from quadfdd.flight.model import FlightFDD
+    from quadfdd.logs.read import read_log
 
     return FlightFDD().fit([read_log(CUT / "hover_good_prop_1.BIN")])
 
@@ -120,8 +120,8 @@ def _mutated(tmp_path, what):
     ("min", SENSOR, [])])
 def test_a_healthy_flight_with_implausible_signals_is_a_finding_offline_and_live(tmp_path, model, what,
                                                                                   component_type, components):
-    from quadfdd.diagnosis.live import LiveMonitor
-    from quadfdd.io.logs import read_log
+    from quadfdd.flight.live import LiveMonitor
+    from quadfdd.logs.read import read_log
 
     log = read_log(_mutated(tmp_path, what), rate_hz=model.rate_hz_)
     offline = model.diagnose(log)

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from quadfdd.io.output import REPORT_MARKER, STAGING_SUFFIX, staged_report, write_text
+from quadfdd.core.output import REPORT_MARKER, STAGING_SUFFIX, staged_report, write_text
 
 pytestmark = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
 

@@ -7,7 +7,7 @@ import ctypes
 import sys
 import threading
 
-from quadfdd.io.quiet import silenced_output
+from quadfdd.logs.quiet import silenced_output
 
 LIBC = ctypes.CDLL(None)
 

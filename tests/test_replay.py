@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import flight_sim as fs
-from quadfdd.errors import QuadfddError
+from quadfdd.core.errors import QuadfddError
 
 pytest.importorskip("pyulog")
 mavutil = pytest.importorskip("pymavlink.mavutil")
@@ -22,10 +22,10 @@ from pymavlink.dialects.v20 import ardupilotmega as ml  # noqa: E402
 from live_replay import finish, live_over_udp, replay_into_live, start_live  # noqa: E402
 from mavlink_replay import ReplayConnection, replay  # noqa: E402
 from quadfdd.cli import main  # noqa: E402
-from quadfdd.io import mavlink_replay as mr  # noqa: E402
-from quadfdd.io.logs import read_log  # noqa: E402
-from quadfdd.io.mavlink_notify import MAV_SEVERITY, Notifier, statustext  # noqa: E402
-from quadfdd.io.mavlink_stream import mavlink_samples  # noqa: E402
+from quadfdd.logs.read import read_log  # noqa: E402
+from quadfdd.mavlink import replay as mr  # noqa: E402
+from quadfdd.mavlink.notify import MAV_SEVERITY, Notifier, statustext  # noqa: E402
+from quadfdd.mavlink.stream import mavlink_samples  # noqa: E402
 
 FAULT_AT = 12.0
 

@@ -9,10 +9,11 @@ import subprocess
 import pytest
 
 import flight_sim as fs
-from quadfdd.diagnosis import DoubleGranularityFDD, RunWindow
+from quadfdd.fdd.run_window import RunWindow
 from quadfdd.plant.experiment import make_dataset
 from quadfdd.report import charts
 from quadfdd.report.check import check_page
+from quadfdd.runs.pipeline import DoubleGranularityFDD
 
 N = 1201  # 2.4 s at 500 Hz -> 121 samples at 50 Hz
 
@@ -127,8 +128,8 @@ def test_heat_map_text_reads_on_its_cell():
 
 
 def test_evaluation_tables_read_as_percentages_with_intervals():
+    from quadfdd.report.evaluation import rate_rows
     from quadfdd.report.html import interval
-    from quadfdd.report.montecarlo import rate_rows
 
     assert interval(0.0, [0.0, 0.45925812643990044]) == "0 % [0, 46]"
     rows = rate_rows([{"method": "paper", "fault": "healthy", "n_runs": 6, "false_alarm_rate": 0.0,
@@ -150,8 +151,8 @@ def test_fine_chart_titles_do_not_contradict_the_strength(diagnosed):
 
 
 def test_evaluation_report_is_readable(tmp_path):
-    from quadfdd.diagnosis.montecarlo import evaluate
-    from quadfdd.report.montecarlo import write_evaluation_report
+    from quadfdd.report.evaluation import write_evaluation_report
+    from quadfdd.runs.montecarlo import evaluate
 
     result = evaluate(runs=1, seeds=[0], severities=(1.0,), faults=["motor:3", "A"],
                       methods=("residual", "prior-residual"), healthy_runs=2, executor="serial")
@@ -168,8 +169,8 @@ def test_evaluation_report_is_readable(tmp_path):
 
 def test_log_report_is_readable_and_has_contribution_charts(tmp_path):
     pytest.importorskip("pyulog")
-    from quadfdd.diagnosis.flight import diagnose_log
-    from quadfdd.report.flight import log_chart, write_log_report
+    from quadfdd.flight.model import diagnose_log
+    from quadfdd.report.flight_charts import log_chart, write_log_report
 
     path = fs.write_hover_ulog(tmp_path / "faulty.ulg", 11, fault_at=30.0)
     score = diagnose_log(path)

@@ -12,8 +12,8 @@ import pytest
 from click.testing import CliRunner
 
 from quadfdd.cli import main
-from quadfdd.diagnosis.result import Diagnosis
-from quadfdd.jsonutil import SCHEMA, dumps, error_entry, result_schema
+from quadfdd.core.jsonutil import SCHEMA, dumps, error_entry, result_schema
+from quadfdd.fdd.result import Diagnosis
 from result_schema import VALIDATOR, valid
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -80,8 +80,8 @@ def test_the_flight_result_schema_describes_every_field_of_the_typed_verdict():
     described, and nothing else there."""
     from dataclasses import fields
 
-    from quadfdd.diagnosis.logscore import LogScore
-    from quadfdd.diagnosis.verdict import Counts, Episode, LossOfControl, Verdict
+    from quadfdd.flight.log_score import LogScore
+    from quadfdd.flight.scoring.verdict import Counts, Episode, LossOfControl, Verdict
 
     defs = result_schema()["$defs"]
     names = {cls: {f.name for f in fields(cls)} for cls in (Verdict, Counts, Episode, LossOfControl)}

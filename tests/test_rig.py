@@ -56,7 +56,7 @@ def test_identification_recovers_the_simulators_constants_within_its_intervals()
 
 
 def test_identification_refuses_a_horizon_no_run_covers():
-    from quadfdd.errors import QuadfddError
+    from quadfdd.core.errors import QuadfddError
     from quadfdd.model.identify import identify
     from quadfdd.plant.simulate import simulate
 
@@ -66,8 +66,8 @@ def test_identification_refuses_a_horizon_no_run_covers():
 
 
 def test_reader_names_a_missing_folder(tmp_path):
-    from quadfdd.errors import QuadfddError
-    from quadfdd.io.quanser import read_quanser_hover
+    from quadfdd.core.errors import QuadfddError
+    from quadfdd.logs.quanser import read_quanser_hover
 
     with pytest.raises(QuadfddError, match="no such folder"):
         read_quanser_hover(tmp_path / "nowhere")
@@ -79,7 +79,7 @@ def test_reader_names_a_missing_folder(tmp_path):
 def rig_frame():
     if not RIG.is_dir():
         pytest.skip("../shared/data/quanser_hover is absent")
-    from quadfdd.io.quanser import read_quanser_hover
+    from quadfdd.logs.quanser import read_quanser_hover
 
     return read_quanser_hover(RIG)
 
@@ -88,7 +88,7 @@ def rig_frame():
 def test_reader_gives_the_schema_in_rad_on_the_encoder_grid(rig_frame):
     from scipy.io import loadmat
 
-    from quadfdd import schema
+    from quadfdd.core import schema
     from quadfdd.rig.noise import quantisation
 
     assert len(rig_frame) == 9896
@@ -108,7 +108,7 @@ def test_the_mapping_has_the_prior_models_signs(rig_frame):
     """Each measured angle's acceleration regressed on the voltages carries B's sign pattern."""
     from scipy.signal import savgol_filter
 
-    from quadfdd import schema
+    from quadfdd.core import schema
     from quadfdd.model.identify import sign_pattern
 
     v = rig_frame[schema.voltages()].to_numpy()
@@ -180,7 +180,7 @@ def test_simulate_accepts_the_measured_preset(tmp_path):
     out = tmp_path / "d.csv"
     import pandas as pd
 
-    from quadfdd import schema
+    from quadfdd.core import schema
     from quadfdd.vehicle.params import HoverParams, quanser_hover_measured
 
     res = CliRunner().invoke(main, ["simulate", "--healthy-runs", "1", "--runs", "0", "--samples", "5",
@@ -219,7 +219,7 @@ def test_rig_command_writes_the_report(tmp_path):
 def test_the_record_is_cut_into_training_and_held_out_runs():
     import pandas as pd
 
-    from quadfdd import schema
+    from quadfdd.core import schema
     from quadfdd.rig.healthy import split, with_rotor_speeds
     from quadfdd.vehicle.params import quanser_hover_measured
 

@@ -1,4 +1,4 @@
-"""The alarm rules (`quadfdd.diagnosis.rules`) against brute-force computations, and their cores fed
+"""The alarm rules (`quadfdd.fdd.rules`) against brute-force computations, and their cores fed
 whole, in chunks or sample by sample (hypothesis)."""
 
 from __future__ import annotations
@@ -8,8 +8,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from quadfdd.diagnosis import rules
-from quadfdd.diagnosis.rules import ALARM, CLEAR
+from quadfdd.fdd import rules
+from quadfdd.fdd.rules import ALARM, CLEAR
 
 ratios = st.lists(st.floats(0.0, 3.0, allow_nan=False), min_size=0, max_size=120)
 ks = st.integers(1, 6)
@@ -218,7 +218,7 @@ def test_the_window_peak_in_minutes_is_the_batch_levels_minute_by_minute(value, 
     if not mean:
         np.testing.assert_array_equal(core, brute)  # a minimum is exact
     try:
-        from quadfdd.diagnosis import rules_compiled
+        from quadfdd.fdd import rules_compiled
     except ImportError:
         return
     ring, qv, qi, state = rules_compiled.window_peak_state(span)

@@ -1,14 +1,15 @@
-"""The rules' cores compiled by numba (`quadfdd.diagnosis.rules_compiled`) equal the plain loops of
-`quadfdd.diagnosis.rules`, bit for bit, fed a whole flight, chunks of it or one sample at a time."""
+"""The rules' cores compiled by numba (`quadfdd.fdd.rules_compiled`) equal the plain loops of
+`quadfdd.fdd.rules`, bit for bit, fed a whole flight, chunks of it or one sample at a time."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from quadfdd.diagnosis import episodes, rules
+from quadfdd.fdd import rules
+from quadfdd.flight.scoring import episodes
 
-compiled = pytest.importorskip("quadfdd.diagnosis.rules_compiled")  # numba is in the test extra
+compiled = pytest.importorskip("quadfdd.fdd.rules_compiled")  # numba is in the test extra
 
 
 def _flight(seed=0, n=3000, dt=0.0045):

@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from quadfdd.diagnosis.isolation import degenerate
-from quadfdd.diagnosis.namer import Namer
-from quadfdd.diagnosis.result import StageResult
-from quadfdd.diagnosis.run_level import fit_run_monitors, score_run
-from quadfdd.diagnosis.variables import component_of
+from quadfdd.fdd.isolation import degenerate
+from quadfdd.fdd.namer import Namer
+from quadfdd.fdd.result import StageResult
+from quadfdd.fdd.run_level import fit_run_monitors, score_run
+from quadfdd.fdd.variables import component_of
 from quadfdd.monitoring.batch import RunMeanMonitor
 from quadfdd.monitoring.pca import PCAMonitor
 
@@ -117,7 +117,7 @@ class _Fdd:
 
 @pytest.mark.parametrize("share", [0.3, 0.5, 0.9])
 def test_run_shift_names_by_the_stated_share_rule(share):
-    from quadfdd.diagnosis.result import Diagnosis
+    from quadfdd.fdd.result import Diagnosis
 
     # Fault B's picture on the commanded voltages: the loop asks more of motors 1 and 4, less of 2 and 3;
     # the per-rotor momenta all fall (no rotor spins faster than before)
@@ -133,7 +133,7 @@ def test_run_shift_names_by_the_stated_share_rule(share):
 
 
 def test_run_t2_rule_ranks_by_the_contributions_over_the_limit():
-    from quadfdd.diagnosis.result import Diagnosis
+    from quadfdd.fdd.result import Diagnosis
 
     motor = _stage(["Vc1", "Vc2", "Vc3", "Vc4"], [1, 1, 1, 1], run_t2=50, limit=10, contributions=[5, 40, 1, 30])
     rotor = _stage(["h1", "h2", "h3", "h4"], [1, 1, 1, 1], run_t2=20, limit=10, contributions=[1, 2, 3, 4])
@@ -143,7 +143,7 @@ def test_run_t2_rule_ranks_by_the_contributions_over_the_limit():
 
 
 def test_no_run_alarm_names_no_type():
-    from quadfdd.diagnosis.result import Diagnosis
+    from quadfdd.fdd.result import Diagnosis
 
     st = _stage(["Vc1", "Vc2", "Vc3", "Vc4"], [1, 0, 0, 0], run_t2=5, limit=10)
     diag = Diagnosis(run=0, label=None, detected=True, first_alarm=0, delay=0, stages={})
@@ -176,7 +176,7 @@ def test_degenerate_residual_spaces():
 
 
 def test_the_simulator_says_which_voltage_each_column_is():
-    from quadfdd import schema
+    from quadfdd.core import schema
     from quadfdd.plant.experiment import make_dataset
 
     frame = make_dataset(0, ["B"], 1, samples=200, seed=3, log_rate=500)
@@ -201,7 +201,7 @@ def test_the_quanser_record_logs_the_controllers_output():
     folder = DATA / "quanser_hover"
     if not folder.is_dir():
         pytest.skip("the shared Quanser record is not here")
-    from quadfdd.io.quanser import read_quanser_hover
+    from quadfdd.logs.quanser import read_quanser_hover
 
     v = read_quanser_hover(folder)[["V1", "V2", "V3", "V4"]]
     free = ((v > 0) & (v < 24)).all(axis=1)

@@ -12,8 +12,8 @@ import pickle
 import numpy as np
 import pytest
 
-from quadfdd import schema
-from quadfdd.errors import NotFittedError, QuadfddError
+from quadfdd.core import schema
+from quadfdd.core.errors import NotFittedError, QuadfddError
 from quadfdd.model.motor_fit import FittedMotorModel
 from quadfdd.model.secondary import LEARNED, SecondaryVariables
 from quadfdd.plant.experiment import make_dataset

@@ -6,9 +6,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from quadfdd import schema
-from quadfdd.errors import QuadfddError
-from quadfdd.io.timeline.segments import STEADY, select_segment, split_train
+from quadfdd.core import schema
+from quadfdd.core.errors import QuadfddError
+from quadfdd.logs.timeline.segments import STEADY, select_segment, split_train
 from shared_data import shared_log, shared_log_names
 
 RATE = 10.0

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from quadfdd.errors import QuadfddError
-from quadfdd.model import MamdaniSelector, nonlinearity_measure, select_method
-from quadfdd.model.characteristics import measure_dynamic
-from quadfdd.model.selector import DEFAULT_RULES, membership, trapezoid
+from quadfdd.core.errors import QuadfddError
+from quadfdd.model.hybrid.characteristics import measure_dynamic
+from quadfdd.model.hybrid.nonlinearity import nonlinearity_measure
+from quadfdd.model.hybrid.selector import DEFAULT_RULES, MamdaniSelector, membership, select_method, trapezoid
 
 
 def test_trapezoid_and_triangle_values():

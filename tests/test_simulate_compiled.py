@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quadfdd.errors import QuadfddError
+from quadfdd.core.errors import QuadfddError
 from quadfdd.plant.faults import ActuatorStuck, RotorDamage, SensorBias, fault_preset
 from quadfdd.plant.simulate import compiled_loop, simulate
 from quadfdd.vehicle.airframe import airframe_preset

@@ -2,13 +2,13 @@
 
 scikit-learn is not a dependency of the package (it is in the ``test`` extra): PCAMonitor does not
 inherit from `BaseEstimator` but describes itself with ``__sklearn_tags__`` (imported when
-scikit-learn asks), takes get/set_params from `quadfdd.estimator.ParamsMixin`, and raises
-`quadfdd.errors.DataError` (a ValueError) / `DataTypeError` (a TypeError) for bad input.
+scikit-learn asks), takes get/set_params from `quadfdd.core.estimator.ParamsMixin`, and raises
+`quadfdd.core.errors.DataError` (a ValueError) / `DataTypeError` (a TypeError) for bad input.
 
 Every check runs except, as an expected failure:
 
 - ``check_estimators_unfitted``: it wants scikit-learn's own `NotFittedError` class; PCAMonitor
-  raises `quadfdd.errors.NotFittedError` (a QuadfddError and an AttributeError), because deriving
+  raises `quadfdd.core.errors.NotFittedError` (a QuadfddError and an AttributeError), because deriving
   from scikit-learn's class would import scikit-learn with the package.
 
 ``check_array_api_input`` skips itself unless SCIPY_ARRAY_API is set (scikit-learn's own rule).

@@ -7,11 +7,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from quadfdd.diagnosis import AlarmRule
-from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
-from quadfdd.diagnosis.result import StageResult
-from quadfdd.diagnosis.rules import trailing_mean
-from quadfdd.errors import QuadfddError
+from quadfdd.core.errors import QuadfddError
+from quadfdd.fdd.alarm import AlarmRule
+from quadfdd.fdd.result import StageResult
+from quadfdd.fdd.rules import trailing_mean
+from quadfdd.runs.pipeline import DoubleGranularityFDD
 
 
 def test_trailing_mean_is_the_mean_of_the_last_w_values():

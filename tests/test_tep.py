@@ -10,8 +10,8 @@ import pytest
 from click.testing import CliRunner
 
 from quadfdd.cli import main
-from quadfdd.errors import QuadfddError
-from quadfdd.io.tep import FAULT_ONSET, load_tep, read_tep_file, variable_names
+from quadfdd.core.errors import QuadfddError
+from quadfdd.data.tep_data import FAULT_ONSET, load_tep, read_tep_file, variable_names
 from quadfdd.monitoring import PCAMonitor, evaluate_tep
 from result_schema import valid
 

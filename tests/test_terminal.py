@@ -13,7 +13,7 @@ from click.testing import CliRunner
 
 import flight_sim as fs
 from quadfdd.cli import main
-from quadfdd.terminal import EscapingStream, escaped_output, printable, unescaped
+from quadfdd.core.terminal import EscapingStream, escaped_output, printable, unescaped
 
 pytest.importorskip("pyulog")
 
@@ -88,7 +88,7 @@ def test_log_and_logs_info_print_a_hostile_file_name_escaped(hostile_logs, tmp_p
 
 
 def test_a_model_whose_notes_hold_control_characters_prints_them_escaped(hostile_logs, tmp_path):
-    from quadfdd.diagnosis.flight import FlightFDD
+    from quadfdd.flight.model import FlightFDD
 
     healthy, hostile = hostile_logs
     model = tmp_path / "m.zip"

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quadfdd.errors import QuadfddError
-from quadfdd.io.timeline.timebase import (
+from quadfdd.core.errors import QuadfddError
+from quadfdd.logs.timeline.timebase import (
     MAX_GRID_ROWS,
     native_rate,
     plausible_order,
@@ -44,7 +44,7 @@ def test_a_logger_pause_is_data_not_damage():
     t = np.r_[clock(100), 100.0 + clock(100)]  # a 98 s pause the following samples confirm
     assert not time_outliers(t).any()
     assert native_rate(t) == pytest.approx(1 / DT)  # the pause does not lower the rate
-    from quadfdd.io.timeline.repairs import stream_repairs
+    from quadfdd.logs.timeline.repairs import stream_repairs
 
     grid = np.arange(0, 100.0 + 99 * DT, 0.5)
     rows, (gap,) = stream_repairs("x", t, {"v": np.ones(t.size)}, grid)
@@ -57,7 +57,7 @@ def test_a_logger_pause_is_data_not_damage():
 def test_the_rate_is_the_mean_over_jittered_intervals():
     t = np.cumsum(np.tile([0.044, 0.052], 50))  # PX4 stamps 20 Hz topics at 44/52 ms
     assert native_rate(t) == pytest.approx(99 / (50 * 0.052 + 49 * 0.044))  # 99 intervals, from 0.044 s on
-    from quadfdd.io.timeline.repairs import stream_repairs
+    from quadfdd.logs.timeline.repairs import stream_repairs
 
     rows, found = stream_repairs("x", t, {"v": np.ones(t.size)}, np.arange(t[0], t[-1], 0.01))
     assert not rows.any() and found == []  # jitter is no gap

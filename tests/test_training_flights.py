@@ -32,7 +32,7 @@ def _edited(name, how):
 @pytest.fixture(scope="module")
 def motors():
     """(subset -> {log: (status, motors named)}) for every non-empty subset of the four healthy flights."""
-    from quadfdd.diagnosis.flight import FlightFDD
+    from quadfdd.flight.model import FlightFDD
 
     out = {}
     for k in range(1, len(GOOD) + 1):
@@ -92,7 +92,7 @@ def test_every_model_of_every_subset_names_the_25mm_cuts_motor_alone(motors):
 
 @pytest.fixture(scope="module")
 def straight_pair():
-    from quadfdd.diagnosis.flight import FlightFDD
+    from quadfdd.flight.model import FlightFDD
 
     return FlightFDD().fit([_log("straight_good_prop_1.BIN"), _log("straight_good_prop_2.BIN")])
 
@@ -100,7 +100,7 @@ def straight_pair():
 @needs_cut
 @pytest.mark.parametrize("how, variable", [("heading", "psi"), ("trim", "V")])
 def test_an_unusual_training_flight_is_named_with_its_evidence_and_left_out(straight_pair, how, variable):
-    from quadfdd.diagnosis.flight import FlightFDD
+    from quadfdd.flight.model import FlightFDD
 
     odd = _edited("straight_good_prop_1.BIN", how)
     model = FlightFDD().fit([_log("straight_good_prop_1.BIN"), _log("straight_good_prop_2.BIN"), odd])
@@ -119,7 +119,7 @@ def test_an_unusual_training_flight_is_named_with_its_evidence_and_left_out(stra
 
 @needs_cut
 def test_keep_unusual_keeps_the_flight_and_says_so():
-    from quadfdd.diagnosis.flight import FlightFDD
+    from quadfdd.flight.model import FlightFDD
 
     odd = _edited("straight_good_prop_1.BIN", "heading")
     model = FlightFDD(keep_unusual=True).fit([_log("straight_good_prop_1.BIN"), _log("straight_good_prop_2.BIN"), odd])
@@ -128,7 +128,7 @@ def test_keep_unusual_keeps_the_flight_and_says_so():
 
 
 def test_a_flight_is_unusual_only_beyond_the_others_spread_and_the_block_spread():
-    from quadfdd.diagnosis.between import unusual_flights
+    from quadfdd.fdd.budget.between_flights import unusual_flights
 
     # three flights: one 5 block spreads above two that agree closely
     assert unusual_flights({0: 0.05, 1: 0.08, 2: 2.5}, floor=0.4) == [2]
@@ -139,7 +139,7 @@ def test_a_flight_is_unusual_only_beyond_the_others_spread_and_the_block_spread(
 
 
 def test_the_new_flight_offset_is_the_usual_flights_mean_and_spread_with_its_floor():
-    from quadfdd.diagnosis.between import new_flight
+    from quadfdd.fdd.budget.between_flights import new_flight
 
     assert new_flight([], 0.2) == (0.0, 0.2)
     m, tau = new_flight([0.1, 0.3, 0.5], 0.05)
@@ -151,7 +151,7 @@ def test_the_new_flight_offset_is_the_usual_flights_mean_and_spread_with_its_flo
 def test_a_resampled_log_interpolates_its_signals_and_holds_its_flags():
     import pandas as pd
 
-    from quadfdd.io.flightlog import FlightLog
+    from quadfdd.logs.flight_log import FlightLog
     from quadfdd.vehicle.airframe import quad_x
 
     t = np.arange(0, 2.0 + 1e-9, 1 / 200)
@@ -169,8 +169,8 @@ def test_a_resampled_log_interpolates_its_signals_and_holds_its_flags():
 
 @needs_rfly
 def test_training_logs_of_different_rates_are_resampled_to_the_lowest_not_refused():
-    from quadfdd.diagnosis.flight import FlightFDD
-    from quadfdd.io.logs import read_log
+    from quadfdd.flight.model import FlightFDD
+    from quadfdd.logs.read import read_log
 
     paths = [DATA / "rflymad" / n for n in ("TestCase_1_2000000000.ulg", "TestCase_3_2000000002.ulg")]
     logs = [read_log(p).before_onset(1.0) for p in paths]
@@ -185,7 +185,7 @@ def test_training_logs_of_different_rates_are_resampled_to_the_lowest_not_refuse
 def test_each_simulated_minute_takes_its_flight_offset_in_the_compiled_loop_and_the_filters_alike():
     from scipy.signal import lfilter
 
-    from quadfdd.diagnosis import ar_simulation
+    from quadfdd.fdd.budget import ar_simulation
 
     rng = np.random.default_rng(1)
     per_minute, phi = 120, np.array([0.7, 0.1])
@@ -231,7 +231,7 @@ def test_the_named_motor_is_the_strongest_own_evidence_and_episodes_keep_theirs(
 
 @needs_rfly
 def test_an_uncalibrated_model_names_motors_only_for_a_loss_of_control():
-    from quadfdd.diagnosis.flight import diagnose_log
+    from quadfdd.flight.model import diagnose_log
 
     s = diagnose_log(DATA / "rflymad" / "TestCase_1_2000000000.ulg", train_seconds=10)
     assert s.loss_of_control is not None and s.status == "fault"

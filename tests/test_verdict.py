@@ -10,10 +10,10 @@ import flight_sim as fs
 
 pytest.importorskip("pyulog")
 
-from quadfdd.diagnosis.flight import FlightFDD  # noqa: E402
-from quadfdd.diagnosis.verdict import Counts, Episode, Verdict  # noqa: E402
-from quadfdd.io.logs import read_log  # noqa: E402
-from quadfdd.jsonutil import jsonable  # noqa: E402
+from quadfdd.core.jsonutil import jsonable  # noqa: E402
+from quadfdd.flight.model import FlightFDD  # noqa: E402
+from quadfdd.flight.scoring.verdict import Counts, Episode, Verdict  # noqa: E402
+from quadfdd.logs.read import read_log  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -78,7 +78,7 @@ def test_the_log_result_is_the_verdict_with_what_the_log_adds(scored):
 
 def test_a_fault_no_channel_explains_reads_without_a_channel_placeholder():
     """A motor rule's fault names its motor and no channel: the verdict line says so, with no '?' in place of one."""
-    from quadfdd.diagnosis.result import Diagnosis
+    from quadfdd.fdd.result import Diagnosis
 
     base = dict(run=0, label=None, detected=True, first_alarm=0, delay=0, stages={}, component_type="motor",
                 components=[1], component_names=["motor 1"], status="fault")

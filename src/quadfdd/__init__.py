@@ -13,11 +13,11 @@ __version__ = "0.1.0"
 
 #: public name -> the module that defines it
 _EXPORTS = {
-    "DoubleGranularityFDD": "quadfdd.diagnosis.pipeline",
-    "FlightFDD": "quadfdd.diagnosis.flight",
-    "LiveMonitor": "quadfdd.diagnosis.live",
+    "DoubleGranularityFDD": "quadfdd.runs.pipeline",
+    "FlightFDD": "quadfdd.flight.model",
+    "LiveMonitor": "quadfdd.flight.live",
     "PCAMonitor": "quadfdd.monitoring.pca",
-    "read_log": "quadfdd.io.logs",
+    "read_log": "quadfdd.logs.read",
     "simulate": "quadfdd.plant.simulate",
     "make_dataset": "quadfdd.plant.experiment",
 }

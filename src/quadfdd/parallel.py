@@ -15,7 +15,7 @@ import os
 import sys
 import threading
 
-from quadfdd.errors import QuadfddError
+from quadfdd.core.errors import QuadfddError
 
 #: how often (s) a child without a parent-death signal checks that its parent is still there
 PARENT_POLL_S = 0.5
@@ -182,7 +182,7 @@ def _quiet_resource_tracker() -> None:
 
 def dask_client(address: str, workers: int = 2, processes: bool = True, timeout: float = 5.0):
     """A dask.distributed Client: ``local`` starts a LocalCluster; otherwise connect to `address`."""
-    from quadfdd.errors import require
+    from quadfdd.core.errors import require
 
     distributed = require("distributed", "fleet")
     if address == "local":

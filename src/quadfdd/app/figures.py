@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from quadfdd.diagnosis.rules import first_persistent, persistent_peak
+from quadfdd.fdd.rules import first_persistent, persistent_peak
 
 #: a figure is reproduced (✓) when at least this share of the runs agree
 AGREE = 0.9
@@ -160,7 +160,7 @@ def figure_rows(records: list[dict], context: dict) -> list[dict]:
     `context`: {"jxx", "jyy": Table 5's inertias; "tau_b": whether the coarse stage monitors body
     gyroscopic torques, "tau_b_why": why not}.
     """
-    from quadfdd.diagnosis.calibration import binomial_interval
+    from quadfdd.fdd.budget.peak_limits import binomial_interval
 
     rows = []
     for fig, (fault, claim, *_rest) in FIGURES.items():

@@ -17,13 +17,13 @@ import time
 from pathlib import Path
 
 from quadfdd import __version__
-from quadfdd.diagnosis.metrics import healthy_torque_spread, labels_of, physical_channels, summarize
-from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
-from quadfdd.io.dataset import runs_of
-from quadfdd.jsonutil import jsonable
-from quadfdd.model.table3 import table3, table3_of
+from quadfdd.core.jsonutil import jsonable
+from quadfdd.core.threads import one_blas_thread, usable_cores
+from quadfdd.data.dataset import runs_of
+from quadfdd.model.hybrid.table3 import table3, table3_of
 from quadfdd.plant.experiment import make_dataset
-from quadfdd.threads import one_blas_thread, usable_cores
+from quadfdd.runs.metrics import healthy_torque_spread, labels_of, physical_channels, summarize
+from quadfdd.runs.pipeline import DoubleGranularityFDD
 from quadfdd.vehicle.params import HoverParams
 
 PAPER = {"healthy_train": 15, "healthy_test": 15, "faulty_runs": 12, "samples": 155, "faults": ["A", "B"],
@@ -63,7 +63,7 @@ def reproduce(out_dir, seed: int = 0, progress=None, settle: float = 0.0, evalua
 
 
 def _reproduce(out_dir, seed, progress, settle, evaluate_too, params, seeds=(0, None)) -> dict:
-    from quadfdd.io.output import staged_report
+    from quadfdd.core.output import staged_report
 
     step = progress or (lambda msg: None)
     t0 = time.perf_counter()
@@ -74,7 +74,7 @@ def _reproduce(out_dir, seed, progress, settle, evaluate_too, params, seeds=(0, 
 
 
 def _steps(out, seed, step, t0, settle, evaluate_too, params, seeds=(0, None)) -> dict:
-    from quadfdd.io.output import write_text
+    from quadfdd.core.output import write_text
     from quadfdd.report.build import write_reproduce_report
 
     evaluation_job = None
@@ -131,9 +131,9 @@ def figure_scoreboard(fdd: DoubleGranularityFDD, diags) -> list[dict]:
 def variant(params: HoverParams, factor: int, settle: float, fine: str, contribution: str,
             secondary: str, fine_rule: str = "sample") -> DoubleGranularityFDD:
     """The pipeline of one of the `VARIANTS`, decimating by `factor` after `settle` s."""
-    from quadfdd.diagnosis.namer import Namer
-    from quadfdd.diagnosis.run_window import RunWindow
-    from quadfdd.diagnosis.stages import StageVariables
+    from quadfdd.fdd.namer import Namer
+    from quadfdd.fdd.run_window import RunWindow
+    from quadfdd.fdd.stages import StageVariables
 
     return DoubleGranularityFDD(params=params, variables=StageVariables(fine=fine, secondary=secondary),
                                 window=RunWindow(settle=settle, decimate=factor),
@@ -168,8 +168,8 @@ def _in_background(seed: int):
     beside this process shared two cores three ways (slower, the same results)."""
     from concurrent.futures import Future
 
-    from quadfdd.diagnosis.montecarlo import quick_evaluation
     from quadfdd.parallel import in_worker
+    from quadfdd.runs.montecarlo import quick_evaluation
 
     if usable_cores() > 1:
         return in_worker(quick_evaluation, seed=seed, executor="serial")
@@ -196,7 +196,7 @@ def seed_spread(seeds, settle: float = 0.0, params: HoverParams | None = None, p
     """
     import numpy as np
 
-    from quadfdd.diagnosis.calibration import binomial_interval
+    from quadfdd.fdd.budget.peak_limits import binomial_interval
 
     params = params or HoverParams()
     per: dict = {}

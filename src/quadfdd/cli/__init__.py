@@ -12,8 +12,8 @@ import warnings
 import click
 
 from quadfdd import __version__
-from quadfdd.errors import QuadfddError, UsageError
-from quadfdd.terminal import escaped_output, printable
+from quadfdd.core.errors import QuadfddError, UsageError
+from quadfdd.core.terminal import escaped_output, printable
 
 #: exit statuses: 0 success, 1 a runtime failure (bad file, data or stream; nothing scored), 2 a usage
 #: error (a bad option value or combination: click's own and `UsageError`), 130 interrupted
@@ -76,8 +76,8 @@ class _Group(click.Group):
             _SIGINT["handled"] = True
             click.echo("Error: interrupted", err=True)
             sys.exit(EXIT_INTERRUPTED)
-        except MemoryError:  # the command's memory bound (quadfdd.io.memory.bounded), or the machine's
-            from quadfdd.io.memory import out_of_memory
+        except MemoryError:  # the command's memory bound (quadfdd.core.memory.bounded), or the machine's
+            from quadfdd.core.memory import out_of_memory
 
             click.echo(f"Error: {out_of_memory(ctx.params.get('max_memory'))}", err=True)
             sys.exit(EXIT_RUNTIME)
@@ -97,8 +97,8 @@ class _Group(click.Group):
 
 def _one_line_per_echo(cmd) -> None:
     """Run `cmd`'s own code (and its sub-commands') with strictly escaped output: a value it prints (a file
-    name, a model's notes, a string from a log) cannot start a line of its own (`quadfdd.terminal`); and
-    within the memory limit (`quadfdd.io.memory.bounded`, ``--max-memory`` where the command has it)."""
+    name, a model's notes, a string from a log) cannot start a line of its own (`quadfdd.core.terminal`); and
+    within the memory limit (`quadfdd.core.memory.bounded`, ``--max-memory`` where the command has it)."""
     if isinstance(cmd, click.Group):
         for sub in cmd.commands.values():
             _one_line_per_echo(sub)
@@ -108,7 +108,7 @@ def _one_line_per_echo(cmd) -> None:
 
     @functools.wraps(callback)
     def escaped(*args, **kwargs):
-        from quadfdd.io.memory import bounded
+        from quadfdd.core.memory import bounded
 
         with escaped_output(strict=True), bounded(kwargs.get("max_memory")):
             return callback(*args, **kwargs)

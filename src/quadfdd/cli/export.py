@@ -12,7 +12,7 @@ from quadfdd.cli.logs import log_selection, read_options_decorator, segment_opti
 @click.argument("log", type=click.Path(dir_okay=False))
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False),
               help="The dataset to write: .csv or .parquet (the suffix chooses).")
-@click.option("--run", "run", default=Default("quadfdd.io.export:export_log", "run"), show_default=True,
+@click.option("--run", "run", default=Default("quadfdd.data.export:export_log", "run"), show_default=True,
               type=click.IntRange(min=0),
               help="The run number the log's rows get (to append several logs into one dataset later).")
 @click.option("--airborne", is_flag=True,
@@ -23,9 +23,9 @@ from quadfdd.cli.logs import log_selection, read_options_decorator, segment_opti
 def export_command(log, out, run, airborne, rate_hz, airframe, battery_voltage, min_throttle, max_tilt_deg, max_rate,
                    min_duration, skip_start, **kw):
     """Write a flight log (.ulg, .bin, .tlog) in the dataset schema (run, t, angles, rates, V1..Vn, ...)."""
-    from quadfdd.diagnosis.flight import read_options
-    from quadfdd.io.export import export_log
-    from quadfdd.io.output import check_output
+    from quadfdd.core.output import check_output
+    from quadfdd.data.export import export_log
+    from quadfdd.flight.model import read_options
 
     check_output(out, inputs=[log], kind="dataset")
     segment = segment_thresholds(min_throttle, max_tilt_deg, max_rate, min_duration, skip_start) if airborne else None

@@ -7,17 +7,17 @@ from pathlib import Path
 
 import click
 
-from quadfdd import progress as show
 from quadfdd.cli.defaults import Default
 from quadfdd.cli.logs import log_selection, read_options_decorator, segment_options, segment_thresholds
 from quadfdd.cli.table import print_table, table_width, wide_option
 from quadfdd.cli.values import FiniteFloat
-from quadfdd.jsonutil import dumps, error_entry
+from quadfdd.core import progress as show
+from quadfdd.core.jsonutil import dumps, error_entry
 
 #: the estimator and functions whose parameters the options set (their defaults are the options')
-FLIGHT_FDD = "quadfdd.diagnosis.flight:FlightFDD"
+FLIGHT_FDD = "quadfdd.flight.model:FlightFDD"
 #: flight kept out of training before the fault onset of a labelled --train log (s)
-ONSET_MARGIN = Default("quadfdd.io.flightlog:FlightLog.before_onset", "margin_s")
+ONSET_MARGIN = Default("quadfdd.logs.flight_log:FlightLog.before_onset", "margin_s")
 
 
 def _budget_text(rate) -> str:
@@ -29,7 +29,7 @@ def _model_options(command):
         click.option("--train", "train", multiple=True,
                      help="Healthy log(s) of the same vehicle to train on: a file or a glob ('good/*.BIN'), "
                           "repeatable; default: each log's own first --train-seconds."),
-        click.option("--train-seconds", type=float, default=Default("quadfdd.diagnosis.flight:diagnose_log",
+        click.option("--train-seconds", type=float, default=Default("quadfdd.flight.model:diagnose_log",
                                                                     "train_seconds"), show_default=True,
                      help="Without --train: train on the steady rows of the first N s of each log's segment "
                           "and score the rest."),
@@ -60,7 +60,7 @@ def _model_options(command):
 def _settings(kw) -> tuple[dict, dict, dict]:
     """(read options, FlightFDD parameters (``part__name`` for a part's, as `set_params` takes them), segment
     thresholds) from the shared command-line options."""
-    from quadfdd.diagnosis.flight import read_options
+    from quadfdd.flight.model import read_options
 
     seg = segment_thresholds(kw.pop("min_throttle"), kw.pop("max_tilt_deg"), kw.pop("max_rate"),
                              kw.pop("min_duration"), kw.pop("skip_start"))
@@ -76,9 +76,9 @@ def _settings(kw) -> tuple[dict, dict, dict]:
 def _fitted_model(train, model_path, read, options, onset_margin=None):
     """The model of --model or fitted on --train logs (a labelled one on its flight before the onset, see
     `fit_healthy`); None when each log trains on itself."""
-    from quadfdd.diagnosis.flight import FlightFDD
-    from quadfdd.errors import UsageError
-    from quadfdd.io.logs import read_log
+    from quadfdd.core.errors import UsageError
+    from quadfdd.flight.model import FlightFDD
+    from quadfdd.logs.read import read_log
 
     if model_path and train:
         raise UsageError("give either --model or --train, not both")
@@ -92,7 +92,7 @@ def _fitted_model(train, model_path, read, options, onset_margin=None):
 def fit_healthy(logs, options, onset_margin=None):
     """``FlightFDD().set_params(**options)`` fitted on `logs`, a labelled log (a fault onset in it) on its flight up to
     `onset_margin` s (default `FlightLog.before_onset`'s) before the onset; the model's notes say which."""
-    from quadfdd.diagnosis.flight import FlightFDD
+    from quadfdd.flight.model import FlightFDD
 
     onset_margin = ONSET_MARGIN() if onset_margin is None else onset_margin
     healthy, notes = [], []
@@ -114,8 +114,8 @@ def expand_train(patterns) -> list[str]:
     all); every pattern must match."""
     import glob
 
-    from quadfdd.diagnosis.fleet import glob_paths
-    from quadfdd.errors import UsageError
+    from quadfdd.core.errors import UsageError
+    from quadfdd.flight.fleet import glob_paths
 
     out = []
     for pat in patterns:
@@ -149,10 +149,10 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
     With several logs, one that cannot be scored is listed with its reason and the others are still
     scored; the command then exits 1, after the results.
     """
-    from quadfdd.diagnosis.flight import diagnose_log
-    from quadfdd.diagnosis.notes import grouped
-    from quadfdd.errors import UsageError
-    from quadfdd.io.output import check_output, check_report_folder
+    from quadfdd.core.errors import UsageError
+    from quadfdd.core.output import check_output, check_report_folder
+    from quadfdd.flight.model import diagnose_log
+    from quadfdd.flight.scoring.notes import grouped
 
     files = _distinct(files)
     if save_path is not None:
@@ -203,7 +203,7 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
         for path, err in errors.items():
             click.echo(f"not scored: {err}")
     if report_dir:
-        from quadfdd.report.flight import write_log_report
+        from quadfdd.report.flight_charts import write_log_report
 
         path = write_log_report(Path(report_dir), scores, errors)
         click.echo(f"report: {path}", err=True)
@@ -229,7 +229,7 @@ def _uncalibrated(score) -> bool:
 
 def _training_advice() -> str:
     """What a log scored on its own first seconds needs for a calibrated verdict: healthy flights to train on."""
-    from quadfdd.diagnosis.calibration import MIN_GROUPS
+    from quadfdd.fdd.budget.peak_limits import MIN_GROUPS
 
     need = MIN_GROUPS * Default(FLIGHT_FDD, "calibrator__block_s")()
     return (f"; give --train with healthy flights of this vehicle, at least {need / 60:g} min ({need:g} s) of "
@@ -248,7 +248,7 @@ def _distinct(files) -> tuple:
 
 def _reason(path, exc) -> str:
     """One line on why `path` was not scored, naming the file."""
-    from quadfdd.diagnosis.fleet import failure_reason
+    from quadfdd.flight.fleet import failure_reason
 
     return _named(path, failure_reason(str(path), exc))
 
@@ -261,7 +261,7 @@ def _named(path, text: str) -> str:
 
 def _naming(path, exc):
     """`exc` as a project error whose message names the file (a usage error stays one)."""
-    from quadfdd.errors import QuadfddError, UsageError
+    from quadfdd.core.errors import QuadfddError, UsageError
 
     if not isinstance(exc, QuadfddError):
         return exc
@@ -278,7 +278,7 @@ def _naming(path, exc):
               help="Dask scheduler address (tcp://HOST:PORT), or 'local' for a LocalCluster (the default when "
                    "dask.distributed is installed and the work pays for it: the first log is timed, see the README).")
 @click.option("--serial", is_flag=True, help="Score in this process, one log after the other.")
-@click.option("--workers", default=Default("quadfdd.diagnosis.fleet:diagnose_fleet", "workers"), show_default=True,
+@click.option("--workers", default=Default("quadfdd.flight.fleet:diagnose_fleet", "workers"), show_default=True,
               type=int, help="Workers of a local cluster.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON document instead of the table.")
 @wide_option
@@ -288,8 +288,8 @@ def fleet_command(patterns, train, train_seconds, model_path, scheduler, serial,
 
     Exits 1 when any log could not be scored (each is listed with its reason), after the results.
     """
-    from quadfdd.diagnosis.fleet import diagnose_fleet, diagnose_fleet_measured, expand_logs
-    from quadfdd.errors import QuadfddError, UsageError
+    from quadfdd.core.errors import QuadfddError, UsageError
+    from quadfdd.flight.fleet import diagnose_fleet, diagnose_fleet_measured, expand_logs
 
     if scheduler and serial:
         raise UsageError("give either --scheduler or --serial, not both")
@@ -323,7 +323,7 @@ def fleet_command(patterns, train, train_seconds, model_path, scheduler, serial,
     if as_json:
         click.echo(dumps("fleet", result.to_dict()))
     else:
-        from quadfdd.report.flight import SUMMARY_HEADERS, SUMMARY_NARROW
+        from quadfdd.report.flight_charts import SUMMARY_HEADERS, SUMMARY_NARROW
 
         print_table(result.rows(), None if wide else SUMMARY_NARROW, headers=SUMMARY_HEADERS, width=table_width(wide))
         for path, err in result.errors.items():

@@ -9,10 +9,10 @@ import click
 
 from quadfdd.cli.defaults import Default
 from quadfdd.cli.values import FiniteFloat
-from quadfdd.jsonutil import dumps
+from quadfdd.core.jsonutil import dumps
 
 #: the stream the options set (their defaults are the options')
-MAVLINK_SAMPLES = "quadfdd.io.mavlink_stream:mavlink_samples"
+MAVLINK_SAMPLES = "quadfdd.mavlink.stream:mavlink_samples"
 
 
 @click.command("live")
@@ -46,8 +46,8 @@ def live_command(url, model_paths, systems, all_systems, notify, max_samples, ti
     """Score a live MAVLink stream (e.g. udpin:127.0.0.1:14550, or a recorded .tlog); print alarms and
     verdicts as they happen, then what the link delivered, lost and ignored. Several vehicles of one
     link (--system repeated, --model SYS=FILE, --all-systems) are scored side by side."""
-    from quadfdd.errors import QuadfddError, UsageError
-    from quadfdd.io.mavlink_stream import mavlink_samples
+    from quadfdd.core.errors import QuadfddError, UsageError
+    from quadfdd.mavlink.stream import mavlink_samples
 
     if max_samples is not None and max_samples < 1:
         raise UsageError(f"--max-samples must be >= 1, got {max_samples}")
@@ -140,8 +140,8 @@ class _Models:
     """The models of ``--model [SYS=]FILE``: the default one and one per system id, each file loaded once."""
 
     def __init__(self, given):
-        from quadfdd.diagnosis.flight import FlightFDD
-        from quadfdd.errors import UsageError
+        from quadfdd.core.errors import UsageError
+        from quadfdd.flight.model import FlightFDD
 
         self.default, self.by_system, loaded = None, {}, {}
         for option in given:
@@ -164,7 +164,7 @@ class _Models:
 
     def require(self, system):
         """The model of `system` (its own, else the default); a usage error when there is none."""
-        from quadfdd.errors import UsageError
+        from quadfdd.core.errors import UsageError
 
         model = self.by_system.get(system, self.default)
         if model is None:
@@ -176,9 +176,9 @@ class _Watch:
     """One vehicle of the session: its live monitor, its view of the stream, what it tells and prints."""
 
     def __init__(self, model, stream, system, notify: bool, as_json: bool):
-        from quadfdd.diagnosis.live import LiveMonitor
-        from quadfdd.io.mavlink_notify import Notifier
-        from quadfdd.io.mavlink_vehicles import vehicle_stream
+        from quadfdd.flight.live import LiveMonitor
+        from quadfdd.mavlink.notify import Notifier
+        from quadfdd.mavlink.vehicles import vehicle_stream
 
         self.model, self.system, self.as_json = model, system, as_json
         self.stream = stream if system is None else vehicle_stream(stream, system)
@@ -225,9 +225,9 @@ class _Watch:
 def check_rate(stream_hz: float, model_hz: float) -> None:
     """Refuse a stream whose rate is outside the live monitor's `RATE_RANGE` of the model's (once, with the
     reason)."""
-    from quadfdd.diagnosis.live import RATE_RANGE
-    from quadfdd.errors import QuadfddError
-    from quadfdd.io.mavlink_stream import RATE_WINDOW
+    from quadfdd.core.errors import QuadfddError
+    from quadfdd.flight.live import RATE_RANGE
+    from quadfdd.mavlink.stream import RATE_WINDOW
 
     lo, hi = RATE_RANGE
     if not lo <= stream_hz / model_hz <= hi:

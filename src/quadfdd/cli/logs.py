@@ -7,12 +7,12 @@ import math
 import click
 
 from quadfdd.cli.values import FiniteFloat
-from quadfdd.io.timeline import thresholds as seg_defaults
-from quadfdd.jsonutil import dumps
+from quadfdd.core.jsonutil import dumps
+from quadfdd.logs.timeline import thresholds as seg_defaults
 
 
 def segment_options(command):
-    """The segment-selection options (`quadfdd.io.timeline.segments`), shared by the commands that read logs."""
+    """The segment-selection options (`quadfdd.logs.timeline.segments`), shared by the commands that read logs."""
     options = [
         click.option("--min-throttle", type=float, default=seg_defaults.MIN_THROTTLE, show_default=True,
                      help="Mean normalised motor command above which the vehicle counts as airborne."),
@@ -75,12 +75,12 @@ def logs_info(files, rate_hz, airframe, battery_voltage, min_throttle, max_tilt_
               skip_start, as_json, **kw):
     """Read flight logs (.ulg, .bin, .tlog) and print topics used, duration, rate, what was estimated,
     what was repaired and the analysable segments; a .tlog holding several vehicles lists them."""
-    from quadfdd.errors import QuadfddError
-    from quadfdd.io.log_files import describe_raw, read_raw
-    from quadfdd.io.logs import build_flight_log
-    from quadfdd.io.timeline.segments import select_segment
-    from quadfdd.io.tlog import MixedLogError, describe_systems
-    from quadfdd.terminal import printable
+    from quadfdd.core.errors import QuadfddError
+    from quadfdd.core.terminal import printable
+    from quadfdd.logs.formats import describe_raw, read_raw
+    from quadfdd.logs.read import build_flight_log
+    from quadfdd.logs.timeline.segments import select_segment
+    from quadfdd.logs.tlog import MixedLogError, describe_systems
     from quadfdd.vehicle.airframe import airframe_preset
 
     reports, selection = [], log_selection(kw)

@@ -4,17 +4,17 @@ from __future__ import annotations
 
 import click
 
-from quadfdd import progress as show
 from quadfdd.cli.defaults import Default
 from quadfdd.cli.table import print_table
-from quadfdd.jsonutil import dumps
+from quadfdd.core import progress as show
+from quadfdd.core.jsonutil import dumps
 
 MAKE_DATASET = "quadfdd.plant.experiment:make_dataset"
 
 
 @click.command("model")
 @click.option("--json", "as_json", is_flag=True, help="Print the table (and A_hybrid, B_hybrid) as JSON.")
-@click.option("--sweep", "sweep", type=click.IntRange(1, 30), default=Default("quadfdd.model.hybrid:HybridModel", "sweep"),
+@click.option("--sweep", "sweep", type=click.IntRange(1, 30), default=Default("quadfdd.model.hybrid.hybrid_model:HybridModel", "sweep"),
               show_default=True, help="N: measure each term's nonlinearity on an N x N amplitude-frequency grid.")
 @click.option("--runs", type=click.IntRange(1, 200), default=Default(MAKE_DATASET, "healthy_runs"), show_default=True,
               help="Healthy training runs to simulate (3.08 s each at 500 Hz).")
@@ -26,8 +26,8 @@ def model_command(as_json, sweep, runs, seed, lag_terms):
     """Fit the hybrid model on simulated healthy runs and print Table 3: each term, its nonlinearity
     degree, its measured characteristics (dynamic, analytic), the method the fuzzy selector chose,
     the method fitted and the paper's choice beside it."""
-    from quadfdd.model.characteristics import ANALYTIC_MIN_R2, DYNAMIC_THRESHOLD
-    from quadfdd.model.hybrid import HybridModel
+    from quadfdd.model.hybrid.characteristics import ANALYTIC_MIN_R2, DYNAMIC_THRESHOLD
+    from quadfdd.model.hybrid.hybrid_model import HybridModel
     from quadfdd.plant.experiment import make_dataset
 
     show.step(f"simulating {runs} healthy training run(s) at 500 Hz")

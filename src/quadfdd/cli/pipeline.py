@@ -7,11 +7,11 @@ from pathlib import Path
 
 import click
 
-from quadfdd import progress as show
 from quadfdd.cli.defaults import Default
 from quadfdd.cli.table import print_table, table_width, wide_option
 from quadfdd.cli.values import PARAMS_CHOICES, PARAMS_HELP, FiniteFloat, count
-from quadfdd.jsonutil import dumps
+from quadfdd.core import progress as show
+from quadfdd.core.jsonutil import dumps
 
 
 @click.command("reproduce")
@@ -31,7 +31,7 @@ from quadfdd.jsonutil import dumps
 def reproduce_command(out, seed, settle, no_evaluation, preset, n_seeds, wide):
     """Run the paper's whole experiment on built-in defaults and write a report."""
     from quadfdd.app.reproduce import reproduce
-    from quadfdd.io.output import check_report_folder
+    from quadfdd.core.output import check_report_folder
     from quadfdd.report.build import VERDICT_HEADERS, VERDICT_NARROW, seed_table, verdict_rows
     from quadfdd.vehicle.params import PARAM_PRESETS
 
@@ -65,7 +65,7 @@ LIMIT_FORMS = {"empirical": {"t2_limit": "empirical", "spe_limit": "empirical"},
 
 def parse_decimate(text):
     """--decimate: 'auto' or a whole number >= 1 (the pipeline's `RunWindow.decimate`)."""
-    from quadfdd.errors import UsageError
+    from quadfdd.core.errors import UsageError
 
     if text == "auto":
         return text
@@ -103,7 +103,7 @@ def budget_option(target: str):
 
 
 def parse_budget(text):
-    from quadfdd.errors import UsageError
+    from quadfdd.core.errors import UsageError
 
     if str(text).lower() in ("none", "off"):
         return None
@@ -132,17 +132,17 @@ def _note_one_run(frame, path) -> None:
                    "voltages Vc, measured rotor speeds at >= 200 Hz), else the effectiveness residuals, and marks "
                    "a stage the data cannot support absent with the reason; 'residual', 'effectiveness' or "
                    "'paper' insist on one set.")
-@click.option("--contribution", default=Default("quadfdd.diagnosis.namer:Namer", "contribution"),
+@click.option("--contribution", default=Default("quadfdd.fdd.namer:Namer", "contribution"),
               show_default=True, type=click.Choice(["paper", "rbc", "complete"]),
               help="Contribution method: reconstruction-based, the paper's Eq. 12/13, or complete decomposition.")
-@click.option("--settle", default=Default("quadfdd.diagnosis.run_window:RunWindow", "settle"),
+@click.option("--settle", default=Default("quadfdd.fdd.run_window:RunWindow", "settle"),
               show_default=True, type=FiniteFloat(min=0), help="Seconds skipped at each run's start.")
-@click.option("--decimate", default=Default("quadfdd.diagnosis.run_window:RunWindow", "decimate"), show_default=True,
+@click.option("--decimate", default=Default("quadfdd.fdd.run_window:RunWindow", "decimate"), show_default=True,
               help="Keep every N-th sample after computing residuals; 'auto': down to 50 Hz.")
 @click.option("--limits", default="empirical", show_default=True, type=click.Choice(list(LIMIT_FORMS)),
               help="Control limits: 'empirical' 99 % quantiles of the training statistics; 'paper' the paper's "
                    "T² form A(n-1)/(n-A)·F with Jackson-Mudholkar SPE; 'f' the new-observation form A(n²-1)/(n(n-A))·F.")
-@click.option("--centering", default=Default("quadfdd.diagnosis.pipeline:DoubleGranularityFDD", "centering"),
+@click.option("--centering", default=Default("quadfdd.runs.pipeline:DoubleGranularityFDD", "centering"),
               show_default=True, type=click.Choice(["trajectory", "global"]),
               help="Monitor deviations from the healthy runs' time-indexed mean (runs that start alike), or from one mean.")
 @click.option("--airframe", default="auto", show_default=True,
@@ -152,14 +152,14 @@ def _note_one_run(frame, path) -> None:
                    "columns) and quad-x for anything else (an exported log); hexa-x ... octo-plus are ArduPilot's "
                    "motor orders.")
 @click.option("--force", is_flag=True, help="Replace an existing --out file even if it is not a quadfdd model.")
-@budget_option("quadfdd.diagnosis.calibrator:Calibrator")
+@budget_option("quadfdd.fdd.budget.calibrator:Calibrator")
 @show.verbosity_options
 def fit_command(healthy_data, out, fine, contribution, settle, decimate, limits, centering, airframe, force,
                 false_alarm_rate):
     """Fit the double-granularity monitors on healthy data and save them (zip of JSON + npz)."""
-    from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
-    from quadfdd.io.dataset import read_frame
-    from quadfdd.io.output import check_output
+    from quadfdd.core.output import check_output
+    from quadfdd.data.dataset import read_frame
+    from quadfdd.runs.pipeline import DoubleGranularityFDD
 
     _refuse_implicit_overwrite(out, force)
     check_output(out, inputs=[healthy_data], kind="model", force=force)
@@ -169,11 +169,11 @@ def fit_command(healthy_data, out, fine, contribution, settle, decimate, limits,
     frame = read_frame(healthy_data)
     _note_one_run(frame, healthy_data)
     show.step(f"fitting the monitors on {frame['run'].nunique() if 'run' in frame else 1} run(s)")
-    from quadfdd.diagnosis.calibrator import Calibrator
-    from quadfdd.diagnosis.namer import Namer
-    from quadfdd.diagnosis.run_window import RunWindow
-    from quadfdd.diagnosis.stages import StageVariables
-    from quadfdd.io.dataset import is_simulated
+    from quadfdd.data.dataset import is_simulated
+    from quadfdd.fdd.budget.calibrator import Calibrator
+    from quadfdd.fdd.namer import Namer
+    from quadfdd.fdd.run_window import RunWindow
+    from quadfdd.fdd.stages import StageVariables
     from quadfdd.monitoring.pca import PCAMonitor
     from quadfdd.vehicle.airframe import airframe_preset
     from quadfdd.vehicle.params import HoverParams
@@ -214,7 +214,7 @@ def _refuse_implicit_overwrite(out, force: bool) -> None:
     """An earlier model at the default --out is kept: a second `fit` without --out must not replace it."""
     from click.core import ParameterSource
 
-    from quadfdd.errors import UsageError
+    from quadfdd.core.errors import UsageError
 
     named = click.get_current_context().get_parameter_source("out") is not ParameterSource.DEFAULT
     if not named and not force and Path(out).exists():
@@ -232,11 +232,11 @@ def _refuse_implicit_overwrite(out, force: bool) -> None:
 @show.verbosity_options
 def diagnose_command(model, data, report_dir, as_json, series):
     """Diagnose every run of DATA with a fitted MODEL."""
-    from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
-    from quadfdd.io.dataset import read_frame
+    from quadfdd.data.dataset import read_frame
+    from quadfdd.runs.pipeline import DoubleGranularityFDD
 
     if report_dir is not None:
-        from quadfdd.io.output import check_report_folder
+        from quadfdd.core.output import check_report_folder
 
         check_report_folder(report_dir, inputs=[model, data])
 
@@ -262,7 +262,7 @@ def diagnose_command(model, data, report_dir, as_json, series):
 
 
 #: the function whose parameters `quadfdd evaluate`'s options set
-EVALUATE = "quadfdd.diagnosis.montecarlo:evaluate"
+EVALUATE = "quadfdd.runs.montecarlo:evaluate"
 
 
 @click.command("evaluate")
@@ -292,11 +292,11 @@ EVALUATE = "quadfdd.diagnosis.montecarlo:evaluate"
 def evaluate_command(runs, seeds, first_seed, severities, faults, methods, healthy_runs, as_json, out, scheduler, serial,
                      workers, false_alarm_rate, wide):
     """Monte-Carlo evaluation: the pipeline's variants and two baselines over seeds, faults and severities."""
-    from quadfdd.diagnosis.montecarlo import DEFAULT_METHODS, FAULT_CLASSES, evaluate
-    from quadfdd.errors import UsageError
+    from quadfdd.core.errors import UsageError
+    from quadfdd.runs.montecarlo import DEFAULT_METHODS, FAULT_CLASSES, evaluate
 
     if out is not None:
-        from quadfdd.io.output import check_report_folder
+        from quadfdd.core.output import check_report_folder
 
         check_report_folder(out, "--out")
 
@@ -336,7 +336,7 @@ def evaluate_command(runs, seeds, first_seed, severities, faults, methods, healt
         click.echo()
         click.echo(f"({result.elapsed_s:.1f} s, {result.executor})")
     if out:
-        from quadfdd.report.montecarlo import write_evaluation_report
+        from quadfdd.report.evaluation import write_evaluation_report
 
         path = write_evaluation_report(Path(out), result)
         click.echo(f"report: {path}", err=True)
@@ -345,7 +345,7 @@ def evaluate_command(runs, seeds, first_seed, severities, faults, methods, healt
 def _evaluation_tables(result, wide: bool) -> None:
     """The headline per method, then per fault class: of the default method (every method and severity with
     --wide, every column); the report's readable rows (percentages, intervals, chance beside the channel)."""
-    from quadfdd.report.montecarlo import HEADERS, rate_rows
+    from quadfdd.report.evaluation import HEADERS, rate_rows
 
     width = table_width(wide)
     headers = {**HEADERS, "delay": "delay", "fault": "fault", "false_alarms": "false alarms [95 %]"}

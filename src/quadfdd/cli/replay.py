@@ -17,7 +17,7 @@ SEVERITY_NAMES = {0: "EMERGENCY", 1: "ALERT", 2: "CRITICAL", 3: "ERROR", 4: "WAR
 @click.command("replay")
 @click.argument("log_path", metavar="LOG", type=click.Path(dir_okay=False))
 @click.argument("url")
-@click.option("--speed", type=FiniteFloat(min=0), default=Default("quadfdd.io.mavlink_replay:send_flight", "speed"),
+@click.option("--speed", type=FiniteFloat(min=0), default=Default("quadfdd.mavlink.replay:send_flight", "speed"),
               show_default=True,
               help="Log seconds per second (4: four times faster than the flight); 0: as fast as possible "
                    "(over UDP the receiver may then drop what it cannot read in time).")
@@ -29,10 +29,10 @@ def replay_command(log_path, url, speed, listen, rate_hz, airframe, battery_volt
     to write) as HEARTBEAT, SYS_STATUS, SERVO_OUTPUT_RAW, ATTITUDE_TARGET and ATTITUDE messages, paced by
     the log's time stamps; print the STATUSTEXT that comes back (e.g. from 'quadfdd live --notify').
     The stream comes from system --system (the vehicle read from a .tlog holding several), default 1."""
-    from quadfdd.diagnosis.flight import read_options
-    from quadfdd.errors import UsageError
-    from quadfdd.io.logs import read_log
-    from quadfdd.io.mavlink_replay import flight_rounds, open_sender, send_flight, wait_until, write_tlog
+    from quadfdd.core.errors import UsageError
+    from quadfdd.flight.model import read_options
+    from quadfdd.logs.read import read_log
+    from quadfdd.mavlink.replay import flight_rounds, open_sender, send_flight, wait_until, write_tlog
 
     if not _is_file_target(url) and (Path(url).is_file() or Path(url).suffix.lower() in (".ulg", ".bin", ".log")):
         raise UsageError(f"URL {url!r} is a file but not a .tlog: give a connection (udpout:HOST:PORT, "
@@ -40,7 +40,7 @@ def replay_command(log_path, url, speed, listen, rate_hz, airframe, battery_volt
     selection = log_selection(kw)
     system = selection.get("system") or 1
     if _is_file_target(url):  # a path that cannot be written is refused before the log is read
-        from quadfdd.io.output import check_output
+        from quadfdd.core.output import check_output
 
         check_output(url, inputs=[log_path], option="URL")
     log = read_log(log_path, **read_options(rate_hz, airframe, battery_voltage), **selection)
@@ -48,7 +48,7 @@ def replay_command(log_path, url, speed, listen, rate_hz, airframe, battery_volt
     what = (f"{log_path}: {meta['n_samples']} samples, {meta['start_s']:.2f}..{meta['stop_s']:.2f} s at "
             f"{meta['rate_hz']:g} Hz")
     if _is_file_target(url):
-        from quadfdd.io.output import atomic_write
+        from quadfdd.core.output import atomic_write
 
         path = Path(url)
         with atomic_write(path) as tmp:

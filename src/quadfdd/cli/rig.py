@@ -7,8 +7,8 @@ from pathlib import Path
 
 import click
 
-from quadfdd import progress as show
 from quadfdd.cli.defaults import Default
+from quadfdd.core import progress as show
 
 
 @click.command("rig")
@@ -23,13 +23,13 @@ def rig_command(data_dir, report_dir, as_json, seed):
     """Identify the prior model's gains on the measured rig in DATA_DIR and validate every model."""
     import sys
 
-    from quadfdd.io.quanser import read_quanser_hover
-    from quadfdd.jsonutil import dumps, envelope
+    from quadfdd.core.jsonutil import dumps, envelope
+    from quadfdd.logs.quanser import read_quanser_hover
     from quadfdd.rig.noise import quantisation, rate_spectra
     from quadfdd.rig.study import markdown, run_study, summarize
 
     if report_dir is not None:
-        from quadfdd.io.output import check_report_folder
+        from quadfdd.core.output import check_report_folder
 
         check_report_folder(report_dir, inputs=[data_dir])
     frame = read_quanser_hover(data_dir)
@@ -46,8 +46,8 @@ def rig_command(data_dir, report_dir, as_json, seed):
         for note in summary["notes"]:
             click.echo(f"note: {note}", err=True)
     if report_dir:
-        from quadfdd.io.output import staged_report, write_text
-        from quadfdd.report.rig import write_rig_report
+        from quadfdd.core.output import staged_report, write_text
+        from quadfdd.report.rig_charts import write_rig_report
 
         with staged_report(Path(report_dir)) as folder:  # the page and rig.json put in place together
             path = write_rig_report(folder, frame, study, summary, spectra, quant)

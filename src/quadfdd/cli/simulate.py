@@ -6,9 +6,9 @@ from pathlib import Path
 
 import click
 
-from quadfdd import progress as show
 from quadfdd.cli.defaults import Default
 from quadfdd.cli.values import PARAMS_CHOICES, PARAMS_HELP, FiniteFloat, count, non_empty
+from quadfdd.core import progress as show
 
 MAKE_DATASET = "quadfdd.plant.experiment:make_dataset"
 #: refuse a dataset whose frame would need more than this (rows × columns × 8 bytes, twice while built)
@@ -46,16 +46,16 @@ MAX_DATASET_BYTES = 4 << 30
 @show.verbosity_options
 def simulate_command(healthy_runs, faults, runs, samples, log_rate, severity, onset, preset, rates, seed, out, force):
     """Simulate the hover stand and write one row per sample."""
-    from quadfdd.errors import UsageError, require
-    from quadfdd.io.dataset import data_suffix, write_frame
-    from quadfdd.io.output import check_output
+    from quadfdd.core.errors import UsageError, require
+    from quadfdd.core.output import check_output
+    from quadfdd.data.dataset import data_suffix, write_frame
     from quadfdd.plant.experiment import make_dataset
     from quadfdd.vehicle.params import PARAM_PRESETS
     from quadfdd.vehicle.sensors import SensorConfig
 
     if data_suffix(check_output(out, kind="dataset")) == ".parquet":  # fail on a bad path, suffix or
         require("pyarrow", "parquet")                                  # a missing writer before simulating
-    from quadfdd.errors import QuadfddError
+    from quadfdd.core.errors import QuadfddError
     from quadfdd.plant.faults import fault_preset
 
     for name in faults:

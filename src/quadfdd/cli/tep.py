@@ -7,9 +7,9 @@ from pathlib import Path
 import click
 
 from quadfdd.cli.defaults import Default
-from quadfdd.jsonutil import dumps
+from quadfdd.core.jsonutil import dumps
 
-EVALUATE_TEP = "quadfdd.monitoring.tep:evaluate_tep"
+EVALUATE_TEP = "quadfdd.monitoring.tep_benchmark:evaluate_tep"
 
 
 @click.command("tep")
@@ -26,8 +26,8 @@ def tep(data_dir: Path, components: int, alpha: float, as_json: bool):
     fault the T² and SPE detection rates after onset, false-alarm rates before onset, and the
     variable with the largest mean SPE contribution over the SPE alarms after onset.
     """
-    from quadfdd.io.tep import load_tep
-    from quadfdd.monitoring.tep import evaluate_tep
+    from quadfdd.data.tep_data import load_tep
+    from quadfdd.monitoring.tep_benchmark import evaluate_tep
 
     data = load_tep(data_dir)
     result = evaluate_tep(data, n_components=components, alpha=alpha)

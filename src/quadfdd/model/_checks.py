@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from quadfdd.errors import QuadfddError
+from quadfdd.core.errors import QuadfddError
 
 
 def as_float_array(name: str, value, *, ndim: int | tuple[int, ...], allow_empty: bool = False) -> np.ndarray:

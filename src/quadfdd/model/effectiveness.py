@@ -50,10 +50,10 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from quadfdd import schema
-from quadfdd.errors import QuadfddError
-from quadfdd.estimator import Instance, Interval, Options, ParamsMixin
-from quadfdd.io.dataset import run_rows, sample_period
+from quadfdd.core import schema
+from quadfdd.core.errors import QuadfddError
+from quadfdd.core.estimator import Instance, Interval, Options, ParamsMixin
+from quadfdd.data.dataset import run_rows, sample_period
 from quadfdd.vehicle.airframe import Airframe
 from quadfdd.vehicle.motor import first_order_lag, linear_filter
 from quadfdd.vehicle.params import airframe_from_dict, airframe_to_dict
@@ -317,7 +317,7 @@ class EffectivenessModel(ParamsMixin):
 
     # ------------------------------------------------------------------- persistence
     def to_bundle(self) -> tuple[dict, dict]:
-        """(meta, arrays) of the fitted model (see `quadfdd.io.persist`), its airframe included."""
+        """(meta, arrays) of the fitted model (see `quadfdd.core.persist`), its airframe included."""
         self._check_fitted()
         meta = {"airframe": airframe_to_dict(self.airframe), "window_s": self.window_s, "accel_window_s": self.accel_window_s, "lag": self.lag, "tau": self.tau_,
                 "dt": self.dt_, "commands": self.commands_, "u_range": list(self.u_range_),

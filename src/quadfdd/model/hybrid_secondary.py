@@ -17,13 +17,13 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from quadfdd.errors import QuadfddError
-from quadfdd.estimator import Instance, Interval, ParamsMixin
-from quadfdd.io.persist import nest, unnest
-from quadfdd.model.hybrid import HybridModel
-from quadfdd.model.sweep import Sweep
-from quadfdd.model.table3 import quick_sweep
-from quadfdd.model.term_fit import secondary_column
+from quadfdd.core.errors import QuadfddError
+from quadfdd.core.estimator import Instance, Interval, ParamsMixin
+from quadfdd.core.persist import nest, unnest
+from quadfdd.model.hybrid.hybrid_model import HybridModel
+from quadfdd.model.hybrid.sweep import Sweep
+from quadfdd.model.hybrid.table3 import quick_sweep
+from quadfdd.model.hybrid.term_fit import secondary_column
 from quadfdd.vehicle.params import HoverParams
 
 
@@ -93,7 +93,7 @@ class HybridSecondaryVariables(ParamsMixin):
         return {**reasons, **self.constant_}
 
     def to_bundle(self) -> tuple[dict, dict]:
-        """(meta, arrays) of what `fit` learned (see `quadfdd.io.persist`): the hybrid model and its constant terms."""
+        """(meta, arrays) of what `fit` learned (see `quadfdd.core.persist`): the hybrid model and its constant terms."""
         self._check_fitted()
         return nest({"constant": dict(self.constant_)}, {}, {"hybrid": self.model_.to_bundle()})
 

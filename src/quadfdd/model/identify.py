@@ -30,9 +30,9 @@ import numpy as np
 import pandas as pd
 from scipy import optimize, stats
 
-from quadfdd import schema
-from quadfdd.errors import QuadfddError
-from quadfdd.io.dataset import check_columns, runs_of, sample_period
+from quadfdd.core import schema
+from quadfdd.core.errors import QuadfddError
+from quadfdd.data.dataset import check_columns, runs_of, sample_period
 from quadfdd.plant.prior import prior_model
 from quadfdd.vehicle.motor import first_order_lag
 from quadfdd.vehicle.params import HoverParams
@@ -92,7 +92,7 @@ def make_windows(frame: pd.DataFrame, horizon_s: float, n_motors: int = schema.N
                  dt: float | None = None, skip_s: float = SKIP_S) -> tuple[Windows, list]:
     """Consecutive windows of `horizon_s` in every run, and each run's (voltages, window starts).
 
-    Windows start at multiples of the horizon from each run's start (as `quadfdd.model.freerun`
+    Windows start at multiples of the horizon from each run's start (as `quadfdd.model.hybrid.freerun`
     cuts them); those that start before `skip_s` are left out.
     """
     check_columns(frame, [schema.TIME] + schema.ANGLES + schema.EULER_RATES + schema.voltages(n_motors),

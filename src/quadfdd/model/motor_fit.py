@@ -9,10 +9,10 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from quadfdd import schema
-from quadfdd.errors import QuadfddError
-from quadfdd.estimator import Interval, ParamsMixin
-from quadfdd.io.dataset import frame_digest, run_rows, runs_of, sample_period
+from quadfdd.core import schema
+from quadfdd.core.errors import QuadfddError
+from quadfdd.core.estimator import Interval, ParamsMixin
+from quadfdd.data.dataset import frame_digest, run_rows, runs_of, sample_period
 
 
 class FittedMotorModel(ParamsMixin):

@@ -33,11 +33,11 @@ import threading
 import numpy as np
 import pandas as pd
 
-from quadfdd import schema
-from quadfdd.errors import OutdatedModelError, QuadfddError
-from quadfdd.estimator import Instance, ParamsMixin
-from quadfdd.io.dataset import frame_digest
-from quadfdd.io.persist import nest, unnest
+from quadfdd.core import schema
+from quadfdd.core.errors import OutdatedModelError, QuadfddError
+from quadfdd.core.estimator import Instance, ParamsMixin
+from quadfdd.core.persist import nest, unnest
+from quadfdd.data.dataset import frame_digest
 from quadfdd.model.motor_fit import FittedMotorModel, coefficient_problem
 from quadfdd.plant.dynamics import RotorState, body_gyroscopic_torques, rotor_gyroscopic_torques
 from quadfdd.plant.prior import aero_input_matrix
@@ -164,7 +164,7 @@ class SecondaryVariables(ParamsMixin):
         return not self.params_.airframe.name.startswith("quanser")
 
     def to_bundle(self) -> tuple[dict, dict]:
-        """(meta, arrays) of the settings and what `fit` learned (see `quadfdd.io.persist`)."""
+        """(meta, arrays) of the settings and what `fit` learned (see `quadfdd.core.persist`)."""
         self._check_fitted()
         mm = self.motor_model_
         meta = {"params": params_to_dict(self.params_), "residuals": list(self.residuals), "causal": bool(self.causal),

@@ -20,8 +20,8 @@ _EXPORTS = {
     "n_components_parallel_analysis": "components",
     "parallel_analysis_eigenvalues": "components",
     "group_contributions": "contributions",
-    "TEPEvaluation": "tep",
-    "evaluate_tep": "tep",
+    "TEPEvaluation": "tep_benchmark",
+    "evaluate_tep": "tep_benchmark",
 }
 
 __all__ = sorted(_EXPORTS)
@@ -42,7 +42,7 @@ if TYPE_CHECKING:  # pragma: no cover - for static analysers only
         t2_limit_f_paper,
     )
     from quadfdd.monitoring.pca import PCAMonitor
-    from quadfdd.monitoring.tep import TEPEvaluation, evaluate_tep
+    from quadfdd.monitoring.tep_benchmark import TEPEvaluation, evaluate_tep
 
 
 def __getattr__(name: str):

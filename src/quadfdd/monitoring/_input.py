@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from quadfdd.errors import DataError, DataTypeError
+from quadfdd.core.errors import DataError, DataTypeError
 
 
 def column_names(X) -> list[str] | None:

@@ -23,8 +23,8 @@ from __future__ import annotations
 import numpy as np
 from scipy import stats
 
-from quadfdd.errors import QuadfddError
-from quadfdd.estimator import Interval, ParamsMixin
+from quadfdd.core.errors import QuadfddError
+from quadfdd.core.estimator import Interval, ParamsMixin
 from quadfdd.monitoring.contributions import t2_contributions_kourti_macgregor
 
 

@@ -6,7 +6,7 @@ import numbers
 
 import numpy as np
 
-from quadfdd.errors import QuadfddError
+from quadfdd.core.errors import QuadfddError
 
 
 def n_components_cpv(eigenvalues, fraction: float) -> int:

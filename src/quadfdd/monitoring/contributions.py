@@ -19,7 +19,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import pandas as pd
 
-from quadfdd.errors import QuadfddError
+from quadfdd.core.errors import QuadfddError
 
 
 def t2_contributions_kourti_macgregor(z, loadings, eigenvalues) -> np.ndarray:

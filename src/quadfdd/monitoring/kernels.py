@@ -21,7 +21,7 @@ import functools
 
 import numpy as np
 
-from quadfdd.threads import one_blas_thread
+from quadfdd.core.threads import one_blas_thread
 
 _BLOCK = 1 << 13  # rows per block of the numpy path (as before the kernels: the same numbers)
 #: below this many rows the numpy path is as fast and spares loading numba (about 1 s per process)

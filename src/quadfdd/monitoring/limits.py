@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from quadfdd.errors import QuadfddError
+from quadfdd.core.errors import QuadfddError
 
 
 def limit_ratios(t2, spe, t2_limit: float, spe_limit: float):

@@ -13,9 +13,10 @@ import math
 import numpy as np
 import pandas as pd
 
-from quadfdd.errors import DataError, QuadfddError
-from quadfdd.estimator import Interval, Options, ParamsMixin
-from quadfdd.io.persist import Saved
+from quadfdd.core.errors import DataError, QuadfddError
+from quadfdd.core.estimator import Interval, Options, ParamsMixin
+from quadfdd.core.persist import Saved
+from quadfdd.core.schema import unit_of
 from quadfdd.monitoring import contributions as _contrib
 from quadfdd.monitoring import kernels as _kernels
 from quadfdd.monitoring import limits as _limits
@@ -23,7 +24,6 @@ from quadfdd.monitoring import pca_bundle
 from quadfdd.monitoring._input import as_matrix, check_finite, column_names
 from quadfdd.monitoring.components import choose_n_components, principal_axes
 from quadfdd.monitoring.contributions import CONTRIBUTIONS, METHODS, STATISTICS
-from quadfdd.schema import unit_of
 
 _ROWS_PER_CHUNK = 1 << 13  # keeps temporaries in cache-sized blocks for long inputs
 _F64 = np.dtype(np.float64)  # native float64: the dtype object of every such array
@@ -119,7 +119,7 @@ class PCAMonitor(ParamsMixin, Saved):
         self.pa_quantile = pa_quantile
 
     # ----------------------------------------------------------------- estimator contract
-    # get_params / set_params: `quadfdd.estimator.ParamsMixin`, from the constructor's signature
+    # get_params / set_params: `quadfdd.core.estimator.ParamsMixin`, from the constructor's signature
 
     def __sklearn_tags__(self):
         """scikit-learn's description of this estimator: an unsupervised transformer (scores) and outlier scorer.
@@ -399,7 +399,7 @@ class PCAMonitor(ParamsMixin, Saved):
         """The fitted monitor as (meta: JSON-able dict, arrays: dict of ndarray); `from_bundle` reverses it.
 
         `save` writes it to a file; a pipeline holding several monitors nests each one's
-        (`quadfdd.io.persist.nest`).
+        (`quadfdd.core.persist.nest`).
         """
         self._check_fitted()
         return pca_bundle.to_bundle(self)

@@ -7,7 +7,7 @@ import numbers
 
 import numpy as np
 
-from quadfdd.errors import QuadfddError
+from quadfdd.core.errors import QuadfddError
 
 
 def to_bundle(monitor) -> tuple[dict, dict]:

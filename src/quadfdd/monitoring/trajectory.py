@@ -19,10 +19,10 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from quadfdd import schema
-from quadfdd.errors import QuadfddError
-from quadfdd.estimator import Interval, ParamsMixin
-from quadfdd.io.dataset import positions_in_runs, run_order
+from quadfdd.core import schema
+from quadfdd.core.errors import QuadfddError
+from quadfdd.core.estimator import Interval, ParamsMixin
+from quadfdd.data.dataset import positions_in_runs, run_order
 
 
 class TrajectoryCentering(ParamsMixin):
@@ -123,7 +123,7 @@ class TrajectoryCentering(ParamsMixin):
 
     # ------------------------------------------------------------------- persistence
     def to_bundle(self) -> tuple[dict, dict]:
-        """(meta, arrays) of what `fit` learned (see `quadfdd.io.persist`)."""
+        """(meta, arrays) of what `fit` learned (see `quadfdd.core.persist`)."""
         self._check_fitted()
         return ({"smooth": self.smooth, "floor": self.floor, "tail": self.tail, "columns": self.columns_,
                  "n_runs": self.n_runs_},

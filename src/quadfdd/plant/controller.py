@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import solve_continuous_are
 
-from quadfdd.errors import QuadfddError
+from quadfdd.core.errors import QuadfddError
 from quadfdd.plant.prior import prior_model
 from quadfdd.vehicle.params import HoverParams
 

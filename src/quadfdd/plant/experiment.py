@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from quadfdd.errors import QuadfddError
+from quadfdd.core.errors import QuadfddError
 from quadfdd.plant.faults import fault_preset
 from quadfdd.plant.simulate import simulate
 

@@ -16,7 +16,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from quadfdd.errors import QuadfddError
+from quadfdd.core.errors import QuadfddError
 
 CHANNELS = ("psi", "theta", "phi")
 

@@ -18,8 +18,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from quadfdd import schema
-from quadfdd.errors import QuadfddError
+from quadfdd.core import schema
+from quadfdd.core.errors import QuadfddError
 from quadfdd.plant.controller import LQRController
 from quadfdd.plant.dynamics import (
     N_BODY,
@@ -105,7 +105,7 @@ class SimResult:
         return body_rates(self.state[..., :3], self.state[..., 3:N_BODY])
 
     def to_frame(self, run_ids=None, labels=None) -> pd.DataFrame:
-        """One row per run and sample, columns as documented in `quadfdd.schema` and the README."""
+        """One row per run and sample, columns as documented in `quadfdd.core.schema` and the README."""
         n_runs, n_s, _ = self.state.shape
         m = self.volts.shape[-1]
         run_ids = np.arange(n_runs) if run_ids is None else np.asarray(run_ids)
@@ -223,7 +223,7 @@ def _checked_runs(faults, samples, dt, log_rate) -> tuple[list, int]:
     if not faults:
         raise QuadfddError("nothing to simulate: give at least one run")
     if any(f is not None and not isinstance(f, Fault) for f in faults):
-        raise QuadfddError("faults must be Fault objects or None; use quadfdd.plant.fault_preset(name)")
+        raise QuadfddError("faults must be Fault objects or None; use quadfdd.plant.faults.fault_preset(name)")
     _check_positive("the time step dt", dt)
     _check_positive("the log rate", log_rate)
     if int(samples) != samples or samples < 1:
@@ -403,7 +403,7 @@ def _in_threads(kernel, n_runs: int, args) -> None:
     """Run `kernel(first, stop, *args)` over the runs, split into one range per core."""
     from concurrent.futures import ThreadPoolExecutor
 
-    from quadfdd.threads import usable_cores
+    from quadfdd.core.threads import usable_cores
 
     cores = THREADS or usable_cores()
     parts = max(1, min(cores, n_runs // 8))  # a few runs do not pay for a thread

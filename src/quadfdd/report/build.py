@@ -6,7 +6,7 @@ import html
 import re
 from pathlib import Path
 
-from quadfdd.io.output import writes_report
+from quadfdd.core.output import writes_report
 from quadfdd.report import drawing
 from quadfdd.report.html import anchor, card, cards, details, figure, para, table, terms, write_report
 
@@ -142,7 +142,7 @@ def write_reproduce_report(out: Path, summary: dict, results: dict, evaluation=N
     if hasattr(evaluation, "result"):  # a future: the runs' charts above were drawn while it ran
         evaluation = evaluation.result()
     if evaluation is not None:
-        from quadfdd.report.montecarlo import evaluation_cards, evaluation_sections
+        from quadfdd.report.evaluation import evaluation_cards, evaluation_sections
 
         head += para("The small Monte-Carlo evaluation, per method (means over the fault classes):") + \
             evaluation_cards(evaluation)
@@ -180,8 +180,8 @@ def write_diagnose_report(out: Path, diags, notes=(), series: bool = False) -> P
     `series`)."""
     import json
 
-    from quadfdd.io.output import report_folder, write_text
-    from quadfdd.jsonutil import envelope
+    from quadfdd.core.jsonutil import envelope
+    from quadfdd.core.output import report_folder, write_text
 
     out = report_folder(out)
     rows = [{"run": d.run, "label": d.label, "verdict": d.verdict(), "first alarm (sample)": d.first_alarm}

@@ -7,7 +7,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-from quadfdd.diagnosis.variables import TYPE_LABELS, channel_of, type_of
+from quadfdd.fdd.variables import TYPE_LABELS, channel_of, type_of
 
 #: axes titles at a fixed height: matplotlib's automatic placement (clearing decorations above the axes,
 #: which these charts have none of) measured every tick label again and took a third of each savefig
@@ -297,7 +297,7 @@ MAX_WIDTH_IN = 8.6
 def save(fig, path) -> str:
     """Save a figure and close it; returns the file name. A figure wider than `MAX_WIDTH_IN` is narrowed to
     it (its height in proportion, its text at its size): every chart reads in an 800 px column."""
-    from quadfdd.io.output import atomic_write
+    from quadfdd.core.output import atomic_write
 
     width, height = fig.get_size_inches()
     if width > MAX_WIDTH_IN:

@@ -6,7 +6,7 @@ import html
 import re
 from pathlib import Path
 
-from quadfdd.io.output import write_text
+from quadfdd.core.output import write_text
 
 STYLE = """body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}
 table{border-collapse:collapse;margin:1em 0;font-size:0.9em;max-width:100%}

@@ -15,12 +15,12 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from quadfdd import schema
-from quadfdd.diagnosis.pipeline import DoubleGranularityFDD
-from quadfdd.diagnosis.run_window import RunWindow
-from quadfdd.diagnosis.stages import StageVariables
-from quadfdd.errors import QuadfddError
-from quadfdd.io.dataset import sample_period
+from quadfdd.core import schema
+from quadfdd.core.errors import QuadfddError
+from quadfdd.data.dataset import sample_period
+from quadfdd.fdd.run_window import RunWindow
+from quadfdd.fdd.stages import StageVariables
+from quadfdd.runs.pipeline import DoubleGranularityFDD
 from quadfdd.vehicle.motor import MotorLag
 from quadfdd.vehicle.params import HoverParams
 

@@ -6,8 +6,8 @@ import numpy as np
 import pandas as pd
 from scipy.signal import welch
 
-from quadfdd import schema
-from quadfdd.io.dataset import sample_period
+from quadfdd.core import schema
+from quadfdd.data.dataset import sample_period
 from quadfdd.plant.controller import LQRController
 from quadfdd.plant.simulate import simulate
 from quadfdd.vehicle.params import HoverParams

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from quadfdd import schema
+from quadfdd.core import schema
 from quadfdd.model.identify import (
     SKIP_S,
     Identification,
@@ -100,7 +100,7 @@ def full_free_run(frame, horizon_s, params: HoverParams):
 
 def fit_hybrid(params: HoverParams, frame: pd.DataFrame, seed: int = 0):
     """A `HybridModel` with the paper's methods, trained on simulated runs of the measured references."""
-    from quadfdd.model.hybrid import HybridModel
+    from quadfdd.model.hybrid.hybrid_model import HybridModel
 
     sim = simulate(1, samples=min(len(frame), 5001), params=params, log_rate=1 / 0.002,
                    reference=square_reference(frame), seed=seed)

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quadfdd import schema
-from quadfdd.errors import QuadfddError
+from quadfdd.core import schema
+from quadfdd.core.errors import QuadfddError
 
 AXES = schema.AXES
 #: arm length (m) and body inertia (Jxx, Jyy, Jzz, kg·m²) of the flight presets: nominal values (the

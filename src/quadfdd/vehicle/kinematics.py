@@ -9,7 +9,7 @@ psi about z, a pitch theta about the new y, a roll phi about the newest x). The 
     r = −theta_dot sin(phi) + psi_dot cos(phi) cos(theta)
 
 The two coincide only at level attitude (theta = phi = 0). Every array here is in the order of
-`quadfdd.schema.AXES` (yaw, pitch, roll): angles (psi, theta, phi), Euler rates (psi_dot, theta_dot,
+`quadfdd.core.schema.AXES` (yaw, pitch, roll): angles (psi, theta, phi), Euler rates (psi_dot, theta_dot,
 phi_dot), body rates (r, q, p), as `schema.EULER_RATES` and `schema.BODY_RATES`.
 """
 

@@ -20,7 +20,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from quadfdd.errors import QuadfddError
+from quadfdd.core.errors import QuadfddError
 
 #: 920 rpm/V (a common 10-inch-prop multirotor motor) at 80 % of its no-load speed, in rad/s per V
 DEFAULT_K_OMEGA = 920.0 * 2.0 * np.pi / 60.0 * 0.8

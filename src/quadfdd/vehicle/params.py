@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field, replace
 
-from quadfdd.errors import QuadfddError
+from quadfdd.core.errors import QuadfddError
 from quadfdd.vehicle.airframe import Airframe, quanser_hover
 
 

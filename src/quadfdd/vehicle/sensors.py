@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import expm
 
-from quadfdd.errors import QuadfddError
+from quadfdd.core.errors import QuadfddError
 
 ENCODER_STEP = 2 * np.pi / 8192  # rad: 8192 counts per revolution
 

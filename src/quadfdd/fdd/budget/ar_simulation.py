@@ -1,0 +1,173 @@
+"""The AR route of the flight-minute calibration as arrays: the held-out series lagged once, the
+simulated flight-minutes reduced to their peaks in one pass, the Gumbel tail fitted without overhead.
+
+`quadfdd.fdd.budget.peak_limits.ar_calibrate` fits one pooled AR model to the held-out blocks, then
+again to each of its bootstrap replicates (blocks drawn with replacement), and simulates hundreds of
+flight-minutes from every fit. What this module does about the cost:
+
+- `LaggedSeries` stacks every block with its lags once; the fit of any order to any replicate is a
+  row mask and one least-squares solve on that stack (the same matrix, row for row, as lagging each
+  replicate's blocks again: the same coefficients);
+- `minute_peaks` reduces a simulated statistic to each minute's peak: the persistent level (the
+  largest r that `k` consecutive samples all exceed, dated at the last of them) or the trailing mean.
+  A persistent level is a minimum, and the exponential is monotone, so it is found on the logarithm
+  and only the minutes' peaks are exponentiated (the same numbers). The reduction is the rules
+  module's (`rules.minute_peaks`, or `rules.window_peak` compiled, in one loop with the AR recursion
+  when numba is installed: no array of the simulated statistic);
+- `gumbel_fit` is the maximum-likelihood Gumbel fit of `scipy.stats.gumbel_r.fit` (the same equation,
+  bracket and tolerances) without its per-call machinery.
+
+As the scorer, the calibration sees no window before the first sample: the series' first span − 1
+samples have no level (`rules.persistent_level`, `rules.trailing_mean`); `tests/test_ar_simulation.py`
+holds both paths to a brute-force reference on the shared logs.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import sys
+
+import numpy as np
+
+from quadfdd.fdd import rules
+
+#: the compiled loop is used once numba is loaded, or for a simulation of at least this many samples: loading
+#: numba costs about as much as the numpy path takes for ten million samples, a fit at 10 Hz simulates
+#: fewer than two million, one at 222 Hz about twenty
+COMPILED_MIN_SAMPLES = 500_000
+
+
+class LaggedSeries:
+    """Held-out series with their first `max_order` lags, stacked once.
+
+    ``lags[i, j]`` is the value ``j + 1`` samples before row ``i`` of the same series (NaN before its
+    start) and ``position[i]`` the row's place within its series, so that the rows an AR(p) fit uses
+    are ``position >= p`` in the series' own order.
+    """
+
+    def __init__(self, series, max_order: int):
+        self.series = [np.asarray(y, dtype=float) for y in series]
+        self.max_order = int(max_order)
+        self._lags = [self._lag(y) for y in self.series]
+
+    def _lag(self, y: np.ndarray) -> np.ndarray:
+        out = np.full((len(y), self.max_order), np.nan)
+        for j in range(self.max_order):
+            out[j + 1:, j] = y[:len(y) - j - 1]
+        return out
+
+    def stack(self, pick) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(values, lags, positions) of the series `pick` (indices, repeats allowed) in that order."""
+        y = np.concatenate([self.series[i] for i in pick])
+        lags = np.concatenate([self._lags[i] for i in pick])
+        pos = np.concatenate([np.arange(len(self.series[i])) for i in pick])
+        return y, lags, pos
+
+
+def fit_lagged(lagged: LaggedSeries, pick, max_order: int) -> dict:
+    """One pooled AR(p) model of the series `pick` of `lagged` (p by BIC up to `max_order`, stationary
+    fits only; `calibration.fit_ar` describes the model and its fallbacks)."""
+    y, lags, pos = lagged.stack(pick)
+    mu = float(np.mean(y))
+    best = None
+    for p in range(1, max_order + 1):
+        rows = pos >= p
+        x, t = lags[rows, :p] - mu, y[rows] - mu
+        if not len(t):
+            break
+        phi = np.linalg.lstsq(x, t, rcond=None)[0]
+        res = t - x @ phi
+        n = len(t)
+        bic = n * np.log(max(float(np.mean(res**2)), 1e-300)) + p * np.log(max(n, 2))
+        roots = np.roots(np.concatenate([[1.0], -phi]))
+        if bool(np.all(np.abs(roots) < 0.999)) and (best is None or bic < best[0]):
+            best = (bic, phi, res, p)
+    if best is None:  # nothing stationary: a unit-root-like series, AR(1) at 0.99
+        zs = [lagged.series[i] - mu for i in pick]
+        res = np.concatenate([z[1:] - 0.99 * z[:-1] for z in zs])
+        best = (None, np.array([0.99]), res if res.size else np.concatenate(zs), 1)
+    return {"mean": mu, "phi": best[1], "residuals": best[2], "order": int(best[3])}
+
+
+def simulate_peaks(ar: dict, n_minutes: int, per_minute: int, k: int, window, rng, clip=None,
+                   offsets=None) -> np.ndarray:
+    """Each of `n_minutes` simulated flight-minutes' peak of the statistic exp(AR) (`minute_peaks`);
+    `offsets` (one per minute, log units): each minute's level shifted, a new flight's each
+    (`quadfdd.fdd.budget.between_flights`).
+
+    The residuals are drawn from `rng` (after a burn-in of 50 p + 200 samples) before either path
+    runs, so both see the same flight. Minutes without a level (the series' first span − 1 samples have
+    none: a window longer than a minute) are left out."""
+    phi = np.asarray(ar["phi"], dtype=float)
+    burn = 50 * len(phi) + 200
+    n = n_minutes * per_minute
+    res = ar["residuals"]
+    e = res[rng.integers(0, len(res), size=n + burn)]
+    off = np.zeros(max(n_minutes, 1)) if offsets is None else np.asarray(offsets, dtype=float)
+    kernels = _compiled() if n >= COMPILED_MIN_SAMPLES or "numba" in sys.modules else None
+    if kernels is not None:
+        peaks = kernels.ar_minute_peaks(e, phi, float(ar["mean"]), off, burn, per_minute, max(int(k), 1),
+                                        0 if window is None else int(window), math.inf if clip is None else clip)
+        return _with_level(peaks)
+    from scipy.signal import lfilter
+
+    y = ar["mean"] + lfilter([1.0], np.concatenate([[1.0], -phi]), e)[burn:]
+    if offsets is not None:
+        y = y + np.repeat(off, per_minute)[:len(y)]
+    return _with_level(minute_peaks(y, per_minute, k, window, clip))
+
+
+def _with_level(peaks: np.ndarray) -> np.ndarray:
+    """The minutes that have a level (a window longer than a minute leaves the first minutes without)."""
+    return peaks[peaks > 0]
+
+
+def minute_peaks(y: np.ndarray, per_minute: int, k: int, window, clip=None) -> np.ndarray:
+    """Each minute's peak of the statistic exp(`y`): its largest persistent level (`k` consecutive
+    samples all above it), or with `window` its largest trailing `window`-sample mean (of the statistic
+    clipped at `clip`): `rules.minute_peaks`, the series' first span − 1 samples without a level."""
+    if window is None:
+        return np.exp(rules.minute_peaks(y, per_minute, max(int(k), 1)))
+    ratio = np.exp(y)
+    if clip is not None:
+        np.minimum(ratio, clip, out=ratio)
+    return rules.minute_peaks(ratio, per_minute, k, int(window))
+
+
+def gumbel_fit(x) -> tuple[float, float]:
+    """(loc, scale) of the Gumbel law fitted to `x` by maximum likelihood: the scale solves
+    mean(x) − Σ x w / Σ w = scale with w = exp(−x / scale), by Brent's method from the bracket
+    (0.5, 2) widened until it holds a sign change (scipy's `gumbel_r.fit`, the same steps)."""
+    from scipy.optimize import brentq
+
+    x = np.asarray(x, dtype=float)
+    mean = x.mean()
+
+    def equation(scale):
+        logw = -x / scale
+        w = np.exp(logw - logw.max())
+        return mean - np.multiply(x, w).sum() / w.sum() - scale
+
+    lo, hi = 0.5, 2.0
+    while np.sign(equation(lo)) == np.sign(equation(hi)) and (lo > 0 or hi < np.inf):
+        lo, hi = lo / 2, hi * 2
+    scale = brentq(equation, lo, hi, xtol=1e-14, rtol=1e-14)
+    a = -x / scale
+    top = a.max()
+    return float(-scale * (top + np.log(np.exp(a - top).sum()) - np.log(len(x)))), float(scale)
+
+
+def gumbel_ppf(q: float, loc: float, scale: float) -> float:
+    """The `q` quantile of the Gumbel law (loc, scale)."""
+    return loc - scale * math.log(-math.log(q))
+
+
+@functools.cache
+def _compiled():
+    """The compiled peaks kernel (`quadfdd.fdd.budget.ar_compiled`), or None without numba."""
+    try:
+        from quadfdd.fdd.budget import ar_compiled
+    except ImportError:
+        return None
+    return ar_compiled

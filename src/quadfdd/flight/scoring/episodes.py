@@ -1,0 +1,183 @@
+"""The flight scorer's three rules over its scored samples: the fast rule (persistence of the detection
+ratio over its calibrated limit), the slow rule (the trailing mean of that ratio) and the motor rule (the
+trailing mean of each motor's own loss over its own limit, `quadfdd.fdd.motor_evidence`; a model
+without per-motor limits: of the motor stage's ratio), each turning samples into alarm `Episode`s.
+
+`FlightRules.run` takes a chunk of scored samples at once (any chunking gives the same episodes: the
+rules' state is carried in `quadfdd.fdd.rules`' cores) and returns what happened at which sample,
+for the scorer to act on in time order.
+"""
+
+from __future__ import annotations
+
+import functools
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+
+from quadfdd.fdd import rules
+from quadfdd.fdd.motor_evidence import motor_window, own_explanation
+from quadfdd.fdd.rules import (
+    ALARM,
+    CLEAR,
+    SLOW_FILL,
+    RuleLimits,
+    TrailingWindow,
+    mean_state,
+    persistence_state,
+    sample_span,
+)
+from quadfdd.flight.scoring.verdict import Episode
+
+#: a chunk this long runs the compiled cores even when numba is not loaded yet (loading it costs about what
+#: the plain loops take for this many samples); once loaded, every chunk runs them
+COMPILED_MIN_SAMPLES = 200_000
+
+#: the stage each rule watches
+STAGE_OF_RULE = {"fast": "detection", "slow": "detection", "motor": "motor"}
+
+
+@dataclass
+class RuleEvent:
+    """An episode confirmed (``alarm``) or ended (``clear``) at scored sample `index`; `value` is the fast
+    rule's ratio to its limit, or the mean rule's mean, at that sample."""
+
+    index: int
+    kind: str
+    episode: Episode
+    value: float
+
+
+class PersistentRule:
+    """The fast rule: `k` scored samples (in time at the period `dt`) over the limit."""
+
+    def __init__(self, name: str, k: int, dt: float):
+        self.name, self.k = name, max(int(k), 1)
+        self.span = sample_span(self.k, dt)
+        self.state = persistence_state()
+        self.open: Episode | None = None
+
+    def run(self, t, value) -> list[RuleEvent]:
+        code, start, peak = cores(len(t)).persistence(t, value, self.k, self.span, self.state)
+        out = []
+        for i in np.flatnonzero(code):
+            if code[i] == ALARM:
+                self.open = Episode(self.name, float(start[i]), float(t[i]), peak=float(peak[i]))
+                out.append(RuleEvent(int(i), "alarm", self.open, float(value[i])))
+            elif code[i] == CLEAR:
+                self.open.stop_s, self.open.peak = float(t[i]), float(peak[i])
+                out.append(RuleEvent(int(i), "clear", self.open, float(value[i])))
+                self.open = None
+        if self.open is not None and len(t):
+            self.open.peak = float(peak[-1])
+        return out
+
+
+class MeanRule:
+    """A trailing-mean rule: the mean of the last `window_s` seconds of scored samples against `limit`;
+    it speaks once the window holds `SLOW_FILL` of the samples it holds at the period `dt`."""
+
+    def __init__(self, name: str, window_s: float, limit: float, dt: float):
+        self.name, self.window_s, self.limit = name, float(window_s), float(limit)
+        self.need = SLOW_FILL * self.window_s / dt
+        self.window = TrailingWindow(int(self.window_s / dt * 1.25) + 8)
+        self.state = mean_state()
+        self.open: Episode | None = None
+
+    def run(self, t, value) -> tuple[np.ndarray, list[RuleEvent]]:
+        """(the mean at every sample, NaN while the window is short; the events)."""
+        self.window.reserve(len(t))
+        w = self.window
+        core = cores(len(t))
+        mean = core.trailing_mean_in_time(t, value, self.window_s, self.need, w.times, w.values, w.state)
+        code, peak = core.mean_episodes(mean, self.limit, self.state)
+        out = []
+        for i in np.flatnonzero(code):
+            if code[i] == ALARM:
+                # the episode starts when the mean passes its limit (the window before it is what it explains)
+                self.open = Episode(self.name, float(t[i]), float(t[i]), peak=float(peak[i]))
+                out.append(RuleEvent(int(i), "alarm", self.open, float(mean[i])))
+            elif code[i] == CLEAR:
+                self.open.stop_s, self.open.peak = float(t[i]), float(peak[i])
+                out.append(RuleEvent(int(i), "clear", self.open, float(mean[i])))
+                self.open = None
+        if self.open is not None and len(t):
+            self.open.peak = float(peak[-1])
+        return mean, out
+
+
+class FlightRules:
+    """The fast, slow and motor rules of a flight at the limits of a fitted pipeline (`RuleLimits`)."""
+
+    #: at one sample the events are taken in this order (the slow mean, then the fast rule, then the motor)
+    ORDER = ("slow", "fast", "motor")
+
+    def __init__(self, limits: RuleLimits, persistence_k: int, dt: float, slow_s: float | None,
+                 has_motor: bool, motor_names=None):
+        self.limits = limits
+        self.fast = PersistentRule("fast", persistence_k, dt)
+        self.means: dict[str, MeanRule] = {}
+        if limits.slow is not None and slow_s is not None:
+            self.means["slow"] = MeanRule("slow", slow_s, limits.slow, dt)
+        # the motor rule: each motor's own loss against its own limit (`motor_evidence`), else the motor
+        # stage's ratio against one limit
+        self.motors: dict[int, MeanRule] = {}
+        if has_motor and limits.motors and slow_s is not None:
+            self.motors = {c: MeanRule("motor", motor_window(slow_s), lim, dt) for c, lim in limits.motors}
+        elif has_motor and limits.motor is not None and slow_s is not None:
+            self.means["motor"] = MeanRule("motor", slow_s, limits.motor, dt)
+        self.motor_names = motor_names
+        #: motor -> (the peak of its own mean over its limit, when)
+        self.motor_peaks = {c: (0.0, None) for c in self.motors}
+
+    def run(self, t, ratio, motor_ratio=None, own=None) -> tuple[np.ndarray, list[RuleEvent]]:
+        """The rules over a chunk of scored samples: `ratio` the detection ratio against the α-limits,
+        `motor_ratio` the motor stage's, `own` each motor's own loss (motor -> array). Returns (the slow
+        mean per sample, NaN without one; the events in time order, and at one sample in `ORDER`)."""
+        t = np.asarray(t, dtype=float)
+        ratio = np.asarray(ratio, dtype=float)
+        events = {name: [] for name in self.ORDER}
+        slow = np.full(len(t), np.nan)
+        if "slow" in self.means:
+            slow, events["slow"] = self.means["slow"].run(t, self.limits.slow_input(ratio))
+        events["fast"] = self.fast.run(t, self.limits.fast_ratio(ratio))
+        if "motor" in self.means and motor_ratio is not None:
+            _, events["motor"] = self.means["motor"].run(t, np.asarray(motor_ratio, dtype=float))
+        for c, rule in self.motors.items():
+            mean, found = rule.run(t, np.asarray(own[c], dtype=float))
+            self._peak(c, t, mean / rule.limit)
+            for e in found:
+                if e.kind == "alarm":
+                    e.episode.explanation = own_explanation(c, e.value, rule.limit, rule.window_s, self.motor_names)
+            events["motor"] += found
+        rank = {name: j for j, name in enumerate(self.ORDER)}
+        merged = sorted((e for name in self.ORDER for e in events[name]), key=lambda e: (e.index, rank[e.episode.rule]))
+        return slow, merged
+
+    def _peak(self, motor: int, t, ratio) -> None:
+        ok = np.isfinite(ratio)
+        if ok.any():
+            i = int(np.argmax(np.where(ok, ratio, -np.inf)))
+            if ratio[i] > self.motor_peaks[motor][0]:
+                self.motor_peaks[motor] = (float(ratio[i]), float(t[i]))
+
+    def open_episodes(self) -> list[Episode]:
+        return [r.open for r in (self.fast, *self.means.values(), *self.motors.values()) if r.open is not None]
+
+
+def cores(n: int):
+    """The rules' cores for a chunk of `n` samples: compiled (`quadfdd.fdd.rules_compiled`, the same
+    functions) when numba is loaded or the chunk is long, else the plain loops of `quadfdd.fdd.rules`."""
+    if "numba" in sys.modules or n >= COMPILED_MIN_SAMPLES:
+        return _compiled() or rules
+    return rules
+
+
+@functools.cache
+def _compiled():
+    try:
+        from quadfdd.fdd import rules_compiled
+    except ImportError:
+        return None
+    return rules_compiled

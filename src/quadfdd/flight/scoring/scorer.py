@@ -1,0 +1,393 @@
+"""One causal scorer of a flight: the same object scores a recorded log (`quadfdd log`) and a live
+stream (`quadfdd live`).
+
+`FlightScorer.update` takes the samples of a flight in time order, any number at a time (a whole log,
+or one sample as it arrives), as a mapping of column name -> 1-D array. Everything it decides at a
+sample depends on that sample and the ones before it alone, and every recursion carries its state
+across calls, so a log fed at once and the same log fed sample by sample give the same alarms, the
+same explanations and the same verdict. At each sample:
+
+1. **Usable and airborne.** A sample with a non-finite value the model reads is skipped (counted); so
+   is one while disarmed, landed or below the model's minimum throttle. Leaving the air ends a
+   segment: the next airborne sample starts the filters (heading, effectiveness) afresh, and the
+   first ``skip_start`` seconds of a segment (the take-off transient) are not scored.
+2. **Loss of control.** An attitude error (pitch or roll, as the model monitors it) beyond
+   `LOSS_OF_CONTROL_DEG` is a fault of its own kind, whatever the statistics say: the channel is the
+   axis that left, the motors those pinned at their maximum in the second before; nothing after it is
+   scored.
+3. **Operating envelope** (`Envelope`). The flight condition (the motors' median command, the commanded
+   tilt) must lie within what the healthy training flight covered. Rows outside it (a take-off climb, a
+   landing descent, another manoeuvre) and rows the log reader repaired (column ``repaired``) are not
+   scored; the verdict is ``inconclusive`` when most of the flight is outside (`MAX_OUTSIDE_SHARE`) or
+   repaired (`MAX_REPAIRED_SHARE`).
+4. **Rules**, each at its own calibrated share of the budget (`DoubleGranularityFDD.calibration_`):
+   the fast rule (the detection stage over its calibrated limits for `persistence` scored samples), the
+   slow rule (the mean over the last `slow_s` s of the detection ratio against its α-limits, each ratio
+   at most at the fast limit, over its own limit), and the motor rule (the same mean of the motor stage's
+   ratio, trim or effectiveness, over its own limit).
+5. **Explanation.** When an alarm episode starts, the contributions explain the samples from its
+   start to `explain_s` later (the slow rule: the `slow_s` s that raised the mean), through the
+   pipeline's coarse and fine verdicts (`explain`); live, that runs off the sample path.
+
+`close` ends the flight and gives its verdict (`FlightScorer.verdict`, a `Verdict`): `fault` (loss of
+control, or any alarm episode; the first episode names channel and motors), `no fault`, or
+`inconclusive` with the reason (budget not calibrated, flight outside the envelope, data mostly repaired).
+
+The parts, one job each: `SampleGate` (step 1), `quadfdd.flight.scoring.judge` (the loss of control and the
+verdict), `quadfdd.flight.scoring.episodes.FlightRules` (step 4, on the cores of `quadfdd.fdd.rules`,
+at the pipeline's `rule_limits`), `quadfdd.flight.scoring.explain_queue` (step 5) and `ScoredSeries` (the
+charts' statistics); `FlightScorer` feeds them in time order.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from quadfdd.core import schema
+from quadfdd.core.errors import QuadfddError
+from quadfdd.fdd.motor_evidence import motor_groups, motor_window, name_motors, own_evidence
+from quadfdd.fdd.rules import monitor_ratio
+from quadfdd.flight.scoring.envelope import Settling, condition
+from quadfdd.flight.scoring.episodes import STAGE_OF_RULE, FlightRules, RuleEvent
+from quadfdd.flight.scoring.explain import SATURATION_WINDOW_S
+from quadfdd.flight.scoring.explain_queue import Explainer, RecentSamples
+from quadfdd.flight.scoring.judge import judge, loss_of_control, lost_control
+from quadfdd.flight.scoring.plausibility import SignalCheck
+from quadfdd.flight.scoring.verdict import Counts, Episode, LossOfControl, ScorerEvent, Verdict
+
+RULES = ("fast", "slow", "motor", "loss of control", "plausibility")
+
+
+class SampleGate:
+    """Which samples of a flight the scorer may read: every value it reads finite, the setpoints of the
+    angles scored as tracking errors present, the vehicle airborne (armed, not landed, above the model's
+    minimum throttle); counts the others in `counts`."""
+
+    def __init__(self, need: list, refs: list, n_motors: int, min_throttle: float, counts: Counts):
+        self.need, self.refs, self.n_motors, self.min_throttle = need, refs, n_motors, min_throttle
+        self.counts = counts
+
+    def check(self, cols) -> None:
+        missing = [c for c in self.need if c not in cols]
+        if missing:
+            raise QuadfddError(f"the samples lack the column(s) {', '.join(missing)} the model reads")
+
+    def kinds(self, cols, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per sample: 1 airborne and usable, 0 usable on the ground, -1 unusable; with the throttle and
+        the commanded tilt (`condition`)."""
+        usable = np.ones(n, dtype=bool)
+        for c in self.need + ([schema.BATTERY_V] if schema.BATTERY_V in cols else []):
+            usable &= np.isfinite(np.asarray(cols[c], dtype=float))
+        has_ref = np.ones(n, dtype=bool)
+        for r in self.refs:
+            has_ref &= np.isfinite(np.asarray(cols[r], dtype=float)) if r in cols else np.zeros(n, dtype=bool)
+        throttle, tilt = condition(cols, self.n_motors)
+        bat = np.asarray(cols[schema.BATTERY_V], dtype=float) if schema.BATTERY_V in cols else None
+        airborne = (throttle / np.maximum(bat, 1e-9) if bat is not None else throttle) >= self.min_throttle
+        # a flag the source does not know (None, NaN) neither grounds nor disarms the vehicle
+        if schema.ARMED in cols:
+            airborne &= ~_is(cols[schema.ARMED], False)
+        if schema.LANDED in cols:
+            airborne &= ~_is(cols[schema.LANDED], True)
+        good = usable & has_ref
+        self.counts.unusable += int(np.sum(~usable))
+        self.counts.no_setpoint += int(np.sum(usable & ~has_ref))
+        self.counts.grounded += int(np.sum(good & ~airborne))
+        return np.where(good & airborne, 1, np.where(good, 0, -1)), throttle, tilt
+
+    def unusable(self) -> None:
+        """Count a sample the caller could not even read (no time stamp)."""
+        self.counts.unusable += 1
+
+
+class ScoredSeries:
+    """Every scored sample's statistics, for the report's charts: time, the detection ratio (against the
+    α-limits), the slow mean, the motor ratio, each stage's T² and SPE, the motor stage's variables."""
+
+    def __init__(self, stages):
+        self.stages = list(stages)
+        self.data = {k: [] for k in ("t", "ratio", "slow", "motor_ratio", "motor_x")}
+        self.data.update({f"{s}_{q}": [] for s in self.stages for q in ("t2", "spe")})
+
+    def add(self, idx, t, ratio, slow, motor_ratio, stats, x) -> None:
+        """The scored samples `idx` of a chunk."""
+        d = self.data
+        d["t"] += np.asarray(t[idx], dtype=float).tolist()
+        d["ratio"] += np.asarray(ratio[idx], dtype=float).tolist()
+        d["slow"] += np.asarray(slow, dtype=float).tolist()
+        d["motor_ratio"] += (np.asarray(motor_ratio[idx], dtype=float).tolist() if motor_ratio is not None
+                             else [float("nan")] * len(idx))
+        for s in self.stages:
+            d[f"{s}_t2"] += np.asarray(stats[s][0][idx], dtype=float).tolist()
+            d[f"{s}_spe"] += np.asarray(stats[s][1][idx], dtype=float).tolist()
+        if "motor" in x:
+            d["motor_x"] += [x["motor"][i].copy() for i in idx]
+
+
+class FlightScorer:
+    """The causal scorer of one flight with a fitted `FlightFDD` (module docstring).
+
+    Parameters
+    ----------
+    model : FlightFDD
+        Fitted (`FlightFDD.scorer` checks it).
+    keep_series : bool
+        Keep every scored sample's statistics (for the report's charts); a live stream keeps counts only.
+    explain_now : callable, optional
+        How an explanation is computed: ``explain_now(function, *args)`` returning a handle whose
+        ``result()`` gives the explanation (default: at once). A live monitor passes a worker thread's
+        ``submit``, so that no sample waits for one.
+
+    Attributes
+    ----------
+    events : list of ScorerEvent
+        Every event so far (`update` and `close` return the ones they caused).
+    counts : Counts
+        Samples seen, skipped (and why) and scored.
+    limits : RuleLimits
+        The limits the rules apply.
+    series : dict
+        `ScoredSeries` data (empty lists without `keep_series`).
+    verdict : Verdict or None
+        The flight's verdict, set by `close`.
+    """
+
+    def __init__(self, model, keep_series: bool = True, explain_now=None, source: str = "the flight"):
+        self.source = source
+        self.model, self.fdd = model, model.fdd_
+        self.keep_series = keep_series
+        fdd = self.fdd
+        self.n_motors = model.airframe_.n_motors
+        self.dt = 1.0 / model.rate_hz_
+        cal = fdd.calibration_ or {}
+        self.limits = fdd.rule_limits()
+        self.slow_s = cal.get("slow_s")
+        self.det = fdd.monitors_["detection"]
+        self.stages = [s for s in ("detection", "coarse", "motor") if s in fdd.monitors_]
+        self.envelope = model.envelope_
+        segment = model.segment or {}
+        self.min_throttle = segment.get("min_throttle", _threshold("MIN_THROTTLE"))
+        # the take-off transient: the first seconds of every airborne segment are not scored
+        self.settle_s = float(segment.get("skip_start", _threshold("SKIP_START")))
+        self.used = model.angles_used_
+        self._volts = schema.voltages(self.n_motors)
+        sec = fdd.secondary_  # the rates its torques read, and the body rates of its effectiveness model
+        rates = [*(sec.rates_ or []), *(schema.BODY_RATES if sec.effectiveness_ is not None else [])]
+        need = [schema.TIME, *schema.ANGLES, *dict.fromkeys(rates), *self._volts]
+        refs = [r for a, r in zip(schema.ANGLES, schema.REFS) if self.used[a] == "error"]
+        self.counts = Counts()
+        self.gate = SampleGate(need, refs, self.n_motors, self.min_throttle, self.counts)
+        self.rules = FlightRules(self.limits, fdd.alarm.persistence, self.dt,
+                                 None if self.slow_s is None else float(self.slow_s), "motor" in fdd.monitors_,
+                                 model.airframe_.motor_names)
+        self._motor_groups = motor_groups(fdd.variables_.get("motor", []))
+        keep_s = (self.slow_s or 0.0) + max(fdd.namer.explain_s or 0.0, self.dt) + SATURATION_WINDOW_S + 2 * self.dt
+        self.recent = RecentSamples(keep_s, self.n_motors, self.dt)
+        self.explainer = Explainer(fdd, self.stages, self.recent,
+                                   {name: rule.limit for name, rule in self.rules.means.items()}, explain_now)
+        self._series = ScoredSeries(self.stages)
+        self.series = self._series.data
+        self.episodes: list[Episode] = []
+        self.events: list[ScorerEvent] = []
+        self.loss_of_control: LossOfControl | None = None
+        self.plausibility = SignalCheck(self.n_motors, self.dt, model.airframe_.motor_names)
+        self._segment = None  # the filters of the current airborne segment
+        self.first_t = self.last_t = None
+        self.verdict: Verdict | None = None  # set by `close`
+
+    @property
+    def fast_scale(self) -> float:
+        """The fast rule's limit on the detection ratio against the α-limits."""
+        return self.limits.fast
+
+    @property
+    def slow_limit(self) -> float | None:
+        return self.limits.slow
+
+    # ------------------------------------------------------------------------------- feeding
+    def update(self, cols) -> list[ScorerEvent]:
+        """Score the next samples (a mapping of column -> 1-D array, in time order); returns the events."""
+        if self.verdict is not None:
+            raise QuadfddError(f"the scorer of {self.source} is closed: score another flight with a new scorer")
+        t = np.atleast_1d(np.asarray(cols[schema.TIME], dtype=float))
+        n = len(t)
+        if n == 0:
+            return []
+        cols = {k: np.atleast_1d(np.asarray(v)) for k, v in cols.items()}
+        self.gate.check(cols)
+        self.counts.seen += n
+        before = len(self.events)
+        kind, throttle, tilt = self.gate.kinds(cols, n)
+        repaired = np.asarray(cols["repaired"]).astype(bool) if "repaired" in cols else np.zeros(n, dtype=bool)
+        # maximal slices of rows of one kind: the airborne ones are scored in one vectorised pass
+        edges = np.flatnonzero(np.diff(kind)) + 1
+        for a, b in zip(np.concatenate([[0], edges]), np.concatenate([edges, [n]])):
+            if kind[a] == 1:
+                self._airborne(cols, slice(a, b), throttle[a:b], tilt[a:b], repaired[a:b])
+            elif kind[a] == 0:
+                self._segment = None  # on the ground: the next airborne sample starts afresh
+        return self.events[before:]
+
+    def skip_unreadable(self) -> None:
+        """Count a sample that could not be read at all (no usable time stamp): unusable, not seen."""
+        self.gate.unusable()
+
+    def _airborne(self, cols, rows: slice, throttle, tilt, repaired):
+        if self.loss_of_control is not None:
+            return  # nothing after a loss of control is scored
+        chunk = {k: v[rows] for k, v in cols.items()}
+        t = chunk[schema.TIME].astype(float)
+        if self._segment is None:
+            self._segment = self.model.segment_stream()
+            self._settle = Settling(self.settle_s)
+            self.plausibility.reset()
+        n = len(t)
+        reached = self.envelope.reached(throttle) if self.envelope is not None else np.ones(n, dtype=bool)
+        angles, x = self._segment.update(chunk)
+        inside = self.envelope.inside(throttle, tilt) if self.envelope is not None else np.ones(n, dtype=bool)
+        stats = {s: self.fdd.monitors_[s].statistics(x[s]) for s in self.stages}
+        ratio = monitor_ratio(self.det, *stats["detection"])
+        motor_ratio = monitor_ratio(self.fdd.monitors_["motor"], *stats["motor"]) if "motor" in stats else None
+        bat = chunk.get(schema.BATTERY_V)
+        v = np.column_stack([chunk[c] for c in self._volts]).astype(float)
+        command = v / np.maximum(bat[:, None], 1e-9) if bat is not None else np.full_like(v, np.nan)
+        vectors = np.column_stack([angles, command] + [x[s] for s in self.stages])
+        lost = lost_control(angles)
+        # the samples up to a loss of control (which ends the flight's scoring) and which of them are scored
+        stop = int(np.argmax(lost)) if lost.any() else n
+        m = min(stop + 1, n)  # the samples this chunk reads (the one that lost control included)
+        settling = np.array([self._settle.step(float(t[i]), bool(reached[i])) for i in range(m)], dtype=bool)
+        scored = inside[:m] & ~repaired[:m] & ~settling
+        idx = np.flatnonzero(scored[:stop])
+        own = own_evidence(x["motor"][idx], self._motor_groups) if self.rules.motors else None
+        slow, rule_events = self.rules.run(t[idx], ratio[idx], None if motor_ratio is None else motor_ratio[idx], own)
+        at = {}  # chunk row -> the rules' events there
+        for e in rule_events:
+            at.setdefault(int(idx[e.index]), []).append(e)
+        m_ratio = motor_ratio if motor_ratio is not None else np.full(n, np.nan)
+        self._check_signals(chunk, t[:m], command[:m], ~repaired[:m])
+        # the per-sample values as Python objects once (not a numpy scalar per sample and value)
+        t_, scored_, ratio_, m_ratio_ = (a[:m].tolist() for a in (t, scored, ratio, m_ratio))
+        settling_, repaired_, inside_ = settling.tolist(), repaired[:m].tolist(), inside[:m].tolist()
+        for i in range(m):
+            ti = t_[i]
+            self.counts.airborne += 1
+            if self.first_t is None:
+                self.first_t = ti
+            self.last_t = ti
+            self.recent.add(ti, scored_[i], vectors[i], ratio_[i], m_ratio_[i])
+            if i == stop:
+                self._lose_control(ti, angles[i])
+                break
+            self.events += self.explainer.due(ti)
+            if settling_[i]:
+                self.counts.settling += 1
+            elif repaired_[i]:
+                self.counts.repaired += 1
+            elif not inside_[i]:
+                self.counts.outside += 1
+            if scored_[i]:
+                self.counts.scored += 1
+                for e in at.get(i, ()):
+                    self._rule_event(e)
+        if self.keep_series:
+            self._series.add(idx, t, ratio, slow, motor_ratio, stats, x)
+
+    def _check_signals(self, chunk, t, command, measured) -> None:
+        """The plausibility check of these airborne samples (`quadfdd.flight.scoring.plausibility`): its findings
+        are episodes of their own, reported as alarms."""
+        raw = np.column_stack([np.asarray(chunk[c], dtype=float)[:t.size] for c in schema.ANGLES])
+        rates = (np.column_stack([np.asarray(chunk[c], dtype=float)[:t.size] for c in schema.BODY_RATES])
+                 if all(c in chunk for c in schema.BODY_RATES) else None)
+        for ep in self.plausibility.update(t, raw, rates, command, measured):
+            self.episodes.append(ep)
+            self.events.append(ScorerEvent("alarm", ep.confirmed_s, "plausibility", ep.explanation["evidence"][0],
+                                           {"rule": "plausibility", "start_s": ep.start_s}))
+            self.events.append(ScorerEvent("explanation", ep.confirmed_s, "plausibility", ep.explanation["verdict"],
+                                           {"rule": "plausibility", "start_s": ep.start_s,
+                                            **{k: ep.explanation[k] for k in
+                                               ("channels", "component_type", "components", "component_names")}}))
+
+    def _rule_event(self, e: RuleEvent) -> None:
+        ep, name = e.episode, e.episode.rule
+        stage = STAGE_OF_RULE[name]
+        if name == "motor" and self.rules.motors:  # a motor's own loss: its episode names it already
+            motor = ep.explanation["components"][0]
+            if e.kind == "alarm":
+                self.episodes.append(ep)
+                self.events.append(ScorerEvent("alarm", ep.confirmed_s, stage, ep.explanation["evidence"][0],
+                                               {"rule": name, "start_s": ep.start_s, "components": [motor]}))
+                self.events.append(ScorerEvent("explanation", ep.confirmed_s, "fine", ep.explanation["verdict"],
+                                               {"rule": name, "start_s": ep.start_s,
+                                                **{k: ep.explanation[k] for k in
+                                                   ("channels", "component_type", "components", "component_names")}}))
+            else:
+                self.events.append(ScorerEvent("clear", ep.stop_s, stage, f"motor {motor}'s loss is back under its "
+                                               "limit", {"rule": name, "components": [motor]}))
+        elif name in self.rules.means and e.kind == "alarm":
+            rule = self.rules.means[name]
+            self._start(ep, f"the {rule.window_s:g} s mean of the {stage} statistic is {e.value:.2f} x its 99 % "
+                            f"limits (its own limit {rule.limit:.2f})", ep.start_s - rule.window_s, ep.start_s)
+        elif name in self.rules.means:
+            self.events.append(ScorerEvent("clear", ep.stop_s, stage, f"the {stage} mean is back under its limit",
+                                           {"rule": name}))
+        elif e.kind == "alarm":
+            k = self.rules.fast.k
+            end = ep.start_s + (max(1, round((self.fdd.namer.explain_s or self.dt) / self.dt)) - 0.5) * self.dt
+            self._start(ep, f"{stage} over its calibrated limit for {k} samples ({e.value:.1f} x limit)",
+                        ep.start_s, end)
+        else:
+            self.events.append(ScorerEvent("clear", ep.stop_s, stage,
+                                           f"{stage} back inside its limits for {self.rules.fast.k} samples",
+                                           {"rule": name}))
+
+    def _start(self, ep: Episode, message: str, window_start: float, window_end: float):
+        self.episodes.append(ep)
+        self.events.append(ScorerEvent("alarm", ep.confirmed_s, STAGE_OF_RULE[ep.rule], message,
+                                       {"rule": ep.rule, "start_s": ep.start_s}))
+        explained = sum(1 for e in self.episodes if e.explanation is not None)
+        if self.explainer.add(ep, window_start, window_end, explained):
+            self.events += self.explainer.due(ep.confirmed_s)
+
+    def _lose_control(self, t: float, angles):
+        lost, ep = loss_of_control(t, angles, self.recent.pinned(t), self.model.airframe_.motor_names)
+        self.loss_of_control = lost
+        for open_ep in self.rules.open_episodes():
+            open_ep.stop_s = t
+        self.episodes.append(ep)
+        self.events.append(ScorerEvent("loss of control", t, "detection", ep.explanation["verdict"],
+                                       {"rule": "loss of control", "channels": [lost.channel],
+                                        "components": lost.components}))
+
+    # -------------------------------------------------------------------------------- verdict
+    def close(self) -> list[ScorerEvent]:
+        """End the flight: explain what is still pending and set `verdict`; returns the events this caused
+        (none when already closed)."""
+        if self.verdict is not None:
+            return []
+        before = len(self.events)
+        self.events += self.explainer.due(self.last_t if self.last_t is not None else 0.0, final=True)
+        self.events += self.explainer.collect(wait=True)
+        verdict = judge(self.episodes, self.counts, self.loss_of_control, self.fdd.calibration_,
+                        self.limits.calibrated, self.envelope, self.dt, (self.first_t, self.last_t))
+        self.verdict = name_motors(verdict, self.rules.motor_peaks, dict(self.limits.motors), motor_window(self.slow_s),
+                                   self.limits.calibrated, self.model.airframe_.motor_names)
+        return self.events[before:]
+
+
+def _is(values, flag: bool) -> np.ndarray:
+    """Per sample: is the flag known and equal to `flag` (None and NaN are unknown)."""
+    v = np.asarray(values)
+    if v.dtype == bool:
+        return v == flag
+    out = np.zeros(v.shape, dtype=bool)
+    for i, x in enumerate(v.ravel()):
+        if x is not None and not (isinstance(x, float) and x != x):
+            out[i] = bool(x) == flag
+    return out
+
+
+def _threshold(name: str) -> float:
+    from quadfdd.logs.timeline import thresholds
+
+    return getattr(thresholds, name)

@@ -1,0 +1,488 @@
+"""ArduPilot DataFlash (.bin) -> RawLog, through pymavlink's DFReader.
+
+Messages read (``TimeUS`` is the clock; t = 0 at the first time-stamped message):
+
+- ``ATT`` Roll, Pitch, Yaw (deg) -> phi, theta, psi (rad; psi and phi unwrapped); DesRoll, DesPitch,
+  DesYaw -> setpoints; without ATT, the EKF's attitude ``XKF1`` (EKF3, core 0) or ``NKF1`` (EKF2,
+  ArduCopter 3.4 and later) or the secondary ``AHR2``, with a note;
+- ``RATE`` R, P, Y (deg/s, body rates) -> p, q, r (fallback ``IMU`` GyrX/Y/Z, rad/s);
+- ``RCOU`` C1..C14 (PWM µs): motor m is the channel whose ``SERVOn_FUNCTION`` is 32 + m (else Cm),
+  normalised over MOT_PWM_MIN..MOT_PWM_MAX, or RC3_MIN..RC3_MAX when those are 0 (ArduPilot's own
+  rule), or `pwm_range` when given;
+- ``BAT`` Volt (instance 0), or ``CURR`` Volt (ArduCopter 3.4 and earlier);
+- ``ESC`` RPM per instance (instance i is motor i + 1), when logged;
+- ``EV`` 10 ARMED / 11 DISARMED and ``ARM`` ArmState -> armed; ``EV`` 28 NOT_LANDED / 18 LAND_COMPLETE
+  -> landed. The state before the first such event is taken as the opposite of that event's.
+
+Fields are found by their FMT names, in the layout of every ArduCopter release since 3.4 (`FIELDS`): a
+message whose format has no instance field (BAT of 3.5-3.6, IMU before 4.0) is instance 0.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from quadfdd.core.errors import QuadfddError, require
+from quadfdd.logs.conversions import RPM_TO_RAD_S, continuous_angle, pwm_to_unit
+from quadfdd.logs.quiet import silenced_output
+from quadfdd.logs.raw import RawLog, Stream, built, event_stream, rebase, seconds_since
+from quadfdd.logs.timeline.repairs import repair
+from quadfdd.logs.timeline.timebase import clock_note, damaged_stamp_note, increasing, time_outliers, unwrap_clocks
+from quadfdd.vehicle.frames import ardupilot_vehicle
+
+DEFAULT_PWM_RANGE = (1000.0, 2000.0)
+MOTOR_FUNCTION_BASE = 32  # SERVOn_FUNCTION 33 is Motor 1
+EV_ARMED, EV_DISARMED, EV_LAND_COMPLETE, EV_NOT_LANDED = 10, 11, 18, 28
+WANTED = ("ATT", "RATE", "RCOU", "BAT", "ESC", "IMU", "EV", "ARM", "PARM", "MSG")
+#: read only when the message before them is absent (they are large): type -> the one it stands in for
+FALLBACKS = {"IMU": "RATE", "XKF1": "ATT", "NKF1": "ATT", "AHR2": "ATT", "CURR": "BAT"}
+#: messages sampled periodically: their time stamps are checked for damage (events are not periodic)
+PERIODIC = ("ATT", "RATE", "RCOU", "BAT", "ESC", "IMU", "XKF1", "NKF1", "AHR2", "CURR")
+#: the firmware is named in the first MSG messages of a log
+FIRMWARE_LINES = 10
+#: attitude sources, best first
+ATTITUDE_SOURCES = ("ATT", "XKF1", "NKF1", "AHR2")
+
+EXPECTED = {
+    "attitude": list(ATTITUDE_SOURCES),
+    "rates": ["RATE", "IMU"],
+    "motors": ["RCOU"],
+    "battery": ["BAT", "CURR"],
+}
+
+
+def read_dataflash(path: Path, *, n_motors: int | None, pwm_range=None) -> RawLog:
+    """Parse an ArduPilot DataFlash log into canonical streams (see the module docstring); `n_motors`
+    None reads the motors of the vehicle the log describes (`quadfdd.vehicle.frames.ardupilot_vehicle`)."""
+    require("pymavlink", "logs")
+    rows, counts, t0, cuts = _collect(path)
+    field_types = rows.pop("_types")
+    params = _params(rows.pop("PARM", []))
+    texts = [m[0].decode(errors="replace") if isinstance(m[0], bytes) else str(m[0]) for m in rows.pop("MSG", [])]
+    vehicle = ardupilot_vehicle(params, texts[:FIRMWARE_LINES])
+    n_motors = n_motors or vehicle.motors_to_read
+    present = sorted(k for k, v in counts.items() if v)
+    if t0 is None:
+        raise QuadfddError(
+            f"{path.name}: the DataFlash log holds no time-stamped messages; the file is truncated or corrupt"
+        )
+    notes, repairs = [], []
+    for unread, name, note in cuts:  # n: the bytes not read
+        notes.append(note)
+        repairs.append(repair("format_change", name, None, None, unread, note))
+    _unwrap_clock(rows, t0, notes, repairs)
+    for kind in PERIODIC:
+        if _has(rows, kind):
+            rows[kind] = _plausible_rows(kind, rows[kind], notes)
+    lo, hi, range_source = _pwm_range(params, pwm_range)
+    builders = {
+        "attitude": lambda: _attitude(rows, t0, notes),
+        "setpoint": lambda: _setpoint(rows.get("ATT"), t0),
+        "rates": lambda: _rates(rows, t0, notes),
+        "motors": lambda: _motors(rows.get("RCOU"), t0, params, n_motors, lo, hi, notes),
+        "battery": lambda: _battery(rows, t0, notes, field_types),
+        "esc": lambda: _esc(rows.get("ESC"), t0, n_motors),
+        "armed": lambda: _armed(rows, t0),
+        "landed": lambda: _events(rows.get("EV"), t0, "landed", {EV_LAND_COMPLETE: True, EV_NOT_LANDED: False}),
+    }
+    streams = {role: built(role, build, notes) for role, build in builders.items()}
+    shift = rebase(streams, notes)
+    if streams["motors"] is not None:
+        notes.append(f"motor commands from RCOU PWM normalised over {lo:g}..{hi:g} us ({range_source})")
+    info = {"pwm_range": [lo, hi], "pwm_range_source": range_source, "time_origin_us": int(t0 - shift * 1e6),
+            **{key.lower(): params[key] for key in ("FRAME_CLASS", "FRAME_TYPE") if key in params}}
+    return RawLog(path.name, "dataflash", {k: v for k, v in streams.items() if v is not None}, EXPECTED,
+                  present, notes, info, repairs=repairs, vehicle=vehicle)
+
+
+#: the names of the field that numbers a message's instance (the EKF core of XKF1), across layouts
+INSTANCE = ("Instance", "Inst", "I", "C")
+#: the fields read of each message, in FMT column names. A tuple lists the names one field had across
+#: ArduCopter releases (3.4 to 4.x, AP_Logger/LogStructure.h): BAT's instance was ``Instance`` (4.0) then
+#: ``Inst`` (4.4); a layout without an instance field (BAT 3.5-3.6, IMU before 4.0, XKF1 before its ``C``) logs each instance as a message of its own (BAT2, IMU2, XKF6), so the one read is instance
+#: 0
+FIELDS = {
+    "ATT": ("TimeUS", "Roll", "Pitch", "Yaw", "DesRoll", "DesPitch", "DesYaw"),
+    "RATE": ("TimeUS", "R", "P", "Y"),
+    "IMU": ("TimeUS", "GyrX", "GyrY", "GyrZ", INSTANCE),
+    "BAT": ("TimeUS", "Volt", INSTANCE),
+    "CURR": ("TimeUS", "Volt"),
+    "XKF1": ("TimeUS", "Roll", "Pitch", "Yaw", INSTANCE),
+    "NKF1": ("TimeUS", "Roll", "Pitch", "Yaw"),
+    "AHR2": ("TimeUS", "Roll", "Pitch", "Yaw"),
+    "ESC": ("TimeUS", "RPM", INSTANCE),
+    "EV": ("TimeUS", "Id"),
+    "ARM": ("TimeUS", "ArmState"),
+    "PARM": ("Name", "Value"),
+    "MSG": ("Message",),
+}
+#: messages whose fields are text, kept as tuples
+TEXT = ("PARM", "MSG")
+
+
+def field_reader(kind: str, columns) -> list:
+    """How to read each of `FIELDS[kind]` from a message whose format has `columns`: the name it has in
+    this layout, or a constant (the instance of a layout without an instance field, NaN for a field the
+    layout lacks)."""
+    columns = set(columns)
+    out = []
+    for field in FIELDS[kind]:
+        names = field if isinstance(field, tuple) else (field,)
+        name = next((n for n in names if n in columns), None)
+        out.append(name if name is not None else 0 if field is INSTANCE else np.nan)
+    return out
+
+
+FMT_HEAD = b"\xa3\x95\x80"
+FMT_BODY = struct.Struct("<BB4s16s64s")
+FMT_CHARS = set("abBhHiIfdnNZcCeELMqQ")
+
+
+def format_redefinition(path: Path):
+    """(byte offset, message name, old format, new format) of the first FMT that redefines a message
+    type differently from its first definition, or None.
+
+    DFReader keeps a type's first length while it indexes and its last format while it reads, so a
+    redefinition makes it misread what follows without a word.
+    """
+    import mmap
+
+    seen = {}
+    with open(path, "rb") as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as data:
+        p = data.find(FMT_HEAD)
+        while p >= 0 and p + 3 + FMT_BODY.size <= len(data):
+            type_id, length, name, fmt, columns = FMT_BODY.unpack_from(data, p + 3)
+            name, fmt = name.rstrip(b"\0"), fmt.rstrip(b"\0")
+            if name.isalnum() and fmt and set(fmt.decode("latin-1")) <= FMT_CHARS:  # a real FMT, not data
+                key = (length, name, fmt, columns.rstrip(b"\0"))
+                if type_id in seen and seen[type_id] != key:
+                    return p, name.decode(), seen[type_id][2].decode(), fmt.decode()
+                seen.setdefault(type_id, key)
+            p = data.find(FMT_HEAD, p + 3)
+    return None
+
+
+def _collect(path: Path):
+    """Rows of the wanted messages as tuples, message counts by type, the first TimeUS of the log, and
+    the notes of reading it (a format redefined mid-file ends the reading there)."""
+    redefined = format_redefinition(path)
+    if redefined is None:
+        rows, counts, t0 = _collect_file(path, path)
+        return rows, counts, t0, []
+    import tempfile
+
+    offset, name, old, new = redefined
+    size = path.stat().st_size
+    with tempfile.TemporaryDirectory() as tmp:  # DFReader reads files: the part before the redefinition
+        head = Path(tmp) / path.name
+        with open(path, "rb") as src, open(head, "wb") as dst:
+            left = offset
+            while left > 0:  # in chunks: the log may be larger than memory
+                chunk = src.read(min(left, 1 << 24))
+                dst.write(chunk)
+                left -= len(chunk)
+        rows, counts, t0 = _collect_file(head, path)
+    note = (f"the format of {name} is redefined at byte {offset:,} of {size:,} ({old!r} -> {new!r}): the log is read "
+            f"up to there; the last {size - offset:,} bytes ({(size - offset) / size:.0%}) are not read (a log whose "
+            "formats change mid-file is damaged or spliced; its later messages cannot be told apart)")
+    return rows, counts, t0, [(size - offset, name, note)]
+
+
+def _collect_file(path: Path, named: Path):
+    """`_collect` of one file (`named` for messages)."""
+    from pymavlink import DFReader
+
+    try:
+        with silenced_output():  # DFReader's indexer prints a line per bad byte
+            reader = DFReader.DFReader_binary(str(path), zero_time_base=False)
+            counts = {reader.formats[i].name: int(c) for i, c in enumerate(reader.counts)
+                      if c and i in reader.formats}
+            t0 = _first_time(reader)
+            rows = _rows(reader, [k for k in WANTED if k not in FALLBACKS])
+            # raw gyro, EKF attitude, old battery message: only as fallbacks, they are large or redundant
+            for kind, instead in FALLBACKS.items():
+                if counts.get(kind) and not _has(rows, instead) and kind not in rows:
+                    if instead == "ATT" and any(_has(rows, k) for k in ATTITUDE_SOURCES):
+                        continue
+                    rows.update(_rows(reader, [kind]))
+    except Exception as exc:  # DFReader raises assorted errors on damaged files
+        raise QuadfddError(
+            f"{named.name}: cannot be parsed as an ArduPilot DataFlash log ({type(exc).__name__}: {exc}); "
+            f"the file is corrupt or truncated"
+        ) from None
+    counts.pop("FMT", None)
+    # the type letter of each field (CURR's Volt is centivolts in an int16 in ArduCopter 3.4)
+    rows["_types"] = {f.name: dict(zip(f.columns, str(f.format))) for f in reader.formats.values()}
+    return rows, counts, t0
+
+
+def _first_time(reader):
+    """TimeUS of the first time-stamped message: the log's start."""
+    while (msg := reader.recv_msg()) is not None:
+        if "TimeUS" in msg.get_fieldnames():
+            return msg.TimeUS
+    return None
+
+
+#: rows are gathered as tuples and packed into float arrays this many at a time (memory: 8 bytes a value)
+CHUNK_ROWS = 50_000
+
+
+def _rows(reader, types):
+    """The FIELDS of each message of `types`, from the start of the log: a float array of shape
+    (n, fields + 1) per type, its last column the message's position in the file (a list of tuples for
+    PARM and MSG, whose fields are text)."""
+    reader.rewind()
+    pending, packed = defaultdict(list), defaultdict(list)
+    readers = {}  # message type -> the field names (or constants) of its layout
+    while (msg := reader.recv_match(type=types)) is not None:
+        kind = msg.get_type()
+        if kind == "RCOU":
+            row = (msg.TimeUS,) + tuple(getattr(msg, f"C{c}", 0) for c in range(1, 15))
+        else:
+            fields = readers.get(kind)
+            if fields is None:
+                fields = readers[kind] = field_reader(kind, msg.get_fieldnames())
+            row = tuple(getattr(msg, f, np.nan) if isinstance(f, str) else f for f in fields)
+        if kind not in TEXT:  # the message's end in the file, last: the clock's order across types
+            row += (reader.offset,)
+        rows = pending[kind]
+        rows.append(row)
+        if len(rows) >= CHUNK_ROWS and kind not in TEXT:
+            packed[kind].append(_floats(rows))
+            rows.clear()
+    out = {}
+    for kind in set(pending) | set(packed):
+        if kind in TEXT:
+            out[kind] = pending[kind]
+            continue
+        parts = packed[kind] + ([_floats(pending[kind])] if pending[kind] else [])
+        out[kind] = np.concatenate(parts) if len(parts) > 1 else parts[0]
+    return out
+
+
+def _floats(rows: list) -> np.ndarray:
+    """Row tuples as a float array; a value that is no number (damaged definitions) becomes NaN."""
+    try:
+        return np.array(rows, dtype=float)
+    except (TypeError, ValueError):
+        def number(v):
+            try:
+                return float(v)
+            except (TypeError, ValueError):
+                return np.nan
+        width = max(len(r) for r in rows)
+        return np.array([[number(v) for v in r] + [np.nan] * (width - len(r)) for r in rows], dtype=float)
+
+
+def _has(rows: dict, kind: str) -> bool:
+    """Whether `rows` holds messages of `kind`."""
+    return rows.get(kind) is not None and len(rows[kind]) > 0
+
+
+def _params(rows) -> dict:
+    """PARM name -> value, leaving out damaged entries (a non-finite value, a name that is not text)."""
+    params = {}
+    for name, value in rows:
+        try:
+            value = float(value)
+        except (TypeError, ValueError):
+            continue
+        if np.isfinite(value):
+            params[name.decode(errors="replace") if isinstance(name, bytes) else str(name)] = value
+    return params
+
+
+def _stamps(rows) -> np.ndarray:
+    """TimeUS of a message type's rows (s ×1e6, NaN where a damaged row has no number)."""
+    return np.asarray(rows, dtype=float)[:, 0]
+
+
+def _unwrap_clock(rows, t0, notes, repairs):
+    """Undo TimeUS resets and wraps (`quadfdd.logs.timeline.timebase.unwrap_clocks`) in every time-stamped
+    message type, in place, with a note and a repair for each."""
+    kinds = [k for k in rows if k != "PARM" and _has(rows, k)]
+    stamps = {k: _stamps(rows[k]) * 1e-6 for k in kinds}
+    fixed, events = unwrap_clocks(stamps, {k: k in PERIODIC for k in kinds},
+                                  {k: np.asarray(rows[k], dtype=float)[:, -1] for k in kinds})
+    for kind, name, _, before, after, shift in events:
+        origin = t0 * 1e-6
+        note = clock_note(kind, name, before, after, shift, origin)
+        notes.append(note)
+        repairs.append(repair(kind, name, before - origin, after + shift - origin, 1, note))
+    for k in kinds:
+        if fixed[k] is not stamps[k]:
+            rows[k] = np.array(rows[k], dtype=float)
+            rows[k][:, 0] = fixed[k] * 1e6
+
+
+def _plausible_rows(kind, rows, notes):
+    """`rows` of one message type without those whose TimeUS is damaged (see `quadfdd.logs.timeline.timebase`)."""
+    damaged = time_outliers(_stamps(rows))  # in file order; `_table` sorts what is left
+    if not damaged.any():
+        return rows
+    notes.append(damaged_stamp_note(kind, int(damaged.sum())))
+    return rows[~damaged]
+
+
+def _table(rows, t0):
+    """(t, columns, moved) of rows whose first entry is TimeUS, sorted in time; `moved` marks the
+    samples that came earlier in time than one written before them (the sorting moved them)."""
+    arr = np.asarray(rows, dtype=float)
+    t = seconds_since(arr[:, 0], t0, 1e-6)
+    order = np.argsort(t, kind="stable")
+    keep = order[increasing(t[order])]
+    late = np.zeros(t.size, dtype=bool)
+    late[1:] = t[1:] < np.maximum.accumulate(t)[:-1]
+    return t[keep], arr[keep, 1:], late[keep]
+
+
+def _reordered(kind: str, moved: np.ndarray, notes: list):
+    """`moved` as a Stream's suspect samples (None when none moved); `build_flight_log` notes them as a
+    ``reordered`` repair."""
+    return moved if moved.any() else None
+
+
+def _attitude(rows, t0, notes):
+    kind = next((k for k in ATTITUDE_SOURCES if _has(rows, k)), None)
+    if kind is None:
+        return None
+    picked = rows[kind]
+    if kind == "XKF1":
+        picked = picked[picked[:, 4] == 0]  # core 0
+        if not len(picked):
+            return None
+    t, a, moved = _table(picked, t0)
+    rad = np.radians(a)
+    if kind != "ATT":
+        what = {"XKF1": "the EKF3 estimate (core 0)", "NKF1": "the EKF2 estimate", "AHR2": "the secondary AHRS"}
+        notes.append(f"attitude from {kind}, {what[kind]}: ATT is not logged (no attitude setpoints)")
+    return Stream(kind, t, {"phi": continuous_angle(rad[:, 0]), "theta": rad[:, 1],
+                            "psi": continuous_angle(rad[:, 2])}, suspect=_reordered(kind, moved, notes))
+
+
+def _setpoint(rows, t0):
+    if rows is None or not len(rows):
+        return None
+    t, a, moved = _table(rows, t0)
+    rad = np.radians(a)
+    return Stream("ATT", t, {"phi_ref": continuous_angle(rad[:, 3]), "theta_ref": rad[:, 4],
+                             "psi_ref": continuous_angle(rad[:, 5])})
+
+
+def _rates(rows, t0, notes):
+    if _has(rows, "RATE"):
+        t, a, moved = _table(rows["RATE"], t0)
+        rad = np.radians(a)
+        return Stream("RATE", t, {"p": rad[:, 0], "q": rad[:, 1], "r": rad[:, 2]},
+                      suspect=_reordered("RATE", moved, notes))
+    imu = rows["IMU"][rows["IMU"][:, 4] == 0] if _has(rows, "IMU") else []  # instance 0
+    if not len(imu):
+        return None
+    notes.append("body rates from IMU (raw gyro): RATE is not logged")
+    t, a, moved = _table(imu, t0)
+    return Stream("IMU", t, {"p": a[:, 0], "q": a[:, 1], "r": a[:, 2]},
+                  suspect=_reordered("IMU", moved, notes))
+
+
+def _pwm_range(params, pwm_range):
+    if pwm_range is not None:
+        return float(pwm_range[0]), float(pwm_range[1]), "given"
+    lo, hi = params.get("MOT_PWM_MIN", 0.0), params.get("MOT_PWM_MAX", 0.0)
+    if lo > 0 and hi > lo:
+        return lo, hi, "MOT_PWM_MIN/MAX"
+    lo, hi = params.get("RC3_MIN", 0.0), params.get("RC3_MAX", 0.0)
+    if lo > 0 and hi > lo:
+        return lo, hi, "RC3_MIN/MAX (MOT_PWM_MIN/MAX are 0)"
+    return DEFAULT_PWM_RANGE[0], DEFAULT_PWM_RANGE[1], "default"
+
+
+def _motor_channels(params, n_motors):
+    """1-based RCOU channel of each motor, from SERVOn_FUNCTION when all motors are assigned, else m."""
+    by_motor = {}
+    for key, value in params.items():
+        if key.startswith("SERVO") and key.endswith("_FUNCTION") and key[5:-9].isdigit():
+            motor = int(value) - MOTOR_FUNCTION_BASE
+            if 1 <= motor <= n_motors:
+                by_motor.setdefault(motor, int(key[5:-9]))
+    if len(by_motor) == n_motors:
+        return [by_motor[m] for m in range(1, n_motors + 1)]
+    return list(range(1, n_motors + 1))
+
+
+def _motors(rows, t0, params, n_motors, lo, hi, notes):
+    if rows is None or not len(rows):
+        return None
+    channels = _motor_channels(params, n_motors)
+    if max(channels) > 14:
+        raise QuadfddError(f"RCOU logs 14 channels but motor outputs are mapped to channel {max(channels)}")
+    t, a, moved = _table(rows, t0)
+    return Stream("RCOU", t, {f"u{m + 1}": pwm_to_unit(a[:, c - 1], lo, hi) for m, c in enumerate(channels)},
+                  suspect=_reordered("RCOU", moved, notes))
+
+
+#: DataFlash type letters of plain integers (no multiplier)
+INTEGER_TYPES = "bBhHiIqQ"
+
+
+def _battery(rows, t0, notes, field_types):
+    kind = "BAT"
+    picked = rows["BAT"][rows["BAT"][:, 2] == 0] if _has(rows, "BAT") else []  # instance 0
+    scale = 1.0
+    if not len(picked) and _has(rows, "CURR"):
+        kind, picked = "CURR", rows["CURR"]
+        centi = field_types.get("CURR", {}).get("Volt", "f") in INTEGER_TYPES
+        scale = 0.01 if centi else 1.0
+        notes.append("battery voltage from CURR (ArduCopter 3.4 and earlier): BAT is not logged"
+                     + ("; its Volt is an integer of centivolts" if centi else ""))
+    if not len(picked):
+        return None
+    t, a, moved = _table(picked, t0)
+    volts = a[:, 0] * scale
+    volts[volts <= 0.5] = np.nan
+    return Stream(kind, t, {"battery_v": volts}, suspect=_reordered(kind, moved, notes))
+
+
+def _esc(rows, t0, n_motors):
+    if rows is None or not len(rows):
+        return None
+    by_instance = defaultdict(list)
+    for r in rows:
+        by_instance[int(r[2])].append(r[:2])
+    if not all(i in by_instance for i in range(n_motors)):
+        return None
+    # ESC instances report at their own times: put them on the clock of instance 0
+    t_ref, _, _ = _table(by_instance[0], t0)
+    omega = {}
+    for i in range(n_motors):
+        t, a, moved = _table(by_instance[i], t0)
+        omega[f"Omega{i + 1}"] = np.interp(t_ref, t, np.abs(a[:, 0]) * RPM_TO_RAD_S)
+    return Stream("ESC", t_ref, omega)
+
+
+def _armed(rows, t0):
+    times, states = [], []
+    for r in rows.get("EV", ()):
+        if r[1] in (EV_ARMED, EV_DISARMED):
+            times.append(r[0])
+            states.append(r[1] == EV_ARMED)
+    for r in rows.get("ARM", ()):
+        times.append(r[0])
+        states.append(bool(r[1]))
+    if not times:
+        return None
+    source = "EV/ARM" if _has(rows, "ARM") else "EV"
+    return event_stream(source, "armed", seconds_since(times, t0, 1e-6), states)
+
+
+def _events(rows, t0, name, meaning):
+    picked = [(r[0], meaning[int(r[1])]) for r in (rows if rows is not None else ()) if np.isfinite(r[1])
+              and int(r[1]) in meaning]
+    if not picked:
+        return None
+    times, states = zip(*picked)
+    return event_stream("EV", name, seconds_since(times, t0, 1e-6), states)

@@ -1,0 +1,448 @@
+"""A live MAVLink stream -> canonical samples, one per ATTITUDE message of one vehicle.
+
+Messages used (common dialect):
+
+- ``ATTITUDE`` roll, pitch, yaw (rad) and rollspeed, pitchspeed, yawspeed (rad/s, body rates);
+- ``SERVO_OUTPUT_RAW`` (port 0) servo{i}_raw (PWM µs) -> normalised command of motor i over `pwm_range`
+  (default 1000..2000 µs);
+- ``SYS_STATUS`` voltage_battery (mV) or ``BATTERY_STATUS`` (id 0) the sum of its cell voltages (mV);
+- ``HEARTBEAT`` from the autopilot: armed = base_mode & MAV_MODE_FLAG_SAFETY_ARMED;
+- ``EXTENDED_SYS_STATE`` landed_state (1 = on ground) and, for up to four motors, ArduPilot's
+  ``ESC_TELEMETRY_1_TO_4`` rpm, when sent;
+- ``ATTITUDE_TARGET`` q (w, x, y, z) -> the attitude setpoint ``psi_ref theta_ref phi_ref`` (ZYX Euler
+  angles, yaw and roll on the same turn as the measured angle), when sent.
+
+Each sample is a dict with the columns of a `FlightLog` frame: ``t`` (s on the autopilot's clock: the
+ATTITUDE's time_boot_ms, not the arrival time), ``psi theta phi`` and the body rates ``r q p``, ``V1..Vn``
+(command × battery voltage), ``Omega1..Omegan`` (ESC telemetry, else the first-order `MotorLag` stepped
+sample by sample), ``battery_v``, ``armed`` and ``landed`` (None until a message has told), and the
+setpoints while a recent ATTITUDE_TARGET is held (see `SampleAssembler`). A sample is emitted only once
+the motor outputs and the battery voltage are known.
+
+What a real link does to the stream is measured, not hidden (`Link`, `SampleAssembler`, and
+`SampleStream.summary`):
+
+- one vehicle: the first autopilot heard (a HEARTBEAT from component 1 whose autopilot is not
+  MAV_AUTOPILOT_INVALID) or the system id given; other systems, the vehicle's other components (a gimbal
+  sending ATTITUDE) and everything before that HEARTBEAT are ignored and counted;
+- packets that fail their CRC or framing (``undecodable``) and valid packets of unknown message ids
+  (``unknown``) are counted; so are the vehicle's packets missing from its sequence numbers (``lost``,
+  which includes its packets that failed their CRC) and those received twice (``duplicates``: a number
+  not ahead of the last one, with the same bytes, within the last 255 packets; dropped);
+- a time-stamped message (ATTITUDE, ATTITUDE_TARGET, SERVO_OUTPUT_RAW) older than, or as old as, the last
+  one of its kind is dropped (``out_of_order``), so samples are in the autopilot's time order; two
+  ATTITUDE in a row more than `CLOCK_RESET_MS` behind are a restarted clock (a reboot,
+  ``clock_restarts``): the time goes on from the last sample's; a time_boot_ms that wraps past 2**32 ms
+  (``clock_wraps``) goes on too;
+- a message whose values are not finite (NaN or inf angles, rates, setpoint) is dropped
+  (``non_finite``): it would otherwise poison the yaw and roll unwrapping of every later sample;
+- the sample rate is the median of the last `RATE_WINDOW` intervals between ATTITUDE time stamps
+  (`SampleAssembler.rate_hz`), robust to jitter and lost packets;
+- a sample whose motor outputs, battery voltage, setpoint or ESC telemetry were last received longer ago
+  than `LOST_PERIODS` times that message's own interval (the median of its last intervals, on the
+  autopilot's clock: an update the link lost) holds a value that was not measured for it: it is marked
+  ``repaired`` (``stale``), as an offline reader marks the rows it interpolates across a lossy stream's
+  missing packets, and is not scored.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter, deque
+
+import numpy as np
+
+from quadfdd.core.errors import QuadfddError, require
+from quadfdd.logs.conversions import RPM_TO_RAD_S, nearest_turn, pwm_to_unit, quaternion_to_euler
+from quadfdd.mavlink.link import Link
+from quadfdd.mavlink.receive import SampleStream
+from quadfdd.mavlink.systems import heartbeat_is_autopilot
+from quadfdd.mavlink.vehicles import Vehicles
+from quadfdd.vehicle.frames import mav_type_kind
+from quadfdd.vehicle.motor import MotorLag
+
+MESSAGES = ["ATTITUDE", "SERVO_OUTPUT_RAW", "SYS_STATUS", "BATTERY_STATUS", "HEARTBEAT",
+            "EXTENDED_SYS_STATE", "ESC_TELEMETRY_1_TO_4", "ATTITUDE_TARGET"]
+DEFAULT_PWM_RANGE = (1000.0, 2000.0)
+MAV_MODE_FLAG_SAFETY_ARMED = 128
+MAV_AUTOPILOT_ARDUPILOTMEGA = 3
+MAV_LANDED_STATE_ON_GROUND = 1
+UINT16_MAX = 65535
+MAX_SERVO_CHANNELS = 16
+#: intervals between ATTITUDE time stamps whose median is the stream's rate, and how many it needs
+RATE_WINDOW, RATE_MIN_INTERVALS = 64, 16
+#: a setpoint is held this long (s, autopilot time) for the samples after it (setpoints at 5 Hz, some lost)
+SETPOINT_HOLD_S = 1.0
+#: a model that needs setpoints waits this long (s of complete samples) for the first one
+SETPOINT_WAIT_S = 10.0
+UINT32 = 1 << 32
+#: ATTITUDE time stamps this far (ms) behind the last one, twice in a row, are a restarted autopilot clock
+CLOCK_RESET_MS = 1000
+#: the roles whose age a sample is checked for (a value held past its stream's gap rule is repaired)
+AGED_ROLES = ("motors", "battery", "setpoint", "esc")
+#: a message whose last update is this many of its usual intervals old has lost one (the live monitor
+#: bridges a step of ATTITUDE this long the same way); between 1 (jitter) and 2 (a second loss)
+LOST_PERIODS = 1.5
+
+
+def decode(msg, *, n_motors: int = 4, pwm_range=None) -> dict[str, dict]:
+    """Canonical values one MAVLink message carries, by role (see `quadfdd.logs.raw`); {} for none."""
+    kind = msg.get_type()
+    if kind == "ATTITUDE":
+        return {"attitude": {"psi": msg.yaw, "theta": msg.pitch, "phi": msg.roll},
+                "rates": {"r": msg.yawspeed, "q": msg.pitchspeed, "p": msg.rollspeed}}
+    if kind == "SERVO_OUTPUT_RAW" and getattr(msg, "port", 0) == 0:
+        lo, hi = pwm_range or DEFAULT_PWM_RANGE
+        return {"motors": {f"u{i}": float(pwm_to_unit(getattr(msg, f"servo{i}_raw", 0) or 0, lo, hi))
+                           for i in range(1, n_motors + 1)}}
+    if kind == "SYS_STATUS" and msg.voltage_battery not in (0, UINT16_MAX):
+        return {"battery": {"battery_v": msg.voltage_battery / 1000.0}}
+    if kind == "BATTERY_STATUS" and msg.id == 0:
+        cells = [v for v in msg.voltages if v != UINT16_MAX]
+        if cells and sum(cells) > 0:
+            return {"battery": {"battery_v": sum(cells) / 1000.0}}
+    if kind == "HEARTBEAT" and heartbeat_is_autopilot(msg.type, msg.autopilot):
+        return {"armed": {"armed": bool(msg.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)}}
+    if kind == "EXTENDED_SYS_STATE" and msg.landed_state:
+        return {"landed": {"landed": msg.landed_state == MAV_LANDED_STATE_ON_GROUND}}
+    if kind == "ATTITUDE_TARGET" and any(msg.q):
+        psi, theta, phi = (float(a[0]) for a in quaternion_to_euler(np.asarray([msg.q], dtype=float)))
+        return {"setpoint": {"psi_ref": psi, "theta_ref": theta, "phi_ref": phi}}
+    if kind == "ESC_TELEMETRY_1_TO_4" and n_motors <= 4:
+        return {"esc": {f"Omega{i + 1}": abs(msg.rpm[i]) * RPM_TO_RAD_S for i in range(n_motors)}}
+    return {}
+
+
+def check_motor_count(n_motors: int) -> None:
+    """SERVO_OUTPUT_RAW carries 16 channels at most."""
+    if not 1 <= n_motors <= MAX_SERVO_CHANNELS:
+        raise QuadfddError(f"a MAVLink stream carries 1..{MAX_SERVO_CHANNELS} motor outputs, not {n_motors}")
+
+
+class SampleAssembler:
+    """Assembles canonical samples from one vehicle's MAVLink messages, keeping the latest value of each
+    role.
+
+    Time-stamped messages older than the last of their kind are dropped; the attitude setpoint of the
+    last ATTITUDE_TARGET is used for the samples within `setpoint_hold_s` after it (autopilot time).
+
+    Parameters
+    ----------
+    n_motors : int
+    pwm_range : (float, float) or None
+        PWM µs mapped to commands 0 and 1; default 1000..2000.
+    motor_model : MotorLag or None
+        Estimates rotor speeds when no ESC telemetry arrives; default `MotorLag()`.
+    battery_voltage : float or None
+        Assumed battery voltage (V) while the stream reports none.
+    needs_setpoint : bool
+        Withhold the samples without a held setpoint (a model scoring angle − setpoint needs it);
+        raise a QuadfddError when no ATTITUDE_TARGET has arrived `setpoint_wait_s` after the first
+        otherwise complete sample.
+    setpoint_hold_s, setpoint_wait_s : float
+
+    Attributes
+    ----------
+    counts : collections.Counter
+        ``non_finite``, ``out_of_order``, ``clock_restarts``, ``clock_wraps``, ``stale`` (samples holding a value
+        the link lost: marked repaired), ``incomplete`` (ATTITUDE before the motor outputs and the
+        battery voltage were known), ``no_setpoint_yet``, ``stale_setpoint`` (samples withheld while
+        waiting for a setpoint), ``samples``.
+    received : collections.Counter
+        Messages used, by type.
+    """
+
+    def __init__(self, n_motors: int = 4, pwm_range=None, motor_model=None, battery_voltage=None, *,
+                 needs_setpoint: bool = False, setpoint_hold_s: float = SETPOINT_HOLD_S,
+                 setpoint_wait_s: float = SETPOINT_WAIT_S):
+        check_motor_count(n_motors)
+        self.n_motors = n_motors
+        self.pwm_range = pwm_range
+        self.motor_model = motor_model or MotorLag()
+        self.battery_voltage = battery_voltage
+        self.needs_setpoint = needs_setpoint
+        self.setpoint_hold_s = setpoint_hold_s
+        self.setpoint_wait_s = setpoint_wait_s
+        self.latest: dict[str, dict] = {}
+        self.counts, self.received = Counter(), Counter()
+        self._stamps: dict[str, int] = {}  # the last time stamp of each time-stamped message type
+        self._setpoint_ms = None  # autopilot time of the held setpoint
+        self._first_complete_ms = None
+        self._intervals: deque = deque(maxlen=RATE_WINDOW)
+        self._offset_ms = 0  # added to the autopilot's clock after it restarted, so that time goes on
+        self._behind = 0  # ATTITUDE messages in a row far behind the last one
+        self._last = None  # (t, psi, phi, omegas, volts) of the previous sample
+        self._attitude_ms = None  # the last ATTITUDE's time (ms, the restarted clock's offset added)
+        self._ages = {role: _Age() for role in AGED_ROLES}
+
+    @property
+    def n_skipped(self) -> int:
+        """Messages dropped for non-finite values."""
+        return self.counts["non_finite"]
+
+    @property
+    def rate_hz(self) -> float | None:
+        """The median rate of the last ATTITUDE messages (their own time stamps); None before
+        `RATE_MIN_INTERVALS` intervals."""
+        if len(self._intervals) < RATE_MIN_INTERVALS:
+            return None
+        median = float(np.median(self._intervals))
+        return 1000.0 / median if median > 0 else None
+
+    def add(self, msg) -> dict | None:
+        """Take one message; return a sample when it is an ATTITUDE and the sample is complete."""
+        decoded = decode(msg, n_motors=self.n_motors, pwm_range=self.pwm_range)
+        if not decoded:
+            return None
+        if not all(math.isfinite(v) for values in decoded.values() for v in values.values()):
+            self.counts["non_finite"] += 1
+            return None
+        kind = msg.get_type()
+        if not self._in_order(kind, msg):
+            self.counts["out_of_order"] += 1
+            return None
+        if kind == "HEARTBEAT" and not self.received[kind]:
+            self._check_vehicle(msg)
+        self.received[kind] += 1
+        if "setpoint" in decoded:
+            self._setpoint_ms = msg.time_boot_ms or self._stamps.get("ATTITUDE", 0)
+        for role, values in decoded.items():
+            if role not in ("attitude", "rates"):
+                self.latest[role] = values
+            if role in self._ages:
+                self._ages[role].update(self._attitude_ms)
+        if "attitude" not in decoded:
+            return None
+        ms = msg.time_boot_ms
+        self._attitude_ms = ms + self._offset_ms
+        battery = self.latest.get("battery", {}).get("battery_v", self.battery_voltage)
+        if "motors" not in self.latest or battery is None:
+            self.counts["incomplete"] += 1
+            return None
+        sample = self._sample((ms + self._offset_ms) / 1000.0, decoded, battery)
+        sample["repaired"] = any(self._ages[role].stale(self._attitude_ms) for role in AGED_ROLES if role in self.latest)
+        self.counts["stale"] += sample["repaired"]
+        setpoint = self._held_setpoint(ms)
+        if setpoint is not None:
+            sample.update({"psi_ref": float(nearest_turn(setpoint["psi_ref"], sample["psi"])),
+                           "theta_ref": setpoint["theta_ref"],
+                           "phi_ref": float(nearest_turn(setpoint["phi_ref"], sample["phi"]))})
+        elif self.needs_setpoint:
+            return self._withheld(ms)
+        self.counts["samples"] += 1
+        return sample
+
+    def _check_vehicle(self, msg) -> None:
+        """Refuse, in one line, a vehicle that is not a multirotor of the model's motor count (its first
+        autopilot HEARTBEAT's type: `quadfdd.vehicle.frames.mav_type_kind`)."""
+        vehicle = mav_type_kind(msg.type, "HEARTBEAT type", ardupilot_order=msg.autopilot == MAV_AUTOPILOT_ARDUPILOTMEGA)
+        if vehicle.kind not in (None, "multirotor"):
+            raise QuadfddError(f"the stream's vehicle is not scored: {vehicle.refusal}")
+        if vehicle.n_motors is not None and vehicle.n_motors != self.n_motors:
+            raise QuadfddError(f"the stream's vehicle has {vehicle.n_motors} motors ({vehicle.evidence}) but the model "
+                               f"{self.n_motors}: score it with a model of a vehicle like it")
+
+    def _in_order(self, kind, msg) -> bool:
+        """False for a time-stamped message not newer than the last of its type (a stamp of 0 is not a
+        time, but an ATTITUDE's, which passes 0 when it wraps); keeps the ATTITUDE intervals for the rate."""
+        stamp = {"ATTITUDE": "time_boot_ms", "ATTITUDE_TARGET": "time_boot_ms",
+                 "SERVO_OUTPUT_RAW": "time_usec"}.get(kind)
+        if stamp is None or (not getattr(msg, stamp) and kind != "ATTITUDE"):
+            return True
+        now, last = getattr(msg, stamp), self._stamps.get(kind)
+        if last is not None:
+            ahead = (now - last) % UINT32  # time_usec (uint32) wraps after 71 minutes
+            if kind == "ATTITUDE" and ahead >= UINT32 // 2 and last - now > CLOCK_RESET_MS:
+                self._behind += 1
+                if self._behind == 2:  # not one late packet: the autopilot's clock started again
+                    self._restart_clock(now, last)
+                    return True
+            elif kind == "ATTITUDE":
+                self._behind = 0
+            if ahead == 0 or ahead >= UINT32 // 2:
+                return False
+            if kind == "ATTITUDE":
+                self._intervals.append(ahead)
+                if now < last:  # time_boot_ms (uint32 ms) wrapped: the time goes on past 2**32 ms
+                    self._offset_ms += UINT32
+                    self.counts["clock_wraps"] += 1
+        self._stamps[kind] = now
+        return True
+
+    def _restart_clock(self, now, last):
+        """Go on from a restarted autopilot clock (a reboot): its time continues one sample period after
+        the last sample's; the other time stamps and the held setpoint are of the old clock."""
+        period = float(np.median(self._intervals)) if self._intervals else 0.0
+        self._offset_ms += last - now + period
+        self._stamps = {"ATTITUDE": now}
+        self._setpoint_ms = None
+        self.latest.pop("setpoint", None)
+        self._behind = 0
+        self.counts["clock_restarts"] += 1
+
+    def _held_setpoint(self, ms):
+        if "setpoint" not in self.latest or self._setpoint_ms is None:
+            return None
+        age = (ms - self._setpoint_ms) % UINT32  # across a wrap of time_boot_ms too
+        return self.latest["setpoint"] if age <= 1000.0 * self.setpoint_hold_s else None
+
+    def _withheld(self, ms):
+        if "setpoint" in self.latest:
+            self.counts["stale_setpoint"] += 1
+            return None
+        self.counts["no_setpoint_yet"] += 1
+        if self._first_complete_ms is None:
+            self._first_complete_ms = ms
+        elif ms - self._first_complete_ms > 1000.0 * self.setpoint_wait_s:
+            raise QuadfddError(
+                f"the stream sends no attitude setpoint: no ATTITUDE_TARGET in {self.setpoint_wait_s:g} s of "
+                f"otherwise complete samples ({self.counts['no_setpoint_yet']}), and the model scores the angle "
+                "error (angle − setpoint); have the autopilot send ATTITUDE_TARGET or fit a model with --angles raw")
+        return None
+
+    def _sample(self, t, decoded, battery) -> dict:
+        att = dict(decoded["attitude"])
+        if self._last is not None:  # keep yaw and roll continuous through ±180°
+            att["psi"] = float(nearest_turn(att["psi"], self._last[1]))
+            att["phi"] = float(nearest_turn(att["phi"], self._last[2]))
+        volts = [self.latest["motors"][f"u{i}"] * battery for i in range(1, self.n_motors + 1)]
+        omega = self._rotor_speeds(t, volts)
+        sample = {"t": t, **att, **decoded["rates"]}
+        sample.update({f"V{i + 1}": v for i, v in enumerate(volts)})
+        sample.update({f"Omega{i + 1}": w for i, w in enumerate(omega)})
+        sample.update({"battery_v": battery, "armed": self.latest.get("armed", {}).get("armed"),
+                       "landed": self.latest.get("landed", {}).get("landed")})
+        self._last = (t, att["psi"], att["phi"], omega, volts)  # also for a withheld sample: the motor
+        return sample  # lag and the unwrapping follow every ATTITUDE
+
+    def missing(self) -> list[str]:
+        """What a complete sample needs and never arrived (named for the user)."""
+        out = []
+        if not self.received["ATTITUDE"]:
+            out.append("ATTITUDE")
+        if "motors" not in self.latest:
+            out.append("SERVO_OUTPUT_RAW (port 0: the motor outputs)")
+        if "battery" not in self.latest and self.battery_voltage is None:
+            out.append("a battery voltage (SYS_STATUS or BATTERY_STATUS; or give --battery-voltage)")
+        if self.needs_setpoint and "setpoint" not in self.latest:
+            out.append("ATTITUDE_TARGET (the attitude setpoint the model needs)")
+        return out
+
+    @property
+    def estimated(self) -> list[str]:
+        """Columns computed rather than measured (rotor speeds without ESC telemetry)."""
+        return [] if "esc" in self.latest else [f"Omega{i}" for i in range(1, self.n_motors + 1)]
+
+    def _rotor_speeds(self, t: float, volts: list[float]) -> list[float]:
+        if "esc" in self.latest:
+            return [self.latest["esc"][f"Omega{i}"] for i in range(1, self.n_motors + 1)]
+        if self._last is None:
+            return [float(w) for w in self.motor_model.steady_speed(volts)]
+        # the previous sample's voltages were held until now (zero-order hold, as MotorLag.simulate)
+        t_prev, _, _, omega_prev, volts_prev = self._last
+        dt = max(t - t_prev, 0.0)
+        return [float(self.motor_model.step(w, v, dt)) for w, v in zip(omega_prev, volts_prev)]
+
+
+class _Age:
+    """When one role was last received, on the autopilot's clock (the last ATTITUDE's time), and its
+    usual interval (median of its last intervals, recomputed every `RATE_MIN_INTERVALS` of them)."""
+
+    def __init__(self):
+        self.last = None
+        self.intervals: deque = deque(maxlen=RATE_WINDOW)
+        self.median = None
+        self.fresh = False  # received since the last ATTITUDE
+        self._new = 0
+
+    def update(self, now_ms) -> None:
+        self.fresh = True
+        if now_ms is None:
+            return
+        if self.last is not None and now_ms > self.last:  # several in one ATTITUDE interval: one update
+            self.intervals.append(now_ms - self.last)
+            self._new += 1
+            if self._new >= RATE_MIN_INTERVALS or self.median is None and len(self.intervals) >= RATE_MIN_INTERVALS:
+                self.median, self._new = float(np.median(self.intervals)), 0
+        if self.last is None or now_ms > self.last:
+            self.last = now_ms
+
+    def stale(self, now_ms) -> bool:
+        """Whether the value held by the ATTITUDE at `now_ms` is older than `LOST_PERIODS` of its intervals
+        (a value received since the previous ATTITUDE is never: a gap of ATTITUDE is not its own)."""
+        fresh, self.fresh = self.fresh, False
+        if fresh or self.median is None or self.last is None or now_ms is None:
+            return False
+        return now_ms - self.last > LOST_PERIODS * self.median
+
+
+def mavlink_samples(url: str = "udpin:127.0.0.1:14550", *, timeout: float = 5.0, first_timeout=None,
+                    max_samples=None,
+                    n_motors: int = 4, pwm_range=None, motor_model=None, battery_voltage=None, system=None,
+                    needs_setpoint: bool = False, setpoint_wait_s: float = SETPOINT_WAIT_S, vehicles=None):
+    """Canonical samples of one vehicle from a live MAVLink stream, as they arrive.
+
+    The connection is opened (the UDP port bound) when this function is called; the returned
+    `SampleStream` then yields one dict per ATTITUDE message (see the module docstring).
+
+    Parameters
+    ----------
+    url : str
+        A pymavlink connection string: ``udpin:HOST:PORT`` listens, ``udpout:``, ``tcp:``, a serial
+        device...; or a MAVLink telemetry log (.tlog), read as the stream it recorded, to its end.
+    timeout : float
+        Stop when no message has arrived for this long (s) of waiting.
+    first_timeout : float or None
+        The wait for the first message (s); default `timeout`.
+    max_samples : int or None
+        Stop after this many samples.
+    system : int or None
+        The vehicle's system id; default the first autopilot heard.
+    needs_setpoint, setpoint_wait_s
+        See `SampleAssembler`.
+    vehicles : collection of int, or "all", optional
+        Several vehicles (`mavlink_vehicles.Vehicles`): the stream yields (system, sample).
+
+    Raises
+    ------
+    QuadfddError
+        The connection cannot be opened, or (while iterating) no message at all arrived in `timeout` s,
+        or no setpoint arrived for a model that needs one.
+    """
+    mavutil = require("pymavlink.mavutil", "logs")
+    for name, value in (("timeout", timeout), ("first_timeout", first_timeout)):
+        if not (isinstance(value, (int, float)) and value > 0) and (value is not None or name == "timeout"):
+            raise QuadfddError(f"{name} must be a positive number of seconds, got {value!r}")
+    link = Link(system)
+    assembler = SampleAssembler(n_motors, pwm_range, motor_model, battery_voltage, needs_setpoint=needs_setpoint,
+                                setpoint_wait_s=setpoint_wait_s)
+    if vehicles is not None:  # one router stands for the link and the assembler of every vehicle
+        link = assembler = Vehicles(vehicles, assembler)
+    recorded = recorded_stream(url)
+    try:
+        conn = mavutil.mavlogfile(str(url)) if recorded else mavutil.mavlink_connection(url)
+    except Exception as exc:  # pymavlink raises socket, serial and value errors alike
+        raise QuadfddError(f"cannot open the MAVLink connection {url!r}: {exc}") from None
+    stream = SampleStream(conn, url, assembler, timeout, max_samples, link, recorded=recorded, wanted=MESSAGES)
+    stream.first_timeout = timeout if first_timeout is None else first_timeout
+    return stream
+
+
+def recorded_stream(url) -> bool:
+    """True when `url` names an existing file: it must be a MAVLink telemetry log (.tlog), read as the
+    stream it recorded (pymavlink would read other files as other formats, or run them)."""
+    from pathlib import Path
+
+    path = Path(url)
+    try:
+        if not path.is_file():
+            return False
+        with open(path, "rb") as fh:
+            head = fh.read(16)
+    except OSError:
+        return False
+    if path.suffix.lower() != ".tlog" or len(head) <= 8 or head[8] not in (0xFE, 0xFD):
+        raise QuadfddError(f"{path.name} is a file but not a MAVLink telemetry log (.tlog); a stream is a "
+                           "connection (udpin:HOST:PORT, tcp:HOST:PORT, a serial device) or a .tlog; to stream a "
+                           "ULog or DataFlash log, use 'quadfdd replay LOG udpout:HOST:PORT'")
+    return True

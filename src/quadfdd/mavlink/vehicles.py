@@ -1,0 +1,107 @@
+"""Several vehicles of one MAVLink link: each system id with its own `Link` and `SampleAssembler`.
+
+`Vehicles` stands where a stream of one vehicle has its `Link` and its `SampleAssembler`: the stream's
+receiving loop asks it to `admit` each message and to `add` the admitted ones, and it routes each by
+its sender's system id to that vehicle's pair, so that every vehicle is followed exactly as it would be
+alone on the link (its sequence numbers, its autopilot component, its clock, its motor lag). `add`
+returns ``(system, sample)``. The vehicles are the system ids given, or with ``"all"`` every system
+whose HEARTBEAT is an autopilot's, from that HEARTBEAT on. Packets of other systems, undecodable
+bytes (no sender can be trusted) and, with ``"all"``, packets of a system before its autopilot's
+HEARTBEAT are counted here.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections import Counter
+
+from quadfdd.core.errors import QuadfddError
+from quadfdd.mavlink.link import Link
+from quadfdd.mavlink.systems import heartbeat_is_autopilot
+
+
+class Vehicles:
+    """The vehicles of one link, each with its own `Link` and `SampleAssembler`.
+
+    Parameters
+    ----------
+    systems : collection of int, or "all"
+        The vehicles' system ids; ``"all"``: every system whose autopilot sends a HEARTBEAT.
+    assembler : SampleAssembler
+        What a vehicle's assembler starts as: each vehicle has its own copy.
+
+    Attributes
+    ----------
+    links, assemblers : dict int -> Link, SampleAssembler
+        Per vehicle, in the order they were first heard (given systems: the order given).
+    counts : collections.Counter
+        ``undecodable`` packets, ``before_vehicle`` (a system's packets before its autopilot's HEARTBEAT).
+    other_systems : collections.Counter
+        Packets of systems not watched, by system id.
+    """
+
+    def __init__(self, systems, assembler):
+        if systems != "all":
+            systems = list(dict.fromkeys(systems))
+            bad = [s for s in systems if not (isinstance(s, int) and 1 <= s <= 255)]
+            if bad or not systems:
+                raise QuadfddError(f"MAVLink system ids are 1..255: {bad or 'none given'}")
+        self.wanted = None if systems == "all" else set(systems)
+        self.prototype = assembler
+        self.links: dict[int, Link] = {}
+        self.assemblers: dict = {}
+        self.counts = Counter()
+        self.other_systems = Counter()
+        self._current = None
+        for system in systems if systems != "all" else ():
+            self._watch(system)
+
+    def _watch(self, system: int) -> None:
+        self.links[system] = Link(system)
+        self.assemblers[system] = copy.deepcopy(self.prototype)
+
+    @property
+    def system(self):
+        """The vehicle of the last admitted message (None before one)."""
+        return self._current
+
+    def admit(self, msg, *args) -> bool:
+        """True when `msg` is a new packet of a watched vehicle's autopilot (`Link.admit` of its system;
+        `args` are passed on)."""
+        self._current = None
+        if msg.get_type() == "BAD_DATA":
+            self.counts["undecodable"] += 1
+            return False
+        system = msg.get_srcSystem()
+        if system not in self.links:
+            if self.wanted is not None:
+                self.other_systems[system] += 1
+                return False
+            if msg.get_type() != "HEARTBEAT" or not heartbeat_is_autopilot(msg.type, msg.autopilot):
+                self.counts["before_vehicle"] += 1
+                return False
+            self._watch(system)
+        if not self.links[system].admit(msg, *args):
+            return False
+        self._current = system
+        return True
+
+    def add(self, msg):
+        """``(system, sample)`` when the admitted `msg` completes a sample of its vehicle, else None."""
+        sample = self.assemblers[self._current].add(msg)
+        return None if sample is None else (self._current, sample)
+
+    def summary(self) -> dict:
+        """What the link carried besides the vehicles (JSON-able counts)."""
+        return {"vehicles": list(self.links), "undecodable": self.counts["undecodable"],
+                "before_vehicle": self.counts["before_vehicle"],
+                "other_systems": {str(k): v for k, v in sorted(self.other_systems.items())}}
+
+
+def vehicle_stream(stream, system: int):
+    """The stream `stream` (of `Vehicles`) as seen by one vehicle: its `summary`, `missing`, `rate_hz`
+    and what is sent to it are that vehicle's (the connection is shared)."""
+    vehicles = stream.link
+    view = copy.copy(stream)
+    view.link, view.assembler = vehicles.links[system], vehicles.assemblers[system]
+    return view
