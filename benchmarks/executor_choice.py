@@ -4,7 +4,7 @@
 
 Each line is one small evaluation (one seed, `healthy + k` units of 2 runs, every method) timed
 serially and on a fresh pool, with their ratio; then the pieces of the cost model behind
-`quadfdd.runs.montecarlo.MIN_POOL_UNITS`: the per-seed fit (every worker repeats it), one unit,
+`quadfdd.runs.montecarlo.MIN_POOL_UNITS_PER_SEED`: the per-seed fit (every worker repeats it), one unit,
 and the start of a pool (spawn + import). Prints, asserts nothing.
 """
 
