@@ -264,13 +264,15 @@ def test_the_replay_command_over_udp(logs, model_path):
     assert st["system"] == 1 and st["packets"] > 0 and st["duplicates"] == 0
 
 
-def test_ctrl_c_ends_live_with_its_summary(logs, model_path):
-    """SIGINT while live listens (from its "listening on" line on): the summary, then exit 130."""
+@pytest.mark.parametrize("signame", ["SIGINT", "SIGTERM"])
+def test_a_stop_signal_ends_live_with_its_summary(logs, model_path, signame):
+    """SIGINT (Ctrl-C) or SIGTERM (a supervisor stopping the session) while live listens (from its
+    "listening on" line on): the summary, then one line and exit 130."""
     import signal
 
     proc, port, lines = start_live(model_path)
     try:
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(getattr(signal, signame))
         out, err = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
@@ -278,20 +280,4 @@ def test_ctrl_c_ends_live_with_its_summary(logs, model_path):
     assert proc.returncode == 130 and err.strip().splitlines()[-1] == "Error: interrupted", err
     summary = json.loads(out.strip().splitlines()[-1])
     assert summary["kind"] == "summary" and summary["samples"] == 0 and "never received" in summary["reason"]
-
-
-def test_sigterm_ends_live_with_its_summary(logs, model_path):
-    """SIGTERM (a supervisor stopping the session) as Ctrl-C: the summary, then one line and exit 130."""
-    import signal
-
-    proc, port, lines = start_live(model_path)
-    try:
-        proc.send_signal(signal.SIGTERM)
-        out, err = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 130 and err.strip().splitlines()[-1] == "Error: interrupted", err
-    summary = json.loads(out.strip().splitlines()[-1])
-    assert summary["kind"] == "summary" and summary["samples"] == 0
 
