@@ -48,12 +48,14 @@ def calm():
 
 @pytest.fixture(scope="module")
 def model(train):
-    return HybridModel(sweep=SWEEP).fit(train)
+    """The paper's terms (the lag terms and their held-out test: tests/test_lag_test.py)."""
+    return HybridModel(sweep=SWEEP, lag_terms=False).fit(train)
 
 
 @pytest.fixture(scope="module")
 def lag_model(train):
-    return HybridModel(sweep=SWEEP, lag_terms=True).fit(train)
+    """The default: the lag terms where the held-out test keeps them (it does on the stand), the residual term."""
+    return HybridModel(sweep=SWEEP).fit(train)
 
 
 def true_accelerations(frame):
@@ -161,6 +163,7 @@ def test_lag_terms_beat_the_prior_in_every_channel(lag_model, test_frame, calm):
     prior = rms(lag_model.predict_accelerations(test_frame, prior_only=True).to_numpy() - truth)
     hybrid = rms(lag_model.predict_accelerations(test_frame).to_numpy() - truth)
     assert np.all(hybrid < 0.05 * prior)
+    assert all(r["kept"] for r in lag_model.lag_test_.values()) and len(lag_model.terms_) == 9
     for frame, factor in ((test_frame, 1.0), (calm, 0.2)):
         free_prior = lag_model.simulate_free(frame, 1.0, prior_only=True, start="true").rms_error(frame)
         free_hybrid = lag_model.simulate_free(frame, 1.0, start="true").rms_error(frame)
@@ -172,7 +175,7 @@ def test_hybrid_free_run_of_yaw_beats_prior(model, calm):
     # started from the true state: the measured rates' noise (~0.017 rad/s RMS from the encoder
     # quantisation through the derivative filter, 4x the true rates) would swamp both models
     prior = model.simulate_free(calm, 1.0, prior_only=True, start="true").rms_error(calm)
-    hybrid = model.simulate_free(calm, 1.0, start="true").rms_error(calm)
+    hybrid = model.simulate_free(calm, 1.0, start="true", disturbance=False).rms_error(calm)
     assert hybrid["psi"] < 0.95 * prior["psi"]
     for a in ("theta", "phi"):
         assert hybrid[a] == pytest.approx(prior[a], rel=0.01)

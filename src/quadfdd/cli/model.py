@@ -10,17 +10,21 @@ from quadfdd.core import progress as show
 from quadfdd.core.jsonutil import dumps
 
 MAKE_DATASET = "quadfdd.plant.experiment:make_dataset"
+HYBRID = "quadfdd.model.hybrid.hybrid_model:HybridModel"
 
 
 @click.command("model")
 @click.option("--json", "as_json", is_flag=True, help="Print the table (and A_hybrid, B_hybrid) as JSON.")
-@click.option("--sweep", "sweep", type=click.IntRange(1, 30), default=Default("quadfdd.model.hybrid.hybrid_model:HybridModel", "sweep"),
+@click.option("--sweep", "sweep", type=click.IntRange(1, 30), default=Default(HYBRID, "sweep"),
               show_default=True, help="N: measure each term's nonlinearity on an N x N amplitude-frequency grid.")
 @click.option("--runs", type=click.IntRange(1, 200), default=Default(MAKE_DATASET, "healthy_runs"), show_default=True,
               help="Healthy training runs to simulate (3.08 s each at 500 Hz).")
 @click.option("--seed", type=int, default=Default(MAKE_DATASET, "seed"), show_default=True,
               help="Seed of the simulated training runs.")
-@click.option("--lag-terms", is_flag=True, help="Also model the aerodynamic torques' motor lag (not in the paper).")
+@click.option("--lag-terms", type=click.Choice(["auto", "on", "off"]),
+              default=Default(HYBRID, "lag_terms", cli=lambda v: {True: "on", False: "off"}.get(v, v)), show_default=True,
+              help="The aerodynamic torques' motor lag (not in the paper): auto keeps each channel's lag term when a "
+                   "held-out test on the training runs shows the lag; on / off force it.")
 @show.verbosity_options
 def model_command(as_json, sweep, runs, seed, lag_terms):
     """Fit the hybrid model on simulated healthy runs and print Table 3: each term, its nonlinearity
@@ -34,7 +38,7 @@ def model_command(as_json, sweep, runs, seed, lag_terms):
     train = make_dataset(runs, [], 0, samples=1541, seed=seed, log_rate=500.0)
     show.step(f"fitting the hybrid model: every term's nonlinearity over a {sweep} x {sweep} sweep (about half a "
               "minute)")
-    model = HybridModel(sweep=sweep, lag_terms=lag_terms).fit(train)
+    model = HybridModel(sweep=sweep, lag_terms={"on": True, "off": False}.get(lag_terms, lag_terms)).fit(train)
     rows = model.to_table()
     if as_json:
         click.echo(dumps("model", {"results": {
@@ -60,6 +64,8 @@ def model_command(as_json, sweep, runs, seed, lag_terms):
                f"the term (R2 >= {ANALYTIC_MIN_R2:g}); derivatives do not count.")
     for r in rows:
         click.echo(f"  {r['term']}: {r['analytic because']}")
+    for name, test in model.lag_test_.items():
+        click.echo(f"  {name}: {'kept' if test['kept'] else 'left out'}: {test['reason']}")
     click.echo(f"Degrees over a {sweep} x {sweep} closed-loop sweep; fit error = relative RMS error of the term "
                f"model on the {runs} training runs (targets from the {model.target_source_}).")
 

@@ -58,7 +58,10 @@ class HybridSecondaryVariables(ParamsMixin):
         """Fit the hybrid model (measure, select, fit every term) on healthy runs. Returns self."""
         self._validate_params()
         sweep = quick_sweep(self.params) if self.sweep is None else self.sweep
-        self.model_ = HybridModel(params=self.params, sweep=sweep).fit(healthy)
+        # the lag terms give no secondary variable (no column of the paper's) and the free runs' residual
+        # term none either: fitting them would be wasted
+        self.model_ = HybridModel(params=self.params, sweep=sweep, lag_terms=False,
+                                  residual_term=False).fit(healthy)
         values = self.model_.term_values(healthy)
         self.constant_ = {}
         for term in self.model_.terms_:

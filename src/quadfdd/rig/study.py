@@ -104,7 +104,8 @@ def fit_hybrid(params: HoverParams, frame: pd.DataFrame, seed: int = 0):
 
     sim = simulate(1, samples=min(len(frame), 5001), params=params, log_rate=1 / 0.002,
                    reference=square_reference(frame), seed=seed)
-    return HybridModel(params=params, methods=PAPER_METHODS, sweep=None).fit(sim.to_frame())
+    return HybridModel(params=params, methods=PAPER_METHODS, sweep=None, lag_terms=False,
+                       residual_term=False).fit(sim.to_frame())
 
 
 def hybrid_free_run(frame, horizon_s, model):

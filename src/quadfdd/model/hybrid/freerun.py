@@ -15,6 +15,7 @@ import pandas as pd
 
 from quadfdd.core import schema
 from quadfdd.core.errors import QuadfddError
+from quadfdd.data.dataset import check_columns
 
 PRED = [f"{a}_pred" for a in schema.ANGLES]
 
@@ -80,8 +81,19 @@ def window_rows(frame: pd.DataFrame, n_steps: int) -> np.ndarray:
     return np.array(out)
 
 
+def start_columns(frame: pd.DataFrame, start: str) -> list[str]:
+    """The columns a free run starts from: the measured angles and rates, or (``"true"``) the simulator's."""
+    if start not in ("measured", "true"):
+        raise QuadfddError(f"start must be 'measured' or 'true', got {start!r}")
+    initial = schema.ANGLES + schema.EULER_RATES
+    if start == "true":
+        initial = schema.true_of(initial)
+        check_columns(frame, initial, "the data (start='true' needs the simulator's true angles and rates)")
+    return initial
+
+
 def free_run(frame: pd.DataFrame, rows: np.ndarray, dt: float, accel_static, accel_series: np.ndarray,
-             n_motors: int = schema.N_MOTORS_QUAD, initial=None) -> FreeRun:
+             n_motors: int = schema.N_MOTORS_QUAD, initial=None, extra=None) -> FreeRun:
     """Integrate the angles over each window of `rows`.
 
     Parameters
@@ -98,6 +110,8 @@ def free_run(frame: pd.DataFrame, rows: np.ndarray, dt: float, accel_static, acc
     n_motors : int
     initial : list of 6 str, optional
         Columns of the initial angles and rates (the measured ones by default).
+    extra : ndarray of shape (n_windows, n_steps, 3), optional
+        Accelerations added at each step of each window (a residual forecast made at its start).
     """
     volts = frame[schema.voltages(n_motors)].to_numpy()
     start = frame[list(initial or schema.ANGLES + schema.EULER_RATES)].to_numpy()[rows[:, 0]]
@@ -106,6 +120,8 @@ def free_run(frame: pd.DataFrame, rows: np.ndarray, dt: float, accel_static, acc
     angles[:, 0] = angles0
     for k in range(rows.shape[1] - 1):
         a = accel_static(angles[:, k], rates, volts[rows[:, k]]) + accel_series[rows[:, k]]
+        if extra is not None:
+            a = a + extra[:, k]
         # exact for accelerations held over the step (the prior model's zero-order hold)
         angles[:, k + 1] = angles[:, k] + rates * dt + 0.5 * a * dt**2
         rates = rates + a * dt

@@ -1,29 +1,20 @@
-"""The hybrid model (paper Eq. 5-6 and Table 3): the prior model plus one fitted
-linearizer per minor-effect term.
+"""The hybrid model (paper Eq. 5-6 and Table 3): the prior model plus one fitted linearizer per term.
 
-For each term of `quadfdd.model.hybrid.terms.hover_terms`: its nonlinearity degree is measured on the
-closed loop (`quadfdd.model.hybrid.sweep`), its two characteristics — whether it is dynamic with respect to
-its regressors, whether its closed form in measured signals is known — are measured on the training
-data (`quadfdd.model.hybrid.characteristics`), the Mamdani selector picks a method from the three, and the
-method is fitted on healthy data. When no rule fires (a strongly nonlinear dynamic term, for which
-the rule base recommends no linear method) the selection says so and the `fallback` method is
-fitted. The fitted terms give
+For each term of `quadfdd.model.hybrid.terms.hover_terms` (and the motor-lag terms where their held-out
+test keeps them, `quadfdd.model.hybrid.lag_test`): its nonlinearity degree is measured on the closed loop
+(`quadfdd.model.hybrid.sweep`), whether it is dynamic in its regressors and whether its closed form in
+measured signals is known are measured on the training data (`quadfdd.model.hybrid.characteristics`), the
+Mamdani selector picks a method, and the method is fitted (`quadfdd.model.hybrid.term_fit`). When no rule
+fires the selection says so and the `fallback` method is fitted. The fitted terms give the angular
+accelerations ``prior + Σ term / J`` (`predict_accelerations`), free runs from measured voltages
+(`simulate_free`, with the residual term of `quadfdd.model.hybrid.disturbance`), the linear-in-form model
+``ẋ = A_hybrid x + B_hybrid u + c_hybrid`` at the operating point (`quadfdd.model.hybrid.linear`) and the
+paper's secondary variables (`secondary_variables`).
 
-- the angular accelerations ``prior + Σ term / J`` (`predict_accelerations`) and a free-run
-  attitude prediction from measured voltages (`simulate_free`);
-- the linear-in-form model ``ẋ = A_hybrid x + B_hybrid u + c_hybrid`` at the operating point
-  (`A_hybrid_`, `B_hybrid_`, `c_hybrid_`);
-- the paper's secondary variables (`secondary_variables`).
-
-**Targets.** With the simulator's ``*_true`` columns (rates, rotor speeds, applied voltages), each
-term's target is its true value from the plant's torque functions; without them (a flight log) it
-is computed from the measured rates and rotor speeds as `SecondaryVariables` does, and the rotor
-terms then need measured rotor speeds. `target_source_` says which. The regressors are always
-the measured columns, the ones prediction sees.
-
-How each term is fitted is in `quadfdd.model.hybrid.term_fit`; the linear form and its treatment of the yaw
-rotor term (a derivative of the voltages, no static gain: its SSI state joins the hybrid state) in
-`quadfdd.model.hybrid.linear`; the paper's Table 3 from a fitted model in `quadfdd.model.hybrid.table3`.
+**Targets.** With the simulator's ``*_true`` columns each term's target is its true value from the
+plant's torque functions; without them (a flight log) it is computed from the measured rates and rotor
+speeds as `SecondaryVariables` does. `target_source_` says which. The regressors are always the measured
+columns, the ones prediction sees.
 """
 
 from __future__ import annotations
@@ -36,18 +27,27 @@ from quadfdd.core.errors import QuadfddError
 from quadfdd.core.estimator import Instance, Interval, Options, ParamsMixin
 from quadfdd.core.jsonutil import jsonable
 from quadfdd.core.persist import Saved, nest, unnest
-from quadfdd.data.dataset import check_columns
-from quadfdd.model.hybrid.freerun import FreeRun, free_run, window_rows
-from quadfdd.model.hybrid.linear import assemble
+from quadfdd.model.hybrid.disturbance import (
+    FREE_RUN_S,
+    ResidualAR,
+    fit_residual_term,
+    one_step_residuals,
+    residual_before,
+)
+from quadfdd.model.hybrid.freerun import FreeRun, free_run, start_columns, window_rows
+from quadfdd.model.hybrid.lag_test import lag_decision, untestable_lag
+from quadfdd.model.hybrid.linear import assemble, check_loaded
 from quadfdd.model.hybrid.linearizers import LINEARIZERS, SSI, linearizer_from_bundle
 from quadfdd.model.hybrid.selector import select_method
-from quadfdd.model.hybrid.sweep import Sweep, measure_terms
+from quadfdd.model.hybrid.sweep import Sweep
 from quadfdd.model.hybrid.term_fit import (
     channel_inertia,
     characteristics,
     checked_frame,
     fit_linearizer,
+    forced_methods,
     make_linearizer,
+    measure_degrees,
     relative_rms,
     secondary_column,
     term_series,
@@ -82,15 +82,21 @@ class HybridModel(ParamsMixin, Saved):
         Fuzzy sets on each rate a TSFI partitions (its consequents use all regressors).
     ssi_block_rows : int
         Block rows of the SSI Hankel matrices.
-    lag_terms : bool
+    lag_terms : bool or "auto"
         Not in the paper: also model the aerodynamic torques' lag behind the voltages (one dynamic
         term per channel, `quadfdd.model.hybrid.terms.lag_terms`), the prior model's largest error.
+        ``"auto"`` (default) keeps each channel's lag term when a held-out test on the training runs
+        shows the lag (`quadfdd.model.hybrid.lag_test`); with ``sweep=None`` and no method named for
+        the lag terms, they are not tested and left out.
     fallback : str or None
         Method fitted to a term for which no rule of the selector fires (recorded as such in
         `selection_`). TSFI by default: local linear models are the most flexible of the four
         static-in-form methods (they represent a product of two regressors exactly), and a
         linear dynamic model (SSI) of a product of zero-mean signals explains nothing of it.
         None raises instead.
+    residual_term : bool
+        Not in the paper: fit the residual term of the free runs (`quadfdd.model.hybrid.disturbance`,
+        `disturbance_`); False leaves it out (a user of the terms alone need not pay for it).
 
     Attributes
     ----------
@@ -110,6 +116,12 @@ class HybridModel(ParamsMixin, Saved):
         Names of the hybrid state: the six body states, then ``"<term>_z<k>"``.
     operating_point_ : dict
         ``rates`` (zero) and ``volts`` (median training voltages, V) the terms are linearized at.
+    lag_test_ : dict of str to dict
+        Per candidate lag term: ``gains`` (held-out reduction of its channel's one-step error, per
+        fold), ``kept`` and ``reason``; empty with ``lag_terms=False``.
+    disturbance_ : dict of str to ResidualAR
+        The residual term per free-run start ("measured", and "true" when the training data have the
+        simulator's true columns); empty with ``residual_term=False``.
     target_source_ : {"true state", "measurements"}
     fit_error_ : dict of str to float
         Relative RMS error of each term model on the training data.
@@ -121,13 +133,14 @@ class HybridModel(ParamsMixin, Saved):
                               "sweep": [None, Interval(1, None, whole=True), Instance(Sweep)],
                               "controller": [None, Instance(LQRController)],
                               "tsfi_sets": [Interval(2, None, whole=True)], "ssi_block_rows": [Interval(2, None, whole=True)],
-                              "lag_terms": [bool], "fallback": [None, Options(*LINEARIZERS)]}
+                              "lag_terms": [bool, Options("auto")], "fallback": [None, Options(*LINEARIZERS)],
+                              "residual_term": [bool]}
     _fitted_attribute = "linearizers_"
     _fit_hint = "call fit(healthy_frame) first"
 
     def __init__(self, params: HoverParams | None = None, methods: dict | None = None, sweep=10,
                  controller: LQRController | None = None, tsfi_sets: int = 3, ssi_block_rows: int = 10,
-                 lag_terms: bool = False, fallback: str | None = "TSFI"):
+                 lag_terms: bool | str = "auto", fallback: str | None = "TSFI", residual_term: bool = True):
         self.params = params
         self.methods = methods
         self.sweep = sweep
@@ -136,6 +149,7 @@ class HybridModel(ParamsMixin, Saved):
         self.ssi_block_rows = ssi_block_rows
         self.lag_terms = lag_terms
         self.fallback = fallback
+        self.residual_term = residual_term
 
     # -- fitting ----------------------------------------------------------------------------------
 
@@ -155,17 +169,18 @@ class HybridModel(ParamsMixin, Saved):
         """
         self._validate_params()
         params = self.params or HoverParams()
-        terms = self._terms(params)
-        methods = self._forced_methods(terms)
+        terms = hover_terms(params.n_motors) + (lag_terms(params.n_motors) if self.lag_terms else ())
+        methods = forced_methods(self.methods, terms)
+        terms, lag_report = untestable_lag(self.lag_terms, self.sweep, terms, methods)
         frame = checked_frame(healthy_frame, params.n_motors, "the training data")
         targets, source = term_targets(frame, terms, params)
         dt = sampling_period(frame)
-        degrees = self._measure(terms, methods, params)
+        degrees = measure_degrees(self.sweep, terms, methods, params, self.controller)
 
         volts = frame[schema.voltages(params.n_motors)].to_numpy()
         u0 = np.median(volts, axis=0)
         rates0 = {r: float(frame[r].mean()) for r in RATE_COL if r in frame.columns}  # the TSE's operating point
-        selection, linearizers, errors = {}, {}, {}
+        selection = {}
         for term in terms:
             res = degrees.get(term.name)
             degree = float("nan") if res is None else res.sup
@@ -179,23 +194,32 @@ class HybridModel(ParamsMixin, Saved):
                                     "dynamic": dyn.to_dict(), "analytic": ana.to_dict(), "selected": selected,
                                     "method": method, "paper_method": term.paper_method,
                                     "forced": term.name in methods, "explanation": explanation}
-            lin = make_linearizer(method, term, params, u0, dt, self.tsfi_sets, self.ssi_block_rows, rates0)
+
+        def make(term):
+            return make_linearizer(selection[term.name]["method"], term, params, u0, dt, self.tsfi_sets,
+                                   self.ssi_block_rows, rates0)
+
+        terms, lag_report = lag_decision(self.lag_terms, frame, terms, targets, make, source, lag_report)
+        linearizers, errors = {}, {}
+        for term in terms:
             y = targets[term.name]
-            fit_linearizer(lin, frame, term, y, source)
-            linearizers[term.name] = lin
+            linearizers[term.name] = lin = fit_linearizer(make(term), frame, term, y, source)
             errors[term.name] = relative_rms(term_series(lin, frame, frame[list(term.regressors)].to_numpy()) - y, y)
+        selection = {t.name: selection[t.name] for t in terms}
 
         self.params_ = params
         self.terms_ = terms
         self.selection_ = selection
         self.linearizers_ = linearizers
         self.target_source_ = source
+        self.lag_test_ = lag_report
         self.fit_error_ = errors
         self.dt_ = float(dt)
         self.operating_point_ = {"rates": [0.0, 0.0, 0.0], "volts": u0.tolist()}
         self.A_hybrid_, self.B_hybrid_, self.c_hybrid_, self.state_names_ = assemble(
             params, terms, linearizers, self.operating_point_)
         self.secondary_ = SecondaryVariables(params).fit(frame)
+        self.disturbance_ = self._fit_disturbance(frame) if self.residual_term else {}
         return self
 
     def _select(self, term, degree, dynamic, analytic) -> tuple:
@@ -207,30 +231,6 @@ class HybridModel(ParamsMixin, Saved):
                 raise
             return None, self.fallback, f"{exc}; fitted with the fallback {self.fallback}"
         return sel.method, sel.method, sel.explain()
-
-    def _terms(self, params) -> tuple:
-        return hover_terms(params.n_motors) + (lag_terms(params.n_motors) if self.lag_terms else ())
-
-    def _forced_methods(self, terms) -> dict:
-        methods = dict(self.methods or {})
-        names = [t.name for t in terms]
-        unknown = set(methods) - set(names)
-        if unknown:
-            raise QuadfddError(f"methods names unknown term(s) {sorted(unknown)}; the terms are {names}")
-        bad = {k: v for k, v in methods.items() if v not in LINEARIZERS}
-        if bad:
-            raise QuadfddError(f"unknown method(s) {bad}; choose from {list(LINEARIZERS)}")
-        return methods
-
-    def _measure(self, terms, methods, params) -> dict:
-        todo = [t for t in terms if t.name not in methods]
-        if self.sweep is None:
-            if todo:
-                raise QuadfddError(f"sweep=None skips the nonlinearity measure, so methods must name every term; "
-                                   f"missing: {[t.name for t in todo]}")
-            return {}
-        sweep = Sweep.grid(self.sweep) if not isinstance(self.sweep, Sweep) else self.sweep
-        return measure_terms(params, terms, sweep, controller=self.controller)
 
     # -- prediction -------------------------------------------------------------------------------
 
@@ -266,7 +266,7 @@ class HybridModel(ParamsMixin, Saved):
         return pd.DataFrame(accel, index=frame.index, columns=ACCELS)
 
     def simulate_free(self, frame: pd.DataFrame, horizon_s: float = 1.0, prior_only: bool = False,
-                      start: str = "measured") -> FreeRun:
+                      start: str = "measured", disturbance: bool | None = None) -> FreeRun:
         """Free-run attitude prediction over consecutive windows of `horizon_s` in every run.
 
         Each window starts from the angles and rates at its first sample and is driven by the
@@ -280,6 +280,10 @@ class HybridModel(ParamsMixin, Saved):
             derivative filter's rate estimate lags (~10 ms); its error at the window start is part
             of a measured-start free run whatever the model, so comparing models on the model
             alone needs ``"true"``.
+        disturbance : bool or None
+            Add the residual term (`quadfdd.model.hybrid.disturbance`, fitted on the training runs for
+            this `start`): the forecast of the residual from the sample before the window's start.
+            None (default): when the model has one for this `start` and `prior_only` is False.
 
         Returns
         -------
@@ -290,9 +294,29 @@ class HybridModel(ParamsMixin, Saved):
         frame = self._checked_for_prediction(frame)
         if not (np.isscalar(horizon_s) and np.isfinite(horizon_s) and horizon_s > 0):
             raise QuadfddError(f"horizon_s must be a positive number of seconds, got {horizon_s!r}")
-        n_steps = int(round(horizon_s / self.dt_))
-        rows = window_rows(frame, max(n_steps, 1))
-        m = self.params_.n_motors
+        if disturbance is None:
+            disturbance = not prior_only and start in self.disturbance_
+        if disturbance and prior_only:
+            raise QuadfddError("the residual term belongs to the hybrid model: disturbance=True needs prior_only=False")
+        if disturbance and start not in self.disturbance_:
+            raise QuadfddError(f"the model has no residual term for start={start!r} (its training data lacked those "
+                               "columns, or it was saved before it had one); refit it")
+        return self._free(frame, horizon_s, prior_only, start, self.disturbance_[start] if disturbance else None)
+
+    def _free(self, frame, horizon_s, prior_only, start, residual_model) -> FreeRun:
+        """`simulate_free` on checked arguments, with the residual term `residual_model` (or None)."""
+        rows = window_rows(frame, max(int(round(horizon_s / self.dt_)), 1))
+        initial = start_columns(frame, start)
+        accel, series = self._free_accel(frame, prior_only)
+        extra = None
+        if residual_model is not None:
+            residual = self._residuals(frame, initial, accel, series)
+            extra = residual_model.forecast(residual_before(frame, rows[:, 0], residual), rows.shape[1] - 1)
+        return free_run(frame, rows, self.dt_, accel, series, n_motors=self.params_.n_motors, initial=initial,
+                        extra=extra)
+
+    def _free_accel(self, frame, prior_only: bool) -> tuple:
+        """(accel(angles, rates, volts) of the static part, accelerations of the dynamic terms along each run)."""
         static = [t for t in self.terms_ if not isinstance(self.linearizers_[t.name], SSI)]
         series = np.zeros((len(frame), 3))
         if not prior_only:
@@ -300,7 +324,7 @@ class HybridModel(ParamsMixin, Saved):
                    for t in self.terms_ if t not in static}
             if dyn:
                 series = self._terms_accel(pd.DataFrame(dyn))
-        volt_names = schema.voltages(m)
+        volt_names = schema.voltages(self.params_.n_motors)
 
         def accel(angles, rates, volts):
             a = self._prior_accel(angles, volts)
@@ -311,13 +335,25 @@ class HybridModel(ParamsMixin, Saved):
                        for t in static}
             return a + self._terms_accel(pd.DataFrame(torques))
 
-        if start not in ("measured", "true"):
-            raise QuadfddError(f"start must be 'measured' or 'true', got {start!r}")
-        initial = schema.ANGLES + schema.EULER_RATES
-        if start == "true":
-            initial = schema.true_of(initial)
-            check_columns(frame, initial, "the data (start='true' needs the simulator's true angles and rates)")
-        return free_run(frame, rows, self.dt_, accel, series, n_motors=m, initial=initial)
+        return accel, series
+
+    def _residuals(self, frame, initial, accel, series) -> np.ndarray:
+        """The model's one-step residual accelerations on every row, from the columns `initial`."""
+        state = frame[initial].to_numpy()
+        volts = frame[schema.voltages(self.params_.n_motors)].to_numpy()
+        return one_step_residuals(frame, state[:, 3:], accel(state[:, :3], state[:, 3:], volts) + series, self.dt_)
+
+    def _fit_disturbance(self, frame) -> dict:
+        """The residual term per start kind the training data hold columns for, each axis kept by the
+        held-out test of `fit_residual_term`."""
+        accel, series = self._free_accel(frame, prior_only=False)
+        out = {}
+        for kind in ("measured", "true"):
+            if kind == "true" and not set(schema.true_of(schema.ANGLES + schema.EULER_RATES)) <= set(frame.columns):
+                continue
+            residuals = self._residuals(frame, start_columns(frame, kind), accel, series)
+            out[kind] = fit_residual_term(frame, residuals, int(round(FREE_RUN_S / self.dt_)), self.dt_)
+        return out
 
     def secondary_variables(self, frame: pd.DataFrame, source: str = "physics") -> pd.DataFrame:
         """The paper's secondary variables (and the per-rotor terms and residuals).
@@ -369,8 +405,10 @@ class HybridModel(ParamsMixin, Saved):
         self._check_fitted()
         meta = {"params": params_to_dict(self.params_), "options": {
             "methods": self.methods, "tsfi_sets": self.tsfi_sets, "ssi_block_rows": self.ssi_block_rows,
-            "lag_terms": self.lag_terms, "fallback": self.fallback},
-            "selection": self.selection_, "target_source": self.target_source_,
+            "lag_terms": self.lag_terms, "fallback": self.fallback, "residual_term": self.residual_term},
+            "selection": self.selection_, "target_source": self.target_source_, "lag_test": self.lag_test_,
+            "terms": [t.name for t in self.terms_],
+            "disturbance": {k: ar.to_dict() for k, ar in self.disturbance_.items()},
             "fit_error": self.fit_error_, "dt": self.dt_, "operating_point": self.operating_point_,
             "state_names": self.state_names_}
         arrays = {"A_hybrid": self.A_hybrid_, "B_hybrid": self.B_hybrid_, "c_hybrid": self.c_hybrid_}
@@ -386,7 +424,12 @@ class HybridModel(ParamsMixin, Saved):
             params = params_from_dict(meta["params"])
             self = cls(params=params, sweep=None, **meta["options"])
             self.params_ = params
-            self.terms_ = self._terms(params)
+            # bundles from before the held-out lag test name no terms: their lag_terms option was a bool
+            names = meta.get("terms") or [t.name for t in hover_terms(params.n_motors)
+                                          + (lag_terms(params.n_motors) if meta["options"]["lag_terms"] else ())]
+            self.terms_ = tuple(t for t in hover_terms(params.n_motors) + lag_terms(params.n_motors) if t.name in names)
+            self.lag_test_ = meta.get("lag_test", {})
+            self.disturbance_ = {k: ResidualAR.from_dict(v) for k, v in meta.get("disturbance", {}).items()}
             self.linearizers_ = {t.name: linearizer_from_bundle(*unnest(f"linearizers/{t.name}", meta, arrays))
                                  for t in self.terms_}
             self.selection_ = {k: {**v, "nonlinearity": _nan(v["nonlinearity"]),
@@ -397,7 +440,7 @@ class HybridModel(ParamsMixin, Saved):
             self.dt_, self.operating_point_ = float(meta["dt"]), meta["operating_point"]
             self.state_names_ = list(meta["state_names"])
             self.A_hybrid_, self.B_hybrid_, self.c_hybrid_ = arrays["A_hybrid"], arrays["B_hybrid"], arrays["c_hybrid"]
-            self._check_loaded()
+            check_loaded(self)
             self.secondary_ = SecondaryVariables.from_bundle(*unnest("secondary", meta, arrays))
         except KeyError as exc:
             raise QuadfddError(f"it is an incomplete hybrid-model bundle (missing {exc}); "
@@ -408,29 +451,6 @@ class HybridModel(ParamsMixin, Saved):
             raise QuadfddError("the hybrid model is damaged (its secondary variables hold other vehicle "
                                "parameters); fit it again")
         return self
-
-    def _check_loaded(self) -> None:
-        """Refuse loaded parts that `fit` could not have produced together."""
-        names = [t.name for t in self.terms_]
-        n, m = len(self.state_names_), self.params_.n_motors
-        problems = []
-        if sorted(self.selection_) != sorted(names) or sorted(self.fit_error_) != sorted(names):
-            problems.append(f"its selection and fit errors do not name the terms {names}")
-        if not (np.isfinite(self.dt_) and self.dt_ > 0):
-            problems.append(f"its sampling period is {self.dt_!r}")
-        shapes = {"A_hybrid": (self.A_hybrid_, (n, n)), "B_hybrid": (self.B_hybrid_, (n, m)),
-                  "c_hybrid": (self.c_hybrid_, (n,))}
-        for key, (a, shape) in shapes.items():
-            a = np.asarray(a)
-            if a.shape != shape or not np.issubdtype(a.dtype, np.number) or not np.all(np.isfinite(a)):
-                problems.append(f"{key} has shape {a.shape} or non-finite values, expected {shape} finite numbers")
-        volts = self.operating_point_.get("volts") if isinstance(self.operating_point_, dict) else None
-        if volts is None or np.shape(volts) != (m,) or not np.all(np.isfinite(np.asarray(volts, dtype=float))):
-            problems.append("its operating point has no finite voltage per motor")
-        if self.target_source_ not in ("true state", "measurements"):
-            problems.append(f"its target source is {self.target_source_!r}")
-        if problems:
-            raise QuadfddError(f"the hybrid model is damaged ({'; '.join(problems)}); fit it again")
 
     # -- internals --------------------------------------------------------------------------------
 

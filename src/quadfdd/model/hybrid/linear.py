@@ -5,7 +5,8 @@ SSI model of a dynamic term has no static gain (the yaw rotor term Jr·ΣΩ̇ is
 voltages), so its state is appended to the hybrid state: ``A_hybrid`` is (6 + n_z) × (6 + n_z) with
 the identified continuous-time (Ac, Bc) in the extra rows and its C / J in the term's row; its D / J
 (the instantaneous voltage-to-torque gain) is added to that row of B. The first six rows and columns
-are the paper's entries.
+are the paper's entries. `check_loaded` refuses a loaded model whose parts (these shapes among them)
+do not fit together.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from quadfdd.core import schema
+from quadfdd.core.errors import QuadfddError
 from quadfdd.model.hybrid.linearizers import SSI
 from quadfdd.model.hybrid.term_fit import channel_inertia
 from quadfdd.model.hybrid.terms import ACCEL_ROW
@@ -53,3 +55,28 @@ def assemble(params, terms, linearizers: dict, operating_point: dict):
         c[row] += (lin.target_mean_[0] - lin.D_[0] @ lin.input_mean_) / j
         pos += k
     return a, b, c, names
+
+
+def check_loaded(model) -> None:
+    """Refuse the loaded parts of a `HybridModel` that its `fit` could not have produced together."""
+    names = [t.name for t in model.terms_]
+    n, m = len(model.state_names_), model.params_.n_motors
+    problems = []
+    if sorted(model.selection_) != sorted(names) or sorted(model.fit_error_) != sorted(names):
+        problems.append(f"its selection and fit errors do not name the terms {names}")
+    if not (np.isfinite(model.dt_) and model.dt_ > 0):
+        problems.append(f"its sampling period is {model.dt_!r}")
+    shapes = {"A_hybrid": (model.A_hybrid_, (n, n)), "B_hybrid": (model.B_hybrid_, (n, m)),
+              "c_hybrid": (model.c_hybrid_, (n,))}
+    for key, (a, shape) in shapes.items():
+        a = np.asarray(a)
+        if a.shape != shape or not np.issubdtype(a.dtype, np.number) or not np.all(np.isfinite(a)):
+            problems.append(f"{key} has shape {a.shape} or non-finite values, expected {shape} finite numbers")
+    op = model.operating_point_
+    volts = op.get("volts") if isinstance(op, dict) else None
+    if volts is None or np.shape(volts) != (m,) or not np.all(np.isfinite(np.asarray(volts, dtype=float))):
+        problems.append("its operating point has no finite voltage per motor")
+    if model.target_source_ not in ("true state", "measurements"):
+        problems.append(f"its target source is {model.target_source_!r}")
+    if problems:
+        raise QuadfddError(f"the hybrid model is damaged ({'; '.join(problems)}); fit it again")

@@ -46,7 +46,8 @@ def table3(train_frame: pd.DataFrame, params: HoverParams | None = None, sweep=N
         ``state_names``, ``sweep``.
     """
     sweep = quick_sweep(params) if sweep is None else sweep
-    return table3_of(HybridModel(params=params, sweep=sweep).fit(train_frame))
+    # the paper's Table 3 has the paper's terms: the lag terms (not in the paper) are `quadfdd model`'s
+    return table3_of(HybridModel(params=params, sweep=sweep, lag_terms=False, residual_term=False).fit(train_frame))
 
 
 def table3_of(model: HybridModel) -> dict:

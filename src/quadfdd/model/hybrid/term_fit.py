@@ -13,7 +13,8 @@ from quadfdd.core import schema
 from quadfdd.core.errors import QuadfddError
 from quadfdd.data.dataset import check_columns
 from quadfdd.model.hybrid.characteristics import measure_analytic, measure_dynamic
-from quadfdd.model.hybrid.linearizers import LLSF, SSI, TSE, TSFI
+from quadfdd.model.hybrid.linearizers import LINEARIZERS, LLSF, SSI, TSE, TSFI
+from quadfdd.model.hybrid.sweep import Sweep, measure_terms
 from quadfdd.model.hybrid.terms import RATE_COL
 from quadfdd.model.secondary import SecondaryVariables
 
@@ -154,3 +155,29 @@ def relative_rms(error, reference) -> float:
     scale = float(np.sqrt(np.mean(reference**2)))
     rms = float(np.sqrt(np.mean(error**2)))
     return rms / scale if scale > 0 else rms
+
+
+def forced_methods(methods, terms) -> dict:
+    """The caller's ``{term name: method}``, checked against the terms and the linearizers."""
+    methods = dict(methods or {})
+    names = [t.name for t in terms]
+    unknown = set(methods) - set(names)
+    if unknown:
+        raise QuadfddError(f"methods names unknown term(s) {sorted(unknown)}; the terms are {names}")
+    bad = {k: v for k, v in methods.items() if v not in LINEARIZERS}
+    if bad:
+        raise QuadfddError(f"unknown method(s) {bad}; choose from {list(LINEARIZERS)}")
+    return methods
+
+
+def measure_degrees(sweep, terms, methods, params, controller) -> dict:
+    """Each term's closed-loop nonlinearity over `sweep` (an int n: ``Sweep.grid(n)``); None skips the
+    measure, allowed only when `methods` names every term."""
+    todo = [t for t in terms if t.name not in methods]
+    if sweep is None:
+        if todo:
+            raise QuadfddError(f"sweep=None skips the nonlinearity measure, so methods must name every term; "
+                               f"missing: {[t.name for t in todo]}")
+        return {}
+    sweep = Sweep.grid(sweep) if not isinstance(sweep, Sweep) else sweep
+    return measure_terms(params, terms, sweep, controller=controller)
