@@ -13,8 +13,8 @@ the paper's terms alone; then on 15 held-out healthy runs of another seed compar
 
 What limits the free run is measured by two oracles that know the plant exactly (`full_dynamics`
 from the true state with the true rotor speeds and applied voltages) but not the future disturbance:
-one without it, one with its present value decaying at its correlation time (the best forecast of an
-Ornstein–Uhlenbeck torque). The disturbance is recovered from the true state (one RK4 step without it,
+one without it, one with its value over the step before the window's start decaying at its correlation
+time (the best forecast of an Ornstein–Uhlenbeck torque from what is known at the start). The disturbance is recovered from the true state (one RK4 step without it,
 the difference over the inertia); the oracle with the whole recovered disturbance reproduces the true
 angles to < 1e-5 °, which checks the recovery. Prints the mean over seeds and the t-interval.
 """
@@ -36,7 +36,7 @@ from quadfdd.core import schema  # noqa: E402
 TRUE_STATE = schema.true_of(schema.ANGLES + schema.EULER_RATES + schema.rotor_speeds())
 LAG = "aero_lag_"
 ROWS = ("prior", "hybrid: the paper's terms", "hybrid: + motor-lag terms", "hybrid (default): + lag terms + residual term",
-        "oracle: exact plant, no disturbance", "oracle: exact plant, present disturbance")
+        "oracle: exact plant, no disturbance", "oracle: exact plant, disturbance forecast from the start")
 
 
 def true_accelerations(frame, params):
@@ -104,16 +104,23 @@ def one_seed(seed: int, sweep: int, disturbance_tau: float = 0.05) -> dict:
     rows = runs["prior"][1].rows
     true_angles = test[schema.true_of(schema.ANGLES)].to_numpy()[rows]
     d = recovered_disturbance(test, params, dt)
+    # what is known at a window's start: the disturbance over the step before it (none at a run's start)
+    run_ids = test[schema.RUN].to_numpy()
+    before = np.zeros_like(d)
+    before[1:] = np.where((run_ids[1:] == run_ids[:-1])[:, None], np.nan_to_num(d[:-1]), 0.0)
     phi = np.exp(-dt / disturbance_tau)
     calm = oracle_angles(test, params, rows, dt)
     oracles = {ROWS[4]: calm,
-               ROWS[5]: oracle_angles(test, params, rows, dt, lambda k, r: np.nan_to_num(d[r[:, 0]]) * phi**k),
+               ROWS[5]: oracle_angles(test, params, rows, dt, lambda k, r: before[r[:, 0]] * phi ** (k + 1)),
                "check": oracle_angles(test, params, rows, dt, lambda k, r: np.nan_to_num(d[r[:, k]]))}
     out = {name: (rms(acc.to_numpy() - truth), rms(fr.angles - true_angles, (0, 1)), rms(fr.angles - calm, (0, 1)))
            for name, (acc, fr) in runs.items()}
     for name in ROWS[4:]:
         out[name] = (np.zeros(3), rms(oracles[name] - true_angles, (0, 1)), rms(oracles[name] - calm, (0, 1)))
     out["check"] = float(np.rad2deg(np.max(np.abs(oracles["check"] - true_angles))))
+    # the initial state: the same free runs from the measured angles and the derivative filter's rates
+    out["measured start"] = [np.array(list(m.simulate_free(test, 1.0, prior_only=p, start="measured").rms_error(test)
+                                           .values())) for m, p in ((paper, True), (model, False))]
     out["lag kept"] = {k: v["kept"] for k, v in model.lag_test_.items()}
     out["lag gains"] = [g for v in model.lag_test_.values() for g in v["gains"]]
     ar = model.disturbance_["true"]
@@ -181,6 +188,10 @@ def table(results, n_seeds: int) -> str:
               f"{' / '.join(str(int(k)) for k in ar_kept)} of {n_seeds} seeds; from the derivative filter's rates "
               f"(quantised angles) the residual is the filter's noise and the test keeps it in "
               f"{' / '.join(str(int(k)) for k in measured_kept)} of {n_seeds}.",
+              f"- **The initial state.** From the measured start (quantised angles, the derivative filter's rates) the "
+              f"1 s free-run error is {fmt(interval([deg(r['measured start'][0]) for r in results]), 3)} ° for the prior "
+              f"and {fmt(interval([deg(r['measured start'][1]) for r in results]), 3)} ° for the hybrid model: there "
+              "the start's rate error dominates whatever the model, which is why the table starts from the true state.",
               f"- **The floor.** The oracles know the plant exactly; what they miss is the disturbance after the "
               f"window's start, which no model driven by the voltages can know (the oracle given the whole "
               f"recovered disturbance is within {check:.1e} ° of the true angles). The hybrid model with the "
@@ -204,7 +215,7 @@ def _why_not(met, oracle_ratio, to_oracle) -> str:
         verdict = ("so no model driven by the voltages from this start can reach 2× here" if m < 2.0 else
                    f"and the hybrid model's error is {to_oracle[0][k]:.3f} ± {to_oracle[1][k]:.3f} times that "
                    "oracle's")
-        out.append(f"{ax}, where the oracle that knows the plant and the present disturbance reaches prior ÷ oracle "
+        out.append(f"{ax}, where the oracle that knows the plant and forecasts the disturbance reaches prior ÷ oracle "
                    f"= {m:.3f} ± {h:.3f}, {verdict}")
     return "" if not out else "; not on " + "; ".join(out)
 

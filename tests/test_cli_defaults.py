@@ -45,6 +45,7 @@ MIRRORS = [
     ("live", "setpoint_wait", mavlink_samples, "setpoint_wait_s", SAME),
     ("replay", "speed", send_flight, "speed", SAME),
     ("model", "sweep", HybridModel, "sweep", SAME),
+    ("model", "lag_terms", HybridModel, "lag_terms", lambda v: {True: "on", False: "off"}.get(v, v)),
     ("model", "runs", make_dataset, "healthy_runs", SAME),
     ("model", "seed", make_dataset, "seed", SAME),
     ("simulate", "healthy_runs", make_dataset, "healthy_runs", SAME),
