@@ -51,7 +51,16 @@ def main() -> None:
     if not files:
         print(f"no logs under {DATA}; nothing to time")
         return
-    read_log(files[0])  # warm imports
+    from quadfdd.core.errors import QuadfddError
+
+    readable = []
+    for path in files:  # a log read_log refuses (a VTOL, a fixed-wing) is named and left out of the timing
+        try:
+            read_log(path)
+            readable.append(path)
+        except QuadfddError as exc:
+            print(f"not timed: {exc}")
+    files = readable
     print(f"{'file':45s} {'MB':>6s} {'parser s':>9s} {'read_log s':>11s} {'ratio':>6s} {'samples':>8s}")
     total_parse = total_read = 0.0
     for path in files:
@@ -62,6 +71,8 @@ def main() -> None:
         print(f"{str(path.relative_to(DATA)):45s} {path.stat().st_size / 1e6:6.2f} {parse_s:9.3f} "
               f"{read_s:11.3f} {read_s / parse_s:6.2f} {n:8d}")
     print(f"{'all':45s} {'':6s} {total_parse:9.3f} {total_read:11.3f} {total_read / total_parse:6.2f}")
+    print(f"summary: read_log on the {len(files)} shared .ulg/.BIN logs {total_read:.2f} s in all (best of "
+          f"{args.repeat} each), {total_read / total_parse:.2f}x the bare parsers it wraps ({total_parse:.2f} s)")
 
 
 if __name__ == "__main__":

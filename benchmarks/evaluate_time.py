@@ -49,6 +49,8 @@ def main(argv=None):
           f"CPU {cpu:.1f} s (this process's children), executor: {doc.get('executor')}")
     met = "met" if wall <= GOAL_QUIET_S else "not met"
     print(f"goal (half of the 35-46 s quiet before the speed work): <= {GOAL_QUIET_S:g} s on a quiet machine: {met} at load {load0:.1f}")
+    print(f"summary: {wall:.1f} s wall (best of {args.repeat}), {cpu:.1f} CPU-seconds with its workers, executor "
+          f"{doc.get('executor')}")
 
 
 if __name__ == "__main__":

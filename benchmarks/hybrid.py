@@ -55,11 +55,15 @@ def closed_loop_term(r: np.ndarray, t: np.ndarray) -> np.ndarray:
     return out
 
 
+#: the headline times, for the closing summary line (`benchmarks/readme_benchmarks.py` reads it)
+FOUND: dict = {}
+
+
 def time_sweep() -> None:
     t0 = time.perf_counter()
     res = nonlinearity_measure(closed_loop_term, AMPLITUDES, FREQUENCIES, dt=DT, n_periods=4,
                                n_transient_periods=6)
-    vectorised = time.perf_counter() - t0
+    vectorised = FOUND["stand_in"] = time.perf_counter() - t0
     print(f"10x10 sweep (vectorised): {vectorised:.2f} s  (goal < 10 s); degree {res.sup:.3f} "
           f"at A = {np.rad2deg(res.argmax[0]):.1f} deg, w = {res.argmax[1]:.2f} rad/s")
 
@@ -132,7 +136,7 @@ def time_hover_sweep() -> None:
     params, terms, sweep = HoverParams(), hover_terms(), Sweep.grid(10)
     t0 = time.perf_counter()
     res = measure_terms(params, terms, sweep)
-    vectorised = time.perf_counter() - t0
+    vectorised = FOUND["hover"] = time.perf_counter() - t0
     degrees = ", ".join(f"{k} {r.sup:.3f}" for k, r in res.items())
     print(f"hover terms, 10x10 closed-loop sweep (one simulation for all 6 terms): {vectorised:.2f} s "
           f"(goal < 10 s)\n  degrees: {degrees}")
@@ -158,7 +162,8 @@ def time_model_fit() -> None:
                                                                               ("roll", "pitch", "yaw")}}}}.items():
         t0 = time.perf_counter()
         HybridModel(**kwargs).fit(train)
-        print(f"  HybridModel.fit, 15 runs x 1541 samples, {label:<44s} {time.perf_counter() - t0:6.2f} s")
+        FOUND[label] = time.perf_counter() - t0
+        print(f"  HybridModel.fit, 15 runs x 1541 samples, {label:<44s} {FOUND[label]:6.2f} s")
 
 
 def _elapsed(fn) -> float:
@@ -173,3 +178,8 @@ if __name__ == "__main__":
     time_hover_sweep()
     print("whole hybrid model:")
     time_model_fit()
+    print(f"summary: 10 x 10 sweep of the stand-in term {FOUND['stand_in']:.1f} s, of the six hover terms "
+          f"{FOUND['hover']:.1f} s (goal < 10 s: {'met' if FOUND['hover'] < 10 else 'not met'}); HybridModel.fit on "
+          f"15 x 1541 samples {FOUND['10x10 sweep + selector + fits']:.1f} s with the 10 x 10 sweep, "
+          f"{FOUND['3x3 sweep from 2 rad/s (table3)']:.1f} s with the report's 3 x 3, "
+          f"{FOUND['fits only (methods given, no sweep)']:.1f} s for the fits alone")

@@ -65,6 +65,9 @@ def main():
           f"({per * n / packets * 1e6:.1f} µs per packet); worst time between two samples {gap * 1e6:.0f} µs "
           f"= {gap / period:.1f} periods")
     print(f"load average {os.getloadavg()[0]:.1f} at the end")
+    print(f"summary: {per * 1e6:.0f} µs per sample = {per / period:.2f} sample periods ({per * n / packets * 1e6:.0f} µs "
+          f"per packet) on {path.name} ({n} samples, {packets} packets, period {period * 1e6:.0f} µs), best of "
+          f"{args.repeat}; the worst time between two samples {gap * 1e3:.0f} ms")
 
 
 if __name__ == "__main__":

@@ -22,6 +22,9 @@ import numpy as np
 from quadfdd.core.threads import one_blas_thread
 from quadfdd.monitoring import PCAMonitor, kernels
 
+#: the headline numbers, for the closing summary line (`benchmarks/readme_benchmarks.py` reads it)
+FOUND: dict = {}
+
 
 def met(ok: bool) -> str:
     return "met" if ok else "not met"
@@ -158,6 +161,7 @@ def main():
 
     ours, ref = best_times([lambda: monitor.statistics(test),
                             lambda: reference_statistics(test, *model)], args.repeat)
+    FOUND.update(batch=args.n / ours, ratio=ours / ref)
     print("T² + SPE (batch)")
     print(f"  numpy reference                       : {rate(args.n, ref)}")
     print(f"  PCAMonitor.statistics                 : {rate(args.n, ours)}   ratio to reference "
@@ -191,6 +195,12 @@ def main():
         bench_others(monitor, train, test, args)
     bench_online(monitor, model, test, args)
     print(f"  (total {time.perf_counter() - started:.1f} s)")
+    fused = (f"; fused kernel T² + SPE {FOUND['fused'] / 1e6:.0f} M samples/s (goal >= 60 M: {met(FOUND['fused'] >= 60e6)}), "
+             f"with both RBC contributions {FOUND['fused_rbc'] / 1e6:.0f} M/s (goal >= 10 M: "
+             f"{met(FOUND['fused_rbc'] >= 10e6)})" if "fused" in FOUND else "; numba absent: no fused kernels")
+    print(f"summary: PCAMonitor.statistics on {args.n:,} x {args.m} {FOUND['batch'] / 1e6:.0f} M samples/s, "
+          f"{FOUND['ratio']:.2f}x the time of a plain numpy reference (goal <= 2: {met(FOUND['ratio'] <= 2)}){fused}; "
+          f"score_one {FOUND['online'] * 1e6:.2f} µs per sample (goal <= 2 µs: {met(FOUND['online'] <= 2e-6)})")
 
 
 def bench_kernels(monitor, test, args):
@@ -213,6 +223,7 @@ def bench_kernels(monitor, test, args):
     ours_two, ours_stats, ours_all = best_times([lambda: compiled.fused(*args_k, True, None, None),
                                                  lambda: compiled.fused(*args_k, True, None, None, orthonormal),
                                                  lambda: compiled.fused(*args_k, True, *weights)], args.repeat)
+    FOUND.update(fused=args.n / ours_stats, fused_rbc=args.n / ours_all)
     ref = kernels.fused_numpy(*args_k, True, *weights)
     worst = max(float(np.max(np.abs(a - b) / np.maximum(np.abs(b).max(), 1e-300)))
                 for a, b in zip(compiled.fused(*args_k, True, *weights), ref))
@@ -267,6 +278,7 @@ def bench_online(monitor, model, test, args):
             reference_one(row, *model)
 
     online, online_ref = (t / len(rows) for t in best_times([ours, reference], args.repeat))
+    FOUND["online"] = online
     print("Online, one sample at a time")
     print(f"  PCAMonitor.score_one                  : {1e6 * online:6.2f} µs/sample (goals <= 20 and <= 2: "
           f"{met(online <= 2e-6)}); load average {os.getloadavg()[0]:.1f}")

@@ -62,6 +62,8 @@ def run(args):
           f"other jobs running: {'met' if wall <= 20 else 'not met'}), "
           f"{own + children:.1f} CPU-seconds ({own:.1f} here, {children:.1f} in workers): at least "
           f"{(own + children) / cores:.1f} s on {cores} cores; load average {os.getloadavg()[0]:.1f} at the end")
+    print(f"summary: {wall:.1f} s wall in one process, {own + children:.1f} CPU-seconds ({own:.1f} here, "
+          f"{children:.1f} in the evaluation's worker){f', beside {args.busy} busy process(es)' if args.busy else ''}")
 
 
 if __name__ == "__main__":

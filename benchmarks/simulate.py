@@ -128,6 +128,13 @@ def main():
     if loops:
         print(f"compiled / numpy loop: {rows[('compiled', a.runs)] / rows[('numpy', n_numpy)]:.1f}× batched, "
               f"{rows[('compiled', 1)] / rows[('numpy', 1)]:.1f}× for one run")
+    best = "compiled" if loops else "numpy"
+    batch, one = rows[(best, a.runs)], rows[(best, 1)]
+    print(f"summary: {best} loop {batch / 1e6:.2f} M samples/s for {a.runs} runs x {a.seconds:g} s (goal >= 5 M: "
+          f"{'met' if batch >= 5e6 else 'not met'})"
+          + (f", {batch / rows[('numpy', n_numpy)]:.0f}x the numpy loop" if loops else "")
+          + f"; against one solve_ivp per run ({fair:,.0f} samples/s) {batch / fair:,.0f}x batched (goal >= 100: "
+          f"{'met' if batch / fair >= 100 else 'not met'}), {one / fair:,.0f}x one run alone")
 
 
 if __name__ == "__main__":

@@ -72,6 +72,7 @@ def main():
     parser.add_argument("--only", choices=sorted(TRICKS), default=None)
     args = parser.parse_args()
     print(f"load average {os.getloadavg()[0]:.1f} at the start")
+    saved = []
     for name, work in TRICKS.items():
         if args.only and name != args.only:
             continue
@@ -87,6 +88,9 @@ def main():
               f"{min(times[False]):.1f}-{max(times[False]):.1f} s; without / with = {without / with_:.2f} "
               f"(the trick saves {100 * (1 - with_ / without):.0f} % of the time without it); load average "
               f"{os.getloadavg()[0]:.1f}")
+        saved.append(f"{name} saves {100 * (1 - with_ / without):.0f} % ({with_:.1f} s with it, {without:.1f} s "
+                     f"without; {args.rounds} round(s))")
+    print(f"summary: {'; '.join(saved)} (a trick stays where it saves at least 20 %)")
 
 
 if __name__ == "__main__":

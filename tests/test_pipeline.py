@@ -271,9 +271,11 @@ def test_sensor_bias_is_not_blamed_on_an_actuator(fdd_residual):
 
 def test_stage_absent_without_its_data_and_said(train, diagnoses):
     no_cmd = train.drop(columns=["Vc1", "Vc2", "Vc3", "Vc4"])
-    fdd = DoubleGranularityFDD(window=RunWindow(decimate=10)).fit(no_cmd)
+    fdd = DoubleGranularityFDD(variables=StageVariables(fine="residual"), window=RunWindow(decimate=10)).fit(no_cmd)
     assert "motor" not in fdd.monitors_ and "rotor" in fdd.monitors_
     assert any("motor" in n and "r_drive" in n for n in fdd.notes())
+    auto = DoubleGranularityFDD(window=RunWindow(decimate=10)).fit(no_cmd)  # the default: the next set the data give
+    assert auto.fine_used_ == {"motor": "effectiveness", "rotor": "residual"}
     fig = diagnoses[0].plot()
     assert len(fig.axes) == 2 * len(diagnoses[0].stages)
 
@@ -337,8 +339,8 @@ def test_the_library_refuses_the_aliased_residual_the_command_line_refuses():
     """The aliasing guard is the estimator's own: a script gets the refusal (and `auto` its note) too."""
     slow = make_dataset(4, [], 0, samples=100, seed=5, log_rate=50)
     with pytest.raises(QuadfddError, match="logged at 50 Hz: the rotor-speed residual .* aliases below 200 Hz"):
-        DoubleGranularityFDD().fit(slow)
-    auto = DoubleGranularityFDD(variables=StageVariables(fine="auto")).fit(slow)
+        DoubleGranularityFDD(variables=StageVariables(fine="residual")).fit(slow)
+    auto = DoubleGranularityFDD().fit(slow)  # the default fine set is 'auto', as fit --fine's
     assert auto.fine_used_["rotor"] == "paper" and "r_omega1" not in auto.variables_["rotor"]
     assert any("the rotor stage does not use it" in n for n in auto.notes())
     fast = DoubleGranularityFDD(variables=StageVariables(fine="auto"), window=RunWindow(decimate=10)).fit(

@@ -49,6 +49,7 @@ RUN = {
         ("evaluate", "evaluate --seeds 1 --runs 1 --healthy-runs 2 --faults A,motor:2 --severities 1 --serial "
                      "--json --out evaluation"),
     "quadfdd tep ../shared/data/tep": ("tep", "tep {DATA}/tep"),
+    "quadfdd tep ../shared/data/tep --json": ("tep", "tep {DATA}/tep --json"),
     "quadfdd log flight.ulg": ("logs", "log flight.ulg"),
     "quadfdd log x.ulg --train good1.ulg --train good2.ulg --save model.zip":
         ("logs", "log x.ulg --train good1.ulg --train good2.ulg --save model.zip"),
@@ -262,10 +263,15 @@ def scenario_evaluate(workdir):
 def scenario_tep(workdir):
     if not (DATA / "tep" / "d00.dat").is_file():
         pytest.skip("../shared/data/tep is absent")
-    (args,) = _runs("tep")
-    out = invoke(args).stdout.splitlines()
+    table, as_json = _runs("tep")
+    out = invoke(table).stdout.splitlines()
     idv4 = next(line for line in out if line.split()[0] == "IDV(4)")
     assert idv4.split()[-1] == "XMV(10)" and len([line for line in out if line.strip().startswith("IDV(")]) == 21
+    doc = valid(invoke(as_json).stdout)  # what benchmarks/tep_table.py writes the README's table from
+    rows = {r["name"]: r for r in doc["results"]["faults"]}
+    assert rows["IDV(4)"]["top_spe_contribution"] == "XMV(10)" and len(rows) == 22
+    shown = next(line for line in out if line.split()[0] == "IDV(4)").split()
+    assert f"{100 * rows['IDV(4)']['spe_detection']:.1f}" == shown[2]  # the JSON is the table's numbers
 
 
 def scenario_logs(workdir):

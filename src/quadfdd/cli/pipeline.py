@@ -63,6 +63,12 @@ LIMIT_FORMS = {"empirical": {"t2_limit": "empirical", "spe_limit": "empirical"},
                "f": {"t2_limit": "f", "spe_limit": "jackson-mudholkar"}}
 
 
+#: the --limits choice of each T² form (the form names the choice: the library's default is one)
+LIMIT_CHOICE = {form["t2_limit"]: name for name, form in LIMIT_FORMS.items()}
+#: the estimator `quadfdd fit` fits (its defaults are the options')
+DGFDD = "quadfdd.runs.pipeline:DoubleGranularityFDD"
+
+
 def parse_decimate(text):
     """--decimate: 'auto' or a whole number >= 1 (the pipeline's `RunWindow.decimate`)."""
     from quadfdd.core.errors import UsageError
@@ -94,10 +100,10 @@ def _ordinal(n: int) -> str:
     return f"{n}{suffix}"
 
 
-def budget_option(target: str):
-    """--false-alarm-rate, its default `target`'s ``false_alarm_rate``."""
+def budget_option(target: str, name: str = "false_alarm_rate"):
+    """--false-alarm-rate, its default `target`'s parameter `name`."""
     return click.option("--false-alarm-rate", "false_alarm_rate", show_default=True,
-                        default=Default(target, "false_alarm_rate", lambda v: "none" if v is None else f"{v:g}"),
+                        default=Default(target, name, lambda v: "none" if v is None else f"{v:g}"),
                         help="Run-level false-alarm budget (share of healthy runs that may alarm), calibrated on the "
                              "training runs; 'none' keeps the plain 99 % limits.")
 
@@ -126,23 +132,24 @@ def _note_one_run(frame, path) -> None:
 @click.argument("healthy_data", type=click.Path(dir_okay=False))
 @click.option("--out", "out", default="model.zip", show_default=True, type=click.Path(dir_okay=False),
               help="The model file; the default model.zip is never replaced unless named or --force.")
-@click.option("--fine", default="auto", show_default=True,
+@click.option("--fine", default=Default(DGFDD, "variables__fine"), show_default=True,
               type=click.Choice(["auto", "residual", "effectiveness", "paper"]),
               help="Fine-level variable set: 'auto' takes the residuals where the data give them (commanded "
                    "voltages Vc, measured rotor speeds at >= 200 Hz), else the effectiveness residuals, and marks "
                    "a stage the data cannot support absent with the reason; 'residual', 'effectiveness' or "
                    "'paper' insist on one set.")
-@click.option("--contribution", default=Default("quadfdd.fdd.namer:Namer", "contribution"),
+@click.option("--contribution", default=Default(DGFDD, "namer__contribution"),
               show_default=True, type=click.Choice(["paper", "rbc", "complete"]),
               help="Contribution method: reconstruction-based, the paper's Eq. 12/13, or complete decomposition.")
-@click.option("--settle", default=Default("quadfdd.fdd.run_window:RunWindow", "settle"),
+@click.option("--settle", default=Default(DGFDD, "window__settle"),
               show_default=True, type=FiniteFloat(min=0), help="Seconds skipped at each run's start.")
-@click.option("--decimate", default=Default("quadfdd.fdd.run_window:RunWindow", "decimate"), show_default=True,
+@click.option("--decimate", default=Default(DGFDD, "window__decimate", str), show_default=True,
               help="Keep every N-th sample after computing residuals; 'auto': down to 50 Hz.")
-@click.option("--limits", default="empirical", show_default=True, type=click.Choice(list(LIMIT_FORMS)),
+@click.option("--limits", default=Default(DGFDD, "monitor__t2_limit", lambda t2: LIMIT_CHOICE[t2]), show_default=True,
+              type=click.Choice(list(LIMIT_FORMS)),
               help="Control limits: 'empirical' 99 % quantiles of the training statistics; 'paper' the paper's "
                    "T² form A(n-1)/(n-A)·F with Jackson-Mudholkar SPE; 'f' the new-observation form A(n²-1)/(n(n-A))·F.")
-@click.option("--centering", default=Default("quadfdd.runs.pipeline:DoubleGranularityFDD", "centering"),
+@click.option("--centering", default=Default(DGFDD, "centering"),
               show_default=True, type=click.Choice(["trajectory", "global"]),
               help="Monitor deviations from the healthy runs' time-indexed mean (runs that start alike), or from one mean.")
 @click.option("--airframe", default="auto", show_default=True,
@@ -152,14 +159,13 @@ def _note_one_run(frame, path) -> None:
                    "columns) and quad-x for anything else (an exported log); hexa-x ... octo-plus are ArduPilot's "
                    "motor orders.")
 @click.option("--force", is_flag=True, help="Replace an existing --out file even if it is not a quadfdd model.")
-@budget_option("quadfdd.fdd.budget.calibrator:Calibrator")
+@budget_option(DGFDD, "calibrator__false_alarm_rate")
 @show.verbosity_options
 def fit_command(healthy_data, out, fine, contribution, settle, decimate, limits, centering, airframe, force,
                 false_alarm_rate):
     """Fit the double-granularity monitors on healthy data and save them (zip of JSON + npz)."""
     from quadfdd.core.output import check_output
     from quadfdd.data.dataset import read_frame
-    from quadfdd.runs.pipeline import DoubleGranularityFDD
 
     _refuse_implicit_overwrite(out, force)
     check_output(out, inputs=[healthy_data], kind="model", force=force)
@@ -169,29 +175,12 @@ def fit_command(healthy_data, out, fine, contribution, settle, decimate, limits,
     frame = read_frame(healthy_data)
     _note_one_run(frame, healthy_data)
     show.step(f"fitting the monitors on {frame['run'].nunique() if 'run' in frame else 1} run(s)")
-    from quadfdd.data.dataset import is_simulated
-    from quadfdd.fdd.budget.calibrator import Calibrator
-    from quadfdd.fdd.namer import Namer
-    from quadfdd.fdd.run_window import RunWindow
-    from quadfdd.fdd.stages import StageVariables
-    from quadfdd.monitoring.pca import PCAMonitor
-    from quadfdd.vehicle.airframe import airframe_preset
-    from quadfdd.vehicle.params import HoverParams
-
+    fdd = fit_estimator(fine=fine, contribution=contribution, settle=settle, decimate=decimate, limits=limits,
+                        centering=centering, airframe=airframe, false_alarm_rate=budget).fit(frame)
     notes = []
-    if airframe == "auto":
-        airframe = "quanser-hover" if is_simulated(frame) else "quad-x"
-        if airframe == "quad-x":
-            notes.append("airframe taken as quad-x (not simulated data: a flight log's motor order); "
-                         "give --airframe for another")
-    fdd = DoubleGranularityFDD(params=HoverParams(airframe=airframe_preset(airframe)),
-                               monitor=PCAMonitor(**LIMIT_FORMS[limits]), variables=StageVariables(fine=fine),
-                               centering=centering, window=RunWindow(settle=settle, decimate=decimate),
-                               calibrator=Calibrator(false_alarm_rate=budget),
-                               # the paper's fine set is named from its run means where it is degenerate,
-                               # as the paper methods of `evaluate` (benchmarks/naming_rules.py chose it)
-                               namer=Namer(contribution=contribution,
-                                           fine_rule="auto" if fine == "paper" else "sample")).fit(frame)
+    if airframe == "auto" and fdd.params_.airframe.name == "quad-x":
+        notes.append("airframe taken as quad-x (not simulated data: a flight log's motor order); "
+                     "give --airframe for another")
     rate = 1.0 / fdd.sample_period_ if fdd.sample_period_ else float("nan")
     why = decimation_note(fdd.decimate_, rate, decimate == "auto")
     fdd.save(out)
@@ -208,6 +197,24 @@ def fit_command(healthy_data, out, fine, contribution, settle, decimate, limits,
     elif cal.get("status") == "inconclusive":
         click.echo(f"note: the false-alarm budget is not calibrated: {cal['reason']}; verdicts will read 'inconclusive'")
     click.echo(f"saved {out}")
+
+
+def fit_estimator(fine, contribution, settle, decimate, limits, centering, airframe, false_alarm_rate):
+    """The unfitted `DoubleGranularityFDD` of `fit`'s options: the library's default estimator with the
+    options set on it (`set_params`), so that whatever `fit` does not set is the library's default and
+    the options' defaults, read from the library (`Default`), change nothing (tests/test_cli_defaults.py)."""
+    from quadfdd.runs.pipeline import DoubleGranularityFDD
+    from quadfdd.vehicle.airframe import airframe_preset
+    from quadfdd.vehicle.params import HoverParams
+
+    # airframe 'auto' is the library's params=None: the Quanser stand for simulated data, quad-x otherwise
+    params = None if airframe == "auto" else HoverParams(airframe=airframe_preset(airframe))
+    options = {"variables__fine": fine, "namer__contribution": contribution, "window__settle": settle,
+               "window__decimate": decimate, "centering": centering, "calibrator__false_alarm_rate": false_alarm_rate,
+               **{f"monitor__{k}": v for k, v in LIMIT_FORMS[limits].items()}}
+    if fine == "paper":  # the paper's fine set is named from its run means where it is degenerate, as the
+        options["namer__fine_rule"] = "auto"  # paper methods of `evaluate` (benchmarks/naming_rules.py chose it)
+    return DoubleGranularityFDD(params=params).set_params(**options)
 
 
 def _refuse_implicit_overwrite(out, force: bool) -> None:
@@ -271,7 +278,8 @@ EVALUATE = "quadfdd.runs.montecarlo:evaluate"
 @click.option("--seeds", default=Default(EVALUATE, "seeds"), show_default=True, type=int, help="Number of seeds.")
 @click.option("--first-seed", default=0, show_default=True, type=click.IntRange(min=0),
               help="First seed: seeds N..N+K-1.")
-@click.option("--severities", default="0.5,1,1.5", show_default=True,
+@click.option("--severities", default=Default(EVALUATE, "severities", lambda v: ",".join(f"{s:g}" for s in v)),
+              show_default=True,
               help="Comma-separated multiples of each fault's default size.")
 @click.option("--faults", default=None, help="Comma-separated fault classes (default: A, B, rotor:1-4, motor:1-4, sensor:phi).")
 @click.option("--methods", default=None,

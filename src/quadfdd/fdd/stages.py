@@ -34,16 +34,19 @@ class StageVariables(ParamsMixin):
 
     Parameters
     ----------
-    fine : {"residual", "paper", "effectiveness", "auto"}
-        Fine-level variable set: the per-actuator residuals (drive residual; rotor-speed residual),
-        the default; the paper's (motor voltages; rotor gyroscopic torques and per-rotor momenta); or
-        the effectiveness residuals of `quadfdd.model.effectiveness` (body rates and motor commands
-        only; a motor stage, no rotor stage). The numbers of each on every fault class are in the
-        README (`quadfdd evaluate`). ``"auto"`` chooses per fine stage: the residuals where the
-        training data give them (commanded voltages ``Vc*`` for the drive residual, measured rotor
-        speeds at >= 200 Hz for the rotor-speed residual), else the effectiveness residuals (motor
-        stage), else the paper's variables; the pipeline's `fine_used_` records the choice and
-        `skipped_` why a stage is absent (flight logs have no ``Vc*``, and often no measured rotor speed).
+    fine : {"auto", "residual", "paper", "effectiveness"}
+        Fine-level variable set: the per-actuator residuals (drive residual; rotor-speed residual);
+        the paper's (motor voltages; rotor gyroscopic torques and per-rotor momenta); or the
+        effectiveness residuals of `quadfdd.model.effectiveness` (body rates and motor commands only;
+        a motor stage, no rotor stage). The numbers of each on every fault class are in the README
+        (`quadfdd evaluate`). ``"auto"`` (the default, as ``quadfdd fit --fine``'s) chooses per fine
+        stage: the residuals where the training data give them (commanded voltages ``Vc*`` for the
+        drive residual, measured rotor speeds at >= 200 Hz for the rotor-speed residual: on simulated
+        data at the control rate both, the model ``"residual"`` gives), else the effectiveness
+        residuals (motor stage), else the paper's variables; the pipeline's `fine_used_` records the
+        choice and `skipped_` why a stage is absent (flight logs have no ``Vc*``, and often no
+        measured rotor speed). ``"residual"`` insists on the residuals and refuses data that cannot
+        give them.
     secondary : {"physics", "hybrid"}
         ``"physics"`` (default): the plant's torque formulas with the vehicle constants
         (`SecondaryVariables`). ``"hybrid"``: the paper's hybrid model, fitted on the healthy training
@@ -60,7 +63,7 @@ class StageVariables(ParamsMixin):
     _parameter_constraints = {"fine": [Options(*FINE_SETS, "auto")], "secondary": [Options(*SECONDARY)],
                               "causal": [bool]}
 
-    def __init__(self, fine="residual", secondary="physics", causal=False):
+    def __init__(self, fine="auto", secondary="physics", causal=False):
         self.fine = fine
         self.secondary = secondary
         self.causal = causal

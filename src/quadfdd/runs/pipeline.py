@@ -45,13 +45,26 @@ CENTERINGS = ("trajectory", "global")
 #: what to do with a damaged model file
 REFIT = "refit it with 'quadfdd fit'"
 
+def default_params(frame) -> HoverParams:
+    """The vehicle constants of `params=None`: paper Table 5 in the motor order of `frame`, the Quanser
+    stand's for simulated data (`is_simulated`), quad-x (the PX4/ArduPilot order) for anything else."""
+    if is_simulated(frame):
+        return HoverParams()
+    from quadfdd.vehicle.airframe import airframe_preset
+
+    return HoverParams(airframe=airframe_preset("quad-x"))
+
+
 class DoubleGranularityFDD(Saved, ParamsMixin):
     """Double-granularity fault detection and diagnosis.
 
     Parameters
     ----------
     params : HoverParams, optional
-        Vehicle constants for the secondary variables (default: paper Table 5).
+        Vehicle constants for the secondary variables. Default (None): paper Table 5, with the motor
+        order of the training data (`default_params`, as ``quadfdd fit --airframe auto``): the Quanser
+        stand's for simulated data (with the ``*_true`` columns), quad-x for anything else (a flight log
+        written by ``quadfdd export``); `params_` is the one used.
     monitor : PCAMonitor, optional
         The monitor every stage clones (its parameters, not a fitted state). Default:
         ``PCAMonitor(n_components=0.90, alpha=0.99, t2_limit="empirical", spe_limit="empirical")``: the
@@ -62,7 +75,7 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
         ``t2_limit="f-paper", spe_limit="jackson-mudholkar"`` gives the paper's limits.
     variables : StageVariables, optional
         The fine-level variable set and where the secondary variables come from (default
-        ``StageVariables()``: the per-actuator residuals, the physics torques).
+        ``StageVariables()``: the per-actuator residuals where the data give them, the physics torques).
     centering : {"trajectory", "global"}
         ``"trajectory"`` (default): every variable is monitored as its deviation from the healthy
         runs' time-indexed mean, scaled by their time-indexed spread (`TrajectoryCentering`, multiway
@@ -120,7 +133,10 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
     # ------------------------------------------------------------------------------ fit
     @property
     def params_(self) -> HoverParams:
-        return self.params or HoverParams()
+        """The vehicle constants in use: `params`, else those `fit` chose from the data (`default_params`)."""
+        if self.params is not None:
+            return self.params
+        return getattr(self, "chosen_params_", None) or HoverParams()
 
     def new_monitor(self) -> PCAMonitor:
         """An unfitted monitor with the template's parameters."""
@@ -138,6 +154,7 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
             raise QuadfddError("DoubleGranularityFDD: give the alarm's persistence in samples (alarm__persistence); "
                                "alarm__persistence_s is for flight logs (FlightFDD)")
         self._check_input(healthy)
+        self.chosen_params_ = None if self.params is not None else default_params(healthy)
         min_samples = self.window.min_samples
         sizes = healthy.groupby(schema.RUN).size() if schema.RUN in healthy.columns else pd.Series({0: len(healthy)})
         short = sizes[sizes < max(2, min_samples)]
