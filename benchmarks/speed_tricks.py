@@ -88,8 +88,10 @@ def main():
               f"{min(times[False]):.1f}-{max(times[False]):.1f} s; without / with = {without / with_:.2f} "
               f"(the trick saves {100 * (1 - with_ / without):.0f} % of the time without it); load average "
               f"{os.getloadavg()[0]:.1f}")
-        saved.append(f"{name} saves {100 * (1 - with_ / without):.0f} % ({with_:.1f} s with it, {without:.1f} s "
-                     f"without; {args.rounds} round(s))")
+        share = 1 - with_ / without
+        saved.append(f"{name} {'saves' if share >= 0 else 'costs'} {100 * abs(share):.0f} % ({with_:.1f} s with it, "
+                     f"{without:.1f} s without, median of {args.rounds} round(s); pays: "
+                     f"{'yes' if share >= 0.2 else 'no'})")
     print(f"summary: {'; '.join(saved)} (a trick stays where it saves at least 20 %)")
 
 

@@ -152,3 +152,21 @@ def test_fleet_chooses_its_executor_by_the_measured_work(tmp_path, monkeypatch):
     monkeypatch.setattr("quadfdd.core.threads.usable_cores", lambda: 2)
     big, why = fleet.diagnose_fleet_measured(paths, start_cluster=start)
     assert Pool.started == 1 and why.startswith("a local Dask cluster") and big.scores == serial.scores
+
+
+def test_a_model_that_is_missing_or_no_model_says_what_a_model_is(tmp_path):
+    """`diagnose nothere.zip ...` and `diagnose data.csv data.csv` say what a model file is, not 'bundle'."""
+    data = tmp_path / "d.csv"
+    data.write_text("run,t\n0,0\n")
+    for model, status in ((tmp_path / "nothere.zip", 2), (data, 1)):
+        out = run("diagnose", model, data)
+        assert out.exit_code == status and out.output.count("\n") == 1, out.output
+        assert "bundle" not in out.output and "'quadfdd fit'" in out.output and "--save" in out.output, out.output
+
+
+def test_diagnose_with_its_arguments_swapped_is_told_the_order(tmp_path):
+    (tmp_path / "m.zip").write_bytes(b"")
+    (tmp_path / "d.csv").write_text("run,t\n0,0\n")
+    out = run("diagnose", tmp_path / "d.csv", tmp_path / "m.zip")
+    assert out.exit_code == 2 and out.output.count("\n") == 1, out.output
+    assert "the model comes first" in out.output and "MODEL DATA" in out.output

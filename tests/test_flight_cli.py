@@ -298,4 +298,4 @@ def test_live_silence_and_bad_model(tmp_path, model_path):
     assert len(lines) == 2
     bad = tmp_path / "bad.zip"
     bad.write_text("nope")
-    assert_one_line_error(run("live", "udpin:127.0.0.1:1", "--model", bad), "not a quadfdd bundle")
+    assert_one_line_error(run("live", "udpin:127.0.0.1:1", "--model", bad), "not a quadfdd model")

@@ -354,4 +354,4 @@ def test_exit_statuses_usage_2_runtime_1(tmp_path, small_data):
     one_line(run("diagnose", tmp_path / "nothere.zip", small_data), 2, "does not exist")
     bad = tmp_path / "bad.zip"
     bad.write_text("nope")
-    one_line(run("diagnose", bad, small_data), 1, "not a quadfdd bundle")
+    one_line(run("diagnose", bad, small_data), 1, "not a quadfdd model")

@@ -217,6 +217,14 @@ def fit_estimator(fine, contribution, settle, decimate, limits, centering, airfr
     return DoubleGranularityFDD(params=params).set_params(**options)
 
 
+def _refuse_swapped(model, data) -> None:
+    """`diagnose DATA MODEL` (the dataset first) is told the order, not that a CSV is not a zip."""
+    from quadfdd.core.errors import UsageError
+
+    if Path(data).suffix.lower() == ".zip" and Path(model).suffix.lower() in (".csv", ".parquet"):
+        raise UsageError(f"the model comes first: quadfdd diagnose {data} {model} (MODEL DATA)")
+
+
 def _refuse_implicit_overwrite(out, force: bool) -> None:
     """An earlier model at the default --out is kept: a second `fit` without --out must not replace it."""
     from click.core import ParameterSource
@@ -242,6 +250,7 @@ def diagnose_command(model, data, report_dir, as_json, series):
     from quadfdd.data.dataset import read_frame
     from quadfdd.runs.pipeline import DoubleGranularityFDD
 
+    _refuse_swapped(model, data)
     if report_dir is not None:
         from quadfdd.core.output import check_report_folder
 

@@ -60,6 +60,8 @@ KIND_USES = {
     "flight-fdd": ("flight-log model saved by 'quadfdd log --train HEALTHY --save'",
                    "'quadfdd log --model', 'quadfdd fleet --model' or 'quadfdd live --model'"),
 }
+#: what a model file is, for the message when the file given is missing or is none
+WHAT_A_MODEL_IS = "a model is the .zip that 'quadfdd fit' or 'quadfdd log --train HEALTHY --save' wrote"
 
 _META_NAME = "meta.json"
 _ARRAYS_NAME = "arrays.npz"
@@ -146,13 +148,13 @@ def load_bundle(path, kind: str) -> tuple[dict, dict[str, np.ndarray]]:
     try:
         mode = os.stat(path).st_mode
     except FileNotFoundError:
-        raise UsageError(f"no bundle at {path}: the file does not exist") from None
+        raise UsageError(f"{path} does not exist; {WHAT_A_MODEL_IS}") from None
     except OSError as exc:
         raise UsageError(f"{path}: cannot read it ({exc.strerror or exc})") from None
     if not stat.S_ISREG(mode):  # never opened: a FIFO would wait for a writer, a device never end
         raise UsageError(f"{path} is {_what(mode)}, not a model file; give the .zip a quadfdd command saved")
     if not zipfile.is_zipfile(path):
-        raise QuadfddError(f"{path} is not a quadfdd bundle (not a zip file)")
+        raise QuadfddError(f"{path} is not a quadfdd model (not a zip file); {WHAT_A_MODEL_IS}")
     try:
         with zipfile.ZipFile(path) as zf:
             names = set(zf.namelist())
