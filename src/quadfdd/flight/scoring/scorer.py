@@ -47,12 +47,25 @@ from quadfdd.core import schema
 from quadfdd.core.errors import QuadfddError
 from quadfdd.fdd.motor_evidence import motor_groups, motor_window, name_motors, own_evidence
 from quadfdd.fdd.rules import monitor_ratio
+from quadfdd.flight.scoring import sample_core
 from quadfdd.flight.scoring.envelope import Settling, condition
 from quadfdd.flight.scoring.episodes import STAGE_OF_RULE, FlightRules, RuleEvent
 from quadfdd.flight.scoring.explain import SATURATION_WINDOW_S
 from quadfdd.flight.scoring.explain_queue import Explainer, RecentSamples
 from quadfdd.flight.scoring.judge import judge, loss_of_control, lost_control
 from quadfdd.flight.scoring.plausibility import SignalCheck
+from quadfdd.flight.scoring.sample_core import (
+    C_ANG,
+    C_BODY,
+    C_T,
+    F_ANG,
+    F_CMD,
+    N_FLAGS,
+    O_INSIDE,
+    O_LOST,
+    O_SETTLING,
+    S_OPEN,
+)
 from quadfdd.flight.scoring.verdict import Counts, Episode, LossOfControl, ScorerEvent, Verdict
 
 RULES = ("fast", "slow", "motor", "loss of control", "plausibility")
@@ -152,7 +165,8 @@ class FlightScorer:
         The flight's verdict, set by `close`.
     """
 
-    def __init__(self, model, keep_series: bool = True, explain_now=None, source: str = "the flight"):
+    def __init__(self, model, keep_series: bool = True, explain_now=None, source: str = "the flight",
+                 use_core: bool = True):
         self.source = source
         self.model, self.fdd = model, model.fdd_
         self.keep_series = keep_series
@@ -191,7 +205,10 @@ class FlightScorer:
         self.events: list[ScorerEvent] = []
         self.loss_of_control: LossOfControl | None = None
         self.plausibility = SignalCheck(self.n_motors, self.dt, model.airframe_.motor_names)
-        self._segment = None  # the filters of the current airborne segment
+        self._segment = None  # the filters of the current airborne segment (the reference path)
+        # the compiled sample core, when numba is installed and the core computes every variable the stages read
+        self._kernels = compiled_core() if use_core else None
+        self._core = sample_core.CoreLayout.build(self) if self._kernels is not None else None
         self.first_t = self.last_t = None
         self.verdict: Verdict | None = None  # set by `close`
 
@@ -217,55 +234,61 @@ class FlightScorer:
         self.gate.check(cols)
         self.counts.seen += n
         before = len(self.events)
-        kind, throttle, tilt = self.gate.kinds(cols, n)
+        core = self._core
+        x = None
+        if core is not None:
+            x, present = core.pack(cols, n)
+            missing = [c for c in core.required if not present[core.index[c]]]
+            if missing:
+                raise QuadfddError(f"the samples lack the column(s) {', '.join(missing)} the model's stages read")
+            kind, throttle, tilt = np.empty(n, dtype=np.int64), np.empty(n), np.empty(n)
+            counted = core.counts.copy()
+            self._kernels.gate_rows(x, core.columns, core.need, float(self.min_throttle), present, kind, throttle,
+                                    tilt, core.counts)
+            self.counts.unusable += int(core.counts[0] - counted[0])
+            self.counts.no_setpoint += int(core.counts[1] - counted[1])
+            self.counts.grounded += int(core.counts[2] - counted[2])
+        else:
+            kind, throttle, tilt = self.gate.kinds(cols, n)
         repaired = np.asarray(cols["repaired"]).astype(bool) if "repaired" in cols else np.zeros(n, dtype=bool)
         # maximal slices of rows of one kind: the airborne ones are scored in one vectorised pass
         edges = np.flatnonzero(np.diff(kind)) + 1
         for a, b in zip(np.concatenate([[0], edges]), np.concatenate([edges, [n]])):
             if kind[a] == 1:
-                self._airborne(cols, slice(a, b), throttle[a:b], tilt[a:b], repaired[a:b])
+                self._airborne(cols, x, slice(a, b), throttle[a:b], tilt[a:b], repaired[a:b])
             elif kind[a] == 0:
                 self._segment = None  # on the ground: the next airborne sample starts afresh
+                if core is not None:
+                    core.close_segment()
         return self.events[before:]
 
     def skip_unreadable(self) -> None:
         """Count a sample that could not be read at all (no usable time stamp): unusable, not seen."""
         self.gate.unusable()
 
-    def _airborne(self, cols, rows: slice, throttle, tilt, repaired):
+    def _airborne(self, cols, x, rows: slice, throttle, tilt, repaired):
         if self.loss_of_control is not None:
             return  # nothing after a loss of control is scored
-        chunk = {k: v[rows] for k, v in cols.items()}
-        t = chunk[schema.TIME].astype(float)
-        if self._segment is None:
-            self._segment = self.model.segment_stream()
-            self._settle = Settling(self.settle_s)
-            self.plausibility.reset()
+        if self._core is not None:
+            t, angles, raw, rates, xs, stats, command, inside, lost, settle = self._numbers_core(x[rows], throttle, tilt)
+        else:
+            t, angles, raw, rates, xs, stats, command, inside, lost, settle = self._numbers(cols, rows, throttle, tilt)
         n = len(t)
-        reached = self.envelope.reached(throttle) if self.envelope is not None else np.ones(n, dtype=bool)
-        angles, x = self._segment.update(chunk)
-        inside = self.envelope.inside(throttle, tilt) if self.envelope is not None else np.ones(n, dtype=bool)
-        stats = {s: self.fdd.monitors_[s].statistics(x[s]) for s in self.stages}
-        ratio = monitor_ratio(self.det, *stats["detection"])
-        motor_ratio = monitor_ratio(self.fdd.monitors_["motor"], *stats["motor"]) if "motor" in stats else None
-        bat = chunk.get(schema.BATTERY_V)
-        v = np.column_stack([chunk[c] for c in self._volts]).astype(float)
-        command = v / np.maximum(bat[:, None], 1e-9) if bat is not None else np.full_like(v, np.nan)
-        vectors = np.column_stack([angles, command] + [x[s] for s in self.stages])
-        lost = lost_control(angles)
+        ratio, motor_ratio = stats["detection"][2], stats["motor"][2] if "motor" in stats else None
+        vectors = np.column_stack([angles, command] + [xs[s] for s in self.stages])
         # the samples up to a loss of control (which ends the flight's scoring) and which of them are scored
         stop = int(np.argmax(lost)) if lost.any() else n
         m = min(stop + 1, n)  # the samples this chunk reads (the one that lost control included)
-        settling = np.array([self._settle.step(float(t[i]), bool(reached[i])) for i in range(m)], dtype=bool)
+        settling = settle(m)
         scored = inside[:m] & ~repaired[:m] & ~settling
         idx = np.flatnonzero(scored[:stop])
-        own = own_evidence(x["motor"][idx], self._motor_groups) if self.rules.motors else None
+        own = own_evidence(xs["motor"][idx], self._motor_groups) if self.rules.motors else None
         slow, rule_events = self.rules.run(t[idx], ratio[idx], None if motor_ratio is None else motor_ratio[idx], own)
         at = {}  # chunk row -> the rules' events there
         for e in rule_events:
             at.setdefault(int(idx[e.index]), []).append(e)
         m_ratio = motor_ratio if motor_ratio is not None else np.full(n, np.nan)
-        self._check_signals(chunk, t[:m], command[:m], ~repaired[:m])
+        self._check_signals(t[:m], raw[:m], None if rates is None else rates[:m], command[:m], ~repaired[:m])
         # the per-sample values as Python objects once (not a numpy scalar per sample and value)
         t_, scored_, ratio_, m_ratio_ = (a[:m].tolist() for a in (t, scored, ratio, m_ratio))
         settling_, repaired_, inside_ = settling.tolist(), repaired[:m].tolist(), inside[:m].tolist()
@@ -291,14 +314,66 @@ class FlightScorer:
                 for e in at.get(i, ()):
                     self._rule_event(e)
         if self.keep_series:
-            self._series.add(idx, t, ratio, slow, motor_ratio, stats, x)
+            self._series.add(idx, t, ratio, slow, motor_ratio, stats, xs)
 
-    def _check_signals(self, chunk, t, command, measured) -> None:
+    def _numbers(self, cols, rows: slice, throttle, tilt):
+        """The reference path (numpy) of an airborne chunk: (t, monitored angles, raw angles, body rates or
+        None, each stage's variables, each stage's (T², SPE, ratio to the α-limits), commands, inside, lost control, settling(m))."""
+        chunk = {k: v[rows] for k, v in cols.items()}
+        t = chunk[schema.TIME].astype(float)
+        if self._segment is None:
+            self._segment = self.model.segment_stream()
+            self._settle = Settling(self.settle_s)
+            self.plausibility.reset()
+        n = len(t)
+        reached = self.envelope.reached(throttle) if self.envelope is not None else np.ones(n, dtype=bool)
+        angles, x = self._segment.update(chunk)
+        inside = self.envelope.inside(throttle, tilt) if self.envelope is not None else np.ones(n, dtype=bool)
+        stats = {}
+        for s in self.stages:
+            t2, spe = self.fdd.monitors_[s].statistics(x[s])
+            stats[s] = t2, spe, monitor_ratio(self.fdd.monitors_[s], t2, spe)
+        bat = chunk.get(schema.BATTERY_V)
+        v = np.column_stack([chunk[c] for c in self._volts]).astype(float)
+        command = v / np.maximum(bat[:, None], 1e-9) if bat is not None else np.full_like(v, np.nan)
+        raw = np.column_stack([np.asarray(chunk[c], dtype=float) for c in schema.ANGLES])
+        rates = (np.column_stack([np.asarray(chunk[c], dtype=float) for c in schema.BODY_RATES])
+                 if all(c in chunk for c in schema.BODY_RATES) else None)
+
+        def settle(m):
+            return np.array([self._settle.step(float(t[i]), bool(reached[i])) for i in range(m)], dtype=bool)
+
+        return t, angles, raw, rates, x, stats, command, inside, lost_control(angles), settle
+
+    def _numbers_core(self, x, throttle, tilt):
+        """`_numbers` by the compiled sample core (`quadfdd.flight.scoring.sample_core`)."""
+        core = self._core
+        if core.state[S_OPEN] == 0.0:
+            self.plausibility.reset()
+        n = x.shape[0]
+        feats = np.empty((n, core.n_features))
+        out = np.empty((n, N_FLAGS + 3 * len(self.stages)))
+        self._kernels.segment_rows(x, core.columns, core.params, core.aero, core.g, core.w, core.prior, core.trim,
+                                   core.deriv_b, core.deriv_zi, core.z_deriv, core.z_eff, core.state, throttle, tilt,
+                                   core.feat_idx, core.pca, core.pca_i, feats, out)
+        xs = {s: feats[:, core.stage_idx[s]] for s in self.stages}
+        stats = {}
+        for j, s in enumerate(self.stages):
+            stats[s] = out[:, N_FLAGS + 3 * j], out[:, N_FLAGS + 3 * j + 1], out[:, N_FLAGS + 3 * j + 2]
+            if not np.isfinite(stats[s][0].sum() + stats[s][1].sum()):
+                self.fdd.monitors_[s].statistics(xs[s])  # raises the monitor's error naming the columns
+        ci = core.columns
+        angles = feats[:, ci[F_ANG]:ci[F_ANG] + 3]
+        command = feats[:, ci[F_CMD]:ci[F_CMD] + self.n_motors]
+        raw = x[:, ci[C_ANG]:ci[C_ANG] + 3]
+        rates = x[:, ci[C_BODY]:ci[C_BODY] + 3] if all(core.present[ci[C_BODY + k]] for k in range(3)) else None
+        settling = out[:, O_SETTLING] != 0.0
+        return (x[:, ci[C_T]], angles, raw, rates, xs, stats, command, out[:, O_INSIDE] != 0.0,
+                out[:, O_LOST] != 0.0, lambda m: settling[:m])
+
+    def _check_signals(self, t, raw, rates, command, measured) -> None:
         """The plausibility check of these airborne samples (`quadfdd.flight.scoring.plausibility`): its findings
         are episodes of their own, reported as alarms."""
-        raw = np.column_stack([np.asarray(chunk[c], dtype=float)[:t.size] for c in schema.ANGLES])
-        rates = (np.column_stack([np.asarray(chunk[c], dtype=float)[:t.size] for c in schema.BODY_RATES])
-                 if all(c in chunk for c in schema.BODY_RATES) else None)
         for ep in self.plausibility.update(t, raw, rates, command, measured):
             self.episodes.append(ep)
             self.events.append(ScorerEvent("alarm", ep.confirmed_s, "plausibility", ep.explanation["evidence"][0],
@@ -385,6 +460,15 @@ def _is(values, flag: bool) -> np.ndarray:
         if x is not None and not (isinstance(x, float) and x != x):
             out[i] = bool(x) == flag
     return out
+
+
+def compiled_core():
+    """The sample core's loops compiled (`quadfdd.flight.scoring.sample_core_compiled`), or None without numba."""
+    try:
+        from quadfdd.flight.scoring import sample_core_compiled
+    except ImportError:
+        return None
+    return sample_core_compiled
 
 
 def _threshold(name: str) -> float:

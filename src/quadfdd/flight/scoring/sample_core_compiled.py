@@ -1,0 +1,30 @@
+"""The loops of `quadfdd.flight.scoring.sample_core` compiled by numba (imported only when numba is installed).
+
+Each function is the sample core's own, rebuilt over that module's names with its helpers compiled too
+(as `quadfdd.fdd.rules_compiled` compiles the rules), so this module holds no second copy of the
+arithmetic; ``cache=True`` keeps the machine code between processes.
+"""
+
+from __future__ import annotations
+
+import types
+
+import numba
+
+from quadfdd.flight.scoring import sample_core
+
+
+def _compiled(function, **helpers):
+    """`function` of the sample core, compiled, its calls to `helpers` (names -> compiled) resolved."""
+    scope = {**vars(sample_core), **helpers}
+    rebuilt = types.FunctionType(function.__code__, scope, function.__name__, function.__defaults__)
+    rebuilt.__module__, rebuilt.__qualname__ = __name__, function.__qualname__
+    return numba.njit(cache=True, nogil=True)(rebuilt)
+
+
+_median = _compiled(sample_core._median)
+_nan_median = _compiled(sample_core._nan_median, _median=_median)
+_effectiveness = _compiled(sample_core._effectiveness, _median=_median)
+_stages = _compiled(sample_core._stages)
+gate_rows = _compiled(sample_core.gate_rows, _nan_median=_nan_median)
+segment_rows = _compiled(sample_core.segment_rows, _effectiveness=_effectiveness, _stages=_stages)

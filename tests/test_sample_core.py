@@ -1,0 +1,157 @@
+"""The scorer's compiled sample core (`quadfdd.flight.scoring.sample_core`) against the numpy reference path:
+the same counts, events, episodes and verdict, and every scored sample's statistics equal to rounding, on
+synthetic flights (fed at once and sample by sample; the loops compiled and run as plain Python) and on
+the shared logs (skipped when ../shared/data is absent)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import flight_sim as fs
+from quadfdd.flight.scoring import sample_core, scorer
+from shared_data import DATA
+
+pytest.importorskip("pyulog")
+
+
+@pytest.fixture(scope="module")
+def flight(tmp_path_factory):
+    from quadfdd.flight.model import FlightFDD
+    from quadfdd.logs.read import read_log
+
+    d = tmp_path_factory.mktemp("core")
+    model = FlightFDD().fit([read_log(fs.write_hover_ulog(d / "healthy.ulg", 2, duration=40))])
+    faulty = read_log(fs.write_hover_ulog(d / "faulty.ulg", 1, duration=40, fault_at=25.0), rate_hz=model.rate_hz_)
+    return model, faulty
+
+
+def _scored(model, frame, kernels, sizes=None):
+    """The closed scorer of `frame` fed in chunks of `sizes` (cycled; None: at once), with `kernels` the
+    sample core's loops (None: the reference path)."""
+    sc = model.scorer(use_core=False)
+    if kernels is not None:
+        sc._kernels, sc._core = kernels, sample_core.CoreLayout.build(sc)
+    cols = {c: frame[c].to_numpy() for c in frame.columns}
+    sizes = sizes or [len(frame)]
+    i, k = 0, 0
+    while i < len(frame):
+        n = sizes[k % len(sizes)]
+        sc.update({c: v[i:i + n] for c, v in cols.items()})
+        i, k = i + n, k + 1
+    sc.close()
+    return sc
+
+
+def _same(a, b, rtol=1e-9):
+    """Two closed scorers agree: counts, events (kinds, times, rules), episodes, verdict; statistics to `rtol`."""
+    assert vars(a.counts) == vars(b.counts)
+    # (in time order: a chunk's plausibility findings are told before its rules' events, whatever the chunking)
+    assert sorted((e.t, e.kind, e.stage, str(e.data.get("rule"))) for e in a.events) == \
+        sorted((e.t, e.kind, e.stage, str(e.data.get("rule"))) for e in b.events)
+    assert sorted((e.confirmed_s, e.rule, e.start_s, str(e.stop_s)) for e in a.episodes) == \
+        sorted((e.confirmed_s, e.rule, e.start_s, str(e.stop_s)) for e in b.episodes)
+    assert (a.verdict.status, a.verdict.components) == (b.verdict.status, b.verdict.components)
+    for k, v in a.series.items():
+        np.testing.assert_allclose(np.asarray(b.series[k], dtype=float), np.asarray(v, dtype=float), rtol=rtol,
+                                   atol=1e-12, err_msg=k)
+
+
+def _with_gaps(frame):
+    """The flight with what the gate must see: a landing and a new take-off, unusable and repaired rows."""
+    f = frame.copy()
+    n = len(f)
+    f.loc[n // 3:n // 3 + 40, "armed"] = False
+    f["landed"] = False
+    f.loc[n // 2:n // 2 + 5, "theta"] = np.nan
+    f["repaired"] = False
+    f.loc[2 * n // 3:2 * n // 3 + 30, "repaired"] = True
+    return f
+
+
+def test_the_compiled_core_scores_as_the_reference(flight):
+    compiled = scorer.compiled_core()
+    if compiled is None:
+        pytest.skip("numba is not installed")
+    model, log = flight
+    frame = _with_gaps(log.frame)
+    ref = _scored(model, frame, None)
+    assert ref._core is None and ref.episodes and ref.counts.grounded and ref.counts.unusable
+    fast = _scored(model, frame, compiled)
+    assert fast._core is not None
+    _same(ref, fast)
+    _same(ref, _scored(model, frame, compiled, [1, 7, 30]))
+
+
+def test_the_plain_loops_score_as_the_reference(flight):
+    """The same loops uncompiled (what numba compiles), on a short stretch fed sample by sample."""
+    model, log = flight
+    frame = _with_gaps(log.frame).iloc[900:1500].reset_index(drop=True)
+    ref = _scored(model, frame, None)
+    assert ref.counts.scored > 300 and ref.counts.unusable and ref.counts.repaired and ref.episodes
+    _same(ref, _scored(model, frame, sample_core, [1, 50]))
+
+
+def test_raw_angles_and_the_high_passed_heading_score_as_the_reference(flight):
+    """A model of the raw angles (the heading high-passed: its filter in the core's state)."""
+    compiled = scorer.compiled_core()
+    if compiled is None:
+        pytest.skip("numba is not installed")
+    from quadfdd.flight.model import FlightFDD
+
+    model, log = flight
+    frame = _with_gaps(log.frame)
+    raw = FlightFDD(angles="raw").fit([log.before_onset(1.0)])
+    assert "highpass" in raw.angles_used_.values()
+    _same(_scored(raw, frame, None), _scored(raw, frame, compiled, [3, 1, 100]))
+
+
+def test_without_numba_the_reference_path_runs(flight, monkeypatch):
+    monkeypatch.setattr(scorer, "compiled_core", lambda: None)
+    model, _ = flight
+    assert model.scorer()._core is None
+
+
+def test_a_variable_the_core_does_not_compute_keeps_the_reference(flight, monkeypatch):
+    model, _ = flight
+    sec = model.fdd_.secondary_
+    stream = sec.stream()
+    stream.streamable = [*stream.streamable, "tau_new_yaw"]
+    monkeypatch.setattr(sec, "stream", lambda: stream)
+    assert sample_core.CoreLayout.build(model.scorer(use_core=False)) is None
+
+
+def test_a_stage_reading_a_sample_column_reads_it_from_the_samples(flight):
+    model, _ = flight
+    sc = model.scorer(use_core=False)
+    det = list(model.fdd_.variables_["detection"])
+    model.fdd_.variables_["detection"] = det[:-1] + ["tau_r_yaw"]
+    try:
+        layout = sample_core.CoreLayout.build(sc)
+    finally:
+        model.fdd_.variables_["detection"] = det
+    assert layout is not None and "tau_r_yaw" in layout.required  # read from the samples, as the reference does
+
+
+CUT = DATA / "ardupilot_cutprop"
+RFLY = DATA / "rflymad"
+
+
+@pytest.mark.skipif(scorer.compiled_core() is None, reason="numba is not installed")
+@pytest.mark.skipif(not (CUT.is_dir() and RFLY.is_dir()), reason="../shared/data is absent")
+@pytest.mark.parametrize("case", ["cut", "rfly"])
+def test_the_shared_logs_score_as_the_reference(case):
+    from quadfdd.flight.model import FlightFDD
+    from quadfdd.logs.read import read_log
+
+    if case == "cut":
+        model = FlightFDD().fit([read_log(CUT / "hover_good_prop_1.BIN"), read_log(CUT / "hover_good_prop_2.BIN")])
+        log = read_log(CUT / "hover_25mm_cut_1.BIN", rate_hz=model.rate_hz_)
+    else:
+        names = ["TestCase_3_2000000002.ulg", "TestCase_5_2000000004.ulg"]
+        rate = read_log(RFLY / names[0]).meta["rate_hz"]
+        model = FlightFDD().fit([read_log(RFLY / n, rate_hz=rate).before_onset(1.0) for n in names])
+        log = read_log(RFLY / "TestCase_1_2000000000.ulg", rate_hz=rate)
+    ref = _scored(model, log.frame, None)
+    assert ref.episodes
+    _same(ref, _scored(model, log.frame, scorer.compiled_core()))
