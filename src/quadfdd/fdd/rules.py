@@ -359,6 +359,24 @@ def mean_episodes(mean, limit: float, state: np.ndarray):
     return code, peak
 
 
+def flight_rules(t, fast_value, k: int, span: float, fast_state, means_in, limits, windows, needs, times, values,
+                 window_states, mean_states, mean, mean_code, mean_peak):
+    """The persistence rule and several mean rules over one chunk of the same samples, in one call: the
+    cores above composed (`persistence` of `fast_value`; per column r of `means_in` (n, R),
+    `trailing_mean_in_time` over `windows[r]` seconds needing `needs[r]` samples, the ring ``times[r]``,
+    ``values[r]``, ``window_states[r]``, then `mean_episodes` at ``limits[r]`` with ``mean_states[r]``).
+    Writes the means, codes and peaks into `mean`, `mean_code`, `mean_peak` (n, R); returns the
+    persistence rule's (code, start, peak)."""
+    code, start, peak = persistence(t, fast_value, k, span, fast_state)
+    for r in range(means_in.shape[1]):
+        m = trailing_mean_in_time(t, means_in[:, r], windows[r], needs[r], times[r], values[r], window_states[r])
+        c, p = mean_episodes(m, limits[r], mean_states[r])
+        mean[:, r] = m
+        mean_code[:, r] = c
+        mean_peak[:, r] = p
+    return code, start, peak
+
+
 # ---------------------------------------------------------------------------- calibrated limits
 @dataclass(frozen=True)
 class RuleLimits:

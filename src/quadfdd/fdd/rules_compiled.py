@@ -1,6 +1,6 @@
 """The cores of `quadfdd.fdd.rules` compiled by numba (imported only when numba is installed).
 
-The functions are the rules module's own (`persistence`, `trailing_mean_in_time`, `mean_episodes`: plain
+The functions are the rules module's own (`persistence`, `trailing_mean_in_time`, `mean_episodes`, their composition `flight_rules`: plain
 loops over float arrays with their state in a float array), compiled as they are: each is rebuilt over
 the rules module's names with its helpers compiled too, so this module holds no second copy of a rule.
 `tests/test_rules_compiled.py` holds them equal to the plain loops, bit for bit, in any chunking.
@@ -29,3 +29,5 @@ trailing_mean_in_time = _compiled(rules.trailing_mean_in_time)
 mean_episodes = _compiled(rules.mean_episodes)
 window_peak = _compiled(rules.window_peak)
 window_peak_state = _compiled(rules.window_peak_state)
+flight_rules = _compiled(rules.flight_rules, persistence=persistence, trailing_mean_in_time=trailing_mean_in_time,
+                         mean_episodes=mean_episodes)

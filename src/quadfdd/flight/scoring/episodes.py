@@ -60,15 +60,20 @@ class PersistentRule:
 
     def run(self, t, value) -> list[RuleEvent]:
         code, start, peak = cores(len(t)).persistence(t, value, self.k, self.span, self.state)
+        return self.events(t, value, code, start, peak)
+
+    def events(self, t, value, code, start, peak) -> list[RuleEvent]:
+        """The episodes of the core's outputs over a chunk (`quadfdd.fdd.rules.persistence`)."""
         out = []
-        for i in np.flatnonzero(code):
-            if code[i] == ALARM:
-                self.open = Episode(self.name, float(start[i]), float(t[i]), peak=float(peak[i]))
-                out.append(RuleEvent(int(i), "alarm", self.open, float(value[i])))
-            elif code[i] == CLEAR:
-                self.open.stop_s, self.open.peak = float(t[i]), float(peak[i])
-                out.append(RuleEvent(int(i), "clear", self.open, float(value[i])))
-                self.open = None
+        if code.any():
+            for i in np.flatnonzero(code):
+                if code[i] == ALARM:
+                    self.open = Episode(self.name, float(start[i]), float(t[i]), peak=float(peak[i]))
+                    out.append(RuleEvent(int(i), "alarm", self.open, float(value[i])))
+                elif code[i] == CLEAR:
+                    self.open.stop_s, self.open.peak = float(t[i]), float(peak[i])
+                    out.append(RuleEvent(int(i), "clear", self.open, float(value[i])))
+                    self.open = None
         if self.open is not None and len(t):
             self.open.peak = float(peak[-1])
         return out
@@ -92,19 +97,24 @@ class MeanRule:
         core = cores(len(t))
         mean = core.trailing_mean_in_time(t, value, self.window_s, self.need, w.times, w.values, w.state)
         code, peak = core.mean_episodes(mean, self.limit, self.state)
+        return mean, self.events(t, mean, code, peak)
+
+    def events(self, t, mean, code, peak) -> list[RuleEvent]:
+        """The episodes of the core's outputs over a chunk (`quadfdd.fdd.rules.mean_episodes`)."""
         out = []
-        for i in np.flatnonzero(code):
-            if code[i] == ALARM:
-                # the episode starts when the mean passes its limit (the window before it is what it explains)
-                self.open = Episode(self.name, float(t[i]), float(t[i]), peak=float(peak[i]))
-                out.append(RuleEvent(int(i), "alarm", self.open, float(mean[i])))
-            elif code[i] == CLEAR:
-                self.open.stop_s, self.open.peak = float(t[i]), float(peak[i])
-                out.append(RuleEvent(int(i), "clear", self.open, float(mean[i])))
-                self.open = None
+        if code.any():
+            for i in np.flatnonzero(code):
+                if code[i] == ALARM:
+                    # the episode starts when the mean passes its limit (the window before it is what it explains)
+                    self.open = Episode(self.name, float(t[i]), float(t[i]), peak=float(peak[i]))
+                    out.append(RuleEvent(int(i), "alarm", self.open, float(mean[i])))
+                elif code[i] == CLEAR:
+                    self.open.stop_s, self.open.peak = float(t[i]), float(peak[i])
+                    out.append(RuleEvent(int(i), "clear", self.open, float(mean[i])))
+                    self.open = None
         if self.open is not None and len(t):
             self.open.peak = float(peak[-1])
-        return mean, out
+        return out
 
 
 class FlightRules:
@@ -130,6 +140,14 @@ class FlightRules:
         self.motor_names = motor_names
         #: motor -> (the peak of its own mean over its limit, when)
         self.motor_peaks = {c: (0.0, None) for c in self.motors}
+        # every mean rule's ring and states as rows of arrays, for one call of the rules' cores per chunk
+        self._means = [*self.means.items(), *self.motors.items()]
+        self._limits = np.array([rule.limit for _, rule in self._means], dtype=float)
+        self._spans = np.array([rule.window_s for _, rule in self._means], dtype=float)
+        self._needs = np.array([rule.need for _, rule in self._means], dtype=float)
+        self._states = np.zeros((len(self._means), 2))
+        self._windows = TrailingWindows(len(self._means), max([rule.window.times.size for _, rule in self._means],
+                                                              default=1))
 
     def run(self, t, ratio, motor_ratio=None, own=None) -> tuple[np.ndarray, list[RuleEvent]]:
         """The rules over a chunk of scored samples: `ratio` the detection ratio against the α-limits,
@@ -137,20 +155,43 @@ class FlightRules:
         mean per sample, NaN without one; the events in time order, and at one sample in `ORDER`)."""
         t = np.asarray(t, dtype=float)
         ratio = np.asarray(ratio, dtype=float)
+        n = len(t)
+        inputs = []  # the mean rules' inputs, in `self._means` order
+        for name, _ in self._means:
+            if name == "slow":
+                inputs.append(self.limits.slow_input(ratio))
+            elif name == "motor":
+                inputs.append(np.full(n, np.nan) if motor_ratio is None else np.asarray(motor_ratio, dtype=float))
+            else:
+                inputs.append(np.asarray(own[name], dtype=float))
+        means_in = np.column_stack(inputs) if inputs else np.empty((n, 0))
+        fast_value = self.limits.fast_ratio(ratio)
+        r = len(self._means)
+        mean, code, peak = np.empty((n, r)), np.empty((n, r), dtype=np.int8), np.empty((n, r))
+        w = self._windows
+        w.reserve(n)
+        f_code, f_start, f_peak = cores(n).flight_rules(
+            t, fast_value, self.fast.k, self.fast.span, self.fast.state, means_in, self._limits, self._spans, self._needs,
+            w.times, w.values, w.state, self._states, mean, code, peak)
         events = {name: [] for name in self.ORDER}
-        slow = np.full(len(t), np.nan)
-        if "slow" in self.means:
-            slow, events["slow"] = self.means["slow"].run(t, self.limits.slow_input(ratio))
-        events["fast"] = self.fast.run(t, self.limits.fast_ratio(ratio))
-        if "motor" in self.means and motor_ratio is not None:
-            _, events["motor"] = self.means["motor"].run(t, np.asarray(motor_ratio, dtype=float))
-        for c, rule in self.motors.items():
-            mean, found = rule.run(t, np.asarray(own[c], dtype=float))
-            self._peak(c, t, mean / rule.limit)
+        events["fast"] = self.fast.events(t, fast_value, f_code, f_start, f_peak)
+        slow = np.full(n, np.nan)
+        for j, (name, rule) in enumerate(self._means):
+            if name == "slow":
+                slow = mean[:, j]
+            if name == "motor" and motor_ratio is None:
+                continue
+            found = rule.events(t, mean[:, j], code[:, j], peak[:, j])
+            if name in ("slow", "motor"):
+                events[name] = found
+                continue
+            self._peak(name, t, mean[:, j] / rule.limit)
             for e in found:
                 if e.kind == "alarm":
-                    e.episode.explanation = own_explanation(c, e.value, rule.limit, rule.window_s, self.motor_names)
+                    e.episode.explanation = own_explanation(name, e.value, rule.limit, rule.window_s, self.motor_names)
             events["motor"] += found
+        if not (events["slow"] or events["fast"] or events["motor"]):
+            return slow, []
         rank = {name: j for j, name in enumerate(self.ORDER)}
         merged = sorted((e for name in self.ORDER for e in events[name]), key=lambda e: (e.index, rank[e.episode.rule]))
         return slow, merged
@@ -164,6 +205,30 @@ class FlightRules:
 
     def open_episodes(self) -> list[Episode]:
         return [r.open for r in (self.fast, *self.means.values(), *self.motors.values()) if r.open is not None]
+
+
+class TrailingWindows:
+    """The rings of several trailing means (`quadfdd.fdd.rules.TrailingWindow`) as the rows of two arrays,
+    with one state row each; `reserve` grows them all before a chunk, so that the cores never allocate."""
+
+    def __init__(self, rows: int, capacity: int = 64):
+        cap = max(int(capacity), 1)
+        self.times, self.values = np.zeros((rows, cap)), np.zeros((rows, cap))
+        self.state = np.zeros((rows, 3))
+
+    def reserve(self, more: int) -> None:
+        """Room for `more` samples on top of those each ring holds."""
+        cap = self.times.shape[1]
+        held = self.state[:, 1].astype(int) if len(self.state) else np.zeros(0, dtype=int)
+        if not held.size or int(held.max()) + more <= cap:
+            return
+        new = max(2 * cap, int(held.max()) + more)
+        times, values = np.zeros((len(held), new)), np.zeros((len(held), new))
+        for r, h in enumerate(held):
+            order = (int(self.state[r, 0]) + np.arange(h)) % cap
+            times[r, :h], values[r, :h] = self.times[r, order], self.values[r, order]
+            self.state[r, 0] = 0.0
+        self.times, self.values = times, values
 
 
 def cores(n: int):
