@@ -384,3 +384,40 @@ SLOW = {"reproduce", "stream"}
                                       for s in sorted(SCENARIOS)])
 def test_documented_commands_run(scenario, workdir):
     SCENARIOS[scenario](workdir)
+
+
+def test_the_readmes_python_example_runs_and_says_what_the_command_line_says(tmp_path, monkeypatch):
+    """The README's Python example, on fewer runs, prints one verdict per run, and they are the verdicts
+    `quadfdd fit` + `quadfdd diagnose` give on the same data (the library's defaults are the command's)."""
+    import contextlib
+    import io
+
+    import quadfdd.plant.experiment as experiment
+
+    (block,) = [b for b in re.findall(r"```python\n(.*?)```", (ROOT / "README.md").read_text(encoding="utf-8"),
+                                      flags=re.S) if "DoubleGranularityFDD().fit(" in b]
+    made = []
+
+    def smaller(healthy_runs, faults, runs, **kw):  # fewer runs of the same length and rate, kept for the CLI
+        made.append(experiment.make_dataset(min(healthy_runs, 6), faults, min(runs, 1), **kw))
+        return made[-1]
+
+    imports = [line for line in block.splitlines() if line.startswith("from ")]
+    scope = {}
+    exec("\n".join(imports), scope)
+    scope["make_dataset"] = smaller
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        exec("\n".join(line for line in block.splitlines() if line not in imports), scope)
+    lines = printed.getvalue().splitlines()
+    assert len(lines) == made[1]["run"].nunique() and scope["rbc"].window.settle == 1.0
+    monkeypatch.chdir(tmp_path)
+    made[0].to_csv("train.csv", index=False)
+    made[1].to_csv("test.csv", index=False)
+    runner = CliRunner()
+    assert runner.invoke(main, ["fit", "train.csv", "-q"]).exit_code == 0
+    out = runner.invoke(main, ["diagnose", "model.zip", "test.csv", "-q"])
+    assert out.exit_code == 0, out.output
+    cli = [line.split(": ", 1)[1] for line in out.stdout.splitlines()]
+    assert [line.split(" ", 2)[2] for line in lines] == cli
+    assert any("fault" in v and "no fault" not in v for v in cli)  # the example finds its faults
