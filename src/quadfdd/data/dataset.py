@@ -195,6 +195,32 @@ def sample_period(frame) -> float | None:
     return float(np.median(dt)) if dt.size else None
 
 
+def labelled_faults_note(frame) -> list[str]:
+    """A sentence when training data hold runs labelled as faults (the ``fault`` column names one): a model
+    fitted on them takes the faults for healthy behaviour. Empty for unlabelled or healthy data."""
+    if schema.FAULT not in frame.columns:
+        return []
+    labels = frame[[schema.RUN, schema.FAULT]] if schema.RUN in frame.columns else frame[[schema.FAULT]]
+    per_run = labels.drop_duplicates()[schema.FAULT].astype(str)
+    faulty = per_run[~per_run.isin(["healthy", "", "nan", "None"])]
+    if faulty.empty:
+        return []
+    counts = faulty.value_counts().sort_index()
+    return [f"the training data hold {len(faulty)} run(s) labelled as faults "
+            f"({', '.join(f'{k}: {v}' for k, v in counts.items())}): the model takes them for healthy behaviour; "
+            "fit on healthy runs (quadfdd simulate --healthy-runs N --runs 0)"]
+
+
+def default_params(frame):
+    """The vehicle constants of a dataset without given ones (`DoubleGranularityFDD(params=None)`, ``fit
+    --airframe auto``): paper Table 5 in the motor order of `frame`, the Quanser stand's for simulated data
+    (`is_simulated`), quad-x (the PX4/ArduPilot order) for anything else (a flight log `quadfdd export` wrote)."""
+    from quadfdd.vehicle.airframe import airframe_preset
+    from quadfdd.vehicle.params import HoverParams
+
+    return HoverParams() if is_simulated(frame) else HoverParams(airframe=airframe_preset("quad-x"))
+
+
 def is_simulated(frame) -> bool:
     """Whether a dataset comes from the simulator (it carries the noise-free ``*_true`` columns)."""
     return any(str(c).endswith("_true") for c in frame.columns)

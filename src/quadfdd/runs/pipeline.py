@@ -26,7 +26,16 @@ from quadfdd.core.errors import DamagedModelError, OutdatedModelError, QuadfddEr
 from quadfdd.core.estimator import Instance, Options, ParamsMixin, check_is_fitted
 from quadfdd.core.jsonutil import all_finite
 from quadfdd.core.persist import Saved, nest, unnest
-from quadfdd.data.dataset import check_dataset, is_simulated, positions_in_runs, run_order, run_rows, sample_period
+from quadfdd.data.dataset import (
+    check_dataset,
+    default_params,
+    is_simulated,
+    labelled_faults_note,
+    positions_in_runs,
+    run_order,
+    run_rows,
+    sample_period,
+)
 from quadfdd.fdd.alarm import AlarmRule
 from quadfdd.fdd.budget.calibrator import Calibrator
 from quadfdd.fdd.namer import Namer
@@ -44,16 +53,6 @@ from quadfdd.vehicle.params import HoverParams, params_from_dict, params_to_dict
 CENTERINGS = ("trajectory", "global")
 #: what to do with a damaged model file
 REFIT = "refit it with 'quadfdd fit'"
-
-def default_params(frame) -> HoverParams:
-    """The vehicle constants of `params=None`: paper Table 5 in the motor order of `frame`, the Quanser
-    stand's for simulated data (`is_simulated`), quad-x (the PX4/ArduPilot order) for anything else."""
-    if is_simulated(frame):
-        return HoverParams()
-    from quadfdd.vehicle.airframe import airframe_preset
-
-    return HoverParams(airframe=airframe_preset("quad-x"))
-
 
 class DoubleGranularityFDD(Saved, ParamsMixin):
     """Double-granularity fault detection and diagnosis.
@@ -163,7 +162,8 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
                                f"are too short: at least {max(2, min_samples)} samples are needed per run")
         self.sample_period_ = sample_period(healthy)
         rate = 1.0 / self.sample_period_ if self.sample_period_ else float("nan")
-        self.fit_notes_ = self.variables.rate_check(healthy.columns, rate, is_simulated(healthy))
+        self.fit_notes_ = labelled_faults_note(healthy) + self.variables.rate_check(healthy.columns, rate,
+                                                                                   is_simulated(healthy))
         self.decimate_ = self.window.factor(rate)
         self.secondary_ = self.variables.fit_secondary(self.params_, healthy)
         self.centering_ = None
