@@ -6,6 +6,7 @@ time it cannot keep."""
 from __future__ import annotations
 
 import functools
+from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
@@ -183,3 +184,19 @@ def test_fitting_on_runs_labelled_as_faults_says_so(tmp_path, monkeypatch):
     assert "the training data hold 2 run(s) labelled as faults (A: 2)" in out.output and "--healthy-runs" in out.output
     assert "labelled as faults" in run("diagnose", "m.zip", "mixed.csv").output
     # healthy training data get no note: tests/test_pipeline.py (a model fitted on them has none)
+
+
+def test_the_top_help_lists_every_command_once_by_what_it_is_for_and_says_where_to_start():
+    from quadfdd.cli import SECTIONS
+
+    out = run("--help")
+    assert out.exit_code == 0
+    lines = out.output.splitlines()
+    listed = [line.split()[0] for line in lines if line.startswith("  ") and line.split()[0] in main.commands]
+    assert sorted(listed) == sorted(main.commands) and listed[0] == "reproduce"
+    for title, _ in SECTIONS:
+        assert f"{title}:" in lines
+    assert not [line for line in lines if line.rstrip().endswith("...") and "Usage:" not in line]  # none cut short
+    assert max(len(line) for line in lines) <= 80
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    assert "'quadfdd reproduce --out report'" in out.output and "quadfdd reproduce --out report" in readme

@@ -52,6 +52,17 @@ class _Group(click.Group):
         _one_line_per_echo(cmd)
         super().add_command(cmd, name)
 
+    def format_commands(self, ctx, formatter):
+        """The commands under `SECTIONS`, in the order one meets them (click lists them a to z)."""
+        width = max(len(name) for name in self.commands)
+        limit = formatter.width - 6 - width
+        for title, names in SECTIONS:
+            rows = [(name.ljust(width), self.commands[name].get_short_help_str(limit))  # one column for all
+                    for name in names if name in self.commands]
+            if rows:
+                with formatter.section(title):
+                    formatter.write_dl(rows)
+
     def invoke(self, ctx):
         # the command line writes charts to files: it chooses the file backend for itself (the library
         # never changes the backend a user's session has chosen); through matplotlib's own variable
@@ -280,7 +291,34 @@ def _exit_now(code: int, flush: bool = True) -> None:
     os._exit(code)
 
 
-@click.group(cls=_Group)
+#: the sections of ``quadfdd --help``, each command once (tests/test_front_door.py checks it)
+SECTIONS = (("The paper's experiment, on simulated runs", ("reproduce", "simulate", "fit", "diagnose", "evaluate",
+                                                            "model")),
+            ("Flight logs and live streams", ("log", "fleet", "logs-info", "live", "replay", "export")),
+            ("Measured and benchmark data", ("rig", "tep")))
+#: each command's line in ``quadfdd --help`` (its --help has the whole description)
+SHORT_HELP = {
+    "reproduce": "The paper's experiment end to end, with a report.",
+    "simulate": "Simulate the hover stand: a dataset of runs.",
+    "fit": "Fit the four stage monitors on healthy data.",
+    "diagnose": "Diagnose every run of DATA with a fitted MODEL.",
+    "evaluate": "Monte-Carlo: the pipeline's variants beside two baselines.",
+    "model": "Fit the hybrid model; the paper's Table 3 as found here.",
+    "log": "Score flight logs: detection, delay, verdict.",
+    "fleet": "Score every log some paths or globs match, in one table.",
+    "logs-info": "What a flight log holds and where it can be analysed.",
+    "live": "Score a live MAVLink stream (or a recorded .tlog).",
+    "replay": "Send a recorded flight as MAVLink to a link or a .tlog.",
+    "export": "Write a flight log in the dataset schema (for fit).",
+    "rig": "The models against the measured Quanser rig.",
+    "tep": "PCA monitoring on the Tennessee Eastman benchmark.",
+}
+
+
+@click.group(cls=_Group, epilog="Start with 'quadfdd reproduce --out report' (the paper's experiment, a report in "
+                                "report/index.html) or 'quadfdd log FLIGHT.ulg --train HEALTHY.ulg' (a flight log "
+                                "scored with a model of healthy flights). 'quadfdd COMMAND --help' shows a command's "
+                                "options and their defaults.")
 @click.version_option(__version__, prog_name="quadfdd")
 def main():
     """Fault detection and diagnosis for quadrotors: simulate, model, monitor, diagnose."""
@@ -301,4 +339,5 @@ from quadfdd.cli.tep import tep as _tep  # noqa: E402
 
 for _command in (reproduce_command, simulate_command, fit_command, diagnose_command, evaluate_command, _tep,
                  logs_info, log_command, fleet_command, live_command, replay_command, export_command, model_command, rig_command):
+    _command.short_help = SHORT_HELP[_command.name]
     main.add_command(_command)
