@@ -200,3 +200,23 @@ def test_the_top_help_lists_every_command_once_by_what_it_is_for_and_says_where_
     assert max(len(line) for line in lines) <= 80
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
     assert "'quadfdd reproduce --out report'" in out.output and "quadfdd reproduce --out report" in readme
+
+
+def test_a_commands_time_counts_from_its_start(monkeypatch):
+    """The time `reproduce` and `evaluate` print is the command's (its imports too), not the library call's."""
+    import time
+
+    import click
+    from click.testing import CliRunner
+
+    from quadfdd.core import progress as show
+
+    @click.command()
+    @show.verbosity_options
+    def command():
+        click.echo(f"{show.elapsed():.1f}")
+
+    clock = iter([100.0, 107.5])
+    monkeypatch.setattr(time, "perf_counter", lambda: next(clock))
+    assert CliRunner().invoke(command, []).output.strip() == "7.5"
+    assert show.elapsed() == 0.0  # outside a command

@@ -48,7 +48,7 @@ def reproduce_command(out, seed, settle, no_evaluation, preset, n_seeds, wide):
                 width=table_width(wide))
     click.echo()
     click.echo(f"report: {Path(out) / 'index.html'}   summary: {Path(out) / 'summary.json'}   "
-               f"({summary['elapsed_s']:.1f} s)")
+               f"({show.elapsed():.1f} s)")
     if n_seeds:
         click.echo()
         click.echo(f"over seeds 0..{n_seeds - 1} (every run of every seed pooled, 95 % interval, per-seed range):")
@@ -351,7 +351,7 @@ def evaluate_command(runs, seeds, first_seed, severities, faults, methods, healt
     else:
         _evaluation_tables(result, wide)
         click.echo()
-        click.echo(f"({result.elapsed_s:.1f} s, {result.executor})")
+        click.echo(f"({show.elapsed():.1f} s, {result.executor})")
     if out:
         from quadfdd.report.evaluation import write_evaluation_report
 

@@ -18,11 +18,22 @@ import click
 
 QUIET, NORMAL, VERBOSE = -1, 0, 1
 _LEVEL: contextvars.ContextVar[int] = contextvars.ContextVar("quadfdd_verbosity", default=NORMAL)
+#: when the running command started (`time.perf_counter`), set with its verbosity
+_STARTED: contextvars.ContextVar[float | None] = contextvars.ContextVar("quadfdd_started", default=None)
 
 
 def level() -> int:
     """The verbosity of the running command: `QUIET`, `NORMAL` or `VERBOSE`."""
     return _LEVEL.get()
+
+
+def elapsed() -> float:
+    """Seconds since the running command started: its imports and its work, the time a user waits (a
+    library function's own ``elapsed_s`` starts after the imports)."""
+    import time
+
+    started = _STARTED.get()
+    return 0.0 if started is None else time.perf_counter() - started
 
 
 def verbose() -> bool:
@@ -74,10 +85,14 @@ def verbosity_options(command):
             from quadfdd.core.errors import UsageError
 
             raise UsageError("give either -v/--verbose or -q/--quiet, not both")
+        import time
+
         token = _LEVEL.set(QUIET if quiet else VERBOSE if verbose else NORMAL)
+        clock = _STARTED.set(time.perf_counter())
         try:
             return command(*args, **kwargs)
         finally:
+            _STARTED.reset(clock)
             _LEVEL.reset(token)
 
     wrapper = click.option("-q", "--quiet", is_flag=True, help="No progress on stderr.")(wrapper)
