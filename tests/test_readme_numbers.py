@@ -1,6 +1,6 @@
 """Every measured number of the README is written by a script: between ``<!-- tables:NAME -->`` markers,
 which a script in benchmarks/ writes. Outside them a number with a unit of time, speed, memory, ratio or
-share (``5 s``, ``µs``, ``%``, ``×``, ``M/s``, ``GB``) is a setting, a constant or arithmetic on them, and
+share or spread (``5 s``, ``µs``, ``%``, ``×``, ``M/s``, ``GB``, ``std``) is a setting, a constant or arithmetic on them, and
 is listed in `ALLOWED` with what it is; a measurement typed into the prose fails here."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
-NUMBER = re.compile(r"(?<![\w.])\d[\d.,]*(?:\s?[–-]\s?\d[\d.,]*)?\s?(?:ms|µs|s|%|×|x|M samples/s|M/s|GB|MB|min)(?!\w)")
+NUMBER = re.compile(r"(?<![\w.])\d[\d.,]*(?:\s?[–-]\s?\d[\d.,]*)?\s?(?:ms|µs|s|%|×|x|M samples/s|M/s|GB|MB|min|std)(?!\w)")
 
 #: phrases of the README's prose holding a number with a unit that is no measurement -> what it is
 ALLOWED = {
