@@ -220,3 +220,15 @@ def test_a_commands_time_counts_from_its_start(monkeypatch):
     monkeypatch.setattr(time, "perf_counter", lambda: next(clock))
     assert CliRunner().invoke(command, []).output.strip() == "7.5"
     assert show.elapsed() == 0.0  # outside a command
+
+
+def test_a_dataset_and_a_flight_log_given_to_each_others_command_are_told_where_they_go(tmp_path, flight):
+    data = tmp_path / "d.csv"
+    data.write_text("run,t\n0,0\n")
+    out = run("log", data)
+    assert out.exit_code == 2 and out.output.count("\n") == 1, out.output
+    assert "is a dataset, not a flight log" in out.output and "quadfdd diagnose MODEL d.csv" in out.output
+    for args in (["fit", flight, "--out", tmp_path / "m.zip"], ["diagnose", tmp_path / "m.zip", flight]):
+        out = run(*args)
+        assert out.exit_code == 2 and out.output.count("\n") == 1, out.output
+        assert "is a flight log, not a dataset" in out.output and "quadfdd export flight.ulg" in out.output

@@ -155,6 +155,7 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
     from quadfdd.flight.scoring.notes import grouped
 
     files = _distinct(files)
+    _refuse_datasets(files, "log")
     if save_path is not None:
         if not train or model_path:
             raise UsageError("--save needs --train HEALTHY (the model fitted on those logs is saved)")
@@ -234,6 +235,18 @@ def _training_advice() -> str:
     need = MIN_GROUPS * Default(FLIGHT_FDD, "calibrator__block_s")()
     return (f"; give --train with healthy flights of this vehicle, at least {need / 60:g} min ({need:g} s) of "
             "steady flight in all")
+
+
+def _refuse_datasets(paths, command: str) -> None:
+    """A dataset (.csv, .parquet) given where flight logs go is told where it belongs, before any work
+    (`fleet` keeps only flight logs of what its patterns match, and says so)."""
+    from quadfdd.core.errors import UsageError
+    from quadfdd.data.dataset import SUFFIXES
+
+    datasets = [str(p) for p in paths if Path(p).suffix.lower() in SUFFIXES]
+    if datasets:
+        raise UsageError(f"{datasets[0]} is a dataset, not a flight log: 'quadfdd {command}' reads .ulg, .bin and "
+                         f".tlog files; a dataset is diagnosed with 'quadfdd diagnose MODEL {Path(datasets[0]).name}'")
 
 
 def _distinct(files) -> tuple:

@@ -247,10 +247,11 @@ def _refuse_implicit_overwrite(out, force: bool) -> None:
 @show.verbosity_options
 def diagnose_command(model, data, report_dir, as_json, series):
     """Diagnose every run of DATA with a fitted MODEL."""
-    from quadfdd.data.dataset import read_frame
+    from quadfdd.data.dataset import data_suffix, read_frame
     from quadfdd.runs.pipeline import DoubleGranularityFDD
 
     _refuse_swapped(model, data)
+    data_suffix(Path(data))  # a flight log or an unknown format is refused before the model is loaded
     if report_dir is not None:
         from quadfdd.core.output import check_report_folder
 

@@ -12,10 +12,15 @@ from quadfdd.core.errors import QuadfddError, UsageError, require
 from quadfdd.core.output import atomic_write
 
 SUFFIXES = (".parquet", ".pq", ".csv")
+#: the flight logs' suffixes (`quadfdd.logs.formats` reads them), named when one is given as a dataset
+LOG_SUFFIXES = (".ulg", ".bin", ".tlog")
 
 
 def data_suffix(path: Path) -> str:
     suffix = path.suffix.lower()
+    if suffix in LOG_SUFFIXES:  # a flight log where a dataset goes: say how it becomes one
+        raise UsageError(f"{path} is a flight log, not a dataset: 'quadfdd log {path.name}' scores it as it is, or "
+                         f"'quadfdd export {path.name} --out data.csv' writes it as a dataset")
     if suffix not in SUFFIXES:
         raise UsageError(f"{path}: unknown dataset format {suffix!r}; use .parquet or .csv")
     return suffix
