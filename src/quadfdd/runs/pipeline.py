@@ -26,7 +26,16 @@ from quadfdd.core.errors import DamagedModelError, OutdatedModelError, QuadfddEr
 from quadfdd.core.estimator import Instance, Options, ParamsMixin, check_is_fitted
 from quadfdd.core.jsonutil import all_finite
 from quadfdd.core.persist import Saved, nest, unnest
-from quadfdd.data.dataset import check_dataset, is_simulated, positions_in_runs, run_order, run_rows, sample_period
+from quadfdd.data.dataset import (
+    check_dataset,
+    default_params,
+    is_simulated,
+    labelled_faults_note,
+    positions_in_runs,
+    run_order,
+    run_rows,
+    sample_period,
+)
 from quadfdd.fdd.alarm import AlarmRule
 from quadfdd.fdd.budget.calibrator import Calibrator
 from quadfdd.fdd.namer import Namer
@@ -51,7 +60,10 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
     Parameters
     ----------
     params : HoverParams, optional
-        Vehicle constants for the secondary variables (default: paper Table 5).
+        Vehicle constants for the secondary variables. Default (None): paper Table 5, with the motor
+        order of the training data (`default_params`, as ``quadfdd fit --airframe auto``): the Quanser
+        stand's for simulated data (with the ``*_true`` columns), quad-x for anything else (a flight log
+        written by ``quadfdd export``); `params_` is the one used.
     monitor : PCAMonitor, optional
         The monitor every stage clones (its parameters, not a fitted state). Default:
         ``PCAMonitor(n_components=0.90, alpha=0.99, t2_limit="empirical", spe_limit="empirical")``: the
@@ -62,7 +74,7 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
         ``t2_limit="f-paper", spe_limit="jackson-mudholkar"`` gives the paper's limits.
     variables : StageVariables, optional
         The fine-level variable set and where the secondary variables come from (default
-        ``StageVariables()``: the per-actuator residuals, the physics torques).
+        ``StageVariables()``: the per-actuator residuals where the data give them, the physics torques).
     centering : {"trajectory", "global"}
         ``"trajectory"`` (default): every variable is monitored as its deviation from the healthy
         runs' time-indexed mean, scaled by their time-indexed spread (`TrajectoryCentering`, multiway
@@ -120,7 +132,10 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
     # ------------------------------------------------------------------------------ fit
     @property
     def params_(self) -> HoverParams:
-        return self.params or HoverParams()
+        """The vehicle constants in use: `params`, else those `fit` chose from the data (`default_params`)."""
+        if self.params is not None:
+            return self.params
+        return getattr(self, "chosen_params_", None) or HoverParams()
 
     def new_monitor(self) -> PCAMonitor:
         """An unfitted monitor with the template's parameters."""
@@ -138,6 +153,7 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
             raise QuadfddError("DoubleGranularityFDD: give the alarm's persistence in samples (alarm__persistence); "
                                "alarm__persistence_s is for flight logs (FlightFDD)")
         self._check_input(healthy)
+        self.chosen_params_ = None if self.params is not None else default_params(healthy)
         min_samples = self.window.min_samples
         sizes = healthy.groupby(schema.RUN).size() if schema.RUN in healthy.columns else pd.Series({0: len(healthy)})
         short = sizes[sizes < max(2, min_samples)]
@@ -146,7 +162,8 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
                                f"are too short: at least {max(2, min_samples)} samples are needed per run")
         self.sample_period_ = sample_period(healthy)
         rate = 1.0 / self.sample_period_ if self.sample_period_ else float("nan")
-        self.fit_notes_ = self.variables.rate_check(healthy.columns, rate, is_simulated(healthy))
+        self.fit_notes_ = labelled_faults_note(healthy) + self.variables.rate_check(healthy.columns, rate,
+                                                                                   is_simulated(healthy))
         self.decimate_ = self.window.factor(rate)
         self.secondary_ = self.variables.fit_secondary(self.params_, healthy)
         self.centering_ = None
