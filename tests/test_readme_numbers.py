@@ -26,7 +26,7 @@ ALLOWED = {
     "one constant, 4 ×": "four times the base voltage, the rail sum", "at 0.5, 1 and 1.5 ×": "the severities",
     "constant τ_m = 0.05 s": "the motor time constant", "J_r this puts 47 %": "arithmetic on Table 5's constants",
     "zero-order hold, a 2 %": "the disturbance's size", "disturbance (τ 0.05 s": "its correlation time",
-    "disturbance (2 %": "the disturbance's size", "correlation time 0.05 s": "its correlation time",
+    
     "1e-10) on a 2 s": "the length of the integrator check", "rate would be 0.31 s": "155 samples at 500 Hz",
     "transient; **50 Hz** (3.1 s": "155 samples at 50 Hz",
     # settings of the flight pipeline, the link and the studies
@@ -48,7 +48,7 @@ ALLOWED = {
     "ATTITUDE more than 1 s": "the reboot rule", "the flight, 4x": "--speed 4",
     "left exceeds 120 s": "fleet's threshold for a cluster", "settled window (1 s": "the settled method's window",
     "output error over 0.5 s": "the identification's window", "full model's 2 s": "the free run's length",
-    "the rig over 2 s": "the free run's length", "axis, but the 1 s": "the free run's length",
+    "the rig over 2 s": "the free run's length",
     "measure on a 3 ×": "the sweep's grid", "`quadfdd model` (10 ×": "the sweep's grid",
     "memory limit (4 GB": "the default memory limit", "full n × n SVD, 0.8 GB": "10 000² doubles",
 }
