@@ -99,8 +99,11 @@ def score_subsets(logs: dict, subsets, options=None) -> tuple[list[Scored], dict
     records, limits = [], {}
     for kind, subset in subsets:
         model = FlightFDD(**(options or {})).fit([logs[n] for n in subset])
-        rules = model.fdd_.calibration_.get("rules", {})
-        limits[subset] = ({r: rules.get(r, {}).get("scale") for r in ("fast", "slow", "motor")}, model.notes_)
+        cal = model.fdd_.calibration_ or {}
+        rules, motors = cal.get("rules", {}), cal.get("motors") or {}
+        lim = {r: rules.get(r, {}).get("scale") for r in ("fast", "slow")}
+        lim["motors"] = [motors[c]["limit"] for c in sorted(motors, key=int)]
+        limits[subset] = (lim, model.notes_)
         for name, log in logs.items():
             s = model.diagnose(log)
             records.append(Scored(subset, kind, name, name in subset, s.status, tuple(s.components), s.first_rule,
@@ -115,7 +118,9 @@ def strongest(evidence) -> tuple | None:
 
     line = next((e for e in evidence if e.startswith("motors' own evidence")), None)
     m = re.search(r"calibrated limit: motor (\d+) ([0-9.]+)", line or "")
-    return (int(m.group(1)), float(m.group(2))) if m else None
+    likely = next((e for e in evidence if e.startswith("the likeliest motor")), "")
+    z = re.search(r"(-?[0-9.]+) healthy spreads .* needs ([0-9.]+)", likely)
+    return (int(m.group(1)), float(m.group(2)), (float(z.group(1)), float(z.group(2))) if z else None) if m else None
 
 
 def smaller_cuts(records: list[Scored]) -> str:
@@ -128,22 +133,30 @@ def smaller_cuts(records: list[Scored]) -> str:
             continue
         verdicts = ", ".join(f"{label(r.subset)}: {r.status}" + (f" {','.join(map(str, r.motors))}" if r.motors else "")
                              for r in rows)
-        motors = {}
+        motors, zs = {}, {}
         for r in rows:
             if r.strongest:
                 motors.setdefault(r.strongest[0], []).append(r.strongest[1])
+                if r.strongest[2]:
+                    zs.setdefault(r.strongest[0], []).append(r.strongest[2])
         ev = "; ".join(f"motor {c} in {len(v)} of {len(rows)} models, {min(v):.2f}-{max(v):.2f} x its own limit"
+                       + (f" ({min(z for z, _ in zs[c]):.1f}-{max(z for z, _ in zs[c]):.1f} healthy spreads over its "
+                          f"healthy mean; naming needs {max(n for _, n in zs[c]):.1f})" if zs.get(c) else "")
                        for c, v in sorted(motors.items(), key=lambda kv: -len(kv[1])))
         out.append(f"- {cut} (models of its manoeuvre: {verdicts}); the strongest own evidence: {ev or 'none'}")
-    found = {}
+    found, alone = {}, {}
     for cut in CUTS:
         rows = [r for r in records if r.log == cut and all(manoeuvre(n) == manoeuvre(cut) for n in r.subset)]
+        size = int(cut.split("_")[1].rstrip("m"))
         if rows and all(r.status == "fault" for r in rows):
-            size = int(cut.split("_")[1].rstrip("m"))
             found[manoeuvre(cut)] = min(size, found.get(manoeuvre(cut), size))
-    out.append("Smallest cut named `fault` by every model of its manoeuvre: "
-               + ", ".join(f"{m} {v} mm" for m, v in sorted(found.items())) + " (the shared data hold a 10 mm cut "
-               "of the hover manoeuvre only).")
+        if rows and all(r.status == "fault" and len(r.motors) == 1 for r in rows):
+            alone[manoeuvre(cut)] = min(size, alone.get(manoeuvre(cut), size))
+    sizes = lambda d: ", ".join(f"{m} {v} mm" for m, v in sorted(d.items())) or "none"  # noqa: E731
+    out.append(f"Smallest cut `fault` by every model of its manoeuvre: {sizes(found)}; with one motor named: "
+               f"{sizes(alone)} (the shared data hold cuts of 10 and 25 mm in hover, 25 mm in straight flight). "
+               "Below that the verdict states the likeliest motor and how far its evidence is from the limit "
+               "(its z against the z the budget needs).")
     return "\n".join(out)
 
 
@@ -180,13 +193,15 @@ def label(subset) -> str:
 
 
 def table(records, limits, names) -> str:
-    lines = ["| trained on | fast / slow / motor limits (x 99 %) | " + " | ".join(Path(n).stem for n in names)
+    lines = ["| trained on | fast / slow limits (x 99 %); motors 1-4 own limits (% of thrust) | "
+             + " | ".join(Path(n).stem for n in names)
              + " | cuts found | cut motor named alone | wrong motors | healthy flagged (same / other manoeuvre) |",
              "|---" * (len(names) + 6) + "|"]
     for subset, (lim, _) in limits.items():
         by = {r.log: r for r in records if r.subset == subset}
         c = counts(records, subset)
-        lim_s = " / ".join("-" if lim[k] is None else f"{lim[k]:.1f}" for k in ("fast", "slow", "motor"))
+        lim_s = " / ".join("-" if lim[k] is None else f"{lim[k]:.1f}" for k in ("fast", "slow"))
+        lim_s += "; " + (" / ".join(f"{100 * v:.1f}" for v in lim["motors"]) or "-")
         lines.append(f"| {label(subset)} | {lim_s} | " + " | ".join(cell(by[n]) for n in names)
                      + f" | {c['found']}/{c['cuts']} | {c['alone']}/{c['named_cuts']} | {c['wrong']} | "
                        f"{c['flag_same']}/{c['healthy_same']} / {c['flag_other']}/{c['healthy_other']} |")
@@ -226,6 +241,51 @@ def monotone_violations(records: list[Scored], limits) -> list[str]:
                 elif name not in CUT_MOTOR and not b.trained_on and a.status == "no fault" and b.status == "fault":
                     out.append(f"{label(small)} -> {label(big)}: {name} no fault -> fault")
     return out
+
+
+#: horizontal speed (m/s) below which a sample counts as stationary (`condition_table`)
+STATIONARY_MS = 0.3
+
+
+def ground_speed(name: str, log):
+    """(t, horizontal speed in m/s) of a shared ArduPilot log from its EKF's velocity (XKF1 VN, VE; the
+    scorer does not read it), on the log's time base."""
+    import numpy as np
+    from pymavlink import DFReader
+
+    reader = DFReader.DFReader_binary(str(fd.CUT / name), zero_time_base=False)
+    rows = []
+    while (m := reader.recv_match(type=["XKF1"])) is not None:
+        if getattr(m, "C", 0) == 0:
+            rows.append((m.TimeUS, float(np.hypot(m.VN, m.VE))))
+    a = np.array(rows, dtype=float)
+    return (a[:, 0] - log.meta["format_info"]["time_origin_us"]) * 1e-6, a[:, 1]
+
+
+def condition_table(logs: dict, train=GOOD["straight"]) -> str:
+    """Whether the other manoeuvre is another flight condition: per ArduPilot log, the share of its scored
+    samples at which the vehicle moved (horizontal speed over `STATIONARY_MS`), and each motor's mean own
+    loss (`motor_evidence.own_evidence`) over its stationary samples under a model of `train`."""
+    import numpy as np
+
+    from quadfdd.fdd.motor_evidence import motor_groups, own_evidence
+    from quadfdd.flight.model import FlightFDD
+
+    model = FlightFDD().fit([logs[n] for n in train])
+    groups = motor_groups(model.fdd_.variables_["motor"])
+    lines = [f"| log | scored samples moving (> {STATIONARY_MS:g} m/s) | each motor's mean own loss when stationary, "
+             f"model of {label(train)} (% of thrust: motor 1 / 2 / 3 / 4) |", "|---|---|---|"]
+    for name, log in logs.items():
+        scorer = model.scorer()
+        scorer.update({c: log.frame[c].to_numpy() for c in log.frame.columns})
+        scorer.close()
+        t, x = np.array(scorer.series["t"]), np.array(scorer.series["motor_x"])
+        ts, v = ground_speed(name, log)
+        still = np.interp(t, ts, v) <= STATIONARY_MS
+        own = own_evidence(x[still], groups)
+        lines.append(f"| {Path(name).stem}{' (trained on)' if name in train else ''} | {100 * (1 - still.mean()):.0f} % | "
+                     + " / ".join(f"{100 * own[c].mean():.1f}" for c in sorted(own)) + " |")
+    return "\n".join(lines)
 
 
 def load_logs(cache=None) -> dict:
@@ -322,6 +382,7 @@ def main(argv=None):
     text += (f" Adding one healthy flight to a training subset turned a found cut into a miss, or a healthy flight "
              f"into `fault`, {len(bad)} time(s)" + (": " + "; ".join(bad) if bad else "") + ".")
     text += "\n\n" + smaller_cuts(records)
+    text += "\n\nWhere the other manoeuvre's flights differ (`condition_table`):\n\n" + condition_table(logs)
     if args.edited:
         text += "\n\n" + edited_report(logs)
     if args.readme:

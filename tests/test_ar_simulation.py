@@ -110,7 +110,9 @@ def ref_ar_calibrate(series, budget, dt, persistence, window=None, seed=0, clip=
         pick = rng.integers(0, len(series), size=len(series))
         reps.append(ref_level_at(ref_fit_ar([series[i] for i in pick]), BOOT_MINUTES, dt, k, window, budget, rng,
                                  MAX_BOOT_SAMPLES, clip))
-    return {"point": point, "bound": float(np.quantile(reps, CONSERVATIVE_QUANTILE)),
+    logs = np.log(reps)
+    bound = float(np.exp(np.mean(logs) + stats.norm.ppf(CONSERVATIVE_QUANTILE) * np.std(logs, ddof=1)))
+    return {"point": point, "bound": bound,
             "interval": [float(np.quantile(reps, 0.05)), float(np.quantile(reps, 0.95))]}
 
 
@@ -205,7 +207,11 @@ def test_the_limits_on_the_shared_hover_logs_are_the_reference_limits(monkeypatc
         return ar_calibrate(*args, **kwargs)
 
     monkeypatch.setattr(calibrator, "ar_calibrate", recording)
-    FlightFDD().fit([read_log(CUTPROP / n) for n in ("hover_good_prop_1.BIN", "hover_good_prop_2.BIN")])
-    assert [c[1]["seed"] for c in calls] == [0, 1, 2]
+    model = FlightFDD().fit([read_log(CUTPROP / n) for n in ("hover_good_prop_1.BIN", "hover_good_prop_2.BIN")])
+    # the fast and slow rules are simulated; the motor rule's share goes to each motor's own limit instead
+    assert [c[1]["seed"] for c in calls] == [0, 1]
+    cal = model.fdd_.calibration_
+    assert cal["rules"]["motor"]["method"] == "per-motor limits" and "motor_scale" not in cal
+    assert sorted(cal["motors"]) == ["1", "2", "3", "4"]
     for (series, budget, dt, persistence, window, _minutes), kw in calls:
         _same_limits(series, budget, dt, persistence, window, clip=kw["clip"], seed=kw["seed"])

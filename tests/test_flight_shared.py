@@ -113,7 +113,11 @@ def test_ardupilot_trained_on_both_good_logs_finds_the_25mm_cut():
     cal = model.fdd_.calibration_
     assert cal["status"] == "calibrated" and cal["slow_s"] == 5.0
     assert {"fast", "slow", "motor"} <= set(cal["rules"])
-    assert all(r["scale"] >= 1.0 and r["scale"] >= r["observed_max"] for r in cal["rules"].values())
+    # the motor rule's limits are each motor's own (above its healthy mean), not one simulated scale
+    simulated = {k: r for k, r in cal["rules"].items() if r.get("method") != "per-motor limits"}
+    assert set(simulated) == {"fast", "slow"}
+    assert all(r["scale"] >= 1.0 and r["scale"] >= r["observed_max"] for r in simulated.values())
+    assert all(m["limit"] > m["mean"] >= 0 for m in cal["motors"].values())
     for log in good:
         assert model.diagnose(log).status == "no fault"
     cut = model.diagnose(shared_log("ardupilot_cutprop/hover_25mm_cut_1.BIN"))

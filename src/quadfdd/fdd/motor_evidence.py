@@ -109,7 +109,7 @@ def calibrate_motors(x: np.ndarray, names, blocks, flights, share: float, window
         mean = float(np.mean(loss))
         spread = float(np.sqrt(within_sd ** 2 + between_sd ** 2 * (1.0 + 1.0 / max(n, 1))))
         out[c] = {"limit": mean + z * spread, "mean": mean, "within_sd": within_sd, "between_sd": between_sd,
-                  "z": z, "n_flights": n}
+                  "z": z, "n_flights": n, "window_s": float(window_s)}
     return out
 
 
@@ -131,6 +131,31 @@ def evidence_line(peaks: dict, limits: dict, window_s: float) -> str:
             "mean loss over its own calibrated limit: " + ", ".join(parts))
 
 
+def likeliest(peaks: dict, motors: dict | None, window_s: float) -> str | None:
+    """The motor of the strongest own evidence with its uncertainty, in one sentence (None without per-motor
+    calibrations): its peak mean loss, how many healthy spreads above its healthy mean that is (the
+    spread a new flight's window shows, `calibrate_motors`), against the z the budget needs to name it, and
+    the chance a window of healthy flight reaches it (one-sided normal tail)."""
+    from scipy import stats
+
+    cal = {int(c): r for c, r in (motors or {}).items()}
+    if not peaks or not cal:
+        return None
+    c = max(peaks, key=lambda m: peaks[m][0])
+    r = cal.get(c)
+    if r is None:
+        return None
+    spread = float(np.sqrt(r["within_sd"] ** 2 + r["between_sd"] ** 2 * (1.0 + 1.0 / max(r.get("n_flights", 1), 1))))
+    if not spread > 0:
+        return None
+    loss = peaks[c][0] * r["limit"]
+    z = (loss - r["mean"]) / spread
+    return (f"the likeliest motor is {c}: its {window_s:g} s mean loss peaked at {100 * loss:.1f} % of thrust, "
+            f"{z:.1f} healthy spreads ({100 * spread:.1f} %) above its healthy mean {100 * r['mean']:.1f} % (a healthy "
+            f"window exceeds that with probability {float(stats.norm.sf(z)):.2g}); naming it at the budget needs "
+            f"{r['z']:.1f}")
+
+
 def disagreement(episodes) -> str | None:
     """A sentence when the episodes' explanations name different motors, else None."""
     named = [(e.rule, e.start_s, tuple((e.explanation or {}).get("components", []))) for e in episodes]
@@ -148,15 +173,19 @@ def departed(explanation: dict) -> str:
     return ", ".join(top) if top else "the detection statistic"
 
 
-def name_motors(verdict, peaks: dict, limits: dict, window_s, calibrated: bool, motor_names):
+def name_motors(verdict, peaks: dict, limits: dict, window_s, calibrated: bool, motor_names, motors=None):
     """`verdict` (a `Verdict`) with its motors named from the flight's strongest calibrated evidence
     (module docstring); the episodes keep their own explanations. `peaks`: motor -> (the peak of its
-    own mean over its limit, when) from the motor rule; empty without per-motor limits."""
+    own mean over its limit, when) from the motor rule; empty without per-motor limits. `motors`: the
+    calibration's per-motor entries (`calibrate_motors`), for the likeliest motor's uncertainty."""
     lines = list(verdict.evidence)
     lost = verdict.loss_of_control
     over = sorted((c for c, (p, _) in peaks.items() if p > 1.0), key=lambda c: -peaks[c][0]) if calibrated else []
+    likely = likeliest(peaks, motors, window_s) if calibrated else None
     if peaks and calibrated:
         lines.append(evidence_line(peaks, limits, window_s))
+        if likely and not over:
+            lines.append(likely)
     motors = None
     if verdict.first_rule == "plausibility":
         pass  # signals no vehicle produces explain the verdict (`judge`): what the statistics read is set aside
@@ -178,7 +207,8 @@ def name_motors(verdict, peaks: dict, limits: dict, window_s, calibrated: bool, 
                                                               if first else "")
             + f"most in {departed(first.explanation if first else None)}) but no motor's own evidence passes its "
             f"calibrated limit (the largest, motor {largest}, {peaks[largest][0]:.2f} x): a departure (a heading or "
-            "trim offset, every motor's trim changed together, a manoeuvre the model never saw), not a motor fault")
+            "trim offset, every motor's trim changed together, a manoeuvre the model never saw), not a motor fault"
+            + (f"; {likely}" if likely else ""))
         motors = []
     elif not calibrated:
         motors = []

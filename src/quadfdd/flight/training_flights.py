@@ -66,6 +66,11 @@ def calibration_notes(fdd, healthy_s: float, n_logs: int, block_s: float) -> lis
                 lo, hi = r.get("scale_interval", [r["scale"], r["scale"]])
                 parts.append(f"{what} x {r['scale']:.2f} (point {r.get('scale_point', r['scale']):.2f}, "
                              f"bootstrap 5-95 % {lo:.2f}-{hi:.2f})")
+        motors = cal.get("motors") or {}
+        if motors:
+            window = next(iter(motors.values())).get("window_s", cal.get("slow_s", 0))
+            parts.append(f"each motor's own {window:g} s mean loss (the motor rule) below " + ", ".join(
+                f"{100 * m['limit']:.1f} %" + f" (motor {c})" for c, m in sorted(motors.items(), key=lambda kv: int(kv[0]))))
         notes.append(f"false-alarm budget {cal['budget']:g} per flight-minute, {cal.get('budget_share', 0):.3g} to "
                      f"each rule, calibrated on {cal['n_groups']} held-out blocks of {block_s:g} s "
                      f"({healthy_s:.0f} s of steady healthy flight in {n_logs} log(s)): " + "; ".join(parts))

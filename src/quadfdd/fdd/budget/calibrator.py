@@ -17,7 +17,7 @@ from quadfdd.core.estimator import Interval, Options, ParamsMixin
 from quadfdd.data.dataset import positions_in_runs, sample_period
 from quadfdd.fdd.budget import between_flights as between
 from quadfdd.fdd.budget.peak_limits import MIN_GROUPS, UNITS, ar_calibrate, calibrate
-from quadfdd.fdd.motor_evidence import calibrate_motors, motor_window
+from quadfdd.fdd.motor_evidence import calibrate_motors, motor_groups, motor_window
 from quadfdd.fdd.rules import monitor_ratio, persistent_peak, trailing_mean
 from quadfdd.monitoring.trajectory import TrajectoryCentering
 
@@ -102,7 +102,10 @@ class Calibrator(ParamsMixin):
         if self.unit == "minute":
             models = {stage: between.model(_logs(held[stage]), _logs(across_held[stage]) if across else None,
                                            block_flight) for stage in stages} if len(names) >= MIN_GROUPS else {}
-            out = self._per_minute(held, raw, names, minutes, window, persistence, fdd.alarm.slow_s, models)
+            # per-motor limits replace the motor stage's one limit (`motor_evidence`): it is not simulated
+            per_motor = "motor" in fdd.monitors_ and bool(motor_groups(fdd.variables_["motor"]))
+            out = self._per_minute(held, raw, names, minutes, window, persistence, fdd.alarm.slow_s, models,
+                                   per_motor)
             out["held_out_across_flights"] = bool(across)
             out["between_flights"] = self._flights_summary(fdd, raw, fl, models)
             self.calibrate_motors(fdd, raw, fl, out)
@@ -149,8 +152,11 @@ class Calibrator(ParamsMixin):
                 "variables": [{"name": n, "z": z} for n, z in ev]}
         return out
 
-    def _per_minute(self, held: dict, raw, names, minutes, window, persistence: int, slow_s, models=None) -> dict:
-        """Each flight rule's limit at its share of the per-minute budget (`calibration.ar_calibrate`)."""
+    def _per_minute(self, held: dict, raw, names, minutes, window, persistence: int, slow_s, models=None,
+                    per_motor: bool = False) -> dict:
+        """Each flight rule's limit at its share of the per-minute budget (`calibration.ar_calibrate`);
+        with `per_motor` the motor rule's share goes to each motor's own limit (`calibrate_motors`), and the
+        motor stage's statistic is not simulated."""
         dt = sample_period(raw)
         # the motor stage (trim, effectiveness) moves slowly by construction: its rule is a trailing mean
         rules = [("fast", "detection", None)] + ([("slow", "detection", window)] if window is not None else []) + (
@@ -161,6 +167,10 @@ class Calibrator(ParamsMixin):
         for i, (rule, stage, win) in enumerate(rules):
             # the slow rule averages each ratio clipped at the fast rule's limit (`RuleLimits.slow_input`)
             clip = out["rules"]["fast"].get("scale") if rule == "slow" else None
+            if rule == "motor" and per_motor:
+                out["rules"]["motor"] = {"status": "calibrated", "method": "per-motor limits", "scale": None,
+                                         "stage": stage}
+                continue
             m = (models or {}).get(stage)
             res = ar_calibrate(held[stage], share, dt, persistence, win, minutes, seed=i, clip=clip,
                                between=None if m is None or not len(m.usual()) else (m.usual(), m.floor))
@@ -170,7 +180,7 @@ class Calibrator(ParamsMixin):
                    held_out_minutes=fast["held_out_minutes"], minutes_to_count=3.0 / float(self.false_alarm_rate))
         if fast["status"] == "calibrated" and "slow" in out["rules"]:
             out.update(slow_s=float(slow_s), slow_limit=out["rules"]["slow"]["scale"])
-        if fast["status"] == "calibrated" and "motor" in out["rules"]:
+        if fast["status"] == "calibrated" and out["rules"].get("motor", {}).get("scale") is not None:
             out["motor_scale"] = out["rules"]["motor"]["scale"]
         return out
 

@@ -31,7 +31,11 @@ alarm of the fast rule, the trailing mean of the slow rule). Its uncertainty com
 over the held-out blocks (each replicate refits the AR model on resampled blocks); the verdict uses
 the replicates' `CONSERVATIVE_QUANTILE` (a higher limit: fewer false alarms), never below the largest
 level a held-out block itself reached, and the result says how many held-out minutes the tail rests on
-and how many flight-minutes counting it would need.
+and how many flight-minutes counting it would need. The quantile is read from a normal law fitted to the
+replicates' logarithms (a replicate's limit is the exponential of a Gumbel quantile of log peaks: its
+logarithm is close to normal), not counted among them: with `N_BOOT` replicates the counted 90 %
+quantile moved the limit ~2x from one random draw to the next, the fitted one moves it less for the
+same cost (`benchmarks/flight_calibration.py --stability` measures it over seeds).
 
 `evaluate` checks the result on held-out runs of many seeds (binomial 95 % interval of the achieved
 rate against the budget).
@@ -112,9 +116,10 @@ def calibrate(peaks, budget: float, unit: str = "run", group_minutes=None) -> di
 #: highest order of the autoregressive model of the log statistic
 AR_MAX_ORDER = 5
 #: simulated flight-minutes behind the point estimate, and behind each bootstrap replicate
-SIM_MINUTES, BOOT_MINUTES = 400, 100
-#: bootstrap replicates over the held-out groups
-N_BOOT = 20
+SIM_MINUTES, BOOT_MINUTES = 400, 50
+#: bootstrap replicates over the held-out groups (more, shorter replicates: the spread between replicates
+#: is the held-out blocks' sampling uncertainty, which more replicates measure more finely)
+N_BOOT = 80
 #: the limit the verdict uses: this quantile of the bootstrap replicates (a conservative bound)
 CONSERVATIVE_QUANTILE = 0.9
 #: at most this many samples are simulated for the point estimate, and for each replicate (the minutes
@@ -219,7 +224,7 @@ def ar_calibrate(series, budget: float, dt: float, persistence: int, window: int
         reps.append(_level_at(_fit_pick(series, pick, lagged, where, order), BOOT_MINUTES, dt, k, window,
                               budget, rng, MAX_BOOT_SAMPLES, clip, off))
     reps = np.asarray(reps)
-    bound = float(np.quantile(reps, CONSERVATIVE_QUANTILE))
+    bound = replicate_quantile(reps, CONSERVATIVE_QUANTILE)
     # the data's own floor: no held-out block of healthy flight alarms at the limit (the model's tail may
     # extrapolate, but it must not contradict what was observed), and never below the α-limits
     seen = max(float(np.max(_observed_levels(np.exp(y) if clip is None else np.minimum(np.exp(y), clip), k, window)))
@@ -229,6 +234,16 @@ def ar_calibrate(series, budget: float, dt: float, persistence: int, window: int
                scale_interval=[max(float(np.quantile(reps, 0.05)), 1.0), max(float(np.quantile(reps, 0.95)), 1.0)],
                floored=bool(max(bound, point) < max(seen, 1.0)))
     return out
+
+
+def replicate_quantile(reps, q: float) -> float:
+    """The `q` quantile of the bootstrap replicates' limits from a normal law fitted to their logarithms
+    (module docstring): exp(mean + z_q sd) of log(`reps`)."""
+    from scipy import stats
+
+    logs = np.log(np.maximum(np.asarray(reps, dtype=float), 1e-12))
+    sd = float(np.std(logs, ddof=1)) if logs.size >= 2 else 0.0
+    return float(np.exp(np.mean(logs) + float(stats.norm.ppf(q)) * sd))
 
 
 def _fit_pick(series, pick, lagged: LaggedSeries, where: dict, order: int) -> dict:

@@ -371,7 +371,8 @@ class FlightScorer:
         verdict = judge(self.episodes, self.counts, self.loss_of_control, self.fdd.calibration_,
                         self.limits.calibrated, self.envelope, self.dt, (self.first_t, self.last_t))
         self.verdict = name_motors(verdict, self.rules.motor_peaks, dict(self.limits.motors), motor_window(self.slow_s),
-                                   self.limits.calibrated, self.model.airframe_.motor_names)
+                                   self.limits.calibrated, self.model.airframe_.motor_names,
+                                   motors=(self.fdd.calibration_ or {}).get("motors"))
         return self.events[before:]
 
 
