@@ -310,3 +310,22 @@ def test_the_estimators_default_airframe_is_the_commands(tmp_path):
     assert fitted.params_.airframe.name == "quad-x" and fitted.params is None
     fitted.save(tmp_path / "m.zip")
     assert DoubleGranularityFDD.load(tmp_path / "m.zip").params_.airframe.name == "quad-x"
+
+
+def test_evaluates_help_names_the_librarys_default_faults_and_methods():
+    """--faults and --methods default to the library's lists (None is passed on); their help, which spells
+    them for a reader, names exactly those."""
+    import re
+
+    from quadfdd.runs.methods import DEFAULT_METHODS, METHODS
+    from quadfdd.runs.montecarlo import FAULT_CLASSES
+
+    faults_help = _option("evaluate", "faults").help
+    named = re.search(r"default: (.*)\)", faults_help).group(1).split(", ")
+    expanded = []
+    for n in named:  # rotor:1-4 -> rotor:1 ... rotor:4
+        m = re.fullmatch(r"(\w+):(\d)-(\d)", n)
+        expanded += [f"{m[1]}:{i}" for i in range(int(m[2]), int(m[3]) + 1)] if m else [n]
+    assert expanded == list(FAULT_CLASSES)
+    left_out = re.search(r"all but the modes (.*), which", _option("evaluate", "methods").help).group(1).split(", ")
+    assert [m for m in METHODS if m not in left_out] == list(DEFAULT_METHODS)
