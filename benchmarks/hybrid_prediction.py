@@ -194,8 +194,8 @@ def table(results, n_seeds: int) -> str:
               "the start's rate error dominates whatever the model, which is why the table starts from the true state.",
               f"- **The floor.** The oracles know the plant exactly; what they miss is the disturbance after the "
               f"window's start, which no model driven by the voltages can know (the oracle given the whole "
-              f"recovered disturbance is within {check:.1e} ° of the true angles). The hybrid model with the "
-              f"residual term is within {fmt(floor[ROWS[5]], 2)} of the better oracle's error.",
+              f"recovered disturbance is within {check:.1e} ° of the true angles). The hybrid model's error "
+              f"is {fmt(floor[ROWS[5]], 2)} times the forecasting oracle's.",
               f"- **2× the prior** (the mean ratio ≥ 2). One-step: {_axes(met[0])}. 1 s free run "
               f"against the true angles: {_axes(met[1])}" + _why_not(met[1], oracle_ratio, floor[ROWS[5]])
               + f". Against the exact plant's disturbance-free response (the model's own error): {_axes(met[2])}."]
