@@ -3,8 +3,6 @@ window has passed (`quadfdd.flight.scoring.explain.explain`, at once or off the 
 
 from __future__ import annotations
 
-from collections import deque
-
 import numpy as np
 
 from quadfdd.flight.scoring.explain import SATURATION_WINDOW_S, explain
@@ -17,26 +15,59 @@ MAX_EXPLANATIONS = 50
 
 
 class RecentSamples:
-    """The airborne samples of the last `keep_s` seconds: (t, scored, row vector, detection ratio, motor
-    ratio); the row vector holds the angles, the normalised commands, then every scored stage's variables."""
+    """The airborne samples of the last `keep_s` seconds as arrays: times `t`, whether `scored`, the row
+    `vectors` (the angles, the normalised commands, then every scored stage's variables), the detection
+    `ratio` and the `motor_ratio`. What a reader at time ``now`` sees is the samples from ``now - keep_s``
+    to ``now`` (`visible`): a chunk is added at once, and a sample read at a time within it sees none after it."""
 
     def __init__(self, keep_s: float, n_motors: int, dt: float):
         self.keep_s, self.n_motors, self.dt = keep_s, n_motors, dt
-        self.rows = deque()
+        self.t = np.empty(0)
+        self.scored = np.empty(0, dtype=bool)
+        self.ratio, self.motor_ratio = np.empty(0), np.empty(0)
+        self.vectors = None
+        self._n = 0  # rows held (at the start of the buffers)
 
-    def add(self, t: float, scored: bool, vector, ratio: float, motor_ratio: float) -> None:
-        self.rows.append((t, scored, vector, ratio, motor_ratio))
-        while self.rows and self.rows[0][0] < t - self.keep_s:
-            self.rows.popleft()
+    def add(self, t, scored, vectors, ratio, motor_ratio) -> None:
+        """Add a chunk of samples (arrays, in time order); forget those no later reader can see."""
+        k = len(t)
+        if k == 0:
+            return
+        if self.vectors is None:
+            self.vectors = np.empty((0, np.shape(vectors)[1]))
+        held = self._n
+        keep = int(np.searchsorted(self.t[:held], t[0] - self.keep_s, side="left")) if held else 0
+        if held + k > self.t.size:  # compact (and grow) the buffers
+            size = max(2 * (held - keep + k), 64)
+            for name in ("t", "scored", "ratio", "motor_ratio", "vectors"):
+                old = getattr(self, name)
+                new = np.empty((size, *old.shape[1:]), dtype=old.dtype)
+                new[:held - keep] = old[keep:held]
+                setattr(self, name, new)
+            held -= keep
+        self.t[held:held + k] = t
+        self.scored[held:held + k] = scored
+        self.vectors[held:held + k] = vectors
+        self.ratio[held:held + k] = ratio
+        self.motor_ratio[held:held + k] = motor_ratio
+        self._n = held + k
 
-    def pinned(self, t: float) -> dict:
-        """Motor -> seconds at its maximum command within `SATURATION_WINDOW_S` before `t`."""
+    def visible(self, now: float) -> slice:
+        """The rows a reader at time `now` sees: from ``now - keep_s`` to `now`."""
+        t = self.t[:self._n]
+        return slice(int(np.searchsorted(t, now - self.keep_s, side="left")), int(np.searchsorted(t, now, side="right")))
+
+    def pinned(self, t: float, now: float | None = None) -> dict:
+        """Motor -> seconds at its maximum command within `SATURATION_WINDOW_S` before `t` (among the samples
+        seen at `now`, default `t`)."""
         m = self.n_motors
+        rows = self.visible(t if now is None else now)
+        tt = self.t[rows]
+        near = (tt >= t - SATURATION_WINDOW_S - 1e-9) & (tt <= t + 1e-9)
         out = {}
-        rows = [r[2][3:3 + m] for r in self.rows if t - SATURATION_WINDOW_S - 1e-9 <= r[0] <= t + 1e-9]
-        if not rows:
+        if not near.any():
             return out
-        cmd = np.vstack(rows)
+        cmd = self.vectors[rows][near][:, 3:3 + m]
         for j in range(m):
             k = int(np.sum(cmd[:, j] >= SATURATED_COMMAND))
             if k:
@@ -65,25 +96,37 @@ class Explainer:
         self._pending.append((ep, window_start, window_end))
         return True
 
+    def next_due(self) -> float | None:
+        """When the earliest pending episode's window has passed (None: none pending)."""
+        return min((b for _, _, b in self._pending), default=None)
+
+    @property
+    def waiting(self) -> bool:
+        """Whether an explanation is being computed (its event comes with the first `due` after it is ready)."""
+        return bool(self._handles)
+
     def due(self, t: float, final: bool = False) -> list[ScorerEvent]:
         """Explain the episodes whose window has passed at `t` (every one with `final`); returns the events
         of the explanations that are ready."""
         if not self._pending and not self._handles:  # nothing waits (most samples): no work on the sample path
             return []
         still = []
+        r = self.recent
         for ep, a, b in self._pending:
             if final or t >= b:
-                rows = [r for r in self.recent.rows if a - 1e-9 <= r[0] <= b + 1e-9 and r[1]]
+                rows = r.visible(t)
+                tt = r.t[rows]
+                sel = (tt >= a - 1e-9) & (tt <= b + 1e-9) & r.scored[rows]
                 if ep.rule in self.mean_limits:
                     # a mean rule explains the samples that raised its mean (those over its limit)
-                    col, limit = (3 if ep.rule == "slow" else 4), self.mean_limits[ep.rule]
-                    rows = [r for r in rows if r[col] > limit] or rows
-                if not rows:
-                    rows = [r for r in self.recent.rows if r[0] <= b + 1e-9][-1:]
-                tt = np.array([r[0] for r in rows])
-                vec = np.vstack([r[2] for r in rows])
-                sat = self.recent.pinned(ep.start_s)
-                handle = self._submit(explain, self.fdd, self.stages, tt, vec, self.recent.n_motors, ep.rule, sat)
+                    value = (r.ratio if ep.rule == "slow" else r.motor_ratio)[rows]
+                    over = sel & (value > self.mean_limits[ep.rule])
+                    sel = over if over.any() else sel
+                if not sel.any():
+                    sel = np.zeros(tt.size, dtype=bool)
+                    sel[np.flatnonzero(tt <= b + 1e-9)[-1:]] = True
+                handle = self._submit(explain, self.fdd, self.stages, tt[sel], r.vectors[rows][sel], r.n_motors, ep.rule,
+                                      r.pinned(ep.start_s, t))
                 self._handles.append((ep, handle))
             else:
                 still.append((ep, a, b))

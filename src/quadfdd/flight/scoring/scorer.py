@@ -289,32 +289,47 @@ class FlightScorer:
             at.setdefault(int(idx[e.index]), []).append(e)
         m_ratio = motor_ratio if motor_ratio is not None else np.full(n, np.nan)
         self._check_signals(t[:m], raw[:m], None if rates is None else rates[:m], command[:m], ~repaired[:m])
-        # the per-sample values as Python objects once (not a numpy scalar per sample and value)
-        t_, scored_, ratio_, m_ratio_ = (a[:m].tolist() for a in (t, scored, ratio, m_ratio))
-        settling_, repaired_, inside_ = settling.tolist(), repaired[:m].tolist(), inside[:m].tolist()
-        for i in range(m):
-            ti = t_[i]
-            self.counts.airborne += 1
-            if self.first_t is None:
-                self.first_t = ti
-            self.last_t = ti
-            self.recent.add(ti, scored_[i], vectors[i], ratio_[i], m_ratio_[i])
-            if i == stop:
-                self._lose_control(ti, angles[i])
-                break
-            self.events += self.explainer.due(ti)
-            if settling_[i]:
-                self.counts.settling += 1
-            elif repaired_[i]:
-                self.counts.repaired += 1
-            elif not inside_[i]:
-                self.counts.outside += 1
-            if scored_[i]:
-                self.counts.scored += 1
-                for e in at.get(i, ()):
-                    self._rule_event(e)
+        self.recent.add(t[:m], scored, vectors[:m], ratio[:m], m_ratio[:m])
+        if self.first_t is None:
+            self.first_t = float(t[0])
+        self.last_t = float(t[m - 1])
+        self.counts.airborne += m
+        read = slice(0, stop)  # the samples counted by why they are (not) scored: not the one that lost control
+        self.counts.settling += int(np.sum(settling[read]))
+        self.counts.repaired += int(np.sum(repaired[read] & ~settling[read]))
+        self.counts.outside += int(np.sum(~inside[read] & ~repaired[read] & ~settling[read]))
+        self.counts.scored += int(np.sum(scored[read]))
+        self._walk(t, stop, at)
+        if stop < n:
+            self._lose_control(float(t[stop]), angles[stop])
         if self.keep_series:
             self._series.add(idx, t, ratio, slow, motor_ratio, stats, xs)
+
+    def _walk(self, t, stop: int, at: dict) -> None:
+        """Samples 0..stop-1 of a chunk in time order where something happens, as if each were read in
+        turn: an explanation falls due (`Explainer.due`: at every sample while one is being computed, else
+        at the first sample at or past the earliest pending window's end), then the rules' events there
+        (`at`: row -> events)."""
+        rows = sorted(at)
+        i, k = 0, 0
+        while i < stop:
+            if self.explainer.waiting:
+                j = i
+            else:
+                j = rows[k] if k < len(rows) else stop
+                b = self.explainer.next_due()
+                if b is not None:
+                    past = t[i:j] >= b
+                    if past.any():
+                        j = i + int(np.argmax(past))
+                if j >= stop:
+                    return
+            self.events += self.explainer.due(float(t[j]))
+            if k < len(rows) and rows[k] == j:
+                for e in at[j]:
+                    self._rule_event(e)
+                k += 1
+            i = j + 1
 
     def _numbers(self, cols, rows: slice, throttle, tilt):
         """The reference path (numpy) of an airborne chunk: (t, monitored angles, raw angles, body rates or
