@@ -10,6 +10,7 @@ import pytest
 
 import flight_sim as fs
 from quadfdd.flight.scoring import sample_core, scorer
+from quadfdd.flight.scoring.core_layout import CoreLayout
 from shared_data import DATA
 
 pytest.importorskip("pyulog")
@@ -30,8 +31,7 @@ def _scored(model, frame, kernels, sizes=None):
     """The closed scorer of `frame` fed in chunks of `sizes` (cycled; None: at once), with `kernels` the
     sample core's loops (None: the reference path)."""
     sc = model.scorer(use_core=False)
-    if kernels is not None:
-        sc._kernels, sc._core = kernels, sample_core.CoreLayout.build(sc)
+    sc.attach_core(kernels)
     cols = {c: frame[c].to_numpy() for c in frame.columns}
     sizes = sizes or [len(frame)]
     i, k = 0, 0
@@ -118,7 +118,7 @@ def test_a_variable_the_core_does_not_compute_keeps_the_reference(flight, monkey
     stream = sec.stream()
     stream.streamable = [*stream.streamable, "tau_new_yaw"]
     monkeypatch.setattr(sec, "stream", lambda: stream)
-    assert sample_core.CoreLayout.build(model.scorer(use_core=False)) is None
+    assert CoreLayout.build(model.scorer(use_core=False)) is None
 
 
 def test_a_stage_reading_a_sample_column_reads_it_from_the_samples(flight):
@@ -127,7 +127,7 @@ def test_a_stage_reading_a_sample_column_reads_it_from_the_samples(flight):
     det = list(model.fdd_.variables_["detection"])
     model.fdd_.variables_["detection"] = det[:-1] + ["tau_r_yaw"]
     try:
-        layout = sample_core.CoreLayout.build(sc)
+        layout = CoreLayout.build(sc)
     finally:
         model.fdd_.variables_["detection"] = det
     assert layout is not None and "tau_r_yaw" in layout.required  # read from the samples, as the reference does

@@ -138,15 +138,16 @@ class FlightRules:
         elif has_motor and limits.motor is not None and slow_s is not None:
             self.means["motor"] = MeanRule("motor", slow_s, limits.motor, dt)
         self.motor_names = motor_names
-        #: motor -> (the peak of its own mean over its limit, when)
-        self.motor_peaks = {c: (0.0, None) for c in self.motors}
         # every mean rule's ring and states as rows of arrays, for one call of the rules' cores per chunk
-        self._means = [*self.means.items(), *self.motors.items()]
-        self._limits = np.array([rule.limit for _, rule in self._means], dtype=float)
-        self._spans = np.array([rule.window_s for _, rule in self._means], dtype=float)
-        self._needs = np.array([rule.need for _, rule in self._means], dtype=float)
-        self._states = np.zeros((len(self._means), 2))
-        self._windows = TrailingWindows(len(self._means), max([rule.window.times.size for _, rule in self._means],
+        self.mean_rules = [*self.means.items(), *self.motors.items()]
+        #: per mean rule: the peak of its mean over its limit and when (kept for the motors' own rules)
+        self.peaks = np.zeros((len(self.mean_rules), 2))
+        self.peaks[:, 1] = np.nan
+        self.limit_values = np.array([rule.limit for _, rule in self.mean_rules], dtype=float)
+        self.spans = np.array([rule.window_s for _, rule in self.mean_rules], dtype=float)
+        self.needs = np.array([rule.need for _, rule in self.mean_rules], dtype=float)
+        self.states = np.zeros((len(self.mean_rules), 2))
+        self.windows = TrailingWindows(len(self.mean_rules), max([rule.window.times.size for _, rule in self.mean_rules],
                                                               default=1))
 
     def run(self, t, ratio, motor_ratio=None, own=None) -> tuple[np.ndarray, list[RuleEvent]]:
@@ -156,8 +157,8 @@ class FlightRules:
         t = np.asarray(t, dtype=float)
         ratio = np.asarray(ratio, dtype=float)
         n = len(t)
-        inputs = []  # the mean rules' inputs, in `self._means` order
-        for name, _ in self._means:
+        inputs = []  # the mean rules' inputs, in `self.mean_rules` order
+        for name, _ in self.mean_rules:
             if name == "slow":
                 inputs.append(self.limits.slow_input(ratio))
             elif name == "motor":
@@ -166,42 +167,56 @@ class FlightRules:
                 inputs.append(np.asarray(own[name], dtype=float))
         means_in = np.column_stack(inputs) if inputs else np.empty((n, 0))
         fast_value = self.limits.fast_ratio(ratio)
-        r = len(self._means)
+        r = len(self.mean_rules)
         mean, code, peak = np.empty((n, r)), np.empty((n, r), dtype=np.int8), np.empty((n, r))
-        w = self._windows
+        w = self.windows
         w.reserve(n)
         f_code, f_start, f_peak = cores(n).flight_rules(
-            t, fast_value, self.fast.k, self.fast.span, self.fast.state, means_in, self._limits, self._spans, self._needs,
-            w.times, w.values, w.state, self._states, mean, code, peak)
+            t, fast_value, self.fast.k, self.fast.span, self.fast.state, means_in, self.limit_values, self.spans, self.needs,
+            w.times, w.values, w.state, self.states, mean, code, peak)
+        for j, (name, rule) in enumerate(self.mean_rules):
+            if name not in ("slow", "motor"):
+                self._peak(j, t, mean[:, j] / rule.limit)
+        return self.collect(t, fast_value, f_code, f_start, f_peak, mean, code, peak)
+
+    @property
+    def motor_peaks(self) -> dict:
+        """Motor -> (the peak of its own mean over its limit, when; None before any)."""
+        return {name: (float(self.peaks[j, 0]), None if np.isnan(self.peaks[j, 1]) else float(self.peaks[j, 1]))
+                for j, (name, _) in enumerate(self.mean_rules) if name not in ("slow", "motor")}
+
+    def collect(self, t, fast_value, f_code, f_start, f_peak, mean, code, peak) -> tuple[np.ndarray, list[RuleEvent]]:
+        """The episodes of the cores' outputs over a chunk of scored samples at times `t`: the fast rule's
+        (code, start, peak) of `fast_value`, each mean rule's mean, code and peak (columns in the order of
+        `arrays`). Returns what `run` returns."""
+        n = len(t)
+        slow = mean[:, 0] if "slow" in self.means else np.full(n, np.nan)
+        if not (f_code.any() or code.any()):  # most chunks: no rule spoke, the open episodes' peaks move on
+            for j, rule in enumerate([self.fast, *(r for _, r in self.mean_rules)]):
+                if rule.open is not None and n:
+                    rule.open.peak = float(f_peak[-1] if j == 0 else peak[-1, j - 1])
+            return slow, []
         events = {name: [] for name in self.ORDER}
         events["fast"] = self.fast.events(t, fast_value, f_code, f_start, f_peak)
-        slow = np.full(n, np.nan)
-        for j, (name, rule) in enumerate(self._means):
-            if name == "slow":
-                slow = mean[:, j]
-            if name == "motor" and motor_ratio is None:
-                continue
+        for j, (name, rule) in enumerate(self.mean_rules):
             found = rule.events(t, mean[:, j], code[:, j], peak[:, j])
             if name in ("slow", "motor"):
                 events[name] = found
                 continue
-            self._peak(name, t, mean[:, j] / rule.limit)
             for e in found:
                 if e.kind == "alarm":
                     e.episode.explanation = own_explanation(name, e.value, rule.limit, rule.window_s, self.motor_names)
             events["motor"] += found
-        if not (events["slow"] or events["fast"] or events["motor"]):
-            return slow, []
         rank = {name: j for j, name in enumerate(self.ORDER)}
         merged = sorted((e for name in self.ORDER for e in events[name]), key=lambda e: (e.index, rank[e.episode.rule]))
         return slow, merged
 
-    def _peak(self, motor: int, t, ratio) -> None:
+    def _peak(self, j: int, t, ratio) -> None:
         ok = np.isfinite(ratio)
         if ok.any():
             i = int(np.argmax(np.where(ok, ratio, -np.inf)))
-            if ratio[i] > self.motor_peaks[motor][0]:
-                self.motor_peaks[motor] = (float(ratio[i]), float(t[i]))
+            if ratio[i] > self.peaks[j, 0]:
+                self.peaks[j] = ratio[i], t[i]
 
     def open_episodes(self) -> list[Episode]:
         return [r.open for r in (self.fast, *self.means.values(), *self.motors.values()) if r.open is not None]

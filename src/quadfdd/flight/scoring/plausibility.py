@@ -149,6 +149,23 @@ class SignalCheck:
         self.findings += new
         return new
 
+    def key(self, index: int):
+        """The signal of `index` in the compiled check's order (`quadfdd.flight.scoring.sample_core`): frozen
+        attitude, frozen rates, identical commands, then each motor at its minimum and at its maximum."""
+        if index < 3:
+            return ("frozen attitude", "frozen rates", "identical commands")[index]
+        return ("motor at minimum" if (index - 3) % 2 == 0 else "motor at maximum", (index - 3) // 2 + 1)
+
+    def found(self, signals) -> list[Episode]:
+        """The findings of the compiled check: (signal index, its run's start, the time it was found), in order."""
+        new = []
+        for index, start, t in signals:
+            key = self.key(index)
+            self._found.add(key)
+            new.append(self._episode(key, key[0] if isinstance(key, tuple) else key, start, t))
+        self.findings += new
+        return new
+
     def _one(self, t: float, angles, rates, commands, measured: bool) -> list[Episode]:
         """`update` of one sample, with the same runs and findings, in plain Python."""
         fresh = self._last_t is None or not (t - self._last_t <= GAP_PERIODS * self.dt)

@@ -5,7 +5,7 @@ stage's T² and SPE and their ratios (`segment_rows`), with every state in a flo
 
 These functions hold no Python object, so numba compiles them as they are
 (`quadfdd.flight.scoring.sample_core_compiled`, used by the scorer when numba is installed). The numpy
-path they replace stays the reference and runs without numba: `SampleGate.kinds`, `SegmentStream`
+path they replace stays the reference and runs without numba: `gate.SampleGate.kinds`, `SegmentStream`
 (`quadfdd.flight.model`), `EffectivenessStream`, `Settling`, `Envelope` and `PCAMonitor.statistics`.
 `tests/test_sample_core.py` holds the two equal to rounding, on the shared logs and on synthetic
 samples, the loops compiled and plain. `CoreLayout` says where each column, variable and parameter
@@ -20,7 +20,15 @@ import math
 
 import numpy as np
 
-from quadfdd.core import schema
+from quadfdd.fdd.rules import flight_rules
+from quadfdd.flight.scoring.plausibility import (
+    FROZEN_S,
+    FROZEN_SAMPLES,
+    GAP_PERIODS,
+    PINNED_HIGH,
+    PINNED_LOW,
+    PINNED_S,
+)
 
 #: slots of `CoreLayout.columns` (ints): the input columns of time, the angles, their setpoints, how each angle
 #: is monitored (0 raw, 1 error, 2 high-passed), the rates of the gyroscopic torques (-1: none), the body
@@ -70,7 +78,7 @@ def _nan_median(values, m: int) -> float:
 
 def gate_rows(x, ci, need, min_throttle, present, kind, throttle, tilt, counts):
     """Per sample of `x` (n, columns of `CoreLayout.inputs`): `kind` 1 airborne and usable, 0 usable on the
-    ground, -1 unusable (`SampleGate.kinds`), `throttle` the median motor voltage, `tilt` the commanded
+    ground, -1 unusable (`quadfdd.flight.scoring.gate.SampleGate.kinds`), `throttle` the median motor voltage, `tilt` the commanded
     tilt; `counts` (unusable, no setpoint, grounded) incremented. `ci` holds the column indices
     (`CoreLayout.columns`), `need` the columns that must be finite, `present` which columns the samples have."""
     n = x.shape[0]
@@ -303,142 +311,151 @@ def _stages(f, feat_idx, pca, pca_i, o, z, tv):
         o[N_FLAGS + 3 * s + 2] = max(t2 / lim_t2, spe / lim_spe if lim_spe > 0 else 0.0)
 
 
-# ------------------------------------------------------------------------------------------- layout
-class CoreLayout:
-    """Where the scorer's columns, variables and parameters sit in the arrays of `gate_rows` and
-    `segment_rows`, and the state those carry (`reset` for a new flight's scorer; `close_segment` when the
-    vehicle is on the ground)."""
+#: slots of the plausibility check's float state: the last sample's time, whether a last attitude and last
+#: rates are held; then its runs, one per signal (`plausibility_key`): start (NaN: none), samples, found
+Q_LAST_T, Q_HAS_ATT, Q_HAS_RATES = range(3)
+N_Q = 3
 
-    def __init__(self, inputs, columns, need, params, aero, eff, stage_idx, pca, pca_i, n_features, required):
-        self.inputs, self.columns, self.need, self.params, self.aero = inputs, columns, need, params, aero
-        self.g, self.w, self.prior, self.trim, self.deriv_b, self.deriv_zi = eff
-        self.stage_idx, self.pca, self.pca_i, self.n_features = stage_idx, pca, pca_i, n_features
-        self.feat_idx = np.concatenate(list(stage_idx.values())).astype(np.int64)
-        self.required = required  # input columns the stages read beside the gate's
-        self.index = {c: j for j, c in enumerate(inputs)}
-        self.state = np.zeros(N_SCALARS)
-        self.z_deriv = np.zeros((max(self.deriv_b.size - 1, 1), 3))
-        self.z_eff = np.zeros((4, int(columns[C_M])))
-        self.counts = np.zeros(3, dtype=np.int64)
 
-    @classmethod
-    def build(cls, scorer) -> CoreLayout | None:
-        """The layout of a `FlightScorer`'s model, or None when a stage reads a variable the loops do not compute."""
-        model, fdd = scorer.model, scorer.fdd
-        sec, m = fdd.secondary_, scorer.n_motors
-        eff = sec.effectiveness_
-        volts, commanded = schema.voltages(m), schema.commanded(m)
-        rates = list(sec.rates_ or [])
-        inputs = list(dict.fromkeys([schema.TIME, *schema.ANGLES, *schema.REFS, *rates, *schema.BODY_RATES,
-                                     schema.BATTERY_V, schema.ARMED, schema.LANDED, *volts, *commanded,
-                                     *(eff.commands_ if eff is not None else [])]))
-        produced = {f"tau_a_{ax}": ("tau_a", k) for k, ax in enumerate(schema.AXES)}
-        if sec.rates_ is not None:
-            produced.update({f"tau_b_{ax}": ("tau_b", k) for k, ax in enumerate(schema.AXES)
-                             if not (k == 0 and sec.drop_yaw_body)})
-        produced.update({f"r_drive{j + 1}": ("drive", j) for j in range(m)})
-        if eff is not None and eff.informative:
-            produced.update({f"r_eff{j + 1}": ("eff", j) for j in range(m)})
-        if eff is not None and sec.free_flight:
-            produced.update({f"r_trim{j + 1}": ("trim", j) for j in range(m)})
-        if set(produced) != set(sec.stream().streamable):
-            return None  # the secondary stream computes a variable the loops do not: the reference scores
-        produced.update({a: ("ang", k) for k, a in enumerate(schema.ANGLES)})
-        names = [v for s in scorer.stages for v in fdd.variables_[s]]
-        extra = [v for v in names if v not in produced and v not in inputs]
-        inputs += list(dict.fromkeys(extra))
-        index = {c: j for j, c in enumerate(inputs)}
-        groups = {"ang": 3, "cmd": m, "tau_a": 3, "tau_b": 3, "drive": m, "eff": m, "trim": m}
-        first, at = {}, len(inputs)
-        for g_name, size in groups.items():
-            first[g_name], at = at, at + size
-        feature = {**{c: j for j, c in enumerate(inputs)},
-                   **{v: first[g_name] + k for v, (g_name, k) in produced.items()}}
-        stage_idx = {s: np.array([feature[v] for v in fdd.variables_[s]], dtype=np.int64) for s in scorer.stages}
-        want_eff = any(produced.get(v, ("",))[0] in ("eff", "trim") for v in names)
-        required = [*extra, *(commanded if any(produced.get(v, ("",))[0] == "drive" for v in names) else []),
-                    *((schema.BODY_RATES + list(eff.commands_)) if want_eff else [])]
-        ci = np.zeros(C_V + 3 * m, dtype=np.int64)
-        ci[C_T] = index[schema.TIME]
-        for k, (a, r) in enumerate(zip(schema.ANGLES, schema.REFS)):
-            ci[C_ANG + k], ci[C_REF + k] = index[a], index[r]
-            ci[C_ERROR + k] = {"raw": 0, "error": 1, "highpass": 2}[scorer.used[a]]
-        ci[C_RATE:C_RATE + 3] = [index[r] for r in rates] if rates else -1
-        ci[C_BODY:C_BODY + 3] = [index[r] for r in schema.BODY_RATES]
-        ci[C_BAT], ci[C_ARMED], ci[C_LANDED] = index[schema.BATTERY_V], index[schema.ARMED], index[schema.LANDED]
-        ci[C_M], ci[C_EFF] = m, int(want_eff)
-        for g_name, slot in (("ang", F_ANG), ("cmd", F_CMD), ("tau_a", F_TAU_A), ("tau_b", F_TAU_B),
-                             ("drive", F_DRIVE), ("eff", F_EFF), ("trim", F_TRIM)):
-            ci[slot] = first[g_name]
-        ci[C_V:C_V + m] = [index[v] for v in volts]
-        ci[C_V + m:C_V + 2 * m] = [index[v] for v in commanded]
-        if eff is not None:
-            ci[C_V + 2 * m:C_V + 3 * m] = [index[c] for c in eff.commands_]
-        need = np.array([index[c] for c in scorer.gate.need], dtype=np.int64)
-        par = np.zeros(N_PARAMS)
-        par[P_HEAD_TAU] = model.heading_tau
-        par[P_SETTLE_S] = scorer.settle_s
-        from quadfdd.flight.scoring.envelope import HOVER_HOLD_S
-        from quadfdd.flight.scoring.judge import LOSS_OF_CONTROL_DEG
+def _run_check(q, key, t, active, starts, need, i, found_row, found_start):
+    """One sample of one signal's run (`plausibility._Run.step` and `SignalCheck._check_one`)."""
+    if not active:
+        q[0, key] = math.nan
+        q[1, key] = 0.0
+        return
+    if starts or q[0, key] != q[0, key]:
+        q[0, key] = t
+        q[1, key] = 0.0
+    q[1, key] += 1.0
+    if q[2, key] != 0.0 or q[1, key] < FROZEN_SAMPLES or t - q[0, key] < need - 1e-9:
+        return
+    q[2, key] = 1.0
+    found_row[key] = i
+    found_start[key] = q[0, key]
 
-        par[P_HOLD_S], par[P_LOST] = HOVER_HOLD_S, math.radians(LOSS_OF_CONTROL_DEG)
-        env = scorer.envelope
-        if env is not None:
-            b = env.bounds()
-            par[P_HAS_ENV], par[P_MEDIAN], par[P_MARGIN] = 1.0, env.throttle_median, env.margin
-            par[P_THR_LO], par[P_THR_HI], par[P_TILT_HI] = b["throttle"][0], b["throttle"][1], math.radians(b["tilt_deg"])
-        p = sec.params_
-        par[P_JXX], par[P_JYY], par[P_JZZ] = p.airframe.inertia
-        from quadfdd.plant.prior import aero_input_matrix
 
-        aero = np.ascontiguousarray(aero_input_matrix(p).T, dtype=float)
-        eff_arrays = (np.zeros((3, m)), np.zeros(3), np.zeros(m), np.zeros(m), np.zeros(2), np.zeros(1))
-        if want_eff:
-            from scipy.signal import lfilter_zi
+def plausibility_rows(x, feats, ci, repaired, m, has_rates, dt, qs, last, q, found_row, found_start):
+    """The plausibility check (`SignalCheck`) of the first `m` airborne samples of `x`, one by one: the raw
+    angles and body rates (`has_rates`) of `x`, the normalised commands of `feats`, measured where not
+    `repaired`; `qs` (`N_Q`), `last` (2, 3: the last attitude and rates) and `q` (3, signals: each run's
+    start, samples and whether found) carry across calls. Where a signal is found: its row into `found_row`
+    and its run's start into `found_start`."""
+    nm = ci[C_M]
+    for i in range(m):
+        ti = x[i, ci[C_T]]
+        measured = not repaired[i]
+        fresh = qs[Q_LAST_T] != qs[Q_LAST_T] or not (ti - qs[Q_LAST_T] <= GAP_PERIODS * dt)
+        qs[Q_LAST_T] = ti
+        for h in range(2 if has_rates else 1):
+            first = C_ANG if h == 0 else C_BODY
+            changed = qs[Q_HAS_ATT + h] == 0.0
+            finite = True
+            for k in range(3):
+                v = x[i, ci[first + k]]
+                if last[h, k] != v:
+                    changed = True
+                if not (v - v == 0.0):
+                    finite = False
+                last[h, k] = v
+            qs[Q_HAS_ATT + h] = 1.0
+            _run_check(q, h, ti, measured and finite, fresh or changed, FROZEN_S, i, found_row, found_start)
+        c0 = ci[F_CMD]
+        hi, lo = feats[i, c0], feats[i, c0]
+        for j in range(1, nm):
+            u = feats[i, c0 + j]
+            if u > hi:
+                hi = u
+            if u < lo:
+                lo = u
+        _run_check(q, 2, ti, measured and nm > 1 and hi == lo, fresh, FROZEN_S, i, found_row, found_start)
+        for j in range(nm):
+            u = feats[i, c0 + j]
+            _run_check(q, 3 + 2 * j, ti, measured and u <= PINNED_LOW, fresh, PINNED_S, i, found_row, found_start)
+            _run_check(q, 4 + 2 * j, ti, measured and u >= PINNED_HIGH, fresh, PINNED_S, i, found_row, found_start)
 
-            from quadfdd.model.effectiveness import causal_derivative_filter
 
-            dt = eff.dt_
-            b_ = causal_derivative_filter(dt, eff.accel_window_s)
-            par[P_TAU_LAG], par[P_DT_TAU_LAG] = eff.tau_, (dt / eff.tau_ if eff.tau_ > 0 else 0.0)
-            par[P_LAM] = par[P_ABAR] = float(np.exp(-dt / eff.window_s))
-            par[P_OFF:P_OFF + 3] = eff.offset_
-            eff_arrays = (np.ascontiguousarray(eff.gain_[:, None] * eff.airframe.torque_matrix(1.0, 1.0)),
-                          1.0 / eff.noise_**2, np.asarray(eff.prior_, dtype=float), np.asarray(eff.trim_, dtype=float),
-                          np.asarray(b_, dtype=float), np.asarray(lfilter_zi(b_, [1.0]), dtype=float))
-        pca, pca_i, off, foff = [], [], 0, 0
-        for s in scorer.stages:
-            mon = fdd.monitors_[s]
-            a, nv = int(mon.n_components_), len(stage_idx[s])
-            block = np.concatenate([mon.mean_, 1.0 / mon.scale_, 1.0 / mon.eigenvalues_[:a],
-                                    [mon.t2_limit_, mon.spe_limit_], np.ascontiguousarray(mon.components_[:a]).ravel()])
-            pca.append(block)
-            pca_i.append([nv, a, off, foff])
-            off, foff = off + block.size, foff + nv
-        return cls(inputs, ci, need, par, aero, eff_arrays, stage_idx, np.concatenate(pca),
-                   np.array(pca_i, dtype=np.int64), at, required)
+def plausibility_reset(qs, q) -> None:
+    """A new airborne segment: every run starts afresh (what was found stays found)."""
+    qs[Q_LAST_T] = math.nan
+    qs[Q_HAS_ATT] = 0.0
+    qs[Q_HAS_RATES] = 0.0
+    for key in range(q.shape[1]):
+        q[0, key] = math.nan
+        q[1, key] = 0.0
 
-    def pack(self, cols, n: int) -> tuple[np.ndarray, np.ndarray]:
-        """(the input matrix (n, inputs), which inputs the samples have) of a mapping column -> array."""
-        x = np.empty((n, len(self.inputs)))
-        present = np.zeros(len(self.inputs), dtype=np.int64)
-        for j, c in enumerate(self.inputs):
-            v = cols.get(c)
-            if v is None:
-                x[:, j] = np.nan
-                continue
-            present[j] = 1
-            v = np.asarray(v)
-            if v.dtype.kind in "biuf":
-                x[:, j] = v
-            else:  # flags a source does not know (None, NaN) are NaN: unknown
-                x[:, j] = [np.nan if (e is None or (isinstance(e, float) and e != e)) else float(bool(e)) for e in v]
-        self.present = present
-        self.columns[C_HAS_BAT] = present[self.index[schema.BATTERY_V]]
-        self.columns[C_HAS_VC] = int(all(present[self.index[c]] for c in schema.commanded(int(self.columns[C_M]))))
-        return x, present
 
-    def close_segment(self) -> None:
-        """The vehicle is on the ground: the next airborne sample starts every filter afresh."""
-        self.state[S_OPEN] = 0.0
+def scored_rules(t, feats, out, scored, stop, fast_limit, motor_col, rule_kind, groups, group_size, fast_k, fast_span, fast_state,
+                 windows, needs, limits, times, values, window_states, mean_states, peaks, idx, fast_value, means_in,
+                 mean, mean_code, mean_peak):
+    """The rules over the scored samples before `stop` (`FlightRules.run` on them): the detection ratio
+    (column 2 of the first stage in `out`) as the fast rule's ratio to `fast_limit`, each mean rule's input
+    by `rule_kind` (0 the slow rule: the ratio at most `fast_limit`; 1 the motor stage's ratio, column
+    `motor_col` of `out`; 2 + g motor group g's own loss: the mean of its `group_size[g]` variables, the `groups[g]` columns
+    of `feats`), then `flight_rules`; each motor's peak of its mean over its limit, with its time, into
+    `peaks` (R, 2). Returns (samples scored, the fast rule's code, start, peak)."""
+    ns = 0
+    for i in range(stop):
+        if scored[i]:
+            idx[ns] = i
+            ns += 1
+    for k in range(ns):
+        i = idx[k]
+        ratio = out[i, N_FLAGS + 2]
+        fast_value[k] = ratio / fast_limit
+        for r in range(rule_kind.shape[0]):
+            kind = rule_kind[r]
+            if kind == 0:
+                means_in[k, r] = min(ratio, fast_limit)
+            elif kind == 1:
+                means_in[k, r] = out[i, motor_col]
+            else:
+                g = kind - 2
+                s = 0.0
+                for c in range(group_size[g]):
+                    s += feats[i, groups[g, c]]
+                means_in[k, r] = s / group_size[g]
+    ts = np.empty(ns)
+    for k in range(ns):
+        ts[k] = t[idx[k]]
+    code, start, peak = flight_rules(ts, fast_value[:ns], fast_k, fast_span, fast_state, means_in[:ns], limits,
+                                     windows, needs, times, values, window_states, mean_states, mean[:ns],
+                                     mean_code[:ns], mean_peak[:ns])
+    for r in range(rule_kind.shape[0]):
+        if rule_kind[r] >= 2:
+            for k in range(ns):
+                v = mean[k, r] / limits[r]
+                if v - v == 0.0 and v > peaks[r, 0]:
+                    peaks[r, 0] = v
+                    peaks[r, 1] = ts[k]
+    return ns, code, start, peak
+
+
+def slice_rows(x, repaired, ci, par, aero, g, w, prior, trim, deriv_b, deriv_zi, z_deriv, z_eff, st, throttle, tilt,
+               feat_idx, pca, pca_i, feats, out, scored, has_rates, dt, qs, last, q, found_row, found_start, fast_limit,
+               motor_col, rule_kind, groups, group_size, fast_k, fast_span, fast_state, windows, needs, limits, times,
+               values, window_states, mean_states, peaks, idx, fast_value, means_in, mean, mean_code, mean_peak):
+    """One airborne slice of a segment in one call: `segment_rows`, then the rows up to a loss of control
+    (``stop``, the first row whose angles left; n without one), which of them are `scored` (inside the
+    envelope, measured, settled), `plausibility_rows` of those read (the one that lost control included)
+    and `scored_rules` of the scored ones. Returns (stop, samples scored, the fast rule's code, start, peak)."""
+    if st[S_OPEN] == 0.0:
+        plausibility_reset(qs, q)
+    segment_rows(x, ci, par, aero, g, w, prior, trim, deriv_b, deriv_zi, z_deriv, z_eff, st, throttle, tilt, feat_idx,
+                 pca, pca_i, feats, out)
+    n = x.shape[0]
+    stop = n
+    for i in range(n):
+        if out[i, O_LOST] != 0.0:
+            stop = i
+            break
+    m = min(stop + 1, n)
+    for i in range(m):
+        scored[i] = out[i, O_INSIDE] != 0.0 and not repaired[i] and out[i, O_SETTLING] == 0.0
+    plausibility_rows(x, feats, ci, repaired, m, has_rates, dt, qs, last, q, found_row, found_start)
+    ns, code, start, peak = scored_rules(x[:, ci[C_T]], feats, out, scored, stop, fast_limit, motor_col, rule_kind,
+                                         groups, group_size, fast_k, fast_span, fast_state, windows, needs, limits, times,
+                                         values, window_states, mean_states, peaks, idx, fast_value, means_in, mean,
+                                         mean_code, mean_peak)
+    return stop, ns, code, start, peak
+
 

@@ -11,6 +11,7 @@ import types
 
 import numba
 
+from quadfdd.fdd import rules_compiled
 from quadfdd.flight.scoring import sample_core
 
 
@@ -28,3 +29,9 @@ _effectiveness = _compiled(sample_core._effectiveness, _median=_median)
 _stages = _compiled(sample_core._stages)
 gate_rows = _compiled(sample_core.gate_rows, _nan_median=_nan_median)
 segment_rows = _compiled(sample_core.segment_rows, _effectiveness=_effectiveness, _stages=_stages)
+_run_check = _compiled(sample_core._run_check)
+plausibility_rows = _compiled(sample_core.plausibility_rows, _run_check=_run_check)
+plausibility_reset = _compiled(sample_core.plausibility_reset)
+scored_rules = _compiled(sample_core.scored_rules, flight_rules=rules_compiled.flight_rules)
+slice_rows = _compiled(sample_core.slice_rows, segment_rows=segment_rows, plausibility_rows=plausibility_rows,
+                       plausibility_reset=plausibility_reset, scored_rules=scored_rules)

@@ -47,70 +47,26 @@ from quadfdd.core import schema
 from quadfdd.core.errors import QuadfddError
 from quadfdd.fdd.motor_evidence import motor_groups, motor_window, name_motors, own_evidence
 from quadfdd.fdd.rules import monitor_ratio
-from quadfdd.flight.scoring import sample_core
-from quadfdd.flight.scoring.envelope import Settling, condition
+from quadfdd.flight.scoring.core_layout import CoreLayout
+from quadfdd.flight.scoring.envelope import Settling
 from quadfdd.flight.scoring.episodes import STAGE_OF_RULE, FlightRules, RuleEvent
 from quadfdd.flight.scoring.explain import SATURATION_WINDOW_S
 from quadfdd.flight.scoring.explain_queue import Explainer, RecentSamples
+from quadfdd.flight.scoring.gate import SampleGate
 from quadfdd.flight.scoring.judge import judge, loss_of_control, lost_control
 from quadfdd.flight.scoring.plausibility import SignalCheck
 from quadfdd.flight.scoring.sample_core import (
-    C_ANG,
     C_BODY,
     C_T,
     F_ANG,
     F_CMD,
     N_FLAGS,
     O_INSIDE,
-    O_LOST,
     O_SETTLING,
-    S_OPEN,
 )
 from quadfdd.flight.scoring.verdict import Counts, Episode, LossOfControl, ScorerEvent, Verdict
 
 RULES = ("fast", "slow", "motor", "loss of control", "plausibility")
-
-
-class SampleGate:
-    """Which samples of a flight the scorer may read: every value it reads finite, the setpoints of the
-    angles scored as tracking errors present, the vehicle airborne (armed, not landed, above the model's
-    minimum throttle); counts the others in `counts`."""
-
-    def __init__(self, need: list, refs: list, n_motors: int, min_throttle: float, counts: Counts):
-        self.need, self.refs, self.n_motors, self.min_throttle = need, refs, n_motors, min_throttle
-        self.counts = counts
-
-    def check(self, cols) -> None:
-        missing = [c for c in self.need if c not in cols]
-        if missing:
-            raise QuadfddError(f"the samples lack the column(s) {', '.join(missing)} the model reads")
-
-    def kinds(self, cols, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Per sample: 1 airborne and usable, 0 usable on the ground, -1 unusable; with the throttle and
-        the commanded tilt (`condition`)."""
-        usable = np.ones(n, dtype=bool)
-        for c in self.need + ([schema.BATTERY_V] if schema.BATTERY_V in cols else []):
-            usable &= np.isfinite(np.asarray(cols[c], dtype=float))
-        has_ref = np.ones(n, dtype=bool)
-        for r in self.refs:
-            has_ref &= np.isfinite(np.asarray(cols[r], dtype=float)) if r in cols else np.zeros(n, dtype=bool)
-        throttle, tilt = condition(cols, self.n_motors)
-        bat = np.asarray(cols[schema.BATTERY_V], dtype=float) if schema.BATTERY_V in cols else None
-        airborne = (throttle / np.maximum(bat, 1e-9) if bat is not None else throttle) >= self.min_throttle
-        # a flag the source does not know (None, NaN) neither grounds nor disarms the vehicle
-        if schema.ARMED in cols:
-            airborne &= ~_is(cols[schema.ARMED], False)
-        if schema.LANDED in cols:
-            airborne &= ~_is(cols[schema.LANDED], True)
-        good = usable & has_ref
-        self.counts.unusable += int(np.sum(~usable))
-        self.counts.no_setpoint += int(np.sum(usable & ~has_ref))
-        self.counts.grounded += int(np.sum(good & ~airborne))
-        return np.where(good & airborne, 1, np.where(good, 0, -1)), throttle, tilt
-
-    def unusable(self) -> None:
-        """Count a sample the caller could not even read (no time stamp)."""
-        self.counts.unusable += 1
 
 
 class ScoredSeries:
@@ -207,10 +163,19 @@ class FlightScorer:
         self.plausibility = SignalCheck(self.n_motors, self.dt, model.airframe_.motor_names)
         self._segment = None  # the filters of the current airborne segment (the reference path)
         # the compiled sample core, when numba is installed and the core computes every variable the stages read
-        self._kernels = compiled_core() if use_core else None
-        self._core = sample_core.CoreLayout.build(self) if self._kernels is not None else None
+        self.attach_core(compiled_core() if use_core else None)
         self.first_t = self.last_t = None
         self.verdict: Verdict | None = None  # set by `close`
+
+    def attach_core(self, kernels) -> None:
+        """Score with the sample core's loops `kernels` (`sample_core_compiled`, or `sample_core` itself: the
+        same loops uncompiled); None, or a model the core cannot score: the reference path. Before the
+        first sample only."""
+        self._kernels, self._core = kernels, None
+        if kernels is not None:
+            self._core = CoreLayout.build(self)
+        if self._core is not None:
+            self._core.bind_rules(self.rules, self.stages, self.fdd.variables_.get("motor", []))
 
     @property
     def fast_scale(self) -> float:
@@ -270,26 +235,20 @@ class FlightScorer:
         if self.loss_of_control is not None:
             return  # nothing after a loss of control is scored
         if self._core is not None:
-            t, angles, raw, rates, xs, stats, command, inside, lost, settle = self._numbers_core(x[rows], throttle, tilt)
+            t, angles, xs, stats, command, inside, settling, scored, stop, idx, slow, rule_events = self._scored_core(
+                x[rows], throttle, tilt, repaired)
         else:
-            t, angles, raw, rates, xs, stats, command, inside, lost, settle = self._numbers(cols, rows, throttle, tilt)
+            t, angles, xs, stats, command, inside, settling, scored, stop, idx, slow, rule_events = self._scored(
+                cols, rows, throttle, tilt, repaired)
         n = len(t)
-        ratio, motor_ratio = stats["detection"][2], stats["motor"][2] if "motor" in stats else None
-        vectors = np.column_stack([angles, command] + [xs[s] for s in self.stages])
-        # the samples up to a loss of control (which ends the flight's scoring) and which of them are scored
-        stop = int(np.argmax(lost)) if lost.any() else n
         m = min(stop + 1, n)  # the samples this chunk reads (the one that lost control included)
-        settling = settle(m)
-        scored = inside[:m] & ~repaired[:m] & ~settling
-        idx = np.flatnonzero(scored[:stop])
-        own = own_evidence(xs["motor"][idx], self._motor_groups) if self.rules.motors else None
-        slow, rule_events = self.rules.run(t[idx], ratio[idx], None if motor_ratio is None else motor_ratio[idx], own)
+        ratio, motor_ratio = stats["detection"][2], stats["motor"][2] if "motor" in stats else None
+        vectors = np.column_stack([angles[:m], command[:m]] + [xs[s][:m] for s in self.stages])
         at = {}  # chunk row -> the rules' events there
         for e in rule_events:
             at.setdefault(int(idx[e.index]), []).append(e)
         m_ratio = motor_ratio if motor_ratio is not None else np.full(n, np.nan)
-        self._check_signals(t[:m], raw[:m], None if rates is None else rates[:m], command[:m], ~repaired[:m])
-        self.recent.add(t[:m], scored, vectors[:m], ratio[:m], m_ratio[:m])
+        self.recent.add(t[:m], scored[:m], vectors, ratio[:m], m_ratio[:m])
         if self.first_t is None:
             self.first_t = float(t[0])
         self.last_t = float(t[m - 1])
@@ -331,6 +290,52 @@ class FlightScorer:
                 k += 1
             i = j + 1
 
+    def _scored(self, cols, rows: slice, throttle, tilt, repaired):
+        """The reference path of an airborne chunk: (t, monitored angles, each stage's variables, each stage's
+        (T², SPE, ratio), commands, inside, settling, scored (the samples read), the row of a loss of
+        control (n: none), the scored rows, the slow mean, the rules' events), its plausibility findings told."""
+        t, angles, raw, rates, xs, stats, command, inside, lost, settle = self._numbers(cols, rows, throttle, tilt)
+        n = len(t)
+        ratio, motor_ratio = stats["detection"][2], stats["motor"][2] if "motor" in stats else None
+        # the samples up to a loss of control (which ends the flight's scoring) and which of them are scored
+        stop = int(np.argmax(lost)) if lost.any() else n
+        m = min(stop + 1, n)
+        settling = settle(m)
+        scored = inside[:m] & ~repaired[:m] & ~settling
+        idx = np.flatnonzero(scored[:stop])
+        own = own_evidence(xs["motor"][idx], self._motor_groups) if self.rules.motors else None
+        slow, rule_events = self.rules.run(t[idx], ratio[idx], None if motor_ratio is None else motor_ratio[idx], own)
+        self._check_signals(t[:m], raw[:m], None if rates is None else rates[:m], command[:m], ~repaired[:m])
+        return t, angles, xs, stats, command, inside, settling, scored, stop, idx, slow, rule_events
+
+    def _scored_core(self, x, throttle, tilt, repaired):
+        """`_scored` by the compiled sample core (`quadfdd.flight.scoring.sample_core.slice_rows`)."""
+        core = self._core
+        ci = core.columns
+        has_rates = bool(all(core.present[ci[C_BODY + k]] for k in range(3)))
+        core.found_row[:] = -1
+        feats, out, scored, stop, idx, ruled = core.slice(self._kernels, x, repaired, throttle, tilt, self.dt, has_rates)
+        xs = {s: feats[:, core.stage_idx[s]] for s in self.stages}
+        stats = {}
+        for j, s in enumerate(self.stages):
+            stats[s] = out[:, N_FLAGS + 3 * j], out[:, N_FLAGS + 3 * j + 1], out[:, N_FLAGS + 3 * j + 2]
+            if not np.isfinite(stats[s][0].sum() + stats[s][1].sum()):
+                self.fdd.monitors_[s].statistics(xs[s])  # raises the monitor's error naming the columns
+        t = x[:, ci[C_T]]
+        m = min(stop + 1, len(t))
+        found = np.flatnonzero(core.found_row >= 0)
+        if found.size:
+            order = sorted(found, key=lambda key: (core.found_row[key], key))
+            self._told(self.plausibility.found([(int(key), float(core.found_start[key]),
+                                                 float(t[core.found_row[key]])) for key in order]))
+        fast_value, code, start, peak, mean, mcode, mpeak = ruled
+        slow, rule_events = self.rules.collect(t[idx], fast_value, code, start, peak, mean, mcode, mpeak)
+        angles = feats[:, ci[F_ANG]:ci[F_ANG] + 3]
+        command = feats[:, ci[F_CMD]:ci[F_CMD] + self.n_motors]
+        settling = out[:m, O_SETTLING] != 0.0
+        return (t, angles, xs, stats, command, out[:, O_INSIDE] != 0.0, settling, scored[:m].copy(), stop, idx.copy(),
+                slow, rule_events)
+
     def _numbers(self, cols, rows: slice, throttle, tilt):
         """The reference path (numpy) of an airborne chunk: (t, monitored angles, raw angles, body rates or
         None, each stage's variables, each stage's (T², SPE, ratio to the α-limits), commands, inside, lost control, settling(m))."""
@@ -360,36 +365,14 @@ class FlightScorer:
 
         return t, angles, raw, rates, x, stats, command, inside, lost_control(angles), settle
 
-    def _numbers_core(self, x, throttle, tilt):
-        """`_numbers` by the compiled sample core (`quadfdd.flight.scoring.sample_core`)."""
-        core = self._core
-        if core.state[S_OPEN] == 0.0:
-            self.plausibility.reset()
-        n = x.shape[0]
-        feats = np.empty((n, core.n_features))
-        out = np.empty((n, N_FLAGS + 3 * len(self.stages)))
-        self._kernels.segment_rows(x, core.columns, core.params, core.aero, core.g, core.w, core.prior, core.trim,
-                                   core.deriv_b, core.deriv_zi, core.z_deriv, core.z_eff, core.state, throttle, tilt,
-                                   core.feat_idx, core.pca, core.pca_i, feats, out)
-        xs = {s: feats[:, core.stage_idx[s]] for s in self.stages}
-        stats = {}
-        for j, s in enumerate(self.stages):
-            stats[s] = out[:, N_FLAGS + 3 * j], out[:, N_FLAGS + 3 * j + 1], out[:, N_FLAGS + 3 * j + 2]
-            if not np.isfinite(stats[s][0].sum() + stats[s][1].sum()):
-                self.fdd.monitors_[s].statistics(xs[s])  # raises the monitor's error naming the columns
-        ci = core.columns
-        angles = feats[:, ci[F_ANG]:ci[F_ANG] + 3]
-        command = feats[:, ci[F_CMD]:ci[F_CMD] + self.n_motors]
-        raw = x[:, ci[C_ANG]:ci[C_ANG] + 3]
-        rates = x[:, ci[C_BODY]:ci[C_BODY] + 3] if all(core.present[ci[C_BODY + k]] for k in range(3)) else None
-        settling = out[:, O_SETTLING] != 0.0
-        return (x[:, ci[C_T]], angles, raw, rates, xs, stats, command, out[:, O_INSIDE] != 0.0,
-                out[:, O_LOST] != 0.0, lambda m: settling[:m])
-
     def _check_signals(self, t, raw, rates, command, measured) -> None:
         """The plausibility check of these airborne samples (`quadfdd.flight.scoring.plausibility`): its findings
         are episodes of their own, reported as alarms."""
-        for ep in self.plausibility.update(t, raw, rates, command, measured):
+        self._told(self.plausibility.update(t, raw, rates, command, measured))
+
+    def _told(self, findings) -> None:
+        """Plausibility findings as episodes and events."""
+        for ep in findings:
             self.episodes.append(ep)
             self.events.append(ScorerEvent("alarm", ep.confirmed_s, "plausibility", ep.explanation["evidence"][0],
                                            {"rule": "plausibility", "start_s": ep.start_s}))
@@ -463,18 +446,6 @@ class FlightScorer:
         self.verdict = name_motors(verdict, self.rules.motor_peaks, dict(self.limits.motors), motor_window(self.slow_s),
                                    self.limits.calibrated, self.model.airframe_.motor_names)
         return self.events[before:]
-
-
-def _is(values, flag: bool) -> np.ndarray:
-    """Per sample: is the flag known and equal to `flag` (None and NaN are unknown)."""
-    v = np.asarray(values)
-    if v.dtype == bool:
-        return v == flag
-    out = np.zeros(v.shape, dtype=bool)
-    for i, x in enumerate(v.ravel()):
-        if x is not None and not (isinstance(x, float) and x != x):
-            out[i] = bool(x) == flag
-    return out
 
 
 def compiled_core():
