@@ -67,6 +67,10 @@ class CoreLayout:
         self.g, self.w, self.prior, self.trim, self.deriv_b, self.deriv_zi = eff
         self.stage_idx, self.pca, self.pca_i, self.n_features = stage_idx, pca, pca_i, n_features
         self.feat_idx = np.concatenate(list(stage_idx.values())).astype(np.int64)
+        m = int(columns[C_M])
+        #: the columns of `features` in a recent sample's row vector: the angles, the commands, every stage's variables
+        self.vector_idx = np.concatenate([np.arange(columns[F_ANG], columns[F_ANG] + 3),
+                                          np.arange(columns[F_CMD], columns[F_CMD] + m), self.feat_idx]).astype(np.int64)
         self.required = required  # input columns the stages read beside the gate's
         self.index = {c: j for j, c in enumerate(inputs)}
         self.state = np.zeros(N_SCALARS)
@@ -80,6 +84,8 @@ class CoreLayout:
         self.q[0] = np.nan
         self.found_row, self.found_start = np.full(3 + 2 * m, -1, dtype=np.int64), np.full(3 + 2 * m, np.nan)
         self._size = 0  # rows of the per-chunk buffers (`buffers`)
+        self.tally = np.zeros(6, dtype=np.int64)  # what `slice_rows` counted in the last slice
+        self._present = {}  # the columns a mapping has -> which inputs it has
 
     def bind_rules(self, rules, stages, motor_variables) -> None:
         """The flight's rules (`FlightRules`): which input each mean rule reads, each motor's own variables
@@ -213,22 +219,33 @@ class CoreLayout:
 
     def pack(self, cols, n: int) -> tuple[np.ndarray, np.ndarray]:
         """(the input matrix (n, inputs), which inputs the samples have) of a mapping column -> array."""
-        x = np.empty((n, len(self.inputs)))
-        present = np.zeros(len(self.inputs), dtype=np.int64)
-        for j, c in enumerate(self.inputs):
-            v = cols.get(c)
-            if v is None:
-                x[:, j] = np.nan
-                continue
-            present[j] = 1
-            v = np.asarray(v)
-            if v.dtype.kind in "biuf":
-                x[:, j] = v
-            else:  # flags a source does not know (None, NaN) are NaN: unknown
-                x[:, j] = [np.nan if (e is None or (isinstance(e, float) and e != e)) else float(bool(e)) for e in v]
+        keys = tuple(cols)
+        known = self._present.get(keys)
+        if known is None:
+            present = np.array([c in cols for c in self.inputs], dtype=np.int64)
+            has_vc = int(all(present[self.index[c]] for c in schema.commanded(int(self.columns[C_M]))))
+            known = self._present[keys] = (present, int(present[self.index[schema.BATTERY_V]]), has_vc)
+        present = known[0]
+        x = None
+        if n == 1:  # a live sample: one conversion of its values (None -> NaN: unknown)
+            try:
+                x = np.array([[_first(cols[c]) if p else np.nan for c, p in zip(self.inputs, present)]], dtype=float)
+            except (TypeError, ValueError):
+                x = None
+        if x is None:
+            x = np.empty((n, len(self.inputs)))
+            for j, c in enumerate(self.inputs):
+                if not present[j]:
+                    x[:, j] = np.nan
+                    continue
+                v = np.asarray(cols[c])
+                if v.dtype.kind in "biuf":
+                    x[:, j] = v
+                else:  # flags a source does not know (None, NaN) are NaN: unknown
+                    x[:, j] = [np.nan if (e is None or (isinstance(e, float) and e != e)) else float(bool(e))
+                               for e in np.atleast_1d(v)]
         self.present = present
-        self.columns[C_HAS_BAT] = present[self.index[schema.BATTERY_V]]
-        self.columns[C_HAS_VC] = int(all(present[self.index[c]] for c in schema.commanded(int(self.columns[C_M]))))
+        self.columns[C_HAS_BAT], self.columns[C_HAS_VC] = known[1], known[2]
         return x, present
 
     def slice(self, kernels, x, repaired, throttle, tilt, dt: float, has_rates: bool):
@@ -247,10 +264,18 @@ class CoreLayout:
             feats, out, scored, has_rates, dt, self.qs, self.last, self.q, self.found_row, self.found_start,
             self.fast_limit, self.motor_col, self.rule_kind, self.groups, self.group_size, f.k, f.span, f.state,
             rules.spans, rules.needs, rules.limit_values, w.times, w.values, w.state, rules.states, rules.peaks, idx,
-            fast_value, means_in, mean, mcode, mpeak)
+            fast_value, means_in, mean, mcode, mpeak, self.tally)
         return feats, out, scored, stop, idx[:ns], (fast_value[:ns], code, start, peak, mean[:ns], mcode[:ns], mpeak[:ns])
 
     def close_segment(self) -> None:
         """The vehicle is on the ground: the next airborne sample starts every filter afresh."""
         self.state[S_OPEN] = 0.0
 
+
+
+def _first(value):
+    """The one value of a live sample's column (an array of one, or a scalar)."""
+    v = value[0] if isinstance(value, np.ndarray) and value.ndim else value
+    if isinstance(v, (str, bytes)):
+        raise TypeError("a text value: read by the general path")
+    return v

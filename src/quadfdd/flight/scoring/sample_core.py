@@ -433,13 +433,17 @@ def scored_rules(t, feats, out, scored, stop, fast_limit, motor_col, rule_kind, 
 def slice_rows(x, repaired, ci, par, aero, g, w, prior, trim, deriv_b, deriv_zi, z_deriv, z_eff, st, throttle, tilt,
                feat_idx, pca, pca_i, feats, out, scored, has_rates, dt, qs, last, q, found_row, found_start, fast_limit,
                motor_col, rule_kind, groups, group_size, fast_k, fast_span, fast_state, windows, needs, limits, times,
-               values, window_states, mean_states, peaks, idx, fast_value, means_in, mean, mean_code, mean_peak):
+               values, window_states, mean_states, peaks, idx, fast_value, means_in, mean, mean_code, mean_peak, tally):
     """One airborne slice of a segment in one call: `segment_rows`, then the rows up to a loss of control
     (``stop``, the first row whose angles left; n without one), which of them are `scored` (inside the
     envelope, measured, settled), `plausibility_rows` of those read (the one that lost control included)
-    and `scored_rules` of the scored ones. Returns (stop, samples scored, the fast rule's code, start, peak)."""
+    and `scored_rules` of the scored ones. `tally` (6) gets the samples read before the stop that are settling,
+    repaired, outside the envelope, scored; the samples with a non-finite statistic; the signals found.
+    Returns (stop, samples scored, the fast rule's code, start, peak)."""
     if st[S_OPEN] == 0.0:
         plausibility_reset(qs, q)
+    for key in range(found_row.shape[0]):
+        found_row[key] = -1
     segment_rows(x, ci, par, aero, g, w, prior, trim, deriv_b, deriv_zi, z_deriv, z_eff, st, throttle, tilt, feat_idx,
                  pca, pca_i, feats, out)
     n = x.shape[0]
@@ -449,9 +453,29 @@ def slice_rows(x, repaired, ci, par, aero, g, w, prior, trim, deriv_b, deriv_zi,
             stop = i
             break
     m = min(stop + 1, n)
+    for k in range(tally.shape[0]):
+        tally[k] = 0
     for i in range(m):
-        scored[i] = out[i, O_INSIDE] != 0.0 and not repaired[i] and out[i, O_SETTLING] == 0.0
+        settling, inside = out[i, O_SETTLING] != 0.0, out[i, O_INSIDE] != 0.0
+        scored[i] = inside and not repaired[i] and not settling
+        if i < stop:  # why each sample read before a loss of control is (not) scored
+            if settling:
+                tally[0] += 1
+            elif repaired[i]:
+                tally[1] += 1
+            elif not inside:
+                tally[2] += 1
+            if scored[i]:
+                tally[3] += 1
+    for i in range(n):  # a non-finite statistic: the caller names the columns
+        for s in range(pca_i.shape[0]):
+            v = out[i, N_FLAGS + 3 * s] + out[i, N_FLAGS + 3 * s + 1]
+            if not (v - v == 0.0):
+                tally[4] += 1
     plausibility_rows(x, feats, ci, repaired, m, has_rates, dt, qs, last, q, found_row, found_start)
+    for key in range(found_row.shape[0]):
+        if found_row[key] >= 0:
+            tally[5] += 1
     ns, code, start, peak = scored_rules(x[:, ci[C_T]], feats, out, scored, stop, fast_limit, motor_col, rule_kind,
                                          groups, group_size, fast_k, fast_span, fast_state, windows, needs, limits, times,
                                          values, window_states, mean_states, peaks, idx, fast_value, means_in, mean,

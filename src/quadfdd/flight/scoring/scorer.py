@@ -59,10 +59,7 @@ from quadfdd.flight.scoring.sample_core import (
     C_BODY,
     C_T,
     F_ANG,
-    F_CMD,
     N_FLAGS,
-    O_INSIDE,
-    O_SETTLING,
 )
 from quadfdd.flight.scoring.verdict import Counts, Episode, LossOfControl, ScorerEvent, Verdict
 
@@ -91,6 +88,22 @@ class ScoredSeries:
             d[f"{s}_spe"] += np.asarray(stats[s][1][idx], dtype=float).tolist()
         if "motor" in x:
             d["motor_x"] += [x["motor"][i].copy() for i in idx]
+
+
+class Slice:
+    """What scoring an airborne slice gave (`FlightScorer._scored`, `_scored_core`): times `t`, the row of a
+    loss of control `stop` (n: none), `scored` (the samples read), the scored rows `idx`, the `slow` mean
+    and the rules' `events` at them, the `tally` of the samples read before the stop (settling, repaired,
+    outside, scored), the recent samples' row `vectors`, the detection `ratio` and `motor_ratio`;
+    ``angles(i)`` the monitored angles of row i, ``statistics()`` each stage's (T², SPE) and variables."""
+
+    __slots__ = ("t", "stop", "scored", "idx", "slow", "events", "tally", "vectors", "ratio", "motor_ratio", "angles",
+                 "statistics")
+
+    def __init__(self, t, stop, scored, idx, slow, events, tally, vectors, ratio, motor_ratio, angles, statistics):
+        self.t, self.stop, self.scored, self.idx, self.slow, self.events = t, stop, scored, idx, slow, events
+        self.tally, self.vectors, self.ratio, self.motor_ratio = tally, vectors, ratio, motor_ratio
+        self.angles, self.statistics = angles, statistics
 
 
 class FlightScorer:
@@ -195,11 +208,12 @@ class FlightScorer:
         n = len(t)
         if n == 0:
             return []
-        cols = {k: np.atleast_1d(np.asarray(v)) for k, v in cols.items()}
+        core = self._core
+        if core is None:
+            cols = {k: np.atleast_1d(np.asarray(v)) for k, v in cols.items()}
         self.gate.check(cols)
         self.counts.seen += n
         before = len(self.events)
-        core = self._core
         x = None
         if core is not None:
             x, present = core.pack(cols, n)
@@ -207,18 +221,25 @@ class FlightScorer:
             if missing:
                 raise QuadfddError(f"the samples lack the column(s) {', '.join(missing)} the model's stages read")
             kind, throttle, tilt = np.empty(n, dtype=np.int64), np.empty(n), np.empty(n)
-            counted = core.counts.copy()
+            c = core.counts
             self._kernels.gate_rows(x, core.columns, core.need, float(self.min_throttle), present, kind, throttle,
-                                    tilt, core.counts)
-            self.counts.unusable += int(core.counts[0] - counted[0])
-            self.counts.no_setpoint += int(core.counts[1] - counted[1])
-            self.counts.grounded += int(core.counts[2] - counted[2])
+                                    tilt, c)
+            if c.any():
+                self.counts.unusable += int(c[0])
+                self.counts.no_setpoint += int(c[1])
+                self.counts.grounded += int(c[2])
+                c[:] = 0
         else:
             kind, throttle, tilt = self.gate.kinds(cols, n)
-        repaired = np.asarray(cols["repaired"]).astype(bool) if "repaired" in cols else np.zeros(n, dtype=bool)
+        repaired = (np.atleast_1d(np.asarray(cols["repaired"])).astype(bool) if "repaired" in cols
+                    else np.zeros(n, dtype=bool))
         # maximal slices of rows of one kind: the airborne ones are scored in one vectorised pass
-        edges = np.flatnonzero(np.diff(kind)) + 1
-        for a, b in zip(np.concatenate([[0], edges]), np.concatenate([edges, [n]])):
+        if n == 1:
+            slices = ((0, 1),)
+        else:
+            edges = np.flatnonzero(np.diff(kind)) + 1
+            slices = zip(np.concatenate([[0], edges]), np.concatenate([edges, [n]]))
+        for a, b in slices:
             if kind[a] == 1:
                 self._airborne(cols, x, slice(a, b), throttle[a:b], tilt[a:b], repaired[a:b])
             elif kind[a] == 0:
@@ -235,34 +256,31 @@ class FlightScorer:
         if self.loss_of_control is not None:
             return  # nothing after a loss of control is scored
         if self._core is not None:
-            t, angles, xs, stats, command, inside, settling, scored, stop, idx, slow, rule_events = self._scored_core(
-                x[rows], throttle, tilt, repaired)
+            r = self._scored_core(x[rows], throttle, tilt, repaired)
         else:
-            t, angles, xs, stats, command, inside, settling, scored, stop, idx, slow, rule_events = self._scored(
-                cols, rows, throttle, tilt, repaired)
+            r = self._scored(cols, rows, throttle, tilt, repaired)
+        t, stop = r.t, r.stop
         n = len(t)
         m = min(stop + 1, n)  # the samples this chunk reads (the one that lost control included)
-        ratio, motor_ratio = stats["detection"][2], stats["motor"][2] if "motor" in stats else None
-        vectors = np.column_stack([angles[:m], command[:m]] + [xs[s][:m] for s in self.stages])
         at = {}  # chunk row -> the rules' events there
-        for e in rule_events:
-            at.setdefault(int(idx[e.index]), []).append(e)
-        m_ratio = motor_ratio if motor_ratio is not None else np.full(n, np.nan)
-        self.recent.add(t[:m], scored[:m], vectors, ratio[:m], m_ratio[:m])
+        for e in r.events:
+            at.setdefault(int(r.idx[e.index]), []).append(e)
+        m_ratio = r.motor_ratio if r.motor_ratio is not None else np.full(n, np.nan)
+        self.recent.add(t[:m], r.scored, r.vectors, r.ratio[:m], m_ratio[:m])
         if self.first_t is None:
             self.first_t = float(t[0])
         self.last_t = float(t[m - 1])
-        self.counts.airborne += m
-        read = slice(0, stop)  # the samples counted by why they are (not) scored: not the one that lost control
-        self.counts.settling += int(np.sum(settling[read]))
-        self.counts.repaired += int(np.sum(repaired[read] & ~settling[read]))
-        self.counts.outside += int(np.sum(~inside[read] & ~repaired[read] & ~settling[read]))
-        self.counts.scored += int(np.sum(scored[read]))
-        self._walk(t, stop, at)
+        c = self.counts
+        c.airborne += m
+        c.settling, c.repaired, c.outside, c.scored = (c.settling + r.tally[0], c.repaired + r.tally[1],
+                                                       c.outside + r.tally[2], c.scored + r.tally[3])
+        if at or self.explainer.waiting or self.explainer.next_due() is not None:
+            self._walk(t, stop, at)
         if stop < n:
-            self._lose_control(float(t[stop]), angles[stop])
+            self._lose_control(float(t[stop]), r.angles(stop))
         if self.keep_series:
-            self._series.add(idx, t, ratio, slow, motor_ratio, stats, xs)
+            stats, xs = r.statistics()
+            self._series.add(r.idx, t, r.ratio, r.slow, r.motor_ratio, stats, xs)
 
     def _walk(self, t, stop: int, at: dict) -> None:
         """Samples 0..stop-1 of a chunk in time order where something happens, as if each were read in
@@ -306,35 +324,42 @@ class FlightScorer:
         own = own_evidence(xs["motor"][idx], self._motor_groups) if self.rules.motors else None
         slow, rule_events = self.rules.run(t[idx], ratio[idx], None if motor_ratio is None else motor_ratio[idx], own)
         self._check_signals(t[:m], raw[:m], None if rates is None else rates[:m], command[:m], ~repaired[:m])
-        return t, angles, xs, stats, command, inside, settling, scored, stop, idx, slow, rule_events
+        read = slice(0, stop)  # the samples counted by why they are (not) scored: not the one that lost control
+        sett, rep, ins = settling[read], repaired[read], inside[read]
+        tally = (int(np.sum(sett)), int(np.sum(rep & ~sett)), int(np.sum(~ins & ~rep & ~sett)), int(np.sum(scored[read])))
+        vectors = np.column_stack([angles[:m], command[:m]] + [xs[s][:m] for s in self.stages])
+        return Slice(t, stop, scored, idx, slow, rule_events, tally, vectors, ratio, motor_ratio,
+                     lambda i: angles[i], lambda: (stats, xs))
 
     def _scored_core(self, x, throttle, tilt, repaired):
         """`_scored` by the compiled sample core (`quadfdd.flight.scoring.sample_core.slice_rows`)."""
         core = self._core
         ci = core.columns
-        has_rates = bool(all(core.present[ci[C_BODY + k]] for k in range(3)))
-        core.found_row[:] = -1
+        has_rates = bool(core.present[ci[C_BODY]] and core.present[ci[C_BODY + 1]] and core.present[ci[C_BODY + 2]])
         feats, out, scored, stop, idx, ruled = core.slice(self._kernels, x, repaired, throttle, tilt, self.dt, has_rates)
-        xs = {s: feats[:, core.stage_idx[s]] for s in self.stages}
-        stats = {}
-        for j, s in enumerate(self.stages):
-            stats[s] = out[:, N_FLAGS + 3 * j], out[:, N_FLAGS + 3 * j + 1], out[:, N_FLAGS + 3 * j + 2]
-            if not np.isfinite(stats[s][0].sum() + stats[s][1].sum()):
-                self.fdd.monitors_[s].statistics(xs[s])  # raises the monitor's error naming the columns
+        tally = core.tally
+        if tally[4]:
+            for s in self.stages:  # raises the monitor's error naming the columns
+                self.fdd.monitors_[s].statistics(feats[:, core.stage_idx[s]])
         t = x[:, ci[C_T]]
         m = min(stop + 1, len(t))
-        found = np.flatnonzero(core.found_row >= 0)
-        if found.size:
+        if tally[5]:
+            found = np.flatnonzero(core.found_row >= 0)
             order = sorted(found, key=lambda key: (core.found_row[key], key))
             self._told(self.plausibility.found([(int(key), float(core.found_start[key]),
                                                  float(t[core.found_row[key]])) for key in order]))
         fast_value, code, start, peak, mean, mcode, mpeak = ruled
         slow, rule_events = self.rules.collect(t[idx], fast_value, code, start, peak, mean, mcode, mpeak)
-        angles = feats[:, ci[F_ANG]:ci[F_ANG] + 3]
-        command = feats[:, ci[F_CMD]:ci[F_CMD] + self.n_motors]
-        settling = out[:m, O_SETTLING] != 0.0
-        return (t, angles, xs, stats, command, out[:, O_INSIDE] != 0.0, settling, scored[:m].copy(), stop, idx.copy(),
-                slow, rule_events)
+        j_motor = self.stages.index("motor") if "motor" in self.stages else None
+
+        def statistics():
+            return ({s: (out[:, N_FLAGS + 3 * j], out[:, N_FLAGS + 3 * j + 1]) for j, s in enumerate(self.stages)},
+                    {s: feats[:, core.stage_idx[s]] for s in self.stages})
+
+        return Slice(t, stop, scored[:m].copy(), idx.copy(), slow, rule_events, tuple(int(v) for v in tally[:4]),
+                     feats[:m, core.vector_idx], out[:, N_FLAGS + 2],
+                     None if j_motor is None else out[:, N_FLAGS + 3 * j_motor + 2],
+                     lambda i: feats[i, ci[F_ANG]:ci[F_ANG] + 3], statistics)
 
     def _numbers(self, cols, rows: slice, throttle, tilt):
         """The reference path (numpy) of an airborne chunk: (t, monitored angles, raw angles, body rates or
