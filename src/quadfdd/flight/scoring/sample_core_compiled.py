@@ -15,21 +15,24 @@ from quadfdd.fdd import rules_compiled
 from quadfdd.flight.scoring import sample_core
 
 
-def _compiled(function, **helpers):
-    """`function` of the sample core, compiled, its calls to `helpers` (names -> compiled) resolved."""
+def _compiled(function, inline: bool = False, **helpers):
+    """`function` of the sample core, compiled, its calls to `helpers` (names -> compiled) resolved; `inline`:
+    compiled into each caller (a helper called per sample: no call, no reference counts of its arrays)."""
     scope = {**vars(sample_core), **helpers}
     rebuilt = types.FunctionType(function.__code__, scope, function.__name__, function.__defaults__)
     rebuilt.__module__, rebuilt.__qualname__ = __name__, function.__qualname__
+    if inline:
+        return numba.njit(inline="always")(rebuilt)
     return numba.njit(cache=True, nogil=True)(rebuilt)
 
 
-_median = _compiled(sample_core._median)
-_nan_median = _compiled(sample_core._nan_median, _median=_median)
-_effectiveness = _compiled(sample_core._effectiveness, _median=_median)
-_stages = _compiled(sample_core._stages)
+_median = _compiled(sample_core._median, True)
+_nan_median = _compiled(sample_core._nan_median, True, _median=_median)
+_effectiveness = _compiled(sample_core._effectiveness, True, _median=_median)
+_stages = _compiled(sample_core._stages, True)
 gate_rows = _compiled(sample_core.gate_rows, _nan_median=_nan_median)
 segment_rows = _compiled(sample_core.segment_rows, _effectiveness=_effectiveness, _stages=_stages)
-_run_check = _compiled(sample_core._run_check)
+_run_check = _compiled(sample_core._run_check, True)
 plausibility_rows = _compiled(sample_core.plausibility_rows, _run_check=_run_check)
 plausibility_reset = _compiled(sample_core.plausibility_reset)
 scored_rules = _compiled(sample_core.scored_rules, flight_rules=rules_compiled.flight_rules)
