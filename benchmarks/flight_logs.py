@@ -150,9 +150,17 @@ def fleet_line(every) -> str:
             f"{serial.scores == dask.scores} (load average {load:.1f} at the start, on {os.cpu_count()} cores).")
 
 
+def _scored(model, log, use_core):
+    """The causal scorer alone over a log (no summary, no charts' series)."""
+    scorer = model.scorer(keep_series=False, use_core=use_core)
+    scorer.update({c: log.frame[c].to_numpy() for c in log.frame.columns})
+    scorer.close()
+
+
 def speed_table(rfly, cut, repeat: int = 3) -> str:
     """How fast the flight path is, beside a reference in the same process: `FlightFDD.diagnose` on each
-    222 Hz RflyMAD HIL log (trained on the other two's pre-onset flight) against the detection stage's
+    222 Hz RflyMAD HIL log (trained on the other two's pre-onset flight; by default, and on each path: the
+    numpy reference and the compiled sample core, warm; and the scorer alone) against the detection stage's
     batch statistics of the same samples (what scoring a log costs at least), the fit of the two healthy
     ArduPilot hover logs, ``quadfdd log`` with those two as training logs (wall, warm: best of `repeat`
     processes), and every command's ``--help``. Best of `repeat`; the load beside."""
@@ -192,6 +200,12 @@ def speed_table(rfly, cut, repeat: int = 3) -> str:
             lines.append(f"| `diagnose` {name} ({n} samples, {rate:g} Hz) | {wall:.3f} s | {cpu:.3f} s | "
                          f"{n / wall / 1e3:.0f} k | detection statistics alone {n / ref / 1e6:.1f} M samples/s "
                          f"({wall / ref:.0f}x) | >= 1 M samples/s: {'met' if n / wall >= 1e6 else 'not met'} |")
+            for how, use in (("the numpy reference path", False), ("the compiled core, warm", True)):
+                wall, cpu = best(lambda: model.diagnose(log, use_core=use))
+                sc_wall, _ = best(lambda: _scored(model, log, use))
+                lines.append(f"| `diagnose(use_core={use})` ({how}); the scorer alone | {wall:.3f} s; "
+                             f"{sc_wall:.3f} s | {cpu:.3f} s | {n / wall / 1e3:.0f} k; {n / sc_wall / 1e3:.0f} k | - | "
+                             f">= 1 M samples/s: {'met' if n / wall >= 1e6 else 'not met'} |")
     hover = [cut / n for n in ("hover_good_prop_1.BIN", "hover_good_prop_2.BIN")]
     if all(p.is_file() for p in hover):
         train = [read_log(p) for p in hover]

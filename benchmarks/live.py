@@ -9,14 +9,18 @@ Fits a `FlightFDD` on two RflyMAD hardware-in-the-loop logs (their flight before
    and the updating thread's CPU time (`time.thread_time`: the update's own cost, without the waits a
    loaded machine adds), beside the sample period; the worst update is what a stream waits on. Its
    events must equal the offline ones.
-2. **The log scored at once** (`FlightFDD.diagnose`), per sample.
+2. **The log scored at once** (`FlightFDD.diagnose`), per sample: by default (the numpy reference path for
+   a log this short, whose scoring would not pay for loading numba) and by the compiled core, warm.
 3. **What a user would write**: the detection stage alone, T² and SPE of each sample in numpy from the
    monitor's mean, scale, loadings and eigenvalues, and the persistence count in Python (no gating, no
    envelope, no slow or motor rule, no explanation), on the stage's variables computed beforehand.
 4. **The old compiled kernel's design** (the one the causal scorer replaced, 3.3-4.4 µs a sample): one
    numba call per sample holding the detection stage's T² and SPE (`monitoring.compiled.score_one_packed`)
    and the persistence count, on the same variables.
-5. **Vehicles per core**: `--vehicles K` copies of the flight sent as K system ids in one .tlog, read by
+5. **First use**: the compiled core's cost in a fresh process, from importing numba to the first sample
+   scored, with an empty numba cache (the code is compiled, once per install: ``cache=True``) and with the
+   cache it left (loaded).
+6. **Vehicles per core**: `--vehicles K` copies of the flight sent as K system ids in one .tlog, read by
    the stream (`mavlink_samples(vehicles="all")`) and scored by K monitors in this process: the period
    over the process's CPU time per sample is how many such vehicles one core keeps up with.
 
@@ -118,6 +122,50 @@ def old_kernel(monitor, rows, k: int):
     return out
 
 
+FIRST_USE = """
+import sys, time
+t0 = time.perf_counter()
+from quadfdd.flight.model import FlightFDD
+model = FlightFDD.load(sys.argv[1])
+import pandas as pd
+row = pd.read_pickle(sys.argv[2])
+t1 = time.perf_counter()
+scorer = model.scorer(keep_series=False)
+scorer.update(row)
+t2 = time.perf_counter()
+print(t2 - t1, scorer._core is not None)
+"""
+
+
+def first_use(model, log) -> dict | None:
+    """Seconds from a fresh process's first scorer to its first sample scored: numba compiling the core (an
+    empty cache), then loading what it cached; None without numba."""
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return None
+    import subprocess
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = model.save(Path(tmp) / "model.zip")
+        row = Path(tmp) / "row.pkl"
+        frame = log.frame
+        first = len(frame) // 3  # an airborne sample: every kernel of the core runs
+        pd_row = {c: frame[c].to_numpy()[first:first + 1] for c in frame.columns}
+        import pandas as pd
+
+        pd.to_pickle(pd_row, row)
+        env = {**os.environ, "NUMBA_CACHE_DIR": str(Path(tmp) / "numba"), "PYTHONPATH": str(ROOT / "src")}
+        out = {}
+        for name in ("compile", "cached"):
+            res = subprocess.run([sys.executable, "-c", FIRST_USE, str(path), str(row)], env=env, capture_output=True,
+                                 text=True, check=True)
+            seconds, used = res.stdout.split()
+            out[name] = float(seconds)
+            out["core"] = used == "True"
+    return out
+
+
 def vehicles_per_core(model, log, n_vehicles: int) -> dict:
     """CPU seconds per sample of `n_vehicles` copies of `log` on one link: the stream and the monitors."""
     from quadfdd.mavlink.replay import flight_rounds
@@ -164,11 +212,13 @@ def main():
     period = 1.0 / model.rate_hz_
     load0 = os.getloadavg()[0]
     offline = model.diagnose(log)  # once first: the compiled code loaded (or compiled) outside the timing
-    per_sample = float("inf")
+    per_sample = {None: float("inf"), True: float("inf")}  # by default (the reference: a short log), the core
+    model.diagnose(log, use_core=True)
     for _ in range(args.repeat):
-        start = time.perf_counter()
-        model.diagnose(log)
-        per_sample = min(per_sample, (time.perf_counter() - start) / len(records))
+        for use in per_sample:
+            start = time.thread_time()
+            model.diagnose(log, use_core=use)
+            per_sample[use] = min(per_sample[use], (time.thread_time() - start) / len(records))
     best, worst_wall, worst_cpu = None, 0.0, 0.0
     for _ in range(args.repeat):
         wall, cpu, summary = replay(model, records)
@@ -186,6 +236,7 @@ def main():
     old = [old_kernel(det, rows, k) for _ in range(args.repeat)]
     old = None if old[0] is None else min(old, key=np.median)
     fleet = vehicles_per_core(model, log, args.vehicles) if args.vehicles > 0 else None
+    start = first_use(model, log)
     load1 = os.getloadavg()[0]
     med, p99 = float(np.median(cpu)), float(np.quantile(cpu, 0.99))
     lines = [
@@ -199,8 +250,10 @@ def main():
         f"({worst_cpu / period:.2f} periods) | 1 |",
         f"| `LiveMonitor.update`, wall | {us(float(np.median(wall)))} | {us(float(np.quantile(wall, 0.99)))} | "
         f"{us(worst_wall)} ({worst_wall / period:.2f} periods) | - |",
-        f"| the log scored at once (`FlightFDD.diagnose`, best of {args.repeat}), mean | {us(per_sample)} | - | - | "
-        f"{med / per_sample:.1f} |",
+        f"| the log scored at once (`FlightFDD.diagnose`, best of {args.repeat}, CPU), mean: by default (a log this "
+        f"short: the numpy reference path) | {us(per_sample[None])} | - | - | {med / per_sample[None]:.1f} |",
+        f"| the same, `diagnose(use_core=True)` (the compiled core, warm) | {us(per_sample[True])} | - | - | "
+        f"{med / per_sample[True]:.1f} |",
         f"| a user's numpy loop (detection T², SPE, persistence) | {us(float(np.median(user)))} | "
         f"{us(float(np.quantile(user, 0.99)))} | {us(float(user.max()))} | {med / float(np.median(user)):.1f} |",
     ]
@@ -208,6 +261,10 @@ def main():
         lines.append(f"| the old kernel's design (one compiled call: detection T², SPE, persistence) | "
                      f"{us(float(np.median(old)))} | {us(float(np.quantile(old, 0.99)))} | {us(float(old.max()))} | "
                      f"{med / float(np.median(old)):.0f} |")
+    if start is not None:
+        lines.append(f"| first use of the compiled core in a fresh process (its first sample, numba imported): "
+                     f"compiling (empty cache) | {start['compile']:.2f} s | - | - | - |")
+        lines.append(f"| first use, the compiled code loaded from numba's cache | {start['cached']:.2f} s | - | - | - |")
     if fleet is not None:
         per_core = period / fleet["cpu_per_sample"]
         lines.append(f"| {fleet['vehicles']} vehicles on one link (stream + monitors), process CPU | "

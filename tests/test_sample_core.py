@@ -108,8 +108,24 @@ def test_raw_angles_and_the_high_passed_heading_score_as_the_reference(flight):
 
 def test_without_numba_the_reference_path_runs(flight, monkeypatch):
     monkeypatch.setattr(scorer, "compiled_core", lambda: None)
-    model, _ = flight
-    assert model.scorer()._core is None
+    model, log = flight
+    sc = model.scorer(use_core=True)
+    sc.update({c: log.frame[c].to_numpy() for c in log.frame.columns})
+    assert sc._core is None and sc.counts.scored
+
+
+def test_the_core_is_chosen_by_the_input_alone(flight, monkeypatch):
+    if scorer.compiled_core() is None:
+        pytest.skip("numba is not installed")
+    model, log = flight
+    cols = {c: log.frame[c].to_numpy() for c in log.frame.columns}
+    assert model.scorer(use_core=False)._core is None and model.scorer(use_core=True)._core is not None
+    monkeypatch.setattr(scorer, "CORE_MIN_SAMPLES", 50)
+    for n, core in ((49, False), (50, True)):
+        sc = model.scorer()  # decided at the first samples, by their number
+        assert sc._core is None
+        sc.update({c: v[:n] for c, v in cols.items()})
+        assert (sc._core is not None) is core, n
 
 
 def test_a_variable_the_core_does_not_compute_keeps_the_reference(flight, monkeypatch):

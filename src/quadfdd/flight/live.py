@@ -85,7 +85,8 @@ class LiveMonitor:
         self.background = bool(background)
         executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="quadfdd-explain") if background else None
         try:  # the model checks that it is fitted
-            self.scorer = model.scorer(keep_series=keep_series,
+            # a stream runs for minutes: its samples go through the compiled core (loaded once, at the start)
+            self.scorer = model.scorer(keep_series=keep_series, use_core=True,
                                        explain_now=executor.submit if executor is not None else None)
         except Exception:
             if executor is not None:

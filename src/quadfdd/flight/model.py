@@ -286,7 +286,7 @@ class FlightFDD(ParamsMixin, Saved):
         self._check_fitted()
         return FlightScorer(self, **options)
 
-    def diagnose(self, log, start: float | None = None, train: str = "") -> LogScore:
+    def diagnose(self, log, start: float | None = None, train: str = "", use_core: bool | None = None) -> LogScore:
         """Diagnose every airborne sample of `log` (from `start` s on) with the causal scorer and score the
         result against the log's fault label.
 
@@ -297,6 +297,8 @@ class FlightFDD(ParamsMixin, Saved):
             Score only rows at t >= start (the rows after a training window).
         train : str
             How the model was trained, for the summary.
+        use_core : bool, optional
+            Score with the compiled sample core (`FlightScorer`'s `use_core`; None: where it pays).
         """
         self._check_fitted()
         source = log.meta["source"]
@@ -311,7 +313,7 @@ class FlightFDD(ParamsMixin, Saved):
                                f"{', '.join(missing)}; fit a model with angles='raw' for logs without setpoints")
         from quadfdd.core.output import printable
 
-        scorer = self.scorer(source=printable(Path(str(source)).name))  # a file name need not be UTF-8
+        scorer = self.scorer(source=printable(Path(str(source)).name), use_core=use_core)  # a name need not be UTF-8
         scorer.update({c: frame[c].to_numpy() for c in frame.columns})
         scorer.close()
         verdict = scorer.verdict

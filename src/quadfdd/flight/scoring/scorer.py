@@ -119,6 +119,13 @@ class FlightScorer:
         How an explanation is computed: ``explain_now(function, *args)`` returning a handle whose
         ``result()`` gives the explanation (default: at once). A live monitor passes a worker thread's
         ``submit``, so that no sample waits for one.
+    source : str
+        The flight's name, in messages.
+    use_core : bool, optional
+        Score with the compiled sample core (`quadfdd.flight.scoring.sample_core`, numba; without numba the
+        reference path); False: the numpy reference path; None (default): the core for a first chunk of
+        `CORE_MIN_SAMPLES` or more (`core_pays`), where it pays for loading numba. Both give the same
+        results to rounding.
 
     Attributes
     ----------
@@ -135,7 +142,7 @@ class FlightScorer:
     """
 
     def __init__(self, model, keep_series: bool = True, explain_now=None, source: str = "the flight",
-                 use_core: bool = True):
+                 use_core: bool | None = None):
         self.source = source
         self.model, self.fdd = model, model.fdd_
         self.keep_series = keep_series
@@ -176,7 +183,10 @@ class FlightScorer:
         self.plausibility = SignalCheck(self.n_motors, self.dt, model.airframe_.motor_names)
         self._segment = None  # the filters of the current airborne segment (the reference path)
         # the compiled sample core, when numba is installed and the core computes every variable the stages read
-        self.attach_core(compiled_core() if use_core else None)
+        self.use_core = use_core
+        self._kernels = self._core = None
+        if use_core:
+            self.attach_core(compiled_core())
         self.first_t = self.last_t = None
         self.verdict: Verdict | None = None  # set by `close`
 
@@ -208,6 +218,10 @@ class FlightScorer:
         n = len(t)
         if n == 0:
             return []
+        if self.use_core is None:  # chosen at the first samples: the compiled core where its start pays
+            self.use_core = core_pays(n)
+            if self.use_core:
+                self.attach_core(compiled_core())
         core = self._core
         if core is None:
             cols = {k: np.atleast_1d(np.asarray(v)) for k, v in cols.items()}
@@ -471,6 +485,18 @@ class FlightScorer:
         self.verdict = name_motors(verdict, self.rules.motor_peaks, dict(self.limits.motors), motor_window(self.slow_s),
                                    self.limits.calibrated, self.model.airframe_.motor_names)
         return self.events[before:]
+
+
+#: a flight whose first chunk has this many samples is scored by the compiled core by default: loading numba
+#: and its cached code costs a process about 1.8 s once (0.7 s when numba is already imported), against about
+#: 30 µs a sample saved (`benchmarks/live.py`, first use). Decided by the input alone, so that a log gives the
+#: same numbers in any process (a fleet's workers and the serial loop)
+CORE_MIN_SAMPLES = 50_000
+
+
+def core_pays(n: int) -> bool:
+    """Whether a flight whose first chunk has `n` samples is scored by the compiled core by default."""
+    return n >= CORE_MIN_SAMPLES and compiled_core() is not None
 
 
 def compiled_core():
