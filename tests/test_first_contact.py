@@ -6,6 +6,7 @@ time it cannot keep."""
 from __future__ import annotations
 
 import functools
+from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
@@ -152,3 +153,82 @@ def test_fleet_chooses_its_executor_by_the_measured_work(tmp_path, monkeypatch):
     monkeypatch.setattr("quadfdd.core.threads.usable_cores", lambda: 2)
     big, why = fleet.diagnose_fleet_measured(paths, start_cluster=start)
     assert Pool.started == 1 and why.startswith("a local Dask cluster") and big.scores == serial.scores
+
+
+def test_a_model_that_is_missing_or_no_model_says_what_a_model_is(tmp_path):
+    """`diagnose nothere.zip ...` and `diagnose data.csv data.csv` say what a model file is, not 'bundle'."""
+    data = tmp_path / "d.csv"
+    data.write_text("run,t\n0,0\n")
+    for model, status in ((tmp_path / "nothere.zip", 2), (data, 1)):
+        out = run("diagnose", model, data)
+        assert out.exit_code == status and out.output.count("\n") == 1, out.output
+        assert "bundle" not in out.output and "'quadfdd fit'" in out.output and "--save" in out.output, out.output
+
+
+def test_diagnose_with_its_arguments_swapped_is_told_the_order(tmp_path):
+    (tmp_path / "m.zip").write_bytes(b"")
+    (tmp_path / "d.csv").write_text("run,t\n0,0\n")
+    out = run("diagnose", tmp_path / "d.csv", tmp_path / "m.zip")
+    assert out.exit_code == 2 and out.output.count("\n") == 1, out.output
+    assert "the model comes first" in out.output and "MODEL DATA" in out.output
+
+
+def test_fitting_on_runs_labelled_as_faults_says_so(tmp_path, monkeypatch):
+    """`quadfdd fit test.csv` (the faulty runs by mistake) fits, but says the faults were taken for healthy; the
+    note stays with the model (diagnose repeats it)."""
+    monkeypatch.chdir(tmp_path)
+    assert run("simulate", "--healthy-runs", "3", "--fault", "A", "--runs", "2", "--samples", "300",
+               "--out", "mixed.csv").exit_code == 0
+    out = run("fit", "mixed.csv", "--out", "m.zip")
+    assert out.exit_code == 0, out.output
+    assert "the training data hold 2 run(s) labelled as faults (A: 2)" in out.output and "--healthy-runs" in out.output
+    assert "labelled as faults" in run("diagnose", "m.zip", "mixed.csv").output
+    # healthy training data get no note: tests/test_pipeline.py (a model fitted on them has none)
+
+
+def test_the_top_help_lists_every_command_once_by_what_it_is_for_and_says_where_to_start():
+    from quadfdd.cli import SECTIONS
+
+    out = run("--help")
+    assert out.exit_code == 0
+    lines = out.output.splitlines()
+    listed = [line.split()[0] for line in lines if line.startswith("  ") and line.split()[0] in main.commands]
+    assert sorted(listed) == sorted(main.commands) and listed[0] == "reproduce"
+    for title, _ in SECTIONS:
+        assert f"{title}:" in lines
+    assert not [line for line in lines if line.rstrip().endswith("...") and "Usage:" not in line]  # none cut short
+    assert max(len(line) for line in lines) <= 80
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    assert "'quadfdd reproduce --out report'" in out.output and "quadfdd reproduce --out report" in readme
+
+
+def test_a_commands_time_counts_from_its_start(monkeypatch):
+    """The time `reproduce` and `evaluate` print is the command's (its imports too), not the library call's."""
+    import time
+
+    import click
+    from click.testing import CliRunner
+
+    from quadfdd.core import progress as show
+
+    @click.command()
+    @show.verbosity_options
+    def command():
+        click.echo(f"{show.elapsed():.1f}")
+
+    clock = iter([100.0, 107.5])
+    monkeypatch.setattr(time, "perf_counter", lambda: next(clock))
+    assert CliRunner().invoke(command, []).output.strip() == "7.5"
+    assert show.elapsed() == 0.0  # outside a command
+
+
+def test_a_dataset_and_a_flight_log_given_to_each_others_command_are_told_where_they_go(tmp_path, flight):
+    data = tmp_path / "d.csv"
+    data.write_text("run,t\n0,0\n")
+    out = run("log", data)
+    assert out.exit_code == 2 and out.output.count("\n") == 1, out.output
+    assert "is a dataset, not a flight log" in out.output and "quadfdd diagnose MODEL d.csv" in out.output
+    for args in (["fit", flight, "--out", tmp_path / "m.zip"], ["diagnose", tmp_path / "m.zip", flight]):
+        out = run(*args)
+        assert out.exit_code == 2 and out.output.count("\n") == 1, out.output
+        assert "is a flight log, not a dataset" in out.output and "quadfdd export flight.ulg" in out.output
