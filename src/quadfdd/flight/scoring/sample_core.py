@@ -53,9 +53,8 @@ O_REACHED, O_INSIDE, O_SETTLING, O_LOST = range(4)
 N_FLAGS = 4
 
 
-def _median(values, m: int) -> float:
-    """Median of values[:m] (a small copy sorted by insertion), as numpy's: the mean of the middle two."""
-    buf = np.empty(m)
+def _median(values, m: int, buf) -> float:
+    """Median of values[:m] (sorted by insertion into the scratch `buf`), as numpy's: the mean of the middle two."""
     for i in range(m):
         v = values[i]
         j = i
@@ -69,11 +68,11 @@ def _median(values, m: int) -> float:
     return (buf[h - 1] + buf[h]) / 2.0
 
 
-def _nan_median(values, m: int) -> float:
+def _nan_median(values, m: int, buf) -> float:
     for i in range(m):
         if values[i] != values[i]:
             return math.nan
-    return _median(values, m)
+    return _median(values, m, buf)
 
 
 def gate_rows(x, ci, need, min_throttle, present, kind, throttle, tilt, counts):
@@ -83,7 +82,7 @@ def gate_rows(x, ci, need, min_throttle, present, kind, throttle, tilt, counts):
     (`CoreLayout.columns`), `need` the columns that must be finite, `present` which columns the samples have."""
     n = x.shape[0]
     m = ci[C_M]
-    volts = np.empty(m)
+    volts, buf = np.empty(m), np.empty(m)
     has_bat = present[ci[C_BAT]] != 0
     refs_tilt = present[ci[C_REF + 1]] != 0 and present[ci[C_REF + 2]] != 0
     for i in range(n):
@@ -104,7 +103,7 @@ def gate_rows(x, ci, need, min_throttle, present, kind, throttle, tilt, counts):
                     has_ref = False
         for j in range(m):
             volts[j] = x[i, ci[C_V + j]]
-        thr = _nan_median(volts, m)
+        thr = _nan_median(volts, m, buf)
         if refs_tilt:
             th, ph = x[i, ci[C_REF + 1]], x[i, ci[C_REF + 2]]
         else:
@@ -158,9 +157,8 @@ def segment_rows(x, ci, par, aero, g, w, prior, trim, deriv_b, deriv_zi, z_deriv
             st[S_SET_START] = math.nan
             st[S_SET_NEAR] = math.nan
             st[S_SET_DONE] = 0.0
-        f = feats[i]
         for j in range(nf_in):
-            f[j] = x[i, j]
+            feats[i, j] = x[i, j]
         # the angles as the model monitors them (error, raw, or the heading high-passed)
         for k in range(3):
             a = x[i, ci[C_ANG + k]]
@@ -175,27 +173,27 @@ def segment_rows(x, ci, par, aero, g, w, prior, trim, deriv_b, deriv_zi, z_deriv
                     st[S_HEAD_MEAN] += (1.0 - decay) * (a - st[S_HEAD_MEAN])
                 st[S_HEAD_T] = t
                 a = a - st[S_HEAD_MEAN]
-            f[ci[F_ANG] + k] = a
+            feats[i, ci[F_ANG] + k] = a
         has_bat = ci[C_HAS_BAT] != 0
         bat = x[i, ci[C_BAT]]
         for j in range(m):
             v = x[i, ci[C_V + j]]
-            f[ci[F_CMD] + j] = v / max(bat, 1e-9) if has_bat else math.nan
+            feats[i, ci[F_CMD] + j] = v / max(bat, 1e-9) if has_bat else math.nan
             if ci[C_HAS_VC] != 0:
-                f[ci[F_DRIVE] + j] = v - x[i, ci[C_V + m + j]]
+                feats[i, ci[F_DRIVE] + j] = v - x[i, ci[C_V + m + j]]
         for k in range(3):
             s = 0.0
             for j in range(m):
                 s += x[i, ci[C_V + j]] * aero[j, k]
-            f[ci[F_TAU_A] + k] = s
+            feats[i, ci[F_TAU_A] + k] = s
         if ci[C_RATE] >= 0:
             r, q, p = x[i, ci[C_RATE]], x[i, ci[C_RATE + 1]], x[i, ci[C_RATE + 2]]
             jxx, jyy, jzz = par[P_JXX], par[P_JYY], par[P_JZZ]
-            f[ci[F_TAU_B]] = (jxx - jyy) * q * p
-            f[ci[F_TAU_B] + 1] = (jzz - jxx) * r * p
-            f[ci[F_TAU_B] + 2] = (jyy - jzz) * r * q
+            feats[i, ci[F_TAU_B]] = (jxx - jyy) * q * p
+            feats[i, ci[F_TAU_B] + 1] = (jzz - jxx) * r * p
+            feats[i, ci[F_TAU_B] + 2] = (jyy - jzz) * r * q
         if want_eff:
-            _effectiveness(x, i, ci, par, g, w, prior, trim, deriv_b, deriv_zi, z_deriv, z_eff, st, f, alpha, uf,
+            _effectiveness(x, i, ci, par, g, w, prior, trim, deriv_b, deriv_zi, z_deriv, z_eff, st, feats, alpha, uf,
                            ratio, y, m, taps)
         # the take-off transient and the envelope (`Settling`, `Envelope`)
         thr = throttle[i]
@@ -215,16 +213,15 @@ def segment_rows(x, ci, par, aero, g, w, prior, trim, deriv_b, deriv_zi, z_deriv
             near = st[S_SET_NEAR]
             if t >= st[S_SET_START] + par[P_SETTLE_S] and near == near and t - near >= par[P_HOLD_S] - 1e-9:
                 st[S_SET_DONE] = 1.0
-        o = out[i]
-        o[O_REACHED] = 1.0 if reached else 0.0
-        o[O_INSIDE] = 1.0 if inside else 0.0
-        o[O_SETTLING] = 1.0 if st[S_SET_DONE] == 0.0 else 0.0
-        worst = max(abs(f[ci[F_ANG] + 1]), abs(f[ci[F_ANG] + 2]))
-        o[O_LOST] = 1.0 if worst > par[P_LOST] else 0.0
-        _stages(f, feat_idx, pca, pca_i, o, z, tv)
+        out[i, O_REACHED] = 1.0 if reached else 0.0
+        out[i, O_INSIDE] = 1.0 if inside else 0.0
+        out[i, O_SETTLING] = 1.0 if st[S_SET_DONE] == 0.0 else 0.0
+        worst = max(abs(feats[i, ci[F_ANG] + 1]), abs(feats[i, ci[F_ANG] + 2]))
+        out[i, O_LOST] = 1.0 if worst > par[P_LOST] else 0.0
+        _stages(feats, out, i, feat_idx, pca, pca_i, z, tv)
 
 
-def _effectiveness(x, i, ci, par, g, w, prior, trim, deriv_b, deriv_zi, z_deriv, z_eff, st, f, alpha, uf, ratio, y,
+def _effectiveness(x, i, ci, par, g, w, prior, trim, deriv_b, deriv_zi, z_deriv, z_eff, st, feats, alpha, uf, ratio, y,
                    m, taps):
     """One sample of `EffectivenessStream.update` into the features r_eff, r_trim."""
     if st[S_EFF] == 0.0:  # the filters start as if the first sample had held before
@@ -272,25 +269,25 @@ def _effectiveness(x, i, ci, par, g, w, prior, trim, deriv_b, deriv_zi, z_deriv,
         score = z_eff[2, j] + score_inc
         z_eff[2, j] = lam * score
         info = info + prior[j]
-        f[ci[F_EFF] + j] = max(0.0, 1.0 - (1.0 + score / info))
+        feats[i, ci[F_EFF] + j] = max(0.0, 1.0 - (1.0 + score / info))
         u = x[i, ci[C_V + 2 * m + j]]
         ubar = z_eff[3, j] + (1.0 - abar) * u
         z_eff[3, j] = abar * ubar
         ratio[j] = trim[j] / max(abs(ubar), 1e-12)
-    mid = _median(ratio, m)
+    mid = _median(ratio, m, uf)  # (the lagged commands are used: their room sorts the ratios)
     for j in range(m):
-        f[ci[F_TRIM] + j] = max(0.0, 1.0 - ratio[j] / mid)
+        feats[i, ci[F_TRIM] + j] = max(0.0, 1.0 - ratio[j] / mid)
 
 
-def _stages(f, feat_idx, pca, pca_i, o, z, tv):
-    """T², SPE and the ratio to the α-limits of each stage's variables of one sample's features `f` (as
+def _stages(feats, out, i, feat_idx, pca, pca_i, z, tv):
+    """T², SPE and the ratio to the α-limits of each stage's variables of sample `i`'s features `feats[i]` (as
     `kernels.fused_numpy`: z scaled, t = z P, T² = Σ t²/λ, e = z − P t, SPE = Σ e²); `z`, `tv` scratch."""
     for s in range(pca_i.shape[0]):
         nv, a, off, foff = pca_i[s, 0], pca_i[s, 1], pca_i[s, 2], pca_i[s, 3]
         inv_eig = 2 * nv
         load = off + 2 * nv + a + 2  # the loadings, a rows of nv
         for j in range(nv):
-            z[j] = (f[feat_idx[foff + j]] - pca[off + j]) * pca[off + nv + j]
+            z[j] = (feats[i, feat_idx[foff + j]] - pca[off + j]) * pca[off + nv + j]
         t2 = 0.0
         for c in range(a):
             s_c = 0.0
@@ -306,9 +303,9 @@ def _stages(f, feat_idx, pca, pca_i, o, z, tv):
                     e -= tv[c] * pca[load + c * nv + j]
                 spe += e * e
         lim_t2, lim_spe = pca[off + 2 * nv + a], pca[off + 2 * nv + a + 1]
-        o[N_FLAGS + 3 * s] = t2
-        o[N_FLAGS + 3 * s + 1] = spe
-        o[N_FLAGS + 3 * s + 2] = max(t2 / lim_t2, spe / lim_spe if lim_spe > 0 else 0.0)
+        out[i, N_FLAGS + 3 * s] = t2
+        out[i, N_FLAGS + 3 * s + 1] = spe
+        out[i, N_FLAGS + 3 * s + 2] = max(t2 / lim_t2, spe / lim_spe if lim_spe > 0 else 0.0)
 
 
 #: slots of the plausibility check's float state: the last sample's time, whether a last attitude and last
