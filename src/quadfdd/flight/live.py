@@ -128,7 +128,7 @@ class LiveMonitor:
             self._steps.append(t - self._last_t)
             if len(self._steps) >= RATE_SAMPLES:
                 self._check_rate()
-        cols = {k: np.array([_number(v)]) for k, v in sample.items()}
+        cols = {k: _number(v) for k, v in sample.items()}  # one sample's values (the scorer takes scalars)
         events = []
         if self.rate_hz is not None and self._last_cols is not None and t - self._last_t > LOST_PERIODS / self.rate_hz:
             events += self.scorer.update(bridge(self._last_cols, cols, self.rate_hz))
@@ -181,8 +181,10 @@ def len_bridge(t0: float, t1: float, rate_hz: float) -> int:
 
 
 def bridge(before: dict, after: dict, rate_hz: float) -> dict:
-    """Rows between two samples (columns of one row each) `LOST_PERIODS` or more periods apart: time and
+    """Rows between two samples (columns of one value or one row each) `LOST_PERIODS` or more periods apart: time and
     every finite number interpolated, anything else (flags, unknowns) held from `before`; all ``repaired``."""
+    before = {k: np.atleast_1d(v) for k, v in before.items()}
+    after = {k: np.atleast_1d(v) for k, v in after.items()}
     t0, t1 = float(before[schema.TIME][0]), float(after[schema.TIME][0])
     n = len_bridge(t0, t1, rate_hz)
     frac = np.arange(1, n + 1) / (n + 1)

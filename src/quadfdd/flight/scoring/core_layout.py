@@ -224,12 +224,19 @@ class CoreLayout:
         if known is None:
             present = np.array([c in cols for c in self.inputs], dtype=np.int64)
             has_vc = int(all(present[self.index[c]] for c in schema.commanded(int(self.columns[C_M]))))
-            known = self._present[keys] = (present, int(present[self.index[schema.BATTERY_V]]), has_vc)
+            known = (present, int(present[self.index[schema.BATTERY_V]]), has_vc)
+            self._present[keys] = known
+        if n == 1:  # whether the values are scalars of numbers (known per call: a mapping's types may change)
+            known = (*known[:3], all(type(cols[c]) in _NUMBERS for c, p in zip(self.inputs, known[0]) if p))
         present = known[0]
         x = None
         if n == 1:  # a live sample: one conversion of its values (None -> NaN: unknown)
             try:
-                x = np.array([[_first(cols[c]) if p else np.nan for c, p in zip(self.inputs, present)]], dtype=float)
+                if known[3]:  # scalars (`LiveMonitor`): numbers and flags, no text
+                    x = np.array([[cols[c] if p else np.nan for c, p in zip(self.inputs, present)]], dtype=float)
+                else:
+                    x = np.array([[_first(cols[c]) if p else np.nan for c, p in zip(self.inputs, present)]],
+                                 dtype=float)
             except (TypeError, ValueError):
                 x = None
         if x is None:
@@ -271,6 +278,10 @@ class CoreLayout:
         """The vehicle is on the ground: the next airborne sample starts every filter afresh."""
         self.state[S_OPEN] = 0.0
 
+
+
+#: the types a live sample's value may have to be converted as it is
+_NUMBERS = frozenset({float, int, bool, np.float64, np.float32, np.int64, np.int32, np.bool_})
 
 
 def _first(value):

@@ -211,7 +211,8 @@ class FlightScorer:
 
     # ------------------------------------------------------------------------------- feeding
     def update(self, cols) -> list[ScorerEvent]:
-        """Score the next samples (a mapping of column -> 1-D array, in time order); returns the events."""
+        """Score the next samples (a mapping of column -> 1-D array, in time order; or -> one value each: one
+        sample); returns the events."""
         if self.verdict is not None:
             raise QuadfddError(f"the scorer of {self.source} is closed: score another flight with a new scorer")
         t = np.atleast_1d(np.asarray(cols[schema.TIME], dtype=float))
