@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import flight_sim as fs
-from quadfdd.flight.scoring import sample_core, scorer
+from quadfdd.flight.scoring import core_layout, sample_core
 from quadfdd.flight.scoring.core_layout import CoreLayout
 from shared_data import DATA
 
@@ -70,7 +70,7 @@ def _with_gaps(frame):
 
 
 def test_the_compiled_core_scores_as_the_reference(flight):
-    compiled = scorer.compiled_core()
+    compiled = core_layout.compiled_core()
     if compiled is None:
         pytest.skip("numba is not installed")
     model, log = flight
@@ -94,7 +94,7 @@ def test_the_plain_loops_score_as_the_reference(flight):
 
 def test_raw_angles_and_the_high_passed_heading_score_as_the_reference(flight):
     """A model of the raw angles (the heading high-passed: its filter in the core's state)."""
-    compiled = scorer.compiled_core()
+    compiled = core_layout.compiled_core()
     if compiled is None:
         pytest.skip("numba is not installed")
     from quadfdd.flight.model import FlightFDD
@@ -107,7 +107,7 @@ def test_raw_angles_and_the_high_passed_heading_score_as_the_reference(flight):
 
 
 def test_without_numba_the_reference_path_runs(flight, monkeypatch):
-    monkeypatch.setattr(scorer, "compiled_core", lambda: None)
+    monkeypatch.setattr(core_layout, "compiled_core", lambda: None)
     model, log = flight
     sc = model.scorer(use_core=True)
     sc.update({c: log.frame[c].to_numpy() for c in log.frame.columns})
@@ -115,12 +115,12 @@ def test_without_numba_the_reference_path_runs(flight, monkeypatch):
 
 
 def test_the_core_is_chosen_by_the_input_alone(flight, monkeypatch):
-    if scorer.compiled_core() is None:
+    if core_layout.compiled_core() is None:
         pytest.skip("numba is not installed")
     model, log = flight
     cols = {c: log.frame[c].to_numpy() for c in log.frame.columns}
     assert model.scorer(use_core=False)._core is None and model.scorer(use_core=True)._core is not None
-    monkeypatch.setattr(scorer, "CORE_MIN_SAMPLES", 50)
+    monkeypatch.setattr(core_layout, "CORE_MIN_SAMPLES", 50)
     for n, core in ((49, False), (50, True)):
         sc = model.scorer()  # decided at the first samples, by their number
         assert sc._core is None
@@ -153,7 +153,7 @@ CUT = DATA / "ardupilot_cutprop"
 RFLY = DATA / "rflymad"
 
 
-@pytest.mark.skipif(scorer.compiled_core() is None, reason="numba is not installed")
+@pytest.mark.skipif(core_layout.compiled_core() is None, reason="numba is not installed")
 @pytest.mark.skipif(not (CUT.is_dir() and RFLY.is_dir()), reason="../shared/data is absent")
 @pytest.mark.parametrize("case", ["cut", "rfly"])
 def test_the_shared_logs_score_as_the_reference(case):
@@ -170,4 +170,4 @@ def test_the_shared_logs_score_as_the_reference(case):
         log = read_log(RFLY / "TestCase_1_2000000000.ulg", rate_hz=rate)
     ref = _scored(model, log.frame, None)
     assert ref.episodes
-    _same(ref, _scored(model, log.frame, scorer.compiled_core()))
+    _same(ref, _scored(model, log.frame, core_layout.compiled_core()))

@@ -290,3 +290,24 @@ def _first(value):
     if isinstance(v, (str, bytes)):
         raise TypeError("a text value: read by the general path")
     return v
+
+
+#: a flight whose first chunk has this many samples is scored by the compiled core by default: loading numba
+#: and its cached code costs a process about 1.8 s once (0.7 s when numba is already imported), against about
+#: 30 µs a sample saved (`benchmarks/live.py`, first use). Decided by the input alone, so that a log gives the
+#: same numbers in any process (a fleet's workers and the serial loop)
+CORE_MIN_SAMPLES = 50_000
+
+
+def core_pays(n: int) -> bool:
+    """Whether a flight whose first chunk has `n` samples is scored by the compiled core by default."""
+    return n >= CORE_MIN_SAMPLES and compiled_core() is not None
+
+
+def compiled_core():
+    """The sample core's loops compiled (`quadfdd.flight.scoring.sample_core_compiled`), or None without numba."""
+    try:
+        from quadfdd.flight.scoring import sample_core_compiled
+    except ImportError:
+        return None
+    return sample_core_compiled

@@ -47,6 +47,7 @@ from quadfdd.core import schema
 from quadfdd.core.errors import QuadfddError
 from quadfdd.fdd.motor_evidence import motor_groups, motor_window, name_motors, own_evidence
 from quadfdd.fdd.rules import monitor_ratio
+from quadfdd.flight.scoring import core_layout
 from quadfdd.flight.scoring.core_layout import CoreLayout
 from quadfdd.flight.scoring.envelope import Settling
 from quadfdd.flight.scoring.episodes import STAGE_OF_RULE, FlightRules, RuleEvent
@@ -124,7 +125,7 @@ class FlightScorer:
     use_core : bool, optional
         Score with the compiled sample core (`quadfdd.flight.scoring.sample_core`, numba; without numba the
         reference path); False: the numpy reference path; None (default): the core for a first chunk of
-        `CORE_MIN_SAMPLES` or more (`core_pays`), where it pays for loading numba. Both give the same
+        `CORE_MIN_SAMPLES` or more (`core_layout.core_pays`), where it pays for loading numba. Both give the same
         results to rounding.
 
     Attributes
@@ -186,7 +187,7 @@ class FlightScorer:
         self.use_core = use_core
         self._kernels = self._core = None
         if use_core:
-            self.attach_core(compiled_core())
+            self.attach_core(core_layout.compiled_core())
         self.first_t = self.last_t = None
         self.verdict: Verdict | None = None  # set by `close`
 
@@ -220,9 +221,9 @@ class FlightScorer:
         if n == 0:
             return []
         if self.use_core is None:  # chosen at the first samples: the compiled core where its start pays
-            self.use_core = core_pays(n)
+            self.use_core = core_layout.core_pays(n)
             if self.use_core:
-                self.attach_core(compiled_core())
+                self.attach_core(core_layout.compiled_core())
         core = self._core
         if core is None:
             cols = {k: np.atleast_1d(np.asarray(v)) for k, v in cols.items()}
@@ -486,27 +487,6 @@ class FlightScorer:
         self.verdict = name_motors(verdict, self.rules.motor_peaks, dict(self.limits.motors), motor_window(self.slow_s),
                                    self.limits.calibrated, self.model.airframe_.motor_names)
         return self.events[before:]
-
-
-#: a flight whose first chunk has this many samples is scored by the compiled core by default: loading numba
-#: and its cached code costs a process about 1.8 s once (0.7 s when numba is already imported), against about
-#: 30 µs a sample saved (`benchmarks/live.py`, first use). Decided by the input alone, so that a log gives the
-#: same numbers in any process (a fleet's workers and the serial loop)
-CORE_MIN_SAMPLES = 50_000
-
-
-def core_pays(n: int) -> bool:
-    """Whether a flight whose first chunk has `n` samples is scored by the compiled core by default."""
-    return n >= CORE_MIN_SAMPLES and compiled_core() is not None
-
-
-def compiled_core():
-    """The sample core's loops compiled (`quadfdd.flight.scoring.sample_core_compiled`), or None without numba."""
-    try:
-        from quadfdd.flight.scoring import sample_core_compiled
-    except ImportError:
-        return None
-    return sample_core_compiled
 
 
 def _threshold(name: str) -> float:
