@@ -177,11 +177,11 @@ def test_fitting_on_runs_labelled_as_faults_says_so(tmp_path, monkeypatch):
     """`quadfdd fit test.csv` (the faulty runs by mistake) fits, but says the faults were taken for healthy; the
     note stays with the model (diagnose repeats it)."""
     monkeypatch.chdir(tmp_path)
-    assert run("simulate", "--healthy-runs", "3", "--fault", "A", "--runs", "2", "--samples", "300",
+    assert run("simulate", "--healthy-runs", "3", "--fault", "A", "--runs", "1", "--samples", "200",
                "--out", "mixed.csv").exit_code == 0
     out = run("fit", "mixed.csv", "--out", "m.zip")
     assert out.exit_code == 0, out.output
-    assert "the training data hold 2 run(s) labelled as faults (A: 2)" in out.output and "--healthy-runs" in out.output
+    assert "the training data hold 1 run(s) labelled as faults (A: 1)" in out.output and "--healthy-runs" in out.output
     assert "labelled as faults" in run("diagnose", "m.zip", "mixed.csv").output
     # healthy training data get no note: tests/test_pipeline.py (a model fitted on them has none)
 

@@ -272,6 +272,16 @@ def scenario_tep(workdir):
     assert rows["IDV(4)"]["top_spe_contribution"] == "XMV(10)" and len(rows) == 22
     shown = next(line for line in out if line.split()[0] == "IDV(4)").split()
     assert f"{100 * rows['IDV(4)']['spe_detection']:.1f}" == shown[2]  # the JSON is the table's numbers
+    # and the README's table is what its script writes from this document now (not a stale copy)
+    import sys
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        import tep_table
+    finally:
+        sys.path.remove(str(ROOT / "benchmarks"))
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    assert re.search(r"<!-- tables:tep -->\n(.*?)\n<!-- /tables:tep -->", readme, re.S).group(1) == tep_table.table(doc)
 
 
 def scenario_logs(workdir):

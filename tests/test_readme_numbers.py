@@ -92,3 +92,4 @@ def test_every_table_has_a_script_that_writes_it():
     orphans = [n for n in sorted(names) if not any(f'"{n}"' in s or f"'{n}'" in s or f"tables:{n}" in s
                                                    for s in scripts.values())]
     assert not orphans, f"README tables no script in benchmarks/ writes: {orphans}"
+
