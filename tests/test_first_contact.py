@@ -35,8 +35,9 @@ def test_the_first_log_says_what_to_train_on_in_the_verdict_line(flight):
     first = out.stdout.splitlines()[0]
     need = MIN_GROUPS * FlightFDD().calibrator.block_s  # seconds of steady healthy flight the budget needs
     assert first.startswith("flight.ulg: inconclusive: the false-alarm budget cannot be calibrated on the first")
-    assert first.endswith(f"give --train with healthy flights of this vehicle, at least {need / 60:g} min "
-                          f"({need:g} s) of steady flight in all")
+    amount = f"{need:g} s" if need < 60 else f"{need / 60:g} min ({need:g} s)"  # minutes only past one
+    assert first.endswith(f"give --train with healthy flights of this vehicle, at least {amount} of steady flight "
+                          "in all")
     # no field reads as "no alarm" beside the verdict: the episodes of every rule are counted
     assert "alarm rate" not in out.stdout and "alarm episode" in out.stdout.splitlines()[2]
 

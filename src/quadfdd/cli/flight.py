@@ -233,8 +233,8 @@ def _training_advice() -> str:
     from quadfdd.fdd.budget.peak_limits import MIN_GROUPS
 
     need = MIN_GROUPS * Default(FLIGHT_FDD, "calibrator__block_s")()
-    return (f"; give --train with healthy flights of this vehicle, at least {need / 60:g} min ({need:g} s) of "
-            "steady flight in all")
+    amount = f"{need:g} s" if need < 60 else f"{need / 60:g} min ({need:g} s)"  # not "0.5 min"
+    return f"; give --train with healthy flights of this vehicle, at least {amount} of steady flight in all"
 
 
 def _refuse_datasets(paths, command: str) -> None:
