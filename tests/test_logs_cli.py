@@ -70,3 +70,23 @@ def test_logs_info_on_a_tlog_with_attitude_target(tmp_path):
     out = CliRunner().invoke(main, ["logs-info", "--json", str(path)])
     assert out.exit_code == 0, out.output  # was KeyError: 'setpoint'
     assert json.loads(out.output)["logs"][0]["meta"]["topics_used"]["setpoint"] == "ATTITUDE_TARGET"
+
+
+def test_logs_info_never_shows_more_steady_time_than_the_segment_lasts():
+    """Steady time counts samples x period, one period more than stop - start when every sample is steady:
+    on a fully steady segment (hover_good_prop_1: 675 samples at 10 Hz over 67.4 s) it is shown as the
+    segment's length, not 67.5 s of steady flight in a 67.4 s segment."""
+    import re
+
+    from shared_data import DATA
+
+    log = DATA / "ardupilot_cutprop" / "hover_good_prop_1.BIN"
+    if not log.is_file():
+        pytest.skip("../shared/data/ardupilot_cutprop is absent")
+    pytest.importorskip("pymavlink")
+    out = CliRunner().invoke(main, ["logs-info", str(log)])
+    segment = json.loads(CliRunner().invoke(main, ["logs-info", "--json", str(log)]).stdout)["logs"][0]["segments"][0]
+    assert segment["steady_s"] > segment["duration_s"]  # the case: the counted time exceeds the span
+    line = next(x for x in out.output.splitlines() if x.startswith("segment:"))
+    length, steady = (float(v) for v in re.search(r"\(([\d.]+) s, ([\d.]+) s steady", line).groups())
+    assert steady == length == round(segment["duration_s"], 1)

@@ -120,8 +120,10 @@ def logs_info(files, rate_hz, airframe, battery_voltage, min_throttle, max_tilt_
             click.echo(line)
         for s in segments:
             repaired = f", {s['repaired_s']:.1f} s repaired" if s["repaired_s"] else ""
+            # steady time counts samples x period, one period more than stop - start when all are steady:
+            # never shown above the segment's own length
             click.echo(f"segment: {s['start_s']:.2f}..{s['stop_s']:.2f} s ({s['duration_s']:.1f} s, "
-                       f"{s['steady_s']:.1f} s steady{repaired})")
+                       f"{min(s['steady_s'], s['duration_s']):.1f} s steady{repaired})")
         if problem:
             click.echo(f"segment: none ({problem})")
         click.echo("")
