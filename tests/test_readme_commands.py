@@ -38,9 +38,10 @@ RUN = {
     "quadfdd reproduce --seeds 10": ("reproduce", "reproduce --out report --seeds 2"),
     "quadfdd reproduce --seeds 2": ("reproduce", "reproduce --out report --seeds 2"),
     "quadfdd simulate --healthy-runs 15 --runs 0 --seed 0 --out healthy.csv":
-        ("chain", "simulate --healthy-runs 15 --runs 0 --seed 0 --out healthy.csv"),
+        ("chain", "simulate --healthy-runs 6 --runs 0 --seed 0 --samples 800 --out healthy.csv"),  # verbatim:
+    # tests/test_pipeline.py::test_readme_cli_path_names_the_faulty_rotors runs the four commands as shown and checks the components
     "quadfdd simulate --healthy-runs 0 --fault A --fault rotor:3 --runs 3 --seed 1 --out test.csv":
-        ("chain", "simulate --healthy-runs 0 --fault A --fault rotor:3 --runs 3 --seed 1 --out test.csv"),
+        ("chain", "simulate --healthy-runs 0 --fault A --fault rotor:3 --runs 3 --seed 1 --samples 800 --out test.csv"),
     "quadfdd fit healthy.csv --out model.zip": ("chain", "fit healthy.csv --out model.zip"),
     "quadfdd diagnose model.zip test.csv --json": ("chain", "diagnose model.zip test.csv --json --report diag"),
     'quadfdd evaluate --seeds 40 --faults ""':
