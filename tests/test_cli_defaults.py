@@ -181,6 +181,9 @@ PASSED_ON = [
     # (command, option, the library's callable, its parameter, what the command passes for the option's value)
     ("fit", "airframe", DoubleGranularityFDD, "params", lambda v: None if v == "auto" else v),
     ("evaluate", "healthy_runs", evaluate, "healthy_runs", SAME),
+    # neither --serial nor --scheduler: executor=None, the library's choice by the work (the call below checks it)
+    ("evaluate", "serial", evaluate, "executor", lambda v: "serial" if v else None),
+    ("evaluate", "scheduler", evaluate, "executor", SAME),
     *[(cmd, "keep_unusual", FlightFDD, "keep_unusual", SAME) for cmd in ("log", "fleet")],
     *[(cmd, opt, read_log, opt, SAME) for cmd in ("log", "fleet")
       for opt in ("rate_hz", "battery_voltage", "system", "max_memory")],
@@ -209,9 +212,6 @@ NOT_LIBRARY = {
     "notify": "what the command sends back on the link (STATUSTEXT), no library parameter",
 }
 EXCEPTIONS = {
-    # evaluate: neither option -> executor=None, the library's default (checked by the call below)
-    ("evaluate", "serial"): "executor='serial'; without it executor=None, the library's own default",
-    ("evaluate", "scheduler"): "a Dask client as the executor; without it executor=None, the library's own default",
     ("fleet", "serial"): "without --serial or --scheduler the command times the first log and chooses serial or a "
                          "local cluster (`diagnose_fleet_measured`, the library's function for that choice); "
                          "`diagnose_fleet` itself defaults to executor='serial', what --serial gives",
