@@ -38,9 +38,10 @@ RUN = {
     "quadfdd reproduce --seeds 10": ("reproduce", "reproduce --out report --seeds 2"),
     "quadfdd reproduce --seeds 2": ("reproduce", "reproduce --out report --seeds 2"),
     "quadfdd simulate --healthy-runs 15 --runs 0 --seed 0 --out healthy.csv":
-        ("chain", "simulate --healthy-runs 15 --runs 0 --seed 0 --out healthy.csv"),
+        ("chain", "simulate --healthy-runs 6 --runs 0 --seed 0 --samples 800 --out healthy.csv"),  # verbatim:
+    # tests/test_pipeline.py::test_readme_cli_path_names_the_faulty_rotors runs the four commands as shown and checks the components
     "quadfdd simulate --healthy-runs 0 --fault A --fault rotor:3 --runs 3 --seed 1 --out test.csv":
-        ("chain", "simulate --healthy-runs 0 --fault A --fault rotor:3 --runs 3 --seed 1 --out test.csv"),
+        ("chain", "simulate --healthy-runs 0 --fault A --fault rotor:3 --runs 3 --seed 1 --samples 800 --out test.csv"),
     "quadfdd fit healthy.csv --out model.zip": ("chain", "fit healthy.csv --out model.zip"),
     "quadfdd diagnose model.zip test.csv --json": ("chain", "diagnose model.zip test.csv --json --report diag"),
     'quadfdd evaluate --seeds 40 --faults ""':
@@ -272,6 +273,16 @@ def scenario_tep(workdir):
     assert rows["IDV(4)"]["top_spe_contribution"] == "XMV(10)" and len(rows) == 22
     shown = next(line for line in out if line.split()[0] == "IDV(4)").split()
     assert f"{100 * rows['IDV(4)']['spe_detection']:.1f}" == shown[2]  # the JSON is the table's numbers
+    # and the README's table is what its script writes from this document now (not a stale copy)
+    import sys
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        import tep_table
+    finally:
+        sys.path.remove(str(ROOT / "benchmarks"))
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    assert re.search(r"<!-- tables:tep -->\n(.*?)\n<!-- /tables:tep -->", readme, re.S).group(1) == tep_table.table(doc)
 
 
 def scenario_logs(workdir):

@@ -47,70 +47,24 @@ from quadfdd.core import schema
 from quadfdd.core.errors import QuadfddError
 from quadfdd.fdd.motor_evidence import motor_groups, motor_window, name_motors, own_evidence
 from quadfdd.fdd.rules import monitor_ratio
-from quadfdd.flight.scoring import sample_core
-from quadfdd.flight.scoring.envelope import Settling, condition
+from quadfdd.flight.scoring import core_layout
+from quadfdd.flight.scoring.core_layout import CoreLayout
+from quadfdd.flight.scoring.envelope import Settling
 from quadfdd.flight.scoring.episodes import STAGE_OF_RULE, FlightRules, RuleEvent
 from quadfdd.flight.scoring.explain import SATURATION_WINDOW_S
 from quadfdd.flight.scoring.explain_queue import Explainer, RecentSamples
+from quadfdd.flight.scoring.gate import SampleGate
 from quadfdd.flight.scoring.judge import judge, loss_of_control, lost_control
 from quadfdd.flight.scoring.plausibility import SignalCheck
 from quadfdd.flight.scoring.sample_core import (
-    C_ANG,
     C_BODY,
     C_T,
     F_ANG,
-    F_CMD,
     N_FLAGS,
-    O_INSIDE,
-    O_LOST,
-    O_SETTLING,
-    S_OPEN,
 )
 from quadfdd.flight.scoring.verdict import Counts, Episode, LossOfControl, ScorerEvent, Verdict
 
 RULES = ("fast", "slow", "motor", "loss of control", "plausibility")
-
-
-class SampleGate:
-    """Which samples of a flight the scorer may read: every value it reads finite, the setpoints of the
-    angles scored as tracking errors present, the vehicle airborne (armed, not landed, above the model's
-    minimum throttle); counts the others in `counts`."""
-
-    def __init__(self, need: list, refs: list, n_motors: int, min_throttle: float, counts: Counts):
-        self.need, self.refs, self.n_motors, self.min_throttle = need, refs, n_motors, min_throttle
-        self.counts = counts
-
-    def check(self, cols) -> None:
-        missing = [c for c in self.need if c not in cols]
-        if missing:
-            raise QuadfddError(f"the samples lack the column(s) {', '.join(missing)} the model reads")
-
-    def kinds(self, cols, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Per sample: 1 airborne and usable, 0 usable on the ground, -1 unusable; with the throttle and
-        the commanded tilt (`condition`)."""
-        usable = np.ones(n, dtype=bool)
-        for c in self.need + ([schema.BATTERY_V] if schema.BATTERY_V in cols else []):
-            usable &= np.isfinite(np.asarray(cols[c], dtype=float))
-        has_ref = np.ones(n, dtype=bool)
-        for r in self.refs:
-            has_ref &= np.isfinite(np.asarray(cols[r], dtype=float)) if r in cols else np.zeros(n, dtype=bool)
-        throttle, tilt = condition(cols, self.n_motors)
-        bat = np.asarray(cols[schema.BATTERY_V], dtype=float) if schema.BATTERY_V in cols else None
-        airborne = (throttle / np.maximum(bat, 1e-9) if bat is not None else throttle) >= self.min_throttle
-        # a flag the source does not know (None, NaN) neither grounds nor disarms the vehicle
-        if schema.ARMED in cols:
-            airborne &= ~_is(cols[schema.ARMED], False)
-        if schema.LANDED in cols:
-            airborne &= ~_is(cols[schema.LANDED], True)
-        good = usable & has_ref
-        self.counts.unusable += int(np.sum(~usable))
-        self.counts.no_setpoint += int(np.sum(usable & ~has_ref))
-        self.counts.grounded += int(np.sum(good & ~airborne))
-        return np.where(good & airborne, 1, np.where(good, 0, -1)), throttle, tilt
-
-    def unusable(self) -> None:
-        """Count a sample the caller could not even read (no time stamp)."""
-        self.counts.unusable += 1
 
 
 class ScoredSeries:
@@ -137,6 +91,22 @@ class ScoredSeries:
             d["motor_x"] += [x["motor"][i].copy() for i in idx]
 
 
+class Slice:
+    """What scoring an airborne slice gave (`FlightScorer._scored`, `_scored_core`): times `t`, the row of a
+    loss of control `stop` (n: none), `scored` (the samples read), the scored rows `idx`, the `slow` mean
+    and the rules' `events` at them, the `tally` of the samples read before the stop (settling, repaired,
+    outside, scored), the recent samples' row `vectors`, the detection `ratio` and `motor_ratio`;
+    ``angles(i)`` the monitored angles of row i, ``statistics()`` each stage's (T², SPE) and variables."""
+
+    __slots__ = ("t", "stop", "scored", "idx", "slow", "events", "tally", "vectors", "ratio", "motor_ratio", "angles",
+                 "statistics")
+
+    def __init__(self, t, stop, scored, idx, slow, events, tally, vectors, ratio, motor_ratio, angles, statistics):
+        self.t, self.stop, self.scored, self.idx, self.slow, self.events = t, stop, scored, idx, slow, events
+        self.tally, self.vectors, self.ratio, self.motor_ratio = tally, vectors, ratio, motor_ratio
+        self.angles, self.statistics = angles, statistics
+
+
 class FlightScorer:
     """The causal scorer of one flight with a fitted `FlightFDD` (module docstring).
 
@@ -150,6 +120,13 @@ class FlightScorer:
         How an explanation is computed: ``explain_now(function, *args)`` returning a handle whose
         ``result()`` gives the explanation (default: at once). A live monitor passes a worker thread's
         ``submit``, so that no sample waits for one.
+    source : str
+        The flight's name, in messages.
+    use_core : bool, optional
+        Score with the compiled sample core (`quadfdd.flight.scoring.sample_core`, numba; without numba the
+        reference path); False: the numpy reference path; None (default): the core for a first chunk of
+        `CORE_MIN_SAMPLES` or more (`core_layout.core_pays`), where it pays for loading numba. Both give the same
+        results to rounding.
 
     Attributes
     ----------
@@ -166,7 +143,7 @@ class FlightScorer:
     """
 
     def __init__(self, model, keep_series: bool = True, explain_now=None, source: str = "the flight",
-                 use_core: bool = True):
+                 use_core: bool | None = None):
         self.source = source
         self.model, self.fdd = model, model.fdd_
         self.keep_series = keep_series
@@ -207,10 +184,22 @@ class FlightScorer:
         self.plausibility = SignalCheck(self.n_motors, self.dt, model.airframe_.motor_names)
         self._segment = None  # the filters of the current airborne segment (the reference path)
         # the compiled sample core, when numba is installed and the core computes every variable the stages read
-        self._kernels = compiled_core() if use_core else None
-        self._core = sample_core.CoreLayout.build(self) if self._kernels is not None else None
+        self.use_core = use_core
+        self._kernels = self._core = None
+        if use_core:
+            self.attach_core(core_layout.compiled_core())
         self.first_t = self.last_t = None
         self.verdict: Verdict | None = None  # set by `close`
+
+    def attach_core(self, kernels) -> None:
+        """Score with the sample core's loops `kernels` (`sample_core_compiled`, or `sample_core` itself: the
+        same loops uncompiled); None, or a model the core cannot score: the reference path. Before the
+        first sample only."""
+        self._kernels, self._core = kernels, None
+        if kernels is not None:
+            self._core = CoreLayout.build(self)
+        if self._core is not None:
+            self._core.bind_rules(self.rules, self.stages, self.fdd.variables_.get("motor", []))
 
     @property
     def fast_scale(self) -> float:
@@ -223,18 +212,24 @@ class FlightScorer:
 
     # ------------------------------------------------------------------------------- feeding
     def update(self, cols) -> list[ScorerEvent]:
-        """Score the next samples (a mapping of column -> 1-D array, in time order); returns the events."""
+        """Score the next samples (a mapping of column -> 1-D array, in time order; or -> one value each: one
+        sample); returns the events."""
         if self.verdict is not None:
             raise QuadfddError(f"the scorer of {self.source} is closed: score another flight with a new scorer")
         t = np.atleast_1d(np.asarray(cols[schema.TIME], dtype=float))
         n = len(t)
         if n == 0:
             return []
-        cols = {k: np.atleast_1d(np.asarray(v)) for k, v in cols.items()}
+        if self.use_core is None:  # chosen at the first samples: the compiled core where its start pays
+            self.use_core = core_layout.core_pays(n)
+            if self.use_core:
+                self.attach_core(core_layout.compiled_core())
+        core = self._core
+        if core is None:
+            cols = {k: np.atleast_1d(np.asarray(v)) for k, v in cols.items()}
         self.gate.check(cols)
         self.counts.seen += n
         before = len(self.events)
-        core = self._core
         x = None
         if core is not None:
             x, present = core.pack(cols, n)
@@ -242,18 +237,25 @@ class FlightScorer:
             if missing:
                 raise QuadfddError(f"the samples lack the column(s) {', '.join(missing)} the model's stages read")
             kind, throttle, tilt = np.empty(n, dtype=np.int64), np.empty(n), np.empty(n)
-            counted = core.counts.copy()
+            c = core.counts
             self._kernels.gate_rows(x, core.columns, core.need, float(self.min_throttle), present, kind, throttle,
-                                    tilt, core.counts)
-            self.counts.unusable += int(core.counts[0] - counted[0])
-            self.counts.no_setpoint += int(core.counts[1] - counted[1])
-            self.counts.grounded += int(core.counts[2] - counted[2])
+                                    tilt, c)
+            if c.any():
+                self.counts.unusable += int(c[0])
+                self.counts.no_setpoint += int(c[1])
+                self.counts.grounded += int(c[2])
+                c[:] = 0
         else:
             kind, throttle, tilt = self.gate.kinds(cols, n)
-        repaired = np.asarray(cols["repaired"]).astype(bool) if "repaired" in cols else np.zeros(n, dtype=bool)
+        repaired = (np.atleast_1d(np.asarray(cols["repaired"])).astype(bool) if "repaired" in cols
+                    else np.zeros(n, dtype=bool))
         # maximal slices of rows of one kind: the airborne ones are scored in one vectorised pass
-        edges = np.flatnonzero(np.diff(kind)) + 1
-        for a, b in zip(np.concatenate([[0], edges]), np.concatenate([edges, [n]])):
+        if n == 1:
+            slices = ((0, 1),)
+        else:
+            edges = np.flatnonzero(np.diff(kind)) + 1
+            slices = zip(np.concatenate([[0], edges]), np.concatenate([edges, [n]]))
+        for a, b in slices:
             if kind[a] == 1:
                 self._airborne(cols, x, slice(a, b), throttle[a:b], tilt[a:b], repaired[a:b])
             elif kind[a] == 0:
@@ -270,51 +272,110 @@ class FlightScorer:
         if self.loss_of_control is not None:
             return  # nothing after a loss of control is scored
         if self._core is not None:
-            t, angles, raw, rates, xs, stats, command, inside, lost, settle = self._numbers_core(x[rows], throttle, tilt)
+            r = self._scored_core(x[rows], throttle, tilt, repaired)
         else:
-            t, angles, raw, rates, xs, stats, command, inside, lost, settle = self._numbers(cols, rows, throttle, tilt)
+            r = self._scored(cols, rows, throttle, tilt, repaired)
+        t, stop = r.t, r.stop
+        n = len(t)
+        m = min(stop + 1, n)  # the samples this chunk reads (the one that lost control included)
+        at = {}  # chunk row -> the rules' events there
+        for e in r.events:
+            at.setdefault(int(r.idx[e.index]), []).append(e)
+        m_ratio = r.motor_ratio if r.motor_ratio is not None else np.full(n, np.nan)
+        self.recent.add(t[:m], r.scored, r.vectors, r.ratio[:m], m_ratio[:m])
+        if self.first_t is None:
+            self.first_t = float(t[0])
+        self.last_t = float(t[m - 1])
+        c = self.counts
+        c.airborne += m
+        c.settling, c.repaired, c.outside, c.scored = (c.settling + r.tally[0], c.repaired + r.tally[1],
+                                                       c.outside + r.tally[2], c.scored + r.tally[3])
+        if at or self.explainer.waiting or self.explainer.next_due() is not None:
+            self._walk(t, stop, at)
+        if stop < n:
+            self._lose_control(float(t[stop]), r.angles(stop))
+        if self.keep_series:
+            stats, xs = r.statistics()
+            self._series.add(r.idx, t, r.ratio, r.slow, r.motor_ratio, stats, xs)
+
+    def _walk(self, t, stop: int, at: dict) -> None:
+        """Samples 0..stop-1 of a chunk in time order where something happens, as if each were read in
+        turn: an explanation falls due (`Explainer.due`: at every sample while one is being computed, else
+        at the first sample at or past the earliest pending window's end), then the rules' events there
+        (`at`: row -> events)."""
+        rows = sorted(at)
+        i, k = 0, 0
+        while i < stop:
+            if self.explainer.waiting:
+                j = i
+            else:
+                j = rows[k] if k < len(rows) else stop
+                b = self.explainer.next_due()
+                if b is not None:
+                    past = t[i:j] >= b
+                    if past.any():
+                        j = i + int(np.argmax(past))
+                if j >= stop:
+                    return
+            self.events += self.explainer.due(float(t[j]))
+            if k < len(rows) and rows[k] == j:
+                for e in at[j]:
+                    self._rule_event(e)
+                k += 1
+            i = j + 1
+
+    def _scored(self, cols, rows: slice, throttle, tilt, repaired):
+        """The reference path of an airborne chunk: (t, monitored angles, each stage's variables, each stage's
+        (T², SPE, ratio), commands, inside, settling, scored (the samples read), the row of a loss of
+        control (n: none), the scored rows, the slow mean, the rules' events), its plausibility findings told."""
+        t, angles, raw, rates, xs, stats, command, inside, lost, settle = self._numbers(cols, rows, throttle, tilt)
         n = len(t)
         ratio, motor_ratio = stats["detection"][2], stats["motor"][2] if "motor" in stats else None
-        vectors = np.column_stack([angles, command] + [xs[s] for s in self.stages])
         # the samples up to a loss of control (which ends the flight's scoring) and which of them are scored
         stop = int(np.argmax(lost)) if lost.any() else n
-        m = min(stop + 1, n)  # the samples this chunk reads (the one that lost control included)
+        m = min(stop + 1, n)
         settling = settle(m)
         scored = inside[:m] & ~repaired[:m] & ~settling
         idx = np.flatnonzero(scored[:stop])
         own = own_evidence(xs["motor"][idx], self._motor_groups) if self.rules.motors else None
         slow, rule_events = self.rules.run(t[idx], ratio[idx], None if motor_ratio is None else motor_ratio[idx], own)
-        at = {}  # chunk row -> the rules' events there
-        for e in rule_events:
-            at.setdefault(int(idx[e.index]), []).append(e)
-        m_ratio = motor_ratio if motor_ratio is not None else np.full(n, np.nan)
         self._check_signals(t[:m], raw[:m], None if rates is None else rates[:m], command[:m], ~repaired[:m])
-        # the per-sample values as Python objects once (not a numpy scalar per sample and value)
-        t_, scored_, ratio_, m_ratio_ = (a[:m].tolist() for a in (t, scored, ratio, m_ratio))
-        settling_, repaired_, inside_ = settling.tolist(), repaired[:m].tolist(), inside[:m].tolist()
-        for i in range(m):
-            ti = t_[i]
-            self.counts.airborne += 1
-            if self.first_t is None:
-                self.first_t = ti
-            self.last_t = ti
-            self.recent.add(ti, scored_[i], vectors[i], ratio_[i], m_ratio_[i])
-            if i == stop:
-                self._lose_control(ti, angles[i])
-                break
-            self.events += self.explainer.due(ti)
-            if settling_[i]:
-                self.counts.settling += 1
-            elif repaired_[i]:
-                self.counts.repaired += 1
-            elif not inside_[i]:
-                self.counts.outside += 1
-            if scored_[i]:
-                self.counts.scored += 1
-                for e in at.get(i, ()):
-                    self._rule_event(e)
-        if self.keep_series:
-            self._series.add(idx, t, ratio, slow, motor_ratio, stats, xs)
+        read = slice(0, stop)  # the samples counted by why they are (not) scored: not the one that lost control
+        sett, rep, ins = settling[read], repaired[read], inside[read]
+        tally = (int(np.sum(sett)), int(np.sum(rep & ~sett)), int(np.sum(~ins & ~rep & ~sett)), int(np.sum(scored[read])))
+        vectors = np.column_stack([angles[:m], command[:m]] + [xs[s][:m] for s in self.stages])
+        return Slice(t, stop, scored, idx, slow, rule_events, tally, vectors, ratio, motor_ratio,
+                     lambda i: angles[i], lambda: (stats, xs))
+
+    def _scored_core(self, x, throttle, tilt, repaired):
+        """`_scored` by the compiled sample core (`quadfdd.flight.scoring.sample_core.slice_rows`)."""
+        core = self._core
+        ci = core.columns
+        has_rates = bool(core.present[ci[C_BODY]] and core.present[ci[C_BODY + 1]] and core.present[ci[C_BODY + 2]])
+        feats, out, scored, stop, idx, ruled = core.slice(self._kernels, x, repaired, throttle, tilt, self.dt, has_rates)
+        tally = core.tally
+        if tally[4]:
+            for s in self.stages:  # raises the monitor's error naming the columns
+                self.fdd.monitors_[s].statistics(feats[:, core.stage_idx[s]])
+        t = x[:, ci[C_T]]
+        m = min(stop + 1, len(t))
+        if tally[5]:
+            found = np.flatnonzero(core.found_row >= 0)
+            order = sorted(found, key=lambda key: (core.found_row[key], key))
+            self._told(self.plausibility.found([(int(key), float(core.found_start[key]),
+                                                 float(t[core.found_row[key]])) for key in order]))
+        fast_value, code, start, peak, mean, mcode, mpeak = ruled
+        slow, rule_events = self.rules.collect(t[idx], fast_value, code, start, peak, mean, mcode, mpeak)
+        j_motor = self.stages.index("motor") if "motor" in self.stages else None
+
+        def statistics():
+            return ({s: (out[:, N_FLAGS + 3 * j], out[:, N_FLAGS + 3 * j + 1]) for j, s in enumerate(self.stages)},
+                    {s: feats[:, core.stage_idx[s]] for s in self.stages})
+
+        return Slice(t, stop, scored[:m].copy(), idx.copy(), slow, rule_events, tuple(int(v) for v in tally[:4]),
+                     feats[:m, core.vector_idx], out[:, N_FLAGS + 2],
+                     None if j_motor is None else out[:, N_FLAGS + 3 * j_motor + 2],
+                     lambda i: feats[i, ci[F_ANG]:ci[F_ANG] + 3], statistics)
 
     def _numbers(self, cols, rows: slice, throttle, tilt):
         """The reference path (numpy) of an airborne chunk: (t, monitored angles, raw angles, body rates or
@@ -345,36 +406,14 @@ class FlightScorer:
 
         return t, angles, raw, rates, x, stats, command, inside, lost_control(angles), settle
 
-    def _numbers_core(self, x, throttle, tilt):
-        """`_numbers` by the compiled sample core (`quadfdd.flight.scoring.sample_core`)."""
-        core = self._core
-        if core.state[S_OPEN] == 0.0:
-            self.plausibility.reset()
-        n = x.shape[0]
-        feats = np.empty((n, core.n_features))
-        out = np.empty((n, N_FLAGS + 3 * len(self.stages)))
-        self._kernels.segment_rows(x, core.columns, core.params, core.aero, core.g, core.w, core.prior, core.trim,
-                                   core.deriv_b, core.deriv_zi, core.z_deriv, core.z_eff, core.state, throttle, tilt,
-                                   core.feat_idx, core.pca, core.pca_i, feats, out)
-        xs = {s: feats[:, core.stage_idx[s]] for s in self.stages}
-        stats = {}
-        for j, s in enumerate(self.stages):
-            stats[s] = out[:, N_FLAGS + 3 * j], out[:, N_FLAGS + 3 * j + 1], out[:, N_FLAGS + 3 * j + 2]
-            if not np.isfinite(stats[s][0].sum() + stats[s][1].sum()):
-                self.fdd.monitors_[s].statistics(xs[s])  # raises the monitor's error naming the columns
-        ci = core.columns
-        angles = feats[:, ci[F_ANG]:ci[F_ANG] + 3]
-        command = feats[:, ci[F_CMD]:ci[F_CMD] + self.n_motors]
-        raw = x[:, ci[C_ANG]:ci[C_ANG] + 3]
-        rates = x[:, ci[C_BODY]:ci[C_BODY] + 3] if all(core.present[ci[C_BODY + k]] for k in range(3)) else None
-        settling = out[:, O_SETTLING] != 0.0
-        return (x[:, ci[C_T]], angles, raw, rates, xs, stats, command, out[:, O_INSIDE] != 0.0,
-                out[:, O_LOST] != 0.0, lambda m: settling[:m])
-
     def _check_signals(self, t, raw, rates, command, measured) -> None:
         """The plausibility check of these airborne samples (`quadfdd.flight.scoring.plausibility`): its findings
         are episodes of their own, reported as alarms."""
-        for ep in self.plausibility.update(t, raw, rates, command, measured):
+        self._told(self.plausibility.update(t, raw, rates, command, measured))
+
+    def _told(self, findings) -> None:
+        """Plausibility findings as episodes and events."""
+        for ep in findings:
             self.episodes.append(ep)
             self.events.append(ScorerEvent("alarm", ep.confirmed_s, "plausibility", ep.explanation["evidence"][0],
                                            {"rule": "plausibility", "start_s": ep.start_s}))
@@ -449,27 +488,6 @@ class FlightScorer:
                                    self.limits.calibrated, self.model.airframe_.motor_names,
                                    motors=(self.fdd.calibration_ or {}).get("motors"))
         return self.events[before:]
-
-
-def _is(values, flag: bool) -> np.ndarray:
-    """Per sample: is the flag known and equal to `flag` (None and NaN are unknown)."""
-    v = np.asarray(values)
-    if v.dtype == bool:
-        return v == flag
-    out = np.zeros(v.shape, dtype=bool)
-    for i, x in enumerate(v.ravel()):
-        if x is not None and not (isinstance(x, float) and x != x):
-            out[i] = bool(x) == flag
-    return out
-
-
-def compiled_core():
-    """The sample core's loops compiled (`quadfdd.flight.scoring.sample_core_compiled`), or None without numba."""
-    try:
-        from quadfdd.flight.scoring import sample_core_compiled
-    except ImportError:
-        return None
-    return sample_core_compiled
 
 
 def _threshold(name: str) -> float:
