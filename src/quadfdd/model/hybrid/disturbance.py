@@ -52,7 +52,8 @@ def fit_residual_term(frame, residuals: np.ndarray, n_steps: int, dt: float, eve
     The test: fitted on one half of the runs (alternate runs), the forecast made at every `every`-th
     sample of the other half must lower the RMS over the next `n_steps` samples of the angle error the
     residual makes (``dt² Σ_j (n − j − ½) r[k0 + j]`` after n steps, the free run's integration), in
-    both directions. It is the free run's error from the residual alone, at thousands of starts.
+    both directions. It is the free run's error from the residual alone, at hundreds of starts (the
+    free runs themselves, a few per run, are too few to tell a gain of a few percent).
 
     Parameters
     ----------
