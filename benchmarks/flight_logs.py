@@ -171,9 +171,9 @@ def speed_table(rfly, cut, repeat: int = 3) -> str:
     from quadfdd.flight.model import FlightFDD
     from quadfdd.logs.read import read_log
 
-    def cpu_now():  # this process's CPU time and its finished children's (the commands run as processes)
+    def cpu_now():  # this process's CPU time (to the ns) and its finished children's (the commands run as processes)
         t = os.times()
-        return t.user + t.system + t.children_user + t.children_system
+        return time.process_time() + t.children_user + t.children_system
 
     def best(fn):
         times = []
@@ -198,13 +198,14 @@ def speed_table(rfly, cut, repeat: int = 3) -> str:
             rows = x["detection"]
             ref, _ = best(lambda: det.statistics(rows))
             lines.append(f"| `diagnose` {name} ({n} samples, {rate:g} Hz) | {wall:.3f} s | {cpu:.3f} s | "
-                         f"{n / wall / 1e3:.0f} k | detection statistics alone {n / ref / 1e6:.1f} M samples/s "
+                         f"{n / wall / 1e3:.0f} k (CPU: {n / cpu / 1e3:.0f} k) | detection statistics alone {n / ref / 1e6:.1f} M samples/s "
                          f"({wall / ref:.0f}x) | >= 1 M samples/s: {'met' if n / wall >= 1e6 else 'not met'} |")
             for how, use in (("the numpy reference path", False), ("the compiled core, warm", True)):
                 wall, cpu = best(lambda: model.diagnose(log, use_core=use))
-                sc_wall, _ = best(lambda: _scored(model, log, use))
+                sc_wall, sc_cpu = best(lambda: _scored(model, log, use))
                 lines.append(f"| `diagnose(use_core={use})` ({how}); the scorer alone | {wall:.3f} s; "
-                             f"{sc_wall:.3f} s | {cpu:.3f} s | {n / wall / 1e3:.0f} k; {n / sc_wall / 1e3:.0f} k | - | "
+                             f"{sc_wall:.3f} s | {cpu:.3f} s; {sc_cpu:.3f} s | {n / wall / 1e3:.0f} k; "
+                             f"{n / sc_wall / 1e3:.0f} k (CPU: {n / cpu / 1e3:.0f} k; {n / sc_cpu / 1e3:.0f} k) | - | "
                              f">= 1 M samples/s: {'met' if n / wall >= 1e6 else 'not met'} |")
     hover = [cut / n for n in ("hover_good_prop_1.BIN", "hover_good_prop_2.BIN")]
     if all(p.is_file() for p in hover):

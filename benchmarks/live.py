@@ -130,7 +130,7 @@ model = FlightFDD.load(sys.argv[1])
 import pandas as pd
 row = pd.read_pickle(sys.argv[2])
 t1 = time.perf_counter()
-scorer = model.scorer(keep_series=False)
+scorer = model.scorer(keep_series=False, use_core=True)
 scorer.update(row)
 t2 = time.perf_counter()
 print(t2 - t1, scorer._core is not None)
