@@ -56,6 +56,9 @@ from quadfdd.flight.scoring.sample_core import (
     S_OPEN,
 )
 
+#: rows of the scratch a layout keeps between chunks (a longer chunk gets its own)
+KEEP_ROWS = 4096
+
 
 class CoreLayout:
     """Where the scorer's columns, variables and parameters sit in the arrays of `gate_rows` and
@@ -83,7 +86,7 @@ class CoreLayout:
         self.q = np.zeros((3, 3 + 2 * m))
         self.q[0] = np.nan
         self.found_row, self.found_start = np.full(3 + 2 * m, -1, dtype=np.int64), np.full(3 + 2 * m, np.nan)
-        self._size = 0  # rows of the per-chunk buffers (`buffers`)
+        self._size, self._views = 0, {}  # rows of the per-chunk buffers (`buffers`), their views by rows
         self.tally = np.zeros(6, dtype=np.int64)  # what `slice_rows` counted in the last slice
         self._present = {}  # the columns a mapping has -> which inputs it has
 
@@ -110,15 +113,25 @@ class CoreLayout:
         self.fast_limit = float(rules.limits.fast)
 
     def buffers(self, n: int):
-        """Per-chunk scratch of `n` rows (grown when short; a live sample reuses them)."""
+        """Per-chunk scratch of `n` rows: features, outputs, scored flags, scored rows, the rules' inputs and
+        outputs (grown when short; the views of the last `n` kept, so that a live sample reuses them). Read
+        before the next chunk: the next call writes over them."""
+        if n > KEEP_ROWS:  # a long chunk (a whole log): its own arrays, not kept after it
+            return self._allocate(n)
         if n > self._size:
-            size = max(n, 1)
-            r = max(len(self.rule_kind), 0)
-            self._buf = (np.empty(size, dtype=np.bool_), np.empty(size, dtype=np.int64), np.empty(size),
-                         np.empty((size, r)), np.empty((size, r)), np.empty((size, r), dtype=np.int8),
-                         np.empty((size, r)))
-            self._size = size
-        return self._buf
+            self._buf, self._size, self._views = self._allocate(KEEP_ROWS), KEEP_ROWS, {}
+        views = self._views.get(n)
+        if views is None:
+            views = tuple(b[:n] for b in self._buf)
+            if n <= 8:
+                self._views[n] = views
+        return views
+
+    def _allocate(self, size: int):
+        r = len(self.rule_kind)
+        return (np.empty((size, self.n_features)), np.empty((size, N_FLAGS + 3 * len(self.stage_idx))),
+                np.empty(size, dtype=np.bool_), np.empty(size, dtype=np.int64), np.empty(size), np.empty((size, r)),
+                np.empty((size, r)), np.empty((size, r), dtype=np.int8), np.empty((size, r)))
 
     @classmethod
     def build(cls, scorer) -> CoreLayout | None:
@@ -259,9 +272,7 @@ class CoreLayout:
         """`sample_core.slice_rows` of one airborne slice `x`: (features, per-sample outputs, scored flags, stop,
         scored rows, the rules' outputs (fast value, code, start, peak; mean, code, peak))."""
         n = x.shape[0]
-        feats = np.empty((n, self.n_features))
-        out = np.empty((n, N_FLAGS + 3 * len(self.stage_idx)))
-        scored, idx, fast_value, means_in, mean, mcode, mpeak = (b[:n] for b in self.buffers(n))
+        feats, out, scored, idx, fast_value, means_in, mean, mcode, mpeak = self.buffers(n)
         rules, w = self.rules, self.rules.windows
         w.reserve(n)
         f = rules.fast
