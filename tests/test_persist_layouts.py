@@ -55,7 +55,8 @@ def test_a_new_file_round_trips_its_layout(tmp_path):
 
 
 @pytest.mark.parametrize("args, remedy", [
-    (["diagnose", OLD / "fdd.zip", OLD / "pca.zip"], "refit it with 'quadfdd fit'"),
+    # the data: a dataset's name (diagnose refuses a DATA that is no dataset before loading the model)
+    (["diagnose", OLD / "fdd.zip", OLD / "data.csv"], "refit it with 'quadfdd fit'"),
     (["log", OLD / "pca.zip", "--model", OLD / "flight.zip"], "refit it with 'quadfdd log --train HEALTHY --save MODEL'"),
 ])
 def test_the_commands_refuse_an_old_model_in_one_line(args, remedy):
