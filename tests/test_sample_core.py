@@ -171,3 +171,17 @@ def test_the_shared_logs_score_as_the_reference(case):
     ref = _scored(model, log.frame, None)
     assert ref.episodes
     _same(ref, _scored(model, log.frame, core_layout.compiled_core()))
+
+
+def test_forgetting_old_recent_samples_changes_nothing(flight, monkeypatch):
+    """After a chunk the recent samples older than their window are dropped: the explanations stay the same."""
+    from quadfdd.flight.scoring import scorer as scorer_module
+
+    model, log = flight
+    frame = _with_gaps(log.frame)
+    kept = _scored(model, frame, None, [700])
+    monkeypatch.setattr(scorer_module, "RECENT_FORGET_ROWS", 0)
+    forgot = _scored(model, frame, None, [700])
+    assert forgot.recent.t[:forgot.recent._n].size < kept.recent.t[:kept.recent._n].size
+    _same(kept, forgot, rtol=0)
+    assert [e.explanation for e in kept.episodes] == [e.explanation for e in forgot.episodes]

@@ -10,6 +10,8 @@ from quadfdd.flight.scoring.verdict import Episode, ScorerEvent
 
 #: a normalised motor command at or above this counts as pinned at its maximum
 SATURATED_COMMAND = 0.98
+#: after a chunk of more airborne samples than this, the recent samples older than their window are dropped
+RECENT_FORGET_ROWS = 4096
 #: explanations kept per flight (every episode start is explained up to this many)
 MAX_EXPLANATIONS = 50
 
@@ -51,6 +53,16 @@ class RecentSamples:
         self.ratio[held:held + k] = ratio
         self.motor_ratio[held:held + k] = motor_ratio
         self._n = held + k
+
+    def forget(self, now: float) -> None:
+        """Drop the samples no reader at `now` or later can see (after a long chunk: memory held to `keep_s`)."""
+        held = self._n
+        keep = int(np.searchsorted(self.t[:held], now - self.keep_s, side="left"))
+        if keep:
+            for name in ("t", "scored", "ratio", "motor_ratio", "vectors"):
+                old = getattr(self, name)
+                setattr(self, name, old[keep:held].copy())
+            self._n = held - keep
 
     def visible(self, now: float) -> slice:
         """The rows a reader at time `now` sees: from ``now - keep_s`` to `now`."""

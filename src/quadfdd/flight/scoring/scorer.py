@@ -52,7 +52,7 @@ from quadfdd.flight.scoring.core_layout import CoreLayout
 from quadfdd.flight.scoring.envelope import Settling
 from quadfdd.flight.scoring.episodes import STAGE_OF_RULE, FlightRules, RuleEvent
 from quadfdd.flight.scoring.explain import SATURATION_WINDOW_S
-from quadfdd.flight.scoring.explain_queue import Explainer, RecentSamples
+from quadfdd.flight.scoring.explain_queue import RECENT_FORGET_ROWS, Explainer, RecentSamples
 from quadfdd.flight.scoring.gate import SampleGate
 from quadfdd.flight.scoring.judge import judge, loss_of_control, lost_control
 from quadfdd.flight.scoring.plausibility import SignalCheck
@@ -292,6 +292,8 @@ class FlightScorer:
                                                        c.outside + r.tally[2], c.scored + r.tally[3])
         if at or self.explainer.waiting or self.explainer.next_due() is not None:
             self._walk(t, stop, at)
+        if m > RECENT_FORGET_ROWS:  # a long chunk: its recent samples held only as long as a reader may see them
+            self.recent.forget(self.last_t)
         if stop < n:
             self._lose_control(float(t[stop]), r.angles(stop))
         if self.keep_series:
