@@ -119,9 +119,12 @@ def explain_table(rfly, cut) -> str:
              "|---" * (len(names) + 2) + "|"]
     good = read_log(cut / "hover_good_prop_1.BIN")
     for explain in EXPLAIN_GRID_S:
-        r = diagnose_fleet(rfly, None, 10.0, executor="serial", explain_s=explain).scores
+        fleet = diagnose_fleet(rfly, None, 10.0, executor="serial", namer__explain_s=explain)
         model = FlightFDD().set_params(namer__explain_s=explain).fit([good])
-        a = diagnose_fleet([str(cut / "hover_25mm_cut_1.BIN")], model, executor="serial").scores
+        cut_fleet = diagnose_fleet([str(cut / "hover_25mm_cut_1.BIN")], model, executor="serial")
+        if fleet.errors or cut_fleet.errors:  # a table of the logs that failed would read as a result
+            sys.exit(f"explain table: {fleet.errors or cut_fleet.errors}")
+        r, a = fleet.scores, cut_fleet.scores
         named = [_motors(s, "components_after_onset") for s in r] + [_motors(s) for s in a]
         mark = " (default)" if explain == EXPLAIN_S else ""
         lines.append(f"| {explain:g}{mark} | " + " | ".join(named) + f" | {all(n == '1' for n in named)} |")

@@ -215,3 +215,15 @@ def test_the_limits_on_the_shared_hover_logs_are_the_reference_limits(monkeypatc
     assert sorted(cal["motors"]) == ["1", "2", "3", "4"]
     for (series, budget, dt, persistence, window, _minutes), kw in calls:
         _same_limits(series, budget, dt, persistence, window, clip=kw["clip"], seed=kw["seed"])
+
+
+def test_the_conservative_bound_is_the_quantile_of_a_normal_law_of_the_replicates_logarithms():
+    from quadfdd.fdd.budget.peak_limits import replicate_quantile
+
+    rng = np.random.default_rng(3)
+    reps = np.exp(rng.normal(2.0, 0.5, 20_000))
+    assert replicate_quantile(reps, 0.9) == pytest.approx(np.exp(2.0 + stats.norm.ppf(0.9) * 0.5), rel=0.02)
+    assert replicate_quantile(np.full(5, 7.0), 0.9) == pytest.approx(7.0)
+    # ten replicates, one far out: the fitted bound is not the outlier itself
+    few = np.array([4.0, 4.2, 3.9, 4.1, 4.3, 3.8, 4.0, 4.2, 4.1, 40.0])
+    assert np.quantile(few, 0.9) < replicate_quantile(few, 0.9) < few.max()

@@ -41,7 +41,7 @@ def motors():
             out[subset] = {}
             for n in GOOD + CUTS:
                 s = model.diagnose(_log(n))
-                out[subset][n] = (s.status, tuple(s.components))
+                out[subset][n] = (s.status, tuple(s.components), s.evidence, s.reason)
     return out
 
 
@@ -87,7 +87,21 @@ def test_no_model_of_a_manoeuvre_calls_a_healthy_flight_of_it_a_fault(verdicts):
 def test_every_model_of_every_subset_names_the_25mm_cuts_motor_alone(motors):
     for subset, v in motors.items():
         for cut in ("hover_25mm_cut_1.BIN", "straight_25mm_cut_1.BIN"):
-            assert v[cut] == ("fault", (1,)), (subset, cut, v[cut])
+            assert v[cut][:2] == ("fault", (1,)), (subset, cut, v[cut][:2])
+
+
+@needs_cut
+def test_a_cut_below_the_motor_limits_states_its_likeliest_motor_in_every_hover_model(motors):
+    # the 10 mm cut: no motor passes its limit in a hover model; the verdict states the likeliest motor and
+    # how many healthy spreads its evidence lies above its healthy mean, also in an inconclusive reason
+    for subset, v in motors.items():
+        if {_manoeuvre(n) for n in subset} != {"hover"}:
+            continue
+        status, named, evidence, reason = v["hover_10mm_cut_1.BIN"]
+        assert status != "fault" and not named
+        line = next(e for e in evidence if e.startswith("the likeliest motor is "))
+        assert "healthy spreads" in line and "naming it at the budget needs" in line
+        assert status != "inconclusive" or line in reason
 
 
 @pytest.fixture(scope="module")
@@ -236,3 +250,15 @@ def test_an_uncalibrated_model_names_motors_only_for_a_loss_of_control():
     s = diagnose_log(DATA / "rflymad" / "TestCase_1_2000000000.ulg", train_seconds=10)
     assert s.loss_of_control is not None and s.status == "fault"
     assert s.components == list(s.loss_of_control.components)
+
+
+def test_below_its_limit_the_likeliest_motor_is_stated_with_its_distance_in_healthy_spreads():
+    from quadfdd.fdd.motor_evidence import likeliest
+
+    cal = {"4": {"limit": 0.2, "mean": 0.02, "within_sd": 0.03, "between_sd": 0.03, "z": 3.8, "n_flights": 2},
+           "1": {"limit": 0.1, "mean": 0.01, "within_sd": 0.02, "between_sd": 0.02, "z": 3.8, "n_flights": 2}}
+    # motor 4 at half its limit: a loss of 10 %, (0.10 - 0.02) / sqrt(0.03² + 0.03² 1.5) = 1.69 spreads
+    line = likeliest({4: (0.5, 70.0), 1: (0.2, 5.0)}, cal, 5.0)
+    assert line.startswith("the likeliest motor is 4: its 5 s mean loss peaked at 10.0 %")
+    assert "1.7 healthy spreads (4.7 %)" in line and "naming it at the budget needs 3.8" in line
+    assert likeliest({4: (0.5, 70.0)}, None, 5.0) is None and likeliest({}, cal, 5.0) is None
