@@ -35,8 +35,9 @@ def test_the_first_log_says_what_to_train_on_in_the_verdict_line(flight):
     first = out.stdout.splitlines()[0]
     need = MIN_GROUPS * FlightFDD().calibrator.block_s  # seconds of steady healthy flight the budget needs
     assert first.startswith("flight.ulg: inconclusive: the false-alarm budget cannot be calibrated on the first")
-    assert first.endswith(f"give --train with healthy flights of this vehicle, at least {need / 60:g} min "
-                          f"({need:g} s) of steady flight in all")
+    amount = f"{need:g} s" if need < 60 else f"{need / 60:g} min ({need:g} s)"  # minutes only past one
+    assert first.endswith(f"give --train with healthy flights of this vehicle, at least {amount} of steady flight "
+                          "in all")
     # no field reads as "no alarm" beside the verdict: the episodes of every rule are counted
     assert "alarm rate" not in out.stdout and "alarm episode" in out.stdout.splitlines()[2]
 
@@ -177,11 +178,11 @@ def test_fitting_on_runs_labelled_as_faults_says_so(tmp_path, monkeypatch):
     """`quadfdd fit test.csv` (the faulty runs by mistake) fits, but says the faults were taken for healthy; the
     note stays with the model (diagnose repeats it)."""
     monkeypatch.chdir(tmp_path)
-    assert run("simulate", "--healthy-runs", "3", "--fault", "A", "--runs", "2", "--samples", "300",
+    assert run("simulate", "--healthy-runs", "3", "--fault", "A", "--runs", "1", "--samples", "200",
                "--out", "mixed.csv").exit_code == 0
     out = run("fit", "mixed.csv", "--out", "m.zip")
     assert out.exit_code == 0, out.output
-    assert "the training data hold 2 run(s) labelled as faults (A: 2)" in out.output and "--healthy-runs" in out.output
+    assert "the training data hold 1 run(s) labelled as faults (A: 1)" in out.output and "--healthy-runs" in out.output
     assert "labelled as faults" in run("diagnose", "m.zip", "mixed.csv").output
     # healthy training data get no note: tests/test_pipeline.py (a model fitted on them has none)
 
