@@ -66,3 +66,30 @@ def test_the_cores_are_chosen_by_chunk_length_until_numba_is_loaded(monkeypatch)
     assert episodes.cores(episodes.COMPILED_MIN_SAMPLES) is compiled
     monkeypatch.setitem(sys.modules, "numba", object())
     assert episodes.cores(1) is compiled
+
+
+def _flight_rules(core, t, value, pieces):
+    """`flight_rules` (persistence and two mean rules) over the pieces, carrying the states."""
+    fast, window = rules.persistence_state(), episodes.TrailingWindows(2, 8)
+    mstates = np.zeros((2, 2))
+    spans, needs, limits = np.array([2.0, 0.5]), np.array([350.0, 80.0]), np.array([1.4, 1.1])
+    out = []
+    for p in pieces:
+        n = len(t[p])
+        window.reserve(n)
+        means_in = np.column_stack([value[p], np.minimum(value[p], 2.0)])
+        mean, code, peak = np.empty((n, 2)), np.empty((n, 2), dtype=np.int8), np.empty((n, 2))
+        f = core.flight_rules(t[p], value[p], 22, rules.sample_span(22, 0.0045), fast, means_in, limits, spans, needs,
+                              window.times, window.values, window.state, mstates, mean, code, peak)
+        out.append(np.column_stack([*f, mean, code, peak]))
+    return np.concatenate(out)
+
+
+@pytest.mark.parametrize("how", ["whole", "chunks", "one"])
+def test_the_compiled_flight_rules_are_the_plain_composition(how):
+    t, value = _flight()
+    pieces = _chunks(len(t), how, np.random.default_rng(2))
+    plain = _flight_rules(rules, t, value, pieces)
+    assert (plain[:, 0] == rules.ALARM).any() and (plain[:, 5:7] == rules.ALARM).any()
+    np.testing.assert_array_equal(_flight_rules(compiled, t, value, pieces), plain)
+    np.testing.assert_array_equal(_flight_rules(rules, t, value, [slice(0, len(t))]), plain)
