@@ -49,21 +49,15 @@ class RuleEvent:
     value: float
 
 
-class PersistentRule:
-    """The fast rule: `k` scored samples (in time at the period `dt`) over the limit."""
+class EpisodeRule:
+    """What the rules share: the episode open now, and the events a core's codes make of a chunk."""
 
-    def __init__(self, name: str, k: int, dt: float):
-        self.name, self.k = name, max(int(k), 1)
-        self.span = sample_span(self.k, dt)
-        self.state = persistence_state()
-        self.open: Episode | None = None
+    name: str
+    open: Episode | None
 
-    def run(self, t, value) -> list[RuleEvent]:
-        code, start, peak = cores(len(t)).persistence(t, value, self.k, self.span, self.state)
-        return self.events(t, value, code, start, peak)
-
-    def events(self, t, value, code, start, peak) -> list[RuleEvent]:
-        """The episodes of the core's outputs over a chunk (`quadfdd.fdd.rules.persistence`)."""
+    def episode_events(self, t, value, code, start, peak) -> list[RuleEvent]:
+        """`RuleEvent`s at the samples where `code` is ALARM (an episode from `start[i]`) or CLEAR; the open
+        episode's peak follows the chunk's last sample."""
         out = []
         if code.any():
             for i in np.flatnonzero(code):
@@ -79,7 +73,26 @@ class PersistentRule:
         return out
 
 
-class MeanRule:
+class PersistentRule(EpisodeRule):
+    """The fast rule: `k` scored samples (in time at the period `dt`) over the limit."""
+
+    def __init__(self, name: str, k: int, dt: float):
+        self.name, self.k = name, max(int(k), 1)
+        self.span = sample_span(self.k, dt)
+        self.state = persistence_state()
+        self.open: Episode | None = None
+
+    def run(self, t, value) -> list[RuleEvent]:
+        code, start, peak = cores(len(t)).persistence(t, value, self.k, self.span, self.state)
+        return self.events(t, value, code, start, peak)
+
+    def events(self, t, value, code, start, peak) -> list[RuleEvent]:
+        """The episodes of the core's outputs over a chunk (`quadfdd.fdd.rules.persistence`): an episode
+        starts at the first of its `k` samples."""
+        return self.episode_events(t, value, code, start, peak)
+
+
+class MeanRule(EpisodeRule):
     """A trailing-mean rule: the mean of the last `window_s` seconds of scored samples against `limit`;
     it speaks once the window holds `SLOW_FILL` of the samples it holds at the period `dt`."""
 
@@ -100,21 +113,9 @@ class MeanRule:
         return mean, self.events(t, mean, code, peak)
 
     def events(self, t, mean, code, peak) -> list[RuleEvent]:
-        """The episodes of the core's outputs over a chunk (`quadfdd.fdd.rules.mean_episodes`)."""
-        out = []
-        if code.any():
-            for i in np.flatnonzero(code):
-                if code[i] == ALARM:
-                    # the episode starts when the mean passes its limit (the window before it is what it explains)
-                    self.open = Episode(self.name, float(t[i]), float(t[i]), peak=float(peak[i]))
-                    out.append(RuleEvent(int(i), "alarm", self.open, float(mean[i])))
-                elif code[i] == CLEAR:
-                    self.open.stop_s, self.open.peak = float(t[i]), float(peak[i])
-                    out.append(RuleEvent(int(i), "clear", self.open, float(mean[i])))
-                    self.open = None
-        if self.open is not None and len(t):
-            self.open.peak = float(peak[-1])
-        return out
+        """The episodes of the core's outputs over a chunk (`quadfdd.fdd.rules.mean_episodes`): an episode
+        starts when the mean passes its limit (the window before it is what it explains)."""
+        return self.episode_events(t, mean, code, t, peak)
 
 
 class FlightRules:
