@@ -11,24 +11,12 @@ import sys
 from pathlib import Path
 
 import pytest
-from click.testing import CliRunner
 
-from quadfdd.cli import main
+from cli_invoke import one_line, run
 from quadfdd.flight.fleet import expand_logs, glob_paths
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 ENV = {**os.environ, "PYTHONPATH": str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", "")}
-
-
-def run(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
-
-
-def one_line(out, code, *fragments):
-    assert out.exit_code == code, out.output
-    assert out.output.startswith("Error: ") and out.output.count("\n") == 1, out.output
-    for f in fragments:
-        assert f in out.output, out.output
 
 
 def tree(root: Path) -> Path:

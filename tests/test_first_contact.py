@@ -9,15 +9,11 @@ import functools
 from pathlib import Path
 
 import pytest
-from click.testing import CliRunner
 
 import flight_sim as fs
+from cli_invoke import run
 from quadfdd.cli import main
 from quadfdd.flight.scoring.notes import NOTE_GROUPS, grouped, note_group
-
-
-def run(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
 
 
 @pytest.fixture(scope="module")

@@ -10,6 +10,7 @@ import pytest
 from click.testing import CliRunner
 
 import flight_sim as fs
+from cli_invoke import run
 from quadfdd.cli import main
 from result_schema import valid
 
@@ -31,10 +32,6 @@ def model_path(logs, tmp_path_factory):
     out = CliRunner().invoke(main, ["log", str(logs["faulty"]), "--train", str(logs["healthy"]), "--save", str(path)])
     assert out.exit_code == 0, out.output
     return path
-
-
-def run(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
 
 
 def assert_one_line_error(out, *fragments, code=1):

@@ -9,16 +9,11 @@ import subprocess
 import sys
 
 import pytest
-from click.testing import CliRunner
 
 import flight_sim as fs
-from quadfdd.cli import main
+from cli_invoke import run
 from result_schema import valid
 from shared_data import DATA
-
-
-def run(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
 
 
 @pytest.fixture(scope="module")

@@ -8,10 +8,9 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
-from click.testing import CliRunner
 
 import flight_sim as fs
-from quadfdd.cli import main
+from cli_invoke import run
 from quadfdd.core import progress
 from quadfdd.data.dataset import read_frame
 from result_schema import valid
@@ -25,10 +24,6 @@ def logs(tmp_path_factory):
     return {"faulty": fs.write_hover_ulog(d / "faulty.ulg", 11, fault_at=30.0),
             "healthy": fs.write_hover_ulog(d / "healthy.ulg", 12),
             "short": fs.write_hover_ulog(d / "short.ulg", 13, duration=8.7)}
-
-
-def run(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
 
 
 @pytest.mark.parametrize("suffix", [".csv", ".parquet"])

@@ -11,18 +11,12 @@ import flight_sim as fs
 
 pytest.importorskip("pyulog")
 pytest.importorskip("pymavlink.mavutil")
-from click.testing import CliRunner  # noqa: E402
-
+from cli_invoke import run  # noqa: E402
 from mavlink_replay import write_vehicles_tlog  # noqa: E402
-from quadfdd.cli import main  # noqa: E402
 from quadfdd.logs.read import read_log  # noqa: E402
 from quadfdd.mavlink import replay as mr  # noqa: E402
 
 FAULT_AT = 9.0
-
-
-def run(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
 
 
 @pytest.fixture(scope="module")

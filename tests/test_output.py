@@ -11,9 +11,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from click.testing import CliRunner
 
-from quadfdd.cli import main
+from cli_invoke import one_line, run
 from quadfdd.core.bundle_format import is_quadfdd_bundle
 from quadfdd.core.errors import QuadfddError, UsageError
 from quadfdd.core.output import (
@@ -28,17 +27,6 @@ from quadfdd.core.output import (
 )
 from quadfdd.core.persist import save_bundle
 from quadfdd.data.dataset import write_frame
-
-
-def run(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
-
-
-def one_line(out, code, *fragments):
-    assert out.exit_code == code, out.output
-    assert out.output.startswith("Error: ") and out.output.count("\n") == 1, out.output
-    for f in fragments:
-        assert f in out.output, out.output
 
 
 @pytest.fixture

@@ -9,20 +9,8 @@ import os
 import threading
 
 import pytest
-from click.testing import CliRunner
 
-from quadfdd.cli import main
-
-
-def run(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
-
-
-def one_line(out, code, *fragments):
-    assert out.exit_code == code, out.output
-    assert out.output.startswith("Error: ") and out.output.count("\n") == 1, out.output
-    for f in fragments:
-        assert f in out.output, out.output
+from cli_invoke import one_line, run
 
 
 @pytest.mark.parametrize("args, fragment", [
