@@ -55,6 +55,8 @@ def monitor_ratio(monitor, t2, spe) -> np.ndarray:
 #: slots of a persistence state: samples over and under in the current stretch, their first times,
 #: whether an episode is open, its peak
 _OVER, _UNDER, _FIRST_OVER, _FIRST_UNDER, _OPEN, _PEAK = range(6)
+#: the slot of a persistence state holding the open episode's peak (read by a caller that skips the outputs)
+PEAK_SLOT = _PEAK
 
 
 def persistence_state() -> np.ndarray:
@@ -321,6 +323,8 @@ def trailing_mean(ratio, w: int) -> np.ndarray:
 
 #: slots of a mean rule's state: whether an episode is open, its peak (mean / limit)
 _MEAN_OPEN, _MEAN_PEAK = range(2)
+#: the slot of a mean rule's state holding the open episode's peak
+MEAN_PEAK_SLOT = _MEAN_PEAK
 
 
 def mean_state() -> np.ndarray:

@@ -98,7 +98,8 @@ class LiveMonitor:
         self.events: list[LiveEvent] = []
         self.n_seen = self.n_out_of_order = 0
         self._last_t = None
-        self._last_cols = None  # the previous sample, as the scorer read it (the start of a bridged gap)
+        self._last_sample = None  # the previous sample (the start of a bridged gap)
+        self._gap_s = None  # a step longer than this is a gap to bridge (once the rate is known)
         self.n_bridged = 0  # rows put into the gaps the link left (repaired, never scored)
         self._steps: list[float] = []
         self.rate_hz = None
@@ -121,27 +122,32 @@ class LiveMonitor:
         except (KeyError, TypeError, ValueError):
             self.scorer.skip_unreadable()
             return []
-        if not np.isfinite(t) or (self._last_t is not None and t <= self._last_t):
+        last = self._last_t
+        if not t - t == 0.0 or (last is not None and t <= last):  # not finite, or not moving time forward
             self.n_out_of_order += 1
             return []
-        if self._last_t is not None and self.rate_hz is None:
-            self._steps.append(t - self._last_t)
+        if last is not None and self.rate_hz is None:
+            self._steps.append(t - last)
             if len(self._steps) >= RATE_SAMPLES:
                 self._check_rate()
-        cols = {k: _number(v) for k, v in sample.items()}  # one sample's values (the scorer takes scalars)
         events = []
-        if self.rate_hz is not None and self._last_cols is not None and t - self._last_t > LOST_PERIODS / self.rate_hz:
-            events += self.scorer.update(bridge(self._last_cols, cols, self.rate_hz))
-            self.n_bridged += len_bridge(self._last_t, t, self.rate_hz)
-        self._last_t, self._last_cols = t, cols
+        if self._gap_s is not None and t - last > self._gap_s and self._last_sample is not None:
+            events += self.scorer.update(bridge(_numbers(self._last_sample), _numbers(sample), self.rate_hz))
+            self.n_bridged += len_bridge(last, t, self.rate_hz)
+        # (a copy: the bridge of a later gap reads it, whatever the caller does with its mapping)
+        self._last_t, self._last_sample = t, dict(sample)
         # the scorer attaches the explanations its worker has finished as it scores each sample
-        events = [_live_event(e) for e in events + self.scorer.update(cols)]
+        events += self.scorer.update_row(sample)
+        if not events:  # most samples
+            return events
+        events = [_live_event(e) for e in events]
         self.events += events
         return events
 
     def _check_rate(self) -> None:
         rate = 1.0 / max(float(np.median(self._steps)), 1e-9)
         self.rate_hz = rate
+        self._gap_s = LOST_PERIODS / rate
         lo, hi = RATE_RANGE
         if not lo * self.model.rate_hz_ <= rate <= hi * self.model.rate_hz_:
             raise QuadfddError(f"the stream sends samples at {rate:.3g} Hz, the model was fitted at "
@@ -201,6 +207,6 @@ def bridge(before: dict, after: dict, rate_hz: float) -> dict:
     return rows
 
 
-def _number(value):
-    """A sample's value as the scorer reads it (None -> NaN: unknown; booleans stay booleans)."""
-    return np.nan if value is None else value
+def _numbers(sample: dict) -> dict:
+    """A sample's values as the scorer reads them (None -> NaN: unknown; booleans stay booleans)."""
+    return {k: np.nan if v is None else v for k, v in sample.items()}

@@ -219,6 +219,15 @@ class FlightRules:
             if ratio[i] > self.peaks[j, 0]:
                 self.peaks[j] = ratio[i], t[i]
 
+    def sync_peaks(self) -> None:
+        """The open episodes' peaks from the rules' states (where `collect` moves them at every chunk: the
+        single-row path, which calls no `collect` on a row where no rule spoke, leaves them there)."""
+        if self.fast.open is not None:
+            self.fast.open.peak = float(self.fast.state[rules.PEAK_SLOT])
+        for j, (_, rule) in enumerate(self.mean_rules):
+            if rule.open is not None:
+                rule.open.peak = float(self.states[j, rules.MEAN_PEAK_SLOT])
+
     def open_episodes(self) -> list[Episode]:
         return [r.open for r in (self.fast, *self.means.values(), *self.motors.values()) if r.open is not None]
 

@@ -28,7 +28,16 @@ class RecentSamples:
         self.scored = np.empty(0, dtype=bool)
         self.ratio, self.motor_ratio = np.empty(0), np.empty(0)
         self.vectors = None
-        self._n = 0  # rows held (at the start of the buffers)
+        #: rows held (at the start of the buffers), in an array: the single-row path counts them in its buffer
+        self.held = np.zeros(1, dtype=np.int64)
+
+    @property
+    def _n(self) -> int:
+        return int(self.held[0])
+
+    @_n.setter
+    def _n(self, value: int) -> None:
+        self.held[0] = value
 
     def add(self, t, scored, vectors, ratio, motor_ratio) -> None:
         """Add a chunk of samples (arrays, in time order); forget those no later reader can see."""
@@ -39,11 +48,11 @@ class RecentSamples:
             self.vectors = np.empty((0, np.shape(vectors)[1]))
         held = self._n
         keep = int(np.searchsorted(self.t[:held], t[0] - self.keep_s, side="left")) if held else 0
-        if held + k > self.t.size:  # compact (and grow) the buffers
+        if held + k > self.t.size:  # compact the buffers: in place when they have room, else into larger ones
             size = max(2 * (held - keep + k), 64)
             for name in ("t", "scored", "ratio", "motor_ratio", "vectors"):
                 old = getattr(self, name)
-                new = np.empty((size, *old.shape[1:]), dtype=old.dtype)
+                new = old if size <= old.shape[0] else np.empty((size, *old.shape[1:]), dtype=old.dtype)
                 new[:held - keep] = old[keep:held]
                 setattr(self, name, new)
             held -= keep

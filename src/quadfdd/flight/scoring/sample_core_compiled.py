@@ -1,4 +1,5 @@
-"""The loops of `quadfdd.flight.scoring.sample_core` compiled by numba (imported only when numba is installed).
+"""The loops of `quadfdd.flight.scoring.sample_core` and the single-row call of
+`quadfdd.flight.scoring.row.sample_row` compiled by numba (imported only when numba is installed).
 
 Each function is the sample core's own, rebuilt over that module's names with its helpers compiled too
 (as `quadfdd.fdd.rules_compiled` compiles the rules), so this module holds no second copy of the
@@ -7,18 +8,21 @@ arithmetic; ``cache=True`` keeps the machine code between processes.
 
 from __future__ import annotations
 
+import sys
 import types
 
 import numba
 
 from quadfdd.fdd import rules_compiled
 from quadfdd.flight.scoring import sample_core
+from quadfdd.flight.scoring.row import sample_row
 
 
 def _compiled(function, inline: bool = False, **helpers):
-    """`function` of the sample core, compiled, its calls to `helpers` (names -> compiled) resolved; `inline`:
-    compiled into each caller (a helper called per sample: no call, no reference counts of its arrays)."""
-    scope = {**vars(sample_core), **helpers}
+    """`function` of the sample core (or of `sample_row`), compiled over its module's names, its calls to
+    `helpers` (names -> compiled) resolved; `inline`: compiled into each caller (a helper called per sample:
+    no call, no reference counts of its arrays)."""
+    scope = {**vars(sys.modules[function.__module__]), **helpers}
     rebuilt = types.FunctionType(function.__code__, scope, function.__name__, function.__defaults__)
     rebuilt.__module__, rebuilt.__qualname__ = __name__, function.__qualname__
     if inline:
@@ -38,3 +42,5 @@ plausibility_reset = _compiled(sample_core.plausibility_reset)
 scored_rules = _compiled(sample_core.scored_rules, flight_rules=rules_compiled.flight_rules)
 slice_rows = _compiled(sample_core.slice_rows, segment_rows=segment_rows, plausibility_rows=plausibility_rows,
                        plausibility_reset=plausibility_reset, scored_rules=scored_rules)
+_views = {name: _compiled(getattr(sample_row, name), True) for name in ("_f1", "_f2", "_i1", "_i2")}
+score_row = _compiled(sample_row.score_row, gate_rows=gate_rows, slice_rows=slice_rows, **_views)

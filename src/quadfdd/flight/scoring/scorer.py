@@ -36,7 +36,10 @@ control, or any alarm episode; the first episode names channel and motors), `no 
 The parts, one job each: `SampleGate` (step 1), `quadfdd.flight.scoring.judge` (the loss of control and the
 verdict), `quadfdd.flight.scoring.episodes.FlightRules` (step 4, on the cores of `quadfdd.fdd.rules`,
 at the pipeline's `rule_limits`), `quadfdd.flight.scoring.explain_queue` (step 5) and `ScoredSeries` (the
-charts' statistics); `FlightScorer` feeds them in time order.
+charts' statistics); `FlightScorer` feeds them in time order. The numbers of steps 1-4 come from the
+compiled sample core (`quadfdd.flight.scoring.sample_core`) or its numpy reference
+(`quadfdd.flight.scoring.reference`); `update_row` scores one live sample by one compiled call
+(`quadfdd.flight.scoring.row.row_path`), Python running only at the samples where something happens.
 """
 
 from __future__ import annotations
@@ -45,66 +48,28 @@ import numpy as np
 
 from quadfdd.core import schema
 from quadfdd.core.errors import QuadfddError
-from quadfdd.fdd.motor_evidence import motor_groups, motor_window, name_motors, own_evidence
-from quadfdd.fdd.rules import monitor_ratio
+from quadfdd.fdd.motor_evidence import motor_window, name_motors
 from quadfdd.flight.scoring import core_layout
 from quadfdd.flight.scoring.core_layout import CoreLayout
-from quadfdd.flight.scoring.envelope import Settling
 from quadfdd.flight.scoring.episodes import STAGE_OF_RULE, FlightRules, RuleEvent
 from quadfdd.flight.scoring.explain import SATURATION_WINDOW_S
 from quadfdd.flight.scoring.explain_queue import RECENT_FORGET_ROWS, Explainer, RecentSamples
 from quadfdd.flight.scoring.gate import SampleGate
-from quadfdd.flight.scoring.judge import judge, loss_of_control, lost_control
+from quadfdd.flight.scoring.judge import judge, loss_of_control
 from quadfdd.flight.scoring.plausibility import SignalCheck
+from quadfdd.flight.scoring.reference import ReferencePath
+from quadfdd.flight.scoring.row import sample_row
+from quadfdd.flight.scoring.row.row_path import RowPath
 from quadfdd.flight.scoring.sample_core import (
     C_BODY,
     C_T,
     F_ANG,
     N_FLAGS,
 )
+from quadfdd.flight.scoring.scored import ScoredSeries, Slice
 from quadfdd.flight.scoring.verdict import Counts, Episode, LossOfControl, ScorerEvent, Verdict
 
 RULES = ("fast", "slow", "motor", "loss of control", "plausibility")
-
-
-class ScoredSeries:
-    """Every scored sample's statistics, for the report's charts: time, the detection ratio (against the
-    α-limits), the slow mean, the motor ratio, each stage's T² and SPE, the motor stage's variables."""
-
-    def __init__(self, stages):
-        self.stages = list(stages)
-        self.data = {k: [] for k in ("t", "ratio", "slow", "motor_ratio", "motor_x")}
-        self.data.update({f"{s}_{q}": [] for s in self.stages for q in ("t2", "spe")})
-
-    def add(self, idx, t, ratio, slow, motor_ratio, stats, x) -> None:
-        """The scored samples `idx` of a chunk."""
-        d = self.data
-        d["t"] += np.asarray(t[idx], dtype=float).tolist()
-        d["ratio"] += np.asarray(ratio[idx], dtype=float).tolist()
-        d["slow"] += np.asarray(slow, dtype=float).tolist()
-        d["motor_ratio"] += (np.asarray(motor_ratio[idx], dtype=float).tolist() if motor_ratio is not None
-                             else [float("nan")] * len(idx))
-        for s in self.stages:
-            d[f"{s}_t2"] += np.asarray(stats[s][0][idx], dtype=float).tolist()
-            d[f"{s}_spe"] += np.asarray(stats[s][1][idx], dtype=float).tolist()
-        if "motor" in x:
-            d["motor_x"] += [x["motor"][i].copy() for i in idx]
-
-
-class Slice:
-    """What scoring an airborne slice gave (`FlightScorer._scored`, `_scored_core`): times `t`, the row of a
-    loss of control `stop` (n: none), `scored` (the samples read), the scored rows `idx`, the `slow` mean
-    and the rules' `events` at them, the `tally` of the samples read before the stop (settling, repaired,
-    outside, scored), the recent samples' row `vectors`, the detection `ratio` and `motor_ratio`;
-    ``angles(i)`` the monitored angles of row i, ``statistics()`` each stage's (T², SPE) and variables."""
-
-    __slots__ = ("t", "stop", "scored", "idx", "slow", "events", "tally", "vectors", "ratio", "motor_ratio", "angles",
-                 "statistics")
-
-    def __init__(self, t, stop, scored, idx, slow, events, tally, vectors, ratio, motor_ratio, angles, statistics):
-        self.t, self.stop, self.scored, self.idx, self.slow, self.events = t, stop, scored, idx, slow, events
-        self.tally, self.vectors, self.ratio, self.motor_ratio = tally, vectors, ratio, motor_ratio
-        self.angles, self.statistics = angles, statistics
 
 
 class FlightScorer:
@@ -166,12 +131,11 @@ class FlightScorer:
         rates = [*(sec.rates_ or []), *(schema.BODY_RATES if sec.effectiveness_ is not None else [])]
         need = [schema.TIME, *schema.ANGLES, *dict.fromkeys(rates), *self._volts]
         refs = [r for a, r in zip(schema.ANGLES, schema.REFS) if self.used[a] == "error"]
-        self.counts = Counts()
-        self.gate = SampleGate(need, refs, self.n_motors, self.min_throttle, self.counts)
+        self._counts = Counts()
+        self.gate = SampleGate(need, refs, self.n_motors, self.min_throttle, self._counts)
         self.rules = FlightRules(self.limits, fdd.alarm.persistence, self.dt,
                                  None if self.slow_s is None else float(self.slow_s), "motor" in fdd.monitors_,
                                  model.airframe_.motor_names)
-        self._motor_groups = motor_groups(fdd.variables_.get("motor", []))
         keep_s = (self.slow_s or 0.0) + max(fdd.namer.explain_s or 0.0, self.dt) + SATURATION_WINDOW_S + 2 * self.dt
         self.recent = RecentSamples(keep_s, self.n_motors, self.dt)
         self.explainer = Explainer(fdd, self.stages, self.recent,
@@ -182,10 +146,10 @@ class FlightScorer:
         self.events: list[ScorerEvent] = []
         self.loss_of_control: LossOfControl | None = None
         self.plausibility = SignalCheck(self.n_motors, self.dt, model.airframe_.motor_names)
-        self._segment = None  # the filters of the current airborne segment (the reference path)
+        self._reference = ReferencePath(model, self.stages, self.settle_s, self.rules, self.plausibility)
         # the compiled sample core, when numba is installed and the core computes every variable the stages read
         self.use_core = use_core
-        self._kernels = self._core = None
+        self._kernels = self._core = self._row = None
         if use_core:
             self.attach_core(core_layout.compiled_core())
         self.first_t = self.last_t = None
@@ -195,11 +159,22 @@ class FlightScorer:
         """Score with the sample core's loops `kernels` (`sample_core_compiled`, or `sample_core` itself: the
         same loops uncompiled); None, or a model the core cannot score: the reference path. Before the
         first sample only."""
-        self._kernels, self._core = kernels, None
+        self._kernels, self._core, self._row = kernels, None, None
         if kernels is not None:
             self._core = CoreLayout.build(self)
         if self._core is not None:
             self._core.bind_rules(self.rules, self.stages, self.fdd.variables_.get("motor", []))
+            # the single-row path: `score_row` compiled with the core, else its plain loops (over the plain core)
+            self._row = RowPath(self._core, self.rules, self.recent, self.gate.need, float(self.min_throttle), self.dt,
+                                self.keep_series, getattr(kernels, "score_row", sample_row.score_row))
+            self._row.refresh(self.explainer)
+
+    @property
+    def counts(self) -> Counts:
+        """Samples seen, skipped (and why) and scored so far."""
+        if self._row is not None:
+            self._row.flush(self._counts, self)
+        return self._counts
 
     @property
     def fast_scale(self) -> float:
@@ -214,6 +189,41 @@ class FlightScorer:
     def update(self, cols) -> list[ScorerEvent]:
         """Score the next samples (a mapping of column -> 1-D array, in time order; or -> one value each: one
         sample); returns the events."""
+        row = self._row
+        if row is None:
+            return self._update(cols)
+        row.flush(self._counts, self)
+        try:
+            return self._update(cols)
+        finally:  # the mapping set which inputs the core reads; the rings and the recent samples may have grown
+            row.forget()
+            row.refresh(self.explainer, self.loss_of_control is not None)
+
+    def update_row(self, sample) -> list[ScorerEvent]:
+        """Score one sample (a mapping of column -> one value: a number, a flag, or None: unknown, NaN); returns
+        the events. `update` of one sample, by the single-row path of the compiled core where there is one
+        (`quadfdd.flight.scoring.row.row_path`): one compiled call, and Python only where something happens."""
+        row = self._row
+        if row is None or self.verdict is not None or not row.pack(sample):
+            return self.update({k: np.nan if v is None else v for k, v in sample.items()})
+        status = row.kernel(*row.args)
+        if status == sample_row.ROW_QUIET:
+            return []
+        if status == sample_row.ROW_RESERVE:  # the mean rules' rings are full: grown, and the row scored again
+            self.rules.windows.reserve(1)
+            row.refresh()
+            if row.kernel(*row.args) == sample_row.ROW_QUIET:
+                return []
+        before = len(self.events)
+        row.flush(self._counts, self)  # an airborne row where something happens: finished as a chunk of one
+        flags = row.flags
+        r = self._core_slice(row.x, row.feats, row.out, row.scored, int(flags[sample_row.FL_STOP]),
+                             row.idx[:int(flags[sample_row.FL_NS])], row.ruled())
+        self._commit(r)
+        row.refresh(self.explainer, self.loss_of_control is not None)
+        return self.events[before:]
+
+    def _update(self, cols) -> list[ScorerEvent]:
         if self.verdict is not None:
             raise QuadfddError(f"the scorer of {self.source} is closed: score another flight with a new scorer")
         t = np.atleast_1d(np.asarray(cols[schema.TIME], dtype=float))
@@ -228,7 +238,7 @@ class FlightScorer:
         if core is None:
             cols = {k: np.atleast_1d(np.asarray(v)) for k, v in cols.items()}
         self.gate.check(cols)
-        self.counts.seen += n
+        self._counts.seen += n
         before = len(self.events)
         x = None
         if core is not None:
@@ -241,9 +251,9 @@ class FlightScorer:
             self._kernels.gate_rows(x, core.columns, core.need, float(self.min_throttle), present, kind, throttle,
                                     tilt, c)
             if c.any():
-                self.counts.unusable += int(c[0])
-                self.counts.no_setpoint += int(c[1])
-                self.counts.grounded += int(c[2])
+                self._counts.unusable += int(c[0])
+                self._counts.no_setpoint += int(c[1])
+                self._counts.grounded += int(c[2])
                 c[:] = 0
         else:
             kind, throttle, tilt = self.gate.kinds(cols, n)
@@ -259,7 +269,7 @@ class FlightScorer:
             if kind[a] == 1:
                 self._airborne(cols, x, slice(a, b), throttle[a:b], tilt[a:b], repaired[a:b])
             elif kind[a] == 0:
-                self._segment = None  # on the ground: the next airborne sample starts afresh
+                self._reference.close_segment()  # on the ground: the next airborne sample starts afresh
                 if core is not None:
                     core.close_segment()
         return self.events[before:]
@@ -274,7 +284,13 @@ class FlightScorer:
         if self._core is not None:
             r = self._scored_core(x[rows], throttle, tilt, repaired)
         else:
-            r = self._scored(cols, rows, throttle, tilt, repaired)
+            r, found = self._reference.scored(cols, rows, throttle, tilt, repaired)
+            self._told(found)
+        self._commit(r)
+
+    def _commit(self, r: Slice) -> None:
+        """What the scorer does with a scored slice: the recent samples, the counts, the rules' events and the
+        explanations in time order, a loss of control, the series."""
         t, stop = r.t, r.stop
         n = len(t)
         m = min(stop + 1, n)  # the samples this chunk reads (the one that lost control included)
@@ -286,7 +302,7 @@ class FlightScorer:
         if self.first_t is None:
             self.first_t = float(t[0])
         self.last_t = float(t[m - 1])
-        c = self.counts
+        c = self._counts
         c.airborne += m
         c.settling, c.repaired, c.outside, c.scored = (c.settling + r.tally[0], c.repaired + r.tally[1],
                                                        c.outside + r.tally[2], c.scored + r.tally[3])
@@ -326,35 +342,18 @@ class FlightScorer:
                 k += 1
             i = j + 1
 
-    def _scored(self, cols, rows: slice, throttle, tilt, repaired):
-        """The reference path of an airborne chunk: (t, monitored angles, each stage's variables, each stage's
-        (T², SPE, ratio), commands, inside, settling, scored (the samples read), the row of a loss of
-        control (n: none), the scored rows, the slow mean, the rules' events), its plausibility findings told."""
-        t, angles, raw, rates, xs, stats, command, inside, lost, settle = self._numbers(cols, rows, throttle, tilt)
-        n = len(t)
-        ratio, motor_ratio = stats["detection"][2], stats["motor"][2] if "motor" in stats else None
-        # the samples up to a loss of control (which ends the flight's scoring) and which of them are scored
-        stop = int(np.argmax(lost)) if lost.any() else n
-        m = min(stop + 1, n)
-        settling = settle(m)
-        scored = inside[:m] & ~repaired[:m] & ~settling
-        idx = np.flatnonzero(scored[:stop])
-        own = own_evidence(xs["motor"][idx], self._motor_groups) if self.rules.motors else None
-        slow, rule_events = self.rules.run(t[idx], ratio[idx], None if motor_ratio is None else motor_ratio[idx], own)
-        self._check_signals(t[:m], raw[:m], None if rates is None else rates[:m], command[:m], ~repaired[:m])
-        read = slice(0, stop)  # the samples counted by why they are (not) scored: not the one that lost control
-        sett, rep, ins = settling[read], repaired[read], inside[read]
-        tally = (int(np.sum(sett)), int(np.sum(rep & ~sett)), int(np.sum(~ins & ~rep & ~sett)), int(np.sum(scored[read])))
-        vectors = np.column_stack([angles[:m], command[:m]] + [xs[s][:m] for s in self.stages])
-        return Slice(t, stop, scored, idx, slow, rule_events, tally, vectors, ratio, motor_ratio,
-                     lambda i: angles[i], lambda: (stats, xs))
-
     def _scored_core(self, x, throttle, tilt, repaired):
         """`_scored` by the compiled sample core (`quadfdd.flight.scoring.sample_core.slice_rows`)."""
         core = self._core
         ci = core.columns
         has_rates = bool(core.present[ci[C_BODY]] and core.present[ci[C_BODY + 1]] and core.present[ci[C_BODY + 2]])
         feats, out, scored, stop, idx, ruled = core.slice(self._kernels, x, repaired, throttle, tilt, self.dt, has_rates)
+        return self._core_slice(x, feats, out, scored, stop, idx, ruled)
+
+    def _core_slice(self, x, feats, out, scored, stop: int, idx, ruled) -> Slice:
+        """The `Slice` of the core's outputs over an airborne slice `x` (a chunk's, or the single row's)."""
+        core = self._core
+        ci = core.columns
         tally = core.tally
         if tally[4]:
             for s in self.stages:  # raises the monitor's error naming the columns
@@ -378,40 +377,6 @@ class FlightScorer:
                      feats[:m, core.vector_idx], out[:, N_FLAGS + 2],
                      None if j_motor is None else out[:, N_FLAGS + 3 * j_motor + 2],
                      lambda i: feats[i, ci[F_ANG]:ci[F_ANG] + 3], statistics)
-
-    def _numbers(self, cols, rows: slice, throttle, tilt):
-        """The reference path (numpy) of an airborne chunk: (t, monitored angles, raw angles, body rates or
-        None, each stage's variables, each stage's (T², SPE, ratio to the α-limits), commands, inside, lost control, settling(m))."""
-        chunk = {k: v[rows] for k, v in cols.items()}
-        t = chunk[schema.TIME].astype(float)
-        if self._segment is None:
-            self._segment = self.model.segment_stream()
-            self._settle = Settling(self.settle_s)
-            self.plausibility.reset()
-        n = len(t)
-        reached = self.envelope.reached(throttle) if self.envelope is not None else np.ones(n, dtype=bool)
-        angles, x = self._segment.update(chunk)
-        inside = self.envelope.inside(throttle, tilt) if self.envelope is not None else np.ones(n, dtype=bool)
-        stats = {}
-        for s in self.stages:
-            t2, spe = self.fdd.monitors_[s].statistics(x[s])
-            stats[s] = t2, spe, monitor_ratio(self.fdd.monitors_[s], t2, spe)
-        bat = chunk.get(schema.BATTERY_V)
-        v = np.column_stack([chunk[c] for c in self._volts]).astype(float)
-        command = v / np.maximum(bat[:, None], 1e-9) if bat is not None else np.full_like(v, np.nan)
-        raw = np.column_stack([np.asarray(chunk[c], dtype=float) for c in schema.ANGLES])
-        rates = (np.column_stack([np.asarray(chunk[c], dtype=float) for c in schema.BODY_RATES])
-                 if all(c in chunk for c in schema.BODY_RATES) else None)
-
-        def settle(m):
-            return np.array([self._settle.step(float(t[i]), bool(reached[i])) for i in range(m)], dtype=bool)
-
-        return t, angles, raw, rates, x, stats, command, inside, lost_control(angles), settle
-
-    def _check_signals(self, t, raw, rates, command, measured) -> None:
-        """The plausibility check of these airborne samples (`quadfdd.flight.scoring.plausibility`): its findings
-        are episodes of their own, reported as alarms."""
-        self._told(self.plausibility.update(t, raw, rates, command, measured))
 
     def _told(self, findings) -> None:
         """Plausibility findings as episodes and events."""
@@ -481,10 +446,12 @@ class FlightScorer:
         (none when already closed)."""
         if self.verdict is not None:
             return []
+        if self._row is not None:
+            self._row.flush(self._counts, self)
         before = len(self.events)
         self.events += self.explainer.due(self.last_t if self.last_t is not None else 0.0, final=True)
         self.events += self.explainer.collect(wait=True)
-        verdict = judge(self.episodes, self.counts, self.loss_of_control, self.fdd.calibration_,
+        verdict = judge(self.episodes, self._counts, self.loss_of_control, self.fdd.calibration_,
                         self.limits.calibrated, self.envelope, self.dt, (self.first_t, self.last_t))
         self.verdict = name_motors(verdict, self.rules.motor_peaks, dict(self.limits.motors), motor_window(self.slow_s),
                                    self.limits.calibrated, self.model.airframe_.motor_names,
