@@ -1,4 +1,5 @@
-"""`vehicle.motor.linear_filter`: scipy's lfilter (axis 0, with its state), one sample at a time bit for bit."""
+"""`vehicle.motor.linear_filter`: scipy's lfilter (axis 0, with its state), one sample at a time and over a
+short array bit for bit."""
 
 from __future__ import annotations
 
@@ -37,3 +38,38 @@ def test_one_sample_at_a_time_is_lfilter_bit_for_bit(name):
     y, z2 = linear_filter(b, a, x, zi)  # a longer chunk is lfilter's own
     np.testing.assert_array_equal(y, whole)
     np.testing.assert_array_equal(z2, z_whole)
+
+
+@pytest.mark.parametrize("name", [n for n, (b, a) in FILTERS.items() if len(a) > 1])
+@pytest.mark.parametrize("shape", [(500,), (500, 3), (200, 2, 3)])
+def test_a_short_array_is_lfilter_bit_for_bit_without_it(name, shape, monkeypatch):
+    """A recursive filter over a short array (a log's rotor speeds) runs lfilter's own arithmetic in
+    Python; over a long one lfilter itself: both equal lfilter bit for bit."""
+    import quadfdd.vehicle.motor as motor
+
+    b, a = FILTERS[name]
+    x = np.random.default_rng(1).normal(size=shape) * 2.0
+    zi = np.multiply.outer(lfilter_zi(b, a), x[0])
+    want, want_z = lfilter(b, a, x, axis=0, zi=zi)
+    for short in (x.size, x.size - 1):  # the Python loop, then lfilter
+        monkeypatch.setattr(motor, "SHORT_VALUES", short)
+        y, z = linear_filter(b, a, x, zi)
+        np.testing.assert_array_equal(y, want)
+        np.testing.assert_array_equal(z, want_z)
+
+
+@pytest.mark.parametrize("rate_hz", [10.0, 20.0, 100.0, 222.0, 235.0, 400.0, 1000.0])
+@pytest.mark.parametrize("window_s", [0.05, 0.1, 0.3])
+def test_the_causal_derivative_is_scipys_savgol_bit_for_bit(rate_hz, window_s):
+    """The effectiveness model's causal derivative and its starting state, computed without scipy.signal,
+    are scipy's savgol_coeffs and lfilter_zi exactly."""
+    from scipy.signal import savgol_coeffs
+
+    from quadfdd.model.effectiveness import causal_derivative_filter, fir_steady_state
+
+    dt = 1.0 / rate_hz
+    b = causal_derivative_filter(dt, window_s)
+    w = len(b)
+    assert w == max(5, int(round(window_s / dt)) | 1)
+    np.testing.assert_array_equal(b, savgol_coeffs(w, 2, deriv=1, delta=dt, pos=w - 1, use="conv"))
+    np.testing.assert_array_equal(fir_steady_state(b), lfilter_zi(b, [1.0]))

@@ -99,20 +99,30 @@ def angular_acceleration(rates: np.ndarray, dt: float, window_s: float) -> np.nd
 
 def causal_derivative_filter(dt: float, window_s: float) -> np.ndarray:
     """FIR coefficients of the causal Savitzky–Golay derivative (quadratic fit of the last samples,
-    its slope at the newest one): the derivative a live monitor can compute at each sample."""
-    from scipy.signal import savgol_coeffs
+    its slope at the newest one): the derivative a live monitor can compute at each sample.
 
+    scipy's ``savgol_coeffs(w, 2, deriv=1, delta=dt, pos=w - 1, use="conv")``, the same least-squares
+    problem solved by the same LAPACK driver (gelsd), without importing scipy.signal."""
     w = max(5, int(round(window_s / dt)) | 1)
-    return savgol_coeffs(w, 2, deriv=1, delta=dt, pos=w - 1, use="conv")
+    x = np.arange(-(w - 1), 1, dtype=float)[::-1]  # sample offsets from the newest, in convolution order
+    design = x ** np.arange(3, dtype=float).reshape(-1, 1)
+    slope = np.zeros(3)
+    slope[1] = 1.0 / dt
+    return np.linalg.lstsq(design, slope, rcond=None)[0]
+
+
+def fir_steady_state(b: np.ndarray) -> np.ndarray:
+    """The state of FIR filter `b` after a long constant unit input (scipy's ``lfilter_zi(b, [1])``: the
+    sums of the coefficients past each delay); times the first sample, it starts a filter as if that
+    sample had always held."""
+    return np.cumsum(np.asarray(b, dtype=float)[1:][::-1])[::-1]
 
 
 def moving_mean(u: np.ndarray, dt: float, window_s: float) -> np.ndarray:
     """Exponential moving mean of commands (n, m) over `window_s` seconds, the newest sample included,
     started at u[0]."""
-    from scipy.signal import lfilter
-
     a = np.exp(-dt / window_s)
-    return lfilter([1 - a], [1.0, -a], u, axis=0, zi=(a * u[0])[None, :])[0]
+    return linear_filter([1 - a], [1.0, -a], u, (a * u[0])[None, :])[0]
 
 
 def _runs(frame):
@@ -182,11 +192,9 @@ class EffectivenessModel(ParamsMixin):
     # ---------------------------------------------------------------------------- fit
     def _acceleration(self, rates, dt):
         if self.causal:
-            from scipy.signal import lfilter, lfilter_zi
-
             b = causal_derivative_filter(dt, self.accel_window_s)
-            zi = lfilter_zi(b, [1.0])[:, None] * rates[0][None, :]
-            return lfilter(b, [1.0], rates, axis=0, zi=zi)[0]
+            zi = fir_steady_state(b)[:, None] * rates[0][None, :]
+            return linear_filter(b, [1.0], rates, zi)[0]
         return angular_acceleration(rates, dt, self.accel_window_s)
 
     def _unsaturated(self, u):
@@ -288,13 +296,12 @@ class EffectivenessModel(ParamsMixin):
             cols = g[None, :, :] * uf[:, None, :]
             info_inc = np.einsum("nkm,k->nm", cols**2, w)           # Φ_iᵀ R⁻¹ Φ_i
             score_inc = np.einsum("nkm,k,nk->nm", cols, w, y)       # Φ_iᵀ R⁻¹ y
-            from scipy.signal import lfilter
-
             # prior delta = 0 worth a tenth of a window of typical information: the first samples of a run,
             # before the estimate has seen any excitation, stay at "healthy" instead of dividing noise by ~0
             prior = PRIOR_SHARE * np.median(info_inc, axis=0) / (1.0 - lam)
-            info = lfilter([1.0], [1.0, -lam], info_inc, axis=0) + np.maximum(prior, 1e-12)
-            score = lfilter([1.0], [1.0, -lam], score_inc, axis=0)
+            start = np.zeros((1, m))
+            info = linear_filter([1.0], [1.0, -lam], info_inc, start)[0] + np.maximum(prior, 1e-12)
+            score = linear_filter([1.0], [1.0, -lam], score_inc, start)[0]
             out[rows, :m] = 1.0 + score / info
             out[rows, m:2 * m] = np.sqrt(1.0 / info)
             ubar = moving_mean(u, dt, self.window_s)
@@ -373,8 +380,6 @@ class EffectivenessStream:
         self._state = None
 
     def _start(self, t0_rates, u0, dt):
-        from scipy.signal import lfilter_zi
-
         mod = self.model
         self.dt = dt if dt is not None else mod.dt_
         self.b = causal_derivative_filter(self.dt, mod.accel_window_s)
@@ -383,7 +388,7 @@ class EffectivenessStream:
         self.g = mod.gain_[:, None] * mod.airframe.torque_matrix(1.0, 1.0)
         self.w = 1.0 / mod.noise_**2
         self._state = {
-            "deriv": lfilter_zi(self.b, [1.0])[:, None] * t0_rates[None, :],
+            "deriv": fir_steady_state(self.b)[:, None] * t0_rates[None, :],
             "lag": np.asarray(u0, dtype=float)[None, :],
             "info": np.zeros((1, len(u0))),
             "score": np.zeros((1, len(u0))),

@@ -58,22 +58,34 @@ def first_order_lag(x, dt: float, tau: float, state=None):
     return linear_filter([0.0, 1.0 - a], [1.0, -a], x, zi)
 
 
-def linear_filter(b, a, x, zi):
-    """``scipy.signal.lfilter(b, a, x, axis=0, zi=zi)`` for ``a[0] == 1``: (y, the final state).
+#: an IIR filter over at most this many values (samples × columns) is run here, in Python floats, rather
+#: than by lfilter: the loop costs about 0.4 µs a value, importing scipy.signal 0.5-1 s
+SHORT_VALUES = 200_000
 
-    One sample (a live stream's chunk) is filtered here, with lfilter's own arithmetic (direct form II
-    transposed: y = z₀ + b₀x, zⱼ = zⱼ₊₁ + bⱼ₊₁x − aⱼ₊₁y), so the numbers are lfilter's, bit for bit, without
-    its per-call cost (about 20 µs, five filters a sample); longer chunks go to lfilter.
+
+def linear_filter(b, a, x, zi):
+    """``scipy.signal.lfilter(b, a, x, axis=0, zi=zi)`` for ``a[0] == 1``: (y, the final state), with
+    lfilter's own arithmetic, bit for bit, without importing scipy.signal (0.5-1 s) where that is cheaper.
+
+    lfilter runs a recursive (IIR) filter in direct form II transposed, sample by sample
+    (y = z₀ + b₀x, zⱼ = zⱼ₊₁ + bⱼ₊₁x − aⱼ₊₁y), and an FIR filter over an array as ``numpy.convolve`` of
+    each column plus the state. Both run here: one sample (a live stream's chunk: without lfilter's
+    per-call cost, about 20 µs, five filters a sample), a short array in Python floats (a log), an FIR
+    filter over any array; a long array of an IIR filter goes to lfilter.
     """
     x = np.asarray(x, dtype=float)
-    if len(x) != 1:
+    n = max(len(a), len(b))
+    if len(a) < 2 and len(x) != 1:
+        return _fir(np.asarray(b, dtype=float), x, np.asarray(zi, dtype=float))
+    if len(x) != 1 and not 0 < x.size <= SHORT_VALUES:
         from scipy.signal import lfilter
 
         return lfilter(b, a, x, axis=0, zi=zi)
-    n = max(len(a), len(b))
     b = np.concatenate([np.asarray(b, dtype=float), np.zeros(n - len(b))])
     a = np.concatenate([np.asarray(a, dtype=float), np.zeros(n - len(a))])
     zi = np.asarray(zi, dtype=float)
+    if len(x) != 1:
+        return _df2t_columns(b, a, x, zi)
     row = x[0]
     y = zi[0] + b[0] * row
     z = np.empty_like(zi)
@@ -81,6 +93,45 @@ def linear_filter(b, a, x, zi):
         z[j] = zi[j + 1] + row * b[j + 1] - y * a[j + 1]
     z[n - 2] = row * b[n - 1] - y * a[n - 1]
     return y[None], z
+
+
+def _fir(b, x, zi):
+    """`linear_filter` of an FIR filter over an array, as lfilter computes it: each column convolved with
+    `b`, the state added to the first outputs; the final state is the convolution's tail."""
+    full = np.apply_along_axis(lambda col: np.convolve(b, col), 0, x)
+    full[:len(zi)] += zi
+    return full[:len(x)], full[len(x):]
+
+
+def _df2t_columns(b, a, x, zi):
+    """`linear_filter` of an array, column by column in Python floats (lfilter's order of operations)."""
+    n = len(b)
+    shape = x.shape
+    cols = x.reshape(len(x), -1).T.tolist()
+    state = zi.reshape(n - 1, -1)
+    y, z = np.empty((len(cols), len(x))), np.empty_like(state)
+    b, a = b.tolist(), a.tolist()
+    b0, b1, a1 = b[0], b[1], a[1]
+    for c, col in enumerate(cols):
+        out = []
+        if n == 2:  # first order, the common case: one state
+            z0 = float(state[0, c])
+            for v in col:
+                yk = z0 + b0 * v
+                z0 = v * b1 - yk * a1
+                out.append(yk)
+            z[0, c] = z0
+        else:
+            zc = state[:, c].tolist()
+            for v in col:
+                yk = zc[0] + b0 * v
+                for j in range(n - 2):
+                    zc[j] = zc[j + 1] + v * b[j + 1] - yk * a[j + 1]
+                zc[n - 2] = v * b[n - 1] - yk * a[n - 1]
+                out.append(yk)
+            z[:, c] = zc
+        y[c] = out
+    return y.T.reshape(shape), z.reshape(zi.shape)
 
 
 @dataclass(frozen=True)
