@@ -169,9 +169,13 @@ def persistent_level(ratio, k: int) -> np.ndarray:
     if k == 1:
         return ratio.copy()
     if ratio.size >= k:
-        from numpy.lib.stride_tricks import sliding_window_view
-
-        out[k - 1:] = sliding_window_view(ratio, k).min(axis=1)
+        # the minimum of k shifted views, one pass each: the same values as a reduction over a
+        # sliding window (a minimum is exact), without numpy's slow reduction over a short strided axis
+        level = out[k - 1:]
+        np.copyto(level, ratio[k - 1:])
+        n = ratio.size
+        for j in range(1, k):
+            np.minimum(level, ratio[k - 1 - j:n - j], out=level)
     return out
 
 

@@ -7,7 +7,9 @@ flight-minutes from every fit. What this module does about the cost:
 
 - `LaggedSeries` stacks every block with its lags once; the fit of any order to any replicate is a
   row mask and one least-squares solve on that stack (the same matrix, row for row, as lagging each
-  replicate's blocks again: the same coefficients);
+  replicate's blocks again: the same coefficients). Which order to fit is ranked first from each
+  block's Gram matrices, summed over the replicate's blocks (a few small solves), so that one
+  least-squares fit is made per replicate instead of one per order;
 - `minute_peaks` reduces a simulated statistic to each minute's peak: the persistent level (the
   largest r that `k` consecutive samples all exceed, dated at the last of them) or the trailing mean.
   A persistent level is a minimum, and the exponential is monotone, so it is found on the logarithm
@@ -50,6 +52,36 @@ class LaggedSeries:
         self.series = [np.asarray(y, dtype=float) for y in series]
         self.max_order = int(max_order)
         self._lags = [self._lag(y) for y in self.series]
+        self._gram = np.stack([self._moments(y, lags) for y, lags in zip(self.series, self._lags)]) \
+            if self.series else np.zeros((0, self.max_order + 1, self.max_order + 2, self.max_order + 2))
+
+    def _moments(self, y: np.ndarray, lags: np.ndarray) -> np.ndarray:
+        """Per order p = 0 … max_order, the Gram matrix of [1, y, lags] over the rows an AR(p) fit uses."""
+        z = np.column_stack([np.ones(len(y)), y, np.nan_to_num(lags)])
+        return np.stack([z[p:].T @ z[p:] for p in range(self.max_order + 1)])
+
+    def ranked_orders(self, pick, mu: float, max_order: int) -> list:
+        """The AR orders 1 … `max_order` of the series `pick` (mean `mu`) by their BIC, best first, from
+        the series' Gram matrices summed (the least-squares fit of each order by its normal equations:
+        which order to fit, not the fit itself)."""
+        counts = np.bincount(np.asarray(list(pick), dtype=int), minlength=len(self.series)).astype(float)
+        gram = np.tensordot(counts, self._gram, axes=1)  # (orders, 2 + max, 2 + max)
+        shift = np.eye(gram.shape[1])
+        shift[0, 1:] = -mu  # [1, y − μ, lags − μ] = [1, y, lags] @ shift
+        scored = []
+        for p in range(1, max_order + 1):
+            c = shift.T @ gram[p] @ shift
+            n = c[0, 0]
+            if n < 1:
+                break
+            xx, xt = c[2:2 + p, 2:2 + p], c[2:2 + p, 1]
+            try:
+                phi = np.linalg.solve(xx, xt)
+            except np.linalg.LinAlgError:  # a constant series: least squares' minimum-norm solution
+                phi = np.linalg.lstsq(xx, xt, rcond=None)[0]
+            ssr = max(float(c[1, 1] - phi @ xt), 0.0)
+            scored.append((n * np.log(max(ssr / n, 1e-300)) + p * np.log(max(n, 2)), p))
+        return [p for _, p in sorted(scored)]
 
     def _lag(self, y: np.ndarray) -> np.ndarray:
         out = np.full((len(y), self.max_order), np.nan)
@@ -67,27 +99,28 @@ class LaggedSeries:
 
 def fit_lagged(lagged: LaggedSeries, pick, max_order: int) -> dict:
     """One pooled AR(p) model of the series `pick` of `lagged` (p by BIC up to `max_order`, stationary
-    fits only; `calibration.fit_ar` describes the model and its fallbacks)."""
+    fits only; `calibration.fit_ar` describes the model and its fallbacks).
+
+    The orders are ranked by their BIC from the series' summed Gram matrices (`LaggedSeries.ranked_orders`);
+    the best is then fitted by least squares on the stacked rows and kept if it is stationary, else the
+    next: the model the fit of every order by least squares would choose, for one fit instead of all."""
+    pick = list(pick)
     y, lags, pos = lagged.stack(pick)
     mu = float(np.mean(y))
+    ranked = lagged.ranked_orders(pick, mu, max_order)
     best = None
-    for p in range(1, max_order + 1):
+    for p in ranked:
         rows = pos >= p
         x, t = lags[rows, :p] - mu, y[rows] - mu
-        if not len(t):
-            break
         phi = np.linalg.lstsq(x, t, rcond=None)[0]
-        res = t - x @ phi
-        n = len(t)
-        bic = n * np.log(max(float(np.mean(res**2)), 1e-300)) + p * np.log(max(n, 2))
-        roots = np.roots(np.concatenate([[1.0], -phi]))
-        if bool(np.all(np.abs(roots) < 0.999)) and (best is None or bic < best[0]):
-            best = (bic, phi, res, p)
+        if bool(np.all(np.abs(np.roots(np.concatenate([[1.0], -phi]))) < 0.999)):
+            best = (phi, t - x @ phi, p)
+            break
     if best is None:  # nothing stationary: a unit-root-like series, AR(1) at 0.99
         zs = [lagged.series[i] - mu for i in pick]
         res = np.concatenate([z[1:] - 0.99 * z[:-1] for z in zs])
-        best = (None, np.array([0.99]), res if res.size else np.concatenate(zs), 1)
-    return {"mean": mu, "phi": best[1], "residuals": best[2], "order": int(best[3])}
+        best = (np.array([0.99]), res if res.size else np.concatenate(zs), 1)
+    return {"mean": mu, "phi": best[0], "residuals": best[1], "order": int(best[2])}
 
 
 def simulate_peaks(ar: dict, n_minutes: int, per_minute: int, k: int, window, rng, clip=None,
