@@ -51,8 +51,8 @@ def test_a_short_array_is_lfilter_bit_for_bit_without_it(name, shape, monkeypatc
     x = np.random.default_rng(1).normal(size=shape) * 2.0
     zi = np.multiply.outer(lfilter_zi(b, a), x[0])
     want, want_z = lfilter(b, a, x, axis=0, zi=zi)
-    for short in (x.size, x.size - 1):  # the Python loop, then lfilter
-        monkeypatch.setattr(motor, "SHORT_VALUES", short)
+    for in_python in (True, False):
+        monkeypatch.setattr(motor, "_in_python", lambda size: in_python)
         y, z = linear_filter(b, a, x, zi)
         np.testing.assert_array_equal(y, want)
         np.testing.assert_array_equal(z, want_z)
@@ -73,3 +73,12 @@ def test_the_causal_derivative_is_scipys_savgol_bit_for_bit(rate_hz, window_s):
     assert w == max(5, int(round(window_s / dt)) | 1)
     np.testing.assert_array_equal(b, savgol_coeffs(w, 2, deriv=1, delta=dt, pos=w - 1, use="conv"))
     np.testing.assert_array_equal(fir_steady_state(b), lfilter_zi(b, [1.0]))
+
+
+def test_the_python_budget_is_spent_then_lfilter_runs(monkeypatch):
+    import quadfdd.vehicle.motor as motor
+
+    monkeypatch.setattr(motor, "_python_values", 0)
+    monkeypatch.setattr(motor, "PYTHON_BUDGET_VALUES", 100)
+    monkeypatch.delitem(__import__("sys").modules, "scipy.signal", raising=False)
+    assert motor._in_python(60) and not motor._in_python(60) and motor._in_python(40) and not motor._in_python(1)

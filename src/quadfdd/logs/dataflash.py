@@ -1,4 +1,5 @@
-"""ArduPilot DataFlash (.bin) -> RawLog, through pymavlink's DFReader.
+"""ArduPilot DataFlash (.bin) -> RawLog: the messages found and decoded by `quadfdd.logs.dataflash_frames`
+(with numpy; pymavlink's DFReader is the reference the tests compare it with).
 
 Messages read (``TimeUS`` is the clock; t = 0 at the first time-stamped message):
 
@@ -26,9 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
-from quadfdd.core.errors import QuadfddError, require
+from quadfdd.core.errors import QuadfddError
 from quadfdd.logs.conversions import RPM_TO_RAD_S, continuous_angle, pwm_to_unit
-from quadfdd.logs.quiet import silenced_output
+from quadfdd.logs.dataflash_frames import Frames, text, values
 from quadfdd.logs.raw import RawLog, Stream, built, event_stream, rebase, seconds_since
 from quadfdd.logs.timeline.repairs import repair
 from quadfdd.logs.timeline.timebase import clock_note, damaged_stamp_note, increasing, time_outliers, unwrap_clocks
@@ -58,11 +59,10 @@ EXPECTED = {
 def read_dataflash(path: Path, *, n_motors: int | None, pwm_range=None) -> RawLog:
     """Parse an ArduPilot DataFlash log into canonical streams (see the module docstring); `n_motors`
     None reads the motors of the vehicle the log describes (`quadfdd.vehicle.frames.ardupilot_vehicle`)."""
-    require("pymavlink", "logs")
-    rows, counts, t0, cuts = _collect(path)
+    rows, counts, t0, cuts, (skipped, places) = _collect(path)
     field_types = rows.pop("_types")
     params = _params(rows.pop("PARM", []))
-    texts = [m[0].decode(errors="replace") if isinstance(m[0], bytes) else str(m[0]) for m in rows.pop("MSG", [])]
+    texts = [str(m[0]) for m in rows.pop("MSG", [])]
     vehicle = ardupilot_vehicle(params, texts[:FIRMWARE_LINES])
     n_motors = n_motors or vehicle.motors_to_read
     present = sorted(k for k, v in counts.items() if v)
@@ -74,6 +74,9 @@ def read_dataflash(path: Path, *, n_motors: int | None, pwm_range=None) -> RawLo
     for unread, name, note in cuts:  # n: the bytes not read
         notes.append(note)
         repairs.append(repair("format_change", name, None, None, unread, note))
+    if skipped:
+        notes.append(f"{skipped:,} byte(s) in {places:,} place(s) start no message (damaged or overwritten): "
+                     "skipped, the reading resumed at the next message")
     _unwrap_clock(rows, t0, notes, repairs)
     for kind in PERIODIC:
         if _has(rows, kind):
@@ -146,8 +149,8 @@ def format_redefinition(path: Path):
     """(byte offset, message name, old format, new format) of the first FMT that redefines a message
     type differently from its first definition, or None.
 
-    DFReader keeps a type's first length while it indexes and its last format while it reads, so a
-    redefinition makes it misread what follows without a word.
+    The messages after such an FMT cannot be told apart from those before (DFReader, the reference,
+    reads them all with the last format, misreading the earlier ones without a word).
     """
     import mmap
 
@@ -167,116 +170,77 @@ def format_redefinition(path: Path):
 
 
 def _collect(path: Path):
-    """Rows of the wanted messages as tuples, message counts by type, the first TimeUS of the log, and
-    the notes of reading it (a format redefined mid-file ends the reading there)."""
+    """Rows of the wanted messages, message counts by type, the first TimeUS of the log, and the notes of
+    reading it (a format redefined mid-file ends the reading there)."""
+    import mmap
+
     redefined = format_redefinition(path)
-    if redefined is None:
-        rows, counts, t0 = _collect_file(path, path)
-        return rows, counts, t0, []
-    import tempfile
-
-    offset, name, old, new = redefined
     size = path.stat().st_size
-    with tempfile.TemporaryDirectory() as tmp:  # DFReader reads files: the part before the redefinition
-        head = Path(tmp) / path.name
-        with open(path, "rb") as src, open(head, "wb") as dst:
-            left = offset
-            while left > 0:  # in chunks: the log may be larger than memory
-                chunk = src.read(min(left, 1 << 24))
-                dst.write(chunk)
-                left -= len(chunk)
-        rows, counts, t0 = _collect_file(head, path)
-    note = (f"the format of {name} is redefined at byte {offset:,} of {size:,} ({old!r} -> {new!r}): the log is read "
-            f"up to there; the last {size - offset:,} bytes ({(size - offset) / size:.0%}) are not read (a log whose "
-            "formats change mid-file is damaged or spliced; its later messages cannot be told apart)")
-    return rows, counts, t0, [(size - offset, name, note)]
+    if size == 0:
+        raise QuadfddError(f"{path.name}: the DataFlash log is empty")
+    with open(path, "rb") as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as data:
+        end = None if redefined is None else redefined[0]
+        rows, counts, t0, skipped = _collect_frames(Frames(data, end))
+        del data  # no view of the map may outlive it
+    cuts = []
+    if redefined is not None:
+        offset, name, old, new = redefined
+        note = (f"the format of {name} is redefined at byte {offset:,} of {size:,} ({old!r} -> {new!r}): the log is "
+                f"read up to there; the last {size - offset:,} bytes ({(size - offset) / size:.0%}) are not read (a "
+                "log whose formats change mid-file is damaged or spliced; its later messages cannot be told apart)")
+        cuts.append((size - offset, name, note))
+    return rows, counts, t0, cuts, skipped
 
 
-def _collect_file(path: Path, named: Path):
-    """`_collect` of one file (`named` for messages)."""
-    from pymavlink import DFReader
-
-    try:
-        with silenced_output():  # DFReader's indexer prints a line per bad byte
-            reader = DFReader.DFReader_binary(str(path), zero_time_base=False)
-            counts = {reader.formats[i].name: int(c) for i, c in enumerate(reader.counts)
-                      if c and i in reader.formats}
-            t0 = _first_time(reader)
-            rows = _rows(reader, [k for k in WANTED if k not in FALLBACKS])
-            # raw gyro, EKF attitude, old battery message: only as fallbacks, they are large or redundant
-            for kind, instead in FALLBACKS.items():
-                if counts.get(kind) and not _has(rows, instead) and kind not in rows:
-                    if instead == "ATT" and any(_has(rows, k) for k in ATTITUDE_SOURCES):
-                        continue
-                    rows.update(_rows(reader, [kind]))
-    except Exception as exc:  # DFReader raises assorted errors on damaged files
-        raise QuadfddError(
-            f"{named.name}: cannot be parsed as an ArduPilot DataFlash log ({type(exc).__name__}: {exc}); "
-            f"the file is corrupt or truncated"
-        ) from None
+def _collect_frames(frames: Frames):
+    """`_collect` of the messages `frames` found."""
+    counts = frames.counts()
+    t0 = frames.first_time_us()
+    rows = _rows(frames, [k for k in WANTED if k not in FALLBACKS])
+    # raw gyro, EKF attitude, old battery message: only as fallbacks, they are large or redundant
+    for kind, instead in FALLBACKS.items():
+        if counts.get(kind) and not _has(rows, instead) and kind not in rows:
+            if instead == "ATT" and any(_has(rows, k) for k in ATTITUDE_SOURCES):
+                continue
+            rows.update(_rows(frames, [kind]))
     counts.pop("FMT", None)
     # the type letter of each field (CURR's Volt is centivolts in an int16 in ArduCopter 3.4)
-    rows["_types"] = {f.name: dict(zip(f.columns, str(f.format))) for f in reader.formats.values()}
-    return rows, counts, t0
+    rows["_types"] = {f.name: dict(zip(f.columns, f.format)) for f in frames.formats.values()}
+    return rows, counts, t0, frames.skipped
 
 
-def _first_time(reader):
-    """TimeUS of the first time-stamped message: the log's start."""
-    while (msg := reader.recv_msg()) is not None:
-        if "TimeUS" in msg.get_fieldnames():
-            return msg.TimeUS
-    return None
-
-
-#: rows are gathered as tuples and packed into float arrays this many at a time (memory: 8 bytes a value)
-CHUNK_ROWS = 50_000
-
-
-def _rows(reader, types):
-    """The FIELDS of each message of `types`, from the start of the log: a float array of shape
-    (n, fields + 1) per type, its last column the message's position in the file (a list of tuples for
-    PARM and MSG, whose fields are text)."""
-    reader.rewind()
-    pending, packed = defaultdict(list), defaultdict(list)
-    readers = {}  # message type -> the field names (or constants) of its layout
-    while (msg := reader.recv_match(type=types)) is not None:
-        kind = msg.get_type()
-        if kind == "RCOU":
-            row = (msg.TimeUS,) + tuple(getattr(msg, f"C{c}", 0) for c in range(1, 15))
-        else:
-            fields = readers.get(kind)
-            if fields is None:
-                fields = readers[kind] = field_reader(kind, msg.get_fieldnames())
-            row = tuple(getattr(msg, f, np.nan) if isinstance(f, str) else f for f in fields)
-        if kind not in TEXT:  # the message's end in the file, last: the clock's order across types
-            row += (reader.offset,)
-        rows = pending[kind]
-        rows.append(row)
-        if len(rows) >= CHUNK_ROWS and kind not in TEXT:
-            packed[kind].append(_floats(rows))
-            rows.clear()
+def _rows(frames: Frames, types):
+    """The FIELDS of each message of `types`: a float array of shape (n, fields + 1) per type, its last
+    column the byte offset where the message ends (the clock's order across types), or a list of tuples
+    for PARM and MSG, whose fields are text. A type whose messages cannot be decoded is left out."""
     out = {}
-    for kind in set(pending) | set(packed):
-        if kind in TEXT:
-            out[kind] = pending[kind]
+    for kind in types:
+        type_id = frames.type_id(kind)
+        decoded = None if type_id is None else frames.table(type_id)
+        if decoded is None or not len(decoded[0]):
             continue
-        parts = packed[kind] + ([_floats(pending[kind])] if pending[kind] else [])
-        out[kind] = np.concatenate(parts) if len(parts) > 1 else parts[0]
+        table, ends = decoded
+        fmt = frames.formats[type_id]
+        if kind in TEXT:
+            out[kind] = [tuple(_text_or_number(fmt, m, f) for f in FIELDS[kind]) for m in table]
+            continue
+        fields = (["TimeUS", *(f"C{c}" for c in range(1, 15))] if kind == "RCOU"
+                  else field_reader(kind, fmt.columns))
+        missing = 0.0 if kind == "RCOU" else np.nan
+        cols = [values(fmt, table, f) if isinstance(f, str) and fmt.field(f) is not None
+                else np.full(len(table), f if not isinstance(f, str) else missing, dtype=float) for f in fields]
+        out[kind] = np.column_stack([*cols, ends.astype(float)])
     return out
 
 
-def _floats(rows: list) -> np.ndarray:
-    """Row tuples as a float array; a value that is no number (damaged definitions) becomes NaN."""
-    try:
-        return np.array(rows, dtype=float)
-    except (TypeError, ValueError):
-        def number(v):
-            try:
-                return float(v)
-            except (TypeError, ValueError):
-                return np.nan
-        width = max(len(r) for r in rows)
-        return np.array([[number(v) for v in r] + [np.nan] * (width - len(r)) for r in rows], dtype=float)
+def _text_or_number(fmt, message, field):
+    """A field of a text message (PARM, MSG): text as str, a number as float, NaN where the layout lacks it."""
+    i = fmt.field(field)
+    if i is None:
+        return np.nan
+    if fmt.format[i] in "nNZ":
+        return text(bytes(message[f"f{i}"]))
+    return float(values(fmt, message[None], field)[0])
 
 
 def _has(rows: dict, kind: str) -> bool:

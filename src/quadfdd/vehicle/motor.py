@@ -16,6 +16,7 @@ effectiveness model, the rig's identification). Columns computed with it are lis
 
 from __future__ import annotations
 
+import sys
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -58,9 +59,20 @@ def first_order_lag(x, dt: float, tau: float, state=None):
     return linear_filter([0.0, 1.0 - a], [1.0, -a], x, zi)
 
 
-#: an IIR filter over at most this many values (samples × columns) is run here, in Python floats, rather
-#: than by lfilter: the loop costs about 0.4 µs a value, importing scipy.signal 0.5-1 s
-SHORT_VALUES = 200_000
+#: values (samples × columns) of IIR filters a process runs in Python floats before it imports lfilter:
+#: the loop costs about 0.4 µs a value, importing scipy.signal 0.5-1 s, so a command that reads and scores
+#: a few logs never imports it, and a long-running one (a fleet, a benchmark) pays for it once
+PYTHON_BUDGET_VALUES = 1_000_000
+_python_values = 0
+
+
+def _in_python(size: int) -> bool:
+    """Whether an IIR filter over `size` values runs in Python (counted against the budget)."""
+    global _python_values
+    if size == 0 or "scipy.signal" in sys.modules or _python_values + size > PYTHON_BUDGET_VALUES:
+        return False
+    _python_values += size
+    return True
 
 
 def linear_filter(b, a, x, zi):
@@ -70,14 +82,15 @@ def linear_filter(b, a, x, zi):
     lfilter runs a recursive (IIR) filter in direct form II transposed, sample by sample
     (y = z₀ + b₀x, zⱼ = zⱼ₊₁ + bⱼ₊₁x − aⱼ₊₁y), and an FIR filter over an array as ``numpy.convolve`` of
     each column plus the state. Both run here: one sample (a live stream's chunk: without lfilter's
-    per-call cost, about 20 µs, five filters a sample), a short array in Python floats (a log), an FIR
-    filter over any array; a long array of an IIR filter goes to lfilter.
+    per-call cost, about 20 µs, five filters a sample), an array in Python floats until the process has
+    filtered `PYTHON_BUDGET_VALUES` values so (a few logs), an FIR filter over any array; past that budget,
+    or once scipy.signal is imported anyway, an IIR filter over an array goes to lfilter.
     """
     x = np.asarray(x, dtype=float)
     n = max(len(a), len(b))
     if len(a) < 2 and len(x) != 1:
         return _fir(np.asarray(b, dtype=float), x, np.asarray(zi, dtype=float))
-    if len(x) != 1 and not 0 < x.size <= SHORT_VALUES:
+    if len(x) != 1 and not _in_python(x.size):
         from scipy.signal import lfilter
 
         return lfilter(b, a, x, axis=0, zi=zi)
