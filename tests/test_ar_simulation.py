@@ -227,3 +227,16 @@ def test_the_conservative_bound_is_the_quantile_of_a_normal_law_of_the_replicate
     # ten replicates, one far out: the fitted bound is not the outlier itself
     few = np.array([4.0, 4.2, 3.9, 4.1, 4.3, 3.8, 4.0, 4.2, 4.1, 40.0])
     assert np.quantile(few, 0.9) < replicate_quantile(few, 0.9) < few.max()
+
+
+@pytest.mark.parametrize("phi", [[0.96], [0.99], [-0.7], [0.6, 0.2], [0.5, 0.1, -0.1, 0.05, 0.02], [1.2, -0.5]])
+def test_the_ar_recursion_is_lfilters(phi):
+    """The blocked AR recursion of the numpy path is scipy's lfilter to rounding, for lengths that do and
+    do not fill its last block, from one sample up."""
+    rng = np.random.default_rng(3)
+    for n in (1, 5, ar_simulation.AR_BLOCK, ar_simulation.AR_BLOCK + 1, 1000, 30_001):
+        e = rng.standard_normal(n)
+        want = lfilter([1.0], np.concatenate([[1.0], -np.asarray(phi)]), e)
+        got = ar_simulation.ar_filter(phi, e)
+        assert got.shape == want.shape
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-13 * max(np.max(np.abs(want)), 1.0))

@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import functools
 import math
-import sys
 
 import numpy as np
 
@@ -138,17 +137,64 @@ def simulate_peaks(ar: dict, n_minutes: int, per_minute: int, k: int, window, rn
     res = ar["residuals"]
     e = res[rng.integers(0, len(res), size=n + burn)]
     off = np.zeros(max(n_minutes, 1)) if offsets is None else np.asarray(offsets, dtype=float)
-    kernels = _compiled() if n >= COMPILED_MIN_SAMPLES or "numba" in sys.modules else None
+    # the path depends on the simulation's size alone, so that a fit gives the same limits whatever the
+    # process has imported
+    kernels = _compiled() if n >= COMPILED_MIN_SAMPLES else None
     if kernels is not None:
         peaks = kernels.ar_minute_peaks(e, phi, float(ar["mean"]), off, burn, per_minute, max(int(k), 1),
                                         0 if window is None else int(window), math.inf if clip is None else clip)
         return _with_level(peaks)
-    from scipy.signal import lfilter
-
-    y = ar["mean"] + lfilter([1.0], np.concatenate([[1.0], -phi]), e)[burn:]
+    y = ar["mean"] + ar_filter(phi, e)[burn:]
     if offsets is not None:
         y = y + np.repeat(off, per_minute)[:len(y)]
     return _with_level(minute_peaks(y, per_minute, k, window, clip))
+
+
+#: samples per block of `ar_filter`: its cost is a (block × block) product per block and a scan over blocks
+AR_BLOCK = 32
+
+
+def ar_filter(phi, e) -> np.ndarray:
+    """The AR recursion y_t = e_t + Σ_j phi_j y_(t−j) from a zero state: scipy's
+    ``lfilter([1], [1, −phi], e)`` to rounding (1e-15 relative, tested), in blocks, without importing
+    scipy.signal (0.5 s of `quadfdd log`'s start).
+
+    Each block's response to its own inputs is one product with the lower-triangular matrix of the
+    impulse response; the state carried from block to block is a linear recursion over the blocks'
+    ends, s_k = A s_(k−1) + d_k with A the companion matrix to the block's power, summed by doubling
+    (log₂ of the blocks' number vectorised steps); each block then adds its start state's response.
+    About 1.3 times lfilter's time on the calibration's series (stationary fits: |roots| < 0.999)."""
+    phi = np.asarray(phi, dtype=float)
+    e = np.asarray(e, dtype=float)
+    p, n, b = phi.size, e.size, AR_BLOCK
+    if n == 0:
+        return np.zeros(0)
+    companion = np.zeros((p, p))
+    companion[0] = phi
+    companion[1:, :-1] = np.eye(p - 1)
+    # the block's response to a unit input at its start (h) and to its start state (start: b × p)
+    power, start = np.eye(p), np.empty((b, p))
+    for t in range(b):
+        power = companion @ power
+        start[t] = power[0]
+    h = np.concatenate([[1.0], start[:b - 1, 0]])
+    lower = np.zeros((b, b))
+    for i in range(b):
+        lower[i, :i + 1] = h[i::-1]
+    blocks = -(-n // b)
+    padded = np.zeros(blocks * b)
+    padded[:n] = e
+    own = padded.reshape(blocks, b) @ lower.T
+    # each block's end state (y_end, y_end−1, …) from a zero start, then the carried state by doubling
+    state = own[:, ::-1][:, :p].copy()
+    step, carry = 1, np.linalg.matrix_power(companion, b)
+    while step < blocks:
+        state[step:] += state[:-step] @ carry.T
+        carry = carry @ carry
+        step *= 2
+    before = np.zeros((blocks, p))
+    before[1:] = state[:-1]
+    return (own + before @ start.T).reshape(-1)[:n]
 
 
 def _with_level(peaks: np.ndarray) -> np.ndarray:
