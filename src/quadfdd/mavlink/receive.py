@@ -6,8 +6,9 @@ then fall inside the length the junk claimed and are lost with it; one 6-byte da
 0xFD after each packet made 97 % of a stream undecodable. UDP delivers a datagram whole or not at all,
 so here each datagram is parsed on its own (`parse_datagram`): a packet that does not fit in it, or
 fails its CRC, costs only its own bytes, and the search for the next packet starts at the byte after
-its marker (a packet hidden inside junk is found). Serial, TCP and recorded streams have no datagram
-boundaries and keep pymavlink's parser.
+its marker (a packet hidden inside junk is found). Each frame is decoded by the light decoder
+(`quadfdd.mavlink.wire`, pymavlink its tested reference), and so is a recorded stream (a .tlog:
+`recorded_messages`); serial and TCP links have no datagram boundaries and keep pymavlink's parser.
 
 `SampleStream` is the iterable of samples `quadfdd.mavlink.stream.mavlink_samples` returns: it reads a
 `MessageSource`, messages with their sender's address (None off UDP). UDP
@@ -18,6 +19,8 @@ thread keeps at most `MAX_PENDING` messages and counts the ones it had to drop (
 
 from __future__ import annotations
 
+import functools
+import mmap
 import select
 import socket
 import threading
@@ -26,76 +29,79 @@ from collections import deque
 
 from quadfdd.core.errors import QuadfddError
 from quadfdd.mavlink.link import Link
+from quadfdd.mavlink.wire import MARKER_V1, MARKER_V2, BadData, Decoder, frame_length, parse_frames
 
-MARKER_V1, MARKER_V2 = 0xFE, 0xFD
-HEADER_V1, HEADER_V2 = 6, 10
-SIGNATURE_LEN = 13
-MAVLINK_IFLAG_SIGNED = 0x01
 #: messages a UDP reader thread holds for the consumer (about a minute of a fast stream)
 MAX_PENDING = 200_000
 UDP_MAX_DATAGRAM = 65535
+#: the arrival time (µs, big-endian) before each packet of a telemetry log
+STAMP_LEN = 8
 #: the socket's receive buffer asked for (bytes; the system may grant less)
 UDP_RECEIVE_BUFFER = 4 << 20
 
 
 def parse_datagram(mav, data) -> list:
-    """The messages of one datagram, parsed afresh by `mav` (a pymavlink ``MAVLink``): decoded messages,
-    and one ``BAD_DATA`` message for each stretch of bytes between them that is no intact packet."""
-    from pymavlink.dialects.v20.ardupilotmega import MAVError, MAVLink_bad_data
+    """The messages of one datagram, parsed afresh (`quadfdd.mavlink.wire.parse_frames`): decoded messages,
+    and one ``BAD_DATA`` for each stretch of bytes between them that is no intact packet.
 
-    data = bytes(data)
-    out, pos, size = [], 0, len(data)
-    bad = None  # where the stretch of bytes that are no packet began
-
-    def flush(stop, reason):
-        if bad is not None and stop > bad:
-            out.append(MAVLink_bad_data(bytearray(data[bad:stop]), reason))
-
-    while pos < size:
-        start = _next_marker(data, pos)
-        if start >= size:
-            break
-        total = _packet_length(data, start)
-        msg = None
-        if total is not None and start + total <= size:
-            try:
-                msg = mav.decode(bytearray(data[start:start + total]))
-            except (MAVError, ValueError, TypeError, IndexError, KeyError, AttributeError):  # a damaged packet
-                msg = None
-            if msg is not None and bad is not None and msg.get_type().startswith("UNKNOWN"):
-                msg = None  # inside damaged bytes, an id without a checked CRC is no evidence of a packet
-        if msg is None:  # its length may be damaged too: look for a packet from the next byte on
-            bad = pos if bad is None else bad
-            pos = start + 1
-            continue
-        flush(start, "bytes that are no intact MAVLink packet")
-        if bad is None and start > pos:
-            out.append(MAVLink_bad_data(bytearray(data[pos:start]), "bytes that are no MAVLink packet"))
-        bad = None
-        out.append(msg)
-        pos = start + total
-    if bad is None and pos < size:
-        bad = pos
-    flush(size, "bytes that are no intact MAVLink packet")
-    return out
+    `mav` decodes each frame: a `quadfdd.mavlink.wire.Decoder` (the light decoder the live path uses), or
+    a pymavlink ``MAVLink`` (the reference it is tested against).
+    """
+    if isinstance(mav, Decoder):
+        return mav.parse(data)
+    return parse_frames(data, pymavlink_frames(mav))
 
 
-def _next_marker(data: bytes, pos: int) -> int:
-    found = [i for i in (data.find(bytes([MARKER_V1]), pos), data.find(bytes([MARKER_V2]), pos)) if i >= 0]
-    return min(found) if found else len(data)
+def pymavlink_frames(mav):
+    """A frame decoder for `parse_frames` by pymavlink's ``MAVLink.decode`` (None for a damaged frame)."""
+    from pymavlink.dialects.v20.ardupilotmega import MAVError
+
+    def decode(data, start, total, _reversed=None):
+        try:
+            return mav.decode(bytearray(data[start:start + total]))
+        except (MAVError, ValueError, TypeError, IndexError, KeyError, AttributeError):  # a damaged packet
+            return None
+
+    return decode
 
 
-def _packet_length(data: bytes, start: int):
-    """The length of the packet whose marker is at `start`, from its header; None when the header is cut
-    off or names flags MAVLink does not define."""
-    if data[start] == MARKER_V1:
-        return HEADER_V1 + data[start + 1] + 2 if start + 1 < len(data) else None
-    if start + 2 >= len(data):
-        return None
-    flags = data[start + 2]
-    if flags & ~MAVLINK_IFLAG_SIGNED:
-        return None
-    return HEADER_V2 + data[start + 1] + 2 + (SIGNATURE_LEN if flags & MAVLINK_IFLAG_SIGNED else 0)
+@functools.lru_cache(maxsize=8)
+def _decoder(wanted):
+    return Decoder(wanted)
+
+
+def decoder(wanted=None) -> Decoder:
+    """The light decoder of the message types `wanted` (None: all), made once per set."""
+    return _decoder(None if wanted is None else frozenset(wanted))
+
+
+def recorded_messages(path, decoder):
+    """(message, None) for each packet of a MAVLink telemetry log in file order (each packet after its 8-byte
+    time stamp); a stretch of bytes that is no intact packet is one ``BAD_DATA``, and the search goes on at the
+    next marker (as in a datagram, an unknown id right after such bytes is junk too)."""
+    with open(path, "rb") as fh:
+        try:
+            data = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
+        except ValueError:  # an empty file
+            return
+    with data:
+        size, p, bad = len(data), 0, False
+        while p + STAMP_LEN < size:
+            start = p + STAMP_LEN
+            total = frame_length(data, start) if data[start] in (MARKER_V1, MARKER_V2) else None
+            msg = None
+            if total is not None and start + total <= size:
+                msg = decoder.decode(data, start, total)
+                if msg is not None and bad and msg.get_type().startswith("UNKNOWN"):
+                    msg = None
+            if msg is None:
+                found = [i for i in (data.find(b"\xfe", start + 1), data.find(b"\xfd", start + 1)) if i >= 0]
+                stop = min(found) - STAMP_LEN if found else size
+                yield BadData(data[start:max(stop, start + 1)], "bytes that are no intact MAVLink packet"), None
+                p, bad = max(stop, p + 1), True
+                continue
+            yield msg, None
+            p, bad = start + total, False
 
 
 def udp_socket(conn):
@@ -113,6 +119,10 @@ class MessageSource:
         The connection (`mavlink_samples` opened it).
     recorded : bool
         A recorded stream (a .tlog): read to its end, never waiting.
+    wanted : collection of str or None
+        The message types whose fields are decoded (the others keep their header: the link counts them).
+    path : str or None
+        The recorded stream's file: read by `recorded_messages` (else by pymavlink's reader).
 
     Attributes
     ----------
@@ -121,10 +131,12 @@ class MessageSource:
         behind).
     """
 
-    def __init__(self, conn, recorded: bool = False):
+    def __init__(self, conn, recorded: bool = False, wanted=None, path=None):
         self.conn, self.recorded = conn, recorded
         self.sock = None if recorded else udp_socket(conn)
         self.counts = {"datagrams": 0, "overflow": 0}
+        self.decoder = decoder(wanted)
+        self._records = recorded_messages(path, self.decoder) if recorded and path is not None else None
         self._pending: deque = deque()
         self._ready = threading.Condition()
         self._stop = threading.Event()
@@ -137,6 +149,8 @@ class MessageSource:
     def next(self, timeout: float):
         """(message, address) of the next message, or None when none arrived within `timeout` s (a
         recorded stream: at its end)."""
+        if self._records is not None:
+            return next(self._records, None)
         if self.sock is None:
             msg = self.conn.recv_match(blocking=not self.recorded, timeout=timeout)
             return None if msg is None else (msg, None)
@@ -148,11 +162,13 @@ class MessageSource:
     def close(self) -> None:
         """Stop the reader thread (the connection is closed by its owner)."""
         self._stop.set()
+        if self._records is not None:
+            self._records.close()
         if self._thread is not None:
             self._thread.join(timeout=2.0)
 
     def _read(self) -> None:
-        mav = self.conn.mav
+        mav = self.decoder
         while not self._stop.is_set():
             try:
                 ready, _, _ = select.select([self.sock], [], [], 0.1)
@@ -203,7 +219,8 @@ class SampleStream:
         self.received_any = False
         self.managed = False  # inside `with`: the connection stays open after the iteration
         self.first_timeout = timeout
-        self.source = MessageSource(conn, recorded)  # UDP: each datagram parsed afresh, by a reader thread
+        # UDP: each datagram parsed afresh by the light decoder, in a reader thread; a .tlog: read by it too
+        self.source = MessageSource(conn, recorded, wanted, url if recorded else None)
 
     def __iter__(self):
         return _iterate(self)
