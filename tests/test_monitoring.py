@@ -650,3 +650,21 @@ def test_trajectory_centering_is_the_per_index_mean_and_spread_across_runs():
     got = cen.transform(frame)[["a", "b"]].to_numpy().reshape(n_runs, n, 2)
     np.testing.assert_allclose(got, (x - mean) * overall / std, rtol=1e-10)
     assert cen.transform(frame)["t"].equals(frame["t"])
+
+
+def test_the_quantiles_are_scipy_stats_bit_for_bit():
+    """The limits' quantiles come from scipy.special without importing scipy.stats: the same numbers as
+    scipy.stats gives, bit for bit, over levels and degrees of freedom the limits use and beyond."""
+    from scipy import stats
+
+    from quadfdd.monitoring.limits import chi2_quantile, f_quantile, normal_quantile, normal_tail
+
+    rng = np.random.default_rng(0)
+    for q in [*rng.uniform(0, 1, 50), 0.9, 0.95, 0.99, 0.999, 1e-9, 0.5]:
+        assert normal_quantile(q) == stats.norm.ppf(q)
+        for df in (1, 2, 3, 5.5, 17, 100.3):
+            assert chi2_quantile(q, df) == stats.chi2.ppf(q, df)
+            for dfd in (3, 10, 250, 10_000):
+                assert f_quantile(q, df, dfd) == stats.f.ppf(q, df, dfd)
+    for z in rng.normal(0, 3, 50):
+        assert normal_tail(z) == stats.norm.sf(z)

@@ -35,6 +35,7 @@ from __future__ import annotations
 import numpy as np
 
 from quadfdd.fdd.variables import component_of
+from quadfdd.monitoring.limits import chi2_quantile, normal_quantile, normal_tail
 
 #: detection variables named in a departure's reason
 DEPARTED_VARIABLES = 3
@@ -82,13 +83,12 @@ def calibrate_motors(x: np.ndarray, names, blocks, flights, share: float, window
 
     Returns motor -> ``limit``, ``mean``, ``within_sd`` (block means about their flight's mean),
     ``between_sd`` (flight means, at least their standard error and `within_sd`), ``z``."""
-    from scipy import stats
 
     groups = motor_groups(names)
     blocks, flights = np.asarray(blocks), np.asarray(flights)
     # each window of the rule is one draw a minute can alarm on: the motor's share per window
     per_window = max(share / max(len(groups), 1) * window_s / 60.0, 1e-12)
-    z = float(stats.norm.isf(min(per_window, 0.5)))
+    z = -float(normal_quantile(min(per_window, 0.5)))
     out = {}
     for c, loss in own_evidence(x, groups).items():
         means = {}
@@ -104,7 +104,7 @@ def calibrate_motors(x: np.ndarray, names, blocks, flights, share: float, window
         # spread of n flights is known to its sampling uncertainty: its upper bound at `SPREAD_BOUND`
         tau = float(np.std(flight_means, ddof=1)) if n >= 2 else 0.0
         if n >= 2 and SPREAD_BOUND is not None:
-            tau *= float(np.sqrt((n - 1) / stats.chi2.ppf(SPREAD_BOUND, n - 1)))
+            tau *= float(np.sqrt((n - 1) / chi2_quantile(SPREAD_BOUND, n - 1)))
         between_sd = max(tau, se, within_sd)
         mean = float(np.mean(loss))
         spread = float(np.sqrt(within_sd ** 2 + between_sd ** 2 * (1.0 + 1.0 / max(n, 1))))
@@ -136,7 +136,6 @@ def likeliest(peaks: dict, motors: dict | None, window_s: float) -> str | None:
     calibrations): its peak mean loss, how many healthy spreads above its healthy mean that is (the
     spread a new flight's window shows, `calibrate_motors`), against the z the budget needs to name it, and
     the chance a window of healthy flight reaches it (one-sided normal tail)."""
-    from scipy import stats
 
     cal = {int(c): r for c, r in (motors or {}).items()}
     if not peaks or not cal:
@@ -152,7 +151,7 @@ def likeliest(peaks: dict, motors: dict | None, window_s: float) -> str | None:
     z = (loss - r["mean"]) / spread
     return (f"the likeliest motor is {c}: its {window_s:g} s mean loss peaked at {100 * loss:.1f} % of thrust, "
             f"{z:.1f} healthy spreads ({100 * spread:.1f} %) above its healthy mean {100 * r['mean']:.1f} % (a healthy "
-            f"window exceeds that with probability {float(stats.norm.sf(z)):.2g}); naming it at the budget needs "
+            f"window exceeds that with probability {float(normal_tail(z)):.2g}); naming it at the budget needs "
             f"{r['z']:.1f}")
 
 

@@ -21,11 +21,11 @@ contributions of the paper's Eq. 12 on the run mean explain an alarm.
 from __future__ import annotations
 
 import numpy as np
-from scipy import stats
 
 from quadfdd.core.errors import QuadfddError
 from quadfdd.core.estimator import Interval, ParamsMixin
 from quadfdd.monitoring.contributions import t2_contributions_kourti_macgregor
+from quadfdd.monitoring.limits import f_quantile
 
 
 class RunMeanMonitor(ParamsMixin):
@@ -88,7 +88,7 @@ class RunMeanMonitor(ParamsMixin):
                                f"{a} directions")
         self.components_, self.eigenvalues_ = vec[:, keep].T.copy(), lam[keep].copy()
         self.n_components_, self.n_runs_, self.n_features_in_ = a, n, m
-        self.t2_limit_ = float(a * (n - 1) * (n + 1) / (n * (n - a)) * stats.f.ppf(self.alpha, a, n - a))
+        self.t2_limit_ = float(a * (n - 1) * (n + 1) / (n * (n - a)) * f_quantile(self.alpha, a, n - a))
         self.feature_names_in_ = np.asarray([str(c) for c in names] if names is not None
                                             else [f"x{j}" for j in range(m)], dtype=str)
         return self

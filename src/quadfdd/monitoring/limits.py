@@ -27,6 +27,38 @@ def limit_ratio(t2, spe, t2_limit: float, spe_limit: float) -> np.ndarray:
     return np.maximum(*limit_ratios(t2, spe, t2_limit, spe_limit))
 
 
+# The distributions' quantiles by the scipy.special functions scipy.stats itself calls for them (the same
+# numbers, bit for bit, on valid arguments), without importing scipy.stats: about a second of a fresh
+# process's start on a loaded machine.
+
+def normal_quantile(q):
+    """The standard normal `q` quantile (``scipy.stats.norm.ppf``)."""
+    from scipy import special
+
+    return special.ndtri(q)
+
+
+def normal_tail(z):
+    """P(Z > z) of a standard normal Z (``scipy.stats.norm.sf``)."""
+    from scipy import special
+
+    return special.ndtr(-np.asarray(z, dtype=float))
+
+
+def chi2_quantile(q, df):
+    """The `q` quantile of χ² with `df` degrees of freedom (``scipy.stats.chi2.ppf``)."""
+    from scipy import special
+
+    return 2.0 * special.gammaincinv(np.asarray(df, dtype=float) / 2.0, q)
+
+
+def f_quantile(q, dfn, dfd):
+    """The `q` quantile of F(`dfn`, `dfd`) (``scipy.stats.f.ppf``)."""
+    from scipy import special
+
+    return special.fdtri(dfn, dfd, q)
+
+
 def t2_limit_f(n_components: int, n_samples: int, alpha: float = 0.99) -> float:
     """T² limit for a *new* observation: A (n² − 1) / (n (n − A)) · F(A, n − A; α).
 
@@ -45,9 +77,7 @@ def t2_limit_f(n_components: int, n_samples: int, alpha: float = 0.99) -> float:
         Confidence level in (0, 1).
     """
     a, n = _check_t2_args(n_components, n_samples, alpha)
-    from scipy import stats
-
-    return float(a * (n * n - 1) / (n * (n - a)) * stats.f.ppf(alpha, a, n - a))
+    return float(a * (n * n - 1) / (n * (n - a)) * f_quantile(alpha, a, n - a))
 
 
 def t2_limit_f_paper(n_components: int, n_samples: int, alpha: float = 0.99) -> float:
@@ -69,9 +99,7 @@ def t2_limit_f_paper(n_components: int, n_samples: int, alpha: float = 0.99) -> 
         Confidence level in (0, 1).
     """
     a, n = _check_t2_args(n_components, n_samples, alpha)
-    from scipy import stats
-
-    return float(a * (n - 1) / (n - a) * stats.f.ppf(alpha, a, n - a))
+    return float(a * (n - 1) / (n - a) * f_quantile(alpha, a, n - a))
 
 
 def t2_limit_chi2(n_components: int, alpha: float = 0.99) -> float:
@@ -89,9 +117,7 @@ def t2_limit_chi2(n_components: int, alpha: float = 0.99) -> float:
     _check_alpha(alpha)
     if int(n_components) < 1:
         raise QuadfddError(f"the T² limit needs at least one component, got {n_components}")
-    from scipy import stats
-
-    return float(stats.chi2.ppf(alpha, int(n_components)))
+    return float(chi2_quantile(alpha, int(n_components)))
 
 
 def spe_limit_jackson_mudholkar(residual_eigenvalues, alpha: float = 0.99) -> float:
@@ -122,14 +148,12 @@ def spe_limit_jackson_mudholkar(residual_eigenvalues, alpha: float = 0.99) -> fl
     theta1, theta2, theta3 = _thetas(residual_eigenvalues)
     if theta1 == 0.0:
         return 0.0
-    from scipy import stats
-
     h0 = 1.0 - 2.0 * theta1 * theta3 / (3.0 * theta2**2)
     if abs(h0) < 1e-6:
         # (Q/θ1)^h0 degenerates to log(Q/θ1): its normal approximation gives the limit
-        c = stats.norm.ppf(alpha)
+        c = normal_quantile(alpha)
         return float(theta1 * math.exp(c * math.sqrt(2.0 * theta2) / theta1 - theta2 / theta1**2))
-    c = stats.norm.ppf(alpha)
+    c = normal_quantile(alpha)
     base = c * h0 * math.sqrt(2.0 * theta2) / theta1 + 1.0 + theta2 * h0 * (h0 - 1.0) / theta1**2
     if base <= 0.0:
         raise QuadfddError(
@@ -162,10 +186,8 @@ def spe_limit_box(residual_eigenvalues, alpha: float = 0.99) -> float:
     theta1, theta2, _ = _thetas(residual_eigenvalues)
     if theta1 == 0.0:
         return 0.0
-    from scipy import stats
-
     g, h = theta2 / theta1, theta1**2 / theta2
-    return float(g * stats.chi2.ppf(alpha, h))
+    return float(g * chi2_quantile(alpha, h))
 
 
 def empirical_limit(statistic, alpha: float = 0.99) -> float:

@@ -48,6 +48,7 @@ import numpy as np
 from quadfdd.fdd.budget.ar_simulation import LaggedSeries, fit_lagged, gumbel_fit, gumbel_ppf, simulate_peaks
 from quadfdd.fdd.budget.between_flights import new_flight
 from quadfdd.fdd.rules import persistent_peak, trailing_mean
+from quadfdd.monitoring.limits import normal_quantile
 
 #: fewest held-out groups a Gumbel tail is fitted to
 MIN_GROUPS = 6
@@ -239,11 +240,9 @@ def ar_calibrate(series, budget: float, dt: float, persistence: int, window: int
 def replicate_quantile(reps, q: float) -> float:
     """The `q` quantile of the bootstrap replicates' limits from a normal law fitted to their logarithms
     (module docstring): exp(mean + z_q sd) of log(`reps`)."""
-    from scipy import stats
-
     logs = np.log(np.maximum(np.asarray(reps, dtype=float), 1e-12))
     sd = float(np.std(logs, ddof=1)) if logs.size >= 2 else 0.0
-    return float(np.exp(np.mean(logs) + float(stats.norm.ppf(q)) * sd))
+    return float(np.exp(np.mean(logs) + float(normal_quantile(q)) * sd))
 
 
 def _fit_pick(series, pick, lagged: LaggedSeries, where: dict, order: int) -> dict:
