@@ -34,8 +34,8 @@ SCRIPTS = {
                     "kernels, other PCA-monitoring libraries where installed, one sample at a time"),
     "hybrid": ([], "the hybrid model's nonlinearity sweep (a stand-in term; the six hover terms on the compiled "
                    "loop) and `HybridModel.fit` on the reproduce experiment's training set"),
-    "bench_log_readers": ([], "`read_log` on every shared ULog and DataFlash log against the bare parser it wraps "
-                              "(pyulog; a full DFReader pass)"),
+    "bench_log_readers": ([], "reading every shared ULog and DataFlash log against the parser a user would call "
+                              "(pyulog.ULog; DFReader reading the same fields), the parsing alone and `read_log`"),
     "live_stream": ([], "the stream side of `quadfdd live` (pymavlink parse, the vehicle's link, sample assembly) on "
                         "the 222 Hz RflyMAD HIL log sent as MAVLink through a .tlog; the scoring is `benchmarks/live.py`"),
     "reproduce": ([], "`quadfdd reproduce` in one process, report included: wall and CPU seconds of each step "
