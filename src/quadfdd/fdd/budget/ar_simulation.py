@@ -182,8 +182,11 @@ def ar_filter(phi, e) -> np.ndarray:
     for i in range(b):
         lower[i, :i + 1] = h[i::-1]
     blocks = -(-n // b)
-    padded = np.zeros(blocks * b)
-    padded[:n] = e
+    if n % b:
+        padded = np.zeros(blocks * b)
+        padded[:n] = e
+    else:
+        padded = e
     own = padded.reshape(blocks, b) @ lower.T
     # each block's end state (y_end, y_end−1, …) from a zero start, then the carried state by doubling
     state = own[:, ::-1][:, :p].copy()
@@ -194,7 +197,8 @@ def ar_filter(phi, e) -> np.ndarray:
         step *= 2
     before = np.zeros((blocks, p))
     before[1:] = state[:-1]
-    return (own + before @ start.T).reshape(-1)[:n]
+    own += before @ start.T
+    return own.reshape(-1)[:n]
 
 
 def _with_level(peaks: np.ndarray) -> np.ndarray:
