@@ -53,16 +53,37 @@ GOAL_MEDIAN_US, GOAL_P99_US, GOAL_VEHICLES = 20.0, 200.0, 100
 
 
 def replay(model, records):
-    """(wall seconds per update, thread CPU seconds per update, the monitor's summary)."""
+    """(wall seconds per update, thread CPU seconds per update, the monitor's summary, what each update was:
+    `KINDS` codes)."""
+    import gc
+
     mon = LiveMonitor(model, background=True)
+    row = mon.scorer._row  # the single-row path: which samples the scorer finished in Python
     wall, cpu = np.empty(len(records)), np.empty(len(records))
-    for i, rec in enumerate(records):
-        w0, c0 = time.perf_counter(), time.thread_time()
-        mon.update(rec)
-        cpu[i] = time.thread_time() - c0
-        wall[i] = time.perf_counter() - w0
+    kind = np.zeros(len(records), dtype=int)
+    collected = []
+    gc.callbacks.append(on_gc := lambda phase, info: collected.append(phase) if phase == "start" else None)
+    try:
+        for i, rec in enumerate(records):
+            finished, n_gc = row.finished if row is not None else 0, len(collected)
+            w0, c0 = time.perf_counter(), time.thread_time()
+            events = mon.update(rec)
+            cpu[i] = time.thread_time() - c0
+            wall[i] = time.perf_counter() - w0
+            kind[i] = (KIND_GC if len(collected) > n_gc else KIND_EVENTS if events
+                       else KIND_FINISHED if row is not None and row.finished > finished else KIND_QUIET)
+    finally:
+        gc.callbacks.remove(on_gc)
     mon.close()
-    return wall, cpu, mon.summary()
+    return wall, cpu, mon.summary(), kind
+
+
+#: what an update was: one compiled call and nothing else; finished by the scorer in Python (a rule's state
+#: changed inside an episode, the recent samples compacted, an explanation polled); returned events (an alarm,
+#: a clear, an explanation); the garbage collector ran during it
+KIND_QUIET, KIND_FINISHED, KIND_EVENTS, KIND_GC = range(4)
+KINDS = ("one compiled call (nothing happened)", "finished in Python (a rule's state, the recent samples, an "
+         "explanation's poll)", "returned events", "the garbage collector ran")
 
 
 def detection_rows(model, log) -> np.ndarray:
@@ -219,13 +240,16 @@ def main():
             start = time.thread_time()
             model.diagnose(log, use_core=use)
             per_sample[use] = min(per_sample[use], (time.thread_time() - start) / len(records))
-    best, worst_wall, worst_cpu = None, 0.0, 0.0
+    best, worst_wall, worst_cpu, worst_kind = None, 0.0, 0.0, {}
     for _ in range(args.repeat):
-        wall, cpu, summary = replay(model, records)
+        wall, cpu, summary, kind = replay(model, records)
+        for name, v in (("cpu", cpu), ("wall", wall)):
+            if v.max() > worst_kind.get(name, (0.0,))[0]:
+                worst_kind[name] = (float(v.max()), int(kind[int(np.argmax(v))]), int(np.argmax(v)))
         worst_wall, worst_cpu = max(worst_wall, wall.max()), max(worst_cpu, cpu.max())
         if best is None or np.median(cpu) < np.median(best[1]):
-            best = (wall, cpu, summary)
-    wall, cpu, summary = best
+            best = (wall, cpu, summary, kind)
+    wall, cpu, summary, kind = best
     same = [{k: getattr(e, k) for k in ("rule", "start_s", "confirmed_s", "stop_s")} for e in offline.episodes] == \
         [{k: e[k] for k in ("rule", "start_s", "confirmed_s", "stop_s")} for e in summary["episodes"]] and \
         (summary["status"], list(summary["components"])) == (offline.status, list(offline.components))
@@ -261,6 +285,11 @@ def main():
         lines.append(f"| the old kernel's design (one compiled call: detection T², SPE, persistence) | "
                      f"{us(float(np.median(old)))} | {us(float(np.quantile(old, 0.99)))} | {us(float(old.max()))} | "
                      f"{med / float(np.median(old)):.0f} |")
+    for k, name in enumerate(KINDS):  # the best replay's updates by what they were
+        sel = cpu[kind == k]
+        if sel.size:
+            lines.append(f"| of which {name}: {sel.size} updates, thread CPU | {us(float(np.median(sel)))} | "
+                         f"{us(float(np.quantile(sel, 0.99)))} | {us(float(sel.max()))} | - |")
     if start is not None:
         lines.append(f"| first use of the compiled core in a fresh process (its first sample, numba imported): "
                      f"compiling (empty cache) | {start['compile']:.2f} s | - | - | - |")
@@ -269,6 +298,8 @@ def main():
         per_core = period / fleet["cpu_per_sample"]
         lines.append(f"| {fleet['vehicles']} vehicles on one link (stream + monitors), process CPU | "
                      f"{us(fleet['cpu_per_sample'])} | - | - | - |")
+    where = "; ".join(f"the worst update in {name} time (sample {i}, {us(v)}) {KINDS[k]}"
+                      for name, (v, k, i) in sorted(worst_kind.items()))
     lines += ["", f"Live events equal the offline ones: {same}; verdict {summary['status']} "
                   f"{list(summary['components'])}. Goals (quiet machine): median <= {GOAL_MEDIAN_US:g} µs "
                   f"{'met' if med * 1e6 <= GOAL_MEDIAN_US else 'not met'}; p99 <= {GOAL_P99_US:g} µs "
@@ -278,7 +309,7 @@ def main():
     if fleet is not None:
         lines[-1] += (f"; one core keeps up with {per_core:.1f} vehicles at {model.rate_hz_:g} Hz (period / CPU per "
                       f"sample with the stream) (>= {GOAL_VEHICLES}: {'met' if per_core >= GOAL_VEHICLES else 'not met'})")
-    lines[-1] += "."
+    lines[-1] += f". {where[0].upper()}{where[1:]}."
     table = "\n".join(lines)
     print(table)
     if args.readme is not None:

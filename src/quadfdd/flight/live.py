@@ -93,6 +93,10 @@ class LiveMonitor:
                 executor.shutdown()
             raise
         self._executor = executor
+        # what the first samples would otherwise wait for: the row path's compiled code, the worker thread
+        self.scorer.prepare_rows()
+        if executor is not None:
+            executor.submit(int).result()
         self.stages = list(self.scorer.stages)
         self.n_motors = model.airframe_.n_motors
         self.events: list[LiveEvent] = []

@@ -206,9 +206,7 @@ class CoreLayout:
         aero = np.ascontiguousarray(aero_input_matrix(p).T, dtype=float)
         eff_arrays = (np.zeros((3, m)), np.zeros(3), np.zeros(m), np.zeros(m), np.zeros(2), np.zeros(1))
         if want_eff:
-            from scipy.signal import lfilter_zi
-
-            from quadfdd.model.effectiveness import causal_derivative_filter
+            from quadfdd.model.effectiveness import causal_derivative_filter, fir_steady_state
 
             dt = eff.dt_
             b_ = causal_derivative_filter(dt, eff.accel_window_s)
@@ -217,7 +215,7 @@ class CoreLayout:
             par[P_OFF:P_OFF + 3] = eff.offset_
             eff_arrays = (np.ascontiguousarray(eff.gain_[:, None] * eff.airframe.torque_matrix(1.0, 1.0)),
                           1.0 / eff.noise_**2, np.asarray(eff.prior_, dtype=float), np.asarray(eff.trim_, dtype=float),
-                          np.asarray(b_, dtype=float), np.asarray(lfilter_zi(b_, [1.0]), dtype=float))
+                          np.asarray(b_, dtype=float), fir_steady_state(b_))
         pca, pca_i, off, foff = [], [], 0, 0
         for s in scorer.stages:
             mon = fdd.monitors_[s]

@@ -215,6 +215,7 @@ class FlightScorer:
             if row.kernel(*row.args) == sample_row.ROW_QUIET:
                 return []
         before = len(self.events)
+        row.finished += 1
         row.flush(self._counts, self)  # an airborne row where something happens: finished as a chunk of one
         flags = row.flags
         r = self._core_slice(row.x, row.feats, row.out, row.scored, int(flags[sample_row.FL_STOP]),
@@ -222,6 +223,12 @@ class FlightScorer:
         self._commit(r)
         row.refresh(self.explainer, self.loss_of_control is not None)
         return self.events[before:]
+
+    def prepare_rows(self) -> None:
+        """Load the single-row path's compiled code now (a live monitor's start), so that the first sample
+        `update_row` scores does not wait for it; nothing without a compiled core."""
+        if self._row is not None:
+            self._row.load()
 
     def _update(self, cols) -> list[ScorerEvent]:
         if self.verdict is not None:

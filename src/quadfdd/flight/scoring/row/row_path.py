@@ -98,7 +98,17 @@ class RowPath:
         recent.held = self.flags[sr.FL_HELD:sr.FL_HELD + 1]  # the recent samples' count, in the buffer
         self._width = len(layout.vector_idx)
         self._getter = None  # the present inputs' values of a sample (`learn`)
+        #: rows the scorer finished in Python (something happened there; `benchmarks/live.py` reports them)
+        self.finished = 0
         self.refresh()
+
+    def load(self) -> None:
+        """Compile the kernel for the row's arguments now (numba loads it from its cache), not at the first
+        sample: a live monitor calls this at its start."""
+        if hasattr(self.kernel, "py_func") and hasattr(self.kernel, "compile"):
+            from numba import typeof
+
+            self.kernel.compile(tuple(typeof(a) for a in self.args))
 
     # ------------------------------------------------------------------ the sample into the row
     def learn(self, sample) -> bool:
