@@ -213,3 +213,20 @@ def test_signed_frames_carry_their_signature_and_are_not_checked():
     wrong_signature = frame[:-1] + bytes([frame[-1] ^ 1])  # as pymavlink without a key: accepted
     assert decoder(MESSAGES).decode(wrong_signature) is not None
     assert struct.unpack_from("<H", frame, 10 + frame[1])[0] == msg.get_crc()
+
+
+def test_the_assemblers_plain_number_conversions_equal_the_array_path():
+    """The stream converts one message at a time with plain floats: the same as the arrays offline."""
+    import numpy as np
+
+    from quadfdd.logs.conversions import nearest_turn, quaternion_to_euler
+
+    rng = np.random.default_rng(2)
+    q = rng.normal(size=(2000, 4)) * rng.choice([1e-3, 1.0, 100.0], size=(2000, 1))
+    q[::7, 2] = 0.0
+    arrays = np.column_stack(quaternion_to_euler(q))
+    plain = np.array([quaternion_to_euler([float(v) for v in row]) for row in q])
+    assert np.allclose(plain, arrays, rtol=0, atol=4e-16 * np.pi)  # libm beside numpy's arctan2: a bit or two
+    assert isinstance(quaternion_to_euler([1.0, 0.0, 0.0, 0.0])[0], float)
+    angle, ref = rng.normal(size=2000) * 10, rng.normal(size=2000) * 30
+    assert [nearest_turn(float(a), float(r)) for a, r in zip(angle, ref)] == nearest_turn(angle, ref).tolist()

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 #: rpm -> rad/s
 RPM_TO_RAD_S = 2.0 * np.pi / 60.0
+_TWO_PI = 2.0 * np.pi
 
 
 def quaternion_to_euler(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -14,15 +17,27 @@ def quaternion_to_euler(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarr
     PX4's ``vehicle_attitude.q`` rotates body (FRD) to earth (NED) axes; its ZYX angles are the usual
     yaw, pitch and roll. The quaternions are normalised first; pitch is clipped into [-pi/2, pi/2].
 
+    One quaternion given as a list or tuple of four plain numbers gives three plain floats (the live
+    stream converts one per message: numpy's overhead on one row would be most of its cost), computed by
+    `math` in the same operations: equal to the array path to the last bit or two (libm beside numpy's
+    vectorised arctan2 and arcsin), far below the float32 the quaternion crossed the link in.
+
     Parameters
     ----------
-    q : array_like of shape (n, 4)
+    q : array_like of shape (n, 4), or a list or tuple of 4 numbers
 
     Returns
     -------
-    psi, theta, phi : ndarray of shape (n,)
+    psi, theta, phi : ndarray of shape (n,), or floats
         psi and phi in (-pi, pi], theta in [-pi/2, pi/2].
     """
+    if isinstance(q, (list, tuple)) and len(q) == 4 and all(isinstance(v, (int, float)) for v in q):
+        w, x, y, z = (float(v) for v in q)
+        norm = math.sqrt(w * w + x * x + y * y + z * z)
+        w, x, y, z = w / norm, x / norm, y / norm, z / norm
+        return (math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)),
+                math.asin(min(max(2.0 * (w * y - z * x), -1.0), 1.0)),
+                math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y)))
     q = np.asarray(q, dtype=float)
     q = q / np.linalg.norm(q, axis=1, keepdims=True)
     w, x, y, z = q.T
@@ -49,7 +64,10 @@ def continuous_angle(a: np.ndarray) -> np.ndarray:
 
 
 def nearest_turn(angle: np.ndarray, reference: np.ndarray) -> np.ndarray:
-    """`angle` shifted by the multiple of 2·pi that brings it nearest to `reference` (elementwise)."""
+    """`angle` shifted by the multiple of 2·pi that brings it nearest to `reference` (elementwise); two
+    plain floats give a plain float, bit for bit the array path's (both round half to even)."""
+    if type(angle) is float and type(reference) is float:
+        return angle + _TWO_PI * round((reference - angle) / _TWO_PI)
     angle = np.asarray(angle, dtype=float)
     return angle + 2.0 * np.pi * np.round((np.asarray(reference, dtype=float) - angle) / (2.0 * np.pi))
 

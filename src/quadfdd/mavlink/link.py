@@ -95,7 +95,9 @@ class Link:
             return False
         if not unknown:  # a valid packet of the vehicle (an unknown id carries no checked CRC)
             self.addresses[address] += 1
-        track = self._tracks.setdefault(sender[1], _Sequence())
+        track = self._tracks.get(sender[1])
+        if track is None:
+            track = self._tracks[sender[1]] = _Sequence()
         if now is not None:
             if track.last_time is not None and now - track.last_time > SEQUENCE_RESYNC_S:
                 track.last_seq, track.resynced = None, True

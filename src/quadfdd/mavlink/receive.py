@@ -56,7 +56,7 @@ def pymavlink_frames(mav):
     """A frame decoder for `parse_frames` by pymavlink's ``MAVLink.decode`` (None for a damaged frame)."""
     from pymavlink.dialects.v20.ardupilotmega import MAVError
 
-    def decode(data, start, total, _reversed=None):
+    def decode(data, start, total):
         try:
             return mav.decode(bytearray(data[start:start + total]))
         except (MAVError, ValueError, TypeError, IndexError, KeyError, AttributeError):  # a damaged packet

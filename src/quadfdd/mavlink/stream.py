@@ -83,6 +83,10 @@ AGED_ROLES = ("motors", "battery", "setpoint", "esc")
 #: a message whose last update is this many of its usual intervals old has lost one (the live monitor
 #: bridges a step of ATTITUDE this long the same way); between 1 (jitter) and 2 (a second loss)
 LOST_PERIODS = 1.5
+#: the time stamp of each time-stamped message type the assembler orders
+STAMP_FIELDS = {"ATTITUDE": "time_boot_ms", "ATTITUDE_TARGET": "time_boot_ms", "SERVO_OUTPUT_RAW": "time_usec"}
+_SERVOS = tuple(f"servo{i}_raw" for i in range(1, MAX_SERVO_CHANNELS + 1))
+_COMMANDS = tuple(f"u{i}" for i in range(1, MAX_SERVO_CHANNELS + 1))
 
 
 def decode(msg, *, n_motors: int = 4, pwm_range=None) -> dict[str, dict]:
@@ -93,8 +97,8 @@ def decode(msg, *, n_motors: int = 4, pwm_range=None) -> dict[str, dict]:
                 "rates": {"r": msg.yawspeed, "q": msg.pitchspeed, "p": msg.rollspeed}}
     if kind == "SERVO_OUTPUT_RAW" and getattr(msg, "port", 0) == 0:
         lo, hi = pwm_range or DEFAULT_PWM_RANGE
-        return {"motors": {f"u{i}": float(pwm_to_unit(getattr(msg, f"servo{i}_raw", 0) or 0, lo, hi))
-                           for i in range(1, n_motors + 1)}}
+        return {"motors": {u: float(pwm_to_unit(getattr(msg, servo, 0) or 0, lo, hi))
+                           for u, servo in zip(_COMMANDS[:n_motors], _SERVOS)}}
     if kind == "SYS_STATUS" and msg.voltage_battery not in (0, UINT16_MAX):
         return {"battery": {"battery_v": msg.voltage_battery / 1000.0}}
     if kind == "BATTERY_STATUS" and msg.id == 0:
@@ -106,7 +110,7 @@ def decode(msg, *, n_motors: int = 4, pwm_range=None) -> dict[str, dict]:
     if kind == "EXTENDED_SYS_STATE" and msg.landed_state:
         return {"landed": {"landed": msg.landed_state == MAV_LANDED_STATE_ON_GROUND}}
     if kind == "ATTITUDE_TARGET" and any(msg.q):
-        psi, theta, phi = (float(a[0]) for a in quaternion_to_euler(np.asarray([msg.q], dtype=float)))
+        psi, theta, phi = quaternion_to_euler([float(v) for v in msg.q])
         return {"setpoint": {"psi_ref": psi, "theta_ref": theta, "phi_ref": phi}}
     if kind == "ESC_TELEMETRY_1_TO_4" and n_motors <= 4:
         return {"esc": {f"Omega{i + 1}": abs(msg.rpm[i]) * RPM_TO_RAD_S for i in range(n_motors)}}
@@ -174,6 +178,7 @@ class SampleAssembler:
         self._last = None  # (t, psi, phi, omegas, volts) of the previous sample
         self._attitude_ms = None  # the last ATTITUDE's time (ms, the restarted clock's offset added)
         self._ages = {role: _Age() for role in AGED_ROLES}
+        self._columns = ([f"V{i}" for i in range(1, n_motors + 1)], [f"Omega{i}" for i in range(1, n_motors + 1)])
 
     @property
     def n_skipped(self) -> int:
@@ -194,9 +199,11 @@ class SampleAssembler:
         decoded = decode(msg, n_motors=self.n_motors, pwm_range=self.pwm_range)
         if not decoded:
             return None
-        if not all(math.isfinite(v) for values in decoded.values() for v in values.values()):
-            self.counts["non_finite"] += 1
-            return None
+        for values in decoded.values():
+            for v in values.values():
+                if not math.isfinite(v):
+                    self.counts["non_finite"] += 1
+                    return None
         kind = msg.get_type()
         if not self._in_order(kind, msg):
             self.counts["out_of_order"] += 1
@@ -224,9 +231,9 @@ class SampleAssembler:
         self.counts["stale"] += sample["repaired"]
         setpoint = self._held_setpoint(ms)
         if setpoint is not None:
-            sample.update({"psi_ref": float(nearest_turn(setpoint["psi_ref"], sample["psi"])),
-                           "theta_ref": setpoint["theta_ref"],
-                           "phi_ref": float(nearest_turn(setpoint["phi_ref"], sample["phi"]))})
+            sample["psi_ref"] = nearest_turn(float(setpoint["psi_ref"]), float(sample["psi"]))
+            sample["theta_ref"] = setpoint["theta_ref"]
+            sample["phi_ref"] = nearest_turn(float(setpoint["phi_ref"]), float(sample["phi"]))
         elif self.needs_setpoint:
             return self._withheld(ms)
         self.counts["samples"] += 1
@@ -245,8 +252,7 @@ class SampleAssembler:
     def _in_order(self, kind, msg) -> bool:
         """False for a time-stamped message not newer than the last of its type (a stamp of 0 is not a
         time, but an ATTITUDE's, which passes 0 when it wraps); keeps the ATTITUDE intervals for the rate."""
-        stamp = {"ATTITUDE": "time_boot_ms", "ATTITUDE_TARGET": "time_boot_ms",
-                 "SERVO_OUTPUT_RAW": "time_usec"}.get(kind)
+        stamp = STAMP_FIELDS.get(kind)
         if stamp is None or (not getattr(msg, stamp) and kind != "ATTITUDE"):
             return True
         now, last = getattr(msg, stamp), self._stamps.get(kind)
@@ -303,13 +309,14 @@ class SampleAssembler:
     def _sample(self, t, decoded, battery) -> dict:
         att = dict(decoded["attitude"])
         if self._last is not None:  # keep yaw and roll continuous through ±180°
-            att["psi"] = float(nearest_turn(att["psi"], self._last[1]))
-            att["phi"] = float(nearest_turn(att["phi"], self._last[2]))
-        volts = [self.latest["motors"][f"u{i}"] * battery for i in range(1, self.n_motors + 1)]
+            att["psi"] = nearest_turn(float(att["psi"]), self._last[1])
+            att["phi"] = nearest_turn(float(att["phi"]), self._last[2])
+        motors = self.latest["motors"]
+        volts = [motors[u] * battery for u in _COMMANDS[:self.n_motors]]
         omega = self._rotor_speeds(t, volts)
         sample = {"t": t, **att, **decoded["rates"]}
-        sample.update({f"V{i + 1}": v for i, v in enumerate(volts)})
-        sample.update({f"Omega{i + 1}": w for i, w in enumerate(omega)})
+        sample.update(zip(self._columns[0], volts))
+        sample.update(zip(self._columns[1], omega))
         sample.update({"battery_v": battery, "armed": self.latest.get("armed", {}).get("armed"),
                        "landed": self.latest.get("landed", {}).get("landed")})
         self._last = (t, att["psi"], att["phi"], omega, volts)  # also for a withheld sample: the motor
@@ -335,13 +342,14 @@ class SampleAssembler:
 
     def _rotor_speeds(self, t: float, volts: list[float]) -> list[float]:
         if "esc" in self.latest:
-            return [self.latest["esc"][f"Omega{i}"] for i in range(1, self.n_motors + 1)]
+            esc = self.latest["esc"]
+            return [esc[name] for name in self._columns[1]]
         if self._last is None:
-            return [float(w) for w in self.motor_model.steady_speed(volts)]
+            return self.motor_model.steady_speed(volts).tolist()
         # the previous sample's voltages were held until now (zero-order hold, as MotorLag.simulate)
         t_prev, _, _, omega_prev, volts_prev = self._last
         dt = max(t - t_prev, 0.0)
-        return [float(self.motor_model.step(w, v, dt)) for w, v in zip(omega_prev, volts_prev)]
+        return self.motor_model.step(omega_prev, volts_prev, dt).tolist()  # all motors in one step
 
 
 class _Age:

@@ -9,7 +9,7 @@ Here a frame whose marker is found is checked and decoded in a few µs:
   secret key); a frame whose length does not fit is no packet;
 - its CRC-16/MCRF4XX (X.25) over the header and payload and the message's CRC_EXTRA byte, in C:
   MCRF4XX is the bit-reflected CRC-CCITT, so it is `binascii.crc_hqx` over the bit-reversed bytes,
-  reversed back (the whole buffer is bit-reversed once, by `bytes.translate`);
+  reversed back (`bytes.translate` reverses the bits of a frame in one call);
 - the payload of a message the stream reads (`Decoder.fields`) unpacked by pymavlink's own `struct.Struct`,
   zero-padded where MAVLink 2 truncated its trailing zeros, its arrays as lists; other known messages keep
   only their header (they count for the link's sequence numbers); an id the dialect does not know is
@@ -39,11 +39,14 @@ _REV = REVERSED_BITS
 #: each 16-bit value with its bits in reverse order
 _REV16 = tuple((_REV[i & 0xFF] << 8) | _REV[i >> 8] for i in range(1 << 16))
 _CRC = struct.Struct("<H")
+_V1 = struct.Struct("<5B")  # length, sequence, system, component, message id
+_V2 = struct.Struct("<6BHB")  # length, incompatibility and compatibility flags, sequence, system, component, id
+crc_hqx = binascii.crc_hqx
 
 
 def crc_mcrf4xx(data, crc: int = CRC_INIT) -> int:
     """CRC-16/MCRF4XX of `data` (bytes-like) continued from `crc`: MAVLink's checksum."""
-    return _REV16[binascii.crc_hqx(bytes(data).translate(_REV), _REV16[crc])]
+    return _REV16[crc_hqx(bytes(data).translate(_REV), _REV16[crc])]
 
 
 class Message:
@@ -144,44 +147,43 @@ class Decoder:
         self.kinds = {msgid: _Kind(cls, self.fields is None or cls.msgname in self.fields)
                       for msgid, cls in dialect.mavlink_map.items()}
 
-    def decode(self, data, start: int = 0, total: int | None = None, reversed_data=None):
-        """The message of the frame at `start` (`total` bytes, its marker first), or None when it fails its
-        CRC or its length. `reversed_data`: `data` bit-reversed (`REVERSED_BITS`) when the caller has it."""
+    def decode(self, data, start: int = 0, total: int | None = None):
+        """The message of the frame at `start` of `data` (`total` bytes, its marker first; default: to the
+        end), or None when it fails its CRC or its length."""
         if total is None:
             total = len(data) - start
-        if data[start] == MARKER_V1:
-            header = HEADER_V1
+        buf = data[start:start + total]
+        if type(buf) is not bytes:
+            buf = bytes(buf)
+        if buf[0] == MARKER_V1:
             if total < HEADER_V1 + 2:
                 return None
-            length, seq, system, comp, msgid = data[start + 1], data[start + 2], data[start + 3], data[start + 4], \
-                data[start + 5]
-            signed = 0
+            length, seq, system, comp, msgid = _V1.unpack_from(buf, 1)
+            header, signed = HEADER_V1, 0
         else:
-            header = HEADER_V2
             if total < HEADER_V2 + 2:
                 return None
-            length, seq, system, comp = data[start + 1], data[start + 4], data[start + 5], data[start + 6]
-            msgid = data[start + 7] | (data[start + 8] << 8) | (data[start + 9] << 16)
-            signed = SIGNATURE_LEN if data[start + 2] & MAVLINK_IFLAG_SIGNED else 0
-        end = start + header + length  # the payload's end, where the CRC starts
-        if end + 2 + signed != start + total:
+            length, flags, _, seq, system, comp, low, high = _V2.unpack_from(buf, 1)
+            msgid = low | (high << 16)
+            header, signed = HEADER_V2, SIGNATURE_LEN if flags & MAVLINK_IFLAG_SIGNED else 0
+        end = header + length  # the payload's end, where the CRC starts
+        if end + 2 + signed != total:
             return None
         msg = Message()
-        msg._buf = bytes(data[start:start + total])
+        msg._buf = buf
         kind = self.kinds.get(msgid)
         if kind is None:  # no CRC_EXTRA known: unchecked, and with pymavlink's empty header (no sender)
             msg._type, msg._id, msg._seq, msg._sys, msg._comp, msg._crc = f"UNKNOWN_{msgid}", self.unknown_id, 0, 0, 0, None
             return msg
-        crc = _CRC.unpack_from(data, end)[0]
-        rev = reversed_data[start + 1:end] if reversed_data is not None else bytes(data[start + 1:end]).translate(_REV)
-        if _REV16[binascii.crc_hqx(kind.extra, binascii.crc_hqx(rev, CRC_INIT))] != crc:
+        crc = _CRC.unpack_from(buf, end)[0]
+        if _REV16[crc_hqx(kind.extra, crc_hqx(buf[1:end].translate(_REV), CRC_INIT))] != crc:
             return None
         msg._type, msg._id, msg._seq, msg._sys, msg._comp, msg._crc = kind.name, msgid, seq, system, comp, crc
         if kind.unpacker is not None:
-            payload = data[start + header:end]
+            payload = buf[header:end]
             if length < kind.size:  # MAVLink 2 truncates the payload's trailing zero bytes
-                payload = bytes(payload) + bytes(kind.size - length)
-            msg.__dict__.update(kind.fields(payload))
+                payload += bytes(kind.size - length)
+            msg.__dict__ = kind.fields(payload)
         return msg
 
     def parse(self, data) -> list:
@@ -206,14 +208,13 @@ def parse_frames(data, decode) -> list:
     """The messages of one buffer (a UDP datagram), parsed on its own: decoded messages, and one `BadData`
     for each stretch of bytes between them that is no intact packet.
 
-    `decode(data, start, total, reversed_data)` decodes the frame of `total` bytes at `start` or returns
+    `decode(data, start, total)` decodes the frame of `total` bytes at `start` or returns
     None (`Decoder.decode`, or pymavlink's decoder as the reference). The search for a packet starts at
     each marker byte; a frame that does not fit in the buffer, or fails its CRC, costs only its own marker
     (a packet hidden inside junk is found). Inside damaged bytes an unknown id is no evidence of a packet
     (its CRC cannot be checked): it is junk too.
     """
     data = bytes(data)
-    rev = data.translate(_REV)
     out, pos, size = [], 0, len(data)
     bad = None  # where the stretch of bytes that are no packet began
     find = data.find
@@ -229,7 +230,7 @@ def parse_frames(data, decode) -> list:
         total = frame_length(data, start)
         msg = None
         if total is not None and start + total <= size:
-            msg = decode(data, start, total, rev)
+            msg = decode(data, start, total)
             if msg is not None and bad is not None and msg.get_type().startswith("UNKNOWN"):
                 msg = None
         if msg is None:  # its length may be damaged too: look for a packet from the next byte on

@@ -1,0 +1,217 @@
+"""How many 222 Hz vehicles one core keeps up with in `quadfdd live`: decode and score in one process, with
+the light MAVLink decoder beside pymavlink's.
+
+Fits a `FlightFDD` on two RflyMAD hardware-in-the-loop logs (their flight before the fault onset, 222 Hz,
+``../shared/data``) and flies the third as N vehicles (system ids 1..N, each packed by its own sender with
+its own sequence numbers), one UDP datagram per vehicle and sample as `quadfdd replay` sends them; vehicle
+k's datagrams arrive k/N of a period after vehicle 0's (vehicles are not in step). The datagrams go through
+the live path in this process, without a socket: each parsed afresh (`parse_datagram`, by the light
+decoder or by pymavlink), the link of each vehicle and its sample assembly (`mavlink_samples`'s
+`SampleStream` with `Vehicles`), and one `LiveMonitor` per vehicle. Measured:
+
+- **CPU per sample** (the process's CPU time over the samples scored): decode, link, assembly and score;
+  the stream side alone (without the monitors) beside it; the same with pymavlink decoding, and the ratio;
+- **vehicles per core**: the sample period over the CPU per sample;
+- **the worst wait of a stream**: the datagrams queued in arrival order on one core, each served for the
+  thread CPU time it took here (`time.thread_time` from one sample to the next: its decoding, assembly
+  and scoring): the longest any sample waited from its arrival to its score, at the N measured and at the
+  N that keeps it within one period (same service times, the arrivals of that many vehicles): the most
+  vehicles one core keeps up with.
+
+    PYTHONPATH=src python3 benchmarks/live_vehicles.py [--vehicles 8] [--seconds 12] [--repeat 2] [--readme README.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+
+from quadfdd.flight.live import LiveMonitor  # noqa: E402
+from quadfdd.flight.model import FlightFDD  # noqa: E402
+from quadfdd.logs.read import read_log  # noqa: E402
+from quadfdd.mavlink.receive import SampleStream, decoder, parse_datagram  # noqa: E402
+from quadfdd.mavlink.replay import flight_rounds, pack  # noqa: E402
+from quadfdd.mavlink.stream import MESSAGES, SampleAssembler  # noqa: E402
+from quadfdd.mavlink.vehicles import Vehicles  # noqa: E402
+
+DATA = ROOT / ".." / "shared" / "data" / "rflymad"
+LOGS = ["TestCase_1_2000000000.ulg", "TestCase_3_2000000002.ulg", "TestCase_5_2000000004.ulg"]
+GOAL_VEHICLES = 100
+
+
+class DatagramSource:
+    """`MessageSource` for datagrams already received: each parsed afresh when its turn comes."""
+
+    def __init__(self, datagrams, parse):
+        self.datagrams, self.parse = iter(datagrams), parse
+        self.pending: deque = deque()
+        self.counts = {"datagrams": 0, "overflow": 0}
+        self.sock = None
+
+    def next(self, timeout):
+        while not self.pending:
+            data = next(self.datagrams, None)
+            if data is None:
+                return None
+            self.counts["datagrams"] += 1
+            self.pending.extend((m, ("127.0.0.1", 14550)) for m in self.parse(data))
+        return self.pending.popleft()
+
+    def close(self):
+        pass
+
+
+class _Closed:
+    def close(self):
+        pass
+
+
+def vehicle_datagrams(log, n_vehicles: int, seconds: float):
+    """(arrival s, datagram) of `n_vehicles` copies of `log`'s first `seconds`, in arrival order."""
+    from pymavlink.dialects.v20 import ardupilotmega as ml
+
+    rounds = [(t, msgs) for t, msgs in flight_rounds(log) if t - log.frame["t"].iloc[0] <= seconds]
+    period = 1.0 / log.meta["rate_hz"]
+    out = []
+    for k in range(n_vehicles):
+        sender = ml.MAVLink(None, srcSystem=k + 1, srcComponent=1)
+        lag = k / n_vehicles * period
+        out += [(t + lag, b"".join(pack(m, sender) for m in msgs)) for t, msgs in rounds]
+    out.sort(key=lambda x: x[0])
+    return out
+
+
+def run(model, datagrams, parse, score: bool):
+    """(process CPU s, samples, per sample: its arrival s and thread CPU s) of the live path on `datagrams`."""
+    arrivals = deque(t for t, _ in datagrams)
+    vehicles = Vehicles("all", SampleAssembler(model.airframe_.n_motors))
+    stream = SampleStream(_Closed(), "benchmark", vehicles, 1.0, None, vehicles, recorded=True, wanted=MESSAGES)
+    stream.source = DatagramSource([d for _, d in datagrams], parse)
+    monitors, when, cost = {}, [], []
+    seen = 0
+    c0 = time.process_time()
+    t_last = time.thread_time()
+    for system, sample in stream:
+        if score:
+            if system not in monitors:
+                monitors[system] = LiveMonitor(model, background=True)
+            monitors[system].update(sample)
+        while seen < stream.source.counts["datagrams"]:  # the arrival of the datagram this sample came in
+            t_arrival = arrivals.popleft()
+            seen += 1
+        now = time.thread_time()
+        when.append(t_arrival)
+        cost.append(now - t_last)
+        t_last = now
+    cpu = time.process_time() - c0
+    for mon in monitors.values():
+        mon.close()
+    return cpu, len(cost), np.asarray(when), np.asarray(cost)
+
+
+def worst_wait(arrivals, service) -> float:
+    """The longest a sample waits from its arrival to the end of its service, served one after the other."""
+    done, worst = -np.inf, 0.0
+    for t, s in zip(arrivals, service):
+        done = max(done, t) + s
+        worst = max(worst, done - t)
+    return worst
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--vehicles", type=int, default=8)
+    parser.add_argument("--seconds", type=float, default=12.0, help="Of the flight each vehicle flies.")
+    parser.add_argument("--repeat", type=int, default=2)
+    parser.add_argument("--readme", type=Path, default=None, help="Write the table between its markers there.")
+    args = parser.parse_args()
+    if not all((DATA / n).is_file() for n in LOGS):
+        print(f"skipped: {DATA} is absent (the shared data live in ../shared/data)")
+        return
+    from pymavlink.dialects.v20 import ardupilotmega as ml
+
+    rate = read_log(DATA / LOGS[0]).meta["rate_hz"]
+    logs = [read_log(DATA / n, rate_hz=rate) for n in LOGS]
+    model = FlightFDD().fit([log.before_onset(1.0) for log in logs[1:]])
+    period = 1.0 / model.rate_hz_
+    datagrams = vehicle_datagrams(logs[0], args.vehicles, args.seconds)
+    light = decoder(MESSAGES).parse
+
+    def reference(data):
+        return parse_datagram(ml.MAVLink(None), data)  # a fresh parser per datagram, as before the light one
+
+    load0 = os.getloadavg()[0]
+    run(model, datagrams[:2000], light, True)  # compiled code loaded, caches warm, outside the timing
+    best = {}
+    for _ in range(args.repeat):
+        for name, parse, score in (("light", light, True), ("light stream", light, False),
+                                   ("pymavlink", reference, True), ("pymavlink stream", reference, False)):
+            cpu, n, when, cost = run(model, datagrams, parse, score)
+            if name not in best or cpu < best[name][0]:
+                best[name] = (cpu, n, when, cost)
+    load1 = os.getloadavg()[0]
+    per = {name: cpu / n for name, (cpu, n, _, _) in best.items()}
+    n_samples = best["light"][1]
+    per_core = {name: period / per[name] for name in ("light", "pymavlink")}
+    _, _, when, cost = best["light"]
+    wait_here = worst_wait(when, cost)
+    n_mean = max(int(per_core["light"]), 1)  # the most whose mean load fits in one core
+
+    def wait_for(n):  # the same service times, arriving as n vehicles send them: one every period / n
+        return worst_wait(np.arange(len(cost)) * (period / n), cost)
+
+    n_keep = 0  # the most vehicles whose worst wait stays within one period
+    while n_keep < n_mean and wait_for(n_keep + 1) <= period:
+        n_keep += 1
+    wait_keep, wait_goal = wait_for(max(n_keep, 1)), wait_for(GOAL_VEHICLES)
+
+    def us(x):
+        return f"{x * 1e6:.1f} µs" if x < 1e-3 else f"{x * 1e3:.2f} ms"
+
+    lines = [
+        f"{args.vehicles} vehicles flying the first {args.seconds:g} s of {LOGS[0]} ({n_samples} samples at "
+        f"{model.rate_hz_:g} Hz, period {us(period)}), one datagram per vehicle and sample, in one process; best of "
+        f"{args.repeat} by CPU; load average {load0:.1f} at the start, {load1:.1f} at the end, on {os.cpu_count()} cores",
+        "",
+        "| per sample (process CPU) | light decoder | pymavlink | pymavlink / light |",
+        "|---|---|---|---|",
+        f"| decode, link, assembly and score (`LiveMonitor.update`) | {us(per['light'])} | {us(per['pymavlink'])} | "
+        f"{per['pymavlink'] / per['light']:.2f} |",
+        f"| the stream side alone (decode, link, assembly) | {us(per['light stream'])} | {us(per['pymavlink stream'])} | "
+        f"{per['pymavlink stream'] / per['light stream']:.2f} |",
+        f"| the scoring (the difference) | {us(per['light'] - per['light stream'])} | "
+        f"{us(per['pymavlink'] - per['pymavlink stream'])} | - |",
+        f"| vehicles at {model.rate_hz_:g} Hz one core keeps up with (period / CPU per sample) | "
+        f"{per_core['light']:.1f} | {per_core['pymavlink']:.1f} | - |",
+        "",
+        f"The worst wait of a stream (queued on one core, each sample served for the thread CPU it took): "
+        f"{us(wait_here)} with the {args.vehicles} vehicles measured; {us(wait_keep)} ({wait_keep / period:.2f} "
+        f"periods) for {n_keep} vehicles, the most whose worst wait stays within one period (the mean load of "
+        f"{n_mean} fits in one core); {us(wait_goal)} for {GOAL_VEHICLES} (a queue that "
+        f"{'stays within one period' if wait_goal <= period else 'grows'}). Goal >= {GOAL_VEHICLES} vehicles on one "
+        f"core: {'met' if n_keep >= GOAL_VEHICLES else 'not met'} ({n_keep} within one period, {per_core['light']:.1f} "
+        "by the mean).",
+    ]
+    table = "\n".join(lines)
+    print(table)
+    print(f"summary: one core keeps up with {n_keep} vehicles at {model.rate_hz_:g} Hz within one period's wait "
+          f"({per_core['light']:.1f} by the mean: decode + score {us(per['light'])} per sample; with pymavlink decoding "
+          f"{per_core['pymavlink']:.1f}, {per['pymavlink'] / per['light']:.2f}x the CPU); goal >= {GOAL_VEHICLES}: "
+          f"{'met' if n_keep >= GOAL_VEHICLES else 'not met'}")
+    if args.readme is not None:
+        from readme_tables import replace_sections
+
+        replace_sections(args.readme, {"vehicles": table})
+
+
+if __name__ == "__main__":
+    main()
