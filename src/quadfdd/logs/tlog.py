@@ -62,47 +62,6 @@ class MixedLogError(QuadfddError):
         self.systems = systems
 
 
-class _Message:
-    """A decoded packet with the attributes `quadfdd.mavlink.stream.decode` reads."""
-
-    __slots__ = ("_type", "__dict__")
-
-    def __init__(self, kind: str, fields: dict):
-        self._type = kind
-        self.__dict__.update(fields)
-
-    def get_type(self) -> str:
-        return self._type
-
-
-def _message_types():
-    """msgid -> (name, crc_extra, unpacker, field names with their array lengths) of the messages used."""
-    from pymavlink.dialects.v20 import ardupilotmega as mavlink
-
-    out = {}
-    for msgid, cls in mavlink.mavlink_map.items():
-        if cls.msgname in MESSAGES:
-            fields = list(zip(cls.ordered_fieldnames, cls.array_lengths))
-            out[msgid] = (cls.msgname, cls.crc_extra, cls.unpacker, fields)
-    return out
-
-
-def _unpack(unpacker, fields, payload: bytes) -> dict:
-    size = unpacker.size
-    if len(payload) < size:  # MAVLink 2 trims trailing zero bytes
-        payload = payload + bytes(size - len(payload))
-    values = unpacker.unpack(payload[:size])
-    out, i = {}, 0
-    for name, n in fields:
-        if n:
-            out[name] = values[i:i + n]
-            i += n
-        else:
-            out[name] = values[i]
-            i += 1
-    return out
-
-
 #: the messages stamped with the autopilot's time since boot, and the field and its unit (s)
 AUTOPILOT_STAMPS = {"ATTITUDE": ("time_boot_ms", 1e-3), "ATTITUDE_TARGET": ("time_boot_ms", 1e-3),
                     "SERVO_OUTPUT_RAW": ("time_usec", 1e-6)}
@@ -187,12 +146,12 @@ def read_tlog(path: Path, *, n_motors: int | None, pwm_range=None, system: int |
         Several vehicles and no `system`; the message names them and what each sends.
     """
     require("pymavlink", "logs")
-    from pymavlink.generator.mavcrc import x25crc
+    from quadfdd.mavlink.wire import Decoder
 
     if n_motors is not None:
         check_motor_count(n_motors)
-    types = _message_types()
-    wanted = set(types)
+    decoder = Decoder(MESSAGES)
+    wanted = decoder.decoded_ids
     by_source: dict[tuple[int, int], _Collector] = defaultdict(_Collector)
     n_checked = n_bad = n_resync = n_other = 0
     try:
@@ -201,14 +160,13 @@ def read_tlog(path: Path, *, n_motors: int | None, pwm_range=None, system: int |
             while p + 16 <= size:
                 stx = data[p + 8]
                 if stx == STX_V1:
-                    length, sysid, compid, msgid = data[p + 9], data[p + 11], data[p + 12], data[p + 13]
-                    header, total = 6, 6 + data[p + 9] + 2
+                    sysid, compid, msgid = data[p + 11], data[p + 12], data[p + 13]
+                    total = 6 + data[p + 9] + 2
                 elif stx == STX_V2:
                     if p + 18 > size:
                         break
                     length, iflags, sysid, compid = data[p + 9], data[p + 10], data[p + 13], data[p + 14]
                     msgid = data[p + 15] | (data[p + 16] << 8) | (data[p + 17] << 16)
-                    header = 10
                     total = 10 + length + 2 + (SIGNATURE_LEN if iflags & MAVLINK_IFLAG_SIGNED else 0)
                 else:  # out of step: find the next packet start
                     p = _resync(data, p + 1)
@@ -222,19 +180,14 @@ def read_tlog(path: Path, *, n_motors: int | None, pwm_range=None, system: int |
                     p = end
                     continue
                 n_checked += 1
-                start = p + 8
-                name, crc_extra, unpacker, fields = types[msgid]
-                body = data[start + 1:start + header + length]
-                crc = x25crc(body)
-                crc.accumulate(bytes([crc_extra]))
-                (got,) = struct.unpack_from("<H", data, start + header + length)
-                if got != crc.crc:
+                msg = decoder.decode(data, p + 8, total)  # checked by its CRC (with its CRC_EXTRA)
+                if msg is None:
                     n_bad += 1
                     # the length was damaged too when the next packet does not start where it says
                     nxt = end + 8
                     p = end if nxt < size and data[nxt] in (STX_V1, STX_V2) else _resync(data, p + 1)
                     continue
-                msg = _Message(name, _unpack(unpacker, fields, body[header - 1:]))
+                name = msg.get_type()
                 decoded = decode(msg, n_motors=n_motors or _DECODED_MOTORS.get(name, MAX_SERVO_CHANNELS),
                                  pwm_range=pwm_range)
                 (arrival,) = ARRIVAL.unpack_from(data, p)

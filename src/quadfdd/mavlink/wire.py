@@ -146,6 +146,8 @@ class Decoder:
         self.unknown_id = dialect.MAVLINK_MSG_ID_UNKNOWN  # what pymavlink's UNKNOWN messages answer
         self.kinds = {msgid: _Kind(cls, self.fields is None or cls.msgname in self.fields)
                       for msgid, cls in dialect.mavlink_map.items()}
+        #: the ids whose fields are decoded
+        self.decoded_ids = frozenset(msgid for msgid, kind in self.kinds.items() if kind.unpacker is not None)
 
     def decode(self, data, start: int = 0, total: int | None = None):
         """The message of the frame at `start` of `data` (`total` bytes, its marker first; default: to the
