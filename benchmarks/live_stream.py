@@ -3,8 +3,8 @@ sample period.
 
 Sends a real PX4 HIL log (RflyMAD, 222 Hz, from ``../shared/data``) as the MAVLink packets its
 autopilot would send (`quadfdd.mavlink.replay`, written to a .tlog, so that no socket or sender
-shares the measurement) and reads them back with `mavlink_samples`: pymavlink's parser, the vehicle's
-link (`quadfdd.mavlink.link.Link`: vehicle, sequence numbers, duplicates) and the sample assembly.
+shares the measurement) and reads them back with `mavlink_samples`: the light decoder
+(`quadfdd.mavlink.wire`), the vehicle's link (`quadfdd.mavlink.link.Link`: vehicle, sequence numbers, duplicates) and the sample assembly.
 Prints the time per sample and per packet, beside the sample period, and the worst time between two
 samples; the scoring (`LiveMonitor.update`) is `benchmarks/live.py`. Each replay is repeated
 ``--repeat`` times (the machine is shared: the load is printed beside): the best replay's time per

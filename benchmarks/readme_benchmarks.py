@@ -36,8 +36,11 @@ SCRIPTS = {
                    "loop) and `HybridModel.fit` on the reproduce experiment's training set"),
     "bench_log_readers": ([], "reading every shared ULog and DataFlash log against the parser a user would call "
                               "(pyulog.ULog; DFReader reading the same fields), the parsing alone and `read_log`"),
-    "live_stream": ([], "the stream side of `quadfdd live` (pymavlink parse, the vehicle's link, sample assembly) on "
-                        "the 222 Hz RflyMAD HIL log sent as MAVLink through a .tlog; the scoring is `benchmarks/live.py`"),
+    "live_stream": ([], "the stream side of `quadfdd live` (the light MAVLink decoder, the vehicle's link, sample "
+                        "assembly) on the 222 Hz RflyMAD HIL log sent as MAVLink through a .tlog; the scoring is "
+                        "`benchmarks/live.py`"),
+    "live_vehicles": ([], "how many 222 Hz vehicles one core keeps up with in `quadfdd live`: decode, link, assembly "
+                          "and score of 8 vehicles in one process, the light decoder beside pymavlink's"),
     "reproduce": ([], "`quadfdd reproduce` in one process, report included: wall and CPU seconds of each step "
                       "(`--busy K` beside K busy-looping processes)"),
     "evaluate_time": ([], "`quadfdd evaluate` with its defaults (2 seeds), a fresh process as a user runs it: wall "

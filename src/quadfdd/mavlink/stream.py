@@ -213,21 +213,26 @@ class SampleAssembler:
         self.received[kind] += 1
         if "setpoint" in decoded:
             self._setpoint_ms = msg.time_boot_ms or self._stamps.get("ATTITUDE", 0)
-        for role, values in decoded.items():
-            if role not in ("attitude", "rates"):
-                self.latest[role] = values
-            if role in self._ages:
-                self._ages[role].update(self._attitude_ms)
         if "attitude" not in decoded:
+            for role, values in decoded.items():
+                self.latest[role] = values
+                if role in self._ages:
+                    self._ages[role].update(self._attitude_ms)
             return None
         ms = msg.time_boot_ms
         self._attitude_ms = ms + self._offset_ms
-        battery = self.latest.get("battery", {}).get("battery_v", self.battery_voltage)
-        if "motors" not in self.latest or battery is None:
+        latest = self.latest
+        battery = latest["battery"]["battery_v"] if "battery" in latest else self.battery_voltage
+        if "motors" not in latest or battery is None:
             self.counts["incomplete"] += 1
             return None
         sample = self._sample((ms + self._offset_ms) / 1000.0, decoded, battery)
-        sample["repaired"] = any(self._ages[role].stale(self._attitude_ms) for role in AGED_ROLES if role in self.latest)
+        repaired = False
+        for role in AGED_ROLES:  # as any(): the roles after the first stale one keep their fresh mark
+            if role in latest and self._ages[role].stale(self._attitude_ms):
+                repaired = True
+                break
+        sample["repaired"] = repaired
         self.counts["stale"] += sample["repaired"]
         setpoint = self._held_setpoint(ms)
         if setpoint is not None:
@@ -352,6 +357,14 @@ class SampleAssembler:
         return self.motor_model.step(omega_prev, volts_prev, dt).tolist()  # all motors in one step
 
 
+def _median(values) -> float:
+    """numpy's median of a few numbers (the mean of the middle two of an even count), without numpy's
+    overhead on a short deque."""
+    ordered = sorted(values)
+    half = len(ordered) // 2
+    return float(ordered[half]) if len(ordered) % 2 else (ordered[half - 1] + ordered[half]) / 2.0
+
+
 class _Age:
     """When one role was last received, on the autopilot's clock (the last ATTITUDE's time), and its
     usual interval (median of its last intervals, recomputed every `RATE_MIN_INTERVALS` of them)."""
@@ -371,7 +384,7 @@ class _Age:
             self.intervals.append(now_ms - self.last)
             self._new += 1
             if self._new >= RATE_MIN_INTERVALS or self.median is None and len(self.intervals) >= RATE_MIN_INTERVALS:
-                self.median, self._new = float(np.median(self.intervals)), 0
+                self.median, self._new = _median(self.intervals), 0
         if self.last is None or now_ms > self.last:
             self.last = now_ms
 
