@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pandas as pd
 
@@ -10,6 +12,13 @@ from quadfdd.fdd.result import Diagnosis
 
 #: seconds before an alarm in which motors pinned at their maximum are evidence
 SATURATION_WINDOW_S = 1.0
+
+
+def _pause() -> None:
+    """Let another thread run (an explanation in a live monitor's worker holds the interpreter between these
+    pauses only, one step of a few milliseconds, not the interpreter's switch interval: a live sample waits
+    for one step at most)."""
+    time.sleep(0)
 
 
 def explain(fdd, stages, t, vectors, n_motors: int, rule: str, pinned: dict) -> dict:
@@ -34,16 +43,20 @@ def explain(fdd, stages, t, vectors, n_motors: int, rule: str, pinned: dict) -> 
                       fdd.namer.statistic_rule, None, names=fdd.variables_["detection"],
                       limits=fdd.rule_limits().detection_limits(det_mon))
     det.alarmed, det.first_alarm = True, 0
+    _pause()
     diag = Diagnosis(run=0, label=None, detected=True, first_alarm=0, delay=None, stages={"detection": det},
                      t=list(map(float, t)))
     if "coarse" in stages:
         diag.stages["coarse"] = score_stage(fdd.monitors_["coarse"], arrays["coarse"], 0, 1, fdd.namer.contribution,
                                             np.ones(n, dtype=bool), fdd.namer.statistic_rule, None,
                                             names=fdd.variables_["coarse"])
+        _pause()
     if "motor" in stages:
         diag.stages["motor"] = score_stage(fdd.monitors_["motor"], arrays["motor"], 0, 1, fdd.namer.contribution, None,
                                            fdd.namer.statistic_rule, None, names=fdd.variables_["motor"])
+        _pause()
     fdd.namer.coarse(fdd, diag, run)
+    _pause()
     fdd.namer.fine(fdd, diag, run, arrays, window=n)
     if rule == "slow" and diag.component_type == "none":
         diag.evidence.append("slow rule: no motor's stage moved over its limits in the window that raised the mean, "
