@@ -15,11 +15,14 @@ import numba
 from quadfdd.fdd import rules
 
 
-def _compiled(function, **helpers):
-    """`function` of the rules module, compiled, its calls to `helpers` (names -> compiled) resolved."""
+def _compiled(function, inline: bool = False, **helpers):
+    """`function` of the rules module, compiled, its calls to `helpers` (names -> compiled) resolved; `inline`:
+    compiled into each caller."""
     scope = {**vars(rules), **helpers}
     rebuilt = types.FunctionType(function.__code__, scope, function.__name__, function.__defaults__)
     rebuilt.__module__, rebuilt.__qualname__ = __name__, function.__qualname__
+    if inline:
+        return numba.njit(inline="always")(rebuilt)
     return numba.njit(cache=True, nogil=True)(rebuilt)
 
 
@@ -31,3 +34,10 @@ window_peak = _compiled(rules.window_peak)
 window_peak_state = _compiled(rules.window_peak_state)
 flight_rules = _compiled(rules.flight_rules, persistence=persistence, trailing_mean_in_time=trailing_mean_in_time,
                          mean_episodes=mean_episodes)
+#: `flight_rules` with its cores compiled into it and itself into its caller: the single-row path of the flight
+#: scorer calls it for one sample, where a call's cost (some twenty arrays passed, each counted in and out) is
+#: most of the work
+flight_rules_inline = _compiled(rules.flight_rules, True, persistence=_compiled(rules.persistence, True,
+                                                                               _lasted=_compiled(rules._lasted, True)),
+                                trailing_mean_in_time=_compiled(rules.trailing_mean_in_time, True),
+                                mean_episodes=_compiled(rules.mean_episodes, True))

@@ -18,13 +18,13 @@ from quadfdd.flight.scoring import sample_core
 from quadfdd.flight.scoring.row import sample_row
 
 
-def _compiled(function, inline: bool = False, **helpers):
+def _compiled(function, inline: bool = False, suffix: str = "", **helpers):
     """`function` of the sample core (or of `sample_row`), compiled over its module's names, its calls to
     `helpers` (names -> compiled) resolved; `inline`: compiled into each caller (a helper called per sample:
-    no call, no reference counts of its arrays)."""
+    no call, no reference counts of its arrays); `suffix` names a second build of a function (its own cache entry)."""
     scope = {**vars(sys.modules[function.__module__]), **helpers}
     rebuilt = types.FunctionType(function.__code__, scope, function.__name__, function.__defaults__)
-    rebuilt.__module__, rebuilt.__qualname__ = __name__, function.__qualname__
+    rebuilt.__module__, rebuilt.__qualname__ = __name__, function.__qualname__ + suffix
     if inline:
         return numba.njit(inline="always")(rebuilt)
     return numba.njit(cache=True, nogil=True)(rebuilt)
@@ -42,5 +42,11 @@ plausibility_reset = _compiled(sample_core.plausibility_reset)
 scored_rules = _compiled(sample_core.scored_rules, flight_rules=rules_compiled.flight_rules)
 slice_rows = _compiled(sample_core.slice_rows, segment_rows=segment_rows, plausibility_rows=plausibility_rows,
                        plausibility_reset=plausibility_reset, scored_rules=scored_rules)
+# the single-row call over its own copy of the slice's loops, the rules compiled into them: for one sample the
+# calls between the rules' cores (tens of arrays passed, each counted in and out) were most of their cost
 _views = {name: _compiled(getattr(sample_row, name), True) for name in ("_f1", "_f2", "_i1", "_i2")}
-score_row = _compiled(sample_row.score_row, gate_rows=gate_rows, slice_rows=slice_rows, **_views)
+_scored_rules_row = _compiled(sample_core.scored_rules, flight_rules=rules_compiled.flight_rules_inline,
+                              suffix="_row")
+_slice_row = _compiled(sample_core.slice_rows, segment_rows=segment_rows, plausibility_rows=plausibility_rows,
+                       plausibility_reset=plausibility_reset, scored_rules=_scored_rules_row, suffix="_row")
+score_row = _compiled(sample_row.score_row, gate_rows=gate_rows, slice_rows=_slice_row, **_views)
