@@ -21,7 +21,6 @@ message whose format has no instance field (BAT of 3.5-3.6, IMU before 4.0) is i
 
 from __future__ import annotations
 
-import struct
 from collections import defaultdict
 from pathlib import Path
 
@@ -140,48 +139,15 @@ def field_reader(kind: str, columns) -> list:
     return out
 
 
-FMT_HEAD = b"\xa3\x95\x80"
-FMT_BODY = struct.Struct("<BB4s16s64s")
-FMT_CHARS = set("abBhHiIfdnNZcCeELMqQ")
-
-
-def format_redefinition(path: Path):
-    """(byte offset, message name, old format, new format) of the first FMT that redefines a message
-    type differently from its first definition, or None.
-
-    The messages after such an FMT cannot be told apart from those before (DFReader, the reference,
-    reads them all with the last format, misreading the earlier ones without a word).
-    """
-    import mmap
-
-    seen = {}
-    with open(path, "rb") as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as data:
-        p = data.find(FMT_HEAD)
-        while p >= 0 and p + 3 + FMT_BODY.size <= len(data):
-            type_id, length, name, fmt, columns = FMT_BODY.unpack_from(data, p + 3)
-            name, fmt = name.rstrip(b"\0"), fmt.rstrip(b"\0")
-            if name.isalnum() and fmt and set(fmt.decode("latin-1")) <= FMT_CHARS:  # a real FMT, not data
-                key = (length, name, fmt, columns.rstrip(b"\0"))
-                if type_id in seen and seen[type_id] != key:
-                    return p, name.decode(), seen[type_id][2].decode(), fmt.decode()
-                seen.setdefault(type_id, key)
-            p = data.find(FMT_HEAD, p + 3)
-    return None
-
-
 def _collect(path: Path):
-    """Rows of the wanted messages, message counts by type, the first TimeUS of the log, and the notes of
-    reading it (a format redefined mid-file ends the reading there)."""
-    import mmap
-
-    redefined = format_redefinition(path)
+    """Rows of the wanted messages, message counts by type, the first TimeUS of the log, the notes of
+    reading it (a format redefined mid-file ends the reading there) and the bytes skipped."""
     size = path.stat().st_size
     if size == 0:
         raise QuadfddError(f"{path.name}: the DataFlash log is empty")
-    with open(path, "rb") as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as data:
-        end = None if redefined is None else redefined[0]
-        rows, counts, t0, skipped = _collect_frames(Frames(data, end))
-        del data  # no view of the map may outlive it
+    frames = Frames(np.fromfile(path, dtype=np.uint8))
+    redefined = frames.redefined
+    rows, counts, t0, skipped = _collect_frames(frames)
     cuts = []
     if redefined is not None:
         offset, name, old, new = redefined
@@ -222,7 +188,7 @@ def _rows(frames: Frames, types):
         table, ends = decoded
         fmt = frames.formats[type_id]
         if kind in TEXT:
-            out[kind] = [tuple(_text_or_number(fmt, m, f) for f in FIELDS[kind]) for m in table]
+            out[kind] = list(zip(*(_text_or_numbers(fmt, table, f) for f in FIELDS[kind])))
             continue
         fields = (["TimeUS", *(f"C{c}" for c in range(1, 15))] if kind == "RCOU"
                   else field_reader(kind, fmt.columns))
@@ -233,14 +199,14 @@ def _rows(frames: Frames, types):
     return out
 
 
-def _text_or_number(fmt, message, field):
-    """A field of a text message (PARM, MSG): text as str, a number as float, NaN where the layout lacks it."""
+def _text_or_numbers(fmt, table, field) -> list:
+    """A field of text messages (PARM, MSG): text as str, numbers as float, NaN where the layout lacks it."""
     i = fmt.field(field)
     if i is None:
-        return np.nan
+        return [np.nan] * len(table)
     if fmt.format[i] in "nNZ":
-        return text(bytes(message[f"f{i}"]))
-    return float(values(fmt, message[None], field)[0])
+        return [text(v) for v in table[f"f{i}"].tolist()]
+    return values(fmt, table, field).tolist()
 
 
 def _has(rows: dict, kind: str) -> bool:

@@ -19,6 +19,7 @@ that happens to hold 0xA3 0x95, a skipped byte): a few dozen steps in a clean lo
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -59,7 +60,7 @@ class Format:
     format: str
     columns: tuple[str, ...]
 
-    @property
+    @cached_property
     def dtype(self):
         """The payload's numpy dtype, its fields named by position (``f0``, ``f1``...: the columns may be
         fewer, repeated or cut short, as a 64-byte Columns field cuts a long list)."""
@@ -71,8 +72,30 @@ class Format:
     def field(self, column: str):
         """The position of `column` in the payload (the last of that name, as DFReader looks it up), or
         None when the format has no such field."""
-        where = [i for i, c in enumerate(self.columns) if c == column and i < len(self.format)]
-        return where[-1] if where else None
+        return self._positions.get(column)
+
+    @cached_property
+    def _positions(self) -> dict:
+        return {c: i for i, c in enumerate(self.columns[:len(self.format)])}  # a later name wins
+
+
+#: the letters of a plausible FMT's format string (a candidate FMT with others is data, not a definition)
+FMT_CHARS = set("abBhHiIfdnNZcCeELMqQ")
+
+
+def _redefinition(at, payload):
+    """(byte offset, message name, old format, new format) of the first FMT that redefines a message type
+    differently from its first definition, or None. The messages after it cannot be told apart from those
+    before (DFReader, the reference, reads them all with the last format, misreading the earlier ones
+    without a word). `at`, `payload`: where each candidate FMT message starts, its payload."""
+    seen = {}
+    for p, (type_id, length, name, fmt, columns) in zip(at.tolist(), payload.tolist()):
+        if name.isalnum() and fmt and set(fmt.decode("latin-1")) <= FMT_CHARS:  # a real FMT, not data
+            key = (length, name, fmt, columns)
+            if type_id in seen and seen[type_id] != key:
+                return p, name.decode(), seen[type_id][2].decode(), fmt.decode()
+            seen.setdefault(type_id, key)
+    return None
 
 
 def _format(payload: np.void) -> Format:
@@ -97,21 +120,32 @@ class Frames:
         Bytes that start no message, and the number of places they were found.
     """
 
-    def __init__(self, data, end: int | None = None):
+    def __init__(self, data):
         buf = np.frombuffer(data, dtype=np.uint8)
-        self.data = buf[:len(buf) if end is None else end]
         self.formats = {FMT_TYPE: Format(FMT_TYPE, "FMT", FMT_LENGTH, "BBnNZ",
                                          ("Type", "Length", "Name", "Format", "Columns"))}
-        self._scan()
+        n = len(buf)
+        cand = np.flatnonzero((buf[:-1] == HEAD1) & (buf[1:] == HEAD2)) if n > 1 else np.zeros(0, dtype=np.intp)
+        cand = cand[cand + 3 < n]  # DFReader needs a header and a byte more
+        kind = buf[cand + 2].astype(np.intp)
+        at = cand[(kind == FMT_TYPE) & (cand + FMT_LENGTH <= n)]
+        payload = buf[at[:, None] + np.arange(3, FMT_LENGTH)].view(FMT_DTYPE)[:, 0] if len(at) else \
+            np.zeros(0, dtype=FMT_DTYPE)
+        self.redefined = _redefinition(at, payload)
+        if self.redefined is not None:  # the log is read up to there
+            n = self.redefined[0]
+            keep = cand + 3 < n
+            cand, kind = cand[keep], kind[keep]
+            keep = at + FMT_LENGTH <= n
+            at, payload = at[keep], payload[keep]
+        self.data = buf[:n]
+        self._scan(cand, kind, at, payload)
 
     # ------------------------------------------------------------------ finding the frames
-    def _scan(self):
-        d = self.data
-        n = len(d)
-        cand = np.flatnonzero((d[:-1] == HEAD1) & (d[1:] == HEAD2)) if n > 1 else np.zeros(0, dtype=np.intp)
-        cand = cand[cand + 3 < n]  # DFReader needs a header and a byte more
-        kind = d[cand + 2].astype(np.intp)
-        defs = self._fmt_candidates(cand, kind)
+    def _scan(self, cand, kind, at, payload):
+        # candidate index -> the Format of each whole candidate FMT message defining a length of 3 or more
+        index = np.searchsorted(cand, at)
+        defs = {int(i): _format(p) for i, p in zip(index, payload) if p["length"] >= 3}
         for _ in range(8):  # the FMT messages used are those on the chain: settle them
             on, length = self._chain(cand, kind, defs)
             used = [i for i in defs if on[i]]
@@ -120,47 +154,36 @@ class Frames:
             defs = {i: defs[i] for i in used}
         self.starts, self.types = cand[on], kind[on]
         self._lengths = length[on]
-        for i in defs:
-            fmt = defs[i]
+        for fmt in defs.values():
             self.formats[fmt.type_id] = fmt
         # bytes between messages (before the first, between two; the end of a log is often padding)
         gaps = self.starts - np.concatenate([[0], self.starts[:-1] + self._lengths[:-1]])
         self.skipped = (int(gaps[gaps > 0].sum()), int(np.count_nonzero(gaps > 0)))
 
-    def _fmt_candidates(self, cand, kind) -> dict:
-        """Candidate index -> the `Format` of each candidate FMT message that is whole and defines a
-        length of at least 3 (the header)."""
-        at = cand[(kind == FMT_TYPE) & (cand + FMT_LENGTH <= len(self.data))]
-        if not len(at):
-            return {}
-        payload = self.data[at[:, None] + np.arange(3, FMT_LENGTH)].view(FMT_DTYPE)[:, 0]
-        index = np.searchsorted(cand, at)
-        return {int(i): _format(p) for i, p in zip(index, payload) if p["length"] >= 3}
-
-    def _chain(self, cand, kind, defs):
+    @staticmethod
+    def _chain(cand, kind, defs):
         """Which candidates are messages (the chain from the first) and each one's length, with the types
         defined by the FMT candidates `defs` (a type is known from the message after its first FMT)."""
         m = len(cand)
-        length = np.zeros(m, dtype=np.intp)
-        known = np.zeros(m, dtype=bool)
-        fmt_rows = kind == FMT_TYPE
-        length[fmt_rows], known[fmt_rows] = FMT_LENGTH, True
-        by_type = {}
+        first = np.full(256, m, dtype=np.intp)  # each type's first FMT (candidate index), its length
+        size = np.zeros(256, dtype=np.intp)
+        lengths = {}
         for i, fmt in defs.items():
-            by_type.setdefault(fmt.type_id, []).append(i)
-        for type_id, where in by_type.items():
-            if type_id == FMT_TYPE:
-                continue
-            rows = np.flatnonzero(kind == type_id)
-            first = where[0]
-            rows = rows[rows > first]
-            # the length of the latest FMT before each message (one, unless the type is redefined)
-            at = np.searchsorted(np.asarray(where), rows) - 1
-            length[rows] = np.asarray([defs[w].length for w in where])[at]
-            known[rows] = True
-        succ = np.where(known, np.searchsorted(cand, cand + length), np.arange(1, m + 1))
+            lengths.setdefault(fmt.type_id, set()).add(fmt.length)
+            if first[fmt.type_id] == m:
+                first[fmt.type_id], size[fmt.type_id] = i, fmt.length
+        first[FMT_TYPE], size[FMT_TYPE] = -1, FMT_LENGTH
+        idx = np.arange(m)
+        known = first[kind] < idx
+        length = np.where(known, size[kind], 0)
+        for type_id in [t for t, ls in lengths.items() if len(ls) > 1 and t != FMT_TYPE]:
+            # lengths that change (FMTs that differ only where a redefinition is not seen): the latest before
+            rows = np.flatnonzero(known & (kind == type_id))
+            where = np.asarray([i for i, f in defs.items() if f.type_id == type_id])
+            length[rows] = np.asarray([defs[w].length for w in where])[np.searchsorted(where, rows) - 1]
+        succ = np.where(known, np.searchsorted(cand, cand + length), idx + 1)
         on = np.zeros(m, dtype=bool)
-        breaks = np.flatnonzero(succ != np.arange(1, m + 1))
+        breaks = np.flatnonzero(succ != idx + 1)
         i = 0
         while i < m:
             k = np.searchsorted(breaks, i)
