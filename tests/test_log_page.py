@@ -66,3 +66,19 @@ def test_a_chart_title_and_the_evidence_beside_it_give_one_number(scored):
     for m in said:
         stage = score.diagnosis.stages[m.group(1)]
         assert f"mean {m.group(2)} x limit" in fine_state(stage), (fine_state(stage), m.group(0))
+
+
+def test_the_chart_series_are_computed_when_first_read_and_pickle_as_a_dict(scored):
+    """Scoring a log leaves its chart series uncomputed until a chart (or anyone) reads them; they are then
+    the scorer's series, and a pickled result carries them as a plain dict."""
+    import pickle
+
+    from quadfdd.flight.log_score import LazySeries
+
+    _, score = scored
+    copy = pickle.loads(pickle.dumps(score))
+    lazy = score.evidence_series
+    assert isinstance(lazy, LazySeries) and type(copy.evidence_series) is dict
+    assert sorted(lazy) == sorted(copy.evidence_series) and {"t", "fast", "motor"} <= set(lazy)
+    np.testing.assert_array_equal(lazy["fast"], copy.evidence_series["fast"])
+    assert len(lazy["t"]) == score.n_scored

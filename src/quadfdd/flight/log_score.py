@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 
 import numpy as np
@@ -132,7 +133,7 @@ class LogScore(Display, Verdict):
                    false_alarm_before_onset=pre_alarm, alarm_rate=float(np.mean(over)) if over.size else 0.0,
                    verdict=text, stages=list(scorer.fdd.monitors_), notes=list(dict.fromkeys(notes)),
                    calibration=calib, components_after_onset=after_onset, diagnosis=diag,
-                   evidence_series=_evidence_series(scorer),
+                   evidence_series=LazySeries(_evidence_series, _EvidenceInputs.of(scorer)),
                    frame=frame[np.isin(frame[schema.TIME].to_numpy(), t)].reset_index(drop=True))
 
     def to_dict(self, diagnosis: bool = False) -> dict:
@@ -178,6 +179,46 @@ class LogScore(Display, Verdict):
         from quadfdd.report.flight_charts import log_chart
 
         return log_chart(self)
+
+
+class LazySeries(Mapping):
+    """A dict of chart series computed on first use (`make(inputs)`): scoring a log does not pay for charts
+    nobody draws. Pickled, it is the dict."""
+
+    def __init__(self, make, inputs):
+        self._make, self._inputs, self._data = make, inputs, None
+
+    def _get(self) -> dict:
+        if self._data is None:
+            self._data, self._make, self._inputs = self._make(self._inputs), None, None
+        return self._data
+
+    def __getitem__(self, key):
+        return self._get()[key]
+
+    def __iter__(self):
+        return iter(self._get())
+
+    def __len__(self) -> int:
+        return len(self._get())
+
+    def __reduce__(self):
+        return dict, (self._get(),)
+
+
+@dataclass(frozen=True)
+class _EvidenceInputs:
+    """What `_evidence_series` reads of a closed scorer (not the scorer itself, which holds its buffers)."""
+
+    series: dict
+    fdd: object
+    limits: object
+    rules: object
+    dt: float
+
+    @classmethod
+    def of(cls, scorer) -> _EvidenceInputs:
+        return cls(scorer.series, scorer.fdd, scorer.limits, scorer.rules, scorer.dt)
 
 
 def _evidence_series(scorer) -> dict:
