@@ -188,6 +188,7 @@ def speed_table(rfly, cut, repeat: int = 3) -> str:
 
     load0 = os.getloadavg()[0]
     hil = [p for p in rfly if "_2000" in Path(p).name]
+    signal = []  # whether scipy.signal was imported when each log's diagnose was first timed
     lines = [f"| what | wall (best of {repeat}) | CPU | samples/s | reference | goal |", "|---|---|---|---|---|---|"]
     if len(hil) >= 3:
         rate = read_log(hil[0]).meta["rate_hz"]
@@ -195,6 +196,7 @@ def speed_table(rfly, cut, repeat: int = 3) -> str:
         for name, log in logs.items():
             model = FlightFDD().fit([o.before_onset(PRE_ONSET_MARGIN_S) for n, o in logs.items() if n != name])
             n = len(log.frame)
+            signal.append("scipy.signal" in sys.modules)
             wall, cpu = best(lambda: model.diagnose(log))
             det = model.fdd_.monitors_["detection"]
             _, x = model.segment_stream().update({c: log.frame[c].to_numpy() for c in log.frame.columns})
@@ -216,13 +218,24 @@ def speed_table(rfly, cut, repeat: int = 3) -> str:
         wall, cpu = best(lambda: FlightFDD().fit(train))
         lines.append(f"| `fit` of the two healthy hover logs ({sum(len(t.frame) for t in train)} samples) | "
                      f"{wall:.3f} s | {cpu:.3f} s | - | - | <= 0.5 s: {'met' if wall <= 0.5 else 'not met'} |")
+        three = [*hover, cut / "hover_25mm_cut_1.BIN"]
+        from bench_log_readers import dfreader_fields
+
+        wall, cpu = best(lambda: [read_log(p) for p in three])
+        ref, _ = best(lambda: [dfreader_fields(p) for p in three])
+        lines.append(f"| `read_log` of those three .BIN logs ({sum(p.stat().st_size for p in three) / 1e6:.1f} MB; "
+                     f"parsed with numpy) | {wall:.3f} s | {cpu:.3f} s | - | DFReader reading the same fields "
+                     f"{ref:.2f} s ({ref / wall:.0f}x) | - |")
         cmd = [sys.executable, "-m", "quadfdd", "log", "--train", str(hover[0]), "--train", str(hover[1]),
-               str(cut / "hover_25mm_cut_1.BIN")]
+               str(three[2])]
         env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
         subprocess.run(cmd, env=env, capture_output=True, check=True)  # warm: the files and compiled code cached
         wall, cpu = best(lambda: subprocess.run(cmd, env=env, capture_output=True, check=True))
+        imports = [sys.executable, "-c", "import quadfdd.cli.flight, quadfdd.flight.model, quadfdd.logs.read"]
+        imp_wall, imp_cpu = best(lambda: subprocess.run(imports, env=env, capture_output=True, check=True))
         lines.append(f"| `quadfdd log --train hover_good_prop_1 --train hover_good_prop_2 hover_25mm_cut_1` (a "
-                     f"process, warm) | {wall:.2f} s | {cpu:.2f} s | - | - | <= 1.5 s: "
+                     f"process, warm) | {wall:.2f} s | {cpu:.2f} s | - | a process importing its modules alone "
+                     f"(pandas, numpy, click, scipy.special): {imp_wall:.2f} s, {imp_cpu:.2f} s CPU | <= 1.5 s: "
                      f"{'met' if wall <= 1.5 else 'not met'} |")
     env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
     helps, help_cpu = {}, {}
@@ -237,7 +250,12 @@ def speed_table(rfly, cut, repeat: int = 3) -> str:
                  f"a bare `python -c pass` {best(lambda: subprocess.run([sys.executable, '-c', 'pass']))[0]:.2f} s | "
                  f"<= 0.3 s: {'met' if max(helps.values()) <= 0.3 else 'not met'} |")
     lines += ["", f"Load average {load0:.1f} at the start, {os.getloadavg()[0]:.1f} at the end, on {os.cpu_count()} "
-                  "cores (the goals are for a quiet machine)."]
+                  "cores (the goals are for a quiet machine). A process runs its first 10⁶ values of recursive "
+                  "filters (the effectiveness model's) in Python, lfilter's arithmetic bit for bit "
+                  "(`vehicle.motor.linear_filter`), and imports scipy.signal (0.5-1 s) only past them: a command "
+                  "scoring a few logs never imports it, a long run (a fleet, this benchmark, best of its repeats) "
+                  "pays it once: here it was imported when each log's diagnose was first timed: "
+                  f"{', '.join('yes' if x else 'no' for x in signal) or '-'}."]
     return "\n".join(lines)
 
 
