@@ -243,9 +243,10 @@ def main():
     best, worst_wall, worst_cpu, worst_kind = None, 0.0, 0.0, {}
     for _ in range(args.repeat):
         wall, cpu, summary, kind = replay(model, records)
-        for name, v in (("cpu", cpu), ("wall", wall)):
+        for name, v in (("CPU", cpu), ("wall", wall)):
             if v.max() > worst_kind.get(name, (0.0,))[0]:
-                worst_kind[name] = (float(v.max()), int(kind[int(np.argmax(v))]), int(np.argmax(v)))
+                i = int(np.argmax(v))
+                worst_kind[name] = (float(v.max()), int(kind[i]), i, float(cpu[i]))
         worst_wall, worst_cpu = max(worst_wall, wall.max()), max(worst_cpu, cpu.max())
         if best is None or np.median(cpu) < np.median(best[1]):
             best = (wall, cpu, summary, kind)
@@ -298,8 +299,10 @@ def main():
         per_core = period / fleet["cpu_per_sample"]
         lines.append(f"| {fleet['vehicles']} vehicles on one link (stream + monitors), process CPU | "
                      f"{us(fleet['cpu_per_sample'])} | - | - | - |")
-    where = "; ".join(f"the worst update in {name} time (sample {i}, {us(v)}) {KINDS[k]}"
-                      for name, (v, k, i) in sorted(worst_kind.items()))
+    where = "; ".join(f"the worst update in {name} time (sample {i}, {us(v)}): {KINDS[k]}"
+                      + (f", its own CPU {us(c)} (the rest it waited: for the processor, another process, or "
+                         "for the interpreter, the explanation thread)" if name == "wall" else "")
+                      for name, (v, k, i, c) in sorted(worst_kind.items()))
     lines += ["", f"Live events equal the offline ones: {same}; verdict {summary['status']} "
                   f"{list(summary['components'])}. Goals (quiet machine): median <= {GOAL_MEDIAN_US:g} µs "
                   f"{'met' if med * 1e6 <= GOAL_MEDIAN_US else 'not met'}; p99 <= {GOAL_P99_US:g} µs "
