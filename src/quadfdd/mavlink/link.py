@@ -105,7 +105,8 @@ class Link:
         fresh, lost = track.follow(msg)
         if fresh and kind == "ATTITUDE":
             lost += track.clock(msg.time_boot_ms)
-        self.counts["lost"] += lost
+        if lost:
+            self.counts["lost"] += lost
         if not fresh:
             self.counts["duplicates"] += 1
             return False

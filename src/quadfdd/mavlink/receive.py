@@ -137,7 +137,8 @@ class MessageSource:
         self.counts = {"datagrams": 0, "overflow": 0}
         self.decoder = decoder(wanted)
         self._records = recorded_messages(path, self.decoder) if recorded and path is not None else None
-        self._pending: deque = deque()
+        self._pending: deque = deque()  # what the reader thread received
+        self._taken: deque = deque()  # what the consumer took over from it, to hand out one at a time
         self._ready = threading.Condition()
         self._stop = threading.Event()
         self._thread = None
@@ -154,10 +155,15 @@ class MessageSource:
         if self.sock is None:
             msg = self.conn.recv_match(blocking=not self.recorded, timeout=timeout)
             return None if msg is None else (msg, None)
+        if self._taken:  # what the last hand-over brought, without taking the lock per message
+            return self._taken.popleft()
         with self._ready:
             if not self._pending:
                 self._ready.wait(timeout)
-            return self._pending.popleft() if self._pending else None
+            if not self._pending:
+                return None
+            self._taken, self._pending = self._pending, deque()
+        return self._taken.popleft()
 
     def close(self) -> None:
         """Stop the reader thread (the connection is closed by its owner)."""
@@ -182,7 +188,7 @@ class MessageSource:
             messages = parse_datagram(mav, data)
             with self._ready:
                 self.counts["datagrams"] += 1
-                room = MAX_PENDING - len(self._pending)
+                room = MAX_PENDING - len(self._pending) - len(self._taken)
                 if len(messages) > room:
                     self.counts["overflow"] += len(messages) - max(room, 0)
                     messages = messages[:max(room, 0)]
@@ -215,7 +221,7 @@ class SampleStream:
         self.timeout, self.max_samples = timeout, max_samples
         self.link = link or Link()
         self.recorded = recorded
-        self.wanted = wanted  # the message types the assembler uses (None: all)
+        self.wanted = None if wanted is None else frozenset(wanted)  # the message types the assembler uses (None: all)
         self.received_any = False
         self.managed = False  # inside `with`: the connection stays open after the iteration
         self.first_timeout = timeout
