@@ -302,22 +302,23 @@ def _iterate(stream):
 
 
 def _samples(stream):
-    assembler, link = stream.assembler, stream.link
+    assembler, link, source, wanted = stream.assembler, stream.link, stream.source, stream.wanted
+    max_samples, monotonic = stream.max_samples, time.monotonic
     n, waited = 0, 0.0  # seconds spent waiting since the last message (not the consumer's time)
-    while stream.max_samples is None or n < stream.max_samples:
+    while max_samples is None or n < max_samples:
         limit = stream.timeout if stream.received_any else stream.first_timeout
         if waited >= limit:
             break
-        start = time.monotonic()
-        got = stream.source.next(min(limit - waited, 0.25))
+        start = monotonic()
+        got = source.next(min(limit - waited, 0.25))
         if got is None:
             if stream.recorded:  # a recorded stream ends at the end of its file
                 break
-            waited += time.monotonic() - start
+            waited += monotonic() - start
             continue
         stream.received_any, waited = True, 0.0
         msg, address = got
-        if not link.admit(msg, time.monotonic(), address) or (stream.wanted is not None and msg.get_type() not in stream.wanted):
+        if not link.admit(msg, monotonic(), address) or (wanted is not None and msg.get_type() not in wanted):
             continue
         sample = assembler.add(msg)
         if sample is not None:

@@ -26,11 +26,13 @@ from __future__ import annotations
 import binascii
 import re
 import struct
+from operator import itemgetter
 
 MARKER_V1, MARKER_V2 = 0xFE, 0xFD
 HEADER_V1, HEADER_V2 = 6, 10
 SIGNATURE_LEN = 13
 MAVLINK_IFLAG_SIGNED = 0x01
+_MARKERS = (MARKER_V1, MARKER_V2)
 CRC_INIT = 0xFFFF
 
 #: each byte with its bits in reverse order (for `bytes.translate`)
@@ -49,36 +51,46 @@ def crc_mcrf4xx(data, crc: int = CRC_INIT) -> int:
     return _REV16[crc_hqx(bytes(data).translate(_REV), _REV16[crc])]
 
 
-class Message:
+class Message(tuple):
     """One decoded MAVLink packet: its header, its frame's bytes and (for the messages decoded) its fields
-    as attributes, under pymavlink's names."""
+    as attributes, under pymavlink's names.
 
-    __slots__ = ("_type", "_id", "_seq", "_sys", "_comp", "_crc", "_buf", "__dict__")
+    A tuple ``(type, id, seq, system, component, crc, frame bytes, *fields)``: one C call builds it, and
+    each message type's subclass (`_Kind.cls`) names its fields by properties (a dict per message cost more
+    than its decoding).
+    """
+
+    __slots__ = ()
+    _names: tuple = ()  # the fields of the message type, in wire order
 
     def get_type(self) -> str:
-        return self._type
+        return self[0]
 
     def get_msgId(self) -> int:  # noqa: N802 - pymavlink's names
-        return self._id
+        return self[1]
 
     def get_seq(self) -> int:
-        return self._seq
+        return self[2]
 
     def get_srcSystem(self) -> int:  # noqa: N802
-        return self._sys
+        return self[3]
 
     def get_srcComponent(self) -> int:  # noqa: N802
-        return self._comp
+        return self[4]
 
     def get_crc(self) -> int:
-        return self._crc
+        return self[5]
 
     def get_msgbuf(self) -> bytes:
-        return self._buf
+        return self[6]
 
     def to_dict(self) -> dict:
         """The decoded fields (pymavlink's ``to_dict`` without its ``mavpackettype``)."""
-        return dict(self.__dict__)
+        return dict(zip(self._names, self[_HEAD:]))
+
+
+_HEAD = 7  # the header's entries before the fields of a `Message`
+_new = tuple.__new__
 
 
 class BadData:
@@ -96,7 +108,7 @@ class BadData:
 class _Kind:
     """One message id of the dialect: its name, CRC_EXTRA (as a reversed byte) and, when decoded, its layout."""
 
-    __slots__ = ("name", "extra", "unpacker", "size", "layout", "names", "plain", "strings")
+    __slots__ = ("name", "extra", "unpacker", "size", "layout", "names", "plain", "strings", "cls")
 
     def __init__(self, cls, decoded: bool):
         self.name = cls.msgname
@@ -118,16 +130,18 @@ class _Kind:
         self.plain = all(n == 0 for _, _, n in self.layout)
         self.layout = tuple(self.layout)
         self.names = tuple(name for name, _, _ in self.layout)
+        attributes = {name: property(itemgetter(_HEAD + k)) for k, name in enumerate(self.names)}
+        self.cls = type(f"MAVLink_{self.name.lower()}", (Message,), {"__slots__": (), "_names": self.names, **attributes})
 
-    def fields(self, payload) -> dict:
+    def message(self, head: tuple, payload):
+        """The `Message` of this type with header `head` and its fields from `payload` (full length)."""
         values = self.unpacker.unpack_from(payload)
-        if self.plain:
-            out = dict(zip(self.names, values))
-        else:
-            out = {name: list(values[i:i + n]) if n else values[i] for name, i, n in self.layout}
-        for name in self.strings:  # as pymavlink's message classes keep them
-            out[name] = out[name].split(b"\x00", 1)[0].decode("ascii", errors="replace")
-        return out
+        if not self.plain:
+            values = tuple(list(values[i:i + n]) if n else values[i] for _, i, n in self.layout)
+        if self.strings:  # as pymavlink's message classes keep them
+            values = tuple(v.split(b"\x00", 1)[0].decode("ascii", errors="replace") if isinstance(v, bytes) else v
+                           for v in values)
+        return _new(self.cls, head + values)
 
 
 class Decoder:
@@ -171,22 +185,19 @@ class Decoder:
         end = header + length  # the payload's end, where the CRC starts
         if end + 2 + signed != total:
             return None
-        msg = Message()
-        msg._buf = buf
         kind = self.kinds.get(msgid)
         if kind is None:  # no CRC_EXTRA known: unchecked, and with pymavlink's empty header (no sender)
-            msg._type, msg._id, msg._seq, msg._sys, msg._comp, msg._crc = f"UNKNOWN_{msgid}", self.unknown_id, 0, 0, 0, None
-            return msg
+            return _new(Message, (f"UNKNOWN_{msgid}", self.unknown_id, 0, 0, 0, None, buf))
         crc = _CRC.unpack_from(buf, end)[0]
         if _REV16[crc_hqx(kind.extra, crc_hqx(buf[1:end].translate(_REV), CRC_INIT))] != crc:
             return None
-        msg._type, msg._id, msg._seq, msg._sys, msg._comp, msg._crc = kind.name, msgid, seq, system, comp, crc
-        if kind.unpacker is not None:
-            payload = buf[header:end]
-            if length < kind.size:  # MAVLink 2 truncates the payload's trailing zero bytes
-                payload += bytes(kind.size - length)
-            msg.__dict__ = kind.fields(payload)
-        return msg
+        head = (kind.name, msgid, seq, system, comp, crc, buf)
+        if kind.unpacker is None:  # its header only: no field to name
+            return _new(Message, head)
+        payload = buf[header:end]
+        if length < kind.size:  # MAVLink 2 truncates the payload's trailing zero bytes
+            payload += bytes(kind.size - length)
+        return kind.message(head, payload)
 
     def parse(self, data) -> list:
         """The messages of one buffer (a UDP datagram), parsed on its own (`parse_frames`)."""
@@ -222,13 +233,16 @@ def parse_frames(data, decode) -> list:
     find = data.find
     a, b = find(b"\xfe"), find(b"\xfd")  # the next marker of each version at or after pos (-1: none left)
     while pos < size:
-        if 0 <= a < pos:
-            a = find(b"\xfe", pos)
-        if 0 <= b < pos:
-            b = find(b"\xfd", pos)
-        start = a if b < 0 or 0 <= a < b else b
-        if start < 0:
-            break
+        if data[pos] in _MARKERS:  # the next frame where the last one ended: no search
+            start = pos
+        else:
+            if 0 <= a < pos:
+                a = find(b"\xfe", pos)
+            if 0 <= b < pos:
+                b = find(b"\xfd", pos)
+            start = a if b < 0 or 0 <= a < b else b
+            if start < 0:
+                break
         total = frame_length(data, start)
         msg = None
         if total is not None and start + total <= size:
