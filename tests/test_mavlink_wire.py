@@ -230,3 +230,9 @@ def test_the_assemblers_plain_number_conversions_equal_the_array_path():
     assert isinstance(quaternion_to_euler([1.0, 0.0, 0.0, 0.0])[0], float)
     angle, ref = rng.normal(size=2000) * 10, rng.normal(size=2000) * 30
     assert [nearest_turn(float(a), float(r)) for a, r in zip(angle, ref)] == nearest_turn(angle, ref).tolist()
+    from quadfdd.vehicle.motor import MotorLag
+
+    lag = MotorLag()
+    for _ in range(200):
+        w, v, dt = (rng.random(4) * 900).tolist(), (rng.random(4) * 16).tolist(), float(rng.random() * 0.01)
+        assert lag.step(w, v, dt) == lag.step(np.array(w), np.array(v), dt).tolist()  # bit for bit

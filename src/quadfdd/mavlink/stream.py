@@ -354,7 +354,7 @@ class SampleAssembler:
         # the previous sample's voltages were held until now (zero-order hold, as MotorLag.simulate)
         t_prev, _, _, omega_prev, volts_prev = self._last
         dt = max(t - t_prev, 0.0)
-        return self.motor_model.step(omega_prev, volts_prev, dt).tolist()  # all motors in one step
+        return self.motor_model.step(omega_prev, volts_prev, dt)  # all motors in one step, a list
 
 
 def _median(values) -> float:

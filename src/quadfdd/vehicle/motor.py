@@ -177,8 +177,12 @@ class MotorLag:
         return float(np.exp(-dt / self.tau))
 
     def step(self, omega, voltage, dt: float):
-        """Rotor speed after `dt` seconds under `voltage` held constant, starting from `omega`."""
+        """Rotor speed after `dt` seconds under `voltage` held constant, starting from `omega`; lists of plain
+        floats (one sample of each motor, as the live stream steps them) give a list, by the same arithmetic."""
         a = self.decay(dt)
+        if type(omega) is list and type(voltage) is list:
+            k = self.k_omega
+            return [a * w + (1.0 - a) * (k * v) for w, v in zip(omega, voltage)]
         return a * np.asarray(omega, dtype=float) + (1.0 - a) * self.steady_speed(voltage)
 
     def simulate(self, voltage: np.ndarray, dt: float) -> np.ndarray:
