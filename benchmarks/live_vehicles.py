@@ -10,7 +10,8 @@ decoder or by pymavlink), the link of each vehicle and its sample assembly (`mav
 `SampleStream` with `Vehicles`), and one `LiveMonitor` per vehicle. Measured:
 
 - **CPU per sample** (the process's CPU time over the samples scored): decode, link, assembly and score;
-  the stream side alone (without the monitors) beside it; the same with pymavlink decoding, and the ratio;
+  the stream side and the scoring apart (the thread CPU time of each sample, and of its `update`); the
+  same with pymavlink decoding, and the ratio;
 - **vehicles per core**: the sample period over the CPU per sample;
 - **the worst wait of a stream**: the datagrams queued in arrival order on one core, each served for the
   thread CPU time it took here (`time.thread_time` from one sample to the next: its decoding, assembly
@@ -90,31 +91,34 @@ def vehicle_datagrams(log, n_vehicles: int, seconds: float):
     return out
 
 
-def run(model, datagrams, parse, score: bool, n_vehicles: int):
-    """(process CPU s, samples, per sample: its arrival s and thread CPU s) of the live path on `datagrams`."""
+def run(model, datagrams, parse, n_vehicles: int):
+    """(process CPU s, samples, per sample: its arrival s, its thread CPU s and that of its scoring) of the
+    live path on `datagrams`."""
     arrivals = deque(t for t, _ in datagrams)
     vehicles = Vehicles("all", SampleAssembler(model.airframe_.n_motors))
     stream = SampleStream(_Closed(), "benchmark", vehicles, 1.0, None, vehicles, recorded=True, wanted=MESSAGES)
     stream.source = DatagramSource([d for _, d in datagrams], parse)
     # each vehicle's monitor built beforehand: the steady state is measured, not the first sample's set-up
-    monitors = {k + 1: LiveMonitor(model, background=True) for k in range(n_vehicles)} if score else {}
-    when, cost, seen = [], [], 0
+    monitors = {k + 1: LiveMonitor(model, background=True) for k in range(n_vehicles)}
+    when, cost, scoring, seen = [], [], [], 0
+    clock = time.thread_time
     c0 = time.process_time()
-    t_last = time.thread_time()
+    t_last = clock()
     for system, sample in stream:
-        if score:
-            monitors[system].update(sample)
+        t_score = clock()
+        monitors[system].update(sample)
         while seen < stream.source.counts["datagrams"]:  # the arrival of the datagram this sample came in
             t_arrival = arrivals.popleft()
             seen += 1
-        now = time.thread_time()
+        now = clock()
         when.append(t_arrival)
         cost.append(now - t_last)
+        scoring.append(now - t_score)
         t_last = now
     cpu = time.process_time() - c0
     for mon in monitors.values():
         mon.close()
-    return cpu, len(cost), np.asarray(when), np.asarray(cost)
+    return cpu, len(cost), np.asarray(when), np.asarray(cost), np.asarray(scoring)
 
 
 def worst_wait(arrivals, service) -> float:
@@ -149,19 +153,20 @@ def main():
         return parse_datagram(ml.MAVLink(None), data)  # a fresh parser per datagram, as before the light one
 
     load0 = os.getloadavg()[0]
-    run(model, datagrams[:2000], light, True, args.vehicles)  # compiled code loaded, caches warm, outside the timing
+    run(model, datagrams[:2000], light, args.vehicles)  # compiled code loaded, caches warm, outside the timing
     best = {}
     for _ in range(args.repeat):
-        for name, parse, score in (("light", light, True), ("light stream", light, False),
-                                   ("pymavlink", reference, True), ("pymavlink stream", reference, False)):
-            cpu, n, when, cost = run(model, datagrams, parse, score, args.vehicles)
-            if name not in best or cpu < best[name][0]:
-                best[name] = (cpu, n, when, cost)
+        for name, parse in (("light", light), ("pymavlink", reference)):
+            got = run(model, datagrams, parse, args.vehicles)
+            if name not in best or got[0] < best[name][0]:
+                best[name] = got
     load1 = os.getloadavg()[0]
-    per = {name: cpu / n for name, (cpu, n, _, _) in best.items()}
+    per = {name: cpu / n for name, (cpu, n, _, _, _) in best.items()}
+    stream_side = {name: float(np.mean(c - s)) for name, (_, _, _, c, s) in best.items()}
+    score = {name: float(np.mean(s)) for name, (_, _, _, _, s) in best.items()}
     n_samples = best["light"][1]
     per_core = {name: period / per[name] for name in ("light", "pymavlink")}
-    _, _, when, cost = best["light"]
+    _, _, when, cost, _ = best["light"]
     wait_here = worst_wait(when, cost)
     n_core = max(int(per_core["light"]), 1)  # the most whose mean load fits in one core
 
@@ -183,10 +188,9 @@ def main():
         "|---|---|---|---|",
         f"| decode, link, assembly and score (`LiveMonitor.update`) | {us(per['light'])} | {us(per['pymavlink'])} | "
         f"{per['pymavlink'] / per['light']:.2f} |",
-        f"| the stream side alone (decode, link, assembly) | {us(per['light stream'])} | {us(per['pymavlink stream'])} | "
-        f"{per['pymavlink stream'] / per['light stream']:.2f} |",
-        f"| the scoring (the difference) | {us(per['light'] - per['light stream'])} | "
-        f"{us(per['pymavlink'] - per['pymavlink stream'])} | - |",
+        f"| the stream side (decode, link, assembly; thread CPU) | {us(stream_side['light'])} | "
+        f"{us(stream_side['pymavlink'])} | {stream_side['pymavlink'] / stream_side['light']:.2f} |",
+        f"| the scoring (`LiveMonitor.update`, thread CPU) | {us(score['light'])} | {us(score['pymavlink'])} | - |",
         f"| vehicles at {model.rate_hz_:g} Hz one core keeps up with (period / CPU per sample) | "
         f"{per_core['light']:.1f} | {per_core['pymavlink']:.1f} | - |",
         "",
