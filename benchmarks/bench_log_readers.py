@@ -104,8 +104,8 @@ def main() -> None:
     for kind, (ref_s, parse_s, read_s) in totals.items():
         if ref_s:
             ref = "pyulog.ULog" if kind == "ulg" else "DFReader reading the same fields"
-            print(f"summary .{kind}: reference ({ref}) {ref_s:.2f} s, parsing {parse_s:.2f} s "
-                  f"({ref_s / parse_s:.1f}x faster), read_log {read_s:.2f} s ({ref_s / read_s:.1f}x)")
+            print(f"summary: .{kind} reference ({ref}) {ref_s:.2f} s, parsing {parse_s:.2f} s "
+                  f"({ref_s / parse_s:.1f}x as fast), read_log {read_s:.2f} s ({ref_s / read_s:.1f}x as fast)")
     print(f"best of {args.repeat}; load average {load0:.1f} at the start, {os.getloadavg()[0]:.1f} at the end, on "
           f"{os.cpu_count()} cores")
 
