@@ -8,14 +8,21 @@ arithmetic; ``cache=True`` keeps the machine code between processes.
 
 from __future__ import annotations
 
+import hashlib
 import sys
 import types
+from pathlib import Path
 
 import numba
 
-from quadfdd.fdd import rules_compiled
+from quadfdd.fdd import rules, rules_compiled
 from quadfdd.flight.scoring import sample_core
 from quadfdd.flight.scoring.row import sample_row
+
+#: the sources the functions here are built from, digested: part of each one's cached name, so that numba's cache
+#: (which checks a function's own file only, while these call each other across files) is used only while all of
+#: them are unchanged
+_SOURCES = hashlib.sha1(b"".join(Path(m.__file__).read_bytes() for m in (sample_core, sample_row, rules))).hexdigest()[:12]
 
 
 def _compiled(function, inline: bool = False, suffix: str = "", **helpers):
@@ -24,7 +31,7 @@ def _compiled(function, inline: bool = False, suffix: str = "", **helpers):
     no call, no reference counts of its arrays); `suffix` names a second build of a function (its own cache entry)."""
     scope = {**vars(sys.modules[function.__module__]), **helpers}
     rebuilt = types.FunctionType(function.__code__, scope, function.__name__, function.__defaults__)
-    rebuilt.__module__, rebuilt.__qualname__ = __name__, function.__qualname__ + suffix
+    rebuilt.__module__, rebuilt.__qualname__ = __name__, f"{function.__qualname__}{suffix}_{_SOURCES}"
     if inline:
         return numba.njit(inline="always")(rebuilt)
     return numba.njit(cache=True, nogil=True)(rebuilt)
