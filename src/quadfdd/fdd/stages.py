@@ -202,8 +202,7 @@ def score_stage(mon, x, start: int | None, persistence: int, contribution: str,
         sel = sel[sel >= begin]
         if explain_window is not None:
             sel = sel[sel < begin + explain_window]
-        c = mon.contributions(x[sel], statistic=statistic, method=contribution)
-        contrib = {k: float(v) for k, v in c.abs().mean().items()}
+        contrib = mon.mean_abs_contributions(x[sel], statistic=statistic, method=contribution)
     return StageResult(variables=names, t2=t2.tolist(), spe=spe.tolist(),
                        t2_limit=float(t2_limit), spe_limit=float(spe_limit),
                        alarmed=first is not None, first_alarm=first, strength=strength,

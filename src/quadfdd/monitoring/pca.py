@@ -365,6 +365,12 @@ class PCAMonitor(ParamsMixin, Saved):
         DataFrame of shape (n, n_features)
             Columns are the variable names (positions when fitted without names).
         """
+        values = self.contribution_values(X, statistic, method)
+        columns = self._names if self._names is not None else range(self._m)
+        return pd.DataFrame(values, columns=columns, index=_index_of(X))
+
+    def contribution_values(self, X, statistic: str = "t2", method: str = "paper") -> np.ndarray:
+        """`contributions` as an array of shape (n, n_features), the variables in the monitor's order."""
         key = (statistic, method)
         if key not in CONTRIBUTIONS:
             raise QuadfddError(f"unknown contribution {statistic=!r}, {method=!r}: statistic is one "
@@ -377,8 +383,7 @@ class PCAMonitor(ParamsMixin, Saved):
                 statistics=False, **{f"rbc_weight_{statistic}": weight})
             values = c_t2 if statistic == "t2" else c_spe
             self._check_outputs(x, values)
-            columns = self._names if self._names is not None else range(self._m)
-            return pd.DataFrame(values, columns=columns, index=_index_of(X))
+            return values
         z = self._scaled(X)
         if statistic == "spe" and not self._has_residual:
             values = np.zeros_like(z)  # no residual subspace: SPE is identically zero
@@ -387,8 +392,16 @@ class PCAMonitor(ParamsMixin, Saved):
             for start in range(0, z.shape[0], _ROWS_PER_CHUNK):
                 rows = slice(start, start + _ROWS_PER_CHUNK)
                 values[rows] = function(z[rows], self._loadings, self._eigenvalues_kept)
+        return values
+
+    def mean_abs_contributions(self, X, statistic: str = "t2", method: str = "paper") -> dict:
+        """Variable -> mean |contribution| over the rows of `X` (``contributions(...).abs().mean()`` as a dict,
+        the same numbers without a frame: pandas sums each column's values in one contiguous pass)."""
+        values = np.abs(self.contribution_values(X, statistic, method))
         columns = self._names if self._names is not None else range(self._m)
-        return pd.DataFrame(values, columns=columns, index=_index_of(X))
+        if not len(values) or np.isnan(values).any():  # pandas' NaN-skipping mean, as it computes it
+            return {k: float(v) for k, v in pd.DataFrame(values, columns=columns).mean().items()}
+        return dict(zip(columns, (np.ascontiguousarray(values.T).sum(axis=1) / len(values)).tolist()))
 
     group_contributions = staticmethod(_contrib.group_contributions)
 
