@@ -157,6 +157,18 @@ def test_a_value_the_row_cannot_hold_goes_the_general_path(flight):
     _same(_reference(model, part, keep_series=False), sc, series=False)
 
 
+def test_samples_without_some_inputs_score_as_the_reference(flight):
+    """Inputs missing between present ones (the battery, the landed flag): the row packs the runs between them."""
+    compiled = core_layout.compiled_core()
+    if compiled is None:
+        pytest.skip("numba is not installed")
+    model, frame = flight
+    part = frame.drop(columns=["battery_v", "landed"]).iloc[800:2000].reset_index(drop=True)
+    row, statuses = _rows(model, part, compiled)
+    assert len(row._row._runs) > 1 and statuses[sample_row.ROW_QUIET] > 0.5 * len(part)
+    _same(_reference(model, part, keep_series=False), row, series=False)
+
+
 def test_the_plain_loops_of_the_row_path_score_as_the_reference(flight):
     """`score_row` uncompiled over the plain loops of the core (what numba compiles)."""
     model, frame = flight

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 import operator
-from array import array
+import struct
 
 import numpy as np
 
@@ -88,6 +88,7 @@ class RowPath:
                 setattr(owner, attr, views[k])
         self.x, self.feats, self.out = views[sr.X], views[sr.FEATS], views[sr.OUT]
         self.row = self.x[0]
+        self._bytes = memoryview(self.row)  # (`_write` packs a sample's values into it)
         self.scalars, self.flags, self.deltas = views[sr.SCALARS], views[sr.FLAGS], views[sr.DELTAS]
         self.present, self.idx = views[sr.PRESENT], views[sr.IDX]
         self.fast = (views[sr.FAST_VALUE], views[sr.FAST_CODE], views[sr.FAST_START], views[sr.FAST_PEAK])
@@ -127,9 +128,12 @@ class RowPath:
         self.flags[sr.FL_HAS_RATES] = int(all(present[lay.columns[C_BODY + k]] for k in range(3)))
         have = [c for c, p in zip(names, present) if p]
         self._absent = [c for c, p in zip(names, present) if not p]
-        self._at = None if not self._absent else np.flatnonzero(present)
         getter = operator.itemgetter(*have)
         self._getter = getter if len(have) > 1 else (lambda s: (getter(s),))
+        # the present inputs' runs of consecutive columns: each packed as doubles straight into the row's bytes
+        at = np.flatnonzero(present)
+        cuts = [0, *(np.flatnonzero(np.diff(at) > 1) + 1), len(at)]
+        self._runs = [(8 * int(at[a]), a, b, struct.Struct(f"@{b - a}d").pack_into) for a, b in zip(cuts, cuts[1:])]
         self.row[:] = np.nan
         return True
 
@@ -142,7 +146,7 @@ class RowPath:
         it (a value that is no number, an array, text; a column the model reads is missing)."""
         getter = self._getter
         try:
-            if getter is None or (self._absent and any(c in sample for c in self._absent)):
+            if getter is None or (self._absent and any(map(sample.__contains__, self._absent))):
                 raise KeyError
             values = getter(sample)
         except KeyError:
@@ -150,19 +154,25 @@ class RowPath:
                 return False
             values = self._getter(sample)
         try:
-            numbers = array("d", values)
-        except (TypeError, ValueError, OverflowError):  # None is unknown (NaN), as the general path reads it
+            self._write(values)
+        except (struct.error, TypeError, ValueError, OverflowError):  # None is unknown (NaN), as a chunk reads it
             try:
-                numbers = array("d", [math.nan if v is None else v for v in values])
-            except (TypeError, ValueError, OverflowError):
+                self._write([math.nan if v is None else v for v in values])
+            except (struct.error, TypeError, ValueError, OverflowError):  # text, an array: the general path
                 return False
-        if self._at is None:
-            self.row[:] = numbers
-        else:
-            self.row[self._at] = numbers
         repaired = sample.get(schema.REPAIRED, False)
         self.B[0] = True if repaired is None else bool(repaired)  # None is NaN, and NaN is true (as a chunk reads it)
         return True
+
+    def _write(self, values) -> None:
+        """The values (numbers or flags, in the order of the present inputs) into the row: a value that is no
+        real number raises (both ways read a value as `float` does)."""
+        runs = self._runs
+        if len(runs) == 1:  # every input present, or the absent ones last (the usual cases)
+            runs[0][3](self._bytes, runs[0][0], *values)
+        else:
+            for offset, a, b, pack in runs:
+                pack(self._bytes, offset, *values[a:b])
 
     # ----------------------------------------------------------------------- the scorer's side
     def refresh(self, explainer=None, lost: bool = False) -> None:
