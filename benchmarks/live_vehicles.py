@@ -77,7 +77,8 @@ class _Closed:
 
 
 def vehicle_datagrams(log, n_vehicles: int, seconds: float):
-    """(arrival s, datagram) of `n_vehicles` copies of `log`'s first `seconds`, in arrival order."""
+    """(arrival s, datagram) of `n_vehicles` copies of `log`'s first `seconds`, in arrival order; and the
+    packets a datagram holds on average."""
     from pymavlink.dialects.v20 import ardupilotmega as ml
 
     rounds = [(t, msgs) for t, msgs in flight_rounds(log) if t - log.frame["t"].iloc[0] <= seconds]
@@ -88,7 +89,7 @@ def vehicle_datagrams(log, n_vehicles: int, seconds: float):
         lag = k / n_vehicles * period
         out += [(t + lag, b"".join(pack(m, sender) for m in msgs)) for t, msgs in rounds]
     out.sort(key=lambda x: x[0])
-    return out
+    return out, sum(len(msgs) for _, msgs in rounds) / len(rounds)
 
 
 def run(model, datagrams, parse, n_vehicles: int):
@@ -146,7 +147,7 @@ def main():
     logs = [read_log(DATA / n, rate_hz=rate) for n in LOGS]
     model = FlightFDD().fit([log.before_onset(1.0) for log in logs[1:]])
     period = 1.0 / model.rate_hz_
-    datagrams = vehicle_datagrams(logs[0], args.vehicles, args.seconds)
+    datagrams, packets = vehicle_datagrams(logs[0], args.vehicles, args.seconds)
     light = decoder(MESSAGES).parse
 
     def reference(data):
@@ -181,7 +182,8 @@ def main():
 
     lines = [
         f"{args.vehicles} vehicles flying the first {args.seconds:g} s of {LOGS[0]} ({n_samples} samples at "
-        f"{model.rate_hz_:g} Hz, period {us(period)}), one datagram per vehicle and sample, in one process; best of "
+        f"{model.rate_hz_:g} Hz, period {us(period)}), one datagram of {packets:.1f} packets per "
+        f"vehicle and sample (every message of `quadfdd replay` at the sample rate), in one process; best of "
         f"{args.repeat} by CPU; load average {load0:.1f} at the start, {load1:.1f} at the end, on {os.cpu_count()} cores",
         "",
         "| per sample (process CPU) | light decoder | pymavlink | pymavlink / light |",

@@ -31,7 +31,7 @@ def quaternion_to_euler(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarr
     psi, theta, phi : ndarray of shape (n,), or floats
         psi and phi in (-pi, pi], theta in [-pi/2, pi/2].
     """
-    if isinstance(q, (list, tuple)) and len(q) == 4 and all(isinstance(v, (int, float)) for v in q):
+    if isinstance(q, (list, tuple)) and len(q) == 4 and isinstance(q[0], (int, float)):
         w, x, y, z = (float(v) for v in q)
         norm = math.sqrt(w * w + x * x + y * y + z * z)
         w, x, y, z = w / norm, x / norm, y / norm, z / norm

@@ -200,10 +200,9 @@ class SampleAssembler:
         if not decoded:
             return None
         for values in decoded.values():
-            for v in values.values():
-                if not math.isfinite(v):
-                    self.counts["non_finite"] += 1
-                    return None
+            if not all(map(math.isfinite, values.values())):
+                self.counts["non_finite"] += 1
+                return None
         kind = msg.get_type()
         if not self._in_order(kind, msg):
             self.counts["out_of_order"] += 1
