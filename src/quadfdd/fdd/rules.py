@@ -288,8 +288,14 @@ def trailing_mean_in_time(t, value, window_s: float, need: float, times, values,
     `times`, `values` (a ring of capacity at least the samples held plus n) and `state` are a
     `TrailingWindow`'s, updated in place. The sum is carried from sample to sample (added in, taken
     out), so any chunking gives the same means."""
+    out = np.empty(t.shape[0])
+    trailing_mean_into(t, value, window_s, need, times, values, state, out)
+    return out
+
+
+def trailing_mean_into(t, value, window_s: float, need: float, times, values, state, out) -> None:
+    """`trailing_mean_in_time` written into `out` (n,): no array allocated (a caller scoring one sample)."""
     n = t.shape[0]
-    out = np.full(n, np.nan)
     cap = times.shape[0]
     head, count, total = int(state[_HEAD]), int(state[_COUNT]), state[_TOTAL]
     for i in range(n):
@@ -307,10 +313,8 @@ def trailing_mean_in_time(t, value, window_s: float, need: float, times, values,
             if head == cap:
                 head = 0
             count -= 1
-        if count >= need:
-            out[i] = total / count
+        out[i] = total / count if count >= need else math.nan
     state[_HEAD], state[_COUNT], state[_TOTAL] = head, count, total
-    return out
 
 
 def trailing_mean(ratio, w: int) -> np.ndarray:
@@ -343,11 +347,19 @@ def mean_episodes(mean, limit: float, state: np.ndarray):
     Returns (code, peak): `ALARM` / `CLEAR` / `NONE` per sample, and the open episode's largest
     mean / limit so far (at its `CLEAR` too; NaN elsewhere). `state` (`mean_state`) is updated in place."""
     n = mean.shape[0]
-    code = np.zeros(n, dtype=np.int8)
-    peak = np.full(n, np.nan)
+    code = np.empty(n, dtype=np.int8)
+    peak = np.empty(n)
+    mean_episodes_into(mean, limit, state, code, peak)
+    return code, peak
+
+
+def mean_episodes_into(mean, limit: float, state: np.ndarray, code, peak) -> None:
+    """`mean_episodes` written into `code`, `peak` (n,): no array allocated."""
+    n = mean.shape[0]
     is_open, top = state[_MEAN_OPEN] != 0.0, state[_MEAN_PEAK]
     for i in range(n):
         m = mean[i]
+        code[i], peak[i] = NONE, math.nan
         if m != m:  # NaN: a window not yet full decides nothing
             if is_open:
                 peak[i] = top
@@ -364,7 +376,6 @@ def mean_episodes(mean, limit: float, state: np.ndarray):
                 is_open = False
                 code[i], peak[i] = CLEAR, top
     state[_MEAN_OPEN], state[_MEAN_PEAK] = 1.0 if is_open else 0.0, top
-    return code, peak
 
 
 def flight_rules(t, fast_value, k: int, span: float, fast_state, means_in, limits, windows, needs, times, values,
@@ -376,12 +387,9 @@ def flight_rules(t, fast_value, k: int, span: float, fast_state, means_in, limit
     Writes the means, codes and peaks into `mean`, `mean_code`, `mean_peak` (n, R); returns the
     persistence rule's (code, start, peak)."""
     code, start, peak = persistence(t, fast_value, k, span, fast_state)
-    for r in range(means_in.shape[1]):
-        m = trailing_mean_in_time(t, means_in[:, r], windows[r], needs[r], times[r], values[r], window_states[r])
-        c, p = mean_episodes(m, limits[r], mean_states[r])
-        mean[:, r] = m
-        mean_code[:, r] = c
-        mean_peak[:, r] = p
+    for r in range(means_in.shape[1]):  # (written in place: a chunk of one sample allocates nothing here)
+        trailing_mean_into(t, means_in[:, r], windows[r], needs[r], times[r], values[r], window_states[r], mean[:, r])
+        mean_episodes_into(mean[:, r], limits[r], mean_states[r], mean_code[:, r], mean_peak[:, r])
     return code, start, peak
 
 

@@ -28,16 +28,18 @@ def _compiled(function, inline: bool = False, **helpers):
 
 _lasted = _compiled(rules._lasted)
 persistence = _compiled(rules.persistence, _lasted=_lasted)
-trailing_mean_in_time = _compiled(rules.trailing_mean_in_time)
-mean_episodes = _compiled(rules.mean_episodes)
+trailing_mean_into = _compiled(rules.trailing_mean_into)
+trailing_mean_in_time = _compiled(rules.trailing_mean_in_time, trailing_mean_into=trailing_mean_into)
+mean_episodes_into = _compiled(rules.mean_episodes_into)
+mean_episodes = _compiled(rules.mean_episodes, mean_episodes_into=mean_episodes_into)
 window_peak = _compiled(rules.window_peak)
 window_peak_state = _compiled(rules.window_peak_state)
-flight_rules = _compiled(rules.flight_rules, persistence=persistence, trailing_mean_in_time=trailing_mean_in_time,
-                         mean_episodes=mean_episodes)
+flight_rules = _compiled(rules.flight_rules, persistence=persistence, trailing_mean_into=trailing_mean_into,
+                         mean_episodes_into=mean_episodes_into)
 #: `flight_rules` with its cores compiled into it and itself into its caller: the single-row path of the flight
 #: scorer calls it for one sample, where a call's cost (some twenty arrays passed, each counted in and out) is
 #: most of the work
 flight_rules_inline = _compiled(rules.flight_rules, True, persistence=_compiled(rules.persistence, True,
                                                                                _lasted=_compiled(rules._lasted, True)),
-                                trailing_mean_in_time=_compiled(rules.trailing_mean_in_time, True),
-                                mean_episodes=_compiled(rules.mean_episodes, True))
+                                trailing_mean_into=_compiled(rules.trailing_mean_into, True),
+                                mean_episodes_into=_compiled(rules.mean_episodes_into, True))
