@@ -311,20 +311,21 @@ class SampleAssembler:
         return None
 
     def _sample(self, t, decoded, battery) -> dict:
-        att = dict(decoded["attitude"])
+        att, latest = decoded["attitude"], self.latest
+        psi, phi = att["psi"], att["phi"]
         if self._last is not None:  # keep yaw and roll continuous through ±180°
-            att["psi"] = nearest_turn(float(att["psi"]), self._last[1])
-            att["phi"] = nearest_turn(float(att["phi"]), self._last[2])
-        motors = self.latest["motors"]
+            psi, phi = nearest_turn(float(psi), self._last[1]), nearest_turn(float(phi), self._last[2])
+        motors = latest["motors"]
         volts = [motors[u] * battery for u in _COMMANDS[:self.n_motors]]
         omega = self._rotor_speeds(t, volts)
-        sample = {"t": t, **att, **decoded["rates"]}
+        sample = {"t": t, "psi": psi, "theta": att["theta"], "phi": phi, **decoded["rates"]}
         sample.update(zip(self._columns[0], volts))
         sample.update(zip(self._columns[1], omega))
-        sample.update({"battery_v": battery, "armed": self.latest.get("armed", {}).get("armed"),
-                       "landed": self.latest.get("landed", {}).get("landed")})
-        self._last = (t, att["psi"], att["phi"], omega, volts)  # also for a withheld sample: the motor
-        return sample  # lag and the unwrapping follow every ATTITUDE
+        sample["battery_v"] = battery
+        sample["armed"] = latest["armed"]["armed"] if "armed" in latest else None
+        sample["landed"] = latest["landed"]["landed"] if "landed" in latest else None
+        self._last = (t, psi, phi, omega, volts)  # also for a withheld sample: the motor lag and the
+        return sample  # unwrapping follow every ATTITUDE
 
     def missing(self) -> list[str]:
         """What a complete sample needs and never arrived (named for the user)."""

@@ -16,6 +16,7 @@ effectiveness model, the rig's identification). Columns computed with it are lis
 
 from __future__ import annotations
 
+import functools
 import sys
 from dataclasses import asdict, dataclass
 
@@ -147,6 +148,12 @@ def _df2t_columns(b, a, x, zi):
     return y.T.reshape(shape), z.reshape(zi.shape)
 
 
+@functools.lru_cache(maxsize=256)
+def _decay(dt: float, tau: float) -> float:
+    # a live stream steps by the same few intervals (whole ms) again and again: numpy's exp once per interval
+    return float(np.exp(-dt / tau))
+
+
 @dataclass(frozen=True)
 class MotorLag:
     """First-order motor: voltage -> rotor speed.
@@ -174,7 +181,7 @@ class MotorLag:
 
     def decay(self, dt: float) -> float:
         """Share of the rotor speed that survives one interval `dt` (s): exp(-dt / tau)."""
-        return float(np.exp(-dt / self.tau))
+        return _decay(dt, self.tau)
 
     def step(self, omega, voltage, dt: float):
         """Rotor speed after `dt` seconds under `voltage` held constant, starting from `omega`; lists of plain
