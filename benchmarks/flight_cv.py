@@ -42,6 +42,7 @@ GRIDS = {
     "calibrator__block_s": (3.0, 4.0, 5.0, 7.5, 10.0),
     "alarm__slow_s": (None, 2.5, 5.0, 10.0, 15.0),
     "alarm__persistence_s": (0.05, 0.1, 0.2, 0.3, 0.5),
+    "level_prior_df": (None, 2.0, 4.0, 8.0, 16.0, 32.0),
 }
 RELATIVE = {"envelope_margin"}
 

@@ -166,7 +166,8 @@ def all_cases(cache: LogCache) -> list[Case]:
 # ---------------------------------------------------------------------------------- options
 #: a default that is still a module constant where it is not (yet) a FlightFDD option: module, name
 CONSTANT_FALLBACK = {"envelope_margin": ("quadfdd.flight.model", "LANDING_DROP"),
-                     "min_r2": ("quadfdd.model.effectiveness", "MIN_R2")}
+                     "min_r2": ("quadfdd.model.effectiveness", "MIN_R2"),
+                     "level_prior_df": ("quadfdd.fdd.motor_evidence", "LEVEL_PRIOR_DF")}
 
 
 def flight_params() -> dict:

@@ -224,15 +224,19 @@ def totals_line(records, limits) -> str:
             f"{t['flag_other']} of {t['healthy_other']} (the other).")
 
 
-def monotone_violations(records: list[Scored], limits) -> list[str]:
+def monotone_violations(records: list[Scored], limits, held: bool | None = None) -> list[str]:
     """Every training subset S and S + one healthy flight where the bigger set turned a cut found by S
-    into a miss, or a healthy flight (in neither) that S left `no fault` into `fault`."""
+    into a miss, or a healthy flight (in neither) that S left `no fault` into `fault`; `held` True: only
+    where the added flight is of a manoeuvre S already holds, False: only of the other, None: both."""
     by = {(r.subset, r.log): r for r in records}
     out = []
     subsets = list(limits)
     for small in subsets:
         for big in subsets:
             if len(big) != len(small) + 1 or not set(small) < set(big):
+                continue
+            added = next(n for n in big if n not in small)
+            if held is not None and (manoeuvre(added) in {manoeuvre(n) for n in small}) != held:
                 continue
             for name in {r.log for r in records}:
                 a, b = by[(small, name)], by[(big, name)]
@@ -288,6 +292,42 @@ def condition_table(logs: dict, train=GOOD["straight"]) -> str:
     return "\n".join(lines)
 
 
+def level_table(logs: dict, models=(GOOD["straight"][:1], GOOD["straight"])) -> str:
+    """Why a model of the other manoeuvre's session flags a hover flight on a 5 s stretch and not on its
+    level: per model and hover log, the strongest motor's 5 s mean peak over its own limit, its level from
+    its first passing to the end over that level's limit (`motor_evidence.persistent`), the verdict, and the
+    one-sided trim rule's z for that motor (its share in the middle of the flight) against its k."""
+    from flight_baselines import ONE_SIDED_K, commands, segment_rows
+    from quadfdd.fdd.motor_evidence import persistent
+    from quadfdd.flight.baseline_rules import TrimRule
+    from quadfdd.flight.model import FlightFDD
+
+    lines = ["| trained on | log | strongest motor | its 5 s mean's peak (x its limit) | its level from then on "
+             "(x the level's limit, over s) | verdict | trim rule z (k) |", "|---|---|---|---|---|---|---|"]
+    for train in models:
+        model = FlightFDD().fit([logs[n] for n in train])
+        rule = TrimRule(k=ONE_SIDED_K, sided="higher").fit(
+            [(f["t"].to_numpy(), commands(f)) for f in (segment_rows(logs[n]) for n in train)])
+        for name in [n for n in logs if manoeuvre(n) == "hover"]:
+            log = logs[name]
+            scorer = model.scorer()
+            scorer.update({c: log.frame[c].to_numpy() for c in log.frame.columns})
+            scorer.close()
+            peaks = scorer.rules.motor_peaks
+            c = max(peaks, key=lambda m: peaks[m][0])
+            held = persistent(scorer.rules.motor_levels, model.fdd_.calibration_.get("motors"),
+                              scorer.last_t - scorer.first_t).get(c)
+            rows = segment_rows(log)
+            z = rule.diagnose(rows["t"].to_numpy(), commands(rows)).z[c - 1]
+            v = scorer.verdict
+            lines.append(f"| {label(train)} | {Path(name).stem} | {c} | {peaks[c][0]:.2f} | "
+                         + (f"{held[0] / held[2]:.2f} ({100 * held[0]:.1f} % against {100 * held[2]:.1f} %, "
+                            f"{held[1]:.0f} s)" if held else "-")
+                         + f" | {v.status}{' ' + ','.join(map(str, v.components)) if v.components else ''} | "
+                           f"{z:.1f} ({rule.k_:g}) |")
+    return "\n".join(lines)
+
+
 def load_logs(cache=None) -> dict:
     cache = cache or fd.LogCache()
     names = [*GOOD["hover"], *CUTS[:2], *GOOD["straight"], CUTS[2]]
@@ -317,9 +357,20 @@ def edited_report(logs: dict) -> str:
 
 
 #: the settings whose sensitivity `--sensitivity` publishes: module, constant, values (the default first)
-SENSITIVITY = (("quadfdd.fdd.motor_evidence", "SPREAD_BOUND", (None, 0.25, 0.1)),
+SENSITIVITY = (("quadfdd.fdd.motor_evidence", "LEVEL_PRIOR_DF", (8.0, None, 2.0, 4.0, 6.0, 12.0, 16.0, 32.0)),
+               ("quadfdd.fdd.motor_evidence", "LEVEL_MIN_WINDOWS", (2, 1, 4)),
+               ("quadfdd.fdd.motor_evidence", "SPREAD_BOUND", (None, 0.25, 0.1)),
                ("quadfdd.fdd.motor_evidence", "MOTOR_WINDOW_S", (None, 20.0)),
                ("quadfdd.fdd.budget.between_flights", "UNUSUAL_Z", (3.09, 2.0, 5.0)))
+#: the cross-validated loss of a setting over every training subset, each model scoring the flights it was not
+#: trained on: a documented cut whose motor is not named alone, a wrong motor, a healthy flight `fault`
+LOSS = {"missed": 1.0, "wrong": 1.0, "flagged": 1.0}
+
+
+def cv_loss(t: dict) -> float:
+    """`LOSS` of the totals `t` (`totals`)."""
+    return (LOSS["missed"] * (t["named_cuts"] - t["alone"]) + LOSS["wrong"] * t["wrong"]
+            + LOSS["flagged"] * (t["flag_same"] + t["flag_other"]))
 
 
 def sensitivity(logs: dict) -> str:
@@ -328,7 +379,8 @@ def sensitivity(logs: dict) -> str:
     import importlib
 
     lines = ["| setting | value | cuts' motor named alone | wrong motors | healthy flagged (same / other) | "
-             "monotone breaks | edited flights left out |", "|---|---|---|---|---|---|---|"]
+             "cross-validated loss | monotone breaks (same / other manoeuvre added) | edited flights left out |", "|---|---|---|---|---|---|---|---|"]
+    best: dict = {}
     subsets = training_subsets(list(logs))
     default = None
     for module, name, values in SENSITIVITY:
@@ -351,12 +403,25 @@ def sensitivity(logs: dict) -> str:
                     odd = edited(logs[base], how)
                     m = FlightFDD().fit([*(logs[g] for g in GOOD[manoeuvre(base)]), odd])
                     caught += m.left_out_ == [odd.meta["source"]]
+                loss = cv_loss(t)
+                best.setdefault(name, []).append((loss, v, v == old))
                 lines.append(f"| {name} | {v}{' (default)' if v == old else ''} | {t['alone']}/{t['named_cuts']} | "
                              f"{t['wrong']} | {t['flag_same']}/{t['healthy_same']} / {t['flag_other']}/{t['healthy_other']} "
-                             f"| {len(monotone_violations(records, limits))} | {caught}/2 |")
+                             f"| {loss:g} | {len(monotone_violations(records, limits, True))} / "
+                             f"{len(monotone_violations(records, limits, False))} | {caught}/2 |")
         finally:
             setattr(mod, name, old)
-    return "\n".join(lines)
+    notes = []
+    for name, rows in best.items():
+        low = min(loss for loss, _, _ in rows)
+        tied = [str(v) for loss, v, _ in rows if loss == low]
+        default = next(v for _, v, d in rows if d)
+        notes.append(f"{name}: least loss {low:g} at {', '.join(tied)} (default {default}"
+                     + (", among them" if str(default) in tied else ", not among them: to change") + ")")
+    return "\n".join(lines) + "\n\nCross-validated loss (a documented cut's motor not named alone, a wrong motor, a " \
+        "healthy flight `fault`, each 1, over every training subset's model scoring the flights it was not trained " \
+        "on): " + "; ".join(notes) + "."
+
 
 
 def main(argv=None):
@@ -378,11 +443,15 @@ def main(argv=None):
     names = list(logs)
     records, limits = score_subsets(logs, training_subsets(names))
     text = table(records, limits, names) + "\n\n" + totals_line(records, limits)
-    bad = monotone_violations(records, limits)
-    text += (f" Adding one healthy flight to a training subset turned a found cut into a miss, or a healthy flight "
-             f"into `fault`, {len(bad)} time(s)" + (": " + "; ".join(bad) if bad else "") + ".")
+    same, other = monotone_violations(records, limits, True), monotone_violations(records, limits, False)
+    text += (f" Adding one healthy flight of a manoeuvre the training subset already holds turned a found cut into a "
+             f"miss, or a healthy flight into `fault`, {len(same)} time(s)" + (": " + "; ".join(same) if same else "")
+             + f"; adding a flight of the manoeuvre it did not hold, {len(other)} time(s)"
+             + (": " + "; ".join(other) if other else "") + ".")
     text += "\n\n" + smaller_cuts(records)
     text += "\n\nWhere the other manoeuvre's flights differ (`condition_table`):\n\n" + condition_table(logs)
+    text += ("\n\nA stretch or a level (`level_table`): the hover flights under models of the straight-line "
+             "session:\n\n" + level_table(logs))
     if args.edited:
         text += "\n\n" + edited_report(logs)
     if args.readme:

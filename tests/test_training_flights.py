@@ -262,3 +262,53 @@ def test_below_its_limit_the_likeliest_motor_is_stated_with_its_distance_in_heal
     assert line.startswith("the likeliest motor is 4: its 5 s mean loss peaked at 10.0 %")
     assert "1.7 healthy spreads (4.7 %)" in line and "naming it at the budget needs 3.8" in line
     assert likeliest({4: (0.5, 70.0)}, None, 5.0) is None and likeliest({}, cal, 5.0) is None
+
+
+@needs_cut
+def test_no_model_calls_a_healthy_flight_of_the_other_manoeuvre_a_fault(motors):
+    # a model of the straight-line flights (another session) sees the hover flights' motor 4 loaded for a
+    # stretch: its 5 s mean passes its limit, its level over the rest of the flight stays within what a
+    # healthy flight's stretch that long shows, so no motor is named
+    flagged = [(s, n) for s, v in motors.items() for n in GOOD if n not in s and v[n][0] == "fault"]
+    assert not flagged
+    status, named, evidence, reason = motors[("straight_good_prop_1.BIN",)]["hover_good_prop_2.BIN"]
+    assert status == "inconclusive" and not named
+    line = next(e for e in evidence if e.startswith("motor 4: its mean loss from its first passing"))
+    assert "stays below" in line and "not a persistent loss" in line
+    assert "persistently" in reason
+
+
+def test_a_level_limit_is_a_t_quantile_of_the_within_and_between_flight_spreads(monkeypatch):
+    from scipy import stats
+
+    import quadfdd.fdd.motor_evidence as me
+
+    r = {"mean": 0.01, "within_sd": 0.02, "between_sd": 0.03, "n_flights": 2, "window_s": 5.0, "within_df": 20,
+         "share_per_minute": 0.001}
+    monkeypatch.setattr(me, "LEVEL_PRIOR_DF", 8.0)
+    lim, spread, q = me.level_limit(r, 50.0, 120.0)
+    a, b = 0.02 ** 2 * 5.0 / 50.0, 0.03 ** 2 * 1.5  # the window's spread shrinks over 10 windows, the flights' not
+    nu = (a + b) ** 2 / (a ** 2 / 20 + b ** 2 / (8.0 + 1))
+    assert spread == pytest.approx(np.sqrt(a + b)) and q == pytest.approx(stats.t.isf(0.002, nu))
+    assert lim == pytest.approx(0.01 + q * spread)
+    short, _, _ = me.level_limit(r, 5.0, 120.0)          # a stretch of one window: the window's whole spread
+    assert short > lim
+    monkeypatch.setattr(me, "LEVEL_PRIOR_DF", None)       # the floor known exactly: nearer a normal quantile
+    assert me.level_limit(r, 50.0, 120.0)[2] < q
+    many = dict(r, n_flights=30)                         # more flights: the spread is better known
+    monkeypatch.setattr(me, "LEVEL_PRIOR_DF", 8.0)
+    assert me.level_limit(many, 50.0, 120.0)[2] < q
+
+
+def test_a_motors_level_runs_from_its_first_passing_to_the_last_sample():
+    from quadfdd.fdd.motor_evidence import MotorLevels
+
+    lv = MotorLevels([1, 4], [0.1, 0.1], 5.0)
+    t = np.arange(10) * 0.5
+    lv.add(t, np.column_stack([np.full(10, 0.05), np.r_[np.full(4, 0.05), np.full(6, 0.2)]]))
+    lv.add(t + 5.0, np.column_stack([np.full(10, 0.05), np.full(10, 0.08)]))
+    out = lv.levels()
+    assert list(out) == [4]                              # motor 1 never passed
+    level, stretch = out[4]
+    assert level == pytest.approx((6 * 0.2 + 10 * 0.08) / 16)
+    assert stretch == pytest.approx(9.5 - 2.0 + 5.0)     # a window before its first passing to the last sample

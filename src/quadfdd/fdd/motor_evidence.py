@@ -20,7 +20,13 @@ motor of the strongest such evidence over the whole flight, not the first alarm'
 - **The motor rule** (`quadfdd.flight.scoring.episodes.FlightRules`): an episode while a motor's own mean is
   over its own limit; it names that motor. It replaces the motor stage's T²/SPE mean, whose one limit
   every motor's flight-to-flight variation widened.
-- **Verdict** (`name_motors`): the motor of the strongest own evidence over its limit; else a loss of
+- **Persistence** (`MotorLevels`, `level_limit`): a window over its limit names its motor in the verdict
+  only when the motor's level from that passing to the end of the flight (once it spans
+  `LEVEL_MIN_WINDOWS` windows) also lies beyond what a healthy flight's stretch that long shows: a
+  cut propeller keeps its motor loaded, a stretch of flight that loads one motor for a while (another
+  session's trim, a gust) does not. The level's spread keeps the whole flight-to-flight term, its
+  quantile is a Student t whose degrees of freedom count the flights (`LEVEL_PRIOR_DF`).
+- **Verdict** (`name_motors`): the motor of the strongest persistent own evidence over its limit; else a loss of
   control names the motors pinned at their maximum, or, when none was pinned and the model is
   calibrated, the motors of the strongest calibrated episode (its peak over its limit) that named any. An alarm that no
   motor's own evidence explains (a heading offset, the trim of every motor changed together, a
@@ -48,6 +54,15 @@ SPREAD_BOUND = None
 #: window (s) of each motor's trailing mean loss; None: the slow rule's window (`benchmarks/flight_subsets.py
 #: --sensitivity` prints the verdicts of every training subset against it)
 MOTOR_WINDOW_S = None
+
+
+#: how many flights' worth of knowledge the between-flight spread's physical floor counts for in the level test
+#: (`level_limit`; None: known exactly, a normal quantile). Chosen by `benchmarks/flight_subsets.py --sensitivity`
+#: (every training subset scoring every flight it was not trained on), which prints the verdicts against it
+LEVEL_PRIOR_DF = 8.0
+
+#: a motor's level can veto its naming once it spans this many windows (the one that passed and what followed)
+LEVEL_MIN_WINDOWS = 2
 
 
 def motor_window(slow_s):
@@ -108,9 +123,80 @@ def calibrate_motors(x: np.ndarray, names, blocks, flights, share: float, window
         between_sd = max(tau, se, within_sd)
         mean = float(np.mean(loss))
         spread = float(np.sqrt(within_sd ** 2 + between_sd ** 2 * (1.0 + 1.0 / max(n, 1))))
+        # the block means about their flights' are known to blocks − flights degrees of freedom (`level_limit`)
         out[c] = {"limit": mean + z * spread, "mean": mean, "within_sd": within_sd, "between_sd": between_sd,
-                  "z": z, "n_flights": n, "window_s": float(window_s)}
+                  "z": z, "n_flights": n, "window_s": float(window_s), "within_df": max(len(within) - len(means), 1),
+                  "share_per_minute": share / max(len(groups), 1)}
     return out
+
+
+def level_limit(r: dict, stretch_s: float, flight_s: float) -> tuple[float, float, float]:
+    """(limit, its spread, its quantile) of a motor's *level*: the mean of its own loss over a stretch of
+    `stretch_s` seconds of a flight of `flight_s` scored seconds, from its calibration entry `r`
+    (`calibrate_motors`).
+
+    A healthy flight's level over a stretch of T s lies about the healthy mean with the spread
+    √(σ_w² min(1, w/T) + τ²(1 + 1/N)): the window's within-flight spread σ_w shrinks as the stretch grows
+    (blocks of one flight averaged), the flight-to-flight offset τ does not. Its one-sided quantile is a
+    Student t at the motor's share of the budget over the flight (one test per motor and flight), its
+    degrees of freedom by Welch-Satterthwaite from what each spread is known to: σ_w to the blocks'
+    (blocks − flights), τ to N − 1 plus `LEVEL_PRIOR_DF`, the weight of its physical floor (two flights
+    differ at least as much as two stretches of one flight) counted in flights. With few flights the
+    flight-to-flight spread is barely known, and the level asks more than a normal quantile would."""
+    from scipy import stats
+
+    n = max(int(r.get("n_flights", 1)), 1)
+    w = float(r.get("window_s", 5.0))
+    a = r["within_sd"] ** 2 * min(1.0, w / max(float(stretch_s), 1e-9))
+    b = r["between_sd"] ** 2 * (1.0 + 1.0 / n)
+    prior = np.inf if LEVEL_PRIOR_DF is None else float(LEVEL_PRIOR_DF)
+    nu_w, nu_b = float(r.get("within_df", 1e6)), prior + n - 1
+    nu = (a + b) ** 2 / max(a ** 2 / nu_w + b ** 2 / nu_b, 1e-300)
+    share = float(r.get("share_per_minute", 0.0)) * max(float(flight_s), 0.0) / 60.0
+    q = float(stats.t.isf(min(max(share, 1e-12), 0.5), max(nu, 1.0)))
+    spread = float(np.sqrt(a + b))
+    return r["mean"] + q * spread, spread, q
+
+
+class MotorLevels:
+    """Each motor's level since its trailing mean first passed its own limit: the running sum and count
+    of that mean from the sample it first passed (the stretch a cut propeller keeps loaded, a passing gust
+    or manoeuvre does not), fed chunk by chunk with the motor rule's means."""
+
+    def __init__(self, motors, limits, window_s: float):
+        self.motors = list(motors)
+        self.limits = np.asarray(limits, dtype=float)
+        self.window_s = float(window_s)
+        self.sums = np.zeros(len(self.motors))
+        self.counts = np.zeros(len(self.motors))
+        self.first = np.full(len(self.motors), np.nan)
+        self.last = np.nan
+
+    def add(self, t: np.ndarray, means: np.ndarray) -> None:
+        """A chunk's times (n,) and trailing means (n, motors), in the order of `motors`."""
+        if not len(self.motors) or not len(means):
+            return
+        started = np.isfinite(self.first)
+        if not started.any() and not (means > self.limits).any():
+            return
+        self.last = float(t[-1])
+        for j in range(len(self.motors)):
+            col = means[:, j]
+            if not started[j]:
+                hit = np.flatnonzero(col > self.limits[j])
+                if not hit.size:
+                    continue
+                self.first[j] = float(t[hit[0]])
+                col = col[hit[0]:]
+            ok = np.isfinite(col)
+            self.sums[j] += float(col[ok].sum())
+            self.counts[j] += int(ok.sum())
+
+    def levels(self) -> dict:
+        """Motor -> (its level, the stretch it covers in s: from a window before its first passing to the
+        last sample) for every motor whose mean passed its limit."""
+        return {c: (float(self.sums[j] / self.counts[j]), float(self.last - self.first[j] + self.window_s))
+                for j, c in enumerate(self.motors) if np.isfinite(self.first[j]) and self.counts[j]}
 
 
 def own_explanation(motor: int, mean: float, limit: float, window_s: float, motor_names) -> dict:
@@ -173,14 +259,46 @@ def departed(explanation: dict) -> str:
     return ", ".join(top) if top else "the detection statistic"
 
 
-def name_motors(verdict, peaks: dict, limits: dict, window_s, calibrated: bool, motor_names, motors=None):
+def persistent(levels: dict | None, motors: dict | None, flight_s: float | None) -> dict:
+    """Motor -> (its level, the stretch s, the level's limit, its quantile, passed) for every motor whose
+    trailing mean passed its limit (`MotorLevels`), against `level_limit`; empty without levels or the
+    calibration's entries of a model that has them."""
+    cal = {int(c): r for c, r in (motors or {}).items() if "share_per_minute" in r}
+    out = {}
+    for c, (level, stretch) in (levels or {}).items():
+        r = cal.get(int(c))
+        if r is None or flight_s is None:
+            continue
+        if stretch < LEVEL_MIN_WINDOWS * float(r.get("window_s", 5.0)):  # no time yet to show it persists
+            continue
+        lim, _, q = level_limit(r, stretch, max(float(flight_s), stretch))
+        out[int(c)] = (level, stretch, lim, q, level > lim)
+    return out
+
+
+def level_line(c: int, entry: tuple) -> str:
+    level, stretch, lim, q, passed = entry
+    return (f"motor {c}: its mean loss from its first passing to the end of the flight, {100 * level:.1f} % of thrust "
+            f"over {stretch:.0f} s, {'passes' if passed else 'stays below'} the level a healthy flight's stretch that "
+            f"long reaches at the budget ({100 * lim:.1f} %, t quantile {q:.1f})"
+            + ("" if passed else ": a passing stretch, not a persistent loss"))
+
+
+def name_motors(verdict, peaks: dict, limits: dict, window_s, calibrated: bool, motor_names, motors=None,
+                levels=None, flight_s=None):
     """`verdict` (a `Verdict`) with its motors named from the flight's strongest calibrated evidence
     (module docstring); the episodes keep their own explanations. `peaks`: motor -> (the peak of its
     own mean over its limit, when) from the motor rule; empty without per-motor limits. `motors`: the
-    calibration's per-motor entries (`calibrate_motors`), for the likeliest motor's uncertainty."""
+    calibration's per-motor entries (`calibrate_motors`), for the likeliest motor's uncertainty.
+    `levels` (`MotorLevels.levels`) and `flight_s` (the scored flight's span): a motor whose mean passed
+    its limit is named only when its level since then is persistent (`persistent`)."""
     lines = list(verdict.evidence)
     lost = verdict.loss_of_control
     over = sorted((c for c, (p, _) in peaks.items() if p > 1.0), key=lambda c: -peaks[c][0]) if calibrated else []
+    held = persistent(levels, motors, flight_s) if calibrated else {}
+    for c in [c for c in over if c in held]:
+        lines.append(level_line(c, held[c]))
+    over = [c for c in over if c not in held or held[c][4]]
     likely = likeliest(peaks, motors, window_s) if calibrated else None
     if peaks and calibrated:
         lines.append(evidence_line(peaks, limits, window_s))
@@ -206,8 +324,10 @@ def name_motors(verdict, peaks: dict, limits: dict, window_s, calibrated: bool, 
             "the flight departs from the healthy flights (" + (f"the {first.rule} rule from {first.start_s:.1f} s, "
                                                               if first else "")
             + f"most in {departed(first.explanation if first else None)}) but no motor's own evidence passes its "
-            f"calibrated limit (the largest, motor {largest}, {peaks[largest][0]:.2f} x): a departure (a heading or "
-            "trim offset, every motor's trim changed together, a manoeuvre the model never saw), not a motor fault"
+            f"calibrated limit persistently (the largest, motor {largest}, {peaks[largest][0]:.2f} x"
+            + (f", its level {held[largest][0] / held[largest][2]:.2f} x its level's limit" if largest in held else "")
+            + "): a departure (a heading or trim offset, every motor's trim changed together, a manoeuvre the model "
+            "never saw, a stretch of flight loading one motor), not a motor fault"
             + (f"; {likely}" if likely else ""))
         motors = []
     elif not calibrated:

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from quadfdd.fdd import rules
-from quadfdd.fdd.motor_evidence import motor_window, own_explanation
+from quadfdd.fdd.motor_evidence import MotorLevels, motor_window, own_explanation
 from quadfdd.fdd.rules import (
     ALARM,
     CLEAR,
@@ -150,6 +150,11 @@ class FlightRules:
         self.states = np.zeros((len(self.mean_rules), 2))
         self.windows = TrailingWindows(len(self.mean_rules), max([rule.window.times.size for _, rule in self.mean_rules],
                                                               default=1))
+        # each motor's level since its mean first passed its limit (`motor_evidence.MotorLevels`)
+        self._own_cols = [j for j, (name, _) in enumerate(self.mean_rules) if name not in ("slow", "motor")]
+        self.levels = MotorLevels([self.mean_rules[j][0] for j in self._own_cols],
+                                  [self.mean_rules[j][1].limit for j in self._own_cols],
+                                  motor_window(slow_s) if slow_s is not None else 0.0)
 
     def run(self, t, ratio, motor_ratio=None, own=None) -> tuple[np.ndarray, list[RuleEvent]]:
         """The rules over a chunk of scored samples: `ratio` the detection ratio against the α-limits,
@@ -181,6 +186,11 @@ class FlightRules:
         return self.collect(t, fast_value, f_code, f_start, f_peak, mean, code, peak)
 
     @property
+    def motor_levels(self) -> dict:
+        """Motor -> (its level since its mean first passed its limit, the stretch in s)."""
+        return self.levels.levels()
+
+    @property
     def motor_peaks(self) -> dict:
         """Motor -> (the peak of its own mean over its limit, when; None before any)."""
         return {name: (float(self.peaks[j, 0]), None if np.isnan(self.peaks[j, 1]) else float(self.peaks[j, 1]))
@@ -192,6 +202,8 @@ class FlightRules:
         `arrays`). Returns what `run` returns."""
         n = len(t)
         slow = mean[:, 0] if "slow" in self.means else np.full(n, np.nan)
+        if self._own_cols:
+            self.levels.add(t, mean[:, self._own_cols])
         if not (f_code.any() or code.any()):  # most chunks: no rule spoke, the open episodes' peaks move on
             for j, rule in enumerate([self.fast, *(r for _, r in self.mean_rules)]):
                 if rule.open is not None and n:

@@ -488,7 +488,8 @@ class FlightScorer:
                         self.limits.calibrated, self.envelope, self.dt, (self.first_t, self.last_t))
         self.verdict = name_motors(verdict, self.rules.motor_peaks, dict(self.limits.motors), motor_window(self.slow_s),
                                    self.limits.calibrated, self.model.airframe_.motor_names,
-                                   motors=(self.fdd.calibration_ or {}).get("motors"))
+                                   motors=(self.fdd.calibration_ or {}).get("motors"), levels=self.rules.motor_levels,
+                                   flight_s=None if self.first_t is None else self.last_t - self.first_t)
         return self.events[before:]
 
 
