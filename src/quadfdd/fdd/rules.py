@@ -55,6 +55,8 @@ def monitor_ratio(monitor, t2, spe) -> np.ndarray:
 #: slots of a persistence state: samples over and under in the current stretch, their first times,
 #: whether an episode is open, its peak
 _OVER, _UNDER, _FIRST_OVER, _FIRST_UNDER, _OPEN, _PEAK = range(6)
+#: the slot of a persistence state holding the open episode's peak (read by a caller that skips the outputs)
+PEAK_SLOT = _PEAK
 
 
 def persistence_state() -> np.ndarray:
@@ -169,9 +171,13 @@ def persistent_level(ratio, k: int) -> np.ndarray:
     if k == 1:
         return ratio.copy()
     if ratio.size >= k:
-        from numpy.lib.stride_tricks import sliding_window_view
-
-        out[k - 1:] = sliding_window_view(ratio, k).min(axis=1)
+        # the minimum of k shifted views, one pass each: the same values as a reduction over a
+        # sliding window (a minimum is exact), without numpy's slow reduction over a short strided axis
+        level = out[k - 1:]
+        np.copyto(level, ratio[k - 1:])
+        n = ratio.size
+        for j in range(1, k):
+            np.minimum(level, ratio[k - 1 - j:n - j], out=level)
     return out
 
 
@@ -321,6 +327,8 @@ def trailing_mean(ratio, w: int) -> np.ndarray:
 
 #: slots of a mean rule's state: whether an episode is open, its peak (mean / limit)
 _MEAN_OPEN, _MEAN_PEAK = range(2)
+#: the slot of a mean rule's state holding the open episode's peak
+MEAN_PEAK_SLOT = _MEAN_PEAK
 
 
 def mean_state() -> np.ndarray:

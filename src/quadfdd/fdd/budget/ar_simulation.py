@@ -7,7 +7,9 @@ flight-minutes from every fit. What this module does about the cost:
 
 - `LaggedSeries` stacks every block with its lags once; the fit of any order to any replicate is a
   row mask and one least-squares solve on that stack (the same matrix, row for row, as lagging each
-  replicate's blocks again: the same coefficients);
+  replicate's blocks again: the same coefficients). Which order to fit is ranked first from each
+  block's Gram matrices, summed over the replicate's blocks (a few small solves), so that one
+  least-squares fit is made per replicate instead of one per order;
 - `minute_peaks` reduces a simulated statistic to each minute's peak: the persistent level (the
   largest r that `k` consecutive samples all exceed, dated at the last of them) or the trailing mean.
   A persistent level is a minimum, and the exponential is monotone, so it is found on the logarithm
@@ -26,7 +28,6 @@ from __future__ import annotations
 
 import functools
 import math
-import sys
 
 import numpy as np
 
@@ -50,6 +51,36 @@ class LaggedSeries:
         self.series = [np.asarray(y, dtype=float) for y in series]
         self.max_order = int(max_order)
         self._lags = [self._lag(y) for y in self.series]
+        self._gram = np.stack([self._moments(y, lags) for y, lags in zip(self.series, self._lags)]) \
+            if self.series else np.zeros((0, self.max_order + 1, self.max_order + 2, self.max_order + 2))
+
+    def _moments(self, y: np.ndarray, lags: np.ndarray) -> np.ndarray:
+        """Per order p = 0 … max_order, the Gram matrix of [1, y, lags] over the rows an AR(p) fit uses."""
+        z = np.column_stack([np.ones(len(y)), y, np.nan_to_num(lags)])
+        return np.stack([z[p:].T @ z[p:] for p in range(self.max_order + 1)])
+
+    def ranked_orders(self, pick, mu: float, max_order: int) -> list:
+        """The AR orders 1 … `max_order` of the series `pick` (mean `mu`) by their BIC, best first, from
+        the series' Gram matrices summed (the least-squares fit of each order by its normal equations:
+        which order to fit, not the fit itself)."""
+        counts = np.bincount(np.asarray(list(pick), dtype=int), minlength=len(self.series)).astype(float)
+        gram = np.tensordot(counts, self._gram, axes=1)  # (orders, 2 + max, 2 + max)
+        shift = np.eye(gram.shape[1])
+        shift[0, 1:] = -mu  # [1, y − μ, lags − μ] = [1, y, lags] @ shift
+        scored = []
+        for p in range(1, max_order + 1):
+            c = shift.T @ gram[p] @ shift
+            n = c[0, 0]
+            if n < 1:
+                break
+            xx, xt = c[2:2 + p, 2:2 + p], c[2:2 + p, 1]
+            try:
+                phi = np.linalg.solve(xx, xt)
+            except np.linalg.LinAlgError:  # a constant series: least squares' minimum-norm solution
+                phi = np.linalg.lstsq(xx, xt, rcond=None)[0]
+            ssr = max(float(c[1, 1] - phi @ xt), 0.0)
+            scored.append((n * np.log(max(ssr / n, 1e-300)) + p * np.log(max(n, 2)), p))
+        return [p for _, p in sorted(scored)]
 
     def _lag(self, y: np.ndarray) -> np.ndarray:
         out = np.full((len(y), self.max_order), np.nan)
@@ -67,27 +98,28 @@ class LaggedSeries:
 
 def fit_lagged(lagged: LaggedSeries, pick, max_order: int) -> dict:
     """One pooled AR(p) model of the series `pick` of `lagged` (p by BIC up to `max_order`, stationary
-    fits only; `calibration.fit_ar` describes the model and its fallbacks)."""
+    fits only; `calibration.fit_ar` describes the model and its fallbacks).
+
+    The orders are ranked by their BIC from the series' summed Gram matrices (`LaggedSeries.ranked_orders`);
+    the best is then fitted by least squares on the stacked rows and kept if it is stationary, else the
+    next: the model the fit of every order by least squares would choose, for one fit instead of all."""
+    pick = list(pick)
     y, lags, pos = lagged.stack(pick)
     mu = float(np.mean(y))
+    ranked = lagged.ranked_orders(pick, mu, max_order)
     best = None
-    for p in range(1, max_order + 1):
+    for p in ranked:
         rows = pos >= p
         x, t = lags[rows, :p] - mu, y[rows] - mu
-        if not len(t):
-            break
         phi = np.linalg.lstsq(x, t, rcond=None)[0]
-        res = t - x @ phi
-        n = len(t)
-        bic = n * np.log(max(float(np.mean(res**2)), 1e-300)) + p * np.log(max(n, 2))
-        roots = np.roots(np.concatenate([[1.0], -phi]))
-        if bool(np.all(np.abs(roots) < 0.999)) and (best is None or bic < best[0]):
-            best = (bic, phi, res, p)
+        if bool(np.all(np.abs(np.roots(np.concatenate([[1.0], -phi]))) < 0.999)):
+            best = (phi, t - x @ phi, p)
+            break
     if best is None:  # nothing stationary: a unit-root-like series, AR(1) at 0.99
         zs = [lagged.series[i] - mu for i in pick]
         res = np.concatenate([z[1:] - 0.99 * z[:-1] for z in zs])
-        best = (None, np.array([0.99]), res if res.size else np.concatenate(zs), 1)
-    return {"mean": mu, "phi": best[1], "residuals": best[2], "order": int(best[3])}
+        best = (np.array([0.99]), res if res.size else np.concatenate(zs), 1)
+    return {"mean": mu, "phi": best[0], "residuals": best[1], "order": int(best[2])}
 
 
 def simulate_peaks(ar: dict, n_minutes: int, per_minute: int, k: int, window, rng, clip=None,
@@ -105,17 +137,68 @@ def simulate_peaks(ar: dict, n_minutes: int, per_minute: int, k: int, window, rn
     res = ar["residuals"]
     e = res[rng.integers(0, len(res), size=n + burn)]
     off = np.zeros(max(n_minutes, 1)) if offsets is None else np.asarray(offsets, dtype=float)
-    kernels = _compiled() if n >= COMPILED_MIN_SAMPLES or "numba" in sys.modules else None
+    # the path depends on the simulation's size alone, so that a fit gives the same limits whatever the
+    # process has imported
+    kernels = _compiled() if n >= COMPILED_MIN_SAMPLES else None
     if kernels is not None:
         peaks = kernels.ar_minute_peaks(e, phi, float(ar["mean"]), off, burn, per_minute, max(int(k), 1),
                                         0 if window is None else int(window), math.inf if clip is None else clip)
         return _with_level(peaks)
-    from scipy.signal import lfilter
-
-    y = ar["mean"] + lfilter([1.0], np.concatenate([[1.0], -phi]), e)[burn:]
+    y = ar["mean"] + ar_filter(phi, e)[burn:]
     if offsets is not None:
         y = y + np.repeat(off, per_minute)[:len(y)]
     return _with_level(minute_peaks(y, per_minute, k, window, clip))
+
+
+#: samples per block of `ar_filter`: its cost is a (block × block) product per block and a scan over blocks
+AR_BLOCK = 32
+
+
+def ar_filter(phi, e) -> np.ndarray:
+    """The AR recursion y_t = e_t + Σ_j phi_j y_(t−j) from a zero state: scipy's
+    ``lfilter([1], [1, −phi], e)`` to rounding (1e-15 relative, tested), in blocks, without importing
+    scipy.signal (0.5 s of `quadfdd log`'s start).
+
+    Each block's response to its own inputs is one product with the lower-triangular matrix of the
+    impulse response; the state carried from block to block is a linear recursion over the blocks'
+    ends, s_k = A s_(k−1) + d_k with A the companion matrix to the block's power, summed by doubling
+    (log₂ of the blocks' number vectorised steps); each block then adds its start state's response.
+    About 1.3 times lfilter's time on the calibration's series (stationary fits: |roots| < 0.999)."""
+    phi = np.asarray(phi, dtype=float)
+    e = np.asarray(e, dtype=float)
+    p, n, b = phi.size, e.size, AR_BLOCK
+    if n == 0:
+        return np.zeros(0)
+    companion = np.zeros((p, p))
+    companion[0] = phi
+    companion[1:, :-1] = np.eye(p - 1)
+    # the block's response to a unit input at its start (h) and to its start state (start: b × p)
+    power, start = np.eye(p), np.empty((b, p))
+    for t in range(b):
+        power = companion @ power
+        start[t] = power[0]
+    h = np.concatenate([[1.0], start[:b - 1, 0]])
+    lower = np.zeros((b, b))
+    for i in range(b):
+        lower[i, :i + 1] = h[i::-1]
+    blocks = -(-n // b)
+    if n % b:
+        padded = np.zeros(blocks * b)
+        padded[:n] = e
+    else:
+        padded = e
+    own = padded.reshape(blocks, b) @ lower.T
+    # each block's end state (y_end, y_end−1, …) from a zero start, then the carried state by doubling
+    state = own[:, ::-1][:, :p].copy()
+    step, carry = 1, np.linalg.matrix_power(companion, b)
+    while step < blocks:
+        state[step:] += state[:-step] @ carry.T
+        carry = carry @ carry
+        step *= 2
+    before = np.zeros((blocks, p))
+    before[1:] = state[:-1]
+    own += before @ start.T
+    return own.reshape(-1)[:n]
 
 
 def _with_level(peaks: np.ndarray) -> np.ndarray:
