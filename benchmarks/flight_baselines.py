@@ -327,9 +327,16 @@ def trim_subset_counts(logs: dict, subset) -> tuple[dict, dict]:
 
 
 COLUMNS = (("alone", "cut motor named alone"), ("wrong", "wrong motors"), ("flag_same", "healthy flagged, same manoeuvre"),
-           ("flag_other", "healthy flagged, other manoeuvre"))
+           ("flag_other", "healthy flagged, other manoeuvre"), ("ten", "10 mm cut: motor 4 named alone"))
+#: the 10 mm cut and the motor both rules' evidence points at (its motor is not documented)
+TEN_MM, TEN_MM_MOTOR = "hover_10mm_cut_1.BIN", (4,)
+#: the RflyMAD logs' columns (`rflymad_side_by_side`)
+RFLY_COLUMNS = (("rfly_alone", "RflyMAD motor-1 faults named alone"), ("rfly_wrong", "RflyMAD wrong motors"),
+                ("rfly_before", "RflyMAD flagged before the onset"))
 #: which way a column is better
-HIGHER_IS_BETTER = {"alone": True, "wrong": False, "flag_same": False, "flag_other": False}
+HIGHER_IS_BETTER = {"alone": True, "wrong": False, "flag_same": False, "flag_other": False, "ten": True,
+                    "rfly_alone": True,
+                    "rfly_wrong": False, "rfly_before": False}
 
 
 def subsets_table(cache) -> str:
@@ -344,21 +351,38 @@ def subsets_table(cache) -> str:
     lines = [f"| trained on | {head} |", "|---" * (len(COLUMNS) + 1) + "|"]
     total = {"quadfdd": {}, "trim": {}}
     for _, subset in subsets:
-        ours, theirs = fs.counts(records, subset), trim_subset_counts(logs, subset)[0]
+        (theirs, by_log), ours = trim_subset_counts(logs, subset), fs.counts(records, subset)
+        # the 10 mm cut's motor is not documented: motor 4, the likeliest by both rules' evidence, named alone
+        mine = next((x for x in records if x.subset == subset and x.log == TEN_MM), None)
+        ours = {**ours, "ten": int(mine is not None and mine.status == "fault" and mine.motors == TEN_MM_MOTOR),
+                "tens": int(mine is not None)}
+        rule = by_log.get(TEN_MM)
+        theirs = {**theirs, "ten": int(rule is not None and rule.status == "fault" and rule.motors == TEN_MM_MOTOR),
+                  "tens": int(rule is not None)}
         for who, c in (("quadfdd", ours), ("trim", theirs)):
             for k, v in c.items():
                 total[who][k] = total[who].get(k, 0) + v
         cells = []
         for key, _ in COLUMNS:
-            n = {"alone": "named_cuts", "wrong": "cuts", "flag_same": "healthy_same", "flag_other": "healthy_other"}[key]
+            n = {"alone": "named_cuts", "wrong": "cuts", "flag_same": "healthy_same", "flag_other": "healthy_other",
+                 "ten": "tens"}[key]
             cells.append(f"{ours[key]}/{ours[n]} / {theirs[key]}/{theirs[n]}")
         lines.append(f"| {fs.label(subset)} | " + " | ".join(cells) + " |")
     t, r = total["quadfdd"], total["trim"]
     lines.append("| **all subsets** | " + " | ".join(
         f"**{t[k]} / {r[k]}**" for k, _ in COLUMNS) + " |")
-    better = [label for k, label in COLUMNS if (t[k] > r[k]) == HIGHER_IS_BETTER[k] and t[k] != r[k]]
-    worse = [label for k, label in COLUMNS if (t[k] < r[k]) == HIGHER_IS_BETTER[k] and t[k] != r[k]]
-    lines += ["", f"Over {len(subsets)} training subsets ({t['named_cuts']} scorings of a documented motor-1 cut, "
+    rfly, rq, rt = rflymad_side_by_side(cache)
+    # the RflyMAD logs' columns beside the ArduPilot ones: a documented motor-1 fault named alone, a wrong
+    # motor, a flag before the onset (healthy flight of the same vehicle)
+    t = {**t, "rfly_alone": rq["alone"], "rfly_wrong": rq["wrong"], "rfly_before": rq["before"]}
+    r = {**r, "rfly_alone": rt["alone"], "rfly_wrong": rt["wrong"], "rfly_before": rt["before"]}
+    columns = COLUMNS + RFLY_COLUMNS
+    better = [label for k, label in columns if (t[k] > r[k]) == HIGHER_IS_BETTER[k] and t[k] != r[k]]
+    worse = [label for k, label in columns if (t[k] < r[k]) == HIGHER_IS_BETTER[k] and t[k] != r[k]]
+    lines += ["", f"On the {rq['faults']} RflyMAD logs (motor 1 loses effectiveness at a labelled onset; each log "
+              "by quadfdd and the rule fitted on the flight before the onset of the other logs of its kind): "
+              + "; ".join(f"{label} quadfdd {t[k]} / trim rule {r[k]}" for k, label in RFLY_COLUMNS) + ".", "", rfly]
+    lines += ["", f"Over {len(subsets)} ArduPilot training subsets and the RflyMAD logs ({t['named_cuts']} scorings of a documented motor-1 cut, "
               f"{t['healthy_same']} of a healthy flight of the trained manoeuvre not trained on, {t['healthy_other']} of the "
               f"other manoeuvre): quadfdd is better on " + (", ".join(better) or "no column")
               + "; worse on " + (", ".join(worse) or "no column") + ". The trim rule is "
@@ -366,6 +390,40 @@ def subsets_table(cache) -> str:
               "of the flight, flagged only above the healthy flights' 5 s blocks' mean + 3 sd); quadfdd's verdict "
               "counts a motor named only when the verdict is `fault`."]
     return "\n".join(lines)
+
+
+def rflymad_side_by_side(cache) -> tuple[str, dict, dict]:
+    """quadfdd and the one-sided trim rule on every RflyMAD log (motor 1 loses effectiveness at a labelled
+    onset), each fitted on the flight before the onset of the other logs of its kind (`flight_data`): the
+    rule reads the flight after the onset, and before it (less `PRE_ONSET_MARGIN_S`) for a false flag.
+    Returns (the table, quadfdd's counts, the rule's)."""
+    from quadfdd.flight.baseline_rules import TrimRule
+
+    lines = ["| log | quadfdd | trim rule after the onset | trim rule before it |", "|---|---|---|---|"]
+    ours = {"faults": 0, "alone": 0, "wrong": 0, "before": 0}
+    theirs = dict(ours)
+    for case in fd.all_cases(cache):
+        if case.onset_s is None or not case.motors or not case.train:
+            continue
+        _, score = case.diagnose()
+        named = tuple(score.components) if score.status == "fault" else ()
+        rule = TrimRule(k=ONE_SIDED_K, sided="higher").fit(
+            [(f["t"].to_numpy(), commands(f)) for f in map(segment_rows, case.train)])
+        rows = segment_rows(case.log)
+        t, u = rows["t"].to_numpy(), commands(rows)
+        pre, post = t < case.onset_s - fd.PRE_ONSET_MARGIN_S, t >= case.onset_s
+        after, before = rule.diagnose(t[post], u[post], middle=1.0), rule.diagnose(t[pre], u[pre])
+        for counts, motors, early in ((ours, named, bool(score.false_alarm_before_onset)),
+                                      (theirs, tuple(after.motors), before.flagged)):
+            counts["faults"] += 1
+            counts["alone"] += motors == tuple(case.motors)
+            counts["wrong"] += bool(set(motors) - set(case.motors))
+            counts["before"] += early
+        fmt = lambda r: (f"motor {','.join(map(str, r.motors))} (z {max(r.z):.1f})" if r.flagged  # noqa: E731
+                         else f"no flag (largest z {max(r.z):.1f})")
+        lines.append(f"| {case.name} | {score.status}{' ' + ','.join(map(str, named)) if named else ''} | "
+                     f"{fmt(after)} | {fmt(before)} |")
+    return "\n".join(lines), ours, theirs
 
 
 def rflymad_delay_table(cache) -> str:

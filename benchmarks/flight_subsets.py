@@ -120,7 +120,9 @@ def strongest(evidence) -> tuple | None:
     m = re.search(r"calibrated limit: motor (\d+) ([0-9.]+)", line or "")
     likely = next((e for e in evidence if e.startswith("the likeliest motor")), "")
     z = re.search(r"(-?[0-9.]+) healthy spreads .* needs ([0-9.]+)", likely)
-    return (int(m.group(1)), float(m.group(2)), (float(z.group(1)), float(z.group(2))) if z else None) if m else None
+    lv = re.search(r"is (-?[0-9.]+) healthy level spreads .* probability ([0-9.e-]+) ", likely)
+    return (int(m.group(1)), float(m.group(2)), (float(z.group(1)), float(z.group(2))) if z else None,
+            (float(lv.group(1)), float(lv.group(2))) if lv else None) if m else None
 
 
 def smaller_cuts(records: list[Scored]) -> str:
@@ -133,15 +135,20 @@ def smaller_cuts(records: list[Scored]) -> str:
             continue
         verdicts = ", ".join(f"{label(r.subset)}: {r.status}" + (f" {','.join(map(str, r.motors))}" if r.motors else "")
                              for r in rows)
-        motors, zs = {}, {}
+        motors, zs, lv = {}, {}, {}
         for r in rows:
             if r.strongest:
                 motors.setdefault(r.strongest[0], []).append(r.strongest[1])
                 if r.strongest[2]:
                     zs.setdefault(r.strongest[0], []).append(r.strongest[2])
+                if r.strongest[3]:
+                    lv.setdefault(r.strongest[0], []).append(r.strongest[3])
         ev = "; ".join(f"motor {c} in {len(v)} of {len(rows)} models, {min(v):.2f}-{max(v):.2f} x its own limit"
                        + (f" ({min(z for z, _ in zs[c]):.1f}-{max(z for z, _ in zs[c]):.1f} healthy spreads over its "
                           f"healthy mean; naming needs {max(n for _, n in zs[c]):.1f})" if zs.get(c) else "")
+                       + (f"; its level over the flight {min(z for z, _ in lv[c]):.1f}-{max(z for z, _ in lv[c]):.1f} "
+                          f"healthy level spreads over its healthy mean, which a healthy flight's level reaches with "
+                          f"probability {min(p for _, p in lv[c]):.2g}-{max(p for _, p in lv[c]):.2g}" if lv.get(c) else "")
                        for c, v in sorted(motors.items(), key=lambda kv: -len(kv[1])))
         out.append(f"- {cut} (models of its manoeuvre: {verdicts}); the strongest own evidence: {ev or 'none'}")
     found, alone = {}, {}
@@ -155,8 +162,10 @@ def smaller_cuts(records: list[Scored]) -> str:
     sizes = lambda d: ", ".join(f"{m} {v} mm" for m, v in sorted(d.items())) or "none"  # noqa: E731
     out.append(f"Smallest cut `fault` by every model of its manoeuvre: {sizes(found)}; with one motor named: "
                f"{sizes(alone)} (the shared data hold cuts of 10 and 25 mm in hover, 25 mm in straight flight). "
-               "Below that the verdict states the likeliest motor and how far its evidence is from the limit "
-               "(its z against the z the budget needs).")
+               "Below that the verdict states the likeliest motor, how far its evidence is from the limit (its z "
+               "against the z the budget needs) and the chance a healthy flight's level reaches its level (Student t); "
+               "the 10 mm cut's motor is not documented (motor 4 is the likeliest by both quadfdd's and the trim "
+               "rule's evidence).")
     return "\n".join(out)
 
 
@@ -316,7 +325,7 @@ def level_table(logs: dict, models=(GOOD["straight"][:1], GOOD["straight"])) -> 
             peaks = scorer.rules.motor_peaks
             c = max(peaks, key=lambda m: peaks[m][0])
             held = persistent(scorer.rules.motor_levels, model.fdd_.calibration_.get("motors"),
-                              scorer.last_t - scorer.first_t).get(c)
+                              (scorer.first_t, scorer.last_t)).get(c)
             rows = segment_rows(log)
             z = rule.diagnose(rows["t"].to_numpy(), commands(rows)).z[c - 1]
             v = scorer.verdict

@@ -301,14 +301,23 @@ def test_a_level_limit_is_a_t_quantile_of_the_within_and_between_flight_spreads(
 
 
 def test_a_motors_level_runs_from_its_first_passing_to_the_last_sample():
-    from quadfdd.fdd.motor_evidence import MotorLevels
+    import quadfdd.fdd.motor_evidence as me
+    from quadfdd.fdd.rules import RuleLimits
+    from quadfdd.flight.scoring.episodes import FlightRules
 
-    lv = MotorLevels([1, 4], [0.1, 0.1], 5.0)
-    t = np.arange(10) * 0.5
-    lv.add(t, np.column_stack([np.full(10, 0.05), np.r_[np.full(4, 0.05), np.full(6, 0.2)]]))
-    lv.add(t + 5.0, np.column_stack([np.full(10, 0.05), np.full(10, 0.08)]))
-    out = lv.levels()
-    assert list(out) == [4]                              # motor 1 never passed
-    level, stretch = out[4]
-    assert level == pytest.approx((6 * 0.2 + 10 * 0.08) / 16)
-    assert stretch == pytest.approx(9.5 - 2.0 + 5.0)     # a window before its first passing to the last sample
+    rules = FlightRules(RuleLimits(fast=1.0, slow=None, motor=None, motors=((1, 0.1), (4, 0.1))), 2, 0.5, 5.0, True,
+                        motor_names=["front right", "rear left", "front left", "rear right"])
+    t = np.arange(40) * 0.5
+    own = {1: np.full(40, 0.05), 4: np.r_[np.full(16, 0.05), np.full(12, 0.3), np.full(12, 0.0)]}
+    rules.run(t[:20], np.zeros(20), None, {c: v[:20] for c, v in own.items()})
+    rules.run(t[20:], np.zeros(20), None, {c: v[20:] for c, v in own.items()})
+    levels = rules.motor_levels
+    assert list(levels) == [4]                                   # motor 1 never passed its limit
+    mean4 = np.convolve(own[4], np.ones(10) / 10)[:40]           # the 5 s trailing mean at 2 Hz
+    first = int(np.argmax(mean4 > 0.1))
+    assert levels[4][1] == t[first] and levels[4][0] == pytest.approx(mean4[first:].mean())
+    cal = {"4": {"mean": 0.01, "within_sd": 0.02, "between_sd": 0.02, "n_flights": 2, "window_s": 5.0,
+                 "within_df": 20, "share_per_minute": 0.001}}
+    level, stretch, lim, _, passed = me.persistent(levels, cal, (0.0, 19.5))[4]
+    assert stretch == pytest.approx(19.5 - t[first] + 5.0) and passed == (level > lim)
+    assert me.persistent(levels, cal, (0.0, t[first] + 1.0)) == {}   # under two windows: no veto yet

@@ -20,7 +20,7 @@ motor of the strongest such evidence over the whole flight, not the first alarm'
 - **The motor rule** (`quadfdd.flight.scoring.episodes.FlightRules`): an episode while a motor's own mean is
   over its own limit; it names that motor. It replaces the motor stage's T²/SPE mean, whose one limit
   every motor's flight-to-flight variation widened.
-- **Persistence** (`MotorLevels`, `level_limit`): a window over its limit names its motor in the verdict
+- **Persistence** (`persistent`, `level_limit`): a window over its limit names its motor in the verdict
   only when the motor's level from that passing to the end of the flight (once it spans
   `LEVEL_MIN_WINDOWS` windows) also lies beyond what a healthy flight's stretch that long shows: a
   cut propeller keeps its motor loaded, a stretch of flight that loads one motor for a while (another
@@ -41,7 +41,7 @@ from __future__ import annotations
 import numpy as np
 
 from quadfdd.fdd.variables import component_of
-from quadfdd.monitoring.limits import chi2_quantile, normal_quantile, normal_tail
+from quadfdd.monitoring.limits import chi2_quantile, normal_quantile, normal_tail, t_quantile, t_tail
 
 #: detection variables named in a departure's reason
 DEPARTED_VARIABLES = 3
@@ -64,6 +64,10 @@ LEVEL_PRIOR_DF = 8.0
 
 #: a motor's level can veto its naming once it spans this many windows (the one that passed and what followed)
 LEVEL_MIN_WINDOWS = 2
+#: the columns of the scorer's per-rule peaks (`FlightRules.peaks`) that keep a motor's level: when its mean
+#: first passed its limit, the sum and the count of its mean since; then the sum and count over the flight
+LEVEL_SLOTS = (2, 3, 4)
+FLIGHT_SLOTS = (5, 6)
 
 
 def motor_window(slow_s):
@@ -130,6 +134,18 @@ def calibrate_motors(x: np.ndarray, names, blocks, flights, share: float, window
     return out
 
 
+def level_spread(r: dict, stretch_s: float) -> tuple[float, float]:
+    """(spread, degrees of freedom) of a healthy flight's level over a stretch of `stretch_s` s (`level_limit`)."""
+    n = max(int(r.get("n_flights", 1)), 1)
+    w = float(r.get("window_s", 5.0))
+    a = r["within_sd"] ** 2 * min(1.0, w / max(float(stretch_s), 1e-9))
+    b = r["between_sd"] ** 2 * (1.0 + 1.0 / n)
+    prior = np.inf if LEVEL_PRIOR_DF is None else float(LEVEL_PRIOR_DF)
+    nu_w, nu_b = float(r.get("within_df", 1e6)), prior + n - 1
+    nu = (a + b) ** 2 / max(a ** 2 / nu_w + b ** 2 / nu_b, 1e-300)
+    return float(np.sqrt(a + b)), max(float(nu), 1.0)
+
+
 def level_limit(r: dict, stretch_s: float, flight_s: float) -> tuple[float, float, float]:
     """(limit, its spread, its quantile) of a motor's *level*: the mean of its own loss over a stretch of
     `stretch_s` seconds of a flight of `flight_s` scored seconds, from its calibration entry `r`
@@ -143,60 +159,27 @@ def level_limit(r: dict, stretch_s: float, flight_s: float) -> tuple[float, floa
     (blocks − flights), τ to N − 1 plus `LEVEL_PRIOR_DF`, the weight of its physical floor (two flights
     differ at least as much as two stretches of one flight) counted in flights. With few flights the
     flight-to-flight spread is barely known, and the level asks more than a normal quantile would."""
-    from scipy import stats
-
-    n = max(int(r.get("n_flights", 1)), 1)
-    w = float(r.get("window_s", 5.0))
-    a = r["within_sd"] ** 2 * min(1.0, w / max(float(stretch_s), 1e-9))
-    b = r["between_sd"] ** 2 * (1.0 + 1.0 / n)
-    prior = np.inf if LEVEL_PRIOR_DF is None else float(LEVEL_PRIOR_DF)
-    nu_w, nu_b = float(r.get("within_df", 1e6)), prior + n - 1
-    nu = (a + b) ** 2 / max(a ** 2 / nu_w + b ** 2 / nu_b, 1e-300)
+    spread, nu = level_spread(r, stretch_s)
     share = float(r.get("share_per_minute", 0.0)) * max(float(flight_s), 0.0) / 60.0
-    q = float(stats.t.isf(min(max(share, 1e-12), 0.5), max(nu, 1.0)))
-    spread = float(np.sqrt(a + b))
+    q = float(t_quantile(1.0 - min(max(share, 1e-12), 0.5), nu))
     return r["mean"] + q * spread, spread, q
 
 
-class MotorLevels:
-    """Each motor's level since its trailing mean first passed its own limit: the running sum and count
-    of that mean from the sample it first passed (the stretch a cut propeller keeps loaded, a passing gust
-    or manoeuvre does not), fed chunk by chunk with the motor rule's means."""
-
-    def __init__(self, motors, limits, window_s: float):
-        self.motors = list(motors)
-        self.limits = np.asarray(limits, dtype=float)
-        self.window_s = float(window_s)
-        self.sums = np.zeros(len(self.motors))
-        self.counts = np.zeros(len(self.motors))
-        self.first = np.full(len(self.motors), np.nan)
-        self.last = np.nan
-
-    def add(self, t: np.ndarray, means: np.ndarray) -> None:
-        """A chunk's times (n,) and trailing means (n, motors), in the order of `motors`."""
-        if not len(self.motors) or not len(means):
-            return
-        started = np.isfinite(self.first)
-        if not started.any() and not (means > self.limits).any():
-            return
-        self.last = float(t[-1])
-        for j in range(len(self.motors)):
-            col = means[:, j]
-            if not started[j]:
-                hit = np.flatnonzero(col > self.limits[j])
-                if not hit.size:
-                    continue
-                self.first[j] = float(t[hit[0]])
-                col = col[hit[0]:]
-            ok = np.isfinite(col)
-            self.sums[j] += float(col[ok].sum())
-            self.counts[j] += int(ok.sum())
-
-    def levels(self) -> dict:
-        """Motor -> (its level, the stretch it covers in s: from a window before its first passing to the
-        last sample) for every motor whose mean passed its limit."""
-        return {c: (float(self.sums[j] / self.counts[j]), float(self.last - self.first[j] + self.window_s))
-                for j, c in enumerate(self.motors) if np.isfinite(self.first[j]) and self.counts[j]}
+def flight_level_line(c: int, level: float, r: dict, flight_s: float) -> str | None:
+    """The uncertainty of motor `c`'s level over the whole scored flight (`flight_s` s): how many healthy
+    level spreads over its healthy mean, the chance a healthy flight's level reaches it, and the level
+    naming would need (`level_limit`)."""
+    if "share_per_minute" not in r or not flight_s > 0:
+        return None
+    spread, nu = level_spread(r, flight_s)
+    if not spread > 0:
+        return None
+    z = (level - r["mean"]) / spread
+    lim, _, q = level_limit(r, flight_s, flight_s)
+    return (f"its level over the {flight_s:.0f} s scored, {100 * level:.1f} % of thrust, is {z:.1f} healthy level "
+            f"spreads ({100 * spread:.1f} %) over its healthy mean: a healthy flight's level reaches that with "
+            f"probability {float(t_tail(z, nu)):.2g} (Student t, {nu:.0f} degrees of freedom); naming it on its level "
+            f"needs {100 * lim:.1f} % (t {q:.1f})")
 
 
 def own_explanation(motor: int, mean: float, limit: float, window_s: float, motor_names) -> dict:
@@ -217,11 +200,13 @@ def evidence_line(peaks: dict, limits: dict, window_s: float) -> str:
             "mean loss over its own calibrated limit: " + ", ".join(parts))
 
 
-def likeliest(peaks: dict, motors: dict | None, window_s: float) -> str | None:
+def likeliest(peaks: dict, motors: dict | None, window_s: float, flight_levels: dict | None = None,
+              flight_s: float | None = None) -> str | None:
     """The motor of the strongest own evidence with its uncertainty, in one sentence (None without per-motor
     calibrations): its peak mean loss, how many healthy spreads above its healthy mean that is (the
     spread a new flight's window shows, `calibrate_motors`), against the z the budget needs to name it, and
-    the chance a window of healthy flight reaches it (one-sided normal tail)."""
+    the chance a window of healthy flight reaches it (one-sided normal tail); with `flight_levels` (motor ->
+    its mean loss over the `flight_s` s scored) the same for its level over the flight (`flight_level_line`)."""
 
     cal = {int(c): r for c, r in (motors or {}).items()}
     if not peaks or not cal:
@@ -238,7 +223,8 @@ def likeliest(peaks: dict, motors: dict | None, window_s: float) -> str | None:
     return (f"the likeliest motor is {c}: its {window_s:g} s mean loss peaked at {100 * loss:.1f} % of thrust, "
             f"{z:.1f} healthy spreads ({100 * spread:.1f} %) above its healthy mean {100 * r['mean']:.1f} % (a healthy "
             f"window exceeds that with probability {float(normal_tail(z)):.2g}); naming it at the budget needs "
-            f"{r['z']:.1f}")
+            f"{r['z']:.1f}") + (f"; {extra}" if (extra := flight_level_line(c, flight_levels[c], r, flight_s)
+                                                 if flight_levels and c in flight_levels and flight_s else None) else "")
 
 
 def disagreement(episodes) -> str | None:
@@ -258,16 +244,22 @@ def departed(explanation: dict) -> str:
     return ", ".join(top) if top else "the detection statistic"
 
 
-def persistent(levels: dict | None, motors: dict | None, flight_s: float | None) -> dict:
+def persistent(levels: dict | None, motors: dict | None, span: tuple | None) -> dict:
     """Motor -> (its level, the stretch s, the level's limit, its quantile, passed) for every motor whose
-    trailing mean passed its limit (`MotorLevels`), against `level_limit`; empty without levels or the
-    calibration's entries of a model that has them."""
+    trailing mean passed its limit, against `level_limit`. `levels`: motor -> (the mean of its trailing mean
+    since it first passed, when it first passed; `FlightRules.motor_levels`); `span`: the scored flight's
+    (first, last) time. The stretch runs from a window before the first passing to the last time. Empty
+    without levels or the calibration's entries of a model that has them."""
     cal = {int(c): r for c, r in (motors or {}).items() if "share_per_minute" in r}
     out = {}
-    for c, (level, stretch) in (levels or {}).items():
+    if span is None or span[0] is None or span[1] is None:
+        return out
+    flight_s = float(span[1]) - float(span[0])
+    for c, (level, first) in (levels or {}).items():
         r = cal.get(int(c))
-        if r is None or flight_s is None:
+        if r is None:
             continue
+        stretch = float(span[1]) - float(first) + float(r.get("window_s", 5.0))
         if stretch < LEVEL_MIN_WINDOWS * float(r.get("window_s", 5.0)):  # no time yet to show it persists
             continue
         lim, _, q = level_limit(r, stretch, max(float(flight_s), stretch))
@@ -284,21 +276,23 @@ def level_line(c: int, entry: tuple) -> str:
 
 
 def name_motors(verdict, peaks: dict, limits: dict, window_s, calibrated: bool, motor_names, motors=None,
-                levels=None, flight_s=None):
+                levels=None, span=None, flight_levels=None):
     """`verdict` (a `Verdict`) with its motors named from the flight's strongest calibrated evidence
     (module docstring); the episodes keep their own explanations. `peaks`: motor -> (the peak of its
     own mean over its limit, when) from the motor rule; empty without per-motor limits. `motors`: the
     calibration's per-motor entries (`calibrate_motors`), for the likeliest motor's uncertainty.
-    `levels` (`MotorLevels.levels`) and `flight_s` (the scored flight's span): a motor whose mean passed
-    its limit is named only when its level since then is persistent (`persistent`)."""
+    `levels` (`FlightRules.motor_levels`) and `span` (the scored flight's first and last time): a motor whose
+    mean passed its limit is named only when its level since then is persistent (`persistent`);
+    `flight_levels` (`FlightRules.motor_flight_levels`) states the likeliest motor's level over the flight."""
     lines = list(verdict.evidence)
     lost = verdict.loss_of_control
     over = sorted((c for c, (p, _) in peaks.items() if p > 1.0), key=lambda c: -peaks[c][0]) if calibrated else []
-    held = persistent(levels, motors, flight_s) if calibrated else {}
+    held = persistent(levels, motors, span) if calibrated else {}
     for c in [c for c in over if c in held]:
         lines.append(level_line(c, held[c]))
     over = [c for c in over if c not in held or held[c][4]]
-    likely = likeliest(peaks, motors, window_s) if calibrated else None
+    flight_s = None if span is None or span[0] is None or span[1] is None else float(span[1]) - float(span[0])
+    likely = likeliest(peaks, motors, window_s, flight_levels, flight_s) if calibrated else None
     if peaks and calibrated:
         lines.append(evidence_line(peaks, limits, window_s))
         if likely and not over:

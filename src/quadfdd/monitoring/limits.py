@@ -45,6 +45,20 @@ def normal_tail(z):
     return special.ndtr(-np.asarray(z, dtype=float))
 
 
+def t_quantile(q, df):
+    """The `q` quantile of Student's t with `df` degrees of freedom (``scipy.stats.t.ppf``)."""
+    from scipy import special
+
+    return special.stdtrit(df, q)
+
+
+def t_tail(x, df):
+    """P(T > x) of Student's T with `df` degrees of freedom (``scipy.stats.t.sf``)."""
+    from scipy import special
+
+    return special.stdtr(df, -np.asarray(x, dtype=float))
+
+
 def chi2_quantile(q, df):
     """The `q` quantile of χ² with `df` degrees of freedom (``scipy.stats.chi2.ppf``)."""
     from scipy import special

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from quadfdd.fdd import rules
-from quadfdd.fdd.motor_evidence import MotorLevels, motor_window, own_explanation
+from quadfdd.fdd.motor_evidence import FLIGHT_SLOTS, LEVEL_SLOTS, motor_window, own_explanation
 from quadfdd.fdd.rules import (
     ALARM,
     CLEAR,
@@ -141,20 +141,17 @@ class FlightRules:
         self.motor_names = motor_names
         # every mean rule's ring and states as rows of arrays, for one call of the rules' cores per chunk
         self.mean_rules = [*self.means.items(), *self.motors.items()]
-        #: per mean rule: the peak of its mean over its limit and when (kept for the motors' own rules)
-        self.peaks = np.zeros((len(self.mean_rules), 2))
-        self.peaks[:, 1] = np.nan
+        #: per mean rule: the peak of its mean over its limit and when (kept for the motors' own rules), then
+        #: when it first passed its limit and the sum and count of its mean since (`motor_evidence.LEVEL_SLOTS`),
+        #: the sum and count of its mean over the flight (`FLIGHT_SLOTS`)
+        self.peaks = np.zeros((len(self.mean_rules), 7))
+        self.peaks[:, 1] = self.peaks[:, LEVEL_SLOTS[0]] = np.nan
         self.limit_values = np.array([rule.limit for _, rule in self.mean_rules], dtype=float)
         self.spans = np.array([rule.window_s for _, rule in self.mean_rules], dtype=float)
         self.needs = np.array([rule.need for _, rule in self.mean_rules], dtype=float)
         self.states = np.zeros((len(self.mean_rules), 2))
         self.windows = TrailingWindows(len(self.mean_rules), max([rule.window.times.size for _, rule in self.mean_rules],
                                                               default=1))
-        # each motor's level since its mean first passed its limit (`motor_evidence.MotorLevels`)
-        self._own_cols = [j for j, (name, _) in enumerate(self.mean_rules) if name not in ("slow", "motor")]
-        self.levels = MotorLevels([self.mean_rules[j][0] for j in self._own_cols],
-                                  [self.mean_rules[j][1].limit for j in self._own_cols],
-                                  motor_window(slow_s) if slow_s is not None else 0.0)
 
     def run(self, t, ratio, motor_ratio=None, own=None) -> tuple[np.ndarray, list[RuleEvent]]:
         """The rules over a chunk of scored samples: `ratio` the detection ratio against the α-limits,
@@ -187,8 +184,19 @@ class FlightRules:
 
     @property
     def motor_levels(self) -> dict:
-        """Motor -> (its level since its mean first passed its limit, the stretch in s)."""
-        return self.levels.levels()
+        """Motor -> (its mean's mean since it first passed its limit, when it first passed) for every motor
+        whose mean passed."""
+        first, total, count = LEVEL_SLOTS
+        return {name: (float(self.peaks[j, total] / self.peaks[j, count]), float(self.peaks[j, first]))
+                for j, (name, _) in enumerate(self.mean_rules)
+                if name not in ("slow", "motor") and self.peaks[j, count] > 0}
+
+    @property
+    def motor_flight_levels(self) -> dict:
+        """Motor -> the mean of its trailing mean over the flight's scored samples."""
+        total, count = FLIGHT_SLOTS
+        return {name: float(self.peaks[j, total] / self.peaks[j, count]) for j, (name, _) in enumerate(self.mean_rules)
+                if name not in ("slow", "motor") and self.peaks[j, count] > 0}
 
     @property
     def motor_peaks(self) -> dict:
@@ -202,8 +210,6 @@ class FlightRules:
         `arrays`). Returns what `run` returns."""
         n = len(t)
         slow = mean[:, 0] if "slow" in self.means else np.full(n, np.nan)
-        if self._own_cols:
-            self.levels.add(t, mean[:, self._own_cols])
         if not (f_code.any() or code.any()):  # most chunks: no rule spoke, the open episodes' peaks move on
             for j, rule in enumerate([self.fast, *(r for _, r in self.mean_rules)]):
                 if rule.open is not None and n:
@@ -229,7 +235,19 @@ class FlightRules:
         if ok.any():
             i = int(np.argmax(np.where(ok, ratio, -np.inf)))
             if ratio[i] > self.peaks[j, 0]:
-                self.peaks[j] = ratio[i], t[i]
+                self.peaks[j, :2] = ratio[i], t[i]
+        # the level since the first passing, as the compiled core keeps it (`sample_core.scored_rules`)
+        first, total, count = LEVEL_SLOTS
+        limit = self.limit_values[j]
+        self.peaks[j, FLIGHT_SLOTS[0]] += float(np.sum(ratio[ok] * limit))
+        self.peaks[j, FLIGHT_SLOTS[1]] += float(np.sum(ok))
+        for k in np.flatnonzero(ok):
+            if self.peaks[j, first] != self.peaks[j, first]:
+                if not ratio[k] > 1.0:
+                    continue
+                self.peaks[j, first] = t[k]
+            self.peaks[j, total] += ratio[k] * limit
+            self.peaks[j, count] += 1.0
 
     def sync_peaks(self) -> None:
         """The open episodes' peaks from the rules' states (where `collect` moves them at every chunk: the

@@ -389,7 +389,8 @@ def scored_rules(t, feats, out, scored, stop, fast_limit, motor_col, rule_kind, 
     by `rule_kind` (0 the slow rule: the ratio at most `fast_limit`; 1 the motor stage's ratio, column
     `motor_col` of `out`; 2 + g motor group g's own loss: the mean of its `group_size[g]` variables, the `groups[g]` columns
     of `feats`), then `flight_rules`; each motor's peak of its mean over its limit, with its time, into
-    `peaks` (R, 2). Returns (samples scored, the fast rule's code, start, peak)."""
+    `peaks` (R, 7), then when it first passed its limit and the sum and count of its mean since, and the
+    sum and count of its mean over the flight. Returns (samples scored, the fast rule's code, start, peak)."""
     ns = 0
     for i in range(stop):
         if scored[i]:
@@ -424,6 +425,17 @@ def scored_rules(t, feats, out, scored, stop, fast_limit, motor_col, rule_kind, 
                 if v - v == 0.0 and v > peaks[r, 0]:
                     peaks[r, 0] = v
                     peaks[r, 1] = ts[k]
+                # the level over the flight and since the mean first passed its limit (`motor_evidence`:
+                # FLIGHT_SLOTS 5, 6; LEVEL_SLOTS 2, 3, 4)
+                if v - v == 0.0:
+                    peaks[r, 5] += v * limits[r]
+                    peaks[r, 6] += 1.0
+                    if peaks[r, 2] != peaks[r, 2]:
+                        if not v > 1.0:
+                            continue
+                        peaks[r, 2] = ts[k]
+                    peaks[r, 3] += v * limits[r]
+                    peaks[r, 4] += 1.0
     return ns, code, start, peak
 
 

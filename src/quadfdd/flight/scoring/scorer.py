@@ -456,7 +456,7 @@ class FlightScorer:
         self.verdict = name_motors(verdict, self.rules.motor_peaks, dict(self.limits.motors), motor_window(self.slow_s),
                                    self.limits.calibrated, self.model.airframe_.motor_names,
                                    motors=(self.fdd.calibration_ or {}).get("motors"), levels=self.rules.motor_levels,
-                                   flight_s=None if self.first_t is None else self.last_t - self.first_t)
+                                   span=(self.first_t, self.last_t), flight_levels=self.rules.motor_flight_levels)
         return self.events[before:]
 
 
