@@ -56,7 +56,7 @@ def pymavlink_frames(mav):
     """A frame decoder for `parse_frames` by pymavlink's ``MAVLink.decode`` (None for a damaged frame)."""
     from pymavlink.dialects.v20.ardupilotmega import MAVError
 
-    def decode(data, start, total, _reversed=None):
+    def decode(data, start, total):
         try:
             return mav.decode(bytearray(data[start:start + total]))
         except (MAVError, ValueError, TypeError, IndexError, KeyError, AttributeError):  # a damaged packet
@@ -137,7 +137,8 @@ class MessageSource:
         self.counts = {"datagrams": 0, "overflow": 0}
         self.decoder = decoder(wanted)
         self._records = recorded_messages(path, self.decoder) if recorded and path is not None else None
-        self._pending: deque = deque()
+        self._pending: deque = deque()  # what the reader thread received
+        self._taken: deque = deque()  # what the consumer took over from it, to hand out one at a time
         self._ready = threading.Condition()
         self._stop = threading.Event()
         self._thread = None
@@ -154,10 +155,15 @@ class MessageSource:
         if self.sock is None:
             msg = self.conn.recv_match(blocking=not self.recorded, timeout=timeout)
             return None if msg is None else (msg, None)
+        if self._taken:  # what the last hand-over brought, without taking the lock per message
+            return self._taken.popleft()
         with self._ready:
             if not self._pending:
                 self._ready.wait(timeout)
-            return self._pending.popleft() if self._pending else None
+            if not self._pending:
+                return None
+            self._taken, self._pending = self._pending, deque()
+        return self._taken.popleft()
 
     def close(self) -> None:
         """Stop the reader thread (the connection is closed by its owner)."""
@@ -182,7 +188,7 @@ class MessageSource:
             messages = parse_datagram(mav, data)
             with self._ready:
                 self.counts["datagrams"] += 1
-                room = MAX_PENDING - len(self._pending)
+                room = MAX_PENDING - len(self._pending) - len(self._taken)
                 if len(messages) > room:
                     self.counts["overflow"] += len(messages) - max(room, 0)
                     messages = messages[:max(room, 0)]
@@ -215,7 +221,7 @@ class SampleStream:
         self.timeout, self.max_samples = timeout, max_samples
         self.link = link or Link()
         self.recorded = recorded
-        self.wanted = wanted  # the message types the assembler uses (None: all)
+        self.wanted = None if wanted is None else frozenset(wanted)  # the message types the assembler uses (None: all)
         self.received_any = False
         self.managed = False  # inside `with`: the connection stays open after the iteration
         self.first_timeout = timeout
@@ -296,22 +302,23 @@ def _iterate(stream):
 
 
 def _samples(stream):
-    assembler, link = stream.assembler, stream.link
+    assembler, link, source, wanted = stream.assembler, stream.link, stream.source, stream.wanted
+    max_samples, monotonic = stream.max_samples, time.monotonic
     n, waited = 0, 0.0  # seconds spent waiting since the last message (not the consumer's time)
-    while stream.max_samples is None or n < stream.max_samples:
+    while max_samples is None or n < max_samples:
         limit = stream.timeout if stream.received_any else stream.first_timeout
         if waited >= limit:
             break
-        start = time.monotonic()
-        got = stream.source.next(min(limit - waited, 0.25))
+        start = monotonic()
+        got = source.next(min(limit - waited, 0.25))
         if got is None:
             if stream.recorded:  # a recorded stream ends at the end of its file
                 break
-            waited += time.monotonic() - start
+            waited += monotonic() - start
             continue
         stream.received_any, waited = True, 0.0
         msg, address = got
-        if not link.admit(msg, time.monotonic(), address) or (stream.wanted is not None and msg.get_type() not in stream.wanted):
+        if not link.admit(msg, monotonic(), address) or (wanted is not None and msg.get_type() not in wanted):
             continue
         sample = assembler.add(msg)
         if sample is not None:

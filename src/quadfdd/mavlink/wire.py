@@ -9,7 +9,7 @@ Here a frame whose marker is found is checked and decoded in a few µs:
   secret key); a frame whose length does not fit is no packet;
 - its CRC-16/MCRF4XX (X.25) over the header and payload and the message's CRC_EXTRA byte, in C:
   MCRF4XX is the bit-reflected CRC-CCITT, so it is `binascii.crc_hqx` over the bit-reversed bytes,
-  reversed back (the whole buffer is bit-reversed once, by `bytes.translate`);
+  reversed back (`bytes.translate` reverses the bits of a frame in one call);
 - the payload of a message the stream reads (`Decoder.fields`) unpacked by pymavlink's own `struct.Struct`,
   zero-padded where MAVLink 2 truncated its trailing zeros, its arrays as lists; other known messages keep
   only their header (they count for the link's sequence numbers); an id the dialect does not know is
@@ -26,11 +26,13 @@ from __future__ import annotations
 import binascii
 import re
 import struct
+from operator import itemgetter
 
 MARKER_V1, MARKER_V2 = 0xFE, 0xFD
 HEADER_V1, HEADER_V2 = 6, 10
 SIGNATURE_LEN = 13
 MAVLINK_IFLAG_SIGNED = 0x01
+_MARKERS = (MARKER_V1, MARKER_V2)
 CRC_INIT = 0xFFFF
 
 #: each byte with its bits in reverse order (for `bytes.translate`)
@@ -39,43 +41,56 @@ _REV = REVERSED_BITS
 #: each 16-bit value with its bits in reverse order
 _REV16 = tuple((_REV[i & 0xFF] << 8) | _REV[i >> 8] for i in range(1 << 16))
 _CRC = struct.Struct("<H")
+_V1 = struct.Struct("<5B")  # length, sequence, system, component, message id
+_V2 = struct.Struct("<6BHB")  # length, incompatibility and compatibility flags, sequence, system, component, id
+crc_hqx = binascii.crc_hqx
 
 
 def crc_mcrf4xx(data, crc: int = CRC_INIT) -> int:
     """CRC-16/MCRF4XX of `data` (bytes-like) continued from `crc`: MAVLink's checksum."""
-    return _REV16[binascii.crc_hqx(bytes(data).translate(_REV), _REV16[crc])]
+    return _REV16[crc_hqx(bytes(data).translate(_REV), _REV16[crc])]
 
 
-class Message:
+class Message(tuple):
     """One decoded MAVLink packet: its header, its frame's bytes and (for the messages decoded) its fields
-    as attributes, under pymavlink's names."""
+    as attributes, under pymavlink's names.
 
-    __slots__ = ("_type", "_id", "_seq", "_sys", "_comp", "_crc", "_buf", "__dict__")
+    A tuple ``(type, id, seq, system, component, crc, frame bytes, *fields)``: one C call builds it, and
+    each message type's subclass (`_Kind.cls`) names its fields by properties (a dict per message cost more
+    than its decoding).
+    """
+
+    __slots__ = ()
+    _names: tuple = ()  # the fields of the message type, in wire order
 
     def get_type(self) -> str:
-        return self._type
+        return self[0]
 
     def get_msgId(self) -> int:  # noqa: N802 - pymavlink's names
-        return self._id
+        return self[1]
 
     def get_seq(self) -> int:
-        return self._seq
+        return self[2]
 
     def get_srcSystem(self) -> int:  # noqa: N802
-        return self._sys
+        return self[3]
 
     def get_srcComponent(self) -> int:  # noqa: N802
-        return self._comp
+        return self[4]
 
     def get_crc(self) -> int:
-        return self._crc
+        return self[5]
 
     def get_msgbuf(self) -> bytes:
-        return self._buf
+        return self[6]
 
     def to_dict(self) -> dict:
         """The decoded fields (pymavlink's ``to_dict`` without its ``mavpackettype``)."""
-        return dict(self.__dict__)
+        return dict(zip(self._names, self[_HEAD:]))
+
+
+_HEAD = 7  # the header's entries before the fields of a `Message`
+_new = tuple.__new__
 
 
 class BadData:
@@ -93,7 +108,7 @@ class BadData:
 class _Kind:
     """One message id of the dialect: its name, CRC_EXTRA (as a reversed byte) and, when decoded, its layout."""
 
-    __slots__ = ("name", "extra", "unpacker", "size", "layout", "names", "plain", "strings")
+    __slots__ = ("name", "extra", "unpacker", "size", "layout", "names", "plain", "strings", "cls")
 
     def __init__(self, cls, decoded: bool):
         self.name = cls.msgname
@@ -115,16 +130,18 @@ class _Kind:
         self.plain = all(n == 0 for _, _, n in self.layout)
         self.layout = tuple(self.layout)
         self.names = tuple(name for name, _, _ in self.layout)
+        attributes = {name: property(itemgetter(_HEAD + k)) for k, name in enumerate(self.names)}
+        self.cls = type(f"MAVLink_{self.name.lower()}", (Message,), {"__slots__": (), "_names": self.names, **attributes})
 
-    def fields(self, payload) -> dict:
+    def message(self, head: tuple, payload):
+        """The `Message` of this type with header `head` and its fields from `payload` (full length)."""
         values = self.unpacker.unpack_from(payload)
-        if self.plain:
-            out = dict(zip(self.names, values))
-        else:
-            out = {name: list(values[i:i + n]) if n else values[i] for name, i, n in self.layout}
-        for name in self.strings:  # as pymavlink's message classes keep them
-            out[name] = out[name].split(b"\x00", 1)[0].decode("ascii", errors="replace")
-        return out
+        if not self.plain:
+            values = tuple(list(values[i:i + n]) if n else values[i] for _, i, n in self.layout)
+        if self.strings:  # as pymavlink's message classes keep them
+            values = tuple(v.split(b"\x00", 1)[0].decode("ascii", errors="replace") if isinstance(v, bytes) else v
+                           for v in values)
+        return _new(self.cls, head + values)
 
 
 class Decoder:
@@ -143,46 +160,44 @@ class Decoder:
         self.unknown_id = dialect.MAVLINK_MSG_ID_UNKNOWN  # what pymavlink's UNKNOWN messages answer
         self.kinds = {msgid: _Kind(cls, self.fields is None or cls.msgname in self.fields)
                       for msgid, cls in dialect.mavlink_map.items()}
+        #: the ids whose fields are decoded
+        self.decoded_ids = frozenset(msgid for msgid, kind in self.kinds.items() if kind.unpacker is not None)
 
-    def decode(self, data, start: int = 0, total: int | None = None, reversed_data=None):
-        """The message of the frame at `start` (`total` bytes, its marker first), or None when it fails its
-        CRC or its length. `reversed_data`: `data` bit-reversed (`REVERSED_BITS`) when the caller has it."""
+    def decode(self, data, start: int = 0, total: int | None = None):
+        """The message of the frame at `start` of `data` (`total` bytes, its marker first; default: to the
+        end), or None when it fails its CRC or its length."""
         if total is None:
             total = len(data) - start
-        if data[start] == MARKER_V1:
-            header = HEADER_V1
+        buf = data[start:start + total]
+        if type(buf) is not bytes:
+            buf = bytes(buf)
+        if buf[0] == MARKER_V1:
             if total < HEADER_V1 + 2:
                 return None
-            length, seq, system, comp, msgid = data[start + 1], data[start + 2], data[start + 3], data[start + 4], \
-                data[start + 5]
-            signed = 0
+            length, seq, system, comp, msgid = _V1.unpack_from(buf, 1)
+            header, signed = HEADER_V1, 0
         else:
-            header = HEADER_V2
             if total < HEADER_V2 + 2:
                 return None
-            length, seq, system, comp = data[start + 1], data[start + 4], data[start + 5], data[start + 6]
-            msgid = data[start + 7] | (data[start + 8] << 8) | (data[start + 9] << 16)
-            signed = SIGNATURE_LEN if data[start + 2] & MAVLINK_IFLAG_SIGNED else 0
-        end = start + header + length  # the payload's end, where the CRC starts
-        if end + 2 + signed != start + total:
+            length, flags, _, seq, system, comp, low, high = _V2.unpack_from(buf, 1)
+            msgid = low | (high << 16)
+            header, signed = HEADER_V2, SIGNATURE_LEN if flags & MAVLINK_IFLAG_SIGNED else 0
+        end = header + length  # the payload's end, where the CRC starts
+        if end + 2 + signed != total:
             return None
-        msg = Message()
-        msg._buf = bytes(data[start:start + total])
         kind = self.kinds.get(msgid)
         if kind is None:  # no CRC_EXTRA known: unchecked, and with pymavlink's empty header (no sender)
-            msg._type, msg._id, msg._seq, msg._sys, msg._comp, msg._crc = f"UNKNOWN_{msgid}", self.unknown_id, 0, 0, 0, None
-            return msg
-        crc = _CRC.unpack_from(data, end)[0]
-        rev = reversed_data[start + 1:end] if reversed_data is not None else bytes(data[start + 1:end]).translate(_REV)
-        if _REV16[binascii.crc_hqx(kind.extra, binascii.crc_hqx(rev, CRC_INIT))] != crc:
+            return _new(Message, (f"UNKNOWN_{msgid}", self.unknown_id, 0, 0, 0, None, buf))
+        crc = _CRC.unpack_from(buf, end)[0]
+        if _REV16[crc_hqx(kind.extra, crc_hqx(buf[1:end].translate(_REV), CRC_INIT))] != crc:
             return None
-        msg._type, msg._id, msg._seq, msg._sys, msg._comp, msg._crc = kind.name, msgid, seq, system, comp, crc
-        if kind.unpacker is not None:
-            payload = data[start + header:end]
-            if length < kind.size:  # MAVLink 2 truncates the payload's trailing zero bytes
-                payload = bytes(payload) + bytes(kind.size - length)
-            msg.__dict__.update(kind.fields(payload))
-        return msg
+        head = (kind.name, msgid, seq, system, comp, crc, buf)
+        if kind.unpacker is None:  # its header only: no field to name
+            return _new(Message, head)
+        payload = buf[header:end]
+        if length < kind.size:  # MAVLink 2 truncates the payload's trailing zero bytes
+            payload += bytes(kind.size - length)
+        return kind.message(head, payload)
 
     def parse(self, data) -> list:
         """The messages of one buffer (a UDP datagram), parsed on its own (`parse_frames`)."""
@@ -206,30 +221,32 @@ def parse_frames(data, decode) -> list:
     """The messages of one buffer (a UDP datagram), parsed on its own: decoded messages, and one `BadData`
     for each stretch of bytes between them that is no intact packet.
 
-    `decode(data, start, total, reversed_data)` decodes the frame of `total` bytes at `start` or returns
+    `decode(data, start, total)` decodes the frame of `total` bytes at `start` or returns
     None (`Decoder.decode`, or pymavlink's decoder as the reference). The search for a packet starts at
     each marker byte; a frame that does not fit in the buffer, or fails its CRC, costs only its own marker
     (a packet hidden inside junk is found). Inside damaged bytes an unknown id is no evidence of a packet
     (its CRC cannot be checked): it is junk too.
     """
     data = bytes(data)
-    rev = data.translate(_REV)
     out, pos, size = [], 0, len(data)
     bad = None  # where the stretch of bytes that are no packet began
     find = data.find
     a, b = find(b"\xfe"), find(b"\xfd")  # the next marker of each version at or after pos (-1: none left)
     while pos < size:
-        if 0 <= a < pos:
-            a = find(b"\xfe", pos)
-        if 0 <= b < pos:
-            b = find(b"\xfd", pos)
-        start = a if b < 0 or 0 <= a < b else b
-        if start < 0:
-            break
+        if data[pos] in _MARKERS:  # the next frame where the last one ended: no search
+            start = pos
+        else:
+            if 0 <= a < pos:
+                a = find(b"\xfe", pos)
+            if 0 <= b < pos:
+                b = find(b"\xfd", pos)
+            start = a if b < 0 or 0 <= a < b else b
+            if start < 0:
+                break
         total = frame_length(data, start)
         msg = None
         if total is not None and start + total <= size:
-            msg = decode(data, start, total, rev)
+            msg = decode(data, start, total)
             if msg is not None and bad is not None and msg.get_type().startswith("UNKNOWN"):
                 msg = None
         if msg is None:  # its length may be damaged too: look for a packet from the next byte on
