@@ -160,6 +160,17 @@ def _scored(model, log, use_core):
     scorer.close()
 
 
+def _warm_env() -> dict:
+    """The environment of the timed commands: this source tree, Python's bytecode cache written and read (a
+    machine may set PYTHONDONTWRITEBYTECODE; an installed package has its bytecode compiled, so a warm
+    command does not compile its modules again)."""
+    import os
+
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    return env
+
+
 def speed_table(rfly, cut, repeat: int = 3) -> str:
     """How fast the flight path is, beside a reference in the same process: `FlightFDD.diagnose` on each
     222 Hz RflyMAD HIL log (trained on the other two's pre-onset flight; by default, and on each path: the
@@ -228,7 +239,7 @@ def speed_table(rfly, cut, repeat: int = 3) -> str:
                      f"{ref:.2f} s ({ref / wall:.0f}x) | - |")
         cmd = [sys.executable, "-m", "quadfdd", "log", "--train", str(hover[0]), "--train", str(hover[1]),
                str(three[2])]
-        env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+        env = _warm_env()
         subprocess.run(cmd, env=env, capture_output=True, check=True)  # warm: the files and compiled code cached
         wall, cpu = best(lambda: subprocess.run(cmd, env=env, capture_output=True, check=True))
         imports = [sys.executable, "-c", "import quadfdd.cli.flight, quadfdd.flight.model, quadfdd.logs.read"]
@@ -237,7 +248,7 @@ def speed_table(rfly, cut, repeat: int = 3) -> str:
                      f"process, warm) | {wall:.2f} s | {cpu:.2f} s | - | a process importing its modules alone "
                      f"(pandas, numpy, click, scipy.special): {imp_wall:.2f} s, {imp_cpu:.2f} s CPU | <= 1.5 s: "
                      f"{'met' if wall <= 1.5 else 'not met'} |")
-    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    env = _warm_env()
     helps, help_cpu = {}, {}
     for name in ["", *sorted(cli.commands)]:
         args = [sys.executable, "-m", "quadfdd", *([name] if name else []), "--help"]
@@ -250,7 +261,8 @@ def speed_table(rfly, cut, repeat: int = 3) -> str:
                  f"a bare `python -c pass` {best(lambda: subprocess.run([sys.executable, '-c', 'pass']))[0]:.2f} s | "
                  f"<= 0.3 s: {'met' if max(helps.values()) <= 0.3 else 'not met'} |")
     lines += ["", f"Load average {load0:.1f} at the start, {os.getloadavg()[0]:.1f} at the end, on {os.cpu_count()} "
-                  "cores (the goals are for a quiet machine). A process runs its first 10⁶ values of recursive "
+                  "cores (the goals are for a quiet machine). The commands run as processes with their files and bytecode "
+                  "cached (warm: run once first, PYTHONDONTWRITEBYTECODE unset). A process runs its first 10⁶ values of recursive "
                   "filters (the effectiveness model's) in Python, lfilter's arithmetic bit for bit "
                   "(`vehicle.motor.linear_filter`), and imports scipy.signal (0.5-1 s) only past them: a command "
                   "scoring a few logs never imports it, a long run (a fleet, this benchmark, best of its repeats) "
