@@ -73,7 +73,7 @@ def table(per_seed: list[list[dict]], sweep: int) -> str:
     agree = [sum(r["agrees"] for r in seed_rows if r["paper_method"]) for seed_rows in per_seed]
     n_paper = sum(1 for r in per_seed[0] if r["paper_method"])
     lines.append("")
-    lines.append(f"Over {len(per_seed)} seeds (`benchmarks/table3_seeds.py`: `quadfdd model --seed S`, 15 healthy runs "
+    lines.append(f"Over {len(per_seed)} seeds (`benchmarks/table3_seeds.py`: what `quadfdd model` fits for each seed, 15 healthy runs "
                  f"of 3.08 s at 500 Hz, a {sweep} x {sweep} sweep): numbers are the mean ± the half-width of the 95 % "
                  "t-interval; the characteristic and method columns count the seeds. The selector agrees with the "
                  f"paper for {_span(agree)} of its {n_paper} terms. Fit error: the term model's relative RMS error on "
