@@ -20,7 +20,13 @@ motor of the strongest such evidence over the whole flight, not the first alarm'
 - **The motor rule** (`quadfdd.flight.scoring.episodes.FlightRules`): an episode while a motor's own mean is
   over its own limit; it names that motor. It replaces the motor stage's T²/SPE mean, whose one limit
   every motor's flight-to-flight variation widened.
-- **Verdict** (`name_motors`): the motor of the strongest own evidence over its limit; else a loss of
+- **Persistence** (`persistent`, `level_limit`): a window over its limit names its motor in the verdict
+  only when the motor's level from that passing to the end of the flight (once it spans
+  `LEVEL_MIN_WINDOWS` windows) also lies beyond what a healthy flight's stretch that long shows: a
+  cut propeller keeps its motor loaded, a stretch of flight that loads one motor for a while (another
+  session's trim, a gust) does not. The level's spread keeps the whole flight-to-flight term, its
+  quantile is a Student t whose degrees of freedom count the flights (`LEVEL_PRIOR_DF`).
+- **Verdict** (`name_motors`): the motor of the strongest persistent own evidence over its limit; else a loss of
   control names the motors pinned at their maximum, or, when none was pinned and the model is
   calibrated, the motors of the strongest calibrated episode (its peak over its limit) that named any. An alarm that no
   motor's own evidence explains (a heading offset, the trim of every motor changed together, a
@@ -35,7 +41,7 @@ from __future__ import annotations
 import numpy as np
 
 from quadfdd.fdd.variables import component_of
-from quadfdd.monitoring.limits import chi2_quantile, normal_quantile, normal_tail
+from quadfdd.monitoring.limits import chi2_quantile, normal_quantile, normal_tail, t_quantile, t_tail
 
 #: detection variables named in a departure's reason
 DEPARTED_VARIABLES = 3
@@ -49,6 +55,19 @@ SPREAD_BOUND = None
 #: window (s) of each motor's trailing mean loss; None: the slow rule's window (`benchmarks/flight_subsets.py
 #: --sensitivity` prints the verdicts of every training subset against it)
 MOTOR_WINDOW_S = None
+
+
+#: how many flights' worth of knowledge the between-flight spread's physical floor counts for in the level test
+#: (`level_limit`; None: known exactly, a normal quantile). Chosen by `benchmarks/flight_subsets.py --sensitivity`
+#: (every training subset scoring every flight it was not trained on), which prints the verdicts against it
+LEVEL_PRIOR_DF = 8.0
+
+#: a motor's level can veto its naming once it spans this many windows (the one that passed and what followed)
+LEVEL_MIN_WINDOWS = 2
+#: the columns of the scorer's per-rule peaks (`FlightRules.peaks`) that keep a motor's level: when its mean
+#: first passed its limit, the sum and the count of its mean since; then the sum and count over the flight
+LEVEL_SLOTS = (2, 3, 4)
+FLIGHT_SLOTS = (5, 6)
 
 
 def motor_window(slow_s):
@@ -108,9 +127,59 @@ def calibrate_motors(x: np.ndarray, names, blocks, flights, share: float, window
         between_sd = max(tau, se, within_sd)
         mean = float(np.mean(loss))
         spread = float(np.sqrt(within_sd ** 2 + between_sd ** 2 * (1.0 + 1.0 / max(n, 1))))
+        # the block means about their flights' are known to blocks − flights degrees of freedom (`level_limit`)
         out[c] = {"limit": mean + z * spread, "mean": mean, "within_sd": within_sd, "between_sd": between_sd,
-                  "z": z, "n_flights": n, "window_s": float(window_s)}
+                  "z": z, "n_flights": n, "window_s": float(window_s), "within_df": max(len(within) - len(means), 1),
+                  "share_per_minute": share / max(len(groups), 1)}
     return out
+
+
+def level_spread(r: dict, stretch_s: float) -> tuple[float, float]:
+    """(spread, degrees of freedom) of a healthy flight's level over a stretch of `stretch_s` s (`level_limit`)."""
+    n = max(int(r.get("n_flights", 1)), 1)
+    w = float(r.get("window_s", 5.0))
+    a = r["within_sd"] ** 2 * min(1.0, w / max(float(stretch_s), 1e-9))
+    b = r["between_sd"] ** 2 * (1.0 + 1.0 / n)
+    prior = np.inf if LEVEL_PRIOR_DF is None else float(LEVEL_PRIOR_DF)
+    nu_w, nu_b = float(r.get("within_df", 1e6)), prior + n - 1
+    nu = (a + b) ** 2 / max(a ** 2 / nu_w + b ** 2 / nu_b, 1e-300)
+    return float(np.sqrt(a + b)), max(float(nu), 1.0)
+
+
+def level_limit(r: dict, stretch_s: float, flight_s: float) -> tuple[float, float, float]:
+    """(limit, its spread, its quantile) of a motor's *level*: the mean of its own loss over a stretch of
+    `stretch_s` seconds of a flight of `flight_s` scored seconds, from its calibration entry `r`
+    (`calibrate_motors`).
+
+    A healthy flight's level over a stretch of T s lies about the healthy mean with the spread
+    √(σ_w² min(1, w/T) + τ²(1 + 1/N)): the window's within-flight spread σ_w shrinks as the stretch grows
+    (blocks of one flight averaged), the flight-to-flight offset τ does not. Its one-sided quantile is a
+    Student t at the motor's share of the budget over the flight (one test per motor and flight), its
+    degrees of freedom by Welch-Satterthwaite from what each spread is known to: σ_w to the blocks'
+    (blocks − flights), τ to N − 1 plus `LEVEL_PRIOR_DF`, the weight of its physical floor (two flights
+    differ at least as much as two stretches of one flight) counted in flights. With few flights the
+    flight-to-flight spread is barely known, and the level asks more than a normal quantile would."""
+    spread, nu = level_spread(r, stretch_s)
+    share = float(r.get("share_per_minute", 0.0)) * max(float(flight_s), 0.0) / 60.0
+    q = float(t_quantile(1.0 - min(max(share, 1e-12), 0.5), nu))
+    return r["mean"] + q * spread, spread, q
+
+
+def flight_level_line(c: int, level: float, r: dict, flight_s: float) -> str | None:
+    """The uncertainty of motor `c`'s level over the whole scored flight (`flight_s` s): how many healthy
+    level spreads over its healthy mean, the chance a healthy flight's level reaches it, and the level
+    naming would need (`level_limit`)."""
+    if "share_per_minute" not in r or not flight_s > 0:
+        return None
+    spread, nu = level_spread(r, flight_s)
+    if not spread > 0:
+        return None
+    z = (level - r["mean"]) / spread
+    lim, _, q = level_limit(r, flight_s, flight_s)
+    return (f"its level over the {flight_s:.0f} s scored, {100 * level:.1f} % of thrust, is {z:.1f} healthy level "
+            f"spreads ({100 * spread:.1f} %) over its healthy mean: a healthy flight's level reaches that with "
+            f"probability {float(t_tail(z, nu)):.2g} (Student t, {nu:.0f} degrees of freedom); naming it on its level "
+            f"needs {100 * lim:.1f} % (t {q:.1f})")
 
 
 def own_explanation(motor: int, mean: float, limit: float, window_s: float, motor_names) -> dict:
@@ -131,11 +200,13 @@ def evidence_line(peaks: dict, limits: dict, window_s: float) -> str:
             "mean loss over its own calibrated limit: " + ", ".join(parts))
 
 
-def likeliest(peaks: dict, motors: dict | None, window_s: float) -> str | None:
+def likeliest(peaks: dict, motors: dict | None, window_s: float, flight_levels: dict | None = None,
+              flight_s: float | None = None) -> str | None:
     """The motor of the strongest own evidence with its uncertainty, in one sentence (None without per-motor
     calibrations): its peak mean loss, how many healthy spreads above its healthy mean that is (the
     spread a new flight's window shows, `calibrate_motors`), against the z the budget needs to name it, and
-    the chance a window of healthy flight reaches it (one-sided normal tail)."""
+    the chance a window of healthy flight reaches it (one-sided normal tail); with `flight_levels` (motor ->
+    its mean loss over the `flight_s` s scored) the same for its level over the flight (`flight_level_line`)."""
 
     cal = {int(c): r for c, r in (motors or {}).items()}
     if not peaks or not cal:
@@ -152,7 +223,8 @@ def likeliest(peaks: dict, motors: dict | None, window_s: float) -> str | None:
     return (f"the likeliest motor is {c}: its {window_s:g} s mean loss peaked at {100 * loss:.1f} % of thrust, "
             f"{z:.1f} healthy spreads ({100 * spread:.1f} %) above its healthy mean {100 * r['mean']:.1f} % (a healthy "
             f"window exceeds that with probability {float(normal_tail(z)):.2g}); naming it at the budget needs "
-            f"{r['z']:.1f}")
+            f"{r['z']:.1f}") + (f"; {extra}" if (extra := flight_level_line(c, flight_levels[c], r, flight_s)
+                                                 if flight_levels and c in flight_levels and flight_s else None) else "")
 
 
 def disagreement(episodes) -> str | None:
@@ -172,15 +244,55 @@ def departed(explanation: dict) -> str:
     return ", ".join(top) if top else "the detection statistic"
 
 
-def name_motors(verdict, peaks: dict, limits: dict, window_s, calibrated: bool, motor_names, motors=None):
+def persistent(levels: dict | None, motors: dict | None, span: tuple | None) -> dict:
+    """Motor -> (its level, the stretch s, the level's limit, its quantile, passed) for every motor whose
+    trailing mean passed its limit, against `level_limit`. `levels`: motor -> (the mean of its trailing mean
+    since it first passed, when it first passed; `FlightRules.motor_levels`); `span`: the scored flight's
+    (first, last) time. The stretch runs from a window before the first passing to the last time. Empty
+    without levels or the calibration's entries of a model that has them."""
+    cal = {int(c): r for c, r in (motors or {}).items() if "share_per_minute" in r}
+    out = {}
+    if span is None or span[0] is None or span[1] is None:
+        return out
+    flight_s = float(span[1]) - float(span[0])
+    for c, (level, first) in (levels or {}).items():
+        r = cal.get(int(c))
+        if r is None:
+            continue
+        stretch = float(span[1]) - float(first) + float(r.get("window_s", 5.0))
+        if stretch < LEVEL_MIN_WINDOWS * float(r.get("window_s", 5.0)):  # no time yet to show it persists
+            continue
+        lim, _, q = level_limit(r, stretch, max(float(flight_s), stretch))
+        out[int(c)] = (level, stretch, lim, q, level > lim)
+    return out
+
+
+def level_line(c: int, entry: tuple) -> str:
+    level, stretch, lim, q, passed = entry
+    return (f"motor {c}: its mean loss from its first passing to the end of the flight, {100 * level:.1f} % of thrust "
+            f"over {stretch:.0f} s, {'passes' if passed else 'stays below'} the level a healthy flight's stretch that "
+            f"long reaches at the budget ({100 * lim:.1f} %, t quantile {q:.1f})"
+            + ("" if passed else ": a passing stretch, not a persistent loss"))
+
+
+def name_motors(verdict, peaks: dict, limits: dict, window_s, calibrated: bool, motor_names, motors=None,
+                levels=None, span=None, flight_levels=None):
     """`verdict` (a `Verdict`) with its motors named from the flight's strongest calibrated evidence
     (module docstring); the episodes keep their own explanations. `peaks`: motor -> (the peak of its
     own mean over its limit, when) from the motor rule; empty without per-motor limits. `motors`: the
-    calibration's per-motor entries (`calibrate_motors`), for the likeliest motor's uncertainty."""
+    calibration's per-motor entries (`calibrate_motors`), for the likeliest motor's uncertainty.
+    `levels` (`FlightRules.motor_levels`) and `span` (the scored flight's first and last time): a motor whose
+    mean passed its limit is named only when its level since then is persistent (`persistent`);
+    `flight_levels` (`FlightRules.motor_flight_levels`) states the likeliest motor's level over the flight."""
     lines = list(verdict.evidence)
     lost = verdict.loss_of_control
     over = sorted((c for c, (p, _) in peaks.items() if p > 1.0), key=lambda c: -peaks[c][0]) if calibrated else []
-    likely = likeliest(peaks, motors, window_s) if calibrated else None
+    held = persistent(levels, motors, span) if calibrated else {}
+    for c in [c for c in over if c in held]:
+        lines.append(level_line(c, held[c]))
+    over = [c for c in over if c not in held or held[c][4]]
+    flight_s = None if span is None or span[0] is None or span[1] is None else float(span[1]) - float(span[0])
+    likely = likeliest(peaks, motors, window_s, flight_levels, flight_s) if calibrated else None
     if peaks and calibrated:
         lines.append(evidence_line(peaks, limits, window_s))
         if likely and not over:
@@ -205,8 +317,10 @@ def name_motors(verdict, peaks: dict, limits: dict, window_s, calibrated: bool, 
             "the flight departs from the healthy flights (" + (f"the {first.rule} rule from {first.start_s:.1f} s, "
                                                               if first else "")
             + f"most in {departed(first.explanation if first else None)}) but no motor's own evidence passes its "
-            f"calibrated limit (the largest, motor {largest}, {peaks[largest][0]:.2f} x): a departure (a heading or "
-            "trim offset, every motor's trim changed together, a manoeuvre the model never saw), not a motor fault"
+            f"calibrated limit persistently (the largest, motor {largest}, {peaks[largest][0]:.2f} x"
+            + (f", its level {held[largest][0] / held[largest][2]:.2f} x its level's limit" if largest in held else "")
+            + "): a departure (a heading or trim offset, every motor's trim changed together, a manoeuvre the model "
+            "never saw, a stretch of flight loading one motor), not a motor fault"
             + (f"; {likely}" if likely else ""))
         motors = []
     elif not calibrated:
