@@ -1,6 +1,6 @@
 """Per-sample cost of `quadfdd live`: the causal flight scorer fed one sample at a time, beside what a user
-would write and beside the old compiled kernel's design, in one process; and how many 222 Hz vehicles one
-core keeps up with.
+would write and beside the old compiled kernel's design, in one process. How many 222 Hz vehicles one core
+keeps up with (the stream's decoding beside the scoring) is `benchmarks/live_vehicles.py`.
 
 Fits a `FlightFDD` on two RflyMAD hardware-in-the-loop logs (their flight before the fault onset, 222 Hz,
 ``../shared/data``) and replays every row of the third:
@@ -17,14 +17,11 @@ Fits a `FlightFDD` on two RflyMAD hardware-in-the-loop logs (their flight before
 4. **The old compiled kernel's design** (the one the causal scorer replaced, 3.3-4.4 µs a sample): one
    numba call per sample holding the detection stage's T² and SPE (`monitoring.compiled.score_one_packed`)
    and the persistence count, on the same variables.
-5. **First use**: the compiled core's cost in a fresh process, from importing numba to the first sample
-   scored, with an empty numba cache (the code is compiled, once per install: ``cache=True``) and with the
-   cache it left (loaded).
-6. **Vehicles per core**: `--vehicles K` copies of the flight sent as K system ids in one .tlog, read by
-   the stream (`mavlink_samples(vehicles="all")`) and scored by K monitors in this process: the period
-   over the process's CPU time per sample is how many such vehicles one core keeps up with.
+5. **First use**: a live monitor's start in a fresh process, from importing numba to its first sample
+   scored, with an empty numba cache (the core and its single-row path compiled, once per install:
+   ``cache=True``) and with the cache it left (loaded).
 
-    PYTHONPATH=src python3 benchmarks/live.py [--repeat 3] [--vehicles 3] [--readme README.md]
+    PYTHONPATH=src python3 benchmarks/live.py [--repeat 3] [--readme README.md]
 """
 
 from __future__ import annotations
@@ -49,7 +46,7 @@ from quadfdd.logs.read import read_log  # noqa: E402
 DATA = ROOT / ".." / "shared" / "data" / "rflymad"
 LOGS = ["TestCase_1_2000000000.ulg", "TestCase_3_2000000002.ulg", "TestCase_5_2000000004.ulg"]
 #: the issue's goals (quiet machine)
-GOAL_MEDIAN_US, GOAL_P99_US, GOAL_VEHICLES = 20.0, 200.0, 100
+GOAL_MEDIAN_US, GOAL_P99_US = 20.0, 200.0
 
 
 def replay(model, records):
@@ -151,16 +148,17 @@ model = FlightFDD.load(sys.argv[1])
 import pandas as pd
 row = pd.read_pickle(sys.argv[2])
 t1 = time.perf_counter()
-scorer = model.scorer(keep_series=False, use_core=True)
-scorer.update(row)
+from quadfdd.flight.live import LiveMonitor
+monitor = LiveMonitor(model)
+monitor.update(row)
 t2 = time.perf_counter()
-print(t2 - t1, scorer._core is not None)
+print(t2 - t1, monitor.scorer._row is not None)
 """
 
 
 def first_use(model, log) -> dict | None:
-    """Seconds from a fresh process's first scorer to its first sample scored: numba compiling the core (an
-    empty cache), then loading what it cached; None without numba."""
+    """Seconds from a fresh process's first live monitor to its first sample scored: numba compiling the core
+    and its row path (an empty cache), then loading what it cached; None without numba."""
     try:
         import numba  # noqa: F401
     except ImportError:
@@ -172,10 +170,9 @@ def first_use(model, log) -> dict | None:
         row = Path(tmp) / "row.pkl"
         frame = log.frame
         first = len(frame) // 3  # an airborne sample: every kernel of the core runs
-        pd_row = {c: frame[c].to_numpy()[first:first + 1] for c in frame.columns}
         import pandas as pd
 
-        pd.to_pickle(pd_row, row)
+        pd.to_pickle(frame.iloc[[first]].to_dict("records")[0], row)
         env = {**os.environ, "NUMBA_CACHE_DIR": str(Path(tmp) / "numba"), "PYTHONPATH": str(ROOT / "src")}
         out = {}
         for name in ("compile", "cached"):
@@ -187,31 +184,6 @@ def first_use(model, log) -> dict | None:
     return out
 
 
-def vehicles_per_core(model, log, n_vehicles: int) -> dict:
-    """CPU seconds per sample of `n_vehicles` copies of `log` on one link: the stream and the monitors."""
-    from quadfdd.mavlink.replay import flight_rounds
-    from quadfdd.mavlink.stream import mavlink_samples
-
-    sys.path.insert(0, str(ROOT / "tests"))
-    from mavlink_replay import write_vehicles_tlog
-
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "vehicles.tlog"
-        write_vehicles_tlog({s: list(flight_rounds(log)) for s in range(1, n_vehicles + 1)}, path)
-        monitors = {}
-        c0, w0, n = time.process_time(), time.perf_counter(), 0
-        with mavlink_samples(str(path), vehicles="all", n_motors=model.airframe_.n_motors) as stream:
-            for system, sample in stream:
-                if system not in monitors:
-                    monitors[system] = LiveMonitor(model, background=True)
-                monitors[system].update(sample)
-                n += 1
-        for mon in monitors.values():
-            mon.close()
-        cpu, wall = time.process_time() - c0, time.perf_counter() - w0
-    return {"vehicles": len(monitors), "samples": n, "cpu_per_sample": cpu / max(n, 1), "wall_per_sample": wall / max(n, 1)}
-
-
 def us(x: float) -> str:
     return f"{x * 1e6:.1f} µs" if x < 1e-3 else f"{x * 1e3:.2f} ms"
 
@@ -219,7 +191,6 @@ def us(x: float) -> str:
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
-    parser.add_argument("--vehicles", type=int, default=3)
     parser.add_argument("--readme", type=Path, default=None, help="Write the table between its markers there.")
     args = parser.parse_args()
     if not all((DATA / n).is_file() for n in LOGS):
@@ -260,7 +231,6 @@ def main():
     user = min((user_loop(det, rows, k) for _ in range(args.repeat)), key=np.median)
     old = [old_kernel(det, rows, k) for _ in range(args.repeat)]
     old = None if old[0] is None else min(old, key=np.median)
-    fleet = vehicles_per_core(model, log, args.vehicles) if args.vehicles > 0 else None
     start = first_use(model, log)
     load1 = os.getloadavg()[0]
     med, p99 = float(np.median(cpu)), float(np.quantile(cpu, 0.99))
@@ -292,13 +262,9 @@ def main():
             lines.append(f"| of which {name}: {sel.size} updates, thread CPU | {us(float(np.median(sel)))} | "
                          f"{us(float(np.quantile(sel, 0.99)))} | {us(float(sel.max()))} | - |")
     if start is not None:
-        lines.append(f"| first use of the compiled core in a fresh process (its first sample, numba imported): "
+        lines.append(f"| first use: a `LiveMonitor` in a fresh process to its first sample (numba imported): "
                      f"compiling (empty cache) | {start['compile']:.2f} s | - | - | - |")
         lines.append(f"| first use, the compiled code loaded from numba's cache | {start['cached']:.2f} s | - | - | - |")
-    if fleet is not None:
-        per_core = period / fleet["cpu_per_sample"]
-        lines.append(f"| {fleet['vehicles']} vehicles on one link (stream + monitors), process CPU | "
-                     f"{us(fleet['cpu_per_sample'])} | - | - | - |")
     where = "; ".join(f"the worst update in {name} time (sample {i}, {us(v)}): {KINDS[k]}"
                       + (f", its own CPU {us(c)} (the rest it waited: for the processor, another process, or "
                          "for the interpreter, the explanation thread)" if name == "wall" else "")
@@ -309,9 +275,6 @@ def main():
                   f"{'met' if p99 * 1e6 <= GOAL_P99_US else 'not met'}; worst update <= one period "
                   f"{'met' if worst_cpu <= period else 'not met'} in CPU time, "
                   f"{'met' if worst_wall <= period else 'not met'} in wall time"]
-    if fleet is not None:
-        lines[-1] += (f"; one core keeps up with {per_core:.1f} vehicles at {model.rate_hz_:g} Hz (period / CPU per "
-                      f"sample with the stream) (>= {GOAL_VEHICLES}: {'met' if per_core >= GOAL_VEHICLES else 'not met'})")
     lines[-1] += f". {where[0].upper()}{where[1:]}."
     table = "\n".join(lines)
     print(table)

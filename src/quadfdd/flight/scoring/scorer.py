@@ -152,7 +152,7 @@ class FlightScorer:
         self._kernels = self._core = self._row = None
         if use_core:
             self.attach_core(core_layout.compiled_core())
-        self.first_t = self.last_t = None
+        self._first_t = self._last_t = None  # the first and last airborne sample's time read
         self.verdict: Verdict | None = None  # set by `close`
 
     def attach_core(self, kernels) -> None:
@@ -172,9 +172,28 @@ class FlightScorer:
     @property
     def counts(self) -> Counts:
         """Samples seen, skipped (and why) and scored so far."""
-        if self._row is not None:
-            self._row.flush(self._counts, self)
+        self._flush()
         return self._counts
+
+    @property
+    def first_t(self) -> float | None:
+        """The first airborne sample's time (None before one)."""
+        self._flush()
+        return self._first_t
+
+    @property
+    def last_t(self) -> float | None:
+        """The last airborne sample's time read (None before one)."""
+        self._flush()
+        return self._last_t
+
+    def _flush(self) -> None:
+        """What the single-row path kept in its buffers since: counts, times, the open episodes' peaks."""
+        times = self._row.flush(self._counts) if self._row is not None else None
+        if times is not None:
+            if self._first_t is None:
+                self._first_t = times[0]
+            self._last_t = times[1]
 
     @property
     def fast_scale(self) -> float:
@@ -192,7 +211,7 @@ class FlightScorer:
         row = self._row
         if row is None:
             return self._update(cols)
-        row.flush(self._counts, self)
+        self._flush()
         try:
             return self._update(cols)
         finally:  # the mapping set which inputs the core reads; the rings and the recent samples may have grown
@@ -216,7 +235,7 @@ class FlightScorer:
                 return []
         before = len(self.events)
         row.finished += 1
-        row.flush(self._counts, self)  # an airborne row where something happens: finished as a chunk of one
+        self._flush()  # an airborne row where something happens: finished as a chunk of one
         flags = row.flags
         r = self._core_slice(row.x, row.feats, row.out, row.scored, int(flags[sample_row.FL_STOP]),
                              row.idx[:int(flags[sample_row.FL_NS])], row.ruled())
@@ -306,9 +325,9 @@ class FlightScorer:
             at.setdefault(int(r.idx[e.index]), []).append(e)
         m_ratio = r.motor_ratio if r.motor_ratio is not None else np.full(n, np.nan)
         self.recent.add(t[:m], r.scored, r.vectors, r.ratio[:m], m_ratio[:m])
-        if self.first_t is None:
-            self.first_t = float(t[0])
-        self.last_t = float(t[m - 1])
+        if self._first_t is None:
+            self._first_t = float(t[0])
+        self._last_t = float(t[m - 1])
         c = self._counts
         c.airborne += m
         c.settling, c.repaired, c.outside, c.scored = (c.settling + r.tally[0], c.repaired + r.tally[1],
@@ -316,7 +335,7 @@ class FlightScorer:
         if at or self.explainer.waiting or self.explainer.next_due() is not None:
             self._walk(t, stop, at)
         if m > RECENT_FORGET_ROWS:  # a long chunk: its recent samples held only as long as a reader may see them
-            self.recent.forget(self.last_t)
+            self.recent.forget(self._last_t)
         if stop < n:
             self._lose_control(float(t[stop]), r.angles(stop))
         if self.keep_series:
@@ -453,8 +472,7 @@ class FlightScorer:
         (none when already closed)."""
         if self.verdict is not None:
             return []
-        if self._row is not None:
-            self._row.flush(self._counts, self)
+        self._flush()
         before = len(self.events)
         self.events += self.explainer.due(self.last_t if self.last_t is not None else 0.0, final=True)
         self.events += self.explainer.collect(wait=True)

@@ -187,9 +187,9 @@ class RowPath:
             self.scalars[sr.SC_DUE] = -math.inf if explainer.waiting else (math.inf if due is None else due)
         self.flags[sr.FL_LOST] = int(lost)
 
-    def flush(self, counts, scorer) -> None:
-        """Add what the quiet rows counted to `counts` and give `scorer` their first and last airborne time
-        and its open episodes their peaks."""
+    def flush(self, counts):
+        """Add what the quiet rows counted to `counts`, give the open episodes their peaks; returns the first
+        and last airborne time of those rows (None: none airborne since the last flush)."""
         d, g = self.deltas, self.layout.counts
         if d.any():
             counts.seen += int(d[sr.D_SEEN])
@@ -207,11 +207,11 @@ class RowPath:
             counts.grounded += int(g[2])
             g[:] = 0
         sc = self.scalars
-        if sc[sr.SC_LAST_T] == sc[sr.SC_LAST_T]:
-            if scorer.first_t is None:
-                scorer.first_t = float(sc[sr.SC_FIRST_T])
-            scorer.last_t = float(sc[sr.SC_LAST_T])
-            sc[sr.SC_FIRST_T] = sc[sr.SC_LAST_T] = math.nan
+        if sc[sr.SC_LAST_T] != sc[sr.SC_LAST_T]:
+            return None
+        times = float(sc[sr.SC_FIRST_T]), float(sc[sr.SC_LAST_T])
+        sc[sr.SC_FIRST_T] = sc[sr.SC_LAST_T] = math.nan
+        return times
 
     def ruled(self):
         """The rules' outputs of the last airborne row, as `CoreLayout.slice` gives a chunk's."""
