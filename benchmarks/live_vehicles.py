@@ -11,7 +11,8 @@ decoder or by pymavlink), the link of each vehicle and its sample assembly (`mav
 
 - **CPU per sample** (the process's CPU time over the samples scored): decode, link, assembly and score;
   the stream side and the scoring apart (the thread CPU time of each sample, and of its `update`); the
-  same with pymavlink decoding, and the ratio;
+  same with pymavlink decoding, and the ratio; and the decoding alone (every datagram parsed), per packet,
+  and the same packets read from a .tlog (pymavlink: its ``mavlogfile`` reader);
 - **vehicles per core**: the sample period over the CPU per sample;
 - **the worst wait of a stream**: the datagrams queued in arrival order on one core, each served for the
   thread CPU time it took here (`time.thread_time` from one sample to the next: its decoding, assembly
@@ -122,6 +123,37 @@ def run(model, datagrams, parse, n_vehicles: int):
     return cpu, len(cost), np.asarray(when), np.asarray(cost), np.asarray(scoring)
 
 
+def recorded_decoding(datagrams, parse, repeat: int) -> dict:
+    """Thread CPU per packet of reading the same packets from a .tlog: `recorded_messages` and pymavlink's
+    ``mavlogfile`` (what ``quadfdd live x.tlog`` used before the light decoder)."""
+    import struct
+    import tempfile
+
+    from pymavlink import mavutil
+
+    from quadfdd.mavlink.receive import recorded_messages
+
+    best = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "vehicles.tlog"
+        with open(path, "wb") as fh:
+            for t, data in datagrams:
+                stamp = struct.pack(">Q", int(round(t * 1e6)))
+                fh.write(b"".join(stamp + m.get_msgbuf() for m in parse(data)))
+        for _ in range(repeat):
+            c0 = time.thread_time()
+            n = sum(1 for _ in recorded_messages(path, decoder(MESSAGES)))
+            c1 = time.thread_time()
+            conn = mavutil.mavlogfile(str(path))
+            while conn.recv_match(blocking=False) is not None:
+                pass
+            conn.close()
+            c2 = time.thread_time()
+            for name, spent in (("light", (c1 - c0) / n), ("pymavlink", (c2 - c1) / n)):
+                best[name] = min(best.get(name, spent), spent)
+    return best
+
+
 def worst_wait(arrivals, service) -> float:
     """The longest a sample waits from its arrival to the end of its service, served one after the other."""
     done, worst = -np.inf, 0.0
@@ -161,6 +193,15 @@ def main():
             got = run(model, datagrams, parse, args.vehicles)
             if name not in best or got[0] < best[name][0]:
                 best[name] = got
+    decoding = {}  # the parse of every datagram alone, thread CPU per packet
+    for name, parse in (("light", light), ("pymavlink", reference)):
+        for _ in range(args.repeat):
+            c0 = time.thread_time()
+            for _, data in datagrams:
+                parse(data)
+            spent = (time.thread_time() - c0) / (len(datagrams) * packets)
+            decoding[name] = min(decoding.get(name, spent), spent)
+    recorded = recorded_decoding(datagrams, light, args.repeat)
     load1 = os.getloadavg()[0]
     per = {name: cpu / n for name, (cpu, n, _, _, _) in best.items()}
     stream_side = {name: float(np.mean(c - s)) for name, (_, _, _, c, s) in best.items()}
@@ -192,6 +233,11 @@ def main():
         f"{per['pymavlink'] / per['light']:.2f} |",
         f"| the stream side (decode, link, assembly; thread CPU) | {us(stream_side['light'])} | "
         f"{us(stream_side['pymavlink'])} | {stream_side['pymavlink'] / stream_side['light']:.2f} |",
+        f"| the decoding alone (each datagram parsed afresh), per packet | {us(decoding['light'])} | "
+        f"{us(decoding['pymavlink'])} | {decoding['pymavlink'] / decoding['light']:.2f} |",
+        f"| reading the same packets from a .tlog (`quadfdd live x.tlog`; pymavlink: its `mavlogfile`), per "
+        f"packet | {us(recorded['light'])} | {us(recorded['pymavlink'])} | "
+        f"{recorded['pymavlink'] / recorded['light']:.2f} |",
         f"| the scoring (`LiveMonitor.update`, thread CPU) | {us(score['light'])} | {us(score['pymavlink'])} | - |",
         f"| vehicles at {model.rate_hz_:g} Hz one core keeps up with (period / CPU per sample) | "
         f"{per_core['light']:.1f} | {per_core['pymavlink']:.1f} | - |",
