@@ -235,7 +235,7 @@ def main():
         f"{us(stream_side['pymavlink'])} | {stream_side['pymavlink'] / stream_side['light']:.2f} |",
         f"| the decoding alone (each datagram parsed afresh), per packet | {us(decoding['light'])} | "
         f"{us(decoding['pymavlink'])} | {decoding['pymavlink'] / decoding['light']:.2f} |",
-        f"| reading the same packets from a .tlog (`quadfdd live x.tlog`; pymavlink: its `mavlogfile`), per "
+        f"| reading the same packets from a .tlog (live on a recorded stream; pymavlink: its `mavlogfile`), per "
         f"packet | {us(recorded['light'])} | {us(recorded['pymavlink'])} | "
         f"{recorded['pymavlink'] / recorded['light']:.2f} |",
         f"| the scoring (`LiveMonitor.update`, thread CPU) | {us(score['light'])} | {us(score['pymavlink'])} | - |",
