@@ -195,15 +195,6 @@ class FlightScorer:
                 self._first_t = times[0]
             self._last_t = times[1]
 
-    @property
-    def fast_scale(self) -> float:
-        """The fast rule's limit on the detection ratio against the α-limits."""
-        return self.limits.fast
-
-    @property
-    def slow_limit(self) -> float | None:
-        return self.limits.slow
-
     # ------------------------------------------------------------------------------- feeding
     def update(self, cols) -> list[ScorerEvent]:
         """Score the next samples (a mapping of column -> 1-D array, in time order; or -> one value each: one
