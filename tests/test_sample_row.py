@@ -54,6 +54,7 @@ def _rows(model, frame, kernels, keep_series=False, chunk_every=0):
     through `update` instead), with the core's loops `kernels`; and how often each `score_row` status came."""
     sc = model.scorer(use_core=False, keep_series=keep_series)
     sc.attach_core(kernels)
+    sc.prepare_rows()
     assert sc._row is not None
     statuses = []
     kernel = sc._row.kernel
@@ -192,6 +193,7 @@ ref = model.scorer(use_core=False, keep_series=False)
 ref.update({c: frame[c].to_numpy() for c in frame.columns})
 ref.close()
 row = model.scorer(use_core=True, keep_series=False)
+row.prepare_rows()
 assert row._row is not None
 for rec in frame.to_dict("records"):
     row.update_row(rec)

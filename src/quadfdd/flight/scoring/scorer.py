@@ -149,7 +149,7 @@ class FlightScorer:
         self._reference = ReferencePath(model, self.stages, self.settle_s, self.rules, self.plausibility)
         # the compiled sample core, when numba is installed and the core computes every variable the stages read
         self.use_core = use_core
-        self._kernels = self._core = self._row = None
+        self._kernels = self._core = self._row = self._row_kernel = None
         if use_core:
             self.attach_core(core_layout.compiled_core())
         self._first_t = self._last_t = None  # the first and last airborne sample's time read
@@ -164,10 +164,17 @@ class FlightScorer:
             self._core = CoreLayout.build(self)
         if self._core is not None:
             self._core.bind_rules(self.rules, self.stages, self.fdd.variables_.get("motor", []))
-            # the single-row path: `score_row` compiled with the core, else its plain loops (over the plain core)
-            self._row = RowPath(self._core, self.rules, self.recent, self.gate.need, float(self.min_throttle), self.dt,
-                                self.keep_series, getattr(kernels, "score_row", sample_row.score_row))
-            self._row.refresh(self.explainer)
+            # the single-row path's call: `score_row` compiled with the core, else its plain loops (over the plain core)
+            self._row_kernel = getattr(kernels, "score_row", sample_row.score_row)
+
+    def _row_path(self) -> RowPath | None:
+        """The single-row path, built at its first use (a log scored in chunks never builds it); None without
+        a core."""
+        if self._row is None and self._core is not None:
+            self._row = RowPath(self._core, self.rules, self.recent, self.gate.need, float(self.min_throttle),
+                                self.dt, self.keep_series, self._row_kernel)
+            self._row.refresh(self.explainer, self.loss_of_control is not None)
+        return self._row
 
     @property
     def counts(self) -> Counts:
@@ -213,7 +220,7 @@ class FlightScorer:
         """Score one sample (a mapping of column -> one value: a number, a flag, or None: unknown, NaN); returns
         the events. `update` of one sample, by the single-row path of the compiled core where there is one
         (`quadfdd.flight.scoring.row.row_path`): one compiled call, and Python only where something happens."""
-        row = self._row
+        row = self._row if self._row is not None else self._row_path()
         if row is None or self.verdict is not None or not row.pack(sample):
             return self.update({k: np.nan if v is None else v for k, v in sample.items()})
         status = row.kernel(*row.args)
@@ -237,8 +244,9 @@ class FlightScorer:
     def prepare_rows(self) -> None:
         """Load the single-row path's compiled code now (a live monitor's start), so that the first sample
         `update_row` scores does not wait for it; nothing without a compiled core."""
-        if self._row is not None:
-            self._row.load()
+        row = self._row_path()
+        if row is not None:
+            row.load()
 
     def _update(self, cols) -> list[ScorerEvent]:
         if self.verdict is not None:
