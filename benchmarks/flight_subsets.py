@@ -119,7 +119,7 @@ def strongest(evidence) -> tuple | None:
     line = next((e for e in evidence if e.startswith("motors' own evidence")), None)
     m = re.search(r"calibrated limit: motor (\d+) ([0-9.]+)", line or "")
     likely = next((e for e in evidence if e.startswith("the likeliest motor")), "")
-    z = re.search(r"(-?[0-9.]+) healthy spreads .* needs ([0-9.]+)", likely)
+    z = re.search(r"(-?[0-9.]+) healthy spreads .*? at the budget needs ([0-9.]+)", likely)
     lv = re.search(r"is (-?[0-9.]+) healthy level spreads .* probability ([0-9.e-]+) ", likely)
     return (int(m.group(1)), float(m.group(2)), (float(z.group(1)), float(z.group(2))) if z else None,
             (float(lv.group(1)), float(lv.group(2))) if lv else None) if m else None

@@ -77,6 +77,17 @@ def test_adding_a_healthy_flight_of_a_flown_manoeuvre_never_loses_a_cut_nor_flag
 
 
 @needs_cut
+def test_adding_any_healthy_flight_never_makes_a_healthy_flight_a_fault(verdicts):
+    # of either manoeuvre, to any subset: more healthy flights never turn `no fault` into `fault` (what a
+    # flight of a manoeuvre the subset did not hold may still lose is the 10 mm cut the README names)
+    bad = [(small, extra, name) for small in verdicts for extra in GOOD if extra not in small
+           for name in GOOD if name not in small and name != extra
+           and verdicts[small][name] == "no fault"
+           and verdicts[tuple(n for n in GOOD if n in small or n == extra)][name] == "fault"]
+    assert not bad, bad
+
+
+@needs_cut
 def test_no_model_of_a_manoeuvre_calls_a_healthy_flight_of_it_a_fault(verdicts):
     flagged = [(s, n) for s, v in verdicts.items() for n in GOOD
                if n not in s and _manoeuvre(n) in {_manoeuvre(x) for x in s} and v[n] == "fault"]
