@@ -62,8 +62,9 @@ KEEP_ROWS = 4096
 
 class CoreLayout:
     """Where the scorer's columns, variables and parameters sit in the arrays of `gate_rows` and
-    `segment_rows`, and the state those carry (`reset` for a new flight's scorer; `close_segment` when the
-    vehicle is on the ground)."""
+    `segment_rows`, and the state those carry (one flight's: `close_segment` when the vehicle is on the
+    ground). The single-row path (`quadfdd.flight.scoring.row.row_path.RowPath`) may make
+    these arrays views of its buffers: they are written in place, never replaced."""
 
     def __init__(self, inputs, columns, need, params, aero, eff, stage_idx, pca, pca_i, n_features, required):
         self.inputs, self.columns, self.need, self.params, self.aero = inputs, columns, need, params, aero

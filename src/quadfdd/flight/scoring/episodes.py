@@ -119,7 +119,9 @@ class MeanRule(EpisodeRule):
 
 
 class FlightRules:
-    """The fast, slow and motor rules of a flight at the limits of a fitted pipeline (`RuleLimits`)."""
+    """The fast, slow and motor rules of a flight at the limits of a fitted pipeline (`RuleLimits`). Their
+    state arrays are written in place, never replaced: the single-row path may make them views of its
+    buffers (`quadfdd.flight.scoring.row.row_path`)."""
 
     #: at one sample the events are taken in this order (the slow mean, then the fast rule, then the motor)
     ORDER = ("slow", "fast", "motor")
