@@ -160,6 +160,47 @@ def _scored(model, log, use_core):
     scorer.close()
 
 
+#: a fresh process: fit on two HIL logs, then score the third once with the compiled core (numba loads its
+#: cached machine code at the first call), then warm with the core and with numpy; CPU seconds
+_CORE_START = """
+import json, sys, time
+from quadfdd.flight.model import FlightFDD
+from quadfdd.logs.read import read_log
+logs = [read_log(p, rate_hz=read_log(sys.argv[1]).meta["rate_hz"]) for p in sys.argv[1:]]
+model = FlightFDD().fit([log.before_onset(1.0) for log in logs[1:]])
+cols = {c: logs[0].frame[c].to_numpy() for c in logs[0].frame.columns}
+def score(use):
+    c = time.process_time()
+    s = model.scorer(keep_series=False, use_core=use)
+    s.update(cols)
+    s.close()
+    return time.process_time() - c
+first = score(True)
+core = min(score(True) for _ in range(3))
+numpy = min(score(False) for _ in range(3))
+print(json.dumps({"n": len(cols["t"]), "first": first, "core": core, "numpy": numpy}))
+"""
+
+
+def core_break_even(hil) -> str:
+    """The compiled core's start against what it saves, measured in a fresh process (`_CORE_START`): the
+    samples from which scoring one log with it pays (`core_layout.CORE_MIN_SAMPLES` decides by default)."""
+    import json
+    import subprocess
+
+    from quadfdd.flight.scoring.core_layout import CORE_MIN_SAMPLES
+
+    runs = [json.loads(subprocess.run([sys.executable, "-c", _CORE_START, *hil], env=_warm_env(), capture_output=True,
+                                      text=True, check=True).stdout.splitlines()[-1]) for _ in range(3)]
+    start = min(r["first"] - r["core"] for r in runs)
+    saved = min((r["numpy"] - r["core"]) / r["n"] for r in runs)
+    even = start / saved if saved > 0 else float("inf")
+    return (f"| the compiled core's start in a fresh process (numba's cached code loaded at the first call), "
+            f"against the CPU it saves a sample (best of 3 processes) | - | {start:.2f} s; {saved * 1e6:.2f} us a sample "
+            f"| - | break-even at {even / 1e3:,.0f} k samples a log | the default uses the core from "
+            f"{CORE_MIN_SAMPLES / 1e3:,.0f} k samples (`core_layout.CORE_MIN_SAMPLES`) |")
+
+
 def _warm_env() -> dict:
     """The environment of the timed commands: this source tree, Python's bytecode cache written and read (a
     machine may set PYTHONDONTWRITEBYTECODE; an installed package has its bytecode compiled, so a warm
@@ -223,6 +264,8 @@ def speed_table(rfly, cut, repeat: int = 3) -> str:
                              f"{sc_wall:.3f} s | {cpu:.3f} s; {sc_cpu:.3f} s | {n / wall / 1e3:.0f} k; "
                              f"{n / sc_wall / 1e3:.0f} k (CPU: {n / cpu / 1e3:.0f} k; {n / sc_cpu / 1e3:.0f} k) | - | "
                              f">= 1 M samples/s: {'met' if n / wall >= 1e6 else 'not met'} |")
+    if len(hil) >= 3:
+        lines.append(core_break_even(hil))
     hover = [cut / n for n in ("hover_good_prop_1.BIN", "hover_good_prop_2.BIN")]
     if all(p.is_file() for p in hover):
         train = [read_log(p) for p in hover]
