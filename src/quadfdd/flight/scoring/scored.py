@@ -27,7 +27,7 @@ class ScoredSeries:
             d[f"{s}_t2"] += np.asarray(stats[s][0][idx], dtype=float).tolist()
             d[f"{s}_spe"] += np.asarray(stats[s][1][idx], dtype=float).tolist()
         if "motor" in x:
-            d["motor_x"] += [x["motor"][i].copy() for i in idx]
+            d["motor_x"] += list(np.array(x["motor"][idx]))  # rows of one copy of the chunk
 
 
 class Slice:
