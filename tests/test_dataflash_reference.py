@@ -141,3 +141,15 @@ def test_edited_shared_logs_of_older_layouts(tmp_path, layout):
     path.write_bytes(log.to_bytes())
     rows = compare(path)
     assert ("IMU" in rows) == (layout != "4.4")
+
+
+def test_messages_gathered_in_small_chunks_read_the_same(tmp_path, monkeypatch):
+    import quadfdd.logs.dataflash_frames as frames
+
+    path = syn.write_dataflash(tmp_path / "s.BIN")
+    whole = _collect(path)[0]
+    monkeypatch.setattr(frames, "GATHER_ROWS", 7)
+    chunked = _collect(path)[0]
+    for kind in ("ATT", "RATE", "RCOU", "BAT", "EV"):
+        np.testing.assert_array_equal(chunked[kind], whole[kind])
+    assert chunked["PARM"] == whole["PARM"]

@@ -36,6 +36,8 @@ FORMAT_TYPES = {
     "E": ("<u4", 1 / 0.01, False), "L": ("<i4", 1 / 1.0e-7, False), "d": ("<f8", None, False),
     "M": ("i1", None, False), "q": ("<i8", None, False), "Q": ("<u8", None, False),
 }
+#: messages gathered at a time (their byte index: 8 bytes a payload byte)
+GATHER_ROWS = 1 << 16
 #: the FMT message's own payload (its Type and Length bytes come first)
 FMT_DTYPE = np.dtype([("type", "u1"), ("length", "u1"), ("name", "S4"), ("format", "S16"), ("columns", "S64")])
 
@@ -212,7 +214,10 @@ class Frames:
             return None
         starts = self.starts[self.types == type_id]
         starts = starts[starts + fmt.length <= len(self.data)]
-        payload = self.data[starts[:, None] + np.arange(3, fmt.length)]
+        payload = np.empty((len(starts), fmt.length - 3), dtype=np.uint8)
+        offsets = np.arange(3, fmt.length)
+        for a in range(0, len(starts), GATHER_ROWS):  # the gather's index array stays small
+            payload[a:a + GATHER_ROWS] = self.data[starts[a:a + GATHER_ROWS, None] + offsets]
         return payload.view(dtype)[:, 0] if len(starts) else np.zeros(0, dtype=dtype), starts + fmt.length
 
     def first_time_us(self):
