@@ -149,10 +149,10 @@ class FlightScorer:
         self._reference = ReferencePath(model, self.stages, self.settle_s, self.rules, self.plausibility)
         # the compiled sample core, when numba is installed and the core computes every variable the stages read
         self.use_core = use_core
-        self._kernels = self._core = self._row = None
+        self._kernels = self._core = self._row = self._row_kernel = None
         if use_core:
             self.attach_core(core_layout.compiled_core())
-        self.first_t = self.last_t = None
+        self._first_t = self._last_t = None  # the first and last airborne sample's time read
         self.verdict: Verdict | None = None  # set by `close`
 
     def attach_core(self, kernels) -> None:
@@ -164,26 +164,43 @@ class FlightScorer:
             self._core = CoreLayout.build(self)
         if self._core is not None:
             self._core.bind_rules(self.rules, self.stages, self.fdd.variables_.get("motor", []))
-            # the single-row path: `score_row` compiled with the core, else its plain loops (over the plain core)
-            self._row = RowPath(self._core, self.rules, self.recent, self.gate.need, float(self.min_throttle), self.dt,
-                                self.keep_series, getattr(kernels, "score_row", sample_row.score_row))
-            self._row.refresh(self.explainer)
+            # the single-row path's call: `score_row` compiled with the core, else its plain loops (over the plain core)
+            self._row_kernel = getattr(kernels, "score_row", sample_row.score_row)
+
+    def _row_path(self) -> RowPath | None:
+        """The single-row path, built at its first use (a log scored in chunks never builds it); None without
+        a core."""
+        if self._row is None and self._core is not None:
+            self._row = RowPath(self._core, self.rules, self.recent, self.gate.need, float(self.min_throttle),
+                                self.dt, self.keep_series, self._row_kernel)
+            self._row.refresh(self.explainer, self.loss_of_control is not None)
+        return self._row
 
     @property
     def counts(self) -> Counts:
         """Samples seen, skipped (and why) and scored so far."""
-        if self._row is not None:
-            self._row.flush(self._counts, self)
+        self._flush()
         return self._counts
 
     @property
-    def fast_scale(self) -> float:
-        """The fast rule's limit on the detection ratio against the α-limits."""
-        return self.limits.fast
+    def first_t(self) -> float | None:
+        """The first airborne sample's time (None before one)."""
+        self._flush()
+        return self._first_t
 
     @property
-    def slow_limit(self) -> float | None:
-        return self.limits.slow
+    def last_t(self) -> float | None:
+        """The last airborne sample's time read (None before one)."""
+        self._flush()
+        return self._last_t
+
+    def _flush(self) -> None:
+        """What the single-row path kept in its buffers since: counts, times, the open episodes' peaks."""
+        times = self._row.flush(self._counts) if self._row is not None else None
+        if times is not None:
+            if self._first_t is None:
+                self._first_t = times[0]
+            self._last_t = times[1]
 
     # ------------------------------------------------------------------------------- feeding
     def update(self, cols) -> list[ScorerEvent]:
@@ -192,7 +209,7 @@ class FlightScorer:
         row = self._row
         if row is None:
             return self._update(cols)
-        row.flush(self._counts, self)
+        self._flush()
         try:
             return self._update(cols)
         finally:  # the mapping set which inputs the core reads; the rings and the recent samples may have grown
@@ -203,7 +220,7 @@ class FlightScorer:
         """Score one sample (a mapping of column -> one value: a number, a flag, or None: unknown, NaN); returns
         the events. `update` of one sample, by the single-row path of the compiled core where there is one
         (`quadfdd.flight.scoring.row.row_path`): one compiled call, and Python only where something happens."""
-        row = self._row
+        row = self._row if self._row is not None else self._row_path()
         if row is None or self.verdict is not None or not row.pack(sample):
             return self.update({k: np.nan if v is None else v for k, v in sample.items()})
         status = row.kernel(*row.args)
@@ -216,7 +233,7 @@ class FlightScorer:
                 return []
         before = len(self.events)
         row.finished += 1
-        row.flush(self._counts, self)  # an airborne row where something happens: finished as a chunk of one
+        self._flush()  # an airborne row where something happens: finished as a chunk of one
         flags = row.flags
         r = self._core_slice(row.x, row.feats, row.out, row.scored, int(flags[sample_row.FL_STOP]),
                              row.idx[:int(flags[sample_row.FL_NS])], row.ruled())
@@ -227,8 +244,9 @@ class FlightScorer:
     def prepare_rows(self) -> None:
         """Load the single-row path's compiled code now (a live monitor's start), so that the first sample
         `update_row` scores does not wait for it; nothing without a compiled core."""
-        if self._row is not None:
-            self._row.load()
+        row = self._row_path()
+        if row is not None:
+            row.load()
 
     def _update(self, cols) -> list[ScorerEvent]:
         if self.verdict is not None:
@@ -306,9 +324,9 @@ class FlightScorer:
             at.setdefault(int(r.idx[e.index]), []).append(e)
         m_ratio = r.motor_ratio if r.motor_ratio is not None else np.full(n, np.nan)
         self.recent.add(t[:m], r.scored, r.vectors, r.ratio[:m], m_ratio[:m])
-        if self.first_t is None:
-            self.first_t = float(t[0])
-        self.last_t = float(t[m - 1])
+        if self._first_t is None:
+            self._first_t = float(t[0])
+        self._last_t = float(t[m - 1])
         c = self._counts
         c.airborne += m
         c.settling, c.repaired, c.outside, c.scored = (c.settling + r.tally[0], c.repaired + r.tally[1],
@@ -316,7 +334,7 @@ class FlightScorer:
         if at or self.explainer.waiting or self.explainer.next_due() is not None:
             self._walk(t, stop, at)
         if m > RECENT_FORGET_ROWS:  # a long chunk: its recent samples held only as long as a reader may see them
-            self.recent.forget(self.last_t)
+            self.recent.forget(self._last_t)
         if stop < n:
             self._lose_control(float(t[stop]), r.angles(stop))
         if self.keep_series:
@@ -453,8 +471,7 @@ class FlightScorer:
         (none when already closed)."""
         if self.verdict is not None:
             return []
-        if self._row is not None:
-            self._row.flush(self._counts, self)
+        self._flush()
         before = len(self.events)
         self.events += self.explainer.due(self.last_t if self.last_t is not None else 0.0, final=True)
         self.events += self.explainer.collect(wait=True)
