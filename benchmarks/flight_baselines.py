@@ -322,7 +322,7 @@ def trim_subset_counts(logs: dict, subset) -> tuple[dict, dict]:
         rows = segment_rows(log)
         r = rule.diagnose(rows["t"].to_numpy(), commands(rows))
         records.append(fs.Scored(subset, "", name, name in subset, "fault" if r.flagged else "no fault",
-                                 tuple(r.motors), None))
+                                 tuple(r.motors), None, strongest=(int(np.argmax(r.z)) + 1, float(np.max(r.z)))))
     return fs.counts(records, subset), {r.log: r for r in records}
 
 
@@ -350,6 +350,7 @@ def subsets_table(cache) -> str:
     head = " | ".join(f"{label}: quadfdd / trim rule" for _, label in COLUMNS)
     lines = [f"| trained on | {head} |", "|---" * (len(COLUMNS) + 1) + "|"]
     total = {"quadfdd": {}, "trim": {}}
+    margins = []
     for _, subset in subsets:
         (theirs, by_log), ours = trim_subset_counts(logs, subset), fs.counts(records, subset)
         # the 10 mm cut's motor is not documented: motor 4, the likeliest by both rules' evidence, named alone
@@ -359,6 +360,9 @@ def subsets_table(cache) -> str:
         rule = by_log.get(TEN_MM)
         theirs = {**theirs, "ten": int(rule is not None and rule.status == "fault" and rule.motors == TEN_MM_MOTOR),
                   "tens": int(rule is not None)}
+        if theirs["ten"]:  # how far the rule's k sat from the healthy flights it did not flag, where it named it
+            margins.append((rule.strongest[1], max(r.strongest[1] for n, r in by_log.items()
+                                                   if n not in subset and n not in fs.CUT_MOTOR)))
         for who, c in (("quadfdd", ours), ("trim", theirs)):
             for k, v in c.items():
                 total[who][k] = total[who].get(k, 0) + v
@@ -379,6 +383,12 @@ def subsets_table(cache) -> str:
     columns = COLUMNS + RFLY_COLUMNS
     better = [label for k, label in columns if (t[k] > r[k]) == HIGHER_IS_BETTER[k] and t[k] != r[k]]
     worse = [label for k, label in columns if (t[k] < r[k]) == HIGHER_IS_BETTER[k] and t[k] != r[k]]
+    if margins:
+        lines += ["", f"Where the trim rule names the 10 mm cut's motor 4 ({len(margins)} subsets) its z is "
+                  f"{min(z for z, _ in margins):.1f}-{max(z for z, _ in margins):.1f}, and the largest z of a healthy "
+                  f"flight it did not train on {min(h for _, h in margins):.1f}-{max(h for _, h in margins):.1f}, "
+                  f"against k {ONE_SIDED_K:g}: the cut stands out of those healthy flights by "
+                  f"{min(z - h for z, h in margins):.1f}-{max(z - h for z, h in margins):.1f} healthy sd."]
     lines += ["", f"On the {rq['faults']} RflyMAD logs (motor 1 loses effectiveness at a labelled onset; each log "
               "by quadfdd and the rule fitted on the flight before the onset of the other logs of its kind): "
               + "; ".join(f"{label} quadfdd {t[k]} / trim rule {r[k]}" for k, label in RFLY_COLUMNS) + ".", "", rfly]
