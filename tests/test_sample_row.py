@@ -217,3 +217,31 @@ def test_with_numba_disabled_the_row_path_scores_as_the_reference(flight, tmp_pa
                          capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr[-2000:]
     assert res.stdout.startswith("same") and int(res.stdout.split()[1]) > 100
+
+
+def test_counts_and_times_read_mid_flight_include_the_quiet_rows(flight):
+    """What quiet rows counted is kept in the row path's buffers: the scorer's counts and times read it."""
+    compiled = core_layout.compiled_core()
+    if compiled is None:
+        pytest.skip("numba is not installed")
+    model, frame = flight
+    part = frame.iloc[1000:1500].reset_index(drop=True)
+    ref = model.scorer(use_core=False, keep_series=False)
+    ref.update({c: part[c].to_numpy() for c in part.columns})
+    sc = model.scorer(use_core=False, keep_series=False)
+    sc.attach_core(compiled)
+    for rec in part.to_dict("records"):
+        sc.update_row(rec)
+    assert sc._row.finished < len(part) // 2  # most rows were quiet: nothing of them reached the scorer's objects
+    assert sc.last_t == ref.last_t  # (read first: reading any of them brings them all up to date)
+    assert sc.first_t == ref.first_t and vars(sc.counts) == vars(ref.counts)
+
+
+def test_a_live_monitor_loads_its_row_path_before_its_first_sample(flight):
+    if core_layout.compiled_core() is None:
+        pytest.skip("numba is not installed")
+    from quadfdd.flight.live import LiveMonitor
+
+    model, _ = flight
+    mon = LiveMonitor(model)
+    assert mon.scorer._row is not None and mon.scorer._row.kernel.signatures  # compiled (or loaded) already
