@@ -51,7 +51,7 @@ def test_rflymad_one_vehicle_calibrated_on_the_other_logs_says_fault_motor_1(kin
         assert any(n.startswith("false-alarm budget") and "calibrated on" in n for n in model.notes_), model.notes_
         s = model.diagnose(log)
         assert s.status == "fault", (name, s.reason)
-        assert 1 in s.components, (name, s.evidence)
+        assert s.components == [1], (name, s.evidence)  # motor 1 alone (the trim rule adds motor 3)
         assert s.false_alarm_before_onset is False, name
         assert s.detected_after_onset and -EARLY_ALARM_S <= s.delay_s < 1.0, name
 

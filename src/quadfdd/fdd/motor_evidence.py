@@ -215,7 +215,7 @@ def likeliest(peaks: dict, motors: dict | None, window_s: float, flight_levels: 
     r = cal.get(c)
     if r is None:
         return None
-    spread = float(np.sqrt(r["within_sd"] ** 2 + r["between_sd"] ** 2 * (1.0 + 1.0 / max(r.get("n_flights", 1), 1))))
+    spread = level_spread(r, float(r.get("window_s", 5.0)))[0]  # a stretch of one window: the limit's spread
     if not spread > 0:
         return None
     loss = peaks[c][0] * r["limit"]
