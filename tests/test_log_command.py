@@ -66,3 +66,20 @@ def test_log_json_lists_every_log_given_with_the_reason_of_those_not_scored(tmp_
     assert "broken.ulg" in doc["errors"][0]["reason"] and "missing.ulg" in doc["errors"][1]["reason"]
     assert doc["errors"][0]["path"] == str(broken)
     assert out.stderr.strip().splitlines()[-1] == "Error: 2 of 4 log(s) not scored"
+
+
+def test_several_logs_say_what_they_share_once(logs):
+    """The model's notes (training, calibration, stages) are the same for every log it scores: with several
+    logs the text says them once, after the logs, and each log keeps the notes that are its own."""
+    out = run("log", logs["faulty"], logs["healthy"], "--train", logs["healthy"])
+    assert out.exit_code == 0, out.output
+    lines = out.output.splitlines()
+    budget = [n for n in lines if n.strip().startswith("note: false-alarm budget")]
+    assert len(budget) == 1, out.output
+    shared_at = lines.index("every log above (2):")
+    assert lines.index(budget[0]) > shared_at
+    verdicts = [k for k, n in enumerate(lines) if n.startswith(("faulty.ulg: ", "healthy.ulg: "))]
+    assert len(verdicts) == 2 and max(verdicts) < shared_at, out.output
+    single = run("log", logs["faulty"], "--train", logs["healthy"])
+    assert "every log above" not in single.output
+    assert sum(n.strip().startswith("note: false-alarm budget") for n in single.output.splitlines()) == 1

@@ -152,7 +152,6 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
     from quadfdd.core.errors import UsageError
     from quadfdd.core.output import check_output, check_report_folder
     from quadfdd.flight.model import diagnose_log
-    from quadfdd.flight.scoring.notes import grouped
 
     files = _distinct(files)
     _refuse_datasets(files, "log")
@@ -180,6 +179,9 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
         click.echo(dumps("log", [s.to_dict() for s in scores], key="logs",
                          errors=[error_entry(path, why) for path, why in errors.items()]))
     else:
+        # what every scored log shares (the model's training, calibration and stages) is said once, after them
+        shared = [n for n in dict.fromkeys(scores[0].notes) if all(n in s.notes for s in scores[1:])] \
+            if len(scores) > 1 else []
         for s in scores:
             if model is None and _uncalibrated(s):  # first contact: say what a calibrated verdict needs
                 click.echo(f"{s.source}: inconclusive: the false-alarm budget cannot be calibrated on {s.train}"
@@ -195,12 +197,12 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
             click.echo(f"  first alarm: {'none' if s.first_alarm_s is None else f'{s.first_alarm_s:.2f} s'}"
                        + (f" ({s.first_rule} rule)" if s.first_rule else "") + f"; {_episodes(s)}; "
                        f"{100 * s.outside_share:.0f} % of the airborne samples outside the model's envelope")
-            for group, notes in grouped(s.notes):  # data, training, calibration, stages: always in this order
-                click.echo(f"  about the {group}:")
-                for n in notes:
-                    click.echo(f"    note: {n}")
+            _echo_notes([n for n in s.notes if n not in shared])
             for line in s.evidence:
                 show.detail(f"  {line}")
+        if shared:
+            click.echo(f"every log above ({len(scores)}):")
+            _echo_notes(shared)
         for path, err in errors.items():
             click.echo(f"not scored: {err}")
     if report_dir:
@@ -211,6 +213,16 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
     if errors:  # as `fleet`: a run in which a log failed is a failed run, its results printed first
         click.echo(f"Error: {len(errors)} of {len(files)} log(s) not scored", err=True)
         sys.exit(1)
+
+
+def _echo_notes(notes) -> None:
+    """Notes under their headings: data, training, calibration, stages, always in this order."""
+    from quadfdd.flight.scoring.notes import grouped
+
+    for group, members in grouped(notes):
+        click.echo(f"  about the {group}:")
+        for n in members:
+            click.echo(f"    note: {n}")
 
 
 def _episodes(score) -> str:
