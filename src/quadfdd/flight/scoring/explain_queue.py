@@ -44,8 +44,10 @@ class RecentSamples:
         k = len(t)
         if k == 0:
             return
-        if self.vectors is None:
-            self.vectors = np.empty((0, np.shape(vectors)[1]))
+        if self.vectors is None:  # room for what a reader may see twice over: compacted in place, never grown live
+            size = max(2 * (int(self.keep_s / self.dt) + 2), 64)
+            self.t, self.ratio, self.motor_ratio = np.empty(size), np.empty(size), np.empty(size)
+            self.scored, self.vectors = np.empty(size, dtype=bool), np.empty((size, np.shape(vectors)[1]))
         held = self._n
         keep = int(np.searchsorted(self.t[:held], t[0] - self.keep_s, side="left")) if held else 0
         if held + k > self.t.size:  # compact the buffers: in place when they have room, else into larger ones

@@ -229,10 +229,15 @@ class FlightScorer:
         if status == sample_row.ROW_RESERVE:  # the mean rules' rings are full: grown, and the row scored again
             self.rules.windows.reserve(1)
             row.refresh()
-            if row.kernel(*row.args) == sample_row.ROW_QUIET:
+            status = row.kernel(*row.args)
+            if status == sample_row.ROW_QUIET:
                 return []
         before = len(self.events)
         row.finished += 1
+        if status == sample_row.ROW_DUE:  # a quiet row (in the recent samples already) where the explainer acts
+            self.events += self.explainer.due(row.time())
+            row.refresh(self.explainer, self.loss_of_control is not None)
+            return self.events[before:]
         self._flush()  # an airborne row where something happens: finished as a chunk of one
         flags = row.flags
         r = self._core_slice(row.x, row.feats, row.out, row.scored, int(flags[sample_row.FL_STOP]),

@@ -20,7 +20,7 @@ import numpy as np
 
 from quadfdd.core import schema
 from quadfdd.flight.scoring.row import sample_row as sr
-from quadfdd.flight.scoring.sample_core import C_BAT, C_BODY, C_HAS_BAT, C_HAS_VC, C_M, N_FLAGS
+from quadfdd.flight.scoring.sample_core import C_BAT, C_BODY, C_HAS_BAT, C_HAS_VC, C_M, C_T, N_FLAGS
 
 
 class RowPath:
@@ -99,7 +99,7 @@ class RowPath:
         recent.held = self.flags[sr.FL_HELD:sr.FL_HELD + 1]  # the recent samples' count, in the buffer
         self._width = len(layout.vector_idx)
         self._getter = None  # the present inputs' values of a sample (`learn`)
-        #: rows the scorer finished in Python (something happened there; `benchmarks/live.py` reports them)
+        #: rows the scorer finished in Python, or where its explainer acted (`benchmarks/live.py` reports them)
         self.finished = 0
         self.refresh()
 
@@ -212,6 +212,10 @@ class RowPath:
         times = float(sc[sr.SC_FIRST_T]), float(sc[sr.SC_LAST_T])
         sc[sr.SC_FIRST_T] = sc[sr.SC_LAST_T] = math.nan
         return times
+
+    def time(self) -> float:
+        """The time of the row last scored."""
+        return float(self.row[self.layout.columns[C_T]])
 
     def ruled(self):
         """The rules' outputs of the last airborne row, as `CoreLayout.slice` gives a chunk's."""

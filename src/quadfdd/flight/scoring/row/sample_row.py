@@ -44,9 +44,10 @@ N_FL = 9
 D_SEEN, D_AIRBORNE, D_SETTLING, D_REPAIRED, D_OUTSIDE, D_SCORED = range(6)
 N_D = 6
 #: what `score_row` returns: nothing for the scorer to do; an airborne row the scorer must finish (a rule
-#: spoke, a signal was found, control was lost, an explanation is due, the recent samples are full); the
-#: mean rules' rings must grow first (nothing was done)
-ROW_QUIET, ROW_LOUD, ROW_RESERVE = 0, 1, 2
+#: spoke, a signal was found, control was lost, the recent samples are full); the mean rules' rings must grow
+#: first (nothing was done); a quiet row at which an explanation falls due or is being computed (the scorer
+#: asks its explainer, nothing else)
+ROW_QUIET, ROW_LOUD, ROW_RESERVE, ROW_DUE = 0, 1, 2, 3
 
 
 def _f1(F, I, k):
@@ -75,7 +76,7 @@ def score_row(F, I, B, mean_code, ring_t, ring_v, recent_t, recent_scored, recen
     then for an airborne row `slice_rows` (its scored flag into ``B[1]``, the mean rules' codes into
     `mean_code` (1, rules), their rings `ring_t`, `ring_v`); a quiet row's recent sample goes into the
     recent buffers at ``FLAGS[FL_HELD]`` and its counts into `DELTAS`. Returns `ROW_QUIET`, `ROW_LOUD` or
-    `ROW_RESERVE`."""
+    `ROW_RESERVE` or `ROW_DUE`."""
     flags, sc = _i1(I, FLAGS), _f1(F, I, SCALARS)
     window_state = _f2(F, I, WINDOW_STATE)
     for r in range(window_state.shape[0]):
@@ -105,8 +106,7 @@ def score_row(F, I, B, mean_code, ring_t, ring_v, recent_t, recent_scored, recen
     flags[FL_STOP], flags[FL_NS] = stop, ns
     t = x[0, ci[C_T]]
     held = flags[FL_HELD]
-    loud = (stop < 1 or tally[4] != 0 or tally[5] != 0 or flags[FL_SERIES] != 0 or t >= sc[SC_DUE]
-            or held >= recent_t.shape[0])
+    loud = stop < 1 or tally[4] != 0 or tally[5] != 0 or flags[FL_SERIES] != 0 or held >= recent_t.shape[0]
     if ns > 0:
         _f1(F, I, FAST_CODE)[0], _f1(F, I, FAST_START)[0], _f1(F, I, FAST_PEAK)[0] = code[0], start[0], peak[0]
         if code[0] != 0:
@@ -133,4 +133,4 @@ def score_row(F, I, B, mean_code, ring_t, ring_v, recent_t, recent_scored, recen
     if sc[SC_FIRST_T] != sc[SC_FIRST_T]:
         sc[SC_FIRST_T] = t
     sc[SC_LAST_T] = t
-    return ROW_QUIET
+    return ROW_DUE if t >= sc[SC_DUE] else ROW_QUIET
