@@ -76,7 +76,7 @@ def test_several_logs_say_what_they_share_once(logs):
     lines = out.output.splitlines()
     budget = [n for n in lines if n.strip().startswith("note: false-alarm budget")]
     assert len(budget) == 1, out.output
-    shared_at = lines.index("every log above (2):")
+    shared_at = lines.index("  (every log above, 2: the notes they share)")
     assert lines.index(budget[0]) > shared_at
     verdicts = [k for k, n in enumerate(lines) if n.startswith(("faulty.ulg: ", "healthy.ulg: "))]
     assert len(verdicts) == 2 and max(verdicts) < shared_at, out.output

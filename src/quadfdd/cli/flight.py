@@ -201,7 +201,7 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
             for line in s.evidence:
                 show.detail(f"  {line}")
         if shared:
-            click.echo(f"every log above ({len(scores)}):")
+            click.echo(f"  (every log above, {len(scores)}: the notes they share)")
             _echo_notes(shared)
         for path, err in errors.items():
             click.echo(f"not scored: {err}")
