@@ -87,15 +87,26 @@ class Namer(ParamsMixin):
         dt = sample_period(run)
         return max(1, int(round(self.explain_s / dt))) if dt else None
 
-    def coarse(self, fdd, diag: Diagnosis, run: pd.DataFrame) -> None:
-        """The channel: the coarse stage's contributions per variable type, and the angle offsets."""
-        # offsets against the global healthy mean and spread (the coarse monitor's when it has the angles)
+    @staticmethod
+    def angles_direct(fdd) -> bool:
+        """Whether `coarse` reads the run's angles as they are (the coarse monitor has them), so a caller may
+        pass them as an array (`coarse`'s `angles`) instead of a frame."""
         mon = fdd.monitors_.get("coarse")
-        if mon is None or not set(schema.ANGLES) <= set(mon.feature_names_in_):
-            mon, run = fdd.monitors_["detection"], fdd.detection_features(run)
+        return mon is not None and set(schema.ANGLES) <= set(mon.feature_names_in_)
+
+    def coarse(self, fdd, diag: Diagnosis, run: pd.DataFrame | None, angles=None) -> None:
+        """The channel: the coarse stage's contributions per variable type, and the angle offsets. `angles`:
+        the run's `schema.ANGLES` as an (n, 3) float array instead of the frame `run` (where `angles_direct`)."""
+        # offsets against the global healthy mean and spread (the coarse monitor's when it has the angles)
+        if self.angles_direct(fdd):
+            mon = fdd.monitors_["coarse"]
+        else:
+            mon, run, angles = fdd.monitors_["detection"], fdd.detection_features(run), None
         names = list(mon.feature_names_in_)
-        z = (run[schema.ANGLES].iloc[diag.first_alarm:].mean().to_numpy()
-             - mon.mean_[[names.index(a) for a in schema.ANGLES]]) / mon.scale_[[names.index(a) for a in schema.ANGLES]]
+        cols = [names.index(a) for a in schema.ANGLES]
+        mean = (run[schema.ANGLES].iloc[diag.first_alarm:].mean().to_numpy() if angles is None
+                else _nan_mean(np.asarray(angles, dtype=float)[diag.first_alarm:]))
+        z = (mean - mon.mean_[cols]) / mon.scale_[cols]
         diag.angle_offsets = {CHANNEL_OF_ANGLE[a]: float(v) for a, v in zip(schema.ANGLES, z)}
         diag.physics_channel = max(diag.angle_offsets, key=lambda k: abs(diag.angle_offsets[k]))
         coarse = diag.stages.get("coarse")
@@ -242,3 +253,15 @@ class Namer(ParamsMixin):
         diag.evidence.append(f"fine: {what}: " + ", ".join(f"{c} {score[c]:+.3g}" for c in ranking)
                              + f"; named: those scoring at least {self.run_share:g} of the top "
                              f"({', '.join(map(str, named))})")
+
+
+def _nan_mean(x: np.ndarray) -> np.ndarray:
+    """Each column's mean over its non-NaN rows, as `DataFrame.mean` computes it (without bottleneck: NaN
+    filled with 0, the column summed, over the count), to the bit."""
+    out = np.empty(x.shape[1])
+    for j in range(x.shape[1]):
+        col = np.ascontiguousarray(x[:, j])
+        nan = np.isnan(col)
+        count = col.size - int(nan.sum())
+        out[j] = np.where(nan, 0.0, col).sum() / count if count else np.nan
+    return out

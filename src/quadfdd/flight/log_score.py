@@ -238,14 +238,14 @@ def _evidence_series(scorer) -> dict:
         mean, _ = MeanRule("motor", motor_rule.window_s, motor_rule.limit, scorer.dt).run(
             out["t"], np.asarray(series["motor_ratio"], dtype=float))
         out["motor_mean"], out["motor_limit"] = mean / motor_rule.limit, motor_rule.limit
-    if scorer.rules.motors and series.get("motor_x"):  # each motor's own mean against its own limit
+    if scorer.rules.motors and len(series.get("motor_x", ())):  # each motor's own mean against its own limit
         from quadfdd.fdd.motor_evidence import motor_groups, own_evidence
         from quadfdd.flight.scoring.episodes import MeanRule
 
         own = own_evidence(np.vstack(series["motor_x"]), motor_groups(fdd.variables_["motor"]))
         out["motor_means"] = {c: MeanRule("motor", r.window_s, r.limit, scorer.dt).run(out["t"], own[c])[0] / r.limit
                               for c, r in scorer.rules.motors.items() if c in own}
-    if series.get("motor_x") and "motor" in fdd.monitors_:
+    if len(series.get("motor_x", ())) and "motor" in fdd.monitors_:
         mon, x = fdd.monitors_["motor"], np.vstack(series["motor_x"])
         for j, name in enumerate(fdd.variables_["motor"]):
             out["motor"][name] = (x[:, j], float(mon.mean_[j] + 3 * mon.scale_[j]))
@@ -257,7 +257,7 @@ def _charted_diagnosis(scorer, verdict: Verdict):
     from quadfdd.fdd.result import Diagnosis, StageResult
 
     series, fdd = scorer.series, scorer.fdd
-    t = list(series["t"])
+    t = np.asarray(series["t"], dtype=float).tolist()
     first = verdict.first_alarm_s
     first_idx = int(np.searchsorted(np.asarray(t), first)) if first is not None and t else None
     # the episode the verdict's evidence explains: the first one with an explanation (a plausibility
@@ -286,7 +286,7 @@ def _charted_diagnosis(scorer, verdict: Verdict):
                                 contributions=dict(exp.get("contributions", {}).get(s, {})))
     det = stages["detection"]
     if scorer.limits.slow is not None:
-        det.slow, det.slow_limit = list(series["slow"]), scorer.limits.slow
+        det.slow, det.slow_limit = np.asarray(series["slow"], dtype=float).tolist(), scorer.limits.slow
     diag = Diagnosis(run=str(scorer.source), label=None, detected=bool(verdict.detected), first_alarm=first_idx,
                      delay=None,
                      stages=stages, channels=list(verdict.channels),

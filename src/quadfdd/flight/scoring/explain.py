@@ -21,13 +21,20 @@ def _pause() -> None:
     time.sleep(0)
 
 
-def explain(fdd, stages, t, vectors, n_motors: int, rule: str, pinned: dict) -> dict:
+def _no_pause() -> None:
+    pass
+
+
+def explain(fdd, stages, t, vectors, n_motors: int, rule: str, pinned: dict, pause=_pause) -> dict:
     """Channels and motors of an alarm episode from its window's samples (the pipeline's coarse and fine
     verdicts on those samples); a pure function of its arguments, so it can run in another thread.
 
     `vectors` rows hold the monitored angles (3), the normalised commands (n_motors), then each stage's
-    variables in `stages` order.
+    variables in `stages` order. `pause()` runs between its steps (default: let another thread run; an
+    explanation computed at once, with no thread waiting on it, passes None: no pauses).
     """
+    if pause is None:
+        pause = _no_pause
     from quadfdd.fdd.stages import score_stage
 
     n = len(t)
@@ -37,26 +44,29 @@ def explain(fdd, stages, t, vectors, n_motors: int, rule: str, pinned: dict) -> 
         width = len(fdd.variables_[s])
         arrays[s] = vectors[:, off:off + width]
         off += width
-    run = pd.DataFrame({schema.TIME: t, **{a: vectors[:, i] for i, a in enumerate(schema.ANGLES)}})
+    # the angles as an array where the namer reads them as they are, else the frame it centres
+    angles = vectors[:, :3] if fdd.namer.angles_direct(fdd) else None
+    run = None if angles is not None else pd.DataFrame(
+        {schema.TIME: t, **{a: vectors[:, i] for i, a in enumerate(schema.ANGLES)}})
     det_mon = fdd.monitors_["detection"]
     det = score_stage(det_mon, arrays["detection"], 0, 1, fdd.namer.contribution, None,
                       fdd.namer.statistic_rule, None, names=fdd.variables_["detection"],
                       limits=fdd.rule_limits().detection_limits(det_mon))
     det.alarmed, det.first_alarm = True, 0
-    _pause()
+    pause()
     diag = Diagnosis(run=0, label=None, detected=True, first_alarm=0, delay=None, stages={"detection": det},
                      t=list(map(float, t)))
     if "coarse" in stages:
         diag.stages["coarse"] = score_stage(fdd.monitors_["coarse"], arrays["coarse"], 0, 1, fdd.namer.contribution,
                                             np.ones(n, dtype=bool), fdd.namer.statistic_rule, None,
                                             names=fdd.variables_["coarse"])
-        _pause()
+        pause()
     if "motor" in stages:
         diag.stages["motor"] = score_stage(fdd.monitors_["motor"], arrays["motor"], 0, 1, fdd.namer.contribution, None,
                                            fdd.namer.statistic_rule, None, names=fdd.variables_["motor"])
-        _pause()
-    fdd.namer.coarse(fdd, diag, run)
-    _pause()
+        pause()
+    fdd.namer.coarse(fdd, diag, run, angles)
+    pause()
     fdd.namer.fine(fdd, diag, run, arrays, window=n)
     if rule == "slow" and diag.component_type == "none":
         diag.evidence.append("slow rule: no motor's stage moved over its limits in the window that raised the mean, "

@@ -157,8 +157,8 @@ class Explainer:
         return self.collect()
 
     def _submit(self, fn, *args):
-        if self._explain_now is None:
-            return _Done(fn(*args))
+        if self._explain_now is None:  # at once, on the caller's thread: no pauses for another
+            return _Done(fn(*args, pause=None))
         return self._explain_now(fn, *args)
 
     def collect(self, wait: bool = False) -> list[ScorerEvent]:

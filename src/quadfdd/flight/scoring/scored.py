@@ -8,26 +8,38 @@ import numpy as np
 
 class ScoredSeries:
     """Every scored sample's statistics, for the report's charts: time, the detection ratio (against the
-    α-limits), the slow mean, the motor ratio, each stage's T² and SPE, the motor stage's variables."""
+    α-limits), the slow mean, the motor ratio, each stage's T² and SPE, the motor stage's variables. Kept as
+    each chunk's arrays; `data` joins them (float arrays, ``motor_x`` one row a sample)."""
 
     def __init__(self, stages):
         self.stages = list(stages)
-        self.data = {k: [] for k in ("t", "ratio", "slow", "motor_ratio", "motor_x")}
-        self.data.update({f"{s}_{q}": [] for s in self.stages for q in ("t2", "spe")})
+        self._keys = ("t", "ratio", "slow", "motor_ratio", *(f"{s}_{q}" for s in self.stages for q in ("t2", "spe")))
+        self._chunks = {k: [] for k in (*self._keys, "motor_x")}
 
     def add(self, idx, t, ratio, slow, motor_ratio, stats, x) -> None:
-        """The scored samples `idx` of a chunk."""
-        d = self.data
-        d["t"] += np.asarray(t[idx], dtype=float).tolist()
-        d["ratio"] += np.asarray(ratio[idx], dtype=float).tolist()
-        d["slow"] += np.asarray(slow, dtype=float).tolist()
-        d["motor_ratio"] += (np.asarray(motor_ratio[idx], dtype=float).tolist() if motor_ratio is not None
-                             else [float("nan")] * len(idx))
+        """The scored samples `idx` of a chunk (copied: the chunk's arrays may be scratch the next one reuses)."""
+        c = self._chunks
+        c["t"].append(np.array(t[idx], dtype=float))
+        c["ratio"].append(np.array(ratio[idx], dtype=float))
+        c["slow"].append(np.array(slow, dtype=float))
+        c["motor_ratio"].append(np.array(motor_ratio[idx], dtype=float) if motor_ratio is not None
+                                else np.full(len(idx), np.nan))
         for s in self.stages:
-            d[f"{s}_t2"] += np.asarray(stats[s][0][idx], dtype=float).tolist()
-            d[f"{s}_spe"] += np.asarray(stats[s][1][idx], dtype=float).tolist()
+            c[f"{s}_t2"].append(np.array(stats[s][0][idx], dtype=float))
+            c[f"{s}_spe"].append(np.array(stats[s][1][idx], dtype=float))
         if "motor" in x:
-            d["motor_x"] += list(np.array(x["motor"][idx]))  # rows of one copy of the chunk
+            c["motor_x"].append(np.array(x["motor"][idx], dtype=float))
+
+    @property
+    def data(self) -> dict:
+        """Every series so far as one array (key -> float array; ``motor_x``: (samples, the motor stage's
+        variables), empty without a motor stage)."""
+        out = {}
+        for k, parts in self._chunks.items():
+            if len(parts) != 1:  # joined once: the next read of an unchanged series is free
+                parts[:] = [np.concatenate(parts) if parts else (np.empty((0, 0)) if k == "motor_x" else np.empty(0))]
+            out[k] = parts[0]
+        return out
 
 
 class Slice:

@@ -102,7 +102,7 @@ class FlightScorer:
     limits : RuleLimits
         The limits the rules apply.
     series : dict
-        `ScoredSeries` data (empty lists without `keep_series`).
+        `ScoredSeries` data (empty arrays without `keep_series`).
     verdict : Verdict or None
         The flight's verdict, set by `close`.
     """
@@ -141,7 +141,6 @@ class FlightScorer:
         self.explainer = Explainer(fdd, self.stages, self.recent,
                                    {name: rule.limit for name, rule in self.rules.means.items()}, explain_now)
         self._series = ScoredSeries(self.stages)
-        self.series = self._series.data
         self.episodes: list[Episode] = []
         self.events: list[ScorerEvent] = []
         self.loss_of_control: LossOfControl | None = None
@@ -175,6 +174,11 @@ class FlightScorer:
                                 self.dt, self.keep_series, self._row_kernel)
             self._row.refresh(self.explainer, self.loss_of_control is not None)
         return self._row
+
+    @property
+    def series(self) -> dict:
+        """The scored samples' statistics (`ScoredSeries.data`: arrays; empty without `keep_series`)."""
+        return self._series.data
 
     @property
     def counts(self) -> Counts:
