@@ -59,14 +59,15 @@ class DatagramSource:
         self.counts = {"datagrams": 0, "overflow": 0}
         self.sock = None
 
-    def next(self, timeout):
+    def take(self, timeout):
+        """The messages of the next datagram (`MessageSource.take`): each datagram handed over as it comes."""
         while not self.pending:
             data = next(self.datagrams, None)
             if data is None:
-                return None
+                return self.pending
             self.counts["datagrams"] += 1
             self.pending.extend((m, ("127.0.0.1", 14550)) for m in self.parse(data))
-        return self.pending.popleft()
+        return self.pending
 
     def close(self):
         pass

@@ -21,7 +21,7 @@ from pymavlink.generator.mavcrc import x25crc_slow  # noqa: E402
 from quadfdd.mavlink import replay as mr  # noqa: E402
 from quadfdd.mavlink.receive import MessageSource, decoder, parse_datagram, recorded_messages  # noqa: E402
 from quadfdd.mavlink.stream import MESSAGES, mavlink_samples  # noqa: E402
-from quadfdd.mavlink.wire import Decoder, crc_mcrf4xx  # noqa: E402
+from quadfdd.mavlink.wire import Decoder, crc_mcrf4xx, parse_frames  # noqa: E402
 
 SHARED = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 
@@ -129,6 +129,22 @@ def test_damaged_datagrams_parse_as_with_pymavlink():
         assert len(got) == len(want) and all(same_message(g, w) for g, w in zip(got, want))
         kinds.update(m.get_type().split("_")[0] for m in got)
     assert {"BAD", "UNKNOWN"} <= kinds and len(kinds) > 20  # junk, unknown ids and many messages were met
+
+
+def test_the_one_loop_parse_of_a_datagram_is_parse_frames():
+    """`Decoder.parse` decodes the packets at a datagram's start in its own loop and hands the rest to
+    `parse_frames`: the same messages as `parse_frames` alone, on clean, damaged and truncated datagrams."""
+    rng = random.Random(8)
+    frames = random_frames(rng, version=1) + random_frames(rng, version=2) + random_frames(rng, version=2, signed=True)
+    frames.append(b"\xfd\x00\x00\x00\x07\x05\x01\x99\x99\x00\xab\xcd")  # an id the dialect does not know
+    clean = [b"".join(rng.choice(frames) for _ in range(rng.randrange(1, 6))) for _ in range(100)]
+    fast_paths = 0
+    for light in (decoder(), decoder(MESSAGES)):
+        for data in clean + damaged_stream(rng, frames):
+            got, want = light.parse(data), parse_frames(data, light.decode)
+            assert len(got) == len(want) and all(same_message(g, w) for g, w in zip(got, want))
+            fast_paths += bool(got) and got[0].get_type() != "BAD_DATA"
+    assert fast_paths > 200
 
 
 def pymavlink_recorded(path):

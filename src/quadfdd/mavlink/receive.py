@@ -20,6 +20,7 @@ thread keeps at most `MAX_PENDING` messages and counts the ones it had to drop (
 from __future__ import annotations
 
 import functools
+import itertools
 import mmap
 import select
 import socket
@@ -38,6 +39,8 @@ UDP_MAX_DATAGRAM = 65535
 STAMP_LEN = 8
 #: the socket's receive buffer asked for (bytes; the system may grant less)
 UDP_RECEIVE_BUFFER = 4 << 20
+#: packets of a recorded stream read ahead per `MessageSource.take`
+RECORDED_BATCH = 256
 
 
 def parse_datagram(mav, data) -> list:
@@ -150,20 +153,31 @@ class MessageSource:
     def next(self, timeout: float):
         """(message, address) of the next message, or None when none arrived within `timeout` s (a
         recorded stream: at its end)."""
+        taken = self.take(timeout)
+        return taken.popleft() if taken else None
+
+    def take(self, timeout: float) -> deque:
+        """The messages received and not yet taken, as (message, address) pairs in arrival order: a deque
+        the caller empties from the left (what it leaves is handed out again by the next call); empty when
+        none arrived within `timeout` s (a recorded stream: at its end). One call hands over every datagram
+        the reader thread holds (a recorded stream: up to `RECORDED_BATCH` packets)."""
+        taken = self._taken
+        if taken:
+            return taken
         if self._records is not None:
-            return next(self._records, None)
+            taken.extend(itertools.islice(self._records, RECORDED_BATCH))
+            return taken
         if self.sock is None:
             msg = self.conn.recv_match(blocking=not self.recorded, timeout=timeout)
-            return None if msg is None else (msg, None)
-        if self._taken:  # what the last hand-over brought, without taking the lock per message
-            return self._taken.popleft()
+            if msg is not None:
+                taken.append((msg, None))
+            return taken
         with self._ready:
             if not self._pending:
                 self._ready.wait(timeout)
-            if not self._pending:
-                return None
-            self._taken, self._pending = self._pending, deque()
-        return self._taken.popleft()
+            if self._pending:
+                self._taken, self._pending = self._pending, taken
+        return self._taken
 
     def close(self) -> None:
         """Stop the reader thread (the connection is closed by its owner)."""
@@ -303,6 +317,7 @@ def _iterate(stream):
 
 def _samples(stream):
     assembler, link, source, wanted = stream.assembler, stream.link, stream.source, stream.wanted
+    admit, add = link.admit, assembler.add
     max_samples, monotonic = stream.max_samples, time.monotonic
     n, waited = 0, 0.0  # seconds spent waiting since the last message (not the consumer's time)
     while max_samples is None or n < max_samples:
@@ -310,22 +325,46 @@ def _samples(stream):
         if waited >= limit:
             break
         start = monotonic()
-        got = source.next(min(limit - waited, 0.25))
-        if got is None:
+        taken = source.take(min(limit - waited, 0.25))
+        if not taken:
             if stream.recorded:  # a recorded stream ends at the end of its file
                 break
             waited += monotonic() - start
             continue
         stream.received_any, waited = True, 0.0
-        msg, address = got
-        if not link.admit(msg, monotonic(), address) or (wanted is not None and msg.get_type() not in wanted):
-            continue
-        sample = assembler.add(msg)
-        if sample is not None:
-            n += 1
-            yield sample
+        pop = taken.popleft
+        while taken:  # every message handed over, one call: what is left after the last sample stays in the source
+            msg, address = pop()
+            if not admit(msg, monotonic(), address) or (wanted is not None and msg.get_type() not in wanted):
+                continue
+            sample = add(msg)
+            if sample is not None:
+                n += 1
+                yield sample
+                if max_samples is not None and n >= max_samples:
+                    break
     if not stream.received_any:
         if stream.recorded:
             raise QuadfddError(f"{stream.url} holds no MAVLink message")
         raise QuadfddError(f"no MAVLink message arrived on {stream.url} within {stream.first_timeout:g} s; check that "
                            "the vehicle or simulator sends to this address and port")
+
+
+def recorded_stream(url) -> bool:
+    """True when `url` names an existing file: it must be a MAVLink telemetry log (.tlog), read as the
+    stream it recorded (pymavlink would read other files as other formats, or run them)."""
+    from pathlib import Path
+
+    path = Path(url)
+    try:
+        if not path.is_file():
+            return False
+        with open(path, "rb") as fh:
+            head = fh.read(16)
+    except OSError:
+        return False
+    if path.suffix.lower() != ".tlog" or len(head) <= 8 or head[8] not in (0xFE, 0xFD):
+        raise QuadfddError(f"{path.name} is a file but not a MAVLink telemetry log (.tlog); a stream is a "
+                           "connection (udpin:HOST:PORT, tcp:HOST:PORT, a serial device) or a .tlog; to stream a "
+                           "ULog or DataFlash log, use 'quadfdd replay LOG udpout:HOST:PORT'")
+    return True

@@ -47,15 +47,15 @@ What a real link does to the stream is measured, not hidden (`Link`, `SampleAsse
 
 from __future__ import annotations
 
-import math
 from collections import Counter, deque
+from math import isfinite
 
 import numpy as np
 
 from quadfdd.core.errors import QuadfddError, require
 from quadfdd.logs.conversions import RPM_TO_RAD_S, nearest_turn, pwm_to_unit, quaternion_to_euler
 from quadfdd.mavlink.link import Link
-from quadfdd.mavlink.receive import SampleStream
+from quadfdd.mavlink.receive import SampleStream, recorded_stream
 from quadfdd.mavlink.systems import heartbeat_is_autopilot
 from quadfdd.mavlink.vehicles import Vehicles
 from quadfdd.vehicle.frames import mav_type_kind
@@ -89,32 +89,68 @@ _SERVOS = tuple(f"servo{i}_raw" for i in range(1, MAX_SERVO_CHANNELS + 1))
 _COMMANDS = tuple(f"u{i}" for i in range(1, MAX_SERVO_CHANNELS + 1))
 
 
-def decode(msg, *, n_motors: int = 4, pwm_range=None) -> dict[str, dict]:
-    """Canonical values one MAVLink message carries, by role (see `quadfdd.logs.raw`); {} for none."""
-    kind = msg.get_type()
-    if kind == "ATTITUDE":
-        return {"attitude": {"psi": msg.yaw, "theta": msg.pitch, "phi": msg.roll},
-                "rates": {"r": msg.yawspeed, "q": msg.pitchspeed, "p": msg.rollspeed}}
-    if kind == "SERVO_OUTPUT_RAW" and getattr(msg, "port", 0) == 0:
-        lo, hi = pwm_range or DEFAULT_PWM_RANGE
-        return {"motors": {u: float(pwm_to_unit(getattr(msg, servo, 0) or 0, lo, hi))
-                           for u, servo in zip(_COMMANDS[:n_motors], _SERVOS)}}
-    if kind == "SYS_STATUS" and msg.voltage_battery not in (0, UINT16_MAX):
-        return {"battery": {"battery_v": msg.voltage_battery / 1000.0}}
-    if kind == "BATTERY_STATUS" and msg.id == 0:
+def _attitude(msg, n_motors, pwm_range):
+    return {"attitude": {"psi": msg.yaw, "theta": msg.pitch, "phi": msg.roll},
+            "rates": {"r": msg.yawspeed, "q": msg.pitchspeed, "p": msg.rollspeed}}
+
+
+def _motors(msg, n_motors, pwm_range):
+    if getattr(msg, "port", 0) != 0:
+        return {}
+    lo, hi = pwm_range or DEFAULT_PWM_RANGE
+    return {"motors": {u: float(pwm_to_unit(getattr(msg, servo, 0) or 0, lo, hi))
+                       for u, servo in zip(_COMMANDS[:n_motors], _SERVOS)}}
+
+
+def _sys_status(msg, n_motors, pwm_range):
+    if msg.voltage_battery in (0, UINT16_MAX):
+        return {}
+    return {"battery": {"battery_v": msg.voltage_battery / 1000.0}}
+
+
+def _battery_status(msg, n_motors, pwm_range):
+    if msg.id == 0:
         cells = [v for v in msg.voltages if v != UINT16_MAX]
         if cells and sum(cells) > 0:
             return {"battery": {"battery_v": sum(cells) / 1000.0}}
-    if kind == "HEARTBEAT" and heartbeat_is_autopilot(msg.type, msg.autopilot):
-        return {"armed": {"armed": bool(msg.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)}}
-    if kind == "EXTENDED_SYS_STATE" and msg.landed_state:
-        return {"landed": {"landed": msg.landed_state == MAV_LANDED_STATE_ON_GROUND}}
-    if kind == "ATTITUDE_TARGET" and any(msg.q):
-        psi, theta, phi = quaternion_to_euler([float(v) for v in msg.q])
-        return {"setpoint": {"psi_ref": psi, "theta_ref": theta, "phi_ref": phi}}
-    if kind == "ESC_TELEMETRY_1_TO_4" and n_motors <= 4:
-        return {"esc": {f"Omega{i + 1}": abs(msg.rpm[i]) * RPM_TO_RAD_S for i in range(n_motors)}}
     return {}
+
+
+def _heartbeat(msg, n_motors, pwm_range):
+    if not heartbeat_is_autopilot(msg.type, msg.autopilot):
+        return {}
+    return {"armed": {"armed": bool(msg.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)}}
+
+
+def _landed(msg, n_motors, pwm_range):
+    if not msg.landed_state:
+        return {}
+    return {"landed": {"landed": msg.landed_state == MAV_LANDED_STATE_ON_GROUND}}
+
+
+def _setpoint(msg, n_motors, pwm_range):
+    if not any(msg.q):
+        return {}
+    psi, theta, phi = quaternion_to_euler([float(v) for v in msg.q])
+    return {"setpoint": {"psi_ref": psi, "theta_ref": theta, "phi_ref": phi}}
+
+
+def _esc(msg, n_motors, pwm_range):
+    if n_motors > 4:
+        return {}
+    return {"esc": {f"Omega{i + 1}": abs(msg.rpm[i]) * RPM_TO_RAD_S for i in range(n_motors)}}
+
+
+#: per message type, the function of (message, n_motors, pwm_range) giving its canonical values by role
+ROLE_DECODERS = {"ATTITUDE": _attitude, "SERVO_OUTPUT_RAW": _motors, "SYS_STATUS": _sys_status,
+                 "BATTERY_STATUS": _battery_status, "HEARTBEAT": _heartbeat, "EXTENDED_SYS_STATE": _landed,
+                 "ATTITUDE_TARGET": _setpoint, "ESC_TELEMETRY_1_TO_4": _esc}
+
+
+def decode(msg, *, n_motors: int = 4, pwm_range=None) -> dict[str, dict]:
+    """Canonical values one MAVLink message carries, by role (see `quadfdd.logs.raw`); {} for none."""
+    values_of = ROLE_DECODERS.get(msg.get_type())
+    return {} if values_of is None else values_of(msg, n_motors, pwm_range)
 
 
 def check_motor_count(n_motors: int) -> None:
@@ -196,43 +232,51 @@ class SampleAssembler:
 
     def add(self, msg) -> dict | None:
         """Take one message; return a sample when it is an ATTITUDE and the sample is complete."""
-        decoded = decode(msg, n_motors=self.n_motors, pwm_range=self.pwm_range)
+        kind = msg.get_type()
+        values_of = ROLE_DECODERS.get(kind)  # dispatched by type: a message no role reads costs one look-up
+        if values_of is None:
+            return None
+        decoded = values_of(msg, self.n_motors, self.pwm_range)
         if not decoded:
             return None
         for values in decoded.values():
-            if not all(map(math.isfinite, values.values())):
+            if not all(map(isfinite, values.values())):
                 self.counts["non_finite"] += 1
                 return None
-        kind = msg.get_type()
-        if not self._in_order(kind, msg):
+        stamp = STAMP_FIELDS.get(kind)
+        if stamp is not None and not self._in_order(kind, getattr(msg, stamp)):
             self.counts["out_of_order"] += 1
             return None
-        if kind == "HEARTBEAT" and not self.received[kind]:
+        received = self.received
+        if kind == "HEARTBEAT" and not received[kind]:
             self._check_vehicle(msg)
-        self.received[kind] += 1
-        if "setpoint" in decoded:
-            self._setpoint_ms = msg.time_boot_ms or self._stamps.get("ATTITUDE", 0)
-        if "attitude" not in decoded:
+        received[kind] += 1
+        if kind != "ATTITUDE":
+            if "setpoint" in decoded:
+                self._setpoint_ms = msg.time_boot_ms or self._stamps.get("ATTITUDE", 0)
+            latest, ages, now = self.latest, self._ages, self._attitude_ms
             for role, values in decoded.items():
-                self.latest[role] = values
-                if role in self._ages:
-                    self._ages[role].update(self._attitude_ms)
+                latest[role] = values
+                age = ages.get(role)
+                if age is not None:
+                    age.update(now)
             return None
         ms = msg.time_boot_ms
-        self._attitude_ms = ms + self._offset_ms
+        self._attitude_ms = now = ms + self._offset_ms
         latest = self.latest
         battery = latest["battery"]["battery_v"] if "battery" in latest else self.battery_voltage
         if "motors" not in latest or battery is None:
             self.counts["incomplete"] += 1
             return None
-        sample = self._sample((ms + self._offset_ms) / 1000.0, decoded, battery)
+        sample = self._sample(now / 1000.0, decoded, battery)
         repaired = False
+        ages = self._ages
         for role in AGED_ROLES:  # as any(): the roles after the first stale one keep their fresh mark
-            if role in latest and self._ages[role].stale(self._attitude_ms):
+            if role in latest and ages[role].stale(now):
                 repaired = True
                 break
         sample["repaired"] = repaired
-        self.counts["stale"] += sample["repaired"]
+        self.counts["stale"] += repaired
         setpoint = self._held_setpoint(ms)
         if setpoint is not None:
             sample["psi_ref"] = nearest_turn(float(setpoint["psi_ref"]), float(sample["psi"]))
@@ -253,13 +297,13 @@ class SampleAssembler:
             raise QuadfddError(f"the stream's vehicle has {vehicle.n_motors} motors ({vehicle.evidence}) but the model "
                                f"{self.n_motors}: score it with a model of a vehicle like it")
 
-    def _in_order(self, kind, msg) -> bool:
-        """False for a time-stamped message not newer than the last of its type (a stamp of 0 is not a
-        time, but an ATTITUDE's, which passes 0 when it wraps); keeps the ATTITUDE intervals for the rate."""
-        stamp = STAMP_FIELDS.get(kind)
-        if stamp is None or (not getattr(msg, stamp) and kind != "ATTITUDE"):
+    def _in_order(self, kind, now) -> bool:
+        """False for a time-stamped message (its time stamp `now`) not newer than the last of its type (a
+        stamp of 0 is not a time, but an ATTITUDE's, which passes 0 when it wraps); keeps the ATTITUDE
+        intervals for the rate."""
+        if not now and kind != "ATTITUDE":
             return True
-        now, last = getattr(msg, stamp), self._stamps.get(kind)
+        last = self._stamps.get(kind)
         if last is not None:
             ahead = (now - last) % UINT32  # time_usec (uint32) wraps after 71 minutes
             if kind == "ATTITUDE" and ahead >= UINT32 // 2 and last - now > CLOCK_RESET_MS:
@@ -447,23 +491,3 @@ def mavlink_samples(url: str = "udpin:127.0.0.1:14550", *, timeout: float = 5.0,
     stream = SampleStream(conn, url, assembler, timeout, max_samples, link, recorded=recorded, wanted=MESSAGES)
     stream.first_timeout = timeout if first_timeout is None else first_timeout
     return stream
-
-
-def recorded_stream(url) -> bool:
-    """True when `url` names an existing file: it must be a MAVLink telemetry log (.tlog), read as the
-    stream it recorded (pymavlink would read other files as other formats, or run them)."""
-    from pathlib import Path
-
-    path = Path(url)
-    try:
-        if not path.is_file():
-            return False
-        with open(path, "rb") as fh:
-            head = fh.read(16)
-    except OSError:
-        return False
-    if path.suffix.lower() != ".tlog" or len(head) <= 8 or head[8] not in (0xFE, 0xFD):
-        raise QuadfddError(f"{path.name} is a file but not a MAVLink telemetry log (.tlog); a stream is a "
-                           "connection (udpin:HOST:PORT, tcp:HOST:PORT, a serial device) or a .tlog; to stream a "
-                           "ULog or DataFlash log, use 'quadfdd replay LOG udpout:HOST:PORT'")
-    return True

@@ -133,14 +133,15 @@ class _Kind:
         attributes = {name: property(itemgetter(_HEAD + k)) for k, name in enumerate(self.names)}
         self.cls = type(f"MAVLink_{self.name.lower()}", (Message,), {"__slots__": (), "_names": self.names, **attributes})
 
-    def message(self, head: tuple, payload):
-        """The `Message` of this type with header `head` and its fields from `payload` (full length)."""
-        values = self.unpacker.unpack_from(payload)
+    def message(self, head: tuple, payload, offset: int = 0):
+        """The `Message` of this type with header `head` and its fields from `payload` (full length from
+        `offset` on)."""
+        values = self.unpacker.unpack_from(payload, offset)
         if not self.plain:
-            values = tuple(list(values[i:i + n]) if n else values[i] for _, i, n in self.layout)
+            values = tuple([list(values[i:i + n]) if n else values[i] for _, i, n in self.layout])
         if self.strings:  # as pymavlink's message classes keep them
-            values = tuple(v.split(b"\x00", 1)[0].decode("ascii", errors="replace") if isinstance(v, bytes) else v
-                           for v in values)
+            values = tuple([v.split(b"\x00", 1)[0].decode("ascii", errors="replace") if isinstance(v, bytes) else v
+                            for v in values])
         return _new(self.cls, head + values)
 
 
@@ -200,8 +201,51 @@ class Decoder:
         return kind.message(head, payload)
 
     def parse(self, data) -> list:
-        """The messages of one buffer (a UDP datagram), parsed on its own (`parse_frames`)."""
-        return parse_frames(data, self.decode)
+        """The messages of one buffer (a UDP datagram), parsed on its own: `parse_frames` with this decoder.
+
+        The packets one after the other from the buffer's first byte (a datagram as a sender packs it) are
+        decoded here in one loop, without a frame's bytes copied twice; from the first byte that does not
+        start such a packet (junk, a damaged or cut packet, an unknown id) the rest goes to `parse_frames`,
+        as its own loop would have gone on from there (tested: the same messages)."""
+        if type(data) is not bytes:
+            data = bytes(data)
+        out, pos, size = [], 0, len(data)
+        kinds, rev16, crc_of, append = self.kinds, _REV16, _CRC.unpack_from, out.append
+        while pos < size:
+            marker = data[pos]
+            if marker == MARKER_V2:
+                if pos + HEADER_V2 + 2 > size:
+                    break
+                length, flags, _, seq, system, comp, low, high = _V2.unpack_from(data, pos + 1)
+                if flags & ~MAVLINK_IFLAG_SIGNED:
+                    break
+                msgid, header = low | (high << 16), HEADER_V2
+                total = HEADER_V2 + length + 2 + (SIGNATURE_LEN if flags else 0)
+            elif marker == MARKER_V1:
+                if pos + HEADER_V1 + 2 > size:
+                    break
+                length, seq, system, comp, msgid = _V1.unpack_from(data, pos + 1)
+                header, total = HEADER_V1, HEADER_V1 + length + 2
+            else:
+                break
+            end = pos + header + length  # the payload's end, where the CRC starts
+            kind = kinds.get(msgid)
+            if pos + total > size or kind is None:
+                break
+            crc = crc_of(data, end)[0]
+            if rev16[crc_hqx(kind.extra, crc_hqx(data[pos + 1:end].translate(_REV), CRC_INIT))] != crc:
+                break
+            head = (kind.name, msgid, seq, system, comp, crc, data[pos:pos + total])
+            if kind.unpacker is None:
+                append(_new(Message, head))
+            elif length >= kind.size:
+                append(kind.message(head, data, pos + header))
+            else:  # MAVLink 2 truncates the payload's trailing zero bytes
+                append(kind.message(head, data[pos + header:end] + bytes(kind.size - length)))
+            pos += total
+        if pos < size:
+            out += parse_frames(data[pos:] if pos else data, self.decode)
+        return out
 
 
 def frame_length(data, start: int):
