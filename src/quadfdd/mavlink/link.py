@@ -56,6 +56,7 @@ class Link:
         self.addresses = Counter()  # the vehicle's autopilot packets by the address they came from
         self._heartbeats: dict = {}  # (system, component) -> (type, autopilot) of its last HEARTBEAT
         self._tracks: dict = {}  # the vehicle's autopilot component -> _Sequence
+        self._autopilot: dict = {}  # the vehicle's component -> whether it is its autopilot (until a HEARTBEAT)
 
     @property
     def vehicle_address(self):
@@ -72,45 +73,52 @@ class Link:
         the packet came from (its datagram's sender), counted for the vehicle's valid packets.
         """
         kind = msg.get_type()
+        counts = self.counts
         if kind == "BAD_DATA":
-            self.counts["undecodable"] += 1
+            counts["undecodable"] += 1
             return False
         unknown = kind.startswith("UNKNOWN")
         if unknown:
-            self.counts["unknown"] += 1
-        sender = (msg.get_srcSystem(), msg.get_srcComponent())
+            counts["unknown"] += 1
+        system, component = msg.get_srcSystem(), msg.get_srcComponent()
         if kind == "HEARTBEAT":
-            self._heartbeats[sender] = (msg.type, msg.autopilot)
+            self._heartbeats[(system, component)] = (msg.type, msg.autopilot)
+            self._autopilot.clear()
             if self.system is None and heartbeat_is_autopilot(msg.type, msg.autopilot):
-                self.system, self.component = sender
+                self.system, self.component = system, component
         if self.system is None:
-            self.counts["before_vehicle"] += 1
+            counts["before_vehicle"] += 1
             return False
-        if sender[0] != self.system or not is_autopilot_component(sender[1], self._heartbeats.get(sender)):
+        if system != self.system:
             if not unknown:  # an unknown id from garbage bytes names a random sender
-                if sender[0] != self.system:
-                    self.other_systems[sender[0]] += 1
-                else:
-                    self.other_components[sender[1]] += 1
+                self.other_systems[system] += 1
+            return False
+        autopilot = self._autopilot.get(component)
+        if autopilot is None:
+            autopilot = self._autopilot[component] = is_autopilot_component(
+                component, self._heartbeats.get((system, component)))
+        if not autopilot:
+            if not unknown:
+                self.other_components[component] += 1
             return False
         if not unknown:  # a valid packet of the vehicle (an unknown id carries no checked CRC)
             self.addresses[address] += 1
-        track = self._tracks.get(sender[1])
+        track = self._tracks.get(component)
         if track is None:
-            track = self._tracks[sender[1]] = _Sequence()
+            track = self._tracks[component] = _Sequence()
         if now is not None:
             if track.last_time is not None and now - track.last_time > SEQUENCE_RESYNC_S:
                 track.last_seq, track.resynced = None, True
             track.last_time = now
-        fresh, lost = track.follow(msg)
+        fresh, lost = track.follow(msg.get_seq(), (msg.get_msgId(), msg.get_crc()))
         if fresh and kind == "ATTITUDE":
             lost += track.clock(msg.time_boot_ms)
         if lost:
-            self.counts["lost"] += lost
+            counts["lost"] += lost
         if not fresh:
-            self.counts["duplicates"] += 1
+            counts["duplicates"] += 1
             return False
-        self.counts["packets"] += 1
+        counts["packets"] += 1
         return not unknown
 
 
@@ -152,11 +160,10 @@ class _Sequence:
         self._mark = (ms, self.count, self.pending_lost)
         return extra
 
-    def follow(self, msg) -> tuple[bool, int]:
-        """(False for a packet received before: not ahead of the last one, with the same number and bytes
-        within the last 255 packets; the change of the lost count: the gap before it, or -1 for a late
-        packet)."""
-        seq, digest = msg.get_seq(), (msg.get_msgId(), msg.get_crc())
+    def follow(self, seq: int, digest) -> tuple[bool, int]:
+        """For a packet of sequence number `seq` and bytes told by `digest` (its id and CRC): (False for a
+        packet received before: not ahead of the last one, with the same number and bytes within the last
+        255 packets; the change of the lost count: the gap before it, or -1 for a late packet)."""
         self.index += 1
         lost = 0
         if self.last_seq is not None:

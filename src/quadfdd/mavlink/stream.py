@@ -49,6 +49,7 @@ from __future__ import annotations
 
 from collections import Counter, deque
 from math import isfinite
+from operator import attrgetter
 
 import numpy as np
 
@@ -87,6 +88,7 @@ LOST_PERIODS = 1.5
 STAMP_FIELDS = {"ATTITUDE": "time_boot_ms", "ATTITUDE_TARGET": "time_boot_ms", "SERVO_OUTPUT_RAW": "time_usec"}
 _SERVOS = tuple(f"servo{i}_raw" for i in range(1, MAX_SERVO_CHANNELS + 1))
 _COMMANDS = tuple(f"u{i}" for i in range(1, MAX_SERVO_CHANNELS + 1))
+_SERVO_FIELDS = {n: attrgetter("port", *_SERVOS[:n]) for n in range(1, MAX_SERVO_CHANNELS + 1)}
 
 
 def _attitude(msg, n_motors, pwm_range):
@@ -95,11 +97,14 @@ def _attitude(msg, n_motors, pwm_range):
 
 
 def _motors(msg, n_motors, pwm_range):
-    if getattr(msg, "port", 0) != 0:
+    try:  # the port and the motors' channels in one call
+        port, *pwm = _SERVO_FIELDS[n_motors](msg)
+    except AttributeError:  # a message without some of them (MAVLink 1 before the port, or a stand-in)
+        port, pwm = getattr(msg, "port", 0), [getattr(msg, servo, 0) for servo in _SERVOS[:n_motors]]
+    if port != 0:
         return {}
     lo, hi = pwm_range or DEFAULT_PWM_RANGE
-    return {"motors": {u: float(pwm_to_unit(getattr(msg, servo, 0) or 0, lo, hi))
-                       for u, servo in zip(_COMMANDS[:n_motors], _SERVOS)}}
+    return {"motors": dict(zip(_COMMANDS, [float(pwm_to_unit(v or 0, lo, hi)) for v in pwm]))}
 
 
 def _sys_status(msg, n_motors, pwm_range):
@@ -359,8 +364,7 @@ class SampleAssembler:
         psi, phi = att["psi"], att["phi"]
         if self._last is not None:  # keep yaw and roll continuous through ±180°
             psi, phi = nearest_turn(float(psi), self._last[1]), nearest_turn(float(phi), self._last[2])
-        motors = latest["motors"]
-        volts = [motors[u] * battery for u in _COMMANDS[:self.n_motors]]
+        volts = [u * battery for u in latest["motors"].values()]  # the motors' commands in motor order
         omega = self._rotor_speeds(t, volts)
         sample = {"t": t, "psi": psi, "theta": att["theta"], "phi": phi, **decoded["rates"]}
         sample.update(zip(self._columns[0], volts))

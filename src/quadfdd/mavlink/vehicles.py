@@ -65,15 +65,16 @@ class Vehicles:
         """The vehicle of the last admitted message (None before one)."""
         return self._current
 
-    def admit(self, msg, *args) -> bool:
-        """True when `msg` is a new packet of a watched vehicle's autopilot (`Link.admit` of its system;
-        `args` are passed on)."""
+    def admit(self, msg, now=None, address=None) -> bool:
+        """True when `msg` is a new packet of a watched vehicle's autopilot (`Link.admit` of its system
+        with `now` and `address`)."""
         self._current = None
-        if msg.get_type() == "BAD_DATA":
-            self.counts["undecodable"] += 1
-            return False
-        system = msg.get_srcSystem()
-        if system not in self.links:
+        system = msg.get_srcSystem() if msg.get_type() != "BAD_DATA" else None
+        link = self.links.get(system)
+        if link is None:
+            if system is None:
+                self.counts["undecodable"] += 1
+                return False
             if self.wanted is not None:
                 self.other_systems[system] += 1
                 return False
@@ -81,7 +82,8 @@ class Vehicles:
                 self.counts["before_vehicle"] += 1
                 return False
             self._watch(system)
-        if not self.links[system].admit(msg, *args):
+            link = self.links[system]
+        if not link.admit(msg, now, address):
             return False
         self._current = system
         return True
