@@ -252,3 +252,10 @@ def test_the_assemblers_plain_number_conversions_equal_the_array_path():
     for _ in range(200):
         w, v, dt = (rng.random(4) * 900).tolist(), (rng.random(4) * 16).tolist(), float(rng.random() * 0.01)
         assert lag.step(w, v, dt) == lag.step(np.array(w), np.array(v), dt).tolist()  # bit for bit
+    from quadfdd.logs.conversions import pwm_to_unit
+
+    pwm = rng.integers(0, 2600, size=(500, 8))
+    for lo, hi in ((1000.0, 2000.0), (1100, 1900)):
+        got = [pwm_to_unit(tuple(row.tolist()), lo, hi) for row in pwm]  # one message's channels
+        assert got == pwm_to_unit(pwm, lo, hi).tolist()  # bit for bit
+        assert got[0] == [pwm_to_unit(int(p), lo, hi) for p in pwm[0]]

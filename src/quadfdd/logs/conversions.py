@@ -76,11 +76,15 @@ def pwm_to_unit(pwm: np.ndarray, pwm_min: float, pwm_max: float) -> np.ndarray:
     """Normalised motor command in [0, 1] from a PWM pulse width (µs): (pwm - min) / (max - min), clipped.
 
     A pulse of 0 (output disabled) and pulses below `pwm_min` (the disarmed value) give 0. A plain
-    number gives a plain float (the message-by-message decoders call it per channel: numpy's
-    scalar overhead would dominate reading a telemetry log).
+    number gives a plain float, a tuple of plain numbers (one message's channels) a list of them (the
+    message-by-message decoders: numpy's scalar overhead would dominate reading a telemetry log), by the
+    array path's arithmetic.
     """
     if isinstance(pwm, (int, float)):
         return min(max((float(pwm) - pwm_min) / (pwm_max - pwm_min), 0.0), 1.0)
+    if type(pwm) is tuple:
+        span = pwm_max - pwm_min
+        return [min(max((float(p) - pwm_min) / span, 0.0), 1.0) for p in pwm]
     pwm = np.asarray(pwm, dtype=float)
     return np.clip((pwm - pwm_min) / (pwm_max - pwm_min), 0.0, 1.0)
 

@@ -98,13 +98,16 @@ def _attitude(msg, n_motors, pwm_range):
 
 def _motors(msg, n_motors, pwm_range):
     try:  # the port and the motors' channels in one call
-        port, *pwm = _SERVO_FIELDS[n_motors](msg)
+        fields = _SERVO_FIELDS[n_motors](msg)
     except AttributeError:  # a message without some of them (MAVLink 1 before the port, or a stand-in)
-        port, pwm = getattr(msg, "port", 0), [getattr(msg, servo, 0) for servo in _SERVOS[:n_motors]]
-    if port != 0:
+        fields = (getattr(msg, "port", 0), *(getattr(msg, servo, 0) for servo in _SERVOS[:n_motors]))
+    if fields[0] != 0:
         return {}
+    pwm = fields[1:]
+    if not all(type(v) is int for v in pwm):  # None (a channel not sent) is 0; a number from elsewhere a float
+        pwm = tuple(float(v or 0) for v in pwm)
     lo, hi = pwm_range or DEFAULT_PWM_RANGE
-    return {"motors": dict(zip(_COMMANDS, [float(pwm_to_unit(v or 0, lo, hi)) for v in pwm]))}
+    return {"motors": dict(zip(_COMMANDS, pwm_to_unit(pwm, lo, hi)))}
 
 
 def _sys_status(msg, n_motors, pwm_range):
@@ -426,15 +429,15 @@ class _Age:
 
     def update(self, now_ms) -> None:
         self.fresh = True
-        if now_ms is None:
+        last = self.last
+        if now_ms is None or last is not None and now_ms <= last:  # several in one ATTITUDE interval: one update
             return
-        if self.last is not None and now_ms > self.last:  # several in one ATTITUDE interval: one update
-            self.intervals.append(now_ms - self.last)
+        if last is not None:
+            self.intervals.append(now_ms - last)
             self._new += 1
             if self._new >= RATE_MIN_INTERVALS or self.median is None and len(self.intervals) >= RATE_MIN_INTERVALS:
                 self.median, self._new = _median(self.intervals), 0
-        if self.last is None or now_ms > self.last:
-            self.last = now_ms
+        self.last = now_ms
 
     def stale(self, now_ms) -> bool:
         """Whether the value held by the ATTITUDE at `now_ms` is older than `LOST_PERIODS` of its intervals
