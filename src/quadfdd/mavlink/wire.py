@@ -197,7 +197,7 @@ class Decoder:
             return _new(Message, head)
         payload = buf[header:end]
         if length < kind.size:  # MAVLink 2 truncates the payload's trailing zero bytes
-            payload += bytes(kind.size - length)
+            payload = payload.ljust(kind.size, b"\x00")
         return kind.message(head, payload)
 
     def parse(self, data) -> list:
@@ -241,7 +241,7 @@ class Decoder:
             elif length >= kind.size:
                 append(kind.message(head, data, pos + header))
             else:  # MAVLink 2 truncates the payload's trailing zero bytes
-                append(kind.message(head, data[pos + header:end] + bytes(kind.size - length)))
+                append(kind.message(head, data[pos + header:end].ljust(kind.size, b"\x00")))
             pos += total
         if pos < size:
             out += parse_frames(data[pos:] if pos else data, self.decode)
