@@ -1,6 +1,7 @@
 """An alarm's explanation reads the recent samples' arrays as they are: the namer's angle offsets from an array
 are the frame's to the bit (NaN rows included), an explanation computed at once (no pauses) is the one a worker
-computes (with them), and the scorer's series joined from its chunks are those of one sample at a time."""
+computes (with them), the scorer's series joined from its chunks are those of one sample at a time, and a log's
+score builds its charts' frame and diagnosis when they are read (pickled, their values)."""
 
 from __future__ import annotations
 
@@ -94,3 +95,21 @@ def test_the_series_joined_from_chunks_are_those_of_one_sample_at_a_time(flight)
     assert whole.series["motor_x"].shape == (len(whole.series["t"]), len(model.fdd_.variables_["motor"]))
     empty = ScoredSeries(["detection"]).data
     assert empty["t"].shape == (0,) and empty["motor_x"].shape == (0, 0)
+
+
+def test_a_scores_frame_and_diagnosis_are_computed_when_read_and_pickled_as_values(flight):
+    import pickle
+
+    from quadfdd.flight.log_score import _Deferred
+
+    model, log = flight
+    score = model.diagnose(log)
+    assert isinstance(score.__dict__["_diagnosis"], _Deferred)  # not built by diagnose
+    copy = pickle.loads(pickle.dumps(score))  # pickled: the values, computed
+    assert not isinstance(copy.__dict__["_frame"], _Deferred)
+    diag = score.diagnosis
+    assert diag is score.diagnosis  # computed once, then kept
+    assert len(diag.t) == score.n_scored == len(diag.stages["detection"].t2) == len(score.frame)
+    np.testing.assert_array_equal(score.frame[schema.TIME].to_numpy(), diag.t)
+    assert copy.diagnosis.to_dict() == diag.to_dict() and copy.frame.equals(score.frame)
+    assert diag.verdict() == score.verdict or score.loss_of_control is not None or score.status == "inconclusive"

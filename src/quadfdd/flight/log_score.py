@@ -106,7 +106,7 @@ class LogScore(Display, Verdict):
             delay = float(late[0].start_s - onset) if late else None
             if late and late[0].explanation:
                 after_onset = list(late[0].explanation["components"])
-        diag = _charted_diagnosis(scorer, verdict)
+        diag = _diagnosis_shell(scorer, verdict)  # its stages' series are built when the diagnosis is read
         lost = verdict.loss_of_control
         if verdict.status == "inconclusive":
             text = f"inconclusive: {verdict.reason}"
@@ -132,9 +132,10 @@ class LogScore(Display, Verdict):
                    detected_after_onset=after, delay_s=delay, pre_onset_alarm_share=share,
                    false_alarm_before_onset=pre_alarm, alarm_rate=float(np.mean(over)) if over.size else 0.0,
                    verdict=text, stages=list(scorer.fdd.monitors_), notes=list(dict.fromkeys(notes)),
-                   calibration=calib, components_after_onset=after_onset, diagnosis=diag,
+                   calibration=calib, components_after_onset=after_onset,
+                   diagnosis=_Deferred(_charted_stages, diag, scorer.series, _StageInputs.of(scorer), verdict),
                    evidence_series=LazySeries(_evidence_series, _EvidenceInputs.of(scorer)),
-                   frame=frame[np.isin(frame[schema.TIME].to_numpy(), t)].reset_index(drop=True))
+                   frame=_Deferred(_scored_rows, frame, t))
 
     def to_dict(self, diagnosis: bool = False) -> dict:
         """A JSON-able dict: the log's fields, then the verdict's (with the full diagnosis when `diagnosis`)."""
@@ -252,24 +253,57 @@ def _evidence_series(scorer) -> dict:
     return out
 
 
-def _charted_diagnosis(scorer, verdict: Verdict):
-    """A `Diagnosis` holding the scored samples' statistics per stage and the lead episode's explanation."""
-    from quadfdd.fdd.result import Diagnosis, StageResult
-
-    series, fdd = scorer.series, scorer.fdd
-    t = np.asarray(series["t"], dtype=float).tolist()
+def _lead_explanation(verdict: Verdict) -> dict:
+    """The explanation of the episode the verdict's evidence explains: the first one with an explanation (a
+    plausibility finding at the same time has none); empty without one."""
     first = verdict.first_alarm_s
-    first_idx = int(np.searchsorted(np.asarray(t), first)) if first is not None and t else None
-    # the episode the verdict's evidence explains: the first one with an explanation (a plausibility
-    # finding at the same time has none)
     lead = None if first is None else next(
         (e for e in verdict.episodes if e.start_s == first and "contributions" in (e.explanation or {})), None)
-    exp = (lead.explanation if lead is not None else None) or {}
-    stages = {}
-    for s in scorer.stages:
+    return (lead.explanation if lead is not None else None) or {}
+
+
+def _diagnosis_shell(scorer, verdict: Verdict):
+    """The `Diagnosis` of the charts without its stages (`_charted_stages` adds them): what its verdict line reads."""
+    from quadfdd.fdd.result import Diagnosis
+
+    t = np.asarray(scorer.series["t"], dtype=float)
+    first = verdict.first_alarm_s
+    first_idx = int(np.searchsorted(t, first)) if first is not None and t.size else None
+    exp = _lead_explanation(verdict)
+    return Diagnosis(run=str(scorer.source), label=None, detected=bool(verdict.detected), first_alarm=first_idx,
+                     delay=None, stages={}, channels=list(verdict.channels),
+                     channel_by_type=dict(exp.get("channel_by_type", {})), physics_channel=exp.get("physics_channel"),
+                     component_type=verdict.component_type if verdict.component_type in ("motor", "rotor") else "none",
+                     components=list(verdict.components),
+                     component_names=list(verdict.component_names), evidence=list(verdict.evidence), t=[],
+                     status=verdict.status, reason=verdict.reason)
+
+
+@dataclass(frozen=True)
+class _StageInputs:
+    """What `_charted_stages` reads of a closed scorer (not the scorer itself, which holds its buffers)."""
+
+    stages: list
+    fdd: object
+    limits: object
+
+    @classmethod
+    def of(cls, scorer) -> _StageInputs:
+        return cls(list(scorer.stages), scorer.fdd, scorer.limits)
+
+
+def _charted_stages(diag, series: dict, inputs: _StageInputs, verdict: Verdict):
+    """`diag` (a `_diagnosis_shell`) with the scored samples' times and each stage's statistics."""
+    from quadfdd.fdd.result import StageResult
+
+    fdd, limits = inputs.fdd, inputs.limits
+    diag.t = np.asarray(series["t"], dtype=float).tolist()
+    first, first_idx = verdict.first_alarm_s, diag.first_alarm
+    exp = _lead_explanation(verdict)
+    for s in inputs.stages:
         mon = fdd.monitors_[s]
         # the detection stage at the limits its fast rule applies, the others at their α-limits
-        t2_limit, spe_limit = (scorer.limits.detection_limits(mon) if s == "detection"
+        t2_limit, spe_limit = (limits.detection_limits(mon) if s == "detection"
                                else (float(mon.t2_limit_), float(mon.spe_limit_)))
         t2, spe = np.asarray(series[f"{s}_t2"], dtype=float), np.asarray(series[f"{s}_spe"], dtype=float)
         ratio = limit_ratio(t2, spe, t2_limit, spe_limit)
@@ -278,24 +312,58 @@ def _charted_diagnosis(scorer, verdict: Verdict):
         # the lead episode's explanation measured a stage's strength over its window: the same number here,
         # so that a chart's title and the evidence beside it say one thing
         strength = exp.get("strengths", {}).get(s, float(np.mean(from_)) if from_.size else 0.0)
-        stages[s] = StageResult(variables=list(fdd.variables_[s]), t2=t2.tolist(), spe=spe.tolist(),
-                                t2_limit=float(t2_limit), spe_limit=float(spe_limit),
-                                alarmed=exp.get("alarmed", {}).get(s, first is not None),
-                                first_alarm=first_idx if s == "detection" else None, strength=float(strength),
-                                statistic=exp.get("statistics", {}).get(s, "t2"),
-                                contributions=dict(exp.get("contributions", {}).get(s, {})))
-    det = stages["detection"]
-    if scorer.limits.slow is not None:
-        det.slow, det.slow_limit = np.asarray(series["slow"], dtype=float).tolist(), scorer.limits.slow
-    diag = Diagnosis(run=str(scorer.source), label=None, detected=bool(verdict.detected), first_alarm=first_idx,
-                     delay=None,
-                     stages=stages, channels=list(verdict.channels),
-                     channel_by_type=dict(exp.get("channel_by_type", {})), physics_channel=exp.get("physics_channel"),
-                     component_type=verdict.component_type if verdict.component_type in ("motor", "rotor") else "none",
-                     components=list(verdict.components),
-                     component_names=list(verdict.component_names), evidence=list(verdict.evidence), t=t,
-                     status=verdict.status, reason=verdict.reason)
+        diag.stages[s] = StageResult(variables=list(fdd.variables_[s]), t2=t2.tolist(), spe=spe.tolist(),
+                                     t2_limit=float(t2_limit), spe_limit=float(spe_limit),
+                                     alarmed=exp.get("alarmed", {}).get(s, first is not None),
+                                     first_alarm=first_idx if s == "detection" else None, strength=float(strength),
+                                     statistic=exp.get("statistics", {}).get(s, "t2"),
+                                     contributions=dict(exp.get("contributions", {}).get(s, {})))
+    det = diag.stages["detection"]
+    if limits.slow is not None:
+        det.slow, det.slow_limit = np.asarray(series["slow"], dtype=float).tolist(), limits.slow
     return diag
+
+
+def _scored_rows(frame, t):
+    """The rows of the log's `frame` the scorer scored (times `t`), renumbered."""
+    return frame[np.isin(frame[schema.TIME].to_numpy(), t)].reset_index(drop=True)
+
+
+class _Deferred:
+    """A `LogScore` field's value computed at its first read (``make(*inputs)``): scoring a log does not pay
+    for the charts' frame and statistics nobody reads. Pickled, it is the value."""
+
+    __slots__ = ("make", "inputs")
+
+    def __init__(self, make, *inputs):
+        self.make, self.inputs = make, inputs
+
+    def __reduce__(self):
+        return _value, (self.make(*self.inputs),)
+
+
+def _value(v):
+    return v
+
+
+def _deferred_field(name: str) -> property:
+    """The `LogScore` field `name` as a property: a `_Deferred` value is computed at its first read, then kept."""
+    key = "_" + name
+
+    def get(self):
+        v = self.__dict__.get(key)
+        if isinstance(v, _Deferred):
+            v = self.__dict__[key] = v.make(*v.inputs)
+        return v
+
+    def put(self, value):
+        self.__dict__[key] = value
+
+    return property(get, put, doc=f"`{name}`, computed at its first read")
+
+
+for _name in ("diagnosis", "frame"):
+    setattr(LogScore, _name, _deferred_field(_name))
 
 
 def summary_row(score: dict) -> dict:

@@ -312,9 +312,10 @@ class FlightFDD(ParamsMixin, Saved):
             raise QuadfddError(f"{source}: the model uses the angle errors, but the log has no setpoint "
                                f"{', '.join(missing)}; fit a model with angles='raw' for logs without setpoints")
         from quadfdd.core.output import printable
+        from quadfdd.flight.columns import FrameColumns
 
         scorer = self.scorer(source=printable(Path(str(source)).name), use_core=use_core)  # a name need not be UTF-8
-        scorer.update({c: frame[c].to_numpy() for c in frame.columns})
+        scorer.update(FrameColumns(frame))  # the columns the model reads, converted as read
         scorer.close()
         verdict = scorer.verdict
         if verdict.counts.scored < 2 and verdict.status != "fault":
