@@ -243,13 +243,16 @@ class FlightRules:
         limit = self.limit_values[j]
         self.peaks[j, FLIGHT_SLOTS[0]] += float(np.sum(ratio[ok] * limit))
         self.peaks[j, FLIGHT_SLOTS[1]] += float(np.sum(ok))
-        for k in np.flatnonzero(ok):
-            if self.peaks[j, first] != self.peaks[j, first]:
-                if not ratio[k] > 1.0:
-                    continue
-                self.peaks[j, first] = t[k]
-            self.peaks[j, total] += ratio[k] * limit
-            self.peaks[j, count] += 1.0
+        rows = np.flatnonzero(ok)
+        if self.peaks[j, first] != self.peaks[j, first]:  # not passed yet: from the first row over 1 on
+            over = rows[ratio[rows] > 1.0]
+            if not over.size:
+                return
+            self.peaks[j, first] = t[over[0]]
+            rows = rows[rows >= over[0]]
+        if rows.size:  # summed in row order, as one addition a row (a cumulative sum, not a pairwise one)
+            self.peaks[j, total] = np.cumsum(np.concatenate([[self.peaks[j, total]], ratio[rows] * limit]))[-1]
+            self.peaks[j, count] += float(rows.size)
 
     def sync_peaks(self) -> None:
         """The open episodes' peaks from the rules' states (where `collect` moves them at every chunk: the
