@@ -103,8 +103,18 @@ class Settling:
                          and t - self.near >= HOVER_HOLD_S - 1e-9)
         return not self.done
 
+    def steps(self, t, reached) -> np.ndarray:
+        """`step` of each sample in turn; once settled, every later sample is (and changes nothing): no loop
+        over them."""
+        t, reached = np.asarray(t), np.asarray(reached)
+        out = np.zeros(len(t), dtype=bool)
+        for i in range(len(t)):
+            if self.done and self.start is not None:
+                break
+            out[i] = self.step(float(t[i]), bool(reached[i]))
+        return out
+
     @classmethod
     def mask(cls, t, reached, settle_s: float) -> np.ndarray:
         """Settling flags of one segment's samples."""
-        rule = cls(settle_s)
-        return np.array([rule.step(float(a), bool(b)) for a, b in zip(t, reached)], dtype=bool)
+        return cls(settle_s).steps(t, reached)

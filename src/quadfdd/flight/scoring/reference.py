@@ -78,6 +78,6 @@ class ReferencePath:
                  if all(c in chunk for c in schema.BODY_RATES) else None)
 
         def settle(m):
-            return np.array([self.settle.step(float(t[i]), bool(reached[i])) for i in range(m)], dtype=bool)
+            return self.settle.steps(t[:m], reached[:m])
 
         return t, angles, raw, rates, x, stats, command, inside, lost_control(angles), settle
