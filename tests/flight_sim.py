@@ -85,6 +85,18 @@ def write_hover_ulog(path, seed: int, duration: float = 40.0, fault_at: float | 
     return path
 
 
+def model_and_faulty(folder, duration: float = 60.0, fault_at: float = 40.0):
+    """A `FlightFDD` fitted on one healthy hover ULog (seed 2) and a faulty one (seed 1, motor 1 from
+    `fault_at`) read at the model's rate, both written into `folder`: the fixture of the scorer's tests."""
+    from quadfdd.flight.model import FlightFDD
+    from quadfdd.logs.read import read_log
+
+    model = FlightFDD().fit([read_log(write_hover_ulog(folder / "healthy.ulg", 2, duration=duration))])
+    faulty = read_log(write_hover_ulog(folder / "faulty.ulg", 1, duration=duration, fault_at=fault_at),
+                      rate_hz=model.rate_hz_)
+    return model, faulty
+
+
 def hover_frame(seed: int, duration: float, fault_at: float | None = None, eff: float = 0.5):
     """`hover_signals` as the frame of a flight log (armed, airborne), for `quadfdd.mavlink.replay`."""
     import pandas as pd

@@ -16,18 +16,13 @@ pytest.importorskip("pyulog")
 from quadfdd.core import schema  # noqa: E402
 from quadfdd.fdd.namer import _nan_mean  # noqa: E402
 from quadfdd.fdd.result import Diagnosis  # noqa: E402
-from quadfdd.flight.model import FlightFDD  # noqa: E402
 from quadfdd.flight.scoring import explain as explain_module  # noqa: E402
 from quadfdd.flight.scoring.scored import ScoredSeries  # noqa: E402
-from quadfdd.logs.read import read_log  # noqa: E402
 
 
 @pytest.fixture(scope="module")
 def flight(tmp_path_factory):
-    d = tmp_path_factory.mktemp("explain")
-    model = FlightFDD().fit([read_log(fs.write_hover_ulog(d / "healthy.ulg", 2, duration=60))])
-    log = read_log(fs.write_hover_ulog(d / "faulty.ulg", 1, duration=60, fault_at=40.0), rate_hz=model.rate_hz_)
-    return model, log
+    return fs.model_and_faulty(tmp_path_factory.mktemp("explain"))
 
 
 def test_the_column_means_of_an_array_are_the_frames_to_the_bit():

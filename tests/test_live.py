@@ -12,17 +12,12 @@ from quadfdd.core import schema
 pytest.importorskip("pyulog")
 
 from quadfdd.flight.live import LiveMonitor  # noqa: E402
-from quadfdd.flight.model import FlightFDD
 from quadfdd.flight.prep import HeadingHighPass  # noqa: E402
-from quadfdd.logs.read import read_log  # noqa: E402
 
 
 @pytest.fixture(scope="module")
 def flight(tmp_path_factory):
-    d = tmp_path_factory.mktemp("live")
-    model = FlightFDD().fit([read_log(fs.write_hover_ulog(d / "healthy.ulg", 2, duration=60))])
-    faulty = read_log(fs.write_hover_ulog(d / "faulty.ulg", 1, duration=60, fault_at=40.0), rate_hz=model.rate_hz_)
-    return model, faulty
+    return fs.model_and_faulty(tmp_path_factory.mktemp("live"))
 
 
 def _fed(model, frame, sizes):

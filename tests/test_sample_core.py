@@ -18,13 +18,7 @@ pytest.importorskip("pyulog")
 
 @pytest.fixture(scope="module")
 def flight(tmp_path_factory):
-    from quadfdd.flight.model import FlightFDD
-    from quadfdd.logs.read import read_log
-
-    d = tmp_path_factory.mktemp("core")
-    model = FlightFDD().fit([read_log(fs.write_hover_ulog(d / "healthy.ulg", 2, duration=40))])
-    faulty = read_log(fs.write_hover_ulog(d / "faulty.ulg", 1, duration=40, fault_at=25.0), rate_hz=model.rate_hz_)
-    return model, faulty
+    return fs.model_and_faulty(tmp_path_factory.mktemp("core"), duration=40, fault_at=25.0)
 
 
 def _scored(model, frame, kernels, sizes=None):

@@ -11,16 +11,12 @@ import flight_sim as fs
 pytest.importorskip("pyulog")
 
 from quadfdd.core.jsonutil import jsonable  # noqa: E402
-from quadfdd.flight.model import FlightFDD  # noqa: E402
 from quadfdd.flight.scoring.verdict import Counts, Episode, Verdict  # noqa: E402
-from quadfdd.logs.read import read_log  # noqa: E402
 
 
 @pytest.fixture(scope="module")
 def scored(tmp_path_factory):
-    d = tmp_path_factory.mktemp("verdict")
-    model = FlightFDD().fit([read_log(fs.write_hover_ulog(d / "healthy.ulg", 2, duration=60))])
-    log = read_log(fs.write_hover_ulog(d / "faulty.ulg", 1, duration=60, fault_at=40.0), rate_hz=model.rate_hz_)
+    model, log = fs.model_and_faulty(tmp_path_factory.mktemp("verdict"))
     sc = model.scorer()
     sc.update({c: log.frame[c].to_numpy() for c in log.frame.columns})
     sc.close()
