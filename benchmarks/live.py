@@ -188,17 +188,26 @@ def us(x: float) -> str:
     return f"{x * 1e6:.1f} µs" if x < 1e-3 else f"{x * 1e3:.2f} ms"
 
 
+def hil_logs_and_model():
+    """The RflyMAD HIL logs of `LOGS` at the first one's rate and the model fitted on the flight before
+    the onset of the others (the first is the one streamed), or None, said, without the shared data."""
+    if not all((DATA / n).is_file() for n in LOGS):
+        print(f"skipped: {DATA} is absent (the shared data live in ../shared/data)")
+        return None
+    rate = read_log(DATA / LOGS[0]).meta["rate_hz"]
+    logs = [read_log(DATA / n, rate_hz=rate) for n in LOGS]
+    return logs, FlightFDD().fit([log.before_onset(1.0) for log in logs[1:]])
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--readme", type=Path, default=None, help="Write the table between its markers there.")
     args = parser.parse_args()
-    if not all((DATA / n).is_file() for n in LOGS):
-        print(f"skipped: {DATA} is absent (the shared data live in ../shared/data)")
+    shared = hil_logs_and_model()
+    if shared is None:
         return
-    rate = read_log(DATA / LOGS[0]).meta["rate_hz"]
-    logs = [read_log(DATA / n, rate_hz=rate) for n in LOGS]
-    model = FlightFDD().fit([log.before_onset(1.0) for log in logs[1:]])
+    logs, model = shared
     log = logs[0]
     records = log.frame.to_dict("records")
     period = 1.0 / model.rate_hz_

@@ -36,17 +36,15 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
+from live import LOGS, hil_logs_and_model  # noqa: E402
 from quadfdd.flight.live import LiveMonitor  # noqa: E402
-from quadfdd.flight.model import FlightFDD  # noqa: E402
-from quadfdd.logs.read import read_log  # noqa: E402
 from quadfdd.mavlink.receive import SampleStream, decoder, parse_datagram  # noqa: E402
 from quadfdd.mavlink.replay import flight_rounds, pack  # noqa: E402
 from quadfdd.mavlink.stream import MESSAGES, SampleAssembler  # noqa: E402
 from quadfdd.mavlink.vehicles import Vehicles  # noqa: E402
 
-DATA = ROOT / ".." / "shared" / "data" / "rflymad"
-LOGS = ["TestCase_1_2000000000.ulg", "TestCase_3_2000000002.ulg", "TestCase_5_2000000004.ulg"]
 GOAL_VEHICLES = 100
 
 
@@ -171,14 +169,12 @@ def main():
     parser.add_argument("--repeat", type=int, default=2)
     parser.add_argument("--readme", type=Path, default=None, help="Write the table between its markers there.")
     args = parser.parse_args()
-    if not all((DATA / n).is_file() for n in LOGS):
-        print(f"skipped: {DATA} is absent (the shared data live in ../shared/data)")
+    shared = hil_logs_and_model()
+    if shared is None:
         return
     from pymavlink.dialects.v20 import ardupilotmega as ml
 
-    rate = read_log(DATA / LOGS[0]).meta["rate_hz"]
-    logs = [read_log(DATA / n, rate_hz=rate) for n in LOGS]
-    model = FlightFDD().fit([log.before_onset(1.0) for log in logs[1:]])
+    logs, model = shared
     period = 1.0 / model.rate_hz_
     datagrams, packets = vehicle_datagrams(logs[0], args.vehicles, args.seconds)
     light = decoder(MESSAGES).parse

@@ -24,12 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @pytest.fixture(scope="module")
 def flight(tmp_path_factory):
-    from quadfdd.flight.model import FlightFDD
-    from quadfdd.logs.read import read_log
-
-    d = tmp_path_factory.mktemp("row")
-    model = FlightFDD().fit([read_log(fs.write_hover_ulog(d / "healthy.ulg", 2, duration=40))])
-    faulty = read_log(fs.write_hover_ulog(d / "faulty.ulg", 1, duration=40, fault_at=25.0), rate_hz=model.rate_hz_)
+    model, faulty = fs.model_and_faulty(tmp_path_factory.mktemp("row"), duration=40, fault_at=25.0)
     frame = faulty.frame.copy()
     n = len(frame)
     frame.loc[n // 3:n // 3 + 40, "armed"] = False  # a landing and a new take-off
@@ -40,6 +35,15 @@ def flight(tmp_path_factory):
     frame["armed"] = frame["armed"].astype(object)
     frame.loc[n // 4:n // 4 + 3, "armed"] = None  # unknown: neither grounds nor disarms
     return model, frame
+
+
+@pytest.fixture(scope="module")
+def compiled():
+    """The compiled core; the test skips without numba."""
+    core = core_layout.compiled_core()
+    if core is None:
+        pytest.skip("numba is not installed")
+    return core
 
 
 def _reference(model, frame, keep_series=True):
@@ -115,10 +119,7 @@ def _close(a, b):
         assert a == b
 
 
-def test_the_compiled_row_path_scores_as_the_reference(flight):
-    compiled = core_layout.compiled_core()
-    if compiled is None:
-        pytest.skip("numba is not installed")
+def test_the_compiled_row_path_scores_as_the_reference(flight, compiled):
     model, frame = flight
     ref = _reference(model, frame)
     assert ref.episodes and ref.counts.grounded and ref.counts.unusable and ref.counts.repaired
@@ -131,21 +132,15 @@ def test_the_compiled_row_path_scores_as_the_reference(flight):
     _same(ref, row, series=True)
 
 
-def test_rows_and_chunks_fed_in_turn_score_as_the_reference(flight):
-    compiled = core_layout.compiled_core()
-    if compiled is None:
-        pytest.skip("numba is not installed")
+def test_rows_and_chunks_fed_in_turn_score_as_the_reference(flight, compiled):
     model, frame = flight
     row, statuses = _rows(model, frame, compiled, chunk_every=3)
     assert statuses[sample_row.ROW_QUIET] > 0.5 * len(frame)
     _same(_reference(model, frame, keep_series=False), row, series=False)
 
 
-def test_a_value_the_row_cannot_hold_goes_the_general_path(flight):
+def test_a_value_the_row_cannot_hold_goes_the_general_path(flight, compiled):
     """A one-element array, or text, in a sample: the general path scores that sample, with the same result."""
-    compiled = core_layout.compiled_core()
-    if compiled is None:
-        pytest.skip("numba is not installed")
     model, frame = flight
     part = frame.iloc[1000:1600].reset_index(drop=True)
     sc = model.scorer(use_core=False, keep_series=False)
@@ -158,11 +153,8 @@ def test_a_value_the_row_cannot_hold_goes_the_general_path(flight):
     _same(_reference(model, part, keep_series=False), sc, series=False)
 
 
-def test_samples_without_some_inputs_score_as_the_reference(flight):
+def test_samples_without_some_inputs_score_as_the_reference(flight, compiled):
     """Inputs missing between present ones (the battery, the landed flag): the row packs the runs between them."""
-    compiled = core_layout.compiled_core()
-    if compiled is None:
-        pytest.skip("numba is not installed")
     model, frame = flight
     part = frame.drop(columns=["battery_v", "landed"]).iloc[800:2000].reset_index(drop=True)
     row, statuses = _rows(model, part, compiled)
@@ -219,11 +211,8 @@ def test_with_numba_disabled_the_row_path_scores_as_the_reference(flight, tmp_pa
     assert res.stdout.startswith("same") and int(res.stdout.split()[1]) > 100
 
 
-def test_counts_and_times_read_mid_flight_include_the_quiet_rows(flight):
+def test_counts_and_times_read_mid_flight_include_the_quiet_rows(flight, compiled):
     """What quiet rows counted is kept in the row path's buffers: the scorer's counts and times read it."""
-    compiled = core_layout.compiled_core()
-    if compiled is None:
-        pytest.skip("numba is not installed")
     model, frame = flight
     part = frame.iloc[1000:1500].reset_index(drop=True)
     ref = model.scorer(use_core=False, keep_series=False)
