@@ -9,7 +9,8 @@ import numpy as np
 
 from quadfdd.core import schema
 from quadfdd.fdd.motor_evidence import motor_groups
-from quadfdd.flight.scoring.sample_core import (
+from quadfdd.flight.scoring.sample_core import N_Q
+from quadfdd.flight.scoring.sample_segment import (
     C_ANG,
     C_ARMED,
     C_BAT,
@@ -33,7 +34,6 @@ from quadfdd.flight.scoring.sample_core import (
     F_TRIM,
     N_FLAGS,
     N_PARAMS,
-    N_Q,
     N_SCALARS,
     P_ABAR,
     P_DT_TAU_LAG,

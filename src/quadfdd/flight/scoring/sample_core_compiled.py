@@ -16,13 +16,14 @@ from pathlib import Path
 import numba
 
 from quadfdd.fdd import rules, rules_compiled
-from quadfdd.flight.scoring import sample_core
+from quadfdd.flight.scoring import sample_core, sample_segment
 from quadfdd.flight.scoring.row import sample_row
 
-#: the sources the functions here are built from, digested: part of each one's cached name, so that numba's cache
-#: (which checks a function's own file only, while these call each other across files) is used only while all of
-#: them are unchanged
-_SOURCES = hashlib.sha1(b"".join(Path(m.__file__).read_bytes() for m in (sample_core, sample_row, rules))).hexdigest()[:12]
+#: the sources the functions here are built from and the way they are compiled (this module), digested: part of
+#: each one's cached name, so that numba's cache (which checks a function's own file only, while these call each
+#: other across files) is used only while all of them are unchanged
+_SOURCES = hashlib.sha1(b"".join(Path(f).read_bytes() for f in (
+    *(m.__file__ for m in (sample_core, sample_segment, sample_row, rules, rules_compiled)), __file__))).hexdigest()[:12]
 
 
 def _compiled(function, inline: bool = False, suffix: str = "", **helpers):
@@ -37,14 +38,12 @@ def _compiled(function, inline: bool = False, suffix: str = "", **helpers):
     return numba.njit(cache=True, nogil=True)(rebuilt)
 
 
-_median = _compiled(sample_core._median, True)
-_nan_median = _compiled(sample_core._nan_median, True, _median=_median)
-_effectiveness = _compiled(sample_core._effectiveness, True, _median=_median)
-_stages = _compiled(sample_core._stages, True)
-gate_rows = _compiled(sample_core.gate_rows, _nan_median=_nan_median)
-segment_rows = _compiled(sample_core.segment_rows, _effectiveness=_effectiveness, _stages=_stages)
-_run_check = _compiled(sample_core._run_check, True)
-plausibility_rows = _compiled(sample_core.plausibility_rows, _run_check=_run_check)
+median_rows = _compiled(sample_segment.median_rows)
+gate_rows = _compiled(sample_core.gate_rows, median_rows=median_rows)
+effectiveness_rows = _compiled(sample_segment.effectiveness_rows, median_rows=median_rows)
+stage_rows = _compiled(sample_segment.stage_rows)
+segment_rows = _compiled(sample_segment.segment_rows, effectiveness_rows=effectiveness_rows, stage_rows=stage_rows)
+plausibility_rows = _compiled(sample_core.plausibility_rows)
 plausibility_reset = _compiled(sample_core.plausibility_reset)
 scored_rules = _compiled(sample_core.scored_rules, flight_rules=rules_compiled.flight_rules)
 slice_rows = _compiled(sample_core.slice_rows, segment_rows=segment_rows, plausibility_rows=plausibility_rows,

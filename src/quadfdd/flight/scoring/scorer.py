@@ -60,7 +60,7 @@ from quadfdd.flight.scoring.plausibility import SignalCheck
 from quadfdd.flight.scoring.reference import ReferencePath
 from quadfdd.flight.scoring.row import sample_row
 from quadfdd.flight.scoring.row.row_path import RowPath
-from quadfdd.flight.scoring.sample_core import (
+from quadfdd.flight.scoring.sample_segment import (
     C_BODY,
     C_T,
     F_ANG,

@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import math
 
-from quadfdd.flight.scoring.sample_core import C_T, N_FLAGS, S_OPEN, gate_rows, slice_rows
+from quadfdd.flight.scoring.sample_core import gate_rows, slice_rows
+from quadfdd.flight.scoring.sample_segment import C_T, N_FLAGS, S_OPEN
 
 #: the float pieces, in the float buffer: the core's parameters and states (`CoreLayout`), the rules'
 #: states (`FlightRules`), the row and its outputs, then `SCALARS`
