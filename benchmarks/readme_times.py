@@ -27,9 +27,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 
 def timed(args: list[str], env_extra: dict | None = None, cwd: Path | None = None) -> dict:
-    """Wall time of one fresh process and the load average before and after it."""
+    """Wall time of one fresh process and the load average before and after it. Python's bytecode cache is
+    written and read (a machine may set PYTHONDONTWRITEBYTECODE; pip compiles an installed package's
+    bytecode, so a user's command does not compile its modules each time)."""
     env = {**os.environ, "PYTHONPATH": str(ROOT / "src") + os.pathsep + os.environ.get("PYTHONPATH", ""),
            **(env_extra or {})}
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
     load0 = os.getloadavg()[0]
     t0 = time.perf_counter()
     done = subprocess.run([sys.executable, *args], env=env, cwd=cwd or ROOT, capture_output=True, text=True)

@@ -170,6 +170,28 @@ def test_the_compiled_peaks_equal_a_plain_loop_where_windows_cross_minutes_and_t
             assert np.isfinite(loop[-1]) and loop[-1] > 0
 
 
+def test_brent_root_takes_scipys_steps():
+    """The same root as scipy's brentq to the last bit, on smooth, kinked and flat-ended brackets."""
+    from scipy.optimize import brentq
+    rng = np.random.default_rng(3)
+    tried = 0
+    for _ in range(400):
+        c = rng.normal(size=4)
+
+        def f(x, c=c):
+            return float(c[0] * x ** 3 + c[1] * abs(x) + c[2] + np.sin(c[3] * x))
+
+        if np.sign(f(-5.0)) == np.sign(f(5.0)):
+            continue
+        for xtol in (1e-14, 1e-6):
+            assert ar_simulation.brent_root(f, -5.0, 5.0, xtol, 1e-14) == brentq(f, -5.0, 5.0, xtol=xtol, rtol=1e-14)
+        tried += 1
+    assert tried > 100
+    assert ar_simulation.brent_root(lambda x: x - 2.0, 0.0, 2.0, 1e-14, 1e-14) == 2.0
+    with pytest.raises(ValueError, match="different signs"):
+        ar_simulation.brent_root(lambda x: x * x + 1.0, -1.0, 1.0, 1e-14, 1e-14)
+
+
 def test_the_gumbel_fit_is_scipys():
     for seed in range(5):
         x = np.random.default_rng(seed).gumbel(2.0, 0.3 + seed, size=40 + 50 * seed)

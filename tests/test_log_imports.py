@@ -1,5 +1,6 @@
 """`quadfdd log` imports only what it uses: reading, fitting and scoring logs imports neither scipy.signal
-(its filters run as lfilter's arithmetic, `vehicle.motor.linear_filter`) nor, for a DataFlash log,
+(its filters run as lfilter's arithmetic, `vehicle.motor.linear_filter`), nor scipy.optimize (the
+calibration's Gumbel fit finds its root by `ar_simulation.brent_root`), nor, for a DataFlash log,
 pymavlink (parsed with numpy, `logs.dataflash_frames`), nor the optional packages for reports and fleets.
 Run in a fresh process: the test session has imported everything already."""
 
@@ -20,7 +21,7 @@ pytest.importorskip("pyulog")
 
 ROOT = Path(__file__).resolve().parents[1]
 #: modules `quadfdd log` has no use for on these logs
-UNUSED = ("scipy.signal", "pymavlink", "matplotlib", "dask", "pyarrow.parquet")
+UNUSED = ("scipy.signal", "scipy.optimize", "pymavlink", "matplotlib", "dask", "pyarrow.parquet")
 CUT = DATA / "ardupilot_cutprop"
 
 

@@ -17,7 +17,8 @@ flight-minutes from every fit. What this module does about the cost:
   module's (`rules.minute_peaks`, or `rules.window_peak` compiled, in one loop with the AR recursion
   when numba is installed: no array of the simulated statistic);
 - `gumbel_fit` is the maximum-likelihood Gumbel fit of `scipy.stats.gumbel_r.fit` (the same equation,
-  bracket and tolerances) without its per-call machinery.
+  bracket and tolerances) without its per-call machinery, its root found by `brent_root`, scipy's
+  `brentq` step for step without importing scipy.optimize.
 
 As the scorer, the calibration sees no window before the first sample: the series' first span − 1
 samples have no level (`rules.persistent_level`, `rules.trailing_mean`); `tests/test_ar_simulation.py`
@@ -222,23 +223,65 @@ def gumbel_fit(x) -> tuple[float, float]:
     """(loc, scale) of the Gumbel law fitted to `x` by maximum likelihood: the scale solves
     mean(x) − Σ x w / Σ w = scale with w = exp(−x / scale), by Brent's method from the bracket
     (0.5, 2) widened until it holds a sign change (scipy's `gumbel_r.fit`, the same steps)."""
-    from scipy.optimize import brentq
-
     x = np.asarray(x, dtype=float)
     mean = x.mean()
 
     def equation(scale):
         logw = -x / scale
         w = np.exp(logw - logw.max())
-        return mean - np.multiply(x, w).sum() / w.sum() - scale
+        return float(mean - np.multiply(x, w).sum() / w.sum() - scale)
 
     lo, hi = 0.5, 2.0
     while np.sign(equation(lo)) == np.sign(equation(hi)) and (lo > 0 or hi < np.inf):
         lo, hi = lo / 2, hi * 2
-    scale = brentq(equation, lo, hi, xtol=1e-14, rtol=1e-14)
+    scale = brent_root(equation, lo, hi, xtol=1e-14, rtol=1e-14)
     a = -x / scale
     top = a.max()
     return float(-scale * (top + np.log(np.exp(a - top).sum()) - np.log(len(x)))), float(scale)
+
+
+def brent_root(f, xa: float, xb: float, xtol: float, rtol: float, maxiter: int = 100) -> float:
+    """The root of `f` in the bracket [xa, xb] by Brent's method, step for step scipy's `brentq`
+    (its C loop, `scipy/optimize/Zeros/brentq.c`: the same iterates, so the same root to the last
+    bit), without importing scipy.optimize (0.15 s of a short command's start). Raises ValueError when
+    the bracket holds no sign change or the method does not converge in `maxiter` steps."""
+    xpre, xcur = float(xa), float(xb)
+    xblk = fblk = spre = scur = 0.0
+    fpre, fcur = f(xpre), f(xcur)
+    if fpre == 0:
+        return xpre
+    if fcur == 0:
+        return xcur
+    if math.copysign(1.0, fpre) == math.copysign(1.0, fcur):
+        raise ValueError("brent_root: f(a) and f(b) must have different signs")
+    for _ in range(maxiter):
+        if fpre != 0 and fcur != 0 and math.copysign(1.0, fpre) != math.copysign(1.0, fcur):
+            xblk, fblk = xpre, fpre
+            spre = scur = xcur - xpre
+        if abs(fblk) < abs(fcur):
+            xpre, xcur, xblk = xcur, xblk, xcur
+            fpre, fcur, fblk = fcur, fblk, fcur
+        delta = (xtol + rtol * abs(xcur)) / 2
+        sbis = (xblk - xcur) / 2
+        if fcur == 0 or abs(sbis) < delta:
+            return xcur
+        if abs(spre) > delta and abs(fcur) < abs(fpre):
+            if xpre == xblk:
+                stry = -fcur * (xcur - xpre) / (fcur - fpre)  # interpolate
+            else:
+                dpre = (fpre - fcur) / (xpre - xcur)  # extrapolate
+                dblk = (fblk - fcur) / (xblk - xcur)
+                stry = -fcur * (fblk * dblk - fpre * dpre) / (dblk * dpre * (fblk - fpre))
+            if 2 * abs(stry) < min(abs(spre), 3 * abs(sbis) - delta):
+                spre, scur = scur, stry  # a good short step
+            else:
+                spre = scur = sbis  # bisect
+        else:
+            spre = scur = sbis  # bisect
+        xpre, fpre = xcur, fcur
+        xcur += scur if abs(scur) > delta else (delta if sbis > 0 else -delta)
+        fcur = f(xcur)
+    raise ValueError(f"brent_root: no convergence in {maxiter} steps")
 
 
 def gumbel_ppf(q: float, loc: float, scale: float) -> float:
