@@ -1,4 +1,4 @@
-"""The scorer's compiled sample core (`quadfdd.flight.scoring.sample_core`) against the numpy reference path:
+"""The scorer's compiled sample core (`quadfdd.flight.scoring.loops.sample_core`) against the numpy reference path:
 the same counts, events, episodes and verdict, and every scored sample's statistics equal to rounding, on
 synthetic flights (fed at once and sample by sample; the loops compiled and run as plain Python) and on
 the shared logs (skipped when ../shared/data is absent)."""
@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 import flight_sim as fs
-from quadfdd.flight.scoring import core_layout, sample_core
+from quadfdd.flight.scoring import core_layout
 from quadfdd.flight.scoring.core_layout import CoreLayout
+from quadfdd.flight.scoring.loops import sample_core
 from shared_data import DATA
 
 pytest.importorskip("pyulog")

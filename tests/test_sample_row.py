@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 import flight_sim as fs
-from quadfdd.flight.scoring import core_layout, sample_core
+from quadfdd.flight.scoring import core_layout
+from quadfdd.flight.scoring.loops import sample_core
 from quadfdd.flight.scoring.row import sample_row
 
 pytest.importorskip("pyulog")
@@ -177,7 +178,7 @@ SCRIPT = """
 import sys
 import pandas as pd
 from quadfdd.flight.model import FlightFDD
-from quadfdd.flight.scoring import sample_core_compiled
+from quadfdd.flight.scoring.loops import sample_core_compiled
 assert not hasattr(sample_core_compiled.score_row, "py_func"), "numba compiled"
 model = FlightFDD.load(sys.argv[1])
 frame = pd.read_pickle(sys.argv[2])

@@ -1,5 +1,5 @@
 """Where the flight scorer's columns, variables, parameters and states sit in the arrays of the compiled
-sample core (`quadfdd.flight.scoring.sample_core`): `CoreLayout`, built once per scorer from its model."""
+sample core (`quadfdd.flight.scoring.loops.sample_core`): `CoreLayout`, built once per scorer from its model."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import numpy as np
 
 from quadfdd.core import schema
 from quadfdd.fdd.motor_evidence import motor_groups
-from quadfdd.flight.scoring.sample_core import N_Q
-from quadfdd.flight.scoring.sample_segment import (
+from quadfdd.flight.scoring.loops.sample_core import N_Q
+from quadfdd.flight.scoring.loops.sample_segment import (
     C_ANG,
     C_ARMED,
     C_BAT,
@@ -315,9 +315,9 @@ def core_pays(n: int) -> bool:
 
 
 def compiled_core():
-    """The sample core's loops compiled (`quadfdd.flight.scoring.sample_core_compiled`), or None without numba."""
+    """The sample core's loops compiled (`quadfdd.flight.scoring.loops.sample_core_compiled`), or None without numba."""
     try:
-        from quadfdd.flight.scoring import sample_core_compiled
+        from quadfdd.flight.scoring.loops import sample_core_compiled
     except ImportError:
         return None
     return sample_core_compiled

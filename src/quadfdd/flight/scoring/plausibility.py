@@ -150,7 +150,7 @@ class SignalCheck:
         return new
 
     def key(self, index: int):
-        """The signal of `index` in the compiled check's order (`quadfdd.flight.scoring.sample_core`): frozen
+        """The signal of `index` in the compiled check's order (`quadfdd.flight.scoring.loops.sample_core`): frozen
         attitude, frozen rates, identical commands, then each motor at its minimum and at its maximum."""
         if index < 3:
             return ("frozen attitude", "frozen rates", "identical commands")[index]

@@ -1,7 +1,7 @@
 """The numpy reference path of the flight scorer's airborne slices (`ReferencePath`): the monitored angles and
 the secondary variables (`SegmentStream`), the settling rule, the envelope, every stage's T² and SPE, the
 rules (`FlightRules.run`) and the plausibility check, each by its own object. The compiled sample core
-(`quadfdd.flight.scoring.sample_core`) is held equal to it."""
+(`quadfdd.flight.scoring.loops.sample_core`) is held equal to it."""
 
 from __future__ import annotations
 

@@ -37,7 +37,7 @@ The parts, one job each: `SampleGate` (step 1), `quadfdd.flight.scoring.judge` (
 verdict), `quadfdd.flight.scoring.episodes.FlightRules` (step 4, on the cores of `quadfdd.fdd.rules`,
 at the pipeline's `rule_limits`), `quadfdd.flight.scoring.explain_queue` (step 5) and `ScoredSeries` (the
 charts' statistics); `FlightScorer` feeds them in time order. The numbers of steps 1-4 come from the
-compiled sample core (`quadfdd.flight.scoring.sample_core`) or its numpy reference
+compiled sample core (`quadfdd.flight.scoring.loops.sample_core`) or its numpy reference
 (`quadfdd.flight.scoring.reference`); `update_row` scores one live sample by one compiled call
 (`quadfdd.flight.scoring.row.row_path`), Python running only at the samples where something happens.
 """
@@ -56,16 +56,16 @@ from quadfdd.flight.scoring.explain import SATURATION_WINDOW_S
 from quadfdd.flight.scoring.explain_queue import RECENT_FORGET_ROWS, Explainer, RecentSamples
 from quadfdd.flight.scoring.gate import SampleGate
 from quadfdd.flight.scoring.judge import judge, loss_of_control
-from quadfdd.flight.scoring.plausibility import SignalCheck
-from quadfdd.flight.scoring.reference import ReferencePath
-from quadfdd.flight.scoring.row import sample_row
-from quadfdd.flight.scoring.row.row_path import RowPath
-from quadfdd.flight.scoring.sample_segment import (
+from quadfdd.flight.scoring.loops.sample_segment import (
     C_BODY,
     C_T,
     F_ANG,
     N_FLAGS,
 )
+from quadfdd.flight.scoring.plausibility import SignalCheck
+from quadfdd.flight.scoring.reference import ReferencePath
+from quadfdd.flight.scoring.row import sample_row
+from quadfdd.flight.scoring.row.row_path import RowPath
 from quadfdd.flight.scoring.scored import ScoredSeries, Slice
 from quadfdd.flight.scoring.verdict import Counts, Episode, LossOfControl, ScorerEvent, Verdict
 
@@ -88,7 +88,7 @@ class FlightScorer:
     source : str
         The flight's name, in messages.
     use_core : bool, optional
-        Score with the compiled sample core (`quadfdd.flight.scoring.sample_core`, numba; without numba the
+        Score with the compiled sample core (`quadfdd.flight.scoring.loops.sample_core`, numba; without numba the
         reference path); False: the numpy reference path; None (default): the core for a first chunk of
         `CORE_MIN_SAMPLES` or more (`core_layout.core_pays`), where it pays for loading numba. Both give the same
         results to rounding.
@@ -377,7 +377,7 @@ class FlightScorer:
             i = j + 1
 
     def _scored_core(self, x, throttle, tilt, repaired):
-        """`_scored` by the compiled sample core (`quadfdd.flight.scoring.sample_core.slice_rows`)."""
+        """`_scored` by the compiled sample core (`quadfdd.flight.scoring.loops.sample_core.slice_rows`)."""
         core = self._core
         ci = core.columns
         has_rates = bool(core.present[ci[C_BODY]] and core.present[ci[C_BODY + 1]] and core.present[ci[C_BODY + 2]])

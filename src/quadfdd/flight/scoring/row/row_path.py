@@ -19,8 +19,8 @@ import struct
 import numpy as np
 
 from quadfdd.core import schema
+from quadfdd.flight.scoring.loops.sample_segment import C_BAT, C_BODY, C_HAS_BAT, C_HAS_VC, C_M, C_T, N_FLAGS
 from quadfdd.flight.scoring.row import sample_row as sr
-from quadfdd.flight.scoring.sample_segment import C_BAT, C_BODY, C_HAS_BAT, C_HAS_VC, C_M, C_T, N_FLAGS
 
 
 class RowPath:

@@ -7,7 +7,7 @@ Every array the core reads or carries sits in two buffers, one of floats and one
 that a chunk scored by `sample_core.slice_rows` and a row scored here carry the same state); a table at
 the start of the integer buffer says where each piece starts and ends and, for a matrix, its columns. The
 few arrays that grow (the mean rules' rings, the recent samples) come as arguments of their own. Plain
-loops holding no Python object: `quadfdd.flight.scoring.sample_core_compiled` compiles this function over
+loops holding no Python object: `quadfdd.flight.scoring.loops.sample_core_compiled` compiles this function over
 the compiled core, and run as it is it calls the plain loops.
 """
 
@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import math
 
-from quadfdd.flight.scoring.sample_core import gate_rows, slice_rows
-from quadfdd.flight.scoring.sample_segment import C_T, N_FLAGS, S_OPEN
+from quadfdd.flight.scoring.loops.sample_core import gate_rows, slice_rows
+from quadfdd.flight.scoring.loops.sample_segment import C_T, N_FLAGS, S_OPEN
 
 #: the float pieces, in the float buffer: the core's parameters and states (`CoreLayout`), the rules'
 #: states (`FlightRules`), the row and its outputs, then `SCALARS`

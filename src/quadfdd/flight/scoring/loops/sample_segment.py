@@ -5,7 +5,7 @@ a pass of its own over the whole slice; where each value sits in the arrays (the
 `quadfdd.flight.scoring.core_layout.CoreLayout`).
 
 Each pass is one loop holding its state in float arrays, with no call per sample: numba compiles these
-functions as they are (`quadfdd.flight.scoring.sample_core_compiled`), and a helper called at every sample
+functions as they are (`quadfdd.flight.scoring.loops.sample_core_compiled`), and a helper called at every sample
 with arrays for arguments costs more than its arithmetic there (each array counted in and out at each call).
 The passes are separate because their recursions do not depend on each other within a slice (the
 effectiveness reads the inputs alone, the stages the finished features), so each value is computed by the

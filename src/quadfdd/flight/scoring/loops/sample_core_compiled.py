@@ -1,4 +1,4 @@
-"""The loops of `quadfdd.flight.scoring.sample_core` and the single-row call of
+"""The loops of `quadfdd.flight.scoring.loops.sample_core` and the single-row call of
 `quadfdd.flight.scoring.row.sample_row` compiled by numba (imported only when numba is installed).
 
 Each function is the sample core's own, rebuilt over that module's names with its helpers compiled too
@@ -16,7 +16,7 @@ from pathlib import Path
 import numba
 
 from quadfdd.fdd import rules, rules_compiled
-from quadfdd.flight.scoring import sample_core, sample_segment
+from quadfdd.flight.scoring.loops import sample_core, sample_segment
 from quadfdd.flight.scoring.row import sample_row
 
 #: the sources the functions here are built from and the way they are compiled (this module), digested: part of

@@ -1,12 +1,12 @@
 """The causal scorer's per-sample arithmetic as plain loops over arrays: the gate and the flight condition
 of every sample (`gate_rows`), and one airborne slice of a segment in one call (`slice_rows`): its samples'
-variables and statistics (`quadfdd.flight.scoring.sample_segment.segment_rows`: the monitored angles, the
+variables and statistics (`quadfdd.flight.scoring.loops.sample_segment.segment_rows`: the monitored angles, the
 secondary variables, the effectiveness and trim recursions, the settling rule, the envelope, every stage's
 T² and SPE and their ratios), which are scored, the plausibility counters and the rules over the scored
 samples, with every state in a float array.
 
 These functions hold no Python object, so numba compiles them as they are
-(`quadfdd.flight.scoring.sample_core_compiled`, used by the scorer when numba is installed). The numpy
+(`quadfdd.flight.scoring.loops.sample_core_compiled`, used by the scorer when numba is installed). The numpy
 path they replace stays the reference and runs without numba: `gate.SampleGate.kinds`, `SegmentStream`
 (`quadfdd.flight.model`), `EffectivenessStream`, `Settling`, `Envelope`, `PCAMonitor.statistics`,
 `SignalCheck` and `FlightRules`. `tests/test_sample_core.py` holds the two equal to rounding, on the shared
@@ -23,15 +23,7 @@ import math
 import numpy as np
 
 from quadfdd.fdd.rules import flight_rules
-from quadfdd.flight.scoring.plausibility import (
-    FROZEN_S,
-    FROZEN_SAMPLES,
-    GAP_PERIODS,
-    PINNED_HIGH,
-    PINNED_LOW,
-    PINNED_S,
-)
-from quadfdd.flight.scoring.sample_segment import (
+from quadfdd.flight.scoring.loops.sample_segment import (
     C_ANG,
     C_ARMED,
     C_BAT,
@@ -50,6 +42,14 @@ from quadfdd.flight.scoring.sample_segment import (
     S_OPEN,
     median_rows,
     segment_rows,
+)
+from quadfdd.flight.scoring.plausibility import (
+    FROZEN_S,
+    FROZEN_SAMPLES,
+    GAP_PERIODS,
+    PINNED_HIGH,
+    PINNED_LOW,
+    PINNED_S,
 )
 
 
