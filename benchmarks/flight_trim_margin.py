@@ -41,10 +41,9 @@ K_GRID = (2.5, 3.0, 3.5, 4.0)
 def scorings(logs: dict, subsets) -> list[dict]:
     """Every log scored by quadfdd and the rule fitted on each subset: per (subset, log) the verdict, each
     motor's level z, its tail probability, the level quantile and share, and the rule's z per motor."""
-    from quadfdd.fdd.motor_evidence import level_limit, level_spread
+    from quadfdd.fdd.motor_evidence import flight_level
     from quadfdd.flight.baseline_rules import TrimRule
     from quadfdd.flight.model import FlightFDD
-    from quadfdd.monitoring.limits import t_tail
 
     out = []
     for _, subset in subsets:
@@ -60,10 +59,8 @@ def scorings(logs: dict, subsets) -> list[dict]:
             level = {}
             for c, lev in scorer.rules.motor_flight_levels.items():
                 r = motors[int(c)]
-                spread, nu = level_spread(r, flight_s)
-                _, _, q = level_limit(r, flight_s, flight_s)
-                z = (lev - r["mean"]) / spread
-                level[int(c)] = {"z": float(z), "p": float(t_tail(z, nu)), "q": q,
+                f = flight_level(lev, r, flight_s)  # what the verdict's `likeliest` states
+                level[int(c)] = {"z": f["level_spreads"], "p": f["healthy_probability"], "q": f["t"],
                                  "share": float(r["share_per_minute"]) * flight_s / 60.0}
             rows = segment_rows(log)
             out.append({"subset": subset, "log": name, "trained_on": name in subset,
@@ -157,6 +154,9 @@ def report(logs: dict) -> str:
     named_at = sum(float(r["trim_z"][TEN_MM_MOTOR[0] - 1]) > k_at for r in cut)
     flagged_at = sum(bool((h["trim_z"] > k_at).any()) for h in healthy)
     likeliest = [r for r in cut if max(r["level"], key=lambda c: r["level"][c]["z"]) == TEN_MM_MOTOR[0]]
+    # the stated chances checked on the healthy flights: a calibrated chance p falls below a on a share a of them
+    p_healthy = np.array([h["level"][c]["p"] for h in healthy for c in h["level"]])
+    checks = "; ".join(f"below {a:g} on {100 * float(np.mean(p_healthy < a)):.1f} %" for a in (0.1, 0.05, 0.01))
     ps = [r["level"][TEN_MM_MOTOR[0]]["p"] for r in cut]
     grid, _ = k_grid(logs, subsets)
     text = [margin_table(rows, subsets), "",
@@ -171,7 +171,9 @@ def report(logs: dict) -> str:
             "",
             f"The 10 mm cut's motor 4 is quadfdd's likeliest motor (the largest level z) under {len(likeliest)} of "
             f"{len(cut)} models; the chance a healthy flight's level reaches its motor 4's, which the verdict "
-            f"states, is {min(ps):.2g}-{max(ps):.2g} over them.", "",
+            f"states, is {min(ps):.2g}-{max(ps):.2g} over them (the verdict's `likeliest`). On the healthy flights "
+            f"a model was not trained on, that stated chance ({len(p_healthy)}: every motor of each) falls {checks} "
+            "of them: a calibrated chance falls below a on a share a.", "",
             "The rule over its k, every subset:", "", grid]
     return "\n".join(text)
 

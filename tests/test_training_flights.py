@@ -41,7 +41,7 @@ def motors():
             out[subset] = {}
             for n in GOOD + CUTS:
                 s = model.diagnose(_log(n))
-                out[subset][n] = (s.status, tuple(s.components), s.evidence, s.reason)
+                out[subset][n] = (s.status, tuple(s.components), s.evidence, s.reason, s.likeliest)
     return out
 
 
@@ -108,11 +108,45 @@ def test_a_cut_below_the_motor_limits_states_its_likeliest_motor_in_every_hover_
     for subset, v in motors.items():
         if {_manoeuvre(n) for n in subset} != {"hover"}:
             continue
-        status, named, evidence, reason = v["hover_10mm_cut_1.BIN"]
+        status, named, evidence, reason, _ = v["hover_10mm_cut_1.BIN"]
         assert status != "fault" and not named
         line = next(e for e in evidence if e.startswith("the likeliest motor is "))
         assert "healthy spreads" in line and "naming it at the budget needs" in line
         assert status != "inconclusive" or line in reason
+
+
+@needs_cut
+def test_every_verdict_states_its_likeliest_motor_with_the_chance_a_healthy_level_reaches_it(motors):
+    # named or not: the 25 mm cuts' motor 1 far out of the healthy levels, the 10 mm cut's motor 4 the likeliest
+    # under every model, each chance the Student t tail of its distance, motors ranked by that distance
+    for subset, v in motors.items():
+        for cut, motor in (("hover_25mm_cut_1.BIN", 1), ("straight_25mm_cut_1.BIN", 1), ("hover_10mm_cut_1.BIN", 4)):
+            likely = v[cut][4]
+            assert likely["motor"] == motor, (subset, cut, likely)
+            assert likely["level_spreads"] == max(m["level_spreads"] for m in likely["motors"])
+            assert [m["motor"] for m in likely["motors"]] == [1, 2, 3, 4]
+            if motor == 1:
+                assert likely["healthy_probability"] < 1e-3 and likely["level"] > likely["level_limit"], (subset, cut)
+            probs = sorted(likely["motors"], key=lambda m: m["level_spreads"])
+            assert [m["healthy_probability"] for m in probs] == sorted((m["healthy_probability"] for m in probs),
+                                                                       reverse=True)
+        for n in GOOD:  # a healthy flight's likeliest motor stays under the level naming needs
+            assert v[n][4]["level"] < v[n][4]["level_limit"], (subset, n, v[n][4])
+
+
+def test_a_likeliest_motor_is_the_one_most_level_spreads_out_with_its_student_t_tail():
+    from quadfdd.fdd.motor_evidence import LEVEL_PRIOR_DF, likeliest_motor
+    from quadfdd.monitoring.limits import t_tail
+
+    r = {"mean": 0.02, "within_sd": 0.02, "between_sd": 0.02, "n_flights": 2, "window_s": 5.0, "within_df": 20,
+         "share_per_minute": 0.001}
+    out = likeliest_motor({1: 0.03, 2: 0.09, 3: 0.0}, {1: r, "2": r, 3: r}, 60.0)
+    assert out["motor"] == 2 and [m["motor"] for m in out["motors"]] == [1, 2, 3]
+    spread = (0.02 ** 2 * 5.0 / 60.0 + 0.02 ** 2 * 1.5) ** 0.5
+    assert out["level_spreads"] == pytest.approx((0.09 - 0.02) / spread)
+    nu = (0.02 ** 2 * 5.0 / 60.0 + 0.02 ** 2 * 1.5) ** 2 / ((0.02 ** 2 * 5.0 / 60.0) ** 2 / 20 + (0.02 ** 2 * 1.5) ** 2 / (LEVEL_PRIOR_DF + 1))
+    assert out["healthy_probability"] == pytest.approx(float(t_tail(out["level_spreads"], nu)))
+    assert likeliest_motor({}, {1: r}, 60.0) is None and likeliest_motor({1: 0.1}, None, 60.0) is None
 
 
 @pytest.fixture(scope="module")
@@ -282,7 +316,7 @@ def test_no_model_calls_a_healthy_flight_of_the_other_manoeuvre_a_fault(motors):
     # healthy flight's stretch that long shows, so no motor is named
     flagged = [(s, n) for s, v in motors.items() for n in GOOD if n not in s and v[n][0] == "fault"]
     assert not flagged
-    status, named, evidence, reason = motors[("straight_good_prop_1.BIN",)]["hover_good_prop_2.BIN"]
+    status, named, evidence, reason, _ = motors[("straight_good_prop_1.BIN",)]["hover_good_prop_2.BIN"]
     assert status == "inconclusive" and not named
     line = next(e for e in evidence if e.startswith("motor 4: its mean loss from its first passing"))
     assert "stays below" in line and "not a persistent loss" in line

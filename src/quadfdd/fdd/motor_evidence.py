@@ -165,10 +165,12 @@ def level_limit(r: dict, stretch_s: float, flight_s: float) -> tuple[float, floa
     return r["mean"] + q * spread, spread, q
 
 
-def flight_level_line(c: int, level: float, r: dict, flight_s: float) -> str | None:
-    """The uncertainty of motor `c`'s level over the whole scored flight (`flight_s` s): how many healthy
-    level spreads over its healthy mean, the chance a healthy flight's level reaches it, and the level
-    naming would need (`level_limit`)."""
+def flight_level(level: float, r: dict, flight_s: float) -> dict | None:
+    """Where a motor's `level` over the whole scored flight (`flight_s` s) lies among healthy flights' levels,
+    from its calibration entry `r`: ``level``, ``spread`` (`level_spread`), ``level_spreads`` (its distance
+    over the healthy mean in those spreads), ``healthy_probability`` (the chance a healthy flight's level
+    reaches it: Student t, ``df`` degrees of freedom), and the ``limit`` and quantile ``t`` naming needs
+    (`level_limit`). None without a calibrated spread."""
     if "share_per_minute" not in r or not flight_s > 0:
         return None
     spread, nu = level_spread(r, flight_s)
@@ -176,10 +178,40 @@ def flight_level_line(c: int, level: float, r: dict, flight_s: float) -> str | N
         return None
     z = (level - r["mean"]) / spread
     lim, _, q = level_limit(r, flight_s, flight_s)
-    return (f"its level over the {flight_s:.0f} s scored, {100 * level:.1f} % of thrust, is {z:.1f} healthy level "
-            f"spreads ({100 * spread:.1f} %) over its healthy mean: a healthy flight's level reaches that with "
-            f"probability {float(t_tail(z, nu)):.2g} (Student t, {nu:.0f} degrees of freedom); naming it on its level "
-            f"needs {100 * lim:.1f} % (t {q:.1f})")
+    return {"level": float(level), "spread": spread, "level_spreads": float(z), "healthy_probability": float(t_tail(z, nu)),
+            "df": float(nu), "limit": float(lim), "t": float(q)}
+
+
+def flight_level_line(c: int, level: float, r: dict, flight_s: float) -> str | None:
+    """The uncertainty of motor `c`'s level over the whole scored flight (`flight_s` s): how many healthy
+    level spreads over its healthy mean, the chance a healthy flight's level reaches it, and the level
+    naming would need (`flight_level`)."""
+    f = flight_level(level, r, flight_s)
+    if f is None:
+        return None
+    return (f"its level over the {flight_s:.0f} s scored, {100 * level:.1f} % of thrust, is {f['level_spreads']:.1f} "
+            f"healthy level spreads ({100 * f['spread']:.1f} %) over its healthy mean: a healthy flight's level reaches "
+            f"that with probability {f['healthy_probability']:.2g} (Student t, {f['df']:.0f} degrees of freedom); naming "
+            f"it on its level needs {100 * f['limit']:.1f} % (t {f['t']:.1f})")
+
+
+def likeliest_motor(flight_levels: dict | None, motors: dict | None, flight_s: float | None) -> dict | None:
+    """The verdict's ``likeliest``: the motor whose level over the flight lies most healthy level spreads over
+    its healthy mean (`flight_level`), with that distance and the chance a healthy flight's level reaches it,
+    and every motor's the same (``motors``). None without the levels or the calibration's entries."""
+    cal = {int(c): r for c, r in (motors or {}).items()}
+    if not flight_levels or not cal or not flight_s:
+        return None
+    each = []
+    for c in sorted(int(m) for m in flight_levels):
+        f = flight_level(flight_levels[c], cal[c], float(flight_s)) if c in cal else None
+        if f is not None:
+            each.append({"motor": c, "level": f["level"], "level_spreads": f["level_spreads"],
+                         "healthy_probability": f["healthy_probability"], "level_limit": f["limit"]})
+    if not each:
+        return None
+    best = max(each, key=lambda e: e["level_spreads"])
+    return {**best, "motors": each}
 
 
 def own_explanation(motor: int, mean: float, limit: float, window_s: float, motor_names) -> dict:
@@ -283,9 +315,11 @@ def name_motors(verdict, peaks: dict, limits: dict, window_s, calibrated: bool, 
     calibration's per-motor entries (`calibrate_motors`), for the likeliest motor's uncertainty.
     `levels` (`FlightRules.motor_levels`) and `span` (the scored flight's first and last time): a motor whose
     mean passed its limit is named only when its level since then is persistent (`persistent`);
-    `flight_levels` (`FlightRules.motor_flight_levels`) states the likeliest motor's level over the flight."""
+    `flight_levels` (`FlightRules.motor_flight_levels`) states the likeliest motor's level over the flight, in
+    the evidence and in ``verdict.likeliest`` (`likeliest_motor`), named or not."""
     lines = list(verdict.evidence)
     lost = verdict.loss_of_control
+    cal_motors = motors
     over = sorted((c for c, (p, _) in peaks.items() if p > 1.0), key=lambda c: -peaks[c][0]) if calibrated else []
     held = persistent(levels, motors, span) if calibrated else {}
     for c in [c for c in over if c in held]:
@@ -325,6 +359,7 @@ def name_motors(verdict, peaks: dict, limits: dict, window_s, calibrated: bool, 
         motors = []
     elif not calibrated:
         motors = []
+    verdict.likeliest = likeliest_motor(flight_levels, cal_motors, flight_s) if calibrated else None
     if motors is not None:
         verdict.components = motors
         verdict.component_type = "motor" if motors else "none"

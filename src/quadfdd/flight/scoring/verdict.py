@@ -123,6 +123,12 @@ class Verdict(_ByName):
         Episodes per minute of scored flight.
     scored_from_s, scored_to_s : float or None
         Time span of the airborne samples.
+    likeliest : dict or None
+        The motor whose level over the flight lies most healthy level spreads over its healthy mean, named or
+        not: ``motor``, ``level`` (its mean own loss, a share of thrust), ``level_spreads``,
+        ``healthy_probability`` (the chance a healthy flight's level reaches it), ``level_limit`` (the level
+        naming it on its level needs), and ``motors``, the same for every motor
+        (`quadfdd.fdd.motor_evidence.likeliest_motor`); None without per-motor calibrations.
     """
 
     status: str
@@ -143,6 +149,7 @@ class Verdict(_ByName):
     alarms_per_minute: float = 0.0
     scored_from_s: float | None = None
     scored_to_s: float | None = None
+    likeliest: dict | None = None
 
     def verdict_fields(self) -> dict:
         """This verdict's fields as they are (not converted), to build a result that extends it."""
