@@ -51,7 +51,7 @@ class ReferencePath:
         tally = (int(np.sum(sett)), int(np.sum(rep & ~sett)), int(np.sum(~ins & ~rep & ~sett)), int(np.sum(scored[read])))
         vectors = np.column_stack([angles[:m], command[:m]] + [xs[s][:m] for s in self.stages])
         return Slice(t, stop, scored, idx, slow, rule_events, tally, vectors, ratio, motor_ratio,
-                     lambda i: angles[i], lambda: (stats, xs)), found
+                     lambda i: angles[i], lambda: (stats, xs["motor"][idx] if "motor" in xs else None)), found
 
     def _numbers(self, cols, rows: slice, throttle, tilt):
         """The reference path (numpy) of an airborne chunk: (t, monitored angles, raw angles, body rates or

@@ -16,19 +16,21 @@ class ScoredSeries:
         self._keys = ("t", "ratio", "slow", "motor_ratio", *(f"{s}_{q}" for s in self.stages for q in ("t2", "spe")))
         self._chunks = {k: [] for k in (*self._keys, "motor_x")}
 
-    def add(self, idx, t, ratio, slow, motor_ratio, stats, x) -> None:
-        """The scored samples `idx` of a chunk (copied: the chunk's arrays may be scratch the next one reuses)."""
+    def add(self, idx, t, ratio, slow, motor_ratio, stats, motor_x) -> None:
+        """The scored samples `idx` of a chunk (copied: the chunk's arrays may be scratch the next one reuses;
+        `motor_x`, the motor stage's variables, at those samples already, or None)."""
         c = self._chunks
-        c["t"].append(np.array(t[idx], dtype=float))
-        c["ratio"].append(np.array(ratio[idx], dtype=float))
+        # (indexing by `idx` gives a new array: kept as it is, not copied twice)
+        c["t"].append(np.asarray(t[idx], dtype=float))
+        c["ratio"].append(np.asarray(ratio[idx], dtype=float))
         c["slow"].append(np.array(slow, dtype=float))
-        c["motor_ratio"].append(np.array(motor_ratio[idx], dtype=float) if motor_ratio is not None
+        c["motor_ratio"].append(np.asarray(motor_ratio[idx], dtype=float) if motor_ratio is not None
                                 else np.full(len(idx), np.nan))
         for s in self.stages:
-            c[f"{s}_t2"].append(np.array(stats[s][0][idx], dtype=float))
-            c[f"{s}_spe"].append(np.array(stats[s][1][idx], dtype=float))
-        if "motor" in x:
-            c["motor_x"].append(np.array(x["motor"][idx], dtype=float))
+            c[f"{s}_t2"].append(np.asarray(stats[s][0][idx], dtype=float))
+            c[f"{s}_spe"].append(np.asarray(stats[s][1][idx], dtype=float))
+        if motor_x is not None:
+            c["motor_x"].append(np.asarray(motor_x, dtype=float))
 
     @property
     def data(self) -> dict:
@@ -47,7 +49,8 @@ class Slice:
     loss of control `stop` (n: none), `scored` (the samples read), the scored rows `idx`, the `slow` mean
     and the rules' `events` at them, the `tally` of the samples read before the stop (settling, repaired,
     outside, scored), the recent samples' row `vectors`, the detection `ratio` and `motor_ratio`;
-    ``angles(i)`` the monitored angles of row i, ``statistics()`` each stage's (T², SPE) and variables."""
+    ``angles(i)`` the monitored angles of row i, ``statistics()`` each stage's (T², SPE) and the motor stage's
+    variables at the scored rows (None without a motor stage)."""
 
     __slots__ = ("t", "stop", "scored", "idx", "slow", "events", "tally", "vectors", "ratio", "motor_ratio", "angles",
                  "statistics")

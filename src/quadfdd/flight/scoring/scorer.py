@@ -347,8 +347,8 @@ class FlightScorer:
         if stop < n:
             self._lose_control(float(t[stop]), r.angles(stop))
         if self.keep_series:
-            stats, xs = r.statistics()
-            self._series.add(r.idx, t, r.ratio, r.slow, r.motor_ratio, stats, xs)
+            stats, motor_x = r.statistics()
+            self._series.add(r.idx, t, r.ratio, r.slow, r.motor_ratio, stats, motor_x)
 
     def _walk(self, t, stop: int, at: dict) -> None:
         """Samples 0..stop-1 of a chunk in time order where something happens, as if each were read in
@@ -386,7 +386,7 @@ class FlightScorer:
 
     def _core_slice(self, x, feats, out, scored, stop: int, idx, ruled) -> Slice:
         """The `Slice` of the core's outputs over an airborne slice `x` (a chunk's, or the single row's)."""
-        core = self._core
+        core, idx = self._core, idx.copy()  # (`idx`: the core's scratch, which the next chunk writes over)
         ci = core.columns
         tally = core.tally
         if tally[4]:
@@ -405,9 +405,9 @@ class FlightScorer:
 
         def statistics():
             return ({s: (out[:, N_FLAGS + 3 * j], out[:, N_FLAGS + 3 * j + 1]) for j, s in enumerate(self.stages)},
-                    {s: feats[:, core.stage_idx[s]] for s in self.stages})
+                    feats[np.ix_(idx, core.stage_idx["motor"])] if j_motor is not None else None)
 
-        return Slice(t, stop, scored[:m].copy(), idx.copy(), slow, rule_events, tuple(int(v) for v in tally[:4]),
+        return Slice(t, stop, scored[:m].copy(), idx, slow, rule_events, tuple(int(v) for v in tally[:4]),
                      feats[:m, core.vector_idx], out[:, N_FLAGS + 2],
                      None if j_motor is None else out[:, N_FLAGS + 3 * j_motor + 2],
                      lambda i: feats[i, ci[F_ANG]:ci[F_ANG] + 3], statistics)

@@ -179,15 +179,29 @@ def effectiveness_rows(x, ci, par, g, w, prior, trim, deriv_b, deriv_zi, z_deriv
     lagged = par[P_TAU_LAG] > 0.0
     lag_a = math.exp(-par[P_DT_TAU_LAG]) if lagged else 0.0
     lam, abar = par[P_LAM], par[P_ABAR]
+    # each axis' filter state, and the columns read, in arrays of their own (contiguous, and no
+    # reloads of the column table at each sample)
+    zd = np.empty((3, taps - 1))
+    for k in range(3):
+        for j in range(taps - 1):
+            zd[k, j] = z_deriv[j, k]
+    body = np.empty(3, dtype=np.int64)
+    cu = np.empty(m, dtype=np.int64)
+    for k in range(3):
+        body[k] = ci[C_BODY + k]
+    for j in range(m):
+        cu[j] = ci[c_u + j]
     for i in range(n):
         for k in range(3):  # the causal derivative (an FIR filter)
-            r = x[i, ci[C_BODY + k]]
-            alpha[k] = z_deriv[0, k] + deriv_b[0] * r
+            r = x[i, body[k]]
+            zk = zd[k]
+            ak = zk[0] + deriv_b[0] * r
+            alpha[k] = ak
             for j in range(taps - 2):
-                z_deriv[j, k] = z_deriv[j + 1, k] + r * deriv_b[j + 1] - alpha[k] * 0.0
-            z_deriv[taps - 2, k] = r * deriv_b[taps - 1] - alpha[k] * 0.0
+                zk[j] = zk[j + 1] + r * deriv_b[j + 1] - ak * 0.0
+            zk[taps - 2] = r * deriv_b[taps - 1] - ak * 0.0
         for j in range(m):
-            u = x[i, ci[c_u + j]]
+            u = x[i, cu[j]]
             if lagged:
                 yj = z_eff[0, j] + 0.0 * u
                 z_eff[0, j] = (1.0 - lag_a) * u + lag_a * yj
@@ -211,10 +225,13 @@ def effectiveness_rows(x, ci, par, g, w, prior, trim, deriv_b, deriv_zi, z_deriv
             z_eff[2, j] = lam * score
             info = info + prior[j]
             feats[i, f_eff + j] = max(0.0, 1.0 - (1.0 + score / info))
-            u = x[i, ci[c_u + j]]
+            u = x[i, cu[j]]
             ubar = z_eff[3, j] + (1.0 - abar) * u
             z_eff[3, j] = abar * ubar
             feats[i, f_trim + j] = trim[j] / max(abs(ubar), 1e-12)
+    for k in range(3):
+        for j in range(taps - 1):
+            z_deriv[j, k] = zd[k, j]
     mid = np.empty(n)  # (the lagged commands are used: their room sorts the ratios)
     median_rows(feats, n, -f_trim - 1, ci, m, False, mid)
     for i in range(n):
