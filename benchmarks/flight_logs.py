@@ -153,13 +153,6 @@ def fleet_line(every) -> str:
             f"{serial.scores == dask.scores} (load average {load:.1f} at the start, on {os.cpu_count()} cores).")
 
 
-def _scored(model, log, use_core):
-    """The causal scorer alone over a log (no summary, no charts' series)."""
-    scorer = model.scorer(keep_series=False, use_core=use_core)
-    scorer.update({c: log.frame[c].to_numpy() for c in log.frame.columns})
-    scorer.close()
-
-
 #: a fresh process: fit on two HIL logs, then score the third once with the compiled core (numba loads its
 #: cached machine code at the first call), then warm with the core and with numpy; CPU seconds
 _CORE_START = """
@@ -212,11 +205,12 @@ def _warm_env() -> dict:
     return env
 
 
-def speed_table(rfly, cut, repeat: int = 3) -> str:
-    """How fast the flight path is, beside a reference in the same process: `FlightFDD.diagnose` on each
-    222 Hz RflyMAD HIL log (trained on the other two's pre-onset flight; by default, and on each path: the
-    numpy reference and the compiled sample core, warm; and the scorer alone) against the detection stage's
-    batch statistics of the same samples (what scoring a log costs at least), the fit of the two healthy
+def speed_table(rfly, cut, repeat: int = 3, baseline: Path | None = None) -> str:
+    """How fast the flight path is, beside a reference: `FlightFDD.diagnose` on each 222 Hz RflyMAD HIL log
+    (`diagnose_speed.diagnose_rows`: trained on the other two's pre-onset flight; by default, and on each path:
+    the numpy reference and the compiled sample core, warm; and the scorer alone) against the detection stage's
+    batch statistics of the same samples (what scoring a log costs at least) and, with `baseline` (a source
+    tree), the same measured on that tree in processes run in turn with this one's; the fit of the two healthy
     ArduPilot hover logs, ``quadfdd log`` with those two as training logs (wall, warm: best of `repeat`
     processes), and every command's ``--help``. Best of `repeat`; the load beside."""
     import os
@@ -243,27 +237,10 @@ def speed_table(rfly, cut, repeat: int = 3) -> str:
     signal = []  # whether scipy.signal was imported when each log's diagnose was first timed
     lines = [f"| what | wall (best of {repeat}) | CPU | samples/s | reference | goal |", "|---|---|---|---|---|---|"]
     if len(hil) >= 3:
-        rate = read_log(hil[0]).meta["rate_hz"]
-        logs = {Path(p).name: read_log(p, rate_hz=rate) for p in hil}
-        for name, log in logs.items():
-            model = FlightFDD().fit([o.before_onset(PRE_ONSET_MARGIN_S) for n, o in logs.items() if n != name])
-            n = len(log.frame)
-            signal.append("scipy.signal" in sys.modules)
-            wall, cpu = best(lambda: model.diagnose(log))
-            det = model.fdd_.monitors_["detection"]
-            _, x = model.segment_stream().update({c: log.frame[c].to_numpy() for c in log.frame.columns})
-            rows = x["detection"]
-            ref, _ = best(lambda: det.statistics(rows))
-            lines.append(f"| `diagnose` {name} ({n} samples, {rate:g} Hz) | {wall:.3f} s | {cpu:.3f} s | "
-                         f"{n / wall / 1e3:.0f} k (CPU: {n / cpu / 1e3:.0f} k) | detection statistics alone {n / ref / 1e6:.1f} M samples/s "
-                         f"({wall / ref:.0f}x) | >= 1 M samples/s: {'met' if n / wall >= 1e6 else 'not met'} |")
-            for how, use in (("the numpy reference path", False), ("the compiled core, warm", True)):
-                wall, cpu = best(lambda: model.diagnose(log, use_core=use))
-                sc_wall, sc_cpu = best(lambda: _scored(model, log, use))
-                lines.append(f"| `diagnose(use_core={use})` ({how}); the scorer alone | {wall:.3f} s; "
-                             f"{sc_wall:.3f} s | {cpu:.3f} s; {sc_cpu:.3f} s | {n / wall / 1e3:.0f} k; "
-                             f"{n / sc_wall / 1e3:.0f} k (CPU: {n / cpu / 1e3:.0f} k; {n / sc_cpu / 1e3:.0f} k) | - | "
-                             f">= 1 M samples/s: {'met' if n / wall >= 1e6 else 'not met'} |")
+        from diagnose_speed import diagnose_rows
+
+        rows, signal = diagnose_rows(ROOT, hil, repeat, baseline)
+        lines += rows
     if len(hil) >= 3:
         lines.append(core_break_even(hil))
     hover = [cut / n for n in ("hover_good_prop_1.BIN", "hover_good_prop_2.BIN")]
@@ -303,8 +280,13 @@ def speed_table(rfly, cut, repeat: int = 3) -> str:
                  f"slowest {max(help_cpu.values()):.2f} s | - | "
                  f"a bare `python -c pass` {best(lambda: subprocess.run([sys.executable, '-c', 'pass']))[0]:.2f} s | "
                  f"<= 0.3 s: {'met' if max(helps.values()) <= 0.3 else 'not met'} |")
+    rounds = (f"two processes on this tree run in turn with two on `{baseline.name}`" if baseline is not None
+              else "two processes")
     lines += ["", f"Load average {load0:.1f} at the start, {os.getloadavg()[0]:.1f} at the end, on {os.cpu_count()} "
-                  "cores (the goals are for a quiet machine). The commands run as processes with their files and bytecode "
+                  "cores (the goals are for a quiet machine). Each `diagnose` row is the best of "
+                  f"{rounds} (`benchmarks/diagnose_speed.py`), each process warm: every path run once first, so numba "
+                  "and the compiled core's machine code are loaded (their start in a fresh process is the row below). "
+                  "The commands run as processes with their files and bytecode "
                   "cached (warm: run once first, PYTHONDONTWRITEBYTECODE unset). A process runs its first 10⁶ values of recursive "
                   "filters (the effectiveness model's) in Python, lfilter's arithmetic bit for bit "
                   "(`vehicle.motor.linear_filter`), and imports scipy.signal (0.5-1 s) only past them: a command "
@@ -321,6 +303,8 @@ def main(argv=None):
     ap.add_argument("--readme", type=Path, default=None)
     ap.add_argument("--docs", type=Path, default=None)
     ap.add_argument("--no-fleet", action="store_true", help="Skip the serial-vs-Dask timing.")
+    ap.add_argument("--baseline", type=Path, default=None,
+                    help="The speed table: also time diagnose on this source tree (a checkout of an earlier commit).")
     ap.add_argument("--only", default=None, help="Comma-separated tables to compute (e.g. 'fleet'); default: all.")
     args = ap.parse_args(argv)
     if not DATA.is_dir():
@@ -330,7 +314,7 @@ def main(argv=None):
     makers = {"rflymad": lambda: rflymad_table(rfly), "ardupilot": lambda: ardupilot_table(cut),
               "explain": lambda: explain_table(rfly, cut), "one_vehicle": lambda: one_vehicle_table(rfly),
               "fleet": lambda: fleet_line(rfly + sorted(str(p) for p in cut.glob("*.BIN"))),
-              "speed": lambda: speed_table(rfly, cut)}
+              "speed": lambda: speed_table(rfly, cut, baseline=args.baseline)}
     if args.no_fleet:
         makers.pop("fleet")
     # the speed table times this machine (minutes, the load beside): only when asked for by name
