@@ -101,7 +101,8 @@ def calibrate_motors(x: np.ndarray, names, blocks, flights, share: float, window
     training rows' motor-stage variables `x` (n, m), their block (`window_s` long) and flight ids.
 
     Returns motor -> ``limit``, ``mean``, ``within_sd`` (block means about their flight's mean),
-    ``between_sd`` (flight means, at least their standard error and `within_sd`), ``z``."""
+    ``between_sd`` (flight means, at least their standard error and `within_sd`), ``z``, and
+    ``flight_means`` (flight id -> the mean of its blocks' means)."""
 
     groups = motor_groups(names)
     blocks, flights = np.asarray(blocks), np.asarray(flights)
@@ -130,7 +131,8 @@ def calibrate_motors(x: np.ndarray, names, blocks, flights, share: float, window
         # the block means about their flights' are known to blocks − flights degrees of freedom (`level_limit`)
         out[c] = {"limit": mean + z * spread, "mean": mean, "within_sd": within_sd, "between_sd": between_sd,
                   "z": z, "n_flights": n, "window_s": float(window_s), "within_df": max(len(within) - len(means), 1),
-                  "share_per_minute": share / max(len(groups), 1)}
+                  "share_per_minute": share / max(len(groups), 1),
+                  "flight_means": {str(f): float(np.mean(vs)) for f, vs in means.items()}}
     return out
 
 
