@@ -59,7 +59,7 @@ def gate_rows(x, ci, need, min_throttle, present, kind, throttle, tilt, counts):
     tilt; `counts` (unusable, no setpoint, grounded) incremented. `ci` holds the column indices
     (`CoreLayout.columns`), `need` the columns that must be finite, `present` which columns the samples have."""
     n = x.shape[0]
-    median_rows(x, n, C_V, ci, ci[C_M], True, throttle)
+    median_rows(x, n, C_V, ci, ci[C_M], True, throttle, np.empty(ci[C_M]))
     has_bat = present[ci[C_BAT]] != 0
     refs_tilt = present[ci[C_REF + 1]] != 0 and present[ci[C_REF + 2]] != 0
     for i in range(n):
@@ -116,10 +116,8 @@ def plausibility_rows(x, feats, ci, repaired, m, has_rates, dt, qs, last, q, fou
     `SignalCheck._check_one`) goes on while the signal is active, starts afresh where told, and is found
     once it has held long enough."""
     nm = ci[C_M]
-    keys = 3 + 2 * nm
-    active, starts, need = np.zeros(keys, dtype=np.bool_), np.zeros(keys, dtype=np.bool_), np.full(keys, PINNED_S)
-    need[0] = need[1] = need[2] = FROZEN_S
     c_t, c0 = ci[C_T], ci[F_CMD]
+    att_on = rates_on = att_start = rates_start = frozen_cmd = False
     for i in range(m):
         ti = x[i, c_t]
         measured = not repaired[i]
@@ -137,7 +135,10 @@ def plausibility_rows(x, feats, ci, repaired, m, has_rates, dt, qs, last, q, fou
                     finite = False
                 last[h, k] = v
             qs[Q_HAS_ATT + h] = 1.0
-            active[h], starts[h] = measured and finite, fresh or changed
+            if h == 0:
+                att_on, att_start = measured and finite, fresh or changed
+            else:
+                rates_on, rates_start = measured and finite, fresh or changed
         hi, lo = feats[i, c0], feats[i, c0]
         for j in range(1, nm):
             u = feats[i, c0 + j]
@@ -145,23 +146,31 @@ def plausibility_rows(x, feats, ci, repaired, m, has_rates, dt, qs, last, q, fou
                 hi = u
             if u < lo:
                 lo = u
-        active[2], starts[2] = measured and nm > 1 and hi == lo, fresh
-        for j in range(nm):
-            u = feats[i, c0 + j]
-            active[3 + 2 * j], starts[3 + 2 * j] = measured and u <= PINNED_LOW, fresh
-            active[4 + 2 * j], starts[4 + 2 * j] = measured and u >= PINNED_HIGH, fresh
-        for key in range(keys):  # (in one loop, no call per signal: a call passing arrays costs more than its work)
+        frozen_cmd = measured and nm > 1 and hi == lo
+        # every signal's run in one loop, no call per signal (a call passing arrays costs more than its work):
+        # the attitude, the rates, the commands frozen; each motor's command pinned low, then high
+        for key in range(3 + 2 * nm):
             if key == 1 and not has_rates:
                 continue
-            if not active[key]:
+            if key == 0:
+                active, starts, need = att_on, att_start, FROZEN_S
+            elif key == 1:
+                active, starts, need = rates_on, rates_start, FROZEN_S
+            elif key == 2:
+                active, starts, need = frozen_cmd, fresh, FROZEN_S
+            else:
+                u = feats[i, c0 + (key - 3) // 2]
+                active = measured and (u <= PINNED_LOW if key % 2 == 1 else u >= PINNED_HIGH)
+                starts, need = fresh, PINNED_S
+            if not active:
                 q[0, key] = math.nan
                 q[1, key] = 0.0
                 continue
-            if starts[key] or q[0, key] != q[0, key]:
+            if starts or q[0, key] != q[0, key]:
                 q[0, key] = ti
                 q[1, key] = 0.0
             q[1, key] += 1.0
-            if q[2, key] != 0.0 or q[1, key] < FROZEN_SAMPLES or ti - q[0, key] < need[key] - 1e-9:
+            if q[2, key] != 0.0 or q[1, key] < FROZEN_SAMPLES or ti - q[0, key] < need - 1e-9:
                 continue
             q[2, key] = 1.0
             found_row[key] = i

@@ -43,11 +43,10 @@ O_REACHED, O_INSIDE, O_SETTLING, O_LOST = range(4)
 N_FLAGS = 4
 
 
-def median_rows(a, n: int, first: int, cols, m: int, nan_out: bool, out) -> None:
+def median_rows(a, n: int, first: int, cols, m: int, nan_out: bool, out, buf) -> None:
     """The median of each of the first `n` rows of `a` over `m` of its columns into `out` (n), as numpy's (the
     mean of the middle two): the columns ``cols[first:first + m]``, or with `first` < 0 the `m` columns from
-    ``-first - 1`` on; `nan_out`: NaN for a row holding a NaN (its order is then undefined)."""
-    buf = np.empty(max(m, 1))
+    ``-first - 1`` on; `nan_out`: NaN for a row holding a NaN (its order is then undefined); `buf` (m) scratch."""
     h = m // 2
     for r in range(n):
         nan = False
@@ -163,7 +162,14 @@ def effectiveness_rows(x, ci, par, g, w, prior, trim, deriv_b, deriv_zi, z_deriv
     m = ci[C_M]
     taps = deriv_b.shape[0]
     c_u, f_eff, f_trim = C_V + 2 * m, ci[F_EFF], ci[F_TRIM]
-    alpha, uf, y = np.empty(3), np.empty(m), np.empty(3)
+    # one scratch for every temporary (an allocation costs as much as a sample's work when the slice is one
+    # live sample): the derivative, the lagged commands, the residual torques, each axis' filter state (its
+    # own rows: contiguous), the trim ratios' medians and their sorting buffer
+    w3 = taps - 1
+    scratch = np.empty(6 + 2 * m + 3 * w3 + n)
+    alpha, y, uf, buf = scratch[0:3], scratch[3:6], scratch[6:6 + m], scratch[6 + m:6 + 2 * m]
+    zd = scratch[6 + 2 * m:6 + 2 * m + 3 * w3].reshape((3, w3))
+    mid = scratch[6 + 2 * m + 3 * w3:]
     if st[S_EFF] == 0.0:  # the filters start as if the first sample had held before
         st[S_EFF] = 1.0
         for k in range(3):
@@ -179,21 +185,12 @@ def effectiveness_rows(x, ci, par, g, w, prior, trim, deriv_b, deriv_zi, z_deriv
     lagged = par[P_TAU_LAG] > 0.0
     lag_a = math.exp(-par[P_DT_TAU_LAG]) if lagged else 0.0
     lam, abar = par[P_LAM], par[P_ABAR]
-    # each axis' filter state, and the columns read, in arrays of their own (contiguous, and no
-    # reloads of the column table at each sample)
-    zd = np.empty((3, taps - 1))
     for k in range(3):
-        for j in range(taps - 1):
+        for j in range(w3):
             zd[k, j] = z_deriv[j, k]
-    body = np.empty(3, dtype=np.int64)
-    cu = np.empty(m, dtype=np.int64)
-    for k in range(3):
-        body[k] = ci[C_BODY + k]
-    for j in range(m):
-        cu[j] = ci[c_u + j]
     for i in range(n):
         for k in range(3):  # the causal derivative (an FIR filter)
-            r = x[i, body[k]]
+            r = x[i, ci[C_BODY + k]]
             zk = zd[k]
             ak = zk[0] + deriv_b[0] * r
             alpha[k] = ak
@@ -201,7 +198,7 @@ def effectiveness_rows(x, ci, par, g, w, prior, trim, deriv_b, deriv_zi, z_deriv
                 zk[j] = zk[j + 1] + r * deriv_b[j + 1] - ak * 0.0
             zk[taps - 2] = r * deriv_b[taps - 1] - ak * 0.0
         for j in range(m):
-            u = x[i, cu[j]]
+            u = x[i, ci[c_u + j]]
             if lagged:
                 yj = z_eff[0, j] + 0.0 * u
                 z_eff[0, j] = (1.0 - lag_a) * u + lag_a * yj
@@ -225,15 +222,14 @@ def effectiveness_rows(x, ci, par, g, w, prior, trim, deriv_b, deriv_zi, z_deriv
             z_eff[2, j] = lam * score
             info = info + prior[j]
             feats[i, f_eff + j] = max(0.0, 1.0 - (1.0 + score / info))
-            u = x[i, cu[j]]
+            u = x[i, ci[c_u + j]]
             ubar = z_eff[3, j] + (1.0 - abar) * u
             z_eff[3, j] = abar * ubar
             feats[i, f_trim + j] = trim[j] / max(abs(ubar), 1e-12)
     for k in range(3):
-        for j in range(taps - 1):
+        for j in range(w3):
             z_deriv[j, k] = zd[k, j]
-    mid = np.empty(n)  # (the lagged commands are used: their room sorts the ratios)
-    median_rows(feats, n, -f_trim - 1, ci, m, False, mid)
+    median_rows(feats, n, -f_trim - 1, ci, m, False, mid, buf)
     for i in range(n):
         for j in range(m):
             feats[i, f_trim + j] = max(0.0, 1.0 - feats[i, f_trim + j] / mid[i])
@@ -249,8 +245,9 @@ def stage_rows(feats, out, feat_idx, pca, pca_i):
     for s in range(pca_i.shape[0]):
         width = max(width, pca_i[s, 0])
         comps = max(comps, pca_i[s, 1])
-    z, tv = np.empty((width, n)), np.empty((comps, n))
-    t2, spe, e = np.empty(n), np.empty(n), np.empty(n)
+    scratch = np.empty((width + comps + 3, n))  # (one allocation: the scaled variables, the scores, T², SPE, e)
+    z, tv = scratch[:width], scratch[width:width + comps]
+    t2, spe, e = scratch[width + comps], scratch[width + comps + 1], scratch[width + comps + 2]
     for s in range(pca_i.shape[0]):
         nv, a, off, foff = pca_i[s, 0], pca_i[s, 1], pca_i[s, 2], pca_i[s, 3]
         inv_eig = off + 2 * nv
