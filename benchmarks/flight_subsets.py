@@ -382,14 +382,21 @@ def cv_loss(t: dict) -> float:
             + LOSS["flagged"] * (t["flag_same"] + t["flag_other"]))
 
 
+def ten_mm_named(records: list[Scored]) -> int:
+    """How many models call the 10 mm cut `fault` naming motor 4 alone (its likeliest motor; not documented)."""
+    return sum(r.log == CUTS[0] and r.status == "fault" and r.motors == (4,) for r in records)
+
+
 def sensitivity(logs: dict) -> str:
     """Each setting of `SENSITIVITY` moved over its values, the others at their defaults: the totals over
     every training subset, the monotonicity count, and whether the edited flights are still caught."""
     import importlib
 
     lines = ["| setting | value | cuts' motor named alone | wrong motors | healthy flagged (same / other) | "
-             "cross-validated loss | monotone breaks (same / other manoeuvre added) | edited flights left out |", "|---|---|---|---|---|---|---|---|"]
+             "cross-validated loss | monotone breaks (same / other manoeuvre added) | edited flights left out | "
+             "10 mm cut: motor 4 named alone |", "|---|---|---|---|---|---|---|---|---|"]
     best: dict = {}
+    tens = []  # (10 mm cut named, healthy flagged, setting)
     subsets = training_subsets(list(logs))
     default = None
     for module, name, values in SENSITIVITY:
@@ -414,10 +421,12 @@ def sensitivity(logs: dict) -> str:
                     caught += m.left_out_ == [odd.meta["source"]]
                 loss = cv_loss(t)
                 best.setdefault(name, []).append((loss, v, v == old))
+                tens.append((ten_mm_named(records), t["flag_same"] + t["flag_other"], f"{name} {v}"))
                 lines.append(f"| {name} | {v}{' (default)' if v == old else ''} | {t['alone']}/{t['named_cuts']} | "
                              f"{t['wrong']} | {t['flag_same']}/{t['healthy_same']} / {t['flag_other']}/{t['healthy_other']} "
                              f"| {loss:g} | {len(monotone_violations(records, limits, True))} / "
-                             f"{len(monotone_violations(records, limits, False))} | {caught}/2 |")
+                             f"{len(monotone_violations(records, limits, False))} | {caught}/2 | "
+                             f"{ten_mm_named(records)}/{len(limits)} |")
         finally:
             setattr(mod, name, old)
     notes = []
@@ -429,7 +438,17 @@ def sensitivity(logs: dict) -> str:
                      + (", among them" if str(default) in tied else ", not among them: to change") + ")")
     return "\n".join(lines) + "\n\nCross-validated loss (a documented cut's motor not named alone, a wrong motor, a " \
         "healthy flight `fault`, each 1, over every training subset's model scoring the flights it was not trained " \
-        "on): " + "; ".join(notes) + "."
+        "on): " + "; ".join(notes) + ". " + ten_mm_sentence(tens, len(subsets))
+
+
+def ten_mm_sentence(tens, n_subsets: int) -> str:
+    """Whether any setting names the 10 mm cut's motor 4 in more subsets than the defaults without a flag."""
+    default = tens[0][0]
+    clean = max((n for n, flags, _ in tens if flags == 0), default=0)
+    more = [f"{what} ({n}/{n_subsets}, {flags} healthy flagged)" for n, flags, what in tens if n > default]
+    return (f"The 10 mm cut's motor 4 (its likeliest; not documented) is named alone in {default} of {n_subsets} "
+            f"subsets at the defaults and in at most {clean} by a setting that flags no healthy flight"
+            + (f"; more only by {', '.join(more)}." if more else "."))
 
 
 
