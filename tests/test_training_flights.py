@@ -88,6 +88,22 @@ def test_adding_any_healthy_flight_never_makes_a_healthy_flight_a_fault(verdicts
 
 
 @needs_cut
+def test_a_flight_of_a_new_manoeuvre_loses_only_what_the_other_session_alone_found(verdicts):
+    # S + a healthy flight of a manoeuvre S lacks: a cut S finds is lost only when S is of the other session's
+    # manoeuvre (straight-line flights scoring the hover 10 mm cut), never a cut of S's own manoeuvre
+    lost = []
+    for small in verdicts:
+        own = {_manoeuvre(n) for n in small}
+        for extra in GOOD:
+            if extra in small or _manoeuvre(extra) in own:
+                continue
+            big = tuple(n for n in GOOD if n in small or n == extra)
+            lost += [(small, extra, c) for c in CUTS if verdicts[small][c] == "fault" and verdicts[big][c] != "fault"]
+    assert all(c == "hover_10mm_cut_1.BIN" and own == {"straight"} for (s, _, c) in lost
+               for own in [{_manoeuvre(n) for n in s}]), lost
+
+
+@needs_cut
 def test_no_model_of_a_manoeuvre_calls_a_healthy_flight_of_it_a_fault(verdicts):
     flagged = [(s, n) for s, v in verdicts.items() for n in GOOD
                if n not in s and _manoeuvre(n) in {_manoeuvre(x) for x in s} and v[n] == "fault"]
