@@ -64,7 +64,9 @@ class DatagramSource:
             if data is None:
                 return self.pending
             self.counts["datagrams"] += 1
-            self.pending.extend((m, ("127.0.0.1", 14550)) for m in self.parse(data))
+            messages = self.parse(data)
+            if messages:
+                self.pending.append((messages, ("127.0.0.1", 14550)))
         return self.pending
 
     def close(self):

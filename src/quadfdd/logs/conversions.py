@@ -32,7 +32,8 @@ def quaternion_to_euler(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarr
         psi and phi in (-pi, pi], theta in [-pi/2, pi/2].
     """
     if isinstance(q, (list, tuple)) and len(q) == 4 and isinstance(q[0], (int, float)):
-        w, x, y, z = (float(v) for v in q)
+        w, x, y, z = q
+        w, x, y, z = float(w), float(x), float(y), float(z)
         norm = math.sqrt(w * w + x * x + y * y + z * z)
         w, x, y, z = w / norm, x / norm, y / norm, z / norm
         return (math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)),
@@ -82,9 +83,9 @@ def pwm_to_unit(pwm: np.ndarray, pwm_min: float, pwm_max: float) -> np.ndarray:
     """
     if isinstance(pwm, (int, float)):
         return min(max((float(pwm) - pwm_min) / (pwm_max - pwm_min), 0.0), 1.0)
-    if type(pwm) is tuple:
+    if type(pwm) is tuple:  # clipped as min(max(u, 0), 1) clips (NaN and -0.0 pass), without its two calls
         span = pwm_max - pwm_min
-        return [min(max((float(p) - pwm_min) / span, 0.0), 1.0) for p in pwm]
+        return [0.0 if (u := (float(p) - pwm_min) / span) < 0.0 else (1.0 if u > 1.0 else u) for p in pwm]
     pwm = np.asarray(pwm, dtype=float)
     return np.clip((pwm - pwm_min) / (pwm_max - pwm_min), 0.0, 1.0)
 

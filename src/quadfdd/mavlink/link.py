@@ -51,18 +51,34 @@ class Link:
             raise QuadfddError(f"a MAVLink system id is 1..255, not {system!r}")
         self.system = system
         self.component = MAV_COMP_ID_AUTOPILOT1
-        self.counts = Counter()
+        # the counts as plain numbers and dicts (a Counter's increment costs three times a dict's, and the
+        # link counts every packet of every vehicle); `counts` and `addresses` are their Counters
+        self._counts = Counter()
+        self._packets = 0
         self.other_systems, self.other_components = Counter(), Counter()
-        self.addresses = Counter()  # the vehicle's autopilot packets by the address they came from
+        self._addresses: dict = {}  # the vehicle's autopilot packets by the address they came from
         self._heartbeats: dict = {}  # (system, component) -> (type, autopilot) of its last HEARTBEAT
         self._tracks: dict = {}  # the vehicle's autopilot component -> _Sequence
         self._autopilot: dict = {}  # the vehicle's component -> whether it is its autopilot (until a HEARTBEAT)
 
     @property
+    def counts(self) -> Counter:
+        """``undecodable``, ``unknown``, ``before_vehicle``, ``lost``, ``duplicates``, ``packets`` (a copy)."""
+        counts = Counter(self._counts)
+        if self._packets:
+            counts["packets"] = self._packets
+        return counts
+
+    @property
+    def addresses(self) -> Counter:
+        """The vehicle's autopilot packets by the address they came from (a copy)."""
+        return Counter(self._addresses)
+
+    @property
     def vehicle_address(self):
         """The address most of the vehicle's autopilot packets came from (None before the first, or off
         UDP): where a reply to the vehicle goes, not to whoever sent the last datagram."""
-        known = [(n, a) for a, n in self.addresses.items() if a is not None]
+        known = [(n, a) for a, n in self._addresses.items() if a is not None]
         return max(known)[1] if known else None
 
     def admit(self, msg, now=None, address=None) -> bool:
@@ -73,24 +89,22 @@ class Link:
         the packet came from (its datagram's sender), counted for the vehicle's valid packets.
         """
         kind = msg.get_type()
-        counts = self.counts
         if kind == "BAD_DATA":
-            counts["undecodable"] += 1
+            self._counts["undecodable"] += 1
             return False
         unknown = kind.startswith("UNKNOWN")
         if unknown:
-            counts["unknown"] += 1
+            self._counts["unknown"] += 1
         system, component = msg.get_srcSystem(), msg.get_srcComponent()
         if kind == "HEARTBEAT":
             self._heartbeats[(system, component)] = (msg.type, msg.autopilot)
             self._autopilot.clear()
             if self.system is None and heartbeat_is_autopilot(msg.type, msg.autopilot):
                 self.system, self.component = system, component
-        if self.system is None:
-            counts["before_vehicle"] += 1
-            return False
         if system != self.system:
-            if not unknown:  # an unknown id from garbage bytes names a random sender
+            if self.system is None:
+                self._counts["before_vehicle"] += 1
+            elif not unknown:  # an unknown id from garbage bytes names a random sender
                 self.other_systems[system] += 1
             return False
         autopilot = self._autopilot.get(component)
@@ -102,7 +116,8 @@ class Link:
                 self.other_components[component] += 1
             return False
         if not unknown:  # a valid packet of the vehicle (an unknown id carries no checked CRC)
-            self.addresses[address] += 1
+            addresses = self._addresses
+            addresses[address] = addresses.get(address, 0) + 1
         track = self._tracks.get(component)
         if track is None:
             track = self._tracks[component] = _Sequence()
@@ -114,11 +129,11 @@ class Link:
         if fresh and kind == "ATTITUDE":
             lost += track.clock(msg.time_boot_ms)
         if lost:
-            counts["lost"] += lost
+            self._counts["lost"] += lost
         if not fresh:
-            counts["duplicates"] += 1
+            self._counts["duplicates"] += 1
             return False
-        counts["packets"] += 1
+        self._packets += 1
         return not unknown
 
 

@@ -140,8 +140,9 @@ class MessageSource:
         self.counts = {"datagrams": 0, "overflow": 0}
         self.decoder = decoder(wanted)
         self._records = recorded_messages(path, self.decoder) if recorded and path is not None else None
-        self._pending: deque = deque()  # what the reader thread received
-        self._taken: deque = deque()  # what the consumer took over from it, to hand out one at a time
+        self._pending: deque = deque()  # what the reader thread received: (messages, address) per datagram
+        self._taken: deque = deque()  # what the consumer took over from it
+        self._held = self._held_taken = 0  # the messages in each
         self._ready = threading.Condition()
         self._stop = threading.Event()
         self._thread = None
@@ -154,29 +155,42 @@ class MessageSource:
         """(message, address) of the next message, or None when none arrived within `timeout` s (a
         recorded stream: at its end)."""
         taken = self.take(timeout)
-        return taken.popleft() if taken else None
+        if not taken:
+            return None
+        messages, address = taken[0]
+        if len(messages) > 1:
+            taken[0] = (messages[1:], address)
+        else:
+            taken.popleft()
+        return messages[0], address
 
     def take(self, timeout: float) -> deque:
-        """The messages received and not yet taken, as (message, address) pairs in arrival order: a deque
-        the caller empties from the left (what it leaves is handed out again by the next call); empty when
-        none arrived within `timeout` s (a recorded stream: at its end). One call hands over every datagram
-        the reader thread holds (a recorded stream: up to `RECORDED_BATCH` packets)."""
+        """The messages received and not yet taken, in arrival order, as batches ``(messages, address)``
+        (a datagram's messages, a non-empty list, and its sender): a deque the caller empties from the left
+        (what it leaves is handed out again by the next call; a batch it took only part of, it puts back
+        as the rest); empty when none arrived within `timeout` s (a recorded stream: at its end). One call
+        hands over every datagram the reader thread holds (a recorded stream: up to `RECORDED_BATCH`
+        packets, one batch). A datagram's messages are handed over as the list it was parsed into (a pair
+        per message cost a tuple, a generator step and a deque step each)."""
         taken = self._taken
         if taken:
             return taken
         if self._records is not None:
-            taken.extend(itertools.islice(self._records, RECORDED_BATCH))
+            messages = [m for m, _ in itertools.islice(self._records, RECORDED_BATCH)]
+            if messages:
+                taken.append((messages, None))
             return taken
         if self.sock is None:
             msg = self.conn.recv_match(blocking=not self.recorded, timeout=timeout)
             if msg is not None:
-                taken.append((msg, None))
+                taken.append(([msg], None))
             return taken
         with self._ready:
             if not self._pending:
                 self._ready.wait(timeout)
             if self._pending:
                 self._taken, self._pending = self._pending, taken
+                self._held_taken, self._held = self._held, 0
         return self._taken
 
     def close(self) -> None:
@@ -202,11 +216,14 @@ class MessageSource:
             messages = parse_datagram(mav, data)
             with self._ready:
                 self.counts["datagrams"] += 1
-                room = MAX_PENDING - len(self._pending) - len(self._taken)
+                # the messages the consumer took last count as held until it takes again
+                room = MAX_PENDING - self._held - self._held_taken
                 if len(messages) > room:
                     self.counts["overflow"] += len(messages) - max(room, 0)
                     messages = messages[:max(room, 0)]
-                self._pending.extend((m, address) for m in messages)
+                if messages:
+                    self._pending.append((messages, address))
+                    self._held += len(messages)
                 self._ready.notify()
 
 
@@ -316,8 +333,8 @@ def _iterate(stream):
 
 
 def _samples(stream):
-    assembler, link, source, wanted = stream.assembler, stream.link, stream.source, stream.wanted
-    admit, add = link.admit, assembler.add
+    feed = _feeder(stream)
+    source = stream.source
     max_samples, monotonic = stream.max_samples, time.monotonic
     n, waited = 0, 0.0  # seconds spent waiting since the last message (not the consumer's time)
     while max_samples is None or n < max_samples:
@@ -332,22 +349,41 @@ def _samples(stream):
             waited += monotonic() - start
             continue
         stream.received_any, waited = True, 0.0
-        pop = taken.popleft
         while taken:  # every message handed over, one call: what is left after the last sample stays in the source
-            msg, address = pop()
-            if not admit(msg, monotonic(), address) or (wanted is not None and msg.get_type() not in wanted):
-                continue
-            sample = add(msg)
-            if sample is not None:
-                n += 1
-                yield sample
-                if max_samples is not None and n >= max_samples:
+            messages, address = taken.popleft()
+            now = monotonic()  # the batch's messages arrived together
+            for i, msg in enumerate(messages):
+                sample = feed(msg, now, address)
+                if sample is not None:
+                    if i + 1 < len(messages):  # the rest stays in the source, whatever the consumer does next
+                        taken.appendleft((messages[i + 1:], address))
+                    n += 1
+                    yield sample
                     break
+            if max_samples is not None and n >= max_samples:
+                break
     if not stream.received_any:
         if stream.recorded:
             raise QuadfddError(f"{stream.url} holds no MAVLink message")
         raise QuadfddError(f"no MAVLink message arrived on {stream.url} within {stream.first_timeout:g} s; check that "
                            "the vehicle or simulator sends to this address and port")
+
+
+def _feeder(stream):
+    """The function of (message, now, address) that gives the link each message, then the assembler the
+    ones the link admits and it reads: the sample a message completes, or None."""
+    feed = getattr(stream.link, "feed", None)  # several vehicles: one routing for both
+    wanted = stream.wanted
+    if feed is not None and stream.link is stream.assembler:
+        return functools.partial(feed, wanted=wanted)
+    admit, add = stream.link.admit, stream.assembler.add
+
+    def one(msg, now, address):
+        if not admit(msg, now, address) or (wanted is not None and msg.get_type() not in wanted):
+            return None
+        return add(msg)
+
+    return one
 
 
 def recorded_stream(url) -> bool:

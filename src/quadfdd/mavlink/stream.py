@@ -77,6 +77,7 @@ SETPOINT_HOLD_S = 1.0
 #: a model that needs setpoints waits this long (s of complete samples) for the first one
 SETPOINT_WAIT_S = 10.0
 UINT32 = 1 << 32
+_HALF_UINT32 = UINT32 // 2
 #: ATTITUDE time stamps this far (ms) behind the last one, twice in a row, are a restarted autopilot clock
 CLOCK_RESET_MS = 1000
 #: the roles whose age a sample is checked for (a value held past its stream's gap rule is repaired)
@@ -104,8 +105,10 @@ def _motors(msg, n_motors, pwm_range):
     if fields[0] != 0:
         return {}
     pwm = fields[1:]
-    if not all(type(v) is int for v in pwm):  # None (a channel not sent) is 0; a number from elsewhere a float
-        pwm = tuple(float(v or 0) for v in pwm)
+    for v in pwm:
+        if type(v) is not int:  # None (a channel not sent) is 0; a number from elsewhere a float
+            pwm = tuple(float(v or 0) for v in pwm)
+            break
     lo, hi = pwm_range or DEFAULT_PWM_RANGE
     return {"motors": dict(zip(_COMMANDS, pwm_to_unit(pwm, lo, hi)))}
 
@@ -212,7 +215,11 @@ class SampleAssembler:
         self.setpoint_hold_s = setpoint_hold_s
         self.setpoint_wait_s = setpoint_wait_s
         self.latest: dict[str, dict] = {}
-        self.counts, self.received = Counter(), Counter()
+        # the counts of every message and sample as plain numbers (a Counter's increment costs three times a
+        # dict's); `counts` and `received` are their Counters
+        self._counts = Counter()
+        self._samples = self._stale = 0
+        self._received: dict[str, int] = {}
         self._stamps: dict[str, int] = {}  # the last time stamp of each time-stamped message type
         self._setpoint_ms = None  # autopilot time of the held setpoint
         self._first_complete_ms = None
@@ -222,12 +229,30 @@ class SampleAssembler:
         self._last = None  # (t, psi, phi, omegas, volts) of the previous sample
         self._attitude_ms = None  # the last ATTITUDE's time (ms, the restarted clock's offset added)
         self._ages = {role: _Age() for role in AGED_ROLES}
+        self._aged = tuple(self._ages.items())  # (role, its _Age) in the order of AGED_ROLES
         self._columns = ([f"V{i}" for i in range(1, n_motors + 1)], [f"Omega{i}" for i in range(1, n_motors + 1)])
+        #: the columns of a sample before ``repaired``, in their order
+        self._keys = ("t", "psi", "theta", "phi", "r", "q", "p", *self._columns[0], *self._columns[1], "battery_v",
+                      "armed", "landed")
+
+    @property
+    def counts(self) -> Counter:
+        """What the assembler dropped, withheld and assembled (a copy; see the class's attributes)."""
+        counts = Counter(self._counts)
+        for key, n in (("stale", self._stale), ("samples", self._samples)):
+            if n:
+                counts[key] = n
+        return counts
+
+    @property
+    def received(self) -> Counter:
+        """Messages used, by type (a copy)."""
+        return Counter(self._received)
 
     @property
     def n_skipped(self) -> int:
         """Messages dropped for non-finite values."""
-        return self.counts["non_finite"]
+        return self._counts["non_finite"]
 
     @property
     def rate_hz(self) -> float | None:
@@ -249,50 +274,77 @@ class SampleAssembler:
             return None
         for values in decoded.values():
             if not all(map(isfinite, values.values())):
-                self.counts["non_finite"] += 1
+                self._counts["non_finite"] += 1
                 return None
+        if kind == "ATTITUDE":
+            return self._add_attitude(msg, decoded)
         stamp = STAMP_FIELDS.get(kind)
         if stamp is not None and not self._in_order(kind, getattr(msg, stamp)):
-            self.counts["out_of_order"] += 1
+            self._counts["out_of_order"] += 1
             return None
-        received = self.received
-        if kind == "HEARTBEAT" and not received[kind]:
+        received = self._received
+        if kind == "HEARTBEAT" and kind not in received:
             self._check_vehicle(msg)
-        received[kind] += 1
-        if kind != "ATTITUDE":
-            if "setpoint" in decoded:
-                self._setpoint_ms = msg.time_boot_ms or self._stamps.get("ATTITUDE", 0)
-            latest, ages, now = self.latest, self._ages, self._attitude_ms
-            for role, values in decoded.items():
-                latest[role] = values
-                age = ages.get(role)
-                if age is not None:
-                    age.update(now)
-            return None
+        received[kind] = received.get(kind, 0) + 1
+        if "setpoint" in decoded:
+            self._setpoint_ms = msg.time_boot_ms or self._stamps.get("ATTITUDE", 0)
+        latest, ages, now = self.latest, self._ages, self._attitude_ms
+        for role, values in decoded.items():
+            latest[role] = values
+            age = ages.get(role)
+            if age is not None:
+                age.update(now)
+        return None
+
+    def _add_attitude(self, msg, decoded) -> dict | None:
+        """An ATTITUDE (its values `decoded`, finite): the sample it completes, or None."""
         ms = msg.time_boot_ms
+        if not self._in_order("ATTITUDE", ms):
+            self._counts["out_of_order"] += 1
+            return None
+        received = self._received
+        received["ATTITUDE"] = received.get("ATTITUDE", 0) + 1
         self._attitude_ms = now = ms + self._offset_ms
         latest = self.latest
+        motors = latest.get("motors")
         battery = latest["battery"]["battery_v"] if "battery" in latest else self.battery_voltage
-        if "motors" not in latest or battery is None:
-            self.counts["incomplete"] += 1
+        if motors is None or battery is None:
+            self._counts["incomplete"] += 1
             return None
-        sample = self._sample(now / 1000.0, decoded, battery)
-        repaired = False
-        ages = self._ages
-        for role in AGED_ROLES:  # as any(): the roles after the first stale one keep their fresh mark
-            if role in latest and ages[role].stale(now):
+        t = now / 1000.0
+        att, rates = decoded["attitude"], decoded["rates"]
+        psi, phi = att["psi"], att["phi"]
+        volts = [u * battery for u in motors.values()]  # the motors' commands in motor order
+        last, esc = self._last, latest.get("esc")
+        if last is not None:  # keep yaw and roll continuous through ±180°
+            psi, phi = nearest_turn(float(psi), last[1]), nearest_turn(float(phi), last[2])
+        if esc is not None:  # measured rotor speeds
+            omega = [esc[name] for name in self._columns[1]]
+        elif last is None:
+            omega = self.motor_model.steady_speed(volts).tolist()
+        else:  # the previous sample's voltages were held until now (zero-order hold, as MotorLag.simulate)
+            omega = self.motor_model.step(last[3], last[4], max(t - last[0], 0.0))  # all motors in one step
+        armed, landed = latest.get("armed"), latest.get("landed")
+        sample = dict(zip(self._keys, (t, psi, att["theta"], phi, rates["r"], rates["q"], rates["p"], *volts, *omega,
+                                       battery, None if armed is None else armed["armed"],
+                                       None if landed is None else landed["landed"])))
+        self._last = (t, psi, phi, omega, volts)  # also for a withheld sample: the motor lag and the unwrapping
+        repaired = False  # follow every ATTITUDE
+        for role, age in self._aged:  # as any(): the roles after the first stale one keep their fresh mark
+            if role in latest and age.stale(now):
                 repaired = True
+                self._stale += 1
                 break
         sample["repaired"] = repaired
-        self.counts["stale"] += repaired
-        setpoint = self._held_setpoint(ms)
-        if setpoint is not None:
-            sample["psi_ref"] = nearest_turn(float(setpoint["psi_ref"]), float(sample["psi"]))
+        setpoint = latest.get("setpoint")
+        if (setpoint is not None and self._setpoint_ms is not None
+                and (ms - self._setpoint_ms) % UINT32 <= 1000.0 * self.setpoint_hold_s):  # across a wrap too
+            sample["psi_ref"] = nearest_turn(float(setpoint["psi_ref"]), float(psi))
             sample["theta_ref"] = setpoint["theta_ref"]
-            sample["phi_ref"] = nearest_turn(float(setpoint["phi_ref"]), float(sample["phi"]))
+            sample["phi_ref"] = nearest_turn(float(setpoint["phi_ref"]), float(phi))
         elif self.needs_setpoint:
             return self._withheld(ms)
-        self.counts["samples"] += 1
+        self._samples += 1
         return sample
 
     def _check_vehicle(self, msg) -> None:
@@ -309,25 +361,26 @@ class SampleAssembler:
         """False for a time-stamped message (its time stamp `now`) not newer than the last of its type (a
         stamp of 0 is not a time, but an ATTITUDE's, which passes 0 when it wraps); keeps the ATTITUDE
         intervals for the rate."""
-        if not now and kind != "ATTITUDE":
+        attitude = kind == "ATTITUDE"
+        if not now and not attitude:
             return True
         last = self._stamps.get(kind)
         if last is not None:
             ahead = (now - last) % UINT32  # time_usec (uint32) wraps after 71 minutes
-            if kind == "ATTITUDE" and ahead >= UINT32 // 2 and last - now > CLOCK_RESET_MS:
+            if attitude and ahead >= _HALF_UINT32 and last - now > CLOCK_RESET_MS:
                 self._behind += 1
                 if self._behind == 2:  # not one late packet: the autopilot's clock started again
                     self._restart_clock(now, last)
                     return True
-            elif kind == "ATTITUDE":
+            elif attitude:
                 self._behind = 0
-            if ahead == 0 or ahead >= UINT32 // 2:
+            if ahead == 0 or ahead >= _HALF_UINT32:
                 return False
-            if kind == "ATTITUDE":
+            if attitude:
                 self._intervals.append(ahead)
                 if now < last:  # time_boot_ms (uint32 ms) wrapped: the time goes on past 2**32 ms
                     self._offset_ms += UINT32
-                    self.counts["clock_wraps"] += 1
+                    self._counts["clock_wraps"] += 1
         self._stamps[kind] = now
         return True
 
@@ -340,48 +393,26 @@ class SampleAssembler:
         self._setpoint_ms = None
         self.latest.pop("setpoint", None)
         self._behind = 0
-        self.counts["clock_restarts"] += 1
-
-    def _held_setpoint(self, ms):
-        if "setpoint" not in self.latest or self._setpoint_ms is None:
-            return None
-        age = (ms - self._setpoint_ms) % UINT32  # across a wrap of time_boot_ms too
-        return self.latest["setpoint"] if age <= 1000.0 * self.setpoint_hold_s else None
+        self._counts["clock_restarts"] += 1
 
     def _withheld(self, ms):
         if "setpoint" in self.latest:
-            self.counts["stale_setpoint"] += 1
+            self._counts["stale_setpoint"] += 1
             return None
-        self.counts["no_setpoint_yet"] += 1
+        self._counts["no_setpoint_yet"] += 1
         if self._first_complete_ms is None:
             self._first_complete_ms = ms
         elif ms - self._first_complete_ms > 1000.0 * self.setpoint_wait_s:
             raise QuadfddError(
                 f"the stream sends no attitude setpoint: no ATTITUDE_TARGET in {self.setpoint_wait_s:g} s of "
-                f"otherwise complete samples ({self.counts['no_setpoint_yet']}), and the model scores the angle "
+                f"otherwise complete samples ({self._counts['no_setpoint_yet']}), and the model scores the angle "
                 "error (angle − setpoint); have the autopilot send ATTITUDE_TARGET or fit a model with --angles raw")
         return None
-
-    def _sample(self, t, decoded, battery) -> dict:
-        att, latest = decoded["attitude"], self.latest
-        psi, phi = att["psi"], att["phi"]
-        if self._last is not None:  # keep yaw and roll continuous through ±180°
-            psi, phi = nearest_turn(float(psi), self._last[1]), nearest_turn(float(phi), self._last[2])
-        volts = [u * battery for u in latest["motors"].values()]  # the motors' commands in motor order
-        omega = self._rotor_speeds(t, volts)
-        sample = {"t": t, "psi": psi, "theta": att["theta"], "phi": phi, **decoded["rates"]}
-        sample.update(zip(self._columns[0], volts))
-        sample.update(zip(self._columns[1], omega))
-        sample["battery_v"] = battery
-        sample["armed"] = latest["armed"]["armed"] if "armed" in latest else None
-        sample["landed"] = latest["landed"]["landed"] if "landed" in latest else None
-        self._last = (t, psi, phi, omega, volts)  # also for a withheld sample: the motor lag and the
-        return sample  # unwrapping follow every ATTITUDE
 
     def missing(self) -> list[str]:
         """What a complete sample needs and never arrived (named for the user)."""
         out = []
-        if not self.received["ATTITUDE"]:
+        if "ATTITUDE" not in self._received:
             out.append("ATTITUDE")
         if "motors" not in self.latest:
             out.append("SERVO_OUTPUT_RAW (port 0: the motor outputs)")
@@ -395,17 +426,6 @@ class SampleAssembler:
     def estimated(self) -> list[str]:
         """Columns computed rather than measured (rotor speeds without ESC telemetry)."""
         return [] if "esc" in self.latest else [f"Omega{i}" for i in range(1, self.n_motors + 1)]
-
-    def _rotor_speeds(self, t: float, volts: list[float]) -> list[float]:
-        if "esc" in self.latest:
-            esc = self.latest["esc"]
-            return [esc[name] for name in self._columns[1]]
-        if self._last is None:
-            return self.motor_model.steady_speed(volts).tolist()
-        # the previous sample's voltages were held until now (zero-order hold, as MotorLag.simulate)
-        t_prev, _, _, omega_prev, volts_prev = self._last
-        dt = max(t - t_prev, 0.0)
-        return self.motor_model.step(omega_prev, volts_prev, dt)  # all motors in one step, a list
 
 
 def _median(values) -> float:
@@ -442,8 +462,10 @@ class _Age:
     def stale(self, now_ms) -> bool:
         """Whether the value held by the ATTITUDE at `now_ms` is older than `LOST_PERIODS` of its intervals
         (a value received since the previous ATTITUDE is never: a gap of ATTITUDE is not its own)."""
-        fresh, self.fresh = self.fresh, False
-        if fresh or self.median is None or self.last is None or now_ms is None:
+        if self.fresh:
+            self.fresh = False
+            return False
+        if self.median is None or self.last is None or now_ms is None:
             return False
         return now_ms - self.last > LOST_PERIODS * self.median
 

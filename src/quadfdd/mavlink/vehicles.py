@@ -93,6 +93,25 @@ class Vehicles:
         sample = self.assemblers[self._current].add(msg)
         return None if sample is None else (self._current, sample)
 
+    def feed(self, msg, now=None, address=None, wanted=None):
+        """`admit` and then, for a message of a type in `wanted` (None: any), `add`, routed once: what `add`
+        returns, or None for a message not admitted."""
+        kind = msg.get_type()
+        system = msg.get_srcSystem() if kind != "BAD_DATA" else None
+        link = self.links.get(system)
+        if link is None:  # not a watched vehicle yet: counted, or watched from its autopilot's HEARTBEAT on
+            if not self.admit(msg, now, address):
+                return None
+        elif link.admit(msg, now, address):
+            self._current = system
+        else:
+            self._current = None
+            return None
+        if wanted is not None and kind not in wanted:
+            return None
+        sample = self.assemblers[system].add(msg)
+        return None if sample is None else (system, sample)
+
     def summary(self) -> dict:
         """What the link carried besides the vehicles (JSON-able counts)."""
         return {"vehicles": list(self.links), "undecodable": self.counts["undecodable"],

@@ -108,7 +108,7 @@ class BadData:
 class _Kind:
     """One message id of the dialect: its name, CRC_EXTRA (as a reversed byte) and, when decoded, its layout."""
 
-    __slots__ = ("name", "extra", "unpacker", "size", "layout", "names", "plain", "strings", "cls")
+    __slots__ = ("name", "extra", "unpacker", "size", "layout", "names", "plain", "strings", "flat", "cls")
 
     def __init__(self, cls, decoded: bool):
         self.name = cls.msgname
@@ -128,6 +128,7 @@ class _Kind:
             self.layout.append((name, i, n if n > 1 else 0))
             i += n
         self.plain = all(n == 0 for _, _, n in self.layout)
+        self.flat = self.plain and not self.strings  # its values as unpacked are its fields
         self.layout = tuple(self.layout)
         self.names = tuple(name for name, _, _ in self.layout)
         attributes = {name: property(itemgetter(_HEAD + k)) for k, name in enumerate(self.names)}
@@ -204,19 +205,21 @@ class Decoder:
         """The messages of one buffer (a UDP datagram), parsed on its own: `parse_frames` with this decoder.
 
         The packets one after the other from the buffer's first byte (a datagram as a sender packs it) are
-        decoded here in one loop, without a frame's bytes copied twice; from the first byte that does not
-        start such a packet (junk, a damaged or cut packet, an unknown id) the rest goes to `parse_frames`,
-        as its own loop would have gone on from there (tested: the same messages)."""
+        decoded here in one loop, without a frame's bytes copied twice and with the datagram's bits reversed
+        for the CRC once; from the first byte that does not start such a packet (junk, a damaged or cut
+        packet, an unknown id) the rest goes to `parse_frames`, as its own loop would have gone on from
+        there (tested: the same messages)."""
         if type(data) is not bytes:
             data = bytes(data)
         out, pos, size = [], 0, len(data)
-        kinds, rev16, crc_of, append = self.kinds, _REV16, _CRC.unpack_from, out.append
+        kinds, rev16, crc_of, append, v2, v1 = self.kinds, _REV16, _CRC.unpack_from, out.append, _V2.unpack_from, _V1.unpack_from
+        rev = data.translate(_REV)  # the CRC of a frame runs over its bytes with their bits reversed
         while pos < size:
             marker = data[pos]
             if marker == MARKER_V2:
                 if pos + HEADER_V2 + 2 > size:
                     break
-                length, flags, _, seq, system, comp, low, high = _V2.unpack_from(data, pos + 1)
+                length, flags, _, seq, system, comp, low, high = v2(data, pos + 1)
                 if flags & ~MAVLINK_IFLAG_SIGNED:
                     break
                 msgid, header = low | (high << 16), HEADER_V2
@@ -224,7 +227,7 @@ class Decoder:
             elif marker == MARKER_V1:
                 if pos + HEADER_V1 + 2 > size:
                     break
-                length, seq, system, comp, msgid = _V1.unpack_from(data, pos + 1)
+                length, seq, system, comp, msgid = v1(data, pos + 1)
                 header, total = HEADER_V1, HEADER_V1 + length + 2
             else:
                 break
@@ -233,15 +236,18 @@ class Decoder:
             if pos + total > size or kind is None:
                 break
             crc = crc_of(data, end)[0]
-            if rev16[crc_hqx(kind.extra, crc_hqx(data[pos + 1:end].translate(_REV), CRC_INIT))] != crc:
+            if rev16[crc_hqx(kind.extra, crc_hqx(rev[pos + 1:end], CRC_INIT))] != crc:
                 break
             head = (kind.name, msgid, seq, system, comp, crc, data[pos:pos + total])
-            if kind.unpacker is None:
+            unpacker = kind.unpacker
+            if unpacker is None:
                 append(_new(Message, head))
-            elif length >= kind.size:
-                append(kind.message(head, data, pos + header))
-            else:  # MAVLink 2 truncates the payload's trailing zero bytes
+            elif length < kind.size:  # MAVLink 2 truncates the payload's trailing zero bytes
                 append(kind.message(head, data[pos + header:end].ljust(kind.size, b"\x00")))
+            elif kind.flat:  # fields of one value each: the tuple as unpacked
+                append(_new(kind.cls, head + unpacker.unpack_from(data, pos + header)))
+            else:
+                append(kind.message(head, data, pos + header))
             pos += total
         if pos < size:
             out += parse_frames(data[pos:] if pos else data, self.decode)
