@@ -14,6 +14,11 @@ decoder or by pymavlink), the link of each vehicle and its sample assembly (`mav
   same with pymavlink decoding, and the ratio; and the decoding alone (every datagram parsed), per packet,
   and the same packets read from a .tlog (pymavlink: its ``mavlogfile`` reader);
 - **vehicles per core**: the sample period over the CPU per sample;
+- both for the worst case (every message `quadfdd replay` sends at the sample rate: five packets a sample)
+  and for a **realistic message mix**: what the scorer reads at the sample rate (ATTITUDE, SERVO_OUTPUT_RAW)
+  and the other messages at the stream rates PX4 configures for an onboard link (`REALISTIC_RATES`, from
+  PX4-Autopilot's ``src/modules/mavlink/mavlink_main.cpp``, ``MAVLINK_MODE_ONBOARD``; the shared data hold
+  no telemetry log to measure them from);
 - **the worst wait of a stream**: the datagrams queued in arrival order on one core, each served for the
   thread CPU time it took here (`time.thread_time` from one sample to the next: its decoding, assembly
   and scoring): the longest any sample waited from its arrival to its score, at the N measured and, with
@@ -46,6 +51,10 @@ from quadfdd.mavlink.stream import MESSAGES, SampleAssembler  # noqa: E402
 from quadfdd.mavlink.vehicles import Vehicles  # noqa: E402
 
 GOAL_VEHICLES = 100
+#: Hz of the messages an autopilot sends slower than the samples (PX4's onboard-link stream rates; HEARTBEAT
+#: is sent at 1 Hz by the replay already); the others go at the sample rate
+REALISTIC_RATES = {"ATTITUDE_TARGET": 10.0, "SYS_STATUS": 5.0, "EXTENDED_SYS_STATE": 5.0, "BATTERY_STATUS": 0.5,
+                   "HEARTBEAT": 1.0}
 
 
 class DatagramSource:
@@ -78,12 +87,28 @@ class _Closed:
         pass
 
 
-def vehicle_datagrams(log, n_vehicles: int, seconds: float):
+def vehicle_datagrams(log, n_vehicles: int, seconds: float, rates=None):
     """(arrival s, datagram) of `n_vehicles` copies of `log`'s first `seconds`, in arrival order; and the
-    packets a datagram holds on average."""
+    packets a datagram holds on average. `rates` (Hz by message type; None: every message at the sample rate):
+    a message of such a type is sent only in the first round of each of its periods."""
     from pymavlink.dialects.v20 import ardupilotmega as ml
 
-    rounds = [(t, msgs) for t, msgs in flight_rounds(log) if t - log.frame["t"].iloc[0] <= seconds]
+    t0 = log.frame["t"].iloc[0]
+    rounds = [(t, msgs) for t, msgs in flight_rounds(log) if t - t0 <= seconds]
+    if rates:
+        slots, kept = {}, []
+        for t, msgs in rounds:
+            chosen = []
+            for m in msgs:
+                rate = rates.get(m.get_type())
+                if rate is not None:
+                    slot = int((t - t0) * rate)
+                    if slots.get(m.get_type()) == slot:
+                        continue
+                    slots[m.get_type()] = slot
+                chosen.append(m)
+            kept.append((t, chosen))
+        rounds = kept
     period = 1.0 / log.meta["rate_hz"]
     out = []
     for k in range(n_vehicles):
@@ -164,6 +189,23 @@ def worst_wait(arrivals, service) -> float:
     return worst
 
 
+def capacity(run_result, period: float) -> dict:
+    """Vehicles per core and worst waits of one measured run: its CPU per sample, stream side and scoring,
+    the vehicles one core keeps up with, and the worst wait for N vehicles with the same service times."""
+    cpu, n, when, cost, scoring = run_result
+    per = cpu / n
+    n_core = max(int(period / per), 1)  # the most whose mean load fits in one core
+
+    def wait_for(k):  # the same service times, arriving as k vehicles send them: one every period / k
+        return worst_wait(np.arange(len(cost)) * (period / k), cost)
+
+    shares = (0.25, 0.5, 0.75, 0.9, 1.0)
+    counts = sorted({max(int(round(f * n_core)), 1) for f in shares} | {GOAL_VEHICLES})
+    return {"per": per, "stream": float(np.mean(cost - scoring)), "score": float(np.mean(scoring)),
+            "per_core": period / per, "n_core": n_core, "here": worst_wait(when, cost),
+            "waits": {k: wait_for(k) for k in counts}, "n_samples": n}
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--vehicles", type=int, default=8)
@@ -179,6 +221,8 @@ def main():
     logs, model = shared
     period = 1.0 / model.rate_hz_
     datagrams, packets = vehicle_datagrams(logs[0], args.vehicles, args.seconds)
+    mixed, mixed_packets = vehicle_datagrams(logs[0], args.vehicles, args.seconds, REALISTIC_RATES)
+    compiled = decoder(MESSAGES).use_compiled()  # as a UDP stream parses its datagrams
     light = decoder(MESSAGES).parse
 
     def reference(data):
@@ -188,8 +232,9 @@ def main():
     run(model, datagrams[:2000], light, args.vehicles)  # compiled code loaded, caches warm, outside the timing
     best = {}
     for _ in range(args.repeat):
-        for name, parse in (("light", light), ("pymavlink", reference)):
-            got = run(model, datagrams, parse, args.vehicles)
+        for name, data, parse in (("light", datagrams, light), ("pymavlink", datagrams, reference),
+                                  ("mix", mixed, light)):
+            got = run(model, data, parse, args.vehicles)
             if name not in best or got[0] < best[name][0]:
                 best[name] = got
     decoding = {}  # the parse of every datagram alone, thread CPU per packet
@@ -202,62 +247,68 @@ def main():
             decoding[name] = min(decoding.get(name, spent), spent)
     recorded = recorded_decoding(datagrams, light, args.repeat)
     load1 = os.getloadavg()[0]
-    per = {name: cpu / n for name, (cpu, n, _, _, _) in best.items()}
-    stream_side = {name: float(np.mean(c - s)) for name, (_, _, _, c, s) in best.items()}
-    score = {name: float(np.mean(s)) for name, (_, _, _, _, s) in best.items()}
-    n_samples = best["light"][1]
-    per_core = {name: period / per[name] for name in ("light", "pymavlink")}
-    _, _, when, cost, _ = best["light"]
-    wait_here = worst_wait(when, cost)
-    n_core = max(int(per_core["light"]), 1)  # the most whose mean load fits in one core
-
-    def wait_for(n):  # the same service times, arriving as n vehicles send them: one every period / n
-        return worst_wait(np.arange(len(cost)) * (period / n), cost)
-
-    shares = (0.25, 0.5, 0.75, 0.9, 1.0)
-    waits = {n: wait_for(n) for n in sorted({max(int(round(f * n_core)), 1) for f in shares} | {GOAL_VEHICLES})}
+    cap = {name: capacity(got, period) for name, got in best.items()}
+    light_cap, ref_cap, mix_cap = cap["light"], cap["pymavlink"], cap["mix"]
 
     def us(x):
         return f"{x * 1e6:.1f} µs" if x < 1e-3 else f"{x * 1e3:.2f} ms"
 
+    def met(n):
+        return "met" if n >= GOAL_VEHICLES else "not met"
+
+    rates = ", ".join(f"{k} {v:g} Hz" for k, v in REALISTIC_RATES.items())
     lines = [
-        f"{args.vehicles} vehicles flying the first {args.seconds:g} s of {LOGS[0]} ({n_samples} samples at "
-        f"{model.rate_hz_:g} Hz, period {us(period)}), one datagram of {packets:.1f} packets per "
-        f"vehicle and sample (every message of `quadfdd replay` at the sample rate), in one process; best of "
-        f"{args.repeat} by CPU; load average {load0:.1f} at the start, {load1:.1f} at the end, on {os.cpu_count()} cores",
+        f"{args.vehicles} vehicles flying the first {args.seconds:g} s of {LOGS[0]} ({light_cap['n_samples']} samples "
+        f"at {model.rate_hz_:g} Hz, period {us(period)}), in one process; best of {args.repeat} by CPU; load average "
+        f"{load0:.1f} at the start, {load1:.1f} at the end, on {os.cpu_count()} cores; the light decoder's frames found "
+        f"by {'the compiled scan (numba)' if compiled else 'its plain loop (numba absent)'}. **Worst case**: one datagram of "
+        f"{packets:.1f} packets per vehicle and sample (every message of `quadfdd replay` at the sample rate). "
+        f"**Realistic message mix**: ATTITUDE and SERVO_OUTPUT_RAW at the sample rate, {rates} (PX4's onboard-link "
+        f"stream rates), {mixed_packets:.1f} packets per sample",
         "",
-        "| per sample (process CPU) | light decoder | pymavlink | pymavlink / light |",
-        "|---|---|---|---|",
-        f"| decode, link, assembly and score (`LiveMonitor.update`) | {us(per['light'])} | {us(per['pymavlink'])} | "
-        f"{per['pymavlink'] / per['light']:.2f} |",
-        f"| the stream side (decode, link, assembly; thread CPU) | {us(stream_side['light'])} | "
-        f"{us(stream_side['pymavlink'])} | {stream_side['pymavlink'] / stream_side['light']:.2f} |",
+        "| per sample (process CPU) | worst case, light decoder | worst case, pymavlink | pymavlink / light | "
+        "realistic mix, light decoder |",
+        "|---|---|---|---|---|",
+        f"| decode, link, assembly and score (`LiveMonitor.update`) | {us(light_cap['per'])} | {us(ref_cap['per'])} | "
+        f"{ref_cap['per'] / light_cap['per']:.2f} | {us(mix_cap['per'])} |",
+        f"| the stream side (decode, link, assembly; thread CPU) | {us(light_cap['stream'])} | "
+        f"{us(ref_cap['stream'])} | {ref_cap['stream'] / light_cap['stream']:.2f} | {us(mix_cap['stream'])} |",
         f"| the decoding alone (each datagram parsed afresh), per packet | {us(decoding['light'])} | "
-        f"{us(decoding['pymavlink'])} | {decoding['pymavlink'] / decoding['light']:.2f} |",
+        f"{us(decoding['pymavlink'])} | {decoding['pymavlink'] / decoding['light']:.2f} | - |",
         f"| reading the same packets from a .tlog (live on a recorded stream; pymavlink: its `mavlogfile`), per "
         f"packet | {us(recorded['light'])} | {us(recorded['pymavlink'])} | "
-        f"{recorded['pymavlink'] / recorded['light']:.2f} |",
-        f"| the scoring (`LiveMonitor.update`, thread CPU) | {us(score['light'])} | {us(score['pymavlink'])} | - |",
+        f"{recorded['pymavlink'] / recorded['light']:.2f} | - |",
+        f"| the scoring (`LiveMonitor.update`, thread CPU) | {us(light_cap['score'])} | {us(ref_cap['score'])} | - | "
+        f"{us(mix_cap['score'])} |",
         f"| vehicles at {model.rate_hz_:g} Hz one core keeps up with (period / CPU per sample) | "
-        f"{per_core['light']:.1f} | {per_core['pymavlink']:.1f} | - |",
+        f"{light_cap['per_core']:.1f} | {ref_cap['per_core']:.1f} | - | {mix_cap['per_core']:.1f} |",
         "",
-        f"The worst wait of a stream (queued on one core, each sample served for the thread CPU it took, the "
-        f"monitors built beforehand): {us(wait_here)} with the {args.vehicles} vehicles measured; with the same "
-        f"service times for N vehicles (one datagram every period / N):",
+        f"The worst wait of a stream on the scorer (queued on one core, each sample served for the thread CPU it "
+        f"took, the monitors built beforehand): {us(light_cap['here'])} with the {args.vehicles} vehicles measured "
+        f"(realistic mix {us(mix_cap['here'])}); with the same service times for N vehicles (one datagram every "
+        f"period / N):",
         "",
-        "| vehicles | " + " | ".join(str(n) for n in waits) + " |",
-        "|---|" + "---|" * len(waits),
-        "| worst wait | " + " | ".join(f"{us(w)} ({w / period:.1f} periods)" for w in waits.values()) + " |",
-        "",
-        f"One core keeps up with {n_core} vehicles at {model.rate_hz_:g} Hz (their mean load fits in it; the worst "
-        f"wait above). Goal >= {GOAL_VEHICLES}: {'met' if n_core >= GOAL_VEHICLES else 'not met'}.",
     ]
+    for label, c in (("worst case", light_cap), ("realistic mix", mix_cap)):
+        lines += [
+            f"| {label}: vehicles | " + " | ".join(str(n) for n in c["waits"]) + " |",
+            "|---|" + "---|" * len(c["waits"]),
+            "| worst wait | " + " | ".join(f"{us(w)} ({w / period:.1f} periods)" for w in c["waits"].values()) + " |",
+            "",
+        ]
+    lines.append(
+        f"One core keeps up with {light_cap['n_core']} vehicles at {model.rate_hz_:g} Hz in the worst case and "
+        f"{mix_cap['n_core']} with the realistic message mix (their mean load fits in it; the worst wait above). "
+        f"Goal >= {GOAL_VEHICLES}: {met(light_cap['n_core'])} in the worst case, {met(mix_cap['n_core'])} with the "
+        f"realistic mix.")
     table = "\n".join(lines)
     print(table)
-    print(f"summary: one core keeps up with {n_core} vehicles at {model.rate_hz_:g} Hz (decode + score "
-          f"{us(per['light'])} per sample; with pymavlink decoding {per_core['pymavlink']:.1f}, "
-          f"{per['pymavlink'] / per['light']:.2f}x the CPU); the worst wait at {n_core} {us(waits[n_core])}; goal >= "
-          f"{GOAL_VEHICLES}: {'met' if n_core >= GOAL_VEHICLES else 'not met'}")
+    print(f"summary: one core keeps up with {light_cap['n_core']} vehicles at {model.rate_hz_:g} Hz, every message at "
+          f"the sample rate (decode + score {us(light_cap['per'])} per sample, the worst wait at "
+          f"{light_cap['n_core']} {us(light_cap['waits'][light_cap['n_core']])}; with pymavlink decoding "
+          f"{ref_cap['per_core']:.1f}), {mix_cap['n_core']} with the realistic message mix ({us(mix_cap['per'])}, the "
+          f"worst wait at {mix_cap['n_core']} {us(mix_cap['waits'][mix_cap['n_core']])}); goal >= {GOAL_VEHICLES}: "
+          f"{met(light_cap['n_core'])} in the worst case, {met(mix_cap['n_core'])} with the realistic mix")
     if args.readme is not None:
         from readme_tables import replace_sections
 

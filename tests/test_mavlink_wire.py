@@ -119,11 +119,21 @@ def damaged_stream(rng, frames, n_datagrams=300):
     return out
 
 
-def test_damaged_datagrams_parse_as_with_pymavlink():
+def light_decoders(fields=None):
+    """The light decoder with its plain loop, and with the compiled frame scan where numba is installed."""
+    plain, compiled = Decoder(fields), Decoder(fields)
+    return [plain, compiled] if compiled.use_compiled() else [plain]
+
+
+@pytest.mark.parametrize("compiled", [False, True], ids=["plain loop", "compiled scan"])
+def test_damaged_datagrams_parse_as_with_pymavlink(compiled):
     rng = random.Random(5)
     frames = random_frames(rng, version=1) + random_frames(rng, version=2) + random_frames(rng, version=2, signed=True)
     frames.append(b"\xfd\x00\x00\x00\x07\x05\x01\x99\x99\x00\xab\xcd")  # an id the dialect does not know
-    light, kinds = decoder(), set()
+    decoders = light_decoders()
+    if compiled and len(decoders) < 2:
+        pytest.skip("numba is not installed: no compiled frame scan")
+    light, kinds = decoders[-1 if compiled else 0], set()
     for data in damaged_stream(rng, frames):
         got, want = parse_datagram(light, data), parse_datagram(ml.MAVLink(None), data)
         assert len(got) == len(want) and all(same_message(g, w) for g, w in zip(got, want))
@@ -132,19 +142,20 @@ def test_damaged_datagrams_parse_as_with_pymavlink():
 
 
 def test_the_one_loop_parse_of_a_datagram_is_parse_frames():
-    """`Decoder.parse` decodes the packets at a datagram's start in its own loop and hands the rest to
-    `parse_frames`: the same messages as `parse_frames` alone, on clean, damaged and truncated datagrams."""
+    """`Decoder.parse` decodes the packets at a datagram's start in its own loop (or finds them by the compiled
+    scan) and hands the rest to `parse_frames`: the same messages as `parse_frames` alone, on clean, damaged and
+    truncated datagrams."""
     rng = random.Random(8)
     frames = random_frames(rng, version=1) + random_frames(rng, version=2) + random_frames(rng, version=2, signed=True)
     frames.append(b"\xfd\x00\x00\x00\x07\x05\x01\x99\x99\x00\xab\xcd")  # an id the dialect does not know
     clean = [b"".join(rng.choice(frames) for _ in range(rng.randrange(1, 6))) for _ in range(100)]
     fast_paths = 0
-    for light in (decoder(), decoder(MESSAGES)):
+    for light in light_decoders() + light_decoders(MESSAGES):
         for data in clean + damaged_stream(rng, frames):
             got, want = light.parse(data), parse_frames(data, light.decode)
             assert len(got) == len(want) and all(same_message(g, w) for g, w in zip(got, want))
             fast_paths += bool(got) and got[0].get_type() != "BAD_DATA"
-    assert fast_paths > 200
+    assert fast_paths > 200 * len(light_decoders())
 
 
 def pymavlink_recorded(path):

@@ -180,8 +180,13 @@ class _Sequence:
         packet received before: not ahead of the last one, with the same number and bytes within the last
         255 packets; the change of the lost count: the gap before it, or -1 for a late packet)."""
         self.index += 1
+        last = self.last_seq
+        if last is not None and (seq - last) & 255 == 1:  # the next number (most packets): new, nothing lost
+            self.last_seq, self.seen[seq] = seq, (self.index, digest)
+            self.count += 1
+            return True, 0
         lost = 0
-        if self.last_seq is not None:
+        if last is not None:
             ahead = (seq - self.last_seq) & 255
             index, before = self.seen[seq]
             age = self.index - index if index >= 0 else None

@@ -147,6 +147,7 @@ class MessageSource:
         self._stop = threading.Event()
         self._thread = None
         if self.sock is not None:
+            self.decoder.use_compiled()  # every datagram is parsed: by the compiled frame scan where numba is
             _enlarge_receive_buffer(self.sock)
             self._thread = threading.Thread(target=self._read, name="quadfdd-mavlink-udp", daemon=True)
             self._thread.start()

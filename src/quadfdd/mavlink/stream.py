@@ -140,9 +140,10 @@ def _landed(msg, n_motors, pwm_range):
 
 
 def _setpoint(msg, n_motors, pwm_range):
-    if not any(msg.q):
+    q = msg.q
+    if not any(q):
         return {}
-    psi, theta, phi = quaternion_to_euler([float(v) for v in msg.q])
+    psi, theta, phi = quaternion_to_euler([float(v) for v in q])
     return {"setpoint": {"psi_ref": psi, "theta_ref": theta, "phi_ref": phi}}
 
 

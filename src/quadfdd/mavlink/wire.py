@@ -134,6 +134,17 @@ class _Kind:
         attributes = {name: property(itemgetter(_HEAD + k)) for k, name in enumerate(self.names)}
         self.cls = type(f"MAVLink_{self.name.lower()}", (Message,), {"__slots__": (), "_names": self.names, **attributes})
 
+    def from_frame(self, head: tuple, data, start: int, length: int):
+        """The `Message` of the frame whose payload of `length` bytes starts at `start` of `data`."""
+        unpacker = self.unpacker
+        if unpacker is None:  # its header only: no field to name
+            return _new(Message, head)
+        if length < self.size:  # MAVLink 2 truncates the payload's trailing zero bytes
+            return self.message(head, data[start:start + length].ljust(self.size, b"\x00"))
+        if self.flat:  # fields of one value each: the tuple as unpacked
+            return _new(self.cls, head + unpacker.unpack_from(data, start))
+        return self.message(head, data, start)
+
     def message(self, head: tuple, payload, offset: int = 0):
         """The `Message` of this type with header `head` and its fields from `payload` (full length from
         `offset` on)."""
@@ -164,6 +175,27 @@ class Decoder:
                       for msgid, cls in dialect.mavlink_map.items()}
         #: the ids whose fields are decoded
         self.decoded_ids = frozenset(msgid for msgid, kind in self.kinds.items() if kind.unpacker is not None)
+        self._scan = None  # the compiled frame scan `parse` uses (`use_compiled`)
+        self._crc_extra = None
+
+    def use_compiled(self) -> bool:
+        """Have `parse` find and check a datagram's frames by the compiled scan
+        (`quadfdd.mavlink.wire_compiled.scan_frames`: the same messages, a third of the time) when numba is
+        installed; whether it does. Loads the compiled code now (a stream's start), not at the first datagram."""
+        if self._scan is None:
+            try:
+                import numpy as np
+
+                from quadfdd.mavlink.wire_compiled import scan_frames
+            except ImportError:  # numba not installed: the plain loop
+                return False
+            extra = np.full(max(self.kinds) + 1, -1, dtype=np.int64)
+            for msgid, kind in self.kinds.items():
+                extra[msgid] = _REV[kind.extra[0]]  # kind.extra is the reversed byte `crc_hqx` takes
+            scan_frames(np.zeros(0, dtype=np.uint8), extra)
+            self._frombuffer, self._uint8 = np.frombuffer, np.uint8
+            self._crc_extra, self._scan = extra, scan_frames
+        return True
 
     def decode(self, data, start: int = 0, total: int | None = None):
         """The message of the frame at `start` of `data` (`total` bytes, its marker first; default: to the
@@ -205,12 +237,14 @@ class Decoder:
         """The messages of one buffer (a UDP datagram), parsed on its own: `parse_frames` with this decoder.
 
         The packets one after the other from the buffer's first byte (a datagram as a sender packs it) are
-        decoded here in one loop, without a frame's bytes copied twice and with the datagram's bits reversed
-        for the CRC once; from the first byte that does not start such a packet (junk, a damaged or cut
-        packet, an unknown id) the rest goes to `parse_frames`, as its own loop would have gone on from
-        there (tested: the same messages)."""
+        decoded here in one loop (or found and checked in one compiled call, `use_compiled`), without a
+        frame's bytes copied twice; from the first byte that does not start such a packet (junk, a damaged
+        or cut packet, an unknown id) the rest goes to `parse_frames`, as its own loop would have gone on
+        from there (tested: the same messages)."""
         if type(data) is not bytes:
             data = bytes(data)
+        if self._scan is not None:
+            return self._parse_scanned(data)
         out, pos, size = [], 0, len(data)
         kinds, rev16, crc_of, append, v2, v1 = self.kinds, _REV16, _CRC.unpack_from, out.append, _V2.unpack_from, _V1.unpack_from
         rev = data.translate(_REV)  # the CRC of a frame runs over its bytes with their bits reversed
@@ -238,19 +272,23 @@ class Decoder:
             crc = crc_of(data, end)[0]
             if rev16[crc_hqx(kind.extra, crc_hqx(rev[pos + 1:end], CRC_INIT))] != crc:
                 break
-            head = (kind.name, msgid, seq, system, comp, crc, data[pos:pos + total])
-            unpacker = kind.unpacker
-            if unpacker is None:
-                append(_new(Message, head))
-            elif length < kind.size:  # MAVLink 2 truncates the payload's trailing zero bytes
-                append(kind.message(head, data[pos + header:end].ljust(kind.size, b"\x00")))
-            elif kind.flat:  # fields of one value each: the tuple as unpacked
-                append(_new(kind.cls, head + unpacker.unpack_from(data, pos + header)))
-            else:
-                append(kind.message(head, data, pos + header))
+            append(kind.from_frame((kind.name, msgid, seq, system, comp, crc, data[pos:pos + total]), data,
+                                   pos + header, length))
             pos += total
         if pos < size:
             out += parse_frames(data[pos:] if pos else data, self.decode)
+        return out
+
+    def _parse_scanned(self, data: bytes) -> list:
+        """`parse` with the frames found and checked by the compiled scan."""
+        rows = self._scan(self._frombuffer(data, self._uint8), self._crc_extra).tolist()
+        kinds = self.kinds
+        out = [kinds[msgid].from_frame((kinds[msgid].name, msgid, seq, system, comp, crc, data[pos:pos + total]),
+                                       data, pos + header, length)
+               for pos, total, header, msgid, length, seq, system, comp, crc in rows]
+        done = rows[-1][0] + rows[-1][1] if rows else 0
+        if done < len(data):
+            out += parse_frames(data[done:] if done else data, self.decode)
         return out
 
 
