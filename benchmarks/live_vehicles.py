@@ -47,7 +47,8 @@ from live import LOGS, hil_logs_and_model  # noqa: E402
 from quadfdd.flight.live import LiveMonitor  # noqa: E402
 from quadfdd.mavlink.receive import SampleStream, decoder, parse_datagram  # noqa: E402
 from quadfdd.mavlink.replay import flight_rounds, pack  # noqa: E402
-from quadfdd.mavlink.stream import MESSAGES, SampleAssembler  # noqa: E402
+from quadfdd.mavlink.roles import MESSAGES  # noqa: E402
+from quadfdd.mavlink.stream import SampleAssembler  # noqa: E402
 from quadfdd.mavlink.vehicles import Vehicles  # noqa: E402
 
 GOAL_VEHICLES = 100

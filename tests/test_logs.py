@@ -360,7 +360,7 @@ def test_every_role_the_decoder_returns_has_a_tlog_source():
     from pymavlink.dialects.v20 import ardupilotmega as ml
 
     from quadfdd.logs import tlog
-    from quadfdd.mavlink.stream import decode
+    from quadfdd.mavlink.roles import decode
 
     mav = ml.MAVLink(None, srcSystem=1, srcComponent=1)
     messages = [mav.attitude_encode(0, 0.1, 0.2, 0.3, 0, 0, 0),

@@ -17,7 +17,8 @@ mavutil = pytest.importorskip("pymavlink.mavutil")
 from pymavlink.dialects.v20 import ardupilotmega as ml  # noqa: E402
 
 from mavlink_replay import replay  # noqa: E402
-from quadfdd.mavlink.stream import SampleAssembler, decode, mavlink_samples  # noqa: E402
+from quadfdd.mavlink.roles import decode  # noqa: E402
+from quadfdd.mavlink.stream import SampleAssembler, mavlink_samples  # noqa: E402
 
 MAV = ml.MAVLink(None, srcSystem=1, srcComponent=1)
 ARMED = ml.MAV_MODE_FLAG_SAFETY_ARMED

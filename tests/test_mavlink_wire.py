@@ -20,7 +20,8 @@ from pymavlink.generator.mavcrc import x25crc_slow  # noqa: E402
 
 from quadfdd.mavlink import replay as mr  # noqa: E402
 from quadfdd.mavlink.receive import MessageSource, decoder, parse_datagram, recorded_messages  # noqa: E402
-from quadfdd.mavlink.stream import MESSAGES, mavlink_samples  # noqa: E402
+from quadfdd.mavlink.roles import MESSAGES  # noqa: E402
+from quadfdd.mavlink.stream import mavlink_samples  # noqa: E402
 from quadfdd.mavlink.wire import Decoder, crc_mcrf4xx, parse_frames  # noqa: E402
 
 SHARED = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"

@@ -35,7 +35,7 @@ from quadfdd.logs.timeline.timebase import (
     plausible_order,
     unwrap_clocks,
 )
-from quadfdd.mavlink.stream import MAX_SERVO_CHANNELS, MESSAGES, check_motor_count, decode
+from quadfdd.mavlink.roles import MAX_SERVO_CHANNELS, MESSAGES, check_motor_count, decode
 from quadfdd.mavlink.systems import is_autopilot_component
 from quadfdd.vehicle.frames import UNKNOWN, VehicleKind, mav_type_kind
 

@@ -34,7 +34,8 @@ import numpy as np
 from quadfdd.core import schema
 from quadfdd.core.errors import QuadfddError, require
 from quadfdd.logs.conversions import RPM_TO_RAD_S
-from quadfdd.mavlink.stream import DEFAULT_PWM_RANGE, MAX_SERVO_CHANNELS, UINT16_MAX, UINT32
+from quadfdd.mavlink.roles import DEFAULT_PWM_RANGE, MAX_SERVO_CHANNELS, UINT16_MAX
+from quadfdd.mavlink.stream import UINT32
 
 HEARTBEAT_S = 1.0
 MAV_TYPE_BY_MOTORS = {4: 2, 6: 13, 8: 14}  # MAV_TYPE_QUADROTOR, HEXAROTOR, OCTOROTOR

@@ -49,27 +49,19 @@ from __future__ import annotations
 
 from collections import Counter, deque
 from math import isfinite
-from operator import attrgetter
 
 import numpy as np
 
 from quadfdd.core.errors import QuadfddError, require
-from quadfdd.logs.conversions import RPM_TO_RAD_S, nearest_turn, pwm_to_unit, quaternion_to_euler
+from quadfdd.logs.conversions import nearest_turn
 from quadfdd.mavlink.link import Link
 from quadfdd.mavlink.receive import SampleStream, recorded_stream
-from quadfdd.mavlink.systems import heartbeat_is_autopilot
+from quadfdd.mavlink.roles import MESSAGES, ROLE_DECODERS, check_motor_count
 from quadfdd.mavlink.vehicles import Vehicles
 from quadfdd.vehicle.frames import mav_type_kind
 from quadfdd.vehicle.motor import MotorLag
 
-MESSAGES = ["ATTITUDE", "SERVO_OUTPUT_RAW", "SYS_STATUS", "BATTERY_STATUS", "HEARTBEAT",
-            "EXTENDED_SYS_STATE", "ESC_TELEMETRY_1_TO_4", "ATTITUDE_TARGET"]
-DEFAULT_PWM_RANGE = (1000.0, 2000.0)
-MAV_MODE_FLAG_SAFETY_ARMED = 128
 MAV_AUTOPILOT_ARDUPILOTMEGA = 3
-MAV_LANDED_STATE_ON_GROUND = 1
-UINT16_MAX = 65535
-MAX_SERVO_CHANNELS = 16
 #: intervals between ATTITUDE time stamps whose median is the stream's rate, and how many it needs
 RATE_WINDOW, RATE_MIN_INTERVALS = 64, 16
 #: a setpoint is held this long (s, autopilot time) for the samples after it (setpoints at 5 Hz, some lost)
@@ -87,88 +79,6 @@ AGED_ROLES = ("motors", "battery", "setpoint", "esc")
 LOST_PERIODS = 1.5
 #: the time stamp of each time-stamped message type the assembler orders
 STAMP_FIELDS = {"ATTITUDE": "time_boot_ms", "ATTITUDE_TARGET": "time_boot_ms", "SERVO_OUTPUT_RAW": "time_usec"}
-_SERVOS = tuple(f"servo{i}_raw" for i in range(1, MAX_SERVO_CHANNELS + 1))
-_COMMANDS = tuple(f"u{i}" for i in range(1, MAX_SERVO_CHANNELS + 1))
-_SERVO_FIELDS = {n: attrgetter("port", *_SERVOS[:n]) for n in range(1, MAX_SERVO_CHANNELS + 1)}
-
-
-def _attitude(msg, n_motors, pwm_range):
-    return {"attitude": {"psi": msg.yaw, "theta": msg.pitch, "phi": msg.roll},
-            "rates": {"r": msg.yawspeed, "q": msg.pitchspeed, "p": msg.rollspeed}}
-
-
-def _motors(msg, n_motors, pwm_range):
-    try:  # the port and the motors' channels in one call
-        fields = _SERVO_FIELDS[n_motors](msg)
-    except AttributeError:  # a message without some of them (MAVLink 1 before the port, or a stand-in)
-        fields = (getattr(msg, "port", 0), *(getattr(msg, servo, 0) for servo in _SERVOS[:n_motors]))
-    if fields[0] != 0:
-        return {}
-    pwm = fields[1:]
-    for v in pwm:
-        if type(v) is not int:  # None (a channel not sent) is 0; a number from elsewhere a float
-            pwm = tuple(float(v or 0) for v in pwm)
-            break
-    lo, hi = pwm_range or DEFAULT_PWM_RANGE
-    return {"motors": dict(zip(_COMMANDS, pwm_to_unit(pwm, lo, hi)))}
-
-
-def _sys_status(msg, n_motors, pwm_range):
-    if msg.voltage_battery in (0, UINT16_MAX):
-        return {}
-    return {"battery": {"battery_v": msg.voltage_battery / 1000.0}}
-
-
-def _battery_status(msg, n_motors, pwm_range):
-    if msg.id == 0:
-        cells = [v for v in msg.voltages if v != UINT16_MAX]
-        if cells and sum(cells) > 0:
-            return {"battery": {"battery_v": sum(cells) / 1000.0}}
-    return {}
-
-
-def _heartbeat(msg, n_motors, pwm_range):
-    if not heartbeat_is_autopilot(msg.type, msg.autopilot):
-        return {}
-    return {"armed": {"armed": bool(msg.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)}}
-
-
-def _landed(msg, n_motors, pwm_range):
-    if not msg.landed_state:
-        return {}
-    return {"landed": {"landed": msg.landed_state == MAV_LANDED_STATE_ON_GROUND}}
-
-
-def _setpoint(msg, n_motors, pwm_range):
-    q = msg.q
-    if not any(q):
-        return {}
-    psi, theta, phi = quaternion_to_euler([float(v) for v in q])
-    return {"setpoint": {"psi_ref": psi, "theta_ref": theta, "phi_ref": phi}}
-
-
-def _esc(msg, n_motors, pwm_range):
-    if n_motors > 4:
-        return {}
-    return {"esc": {f"Omega{i + 1}": abs(msg.rpm[i]) * RPM_TO_RAD_S for i in range(n_motors)}}
-
-
-#: per message type, the function of (message, n_motors, pwm_range) giving its canonical values by role
-ROLE_DECODERS = {"ATTITUDE": _attitude, "SERVO_OUTPUT_RAW": _motors, "SYS_STATUS": _sys_status,
-                 "BATTERY_STATUS": _battery_status, "HEARTBEAT": _heartbeat, "EXTENDED_SYS_STATE": _landed,
-                 "ATTITUDE_TARGET": _setpoint, "ESC_TELEMETRY_1_TO_4": _esc}
-
-
-def decode(msg, *, n_motors: int = 4, pwm_range=None) -> dict[str, dict]:
-    """Canonical values one MAVLink message carries, by role (see `quadfdd.logs.raw`); {} for none."""
-    values_of = ROLE_DECODERS.get(msg.get_type())
-    return {} if values_of is None else values_of(msg, n_motors, pwm_range)
-
-
-def check_motor_count(n_motors: int) -> None:
-    """SERVO_OUTPUT_RAW carries 16 channels at most."""
-    if not 1 <= n_motors <= MAX_SERVO_CHANNELS:
-        raise QuadfddError(f"a MAVLink stream carries 1..{MAX_SERVO_CHANNELS} motor outputs, not {n_motors}")
 
 
 class SampleAssembler:
