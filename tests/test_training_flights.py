@@ -163,6 +163,8 @@ def test_a_likeliest_motor_is_the_one_most_level_spreads_out_with_its_student_t_
     nu = (0.02 ** 2 * 5.0 / 60.0 + 0.02 ** 2 * 1.5) ** 2 / ((0.02 ** 2 * 5.0 / 60.0) ** 2 / 20 + (0.02 ** 2 * 1.5) ** 2 / (LEVEL_PRIOR_DF + 1))
     assert out["healthy_probability"] == pytest.approx(float(t_tail(out["level_spreads"], nu)))
     assert likeliest_motor({}, {1: r}, 60.0) is None and likeliest_motor({1: 0.1}, None, 60.0) is None
+    # motors keyed as text (a loaded model's calibration), a level that is not finite, a motor not calibrated
+    assert likeliest_motor({"1": 0.03, 2: float("nan"), 5: 0.5}, {"1": r, 2: r}, 60.0)["motor"] == 1
 
 
 @pytest.fixture(scope="module")

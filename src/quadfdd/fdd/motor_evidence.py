@@ -205,9 +205,10 @@ def likeliest_motor(flight_levels: dict | None, motors: dict | None, flight_s: f
     if not flight_levels or not cal or not flight_s:
         return None
     each = []
-    for c in sorted(int(m) for m in flight_levels):
-        f = flight_level(flight_levels[c], cal[c], float(flight_s)) if c in cal else None
-        if f is not None:
+    levels = {int(m): float(v) for m, v in flight_levels.items()}
+    for c in sorted(levels):
+        f = flight_level(levels[c], cal[c], float(flight_s)) if c in cal and np.isfinite(levels[c]) else None
+        if f is not None and np.isfinite(f["level_spreads"]):
             each.append({"motor": c, "level": f["level"], "level_spreads": f["level_spreads"],
                          "healthy_probability": f["healthy_probability"], "level_limit": f["limit"]})
     if not each:
