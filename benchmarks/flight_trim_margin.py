@@ -106,6 +106,26 @@ def false_flag_rate(z: np.ndarray, k: float) -> tuple[float, np.ndarray, float]:
     return float(np.sqrt(np.mean(np.square(z)))), per_motor, 1.0 - quiet
 
 
+def calibrated_as_quadfdd(rows) -> tuple[int, int]:
+    """(subsets whose 10 mm cut's motor 4 the rule names, healthy scorings it flags) with the rule's z
+    calibrated as `motor_evidence.level_limit` calibrates a level."""
+    import quadfdd.fdd.motor_evidence as me
+    from quadfdd.monitoring.limits import t_quantile
+
+    named, flagged = 0, 0
+    prior = np.inf if me.LEVEL_PRIOR_DF is None else float(me.LEVEL_PRIOR_DF)
+    for r in rows:
+        n = len(r["subset"])
+        share = float(np.mean([v["share"] for v in r["level"].values()]))
+        q = float(t_quantile(1.0 - min(max(share, 1e-12), 0.5), prior + n - 1))
+        z = r["trim_z"] / np.sqrt(1.0 + 1.0 / n)
+        if r["log"] == TEN_MM:
+            named += bool(z[TEN_MM_MOTOR[0] - 1] > q) and int(np.argmax(z)) + 1 == TEN_MM_MOTOR[0]
+        elif r["log"] not in fs.CUT_MOTOR and not r["trained_on"]:
+            flagged += bool((z > q).any())
+    return named, flagged
+
+
 def k_grid(logs: dict, subsets) -> tuple[str, dict]:
     """The rule at each k of `K_GRID` over every subset: the totals of `flight_baselines.COLUMNS`."""
     from flight_baselines import trim_subset_counts
@@ -153,6 +173,9 @@ def report(logs: dict) -> str:
     cut = [r for r in rows if r["log"] == TEN_MM]
     named_at = sum(float(r["trim_z"][TEN_MM_MOTOR[0] - 1]) > k_at for r in cut)
     flagged_at = sum(bool((h["trim_z"] > k_at).any()) for h in healthy)
+    # the rule calibrated as quadfdd's level is: the training mean known to 1 + 1/n, a Student t quantile at
+    # quadfdd's share per motor and flight with N − 1 + LEVEL_PRIOR_DF degrees of freedom
+    named_cal, flagged_cal = calibrated_as_quadfdd(rows)
     likeliest = [r for r in cut if max(r["level"], key=lambda c: r["level"][c]["z"]) == TEN_MM_MOTOR[0]]
     # the stated chances checked on the healthy flights: a calibrated chance p falls below a on a share a of them
     p_healthy = np.array([h["level"][c]["p"] for h in healthy for c in h["level"]])
@@ -167,7 +190,11 @@ def report(logs: dict) -> str:
             f"quadfdd's level z has a root mean square of {rms_q:.2f} (per motor {' / '.join(f'{v:.2f}' for v in per_q)}) "
             f"and its quantile is set at {100 * budget:.2f} % a flight (the motors' shares of the budget). "
             f"At that rate the rule's k would be {k_at:.1f}: it would then name the 10 mm cut's motor 4 in "
-            f"{named_at} of {len(cut)} subsets and flag {flagged_at} of {len(healthy)} healthy scorings.",
+            f"{named_at} of {len(cut)} subsets and flag {flagged_at} of {len(healthy)} healthy scorings. Calibrated as "
+            "quadfdd's level is instead (its z over the square root of 1 + 1/n for the training mean of n flights, "
+            "against a Student t quantile at quadfdd's share per motor and flight, with the flights less one plus "
+            f"`LEVEL_PRIOR_DF` degrees of freedom), the rule would name it in {named_cal} of {len(cut)} and flag "
+            f"{flagged_cal} of {len(healthy)}.",
             "",
             f"The 10 mm cut's motor 4 is quadfdd's likeliest motor (the largest level z) under {len(likeliest)} of "
             f"{len(cut)} models; the chance a healthy flight's level reaches its motor 4's, which the verdict "
