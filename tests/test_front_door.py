@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 import flight_sim as fs
-from cli_invoke import run
+from cli_invoke import one_line, run
 from quadfdd.core import progress
 from quadfdd.data.dataset import read_frame
 from result_schema import valid
@@ -61,6 +61,40 @@ def test_export_errors_name_the_file(tmp_path, logs):
     assert out.exit_code == 1 and out.output.startswith("Error: short.ulg: "), out.output
     out = run("export", logs["short"], "--out", tmp_path / "s.txt")
     assert out.exit_code == 2 and "s.txt" in out.output and ".csv" in out.output
+
+
+def test_an_existing_dataset_or_tlog_is_replaced_only_with_force(tmp_path, logs):
+    """export, replay's .tlog and simulate: nothing tells a previous output from the user's own file."""
+    pytest.importorskip("pymavlink")
+    mine = tmp_path / "mine.csv"
+    mine.write_text("run,t\n0,0\n")
+    one_line(run("export", logs["healthy"], "--out", mine), 2, "--out", "exists", "--force")
+    one_line(run("simulate", "--healthy-runs", 1, "--runs", 0, "--samples", 20, "--out", mine), 2, "exists", "--force")
+    assert mine.read_text() == "run,t\n0,0\n"
+    assert run("export", logs["healthy"], "--out", mine, "--force").exit_code == 0
+    assert len(pd.read_csv(mine)) > 100
+    recorded = tmp_path / "flight.tlog"
+    recorded.write_bytes(b"a ground station's recording")
+    one_line(run("replay", logs["healthy"], recorded), 2, "URL", "exists", "--force")
+    assert recorded.read_bytes() == b"a ground station's recording"
+    assert run("replay", logs["healthy"], recorded, "--force").exit_code == 0
+    assert recorded.stat().st_size > 1000
+
+
+def test_a_stream_url_that_is_no_link_file_or_device_is_one_line(tmp_path, logs):
+    """Any other name pymavlink opens as a serial port, failing deep inside ('No module named serial')."""
+    import importlib.util
+
+    (tmp_path / "folder").mkdir()
+    (tmp_path / "empty.tlog").write_bytes(b"")
+    model = tmp_path / "m.zip"  # the URL is checked first: the model is never read
+    one_line(run("live", tmp_path / "nosuch.tlog", "--model", model), 2, "no such file or device", "udpin:HOST:PORT")
+    one_line(run("live", tmp_path / "folder", "--model", model), 2, "is a folder", "recorded .tlog")
+    one_line(run("live", tmp_path / "empty.tlog", "--model", model), 1, "empty.tlog is empty")
+    one_line(run("replay", logs["healthy"], tmp_path / "out.txt"), 2, "no such file or device", ".tlog file to write")
+    one_line(run("replay", logs["healthy"], tmp_path / "folder"), 2, "is a folder")
+    if importlib.util.find_spec("serial") is None:  # a device is a serial port: the missing package is named
+        one_line(run("live", "/dev/null", "--model", model), 1, "pip install pyserial")
 
 
 def test_a_model_handed_to_the_other_command_names_its_command(tmp_path, logs):

@@ -23,6 +23,17 @@ def test_a_wide_table_is_narrowed_to_fit_and_printed_whole_when_asked(capsys):
     assert max(map(len, whole)) > WIDTH and ("1.00 [0.99, 1.00] " * 6).strip() in whole[1]
 
 
+def test_the_first_column_names_the_row_and_is_cut_last(capsys):
+    """Two logs cut to one prefix would read alike ('TestCase_1_10…'): the other columns give way first."""
+    names = ["TestCase_1_1000000000.ulg", "TestCase_1_2000000000.ulg"]
+    rows = [{"log": name, "verdict": "fault", "first rule": "loss of control", "first alarm (s)": "19.41",
+             "onset (s)": "19.14", "delay (s)": "0.27", "scored (s)": "2.4-19.4", "note": "x" * 30} for name in names]
+    lines = _printed(capsys, rows)
+    assert max(map(len, lines)) <= WIDTH and [line.split()[0] for line in lines[1:]] == names
+    squeezed = _printed(capsys, rows, width=40)  # no room even at the others' least: the first gives way too
+    assert squeezed[1].split()[:2] == ["TestC…", "fault"]  # every column at its least, 6 characters
+
+
 def test_evaluate_prints_readable_tables_within_100_columns():
     args = ["evaluate", "--seeds", "1", "--runs", "1", "--healthy-runs", "2", "--faults", "motor:2,B",
             "--severities", "1", "--methods", "residual,single-pca", "--serial"]

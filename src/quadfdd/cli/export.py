@@ -18,16 +18,17 @@ from quadfdd.cli.logs import log_selection, read_options_decorator, segment_opti
 @click.option("--airborne", is_flag=True,
               help="Keep only the log's best armed, airborne segment (the segment options below), with a "
                    "'steady' column; default: every row.")
+@click.option("--force", is_flag=True, help="Replace an existing --out file.")
 @read_options_decorator
 @segment_options
-def export_command(log, out, run, airborne, rate_hz, airframe, battery_voltage, min_throttle, max_tilt_deg, max_rate,
+def export_command(log, out, run, airborne, force, rate_hz, airframe, battery_voltage, min_throttle, max_tilt_deg, max_rate,
                    min_duration, skip_start, **kw):
     """Write a flight log (.ulg, .bin, .tlog) in the dataset schema (run, t, angles, rates, V1..Vn, ...)."""
     from quadfdd.core.output import check_output
     from quadfdd.data.export import export_log
     from quadfdd.flight.model import read_options
 
-    check_output(out, inputs=[log], kind="dataset")
+    check_output(out, inputs=[log], kind="dataset", force=force)
     segment = segment_thresholds(min_throttle, max_tilt_deg, max_rate, min_duration, skip_start) if airborne else None
     _, what = export_log(log, out, run=run, segment=segment,
                          read={**read_options(rate_hz, airframe, battery_voltage), **log_selection(kw)})

@@ -8,7 +8,7 @@ import contextlib
 import click
 
 from quadfdd.cli.defaults import Default
-from quadfdd.cli.values import FiniteFloat
+from quadfdd.cli.values import FiniteFloat, check_link
 from quadfdd.core.jsonutil import dumps
 
 #: the stream the options set (their defaults are the options')
@@ -51,6 +51,7 @@ def live_command(url, model_paths, systems, all_systems, notify, max_samples, ti
 
     if max_samples is not None and max_samples < 1:
         raise UsageError(f"--max-samples must be >= 1, got {max_samples}")
+    check_link(url)
     models = _Models(model_paths)
     watched = list(dict.fromkeys([*systems, *models.by_system]))
     several = all_systems or len(watched) > 1

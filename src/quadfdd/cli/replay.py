@@ -8,7 +8,7 @@ import click
 
 from quadfdd.cli.defaults import Default
 from quadfdd.cli.logs import log_selection, read_options_decorator
-from quadfdd.cli.values import FiniteFloat
+from quadfdd.cli.values import FiniteFloat, check_link
 
 SEVERITY_NAMES = {0: "EMERGENCY", 1: "ALERT", 2: "CRITICAL", 3: "ERROR", 4: "WARNING", 5: "NOTICE", 6: "INFO",
                   7: "DEBUG"}
@@ -23,8 +23,9 @@ SEVERITY_NAMES = {0: "EMERGENCY", 1: "ALERT", 2: "CRITICAL", 3: "ERROR", 4: "WAR
                    "(over UDP the receiver may then drop what it cannot read in time).")
 @click.option("--listen", type=FiniteFloat(min=0), default=0.0, show_default=True,
               help="Keep listening this long (s) after the last message for what comes back (STATUSTEXT).")
+@click.option("--force", is_flag=True, help="Let a .tlog URL replace an existing file.")
 @read_options_decorator
-def replay_command(log_path, url, speed, listen, rate_hz, airframe, battery_voltage, **kw):
+def replay_command(log_path, url, speed, listen, force, rate_hz, airframe, battery_voltage, **kw):
     """Send a recorded flight (.ulg, .bin, .tlog) to URL (udpout:HOST:PORT, tcp:HOST:PORT, or a .tlog file
     to write) as HEARTBEAT, SYS_STATUS, SERVO_OUTPUT_RAW, ATTITUDE_TARGET and ATTITUDE messages, paced by
     the log's time stamps; print the STATUSTEXT that comes back (e.g. from 'quadfdd live --notify').
@@ -37,12 +38,13 @@ def replay_command(log_path, url, speed, listen, rate_hz, airframe, battery_volt
     if not _is_file_target(url) and (Path(url).is_file() or Path(url).suffix.lower() in (".ulg", ".bin", ".log")):
         raise UsageError(f"URL {url!r} is a file but not a .tlog: give a connection (udpout:HOST:PORT, "
                          "tcp:HOST:PORT, a serial device) or a .tlog file to write")
+    check_link(url, sending=True)
     selection = log_selection(kw)
     system = selection.get("system") or 1
     if _is_file_target(url):  # a path that cannot be written is refused before the log is read
         from quadfdd.core.output import check_output
 
-        check_output(url, inputs=[log_path], option="URL")
+        check_output(url, inputs=[log_path], force=force, option="URL")
     log = read_log(log_path, **read_options(rate_hz, airframe, battery_voltage), **selection)
     meta = log.meta
     what = (f"{log_path}: {meta['n_samples']} samples, {meta['start_s']:.2f}..{meta['stop_s']:.2f} s at "

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import click
 
 from quadfdd.cli.defaults import Default
@@ -53,7 +51,7 @@ def simulate_command(healthy_runs, faults, runs, samples, log_rate, severity, on
     from quadfdd.vehicle.params import PARAM_PRESETS
     from quadfdd.vehicle.sensors import SensorConfig
 
-    if data_suffix(check_output(out, kind="dataset")) == ".parquet":  # fail on a bad path, suffix or
+    if data_suffix(check_output(out, kind="dataset", force=force)) == ".parquet":  # fail on a bad path, suffix or
         require("pyarrow", "parquet")                                  # a missing writer before simulating
     from quadfdd.core.errors import QuadfddError
     from quadfdd.plant.faults import fault_preset
@@ -63,8 +61,6 @@ def simulate_command(healthy_runs, faults, runs, samples, log_rate, severity, on
             fault_preset(name, severity=severity, onset=onset)
         except QuadfddError as exc:
             raise UsageError(f"--fault {name}: {exc}") from None
-    if Path(out).exists() and not force:
-        raise UsageError(f"--out {out} exists; choose another path or pass --force to replace it")
     rows = (healthy_runs + len(faults) * runs) * samples
     estimate = rows * 40 * 8 * 2
     if estimate > MAX_DATASET_BYTES:

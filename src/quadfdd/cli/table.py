@@ -27,7 +27,8 @@ def print_table(rows, columns=None, fmt=cell, headers=None, width: int | None = 
     `fmt` turns a value into its cell; rows of ready-made strings print as they are. `headers` maps a key to
     the header printed over it (default: the key). With `width` the table fits that many characters: the
     widest columns are narrowed, their longer cells cut with '…' (a command chooses its columns so that
-    this is the exception); None prints every cell whole (``--wide``).
+    this is the exception), the first column last (it names the row: two logs cut to one prefix would
+    read alike); None prints every cell whole (``--wide``).
     """
     if not rows:
         return
@@ -42,11 +43,15 @@ def print_table(rows, columns=None, fmt=cell, headers=None, width: int | None = 
 
 
 def _narrow(widths: dict, room: int, least: int = 6) -> None:
-    """Narrow the widest columns, one character at a time, until they fit `room` (none below `least`)."""
+    """Narrow the widest columns, one character at a time, until they fit `room` (none below `least`); the
+    first column only once the others are at `least`."""
+    first, *others = widths
     while sum(widths.values()) > room:
-        widest = max(widths, key=widths.get)
+        widest = max(others, key=widths.get, default=first)
         if widths[widest] <= least:
-            return
+            widest = first
+            if widths[first] <= least:
+                return
         widths[widest] -= 1
 
 

@@ -46,3 +46,49 @@ def non_empty(ctx, param, value):
 def count(n: int, word: str, plural: str | None = None) -> str:
     """'1 run', '3 runs' (`plural` for irregular words)."""
     return f"{n} {word if n == 1 else plural or word + 's'}"
+
+
+#: pymavlink's network connection strings (`mavutil.mavlink_connection`): never a path
+LINK_SCHEMES = ("tcp:", "tcpin:", "udp:", "udpin:", "udpout:", "udpbcast:", "mcast:", "ws:", "wss:", "wsserver:",
+                "uds:", "unix:")
+#: the suffixes pymavlink reads as a recorded file even with a ':' in the name
+_LOG_SUFFIXES = (".tlog", ".log", ".raw", ".mavlink")
+
+
+def check_link(url: str, sending: bool = False) -> None:
+    """Refuse a `live` or `replay` URL that is neither a connection, a .tlog nor an existing serial device.
+
+    pymavlink takes any other name for a serial port and fails deep inside (no pyserial, no such device),
+    so a missing file, a folder or an empty file is named here instead. `sending`: the URL is `replay`'s
+    target (a .tlog there is a file to write, checked by `check_output`).
+    """
+    import re
+    from pathlib import Path
+
+    from quadfdd.core.errors import MissingDependencyError, QuadfddError, UsageError
+
+    if url.lower().startswith(LINK_SCHEMES):
+        return
+    device = url.split(",")[0]  # a serial device may carry its baud rate: /dev/ttyUSB0,57600
+    path = Path(device)
+    suffix = path.suffix.lower()
+    if ":" in device and suffix not in _LOG_SUFFIXES and not path.exists():  # HOST:PORT, a UDP link
+        return
+    if sending and suffix == ".tlog":
+        return
+    what = (("a connection (udpout:HOST:PORT, tcp:HOST:PORT), a serial device or a .tlog file to write") if sending
+            else "a connection (udpin:HOST:PORT, tcp:HOST:PORT), a serial device or a recorded .tlog")
+    if path.is_dir():
+        raise UsageError(f"URL {url!r} is a folder; give {what}")
+    windows_port = re.fullmatch(r"com\d+", device.lower()) is not None
+    if not path.exists() and not windows_port:
+        raise UsageError(f"URL {url!r}: no such file or device; give {what}")
+    if path.is_file():
+        if path.stat().st_size == 0:
+            raise QuadfddError(f"{path.name} is empty; give {what}")
+        return  # a file: the stream's reader says whether it is a .tlog
+    try:
+        import serial  # noqa: F401  (pymavlink opens a serial device through pyserial)
+    except ImportError:
+        raise MissingDependencyError(f"URL {url!r} is a device, read as a serial port: that needs pyserial; install "
+                                     "it with: pip install pyserial") from None

@@ -38,8 +38,10 @@ def check_output(path, inputs=(), kind: str = "file", force: bool = False, optio
 
     Refused: an empty path; a symlink; anything but a regular file (a device node, a FIFO, a
     socket, a folder); a file that is one of `inputs` (same resolved path or same inode, so a
-    hard link or another spelling of the path is caught); a folder that does not exist; and, for
-    ``kind="model"``, an existing file that is not a quadfdd model unless `force`.
+    hard link or another spelling of the path is caught); a folder that does not exist; for
+    ``kind="model"``, an existing file that is not a quadfdd model unless `force`; and for the other
+    kinds (a dataset, a recorded stream: nothing tells a previous output from a user's own file) any
+    existing file unless `force`.
 
     Parameters
     ----------
@@ -48,9 +50,10 @@ def check_output(path, inputs=(), kind: str = "file", force: bool = False, optio
     inputs : iterable of str or path-like
         Files the command reads; the output may be none of them.
     kind : {"model", "dataset", "file"}
-        What is written: a model only replaces a model (or anything with `force`).
+        What is written: a model only replaces a model (or anything with `force`), a dataset or a
+        file replaces nothing without `force`.
     force : bool
-        Allow replacing an existing regular file that is not a quadfdd model.
+        Allow replacing an existing regular file (for a model: one that is not a quadfdd model).
     option : str
         The option's name, for messages.
     """
@@ -78,6 +81,8 @@ def check_output(path, inputs=(), kind: str = "file", force: bool = False, optio
         if kind == "model" and not force and not is_quadfdd_bundle(path):
             raise UsageError(f"{option} {path} exists and is not a quadfdd model; choose another path "
                                "or pass --force to replace it")
+        if kind != "model" and not force:
+            raise UsageError(f"{option} {path} exists; choose another path or pass --force to replace it")
     parent = path.parent
     if not parent.is_dir():
         raise UsageError(f"the folder {parent} does not exist; create it or choose another {option}")

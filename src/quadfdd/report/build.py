@@ -98,7 +98,9 @@ def write_reproduce_report(out: Path, summary: dict, results: dict, evaluation=N
         "model fitted on the training runs, 'paper-physics' the same with the physics formulas' secondary "
         "variables (no run charts), 'residual' the per-actuator residuals "
         "(drive residual; rotor-speed residual). Accuracies are shares of all runs of the group; the channel "
-        "is right when the first candidate is one the faulty motors act on.") + table(rows))]
+        "is right when the first candidate is the true channel: the axis whose mean fault torque, in units of "
+        "its healthy variability, is largest (the README's physical truth; the chance column is that of a "
+        "guess).") + table(rows))]
     paper_rows = []
     for fault, exp in summary["paper_verdicts"].items():
         for variant, groups in summary["results"].items():
@@ -112,7 +114,7 @@ def write_reproduce_report(out: Path, summary: dict, results: dict, evaluation=N
     sections.append(("The paper's verdicts beside this simulation", para(
         "Where the columns disagree, physics of the simulator disagrees with the paper's charts: see the README "
         "for why (a symmetric loss on the front and back rotors disturbs yaw through drag before roll; the "
-        "loop re-balances terminal voltages so that they alone cannot name two faulty motors).") + table(paper_rows)))
+        "paper's motor voltages, read as the commanded ones, name the two weak drives from their run means).") + table(paper_rows)))
     if summary.get("over_seeds"):
         n = summary["over_seeds"][0]["seeds"]
         sections.append((f"Over seeds 0..{n - 1}", para(
