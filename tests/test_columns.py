@@ -1,0 +1,36 @@
+"""A log's columns as the scorer reads them (`quadfdd.flight.columns.FrameColumns`): the arrays of the frame's
+own columns, whichever is read first."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from quadfdd.flight.columns import FrameColumns
+
+
+def _frame():
+    rng = np.random.default_rng(3)
+    return pd.DataFrame({"t": np.arange(6) / 10, "theta": rng.normal(size=6), "armed": [True] * 5 + [False],
+                         "fault": ["none"] * 6, "V1": rng.normal(size=6), "n": np.arange(6)})
+
+
+@pytest.mark.parametrize("first", ["t", "armed", "fault", "n"])
+def test_every_column_is_the_frames_own_whichever_is_read_first(first):
+    frame = _frame()
+    cols = FrameColumns(frame)
+    cols[first]
+    for c in frame.columns:
+        want = frame[c].to_numpy()
+        assert cols[c].dtype == want.dtype and np.array_equal(cols[c], want), c
+    assert list(cols) == list(frame.columns) and len(cols) == len(frame.columns) and "V1" in cols
+    with pytest.raises(KeyError):
+        cols["absent"]
+
+
+def test_a_frame_with_a_repeated_name_reads_each_column_as_pandas_does():
+    frame = pd.concat([_frame(), _frame()[["theta"]]], axis=1)
+    cols = FrameColumns(frame)
+    assert cols["theta"].shape == frame["theta"].to_numpy().shape == (6, 2)
+    assert np.array_equal(cols["V1"], frame["V1"].to_numpy())
