@@ -39,15 +39,18 @@ class RecentSamples:
     def _n(self, value: int) -> None:
         self.held[0] = value
 
-    def add(self, t, scored, vectors, ratio, motor_ratio) -> None:
-        """Add a chunk of samples (arrays, in time order); forget those no later reader can see."""
+    def add(self, t, scored, vectors, ratio, motor_ratio, columns=None) -> None:
+        """Add a chunk of samples (arrays, in time order); forget those no later reader can see. `vectors` holds
+        the samples' row vectors, or with `columns` they are those columns of its first rows (taken from it
+        straight into the buffers: a long chunk's vectors are not copied twice)."""
         k = len(t)
         if k == 0:
             return
         if self.vectors is None:  # room for what a reader may see twice over: compacted in place, never grown live
             size = max(2 * (int(self.keep_s / self.dt) + 2), 64)
+            width = np.shape(vectors)[1] if columns is None else len(columns)
             self.t, self.ratio, self.motor_ratio = np.empty(size), np.empty(size), np.empty(size)
-            self.scored, self.vectors = np.empty(size, dtype=bool), np.empty((size, np.shape(vectors)[1]))
+            self.scored, self.vectors = np.empty(size, dtype=bool), np.empty((size, width))
         held = self._n
         keep = int(np.searchsorted(self.t[:held], t[0] - self.keep_s, side="left")) if held else 0
         if held + k > self.t.size:  # compact the buffers: in place when they have room, else into larger ones
@@ -60,7 +63,10 @@ class RecentSamples:
             held -= keep
         self.t[held:held + k] = t
         self.scored[held:held + k] = scored
-        self.vectors[held:held + k] = vectors
+        if columns is None:
+            self.vectors[held:held + k] = vectors
+        else:
+            np.take(vectors[:k], columns, axis=1, out=self.vectors[held:held + k], mode="clip")
         self.ratio[held:held + k] = ratio
         self.motor_ratio[held:held + k] = motor_ratio
         self._n = held + k

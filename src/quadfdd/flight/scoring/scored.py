@@ -48,14 +48,16 @@ class Slice:
     """What scoring an airborne slice gave (`FlightScorer._scored`, `_scored_core`): times `t`, the row of a
     loss of control `stop` (n: none), `scored` (the samples read), the scored rows `idx`, the `slow` mean
     and the rules' `events` at them, the `tally` of the samples read before the stop (settling, repaired,
-    outside, scored), the recent samples' row `vectors`, the detection `ratio` and `motor_ratio`;
+    outside, scored), the recent samples' row `vectors` (with `vector_columns`: those columns of its rows), the
+    detection `ratio` and `motor_ratio`;
     ``angles(i)`` the monitored angles of row i, ``statistics()`` each stage's (T², SPE) and the motor stage's
     variables at the scored rows (None without a motor stage)."""
 
     __slots__ = ("t", "stop", "scored", "idx", "slow", "events", "tally", "vectors", "ratio", "motor_ratio", "angles",
-                 "statistics")
+                 "statistics", "vector_columns")
 
-    def __init__(self, t, stop, scored, idx, slow, events, tally, vectors, ratio, motor_ratio, angles, statistics):
+    def __init__(self, t, stop, scored, idx, slow, events, tally, vectors, ratio, motor_ratio, angles, statistics,
+                 vector_columns=None):
         self.t, self.stop, self.scored, self.idx, self.slow, self.events = t, stop, scored, idx, slow, events
         self.tally, self.vectors, self.ratio, self.motor_ratio = tally, vectors, ratio, motor_ratio
-        self.angles, self.statistics = angles, statistics
+        self.angles, self.statistics, self.vector_columns = angles, statistics, vector_columns

@@ -332,7 +332,7 @@ class FlightScorer:
         for e in r.events:
             at.setdefault(int(r.idx[e.index]), []).append(e)
         m_ratio = r.motor_ratio if r.motor_ratio is not None else np.full(n, np.nan)
-        self.recent.add(t[:m], r.scored, r.vectors, r.ratio[:m], m_ratio[:m])
+        self.recent.add(t[:m], r.scored, r.vectors, r.ratio[:m], m_ratio[:m], r.vector_columns)
         if self._first_t is None:
             self._first_t = float(t[0])
         self._last_t = float(t[m - 1])
@@ -408,9 +408,8 @@ class FlightScorer:
                     feats[np.ix_(idx, core.stage_idx["motor"])] if j_motor is not None else None)
 
         return Slice(t, stop, scored[:m].copy(), idx, slow, rule_events, tuple(int(v) for v in tally[:4]),
-                     feats[:m, core.vector_idx], out[:, N_FLAGS + 2],
-                     None if j_motor is None else out[:, N_FLAGS + 3 * j_motor + 2],
-                     lambda i: feats[i, ci[F_ANG]:ci[F_ANG] + 3], statistics)
+                     feats, out[:, N_FLAGS + 2], None if j_motor is None else out[:, N_FLAGS + 3 * j_motor + 2],
+                     lambda i: feats[i, ci[F_ANG]:ci[F_ANG] + 3], statistics, core.vector_idx)
 
     def _told(self, findings) -> None:
         """Plausibility findings as episodes and events."""
