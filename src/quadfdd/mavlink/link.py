@@ -88,11 +88,14 @@ class Link:
         numbers are followed afresh (a gap that long is not measured by 8-bit numbers). `address`: where
         the packet came from (its datagram's sender), counted for the vehicle's valid packets.
         """
-        kind = msg.get_type()
+        return self.admit_type(msg, msg.get_type(), now, address)
+
+    def admit_type(self, msg, kind: str, now=None, address=None) -> bool:
+        """`admit` of `msg` whose type (``get_type()``) is `kind`, already known to the caller."""
         if kind == "BAD_DATA":
             self._counts["undecodable"] += 1
             return False
-        unknown = kind.startswith("UNKNOWN")
+        unknown = kind[0] == "U" and kind.startswith("UNKNOWN")
         if unknown:
             self._counts["unknown"] += 1
         system, component = msg.get_srcSystem(), msg.get_srcComponent()

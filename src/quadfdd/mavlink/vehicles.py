@@ -102,7 +102,7 @@ class Vehicles:
         if link is None:  # not a watched vehicle yet: counted, or watched from its autopilot's HEARTBEAT on
             if not self.admit(msg, now, address):
                 return None
-        elif link.admit(msg, now, address):
+        elif link.admit_type(msg, kind, now, address):
             self._current = system
         else:
             self._current = None

@@ -128,7 +128,7 @@ class _Kind:
             self.layout.append((name, i, n if n > 1 else 0))
             i += n
         self.plain = all(n == 0 for _, _, n in self.layout)
-        self.flat = self.plain and not self.strings  # its values as unpacked are its fields
+        self.flat = decoded and self.plain and not self.strings  # decoded, and its values as unpacked are its fields
         self.layout = tuple(self.layout)
         self.names = tuple(name for name, _, _ in self.layout)
         attributes = {name: property(itemgetter(_HEAD + k)) for k, name in enumerate(self.names)}
@@ -282,10 +282,15 @@ class Decoder:
     def _parse_scanned(self, data: bytes) -> list:
         """`parse` with the frames found and checked by the compiled scan."""
         rows = self._scan(self._frombuffer(data, self._uint8), self._crc_extra).tolist()
-        kinds = self.kinds
-        out = [kinds[msgid].from_frame((kinds[msgid].name, msgid, seq, system, comp, crc, data[pos:pos + total]),
-                                       data, pos + header, length)
-               for pos, total, header, msgid, length, seq, system, comp, crc in rows]
+        kinds, out = self.kinds, []
+        append = out.append
+        for pos, total, header, msgid, length, seq, system, comp, crc in rows:
+            kind = kinds[msgid]
+            head = (kind.name, msgid, seq, system, comp, crc, data[pos:pos + total])
+            if kind.flat and length >= kind.size:  # most packets: the values as unpacked are the fields
+                append(_new(kind.cls, head + kind.unpacker.unpack_from(data, pos + header)))
+            else:
+                append(kind.from_frame(head, data, pos + header, length))
         done = rows[-1][0] + rows[-1][1] if rows else 0
         if done < len(data):
             out += parse_frames(data[done:] if done else data, self.decode)
