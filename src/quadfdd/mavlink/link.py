@@ -128,7 +128,14 @@ class Link:
             if track.last_time is not None and now - track.last_time > SEQUENCE_RESYNC_S:
                 track.last_seq, track.resynced = None, True
             track.last_time = now
-        fresh, lost = track.follow(msg.get_seq(), (msg.get_msgId(), msg.get_crc()))
+        seq, last = msg.get_seq(), track.last_seq
+        if last is not None and (seq - last) & 255 == 1:  # the next number (most packets): `follow`'s first case
+            track.index += 1
+            track.last_seq, track.seen[seq] = seq, (track.index, (msg.get_msgId(), msg.get_crc()))
+            track.count += 1
+            fresh, lost = True, 0
+        else:
+            fresh, lost = track.follow(seq, (msg.get_msgId(), msg.get_crc()))
         if fresh and kind == "ATTITUDE":
             lost += track.clock(msg.time_boot_ms)
         if lost:
@@ -183,13 +190,8 @@ class _Sequence:
         packet received before: not ahead of the last one, with the same number and bytes within the last
         255 packets; the change of the lost count: the gap before it, or -1 for a late packet)."""
         self.index += 1
-        last = self.last_seq
-        if last is not None and (seq - last) & 255 == 1:  # the next number (most packets): new, nothing lost
-            self.last_seq, self.seen[seq] = seq, (self.index, digest)
-            self.count += 1
-            return True, 0
         lost = 0
-        if last is not None:
+        if self.last_seq is not None:
             ahead = (seq - self.last_seq) & 255
             index, before = self.seen[seq]
             age = self.index - index if index >= 0 else None

@@ -176,7 +176,10 @@ class SampleAssembler:
 
     def add(self, msg) -> dict | None:
         """Take one message; return a sample when it is an ATTITUDE and the sample is complete."""
-        kind = msg.get_type()
+        return self.add_type(msg, msg.get_type())
+
+    def add_type(self, msg, kind: str) -> dict | None:
+        """`add` of `msg` whose type (``get_type()``) is `kind`, already known to the caller."""
         values_of = ROLE_DECODERS.get(kind)  # dispatched by type: a message no role reads costs one look-up
         if values_of is None:
             return None

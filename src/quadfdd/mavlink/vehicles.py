@@ -109,7 +109,7 @@ class Vehicles:
             return None
         if wanted is not None and kind not in wanted:
             return None
-        sample = self.assemblers[system].add(msg)
+        sample = self.assemblers[system].add_type(msg, kind)
         return None if sample is None else (system, sample)
 
     def summary(self) -> dict:
