@@ -40,7 +40,8 @@ SCRIPTS = {
                         "assembly) on the 222 Hz RflyMAD HIL log sent as MAVLink through a .tlog; the scoring is "
                         "`benchmarks/live.py`"),
     "live_vehicles": ([], "how many 222 Hz vehicles one core keeps up with in `quadfdd live`: decode, link, assembly "
-                          "and score of 8 vehicles in one process, the light decoder beside pymavlink's"),
+                          "and score of 8 vehicles in one process, the light decoder beside pymavlink's, every "
+                          "message at the sample rate and a realistic message mix"),
     "reproduce": ([], "`quadfdd reproduce` in one process, report included: wall and CPU seconds of each step "
                       "(`--busy K` beside K busy-looping processes)"),
     "evaluate_time": ([], "`quadfdd evaluate` with its defaults (2 seeds), a fresh process as a user runs it: wall "
