@@ -36,8 +36,9 @@ def quaternion_to_euler(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarr
         w, x, y, z = float(w), float(x), float(y), float(z)
         norm = math.sqrt(w * w + x * x + y * y + z * z)
         w, x, y, z = w / norm, x / norm, y / norm, z / norm
+        s = 2.0 * (w * y - z * x)  # clipped as min(max(s, -1), 1) clips it (NaN passes), without the two calls
         return (math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)),
-                math.asin(min(max(2.0 * (w * y - z * x), -1.0), 1.0)),
+                math.asin(-1.0 if s < -1.0 else (1.0 if s > 1.0 else s)),
                 math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y)))
     q = np.asarray(q, dtype=float)
     q = q / np.linalg.norm(q, axis=1, keepdims=True)

@@ -80,7 +80,8 @@ def _setpoint(msg, n_motors, pwm_range):
     q = msg.q
     if not any(q):
         return {}
-    psi, theta, phi = quaternion_to_euler([float(v) for v in q])
+    # as plain floats (the quaternion's list path; a list of floats, as decoded, is converted there)
+    psi, theta, phi = quaternion_to_euler(q if type(q) is list and type(q[0]) is float else [float(v) for v in q])
     return {"setpoint": {"psi_ref": psi, "theta_ref": theta, "phi_ref": phi}}
 
 
