@@ -88,6 +88,22 @@ def test_adding_any_healthy_flight_never_makes_a_healthy_flight_a_fault(verdicts
 
 
 @needs_cut
+def test_a_flight_of_a_new_manoeuvre_loses_only_what_the_other_session_alone_found(verdicts):
+    # S + a healthy flight of a manoeuvre S lacks: a cut S finds is lost only when S is of the other session's
+    # manoeuvre (straight-line flights scoring the hover 10 mm cut), never a cut of S's own manoeuvre
+    lost = []
+    for small in verdicts:
+        own = {_manoeuvre(n) for n in small}
+        for extra in GOOD:
+            if extra in small or _manoeuvre(extra) in own:
+                continue
+            big = tuple(n for n in GOOD if n in small or n == extra)
+            lost += [(small, extra, c) for c in CUTS if verdicts[small][c] == "fault" and verdicts[big][c] != "fault"]
+    assert all(c == "hover_10mm_cut_1.BIN" and own == {"straight"} for (s, _, c) in lost
+               for own in [{_manoeuvre(n) for n in s}]), lost
+
+
+@needs_cut
 def test_no_model_of_a_manoeuvre_calls_a_healthy_flight_of_it_a_fault(verdicts):
     flagged = [(s, n) for s, v in verdicts.items() for n in GOOD
                if n not in s and _manoeuvre(n) in {_manoeuvre(x) for x in s} and v[n] == "fault"]
@@ -147,6 +163,8 @@ def test_a_likeliest_motor_is_the_one_most_level_spreads_out_with_its_student_t_
     nu = (0.02 ** 2 * 5.0 / 60.0 + 0.02 ** 2 * 1.5) ** 2 / ((0.02 ** 2 * 5.0 / 60.0) ** 2 / 20 + (0.02 ** 2 * 1.5) ** 2 / (LEVEL_PRIOR_DF + 1))
     assert out["healthy_probability"] == pytest.approx(float(t_tail(out["level_spreads"], nu)))
     assert likeliest_motor({}, {1: r}, 60.0) is None and likeliest_motor({1: 0.1}, None, 60.0) is None
+    # motors keyed as text (a loaded model's calibration), a level that is not finite, a motor not calibrated
+    assert likeliest_motor({"1": 0.03, 2: float("nan"), 5: 0.5}, {"1": r, 2: r}, 60.0)["motor"] == 1
 
 
 @pytest.fixture(scope="module")
