@@ -102,14 +102,14 @@ class Vehicles:
         if link is None:  # not a watched vehicle yet: counted, or watched from its autopilot's HEARTBEAT on
             if not self.admit(msg, now, address):
                 return None
-        elif link.admit(msg, now, address):
+        elif link.admit_type(msg, kind, now, address):
             self._current = system
         else:
             self._current = None
             return None
         if wanted is not None and kind not in wanted:
             return None
-        sample = self.assemblers[system].add(msg)
+        sample = self.assemblers[system].add_type(msg, kind)
         return None if sample is None else (system, sample)
 
     def summary(self) -> dict:
