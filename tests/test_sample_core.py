@@ -144,38 +144,6 @@ def test_a_stage_reading_a_sample_column_reads_it_from_the_samples(flight):
     assert layout is not None and "tau_r_yaw" in layout.required  # read from the samples, as the reference does
 
 
-def _arrays(layout):
-    return [layout.columns, layout.need, layout.params, layout.aero, layout.g, layout.w, layout.prior, layout.trim,
-            layout.deriv_b, layout.deriv_zi, layout.pca, layout.pca_i, layout.feat_idx]
-
-
-def test_a_models_layout_is_built_once_and_again_when_the_model_changes(flight):
-    """`CoreLayout.of` keeps a model's constant arrays: each scorer gets copies equal to a fresh `build`; a model
-    whose monitor arrays or stage variables change, in place too, gets a layout of the changed model."""
-    model, _ = flight
-    sc = model.scorer(use_core=False)
-    first, again, built = CoreLayout.of(sc), CoreLayout.of(sc), CoreLayout.build(sc)
-    assert first._plan is not again._plan and first.pca is not again.pca
-    for a, b, c in zip(_arrays(first), _arrays(again), _arrays(built)):
-        np.testing.assert_array_equal(a, c)
-        np.testing.assert_array_equal(b, c)
-    mean = model.fdd_.monitors_["detection"].mean_
-    old = float(mean[0])
-    mean[0] = old + 1.0  # an edit in place
-    try:
-        assert CoreLayout.of(sc).pca[0] == old + 1.0 and first.pca[0] == old
-    finally:
-        mean[0] = old
-    det = list(model.fdd_.variables_["detection"])
-    model.fdd_.variables_["detection"] = det[:-1] + ["tau_r_yaw"]
-    try:
-        assert "tau_r_yaw" in CoreLayout.of(sc).required
-    finally:
-        model.fdd_.variables_["detection"] = det
-    assert "tau_r_yaw" not in CoreLayout.of(sc).required
-    np.testing.assert_array_equal(CoreLayout.of(sc).pca, first.pca)
-
-
 CUT = DATA / "ardupilot_cutprop"
 RFLY = DATA / "rflymad"
 

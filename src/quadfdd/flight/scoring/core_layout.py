@@ -3,9 +3,7 @@ sample core (`quadfdd.flight.scoring.loops.sample_core`): `CoreLayout`, built on
 
 from __future__ import annotations
 
-import hashlib
 import math
-import weakref
 
 import numpy as np
 
@@ -69,7 +67,6 @@ class CoreLayout:
     these arrays views of its buffers: they are written in place, never replaced."""
 
     def __init__(self, inputs, columns, need, params, aero, eff, stage_idx, pca, pca_i, n_features, required):
-        self._plan = (inputs, columns, need, params, aero, eff, stage_idx, pca, pca_i, n_features, required)
         self.inputs, self.columns, self.need, self.params, self.aero = inputs, columns, need, params, aero
         self.g, self.w, self.prior, self.trim, self.deriv_b, self.deriv_zi = eff
         self.stage_idx, self.pca, self.pca_i, self.n_features = stage_idx, pca, pca_i, n_features
@@ -136,21 +133,6 @@ class CoreLayout:
         return (np.empty((size, self.n_features)), np.empty((size, N_FLAGS + 3 * len(self.stage_idx))),
                 np.empty(size, dtype=np.bool_), np.empty(size, dtype=np.int64), np.empty(size), np.empty((size, r)),
                 np.empty((size, r)), np.empty((size, r), dtype=np.int8), np.empty((size, r)))
-
-    @classmethod
-    def of(cls, scorer) -> CoreLayout | None:
-        """`build`, with its constant arrays computed once per pipeline and everything they are built from
-        (`_fingerprint`: a pipeline whose variables or arrays change, in place too, gets a layout of its own):
-        a layout of its own arrays and a fresh state, as `build` gives."""
-        key, held = _fingerprint(scorer)
-        plans = _PLANS.setdefault(scorer.fdd, {})
-        entry = plans.get(key)
-        if entry is None:
-            layout = cls.build(scorer)
-            if len(plans) >= 8:  # (a pipeline changed again and again: the old entries are of no use)
-                plans.clear()
-            entry = plans[key] = (held, None if layout is None else layout._plan)
-        return None if entry[1] is None else cls(*_copied(entry[1]))
 
     @classmethod
     def build(cls, scorer) -> CoreLayout | None:
@@ -306,46 +288,6 @@ class CoreLayout:
         """The vehicle is on the ground: the next airborne sample starts every filter afresh."""
         self.state[S_OPEN] = 0.0
 
-
-
-#: each fitted pipeline's layouts' constant arrays (`CoreLayout.of`), by the fingerprint of what they are built from
-_PLANS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-
-
-def _copied(plan) -> tuple:
-    """A layout's constant arrays, copied (a layout writes some in place: its columns' flags, a live path's views)."""
-    inputs, columns, need, params, aero, eff, stage_idx, pca, pca_i, n_features, required = plan
-    return (list(inputs), columns.copy(), need.copy(), params.copy(), aero.copy(), tuple(a.copy() for a in eff),
-            {s: a.copy() for s, a in stage_idx.items()}, pca.copy(), pca_i.copy(), n_features, list(required))
-
-
-def _fingerprint(scorer) -> tuple:
-    """(key, held): everything `CoreLayout.build` reads of a scorer and its model as a key (the stages and their
-    variables, how the angles are monitored, the gate's columns, the settling and heading times, the secondary
-    variables' rates and parameters, which name the variables it streams, the effectiveness model, the
-    envelope, a digest of every stage monitor's and the effectiveness model's arrays), and the frozen objects
-    the key names by identity (the parameters, the airframe: held by the cache's entry, so that no other object
-    takes their identity)."""
-    model, fdd = scorer.model, scorer.fdd
-    sec = fdd.secondary_
-    eff, env = sec.effectiveness_, scorer.envelope
-    h = hashlib.blake2b(digest_size=20)
-    for s in scorer.stages:
-        mon = fdd.monitors_[s]
-        for a in (mon.mean_, mon.scale_, mon.eigenvalues_, mon.components_,
-                  [mon.n_components_, mon.t2_limit_, mon.spe_limit_]):
-            h.update(np.ascontiguousarray(a, dtype=float).tobytes())
-    if eff is not None:
-        for a in (eff.gain_, eff.noise_, eff.prior_, eff.trim_, eff.offset_):
-            h.update(np.ascontiguousarray(a, dtype=float).tobytes())
-    return (tuple(scorer.stages), tuple(tuple(fdd.variables_[s]) for s in scorer.stages),
-            tuple(sorted(scorer.used.items())), tuple(scorer.gate.need), scorer.n_motors, scorer.settle_s,
-            model.heading_tau, None if sec.rates_ is None else tuple(sec.rates_), sec.drop_yaw_body, sec.free_flight,
-            id(sec.params_),
-            None if env is None else (env.throttle_median, env.margin, repr(env.bounds())),
-            None if eff is None else (tuple(eff.commands_), eff.informative, eff.dt_, eff.tau_, eff.window_s,
-                                      eff.accel_window_s, id(eff.airframe)), h.digest()), (
-        sec.params_, None if eff is None else eff.airframe)
 
 
 #: the types a live sample's value may have to be converted as it is

@@ -160,7 +160,7 @@ class FlightScorer:
         first sample only."""
         self._kernels, self._core, self._row = kernels, None, None
         if kernels is not None:
-            self._core = CoreLayout.of(self)
+            self._core = CoreLayout.build(self)
         if self._core is not None:
             self._core.bind_rules(self.rules, self.stages, self.fdd.variables_.get("motor", []))
             # the single-row path's call: `score_row` compiled with the core, else its plain loops (over the plain core)
