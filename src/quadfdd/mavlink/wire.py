@@ -192,7 +192,7 @@ class Decoder:
             extra = np.full(max(self.kinds) + 1, -1, dtype=np.int64)
             for msgid, kind in self.kinds.items():
                 extra[msgid] = _REV[kind.extra[0]]  # kind.extra is the reversed byte `crc_hqx` takes
-            scan_frames(np.zeros(0, dtype=np.uint8), extra)
+            scan_frames(np.frombuffer(b"", dtype=np.uint8), extra)  # compiled (or loaded) for read-only bytes
             self._frombuffer, self._uint8 = np.frombuffer, np.uint8
             self._crc_extra, self._scan = extra, scan_frames
         return True
