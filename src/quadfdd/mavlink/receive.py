@@ -355,19 +355,28 @@ def _samples(stream):
             now = monotonic()  # the batch's messages arrived together
             for i, msg in enumerate(messages):
                 sample = feed(msg, now, address)
-                if sample is not None:
-                    if i + 1 < len(messages):  # the rest stays in the source, whatever the consumer does next
-                        taken.appendleft((messages[i + 1:], address))
-                    n += 1
+                if sample is None:
+                    continue
+                n += 1
+                try:
                     yield sample
-                    break
-            if max_samples is not None and n >= max_samples:
-                break
+                except GeneratorExit:  # the consumer stopped: the rest of the batch stays in the source
+                    _put_back(taken, messages, i, address)
+                    raise
+                if max_samples is not None and n >= max_samples:
+                    _put_back(taken, messages, i, address)
+                    return
     if not stream.received_any:
         if stream.recorded:
             raise QuadfddError(f"{stream.url} holds no MAVLink message")
         raise QuadfddError(f"no MAVLink message arrived on {stream.url} within {stream.first_timeout:g} s; check that "
                            "the vehicle or simulator sends to this address and port")
+
+
+def _put_back(taken, messages, i, address) -> None:
+    """Hand the messages of a batch after its `i`-th back to the source (the next `take` gives them)."""
+    if i + 1 < len(messages):
+        taken.appendleft((messages[i + 1:], address))
 
 
 def _feeder(stream):
