@@ -123,6 +123,7 @@ def test_one_short_log_does_not_stop_the_others(tmp_path, logs):
 def test_a_single_failing_log_is_one_line_naming_it(logs):
     out = run("log", logs["short"])
     assert out.exit_code == 1 and out.output.startswith("Error: short.ulg: ") and out.output.count("\n") == 1
+    assert "lasts 6.7 s" in out.output and "(--train-seconds)" in out.output and "(--train)" in out.output
 
 
 def test_progress_shows_on_a_terminal_only_and_never_with_quiet(monkeypatch, capsys):

@@ -221,7 +221,8 @@ def split_train(frame: pd.DataFrame, train_seconds: float) -> Split:
     cut = t[0] + seconds
     if cut >= t[-1]:
         raise QuadfddError(
-            f"the frame lasts {t[-1] - t[0]:.1f} s; training on its first {seconds:g} s leaves nothing to score"
+            f"its analysable flight lasts {t[-1] - t[0]:.1f} s: training on its first {seconds:g} s leaves nothing "
+            "to score; train on fewer seconds (--train-seconds) or on healthy flights of the vehicle (--train)"
         )
     if schema.FAULT_ONSET in frame:
         onset = float(frame[schema.FAULT_ONSET].iloc[0])
