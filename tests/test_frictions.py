@@ -8,6 +8,7 @@ import json
 import subprocess
 import sys
 
+import click
 import pytest
 
 import flight_sim as fs
@@ -209,3 +210,16 @@ def test_terminal_tables_round_intervals_and_counts():
 
     assert cell([0.0, 0.6023646356164858]) == "[0.00, 0.60]" and cell({"pitch,roll": 2}) == "pitch,roll 2"
     assert cell(None) == "" and cell(0.456) == "0.46" and cell("x") == "x"
+
+
+# ------------------------------------------------------------------ seeds
+def test_every_seed_option_refuses_a_negative_seed_before_any_work():
+    """numpy takes no negative seed: `model` and `rig` used to fail after their work as 'a bug in quadfdd'."""
+    from quadfdd.cli import main
+
+    seeded = {name: cmd for name, cmd in main.commands.items() if any(p.name == "seed" for p in cmd.params)}
+    assert {"model", "rig", "simulate", "reproduce"} <= set(seeded)
+    for name, cmd in seeded.items():
+        arguments = [p for p in cmd.params if isinstance(p, click.Argument) and p.required]
+        out = run(name, "--seed", "-1", *["no-such-input"] * len(arguments))
+        assert out.exit_code == 2 and "--seed" in out.output and "-1" in out.output, (name, out.output)

@@ -19,7 +19,7 @@ HYBRID = "quadfdd.model.hybrid.hybrid_model:HybridModel"
               show_default=True, help="N: measure each term's nonlinearity on an N x N amplitude-frequency grid.")
 @click.option("--runs", type=click.IntRange(1, 200), default=Default(MAKE_DATASET, "healthy_runs"), show_default=True,
               help="Healthy training runs to simulate (3.08 s each at 500 Hz).")
-@click.option("--seed", type=int, default=Default(MAKE_DATASET, "seed"), show_default=True,
+@click.option("--seed", type=click.IntRange(min=0), default=Default(MAKE_DATASET, "seed"), show_default=True,
               help="Seed of the simulated training runs.")
 @click.option("--lag-terms", type=click.Choice(["auto", "on", "off"]),
               default=Default(HYBRID, "lag_terms", cli=lambda v: {True: "on", False: "off"}.get(v, v)), show_default=True,

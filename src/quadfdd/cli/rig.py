@@ -16,7 +16,8 @@ from quadfdd.core import progress as show
 @click.option("--report", "report_dir", default=None, type=click.Path(file_okay=False),
               help="Write charts, index.html and rig.json here.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON instead of tables.")
-@click.option("--seed", default=Default("quadfdd.rig.study:run_study", "seed"), show_default=True, type=int,
+@click.option("--seed", default=Default("quadfdd.rig.study:run_study", "seed"), show_default=True,
+              type=click.IntRange(min=0),
               help="Seed of the simulated runs.")
 @show.verbosity_options
 def rig_command(data_dir, report_dir, as_json, seed):
