@@ -147,7 +147,29 @@ def test_fine_chart_titles_do_not_contradict_the_strength(diagnosed):
 
     weak = SimpleNamespace(alarmed=True, strength=0.3)
     assert "persistent alarm" in charts.fine_state(weak) and "leave" not in charts.fine_state(weak)
-    assert charts.fine_state(SimpleNamespace(alarmed=False, strength=0.3)).startswith("no persistent alarm")
+    # without a persistent alarm the mean ratio is not said (a few spikes over a tiny limit lift it far over 1)
+    spiky = SimpleNamespace(alarmed=False, strength=24.9, t2=[0.2, 0.3, 3450.0, 0.1], spe=[0.0] * 4, t2_limit=1.0,
+                            spe_limit=0.0)
+    assert charts.fine_state(spiky) == "no persistent alarm; 1 of 4 samples over a limit, peak 3.45e+03 x limit"
+    quiet = SimpleNamespace(alarmed=False, strength=0.3, t2=[0.2, 0.5], spe=[0.1, 0.1], t2_limit=1.0, spe_limit=1.0)
+    assert charts.fine_state(quiet) == "no alarm; peak 0.50 x limit"
+
+
+def test_a_level_named_from_its_run_means_shows_the_run_mean_shifts(diagnosed):
+    """The run-mean rule names motors without a per-sample alarm: the chart shows what it named them from."""
+    import copy
+
+    _, diags = diagnosed
+    d = copy.deepcopy(next(x for x in diags if x.label == "B"))
+    st = d.stages["motor"]
+    shift = {v: float(k) - 1.5 for k, v in enumerate(st.variables)}
+    st.contributions, st.alarmed, st.run_t2, st.run_t2_limit, st.run_shift = {}, False, 40.0, 2.0, shift
+    d.component_type = "motor"
+    fig = charts.fine_contribution_chart(d)
+    ax = fig.axes[[s for s in ("motor", "rotor") if s in d.stages].index("motor")]
+    assert [p.get_height() for p in ax.patches] == list(shift.values())
+    assert ax.get_ylabel() == "run-mean shift (healthy run sd)" and "run means 20 x their run-level limit" in ax.get_title()
+    assert_readable(fig)
 
 
 def test_evaluation_report_is_readable(tmp_path):

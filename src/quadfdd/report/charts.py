@@ -8,6 +8,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from quadfdd.fdd.variables import TYPE_LABELS, channel_of, type_of
+from quadfdd.monitoring.limits import limit_ratio
 
 #: axes titles at a fixed height: matplotlib's automatic placement (clearing decorations above the axes,
 #: which these charts have none of) measured every tick label again and took a third of each savefig
@@ -124,11 +125,15 @@ def fixed_layout(fig, rows: int, cols: int, top: float = 0.5, bottom: float = 0.
                         hspace=gap / axes_h, wspace=col_gap / axes_w)
 
 
-def _highlight_legend(ax, chosen: str, other: str) -> None:
+def _highlight_legend(ax, chosen: str, other: str, fig=None) -> None:
+    """The red / grey key above `ax`, or at the top right of `fig` (clear of two-line axes titles)."""
     from matplotlib.patches import Patch
 
-    ax.legend(handles=[Patch(color="tab:red", label=chosen), Patch(color="tab:gray", label=other)],
-              loc="lower right", bbox_to_anchor=(1.0, 1.08), ncol=2, fontsize=8, frameon=False)
+    handles = [Patch(color="tab:red", label=chosen), Patch(color="tab:gray", label=other)]
+    if fig is not None:
+        fig.legend(handles=handles, loc="upper right", ncol=2, fontsize=8, frameon=False)
+        return
+    ax.legend(handles=handles, loc="lower right", bbox_to_anchor=(1.0, 1.08), ncol=2, fontsize=8, frameon=False)
 
 
 def coarse_contribution_chart(diag):
@@ -154,40 +159,55 @@ def coarse_contribution_chart(diag):
 
 
 def fine_state(st) -> str:
-    """How a fine-level stage stands, in words that do not contradict its strength."""
-    if not st.alarmed:
-        return f"no persistent alarm; {st.strength:.1f} x limit"
-    return f"persistent alarm; mean {st.strength:.1f} x limit from its first alarm on"
+    """How a fine-level stage stands, in words that do not contradict its strength.
+
+    Without a persistent alarm the mean ratio says little (a few spikes over a tiny SPE limit can lift
+    it far above 1): the samples over a limit and the peak are said instead.
+    """
+    if st.alarmed:
+        return f"persistent alarm; mean {st.strength:.1f} x limit from its first alarm on"
+    ratio = limit_ratio(st.t2, st.spe, st.t2_limit, st.spe_limit)
+    over = int(np.count_nonzero(ratio > 1))
+    if not over:
+        return "no alarm" + (f"; peak {ratio.max():.2f} x limit" if ratio.size else "")
+    return f"no persistent alarm; {over} of {ratio.size} samples over a limit, peak {ratio.max():.3g} x limit"
 
 
 def fine_contribution_chart(diag):
     """Contributions of the fine-level monitors per variable (paper Figs. 13 style).
 
-    Red: the level (motor or rotor) the diagnosis chose; grey: a level it did not choose.
+    Red: the level (motor or rotor) the diagnosis chose; grey: a level it did not choose. A level whose
+    run means alone are over their run-level limit (no per-sample alarm to explain) shows each
+    variable's run-mean shift instead: what the run-mean rule names the components from.
     """
     stages = [s for s in ("motor", "rotor") if s in diag.stages]
-    fig, axes = plt.subplots(1, max(len(stages), 1), figsize=(10, 3.2), squeeze=False)
+    fig, axes = plt.subplots(1, max(len(stages), 1), figsize=(10, 3.6), squeeze=False)
     for ax, stage in zip(axes[0], stages):
         st = diag.stages[stage]
         names = st.variables
-        vals = [st.contributions.get(v, 0.0) for v in names]
+        by_run = not st.contributions and st.run_alarmed and bool(st.run_shift)
+        vals = [(st.run_shift if by_run else st.contributions).get(v, 0.0) for v in names]
         ax.bar(range(len(names)), vals, color="tab:red" if stage == diag.component_type else "tab:gray")
         ax.set_xticks(range(len(names)), names, rotation=45, fontsize=8)
-        ax.set_title(f"{STAGE_TITLES[stage]} ({fine_state(st)})", fontsize=8, y=TITLE_Y)
-        ax.set_ylabel(f"mean contribution to {st.statistic.upper()}", fontsize=8)
+        run = f"run means {st.run_t2 / st.run_t2_limit:.3g} x their run-level limit\n" if by_run else ""
+        ax.set_title(f"{STAGE_TITLES[stage]}\n{run}({fine_state(st)})", fontsize=8, y=TITLE_Y)
+        ax.set_ylabel("run-mean shift (healthy run sd)" if by_run else f"mean contribution to {st.statistic.upper()}",
+                      fontsize=8)
         ax.set_xlabel(f"{stage}-level variable (per {stage})", fontsize=8)
-        if not st.contributions:
+        if by_run:
+            ax.axhline(0.0, color="black", lw=0.6)
+        elif not st.contributions:
             ax.text(0.5, 0.5, "no contributions: this level raised no alarm", ha="center", va="center",
                     transform=ax.transAxes, fontsize=8, color="gray")
     if not stages:
         axes[0][0].text(0.5, 0.5, "no fine-level monitor in this model", ha="center", transform=axes[0][0].transAxes)
         axes[0][0].set_title("fine level", fontsize=9, y=TITLE_Y)
     else:
-        _highlight_legend(axes[0][-1], "level chosen", "level not chosen")
+        _highlight_legend(axes[0][-1], "level chosen", "level not chosen", fig=fig)
     kind = "no actuator fault isolated" if diag.component_type == "none" else f"{diag.component_type} level"
     fig.suptitle(f"{_run_title(diag)}: {kind} -> {', '.join(diag.component_names) or 'no component named'}",
                  fontsize=10)
-    fig.tight_layout(rect=(0, 0, 1, 0.93))
+    fig.tight_layout(rect=(0, 0, 1, 0.9))
     return fig
 
 
