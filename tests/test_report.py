@@ -170,6 +170,11 @@ def test_a_level_named_from_its_run_means_shows_the_run_mean_shifts(diagnosed):
     assert [p.get_height() for p in ax.patches] == list(shift.values())
     assert ax.get_ylabel() == "run-mean shift (healthy run sd)" and "run means 20 x their run-level limit" in ax.get_title()
     assert_readable(fig)
+    # alarmed, named by another rule (a flight's motor rule) and nothing to explain: not "raised no alarm"
+    st.alarmed, st.run_t2 = True, None
+    ax = charts.fine_contribution_chart(d).axes[[s for s in ("motor", "rotor") if s in d.stages].index("motor")]
+    said = " ".join(t.get_text() for t in ax.texts)
+    assert "the evidence says what named the components" in said and "raised no alarm" not in said
 
 
 def test_evaluation_report_is_readable(tmp_path):

@@ -197,17 +197,19 @@ def fine_contribution_chart(diag):
         if by_run:
             ax.axhline(0.0, color="black", lw=0.6)
         elif not st.contributions:
-            ax.text(0.5, 0.5, "no contributions: this level raised no alarm", ha="center", va="center",
-                    transform=ax.transAxes, fontsize=8, color="gray")
+            empty = ("no contributions in the explained window: the evidence says what named the components"
+                     if st.alarmed else "no contributions: this level raised no alarm")
+            ax.text(0.5, 0.5, empty, ha="center", va="center", transform=ax.transAxes, fontsize=8, color="gray")
     if not stages:
         axes[0][0].text(0.5, 0.5, "no fine-level monitor in this model", ha="center", transform=axes[0][0].transAxes)
         axes[0][0].set_title("fine level", fontsize=9, y=TITLE_Y)
     else:
         _highlight_legend(axes[0][-1], "level chosen", "level not chosen", fig=fig)
     kind = "no actuator fault isolated" if diag.component_type == "none" else f"{diag.component_type} level"
+    # the title from the left, the key (top right) clear of it
     fig.suptitle(f"{_run_title(diag)}: {kind} -> {', '.join(diag.component_names) or 'no component named'}",
-                 fontsize=10)
-    fig.tight_layout(rect=(0, 0, 1, 0.9))
+                 fontsize=10, x=0.01, ha="left")
+    fig.tight_layout(rect=(0.01, 0, 1, 0.9))
     return fig
 
 
