@@ -27,11 +27,15 @@ def test_the_first_column_names_the_row_and_is_cut_last(capsys):
     """Two logs cut to one prefix would read alike ('TestCase_1_10…'): the other columns give way first."""
     names = ["TestCase_1_1000000000.ulg", "TestCase_1_2000000000.ulg"]
     rows = [{"log": name, "verdict": "fault", "first rule": "loss of control", "first alarm (s)": "19.41",
-             "onset (s)": "19.14", "delay (s)": "0.27", "scored (s)": "2.4-19.4", "note": "x" * 30} for name in names]
+             "onset (s)": "19.14", "delay (s)": "0.27", "scored (s)": "2.4-19.4"} for name in names]
     lines = _printed(capsys, rows)
-    assert max(map(len, lines)) <= WIDTH and [line.split()[0] for line in lines[1:]] == names
+    assert max(map(len, lines)) <= WIDTH and [line.split()[0] for line in lines[2:]] == names
+    # headers wider than their cells break at a space rather than cut a cell: every cell whole
+    assert lines[0].split()[:5] == ["log", "verdict", "first", "rule", "first"] and "alarm (s)" in lines[1]
+    assert lines[1].index("alarm (s)") == lines[0].index("first", lines[0].index("rule"))
+    assert all(cell in lines[2] for cell in ("loss of control", "19.41", "2.4-19.4"))
     squeezed = _printed(capsys, rows, width=40)  # no room even at the others' least: the first gives way too
-    assert squeezed[1].split()[:2] == ["TestC…", "fault"]  # every column at its least, 6 characters
+    assert squeezed[2].split()[:2] == ["TestC…", "fault"]  # every column at its least, 6 characters
 
 
 def test_evaluate_prints_readable_tables_within_100_columns():

@@ -25,10 +25,11 @@ def print_table(rows, columns=None, fmt=cell, headers=None, width: int | None = 
     """Echo `rows` (dicts) as a table, one column per key (`columns`, default every key in first-seen order).
 
     `fmt` turns a value into its cell; rows of ready-made strings print as they are. `headers` maps a key to
-    the header printed over it (default: the key). With `width` the table fits that many characters: the
-    widest columns are narrowed, their longer cells cut with '…' (a command chooses its columns so that
-    this is the exception), the first column last (it names the row: two logs cut to one prefix would
-    read alike); None prints every cell whole (``--wide``).
+    the header printed over it (default: the key). With `width` the table fits that many characters: first
+    headers wider than their cells break onto a second line at a space, then the widest columns are
+    narrowed, their longer cells cut with '…' (a command chooses its columns so that this is the
+    exception), the first column last (it names the row: two logs cut to one prefix would read alike);
+    None prints every cell whole (``--wide``).
     """
     if not rows:
         return
@@ -36,10 +37,26 @@ def print_table(rows, columns=None, fmt=cell, headers=None, width: int | None = 
     heads = {c: str((headers or {}).get(c, c)) for c in cols}
     texts = [{c: fmt(r.get(c)) for c in cols} for r in rows]
     widths = {c: max(len(heads[c]), *(len(t[c]) for t in texts)) for c in cols}
-    if width is not None:
-        _narrow(widths, width - 2 * (len(cols) - 1))
-    for line in [heads, *texts]:
+    header_lines = [heads]
+    room = None if width is None else width - 2 * (len(cols) - 1)
+    if room is not None and sum(widths.values()) > room:
+        split = {c: _two_lines(heads[c], max(len(t[c]) for t in texts)) for c in cols}
+        if any(len(lines) == 2 for lines in split.values()):
+            header_lines = [{c: lines[k] if k < len(lines) else "" for c, lines in split.items()} for k in (0, 1)]
+            widths = {c: max(*(len(part) for part in split[c]), *(len(t[c]) for t in texts)) for c in cols}
+        _narrow(widths, room)
+    for line in [*header_lines, *texts]:
         click.echo("  ".join(_cut(line[c], widths[c]).ljust(widths[c]) for c in cols).rstrip())
+
+
+def _two_lines(head: str, cells: int) -> list[str]:
+    """`head` as one line, or as two broken at the space that leaves the narrower column when it is wider
+    than its `cells`."""
+    if len(head) <= cells or " " not in head:
+        return [head]
+    cuts = [i for i, ch in enumerate(head) if ch == " "]
+    best = min(cuts, key=lambda i: max(cells, i, len(head) - i - 1))
+    return [head[:best], head[best + 1:]]
 
 
 def _narrow(widths: dict, room: int, least: int = 6) -> None:
