@@ -9,9 +9,11 @@ the live path in this process, without a socket: each parsed afresh (`parse_data
 decoder or by pymavlink), the link of each vehicle and its sample assembly (`mavlink_samples`'s
 `SampleStream` with `Vehicles`), and one `LiveMonitor` per vehicle. Measured:
 
-- **CPU per sample** (the process's CPU time over the samples scored): decode, link, assembly and score;
+- **CPU per sample** (the process's CPU time over the samples scored, in a run with nothing timed between
+  them: a `time.thread_time` costs about a µs here): decode, link, assembly and score; in a second run
   the stream side and the scoring apart (the thread CPU time of each sample, and of its `update`); the
-  same with pymavlink decoding, and the ratio; and the decoding alone (every datagram parsed), per packet,
+  same with pymavlink decoding, and the ratio; the stream side's stages apart (`stream_stages`: decoding,
+  the links, the assembly); and the decoding alone (every datagram parsed), per packet,
   and the same packets read from a .tlog (pymavlink: its ``mavlogfile`` reader);
 - **vehicles per core**: the sample period over the CPU per sample;
 - both for the worst case (every message `quadfdd replay` sends at the sample rate: five packets a sample)
@@ -120,6 +122,23 @@ def vehicle_datagrams(log, n_vehicles: int, seconds: float, rates=None):
     return out, sum(len(msgs) for _, msgs in rounds) / len(rounds)
 
 
+def run_untimed(model, datagrams, parse, n_vehicles: int) -> float:
+    """Process CPU s per sample of the live path on `datagrams`, nothing timed between (a `time.thread_time`
+    costs about a µs here: the timed `run` spends two a sample)."""
+    vehicles = Vehicles("all", SampleAssembler(model.airframe_.n_motors))
+    stream = SampleStream(_Closed(), "benchmark", vehicles, 1.0, None, vehicles, recorded=True, wanted=MESSAGES)
+    stream.source = DatagramSource([d for _, d in datagrams], parse)
+    monitors = {k + 1: LiveMonitor(model, background=True) for k in range(n_vehicles)}
+    n, c0 = 0, time.process_time()
+    for system, sample in stream:
+        monitors[system].update(sample)
+        n += 1
+    cpu = time.process_time() - c0
+    for mon in monitors.values():
+        mon.close()
+    return cpu / n
+
+
 def run(model, datagrams, parse, n_vehicles: int):
     """(process CPU s, samples, per sample: its arrival s, its thread CPU s and that of its scoring) of the
     live path on `datagrams`."""
@@ -181,6 +200,34 @@ def recorded_decoding(datagrams, parse, repeat: int) -> dict:
     return best
 
 
+def stream_stages(datagrams, parse, n_motors: int, repeat: int) -> dict:
+    """Thread CPU per sample of each stage of the stream side, apart (best of `repeat`): ``decode`` (every
+    datagram parsed), ``link`` (the parsed messages through the vehicles' links alone, `Vehicles.admit`) and
+    ``assembly`` (through `Vehicles.feed`, the link and the assembly, less the link alone)."""
+    messages = [parse(data) for _, data in datagrams]
+    best = {}
+    for _ in range(repeat):
+        c0 = time.thread_time()
+        for _, data in datagrams:
+            parse(data)
+        c1 = time.thread_time()
+        vehicles = Vehicles("all", SampleAssembler(n_motors))
+        admit = vehicles.admit
+        for batch in messages:
+            for msg in batch:
+                admit(msg, 0.0, None)
+        c2 = time.thread_time()
+        vehicles = Vehicles("all", SampleAssembler(n_motors))
+        feed, n = vehicles.feed, 0
+        for batch in messages:
+            for msg in batch:
+                n += feed(msg, 0.0, None, MESSAGES) is not None
+        c3 = time.thread_time()
+        for name, spent in (("decode", c1 - c0), ("link", c2 - c1), ("assembly", (c3 - c2) - (c2 - c1))):
+            best[name] = min(best.get(name, np.inf), spent / n)
+    return best
+
+
 def worst_wait(arrivals, service) -> float:
     """The longest a sample waits from its arrival to the end of its service, served one after the other."""
     done, worst = -np.inf, 0.0
@@ -190,11 +237,11 @@ def worst_wait(arrivals, service) -> float:
     return worst
 
 
-def capacity(run_result, period: float) -> dict:
-    """Vehicles per core and worst waits of one measured run: its CPU per sample, stream side and scoring,
-    the vehicles one core keeps up with, and the worst wait for N vehicles with the same service times."""
-    cpu, n, when, cost, scoring = run_result
-    per = cpu / n
+def capacity(run_result, per: float, period: float) -> dict:
+    """Vehicles per core and worst waits of one timed run and `per`, the CPU per sample untimed: the stream
+    side and scoring of the timed run, the vehicles one core keeps up with, and the worst wait for N vehicles
+    with the timed run's service times (each with its timing's cost: a little longer than untimed)."""
+    _, n, when, cost, scoring = run_result
     n_core = max(int(period / per), 1)  # the most whose mean load fits in one core
 
     def wait_for(k):  # the same service times, arriving as k vehicles send them: one every period / k
@@ -231,13 +278,14 @@ def main():
 
     load0 = os.getloadavg()[0]
     run(model, datagrams[:2000], light, args.vehicles)  # compiled code loaded, caches warm, outside the timing
-    best = {}
+    best, untimed = {}, {}
     for _ in range(args.repeat):
         for name, data, parse in (("light", datagrams, light), ("pymavlink", datagrams, reference),
                                   ("mix", mixed, light)):
             got = run(model, data, parse, args.vehicles)
             if name not in best or got[0] < best[name][0]:
                 best[name] = got
+            untimed[name] = min(untimed.get(name, np.inf), run_untimed(model, data, parse, args.vehicles))
     decoding = {}  # the parse of every datagram alone, thread CPU per packet
     for name, parse in (("light", light), ("pymavlink", reference)):
         for _ in range(args.repeat):
@@ -247,8 +295,10 @@ def main():
             spent = (time.thread_time() - c0) / (len(datagrams) * packets)
             decoding[name] = min(decoding.get(name, spent), spent)
     recorded = recorded_decoding(datagrams, light, args.repeat)
+    stages = {name: stream_stages(data, light, model.airframe_.n_motors, args.repeat)
+              for name, data in (("light", datagrams), ("mix", mixed))}
     load1 = os.getloadavg()[0]
-    cap = {name: capacity(got, period) for name, got in best.items()}
+    cap = {name: capacity(got, untimed[name], period) for name, got in best.items()}
     light_cap, ref_cap, mix_cap = cap["light"], cap["pymavlink"], cap["mix"]
 
     def us(x):
@@ -270,10 +320,15 @@ def main():
         "| per sample (process CPU) | worst case, light decoder | worst case, pymavlink | pymavlink / light | "
         "realistic mix, light decoder |",
         "|---|---|---|---|---|",
-        f"| decode, link, assembly and score (`LiveMonitor.update`) | {us(light_cap['per'])} | {us(ref_cap['per'])} | "
+        f"| decode, link, assembly and score (`LiveMonitor.update`; nothing timed between) | {us(light_cap['per'])} | "
+        f"{us(ref_cap['per'])} | "
         f"{ref_cap['per'] / light_cap['per']:.2f} | {us(mix_cap['per'])} |",
         f"| the stream side (decode, link, assembly; thread CPU) | {us(light_cap['stream'])} | "
         f"{us(ref_cap['stream'])} | {ref_cap['stream'] / light_cap['stream']:.2f} | {us(mix_cap['stream'])} |",
+        *(f"| of which {label} (apart, thread CPU) | {us(stages['light'][key])} | - | - | {us(stages['mix'][key])} |"
+          for key, label in (("decode", "the decoding (each datagram parsed afresh)"),
+                             ("link", "the links (`Vehicles.admit`: the vehicle, sequence numbers)"),
+                             ("assembly", "the sample assembly (`Vehicles.feed` less the links)"))),
         f"| the decoding alone (each datagram parsed afresh), per packet | {us(decoding['light'])} | "
         f"{us(decoding['pymavlink'])} | {decoding['pymavlink'] / decoding['light']:.2f} | - |",
         f"| reading the same packets from a .tlog (live on a recorded stream; pymavlink: its `mavlogfile`), per "
