@@ -194,6 +194,9 @@ class Decoder:
                 extra[msgid] = _REV[kind.extra[0]]  # kind.extra is the reversed byte `crc_hqx` takes
             scan_frames(np.frombuffer(b"", dtype=np.uint8), extra)  # compiled (or loaded) for read-only bytes
             self._frombuffer, self._uint8 = np.frombuffer, np.uint8
+            # per id whose fields are one value each, what its message takes (no attribute looked up a packet)
+            self._flat = {msgid: (kind.name, kind.cls, kind.unpacker.unpack_from, kind.size)
+                          for msgid, kind in self.kinds.items() if kind.flat}
             self._crc_extra, self._scan = extra, scan_frames
         return True
 
@@ -282,15 +285,17 @@ class Decoder:
     def _parse_scanned(self, data: bytes) -> list:
         """`parse` with the frames found and checked by the compiled scan."""
         rows = self._scan(self._frombuffer(data, self._uint8), self._crc_extra).tolist()
-        kinds, out = self.kinds, []
+        kinds, flat, out = self.kinds, self._flat, []
         append = out.append
         for pos, total, header, msgid, length, seq, system, comp, crc in rows:
-            kind = kinds[msgid]
-            head = (kind.name, msgid, seq, system, comp, crc, data[pos:pos + total])
-            if kind.flat and length >= kind.size:  # most packets: the values as unpacked are the fields
-                append(_new(kind.cls, head + kind.unpacker.unpack_from(data, pos + header)))
+            known = flat.get(msgid)
+            if known is not None and length >= known[3]:  # most packets: the values as unpacked are the fields
+                append(_new(known[1], (known[0], msgid, seq, system, comp, crc, data[pos:pos + total])
+                            + known[2](data, pos + header)))
             else:
-                append(kind.from_frame(head, data, pos + header, length))
+                kind = kinds[msgid]
+                append(kind.from_frame((kind.name, msgid, seq, system, comp, crc, data[pos:pos + total]), data,
+                                       pos + header, length))
         done = rows[-1][0] + rows[-1][1] if rows else 0
         if done < len(data):
             out += parse_frames(data[done:] if done else data, self.decode)
