@@ -33,6 +33,7 @@ decoder or by pymavlink), the link of each vehicle and its sample assembly (`mav
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import sys
 import time
@@ -46,6 +47,7 @@ sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from live import LOGS, hil_logs_and_model  # noqa: E402
+from quadfdd.cli.live import freeze_setup  # noqa: E402
 from quadfdd.flight.live import LiveMonitor  # noqa: E402
 from quadfdd.mavlink.receive import SampleStream, decoder, parse_datagram  # noqa: E402
 from quadfdd.mavlink.replay import flight_rounds, pack  # noqa: E402
@@ -129,6 +131,7 @@ def run_untimed(model, datagrams, parse, n_vehicles: int) -> float:
     stream = SampleStream(_Closed(), "benchmark", vehicles, 1.0, None, vehicles, recorded=True, wanted=MESSAGES)
     stream.source = DatagramSource([d for _, d in datagrams], parse)
     monitors = {k + 1: LiveMonitor(model, background=True) for k in range(n_vehicles)}
+    freeze_setup()  # as `quadfdd live` does once its monitors are built
     n, c0 = 0, time.process_time()
     for system, sample in stream:
         monitors[system].update(sample)
@@ -136,6 +139,7 @@ def run_untimed(model, datagrams, parse, n_vehicles: int) -> float:
     cpu = time.process_time() - c0
     for mon in monitors.values():
         mon.close()
+    gc.unfreeze()
     return cpu / n
 
 
@@ -148,6 +152,7 @@ def run(model, datagrams, parse, n_vehicles: int):
     stream.source = DatagramSource([d for _, d in datagrams], parse)
     # each vehicle's monitor built beforehand: the steady state is measured, not the first sample's set-up
     monitors = {k + 1: LiveMonitor(model, background=True) for k in range(n_vehicles)}
+    freeze_setup()  # as `quadfdd live` does once its monitors are built
     when, cost, scoring, seen = [], [], [], 0
     clock = time.thread_time
     c0 = time.process_time()
@@ -166,7 +171,25 @@ def run(model, datagrams, parse, n_vehicles: int):
     cpu = time.process_time() - c0
     for mon in monitors.values():
         mon.close()
+    gc.unfreeze()
     return cpu, len(cost), np.asarray(when), np.asarray(cost), np.asarray(scoring)
+
+
+def full_collection(model, n_vehicles: int) -> dict:
+    """Thread CPU s of one full collection of the garbage collector with `n_vehicles` monitors built: as set
+    up, and with the set-up frozen (`freeze_setup`, as `quadfdd live` does)."""
+    monitors = [LiveMonitor(model, background=True) for _ in range(n_vehicles)]
+    out = {}
+    for name in ("as set up", "frozen"):
+        if name == "frozen":
+            freeze_setup()
+        c0 = time.thread_time()
+        gc.collect()
+        out[name] = time.thread_time() - c0
+    gc.unfreeze()
+    for mon in monitors:
+        mon.close()
+    return out
 
 
 def recorded_decoding(datagrams, parse, repeat: int) -> dict:
@@ -295,6 +318,7 @@ def main():
             spent = (time.thread_time() - c0) / (len(datagrams) * packets)
             decoding[name] = min(decoding.get(name, spent), spent)
     recorded = recorded_decoding(datagrams, light, args.repeat)
+    collection = full_collection(model, args.vehicles)
     stages = {name: stream_stages(data, light, model.airframe_.n_motors, args.repeat)
               for name, data in (("light", datagrams), ("mix", mixed))}
     load1 = os.getloadavg()[0]
@@ -352,6 +376,12 @@ def main():
             "| worst wait | " + " | ".join(f"{us(w)} ({w / period:.1f} periods)" for w in c["waits"].values()) + " |",
             "",
         ]
+    lines += [
+        f"The set-up's objects (models, monitors, libraries) are kept out of the garbage collector's full collections "
+        f"(`gc.freeze`, as `quadfdd live` does once its monitors are built): one full collection takes "
+        f"{us(collection['as set up'])} of thread CPU with the {args.vehicles} monitors as set up, a pause every "
+        f"stream of the link would wait out, and {us(collection['frozen'])} with the set-up frozen.",
+        ""]
     lines.append(
         f"One core keeps up with {light_cap['n_core']} vehicles at {model.rate_hz_:g} Hz in the worst case and "
         f"{mix_cap['n_core']} with the realistic message mix (their mean load fits in it; the worst wait above). "

@@ -89,6 +89,20 @@ def test_every_vehicle_of_the_link_is_scored_as_it_is_alone(fleet):
     assert got[3][1]["status"] == "fault" and got[3][1]["first_alarm_s"] >= FAULT_AT
 
 
+def test_the_session_freezes_its_set_up_and_hands_it_back(fleet, monkeypatch):
+    """The monitors of the vehicles heard are kept out of the garbage collector's full collections while the
+    session runs (`freeze_setup`), and handed back to it when the session ends."""
+    import gc
+
+    import quadfdd.cli.live as cli_live
+
+    frozen = []
+    monkeypatch.setattr(cli_live, "freeze_setup", lambda: (gc.freeze(), frozen.append(gc.get_freeze_count())))
+    live(fleet["both"], "--model", fleet["models"]["m"], "--all-systems", "--max-samples", "300")
+    assert len(frozen) == 3 and min(frozen) > 0  # at the start and at each vehicle's first sample
+    assert gc.get_freeze_count() == 0
+
+
 def test_each_vehicle_has_its_own_model_and_the_others_the_default(fleet):
     objects = live(fleet["both"], "--model", f"7={fleet['models']['plain']}", "--model", fleet["models"]["m"],
                    "--system", "3")

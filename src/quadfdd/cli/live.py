@@ -71,22 +71,26 @@ def live_command(url, model_paths, systems, all_systems, notify, max_samples, ti
     if notify and stream.recorded:
         stream.close()
         raise UsageError("--notify needs a link to send on; a recorded .tlog has none")
-    watches = {}
+    watches, running = {}, []
 
     def watch(system):
         if system not in watches:
             watches[system] = _Watch(models.require(system), stream, system if several else None, notify, as_json)
+            if running:  # a vehicle heard first now: its monitor is set-up too
+                freeze_setup()
         return watches[system]
 
     single = watched[0] if watched else None  # the one vehicle's key when there is one
     for system in watched if several else [single]:
         watch(system)
     error, interrupted = None, False
-    with stream, _terminate_as_interrupt():
+    with stream, _terminate_as_interrupt(), _unfrozen_after():
         try:
             stages = sorted({s for w in watches.values() for s in w.monitor.stages})
             doing = f"reading the recorded {url}" if stream.recorded else f"listening on {url}"  # the port is bound
             click.echo(f"{doing} (stages {', '.join(stages)})", err=True)
+            freeze_setup()
+            running.append(True)
             for item in stream:
                 system, sample = item if several else (single, item)
                 watch(system).update(sample)
@@ -115,6 +119,28 @@ def live_command(url, model_paths, systems, all_systems, notify, max_samples, ti
     if all(w.monitor.n_seen == 0 for w in watches.values()):  # the README: nothing usable is a failure (1)
         reasons = sorted({w.summary.get("reason") for w in watches.values()} - {None, ""})
         raise QuadfddError(f"the stream sent nothing usable ({'; '.join(reasons)})")
+
+
+@contextlib.contextmanager
+def _unfrozen_after():
+    """The session's frozen objects handed back to the garbage collector when it ends (the command may run
+    inside another program's process, as the tests run it)."""
+    try:
+        yield
+    finally:
+        import gc
+
+        gc.unfreeze()
+
+
+def freeze_setup() -> None:
+    """Keep what is alive now (the models, the monitors, the libraries loaded) out of the garbage collector's
+    full collections (`gc.freeze`; the session owns the process): a full collection walks every object it
+    tracks, some 150 000 after the set-up, about 0.1 s on a 2-core machine (`benchmarks/live_vehicles.py`), a
+    pause every stream of the link would wait out; frozen, it walks only what the session made since."""
+    import gc
+
+    gc.freeze()
 
 
 @contextlib.contextmanager
