@@ -73,6 +73,12 @@ def measure(tree: Path, hil, repeat: int) -> dict:
     return json.loads(res.stdout.splitlines()[-1])
 
 
+def baseline_label(tree: Path) -> str:
+    """How the table names a baseline tree: its commit when it is a git checkout, else its folder's name."""
+    res = subprocess.run(["git", "-C", str(tree), "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
+    return f"commit {res.stdout.strip()}" if res.returncode == 0 and res.stdout.strip() else f"`{Path(tree).name}`"
+
+
 def _best(runs: list[dict]) -> dict:
     """Per log and path the best wall and the best CPU over several processes' measurements."""
     out = {"rate": runs[0]["rate"], "logs": {}}
@@ -95,7 +101,7 @@ def diagnose_rows(root: Path, hil, repeat: int = 3, baseline: Path | None = None
             theirs.append(measure(baseline, hil, repeat))
     mine, base = _best(ours), (_best(theirs) if theirs else None)
     rows, signal = [], []
-    label = f"`{Path(baseline).name}`" if baseline is not None else ""
+    label = baseline_label(baseline) if baseline is not None else ""
 
     def rate(n, seconds):
         return f"{n / seconds / 1e3:,.0f} k"

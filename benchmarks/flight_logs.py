@@ -5,6 +5,7 @@ Run from the repository root (needs ../shared/data)::
     PYTHONPATH=src python benchmarks/flight_logs.py                       # print the tables
     PYTHONPATH=src python benchmarks/flight_logs.py --readme README.md --docs docs/flight_scoring.md
     PYTHONPATH=src python benchmarks/flight_logs.py --only speed --readme README.md   # the speed table
+    PYTHONPATH=src python benchmarks/flight_logs.py --only speed --baseline ../start   # ... beside another checkout
 
 Per log: verdict at the default false-alarm budget, motors named, delay, pre-onset alarm share and
 false alarms per flight-minute; and the motors named against the explanation window (`explain_s`). Also times serial against Dask (local cluster of 2 processes)
@@ -280,8 +281,11 @@ def speed_table(rfly, cut, repeat: int = 3, baseline: Path | None = None) -> str
                  f"slowest {max(help_cpu.values()):.2f} s | - | "
                  f"a bare `python -c pass` {best(lambda: subprocess.run([sys.executable, '-c', 'pass']))[0]:.2f} s | "
                  f"<= 0.3 s: {'met' if max(helps.values()) <= 0.3 else 'not met'} |")
-    rounds = (f"two processes on this tree run in turn with two on `{baseline.name}`" if baseline is not None
-              else "two processes")
+    rounds = "two processes"
+    if baseline is not None:
+        from diagnose_speed import baseline_label
+
+        rounds = f"two processes on this tree run in turn with two on {baseline_label(baseline)}"
     lines += ["", f"Load average {load0:.1f} at the start, {os.getloadavg()[0]:.1f} at the end, on {os.cpu_count()} "
                   "cores (the goals are for a quiet machine). Each `diagnose` row is the best of "
                   f"{rounds} (`benchmarks/diagnose_speed.py`), each process warm: every path run once first, so numba "
