@@ -206,6 +206,10 @@ def _warm_env() -> dict:
     return env
 
 
+#: processes timing the `diagnose` rows (each the best of its repeats), the best of them kept
+DIAGNOSE_ROUNDS = 3
+
+
 def speed_table(rfly, cut, repeat: int = 3, baseline: Path | None = None) -> str:
     """How fast the flight path is, beside a reference: `FlightFDD.diagnose` on each 222 Hz RflyMAD HIL log
     (`diagnose_speed.diagnose_rows`: trained on the other two's pre-onset flight; by default, and on each path:
@@ -240,7 +244,7 @@ def speed_table(rfly, cut, repeat: int = 3, baseline: Path | None = None) -> str
     if len(hil) >= 3:
         from diagnose_speed import diagnose_rows
 
-        rows, signal = diagnose_rows(ROOT, hil, repeat, baseline)
+        rows, signal = diagnose_rows(ROOT, hil, repeat, baseline, rounds=DIAGNOSE_ROUNDS)
         lines += rows
     if len(hil) >= 3:
         lines.append(core_break_even(hil))
@@ -281,11 +285,11 @@ def speed_table(rfly, cut, repeat: int = 3, baseline: Path | None = None) -> str
                  f"slowest {max(help_cpu.values()):.2f} s | - | "
                  f"a bare `python -c pass` {best(lambda: subprocess.run([sys.executable, '-c', 'pass']))[0]:.2f} s | "
                  f"<= 0.3 s: {'met' if max(helps.values()) <= 0.3 else 'not met'} |")
-    rounds = "two processes"
+    rounds = f"{DIAGNOSE_ROUNDS} processes"
     if baseline is not None:
         from diagnose_speed import baseline_label
 
-        rounds = f"two processes on this tree run in turn with two on {baseline_label(baseline)}"
+        rounds += f" on this tree run in turn with {DIAGNOSE_ROUNDS} on {baseline_label(baseline)}"
     lines += ["", f"Load average {load0:.1f} at the start, {os.getloadavg()[0]:.1f} at the end, on {os.cpu_count()} "
                   "cores (the goals are for a quiet machine). Each `diagnose` row is the best of "
                   f"{rounds} (`benchmarks/diagnose_speed.py`), each process warm: every path run once first, so numba "
