@@ -1,14 +1,15 @@
 """How fast `FlightFDD.diagnose` scores the shared 222 Hz logs: the rows of the README speed table about it
 (printed by ``benchmarks/flight_logs.py --only speed``), beside what scoring a log costs at least and, with
-``--baseline DIR`` there, the same measurement of another source tree (an earlier commit's checkout) in
-processes run in turn with this tree's, so that both see the same machine.
+``--baseline DIR`` there, the same measurement of another source tree (an earlier commit's checkout) timed in
+turn with this tree's, measurement by measurement, so that both see the same machine.
 
-Each measurement is one fresh process (`TIMES`) on one source tree: it reads the RflyMAD HIL logs, fits on each
-the other two's flight before the onset, scores each log once by every path (numba and its cached machine
-code loaded: warm), then times each path best of `repeat`: the default (`diagnose(log)`), the numpy reference
-path, the compiled core, and the scorer alone on each (no summary, no charts' series); beside them the
-detection stage's batch statistics of the same samples (`PCAMonitor.statistics`: what scoring a log costs at
-least). Wall and CPU seconds.
+Each tree is one worker process (`WORKER`): it reads the RflyMAD HIL logs, fits on each the other two's
+flight before the onset and scores each log once by every path (numba and its cached machine code loaded:
+warm); then, asked for one (log, path) at a time, it times that path best of `repeat`. The paths: the default
+(`diagnose(log)`), the numpy reference path, the compiled core, and the scorer alone on each (no summary, no
+charts' series); beside them the detection stage's batch statistics of the same samples
+(`PCAMonitor.statistics`: what scoring a log costs at least). The workers are asked in turn, `rounds` times
+each (the best kept), so a change of the machine's load falls on both. Wall and CPU seconds.
 """
 
 from __future__ import annotations
@@ -19,8 +20,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-#: one process's measurement (argv: repeat, then the HIL logs): JSON of log -> path -> [wall, CPU]
-TIMES = """
+#: one tree's worker (argv: repeat, then the HIL logs): prints "ready" and the logs' sizes, then answers each
+#: line "LOG PATH" with the JSON [wall, CPU] of that path on that log, best of `repeat`
+WORKER = """
 import json, sys, time
 from pathlib import Path
 from quadfdd.flight.model import FlightFDD
@@ -28,15 +30,7 @@ from quadfdd.logs.read import read_log
 repeat, paths = int(sys.argv[1]), sys.argv[2:]
 rate = read_log(paths[0]).meta["rate_hz"]
 logs = {Path(p).name: read_log(p, rate_hz=rate) for p in paths}
-
-
-def best(fn):
-    times = []
-    for _ in range(repeat):
-        w, c = time.perf_counter(), time.process_time()
-        fn()
-        times.append((time.perf_counter() - w, time.process_time() - c))
-    return [min(t[0] for t in times), min(t[1] for t in times)]
+models, signal, rows = {}, {}, {}
 
 
 def scorer_alone(model, log, use):
@@ -45,32 +39,51 @@ def scorer_alone(model, log, use):
     scorer.close()
 
 
-out = {"rate": rate, "logs": {}}
 for name, log in logs.items():
-    model = FlightFDD().fit([o.before_onset(1.0) for n, o in logs.items() if n != name])
-    signal = "scipy.signal" in sys.modules
+    model = models[name] = FlightFDD().fit([o.before_onset(1.0) for n, o in logs.items() if n != name])
+    signal[name] = "scipy.signal" in sys.modules
     for use in (None, False, True):
         model.diagnose(log, use_core=use)
-    r = {"n": len(log.frame), "signal": signal}
-    r["default"] = best(lambda: model.diagnose(log))
-    for key, use in (("numpy", False), ("core", True)):
-        r[key] = best(lambda: model.diagnose(log, use_core=use))
-        r[key + "_scorer"] = best(lambda: scorer_alone(model, log, use))
-    det = model.fdd_.monitors_["detection"]
     _, x = model.segment_stream().update({c: log.frame[c].to_numpy() for c in log.frame.columns})
-    r["statistics"] = best(lambda: det.statistics(x["detection"]))
-    out["logs"][name] = r
-print(json.dumps(out))
+    rows[name] = x["detection"]
+work = {"default": lambda m, log, name: m.diagnose(log), "numpy": lambda m, log, name: m.diagnose(log, use_core=False),
+        "core": lambda m, log, name: m.diagnose(log, use_core=True),
+        "numpy_scorer": lambda m, log, name: scorer_alone(m, log, False),
+        "core_scorer": lambda m, log, name: scorer_alone(m, log, True),
+        "statistics": lambda m, log, name: m.fdd_.monitors_["detection"].statistics(rows[name])}
+print(json.dumps({"rate": rate, "n": {k: len(v.frame) for k, v in logs.items()}, "signal": signal}), flush=True)
+for line in sys.stdin:
+    name, path = line.split()
+    times = []
+    for _ in range(repeat):
+        w, c = time.perf_counter(), time.process_time()
+        work[path](models[name], logs[name], name)
+        times.append((time.perf_counter() - w, time.process_time() - c))
+    print(json.dumps([min(t[0] for t in times), min(t[1] for t in times)]), flush=True)
 """
 
+#: the paths each worker times, in this order
+PATHS = ("default", "numpy", "numpy_scorer", "core", "core_scorer", "statistics")
 
-def measure(tree: Path, hil, repeat: int) -> dict:
-    """`TIMES` in a fresh process on the source tree `tree` (its ``src`` first on the path)."""
-    env = {**os.environ, "PYTHONPATH": str(Path(tree) / "src")}
-    env.pop("PYTHONDONTWRITEBYTECODE", None)
-    res = subprocess.run([sys.executable, "-c", TIMES, str(repeat), *map(str, hil)], env=env, capture_output=True,
-                         text=True, check=True)
-    return json.loads(res.stdout.splitlines()[-1])
+
+class _Worker:
+    """A `WORKER` process on the source tree `tree` (its ``src`` first on the path)."""
+
+    def __init__(self, tree: Path, hil, repeat: int):
+        env = {**os.environ, "PYTHONPATH": str(Path(tree) / "src")}
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
+        self.proc = subprocess.Popen([sys.executable, "-c", WORKER, str(repeat), *map(str, hil)], env=env,
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+        self.info = json.loads(self.proc.stdout.readline())
+
+    def time(self, name: str, path: str) -> list:
+        self.proc.stdin.write(f"{name} {path}\n")
+        self.proc.stdin.flush()
+        return json.loads(self.proc.stdout.readline())
+
+    def close(self) -> None:
+        self.proc.stdin.close()
+        self.proc.wait()
 
 
 def baseline_label(tree: Path) -> str:
@@ -79,57 +92,56 @@ def baseline_label(tree: Path) -> str:
     return f"commit {res.stdout.strip()}" if res.returncode == 0 and res.stdout.strip() else f"`{Path(tree).name}`"
 
 
-def _best(runs: list[dict]) -> dict:
-    """Per log and path the best wall and the best CPU over several processes' measurements."""
-    out = {"rate": runs[0]["rate"], "logs": {}}
-    for name, first in runs[0]["logs"].items():
-        logs = [r["logs"][name] for r in runs]
-        out["logs"][name] = {k: ([min(x[k][0] for x in logs), min(x[k][1] for x in logs)] if isinstance(v, list)
-                                 else v) for k, v in first.items()}
-    return out
+def measure(root: Path, hil, repeat: int, baseline: Path | None, rounds: int) -> tuple[dict, dict | None]:
+    """(this tree's, the baseline's or None) timings: info and (log, path) -> [best wall, best CPU] over `rounds`
+    requests to each worker, asked in turn."""
+    workers = [_Worker(root, hil, repeat)] + ([_Worker(baseline, hil, repeat)] if baseline is not None else [])
+    try:
+        best = [{} for _ in workers]
+        for _ in range(rounds):
+            for name in workers[0].info["n"]:
+                for path in PATHS:
+                    for w, b in zip(workers, best):
+                        wall, cpu = w.time(name, path)
+                        old = b.get((name, path), [wall, cpu])
+                        b[(name, path)] = [min(old[0], wall), min(old[1], cpu)]
+    finally:
+        for w in workers:
+            w.close()
+    out = [{"info": w.info, "times": b} for w, b in zip(workers, best)]
+    return out[0], (out[1] if len(out) > 1 else None)
 
 
-def diagnose_rows(root: Path, hil, repeat: int = 3, baseline: Path | None = None, rounds: int = 2):
+def diagnose_rows(root: Path, hil, repeat: int = 3, baseline: Path | None = None, rounds: int = 3):
     """(table rows, whether scipy.signal was imported when each log's diagnose was first timed): per HIL log the
     default path, the numpy reference path and the compiled core (warm), each beside the detection statistics
-    alone and, with `baseline`, the same paths of that tree measured in processes run in turn with this tree's
-    (`rounds` of each; the best of them)."""
-    ours, theirs = [], []
-    for _ in range(rounds):
-        ours.append(measure(root, hil, repeat))
-        if baseline is not None:
-            theirs.append(measure(baseline, hil, repeat))
-    mine, base = _best(ours), (_best(theirs) if theirs else None)
-    rows, signal = [], []
+    alone and, with `baseline`, the same paths of that tree timed in turn with this tree's (`measure`)."""
+    mine, base = measure(root, hil, repeat, baseline, rounds)
     label = baseline_label(baseline) if baseline is not None else ""
+    rows, signal = [], []
 
     def rate(n, seconds):
         return f"{n / seconds / 1e3:,.0f} k"
 
-    def before(name, key, n, wall):
-        if base is None:
-            return "-"
-        b = base["logs"][name][key]
-        return f"{label}: {rate(n, b[0])} (CPU: {rate(n, b[1])}); now {b[0] / wall:.1f}x"
-
-    for name, r in mine["logs"].items():
-        n = r["n"]
-        signal.append(r["signal"])
-        stats = r["statistics"][0]
-        for key, what in (("default", f"`diagnose` {name} ({n} samples, {mine['rate']:g} Hz): the default (for a log "
-                                      "this short the numpy reference path)"),
+    for name, n in mine["info"]["n"].items():
+        signal.append(mine["info"]["signal"][name])
+        t = {p: mine["times"][(name, p)] for p in PATHS}
+        stats = t["statistics"][0]
+        for key, what in (("default", f"`diagnose` {name} ({n} samples, {mine['info']['rate']:g} Hz): the default "
+                                      "(for a log this short the numpy reference path)"),
                           ("numpy", "`diagnose(use_core=False)` (the numpy reference path); the scorer alone"),
                           ("core", "`diagnose(use_core=True)` (the compiled core, warm: numba and its machine code "
                                    "loaded in the process); the scorer alone")):
-            wall, cpu = r[key]
-            alone = r.get(key + "_scorer")
+            (wall, cpu), alone = t[key], t.get(key + "_scorer")
             times = f"{wall:.4f} s" + (f"; {alone[0]:.4f} s" if alone else "")
             cpus = f"{cpu:.4f} s" + (f"; {alone[1]:.4f} s" if alone else "")
             speed = (f"{rate(n, wall)}" + (f"; {rate(n, alone[0])}" if alone else "") + f" (CPU: {rate(n, cpu)}"
                      + (f"; {rate(n, alone[1])}" if alone else "") + ")")
-            ref = (f"detection statistics alone {n / stats / 1e6:.1f} M samples/s ({wall / stats:.0f}x)"
-                   if key == "default" else "")
-            ref = "; ".join(p for p in (ref, before(name, key, n, wall) if base is not None else "") if p) or "-"
-            rows.append(f"| {what} | {times} | {cpus} | {speed} | {ref} | >= 1 M samples/s: "
+            ref = [f"detection statistics alone {n / stats / 1e6:.1f} M samples/s ({wall / stats:.0f}x)"
+                   ] if key == "default" else []
+            if base is not None:
+                b = base["times"][(name, key)]
+                ref.append(f"{label}: {rate(n, b[0])} (CPU: {rate(n, b[1])}); now {b[0] / wall:.1f}x")
+            rows.append(f"| {what} | {times} | {cpus} | {speed} | {'; '.join(ref) or '-'} | >= 1 M samples/s: "
                         f"{'met' if n / wall >= 1e6 else 'not met'} |")
     return rows, signal

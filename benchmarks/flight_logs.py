@@ -206,7 +206,7 @@ def _warm_env() -> dict:
     return env
 
 
-#: processes timing the `diagnose` rows (each the best of its repeats), the best of them kept
+#: requests timing each `diagnose` row (each the best of its repeats), the best of them kept
 DIAGNOSE_ROUNDS = 3
 
 
@@ -285,11 +285,11 @@ def speed_table(rfly, cut, repeat: int = 3, baseline: Path | None = None) -> str
                  f"slowest {max(help_cpu.values()):.2f} s | - | "
                  f"a bare `python -c pass` {best(lambda: subprocess.run([sys.executable, '-c', 'pass']))[0]:.2f} s | "
                  f"<= 0.3 s: {'met' if max(helps.values()) <= 0.3 else 'not met'} |")
-    rounds = f"{DIAGNOSE_ROUNDS} processes"
+    rounds = f"{DIAGNOSE_ROUNDS} requests to a worker process"
     if baseline is not None:
         from diagnose_speed import baseline_label
 
-        rounds += f" on this tree run in turn with {DIAGNOSE_ROUNDS} on {baseline_label(baseline)}"
+        rounds += f" on this tree, each followed by the same request to one on {baseline_label(baseline)}"
     lines += ["", f"Load average {load0:.1f} at the start, {os.getloadavg()[0]:.1f} at the end, on {os.cpu_count()} "
                   "cores (the goals are for a quiet machine). Each `diagnose` row is the best of "
                   f"{rounds} (`benchmarks/diagnose_speed.py`), each process warm: every path run once first, so numba "
