@@ -207,7 +207,7 @@ def _warm_env() -> dict:
 
 
 #: requests timing each `diagnose` row (each the best of its repeats), the best of them kept
-DIAGNOSE_ROUNDS = 3
+DIAGNOSE_ROUNDS = 5
 
 
 def speed_table(rfly, cut, repeat: int = 3, baseline: Path | None = None) -> str:
