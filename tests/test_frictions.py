@@ -223,3 +223,24 @@ def test_every_seed_option_refuses_a_negative_seed_before_any_work():
         arguments = [p for p in cmd.params if isinstance(p, click.Argument) and p.required]
         out = run(name, "--seed", "-1", *["no-such-input"] * len(arguments))
         assert out.exit_code == 2 and "--seed" in out.output and "-1" in out.output, (name, out.output)
+
+
+def test_reproduce_says_what_its_first_table_counts(monkeypatch, tmp_path):
+    """The first screen a researcher meets: 'detected' on healthy runs and a delay without its unit need a key."""
+    import quadfdd.app.reproduce as app
+
+    groups = {"healthy": {"n_runs": 15, "detection_rate": 0.0, "sample_alarm_rate": 0.02},
+              "A": {"n_runs": 12, "detection_rate": 1.0, "sample_alarm_rate": 0.9, "expected": {},
+                    "mean_delay_samples": 7.75, "top_channel": {"roll": 12}, "physics_channel": {"yaw": 12},
+                    "true_channel": {"yaw": 12}, "channel_accuracy": 0.0, "channel_chance": 1 / 3,
+                    "type_accuracy": 1.0, "components_accuracy": 1.0}}
+    monkeypatch.setattr(app, "reproduce", lambda *a, **k: {"results": {"paper": groups},
+                                                           "settings": {"log_rate_hz": 50.0}})
+    out = run("reproduce", "--out", tmp_path / "R", "-q")
+    assert out.exit_code == 0, out.output
+    lines = out.stdout.splitlines()
+    assert lines[0].split()[:4] == ["fine", "level", "group", "runs"] and lines[2].split()[:2] == ["paper", "A"]
+    key_lines = lines[3:lines.index("")]
+    key = " ".join(key_lines)
+    assert key.startswith("(detected: ") and "on healthy runs the false alarms" in key and "samples at 50 Hz" in key
+    assert "physical truth" in key and "chance" in key and max(map(len, key_lines)) <= 100

@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 
 from quadfdd.cli.defaults import Default
-from quadfdd.cli.table import print_table, table_width, wide_option
+from quadfdd.cli.table import WIDTH, print_table, table_width, wide_option
 from quadfdd.cli.values import PARAMS_CHOICES, PARAMS_HELP, FiniteFloat, count
 from quadfdd.core import progress as show
 from quadfdd.core.jsonutil import dumps
@@ -46,6 +46,16 @@ def reproduce_command(out, seed, settle, no_evaluation, preset, n_seeds, wide):
                             params=PARAM_PRESETS[preset](), seeds=n_seeds, seeds_progress=update)
     print_table(verdict_rows(summary), None if wide else VERDICT_NARROW, headers=None if wide else VERDICT_HEADERS,
                 width=table_width(wide))
+    if not wide:  # the columns say what they count: a first reader meets this table before the report
+        rate = summary.get("settings", {}).get("log_rate_hz")
+        import textwrap
+
+        for line in textwrap.wrap(  # a line each: the output escapes control characters, newlines included
+                "(detected: the share of the group's runs with a persistent alarm, on healthy runs the false alarms; "
+                f"delay: samples{f' at {rate:g} Hz' if rate else ''} from the fault's start to it; channel acc: the "
+                "first channel named is the physical truth, beside the chance of a guess; --wide: every column)",
+                WIDTH):
+            click.echo(line)
     click.echo()
     click.echo(f"report: {Path(out) / 'index.html'}   summary: {Path(out) / 'summary.json'}   "
                f"({show.elapsed():.1f} s)")
