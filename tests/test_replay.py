@@ -197,6 +197,32 @@ def test_statustext_texts_and_severities():
     assert severity == "NOTICE" and 45 <= len(text) <= 50 and text.isascii() and text.endswith("...")
 
 
+def test_every_fault_verdict_the_scorer_makes_is_critical(tmp_path):
+    """The verdict events a faulty flight makes in the live monitor (the fine level's, the motor rule's own
+    loss, a motor pinned at its maximum) are CRITICAL with the motor in their text, as is a loss of
+    control; an implausible sensor is not a fault of the vehicle."""
+    from quadfdd.flight.live import LiveMonitor
+    from quadfdd.flight.scoring.judge import loss_of_control
+
+    model, faulty = fs.model_and_faulty(tmp_path)
+    monitor = LiveMonitor(model)
+    events = [e for row in faulty.frame.to_dict("records") for e in monitor.update(row)] + monitor.close()
+    verdicts = [e.to_dict() for e in events if e.kind == "verdict"]
+    rules = {v["rule"] for v in verdicts}
+    assert {"motor", "plausibility"} <= rules and rules & {"fast", "slow"}, rules
+    for v in verdicts:
+        severity, text = statustext(v)
+        assert severity == "CRITICAL" and ("motor (1)" in text or "motor 1" in text), (v["message"], severity, text)
+    _, ep = loss_of_control(50.0, [0.0, 0.1, 0.9], {2: 0.4}, model.airframe_.motor_names)
+    event = {"kind": "verdict", "t": 50.0, "message": ep.explanation["verdict"], "status": "fault",
+             "channels": ep.explanation["channels"], "components": ep.explanation["components"]}
+    assert statustext(event) == ("CRITICAL", "FDD: loss of control (roll error 52 deg)")
+    assert statustext({**event, "components": [], "status": None})[0] == "NOTICE"
+    sensor = {"kind": "verdict", "message": "implausible signals: frozen", "component_type": "sensor",
+              "components": []}
+    assert statustext(sensor) == ("NOTICE", "FDD: implausible signals: frozen")
+
+
 def test_notifier_rate_limit_and_what_the_ground_station_reads():
     conn = ReplayConnection([])
     notifier = Notifier(conn)

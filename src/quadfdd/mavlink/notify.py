@@ -7,11 +7,18 @@ message list and speaks or flashes the severe ones. An event (the dict of a live
 ==========================  ==========  ===========================================
 event                       severity    text (examples)
 ==========================  ==========  ===========================================
-verdict naming a fault      CRITICAL    ``FDD: motor 1 fault (eff 0.62)``
+verdict naming a fault      CRITICAL    ``FDD: motor 1 fault (eff 0.62)``,
+                                        ``FDD: loss of control (roll error 48 deg)``,
+                                        ``FDD: motor 1 pinned at its maximum``
 other verdicts              NOTICE      ``FDD: no fault``, ``FDD: inconclusive: ...``
 alarm                       WARNING     ``FDD: detection alarm (3.2x limit)``
 clear                       INFO        ``FDD: detection clear``
 ==========================  ==========  ===========================================
+
+A verdict names a fault when it is one: an episode's explanation that begins ``fault`` (the monitors'
+fine level) or ``motor fault:`` (a motor's own loss past its limit), a loss of control (``status``
+``fault``), or a motor pinned at its maximum (a motor named by the plausibility rule). Implausible
+signals of a sensor or of the logging are not a fault of the vehicle: NOTICE.
 
 Rate limit: at most one message per `MIN_INTERVAL_S` of the stream's time. A fault verdict that finds
 the slot taken waits for the next one (it is never dropped); any other message that finds it taken is
@@ -31,6 +38,8 @@ MIN_INTERVAL_S = 1.0
 MAV_SEVERITY = {"CRITICAL": 2, "WARNING": 4, "NOTICE": 5, "INFO": 6}
 MAV_COMP_ID_ONBOARD_COMPUTER = 191
 PREFIX = "FDD: "
+#: how the explanations naming a fault begin: the fine level's ``fault in ...`` and a motor's own ``motor fault: ...``
+FAULT_WORDS = ("fault", "motor fault")
 
 
 def ascii_text(text: str, limit: int = STATUSTEXT_LEN) -> str:
@@ -52,8 +61,11 @@ def statustext(event: dict) -> tuple[str, str]:
     if kind == "clear":
         return "INFO", ascii_text(f"{PREFIX}{stage} clear")
     message = str(event.get("message", ""))
-    if str(event.get("verdict", message)).startswith("fault"):
+    verdict = str(event.get("verdict", message))
+    if verdict.startswith(FAULT_WORDS):
         return "CRITICAL", ascii_text(PREFIX + _fault_text(event))
+    if event.get("status") == "fault" or (event.get("component_type") == "motor" and event.get("components")):
+        return "CRITICAL", ascii_text(PREFIX + message)  # a loss of control, a pinned motor: their own words
     return "NOTICE", ascii_text(PREFIX + message)
 
 
