@@ -106,6 +106,18 @@ def test_a_model_handed_to_the_other_command_names_its_command(tmp_path, logs):
     assert out.exit_code == 1 and "flight-log model" in out.output and "'quadfdd log --model'" in out.output
 
 
+def test_a_fitting_option_beside_a_saved_model_is_refused_not_ignored(tmp_path, logs):
+    """The saved model keeps the budget, persistence, rate and segment it was fitted with: asking for others
+    beside --model used to be silently ignored (a 0.5 budget scored at the model's 0.01)."""
+    model = tmp_path / "m.zip"
+    assert run("log", logs["faulty"], "--train", logs["healthy"], "--save", model).exit_code == 0
+    one_line(run("log", logs["faulty"], "--model", model, "--false-alarm-rate", "0.5", "--persistence-s", "1"), 2,
+             "--persistence-s, --false-alarm-rate set how a model is fitted", "--train HEALTHY")
+    one_line(run("fleet", logs["faulty"], "--model", model, "--rate", "20", "--serial"), 2, "--rate sets how")
+    one_line(run("log", logs["faulty"], "--model", model, "--min-throttle", "0.3"), 2, "--min-throttle sets how")
+    assert run("log", logs["faulty"], "--model", model, "--json", "-q").exit_code == 0  # the scoring options stay
+
+
 def test_one_short_log_does_not_stop_the_others(tmp_path, logs):
     out = run("log", logs["short"], logs["faulty"], "--json", "--report", tmp_path / "rep")
     assert out.exit_code == 1

@@ -34,7 +34,7 @@ def _model_options(command):
                      help="Without --train: train on the steady rows of the first N s of each log's segment "
                           "and score the rest."),
         click.option("--model", "model_path", type=click.Path(dir_okay=False), default=None,
-                     help="A model saved by 'quadfdd log --train ... --save'."),
+                     help="A model saved by 'quadfdd log --train ... --save' (it keeps the options it was fitted with)."),
         click.option("--angles", type=click.Choice(["auto", "error", "raw"]), default=Default(FLIGHT_FDD, "angles"),
                      show_default=True,
                      help="auto: angle − setpoint where logged; raw: absolute angles (heading high-passed)."),
@@ -83,10 +83,35 @@ def _fitted_model(train, model_path, read, options, onset_margin=None):
     if model_path and train:
         raise UsageError("give either --model or --train, not both")
     if model_path:
+        _refuse_fit_options(model_path)
         return FlightFDD.load(model_path)
     if train:
         return fit_healthy([read_log(p, **read) for p in expand_train(train)], options, onset_margin)
     return None
+
+
+#: the options that say how a model is fitted (and the log read and segmented for it): a saved model has its own
+FIT_OPTIONS = ("train_seconds", "angles", "persistence_s", "false_alarm_rate", "keep_unusual", "slow_s",
+               "onset_margin", "rate_hz", "min_throttle", "max_tilt_deg", "max_rate", "min_duration", "skip_start")
+
+
+def _refuse_fit_options(model_path) -> None:
+    """A fitting option given beside --model would be silently ignored (the saved model keeps what it was fitted
+    with, its rate and segment thresholds included): refuse it, naming each."""
+    from click.core import ParameterSource
+
+    from quadfdd.core.errors import UsageError
+
+    ctx = click.get_current_context(silent=True)
+    if ctx is None:
+        return
+    given = [p.opts[0] for p in ctx.command.params if p.name in FIT_OPTIONS
+             and ctx.get_parameter_source(p.name) not in (None, ParameterSource.DEFAULT)]
+    if given:
+        raise UsageError(f"{', '.join(given)} {'sets' if len(given) == 1 else 'set'} how a model is fitted, and "
+                         f"--model {model_path} is fitted "
+                         "already (it keeps its own: its notes say which); give --train HEALTHY to fit a model "
+                         "with them, or leave them out")
 
 
 def fit_healthy(logs, options, onset_margin=None):
