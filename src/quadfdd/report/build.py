@@ -20,7 +20,9 @@ def representative(diags, label):
 CHART_CAPTIONS = {
     "statistics": "T² and SPE of every stage (blue) against the limit the verdict counts alarms against (red dashed)",
     "coarse": "coarse contributions per variable type and channel; red: the channel the type ranks first",
-    "fine": "fine-level contributions per variable; red: the level (motor or rotor) chosen, grey: the other",
+    "fine": ("fine-level contributions per variable (a level with no per-sample alarm to explain, whose run means "
+             "are over their run-level limit: each variable's run-mean shift); red: the level (motor or rotor) "
+             "chosen, grey: the other"),
 }
 
 
