@@ -118,6 +118,20 @@ def test_a_fitting_option_beside_a_saved_model_is_refused_not_ignored(tmp_path, 
     assert run("log", logs["faulty"], "--model", model, "--json", "-q").exit_code == 0  # the scoring options stay
 
 
+def test_one_flight_named_twice_trains_once_and_a_scored_training_log_is_said(tmp_path, logs, monkeypatch):
+    """Two spellings of one healthy flight are one flight (two would read as two flights that agree exactly,
+    with no flight-to-flight spread); a log scored by a model trained on it gets a note."""
+    monkeypatch.chdir(logs["healthy"].parent)
+    out = run("log", logs["faulty"], "--train", "healthy.ulg", "--train", logs["healthy"], "--json")
+    assert out.exit_code == 0, out.output
+    assert valid(out.stdout)["logs"][0]["train"].count("healthy.ulg") == 1
+    out = run("log", logs["faulty"], "--train", "healthy.ulg", "-q")
+    assert "also a --train log" not in out.output
+    out = run("log", "healthy.ulg", "--train", logs["healthy"], "-q")
+    assert out.exit_code == 0 and "note: healthy.ulg is also a --train log: its verdict scores the flight the " \
+        "model was fitted on" in out.stderr
+
+
 def test_one_short_log_does_not_stop_the_others(tmp_path, logs):
     out = run("log", logs["short"], logs["faulty"], "--json", "--report", tmp_path / "rep")
     assert out.exit_code == 1

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -147,8 +148,8 @@ def expand_train(patterns) -> list[str]:
         hits = sorted(glob_paths(pat)) if glob.has_magic(pat) and not Path(pat).is_file() else [pat]
         if not hits:
             raise UsageError(f"--train {pat!r} matches no file")
-        out += [h for h in hits if h not in out]
-    return out
+        out += hits
+    return list(_distinct(out))  # one flight named twice (another spelling, a glob and a file) is one flight
 
 
 @click.command("log")
@@ -188,6 +189,11 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
         check_report_folder(report_dir, inputs=[*files, *expand_train(train), model_path, save_path])
     read, options, _ = _settings(kw)
     model = _fitted_model(train, model_path, read, options, onset_margin)
+    trained = {os.path.realpath(p) for p in expand_train(train)}
+    for p in files:
+        if os.path.realpath(p) in trained:
+            click.echo(f"note: {p} is also a --train log: its verdict scores the flight the model was fitted on, "
+                       "not a new one", err=True)
     scores, errors = [], {}
     for k, p in enumerate(files, 1):
         show.step(f"scoring {p} ({k} of {len(files)})")
@@ -288,8 +294,6 @@ def _refuse_datasets(paths, command: str) -> None:
 
 def _distinct(files) -> tuple:
     """`files` without repeats (the same file under any spelling), in their order: each log is scored once."""
-    import os
-
     seen = {}
     for f in files:
         seen.setdefault(os.path.realpath(f), f)
