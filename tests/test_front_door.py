@@ -132,6 +132,14 @@ def test_one_flight_named_twice_trains_once_and_a_scored_training_log_is_said(tm
         "model was fitted on" in out.stderr
 
 
+def test_fleet_on_a_folder_scores_every_log_under_it(logs):
+    """A folder is what a user has (a ground station's log folder): it used to read as 'no flight log matches'."""
+    out = run("fleet", logs["faulty"].parent, "--serial", "--json", "-q")
+    doc = valid(out.stdout)
+    scored, failed = ({e["source"] for e in doc[k]} for k in ("logs", "errors"))
+    assert scored | failed == {"faulty.ulg", "healthy.ulg", "short.ulg"} and "faulty.ulg" in scored
+
+
 def test_one_short_log_does_not_stop_the_others(tmp_path, logs):
     out = run("log", logs["short"], logs["faulty"], "--json", "--report", tmp_path / "rep")
     assert out.exit_code == 1

@@ -59,15 +59,18 @@ def expand_logs(patterns) -> list[str]:
 
     A pattern is a path or a glob (``**`` recurses) with optional brace alternatives
     (``logs/{a,b}/*.ulg``), so that a pattern the shell expanded (several paths) and one it left
-    quoted give the same logs. Every pattern must match at least one log.
+    quoted give the same logs; a folder stands for every log under it (``logs`` as ``logs/**/*``).
+    Every pattern must match at least one log.
     """
     patterns = [patterns] if isinstance(patterns, str | Path) else list(patterns)
     if not patterns:
         raise UsageError("no flight log given: name the logs or a glob pattern such as 'logs/**/*.ulg'")
     found: set[str] = set()
     for pattern in patterns:
-        matches = [str(pattern)] if Path(pattern).is_file() else sorted(  # 'log[1].ulg' is that file
-            {p for alt in expand_braces(str(pattern)) for p in glob_paths(alt) if Path(p).is_file()})
+        # 'log[1].ulg' is that file; a folder every file under it
+        search = os.path.join(str(pattern), "**", "*") if Path(pattern).is_dir() else str(pattern)
+        matches = [str(pattern)] if Path(pattern).is_file() else sorted(
+            {p for alt in expand_braces(search) for p in glob_paths(alt) if Path(p).is_file()})
         logs = [p for p in matches if Path(p).suffix.lower() in LOG_SUFFIXES]
         if not logs:
             extra = f" ({len(matches)} file(s), none .ulg, .bin or .tlog)" if matches else ""
