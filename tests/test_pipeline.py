@@ -276,6 +276,10 @@ def test_stage_absent_without_its_data_and_said(train, diagnoses):
     assert any("motor" in n and "r_drive" in n for n in fdd.notes())
     auto = DoubleGranularityFDD(window=RunWindow(decimate=10)).fit(no_cmd)  # the default: the next set the data give
     assert auto.fine_used_ == {"motor": "effectiveness", "rotor": "residual"}
+    # a flight log's columns (no commanded voltages, no rotor speeds): the residual set gives no fine stage
+    bare = no_cmd.drop(columns=[c for c in no_cmd.columns if str(c).startswith("Omega")])
+    with pytest.raises(QuadfddError, match=r"the fine set 'residual' gives no fine stage.*motor stage: needs.*--fine auto"):
+        DoubleGranularityFDD(variables=StageVariables(fine="residual"), window=RunWindow(decimate=10)).fit(bare)
     fig = diagnoses[0].plot()
     assert len(fig.axes) == 2 * len(diagnoses[0].stages)
 

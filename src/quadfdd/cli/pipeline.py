@@ -147,7 +147,8 @@ def _note_one_run(frame, path) -> None:
               help="Fine-level variable set: 'auto' takes the residuals where the data give them (commanded "
                    "voltages Vc, measured rotor speeds at >= 200 Hz), else the effectiveness residuals, and marks "
                    "a stage the data cannot support absent with the reason; 'residual', 'effectiveness' or "
-                   "'paper' insist on one set.")
+                   "'paper' use that set alone (a stage it cannot build is absent with the reason; data on which "
+                   "it builds no fine stage are refused).")
 @click.option("--contribution", default=Default(DGFDD, "namer__contribution"),
               show_default=True, type=click.Choice(["paper", "rbc", "complete"]),
               help="Contribution method: reconstruction-based, the paper's Eq. 12/13, or complete decomposition.")

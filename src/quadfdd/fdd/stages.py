@@ -45,8 +45,8 @@ class StageVariables(ParamsMixin):
         data at the control rate both, the model ``"residual"`` gives), else the effectiveness
         residuals (motor stage), else the paper's variables; the pipeline's `fine_used_` records the
         choice and `skipped_` why a stage is absent (flight logs have no ``Vc*``, and often no
-        measured rotor speed). ``"residual"`` insists on the residuals and refuses data that cannot
-        give them.
+        measured rotor speed). A named set is used alone: a stage it cannot build on the data is
+        absent with the reason, and data on which it builds no fine stage at all are refused.
     secondary : {"physics", "hybrid"}
         ``"physics"`` (default): the plant's torque formulas with the vehicle constants
         (`SecondaryVariables`). ``"hybrid"``: the paper's hybrid model, fitted on the healthy training

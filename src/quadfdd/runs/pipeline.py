@@ -44,7 +44,7 @@ from quadfdd.fdd.result import Diagnosis, StageResult
 from quadfdd.fdd.rules import RuleLimits
 from quadfdd.fdd.run_level import fit_run_monitors, score_run
 from quadfdd.fdd.run_window import RunWindow
-from quadfdd.fdd.stages import STAGES, StageVariables, score_stage
+from quadfdd.fdd.stages import FINE_STAGES, STAGES, StageVariables, score_stage
 from quadfdd.monitoring.batch import RunMeanMonitor
 from quadfdd.monitoring.pca import PCAMonitor
 from quadfdd.monitoring.trajectory import TrajectoryCentering
@@ -179,6 +179,12 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
             self.monitors_[stage] = self.new_monitor().fit(x[have])
         if "detection" not in self.monitors_:
             raise QuadfddError(f"cannot monitor: {self.skipped_['detection']}")
+        fine = self.variables.fine
+        if fine != "auto" and not any(s in self.monitors_ for s in FINE_STAGES):
+            raise QuadfddError(f"the fine set '{fine}' gives no fine stage on these data ("
+                               + "; ".join(f"{s} stage: {self.skipped_.get(s, 'absent')}" for s in FINE_STAGES)
+                               + "): no component could be named; use --fine auto (each stage from the set the "
+                               "data give) or a set these data hold")
         # the fine stages' run-level limits (too few training runs: none, and the namer explains per sample)
         self.run_monitors_, self.run_skipped_ = fit_run_monitors(feats, self.variables_)
         self.n_train_runs_ = int(healthy[schema.RUN].nunique()) if schema.RUN in healthy.columns else 1
