@@ -123,3 +123,9 @@ def test_a_vehicle_without_a_model_is_a_usage_error(fleet):
     assert res.exit_code == 2 and "no model for system" in res.output
     res = run("live", fleet["both"], "--model", fleet["models"]["m"], "--model", fleet["models"]["plain"])
     assert res.exit_code == 2 and "one model without SYS=" in res.output
+
+
+def test_a_system_the_link_does_not_carry_is_named_with_the_ones_it_does(fleet):
+    res = run("live", fleet["both"], "--model", fleet["models"]["m"], "--system", "9")
+    assert res.exit_code == 1
+    assert "system 9 sent no packets; the link carried system(s) 3, 7 (--system one of them" in res.output

@@ -273,7 +273,12 @@ def _summary(monitor, stream, notifier) -> dict:
     if monitor.n_scored == 0:
         missing = stream.missing()
         withheld = stream.summary()["withheld"]
-        if monitor.n_seen == 0 and missing:
+        st = summary["stream"]
+        others = sorted(st["ignored"]["other_systems"], key=str)
+        if monitor.n_seen == 0 and not st["packets"] and others:
+            summary["reason"] = (f"system {st['system']} sent no packets; the link carried system(s) "
+                                 f"{', '.join(map(str, others))} (--system one of them, or --all-systems)")
+        elif monitor.n_seen == 0 and missing:
             summary["reason"] = "no complete sample: never received " + "; ".join(missing)
         elif monitor.n_seen == 0:
             summary["reason"] = ("no complete sample: " + ", ".join(f"{v} {k.replace('_', ' ')}"
