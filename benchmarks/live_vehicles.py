@@ -49,7 +49,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from live import LOGS, hil_logs_and_model  # noqa: E402
 from quadfdd.cli.live import freeze_setup  # noqa: E402
 from quadfdd.flight.live import LiveMonitor  # noqa: E402
-from quadfdd.mavlink.receive import SampleStream, decoder, parse_datagram  # noqa: E402
+from quadfdd.mavlink.receive import DatagramSource, SampleStream, decoder, parse_datagram  # noqa: E402
 from quadfdd.mavlink.replay import flight_rounds, pack  # noqa: E402
 from quadfdd.mavlink.roles import MESSAGES  # noqa: E402
 from quadfdd.mavlink.stream import SampleAssembler  # noqa: E402
@@ -60,31 +60,6 @@ GOAL_VEHICLES = 100
 #: is sent at 1 Hz by the replay already); the others go at the sample rate
 REALISTIC_RATES = {"ATTITUDE_TARGET": 10.0, "SYS_STATUS": 5.0, "EXTENDED_SYS_STATE": 5.0, "BATTERY_STATUS": 0.5,
                    "HEARTBEAT": 1.0}
-
-
-class DatagramSource:
-    """`MessageSource` for datagrams already received: each parsed afresh when its turn comes."""
-
-    def __init__(self, datagrams, parse):
-        self.datagrams, self.parse = iter(datagrams), parse
-        self.pending: deque = deque()
-        self.counts = {"datagrams": 0, "overflow": 0}
-        self.sock = None
-
-    def take(self, timeout):
-        """The messages of the next datagram (`MessageSource.take`): each datagram handed over as it comes."""
-        while not self.pending:
-            data = next(self.datagrams, None)
-            if data is None:
-                return self.pending
-            self.counts["datagrams"] += 1
-            messages = self.parse(data)
-            if messages:
-                self.pending.append((messages, ("127.0.0.1", 14550)))
-        return self.pending
-
-    def close(self):
-        pass
 
 
 class _Closed:

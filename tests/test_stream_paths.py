@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import math
 import random
-from collections import deque
 
 import pytest
 
@@ -18,34 +17,11 @@ pytest.importorskip("pymavlink.mavutil")
 from pymavlink.dialects.v20 import ardupilotmega as ml  # noqa: E402
 
 from quadfdd.mavlink import replay as mr  # noqa: E402
-from quadfdd.mavlink.receive import SampleStream, parse_datagram  # noqa: E402
+from quadfdd.mavlink.receive import DatagramSource, SampleStream, parse_datagram  # noqa: E402
 from quadfdd.mavlink.roles import MESSAGES  # noqa: E402
 from quadfdd.mavlink.stream import SampleAssembler  # noqa: E402
 from quadfdd.mavlink.vehicles import Vehicles, vehicle_stream  # noqa: E402
 from quadfdd.mavlink.wire import Decoder  # noqa: E402
-
-
-class Datagrams:
-    """A `MessageSource` of datagrams already received, each parsed by `parse` when taken."""
-
-    def __init__(self, datagrams, parse):
-        self.datagrams, self.parse = iter(datagrams), parse
-        self.pending: deque = deque()
-        self.counts = {"datagrams": 0, "overflow": 0}
-        self.sock = None
-
-    def take(self, timeout):
-        while not self.pending:
-            data = next(self.datagrams, None)
-            if data is None:
-                break
-            messages = self.parse(data)
-            if messages:
-                self.pending.append((messages, ("10.0.0.2", 14550)))
-        return self.pending
-
-    def close(self):
-        pass
 
 
 class _Closed:
@@ -96,7 +72,7 @@ def fed_by_datagram(datagrams, parse):
     """(system, sample) of the live path, and the vehicles' summaries."""
     vehicles = Vehicles("all", SampleAssembler(4))
     stream = SampleStream(_Closed(), "test", vehicles, 1.0, None, vehicles, recorded=True, wanted=MESSAGES)
-    stream.source = Datagrams(datagrams, parse)
+    stream.source = DatagramSource(datagrams, parse, ('10.0.0.2', 14550))
     got = [(system, plain(s)) for system, s in stream]
     return got, {k: vehicle_stream(stream, k).summary() for k in vehicles.links}
 

@@ -113,6 +113,33 @@ def udp_socket(conn):
     return port if isinstance(port, socket.socket) and port.type == socket.SOCK_DGRAM else None
 
 
+class DatagramSource:
+    """A `MessageSource` of datagrams already received (a capture; a benchmark's or a test's datagrams): each
+    parsed by `parse` (``bytes -> list of messages``) when its turn comes and handed over as that datagram's
+    messages, from `address`; it never waits."""
+
+    def __init__(self, datagrams, parse, address=("127.0.0.1", 14550)):
+        self.datagrams, self.parse, self.address = iter(datagrams), parse, address
+        self.pending: deque = deque()
+        self.counts = {"datagrams": 0, "overflow": 0}
+        self.sock = None
+
+    def take(self, timeout):
+        """The messages of the next datagram that holds any (`MessageSource.take`); empty at the end."""
+        while not self.pending:
+            data = next(self.datagrams, None)
+            if data is None:
+                return self.pending
+            self.counts["datagrams"] += 1
+            messages = self.parse(data)
+            if messages:
+                self.pending.append((messages, self.address))
+        return self.pending
+
+    def close(self):
+        pass
+
+
 class MessageSource:
     """The messages of a pymavlink connection, one at a time, each with the address it came from.
 
