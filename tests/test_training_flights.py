@@ -384,3 +384,23 @@ def test_a_motors_level_runs_from_its_first_passing_to_the_last_sample():
     level, stretch, lim, _, passed = me.persistent(levels, cal, (0.0, 19.5))[4]
     assert stretch == pytest.approx(19.5 - t[first] + 5.0) and passed == (level > lim)
     assert me.persistent(levels, cal, (0.0, t[first] + 1.0)) == {}   # under two windows: no veto yet
+
+
+@needs_cut
+@needs_rfly
+def test_training_logs_of_two_autopilots_are_said_to_be_two_vehicles():
+    """An ArduPilot flight and a PX4 one trained together: the fit's failure (or its notes) says they are
+    of different vehicles, the logs named by autopilot; logs of one autopilot draw no such note."""
+    from quadfdd.core.errors import QuadfddError
+    from quadfdd.flight.model import FlightFDD
+    from quadfdd.flight.training_flights import mixed_vehicles
+
+    ardupilot, px4 = _log(GOOD[0]), shared_log("rflymad/TestCase_1_2000000000.ulg")
+    try:  # these two fail in the envelope today; a fit that succeeds must carry the note instead
+        said = " ".join(FlightFDD().fit([ardupilot, px4]).notes_)
+    except QuadfddError as exc:
+        said = str(exc)
+    assert "different autopilots (ArduPilot: hover_good_prop_1.BIN; PX4: TestCase_1_2000000000.ulg), so from " \
+           "different vehicles" in said, said
+    assert mixed_vehicles([ardupilot, _log(GOOD[1])]) == []
+    assert mixed_vehicles([px4, ardupilot])[0].startswith("the training logs come from different autopilots")

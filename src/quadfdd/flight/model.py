@@ -66,7 +66,7 @@ from quadfdd.flight.prep import (
     prepare_log,
     steady_stretches,
 )
-from quadfdd.flight.training_flights import calibration_notes, one_rate, unusual, unusual_notes
+from quadfdd.flight.training_flights import calibration_notes, mixed_vehicles, one_rate, unusual, unusual_notes
 from quadfdd.monitoring.pca import PCAMonitor
 from quadfdd.vehicle.params import airframe_from_dict, airframe_to_dict
 
@@ -196,7 +196,14 @@ class FlightFDD(ParamsMixin, Saved):
             raise QuadfddError(f"the training logs differ in airframe ({sorted(frames)}); train on logs of one airframe")
         logs, first = one_rate(logs)
         sources = [log.meta["source"] for log in logs]
-        self._fit(logs)
+        mixed = mixed_vehicles(logs)
+        try:
+            self._fit(logs)
+        except QuadfddError as exc:
+            if mixed:
+                exc.args = (f"{exc}; {mixed[0]}",)
+            raise
+        first = mixed + first
         odd = unusual(self.fdd_.calibration_, len(logs)) if not self.keep_unusual else []
         first += unusual_notes(self.fdd_.calibration_, sources, bool(self.keep_unusual))
         if odd:

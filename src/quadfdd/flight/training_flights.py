@@ -3,6 +3,8 @@ the calibration in sentences.
 
 - **One rate**: training logs of different rates are resampled to the lowest (`FlightLog.resampled`),
   with a note, rather than refused; a model's persistence and windows are in samples of one rate.
+- **One vehicle**: training logs of different autopilots are said to be of different vehicles (a note,
+  and the reason beside a fit that fails on them).
 - **Unusual flights**: before its limits are trusted, every training flight is scored by monitors of
   the others (`quadfdd.fdd.budget.between_flights`). A flight the others call unusual is named with its evidence
   (the stage, how far its statistic rose, the variables whose mean moved most) and, unless the model
@@ -26,6 +28,25 @@ def one_rate(logs) -> tuple[list, list[str]]:
             f"resampled to the lowest, {low:g} Hz (read them at one rate with --rate / rate_hz= to choose another); "
             f"logs scored with this model are read at {low:g} Hz")
     return out, [note]
+
+
+#: the autopilot a log format belongs to (a tlog may come from either: not told)
+AUTOPILOT_OF_FORMAT = {"ulog": "PX4", "dataflash": "ArduPilot"}
+
+
+def mixed_vehicles(logs) -> list[str]:
+    """A note when the training logs come from different autopilots, so from different vehicles: a model is
+    one vehicle's, and its limits would hold the difference between them."""
+    by: dict[str, list[str]] = {}
+    for log in logs:
+        autopilot = AUTOPILOT_OF_FORMAT.get(str(log.meta.get("format")))
+        if autopilot is not None:
+            by.setdefault(autopilot, []).append(str(log.meta.get("source")))
+    if len(by) < 2:
+        return []
+    which = "; ".join(f"{a}: {', '.join(sources)}" for a, sources in sorted(by.items()))
+    return [f"the training logs come from different autopilots ({which}), so from different vehicles: a model is "
+            "one vehicle's; train it on healthy flights of the vehicle it scores"]
 
 
 def unusual(calibration: dict, n_flights: int) -> list[int]:
