@@ -82,3 +82,15 @@ def test_the_chart_series_are_computed_when_first_read_and_pickle_as_a_dict(scor
     assert sorted(lazy) == sorted(copy.evidence_series) and {"t", "fast", "motor"} <= set(lazy)
     np.testing.assert_array_equal(lazy["fast"], copy.evidence_series["fast"])
     assert len(lazy["t"]) == score.n_scored
+
+
+def test_the_summary_card_gives_a_long_reason_in_its_first_clauses_and_the_section_whole():
+    from quadfdd.report.flight_charts import CARD_REASON_CHARS, first_clause
+
+    reason = ("the model's calibration is uncertain: 12.4 s of training, fewer than the 30 s its limits need; "
+              "train on more healthy flights of this vehicle, or longer ones, so that the limits can be trusted")
+    short = first_clause(reason)
+    assert short == "the model's calibration is uncertain: 12.4 s of training, fewer than the 30 s its limits need …"
+    assert len(short) <= CARD_REASON_CHARS + 2 and reason.startswith(short[:-2])
+    assert first_clause("no fault found") == "no fault found"
+    assert first_clause("x" * 300).endswith(" …") and len(first_clause("x" * 300)) == CARD_REASON_CHARS + 2

@@ -109,6 +109,18 @@ def score_status(score) -> str:
     return status or ("fault" if score.detected else "no fault")
 
 
+#: a summary card's reason longer than this is cut at a clause's end (the whole reason is in the log's section)
+CARD_REASON_CHARS = 120
+
+
+def first_clause(text: str, limit: int = CARD_REASON_CHARS) -> str:
+    """`text`, or its first clauses up to `limit` characters and an ellipsis when it is longer."""
+    if len(text) <= limit:
+        return text
+    cut = max(text.rfind(sep, 0, limit) for sep in ("; ", ". ", ": ", ", "))
+    return (text[:cut] if cut >= limit // 3 else text[:limit].rstrip()) + " …"
+
+
 def log_card(score, href: str = "") -> str:
     """The verdict card of one log: verdict, channel, components, delay (and false alarms before a labelled onset)."""
     status = score_status(score)
@@ -121,7 +133,8 @@ def log_card(score, href: str = "") -> str:
         if score.pre_onset_alarm_share is not None:
             fields["alarms before onset"] = f"{100 * score.pre_onset_alarm_share:.1f} % of samples"
     if status == "inconclusive" and score.diagnosis is not None:
-        fields["why"] = score.diagnosis.reason
+        reason = str(score.diagnosis.reason)
+        fields["why"] = first_clause(reason) if href else reason  # the summary's card: the whole in its section
     fields["outside the envelope"] = f"{100 * score.outside_share:.0f} % of the airborne samples"
     if score.repaired_share:
         fields["repaired by the reader"] = f"{100 * score.repaired_share:.0f} %"
