@@ -181,15 +181,16 @@ def log_command(files, train, train_seconds, model_path, report_dir, save_path, 
 
     files = _distinct(files)
     _refuse_datasets(files, "log")
+    train_files = expand_train(train)
     if save_path is not None:
         if not train or model_path:
             raise UsageError("--save needs --train HEALTHY (the model fitted on those logs is saved)")
-        check_output(save_path, inputs=[*files, *expand_train(train)], kind="model", force=force, option="--save")
+        check_output(save_path, inputs=[*files, *train_files], kind="model", force=force, option="--save")
     if report_dir is not None:
-        check_report_folder(report_dir, inputs=[*files, *expand_train(train), model_path, save_path])
+        check_report_folder(report_dir, inputs=[*files, *train_files, model_path, save_path])
     read, options, _ = _settings(kw)
-    model = _fitted_model(train, model_path, read, options, onset_margin)
-    trained = {os.path.realpath(p) for p in expand_train(train)}
+    model = _fitted_model(train_files, model_path, read, options, onset_margin)
+    trained = {os.path.realpath(p) for p in train_files}
     for p in files:
         if os.path.realpath(p) in trained:
             click.echo(f"note: {p} is also a --train log: its verdict scores the flight the model was fitted on, "
