@@ -30,7 +30,7 @@ from collections import deque
 
 from quadfdd.core.errors import QuadfddError
 from quadfdd.mavlink.link import Link
-from quadfdd.mavlink.wire import MARKER_V1, MARKER_V2, BadData, Decoder, frame_length, parse_frames
+from quadfdd.mavlink.wire import MARKER_V1, MARKER_V2, BadData, Decoder, Message, frame_length, parse_frames
 
 #: messages a UDP reader thread holds for the consumer (about a minute of a fast stream)
 MAX_PENDING = 200_000
@@ -361,7 +361,7 @@ def _iterate(stream):
 
 
 def _samples(stream):
-    feed = _feeder(stream)
+    feed_from = _feeder(stream)
     source = stream.source
     max_samples, monotonic = stream.max_samples, time.monotonic
     n, waited = 0, 0.0  # seconds spent waiting since the last message (not the consumer's time)
@@ -380,10 +380,11 @@ def _samples(stream):
         while taken:  # every message handed over, one call: what is left after the last sample stays in the source
             messages, address = taken.popleft()
             now = monotonic()  # the batch's messages arrived together
-            for i, msg in enumerate(messages):
-                sample = feed(msg, now, address)
+            i, size = 0, len(messages)
+            while i < size:  # a batch's messages fed up to each sample it completes
+                i, sample = feed_from(messages, i, now, address)
                 if sample is None:
-                    continue
+                    break
                 n += 1
                 try:
                     yield sample
@@ -393,6 +394,7 @@ def _samples(stream):
                 if max_samples is not None and n >= max_samples:
                     _put_back(taken, messages, i, address)
                     return
+                i += 1
     if not stream.received_any:
         if stream.recorded:
             raise QuadfddError(f"{stream.url} holds no MAVLink message")
@@ -407,20 +409,35 @@ def _put_back(taken, messages, i, address) -> None:
 
 
 def _feeder(stream):
-    """The function of (message, now, address) that gives the link each message, then the assembler the
-    ones the link admits and it reads: the sample a message completes, or None."""
-    feed = getattr(stream.link, "feed", None)  # several vehicles: one routing for both
+    """The function of (a batch's messages, the index to start at, now, address) that gives the link each
+    message, then the assembler the ones the link admits and it reads, up to the first that completes a
+    sample: ``(its index, the sample)``, or ``(len(messages), None)``."""
     wanted = stream.wanted
-    if feed is not None and stream.link is stream.assembler:
-        return functools.partial(feed, wanted=wanted)
-    admit, add = stream.link.admit, stream.assembler.add
+    feed_from = getattr(stream.link, "feed_from", None)  # several vehicles: one routing for both
+    if feed_from is not None and stream.link is stream.assembler:
 
-    def one(msg, now, address):
-        if not admit(msg, now, address) or (wanted is not None and msg.get_type() not in wanted):
-            return None
-        return add(msg)
+        def vehicles(messages, start, now, address):
+            return feed_from(messages, start, now, address, wanted)
 
-    return one
+        return vehicles
+    admit, admit_header, add = stream.link.admit_type, stream.link.admit_header, stream.assembler.add_type
+
+    def one_vehicle(messages, start, now, address):
+        for i in range(start, len(messages)):
+            msg = messages[i]
+            if isinstance(msg, Message):  # the light decoder's: its header is its first entries
+                kind = msg[0]
+                admitted = admit_header(msg, *msg[:6], now, address)
+            else:
+                kind = msg.get_type()
+                admitted = admit(msg, kind, now, address)
+            if admitted and (wanted is None or kind in wanted):
+                sample = add(msg, kind)
+                if sample is not None:
+                    return i, sample
+        return len(messages), None
+
+    return one_vehicle
 
 
 def recorded_stream(url) -> bool:

@@ -41,13 +41,12 @@ def _motors(msg, n_motors, pwm_range):
         fields = (getattr(msg, "port", 0), *(getattr(msg, servo, 0) for servo in _SERVOS[:n_motors]))
     if fields[0] != 0:
         return {}
-    pwm = fields[1:]
-    for v in pwm:
-        if type(v) is not int:  # None (a channel not sent) is 0; a number from elsewhere a float
-            pwm = tuple(float(v or 0) for v in pwm)
-            break
     lo, hi = pwm_range or DEFAULT_PWM_RANGE
-    return {"motors": dict(zip(_COMMANDS, pwm_to_unit(pwm, lo, hi)))}
+    try:  # each channel as a float: a number from the wire or elsewhere
+        commands = pwm_to_unit(fields[1:], lo, hi)
+    except TypeError:  # None, a channel not sent, is 0
+        commands = pwm_to_unit(tuple(float(v or 0) for v in fields[1:]), lo, hi)
+    return {"motors": dict(zip(_COMMANDS, commands))}
 
 
 def _sys_status(msg, n_motors, pwm_range):

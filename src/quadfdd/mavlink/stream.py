@@ -193,9 +193,15 @@ class SampleAssembler:
         if kind == "ATTITUDE":
             return self._add_attitude(msg, decoded)
         stamp = STAMP_FIELDS.get(kind)
-        if stamp is not None and not self._in_order(kind, getattr(msg, stamp)):
-            self._counts["out_of_order"] += 1
-            return None
+        if stamp is not None:  # dropped when not newer than the last of its type (a stamp of 0 is not a time)
+            now = getattr(msg, stamp)
+            if now:
+                stamps = self._stamps
+                last = stamps.get(kind)
+                if last is not None and not 0 < (now - last) % UINT32 < _HALF_UINT32:  # time_usec (uint32) wraps
+                    self._counts["out_of_order"] += 1
+                    return None
+                stamps[kind] = now
         received = self._received
         if kind == "HEARTBEAT" and kind not in received:
             self._check_vehicle(msg)
@@ -213,7 +219,7 @@ class SampleAssembler:
     def _add_attitude(self, msg, decoded) -> dict | None:
         """An ATTITUDE (its values `decoded`, finite): the sample it completes, or None."""
         ms = msg.time_boot_ms
-        if not self._in_order("ATTITUDE", ms):
+        if not self._attitude_in_order(ms):
             self._counts["out_of_order"] += 1
             return None
         received = self._received
@@ -245,7 +251,11 @@ class SampleAssembler:
         self._last = (t, psi, phi, omega, volts)  # also for a withheld sample: the motor lag and the unwrapping
         repaired = False  # follow every ATTITUDE
         for role, age in self._aged:  # as any(): the roles after the first stale one keep their fresh mark
-            if role in latest and age.stale(now):
+            if role not in latest:
+                continue
+            if age.fresh:  # received since the previous ATTITUDE: never stale (a gap of ATTITUDE is not its own)
+                age.fresh = False
+            elif age.stale(now):
                 repaired = True
                 self._stale += 1
                 break
@@ -271,31 +281,26 @@ class SampleAssembler:
             raise QuadfddError(f"the stream's vehicle has {vehicle.n_motors} motors ({vehicle.evidence}) but the model "
                                f"{self.n_motors}: score it with a model of a vehicle like it")
 
-    def _in_order(self, kind, now) -> bool:
-        """False for a time-stamped message (its time stamp `now`) not newer than the last of its type (a
-        stamp of 0 is not a time, but an ATTITUDE's, which passes 0 when it wraps); keeps the ATTITUDE
-        intervals for the rate."""
-        attitude = kind == "ATTITUDE"
-        if not now and not attitude:
-            return True
-        last = self._stamps.get(kind)
+    def _attitude_in_order(self, now) -> bool:
+        """False for an ATTITUDE (its time stamp `now`) not newer than the last one (0 passes when it wraps);
+        keeps the intervals for the rate, and follows a wrapped or restarted clock."""
+        last = self._stamps.get("ATTITUDE")
         if last is not None:
-            ahead = (now - last) % UINT32  # time_usec (uint32) wraps after 71 minutes
-            if attitude and ahead >= _HALF_UINT32 and last - now > CLOCK_RESET_MS:
+            ahead = (now - last) % UINT32
+            if ahead >= _HALF_UINT32 and last - now > CLOCK_RESET_MS:
                 self._behind += 1
                 if self._behind == 2:  # not one late packet: the autopilot's clock started again
                     self._restart_clock(now, last)
                     return True
-            elif attitude:
+            else:
                 self._behind = 0
             if ahead == 0 or ahead >= _HALF_UINT32:
                 return False
-            if attitude:
-                self._intervals.append(ahead)
-                if now < last:  # time_boot_ms (uint32 ms) wrapped: the time goes on past 2**32 ms
-                    self._offset_ms += UINT32
-                    self._counts["clock_wraps"] += 1
-        self._stamps[kind] = now
+            self._intervals.append(ahead)
+            if now < last:  # time_boot_ms (uint32 ms) wrapped: the time goes on past 2**32 ms
+                self._offset_ms += UINT32
+                self._counts["clock_wraps"] += 1
+        self._stamps["ATTITUDE"] = now
         return True
 
     def _restart_clock(self, now, last):
@@ -374,11 +379,8 @@ class _Age:
         self.last = now_ms
 
     def stale(self, now_ms) -> bool:
-        """Whether the value held by the ATTITUDE at `now_ms` is older than `LOST_PERIODS` of its intervals
-        (a value received since the previous ATTITUDE is never: a gap of ATTITUDE is not its own)."""
-        if self.fresh:
-            self.fresh = False
-            return False
+        """Whether the value held by the ATTITUDE at `now_ms`, not received since the previous one (`fresh`),
+        is older than `LOST_PERIODS` of its intervals."""
         if self.median is None or self.last is None or now_ms is None:
             return False
         return now_ms - self.last > LOST_PERIODS * self.median

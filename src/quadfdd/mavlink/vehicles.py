@@ -18,6 +18,9 @@ from collections import Counter
 from quadfdd.core.errors import QuadfddError
 from quadfdd.mavlink.link import Link
 from quadfdd.mavlink.systems import heartbeat_is_autopilot
+from quadfdd.mavlink.wire import Message
+
+_HEADER = 6  # a light decoder's message's entries read by `Link.admit_header`: type, id, sequence, sender, CRC
 
 
 class Vehicles:
@@ -96,21 +99,47 @@ class Vehicles:
     def feed(self, msg, now=None, address=None, wanted=None):
         """`admit` and then, for a message of a type in `wanted` (None: any), `add`, routed once: what `add`
         returns, or None for a message not admitted."""
-        kind = msg.get_type()
-        system = msg.get_srcSystem() if kind != "BAD_DATA" else None
-        link = self.links.get(system)
-        if link is None:  # not a watched vehicle yet: counted, or watched from its autopilot's HEARTBEAT on
-            if not self.admit(msg, now, address):
-                return None
-        elif link.admit_type(msg, kind, now, address):
+        return self.feed_from((msg,), 0, now, address, wanted)[1]
+
+    def feed_from(self, messages, start: int, now=None, address=None, wanted=None):
+        """`feed` of ``messages[start:]`` (one datagram's, received at `now` from `address`) up to the first
+        that completes a sample: ``(its index, (system, sample))``, or ``(len(messages), None)`` when none
+        does. One call a datagram: its messages, mostly of one sender, routed in one loop."""
+        links, assemblers = self.links, self.assemblers
+        last = link = assembler = None  # the sender of the message before, and its pair
+        for i in range(start, len(messages)):
+            msg = messages[i]
+            if isinstance(msg, Message):  # the light decoder's: its header is its first entries
+                header = msg[:_HEADER]
+                kind, system = header[0], header[3]
+            else:  # pymavlink's messages, BAD_DATA
+                kind = msg.get_type()
+                system = msg.get_srcSystem() if kind != "BAD_DATA" else None
+                header = None
+            if system != last or link is None:
+                last, link, assembler = system, links.get(system), assemblers.get(system)
+                if link is None:  # not a watched vehicle yet: counted, or watched from its autopilot's HEARTBEAT on
+                    admitted = self.admit(msg, now, address)
+                    link, assembler = links.get(system), assemblers.get(system)
+                    if not admitted:
+                        continue
+                    header = False  # admitted already
+            if header is False:
+                pass
+            elif header is None:
+                if not link.admit_type(msg, kind, now, address):
+                    self._current = None
+                    continue
+            elif not link.admit_header(msg, *header, now, address):
+                self._current = None
+                continue
             self._current = system
-        else:
-            self._current = None
-            return None
-        if wanted is not None and kind not in wanted:
-            return None
-        sample = self.assemblers[system].add_type(msg, kind)
-        return None if sample is None else (system, sample)
+            if wanted is not None and kind not in wanted:
+                continue
+            sample = assembler.add_type(msg, kind)
+            if sample is not None:
+                return i, (system, sample)
+        return len(messages), None
 
     def summary(self) -> dict:
         """What the link carried besides the vehicles (JSON-able counts)."""
