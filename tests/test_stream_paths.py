@@ -2,7 +2,9 @@
 a gimbal, packets lost, repeated, reordered, bit flips, junk, a restarted clock), parsed by the light
 decoder (its plain loop and its compiled frame scan) and handed over a datagram at a time
 (`SampleStream`, `Vehicles.feed`), assemble the same samples, sample for sample, with the same counts as
-pymavlink's decoding of each datagram fed one message at a time through `Vehicles.admit` and `add`."""
+pymavlink's decoding of each datagram fed one message at a time through `Vehicles.admit` and `add`; the
+same for MAVLink 1 and signed frames and unknown message ids, and for one vehicle's stream (`Link` and
+`SampleAssembler` without `Vehicles`)."""
 
 from __future__ import annotations
 
@@ -17,6 +19,7 @@ pytest.importorskip("pymavlink.mavutil")
 from pymavlink.dialects.v20 import ardupilotmega as ml  # noqa: E402
 
 from quadfdd.mavlink import replay as mr  # noqa: E402
+from quadfdd.mavlink.link import Link  # noqa: E402
 from quadfdd.mavlink.receive import DatagramSource, SampleStream, parse_datagram  # noqa: E402
 from quadfdd.mavlink.roles import MESSAGES  # noqa: E402
 from quadfdd.mavlink.stream import SampleAssembler  # noqa: E402
@@ -29,9 +32,20 @@ class _Closed:
         pass
 
 
-def link_datagrams(seed: int) -> list[bytes]:
+def unknown_frame(sender, rng) -> bytes:
+    """A MAVLink 2 frame of an id the dialect does not know (no CRC_EXTRA: its CRC is not checked)."""
+    payload = bytes(rng.getrandbits(8) for _ in range(rng.randrange(1, 12)))
+    msgid = 0xABCDE
+    head = bytes([0xFD, len(payload), 0, 0, sender.seq, sender.srcSystem, sender.srcComponent,
+                  msgid & 0xFF, (msgid >> 8) & 0xFF, msgid >> 16])
+    sender.seq = (sender.seq + 1) % 256
+    return head + payload + bytes(rng.getrandbits(8) for _ in range(2))
+
+
+def link_datagrams(seed: int, protocols: bool = False) -> list[bytes]:
     """Three vehicles and a gimbal (system 2's component 154) on one link, one datagram per vehicle and
-    round, damaged at random; system 1's clock restarts halfway."""
+    round, damaged at random; system 1's clock restarts halfway. With `protocols`: system 1 signs its
+    frames, system 3 sends MAVLink 1, and now and then a vehicle sends a message of an unknown id."""
     rng = random.Random(seed)
     frame = fs.hover_frame(4, duration=6.0, fault_at=3.0)
     rounds = list(mr.frame_rounds(frame, 4))
@@ -39,11 +53,22 @@ def link_datagrams(seed: int) -> list[bytes]:
     timed = []
     for system, component in ((1, 1), (2, 1), (3, 1), (2, 154)):
         sender = ml.MAVLink(None, srcSystem=system, srcComponent=component)
+        if protocols and system == 1:
+            sender.signing.secret_key, sender.signing.sign_outgoing = bytes(range(32)), True
         flight = rounds + restarted[:100] if system == 1 else rounds
         for k, (_, msgs) in enumerate(flight):
             if component != 1:  # a gimbal: its own ATTITUDE, no autopilot's HEARTBEAT
                 msgs = [m for m in msgs if m.get_type() != "HEARTBEAT"]
-            timed.append((k + 0.1 * system + 0.01 * component, [mr.pack(m, sender) for m in msgs]))
+            if protocols and system == 3:
+                frames = []
+                for m in msgs:
+                    frames.append(m.pack(sender, force_mavlink1=True))
+                    sender.seq = (sender.seq + 1) % 256  # (pack does not advance it; mr.pack does)
+            else:
+                frames = [mr.pack(m, sender) for m in msgs]
+            if protocols and rng.random() < 0.03:
+                frames.insert(rng.randrange(len(frames) + 1), unknown_frame(sender, rng))
+            timed.append((k + 0.1 * system + 0.01 * component, frames))
     timed.sort(key=lambda x: x[0])
     out = []
     for _, frames in timed:
@@ -74,7 +99,7 @@ def fed_by_datagram(datagrams, parse):
     stream = SampleStream(_Closed(), "test", vehicles, 1.0, None, vehicles, recorded=True, wanted=MESSAGES)
     stream.source = DatagramSource(datagrams, parse, ('10.0.0.2', 14550))
     got = [(system, plain(s)) for system, s in stream]
-    return got, {k: vehicle_stream(stream, k).summary() for k in vehicles.links}
+    return got, {k: vehicle_stream(stream, k).summary() for k in vehicles.links} | {"link": vehicles.summary()}
 
 
 def fed_by_message(datagrams):
@@ -88,23 +113,67 @@ def fed_by_message(datagrams):
                 out = vehicles.add(msg)
                 if out is not None:
                     got.append((out[0], plain(out[1])))
-    return got, {k: vehicle_stream(stream, k).summary() for k in vehicles.links}
+    return got, {k: vehicle_stream(stream, k).summary() for k in vehicles.links} | {"link": vehicles.summary()}
 
 
-@pytest.mark.parametrize("seed", [1, 2])
-def test_the_fast_paths_assemble_what_the_per_message_path_assembles(seed):
-    datagrams = link_datagrams(seed)
-    want, want_summaries = fed_by_message(datagrams)
-    decoders = [Decoder(MESSAGES)]
+def one_vehicle_by_datagram(datagrams, parse, system):
+    """The samples and summary of one vehicle's stream (`Link` and `SampleAssembler`, no `Vehicles`)."""
+    stream = SampleStream(_Closed(), "test", SampleAssembler(4), 1.0, None, Link(system), recorded=True,
+                          wanted=MESSAGES)
+    stream.source = DatagramSource(datagrams, parse, ("10.0.0.2", 14550))
+    return [plain(s) for s in stream], stream.summary()
+
+
+def one_vehicle_by_message(datagrams, system):
+    """The same, decoded by pymavlink and fed one message at a time through `Link.admit` and `add`."""
+    stream = SampleStream(_Closed(), "test", SampleAssembler(4), 1.0, None, Link(system), recorded=True,
+                          wanted=MESSAGES)
+    got = []
+    for data in datagrams:
+        for msg in parse_datagram(ml.MAVLink(None), data):
+            if stream.link.admit(msg, 0.0, ("10.0.0.2", 14550)) and msg.get_type() in MESSAGES:
+                sample = stream.assembler.add(msg)
+                if sample is not None:
+                    got.append(plain(sample))
+    return got, stream.summary()
+
+
+def decoders() -> list:
+    """The light decoder's plain loop, and its compiled frame scan where numba is installed."""
+    out = [Decoder(MESSAGES)]
     compiled = Decoder(MESSAGES)
     if compiled.use_compiled():
-        decoders.append(compiled)
-    for decoder in decoders:
+        out.append(compiled)
+    return out
+
+
+@pytest.mark.parametrize("seed,protocols", [(1, False), (2, False), (3, True)])
+def test_the_fast_paths_assemble_what_the_per_message_path_assembles(seed, protocols):
+    datagrams = link_datagrams(seed, protocols)
+    want, want_summaries = fed_by_message(datagrams)
+    for decoder in decoders():
         got, summaries = fed_by_datagram(datagrams, decoder.parse)
         assert got == want
         assert summaries == want_summaries
+    link = want_summaries.pop("link")
+    assert link["undecodable"] > 0 and link["before_vehicle"] > 0
     counts = {k: sum(s[k] for s in want_summaries.values()) for k in ("lost", "duplicates", "out_of_order",
                                                                          "clock_restarts")}
     assert min(counts.values()) > 0, counts  # the damage was met
     assert sum(s["ignored"]["other_components"].get("154", 0) for s in want_summaries.values()) > 100  # the gimbal
     assert {system for system, _ in want} == {1, 2, 3} and len(want) > 700
+    if protocols:  # signed frames and MAVLink 1 were met (unknown ids name no sender: not a vehicle's)
+        firsts = {}
+        for data in datagrams:
+            sender = data[5] if data[0] == 0xFD else data[3]  # the first frame's system id, its marker and flags
+            firsts.setdefault(sender, set()).add((data[0], data[2] if data[0] == 0xFD else 0))
+        assert (0xFD, 1) in firsts[1] and (0xFE, 0) in firsts[3]
+
+
+@pytest.mark.parametrize("system", [1, 3])
+def test_one_vehicles_stream_assembles_what_its_per_message_path_assembles(system):
+    datagrams = link_datagrams(4, protocols=True)
+    want, want_summary = one_vehicle_by_message(datagrams, system)
+    assert len(want) > 200 and want_summary["ignored"]["other_systems"] and want_summary["unknown"] > 10
+    for decoder in decoders():
+        assert one_vehicle_by_datagram(datagrams, decoder.parse, system) == (want, want_summary)
