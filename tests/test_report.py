@@ -177,6 +177,48 @@ def test_a_level_named_from_its_run_means_shows_the_run_mean_shifts(diagnosed):
     assert "the evidence says what named the components" in said and "raised no alarm" not in said
 
 
+def test_the_chart_shows_what_the_naming_rule_read(diagnosed):
+    """A run rule names the components from the run means even where the stage has per-sample contributions:
+    the chart shows the run rule's values then, and the contributions under the per-sample rule."""
+    import copy
+
+    _, diags = diagnosed
+    d = copy.deepcopy(next(x for x in diags if x.label == "A"))
+    st = d.stages["motor"]
+    contrib = {v: float(k) + 1.0 for k, v in enumerate(st.variables)}
+    shift = {v: 2.0 - float(k) for k, v in enumerate(st.variables)}
+    run_c = {v: 3.0 * (k + 1) for k, v in enumerate(st.variables)}
+    st.contributions, st.run_shift, st.run_contributions, st.run_t2, st.run_t2_limit = contrib, shift, run_c, 9.0, 3.0
+    st.alarmed = True
+    panel = [s for s in ("motor", "rotor") if s in d.stages].index("motor")
+    heights = {}
+    for naming in ("sample", "run-shift", "run-t2"):
+        d.naming = naming
+        fig = charts.fine_contribution_chart(d)
+        ax = fig.axes[panel]
+        heights[naming] = ([p.get_height() for p in ax.patches], ax.get_ylabel())
+        assert_readable(fig)
+    assert heights["sample"] == (list(contrib.values()), "mean contribution to T2")
+    assert heights["run-shift"] == (list(shift.values()), "run-mean shift (healthy run sd)")
+    assert heights["run-t2"] == ([c / 3.0 for c in run_c.values()], "contribution to the run-level T² (x its limit)")
+
+
+def test_the_diagnosis_says_which_rule_named_the_components():
+    """The paper's variant (`fine_rule` auto: the run-mean rule where the paper set is degenerate) and the
+    residual one (per sample) record the rule each detected run was named by."""
+    from quadfdd.app.reproduce import VARIANTS, variant
+    from quadfdd.vehicle.params import HoverParams
+
+    train = make_dataset(6, [], 0, samples=N, seed=31, log_rate=500)
+    test = make_dataset(0, ["A", "B"], 2, samples=N, seed=32, log_rate=500)
+    got = {}
+    for name in ("paper", "residual"):
+        fdd = variant(HoverParams(), 10, 0.0, **VARIANTS[name]).fit(train)
+        got[name] = {x.naming for x in fdd.diagnose(test) if x.detected}
+    assert got["residual"] == {"sample"}
+    assert got["paper"] == {"run-shift"}, got
+
+
 def test_evaluation_report_is_readable(tmp_path):
     from quadfdd.report.evaluation import write_evaluation_report
     from quadfdd.runs.montecarlo import evaluate

@@ -142,6 +142,7 @@ class Namer(ParamsMixin):
         default `explain_s`)."""
         fine = {k: diag.stages[k] for k in ("motor", "rotor") if k in diag.stages}
         rule = self.rule_for(fdd, fine)
+        diag.naming = rule if fine else ""
         if rule != "sample":
             return self.fine_by_run(fdd, diag, fine, rule)
         out = [k for k, s in fine.items() if s.alarmed]

@@ -104,6 +104,10 @@ class Diagnosis(Display):
     component_names : list of str
     explained : bool
         Whether reconstructing the named components brings the fine monitor back in control.
+    naming : str
+        The rule the fine level named the components by: ``sample`` (the per-sample contributions from the
+        stage's first alarm), ``run-shift`` or ``run-t2`` (the run means: `Namer.run_scores`); empty when no
+        fine stage was asked.
     evidence : list of str
         One sentence per step of the reasoning.
     status : {"fault", "no fault", "inconclusive", ""}
@@ -126,6 +130,7 @@ class Diagnosis(Display):
     components: list = field(default_factory=list)
     component_names: list = field(default_factory=list)
     explained: bool = False
+    naming: str = ""
     evidence: list = field(default_factory=list)
     t: list = field(default_factory=list)
     status: str = ""

@@ -173,26 +173,39 @@ def fine_state(st) -> str:
     return f"no persistent alarm; {over} of {ratio.size} samples over a limit, peak {ratio.max():.3g} x limit"
 
 
+def _fine_values(naming: str, st) -> tuple[dict, str, bool]:
+    """(values per variable, their axis label or "" for the per-sample contributions, whether they are run
+    means) of one fine stage `st`, as the rule `naming` read them (`fine_contribution_chart`)."""
+    has_run = st.run_t2 is not None and bool(st.run_t2_limit)
+    if naming == "run-t2" and has_run and st.run_contributions:
+        return ({v: c / st.run_t2_limit for v, c in st.run_contributions.items()},
+                "contribution to the run-level T² (x its limit)", True)
+    if bool(st.run_shift) and has_run and (naming == "run-shift" or (not st.contributions and st.run_alarmed)):
+        return st.run_shift, "run-mean shift (healthy run sd)", True
+    return st.contributions, "", False
+
+
 def fine_contribution_chart(diag):
     """Contributions of the fine-level monitors per variable (paper Figs. 13 style).
 
-    Red: the level (motor or rotor) the diagnosis chose; grey: a level it did not choose. A level whose
-    run means alone are over their run-level limit (no per-sample alarm to explain) shows each
-    variable's run-mean shift instead: what the run-mean rule names the components from.
+    Red: the level (motor or rotor) the diagnosis chose; grey: a level it did not choose. Each level shows
+    what the rule that named the components read (`Diagnosis.naming`): the per-sample contributions from
+    its first alarm, or, for a run-mean rule, each variable's run-mean shift (``run-shift``) or its
+    contribution to the run-level T² over that limit (``run-t2``). A level whose run means alone are over
+    their run-level limit (no per-sample alarm to explain) shows its run-mean shifts whatever the rule.
     """
     stages = [s for s in ("motor", "rotor") if s in diag.stages]
     fig, axes = plt.subplots(1, max(len(stages), 1), figsize=(10, 3.6), squeeze=False)
     for ax, stage in zip(axes[0], stages):
         st = diag.stages[stage]
         names = st.variables
-        by_run = not st.contributions and st.run_alarmed and bool(st.run_shift)
-        vals = [(st.run_shift if by_run else st.contributions).get(v, 0.0) for v in names]
-        ax.bar(range(len(names)), vals, color="tab:red" if stage == diag.component_type else "tab:gray")
+        vals, label, by_run = _fine_values(diag.naming, st)
+        ax.bar(range(len(names)), [vals.get(v, 0.0) for v in names],
+               color="tab:red" if stage == diag.component_type else "tab:gray")
         ax.set_xticks(range(len(names)), names, rotation=45, fontsize=8)
         run = f"run means {st.run_t2 / st.run_t2_limit:.3g} x their run-level limit\n" if by_run else ""
         ax.set_title(f"{STAGE_TITLES[stage]}\n{run}({fine_state(st)})", fontsize=8, y=TITLE_Y)
-        ax.set_ylabel("run-mean shift (healthy run sd)" if by_run else f"mean contribution to {st.statistic.upper()}",
-                      fontsize=8)
+        ax.set_ylabel(label or f"mean contribution to {st.statistic.upper()}", fontsize=8)
         ax.set_xlabel(f"{stage}-level variable (per {stage})", fontsize=8)
         if by_run:
             ax.axhline(0.0, color="black", lw=0.6)
