@@ -167,6 +167,25 @@ def test_a_likeliest_motor_is_the_one_most_level_spreads_out_with_its_student_t_
     assert likeliest_motor({"1": 0.03, 2: float("nan"), 5: 0.5}, {"1": r, 2: r}, 60.0)["motor"] == 1
 
 
+def test_each_motors_level_spread_over_the_flight_is_computed_once_and_gives_the_same_likeliest(monkeypatch):
+    import quadfdd.fdd.motor_evidence as me
+
+    r = {"mean": 0.02, "within_sd": 0.02, "between_sd": 0.02, "n_flights": 2, "window_s": 5.0, "within_df": 20,
+         "share_per_minute": 0.001, "limit": 0.08, "z": 3.0}
+    levels, cal = {1: 0.03, 2: 0.09, 3: 0.0, 4: float("nan")}, {c: dict(r, mean=0.01 * c) for c in (1, 2, 3, 4)}
+    want = me.likeliest_motor(levels, cal, 60.0)
+    line = me.likeliest({2: (1.2, 3.0), 1: (0.5, 2.0)}, cal, 5.0, levels, 60.0)
+    calls = []
+    spread = me.level_spread
+    monkeypatch.setattr(me, "level_spread", lambda r, s: calls.append(s) or spread(r, s))
+    of = me.flight_levels_of(levels, cal, 60.0)
+    assert calls == [60.0] * 4                                   # one per motor, not one per use
+    assert me.likeliest_motor(levels, cal, 60.0, of) == want
+    assert me.likeliest({2: (1.2, 3.0), 1: (0.5, 2.0)}, cal, 5.0, levels, 60.0, of) == line
+    assert calls == [60.0] * 4 + [5.0]                           # the window's spread of the likeliest, nothing else
+    assert "its level over the 60 s scored, 9.0 % of thrust" in line
+
+
 @pytest.fixture(scope="module")
 def straight_pair():
     from quadfdd.flight.model import FlightFDD

@@ -148,7 +148,7 @@ def level_spread(r: dict, stretch_s: float) -> tuple[float, float]:
     return float(np.sqrt(a + b)), max(float(nu), 1.0)
 
 
-def level_limit(r: dict, stretch_s: float, flight_s: float) -> tuple[float, float, float]:
+def level_limit(r: dict, stretch_s: float, flight_s: float, spread: tuple | None = None) -> tuple[float, float, float]:
     """(limit, its spread, its quantile) of a motor's *level*: the mean of its own loss over a stretch of
     `stretch_s` seconds of a flight of `flight_s` scored seconds, from its calibration entry `r`
     (`calibrate_motors`).
@@ -160,8 +160,9 @@ def level_limit(r: dict, stretch_s: float, flight_s: float) -> tuple[float, floa
     degrees of freedom by Welch-Satterthwaite from what each spread is known to: σ_w to the blocks'
     (blocks − flights), τ to N − 1 plus `LEVEL_PRIOR_DF`, the weight of its physical floor (two flights
     differ at least as much as two stretches of one flight) counted in flights. With few flights the
-    flight-to-flight spread is barely known, and the level asks more than a normal quantile would."""
-    spread, nu = level_spread(r, stretch_s)
+    flight-to-flight spread is barely known, and the level asks more than a normal quantile would. `spread`:
+    `level_spread` of `r` over `stretch_s` when the caller has it already."""
+    spread, nu = level_spread(r, stretch_s) if spread is None else spread
     share = float(r.get("share_per_minute", 0.0)) * max(float(flight_s), 0.0) / 60.0
     q = float(t_quantile(1.0 - min(max(share, 1e-12), 0.5), nu))
     return r["mean"] + q * spread, spread, q
@@ -179,35 +180,43 @@ def flight_level(level: float, r: dict, flight_s: float) -> dict | None:
     if not spread > 0:
         return None
     z = (level - r["mean"]) / spread
-    lim, _, q = level_limit(r, flight_s, flight_s)
+    lim, _, q = level_limit(r, flight_s, flight_s, (spread, nu))
     return {"level": float(level), "spread": spread, "level_spreads": float(z), "healthy_probability": float(t_tail(z, nu)),
             "df": float(nu), "limit": float(lim), "t": float(q)}
 
 
-def flight_level_line(c: int, level: float, r: dict, flight_s: float) -> str | None:
-    """The uncertainty of motor `c`'s level over the whole scored flight (`flight_s` s): how many healthy
-    level spreads over its healthy mean, the chance a healthy flight's level reaches it, and the level
-    naming would need (`flight_level`)."""
-    f = flight_level(level, r, flight_s)
+def flight_level_line(c: int, f: dict | None, flight_s: float) -> str | None:
+    """The uncertainty of motor `c`'s level over the whole scored flight (`flight_s` s) from its `flight_level`
+    `f`: how many healthy level spreads over its healthy mean, the chance a healthy flight's level reaches it,
+    and the level naming would need."""
     if f is None:
         return None
-    return (f"its level over the {flight_s:.0f} s scored, {100 * level:.1f} % of thrust, is {f['level_spreads']:.1f} "
+    return (f"its level over the {flight_s:.0f} s scored, {100 * f['level']:.1f} % of thrust, is {f['level_spreads']:.1f} "
             f"healthy level spreads ({100 * f['spread']:.1f} %) over its healthy mean: a healthy flight's level reaches "
             f"that with probability {f['healthy_probability']:.2g} (Student t, {f['df']:.0f} degrees of freedom); naming "
             f"it on its level needs {100 * f['limit']:.1f} % (t {f['t']:.1f})")
 
 
-def likeliest_motor(flight_levels: dict | None, motors: dict | None, flight_s: float | None) -> dict | None:
-    """The verdict's ``likeliest``: the motor whose level over the flight lies most healthy level spreads over
-    its healthy mean (`flight_level`), with that distance and the chance a healthy flight's level reaches it,
-    and every motor's the same (``motors``). None without the levels or the calibration's entries."""
+def flight_levels_of(flight_levels: dict | None, motors: dict | None, flight_s: float | None) -> dict:
+    """Motor -> its `flight_level` (None where it has none) for every motor of `flight_levels` (motor -> its
+    mean loss over the `flight_s` s scored) with a calibration entry in `motors`; each motor's spread is
+    computed once."""
     cal = {int(c): r for c, r in (motors or {}).items()}
     if not flight_levels or not cal or not flight_s:
-        return None
-    each = []
+        return {}
     levels = {int(m): float(v) for m, v in flight_levels.items()}
-    for c in sorted(levels):
-        f = flight_level(levels[c], cal[c], float(flight_s)) if c in cal and np.isfinite(levels[c]) else None
+    return {c: flight_level(levels[c], cal[c], float(flight_s)) for c in sorted(levels) if c in cal}
+
+
+def likeliest_motor(flight_levels: dict | None, motors: dict | None, flight_s: float | None,
+                    levels_of: dict | None = None) -> dict | None:
+    """The verdict's ``likeliest``: the motor whose level over the flight lies most healthy level spreads over
+    its healthy mean (`flight_level`), with that distance and the chance a healthy flight's level reaches it,
+    and every motor's the same (``motors``). None without the levels or the calibration's entries.
+    `levels_of`: `flight_levels_of` of the same arguments when the caller has it already."""
+    levels_of = flight_levels_of(flight_levels, motors, flight_s) if levels_of is None else levels_of
+    each = []
+    for c, f in levels_of.items():
         if f is not None and np.isfinite(f["level_spreads"]):
             each.append({"motor": c, "level": f["level"], "level_spreads": f["level_spreads"],
                          "healthy_probability": f["healthy_probability"], "level_limit": f["limit"]})
@@ -236,12 +245,13 @@ def evidence_line(peaks: dict, limits: dict, window_s: float) -> str:
 
 
 def likeliest(peaks: dict, motors: dict | None, window_s: float, flight_levels: dict | None = None,
-              flight_s: float | None = None) -> str | None:
+              flight_s: float | None = None, levels_of: dict | None = None) -> str | None:
     """The motor of the strongest own evidence with its uncertainty, in one sentence (None without per-motor
     calibrations): its peak mean loss, how many healthy spreads above its healthy mean that is (the
     spread a new flight's window shows, `calibrate_motors`), against the z the budget needs to name it, and
     the chance a window of healthy flight reaches it (one-sided normal tail); with `flight_levels` (motor ->
-    its mean loss over the `flight_s` s scored) the same for its level over the flight (`flight_level_line`)."""
+    its mean loss over the `flight_s` s scored) the same for its level over the flight (`flight_level_line`;
+    `levels_of`: their `flight_levels_of`, when the caller has it already)."""
 
     cal = {int(c): r for c, r in (motors or {}).items()}
     if not peaks or not cal:
@@ -258,8 +268,15 @@ def likeliest(peaks: dict, motors: dict | None, window_s: float, flight_levels: 
     return (f"the likeliest motor is {c}: its {window_s:g} s mean loss peaked at {100 * loss:.1f} % of thrust, "
             f"{z:.1f} healthy spreads ({100 * spread:.1f} %) above its healthy mean {100 * r['mean']:.1f} % (a healthy "
             f"window exceeds that with probability {float(normal_tail(z)):.2g}); naming it at the budget needs "
-            f"{r['z']:.1f}") + (f"; {extra}" if (extra := flight_level_line(c, flight_levels[c], r, flight_s)
-                                                 if flight_levels and c in flight_levels and flight_s else None) else "")
+            f"{r['z']:.1f}") + (f"; {extra}" if (extra := flight_level_line(c, _level_of(c, r, flight_levels, flight_s,
+                                                                                    levels_of), flight_s)) else "")
+
+
+def _level_of(c: int, r: dict, flight_levels, flight_s, levels_of) -> dict | None:
+    """Motor `c`'s `flight_level` (calibration entry `r`), from `levels_of` when given."""
+    if not flight_levels or c not in flight_levels or not flight_s:
+        return None
+    return levels_of[c] if levels_of is not None and c in levels_of else flight_level(flight_levels[c], r, flight_s)
 
 
 def disagreement(episodes) -> str | None:
@@ -329,7 +346,8 @@ def name_motors(verdict, peaks: dict, limits: dict, window_s, calibrated: bool, 
         lines.append(level_line(c, held[c]))
     over = [c for c in over if c not in held or held[c][4]]
     flight_s = None if span is None or span[0] is None or span[1] is None else float(span[1]) - float(span[0])
-    likely = likeliest(peaks, motors, window_s, flight_levels, flight_s) if calibrated else None
+    levels_of = flight_levels_of(flight_levels, motors, flight_s) if calibrated else {}
+    likely = likeliest(peaks, motors, window_s, flight_levels, flight_s, levels_of) if calibrated else None
     if peaks and calibrated:
         lines.append(evidence_line(peaks, limits, window_s))
         if likely and not over:
@@ -362,7 +380,7 @@ def name_motors(verdict, peaks: dict, limits: dict, window_s, calibrated: bool, 
         motors = []
     elif not calibrated:
         motors = []
-    verdict.likeliest = likeliest_motor(flight_levels, cal_motors, flight_s) if calibrated else None
+    verdict.likeliest = likeliest_motor(flight_levels, cal_motors, flight_s, levels_of) if calibrated else None
     if motors is not None:
         verdict.components = motors
         verdict.component_type = "motor" if motors else "none"
