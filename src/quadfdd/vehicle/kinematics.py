@@ -29,3 +29,12 @@ def body_rates(angles, euler_rates) -> np.ndarray:
     q = theta_dot * np.cos(phi) + yaw_share * np.sin(phi)
     r = -theta_dot * np.sin(phi) + yaw_share * np.cos(phi)
     return np.stack([r, q, p], axis=-1)
+
+
+def euler_rate_bound(theta, body_rate_sum, max_tan: float = 1e6) -> np.ndarray:
+    """The largest |theta_dot| or |phi_dot| (rad/s) body rates with |p| + |q| + |r| at most `body_rate_sum`
+    allow at pitch `theta` (rad): inverting `body_rates`, phi_dot = p + (q sin(phi) + r cos(phi)) tan(theta)
+    and theta_dot = q cos(phi) − r sin(phi), so both are at most (|p| + |q| + |r|) max(1, |tan(theta)|)
+    (`max_tan` caps |tan(theta)| near ±90°, where the roll allows any step)."""
+    tan = np.minimum(np.abs(np.tan(np.asarray(theta, dtype=float))), max_tan)
+    return np.asarray(body_rate_sum, dtype=float) * np.maximum(1.0, tan)

@@ -1,0 +1,138 @@
+"""A damaged attitude sample the body rates cannot have produced is set aside, not read as a flip
+(`quadfdd.logs.timeline.attitude_steps`); a real motion, a fast one included, never is."""
+
+from __future__ import annotations
+
+import math
+import struct
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from quadfdd.cli import main
+from quadfdd.logs.timeline import attitude_steps as K
+from shared_data import DATA
+
+
+def _hover(seconds=20.0, att_hz=10.0, rate_hz=50.0, amp=0.05, w=2.0):
+    """A consistent attitude (roll A sin(wt), pitch half of it) and its body rates."""
+    t = np.arange(0.0, seconds, 1.0 / att_hz)
+    tr = np.arange(0.0, seconds, 1.0 / rate_hz)
+    att = SimpleNamespace(source="ATT", t=t, values={"psi": np.zeros_like(t), "theta": 0.5 * amp * np.sin(w * t),
+                                                      "phi": amp * np.sin(w * t)})
+    rates = SimpleNamespace(source="RATE", t=tr, values={"p": amp * w * np.cos(w * tr),
+                                                          "q": 0.5 * amp * w * np.cos(w * tr), "r": np.zeros_like(tr)})
+    return att, rates
+
+
+def _bad(att, rates):
+    return K.unexplained_steps(att.t, att.values["theta"], att.values["phi"],
+                               K.rate_bounds(att.t, rates.t, rates.values))
+
+
+def test_one_damaged_roll_sample_is_set_aside_alone():
+    att, rates = _hover()
+    att.values["phi"][77] = math.radians(111.4)
+    assert np.flatnonzero(_bad(att, rates)).tolist() == [77]
+    note = K.set_aside_unexplained(att, rates)
+    assert "1 roll/pitch sample(s)" in note and "7.70" in note
+    assert np.isnan(att.values["phi"][77]) and np.isnan(att.values["theta"][77]) and att.values["psi"][77] == 0.0
+    assert np.isfinite(np.delete(att.values["phi"], 77)).all()
+
+
+def test_a_damaged_pitch_run_of_two_samples_is_set_aside():
+    att, rates = _hover()
+    att.values["theta"][40:42] = [0.9, 0.95]
+    assert np.flatnonzero(_bad(att, rates)).tolist() == [40, 41]
+
+
+def test_a_fast_real_flip_is_a_motion_not_damage():
+    # roll from 0 to 3 rad in 0.5 s, the gyro at 6 rad/s: a step of 0.6 rad per 10 Hz sample
+    t = np.arange(0.0, 3.0, 0.1)
+    tr = np.arange(0.0, 3.0, 0.01)
+    phi = np.clip((t - 1.0) * 6.0, 0.0, 3.0)
+    p = np.where((tr >= 1.0) & (tr <= 1.5), 6.0, 0.0)
+    att = SimpleNamespace(source="ATT", t=t, values={"psi": 0 * t, "theta": 0 * t, "phi": phi})
+    rates = SimpleNamespace(source="RATE", t=tr, values={"p": p, "q": 0 * tr, "r": 0 * tr})
+    assert not _bad(att, rates).any()
+    assert K.set_aside_unexplained(att, rates) is None
+    # inverted flight across ±π: the wrapped step is small
+    att.values["phi"] = np.where(t < 1.5, math.pi - 0.01, -math.pi + 0.01)
+    rates.values["p"] = np.full_like(tr, 0.2)
+    assert not _bad(att, rates).any()
+
+
+def test_a_step_that_stays_is_kept_after_the_reset_time():
+    att, rates = _hover()
+    att.values["phi"][100:] += 0.5  # an estimator reset: the rates never explain it
+    bad = np.flatnonzero(_bad(att, rates))
+    # set aside while within RESET_S of the last kept sample (9.9 s), kept from then on
+    assert att.t[bad].min() == pytest.approx(10.0) and att.t[bad].max() <= 9.9 + K.RESET_S + 1e-9
+    assert len(bad) == int(round(K.RESET_S * 10))
+
+
+def test_without_rates_to_hold_a_step_to_nothing_is_set_aside():
+    att, rates = _hover()
+    att.values["phi"][77] = 1.5
+    rates.values["p"] = np.full_like(rates.t, np.nan)
+    assert not _bad(att, rates).any()
+
+
+SHARED = sorted([*DATA.glob("*/*.BIN"), *DATA.glob("*/*.ulg")]) if DATA.is_dir() else []
+
+
+@pytest.mark.skipif(not SHARED, reason="shared logs not present")
+def test_no_shared_log_has_an_attitude_sample_set_aside():
+    from quadfdd.logs.formats import read_raw
+
+    for path in SHARED:
+        raw = read_raw(path, n_motors=None, pwm_range=None, system=None, max_memory=None)
+        att, rates = raw.streams["attitude"], raw.streams["rates"]
+        assert not _bad(att, rates).any(), path.name
+
+
+HOVER = DATA / "ardupilot_cutprop" / "hover_good_prop_1.BIN"
+
+
+def _damaged_roll(raw: bytes, deg: float) -> bytes:
+    """`raw` with one mid-flight ATT message's Roll (int16, centidegrees) overwritten: what an unchecked
+    byte of a DataFlash file does. ATT is message type 100 here, 28 bytes: header 3, TimeUS 8, DesRoll 2, Roll."""
+    fmt = raw.find(b"\xa3\x95\x80\x64")  # its FMT record: type 100, length 28, name ATT
+    assert fmt >= 0 and raw[fmt + 4] == 28 and raw[fmt + 5:fmt + 8] == b"ATT"
+    starts, i = [], raw.find(b"\xa3\x95\x64")
+    while i >= 0:
+        if raw.startswith(b"\xa3\x95", i + 28):
+            starts.append(i)
+        i = raw.find(b"\xa3\x95\x64", i + 1)
+    i = starts[len(starts) // 2]
+    out = bytearray(raw)
+    out[i + 13:i + 15] = struct.pack("<h", int(round(deg * 100)))
+    return bytes(out)
+
+
+@pytest.mark.skipif(not HOVER.is_file(), reason="shared logs not present")
+def test_a_damaged_roll_in_a_healthy_hover_is_no_loss_of_control(tmp_path):
+    bad = tmp_path / "damaged.BIN"
+    bad.write_bytes(_damaged_roll(HOVER.read_bytes(), 111.4))
+    got = CliRunner().invoke(main, ["log", str(bad)])
+    assert got.exit_code in (0, 1), got.output
+    assert "loss of control" not in got.output
+    assert "1 roll/pitch sample(s)" in got.output and "set aside" in got.output
+    clean = CliRunner().invoke(main, ["log", str(HOVER)])
+    assert clean.output.splitlines()[0].split(": ", 1)[1] == got.output.splitlines()[0].split(": ", 1)[1]
+
+
+def test_the_euler_rate_bound_holds_for_the_exact_kinematics():
+    """`euler_rate_bound` against the Euler rates that `body_rates` maps onto random body rates (solved)."""
+    from quadfdd.vehicle.kinematics import body_rates, euler_rate_bound
+
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        ang = np.array([rng.uniform(-3, 3), rng.uniform(-1.5, 1.5), rng.uniform(-3, 3)])
+        w = rng.normal(0, 2, 3)  # body rates (r, q, p)
+        jac = np.stack([body_rates(ang, e) for e in np.eye(3)], axis=1)  # linear in the Euler rates
+        euler = np.linalg.solve(jac, w)
+        bound = float(euler_rate_bound(ang[1], np.abs(w).sum()))
+        assert max(abs(euler[1]), abs(euler[2])) <= bound * (1 + 1e-9)
