@@ -96,9 +96,10 @@ def test_no_shared_log_has_an_attitude_sample_set_aside():
 HOVER = DATA / "ardupilot_cutprop" / "hover_good_prop_1.BIN"
 
 
-def _damaged_roll(raw: bytes, deg: float) -> bytes:
-    """`raw` with one mid-flight ATT message's Roll (int16, centidegrees) overwritten: what an unchecked
-    byte of a DataFlash file does. ATT is message type 100 here, 28 bytes: header 3, TimeUS 8, DesRoll 2, Roll."""
+def _damaged_att(raw: bytes, offset: int, deg: float) -> bytes:
+    """`raw` with one mid-flight ATT message's int16 field at `offset` (centidegrees) overwritten: what an
+    unchecked byte of a DataFlash file does. ATT is message type 100 here, 28 bytes: header 3, TimeUS 8,
+    DesRoll 2 (offset 11), Roll (13), DesPitch (15), Pitch (17)."""
     fmt = raw.find(b"\xa3\x95\x80\x64")  # its FMT record: type 100, length 28, name ATT
     assert fmt >= 0 and raw[fmt + 4] == 28 and raw[fmt + 5:fmt + 8] == b"ATT"
     starts, i = [], raw.find(b"\xa3\x95\x64")
@@ -108,14 +109,14 @@ def _damaged_roll(raw: bytes, deg: float) -> bytes:
         i = raw.find(b"\xa3\x95\x64", i + 1)
     i = starts[len(starts) // 2]
     out = bytearray(raw)
-    out[i + 13:i + 15] = struct.pack("<h", int(round(deg * 100)))
+    out[i + offset:i + offset + 2] = struct.pack("<h", int(round(deg * 100)))
     return bytes(out)
 
 
 @pytest.mark.skipif(not HOVER.is_file(), reason="shared logs not present")
 def test_a_damaged_roll_in_a_healthy_hover_is_no_loss_of_control(tmp_path):
     bad = tmp_path / "damaged.BIN"
-    bad.write_bytes(_damaged_roll(HOVER.read_bytes(), 111.4))
+    bad.write_bytes(_damaged_att(HOVER.read_bytes(), 13, 111.4))  # Roll
     got = CliRunner().invoke(main, ["log", str(bad)])
     assert got.exit_code in (0, 1), got.output
     assert "loss of control" not in got.output
@@ -136,3 +137,24 @@ def test_the_euler_rate_bound_holds_for_the_exact_kinematics():
         euler = np.linalg.solve(jac, w)
         bound = float(euler_rate_bound(ang[1], np.abs(w).sum()))
         assert max(abs(euler[1]), abs(euler[2])) <= bound * (1 + 1e-9)
+
+
+def test_a_pitch_beyond_ninety_degrees_is_set_aside_and_a_pitch_of_ninety_kept():
+    att, _ = _hover()
+    att.values["theta"][[5, 9]] = [math.radians(250.7), -math.pi / 2]
+    att.values["theta_ref"] = np.zeros_like(att.t)
+    att.values["theta_ref"][3] = math.radians(-91.0)
+    note = K.set_aside_beyond_pitch(att)
+    assert "1 of theta, 1 of theta_ref" in note
+    assert np.isnan(att.values["theta"][5]) and att.values["theta"][9] == -math.pi / 2
+    assert np.isnan(att.values["theta_ref"][3]) and np.isfinite(np.delete(att.values["theta_ref"], 3)).all()
+    assert K.set_aside_beyond_pitch(att) is None  # nothing left
+
+
+@pytest.mark.skipif(not HOVER.is_file(), reason="shared logs not present")
+def test_a_damaged_pitch_setpoint_in_a_healthy_hover_is_no_loss_of_control(tmp_path):
+    bad = tmp_path / "damaged.BIN"
+    bad.write_bytes(_damaged_att(HOVER.read_bytes(), 15, 250.66))  # DesPitch
+    got = CliRunner().invoke(main, ["log", str(bad)])
+    assert "loss of control" not in got.output, got.output
+    assert "pitch values beyond ±90°" in got.output and "1 of theta_ref" in got.output

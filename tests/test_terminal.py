@@ -98,3 +98,24 @@ def test_a_model_whose_notes_hold_control_characters_prints_them_escaped(hostile
     fdd.save(model)
     text = assert_clean(CliRunner().invoke(main, ["log", str(healthy), "--model", str(model)]))
     assert "calibrated x\\u001b]52" in text
+
+
+def test_a_reader_that_closes_the_pipe_ends_the_output_not_the_command(tmp_path):
+    """`quadfdd ... | head -1`: no error, status 0, and the files the command writes are still written. The
+    pipe's reader is closed before the command starts, so its every write meets a closed pipe."""
+    import os
+    import subprocess
+
+    log = fs.write_hover_ulog(tmp_path / "f.ulg", seed=3)
+    read, write = os.pipe()
+    os.close(read)
+    try:
+        proc = subprocess.run([sys.executable, "-m", "quadfdd", "log", str(log), "--train", str(log), "--save",
+                               str(tmp_path / "m.zip")], stdout=write, stderr=subprocess.PIPE, cwd=tmp_path,
+                              timeout=600)
+    finally:
+        os.close(write)
+    err = proc.stderr.decode()
+    assert proc.returncode == 0, err
+    assert "Error" not in err and "BrokenPipe" not in err, err
+    assert (tmp_path / "m.zip").is_file()

@@ -12,12 +12,17 @@ The command line runs each command with its standard streams behind `EscapingStr
 there, by quadfdd, click, numpy or a warning, passes through `printable`. While a command's own code runs
 (`strict`), a newline is kept only at the end of what one write gives, so one ``click.echo`` is one line
 and a value inside it cannot start another.
+
+A reader that closes the pipe early (``quadfdd log x.BIN | head -1``) ends the output, not the command: the
+rest of what it prints goes to the null device and its files are still written, with no error (a broken
+pipe on stdout is the reader's choice, not a failure).
 """
 
 from __future__ import annotations
 
 import contextlib
 import io
+import os
 import re
 import sys
 
@@ -69,16 +74,33 @@ class EscapingStream(io.TextIOBase):
             raise TypeError(f"write() argument must be str, not {type(text).__name__}")
         if self.strict:
             body = text.rstrip("\n")
-            self.raw.write(printable(body) + text[len(body):])
+            text_out = printable(body) + text[len(body):]
         else:
-            self.raw.write(printable(text, keep="\n\t"))
+            text_out = printable(text, keep="\n\t")
+        try:
+            self.raw.write(text_out)
+        except BrokenPipeError:
+            self._reader_gone()
         return len(text)
+
+    def _reader_gone(self) -> None:
+        """The pipe's reader closed it: point the stream's descriptor at the null device (module docstring)."""
+        try:
+            null = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(null, self.raw.fileno())
+            os.close(null)
+            self.raw.flush()  # what was buffered goes to the null device now
+        except (OSError, ValueError, AttributeError):
+            pass
 
     def writable(self) -> bool:
         return True
 
     def flush(self) -> None:
-        self.raw.flush()
+        try:
+            self.raw.flush()
+        except BrokenPipeError:
+            self._reader_gone()
 
     def isatty(self) -> bool:
         return bool(getattr(self.raw, "isatty", lambda: False)())

@@ -10,6 +10,9 @@ marked repaired) when its step from the last sample kept exceeds `STEP_MARGIN` t
 about that interval allows, plus `STEP_FLOOR_RAD` (the estimator's corrections, the rates' own sampling).
 A step the rates do not explain that stays longer than `RESET_S` is kept: an estimator reset or a gap, not a
 damaged sample, and said in a note. Yaw is left alone: estimators reset it (a compass or a lane switch).
+
+A pitch (or pitch setpoint) beyond ±90° is no ZYX Euler angle any estimator or controller writes
+(`PITCH_LIMIT_RAD`; roll and yaw are unwrapped by the readers, so they have no such bound): set aside too.
 """
 
 from __future__ import annotations
@@ -26,6 +29,8 @@ STEP_MARGIN = 3.0
 STEP_FLOOR_RAD = math.radians(5.0)
 #: a step the rates do not explain that lasts longer than this (s) is kept (a reset or a gap)
 RESET_S = 1.0
+#: the ZYX pitch lies in [-90°, 90°]: beyond this (rad; half a degree for a logged value's rounding) it is damaged
+PITCH_LIMIT_RAD = math.pi / 2 + math.radians(0.5)
 
 
 def _wrapped(d: np.ndarray) -> np.ndarray:
@@ -101,3 +106,23 @@ def set_aside_unexplained(attitude, rates) -> str | None:
     return (f"{attitude.source}: {int(bad.sum())} roll/pitch sample(s) between {t[0]:.2f} and {t[-1]:.2f} s moved "
             "further from the last kept sample than the body rates allow (a damaged sample, not a motion): set "
             "aside and bridged as missing samples")
+
+
+def set_aside_beyond_pitch(stream) -> str | None:
+    """Replace by NaN, in place, the pitch (``theta``) and pitch setpoint (``theta_ref``) samples of `stream`
+    beyond ±90° (`PITCH_LIMIT_RAD`): no Euler pitch is. Returns the note, or None."""
+    found = []
+    for name in ("theta", "theta_ref"):
+        if name not in stream.values:
+            continue
+        v = np.asarray(stream.values[name], dtype=float)
+        over = np.isfinite(v) & (np.abs(v) > PITCH_LIMIT_RAD)
+        if over.any():
+            v = v.copy()
+            v[over] = np.nan
+            stream.values[name] = v
+            found.append(f"{int(over.sum())} of {name}")
+    if not found:
+        return None
+    return (f"{stream.source}: pitch values beyond ±90° (no Euler pitch is) set aside as damaged and bridged as "
+            f"missing samples: {', '.join(found)}")
