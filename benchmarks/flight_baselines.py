@@ -6,7 +6,8 @@ Run from the repository root (needs ../shared/data)::
     PYTHONPATH=src python benchmarks/flight_baselines.py --readme README.md
 
 It also writes ``tables:trim_margin`` (`flight_trim_margin.report`): how far the 10 mm cut stands out of the
-healthy flights by each rule, and the false-flag rate the trim rule's k stands for.
+healthy flights by each rule, and the false-flag rate the trim rule's k stands for; and ``tables:level_spread``
+(`flight_level_spread.report`): what sets the spread of quadfdd's level test, and its alternatives measured.
 
 Per log: the flight scorer (`FlightFDD`, trained as `benchmarks/flight_data.py` says), (a) the trim rule,
 (b) ArduPilot's thrust-loss check and (c) PX4's ESC-current motor-failure check, all three from
@@ -470,11 +471,13 @@ def main(argv=None):
         sys.exit("../shared/data is absent")
     t0 = time.perf_counter()
     cache = fd.LogCache()
+    from flight_level_spread import report as level_spread
     from flight_subsets import load_logs
     from flight_trim_margin import report as trim_margin
 
     tables = {"flight_baselines": table(rows_for(cache)), "trim_subsets": subsets_table(cache),
-              "trim_margin": trim_margin(load_logs(cache)), "rflymad_delay": rflymad_delay_table(cache)}
+              "trim_margin": trim_margin(load_logs(cache)), "level_spread": level_spread(load_logs(cache)),
+              "rflymad_delay": rflymad_delay_table(cache)}
     for path in (args.readme, args.docs):
         if path is not None:
             replace_sections(path, tables)
