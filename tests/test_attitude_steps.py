@@ -36,9 +36,9 @@ def test_one_damaged_roll_sample_is_set_aside_alone():
     att, rates = _hover()
     att.values["phi"][77] = math.radians(111.4)
     assert np.flatnonzero(_bad(att, rates)).tolist() == [77]
-    note = K.set_aside_unexplained(att, rates)
-    assert "1 roll/pitch sample(s)" in note and "7.70" in note
-    assert np.isnan(att.values["phi"][77]) and np.isnan(att.values["theta"][77]) and att.values["psi"][77] == 0.0
+    (note,) = K.set_aside_damaged(att, rates)
+    assert "ATT: 1 sample(s) between 7.70 and 7.70 s" in note and "body rates" in note
+    assert all(np.isnan(att.values[a][77]) for a in ("psi", "theta", "phi"))  # the sample set aside whole
     assert np.isfinite(np.delete(att.values["phi"], 77)).all()
 
 
@@ -57,7 +57,7 @@ def test_a_fast_real_flip_is_a_motion_not_damage():
     att = SimpleNamespace(source="ATT", t=t, values={"psi": 0 * t, "theta": 0 * t, "phi": phi})
     rates = SimpleNamespace(source="RATE", t=tr, values={"p": p, "q": 0 * tr, "r": 0 * tr})
     assert not _bad(att, rates).any()
-    assert K.set_aside_unexplained(att, rates) is None
+    assert K.set_aside_damaged(att, rates) == []
     # inverted flight across ±π: the wrapped step is small
     att.values["phi"] = np.where(t < 1.5, math.pi - 0.01, -math.pi + 0.01)
     rates.values["p"] = np.full_like(tr, 0.2)
@@ -120,7 +120,7 @@ def test_a_damaged_roll_in_a_healthy_hover_is_no_loss_of_control(tmp_path):
     got = CliRunner().invoke(main, ["log", str(bad)])
     assert got.exit_code in (0, 1), got.output
     assert "loss of control" not in got.output
-    assert "1 roll/pitch sample(s)" in got.output and "set aside" in got.output
+    assert "ATT (the attitude and its setpoint): 1 sample(s) between" in got.output and "body rates" in got.output
     clean = CliRunner().invoke(main, ["log", str(HOVER)])
     assert clean.output.splitlines()[0].split(": ", 1)[1] == got.output.splitlines()[0].split(": ", 1)[1]
 
@@ -140,15 +140,32 @@ def test_the_euler_rate_bound_holds_for_the_exact_kinematics():
 
 
 def test_a_pitch_beyond_ninety_degrees_is_set_aside_and_a_pitch_of_ninety_kept():
-    att, _ = _hover()
+    att, rates = _hover()
     att.values["theta"][[5, 9]] = [math.radians(250.7), -math.pi / 2]
-    att.values["theta_ref"] = np.zeros_like(att.t)
-    att.values["theta_ref"][3] = math.radians(-91.0)
-    note = K.set_aside_beyond_pitch(att)
-    assert "1 of theta, 1 of theta_ref" in note
-    assert np.isnan(att.values["theta"][5]) and att.values["theta"][9] == -math.pi / 2
-    assert np.isnan(att.values["theta_ref"][3]) and np.isfinite(np.delete(att.values["theta_ref"], 3)).all()
-    assert K.set_aside_beyond_pitch(att) is None  # nothing left
+    rates.values["q"][40:50] = -np.pi / 2 / 0.2  # the pitch of -90° at 0.9 s is a motion the rates explain
+    sp = SimpleNamespace(source="ATT_SP", t=att.t.copy(), values={"theta_ref": np.zeros_like(att.t),
+                                                                  "phi_ref": np.zeros_like(att.t)})
+    sp.values["theta_ref"][3] = math.radians(-91.0)
+    notes = K.set_aside_damaged(att, rates, sp)
+    assert any(n.startswith("ATT: 1 sample(s) with a pitch") for n in notes), notes
+    assert any(n.startswith("ATT_SP: 1 sample(s) with a pitch") for n in notes), notes
+    assert np.isnan(att.values["theta"][5]) and np.isnan(att.values["phi"][5])
+    assert np.isnan(sp.values["theta_ref"][3]) and np.isnan(sp.values["phi_ref"][3])
+    assert np.isfinite(np.delete(sp.values["theta_ref"], 3)).all()  # another source: not one message
+    assert np.isfinite(att.values["theta"][3])
+
+
+def test_the_attitude_and_its_setpoint_of_one_message_are_set_aside_together():
+    att, rates = _hover()
+    sp = SimpleNamespace(source="ATT", t=att.t, values={"theta_ref": np.zeros_like(att.t),
+                                                        "phi_ref": np.zeros_like(att.t)})
+    sp.values["theta_ref"][12] = math.radians(250.7)  # DesPitch damaged: Roll of the same message is suspect
+    att.values["phi"][30] = 1.5  # Roll damaged: DesRoll of the same message is suspect
+    notes = K.set_aside_damaged(att, rates, sp)
+    assert len(notes) == 2 and all(n.startswith("ATT (the attitude and its setpoint)") for n in notes), notes
+    for s in (att, sp):
+        assert all(np.isnan(v[[12, 30]]).all() for v in s.values.values())
+        assert sum(int(np.isnan(v).sum()) for v in s.values.values()) == 2 * len(s.values)
 
 
 @pytest.mark.skipif(not HOVER.is_file(), reason="shared logs not present")
@@ -157,4 +174,4 @@ def test_a_damaged_pitch_setpoint_in_a_healthy_hover_is_no_loss_of_control(tmp_p
     bad.write_bytes(_damaged_att(HOVER.read_bytes(), 15, 250.66))  # DesPitch
     got = CliRunner().invoke(main, ["log", str(bad)])
     assert "loss of control" not in got.output, got.output
-    assert "pitch values beyond ±90°" in got.output and "1 of theta_ref" in got.output
+    assert "ATT (the attitude and its setpoint): 1 sample(s) with a pitch or pitch setpoint beyond ±90°" in got.output

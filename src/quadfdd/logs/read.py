@@ -51,7 +51,7 @@ from quadfdd.logs.conversions import nearest_turn
 from quadfdd.logs.flight_log import FlightLog
 from quadfdd.logs.formats import read_raw
 from quadfdd.logs.raw import REQUIRED_ROLES, RawLog, Stream
-from quadfdd.logs.timeline.attitude_steps import set_aside_beyond_pitch, set_aside_unexplained
+from quadfdd.logs.timeline.attitude_steps import set_aside_damaged
 from quadfdd.logs.timeline.repairs import merge_repairs, repair, set_aside_unphysical, stream_repairs
 from quadfdd.logs.timeline.timebase import native_rate, resample_linear, resample_previous, uniform_grid
 from quadfdd.vehicle.airframe import Airframe, airframe_preset, quad_x
@@ -117,11 +117,7 @@ def build_flight_log(raw: RawLog, *, rate_hz=None, airframe=None, motor_model=No
     required = {role: raw.require(role) for role in REQUIRED_ROLES}
     _check_motor_outputs(raw, required["motors"], airframe)
     vehicle_notes += [note for s in raw.streams.values() if (note := set_aside_unphysical(s)) is not None]
-    for stream in {id(s): s for s in (required["attitude"], raw.streams.get("setpoint")) if s is not None}.values():
-        if (note := set_aside_beyond_pitch(stream)) is not None:
-            vehicle_notes.append(note)
-    if (note := set_aside_unexplained(required["attitude"], required["rates"])) is not None:
-        vehicle_notes.append(note)
+    vehicle_notes += set_aside_damaged(required["attitude"], required["rates"], raw.streams.get("setpoint"))
     if "battery" not in raw.streams and battery_voltage is None:
         raw.require("battery", hint=", or pass battery_voltage= to assume one")
     rate = _rate(rate_hz, required["attitude"])

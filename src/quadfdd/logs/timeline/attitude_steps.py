@@ -5,14 +5,16 @@ the body rates allow, at most (|p| + |q| + |r|) max(1, |tan θ|) rad/s (the Eule
 `quadfdd.vehicle.kinematics.euler_rate_bound`). A DataFlash or ULog message has no checksum: a
 damaged one can hold a finite, physically possible angle that no motion produced (an unchecked byte of the
 roll turned a level hover into 56° for two samples, with the gyro at 0.1 rad/s; the loss-of-control rule
-read it as a flip). A roll or pitch sample is set aside (NaN, bridged by the time base as missing: its rows
-marked repaired) when its step from the last sample kept exceeds `STEP_MARGIN` times what the largest rate
+read it as a flip). An attitude sample is set aside whole (its three angles NaN, bridged by the time base as
+missing: its rows marked repaired) when its roll or pitch step from the last sample kept exceeds `STEP_MARGIN` times what the largest rate
 about that interval allows, plus `STEP_FLOOR_RAD` (the estimator's corrections, the rates' own sampling).
 A step the rates do not explain that stays longer than `RESET_S` is kept: an estimator reset or a gap, not a
-damaged sample, and said in a note. Yaw is left alone: estimators reset it (a compass or a lane switch).
+damaged sample. Yaw's steps are not checked: estimators reset it (a compass or a lane switch).
 
 A pitch (or pitch setpoint) beyond ±90° is no ZYX Euler angle any estimator or controller writes
 (`PITCH_LIMIT_RAD`; roll and yaw are unwrapped by the readers, so they have no such bound): set aside too.
+A damaged message is damaged whole: where the attitude and its setpoint are fields of one message (DataFlash
+ATT), a sample set aside in one is set aside in the other.
 """
 
 from __future__ import annotations
@@ -89,40 +91,62 @@ def unexplained_steps(t: np.ndarray, theta: np.ndarray, phi: np.ndarray, bound: 
     return bad
 
 
-def set_aside_unexplained(attitude, rates) -> str | None:
-    """Replace by NaN, in place, the roll and pitch samples of the `attitude` stream the `rates` stream cannot
-    have produced (`unexplained_steps`); their yaw is kept. Returns the note, or None."""
-    theta = np.asarray(attitude.values["theta"], dtype=float)
-    phi = np.asarray(attitude.values["phi"], dtype=float)
-    bound = rate_bounds(np.asarray(attitude.t, dtype=float), np.asarray(rates.t, dtype=float), rates.values)
-    bad = unexplained_steps(np.asarray(attitude.t, dtype=float), theta, phi, bound)
-    if not bad.any():
-        return None
-    for name, v in (("theta", theta), ("phi", phi)):
-        v = v.copy()
+def beyond_pitch(stream, name: str) -> np.ndarray:
+    """The samples of `stream` whose `name` (``theta`` or ``theta_ref``) lies beyond ±90° (`PITCH_LIMIT_RAD`)."""
+    if stream is None or name not in stream.values:
+        return np.zeros(0 if stream is None else len(stream.t), dtype=bool)
+    v = np.asarray(stream.values[name], dtype=float)
+    return np.isfinite(v) & (np.abs(v) > PITCH_LIMIT_RAD)
+
+
+def _one_message(a, b) -> bool:
+    """Whether streams `a` and `b` are the fields of one message (a DataFlash ATT carries the attitude and its
+    setpoint): the same source and the same stamps."""
+    return (a is not None and b is not None and a is not b and a.source == b.source and len(a.t) == len(b.t)
+            and bool(np.array_equal(np.asarray(a.t), np.asarray(b.t))))
+
+
+def _clear(stream, bad: np.ndarray) -> None:
+    """Every value of `stream`'s samples `bad` replaced by NaN (a new array per signal)."""
+    for name, v in list(stream.values.items()):
+        v = np.array(v, dtype=float)
         v[bad] = np.nan
-        attitude.values[name] = v
-    t = np.asarray(attitude.t)[bad]
-    return (f"{attitude.source}: {int(bad.sum())} roll/pitch sample(s) between {t[0]:.2f} and {t[-1]:.2f} s moved "
-            "further from the last kept sample than the body rates allow (a damaged sample, not a motion): set "
-            "aside and bridged as missing samples")
+        stream.values[name] = v
 
 
-def set_aside_beyond_pitch(stream) -> str | None:
-    """Replace by NaN, in place, the pitch (``theta``) and pitch setpoint (``theta_ref``) samples of `stream`
-    beyond ±90° (`PITCH_LIMIT_RAD`): no Euler pitch is. Returns the note, or None."""
-    found = []
-    for name in ("theta", "theta_ref"):
-        if name not in stream.values:
-            continue
-        v = np.asarray(stream.values[name], dtype=float)
-        over = np.isfinite(v) & (np.abs(v) > PITCH_LIMIT_RAD)
-        if over.any():
-            v = v.copy()
-            v[over] = np.nan
-            stream.values[name] = v
-            found.append(f"{int(over.sum())} of {name}")
-    if not found:
-        return None
-    return (f"{stream.source}: pitch values beyond ±90° (no Euler pitch is) set aside as damaged and bridged as "
-            f"missing samples: {', '.join(found)}")
+def set_aside_damaged(attitude, rates, setpoint=None) -> list[str]:
+    """Replace by NaN, in place, every angle of the `attitude` samples that are damaged (module docstring): a
+    pitch beyond ±90°, or a roll or pitch step the `rates` cannot have produced (`unexplained_steps`); and of
+    the `setpoint` samples with a pitch setpoint beyond ±90°. A damaged message is damaged whole: when the
+    attitude and the setpoint are fields of one message, a sample set aside in one is set aside in both.
+    Returns the notes."""
+    t = np.asarray(attitude.t, dtype=float)
+    linked = _one_message(attitude, setpoint)
+    pitch = beyond_pitch(attitude, "theta")
+    pitch_ref = beyond_pitch(setpoint, "theta_ref")
+    if linked:
+        pitch = pitch | pitch_ref
+    if pitch.any():
+        _clear(attitude, pitch)
+    bound = rate_bounds(t, np.asarray(rates.t, dtype=float), rates.values)
+    steps = unexplained_steps(t, np.asarray(attitude.values["theta"], dtype=float),
+                              np.asarray(attitude.values["phi"], dtype=float), bound)
+    if steps.any():
+        _clear(attitude, steps)
+    if setpoint is not None:
+        ref = (pitch | steps) if linked else pitch_ref
+        if ref.any():
+            _clear(setpoint, ref)
+    notes = []
+    both = f"{attitude.source} (the attitude and its setpoint)" if linked else attitude.source
+    beyond = [(both, pitch)] if linked else [(attitude.source, pitch)] + ([(setpoint.source, pitch_ref)] if setpoint else [])
+    for where, found in beyond:
+        if found.any():
+            notes.append(f"{where}: {int(found.sum())} sample(s) with a pitch or pitch setpoint beyond ±90° (no Euler "
+                         "pitch is) set aside as damaged and bridged as missing samples")
+    if steps.any():
+        at = t[steps]
+        notes.append(f"{both}: {int(steps.sum())} sample(s) between {at[0]:.2f} and {at[-1]:.2f} s whose roll or "
+                     "pitch moved further from the last kept sample than the body rates allow (a damaged sample, "
+                     "not a motion): set aside and bridged as missing samples")
+    return notes
