@@ -1,5 +1,5 @@
 """A log's columns as the scorer reads them (`quadfdd.flight.columns.FrameColumns`): the arrays of the frame's
-own columns, whichever is read first."""
+own columns, whichever is read first (the number and flag columns taken from the frame's blocks together)."""
 
 from __future__ import annotations
 
@@ -24,6 +24,8 @@ def test_every_column_is_the_frames_own_whichever_is_read_first(first):
     for c in frame.columns:
         want = frame[c].to_numpy()
         assert cols[c].dtype == want.dtype and np.array_equal(cols[c], want), c
+        if want.dtype.kind != "O":  # read-only, as pandas gives them: the scorer never writes through to the frame
+            assert cols[c].flags.writeable == want.flags.writeable, c
     assert list(cols) == list(frame.columns) and len(cols) == len(frame.columns) and "V1" in cols
     with pytest.raises(KeyError):
         cols["absent"]

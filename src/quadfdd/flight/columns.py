@@ -4,30 +4,30 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
+import numpy as np
+
 
 class FrameColumns(Mapping):
     """The columns of `frame` (a DataFrame) as 1-D arrays (``frame[c].to_numpy()``), each converted at its first
     read and then kept: the scorer reads the columns its model uses, so a log's text columns (its fault labels,
-    ~0.3 ms each for 5,000 rows) are never converted; the float columns are converted together at the first
-    read of one (one pass over the frame's float block: ~0.1 ms for twenty columns, against ~15 us a column
-    read alone). Iterates the frame's column names in order."""
+    ~0.3 ms each for 5,000 rows) are never converted; the number and flag columns are taken together at the
+    first read of any column, straight from the frame's blocks (`_numeric_columns`: ~10 us, against ~0.3 ms for
+    ``select_dtypes`` and ~15 us a column read alone, the machine's caches cold, as at a log's start). Iterates
+    the frame's column names in order."""
 
     def __init__(self, frame):
         self._frame, self._names = frame, list(frame.columns)
         self._known, self._arrays = set(self._names), {}
-        self._floats = len(set(self._names)) != len(self._names)  # (duplicate names: each column read alone)
+        self._taken = len(set(self._names)) != len(self._names)  # (duplicate names: each column read alone)
 
     def __getitem__(self, name):
         array = self._arrays.get(name)
         if array is None:
             if name not in self._known:
                 raise KeyError(name)
-            if not self._floats:
-                self._floats = True
-                import numpy as np
-
-                floats = self._frame.select_dtypes(include=[np.float64])
-                self._arrays.update(zip(floats.columns, floats.to_numpy().T))
+            if not self._taken:
+                self._taken = True
+                self._arrays.update(_numeric_columns(self._frame, self._names))
                 array = self._arrays.get(name)
             if array is None:
                 array = self._arrays[name] = self._frame[name].to_numpy()
@@ -41,3 +41,23 @@ class FrameColumns(Mapping):
 
     def __len__(self) -> int:
         return len(self._names)
+
+
+def _numeric_columns(frame, names) -> dict:
+    """Name -> the values (read-only, no copy) of each column of `frame` (column names `names`, unique) that
+    pandas holds in a numpy block of numbers or flags, the same arrays as ``frame[c].to_numpy()``: read from
+    pandas' block manager, one block at a time; its float columns by ``select_dtypes`` where the frame has no
+    such manager (another pandas)."""
+    try:
+        blocks = frame._mgr.blocks
+        out = {}
+        for block in blocks:
+            values = block.values
+            if isinstance(values, np.ndarray) and values.ndim == 2 and values.dtype.kind in "biuf":
+                values = values.view()
+                values.flags.writeable = False  # as pandas gives them: a log's frame is never written through
+                out.update(zip((names[j] for j in block.mgr_locs.as_array), values))
+        return out
+    except AttributeError:
+        floats = frame.select_dtypes(include=[np.float64])
+        return dict(zip(floats.columns, floats.to_numpy().T))
