@@ -198,6 +198,7 @@ def totals(rows: list[dict]) -> dict:
          "flagged": sum(bool(r["passed"].any()) for r in healthy), "healthy": len(healthy),
          "p05": float(np.mean(p < 0.05)), "p01": float(np.mean(p < 0.01)), "n_p": len(p),
          "rms4": float(np.sqrt(np.mean([r["z"][m] ** 2 for r in healthy]))), "rate": implied_rate(healthy),
+         "rms": np.sqrt(np.mean(np.square([r["z"] for r in healthy]), axis=0)),
          "budget": float(np.mean([r["budget"] for r in healthy]))}
     t["loss"] = (t["cuts"] - t["cut"]) + t["wrong"] + t["flagged"]
     return t
@@ -274,6 +275,10 @@ def quantile_of_all(data: list[dict]) -> float:
     return float(level_limit(rec["motors"][TEN_MM_MOTOR[0]], f["flight_s"], f["flight_s"])[2])
 
 
+def rms(t: dict) -> str:
+    return " / ".join(f"{v:.2f}" for v in t["rms"])
+
+
 def report(logs: dict) -> str:
     subsets = fs.training_subsets(list(logs))
     data = collect(logs, subsets)
@@ -281,7 +286,7 @@ def report(logs: dict) -> str:
     below, n, w4, wo = floor_binds(data)
     shares, f = shares_table(logs)
     z_top, log_top, sub_top = nearest_healthy(scorings(data, None, "model"))
-    default, normal = t[VARIANTS[0][0]], t[VARIANTS[1][0]]
+    default, normal, both = t[VARIANTS[0][0]], t[VARIANTS[1][0]], t[VARIANTS[3][0]]
     ten = [float(r["z"][TEN_MM_MOTOR[0] - 1]) for r in scorings(data, None, "model") if r["log"] == TEN_MM]
     honest = [v for v in t.values() if v["flagged"] == 0 and v["p01"] <= default["p01"] and v["rate"] <= v["budget"]
               and v["cut"] == v["cuts"] and v["wrong"] == 0]
@@ -300,7 +305,10 @@ def report(logs: dict) -> str:
             f"Known exactly, the spread's normal quantile names the 10 mm cut's motor 4 in {normal['ten']} of "
             f"{normal['tens']} models and flags {normal['flagged']} healthy flight: the healthy {Path(log_top).stem} "
             f"reaches {z_top:.1f} level spreads on motor 4 under the model of {fs.label(sub_top)}, while the cut's "
-            f"motor 4 reaches {min(ten):.1f}-{max(ten):.1f} over the 15 models. Every alternative that keeps the 25 mm "
+            f"motor 4 reaches {min(ten):.1f}-{max(ten):.1f} over the 15 models. Left out of training, the healthy "
+            f"flights' level z have a root mean square per motor of {rms(default)} (1 if each motor's spread were a "
+            f"new flight's): motor 4 varies from flight to flight more than the others, so one spread for the four "
+            f"(τ and σ_w pooled: {rms(both)}) is narrowest where the healthy levels already reach furthest. Every alternative that keeps the 25 mm "
             f"cuts, no wrong motor, no healthy flag and the stated chance's calibration names it in at most "
             f"{best_clean} of 15 on its level (the default {default['ten']}). The middle half names it in "
             f"{half['ten']} and ties the default's cross-validated loss; the healthy levels' reach puts its false flags "
@@ -308,7 +316,7 @@ def report(logs: dict) -> str:
             f"{100 * default['rate']:.2f} %), but it states chances the healthy flights beat: below 0.01 on "
             f"{100 * half['p01']:.1f} % of them (the default {100 * default['p01']:.1f} %), the steady middle's blocks "
             f"varying less than the flights do. It is not adopted: a tie broken by the 10 mm count would be tuning, "
-            f"and it would not reach the verdict: the verdict also needs the motor's trailing mean over its own limit, "
+            f"and by itself it would not change the verdict, which also needs the motor's trailing mean over its own limit, "
             f"which the 10 mm cut's motor 4 passes under {window_gate} of 15 models ({hover_gate} of them of hover flights alone).", "",
             "Without a model: each flight's motor shares of the commands in the middle of the flight (the trim "
             "rule's ratios):", "", shares, "",
