@@ -154,3 +154,22 @@ def test_px4_sample_reads_segments_and_scores():
     # the SITL log has ESC rpm, but the causal scorer cannot stream the rotor variables: not fitted, and said so
     assert "rotor" not in s.stages
     assert any(n.startswith("rotor stage absent: is not scored causally") for n in s.notes)
+
+
+def test_a_model_of_another_vehicle_says_where_each_flew():
+    """A PX4 HIL model on an ArduPilot flight scores nothing: the error says the flight never came near the
+    model's hover (the voltages of both), not "give a longer flight"."""
+    px4, ardu = DATA / "rflymad" / "TestCase_3_2000000002.ulg", CUTPROP / "hover_good_prop_1.BIN"
+    if not (px4.is_file() and ardu.is_file()):
+        pytest.skip("shared logs not present")
+    from quadfdd.core.errors import QuadfddError
+    from quadfdd.flight.model import FlightFDD
+    from quadfdd.logs.read import read_log
+
+    model = FlightFDD().fit([read_log(px4).before_onset()])
+    with pytest.raises(QuadfddError) as err:
+        model.diagnose(read_log(ardu, rate_hz=model.rate_hz_))
+    said = str(err.value)
+    assert "never came near the model's hover" in said and "another vehicle" in said, said
+    assert f"hovered at {model.envelope_.throttle_median:.3g} V" in said
+    assert "give a longer flight" not in said

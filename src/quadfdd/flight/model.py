@@ -327,10 +327,22 @@ class FlightFDD(ParamsMixin, Saved):
         verdict = scorer.verdict
         if verdict.counts.scored < 2 and verdict.status != "fault":
             raise QuadfddError(f"{source}: only {verdict.counts.scored} airborne samples inside the model's "
-                               "envelope to score; give a longer flight or train on fewer seconds")
+                               f"envelope to score; {self._why_nothing_scored(frame)}")
         reader = [n for n in log.meta.get("notes", []) if n]
         notes = [*reader, *[n for n in self.notes_ if n not in reader]]
         return LogScore.from_verdict(log.meta, verdict, scorer, train, notes, frame)
+
+    def _why_nothing_scored(self, frame) -> str:
+        """What a flight with nothing scored did against the model's envelope, or the advice for a short one."""
+        from quadfdd.flight.scoring.envelope import condition
+        from quadfdd.logs.timeline.thresholds import MIN_THROTTLE
+
+        throttle, tilt = condition(frame, self.airframe_.n_motors)
+        bat = frame[schema.BATTERY_V].to_numpy(dtype=float) if schema.BATTERY_V in frame else None
+        airborne = (throttle / np.maximum(bat, 1e-9) if bat is not None else throttle) >= MIN_THROTTLE
+        if "armed" in frame:
+            airborne &= frame["armed"].to_numpy(dtype=bool)
+        return self.envelope_.miss(throttle, tilt, airborne) or "give a longer flight or train on fewer seconds"
 
     # ---------------------------------------------------------------------- persistence
     def to_bundle(self) -> tuple[dict, dict]:

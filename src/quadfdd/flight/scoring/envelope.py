@@ -68,6 +68,33 @@ class Envelope:
         b = self.bounds()
         return (throttle >= b["throttle"][0]) & (throttle <= b["throttle"][1]) & (tilt <= math.radians(b["tilt_deg"]))
 
+    def miss(self, throttle, tilt, airborne) -> str:
+        """Why a flight with median voltages `throttle` and commanded tilts `tilt` (rad) over its `airborne`
+        samples left nothing inside the envelope to score: where the flight flew against where the model's
+        training flew (another vehicle, payload, battery or manoeuvre), or "" when it flew inside."""
+        throttle, tilt = np.asarray(throttle, dtype=float)[airborne], np.asarray(tilt, dtype=float)[airborne]
+        throttle, tilt = throttle[np.isfinite(throttle)], tilt[np.isfinite(tilt)]
+        if throttle.size == 0:
+            return "it has no airborne sample (armed, not landed, above the minimum throttle)"
+        b = self.bounds()
+        med, near = float(np.median(throttle)), float(np.mean(self.reached(throttle)))
+        said = []
+        hover = (f"its training flights hovered at {self.throttle_median:.3g} V and {100 * near:.1f} % of its airborne "
+                 f"samples came within {100 * self.margin:.0f} % of that")
+        if not b["throttle"][0] <= med <= b["throttle"][1]:
+            said.append(f"its airborne median motor voltage, {med:.3g} V, lies outside the model's {b['throttle'][0]:.3g}"
+                        f"..{b['throttle'][1]:.3g} V ({hover})")
+        elif near < 0.01:
+            said.append(f"its airborne median motor voltage, {med:.3g} V, never came near the model's hover, so scoring "
+                        f"never began ({hover})")
+        over = float(np.mean(tilt > math.radians(b["tilt_deg"]))) if tilt.size else 0.0
+        if over > 0.5:
+            said.append(f"{100 * over:.0f} % of its airborne samples command more tilt than the model's "
+                        f"{b['tilt_deg']:.1f} deg")
+        if not said:
+            return ""
+        return "; ".join(said) + ": another vehicle, payload, battery or manoeuvre than the model's training flights"
+
     def to_bundle(self) -> tuple[dict, dict]:
         """(meta, arrays) of the envelope (see `quadfdd.core.persist`): its bounds, no arrays."""
         return asdict(self), {}
