@@ -192,7 +192,10 @@ def totals(rows: list[dict]) -> dict:
     m = TEN_MM_MOTOR[0] - 1
     cuts = [r for r in rows if fs.CUT_MOTOR.get(r["log"]) == (1,)]
     p = np.concatenate([r["p"] for r in healthy])
-    t = {"ten": sum(bool(r["passed"][m]) and int(np.argmax(r["z"])) == m for r in ten), "tens": len(ten),
+    named = [r for r in ten if bool(r["passed"][m]) and int(np.argmax(r["z"])) == m]
+    hover = [r for r in ten if all(fs.manoeuvre(n) == "hover" for n in r["subset"])]
+    t = {"ten": len(named), "tens": len(ten), "hovers": len(hover),
+         "ten_hover": sum(all(fs.manoeuvre(n) == "hover" for n in r["subset"]) for r in named),
          "cut": sum(bool(r["passed"][0]) for r in cuts), "cuts": len(cuts),
          "wrong": sum(bool(r["passed"][1:].any()) for r in cuts),
          "flagged": sum(bool(r["passed"].any()) for r in healthy), "healthy": len(healthy),
@@ -303,7 +306,8 @@ def report(logs: dict) -> str:
             f"over the motors moves little; motor 4's σ_w is {100 * min(w4):.1f}-{100 * max(w4):.1f} % of thrust, "
             f"the other motors' {100 * min(wo):.1f}-{100 * max(wo):.1f} % (its own loss varies most within a flight). "
             f"Known exactly, the spread's normal quantile names the 10 mm cut's motor 4 in {normal['ten']} of "
-            f"{normal['tens']} models and flags {normal['flagged']} healthy flight: the healthy {Path(log_top).stem} "
+            f"{normal['tens']} models ({normal['ten_hover']} of the {normal['hovers']} of hover flights alone) and "
+            f"flags {normal['flagged']} healthy flight: the healthy {Path(log_top).stem} "
             f"reaches {z_top:.1f} level spreads on motor 4 under the model of {fs.label(sub_top)}, while the cut's "
             f"motor 4 reaches {min(ten):.1f}-{max(ten):.1f} over the 15 models. Left out of training, the healthy "
             f"flights' level z have a root mean square per motor of {rms(default)} (1 if each motor's spread were a "

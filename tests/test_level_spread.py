@@ -57,6 +57,8 @@ def test_the_10mm_cuts_motor_4_share_lies_inside_what_four_healthy_flights_allow
     assert int(np.argmax(cut)) == 3                                 # motor 4 carries the cut's trim evidence
     assert cut[3] > healthy[:, 3].max()                             # over every healthy flight's ...
     z = (cut[3] - healthy[:, 3].mean()) / healthy[:, 3].std(ddof=1)
-    assert 1.5 < z < 3.9 * np.sqrt(1.25)                            # ... but inside their flight-to-flight spread
+    # ... but inside their flight-to-flight spread at the level test's quantile under the model of all four
+    # (t 3.9, README tables:level_spread) with the training mean's own uncertainty over four flights
+    assert 1.5 < z < 3.9 * np.sqrt(1.0 + 1.0 / 4)
     sd = healthy.std(axis=0, ddof=1)
     assert int(np.argmax(sd)) == 3                                  # motor 4 varies most from flight to flight
