@@ -278,6 +278,30 @@ def quantile_of_all(data: list[dict]) -> float:
     return float(level_limit(rec["motors"][TEN_MM_MOTOR[0]], f["flight_s"], f["flight_s"])[2])
 
 
+def naming_models(rows: list[dict]) -> str:
+    """A sentence on the models whose level test names the 10 mm cut's motor 4: their manoeuvres, and how near
+    the healthy flights of the cut's manoeuvre (not trained on) come on motor 4 under them."""
+    m = TEN_MM_MOTOR[0] - 1
+    named = [r for r in rows if r["log"] == TEN_MM and r["passed"][m] and int(np.argmax(r["z"])) == m]
+    if not named:
+        return "No model's level test names the 10 mm cut's motor 4."
+    kinds = {fs.manoeuvre(n) for r in named for n in r["subset"]}
+    near = [(float(h["z"][m]), float(h["q"][m]), float(r["z"][m])) for r in named for h in rows
+            if h["subset"] == r["subset"] and h["log"] not in fs.CUT_MOTOR and not h["trained_on"]
+            and fs.manoeuvre(h["log"]) == fs.manoeuvre(TEN_MM)]
+    z, q, cut = max(near) if near else (float("nan"),) * 3
+    grown = [r for r in rows if r["log"] == TEN_MM and any(
+        set(n["subset"]) < set(r["subset"]) and len(r["subset"]) == len(n["subset"]) + 1
+        and fs.manoeuvre(next(x for x in r["subset"] if x not in n["subset"])) == fs.manoeuvre(TEN_MM) for n in named)]
+    still = sum(any(r is x for x in named) for r in grown)
+    return (f"The models whose level test names it ({', '.join(fs.label(r['subset']) for r in named)}) hold "
+            f"{' and '.join(sorted(kinds))} flights only; under them a healthy {fs.manoeuvre(TEN_MM)} flight's motor 4 "
+            f"reaches up to {z:.1f} level spreads (the quantile {q:.1f}, the cut {cut:.1f} there). A "
+            f"{fs.manoeuvre(TEN_MM)} flight added to them widens motor 4's spread by what those flights vary: of the "
+            f"{len(grown)} models made so, {still} name{'s' if still == 1 else ''} the cut on its level, the breaks of "
+            "monotonicity `flight_subsets` counts when a flight of a manoeuvre the model did not hold joins.")
+
+
 def rms(t: dict) -> str:
     return " / ".join(f"{v:.2f}" for v in t["rms"])
 
@@ -288,9 +312,11 @@ def report(logs: dict) -> str:
     table, t = variants_table(data)
     below, n, w4, wo = floor_binds(data)
     shares, f = shares_table(logs)
-    z_top, log_top, sub_top = nearest_healthy(scorings(data, None, "model"))
+    rows = scorings(data, None, "model")
+    z_top, log_top, sub_top = nearest_healthy(rows)
+    breaks = naming_models(rows)
     default, normal, both = t[VARIANTS[0][0]], t[VARIANTS[1][0]], t[VARIANTS[3][0]]
-    ten = [float(r["z"][TEN_MM_MOTOR[0] - 1]) for r in scorings(data, None, "model") if r["log"] == TEN_MM]
+    ten = [float(r["z"][TEN_MM_MOTOR[0] - 1]) for r in rows if r["log"] == TEN_MM]
     honest = [v for v in t.values() if v["flagged"] == 0 and v["p01"] <= default["p01"] and v["rate"] <= v["budget"]
               and v["cut"] == v["cuts"] and v["wrong"] == 0]
     best_clean = max((v["ten"] for v in honest), default=0)
@@ -322,6 +348,7 @@ def report(logs: dict) -> str:
             f"varying less than the flights do. It is not adopted: a tie broken by the 10 mm count would be tuning, "
             f"and by itself it would not change the verdict, which also needs the motor's trailing mean over its own limit, "
             f"which the 10 mm cut's motor 4 passes under {window_gate} of 15 models ({hover_gate} of them of hover flights alone).", "",
+            breaks, "",
             "Without a model: each flight's motor shares of the commands in the middle of the flight (the trim "
             "rule's ratios):", "", shares, "",
             f"Over the {f['n']} healthy flights the shares' flight-to-flight sd per motor is {sd} points (the largest "
