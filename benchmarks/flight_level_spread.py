@@ -192,7 +192,10 @@ def totals(rows: list[dict]) -> dict:
     m = TEN_MM_MOTOR[0] - 1
     cuts = [r for r in rows if fs.CUT_MOTOR.get(r["log"]) == (1,)]
     p = np.concatenate([r["p"] for r in healthy])
-    t = {"ten": sum(bool(r["passed"][m]) and int(np.argmax(r["z"])) == m for r in ten), "tens": len(ten),
+    named = [r for r in ten if bool(r["passed"][m]) and int(np.argmax(r["z"])) == m]
+    hover = [r for r in ten if all(fs.manoeuvre(n) == "hover" for n in r["subset"])]
+    t = {"ten": len(named), "tens": len(ten), "hovers": len(hover),
+         "ten_hover": sum(all(fs.manoeuvre(n) == "hover" for n in r["subset"]) for r in named),
          "cut": sum(bool(r["passed"][0]) for r in cuts), "cuts": len(cuts),
          "wrong": sum(bool(r["passed"][1:].any()) for r in cuts),
          "flagged": sum(bool(r["passed"].any()) for r in healthy), "healthy": len(healthy),
@@ -275,6 +278,30 @@ def quantile_of_all(data: list[dict]) -> float:
     return float(level_limit(rec["motors"][TEN_MM_MOTOR[0]], f["flight_s"], f["flight_s"])[2])
 
 
+def naming_models(rows: list[dict]) -> str:
+    """A sentence on the models whose level test names the 10 mm cut's motor 4: their manoeuvres, and how near
+    the healthy flights of the cut's manoeuvre (not trained on) come on motor 4 under them."""
+    m = TEN_MM_MOTOR[0] - 1
+    named = [r for r in rows if r["log"] == TEN_MM and r["passed"][m] and int(np.argmax(r["z"])) == m]
+    if not named:
+        return "No model's level test names the 10 mm cut's motor 4."
+    kinds = {fs.manoeuvre(n) for r in named for n in r["subset"]}
+    near = [(float(h["z"][m]), float(h["q"][m]), float(r["z"][m])) for r in named for h in rows
+            if h["subset"] == r["subset"] and h["log"] not in fs.CUT_MOTOR and not h["trained_on"]
+            and fs.manoeuvre(h["log"]) == fs.manoeuvre(TEN_MM)]
+    z, q, cut = max(near) if near else (float("nan"),) * 3
+    grown = [r for r in rows if r["log"] == TEN_MM and any(
+        set(n["subset"]) < set(r["subset"]) and len(r["subset"]) == len(n["subset"]) + 1
+        and fs.manoeuvre(next(x for x in r["subset"] if x not in n["subset"])) == fs.manoeuvre(TEN_MM) for n in named)]
+    still = sum(any(r is x for x in named) for r in grown)
+    return (f"The models whose level test names it ({', '.join(fs.label(r['subset']) for r in named)}) hold "
+            f"{' and '.join(sorted(kinds))} flights only; under them a healthy {fs.manoeuvre(TEN_MM)} flight's motor 4 "
+            f"reaches up to {z:.1f} level spreads (the quantile {q:.1f}, the cut {cut:.1f} there). A "
+            f"{fs.manoeuvre(TEN_MM)} flight added to them widens motor 4's spread by what those flights vary: of the "
+            f"{len(grown)} models made so, {still} name{'s' if still == 1 else ''} the cut on its level, the breaks of "
+            "monotonicity `flight_subsets` counts when a flight of a manoeuvre the model did not hold joins.")
+
+
 def rms(t: dict) -> str:
     return " / ".join(f"{v:.2f}" for v in t["rms"])
 
@@ -285,9 +312,11 @@ def report(logs: dict) -> str:
     table, t = variants_table(data)
     below, n, w4, wo = floor_binds(data)
     shares, f = shares_table(logs)
-    z_top, log_top, sub_top = nearest_healthy(scorings(data, None, "model"))
+    rows = scorings(data, None, "model")
+    z_top, log_top, sub_top = nearest_healthy(rows)
+    breaks = naming_models(rows)
     default, normal, both = t[VARIANTS[0][0]], t[VARIANTS[1][0]], t[VARIANTS[3][0]]
-    ten = [float(r["z"][TEN_MM_MOTOR[0] - 1]) for r in scorings(data, None, "model") if r["log"] == TEN_MM]
+    ten = [float(r["z"][TEN_MM_MOTOR[0] - 1]) for r in rows if r["log"] == TEN_MM]
     honest = [v for v in t.values() if v["flagged"] == 0 and v["p01"] <= default["p01"] and v["rate"] <= v["budget"]
               and v["cut"] == v["cuts"] and v["wrong"] == 0]
     best_clean = max((v["ten"] for v in honest), default=0)
@@ -303,7 +332,8 @@ def report(logs: dict) -> str:
             f"over the motors moves little; motor 4's σ_w is {100 * min(w4):.1f}-{100 * max(w4):.1f} % of thrust, "
             f"the other motors' {100 * min(wo):.1f}-{100 * max(wo):.1f} % (its own loss varies most within a flight). "
             f"Known exactly, the spread's normal quantile names the 10 mm cut's motor 4 in {normal['ten']} of "
-            f"{normal['tens']} models and flags {normal['flagged']} healthy flight: the healthy {Path(log_top).stem} "
+            f"{normal['tens']} models ({normal['ten_hover']} of the {normal['hovers']} of hover flights alone) and "
+            f"flags {normal['flagged']} healthy flight: the healthy {Path(log_top).stem} "
             f"reaches {z_top:.1f} level spreads on motor 4 under the model of {fs.label(sub_top)}, while the cut's "
             f"motor 4 reaches {min(ten):.1f}-{max(ten):.1f} over the 15 models. Left out of training, the healthy "
             f"flights' level z have a root mean square per motor of {rms(default)} (1 if each motor's spread were a "
@@ -318,6 +348,7 @@ def report(logs: dict) -> str:
             f"varying less than the flights do. It is not adopted: a tie broken by the 10 mm count would be tuning, "
             f"and by itself it would not change the verdict, which also needs the motor's trailing mean over its own limit, "
             f"which the 10 mm cut's motor 4 passes under {window_gate} of 15 models ({hover_gate} of them of hover flights alone).", "",
+            breaks, "",
             "Without a model: each flight's motor shares of the commands in the middle of the flight (the trim "
             "rule's ratios):", "", shares, "",
             f"Over the {f['n']} healthy flights the shares' flight-to-flight sd per motor is {sd} points (the largest "
