@@ -1,0 +1,152 @@
+"""Attitude samples the body rates cannot have produced: damaged samples, set aside.
+
+An attitude estimate integrates the gyro: between two of its samples the roll and pitch angles move by what
+the body rates allow, at most (|p| + |q| + |r|) max(1, |tan θ|) rad/s (the Euler kinematics:
+`quadfdd.vehicle.kinematics.euler_rate_bound`). A DataFlash or ULog message has no checksum: a
+damaged one can hold a finite, physically possible angle that no motion produced (an unchecked byte of the
+roll turned a level hover into 56° for two samples, with the gyro at 0.1 rad/s; the loss-of-control rule
+read it as a flip). An attitude sample is set aside whole (its three angles NaN, bridged by the time base as
+missing: its rows marked repaired) when its roll or pitch step from the last sample kept exceeds `STEP_MARGIN` times what the largest rate
+about that interval allows, plus `STEP_FLOOR_RAD` (the estimator's corrections, the rates' own sampling).
+A step the rates do not explain that stays longer than `RESET_S` is kept: an estimator reset or a gap, not a
+damaged sample. Yaw's steps are not checked: estimators reset it (a compass or a lane switch).
+
+A pitch (or pitch setpoint) beyond ±90° is no ZYX Euler angle any estimator or controller writes
+(`PITCH_LIMIT_RAD`; roll and yaw are unwrapped by the readers, so they have no such bound): set aside too.
+A damaged message is damaged whole: where the attitude and its setpoint are fields of one message (DataFlash
+ATT), a sample set aside in one is set aside in the other.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from quadfdd.vehicle.kinematics import euler_rate_bound
+
+#: a step allowed up to this many times what the largest nearby rate explains ...
+STEP_MARGIN = 3.0
+#: ... plus this (rad): the estimator's own corrections and the rates' sampling between two samples
+STEP_FLOOR_RAD = math.radians(5.0)
+#: a step the rates do not explain that lasts longer than this (s) is kept (a reset or a gap)
+RESET_S = 1.0
+#: the ZYX pitch lies in [-90°, 90°]: beyond this (rad; half a degree for a logged value's rounding) it is damaged
+PITCH_LIMIT_RAD = math.pi / 2 + math.radians(0.5)
+
+
+def _wrapped(d: np.ndarray) -> np.ndarray:
+    """Angle differences (rad) in [-π, π)."""
+    return (d + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def rate_bounds(t_att: np.ndarray, t_rates: np.ndarray, rates: dict) -> np.ndarray:
+    """For each attitude interval (t_att[k-1], t_att[k]]: the largest |p| + |q| + |r| (rad/s) of the rates
+    sampled in it or within one rates period of it (the rates' own sampling), from the `rates` stream's
+    values r, q, p at `t_rates`. NaN rates count as unbounded (nothing to hold the step to)."""
+    w = np.abs(np.asarray(rates["p"], dtype=float)) + np.abs(np.asarray(rates["q"], dtype=float)) \
+        + np.abs(np.asarray(rates["r"], dtype=float))
+    w = np.where(np.isfinite(w), w, np.inf)
+    n = t_att.size
+    if n < 2 or w.size == 0:
+        return np.full(max(n - 1, 0), np.inf)
+    h = float(np.median(np.diff(t_rates))) if t_rates.size > 1 else 0.0
+    lo = np.searchsorted(t_rates, t_att[:-1] - h, side="left")
+    hi = np.searchsorted(t_rates, t_att[1:] + h, side="right")
+    out = np.full(n - 1, np.inf)
+    some = hi > lo
+    if some.any():
+        # each window's largest value: reduceat over its [start, end) pairs (every other result), the rates
+        # padded by one so that an end at the last sample is a valid index
+        idx = np.stack([lo[some], hi[some]], axis=1).ravel()
+        out[some] = np.maximum.reduceat(np.append(w, -np.inf), idx)[::2]
+    return out
+
+
+def unexplained_steps(t: np.ndarray, theta: np.ndarray, phi: np.ndarray, bound: np.ndarray) -> np.ndarray:
+    """Samples whose roll or pitch step from the last sample kept exceeds what `bound` (the largest rate per
+    interval, `rate_bounds`) allows (module docstring); a stretch longer than `RESET_S` is kept."""
+    n = t.size
+    bad = np.zeros(n, dtype=bool)
+    if n < 2:
+        return bad
+    # the larger of the interval's two ends' bounds (the pitch at either end)
+    rate = np.maximum(euler_rate_bound(theta[1:], bound), euler_rate_bound(theta[:-1], bound))
+    kinematic = STEP_MARGIN * rate * np.diff(t)
+    step = np.maximum(np.abs(_wrapped(np.diff(phi))), np.abs(np.diff(theta)))
+    if not np.any(step > kinematic + STEP_FLOOR_RAD):  # the usual case: nothing to walk through
+        return bad
+    last = 0
+    allowed_sum = STEP_FLOOR_RAD  # the step allowed since the last sample kept: the rates' share, one floor
+    for k in range(1, n):
+        allowed_sum += float(kinematic[k - 1])
+        if not (math.isfinite(phi[k]) and math.isfinite(theta[k])):
+            continue
+        dphi = (float(phi[k] - phi[last]) + math.pi) % (2.0 * math.pi) - math.pi
+        d = max(abs(dphi), abs(float(theta[k] - theta[last])))
+        if d > allowed_sum and t[k] - t[last] <= RESET_S:
+            bad[k] = True
+        else:
+            last, allowed_sum = k, STEP_FLOOR_RAD
+    return bad
+
+
+def beyond_pitch(stream, name: str) -> np.ndarray:
+    """The samples of `stream` whose `name` (``theta`` or ``theta_ref``) lies beyond ±90° (`PITCH_LIMIT_RAD`)."""
+    if stream is None or name not in stream.values:
+        return np.zeros(0 if stream is None else len(stream.t), dtype=bool)
+    v = np.asarray(stream.values[name], dtype=float)
+    return np.isfinite(v) & (np.abs(v) > PITCH_LIMIT_RAD)
+
+
+def _one_message(a, b) -> bool:
+    """Whether streams `a` and `b` are the fields of one message (a DataFlash ATT carries the attitude and its
+    setpoint): the same source and the same stamps."""
+    return (a is not None and b is not None and a is not b and a.source == b.source and len(a.t) == len(b.t)
+            and bool(np.array_equal(np.asarray(a.t), np.asarray(b.t))))
+
+
+def _clear(stream, bad: np.ndarray) -> None:
+    """Every value of `stream`'s samples `bad` replaced by NaN (a new array per signal)."""
+    for name, v in list(stream.values.items()):
+        v = np.array(v, dtype=float)
+        v[bad] = np.nan
+        stream.values[name] = v
+
+
+def set_aside_damaged(attitude, rates, setpoint=None) -> list[str]:
+    """Replace by NaN, in place, every angle of the `attitude` samples that are damaged (module docstring): a
+    pitch beyond ±90°, or a roll or pitch step the `rates` cannot have produced (`unexplained_steps`); and of
+    the `setpoint` samples with a pitch setpoint beyond ±90°. A damaged message is damaged whole: when the
+    attitude and the setpoint are fields of one message, a sample set aside in one is set aside in both.
+    Returns the notes."""
+    t = np.asarray(attitude.t, dtype=float)
+    linked = _one_message(attitude, setpoint)
+    pitch = beyond_pitch(attitude, "theta")
+    pitch_ref = beyond_pitch(setpoint, "theta_ref")
+    if linked:
+        pitch = pitch | pitch_ref
+    if pitch.any():
+        _clear(attitude, pitch)
+    bound = rate_bounds(t, np.asarray(rates.t, dtype=float), rates.values)
+    steps = unexplained_steps(t, np.asarray(attitude.values["theta"], dtype=float),
+                              np.asarray(attitude.values["phi"], dtype=float), bound)
+    if steps.any():
+        _clear(attitude, steps)
+    if setpoint is not None:
+        ref = (pitch | steps) if linked else pitch_ref
+        if ref.any():
+            _clear(setpoint, ref)
+    notes = []
+    both = f"{attitude.source} (the attitude and its setpoint)" if linked else attitude.source
+    beyond = [(both, pitch)] if linked else [(attitude.source, pitch)] + ([(setpoint.source, pitch_ref)] if setpoint else [])
+    for where, found in beyond:
+        if found.any():
+            notes.append(f"{where}: {int(found.sum())} sample(s) with a pitch or pitch setpoint beyond ±90° (no Euler "
+                         "pitch is) set aside as damaged and bridged as missing samples")
+    if steps.any():
+        at = t[steps]
+        notes.append(f"{both}: {int(steps.sum())} sample(s) between {at[0]:.2f} and {at[-1]:.2f} s whose roll or "
+                     "pitch moved further from the last kept sample than the body rates allow (a damaged sample, "
+                     "not a motion): set aside and bridged as missing samples")
+    return notes

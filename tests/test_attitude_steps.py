@@ -1,0 +1,177 @@
+"""A damaged attitude sample the body rates cannot have produced is set aside, not read as a flip
+(`quadfdd.logs.timeline.attitude_steps`); a real motion, a fast one included, never is."""
+
+from __future__ import annotations
+
+import math
+import struct
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from quadfdd.cli import main
+from quadfdd.logs.timeline import attitude_steps as K
+from shared_data import DATA
+
+
+def _hover(seconds=20.0, att_hz=10.0, rate_hz=50.0, amp=0.05, w=2.0):
+    """A consistent attitude (roll A sin(wt), pitch half of it) and its body rates."""
+    t = np.arange(0.0, seconds, 1.0 / att_hz)
+    tr = np.arange(0.0, seconds, 1.0 / rate_hz)
+    att = SimpleNamespace(source="ATT", t=t, values={"psi": np.zeros_like(t), "theta": 0.5 * amp * np.sin(w * t),
+                                                      "phi": amp * np.sin(w * t)})
+    rates = SimpleNamespace(source="RATE", t=tr, values={"p": amp * w * np.cos(w * tr),
+                                                          "q": 0.5 * amp * w * np.cos(w * tr), "r": np.zeros_like(tr)})
+    return att, rates
+
+
+def _bad(att, rates):
+    return K.unexplained_steps(att.t, att.values["theta"], att.values["phi"],
+                               K.rate_bounds(att.t, rates.t, rates.values))
+
+
+def test_one_damaged_roll_sample_is_set_aside_alone():
+    att, rates = _hover()
+    att.values["phi"][77] = math.radians(111.4)
+    assert np.flatnonzero(_bad(att, rates)).tolist() == [77]
+    (note,) = K.set_aside_damaged(att, rates)
+    assert "ATT: 1 sample(s) between 7.70 and 7.70 s" in note and "body rates" in note
+    assert all(np.isnan(att.values[a][77]) for a in ("psi", "theta", "phi"))  # the sample set aside whole
+    assert np.isfinite(np.delete(att.values["phi"], 77)).all()
+
+
+def test_a_damaged_pitch_run_of_two_samples_is_set_aside():
+    att, rates = _hover()
+    att.values["theta"][40:42] = [0.9, 0.95]
+    assert np.flatnonzero(_bad(att, rates)).tolist() == [40, 41]
+
+
+def test_a_fast_real_flip_is_a_motion_not_damage():
+    # roll from 0 to 3 rad in 0.5 s, the gyro at 6 rad/s: a step of 0.6 rad per 10 Hz sample
+    t = np.arange(0.0, 3.0, 0.1)
+    tr = np.arange(0.0, 3.0, 0.01)
+    phi = np.clip((t - 1.0) * 6.0, 0.0, 3.0)
+    p = np.where((tr >= 1.0) & (tr <= 1.5), 6.0, 0.0)
+    att = SimpleNamespace(source="ATT", t=t, values={"psi": 0 * t, "theta": 0 * t, "phi": phi})
+    rates = SimpleNamespace(source="RATE", t=tr, values={"p": p, "q": 0 * tr, "r": 0 * tr})
+    assert not _bad(att, rates).any()
+    assert K.set_aside_damaged(att, rates) == []
+    # inverted flight across ±π: the wrapped step is small
+    att.values["phi"] = np.where(t < 1.5, math.pi - 0.01, -math.pi + 0.01)
+    rates.values["p"] = np.full_like(tr, 0.2)
+    assert not _bad(att, rates).any()
+
+
+def test_a_step_that_stays_is_kept_after_the_reset_time():
+    att, rates = _hover()
+    att.values["phi"][100:] += 0.5  # an estimator reset: the rates never explain it
+    bad = np.flatnonzero(_bad(att, rates))
+    # set aside while within RESET_S of the last kept sample (9.9 s), kept from then on
+    assert att.t[bad].min() == pytest.approx(10.0) and att.t[bad].max() <= 9.9 + K.RESET_S + 1e-9
+    assert len(bad) == int(round(K.RESET_S * 10))
+
+
+def test_without_rates_to_hold_a_step_to_nothing_is_set_aside():
+    att, rates = _hover()
+    att.values["phi"][77] = 1.5
+    rates.values["p"] = np.full_like(rates.t, np.nan)
+    assert not _bad(att, rates).any()
+
+
+SHARED = sorted([*DATA.glob("*/*.BIN"), *DATA.glob("*/*.ulg")]) if DATA.is_dir() else []
+
+
+@pytest.mark.skipif(not SHARED, reason="shared logs not present")
+def test_no_shared_log_has_an_attitude_sample_set_aside():
+    from quadfdd.logs.formats import read_raw
+
+    for path in SHARED:
+        raw = read_raw(path, n_motors=None, pwm_range=None, system=None, max_memory=None)
+        att, rates = raw.streams["attitude"], raw.streams["rates"]
+        assert not _bad(att, rates).any(), path.name
+
+
+HOVER = DATA / "ardupilot_cutprop" / "hover_good_prop_1.BIN"
+
+
+def _damaged_att(raw: bytes, offset: int, deg: float) -> bytes:
+    """`raw` with one mid-flight ATT message's int16 field at `offset` (centidegrees) overwritten: what an
+    unchecked byte of a DataFlash file does. ATT is message type 100 here, 28 bytes: header 3, TimeUS 8,
+    DesRoll 2 (offset 11), Roll (13), DesPitch (15), Pitch (17)."""
+    fmt = raw.find(b"\xa3\x95\x80\x64")  # its FMT record: type 100, length 28, name ATT
+    assert fmt >= 0 and raw[fmt + 4] == 28 and raw[fmt + 5:fmt + 8] == b"ATT"
+    starts, i = [], raw.find(b"\xa3\x95\x64")
+    while i >= 0:
+        if raw.startswith(b"\xa3\x95", i + 28):
+            starts.append(i)
+        i = raw.find(b"\xa3\x95\x64", i + 1)
+    i = starts[len(starts) // 2]
+    out = bytearray(raw)
+    out[i + offset:i + offset + 2] = struct.pack("<h", int(round(deg * 100)))
+    return bytes(out)
+
+
+@pytest.mark.skipif(not HOVER.is_file(), reason="shared logs not present")
+def test_a_damaged_roll_in_a_healthy_hover_is_no_loss_of_control(tmp_path):
+    bad = tmp_path / "damaged.BIN"
+    bad.write_bytes(_damaged_att(HOVER.read_bytes(), 13, 111.4))  # Roll
+    got = CliRunner().invoke(main, ["log", str(bad)])
+    assert got.exit_code in (0, 1), got.output
+    assert "loss of control" not in got.output
+    assert "ATT (the attitude and its setpoint): 1 sample(s) between" in got.output and "body rates" in got.output
+    clean = CliRunner().invoke(main, ["log", str(HOVER)])
+    assert clean.output.splitlines()[0].split(": ", 1)[1] == got.output.splitlines()[0].split(": ", 1)[1]
+
+
+def test_the_euler_rate_bound_holds_for_the_exact_kinematics():
+    """`euler_rate_bound` against the Euler rates that `body_rates` maps onto random body rates (solved)."""
+    from quadfdd.vehicle.kinematics import body_rates, euler_rate_bound
+
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        ang = np.array([rng.uniform(-3, 3), rng.uniform(-1.5, 1.5), rng.uniform(-3, 3)])
+        w = rng.normal(0, 2, 3)  # body rates (r, q, p)
+        jac = np.stack([body_rates(ang, e) for e in np.eye(3)], axis=1)  # linear in the Euler rates
+        euler = np.linalg.solve(jac, w)
+        bound = float(euler_rate_bound(ang[1], np.abs(w).sum()))
+        assert max(abs(euler[1]), abs(euler[2])) <= bound * (1 + 1e-9)
+
+
+def test_a_pitch_beyond_ninety_degrees_is_set_aside_and_a_pitch_of_ninety_kept():
+    att, rates = _hover()
+    att.values["theta"][[5, 9]] = [math.radians(250.7), -math.pi / 2]
+    rates.values["q"][40:50] = -np.pi / 2 / 0.2  # the pitch of -90° at 0.9 s is a motion the rates explain
+    sp = SimpleNamespace(source="ATT_SP", t=att.t.copy(), values={"theta_ref": np.zeros_like(att.t),
+                                                                  "phi_ref": np.zeros_like(att.t)})
+    sp.values["theta_ref"][3] = math.radians(-91.0)
+    notes = K.set_aside_damaged(att, rates, sp)
+    assert any(n.startswith("ATT: 1 sample(s) with a pitch") for n in notes), notes
+    assert any(n.startswith("ATT_SP: 1 sample(s) with a pitch") for n in notes), notes
+    assert np.isnan(att.values["theta"][5]) and np.isnan(att.values["phi"][5])
+    assert np.isnan(sp.values["theta_ref"][3]) and np.isnan(sp.values["phi_ref"][3])
+    assert np.isfinite(np.delete(sp.values["theta_ref"], 3)).all()  # another source: not one message
+    assert np.isfinite(att.values["theta"][3])
+
+
+def test_the_attitude_and_its_setpoint_of_one_message_are_set_aside_together():
+    att, rates = _hover()
+    sp = SimpleNamespace(source="ATT", t=att.t, values={"theta_ref": np.zeros_like(att.t),
+                                                        "phi_ref": np.zeros_like(att.t)})
+    sp.values["theta_ref"][12] = math.radians(250.7)  # DesPitch damaged: Roll of the same message is suspect
+    att.values["phi"][30] = 1.5  # Roll damaged: DesRoll of the same message is suspect
+    notes = K.set_aside_damaged(att, rates, sp)
+    assert len(notes) == 2 and all(n.startswith("ATT (the attitude and its setpoint)") for n in notes), notes
+    for s in (att, sp):
+        assert all(np.isnan(v[[12, 30]]).all() for v in s.values.values())
+        assert sum(int(np.isnan(v).sum()) for v in s.values.values()) == 2 * len(s.values)
+
+
+@pytest.mark.skipif(not HOVER.is_file(), reason="shared logs not present")
+def test_a_damaged_pitch_setpoint_in_a_healthy_hover_is_no_loss_of_control(tmp_path):
+    bad = tmp_path / "damaged.BIN"
+    bad.write_bytes(_damaged_att(HOVER.read_bytes(), 15, 250.66))  # DesPitch
+    got = CliRunner().invoke(main, ["log", str(bad)])
+    assert "loss of control" not in got.output, got.output
+    assert "ATT (the attitude and its setpoint): 1 sample(s) with a pitch or pitch setpoint beyond ±90°" in got.output
