@@ -108,7 +108,7 @@ class BadData:
 class _Kind:
     """One message id of the dialect: its name, CRC_EXTRA (as a reversed byte) and, when decoded, its layout."""
 
-    __slots__ = ("name", "extra", "unpacker", "size", "layout", "names", "plain", "strings", "flat", "cls")
+    __slots__ = ("name", "extra", "unpacker", "size", "layout", "names", "plain", "strings", "flat", "array", "cls")
 
     def __init__(self, cls, decoded: bool):
         self.name = cls.msgname
@@ -129,6 +129,9 @@ class _Kind:
             i += n
         self.plain = all(n == 0 for _, _, n in self.layout)
         self.flat = decoded and self.plain and not self.strings  # decoded, and its values as unpacked are its fields
+        arrays = [(i, n) for _, i, n in self.layout if n]
+        # (first value, count) of the one array field of a message without strings (ATTITUDE_TARGET's q), else None
+        self.array = arrays[0] if len(arrays) == 1 and not self.strings else None
         self.layout = tuple(self.layout)
         self.names = tuple(name for name, _, _ in self.layout)
         attributes = {name: property(itemgetter(_HEAD + k)) for k, name in enumerate(self.names)}
@@ -149,7 +152,10 @@ class _Kind:
         """The `Message` of this type with header `head` and its fields from `payload` (full length from
         `offset` on)."""
         values = self.unpacker.unpack_from(payload, offset)
-        if not self.plain:
+        if self.array is not None:  # one array: its values as a list between the fields before and after it
+            i, n = self.array
+            values = values[:i] + (list(values[i:i + n]),) + values[i + n:]
+        elif not self.plain:
             values = tuple([list(values[i:i + n]) if n else values[i] for _, i, n in self.layout])
         if self.strings:  # as pymavlink's message classes keep them
             values = tuple([v.split(b"\x00", 1)[0].decode("ascii", errors="replace") if isinstance(v, bytes) else v
