@@ -95,16 +95,10 @@ class Link:
         if kind == "BAD_DATA":
             self._counts["undecodable"] += 1
             return False
-        return self.admit_header(msg, kind, msg.get_msgId(), msg.get_seq(), msg.get_srcSystem(),
-                                 msg.get_srcComponent(), msg.get_crc(), now, address)
-
-    def admit_header(self, msg, kind: str, msgid: int, seq: int, system: int, component: int, crc, now=None,
-                     address=None) -> bool:
-        """`admit` of a decoded packet `msg` (not ``BAD_DATA``) whose header the caller has read: its type,
-        id, sequence number, sender and CRC (a light decoder's message is a tuple of them: one slice)."""
         unknown = kind[0] == "U" and kind.startswith("UNKNOWN")
         if unknown:
             self._counts["unknown"] += 1
+        system, component = msg.get_srcSystem(), msg.get_srcComponent()
         if kind == "HEARTBEAT":
             self._heartbeats[(system, component)] = (msg.type, msg.autopilot)
             self._autopilot.clear()
@@ -134,18 +128,14 @@ class Link:
             if track.last_time is not None and now - track.last_time > SEQUENCE_RESYNC_S:
                 track.last_seq, track.resynced = None, True
             track.last_time = now
-        last = track.last_seq
+        seq, last = msg.get_seq(), track.last_seq
         if last is not None and (seq - last) & 255 == 1:  # the next number (most packets): `follow`'s first case
             track.index += 1
-            track.last_seq, track.seen[seq] = seq, (track.index, (msgid, crc))
+            track.last_seq, track.seen[seq] = seq, (track.index, (msg.get_msgId(), msg.get_crc()))
             track.count += 1
-            if kind == "ATTITUDE":
-                lost = track.clock(msg.time_boot_ms)
-                if lost:
-                    self._counts["lost"] += lost
-            self._packets += 1
-            return not unknown
-        fresh, lost = track.follow(seq, (msgid, crc))
+            fresh, lost = True, 0
+        else:
+            fresh, lost = track.follow(seq, (msg.get_msgId(), msg.get_crc()))
         if fresh and kind == "ATTITUDE":
             lost += track.clock(msg.time_boot_ms)
         if lost:

@@ -30,7 +30,7 @@ from collections import deque
 
 from quadfdd.core.errors import QuadfddError
 from quadfdd.mavlink.link import Link
-from quadfdd.mavlink.wire import MARKER_V1, MARKER_V2, BadData, Decoder, Message, frame_length, parse_frames
+from quadfdd.mavlink.wire import MARKER_V1, MARKER_V2, BadData, Decoder, frame_length, parse_frames
 
 #: messages a UDP reader thread holds for the consumer (about a minute of a fast stream)
 MAX_PENDING = 200_000
@@ -420,18 +420,13 @@ def _feeder(stream):
             return feed_from(messages, start, now, address, wanted)
 
         return vehicles
-    admit, admit_header, add = stream.link.admit_type, stream.link.admit_header, stream.assembler.add_type
+    admit, add = stream.link.admit_type, stream.assembler.add_type
 
     def one_vehicle(messages, start, now, address):
         for i in range(start, len(messages)):
             msg = messages[i]
-            if isinstance(msg, Message):  # the light decoder's: its header is its first entries
-                kind = msg[0]
-                admitted = admit_header(msg, *msg[:6], now, address)
-            else:
-                kind = msg.get_type()
-                admitted = admit(msg, kind, now, address)
-            if admitted and (wanted is None or kind in wanted):
+            kind = msg.get_type()
+            if admit(msg, kind, now, address) and (wanted is None or kind in wanted):
                 sample = add(msg, kind)
                 if sample is not None:
                     return i, sample

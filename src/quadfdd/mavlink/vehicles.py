@@ -18,9 +18,6 @@ from collections import Counter
 from quadfdd.core.errors import QuadfddError
 from quadfdd.mavlink.link import Link
 from quadfdd.mavlink.systems import heartbeat_is_autopilot
-from quadfdd.mavlink.wire import Message
-
-_HEADER = 6  # a light decoder's message's entries read by `Link.admit_header`: type, id, sequence, sender, CRC
 
 
 class Vehicles:
@@ -109,28 +106,19 @@ class Vehicles:
         last = link = assembler = None  # the sender of the message before, and its pair
         for i in range(start, len(messages)):
             msg = messages[i]
-            if isinstance(msg, Message):  # the light decoder's: its header is its first entries
-                header = msg[:_HEADER]
-                kind, system = header[0], header[3]
-            else:  # pymavlink's messages, BAD_DATA
-                kind = msg.get_type()
-                system = msg.get_srcSystem() if kind != "BAD_DATA" else None
-                header = None
-            if system != last or link is None:
-                last, link, assembler = system, links.get(system), assemblers.get(system)
+            kind = msg.get_type()
+            system = msg.get_srcSystem() if kind != "BAD_DATA" else None
+            if system == last and link is not None:
+                admitted = link.admit_type(msg, kind, now, address)
+            else:
+                last, link = system, links.get(system)
                 if link is None:  # not a watched vehicle yet: counted, or watched from its autopilot's HEARTBEAT on
                     admitted = self.admit(msg, now, address)
-                    link, assembler = links.get(system), assemblers.get(system)
-                    if not admitted:
-                        continue
-                    header = False  # admitted already
-            if header is False:
-                pass
-            elif header is None:
-                if not link.admit_type(msg, kind, now, address):
-                    self._current = None
-                    continue
-            elif not link.admit_header(msg, *header, now, address):
+                    link = links.get(system)
+                else:
+                    admitted = link.admit_type(msg, kind, now, address)
+                assembler = assemblers.get(system)
+            if not admitted:
                 self._current = None
                 continue
             self._current = system
