@@ -19,7 +19,9 @@ scorings (what-ifs, none adopted):
 - **the middle of the flight**: the level over the centred half (or 70 %) of the scored flight, the steady
   stretch the trim rule reads, calibrated on the same stretch of the training flights (their scored own loss in
   blocks of the window, `calibrate_motors`; the row "recomputed" is the whole flight calibrated that way, the
-  reference of those rows); and the middle's level against the whole flight's spread.
+  reference of those rows); the steadier half of the samples, chosen by the collective command's spread over
+  `STEADY_S` about each (no one motor's), calibrated the same way; and the middle's level against the whole
+  flight's spread.
 
 Columns: the 10 mm cut's motor 4 over its level limit and the likeliest (of 15 models), the 25 mm cuts' motor 1
 over its limit (of 30), another motor of a 25 mm cut over its limit, a healthy flight not trained on with any
@@ -72,15 +74,38 @@ def collect(logs: dict, subsets) -> list[dict]:
                                  "level": np.array([sc.rules.motor_flight_levels[c] for c in sorted(own)]),
                                  "flight_s": float(sc.last_t - sc.first_t),
                                  "peaks": {int(c): float(v[0]) for c, v in sc.rules.motor_peaks.items()}}
+            rec["logs"][name]["collective"] = collective(log, rec["logs"][name]["t"])
         out.append(rec)
     return out
 
 
-def middle(t: np.ndarray, share: float | None) -> np.ndarray:
-    """The rows of the centred `share` of the span of `t` (None: every row)."""
+#: the stretch "steady": the samples whose collective command's spread over this many seconds about them lies
+#: below its median over the flight (the steadier half, chosen without looking at any one motor)
+STEADY_S = 5.0
+
+
+def collective(log, t: np.ndarray) -> np.ndarray:
+    """The mean of the motors' normalised commands (`flight_baselines.commands`) at the times `t`."""
+    return np.interp(t, log.frame["t"].to_numpy(dtype=float), commands(log.frame).mean(axis=1))
+
+
+def steady(t: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """The rows whose collective command `u` varies least over `STEADY_S` about them (the steadier half)."""
+    import pandas as pd
+
+    n = max(int(round(STEADY_S / max(float(np.median(np.diff(t))), 1e-9))), 2)
+    sd = pd.Series(u).rolling(n, center=True, min_periods=2).std().to_numpy()
+    return sd <= np.nanmedian(sd)
+
+
+def middle(f: dict, share) -> np.ndarray:
+    """The rows of a scored log `f` in the stretch `share`: None every row, a number the centred share of its
+    span, "steady" the steadier half (`steady`)."""
     from quadfdd.flight.baseline_rules import middle_rows
 
-    return np.ones(len(t), dtype=bool) if share is None else middle_rows(t, share)
+    if share is None:
+        return np.ones(len(f["t"]), dtype=bool)
+    return steady(f["t"], f["collective"]) if share == "steady" else middle_rows(f["t"], share)
 
 
 def recalibrate(rec: dict, share: float | None) -> dict:
@@ -92,7 +117,7 @@ def recalibrate(rec: dict, share: float | None) -> dict:
     xs, blocks, flights = [], [], []
     for i, name in enumerate(rec["subset"]):
         f = rec["logs"][name]
-        keep = middle(f["t"], share)
+        keep = middle(f, share)
         t = f["t"][keep]
         xs.append(f["own"][keep])
         flights.append(np.full(len(t), i))
@@ -126,7 +151,7 @@ def pooled(cal: dict, floor_too: bool = False) -> tuple[dict, float | None]:
 VARIANTS = (("quadfdd (the default)", None, "model"), ("spread known exactly (normal quantile)", None, "normal"),
             ("τ pooled over the motors", None, "pooled"), ("τ and σ_w pooled over the motors", None, "pooled both"),
             ("recomputed: the whole flight", None, "recomputed"), ("the middle half", 0.5, "recomputed"),
-            ("the middle 70 %", 0.7, "recomputed"), ("the middle half, the whole flight's spread", 0.5, "mixed"))
+            ("the middle 70 %", 0.7, "recomputed"), ("the steadier half (collective command)", "steady", "recomputed"), ("the middle half, the whole flight's spread", 0.5, "mixed"))
 
 
 def scorings(data: list[dict], share: float | None, how: str) -> list[dict]:
@@ -151,9 +176,10 @@ def scorings(data: list[dict], share: float | None, how: str) -> list[dict]:
                 cal = recalibrate(rec, share)
             me.LEVEL_PRIOR_DF = prior
             for name, f in rec["logs"].items():
-                keep = middle(f["t"], share)
+                keep = middle(f, share)
                 t = f["t"][keep]
-                stretch = f["flight_s"] if share is None else float(t[-1] - t[0])
+                stretch = (f["flight_s"] if share is None else float(t[-1] - t[0]) if share != "steady"
+                           else float(len(t) * np.median(np.diff(f["t"]))))  # the seconds the stretch covers
                 level = f["level"] if how in ("model", "normal") or how.startswith("pooled") else f["own"][keep].mean(axis=0)
                 z, p, passed, q = [], [], [], []
                 for c in sorted(cal):
@@ -320,7 +346,7 @@ def report(logs: dict) -> str:
     honest = [v for v in t.values() if v["flagged"] == 0 and v["p01"] <= default["p01"] and v["rate"] <= v["budget"]
               and v["cut"] == v["cuts"] and v["wrong"] == 0]
     best_clean = max((v["ten"] for v in honest), default=0)
-    half = t["the middle half"]
+    half, calm = t["the middle half"], t["the steadier half (collective command)"]
     sd = " / ".join(f"{v:.1f}" for v in f["sd"])
     q_all = quantile_of_all(data)
     passes = [rec for rec in data if rec["logs"][TEN_MM]["peaks"][TEN_MM_MOTOR[0]] > 1.0]
@@ -345,7 +371,9 @@ def report(logs: dict) -> str:
             f"at {100 * half['rate']:.2f} % of flights (the budget {100 * half['budget']:.2f} %, the default "
             f"{100 * default['rate']:.2f} %), but it states chances the healthy flights beat: below 0.01 on "
             f"{100 * half['p01']:.1f} % of them (the default {100 * default['p01']:.1f} %), the steady middle's blocks "
-            f"varying less than the flights do. It is not adopted: a tie broken by the 10 mm count would be tuning, "
+            f"varying less than the flights do; the steadier half by the collective command names it in "
+            f"{calm['ten']}, at {100 * calm['rate']:.2f} % of flights, {'over' if calm['rate'] > calm['budget'] else 'within'} "
+            f"the budget. It is not adopted: a tie broken by the 10 mm count would be tuning, "
             f"and by itself it would not change the verdict, which also needs the motor's trailing mean over its own limit, "
             f"which the 10 mm cut's motor 4 passes under {window_gate} of 15 models ({hover_gate} of them of hover flights alone).", "",
             breaks, "",
