@@ -90,8 +90,10 @@ def test_live_monitor_in_a_thread_gives_the_offline_verdict(flight):
 
 
 def test_a_flip_is_a_fault_of_its_own_kind_naming_the_pinned_motor(flight):
-    """A 40 deg roll error within one sample, motor 1 pinned at its maximum before it: `fault`, loss of
-    control, the roll channel, motor 1; the rows after it are not scored."""
+    """A 40 deg roll error within one sample, held, motor 1 pinned at its maximum before it: `fault`, loss of
+    control once held for `LOSS_OF_CONTROL_HOLD_S`, the roll channel, motor 1; the rows after it are not scored."""
+    from quadfdd.flight.scoring.judge import LOSS_OF_CONTROL_HOLD_S
+
     model, log = flight
     frame = log.frame.copy()
     t = frame[schema.TIME].to_numpy()
@@ -103,10 +105,28 @@ def test_a_flip_is_a_fault_of_its_own_kind_naming_the_pinned_motor(flight):
     frame.loc[flip, "phi"] = frame.loc[flip, "phi_ref"] + np.deg2rad(40.0)
     s = model.diagnose(log.__class__(frame, log.meta, log.airframe))
     assert s.status == "fault"
-    assert s.loss_of_control is not None and s.loss_of_control["t"] == pytest.approx(at, abs=0.05)
+    held = at + LOSS_OF_CONTROL_HOLD_S
+    assert s.loss_of_control is not None and s.loss_of_control["t"] == pytest.approx(held, abs=0.05)
     assert s.loss_of_control["channel"] == "roll" and s.loss_of_control["components"] == [1]
     assert 1 in s.components and "loss of control" in s.verdict
-    assert s.scored_to_s <= at + 1e-9
+    assert s.scored_to_s <= held + 1e-9
+
+
+@pytest.mark.parametrize("use_core", [False, True])
+def test_an_error_beyond_the_limit_for_less_than_the_hold_is_no_loss_of_control(flight, use_core):
+    """One damaged sample, or a setpoint step the vehicle follows within the hold: 40 deg of roll error
+    for less than `LOSS_OF_CONTROL_HOLD_S`, twice, is no loss of control, on either path."""
+    from quadfdd.flight.scoring.judge import LOSS_OF_CONTROL_HOLD_S
+
+    pytest.importorskip("numba") if use_core else None
+    model, log = flight
+    frame = log.frame.copy()
+    t = frame[schema.TIME].to_numpy()
+    for at in (25.0, 30.0):
+        brief = (t >= at) & (t < at + 0.6 * LOSS_OF_CONTROL_HOLD_S)
+        frame.loc[brief, "phi"] = frame.loc[brief, "phi_ref"] + np.deg2rad(40.0)
+    s = model.diagnose(log.__class__(frame, log.meta, log.airframe), use_core=use_core)
+    assert s.loss_of_control is None and "loss of control" not in s.verdict
 
 
 def test_repaired_rows_are_not_scored_and_mostly_repaired_is_inconclusive(flight):

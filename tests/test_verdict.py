@@ -80,3 +80,28 @@ def test_a_fault_no_channel_explains_reads_without_a_channel_placeholder():
                 components=[1], component_names=["motor 1"], status="fault")
     assert Diagnosis(**base).verdict() == "fault; motor fault; components: motor 1"
     assert Diagnosis(**base, channels=["roll"]).verdict() == "fault in channel(s) roll; motor fault; components: motor 1"
+
+
+def test_a_loss_of_control_is_held_and_its_run_carries_across_calls():
+    """`LostControl`: lost from the first sample at which the error has been beyond the limit on every sample
+    for the hold; fed in any pieces, the same flags."""
+    import math
+
+    import numpy as np
+
+    from quadfdd.flight.scoring.judge import LOSS_OF_CONTROL_HOLD_S, LostControl
+
+    t = np.arange(0.0, 3.0, 0.01)
+    roll = np.zeros_like(t)
+    roll[(t >= 0.5) & (t < 0.5 + 0.5 * LOSS_OF_CONTROL_HOLD_S)] = math.radians(40)  # too brief
+    roll[t >= 1.5] = math.radians(-35)
+    angles = np.column_stack([np.zeros_like(t), np.zeros_like(t), roll])
+    whole = LostControl().update(t, angles)
+    first = int(np.argmax(whole))
+    assert whole.any() and t[first] == pytest.approx(1.5 + LOSS_OF_CONTROL_HOLD_S, abs=0.011)
+    assert whole[first:].all() and not whole[:first].any()
+    for cuts in ([1], [50, 51, 52, 160, 170], list(range(1, 300, 7))):
+        run, parts = LostControl(), []
+        for a, b in zip([0, *cuts], [*cuts, len(t)]):
+            parts.append(run.update(t[a:b], angles[a:b]))
+        assert np.array_equal(np.concatenate(parts), whole)

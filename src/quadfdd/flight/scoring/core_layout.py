@@ -45,6 +45,7 @@ from quadfdd.flight.scoring.loops.sample_segment import (
     P_JZZ,
     P_LAM,
     P_LOST,
+    P_LOST_HOLD,
     P_MARGIN,
     P_MEDIAN,
     P_OFF,
@@ -192,9 +193,10 @@ class CoreLayout:
         par[P_HEAD_TAU] = model.heading_tau
         par[P_SETTLE_S] = scorer.settle_s
         from quadfdd.flight.scoring.envelope import HOVER_HOLD_S
-        from quadfdd.flight.scoring.judge import LOSS_OF_CONTROL_DEG
+        from quadfdd.flight.scoring.judge import LOSS_OF_CONTROL_DEG, LOSS_OF_CONTROL_HOLD_S
 
         par[P_HOLD_S], par[P_LOST] = HOVER_HOLD_S, math.radians(LOSS_OF_CONTROL_DEG)
+        par[P_LOST_HOLD] = LOSS_OF_CONTROL_HOLD_S
         env = scorer.envelope
         if env is not None:
             b = env.bounds()

@@ -11,8 +11,11 @@ from quadfdd.flight.scoring.explain import SATURATION_WINDOW_S
 from quadfdd.flight.scoring.plausibility import SENSOR
 from quadfdd.flight.scoring.verdict import Counts, Episode, LossOfControl, Verdict
 
-#: loss of control: a pitch or roll attitude error beyond this (deg)
+#: loss of control: a pitch or roll attitude error beyond this (deg) ...
 LOSS_OF_CONTROL_DEG = 30.0
+#: ... held this long (s): the field's convention of a trigger time (PX4's failure detector: FD_FAIL_R_TTRI,
+#: FD_FAIL_P_TTRI, 0.3 s), so that one damaged sample or a setpoint step the vehicle follows is no loss of control
+LOSS_OF_CONTROL_HOLD_S = 0.3
 #: the verdict is inconclusive when more than this share of the airborne samples lies outside the envelope
 MAX_OUTSIDE_SHARE = 0.5
 #: ... or more than this share of them was repaired by the log reader
@@ -21,9 +24,31 @@ MAX_REPAIRED_SHARE = 0.5
 RULE_ORDER = {"loss of control": 0, "plausibility": 1, "fast": 2, "motor": 3, "slow": 4}
 
 
-def lost_control(angles) -> np.ndarray:
+def beyond_control(angles) -> np.ndarray:
     """Per sample: is the pitch or roll error (the monitored angles psi, theta, phi, rad) beyond the limit."""
     return np.abs(np.asarray(angles, dtype=float)[:, 1:]).max(axis=1) > math.radians(LOSS_OF_CONTROL_DEG)
+
+
+class LostControl:
+    """Per sample of one segment, fed in time order over calls: has the pitch or roll error been beyond
+    `LOSS_OF_CONTROL_DEG` on every sample for `LOSS_OF_CONTROL_HOLD_S` (the run carried across calls). The
+    compiled core (`quadfdd.flight.scoring.loops.sample_segment.segment_rows`) holds the same run."""
+
+    def __init__(self):
+        self.start = math.nan  # the time the current run beyond the limit began
+
+    def update(self, t, angles) -> np.ndarray:
+        t = np.asarray(t, dtype=float)
+        beyond = beyond_control(angles)
+        n = t.size
+        if n == 0:
+            return beyond
+        idx = np.arange(n)
+        prev = np.concatenate([[self.start == self.start], beyond[:-1]])
+        begin = np.maximum.accumulate(np.where(beyond & ~prev, idx, -1))  # the run's first sample in this call
+        start = np.where(begin >= 0, t[np.maximum(begin, 0)], self.start)
+        self.start = float(start[-1]) if beyond[-1] else math.nan
+        return beyond & (t - start >= LOSS_OF_CONTROL_HOLD_S - 1e-9)
 
 
 def loss_of_control(t: float, angles, pinned: dict, motor_names) -> tuple[LossOfControl, Episode]:
@@ -40,7 +65,8 @@ def loss_of_control(t: float, angles, pinned: dict, motor_names) -> tuple[LossOf
                       "channels": [channel], "component_type": "motor" if motors else "none",
                       "components": motors, "component_names": lost.component_names,
                       "evidence": [f"loss of control at {t:.2f} s: the {channel} error reached "
-                                   f"{worst:.1f} deg (over {LOSS_OF_CONTROL_DEG:g})"]
+                                   f"{worst:.1f} deg, over {LOSS_OF_CONTROL_DEG:g} on every sample for "
+                                   f"{LOSS_OF_CONTROL_HOLD_S:g} s"]
                       + ([f"saturation: motor {j} at its maximum command for {s:.2f} s in the "
                           f"{SATURATION_WINDOW_S:g} s before" for j, s in sorted(pinned.items())] if pinned
                          else ["no motor was pinned at its maximum before it"])}

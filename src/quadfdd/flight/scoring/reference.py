@@ -11,7 +11,7 @@ from quadfdd.core import schema
 from quadfdd.fdd.motor_evidence import motor_groups, own_evidence
 from quadfdd.fdd.rules import monitor_ratio
 from quadfdd.flight.scoring.envelope import Settling
-from quadfdd.flight.scoring.judge import lost_control
+from quadfdd.flight.scoring.judge import LostControl
 from quadfdd.flight.scoring.scored import Slice
 
 
@@ -27,7 +27,7 @@ class ReferencePath:
         self.stages, self.settle_s, self.rules, self.plausibility = list(stages), settle_s, rules, plausibility
         self.volts = schema.voltages(model.airframe_.n_motors)
         self.motor_groups = motor_groups(self.fdd.variables_.get("motor", []))
-        self.segment = self.settle = None
+        self.segment = self.settle = self.lost = None
 
     def close_segment(self) -> None:
         self.segment = None
@@ -61,6 +61,7 @@ class ReferencePath:
         if self.segment is None:
             self.segment = self.model.segment_stream()
             self.settle = Settling(self.settle_s)
+            self.lost = LostControl()
             self.plausibility.reset()
         n = len(t)
         reached = self.envelope.reached(throttle) if self.envelope is not None else np.ones(n, dtype=bool)
@@ -80,4 +81,4 @@ class ReferencePath:
         def settle(m):
             return self.settle.steps(t[:m], reached[:m])
 
-        return t, angles, raw, rates, x, stats, command, inside, lost_control(angles), settle
+        return t, angles, raw, rates, x, stats, command, inside, self.lost.update(t, angles), settle

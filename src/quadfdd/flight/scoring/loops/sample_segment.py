@@ -30,12 +30,13 @@ C_BAT, C_ARMED, C_LANDED, C_M, C_EFF, C_HAS_BAT, C_HAS_VC = 16, 17, 18, 19, 20, 
 F_ANG, F_CMD, F_TAU_A, F_TAU_B, F_DRIVE, F_EFF, F_TRIM = 23, 24, 25, 26, 27, 28, 29
 C_V = 30
 #: slots of `segment_rows`' float state: whether a segment is open, the heading's mean and last time,
-#: whether the effectiveness filters started, the settling rule's start and "near" times and whether it is done
-S_OPEN, S_HEAD_MEAN, S_HEAD_T, S_EFF, S_SET_START, S_SET_NEAR, S_SET_DONE = range(7)
-N_SCALARS = 7
+#: whether the effectiveness filters started, the settling rule's start and "near" times and whether it is done,
+#: the time the current run of errors beyond the loss-of-control limit began (`judge.LostControl`)
+S_OPEN, S_HEAD_MEAN, S_HEAD_T, S_EFF, S_SET_START, S_SET_NEAR, S_SET_DONE, S_LOST_T = range(8)
+N_SCALARS = 8
 #: float parameters of `segment_rows` (`CoreLayout.params`)
 (P_HEAD_TAU, P_DT_TAU_LAG, P_LAM, P_ABAR, P_SETTLE_S, P_HOLD_S, P_MEDIAN, P_MARGIN, P_THR_LO, P_THR_HI, P_TILT_HI,
- P_HAS_ENV, P_JXX, P_JYY, P_JZZ, P_TAU_LAG, P_LOST, P_OFF) = range(18)
+ P_HAS_ENV, P_JXX, P_JYY, P_JZZ, P_TAU_LAG, P_LOST, P_LOST_HOLD, P_OFF) = range(19)
 N_PARAMS = P_OFF + 3
 #: columns of `segment_rows`' per-sample outputs: reached, inside, settling, lost control, then (T², SPE,
 #: ratio) of each stage
@@ -94,6 +95,7 @@ def segment_rows(x, ci, par, aero, g, w, prior, trim, deriv_b, deriv_zi, z_deriv
             st[S_SET_START] = math.nan
             st[S_SET_NEAR] = math.nan
             st[S_SET_DONE] = 0.0
+            st[S_LOST_T] = math.nan
         for j in range(nf_in):
             feats[i, j] = x[i, j]
         # the angles as the model monitors them (error, raw, or the heading high-passed)
@@ -149,7 +151,13 @@ def segment_rows(x, ci, par, aero, g, w, prior, trim, deriv_b, deriv_zi, z_deriv
         out[i, O_INSIDE] = 1.0 if inside else 0.0
         out[i, O_SETTLING] = 1.0 if st[S_SET_DONE] == 0.0 else 0.0
         worst = max(abs(feats[i, f_ang + 1]), abs(feats[i, f_ang + 2]))
-        out[i, O_LOST] = 1.0 if worst > par[P_LOST] else 0.0
+        if worst > par[P_LOST]:  # beyond the limit: lost once held (`judge.LostControl`)
+            if st[S_LOST_T] != st[S_LOST_T]:
+                st[S_LOST_T] = t
+            out[i, O_LOST] = 1.0 if t - st[S_LOST_T] >= par[P_LOST_HOLD] - 1e-9 else 0.0
+        else:
+            st[S_LOST_T] = math.nan
+            out[i, O_LOST] = 0.0
     if ci[C_EFF] != 0 and n > 0:
         effectiveness_rows(x, ci, par, g, w, prior, trim, deriv_b, deriv_zi, z_deriv, z_eff, st, feats)
     stage_rows(feats, out, feat_idx, pca, pca_i)
