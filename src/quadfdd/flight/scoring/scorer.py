@@ -12,7 +12,7 @@ same explanations and the same verdict. At each sample:
    segment: the next airborne sample starts the filters (heading, effectiveness) afresh, and the
    first ``skip_start`` seconds of a segment (the take-off transient) are not scored.
 2. **Loss of control.** An attitude error (pitch or roll, as the model monitors it) beyond
-   `LOSS_OF_CONTROL_DEG` is a fault of its own kind, whatever the statistics say: the channel is the
+   `LOSS_OF_CONTROL_DEG` on every sample for `LOSS_OF_CONTROL_HOLD_S` is a fault of its own kind, whatever the statistics say: the channel is the
    axis that left, the motors those pinned at their maximum in the second before; nothing after it is
    scored.
 3. **Operating envelope** (`Envelope`). The flight condition (the motors' median command, the commanded
