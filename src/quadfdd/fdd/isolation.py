@@ -25,10 +25,10 @@ def index_matrices(monitor):
     return m_t2, m_spe
 
 
-def reconstructed_ratio(monitor, z, subset) -> np.ndarray:
-    """max(T²/limit, SPE/limit) per sample after reconstructing the variables in `subset` (indices)."""
-    m_t2, m_spe = index_matrices(monitor)
-    phi = m_t2 / monitor.t2_limit_ + (m_spe / monitor.spe_limit_ if monitor.spe_limit_ > 0 else 0.0)
+def reconstructed_ratio(monitor, z, subset, matrices=None) -> np.ndarray:
+    """max(T²/limit, SPE/limit) per sample after reconstructing the variables in `subset` (indices); `matrices`:
+    the monitor's `index_matrices` and `combined_index` (M_t2, M_spe, phi) when the caller has them."""
+    m_t2, m_spe, phi = matrices if matrices is not None else _matrices(monitor)
     if len(subset):
         xi = np.eye(z.shape[1])[:, list(subset)]
         g = xi.T @ phi @ xi
@@ -37,6 +37,13 @@ def reconstructed_ratio(monitor, z, subset) -> np.ndarray:
     t2 = np.einsum("ij,jk,ik->i", z, m_t2, z)
     spe = np.einsum("ij,jk,ik->i", z, m_spe, z)
     return monitor_ratio(monitor, t2, spe)
+
+
+def _matrices(monitor):
+    """(M_t2, M_spe, phi): `index_matrices` and the combined index T²/limit + SPE/limit as a quadratic form."""
+    m_t2, m_spe = index_matrices(monitor)
+    phi = m_t2 / monitor.t2_limit_ + (m_spe / monitor.spe_limit_ if monitor.spe_limit_ > 0 else 0.0)
+    return m_t2, m_spe, phi
 
 
 def name_components(monitor, z, ranking, variables_of, max_components=None, share=None):
@@ -68,13 +75,14 @@ def name_components(monitor, z, ranking, variables_of, max_components=None, shar
     limit = max_components if max_components is not None else len(ranking)
     subset: list[int] = []
     named: list[int] = []
-    trace = [float(np.median(reconstructed_ratio(monitor, z, [])))]
+    matrices = _matrices(monitor)  # (the same for every subset tried)
+    trace = [float(np.median(reconstructed_ratio(monitor, z, [], matrices)))]
     for comp in ranking[:limit]:
         if len(subset) + len(variables_of[comp]) >= n_feat:
             break  # reconstructing every variable explains anything: no information left
         named.append(comp)
         subset += variables_of[comp]
-        trace.append(float(np.median(reconstructed_ratio(monitor, z, subset))))
+        trace.append(float(np.median(reconstructed_ratio(monitor, z, subset, matrices))))
         if trace[-1] <= 1.0 or (share is not None and trace[-1] <= (1.0 - share) * trace[0]):
             return named, True, trace
     return named, False, trace

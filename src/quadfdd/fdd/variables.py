@@ -59,11 +59,17 @@ def present(candidates: list[str], columns) -> list[str]:
     return have
 
 
+#: the names of the variables `channel_of`, `type_of` and `component_of` read
+_CHANNEL = re.compile(r"tau_[abr]_(yaw|pitch|roll)")
+_TYPE = re.compile(r"(tau_[ab])_(yaw|pitch|roll)")
+_COMPONENT = re.compile(r"(?:Vc|V|h|r_omega|r_drive|r_eff|r_trim)(\d+)")
+
+
 def channel_of(variable: str) -> str | None:
     """The channel (yaw, pitch, roll) a coarse variable belongs to, or None."""
     if variable in CHANNEL_OF_ANGLE:
         return CHANNEL_OF_ANGLE[variable]
-    m = re.fullmatch(r"tau_[abr]_(yaw|pitch|roll)", variable)
+    m = _CHANNEL.fullmatch(variable)
     return m.group(1) if m else None
 
 
@@ -71,13 +77,13 @@ def type_of(variable: str) -> str | None:
     """The variable type of a coarse variable: angles, tau_a, tau_b (voltages have none)."""
     if variable in CHANNEL_OF_ANGLE:
         return "angles"
-    m = re.fullmatch(r"(tau_[ab])_(yaw|pitch|roll)", variable)
+    m = _TYPE.fullmatch(variable)
     return m.group(1) if m else None
 
 
 def component_of(variable: str) -> int | None:
     """The motor / rotor number a fine variable names (V2, Vc2, h2, r_omega2, r_drive2 -> 2), or None."""
-    m = re.fullmatch(r"(?:Vc|V|h|r_omega|r_drive|r_eff|r_trim)(\d+)", variable)
+    m = _COMPONENT.fullmatch(variable)
     return int(m.group(1)) if m else None
 
 

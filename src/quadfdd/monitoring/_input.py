@@ -36,6 +36,12 @@ def as_matrix(X, names: list[str] | None = None, n_features: int | None = None,
         Check that every value is finite. A caller whose outputs turn non-finite with any
         non-finite input may skip this pass and call `check_finite` when they do.
     """
+    if (type(X) is np.ndarray and X.dtype == np.float64 and X.ndim == 2 and X.shape[0] and X.shape[1]
+            and (n_features is None or X.shape[1] == n_features) and X.flags.c_contiguous):
+        # already such a matrix (the pipeline's own arrays): the checks below would pass and return it as it is
+        if finite:
+            check_finite(X, names, what)
+        return X
     if isinstance(X, pd.DataFrame):
         if names is not None and column_names(X) is not None:
             missing = [c for c in names if c not in X.columns]
