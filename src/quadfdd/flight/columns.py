@@ -61,3 +61,28 @@ def _numeric_columns(frame, names) -> dict:
     except AttributeError:
         floats = frame.select_dtypes(include=[np.float64])
         return dict(zip(floats.columns, floats.to_numpy().T))
+
+
+class Rows(Mapping):
+    """The rows `rows` (a slice; default all) of each column of `cols` (a mapping column -> 1-D array, or ->
+    one value: one sample) as 1-D arrays, each taken at its first read and then kept: the reference path
+    reads the columns its model uses, so a log's text columns are never converted (~0.3 ms each for 5,000
+    rows). Iterates the names of `cols`."""
+
+    def __init__(self, cols, rows: slice = slice(None)):
+        self._cols, self._rows, self._arrays = cols, rows, {}
+
+    def __getitem__(self, name):
+        array = self._arrays.get(name)
+        if array is None:
+            array = self._arrays[name] = np.atleast_1d(np.asarray(self._cols[name]))[self._rows]
+        return array
+
+    def __contains__(self, name) -> bool:
+        return name in self._cols
+
+    def __iter__(self):
+        return iter(self._cols)
+
+    def __len__(self) -> int:
+        return len(self._cols)

@@ -34,6 +34,7 @@ alone) and a per-minute budget shared by the fast, slow and motor rules.
 
 from __future__ import annotations
 
+from collections import ChainMap
 from pathlib import Path
 
 import numpy as np
@@ -399,8 +400,7 @@ class SegmentStream:
         """The next samples (a mapping of column -> 1-D array, in time order) as the model monitors them:
         (n, 3) angles psi, theta, phi, and each scored stage's variables, (n, m_stage) in the stage's order."""
         angles = self._angles(cols)
-        feats = dict(cols)
-        feats.update(zip(schema.ANGLES, angles.T))
+        feats = ChainMap(dict(zip(schema.ANGLES, angles.T)), cols)  # (cols read where a variable is: not copied)
         feats.update(self.secondary.update(feats))
         out = {}
         for stage in ("detection", "coarse", "motor"):

@@ -10,6 +10,7 @@ import numpy as np
 from quadfdd.core import schema
 from quadfdd.fdd.motor_evidence import motor_groups, own_evidence
 from quadfdd.fdd.rules import monitor_ratio
+from quadfdd.flight.columns import Rows
 from quadfdd.flight.scoring.envelope import Settling
 from quadfdd.flight.scoring.judge import lost_control
 from quadfdd.flight.scoring.scored import Slice
@@ -56,7 +57,7 @@ class ReferencePath:
     def _numbers(self, cols, rows: slice, throttle, tilt):
         """The reference path (numpy) of an airborne chunk: (t, monitored angles, raw angles, body rates or
         None, each stage's variables, each stage's (T², SPE, ratio to the α-limits), commands, inside, lost control, settling(m))."""
-        chunk = {k: v[rows] for k, v in cols.items()}
+        chunk = Rows(cols, rows)
         t = chunk[schema.TIME].astype(float)
         if self.segment is None:
             self.segment = self.model.segment_stream()

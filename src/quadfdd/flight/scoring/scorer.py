@@ -49,6 +49,7 @@ import numpy as np
 from quadfdd.core import schema
 from quadfdd.core.errors import QuadfddError
 from quadfdd.fdd.motor_evidence import motor_window, name_motors
+from quadfdd.flight.columns import Rows
 from quadfdd.flight.scoring import core_layout
 from quadfdd.flight.scoring.core_layout import CoreLayout
 from quadfdd.flight.scoring.episodes import STAGE_OF_RULE, FlightRules, RuleEvent
@@ -270,7 +271,7 @@ class FlightScorer:
                 self.attach_core(core_layout.compiled_core())
         core = self._core
         if core is None:
-            cols = {k: np.atleast_1d(np.asarray(v)) for k, v in cols.items()}
+            cols = Rows(cols)  # (each column as an array at its first read: the columns the model reads)
         self.gate.check(cols)
         self._counts.seen += n
         before = len(self.events)
