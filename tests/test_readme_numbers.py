@@ -38,6 +38,8 @@ ALLOWED = {
     "a spread of 5 s": "the trim rule's blocks", "slow rule's 5 s": "the slow rule's window",
     "calibrated limits for 0.1 s": "the persistence", "episode's first 0.05 s": "the explanation window",
     "explanation window (0.05 s": "the explanation window", "past 30° within 0.2 s": "the loss-of-control rule",
+    "every sample for 0.3 s": "the loss-of-control hold", "held past the 0.3 s": "the loss-of-control hold",
+    "30° for the 0.3 s": "the loss-of-control hold",
     "alarms more than 0.5 s": "the label-timing margin", "Alarms less than 0.5 s": "the label-timing margin",
     "(or less than 0.5 s": "the label-timing margin", "onset (up to 1 s": "the onset margin",
     "(`--onset-margin`, default 1 s": "the onset margin", "training median for 1 s": "the envelope's rule",
