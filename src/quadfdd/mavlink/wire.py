@@ -200,9 +200,11 @@ class Decoder:
                 extra[msgid] = _REV[kind.extra[0]]  # kind.extra is the reversed byte `crc_hqx` takes
             scan_frames(np.frombuffer(b"", dtype=np.uint8), extra)  # compiled (or loaded) for read-only bytes
             self._frombuffer, self._uint8 = np.frombuffer, np.uint8
-            # per id whose fields are one value each, what its message takes (no attribute looked up a packet)
-            self._flat = {msgid: (kind.name, kind.cls, kind.unpacker.unpack_from, kind.size)
-                          for msgid, kind in self.kinds.items() if kind.flat}
+            # per id decoded whose fields are one value each or hold one array, what its message takes (no
+            # attribute looked up a packet)
+            self._flat = {msgid: (kind.name, kind.cls, kind.unpacker.unpack_from, kind.size, kind.array)
+                          for msgid, kind in self.kinds.items()
+                          if kind.flat or kind.unpacker is not None and kind.array is not None}
             self._crc_extra, self._scan = extra, scan_frames
         return True
 
@@ -295,9 +297,14 @@ class Decoder:
         append = out.append
         for pos, total, header, msgid, length, seq, system, comp, crc in rows:
             known = flat.get(msgid)
-            if known is not None and length >= known[3]:  # most packets: the values as unpacked are the fields
-                append(_new(known[1], (known[0], msgid, seq, system, comp, crc, data[pos:pos + total])
-                            + known[2](data, pos + header)))
+            if known is not None:  # most packets: the values as unpacked are the fields
+                start = pos + header
+                values = (known[2](data, start) if length >= known[3]  # MAVLink 2 truncates trailing zero bytes:
+                          else known[2](data[start:start + length].ljust(known[3], b"\x00")))
+                if known[4] is not None:  # its one array as a list (`_Kind.message`)
+                    i, n = known[4]
+                    values = values[:i] + (list(values[i:i + n]),) + values[i + n:]
+                append(_new(known[1], (known[0], msgid, seq, system, comp, crc, data[pos:pos + total]) + values))
             else:
                 kind = kinds[msgid]
                 append(kind.from_frame((kind.name, msgid, seq, system, comp, crc, data[pos:pos + total]), data,
