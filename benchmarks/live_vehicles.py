@@ -201,7 +201,7 @@ def recorded_decoding(datagrams, parse, repeat: int) -> dict:
 def stream_stages(datagrams, parse, n_motors: int, repeat: int) -> dict:
     """Thread CPU per sample of each stage of the stream side, apart (best of `repeat`): ``decode`` (every
     datagram parsed), ``link`` (the parsed messages through the vehicles' links alone, `Vehicles.admit`) and
-    ``assembly`` (through `Vehicles.feed`, the link and the assembly, less the link alone)."""
+    ``assembly`` (through `Vehicles.feed_from`, the link and the assembly, less the link alone)."""
     messages = [parse(data) for _, data in datagrams]
     best = {}
     for _ in range(repeat):
@@ -216,10 +216,14 @@ def stream_stages(datagrams, parse, n_motors: int, repeat: int) -> dict:
                 admit(msg, 0.0, None)
         c2 = time.thread_time()
         vehicles = Vehicles("all", SampleAssembler(n_motors))
-        feed, n = vehicles.feed, 0
-        for batch in messages:
-            for msg in batch:
-                n += feed(msg, 0.0, None, MESSAGES) is not None
+        feed_from, n = vehicles.feed_from, 0
+        for batch in messages:  # a datagram's messages in one call up to each sample, as the stream feeds them
+            i, size = 0, len(batch)
+            while i < size:
+                i, sample = feed_from(batch, i, 0.0, None, MESSAGES)
+                if sample is None:
+                    break
+                n, i = n + 1, i + 1
         c3 = time.thread_time()
         for name, spent in (("decode", c1 - c0), ("link", c2 - c1), ("assembly", (c3 - c2) - (c2 - c1))):
             best[name] = min(best.get(name, np.inf), spent / n)
@@ -327,7 +331,10 @@ def main():
         *(f"| of which {label} (apart, thread CPU) | {us(stages['light'][key])} | - | - | {us(stages['mix'][key])} |"
           for key, label in (("decode", "the decoding (each datagram parsed afresh)"),
                              ("link", "the links (`Vehicles.admit`: the vehicle, sequence numbers)"),
-                             ("assembly", "the sample assembly (`Vehicles.feed` less the links)"))),
+                             ("assembly", "the sample assembly (`Vehicles.feed_from` less the links)"))),
+        f"| of which the rest: the stages together, not apart (the stream's loop and its timing, each stage slower "
+        f"beside the others: caches) | {us(light_cap['stream'] - sum(stages['light'].values()))} | - | - | "
+        f"{us(mix_cap['stream'] - sum(stages['mix'].values()))} |",
         f"| the decoding alone (each datagram parsed afresh), per packet | {us(decoding['light'])} | "
         f"{us(decoding['pymavlink'])} | {decoding['pymavlink'] / decoding['light']:.2f} | - |",
         f"| reading the same packets from a .tlog (live on a recorded stream; pymavlink: its `mavlogfile`), per "
@@ -362,6 +369,13 @@ def main():
         f"{mix_cap['n_core']} with the realistic message mix (their mean load fits in it; the worst wait above). "
         f"Goal >= {GOAL_VEHICLES}: {met(light_cap['n_core'])} in the worst case, {met(mix_cap['n_core'])} with the "
         f"realistic mix.")
+    worst = stages["light"]
+    lines.append(
+        f"Where the worst case's time goes: {GOAL_VEHICLES} vehicles leave {us(period / GOAL_VEHICLES)} of CPU per sample "
+        f"in all; it spends {us(light_cap['per'])}, of which the stream side {us(light_cap['stream'])} (the decoding "
+        f"{us(worst['decode'])}, the links {us(worst['link'])} and the assembly {us(worst['assembly'])} apart, "
+        f"{us(light_cap['stream'] - sum(worst.values()))} more together) and the scoring {us(light_cap['score'])}; "
+        f"the links and the assembly are Python run per message ({packets:.1f} a sample).")
     table = "\n".join(lines)
     print(table)
     print(f"summary: one core keeps up with {light_cap['n_core']} vehicles at {model.rate_hz_:g} Hz, every message at "
