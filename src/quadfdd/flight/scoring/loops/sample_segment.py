@@ -1,7 +1,7 @@
 """The airborne samples of one segment as plain loops over arrays (`segment_rows`): the monitored angles, the
 secondary variables, the settling rule and the envelope in one pass over the samples, then the effectiveness
 and trim recursions (`effectiveness_rows`) and every stage's T² and SPE and their ratios (`stage_rows`), each
-a pass of its own over the whole slice; where each value sits in the arrays (the slots below, filled by
+a pass of its own over each block of `BLOCK_ROWS` samples of the slice; where each value sits in the arrays (the slots below, filled by
 `quadfdd.flight.scoring.core_layout.CoreLayout`).
 
 Each pass is one loop holding its state in float arrays, with no call per sample: numba compiles these
@@ -9,7 +9,8 @@ functions as they are (`quadfdd.flight.scoring.loops.sample_core_compiled`), and
 with arrays for arguments costs more than its arithmetic there (each array counted in and out at each call).
 The passes are separate because their recursions do not depend on each other within a slice (the
 effectiveness reads the inputs alone, the stages the finished features), so each value is computed by the
-same operations in the same order as in one loop. The numpy path they replace stays the reference:
+same operations in the same order as in one loop; they run block by block, every recursion's state carried
+from one block to the next, so any blocking gives the same numbers, bit for bit. The numpy path they replace stays the reference:
 `SegmentStream` (`quadfdd.flight.model`), `EffectivenessStream`, `Settling`, `Envelope` and
 `PCAMonitor.statistics`.
 """
@@ -41,6 +42,9 @@ N_PARAMS = P_OFF + 3
 #: ratio) of each stage
 O_REACHED, O_INSIDE, O_SETTLING, O_LOST = range(4)
 N_FLAGS = 4
+#: rows `segment_rows` takes through its three passes at a time: a block's features stay in the processor's
+#: cache from one pass to the next (a whole log's do not: 2 MB for 5,000 samples), and so do the stages' scratch
+BLOCK_ROWS = 512
 
 
 def median_rows(a, n: int, first: int, cols, m: int, nan_out: bool, out, buf) -> None:
@@ -85,75 +89,77 @@ def segment_rows(x, ci, par, aero, g, w, prior, trim, deriv_b, deriv_zi, z_deriv
     c_t, c_bat, c_rate = ci[C_T], ci[C_BAT], ci[C_RATE]
     jxx, jyy, jzz = par[P_JXX], par[P_JYY], par[P_JZZ]
     has_env = par[P_HAS_ENV] != 0.0
-    for i in range(n):
-        t = x[i, c_t]
-        if st[S_OPEN] == 0.0:
-            st[S_OPEN] = 1.0
-            st[S_HEAD_MEAN] = math.nan
-            st[S_EFF] = 0.0
-            st[S_SET_START] = math.nan
-            st[S_SET_NEAR] = math.nan
-            st[S_SET_DONE] = 0.0
-        for j in range(nf_in):
-            feats[i, j] = x[i, j]
-        # the angles as the model monitors them (error, raw, or the heading high-passed)
-        for k in range(3):
-            a = x[i, ci[C_ANG + k]]
-            mode = ci[C_ERROR + k]
-            if mode == 1:
-                a = a - x[i, ci[C_REF + k]]
-            elif mode == 2:
-                if st[S_HEAD_MEAN] != st[S_HEAD_MEAN]:
-                    st[S_HEAD_MEAN] = a
-                else:
-                    decay = math.exp(-max(t - st[S_HEAD_T], 0.0) / par[P_HEAD_TAU])
-                    st[S_HEAD_MEAN] += (1.0 - decay) * (a - st[S_HEAD_MEAN])
-                st[S_HEAD_T] = t
-                a = a - st[S_HEAD_MEAN]
-            feats[i, f_ang + k] = a
-        bat = x[i, c_bat]
-        for j in range(m):
-            v = x[i, ci[C_V + j]]
-            feats[i, f_cmd + j] = v / max(bat, 1e-9) if has_bat else math.nan
-            if has_vc:
-                feats[i, f_drive + j] = v - x[i, ci[C_V + m + j]]
-        for k in range(3):
-            s = 0.0
-            for j in range(m):
-                s += x[i, ci[C_V + j]] * aero[j, k]
-            feats[i, f_tau_a + k] = s
-        if c_rate >= 0:
-            r, q, p = x[i, c_rate], x[i, c_rate + 1], x[i, c_rate + 2]
-            feats[i, f_tau_b] = (jxx - jyy) * q * p
-            feats[i, f_tau_b + 1] = (jzz - jxx) * r * p
-            feats[i, f_tau_b + 2] = (jyy - jzz) * r * q
-        # the take-off transient and the envelope (`Settling`, `Envelope`)
-        thr = throttle[i]
-        if has_env:
-            reached = abs(thr / par[P_MEDIAN] - 1.0) <= par[P_MARGIN]
-            inside = (thr >= par[P_THR_LO]) and (thr <= par[P_THR_HI]) and (tilt[i] <= par[P_TILT_HI])
-        else:
-            reached, inside = True, True
-        if st[S_SET_START] != st[S_SET_START]:
-            st[S_SET_START] = t
-        if st[S_SET_DONE] == 0.0:
-            if reached:
-                if st[S_SET_NEAR] != st[S_SET_NEAR]:
-                    st[S_SET_NEAR] = t
-            else:
+    for b0 in range(0, n, BLOCK_ROWS):
+        b1 = min(n, b0 + BLOCK_ROWS)
+        for i in range(b0, b1):
+            t = x[i, c_t]
+            if st[S_OPEN] == 0.0:
+                st[S_OPEN] = 1.0
+                st[S_HEAD_MEAN] = math.nan
+                st[S_EFF] = 0.0
+                st[S_SET_START] = math.nan
                 st[S_SET_NEAR] = math.nan
-            near = st[S_SET_NEAR]
-            if t >= st[S_SET_START] + par[P_SETTLE_S] and near == near and t - near >= par[P_HOLD_S] - 1e-9:
-                st[S_SET_DONE] = 1.0
-        out[i, O_REACHED] = 1.0 if reached else 0.0
-        out[i, O_INSIDE] = 1.0 if inside else 0.0
-        out[i, O_SETTLING] = 1.0 if st[S_SET_DONE] == 0.0 else 0.0
-        worst = max(abs(feats[i, f_ang + 1]), abs(feats[i, f_ang + 2]))
-        out[i, O_LOST] = 1.0 if worst > par[P_LOST] else 0.0
-    if ci[C_EFF] != 0 and n > 0:
-        effectiveness_rows(x, ci, par, g, w, prior, trim, deriv_b, deriv_zi, z_deriv, z_eff, st, feats)
-    stage_rows(feats, out, feat_idx, pca, pca_i)
+                st[S_SET_DONE] = 0.0
+            for j in range(nf_in):
+                feats[i, j] = x[i, j]
+            # the angles as the model monitors them (error, raw, or the heading high-passed)
+            for k in range(3):
+                a = x[i, ci[C_ANG + k]]
+                mode = ci[C_ERROR + k]
+                if mode == 1:
+                    a = a - x[i, ci[C_REF + k]]
+                elif mode == 2:
+                    if st[S_HEAD_MEAN] != st[S_HEAD_MEAN]:
+                        st[S_HEAD_MEAN] = a
+                    else:
+                        decay = math.exp(-max(t - st[S_HEAD_T], 0.0) / par[P_HEAD_TAU])
+                        st[S_HEAD_MEAN] += (1.0 - decay) * (a - st[S_HEAD_MEAN])
+                    st[S_HEAD_T] = t
+                    a = a - st[S_HEAD_MEAN]
+                feats[i, f_ang + k] = a
+            bat = x[i, c_bat]
+            for j in range(m):
+                v = x[i, ci[C_V + j]]
+                feats[i, f_cmd + j] = v / max(bat, 1e-9) if has_bat else math.nan
+                if has_vc:
+                    feats[i, f_drive + j] = v - x[i, ci[C_V + m + j]]
+            for k in range(3):
+                s = 0.0
+                for j in range(m):
+                    s += x[i, ci[C_V + j]] * aero[j, k]
+                feats[i, f_tau_a + k] = s
+            if c_rate >= 0:
+                r, q, p = x[i, c_rate], x[i, c_rate + 1], x[i, c_rate + 2]
+                feats[i, f_tau_b] = (jxx - jyy) * q * p
+                feats[i, f_tau_b + 1] = (jzz - jxx) * r * p
+                feats[i, f_tau_b + 2] = (jyy - jzz) * r * q
+            # the take-off transient and the envelope (`Settling`, `Envelope`)
+            thr = throttle[i]
+            if has_env:
+                reached = abs(thr / par[P_MEDIAN] - 1.0) <= par[P_MARGIN]
+                inside = (thr >= par[P_THR_LO]) and (thr <= par[P_THR_HI]) and (tilt[i] <= par[P_TILT_HI])
+            else:
+                reached, inside = True, True
+            if st[S_SET_START] != st[S_SET_START]:
+                st[S_SET_START] = t
+            if st[S_SET_DONE] == 0.0:
+                if reached:
+                    if st[S_SET_NEAR] != st[S_SET_NEAR]:
+                        st[S_SET_NEAR] = t
+                else:
+                    st[S_SET_NEAR] = math.nan
+                near = st[S_SET_NEAR]
+                if t >= st[S_SET_START] + par[P_SETTLE_S] and near == near and t - near >= par[P_HOLD_S] - 1e-9:
+                    st[S_SET_DONE] = 1.0
+            out[i, O_REACHED] = 1.0 if reached else 0.0
+            out[i, O_INSIDE] = 1.0 if inside else 0.0
+            out[i, O_SETTLING] = 1.0 if st[S_SET_DONE] == 0.0 else 0.0
+            worst = max(abs(feats[i, f_ang + 1]), abs(feats[i, f_ang + 2]))
+            out[i, O_LOST] = 1.0 if worst > par[P_LOST] else 0.0
 
+        if ci[C_EFF] != 0:
+            effectiveness_rows(x[b0:b1], ci, par, g, w, prior, trim, deriv_b, deriv_zi, z_deriv, z_eff, st, feats[b0:b1])
+        stage_rows(feats[b0:b1], out[b0:b1], feat_idx, pca, pca_i)
 
 def effectiveness_rows(x, ci, par, g, w, prior, trim, deriv_b, deriv_zi, z_deriv, z_eff, st, feats):
     """`EffectivenessStream.update` of each sample of `x` in turn into the features r_eff, r_trim of `feats`
