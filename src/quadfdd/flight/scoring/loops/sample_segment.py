@@ -1,8 +1,8 @@
 """The airborne samples of one segment as plain loops over arrays (`segment_rows`): the monitored angles, the
 secondary variables, the settling rule and the envelope in one pass over the samples, then the effectiveness
 and trim recursions (`effectiveness_rows`) and every stage's T² and SPE and their ratios (`stage_rows`), each
-a pass of its own over each block of `BLOCK_ROWS` samples of the slice; where each value sits in the arrays (the slots below, filled by
-`quadfdd.flight.scoring.core_layout.CoreLayout`).
+a pass of its own over each block of `BLOCK_ROWS` samples of the slice; where each value sits in the arrays
+(the slots below, filled by `quadfdd.flight.scoring.core_layout.CoreLayout`).
 
 Each pass is one loop holding its state in float arrays, with no call per sample: numba compiles these
 functions as they are (`quadfdd.flight.scoring.loops.sample_core_compiled`), and a helper called at every sample
@@ -10,8 +10,8 @@ with arrays for arguments costs more than its arithmetic there (each array count
 The passes are separate because their recursions do not depend on each other within a slice (the
 effectiveness reads the inputs alone, the stages the finished features), so each value is computed by the
 same operations in the same order as in one loop; they run block by block, every recursion's state carried
-from one block to the next, so any blocking gives the same numbers, bit for bit. The numpy path they replace stays the reference:
-`SegmentStream` (`quadfdd.flight.model`), `EffectivenessStream`, `Settling`, `Envelope` and
+from one block to the next, so any blocking gives the same numbers, bit for bit. The numpy path they replace
+stays the reference: `SegmentStream` (`quadfdd.flight.model`), `EffectivenessStream`, `Settling`, `Envelope` and
 `PCAMonitor.statistics`.
 """
 
