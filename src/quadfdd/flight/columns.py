@@ -86,3 +86,20 @@ class Rows(Mapping):
 
     def __len__(self) -> int:
         return len(self._cols)
+
+
+class Overlay(dict):
+    """Values computed from the columns `cols` (a mapping), read like one mapping with them: a column is read
+    from `cols` at its first use and then kept (a dict copy of `cols` would read every column, the text ones
+    too); what is set here hides the column of the same name."""
+
+    def __init__(self, cols, values=()):
+        super().__init__(values)
+        self._cols = cols
+
+    def __missing__(self, name):
+        value = self[name] = self._cols[name]
+        return value
+
+    def __contains__(self, name) -> bool:
+        return dict.__contains__(self, name) or name in self._cols

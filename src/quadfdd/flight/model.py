@@ -34,7 +34,6 @@ alone) and a per-minute budget shared by the fast, slow and motor rules.
 
 from __future__ import annotations
 
-from collections import ChainMap
 from pathlib import Path
 
 import numpy as np
@@ -49,6 +48,7 @@ from quadfdd.fdd.budget.calibrator import Calibrator
 from quadfdd.fdd.namer import Namer
 from quadfdd.fdd.parts import PARTS
 from quadfdd.fdd.run_window import RunWindow
+from quadfdd.flight.columns import Overlay
 from quadfdd.flight.log_score import LogScore
 from quadfdd.flight.prep import (
     ANGLE_MODES,
@@ -412,7 +412,7 @@ class SegmentStream:
         """The next samples (a mapping of column -> 1-D array, in time order) as the model monitors them:
         (n, 3) angles psi, theta, phi, and each scored stage's variables, (n, m_stage) in the stage's order."""
         angles = self._angles(cols)
-        feats = ChainMap(dict(zip(schema.ANGLES, angles.T)), cols)  # (cols read where a variable is: not copied)
+        feats = Overlay(cols, zip(schema.ANGLES, angles.T))  # (a column read where a variable is one)
         feats.update(self.secondary.update(feats))
         out = {}
         for stage in ("detection", "coarse", "motor"):

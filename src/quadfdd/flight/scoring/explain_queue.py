@@ -91,12 +91,13 @@ class RecentSamples:
         seen at `now`, default `t`)."""
         m = self.n_motors
         rows = self.visible(t if now is None else now)
-        tt = self.t[rows]
-        near = (tt >= t - SATURATION_WINDOW_S - 1e-9) & (tt <= t + 1e-9)
+        tt = self.t[rows]  # (in time order: the samples near `t` are one run of them)
+        a = rows.start + int(np.searchsorted(tt, t - SATURATION_WINDOW_S - 1e-9, side="left"))
+        b = rows.start + int(np.searchsorted(tt, t + 1e-9, side="right"))
         out = {}
-        if not near.any():
+        if b <= a:
             return out
-        cmd = self.vectors[rows][near][:, 3:3 + m]
+        cmd = self.vectors[a:b, 3:3 + m]
         for j in range(m):
             k = int(np.sum(cmd[:, j] >= SATURATED_COMMAND))
             if k:
