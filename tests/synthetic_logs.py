@@ -57,10 +57,12 @@ def nan_at(t, spans) -> bool:
 
 
 def write_ulog(path, *, motors="actuator_outputs", esc=False, battery=True, attitude=True, labels=True,
-               armed=True, n_outputs=8, fault=True, arming_topic=True, nan_attitude=(), attitude_instance=0):
+               armed=True, n_outputs=8, fault=True, arming_topic=True, nan_attitude=(), attitude_instance=0,
+               label_damage=None):
     """A PX4 ULog: attitude 50 Hz, rates 100 Hz, motors 25 Hz, battery 5 Hz, states as events; the
     attitude quaternion is NaN inside the `nan_attitude` spans [(start, stop), ...] (s) and logged as
-    instance (multi_id) `attitude_instance`."""
+    instance (multi_id) `attitude_instance`; `label_damage` {label sample index: (mode, efficiency of
+    motor 1)} writes those label samples as a damaged byte would."""
     w = ULogWriter(START_US)
     w.info("sys_name", "PX4")
     w.info("ver_hw", "TEST_BOARD")
@@ -122,10 +124,12 @@ def write_ulog(path, *, motors="actuator_outputs", esc=False, battery=True, atti
     w.sample(ids["land"], us(0.0), True)
     w.sample(ids["land"], us(TAKEOFF_AT), False)
     if labels:
-        for t in _times(10):
+        for k, t in enumerate(_times(10)):
             active = fault and t >= FAULT_AT
-            w.sample(ids["rfly"], us(t), 123450 if active else 0, int(active),
-                     *(EFFICIENCY if active else (0.0,) * 4), 0.0, 0.0, 0.0, 0.0)
+            mode, eff = (label_damage or {}).get(k, (int(active), None))
+            effs = list(EFFICIENCY if active else (0.0,) * 4)
+            effs[0] = effs[0] if eff is None else eff
+            w.sample(ids["rfly"], us(t), 123450 if active else 0, mode, *effs, 0.0, 0.0, 0.0, 0.0)
     w.write(path)
     return path
 

@@ -139,6 +139,20 @@ def test_ulog_rflymad_labels(ulog):
     np.testing.assert_allclose(ulog.meta["fault"]["efficiency"], syn.EFFICIENCY, atol=1e-6)
 
 
+def test_one_damaged_label_sample_moves_neither_the_onset_nor_the_motor(tmp_path):
+    """A ULog has no checksum: one label sample's mode byte turned to 41 or to 1 before the injection, a 0
+    after it, or one motor-1 efficiency damaged, and the onset, the motor and its efficiency stay."""
+    k_onset = int(round(syn.FAULT_AT * 10))
+    damage = {20: (41, None), 30: (1, None), k_onset + 5: (0, None), k_onset + 8: (1, 1e30)}
+    log = read_log(syn.write_ulog(tmp_path / "damaged.ulg", label_damage=damage))
+    assert log.meta["fault_onset"] == pytest.approx(syn.FAULT_AT)
+    np.testing.assert_allclose(log.meta["fault"]["efficiency"], syn.EFFICIENCY, atol=1e-6)
+    assert log.meta["fault"]["components"] == "1"
+    assert any("3 of" in n and "label samples set aside as damaged" in n for n in log.meta["notes"])
+    t = log.frame[schema.TIME].to_numpy()
+    assert set(log.frame.loc[t < syn.FAULT_AT - 1e-9, "fault"]) == {"healthy"}
+
+
 def test_ulog_meta_is_json_and_names_the_airframe(ulog):
     text = json.dumps(ulog.meta)
     assert json.loads(text)["airframe"] == "quad-x"

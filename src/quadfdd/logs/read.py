@@ -374,9 +374,9 @@ def _labels(stream: Stream, t: np.ndarray, n_motors: int):
         return cols, {"source": stream.source, "label": None, "kind": None, "onset_s": None,
                       "components": "", "efficiency": [1.0] * n_motors, "severity": 0.0}
     onset = float(stream.t[np.argmax(active_src)])
-    # efficiencies are logged as float32: 0.2 arrives as 0.20000000298
-    efficiency = [round(float(stream.values[f"efficiency{i}"][active_src][-1]), 6)
-                  if f"efficiency{i}" in stream.values else 1.0 for i in range(1, n_motors + 1)]
+    # efficiencies are logged as float32 (0.2 arrives as 0.20000000298); their median over the fault's
+    # samples, so that one damaged sample (a log without checksums) does not name another motor
+    efficiency = [_median_efficiency(stream.values.get(f"efficiency{i}"), active_src) for i in range(1, n_motors + 1)]
     faulty = [i + 1 for i, e in enumerate(efficiency) if e < 1.0 - 1e-6]
     components = ",".join(str(i) for i in faulty)
     severity = round(1.0 - min(efficiency[i - 1] for i in faulty), 6) if faulty else 0.0
@@ -392,6 +392,13 @@ def _labels(stream: Stream, t: np.ndarray, n_motors: int):
     meta = {"source": stream.source, "label": label, "kind": kind, "onset_s": onset,
             "components": components, "efficiency": efficiency, "severity": float(severity)}
     return cols, meta
+
+
+def _median_efficiency(values, active: np.ndarray) -> float:
+    """The median of a motor's finite logged efficiencies while the fault is active (1.0 without any)."""
+    finite = np.asarray(values, dtype=float)[active] if values is not None else np.empty(0)
+    finite = finite[np.isfinite(finite)]
+    return round(float(np.median(finite)), 6) if finite.size else 1.0
 
 
 def _check_finite(frame: pd.DataFrame, name: str) -> None:

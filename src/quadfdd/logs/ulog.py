@@ -82,7 +82,7 @@ def read_ulog(path: Path, *, n_motors: int | None, pwm_range=None) -> RawLog:
         "armed": lambda: _armed(topics),
         "landed": lambda: _flag(topics, "vehicle_land_detected", "landed", "landed"),
         "setpoint": lambda: _setpoint(topics),
-        "fault": lambda: _rfly_labels(topics, n_motors),
+        "fault": lambda: _rfly_labels(topics, n_motors, notes),
     }
     streams = {role: built(role, build, notes) for role, build in builders.items()}
     notes += [damaged_stamp_note(name, n) for name, n in sorted(topics.damaged.items()) if n]
@@ -289,12 +289,24 @@ def _setpoint(topics: _Topics):
         "phi_ref": data["roll_body"][idx].astype(float)})
 
 
-def _rfly_labels(topics: _Topics, n_motors: int):
+def _rfly_labels(topics: _Topics, n_motors: int, notes: list):
     data = topics.get("rfly_ctrl_lxl")
     if data is None or "mode" not in data:
         return None
     t, idx = topics.times(data, discrete=True)
-    values = {"active": data["mode"][idx].astype(float) > 0.5}
+    mode = data["mode"][idx]
+    # RflyMAD's mode goes 0 -> 1 once, at the injection, and a ULog has no checksum: a sample whose mode
+    # is neither, or unlike the label samples on both its sides, is damaged (one byte would move the onset)
+    valid = np.flatnonzero((mode == 0) | (mode == 1))
+    on = mode[valid] == 1
+    lone = np.zeros(on.size, dtype=bool)
+    lone[1:-1] = (on[1:-1] != on[:-2]) & (on[1:-1] != on[2:])
+    keep = idx[valid[~lone]]
+    if keep.size < idx.size:
+        notes.append(f"rfly_ctrl_lxl: {idx.size - keep.size} of {idx.size} label samples set aside as damaged "
+                     "(a mode other than 0 or 1, or unlike the samples on both its sides)")
+    t, idx = t[valid[~lone]], keep
+    values = {"active": data["mode"][idx] == 1}
     for i in range(n_motors):
         key = f"controls[{i}]"
         if key in data:
