@@ -90,3 +90,22 @@ def test_logs_info_never_shows_more_steady_time_than_the_segment_lasts():
     line = next(x for x in out.output.splitlines() if x.startswith("segment:"))
     length, steady = (float(v) for v in re.search(r"\(([\d.]+) s, ([\d.]+) s steady", line).groups())
     assert steady == length == round(segment["duration_s"], 1)
+
+
+def test_logs_info_of_several_logs_describes_the_readable_ones_and_lists_the_others(tmp_path):
+    """As `log`: one log that cannot be read (empty, missing) costs the others nothing; exit 1 after them."""
+    from result_schema import valid
+
+    good = syn.write_ulog(tmp_path / "flight.ulg")
+    (tmp_path / "empty.bin").write_bytes(b"")
+    files = [str(tmp_path / "empty.bin"), str(good), str(tmp_path / "missing.ulg")]
+    out = CliRunner().invoke(main, ["logs-info", *files])
+    assert out.exit_code == 1, out.output
+    assert "flight.ulg (ulog): 10.0 s" in out.output and "segment: 4.00..10.00 s" in out.output
+    assert "not read: empty.bin is empty" in out.output and "not read: log file not found" in out.output
+    assert out.output.rstrip().endswith("Error: 2 of 3 log(s) could not be read")
+    out = CliRunner().invoke(main, ["logs-info", "--json", *files])
+    assert out.exit_code == 1
+    doc = valid(out.output.splitlines()[0])
+    assert [r["meta"]["source"] for r in doc["logs"]] == ["flight.ulg"]
+    assert [e["source"] for e in doc["errors"]] == ["empty.bin", "missing.ulg"]

@@ -7,7 +7,7 @@ import math
 import click
 
 from quadfdd.cli.values import FiniteFloat
-from quadfdd.core.jsonutil import dumps
+from quadfdd.core.jsonutil import dumps, error_entry
 from quadfdd.logs.timeline import thresholds as seg_defaults
 
 
@@ -83,7 +83,7 @@ def logs_info(files, rate_hz, airframe, battery_voltage, min_throttle, max_tilt_
     from quadfdd.logs.tlog import MixedLogError, describe_systems
     from quadfdd.vehicle.airframe import airframe_preset
 
-    reports, selection = [], log_selection(kw)
+    reports, errors, selection = [], {}, log_selection(kw)
     vehicle = None if airframe == "auto" else airframe_preset(airframe)
     for path in files:
         try:
@@ -92,6 +92,11 @@ def logs_info(files, rate_hz, airframe, battery_voltage, min_throttle, max_tilt_
             reports.append((None, {"source": str(path), "systems": exc.systems, "error": str(exc),
                                    "text": f"{path}: MAVLink telemetry log of several vehicles: "
                                            f"{describe_systems(exc.systems)}; give --system N"}, None))
+            continue
+        except QuadfddError as exc:  # as `log`: one file that cannot be read does not cost the others'
+            if len(files) == 1:
+                raise
+            errors[path] = printable(" ".join(str(exc).split()))
             continue
         try:
             log = build_flight_log(raw, rate_hz=rate_hz, airframe=vehicle, battery_voltage=battery_voltage)
@@ -109,7 +114,9 @@ def logs_info(files, rate_hz, airframe, battery_voltage, min_throttle, max_tilt_
     if as_json:
         click.echo(dumps("logs-info", [{"meta": log.meta, "segments": segments, "segment_error": problem}
                                         if log is not None else {"meta": None, **segments}
-                                        for log, segments, problem in reports], key="logs"))
+                                        for log, segments, problem in reports], key="logs",
+                           errors=[error_entry(path, why) for path, why in errors.items()]))
+        _failed(errors, files)
         return
     for log, segments, problem in reports:
         if log is None:
@@ -127,3 +134,15 @@ def logs_info(files, rate_hz, airframe, battery_voltage, min_throttle, max_tilt_
         if problem:
             click.echo(f"segment: none ({problem})")
         click.echo("")
+    for why in errors.values():
+        click.echo(f"not read: {why}")
+    _failed(errors, files)
+
+
+def _failed(errors: dict, files) -> None:
+    """Exit 1 after the output when a log could not be read (as `log` and `fleet` do)."""
+    if errors:
+        import sys
+
+        click.echo(f"Error: {len(errors)} of {len(files)} log(s) could not be read", err=True)
+        sys.exit(1)
