@@ -12,7 +12,7 @@ import click
 import pytest
 
 import flight_sim as fs
-from cli_invoke import run
+from cli_invoke import one_line, run
 from result_schema import valid
 from shared_data import DATA
 
@@ -244,3 +244,21 @@ def test_reproduce_says_what_its_first_table_counts(monkeypatch, tmp_path):
     key = " ".join(key_lines)
     assert key.startswith("(detected: ") and "on healthy runs the false alarms" in key and "samples at 50 Hz" in key
     assert "physical truth" in key and "chance" in key and max(map(len, key_lines)) <= 100
+
+
+def test_an_error_after_ctrl_c_is_the_interrupt_not_a_bug(tmp_path, monkeypatch):
+    """Ctrl-C while numba compiles (the first `live` after an install) leaves a half-built function that
+    the command's clean-up then calls: its RuntimeError is the interrupt's consequence, said as the
+    interrupt (one line, 130), not as 'a bug in quadfdd'; without an interrupt it stays a bug (1)."""
+    import quadfdd.cli as cli
+    import quadfdd.logs.formats as formats
+
+    def half_compiled(*args, **kwargs):
+        raise RuntimeError("no compiled object yet for <Library 'effectiveness_rows'>")
+
+    monkeypatch.setattr(formats, "read_raw", half_compiled)
+    out = run("logs-info", tmp_path / "x.ulg")
+    assert out.exit_code == 1 and "a bug in quadfdd" in out.output, out.output
+    monkeypatch.setitem(cli._SIGINT, "count", 1)
+    monkeypatch.setitem(cli._SIGINT, "handled", False)
+    one_line(run("logs-info", tmp_path / "x.ulg"), 130, "Error: interrupted")

@@ -103,6 +103,10 @@ class _Group(click.Group):
                        f"system ({exc.strerror}); give a shorter path", err=True)
             sys.exit(EXIT_USAGE)
         except Exception as exc:
+            if _SIGINT["count"]:  # the interrupt's own consequence (numba's compiler stopped half-way): no bug
+                _SIGINT["handled"] = True
+                click.echo("Error: interrupted", err=True)
+                sys.exit(EXIT_INTERRUPTED)
             _unexpected(exc)
 
 
