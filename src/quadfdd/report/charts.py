@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -204,7 +205,8 @@ def fine_contribution_chart(diag):
                color="tab:red" if stage == diag.component_type else "tab:gray")
         ax.set_xticks(range(len(names)), names, rotation=45, fontsize=8)
         run = f"run means {st.run_t2 / st.run_t2_limit:.3g} x their run-level limit\n" if by_run else ""
-        ax.set_title(f"{STAGE_TITLES[stage]}\n{run}({fine_state(st)})", fontsize=8, y=TITLE_Y)
+        # a panel is half the figure wide: its state wrapped to what fits over it
+        ax.set_title(f"{STAGE_TITLES[stage]}\n{run}{textwrap.fill(f'({fine_state(st)})', 60)}", fontsize=8, y=TITLE_Y)
         ax.set_ylabel(label or f"mean contribution to {st.statistic.upper()}", fontsize=8)
         ax.set_xlabel(f"{stage}-level variable (per {stage})", fontsize=8)
         if by_run:
