@@ -16,6 +16,9 @@ decoder or by pymavlink), the link of each vehicle and its sample assembly (`mav
   the links, the assembly); and the decoding alone (every datagram parsed), per packet,
   and the same packets read from a .tlog (pymavlink: its ``mavlogfile`` reader);
 - **vehicles per core**: the sample period over the CPU per sample;
+- **the stream side by the link's size**: the stream side alone with the N measured and with 100 vehicles on
+  the link (3 s each, the second half timed): the per-sample cost measured with N vehicles is what one
+  core's share is computed from, and more vehicles' state meets the processor's caches;
 - both for the worst case (every message `quadfdd replay` sends at the sample rate: five packets a sample)
   and for a **realistic message mix**: what the scorer reads at the sample rate (ATTITUDE, SERVO_OUTPUT_RAW)
   and the other messages at the stream rates PX4 configures for an onboard link (`REALISTIC_RATES`, from
@@ -230,6 +233,26 @@ def stream_stages(datagrams, parse, n_motors: int, repeat: int) -> dict:
     return best
 
 
+def stream_by_fleet_size(log, parse, n_motors: int, sizes, repeat: int, seconds: float = 3.0) -> dict:
+    """Thread CPU per sample of the stream side alone (no scoring), by the number of vehicles on the link: each
+    of `sizes` vehicles flying `seconds` of `log` in the worst case, timed over the second half (every vehicle
+    heard and its rates known), best of `repeat`: the state of more vehicles meets the processor's caches."""
+    best = {}
+    for size in sizes:
+        datagrams = [d for _, d in vehicle_datagrams(log, size, seconds)[0]]
+        for _ in range(repeat):
+            vehicles = Vehicles("all", SampleAssembler(n_motors))
+            stream = SampleStream(_Closed(), "benchmark", vehicles, 1.0, None, vehicles, recorded=True, wanted=MESSAGES)
+            stream.source = DatagramSource(datagrams, parse)
+            half, n, c0 = len(datagrams) // 2, 0, None
+            for _ in stream:
+                if c0 is None and stream.source.counts["datagrams"] >= half:
+                    n, c0 = 0, time.thread_time()
+                n += 1
+            best[size] = min(best.get(size, np.inf), (time.thread_time() - c0) / n)
+    return best
+
+
 def worst_wait(arrivals, service) -> float:
     """The longest a sample waits from its arrival to the end of its service, served one after the other."""
     done, worst = -np.inf, 0.0
@@ -300,6 +323,7 @@ def main():
     collection = full_collection(model, args.vehicles)
     stages = {name: stream_stages(data, light, model.airframe_.n_motors, args.repeat)
               for name, data in (("light", datagrams), ("mix", mixed))}
+    by_size = stream_by_fleet_size(logs[0], light, model.airframe_.n_motors, (args.vehicles, GOAL_VEHICLES), args.repeat)
     load1 = os.getloadavg()[0]
     cap = {name: capacity(got, untimed[name], period) for name, got in best.items()}
     light_cap, ref_cap, mix_cap = cap["light"], cap["pymavlink"], cap["mix"]
@@ -340,6 +364,8 @@ def main():
         f"| reading the same packets from a .tlog (live on a recorded stream; pymavlink: its `mavlogfile`), per "
         f"packet | {us(recorded['light'])} | {us(recorded['pymavlink'])} | "
         f"{recorded['pymavlink'] / recorded['light']:.2f} | - |",
+        f"| the stream side alone (no scoring; steady state, thread CPU) with {args.vehicles} vehicles on the link; with "
+        f"{GOAL_VEHICLES} | {us(by_size[args.vehicles])}; {us(by_size[GOAL_VEHICLES])} | - | - | - |",
         f"| the scoring (`LiveMonitor.update`, thread CPU) | {us(light_cap['score'])} | {us(ref_cap['score'])} | - | "
         f"{us(mix_cap['score'])} |",
         f"| vehicles at {model.rate_hz_:g} Hz one core keeps up with (period / CPU per sample) | "
@@ -375,7 +401,9 @@ def main():
         f"in all; it spends {us(light_cap['per'])}, of which the stream side {us(light_cap['stream'])} (the decoding "
         f"{us(worst['decode'])}, the links {us(worst['link'])} and the assembly {us(worst['assembly'])} apart, "
         f"{us(light_cap['stream'] - sum(worst.values()))} more together) and the scoring {us(light_cap['score'])}; "
-        f"the links and the assembly are Python run per message ({packets:.1f} a sample).")
+        f"the links and the assembly are Python run per message ({packets:.1f} a sample). With {GOAL_VEHICLES} vehicles "
+        f"rather than {args.vehicles} on the link the stream side alone costs "
+        f"{by_size[GOAL_VEHICLES] / by_size[args.vehicles]:.2f} times as much a sample (more state than the caches hold).")
     table = "\n".join(lines)
     print(table)
     print(f"summary: one core keeps up with {light_cap['n_core']} vehicles at {model.rate_hz_:g} Hz, every message at "
