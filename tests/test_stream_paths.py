@@ -177,3 +177,17 @@ def test_one_vehicles_stream_assembles_what_its_per_message_path_assembles(syste
     assert len(want) > 200 and want_summary["ignored"]["other_systems"] and want_summary["unknown"] > 10
     for decoder in decoders():
         assert one_vehicle_by_datagram(datagrams, decoder.parse, system) == (want, want_summary)
+
+
+def test_a_recorded_stream_is_not_timed_by_the_wall_clock(monkeypatch):
+    """A recorded stream's datagrams are read as fast as this process goes: a stall of the process (a loaded
+    machine) is no silence of the senders, and must not restart the link's sequence numbers."""
+    import time
+
+    datagrams = link_datagrams(2)
+    want = fed_by_message(datagrams)
+    clock = iter(range(0, 10**9, 2))  # two seconds pass between any two readings of the clock
+    monkeypatch.setattr(time, "monotonic", lambda: float(next(clock)))
+    for decoder in decoders():
+        assert fed_by_datagram(datagrams, decoder.parse) == want
+        assert one_vehicle_by_datagram(datagrams, decoder.parse, 2) == one_vehicle_by_message(datagrams, 2)

@@ -379,7 +379,9 @@ def _samples(stream):
         stream.received_any, waited = True, 0.0
         while taken:  # every message handed over, one call: what is left after the last sample stays in the source
             messages, address = taken.popleft()
-            now = monotonic()  # the batch's messages arrived together
+            # the batch's messages arrived together; a recorded stream's arrival is not now (a stall of this
+            # process is no silence of its senders): no wall time for the link's rules
+            now = None if stream.recorded else monotonic()
             i, size = 0, len(messages)
             while i < size:  # a batch's messages fed up to each sample it completes
                 i, sample = feed_from(messages, i, now, address)
