@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import math
+import re
 import struct
 from types import SimpleNamespace
 
@@ -80,6 +81,44 @@ def test_without_rates_to_hold_a_step_to_nothing_is_set_aside():
     assert not _bad(att, rates).any()
 
 
+def _returning(att, rates):
+    angles = np.column_stack([att.values[a] for a in ("psi", "theta", "phi")])
+    return K.returning_steps(att.t, angles, K.rate_bounds(att.t, rates.t, rates.values))
+
+
+def test_one_damaged_heading_sample_is_set_aside_alone():
+    """A heading that jumps and comes back is a damaged sample: no rate turned the vehicle there and back."""
+    att, rates = _hover()
+    att.values["psi"][:] = math.radians(57.0)
+    att.values["psi"][77] = math.radians(283.0)
+    assert np.flatnonzero(_returning(att, rates)).tolist() == [77]
+    (note,) = K.set_aside_damaged(att, rates)
+    assert "ATT: 1 sample(s) between 7.70 and 7.70 s" in note and "heading" in note
+    assert all(np.isnan(att.values[a][77]) for a in ("psi", "theta", "phi"))
+
+
+def test_a_heading_reset_that_stays_and_a_turn_the_rates_show_are_kept():
+    att, rates = _hover()
+    att.values["psi"][100:] += 0.5  # a compass or lane reset: the heading steps and stays
+    assert not _returning(att, rates).any()
+    att, rates = _hover()
+    att.values["psi"][:] = np.clip((att.t - 5.0) * 3.0, 0.0, 3.0)  # a fast turn at 3 rad/s, and back
+    att.values["psi"][att.t > 7.0] = 3.0 - np.clip((att.t[att.t > 7.0] - 7.0) * 3.0, 0.0, 3.0)
+    rates.values["r"] = np.where((rates.t >= 5.0) & (rates.t <= 8.0), 3.0, 0.0)
+    assert not _returning(att, rates).any()
+
+
+def test_an_euler_flip_is_no_step():
+    """(psi + π, π − theta, phi + π) is the same attitude: a tumble through 90° of pitch flips the angles,
+    not the vehicle."""
+    att, rates = _hover()
+    k = slice(77, 80)
+    att.values["psi"][k] += math.pi
+    att.values["theta"][k] = math.pi - att.values["theta"][k]
+    att.values["phi"][k] += math.pi
+    assert not _returning(att, rates).any()
+
+
 SHARED = sorted([*DATA.glob("*/*.BIN"), *DATA.glob("*/*.ulg")]) if DATA.is_dir() else []
 
 
@@ -91,6 +130,7 @@ def test_no_shared_log_has_an_attitude_sample_set_aside():
         raw = read_raw(path, n_motors=None, pwm_range=None, system=None, max_memory=None)
         att, rates = raw.streams["attitude"], raw.streams["rates"]
         assert not _bad(att, rates).any(), path.name
+        assert not _returning(att, rates).any(), path.name
 
 
 HOVER = DATA / "ardupilot_cutprop" / "hover_good_prop_1.BIN"
@@ -123,6 +163,24 @@ def test_a_damaged_roll_in_a_healthy_hover_is_no_loss_of_control(tmp_path):
     assert "ATT (the attitude and its setpoint): 1 sample(s) between" in got.output and "body rates" in got.output
     clean = CliRunner().invoke(main, ["log", str(HOVER)])
     assert clean.output.splitlines()[0].split(": ", 1)[1] == got.output.splitlines()[0].split(": ", 1)[1]
+
+
+@pytest.mark.skipif(not HOVER.is_file(), reason="shared logs not present")
+def test_a_damaged_heading_in_a_healthy_hover_is_no_alarm(tmp_path):
+    """One byte of ATT.Yaw (57° read as 283° for one sample) made the fast rule alarm on a healthy hover."""
+    bad = tmp_path / "damaged.BIN"
+    bad.write_bytes(_damaged_att(HOVER.read_bytes(), 21, 283.0))  # Yaw
+    got = CliRunner().invoke(main, ["log", str(bad)])
+    assert "whose heading did and came back" in got.output, got.output
+    clean = CliRunner().invoke(main, ["log", str(HOVER)])
+
+    def verdict_and_alarms(out):
+        lines = out.output.splitlines()
+        # the alarms per flight-minute move by the one row set aside; the verdict, first alarm and episodes do not
+        return lines[0].split(": ", 1)[1], [re.sub(r"\(\d+\.\d+ per flight-minute\)", "", line)
+                                            for line in lines if line.startswith("  first alarm")]
+
+    assert verdict_and_alarms(got) == verdict_and_alarms(clean)
 
 
 def test_the_euler_rate_bound_holds_for_the_exact_kinematics():

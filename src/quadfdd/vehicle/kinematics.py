@@ -38,3 +38,23 @@ def euler_rate_bound(theta, body_rate_sum, max_tan: float = 1e6) -> np.ndarray:
     (`max_tan` caps |tan(theta)| near ±90°, where the roll allows any step)."""
     tan = np.minimum(np.abs(np.tan(np.asarray(theta, dtype=float))), max_tan)
     return np.asarray(body_rate_sum, dtype=float) * np.maximum(1.0, tan)
+
+
+def attitude_quaternions(angles) -> np.ndarray:
+    """Unit quaternions (w, x, y, z) of shape (..., 4) of ZYX attitudes (psi, theta, phi) (rad), (..., 3)."""
+    a = np.asarray(angles, dtype=float) / 2.0
+    cy, sy, cp, sp, cr, sr = np.cos(a[..., 0]), np.sin(a[..., 0]), np.cos(a[..., 1]), np.sin(a[..., 1]), \
+        np.cos(a[..., 2]), np.sin(a[..., 2])
+    return np.stack([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+                     cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy], axis=-1)
+
+
+def rotation_angle(a, b) -> np.ndarray:
+    """The angle (rad, in [0, π]) of the rotation from attitude `a` to attitude `b`, ZYX angles (psi, theta,
+    phi) of shape (..., 3): what the body must turn through, whatever the Euler angles' representation (the
+    same attitude written with psi + π, π − theta, phi + π is at 0). The body rates bound it: it is at most
+    the integral of |(p, q, r)| ≤ |p| + |q| + |r| over the interval."""
+    qa, qb = attitude_quaternions(a), attitude_quaternions(b)
+    dot = np.abs(np.sum(qa * qb, axis=-1))
+    cross = np.sqrt(np.maximum(np.sum(qa * qa, axis=-1) * np.sum(qb * qb, axis=-1) - dot ** 2, 0.0))
+    return 2.0 * np.arctan2(cross, dot)

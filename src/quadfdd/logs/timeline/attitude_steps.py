@@ -9,7 +9,12 @@ read it as a flip). An attitude sample is set aside whole (its three angles NaN,
 missing: its rows marked repaired) when its roll or pitch step from the last sample kept exceeds `STEP_MARGIN` times what the largest rate
 about that interval allows, plus `STEP_FLOOR_RAD` (the estimator's corrections, the rates' own sampling).
 A step the rates do not explain that stays longer than `RESET_S` is kept: an estimator reset or a gap, not a
-damaged sample. Yaw's steps are not checked: estimators reset it (a compass or a lane switch).
+damaged sample. Estimators reset the heading (a compass or a lane switch), so a heading step is damage only
+when it comes back: a sample whose attitude turns away from the last kept one further than the rates allow
+(the rotation between the two attitudes, at most the integral of |p| + |q| + |r|, with the same margin and
+floor) and comes back within `RESET_S` (away from the sample it comes back to too) is set aside whole (one
+byte of a hover's ATT.Yaw turned 57° into 283° for one sample, and the fast rule alarmed); a step that
+stays is kept, every sample of it.
 
 A pitch (or pitch setpoint) beyond ±90° is no ZYX Euler angle any estimator or controller writes
 (`PITCH_LIMIT_RAD`; roll and yaw are unwrapped by the readers, so they have no such bound): set aside too.
@@ -23,7 +28,7 @@ import math
 
 import numpy as np
 
-from quadfdd.vehicle.kinematics import euler_rate_bound
+from quadfdd.vehicle.kinematics import attitude_quaternions, euler_rate_bound, rotation_angle
 
 #: a step allowed up to this many times what the largest nearby rate explains ...
 STEP_MARGIN = 3.0
@@ -91,6 +96,53 @@ def unexplained_steps(t: np.ndarray, theta: np.ndarray, phi: np.ndarray, bound: 
     return bad
 
 
+def returning_steps(t: np.ndarray, angles: np.ndarray, bound: np.ndarray) -> np.ndarray:
+    """Samples whose attitude (`angles` (psi, theta, phi), shape (n, 3)) turns away from the last kept sample
+    further than `bound` (the largest |p| + |q| + |r| per interval, `rate_bounds`) allows and comes back
+    within `RESET_S`, away from the sample it comes back to too (module docstring); a step that stays is
+    kept. Distances are rotation angles (`rotation_angle`): an Euler representation's flip is no step."""
+    n = t.size
+    bad = np.zeros(n, dtype=bool)
+    if n < 3:
+        return bad
+    allowed = STEP_MARGIN * np.where(np.isfinite(bound), bound, np.inf) * np.diff(t)
+    finite = np.isfinite(angles).all(axis=1)
+    steps = rotation_angle(angles[:-1], angles[1:])
+    if not np.any(finite[1:] & finite[:-1] & (steps > allowed + STEP_FLOOR_RAD)):  # the usual case
+        return bad
+    reach = np.concatenate([[0.0], np.cumsum(allowed)])  # reach[j] - reach[i]: the turn allowed from i to j
+    ends = np.searchsorted(t, t + RESET_S, side="right")  # past the last sample within RESET_S of each
+
+    quats = attitude_quaternions(np.where(finite[:, None], angles, 0.0))
+
+    def away(i: int, j) -> np.ndarray:  # sample(s) j turned from i further than the rates allow
+        dot = np.minimum(np.abs(quats[j] @ quats[i]), 1.0)  # cos of half the rotation (`rotation_angle`)
+        return 2.0 * np.arccos(dot) > reach[j] - reach[i] + STEP_FLOOR_RAD
+
+    # the walk visits only the samples whose step from the one before is too large (or follows a missing one):
+    # between two of them every sample is kept, each within what the rates allow of the one before
+    candidates = np.flatnonzero(finite[1:] & ~(finite[:-1] & (steps <= allowed + STEP_FLOOR_RAD))) + 1
+    kept_before = np.maximum.accumulate(np.where(finite, np.arange(n), 0))
+
+    def walk_from(j: int) -> tuple[int, int]:  # (the last kept sample, the next candidate) after sample j kept
+        i = int(np.searchsorted(candidates, j, side="right"))
+        return (j, n) if i == candidates.size else (int(kept_before[candidates[i] - 1]), int(candidates[i]))
+
+    last, k = walk_from(int(np.argmax(finite)))
+    while k < n:
+        if not away(last, k):
+            last, k = walk_from(k)
+            continue
+        window = np.arange(k + 1, ends[last])  # a later sample within RESET_S near the last kept one, away from k
+        back = window[finite[window] & ~away(last, window) & away(k, window)] if window.size else window
+        if back.size:  # it came back: the samples away were damaged
+            bad[k:back[0]] = finite[k:back[0]]
+            last, k = walk_from(int(back[0]))
+        else:  # a step that stays: a reset or a motion the rates do not show, kept
+            last, k = walk_from(k)
+    return bad
+
+
 def beyond_pitch(stream, name: str) -> np.ndarray:
     """The samples of `stream` whose `name` (``theta`` or ``theta_ref``) lies beyond ±90° (`PITCH_LIMIT_RAD`)."""
     if stream is None or name not in stream.values:
@@ -129,8 +181,11 @@ def set_aside_damaged(attitude, rates, setpoint=None) -> list[str]:
     if pitch.any():
         _clear(attitude, pitch)
     bound = rate_bounds(t, np.asarray(rates.t, dtype=float), rates.values)
-    steps = unexplained_steps(t, np.asarray(attitude.values["theta"], dtype=float),
-                              np.asarray(attitude.values["phi"], dtype=float), bound)
+    theta = np.asarray(attitude.values["theta"], dtype=float)
+    steps = unexplained_steps(t, theta, np.asarray(attitude.values["phi"], dtype=float), bound)
+    if "psi" in attitude.values:
+        angles = np.column_stack([np.asarray(attitude.values[a], dtype=float) for a in ("psi", "theta", "phi")])
+        steps |= returning_steps(t, angles, bound)
     if steps.any():
         _clear(attitude, steps)
     if setpoint is not None:
@@ -147,6 +202,6 @@ def set_aside_damaged(attitude, rates, setpoint=None) -> list[str]:
     if steps.any():
         at = t[steps]
         notes.append(f"{both}: {int(steps.sum())} sample(s) between {at[0]:.2f} and {at[-1]:.2f} s whose roll or "
-                     "pitch moved further from the last kept sample than the body rates allow (a damaged sample, "
-                     "not a motion): set aside and bridged as missing samples")
+                     "pitch moved further from the last kept sample than the body rates allow, or whose heading did "
+                     "and came back (a damaged sample, not a motion): set aside and bridged as missing samples")
     return notes
