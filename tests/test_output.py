@@ -338,6 +338,20 @@ def test_live_battery_voltage_must_be_positive(tmp_path):
         assert out.exit_code == 2 and "--battery-voltage" in out.output, out.output
 
 
+@pytest.mark.parametrize("command", ["log", "logs-info", "export", "fleet"])
+@pytest.mark.parametrize("args", [["--battery-voltage", "nan"], ["--battery-voltage", "-1"], ["--min-throttle", "nan"],
+                                  ["--max-rate", "inf"], ["--skip-start", "-1"], ["--false-alarm-rate", "1e-300"]])
+def test_flight_log_option_values_are_usage_errors(tmp_path, command, args):
+    """A NaN battery voltage was taken silently, a NaN threshold refused only after the logs were read (status 1),
+    and a budget of 1e-300 ended in 'math domain error' (1 - share rounds to 1): each is a bad option value (2)."""
+    if args[0] == "--false-alarm-rate" and command in ("logs-info", "export"):
+        pytest.skip("no budget there")
+    extra = ["--out", tmp_path / "x.csv"] if command == "export" else []
+    (tmp_path / "x.ulg").write_bytes(b"")  # the option is refused before the file is looked at
+    out = run(command, tmp_path / "x.ulg", *extra, *args)
+    assert out.exit_code == 2 and args[0] in out.output and "Traceback" not in out.output, out.output
+
+
 def test_exit_statuses_usage_2_runtime_1(tmp_path, small_data):
     one_line(run("diagnose", tmp_path / "nothere.zip", small_data), 2, "does not exist")
     bad = tmp_path / "bad.zip"

@@ -14,15 +14,15 @@ from quadfdd.logs.timeline import thresholds as seg_defaults
 def segment_options(command):
     """The segment-selection options (`quadfdd.logs.timeline.segments`), shared by the commands that read logs."""
     options = [
-        click.option("--min-throttle", type=float, default=seg_defaults.MIN_THROTTLE, show_default=True,
+        click.option("--min-throttle", type=FiniteFloat(min=0), default=seg_defaults.MIN_THROTTLE, show_default=True,
                      help="Mean normalised motor command above which the vehicle counts as airborne."),
-        click.option("--max-tilt", "max_tilt_deg", type=float, default=round(math.degrees(seg_defaults.MAX_TILT), 6),
+        click.option("--max-tilt", "max_tilt_deg", type=FiniteFloat(min=0), default=round(math.degrees(seg_defaults.MAX_TILT), 6),
                      show_default=True, help="Largest tilt (deg) of a steady sample."),
-        click.option("--max-rate", type=float, default=seg_defaults.MAX_RATE, show_default=True,
+        click.option("--max-rate", type=FiniteFloat(min=0), default=seg_defaults.MAX_RATE, show_default=True,
                      help="Largest body rate (rad/s) of a steady sample."),
-        click.option("--min-duration", type=float, default=seg_defaults.MIN_DURATION, show_default=True,
+        click.option("--min-duration", type=FiniteFloat(min=0), default=seg_defaults.MIN_DURATION, show_default=True,
                      help="Steady flight (s) a segment must hold."),
-        click.option("--skip-start", type=float, default=seg_defaults.SKIP_START, show_default=True,
+        click.option("--skip-start", type=FiniteFloat(min=0), default=seg_defaults.SKIP_START, show_default=True,
                      help="Seconds dropped at the start of each flight."),
     ]
     for option in reversed(options):
@@ -47,7 +47,7 @@ def read_options_decorator(command):
                           "and rotor geometry, a tlog's HEARTBEAT; quad-x when it names none); or a preset: "
                           "quad-x (PX4/ArduPilot order), hexa-x, hexa-plus, octo-x, octo-plus (ArduPilot "
                           "order), quad-plus, quanser-hover. Vehicles that are not multirotors are refused."),
-        click.option("--battery-voltage", type=float, default=None,
+        click.option("--battery-voltage", type=FiniteFloat(min=0, min_open=True), default=None,
                      help="Battery voltage (V) to assume when the log has none."),
         click.option("--system", "system", type=click.IntRange(0, 255), default=None,
                      help="MAVLink system id of the vehicle to read from a .tlog holding several "

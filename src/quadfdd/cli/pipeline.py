@@ -120,6 +120,7 @@ def budget_option(target: str, name: str = "false_alarm_rate"):
 
 def parse_budget(text):
     from quadfdd.core.errors import UsageError
+    from quadfdd.fdd.budget.calibrator import MIN_FALSE_ALARM_RATE
 
     if str(text).lower() in ("none", "off"):
         return None
@@ -127,8 +128,9 @@ def parse_budget(text):
         v = float(text)
     except ValueError:
         v = float("nan")
-    if not 0 < v < 1:
-        raise UsageError(f"--false-alarm-rate must be a number between 0 and 1 or 'none', got {text!r}")
+    if not MIN_FALSE_ALARM_RATE <= v < 1:
+        raise UsageError(f"--false-alarm-rate must be a number from {MIN_FALSE_ALARM_RATE:g} to below 1, or 'none'; "
+                         f"got {text!r}")
     return v
 
 

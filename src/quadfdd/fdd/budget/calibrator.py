@@ -22,6 +22,10 @@ from quadfdd.fdd.rules import monitor_ratio, persistent_peak, trailing_mean
 from quadfdd.monitoring.trajectory import TrajectoryCentering
 
 
+#: the smallest budget: below it a rule's share per held-out group rounds 1 - share to 1 (no quantile)
+MIN_FALSE_ALARM_RATE = 1e-9
+
+
 class Calibrator(ParamsMixin):
     """The false-alarm budget and its calibration.
 
@@ -41,7 +45,7 @@ class Calibrator(ParamsMixin):
         Length of a held-out block (s) for ``unit="minute"``.
     """
 
-    _parameter_constraints = {"false_alarm_rate": [None, Interval(0, 1, closed="neither")],
+    _parameter_constraints = {"false_alarm_rate": [None, Interval(MIN_FALSE_ALARM_RATE, 1, closed="left")],
                               "unit": [Options(*UNITS)], "block_s": [Interval(0, None, closed="neither")]}
 
     def __init__(self, false_alarm_rate=0.01, unit="run", block_s=10.0):
