@@ -21,7 +21,6 @@ from quadfdd.fdd.motor_evidence import calibrate_motors, motor_groups, motor_win
 from quadfdd.fdd.rules import monitor_ratio, persistent_peak, trailing_mean
 from quadfdd.monitoring.trajectory import TrajectoryCentering
 
-
 #: the smallest budget: below it a rule's share per held-out group rounds 1 - share to 1 (no quantile)
 MIN_FALSE_ALARM_RATE = 1e-9
 
