@@ -53,6 +53,8 @@ def one_line_cli(args, code, *fragments):
     (lambda tr: tr.assign(V1=tr.V1.where(tr.index != 5, 1e308)), "beyond any physical voltage"),  # the physical bounds come first
     (lambda tr: tr.assign(run=tr.run.where(tr.index != 5, np.nan)), "no run id"),
     (lambda tr: pd.concat([tr, tr[["V1"]]], axis=1), "V1 appear more than once"),
+    # stamps repeated at a run's start: fit said "NaN or inf in tau_r_yaw" (a derivative over zero seconds)
+    (lambda tr: tr.assign(t=tr.t.where(~((tr.run == 0) & (tr.index < 10)), 0.0)), "repeats 0 s at row 1 .9 such"),
 ])
 def test_bad_training_data(train, make, fragment):
     with np.errstate(all="ignore"), pytest.raises(QuadfddError, match=fragment):

@@ -278,3 +278,11 @@ def check_dataset(frame, n_motors: int) -> None:
     check_physical(frame, present)
     if schema.RUN in frame.columns and frame[schema.RUN].isna().any():
         raise QuadfddError(f"{int(frame[schema.RUN].isna().sum())} row(s) have no run id; fill or drop them")
+    t = frame[schema.TIME]
+    dt = (t.groupby(frame[schema.RUN]).diff() if schema.RUN in frame.columns else t.diff()).to_numpy(dtype=float)
+    repeated = np.flatnonzero(dt == 0)
+    if repeated.size:  # a rate, a derivative, a filter step: each divides by the time between two samples
+        i = int(repeated[0])
+        run = f" of run {frame[schema.RUN].iloc[i]}" if schema.RUN in frame.columns else ""
+        raise QuadfddError(f"the time column {schema.TIME!r}{run} repeats {t.iloc[i]:g} s at row {i} "
+                           f"({repeated.size} such row(s)): each sample needs a time of its own; drop the repeated rows")
