@@ -16,7 +16,7 @@ class FrameColumns(Mapping):
     the frame's column names in order."""
 
     def __init__(self, frame):
-        self._frame, self._names = frame, list(frame.columns)
+        self._frame, self._names = frame, frame.columns.tolist()  # (tolist: a third of iterating the names)
         self._known, self._arrays = set(self._names), {}
         self._taken = len(set(self._names)) != len(self._names)  # (duplicate names: each column read alone)
 

@@ -315,15 +315,16 @@ class FlightFDD(ParamsMixin, Saved):
         frame = log.frame
         if start is not None:
             frame = frame[frame[schema.TIME].to_numpy() >= start - 1e-9]
-        missing = [r for a, r in zip(schema.ANGLES, schema.REFS) if self.angles_used_[a] == "error" and r not in frame]
-        if missing:
-            raise QuadfddError(f"{source}: the model uses the angle errors, but the log has no setpoint "
-                               f"{', '.join(missing)}; fit a model with angles='raw' for logs without setpoints")
         from quadfdd.core.output import printable
         from quadfdd.flight.columns import FrameColumns
 
+        cols = FrameColumns(frame)  # the columns the model reads, converted as read
+        missing = [r for a, r in zip(schema.ANGLES, schema.REFS) if self.angles_used_[a] == "error" and r not in cols]
+        if missing:
+            raise QuadfddError(f"{source}: the model uses the angle errors, but the log has no setpoint "
+                               f"{', '.join(missing)}; fit a model with angles='raw' for logs without setpoints")
         scorer = self.scorer(source=printable(Path(str(source)).name), use_core=use_core)  # a name need not be UTF-8
-        scorer.update(FrameColumns(frame))  # the columns the model reads, converted as read
+        scorer.update(cols)
         scorer.close()
         verdict = scorer.verdict
         if verdict.counts.scored < 2 and verdict.status != "fault":
