@@ -225,6 +225,10 @@ FLIGHT_EDITS = {
     "pipeline motor scale below 1": entry("pipeline.calibration.motor_scale", 0.5),
     "pipeline decimate edited": entry("pipeline.decimate", 4),
     "pipeline persistence 1e9": entry("pipeline.options.alarm.persistence", 10**9),
+    # finite but absurd windows (s): an array of 1e300 samples was asked for when the log was scored
+    "explain window 1e300 s": entry("pipeline.options.namer.explain_s", 1e300),
+    "effectiveness window 1e300 s": entry("pipeline.secondary.effectiveness.window_s", 1e300),
+    "effectiveness acceleration window 1e300 s": entry("pipeline.secondary.effectiveness.accel_window_s", 1e300),
 }
 
 

@@ -27,6 +27,10 @@ import numbers
 
 from quadfdd.core.errors import NotFittedError, QuadfddError
 
+#: the longest window (s) any part takes: no run or flight lasts a day, and a window of 1e300 s (a model file
+#: edited by hand) would ask for an array of that many samples
+LONGEST_WINDOW_S = 86400.0
+
 
 class Interval:
     """A finite real number (`whole`: a whole number, not a bool) between `low` and `high` (None: unbounded)."""

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from quadfdd.core.estimator import Interval, ParamsMixin
+from quadfdd.core.estimator import LONGEST_WINDOW_S, Interval, ParamsMixin
 from quadfdd.data.dataset import sample_period
 from quadfdd.fdd.result import StageResult
 from quadfdd.fdd.rules import RuleLimits, trailing_mean, window_samples
@@ -39,8 +39,8 @@ class AlarmRule(ParamsMixin):
     #: buffers would be sized by it (a persistence of 1e9 asked for 7.8 GB)
     MAX_PERSISTENCE = 1_000_000
     _parameter_constraints = {"persistence": [Interval(1, MAX_PERSISTENCE, whole=True)],
-                              "slow_s": [None, Interval(0, None, closed="neither")],
-                              "persistence_s": [None, Interval(0, None, closed="neither")]}
+                              "slow_s": [None, Interval(0, LONGEST_WINDOW_S, closed="right")],
+                              "persistence_s": [None, Interval(0, LONGEST_WINDOW_S, closed="right")]}
 
     def __init__(self, persistence=3, slow_s=None, persistence_s=None):
         self.persistence = persistence

@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 
 from quadfdd.core import schema
-from quadfdd.core.estimator import Interval, Options, ParamsMixin
+from quadfdd.core.estimator import LONGEST_WINDOW_S, Interval, Options, ParamsMixin
 from quadfdd.data.dataset import sample_period
 from quadfdd.fdd.isolation import degenerate, name_components
 from quadfdd.fdd.result import Diagnosis
@@ -67,7 +67,7 @@ class Namer(ParamsMixin):
 
     _parameter_constraints = {"contribution": [Options(*CONTRIBUTION_METHODS)],
                               "statistic_rule": [Options(*STATISTIC_RULES)],
-                              "explain_s": [None, Interval(0, None, closed="neither")],
+                              "explain_s": [None, Interval(0, LONGEST_WINDOW_S, closed="right")],
                               "name_share": [None, Interval(0, 1, closed="neither")],
                               "fine_rule": [Options(*FINE_RULES)], "run_share": [Interval(0, 1, closed="right")]}
 

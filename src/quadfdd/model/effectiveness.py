@@ -52,7 +52,7 @@ import pandas as pd
 
 from quadfdd.core import schema
 from quadfdd.core.errors import QuadfddError
-from quadfdd.core.estimator import Instance, Interval, Options, ParamsMixin
+from quadfdd.core.estimator import LONGEST_WINDOW_S, Instance, Interval, Options, ParamsMixin
 from quadfdd.data.dataset import run_rows, sample_period
 from quadfdd.vehicle.airframe import Airframe
 from quadfdd.vehicle.motor import first_order_lag, linear_filter
@@ -176,8 +176,8 @@ class EffectivenessModel(ParamsMixin):
     commands_ : list of str
     """
 
-    _parameter_constraints = {"airframe": [Instance(Airframe)], "window_s": [Interval(0, None, closed="neither")],
-                              "accel_window_s": [Interval(0, None, closed="neither")], "lag": [Options("auto"), Interval(0, None)],
+    _parameter_constraints = {"airframe": [Instance(Airframe)], "window_s": [Interval(0, LONGEST_WINDOW_S, closed="right")],
+                              "accel_window_s": [Interval(0, LONGEST_WINDOW_S, closed="right")], "lag": [Options("auto"), Interval(0, None)],
                               "causal": [bool]}
     _fitted_attribute = "gain_"
     _fit_hint = "call fit(healthy) first"
@@ -352,11 +352,11 @@ class EffectivenessModel(ParamsMixin):
         if prior.shape != (m,) or not np.all(np.isfinite(prior)) or (prior <= 0).any():
             raise ValueError(f"effectiveness array 'prior' must be ({m},), finite and positive")
         self.prior_ = prior
+        self._validate_params()  # the declared constraints (windows, lag), then what fit learned
         lo, hi = self.u_range_
-        numbers = [self.window_s, self.accel_window_s, self.tau_, self.dt_, lo, hi]
+        numbers = [self.tau_, self.dt_, lo, hi]
         if (not np.all(np.isfinite(numbers)) or (self.noise_ <= 0).any() or self.dt_ <= 0 or self.tau_ < 0
-                or self.window_s <= 0 or self.accel_window_s <= 0 or not lo < hi or len(self.commands_) != m
-                or not (self.lag == "auto" or (isinstance(self.lag, (int, float)) and np.isfinite(self.lag)))):
+                or not lo < hi or len(self.commands_) != m):
             raise ValueError("effectiveness model values out of range")
         return self
 
