@@ -136,7 +136,7 @@ def test_no_shared_log_has_an_attitude_sample_set_aside():
 HOVER = DATA / "ardupilot_cutprop" / "hover_good_prop_1.BIN"
 
 
-def _damaged_att(raw: bytes, offset: int, deg: float) -> bytes:
+def _damaged_att(raw: bytes, offset: int, deg: float, code: str = "<h") -> bytes:
     """`raw` with one mid-flight ATT message's int16 field at `offset` (centidegrees) overwritten: what an
     unchecked byte of a DataFlash file does. ATT is message type 100 here, 28 bytes: header 3, TimeUS 8,
     DesRoll 2 (offset 11), Roll (13), DesPitch (15), Pitch (17)."""
@@ -149,7 +149,7 @@ def _damaged_att(raw: bytes, offset: int, deg: float) -> bytes:
         i = raw.find(b"\xa3\x95\x64", i + 1)
     i = starts[len(starts) // 2]
     out = bytearray(raw)
-    out[i + offset:i + offset + 2] = struct.pack("<h", int(round(deg * 100)))
+    out[i + offset:i + offset + 2] = struct.pack(code, int(round(deg * 100)))
     return bytes(out)
 
 
@@ -181,6 +181,24 @@ def test_a_damaged_heading_in_a_healthy_hover_is_no_alarm(tmp_path):
                                             for line in lines if line.startswith("  first alarm")]
 
     assert verdict_and_alarms(got) == verdict_and_alarms(clean)
+
+
+@pytest.mark.skipif(not HOVER.is_file(), reason="shared logs not present")
+@pytest.mark.parametrize("offset, deg", [(19, 547.34), (21, 645.83), (11, -250.0)], ids=["DesYaw", "Yaw", "DesRoll"])
+def test_an_att_angle_out_of_ardupilots_range_is_set_aside(tmp_path, offset, deg):
+    """ArduPilot writes ATT's headings in 0..360° and rolls in ±180°: one byte of DesYaw read 58° as 547° and the
+    yaw error's spike made a healthy hover inconclusive."""
+    from quadfdd.logs.read import read_log
+
+    bad = tmp_path / "damaged.BIN"
+    bad.write_bytes(_damaged_att(HOVER.read_bytes(), offset, deg, "<H" if deg > 0 else "<h"))
+    log = read_log(bad)
+    assert any(n.startswith("ATT: 1 message(s) with a roll beyond ±180° or a heading outside 0..360°")
+               for n in log.meta["notes"]), log.meta["notes"]
+    assert log.meta["n_repaired"] >= 1
+    clean = read_log(HOVER)
+    kept = ~log.frame["repaired"].to_numpy()
+    np.testing.assert_allclose(log.frame.loc[kept, "psi_ref"], clean.frame.loc[kept, "psi_ref"], atol=1e-9)
 
 
 def test_the_euler_rate_bound_holds_for_the_exact_kinematics():

@@ -251,12 +251,31 @@ def _unwrap_clock(rows, t0, notes, repairs):
 
 
 def _plausible_rows(kind, rows, notes):
-    """`rows` of one message type without those whose TimeUS is damaged (see `quadfdd.logs.timeline.timebase`)."""
+    """`rows` of one message type without those whose TimeUS is damaged (see `quadfdd.logs.timeline.timebase`),
+    ATT's angles out of the range ArduPilot writes them in set aside (`_att_out_of_range`)."""
     damaged = time_outliers(_stamps(rows))  # in file order; `_table` sorts what is left
-    if not damaged.any():
+    if damaged.any():
+        notes.append(damaged_stamp_note(kind, int(damaged.sum())))
+        rows = rows[~damaged]
+    return _att_out_of_range(rows, notes) if kind == "ATT" else rows
+
+
+def _att_out_of_range(rows, notes):
+    """ATT rows with a roll (or its setpoint) beyond ±180° or a heading (or its setpoint) outside 0..360°, the
+    ranges ArduPilot writes (wrap_180_cd, wrap_360_cd), hold a damaged byte (a DataFlash message has no
+    checksum): their angles are set aside as NaN (the message damaged whole), the rows marked repaired."""
+    arr = np.array(rows, dtype=float)
+    if arr.ndim != 2 or arr.shape[1] < 7:
         return rows
-    notes.append(damaged_stamp_note(kind, int(damaged.sum())))
-    return rows[~damaged]
+    roll, yaw = arr[:, [1, 4]], arr[:, [3, 6]]  # Roll, DesRoll; Yaw, DesYaw (FIELDS["ATT"])
+    with np.errstate(invalid="ignore"):
+        bad = (np.abs(roll) > 180.0).any(axis=1) | ((yaw < 0.0) | (yaw > 360.0)).any(axis=1)
+    if not bad.any():
+        return rows
+    arr[bad, 1:] = np.nan
+    notes.append(f"ATT: {int(bad.sum())} message(s) with a roll beyond ±180° or a heading outside 0..360° (no "
+                 "ArduPilot log writes one: a damaged byte) set aside as damaged and bridged as missing samples")
+    return arr
 
 
 def _table(rows, t0):
