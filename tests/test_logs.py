@@ -567,3 +567,19 @@ def test_ardupilot_voltages_against_raw_messages(shared_logs):
     expected = np.interp(t, (rcou[:, 0] - t0) / 1e6, u1) * np.interp(t, (bat[:, 0] - t0) / 1e6, bat[:, 1])
     assert params["SERVO1_FUNCTION"] == 33  # channel 1 drives motor 1 in this log
     np.testing.assert_allclose(log.frame["V1"], expected, atol=1e-9)
+
+
+def test_a_motor_channel_missing_from_the_rcou_format_is_refused_not_zero(tmp_path):
+    """One byte of RCOU's format record turned its field 'C1' into 'X1': the reader filled the channel with
+    zeros, a motor at its minimum all flight, and a healthy hover became 'fault: implausible signals'."""
+    from quadfdd.logs.formats import describe_raw, read_raw
+
+    path = syn.write_dataflash(tmp_path / "damaged.bin")
+    data = path.read_bytes()
+    assert data.count(b"TimeUS,C1,C2,") == 1
+    path.write_bytes(data.replace(b"TimeUS,C1,C2,", b"TimeUS,X1,C2,"))
+    with pytest.raises(QuadfddError, match="no motor outputs") as info:
+        read_log(path)
+    assert "RCOU logs no C1 (motor 2)" in str(info.value)  # SERVO1 drives motor 2 here
+    raw = read_raw(path, n_motors=None)
+    assert "motors" not in raw.streams and "motor outputs (needs RCOU)" in describe_raw(raw)["text"]

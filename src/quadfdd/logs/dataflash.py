@@ -192,9 +192,8 @@ def _rows(frames: Frames, types):
             continue
         fields = (["TimeUS", *(f"C{c}" for c in range(1, 15))] if kind == "RCOU"
                   else field_reader(kind, fmt.columns))
-        missing = 0.0 if kind == "RCOU" else np.nan
         cols = [values(fmt, table, f) if isinstance(f, str) and fmt.field(f) is not None
-                else np.full(len(table), f if not isinstance(f, str) else missing, dtype=float) for f in fields]
+                else np.full(len(table), f if not isinstance(f, str) else np.nan, dtype=float) for f in fields]
         out[kind] = np.column_stack([*cols, ends.astype(float)])
     return out
 
@@ -370,6 +369,12 @@ def _motors(rows, t0, params, n_motors, lo, hi, notes):
     if max(channels) > 14:
         raise QuadfddError(f"RCOU logs 14 channels but motor outputs are mapped to channel {max(channels)}")
     t, a, moved = _table(rows, t0)
+    # a channel the format record does not name is NaN (`_rows`): no motor command is made up for it
+    unlogged = [(m + 1, c) for m, c in enumerate(channels) if not np.isfinite(a[:, c - 1]).any()]
+    if unlogged:
+        which = ", ".join(f"C{c} (motor {m})" for m, c in unlogged)
+        raise ValueError(f"RCOU logs no {which}: its format record names no such field (a damaged byte, or a log "
+                         "of fewer channels than the motors are mapped to)")  # the role absent, with a note (`built`)
     return Stream("RCOU", t, {f"u{m + 1}": pwm_to_unit(a[:, c - 1], lo, hi) for m, c in enumerate(channels)},
                   suspect=_reordered("RCOU", moved, notes))
 
