@@ -583,3 +583,20 @@ def test_a_motor_channel_missing_from_the_rcou_format_is_refused_not_zero(tmp_pa
     assert "RCOU logs no C1 (motor 2)" in str(info.value)  # SERVO1 drives motor 2 here
     raw = read_raw(path, n_motors=None)
     assert "motors" not in raw.streams and "motor outputs (needs RCOU)" in describe_raw(raw)["text"]
+
+
+@pytest.mark.parametrize("name, value", [("RC3_MAX", 1040.0), ("RC3_MIN", 1800.0), ("RC3_MIN", 7.5e-34)])
+def test_a_throttle_range_no_vehicle_arms_with_is_a_damaged_parameter(tmp_path, name, value):
+    """One byte of RC3_MAX (2000 read as 1040): every hover command clipped at the maximum, and a healthy hover
+    became 'fault'. ArduPilot refuses to arm with an RC channel's MIN above 1300 or MAX below 1700: the reader
+    takes its default range instead, and says why."""
+    path = syn.write_dataflash(tmp_path / "damaged.bin")
+    data = path.read_bytes()
+    good = {"RC3_MIN": syn.RC3_MIN, "RC3_MAX": syn.RC3_MAX}[name]
+    at = data.index(name.encode()) + 16  # PARM: Name char[16], then Value float
+    assert struct.unpack("<f", data[at:at + 4])[0] == good
+    path.write_bytes(data[:at] + struct.pack("<f", value) + data[at + 4:])
+    log = read_log(path)
+    note = next(n for n in log.meta["notes"] if n.startswith("motor commands from RCOU PWM"))
+    assert "normalised over 1000..2000 us (default: RC3_MIN/MAX" in note and "damaged parameter" in note, note
+    assert log.frame["V1"].max() < 0.99 * log.frame["battery_v"].max()  # the hover commands are not clipped
