@@ -35,8 +35,8 @@ from quadfdd.logs.timeline.timebase import clock_note, damaged_stamp_note, incre
 from quadfdd.vehicle.frames import ardupilot_vehicle
 
 DEFAULT_PWM_RANGE = (1000.0, 2000.0)
-#: RCn_MIN / RCn_MAX's own range (µs), and ArduPilot's arming check of an RC channel (AP_Arming: its MIN above
-#: 1300 or its MAX below 1700 refuses to arm): a flown log's throttle range lies within both
+#: RCn_MIN / RCn_MAX's own range (µs), and ArduPilot's arming check of the roll, pitch, throttle and yaw channels
+#: (AP_Arming::rc_checks_copter_sub: "radio min too high" above 1300, "radio max too low" below 1700)
 RC_RANGE, ARMING_RC = (800.0, 2200.0), (1300.0, 1700.0)
 MOTOR_FUNCTION_BASE = 32  # SERVOn_FUNCTION 33 is Motor 1
 EV_ARMED, EV_DISARMED, EV_LAND_COMPLETE, EV_NOT_LANDED = 10, 11, 18, 28
@@ -351,7 +351,7 @@ def _pwm_range(params, pwm_range):
         return lo, hi, "RC3_MIN/MAX (MOT_PWM_MIN/MAX are 0)"
     if lo > 0 or hi > 0:  # a range no vehicle armed with: a damaged parameter (a DataFlash log has no checksum)
         return DEFAULT_PWM_RANGE[0], DEFAULT_PWM_RANGE[1], (
-            f"default: RC3_MIN/MAX {lo:g}..{hi:g} us is no range ArduPilot arms with (RCn_MIN at most "
+            f"default: RC3_MIN/MAX {lo:g}..{hi:g} us fails ArduPilot's RC arming check (RCn_MIN at most "
             f"{ARMING_RC[0]:g}, RCn_MAX at least {ARMING_RC[1]:g}, both within {RC_RANGE[0]:g}..{RC_RANGE[1]:g}): a "
             "damaged parameter")
     return DEFAULT_PWM_RANGE[0], DEFAULT_PWM_RANGE[1], "default"
