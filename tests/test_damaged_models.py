@@ -254,3 +254,38 @@ def test_edited_flight_models_are_refused(flight_model, tmp_path, name):
         FlightFDD.load(write(tmp_path / "edited.zip", json.dumps(meta, allow_nan=True).encode(), arrays))
     # one line, and the remedy is the flight model's (a damaged pipeline inside it is not refitted by 'quadfdd fit')
     assert "\n" not in str(info.value) and "'quadfdd log --train" in str(info.value), str(info.value)
+
+
+CALIBRATED_EDITS = {
+    # a scored log asked for an array of 1e300 samples ('unexpected ValueError'), or squared the spread into an
+    # OverflowError: the calibration record is checked on load
+    "slow window 1e300 s": entry("pipeline.calibration.slow_s", 1e300),
+    "motor window 1e300 s": entry("pipeline.calibration.motors.1.window_s", 1e300),
+    "motor within-flight spread 1e300": entry("pipeline.calibration.motors.2.within_sd", 1e300),
+    "motor between-flight spread -1": entry("pipeline.calibration.motors.3.between_sd", -1.0),
+    "motor record not a record": entry("pipeline.calibration.motors.4", 7),
+}
+
+
+@pytest.fixture(scope="module")
+def calibrated_flight_model(tmp_path_factory):
+    pytest.importorskip("pyulog")
+    import flight_sim as fs
+    from quadfdd.flight.model import FlightFDD
+    from quadfdd.logs.read import read_log
+
+    folder = tmp_path_factory.mktemp("calibrated")
+    model = FlightFDD().fit([read_log(fs.write_hover_ulog(folder / "healthy.ulg", 12, duration=45))])
+    assert model.to_bundle()[0]["pipeline"]["calibration"]["motors"]  # long enough to calibrate the motor rule
+    return model.save(folder / "flight.zip")
+
+
+@pytest.mark.parametrize("name", sorted(CALIBRATED_EDITS))
+def test_edited_flight_calibrations_are_refused(calibrated_flight_model, tmp_path, name):
+    from quadfdd.flight.model import FlightFDD
+
+    assert FlightFDD.load(write(tmp_path / "same.zip", *parts(calibrated_flight_model))).rate_hz_ > 0
+    meta, arrays = edited(*parts(calibrated_flight_model), CALIBRATED_EDITS[name])
+    with pytest.raises(QuadfddError, match="calibration") as info:
+        FlightFDD.load(write(tmp_path / "edited.zip", json.dumps(meta, allow_nan=True).encode(), arrays))
+    assert "\n" not in str(info.value) and "'quadfdd log --train" in str(info.value), str(info.value)

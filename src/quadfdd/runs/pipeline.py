@@ -23,7 +23,7 @@ import pandas as pd
 
 from quadfdd.core import schema
 from quadfdd.core.errors import DamagedModelError, OutdatedModelError, QuadfddError
-from quadfdd.core.estimator import Instance, Options, ParamsMixin, check_is_fitted
+from quadfdd.core.estimator import LONGEST_WINDOW_S, Instance, Options, ParamsMixin, check_is_fitted
 from quadfdd.core.jsonutil import all_finite
 from quadfdd.core.persist import Saved, nest, unnest
 from quadfdd.data.dataset import (
@@ -473,6 +473,20 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
                                    "(the plain limits)")
         if status == "calibrated" and cal.get("scale") is None:
             raise QuadfddError("its false-alarm calibration says calibrated but holds no scale")
+        windows = [("slow_s", cal.get("slow_s"))]
+        for motor, record in (cal.get("motors") or {}).items():
+            if not isinstance(record, dict):
+                raise QuadfddError(f"its motor {motor} calibration is not a record")
+            windows.append((f"motor {motor} window_s", record.get("window_s")))
+            for key in ("within_sd", "between_sd"):  # spreads of a share of thrust (squared where they are used)
+                value = record.get(key)
+                if not (_is_real(value) and 0 <= value <= 1):
+                    raise QuadfddError(f"its motor {motor} calibration {key} is {value!r}, not a spread of a share of "
+                                       "thrust (0..1)")
+        for name, value in windows:
+            if value is not None and not (_is_real(value) and 0 < value <= LONGEST_WINDOW_S):
+                raise QuadfddError(f"its false-alarm calibration {name} is {value!r}, not a window of at most "
+                                   f"{LONGEST_WINDOW_S:g} s")
 
 
 def _is_whole(value) -> bool:
