@@ -23,7 +23,7 @@ import pandas as pd
 
 from quadfdd.core import schema
 from quadfdd.core.errors import DamagedModelError, OutdatedModelError, QuadfddError
-from quadfdd.core.estimator import LONGEST_WINDOW_S, Instance, Options, ParamsMixin, check_is_fitted
+from quadfdd.core.estimator import Instance, Options, ParamsMixin, check_is_fitted
 from quadfdd.core.jsonutil import all_finite
 from quadfdd.core.persist import Saved, nest, unnest
 from quadfdd.data.dataset import (
@@ -37,7 +37,7 @@ from quadfdd.data.dataset import (
     sample_period,
 )
 from quadfdd.fdd.alarm import AlarmRule
-from quadfdd.fdd.budget.calibrator import Calibrator
+from quadfdd.fdd.budget.calibrator import Calibrator, check_record
 from quadfdd.fdd.namer import Namer
 from quadfdd.fdd.parts import PARTS, options_of, parts_from_options
 from quadfdd.fdd.result import Diagnosis, StageResult
@@ -453,40 +453,7 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
         self._check_calibration()
 
     def _check_calibration(self) -> None:
-        """The calibration as `Calibrator.calibrate` leaves it: its status, and no scale below 1 (the
-        plain limits) or missing when calibrated."""
-        cal = self.calibration_
-        if not (isinstance(cal, dict) and all_finite(cal)):
-            raise QuadfddError("its false-alarm calibration holds a value that is not a finite number")
-        status = cal.get("status")
-        if status not in ("off", "calibrated", "inconclusive"):
-            raise QuadfddError(f"its false-alarm calibration's status is {status!r}")
-        if (status == "off") != (self.calibrator.false_alarm_rate is None):
-            raise QuadfddError(f"its false-alarm calibration is {status!r} for a budget of "
-                               f"{self.calibrator.false_alarm_rate!r}")
-        for key in ("scale", "slow_limit", "motor_scale"):
-            value = cal.get(key)
-            if value is not None and not (_is_real(value) and value > 0):
-                raise QuadfddError(f"its false-alarm calibration {key} is {value!r}, not a positive number")
-            if key != "slow_limit" and value is not None and value < 1:
-                raise QuadfddError(f"its false-alarm calibration {key} is {value!r}: no calibrated scale is below 1 "
-                                   "(the plain limits)")
-        if status == "calibrated" and cal.get("scale") is None:
-            raise QuadfddError("its false-alarm calibration says calibrated but holds no scale")
-        windows = [("slow_s", cal.get("slow_s"))]
-        for motor, record in (cal.get("motors") or {}).items():
-            if not isinstance(record, dict):
-                raise QuadfddError(f"its motor {motor} calibration is not a record")
-            windows.append((f"motor {motor} window_s", record.get("window_s")))
-            for key in ("within_sd", "between_sd"):  # spreads of a share of thrust (squared where they are used)
-                value = record.get(key)
-                if not (_is_real(value) and 0 <= value <= 1):
-                    raise QuadfddError(f"its motor {motor} calibration {key} is {value!r}, not a spread of a share of "
-                                       "thrust (0..1)")
-        for name, value in windows:
-            if value is not None and not (_is_real(value) and 0 < value <= LONGEST_WINDOW_S):
-                raise QuadfddError(f"its false-alarm calibration {name} is {value!r}, not a window of at most "
-                                   f"{LONGEST_WINDOW_S:g} s")
+        check_record(self.calibration_, self.calibrator.false_alarm_rate)
 
 
 def _is_whole(value) -> bool:

@@ -13,7 +13,8 @@ import numpy as np
 
 from quadfdd.core import schema
 from quadfdd.core.errors import QuadfddError
-from quadfdd.core.estimator import Interval, Options, ParamsMixin
+from quadfdd.core.estimator import LONGEST_WINDOW_S, Interval, Options, ParamsMixin
+from quadfdd.core.jsonutil import all_finite
 from quadfdd.data.dataset import positions_in_runs, sample_period
 from quadfdd.fdd.budget import between_flights as between
 from quadfdd.fdd.budget.peak_limits import MIN_GROUPS, UNITS, ar_calibrate, calibrate
@@ -205,3 +206,39 @@ def _logs(series: list) -> list:
     """Each held-out series' logarithm, its non-finite values dropped."""
     out = [np.log(np.maximum(np.asarray(r, dtype=float), 1e-9)) for r in series]
     return [y[np.isfinite(y)] for y in out]
+
+
+def check_record(cal, false_alarm_rate) -> None:
+    """Refuse a loaded calibration `Calibrator.calibrate` could not have left for a budget of
+    `false_alarm_rate`: its status, no scale below 1 (the plain limits) or missing when calibrated, windows
+    of at most `LONGEST_WINDOW_S` and each motor's spreads a share of thrust (one sentence each)."""
+    if not (isinstance(cal, dict) and all_finite(cal)):
+        raise QuadfddError("its false-alarm calibration holds a value that is not a finite number")
+    status = cal.get("status")
+    if status not in ("off", "calibrated", "inconclusive"):
+        raise QuadfddError(f"its false-alarm calibration's status is {status!r}")
+    if (status == "off") != (false_alarm_rate is None):
+        raise QuadfddError(f"its false-alarm calibration is {status!r} for a budget of {false_alarm_rate!r}")
+    for key in ("scale", "slow_limit", "motor_scale"):
+        value = cal.get(key)
+        if value is not None and not Interval(0, None, closed="neither").accepts(value):
+            raise QuadfddError(f"its false-alarm calibration {key} is {value!r}, not a positive number")
+        if key != "slow_limit" and value is not None and value < 1:
+            raise QuadfddError(f"its false-alarm calibration {key} is {value!r}: no calibrated scale is below 1 "
+                               "(the plain limits)")
+    if status == "calibrated" and cal.get("scale") is None:
+        raise QuadfddError("its false-alarm calibration says calibrated but holds no scale")
+    windows = [("slow_s", cal.get("slow_s"))]
+    for motor, record in (cal.get("motors") or {}).items():
+        if not isinstance(record, dict):
+            raise QuadfddError(f"its motor {motor} calibration is not a record")
+        windows.append((f"motor {motor} window_s", record.get("window_s")))
+        for key in ("within_sd", "between_sd"):  # spreads of a share of thrust (squared where they are used)
+            value = record.get(key)
+            if not Interval(0, 1).accepts(value):
+                raise QuadfddError(f"its motor {motor} calibration {key} is {value!r}, not a spread of a share of "
+                                   "thrust (0..1)")
+    for name, value in windows:
+        if value is not None and not Interval(0, LONGEST_WINDOW_S, closed="right").accepts(value):
+            raise QuadfddError(f"its false-alarm calibration {name} is {value!r}, not a window of at most "
+                               f"{LONGEST_WINDOW_S:g} s")
