@@ -35,6 +35,9 @@ from quadfdd.logs.timeline.timebase import clock_note, damaged_stamp_note, incre
 from quadfdd.vehicle.frames import ardupilot_vehicle
 
 DEFAULT_PWM_RANGE = (1000.0, 2000.0)
+#: RCn_MIN / RCn_MAX's own range (µs), and ArduPilot's arming check of the roll, pitch, throttle and yaw channels
+#: (AP_Arming::rc_checks_copter_sub: "radio min too high" above 1300, "radio max too low" below 1700)
+RC_RANGE, ARMING_RC = (800.0, 2200.0), (1300.0, 1700.0)
 MOTOR_FUNCTION_BASE = 32  # SERVOn_FUNCTION 33 is Motor 1
 EV_ARMED, EV_DISARMED, EV_LAND_COMPLETE, EV_NOT_LANDED = 10, 11, 18, 28
 WANTED = ("ATT", "RATE", "RCOU", "BAT", "ESC", "IMU", "EV", "ARM", "PARM", "MSG")
@@ -192,9 +195,8 @@ def _rows(frames: Frames, types):
             continue
         fields = (["TimeUS", *(f"C{c}" for c in range(1, 15))] if kind == "RCOU"
                   else field_reader(kind, fmt.columns))
-        missing = 0.0 if kind == "RCOU" else np.nan
         cols = [values(fmt, table, f) if isinstance(f, str) and fmt.field(f) is not None
-                else np.full(len(table), f if not isinstance(f, str) else missing, dtype=float) for f in fields]
+                else np.full(len(table), f if not isinstance(f, str) else np.nan, dtype=float) for f in fields]
         out[kind] = np.column_stack([*cols, ends.astype(float)])
     return out
 
@@ -251,12 +253,31 @@ def _unwrap_clock(rows, t0, notes, repairs):
 
 
 def _plausible_rows(kind, rows, notes):
-    """`rows` of one message type without those whose TimeUS is damaged (see `quadfdd.logs.timeline.timebase`)."""
+    """`rows` of one message type without those whose TimeUS is damaged (see `quadfdd.logs.timeline.timebase`),
+    ATT's angles out of the range ArduPilot writes them in set aside (`_att_out_of_range`)."""
     damaged = time_outliers(_stamps(rows))  # in file order; `_table` sorts what is left
-    if not damaged.any():
+    if damaged.any():
+        notes.append(damaged_stamp_note(kind, int(damaged.sum())))
+        rows = rows[~damaged]
+    return _att_out_of_range(rows, notes) if kind == "ATT" else rows
+
+
+def _att_out_of_range(rows, notes):
+    """ATT rows with a roll (or its setpoint) beyond ±180° or a heading (or its setpoint) outside 0..360°, the
+    ranges ArduPilot writes (wrap_180_cd, wrap_360_cd), hold a damaged byte (a DataFlash message has no
+    checksum): their angles are set aside as NaN (the message damaged whole), the rows marked repaired."""
+    arr = np.array(rows, dtype=float)
+    if arr.ndim != 2 or arr.shape[1] < 7:
         return rows
-    notes.append(damaged_stamp_note(kind, int(damaged.sum())))
-    return rows[~damaged]
+    roll, yaw = arr[:, [1, 4]], arr[:, [3, 6]]  # Roll, DesRoll; Yaw, DesYaw (FIELDS["ATT"])
+    with np.errstate(invalid="ignore"):
+        bad = (np.abs(roll) > 180.0).any(axis=1) | ((yaw < 0.0) | (yaw > 360.0)).any(axis=1)
+    if not bad.any():
+        return rows
+    arr[bad, 1:] = np.nan
+    notes.append(f"ATT: {int(bad.sum())} message(s) with a roll beyond ±180° or a heading outside 0..360° (no "
+                 "ArduPilot log writes one: a damaged byte) set aside as damaged and bridged as missing samples")
+    return arr
 
 
 def _table(rows, t0):
@@ -326,8 +347,13 @@ def _pwm_range(params, pwm_range):
     if lo > 0 and hi > lo:
         return lo, hi, "MOT_PWM_MIN/MAX"
     lo, hi = params.get("RC3_MIN", 0.0), params.get("RC3_MAX", 0.0)
-    if lo > 0 and hi > lo:
+    if RC_RANGE[0] <= lo <= ARMING_RC[0] and ARMING_RC[1] <= hi <= RC_RANGE[1]:
         return lo, hi, "RC3_MIN/MAX (MOT_PWM_MIN/MAX are 0)"
+    if lo > 0 or hi > 0:  # a range no vehicle armed with: a damaged parameter (a DataFlash log has no checksum)
+        return DEFAULT_PWM_RANGE[0], DEFAULT_PWM_RANGE[1], (
+            f"default: RC3_MIN/MAX {lo:g}..{hi:g} us fails ArduPilot's RC arming check (RCn_MIN at most "
+            f"{ARMING_RC[0]:g}, RCn_MAX at least {ARMING_RC[1]:g}, both within {RC_RANGE[0]:g}..{RC_RANGE[1]:g}): a "
+            "damaged parameter")
     return DEFAULT_PWM_RANGE[0], DEFAULT_PWM_RANGE[1], "default"
 
 
@@ -351,6 +377,12 @@ def _motors(rows, t0, params, n_motors, lo, hi, notes):
     if max(channels) > 14:
         raise QuadfddError(f"RCOU logs 14 channels but motor outputs are mapped to channel {max(channels)}")
     t, a, moved = _table(rows, t0)
+    # a channel the format record does not name is NaN (`_rows`): no motor command is made up for it
+    unlogged = [(m + 1, c) for m, c in enumerate(channels) if not np.isfinite(a[:, c - 1]).any()]
+    if unlogged:
+        which = ", ".join(f"C{c} (motor {m})" for m, c in unlogged)
+        raise ValueError(f"RCOU logs no {which}: its format record names no such field (a damaged byte, or a log "
+                         "of fewer channels than the motors are mapped to)")  # the role absent, with a note (`built`)
     return Stream("RCOU", t, {f"u{m + 1}": pwm_to_unit(a[:, c - 1], lo, hi) for m, c in enumerate(channels)},
                   suspect=_reordered("RCOU", moved, notes))
 

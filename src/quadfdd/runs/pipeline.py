@@ -37,7 +37,7 @@ from quadfdd.data.dataset import (
     sample_period,
 )
 from quadfdd.fdd.alarm import AlarmRule
-from quadfdd.fdd.budget.calibrator import Calibrator
+from quadfdd.fdd.budget.calibrator import Calibrator, check_record
 from quadfdd.fdd.namer import Namer
 from quadfdd.fdd.parts import PARTS, options_of, parts_from_options
 from quadfdd.fdd.result import Diagnosis, StageResult
@@ -453,26 +453,7 @@ class DoubleGranularityFDD(Saved, ParamsMixin):
         self._check_calibration()
 
     def _check_calibration(self) -> None:
-        """The calibration as `Calibrator.calibrate` leaves it: its status, and no scale below 1 (the
-        plain limits) or missing when calibrated."""
-        cal = self.calibration_
-        if not (isinstance(cal, dict) and all_finite(cal)):
-            raise QuadfddError("its false-alarm calibration holds a value that is not a finite number")
-        status = cal.get("status")
-        if status not in ("off", "calibrated", "inconclusive"):
-            raise QuadfddError(f"its false-alarm calibration's status is {status!r}")
-        if (status == "off") != (self.calibrator.false_alarm_rate is None):
-            raise QuadfddError(f"its false-alarm calibration is {status!r} for a budget of "
-                               f"{self.calibrator.false_alarm_rate!r}")
-        for key in ("scale", "slow_limit", "motor_scale"):
-            value = cal.get(key)
-            if value is not None and not (_is_real(value) and value > 0):
-                raise QuadfddError(f"its false-alarm calibration {key} is {value!r}, not a positive number")
-            if key != "slow_limit" and value is not None and value < 1:
-                raise QuadfddError(f"its false-alarm calibration {key} is {value!r}: no calibrated scale is below 1 "
-                                   "(the plain limits)")
-        if status == "calibrated" and cal.get("scale") is None:
-            raise QuadfddError("its false-alarm calibration says calibrated but holds no scale")
+        check_record(self.calibration_, self.calibrator.false_alarm_rate)
 
 
 def _is_whole(value) -> bool:
