@@ -17,8 +17,8 @@ decoder or by pymavlink), the link of each vehicle and its sample assembly (`mav
   and the same packets read from a .tlog (pymavlink: its ``mavlogfile`` reader);
 - **vehicles per core**: the sample period over the CPU per sample;
 - **the stream side by the link's size**: the stream side alone with the N measured and with 100 vehicles on
-  the link (3 s each, the second half timed): the per-sample cost measured with N vehicles is what one
-  core's share is computed from, and more vehicles' state meets the processor's caches;
+  the link (the same number of samples each, the second half timed): one core's share is computed from the
+  per-sample cost with N vehicles, and more vehicles' state meets the processor's caches;
 - both for the worst case (every message `quadfdd replay` sends at the sample rate: five packets a sample)
   and for a **realistic message mix**: what the scorer reads at the sample rate (ATTITUDE, SERVO_OUTPUT_RAW)
   and the other messages at the stream rates PX4 configures for an onboard link (`REALISTIC_RATES`, from
@@ -233,14 +233,15 @@ def stream_stages(datagrams, parse, n_motors: int, repeat: int) -> dict:
     return best
 
 
-def stream_by_fleet_size(log, parse, n_motors: int, sizes, repeat: int, seconds: float = 3.0) -> dict:
+def stream_by_fleet_size(log, parse, n_motors: int, sizes, repeat: int, samples: int = 60_000) -> dict:
     """Thread CPU per sample of the stream side alone (no scoring), by the number of vehicles on the link: each
-    of `sizes` vehicles flying `seconds` of `log` in the worst case, timed over the second half (every vehicle
-    heard and its rates known), best of `repeat`: the state of more vehicles meets the processor's caches."""
+    of `sizes` vehicles flying the same number of `samples` in all of `log` in the worst case, timed over the
+    second half (every vehicle heard and its rates known), the sizes in turn, best of `repeat`."""
+    rate = log.meta["rate_hz"]
+    flights = {size: [d for _, d in vehicle_datagrams(log, size, samples / size / rate)[0]] for size in sizes}
     best = {}
-    for size in sizes:
-        datagrams = [d for _, d in vehicle_datagrams(log, size, seconds)[0]]
-        for _ in range(repeat):
+    for _ in range(repeat):
+        for size, datagrams in flights.items():
             vehicles = Vehicles("all", SampleAssembler(n_motors))
             stream = SampleStream(_Closed(), "benchmark", vehicles, 1.0, None, vehicles, recorded=True, wanted=MESSAGES)
             stream.source = DatagramSource(datagrams, parse)
@@ -403,7 +404,7 @@ def main():
         f"{us(light_cap['stream'] - sum(worst.values()))} more together) and the scoring {us(light_cap['score'])}; "
         f"the links and the assembly are Python run per message ({packets:.1f} a sample). With {GOAL_VEHICLES} vehicles "
         f"rather than {args.vehicles} on the link the stream side alone costs "
-        f"{by_size[GOAL_VEHICLES] / by_size[args.vehicles]:.2f} times as much a sample (more state than the caches hold).")
+        f"{by_size[GOAL_VEHICLES] / by_size[args.vehicles]:.2f} times as much a sample.")
     table = "\n".join(lines)
     print(table)
     print(f"summary: one core keeps up with {light_cap['n_core']} vehicles at {model.rate_hz_:g} Hz, every message at "

@@ -436,6 +436,26 @@ def test_a_wrapping_autopilot_clock_goes_on(monkeypatch):
     assert s["clock_wraps"] == 1 and s["out_of_order"] == 0 and s["clock_restarts"] == 0
 
 
+def test_one_attitude_far_ahead_of_the_clock_is_dropped_and_a_jumped_clock_goes_on(monkeypatch):
+    """Round 20's ATTITUDE carries a time 10 000 s ahead (one damaged stamp): it is dropped and the clock goes
+    on, no restart; after round 40 the clock jumps 3 s (a long gap of the link): the first ATTITUDE after it
+    is dropped, and time goes on from the second, unshifted."""
+    msgs = []
+    for k in range(60):
+        for m in messages_of(k):
+            if m.get_type() == "ATTITUDE" and k == 20:
+                m.time_boot_ms += 10_000_000
+            elif hasattr(m, "time_boot_ms") and k > 40:
+                m.time_boot_ms += 3000
+            msgs.append(m)
+    stream, samples = stream_of(monkeypatch, msgs)
+    assert [round_of(x) for x in samples] == [k for k in range(60) if k not in (20, 41)]
+    np.testing.assert_allclose([x["t"] for x in samples], [1.0 + 0.02 * k + 3.0 * (k > 40) for k in range(60)
+                                                           if k not in (20, 41)])
+    s = stream.summary()
+    assert s["clock_restarts"] == 0 and s["out_of_order"] == 2
+
+
 @pytest.mark.parametrize("mav_type, said", [(ml.MAV_TYPE_FIXED_WING, "not scored: it is a plane (HEARTBEAT type 1"),
                                             (ml.MAV_TYPE_HELICOPTER, "not scored: it is a helicopter"),
                                             (ml.MAV_TYPE_HEXAROTOR, "has 6 motors (HEARTBEAT type 13 (hexarotor)) "

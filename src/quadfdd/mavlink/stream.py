@@ -30,7 +30,10 @@ What a real link does to the stream is measured, not hidden (`Link`, `SampleAsse
   which includes its packets that failed their CRC) and those received twice (``duplicates``: a number
   not ahead of the last one, with the same bytes, within the last 255 packets; dropped);
 - a time-stamped message (ATTITUDE, ATTITUDE_TARGET, SERVO_OUTPUT_RAW) older than, or as old as, the last
-  one of its kind is dropped (``out_of_order``), so samples are in the autopilot's time order; two
+  one of its kind is dropped (``out_of_order``), so samples are in the autopilot's time order; so is an
+  ATTITUDE more than `CLOCK_RESET_MS` ahead of the last one until the next one goes on from it (a long gap:
+  its clock jumped) rather than from the last (one damaged time stamp, which would otherwise be taken for
+  the clock, and the samples after it for a restarted one); two
   ATTITUDE in a row more than `CLOCK_RESET_MS` behind are a restarted clock (a reboot,
   ``clock_restarts``): the time goes on from the last sample's; a time_boot_ms that wraps past 2**32 ms
   (``clock_wraps``) goes on too;
@@ -137,6 +140,7 @@ class SampleAssembler:
         self._intervals: deque = deque(maxlen=RATE_WINDOW)
         self._offset_ms = 0  # added to the autopilot's clock after it restarted, so that time goes on
         self._behind = 0  # ATTITUDE messages in a row far behind the last one
+        self._jump_ms = None  # the time stamp of a dropped ATTITUDE far ahead of the last one
         self._last = None  # (t, psi, phi, omegas, volts) of the previous sample
         self._attitude_ms = None  # the last ATTITUDE's time (ms, the restarted clock's offset added)
         self._ages = {role: _Age() for role in AGED_ROLES}
@@ -296,6 +300,13 @@ class SampleAssembler:
                 self._behind = 0
             if ahead == 0 or ahead >= _HALF_UINT32:
                 return False
+            if ahead > CLOCK_RESET_MS:  # far ahead: a clock that jumped (a long gap) or one damaged time stamp
+                jump = self._jump_ms
+                if jump is None or not 0 < (now - jump) % UINT32 <= CLOCK_RESET_MS:
+                    self._jump_ms = now  # dropped: the next ATTITUDE tells, by going on from it or from `last`
+                    return False
+                ahead = (now - jump) % UINT32  # the clock did jump: it goes on from here
+            self._jump_ms = None
             self._intervals.append(ahead)
             if now < last:  # time_boot_ms (uint32 ms) wrapped: the time goes on past 2**32 ms
                 self._offset_ms += UINT32
@@ -310,6 +321,7 @@ class SampleAssembler:
         self._offset_ms += last - now + period
         self._stamps = {"ATTITUDE": now}
         self._setpoint_ms = None
+        self._jump_ms = None
         self.latest.pop("setpoint", None)
         self._behind = 0
         self._counts["clock_restarts"] += 1
