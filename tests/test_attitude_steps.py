@@ -251,3 +251,19 @@ def test_a_damaged_pitch_setpoint_in_a_healthy_hover_is_no_loss_of_control(tmp_p
     got = CliRunner().invoke(main, ["log", str(bad)])
     assert "loss of control" not in got.output, got.output
     assert "ATT (the attitude and its setpoint): 1 sample(s) with a pitch or pitch setpoint beyond ±90°" in got.output
+
+
+def test_missing_rates_hold_no_heading_step_and_warn_nothing():
+    """Rates missing (NaN) around a heading step: nothing holds the turn, nothing is set aside there, the check
+    goes on after them (an infinite allowance summed over the log disabled it), and no RuntimeWarning (inf - inf)
+    reaches the command line's output."""
+    import warnings
+
+    att, rates = _hover()
+    att.values["psi"][77] = 2.0
+    att.values["psi"][120] = 2.5
+    rates.values["p"][(rates.t > 7.0) & (rates.t < 8.5)] = np.nan
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        bad = _returning(att, rates)
+    assert not bad[77] and bad[120]

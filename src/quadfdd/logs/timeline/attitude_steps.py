@@ -105,7 +105,10 @@ def returning_steps(t: np.ndarray, angles: np.ndarray, bound: np.ndarray) -> np.
     bad = np.zeros(n, dtype=bool)
     if n < 3:
         return bad
-    allowed = STEP_MARGIN * np.where(np.isfinite(bound), bound, np.inf) * np.diff(t)
+    # a turn is at most π: an allowance of a full turn holds nothing (NaN rates), and keeps the sums below finite
+    with np.errstate(invalid="ignore", over="ignore"):
+        allowed = STEP_MARGIN * bound * np.diff(t)
+    allowed = np.where(np.isfinite(allowed), np.minimum(allowed, 2.0 * np.pi), 2.0 * np.pi)
     finite = np.isfinite(angles).all(axis=1)
     steps = rotation_angle(angles[:-1], angles[1:])
     if not np.any(finite[1:] & finite[:-1] & (steps > allowed + STEP_FLOOR_RAD)):  # the usual case
