@@ -212,6 +212,8 @@ def test_pca_monitor_from_bundle_checks_invariants(train):
 
 
 FLIGHT_EDITS = {
+    "envelope margin 1e300": entry("envelope.margin", 1e300),
+    "envelope margin 1": entry("envelope.margin", 1.0),
     "nan heading tau": entry("options.heading_tau", NAN),
     "negative heading tau": entry("options.heading_tau", -1.0),
     "zero rate": entry("rate_hz", 0.0),
@@ -264,6 +266,9 @@ CALIBRATED_EDITS = {
     "motor within-flight spread 1e300": entry("pipeline.calibration.motors.2.within_sd", 1e300),
     "motor between-flight spread -1": entry("pipeline.calibration.motors.3.between_sd", -1.0),
     "motor record not a record": entry("pipeline.calibration.motors.4", 7),
+    # finite but no calibration writes them: every sample over a limit of -1 named motor 1 ('fault 1')
+    "motor limit -1": entry("pipeline.calibration.motors.1.limit", -1.0),
+    "motor mean over its limit": entry("pipeline.calibration.motors.2.mean", 0.9),
 }
 
 

@@ -238,6 +238,11 @@ def check_record(cal, false_alarm_rate) -> None:
             if not Interval(0, 1).accepts(value):
                 raise QuadfddError(f"its motor {motor} calibration {key} is {value!r}, not a spread of a share of "
                                    "thrust (0..1)")
+        # the motor's loss is a share of thrust, never below 0, and its limit lies over its healthy mean
+        mean, limit = record.get("mean"), record.get("limit")
+        if not (Interval(0, 1).accepts(mean) and Interval(0, None).accepts(limit) and limit >= mean):
+            raise QuadfddError(f"its motor {motor} calibration has the mean {mean!r} and the limit {limit!r}: a share "
+                               "of thrust lost (0..1) and a limit over it")
     for name, value in windows:
         if value is not None and not Interval(0, LONGEST_WINDOW_S, closed="right").accepts(value):
             raise QuadfddError(f"its false-alarm calibration {name} is {value!r}, not a window of at most "

@@ -105,7 +105,7 @@ class Envelope:
         env = cls(**{k: float(meta[k]) for k in ("throttle_lo", "throttle_hi", "tilt_hi", "margin", "throttle_median")})
         if not (np.isfinite([env.throttle_lo, env.throttle_hi, env.tilt_hi, env.margin, env.throttle_median]).all()
                 and 0 <= env.throttle_lo <= env.throttle_median <= env.throttle_hi and env.tilt_hi >= 0
-                and env.margin >= 0):
+                and 0 <= env.margin < 1):  # the margin a model option allows (`FlightFDD.envelope_margin`)
             raise ValueError(f"the envelope {meta} is not one fit could write")
         return env
 
