@@ -357,3 +357,20 @@ def test_exit_statuses_usage_2_runtime_1(tmp_path, small_data):
     bad = tmp_path / "bad.zip"
     bad.write_text("nope")
     one_line(run("diagnose", bad, small_data), 1, "not a quadfdd model")
+
+
+@pytest.mark.parametrize("command", ["fleet", "evaluate"])
+@pytest.mark.parametrize("address", ["bogus", "tcp://host", "host:0", "tcp://:8786"])
+def test_a_scheduler_address_without_a_port_is_a_usage_error(tmp_path, command, address):
+    """`--scheduler bogus` was a failed connection after the work began (status 1): it is a bad option value."""
+    (tmp_path / "x.ulg").write_bytes(b"")
+    args = [tmp_path / "x.ulg"] if command == "fleet" else []
+    out = run(command, *args, "--scheduler", address)
+    assert out.exit_code == 2 and "--scheduler" in out.output and "tcp://HOST:PORT" in out.output, out.output
+
+
+def test_a_scheduler_address_with_its_port_passes_the_check():
+    from quadfdd.cli.values import scheduler_address
+
+    for ok in (None, "local", "tcp://10.0.0.2:8786", "127.0.0.1:8786", "tls://sched.example:8786", "inproc://x/1/2"):
+        assert scheduler_address(None, None, ok) == ok

@@ -11,7 +11,7 @@ import click
 from quadfdd.cli.defaults import Default
 from quadfdd.cli.logs import log_selection, read_options_decorator, segment_options, segment_thresholds
 from quadfdd.cli.table import print_table, table_width, wide_option
-from quadfdd.cli.values import FiniteFloat
+from quadfdd.cli.values import FiniteFloat, scheduler_address
 from quadfdd.core import progress as show
 from quadfdd.core.jsonutil import dumps, error_entry
 
@@ -329,7 +329,7 @@ def _naming(path, exc):
 @_model_options
 @read_options_decorator
 @segment_options
-@click.option("--scheduler", default=None,
+@click.option("--scheduler", default=None, callback=scheduler_address,
               help="Dask scheduler address (tcp://HOST:PORT), or 'local' for a LocalCluster (the default when "
                    "dask.distributed is installed and the work pays for it: the first log is timed, see the README).")
 @click.option("--serial", is_flag=True, help="Score in this process, one log after the other.")

@@ -9,7 +9,7 @@ import click
 
 from quadfdd.cli.defaults import Default
 from quadfdd.cli.table import WIDTH, print_table, table_width, wide_option
-from quadfdd.cli.values import PARAMS_CHOICES, PARAMS_HELP, FiniteFloat, count
+from quadfdd.cli.values import PARAMS_CHOICES, PARAMS_HELP, FiniteFloat, count, scheduler_address
 from quadfdd.core import progress as show
 from quadfdd.core.jsonutil import dumps
 
@@ -312,7 +312,7 @@ EVALUATE = "quadfdd.runs.montecarlo:evaluate"
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON instead of a table.")
 @click.option("--out", "out", default=None, type=click.Path(file_okay=False),
               help="Write evaluation.json, charts and index.html here.")
-@click.option("--scheduler", default=None, help="Dask scheduler address (tcp://HOST:PORT), or 'local' for a LocalCluster.")
+@click.option("--scheduler", default=None, callback=scheduler_address, help="Dask scheduler address (tcp://HOST:PORT), or 'local' for a LocalCluster.")
 @click.option("--serial", is_flag=True,
               help="Run in this process (default: serial or local processes, whichever pays for this much work).")
 @click.option("--workers", default=Default(EVALUATE, "workers"), show_default=True, type=int,

@@ -43,6 +43,19 @@ def non_empty(ctx, param, value):
     return value
 
 
+def scheduler_address(ctx, param, value):
+    """Click callback: ``local``, or a Dask scheduler address with its port (``tcp://HOST:PORT``, ``HOST:PORT``;
+    an ``inproc://`` address as it is). An address without a port is a usage error here, not a failed
+    connection after the logs were read."""
+    if value is None or value == "local" or value.startswith("inproc://"):
+        return value
+    host, _, port = value.split("://", 1)[-1].rpartition(":")
+    if not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise click.BadParameter(f"{value!r} is not a scheduler address: give tcp://HOST:PORT or 'local'",
+                                 ctx=ctx, param=param)
+    return value
+
+
 def count(n: int, word: str, plural: str | None = None) -> str:
     """'1 run', '3 runs' (`plural` for irregular words)."""
     return f"{n} {word if n == 1 else plural or word + 's'}"
