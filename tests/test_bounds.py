@@ -86,7 +86,9 @@ def test_a_slow_window_longer_than_the_training_flights_is_refused(tmp_path):
     import flight_sim as fs
 
     healthy = fs.write_hover_ulog(tmp_path / "healthy.ulg", 12)
-    one_line(run("log", healthy, "--train", healthy, "--slow-s", "1e9"), 1, "slow window", "shorter than the training")
+    # an hour: longer than the flights, within the one day every window is held to (`core.estimator.LONGEST_WINDOW_S`)
+    one_line(run("log", healthy, "--train", healthy, "--slow-s", "3600"), 1, "slow window", "shorter than the training")
+    one_line(run("log", healthy, "--train", healthy, "--slow-s", "1e9"), 1, "slow_s", "86400")
 
 
 def test_a_one_row_dataset_is_one_line(tmp_path):
