@@ -4,10 +4,11 @@ An attitude estimate integrates the gyro: between two of its samples the roll an
 the body rates allow, at most (|p| + |q| + |r|) max(1, |tan θ|) rad/s (the Euler kinematics:
 `quadfdd.vehicle.kinematics.euler_rate_bound`). A DataFlash or ULog message has no checksum: a
 damaged one can hold a finite, physically possible angle that no motion produced (an unchecked byte of the
-roll turned a level hover into 56° for two samples, with the gyro at 0.1 rad/s; the loss-of-control rule
+roll turned a level hover into 111° for one sample, with the gyro at 0.1 rad/s; the loss-of-control rule
 read it as a flip). An attitude sample is set aside whole (its three angles NaN, bridged by the time base as
-missing: its rows marked repaired) when its roll or pitch step from the last sample kept exceeds `STEP_MARGIN` times what the largest rate
-about that interval allows, plus `STEP_FLOOR_RAD` (the estimator's corrections, the rates' own sampling).
+missing: its rows marked repaired) when its roll or pitch step from the last sample kept exceeds
+`STEP_MARGIN` times what the largest rate about that interval allows, plus `STEP_FLOOR_RAD` (the
+estimator's corrections, the rates' own sampling).
 A step the rates do not explain that stays longer than `RESET_S` is kept: an estimator reset or a gap, not a
 damaged sample. Estimators reset the heading (a compass or a lane switch), so a heading step is damage only
 when it comes back: a sample whose attitude turns away from the last kept one further than the rates allow
