@@ -329,22 +329,19 @@ class FlightFDD(ParamsMixin, Saved):
         verdict = scorer.verdict
         if verdict.counts.scored < 2 and verdict.status != "fault":
             raise QuadfddError(f"{source}: only {verdict.counts.scored} airborne samples inside the model's "
-                               f"envelope to score; {self._why_nothing_scored(frame)}")
+                               f"envelope to score; {self._why_nothing_scored(scorer.gate, cols, len(frame))}")
         reader = [n for n in log.meta.get("notes", []) if n]
         notes = [*reader, *[n for n in self.notes_ if n not in reader]]
         return LogScore.from_verdict(log.meta, verdict, scorer, train, notes, frame)
 
-    def _why_nothing_scored(self, frame) -> str:
-        """What a flight with nothing scored did against the model's envelope, or the advice for a short one."""
-        from quadfdd.flight.scoring.envelope import condition
-        from quadfdd.logs.timeline.thresholds import MIN_THROTTLE
+    def _why_nothing_scored(self, gate, cols, n: int) -> str:
+        """What a flight with nothing scored did against the model's envelope, over the samples the scorer's
+        `gate` calls airborne (its own rule, counted apart), or the advice for a short one."""
+        from quadfdd.flight.scoring.gate import SampleGate
+        from quadfdd.flight.scoring.verdict import Counts
 
-        throttle, tilt = condition(frame, self.airframe_.n_motors)
-        bat = frame[schema.BATTERY_V].to_numpy(dtype=float) if schema.BATTERY_V in frame else None
-        airborne = (throttle / np.maximum(bat, 1e-9) if bat is not None else throttle) >= MIN_THROTTLE
-        if "armed" in frame:
-            airborne &= frame["armed"].to_numpy(dtype=bool)
-        return self.envelope_.miss(throttle, tilt, airborne) or "give a longer flight or train on fewer seconds"
+        kinds, throttle, tilt = SampleGate(gate.need, gate.refs, gate.n_motors, gate.min_throttle, Counts()).kinds(cols, n)
+        return self.envelope_.miss(throttle, tilt, kinds == 1) or "give a longer flight or train on fewer seconds"
 
     # ---------------------------------------------------------------------- persistence
     def to_bundle(self) -> tuple[dict, dict]:
