@@ -108,6 +108,31 @@ def test_a_heading_reset_that_stays_and_a_turn_the_rates_show_are_kept():
     assert not _returning(att, rates).any()
 
 
+def _yaw_setpoint(att, psi_ref):
+    return SimpleNamespace(source="ATT_SP", t=att.t, values={"psi_ref": np.asarray(psi_ref, dtype=float)})
+
+
+def test_a_yaw_setpoint_that_jumps_and_comes_back_is_set_aside_and_a_reset_or_a_spin_kept():
+    """A yaw setpoint moves at the yaw rate limit or as fast as the vehicle turns: a sample 58° away for 0.1 s
+    that comes back is damaged; a step that stays (a reset at arming) or follows a fast turn of the vehicle is not."""
+    att, rates = _hover()
+    ref = np.full(att.t.size, math.radians(58.0))
+    ref[77] = 0.0
+    sp = _yaw_setpoint(att, ref)
+    assert np.flatnonzero(K.returning_yaw_setpoints(sp, rates)).tolist() == [77]
+    (note,) = K.set_aside_damaged(att, rates, sp)
+    assert note.startswith("ATT_SP: 1 sample(s) between 7.70 and 7.70 s whose yaw setpoint"), note
+    assert np.isnan(sp.values["psi_ref"][77]) and np.isfinite(att.values["psi"]).all()  # another message
+    # a step below what the limit allows over one interval (200°/s x 0.1 s + the floor) is a setpoint's motion
+    ref[77] = math.radians(58.0 - 24.0)
+    assert not K.returning_yaw_setpoints(_yaw_setpoint(att, ref), rates).any()
+    reset = np.where(att.t < 5.0, 0.0, 1.0)  # a reset to the heading: steps and stays
+    assert not K.returning_yaw_setpoints(_yaw_setpoint(att, reset), rates).any()
+    spin = np.where((att.t > 5.0) & (att.t < 5.4), 3.0, 0.0)  # the setpoint follows a turn at 30 rad/s and back
+    rates.values["r"] = np.where((rates.t >= 4.9) & (rates.t <= 5.5), 30.0, 0.0)
+    assert not K.returning_yaw_setpoints(_yaw_setpoint(att, spin), rates).any()
+
+
 def test_an_euler_flip_is_no_step():
     """(psi + π, π − theta, phi + π) is the same attitude: a tumble through 90° of pitch flips the angles,
     not the vehicle."""
@@ -131,6 +156,7 @@ def test_no_shared_log_has_an_attitude_sample_set_aside():
         att, rates = raw.streams["attitude"], raw.streams["rates"]
         assert not _bad(att, rates).any(), path.name
         assert not _returning(att, rates).any(), path.name
+        assert not K.returning_yaw_setpoints(raw.streams["setpoint"], rates).any(), path.name
 
 
 HOVER = DATA / "ardupilot_cutprop" / "hover_good_prop_1.BIN"
@@ -199,6 +225,26 @@ def test_an_att_angle_out_of_ardupilots_range_is_set_aside(tmp_path, offset, deg
     clean = read_log(HOVER)
     kept = ~log.frame["repaired"].to_numpy()
     np.testing.assert_allclose(log.frame.loc[kept, "psi_ref"], clean.frame.loc[kept, "psi_ref"], atol=1e-9)
+
+
+@pytest.mark.skipif(not HOVER.is_file(), reason="shared logs not present")
+@pytest.mark.parametrize("deg", [0.0, 200.0])
+def test_a_damaged_yaw_setpoint_in_range_in_a_healthy_hover_is_set_aside(tmp_path, deg):
+    """One byte of ATT.DesYaw in range (58° read as 0° or 200° for one sample): the yaw error's spike added an alarm
+    episode to a healthy hover (and made it inconclusive scored by a model of the vehicle)."""
+    bad = tmp_path / "damaged.BIN"
+    bad.write_bytes(_damaged_att(HOVER.read_bytes(), 19, deg, "<H"))
+    got = CliRunner().invoke(main, ["log", str(bad)])
+    assert "ATT (the attitude and its setpoint): 1 sample(s) between" in got.output, got.output
+    assert "whose yaw setpoint turned further than the yaw rate limit" in got.output
+    clean = CliRunner().invoke(main, ["log", str(HOVER)])
+
+    def verdict_and_alarms(out):
+        lines = out.output.splitlines()
+        return lines[0].split(": ", 1)[1], [re.sub(r"\(\d+\.\d+ per flight-minute\)", "", line)
+                                            for line in lines if line.startswith("  first alarm")]
+
+    assert verdict_and_alarms(got) == verdict_and_alarms(clean)
 
 
 def test_the_euler_rate_bound_holds_for_the_exact_kinematics():

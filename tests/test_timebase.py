@@ -63,6 +63,22 @@ def test_the_rate_is_the_mean_over_jittered_intervals():
     assert not rows.any() and found == []  # jitter is no gap
 
 
+def test_rows_bridged_across_one_nan_sample_are_marked_repaired():
+    """One sample set aside (NaN) of a 10 Hz stream leaves an interval of two periods, no gap: the rows inside it
+    are interpolated across the missing sample, as its note says, and marked repaired; the rows on samples not."""
+    from quadfdd.logs.timeline.repairs import stream_repairs
+
+    t = np.arange(0.0, 5.0, 0.1)
+    v = np.ones(t.size)
+    v[20] = np.nan
+    grid = t + 0.03  # the time base's rows between the samples
+    rows, (nan,) = stream_repairs("x", t, {"v": v}, grid)
+    assert nan["kind"] == "nan" and "the rows across them are marked repaired" in nan["note"]
+    assert np.flatnonzero(rows).tolist() == [19, 20]  # the two rows between samples 19 and 21
+    rows, _ = stream_repairs("x", t, {"v": v}, t)
+    assert np.flatnonzero(rows).tolist() == [20]  # the row at the missing sample's own time
+
+
 def test_the_grid_is_bounded():
     assert uniform_grid(0.0, 1.0, 10.0).size == 11
     with pytest.raises(QuadfddError, match="would hold 1e\\+07 rows, more than 2,000,000; give a lower rate"):

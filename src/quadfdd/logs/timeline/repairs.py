@@ -103,6 +103,13 @@ def stream_repairs(source: str, t: np.ndarray, values: dict, grid: np.ndarray, *
     on_sample[k >= 0] = np.abs(grid[k >= 0] - tf[k[k >= 0]]) <= SAME_TIME_S
     rows_in_long &= ~on_sample
     mask |= rows_in_long
+    # a row between two finite samples with a NaN sample between them is bridged across it, not measured (as the
+    # NaN note says), however short the interval: one sample set aside of a 10 Hz stream leaves no long interval
+    nan_count = np.cumsum(~finite)
+    pos = np.flatnonzero(finite)
+    bridged = np.zeros(grid.size, dtype=bool)
+    bridged[inside] = ((nan_count[pos[1:]] - nan_count[pos[:-1]]) > 0)[k[inside]]
+    mask |= bridged & ~on_sample
     if rows_in_long.any():
         found += _gap_repairs(source, t, finite, tf, lengths, long_interval, k, rows_in_long, period, received_share)
     if ends:
