@@ -328,3 +328,38 @@ def test_a_clock_set_back_mid_flight_moves_the_events_after_it_too(tmp_path):
 
     assert landing(moved.frame) == pytest.approx(landing(original.frame) + late, abs=0.11)  # one 10 Hz row
     assert moved.frame[schema.LANDED].to_numpy().sum() == original.frame[schema.LANDED].to_numpy().sum()
+
+
+def test_a_disarmed_record_while_the_motors_run_is_damage_and_a_real_disarm_is_kept():
+    from quadfdd.logs.read import DISARM_STOP_S, disarmed_while_running
+
+    t = np.arange(0.0, 20.0, 0.1)
+    running = (t >= 2.0) & (t < 15.0)
+    armed = t < 15.0  # disarmed at 15 s, the motors stopped with it: kept
+    same, note = disarmed_while_running(armed, running, t, "EV")
+    assert note is None and np.array_equal(same, armed)
+    late = running | ((t >= 15.0) & (t < 15.0 + DISARM_STOP_S - 0.05))  # the outputs stop within the allowance
+    assert disarmed_while_running(armed, late, t, "EV")[1] is None
+    armed = t < 5.0  # a damaged event: disarmed at 5 s in flight, the motors run on to 15 s
+    fixed, note = disarmed_while_running(armed, running, t, "EV")
+    assert np.array_equal(fixed, running | (t < 2.0)) and note.startswith("EV: the vehicle is recorded disarmed (5.00..19.90 s)")
+
+
+HOVER_2 = DATA / "ardupilot_cutprop" / "hover_good_prop_2.BIN"
+
+
+@pytest.mark.skipif(not HOVER_2.is_file(), reason="shared logs not present")
+def test_a_damaged_arming_event_does_not_end_a_healthy_flight_silently(tmp_path):
+    """One byte of an EV (AUTO_ARMED, 15, read as DISARMED, 11) at take-off: the whole flight read as disarmed, and
+    'log' said it has no airborne sample; the motors run, so the record is damaged there and said so."""
+    from dataflash_edit import DataFlashLog
+
+    log = DataFlashLog(HOVER_2.read_bytes())
+    log.edit("EV", lambda m: {**m, "Id": 11} if m["Id"] == 15 else m)
+    path = tmp_path / "ev.BIN"
+    path.write_bytes(log.to_bytes())
+    got = CliRunner().invoke(main, ["log", str(path), "--json"])
+    clean = CliRunner().invoke(main, ["log", str(HOVER_2), "--json"])
+    (row,), (row_clean,) = json.loads(got.output)["logs"], json.loads(clean.output)["logs"]
+    assert row["verdict"] == row_clean["verdict"] and row["n_scored"] == row_clean["n_scored"], got.output
+    assert any("recorded disarmed" in n and "the arming record is damaged" in n for n in row["notes"]), row["notes"]

@@ -61,6 +61,9 @@ MAX_DEFAULT_RATE_HZ = 250.0
 #: a command above this (normalised) counts as "motors running" when the log has no arming record
 ARMED_COMMAND_THRESHOLD = 0.02
 FAULT_LABEL_MOTOR_LOE = "motor_loe"
+#: a disarmed vehicle's motors stop within one output period: a motor still running this long (s) after the
+#: arming record says disarmed contradicts the record
+DISARM_STOP_S = 0.5
 
 
 def read_log(path, *, rate_hz=None, airframe=None, pwm_range=None, motor_model=None,
@@ -144,9 +147,11 @@ def build_flight_log(raw: RawLog, *, rate_hz=None, airframe=None, motor_model=No
         estimated += schema.rotor_speeds(n)
     if "setpoint" in raw.streams:
         cols.update(_setpoints(raw.streams["setpoint"], t, cols))
-    cols[schema.ARMED], armed_source = _armed(raw, t, volts / cols[schema.BATTERY_V][:, None])
+    cols[schema.ARMED], armed_source, armed_note = _armed(raw, t, volts / cols[schema.BATTERY_V][:, None])
     if armed_source.startswith("inferred"):
         notes.append(f"no arming record; armed {armed_source}")
+    if armed_note:
+        notes.append(armed_note)
     if "landed" in raw.streams:
         cols[schema.LANDED] = _discrete(raw.streams["landed"], t)["landed"]
     fault_meta = None
@@ -287,12 +292,39 @@ def _setpoints(stream: Stream, t: np.ndarray, cols: dict) -> dict:
 
 
 def _armed(raw: RawLog, t: np.ndarray, commands: np.ndarray):
-    """(armed flag on the grid, where it came from); inferred from the commands without a record."""
+    """(armed flag on the grid, where it came from, a note or None); inferred from the commands without a record,
+    and where the record says disarmed while the motors run (`disarmed_while_running`)."""
+    running = commands.max(axis=1) > ARMED_COMMAND_THRESHOLD
     stream = raw.streams.get("armed")
-    if stream is not None:
-        return _discrete(stream, t)["armed"], stream.source
-    return (commands.max(axis=1) > ARMED_COMMAND_THRESHOLD,
-            f"inferred: some motor command above {ARMED_COMMAND_THRESHOLD:g}")
+    if stream is None:
+        return running, f"inferred: some motor command above {ARMED_COMMAND_THRESHOLD:g}", None
+    armed, note = disarmed_while_running(np.asarray(_discrete(stream, t)["armed"], dtype=bool), running, t,
+                                         stream.source)
+    return armed, stream.source, note
+
+
+def disarmed_while_running(armed: np.ndarray, running: np.ndarray, t: np.ndarray, source: str):
+    """(`armed` with every disarmed stretch after an armed one in which a motor still runs `DISARM_STOP_S` after its
+    start taken from the motor commands `running`, the note or None). A disarmed vehicle's motors stop: an arming record that says
+    disarmed while they run is damaged (one byte of an EV turned AUTO_ARMED into DISARMED mid-flight, and the
+    whole flight went unscored), and the flight is not ended by it silently."""
+    edges = np.diff(np.r_[0, (~armed).astype(np.int8), 0])
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    out, spans = armed.copy(), []
+    for a, b in zip(starts, stops):  # rows a..b-1 disarmed
+        if a == 0:  # disarmed before arming: the motors may run there (a motor test, a log that starts so)
+            continue
+        late = running[a:b] & (t[a:b] >= t[a] + DISARM_STOP_S)
+        if late.any():
+            out[a:b] = running[a:b]
+            spans.append((float(t[a]), float(t[b - 1])))
+    if not spans:
+        return out, None
+    where = ", ".join(f"{x:.2f}..{y:.2f} s" for x, y in spans[:3]) + (f" and {len(spans) - 3} more" if len(spans) > 3
+                                                                       else "")
+    return out, (f"{source}: the vehicle is recorded disarmed ({where}) while its motors run (a command above "
+                 f"{ARMED_COMMAND_THRESHOLD:g} more than {DISARM_STOP_S:g} s after it says so): a disarmed vehicle's motors stop, so the "
+                 "arming record is damaged there; armed is taken from the motor commands in those stretches")
 
 
 def _column_order(n: int) -> list[str]:
