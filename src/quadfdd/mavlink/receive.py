@@ -6,9 +6,10 @@ then fall inside the length the junk claimed and are lost with it; one 6-byte da
 0xFD after each packet made 97 % of a stream undecodable. UDP delivers a datagram whole or not at all,
 so here each datagram is parsed on its own (`parse_datagram`): a packet that does not fit in it, or
 fails its CRC, costs only its own bytes, and the search for the next packet starts at the byte after
-its marker (a packet hidden inside junk is found). Each frame is decoded by the light decoder
-(`quadfdd.mavlink.wire`, pymavlink its tested reference), and so is a recorded stream (a .tlog:
-`recorded_messages`); serial and TCP links have no datagram boundaries and keep pymavlink's parser.
+its marker (a packet hidden inside junk is found); only a frame cut at a datagram's end (a serial-to-UDP
+bridge cuts a byte stream anywhere) waits for its sender's next datagram (`quadfdd.mavlink.tails`). Each
+frame is decoded by the light decoder (`quadfdd.mavlink.wire`, pymavlink its tested reference), and so is
+a recorded stream (a .tlog: `recorded_messages`); serial and TCP links have no datagram boundaries and keep pymavlink's parser.
 
 `SampleStream` is the iterable of samples `quadfdd.mavlink.stream.mavlink_samples` returns: it reads a
 `MessageSource`, messages with their sender's address (None off UDP). UDP
@@ -30,6 +31,7 @@ from collections import deque
 
 from quadfdd.core.errors import QuadfddError
 from quadfdd.mavlink.link import Link
+from quadfdd.mavlink.tails import TAIL_HOLD_S, CutTails
 from quadfdd.mavlink.wire import MARKER_V1, MARKER_V2, BadData, Decoder, frame_length, parse_frames
 
 #: messages a UDP reader thread holds for the consumer (about a minute of a fast stream)
@@ -115,11 +117,13 @@ def udp_socket(conn):
 
 class DatagramSource:
     """A `MessageSource` of datagrams already received (a capture; a benchmark's or a test's datagrams): each
-    parsed by `parse` (``bytes -> list of messages``) when its turn comes and handed over as that datagram's
-    messages, from `address`; it never waits."""
+    parsed by `parse` (``bytes -> list of messages``) when its turn comes, a frame cut across datagrams
+    joined as a socket's are (`CutTails`), and handed over as that datagram's messages, from `address`; it
+    never waits."""
 
     def __init__(self, datagrams, parse, address=("127.0.0.1", 14550)):
         self.datagrams, self.parse, self.address = iter(datagrams), parse, address
+        self.tails = CutTails(parse)
         self.pending: deque = deque()
         self.counts = {"datagrams": 0, "overflow": 0}
         self.sock = None
@@ -128,10 +132,11 @@ class DatagramSource:
         """The messages of the next datagram that holds any (`MessageSource.take`); empty at the end."""
         while not self.pending:
             data = next(self.datagrams, None)
-            if data is None:
+            if data is None:  # a tail never completed: as its datagrams' own parses gave it
+                self.pending.extend(batch for batch in self.tails.flush() if batch[0])
                 return self.pending
             self.counts["datagrams"] += 1
-            messages = self.parse(data)
+            messages = self.tails.messages(data, self.address)
             if messages:
                 self.pending.append((messages, self.address))
         return self.pending
@@ -230,8 +235,11 @@ class MessageSource:
             self._thread.join(timeout=2.0)
 
     def _read(self) -> None:
-        mav = self.decoder
+        tails = CutTails(self.decoder.parse)  # a frame cut across two datagrams of one sender is joined
         while not self._stop.is_set():
+            if tails.held:  # a sender quiet since its cut tail: that tail as its datagram's own parse gave it
+                for messages, address in tails.flush(before=time.monotonic() - TAIL_HOLD_S):
+                    self._hand_over(messages, address, datagrams=0)
             try:
                 ready, _, _ = select.select([self.sock], [], [], 0.1)
                 if not ready:
@@ -241,18 +249,21 @@ class MessageSource:
                 continue
             except (OSError, ValueError):  # the socket was closed: the stream has ended
                 return
-            messages = parse_datagram(mav, data)
-            with self._ready:
-                self.counts["datagrams"] += 1
-                # the messages the consumer took last count as held until it takes again
-                room = MAX_PENDING - self._held - self._held_taken
-                if len(messages) > room:
-                    self.counts["overflow"] += len(messages) - max(room, 0)
-                    messages = messages[:max(room, 0)]
-                if messages:
-                    self._pending.append((messages, address))
-                    self._held += len(messages)
-                self._ready.notify()
+            self._hand_over(tails.messages(data, address, time.monotonic()), address)
+
+    def _hand_over(self, messages, address, datagrams: int = 1) -> None:
+        """Queue one datagram's `messages` for the consumer (as many as `MAX_PENDING` leaves room for)."""
+        with self._ready:
+            self.counts["datagrams"] += datagrams
+            # the messages the consumer took last count as held until it takes again
+            room = MAX_PENDING - self._held - self._held_taken
+            if len(messages) > room:
+                self.counts["overflow"] += len(messages) - max(room, 0)
+                messages = messages[:max(room, 0)]
+            if messages:
+                self._pending.append((messages, address))
+                self._held += len(messages)
+            self._ready.notify()
 
 
 def _enlarge_receive_buffer(sock, size: int = UDP_RECEIVE_BUFFER) -> None:
