@@ -14,11 +14,11 @@ import flight_sim as fs
 
 pytest.importorskip("pymavlink.mavutil")
 from pymavlink.dialects.v20 import ardupilotmega as ml  # noqa: E402
-from test_stream_paths import decoders, fed_by_datagram, fed_by_message, link_datagrams  # noqa: E402
 
 from quadfdd.mavlink import replay as mr  # noqa: E402
 from quadfdd.mavlink.tails import MAX_FRAME, CutTails  # noqa: E402
 from quadfdd.mavlink.wire import BadData  # noqa: E402
+from test_stream_paths import decoders, fed_by_datagram, fed_by_message, link_datagrams  # noqa: E402
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data"
 

@@ -26,7 +26,15 @@ A datagram that ends in a packet (every autopilot's) costs one look-up more than
 
 from __future__ import annotations
 
-from quadfdd.mavlink.wire import HEADER_V1, HEADER_V2, MARKER_V1, MARKER_V2, MAVLINK_IFLAG_SIGNED, SIGNATURE_LEN, BadData
+from quadfdd.mavlink.wire import (
+    HEADER_V1,
+    HEADER_V2,
+    MARKER_V1,
+    MARKER_V2,
+    MAVLINK_IFLAG_SIGNED,
+    SIGNATURE_LEN,
+    BadData,
+)
 
 #: the longest MAVLink frame (MAVLink 2, 255 payload bytes, signed): a cut tail is shorter
 MAX_FRAME = HEADER_V2 + 255 + 2 + SIGNATURE_LEN
