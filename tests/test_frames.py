@@ -177,3 +177,63 @@ def test_px4_parameters_give_the_geometry_or_say_they_disagree():
                      f"CA_ROTOR{i}_KM": -0.05 * s})  # KM > 0: counter-clockwise (spin -1)
     got = px4_vehicle(hexa).airframe
     assert got.n_motors == 6 and same_layout(got, airframe_preset("hexa-x"))
+
+
+def _px4_quad(**changed):
+    """PX4 SITL's asymmetric quad (MAV_TYPE 2, CA_ROTOR*), with `changed` parameters."""
+    quad = {"MAV_TYPE": 2, "CA_ROTOR_COUNT": 4}
+    for i, (x, y, km) in enumerate([(0.1515, 0.245, 0.05), (-0.1515, -0.188, 0.05), (0.1515, -0.245, -0.05),
+                                    (-0.1515, 0.188, -0.05)]):
+        quad.update({f"CA_ROTOR{i}_PX": x, f"CA_ROTOR{i}_PY": y, f"CA_ROTOR{i}_KM": km})
+    return {**quad, **changed}
+
+
+@pytest.mark.parametrize("changed, why", [
+    ({"CA_ROTOR_COUNT": 2_000_000_000}, "CA_ROTOR_COUNT 2e+09 is not a rotor count PX4 takes (1..12)"),
+    ({"CA_ROTOR_COUNT": 13}, "CA_ROTOR_COUNT 13 is not a rotor count"),
+    ({"CA_ROTOR_COUNT": -1}, "CA_ROTOR_COUNT -1 is not a rotor count"),
+    ({"CA_ROTOR1_PX": 1e30}, "rotor 1 sits at (1e+30, -0.188) m (CA_ROTOR1_PX/PY), further than 5 m"),
+    ({"CA_ROTOR1_PY": 0.188, "CA_ROTOR3_KM": 0.05}, "rotors 1 and 3 sit at the same place with the same spin"),
+    ({"CA_ROTOR1_PY": 0.188}, "hover only with thrusts of 0.23 to 1.77 times the even share"),
+    ({"CA_ROTOR2_KM": 0.05}, "hover only with thrusts of 0.00 to 2.00 times the even share"),  # three spin one way
+    ({"CA_ROTOR0_PX": 0.0, "CA_ROTOR1_PX": 0.0, "CA_ROTOR2_PX": 0.0, "CA_ROTOR3_PX": 0.0},
+     "no torque about every axis"),
+    ({"CA_ROTOR2_KM": 0.0}, "CA_ROTORi_KM is 0"),
+])
+def test_a_damaged_px4_rotor_geometry_is_named_and_never_a_made_up_frame(changed, why):
+    """A ULog has no checksum: CA_ROTOR_COUNT of 2e9 made the reader build 2e9 parameter names ('ran out of memory'),
+    a flipped spin or a moved rotor was scored as a custom frame 'px4-ca-4'. A quadrotor falls back to quad-x with
+    the reason; a hexarotor, whose PX4 motor order has no preset here, is refused with it."""
+    from quadfdd.vehicle.frames import px4_vehicle
+
+    assert px4_vehicle(_px4_quad()).airframe == quad_x()
+    got = px4_vehicle(_px4_quad(**changed))
+    assert got.airframe == quad_x() and got.refusal is None
+    assert "its control allocation is not physical, a damaged parameter, not used: " in got.evidence
+    assert why in got.evidence, got.evidence
+    hexa = px4_vehicle(_px4_quad(**changed, MAV_TYPE=13))
+    assert hexa.airframe is None and why in hexa.refusal
+
+
+EVENTS = DATA / "px4" / "sample_px4_events.ulg"
+
+
+def _set_ulog_param(raw: bytes, name: str, code: str, value) -> bytes:
+    """`raw` with the ULog's initial parameter `name` set to `value`: its 'P' message holds the key length, the key
+    ('int32_t NAME' or 'float NAME') and the value, packed as `code`."""
+    key = ("int32_t " if code == "<i" else "float ") + name
+    i = raw.find(bytes([len(key)]) + key.encode())
+    assert i > 0 and raw[i - 1:i] == b"P", name
+    at = i + 1 + len(key)
+    return raw[:at] + struct.pack(code, value) + raw[at + 4:]
+
+
+@pytest.mark.skipif(not EVENTS.is_file(), reason="shared logs not present")
+@pytest.mark.parametrize("name, code, value", [("CA_ROTOR_COUNT", "<i", 2_000_000_000), ("CA_ROTOR2_KM", "<f", 0.05)])
+def test_a_damaged_rotor_parameter_of_a_real_ulog_reads_as_quad_x_with_the_reason(tmp_path, name, code, value):
+    path = tmp_path / "damaged.ulg"
+    path.write_bytes(_set_ulog_param(EVENTS.read_bytes(), name, code, value))
+    log = read_log(path)
+    assert log.airframe == quad_x() and read_log(EVENTS).airframe == quad_x()
+    (note,) = [n for n in log.meta["notes"] if n.startswith("airframe quad-x")]
+    assert "its control allocation is not physical, a damaged parameter, not used" in note, note

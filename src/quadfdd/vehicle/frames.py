@@ -183,18 +183,71 @@ def px4_motor_outputs(params: dict) -> set[int]:
             and int(value) in PX4_MOTOR_FUNCTIONS}
 
 
-def px4_rotor_geometry(params: dict) -> Airframe | None:
-    """The rotors PX4's control allocation places (CA_ROTOR_COUNT, CA_ROTORi_PX / PY in m, x forward and
-    y right; CA_ROTORi_KM, positive for a counter-clockwise rotor), or None when they are not logged."""
-    count = int(params.get("CA_ROTOR_COUNT", 0) or 0)
+#: PX4's control allocation places at most this many rotors (CA_ROTOR_COUNT's range)
+PX4_MAX_ROTORS = 12
+#: a rotor further than this (m) from the centre of gravity is no multirotor's (the largest carry arms of ~2 m)
+MAX_ROTOR_ARM_M = 5.0
+#: two rotors closer than this (m) with the same spin are one rotor written twice
+SAME_ROTOR_M = 0.01
+
+
+def px4_rotor_geometry(params: dict) -> tuple[Airframe | None, str | None]:
+    """(the rotors PX4's control allocation places, why they are not physical): CA_ROTOR_COUNT,
+    CA_ROTORi_PX / PY in m (x forward, y right), CA_ROTORi_KM (positive for a counter-clockwise rotor); (None,
+    None) when they are not logged. A ULog has no checksum: a count outside 1..`PX4_MAX_ROTORS` or not whole, a
+    rotor further than `MAX_ROTOR_ARM_M` or one written twice, a geometry without torque about every axis or that
+    cannot hover (`hover_problem`) is a damaged parameter, named, never a made-up frame."""
+    if "CA_ROTOR_COUNT" not in params:
+        return None, None
+    raw = float(params["CA_ROTOR_COUNT"])
+    if raw == 0:
+        return None, None
+    if not (1 <= raw <= PX4_MAX_ROTORS) or raw != int(raw):
+        return None, f"CA_ROTOR_COUNT {raw:g} is not a rotor count PX4 takes (1..{PX4_MAX_ROTORS})"
+    count = int(raw)
     keys = [(f"CA_ROTOR{i}_PX", f"CA_ROTOR{i}_PY", f"CA_ROTOR{i}_KM") for i in range(count)]
-    if count < 2 or not all(k in params for ks in keys for k in ks):
-        return None
-    positions = [(params[px], params[py]) for px, py, _ in keys]
-    spins = [-1 if params[km] > 0 else 1 for _, _, km in keys]
-    if not all(abs(params[km]) > 0 for _, _, km in keys):
-        return None
-    return Airframe.from_positions(f"px4-ca-{count}", positions, spins, NOMINAL_INERTIA)
+    if not all(k in params for ks in keys for k in ks):
+        missing = next(k for ks in keys for k in ks if k not in params)
+        return None, f"{missing} is missing or not a finite number"
+    pos = np.array([(float(params[px]), float(params[py])) for px, py, _ in keys])
+    far = np.flatnonzero(np.hypot(pos[:, 0], pos[:, 1]) > MAX_ROTOR_ARM_M)
+    if far.size:
+        i = int(far[0])
+        return None, (f"rotor {i} sits at ({pos[i, 0]:.3g}, {pos[i, 1]:.3g}) m (CA_ROTOR{i}_PX/PY), further than "
+                      f"{MAX_ROTOR_ARM_M:g} m from the centre")
+    if not all(float(params[km]) != 0 for _, _, km in keys):
+        return None, "a rotor's CA_ROTORi_KM is 0 (no spin direction)"
+    spins = [-1 if float(params[km]) > 0 else 1 for _, _, km in keys]
+    for i in range(count):
+        for j in range(i + 1, count):
+            if spins[i] == spins[j] and np.hypot(*(pos[i] - pos[j])) < SAME_ROTOR_M:
+                return None, f"rotors {i} and {j} sit at the same place with the same spin (one rotor written twice)"
+    geometry = Airframe.from_positions(f"px4-ca-{count}", pos, spins, NOMINAL_INERTIA)
+    problem = hover_problem(geometry)
+    return (None, problem) if problem else (geometry, None)
+
+
+#: at hover each rotor of a flyable frame carries between these shares of the even thrust (1/n of the weight):
+#: frames are built so (every preset and PX4's asymmetric SITL quad hover at exactly 1); at the usual hover near
+#: half throttle a rotor at 1.5x has little thrust left to control with, at 2x none
+HOVER_SHARE = (0.5, 1.5)
+
+
+def hover_problem(airframe: Airframe) -> str | None:
+    """Why `airframe` is no multirotor that can fly, or None: its rotors must give torque about roll, pitch and yaw
+    (the allocation of rank 3) and hold a hover with every rotor near its even share of the thrust (the most even
+    thrusts that cancel the torques, the least-norm solution, within `HOVER_SHARE`)."""
+    torques = np.array([airframe.roll_arm, airframe.pitch_arm, airframe.spin], dtype=float)
+    if np.linalg.matrix_rank(torques / np.maximum(np.abs(torques).max(axis=1, keepdims=True), 1e-300)) < 3:
+        return "its rotors give no torque about every axis (roll, pitch and yaw)"
+    system = np.vstack([torques, np.ones(airframe.n_motors)])
+    thrust = np.linalg.lstsq(system, np.r_[0.0, 0.0, 0.0, 1.0], rcond=None)[0]
+    share = thrust * airframe.n_motors
+    if not np.allclose(system @ thrust, [0.0, 0.0, 0.0, 1.0], atol=1e-6) or not (
+            HOVER_SHARE[0] <= share.min() and share.max() <= HOVER_SHARE[1]):
+        return (f"its rotors hover only with thrusts of {share.min():.2f} to {share.max():.2f} times the even share "
+                f"(a flyable frame's lie within {HOVER_SHARE[0]:g}..{HOVER_SHARE[1]:g})")
+    return None
 
 
 def same_layout(a: Airframe, b: Airframe) -> bool:
@@ -215,8 +268,13 @@ def px4_vehicle(params: dict) -> VehicleKind:
         return VehicleKind("multirotor", None, kind.evidence, max(driven), conflict=(
             f"its {kind.evidence} has {kind.n_motors} motors but its output functions (PWM_MAIN_FUNCn...) drive "
             f"motors 1..{max(driven)}: the log disagrees with itself about the vehicle"))
-    geometry = px4_rotor_geometry(params)
-    if kind.kind != "multirotor" or geometry is None:
+    geometry, problem = px4_rotor_geometry(params)
+    if kind.kind != "multirotor":
+        return kind
+    if problem is not None:  # the MAV_TYPE's frame where it has one, else refused: the reason in the evidence
+        return VehicleKind("multirotor", kind.airframe, f"{kind.evidence}; its control allocation is not "
+                           f"physical, a damaged parameter, not used: {problem}", kind.n_motors)
+    if geometry is None:
         return kind
     evidence = f"{kind.evidence}, CA_ROTOR_COUNT {geometry.n_motors}"
     if kind.n_motors is not None and geometry.n_motors != kind.n_motors:
