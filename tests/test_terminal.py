@@ -87,6 +87,31 @@ def test_log_and_logs_info_print_a_hostile_file_name_escaped(hostile_logs, tmp_p
     assert_clean(runner.invoke(main, ["log", str(bad), "--model", str(model)]), code=1)
 
 
+def test_a_file_name_that_is_not_utf8_is_valid_utf8_in_every_json_document(hostile_logs, tmp_path):
+    """An undecodable byte of a file name (a lone surrogate in Python) came out of --json as the escape \\udcff,
+    which decodes to no character a UTF-8 reader takes (re-encoding it fails): it is written \\xff, as on the
+    terminal, in the logs read and in the errors."""
+    import os
+
+    healthy, _ = hostile_logs
+    name = os.path.join(os.fsencode(tmp_path), b"fa\xffulty.ulg")
+    with open(name, "wb") as f:
+        f.write(healthy.read_bytes())
+    bad = os.path.join(os.fsencode(tmp_path), b"b\xfead.ulg")
+    with open(bad, "wb") as f:
+        f.write(b"not a log")
+    runner = CliRunner()
+    for args in (["logs-info", os.fsdecode(name), os.fsdecode(bad), "--json"],
+                 ["log", os.fsdecode(bad), os.fsdecode(bad) + "x", "--json"]):
+        doc = runner.invoke(main, args)
+        assert doc.exit_code == 1, doc.output
+        text = json.dumps(json.loads(doc.stdout), ensure_ascii=False)
+        text.encode("utf-8")  # a lone surrogate raises here
+        assert "\\udc" not in doc.stdout and "b\\\\xfead.ulg" in doc.stdout, doc.stdout
+    info = json.loads(runner.invoke(main, ["logs-info", os.fsdecode(name), "--json"]).stdout)
+    assert info["logs"][0]["meta"]["source"] == "fa\\xffulty.ulg"
+
+
 def test_a_model_whose_notes_hold_control_characters_prints_them_escaped(hostile_logs, tmp_path):
     from quadfdd.flight.model import FlightFDD
 

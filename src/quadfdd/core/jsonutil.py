@@ -10,6 +10,8 @@ import dataclasses
 import math
 import sys
 
+from quadfdd.core.terminal import unicode_text
+
 
 class _NoNumpy:
     """Stands for numpy before it is loaded: no value is an instance of its types."""
@@ -22,10 +24,13 @@ def _np():
 
 
 def jsonable(obj):
-    """A copy of `obj` that `json.dumps` accepts with ``allow_nan=False``."""
+    """A copy of `obj` that `json.dumps` accepts with ``allow_nan=False``, its strings valid Unicode (a lone
+    surrogate, an undecodable byte of a file name, written as ``\\xNN``: `quadfdd.core.terminal.unicode_text`)."""
     np = _np()
+    if isinstance(obj, str):
+        return unicode_text(obj)
     if isinstance(obj, dict):
-        return {str(k): jsonable(v) for k, v in obj.items()}
+        return {unicode_text(str(k)): jsonable(v) for k, v in obj.items()}
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         return {f.name: jsonable(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
     if isinstance(obj, (list, tuple)):

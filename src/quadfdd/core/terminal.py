@@ -42,6 +42,17 @@ def _escape(match: re.Match) -> str:
     return f"\\u{code:04x}"
 
 
+#: a lone surrogate: an undecodable byte of a file name (surrogateescape) or half of a pair split by damage
+_SURROGATE = re.compile("[\ud800-\udfff]")
+
+
+def unicode_text(text: str) -> str:
+    """`text` with each lone surrogate written as `printable` writes it (``\\xNN`` for an undecodable byte), every
+    other character unchanged: text that encodes as UTF-8, for what quadfdd writes that is not a terminal (a
+    JSON document's strings: ``\\udcff`` there decodes to no character any UTF-8 reader takes)."""
+    return text if _SURROGATE.search(text) is None else _SURROGATE.sub(_escape, text)
+
+
 def printable(text, keep: str = "") -> str:
     """`text` with every control character but those in `keep` written as an escape (see the module
     docstring); text without any is returned unchanged."""
