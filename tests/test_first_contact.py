@@ -229,3 +229,17 @@ def test_a_dataset_and_a_flight_log_given_to_each_others_command_are_told_where_
         out = run(*args)
         assert out.exit_code == 2 and out.output.count("\n") == 1, out.output
         assert "is a flight log, not a dataset" in out.output and "quadfdd export flight.ulg" in out.output
+
+
+def test_a_folder_or_a_model_given_as_a_log_is_told_what_to_give(tmp_path, flight):
+    """`quadfdd log FOLDER` said only "File 'FOLDER' is a directory"; `quadfdd log model.zip` its first bytes."""
+    for command, hint in (("log", f"'quadfdd fleet {tmp_path}' scores every log under it"),
+                          ("logs-info", f"give the logs in it ('{tmp_path}/*')")):
+        out = run(command, tmp_path)
+        assert out.exit_code == 2 and out.output.count("\n") == 1, out.output
+        assert f"{tmp_path} is a folder, not a log file; {hint}" in out.output, out.output
+    model = tmp_path / "m.zip"
+    assert run("log", flight, "--train", flight, "--save", model).exit_code == 0
+    out = run("log", model)
+    assert out.exit_code == 1 and out.output.count("\n") == 1, out.output
+    assert "is not a recognised flight log" in out.output and "a quadfdd model (a zip) is given with --model" in out.output

@@ -11,7 +11,7 @@ import click
 from quadfdd.cli.defaults import Default
 from quadfdd.cli.logs import log_selection, read_options_decorator, segment_options, segment_thresholds
 from quadfdd.cli.table import print_table, table_width, wide_option
-from quadfdd.cli.values import FiniteFloat, scheduler_address
+from quadfdd.cli.values import FiniteFloat, LogFile, scheduler_address
 from quadfdd.core import progress as show
 from quadfdd.core.jsonutil import dumps, error_entry
 
@@ -153,7 +153,7 @@ def expand_train(patterns) -> list[str]:
 
 
 @click.command("log")
-@click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@click.argument("files", nargs=-1, required=True, type=LogFile())
 @_model_options
 @read_options_decorator
 @segment_options

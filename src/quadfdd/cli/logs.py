@@ -6,7 +6,7 @@ import math
 
 import click
 
-from quadfdd.cli.values import FiniteFloat
+from quadfdd.cli.values import FiniteFloat, LogFile
 from quadfdd.core.jsonutil import dumps, error_entry
 from quadfdd.logs.timeline import thresholds as seg_defaults
 
@@ -67,7 +67,7 @@ def log_selection(kw: dict) -> dict:
 
 
 @click.command("logs-info")
-@click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@click.argument("files", nargs=-1, required=True, type=LogFile("give the logs in it ('{}/*')"))
 @read_options_decorator
 @segment_options
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON document instead of text.")

@@ -35,6 +35,22 @@ class FiniteFloat(click.ParamType):
         return number
 
 
+class LogFile(click.Path):
+    """A flight log's path (a file, never a folder): a folder is refused with what to give instead, `hint`
+    formatted with the folder (``quadfdd fleet FOLDER`` scores every log under it)."""
+
+    def __init__(self, hint: str = "'quadfdd fleet {}' scores every log under it"):
+        super().__init__(dir_okay=False)
+        self.hint = hint
+
+    def convert(self, value, param, ctx):
+        import os
+
+        if os.path.isdir(value):
+            self.fail(f"{value} is a folder, not a log file; {self.hint.format(value)}", param, ctx)
+        return super().convert(value, param, ctx)
+
+
 def non_empty(ctx, param, value):
     """Click callback refusing an empty string (or an empty item of a repeated option)."""
     values = value if isinstance(value, tuple) else (value,)

@@ -89,9 +89,10 @@ def detect_format(path: Path) -> str:
             f"{path.name} is not a valid {expected}: its first bytes are {head[:8].hex(' ')}; the file is "
             f"corrupt, truncated or of another kind"
         )
+    model = "; a quadfdd model (a zip) is given with --model" if head.startswith(b"PK\x03\x04") else ""
     raise QuadfddError(
         f"{path.name} is not a recognised flight log (first bytes {head[:8].hex(' ')}); "
-        f"give a PX4 .ulg, ArduPilot .bin or MAVLink .tlog file"
+        f"give a PX4 .ulg, ArduPilot .bin or MAVLink .tlog file{model}"
     )
 
 
