@@ -243,3 +243,18 @@ def test_a_folder_or_a_model_given_as_a_log_is_told_what_to_give(tmp_path, fligh
     out = run("log", model)
     assert out.exit_code == 1 and out.output.count("\n") == 1, out.output
     assert "is not a recognised flight log" in out.output and "a quadfdd model (a zip) is given with --model" in out.output
+
+
+def test_a_missing_optional_package_names_the_extra_and_what_to_install_without_the_project(monkeypatch):
+    """The message said "pip install 'quadfdd[logs]'": quadfdd is installed from its folder (README), and that line
+    asks the package index for another project of that name; it names the extra's packages as declared."""
+    import sys
+
+    from quadfdd.core.errors import MissingDependencyError, extra_requirements, require
+
+    monkeypatch.setitem(sys.modules, "pyulog", None)  # an import of it raises ImportError
+    with pytest.raises(MissingDependencyError) as got:
+        require("pyulog", "logs")
+    assert extra_requirements("logs") and all(f"'{r}'" in str(got.value) for r in extra_requirements("logs"))
+    assert "pip install -e '.[logs]' in the project's folder" in str(got.value)
+    assert any(r.startswith("pyulog") for r in extra_requirements("logs")) and extra_requirements("nothing") == []

@@ -29,9 +29,28 @@ def require(module: str, extra: str):
     try:
         return importlib.import_module(module)
     except ImportError as exc:
+        packages = " ".join(f"'{r}'" for r in extra_requirements(extra)) or module
         raise MissingDependencyError(
-            f"{module} is needed for this; install it with: pip install 'quadfdd[{extra}]'"
+            f"{module} is needed for this: install quadfdd[{extra}] (pip install -e '.[{extra}]' in the project's "
+            f"folder) or its packages (pip install {packages})"
         ) from exc
+
+
+def extra_requirements(extra: str) -> list[str]:
+    """The requirements (``pyulog>=1.0``) of quadfdd's optional `extra`, as the installed package declares them
+    (empty when its metadata is not installed): what to install without the project's folder at hand."""
+    from importlib import metadata
+
+    try:
+        declared = metadata.requires("quadfdd") or []
+    except metadata.PackageNotFoundError:
+        return []
+    out = []
+    for line in declared:
+        requirement, _, marker = line.partition(";")
+        if marker.replace("'", '"').replace(" ", "") == f'extra=="{extra}"':
+            out.append(requirement.strip())
+    return out
 
 
 class OutdatedModelError(QuadfddError):
