@@ -93,9 +93,10 @@ def plain(sample) -> list:
     return sorted((k, "nan" if isinstance(v, float) and math.isnan(v) else v) for k, v in sample.items())
 
 
-def fed_by_datagram(datagrams, parse):
-    """(system, sample) of the live path, and the vehicles' summaries."""
-    vehicles = Vehicles("all", SampleAssembler(4))
+def fed_by_datagram(datagrams, parse, compiled=None):
+    """(system, sample) of the live path, and the vehicles' summaries (`compiled`: the links in arrays, by
+    compiled code; None: where numba is installed)."""
+    vehicles = Vehicles("all", SampleAssembler(4), compiled=compiled)
     stream = SampleStream(_Closed(), "test", vehicles, 1.0, None, vehicles, recorded=True, wanted=MESSAGES)
     stream.source = DatagramSource(datagrams, parse, ('10.0.0.2', 14550))
     got = [(system, plain(s)) for system, s in stream]
@@ -103,8 +104,9 @@ def fed_by_datagram(datagrams, parse):
 
 
 def fed_by_message(datagrams):
-    """The same, decoded by pymavlink and fed one message at a time through `admit` and `add`."""
-    vehicles = Vehicles("all", SampleAssembler(4))
+    """The same, decoded by pymavlink and fed one message at a time through `admit` and `add` of the `Link`
+    objects (the reference)."""
+    vehicles = Vehicles("all", SampleAssembler(4), compiled=False)
     stream = SampleStream(_Closed(), "test", vehicles, 1.0, None, vehicles, recorded=True, wanted=MESSAGES)
     got = []
     for data in datagrams:

@@ -8,6 +8,9 @@ returns ``(system, sample)``. The vehicles are the system ids given, or with ``"
 whose HEARTBEAT is an autopilot's, from that HEARTBEAT on. Packets of other systems, undecodable
 bytes (no sender can be trusted) and, with ``"all"``, packets of a system before its autopilot's
 HEARTBEAT are counted here.
+
+Where numba is installed the links of every vehicle are kept in arrays and admitted by one compiled call a
+datagram (`quadfdd.mavlink.fleet_links`); the `Link` objects are the reference, and the path without numba.
 """
 
 from __future__ import annotations
@@ -29,6 +32,9 @@ class Vehicles:
         The vehicles' system ids; ``"all"``: every system whose autopilot sends a HEARTBEAT.
     assembler : SampleAssembler
         What a vehicle's assembler starts as: each vehicle has its own copy.
+    compiled : bool or None
+        Keep the links in arrays, admitted by compiled code (`quadfdd.mavlink.fleet_links`); None: where
+        numba is installed. False: a `Link` object per vehicle (the reference).
 
     Attributes
     ----------
@@ -40,7 +46,7 @@ class Vehicles:
         Packets of systems not watched, by system id.
     """
 
-    def __init__(self, systems, assembler):
+    def __init__(self, systems, assembler, compiled=None):
         if systems != "all":
             systems = list(dict.fromkeys(systems))
             bad = [s for s in systems if not (isinstance(s, int) and 1 <= s <= 255)]
@@ -48,17 +54,38 @@ class Vehicles:
                 raise QuadfddError(f"MAVLink system ids are 1..255: {bad or 'none given'}")
         self.wanted = None if systems == "all" else set(systems)
         self.prototype = assembler
-        self.links: dict[int, Link] = {}
+        self.links: dict = {}
         self.assemblers: dict = {}
-        self.counts = Counter()
-        self.other_systems = Counter()
+        self._counts = Counter()
+        self._other_systems = Counter()
         self._current = None
+        self.arrays = _link_arrays(systems == "all") if compiled is not False else None
+        if compiled and self.arrays is None:
+            raise QuadfddError("compiled links need numba (pip install 'quadfdd[fast]')")
+        self._rows_for = self._rows = None  # the rows built for the last list of messages without its own
         for system in systems if systems != "all" else ():
+            if self.arrays is not None:
+                self.arrays.watch(system)
             self._watch(system)
 
     def _watch(self, system: int) -> None:
-        self.links[system] = Link(system)
+        if self.arrays is not None:
+            from quadfdd.mavlink.fleet_links import ArrayLink
+
+            self.links[system] = ArrayLink(self.arrays, system)
+        else:
+            self.links[system] = Link(system)
         self.assemblers[system] = copy.deepcopy(self.prototype)
+
+    @property
+    def counts(self) -> Counter:
+        """``undecodable`` packets, ``before_vehicle``."""
+        return self._counts if self.arrays is None else self.arrays.counts()
+
+    @property
+    def other_systems(self) -> Counter:
+        """Packets of systems not watched, by system id."""
+        return self._other_systems if self.arrays is None else self.arrays.other_systems()
 
     @property
     def system(self):
@@ -68,18 +95,20 @@ class Vehicles:
     def admit(self, msg, now=None, address=None) -> bool:
         """True when `msg` is a new packet of a watched vehicle's autopilot (`Link.admit` of its system
         with `now` and `address`)."""
+        if self.arrays is not None:
+            return self.feed_from((msg,), 0, now, address, ())[0] == 0
         self._current = None
         system = msg.get_srcSystem() if msg.get_type() != "BAD_DATA" else None
         link = self.links.get(system)
         if link is None:
             if system is None:
-                self.counts["undecodable"] += 1
+                self._counts["undecodable"] += 1
                 return False
             if self.wanted is not None:
-                self.other_systems[system] += 1
+                self._other_systems[system] += 1
                 return False
             if msg.get_type() != "HEARTBEAT" or not heartbeat_is_autopilot(msg.type, msg.autopilot):
-                self.counts["before_vehicle"] += 1
+                self._counts["before_vehicle"] += 1
                 return False
             self._watch(system)
             link = self.links[system]
@@ -102,6 +131,8 @@ class Vehicles:
         """`feed` of ``messages[start:]`` (one datagram's, received at `now` from `address`) up to the first
         that completes a sample: ``(its index, (system, sample))``, or ``(len(messages), None)`` when none
         does. One call a datagram: its messages, mostly of one sender, routed in one loop."""
+        if self.arrays is not None:
+            return self._feed_arrays(messages, start, now, address, wanted)
         links, assemblers = self.links, self.assemblers
         last = link = assembler = None  # the sender of the message before, and its pair
         for i in range(start, len(messages)):
@@ -129,11 +160,57 @@ class Vehicles:
                 return i, (system, sample)
         return len(messages), None
 
+    def _feed_arrays(self, messages, start, now, address, wanted):
+        """`feed_from` with the links in arrays: the link of the datagram's rows in one compiled call up to each
+        ATTITUDE it admits, then the assembly of the messages admitted. `wanted` ``()``: the links alone
+        (`admit`: ``(0, None)`` when the message was admitted, else ``(1, None)``)."""
+        rows = getattr(messages, "rows", None)
+        if rows is None:
+            if messages is not self._rows_for:
+                from quadfdd.mavlink.fleet_links import rows_of
+
+                self._rows_for, self._rows = messages, rows_of(messages)
+            rows = self._rows
+        arrays, assemblers, size, i = self.arrays, self.assemblers, len(messages), start
+        while i < size:
+            stop, admitted = arrays.admit(rows, i, now, address)
+            if arrays.meta[4]:  # vehicles heard for the first time (`links_compiled.N_NEW`)
+                for system in arrays.take_new():
+                    self._watch(system)
+            self._current = admitted[-1] or None
+            if wanted == ():
+                return (0 if admitted[-1] else 1), None
+            for j, system in enumerate(admitted, i):
+                if not system:
+                    continue
+                msg = messages[j]
+                kind = msg.get_type()
+                if wanted is not None and kind not in wanted:
+                    continue
+                sample = assemblers[system].add_type(msg, kind)
+                if sample is not None:
+                    self._current = system
+                    return j, (system, sample)
+            i = stop
+        return size, None
+
     def summary(self) -> dict:
         """What the link carried besides the vehicles (JSON-able counts)."""
         return {"vehicles": list(self.links), "undecodable": self.counts["undecodable"],
                 "before_vehicle": self.counts["before_vehicle"],
                 "other_systems": {str(k): v for k, v in sorted(self.other_systems.items())}}
+
+
+def _link_arrays(every: bool):
+    """`quadfdd.mavlink.fleet_links.LinkArrays` of the light decoder's dialect; None without numba."""
+    try:
+        from quadfdd.mavlink.fleet_links import LinkArrays
+    except ImportError:
+        return None
+    from quadfdd.mavlink.receive import decoder
+    from quadfdd.mavlink.roles import MESSAGES
+
+    return LinkArrays(every, decoder(MESSAGES))
 
 
 def vehicle_stream(stream, system: int):

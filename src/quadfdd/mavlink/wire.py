@@ -93,6 +93,17 @@ _HEAD = 7  # the header's entries before the fields of a `Message`
 _new = tuple.__new__
 
 
+class Parsed(list):
+    """The messages of a datagram (a list) and, when the compiled scan found them all, its rows
+    (`quadfdd.mavlink.wire_compiled.scan_frames`: each message's header), else None."""
+
+    __slots__ = ("rows",)
+
+    def __init__(self, *args):
+        super().__init__(*args)
+        self.rows = None
+
+
 class BadData:
     """Bytes that are no intact packet (pymavlink's ``BAD_DATA``)."""
 
@@ -198,7 +209,11 @@ class Decoder:
             extra = np.full(max(self.kinds) + 1, -1, dtype=np.int64)
             for msgid, kind in self.kinds.items():
                 extra[msgid] = _REV[kind.extra[0]]  # kind.extra is the reversed byte `crc_hqx` takes
-            scan_frames(np.frombuffer(b"", dtype=np.uint8), extra)  # compiled (or loaded) for read-only bytes
+            fields = np.array([self.id_of("HEARTBEAT"), self.offset("HEARTBEAT", "type"),
+                               self.offset("HEARTBEAT", "autopilot"), self.id_of("ATTITUDE"),
+                               self.offset("ATTITUDE", "time_boot_ms")], dtype=np.int64)
+            scan_frames(np.frombuffer(b"", dtype=np.uint8), extra, fields)  # compiled (or loaded) for read-only bytes
+            self._fields = fields
             self._frombuffer, self._uint8 = np.frombuffer, np.uint8
             # per id decoded whose fields are one value each or hold one array, what its message takes (no
             # attribute looked up a packet)
@@ -207,6 +222,24 @@ class Decoder:
                           if kind.flat or kind.unpacker is not None and kind.array is not None}
             self._crc_extra, self._scan = extra, scan_frames
         return True
+
+    def id_of(self, name: str) -> int:
+        """The message id of the type `name`."""
+        return next(msgid for msgid, kind in self.kinds.items() if kind.name == name)
+
+    def offset(self, name: str, field: str) -> int:
+        """The payload offset (bytes) of the field `field` of the message type `name` (fields in wire order)."""
+        from pymavlink.dialects.v20 import ardupilotmega as dialect
+
+        cls = dialect.mavlink_map[self.id_of(name)]
+        fmt = cls.unpacker.format
+        at = 0
+        for fieldname, (count, code) in zip(cls.ordered_fieldnames,
+                                            re.findall(r"(\d*)([a-zA-Z?])", fmt.decode() if isinstance(fmt, bytes) else fmt)):
+            if fieldname == field:
+                return at
+            at += struct.calcsize("<" + count + code)
+        raise KeyError(f"{name} has no field {field}")
 
     def decode(self, data, start: int = 0, total: int | None = None):
         """The message of the frame at `start` of `data` (`total` bytes, its marker first; default: to the
@@ -292,10 +325,11 @@ class Decoder:
 
     def _parse_scanned(self, data: bytes) -> list:
         """`parse` with the frames found and checked by the compiled scan."""
-        rows = self._scan(self._frombuffer(data, self._uint8), self._crc_extra).tolist()
-        kinds, flat, out = self.kinds, self._flat, []
+        found = self._scan(self._frombuffer(data, self._uint8), self._crc_extra, self._fields)
+        rows = found.tolist()
+        kinds, flat, out = self.kinds, self._flat, Parsed()
         append = out.append
-        for pos, total, header, msgid, length, seq, system, comp, crc in rows:
+        for pos, total, header, msgid, length, seq, system, comp, crc, _, _ in rows:
             known = flat.get(msgid)
             if known is not None:  # most packets: the values as unpacked are the fields
                 start = pos + header
@@ -312,6 +346,8 @@ class Decoder:
         done = rows[-1][0] + rows[-1][1] if rows else 0
         if done < len(data):
             out += parse_frames(data[done:] if done else data, self.decode)
+        else:  # every message found by the scan: its rows go with them (`Parsed`)
+            out.rows = found
         return out
 
 

@@ -15,8 +15,11 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-#: the columns of `scan_frames`'s rows
-POS, TOTAL, HEADER, MSGID, LENGTH, SEQ, SYSTEM, COMPONENT, CRC = range(9)
+#: the columns of `scan_frames`'s rows: the frame, its header, and two fields the links read (`F1`, `F2`: a
+#: HEARTBEAT's type and autopilot, an ATTITUDE's time_boot_ms; else 0)
+POS, TOTAL, HEADER, MSGID, LENGTH, SEQ, SYSTEM, COMPONENT, CRC, F1, F2 = range(11)
+#: the entries of `scan_frames`'s `fields`: the ids of HEARTBEAT and ATTITUDE and their fields' payload offsets
+HEARTBEAT_ID, HEARTBEAT_TYPE, HEARTBEAT_AUTOPILOT, ATTITUDE_ID, ATTITUDE_TIME = range(5)
 #: the smallest frame (MAVLink 1, empty payload): at most one per this many bytes
 _MIN_FRAME = 8
 
@@ -29,13 +32,20 @@ def _crc_step(byte, crc):
     return ((crc >> 8) ^ (tmp << 8) ^ (tmp << 3) ^ (tmp >> 4)) & 0xFFFF
 
 
+@numba.njit(cache=True, inline="always")
+def _payload_byte(buf, start, length, offset):
+    """The payload's byte at `offset` (0 past its length: MAVLink 2 truncates trailing zero bytes)."""
+    return np.int64(buf[start + offset]) if offset < length else np.int64(0)
+
+
 @numba.njit(cache=True)
-def scan_frames(buf, crc_extra):
+def scan_frames(buf, crc_extra, fields):
     """The intact packets one after the other from the first byte of `buf` (uint8): an int64 array, one row
-    per packet (`POS` ... `CRC`), up to the first byte that starts none. `crc_extra[msgid]` is the message's
-    CRC_EXTRA, or -1 for an id the dialect does not know (where the scan stops too)."""
+    per packet (`POS` ... `F2`), up to the first byte that starts none. `crc_extra[msgid]` is the message's
+    CRC_EXTRA, or -1 for an id the dialect does not know (where the scan stops too); `fields` names the ids and
+    offsets of `F1` and `F2` (`HEARTBEAT_ID` ...)."""
     size = buf.size
-    out = np.empty((size // _MIN_FRAME + 1, 9), np.int64)
+    out = np.empty((size // _MIN_FRAME + 1, 11), np.int64)
     pos, k = 0, 0
     while pos < size:
         marker = buf[pos]
@@ -70,6 +80,17 @@ def scan_frames(buf, crc_extra):
         row = out[k]
         row[0], row[1], row[2], row[3], row[4] = pos, total, header, msgid, length
         row[5], row[6], row[7], row[8] = seq, system, component, crc
+        start = pos + header
+        if msgid == fields[0]:
+            row[9] = _payload_byte(buf, start, length, fields[1])
+            row[10] = _payload_byte(buf, start, length, fields[2])
+        elif msgid == fields[3]:
+            at = fields[4]
+            row[9] = (_payload_byte(buf, start, length, at) | (_payload_byte(buf, start, length, at + 1) << 8)
+                      | (_payload_byte(buf, start, length, at + 2) << 16) | (_payload_byte(buf, start, length, at + 3) << 24))
+            row[10] = 0
+        else:
+            row[9] = row[10] = 0
         k += 1
         pos += total
     return out[:k]
