@@ -193,3 +193,74 @@ def test_a_recorded_stream_is_not_timed_by_the_wall_clock(monkeypatch):
     for decoder in decoders():
         assert fed_by_datagram(datagrams, decoder.parse) == want
         assert one_vehicle_by_datagram(datagrams, decoder.parse, 2) == one_vehicle_by_message(datagrams, 2)
+
+
+def fed_with_clock(datagrams, compiled, systems="all"):
+    """Every datagram through `Vehicles.feed_from` with an arrival time that jumps now and then (the links'
+    resync) from one of two addresses: the samples and every count of the links."""
+    vehicles = Vehicles(systems, SampleAssembler(4), compiled=compiled)
+    rng, now, got, decoder = random.Random(11), 0.0, [], decoders()[-1]
+    for data in datagrams:
+        now += 2.5 if rng.random() < 0.01 else 0.004
+        address = ("10.0.0.2", 14550) if rng.random() < 0.7 else ("10.0.0.3", 14551)
+        messages = parse_datagram(decoder, data)
+        i = 0
+        while i < len(messages):
+            i, out = vehicles.feed_from(messages, i, now, address, MESSAGES)
+            if out is None:
+                break
+            got.append((out[0], plain(out[1])))
+            i += 1
+    links = {k: (dict(link.counts), dict(link.other_components), dict(link.addresses), link.vehicle_address)
+             for k, link in vehicles.links.items()}
+    return got, links, vehicles.summary(), dict(vehicles.counts)
+
+
+def fleet_datagrams(n_vehicles: int, seed: int) -> list[bytes]:
+    """`n_vehicles` vehicles, one datagram per vehicle and round, lost, repeated and reordered at random, and a
+    stretch of 300 datagrams of vehicle 2 lost at once (a gap its 8-bit numbers wrap: measured on its clock)."""
+    rng = random.Random(seed)
+    rounds = list(mr.frame_rounds(fs.hover_frame(seed, duration=12.0), 4))  # 50 Hz
+    timed = []
+    for system in range(1, n_vehicles + 1):
+        sender = ml.MAVLink(None, srcSystem=system, srcComponent=1)
+        for k, (_, msgs) in enumerate(rounds):
+            data = b"".join(mr.pack(m, sender) for m in msgs)
+            if system == 2 and 200 <= k < 500 or rng.random() < 0.02:
+                continue
+            timed.append((k + system / (n_vehicles + 1), data))
+            if rng.random() < 0.01:
+                timed.append((k + 0.99, data))  # repeated a round later
+    timed.sort(key=lambda x: x[0])
+    return [d for _, d in timed]
+
+
+@pytest.mark.skipif(not Decoder(MESSAGES).use_compiled(), reason="numba is not installed")
+@pytest.mark.parametrize("case", ["damaged", "fleet", "given"])
+def test_the_compiled_links_count_what_the_link_objects_count(case):
+    """The links in arrays (one compiled call a datagram) against a `Link` object per vehicle: the same samples,
+    counts, ignored components and systems and addresses, with the arrival time jumping (sequence numbers
+    followed afresh), a gap longer than 255 packets, 20 vehicles (more than the first tracks) and given systems."""
+    datagrams = link_datagrams(3, protocols=True) if case == "damaged" else fleet_datagrams(20, 4)
+    systems = [2, 5, 7] if case == "given" else "all"
+    want = fed_with_clock(datagrams, False, systems)
+    assert fed_with_clock(datagrams, True, systems) == want
+    counts = [links[0] for links in want[1].values()]
+    assert sum(c.get("lost", 0) for c in counts) > 0 and sum(c.get("duplicates", 0) for c in counts) > 0
+    if case == "fleet":
+        assert len(want[1]) == 20 and want[1][2][0]["lost"] > 1000  # the gap: 300 rounds of 4 packets, measured on the vehicle's clock
+    if case == "given":
+        assert set(want[2]["other_systems"]) == {str(s) for s in range(1, 21)} - {"2", "5", "7"}
+    if case == "damaged":
+        assert want[3]["undecodable"] > 0 and any(links[1] for links in want[1].values())  # the gimbal
+
+
+@pytest.mark.skipif(not Decoder(MESSAGES).use_compiled(), reason="numba is not installed")
+def test_the_compiled_links_admit_one_message_as_the_objects_do():
+    datagrams = link_datagrams(1)
+    got = {}
+    for compiled in (False, True):
+        vehicles = Vehicles("all", SampleAssembler(4), compiled=compiled)
+        got[compiled] = [(vehicles.admit(m, 0.0, None), vehicles.system) for d in datagrams[:400]
+                         for m in parse_datagram(ml.MAVLink(None), d)]
+    assert got[True] == got[False] and sum(a for a, _ in got[False]) > 800

@@ -61,7 +61,7 @@ class Vehicles:
         self._current = None
         self.arrays = _link_arrays(systems == "all") if compiled is not False else None
         if compiled and self.arrays is None:
-            raise QuadfddError("compiled links need numba (pip install 'quadfdd[fast]')")
+            raise QuadfddError("the compiled links need numba: pip install 'quadfdd[speed]'")
         self._rows_for = self._rows = None  # the rows built for the last list of messages without its own
         for system in systems if systems != "all" else ():
             if self.arrays is not None:
