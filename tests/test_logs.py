@@ -207,7 +207,8 @@ def test_pwm_range_is_configurable(tmp_path):
 
 def test_missing_battery_needs_an_assumed_voltage(tmp_path):
     path = syn.write_ulog(tmp_path / "nobat.ulg", battery=False)
-    with pytest.raises(QuadfddError, match=r"battery_status.*battery_voltage="):
+    # the command line's option beside the library's parameter (the line reaches both)
+    with pytest.raises(QuadfddError, match=r"battery_status.*--battery-voltage \(battery_voltage=\)"):
         read_log(path)
     log = read_log(path, battery_voltage=15.0)
     assert "battery_v" in log.meta["estimated"]

@@ -32,6 +32,8 @@ def test_logs_info_explains_a_missing_segment(tmp_path):
     out = CliRunner().invoke(main, ["logs-info", str(path)])
     assert out.exit_code == 0
     assert "segment: none (no analysable segment: the vehicle is never armed" in out.output
+    # a command line user has no armed=False to pass: the message says what it means, and where that knob is
+    assert "holds no flight" in out.output and "pass armed=False" not in out.output
 
 
 @pytest.mark.parametrize("content", [b"", b"not a log at all, just text\n" * 50])

@@ -122,7 +122,7 @@ def build_flight_log(raw: RawLog, *, rate_hz=None, airframe=None, motor_model=No
     vehicle_notes += [note for s in raw.streams.values() if (note := set_aside_unphysical(s)) is not None]
     vehicle_notes += set_aside_damaged(required["attitude"], required["rates"], raw.streams.get("setpoint"))
     if "battery" not in raw.streams and battery_voltage is None:
-        raw.require("battery", hint=", or pass battery_voltage= to assume one")
+        raw.require("battery", hint=", or give --battery-voltage (battery_voltage=) to assume one")
     rate = _rate(rate_hz, required["attitude"])
     t = _time_base(raw, required, rate)
     notes, estimated = list(raw.notes) + vehicle_notes, []
@@ -278,7 +278,7 @@ def _battery(raw: RawLog, t: np.ndarray, battery_voltage):
         if np.isfinite(volts).any():
             return volts, False
     if battery_voltage is None:
-        raise QuadfddError(f"{raw.path_name}: the battery voltage is never valid; pass battery_voltage=")
+        raise QuadfddError(f"{raw.path_name}: the battery voltage is never valid; give --battery-voltage (battery_voltage=) to assume one")
     return np.full(t.size, float(battery_voltage)), True
 
 

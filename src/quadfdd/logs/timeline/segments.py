@@ -273,7 +273,8 @@ def _runs(mask: np.ndarray):
 def _why_none(t, dt, is_armed, throttle, landed, flight, trimmed, tilt, rate, steady, th, armed) -> str:
     """Which threshold left no segment, and by how much."""
     if armed and not is_armed.any():
-        return "no analysable segment: the vehicle is never armed in this log (pass armed=False to ignore arming)"
+        return ("no analysable segment: the vehicle is never armed in this log, so it holds no flight (from Python, "
+                "select_segment(frame, armed=False) ignores the arming record)")
     armed_s = is_armed.sum() * dt
     if not (is_armed & (throttle >= th["min_throttle"])).any():
         return (f"no analysable segment: armed for {armed_s:.1f} s but the mean motor command never reaches "
