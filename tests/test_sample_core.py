@@ -180,3 +180,35 @@ def test_forgetting_old_recent_samples_changes_nothing(flight, monkeypatch):
     assert forgot.recent.t[:forgot.recent._n].size < kept.recent.t[:kept.recent._n].size
     _same(kept, forgot, rtol=0)
     assert [e.explanation for e in kept.episodes] == [e.explanation for e in forgot.episodes]
+
+
+def test_a_slice_longer_than_the_kept_scratch_scores_the_same(flight, monkeypatch):
+    """An airborne slice longer than the scratch a layout keeps (`core_layout.SCRATCH_ROWS`) is scored in one call on
+    arrays of its own: the same numbers, bit for bit, and those arrays are not kept."""
+    compiled = core_layout.compiled_core()
+    if compiled is None:
+        pytest.skip("numba is not installed")
+    model, log = flight
+    frame = _with_gaps(log.frame)
+    whole = _scored(model, frame, compiled)
+    monkeypatch.setattr(core_layout, "SCRATCH_ROWS", 97)
+    monkeypatch.setattr(core_layout, "KEEP_ROWS", 64)
+    own = _scored(model, frame, compiled, [50, 600])  # (slices of up to 600 rows: arrays of their own)
+    assert own._core._size == 0 and all(b[0].shape[0] != 600 for b in own._core._spare)  # (released; none kept)
+    _same(whole, own, rtol=0)
+
+
+def test_the_next_flight_reuses_the_scratch_and_scores_the_same(flight):
+    """A model's flights share its layout and the scratch a finished flight leaves: a flight scored after others
+    (on the shared scratch, written by them) gives what it gives first."""
+    compiled = core_layout.compiled_core()
+    if compiled is None:
+        pytest.skip("numba is not installed")
+    model, log = flight
+    frame = _with_gaps(log.frame)
+    first = _scored(model, frame, compiled)
+    _scored(model, log.frame, compiled, [5000])
+    again = _scored(model, frame, compiled)
+    assert first._core is not again._core and first._core.pca is again._core.pca  # (the model laid out once)
+    assert again._core._spare  # (a finished flight's scratch kept for the next)
+    _same(first, again, rtol=0)

@@ -59,8 +59,14 @@ from quadfdd.flight.scoring.loops.sample_segment import (
     S_OPEN,
 )
 
-#: rows of the scratch a layout keeps between chunks (a longer chunk gets its own)
+#: rows of the scratch a layout keeps between chunks (a longer chunk grows it, up to `SCRATCH_ROWS`)
 KEEP_ROWS = 4096
+#: the most rows of scratch a layout keeps for the model's next flight (some 10 MB for a quadrotor's model): a longer
+#: airborne slice gets arrays of its own, not kept after it (cutting it would tell a plausibility finding after the
+#: rules' events of the rows before it, not before them as one call does)
+SCRATCH_ROWS = 1 << 14
+#: scratch sets a model keeps for its next flights (`CoreLayout.release`: one per flight scored at a time)
+SPARE_SETS = 2
 #: each pipeline's layouts (`CoreLayout.build`), by what they were built from: a model is laid out once, not per
 #: flight (its derivative filter, a least-squares solve, and some forty small arrays)
 _BUILT: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
@@ -84,6 +90,7 @@ class CoreLayout:
         self.required = required  # input columns the stages read beside the gate's
         self.index = {c: j for j, c in enumerate(inputs)}
         self.produced = frozenset()  # the secondary variables the loops compute (`_made` sets them)
+        self._spare = []  # scratch the model's finished flights left (`release`), shared by its layouts
         self._fresh()
 
     def _fresh(self) -> None:
@@ -99,7 +106,7 @@ class CoreLayout:
         self.q = np.zeros((3, 3 + 2 * m))
         self.q[0] = np.nan
         self.found_row, self.found_start = np.full(3 + 2 * m, -1, dtype=np.int64), np.full(3 + 2 * m, np.nan)
-        self._size, self._views = 0, {}  # rows of the per-chunk buffers (`buffers`), their views by rows
+        self._buf, self._size, self._views = None, 0, {}  # the per-chunk buffers (`buffers`), rows, views by rows
         self.tally = np.zeros(6, dtype=np.int64)  # what `slice_rows` counted in the last slice
         self._present = {}  # the columns a mapping has -> which inputs it has
 
@@ -136,16 +143,33 @@ class CoreLayout:
         """Per-chunk scratch of `n` rows: features, outputs, scored flags, scored rows, the rules' inputs and
         outputs (grown when short; the views of the last `n` kept, so that a live sample reuses them). Read
         before the next chunk: the next call writes over them."""
-        if n > KEEP_ROWS:  # a long chunk (a whole log): its own arrays, not kept after it
+        if n > SCRATCH_ROWS:  # a long slice: its own arrays, not kept after it
             return self._allocate(n)
         if n > self._size:
-            self._buf, self._size, self._views = self._allocate(KEEP_ROWS), KEEP_ROWS, {}
+            self._take(max(KEEP_ROWS, n))
         views = self._views.get(n)
         if views is None:
             views = tuple(b[:n] for b in self._buf)
             if n <= 8:
                 self._views[n] = views
         return views
+
+    def _take(self, rows: int) -> None:
+        """Scratch of at least `rows` rows: a set another flight of the model left (`release`), else new. Fresh
+        memory costs its first touch (the system maps each page then: about a third of scoring a short log)."""
+        try:
+            buf = self._spare.pop()  # (one call: atomic, several scorers of one model may run in threads)
+        except IndexError:
+            buf = None
+        if buf is None or buf[0].shape[0] < rows or buf[5].shape[1] != len(self.rule_kind):
+            buf = self._allocate(rows)
+        self._buf, self._size, self._views = buf, buf[0].shape[0], {}
+
+    def release(self) -> None:
+        """The flight is over: its scratch is left to the model's next flight (at most `SPARE_SETS` kept)."""
+        if self._size and len(self._spare) < SPARE_SETS:
+            self._spare.append(self._buf)
+        self._buf, self._size, self._views = None, 0, {}
 
     def _allocate(self, size: int):
         r = len(self.rule_kind)

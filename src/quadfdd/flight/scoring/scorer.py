@@ -57,12 +57,7 @@ from quadfdd.flight.scoring.explain import SATURATION_WINDOW_S
 from quadfdd.flight.scoring.explain_queue import RECENT_FORGET_ROWS, Explainer, RecentSamples
 from quadfdd.flight.scoring.gate import SampleGate
 from quadfdd.flight.scoring.judge import judge, loss_of_control
-from quadfdd.flight.scoring.loops.sample_segment import (
-    C_BODY,
-    C_T,
-    F_ANG,
-    N_FLAGS,
-)
+from quadfdd.flight.scoring.loops.sample_segment import C_BODY, C_T, F_ANG, N_FLAGS
 from quadfdd.flight.scoring.plausibility import SignalCheck
 from quadfdd.flight.scoring.reference import ReferencePath
 from quadfdd.flight.scoring.row import sample_row
@@ -476,8 +471,8 @@ class FlightScorer:
 
     # -------------------------------------------------------------------------------- verdict
     def close(self) -> list[ScorerEvent]:
-        """End the flight: explain what is still pending and set `verdict`; returns the events this caused
-        (none when already closed)."""
+        """End the flight: explain what is still pending, set `verdict` and leave the core's scratch to the model's
+        next flight; returns the events this caused (none when already closed)."""
         if self.verdict is not None:
             return []
         self._flush()
@@ -490,6 +485,8 @@ class FlightScorer:
                                    self.limits.calibrated, self.model.airframe_.motor_names,
                                    motors=(self.fdd.calibration_ or {}).get("motors"), levels=self.rules.motor_levels,
                                    span=(self.first_t, self.last_t), flight_levels=self.rules.motor_flight_levels)
+        if self._core is not None:
+            self._core.release()
         return self.events[before:]
 
 
