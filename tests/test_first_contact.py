@@ -229,3 +229,32 @@ def test_a_dataset_and_a_flight_log_given_to_each_others_command_are_told_where_
         out = run(*args)
         assert out.exit_code == 2 and out.output.count("\n") == 1, out.output
         assert "is a flight log, not a dataset" in out.output and "quadfdd export flight.ulg" in out.output
+
+
+def test_a_folder_or_a_model_given_as_a_log_is_told_what_to_give(tmp_path, flight):
+    """`quadfdd log FOLDER` said only "File 'FOLDER' is a directory"; `quadfdd log model.zip` its first bytes."""
+    for command, hint in (("log", f"'quadfdd fleet {tmp_path}' scores every log under it"),
+                          ("logs-info", f"give the logs in it ('{tmp_path}/*')")):
+        out = run(command, tmp_path)
+        assert out.exit_code == 2 and out.output.count("\n") == 1, out.output
+        assert f"{tmp_path} is a folder, not a log file; {hint}" in out.output, out.output
+    model = tmp_path / "m.zip"
+    assert run("log", flight, "--train", flight, "--save", model).exit_code == 0
+    out = run("log", model)
+    assert out.exit_code == 1 and out.output.count("\n") == 1, out.output
+    assert "is not a recognised flight log" in out.output and "a quadfdd model (a zip) is given with --model" in out.output
+
+
+def test_a_missing_optional_package_names_the_extra_and_what_to_install_without_the_project(monkeypatch):
+    """The message said "pip install 'quadfdd[logs]'": quadfdd is installed from its folder (README), and that line
+    asks the package index for another project of that name; it names the extra's packages as declared."""
+    import sys
+
+    from quadfdd.core.errors import MissingDependencyError, extra_requirements, require
+
+    monkeypatch.setitem(sys.modules, "pyulog", None)  # an import of it raises ImportError
+    with pytest.raises(MissingDependencyError) as got:
+        require("pyulog", "logs")
+    assert extra_requirements("logs") and all(f"'{r}'" in str(got.value) for r in extra_requirements("logs"))
+    assert "pip install -e '.[logs]' in the project's folder" in str(got.value)
+    assert any(r.startswith("pyulog") for r in extra_requirements("logs")) and extra_requirements("nothing") == []
