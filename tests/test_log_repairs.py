@@ -331,17 +331,17 @@ def test_a_clock_set_back_mid_flight_moves_the_events_after_it_too(tmp_path):
 
 
 def test_a_disarmed_record_while_the_motors_run_is_damage_and_a_real_disarm_is_kept():
-    from quadfdd.logs.read import DISARM_STOP_S, disarmed_while_running
+    from quadfdd.logs.timeline.records import DISARM_STOP_S, disarmed_while_running
 
     t = np.arange(0.0, 20.0, 0.1)
     running = (t >= 2.0) & (t < 15.0)
     armed = t < 15.0  # disarmed at 15 s, the motors stopped with it: kept
-    same, note = disarmed_while_running(armed, running, t, "EV")
+    same, note = disarmed_while_running(armed, running, t, "EV", 0.02)
     assert note is None and np.array_equal(same, armed)
     late = running | ((t >= 15.0) & (t < 15.0 + DISARM_STOP_S - 0.05))  # the outputs stop within the allowance
-    assert disarmed_while_running(armed, late, t, "EV")[1] is None
+    assert disarmed_while_running(armed, late, t, "EV", 0.02)[1] is None
     armed = t < 5.0  # a damaged event: disarmed at 5 s in flight, the motors run on to 15 s
-    fixed, note = disarmed_while_running(armed, running, t, "EV")
+    fixed, note = disarmed_while_running(armed, running, t, "EV", 0.02)
     assert np.array_equal(fixed, running | (t < 2.0)) and note.startswith("EV: the vehicle is recorded disarmed (5.00..19.90 s)")
 
 
@@ -363,3 +363,37 @@ def test_a_damaged_arming_event_does_not_end_a_healthy_flight_silently(tmp_path)
     (row,), (row_clean,) = json.loads(got.output)["logs"], json.loads(clean.output)["logs"]
     assert row["verdict"] == row_clean["verdict"] and row["n_scored"] == row_clean["n_scored"], got.output
     assert any("recorded disarmed" in n and "the arming record is damaged" in n for n in row["notes"]), row["notes"]
+
+
+def test_a_landed_record_while_the_motors_hold_flying_thrust_is_damage_and_a_real_landing_is_kept():
+    from quadfdd.logs.timeline.records import LANDED_FLYING_S, landed_while_flying
+
+    t = np.arange(0.0, 60.0, 0.1)
+    command = np.where((t >= 10.0) & (t < 50.0), 0.6, 0.1)  # idle, the flight, idle
+    armed = np.ones(t.size, dtype=bool)
+    landed = (t < 10.5) | (t >= 50.0)  # the detector leaves landed half a second after lift-off
+    same, note = landed_while_flying(landed, command, armed, t, "EV")
+    assert note is None and np.array_equal(same, landed)
+    brief = landed | ((t >= 30.0) & (t < 30.0 + LANDED_FLYING_S - 0.5))  # a landed blip shorter than the hold
+    assert landed_while_flying(brief, command, armed, t, "EV")[1] is None
+    damaged = (t < 10.5) | (t >= 12.0)  # LAND_COMPLETE written where NOT_LANDED was, just after lift-off
+    fixed, note = landed_while_flying(damaged, command, armed, t, "EV")
+    assert np.array_equal(fixed, (t < 10.5) | (t >= 50.0)), np.flatnonzero(fixed != landed)
+    assert note.startswith("EV: the vehicle is recorded landed (12.00..59.90 s) while its motors hold flying thrust")
+
+
+@pytest.mark.skipif(not HOVER_2.is_file(), reason="shared logs not present")
+def test_a_damaged_landing_event_does_not_end_a_healthy_flight(tmp_path):
+    """One byte of an EV (NOT_LANDED, 28, read as LAND_COMPLETE, 18) at take-off: the flight read as landed, and
+    'log' blamed its hover thrust on another vehicle; the motors hold flying thrust, so the record is damaged."""
+    from dataflash_edit import DataFlashLog
+
+    log = DataFlashLog(HOVER_2.read_bytes())
+    log.edit("EV", lambda m: {**m, "Id": 18} if m["Id"] == 28 else m)
+    path = tmp_path / "landed.BIN"
+    path.write_bytes(log.to_bytes())
+    got = CliRunner().invoke(main, ["log", str(path), "--json"])
+    clean = CliRunner().invoke(main, ["log", str(HOVER_2), "--json"])
+    (row,), (row_clean,) = json.loads(got.output)["logs"], json.loads(clean.output)["logs"]
+    assert row["verdict"] == row_clean["verdict"], got.output
+    assert any("recorded landed" in n and "the landing record is damaged" in n for n in row["notes"]), row["notes"]

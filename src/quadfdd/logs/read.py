@@ -52,6 +52,7 @@ from quadfdd.logs.flight_log import FlightLog
 from quadfdd.logs.formats import read_raw
 from quadfdd.logs.raw import REQUIRED_ROLES, RawLog, Stream
 from quadfdd.logs.timeline.attitude_steps import set_aside_damaged
+from quadfdd.logs.timeline.records import disarmed_while_running, landed_while_flying
 from quadfdd.logs.timeline.repairs import merge_repairs, repair, set_aside_unphysical, stream_repairs
 from quadfdd.logs.timeline.timebase import native_rate, resample_linear, resample_previous, uniform_grid
 from quadfdd.vehicle.airframe import Airframe, airframe_preset, quad_x
@@ -61,9 +62,6 @@ MAX_DEFAULT_RATE_HZ = 250.0
 #: a command above this (normalised) counts as "motors running" when the log has no arming record
 ARMED_COMMAND_THRESHOLD = 0.02
 FAULT_LABEL_MOTOR_LOE = "motor_loe"
-#: a disarmed vehicle's motors stop within one output period: a motor still running this long (s) after the
-#: arming record says disarmed contradicts the record
-DISARM_STOP_S = 0.5
 
 
 def read_log(path, *, rate_hz=None, airframe=None, pwm_range=None, motor_model=None,
@@ -153,7 +151,12 @@ def build_flight_log(raw: RawLog, *, rate_hz=None, airframe=None, motor_model=No
     if armed_note:
         notes.append(armed_note)
     if "landed" in raw.streams:
-        cols[schema.LANDED] = _discrete(raw.streams["landed"], t)["landed"]
+        mean_command = (volts / cols[schema.BATTERY_V][:, None]).mean(axis=1)
+        cols[schema.LANDED], landed_note = landed_while_flying(
+            np.asarray(_discrete(raw.streams["landed"], t)["landed"], dtype=bool), mean_command,
+            np.asarray(cols[schema.ARMED], dtype=bool), t, raw.streams["landed"].source)
+        if landed_note:
+            notes.append(landed_note)
     fault_meta = None
     if "fault" in raw.streams:
         label_cols, fault_meta = _labels(raw.streams["fault"], t, n)
@@ -299,32 +302,8 @@ def _armed(raw: RawLog, t: np.ndarray, commands: np.ndarray):
     if stream is None:
         return running, f"inferred: some motor command above {ARMED_COMMAND_THRESHOLD:g}", None
     armed, note = disarmed_while_running(np.asarray(_discrete(stream, t)["armed"], dtype=bool), running, t,
-                                         stream.source)
+                                         stream.source, ARMED_COMMAND_THRESHOLD)
     return armed, stream.source, note
-
-
-def disarmed_while_running(armed: np.ndarray, running: np.ndarray, t: np.ndarray, source: str):
-    """(`armed` with every disarmed stretch after an armed one in which a motor still runs `DISARM_STOP_S` after its
-    start taken from the motor commands `running`, the note or None). A disarmed vehicle's motors stop: an arming record that says
-    disarmed while they run is damaged (one byte of an EV turned AUTO_ARMED into DISARMED mid-flight, and the
-    whole flight went unscored), and the flight is not ended by it silently."""
-    edges = np.diff(np.r_[0, (~armed).astype(np.int8), 0])
-    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
-    out, spans = armed.copy(), []
-    for a, b in zip(starts, stops):  # rows a..b-1 disarmed
-        if a == 0:  # disarmed before arming: the motors may run there (a motor test, a log that starts so)
-            continue
-        late = running[a:b] & (t[a:b] >= t[a] + DISARM_STOP_S)
-        if late.any():
-            out[a:b] = running[a:b]
-            spans.append((float(t[a]), float(t[b - 1])))
-    if not spans:
-        return out, None
-    where = ", ".join(f"{x:.2f}..{y:.2f} s" for x, y in spans[:3]) + (f" and {len(spans) - 3} more" if len(spans) > 3
-                                                                       else "")
-    return out, (f"{source}: the vehicle is recorded disarmed ({where}) while its motors run (a command above "
-                 f"{ARMED_COMMAND_THRESHOLD:g} more than {DISARM_STOP_S:g} s after it says so): a disarmed vehicle's motors stop, so the "
-                 "arming record is damaged there; armed is taken from the motor commands in those stretches")
 
 
 def _column_order(n: int) -> list[str]:
