@@ -144,3 +144,27 @@ def test_a_reader_that_closes_the_pipe_ends_the_output_not_the_command(tmp_path)
     assert proc.returncode == 0, err
     assert "Error" not in err and "BrokenPipe" not in err, err
     assert (tmp_path / "m.zip").is_file()
+
+
+def test_text_from_inside_a_log_prints_escaped(tmp_path):
+    """A topic name and a parameter name read from a ULog (no checksum) holding a clipboard write, a colour and a
+    forged error line: every printer escapes them, and the JSON stays strict UTF-8."""
+    from logfile_writers import ULogWriter
+
+    hostile = "x\x1b[31m\x07\r\nError!"  # a ULog format's name holds no ':', ';' or space
+    w = ULogWriter()
+    w.info("sys_name", HOSTILE)
+    w.param(f"P{hostile}", 1)
+    topic = w.topic(f"t{hostile}", [("uint64_t", "timestamp"), ("float", "x")])
+    for k in range(20):
+        w.sample(topic, 1_000_000 + k * 10_000, 0.0)
+    path = tmp_path / "hostile_inside.ulg"
+    w.write(path)
+    runner = CliRunner()
+    # the topic named, escaped; an error is one line, its line breaks spaces (its first line alone cut the name)
+    for args, code, shown in ((["logs-info", str(path)], 0, "tx\\u001b[31m\\u0007\\r\\nError!"),
+                              (["log", str(path)], 1, "topics present: tx\\u001b[31m\\u0007 Error!")):
+        text = assert_clean(runner.invoke(main, args), code=code)
+        assert shown in text, text
+    doc = runner.invoke(main, ["logs-info", str(path), "--json"])
+    json.dumps(json.loads(doc.stdout), ensure_ascii=False).encode("utf-8")

@@ -47,10 +47,11 @@ def run_log_job(job: LogJob) -> dict:
 
 
 def failure_reason(path: str, exc: Exception) -> str:
-    """One line: the project's own message as it is, anything else with the file name and exception type."""
-    text = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+    """One line: the project's own message whole (a line break in it, from a file or topic name, made a space: its
+    first line alone cut the name short), anything else's first line with the file name and exception type."""
     if isinstance(exc, QuadfddError):
-        return text
+        return " ".join(str(exc).split())
+    text = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
     return f"{Path(path).name}: {type(exc).__name__}" + (f": {text}" if text else "")
 
 
