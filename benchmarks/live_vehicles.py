@@ -30,14 +30,23 @@ decoder or by pymavlink), the link of each vehicle and its sample assembly (`mav
   the same service times, for other N up to the most one core keeps up with (the period over the CPU per
   sample) and for 100.
 
-    PYTHONPATH=src python3 benchmarks/live_vehicles.py [--vehicles 8] [--seconds 12] [--repeat 2] [--readme README.md]
+With ``--baseline DIR`` (a checkout, e.g. of the commit a session started from) the same per-sample CPU
+(nothing timed between; worst case and realistic mix) and the stream side alone by the link's size are
+measured on that checkout too, by this script run on it in a worker process (``--worker DIR``, its own
+package and benchmarks imported, answering one request at a time), each request right after the same
+measurement here: interleaved, so that the machine's load falls on both alike.
+
+    PYTHONPATH=src python3 benchmarks/live_vehicles.py [--vehicles 8] [--seconds 12] [--repeat 2] [--baseline DIR]
+        [--readme README.md]
 """
 
 from __future__ import annotations
 
 import argparse
 import gc
+import json
 import os
+import subprocess
 import sys
 import time
 from collections import deque
@@ -46,8 +55,10 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "src"))
-sys.path.insert(0, str(ROOT / "benchmarks"))
+#: the tree measured: this one, or with ``--worker DIR`` the checkout DIR (the baseline, answering requests)
+TREE = Path(sys.argv[sys.argv.index("--worker") + 1]).resolve() if "--worker" in sys.argv else ROOT
+sys.path.insert(0, str(TREE / "src"))
+sys.path.insert(0, str(TREE / "benchmarks"))
 
 from live import LOGS, hil_logs_and_model  # noqa: E402
 from quadfdd.cli.live import freeze_setup  # noqa: E402
@@ -201,9 +212,29 @@ def recorded_decoding(datagrams, parse, repeat: int) -> dict:
     return best
 
 
+def links_alone(messages, n_motors: int) -> None:
+    """The parsed datagrams' messages through the vehicles' links alone: `Vehicles.admit` of each (the `Link`
+    objects), or with the links compiled their one call a datagram (`LinkArrays.admit` of its rows)."""
+    vehicles = Vehicles("all", SampleAssembler(n_motors))
+    arrays = getattr(vehicles, "arrays", None)
+    if arrays is None:
+        admit = vehicles.admit
+        for batch in messages:
+            for msg in batch:
+                admit(msg, 0.0, None)
+        return
+    from quadfdd.mavlink.fleet_links import rows_of
+
+    for batch in messages:
+        rows, i = batch.rows if getattr(batch, "rows", None) is not None else rows_of(batch), 0
+        while i < len(batch):
+            i, _ = arrays.admit(rows, i, 0.0, None)
+        arrays.take_new()
+
+
 def stream_stages(datagrams, parse, n_motors: int, repeat: int) -> dict:
     """Thread CPU per sample of each stage of the stream side, apart (best of `repeat`): ``decode`` (every
-    datagram parsed), ``link`` (the parsed messages through the vehicles' links alone, `Vehicles.admit`) and
+    datagram parsed), ``link`` (the parsed messages through the vehicles' links alone, `links_alone`) and
     ``assembly`` (through `Vehicles.feed_from`, the link and the assembly, less the link alone)."""
     messages = [parse(data) for _, data in datagrams]
     best = {}
@@ -212,11 +243,7 @@ def stream_stages(datagrams, parse, n_motors: int, repeat: int) -> dict:
         for _, data in datagrams:
             parse(data)
         c1 = time.thread_time()
-        vehicles = Vehicles("all", SampleAssembler(n_motors))
-        admit = vehicles.admit
-        for batch in messages:
-            for msg in batch:
-                admit(msg, 0.0, None)
+        links_alone(messages, n_motors)
         c2 = time.thread_time()
         vehicles = Vehicles("all", SampleAssembler(n_motors))
         feed_from, n = vehicles.feed_from, 0
@@ -280,13 +307,67 @@ def capacity(run_result, per: float, period: float) -> dict:
             "waits": {k: wait_for(k) for k in counts}, "n_samples": n}
 
 
+def serve(args) -> None:
+    """``--worker``: answer requests on stdin, one a line (``worst``, ``mix``: process CPU s per sample of
+    `run_untimed`; ``stream``: `stream_by_fleet_size` at the vehicles asked and `GOAL_VEHICLES`, once), each
+    answer one JSON line after ``RESULT``."""
+    logs, model = hil_logs_and_model()
+    worst, _ = vehicle_datagrams(logs[0], args.vehicles, args.seconds)
+    mixed, _ = vehicle_datagrams(logs[0], args.vehicles, args.seconds, REALISTIC_RATES)
+    decoder(MESSAGES).use_compiled()
+    light = decoder(MESSAGES).parse
+    run_untimed(model, worst[:2000], light, args.vehicles)  # compiled code loaded outside the timing
+    print("RESULT ready", flush=True)
+    for line in sys.stdin:
+        what = line.strip()
+        if what == "stream":
+            got = stream_by_fleet_size(logs[0], light, model.airframe_.n_motors, (args.vehicles, GOAL_VEHICLES), 1)
+            answer = {str(k): v for k, v in got.items()}
+        else:
+            answer = run_untimed(model, worst if what == "worst" else mixed, light, args.vehicles)
+        print("RESULT " + json.dumps(answer), flush=True)
+
+
+class Baseline:
+    """This script on another checkout (`TREE`), in a worker process (`serve`)."""
+
+    def __init__(self, tree: Path, args):
+        env = dict(os.environ, PYTHONPATH=str(tree / "src"))
+        self.proc = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), "--worker", str(tree),
+                                      "--vehicles", str(args.vehicles), "--seconds", str(args.seconds)],
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env)
+        self.commit = subprocess.run(["git", "-C", str(tree), "rev-parse", "--short", "HEAD"], capture_output=True,
+                                     text=True).stdout.strip() or tree.name
+        self._answer()
+
+    def _answer(self):
+        for line in self.proc.stdout:
+            if line.startswith("RESULT "):
+                return json.loads(line[7:]) if line[7:].strip() != "ready" else None
+        raise RuntimeError("the baseline worker stopped")
+
+    def ask(self, what: str):
+        self.proc.stdin.write(what + "\n")
+        self.proc.stdin.flush()
+        return self._answer()
+
+    def close(self) -> None:
+        self.proc.stdin.close()
+        self.proc.wait(timeout=60)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--vehicles", type=int, default=8)
     parser.add_argument("--seconds", type=float, default=12.0, help="Of the flight each vehicle flies.")
     parser.add_argument("--repeat", type=int, default=2)
     parser.add_argument("--readme", type=Path, default=None, help="Write the table between its markers there.")
+    parser.add_argument("--baseline", type=Path, default=None,
+                        help="A checkout measured in a worker process, interleaved with this tree.")
+    parser.add_argument("--worker", type=Path, default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.worker is not None:
+        return serve(args)
     shared = hil_logs_and_model()
     if shared is None:
         return
@@ -302,9 +383,10 @@ def main():
     def reference(data):
         return parse_datagram(ml.MAVLink(None), data)  # a fresh parser per datagram, as before the light one
 
+    baseline = Baseline(args.baseline.resolve(), args) if args.baseline is not None else None
     load0 = os.getloadavg()[0]
     run(model, datagrams[:2000], light, args.vehicles)  # compiled code loaded, caches warm, outside the timing
-    best, untimed = {}, {}
+    best, untimed, base = {}, {}, {}
     for _ in range(args.repeat):
         for name, data, parse in (("light", datagrams, light), ("pymavlink", datagrams, reference),
                                   ("mix", mixed, light)):
@@ -312,6 +394,8 @@ def main():
             if name not in best or got[0] < best[name][0]:
                 best[name] = got
             untimed[name] = min(untimed.get(name, np.inf), run_untimed(model, data, parse, args.vehicles))
+            if baseline is not None and name != "pymavlink":  # the same measurement on the baseline, right after
+                base[name] = min(base.get(name, np.inf), baseline.ask("worst" if name == "light" else "mix"))
     decoding = {}  # the parse of every datagram alone, thread CPU per packet
     for name, parse in (("light", light), ("pymavlink", reference)):
         for _ in range(args.repeat):
@@ -324,7 +408,16 @@ def main():
     collection = full_collection(model, args.vehicles)
     stages = {name: stream_stages(data, light, model.airframe_.n_motors, args.repeat)
               for name, data in (("light", datagrams), ("mix", mixed))}
-    by_size = stream_by_fleet_size(logs[0], light, model.airframe_.n_motors, (args.vehicles, GOAL_VEHICLES), args.repeat)
+    by_size, base_size = {}, {}
+    for _ in range(args.repeat):  # each size here, then on the baseline
+        for size, spent in stream_by_fleet_size(logs[0], light, model.airframe_.n_motors,
+                                                (args.vehicles, GOAL_VEHICLES), 1).items():
+            by_size[size] = min(by_size.get(size, np.inf), spent)
+        if baseline is not None:
+            for size, spent in baseline.ask("stream").items():
+                base_size[int(size)] = min(base_size.get(int(size), np.inf), spent)
+    if baseline is not None:
+        baseline.close()
     load1 = os.getloadavg()[0]
     cap = {name: capacity(got, untimed[name], period) for name, got in best.items()}
     light_cap, ref_cap, mix_cap = cap["light"], cap["pymavlink"], cap["mix"]
@@ -355,7 +448,7 @@ def main():
         f"{us(ref_cap['stream'])} | {ref_cap['stream'] / light_cap['stream']:.2f} | {us(mix_cap['stream'])} |",
         *(f"| of which {label} (apart, thread CPU) | {us(stages['light'][key])} | - | - | {us(stages['mix'][key])} |"
           for key, label in (("decode", "the decoding (each datagram parsed afresh)"),
-                             ("link", "the links (`Vehicles.admit`: the vehicle, sequence numbers)"),
+                             ("link", "the links (the vehicle, sequence numbers; `links_alone`)"),
                              ("assembly", "the sample assembly (`Vehicles.feed_from` less the links)"))),
         f"| of which the rest: the stages together, not apart (the stream's loop and its timing, each stage slower "
         f"beside the others: caches) | {us(light_cap['stream'] - sum(stages['light'].values()))} | - | - | "
@@ -385,6 +478,25 @@ def main():
             "| worst wait | " + " | ".join(f"{us(w)} ({w / period:.1f} periods)" for w in c["waits"].values()) + " |",
             "",
         ]
+    if baseline is not None:
+        n_base = {name: period / base[name] for name in base}
+        lines += [
+            f"Against the session's start, commit {baseline.commit} (this script on that checkout in a worker process, "
+            f"each measurement there right after the same one here; best of {args.repeat}):",
+            "",
+            f"| per sample | this tree | commit {baseline.commit} | {baseline.commit} / this tree |",
+            "|---|---|---|---|",
+            *(f"| {label} | {us(mine)} | {us(theirs)} | {theirs / mine:.2f} |" for label, mine, theirs in (
+                ("worst case: decode, link, assembly and score (process CPU, nothing timed between)", untimed["light"],
+                 base["light"]),
+                ("realistic mix: the same", untimed["mix"], base["mix"]),
+                (f"the stream side alone (thread CPU), {args.vehicles} vehicles on the link", by_size[args.vehicles],
+                 base_size[args.vehicles]),
+                (f"the stream side alone, {GOAL_VEHICLES} vehicles on the link", by_size[GOAL_VEHICLES],
+                 base_size[GOAL_VEHICLES]))),
+            f"| vehicles at {model.rate_hz_:g} Hz one core keeps up with, worst case; realistic mix | "
+            f"{light_cap['per_core']:.1f}; {mix_cap['per_core']:.1f} | {n_base['light']:.1f}; {n_base['mix']:.1f} | - |",
+            ""]
     lines += [
         f"The set-up's objects (models, monitors, libraries) are kept out of the garbage collector's full collections "
         f"(`gc.freeze`, as `quadfdd live` does once its monitors are built): one full collection takes "
@@ -402,7 +514,8 @@ def main():
         f"in all; it spends {us(light_cap['per'])}, of which the stream side {us(light_cap['stream'])} (the decoding "
         f"{us(worst['decode'])}, the links {us(worst['link'])} and the assembly {us(worst['assembly'])} apart, "
         f"{us(light_cap['stream'] - sum(worst.values()))} more together) and the scoring {us(light_cap['score'])}; "
-        f"the links and the assembly are Python run per message ({packets:.1f} a sample). With {GOAL_VEHICLES} vehicles "
+        f"the assembly is Python run per message ({packets:.1f} a sample), the links "
+        f"{'one compiled call a datagram (numba)' if compiled else 'Python run per message'}. With {GOAL_VEHICLES} vehicles "
         f"rather than {args.vehicles} on the link the stream side alone costs "
         f"{by_size[GOAL_VEHICLES] / by_size[args.vehicles]:.2f} times as much a sample.")
     table = "\n".join(lines)
