@@ -343,19 +343,30 @@ def test_a_disarmed_record_while_the_motors_run_is_damage_and_a_real_disarm_is_k
     armed = t < 5.0  # a damaged event: disarmed at 5 s in flight, the motors run on to 15 s
     fixed, note = disarmed_while_running(armed, running, t, "EV", 0.02)
     assert np.array_equal(fixed, running | (t < 2.0)) and note.startswith("EV: the vehicle is recorded disarmed (5.00..19.90 s)")
+    # the state before a record's first event is inferred (its opposite): a first event ARMED at 14 s (a damaged
+    # landing event) leaves the flight before it disarmed; recorded from the start, it would be kept
+    armed = t >= 14.0
+    fixed, note = disarmed_while_running(armed, running, t, "EV", 0.02, recorded_from=14.0)
+    assert np.array_equal(fixed, running | (t >= 14.0)) and "recorded disarmed (0.00..13.90 s)" in note
+    assert disarmed_while_running(armed, running, t, "EV", 0.02, recorded_from=0.0)[1] is None
+    early = t >= 2.5  # a log that starts a moment before its ARMED event, the motors spinning up: kept
+    assert disarmed_while_running(early, running | (t >= 1.0), t, "EV", 0.02, recorded_from=2.5)[1] is None
 
 
 HOVER_2 = DATA / "ardupilot_cutprop" / "hover_good_prop_2.BIN"
 
 
 @pytest.mark.skipif(not HOVER_2.is_file(), reason="shared logs not present")
-def test_a_damaged_arming_event_does_not_end_a_healthy_flight_silently(tmp_path):
-    """One byte of an EV (AUTO_ARMED, 15, read as DISARMED, 11) at take-off: the whole flight read as disarmed, and
-    'log' said it has no airborne sample; the motors run, so the record is damaged there and said so."""
+@pytest.mark.parametrize("was, now", [(15, 11), (17, 10)], ids=["AUTO_ARMED as DISARMED", "LAND as ARMED"])
+def test_a_damaged_arming_event_does_not_end_a_healthy_flight_silently(tmp_path, was, now):
+    """One byte of an EV: AUTO_ARMED (15) read as DISARMED (11) at take-off read the whole flight after it as
+    disarmed; the landing's LAND (17) read as ARMED (10) made the state before it, inferred as the opposite of the
+    first event, disarmed for the whole flight. 'log' said it has no airborne sample; the motors run, so the
+    record is damaged there and said so."""
     from dataflash_edit import DataFlashLog
 
     log = DataFlashLog(HOVER_2.read_bytes())
-    log.edit("EV", lambda m: {**m, "Id": 11} if m["Id"] == 15 else m)
+    log.edit("EV", lambda m: {**m, "Id": now} if m["Id"] == was else m)
     path = tmp_path / "ev.BIN"
     path.write_bytes(log.to_bytes())
     got = CliRunner().invoke(main, ["log", str(path), "--json"])

@@ -154,7 +154,8 @@ def build_flight_log(raw: RawLog, *, rate_hz=None, airframe=None, motor_model=No
         mean_command = (volts / cols[schema.BATTERY_V][:, None]).mean(axis=1)
         cols[schema.LANDED], landed_note = landed_while_flying(
             np.asarray(_discrete(raw.streams["landed"], t)["landed"], dtype=bool), mean_command,
-            np.asarray(cols[schema.ARMED], dtype=bool), t, raw.streams["landed"].source)
+            np.asarray(cols[schema.ARMED], dtype=bool), t, raw.streams["landed"].source,
+            float(raw.streams["landed"].t[0]))
         if landed_note:
             notes.append(landed_note)
     fault_meta = None
@@ -302,7 +303,7 @@ def _armed(raw: RawLog, t: np.ndarray, commands: np.ndarray):
     if stream is None:
         return running, f"inferred: some motor command above {ARMED_COMMAND_THRESHOLD:g}", None
     armed, note = disarmed_while_running(np.asarray(_discrete(stream, t)["armed"], dtype=bool), running, t,
-                                         stream.source, ARMED_COMMAND_THRESHOLD)
+                                         stream.source, ARMED_COMMAND_THRESHOLD, float(stream.t[0]))
     return armed, stream.source, note
 
 
