@@ -125,3 +125,33 @@ def test_a_replayed_log_in_100_byte_datagrams_is_the_whole_stream(tmp_path):
     assert want[1][1]["packets"] > 5000 and want[1][1]["lost"] == 0
     for decoder_ in decoders():
         assert fed_by_datagram(cut(b"".join(whole), [100]), decoder_.parse) == want
+
+
+def test_a_socket_receives_a_split_stream_whole():
+    """Over a real socket (the reader thread's own carry): a vehicle's stream cut in 100-byte datagrams gives
+    every packet and sample, none lost or undecodable. Polls with a generous deadline; loopback delivers."""
+    import socket
+    import time
+
+    from quadfdd.mavlink.stream import mavlink_samples
+
+    stream = mavlink_samples("udpin:127.0.0.1:0", timeout=30.0)
+    port = stream.source.sock.getsockname()[1]
+    whole = [d for d in vehicles_datagrams(1.0, signed=False) if d[5] == 1]
+    sent = sum(len(ml.MAVLink(None).parse_buffer(d)) for d in whole)
+    bridge = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    stream.__enter__()
+    try:
+        for data in cut(b"".join(whole), [100]):
+            bridge.sendto(data, ("127.0.0.1", port))
+        deadline, samples = time.monotonic() + 60.0, 0
+        for _ in stream:
+            samples += 1
+            if stream.link.counts["packets"] >= sent or time.monotonic() > deadline:
+                break
+        summary = stream.summary()
+    finally:
+        stream.close()
+        bridge.close()
+    assert summary["packets"] == sent and summary["lost"] == 0 and summary["undecodable"] == 0
+    assert samples == len(whole) > 40
