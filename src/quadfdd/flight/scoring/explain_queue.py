@@ -39,10 +39,15 @@ class RecentSamples:
     def _n(self, value: int) -> None:
         self.held[0] = value
 
-    def add(self, t, scored, vectors, ratio, motor_ratio, columns=None) -> None:
+    def add(self, t, scored, vectors, ratio, motor_ratio, columns=None, since: float | None = None) -> None:
         """Add a chunk of samples (arrays, in time order); forget those no later reader can see. `vectors` holds
         the samples' row vectors, or with `columns` they are those columns of its first rows (taken from it
-        straight into the buffers: a long chunk's vectors are not copied twice)."""
+        straight into the buffers: a long chunk's vectors are not copied twice). `since`: no reader reads before
+        this time, so the chunk's samples older than its window are not added (`forget` would drop them)."""
+        k0 = 0 if since is None else int(np.searchsorted(t, since - self.keep_s, side="left"))
+        if k0:
+            t, scored, ratio, motor_ratio = t[k0:], scored[k0:], ratio[k0:], motor_ratio[k0:]
+            vectors = vectors[k0:] if columns is None else vectors[k0:len(t) + k0]
         k = len(t)
         if k == 0:
             return
@@ -97,9 +102,9 @@ class RecentSamples:
         out = {}
         if b <= a:
             return out
-        cmd = self.vectors[a:b, 3:3 + m]
+        counts = np.count_nonzero(self.vectors[a:b, 3:3 + m] >= SATURATED_COMMAND, axis=0)
         for j in range(m):
-            k = int(np.sum(cmd[:, j] >= SATURATED_COMMAND))
+            k = int(counts[j])
             if k:
                 out[j + 1] = round(k * self.dt, 6)
         return out

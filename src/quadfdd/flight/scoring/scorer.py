@@ -328,17 +328,22 @@ class FlightScorer:
         for e in r.events:
             at.setdefault(int(r.idx[e.index]), []).append(e)
         m_ratio = r.motor_ratio if r.motor_ratio is not None else np.full(n, np.nan)
-        self.recent.add(t[:m], r.scored, r.vectors, r.ratio[:m], m_ratio[:m], r.vector_columns)
+        self._last_t = float(t[m - 1])
+        ex, since = self.explainer, None
+        if m > RECENT_FORGET_ROWS:  # a long chunk: only the samples a reader may still see (the rest are forgotten)
+            due = ex.next_due()
+            since = float(t[0]) if ex.waiting else min(
+                self._last_t, float(t[min(at)]) if at else np.inf, max(due, float(t[0])) if due is not None else np.inf)
+        self.recent.add(t[:m], r.scored, r.vectors, r.ratio[:m], m_ratio[:m], r.vector_columns, since)
         if self._first_t is None:
             self._first_t = float(t[0])
-        self._last_t = float(t[m - 1])
         c = self._counts
         c.airborne += m
         c.settling, c.repaired, c.outside, c.scored = (c.settling + r.tally[0], c.repaired + r.tally[1],
                                                        c.outside + r.tally[2], c.scored + r.tally[3])
-        if at or self.explainer.waiting or self.explainer.next_due() is not None:
+        if at or ex.waiting or ex.next_due() is not None:
             self._walk(t, stop, at)
-        if m > RECENT_FORGET_ROWS:  # a long chunk: its recent samples held only as long as a reader may see them
+        if since is not None:  # a long chunk: its recent samples held only as long as a reader may see them
             self.recent.forget(self._last_t)
         if stop < n:
             self._lose_control(float(t[stop]), r.angles(stop))
