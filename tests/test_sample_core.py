@@ -168,17 +168,23 @@ def test_the_shared_logs_score_as_the_reference(case):
     _same(ref, _scored(model, log.frame, core_layout.compiled_core()))
 
 
-def test_forgetting_old_recent_samples_changes_nothing(flight, monkeypatch):
-    """After a chunk the recent samples older than their window are dropped: the explanations stay the same."""
+@pytest.mark.parametrize("core", [False, True])
+def test_forgetting_old_recent_samples_changes_nothing(flight, monkeypatch, core):
+    """After a chunk the recent samples older than their window are dropped, and a long chunk's older than any
+    reader reads are never added: the explanations stay the same."""
     from quadfdd.flight.scoring import scorer as scorer_module
 
+    kernels = core_layout.compiled_core() if core else None
+    if core and kernels is None:
+        pytest.skip("numba is not installed")
     model, log = flight
     frame = _with_gaps(log.frame)
-    kept = _scored(model, frame, None, [700])
+    kept = _scored(model, frame, kernels, [700])
     monkeypatch.setattr(scorer_module, "RECENT_FORGET_ROWS", 0)
-    forgot = _scored(model, frame, None, [700])
+    forgot = _scored(model, frame, kernels, [700])
     assert forgot.recent.t[:forgot.recent._n].size < kept.recent.t[:kept.recent._n].size
     _same(kept, forgot, rtol=0)
+    assert any(e.explanation for e in kept.episodes)
     assert [e.explanation for e in kept.episodes] == [e.explanation for e in forgot.episodes]
 
 
