@@ -135,6 +135,15 @@ class Explainer:
         """When the earliest pending episode's window has passed (None: none pending)."""
         return min((b for _, _, b in self._pending), default=None)
 
+    def first_read(self, first: float, last: float, event) -> float:
+        """The earliest time the recent samples are read at over a chunk of samples from `first` to `last` s whose
+        first rule event is at `event` (None: none): every sample's while an explanation is being computed, else
+        the first event's, the earliest pending window's end, or after the chunk (`last`)."""
+        if self.waiting:
+            return first
+        due = self.next_due()
+        return min(last, event if event is not None else last, max(due, first) if due is not None else last)
+
     @property
     def waiting(self) -> bool:
         """Whether an explanation is being computed (its event comes with the first `due` after it is ready)."""

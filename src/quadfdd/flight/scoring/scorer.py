@@ -329,11 +329,9 @@ class FlightScorer:
             at.setdefault(int(r.idx[e.index]), []).append(e)
         m_ratio = r.motor_ratio if r.motor_ratio is not None else np.full(n, np.nan)
         self._last_t = float(t[m - 1])
-        ex, since = self.explainer, None
-        if m > RECENT_FORGET_ROWS:  # a long chunk: only the samples a reader may still see (the rest are forgotten)
-            due = ex.next_due()
-            since = float(t[0]) if ex.waiting else min(
-                self._last_t, float(t[min(at)]) if at else np.inf, max(due, float(t[0])) if due is not None else np.inf)
+        ex = self.explainer  # (a long chunk: only the samples a reader may still see; the rest would be forgotten)
+        since = (ex.first_read(float(t[0]), self._last_t, float(t[min(at)]) if at else None)
+                 if m > RECENT_FORGET_ROWS else None)
         self.recent.add(t[:m], r.scored, r.vectors, r.ratio[:m], m_ratio[:m], r.vector_columns, since)
         if self._first_t is None:
             self._first_t = float(t[0])
