@@ -39,10 +39,15 @@ class RecentSamples:
     def _n(self, value: int) -> None:
         self.held[0] = value
 
-    def add(self, t, scored, vectors, ratio, motor_ratio, columns=None) -> None:
+    def add(self, t, scored, vectors, ratio, motor_ratio, columns=None, since: float | None = None) -> None:
         """Add a chunk of samples (arrays, in time order); forget those no later reader can see. `vectors` holds
         the samples' row vectors, or with `columns` they are those columns of its first rows (taken from it
-        straight into the buffers: a long chunk's vectors are not copied twice)."""
+        straight into the buffers: a long chunk's vectors are not copied twice). `since`: no reader reads before
+        this time, so the chunk's samples older than its window are not added (`forget` would drop them)."""
+        k0 = 0 if since is None else int(np.searchsorted(t, since - self.keep_s, side="left"))
+        if k0:
+            t, scored, ratio, motor_ratio = t[k0:], scored[k0:], ratio[k0:], motor_ratio[k0:]
+            vectors = vectors[k0:] if columns is None else vectors[k0:len(t) + k0]
         k = len(t)
         if k == 0:
             return
@@ -97,9 +102,9 @@ class RecentSamples:
         out = {}
         if b <= a:
             return out
-        cmd = self.vectors[a:b, 3:3 + m]
+        counts = np.count_nonzero(self.vectors[a:b, 3:3 + m] >= SATURATED_COMMAND, axis=0)
         for j in range(m):
-            k = int(np.sum(cmd[:, j] >= SATURATED_COMMAND))
+            k = int(counts[j])
             if k:
                 out[j + 1] = round(k * self.dt, 6)
         return out
@@ -129,6 +134,15 @@ class Explainer:
     def next_due(self) -> float | None:
         """When the earliest pending episode's window has passed (None: none pending)."""
         return min((b for _, _, b in self._pending), default=None)
+
+    def first_read(self, first: float, last: float, event) -> float:
+        """The earliest time the recent samples are read at over a chunk of samples from `first` to `last` s whose
+        first rule event is at `event` (None: none): every sample's while an explanation is being computed, else
+        the first event's, the earliest pending window's end, or after the chunk (`last`)."""
+        if self.waiting:
+            return first
+        due = self.next_due()
+        return min(last, event if event is not None else last, max(due, first) if due is not None else last)
 
     @property
     def waiting(self) -> bool:
