@@ -162,8 +162,17 @@ def ardupilot_vehicle(params: dict, messages=()) -> VehicleKind:
         return VehicleKind(firmware, None, f"an ArduPilot {firmware} firmware")
     if "FRAME_CLASS" not in params:
         return UNKNOWN
-    kind = ardupilot_kind(params["FRAME_CLASS"], params.get("FRAME_TYPE"))
     assigned = ardupilot_motor_outputs(params)
+    value = float(params["FRAME_CLASS"])
+    if not (np.isfinite(value) and value == int(value) and int(value) in FRAME_CLASSES):
+        # a DataFlash PARM has no checksum: a value ArduPilot's enum does not hold is a damaged byte, not a vehicle
+        n = max(assigned) if assigned else None
+        evidence = (f"FRAME_CLASS {value:g} is no frame class ArduPilot has ({min(FRAME_CLASSES)}..{max(FRAME_CLASSES)}):"
+                    " a damaged parameter, not used")
+        if n is None or n == 4:  # read as the default quad-x, the note saying why
+            return VehicleKind(None, None, evidence, n)
+        return VehicleKind("multirotor", None, f"{evidence}; its SERVOn_FUNCTION parameters drive {n} motors", n)
+    kind = ardupilot_kind(params["FRAME_CLASS"], params.get("FRAME_TYPE"))
     if kind.airframe is not None and assigned and max(assigned) != kind.airframe.n_motors:
         return VehicleKind("multirotor", None, kind.evidence, max(assigned), conflict=(
             f"its frame, {kind.evidence}, has {kind.airframe.n_motors} motors but its SERVOn_FUNCTION parameters "
