@@ -32,9 +32,8 @@ decoder or by pymavlink), the link of each vehicle and its sample assembly (`mav
 
 With ``--baseline DIR`` (a checkout, e.g. of the commit a session started from) the same per-sample CPU
 (nothing timed between; worst case and realistic mix) and the stream side alone by the link's size are
-measured on that checkout too, by this script run on it in a worker process (``--worker DIR``, its own
-package and benchmarks imported, answering one request at a time), each request right after the same
-measurement here: interleaved, so that the machine's load falls on both alike.
+measured on that checkout too, by this script's functions run on it in a worker process
+(`live_vehicles_worker.py`), each request right after the same measurement here: interleaved.
 
     PYTHONPATH=src python3 benchmarks/live_vehicles.py [--vehicles 8] [--seconds 12] [--repeat 2] [--baseline DIR]
         [--readme README.md]
@@ -44,9 +43,7 @@ from __future__ import annotations
 
 import argparse
 import gc
-import json
 import os
-import subprocess
 import sys
 import time
 from collections import deque
@@ -307,55 +304,6 @@ def capacity(run_result, per: float, period: float) -> dict:
             "waits": {k: wait_for(k) for k in counts}, "n_samples": n}
 
 
-def serve(args) -> None:
-    """``--worker``: answer requests on stdin, one a line (``worst``, ``mix``: process CPU s per sample of
-    `run_untimed`; ``stream``: `stream_by_fleet_size` at the vehicles asked and `GOAL_VEHICLES`, once), each
-    answer one JSON line after ``RESULT``."""
-    logs, model = hil_logs_and_model()
-    worst, _ = vehicle_datagrams(logs[0], args.vehicles, args.seconds)
-    mixed, _ = vehicle_datagrams(logs[0], args.vehicles, args.seconds, REALISTIC_RATES)
-    decoder(MESSAGES).use_compiled()
-    light = decoder(MESSAGES).parse
-    run_untimed(model, worst[:2000], light, args.vehicles)  # compiled code loaded outside the timing
-    print("RESULT ready", flush=True)
-    for line in sys.stdin:
-        what = line.strip()
-        if what == "stream":
-            got = stream_by_fleet_size(logs[0], light, model.airframe_.n_motors, (args.vehicles, GOAL_VEHICLES), 1)
-            answer = {str(k): v for k, v in got.items()}
-        else:
-            answer = run_untimed(model, worst if what == "worst" else mixed, light, args.vehicles)
-        print("RESULT " + json.dumps(answer), flush=True)
-
-
-class Baseline:
-    """This script on another checkout (`TREE`), in a worker process (`serve`)."""
-
-    def __init__(self, tree: Path, args):
-        env = dict(os.environ, PYTHONPATH=str(tree / "src"))
-        self.proc = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), "--worker", str(tree),
-                                      "--vehicles", str(args.vehicles), "--seconds", str(args.seconds)],
-                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env)
-        self.commit = subprocess.run(["git", "-C", str(tree), "rev-parse", "--short", "HEAD"], capture_output=True,
-                                     text=True).stdout.strip() or tree.name
-        self._answer()
-
-    def _answer(self):
-        for line in self.proc.stdout:
-            if line.startswith("RESULT "):
-                return json.loads(line[7:]) if line[7:].strip() != "ready" else None
-        raise RuntimeError("the baseline worker stopped")
-
-    def ask(self, what: str):
-        self.proc.stdin.write(what + "\n")
-        self.proc.stdin.flush()
-        return self._answer()
-
-    def close(self) -> None:
-        self.proc.stdin.close()
-        self.proc.wait(timeout=60)
-
-
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--vehicles", type=int, default=8)
@@ -364,10 +312,7 @@ def main():
     parser.add_argument("--readme", type=Path, default=None, help="Write the table between its markers there.")
     parser.add_argument("--baseline", type=Path, default=None,
                         help="A checkout measured in a worker process, interleaved with this tree.")
-    parser.add_argument("--worker", type=Path, default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
-    if args.worker is not None:
-        return serve(args)
     shared = hil_logs_and_model()
     if shared is None:
         return
@@ -383,7 +328,12 @@ def main():
     def reference(data):
         return parse_datagram(ml.MAVLink(None), data)  # a fresh parser per datagram, as before the light one
 
-    baseline = Baseline(args.baseline.resolve(), args) if args.baseline is not None else None
+    baseline = None
+    if args.baseline is not None:
+        from checkout_worker import CheckoutWorker
+
+        baseline = CheckoutWorker(ROOT / "benchmarks" / "live_vehicles_worker.py", args.baseline.resolve(),
+                                  ["--vehicles", str(args.vehicles), "--seconds", str(args.seconds)])
     load0 = os.getloadavg()[0]
     run(model, datagrams[:2000], light, args.vehicles)  # compiled code loaded, caches warm, outside the timing
     best, untimed, base = {}, {}, {}
@@ -481,7 +431,7 @@ def main():
     if baseline is not None:
         n_base = {name: period / base[name] for name in base}
         lines += [
-            f"Against the session's start, commit {baseline.commit} (this script on that checkout in a worker process, "
+            f"Against the session's start, commit {baseline.commit} (these measurements on that checkout in a worker process, `live_vehicles_worker.py`, "
             f"each measurement there right after the same one here; best of {args.repeat}):",
             "",
             f"| per sample | this tree | commit {baseline.commit} | {baseline.commit} / this tree |",
