@@ -258,3 +258,14 @@ def test_a_missing_optional_package_names_the_extra_and_what_to_install_without_
     assert extra_requirements("logs") and all(f"'{r}'" in str(got.value) for r in extra_requirements("logs"))
     assert "pip install -e '.[logs]' in the project's folder" in str(got.value)
     assert any(r.startswith("pyulog") for r in extra_requirements("logs")) and extra_requirements("nothing") == []
+
+
+def test_a_dataset_written_under_a_flight_logs_name_is_told_a_datasets_suffixes(tmp_path, flight):
+    """`simulate --out x.ulg` and `export LOG --out x.BIN` were told "x.ulg is a flight log, not a dataset: 'quadfdd log
+    x.ulg' scores it", advice about reading a log for a path about to be written."""
+    for args in (["simulate", "--healthy-runs", "1", "--runs", "0", "--samples", "20", "--out", tmp_path / "x.ulg"],
+                 ["export", flight, "--out", tmp_path / "x.BIN"]):
+        out = run(*args)
+        assert out.exit_code == 2 and out.output.count("\n") == 1, out.output
+        assert "a dataset is written as .csv or .parquet, not as a flight log" in out.output, out.output
+        assert "quadfdd log" not in out.output and not list(tmp_path.glob("x.*"))

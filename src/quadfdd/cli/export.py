@@ -25,10 +25,11 @@ def export_command(log, out, run, airborne, force, rate_hz, airframe, battery_vo
                    min_duration, skip_start, **kw):
     """Write a flight log (.ulg, .bin, .tlog) in the dataset schema (run, t, angles, rates, V1..Vn, ...)."""
     from quadfdd.core.output import check_output
+    from quadfdd.data.dataset import data_suffix
     from quadfdd.data.export import export_log
     from quadfdd.flight.model import read_options
 
-    check_output(out, inputs=[log], kind="dataset", force=force)
+    data_suffix(check_output(out, inputs=[log], kind="dataset", force=force), output=True)  # before reading the log
     segment = segment_thresholds(min_throttle, max_tilt_deg, max_rate, min_duration, skip_start) if airborne else None
     _, what = export_log(log, out, run=run, segment=segment,
                          read={**read_options(rate_hz, airframe, battery_voltage), **log_selection(kw)})

@@ -51,7 +51,7 @@ def simulate_command(healthy_runs, faults, runs, samples, log_rate, severity, on
     from quadfdd.vehicle.params import PARAM_PRESETS
     from quadfdd.vehicle.sensors import SensorConfig
 
-    if data_suffix(check_output(out, kind="dataset", force=force)) == ".parquet":  # fail on a bad path, suffix or
+    if data_suffix(check_output(out, kind="dataset", force=force), output=True) == ".parquet":  # fail on a bad path, suffix or
         require("pyarrow", "parquet")                                  # a missing writer before simulating
     from quadfdd.core.errors import QuadfddError
     from quadfdd.plant.faults import fault_preset

@@ -16,8 +16,13 @@ SUFFIXES = (".parquet", ".pq", ".csv")
 LOG_SUFFIXES = (".ulg", ".bin", ".tlog")
 
 
-def data_suffix(path: Path) -> str:
+def data_suffix(path: Path, output: bool = False) -> str:
+    """`path`'s dataset suffix (``.csv``, ``.parquet``, ``.pq``), else a UsageError saying what goes there; an
+    `output` path with a flight log's suffix is told a dataset's suffixes (not how to read a log)."""
     suffix = path.suffix.lower()
+    if output and suffix in LOG_SUFFIXES:
+        raise UsageError(f"{path}: a dataset is written as .csv or .parquet, not as a flight log ({suffix}); give "
+                         f"another output path (data.csv)")
     if suffix in LOG_SUFFIXES:  # a flight log where a dataset goes: say how it becomes one
         raise UsageError(f"{path} is a flight log, not a dataset: 'quadfdd log {path.name}' scores it as it is, or "
                          f"'quadfdd export {path.name} --out data.csv' writes it as a dataset")
@@ -29,7 +34,7 @@ def data_suffix(path: Path) -> str:
 def write_frame(frame: pd.DataFrame, path) -> Path:
     """Write a dataset atomically; refuses a path in a folder that does not exist (nothing is written)."""
     path = Path(path)
-    suffix = data_suffix(path)
+    suffix = data_suffix(path, output=True)
     if not path.parent.exists():
         raise QuadfddError(f"the folder {path.parent} does not exist; create it or choose another output path")
     if suffix != ".csv":
