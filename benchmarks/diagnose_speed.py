@@ -9,7 +9,11 @@ warm); then, asked for one (log, path) at a time, it times that path best of `re
 (`diagnose(log)`), the numpy reference path, the compiled core, and the scorer alone on each (no summary, no
 charts' series); beside them the detection stage's batch statistics of the same samples
 (`PCAMonitor.statistics`: what scoring a log costs at least). The workers are asked in turn, `rounds` times
-each (the best kept), so a change of the machine's load falls on both. Wall and CPU seconds.
+each (the best kept), so a change of the machine's load falls on both. Wall and CPU seconds. A second pair of
+workers runs the compiled core alone (`CORE_ONLY`) on models loaded from files (`FIT`, in a process of their
+own), as a process scoring a fleet of logs with a saved model does: there a diagnose's page faults (fresh memory
+the system maps at its first touch) are its own, not hidden by the memory fitting and the other paths left to
+the allocator.
 """
 
 from __future__ import annotations
@@ -23,11 +27,11 @@ from pathlib import Path
 #: one tree's worker (argv: repeat, then the HIL logs): prints "ready" and the logs' sizes, then answers each
 #: line "LOG PATH" with the JSON [wall, CPU] of that path on that log, best of `repeat`
 WORKER = """
-import json, sys, time
+import json, resource, sys, time
 from pathlib import Path
 from quadfdd.flight.model import FlightFDD
 from quadfdd.logs.read import read_log
-repeat, paths = int(sys.argv[1]), sys.argv[2:]
+repeat, only, paths = int(sys.argv[1]), sys.argv[2], sys.argv[3:]
 rate = read_log(paths[0]).meta["rate_hz"]
 logs = {Path(p).name: read_log(p, rate_hz=rate) for p in paths}
 models, signal, rows = {}, {}, {}
@@ -39,10 +43,17 @@ def scorer_alone(model, log, use):
     scorer.close()
 
 
+if only == "core":  # the models as a process scoring a fleet of logs has them: loaded from files (fitted apart)
+    import subprocess, tempfile
+    saved = Path(tempfile.mkdtemp())
+    subprocess.run([sys.executable, "-c", FIT_SOURCE, str(saved), *paths], check=True)
 for name, log in logs.items():
-    model = models[name] = FlightFDD().fit([o.before_onset(1.0) for n, o in logs.items() if n != name])
+    if only == "core":
+        model = models[name] = FlightFDD.load(saved / (name + ".zip"))
+    else:
+        model = models[name] = FlightFDD().fit([o.before_onset(1.0) for n, o in logs.items() if n != name])
     signal[name] = "scipy.signal" in sys.modules
-    for use in (None, False, True):
+    for use in ((True,) if only == "core" else (None, False, True)):
         model.diagnose(log, use_core=use)
     _, x = model.segment_stream().update({c: log.frame[c].to_numpy() for c in log.frame.columns})
     rows[name] = x["detection"]
@@ -56,23 +67,43 @@ for line in sys.stdin:
     name, path = line.split()
     times = []
     for _ in range(repeat):
-        w, c = time.perf_counter(), time.process_time()
+        f, w, c = resource.getrusage(resource.RUSAGE_SELF).ru_minflt, time.perf_counter(), time.process_time()
         work[path](models[name], logs[name], name)
-        times.append((time.perf_counter() - w, time.process_time() - c))
-    print(json.dumps([min(t[0] for t in times), min(t[1] for t in times)]), flush=True)
+        times.append((time.perf_counter() - w, time.process_time() - c,
+                      resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f))
+    print(json.dumps([min(t[i] for t in times) for i in range(3)]), flush=True)
 """
+
+#: a core-only worker's models (argv: the folder, then the HIL logs): each log's, fitted on the other two's flight
+#: before the onset, saved as ``NAME.zip``
+FIT = """
+import sys
+from pathlib import Path
+from quadfdd.flight.model import FlightFDD
+from quadfdd.logs.read import read_log
+paths = sys.argv[2:]
+rate = read_log(paths[0]).meta["rate_hz"]
+logs = {Path(p).name: read_log(p, rate_hz=rate) for p in paths}
+for name in logs:
+    FlightFDD().fit([o.before_onset(1.0) for n, o in logs.items() if n != name]).save(Path(sys.argv[1]) / (name + ".zip"))
+"""
+WORKER = WORKER.replace("FIT_SOURCE", repr(FIT))
 
 #: the paths each worker times, in this order
 PATHS = ("default", "numpy", "numpy_scorer", "core", "core_scorer", "statistics")
+#: the paths of a worker that scores with the compiled core alone (what a fleet of logs scored by it runs: its
+#: memory is not the other paths' too)
+CORE_ONLY = ("core",)
 
 
 class _Worker:
-    """A `WORKER` process on the source tree `tree` (its ``src`` first on the path)."""
+    """A `WORKER` process on the source tree `tree` (its ``src`` first on the path); `only` "core": it runs the
+    compiled core's path alone, from its warm-up on."""
 
-    def __init__(self, tree: Path, hil, repeat: int):
+    def __init__(self, tree: Path, hil, repeat: int, only: str = "all"):
         env = {**os.environ, "PYTHONPATH": str(Path(tree) / "src")}
         env.pop("PYTHONDONTWRITEBYTECODE", None)
-        self.proc = subprocess.Popen([sys.executable, "-c", WORKER, str(repeat), *map(str, hil)], env=env,
+        self.proc = subprocess.Popen([sys.executable, "-c", WORKER, str(repeat), only, *map(str, hil)], env=env,
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
         self.info = json.loads(self.proc.stdout.readline())
 
@@ -92,19 +123,22 @@ def baseline_label(tree: Path) -> str:
     return f"commit {res.stdout.strip()}" if res.returncode == 0 and res.stdout.strip() else f"`{Path(tree).name}`"
 
 
-def measure(root: Path, hil, repeat: int, baseline: Path | None, rounds: int) -> tuple[dict, dict | None]:
-    """(this tree's, the baseline's or None) timings: info and (log, path) -> [best wall, best CPU] over `rounds`
-    requests to each worker, asked in turn."""
-    workers = [_Worker(root, hil, repeat)] + ([_Worker(baseline, hil, repeat)] if baseline is not None else [])
+def measure(root: Path, hil, repeat: int, baseline: Path | None, rounds: int,
+            paths=PATHS) -> tuple[dict, dict | None]:
+    """(this tree's, the baseline's or None) timings: info and (log, path) -> [best wall, best CPU, fewest page
+    faults] over `rounds` requests to each worker, asked in turn; `paths` `CORE_ONLY`: workers running the compiled
+    core alone."""
+    only = "core" if tuple(paths) == CORE_ONLY else "all"
+    workers = [_Worker(root, hil, repeat, only)] + ([_Worker(baseline, hil, repeat, only)] if baseline is not None
+                                                    else [])
     try:
         best = [{} for _ in workers]
         for _ in range(rounds):
             for name in workers[0].info["n"]:
-                for path in PATHS:
+                for path in paths:
                     for w, b in zip(workers, best):
-                        wall, cpu = w.time(name, path)
-                        old = b.get((name, path), [wall, cpu])
-                        b[(name, path)] = [min(old[0], wall), min(old[1], cpu)]
+                        got = w.time(name, path)
+                        b[(name, path)] = [min(x, y) for x, y in zip(b.get((name, path), got), got)]
     finally:
         for w in workers:
             w.close()
@@ -115,8 +149,10 @@ def measure(root: Path, hil, repeat: int, baseline: Path | None, rounds: int) ->
 def diagnose_rows(root: Path, hil, repeat: int = 3, baseline: Path | None = None, rounds: int = 3):
     """(table rows, whether scipy.signal was imported when each log's diagnose was first timed): per HIL log the
     default path, the numpy reference path and the compiled core (warm), each beside the detection statistics
-    alone and, with `baseline`, the same paths of that tree timed in turn with this tree's (`measure`)."""
+    alone and, with `baseline`, the same paths of that tree timed in turn with this tree's (`measure`); then the
+    compiled core in workers that run it alone, with the page faults of a diagnose (memory the system maps anew)."""
     mine, base = measure(root, hil, repeat, baseline, rounds)
+    alone_mine, alone_base = measure(root, hil, repeat, baseline, rounds, CORE_ONLY)
     label = baseline_label(baseline) if baseline is not None else ""
     rows, signal = [], []
 
@@ -131,17 +167,26 @@ def diagnose_rows(root: Path, hil, repeat: int = 3, baseline: Path | None = None
                                       "(for a log this short the numpy reference path)"),
                           ("numpy", "`diagnose(use_core=False)` (the numpy reference path); the scorer alone"),
                           ("core", "`diagnose(use_core=True)` (the compiled core, warm: numba and its machine code "
-                                   "loaded in the process); the scorer alone")):
-            (wall, cpu), alone = t[key], t.get(key + "_scorer")
+                                   "loaded in the process); the scorer alone"),
+                          ("alone", "`diagnose(use_core=True)` in a process scoring with the compiled core alone, the "
+                                    "model loaded from its file (a fleet of logs; warm)")):
+            if key == "alone":
+                (wall, cpu, faults), alone = alone_mine["times"][(name, "core")], None
+            else:
+                (wall, cpu, faults), alone = t[key], t.get(key + "_scorer")
             times = f"{wall:.4f} s" + (f"; {alone[0]:.4f} s" if alone else "")
             cpus = f"{cpu:.4f} s" + (f"; {alone[1]:.4f} s" if alone else "")
             speed = (f"{rate(n, wall)}" + (f"; {rate(n, alone[0])}" if alone else "") + f" (CPU: {rate(n, cpu)}"
                      + (f"; {rate(n, alone[1])}" if alone else "") + ")")
             ref = [f"detection statistics alone {n / stats / 1e6:.1f} M samples/s ({wall / stats:.0f}x)"
                    ] if key == "default" else []
-            if base is not None:
-                b = base["times"][(name, key)]
-                ref.append(f"{label}: {rate(n, b[0])} (CPU: {rate(n, b[1])}); now {b[0] / wall:.1f}x")
+            if key == "alone":
+                ref.append(f"{faults:,.0f} page faults a diagnose")
+            b = None if base is None else (alone_base if key == "alone" else base)["times"][(name, key.replace(
+                "alone", "core"))]
+            if b is not None:
+                ref.append(f"{label}: {rate(n, b[0])} (CPU: {rate(n, b[1])})"
+                           + (f", {b[2]:,.0f} page faults" if key == "alone" else "") + f"; now {b[0] / wall:.1f}x")
             rows.append(f"| {what} | {times} | {cpus} | {speed} | {'; '.join(ref) or '-'} | >= 1 M samples/s: "
                         f"{'met' if n / wall >= 1e6 else 'not met'} |")
     return rows, signal
