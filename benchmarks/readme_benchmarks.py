@@ -47,8 +47,9 @@ SCRIPTS = {
     "evaluate_time": ([], "`quadfdd evaluate` with its defaults (2 seeds), a fresh process as a user runs it: wall "
                           "and CPU seconds, the executor it chose"),
     "speed_tricks": (["--rounds", "1"], "what each kept speed trick buys: the same work with it and switched off "
-                                        "(`transforms`: `evaluate`'s defaults for one seed, serially; "
-                                        "`evaluation-worker`: `reproduce`), interleaved"),
+                                        "(`core-scratch`: the compiled core's diagnose of the three 222 Hz HIL "
+                                        "logs, saved models; `transforms`: `evaluate`'s defaults for one seed, "
+                                        "serially; `evaluation-worker`: `reproduce`), interleaved"),
 }
 MARKER = "benchmarks"
 #: the environment variables that limit the threads a script may use (named under the table when set)

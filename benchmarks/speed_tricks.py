@@ -13,6 +13,12 @@ and the ratio of the medians (the machine is shared: compare within a round, not
 - ``evaluation-worker``: `app.reproduce` runs its small evaluation in one worker process beside its own
   fits and charts. Work: `reproduce` (report included); without the trick the evaluation runs in the
   process after the fits.
+- ``core-scratch``: the compiled core's scratch a finished flight leaves to its model's next flight
+  (`CoreLayout.release`), whose pages the system has mapped already. Work: `diagnose(use_core=True)` of the
+  three 222 Hz RflyMAD HIL logs, 40 times each, with models loaded from their files (fitted in a process of
+  their own, `diagnose_speed.FIT`), as a fleet scored with a saved model; measured first, before the other
+  tricks' work fills the allocator. Without the trick each flight allocates its own (skipped without
+  ../shared/data).
 Prints, asserts nothing.
 """
 
@@ -63,7 +69,49 @@ def evaluation_worker(on: bool) -> None:
         app._in_background = background
 
 
-TRICKS = {"transforms": transforms, "evaluation-worker": evaluation_worker}
+_FLEET: dict = {}
+
+
+def core_scratch(on: bool) -> None:
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from quadfdd.flight.model import FlightFDD
+    from quadfdd.flight.scoring import core_layout
+    from quadfdd.logs.read import read_log
+
+    if not _FLEET:
+        from diagnose_speed import FIT
+
+        hil = sorted(str(p) for p in (Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "rflymad").glob(
+            "TestCase_*_2*.ulg"))
+        if len(hil) < 3:
+            print("core-scratch: ../shared/data is absent, skipped")
+            _FLEET["none"] = None
+            return
+        saved = Path(tempfile.mkdtemp(prefix="quadfdd-trick-"))
+        subprocess.run([sys.executable, "-c", FIT, str(saved), *hil], check=True)
+        rate = read_log(hil[0]).meta["rate_hz"]
+        _FLEET.update({Path(p).name: (FlightFDD.load(saved / (Path(p).name + ".zip")), read_log(p, rate_hz=rate))
+                       for p in hil})
+    if "none" in _FLEET:
+        return
+    kept = core_layout.CoreLayout.release
+
+    def dropped(layout):  # the flight's scratch dropped with it: the next flight allocates its own
+        layout._buf, layout._size, layout._views = None, 0, {}
+
+    core_layout.CoreLayout.release = kept if on else dropped
+    try:
+        for _ in range(40):
+            for model, log in _FLEET.values():
+                model.diagnose(log, use_core=True)
+    finally:
+        core_layout.CoreLayout.release = kept
+
+
+TRICKS = {"core-scratch": core_scratch, "transforms": transforms, "evaluation-worker": evaluation_worker}
 
 
 def main():

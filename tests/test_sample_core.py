@@ -205,8 +205,8 @@ def test_a_slice_longer_than_the_kept_scratch_scores_the_same(flight, monkeypatc
 
 
 def test_the_next_flight_reuses_the_scratch_and_scores_the_same(flight):
-    """A model's flights share its layout and the scratch a finished flight leaves: a flight scored after others
-    (on the shared scratch, written by them) gives what it gives first."""
+    """A model's flights share the scratch a finished flight leaves: a flight scored after others (on the shared
+    scratch, written by them) gives what it gives first."""
     compiled = core_layout.compiled_core()
     if compiled is None:
         pytest.skip("numba is not installed")
@@ -215,6 +215,6 @@ def test_the_next_flight_reuses_the_scratch_and_scores_the_same(flight):
     first = _scored(model, frame, compiled)
     _scored(model, log.frame, compiled, [5000])
     again = _scored(model, frame, compiled)
-    assert first._core is not again._core and first._core.pca is again._core.pca  # (the model laid out once)
-    assert again._core._spare  # (a finished flight's scratch kept for the next)
+    assert first._core is not again._core and first._core._spare is again._core._spare  # (the model's)
+    assert again._core._spare and model.scorer(use_core=False)._core is None  # (kept for the next flight)
     _same(first, again, rtol=0)

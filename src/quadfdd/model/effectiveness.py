@@ -102,25 +102,13 @@ def causal_derivative_filter(dt: float, window_s: float) -> np.ndarray:
     its slope at the newest one): the derivative a live monitor can compute at each sample.
 
     scipy's ``savgol_coeffs(w, 2, deriv=1, delta=dt, pos=w - 1, use="conv")``, the same least-squares
-    problem solved by the same LAPACK driver (gelsd), without importing scipy.signal. Solved once per
-    (dt, window) and kept (every flight scored starts its filters with it); a copy is returned."""
-    key = (float(dt), float(window_s))
-    b = _DERIVATIVE_FILTERS.get(key)
-    if b is None:
-        w = max(5, int(round(window_s / dt)) | 1)
-        x = np.arange(-(w - 1), 1, dtype=float)[::-1]  # sample offsets from the newest, in convolution order
-        design = x ** np.arange(3, dtype=float).reshape(-1, 1)
-        slope = np.zeros(3)
-        slope[1] = 1.0 / dt
-        b = np.linalg.lstsq(design, slope, rcond=None)[0]
-        if len(_DERIVATIVE_FILTERS) >= 64:
-            _DERIVATIVE_FILTERS.clear()
-        _DERIVATIVE_FILTERS[key] = b
-    return b.copy()
-
-
-#: `causal_derivative_filter`'s solutions by (dt, window)
-_DERIVATIVE_FILTERS: dict = {}
+    problem solved by the same LAPACK driver (gelsd), without importing scipy.signal."""
+    w = max(5, int(round(window_s / dt)) | 1)
+    x = np.arange(-(w - 1), 1, dtype=float)[::-1]  # sample offsets from the newest, in convolution order
+    design = x ** np.arange(3, dtype=float).reshape(-1, 1)
+    slope = np.zeros(3)
+    slope[1] = 1.0 / dt
+    return np.linalg.lstsq(design, slope, rcond=None)[0]
 
 
 def fir_steady_state(b: np.ndarray) -> np.ndarray:

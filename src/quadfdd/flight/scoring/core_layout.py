@@ -3,7 +3,6 @@ sample core (`quadfdd.flight.scoring.loops.sample_core`): `CoreLayout`, built on
 
 from __future__ import annotations
 
-import copy
 import math
 import weakref
 
@@ -67,9 +66,8 @@ KEEP_ROWS = 4096
 SCRATCH_ROWS = 1 << 14
 #: scratch sets a model keeps for its next flights (`CoreLayout.release`: one per flight scored at a time)
 SPARE_SETS = 2
-#: each pipeline's layouts (`CoreLayout.build`), by what they were built from: a model is laid out once, not per
-#: flight (its derivative filter, a least-squares solve, and some forty small arrays)
-_BUILT: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+#: the scratch each fitted pipeline's finished flights left (`CoreLayout.release`), for its next flights
+_SPARES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 class CoreLayout:
@@ -89,14 +87,7 @@ class CoreLayout:
                                           np.arange(columns[F_CMD], columns[F_CMD] + m), self.feat_idx]).astype(np.int64)
         self.required = required  # input columns the stages read beside the gate's
         self.index = {c: j for j, c in enumerate(inputs)}
-        self.produced = frozenset()  # the secondary variables the loops compute (`_made` sets them)
-        self._spare = []  # scratch the model's finished flights left (`release`), shared by its layouts
-        self._fresh()
-
-    def _fresh(self) -> None:
-        """The state a flight starts with, and the per-scorer arrays (`pack` writes `columns`)."""
-        self.columns = self.columns.copy()
-        m = int(self.columns[C_M])
+        self._spare = []  # scratch the model's finished flights left (`release`), shared by its layouts (`_SPARES`)
         self.state = np.zeros(N_SCALARS)
         self.z_deriv = np.zeros((max(self.deriv_b.size - 1, 1), 3))
         self.z_eff = np.zeros((4, m))
@@ -109,13 +100,6 @@ class CoreLayout:
         self._buf, self._size, self._views = None, 0, {}  # the per-chunk buffers (`buffers`), rows, views by rows
         self.tally = np.zeros(6, dtype=np.int64)  # what `slice_rows` counted in the last slice
         self._present = {}  # the columns a mapping has -> which inputs it has
-
-    def fresh(self) -> CoreLayout:
-        """A layout of the same model for another flight: the model's arrays shared (read only: the single-row
-        path copies them into its buffers), the flight's state new."""
-        new = copy.copy(self)
-        new._fresh()
-        return new
 
     def bind_rules(self, rules, stages, motor_variables) -> None:
         """The flight's rules (`FlightRules`): which input each mean rule reads, each motor's own variables
@@ -179,33 +163,7 @@ class CoreLayout:
 
     @classmethod
     def build(cls, scorer) -> CoreLayout | None:
-        """The layout of a `FlightScorer`'s model, or None when a stage reads a variable the loops do not compute.
-        The model's part is built once per model and what it is built from (`_made`), the flight's state anew."""
-        fdd, stages = scorer.fdd, tuple(scorer.stages)
-        made = _BUILT.get(fdd)
-        if made is None:
-            made = _BUILT[fdd] = {}
-        env = scorer.envelope
-        bounds = None if env is None else (env.throttle_lo, env.throttle_hi, env.tilt_hi, env.margin,
-                                           env.throttle_median)
-        key = (fdd.secondary_, bounds, tuple(fdd.monitors_[s] for s in stages), stages,
-               tuple(tuple(fdd.variables_[s]) for s in stages), tuple(sorted(scorer.used.items())),
-               tuple(scorer.gate.need), scorer.settle_s, scorer.model.heading_tau, scorer.n_motors)
-        layout = made.get(key)
-        if layout is None:
-            if len(made) >= 8:  # (a model mutated many times over: its older layouts dropped)
-                made.clear()
-            layout = made[key] = cls._made(scorer)
-        return layout.fresh() if layout.streams(fdd.secondary_) else None
-
-    def streams(self, sec) -> bool:
-        """Whether the loops compute every variable the secondary stream of `sec` computes (else the reference
-        path scores)."""
-        return self.produced == frozenset(sec.stream().streamable)
-
-    @classmethod
-    def _made(cls, scorer) -> CoreLayout:
-        """`build`'s layout of the model (its state fresh)."""
+        """The layout of a `FlightScorer`'s model, or None when a stage reads a variable the loops do not compute."""
         model, fdd = scorer.model, scorer.fdd
         sec, m = fdd.secondary_, scorer.n_motors
         eff = sec.effectiveness_
@@ -223,7 +181,8 @@ class CoreLayout:
             produced.update({f"r_eff{j + 1}": ("eff", j) for j in range(m)})
         if eff is not None and sec.free_flight:
             produced.update({f"r_trim{j + 1}": ("trim", j) for j in range(m)})
-        streamed = frozenset(produced)  # (checked against the secondary stream by `build`)
+        if set(produced) != set(sec.stream().streamable):
+            return None  # the secondary stream computes a variable the loops do not: the reference scores
         produced.update({a: ("ang", k) for k, a in enumerate(schema.ANGLES)})
         names = [v for s in scorer.stages for v in fdd.variables_[s]]
         extra = [v for v in names if v not in produced and v not in inputs]
@@ -297,7 +256,7 @@ class CoreLayout:
             off, foff = off + block.size, foff + nv
         layout = cls(inputs, ci, need, par, aero, eff_arrays, stage_idx, np.concatenate(pca),
                      np.array(pca_i, dtype=np.int64), at, required)
-        layout.produced = streamed
+        layout._spare = _SPARES.setdefault(fdd, [])
         return layout
 
     def pack(self, cols, n: int) -> tuple[np.ndarray, np.ndarray]:
