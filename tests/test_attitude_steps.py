@@ -119,18 +119,40 @@ def test_a_yaw_setpoint_that_jumps_and_comes_back_is_set_aside_and_a_reset_or_a_
     ref = np.full(att.t.size, math.radians(58.0))
     ref[77] = 0.0
     sp = _yaw_setpoint(att, ref)
-    assert np.flatnonzero(K.returning_yaw_setpoints(sp, rates)).tolist() == [77]
+    assert np.flatnonzero(K.returning_setpoints(sp, rates)).tolist() == [77]
     (note,) = K.set_aside_damaged(att, rates, sp)
-    assert note.startswith("ATT_SP: 1 sample(s) between 7.70 and 7.70 s whose yaw setpoint"), note
+    assert note.startswith("ATT_SP: 1 sample(s) between 7.70 and 7.70 s whose roll, pitch or yaw setpoint"), note
     assert np.isnan(sp.values["psi_ref"][77]) and np.isfinite(att.values["psi"]).all()  # another message
     # a step below what the limit allows over one interval (200°/s x 0.1 s + the floor) is a setpoint's motion
     ref[77] = math.radians(58.0 - 24.0)
-    assert not K.returning_yaw_setpoints(_yaw_setpoint(att, ref), rates).any()
+    assert not K.returning_setpoints(_yaw_setpoint(att, ref), rates).any()
     reset = np.where(att.t < 5.0, 0.0, 1.0)  # a reset to the heading: steps and stays
-    assert not K.returning_yaw_setpoints(_yaw_setpoint(att, reset), rates).any()
+    assert not K.returning_setpoints(_yaw_setpoint(att, reset), rates).any()
     spin = np.where((att.t > 5.0) & (att.t < 5.4), 3.0, 0.0)  # the setpoint follows a turn at 30 rad/s and back
     rates.values["r"] = np.where((rates.t >= 4.9) & (rates.t <= 5.5), 30.0, 0.0)
-    assert not K.returning_yaw_setpoints(_yaw_setpoint(att, spin), rates).any()
+    assert not K.returning_setpoints(_yaw_setpoint(att, spin), rates).any()
+
+
+@pytest.mark.parametrize("axis", ["phi_ref", "theta_ref"])
+def test_a_roll_or_pitch_setpoint_that_jumps_and_comes_back_is_set_aside_and_a_fast_command_kept(axis):
+    """The roll and pitch setpoints are held to their rate limits (220°/s) by the yaw setpoint's rule: 2° read
+    as 40° for one sample is damaged; a step within what the limit allows, one that stays, or one the vehicle's
+    rates follow is a command."""
+    att, rates = _hover()
+    ref = np.full(att.t.size, math.radians(2.0))
+    ref[77] = math.radians(40.0)
+    sp = SimpleNamespace(source="ATT_SP", t=att.t, values={axis: ref.copy()})
+    assert np.flatnonzero(K.returning_setpoints(sp, rates)).tolist() == [77]
+    (note,) = K.set_aside_damaged(att, rates, sp)
+    assert note.startswith("ATT_SP: 1 sample(s) between 7.70 and 7.70 s whose roll, pitch or yaw setpoint"), note
+    assert np.isnan(sp.values[axis][77]) and np.isfinite(np.delete(sp.values[axis], 77)).all()
+    ref[77] = math.radians(2.0 + 24.0)  # below 220°/s x 0.1 s + the floor: a setpoint's motion
+    assert not K.returning_setpoints(SimpleNamespace(t=att.t, values={axis: ref}), rates).any()
+    step = np.where(att.t < 5.0, 0.0, 0.7)  # a command that steps and stays
+    assert not K.returning_setpoints(SimpleNamespace(t=att.t, values={axis: step}), rates).any()
+    flick = np.where((att.t > 5.0) & (att.t < 5.4), 0.7, 0.0)  # a stick flick the vehicle follows at 7 rad/s
+    rates.values["p" if axis == "phi_ref" else "q"] = np.where((rates.t >= 4.9) & (rates.t <= 5.5), 7.0, 0.0)
+    assert not K.returning_setpoints(SimpleNamespace(t=att.t, values={axis: flick}), rates).any()
 
 
 def test_an_euler_flip_is_no_step():
@@ -156,15 +178,15 @@ def test_no_shared_log_has_an_attitude_sample_set_aside():
         att, rates = raw.streams["attitude"], raw.streams["rates"]
         assert not _bad(att, rates).any(), path.name
         assert not _returning(att, rates).any(), path.name
-        assert not K.returning_yaw_setpoints(raw.streams["setpoint"], rates).any(), path.name
+        assert not K.returning_setpoints(raw.streams["setpoint"], rates).any(), path.name
 
 
 HOVER = DATA / "ardupilot_cutprop" / "hover_good_prop_1.BIN"
 
 
-def _damaged_att(raw: bytes, offset: int, deg: float, code: str = "<h") -> bytes:
-    """`raw` with one mid-flight ATT message's int16 field at `offset` (centidegrees) overwritten: what an
-    unchecked byte of a DataFlash file does. ATT is message type 100 here, 28 bytes: header 3, TimeUS 8,
+def _damaged_att(raw: bytes, offset: int, deg: float, code: str = "<h", at: float = 0.5) -> bytes:
+    """`raw` with the int16 field at `offset` (centidegrees) of one ATT message (a share `at` into the flight)
+    overwritten: what an unchecked byte of a DataFlash file does. ATT is message type 100 here, 28 bytes: header 3, TimeUS 8,
     DesRoll 2 (offset 11), Roll (13), DesPitch (15), Pitch (17)."""
     fmt = raw.find(b"\xa3\x95\x80\x64")  # its FMT record: type 100, length 28, name ATT
     assert fmt >= 0 and raw[fmt + 4] == 28 and raw[fmt + 5:fmt + 8] == b"ATT"
@@ -173,7 +195,7 @@ def _damaged_att(raw: bytes, offset: int, deg: float, code: str = "<h") -> bytes
         if raw.startswith(b"\xa3\x95", i + 28):
             starts.append(i)
         i = raw.find(b"\xa3\x95\x64", i + 1)
-    i = starts[len(starts) // 2]
+    i = starts[int(len(starts) * at)]
     out = bytearray(raw)
     out[i + offset:i + offset + 2] = struct.pack(code, int(round(deg * 100)))
     return bytes(out)
@@ -236,7 +258,7 @@ def test_a_damaged_yaw_setpoint_in_range_in_a_healthy_hover_is_set_aside(tmp_pat
     bad.write_bytes(_damaged_att(HOVER.read_bytes(), 19, deg, "<H"))
     got = CliRunner().invoke(main, ["log", str(bad)])
     assert "ATT (the attitude and its setpoint): 1 sample(s) between" in got.output, got.output
-    assert "whose yaw setpoint turned further than the yaw rate limit" in got.output
+    assert "whose roll, pitch or yaw setpoint moved further than its rate limit" in got.output
     clean = CliRunner().invoke(main, ["log", str(HOVER)])
 
     def verdict_and_alarms(out):
@@ -245,6 +267,22 @@ def test_a_damaged_yaw_setpoint_in_range_in_a_healthy_hover_is_set_aside(tmp_pat
                                             for line in lines if line.startswith("  first alarm")]
 
     assert verdict_and_alarms(got) == verdict_and_alarms(clean)
+
+
+@pytest.mark.skipif(not HOVER.is_file(), reason="shared logs not present")
+def test_a_damaged_roll_setpoint_in_a_healthy_training_flight_leaves_its_limits_alone(tmp_path):
+    """One byte of ATT.DesRoll in range (2° read as 40° for one sample) in the training flight grew its
+    calibrated detection limits some 500-fold (x 12326 against x 22): the sample is set aside instead."""
+    bad = tmp_path / "damaged.BIN"
+    bad.write_bytes(_damaged_att(HOVER.read_bytes(), 11, 40.0, at=0.3))  # DesRoll, in the steady hover
+    other = HOVER.with_name("hover_good_prop_2.BIN")
+
+    def limits(train):
+        got = CliRunner().invoke(main, ["log", "--train", str(train), str(other)])
+        assert got.exit_code == 0, got.output
+        return float(re.search(r"detection limits x ([\d.]+)", got.output).group(1))
+
+    assert limits(bad) == pytest.approx(limits(HOVER), rel=0.05)
 
 
 def test_the_euler_rate_bound_holds_for_the_exact_kinematics():

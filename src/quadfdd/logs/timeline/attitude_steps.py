@@ -17,12 +17,14 @@ floor) and comes back within `RESET_S` (away from the sample it comes back to to
 byte of a hover's ATT.Yaw turned 57° into 283° for one sample, and the fast rule alarmed); a step that
 stays is kept, every sample of it.
 
-A yaw setpoint is no integral of the gyro, but a controller moves it at a limited rate: the pilot's or the
-mission's yaw rate (`YAW_SETPOINT_RATE_RAD`, the firmwares' default limit), or as fast as the vehicle turns (a
-setpoint reset to the attitude follows it, a spin included). A yaw setpoint sample that turns away from the last
-kept one further than the larger of the two allows and comes back within `RESET_S` is damaged (one byte of a
-hover's ATT.DesYaw turned 58° into 0° for one sample, and the yaw error made a healthy hover inconclusive);
-one that stays (a reset to the heading at arming or at a mode change) is kept.
+A setpoint is no integral of the gyro, but a controller moves it at a limited rate: the firmwares' angle-rate
+limits (`SETPOINT_RATE_RAD`: the pilot's or the mission's yaw rate, the roll and pitch rate limits), or as fast
+as the vehicle turns (a setpoint reset to the attitude follows it, a spin included). A setpoint sample whose
+roll, pitch or yaw setpoint moves away from the last kept one further than the larger of the two allows and
+comes back within `RESET_S` is damaged (one byte of a hover's ATT.DesYaw turned 58° into 0° for one sample, and
+the yaw error made a healthy hover inconclusive; one of ATT.DesRoll turned 2° into 40° in a training flight, and
+its detection limits grew 500-fold); one that stays (a reset to the heading at arming or at a mode change) is
+kept. Each axis is held to its own limit, by the one rule (`returning_setpoints`).
 
 A pitch (or pitch setpoint) beyond ±90° is no ZYX Euler angle any estimator or controller writes
 (`PITCH_LIMIT_RAD`; roll and yaw are unwrapped by the readers, so they have no such bound): set aside too.
@@ -44,9 +46,12 @@ STEP_MARGIN = 3.0
 STEP_FLOOR_RAD = math.radians(5.0)
 #: a step the rates do not explain that lasts longer than this (s) is kept (a reset or a gap)
 RESET_S = 1.0
-#: the yaw rate limit (rad/s) a yaw setpoint moves at, unless the vehicle turns faster: the firmwares' defaults
-#: (PX4 MC_YAWRATE_MAX 200°/s, ArduPilot PILOT_Y_RATE 202.5°/s); a limit, so held without `STEP_MARGIN`
-YAW_SETPOINT_RATE_RAD = math.radians(200.0)
+#: the angle-rate limits (rad/s) a setpoint moves at, unless the vehicle turns faster: the firmwares' defaults
+#: (PX4 MC_YAWRATE_MAX 200°/s, ArduPilot PILOT_Y_RATE 202.5°/s; PX4 MC_ROLLRATE_MAX and MC_PITCHRATE_MAX 220°/s,
+#: ArduPilot shaping its roll and pitch targets by ATC_ACCEL_R_MAX/P_MAX 1100°/s² instead: some 200°/s over a
+#: 40° step); limits, so held without `STEP_MARGIN`
+SETPOINT_RATE_RAD = {"psi_ref": math.radians(200.0), "theta_ref": math.radians(220.0),
+                     "phi_ref": math.radians(220.0)}
 #: the ZYX pitch lies in [-90°, 90°]: beyond this (rad; half a degree for a logged value's rounding) it is damaged
 PITCH_LIMIT_RAD = math.pi / 2 + math.radians(0.5)
 
@@ -157,18 +162,24 @@ def returning_steps(t: np.ndarray, angles: np.ndarray, bound: np.ndarray) -> np.
     return bad
 
 
-def returning_yaw_setpoints(setpoint, rates) -> np.ndarray:
-    """The samples of `setpoint` whose yaw setpoint ``psi_ref`` turns away further than the yaw rate limit
-    (`YAW_SETPOINT_RATE_RAD`) or the vehicle's own `rates` allow and comes back within `RESET_S` (module
-    docstring): `returning_steps` on the heading alone."""
-    if setpoint is None or "psi_ref" not in setpoint.values:
-        return np.zeros(0 if setpoint is None else len(setpoint.t), dtype=bool)
+def returning_setpoints(setpoint, rates) -> np.ndarray:
+    """The samples of `setpoint` whose roll, pitch or yaw setpoint (``phi_ref``, ``theta_ref``, ``psi_ref``)
+    moves away further than its angle-rate limit (`SETPOINT_RATE_RAD`) or the vehicle's own `rates` allow and
+    comes back within `RESET_S` (module docstring): `returning_steps` on each axis alone."""
+    n = 0 if setpoint is None else len(setpoint.t)
+    bad = np.zeros(n, dtype=bool)
+    axes = [name for name in SETPOINT_RATE_RAD if setpoint is not None and name in setpoint.values]
+    if not axes:
+        return bad
     t = np.asarray(setpoint.t, dtype=float)
-    psi = np.asarray(setpoint.values["psi_ref"], dtype=float)
-    # `returning_steps` allows STEP_MARGIN times a sampled rate; the limit is a limit, so it enters divided by it
-    bound = np.maximum(YAW_SETPOINT_RATE_RAD / STEP_MARGIN, rate_bounds(t, np.asarray(rates.t, dtype=float),
-                                                                        rates.values))
-    return returning_steps(t, np.column_stack([psi, np.zeros_like(psi), np.zeros_like(psi)]), bound)
+    vehicle = rate_bounds(t, np.asarray(rates.t, dtype=float), rates.values)
+    zero = np.zeros(n)
+    for name in axes:
+        # `returning_steps` allows STEP_MARGIN times a sampled rate; a limit is a limit, so it enters divided by it
+        bound = np.maximum(SETPOINT_RATE_RAD[name] / STEP_MARGIN, vehicle)
+        angle = np.asarray(setpoint.values[name], dtype=float)  # one axis: the rotation is the angle's own step
+        bad |= returning_steps(t, np.column_stack([angle, zero, zero]), bound)
+    return bad
 
 
 def beyond_pitch(stream, name: str) -> np.ndarray:
@@ -199,8 +210,8 @@ def set_aside_damaged(attitude, rates, setpoint=None) -> list[str]:
     pitch beyond ±90°, or a roll or pitch step the `rates` cannot have produced (`unexplained_steps`); and of
     the `setpoint` samples with a pitch setpoint beyond ±90°. A damaged message is damaged whole: when the
     attitude and the setpoint are fields of one message, a sample set aside in one is set aside in both; and of
-    the `setpoint` samples whose yaw setpoint turned away faster than it can and came back
-    (`returning_yaw_setpoints`). Returns the notes."""
+    the `setpoint` samples whose roll, pitch or yaw setpoint moved away faster than it can and came back
+    (`returning_setpoints`). Returns the notes."""
     t = np.asarray(attitude.t, dtype=float)
     linked = _one_message(attitude, setpoint)
     pitch = beyond_pitch(attitude, "theta")
@@ -215,12 +226,12 @@ def set_aside_damaged(attitude, rates, setpoint=None) -> list[str]:
     if "psi" in attitude.values:
         angles = np.column_stack([np.asarray(attitude.values[a], dtype=float) for a in ("psi", "theta", "phi")])
         steps |= returning_steps(t, angles, bound)
-    yaw_ref = returning_yaw_setpoints(setpoint, rates) & ~((pitch_ref | steps) if linked else pitch_ref)
-    whole = (steps | yaw_ref) if linked else steps  # the attitude's samples set aside for a step
+    moved_ref = returning_setpoints(setpoint, rates) & ~((pitch_ref | steps) if linked else pitch_ref)
+    whole = (steps | moved_ref) if linked else steps  # the attitude's samples set aside for a step
     if whole.any():
         _clear(attitude, whole)
     if setpoint is not None:
-        ref = (pitch | whole) if linked else (pitch_ref | yaw_ref)
+        ref = (pitch | whole) if linked else (pitch_ref | moved_ref)
         if ref.any():
             _clear(setpoint, ref)
     notes = []
@@ -235,10 +246,10 @@ def set_aside_damaged(attitude, rates, setpoint=None) -> list[str]:
         notes.append(f"{both}: {int(steps.sum())} sample(s) between {at[0]:.2f} and {at[-1]:.2f} s whose roll or "
                      "pitch moved further from the last kept sample than the body rates allow, or whose heading did "
                      "and came back (a damaged sample, not a motion): set aside and bridged as missing samples")
-    if yaw_ref.any():
-        at = np.asarray(setpoint.t, dtype=float)[yaw_ref]
+    if moved_ref.any():
+        at = np.asarray(setpoint.t, dtype=float)[moved_ref]
         where = both if linked else setpoint.source
-        notes.append(f"{where}: {int(yaw_ref.sum())} sample(s) between {at[0]:.2f} and {at[-1]:.2f} s whose yaw "
-                     "setpoint turned further than the yaw rate limit or the vehicle's rates allow and came back (a "
-                     "damaged sample): set aside and bridged as missing samples")
+        notes.append(f"{where}: {int(moved_ref.sum())} sample(s) between {at[0]:.2f} and {at[-1]:.2f} s whose roll, "
+                     "pitch or yaw setpoint moved further than its rate limit or the vehicle's rates allow and came "
+                     "back (a damaged sample): set aside and bridged as missing samples")
     return notes
