@@ -94,6 +94,11 @@ def _esc(msg, n_motors, pwm_range):
 ROLE_DECODERS = {"ATTITUDE": _attitude, "SERVO_OUTPUT_RAW": _motors, "SYS_STATUS": _sys_status,
                  "BATTERY_STATUS": _battery_status, "HEARTBEAT": _heartbeat, "EXTENDED_SYS_STATE": _landed,
                  "ATTITUDE_TARGET": _setpoint, "ESC_TELEMETRY_1_TO_4": _esc}
+#: the one role each message type but ATTITUDE (attitude and rates) gives, when it gives any
+ROLE_OF = {"SERVO_OUTPUT_RAW": "motors", "SYS_STATUS": "battery", "BATTERY_STATUS": "battery", "HEARTBEAT": "armed",
+           "EXTENDED_SYS_STATE": "landed", "ATTITUDE_TARGET": "setpoint", "ESC_TELEMETRY_1_TO_4": "esc"}
+#: the roles whose values are booleans (never anything but finite)
+FLAG_ROLES = frozenset({"armed", "landed"})
 
 
 def decode(msg, *, n_motors: int = 4, pwm_range=None) -> dict[str, dict]:

@@ -59,7 +59,7 @@ from quadfdd.core.errors import QuadfddError, require
 from quadfdd.logs.conversions import nearest_turn
 from quadfdd.mavlink.link import Link
 from quadfdd.mavlink.receive import SampleStream, recorded_stream
-from quadfdd.mavlink.roles import MESSAGES, ROLE_DECODERS, check_motor_count
+from quadfdd.mavlink.roles import FLAG_ROLES, MESSAGES, ROLE_DECODERS, ROLE_OF, check_motor_count
 from quadfdd.mavlink.vehicles import Vehicles
 from quadfdd.vehicle.frames import mav_type_kind
 from quadfdd.vehicle.motor import MotorLag
@@ -145,6 +145,11 @@ class SampleAssembler:
         self._attitude_ms = None  # the last ATTITUDE's time (ms, the restarted clock's offset added)
         self._ages = {role: _Age() for role in AGED_ROLES}
         self._aged = tuple(self._ages.items())  # (role, its _Age) in the order of AGED_ROLES
+        # per message type read, what its message takes, found once (one look-up a message): its decoder, its one
+        # role (None: ATTITUDE's two), whether its values are checked finite, its time stamp's field, its role's age
+        self._kinds = {kind: (values_of, ROLE_OF.get(kind), ROLE_OF.get(kind) not in FLAG_ROLES, STAMP_FIELDS.get(kind),
+                              self._ages.get(ROLE_OF.get(kind)))
+                       for kind, values_of in ROLE_DECODERS.items()}
         self._columns = ([f"V{i}" for i in range(1, n_motors + 1)], [f"Omega{i}" for i in range(1, n_motors + 1)])
         #: the columns of a sample before ``repaired``, in their order
         self._keys = ("t", "psi", "theta", "phi", "r", "q", "p", *self._columns[0], *self._columns[1], "battery_v",
@@ -184,19 +189,23 @@ class SampleAssembler:
 
     def add_type(self, msg, kind: str) -> dict | None:
         """`add` of `msg` whose type (``get_type()``) is `kind`, already known to the caller."""
-        values_of = ROLE_DECODERS.get(kind)  # dispatched by type: a message no role reads costs one look-up
-        if values_of is None:
+        entry = self._kinds.get(kind)  # dispatched by type: a message no role reads costs one look-up
+        if entry is None:
             return None
+        values_of, role, checked, stamp, age = entry
         decoded = values_of(msg, self.n_motors, self.pwm_range)
         if not decoded:
             return None
-        for values in decoded.values():
-            if not all(map(isfinite, values.values())):
-                self._counts["non_finite"] += 1
-                return None
-        if kind == "ATTITUDE":
+        if role is None:  # ATTITUDE
+            for values in decoded.values():
+                if not all(map(isfinite, values.values())):
+                    self._counts["non_finite"] += 1
+                    return None
             return self._add_attitude(msg, decoded)
-        stamp = STAMP_FIELDS.get(kind)
+        values = decoded[role]
+        if checked and not all(map(isfinite, values.values())):
+            self._counts["non_finite"] += 1
+            return None
         if stamp is not None:  # dropped when not newer than the last of its type (a stamp of 0 is not a time)
             now = getattr(msg, stamp)
             if now:
@@ -207,17 +216,18 @@ class SampleAssembler:
                     return None
                 stamps[kind] = now
         received = self._received
-        if kind == "HEARTBEAT" and kind not in received:
-            self._check_vehicle(msg)
-        received[kind] = received.get(kind, 0) + 1
-        if "setpoint" in decoded:
+        n = received.get(kind)
+        if n is None:
+            if kind == "HEARTBEAT":
+                self._check_vehicle(msg)
+            received[kind] = 1
+        else:
+            received[kind] = n + 1
+        if role == "setpoint":
             self._setpoint_ms = msg.time_boot_ms or self._stamps.get("ATTITUDE", 0)
-        latest, ages, now = self.latest, self._ages, self._attitude_ms
-        for role, values in decoded.items():
-            latest[role] = values
-            age = ages.get(role)
-            if age is not None:
-                age.update(now)
+        self.latest[role] = values
+        if age is not None:
+            age.update(self._attitude_ms)
         return None
 
     def _add_attitude(self, msg, decoded) -> dict | None:
