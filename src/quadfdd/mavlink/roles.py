@@ -29,9 +29,13 @@ _COMMANDS = tuple(f"u{i}" for i in range(1, MAX_SERVO_CHANNELS + 1))
 _SERVO_FIELDS = {n: attrgetter("port", *_SERVOS[:n]) for n in range(1, MAX_SERVO_CHANNELS + 1)}
 
 
+#: ATTITUDE's angles psi theta phi (rad) and body rates r q p (rad/s), as a tuple (one call)
+attitude_values = attrgetter("yaw", "pitch", "roll", "yawspeed", "pitchspeed", "rollspeed")
+
+
 def _attitude(msg, n_motors, pwm_range):
-    return {"attitude": {"psi": msg.yaw, "theta": msg.pitch, "phi": msg.roll},
-            "rates": {"r": msg.yawspeed, "q": msg.pitchspeed, "p": msg.rollspeed}}
+    psi, theta, phi, r, q, p = attitude_values(msg)
+    return {"attitude": {"psi": psi, "theta": theta, "phi": phi}, "rates": {"r": r, "q": q, "p": p}}
 
 
 def _motors(msg, n_motors, pwm_range):

@@ -59,7 +59,8 @@ from quadfdd.core.errors import QuadfddError, require
 from quadfdd.logs.conversions import nearest_turn
 from quadfdd.mavlink.link import Link
 from quadfdd.mavlink.receive import SampleStream, recorded_stream
-from quadfdd.mavlink.roles import FLAG_ROLES, MESSAGES, ROLE_DECODERS, ROLE_OF, check_motor_count
+from quadfdd.mavlink.roles import (FLAG_ROLES, MESSAGES, ROLE_DECODERS, ROLE_OF, attitude_values,
+                                   check_motor_count)
 from quadfdd.mavlink.vehicles import Vehicles
 from quadfdd.vehicle.frames import mav_type_kind
 from quadfdd.vehicle.motor import MotorLag
@@ -146,9 +147,10 @@ class SampleAssembler:
         self._ages = {role: _Age() for role in AGED_ROLES}
         self._aged = tuple(self._ages.items())  # (role, its _Age) in the order of AGED_ROLES
         # per message type read, what its message takes, found once (one look-up a message): its decoder, its one
-        # role (None: ATTITUDE's two), whether its values are checked finite, its time stamp's field, its role's age
-        self._kinds = {kind: (values_of, ROLE_OF.get(kind), ROLE_OF.get(kind) not in FLAG_ROLES, STAMP_FIELDS.get(kind),
-                              self._ages.get(ROLE_OF.get(kind)))
+        # role (None: ATTITUDE's two, its values as a tuple), whether its values are checked finite, its time stamp's
+        # field, its role's age
+        self._kinds = {kind: (attitude_values if kind == "ATTITUDE" else values_of, ROLE_OF.get(kind),
+                              ROLE_OF.get(kind) not in FLAG_ROLES, STAMP_FIELDS.get(kind), self._ages.get(ROLE_OF.get(kind)))
                        for kind, values_of in ROLE_DECODERS.items()}
         self._columns = ([f"V{i}" for i in range(1, n_motors + 1)], [f"Omega{i}" for i in range(1, n_motors + 1)])
         #: the columns of a sample before ``repaired``, in their order
@@ -193,15 +195,15 @@ class SampleAssembler:
         if entry is None:
             return None
         values_of, role, checked, stamp, age = entry
+        if role is None:  # ATTITUDE
+            values = values_of(msg)
+            if not all(map(isfinite, values)):
+                self._counts["non_finite"] += 1
+                return None
+            return self._add_attitude(msg, values)
         decoded = values_of(msg, self.n_motors, self.pwm_range)
         if not decoded:
             return None
-        if role is None:  # ATTITUDE
-            for values in decoded.values():
-                if not all(map(isfinite, values.values())):
-                    self._counts["non_finite"] += 1
-                    return None
-            return self._add_attitude(msg, decoded)
         values = decoded[role]
         if checked and not all(map(isfinite, values.values())):
             self._counts["non_finite"] += 1
@@ -230,8 +232,8 @@ class SampleAssembler:
             age.update(self._attitude_ms)
         return None
 
-    def _add_attitude(self, msg, decoded) -> dict | None:
-        """An ATTITUDE (its values `decoded`, finite): the sample it completes, or None."""
+    def _add_attitude(self, msg, values) -> dict | None:
+        """An ATTITUDE (its `attitude_values`, finite): the sample it completes, or None."""
         ms = msg.time_boot_ms
         if not self._attitude_in_order(ms):
             self._counts["out_of_order"] += 1
@@ -246,8 +248,7 @@ class SampleAssembler:
             self._counts["incomplete"] += 1
             return None
         t = now / 1000.0
-        att, rates = decoded["attitude"], decoded["rates"]
-        psi, phi = att["psi"], att["phi"]
+        psi, theta, phi, r, q, p = values
         volts = [u * battery for u in motors.values()]  # the motors' commands in motor order
         last, esc = self._last, latest.get("esc")
         if last is not None:  # keep yaw and roll continuous through ±180°
@@ -259,7 +260,7 @@ class SampleAssembler:
         else:  # the previous sample's voltages were held until now (zero-order hold, as MotorLag.simulate)
             omega = self.motor_model.step(last[3], last[4], max(t - last[0], 0.0))  # all motors in one step
         armed, landed = latest.get("armed"), latest.get("landed")
-        sample = dict(zip(self._keys, (t, psi, att["theta"], phi, rates["r"], rates["q"], rates["p"], *volts, *omega,
+        sample = dict(zip(self._keys, (t, psi, theta, phi, r, q, p, *volts, *omega,
                                        battery, None if armed is None else armed["armed"],
                                        None if landed is None else landed["landed"])))
         self._last = (t, psi, phi, omega, volts)  # also for a withheld sample: the motor lag and the unwrapping

@@ -56,6 +56,7 @@ class Vehicles:
         self.prototype = assembler
         self.links: dict = {}
         self.assemblers: dict = {}
+        self._adders: dict = {}
         self._counts = Counter()
         self._other_systems = Counter()
         self._current = None
@@ -76,6 +77,7 @@ class Vehicles:
         else:
             self.links[system] = Link(system)
         self.assemblers[system] = copy.deepcopy(self.prototype)
+        self._adders[system] = self.assemblers[system].add_type  # per vehicle, its assembler's `add_type`
 
     @property
     def counts(self) -> Counter:
@@ -171,26 +173,27 @@ class Vehicles:
 
                 self._rows_for, self._rows = messages, rows_of(messages)
             rows = self._rows
-        arrays, assemblers, size, i = self.arrays, self.assemblers, len(messages), start
+        arrays, meta, size, i = self.arrays, self.arrays.meta, len(messages), start
+        adders = self._adders
         while i < size:
             stop, admitted = arrays.admit(rows, i, now, address)
-            if arrays.meta[4]:  # vehicles heard for the first time (`links_compiled.N_NEW`)
+            if meta[4]:  # vehicles heard for the first time (`links_compiled.N_NEW`)
                 for system in arrays.take_new():
                     self._watch(system)
             self._current = admitted[-1] or None
             if wanted == ():
                 return (0 if admitted[-1] else 1), None
-            for j, system in enumerate(admitted, i):
-                if not system:
-                    continue
-                msg = messages[j]
-                kind = msg.get_type()
-                if wanted is not None and kind not in wanted:
-                    continue
-                sample = assemblers[system].add_type(msg, kind)
-                if sample is not None:
-                    self._current = system
-                    return j, (system, sample)
+            j = i
+            for system in admitted:
+                if system:
+                    msg = messages[j]
+                    kind = msg.get_type()
+                    if wanted is None or kind in wanted:
+                        sample = adders[system](msg, kind)
+                        if sample is not None:
+                            self._current = system
+                            return j, (system, sample)
+                j += 1
             i = stop
         return size, None
 
