@@ -243,7 +243,8 @@ class SampleAssembler:
         self._attitude_ms = now = ms + self._offset_ms
         latest = self.latest
         motors = latest.get("motors")
-        battery = latest["battery"]["battery_v"] if "battery" in latest else self.battery_voltage
+        battery = latest.get("battery")
+        battery = self.battery_voltage if battery is None else battery["battery_v"]
         if motors is None or battery is None:
             self._counts["incomplete"] += 1
             return None
@@ -381,6 +382,8 @@ def _median(values) -> float:
 class _Age:
     """When one role was last received, on the autopilot's clock (the last ATTITUDE's time), and its
     usual interval (median of its last intervals, recomputed every `RATE_MIN_INTERVALS` of them)."""
+
+    __slots__ = ("last", "intervals", "median", "fresh", "_new")
 
     def __init__(self):
         self.last = None
