@@ -243,11 +243,11 @@ def stream_stages(datagrams, parse, n_motors: int, repeat: int) -> dict:
         links_alone(messages, n_motors)
         c2 = time.thread_time()
         vehicles = Vehicles("all", SampleAssembler(n_motors))
-        feed_from, n = vehicles.feed_from, 0
+        feed_from, n, wanted = vehicles.feed_from, 0, frozenset(MESSAGES)  # the types wanted as `SampleStream` has them
         for batch in messages:  # a datagram's messages in one call up to each sample, as the stream feeds them
             i, size = 0, len(batch)
             while i < size:
-                i, sample = feed_from(batch, i, 0.0, None, MESSAGES)
+                i, sample = feed_from(batch, i, 0.0, None, wanted)
                 if sample is None:
                     break
                 n, i = n + 1, i + 1

@@ -188,6 +188,29 @@ def test_decode_units_and_ignored_messages():
         == {"motors": {f"u{i}": 0.5 for i in range(1, 5)}}
 
 
+def test_each_message_type_gives_its_one_role_as_the_assembler_looks_it_up():
+    from quadfdd.mavlink.receive import decoder
+    from quadfdd.mavlink.roles import FLAG_ROLES, ROLE_DECODERS, ROLE_OF, attitude_values
+
+    assert set(ROLE_OF) == set(ROLE_DECODERS) - {"ATTITUDE"}
+    sent = [m for k in (0, 7) for m in messages_of(k, esc=True)] + [
+        MAV.attitude_target_encode(5, 0, [0.9, 0.1, 0.2, 0.3], 0, 0, 0, 0.5), MAV.extended_sys_state_encode(0, 1),
+        MAV.battery_status_encode(0, 0, 0, 0, [4100] * 3 + [65535] * 7, -1, -1, -1, -1),
+        MAV.heartbeat_encode(ml.MAV_TYPE_GCS, ml.MAV_AUTOPILOT_INVALID, ARMED, 0, 0)]
+    light = decoder(None)
+    seen = set()
+    for msg in sent + [light.decode(m.pack(MAV)) for m in sent]:
+        kind, got = msg.get_type(), decode(msg)
+        seen.add(kind)
+        if kind == "ATTITUDE":  # its tuple: the values of its two roles, in their order
+            assert attitude_values(msg) == (*got["attitude"].values(), *got["rates"].values())
+            continue
+        assert set(got) <= {ROLE_OF[kind]}, kind
+        for role, values in got.items():  # flags are booleans: the assembler checks only the others finite
+            assert role not in FLAG_ROLES or all(type(v) is bool for v in values.values())
+    assert seen == set(ROLE_DECODERS)
+
+
 def test_assembler_waits_for_motors_and_battery():
     asm = SampleAssembler()
     assert asm.add(MAV.attitude_encode(0, 0, 0, 0, 0, 0, 0)) is None

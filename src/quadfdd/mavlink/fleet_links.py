@@ -3,7 +3,7 @@
 answers (`ArrayLink`: counts, ignored components, addresses).
 
 `quadfdd.mavlink.vehicles.Vehicles` uses them where numba is installed; the `Link` objects stay the
-reference (and the path without numba): `tests/test_fleet_links.py` holds both equal, message for message.
+reference (and the path without numba): `tests/test_stream_paths.py` holds both equal.
 A datagram parsed by the compiled scan brings its rows (`quadfdd.mavlink.wire.Parsed`); any other list of
 messages gets them here (`rows_of`).
 """

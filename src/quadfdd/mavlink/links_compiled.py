@@ -5,7 +5,7 @@ The state of every system id lives in arrays (`quadfdd.mavlink.fleet_links.LinkA
 the counts back): which systems are watched, their counts, per component its last HEARTBEAT and ignored
 packets, and per autopilot component a track of its sequence numbers (`Link`'s `_Sequence`: the last
 number, the 256 numbers' last packet and digest, the autopilot clock's mark and clean intervals). The rules
-are `Link.admit_type`'s and `Vehicles.admit`'s, line for line; `tests/test_fleet_links.py` holds the counts
+are `Link.admit_type`'s and `Vehicles.admit`'s, line for line; `tests/test_stream_paths.py` holds the counts
 and the admitted packets equal to theirs.
 """
 

@@ -59,8 +59,7 @@ from quadfdd.core.errors import QuadfddError, require
 from quadfdd.logs.conversions import nearest_turn
 from quadfdd.mavlink.link import Link
 from quadfdd.mavlink.receive import SampleStream, recorded_stream
-from quadfdd.mavlink.roles import (FLAG_ROLES, MESSAGES, ROLE_DECODERS, ROLE_OF, attitude_values,
-                                   check_motor_count)
+from quadfdd.mavlink.roles import FLAG_ROLES, MESSAGES, ROLE_DECODERS, ROLE_OF, attitude_values, check_motor_count
 from quadfdd.mavlink.vehicles import Vehicles
 from quadfdd.vehicle.frames import mav_type_kind
 from quadfdd.vehicle.motor import MotorLag
