@@ -29,9 +29,13 @@ _COMMANDS = tuple(f"u{i}" for i in range(1, MAX_SERVO_CHANNELS + 1))
 _SERVO_FIELDS = {n: attrgetter("port", *_SERVOS[:n]) for n in range(1, MAX_SERVO_CHANNELS + 1)}
 
 
+#: ATTITUDE's angles psi theta phi (rad) and body rates r q p (rad/s), as a tuple (one call)
+attitude_values = attrgetter("yaw", "pitch", "roll", "yawspeed", "pitchspeed", "rollspeed")
+
+
 def _attitude(msg, n_motors, pwm_range):
-    return {"attitude": {"psi": msg.yaw, "theta": msg.pitch, "phi": msg.roll},
-            "rates": {"r": msg.yawspeed, "q": msg.pitchspeed, "p": msg.rollspeed}}
+    psi, theta, phi, r, q, p = attitude_values(msg)
+    return {"attitude": {"psi": psi, "theta": theta, "phi": phi}, "rates": {"r": r, "q": q, "p": p}}
 
 
 def _motors(msg, n_motors, pwm_range):
@@ -94,6 +98,11 @@ def _esc(msg, n_motors, pwm_range):
 ROLE_DECODERS = {"ATTITUDE": _attitude, "SERVO_OUTPUT_RAW": _motors, "SYS_STATUS": _sys_status,
                  "BATTERY_STATUS": _battery_status, "HEARTBEAT": _heartbeat, "EXTENDED_SYS_STATE": _landed,
                  "ATTITUDE_TARGET": _setpoint, "ESC_TELEMETRY_1_TO_4": _esc}
+#: the one role each message type but ATTITUDE (attitude and rates) gives, when it gives any
+ROLE_OF = {"SERVO_OUTPUT_RAW": "motors", "SYS_STATUS": "battery", "BATTERY_STATUS": "battery", "HEARTBEAT": "armed",
+           "EXTENDED_SYS_STATE": "landed", "ATTITUDE_TARGET": "setpoint", "ESC_TELEMETRY_1_TO_4": "esc"}
+#: the roles whose values are booleans (never anything but finite)
+FLAG_ROLES = frozenset({"armed", "landed"})
 
 
 def decode(msg, *, n_motors: int = 4, pwm_range=None) -> dict[str, dict]:
