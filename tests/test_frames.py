@@ -7,6 +7,7 @@ patched in place); the hexacopter is `multirotor_sim`'s, mixed by ArduPilot's ow
 
 from __future__ import annotations
 
+import math
 import struct
 
 import numpy as np
@@ -240,17 +241,20 @@ def test_a_damaged_rotor_parameter_of_a_real_ulog_reads_as_quad_x_with_the_reaso
 
 
 @shared
-@pytest.mark.parametrize("value", [-1.0, 99.0, 1.5, 1e30])
+@pytest.mark.parametrize("value", [-1.0, 99.0, 1.5, 1e30, float("nan")])
 def test_a_frame_class_ardupilot_does_not_have_is_a_damaged_parameter(tmp_path, value):
     """One byte of FRAME_CLASS (1 read as -1) refused a healthy quad as 'a vehicle of an unknown frame class, not a
     multirotor'; a value outside ArduPilot's enum is a damaged parameter: the SERVOn_FUNCTION parameters' four
-    motors read as quad-x, the note saying why (six would be refused, naming them)."""
+    motors read as quad-x, the note saying why (six would be refused, naming them). A NaN is one too (the reader
+    dropped it, and the log 'named no vehicle')."""
     from quadfdd.vehicle.frames import ardupilot_vehicle
 
     log = read_log(_edited_ardupilot(tmp_path, "damaged.BIN", {"FRAME_CLASS": value}))
     assert log.airframe == quad_x()
     assert any(n.startswith("airframe taken as quad-x: FRAME_CLASS") and "no frame class ArduPilot has (0..17): a "
                "damaged parameter, not used" in n for n in log.meta["notes"]), log.meta["notes"]
-    for v in (value, float("nan")):  # the reader drops a NaN parameter; the rule holds it anyway
+    assert ("parameter(s) FRAME_CLASS: not a number (a damaged parameter), not used" in log.meta["notes"]) \
+        == math.isnan(value)
+    for v in (value, float("nan")):
         hexa = ardupilot_vehicle({"FRAME_CLASS": v, **{f"SERVO{i}_FUNCTION": 32.0 + i for i in range(1, 7)}})
         assert hexa.airframe is None and "drive 6 motors" in hexa.refusal

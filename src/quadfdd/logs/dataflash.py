@@ -63,9 +63,9 @@ def read_dataflash(path: Path, *, n_motors: int | None, pwm_range=None) -> RawLo
     None reads the motors of the vehicle the log describes (`quadfdd.vehicle.frames.ardupilot_vehicle`)."""
     rows, counts, t0, cuts, (skipped, places) = _collect(path)
     field_types = rows.pop("_types")
-    params = _params(rows.pop("PARM", []))
+    params, damaged = _params(rows.pop("PARM", []))
     texts = [str(m[0]) for m in rows.pop("MSG", [])]
-    vehicle = ardupilot_vehicle(params, texts[:FIRMWARE_LINES])
+    vehicle = ardupilot_vehicle(params, texts[:FIRMWARE_LINES], damaged)
     n_motors = n_motors or vehicle.motors_to_read
     present = sorted(k for k, v in counts.items() if v)
     if t0 is None:
@@ -73,6 +73,8 @@ def read_dataflash(path: Path, *, n_motors: int | None, pwm_range=None) -> RawLo
             f"{path.name}: the DataFlash log holds no time-stamped messages; the file is truncated or corrupt"
         )
     notes, repairs = [], []
+    if damaged:  # a DataFlash PARM has no checksum
+        notes.append(f"parameter(s) {', '.join(damaged)}: not a number (a damaged parameter), not used")
     for unread, name, note in cuts:  # n: the bytes not read
         notes.append(note)
         repairs.append(repair("format_change", name, None, None, unread, note))
@@ -216,17 +218,23 @@ def _has(rows: dict, kind: str) -> bool:
     return rows.get(kind) is not None and len(rows[kind]) > 0
 
 
-def _params(rows) -> dict:
-    """PARM name -> value, leaving out damaged entries (a non-finite value, a name that is not text)."""
-    params = {}
+def _params(rows) -> tuple[dict, list[str]]:
+    """PARM name -> value, leaving out damaged entries (a non-finite value, a name that is not text); and the
+    names whose every value is not a finite number (a damaged parameter: named, not used)."""
+    params, damaged = {}, set()
     for name, value in rows:
+        if not isinstance(name, (bytes, str)):
+            continue
+        name = name.decode(errors="replace") if isinstance(name, bytes) else name
         try:
             value = float(value)
         except (TypeError, ValueError):
-            continue
+            value = np.nan
         if np.isfinite(value):
-            params[name.decode(errors="replace") if isinstance(name, bytes) else str(name)] = value
-    return params
+            params[name] = value
+        else:
+            damaged.add(name)
+    return params, sorted(damaged - set(params))
 
 
 def _stamps(rows) -> np.ndarray:

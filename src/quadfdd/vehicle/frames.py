@@ -144,10 +144,13 @@ def _servo_number(key: str):
     return None
 
 
-def ardupilot_vehicle(params: dict, messages=()) -> VehicleKind:
+def ardupilot_vehicle(params: dict, messages=(), damaged=()) -> VehicleKind:
     """The vehicle of an ArduPilot log, from its firmware (`messages`, the MSG texts), its FRAME_CLASS /
     FRAME_TYPE (Copter's meaning: Rover's FRAME_CLASS numbers rovers and boats) and the motors its
-    SERVOn_FUNCTION parameters drive."""
+    SERVOn_FUNCTION parameters drive; `damaged`: the parameters the log holds but not as a number (a
+    FRAME_CLASS among them is a damaged one, not a missing one)."""
+    if "FRAME_CLASS" in damaged and "FRAME_CLASS" not in params:
+        params = {**params, "FRAME_CLASS": np.nan}
     firmware = next((kind for text in messages for name, kind in FIRMWARES if str(text).startswith(name)), None)
     if firmware is None and params:  # no firmware line: the parameters only one vehicle has
         firmware = ("plane" if "Q_ENABLE" in params or "ARSPD_TYPE" in params else
