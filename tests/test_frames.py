@@ -216,6 +216,29 @@ def test_a_damaged_px4_rotor_geometry_is_named_and_never_a_made_up_frame(changed
     assert hexa.airframe is None and why in hexa.refusal
 
 
+@pytest.mark.parametrize("changed, said", [
+    ({"MAV_TYPE": 3, "CA_ROTOR2_KM": 0.05}, "its MAV_TYPE 3 (coaxial) is no multirotor but its control allocation "
+     "places a multirotor's rotors that are not physical (its rotors hover only with thrusts of 0.00 to 2.00"),
+    ({"MAV_TYPE": 3, "PWM_MAIN_FUNC6": 106}, "places a multirotor's rotors (4) and its output functions"),
+    ({"MAV_TYPE": 3, "CA_AIRFRAME": 11}, "it is a coaxial helicopter (MAV_TYPE 3 (coaxial))"),  # PX4's coaxial heli
+    ({"MAV_TYPE": 3, "CA_ROTOR_COUNT": 0}, "it is a coaxial helicopter (MAV_TYPE 3 (coaxial))"),
+    ({"MAV_TYPE": 22}, "it is a VTOL (MAV_TYPE 22 (VTOL fixed-rotor))"),  # a VTOL's lift rotors: no disagreement
+])
+def test_a_mav_type_of_no_multirotor_beside_a_multirotors_allocation_names_both(changed, said):
+    """MAV_TYPE 2 read as 3 refused a quad as a coaxial helicopter although its control allocation (CA_AIRFRAME 0,
+    CA_ROTOR*) places a quad's rotors: a physical geometry is used, the disagreement named; one that is not, or
+    output functions that disagree too, refuse the log naming both; an allocation of another airframe, none, or a
+    VTOL's lift rotors leave the MAV_TYPE's refusal as it was."""
+    from quadfdd.vehicle.frames import px4_vehicle
+
+    used = px4_vehicle(_px4_quad(MAV_TYPE=3, CA_AIRFRAME=0))
+    assert used.airframe == quad_x() and used.refusal is None
+    assert "its MAV_TYPE 3 (coaxial) is no multirotor but its control allocation places a multirotor's rotors, " \
+           "physical ones: the MAV_TYPE taken as a damaged parameter" in used.evidence, used.evidence
+    got = px4_vehicle(_px4_quad(**changed))
+    assert got.airframe is None and said in got.refusal, got.refusal
+
+
 EVENTS = DATA / "px4" / "sample_px4_events.ulg"
 
 
@@ -238,6 +261,16 @@ def test_a_damaged_rotor_parameter_of_a_real_ulog_reads_as_quad_x_with_the_reaso
     assert log.airframe == quad_x() and read_log(EVENTS).airframe == quad_x()
     (note,) = [n for n in log.meta["notes"] if n.startswith("airframe quad-x")]
     assert "its control allocation is not physical, a damaged parameter, not used" in note, note
+
+
+@pytest.mark.skipif(not EVENTS.is_file(), reason="shared logs not present")
+def test_a_damaged_mav_type_of_a_real_ulog_reads_its_rotor_geometry(tmp_path):
+    path = tmp_path / "damaged.ulg"
+    path.write_bytes(_set_ulog_param(EVENTS.read_bytes(), "MAV_TYPE", "<i", 3))  # a quadrotor's 2 read as coaxial
+    log = read_log(path)
+    assert log.airframe == quad_x()
+    (note,) = [n for n in log.meta["notes"] if n.startswith("airframe quad-x")]
+    assert "its MAV_TYPE 3 (coaxial) is no multirotor" in note and "the MAV_TYPE taken as a damaged" in note, note
 
 
 @shared

@@ -269,9 +269,16 @@ def same_layout(a: Airframe, b: Airframe) -> bool:
             and bool(np.all(sign(a.roll_arm) == sign(b.roll_arm)) and np.all(sign(a.pitch_arm) == sign(b.pitch_arm))))
 
 
+#: PX4's CA_AIRFRAME of a multirotor (its control allocation places the CA_ROTORi rotors as a multirotor's)
+PX4_MULTIROTOR_AIRFRAME = 0
+
+
 def px4_vehicle(params: dict) -> VehicleKind:
     """The vehicle of a PX4 log's parameters: MAV_TYPE, and the rotor geometry of the control allocation
-    when logged (a quadrotor whose rotors sit as quad-x's is quad-x)."""
+    when logged (a quadrotor whose rotors sit as quad-x's is quad-x). A MAV_TYPE of no multirotor beside a
+    multirotor's control allocation (CA_AIRFRAME 0, its rotors placed) disagrees with it: a ULog has no
+    checksum, so the geometry is used when it passes the physical check (`px4_rotor_geometry`), the disagreement
+    named; else both are named and the log refused. A VTOL's allocation places its lift rotors: no disagreement."""
     if "MAV_TYPE" not in params:
         return UNKNOWN
     kind = mav_type_kind(params["MAV_TYPE"], "MAV_TYPE")
@@ -282,7 +289,20 @@ def px4_vehicle(params: dict) -> VehicleKind:
             f"motors 1..{max(driven)}: the log disagrees with itself about the vehicle"))
     geometry, problem = px4_rotor_geometry(params)
     if kind.kind != "multirotor":
-        return kind
+        allocation = params.get("CA_AIRFRAME", PX4_MULTIROTOR_AIRFRAME)
+        if kind.kind == "VTOL" or allocation != PX4_MULTIROTOR_AIRFRAME or (geometry is None and problem is None):
+            return kind
+        says = f"its {kind.evidence} is no multirotor but its control allocation places a multirotor's rotors"
+        if problem is not None:
+            return VehicleKind(kind.kind, None, kind.evidence, conflict=(
+                f"{says} that are not physical ({problem}): the log disagrees with itself about the vehicle"))
+        if driven and max(driven) != geometry.n_motors:
+            return VehicleKind("multirotor", None, kind.evidence, geometry.n_motors, conflict=(
+                f"{says} ({geometry.n_motors}) and its output functions (PWM_MAIN_FUNCn...) drive motors "
+                f"1..{max(driven)}: the log disagrees with itself about the vehicle"))
+        evidence = (f"CA_ROTOR_COUNT {geometry.n_motors}; {says}, physical ones: the MAV_TYPE taken as a damaged "
+                    "parameter")
+        return _from_geometry(geometry, airframe_preset("quad-x") if geometry.n_motors == 4 else None, evidence)
     if problem is not None:  # the MAV_TYPE's frame where it has one, else refused: the reason in the evidence
         return VehicleKind("multirotor", kind.airframe, f"{kind.evidence}; its control allocation is not "
                            f"physical, a damaged parameter, not used: {problem}", kind.n_motors)
@@ -293,7 +313,12 @@ def px4_vehicle(params: dict) -> VehicleKind:
         return VehicleKind("multirotor", None, evidence, geometry.n_motors, conflict=(
             f"its MAV_TYPE says {kind.n_motors} motors but its control allocation places {geometry.n_motors} "
             "rotors: the log disagrees with itself about the vehicle"))
-    if kind.airframe is not None and same_layout(kind.airframe, geometry):
-        return VehicleKind("multirotor", kind.airframe, evidence, kind.n_motors)
+    return _from_geometry(geometry, kind.airframe, evidence)
+
+
+def _from_geometry(geometry: Airframe, preset: Airframe | None, evidence: str) -> VehicleKind:
+    """The multirotor of a physical rotor geometry: `preset` when its rotors sit as the preset's, else itself."""
+    if preset is not None and same_layout(preset, geometry):
+        return VehicleKind("multirotor", preset, evidence, preset.n_motors)
     return VehicleKind("multirotor", geometry, evidence + " (the rotor positions of CA_ROTORi_PX/PY/KM)",
                        geometry.n_motors)
