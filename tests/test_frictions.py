@@ -246,6 +246,32 @@ def test_reproduce_says_what_its_first_table_counts(monkeypatch, tmp_path):
     assert "physical truth" in key and "chance" in key and max(map(len, key_lines)) <= 100
 
 
+def test_reproduce_ends_with_its_evaluations_summary(monkeypatch, tmp_path):
+    """The README says reproduce 'ends with a small Monte-Carlo evaluation': its summary is printed (it was
+    only in the report), the default method beside the two baselines; none without the evaluation."""
+    import quadfdd.app.reproduce as app
+
+    heads = [{"method": m, "detection_rate": d, "false_alarm_rate": f}
+             for m, d, f in [("paper", 1.0, 0.0), ("residual", 1.0, 0.0), ("single-pca", 0.45, 0.0),
+                             ("prior-residual", 0.27, 1 / 6)]]
+    evaluation = {"settings": {"seeds": [0], "runs": 2, "healthy_runs": 6, "faults": ["A", "B", "motor:1"]},
+                  "results": {"headline": heads}}
+    summary = {"results": {}, "settings": {"log_rate_hz": 50.0}}
+    monkeypatch.setattr(app, "reproduce", lambda *a, **k: {**summary, "evaluation": evaluation})
+    out = run("reproduce", "--out", tmp_path / "R", "-q")
+    assert out.exit_code == 0, out.output
+    lines = out.stdout.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("Monte-Carlo evaluation"))
+    mine = lines[start:next(i for i, line in enumerate(lines) if line.startswith("report: "))]
+    said = " ".join(mine)
+    assert said == ("Monte-Carlo evaluation (2 runs of each of 3 fault classes, 6 healthy, seed 0): residual detects "
+                    "100 %, false alarms 0 %; single-pca detects 45 %, false alarms 0 %; prior-residual detects 27 %, "
+                    "false alarms 17 % (4 methods in the report)"), said
+    assert max(map(len, mine)) <= 100
+    monkeypatch.setattr(app, "reproduce", lambda *a, **k: {**summary, "evaluation": None})
+    assert "Monte-Carlo" not in run("reproduce", "--out", tmp_path / "S", "-q", "--no-evaluation").stdout
+
+
 def test_an_error_after_ctrl_c_is_the_interrupt_not_a_bug(tmp_path, monkeypatch):
     """Ctrl-C while numba compiles (the first `live` after an install) leaves a half-built function that
     the command's clean-up then calls: its RuntimeError is the interrupt's consequence, said as the

@@ -200,6 +200,7 @@ def scenario_reproduce(workdir):
     (args,) = _runs("reproduce")
     out = invoke(args).stdout
     assert "report: report/index.html" in out and "over seeds 0..1" in out
+    assert "Monte-Carlo evaluation (2 runs of each of" in out  # the README: it ends with a small evaluation
     lines = out.splitlines()
     assert max(map(len, lines)) <= 100  # the terminal's tables fit 100 columns (every column with --wide)
     rows = lines[lines.index(next(line for line in lines if line.startswith("over seeds"))) + 2:-1]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import textwrap
 from pathlib import Path
 
 import click
@@ -48,8 +49,6 @@ def reproduce_command(out, seed, settle, no_evaluation, preset, n_seeds, wide):
                 width=table_width(wide))
     if not wide:  # the columns say what they count: a first reader meets this table before the report
         rate = summary.get("settings", {}).get("log_rate_hz")
-        import textwrap
-
         for line in textwrap.wrap(  # a line each: the output escapes control characters, newlines included
                 "(detected: the share of the group's runs with a persistent alarm, on healthy runs the false alarms; "
                 f"delay: samples{f' at {rate:g} Hz' if rate else ''} from the fault's start to it; channel acc: the "
@@ -57,6 +56,12 @@ def reproduce_command(out, seed, settle, no_evaluation, preset, n_seeds, wide):
                 WIDTH):
             click.echo(line)
     click.echo()
+    if summary.get("evaluation"):
+        from quadfdd.report.evaluation import evaluation_line
+
+        # wrapped to the terminal's width, a number never parted from its unit ("100 %")
+        for line in textwrap.wrap(evaluation_line(summary["evaluation"]).replace(" %", "\0%"), WIDTH):
+            click.echo(line.replace("\0%", " %"))
     click.echo(f"report: {Path(out) / 'index.html'}   summary: {Path(out) / 'summary.json'}   "
                f"({show.elapsed():.1f} s)")
     if n_seeds:

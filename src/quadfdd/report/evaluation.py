@@ -52,6 +52,23 @@ def evaluation_cards(result) -> str:
         "interval lies above the false-alarm budget).", "note")
 
 
+def evaluation_line(evaluation: dict) -> str:
+    """The one line `quadfdd reproduce` ends with, of its small Monte-Carlo evaluation (`evaluation`: an
+    `EvaluationResult.to_dict()`): the library's default method (``residual``) beside the two baselines, each
+    one's detection over the faulty runs and false alarms on the healthy ones; the report has every method."""
+    from quadfdd.runs.methods import METHODS
+
+    s = evaluation["settings"]
+    heads = {h["method"]: h for h in evaluation["results"]["headline"]}
+    baselines = [m for m, (kind, _) in METHODS.items() if kind != "pipeline"]
+    shown = [m for m in ("residual", *baselines) if m in heads] or list(heads)[:1]
+    rates = "; ".join(f"{m} detects {_pct(heads[m].get('detection_rate'))}, false alarms "
+                      f"{_pct(heads[m].get('false_alarm_rate'))}" for m in shown)
+    seeds = ", ".join(map(str, s.get("seeds", [])))
+    return (f"Monte-Carlo evaluation ({s['runs']} runs of each of {len(s['faults'])} fault classes, "
+            f"{s['healthy_runs']} healthy, seed {seeds}): {rates} ({len(heads)} methods in the report)")
+
+
 def _chance(result) -> dict:
     """The channel chance level of each fault class (the same for every method)."""
     out = {}
