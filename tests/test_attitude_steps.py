@@ -213,6 +213,14 @@ def test_a_damaged_roll_in_a_healthy_hover_is_no_loss_of_control(tmp_path):
     assert clean.output.splitlines()[0].split(": ", 1)[1] == got.output.splitlines()[0].split(": ", 1)[1]
 
 
+def verdict_and_alarms(out):
+    """A `quadfdd log` output's verdict and its first-alarm lines: the alarms per flight-minute move by the one row
+    set aside; the verdict, first alarm and episodes do not."""
+    lines = out.output.splitlines()
+    return lines[0].split(": ", 1)[1], [re.sub(r"\(\d+\.\d+ per flight-minute\)", "", line)
+                                        for line in lines if line.startswith("  first alarm")]
+
+
 @pytest.mark.skipif(not HOVER.is_file(), reason="shared logs not present")
 def test_a_damaged_heading_in_a_healthy_hover_is_no_alarm(tmp_path):
     """One byte of ATT.Yaw (57° read as 283° for one sample) made the fast rule alarm on a healthy hover."""
@@ -221,13 +229,6 @@ def test_a_damaged_heading_in_a_healthy_hover_is_no_alarm(tmp_path):
     got = CliRunner().invoke(main, ["log", str(bad)])
     assert "whose heading did and came back" in got.output, got.output
     clean = CliRunner().invoke(main, ["log", str(HOVER)])
-
-    def verdict_and_alarms(out):
-        lines = out.output.splitlines()
-        # the alarms per flight-minute move by the one row set aside; the verdict, first alarm and episodes do not
-        return lines[0].split(": ", 1)[1], [re.sub(r"\(\d+\.\d+ per flight-minute\)", "", line)
-                                            for line in lines if line.startswith("  first alarm")]
-
     assert verdict_and_alarms(got) == verdict_and_alarms(clean)
 
 
@@ -260,12 +261,6 @@ def test_a_damaged_yaw_setpoint_in_range_in_a_healthy_hover_is_set_aside(tmp_pat
     assert "ATT (the attitude and its setpoint): 1 sample(s) between" in got.output, got.output
     assert "whose roll, pitch or yaw setpoint moved further than its rate limit" in got.output
     clean = CliRunner().invoke(main, ["log", str(HOVER)])
-
-    def verdict_and_alarms(out):
-        lines = out.output.splitlines()
-        return lines[0].split(": ", 1)[1], [re.sub(r"\(\d+\.\d+ per flight-minute\)", "", line)
-                                            for line in lines if line.startswith("  first alarm")]
-
     assert verdict_and_alarms(got) == verdict_and_alarms(clean)
 
 

@@ -17,6 +17,15 @@ from shared_data import DATA
 pytest.importorskip("pyulog")
 
 
+@pytest.fixture
+def compiled():
+    """The compiled sample core (the test is skipped without numba)."""
+    core = core_layout.compiled_core()
+    if core is None:
+        pytest.skip("numba is not installed")
+    return core
+
+
 @pytest.fixture(scope="module")
 def flight(tmp_path_factory):
     return fs.model_and_faulty(tmp_path_factory.mktemp("core"), duration=40, fault_at=25.0)
@@ -64,10 +73,7 @@ def _with_gaps(frame):
     return f
 
 
-def test_the_compiled_core_scores_as_the_reference(flight):
-    compiled = core_layout.compiled_core()
-    if compiled is None:
-        pytest.skip("numba is not installed")
+def test_the_compiled_core_scores_as_the_reference(flight, compiled):
     model, log = flight
     frame = _with_gaps(log.frame)
     ref = _scored(model, frame, None)
@@ -87,11 +93,8 @@ def test_the_plain_loops_score_as_the_reference(flight):
     _same(ref, _scored(model, frame, sample_core, [1, 50]))
 
 
-def test_raw_angles_and_the_high_passed_heading_score_as_the_reference(flight):
+def test_raw_angles_and_the_high_passed_heading_score_as_the_reference(flight, compiled):
     """A model of the raw angles (the heading high-passed: its filter in the core's state)."""
-    compiled = core_layout.compiled_core()
-    if compiled is None:
-        pytest.skip("numba is not installed")
     from quadfdd.flight.model import FlightFDD
 
     model, log = flight
@@ -188,12 +191,9 @@ def test_forgetting_old_recent_samples_changes_nothing(flight, monkeypatch, core
     assert [e.explanation for e in kept.episodes] == [e.explanation for e in forgot.episodes]
 
 
-def test_a_slice_longer_than_the_kept_scratch_scores_the_same(flight, monkeypatch):
+def test_a_slice_longer_than_the_kept_scratch_scores_the_same(flight, monkeypatch, compiled):
     """An airborne slice longer than the scratch a layout keeps (`core_layout.SCRATCH_ROWS`) is scored in one call on
     arrays of its own: the same numbers, bit for bit, and those arrays are not kept."""
-    compiled = core_layout.compiled_core()
-    if compiled is None:
-        pytest.skip("numba is not installed")
     model, log = flight
     frame = _with_gaps(log.frame)
     whole = _scored(model, frame, compiled)
@@ -204,12 +204,9 @@ def test_a_slice_longer_than_the_kept_scratch_scores_the_same(flight, monkeypatc
     _same(whole, own, rtol=0)
 
 
-def test_the_next_flight_reuses_the_scratch_and_scores_the_same(flight):
+def test_the_next_flight_reuses_the_scratch_and_scores_the_same(flight, compiled):
     """A model's flights share the scratch a finished flight leaves: a flight scored after others (on the shared
     scratch, written by them) gives what it gives first."""
-    compiled = core_layout.compiled_core()
-    if compiled is None:
-        pytest.skip("numba is not installed")
     model, log = flight
     frame = _with_gaps(log.frame)
     first = _scored(model, frame, compiled)
