@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import random
+from collections import Counter
 
 import pytest
 
@@ -18,6 +19,7 @@ import flight_sim as fs
 pytest.importorskip("pymavlink.mavutil")
 from pymavlink.dialects.v20 import ardupilotmega as ml  # noqa: E402
 
+from quadfdd.core.errors import QuadfddError  # noqa: E402
 from quadfdd.mavlink import replay as mr  # noqa: E402
 from quadfdd.mavlink.link import Link  # noqa: E402
 from quadfdd.mavlink.receive import DatagramSource, SampleStream, parse_datagram  # noqa: E402
@@ -264,3 +266,125 @@ def test_the_compiled_links_admit_one_message_as_the_objects_do():
         got[compiled] = [(vehicles.admit(m, 0.0, None), vehicles.system) for d in datagrams[:400]
                          for m in parse_datagram(ml.MAVLink(None), d)]
     assert got[True] == got[False] and sum(a for a, _ in got[False]) > 800
+
+
+def random_messages(rng, n_motors: int):
+    """One vehicle's messages of every type the assembler reads, at random and damaged: time stamps ahead,
+    repeated, behind (a little, and by a restarted clock), jumping and wrapping past 2**32 ms; zero stamps;
+    NaN values; servo ports other than 0; voltages not sent; batteries other than id 0; HEARTBEATs of
+    another component's kind (a gimbal, MAV_AUTOPILOT_INVALID) and with the armed flag on and off; landed
+    states unknown; ESC telemetry; setpoints of a zero quaternion."""
+    ms, usec, out = rng.choice([0, 5_000, 2**32 - 3_000]), rng.randrange(2**32), []
+    first_type = 2 if n_motors == 4 else 13  # a quadrotor's, a hexarotor's HEARTBEAT
+    out.append(ml.MAVLink_heartbeat_message(first_type, 3, 128 + 1, 0, 4, 3))
+    for _ in range(900):
+        step = rng.random()
+        ms = (ms + (rng.choice([4, 5]) if step < 0.9 else rng.choice([0, -3, -2000, 1500, 5000]))) % 2**32
+        usec = (usec + (rng.choice([4000, 5000]) if rng.random() < 0.95 else rng.choice([0, -1000]))) % 2**32
+        kind = rng.random()
+        nan = float("nan") if rng.random() < 0.02 else 0.0
+        if kind < 0.35:
+            angles = [rng.uniform(-3.2, 3.2) + nan for _ in range(3)]
+            out.append(ml.MAVLink_attitude_message(ms if rng.random() > 0.01 else 0, *angles,
+                                                   *(rng.gauss(0, 1) for _ in range(3))))
+        elif kind < 0.6:
+            servos = [rng.choice([0, 900, rng.randrange(1000, 2001), 2100]) for _ in range(16)]
+            out.append(ml.MAVLink_servo_output_raw_message(usec if rng.random() > 0.02 else 0,
+                                                           0 if rng.random() > 0.05 else 1, *servos))
+        elif kind < 0.7:
+            out.append(ml.MAVLink_sys_status_message(0, 0, 0, 0, rng.choice([0, 65535, 15000, 16800]), -1, -1,
+                                                     0, 0, 0, 0, 0, 0, 0, 0, 0))
+        elif kind < 0.74:
+            cells = [rng.choice([65535, 4100, 3900]) for _ in range(10)]
+            out.append(ml.MAVLink_battery_status_message(rng.choice([0, 0, 1]), 0, 0, 0, cells, -1, -1, -1, 50))
+        elif kind < 0.78:
+            out.append(ml.MAVLink_heartbeat_message(rng.choice([first_type, first_type, 26]), rng.choice([3, 3, 8]),
+                                                    rng.choice([0, 128]), 0, 4, 3))
+        elif kind < 0.82:
+            out.append(ml.MAVLink_extended_sys_state_message(0, rng.choice([0, 1, 2])))
+        elif kind < 0.88:
+            rpm = [rng.randrange(0, 20000) for _ in range(4)]
+            out.append(ml.MAVLink_esc_telemetry_1_to_4_message([0] * 4, [0] * 4, [0] * 4, [0] * 4, rpm, [0] * 4))
+        else:
+            q = [0.0] * 4 if rng.random() < 0.05 else [rng.gauss(0, 1) + nan for _ in range(4)]
+            out.append(ml.MAVLink_attitude_target_message(ms if rng.random() > 0.05 else 0, 0, q, 0.0, 0.0, 0.0, 0.5))
+    return out
+
+
+def random_link(seed: int, n_motors: int) -> list[bytes]:
+    """Three vehicles' `random_messages`, a few messages a datagram, interleaved."""
+    rng = random.Random(seed)
+    timed = []
+    for system in (1, 2, 3):
+        sender = ml.MAVLink(None, srcSystem=system, srcComponent=1)
+        msgs = random_messages(rng, n_motors)
+        k = 0
+        while k < len(msgs):
+            n = rng.randrange(1, 6)
+            timed.append((k + 0.1 * system, b"".join(mr.pack(m, sender) for m in msgs[k:k + n])))
+            k += n
+    return [d for _, d in sorted(timed, key=lambda x: x[0])]
+
+
+def assembled(datagrams, parse, prototype, compiled):
+    """The samples (up to an error: its text) and every vehicle's summary and assembler answers."""
+    vehicles = Vehicles("all", prototype, compiled=compiled)
+    stream = SampleStream(_Closed(), "test", vehicles, 1.0, None, vehicles, recorded=True, wanted=MESSAGES)
+    stream.source = DatagramSource(datagrams, parse, ('10.0.0.2', 14550))
+    got, error = [], None
+    try:
+        for system, s in stream:
+            got.append((system, plain(s)))
+    except QuadfddError as exc:
+        error = str(exc)
+    answers = {k: (vehicle_stream(stream, k).summary(), dict(a.received), a.missing(), a.estimated, a.n_skipped)
+               for k, a in vehicles.assemblers.items()}
+    return got, error, answers, type(vehicles.assemblers.get(1)).__name__
+
+
+@pytest.mark.skipif(not Decoder(MESSAGES).use_compiled(), reason="numba is not installed")
+@pytest.mark.parametrize("seed,n_motors,options", [
+    (5, 4, {}), (6, 4, {"needs_setpoint": True, "setpoint_wait_s": 0.5}), (7, 6, {"battery_voltage": 14}),
+    (8, 4, {"pwm_range": (1100, 1900), "setpoint_hold_s": 0.02}), (9, 6, {"needs_setpoint": True, "setpoint_wait_s": 1e6}),
+    (10, 4, {"link_motors": 6}),
+])
+def test_the_compiled_assembly_assembles_what_the_assemblers_assemble(seed, n_motors, options):
+    """The assembly in arrays (read from the datagrams' bytes, or from messages decoded without them) against a
+    `SampleAssembler` per vehicle, message for message: the same samples, counts, rates and what is missing,
+    on every rule of the assembler met at random (`random_messages`), with the motor lag's own time constant."""
+    from quadfdd.vehicle.motor import MotorLag
+
+    options = dict(options)
+    datagrams = random_link(seed, options.pop("link_motors", n_motors))
+    motor = MotorLag(tau=0.03, k_omega=70.0)
+
+    def prototype():
+        return SampleAssembler(n_motors, motor_model=motor, **options)
+
+    want = assembled(datagrams, decoders()[0].parse, prototype(), False)
+    assert want[3] == "SampleAssembler"
+    for decoder in decoders():  # the plain loop's messages (their values), the compiled scan's (its bytes)
+        got = assembled(datagrams, decoder.parse, prototype(), None)
+        assert got[3] == "ArrayAssembler"
+        assert got[:3] == want[:3]
+    samples, error, answers = want[:3]
+    if error and "has 6 motors" in error:  # a hexarotor refused (the case of 6 on the link, 4 in the model)
+        assert not samples and seed == 10
+        return
+    counts = Counter()
+    for summary, received, *_ in answers.values():
+        counts.update({k: v for k, v in summary.items() if type(v) is int})
+        counts.update({k: v for k, v in summary["withheld"].items()})
+        counts.update(received)
+    if options.get("setpoint_wait_s") == 0.5:  # stopped early: no setpoint in time
+        assert error and "no attitude setpoint" in error and counts["no_setpoint_yet"] > 0
+        return
+    assert error is None and len(samples) > 100
+    for key in ("out_of_order", "non_finite", "clock_restarts", "clock_wraps", "stale", "SYS_STATUS", "BATTERY_STATUS",
+                "ESC_TELEMETRY_1_TO_4", "EXTENDED_SYS_STATE", "ATTITUDE_TARGET"):
+        assert counts[key] > 0 or key == "ESC_TELEMETRY_1_TO_4" and n_motors > 4, (key, counts)
+    if options.get("needs_setpoint"):
+        assert counts["stale_setpoint"] + counts["no_setpoint_yet"] > 0
+    with_setpoint = sum("psi_ref" in dict(s) for _, s in samples)
+    assert 0 < with_setpoint < len(samples) or options.get("needs_setpoint") and with_setpoint == len(samples)
+    assert len({dict(s)["battery_v"] for _, s in samples}) > 1  # measured and (where given) assumed

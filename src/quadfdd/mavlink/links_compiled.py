@@ -98,85 +98,95 @@ def _follow(tracks, seen, t, seq, msgid, crc):
 
 
 @numba.njit(cache=True)
+def admit_row(rows, i, now, timed, slot, code_of, not_vehicle, rules, systems, components, tracks, last_time, seen,
+              hits, meta):
+    """Route and admit ``rows[i]`` (see `admit_rows`; `timed`: `now` is a time, not NaN): the system id of a new
+    packet of a watched vehicle's autopilot, else 0, every count kept; -1 when the tracks ran out (nothing
+    counted: the row is taken again once they have grown)."""
+    msgid = rows[i, MSGID]
+    if msgid == BAD_ID:
+        meta[UNDECODABLE] += 1
+        return 0
+    system, component = rows[i, SYSTEM], rows[i, COMPONENT]
+    unknown = msgid == UNKNOWN_ID
+    code = OTHER if unknown else code_of[msgid]
+    f1, f2 = rows[i, F1], rows[i, F2]
+    if not systems[system, WATCHED]:
+        if meta[ALL] == 0:
+            meta[OTHER_SYSTEMS + system] += 1
+            return 0
+        if code != HEARTBEAT or not _is_autopilot(f1, f2, not_vehicle):
+            meta[BEFORE_VEHICLE] += 1
+            return 0
+        systems[system, WATCHED] = 1
+        meta[NEW + meta[N_NEW]] = system
+        meta[N_NEW] += 1
+    # the vehicle's Link.admit_type
+    if unknown:
+        systems[system, UNKNOWN] += 1
+    if code == HEARTBEAT:
+        components[system, component, HB] = 1
+        components[system, component, HB_TYPE], components[system, component, HB_AUTOPILOT] = f1, f2
+    if components[system, component, HB]:
+        autopilot = _is_autopilot(components[system, component, HB_TYPE],
+                                  components[system, component, HB_AUTOPILOT], not_vehicle)
+    else:
+        autopilot = component == 1
+    if not autopilot:
+        if not unknown:
+            components[system, component, OTHER_COMPONENTS] += 1
+        return 0
+    t = components[system, component, TRACK]
+    if t < 0:
+        if meta[N_TRACKS] >= tracks.shape[0]:
+            if unknown:  # counted again when the row is taken again
+                systems[system, UNKNOWN] -= 1
+            return -1
+        t = components[system, component, TRACK] = meta[N_TRACKS]
+        meta[N_TRACKS] += 1
+    if not unknown:
+        hits[system, slot] += 1
+    if timed:
+        if last_time[t] == last_time[t] and now - last_time[t] > rules[0]:
+            tracks[t, LAST_SEQ], tracks[t, RESYNCED] = -1, 1
+        last_time[t] = now
+    seq, crc = rows[i, SEQ], rows[i, CRC]
+    last = tracks[t, LAST_SEQ]
+    if last >= 0 and (seq - last) & 255 == 1:
+        tracks[t, INDEX] += 1
+        tracks[t, LAST_SEQ] = seq
+        seen[t, seq, 0], seen[t, seq, 1], seen[t, seq, 2] = tracks[t, INDEX], msgid, crc
+        tracks[t, COUNT] += 1
+        fresh, lost = True, 0
+    else:
+        fresh, lost = _follow(tracks, seen, t, seq, msgid, crc)
+    if fresh and code == ATTITUDE:
+        lost += _clock(tracks, t, f1, np.int64(rules[1]), np.int64(rules[2]), np.int64(rules[3]))
+    systems[system, LOST] += lost
+    if not fresh:
+        systems[system, DUPLICATES] += 1
+        return 0
+    systems[system, PACKETS] += 1
+    return 0 if unknown else system
+
+
+@numba.njit(cache=True)
 def admit_rows(rows, start, now, slot, code_of, not_vehicle, rules, systems, components, tracks, last_time, seen,
                hits, meta, admitted):
     """Route and admit ``rows[start:]`` (one datagram's, received at `now` s, NaN for a recorded stream, from
     the address numbered `slot` in `hits`) up to and with the first ATTITUDE admitted (only an ATTITUDE
     completes a sample): ``admitted[i]`` the system id of a new packet of a watched vehicle's autopilot, else
-    0, every count kept. Returns ``(stop, status)``: the rows before `stop` were taken; status 0 at the end,
-    1 after an ATTITUDE admitted, 2 when the tracks ran out at `stop` (`LinkArrays` grows them and calls again
-    from there). `rules`: ``SEQUENCE_RESYNC_S, CLOCK_RATE_MIN_MS, CLOCK_GAP_MAX_MS, CLOCK_RESTART_MS``."""
-    resync_s = rules[0]
-    rate_min_ms, gap_max_ms, restart_ms = np.int64(rules[1]), np.int64(rules[2]), np.int64(rules[3])
+    0, every count kept (`admit_row`). Returns ``(stop, status)``: the rows before `stop` were taken; status 0
+    at the end, 1 after an ATTITUDE admitted, 2 when the tracks ran out at `stop` (`LinkArrays` grows them and
+    calls again from there). `rules`: ``SEQUENCE_RESYNC_S, CLOCK_RATE_MIN_MS, CLOCK_GAP_MAX_MS, CLOCK_RESTART_MS``."""
     timed = now == now
     for i in range(start, rows.shape[0]):
         admitted[i] = 0
-        msgid = rows[i, MSGID]
-        if msgid == BAD_ID:
-            meta[UNDECODABLE] += 1
-            continue
-        system, component = rows[i, SYSTEM], rows[i, COMPONENT]
-        unknown = msgid == UNKNOWN_ID
-        code = OTHER if unknown else code_of[msgid]
-        f1, f2 = rows[i, F1], rows[i, F2]
-        if not systems[system, WATCHED]:
-            if meta[ALL] == 0:
-                meta[OTHER_SYSTEMS + system] += 1
-                continue
-            if code != HEARTBEAT or not _is_autopilot(f1, f2, not_vehicle):
-                meta[BEFORE_VEHICLE] += 1
-                continue
-            systems[system, WATCHED] = 1
-            meta[NEW + meta[N_NEW]] = system
-            meta[N_NEW] += 1
-        # the vehicle's Link.admit_type
-        if unknown:
-            systems[system, UNKNOWN] += 1
-        if code == HEARTBEAT:
-            components[system, component, HB] = 1
-            components[system, component, HB_TYPE], components[system, component, HB_AUTOPILOT] = f1, f2
-        if components[system, component, HB]:
-            autopilot = _is_autopilot(components[system, component, HB_TYPE],
-                                      components[system, component, HB_AUTOPILOT], not_vehicle)
-        else:
-            autopilot = component == 1
-        if not autopilot:
-            if not unknown:
-                components[system, component, OTHER_COMPONENTS] += 1
-            continue
-        t = components[system, component, TRACK]
-        if t < 0:
-            if meta[N_TRACKS] >= tracks.shape[0]:
-                if unknown:  # counted again when the row is taken again
-                    systems[system, UNKNOWN] -= 1
-                return i, 2
-            t = components[system, component, TRACK] = meta[N_TRACKS]
-            meta[N_TRACKS] += 1
-        if not unknown:
-            hits[system, slot] += 1
-        if timed:
-            if last_time[t] == last_time[t] and now - last_time[t] > resync_s:
-                tracks[t, LAST_SEQ], tracks[t, RESYNCED] = -1, 1
-            last_time[t] = now
-        seq, crc = rows[i, SEQ], rows[i, CRC]
-        last = tracks[t, LAST_SEQ]
-        if last >= 0 and (seq - last) & 255 == 1:
-            tracks[t, INDEX] += 1
-            tracks[t, LAST_SEQ] = seq
-            seen[t, seq, 0], seen[t, seq, 1], seen[t, seq, 2] = tracks[t, INDEX], msgid, crc
-            tracks[t, COUNT] += 1
-            fresh, lost = True, 0
-        else:
-            fresh, lost = _follow(tracks, seen, t, seq, msgid, crc)
-        if fresh and code == ATTITUDE:
-            lost += _clock(tracks, t, f1, rate_min_ms, gap_max_ms, restart_ms)
-        systems[system, LOST] += lost
-        if not fresh:
-            systems[system, DUPLICATES] += 1
-            continue
-        systems[system, PACKETS] += 1
-        if not unknown:
-            admitted[i] = system
-            if code == ATTITUDE:
-                return i + 1, 1
+        system = admit_row(rows, i, now, timed, slot, code_of, not_vehicle, rules, systems, components, tracks,
+                           last_time, seen, hits, meta)
+        if system < 0:
+            return i, 2
+        admitted[i] = system
+        if system and code_of[rows[i, MSGID]] == ATTITUDE:
+            return i + 1, 1
     return rows.shape[0], 0

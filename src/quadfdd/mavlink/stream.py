@@ -179,10 +179,7 @@ class SampleAssembler:
     def rate_hz(self) -> float | None:
         """The median rate of the last ATTITUDE messages (their own time stamps); None before
         `RATE_MIN_INTERVALS` intervals."""
-        if len(self._intervals) < RATE_MIN_INTERVALS:
-            return None
-        median = float(np.median(self._intervals))
-        return 1000.0 / median if median > 0 else None
+        return rate_of(self._intervals)
 
     def add(self, msg) -> dict | None:
         """Take one message; return a sample when it is an ATTITUDE and the sample is complete."""
@@ -220,7 +217,7 @@ class SampleAssembler:
         n = received.get(kind)
         if n is None:
             if kind == "HEARTBEAT":
-                self._check_vehicle(msg)
+                check_vehicle(msg, self.n_motors)
             received[kind] = 1
         else:
             received[kind] = n + 1
@@ -286,16 +283,6 @@ class SampleAssembler:
         self._samples += 1
         return sample
 
-    def _check_vehicle(self, msg) -> None:
-        """Refuse, in one line, a vehicle that is not a multirotor of the model's motor count (its first
-        autopilot HEARTBEAT's type: `quadfdd.vehicle.frames.mav_type_kind`)."""
-        vehicle = mav_type_kind(msg.type, "HEARTBEAT type", ardupilot_order=msg.autopilot == MAV_AUTOPILOT_ARDUPILOTMEGA)
-        if vehicle.kind not in (None, "multirotor"):
-            raise QuadfddError(f"the stream's vehicle is not scored: {vehicle.refusal}")
-        if vehicle.n_motors is not None and vehicle.n_motors != self.n_motors:
-            raise QuadfddError(f"the stream's vehicle has {vehicle.n_motors} motors ({vehicle.evidence}) but the model "
-                               f"{self.n_motors}: score it with a model of a vehicle like it")
-
     def _attitude_in_order(self, now) -> bool:
         """False for an ATTITUDE (its time stamp `now`) not newer than the last one (0 passes when it wraps);
         keeps the intervals for the rate, and follows a wrapped or restarted clock."""
@@ -345,29 +332,61 @@ class SampleAssembler:
         if self._first_complete_ms is None:
             self._first_complete_ms = ms
         elif ms - self._first_complete_ms > 1000.0 * self.setpoint_wait_s:
-            raise QuadfddError(
-                f"the stream sends no attitude setpoint: no ATTITUDE_TARGET in {self.setpoint_wait_s:g} s of "
-                f"otherwise complete samples ({self._counts['no_setpoint_yet']}), and the model scores the angle "
-                "error (angle − setpoint); have the autopilot send ATTITUDE_TARGET or fit a model with --angles raw")
+            raise no_setpoint_error(self.setpoint_wait_s, self._counts["no_setpoint_yet"])
         return None
 
     def missing(self) -> list[str]:
         """What a complete sample needs and never arrived (named for the user)."""
-        out = []
-        if "ATTITUDE" not in self._received:
-            out.append("ATTITUDE")
-        if "motors" not in self.latest:
-            out.append("SERVO_OUTPUT_RAW (port 0: the motor outputs)")
-        if "battery" not in self.latest and self.battery_voltage is None:
-            out.append("a battery voltage (SYS_STATUS or BATTERY_STATUS; or give --battery-voltage)")
-        if self.needs_setpoint and "setpoint" not in self.latest:
-            out.append("ATTITUDE_TARGET (the attitude setpoint the model needs)")
-        return out
+        return missing_for("ATTITUDE" in self._received, "motors" in self.latest,
+                           "battery" in self.latest or self.battery_voltage is not None,
+                           not self.needs_setpoint or "setpoint" in self.latest)
 
     @property
     def estimated(self) -> list[str]:
         """Columns computed rather than measured (rotor speeds without ESC telemetry)."""
         return [] if "esc" in self.latest else [f"Omega{i}" for i in range(1, self.n_motors + 1)]
+
+
+def check_vehicle(msg, n_motors: int) -> None:
+    """Refuse, in one line, a vehicle that is not a multirotor of the model's motor count (its first
+    autopilot HEARTBEAT `msg`'s type: `quadfdd.vehicle.frames.mav_type_kind`)."""
+    vehicle = mav_type_kind(msg.type, "HEARTBEAT type", ardupilot_order=msg.autopilot == MAV_AUTOPILOT_ARDUPILOTMEGA)
+    if vehicle.kind not in (None, "multirotor"):
+        raise QuadfddError(f"the stream's vehicle is not scored: {vehicle.refusal}")
+    if vehicle.n_motors is not None and vehicle.n_motors != n_motors:
+        raise QuadfddError(f"the stream's vehicle has {vehicle.n_motors} motors ({vehicle.evidence}) but the model "
+                           f"{n_motors}: score it with a model of a vehicle like it")
+
+
+def no_setpoint_error(wait_s: float, withheld: int) -> QuadfddError:
+    """The error of a stream that sent no setpoint in `wait_s` s of otherwise complete samples (`withheld`)."""
+    return QuadfddError(
+        f"the stream sends no attitude setpoint: no ATTITUDE_TARGET in {wait_s:g} s of otherwise complete samples "
+        f"({withheld}), and the model scores the angle error (angle − setpoint); have the autopilot send "
+        "ATTITUDE_TARGET or fit a model with --angles raw")
+
+
+def missing_for(attitude: bool, motors: bool, battery: bool, setpoint: bool) -> list[str]:
+    """What a complete sample needs and never arrived (named for the user), from whether each arrived (or, for
+    the battery, was given; for the setpoint, is not needed)."""
+    out = []
+    if not attitude:
+        out.append("ATTITUDE")
+    if not motors:
+        out.append("SERVO_OUTPUT_RAW (port 0: the motor outputs)")
+    if not battery:
+        out.append("a battery voltage (SYS_STATUS or BATTERY_STATUS; or give --battery-voltage)")
+    if not setpoint:
+        out.append("ATTITUDE_TARGET (the attitude setpoint the model needs)")
+    return out
+
+
+def rate_of(intervals):
+    """The rate (Hz) of the median of the last ATTITUDE `intervals` (ms); None before `RATE_MIN_INTERVALS`."""
+    if len(intervals) < RATE_MIN_INTERVALS:
+        return None
+    median = float(np.median(intervals))
+    return 1000.0 / median if median > 0 else None
 
 
 def _median(values) -> float:

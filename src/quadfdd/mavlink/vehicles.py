@@ -63,7 +63,10 @@ class Vehicles:
         self.arrays = _link_arrays(systems == "all") if compiled is not False else None
         if compiled and self.arrays is None:
             raise QuadfddError("the compiled links need numba: pip install 'quadfdd[speed]'")
+        self.assembly = _assembly_arrays(assembler, self.arrays) if self.arrays is not None else None
         self._rows_for = self._rows = None  # the rows built for the last list of messages without its own
+        self._values_for = self._values = None  # the same for their values (the compiled assembly's)
+        self._wanted_for, self._wanted_all = (), False  # the last types wanted, and whether they are all assembled
         for system in systems if systems != "all" else ():
             if self.arrays is not None:
                 self.arrays.watch(system)
@@ -76,7 +79,12 @@ class Vehicles:
             self.links[system] = ArrayLink(self.arrays, system)
         else:
             self.links[system] = Link(system)
-        self.assemblers[system] = copy.deepcopy(self.prototype)
+        if self.assembly is not None:
+            from quadfdd.mavlink.fleet_assembly import ArrayAssembler
+
+            self.assemblers[system] = ArrayAssembler(self.assembly, system)
+        else:
+            self.assemblers[system] = copy.deepcopy(self.prototype)
         self._adders[system] = self.assemblers[system].add_type  # per vehicle, its assembler's `add_type`
 
     @property
@@ -173,6 +181,8 @@ class Vehicles:
 
                 self._rows_for, self._rows = messages, rows_of(messages)
             rows = self._rows
+        if self.assembly is not None and wanted != () and self._assembles_all(wanted):
+            return self._feed_compiled(messages, rows, start, now, address)
         arrays, meta, size, i = self.arrays, self.arrays.meta, len(messages), start
         adders = self._adders
         while i < size:
@@ -197,11 +207,48 @@ class Vehicles:
             i = stop
         return size, None
 
+    def _assembles_all(self, wanted) -> bool:
+        """Whether the messages of the types `wanted` (None: any) include every type the assembly reads."""
+        if wanted is not self._wanted_for:
+            from quadfdd.mavlink.roles import ROLE_DECODERS
+
+            self._wanted_for, self._wanted_all = wanted, wanted is None or set(ROLE_DECODERS) <= set(wanted)
+        return self._wanted_all
+
+    def _feed_compiled(self, messages, rows, start, now, address):
+        """`_feed_arrays` with the assembly compiled too: the links and the assembly of the datagram's rows in one
+        call up to each sample (`quadfdd.mavlink.fleet_assembly.AssemblyArrays.feed`)."""
+        values = None
+        if getattr(messages, "buf", None) is None:  # decoded without its bytes: the values from the messages
+            if messages is not self._values_for:
+                from quadfdd.mavlink.fleet_assembly import values_of
+
+                self._values_for, self._values = messages, values_of(messages)
+            values = self._values
+        arrays = self.arrays
+        slot = arrays.slots.get(address)
+        if slot is None:
+            slot = arrays._slot(address)
+        try:
+            i, got = self.assembly.feed(messages, rows, values, start, _NAN if now is None else now, slot)
+        finally:  # also when a vehicle's first HEARTBEAT refused it: it was heard
+            if arrays.meta[4]:  # vehicles heard for the first time (`links_compiled.N_NEW`)
+                for system in arrays.take_new():
+                    self._watch(system)
+        if type(got) is tuple:
+            self._current = got[0]
+            return i, got
+        self._current = got or None
+        return i, None
+
     def summary(self) -> dict:
         """What the link carried besides the vehicles (JSON-able counts)."""
         return {"vehicles": list(self.links), "undecodable": self.counts["undecodable"],
                 "before_vehicle": self.counts["before_vehicle"],
                 "other_systems": {str(k): v for k, v in sorted(self.other_systems.items())}}
+
+
+_NAN = float("nan")
 
 
 def _link_arrays(every: bool):
@@ -214,6 +261,16 @@ def _link_arrays(every: bool):
     from quadfdd.mavlink.roles import MESSAGES
 
     return LinkArrays(every, decoder(MESSAGES))
+
+
+def _assembly_arrays(assembler, links):
+    """`quadfdd.mavlink.fleet_assembly.AssemblyArrays` of copies of `assembler` beside the compiled `links`; None
+    when its assembly is not one the compiled code does (`fleet_assembly.usable`)."""
+    from quadfdd.mavlink.fleet_assembly import AssemblyArrays, usable
+    from quadfdd.mavlink.receive import decoder
+    from quadfdd.mavlink.roles import MESSAGES
+
+    return AssemblyArrays(assembler, links, decoder(MESSAGES)) if usable(assembler) else None
 
 
 def vehicle_stream(stream, system: int):

@@ -95,13 +95,14 @@ _new = tuple.__new__
 
 class Parsed(list):
     """The messages of a datagram (a list) and, when the compiled scan found them all, its rows
-    (`quadfdd.mavlink.wire_compiled.scan_frames`: each message's header), else None."""
+    (`quadfdd.mavlink.wire_compiled.scan_frames`: each message's header) and its bytes (uint8, where the rows
+    point: the compiled assembly reads the fields there), else None."""
 
-    __slots__ = ("rows",)
+    __slots__ = ("rows", "buf")
 
     def __init__(self, *args):
         super().__init__(*args)
-        self.rows = None
+        self.rows = self.buf = None
 
 
 class BadData:
@@ -325,7 +326,8 @@ class Decoder:
 
     def _parse_scanned(self, data: bytes) -> list:
         """`parse` with the frames found and checked by the compiled scan."""
-        found = self._scan(self._frombuffer(data, self._uint8), self._crc_extra, self._fields)
+        buf = self._frombuffer(data, self._uint8)
+        found = self._scan(buf, self._crc_extra, self._fields)
         rows = found.tolist()
         kinds, flat, out = self.kinds, self._flat, Parsed()
         append = out.append
@@ -346,8 +348,8 @@ class Decoder:
         done = rows[-1][0] + rows[-1][1] if rows else 0
         if done < len(data):
             out += parse_frames(data[done:] if done else data, self.decode)
-        else:  # every message found by the scan: its rows go with them (`Parsed`)
-            out.rows = found
+        else:  # every message found by the scan: its rows and bytes go with them (`Parsed`)
+            out.rows, out.buf = found, buf
         return out
 
 
