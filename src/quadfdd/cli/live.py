@@ -254,7 +254,7 @@ def check_rate(stream_hz: float, model_hz: float) -> None:
     reason)."""
     from quadfdd.core.errors import QuadfddError
     from quadfdd.flight.live import RATE_RANGE
-    from quadfdd.mavlink.stream import RATE_WINDOW
+    from quadfdd.mavlink.roles import RATE_WINDOW
 
     lo, hi = RATE_RANGE
     if not lo <= stream_hz / model_hz <= hi:

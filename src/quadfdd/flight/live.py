@@ -31,7 +31,7 @@ import numpy as np
 from quadfdd.core import schema
 from quadfdd.core.errors import QuadfddError
 from quadfdd.flight.scoring.verdict import ScorerEvent, Verdict
-from quadfdd.mavlink.stream import LOST_PERIODS
+from quadfdd.mavlink.roles import LOST_PERIODS
 
 #: time steps over which the stream's rate is measured
 RATE_SAMPLES = 20

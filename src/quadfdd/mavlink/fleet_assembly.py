@@ -18,9 +18,9 @@ import numpy as np
 
 from quadfdd.logs.conversions import RPM_TO_RAD_S
 from quadfdd.mavlink import assembly_compiled as ac
-from quadfdd.mavlink.roles import DEFAULT_PWM_RANGE
-from quadfdd.mavlink.stream import (
+from quadfdd.mavlink.roles import (
     CLOCK_RESET_MS,
+    DEFAULT_PWM_RANGE,
     LOST_PERIODS,
     RATE_MIN_INTERVALS,
     RATE_WINDOW,
@@ -44,16 +44,6 @@ FIELDS = {
 }
 KIND_NAMES = {code: name for name, (code, _) in FIELDS.items()}
 _CODES = {"B": (ac.U8, 1), "H": (ac.U16, 2), "I": (ac.U32, 4), "f": (ac.F32, 4)}
-
-
-def usable(prototype) -> bool:
-    """Whether the assembly of `prototype`'s copies runs compiled: a plain `SampleAssembler` not fed yet, with
-    a `MotorLag` (another motor model is Python's to step)."""
-    from quadfdd.mavlink.stream import SampleAssembler
-    from quadfdd.vehicle.motor import MotorLag
-
-    return (type(prototype) is SampleAssembler and type(prototype.motor_model) is MotorLag and not prototype.latest
-            and not prototype._received and not prototype._counts and prototype._last is None)
 
 
 def values_of(messages) -> np.ndarray:

@@ -59,30 +59,32 @@ from quadfdd.core.errors import QuadfddError, require
 from quadfdd.logs.conversions import nearest_turn
 from quadfdd.mavlink.link import Link
 from quadfdd.mavlink.receive import SampleStream, recorded_stream
-from quadfdd.mavlink.roles import FLAG_ROLES, MESSAGES, ROLE_DECODERS, ROLE_OF, attitude_values, check_motor_count
+from quadfdd.mavlink.roles import (
+    AGED_ROLES,
+    CLOCK_RESET_MS,
+    FLAG_ROLES,
+    LOST_PERIODS,
+    MESSAGES,
+    RATE_MIN_INTERVALS,
+    RATE_WINDOW,
+    ROLE_DECODERS,
+    ROLE_OF,
+    SETPOINT_HOLD_S,
+    SETPOINT_WAIT_S,
+    UINT32,
+    attitude_values,
+    check_motor_count,
+    check_vehicle,
+    missing_for,
+    no_setpoint_error,
+    rate_of,
+)
 from quadfdd.mavlink.vehicles import Vehicles
-from quadfdd.vehicle.frames import mav_type_kind
 from quadfdd.vehicle.motor import MotorLag
 
-MAV_AUTOPILOT_ARDUPILOTMEGA = 3
-#: intervals between ATTITUDE time stamps whose median is the stream's rate, and how many it needs
-RATE_WINDOW, RATE_MIN_INTERVALS = 64, 16
-#: a setpoint is held this long (s, autopilot time) for the samples after it (setpoints at 5 Hz, some lost)
-SETPOINT_HOLD_S = 1.0
-#: a model that needs setpoints waits this long (s of complete samples) for the first one
-SETPOINT_WAIT_S = 10.0
-UINT32 = 1 << 32
 _HALF_UINT32 = UINT32 // 2
-#: ATTITUDE time stamps this far (ms) behind the last one, twice in a row, are a restarted autopilot clock
-CLOCK_RESET_MS = 1000
-#: the roles whose age a sample is checked for (a value held past its stream's gap rule is repaired)
-AGED_ROLES = ("motors", "battery", "setpoint", "esc")
-#: a message whose last update is this many of its usual intervals old has lost one (the live monitor
-#: bridges a step of ATTITUDE this long the same way); between 1 (jitter) and 2 (a second loss)
-LOST_PERIODS = 1.5
 #: the time stamp of each time-stamped message type the assembler orders
 STAMP_FIELDS = {"ATTITUDE": "time_boot_ms", "ATTITUDE_TARGET": "time_boot_ms", "SERVO_OUTPUT_RAW": "time_usec"}
-
 
 class SampleAssembler:
     """Assembles canonical samples from one vehicle's MAVLink messages, keeping the latest value of each
@@ -155,6 +157,13 @@ class SampleAssembler:
         #: the columns of a sample before ``repaired``, in their order
         self._keys = ("t", "psi", "theta", "phi", "r", "q", "p", *self._columns[0], *self._columns[1], "battery_v",
                       "armed", "landed")
+
+    def compiles(self) -> bool:
+        """Whether copies of this assembler may be assembled by compiled code
+        (`quadfdd.mavlink.fleet_assembly`): a `SampleAssembler` itself, not fed yet, with a `MotorLag` (another
+        motor model is Python's to step)."""
+        return (type(self) is SampleAssembler and type(self.motor_model) is MotorLag and not self.latest
+                and not self._received and not self._counts and self._last is None)
 
     @property
     def counts(self) -> Counter:
@@ -345,48 +354,6 @@ class SampleAssembler:
     def estimated(self) -> list[str]:
         """Columns computed rather than measured (rotor speeds without ESC telemetry)."""
         return [] if "esc" in self.latest else [f"Omega{i}" for i in range(1, self.n_motors + 1)]
-
-
-def check_vehicle(msg, n_motors: int) -> None:
-    """Refuse, in one line, a vehicle that is not a multirotor of the model's motor count (its first
-    autopilot HEARTBEAT `msg`'s type: `quadfdd.vehicle.frames.mav_type_kind`)."""
-    vehicle = mav_type_kind(msg.type, "HEARTBEAT type", ardupilot_order=msg.autopilot == MAV_AUTOPILOT_ARDUPILOTMEGA)
-    if vehicle.kind not in (None, "multirotor"):
-        raise QuadfddError(f"the stream's vehicle is not scored: {vehicle.refusal}")
-    if vehicle.n_motors is not None and vehicle.n_motors != n_motors:
-        raise QuadfddError(f"the stream's vehicle has {vehicle.n_motors} motors ({vehicle.evidence}) but the model "
-                           f"{n_motors}: score it with a model of a vehicle like it")
-
-
-def no_setpoint_error(wait_s: float, withheld: int) -> QuadfddError:
-    """The error of a stream that sent no setpoint in `wait_s` s of otherwise complete samples (`withheld`)."""
-    return QuadfddError(
-        f"the stream sends no attitude setpoint: no ATTITUDE_TARGET in {wait_s:g} s of otherwise complete samples "
-        f"({withheld}), and the model scores the angle error (angle − setpoint); have the autopilot send "
-        "ATTITUDE_TARGET or fit a model with --angles raw")
-
-
-def missing_for(attitude: bool, motors: bool, battery: bool, setpoint: bool) -> list[str]:
-    """What a complete sample needs and never arrived (named for the user), from whether each arrived (or, for
-    the battery, was given; for the setpoint, is not needed)."""
-    out = []
-    if not attitude:
-        out.append("ATTITUDE")
-    if not motors:
-        out.append("SERVO_OUTPUT_RAW (port 0: the motor outputs)")
-    if not battery:
-        out.append("a battery voltage (SYS_STATUS or BATTERY_STATUS; or give --battery-voltage)")
-    if not setpoint:
-        out.append("ATTITUDE_TARGET (the attitude setpoint the model needs)")
-    return out
-
-
-def rate_of(intervals):
-    """The rate (Hz) of the median of the last ATTITUDE `intervals` (ms); None before `RATE_MIN_INTERVALS`."""
-    if len(intervals) < RATE_MIN_INTERVALS:
-        return None
-    median = float(np.median(intervals))
-    return 1000.0 / median if median > 0 else None
 
 
 def _median(values) -> float:

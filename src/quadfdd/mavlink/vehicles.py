@@ -265,12 +265,13 @@ def _link_arrays(every: bool):
 
 def _assembly_arrays(assembler, links):
     """`quadfdd.mavlink.fleet_assembly.AssemblyArrays` of copies of `assembler` beside the compiled `links`; None
-    when its assembly is not one the compiled code does (`fleet_assembly.usable`)."""
-    from quadfdd.mavlink.fleet_assembly import AssemblyArrays, usable
+    when its assembly is not one the compiled code does (`SampleAssembler.compiles`)."""
+    from quadfdd.mavlink.fleet_assembly import AssemblyArrays
     from quadfdd.mavlink.receive import decoder
     from quadfdd.mavlink.roles import MESSAGES
 
-    return AssemblyArrays(assembler, links, decoder(MESSAGES)) if usable(assembler) else None
+    compiles = getattr(assembler, "compiles", None)
+    return AssemblyArrays(assembler, links, decoder(MESSAGES)) if compiles is not None and compiles() else None
 
 
 def vehicle_stream(stream, system: int):
