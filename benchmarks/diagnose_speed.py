@@ -34,7 +34,7 @@ from quadfdd.logs.read import read_log
 repeat, only, paths = int(sys.argv[1]), sys.argv[2], sys.argv[3:]
 rate = read_log(paths[0]).meta["rate_hz"]
 logs = {Path(p).name: read_log(p, rate_hz=rate) for p in paths}
-models, signal, rows = {}, {}, {}
+models, signal, rows, chose = {}, {}, {}, {}
 
 
 def scorer_alone(model, log, use):
@@ -57,12 +57,18 @@ for name, log in logs.items():
         model.diagnose(log, use_core=use)
     _, x = model.segment_stream().update({c: log.frame[c].to_numpy() for c in log.frame.columns})
     rows[name] = x["detection"]
+if only != "core":  # the path the default takes here, warm (`core_layout.core_pays`)
+    for name, log in logs.items():
+        chooser = models[name].scorer(keep_series=False)
+        chooser.update({c: log.frame[c].to_numpy() for c in log.frame.columns})
+        chose[name] = "core" if getattr(chooser, "_core", None) is not None else "numpy"
 work = {"default": lambda m, log, name: m.diagnose(log), "numpy": lambda m, log, name: m.diagnose(log, use_core=False),
         "core": lambda m, log, name: m.diagnose(log, use_core=True),
         "numpy_scorer": lambda m, log, name: scorer_alone(m, log, False),
         "core_scorer": lambda m, log, name: scorer_alone(m, log, True),
         "statistics": lambda m, log, name: m.fdd_.monitors_["detection"].statistics(rows[name])}
-print(json.dumps({"rate": rate, "n": {k: len(v.frame) for k, v in logs.items()}, "signal": signal}), flush=True)
+print(json.dumps({"rate": rate, "n": {k: len(v.frame) for k, v in logs.items()}, "signal": signal, "chose": chose}),
+      flush=True)
 for line in sys.stdin:
     name, path = line.split()
     times = []
@@ -163,8 +169,10 @@ def diagnose_rows(root: Path, hil, repeat: int = 3, baseline: Path | None = None
         signal.append(mine["info"]["signal"][name])
         t = {p: mine["times"][(name, p)] for p in PATHS}
         stats = t["statistics"][0]
+        chose = {"core": "the compiled core", "numpy": "the numpy reference path"}.get(
+            mine["info"].get("chose", {}).get(name), "")
         for key, what in (("default", f"`diagnose` {name} ({n} samples, {mine['info']['rate']:g} Hz): the default "
-                                      "(for a log this short the numpy reference path)"),
+                                      f"(in a process that has scored flights before: {chose})"),
                           ("numpy", "`diagnose(use_core=False)` (the numpy reference path); the scorer alone"),
                           ("core", "`diagnose(use_core=True)` (the compiled core, warm: numba and its machine code "
                                    "loaded in the process); the scorer alone"),

@@ -154,14 +154,17 @@ def fleet_line(every) -> str:
             f"{serial.scores == dask.scores} (load average {load:.1f} at the start, on {os.cpu_count()} cores).")
 
 
-#: a fresh process: fit on two HIL logs, then score the third once with the compiled core (numba loads its
-#: cached machine code at the first call), then warm with the core and with numpy; CPU seconds
+#: a fresh process (argv: "fit" or "load", "core" or "numpy", a model file, the HIL logs): fit on the last two
+#: logs (numba then runs: the calibration is compiled) or load the model they were fitted to (numba not imported),
+#: score the first log once by the path given (its first flight in the process), then warm by each path; CPU seconds
 _CORE_START = """
 import json, sys, time
 from quadfdd.flight.model import FlightFDD
 from quadfdd.logs.read import read_log
-logs = [read_log(p, rate_hz=read_log(sys.argv[1]).meta["rate_hz"]) for p in sys.argv[1:]]
-model = FlightFDD().fit([log.before_onset(1.0) for log in logs[1:]])
+mode, path, saved, paths = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4:]
+logs = [read_log(p, rate_hz=read_log(paths[0]).meta["rate_hz"]) for p in paths]
+model = FlightFDD().fit([log.before_onset(1.0) for log in logs[1:]]) if mode == "fit" else FlightFDD.load(saved)
+running = "numba" in sys.modules
 cols = {c: logs[0].frame[c].to_numpy() for c in logs[0].frame.columns}
 def score(use):
     c = time.process_time()
@@ -169,30 +172,60 @@ def score(use):
     s.update(cols)
     s.close()
     return time.process_time() - c
-first = score(True)
+first = score(path == "core")
 core = min(score(True) for _ in range(3))
 numpy = min(score(False) for _ in range(3))
-print(json.dumps({"n": len(cols["t"]), "first": first, "core": core, "numpy": numpy}))
+print(json.dumps({"n": len(cols["t"]), "running": running, "first": first, "core": core, "numpy": numpy}))
+"""
+
+#: fits the model `_CORE_START` loads (argv: the file, then the HIL logs)
+_CORE_FIT = """
+import sys
+from quadfdd.flight.model import FlightFDD
+from quadfdd.logs.read import read_log
+paths = sys.argv[2:]
+logs = [read_log(p, rate_hz=read_log(paths[0]).meta["rate_hz"]) for p in paths]
+FlightFDD().fit([log.before_onset(1.0) for log in logs[1:]]).save(sys.argv[1])
 """
 
 
-def core_break_even(hil) -> str:
-    """The compiled core's start against what it saves, measured in a fresh process (`_CORE_START`): the
-    samples from which scoring one log with it pays (`core_layout.CORE_MIN_SAMPLES` decides by default)."""
+def core_break_even(hil) -> list[str]:
+    """The compiled core's start against what it saves, in fresh processes (`_CORE_START`, 3 a case): a process's
+    first flight by the core against its first by the numpy reference path, with numba not yet running (a model
+    loaded from its file) and running (a model fitted in the process); the samples from which the core pays,
+    beside the numbers the default decides by (`core_layout.CORE_MIN_SAMPLES`, `CORE_WARM_MIN_SAMPLES`)."""
     import json
     import subprocess
+    import tempfile
 
-    from quadfdd.flight.scoring.core_layout import CORE_MIN_SAMPLES
+    from quadfdd.flight.scoring.core_layout import CORE_MIN_SAMPLES, CORE_WARM_MIN_SAMPLES
 
-    runs = [json.loads(subprocess.run([sys.executable, "-c", _CORE_START, *hil], env=_warm_env(), capture_output=True,
-                                      text=True, check=True).stdout.splitlines()[-1]) for _ in range(3)]
-    start = min(r["first"] - r["core"] for r in runs)
-    saved = min((r["numpy"] - r["core"]) / r["n"] for r in runs)
-    even = start / saved if saved > 0 else float("inf")
-    return (f"| the compiled core's start in a fresh process (numba's cached code loaded at the first call), "
-            f"against the CPU it saves a sample (best of 3 processes) | - | {start:.2f} s; {saved * 1e6:.2f} us a sample "
-            f"| - | break-even at {even / 1e3:,.0f} k samples a log | the default uses the core from "
-            f"{CORE_MIN_SAMPLES / 1e3:,.0f} k samples (`core_layout.CORE_MIN_SAMPLES`) |")
+    with tempfile.TemporaryDirectory() as tmp:
+        saved = str(Path(tmp) / "model.zip")
+        subprocess.run([sys.executable, "-c", _CORE_FIT, saved, *hil], env=_warm_env(), check=True)
+
+        def runs(mode, path):
+            return [json.loads(subprocess.run([sys.executable, "-c", _CORE_START, mode, path, saved, *hil],
+                                              env=_warm_env(), capture_output=True, text=True,
+                                              check=True).stdout.splitlines()[-1]) for _ in range(3)]
+
+        rows = []
+        for mode, what, constant, name in (
+                ("load", "numba not yet running (the model loaded from its file)", CORE_MIN_SAMPLES, "CORE_MIN_SAMPLES"),
+                ("fit", "numba running (the model fitted in the process)", CORE_WARM_MIN_SAMPLES,
+                 "CORE_WARM_MIN_SAMPLES")):
+            core, numpy = runs(mode, "core"), runs(mode, "numpy")
+            n = core[0]["n"]
+            start = min(r["first"] for r in core) - min(r["first"] for r in numpy)
+            saved_each = min((r["numpy"] - r["core"]) / r["n"] for r in core + numpy)
+            even = start / saved_each if saved_each > 0 else float("inf")
+            running = {r["running"] for r in core + numpy}
+            rows.append(f"| a process's first flight ({n} samples) by the compiled core against its first by the numpy "
+                        f"reference path, {what}{'' if running == {mode == 'fit'} else ' (numba: ' + str(running) + ')'}"
+                        f" (CPU, best of 3 processes each) | - | {start:+.3f} s; the core saves {saved_each * 1e6:.2f} "
+                        f"us a sample warm | - | the core pays from {max(even, 0) / 1e3:,.1f} k samples | the default "
+                        f"takes the core once the process has scored {constant / 1e3:,.0f} k (`core_layout.{name}`) |")
+    return rows
 
 
 def _warm_env() -> dict:
@@ -247,7 +280,7 @@ def speed_table(rfly, cut, repeat: int = 3, baseline: Path | None = None) -> str
         rows, signal = diagnose_rows(ROOT, hil, repeat, baseline, rounds=DIAGNOSE_ROUNDS)
         lines += rows
     if len(hil) >= 3:
-        lines.append(core_break_even(hil))
+        lines += core_break_even(hil)
     hover = [cut / n for n in ("hover_good_prop_1.BIN", "hover_good_prop_2.BIN")]
     if all(p.is_file() for p in hover):
         train = [read_log(p) for p in hover]

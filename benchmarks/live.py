@@ -9,8 +9,8 @@ Fits a `FlightFDD` on two RflyMAD hardware-in-the-loop logs (their flight before
    and the updating thread's CPU time (`time.thread_time`: the update's own cost, without the waits a
    loaded machine adds), beside the sample period; the worst update is what a stream waits on. Its
    events must equal the offline ones.
-2. **The log scored at once** (`FlightFDD.diagnose`), per sample: by default (the numpy reference path for
-   a log this short, whose scoring would not pay for loading numba) and by the compiled core, warm.
+2. **The log scored at once** (`FlightFDD.diagnose`), per sample: by default (the path the default takes in
+   this process, which has numba running: `core_layout.core_pays`) and by the compiled core, warm.
 3. **What a user would write**: the detection stage alone, T² and SPE of each sample in numpy from the
    monitor's mean, scale, loadings and eigenvalues, and the persistence count in Python (no gating, no
    envelope, no slow or motor rule, no explanation), on the stage's variables computed beforehand.
@@ -199,6 +199,13 @@ def hil_logs_and_model():
     return logs, FlightFDD().fit([log.before_onset(1.0) for log in logs[1:]])
 
 
+def default_path(model, log) -> str:
+    """The path `diagnose` takes by default for `log` in this process now (`core_layout.core_pays`)."""
+    scorer = model.scorer(keep_series=False)
+    scorer.update({c: log.frame[c].to_numpy() for c in log.frame.columns})
+    return "the compiled core" if scorer._core is not None else "the numpy reference path"
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
@@ -213,7 +220,7 @@ def main():
     period = 1.0 / model.rate_hz_
     load0 = os.getloadavg()[0]
     offline = model.diagnose(log)  # once first: the compiled code loaded (or compiled) outside the timing
-    per_sample = {None: float("inf"), True: float("inf")}  # by default (the reference: a short log), the core
+    per_sample = {None: float("inf"), True: float("inf")}  # by default, by the core
     model.diagnose(log, use_core=True)
     for _ in range(args.repeat):
         for use in per_sample:
@@ -254,8 +261,8 @@ def main():
         f"({worst_cpu / period:.2f} periods) | 1 |",
         f"| `LiveMonitor.update`, wall | {us(float(np.median(wall)))} | {us(float(np.quantile(wall, 0.99)))} | "
         f"{us(worst_wall)} ({worst_wall / period:.2f} periods) | - |",
-        f"| the log scored at once (`FlightFDD.diagnose`, best of {args.repeat}, CPU), mean: by default (a log this "
-        f"short: the numpy reference path) | {us(per_sample[None])} | - | - | {med / per_sample[None]:.1f} |",
+        f"| the log scored at once (`FlightFDD.diagnose`, best of {args.repeat}, CPU), mean: by default (here "
+        f"{default_path(model, log)}) | {us(per_sample[None])} | - | - | {med / per_sample[None]:.1f} |",
         f"| the same, `diagnose(use_core=True)` (the compiled core, warm) | {us(per_sample[True])} | - | - | "
         f"{med / per_sample[True]:.1f} |",
         f"| a user's numpy loop (detection T², SPE, persistence) | {us(float(np.median(user)))} | "

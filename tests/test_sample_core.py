@@ -1,9 +1,11 @@
 """The scorer's compiled sample core (`quadfdd.flight.scoring.loops.sample_core`) against the numpy reference path:
-the same counts, events, episodes and verdict, and every scored sample's statistics equal to rounding, on
+the same counts, events, episodes and verdict, and every scored sample's statistics equal bit for bit, on
 synthetic flights (fed at once and sample by sample; the loops compiled and run as plain Python) and on
 the shared logs (skipped when ../shared/data is absent)."""
 
 from __future__ import annotations
+
+import json
 
 import numpy as np
 import pytest
@@ -12,7 +14,7 @@ import flight_sim as fs
 from quadfdd.flight.scoring import core_layout
 from quadfdd.flight.scoring.core_layout import CoreLayout
 from quadfdd.flight.scoring.loops import sample_core
-from shared_data import DATA
+from shared_data import DATA, shared_log, shared_log_names
 
 pytest.importorskip("pyulog")
 
@@ -47,8 +49,13 @@ def _scored(model, frame, kernels, sizes=None):
     return sc
 
 
-def _same(a, b, rtol=1e-9):
-    """Two closed scorers agree: counts, events (kinds, times, rules), episodes, verdict; statistics to `rtol`."""
+def _document(model, log, use_core: bool) -> str:
+    """The result document of `log` diagnosed by one path (JSON text: NaN compares equal to NaN there)."""
+    return json.dumps(model.diagnose(log, use_core=use_core).to_dict())
+
+
+def _same(a, b):
+    """Two closed scorers agree: counts, events (kinds, times, rules), episodes, verdict; statistics bit for bit."""
     assert vars(a.counts) == vars(b.counts)
     # (in time order: a chunk's plausibility findings are told before its rules' events, whatever the chunking)
     assert sorted((e.t, e.kind, e.stage, str(e.data.get("rule"))) for e in a.events) == \
@@ -57,8 +64,7 @@ def _same(a, b, rtol=1e-9):
         sorted((e.confirmed_s, e.rule, e.start_s, str(e.stop_s)) for e in b.episodes)
     assert (a.verdict.status, a.verdict.components) == (b.verdict.status, b.verdict.components)
     for k, v in a.series.items():
-        np.testing.assert_allclose(np.asarray(b.series[k], dtype=float), np.asarray(v, dtype=float), rtol=rtol,
-                                   atol=1e-12, err_msg=k)
+        np.testing.assert_array_equal(np.asarray(b.series[k], dtype=float), np.asarray(v, dtype=float), err_msg=k)
 
 
 def _with_gaps(frame):
@@ -112,18 +118,33 @@ def test_without_numba_the_reference_path_runs(flight, monkeypatch):
     assert sc._core is None and sc.counts.scored
 
 
-def test_the_core_is_chosen_by_the_input_alone(flight, monkeypatch):
-    if core_layout.compiled_core() is None:
-        pytest.skip("numba is not installed")
+@pytest.mark.parametrize("running", [False, True])
+def test_the_default_takes_the_core_once_loading_it_pays(flight, monkeypatch, compiled, running):
+    """The default chooses by what loading the core costs the process now (numba running in it or not), counting
+    the samples of every flight it chose for: a process scoring many short logs takes the core after a few."""
     model, log = flight
     cols = {c: log.frame[c].to_numpy() for c in log.frame.columns}
     assert model.scorer(use_core=False)._core is None and model.scorer(use_core=True)._core is not None
-    monkeypatch.setattr(core_layout, "CORE_MIN_SAMPLES", 50)
-    for n, core in ((49, False), (50, True)):
-        sc = model.scorer()  # decided at the first samples, by their number
+    monkeypatch.setattr(core_layout, "numba_running", lambda: running)
+    monkeypatch.setattr(core_layout, "_chosen_samples", 0)
+    monkeypatch.setattr(core_layout, "CORE_MIN_SAMPLES", 120)
+    monkeypatch.setattr(core_layout, "CORE_WARM_MIN_SAMPLES", 60)
+    need = 60 if running else 120
+    chosen = []
+    for n in (need // 2 - 1, 1, need // 2, 5):  # (the process's samples: need/2 - 1, need/2, need, need + 5)
+        sc = model.scorer()  # decided at the first samples
         assert sc._core is None
         sc.update({c: v[:n] for c, v in cols.items()})
-        assert (sc._core is not None) is core, n
+        chosen.append(sc._core is not None)
+    assert chosen == [False, False, True, True]
+
+
+def test_either_path_gives_the_same_result_document(flight, compiled):
+    """What a user reads of a flight (`LogScore.to_dict`: verdict, episodes, explanations, contributions, the
+    likeliest motor's level) is the same, to the last digit, whichever path scored it."""
+    model, log = flight
+    got = [_document(model, log, use) for use in (False, True)]
+    assert got[0] == got[1] and '"contributions"' in got[0]
 
 
 def test_a_variable_the_core_does_not_compute_keeps_the_reference(flight, monkeypatch):
@@ -169,6 +190,36 @@ def test_the_shared_logs_score_as_the_reference(case):
     ref = _scored(model, log.frame, None)
     assert ref.episodes
     _same(ref, _scored(model, log.frame, core_layout.compiled_core()))
+    assert _document(model, log, False) == _document(model, log, True)
+
+
+@pytest.fixture(scope="module")
+def hover_model():
+    """The model of the two healthy ArduPilot hover flights (as `quadfdd log --train` fits it)."""
+    from quadfdd.flight.model import FlightFDD
+
+    return FlightFDD().fit([shared_log(f"ardupilot_cutprop/hover_good_prop_{k}.BIN") for k in (1, 2)])
+
+
+@pytest.mark.skipif(core_layout.compiled_core() is None, reason="numba is not installed")
+@pytest.mark.parametrize("name", shared_log_names() or ["(../shared/data is absent)"])
+def test_every_shared_log_reads_the_same_by_either_path(name, hover_model):
+    """Every shared log's result document, the same to the last digit by either path: trained on its own first
+    4 s (`diagnose_log` without a model) and, for the ArduPilot vehicle's, on its two healthy hover flights."""
+    from quadfdd.flight.model import FlightFDD, diagnose_log
+
+    if not DATA.is_dir():
+        pytest.skip("../shared/data is absent")
+    models = [None] + ([hover_model] if name.startswith("ardupilot") else [])
+    for model in models:
+        docs = []
+        for use in (False, True):
+            diagnose = FlightFDD.diagnose
+            with pytest.MonkeyPatch.context() as mp:
+                mp.setattr(FlightFDD, "diagnose", lambda self, log, *a, _use=use, **k: diagnose(self, log, *a, **{
+                    **k, "use_core": _use}))
+                docs.append(json.dumps(diagnose_log(DATA / name, model, train_seconds=4.0).to_dict()))
+        assert docs[0] == docs[1], (name, model is not None)
 
 
 @pytest.mark.parametrize("core", [False, True])
@@ -186,7 +237,7 @@ def test_forgetting_old_recent_samples_changes_nothing(flight, monkeypatch, core
     monkeypatch.setattr(scorer_module, "RECENT_FORGET_ROWS", 0)
     forgot = _scored(model, frame, kernels, [700])
     assert forgot.recent.t[:forgot.recent._n].size < kept.recent.t[:kept.recent._n].size
-    _same(kept, forgot, rtol=0)
+    _same(kept, forgot, )
     assert any(e.explanation for e in kept.episodes)
     assert [e.explanation for e in kept.episodes] == [e.explanation for e in forgot.episodes]
 
@@ -201,7 +252,7 @@ def test_a_slice_longer_than_the_kept_scratch_scores_the_same(flight, monkeypatc
     monkeypatch.setattr(core_layout, "KEEP_ROWS", 64)
     own = _scored(model, frame, compiled, [50, 600])  # (slices of up to 600 rows: arrays of their own)
     assert own._core._size == 0 and all(b[0].shape[0] != 600 for b in own._core._spare)  # (released; none kept)
-    _same(whole, own, rtol=0)
+    _same(whole, own, )
 
 
 def test_the_next_flight_reuses_the_scratch_and_scores_the_same(flight, compiled):
@@ -214,4 +265,4 @@ def test_the_next_flight_reuses_the_scratch_and_scores_the_same(flight, compiled
     again = _scored(model, frame, compiled)
     assert first._core is not again._core and first._core._spare is again._core._spare  # (the model's)
     assert again._core._spare and model.scorer(use_core=False)._core is None  # (kept for the next flight)
-    _same(first, again, rtol=0)
+    _same(first, again, )

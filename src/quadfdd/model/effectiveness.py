@@ -53,6 +53,7 @@ import pandas as pd
 from quadfdd.core import schema
 from quadfdd.core.errors import QuadfddError
 from quadfdd.core.estimator import LONGEST_WINDOW_S, Instance, Interval, Options, ParamsMixin
+from quadfdd.core.ordered import in_order_product
 from quadfdd.data.dataset import run_rows, sample_period
 from quadfdd.vehicle.airframe import Airframe
 from quadfdd.vehicle.motor import first_order_lag, linear_filter
@@ -405,10 +406,14 @@ class EffectivenessStream:
         st, mod, m = self._state, self.model, u.shape[1]
         alpha, st["deriv"] = linear_filter(self.b, [1.0], rates, st["deriv"])
         uf, st["lag"] = first_order_lag(u, self.dt, mod.tau_, st["lag"])
-        y = alpha - mod.offset_ - uf @ self.g.T
-        cols = self.g[None, :, :] * uf[:, None, :]
-        info_inc = np.einsum("nkm,k->nm", cols**2, self.w)
-        score_inc = np.einsum("nkm,k,nk->nm", cols, self.w, y)
+        # each sum over its terms in order (the motors, then the axes), not by BLAS or einsum: the arithmetic of
+        # the scorer's compiled core (`sample_segment.effectiveness_rows`), bit for bit
+        y = alpha - mod.offset_ - in_order_product(uf, self.g.T)
+        info_inc, score_inc = np.zeros_like(uf), np.zeros_like(uf)
+        for k in range(self.g.shape[0]):
+            c = self.g[k] * uf
+            info_inc += c * c * self.w[k]
+            score_inc += c * self.w[k] * y[:, k:k + 1]
         info, st["info"] = linear_filter([1.0], [1.0, -self.lam], info_inc, st["info"])
         score, st["score"] = linear_filter([1.0], [1.0, -self.lam], score_inc, st["score"])
         info = info + mod.prior_

@@ -36,6 +36,7 @@ import pandas as pd
 from quadfdd.core import schema
 from quadfdd.core.errors import OutdatedModelError, QuadfddError
 from quadfdd.core.estimator import Instance, ParamsMixin
+from quadfdd.core.ordered import in_order_product
 from quadfdd.core.persist import nest, unnest
 from quadfdd.data.dataset import frame_digest
 from quadfdd.model.motor_fit import FittedMotorModel, coefficient_problem
@@ -265,7 +266,7 @@ class SecondaryVariables(ParamsMixin):
         have = set(frame.columns)
         if set(v_cols) <= have:
             if compute:
-                tau_a = frame[v_cols].to_numpy() @ aero_input_matrix(p).T
+                tau_a = in_order_product(frame[v_cols].to_numpy(), aero_input_matrix(p).T)  # (as the scorer's core sums)
                 out.update(zip(tau_names("a"), tau_a.T))
         else:
             missing["tau_a"] = f"needs the voltages {', '.join(v_cols)}"
@@ -384,7 +385,7 @@ class SecondaryStream:
         sec, p = self.secondary, self.secondary.params_
         m = p.n_motors
         v = np.column_stack([cols[c] for c in schema.voltages(m)])
-        out = dict(zip(tau_names("a"), (v @ self._aero).T))
+        out = dict(zip(tau_names("a"), in_order_product(v, self._aero).T))
         if sec.rates_ is not None:
             tau_b = body_gyroscopic_torques(p, np.column_stack([cols[c] for c in sec.rates_]))
             for k, name in enumerate(tau_names("b")):

@@ -98,6 +98,33 @@ def fused_numpy(x, mean, inv_scale, loadings_t, inv_eigenvalues, has_residual, s
     return t2, spe, c_t2, c_spe
 
 
+@np.errstate(invalid="ignore", over="ignore")
+def ordered_numpy(x, mean, inv_scale, loadings_t, inv_eigenvalues, has_residual):
+    """T² and SPE of raw samples `x` (n, m) as `fused_numpy`, but each sum over its terms in their order (the
+    variables, then the components), vectorised over the samples: the arithmetic of one sample's own loop
+    (``t_c = Σ_j z_j p_cj``, ``T² = Σ_c t_c² / λ_c``, ``e_j = z_j − Σ_c t_c p_cj``, ``SPE = Σ_j e_j²``), which
+    the scorer's compiled core runs (`quadfdd.flight.scoring.loops.sample_segment.stage_rows`), bit for bit.
+    BLAS blocks its sums and fuses multiply-adds, so its last digits differ; this costs a numpy call per
+    variable and component instead."""
+    z = (np.asarray(x, dtype=float) - mean) * inv_scale
+    z = np.ascontiguousarray(z.T)  # (m, n): each variable's samples side by side
+    a, m = loadings_t.shape
+    t = np.zeros((a, z.shape[1]))
+    for j in range(m):
+        t += loadings_t[:, j:j + 1] * z[j]
+    t2 = np.zeros(z.shape[1])
+    for c in range(a):
+        t2 += t[c] * t[c] * inv_eigenvalues[c]
+    spe = np.zeros(z.shape[1])
+    if has_residual:
+        e = z.copy()
+        for c in range(a):
+            e -= loadings_t[c][:, None] * t[c]
+        for j in range(m):
+            spe += e[j] * e[j]
+    return t2, spe
+
+
 def score_one_numpy(x, mean, inv_scale, loadings, inv_eigenvalues, has_residual):
     """T² and SPE of one raw sample `x` (m,); `loadings` is P, shape (m, A)."""
     z = (x - mean) * inv_scale

@@ -280,6 +280,14 @@ class PCAMonitor(ParamsMixin, Saved):
         self._check_outputs(x, t2, spe)
         return t2, spe
 
+    def ordered_statistics(self, X) -> tuple[np.ndarray, np.ndarray]:
+        """T² and SPE as `statistics`, each sum in its terms' order (`kernels.ordered_numpy`): bit for bit a loop's."""
+        x = self._raw(X)
+        t2, spe = _kernels.ordered_numpy(x, self._mean, self._inv_scale, self._loadings_t, self._inv_eigenvalues,
+                                         self._has_residual)
+        self._check_outputs(x, t2, spe)
+        return t2, spe
+
     def alarms(self, X) -> pd.DataFrame:
         """The statistics and which samples exceed their control limits.
 

@@ -4,6 +4,7 @@ sample core (`quadfdd.flight.scoring.loops.sample_core`): `CoreLayout`, built on
 from __future__ import annotations
 
 import math
+import sys
 import weakref
 
 import numpy as np
@@ -37,13 +38,13 @@ from quadfdd.flight.scoring.loops.sample_segment import (
     N_PARAMS,
     N_SCALARS,
     P_ABAR,
-    P_DT_TAU_LAG,
     P_HAS_ENV,
     P_HEAD_TAU,
     P_HOLD_S,
     P_JXX,
     P_JYY,
     P_JZZ,
+    P_LAG_A,
     P_LAM,
     P_LOST,
     P_LOST_HOLD,
@@ -239,7 +240,9 @@ class CoreLayout:
 
             dt = eff.dt_
             b_ = causal_derivative_filter(dt, eff.accel_window_s)
-            par[P_TAU_LAG], par[P_DT_TAU_LAG] = eff.tau_, (dt / eff.tau_ if eff.tau_ > 0 else 0.0)
+            # the lag's share kept a sample, by the reference's own exp (`first_order_lag`: numpy's, whose last
+            # digit may differ from the C library's that the compiled code would call)
+            par[P_TAU_LAG], par[P_LAG_A] = eff.tau_, (float(np.exp(-dt / eff.tau_)) if eff.tau_ > 0 else 0.0)
             par[P_LAM] = par[P_ABAR] = float(np.exp(-dt / eff.window_s))
             par[P_OFF:P_OFF + 3] = eff.offset_
             eff_arrays = (np.ascontiguousarray(eff.gain_[:, None] * eff.airframe.torque_matrix(1.0, 1.0)),
@@ -332,16 +335,34 @@ def _first(value):
     return v
 
 
-#: a flight whose first chunk has this many samples is scored by the compiled core by default: loading numba
-#: and its cached code costs a process about 1.8 s once (0.7 s when numba is already imported), against about
-#: 30 µs a sample saved (`benchmarks/live.py`, first use). Decided by the input alone, so that a log gives the
-#: same numbers in any process (a fleet's workers and the serial loop)
+#: the two paths give the same numbers bit for bit (the reference sums in the core's order: `quadfdd.core.ordered`),
+#: so the default chooses between them by speed alone, from what loading the core would cost this process now
+#: (`benchmarks/flight_logs.py`, row "the compiled core's start", measures both against the ~2 µs a sample the core
+#: saves). Without numba running in the process yet (a model loaded from a file), loading numba and the core's
+#: cached code costs ~0.4-0.5 s once: the core pays once the process has scored this many samples ...
 CORE_MIN_SAMPLES = 50_000
+#: ... and with numba running already (a model fitted here: its calibration runs compiled) loading the core's code
+#: costs ~10 ms more than the reference path's own first flight: it pays from this many
+CORE_WARM_MIN_SAMPLES = 4_000
+#: the samples of the flights whose path the default chose in this process (their first chunks)
+_chosen_samples = 0
+
+
+def numba_running() -> bool:
+    """Whether numba is imported in this process (and so, but for a rare process, already started)."""
+    return "numba" in sys.modules
 
 
 def core_pays(n: int) -> bool:
-    """Whether a flight whose first chunk has `n` samples is scored by the compiled core by default."""
-    return n >= CORE_MIN_SAMPLES and compiled_core() is not None
+    """Whether the default scores a flight whose first chunk has `n` samples with the compiled core: when, with
+    this flight's, the flights this process has chosen a path for hold `CORE_MIN_SAMPLES` (or
+    `CORE_WARM_MIN_SAMPLES` with numba running), and numba is installed. A process scoring many short logs (a
+    fleet) takes the core after its first few; a command scoring one short log with a saved model never
+    loads numba."""
+    global _chosen_samples
+    _chosen_samples += int(n)
+    need = CORE_WARM_MIN_SAMPLES if numba_running() else CORE_MIN_SAMPLES
+    return _chosen_samples >= need and compiled_core() is not None
 
 
 def compiled_core():

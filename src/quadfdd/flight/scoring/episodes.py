@@ -241,7 +241,7 @@ class FlightRules:
         # the level since the first passing, as the compiled core keeps it (`sample_core.scored_rules`)
         first, total, count = LEVEL_SLOTS
         limit = self.limit_values[j]
-        self.peaks[j, FLIGHT_SLOTS[0]] += float(np.sum(ratio[ok] * limit))
+        self.peaks[j, FLIGHT_SLOTS[0]] = _added_in_order(self.peaks[j, FLIGHT_SLOTS[0]], ratio[ok] * limit)
         self.peaks[j, FLIGHT_SLOTS[1]] += float(np.sum(ok))
         rows = np.flatnonzero(ok)
         if self.peaks[j, first] != self.peaks[j, first]:  # not passed yet: from the first row over 1 on
@@ -250,8 +250,8 @@ class FlightRules:
                 return
             self.peaks[j, first] = t[over[0]]
             rows = rows[rows >= over[0]]
-        if rows.size:  # summed in row order, as one addition a row (a cumulative sum, not a pairwise one)
-            self.peaks[j, total] = np.cumsum(np.concatenate([[self.peaks[j, total]], ratio[rows] * limit]))[-1]
+        if rows.size:
+            self.peaks[j, total] = _added_in_order(self.peaks[j, total], ratio[rows] * limit)
             self.peaks[j, count] += float(rows.size)
 
     def sync_peaks(self) -> None:
@@ -306,3 +306,9 @@ def _compiled():
     except ImportError:
         return None
     return rules_compiled
+
+
+def _added_in_order(total: float, values) -> float:
+    """`total` plus `values` added one at a time in their order (a cumulative sum: numpy's `sum` adds pairwise,
+    which rounds otherwise), as the compiled core adds them (`sample_core.scored_rules`)."""
+    return float(np.cumsum(np.concatenate([[total], values]))[-1]) if len(values) else float(total)

@@ -1,7 +1,9 @@
 """The numpy reference path of the flight scorer's airborne slices (`ReferencePath`): the monitored angles and
 the secondary variables (`SegmentStream`), the settling rule, the envelope, every stage's T² and SPE, the
 rules (`FlightRules.run`) and the plausibility check, each by its own object. The compiled sample core
-(`quadfdd.flight.scoring.loops.sample_core`) is held equal to it."""
+(`quadfdd.flight.scoring.loops.sample_core`) is held equal to it bit for bit: where numpy would sum in an order of
+its own (BLAS, pairwise sums) these sum in the core's (`quadfdd.core.ordered`, `PCAMonitor.ordered_statistics`),
+so that the default may take either path (`core_layout.core_pays`) with the same result."""
 
 from __future__ import annotations
 
@@ -70,7 +72,7 @@ class ReferencePath:
         inside = self.envelope.inside(throttle, tilt) if self.envelope is not None else np.ones(n, dtype=bool)
         stats = {}
         for s in self.stages:
-            t2, spe = self.fdd.monitors_[s].statistics(x[s])
+            t2, spe = self.fdd.monitors_[s].ordered_statistics(x[s])  # the core's arithmetic
             stats[s] = t2, spe, monitor_ratio(self.fdd.monitors_[s], t2, spe)
         bat = chunk.get(schema.BATTERY_V)
         v = np.column_stack([chunk[c] for c in self.volts]).astype(float)

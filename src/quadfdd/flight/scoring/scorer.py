@@ -38,7 +38,7 @@ verdict), `quadfdd.flight.scoring.episodes.FlightRules` (step 4, on the cores of
 at the pipeline's `rule_limits`), `quadfdd.flight.scoring.explain_queue` (step 5) and `ScoredSeries` (the
 charts' statistics); `FlightScorer` feeds them in time order. The numbers of steps 1-4 come from the
 compiled sample core (`quadfdd.flight.scoring.loops.sample_core`) or its numpy reference
-(`quadfdd.flight.scoring.reference`); `update_row` scores one live sample by one compiled call
+(`quadfdd.flight.scoring.reference`), equal bit for bit; `update_row` scores one live sample by one compiled call
 (`quadfdd.flight.scoring.row.row_path`), Python running only at the samples where something happens.
 """
 
@@ -85,9 +85,9 @@ class FlightScorer:
         The flight's name, in messages.
     use_core : bool, optional
         Score with the compiled sample core (`quadfdd.flight.scoring.loops.sample_core`, numba; without numba the
-        reference path); False: the numpy reference path; None (default): the core for a first chunk of
-        `CORE_MIN_SAMPLES` or more (`core_layout.core_pays`), where it pays for loading numba. Both give the same
-        results to rounding.
+        reference path); False: the numpy reference path; None (default): the core where loading it pays
+        (`core_layout.core_pays`: once the process has scored enough samples). Both give the same numbers, bit
+        for bit.
 
     Attributes
     ----------

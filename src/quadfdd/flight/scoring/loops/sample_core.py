@@ -8,9 +8,10 @@ samples, with every state in a float array.
 These functions hold no Python object, so numba compiles them as they are
 (`quadfdd.flight.scoring.loops.sample_core_compiled`, used by the scorer when numba is installed). The numpy
 path they replace stays the reference and runs without numba: `gate.SampleGate.kinds`, `SegmentStream`
-(`quadfdd.flight.model`), `EffectivenessStream`, `Settling`, `Envelope`, `PCAMonitor.statistics`,
-`SignalCheck` and `FlightRules`. `tests/test_sample_core.py` holds the two equal to rounding, on the shared
-logs and on synthetic samples, the loops compiled and plain. `CoreLayout` says where each column, variable
+(`quadfdd.flight.model`), `EffectivenessStream`, `Settling`, `Envelope`, `PCAMonitor.ordered_statistics`,
+`SignalCheck` and `FlightRules`, summing in these loops' order (`quadfdd.core.ordered`).
+`tests/test_sample_core.py` holds the two equal bit for bit, on the shared logs and on synthetic samples, the
+loops compiled and plain. `CoreLayout` says where each column, variable
 and parameter sits in the arrays; a variable a stage reads from the samples themselves is copied in, and a
 model whose secondary stream computes a variable the loops do not has no layout (`build` returns None) and
 is scored by the reference path.

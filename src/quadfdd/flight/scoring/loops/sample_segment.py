@@ -36,7 +36,7 @@ C_V = 30
 S_OPEN, S_HEAD_MEAN, S_HEAD_T, S_EFF, S_SET_START, S_SET_NEAR, S_SET_DONE, S_LOST_T = range(8)
 N_SCALARS = 8
 #: float parameters of `segment_rows` (`CoreLayout.params`)
-(P_HEAD_TAU, P_DT_TAU_LAG, P_LAM, P_ABAR, P_SETTLE_S, P_HOLD_S, P_MEDIAN, P_MARGIN, P_THR_LO, P_THR_HI, P_TILT_HI,
+(P_HEAD_TAU, P_LAG_A, P_LAM, P_ABAR, P_SETTLE_S, P_HOLD_S, P_MEDIAN, P_MARGIN, P_THR_LO, P_THR_HI, P_TILT_HI,
  P_HAS_ENV, P_JXX, P_JYY, P_JZZ, P_TAU_LAG, P_LOST, P_LOST_HOLD, P_OFF) = range(19)
 N_PARAMS = P_OFF + 3
 #: columns of `segment_rows`' per-sample outputs: reached, inside, settling, lost control, then (T², SPE,
@@ -197,7 +197,7 @@ def effectiveness_rows(x, ci, par, g, w, prior, trim, deriv_b, deriv_zi, z_deriv
             z_eff[2, j] = 0.0
             z_eff[3, j] = par[P_ABAR] * u0
     lagged = par[P_TAU_LAG] > 0.0
-    lag_a = math.exp(-par[P_DT_TAU_LAG]) if lagged else 0.0
+    lag_a = par[P_LAG_A] if lagged else 0.0
     lam, abar = par[P_LAM], par[P_ABAR]
     for k in range(3):
         for j in range(w3):
