@@ -10,7 +10,8 @@ decoder or by pymavlink), the link of each vehicle and its sample assembly (`mav
 `SampleStream` with `Vehicles`), and one `LiveMonitor` per vehicle. Measured:
 
 - **CPU per sample** (the process's CPU time over the samples scored, in a run with nothing timed between
-  them: a `time.thread_time` costs about a µs here): decode, link, assembly and score; in a second run
+  them: a `time.thread_time` costs about a µs here): decode, link, assembly and score (each datagram parsed as
+  the live path parses it: for a fleet whose assembly is compiled, its frames, `receive.lazy_parse`); in a second run
   the stream side and the scoring apart (the thread CPU time of each sample, and of its `update`); the
   same with pymavlink decoding, and the ratio; the stream side's stages apart (`stream_stages`: decoding,
   the links, the assembly); and the decoding alone (every datagram parsed), per packet,
@@ -110,12 +111,32 @@ def vehicle_datagrams(log, n_vehicles: int, seconds: float, rates=None):
     return out, sum(len(msgs) for _, msgs in rounds) / len(rounds)
 
 
+def datagram_source(datagrams, parse, vehicles):
+    """The `DatagramSource` of `datagrams` parsed by `parse` as the live path parses them for `vehicles`: where the
+    tree measured hands the light decoder's intact datagrams over as their frames (`receive.lazy_parse`, a fleet
+    whose assembly is compiled reads the fields from the bytes), so does this source."""
+    lazy = stage_parse(parse, vehicles)
+    return DatagramSource(datagrams, parse) if lazy is parse else DatagramSource(datagrams, parse, lazy=lazy)
+
+
+def stage_parse(parse, vehicles):
+    """What parses a datagram no cut tail is joined to on the live path, for `vehicles`: `parse`, or the light
+    decoder's `parse_lazy` where the tree measured has it and hands its frames to `vehicles`."""
+    import quadfdd.mavlink.receive as receive
+
+    light = decoder(MESSAGES)
+    lazy_parse = getattr(receive, "lazy_parse", None)
+    if parse == light.parse and lazy_parse is not None and lazy_parse(vehicles):
+        return light.parse_lazy
+    return parse
+
+
 def run_untimed(model, datagrams, parse, n_vehicles: int) -> float:
     """Process CPU s per sample of the live path on `datagrams`, nothing timed between (a `time.thread_time`
     costs about a µs here: the timed `run` spends two a sample)."""
     vehicles = Vehicles("all", SampleAssembler(model.airframe_.n_motors))
     stream = SampleStream(_Closed(), "benchmark", vehicles, 1.0, None, vehicles, recorded=True, wanted=MESSAGES)
-    stream.source = DatagramSource([d for _, d in datagrams], parse)
+    stream.source = datagram_source([d for _, d in datagrams], parse, vehicles)
     monitors = {k + 1: LiveMonitor(model, background=True) for k in range(n_vehicles)}
     freeze_setup()  # as `quadfdd live` does once its monitors are built
     n, c0 = 0, time.process_time()
@@ -135,7 +156,7 @@ def run(model, datagrams, parse, n_vehicles: int):
     arrivals = deque(t for t, _ in datagrams)
     vehicles = Vehicles("all", SampleAssembler(model.airframe_.n_motors))
     stream = SampleStream(_Closed(), "benchmark", vehicles, 1.0, None, vehicles, recorded=True, wanted=MESSAGES)
-    stream.source = DatagramSource([d for _, d in datagrams], parse)
+    stream.source = datagram_source([d for _, d in datagrams], parse, vehicles)
     # each vehicle's monitor built beforehand: the steady state is measured, not the first sample's set-up
     monitors = {k + 1: LiveMonitor(model, background=True) for k in range(n_vehicles)}
     freeze_setup()  # as `quadfdd live` does once its monitors are built
@@ -232,7 +253,9 @@ def links_alone(messages, n_motors: int) -> None:
 def stream_stages(datagrams, parse, n_motors: int, repeat: int) -> dict:
     """Thread CPU per sample of each stage of the stream side, apart (best of `repeat`): ``decode`` (every
     datagram parsed), ``link`` (the parsed messages through the vehicles' links alone, `links_alone`) and
-    ``assembly`` (through `Vehicles.feed_from`, the link and the assembly, less the link alone)."""
+    ``assembly`` (through `Vehicles.feed_from`, the link and the assembly, less the link alone); each datagram
+    parsed as the live path parses it (`stage_parse`)."""
+    parse = stage_parse(parse, Vehicles("all", SampleAssembler(n_motors)))
     messages = [parse(data) for _, data in datagrams]
     best = {}
     for _ in range(repeat):
@@ -268,7 +291,7 @@ def stream_by_fleet_size(log, parse, n_motors: int, sizes, repeat: int, samples:
         for size, datagrams in flights.items():
             vehicles = Vehicles("all", SampleAssembler(n_motors))
             stream = SampleStream(_Closed(), "benchmark", vehicles, 1.0, None, vehicles, recorded=True, wanted=MESSAGES)
-            stream.source = DatagramSource(datagrams, parse)
+            stream.source = datagram_source(datagrams, parse, vehicles)
             half, n, c0 = len(datagrams) // 2, 0, None
             for _ in stream:
                 if c0 is None and stream.source.counts["datagrams"] >= half:
@@ -397,7 +420,9 @@ def main():
         f"| the stream side (decode, link, assembly; thread CPU) | {us(light_cap['stream'])} | "
         f"{us(ref_cap['stream'])} | {ref_cap['stream'] / light_cap['stream']:.2f} | {us(mix_cap['stream'])} |",
         *(f"| of which {label} (apart, thread CPU) | {us(stages['light'][key])} | - | - | {us(stages['mix'][key])} |"
-          for key, label in (("decode", "the decoding (each datagram parsed afresh)"),
+          for key, label in (("decode", "the decoding (each datagram parsed afresh, as the live path parses it: for a fleet "
+                                        "assembled by compiled code its frames found and checked, a message built "
+                                        "only where asked for)"),
                              ("link", "the links (the vehicle, sequence numbers; `links_alone`)"),
                              ("assembly", "the sample assembly (`Vehicles.feed_from` less the links)"))),
         f"| of which the rest: the stages together, not apart (the stream's loop and its timing, each stage slower "

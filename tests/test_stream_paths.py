@@ -1,6 +1,6 @@
 """The live stream's fast paths give what its per-message path gives: a link's datagrams (several vehicles,
 a gimbal, packets lost, repeated, reordered, bit flips, junk, a restarted clock), parsed by the light
-decoder (its plain loop and its compiled frame scan) and handed over a datagram at a time
+decoder (its plain loop and its compiled frame scan, or lazily: `Frames`) and handed over a datagram at a time
 (`SampleStream`, `Vehicles.feed`), assemble the same samples, sample for sample, with the same counts as
 pymavlink's decoding of each datagram fed one message at a time through `Vehicles.admit` and `add`; the
 same for MAVLink 1 and signed frames and unknown message ids, and for one vehicle's stream (`Link` and
@@ -95,12 +95,12 @@ def plain(sample) -> list:
     return sorted((k, "nan" if isinstance(v, float) and math.isnan(v) else v) for k, v in sample.items())
 
 
-def fed_by_datagram(datagrams, parse, compiled=None):
+def fed_by_datagram(datagrams, parse, compiled=None, lazy=None):
     """(system, sample) of the live path, and the vehicles' summaries (`compiled`: the links in arrays, by
     compiled code; None: where numba is installed)."""
     vehicles = Vehicles("all", SampleAssembler(4), compiled=compiled)
     stream = SampleStream(_Closed(), "test", vehicles, 1.0, None, vehicles, recorded=True, wanted=MESSAGES)
-    stream.source = DatagramSource(datagrams, parse, ('10.0.0.2', 14550))
+    stream.source = DatagramSource(datagrams, parse, ('10.0.0.2', 14550), lazy)
     got = [(system, plain(s)) for system, s in stream]
     return got, {k: vehicle_stream(stream, k).summary() for k in vehicles.links} | {"link": vehicles.summary()}
 
@@ -120,11 +120,11 @@ def fed_by_message(datagrams):
     return got, {k: vehicle_stream(stream, k).summary() for k in vehicles.links} | {"link": vehicles.summary()}
 
 
-def one_vehicle_by_datagram(datagrams, parse, system):
+def one_vehicle_by_datagram(datagrams, parse, system, lazy=None):
     """The samples and summary of one vehicle's stream (`Link` and `SampleAssembler`, no `Vehicles`)."""
     stream = SampleStream(_Closed(), "test", SampleAssembler(4), 1.0, None, Link(system), recorded=True,
                           wanted=MESSAGES)
-    stream.source = DatagramSource(datagrams, parse, ("10.0.0.2", 14550))
+    stream.source = DatagramSource(datagrams, parse, ("10.0.0.2", 14550), lazy)
     return [plain(s) for s in stream], stream.summary()
 
 
@@ -151,12 +151,21 @@ def decoders() -> list:
     return out
 
 
+def parsers() -> list:
+    """(parse, lazy) of each way a datagram is parsed for `DatagramSource`: the decoders' `parse`, and the compiled
+    scan's `parse_lazy` (an intact datagram handed over as its `Frames`, built only where asked for)."""
+    out = [(d.parse, None) for d in decoders()]
+    if len(out) > 1:
+        out.append((out[-1][0], decoders()[-1].parse_lazy))
+    return out
+
+
 @pytest.mark.parametrize("seed,protocols", [(1, False), (2, False), (3, True)])
 def test_the_fast_paths_assemble_what_the_per_message_path_assembles(seed, protocols):
     datagrams = link_datagrams(seed, protocols)
     want, want_summaries = fed_by_message(datagrams)
-    for decoder in decoders():
-        got, summaries = fed_by_datagram(datagrams, decoder.parse)
+    for parse, lazy in parsers():
+        got, summaries = fed_by_datagram(datagrams, parse, lazy=lazy)
         assert got == want
         assert summaries == want_summaries
     link = want_summaries.pop("link")
@@ -179,8 +188,8 @@ def test_one_vehicles_stream_assembles_what_its_per_message_path_assembles(syste
     datagrams = link_datagrams(4, protocols=True)
     want, want_summary = one_vehicle_by_message(datagrams, system)
     assert len(want) > 200 and want_summary["ignored"]["other_systems"] and want_summary["unknown"] > 10
-    for decoder in decoders():
-        assert one_vehicle_by_datagram(datagrams, decoder.parse, system) == (want, want_summary)
+    for parse, lazy in parsers():
+        assert one_vehicle_by_datagram(datagrams, parse, system, lazy) == (want, want_summary)
 
 
 def test_a_recorded_stream_is_not_timed_by_the_wall_clock(monkeypatch):
@@ -192,9 +201,9 @@ def test_a_recorded_stream_is_not_timed_by_the_wall_clock(monkeypatch):
     want = fed_by_message(datagrams)
     clock = iter(range(0, 10**9, 2))  # two seconds pass between any two readings of the clock
     monkeypatch.setattr(time, "monotonic", lambda: float(next(clock)))
-    for decoder in decoders():
-        assert fed_by_datagram(datagrams, decoder.parse) == want
-        assert one_vehicle_by_datagram(datagrams, decoder.parse, 2) == one_vehicle_by_message(datagrams, 2)
+    for parse, lazy in parsers():
+        assert fed_by_datagram(datagrams, parse, lazy=lazy) == want
+        assert one_vehicle_by_datagram(datagrams, parse, 2, lazy) == one_vehicle_by_message(datagrams, 2)
 
 
 def fed_with_clock(datagrams, compiled, systems="all"):
@@ -205,7 +214,7 @@ def fed_with_clock(datagrams, compiled, systems="all"):
     for data in datagrams:
         now += 2.5 if rng.random() < 0.01 else 0.004
         address = ("10.0.0.2", 14550) if rng.random() < 0.7 else ("10.0.0.3", 14551)
-        messages = parse_datagram(decoder, data)
+        messages = decoder.parse_lazy(data) if compiled else parse_datagram(decoder, data)
         i = 0
         while i < len(messages):
             i, out = vehicles.feed_from(messages, i, now, address, MESSAGES)
@@ -326,11 +335,11 @@ def random_link(seed: int, n_motors: int) -> list[bytes]:
     return [d for _, d in sorted(timed, key=lambda x: x[0])]
 
 
-def assembled(datagrams, parse, prototype, compiled):
+def assembled(datagrams, parse, prototype, compiled, lazy=None):
     """The samples (up to an error: its text) and every vehicle's summary and assembler answers."""
     vehicles = Vehicles("all", prototype, compiled=compiled)
     stream = SampleStream(_Closed(), "test", vehicles, 1.0, None, vehicles, recorded=True, wanted=MESSAGES)
-    stream.source = DatagramSource(datagrams, parse, ('10.0.0.2', 14550))
+    stream.source = DatagramSource(datagrams, parse, ('10.0.0.2', 14550), lazy)
     got, error = [], None
     try:
         for system, s in stream:
@@ -363,8 +372,8 @@ def test_the_compiled_assembly_assembles_what_the_assemblers_assemble(seed, n_mo
 
     want = assembled(datagrams, decoders()[0].parse, prototype(), False)
     assert want[3] == "SampleAssembler"
-    for decoder in decoders():  # the plain loop's messages (their values), the compiled scan's (its bytes)
-        got = assembled(datagrams, decoder.parse, prototype(), None)
+    for parse, lazy in parsers():  # the plain loop's messages (their values), the compiled scan's (its bytes)
+        got = assembled(datagrams, parse, prototype(), None, lazy)
         assert got[3] == "ArrayAssembler"
         assert got[:3] == want[:3]
     samples, error, answers = want[:3]
@@ -388,3 +397,23 @@ def test_the_compiled_assembly_assembles_what_the_assemblers_assemble(seed, n_mo
     with_setpoint = sum("psi_ref" in dict(s) for _, s in samples)
     assert 0 < with_setpoint < len(samples) or options.get("needs_setpoint") and with_setpoint == len(samples)
     assert len({dict(s)["battery_v"] for _, s in samples}) > 1  # measured and (where given) assumed
+
+
+@pytest.mark.skipif(not Decoder(MESSAGES).use_compiled(), reason="numba is not installed")
+def test_a_lazy_parse_gives_the_messages_of_the_parse():
+    """`Decoder.parse_lazy`: an intact datagram as its `Frames` (the same messages by index, slice and iteration,
+    with the same rows and bytes), any other as `parse` gives it."""
+    decoder = decoders()[-1]
+    lazy_ones = 0
+    for data in link_datagrams(3, protocols=True):
+        eager, lazy = decoder.parse(data), decoder.parse_lazy(data)
+        if type(lazy).__name__ != "Frames":
+            same = [(type(m), getattr(m, "data", m)) for m in lazy] == [(type(m), getattr(m, "data", m)) for m in eager]
+            assert type(lazy) is type(eager) and same and eager.rows is None
+            continue
+        lazy_ones += 1
+        assert len(lazy) == len(eager) and list(lazy) == eager and lazy[-1] == eager[-1]
+        assert list(lazy[1:]) == eager[1:] and [lazy[i] for i in range(len(lazy))] == eager
+        assert (lazy.rows == eager.rows).all() and (lazy[1:].rows == eager.rows[1:]).all()
+        assert bytes(lazy.buf) == bytes(eager.buf) == data
+    assert lazy_ones > 500

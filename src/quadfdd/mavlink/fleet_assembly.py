@@ -120,6 +120,15 @@ class AssemblyArrays:
         self._keys = ("t", "psi", "theta", "phi", "r", "q", "p", *(f"V{i}" for i in range(1, n + 1)),
                       *(f"Omega{i}" for i in range(1, n + 1)), "battery_v")
         self._call = ac.feed_rows
+        self.refresh()
+
+    def refresh(self) -> None:
+        """Take the links' arrays again (after they grew: `LinkArrays.grow`, a new address's `slot_of`)."""
+        links = self.links
+        # `feed_rows`' arguments after the datagram's: the layouts, the links' arrays, the assembly's
+        self._static = (self.layout, self.kind_of, links.code_of, links.not_vehicle, links.rules, links.systems,
+                links.components, links.tracks, links.last_time, links.seen, links.hits, links.meta, self.consts_i,
+                self.consts_f, self.ints, self.floats, self.rings, self.decay, self.out)
 
     def feed(self, messages, rows, values, start, now, slot, resume=ac.FRESH, system=0):
         """Admit and assemble ``messages[start:]`` (their `rows`; their `values`, or None: read from the
@@ -130,19 +139,19 @@ class AssemblyArrays:
             if rows.shape[0] > self.scratch.shape[0]:
                 self.scratch = np.zeros((2 * rows.shape[0], ac.N_VALUES))
             values = self.scratch
-        links, value, i = self.links, 0.0, start
+        value, i, from_buf = 0.0, start, buf is not None
+        if buf is None:
+            buf = self.no_bytes
         while True:
-            i, status, system = self._call(
-                rows, i, now, slot, resume, system, value, self.no_bytes if buf is None else buf, buf is not None,
-                values, self.layout, self.kind_of, links.code_of, links.not_vehicle, links.rules, links.systems,
-                links.components, links.tracks, links.last_time, links.seen, links.hits, links.meta, self.consts_i,
-                self.consts_f, self.ints, self.floats, self.rings, self.decay, self.out)
+            i, status, system = self._call(rows, i, now, slot, resume, system, value, buf, from_buf, values,
+                                           *self._static)
             if status == ac.SAMPLE:
                 return i, (system, self.sample())
             if status == ac.END:
                 return i, system
             if status == ac.GROW:
-                links._grow()
+                self.links.grow()
+                self.refresh()
                 resume = ac.FRESH
             elif status == ac.CHECK:  # the vehicle's first autopilot HEARTBEAT: its kind checked
                 check_vehicle(messages[i], self.n_motors)

@@ -97,9 +97,7 @@ class LinkArrays:
     def admit(self, rows, start: int, now, address):
         """Admit ``rows[start:]`` up to the first ATTITUDE admitted: (the row after the last taken, per row
         taken the system id it was admitted for or 0)."""
-        slot = self.slots.get(address)
-        if slot is None:
-            slot = self._slot(address)
+        slot = self.slot_of(address)
         if rows.shape[0] > self._admitted.size:
             self._admitted = np.zeros(2 * rows.shape[0], np.int64)
         admitted = self._admitted
@@ -111,16 +109,20 @@ class LinkArrays:
                                       admitted)
             if status != 2:
                 return stop, admitted[start:stop].tolist()
-            self._grow()
+            self.grow()
             i = stop
 
-    def _slot(self, address) -> int:
-        slot = self.slots[address] = len(self.slots)
-        if slot >= self.hits.shape[1]:
-            self.hits = np.concatenate([self.hits, np.zeros_like(self.hits)], axis=1)
+    def slot_of(self, address) -> int:
+        """The column of `hits` of `address` (a new one made room for: `hits` may be a new array)."""
+        slot = self.slots.get(address)
+        if slot is None:
+            slot = self.slots[address] = len(self.slots)
+            if slot >= self.hits.shape[1]:
+                self.hits = np.concatenate([self.hits, np.zeros_like(self.hits)], axis=1)
         return slot
 
-    def _grow(self) -> None:
+    def grow(self) -> None:
+        """Double the tracks (new arrays)."""
         n = self.tracks.shape[0]
         self.tracks = np.concatenate([self.tracks, self._new_tracks(n)])
         self.last_time = np.concatenate([self.last_time, np.full(n, np.nan)])

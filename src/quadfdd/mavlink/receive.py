@@ -117,13 +117,13 @@ def udp_socket(conn):
 
 class DatagramSource:
     """A `MessageSource` of datagrams already received (a capture; a benchmark's or a test's datagrams): each
-    parsed by `parse` (``bytes -> list of messages``) when its turn comes, a frame cut across datagrams
-    joined as a socket's are (`CutTails`), and handed over as that datagram's messages, from `address`; it
-    never waits."""
+    parsed by `parse` (``bytes -> list of messages``; `lazy`: as `CutTails` takes it) when its turn comes, a
+    frame cut across datagrams joined as a socket's are (`CutTails`), and handed over as that datagram's
+    messages, from `address`; it never waits."""
 
-    def __init__(self, datagrams, parse, address=("127.0.0.1", 14550)):
+    def __init__(self, datagrams, parse, address=("127.0.0.1", 14550), lazy=None):
         self.datagrams, self.parse, self.address = iter(datagrams), parse, address
-        self.tails = CutTails(parse)
+        self.tails = CutTails(parse, lazy)
         self.pending: deque = deque()
         self.counts = {"datagrams": 0, "overflow": 0}
         self.sock = None
@@ -158,6 +158,9 @@ class MessageSource:
         The message types whose fields are decoded (the others keep their header: the link counts them).
     path : str or None
         The recorded stream's file: read by `recorded_messages` (else by pymavlink's reader).
+    lazy : bool
+        Hand over an intact datagram as its `quadfdd.mavlink.wire.Frames` (`Decoder.parse_lazy`: for a consumer
+        that reads the rows and bytes, the fleet's compiled assembly).
 
     Attributes
     ----------
@@ -166,8 +169,8 @@ class MessageSource:
         behind).
     """
 
-    def __init__(self, conn, recorded: bool = False, wanted=None, path=None):
-        self.conn, self.recorded = conn, recorded
+    def __init__(self, conn, recorded: bool = False, wanted=None, path=None, lazy: bool = False):
+        self.conn, self.recorded, self.lazy = conn, recorded, lazy
         self.sock = None if recorded else udp_socket(conn)
         self.counts = {"datagrams": 0, "overflow": 0}
         self.decoder = decoder(wanted)
@@ -235,7 +238,8 @@ class MessageSource:
             self._thread.join(timeout=2.0)
 
     def _read(self) -> None:
-        tails = CutTails(self.decoder.parse)  # a frame cut across two datagrams of one sender is joined
+        # a frame cut across two datagrams of one sender is joined
+        tails = CutTails(self.decoder.parse, self.decoder.parse_lazy if self.lazy else None)
         while not self._stop.is_set():
             if tails.held:  # a sender quiet since its cut tail: that tail as its datagram's own parse gave it
                 for messages, address in tails.flush(before=time.monotonic() - TAIL_HOLD_S):
@@ -295,8 +299,9 @@ class SampleStream:
         self.received_any = False
         self.managed = False  # inside `with`: the connection stays open after the iteration
         self.first_timeout = timeout
-        # UDP: each datagram parsed afresh by the light decoder, in a reader thread; a .tlog: read by it too
-        self.source = MessageSource(conn, recorded, wanted, url if recorded else None)
+        # UDP: each datagram parsed afresh by the light decoder, in a reader thread (for the fleet's compiled
+        # assembly, its rows and bytes: `lazy_parse`); a .tlog: read by it too
+        self.source = MessageSource(conn, recorded, wanted, url if recorded else None, lazy_parse(self.link))
 
     def __iter__(self):
         return _iterate(self)
@@ -446,6 +451,13 @@ def _feeder(stream):
         return len(messages), None
 
     return one_vehicle
+
+
+def lazy_parse(link) -> bool:
+    """Whether the datagrams of a stream with this link (a `Link`, or `quadfdd.mavlink.vehicles.Vehicles`) are
+    best handed over as their frames (`quadfdd.mavlink.wire.Frames`): a fleet whose samples are assembled by
+    compiled code, which reads the fields from the datagram's bytes."""
+    return getattr(link, "assembly", None) is not None
 
 
 def recorded_stream(url) -> bool:

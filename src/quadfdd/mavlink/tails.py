@@ -34,6 +34,7 @@ from quadfdd.mavlink.wire import (
     MAVLINK_IFLAG_SIGNED,
     SIGNATURE_LEN,
     BadData,
+    Frames,
 )
 
 #: the longest MAVLink frame (MAVLink 2, 255 payload bytes, signed): a cut tail is shorter
@@ -106,19 +107,25 @@ class CutTails:
         ``bytes -> list of messages`` for one datagram (`quadfdd.mavlink.wire.Decoder.parse`, or pymavlink's
         decoding by `quadfdd.mavlink.receive.parse_datagram`): decoded messages and `BadData` stretches,
         covering its bytes in order.
+    lazy : callable or None
+        What parses a datagram no tail is joined to (`quadfdd.mavlink.wire.Decoder.parse_lazy`: an intact one as
+        its `quadfdd.mavlink.wire.Frames`); default `parse`.
     """
 
-    def __init__(self, parse):
+    def __init__(self, parse, lazy=None):
         self.parse = parse
+        self.lazy = lazy or parse  # a datagram without a tail to join: its `Frames` when it is all intact
         self.held: dict = {}  # address -> _Held
 
-    def messages(self, data: bytes, address=None, now=None) -> list:
+    def messages(self, data: bytes, address=None, now=None):
         """The messages of datagram `data` from `address` (received at `now`, s, for `flush`)."""
         if self.held:
             held = self.held.pop(address, None)
             if held is not None:
                 return self._go_on(held, data, address, now)
-        out = self.parse(data)
+        out = self.lazy(data)
+        if type(out) is Frames:  # every frame intact: no cut one
+            return out
         if out and type(out[-1]) is BadData:  # it may end in a cut frame
             return self._hold(out, data, address, now)
         return out

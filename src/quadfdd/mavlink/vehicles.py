@@ -227,8 +227,9 @@ class Vehicles:
             values = self._values
         arrays = self.arrays
         slot = arrays.slots.get(address)
-        if slot is None:
-            slot = arrays._slot(address)
+        if slot is None:  # a new address: its column of the links' `hits`
+            slot = arrays.slot_of(address)
+            self.assembly.refresh()
         try:
             i, got = self.assembly.feed(messages, rows, values, start, _NAN if now is None else now, slot)
         finally:  # also when a vehicle's first HEARTBEAT refused it: it was heard

@@ -324,12 +324,34 @@ class Decoder:
             out += parse_frames(data[pos:] if pos else data, self.decode)
         return out
 
-    def _parse_scanned(self, data: bytes) -> list:
-        """`parse` with the frames found and checked by the compiled scan."""
+    def parse_lazy(self, data):
+        """`parse`, but a datagram every frame of which the compiled scan finds is handed over as its `Frames`:
+        its rows and bytes, each message built only when asked for (the fleet's compiled assembly reads the
+        fields from the bytes, and builds none); any other datagram as `parse` gives it."""
+        if type(data) is not bytes:
+            data = bytes(data)
+        if self._scan is None:
+            return self.parse(data)
+        return self._parse_scanned(data, lazy=True)
+
+    def _parse_scanned(self, data: bytes, lazy: bool = False):
+        """`parse` with the frames found and checked by the compiled scan (`lazy`: `parse_lazy`)."""
         buf = self._frombuffer(data, self._uint8)
         found = self._scan(buf, self._crc_extra, self._fields)
+        if lazy and found.shape[0] and found[-1, 0] + found[-1, 1] == len(data):
+            return Frames(found, buf, data, self)
         rows = found.tolist()
-        kinds, flat, out = self.kinds, self._flat, Parsed()
+        done = rows[-1][0] + rows[-1][1] if rows else 0
+        out = Parsed(self._messages(data, rows))
+        if done < len(data):
+            out += parse_frames(data[done:] if done else data, self.decode)
+        else:  # every message found by the scan: its rows and bytes go with them (`Parsed`)
+            out.rows, out.buf = found, buf
+        return out
+
+    def _messages(self, data: bytes, rows) -> list:
+        """The `Message` of the frame of `data` at each of the scan's rows (lists)."""
+        kinds, flat, out = self.kinds, self._flat, []
         append = out.append
         for pos, total, header, msgid, length, seq, system, comp, crc, _, _ in rows:
             known = flat.get(msgid)
@@ -345,12 +367,29 @@ class Decoder:
                 kind = kinds[msgid]
                 append(kind.from_frame((kind.name, msgid, seq, system, comp, crc, data[pos:pos + total]), data,
                                        pos + header, length))
-        done = rows[-1][0] + rows[-1][1] if rows else 0
-        if done < len(data):
-            out += parse_frames(data[done:] if done else data, self.decode)
-        else:  # every message found by the scan: its rows and bytes go with them (`Parsed`)
-            out.rows, out.buf = found, buf
         return out
+
+
+class Frames:
+    """The messages of a datagram every frame of which the compiled scan found (`Decoder.parse_lazy`), built only
+    when asked for: a sequence (``len``, an index, a slice: the frames from there on, iteration), with the
+    scan's `rows` and the datagram's bytes `buf` (uint8), as a `Parsed` has them."""
+
+    __slots__ = ("rows", "buf", "data", "decoder")
+
+    def __init__(self, rows, buf, data: bytes, decoder: Decoder):
+        self.rows, self.buf, self.data, self.decoder = rows, buf, data, decoder
+
+    def __len__(self) -> int:
+        return self.rows.shape[0]
+
+    def __getitem__(self, i):
+        if type(i) is slice:
+            return Frames(self.rows[i], self.buf, self.data, self.decoder)
+        return self.decoder._messages(self.data, [self.rows[i].tolist()])[0]
+
+    def __iter__(self):
+        return iter(self.decoder._messages(self.data, self.rows.tolist()))
 
 
 def frame_length(data, start: int):
