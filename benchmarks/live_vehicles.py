@@ -301,6 +301,17 @@ def stream_by_fleet_size(log, parse, n_motors: int, sizes, repeat: int, samples:
     return best
 
 
+def how_assembled(n_motors: int, packets: float) -> str:
+    """How this tree's fleet admits and assembles a datagram's messages (`packets` a sample), in words."""
+    vehicles = Vehicles("all", SampleAssembler(n_motors))
+    if getattr(vehicles, "assembly", None) is not None:
+        return ("the links and the assembly one compiled call a datagram (numba), the fields read from the datagram's "
+                "bytes, no message object built")
+    links = "one compiled call a datagram (numba)" if getattr(vehicles, "arrays", None) is not None else \
+        "Python run per message"
+    return f"the assembly is Python run per message ({packets:.1f} a sample), the links {links}"
+
+
 def worst_wait(arrivals, service) -> float:
     """The longest a sample waits from its arrival to the end of its service, served one after the other."""
     done, worst = -np.inf, 0.0
@@ -489,8 +500,7 @@ def main():
         f"in all; it spends {us(light_cap['per'])}, of which the stream side {us(light_cap['stream'])} (the decoding "
         f"{us(worst['decode'])}, the links {us(worst['link'])} and the assembly {us(worst['assembly'])} apart, "
         f"{us(light_cap['stream'] - sum(worst.values()))} more together) and the scoring {us(light_cap['score'])}; "
-        f"the assembly is Python run per message ({packets:.1f} a sample), the links "
-        f"{'one compiled call a datagram (numba)' if compiled else 'Python run per message'}. With {GOAL_VEHICLES} vehicles "
+        f"{how_assembled(model.airframe_.n_motors, packets)}. With {GOAL_VEHICLES} vehicles "
         f"rather than {args.vehicles} on the link the stream side alone costs "
         f"{by_size[GOAL_VEHICLES] / by_size[args.vehicles]:.2f} times as much a sample.")
     table = "\n".join(lines)

@@ -268,13 +268,19 @@ def test_the_compiled_links_count_what_the_link_objects_count(case):
 
 @pytest.mark.skipif(not Decoder(MESSAGES).use_compiled(), reason="numba is not installed")
 def test_the_compiled_links_admit_one_message_as_the_objects_do():
+    """`Vehicles.admit` and then `add` of one message at a time (pymavlink's), compiled and not: the same."""
     datagrams = link_datagrams(1)
     got = {}
     for compiled in (False, True):
         vehicles = Vehicles("all", SampleAssembler(4), compiled=compiled)
-        got[compiled] = [(vehicles.admit(m, 0.0, None), vehicles.system) for d in datagrams[:400]
-                         for m in parse_datagram(ml.MAVLink(None), d)]
-    assert got[True] == got[False] and sum(a for a, _ in got[False]) > 800
+        got[compiled] = []
+        for m in (m for d in datagrams[:400] for m in parse_datagram(ml.MAVLink(None), d)):
+            admitted = vehicles.admit(m, 0.0, None)
+            added = vehicles.add(m) if admitted and m.get_type() in MESSAGES else None
+            got[compiled].append((admitted, vehicles.system, None if added is None else (added[0], plain(added[1]))))
+        assert type(vehicles.assemblers[1]).__name__ == ("ArrayAssembler" if compiled else "SampleAssembler")
+    assert got[True] == got[False] and sum(a for a, _, _ in got[False]) > 800
+    assert sum(added is not None for _, _, added in got[False]) > 100
 
 
 def random_messages(rng, n_motors: int):

@@ -67,11 +67,12 @@ N_FLOATS = 81
 OUT_ARMED, OUT_LANDED, OUT_REPAIRED, OUT_REFS, OUT_PSI_REF, OUT_THETA_REF, OUT_PHI_REF = 40, 41, 42, 43, 44, 45, 46
 OUT_MEASURED_BATTERY, OUT_MS, OUT_DT, OUT_MODE = 47, 48, 49, 50
 N_OUT = 51
-# `consts_i`: n_motors, needs_setpoint, an assumed battery voltage given, RATE_MIN_INTERVALS, CLOCK_RESET_MS
-C_MOTORS, C_NEEDS_SETPOINT, C_ASSUMED, C_MIN_INTERVALS, C_RESET_MS = range(5)
+# `consts_i`: n_motors, needs_setpoint, an assumed battery voltage given, RATE_MIN_INTERVALS, CLOCK_RESET_MS, then
+# the links' `not_vehicle` (256)
+C_MOTORS, C_NEEDS_SETPOINT, C_ASSUMED, C_MIN_INTERVALS, C_RESET_MS, C_NOT_VEHICLE = range(6)
 # `consts_f`: pwm_lo, pwm_hi, the assumed battery voltage, k_omega, setpoint hold and wait (ms), LOST_PERIODS,
-# RPM_TO_RAD_S, 2 pi
-C_PWM_LO, C_PWM_HI, C_BATTERY, C_K_OMEGA, C_HOLD_MS, C_WAIT_MS, C_LOST_PERIODS, C_RPM, C_TWO_PI = range(9)
+# RPM_TO_RAD_S, 2 pi, then the links' `rules` (4)
+C_PWM_LO, C_PWM_HI, C_BATTERY, C_K_OMEGA, C_HOLD_MS, C_WAIT_MS, C_LOST_PERIODS, C_RPM, C_TWO_PI, C_RULES = range(10)
 UINT32 = np.int64(1 << 32)
 HALF_UINT32 = np.int64(1 << 31)
 #: `decay`'s slots (its rows: the intervals, their decays, and the count in [2, 0])
@@ -448,17 +449,19 @@ def _assemble(i, s, checked, rows, buf, from_buf, values, layout, kind_of, not_v
 
 
 @numba.njit(cache=True)
-def feed_rows(rows, start, now, slot, resume, system, value, buf, from_buf, values, layout, kind_of, code_of,
-              not_vehicle, rules, systems, components, tracks, last_time, seen, hits, meta, consts_i, consts_f, ints,
-              floats, rings, decay, out):
+def feed_rows(rows, start, now, slot, resume, system, value, buf, values, layout, ids, systems, components, tracks,
+              last_time, seen, hits, meta, consts_i, consts_f, ints, floats, rings, decay, out):
     """Admit ``rows[start:]`` (`quadfdd.mavlink.links_compiled.admit_rows`' arguments) and assemble each row admitted
     into its vehicle's sample, up to the first sample completed or the first row that needs Python. `resume`
     says how row `start` is taken (`FRESH`; `ADMITTED` or `CHECKED` for `system`; `DECAYED`: its ATTITUDE's decay
-    is `value`). The values of a row are read from the datagram's bytes `buf` into ``values[i]`` (`from_buf`),
-    else they are there already. Returns ``(row, status, system)``: the row of a SAMPLE (in `out`) or of a stop
+    is `value`). The values of a row are read from the datagram's bytes `buf` into ``values[i]``, else (`buf`
+    empty) they are there already. `ids`: per message id, the links' code (`code_of`) and the assembly's
+    (`kind_of`). Returns ``(row, status, system)``: the row of a SAMPLE (in `out`) or of a stop
     (GROW: not taken; CHECK: its HEARTBEAT; DECAY: the interval in ``out[OUT_DT]``; NO_SETPOINT), or at the END
     the system of the last row when it was admitted (else 0)."""
     timed = now == now
+    code_of, kind_of = ids[0], ids[1]
+    not_vehicle, rules, from_buf = consts_i[C_NOT_VEHICLE:], consts_f[C_RULES:], buf.shape[0] > 0
     i, last = start, 0
     if resume != FRESH:
         if resume == DECAYED:

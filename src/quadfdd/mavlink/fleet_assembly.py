@@ -101,11 +101,12 @@ class AssemblyArrays:
         lo, hi = prototype.pwm_range or DEFAULT_PWM_RANGE
         assumed = prototype.battery_voltage
         self.consts_i = np.array([n, prototype.needs_setpoint, assumed is not None, RATE_MIN_INTERVALS,
-                                  CLOCK_RESET_MS], np.int64)
+                                  CLOCK_RESET_MS, *links.not_vehicle], np.int64)
         self.consts_f = np.array([lo, hi, 0.0 if assumed is None else assumed, prototype.motor_model.k_omega,
                                   1000.0 * prototype.setpoint_hold_s, 1000.0 * prototype.setpoint_wait_s, LOST_PERIODS,
-                                  RPM_TO_RAD_S, 2.0 * np.pi], np.float64)
-        self.kind_of, self.layout = payload_layout(decoder)
+                                  RPM_TO_RAD_S, 2.0 * np.pi, *links.rules], np.float64)
+        kind_of, self.layout = payload_layout(decoder)
+        self.ids = np.stack([links.code_of, kind_of])
         self.ints = np.zeros((256, ac.N_INTS), np.int64)
         for column in (ac.STAMP_ATTITUDE, ac.STAMP_TARGET, ac.STAMP_SERVO, ac.SETPOINT_MS, ac.FIRST_COMPLETE_MS,
                        ac.JUMP_MS):
@@ -126,25 +127,23 @@ class AssemblyArrays:
         """Take the links' arrays again (after they grew: `LinkArrays.grow`, a new address's `slot_of`)."""
         links = self.links
         # `feed_rows`' arguments after the datagram's: the layouts, the links' arrays, the assembly's
-        self._static = (self.layout, self.kind_of, links.code_of, links.not_vehicle, links.rules, links.systems,
-                links.components, links.tracks, links.last_time, links.seen, links.hits, links.meta, self.consts_i,
-                self.consts_f, self.ints, self.floats, self.rings, self.decay, self.out)
+        self._static = (self.layout, self.ids, links.systems, links.components, links.tracks, links.last_time,
+                        links.seen, links.hits, links.meta, self.consts_i, self.consts_f, self.ints, self.floats,
+                        self.rings, self.decay, self.out)
 
-    def feed(self, messages, rows, values, start, now, slot, resume=ac.FRESH, system=0):
-        """Admit and assemble ``messages[start:]`` (their `rows`; their `values`, or None: read from the
-        datagram's bytes) up to the first sample: ``(its row, (system, sample))``, else ``(len, last)`` with the
-        system of the last message when it was admitted (else 0)."""
-        buf = getattr(messages, "buf", None) if values is None else None
-        if values is None:
+    def feed(self, messages, rows, buf, values, start, now, slot, resume=ac.FRESH, system=0):
+        """Admit and assemble ``messages[start:]`` (their `rows`; the datagram's bytes `buf` where the rows point,
+        else None and their `values`) up to the first sample: ``(its row, (system, sample))``, else ``(len,
+        last)`` with the system of the last message when it was admitted (else 0)."""
+        value, i = 0.0, start
+        if buf is None:
+            buf = self.no_bytes
+        else:  # the values read from the bytes into a scratch table
             if rows.shape[0] > self.scratch.shape[0]:
                 self.scratch = np.zeros((2 * rows.shape[0], ac.N_VALUES))
             values = self.scratch
-        value, i, from_buf = 0.0, start, buf is not None
-        if buf is None:
-            buf = self.no_bytes
         while True:
-            i, status, system = self._call(rows, i, now, slot, resume, system, value, buf, from_buf, values,
-                                           *self._static)
+            i, status, system = self._call(rows, i, now, slot, resume, system, value, buf, values, *self._static)
             if status == ac.SAMPLE:
                 return i, (system, self.sample())
             if status == ac.END:
@@ -226,6 +225,6 @@ class ArrayAssembler:
         from quadfdd.mavlink.fleet_links import rows_of
 
         messages = [msg]
-        _, got = self.arrays.feed(messages, rows_of(messages), values_of(messages), 0, np.nan, 0, ac.ADMITTED,
+        _, got = self.arrays.feed(messages, rows_of(messages), None, values_of(messages), 0, np.nan, 0, ac.ADMITTED,
                                   self.system)
         return got[1] if type(got) is tuple else None

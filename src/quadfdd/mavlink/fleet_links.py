@@ -4,8 +4,9 @@ answers (`ArrayLink`: counts, ignored components, addresses).
 
 `quadfdd.mavlink.vehicles.Vehicles` uses them where numba is installed; the `Link` objects stay the
 reference (and the path without numba): `tests/test_stream_paths.py` holds both equal.
-A datagram parsed by the compiled scan brings its rows (`quadfdd.mavlink.wire.Parsed`); any other list of
-messages gets them here (`rows_of`).
+A datagram parsed by the compiled scan brings its rows (`quadfdd.mavlink.wire.Parsed`, or
+`quadfdd.mavlink.wire.Frames`); any other list of messages gets them here (`rows_of`). Where the vehicles'
+samples are assembled by compiled code too, the same call assembles them (`quadfdd.mavlink.fleet_assembly`).
 """
 
 from __future__ import annotations

@@ -46,6 +46,10 @@ What a real link does to the stream is measured, not hidden (`Link`, `SampleAsse
   autopilot's clock: an update the link lost) holds a value that was not measured for it: it is marked
   ``repaired`` (``stale``), as an offline reader marks the rows it interpolates across a lossy stream's
   missing packets, and is not scored.
+
+Several vehicles of one link (`quadfdd.mavlink.vehicles.Vehicles`) are assembled, where numba is installed, by
+compiled code with these rules line for line (`quadfdd.mavlink.fleet_assembly`); `SampleAssembler` is its
+reference.
 """
 
 from __future__ import annotations

@@ -10,7 +10,9 @@ bytes (no sender can be trusted) and, with ``"all"``, packets of a system before
 HEARTBEAT are counted here.
 
 Where numba is installed the links of every vehicle are kept in arrays and admitted by one compiled call a
-datagram (`quadfdd.mavlink.fleet_links`); the `Link` objects are the reference, and the path without numba.
+datagram (`quadfdd.mavlink.fleet_links`), and, for copies of a plain `SampleAssembler`
+(`SampleAssembler.compiles`), their samples assembled in the same call (`quadfdd.mavlink.fleet_assembly`); the
+`Link` and `SampleAssembler` objects are the reference, and the path without numba.
 """
 
 from __future__ import annotations
@@ -33,13 +35,15 @@ class Vehicles:
     assembler : SampleAssembler
         What a vehicle's assembler starts as: each vehicle has its own copy.
     compiled : bool or None
-        Keep the links in arrays, admitted by compiled code (`quadfdd.mavlink.fleet_links`); None: where
-        numba is installed. False: a `Link` object per vehicle (the reference).
+        Keep the links in arrays, admitted by compiled code (`quadfdd.mavlink.fleet_links`), and the assembly
+        too where `assembler` compiles (`quadfdd.mavlink.fleet_assembly`); None: where numba is installed.
+        False: a `Link` and a `SampleAssembler` object per vehicle (the reference).
 
     Attributes
     ----------
     links, assemblers : dict int -> Link, SampleAssembler
-        Per vehicle, in the order they were first heard (given systems: the order given).
+        Per vehicle, in the order they were first heard (given systems: the order given); compiled, views
+        that answer as they do (`fleet_links.ArrayLink`, `fleet_assembly.ArrayAssembler`).
     counts : collections.Counter
         ``undecodable`` packets, ``before_vehicle`` (a system's packets before its autopilot's HEARTBEAT).
     other_systems : collections.Counter
@@ -65,7 +69,7 @@ class Vehicles:
             raise QuadfddError("the compiled links need numba: pip install 'quadfdd[speed]'")
         self.assembly = _assembly_arrays(assembler, self.arrays) if self.arrays is not None else None
         self._rows_for = self._rows = None  # the rows built for the last list of messages without its own
-        self._values_for = self._values = None  # the same for their values (the compiled assembly's)
+        self._values = None  # the same for their values (the compiled assembly's)
         self._wanted_for, self._wanted_all = (), False  # the last types wanted, and whether they are all assembled
         for system in systems if systems != "all" else ():
             if self.arrays is not None:
@@ -142,6 +146,8 @@ class Vehicles:
         that completes a sample: ``(its index, (system, sample))``, or ``(len(messages), None)`` when none
         does. One call a datagram: its messages, mostly of one sender, routed in one loop."""
         if self.arrays is not None:
+            if self.assembly is not None and wanted != () and self._assembles_all(wanted):
+                return self._feed_compiled(messages, start, now, address)
             return self._feed_arrays(messages, start, now, address, wanted)
         links, assemblers = self.links, self.assemblers
         last = link = assembler = None  # the sender of the message before, and its pair
@@ -179,10 +185,8 @@ class Vehicles:
             if messages is not self._rows_for:
                 from quadfdd.mavlink.fleet_links import rows_of
 
-                self._rows_for, self._rows = messages, rows_of(messages)
+                self._rows_for, self._rows, self._values = messages, rows_of(messages), None
             rows = self._rows
-        if self.assembly is not None and wanted != () and self._assembles_all(wanted):
-            return self._feed_compiled(messages, rows, start, now, address)
         arrays, meta, size, i = self.arrays, self.arrays.meta, len(messages), start
         adders = self._adders
         while i < size:
@@ -215,23 +219,27 @@ class Vehicles:
             self._wanted_for, self._wanted_all = wanted, wanted is None or set(ROLE_DECODERS) <= set(wanted)
         return self._wanted_all
 
-    def _feed_compiled(self, messages, rows, start, now, address):
+    def _feed_compiled(self, messages, start, now, address):
         """`_feed_arrays` with the assembly compiled too: the links and the assembly of the datagram's rows in one
         call up to each sample (`quadfdd.mavlink.fleet_assembly.AssemblyArrays.feed`)."""
-        values = None
-        if getattr(messages, "buf", None) is None:  # decoded without its bytes: the values from the messages
-            if messages is not self._values_for:
-                from quadfdd.mavlink.fleet_assembly import values_of
+        rows = getattr(messages, "rows", None)
+        buf = values = None
+        if rows is not None:
+            buf = messages.buf
+        elif messages is not self._rows_for or self._values is None:  # decoded without its bytes: from the messages
+            from quadfdd.mavlink.fleet_assembly import values_of
+            from quadfdd.mavlink.fleet_links import rows_of
 
-                self._values_for, self._values = messages, values_of(messages)
-            values = self._values
+            self._rows_for, self._rows, self._values = messages, rows_of(messages), values_of(messages)
+        if rows is None:
+            rows, values = self._rows, self._values
         arrays = self.arrays
         slot = arrays.slots.get(address)
         if slot is None:  # a new address: its column of the links' `hits`
             slot = arrays.slot_of(address)
             self.assembly.refresh()
         try:
-            i, got = self.assembly.feed(messages, rows, values, start, _NAN if now is None else now, slot)
+            i, got = self.assembly.feed(messages, rows, buf, values, start, _NAN if now is None else now, slot)
         finally:  # also when a vehicle's first HEARTBEAT refused it: it was heard
             if arrays.meta[4]:  # vehicles heard for the first time (`links_compiled.N_NEW`)
                 for system in arrays.take_new():
