@@ -126,6 +126,7 @@ def test_the_default_takes_the_core_once_loading_it_pays(flight, monkeypatch, co
     cols = {c: log.frame[c].to_numpy() for c in log.frame.columns}
     assert model.scorer(use_core=False)._core is None and model.scorer(use_core=True)._core is not None
     monkeypatch.setattr(core_layout, "numba_running", lambda: running)
+    monkeypatch.setattr(core_layout, "core_loaded", lambda: False)
     monkeypatch.setattr(core_layout, "_chosen_samples", 0)
     monkeypatch.setattr(core_layout, "CORE_MIN_SAMPLES", 120)
     monkeypatch.setattr(core_layout, "CORE_WARM_MIN_SAMPLES", 60)
@@ -137,6 +138,21 @@ def test_the_default_takes_the_core_once_loading_it_pays(flight, monkeypatch, co
         sc.update({c: v[:n] for c, v in cols.items()})
         chosen.append(sc._core is not None)
     assert chosen == [False, False, True, True]
+
+
+def test_the_default_takes_the_core_once_it_is_loaded(flight, monkeypatch, compiled):
+    """A process that has scored a flight by the core takes it for the next flight whatever its size."""
+    model, log = flight
+    cols = {c: v[:3] for c, v in ((c, log.frame[c].to_numpy()) for c in log.frame.columns)}
+    monkeypatch.setattr(core_layout, "_chosen_samples", 0)
+    monkeypatch.setattr(core_layout, "CORE_MIN_SAMPLES", 10**9)
+    monkeypatch.setattr(core_layout, "CORE_WARM_MIN_SAMPLES", 10**9)
+    sc = model.scorer(use_core=True)
+    sc.update({c: log.frame[c].to_numpy() for c in log.frame.columns})
+    assert core_layout.core_loaded()
+    sc = model.scorer()
+    sc.update(cols)
+    assert sc._core is not None
 
 
 def test_either_path_gives_the_same_result_document(flight, compiled):

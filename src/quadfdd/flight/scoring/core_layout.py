@@ -337,13 +337,15 @@ def _first(value):
 
 #: the two paths give the same numbers bit for bit (the reference sums in the core's order: `quadfdd.core.ordered`),
 #: so the default chooses between them by speed alone, from what loading the core would cost this process now
-#: (`benchmarks/flight_logs.py`, row "the compiled core's start", measures both against the ~2 µs a sample the core
-#: saves). Without numba running in the process yet (a model loaded from a file), loading numba and the core's
-#: cached code costs ~0.4-0.5 s once: the core pays once the process has scored this many samples ...
-CORE_MIN_SAMPLES = 50_000
-#: ... and with numba running already (a model fitted here: its calibration runs compiled) loading the core's code
-#: costs ~10 ms more than the reference path's own first flight: it pays from this many
-CORE_WARM_MIN_SAMPLES = 4_000
+#: against the ~2 µs a sample it saves (`benchmarks/flight_logs.py`, rows "a process ... scoring one flight",
+#: measures both starts). The rule of renting skis: pay the slower path until it has cost what loading the core
+#: costs, then load it; a process never pays more than twice what the better choice in hindsight would have.
+#: Without numba running in the process yet (a model loaded from a file), loading numba and the core's cached
+#: code costs ~0.4-0.7 s: the core once the process has scored this many samples ...
+CORE_MIN_SAMPLES = 200_000
+#: ... and with numba running already (a model fitted here: its calibration runs compiled) ~0.04-0.09 s, the
+#: core's cached code and the collection of the objects its loading makes: from this many
+CORE_WARM_MIN_SAMPLES = 30_000
 #: the samples of the flights whose path the default chose in this process (their first chunks)
 _chosen_samples = 0
 
@@ -353,14 +355,22 @@ def numba_running() -> bool:
     return "numba" in sys.modules
 
 
+def core_loaded() -> bool:
+    """Whether the compiled core's code is loaded in this process already (a flight scored by it before): then
+    it costs nothing more to use."""
+    compiled = sys.modules.get("quadfdd.flight.scoring.loops.sample_core_compiled")
+    return compiled is not None and bool(compiled.slice_rows.signatures) and bool(compiled.gate_rows.signatures)
+
+
 def core_pays(n: int) -> bool:
-    """Whether the default scores a flight whose first chunk has `n` samples with the compiled core: when, with
-    this flight's, the flights this process has chosen a path for hold `CORE_MIN_SAMPLES` (or
-    `CORE_WARM_MIN_SAMPLES` with numba running), and numba is installed. A process scoring many short logs (a
-    fleet) takes the core after its first few; a command scoring one short log with a saved model never
-    loads numba."""
+    """Whether the default scores a flight whose first chunk has `n` samples with the compiled core: when it is
+    loaded already, or when, with this flight's, the flights this process has chosen a path for hold
+    `CORE_MIN_SAMPLES` (`CORE_WARM_MIN_SAMPLES` with numba running), and numba is installed. A process scoring
+    many short logs (a fleet) takes the core after its first few; a command scoring one short log never loads it."""
     global _chosen_samples
     _chosen_samples += int(n)
+    if core_loaded():
+        return True
     need = CORE_WARM_MIN_SAMPLES if numba_running() else CORE_MIN_SAMPLES
     return _chosen_samples >= need and compiled_core() is not None
 

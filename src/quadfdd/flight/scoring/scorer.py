@@ -86,8 +86,8 @@ class FlightScorer:
     use_core : bool, optional
         Score with the compiled sample core (`quadfdd.flight.scoring.loops.sample_core`, numba; without numba the
         reference path); False: the numpy reference path; None (default): the core where loading it pays
-        (`core_layout.core_pays`: once the process has scored enough samples). Both give the same numbers, bit
-        for bit.
+        (`core_layout.core_pays`: once loaded, or once the process has scored enough samples). Both give the
+        same numbers, bit for bit.
 
     Attributes
     ----------
