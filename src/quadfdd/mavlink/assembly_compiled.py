@@ -79,7 +79,7 @@ HALF_UINT32 = np.int64(1 << 31)
 DECAY_SLOTS = 1024
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _byte(buf, start, length, offset):
     """The payload's byte at `offset` (0 past its length: MAVLink 2 truncates trailing zero bytes)."""
     return np.int64(buf[start + offset]) if offset < length else np.int64(0)
@@ -123,13 +123,20 @@ def _fill(buf, rows, i, kind, layout, values):
 
 @numba.njit(cache=True)
 def _median(rings, s, ring, n):
-    """`stream._median` (numpy's median) of the `n` values of one ring."""
-    ordered = np.sort(rings[s, ring, :n])
+    """`stream._median` (numpy's median) of the `n` values of one ring (sorted by insertion: at most `RATE_WINDOW`
+    values, and quick to compile)."""
+    ordered = np.empty(n)
+    for k in range(n):
+        value, j = rings[s, ring, k], k
+        while j > 0 and ordered[j - 1] > value:
+            ordered[j] = ordered[j - 1]
+            j -= 1
+        ordered[j] = value
     half = n // 2
     return ordered[half] if n % 2 else (ordered[half - 1] + ordered[half]) / 2.0
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _push(ints, rings, s, ring, value):
     """Append to a ring of `RATE_WINDOW` (a deque of that maxlen: the oldest goes when it is full)."""
     size = rings.shape[2]
@@ -140,7 +147,7 @@ def _push(ints, rings, s, ring, value):
         ints[s, RING_N + ring] += 1
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _nearest_turn(angle, reference, two_pi):
     """`quadfdd.logs.conversions.nearest_turn` of two floats (round half to even)."""
     return angle + two_pi * np.rint((reference - angle) / two_pi)
