@@ -18,6 +18,7 @@ import numpy as np
 
 from quadfdd.logs.conversions import RPM_TO_RAD_S
 from quadfdd.mavlink import assembly_compiled as ac
+from quadfdd.mavlink.links_compiled import F2
 from quadfdd.mavlink.roles import (
     CLOCK_RESET_MS,
     DEFAULT_PWM_RANGE,
@@ -117,11 +118,13 @@ class AssemblyArrays:
         self.decay[2, 0] = 0.0
         self.out = np.zeros(ac.N_OUT)
         self.scratch = np.zeros((64, ac.N_VALUES))  # the values of a datagram's rows read from its bytes
-        self.no_bytes = np.zeros(0, np.uint8)
+        self.no_bytes = np.frombuffer(b"", np.uint8)  # read-only as a datagram's bytes are: one compiled version
         self._keys = ("t", "psi", "theta", "phi", "r", "q", "p", *(f"V{i}" for i in range(1, n + 1)),
                       *(f"Omega{i}" for i in range(1, n + 1)), "battery_v")
         self._call = ac.feed_rows
         self.refresh()
+        # compiled (or loaded from numba's cache) now, a stream's start, not at its first datagram
+        self.feed([], np.zeros((0, F2 + 1), np.int64), None, self.scratch, 0, np.nan, 0)  # no rows (F2: the last column)
 
     def refresh(self) -> None:
         """Take the links' arrays again (after they grew: `LinkArrays.grow`, a new address's `slot_of`)."""
