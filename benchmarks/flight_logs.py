@@ -156,18 +156,26 @@ def fleet_line(every) -> str:
 
 #: a fresh process (argv: "fit" or "load", "core" or "numpy", a model file, the HIL logs): fit on the last two
 #: logs (numba then runs: the calibration is compiled) or load the model they were fitted to (numba not imported),
-#: then score the first log by the path given: what a command scoring one flight does; prints its samples and
-#: whether numba ran before the flight
+#: score the first log once by the path given (its first flight in the process), then warm by each path; CPU seconds
 _CORE_START = """
-import json, sys
+import json, sys, time
 from quadfdd.flight.model import FlightFDD
 from quadfdd.logs.read import read_log
 mode, path, saved, paths = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4:]
 logs = [read_log(p, rate_hz=read_log(paths[0]).meta["rate_hz"]) for p in paths]
 model = FlightFDD().fit([log.before_onset(1.0) for log in logs[1:]]) if mode == "fit" else FlightFDD.load(saved)
 running = "numba" in sys.modules
-model.diagnose(logs[0], use_core=path == "core")
-print(json.dumps({"n": len(logs[0].frame), "running": running}))
+cols = {c: logs[0].frame[c].to_numpy() for c in logs[0].frame.columns}
+def score(use):
+    c = time.process_time()
+    s = model.scorer(keep_series=False, use_core=use)
+    s.update(cols)
+    s.close()
+    return time.process_time() - c
+first = score(path == "core")
+core = min(score(True) for _ in range(3))
+numpy = min(score(False) for _ in range(3))
+print(json.dumps({"n": len(cols["t"]), "running": running, "first": first, "core": core, "numpy": numpy}))
 """
 
 #: fits the model `_CORE_START` loads (argv: the file, then the HIL logs)
@@ -182,65 +190,45 @@ FlightFDD().fit([log.before_onset(1.0) for log in logs[1:]]).save(sys.argv[1])
 
 
 def core_break_even(hil, repeat: int = 5) -> list[str]:
-    """The compiled core's start against what it saves: processes that each score one flight (`_CORE_START`), by
-    the core and by the numpy reference path in turn (best of `repeat` each, CPU), with numba not yet running (a
-    model loaded from its file) and running (a model fitted in the process). The start is the difference of the
-    two processes plus what the core saved on that flight (the warm per-sample saving, measured here on the same
-    model and log); beside it the samples from which the core pays and the numbers the default decides by
-    (`core_layout.CORE_MIN_SAMPLES`, `CORE_WARM_MIN_SAMPLES`)."""
+    """The compiled core's start against what it saves, in fresh processes (`_CORE_START`, `repeat` a case, in
+    turn): a process's first flight by the core against its first by the numpy reference path (CPU timed around
+    the flight alone: the fit or load before it varies more than the difference), with numba not yet running (a
+    model loaded from its file) and running (a model fitted in the process); the samples from which the core
+    pays, beside the numbers the default decides by (`core_layout.CORE_MIN_SAMPLES`, `CORE_WARM_MIN_SAMPLES`)."""
     import json
-    import os
     import subprocess
     import tempfile
 
-    from quadfdd.flight.model import FlightFDD
     from quadfdd.flight.scoring.core_layout import CORE_MIN_SAMPLES, CORE_WARM_MIN_SAMPLES
-    from quadfdd.logs.read import read_log
-
-    def children_cpu():
-        t = os.times()
-        return t.children_user + t.children_system
 
     with tempfile.TemporaryDirectory() as tmp:
         saved = str(Path(tmp) / "model.zip")
         subprocess.run([sys.executable, "-c", _CORE_FIT, saved, *hil], env=_warm_env(), check=True)
-        model = FlightFDD.load(saved)
-        log = read_log(hil[0], rate_hz=model.rate_hz_)
-        cols = {c: log.frame[c].to_numpy() for c in log.frame.columns}
 
-        def warm(use):
-            c = time.process_time()
-            scorer = model.scorer(keep_series=False, use_core=use)
-            scorer.update(cols)
-            scorer.close()
-            return time.process_time() - c
+        def run(mode, path):
+            return json.loads(subprocess.run([sys.executable, "-c", _CORE_START, mode, path, saved, *hil],
+                                             env=_warm_env(), capture_output=True, text=True,
+                                             check=True).stdout.splitlines()[-1])
 
-        warm(True), warm(False)
-        saved_each = (min(warm(False) for _ in range(repeat)) - min(warm(True) for _ in range(repeat))) / len(log.frame)
         rows = []
         for mode, what, constant, name in (
-                ("load", "loading a saved model (numba not yet running)", CORE_MIN_SAMPLES, "CORE_MIN_SAMPLES"),
-                ("fit", "fitting its model (numba running then: the calibration is compiled)", CORE_WARM_MIN_SAMPLES,
+                ("load", "numba not yet running (the model loaded from its file)", CORE_MIN_SAMPLES, "CORE_MIN_SAMPLES"),
+                ("fit", "numba running (the model fitted in the process)", CORE_WARM_MIN_SAMPLES,
                  "CORE_WARM_MIN_SAMPLES")):
-            best, info = {}, []
-            for _ in range(repeat):
-                for path in ("core", "numpy"):
-                    c = children_cpu()
-                    out = subprocess.run([sys.executable, "-c", _CORE_START, mode, path, saved, *hil], env=_warm_env(),
-                                         capture_output=True, text=True, check=True).stdout
-                    best[path] = min(best.get(path, float("inf")), children_cpu() - c)
-                    info.append(json.loads(out.splitlines()[-1]))
-            n = info[0]["n"]
-            start = best["core"] - best["numpy"] + n * saved_each
+            pairs = [(run(mode, "core"), run(mode, "numpy")) for _ in range(repeat)]
+            core, numpy = [c for c, _ in pairs], [n for _, n in pairs]
+            n = core[0]["n"]
+            saved_each = min((r["numpy"] - r["core"]) / r["n"] for r in core + numpy)
+            # the start: what the core's first flight costs over the numpy path's, plus what it saved on that flight
+            first = min(r["first"] for r in core) - min(r["first"] for r in numpy)
+            start = first + n * saved_each
             even = start / saved_each if saved_each > 0 else float("inf")
-            running = {r["running"] for r in info}
-            odd = "" if running == {mode == "fit"} else f" (numba running: {sorted(running)})"
-            rows.append(f"| a process {what}{odd} and scoring one flight ({n} samples) by the compiled core against one "
-                        f"scoring it by the numpy reference path (CPU, best of {repeat} each, in turn) | - | "
-                        f"{best['core'] - best['numpy']:+.3f} s; so the core's start {start:.3f} s against "
-                        f"{saved_each * 1e6:.2f} us it saves a sample warm | - | the core pays from "
-                        f"{max(even, 0) / 1e3:,.1f} k samples | the default takes the core once the process has "
-                        f"scored {constant / 1e3:,.0f} k (`core_layout.{name}`) |")
+            running = {r["running"] for r in core + numpy}
+            rows.append(f"| a process's first flight ({n} samples) by the compiled core against its first by the numpy "
+                        f"reference path, {what}{'' if running == {mode == 'fit'} else ' (numba: ' + str(running) + ')'}"
+                        f" (CPU, best of {repeat} processes each) | - | {first:+.3f} s: a start of {start:.3f} s, against "
+                        f"{saved_each * 1e6:.2f} us the core saves a sample warm | - | the core pays from {max(even, 0) / 1e3:,.1f} k samples | the default "
+                        f"takes the core once the process has scored {constant / 1e3:,.0f} k (`core_layout.{name}`) |")
     return rows
 
 

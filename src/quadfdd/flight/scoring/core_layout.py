@@ -337,15 +337,15 @@ def _first(value):
 
 #: the two paths give the same numbers bit for bit (the reference sums in the core's order: `quadfdd.core.ordered`),
 #: so the default chooses between them by speed alone, from what loading the core would cost this process now
-#: against the ~2 µs a sample it saves (`benchmarks/flight_logs.py`, rows "a process ... scoring one flight",
-#: measures both starts). The rule of renting skis: pay the slower path until it has cost what loading the core
-#: costs, then load it; a process never pays more than twice what the better choice in hindsight would have.
-#: Without numba running in the process yet (a model loaded from a file), loading numba and the core's cached
-#: code costs ~0.4-0.7 s: the core once the process has scored this many samples ...
+#: against the ~2 µs a sample it saves (`benchmarks/flight_logs.py`, rows "a process's first flight", measure
+#: both starts). The rule of renting skis: pay the slower path until it has cost what loading the core costs,
+#: then load it; a process never pays more than twice what the better choice in hindsight would have. Without
+#: numba running in the process yet (a model loaded from a file), loading numba and the core's cached code costs
+#: ~0.35-0.4 s, a break-even near 195-205 k samples: the core once the process has scored this many ...
 CORE_MIN_SAMPLES = 200_000
-#: ... and with numba running already (a model fitted here: its calibration runs compiled) ~0.04-0.09 s, the
-#: core's cached code and the collection of the objects its loading makes: from this many
-CORE_WARM_MIN_SAMPLES = 30_000
+#: ... and with numba running already (a model fitted here: its calibration runs compiled) ~0.1 s (the core's
+#: cached code, and collecting the objects its loading makes), a break-even near 50-57 k: from this many
+CORE_WARM_MIN_SAMPLES = 50_000
 #: the samples of the flights whose path the default chose in this process (their first chunks)
 _chosen_samples = 0
 
