@@ -107,7 +107,9 @@ def ordered_numpy(x, mean, inv_scale, loadings_t, inv_eigenvalues, has_residual)
     BLAS blocks its sums and fuses multiply-adds, so its last digits differ; this costs a numpy call per
     variable and component instead."""
     z = (np.asarray(x, dtype=float) - mean) * inv_scale
-    z = np.ascontiguousarray(z.T)  # (m, n): each variable's samples side by side
+    # (m, n): each variable's samples side by side. `quadfdd.core.ordered.in_order_product` sums the same way on
+    # the (n, m) layout, 1.5x slower here (strided columns): the loops below are its arithmetic, transposed
+    z = np.ascontiguousarray(z.T)
     a, m = loadings_t.shape
     t = np.zeros((a, z.shape[1]))
     for j in range(m):
