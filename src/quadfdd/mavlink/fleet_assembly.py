@@ -18,6 +18,7 @@ import numpy as np
 
 from quadfdd.logs.conversions import RPM_TO_RAD_S
 from quadfdd.mavlink import assembly_compiled as ac
+from quadfdd.mavlink.fleet_links import rows_of
 from quadfdd.mavlink.links_compiled import F2
 from quadfdd.mavlink.roles import (
     CLOCK_RESET_MS,
@@ -225,8 +226,6 @@ class ArrayAssembler:
 
     def add_type(self, msg, kind):
         """`SampleAssembler.add_type` of one message its link admitted."""
-        from quadfdd.mavlink.fleet_links import rows_of
-
         messages = [msg]
         _, got = self.arrays.feed(messages, rows_of(messages), None, values_of(messages), 0, np.nan, 0, ac.ADMITTED,
                                   self.system)
